@@ -1,0 +1,80 @@
+"""Entry point of the ``handsyn`` command.
+
+Each command module defines ``register(sub, groups)``: ``sub`` is the top-level subparsers object and ``groups``
+holds shared sub-command groups (``groups["train"]`` for ``handsyn train static|dynamic``). A command's handler
+is stored with ``parser.set_defaults(func=handler)`` and returns an exit code. Errors derived from
+:class:`handsyn.errors.HandsynError` (and missing files) are printed as one line ``handsyn: error: ...`` and exit 2.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+from collections.abc import Sequence
+
+from handsyn import __version__
+from handsyn.errors import HandsynError
+
+__all__ = ["main", "build_parser", "COMMAND_MODULES"]
+
+# command modules, in help order; a module that does not exist yet is skipped
+COMMAND_MODULES: tuple[str, ...] = (
+    "landmarks", "recognize", "static", "demo", "synergies", "dynamic", "robots", "run",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the full argument parser from the command modules."""
+    parser = argparse.ArgumentParser(
+        prog="handsyn",
+        description="Teach and steer robot hands with natural gestures.")
+    parser.add_argument("--version", action="version", version=f"handsyn {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details to stderr")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    train = sub.add_parser("train", help="train a gesture model (static or dynamic)")
+    groups = {"train": train.add_subparsers(dest="train_kind", metavar="KIND")}
+    train.set_defaults(func=lambda args: _missing(train))
+    for name in COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(f"handsyn.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"handsyn.cli.{name}":
+                continue
+            raise
+        mod.register(sub, groups)
+    return parser
+
+
+def _missing(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 on success)."""
+    os.environ.setdefault("GLOG_minloglevel", "2")  # quieten MediaPipe's C++ logging
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except HandsynError as exc:
+        print(f"handsyn: error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"handsyn: error: {exc.filename or exc}: file not found", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("handsyn: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

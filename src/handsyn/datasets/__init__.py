@@ -1,0 +1,18 @@
+"""Readers and writers of landmark tables and of the public data sets handsyn is tested on."""
+from handsyn.datasets.landmark_table import (
+    METADATA_COLUMNS,
+    coord_columns,
+    landmarks_array,
+    landmarks_to_frame,
+    read_landmark_table,
+    table_dims,
+    validate_landmark_table,
+    world_columns,
+    world_landmarks_array,
+    write_landmark_table,
+)
+
+__all__ = [
+    "METADATA_COLUMNS", "coord_columns", "landmarks_array", "landmarks_to_frame", "read_landmark_table",
+    "table_dims", "validate_landmark_table", "world_columns", "world_landmarks_array", "write_landmark_table",
+]

@@ -1,0 +1,202 @@
+"""The landmark table: one row per hand per frame, CSV or Parquet.
+
+Columns (see ``docs/formats.md``)
+---------------------------------
+metadata (all optional) : ``source`` (str), ``frame`` (int), ``timestamp_ms`` (float), ``hand`` (int, index of
+    the hand within the frame), ``handedness`` (``"Left"``/``"Right"``, the subject's hand), ``handedness_score``
+    (float), ``image_width``, ``image_height`` (int, pixels), ``label`` (str, a gesture name) and any others.
+image landmarks (required) : ``x0,y0,z0, ..., x20,y20,z20`` -- x, y normalised by image width and height, z
+    MediaPipe's relative depth (about the scale of x). A 2-D table has ``x0,y0, ..., x20,y20`` and no z.
+world landmarks (optional) : ``wx0,wy0,wz0, ..., wx20,wy20,wz20`` in metres, origin near the hand's centre.
+
+CSV floats are written with full precision, so CSV and Parquet round trips are lossless.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from handsyn.atomic import atomic_path
+from handsyn.errors import InputError
+from handsyn.hand.topology import N_LANDMARKS
+
+__all__ = [
+    "METADATA_COLUMNS", "coord_columns", "world_columns", "table_dims", "landmarks_array", "world_landmarks_array",
+    "landmarks_to_frame", "read_landmark_table", "write_landmark_table", "validate_landmark_table",
+]
+
+METADATA_COLUMNS: tuple[str, ...] = ("source", "frame", "timestamp_ms", "hand", "handedness", "handedness_score",
+                                     "image_width", "image_height", "label")
+_AXES = ("x", "y", "z")
+
+
+def coord_columns(dims: int = 3, prefix: str = "") -> list[str]:
+    """Column names ``x0,y0[,z0],...`` for ``dims`` = 2 or 3 (``prefix="w"`` gives the world columns)."""
+    if dims not in (2, 3):
+        raise ValueError(f"dims must be 2 or 3, got {dims}")
+    return [f"{prefix}{a}{i}" for i in range(N_LANDMARKS) for a in _AXES[:dims]]
+
+
+def world_columns() -> list[str]:
+    """World landmark column names ``wx0,wy0,wz0,...,wz20``."""
+    return coord_columns(3, "w")
+
+
+def table_dims(df: pd.DataFrame, name: str = "table") -> int:
+    """Return 3 if the table has all ``x,y,z`` columns, 2 if it has all ``x,y`` and no z.
+
+    Raises
+    ------
+    InputError
+        Some landmark columns are missing, naming the first few.
+    """
+    cols = set(df.columns)
+    missing_xy = [c for c in coord_columns(2) if c not in cols]
+    if missing_xy:
+        shown = ", ".join(missing_xy[:5]) + (" ..." if len(missing_xy) > 5 else "")
+        raise InputError(f"{name}: missing landmark column(s) {shown} ({len(missing_xy)} of 42 x/y columns missing;"
+                         f" expected x0,y0[,z0],...,x20,y20[,z20])")
+    z = [f"z{i}" for i in range(N_LANDMARKS)]
+    present = [c for c in z if c in cols]
+    if len(present) == N_LANDMARKS:
+        return 3
+    if not present:
+        return 2
+    missing = [c for c in z if c not in cols]
+    raise InputError(f"{name}: has {len(present)} of 21 z columns; missing {', '.join(missing[:5])}"
+                     " (a table is either 2-D or 3-D)")
+
+
+def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bool = False) -> int:
+    """Check columns, numeric types and NaNs of a landmark table; return its dims (2 or 3).
+
+    Raises
+    ------
+    InputError
+        Missing columns, non-numeric values or (unless ``allow_nan``) NaN/inf, naming column and row.
+    """
+    dims = table_dims(df, name)
+    cols = coord_columns(dims)
+    for c in cols:
+        if not pd.api.types.is_numeric_dtype(df[c]):
+            bad = pd.to_numeric(df[c], errors="coerce").isna() & df[c].notna()
+            row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
+            raise InputError(f"{name}: column {c} is not numeric (row {row}: {df[c].iloc[row]!r})")
+    if not allow_nan:
+        vals = df[cols].to_numpy(dtype=float)
+        bad = ~np.isfinite(vals)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise InputError(f"{name}: NaN or infinite value in column {cols[c]} at row {r}"
+                             f" ({int(bad.any(axis=1).sum())} row(s) affected)")
+    return dims
+
+
+def landmarks_array(df: pd.DataFrame, dims: int | None = None, name: str = "table") -> np.ndarray:
+    """Image landmarks as an array.
+
+    Returns
+    -------
+    ndarray, shape (n_rows, 21, dims)
+        ``dims`` is the table's (2 or 3) unless given; asking for 2 from a 3-D table drops z.
+    """
+    have = table_dims(df, name)
+    d = have if dims is None else dims
+    if d > have:
+        raise InputError(f"{name}: asked for {d}-D landmarks but the table is {have}-D")
+    return df[coord_columns(d)].to_numpy(dtype=float).reshape(len(df), N_LANDMARKS, d)
+
+
+def world_landmarks_array(df: pd.DataFrame, name: str = "table") -> np.ndarray:
+    """World landmarks (metres), shape (n_rows, 21, 3).
+
+    Raises
+    ------
+    InputError
+        The table has no world columns.
+    """
+    cols = world_columns()
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise InputError(f"{name}: no world landmarks (missing {', '.join(missing[:3])} ...)")
+    return df[cols].to_numpy(dtype=float).reshape(len(df), N_LANDMARKS, 3)
+
+
+def landmarks_to_frame(landmarks: np.ndarray, world: np.ndarray | None = None,
+                       metadata: dict[str, object] | pd.DataFrame | None = None) -> pd.DataFrame:
+    """Build a landmark table from arrays.
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (n, 21, 2 or 3)
+        Image landmarks.
+    world : ndarray, shape (n, 21, 3), optional
+        World landmarks in metres.
+    metadata : dict or DataFrame, optional
+        Extra columns (scalars are broadcast), placed first.
+    """
+    lm = np.asarray(landmarks, dtype=float)
+    if lm.ndim != 3 or lm.shape[1] != N_LANDMARKS or lm.shape[2] not in (2, 3):
+        raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
+    n, _, d = lm.shape
+    parts = []
+    if metadata is not None:
+        meta = metadata if isinstance(metadata, pd.DataFrame) else pd.DataFrame(
+            {k: (v if np.ndim(v) else [v] * n) for k, v in metadata.items()})
+        parts.append(meta.reset_index(drop=True))
+    parts.append(pd.DataFrame(lm.reshape(n, -1), columns=coord_columns(d)))
+    if world is not None:
+        w = np.asarray(world, dtype=float)
+        if w.shape != (n, N_LANDMARKS, 3):
+            raise InputError(f"world landmarks must have shape ({n}, 21, 3), got {w.shape}")
+        parts.append(pd.DataFrame(w.reshape(n, -1), columns=world_columns()))
+    return pd.concat(parts, axis=1)
+
+
+def _format_of(path: Path) -> str:
+    suf = path.suffix.lower()
+    if suf in (".parquet", ".pq"):
+        return "parquet"
+    if suf in (".csv", ".txt"):
+        return "csv"
+    raise InputError(f"{path}: unknown table format {suf!r} (use .csv or .parquet)")
+
+
+def read_landmark_table(path: str | os.PathLike[str], allow_nan: bool = False) -> pd.DataFrame:
+    """Read and validate a landmark table (CSV or Parquet, by extension).
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, missing columns, non-numeric values or NaNs.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: file not found")
+    if p.is_dir():
+        raise InputError(f"{p}: is a folder, expected a .csv or .parquet landmark table")
+    fmt = _format_of(p)
+    try:
+        df = pd.read_parquet(p) if fmt == "parquet" else pd.read_csv(p, low_memory=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read {fmt} table ({str(exc).splitlines()[0] if str(exc) else exc})") from None
+    if len(df) == 0:
+        raise InputError(f"{p}: table has no rows")
+    validate_landmark_table(df, str(p), allow_nan=allow_nan)
+    return df
+
+
+def write_landmark_table(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
+    """Write a landmark table atomically as CSV or Parquet (by extension), losslessly."""
+    p = Path(path)
+    fmt = _format_of(p)
+    validate_landmark_table(df, str(p), allow_nan=True)
+    with atomic_path(p) as tmp:
+        if fmt == "parquet":
+            df.to_parquet(tmp, index=False)
+        else:
+            df.to_csv(tmp, index=False, float_format=None)
+    return p
