@@ -16,3 +16,11 @@ __all__ = [
     "METADATA_COLUMNS", "coord_columns", "landmarks_array", "landmarks_to_frame", "read_landmark_table",
     "table_dims", "validate_landmark_table", "world_columns", "world_landmarks_array", "write_landmark_table",
 ]
+from handsyn.datasets.public import (  # noqa: E402
+    read_asl_letters,
+    read_kazuhito_keypoints,
+    read_kazuhito_labels,
+    temporal_block_split,
+)
+
+__all__ += ["read_asl_letters", "read_kazuhito_keypoints", "read_kazuhito_labels", "temporal_block_split"]

@@ -1,0 +1,113 @@
+"""Readers of the public landmark data sets handsyn is developed and tested on.
+
+- :func:`read_kazuhito_keypoints`: ``keypoint.csv`` of Kazuhito00/hand-gesture-recognition-using-mediapipe --
+  headerless rows ``class_id, x0, y0, ..., x20, y20``, already wrist-relative and divided by the largest absolute
+  value (2-D).
+- :func:`read_asl_letters`: ``asl_letters.csv`` (borisgraudt/asl-ai) -- ``label, frame, x0, y0, z0, ...``, raw
+  MediaPipe image-normalised coordinates, consecutive video frames per letter.
+
+Both return a landmark table (see :mod:`handsyn.datasets.landmark_table`) with a ``label`` column.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from handsyn.datasets.landmark_table import coord_columns, validate_landmark_table
+from handsyn.errors import InputError
+
+__all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split"]
+
+
+def read_kazuhito_labels(path: str | os.PathLike[str]) -> list[str]:
+    """Class names, one per line (``keypoint_classifier_label.csv``)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: file not found")
+    return [line.strip().strip('"').lstrip("\ufeff") for line in p.read_text(encoding="utf-8-sig").splitlines()
+            if line.strip()]
+
+
+def read_kazuhito_keypoints(path: str | os.PathLike[str], labels: str | os.PathLike[str] | list[str] | None = None
+                            ) -> pd.DataFrame:
+    """Read a headerless Kazuhito ``keypoint.csv``.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV: ``class_id`` then 42 floats per row.
+    labels : path-like or list of str, optional
+        Class names (``keypoint_classifier_label.csv``); defaults to that file beside ``path`` if present,
+        else the class ids as strings.
+
+    Returns
+    -------
+    DataFrame
+        ``label``, ``class_id``, ``source``, ``frame``, ``x0, y0, ..., x20, y20`` (a 2-D landmark table in the
+        Kazuhito-normalised space).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: file not found")
+    raw = pd.read_csv(p, header=None)
+    if raw.shape[1] != 43:
+        raise InputError(f"{p}: expected 43 columns (class id + 21 x (x, y)), found {raw.shape[1]}")
+    if labels is None:
+        beside = p.with_name("keypoint_classifier_label.csv")
+        labels = read_kazuhito_labels(beside) if beside.is_file() else None
+    elif not isinstance(labels, list):
+        labels = read_kazuhito_labels(labels)
+    ids = raw.iloc[:, 0].astype(int).to_numpy()
+    names = [labels[i] if labels is not None and 0 <= i < len(labels) else str(i) for i in ids]
+    df = pd.DataFrame(raw.iloc[:, 1:].to_numpy(dtype=float), columns=coord_columns(2))
+    df.insert(0, "frame", np.arange(len(df)))
+    df.insert(0, "source", p.name)
+    df.insert(0, "class_id", ids)
+    df.insert(0, "label", names)
+    validate_landmark_table(df, str(p))
+    return df
+
+
+def read_asl_letters(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """Read ``asl_letters.csv`` (label, frame, x0, y0, z0, ...) as a landmark table."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: file not found")
+    df = pd.read_csv(p)
+    for col in ("label", "frame"):
+        if col not in df.columns:
+            raise InputError(f"{p}: missing column {col!r}")
+    df["label"] = df["label"].astype(str)
+    df.insert(0, "source", p.name)
+    validate_landmark_table(df, str(p))
+    return df
+
+
+def temporal_block_split(df: pd.DataFrame, train_fraction: float = 0.6, gap_fraction: float = 0.1,
+                         label_col: str = "label", order_col: str = "frame") -> tuple[np.ndarray, np.ndarray]:
+    """Split consecutive video frames per class into an early training block and a later test block.
+
+    Random frame splits leak (neighbouring frames are near copies); this keeps the first ``train_fraction`` of
+    each class's frames (by ``order_col``) for training, skips a ``gap_fraction`` gap, and tests on the rest.
+
+    Returns
+    -------
+    train_idx, test_idx : ndarray of int
+        Row positions.
+    """
+    if not 0 < train_fraction < 1 or not 0 <= gap_fraction < 1 - train_fraction:
+        raise InputError(f"bad split fractions train={train_fraction}, gap={gap_fraction}")
+    train, test = [], []
+    order = df[order_col].to_numpy() if order_col in df.columns else np.arange(len(df))
+    labels = df[label_col].to_numpy()
+    for lab in pd.unique(labels):
+        rows = np.flatnonzero(labels == lab)
+        rows = rows[np.argsort(order[rows], kind="stable")]
+        n = len(rows)
+        a, b = int(round(n * train_fraction)), int(round(n * (train_fraction + gap_fraction)))
+        train.extend(rows[:a])
+        test.extend(rows[b:])
+    return np.array(sorted(train), dtype=int), np.array(sorted(test), dtype=int)
