@@ -1,0 +1,201 @@
+"""A learned static-gesture classifier on normalised landmarks (scikit-learn estimator conventions).
+
+Features are :func:`handsyn.hand.normalize_landmarks` flattened: wrist-relative, divided by the largest absolute
+coordinate, left hands optionally mirrored onto right hands. That is the normalisation of Kazuhito's
+``keypoint.csv``, so tables already normalised that way and raw MediaPipe tables share one feature space. A model
+trained on 2-D landmarks predicts on 3-D tables from their x, y.
+
+The default model (``model="mlp"``) was chosen by measurement (``benchmarks/bench_static.py``, results in
+``docs/gestures.md``). Models are saved with :mod:`handsyn.persist` (no pickle).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+from sklearn.linear_model import LogisticRegression
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.neural_network import MLPClassifier
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
+
+from handsyn.datasets.landmark_table import landmarks_array, table_dims
+from handsyn.errors import InputError, ModelFileError
+from handsyn.hand.angles import check_landmarks
+from handsyn.hand.normalize import normalize_landmarks
+from handsyn.persist import export_estimator, import_estimator, load_model, save_model
+
+__all__ = ["MODELS", "StaticGestureClassifier", "table_features_input"]
+
+MODEL_KIND = "static-gesture-classifier"
+MODEL_VERSION = 1
+MODELS = ("mlp", "logreg", "knn", "lda")
+
+
+def _make_model(name: str, random_state: int | None) -> Pipeline:
+    if name == "mlp":
+        est: Any = MLPClassifier(hidden_layer_sizes=(128,), alpha=0.1, max_iter=600,
+                                 random_state=random_state)
+    elif name == "logreg":
+        est = LogisticRegression(C=10.0, max_iter=2000)
+    elif name == "knn":
+        est = KNeighborsClassifier(n_neighbors=5)
+    elif name == "lda":
+        est = LinearDiscriminantAnalysis()
+    else:
+        raise InputError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}")
+    return make_pipeline(StandardScaler(), est)
+
+
+def table_features_input(df: pd.DataFrame, dims: int | None = None, name: str = "table"
+                         ) -> tuple[np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+    """Landmarks, handedness and image size of a landmark table, ready for :class:`StaticGestureClassifier`.
+
+    Returns
+    -------
+    landmarks : ndarray, shape (n, 21, dims)
+    handedness : ndarray of str, shape (n,), or None
+    image_size : (width, height) arrays of shape (n,), or None
+    """
+    d = table_dims(df, name) if dims is None else dims
+    lm = landmarks_array(df, d, name)
+    hand = df["handedness"].astype(str).to_numpy() if "handedness" in df.columns else None
+    size = None
+    if "image_width" in df.columns and "image_height" in df.columns:
+        size = (df["image_width"].to_numpy(dtype=float), df["image_height"].to_numpy(dtype=float))
+    return lm, hand, size
+
+
+class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
+    """Classify static hand gestures from 21 landmarks.
+
+    Parameters
+    ----------
+    model : {"mlp", "logreg", "knn", "lda"}
+        The classifier after standardisation.
+    mirror_left : bool
+        Mirror left hands onto right hands (needs ``handedness`` at fit and predict time).
+    random_state : int or None
+        Seed of the MLP.
+
+    Attributes
+    ----------
+    classes_ : ndarray of str, shape (n_classes,)
+    dims_ : int
+        Landmark dimensionality the model was trained on (2 or 3).
+    pipeline_ : sklearn.pipeline.Pipeline
+        The fitted scaler + classifier.
+    """
+
+    def __init__(self, model: str = "mlp", mirror_left: bool = True, random_state: int | None = 0) -> None:
+        self.model = model
+        self.mirror_left = mirror_left
+        self.random_state = random_state
+
+    def _features(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
+        lm = check_landmarks(landmarks)
+        if lm.ndim == 2:
+            lm = lm[None]
+        if lm.ndim != 3:
+            raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
+        if not np.isfinite(lm).all():
+            row = int(np.flatnonzero(~np.isfinite(lm).all(axis=(1, 2)))[0])
+            raise InputError(f"landmarks contain NaN or infinite values (first at row {row})")
+        if hasattr(self, "dims_"):
+            if lm.shape[-1] < self.dims_:
+                raise InputError(f"model was trained on {self.dims_}-D landmarks; got {lm.shape[-1]}-D")
+            lm = lm[..., : self.dims_]
+        feats = normalize_landmarks(lm, mirror_left=self.mirror_left, handedness=handedness, image_size=image_size)
+        return feats.reshape(len(feats), -1)
+
+    def fit(self, landmarks: np.ndarray, y: Any, handedness: Any = None, image_size: Any = None
+            ) -> StaticGestureClassifier:
+        """Fit on landmarks.
+
+        Parameters
+        ----------
+        landmarks : ndarray, shape (n, 21, 2|3)
+            Image-normalised or Kazuhito-normalised landmarks.
+        y : array-like of str, shape (n,)
+            Gesture labels.
+        handedness : array-like of str, shape (n,), optional
+        image_size : (width, height), optional
+            Pixels, scalars or arrays of shape (n,).
+        """
+        y = np.asarray(y).astype(str)
+        lm = check_landmarks(landmarks)
+        if len(lm) == 0:
+            raise InputError("cannot train on an empty table")
+        if len(lm) != len(y):
+            raise InputError(f"{len(lm)} landmark rows but {len(y)} labels")
+        if len(np.unique(y)) < 2:
+            raise InputError(f"need at least two gesture classes to train, got {sorted(set(y))}")
+        for attr in ("dims_",):
+            if hasattr(self, attr):
+                delattr(self, attr)
+        X = self._features(lm, handedness, image_size)
+        self.dims_ = int(lm.shape[-1])
+        self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+        self.classes_ = self.pipeline_.classes_
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def predict_proba(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
+        """Class probabilities, shape (n, n_classes), columns in :attr:`classes_` order."""
+        check_is_fitted(self, "pipeline_")
+        return self.pipeline_.predict_proba(self._features(landmarks, handedness, image_size))
+
+    def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
+        """Predicted gesture per row, shape (n,)."""
+        return self.classes_[np.argmax(self.predict_proba(landmarks, handedness, image_size), axis=1)]
+
+    # -- tables -----------------------------------------------------------------------------------------------
+    def fit_table(self, df: pd.DataFrame, label_col: str = "label", name: str = "table") -> StaticGestureClassifier:
+        """Fit on a landmark table whose ``label_col`` holds the gesture names."""
+        if label_col not in df.columns:
+            raise InputError(f"{name}: no label column {label_col!r} (columns: {', '.join(map(str, df.columns[:8]))}"
+                             f"{' ...' if len(df.columns) > 8 else ''})")
+        lm, hand, size = table_features_input(df, None, name)
+        return self.fit(lm, df[label_col].astype(str).to_numpy(), hand, size)
+
+    def predict_table(self, df: pd.DataFrame, name: str = "table") -> tuple[np.ndarray, np.ndarray]:
+        """Predicted gesture and its probability for every row of a landmark table (row order kept)."""
+        check_is_fitted(self, "pipeline_")
+        have = table_dims(df, name)
+        if have < self.dims_:
+            raise InputError(f"{name}: model was trained on {self.dims_}-D landmarks but the table is {have}-D")
+        lm, hand, size = table_features_input(df, self.dims_, name)
+        proba = self.predict_proba(lm, hand, size)
+        best = np.argmax(proba, axis=1)
+        return self.classes_[best], proba[np.arange(len(best)), best]
+
+    # -- persistence ------------------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the fitted model to a pickle-free model file (atomic)."""
+        check_is_fitted(self, "pipeline_")
+        spec, arrays = export_estimator(self.pipeline_, "pipeline")
+        params = {"model": self.model, "mirror_left": self.mirror_left, "random_state": self.random_state,
+                  "dims": self.dims_, "classes": [str(c) for c in self.classes_], "pipeline": spec,
+                  "features": "normalize_landmarks(wrist-relative, max-abs scaled), flattened x,y[,z] per landmark"}
+        return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> StaticGestureClassifier:
+        """Read a model written by :meth:`save`."""
+        m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_VERSION,))
+        p = m.params
+        try:
+            obj = cls(model=p["model"], mirror_left=bool(p["mirror_left"]), random_state=p["random_state"])
+            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
+            obj.dims_ = int(p["dims"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFileError(f"{path}: corrupt static-gesture model ({exc!r})") from None
+        obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
+        obj.n_features_in_ = 21 * obj.dims_
+        return obj
