@@ -5,6 +5,11 @@ import os
 from pathlib import Path
 
 import pytest
+from threadpoolctl import threadpool_limits
+
+# One BLAS thread per test process: the suite runs two processes on two cores (pytest -n 2), and OpenBLAS
+# threads spinning against each other made single tests 15x slower.
+threadpool_limits(limits=1)
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("HANDSYN_SHARED_DATA", ROOT.parent / "shared" / "data"))

@@ -57,11 +57,20 @@ def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarra
     return lm
 
 
-def isotropic(landmarks: np.ndarray, width: float, height: float) -> np.ndarray:
-    """Scale MediaPipe image landmarks to pixels: x·width, y·height, z·width (z shares x's scale)."""
+def isotropic(landmarks: np.ndarray, width: float | np.ndarray, height: float | np.ndarray) -> np.ndarray:
+    """Scale MediaPipe image landmarks to pixels: x·width, y·height, z·width (z shares x's scale).
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (..., 21, 2|3)
+    width, height : float or ndarray of shape (...)
+        Image size in pixels, one value or one per frame.
+    """
     lm = check_landmarks(landmarks)
-    scale = np.array([width, height, width][: lm.shape[-1]], dtype=float)
-    return lm * scale
+    w = np.asarray(width, dtype=float)
+    h = np.asarray(height, dtype=float)
+    scale = np.stack(np.broadcast_arrays(w, h, w), axis=-1)[..., : lm.shape[-1]]
+    return lm * scale[..., None, :]
 
 
 def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -1,0 +1,53 @@
+"""``handsyn recognize``: static gestures per frame of an image, folder, video, camera or landmark table."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from handsyn.atomic import atomic_path
+
+__all__ = ["register"]
+
+_TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    """Add ``recognize``."""
+    p = sub.add_parser(
+        "recognize", help="recognise static gestures per frame (rules or a trained model)",
+        description="Detect hands (or read a landmark table) and name the static gesture of every hand in every "
+                    "frame, with the paper's finger-state rules or a model from 'handsyn train static'.")
+    p.add_argument("input", help="image, folder of images, video, camera index, or a landmark table (.csv/.parquet)")
+    p.add_argument("--model", help="trained static model (default: the finger-state rules)")
+    p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task (default: resolved automatically)")
+    p.add_argument("--num-hands", type=int, default=2)
+    p.add_argument("--max-frames", type=int, help="stop after this many frames (cameras)")
+    p.add_argument("-o", "--output", help="write the per-frame gestures to this CSV instead of printing them")
+    p.set_defaults(func=_recognize)
+
+
+def _recognize(args: argparse.Namespace) -> int:
+    from handsyn.datasets import read_any_landmark_table
+    from handsyn.gestures.recognize import recognize_table
+
+    src = args.input
+    if Path(str(src)).suffix.lower() in _TABLE_SUFFIXES:
+        df = read_any_landmark_table(src)
+        summary = None
+    else:
+        from handsyn.capture import detect_landmarks
+
+        df, summary = detect_landmarks(src, model_path=args.hand_model, num_hands=args.num_hands,
+                                       progress=True, max_frames=args.max_frames, require_hand=True)
+    out = recognize_table(df, args.model, name=str(src))
+    if args.output:
+        with atomic_path(args.output) as tmp:
+            out.to_csv(tmp, index=False)
+        print(f"wrote {len(out)} rows to {args.output}")
+    else:
+        print(out.to_string(index=False))
+    if summary is not None:
+        print(summary.describe())
+    counts = out["gesture"].value_counts()
+    print("gestures: " + ", ".join(f"{k} x{v}" for k, v in counts.items()))
+    return 0

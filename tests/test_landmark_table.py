@@ -1,0 +1,88 @@
+"""The landmark table format: lossless round trips, 2-D tables, clear errors."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from handsyn.datasets import (coord_columns, landmarks_array, landmarks_to_frame, read_any_landmark_table,
+                              read_landmark_table, write_landmark_table)
+from handsyn.errors import InputError
+
+FIX = Path(__file__).parent / "fixtures" / "static"
+
+
+def _table(n: int = 7, dims: int = 3, world: bool = True) -> pd.DataFrame:
+    rng = np.random.default_rng(0)
+    lm = rng.random((n, 21, dims)) * np.array([1, 1, 0.1][:dims])
+    w = rng.normal(0, 0.05, (n, 21, 3)) if world else None
+    meta = {"source": "cam0", "frame": np.arange(n), "timestamp_ms": np.arange(n) * 33.333333333,
+            "hand": 0, "handedness": ["Left", "Right"] * (n // 2) + ["Right"] * (n % 2),
+            "handedness_score": rng.random(n), "image_width": 1280, "image_height": 720}
+    return landmarks_to_frame(lm, w, meta)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+@pytest.mark.parametrize("dims", [2, 3])
+def test_round_trip_is_lossless(tmp_path: Path, suffix: str, dims: int) -> None:
+    df = _table(dims=dims, world=dims == 3)
+    path = write_landmark_table(df, tmp_path / f"t{suffix}")
+    back = read_landmark_table(path)
+    pd.testing.assert_frame_equal(back, df, check_exact=True)
+    assert landmarks_array(back).shape == (7, 21, dims)
+
+
+def test_three_d_table_gives_two_d_array() -> None:
+    df = _table()
+    assert np.array_equal(landmarks_array(df, 2), landmarks_array(df)[..., :2])
+
+
+def test_missing_column_is_named(tmp_path: Path) -> None:
+    df = _table().drop(columns=["y7"])
+    df.to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(InputError, match=r"bad.csv: missing landmark column\(s\) y7"):
+        read_landmark_table(tmp_path / "bad.csv")
+
+
+def test_partial_z_is_rejected(tmp_path: Path) -> None:
+    df = _table(world=False).drop(columns=["z3", "z4"])
+    df.to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(InputError, match="19 of 21 z columns; missing z3, z4"):
+        read_landmark_table(tmp_path / "bad.csv")
+
+
+def test_nan_is_reported_with_row_and_column(tmp_path: Path) -> None:
+    df = _table()
+    df.loc[4, "x12"] = np.nan
+    df.to_csv(tmp_path / "nan.csv", index=False)
+    with pytest.raises(InputError, match="NaN or infinite value in column x12 at row 4"):
+        read_landmark_table(tmp_path / "nan.csv")
+
+
+def test_non_numeric_and_unknown_format(tmp_path: Path) -> None:
+    df = _table(world=False)
+    df["x0"] = df["x0"].astype(object)
+    df.loc[2, "x0"] = "oops"
+    df.to_csv(tmp_path / "s.csv", index=False)
+    with pytest.raises(InputError, match="column x0 is not numeric"):
+        read_landmark_table(tmp_path / "s.csv")
+    with pytest.raises(InputError, match="unknown table format '.xlsx'"):
+        read_landmark_table(tmp_path / "s.xlsx") if (tmp_path / "s.xlsx").write_text("x") else None
+    with pytest.raises(InputError, match="file not found"):
+        read_landmark_table(tmp_path / "nope.csv")
+
+
+def test_failed_write_leaves_nothing(tmp_path: Path) -> None:
+    df = _table().drop(columns=["x0"])
+    with pytest.raises(InputError):
+        write_landmark_table(df, tmp_path / "out.csv")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_kazuhito_headerless_is_autodetected() -> None:
+    df = read_any_landmark_table(FIX / "keypoint_sample.csv")
+    assert list(df.columns[-42:]) == coord_columns(2)
+    assert set(df["label"]) == {"0", "1", "2"}  # no label file beside the fixture: class ids
+    assert np.allclose(landmarks_array(df)[:, 0], 0)  # already wrist-relative
