@@ -20,7 +20,7 @@ import numpy as np
 from sklearn.model_selection import StratifiedKFold
 
 from handsyn.datasets import read_asl_letters, read_kazuhito_keypoints, temporal_block_split
-from handsyn.gestures import MODELS, StaticGestureClassifier, StaticRuleRecognizer
+from handsyn.gestures import MODELS, StaticGestureClassifier, StaticRuleRecognizer, load_rules
 from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,8 +52,10 @@ def main() -> None:
         results[name] = {"asl_letters_block_accuracy": acc_asl, "keypoint_5fold_accuracy": float(np.mean(accs)),
                          "keypoint_5fold_std": float(np.std(accs)), "fit_s": fit_s, "predict_us_per_row": pred_us}
         rows.append((name, acc_asl, np.mean(accs), np.std(accs), fit_s, pred_us))
-    rules = StaticRuleRecognizer(gestures=None)
-    rule_res = rule_accuracy(rules, asl.iloc[te])
+    letters = [r.gesture for r in load_rules() if r.kind == "letter"]
+    # the image size is not recorded; we assume a 4:3 webcam (640x480): the rules need isotropic coordinates
+    rule_res = rule_accuracy(StaticRuleRecognizer(gestures=letters), asl.iloc[te], image_size=(640, 480))
+    rule_all = rule_accuracy(StaticRuleRecognizer(), asl.iloc[te], image_size=(640, 480))
     print(f"asl_letters: {len(tr)} training rows (first 60 % of each letter), {len(te)} test rows (last 30 %)")
     print(f"keypoint.csv: {len(kp)} rows, 3 classes, stratified 5-fold\n")
     print(f"| model | ASL letters (later block) | keypoint.csv 5-fold | fit (s) | predict (us/row) |")
@@ -62,6 +64,8 @@ def main() -> None:
         print(f"| {name} | {a:.3f} | {k:.4f} ± {ks:.4f} | {f:.2f} | {p:.1f} |")
     print(f"| rules (paper, {rule_res['n_letters']} letters) | {rule_res['exact']:.3f} exact, "
           f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – |")
+    print(f"| rules, all 33 gestures allowed | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
+          " | – | – | – |")
     print("\nrules, most confused letters:", ", ".join(f"{a}→{b} ({n})" for a, b, n in rule_res["confusions"][:8]))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -71,7 +75,7 @@ def main() -> None:
         plot_confusion(table, args.out / "asl_letters_confusion.png",
                        title="ASL letters, default model, later block of frames")
         table.to_csv(args.out / "asl_letters_confusion.csv")
-        (args.out / "results.json").write_text(json.dumps({"models": results, "rules": rule_res}, indent=2))
+        (args.out / "results.json").write_text(json.dumps({"models": results, "rules_letters": rule_res, "rules_all33": rule_all}, indent=2))
         print(f"\nwrote {args.out}/asl_letters_confusion.png, results.json")
 
 

@@ -145,14 +145,14 @@ def landmarks_to_frame(landmarks: np.ndarray, world: np.ndarray | None = None,
     parts = []
     if metadata is not None:
         meta = metadata if isinstance(metadata, pd.DataFrame) else pd.DataFrame(
-            {k: (v if np.ndim(v) else [v] * n) for k, v in metadata.items()})
+            {k: (v if np.ndim(v) else [v] * n) for k, v in metadata.items()}, index=range(n))
         parts.append(meta.reset_index(drop=True))
-    parts.append(pd.DataFrame(lm.reshape(n, -1), columns=coord_columns(d)))
+    parts.append(pd.DataFrame(lm.reshape(n, N_LANDMARKS * d), columns=coord_columns(d)))
     if world is not None:
         w = np.asarray(world, dtype=float)
         if w.shape != (n, N_LANDMARKS, 3):
             raise InputError(f"world landmarks must have shape ({n}, 21, 3), got {w.shape}")
-        parts.append(pd.DataFrame(w.reshape(n, -1), columns=world_columns()))
+        parts.append(pd.DataFrame(w.reshape(n, N_LANDMARKS * 3), columns=world_columns()))
     return pd.concat(parts, axis=1)
 
 

@@ -40,7 +40,7 @@ class FingerStateThresholds:
     """
 
     finger_open: float = 1.5
-    finger_closed: float = 1.1
+    finger_closed: float = 0.95
     thumb_open: float = 0.85
 
     def __post_init__(self) -> None:
