@@ -1,0 +1,223 @@
+"""The ``handsyn demo``: real sample media -> landmarks -> finger states -> static gesture, drawn for a person.
+
+Runs on media bundled in ``handsyn/data/media`` (see its ``LICENSES.md``): three photos (thumbs up, victory,
+pointing up) and a 21-second video of a right hand moving its fingers. No camera, no network, no
+``../shared``. Writes into ``outdir``
+
+- ``<photo>_annotated.jpg`` for each photo: landmarks, bones, handedness and gesture drawn, finger states listed;
+- ``human_hand_video_annotated.mp4``: the same on every frame of the video (H.264, plays in browsers);
+- ``human_hand_video_landmarks.csv``: the video's landmark table;
+- ``demo_summary.json``: what :func:`run_demo` returns.
+
+:func:`run_demo` is the whole demo; the CLI is a thin wrapper. ``side_panel`` lets a caller put another picture
+(e.g. a simulated robot hand following the person) beside each video frame.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+from importlib import resources
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from handsyn.atomic import atomic_path, atomic_write_text
+from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, observations_to_table, read_image
+from handsyn.capture.frames import Frame, frame_count, source_fps
+from handsyn.datasets import write_landmark_table
+from handsyn.errors import InputError
+from handsyn.viz import VideoWriter, draw_caption, draw_hand
+
+__all__ = ["DEMO_PHOTOS", "DEMO_VIDEO", "media_path", "run_demo", "annotate_hands", "format_summary"]
+
+DEMO_PHOTOS: tuple[str, ...] = ("thumbs_up.jpg", "victory.jpg", "pointing_up.jpg")
+DEMO_VIDEO = "human_hand_video.mp4"
+_FINGER_SHORT = ("thumb", "index", "middle", "ring", "pinky")
+SidePanel = Callable[[Frame, Sequence[HandObservation]], np.ndarray]
+
+
+def media_path(name: str) -> Path:
+    """Path of a bundled demo file (installed package data).
+
+    Raises
+    ------
+    InputError
+        The file is not in the installed package (a broken installation).
+    """
+    p = Path(str(resources.files("handsyn") / "data" / "media" / name))
+    if not p.is_file():
+        raise InputError(f"bundled demo file {name} is missing from {p.parent}; reinstall handsyn")
+    return p
+
+
+def _analyse(hands: Sequence[HandObservation]) -> tuple[list[list[int]], list[str]]:
+    """Finger states (n, 5) and rule gestures of the hands of one frame."""
+    from handsyn.gestures import recognize_rules
+    from handsyn.hand import finger_states, isotropic
+
+    if not hands:
+        return [], []
+    lm = np.stack([h.landmarks for h in hands])
+    w, h = hands[0].image_width, hands[0].image_height
+    states = finger_states(isotropic(lm, w, h))
+    gestures = recognize_rules(lm, image_size=(w, h))
+    return states.astype(int).tolist(), list(gestures)
+
+
+def _states_text(states: Sequence[int]) -> str:
+    from handsyn.hand import STATE_NAMES
+    return ", ".join(f"{f} {STATE_NAMES[int(s)]}" for f, s in zip(_FINGER_SHORT, states))
+
+
+def annotate_hands(rgb: np.ndarray, hands: Sequence[HandObservation], gestures: Sequence[str]) -> np.ndarray:
+    """Draw every hand with the label ``"<handedness>: <gesture>"``; returns a new image."""
+    out = rgb.copy()
+    for hand, gesture in zip(hands, gestures):
+        out = draw_hand(out, hand.landmarks, f"{hand.handedness}: {gesture}", copy=False)
+    return out
+
+
+def _write_jpeg(path: Path, rgb: np.ndarray) -> None:
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 92])
+    if not ok:
+        raise InputError(f"{path}: could not encode JPEG")
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(buf.tobytes())
+
+
+def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None) -> list[dict]:
+    results = []
+    with HandLandmarkDetector(model_path, num_hands=2, mode="image") as det:
+        for name in DEMO_PHOTOS:
+            rgb = read_image(media_path(name))
+            hands = det.detect(rgb, frame=0, source=name)
+            states, gestures = _analyse(hands)
+            img = annotate_hands(rgb, hands, gestures)
+            lines = [f"{name}: {len(hands)} hand(s)"]
+            lines += [f"{h.handedness} {g}: {_states_text(s)}" for h, g, s in zip(hands, gestures, states)]
+            img = draw_caption(img, lines, copy=False)
+            out = outdir / f"{Path(name).stem}_annotated.jpg"
+            _write_jpeg(out, img)
+            results.append({"name": name, "hands": len(hands), "handedness": [h.handedness for h in hands],
+                            "handedness_score": [round(h.handedness_score, 3) for h in hands],
+                            "finger_states": states, "gestures": gestures, "output": str(out)})
+    return results
+
+
+def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_frames: int | None,
+                progress: bool, side_panel: SidePanel | None) -> dict:
+    src = media_path(DEMO_VIDEO)
+    fps = source_fps(src) or 30.0
+    total = frame_count(src)
+    if max_frames is not None:
+        total = min(total or max_frames, max_frames)
+    out_video = outdir / f"{Path(DEMO_VIDEO).stem}_annotated.mp4"
+    observations: list[HandObservation] = []
+    gesture_counts: Counter[str] = Counter()
+    n_frames = n_with = 0
+    t0 = time.perf_counter()
+    with ExitStack() as stack:
+        det = stack.enter_context(HandLandmarkDetector(model_path, num_hands=1, mode="video"))
+        writer = stack.enter_context(VideoWriter(out_video, fps=fps))
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = stack.enter_context(tqdm(total=total, unit="frame", desc=DEMO_VIDEO, leave=False,
+                                           disable=None))  # None: off when stderr is no terminal
+        frames = iter_frames(src)
+        stack.callback(frames.close)
+        for fr in frames:
+            if max_frames is not None and n_frames >= max_frames:
+                break
+            hands = det.detect(fr.rgb, timestamp_ms=fr.timestamp_ms, frame=fr.index, source=DEMO_VIDEO)
+            states, gestures = _analyse(hands)
+            observations.extend(hands)
+            gesture_counts.update(gestures)
+            n_frames += 1
+            n_with += bool(hands)
+            img = annotate_hands(fr.rgb, hands, gestures)
+            caption = [f"{DEMO_VIDEO}  frame {fr.index}  t = {fr.timestamp_ms / 1000:.2f} s"]
+            caption += [f"{h.handedness} {g}: {_states_text(s)}" for h, g, s in zip(hands, gestures, states)]
+            if not hands:
+                caption.append("no hand")
+            img = draw_caption(img, caption, copy=False)
+            if side_panel is not None:
+                panel = np.asarray(side_panel(fr, hands))
+                if panel.dtype != np.uint8 or panel.ndim != 3 or panel.shape[0] != img.shape[0]:
+                    raise InputError(f"side_panel must return RGB uint8 of height {img.shape[0]},"
+                                     f" got {panel.dtype} {panel.shape}")
+                img = np.hstack([img, panel])
+            writer.write(img)
+            if bar is not None:
+                bar.update(1)
+    seconds = time.perf_counter() - t0
+    out_table = outdir / f"{Path(DEMO_VIDEO).stem}_landmarks.csv"
+    if observations:
+        write_landmark_table(observations_to_table(observations), out_table)
+    return {"name": DEMO_VIDEO, "frames": n_frames, "frames_with_hand": n_with,
+            "hand_fraction": n_with / n_frames if n_frames else 0.0,
+            "gestures": dict(gesture_counts.most_common()), "seconds": round(seconds, 2),
+            "fps": round(n_frames / seconds, 1) if seconds > 0 else 0.0, "output": str(out_video),
+            "landmarks": str(out_table) if observations else None}
+
+
+def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | os.PathLike[str] | None = None,
+             max_video_frames: int | None = None, progress: bool = False,
+             side_panel: SidePanel | None = None) -> dict:
+    """Run the demo on the bundled media and write annotated pictures and video to ``outdir``.
+
+    Parameters
+    ----------
+    outdir : path-like
+        Output folder (created).
+    model_path : path-like, optional
+        Hand landmarker model (see :func:`handsyn.capture.resolve_model_path`).
+    max_video_frames : int, optional
+        Process only the first frames of the video (quick look); default all 621.
+    progress : bool
+        tqdm progress bar on stderr for the video.
+    side_panel : callable, optional
+        ``side_panel(frame, hands) -> RGB uint8 (H, W2, 3)`` with the video's height, placed right of each
+        annotated frame.
+
+    Returns
+    -------
+    dict
+        ``{"outdir", "images": [per photo: name, hands, handedness, handedness_score, finger_states (n, 5),
+        gestures, output], "video": {name, frames, frames_with_hand, hand_fraction, gestures (name -> frames),
+        seconds, fps, output, landmarks}, "summary"}``; also written to ``outdir/demo_summary.json``.
+    """
+    if max_video_frames is not None and max_video_frames < 1:
+        raise InputError(f"max_video_frames must be >= 1, got {max_video_frames}")
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    result = {"outdir": str(out), "images": _demo_photos(out, model_path),
+              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel)}
+    result["summary"] = str(out / "demo_summary.json")
+    atomic_write_text(out / "demo_summary.json", json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def format_summary(result: dict) -> str:
+    """The demo's result as a plain-text table for the terminal."""
+    rows = [("input", "hands", "handedness", "gesture (rules)", "output")]
+    for im in result["images"]:
+        rows.append((im["name"], str(im["hands"]), ", ".join(im["handedness"]) or "-",
+                     ", ".join(im["gestures"]) or "-", Path(im["output"]).name))
+    v = result["video"]
+    top = ", ".join(f"{g}: {n}" for g, n in list(v["gestures"].items())[:4]) or "-"
+    rows.append((v["name"], f"{v['frames_with_hand']}/{v['frames']} frames", "", top, Path(v["output"]).name))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines.append("")
+    lines.append(f"video: {100 * v['hand_fraction']:.1f} % of frames with a hand, {v['fps']} frames/s processed"
+                 f" ({v['seconds']} s); outputs in {result['outdir']}")
+    return "\n".join(lines)

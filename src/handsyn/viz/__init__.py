@@ -1,0 +1,5 @@
+"""Pictures for people: hand landmarks drawn on images, annotated MP4 videos."""
+from handsyn.viz.draw import FINGER_COLORS, PALM_COLOR, draw_caption, draw_hand, landmarks_to_pixels
+from handsyn.viz.video import VideoWriter
+
+__all__ = ["draw_hand", "draw_caption", "landmarks_to_pixels", "FINGER_COLORS", "PALM_COLOR", "VideoWriter"]
