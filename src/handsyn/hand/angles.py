@@ -46,7 +46,10 @@ ABDUCTION_PAIRS: tuple[tuple[str, str], ...] = (
     ("thumb", "index"), ("index", "middle"), ("middle", "ring"), ("ring", "pinky"))
 # proximal phalanx (base, end) landmarks of each digit, used for abduction
 _PROXIMAL = {"thumb": (2, 3), "index": (5, 6), "middle": (9, 10), "ring": (13, 14), "pinky": (17, 18)}
+_PROX_BASE = [_PROXIMAL[f][0] for f in ("thumb", "index", "middle", "ring", "pinky")]
+_PROX_END = [_PROXIMAL[f][1] for f in ("thumb", "index", "middle", "ring", "pinky")]
 _IDX = {name: (a, j, b) for name, a, j, b in _FLEXION_TRIPLES}
+_ALL_IDX = np.array([(a, j, b) for _, a, j, b in _FLEXION_TRIPLES])
 
 
 def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarray:
@@ -73,13 +76,21 @@ def isotropic(landmarks: np.ndarray, width: float | np.ndarray, height: float | 
     return lm * scale[..., None, :]
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """3-D cross product along the last axis (np.cross is several times slower on small arrays)."""
+    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
+                     u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
+
+
 def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Unsigned angle (deg) between vectors u and v along the last axis (2-D or 3-D)."""
-    dot = np.sum(u * v, axis=-1)
+    dot = (u * v).sum(axis=-1)
     if u.shape[-1] == 2:
         cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
     else:
-        cross = np.linalg.norm(np.cross(u, v), axis=-1)
+        c = _cross(u, v)
+        cross = np.sqrt((c * c).sum(axis=-1))
     return np.degrees(np.arctan2(cross, dot))
 
 
@@ -100,7 +111,7 @@ def flexion_angles(landmarks: np.ndarray, joints: tuple[str, ...] = FLEXION_JOIN
     """
     lm = check_landmarks(landmarks)
     try:
-        idx = np.array([_IDX[j] for j in joints])
+        idx = _ALL_IDX if joints is FLEXION_JOINTS else np.array([_IDX[j] for j in joints])
     except KeyError as exc:
         raise InputError(f"unknown joint {exc.args[0]!r}; known: {', '.join(FLEXION_JOINTS)}") from None
     a, j, b = lm[..., idx[:, 0], :], lm[..., idx[:, 1], :], lm[..., idx[:, 2], :]
@@ -129,7 +140,7 @@ def palm_normal(landmarks: np.ndarray) -> np.ndarray:
         mirror left hands first, see :func:`handsyn.hand.normalize.mirror`). 2-D input gives ±z.
     """
     lm = _as3d(check_landmarks(landmarks))
-    return _unit(np.cross(lm[..., 5, :] - lm[..., 0, :], lm[..., 17, :] - lm[..., 0, :]))
+    return _unit(_cross(lm[..., 5, :] - lm[..., 0, :], lm[..., 17, :] - lm[..., 0, :]))
 
 
 def wrist_frame(landmarks: np.ndarray) -> np.ndarray:
@@ -145,7 +156,7 @@ def wrist_frame(landmarks: np.ndarray) -> np.ndarray:
     y = _unit(lm[..., 9, :] - lm[..., 0, :])
     n = palm_normal(lm)
     z = _unit(n - np.sum(n * y, axis=-1, keepdims=True) * y)
-    x = np.cross(y, z)
+    x = _cross(y, z)
     return np.stack([x, y, z], axis=-1)
 
 
@@ -184,12 +195,8 @@ def abduction_angles(landmarks: np.ndarray) -> np.ndarray:
         For the pairs of :data:`ABDUCTION_PAIRS`: thumb-index, index-middle, middle-ring, ring-pinky.
     """
     lm = check_landmarks(landmarks)
-    lm3 = _as3d(lm)
-    n = palm_normal(lm3)
-    dirs = {}
-    for f, (p, q) in _PROXIMAL.items():
-        v = lm3[..., q, :] - lm3[..., p, :]
-        if lm.shape[-1] == 3:
-            v = v - np.sum(v * n, axis=-1, keepdims=True) * n
-        dirs[f] = v
-    return np.stack([_angle(dirs[a], dirs[b]) for a, b in ABDUCTION_PAIRS], axis=-1)
+    v = lm[..., _PROX_END, :] - lm[..., _PROX_BASE, :]  # (..., 5, d), thumb..pinky
+    if lm.shape[-1] == 3:
+        n = palm_normal(lm)[..., None, :]
+        v = v - (v * n).sum(axis=-1, keepdims=True) * n
+    return _angle(v[..., :-1, :], v[..., 1:, :])
