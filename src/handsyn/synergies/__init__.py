@@ -1,0 +1,52 @@
+"""Kinematic synergies: profiles, PCA synergies, time-shifted banks, exact sparse reconstruction (Olikkal et al.).
+
+See ``docs/synergies.md``. The Synergy API used by the robot loop:
+:func:`posture_to_velocity_profile`, :func:`velocity_profile_to_posture`, :class:`SparseSynergyReconstructor`,
+:func:`default_reconstructor`, :func:`synthetic_gesture_postures`.
+"""
+from handsyn.synergies.bank import build_bank, paper_shifts, shift_profile
+from handsyn.synergies.extraction import (
+    THUMB_FINGER_GROUPS,
+    PosturalSynergies,
+    TimeVaryingSynergies,
+    n_for_variance,
+    principal_directions,
+)
+from handsyn.synergies.gesture_table import (
+    GestureSpec,
+    load_gesture_table,
+    synthetic_gesture_postures,
+    synthetic_gesture_profiles,
+)
+from handsyn.synergies.library import MODEL_KIND, MODEL_KIND_VERSION, GestureLibrary, LibraryEntry
+from handsyn.synergies.movements import movement_windows, shift_benefit
+from handsyn.synergies.profiles import (
+    DEFAULT_N_SAMPLES,
+    N_JOINTS,
+    angles_to_velocity_profile,
+    end_posture_from_landmarks,
+    gaussian_bell,
+    landmarks_to_velocity_profile,
+    posture_to_velocity_profile,
+    smooth_angles,
+    velocity_profile_to_posture,
+)
+from handsyn.synergies.reconstruct import (
+    SparseSynergyReconstructor,
+    default_reconstructor,
+    reconstruction_accuracy,
+    reconstruction_error,
+)
+from handsyn.synergies.sparse import GramProblem, SparseCode, l1_objective, lambda_max, solve_l1, solve_l1_gram
+
+__all__ = [
+    "build_bank", "paper_shifts", "shift_profile",
+    "THUMB_FINGER_GROUPS", "PosturalSynergies", "TimeVaryingSynergies", "n_for_variance", "principal_directions",
+    "GestureSpec", "load_gesture_table", "synthetic_gesture_postures", "synthetic_gesture_profiles",
+    "MODEL_KIND", "MODEL_KIND_VERSION", "GestureLibrary", "LibraryEntry",
+    "DEFAULT_N_SAMPLES", "N_JOINTS", "angles_to_velocity_profile", "end_posture_from_landmarks", "gaussian_bell",
+    "landmarks_to_velocity_profile", "posture_to_velocity_profile", "smooth_angles", "velocity_profile_to_posture",
+    "movement_windows", "shift_benefit",
+    "SparseSynergyReconstructor", "default_reconstructor", "reconstruction_accuracy", "reconstruction_error",
+    "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
+]

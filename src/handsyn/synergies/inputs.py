@@ -1,0 +1,135 @@
+"""Read a demonstration for the synergy commands: a profile file, a landmark table or a video → a profile."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from handsyn.atomic import atomic_path
+from handsyn.errors import InputError
+from handsyn.hand.angles import PAPER_JOINTS, isotropic
+from handsyn.synergies.profiles import (
+    end_posture_from_landmarks,
+    landmarks_to_velocity_profile,
+    posture_to_velocity_profile,
+)
+
+__all__ = ["VIDEO_SUFFIXES", "TABLE_SUFFIXES", "read_profile_file", "write_profile_csv", "demonstration_profile",
+           "table_landmarks"]
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
+TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
+
+
+def read_profile_file(path: str | os.PathLike[str]) -> np.ndarray:
+    """Read a profile written by :func:`write_profile_csv` (CSV: one column per joint, one row per sample) or an
+    ``.npz`` with ``profile`` (n_joints, T). Returns (n_joints, T)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: profile file not found")
+    if p.suffix.lower() == ".npz":
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                if "profile" not in z.files:
+                    raise InputError(f"{p}: no 'profile' array (has: {', '.join(z.files) or 'nothing'})")
+                return np.asarray(z["profile"], dtype=float)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{p}: not a readable .npz file ({exc})") from None
+    df = _read_table(p)
+    missing = [j for j in PAPER_JOINTS if j not in df.columns]
+    if missing:
+        raise InputError(f"{p}: a profile CSV needs columns {', '.join(PAPER_JOINTS)}; missing {', '.join(missing)}")
+    return df[list(PAPER_JOINTS)].to_numpy(dtype=float).T
+
+
+def write_profile_csv(profile: np.ndarray, path: str | os.PathLike[str]) -> Path:
+    """Write a (11, T) profile as CSV (columns = joints, rows = samples, deg/sample), atomically."""
+    df = pd.DataFrame(np.asarray(profile).T, columns=list(PAPER_JOINTS))
+    df.index.name = "sample"
+    with atomic_path(path) as tmp:
+        df.to_csv(tmp, float_format="%.17g")
+    return Path(path)
+
+
+def _read_table(p: Path) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(p) if p.suffix.lower() in (".parquet", ".pq") else pd.read_csv(p)
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise InputError(f"{p}: cannot read table ({exc})") from None
+
+
+def table_landmarks(df: pd.DataFrame, name: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """Isotropic landmarks (n, 21, d) of a landmark table and its timestamps (ms) if present.
+
+    World landmarks (metres) are used when present; otherwise image landmarks scaled by ``image_width`` /
+    ``image_height`` (angles in normalised image units would be skewed by the aspect ratio).
+    """
+    from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
+
+    validate_landmark_table(df, name=name, allow_nan=True)
+    if "wx0" in df.columns and df["wx0"].notna().any():
+        lm = world_landmarks_array(df, name=name)
+    else:
+        lm = landmarks_array(df, name=name)
+        if "image_width" in df.columns and "image_height" in df.columns:
+            lm = isotropic(lm, df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
+    ts = df["timestamp_ms"].to_numpy(float) if "timestamp_ms" in df.columns else None
+    if ts is not None and not np.isfinite(ts).all():
+        ts = None
+    return lm, ts
+
+
+def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: str = "posture",
+                          hand: int = 0, smooth_frames: int | None = None) -> np.ndarray:
+    """Profile (11, T) of one demonstration.
+
+    Parameters
+    ----------
+    path : path-like
+        A profile file (CSV with the 11 joint columns, or .npz), a landmark table (.csv/.parquet with x0..) or a
+        video (run through MediaPipe, one hand).
+    n_samples : int
+        T of the model.
+    mode : {"posture", "movement"}
+        "posture": the held end posture (median over frames) → Gaussian profile from the open palm (the paper's
+        way, one demonstration of a static gesture). "movement": the recorded joint-angle trajectory, first
+        frame to last, → time-normalised velocities.
+    hand : int
+        Which hand of the table (``hand`` column) when there are several.
+    smooth_frames : int, optional
+        "movement" only: Savitzky–Golay window (odd, frames) applied to the joint angles first.
+    """
+    if mode not in ("posture", "movement"):
+        raise InputError(f"mode: must be 'posture' or 'movement', got {mode!r}")
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: file not found")
+    suffix = p.suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
+        from handsyn.capture import detect_landmarks
+
+        df, _ = detect_landmarks(p, num_hands=1, require_hand=True)
+    elif suffix == ".npz":
+        return read_profile_file(p)
+    elif suffix in TABLE_SUFFIXES:
+        df = _read_table(p)
+        if all(j in df.columns for j in PAPER_JOINTS) and "x0" not in df.columns:
+            return read_profile_file(p)
+    else:
+        raise InputError(f"{p}: unknown input type {suffix or '(no extension)'!r}: give a landmark table "
+                         f"(.csv/.parquet), a profile (.csv/.npz) or a video ({', '.join(VIDEO_SUFFIXES)})")
+    if "hand" in df.columns and df["hand"].nunique() > 1:
+        df = df[df["hand"] == hand]
+    if len(df) == 0:
+        raise InputError(f"{p}: no rows for hand {hand}")
+    lm, ts = table_landmarks(df.reset_index(drop=True), str(p))
+    ok = np.isfinite(lm).all(axis=(1, 2))
+    if not ok.any():
+        raise InputError(f"{p}: no frame has a complete hand")
+    if mode == "posture":
+        return posture_to_velocity_profile(end_posture_from_landmarks(lm[ok]), n_samples)
+    if ok.sum() < 2:
+        raise InputError(f"{p}: a movement needs at least 2 frames with a hand, got {int(ok.sum())}")
+    return landmarks_to_velocity_profile(lm[ok], n_samples, None if ts is None else ts[ok], smooth_frames)
