@@ -1,0 +1,158 @@
+"""The 28-fold reproduction of Olikkal et al. and the ``handsyn synergies`` commands."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handsyn.cli.main import main
+from handsyn.errors import ModelFileError
+from handsyn.persist import load_model, save_model
+from handsyn.synergies import GestureLibrary, default_reconstructor, posture_to_velocity_profile, \
+    synthetic_gesture_postures
+from handsyn.synergies.inputs import read_profile_file, write_profile_csv
+from handsyn.synergies.olikkal import cyclic_folds
+
+FIXTURES = Path(__file__).parent / "fixtures" / "synergies"
+
+
+def test_fold_design_tests_each_gesture_eight_times():
+    folds = cyclic_folds(28, 8)
+    assert len(folds) == 28
+    assert all(len(np.unique(f)) == 8 for f in folds)
+    counts = np.bincount(np.concatenate(folds), minlength=28)
+    assert np.all(counts == 8)
+    # test sets are spread over the table, not contiguous blocks
+    assert all(np.max(np.diff(f)) < 8 for f in folds)
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    out = tmp_path_factory.mktemp("olikkal")
+    rc = main(["synergies", "reproduce-olikkal", "-o", str(out)])
+    assert rc == 0
+    return out, json.loads((out / "results.json").read_text())
+
+
+@pytest.mark.slow
+def test_reproduce_olikkal_writes_table_json_and_figures(reproduction):
+    out, res = reproduction
+    for name in ("olikkal_table.md", "variance_explained.png", "synergies_fig7.png", "reconstruction_fig5.png",
+                 "gesture_error_fig6.png"):
+        assert (out / name).stat().st_size > 1000, name
+    assert (out / "variance_explained.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert 0.0 <= res["mean_accuracy"] <= 1.0
+    assert isinstance(res["n_synergies_98"], int) and 1 <= res["n_synergies_98"] <= 11
+    assert set(res["per_gesture_accuracy"]) == set(synthetic_gesture_postures())
+    assert set(res["tests_per_gesture"].values()) == {8}
+    assert len(res["per_synergy"]) >= 6
+    cum = [s["cumulative_mean"] for s in res["per_synergy"]]
+    assert cum == sorted(cum) and res["variance_1_6"] == pytest.approx(cum[5])
+    assert res["paper"]["mean_accuracy"] == 0.957
+    # our numbers (documented in docs/synergies.md): variance by synergies 1-6 above 98 %, accuracy within
+    # a few points of the paper's 95.7 %
+    assert res["variance_1_6"] >= 0.98
+    assert 0.93 <= res["mean_accuracy"] <= 0.99
+    table = (out / "olikkal_table.md").read_text()
+    assert "| variance explained, synergy 1 | 65.6 % |" in table and "95.7 %" in table
+
+
+def test_fit_encode_add_reconstruct_round_trip(tmp_path, capsys):
+    model = tmp_path / "m.hsyn"
+    assert main(["synergies", "fit", "-o", str(model), "--exclude", "7"]) == 0
+    lib = GestureLibrary.load(model)
+    assert "7" not in lib.trained_on and len(lib.trained_on) == 27 and lib.reconstructor.n_synergies_ == 6
+    seven = posture_to_velocity_profile(synthetic_gesture_postures()["7"])
+    write_profile_csv(seven, tmp_path / "seven.csv")
+    np.testing.assert_allclose(read_profile_file(tmp_path / "seven.csv"), seven, rtol=1e-15)
+    assert main(["synergies", "encode", str(model), str(tmp_path / "seven.csv"), "--name", "seven", "--add",
+                 "-o", str(tmp_path / "code.json")]) == 0
+    code = json.loads((tmp_path / "code.json").read_text())
+    expected = default_reconstructor(exclude="7").accuracy(seven)
+    assert code["accuracy"] == pytest.approx(expected, rel=1e-9)
+    lib = GestureLibrary.load(model)
+    assert lib.entries["seven"].accuracy == pytest.approx(expected, rel=1e-9)
+    np.testing.assert_allclose(lib.entries["seven"].profile, seven)
+    # a real demonstration (landmark table) joins the library too
+    assert main(["synergies", "encode", str(model), str(FIXTURES / "asl_B_to_A.csv"), "--name", "fist",
+                 "--mode", "movement", "--add"]) == 0
+    lib = GestureLibrary.load(model)
+    assert set(lib.entries) == {"seven", "fist"} and 0.5 < lib.entries["fist"].accuracy <= 1.0
+    assert main(["synergies", "reconstruct", str(model), str(tmp_path / "seven.csv"), "-o",
+                 str(tmp_path / "rec.csv")]) == 0
+    rec = read_profile_file(tmp_path / "rec.csv")
+    np.testing.assert_allclose(rec, lib.reconstructor.reconstruct(seven), atol=1e-12)
+    # same name again: refused, model unchanged
+    before = model.read_bytes()
+    assert main(["synergies", "encode", str(model), str(tmp_path / "seven.csv"), "--name", "seven", "--add"]) == 2
+    assert "already in the library" in capsys.readouterr().err
+    assert model.read_bytes() == before
+
+
+def test_cli_errors_never_leave_a_model(tmp_path, capsys):
+    model = tmp_path / "m.hsyn"
+    assert main(["synergies", "fit", "-o", str(model), "--variance-threshold", "1.5"]) == 2
+    assert "handsyn: error: variance_threshold: must be in (0, 1], got 1.5" in capsys.readouterr().err
+    assert not model.exists() and list(tmp_path.iterdir()) == []
+    np.savez(tmp_path / "empty.npz", profiles=np.zeros((0, 11, 100)))
+    assert main(["synergies", "fit", "-o", str(model), "--profiles", str(tmp_path / "empty.npz")]) == 2
+    assert "training set is empty" in capsys.readouterr().err
+    np.savez(tmp_path / "ten.npz", profiles=np.ones((4, 10, 100)))
+    assert main(["synergies", "fit", "-o", str(model), "--profiles", str(tmp_path / "ten.npz")]) == 2
+    assert "has 10 joints, expected 11" in capsys.readouterr().err
+    assert not model.exists()
+    assert main(["synergies", "fit", "-o", str(model), "--exclude", "U"]) == 2
+    assert "unknown gesture 'U'" in capsys.readouterr().err
+
+
+def test_model_file_is_checked_on_load(tmp_path):
+    save_model(tmp_path / "other.hsyn", "static-gesture-classifier", 1, {})
+    with pytest.raises(ModelFileError, match="expected 'synergy-model'"):
+        GestureLibrary.load(tmp_path / "other.hsyn")
+    lib = GestureLibrary(default_reconstructor())
+    lib.save(tmp_path / "m.hsyn")
+    m = load_model(tmp_path / "m.hsyn")
+    assert m.kind == "synergy-model" and m.kind_version == 1 and "synergies" in m.arrays
+    save_model(tmp_path / "v9.hsyn", "synergy-model", 9, m.params, m.arrays)
+    with pytest.raises(ModelFileError, match="version 9 is not supported"):
+        GestureLibrary.load(tmp_path / "v9.hsyn")
+    arrays = dict(m.arrays)
+    arrays["synergies"] = arrays["synergies"][:, :10]
+    save_model(tmp_path / "bad.hsyn", "synergy-model", 1, m.params, arrays)
+    with pytest.raises(ModelFileError, match="inconsistent with 11 joints"):
+        GestureLibrary.load(tmp_path / "bad.hsyn")
+    (tmp_path / "junk.hsyn").write_bytes(b"not a zip")
+    with pytest.raises(ModelFileError, match="not a handsyn model file"):
+        GestureLibrary.load(tmp_path / "junk.hsyn")
+
+
+@pytest.mark.slow
+def test_the_experiment_runs_on_real_mediapipe_postures():
+    from conftest import shared_path
+
+    from handsyn.synergies.olikkal import asl_letter_profiles, real_data_summary
+
+    csv = shared_path("asl_letters", "asl_letters.csv")
+    names, profiles = asl_letter_profiles(csv)
+    assert len(names) == 22 and profiles.shape == (22, 11, 100)  # the table's letters; no numbers in the file
+    res = real_data_summary(csv)
+    assert res["n_test_per_fold"] == 6
+    # numbers documented in docs/synergies.md (real: 91.7 %; synthetic synergies on real postures: 85.1 %)
+    assert 0.85 <= res["mean_accuracy"] <= 0.97
+    assert 0.75 <= res["synthetic_synergies_on_real_mean_accuracy"] <= 0.92
+    assert res["variance_1_6"] >= 0.98
+
+
+def test_fit_on_a_labelled_landmark_table(tmp_path, capsys):
+    model = tmp_path / "real.hsyn"
+    assert main(["synergies", "fit", "-o", str(model), "--landmarks", str(FIXTURES / "asl_B_to_A.csv"),
+                 "--sub-synergies", "--n-synergies", "1"]) == 0
+    assert "thumb: 1" in capsys.readouterr().err
+    lib = GestureLibrary.load(model)
+    assert lib.trained_on == ["B", "A"]
+    assert lib.reconstructor.component_group_.tolist() == ["thumb", "fingers"]
+    assert lib.reconstructor.joint_groups["thumb"] == ["thumb_mcp", "thumb_ip"]
+    assert main(["synergies", "fit", "-o", str(model), "--landmarks", str(tmp_path / "none.csv")]) == 2
+    assert "landmark table not found" in capsys.readouterr().err
