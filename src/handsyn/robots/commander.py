@@ -1,0 +1,64 @@
+"""Mapping + safety filter: the one object a loop asks for the next safe robot command."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.robots.hand_state import HandState
+from handsyn.robots.mapping.base import Mapping
+from handsyn.robots.safety import SafetyFilter
+from handsyn.robots.spec import RobotSpec
+
+__all__ = ["RobotCommander", "make_mapping", "MAPPINGS"]
+
+MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector")
+
+
+def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> Mapping:
+    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures) or ``vector``."""
+    from handsyn.robots.mapping import JointMapping, SynergyMapping, VectorRetargeting
+    if kind == "joint":
+        return JointMapping(spec)
+    if kind == "synergy":
+        return SynergyMapping.from_gestures(spec)
+    if kind == "vector":
+        return VectorRetargeting(spec, mjcf=mjcf)
+    raise InputError(f"unknown mapping {kind!r}; expected one of {', '.join(MAPPINGS)}")
+
+
+class RobotCommander:
+    """Turn hand states into safe commands; with no usable hand, hold then return to the safe posture.
+
+    Parameters
+    ----------
+    mapping : Mapping
+    hold_s : float
+        After the last good hand, hold the last command this long before moving to the safe posture, s.
+    """
+
+    def __init__(self, mapping: Mapping, hold_s: float = 0.5) -> None:
+        self.mapping = mapping
+        self.spec = mapping.spec
+        self.filter = SafetyFilter(mapping.spec)
+        self.hold_s = float(hold_s)
+        self.since_hand = 0.0
+        self.mapping_errors = 0
+
+    def command(self, state: HandState | None, dt: float) -> np.ndarray:
+        """Next safe command (n_joints,) rad, ``dt`` s after the previous one; ``state`` None = no hand."""
+        if state is not None:
+            try:
+                target = self.mapping.map(state)
+            except (InputError, np.linalg.LinAlgError, FloatingPointError):
+                self.mapping_errors += 1
+                target = None
+            if target is not None and np.all(np.isfinite(target)):
+                self.since_hand = 0.0
+                return self.filter(target, dt)
+            self.mapping_errors += target is not None
+        self.since_hand += max(float(dt), 0.0) if np.isfinite(dt) else 0.0
+        if self.since_hand < self.hold_s:
+            return self.filter(self.filter.last, dt)
+        return self.filter.toward_safe(dt)

@@ -1,0 +1,65 @@
+# Wonik Allegro right hand, 16 joints (4 fingers x 4).
+# Joints = the MJCF's position actuators (limits = their ctrlrange). The MJCF is NOT shipped with handsyn:
+# it comes from mujoco_menagerie (wonik_allegro/right_hand.xml; BSD-style (Wonik Robotics), see the LICENSE beside the MJCF); point handsyn at it with --mjcf or $HANDSYN_ROBOT_MODELS.
+name: allegro
+description: Wonik Allegro right hand, 16 joints (4 fingers x 4)
+handedness: right
+mjcf: {search: wonik_allegro/right_hand.xml}
+joints:
+  - {name: ffa0, lower: -0.4700, upper: 0.4700, velocity: 3.0}
+  - {name: ffa1, lower: -0.1960, upper: 1.6100, velocity: 3.0}
+  - {name: ffa2, lower: -0.1740, upper: 1.7090, velocity: 3.0}
+  - {name: ffa3, lower: -0.2270, upper: 1.6180, velocity: 3.0}
+  - {name: mfa0, lower: -0.4700, upper: 0.4700, velocity: 3.0}
+  - {name: mfa1, lower: -0.1960, upper: 1.6100, velocity: 3.0}
+  - {name: mfa2, lower: -0.1740, upper: 1.7090, velocity: 3.0}
+  - {name: mfa3, lower: -0.2270, upper: 1.6180, velocity: 3.0}
+  - {name: rfa0, lower: -0.4700, upper: 0.4700, velocity: 3.0}
+  - {name: rfa1, lower: -0.1960, upper: 1.6100, velocity: 3.0}
+  - {name: rfa2, lower: -0.1740, upper: 1.7090, velocity: 3.0}
+  - {name: rfa3, lower: -0.2270, upper: 1.6180, velocity: 3.0}
+  - {name: tha0, lower: 0.2630, upper: 1.3960, velocity: 3.0}
+  - {name: tha1, lower: -0.1050, upper: 1.1630, velocity: 3.0}
+  - {name: tha2, lower: -0.1890, upper: 1.6440, velocity: 3.0}
+  - {name: tha3, lower: -0.1620, upper: 1.7190, velocity: 3.0}
+neutral: {"*": 0.0, tha0: 0.2630}    # open flat hand
+reference: {"*": 0.0, tha0: 0.2630}
+safe: {"*": 0.0, tha0: 0.2630}     # open hand: releases whatever it holds
+joint_map:
+  # target = reference + gain * (human - human_reference_deg): 1 deg of human joint -> 1 deg of robot joint
+  human_reference_deg: 0.0
+  gain: 0.017453
+  smoothing: 3
+  joints:
+    ffa0: {sources: {abd_index_middle: 1.0}, human_reference_deg: 12.0, gain: -0.017453}   # spread about a relaxed 12 deg
+    ffa1: {index_mcp: 1.0}
+    ffa2: {index_pip: 1.0}
+    ffa3: {index_dip: 1.0}
+    mfa1: {middle_mcp: 1.0}
+    mfa2: {middle_pip: 1.0}
+    mfa3: {middle_dip: 1.0}
+    rfa0: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: 0.017453}   # spread about a relaxed 12 deg
+    rfa1: {ring_mcp: 1.0}
+    rfa2: {ring_pip: 1.0}
+    rfa3: {ring_dip: 1.0}
+    tha0: {thumb_cmc: 1.5}
+    tha2: {thumb_mcp: 1.0}
+    tha3: {thumb_ip: 1.0}
+view: {azimuth: 0, elevation: -30, distance: 0.45}   # free camera for rendering: the palm facing the viewer, fingers up
+retarget:
+  # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,
+  # both expressed in a palm frame built the same way (origin, index, middle and side knuckles).
+  scaling: 1.2
+  origin: {body: palm, offset: [0, 0, -0.095]}
+  frame:
+    index: {landmark: 5, body: ff_base}
+    middle: {landmark: 9, body: mf_base}
+    side: {landmark: 13, body: rf_base}
+  tips:
+    - {landmark: 4, body: th_tip, offset: [0, 0, 0.02]}
+    - {landmark: 8, body: ff_tip, offset: [0, 0, 0.01]}
+    - {landmark: 12, body: mf_tip, offset: [0, 0, 0.01]}
+    - {landmark: 16, body: rf_tip, offset: [0, 0, 0.01]}
+  fixed: []   # command joints held at neutral while retargeting
+  regularization: 0.0002    # weight of |q - q_previous|^2 (rad^2) against the summed squared vector error (m^2)
+  iterations: 8

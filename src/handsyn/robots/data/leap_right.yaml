@@ -1,0 +1,65 @@
+# LEAP hand right, 16 joints (4 fingers x 4).
+# Joints = the MJCF's position actuators (limits = their ctrlrange). The MJCF is NOT shipped with handsyn:
+# it comes from mujoco_menagerie (leap_hand/right_hand.xml; MIT (LEAP hand authors), see the LICENSE beside the MJCF); point handsyn at it with --mjcf or $HANDSYN_ROBOT_MODELS.
+name: leap_right
+description: LEAP hand right, 16 joints (4 fingers x 4)
+handedness: right
+mjcf: {search: leap_hand/right_hand.xml}
+joints:
+  - {name: if_mcp_act, lower: -0.3140, upper: 2.2300, velocity: 4.0}
+  - {name: if_rot_act, lower: -1.0470, upper: 1.0470, velocity: 4.0}
+  - {name: if_pip_act, lower: -0.5060, upper: 1.8850, velocity: 4.0}
+  - {name: if_dip_act, lower: -0.3660, upper: 2.0420, velocity: 4.0}
+  - {name: mf_mcp_act, lower: -0.3140, upper: 2.2300, velocity: 4.0}
+  - {name: mf_rot_act, lower: -1.0470, upper: 1.0470, velocity: 4.0}
+  - {name: mf_pip_act, lower: -0.5060, upper: 1.8850, velocity: 4.0}
+  - {name: mf_dip_act, lower: -0.3660, upper: 2.0420, velocity: 4.0}
+  - {name: rf_mcp_act, lower: -0.3140, upper: 2.2300, velocity: 4.0}
+  - {name: rf_rot_act, lower: -1.0470, upper: 1.0470, velocity: 4.0}
+  - {name: rf_pip_act, lower: -0.5060, upper: 1.8850, velocity: 4.0}
+  - {name: rf_dip_act, lower: -0.3660, upper: 2.0420, velocity: 4.0}
+  - {name: th_cmc_act, lower: -0.3490, upper: 2.0940, velocity: 4.0}
+  - {name: th_axl_act, lower: -0.3490, upper: 2.0940, velocity: 4.0}
+  - {name: th_mcp_act, lower: -0.4700, upper: 2.4430, velocity: 4.0}
+  - {name: th_ipl_act, lower: -1.3400, upper: 1.8800, velocity: 4.0}
+neutral: {"*": 0.0}    # open flat hand
+reference: {"*": 0.0}
+safe: {"*": 0.0}     # open hand: releases whatever it holds
+joint_map:
+  # target = reference + gain * (human - human_reference_deg): 1 deg of human joint -> 1 deg of robot joint
+  human_reference_deg: 0.0
+  gain: 0.017453
+  smoothing: 3
+  joints:
+    if_mcp_act: {index_mcp: 1.0}
+    if_pip_act: {index_pip: 1.0}
+    if_dip_act: {index_dip: 1.0}
+    mf_mcp_act: {middle_mcp: 1.0}
+    mf_pip_act: {middle_pip: 1.0}
+    mf_dip_act: {middle_dip: 1.0}
+    rf_mcp_act: {ring_mcp: 1.0}
+    rf_pip_act: {ring_pip: 1.0}
+    rf_dip_act: {ring_dip: 1.0}
+    if_rot_act: {sources: {abd_index_middle: 1.0}, human_reference_deg: 12.0, gain: -0.017453}   # spread about a relaxed 12 deg
+    rf_rot_act: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: 0.017453}   # spread about a relaxed 12 deg
+    th_cmc_act: {thumb_cmc: 1.5}
+    th_mcp_act: {thumb_mcp: 1.0}
+    th_ipl_act: {thumb_ip: 1.0}
+view: {azimuth: 0, elevation: -30, distance: 0.45}   # free camera for rendering: the palm facing the viewer, fingers up
+retarget:
+  # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,
+  # both expressed in a palm frame built the same way (origin, index, middle and side knuckles).
+  scaling: 1.15
+  origin: {body: palm, offset: [-0.09, 0, 0]}
+  frame:
+    index: {landmark: 5, body: if_bs}
+    middle: {landmark: 9, body: mf_bs}
+    side: {landmark: 13, body: rf_bs}
+  tips:
+    - {landmark: 4, body: th_ds, offset: [0, -0.045, -0.015]}
+    - {landmark: 8, body: if_ds, offset: [0, -0.035, 0.015]}
+    - {landmark: 12, body: mf_ds, offset: [0, -0.035, 0.015]}
+    - {landmark: 16, body: rf_ds, offset: [0, -0.035, 0.015]}
+  fixed: []   # command joints held at neutral while retargeting
+  regularization: 0.0002    # weight of |q - q_previous|^2 (rad^2) against the summed squared vector error (m^2)
+  iterations: 8

@@ -1,0 +1,38 @@
+# Mitra-like humanoid hand (Olikkal et al. 2024, sections 2.2 and 6): one servo per digit drives the MCP through a
+# cable; the PIP and DIP follow the MCP. Command = MCP flexion of each digit, rad (0 = straight).
+name: mitra
+description: Mitra-like 5-DoF humanoid hand, one flexion DoF per digit (PIP/DIP coupled to the MCP)
+handedness: right
+mjcf: {package: mitra.xml}
+joints:
+  - {name: thumb,  actuator: thumb,  lower: 0.0, upper: 1.2,  velocity: 5.0}   # hobby servo, ~0.1 s / 60 deg
+  - {name: index,  actuator: index,  lower: 0.0, upper: 1.57, velocity: 5.0}
+  - {name: middle, actuator: middle, lower: 0.0, upper: 1.57, velocity: 5.0}
+  - {name: ring,   actuator: ring,   lower: 0.0, upper: 1.57, velocity: 5.0}
+  - {name: pinky,  actuator: pinky,  lower: 0.0, upper: 1.57, velocity: 5.0}
+neutral: {"*": "0%"}        # open palm
+reference: {"*": "50%"}     # the paper's 50 % flexed reference: above = flexion, below = extension
+view: {azimuth: 125, elevation: -15, distance: 0.38, lookat: [0, 0, 0.08]}   # 3/4 view: flexion shows
+safe: {"*": "0%"}           # open hand: nothing gripped, nothing pinched
+coupling:                   # passive joints (MJCF joint equality constraints), joint = ratio * MCP
+  - {joint: thumb_ip,   follows: thumb,  ratio: 1.0}
+  - {joint: index_pip,  follows: index,  ratio: 1.0}
+  - {joint: index_dip,  follows: index,  ratio: 0.7}
+  - {joint: middle_pip, follows: middle, ratio: 1.0}
+  - {joint: middle_dip, follows: middle, ratio: 0.7}
+  - {joint: ring_pip,   follows: ring,   ratio: 1.0}
+  - {joint: ring_dip,   follows: ring,   ratio: 0.7}
+  - {joint: pinky_pip,  follows: pinky,  ratio: 1.0}
+  - {joint: pinky_dip,  follows: pinky,  ratio: 0.7}
+joint_map:
+  # target = reference + gain * (human - human_reference_deg); gain defaults to (upper - lower) / human_range_deg,
+  # so a human digit at 45 deg mean flexion gives the 50 % reference and 90 deg gives the upper limit.
+  human_reference_deg: 45.0
+  human_range_deg: 90.0
+  smoothing: 3              # moving-average window, frames (the paper's moving average)
+  joints:
+    thumb:  {thumb_mcp: 0.5, thumb_ip: 0.5}
+    index:  {index_mcp: 0.5, index_pip: 0.5}
+    middle: {middle_mcp: 0.5, middle_pip: 0.5}
+    ring:   {ring_mcp: 0.5, ring_pip: 0.5}
+    pinky:  {pinky_mcp: 0.5, pinky_pip: 0.5}

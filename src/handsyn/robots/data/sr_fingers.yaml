@@ -1,0 +1,28 @@
+# Two supernumerary robotic fingers worn at the wrist (Wu and Asada, paper 001 section II): robotic thumb RT and
+# robotic finger RF, 3 DoF each. They move in concert with the human hand: RT with the thumb, RF with the fingers
+# (the in-phase first grasp synergy of paper 001 Fig. 5). Angles rad, 0 = pointing straight out.
+name: sr_fingers
+description: Two supernumerary robotic fingers (RT, RF), 3 DoF each, worn at the wrist
+mjcf: {package: sr_fingers.xml}
+joints:
+  - {name: rt_j1, lower: -2.618, upper: 2.618, velocity: 5.0}   # AX-12A: 59 rpm no load = 6.2 rad/s
+  - {name: rt_j2, lower: -1.745, upper: 1.745, velocity: 5.0}
+  - {name: rt_j3, lower: -1.745, upper: 1.745, velocity: 5.0}
+  - {name: rf_j1, lower: -2.618, upper: 2.618, velocity: 5.0}
+  - {name: rf_j2, lower: -1.745, upper: 1.745, velocity: 5.0}
+  - {name: rf_j3, lower: -1.745, upper: 1.745, velocity: 5.0}
+neutral: {"*": 0.0}
+reference: {"*": 0.0}
+view: {azimuth: 90, elevation: -15, distance: 0.5, lookat: [0, 0, 0.1]}
+safe: {"*": 0.0}             # straight out, away from the wearer's hand
+joint_map:
+  human_reference_deg: 0.0
+  human_range_deg: 180.0     # gain (upper - lower) / 180 deg: 1 rad of robot per ~51 deg of human flexion
+  smoothing: 3
+  joints:
+    rt_j1: {thumb_cmc: 0.5}
+    rt_j2: {thumb_mcp: 1.0}
+    rt_j3: {thumb_ip: 1.0}
+    rf_j1: {abd_index_middle: 0.5, abd_middle_ring: 0.5}
+    rf_j2: {index_mcp: 0.25, middle_mcp: 0.25, ring_mcp: 0.25, pinky_mcp: 0.25}
+    rf_j3: {index_pip: 0.25, middle_pip: 0.25, ring_pip: 0.25, pinky_pip: 0.25}

@@ -1,0 +1,47 @@
+"""The interface every human-to-robot mapping implements, and the moving-average smoother they share."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections import deque
+
+import numpy as np
+
+from handsyn.robots.hand_state import HandState
+from handsyn.robots.spec import RobotSpec
+
+__all__ = ["Mapping", "MovingAverage"]
+
+
+class Mapping(ABC):
+    """Human hand state -> robot joint targets (rad, in ``spec.joints`` order).
+
+    Targets are *raw*: they may leave the joint limits. Pass them through :class:`handsyn.robots.SafetyFilter`
+    (the :class:`handsyn.robots.RobotCommander` does) before sending them to a robot.
+    """
+
+    name: str = ""
+    spec: RobotSpec
+
+    @abstractmethod
+    def map(self, state: HandState) -> np.ndarray:
+        """Joint targets (n_joints,) for one hand state."""
+
+    def reset(self) -> None:
+        """Forget any history (smoothing, warm start)."""
+
+
+class MovingAverage:
+    """Mean of the last ``window`` vectors (the paper's moving average); ``window <= 1`` passes through."""
+
+    def __init__(self, window: int) -> None:
+        self.window = max(int(window), 1)
+        self._buf: deque[np.ndarray] = deque(maxlen=self.window)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self.window == 1:
+            return x
+        self._buf.append(np.array(x, dtype=float))
+        return np.mean(self._buf, axis=0)
+
+    def reset(self) -> None:
+        self._buf.clear()

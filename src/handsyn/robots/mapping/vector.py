@@ -1,0 +1,176 @@
+"""Fingertip-vector retargeting for multi-joint hands, in the spirit of dex-retargeting's ``VectorOptimizer``.
+
+Find command joints ``q`` so that the robot's origin->fingertip vectors match ``scaling`` times the human
+wrist->fingertip vectors, both expressed in a palm frame built the same way (:func:`palm_frame`)::
+
+    min_q  sum_i |v_i(q) - s * h_i|^2 + lambda * |q - q_prev|^2      s.t. lower <= q <= upper
+
+solved by projected Levenberg-Marquardt (damped Gauss-Newton) on analytic point Jacobians from MuJoCo's
+kinematics, warm-started at the previous solution.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.robots.hand_state import HandState
+from handsyn.robots.kinematics import RobotKinematics, palm_frame
+from handsyn.robots.mapping.base import Mapping
+from handsyn.robots.spec import RobotSpec
+
+__all__ = ["VectorRetargeting"]
+
+
+class VectorRetargeting(Mapping):
+    """Match fingertip vectors by projected Gauss-Newton (settings from the YAML ``retarget`` block).
+
+    Parameters
+    ----------
+    spec : RobotSpec
+    kinematics : RobotKinematics, optional
+        Shared kinematics (else built from the robot's MJCF, see ``mjcf``).
+    mjcf : path, optional
+    iterations : int, optional
+        Gauss-Newton iterations per frame (default: YAML ``iterations``, else 8).
+    regularization : float, optional
+        ``lambda`` above (default: YAML ``regularization``, else 4e-3).
+    tol : float
+        Stop early when the largest joint step is below this, rad.
+    ftol : float
+        Stop early when a step lowers the cost by less than this fraction.
+    damping : float
+        Initial Levenberg-Marquardt damping (m^2 per rad^2).
+    """
+
+    name = "vector"
+
+    def __init__(self, spec: RobotSpec, kinematics: RobotKinematics | None = None,
+                 mjcf: str | os.PathLike[str] | None = None, iterations: int | None = None,
+                 regularization: float | None = None, tol: float = 1e-3, ftol: float = 1e-2,
+                 damping: float = 1e-4) -> None:
+        rt = spec.retarget
+        if not rt:
+            raise InputError(f"robot {spec.name!r} has no 'retarget' block in {spec.source}; vector "
+                             "retargeting needs fingertip bodies (see docs/robots.md)")
+        self.spec = spec
+        self.kin = kinematics if kinematics is not None else RobotKinematics(spec, mjcf=mjcf)
+        self.scaling = float(rt.get("scaling", 1.0))
+        self.iterations = int(rt.get("iterations", 8) if iterations is None else iterations)
+        self.regularization = float(rt.get("regularization", 4e-3) if regularization is None else regularization)
+        self.tol = float(tol)
+        self.damping = float(damping)
+        self.ftol = float(ftol)
+        fixed = set(rt.get("fixed", []) or [])
+        self.free = np.array([j not in fixed for j in spec.joints])
+        self.free_idx = np.flatnonzero(self.free)
+        self._all_free = bool(self.free.all())
+        tips = rt.get("tips") or []
+        if not tips:
+            raise InputError(f"{spec.source}: retarget.tips is empty")
+        self.human_tips = np.array([int(t["landmark"]) for t in tips])
+        self.tip_bodies = [self.kin.body_id(t["body"]) for t in tips]
+        self.tip_offsets = [np.asarray(t.get("offset", [0, 0, 0]), dtype=float) for t in tips]
+        origin = rt.get("origin", {})
+        frame = rt.get("frame", {})
+        try:
+            self.human_frame = tuple(int(frame[k]["landmark"]) for k in ("index", "middle", "side"))
+            frame_bodies = [self.kin.body_id(frame[k]["body"]) for k in ("index", "middle", "side")]
+            origin_body = self.kin.body_id(origin["body"])
+        except (KeyError, TypeError):
+            raise InputError(f"{spec.source}: retarget needs origin.body and frame.index/middle/side "
+                             "({landmark, body})") from None
+        # the palm does not move with the retargeted joints: its frame is computed once at the neutral posture
+        self.kin.set_command(spec.neutral)
+        o = self.kin.point(origin_body, np.asarray(origin.get("offset", [0, 0, 0]), dtype=float))
+        b = [self.kin.data.xpos[i].copy() for i in frame_bodies]
+        self.robot_origin = o
+        self.robot_frame = palm_frame(o, *b)                      # (3, 3) world <- palm
+        self._tm = self.kin.tip_model(self.tip_bodies, np.array(self.tip_offsets))
+        self.q = spec.neutral.copy()
+        self.last_error = np.nan
+
+    def reset(self) -> None:
+        self.q = self.spec.neutral.copy()
+
+    def human_vectors(self, landmarks: np.ndarray, handedness: str | None = None) -> np.ndarray:
+        """Scaled human wrist->tip vectors in the palm frame, (n_tips, 3) m.
+
+        A left hand is mirrored (x -> -x) when the robot is a right hand, and vice versa.
+        """
+        lm = np.asarray(landmarks, dtype=float)
+        if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness:
+            lm = lm * np.array([-1.0, 1.0, 1.0])
+        i, m, s = self.human_frame
+        R = palm_frame(lm[0], lm[i], lm[m], lm[s])
+        return self.scaling * (lm[self.human_tips] - lm[0]) @ R
+
+    def robot_vectors(self, q: np.ndarray) -> np.ndarray:
+        """Robot origin->tip vectors in the palm frame, (n_tips, 3) m, at command ``q``."""
+        pts, _ = self.kin.tips(q, self._tm)
+        return (pts - self.robot_origin) @ self.robot_frame
+
+    def _residual(self, q: np.ndarray, J: np.ndarray | None) -> np.ndarray:
+        """Stacked tip-vector residual (3 n_tips,) at ``q`` minus ``self._target``; fills ``J`` when given."""
+        p, jac = self.kin.tips(q, self._tm, jacobian=J is not None)
+        Rt = self.robot_frame.T
+        if J is not None:
+            J[:] = (Rt @ (jac if self._all_free else jac[:, :, self.free_idx])).reshape(J.shape)
+        return ((p - self.robot_origin) @ self.robot_frame).ravel() - self._target
+
+    def solve(self, target: np.ndarray, q0: np.ndarray) -> np.ndarray:
+        """Joint command (n_joints,) whose tip vectors best match ``target`` (n_tips, 3), from ``q0``.
+
+        Projected Levenberg-Marquardt (Gauss-Newton with adaptive damping): joints on a bound pushed outward are
+        held (active set); a step that does not lower the cost is refused and the damping raised.
+        """
+        spec = self.spec
+        lam = self.regularization
+        q = np.clip(np.asarray(q0, dtype=float).copy(), spec.lower, spec.upper)
+        q_prev = q.copy()
+        fi = self.free_idx
+        lo, hi = spec.lower[fi], spec.upper[fi]
+        self._target = np.asarray(target, dtype=float).ravel()
+        J = np.empty((self._target.size, fi.size))
+        J_new = np.empty_like(J)
+        eye = np.eye(fi.size)
+        r = self._residual(q, J)
+        cost = r @ r
+        mu = self.damping
+        for _ in range(self.iterations):
+            dq = q[fi] - q_prev[fi]
+            g = J.T @ r + lam * dq
+            free = ~(((q[fi] <= lo) & (g > 0)) | ((q[fi] >= hi) & (g < 0)))
+            H = J.T @ J + (lam + mu) * eye
+            step = np.zeros(fi.size)
+            if free.all():
+                step = -np.linalg.solve(H, g)
+            else:
+                step[free] = -np.linalg.solve(H[free][:, free], g[free])
+            new = q.copy()
+            new[fi] = np.clip(q[fi] + step, lo, hi)
+            moved = np.max(np.abs(new[fi] - q[fi]))
+            r_new = self._residual(new, J_new)
+            dn = new[fi] - q_prev[fi]
+            cost_new = r_new @ r_new + lam * dn @ dn
+            total = cost + lam * dq @ dq
+            if cost_new < total:
+                q, r, cost = new, r_new, r_new @ r_new
+                J, J_new = J_new, J
+                mu = max(mu * 0.3, 1e-10)
+                if moved < self.tol or total - cost_new < self.ftol * total:
+                    break
+            else:
+                mu *= 10.0
+                if mu > 1e3:
+                    break
+        self.last_error = float(np.mean(np.linalg.norm(r.reshape(-1, 3), axis=1)))
+        return q
+
+    def map(self, state: HandState) -> np.ndarray:
+        target = self.human_vectors(state.landmarks, state.handedness)
+        if not np.all(np.isfinite(target)):
+            raise InputError("hand landmarks are degenerate (palm frame undefined)")
+        self.q = self.solve(target, self.q)
+        return self.q.copy()

@@ -1,0 +1,80 @@
+"""The last gate before a robot: clamp every command to the joint limits and rate-limit it to the velocity limits."""
+from __future__ import annotations
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.robots.spec import RobotSpec
+
+__all__ = ["SafetyFilter"]
+
+
+class SafetyFilter:
+    """Clamp joint targets to ``[lower, upper]`` and limit their change to ``velocity * dt``.
+
+    Non-finite target entries (NaN, inf) are replaced by the previous command (the joint holds) and counted in
+    :attr:`rejected_values`. The filter never raises on a bad target; it raises only on a wrong shape.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+    max_dt : float
+        Longest time step credited to the rate limiter, s: after a pause the robot still moves at most
+        ``velocity * max_dt`` in one command.
+    initial : ndarray (n_joints,), optional
+        Current robot posture (rad); defaults to the safe posture.
+    """
+
+    def __init__(self, spec: RobotSpec, max_dt: float = 0.1, initial: np.ndarray | None = None) -> None:
+        self.spec = spec
+        self.max_dt = float(max_dt)
+        self.rejected_values = 0
+        self.clamped = 0
+        self.rate_limited = 0
+        self.reset(initial)
+
+    def reset(self, posture: np.ndarray | None = None) -> None:
+        """Forget the history; the robot is at ``posture`` (default: its safe posture)."""
+        q = self.spec.safe if posture is None else np.asarray(posture, dtype=float)
+        if q.shape != (self.spec.n_joints,):
+            raise InputError(f"posture must have shape ({self.spec.n_joints},), got {q.shape}")
+        q = np.where(np.isfinite(q), q, self.spec.safe)
+        self.last = np.clip(q, self.spec.lower, self.spec.upper)
+
+    def __call__(self, target: np.ndarray, dt: float) -> np.ndarray:
+        """The safe command nearest to ``target`` reachable in ``dt`` seconds.
+
+        Parameters
+        ----------
+        target : ndarray (n_joints,)
+            Desired joint positions, rad.
+        dt : float
+            Time since the previous command, s (non-finite or negative counts as 0).
+
+        Returns
+        -------
+        ndarray (n_joints,)
+            Within limits and within ``velocity * min(dt, max_dt)`` of the previous command.
+        """
+        spec = self.spec
+        t = np.asarray(target, dtype=float)
+        if t.shape != (spec.n_joints,):
+            raise InputError(f"robot {spec.name!r} takes {spec.n_joints} joint targets, got shape {t.shape}")
+        bad = ~np.isfinite(t)
+        if bad.any():
+            self.rejected_values += int(bad.sum())
+            t = np.where(bad, self.last, t)
+        c = np.clip(t, spec.lower, spec.upper)
+        self.clamped += int(np.count_nonzero(c != t))
+        dt = float(dt) if np.isfinite(dt) and dt > 0 else 0.0
+        step = spec.velocity * min(dt, self.max_dt)
+        d = c - self.last
+        limited = np.clip(d, -step, step)
+        self.rate_limited += int(np.count_nonzero(limited != d))
+        q = np.clip(self.last + limited, spec.lower, spec.upper)
+        self.last = q
+        return q.copy()
+
+    def toward_safe(self, dt: float) -> np.ndarray:
+        """One rate-limited step toward the safe posture (for a stale stream or a lost hand)."""
+        return self(self.spec.safe, dt)

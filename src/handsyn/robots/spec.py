@@ -1,0 +1,309 @@
+"""Robot descriptions as data: one YAML file per robot (joints, limits, postures, coupling, mapping, MJCF).
+
+A robot is a file, not code: drop ``NAME.yaml`` in ``src/handsyn/robots/data/`` or in a folder listed in the
+environment variable ``HANDSYN_ROBOTS`` and it appears in ``handsyn robots list``. The format is described in
+``docs/robots.md``. Joint units are radians, velocities rad/s.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from handsyn.errors import InputError
+
+__all__ = [
+    "RobotSpec", "load_robot", "list_robots", "robot_search_dirs", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
+]
+
+MODELS_ENV = "HANDSYN_ROBOT_MODELS"   # folders holding third-party robot models (e.g. a mujoco_menagerie copy)
+ROBOTS_ENV = "HANDSYN_ROBOTS"         # extra folders holding robot YAML files
+_POSTURES = ("neutral", "reference", "safe")
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A robot's command interface.
+
+    Attributes
+    ----------
+    name : str
+    joints : tuple of str
+        Command joint names, in command order (n_joints,).
+    lower, upper : ndarray (n_joints,)
+        Position limits, rad.
+    velocity : ndarray (n_joints,)
+        Velocity limits, rad/s (> 0).
+    neutral, reference, safe : ndarray (n_joints,)
+        Postures, rad: ``neutral`` (relaxed), ``reference`` (zero of the mapping, the paper's 50 % flexed hand for
+        Mitra), ``safe`` (where the robot goes when the command stream stops).
+    actuators : tuple of str
+        MJCF actuator driving each command joint.
+    coupling : tuple of dict
+        Passive joints following a command joint: ``{"joint": mjcf joint, "follows": command joint, "ratio": r}``.
+    mjcf : dict
+        Where the MJCF is: ``{"package": file}`` (shipped with handsyn) or ``{"search": relative path}``
+        (looked up in ``$HANDSYN_ROBOT_MODELS``).
+    joint_map : dict
+        Joint-to-joint mapping table (see :class:`handsyn.robots.JointMapping`).
+    retarget : dict
+        Vector retargeting settings (see :class:`handsyn.robots.VectorRetargeting`), empty when unsupported.
+    view : dict
+        Free camera for rendering: ``azimuth``, ``elevation`` (deg), ``distance`` (m), optional ``lookat`` [x, y, z].
+    """
+
+    name: str
+    description: str
+    joints: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    neutral: np.ndarray
+    reference: np.ndarray
+    safe: np.ndarray
+    actuators: tuple[str, ...]
+    handedness: str | None = None
+    coupling: tuple[dict[str, Any], ...] = ()
+    mjcf: dict[str, str] = field(default_factory=dict)
+    joint_map: dict[str, Any] = field(default_factory=dict)
+    retarget: dict[str, Any] = field(default_factory=dict)
+    view: dict[str, float] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    def index(self, joint: str) -> int:
+        """Position of a command joint (raises :class:`InputError` naming the robot's joints)."""
+        try:
+            return self.joints.index(joint)
+        except ValueError:
+            raise InputError(f"robot {self.name!r} has no joint {joint!r}; joints: {', '.join(self.joints)}") from None
+
+    def posture(self, name: str) -> np.ndarray:
+        """One of the named postures (``neutral``, ``reference``, ``safe``), a copy, rad."""
+        if name not in _POSTURES:
+            raise InputError(f"unknown posture {name!r}; expected one of {', '.join(_POSTURES)}")
+        return np.array(getattr(self, name), dtype=float)
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+        q = np.asarray(q, dtype=float)
+        return bool(np.all(np.isfinite(q)) and np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain summary (for ``handsyn robots show`` and the link's ``welcome`` message)."""
+        return {
+            "name": self.name, "description": self.description, "handedness": self.handedness,
+            "joints": list(self.joints), "lower": self.lower.tolist(), "upper": self.upper.tolist(),
+            "velocity": self.velocity.tolist(), "neutral": self.neutral.tolist(),
+            "reference": self.reference.tolist(), "safe": self.safe.tolist(),
+            "coupling": [dict(c) for c in self.coupling], "mjcf": dict(self.mjcf), "source": self.source,
+            "mappings": available_mappings(self),
+        }
+
+
+def available_mappings(spec: RobotSpec) -> list[str]:
+    out = []
+    if spec.joint_map:
+        out += ["joint", "synergy"]
+    if spec.retarget:
+        out.append("vector")
+    return out
+
+
+def robot_search_dirs() -> list[Path]:
+    """Folders searched for robot YAML files: ``$HANDSYN_ROBOTS`` (``os.pathsep`` separated) then the package."""
+    dirs = [Path(p) for p in os.environ.get(ROBOTS_ENV, "").split(os.pathsep) if p]
+    dirs.append(Path(str(resources.files("handsyn.robots") / "data")))
+    return dirs
+
+
+def list_robots() -> list[str]:
+    """Names of all robots found (sorted, first occurrence wins)."""
+    names: set[str] = set()
+    for d in robot_search_dirs():
+        if d.is_dir():
+            names.update(p.stem for p in d.glob("*.yaml"))
+    return sorted(names)
+
+
+def _find_yaml(name: str) -> Path:
+    p = Path(name)
+    if p.suffix in (".yaml", ".yml"):
+        if not p.is_file():
+            raise InputError(f"robot description {p} does not exist")
+        return p
+    for d in robot_search_dirs():
+        cand = d / f"{name}.yaml"
+        if cand.is_file():
+            return cand
+    raise InputError(f"unknown robot {name!r}; known robots: {', '.join(list_robots())} "
+                     f"(add one as a YAML file, see docs/robots.md)")
+
+
+def _posture(raw: Any, key: str, joints: tuple[str, ...], lower: np.ndarray, upper: np.ndarray,
+             src: Path) -> np.ndarray:
+    """A posture from a list, or a mapping joint -> value with optional ``"*"`` default.
+
+    A value is a number (rad) or a string ``"P%"``: P percent of the way from the lower to the upper limit.
+    """
+    n = len(joints)
+
+    def value(v: Any, i: int, where: str) -> float:
+        if isinstance(v, str) and v.strip().endswith("%"):
+            try:
+                frac = float(v.strip()[:-1]) / 100.0
+            except ValueError:
+                raise InputError(f"{src}: {where}: bad percentage {v!r}") from None
+            return float(lower[i] + frac * (upper[i] - lower[i]))
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return float(v)
+        raise InputError(f"{src}: {where}: expected a number (rad) or 'P%', got {v!r}")
+
+    if isinstance(raw, list):
+        if len(raw) != n:
+            raise InputError(f"{src}: posture {key!r} has {len(raw)} values, the robot has {n} joints")
+        out = np.array([value(v, i, f"{key}[{i}]") for i, v in enumerate(raw)])
+    elif isinstance(raw, dict):
+        unknown = set(raw) - set(joints) - {"*"}
+        if unknown:
+            raise InputError(f"{src}: posture {key!r} names unknown joints: {', '.join(sorted(unknown))}")
+        if "*" not in raw and set(raw) != set(joints):
+            missing = [j for j in joints if j not in raw]
+            raise InputError(f"{src}: posture {key!r} lacks joints {', '.join(missing)} (or give a '*' default)")
+        out = np.array([value(raw.get(j, raw.get("*")), i, f"{key}.{j}") for i, j in enumerate(joints)])
+    else:
+        raise InputError(f"{src}: posture {key!r} must be a list or a mapping joint -> value")
+    bad = [joints[i] for i in range(n) if not (lower[i] - 1e-9 <= out[i] <= upper[i] + 1e-9)]
+    if bad:
+        raise InputError(f"{src}: posture {key!r} is outside the joint limits at {', '.join(bad)}")
+    return out
+
+
+def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
+    """Load a robot description by name (``mitra``, ``allegro``, ...) or from a YAML path.
+
+    Raises
+    ------
+    InputError
+        Unknown robot, or a YAML file that breaks the format (the message names file and field).
+    """
+    path = _find_yaml(str(name))
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(raw, dict):
+        raise InputError(f"{path}: a robot description must be a YAML mapping")
+    for key in ("name", "joints"):
+        if key not in raw:
+            raise InputError(f"{path}: missing required field {key!r}")
+    jl = raw["joints"]
+    if not isinstance(jl, list) or not jl:
+        raise InputError(f"{path}: 'joints' must be a non-empty list")
+    names, lo, hi, vel, act = [], [], [], [], []
+    for i, j in enumerate(jl):
+        if not isinstance(j, dict) or "name" not in j:
+            raise InputError(f"{path}: joints[{i}] must be a mapping with a 'name'")
+        for key in ("lower", "upper", "velocity"):
+            v = j.get(key)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v):
+                raise InputError(f"{path}: joint {j['name']!r}: {key!r} must be a finite number, got {v!r}")
+        if not j["lower"] < j["upper"]:
+            raise InputError(f"{path}: joint {j['name']!r}: lower {j['lower']} must be below upper {j['upper']}")
+        if not j["velocity"] > 0:
+            raise InputError(f"{path}: joint {j['name']!r}: velocity limit must be > 0, got {j['velocity']}")
+        names.append(str(j["name"]))
+        lo.append(float(j["lower"]))
+        hi.append(float(j["upper"]))
+        vel.append(float(j["velocity"]))
+        act.append(str(j.get("actuator", j["name"])))
+    if len(set(names)) != len(names):
+        raise InputError(f"{path}: duplicate joint names")
+    joints = tuple(names)
+    lower, upper = np.array(lo), np.array(hi)
+    postures = {}
+    for key in _POSTURES:
+        default = raw.get("neutral", {"*": "0%"}) if key != "neutral" else {"*": "0%"}
+        postures[key] = _posture(raw.get(key, default), key, joints, lower, upper, path)
+    coupling = []
+    for c in raw.get("coupling", []) or []:
+        if not isinstance(c, dict) or not {"joint", "follows", "ratio"} <= set(c):
+            raise InputError(f"{path}: each coupling entry needs 'joint', 'follows' and 'ratio'")
+        if c["follows"] not in joints:
+            raise InputError(f"{path}: coupling follows unknown joint {c['follows']!r}")
+        coupling.append({"joint": str(c["joint"]), "follows": str(c["follows"]), "ratio": float(c["ratio"])})
+    mjcf = raw.get("mjcf") or {}
+    if mjcf and not (isinstance(mjcf, dict) and len(mjcf) == 1 and set(mjcf) <= {"package", "search", "path"}):
+        raise InputError(f"{path}: 'mjcf' must be {{package: FILE}}, {{search: RELATIVE_PATH}} or {{path: FILE}}")
+    handed = raw.get("handedness")
+    if handed not in (None, "right", "left"):
+        raise InputError(f"{path}: 'handedness' must be right, left or absent, got {handed!r}")
+    jm = raw.get("joint_map") or {}
+    if jm:
+        unknown = set(jm.get("joints", {})) - set(joints)
+        if unknown:
+            raise InputError(f"{path}: joint_map names unknown joints: {', '.join(sorted(unknown))}")
+    return RobotSpec(
+        name=str(raw["name"]), description=str(raw.get("description", "")), joints=joints,
+        lower=lower, upper=upper, velocity=np.array(vel), actuators=tuple(act), handedness=handed,
+        coupling=tuple(coupling), mjcf={str(k): str(v) for k, v in mjcf.items()}, joint_map=jm,
+        retarget=raw.get("retarget") or {}, view=_view(raw.get("view"), path), source=str(path), **postures)
+
+
+def _view(raw: Any, path: Path) -> dict[str, Any]:
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict) or set(raw) - {"azimuth", "elevation", "distance", "lookat"}:
+        raise InputError(f"{path}: 'view' takes azimuth, elevation, distance and lookat")
+    return dict(raw)
+
+
+def resolve_mjcf(spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> Path:
+    """Path of the robot's MJCF file.
+
+    Order: ``mjcf`` argument (``--mjcf``), the package copy (``mjcf: {package: ...}``), then each folder in
+    ``$HANDSYN_ROBOT_MODELS`` joined with ``mjcf: {search: ...}``.
+
+    Raises
+    ------
+    InputError
+        Saying where it looked and how to point handsyn at the model.
+    """
+    if mjcf is not None:
+        p = Path(mjcf)
+        if p.is_dir() and "search" in spec.mjcf:
+            p = p / spec.mjcf["search"]
+        if not p.is_file():
+            raise InputError(f"MJCF file {p} does not exist")
+        return p
+    if "package" in spec.mjcf:
+        p = Path(spec.source).parent / spec.mjcf["package"]
+        if not p.is_file():
+            raise InputError(f"robot {spec.name!r}: packaged MJCF {p} is missing")
+        return p
+    if "path" in spec.mjcf:
+        p = Path(os.path.expanduser(spec.mjcf["path"]))
+        if not p.is_absolute():
+            p = Path(spec.source).parent / p
+        if not p.is_file():
+            raise InputError(f"robot {spec.name!r}: MJCF {p} does not exist")
+        return p
+    if "search" in spec.mjcf:
+        rel = spec.mjcf["search"]
+        dirs = [Path(d) for d in os.environ.get(MODELS_ENV, "").split(os.pathsep) if d]
+        for d in dirs:
+            if (d / rel).is_file():
+                return d / rel
+        where = ", ".join(str(d) for d in dirs) or f"(${MODELS_ENV} is not set)"
+        raise InputError(
+            f"robot {spec.name!r} needs the MJCF model {rel}; not found in {where}. Get mujoco_menagerie "
+            f"(github.com/google-deepmind/mujoco_menagerie) and pass --mjcf PATH/{rel} or set "
+            f"{MODELS_ENV}=PATH_TO_MENAGERIE")
+    raise InputError(f"robot {spec.name!r} has no MJCF model (its YAML has no 'mjcf' entry)")
