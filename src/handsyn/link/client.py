@@ -1,0 +1,189 @@
+"""The commanding side of the link: a small blocking client, safe to call from any thread."""
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+import queue
+import socket
+import threading
+import time
+from collections import Counter, deque
+from collections.abc import Mapping
+from typing import Any
+from urllib.parse import urlparse
+
+import numpy as np
+
+from handsyn.errors import HandsynError, InputError
+from handsyn.link.protocol import PROTOCOL_VERSION, encode, joint_command, task_command
+
+__all__ = ["CommandClient", "LinkError", "parse_url"]
+
+log = logging.getLogger(__name__)
+
+
+class LinkError(HandsynError):
+    """The command link is down or the robot refused the connection."""
+
+
+def parse_url(url: str) -> tuple[str, int]:
+    """``tcp://HOST:PORT`` -> (host, port); raises :class:`InputError` naming the problem."""
+    u = urlparse(url)
+    if u.scheme != "tcp" or not u.hostname or u.port is None:
+        raise InputError(f"link URL must look like tcp://127.0.0.1:8765, got {url!r}")
+    return u.hostname, u.port
+
+
+class CommandClient:
+    """Send joint and task commands to a robot over the command link.
+
+    A background thread reads the robot's replies: acks, errors (counted in :attr:`errors`, the last ones kept
+    in :attr:`last_errors`) and status answers. Sending never waits for a reply.
+
+    Parameters
+    ----------
+    url : str
+        ``tcp://HOST:PORT``.
+    token : str, optional
+        Shared secret, if the robot requires one.
+    timeout : float
+        Connect / handshake / send timeout, s.
+
+    Raises
+    ------
+    LinkError
+        When the robot cannot be reached or refuses the handshake.
+    """
+
+    def __init__(self, url: str = "tcp://127.0.0.1:8765", token: str | None = None, timeout: float = 5.0) -> None:
+        self.url = url
+        self.host, self.port = parse_url(url)
+        self.timeout = float(timeout)
+        self._seq = itertools.count(1)
+        self._lock = threading.Lock()
+        self.errors: Counter[str] = Counter()
+        self.last_errors: deque[dict[str, Any]] = deque(maxlen=20)
+        self.acks = 0
+        self.sent = 0
+        self._status: queue.Queue[dict[str, Any]] = queue.Queue()
+        self._welcome: queue.Queue[dict[str, Any]] = queue.Queue()
+        self._closed = False
+        try:
+            self._sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
+        except OSError as exc:
+            raise LinkError(f"cannot reach the robot at {url}: {exc.strerror or exc}") from None
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._reader = threading.Thread(target=self._read_replies, name="handsyn-link-reader", daemon=True)
+        self._reader.start()
+        hello: dict[str, Any] = {"v": PROTOCOL_VERSION, "type": "hello", "seq": 0, "t": time.time(),
+                                 "client": "handsyn"}
+        if token is not None:
+            hello["token"] = token
+        self._send(hello)
+        try:
+            self.welcome = self._welcome.get(timeout=self.timeout)
+        except queue.Empty:
+            self.welcome = {"type": "timeout"}
+        if self.welcome.get("type") != "welcome":
+            err = self.last_errors[-1]["message"] if self.last_errors else "no welcome reply"
+            self.close()
+            raise LinkError(f"robot at {url} refused the connection: {err}")
+        self.robot: str = self.welcome["robot"]
+        self.joints: tuple[str, ...] = tuple(self.welcome["joints"])
+
+    def _send(self, msg: Mapping[str, Any]) -> None:
+        data = encode(msg)
+        with self._lock:
+            if self._closed:
+                raise LinkError(f"link to {self.url} is closed")
+            try:
+                self._sock.sendall(data)
+            except OSError as exc:
+                self._closed = True
+                raise LinkError(f"link to {self.url} lost: {exc.strerror or exc}") from None
+            self.sent += 1
+
+    def _read_replies(self) -> None:
+        f = self._sock.makefile("rb")
+        try:
+            for line in f:
+                try:
+                    msg = json.loads(line)
+                except ValueError:
+                    self.errors["bad_reply"] += 1
+                    continue
+                kind = msg.get("type")
+                if kind == "ack":
+                    self.acks += 1
+                elif kind == "error":
+                    self.errors[str(msg.get("code"))] += 1
+                    self.last_errors.append(msg)
+                    log.debug("robot error: %s", msg)
+                elif kind == "status":
+                    self._status.put(msg)
+                elif kind == "welcome":
+                    self._welcome.put(msg)
+        except (OSError, ValueError):
+            pass
+        finally:
+            f.close()
+            self._welcome.put({"type": "closed"})  # a handshake still waiting fails at once
+
+    def send_joint_command(self, positions: Mapping[str, float] | np.ndarray, robot: str | None = None) -> int:
+        """Send joint targets (rad); an array is in the robot's joint order. Returns the message's seq.
+
+        Raises
+        ------
+        LinkError
+            The connection is gone.
+        InputError
+            An array of the wrong length for the robot.
+        """
+        if not isinstance(positions, Mapping):
+            arr = np.asarray(positions, dtype=float).ravel()
+            if arr.size != len(self.joints):
+                raise InputError(f"robot {self.robot!r} takes {len(self.joints)} joint targets, got {arr.size}")
+            positions = arr
+        seq = next(self._seq)
+        self._send(joint_command(seq, robot or self.robot, positions))
+        return seq
+
+    def send_task_command(self, name: str, score: float | None = None) -> int:
+        """Send a named task (``home``, ``hover``, ``next``, ``open``, ``previous``, ``stop``). Returns its seq."""
+        try:
+            msg = task_command(next(self._seq), name, score)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        self._send(msg)
+        return msg["seq"]
+
+    def status(self, timeout: float | None = None) -> dict[str, Any]:
+        """Ask the robot for its counters and joint state (blocks for the reply)."""
+        seq = next(self._seq)
+        self._send({"v": PROTOCOL_VERSION, "type": "status", "seq": seq, "t": time.time()})
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while True:
+            try:
+                msg = self._status.get(timeout=max(deadline - time.monotonic(), 0.001))
+            except queue.Empty:
+                raise LinkError(f"no status reply from {self.url}") from None
+            if msg.get("seq") == seq:
+                return msg
+
+    def close(self) -> None:
+        with self._lock:
+            self._closed = True
+        try:
+            self._sock.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+        self._sock.close()
+        if self._reader.is_alive() and threading.current_thread() is not self._reader:
+            self._reader.join(2)
+
+    def __enter__(self) -> CommandClient:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
