@@ -1,0 +1,118 @@
+"""``handsyn robots list|show|serve``: the robot descriptions, and a robot server for the command link."""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["register"]
+
+TOKEN_ENV = "HANDSYN_LINK_TOKEN"
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    p = sub.add_parser("robots", help="list and inspect robot hands; serve one on the command link")
+    rs = p.add_subparsers(dest="robots_cmd", metavar="ACTION")
+    p.set_defaults(func=lambda args: (p.print_help(sys.stderr), 2)[1])
+    ls = rs.add_parser("list", help="robots handsyn knows (package and $HANDSYN_ROBOTS)")
+    ls.set_defaults(func=_list)
+    sh = rs.add_parser("show", help="joints, limits, postures and mappings of one robot")
+    sh.add_argument("name")
+    sh.add_argument("--json", action="store_true")
+    sh.set_defaults(func=_show)
+    sv = rs.add_parser("serve", help="play the robot: a TCP command-link server (simulated or logging)",
+                       description="Accept line-delimited JSON commands (docs/link-protocol.md). Binds 127.0.0.1 "
+                                   "unless --host says otherwise.")
+    sv.add_argument("name", help="robot name")
+    sv.add_argument("--host", default="127.0.0.1")
+    sv.add_argument("--port", type=int, default=8765, help="TCP port (0: any free port)")
+    sv.add_argument("--token", help=f"require this shared token (default ${TOKEN_ENV} if set)")
+    sv.add_argument("--stale-timeout", type=float, default=0.5, help="seconds without a command -> safe posture")
+    sv.add_argument("--sim", action="store_true", help="apply commands to a MuJoCo simulation of the robot")
+    sv.add_argument("--mjcf", help="the robot's MJCF (else found via $HANDSYN_ROBOT_MODELS)")
+    sv.add_argument("--record", type=Path, metavar="OUT.mcap", help="record applied commands (ROS 2 JointState)")
+    sv.add_argument("--log", type=Path, metavar="OUT.jsonl", help="without --sim: append commands to this file")
+    sv.add_argument("--duration", type=float, help="stop after this many seconds")
+    sv.add_argument("--port-file", type=Path, help="write the bound port here once listening")
+    sv.set_defaults(func=_serve)
+
+
+def _list(args: argparse.Namespace) -> int:
+    from handsyn.robots import list_robots, load_robot
+    for name in list_robots():
+        spec = load_robot(name)
+        print(f"{name:<12} {spec.n_joints:>3} joints  {spec.description}")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from handsyn.robots import load_robot
+    spec = load_robot(args.name)
+    d = spec.to_dict()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"{spec.name}: {spec.description}")
+    print(f"  description file: {spec.source}")
+    print(f"  MJCF: {spec.mjcf}   mappings: {', '.join(d['mappings'])}")
+    print(f"  {'joint':<12} {'lower':>8} {'upper':>8} {'vel rad/s':>9} {'neutral':>8} {'reference':>9} {'safe':>7}")
+    for i, j in enumerate(spec.joints):
+        print(f"  {j:<12} {spec.lower[i]:>8.3f} {spec.upper[i]:>8.3f} {spec.velocity[i]:>9.2f} "
+              f"{spec.neutral[i]:>8.3f} {spec.reference[i]:>9.3f} {spec.safe[i]:>7.3f}")
+    for c in spec.coupling:
+        print(f"  coupling: {c['joint']} = {c['ratio']} x {c['follows']}")
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from handsyn.link import CommandServer, JointStateRecorder, LogBackend
+    from handsyn.robots import load_robot
+
+    spec = load_robot(args.name)
+    backend: object
+    if args.sim:
+        from handsyn.sim import RobotSim, SimBackend
+        backend = SimBackend(RobotSim(spec, mjcf=args.mjcf))
+    else:
+        backend = LogBackend(spec, log_path=args.log)
+    recorder = JointStateRecorder(args.record, topic="/handsyn/joint_command", frame_id=spec.name) \
+        if args.record else None
+    server = CommandServer(spec, backend=backend, host=args.host, port=args.port,  # type: ignore[arg-type]
+                           token=args.token or os.environ.get(TOKEN_ENV), stale_timeout=args.stale_timeout,
+                           recorder=recorder)
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        for sig in (signal.SIGTERM, signal.SIGINT):  # finish the recording on a polite stop (systemd, Ctrl-C)
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                asyncio.get_running_loop().add_signal_handler(sig, stop.set)
+        port = await server.start()
+        if args.port_file:
+            from handsyn.atomic import atomic_write_text
+            atomic_write_text(args.port_file, f"{port}\n")
+        print(f"robot {spec.name} listening on tcp://{args.host}:{port}", flush=True)
+        t0 = time.monotonic()
+        try:
+            while not stop.is_set() and (args.duration is None or time.monotonic() - t0 < args.duration):
+                with contextlib.suppress(asyncio.TimeoutError):
+                    await asyncio.wait_for(stop.wait(), 0.1)
+        finally:
+            await server.stop()
+
+    try:
+        asyncio.run(main())
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if recorder is not None:
+            recorder.close()
+    st = server.status()
+    print(f"served {st['clients_total']} clients; counts {st['counts']}; stale events {st['stale_events']}",
+          flush=True)
+    return 0

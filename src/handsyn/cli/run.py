@@ -1,0 +1,76 @@
+"""``handsyn run``: a person's hand steers a robot hand in real time (camera or video in, safe commands out)."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["register"]
+
+TOKEN_ENV = "HANDSYN_LINK_TOKEN"
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    p = sub.add_parser(
+        "run", help="steer a robot hand from a camera or video in real time",
+        description="Landmarks -> gesture -> synergy reconstruction -> mapping -> safe joint commands. Frames "
+                    "with no hand are skipped and counted; the robot holds, then returns to its safe posture. "
+                    "Prints per-stage latency (median, p99) at the end.")
+    p.add_argument("--source", required=True, help="video file, image folder, or camera index (0, 1, ...)")
+    p.add_argument("--robot", default="mitra", help="robot name (handsyn robots list) or a robot YAML file")
+    p.add_argument("--mapping", choices=("joint", "synergy", "vector"), default="joint",
+                   help="joint: joint-to-joint (50%% reference, moving average, scaling); synergy: Eq. 8 robot "
+                        "synergies; vector: fingertip-vector retargeting")
+    p.add_argument("--link", metavar="tcp://HOST:PORT", help="send the commands to a robot server")
+    p.add_argument("--token", help=f"link shared token (default ${TOKEN_ENV})")
+    p.add_argument("--record", type=Path, metavar="OUT.mcap", help="record the commands (ROS 2 JointState)")
+    p.add_argument("--render", type=Path, metavar="OUT.mp4", help="write the side-by-side video (person | robot)")
+    p.add_argument("--snapshot", type=Path, metavar="OUT.png", help="with --render: save the middle frame")
+    p.add_argument("--mjcf", help="the robot's MJCF file (else found via $HANDSYN_ROBOT_MODELS)")
+    p.add_argument("--max-frames", type=int, help="stop after this many frames")
+    p.add_argument("--drop-stale", action="store_true", help="drop stale frames for files too (always for cameras)")
+    p.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=None,
+                   help="play a file at its frame rate (default: yes with --link, no otherwise)")
+    p.add_argument("--no-synergies", action="store_true", help="map the measured posture, not its reconstruction")
+    p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from handsyn.errors import InputError
+    from handsyn.runtime import LoopConfig, run_loop
+
+    if args.max_frames is not None and args.max_frames < 1:
+        raise InputError(f"--max-frames must be at least 1, got {args.max_frames}")
+    source: str | int = int(args.source) if str(args.source).isdigit() else args.source
+    if isinstance(source, str) and not Path(source).exists():
+        raise InputError(f"--source {source}: no such file or folder")
+    cfg = LoopConfig(source=source, robot=args.robot, mapping=args.mapping, link=args.link,
+                     token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
+                     snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
+                     drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,
+                     model_path=args.model, realtime=args.realtime)
+    report = run_loop(cfg)
+    if args.json:
+        report = {k: v for k, v in report.items() if k != "latency_table"}
+        print(json.dumps(report, indent=2))
+        return 0
+    out = sys.stdout
+    print(f"robot {report['robot']} ({report['mapping']} mapping): {report['frames']} frames, "
+          f"{report['frames_with_hand']} with a hand, {report['no_hand']} without, {report['bad_frames']} bad, "
+          f"{report['dropped']} dropped; {report['fps']:.1f} fps", file=out)
+    if cfg.link:
+        print(f"link {cfg.link}: {report['commands_sent']} commands sent, {report['link_errors']} send errors, "
+              f"replies {report.get('link_replies')}", file=out)
+    if "tracking_error_rad" in report:
+        te = report["tracking_error_rad"]
+        print(f"simulated tracking |q - command|: median {te['median']:.4f} rad, max {te['max']:.4f} rad", file=out)
+    for what in ("record", "render", "snapshot"):
+        path = getattr(cfg, what)
+        if path:
+            print(f"wrote {path}", file=out)
+    print(report["latency_table"], file=out)
+    return 0

@@ -1,0 +1,57 @@
+"""The product's signature picture: the person's frame with landmarks next to the robot hand mimicking it."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+__all__ = ["compose_side_by_side", "render_side_by_side"]
+
+
+def compose_side_by_side(person_rgb: np.ndarray, robot_rgb: np.ndarray, height: int = 480) -> np.ndarray:
+    """Scale both images to ``height`` and put them side by side; returns (height, W, 3) uint8 with W even."""
+    def fit(img: np.ndarray) -> np.ndarray:
+        h, w = img.shape[:2]
+        new_w = max(int(round(w * height / h)), 2)
+        return cv2.resize(img, (new_w, height), interpolation=cv2.INTER_AREA)
+
+    out = np.concatenate([fit(person_rgb), fit(robot_rgb)], axis=1)
+    if out.shape[1] % 2:
+        out = out[:, :-1]
+    return np.ascontiguousarray(out)
+
+
+def render_side_by_side(video_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
+                        robot: str = "mitra", mapping: str = "joint", mjcf: str | os.PathLike[str] | None = None,
+                        max_frames: int | None = None, height: int = 480,
+                        png_path: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+    """Run the whole loop on a video and write the side-by-side MP4 (robot hand in MuJoCo mimicking the person).
+
+    Parameters
+    ----------
+    video_path : path
+        Input video (e.g. ``human_hand_video.mp4``).
+    out_path : path
+        Output MP4 (written atomically).
+    robot, mapping : str
+        Robot name and mapping kind (``joint``, ``synergy``, ``vector``).
+    max_frames : int, optional
+        Stop after this many frames.
+    png_path : path, optional
+        Also save the middle frame of the video as a PNG.
+
+    Returns
+    -------
+    dict
+        The loop report (frames, frames_with_hand, skipped, latency per stage, fps, tracking error) plus ``out``.
+    """
+    from handsyn.runtime.loop import LoopConfig, run_loop
+
+    cfg = LoopConfig(source=str(video_path), robot=robot, mapping=mapping, mjcf=mjcf, render=Path(out_path),
+                     render_height=height, max_frames=max_frames, snapshot=png_path, drop_frames=False)
+    report = run_loop(cfg)
+    report["out"] = str(out_path)
+    return report

@@ -1,0 +1,82 @@
+"""End to end: real video -> landmarks -> gesture -> synergies -> mapping -> TCP -> a robot server in another
+process driving MuJoCo; the simulated joints track the targets and the MCAP holds one message per hand frame."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import shared_path
+
+from handsyn.link import CommandClient, read_joint_states
+from handsyn.robots import load_robot
+from handsyn.runtime import LoopConfig, run_loop
+
+N_FRAMES = 60
+SETTLED_BOUND_RAD = 0.02   # |MuJoCo joint - last target| after 0.5 s of settling
+
+
+@pytest.fixture
+def robot_server(tmp_path):
+    port_file = tmp_path / "port"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "handsyn.cli.main", "robots", "serve", "mitra", "--sim", "--port", "0",
+         "--port-file", str(port_file), "--stale-timeout", "5", "--duration", "120",
+         "--record", str(tmp_path / "server.mcap")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    t0 = time.monotonic()
+    while not port_file.exists():
+        if proc.poll() is not None or time.monotonic() - t0 > 60:
+            proc.kill()
+            pytest.fail(f"robot server did not start: {proc.communicate()[1][-2000:]}")
+        time.sleep(0.05)
+    yield f"tcp://127.0.0.1:{int(port_file.read_text())}", proc
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(10)
+
+
+@pytest.mark.slow
+def test_video_to_simulated_robot_over_tcp(tmp_path, robot_server):
+    video = shared_path("hand_media", "human_hand_video.mp4")
+    url, proc = robot_server
+    mcap = tmp_path / "commands.mcap"
+    report = run_loop(LoopConfig(source=str(video), robot="mitra", mapping="joint", link=url, record=mcap,
+                                 max_frames=N_FRAMES))
+    assert report["frames"] == N_FRAMES
+    assert report["frames_with_hand"] == N_FRAMES          # MediaPipe finds the hand in every frame of this clip
+    assert report["commands_sent"] == report["frames_with_hand"] and report["link_errors"] == 0
+    assert set(report["latency"]) >= {"landmarks", "angles", "gesture", "synergy", "mapping", "serialise", "send"}
+
+    spec = load_robot("mitra")
+    time.sleep(0.5)
+    with CommandClient(url) as c:
+        st = c.status()
+    assert st["counts"]["joint_command"] == report["frames_with_hand"]
+    assert not {k for k in st["counts"] if k not in ("hello", "joint_command", "status")}   # no errors
+    measured, command = np.array(st["measured"]), np.array(st["command"])
+    assert np.max(np.abs(measured - command)) < SETTLED_BOUND_RAD
+    assert spec.within_limits(command)
+    assert np.any(np.abs(command - spec.safe) > 0.05)      # the robot moved away from its rest posture
+
+    msgs = read_joint_states(mcap)
+    assert len(msgs) == report["frames_with_hand"]
+    assert msgs[0]["name"] == list(spec.joints) and msgs[0]["frame_id"] == "mitra"
+    pos = np.array([m["position"] for m in msgs])
+    assert np.all(pos >= spec.lower) and np.all(pos <= spec.upper)
+    assert pos[-1] == pytest.approx(command)               # the last recorded command is what the robot holds
+    t = np.array([m["t"] for m in msgs])
+    assert np.all(np.diff(t) >= 0)
+
+    # SIGTERM stops the server cleanly and completes its own recording of the applied commands
+    proc.terminate()
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err[-2000:]
+    assert "served" in out
+    applied = read_joint_states(mcap.parent / "server.mcap")
+    assert len(applied) >= report["frames_with_hand"]      # plus the rate-limited moves between commands
+    assert applied[-1]["position"] == pytest.approx(command)
