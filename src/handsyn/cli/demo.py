@@ -1,4 +1,4 @@
-"""``handsyn demo [-o OUTDIR]``: the capture -> kinematics -> gesture pipeline on bundled real media."""
+"""``handsyn demo [-o OUTDIR]``: capture -> kinematics -> gesture on bundled real media, then a robot hand mimics the video."""
 from __future__ import annotations
 
 import argparse
@@ -13,12 +13,18 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
         description="Detect hand landmarks in the bundled photos (thumbs up, victory, pointing up) and video "
                     "(a right hand moving its fingers), compute finger states and the static gesture by the "
                     "paper's finger-state rules, and write annotated JPEGs, an annotated MP4, the video's "
-                    "landmark table and a JSON summary to OUTDIR. No camera or network needed.")
+                    "landmark table and a JSON summary to OUTDIR; then a simulated robot hand (MuJoCo) mimics the person in "
+                    "the video, written as a side-by-side MP4. No camera or network needed.")
     p.add_argument("-o", "--outdir", default="demo_out", help="output folder (default: demo_out)")
     p.add_argument("--model", metavar="PATH", default=None, help="hand_landmarker.task (default: auto)")
     p.add_argument("--max-frames", type=int, default=None, metavar="N",
                    help="process only the first N video frames (default: all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--robot", default="mitra",
+                   help="robot hand that mimics the person in the video, in MuJoCo (default: mitra)")
+    p.add_argument("--mapping", default="joint", choices=("joint", "synergy", "vector"),
+                   help="human-to-robot mapping for the robot video (default: joint)")
+    p.add_argument("--no-robot", action="store_true", help="skip the robot side-by-side video")
     p.set_defaults(func=run_demo_command)
 
 
@@ -29,4 +35,19 @@ def run_demo_command(args: argparse.Namespace) -> int:
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
                       progress=not args.no_progress)
     print(format_summary(result))
+    if not args.no_robot:
+        from pathlib import Path
+
+        from handsyn.demo import media_path
+        from handsyn.sim import render_side_by_side
+
+        out = Path(args.outdir)
+        report = render_side_by_side(media_path("human_hand_video.mp4"), out / "robot_side_by_side.mp4",
+                                     robot=args.robot, mapping=args.mapping, max_frames=args.max_frames,
+                                     png_path=out / "robot_side_by_side.png")
+        err = report.get("tracking_error_rad", {})
+        print(f"\nrobot: {args.robot} ({args.mapping} mapping) mimicked {report['frames_with_hand']}/"
+              f"{report['frames']} frames in MuJoCo at {report['fps']:.1f} frames/s; joint tracking error "
+              f"median {err.get('median', float('nan')):.3f} rad, max {err.get('max', float('nan')):.3f} rad")
+        print(f"side-by-side video: {out / 'robot_side_by_side.mp4'} (still: {out / 'robot_side_by_side.png'})")
     return 0
