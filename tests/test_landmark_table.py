@@ -86,3 +86,26 @@ def test_kazuhito_headerless_is_autodetected() -> None:
     assert list(df.columns[-42:]) == coord_columns(2)
     assert set(df["label"]) == {"0", "1", "2"}  # no label file beside the fixture: class ids
     assert np.allclose(landmarks_array(df)[:, 0], 0)  # already wrist-relative
+
+
+def test_extra_landmarks_are_a_wrong_skeleton(tmp_path: Path) -> None:
+    # a 22-joint skeleton (e.g. SHREC / Leap) written with our column names must not pass as a MediaPipe hand
+    df = _table(world=False).assign(x21=0.5, y21=0.5, z21=0.0)
+    df.to_csv(tmp_path / "22.csv", index=False)
+    with pytest.raises(InputError, match=r"22.csv: has landmark column\(s\) x21, y21, z21 beyond the 21 .*"
+                                         r"22-point skeleton"):
+        read_landmark_table(tmp_path / "22.csv")
+
+
+def test_partial_world_columns_are_rejected(tmp_path: Path) -> None:
+    df = _table().drop(columns=["wz20"])
+    df.to_csv(tmp_path / "w.csv", index=False)
+    with pytest.raises(InputError, match="has 62 of 63 world landmark columns; missing wz20"):
+        read_landmark_table(tmp_path / "w.csv")
+
+
+def test_headerless_file_of_the_wrong_width_is_named(tmp_path: Path) -> None:
+    rows = (FIX / "keypoint_sample.csv").read_text().splitlines()
+    (tmp_path / "k41.csv").write_text("\n".join(",".join(r.split(",")[:41]) for r in rows) + "\n")
+    with pytest.raises(InputError, match="k41.csv: first line is all numbers .* has 41 columns; expected 43"):
+        read_any_landmark_table(tmp_path / "k41.csv")

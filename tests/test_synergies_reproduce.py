@@ -156,3 +156,70 @@ def test_fit_on_a_labelled_landmark_table(tmp_path, capsys):
     assert lib.reconstructor.joint_groups["thumb"] == ["thumb_mcp", "thumb_ip"]
     assert main(["synergies", "fit", "-o", str(model), "--landmarks", str(tmp_path / "none.csv")]) == 2
     assert "landmark table not found" in capsys.readouterr().err
+
+
+def test_a_photo_is_a_posture_demonstration(tmp_path, capsys):
+    # one photo of a held gesture is the paper's own input (end posture -> Eq. 1 profile)
+    from handsyn.demo import media_path
+    from handsyn.synergies import velocity_profile_to_posture
+
+    model = tmp_path / "m.hsyn"
+    assert main(["synergies", "fit", "-o", str(model)]) == 0
+    out = tmp_path / "victory.csv"
+    assert main(["synergies", "reconstruct", str(model), str(media_path("victory.jpg")), "-o", str(out)]) == 0
+    end = dict(zip(GestureLibrary.load(model).joints, velocity_profile_to_posture(read_profile_file(out))))
+    assert min(end["ring_pip"], end["pinky_pip"]) > 40 > max(end["index_pip"], end["middle_pip"])
+    assert main(["synergies", "encode", str(model), str(media_path("victory.jpg")), "--name", "peace", "--add"]) == 0
+    assert GestureLibrary.load(model).entries["peace"].accuracy > 0.9
+    capsys.readouterr()
+    before = model.read_bytes()
+    assert main(["synergies", "encode", str(model), str(media_path("victory.jpg")), "--mode", "movement",
+                 "--name", "x", "--add"]) == 2
+    assert "a photo holds one posture, not a movement" in capsys.readouterr().err
+    assert model.read_bytes() == before
+
+
+def test_fit_on_an_empty_landmark_table_names_the_file(tmp_path, capsys):
+    head = (FIXTURES / "asl_B_to_A.csv").read_text().splitlines()[0]
+    (tmp_path / "empty.csv").write_text(head + "\n")
+    assert main(["synergies", "fit", "-o", str(tmp_path / "m.hsyn"), "--landmarks", str(tmp_path / "empty.csv")]) == 2
+    assert "empty.csv: table has no rows; nothing to train on" in capsys.readouterr().err
+    assert not (tmp_path / "m.hsyn").exists()
+
+
+def test_damaged_model_files_give_one_error_line(tmp_path, capsys):
+    # bit rot / a bad copy inside each member's deflate stream: a CRC error or a zlib error (the manifest's
+    # first bytes give "invalid distance too far back"); each must end in one error line, never a traceback
+    import struct
+    import zipfile
+
+    good = tmp_path / "m.hsyn"
+    GestureLibrary(default_reconstructor()).save(good)
+    raw = good.read_bytes()
+    profile = tmp_path / "p.npz"
+    np.savez(profile, profile=posture_to_velocity_profile(synthetic_gesture_postures()["A"]))
+    with zipfile.ZipFile(good) as zf:
+        members = zf.infolist()
+    for info in members:
+        name_len, extra_len = struct.unpack("<HH", raw[info.header_offset + 26:info.header_offset + 30])
+        data = info.header_offset + 30 + name_len + extra_len
+        for frac in (0.1, 0.3, 0.5, 0.9):
+            bad = bytearray(raw)
+            at = data + int(frac * info.compress_size)
+            bad[at:at + 8] = bytes(b ^ 0xFF for b in bad[at:at + 8])
+            path = tmp_path / f"bad_{info.filename}_{frac}.hsyn"
+            path.write_bytes(bytes(bad))
+            assert main(["synergies", "encode", str(path), str(profile)]) == 2
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and err[0].startswith(f"handsyn: error: {path}: "), err
+
+
+def test_model_file_hyper_parameters_are_checked_on_load(tmp_path):
+    GestureLibrary(default_reconstructor()).save(tmp_path / "m.hsyn")
+    m = load_model(tmp_path / "m.hsyn")
+    for key, value, message in (("l_scale", "zzz", "l_scale: must be 'relative' or 'absolute'"),
+                                ("l", -1.0, "l: must be a positive number"),
+                                ("tol", 0.0, "tol: must be a positive number")):
+        save_model(tmp_path / "bad.hsyn", m.kind, m.kind_version, {**m.params, key: value}, m.arrays)
+        with pytest.raises(ModelFileError, match=f"bad.hsyn: {message}"):
+            GestureLibrary.load(tmp_path / "bad.hsyn")

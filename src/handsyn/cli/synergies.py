@@ -59,7 +59,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     for name, helptext in (("encode", "sparse code of a demonstration (optionally add it to the library)"),
                            ("reconstruct", "reconstruct a demonstration from the synergy bank")):
         e = s.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ". INPUT is a "
-                         "landmark table (.csv/.parquet), a video, or a profile (.csv with the 11 joint columns, "
+                         "landmark table (.csv/.parquet), a photo (posture mode), a video, or a profile (.csv with the 11 joint columns, "
                          ".npz with 'profile').")
         e.add_argument("model", metavar="MODEL", help="synergy model file (from `handsyn synergies fit`)")
         e.add_argument("input", metavar="INPUT", help="the demonstration")
@@ -178,6 +178,8 @@ def _label_profiles(path: Path, n_samples: int, mode: str) -> tuple[list[str], n
         df = pd.read_parquet(path) if path.suffix.lower() in (".parquet", ".pq") else pd.read_csv(path)
     except (OSError, ValueError) as exc:
         raise InputError(f"{path}: cannot read table ({exc})") from None
+    if len(df) == 0:
+        raise InputError(f"{path}: table has no rows; nothing to train on")
     if "label" not in df.columns:
         raise InputError(f"{path}: needs a 'label' column naming each row's gesture")
     names, profiles = [], []

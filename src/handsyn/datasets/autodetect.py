@@ -14,6 +14,7 @@ __all__ = ["read_any_landmark_table"]
 
 
 def _is_headerless_numeric(path: Path) -> bool:
+    """True for a headerless Kazuhito file; InputError for a headerless numeric file of the wrong width."""
     with open(path, encoding="utf-8", errors="replace") as fh:
         first = fh.readline().strip()
     fields = first.split(",")
@@ -21,7 +22,11 @@ def _is_headerless_numeric(path: Path) -> bool:
         [float(f) for f in fields]
     except ValueError:
         return False
-    return len(fields) == 43
+    if len(fields) != 43:
+        raise InputError(f"{path}: first line is all numbers (no header), as in a Kazuhito keypoint.csv, but has "
+                         f"{len(fields)} columns; expected 43 (class id + 21 landmarks x (x, y)), or give a table "
+                         "with a header row x0,y0[,z0],...,x20,y20[,z20]")
+    return True
 
 
 def read_any_landmark_table(path: str | os.PathLike[str], fmt: str = "auto") -> pd.DataFrame:

@@ -14,6 +14,7 @@ CSV floats are written with full precision, so CSV and Parquet round trips are l
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,7 @@ def table_dims(df: pd.DataFrame, name: str = "table") -> int:
         Some landmark columns are missing, naming the first few.
     """
     cols = set(df.columns)
+    _check_landmark_count(cols, name)
     missing_xy = [c for c in coord_columns(2) if c not in cols]
     if missing_xy:
         shown = ", ".join(missing_xy[:5]) + (" ..." if len(missing_xy) > 5 else "")
@@ -68,6 +70,25 @@ def table_dims(df: pd.DataFrame, name: str = "table") -> int:
     missing = [c for c in z if c not in cols]
     raise InputError(f"{name}: has {len(present)} of 21 z columns; missing {', '.join(missing[:5])}"
                      " (a table is either 2-D or 3-D)")
+
+
+_LANDMARK_COLUMN = re.compile(r"^(w?)([xyz])(\d+)$")
+
+
+def _check_landmark_count(cols: set[object], name: str) -> None:
+    """Refuse landmark columns past index 20 (another skeleton, e.g. 22 or 25 joints) and partial world columns."""
+    extra = sorted((c for c in cols if isinstance(c, str) and (m := _LANDMARK_COLUMN.match(c))
+                    and int(m.group(3)) >= N_LANDMARKS), key=lambda c: (int(_LANDMARK_COLUMN.match(c).group(3)), c))
+    if extra:
+        n = 1 + max(int(_LANDMARK_COLUMN.match(c).group(3)) for c in extra)
+        shown = ", ".join(extra[:5]) + (" ..." if len(extra) > 5 else "")
+        raise InputError(f"{name}: has landmark column(s) {shown} beyond the {N_LANDMARKS} MediaPipe hand landmarks "
+                         f"(0..{N_LANDMARKS - 1}); this looks like a {n}-point skeleton, not a MediaPipe hand")
+    world = [c for c in world_columns() if c in cols]
+    if world and len(world) != 3 * N_LANDMARKS:
+        missing = [c for c in world_columns() if c not in cols]
+        raise InputError(f"{name}: has {len(world)} of {3 * N_LANDMARKS} world landmark columns; missing "
+                         f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''} (give all wx0..wz20 or none)")
 
 
 def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bool = False) -> int:

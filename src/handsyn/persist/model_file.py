@@ -6,6 +6,7 @@ import io
 import json
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -142,10 +143,12 @@ def load_model(path: str | os.PathLike[str], kind: str | None = None,
             manifest = json.loads(zf.read("manifest.json").decode("utf-8"))
             raw_arrays = zf.read("arrays.npz") if "arrays.npz" in names else None
     except zipfile.BadZipFile as exc:
-        raise ModelFileError(f"{p}: not a handsyn model file (not a ZIP archive: {exc})") from None
+        what = "not a ZIP archive" if "not a zip file" in str(exc).lower() else "damaged ZIP archive"
+        raise ModelFileError(f"{p}: not a handsyn model file, or a damaged one ({what}: {exc})") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ModelFileError(f"{p}: corrupt manifest.json ({exc})") from None
-    except (OSError, EOFError, zipfile.LargeZipFile) as exc:
+    except (OSError, EOFError, zipfile.LargeZipFile, zlib.error) as exc:
+        # zlib.error: the deflated data itself is damaged (bit flips, bad copy), before any CRC check
         raise ModelFileError(f"{p}: corrupt model file ({exc})") from None
     if not isinstance(manifest, dict) or manifest.get("format") != MODEL_FORMAT:
         raise ModelFileError(f"{p}: not a handsyn model file (format is {manifest.get('format')!r})"
@@ -164,7 +167,7 @@ def load_model(path: str | os.PathLike[str], kind: str | None = None,
         try:
             with np.load(io.BytesIO(raw_arrays), allow_pickle=False) as npz:
                 arrays = {k: npz[k] for k in npz.files}
-        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
             raise ModelFileError(f"{p}: corrupt arrays.npz ({exc})") from None
     missing = set(manifest.get("arrays", [])) - set(arrays)
     if missing:

@@ -1,4 +1,4 @@
-"""Read a demonstration for the synergy commands: a profile file, a landmark table or a video → a profile."""
+"""Read a demonstration for the synergy commands: a profile file, a landmark table, a photo or a video → a profile."""
 from __future__ import annotations
 
 import os
@@ -88,8 +88,8 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
     Parameters
     ----------
     path : path-like
-        A profile file (CSV with the 11 joint columns, or .npz), a landmark table (.csv/.parquet with x0..) or a
-        video (run through MediaPipe, one hand).
+        A profile file (CSV with the 11 joint columns, or .npz), a landmark table (.csv/.parquet with x0..), a
+        photo (posture mode only) or a video (photos and videos run through MediaPipe, one hand).
     n_samples : int
         T of the model.
     mode : {"posture", "movement"}
@@ -107,7 +107,11 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
     if not p.exists():
         raise InputError(f"{p}: file not found")
     suffix = p.suffix.lower()
-    if suffix in VIDEO_SUFFIXES:
+    from handsyn.capture.frames import IMAGE_EXTENSIONS
+
+    if suffix in IMAGE_EXTENSIONS and mode == "movement":
+        raise InputError(f"{p}: a photo holds one posture, not a movement; use --mode posture or give a video")
+    if suffix in VIDEO_SUFFIXES or suffix in IMAGE_EXTENSIONS:
         from handsyn.capture import detect_landmarks
 
         df, _ = detect_landmarks(p, num_hands=1, require_hand=True)
@@ -119,7 +123,8 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
             return read_profile_file(p)
     else:
         raise InputError(f"{p}: unknown input type {suffix or '(no extension)'!r}: give a landmark table "
-                         f"(.csv/.parquet), a profile (.csv/.npz) or a video ({', '.join(VIDEO_SUFFIXES)})")
+                         f"(.csv/.parquet), a profile (.csv/.npz), a photo ({', '.join(sorted(IMAGE_EXTENSIONS))}) "
+                         f"or a video ({', '.join(VIDEO_SUFFIXES)})")
     if "hand" in df.columns and df["hand"].nunique() > 1:
         df = df[df["hand"] == hand]
     if len(df) == 0:

@@ -98,7 +98,7 @@ class GestureLibrary:
         if not name or not str(name).strip():
             raise InputError("gesture name: must not be empty")
         if name in self.entries and not replace:
-            raise InputError(f"gesture {name!r} is already in the library (use replace to overwrite it)")
+            raise InputError(f"gesture {name!r} is already in the library (use replace=True, or --replace on the command line, to overwrite it)")
         r = self.reconstructor
         P = as_profile(profile, r.n_features_in_, f"profile of {name!r}", r.n_samples_)
         code = r.encode(P)
@@ -169,8 +169,10 @@ class GestureLibrary:
                 lib.entries[str(e["name"])] = LibraryEntry(str(e["name"]), np.asarray(prof, float),
                                                            np.asarray(code, float), float(e["accuracy"]),
                                                            str(e.get("source", "")), str(e.get("mode", "posture")))
+        except ModelFileError:
+            raise  # already names the file
         except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, (ModelFileError, InputError)):
+            if isinstance(exc, InputError):
                 raise ModelFileError(f"{path}: {exc}") from None
             raise ModelFileError(f"{path}: malformed synergy model ({type(exc).__name__}: {exc})") from None
         return lib

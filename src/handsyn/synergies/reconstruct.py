@@ -108,13 +108,19 @@ class SparseSynergyReconstructor(BaseEstimator):
         self.n_joints = n_joints
         self.joint_groups = joint_groups
 
-    def fit(self, profiles: np.ndarray, y: None = None) -> SparseSynergyReconstructor:
-        """Learn synergies and the bank from training profiles (n_gestures, n_joints, T)."""
+    def _check_solver_params(self) -> None:
         if self.l_scale not in ("relative", "absolute"):
             raise InputError(f"l_scale: must be 'relative' or 'absolute', got {self.l_scale!r}")
-        if isinstance(self.l, bool) or not isinstance(self.l, (int, float)) or not np.isfinite(self.l) \
-                or self.l <= 0:
+        if isinstance(self.l, bool) or not isinstance(self.l, (int, float, np.floating)) \
+                or not np.isfinite(self.l) or self.l <= 0:
             raise InputError(f"l: must be a positive number, got {self.l!r}")
+        if isinstance(self.tol, bool) or not isinstance(self.tol, (int, float, np.floating)) \
+                or not np.isfinite(self.tol) or self.tol <= 0:
+            raise InputError(f"tol: must be a positive number, got {self.tol!r}")
+
+    def fit(self, profiles: np.ndarray, y: None = None) -> SparseSynergyReconstructor:
+        """Learn synergies and the bank from training profiles (n_gestures, n_joints, T)."""
+        self._check_solver_params()
         P = as_profiles(profiles, self.n_joints, "profiles")
         names = PAPER_JOINTS if P.shape[1] == len(PAPER_JOINTS) else None
         tv = TimeVaryingSynergies(n_synergies=self.n_synergies, variance_threshold=self.variance_threshold,
@@ -127,6 +133,7 @@ class SparseSynergyReconstructor(BaseEstimator):
 
     def _set_state(self, synergies: np.ndarray, ratio: np.ndarray, all_ratio: np.ndarray,
                    shifts: Sequence[int], component_group: Sequence[str] | None = None) -> None:
+        self._check_solver_params()  # also guards models rebuilt from a file
         self.synergies_ = np.asarray(synergies, dtype=float)
         k = self.synergies_.shape[0]
         self.component_group_ = np.array(["all"] * k if component_group is None else
