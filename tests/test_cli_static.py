@@ -73,3 +73,11 @@ def test_recognize_landmark_table_with_rules(tmp_path: Path) -> None:
     assert main(["recognize", str(FIX / "asl_letters_sample.csv"), "-o", str(out)]) == 0
     res = pd.read_csv(out)
     assert len(res) == 78 and {"gesture", "score", "thumb", "pinky"} <= set(res.columns)
+
+
+def test_recognize_output_format_is_checked_first_and_parquet_works(tmp_path: Path, capsys) -> None:
+    assert main(["recognize", str(FIX / "asl_letters_sample.csv"), "-o", str(tmp_path / "g.xlsx")]) == 2
+    assert "g.xlsx: output must end in .csv or .parquet" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    assert main(["recognize", str(FIX / "asl_letters_sample.csv"), "-o", str(tmp_path / "g.parquet")]) == 0
+    assert len(pd.read_parquet(tmp_path / "g.parquet")) == 78

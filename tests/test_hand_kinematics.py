@@ -129,3 +129,21 @@ def test_victory_index_middle_extended(photo_landmarks: dict[str, np.ndarray]) -
     pip = flexion_angles(lm, ("index_pip", "middle_pip", "ring_pip", "pinky_pip"))
     assert pip[0] < 30 and pip[1] < 30 and pip[2] > 60 and pip[3] > 60
     assert HALF_OPEN not in s[1:3]
+
+
+def test_wrist_frame_is_a_rotation_with_documented_axes() -> None:
+    # real world landmarks of both hands (tests/fixtures/hand_media_landmarks.csv)
+    import pandas as pd
+
+    from handsyn.datasets import world_landmarks_array
+
+    df = pd.read_csv(Path(__file__).parent / "fixtures" / "hand_media_landmarks.csv")
+    lm = world_landmarks_array(df)
+    R = wrist_frame(lm)
+    np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    across = lm[:, 5] - lm[:, 17]  # little-finger MCP -> index MCP
+    assert np.all(np.einsum("ni,ni->n", R[..., 0], across) > 0)
+    up = lm[:, 9] - lm[:, 0]
+    np.testing.assert_allclose(R[..., 1], up / np.linalg.norm(up, axis=1, keepdims=True), atol=1e-12)
+    assert np.all(np.einsum("ni,ni->n", R[..., 2], palm_normal(lm)) > 0.9)

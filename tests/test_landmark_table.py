@@ -109,3 +109,17 @@ def test_headerless_file_of_the_wrong_width_is_named(tmp_path: Path) -> None:
     (tmp_path / "k41.csv").write_text("\n".join(",".join(r.split(",")[:41]) for r in rows) + "\n")
     with pytest.raises(InputError, match="k41.csv: first line is all numbers .* has 41 columns; expected 43"):
         read_any_landmark_table(tmp_path / "k41.csv")
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda f: f[:3] + ["abc"] + f[4:], r"line 6, field 4 \(x1\) is not a finite number: 'abc'"),
+    (lambda f: [""] + f[1:], r"line 6, field 1 \(class id\) is not a finite number: empty"),
+    (lambda f: ["1.5"] + f[1:], r"line 6: class id '1.5' is not a non-negative integer"),
+    (lambda f: f + ["0.5"], r"cannot read Kazuhito keypoint CSV .*Expected 43 fields in line 6, saw 44"),
+])
+def test_kazuhito_bad_rows_are_named(tmp_path: Path, edit, message: str) -> None:
+    rows = (FIX / "keypoint_sample.csv").read_text().splitlines()
+    rows[5] = ",".join(edit(rows[5].split(",")))
+    (tmp_path / "k.csv").write_text("\n".join(rows) + "\n")
+    with pytest.raises(InputError, match=message):
+        read_any_landmark_table(tmp_path / "k.csv")

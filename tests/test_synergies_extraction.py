@@ -153,9 +153,14 @@ def test_reconstructor_default_and_eq5():
 def test_reconstructor_follows_scikit_learn_conventions():
     from sklearn.base import clone
 
+    from sklearn.exceptions import NotFittedError
+
     est = SparseSynergyReconstructor(n_synergies=4, shifts=[-5, 0, 5], l=0.02)
     assert clone(est).get_params() == est.get_params()
     P = synthetic_gesture_profiles(40)[1]
+    for method in (est.transform, est.score, est.accuracy, est.encode):
+        with pytest.raises(NotFittedError):  # not an AttributeError from a missing learned attribute
+            method(P if method in (est.transform, est.score) else P[0])
     assert est.fit(P) is est and not hasattr(clone(est), "bank_")
     assert est.bank_.shape == (12, 11, 40) and est.n_synergies_ == 4
     assert est.score(P[:3]) == pytest.approx(np.mean([est.accuracy(p) for p in P[:3]]))

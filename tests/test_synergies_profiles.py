@@ -106,7 +106,10 @@ def test_real_movement_profile_from_landmark_table():
     np.testing.assert_allclose(demonstration_profile(FIXTURES / "asl_B_to_A.csv", 100, "movement"), prof,
                                atol=1e-9)
     post = demonstration_profile(FIXTURES / "asl_B_to_A.csv", 100, "posture")
-    np.testing.assert_allclose(post.sum(axis=1), np.median(ang, axis=0), atol=1e-9)
+    # the end posture is the held final quarter (2 of 8 frames: the fist A), not a blend with the approach from B
+    np.testing.assert_allclose(post.sum(axis=1), np.median(ang[-2:], axis=0), atol=1e-9)
+    for j in ("index_pip", "middle_pip", "ring_pip", "pinky_pip"):
+        assert post[J[j]].sum() > np.median(ang[:, J[j]]) + 10
 
 
 def test_gesture_table_has_the_papers_28_gestures_and_exclusions():

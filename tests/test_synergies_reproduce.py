@@ -89,6 +89,11 @@ def test_fit_encode_add_reconstruct_round_trip(tmp_path, capsys):
     assert main(["synergies", "encode", str(model), str(tmp_path / "seven.csv"), "--name", "seven", "--add"]) == 2
     assert "already in the library" in capsys.readouterr().err
     assert model.read_bytes() == before
+    # --output-model without --add would silently write nothing
+    assert main(["synergies", "encode", str(model), str(tmp_path / "seven.csv"), "--output-model",
+                 str(tmp_path / "other.hsyn")]) == 2
+    assert "--output-model only applies with --add" in capsys.readouterr().err
+    assert not (tmp_path / "other.hsyn").exists()
 
 
 def test_cli_errors_never_leave_a_model(tmp_path, capsys):
@@ -223,3 +228,36 @@ def test_model_file_hyper_parameters_are_checked_on_load(tmp_path):
         save_model(tmp_path / "bad.hsyn", m.kind, m.kind_version, {**m.params, key: value}, m.arrays)
         with pytest.raises(ModelFileError, match=f"bad.hsyn: {message}"):
             GestureLibrary.load(tmp_path / "bad.hsyn")
+
+
+def test_reproduce_refuses_a_file_as_output_folder_before_running(tmp_path, capsys):
+    target = tmp_path / "results.md"
+    target.write_text("keep me\n")
+    assert main(["synergies", "reproduce-olikkal", "-o", str(target)]) == 2
+    assert f"handsyn: error: {target}: exists and is not a folder" in capsys.readouterr().err
+    assert target.read_text() == "keep me\n"
+
+
+def test_short_windows_get_distinct_default_shifts(tmp_path, capsys):
+    from handsyn.synergies.bank import paper_shifts
+
+    assert paper_shifts(100) == (-20, -10, 0, 10, 20) and paper_shifts(5) == (-1, 0, 1) and paper_shifts(2) == (0,)
+    assert main(["synergies", "fit", "-o", str(tmp_path / "m.hsyn"), "--n-samples", "5"]) == 0
+    assert GestureLibrary.load(tmp_path / "m.hsyn").reconstructor.shifts_.tolist() == [-1, 0, 1]
+
+
+def test_demonstration_hand_choice_is_checked(tmp_path):
+    import pandas as pd
+
+    from handsyn.errors import InputError
+    from handsyn.synergies.inputs import demonstration_profile
+
+    df = pd.read_csv(FIXTURES / "asl_B_to_A.csv")
+    with pytest.raises(InputError, match="has no 'hand' column .* --hand 1 cannot be chosen"):
+        demonstration_profile(FIXTURES / "asl_B_to_A.csv", 100, hand=1)
+    two = pd.concat([df.assign(hand=0), df.assign(hand=1)], ignore_index=True)
+    two.to_csv(tmp_path / "two.csv", index=False)
+    np.testing.assert_allclose(demonstration_profile(tmp_path / "two.csv", 100, hand=1),
+                               demonstration_profile(FIXTURES / "asl_B_to_A.csv", 100))
+    with pytest.raises(InputError, match=r"no rows for hand 2 \(hands in the table: 0, 1\)"):
+        demonstration_profile(tmp_path / "two.csv", 100, hand=2)

@@ -5,6 +5,7 @@ import argparse
 from pathlib import Path
 
 from handsyn.atomic import atomic_path
+from handsyn.errors import InputError
 
 __all__ = ["register"]
 
@@ -22,7 +23,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task (default: resolved automatically)")
     p.add_argument("--num-hands", type=int, default=2)
     p.add_argument("--max-frames", type=int, help="stop after this many frames (cameras)")
-    p.add_argument("-o", "--output", help="write the per-frame gestures to this CSV instead of printing them")
+    p.add_argument("-o", "--output",
+                   help="write the per-frame gestures to this table (.csv or .parquet) instead of printing them")
     p.set_defaults(func=_recognize)
 
 
@@ -31,6 +33,9 @@ def _recognize(args: argparse.Namespace) -> int:
     from handsyn.gestures.recognize import recognize_table
 
     src = args.input
+    # check the output name before minutes of detection
+    if args.output and Path(args.output).suffix.lower() not in _TABLE_SUFFIXES:
+        raise InputError(f"{args.output}: output must end in .csv or .parquet")
     if Path(str(src)).suffix.lower() in _TABLE_SUFFIXES:
         df = read_any_landmark_table(src)
         summary = None
@@ -42,7 +47,10 @@ def _recognize(args: argparse.Namespace) -> int:
     out = recognize_table(df, args.model, name=str(src))
     if args.output:
         with atomic_path(args.output) as tmp:
-            out.to_csv(tmp, index=False)
+            if Path(args.output).suffix.lower() == ".csv":
+                out.to_csv(tmp, index=False)
+            else:
+                out.to_parquet(tmp, index=False)
         print(f"wrote {len(out)} rows to {args.output}")
     else:
         print(out.to_string(index=False))

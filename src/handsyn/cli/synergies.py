@@ -59,12 +59,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     for name, helptext in (("encode", "sparse code of a demonstration (optionally add it to the library)"),
                            ("reconstruct", "reconstruct a demonstration from the synergy bank")):
         e = s.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:] + ". INPUT is a "
-                         "landmark table (.csv/.parquet), a photo (posture mode), a video, or a profile (.csv with the 11 joint columns, "
-                         ".npz with 'profile').")
+                         "landmark table (.csv/.parquet), a photo (posture mode), a video, or a profile (.csv "
+                         "with the 11 joint columns, .npz with 'profile').")
         e.add_argument("model", metavar="MODEL", help="synergy model file (from `handsyn synergies fit`)")
         e.add_argument("input", metavar="INPUT", help="the demonstration")
         e.add_argument("--mode", choices=("posture", "movement"), default="posture",
-                       help="posture: held end posture -> Gaussian profile (default); movement: recorded velocities")
+                       help="posture: held end posture (median of the last quarter of the frames) -> Gaussian "
+                             "profile (default); movement: recorded velocities")
         e.add_argument("--hand", type=int, default=0, help="hand index in a multi-hand table (default 0)")
         e.add_argument("--smooth", type=int, default=None, metavar="FRAMES",
                        help="with --mode movement: Savitzky-Golay window (odd) on the joint angles")
@@ -213,6 +214,8 @@ def run_encode(args: argparse.Namespace) -> int:
 
     if args.add and not args.name:
         raise InputError("--add needs --name GESTURE")
+    if not args.add and (args.replace or args.output_model):
+        raise InputError(f"{'--replace' if args.replace else '--output-model'} only applies with --add")
     lib, profile = _load(args)
     r = lib.reconstructor
     if args.add:
@@ -257,6 +260,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
     from handsyn.synergies.olikkal import real_data_summary, reproduce_olikkal, write_reproduction
 
     T = _positive_int(args.n_samples, "--n-samples")
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; -o names the folder the results are written to")
     res = reproduce_olikkal(n_samples=T, shifts=args.shifts, l=args.l)
     if args.asl_letters:
         res["real_asl_letters"] = real_data_summary(args.asl_letters, T, args.l, args.shifts)

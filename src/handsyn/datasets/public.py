@@ -52,9 +52,25 @@ def read_kazuhito_keypoints(path: str | os.PathLike[str], labels: str | os.PathL
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: file not found")
-    raw = pd.read_csv(p, header=None)
+    try:
+        raw = pd.read_csv(p, header=None)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read Kazuhito keypoint CSV ({str(exc).splitlines()[0] if str(exc) else exc})"
+                         ) from None
     if raw.shape[1] != 43:
         raise InputError(f"{p}: expected 43 columns (class id + 21 x (x, y)), found {raw.shape[1]}")
+    values = raw.apply(pd.to_numeric, errors="coerce")
+    bad = values.isna().to_numpy() | ~np.isfinite(values.to_numpy(dtype=float))
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        what = "class id" if c == 0 else f"{'xy'[(c - 1) % 2]}{(c - 1) // 2}"
+        shown = "empty" if pd.isna(raw.iat[r, c]) else repr(str(raw.iat[r, c]))
+        raise InputError(f"{p}: line {r + 1}, field {c + 1} ({what}) is not a finite number: {shown}")
+    ids_f = values.iloc[:, 0].to_numpy(dtype=float)
+    if np.any(ids_f != np.round(ids_f)) or np.any(ids_f < 0):
+        r = int(np.flatnonzero((ids_f != np.round(ids_f)) | (ids_f < 0))[0])
+        raise InputError(f"{p}: line {r + 1}: class id {str(raw.iat[r, 0])!r} is not a non-negative integer")
+    raw = values
     if labels is None:
         beside = p.with_name("keypoint_classifier_label.csv")
         labels = read_kazuhito_labels(beside) if beside.is_file() else None
@@ -76,7 +92,11 @@ def read_asl_letters(path: str | os.PathLike[str]) -> pd.DataFrame:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: file not found")
-    df = pd.read_csv(p)
+    try:
+        df = pd.read_csv(p)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read asl_letters CSV ({str(exc).splitlines()[0] if str(exc) else exc})"
+                         ) from None
     for col in ("label", "frame"):
         if col not in df.columns:
             raise InputError(f"{p}: missing column {col!r}")

@@ -150,7 +150,8 @@ def wrist_frame(landmarks: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (..., 3, 3)
         Columns are the palm axes in the landmarks' frame: y from the wrist to the middle MCP, z the palm normal
-        made orthogonal to y, x = y × z (across the palm).
+        (:func:`palm_normal`) made orthogonal to y, x = y × z, which points across the palm from the little-finger
+        MCP towards the index MCP (for either hand: z flips with handedness). A proper rotation (det = +1).
     """
     lm = _as3d(check_landmarks(landmarks))
     y = _unit(lm[..., 9, :] - lm[..., 0, :])

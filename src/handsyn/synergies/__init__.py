@@ -18,8 +18,16 @@ from handsyn.synergies.gesture_table import (
     synthetic_gesture_postures,
     synthetic_gesture_profiles,
 )
+from handsyn.synergies.glove import (
+    MATCHED_JOINTS,
+    GloveSubjectCheck,
+    check_cyberglove_subjects,
+    compare_with_santello,
+)
+from handsyn.synergies.inputs import demonstration_profile, read_profile_file, write_profile_csv
 from handsyn.synergies.library import MODEL_KIND, MODEL_KIND_VERSION, GestureLibrary, LibraryEntry
 from handsyn.synergies.movements import movement_windows, shift_benefit
+from handsyn.synergies.olikkal import PAPER_RESULTS, cyclic_folds, reproduce_olikkal, write_reproduction
 from handsyn.synergies.profiles import (
     DEFAULT_N_SAMPLES,
     N_JOINTS,
@@ -47,6 +55,9 @@ __all__ = [
     "DEFAULT_N_SAMPLES", "N_JOINTS", "angles_to_velocity_profile", "end_posture_from_landmarks", "gaussian_bell",
     "landmarks_to_velocity_profile", "posture_to_velocity_profile", "smooth_angles", "velocity_profile_to_posture",
     "movement_windows", "shift_benefit",
+    "MATCHED_JOINTS", "GloveSubjectCheck", "check_cyberglove_subjects", "compare_with_santello",
+    "demonstration_profile", "read_profile_file", "write_profile_csv",
+    "PAPER_RESULTS", "cyclic_folds", "reproduce_olikkal", "write_reproduction",
     "SparseSynergyReconstructor", "default_reconstructor", "reconstruction_accuracy", "reconstruction_error",
     "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
 ]

@@ -20,8 +20,11 @@ PAPER_SHIFT_FRACTIONS = (-0.2, -0.1, 0.0, 0.1, 0.2)
 
 
 def paper_shifts(n_samples: int) -> tuple[int, ...]:
-    """Five shifts, symmetric around 0, spaced by a tenth of the window (−20..20 by 10 for T = 100)."""
-    return tuple(int(round(f * n_samples)) for f in PAPER_SHIFT_FRACTIONS)
+    """Five shifts, symmetric around 0, spaced by a tenth of the window (−20..20 by 10 for T = 100).
+
+    Short windows (T < 15) round some of them together; duplicates are dropped (T = 5 gives −1, 0, 1).
+    """
+    return tuple(dict.fromkeys(int(round(f * n_samples)) for f in PAPER_SHIFT_FRACTIONS))
 
 
 def shift_profile(profile: np.ndarray, shift: int) -> np.ndarray:

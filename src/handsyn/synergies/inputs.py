@@ -20,6 +20,8 @@ __all__ = ["VIDEO_SUFFIXES", "TABLE_SUFFIXES", "read_profile_file", "write_profi
            "table_landmarks"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
+END_FRACTION = 0.25
+"""Posture mode: the end posture is the per-joint median over this last fraction of the frames with a hand."""
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
 
 
@@ -93,8 +95,9 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
     n_samples : int
         T of the model.
     mode : {"posture", "movement"}
-        "posture": the held end posture (median over frames) → Gaussian profile from the open palm (the paper's
-        way, one demonstration of a static gesture). "movement": the recorded joint-angle trajectory, first
+        "posture": the held end posture (per-joint median over the last :data:`END_FRACTION` of the frames with
+        a hand; a photo is its one frame) → Gaussian profile from the open palm (the paper's way, one
+        demonstration of a static gesture). "movement": the recorded joint-angle trajectory, first
         frame to last, → time-normalised velocities.
     hand : int
         Which hand of the table (``hand`` column) when there are several.
@@ -125,16 +128,25 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
         raise InputError(f"{p}: unknown input type {suffix or '(no extension)'!r}: give a landmark table "
                          f"(.csv/.parquet), a profile (.csv/.npz), a photo ({', '.join(sorted(IMAGE_EXTENSIONS))}) "
                          f"or a video ({', '.join(VIDEO_SUFFIXES)})")
-    if "hand" in df.columns and df["hand"].nunique() > 1:
+    if "hand" in df.columns:
+        present = sorted(int(h) for h in pd.unique(df["hand"].dropna()))
         df = df[df["hand"] == hand]
+        if len(df) == 0:
+            raise InputError(f"{p}: no rows for hand {hand} (hands in the table: "
+                             f"{', '.join(map(str, present)) or 'none'})")
+    elif hand != 0:
+        raise InputError(f"{p}: has no 'hand' column (one hand per row), so --hand {hand} cannot be chosen")
     if len(df) == 0:
-        raise InputError(f"{p}: no rows for hand {hand}")
+        raise InputError(f"{p}: table has no rows")
     lm, ts = table_landmarks(df.reset_index(drop=True), str(p))
     ok = np.isfinite(lm).all(axis=(1, 2))
     if not ok.any():
         raise InputError(f"{p}: no frame has a complete hand")
     if mode == "posture":
-        return posture_to_velocity_profile(end_posture_from_landmarks(lm[ok]), n_samples)
+        # a demonstration usually starts from an open hand: the end posture is the held last part (the final
+        # quarter of the frames with a hand), not the median of the whole clip, which would blend in the approach
+        held = lm[ok][-max(1, int(np.ceil(END_FRACTION * ok.sum()))):]
+        return posture_to_velocity_profile(end_posture_from_landmarks(held), n_samples)
     if ok.sum() < 2:
         raise InputError(f"{p}: a movement needs at least 2 frames with a hand, got {int(ok.sum())}")
     return landmarks_to_velocity_profile(lm[ok], n_samples, None if ts is None else ts[ok], smooth_frames)

@@ -98,7 +98,8 @@ class GestureLibrary:
         if not name or not str(name).strip():
             raise InputError("gesture name: must not be empty")
         if name in self.entries and not replace:
-            raise InputError(f"gesture {name!r} is already in the library (use replace=True, or --replace on the command line, to overwrite it)")
+            raise InputError(f"gesture {name!r} is already in the library "
+                             "(use replace=True, or --replace on the command line, to overwrite it)")
         r = self.reconstructor
         P = as_profile(profile, r.n_features_in_, f"profile of {name!r}", r.n_samples_)
         code = r.encode(P)

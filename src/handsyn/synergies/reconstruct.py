@@ -184,7 +184,8 @@ class SparseSynergyReconstructor(BaseEstimator):
 
     def transform(self, profiles: np.ndarray) -> np.ndarray:
         """Codes of several profiles: (n, n_joints, T) → (n, n_bank)."""
-        P = as_profiles(profiles, self.n_features_in_, "profiles", getattr(self, "n_samples_", None))
+        check_is_fitted(self, "bank_")
+        P = as_profiles(profiles, self.n_features_in_, "profiles", self.n_samples_)
         return np.stack([self.encode(p) for p in P])
 
     def decode(self, code: np.ndarray) -> np.ndarray:
@@ -206,7 +207,8 @@ class SparseSynergyReconstructor(BaseEstimator):
 
     def score(self, profiles: np.ndarray, y: None = None) -> float:
         """Mean :meth:`accuracy` over profiles (n, n_joints, T)."""
-        P = as_profiles(profiles, self.n_features_in_, "profiles", getattr(self, "n_samples_", None))
+        check_is_fitted(self, "bank_")
+        P = as_profiles(profiles, self.n_features_in_, "profiles", self.n_samples_)
         return float(np.mean([self.accuracy(p) for p in P]))
 
 
