@@ -27,3 +27,7 @@ __all__ += ["read_asl_letters", "read_kazuhito_keypoints", "read_kazuhito_labels
 from handsyn.datasets.autodetect import read_any_landmark_table  # noqa: E402
 
 __all__ += ["read_any_landmark_table"]
+from handsyn.datasets.cyberglove import load_cyberglove_grasps  # noqa: E402
+from handsyn.datasets.santello import load_santello_synergies  # noqa: E402
+
+__all__ += ["load_cyberglove_grasps", "load_santello_synergies"]
