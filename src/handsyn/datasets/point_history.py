@@ -1,0 +1,97 @@
+"""Reader of the MediaPipe ``point_history.csv`` dynamic gesture windows (Kazuhito00's hand-gesture demo).
+
+One row per window: a class id, then 16 time steps x (x, y) of the index fingertip, relative to the first point
+and normalised by the image size. Class names are read from ``point_history_classifier_label.csv`` beside the file
+when present (default: Stop, Clockwise, Counter Clockwise, Move).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from handsyn.errors import InputError
+
+__all__ = ["POINT_HISTORY_CLASSES", "PointHistory", "read_point_history"]
+
+POINT_HISTORY_CLASSES: tuple[str, ...] = ("Stop", "Clockwise", "Counter Clockwise", "Move")
+
+
+@dataclass(frozen=True)
+class PointHistory:
+    """Windows of fingertip trajectories.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, T, 2)
+        Fingertip x, y per time step (image-normalised, relative to the first step).
+    class_ids : ndarray of int, shape (n,)
+    class_names : tuple of str
+        Name of each class id.
+    """
+
+    points: np.ndarray
+    class_ids: np.ndarray
+    class_names: tuple[str, ...]
+
+    @property
+    def labels(self) -> np.ndarray:
+        """Class names per window, shape (n,)."""
+        return np.asarray(self.class_names, dtype=object)[self.class_ids].astype(str)
+
+    @property
+    def ids(self) -> list[str]:
+        """Row identifiers ``row_<i>`` (0-based data row)."""
+        return [f"row_{i}" for i in range(len(self.class_ids))]
+
+
+def _class_names(path: Path) -> tuple[str, ...]:
+    lab = path.with_name("point_history_classifier_label.csv")
+    if lab.is_file():
+        names = tuple(n.strip().lstrip("\ufeff") for n in lab.read_text(encoding="utf-8").splitlines() if n.strip())
+        if names:
+            return names
+    return POINT_HISTORY_CLASSES
+
+
+def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHistory:
+    """Read ``point_history.csv``.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file (no header).
+    steps : int
+        Time steps per window (16 in the original demo).
+
+    Raises
+    ------
+    InputError
+        Missing file, a row with the wrong number of values, non-numeric values, NaN, or an unknown class id.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: point history file not found")
+    names = _class_names(p)
+    rows: list[list[str]] = [ln.split(",") for ln in p.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    if not rows:
+        raise InputError(f"{p}: point history file is empty")
+    want = 1 + 2 * steps
+    for i, r in enumerate(rows):
+        if len(r) != want:
+            raise InputError(f"{p}: row {i + 1} has {len(r)} values, expected {want} (class id + {steps} x (x, y))")
+    try:
+        arr = np.asarray(rows, dtype=float)
+    except ValueError as exc:
+        raise InputError(f"{p}: non-numeric value ({exc})") from None
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        raise InputError(f"{p}: NaN or infinite value on row {int(np.flatnonzero(bad)[0]) + 1}")
+    ids = arr[:, 0].astype(int)
+    if (ids != arr[:, 0]).any() or ids.min() < 0 or ids.max() >= len(names):
+        r = int(np.flatnonzero((ids != arr[:, 0]) | (ids < 0) | (ids >= len(names)))[0])
+        raise InputError(f"{p}: row {r + 1} has class id {arr[r, 0]!r}; known ids are 0..{len(names) - 1} "
+                         f"({', '.join(names)})")
+    return PointHistory(arr[:, 1:].reshape(len(arr), steps, 2), ids, names)
