@@ -1,0 +1,59 @@
+"""The comparator of the thesis (Ch. 4.4, step 7): accept the best gesture only when its certainty beats the
+runner-up's by more than a margin (10 %), otherwise answer "garbage"."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["GARBAGE", "DEFAULT_MARGIN", "apply_margin", "certainty_from_loglik"]
+
+GARBAGE = "garbage"
+DEFAULT_MARGIN = 0.10
+
+
+def certainty_from_loglik(loglik: np.ndarray, lengths: np.ndarray | None = None) -> np.ndarray:
+    """Certainty levels (rows summing to 1) from per-model log-likelihoods (n, M).
+
+    With ``lengths`` (n,) the log-likelihoods are divided by the sequence length first (per-symbol geometric
+    mean), which keeps certainties of long sequences from saturating at 0/1; without, it is the Bayes posterior
+    under a uniform gesture prior.
+    """
+    ll = np.asarray(loglik, dtype=float)
+    if lengths is not None:
+        ll = ll / np.maximum(np.asarray(lengths, dtype=float), 1.0)[:, None]
+    ll = np.where(np.isfinite(ll), ll, -1e300)
+    z = ll - ll.max(axis=1, keepdims=True)
+    p = np.exp(z)
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def apply_margin(certainty: np.ndarray, classes: np.ndarray, margin: float = DEFAULT_MARGIN
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Labels with the garbage rule.
+
+    Parameters
+    ----------
+    certainty : ndarray (n, M)
+        Certainty of each gesture, rows summing to 1.
+    classes : ndarray (M,)
+        Gesture label of each column.
+    margin : float
+        Minimum gap between the two largest certainties (0.10 in the thesis); 0 never rejects.
+
+    Returns
+    -------
+    labels : ndarray of str (n,)
+        Best gesture, or :data:`GARBAGE`.
+    score : ndarray (n,)
+        Certainty of the best gesture.
+    gap : ndarray (n,)
+        Best minus runner-up certainty.
+    """
+    c = np.asarray(certainty, dtype=float)
+    order = np.argsort(-c, axis=1)
+    best = c[np.arange(len(c)), order[:, 0]]
+    second = c[np.arange(len(c)), order[:, 1]] if c.shape[1] > 1 else np.zeros(len(c))
+    gap = best - second
+    labels = np.asarray(classes).astype(str)[order[:, 0]].astype(object)
+    if margin > 0:
+        labels[gap <= margin] = GARBAGE
+    return labels.astype(str), best, gap

@@ -1,0 +1,216 @@
+"""Evaluation of dynamic gesture models: k-fold / subject-disjoint cross-validation, the thesis's 70/30 protocol,
+confusion matrices with a garbage row and column (tables and PNGs), and the rejection / accuracy trade-off."""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from handsyn.atomic import atomic_path
+from handsyn.errors import InputError
+from handsyn.gestures.dynamic.decision import GARBAGE, apply_margin
+
+__all__ = ["CVResult", "cross_validate", "fold_indices", "confusion_table", "plot_confusion", "margin_tradeoff",
+           "plot_tradeoff"]
+
+
+@dataclass
+class CVResult:
+    """Out-of-fold predictions of a cross-validation.
+
+    Attributes
+    ----------
+    y_true : ndarray of str (n,)
+    proba : ndarray (n, M)
+        Out-of-fold certainties, columns ``classes``.
+    classes : ndarray of str (M,)
+    fold : ndarray of int (n,)
+        Test fold of each sequence.
+    fit_seconds : list of float
+        Training time per fold.
+    """
+
+    y_true: np.ndarray
+    proba: np.ndarray
+    classes: np.ndarray
+    fold: np.ndarray
+    fit_seconds: list[float] = field(default_factory=list)
+
+    def predictions(self, margin: float = 0.0) -> np.ndarray:
+        """Predicted labels; with ``margin > 0`` ambiguous ones are ``"garbage"``."""
+        return apply_margin(self.proba, self.classes, margin)[0]
+
+    def accuracy(self, margin: float = 0.0) -> float:
+        """Fraction of sequences predicted right (a rejected one counts as wrong)."""
+        return float(np.mean(self.predictions(margin) == self.y_true))
+
+    def fold_accuracies(self, margin: float = 0.0) -> list[float]:
+        p = self.predictions(margin)
+        return [float(np.mean(p[self.fold == k] == self.y_true[self.fold == k])) for k in np.unique(self.fold)]
+
+
+def fold_indices(y: Sequence[Any], n_splits: int = 5, groups: Sequence[Any] | None = None, seed: int = 0
+                 ) -> np.ndarray:
+    """Test-fold number of each sample: stratified k-fold, or group-disjoint (e.g. subjects) when ``groups``."""
+    from sklearn.model_selection import GroupKFold, StratifiedKFold
+
+    y = np.asarray([str(v) for v in y])
+    fold = np.empty(len(y), dtype=int)
+    if groups is not None:
+        g = np.asarray(groups)
+        if len(np.unique(g)) < n_splits:
+            raise InputError(f"{len(np.unique(g))} groups cannot make {n_splits} group-disjoint folds")
+        splits = GroupKFold(n_splits=n_splits).split(np.zeros(len(y)), y, g)
+    else:
+        splits = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed).split(np.zeros(len(y)), y)
+    for k, (_, te) in enumerate(splits):
+        fold[te] = k
+    return fold
+
+
+def cross_validate(make_model: Callable[[], Any], sequences: Sequence[np.ndarray], labels: Sequence[Any],
+                   fold: np.ndarray, progress: Callable[[str], None] | None = None) -> CVResult:
+    """Fit a fresh model per fold on the other folds and collect out-of-fold certainties.
+
+    Parameters
+    ----------
+    make_model : callable
+        Returns an unfitted model with ``fit(sequences, labels)``, ``predict_proba(sequences)`` and ``classes_``.
+    sequences : list of ndarray
+    labels : sequence (n,)
+    fold : ndarray of int (n,)
+        Test fold of each sequence (:func:`fold_indices`).
+    """
+    import time
+
+    y = np.asarray([str(v) for v in labels])
+    classes = np.unique(y)
+    proba = np.zeros((len(y), len(classes)))
+    secs = []
+    for k in np.unique(fold):
+        tr, te = np.flatnonzero(fold != k), np.flatnonzero(fold == k)
+        t0 = time.perf_counter()
+        m = make_model().fit([sequences[i] for i in tr], y[tr])
+        secs.append(time.perf_counter() - t0)
+        p = m.predict_proba([sequences[i] for i in te])
+        cols = np.searchsorted(classes, np.asarray(m.classes_, dtype=str))
+        proba[np.ix_(te, cols)] = p
+        if progress:
+            progress(f"fold {k + 1}/{len(np.unique(fold))}: accuracy "
+                     f"{np.mean(classes[proba[te].argmax(1)] == y[te]):.3f} (fit {secs[-1]:.1f} s)")
+    return CVResult(y, proba, classes, np.asarray(fold), secs)
+
+
+def confusion_table(y_true: Sequence[Any], y_pred: Sequence[Any], labels: Sequence[str] | None = None,
+                    garbage: bool = True, normalize: bool = True) -> pd.DataFrame:
+    """Confusion matrix, rows = true gesture, columns = recognised gesture, with a garbage column and row.
+
+    Parameters
+    ----------
+    labels : sequence of str, optional
+        Gesture order (default sorted true labels); ``"garbage"`` is appended as the last row and column.
+    normalize : bool
+        Row percentages (each row sums to 100) instead of counts; empty rows stay 0.
+    """
+    t = np.asarray([str(v) for v in y_true])
+    p = np.asarray([str(v) for v in y_pred])
+    names = [str(v) for v in (labels if labels is not None else np.unique(t[t != GARBAGE]))]
+    if garbage and GARBAGE not in names:
+        names.append(GARBAGE)
+    unknown = sorted(set(p) - set(names))
+    if unknown:
+        raise InputError(f"predicted label(s) {', '.join(unknown)} are not among {', '.join(names)}")
+    index = {n: i for i, n in enumerate(names)}
+    m = np.zeros((len(names), len(names)))
+    for a, b in zip(t, p):
+        if a in index:
+            m[index[a], index[b]] += 1
+    if normalize:
+        rows = m.sum(1, keepdims=True)
+        m = np.where(rows > 0, 100.0 * m / np.where(rows > 0, rows, 1), 0.0)
+    return pd.DataFrame(m, index=pd.Index(names, name="true"), columns=pd.Index(names, name="recognised"))
+
+
+def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str = "") -> Path:
+    """Save a confusion table (row %) as a PNG heat map (matplotlib Agg), atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(table)
+    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * n, 0.8 + 0.5 * n))
+    ax.imshow(table.to_numpy(), cmap="Blues", vmin=0, vmax=100)
+    ax.set_xticks(range(n), table.columns, rotation=60, ha="right", fontsize=8)
+    ax.set_yticks(range(n), table.index, fontsize=8)
+    ax.set_xlabel("recognised")
+    ax.set_ylabel("true")
+    for i in range(n):
+        for j in range(n):
+            v = table.iat[i, j]
+            if v >= 0.5:
+                ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=6,
+                        color="white" if v > 60 else "black")
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    dest = Path(path)
+    with atomic_path(dest) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return dest
+
+
+def margin_tradeoff(proba: np.ndarray, classes: Sequence[str], y_true: Sequence[Any],
+                    margins: Sequence[float] | None = None) -> pd.DataFrame:
+    """Rejection rate and accuracy over the margin.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``margin``, ``rejection_rate`` (fraction said "garbage"), ``accuracy_accepted`` (right among the
+        accepted; NaN when none is accepted), ``accuracy_overall`` (right among all, rejections count wrong).
+    """
+    y = np.asarray([str(v) for v in y_true])
+    margins = np.linspace(0.0, 0.9, 19) if margins is None else np.asarray(margins, dtype=float)
+    rows = []
+    for m in margins:
+        pred = apply_margin(proba, np.asarray(classes), float(m))[0]
+        acc_mask = pred != GARBAGE
+        rows.append({"margin": float(m), "rejection_rate": float(1 - acc_mask.mean()),
+                     "accuracy_accepted": float(np.mean(pred[acc_mask] == y[acc_mask])) if acc_mask.any()
+                     else float("nan"),
+                     "accuracy_overall": float(np.mean(pred == y))})
+    return pd.DataFrame(rows)
+
+
+def plot_tradeoff(curves: dict[str, pd.DataFrame], path: str | os.PathLike[str], title: str = "") -> Path:
+    """Plot accuracy on accepted sequences against rejection rate, one line per named curve (PNG, atomic)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for name, df in curves.items():
+        ax.plot(100 * df["rejection_rate"], 100 * df["accuracy_accepted"], marker="o", ms=3, label=name)
+        if 0.1 in set(np.round(df["margin"], 6)):
+            r = df[np.isclose(df["margin"], 0.1)].iloc[0]
+            ax.annotate("10 %", (100 * r["rejection_rate"], 100 * r["accuracy_accepted"]), fontsize=7)
+    ax.set_xlabel("rejected as garbage (%)")
+    ax.set_ylabel("accuracy on accepted (%)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    dest = Path(path)
+    with atomic_path(dest) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return dest

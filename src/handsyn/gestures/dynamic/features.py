@@ -1,0 +1,197 @@
+"""Hand features F1-F5 of the collaborative-assembly thesis (Ch. 3.2.2), per frame of a landmark sequence.
+
+Features (MediaPipe 21-landmark layout; SHREC'17 skeletons are mapped by
+:func:`handsyn.datasets.shrec17.shrec_to_mediapipe`):
+
+F1 (5)  distance of each fingertip to the palm centre, in hand lengths (scale free);
+F2 (4)  angle between the palm-to-tip vectors of neighbouring fingers (thumb-index, ..., ring-pinky), radians;
+F3 (3)  unit palm normal, ``(index_mcp - wrist) x (pinky_mcp - wrist)``;
+F4 (3)  unit "wrist normal": the thesis reads it from the Leap Motion arm basis; from landmarks alone the
+        observable part of the wrist orientation is the hand direction wrist -> middle MCP, used here;
+F5 (3)  palm velocity, hand lengths per frame.
+
+The palm centre is the mean of the wrist and the four finger MCPs; the hand length is the median (over the
+sequence) of the mean wrist-to-MCP distance. The *discretised* variant keeps F1, F2 and maps every vector component
+of F3-F5 to -1, 0 or +1 (thesis Ch. 3.2.2): 0 inside a dead band ``|c| < dead_band`` of the unit vector, and F5 is
+all zero while the palm moves slower than ``min_speed`` hand lengths per frame.
+
+For 2-D fingertip trajectories (``point_history``) :func:`trajectory_features` gives position and velocity.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from handsyn.errors import InputError
+
+__all__ = [
+    "F_NAMES", "N_SEQUENCE_FEATURES", "N_STATIC_FEATURES", "N_JOINT_FEATURES", "palm_centre", "hand_length",
+    "sequence_features", "static_features", "joint_features", "path_features", "trajectory_features",
+    "check_sequence",
+]
+
+_TIPS = (4, 8, 12, 16, 20)
+_MCPS = (5, 9, 13, 17)
+F_NAMES: tuple[str, ...] = (
+    tuple(f"f1_{f}" for f in ("thumb", "index", "middle", "ring", "pinky"))
+    + tuple(f"f2_{a}" for a in ("thumb_index", "index_middle", "middle_ring", "ring_pinky"))
+    + tuple(f"f3_{a}" for a in "xyz") + tuple(f"f4_{a}" for a in "xyz") + tuple(f"f5_{a}" for a in "xyz"))
+N_SEQUENCE_FEATURES = 18
+N_STATIC_FEATURES = 15  # F1-F4
+N_JOINT_FEATURES = N_SEQUENCE_FEATURES + 63 + 3
+
+
+def check_sequence(landmarks: np.ndarray, name: str = "sequence", min_frames: int = 1,
+                   dims: tuple[int, ...] = (3,)) -> np.ndarray:
+    """Validate a landmark sequence and return it as float array (T, 21, d).
+
+    Raises
+    ------
+    InputError
+        Wrong shape or joint count, fewer than ``min_frames`` frames, or NaN / infinite values (naming the frame).
+    """
+    arr = np.asarray(landmarks, dtype=float)
+    if arr.ndim != 3 or arr.shape[1] != 21 or arr.shape[2] not in dims:
+        hint = " (SHREC'17 22-joint skeletons: map them with shrec_to_mediapipe)" if arr.ndim == 3 and \
+            arr.shape[1] == 22 else ""
+        raise InputError(f"{name}: expected landmarks of shape (frames, 21, {'|'.join(map(str, dims))}), "
+                         f"got {arr.shape}{hint}")
+    if arr.shape[0] < min_frames:
+        raise InputError(f"{name}: has {arr.shape[0]} frame(s), the model needs at least {min_frames}")
+    bad = ~np.isfinite(arr).all(axis=(1, 2))
+    if bad.any():
+        raise InputError(f"{name}: NaN or infinite landmarks in frame {int(np.flatnonzero(bad)[0])} "
+                         f"({int(bad.sum())} bad frame(s)); drop or interpolate them first")
+    return arr
+
+
+def palm_centre(landmarks: np.ndarray) -> np.ndarray:
+    """Palm centre (..., d): mean of the wrist and the index, middle, ring and pinky MCPs."""
+    return landmarks[..., (0, *_MCPS), :].mean(axis=-2)
+
+
+def hand_length(landmarks: np.ndarray) -> np.ndarray:
+    """Mean wrist-to-MCP distance per frame (...,), in the landmarks' unit."""
+    return np.linalg.norm(landmarks[..., _MCPS, :] - landmarks[..., :1, :], axis=-1).mean(axis=-1)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 1e-12, n, 1.0)
+
+
+def _discretise(v: np.ndarray, dead_band: float) -> np.ndarray:
+    return np.where(np.abs(v) < dead_band, 0.0, np.sign(v))
+
+
+def static_features(landmarks: np.ndarray, scale: np.ndarray | float | None = None) -> np.ndarray:
+    """F1-F4 of each frame: shape (..., 15) for 3-D landmarks, (..., 9) (F1, F2 only) for 2-D ones.
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (..., 21, 2|3)
+    scale : float or ndarray (...,), optional
+        Hand length to divide F1 by; default the per-frame :func:`hand_length`.
+    """
+    lm = np.asarray(landmarks, dtype=float)
+    if lm.ndim < 2 or lm.shape[-2] != 21 or lm.shape[-1] not in (2, 3):
+        raise InputError(f"expected landmarks of shape (..., 21, 2|3), got {lm.shape}")
+    scale = hand_length(lm) if scale is None else np.asarray(scale, dtype=float)
+    scale = np.where(scale > 1e-12, scale, 1.0)
+    palm = palm_centre(lm)
+    tips = lm[..., _TIPS, :] - palm[..., None, :]
+    f1 = np.linalg.norm(tips, axis=-1) / scale[..., None]
+    u = _unit(tips)
+    f2 = np.arccos(np.clip((u[..., :-1, :] * u[..., 1:, :]).sum(-1), -1.0, 1.0))
+    if lm.shape[-1] == 2:
+        return np.concatenate([f1, f2], axis=-1)
+    f3 = _unit(np.cross(lm[..., 5, :] - lm[..., 0, :], lm[..., 17, :] - lm[..., 0, :]))
+    f4 = _unit(lm[..., 9, :] - lm[..., 0, :])
+    return np.concatenate([f1, f2, f3, f4], axis=-1)
+
+
+def sequence_features(landmarks: np.ndarray, discrete: bool = False, dead_band: float = 0.35,
+                      min_speed: float = 0.01, name: str = "sequence") -> np.ndarray:
+    """F1-F5 per frame of one sequence.
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (T, 21, 3)
+        Landmarks of one hand (world metres or image-normalised; the features are scale free).
+    discrete : bool
+        Map F3-F5 components to -1/0/+1 (the thesis's robust variant).
+    dead_band : float
+        Unit-vector component below which a discretised component is 0.
+    min_speed : float
+        Palm speed (hand lengths per frame) below which the discretised F5 is zero.
+
+    Returns
+    -------
+    ndarray, shape (T, 18)
+        Columns :data:`F_NAMES`; F5 of frame 0 is the velocity of frame 1 (forward difference there).
+    """
+    lm = check_sequence(landmarks, name)
+    scale = float(np.median(hand_length(lm)))
+    scale = scale if scale > 1e-12 else 1.0
+    stat = static_features(lm, scale=np.full(len(lm), scale))
+    palm = palm_centre(lm) / scale
+    vel = np.gradient(palm, axis=0) if len(lm) > 1 else np.zeros_like(palm)
+    if discrete:
+        speed = np.linalg.norm(vel, axis=-1, keepdims=True)
+        f5 = np.where(speed >= min_speed, _discretise(_unit(vel), dead_band), 0.0)
+        stat = np.concatenate([stat[:, :9], _discretise(stat[:, 9:], dead_band)], axis=1)
+        return np.concatenate([stat, f5], axis=1)
+    return np.concatenate([stat, vel], axis=1)
+
+
+def joint_features(landmarks: np.ndarray, name: str = "sequence") -> np.ndarray:
+    """Continuous F1-F5 plus the hand shape and the palm path, per frame: shape (T, 84).
+
+    Columns: F1-F5 (18), the 21 landmarks relative to the palm centre in hand lengths (63), the palm position
+    relative to its first-frame position in hand lengths (3). Used by the temporal-feature classifier.
+    """
+    lm = check_sequence(landmarks, name)
+    scale = float(np.median(hand_length(lm)))
+    scale = scale if scale > 1e-12 else 1.0
+    palm = palm_centre(lm)
+    shape = (lm - palm[:, None, :]) / scale
+    path = (palm - palm[:1]) / scale
+    return np.concatenate([sequence_features(lm, name=name), shape.reshape(len(lm), -1), path], axis=1)
+
+
+def path_features(landmarks: np.ndarray, name: str = "sequence") -> np.ndarray:
+    """Continuous F1-F5 plus the path of every landmark, per frame: shape (T, 81).
+
+    Columns: F1-F5 (18), then the 21 landmarks relative to the *first frame's* palm centre, in hand lengths (63):
+    hand shape and hand motion in one. Measured best for the temporal-descriptor classifier on SHREC'17
+    (docs/dynamic.md).
+    """
+    lm = check_sequence(landmarks, name)
+    scale = float(np.median(hand_length(lm)))
+    scale = scale if scale > 1e-12 else 1.0
+    rel = (lm - palm_centre(lm)[:1, None, :]) / scale
+    return np.concatenate([sequence_features(lm, name=name), rel.reshape(len(lm), -1)], axis=1)
+
+
+def trajectory_features(points: np.ndarray, discrete: bool = False, dead_band: float = 0.35,
+                        min_speed: float = 0.002, name: str = "sequence") -> np.ndarray:
+    """Features of a 2-D fingertip trajectory (``point_history``): position and velocity, shape (T, 4).
+
+    Parameters
+    ----------
+    points : ndarray, shape (T, 2)
+        Image-normalised positions relative to the first one.
+    discrete : bool
+        Map the velocity to -1/0/+1 per axis (unit vector, dead band) like F5; positions stay continuous.
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise InputError(f"{name}: expected a fingertip trajectory of shape (frames, 2), got {p.shape}")
+    if len(p) < 2:
+        raise InputError(f"{name}: has {len(p)} frame(s), a trajectory needs at least 2")
+    if not np.isfinite(p).all():
+        raise InputError(f"{name}: NaN or infinite value in frame {int(np.flatnonzero(~np.isfinite(p).all(1))[0])}")
+    vel = np.gradient(p, axis=0)
+    if discrete:
+        speed = np.linalg.norm(vel, axis=-1, keepdims=True)
+        vel = np.where(speed >= min_speed, _discretise(_unit(vel), dead_band), 0.0)
+    return np.concatenate([p, vel], axis=1)

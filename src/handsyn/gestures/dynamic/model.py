@@ -1,0 +1,192 @@
+"""A complete dynamic gesture model: a feature extractor + a sequence classifier + label names, saved safely.
+
+``DynamicGestureModel(method, features)`` takes raw sequences -- landmarks (T, 21, 3) for the landmark feature
+kinds, fingertip trajectories (T, 2) for ``"trajectory"`` -- and is saved with :func:`handsyn.persist.save_model`
+(kind ``"dynamic-gesture-model"``, version 1): JSON parameters and NumPy arrays only.
+
+Methods (see docs/dynamic.md for the numbers behind the defaults):
+
+``"hmm"``          the thesis pipeline: per-recording k-means + silhouette, histogram filter (9), compression, global
+                   dictionary (KD-tree + threshold), one left-right discrete HMM per gesture; F1-F5 discretised.
+``"hmm-global"``   the same HMMs on a global k-means codebook of the richer ``"joints"`` features.
+``"temporal"``     temporal descriptors + shrinkage LDA (landmarks) or logistic regression (trajectories)
+                   (:class:`TemporalFeatureClassifier`).
+``"temporal-logreg"`` the same descriptors + logistic regression.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
+from handsyn.gestures.dynamic.features import joint_features, path_features, sequence_features, trajectory_features
+from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
+from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+
+__all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "METHODS", "FEATURE_KINDS", "DynamicGestureModel",
+           "load_dynamic_model", "featurize"]
+
+MODEL_KIND = "dynamic-gesture-model"
+MODEL_KIND_VERSION = 1
+
+FEATURE_KINDS: dict[str, Callable[..., np.ndarray]] = {
+    "f1f5-discrete": lambda x, name: sequence_features(x, discrete=True, name=name),
+    "f1f5": lambda x, name: sequence_features(x, name=name),
+    "joints": lambda x, name: joint_features(x, name=name),
+    "paths": lambda x, name: path_features(x, name=name),
+    "trajectory": lambda x, name: trajectory_features(x, name=name),
+    "trajectory-discrete": lambda x, name: trajectory_features(x, discrete=True, name=name),
+}
+
+# method -> (classifier factory (input_kind, **params), default landmark features, default trajectory features)
+METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
+    "hmm": (lambda kind, **kw: HMMGestureClassifier(quantizer="per-sequence", **kw), "f1f5-discrete",
+            "trajectory-discrete"),
+    "hmm-global": (lambda kind, **kw: HMMGestureClassifier(
+        **{"quantizer": "global", "compress_repeats": False, "filter_window": 1, "n_states": 8, "global_k": (64,),
+           **kw}), "joints", "trajectory"),
+    # measured (docs/dynamic.md): shrinkage LDA is best on 3-D landmark sequences, logistic regression on the
+    # short 2-D fingertip trajectories
+    "temporal": (lambda kind, **kw: TemporalFeatureClassifier(
+        **({"classifier": "lda"} if kind == "landmarks" else {"classifier": "logreg", "alpha": 1.0}), **kw),
+        "paths", "trajectory"),
+    "temporal-logreg": (lambda kind, **kw: TemporalFeatureClassifier(classifier="logreg", alpha=1.0, **kw),
+                        "joints", "trajectory"),
+}
+
+
+def featurize(sequences: Sequence[np.ndarray], features: str, ids: Sequence[str] | None = None
+              ) -> list[np.ndarray]:
+    """Per-frame features of raw sequences with the named feature kind (see :data:`FEATURE_KINDS`)."""
+    if features not in FEATURE_KINDS:
+        raise InputError(f"unknown feature kind {features!r}; known: {', '.join(FEATURE_KINDS)}")
+    fn = FEATURE_KINDS[features]
+    names = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
+    return [fn(s, name=n) for s, n in zip(sequences, names)]
+
+
+class DynamicGestureModel:
+    """Feature extractor + sequence classifier for dynamic gestures.
+
+    Parameters
+    ----------
+    method : {"hmm", "hmm-global", "temporal", "temporal-logreg"}
+    features : str, optional
+        Feature kind; default the method's choice for ``input_kind``.
+    input_kind : {"landmarks", "trajectory"}
+        Raw input: landmark sequences (T, 21, 3) or fingertip trajectories (T, 2).
+    margin : float
+        Garbage margin (thesis: 0.10).
+    classifier_params : dict, optional
+        Extra hyper-parameters of the classifier.
+
+    Attributes
+    ----------
+    classifier_ : HMMGestureClassifier or TemporalFeatureClassifier
+    classes_ : ndarray of str
+    """
+
+    def __init__(self, method: str = "temporal", features: str | None = None, input_kind: str = "landmarks",
+                 margin: float = DEFAULT_MARGIN, classifier_params: dict[str, Any] | None = None):
+        if method not in METHODS:
+            raise InputError(f"unknown dynamic gesture method {method!r}; known: {', '.join(METHODS)}")
+        if input_kind not in ("landmarks", "trajectory"):
+            raise InputError(f"unknown input kind {input_kind!r}; use 'landmarks' or 'trajectory'")
+        self.method = method
+        self.input_kind = input_kind
+        self.features = features or METHODS[method][1 if input_kind == "landmarks" else 2]
+        if self.features not in FEATURE_KINDS:
+            raise InputError(f"unknown feature kind {self.features!r}; known: {', '.join(FEATURE_KINDS)}")
+        self.margin = margin
+        self.classifier_params = dict(classifier_params or {})
+
+    @property
+    def min_frames(self) -> int:
+        """Fewest frames a sequence must have."""
+        clf = getattr(self, "classifier_", None) or METHODS[self.method][0](self.input_kind,
+                                                                             **self.classifier_params)
+        return int(clf.min_frames)
+
+    def _features(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None) -> list[np.ndarray]:
+        names = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
+        for s, n in zip(sequences, names):
+            if len(s) < self.min_frames:
+                raise InputError(f"{n}: has {len(s)} frame(s), the {self.method!r} model needs at least "
+                                 f"{self.min_frames}")
+        return featurize(sequences, self.features, names)
+
+    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], ids: Sequence[str] | None = None
+            ) -> "DynamicGestureModel":
+        """Fit on raw sequences and their labels (converted to str)."""
+        if len(sequences) != len(labels):
+            raise InputError(f"{len(sequences)} sequences but {len(labels)} labels")
+        labels = [str(v) for v in labels]
+        if GARBAGE in labels:
+            raise InputError(f"{GARBAGE!r} is reserved for rejected sequences; rename that training label")
+        if len(set(labels)) < 2:
+            raise InputError(f"need at least 2 gesture classes to train, got {sorted(set(labels))}")
+        X = self._features(sequences, ids)
+        self.classifier_ = METHODS[self.method][0](self.input_kind, margin=self.margin,
+                                                   **self.classifier_params).fit(X, labels)
+        self.classes_ = self.classifier_.classes_
+        return self
+
+    def predict_proba(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
+        """Certainty of each gesture (n, M), columns in :attr:`classes_` order."""
+        return self.classifier_.predict_proba(self._features(sequences, ids))
+
+    def predict(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None,
+                margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Labels (``"garbage"`` where the margin rule rejects; ``margin=0`` never rejects) and scores."""
+        labels, score, _ = self.classifier_.predict_with_garbage(
+            self._features(sequences, ids), self.margin if margin is None else margin)
+        return labels, score
+
+    # -- persistence -------------------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
+        """Write the model file (atomic, pickle-free)."""
+        from handsyn.persist import save_model
+
+        if not hasattr(self, "classifier_"):
+            raise InputError("cannot save an unfitted dynamic gesture model; call fit first")
+        spec, arrays = self.classifier_.to_state()
+        params = {"method": self.method, "features": self.features, "input_kind": self.input_kind,
+                  "margin": self.margin, "classifier_params": self.classifier_params, "classifier": spec,
+                  "metadata": metadata or {}}
+        return save_model(path, MODEL_KIND, MODEL_KIND_VERSION, params, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> "DynamicGestureModel":
+        """Read a model file written by :meth:`save`.
+
+        Raises
+        ------
+        ModelFileError
+            Not a dynamic gesture model, unsupported version, or inconsistent content.
+        """
+        from handsyn.persist import load_model
+
+        lm = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_KIND_VERSION,))
+        p = lm.params
+        try:
+            self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
+                       p.get("classifier_params") or {})
+            clf_cls = TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier
+            self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
+        except InputError as exc:
+            raise ModelFileError(f"{path}: {exc}") from None
+        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            raise ModelFileError(f"{path}: corrupt dynamic gesture model ({type(exc).__name__}: {exc})") from None
+        self.classes_ = self.classifier_.classes_
+        self.metadata = dict(p.get("metadata") or {})
+        return self
+
+
+def load_dynamic_model(path: str | os.PathLike[str]) -> DynamicGestureModel:
+    """Shorthand for :meth:`DynamicGestureModel.load`."""
+    return DynamicGestureModel.load(path)

@@ -1,0 +1,181 @@
+"""A stronger, non-HMM recogniser: fixed-length temporal descriptors + a scikit-learn classifier.
+
+Every feature sequence (T, F) is resampled to ``n_resample`` frames by linear interpolation in time; the
+descriptor concatenates ``n_keyframes`` evenly spaced resampled frames, the per-feature mean, standard deviation,
+minimum and maximum over time, and a temporal pyramid (1, 2 and 4 segments) of mean velocities plus the mean
+absolute velocity. A :class:`~sklearn.preprocessing.StandardScaler` and a shrinkage linear discriminant (default;
+Ledoit-Wolf covariance, chosen by measurement on SHREC'17, docs/dynamic.md), logistic regression or an MLP
+classify it. Saved without pickle: the LDA as its scaler and linear decision arrays (probabilities are the
+softmax of the decision function, exactly as scikit-learn computes them), the others through
+:func:`handsyn.persist.export_estimator`.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.linear_model import LogisticRegression
+from sklearn.neural_network import MLPClassifier
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+
+from handsyn.errors import InputError
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, apply_margin
+from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
+from handsyn.persist import export_estimator, import_estimator
+
+__all__ = ["resample_sequence", "temporal_descriptor", "TemporalFeatureClassifier"]
+
+
+def resample_sequence(x: np.ndarray, n: int) -> np.ndarray:
+    """Resample a sequence (T, F) to (n, F) by linear interpolation over normalised time."""
+    x = np.asarray(x, dtype=float)
+    if len(x) == 1:
+        return np.repeat(x, n, axis=0)
+    src = np.linspace(0.0, 1.0, len(x))
+    dst = np.linspace(0.0, 1.0, n)
+    i = np.clip(np.searchsorted(src, dst, side="right") - 1, 0, len(x) - 2)
+    w = ((dst - src[i]) / (src[i + 1] - src[i]))[:, None]
+    return x[i] * (1 - w) + x[i + 1] * w
+
+
+def temporal_descriptor(x: np.ndarray, n_resample: int = 32, n_keyframes: int = 8) -> np.ndarray:
+    """Fixed-length descriptor of one feature sequence (T, F): shape ((n_keyframes + 12) * F,)."""
+    r = resample_sequence(x, n_resample)
+    key = r[np.linspace(0, n_resample - 1, n_keyframes).round().astype(int)]
+    v = np.diff(r, axis=0) * n_resample
+    pyramid = [seg.mean(0) for parts in (1, 2, 4) for seg in np.array_split(v, parts)]
+    return np.concatenate([key.ravel(), r.mean(0), r.std(0), r.min(0), r.max(0), *pyramid, np.abs(v).mean(0)])
+
+
+class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
+    """Temporal descriptors + StandardScaler + MLP (default) or logistic regression.
+
+    Parameters
+    ----------
+    n_resample, n_keyframes : int
+        See :func:`temporal_descriptor`.
+    classifier : {"lda", "logreg", "mlp"}
+    hidden_layer_sizes : tuple of int
+        MLP hidden layers.
+    alpha : float
+        L2 penalty (MLP) or inverse of ``C`` (logistic regression); unused by the LDA (shrinkage is automatic).
+    max_iter : int
+    margin : float
+        Garbage margin for :meth:`predict_with_garbage`.
+    random_state : int
+
+    Attributes
+    ----------
+    classes_ : ndarray of str (M,)
+    pipeline_ : sklearn.pipeline.Pipeline
+    n_features_in_ : int
+        Features per frame.
+    """
+
+    def __init__(self, n_resample: int = 32, n_keyframes: int = 8, classifier: str = "lda",
+                 hidden_layer_sizes: tuple[int, ...] = (256,), alpha: float = 1e-2, max_iter: int = 400,
+                 margin: float = DEFAULT_MARGIN, random_state: int = 0):
+        self.n_resample = n_resample
+        self.n_keyframes = n_keyframes
+        self.classifier = classifier
+        self.hidden_layer_sizes = hidden_layer_sizes
+        self.alpha = alpha
+        self.max_iter = max_iter
+        self.margin = margin
+        self.random_state = random_state
+
+    min_frames = 2
+
+    def descriptors(self, X: Sequence[np.ndarray], n_features: int | None = None) -> np.ndarray:
+        """Descriptors of feature sequences, shape (n, D)."""
+        X = check_feature_sequences(X, n_features, self.min_frames)
+        return np.stack([temporal_descriptor(x, self.n_resample, self.n_keyframes) for x in X])
+
+    def _make(self) -> Any:
+        if self.classifier == "lda":
+            from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
+            clf = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
+        elif self.classifier == "mlp":
+            clf = MLPClassifier(hidden_layer_sizes=tuple(self.hidden_layer_sizes), alpha=self.alpha,
+                                max_iter=self.max_iter, early_stopping=False, random_state=self.random_state)
+        elif self.classifier == "logreg":
+            clf = LogisticRegression(C=1.0 / self.alpha, max_iter=self.max_iter)
+        else:
+            raise InputError(f"unknown classifier {self.classifier!r}; use 'lda', 'logreg' or 'mlp'")
+        return Pipeline([("scale", StandardScaler()), ("clf", clf)])
+
+    def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "TemporalFeatureClassifier":
+        """Fit from feature sequences (list of (T_i, F)) and labels (n,)."""
+        X = check_feature_sequences(X, None, self.min_frames)
+        F = X[0].shape[1]
+        D = self.descriptors(X, F)
+        y = np.asarray([str(v) for v in y])
+        if len(y) != len(D):
+            raise InputError(f"{len(D)} sequences but {len(y)} labels")
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            self.pipeline_ = self._make().fit(D, y)
+        self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
+        self.n_features_in_ = F
+        if self.classifier == "lda":
+            sc, lda = self.pipeline_.named_steps["scale"], self.pipeline_.named_steps["clf"]
+            self.scale_mean_, self.scale_scale_ = sc.mean_, sc.scale_
+            self.coef_, self.intercept_ = np.atleast_2d(lda.coef_), np.atleast_1d(lda.intercept_)
+        return self
+
+    def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
+        """Class probabilities (n, M) in :attr:`classes_` order."""
+        D = self.descriptors(X, self.n_features_in_)
+        if self.classifier != "lda":
+            return self.pipeline_.predict_proba(D)
+        z = ((D - self.scale_mean_) / self.scale_scale_) @ self.coef_.T + self.intercept_
+        if z.shape[1] == 1:  # two classes: one decision column, P(second class) = expit(z)
+            z = np.hstack([np.zeros_like(z), z])
+        z -= z.max(1, keepdims=True)
+        p = np.exp(z)
+        return p / p.sum(1, keepdims=True)
+
+    def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
+        return self.classes_[self.predict_proba(X).argmax(1)]
+
+    def predict_with_garbage(self, X: Sequence[np.ndarray], margin: float | None = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Labels with the margin rule, best probability and gap; see :func:`apply_margin`."""
+        return apply_margin(self.predict_proba(X), self.classes_, self.margin if margin is None else margin)
+
+    def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """JSON parameters and arrays (via :func:`handsyn.persist.export_estimator`)."""
+        params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.get_params().items()}
+        base = {"params": params, "n_features_in": int(self.n_features_in_), "classes": self.classes_.tolist()}
+        if self.classifier == "lda":
+            return base, {"lda.scale_mean": self.scale_mean_, "lda.scale_scale": self.scale_scale_,
+                          "lda.coef": self.coef_, "lda.intercept": self.intercept_}
+        spec, arrays = export_estimator(self.pipeline_, prefix="pipe")
+        return {**base, "pipeline": spec}, arrays
+
+    @classmethod
+    def from_state(cls, spec: dict[str, Any], arrays: dict[str, np.ndarray]) -> "TemporalFeatureClassifier":
+        p = dict(spec["params"])
+        p["hidden_layer_sizes"] = tuple(p.get("hidden_layer_sizes", (256,)))
+        self = cls(**p)
+        self.n_features_in_ = int(spec["n_features_in"])
+        if self.classifier == "lda":
+            self.classes_ = np.asarray(spec["classes"], dtype=str)
+            self.scale_mean_ = np.asarray(arrays["lda.scale_mean"], dtype=float)
+            self.scale_scale_ = np.asarray(arrays["lda.scale_scale"], dtype=float)
+            self.coef_ = np.asarray(arrays["lda.coef"], dtype=float)
+            self.intercept_ = np.asarray(arrays["lda.intercept"], dtype=float)
+            n_out = len(self.classes_) if len(self.classes_) > 2 else 1
+            if self.coef_.shape != (n_out, len(self.scale_mean_)) or self.intercept_.shape != (n_out,):
+                raise ValueError("inconsistent LDA array shapes")
+            return self
+        self.pipeline_ = import_estimator(spec["pipeline"], arrays, prefix="pipe")
+        self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
+        return self

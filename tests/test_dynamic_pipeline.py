@@ -1,0 +1,122 @@
+"""Features F1-F5, filter/compression/dictionary, the HMM and temporal classifiers on a real SHREC'17 subset,
+saved models and bad input."""
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+import pytest
+from conftest import shared_path
+
+from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.dynamic import (GARBAGE, DynamicGestureModel, GestureDictionary, apply_margin, compress,
+                                      confusion_table, histogram_filter, margin_tradeoff, sequence_features,
+                                      static_features)
+from handsyn.gestures.dynamic.features import path_features
+from handsyn.gestures.dynamic.quantize import kmeans_silhouette
+
+GESTURES = [3, 5, 7, 8]  # Expand, Rotation CW, Swipe Right, Swipe Left
+TRAIN_SUBJECTS = [2, 3, 4, 7, 8, 9, 10, 11]
+TEST_SUBJECTS = [25, 26, 27]
+
+
+@pytest.fixture(scope="module")
+def subset():
+    root = shared_path("shrec17")
+    tr = read_shrec17(root, gestures=GESTURES, subjects=TRAIN_SUBJECTS)
+    te = read_shrec17(root, gestures=GESTURES, subjects=TEST_SUBJECTS)
+    return ([s.landmarks for s in tr], [s.label14 for s in tr], [s.landmarks for s in te],
+            np.array([str(s.label14) for s in te]))
+
+
+def test_features_are_scale_free_and_discretised(subset):
+    lm = subset[0][0]
+    f = sequence_features(lm)
+    assert f.shape == (len(lm), 18)
+    np.testing.assert_allclose(sequence_features(lm * 3.7 + 1.0), f, atol=1e-9)  # metres or millimetres alike
+    np.testing.assert_allclose(np.linalg.norm(f[:, 9:12], axis=1), 1.0)          # F3 unit palm normal
+    assert (f[:, 5:9] >= 0).all() and (f[:, 5:9] <= np.pi).all()                 # F2 angles
+    d = sequence_features(lm, discrete=True)
+    np.testing.assert_array_equal(d[:, :9], f[:, :9])
+    assert set(np.unique(d[:, 9:])) <= {-1.0, 0.0, 1.0}
+    # a swipe right moves the palm: F5 is non-zero in most frames
+    assert np.mean(np.abs(d[:, 15:]).sum(1) > 0) > 0.3
+    assert static_features(lm[:, :, :2]).shape == (len(lm), 9)
+    pf = path_features(lm)
+    assert pf.shape == (len(lm), 81)
+    np.testing.assert_allclose(pf[:, :18], f)
+    palm0 = pf[0, 18:].reshape(21, 3)[[0, 5, 9, 13, 17]].mean(0)
+    np.testing.assert_allclose(palm0, 0.0, atol=1e-12)  # paths start at the first frame's palm centre
+
+
+def test_histogram_filter_and_compression():
+    ids = np.array([0, 0, 0, 0, 1, 0, 0, 0, 0, 2, 2, 2, 2, 2, 2, 0, 2, 2, 2])
+    out = histogram_filter(ids, 9)
+    assert 1 not in out and out[:6].tolist() == [0] * 6           # sporadic ID removed
+    np.testing.assert_array_equal(compress(out), [0, 2])
+    np.testing.assert_array_equal(compress(np.array([3, 3, 1, 1, 3])), [3, 1, 3])
+
+
+def test_dictionary_threshold_and_kmeans_silhouette():
+    d = GestureDictionary(threshold=0.5)
+    np.testing.assert_array_equal(d.add(np.array([[0.0, 0.0], [5.0, 0.0]])), [0, 1])
+    np.testing.assert_array_equal(d.add(np.array([[0.2, 0.1], [9.0, 9.0]])), [0, 2])   # near entry reused
+    np.testing.assert_array_equal(d.freeze().lookup(np.array([[5.1, 0.0], [20.0, 0.0]]), unknown=99), [1, 99])
+    rng = np.random.default_rng(0)
+    X = np.concatenate([rng.normal(c, 0.1, (20, 2)) for c in ((0, 0), (3, 0), (0, 3))])
+    cent, lab = kmeans_silhouette(X, 2, 6)
+    assert len(cent) == 3 and len(np.unique(lab[:20])) == 1
+
+
+@pytest.mark.parametrize("method,min_acc", [("hmm", 0.3), ("hmm-global", 0.5), ("temporal", 0.7)])
+def test_methods_learn_real_gestures_and_round_trip(subset, tmp_path, method, min_acc):
+    Xtr, ytr, Xte, yte = subset
+    m = DynamicGestureModel(method).fit(Xtr, ytr)
+    labels, score = m.predict(Xte, margin=0.0)
+    assert np.mean(labels == yte) >= min_acc  # 4 classes: chance is 0.25 (measured: hmm 0.33, temporal 0.75)
+    path = m.save(tmp_path / "m.zip")
+    m2 = DynamicGestureModel.load(path)
+    l2, s2 = m2.predict(Xte, margin=0.0)
+    np.testing.assert_array_equal(l2, labels)
+    np.testing.assert_allclose(s2, score, rtol=1e-12)
+    with zipfile.ZipFile(path) as zf:
+        assert sorted(zf.namelist()) == ["arrays.npz", "manifest.json"]
+
+
+def test_bad_input_and_corrupt_models(subset, tmp_path):
+    Xtr, ytr, Xte, _ = subset
+    m = DynamicGestureModel("temporal").fit(Xtr, ytr)
+    with pytest.raises(InputError, match="has 1 frame"):
+        m.predict([Xte[0][:1]])
+    bad = Xte[0].copy()
+    bad[4, 3] = np.nan
+    with pytest.raises(InputError, match="NaN or infinite landmarks in frame 4"):
+        m.predict([bad])
+    with pytest.raises(InputError, match=r"22-joint skeletons: map them"):
+        m.predict([np.zeros((30, 22, 3))])
+    with pytest.raises(InputError, match="reserved"):
+        DynamicGestureModel("temporal").fit(Xtr[:3], ["a", "garbage", "b"])
+    with pytest.raises(InputError, match="unknown dynamic gesture method"):
+        DynamicGestureModel("lstm")
+    p = m.save(tmp_path / "ok.zip")
+    (tmp_path / "junk.zip").write_bytes(p.read_bytes()[:200])
+    with pytest.raises(ModelFileError, match="not a ZIP"):
+        DynamicGestureModel.load(tmp_path / "junk.zip")
+    # arrays removed -> named missing arrays
+    with zipfile.ZipFile(p) as zf, zipfile.ZipFile(tmp_path / "noarr.zip", "w") as out:
+        out.writestr("manifest.json", zf.read("manifest.json"))
+    with pytest.raises(ModelFileError, match="arrays missing"):
+        DynamicGestureModel.load(tmp_path / "noarr.zip")
+
+
+def test_margin_rule_and_confusion_with_garbage():
+    proba = np.array([[0.7, 0.2, 0.1], [0.45, 0.4, 0.15], [0.1, 0.1, 0.8]])
+    labels, score, gap = apply_margin(proba, np.array(["next", "open", "stop"]), 0.10)
+    assert labels.tolist() == ["next", GARBAGE, "stop"] and gap[1] == pytest.approx(0.05)
+    t = confusion_table(["next", "open", "stop", GARBAGE], [*labels, GARBAGE], labels=["next", "open", "stop"])
+    assert list(t.index) == list(t.columns) == ["next", "open", "stop", GARBAGE]
+    assert t.loc["open", GARBAGE] == 100 and t.loc[GARBAGE, GARBAGE] == 100 and t.loc["next", "next"] == 100
+    curve = margin_tradeoff(proba, ["next", "open", "stop"], ["next", "next", "stop"], margins=[0.0, 0.1, 0.9])
+    assert curve["rejection_rate"].tolist() == pytest.approx([0.0, 1 / 3, 1.0])
+    assert curve["accuracy_accepted"].iloc[1] == 1.0

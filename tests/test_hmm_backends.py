@@ -1,0 +1,61 @@
+"""Our vectorised Baum-Welch / forward against hmmlearn's CategoricalHMM on real symbol sequences."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import shared_path
+
+from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.errors import InputError
+from handsyn.gestures.dynamic.features import joint_features
+from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
+from handsyn.gestures.dynamic.quantize import GestureDictionary, kmeans
+
+
+@pytest.fixture(scope="module")
+def real_symbols():
+    seqs = read_shrec17(shared_path("shrec17"), gestures=[5, 6], subjects=[2, 3, 4, 7])
+    feats = [joint_features(s.landmarks) for s in seqs]
+    Z = np.concatenate(feats)
+    mu, sd = Z.mean(0), Z.std(0) + 1e-9
+    cent, _ = kmeans((Z - mu) / sd, 12, np.random.default_rng(0))
+    d = GestureDictionary(np.inf, cent)
+    return [d.lookup((f - mu) / sd, unknown=-1) for f in feats], [s.gesture for s in seqs]
+
+
+@pytest.mark.parametrize("topology", ["left-right", "ergodic"])
+def test_own_baum_welch_matches_hmmlearn(real_symbols, topology):
+    syms, _ = real_symbols
+    ours = DiscreteHMM(n_states=4, n_symbols=12, topology=topology, n_iter=15, tol=-np.inf).fit(syms)
+    ref = HmmlearnHMM(n_states=4, n_symbols=12, topology=topology, n_iter=15, tol=-np.inf).fit(syms)
+    np.testing.assert_allclose(ours.transmat_, ref.transmat_, atol=1e-8)
+    np.testing.assert_allclose(ours.emissionprob_, ref.emissionprob_, atol=1e-8)
+    for s in syms[:5]:
+        assert ours.score(s) == pytest.approx(ref.score(s), rel=1e-9)
+    if topology == "left-right":  # zero transitions stay zero: no jump back, no skip of two states
+        assert ours.transmat_[2, 0] == 0 and ours.transmat_[0, 3] == 0 and ours.startprob_[1] == 0
+
+
+def test_bank_scores_equal_single_models(real_symbols):
+    syms, g = real_symbols
+    g = np.asarray(g)
+    models = [DiscreteHMM(n_states=n, n_symbols=12).fit([s for s, k in zip(syms, g) if k == c])
+              for n, c in ((3, 5), (5, 6))]
+    bank = HMMBank.from_models(models)
+    for s in syms[:6]:
+        np.testing.assert_allclose(bank.loglik(s), [m.score(s) for m in models], rtol=1e-9)
+    # a long sequence (rescaling path) does not underflow
+    long = np.tile(syms[0], 20)
+    assert np.isfinite(bank.loglik(long)).all()
+    # each gesture's model prefers its own training sequences on average
+    ll = np.stack([bank.loglik(s) for s in syms])
+    assert np.mean(ll[g == 5, 0] > ll[g == 5, 1]) > 0.6 and np.mean(ll[g == 6, 1] > ll[g == 6, 0]) > 0.6
+
+
+def test_bad_symbols_are_named():
+    with pytest.raises(InputError, match="symbol 7 outside 0..4"):
+        DiscreteHMM(n_states=2, n_symbols=5).fit([np.array([0, 1, 7])])
+    with pytest.raises(InputError, match="non-empty 1-D"):
+        DiscreteHMM(n_states=2).fit([np.array([], dtype=int)])
+    with pytest.raises(InputError, match="unknown HMM topology"):
+        DiscreteHMM(n_states=2, topology="circular").fit([np.array([0, 1])])
