@@ -1,0 +1,135 @@
+"""Dynamic gesture benchmarks on real SHREC'17 data (prints a table; no pass/fail).
+
+    python benchmarks/bench_dynamic.py [--data ../shared/data]
+
+1. Scoring one symbol sequence against all 14 gesture HMMs: our batched forward (:class:`HMMBank`) versus
+   hmmlearn's ``CategoricalHMM.score`` called per model (the baseline), same models, same sequences. Target <= 50 us.
+2. Training the 14 gesture HMMs (Baum-Welch): ours versus hmmlearn, same symbols and start parameters.
+3. Stream latency: from the frame that ends a gesture (left hand leaves the start pose) to the DETECTED event,
+   through the producer/consumer loop paced at 30 fps, for the hmm and temporal models (12 gestures each).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _timeit(fn, repeat: int = 5, number: int = 1) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def main(argv=None) -> int:
+    from hmmlearn.hmm import CategoricalHMM
+
+    from handsyn.datasets.shrec17 import read_shrec17
+    from handsyn.gestures.dynamic import (CommandLoop, DynamicGestureModel, GestureStateMachine, ListSink,
+                                          StartStopSVM, StreamFrame)
+    from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    args = ap.parse_args(argv)
+    seqs = read_shrec17(args.data / "shrec17")
+    train = [s for s in seqs if s.subject not in (25, 26, 27)]
+    test = [s for s in seqs if s.subject in (25, 26, 27)]
+    rows = []
+
+    # 1 + 2: HMMs of the hmm-global pipeline (8 states, 65 symbols), 14 gestures
+    model = DynamicGestureModel("hmm-global").fit([s.landmarks for s in train], [s.label14 for s in train])
+    clf = model.classifier_
+    from handsyn.gestures.dynamic.model import featurize
+
+    tr_sym = clf.symbolize(featurize([s.landmarks for s in train], model.features))
+    te_sym = clf.symbolize(featurize([s.landmarks for s in test], model.features))
+    y = np.array([str(s.label14) for s in train])
+    V = clf.n_symbols_
+    t_own = _timeit(lambda: [DiscreteHMM(8, V, n_iter=30).fit([s for s, c in zip(tr_sym, y) if c == k])
+                             for k in clf.classes_], repeat=1)
+    t_ref = _timeit(lambda: [HmmlearnHMM(8, V, n_iter=30).fit([s for s, c in zip(tr_sym, y) if c == k])
+                             for k in clf.classes_], repeat=1)
+    bank = clf.bank_
+    ref_models = []
+    for m in range(len(clf.classes_)):
+        h = CategoricalHMM(n_components=bank.startprob_.shape[1], n_features=V, init_params="")
+        h.startprob_, h.transmat_, h.emissionprob_ = bank.startprob_[m], bank.transmat_[m], bank.emissionprob_[m]
+        ref_models.append(h)
+    lens = np.array([len(s) for s in te_sym])
+    sample = te_sym[:200]
+    for s in sample[:20]:  # same numbers from both
+        ref = np.array([h.score(s[:, None]) for h in ref_models])
+        assert np.allclose(bank.loglik(s), ref, rtol=1e-7), "forward log-likelihoods differ"
+    per_own = _timeit(lambda: [bank.loglik(s) for s in sample], repeat=5) / len(sample)
+    per_ref = _timeit(lambda: [[h.score(s[:, None]) for h in ref_models] for s in sample], repeat=2) / len(sample)
+    rows.append(("score 1 sequence vs 14 HMMs (8 states, "
+                 f"{V} symbols, median {int(np.median(lens))} symbols)", per_ref * 1e6, per_own * 1e6, "us"))
+    # the thesis pipeline's compressed sequences are much shorter
+    th = DynamicGestureModel("hmm").fit([s.landmarks for s in train], [s.label14 for s in train])
+    th_sym = th.classifier_.symbolize(featurize([s.landmarks for s in test], th.features))[:200]
+    tb = th.classifier_.bank_
+    th_ref = []
+    for m in range(len(th.classifier_.classes_)):
+        h = CategoricalHMM(n_components=tb.startprob_.shape[1], n_features=tb.n_symbols, init_params="")
+        h.startprob_, h.transmat_, h.emissionprob_ = tb.startprob_[m], tb.transmat_[m], tb.emissionprob_[m]
+        th_ref.append(h)
+    t_own_th = _timeit(lambda: [tb.loglik(s) for s in th_sym], repeat=5) / len(th_sym)
+    t_ref_th = _timeit(lambda: [[h.score(s[:, None]) for h in th_ref] for s in th_sym], repeat=2) / len(th_sym)
+    rows.append(("score 1 sequence vs 14 HMMs, thesis pipeline (4 states, "
+                 f"{tb.n_symbols} symbols, median {int(np.median([len(s) for s in th_sym]))} symbols)",
+                 t_ref_th * 1e6, t_own_th * 1e6, "us"))
+    rows.append(("Baum-Welch, 14 gesture HMMs "
+                 f"({len(tr_sym)} sequences, 30 iterations max)", t_ref, t_own, "s"))
+
+    # full recognition of one sequence (features + symbols + scoring / descriptor + classifier)
+    temporal = DynamicGestureModel("temporal").fit([s.landmarks for s in train], [s.label14 for s in train])
+    thesis = th
+    one = test[0].landmarks
+    for name, m in (("hmm", thesis), ("hmm-global", model), ("temporal", temporal)):
+        rows.append((f"recognise 1 sequence end to end, {name} ({len(one)} frames)", None,
+                     _timeit(lambda m=m: m.predict([one]), repeat=5, number=5) * 1e3, "ms"))
+
+    # 3: stream latency through the producer/consumer loop
+    grab = [s for s in train if s.gesture == 1 and s.finger == 2]
+    expand = [s for s in train if s.gesture == 3 and s.finger == 2]
+    fist = np.concatenate([s.landmarks[-3:] for s in grab])
+    open_ = np.concatenate([s.landmarks[-3:] for s in expand])
+    ss = StartStopSVM().fit(StartStopSVM.features(np.concatenate([fist, open_])),
+                            ["start"] * len(fist) + ["stop"] * len(open_))
+    for name, m in (("hmm", thesis), ("temporal", temporal)):
+        frames, t = [], 0.0
+        for s in test[:12]:
+            for i in range(4):
+                frames.append(StreamFrame(t, open_[i]))
+                t += 33
+            for i, r in enumerate(s.landmarks):
+                frames.append(StreamFrame(t, fist[i % len(fist)], r))
+                t += 33
+        for i in range(4):
+            frames.append(StreamFrame(t, open_[i]))
+            t += 33
+        sink = ListSink()
+        # paced like a 30 fps camera, so the latency is the live one (no queueing of a replay run flat out)
+        CommandLoop(GestureStateMachine(ss, m, stop_frames=1), sink, realtime=True).run(frames)
+        lat = [e.latency_s for e in sink.events if e.kind in ("DETECTED", "GARBAGE")]
+        rows.append((f"stream latency last frame -> event, {name} (median / p95 of {len(lat)})", None,
+                     1e3 * float(np.median(lat)), f"ms (p95 {1e3 * float(np.percentile(lat, 95)):.1f} ms)"))
+
+    print(f"{'benchmark':78s} {'hmmlearn':>10s} {'handsyn':>10s}  unit  speed-up")
+    for name, ref, own, unit in rows:
+        sp = f"{ref / own:.1f}x" if ref else ""
+        print(f"{name:78s} {ref if ref is not None else float('nan'):10.2f} {own:10.2f}  {unit}  {sp}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,180 @@
+"""Reproduce the dynamic gesture results of docs/dynamic.md (writes docs/results/dynamic/).
+
+    python scripts/evaluate_dynamic.py [--data ../shared/data] [--out docs/results/dynamic] [--only NAME ...]
+
+Experiments (each writes CSV tables, PNG figures and an entry of results.json):
+  shrec      SHREC'17 training split (20 subjects), subject-disjoint 5-fold, 14 and 28 classes, methods hmm
+             (thesis), hmm-global and temporal (and temporal-logreg with --methods); margin trade-off curves.
+  backends   hmm-global with our Baum-Welch versus hmmlearn's CategoricalHMM (same folds, 14 classes).
+  history    point_history.csv (Stop, Clockwise, Counter Clockwise, Move), stratified 5-fold.
+  thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
+             the six assembly commands and the other eight as the garbage row, 10 % margin.
+  startstop  the start/stop RBF SVM on keypoint.csv (Close = start), 70/30.
+Takes about 20 minutes on 2 CPU cores.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from handsyn.atomic import atomic_write_text
+from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cross_validate, fold_indices,
+                                      load_sequences, margin_tradeoff, plot_confusion, plot_tradeoff)
+from handsyn.gestures.dynamic.decision import GARBAGE
+
+ROOT = Path(__file__).resolve().parents[1]
+THESIS_COMMANDS = {"1": "home", "7": "hover", "5": "next", "3": "open", "6": "previous", "14": "stop"}
+METHODS = ["hmm", "hmm-global", "temporal"]
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def _order(labels) -> list[str]:
+    return sorted({str(v) for v in labels}, key=lambda s: (not s.isdigit(), int(s) if s.isdigit() else 0, s))
+
+
+def shrec(data: Path, out: Path, results: dict) -> None:
+    for classes in (14, 28):
+        s = load_sequences(data / "shrec17", "shrec17", classes=classes)
+        fold = fold_indices(s.labels, 5, groups=s.groups)
+        curves = {}
+        for method in METHODS:
+            log(f"SHREC'17 {classes} classes, {method}")
+            cv = cross_validate(lambda: DynamicGestureModel(method), s.sequences, s.labels, fold, progress=log)
+            key = f"shrec17_{classes}_{method}"
+            results[key] = {"accuracy": cv.accuracy(), "fold_accuracies": cv.fold_accuracies(),
+                            "accuracy_margin_0.10": cv.accuracy(0.10),
+                            "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE)),
+                            "fit_seconds_per_fold": float(np.mean(cv.fit_seconds))}
+            log(f"  -> {cv.accuracy():.4f}")
+            table = confusion_table(cv.y_true, cv.predictions(0.0), labels=_order(s.labels), garbage=False)
+            atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
+            if classes == 14:
+                plot_confusion(table, out / f"{key}_confusion.png",
+                               title=f"SHREC'17 14 classes, {method}, subject-disjoint 5-fold "
+                                     f"({100 * cv.accuracy():.1f} %)")
+                curves[method] = margin_tradeoff(cv.proba, cv.classes, cv.y_true)
+                atomic_write_text(out / f"{key}_margin_tradeoff.csv", curves[method].round(4).to_csv(index=False))
+        if classes == 14:  # keep curves of methods run earlier so the figure shows all of them
+            for f in sorted(out.glob("shrec17_14_*_margin_tradeoff.csv")):
+                name = f.name[len("shrec17_14_"):-len("_margin_tradeoff.csv")]
+                if name not in curves:
+                    import pandas as pd
+                    curves[name] = pd.read_csv(f)
+        if curves:
+            plot_tradeoff(curves, out / "shrec17_14_margin_tradeoff.png",
+                          title="SHREC'17 14 classes: garbage margin 0..0.9")
+
+
+def backends(data: Path, out: Path, results: dict) -> None:
+    s = load_sequences(data / "shrec17", "shrec17", classes=14)
+    fold = fold_indices(s.labels, 5, groups=s.groups)
+    for backend in ("own", "hmmlearn"):
+        log(f"hmm-global backend {backend}")
+        cv = cross_validate(lambda: DynamicGestureModel("hmm-global", classifier_params={"backend": backend}),
+                            s.sequences, s.labels, fold, progress=log)
+        results[f"shrec17_14_hmm-global_{backend}"] = {"accuracy": cv.accuracy(),
+                                                        "fit_seconds_per_fold": float(np.mean(cv.fit_seconds))}
+        log(f"  -> {cv.accuracy():.4f}, fit {np.mean(cv.fit_seconds):.1f} s/fold")
+
+
+def history(data: Path, out: Path, results: dict) -> None:
+    s = load_sequences(data / "mediapipe_keypoints" / "point_history.csv", "history")
+    fold = fold_indices(s.labels, 5, seed=0)
+    order = ["Stop", "Clockwise", "Counter Clockwise", "Move"]
+    for method in [m for m in METHODS if m != "hmm-global"]:
+        log(f"point_history {method}")
+        cv = cross_validate(lambda: DynamicGestureModel(method, input_kind="trajectory"), s.sequences, s.labels,
+                            fold, progress=log)
+        key = f"point_history_{method}"
+        results[key] = {"accuracy": cv.accuracy(), "fold_accuracies": cv.fold_accuracies(),
+                        "accuracy_margin_0.10": cv.accuracy(0.10),
+                        "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE))}
+        log(f"  -> {cv.accuracy():.4f}")
+        table = confusion_table(cv.y_true, cv.predictions(0.10), labels=order)
+        atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
+        plot_confusion(table, out / f"{key}_confusion.png",
+                       title=f"point_history, {method}, 5-fold, margin 0.10 ({100 * cv.accuracy(0.10):.1f} %)")
+
+
+def thesis(data: Path, out: Path, results: dict) -> None:
+    s = load_sequences(data / "shrec17", "shrec17", classes=14)
+    subjects = np.unique(s.groups)
+    chunks = np.array_split(subjects, 10)
+    cmd = np.array([THESIS_COMMANDS.get(v, GARBAGE) for v in s.labels])
+    order = ["home", "hover", "next", "open", "previous", "stop"]
+    for method in [m for m in METHODS if m != "hmm-global"]:
+        truth, pred = [], []
+        log(f"thesis 70/30 protocol, {method}")
+        for r in range(10):
+            test_subj = np.concatenate([chunks[(r + j) % 10] for j in range(3)])
+            te = np.isin(s.groups, test_subj)
+            tr = ~te & (cmd != GARBAGE)
+            m = DynamicGestureModel(method).fit([s.sequences[i] for i in np.flatnonzero(tr)], cmd[tr])
+            idx = np.flatnonzero(te)
+            p, _ = m.predict([s.sequences[i] for i in idx], margin=0.10)
+            truth.extend(cmd[idx])
+            pred.extend(p)
+        truth, pred = np.array(truth), np.array(pred)
+        table = confusion_table(truth, pred, labels=order)
+        key = f"thesis_protocol_{method}"
+        atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
+        plot_confusion(table, out / f"{key}_confusion.png",
+                       title=f"thesis protocol (70/30, 10 % margin), SHREC'17 stand-ins, {method}")
+        gest = truth != GARBAGE
+        results[key] = {"command_accuracy": float(np.mean(pred[gest] == truth[gest])),
+                        "command_rejected": float(np.mean(pred[gest] == GARBAGE)),
+                        "garbage_rejected": float(np.mean(pred[~gest] == GARBAGE)),
+                        "diagonal_mean": float(np.mean(np.diag(table.to_numpy())))}
+        log(f"  -> {results[key]}")
+
+
+def startstop(data: Path, out: Path, results: dict) -> None:
+    from handsyn.gestures.dynamic.startstop import StartStopSVM
+
+    d = np.loadtxt(data / "mediapipe_keypoints" / "keypoint.csv", delimiter=",")
+    y = np.where(d[:, 0].astype(int) == 1, "start", "stop")  # 1 = Close (a fist, the thesis's start pose)
+    X = StartStopSVM.features(d[:, 1:].reshape(-1, 21, 2))
+    rng = np.random.default_rng(0)
+    idx = rng.permutation(len(y))
+    tr, te = idx[: int(0.7 * len(y))], idx[int(0.7 * len(y)):]
+    m = StartStopSVM().fit(X[tr], y[tr])
+    table = confusion_table(y[te], m.predict(X[te]), labels=["start", "stop"], garbage=False)
+    atomic_write_text(out / "startstop_keypoint_confusion.csv", table.round(1).to_csv())
+    results["startstop_keypoint"] = {"accuracy": float(np.mean(m.predict(X[te]) == y[te])),
+                                     "start_recall": float(table.loc["start", "start"] / 100),
+                                     "stop_recall": float(table.loc["stop", "stop"] / 100),
+                                     "support_vectors": int(len(m.support_vectors_))}
+    log(f"start/stop -> {results['startstop_keypoint']}")
+
+
+EXPERIMENTS = {"shrec": shrec, "backends": backends, "history": history, "thesis": thesis, "startstop": startstop}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "dynamic")
+    ap.add_argument("--only", nargs="*", choices=tuple(EXPERIMENTS), help="run only these experiments")
+    ap.add_argument("--methods", nargs="*", help=f"methods to run (default {' '.join(METHODS)})")
+    args = ap.parse_args(argv)
+    if args.methods:
+        METHODS[:] = args.methods
+    args.out.mkdir(parents=True, exist_ok=True)
+    res_path = args.out / "results.json"
+    results = json.loads(res_path.read_text()) if res_path.is_file() else {}
+    for name in args.only or EXPERIMENTS:
+        EXPERIMENTS[name](args.data, args.out, results)
+        atomic_write_text(res_path, json.dumps(results, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

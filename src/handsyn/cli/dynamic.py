@@ -1,0 +1,248 @@
+"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq``, ``evaluate-seq`` and
+``command-loop``."""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from handsyn.datasets.shrec17 import shrec_gesture_of_label28
+from handsyn.errors import InputError
+
+__all__ = ["register"]
+
+log = logging.getLogger(__name__)
+
+
+def _shrec_label_set(args: argparse.Namespace) -> str | None:
+    return f"shrec{args.classes}" if args.format == "shrec17" else None
+
+
+def _model_label_set(model: Any) -> str:
+    """``shrec14`` or ``shrec28``: from the model's metadata, else from its class labels."""
+    ls = getattr(model, "metadata", {}).get("label_set")
+    if ls in ("shrec14", "shrec28"):
+        return ls
+    nums = [int(c) for c in model.classes_ if str(c).isdigit()]
+    if len(nums) != len(model.classes_):
+        raise InputError("this model was not trained on SHREC'17 gesture numbers; use the format it was trained on")
+    return "shrec28" if max(nums) > 14 else "shrec14"  # a 28-class model with only labels <= 14 is not useful
+
+
+def _train(args: argparse.Namespace) -> int:
+    from handsyn.gestures.dynamic.model import DynamicGestureModel
+    from handsyn.gestures.dynamic.sequences import load_sequences
+
+    data = load_sequences(args.data, args.format, classes=args.classes, hand=args.hand)
+    if data.labels is None:
+        raise InputError(f"{args.data}: no labels to train on (a landmark table needs a 'label' column)")
+    params: dict[str, Any] = {}
+    if args.method.startswith("hmm"):
+        params["backend"] = args.backend
+        if args.states:
+            params["n_states"] = args.states
+    model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=args.margin,
+                                classifier_params=params)
+    model.fit(data.sequences, data.labels, ids=data.ids)
+    meta = {"data": str(args.data), "format": args.format, "n_sequences": len(data), "hand": args.hand}
+    if args.format == "shrec17":
+        meta["label_set"] = _shrec_label_set(args)
+    model.save(args.output, metadata=meta)
+    print(f"trained {args.method} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
+    return 0
+
+
+def _predictions(args: argparse.Namespace):
+    from handsyn.gestures.dynamic.model import DynamicGestureModel
+    from handsyn.gestures.dynamic.sequences import load_sequences
+
+    model = DynamicGestureModel.load(args.model)
+    trained_on = getattr(model, "metadata", {}).get("format")
+    if trained_on and trained_on != args.format:
+        raise InputError(f"{args.model}: was trained on --format {trained_on} data, not {args.format}")
+    label_set = _model_label_set(model) if args.format == "shrec17" else None
+    if args.format == "shrec17" and args.classes == 28 and label_set == "shrec14":
+        raise InputError(f"{args.model}: was trained on the 14 SHREC'17 classes; --classes 28 needs a model "
+                         "trained with --classes 28")
+    data = load_sequences(args.path, args.format, classes=28 if label_set == "shrec28" else 14, hand=args.hand)
+    if data.input_kind != model.input_kind:
+        raise InputError(f"{args.model}: expects {model.input_kind} input, {args.path} ({args.format}) holds "
+                         f"{data.input_kind}")
+    labels, scores = model.predict(data.sequences, ids=data.ids, margin=args.margin)
+    if label_set == "shrec28" and args.classes == 14:  # 28-class label -> gesture number
+        labels = np.array([str(shrec_gesture_of_label28(v)) if v.isdigit() else v for v in labels])
+        if data.labels is not None:
+            data.labels = np.array([str(shrec_gesture_of_label28(v)) for v in data.labels])
+    return model, data, labels, scores
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from handsyn.atomic import atomic_path
+
+    _, data, labels, scores = _predictions(args)
+    out = pd.DataFrame({"id": data.ids, "predicted": labels, "score": np.round(scores, 6)})
+    with atomic_path(args.output) as tmp:
+        out.to_csv(tmp, index=False)
+    n_g = int((labels == "garbage").sum())
+    print(f"{len(out)} sequences -> {args.output} ({n_g} rejected as garbage)")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from handsyn.atomic import atomic_write_text
+    from handsyn.gestures.dynamic.evaluation import confusion_table, plot_confusion
+
+    model, data, labels, _ = _predictions(args)
+    if data.labels is None:
+        raise InputError(f"{args.path}: has no labels to evaluate against")
+    known = {str(c) for c in model.classes_}
+    if args.format == "shrec17" and _model_label_set(model) == "shrec28" and args.classes == 14:
+        known = {str(shrec_gesture_of_label28(c)) for c in known}
+    unknown = sorted(set(data.labels) - known)
+    if unknown and not args.unknown_as_garbage:
+        raise InputError(f"{args.path}: label(s) {', '.join(unknown[:10])} are not classes of {args.model} "
+                         f"({', '.join(sorted(known))}); pass --unknown-as-garbage to score them as garbage")
+    truth = np.array(["garbage" if t in unknown else t for t in data.labels])
+    order = sorted(known, key=lambda s: (not s.isdigit(), int(s) if s.isdigit() else 0, s))
+    table = confusion_table(truth, labels, labels=order)
+    acc = float(np.mean(labels == truth))
+    print(f"accuracy {100 * acc:.1f} % on {len(truth)} sequences; rejected {100 * np.mean(labels == 'garbage'):.1f} %")
+    if args.output:
+        atomic_write_text(args.output, table.round(1).to_csv())
+        print(f"confusion table (row %) -> {args.output}")
+    if args.png:
+        plot_confusion(table, args.png, title=f"{Path(args.model).name} on {Path(args.path).name}")
+        print(f"confusion matrix -> {args.png}")
+    return 0
+
+
+def _train_startstop(args: argparse.Namespace) -> int:
+    from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
+    from handsyn.gestures.dynamic.startstop import StartStopSVM
+
+    df = read_landmark_table(args.data)
+    if "label" not in df.columns:
+        raise InputError(f"{args.data}: needs a 'label' column ({args.start_label!r} for the start pose)")
+    if args.hand and "handedness" in df.columns:
+        df = df[df["handedness"].astype(str) == args.hand]
+        if df.empty:
+            raise InputError(f"{args.data}: no row with handedness {args.hand!r}")
+    y = np.where(df["label"].astype(str) == args.start_label, "start", "stop")
+    if not (y == "start").any():
+        raise InputError(f"{args.data}: no row labelled {args.start_label!r} (the start pose)")
+    m = StartStopSVM(C=args.C).fit(StartStopSVM.features(landmarks_array(df)), y)
+    m.save(args.output, metadata={"data": str(args.data), "start_label": args.start_label})
+    print(f"start/stop SVM: {len(m.support_vectors_)} support vectors from {len(df)} samples -> {args.output}")
+    return 0
+
+
+def _command_loop(args: argparse.Namespace) -> int:
+    from handsyn.gestures.dynamic.live import (CommandLoop, GestureStateMachine, LinkSink, PrintSink,
+                                               frames_from_capture, frames_from_table)
+    from handsyn.gestures.dynamic.model import DynamicGestureModel
+    from handsyn.gestures.dynamic.startstop import StartStopSVM
+
+    ss = StartStopSVM.load(args.startstop)
+    dyn = DynamicGestureModel.load(args.model)
+    commands = None
+    if args.command:
+        commands = {}
+        for item in args.command:
+            if "=" not in item:
+                raise InputError(f"--command {item!r}: expected GESTURE=TASK, e.g. 5=next")
+            k, v = item.split("=", 1)
+            commands[k] = v
+    machine = GestureStateMachine(ss, dyn, commands=commands, margin=args.margin)
+    sink = LinkSink(args.link, token=args.token, echo=sys.stdout) if args.link else PrintSink()
+    if args.table:
+        from handsyn.datasets.landmark_table import read_landmark_table
+
+        frames = frames_from_table(read_landmark_table(args.table, allow_nan=True), name=str(args.table))
+    elif args.source is not None:
+        frames = frames_from_capture(args.source)
+    else:
+        raise InputError("give --table LANDMARKS.csv (replay) or --source CAMERA|VIDEO (live)")
+    loop = CommandLoop(machine, sink, realtime=args.realtime)
+    try:
+        stats = loop.run(frames)
+    finally:
+        if hasattr(sink, "close"):
+            sink.close()
+    print(json.dumps({"frames": stats.frames, "skipped_frames": stats.skipped_frames,
+                      "dropped_frames": stats.dropped_frames, "events": stats.events,
+                      "sink_errors": stats.sink_errors}), file=sys.stderr)
+    return 0
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--format", required=True, choices=("shrec17", "history", "table"),
+                   help="shrec17 folder, point_history.csv, or landmark table (CSV/Parquet)")
+    p.add_argument("--classes", type=int, default=14, choices=(14, 28), help="SHREC'17 label set (default 14)")
+    p.add_argument("--hand", choices=("Left", "Right"), help="landmark tables: use only this hand")
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    """Add the dynamic gesture commands to the ``handsyn`` parser."""
+    from handsyn.gestures.dynamic.model import METHODS
+
+    t = groups["train"].add_parser("dynamic", help="train a dynamic (moving) gesture model",
+                                   description="Train a dynamic gesture model from labelled sequences.")
+    t.add_argument("--data", required=True, help="SHREC'17 folder, point_history.csv or landmark table")
+    _common(t)
+    t.add_argument("-o", "--output", required=True, help="model file to write (.zip)")
+    t.add_argument("--method", default="temporal", choices=tuple(METHODS),
+                   help="temporal (default, most accurate), hmm (the thesis pipeline) or hmm-global")
+    t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
+    t.add_argument("--states", type=int, help="HMM states per gesture")
+    t.add_argument("--margin", type=float, default=0.10, help="garbage margin between the two best (0.10)")
+    t.set_defaults(func=_train)
+
+    s = groups["train"].add_parser("startstop", help="train the left-hand start/stop SVM",
+                                   description="Train the RBF SVM telling the start pose from any other.")
+    s.add_argument("--data", required=True, help="landmark table with a 'label' column")
+    s.add_argument("--start-label", required=True, help="label of the start pose rows")
+    s.add_argument("--hand", choices=("Left", "Right"), help="use only this hand's rows")
+    s.add_argument("-C", type=float, default=10.0, help="SVM C (default 10)")
+    s.add_argument("-o", "--output", required=True)
+    s.set_defaults(func=_train_startstop)
+
+    p = sub.add_parser("predict-seq", help="recognise dynamic gestures in sequences",
+                       description="One CSV row per sequence: id, predicted (or 'garbage'), score.")
+    p.add_argument("model")
+    p.add_argument("path")
+    _common(p)
+    p.add_argument("-o", "--output", required=True, help="CSV to write")
+    p.add_argument("--margin", type=float, help="garbage margin (default: the model's; 0 never rejects)")
+    p.set_defaults(func=_predict)
+
+    e = sub.add_parser("evaluate-seq", help="accuracy and confusion matrix of a dynamic model on labelled data")
+    e.add_argument("model")
+    e.add_argument("path")
+    _common(e)
+    e.add_argument("--margin", type=float, help="garbage margin (default: the model's)")
+    e.add_argument("-o", "--output", help="confusion table CSV (row %, with garbage row and column)")
+    e.add_argument("--png", help="confusion matrix picture")
+    e.add_argument("--unknown-as-garbage", action="store_true",
+                   help="score sequences whose label the model does not know as garbage instead of failing")
+    e.set_defaults(func=_evaluate)
+
+    c = sub.add_parser("command-loop", help="start/stop-gated dynamic gestures -> robot task commands",
+                       description="Left hand start pose opens a window; the right-hand gesture in it becomes a "
+                                   "task command (printed, or sent over the command link with --link).")
+    c.add_argument("--startstop", required=True, help="start/stop SVM model")
+    c.add_argument("--model", required=True, help="dynamic gesture model (landmark input)")
+    c.add_argument("--table", help="replay this landmark table (needs handedness and frame columns)")
+    c.add_argument("--source", help="camera index, video or image folder (live, needs MediaPipe)")
+    c.add_argument("--command", action="append", metavar="GESTURE=TASK",
+                   help="map a gesture label to a robot task (home, hover, next, open, previous, stop)")
+    c.add_argument("--link", help="send task commands to this command link, e.g. tcp://127.0.0.1:8765")
+    c.add_argument("--token", help="command link token")
+    c.add_argument("--margin", type=float, help="garbage margin (default: the model's)")
+    c.add_argument("--realtime", action="store_true", help="pace a replayed table by its timestamps")
+    c.set_defaults(func=_command_loop)
