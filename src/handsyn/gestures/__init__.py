@@ -8,3 +8,16 @@ __all__ += ["MODELS", "StaticGestureClassifier", "table_features_input"]
 from handsyn.gestures.recognize import recognize_table  # noqa: E402
 
 __all__ += ["recognize_table"]
+
+_DYNAMIC = ("DynamicGestureModel", "load_dynamic_model", "StartStopSVM", "GestureStateMachine", "CommandLoop")
+__all__ += ["dynamic", *_DYNAMIC]
+
+
+def __getattr__(name: str):  # dynamic gestures are imported on first use (they pull in hmmlearn)
+    import importlib
+
+    if name == "dynamic":
+        return importlib.import_module("handsyn.gestures.dynamic")
+    if name in _DYNAMIC:
+        return getattr(importlib.import_module("handsyn.gestures.dynamic"), name)
+    raise AttributeError(f"module 'handsyn.gestures' has no attribute {name!r}")
