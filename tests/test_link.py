@@ -1,6 +1,7 @@
 """Command link: protocol round trips and a server that survives hostile clients (127.0.0.1 only)."""
 from __future__ import annotations
 
+import contextlib
 import json
 import socket
 import threading
@@ -121,6 +122,10 @@ def test_token_is_required_when_set(mitra):
         r = _replies(s, 1)
         assert r[0]["code"] == "unauthorized"
         assert s.recv(10) == b""
+        s = _raw(srv.port)   # garbage before authenticating also ends the connection
+        s.sendall(b"{not json}\n")
+        assert _replies(s, 1)[0]["code"] == "malformed"
+        assert s.recv(10) == b""
         with CommandClient(f"tcp://127.0.0.1:{srv.port}", token="s3cret") as c:
             c.send_joint_command(np.full(5, 0.1))
             assert c.status()["counts"]["joint_command"] == 1
@@ -136,7 +141,7 @@ def test_bind_default_is_loopback(mitra):
 def test_server_survives_hostile_clients_and_keeps_serving_the_good_one(mitra):
     """Garbage, a 10 MB line, invalid JSON, wrong types, a client leaving mid-line, 100 clients at once,
     then a stalled stream: the good client is served throughout and the robot falls back to safety."""
-    server = CommandServer(mitra, stale_timeout=0.3)
+    server = CommandServer(mitra, stale_timeout=1.0)   # a loaded machine may stall the 100 Hz streamer a while
     with ServerThread(server) as srv:
         port = srv.port
         good = CommandClient(f"tcp://127.0.0.1:{port}")
@@ -194,7 +199,7 @@ def test_server_survives_hostile_clients_and_keeps_serving_the_good_one(mitra):
         assert _wait(lambda: good.acks >= len(sent))
         assert not good.errors
         # stalled stream -> safe posture (rate-limited, so give it time to arrive)
-        assert _wait(lambda: srv.call(lambda: server.safe and np.allclose(server.filter.last, mitra.safe)), 3.0)
+        assert _wait(lambda: srv.call(lambda: server.safe and np.allclose(server.filter.last, mitra.safe)), 10.0)
         st = good.status()
         assert st["stale_events"] == 1 and st["command"] == pytest.approx(list(mitra.safe))
         good.close()
@@ -268,3 +273,113 @@ def test_a_failing_robot_backend_is_reported_not_fatal(mitra):
         assert st["counts"]["robot_fault"] == 1 and st["counts"]["joint_command"] == 2
         # the watchdog survived any faults of its own and still takes the robot to safety
         assert _wait(lambda: srv.call(lambda: server.safe and np.allclose(backend.positions, mitra.safe)), 3.0)
+
+
+# ---- review fixes: first command, one commander, slow and silent clients, bad URLs ---------------------------
+
+@pytest.mark.parametrize("url", ["tcp://127.0.0.1:99999", "tcp://127.0.0.1:abc", "tcp://127.0.0.1:0", "tcp://:8765"])
+def test_bad_link_urls_are_input_errors(url):
+    with pytest.raises(InputError, match="link URL must look like tcp://"):
+        CommandClient(url)
+
+
+def test_first_command_starts_from_the_measured_posture(mitra):
+    """A real hand may be anywhere when the server starts: the rate limiter starts from what the robot measures,
+    so the first command cannot jump it (here: a fist commanded open)."""
+    from handsyn.link import LogBackend
+
+    class Sensing(LogBackend):
+        def measured(self):
+            return self.positions
+
+    backend = Sensing(mitra)
+    backend.positions = mitra.upper.copy()            # the robot was left closed
+    server = CommandServer(mitra, backend=backend, stale_timeout=5.0)
+    with ServerThread(server) as srv, CommandClient(f"tcp://127.0.0.1:{srv.port}") as c:
+        c.send_joint_command(mitra.lower.copy())
+        st = c.status()
+        first = np.array(st["command"])
+        assert np.all(mitra.upper - first <= mitra.velocity * server.filter.max_dt + 1e-9)
+        assert np.all(first > mitra.lower + 0.5)         # still near the fist, moving open at the velocity limit
+
+
+@pytest.mark.slow
+def test_one_commander_at_a_time(mitra):
+    """A second client's commands are refused ('busy') while the first commands; status still works; control
+    passes on when the first disconnects, or when it falls silent for stale_timeout."""
+    server = CommandServer(mitra, stale_timeout=2.0)   # generous: a loaded machine may pause for a while
+    with ServerThread(server) as srv:
+        url = f"tcp://127.0.0.1:{srv.port}"
+        a, b = CommandClient(url), CommandClient(url)
+        a.send_joint_command(np.full(5, 0.2))
+        assert _wait(lambda: a.acks == 1)
+        b.send_joint_command(np.full(5, 1.5))
+        b.send_task_command("home")
+        assert _wait(lambda: b.errors["busy"] == 2)
+        assert "another client" in b.last_errors[-1]["message"]
+        assert b.status()["target"] == pytest.approx([0.2] * 5)    # b moved nothing
+        a.close()                                                 # a leaves: b may command at once
+        assert _wait(lambda: srv.call(lambda: server.owner is None))
+        b.send_joint_command(np.full(5, 0.3))
+        assert _wait(lambda: b.acks == 1)
+        c = CommandClient(url)
+        c.send_joint_command(np.full(5, 0.9))
+        assert _wait(lambda: c.errors["busy"] == 1)
+        # b falls silent: after stale_timeout the robot goes safe and c may take over
+        assert _wait(lambda: srv.call(lambda: server.owner is None), 10.0)
+        c.send_joint_command(np.full(5, 0.4))
+        assert _wait(lambda: c.acks == 1)
+        assert c.status()["target"] == pytest.approx([0.4] * 5)
+        b.close()
+        c.close()
+
+
+def test_slow_loris_and_silent_unauthenticated_clients_are_cut_off(mitra):
+    server = CommandServer(mitra, stale_timeout=5.0, line_timeout=0.3)
+    with ServerThread(server) as srv:
+        s = _raw(srv.port)   # dribbles a line that never ends
+        line = encode({"v": 1, "type": "status", "seq": 1, "t": 0.0})
+        replies = []
+        for byte in line[:-1]:
+            try:
+                s.sendall(bytes([byte]))
+            except OSError:
+                break
+            time.sleep(0.02)
+        replies = _replies(s, 1)
+        assert replies and replies[0]["code"] == "timeout" and "line not finished" in replies[0]["message"]
+        assert s.recv(10) == b""                                   # closed
+        s.close()
+        with CommandClient(f"tcp://127.0.0.1:{srv.port}") as c:    # a well-behaved client is unaffected
+            assert c.status()["counts"]["timeout"] == 1
+    server = CommandServer(mitra, stale_timeout=5.0, line_timeout=0.3, token="s3cret")
+    with ServerThread(server) as srv:
+        s = _raw(srv.port)   # with a token: a connection that never says hello does not keep its slot
+        r = _replies(s, 1)
+        assert r[0]["code"] == "timeout" and "no hello" in r[0]["message"]
+        s.close()
+
+
+@pytest.mark.slow
+def test_a_client_that_never_reads_replies_is_disconnected(mitra):
+    """Replies the client does not read are not buffered without bound: the server cuts it off and keeps serving."""
+    server = CommandServer(mitra, stale_timeout=5.0)
+    with ServerThread(server) as srv:
+        s = socket.socket()
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        s.connect(("127.0.0.1", srv.port))
+        s.settimeout(30)
+        burst = b"".join(encode({"v": 1, "type": "status", "seq": i, "t": 0.0}) for i in range(1, 40001))
+
+        def flood():
+            with contextlib.suppress(OSError):
+                s.sendall(burst)
+
+        th = threading.Thread(target=flood, daemon=True)
+        th.start()
+        with CommandClient(f"tcp://127.0.0.1:{srv.port}") as good:
+            assert _wait(lambda: srv.call(lambda: server.counts["slow_reader"]) == 1, 30.0)
+            good.send_joint_command(np.full(5, 0.1))
+            assert good.status()["counts"]["joint_command"] == 1
+        s.close()
+        th.join(10)

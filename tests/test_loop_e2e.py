@@ -16,7 +16,7 @@ from handsyn.robots import load_robot
 from handsyn.runtime import LoopConfig, run_loop
 
 N_FRAMES = 60
-SETTLED_BOUND_RAD = 0.02   # |MuJoCo joint - last target| after 0.5 s of settling
+SETTLED_BOUND_RAD = 0.02   # |MuJoCo joint - last target| once settled (within 10 s; about 0.5 s unloaded)
 
 
 @pytest.fixture
@@ -53,9 +53,14 @@ def test_video_to_simulated_robot_over_tcp(tmp_path, robot_server):
     assert set(report["latency"]) >= {"landmarks", "angles", "gesture", "synergy", "mapping", "serialise", "send"}
 
     spec = load_robot("mitra")
-    time.sleep(0.5)
-    with CommandClient(url) as c:
-        st = c.status()
+    with CommandClient(url) as c:   # let the simulation settle (the server process may be starved for CPU)
+        t0 = time.monotonic()
+        while True:
+            st = c.status()
+            settled = np.max(np.abs(np.array(st["measured"]) - np.array(st["command"]))) < SETTLED_BOUND_RAD
+            if settled or time.monotonic() - t0 > 10:
+                break
+            time.sleep(0.1)
     assert st["counts"]["joint_command"] == report["frames_with_hand"]
     assert not {k for k in st["counts"] if k not in ("hello", "joint_command", "status")}   # no errors
     measured, command = np.array(st["measured"]), np.array(st["command"])
@@ -80,3 +85,46 @@ def test_video_to_simulated_robot_over_tcp(tmp_path, robot_server):
     applied = read_joint_states(mcap.parent / "server.mcap")
     assert len(applied) >= report["frames_with_hand"]      # plus the rate-limited moves between commands
     assert applied[-1]["position"] == pytest.approx(command)
+
+
+@pytest.mark.slow
+def test_the_loop_reconnects_when_the_robot_server_restarts():
+    """The robot side restarts mid-run (a crash, a redeploy): the loop keeps going, counts the lost commands and
+    reconnects on its own; the new server gets commands from the same run."""
+    import threading
+
+    from handsyn.link import CommandServer, ServerThread
+
+    video = shared_path("hand_media", "human_hand_video.mp4")
+    spec = load_robot("mitra")
+    first = CommandServer(spec, stale_timeout=5.0)
+    srv = ServerThread(first).start()
+    port = srv.port
+    stop = threading.Event()
+    cfg = LoopConfig(source=str(video), robot="mitra", link=f"tcp://127.0.0.1:{port}", realtime=True,
+                     reconnect_s=0.2, stop=stop)
+    out: dict = {}
+    th = threading.Thread(target=lambda: out.update(run_loop(cfg)))
+    th.start()
+    try:
+        def count(server):
+            return srv.call(lambda: server.counts["joint_command"])
+        t0 = time.monotonic()
+        while count(first) < 5:
+            assert th.is_alive() and time.monotonic() - t0 < 60
+            time.sleep(0.05)
+        srv.stop()                                               # the robot side goes away ...
+        time.sleep(0.5)
+        second = CommandServer(spec, port=port, stale_timeout=5.0)
+        srv = ServerThread(second).start()                       # ... and comes back on the same port
+        t0 = time.monotonic()
+        while count(second) < 5:
+            assert th.is_alive() and time.monotonic() - t0 < 30
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        th.join(30)
+        srv.stop()
+    assert out["interrupted"] and out["reconnects"] >= 1
+    assert out["commands_sent"] + out["link_errors"] == out["frames_with_hand"]
+    assert out["link_replies"]["acks"] >= 10 and not out["link_replies"]["errors"]

@@ -121,3 +121,42 @@ def test_vector_retargeting_commands_stay_safe(monkeypatch):
                 state = None
             q = c.command(state, 1 / 30)
             _ok(spec, prev, q, 1 / 30, c.filter.max_dt)
+
+
+def test_a_stage_failing_on_one_frame_skips_that_frame_only(pipelines, monkeypatch):
+    """A live loop never dies on one bad frame, whatever stage fails on it: the frame is counted as bad, the
+    command stays safe, and the next frame is processed normally (the synergy warm start is not poisoned)."""
+    from pathlib import Path
+    fixture = Path(__file__).parent / "fixtures" / "robots" / "human_hand_video_every31.npz"
+    frames = np.load(fixture)
+    world, image = frames["world_landmarks"].astype(float), frames["landmarks"].astype(float)
+    pipe = pipelines["mitra"]
+    spec = pipe.spec
+    assert pipe.process(world[0], image[0], 1 / 30).ok
+    real_predict = pipe._recognizer.predict
+
+    def broken(*args, **kwargs):
+        raise IndexError("recogniser bug")               # not one of the 'bad value' errors
+
+    monkeypatch.setattr(pipe._recognizer, "predict", broken)
+    before, prev = pipe.bad_frames, pipe.commander.filter.last.copy()
+    res = pipe.process(world[1], image[1], 1 / 30)
+    assert not res.ok and pipe.bad_frames == before + 1
+    _ok(spec, prev, res.command, 1 / 30, pipe.commander.filter.max_dt)
+    monkeypatch.setattr(pipe._recognizer, "predict", real_predict)
+    res = pipe.process(world[2], image[2], 1 / 30)
+    assert res.ok and pipe.bad_frames == before + 1 and spec.within_limits(res.command)
+
+
+def test_a_returning_hand_is_not_averaged_with_the_posture_from_before_it_was_lost():
+    from handsyn.robots import HUMAN_ANGLES, HandState
+    spec = SPECS["mitra"]
+    c = RobotCommander(make_mapping("joint", spec), hold_s=0.2)   # mitra smooths over 3 frames
+    fist = np.zeros(len(HUMAN_ANGLES))
+    fist[[HUMAN_ANGLES.index(f"{d}_{j}") for d in ("index", "middle", "ring", "pinky") for j in ("mcp", "pip")]] = 90
+    open_hand = HandState(np.zeros((21, 3)), np.zeros(len(HUMAN_ANGLES)))
+    for _ in range(3):
+        c.command(HandState(np.zeros((21, 3)), fist), 1 / 30)
+    for _ in range(10):                                          # 0.33 s without a hand > hold_s
+        c.command(None, 1 / 30)
+    assert c.mapping.map(open_hand) == pytest.approx(c.mapping.map_angles(open_hand.angles_deg))

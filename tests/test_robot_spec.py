@@ -77,6 +77,9 @@ def test_a_robot_is_a_file_not_code(tmp_path, monkeypatch, capsys):
     assert "index" in capsys.readouterr().out
 
 
+_A = "name: x\njoints:\n  - {name: a, lower: 0, upper: 1, velocity: 1}\n"
+
+
 @pytest.mark.parametrize("body, message", [
     ("name: x\n", "missing required field 'joints'"),
     ("name: x\njoints:\n  - {name: a, lower: 1.0, upper: 0.5, velocity: 1}\n", "lower 1.0 must be below upper"),
@@ -88,6 +91,16 @@ def test_a_robot_is_a_file_not_code(tmp_path, monkeypatch, capsys):
     ("name: x\njoints:\n  - {name: a, lower: 0, upper: 1, velocity: 1}\njoint_map: {joints: {z: {index_mcp: 1}}}\n",
      "joint_map names unknown joints: z"),
     ("name: x\njoints: [\n", "not valid YAML"),
+    # review fixes: these used to escape as ValueError / AttributeError / TypeError tracebacks
+    (_A + "coupling:\n  - {joint: a_pip, follows: a, ratio: abc}\n", "coupling of 'a_pip': 'ratio' must be a finite"),
+    (_A + "coupling:\n  - {joint: a_pip, follows: a, ratio: .nan}\n", "'ratio' must be a finite number"),
+    (_A + "joint_map: [1, 2]\n", "'joint_map' must be a mapping"),
+    (_A + "joint_map: {smoothing: x, joints: {a: {index_mcp: 1}}}\n", "joint_map.smoothing must be a whole number"),
+    (_A + "joint_map: {joints: [a]}\n", "joint_map.joints must be a mapping"),
+    (_A + "joint_map: {joints: {a: {elbow: 1}}}\n", "joint_map.joints.a: unknown human angle 'elbow'"),
+    (_A + "joint_map: {joints: {a: {index_mcp: x}}}\n", "joint_map.joints.a.index_mcp: weight must be a finite"),
+    (_A + "retarget: [1]\n", "'retarget' must be a mapping"),
+    (_A + "view: {azimuth: left}\n", "view.azimuth must be a number"),
 ])
 def test_bad_descriptions_name_file_and_field(tmp_path, body, message):
     p = tmp_path / "bad.yaml"
@@ -103,3 +116,31 @@ def test_cli_list_and_unknown_robot(capsys):
     assert all(n in out for n in PACKAGED)
     assert main(["robots", "show", "r2d2"]) == 2
     assert "handsyn: error: unknown robot 'r2d2'" in capsys.readouterr().err
+
+
+_GRIPPER = """name: gripper
+mjcf: {path: gripper.xml}
+joints:
+  - {name: index, lower: 0.0, upper: 1.0, velocity: 2.0}
+coupling: []
+"""
+
+
+@pytest.mark.parametrize("old, new", [
+    ("upper: 1.0", "upper: 3.0"),                                                    # past index_mcp's 1.57
+    ("coupling: []", "coupling: [{joint: index_pip, follows: index, ratio: 3.0}]"),  # index_pip up to 3 rad
+])
+def test_yaml_limits_must_fit_inside_the_mjcf(tmp_path, old, new):
+    """Limits wider than the model's (a typo in a new robot's YAML) would let commands leave the real joint
+    range: loading the model refuses them, naming the YAML and the joint."""
+    import shutil
+
+    from handsyn.robots.spec import resolve_mjcf
+    shutil.copy(resolve_mjcf(load_robot("mitra")), tmp_path / "gripper.xml")
+    p = tmp_path / "gripper.yaml"
+    p.write_text(_GRIPPER)
+    assert RobotKinematics(load_robot(p)).A.shape[1] == 1          # as written, it fits
+    p.write_text(_GRIPPER.replace(old, new))
+    with pytest.raises(InputError, match="gripper.yaml") as e:
+        RobotKinematics(load_robot(p))
+    assert "index" in str(e.value) and "range" in str(e.value)

@@ -71,9 +71,18 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
+    from handsyn.errors import HandsynError, InputError
     from handsyn.link import CommandServer, JointStateRecorder, LogBackend
     from handsyn.robots import load_robot
 
+    if not 0 <= args.port <= 65535:
+        raise InputError(f"--port must be 0-65535, got {args.port}")
+    if not args.stale_timeout > 0:
+        raise InputError(f"--stale-timeout must be > 0 s, got {args.stale_timeout}")
+    token = args.token or os.environ.get(TOKEN_ENV)
+    if args.host not in ("127.0.0.1", "localhost", "::1") and not token:
+        print(f"handsyn: warning: robot exposed on {args.host} without a token: anyone on the network can command "
+              f"it (set --token or ${TOKEN_ENV})", file=sys.stderr)
     spec = load_robot(args.name)
     backend: object
     if args.sim:
@@ -84,15 +93,22 @@ def _serve(args: argparse.Namespace) -> int:
     recorder = JointStateRecorder(args.record, topic="/handsyn/joint_command", frame_id=spec.name) \
         if args.record else None
     server = CommandServer(spec, backend=backend, host=args.host, port=args.port,  # type: ignore[arg-type]
-                           token=args.token or os.environ.get(TOKEN_ENV), stale_timeout=args.stale_timeout,
+                           token=token, stale_timeout=args.stale_timeout,
                            recorder=recorder)
 
+    listening = False
+
     async def main() -> None:
+        nonlocal listening
         stop = asyncio.Event()
         for sig in (signal.SIGTERM, signal.SIGINT):  # finish the recording on a polite stop (systemd, Ctrl-C)
             with contextlib.suppress(NotImplementedError, RuntimeError):
                 asyncio.get_running_loop().add_signal_handler(sig, stop.set)
-        port = await server.start()
+        try:
+            port = await server.start()
+        except OSError as exc:
+            raise HandsynError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
+        listening = True
         if args.port_file:
             from handsyn.atomic import atomic_write_text
             atomic_write_text(args.port_file, f"{port}\n")
@@ -111,7 +127,11 @@ def _serve(args: argparse.Namespace) -> int:
         pass
     finally:
         if recorder is not None:
-            recorder.close()
+            # a server that never listened leaves no recording; otherwise finish it, whatever stopped it
+            if listening:
+                recorder.close()
+            else:
+                recorder.abort()
     st = server.status()
     print(f"served {st['clients_total']} clients; counts {st['counts']}; stale events {st['stale_events']}",
           flush=True)

@@ -4,8 +4,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
+from typing import Any, Callable
 
 __all__ = ["register"]
 
@@ -53,18 +56,21 @@ def _run(args: argparse.Namespace) -> int:
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
                      drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,
                      model_path=args.model, realtime=args.realtime)
-    report = run_loop(cfg)
+    cfg.stop = threading.Event()
+    report = _run_until_signal(cfg, run_loop)
     if args.json:
         report = {k: v for k, v in report.items() if k != "latency_table"}
         print(json.dumps(report, indent=2))
         return 0
     out = sys.stdout
+    if report["interrupted"]:
+        print("stopped by a signal: the recording and the video hold every frame processed", file=out)
     print(f"robot {report['robot']} ({report['mapping']} mapping): {report['frames']} frames, "
           f"{report['frames_with_hand']} with a hand, {report['no_hand']} without, {report['bad_frames']} bad, "
           f"{report['dropped']} dropped; {report['fps']:.1f} fps", file=out)
     if cfg.link:
         print(f"link {cfg.link}: {report['commands_sent']} commands sent, {report['link_errors']} send errors, "
-              f"replies {report.get('link_replies')}", file=out)
+              f"{report['reconnects']} reconnects, replies {report.get('link_replies')}", file=out)
     if "tracking_error_rad" in report:
         te = report["tracking_error_rad"]
         print(f"simulated tracking |q - command|: median {te['median']:.4f} rad, max {te['max']:.4f} rad", file=out)
@@ -74,3 +80,22 @@ def _run(args: argparse.Namespace) -> int:
             print(f"wrote {path}", file=out)
     print(report["latency_table"], file=out)
     return 0
+
+
+def _run_until_signal(cfg: Any, run_loop: Callable[[Any], dict[str, Any]]) -> dict[str, Any]:
+    """Run the loop; the first SIGINT (Ctrl-C) or SIGTERM ends it cleanly (a camera has no end: this is how a
+    live run stops, and its MCAP / MP4 must be complete), a second one interrupts at once."""
+    if threading.current_thread() is not threading.main_thread():
+        return run_loop(cfg)
+
+    def on_signal(signum: int, frame: Any) -> None:
+        if cfg.stop.is_set():
+            raise KeyboardInterrupt
+        cfg.stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return run_loop(cfg)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -30,9 +30,13 @@ class LinkError(HandsynError):
 def parse_url(url: str) -> tuple[str, int]:
     """``tcp://HOST:PORT`` -> (host, port); raises :class:`InputError` naming the problem."""
     u = urlparse(url)
-    if u.scheme != "tcp" or not u.hostname or u.port is None:
-        raise InputError(f"link URL must look like tcp://127.0.0.1:8765, got {url!r}")
-    return u.hostname, u.port
+    try:
+        port = u.port
+    except ValueError:  # urllib: a port that is not a number, or past 65535
+        port = None
+    if u.scheme != "tcp" or not u.hostname or port is None or port == 0:
+        raise InputError(f"link URL must look like tcp://127.0.0.1:8765 (port 1-65535), got {url!r}")
+    return u.hostname, port
 
 
 class CommandClient:
@@ -113,6 +117,9 @@ class CommandClient:
                 except ValueError:
                     self.errors["bad_reply"] += 1
                     continue
+                if not isinstance(msg, dict):  # a broken robot side must not kill the reader thread
+                    self.errors["bad_reply"] += 1
+                    continue
                 kind = msg.get("type")
                 if kind == "ack":
                     self.acks += 1
@@ -128,7 +135,14 @@ class CommandClient:
             pass
         finally:
             f.close()
+            with self._lock:
+                self._closed = True                 # the robot hung up: the next send fails at once
             self._welcome.put({"type": "closed"})  # a handshake still waiting fails at once
+
+    @property
+    def connected(self) -> bool:
+        """False once the connection is closed (by us, or by the robot side)."""
+        return not self._closed
 
     def send_joint_command(self, positions: Mapping[str, float] | np.ndarray, robot: str | None = None) -> int:
         """Send joint targets (rad); an array is in the robot's joint order. Returns the message's seq.

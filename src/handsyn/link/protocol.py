@@ -39,6 +39,8 @@ ERROR_CODES: tuple[str, ...] = (
     "out_of_limits",  # a position outside the joint limits, or not finite
     "too_many_clients",
     "robot_fault",    # the robot backend raised while applying an accepted command
+    "busy",           # another connection is commanding the robot (one commander at a time)
+    "timeout",        # a line not finished within line_timeout, no hello within it (token), or idle_timeout
 )
 
 

@@ -54,11 +54,24 @@ class CommandServer:
         Every applied command is also written here (MCAP, ROS 2 JointState).
     tick : float
         Period of the watchdog / backend step, s.
+    line_timeout : float
+        A started line must end within this many seconds (slow-loris clients), and with a token set a connection
+        must authenticate within it; otherwise it gets a ``timeout`` error and is closed.
+    idle_timeout : float, optional
+        Close connections that send no complete line for this long, s (default: never; the commanding loop sends
+        nothing while no hand is seen).
+
+    Notes
+    -----
+    One commander at a time: the connection whose joint or task command was accepted last owns the robot until
+    it disconnects or sends no command for ``stale_timeout`` s; commands from other connections meanwhile get a
+    ``busy`` error (``status`` and ``hello`` are always answered).
     """
 
     def __init__(self, spec: RobotSpec, backend: RobotBackend | None = None, host: str = "127.0.0.1",
                  port: int = 0, token: str | None = None, stale_timeout: float = 0.5, max_clients: int = 128,
-                 recorder: JointStateRecorder | None = None, tick: float = 0.01) -> None:
+                 recorder: JointStateRecorder | None = None, tick: float = 0.01, line_timeout: float = 5.0,
+                 idle_timeout: float | None = None) -> None:
         self.spec = spec
         self.backend = backend if backend is not None else LogBackend(spec)
         self.host, self.port = host, port
@@ -67,6 +80,8 @@ class CommandServer:
         self.max_clients = int(max_clients)
         self.recorder = recorder
         self.tick = float(tick)
+        self.line_timeout = float(line_timeout)
+        self.idle_timeout = None if idle_timeout is None else float(idle_timeout)
         self.filter = SafetyFilter(spec)
         self.counts: Counter[str] = Counter()       # accepted message kinds and error codes
         self.clients_now = 0
@@ -76,12 +91,29 @@ class CommandServer:
         self.last_command_t: float | None = None
         self.last_applied_t = time.monotonic()
         self.target = spec.safe.copy()
+        self.owner: int | None = None               # id of the connection commanding the robot
+        self._owner_t = 0.0                         # monotonic time of its last accepted command
+        self._next_conn = 0
         self._server: asyncio.base_events.Server | None = None
         self._tasks: set[asyncio.Task[Any]] = set()
 
     # ---- lifecycle -------------------------------------------------------------------------------------------
     async def start(self) -> int:
-        """Bind and start serving; returns the port."""
+        """Bind and start serving; returns the port.
+
+        The rate limiter starts from the robot's measured posture when the backend has sensing (a real hand may
+        be anywhere when the server starts), else from the safe posture.
+        """
+        measured = self.backend.measured()
+        if measured is not None:
+            q = np.asarray(measured, dtype=float)
+            if q.shape == (self.spec.n_joints,) and np.all(np.isfinite(q)):
+                self.filter.reset(q)
+                self.target = self.filter.last.copy()
+            else:
+                log.warning("robot %s: ignoring a measured posture of shape %s (non-finite or wrong size)",
+                            self.spec.name, q.shape)
+        self.last_applied_t = time.monotonic()
         self._server = await asyncio.start_server(self._client, self.host, self.port, limit=MAX_LINE_BYTES)
         self.port = self._server.sockets[0].getsockname()[1]
         self._watchdog = asyncio.create_task(self._watch())
@@ -136,6 +168,8 @@ class CommandServer:
             await asyncio.sleep(self.tick)
             now = time.monotonic()
             stale = self.last_command_t is None or now - self.last_command_t > self.stale_timeout
+            if self.owner is not None and now - self._owner_t > self.stale_timeout:
+                self.owner = None                   # a silent commander hands control back
             # a backend fault must never stop the watchdog that keeps the robot safe
             try:
                 if stale:
@@ -160,7 +194,8 @@ class CommandServer:
         if task is not None:
             self._tasks.add(task)
         self.clients_total += 1
-        conn = {"last_seq": -1, "authed": self.token is None}
+        self._next_conn += 1
+        conn = {"id": self._next_conn, "last_seq": -1, "authed": self.token is None, "opened": time.monotonic()}
         try:
             if self.clients_now >= self.max_clients:
                 self.counts["too_many_clients"] += 1
@@ -172,6 +207,8 @@ class CommandServer:
                 await self._serve(reader, writer, conn)
             finally:
                 self.clients_now -= 1
+                if self.owner == conn["id"]:
+                    self.owner = None               # the robot keeps its target; stale_timeout takes it to safety
         except (ConnectionError, asyncio.IncompleteReadError, TimeoutError):
             pass
         except Exception:  # a bug must cost one connection, never the server
@@ -186,8 +223,25 @@ class CommandServer:
     async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter, conn: dict[str, Any]) -> None:
         buf = bytearray()
         discarding = False  # inside an oversized line: drop bytes up to the next newline
+        line_start: float | None = None  # when the unfinished line began
+        last_line = time.monotonic()
         while True:
-            chunk = await reader.read(65536)
+            deadline, why = None, ""
+            if line_start is not None:
+                deadline, why = line_start + self.line_timeout, f"line not finished within {self.line_timeout} s"
+            elif not conn["authed"]:
+                deadline, why = conn["opened"] + self.line_timeout, f"no hello within {self.line_timeout} s"
+            elif self.idle_timeout is not None:
+                deadline, why = last_line + self.idle_timeout, f"no message for {self.idle_timeout} s"
+            try:
+                if deadline is None:
+                    chunk = await reader.read(65536)
+                else:
+                    chunk = await asyncio.wait_for(reader.read(65536), max(deadline - time.monotonic(), 0.0))
+            except TimeoutError:
+                with contextlib.suppress(Exception):
+                    await self._error(writer, ProtocolError("timeout", f"{why}; closing the connection"))
+                return
             if not chunk:
                 if buf and not discarding:
                     self.counts["incomplete_line"] += 1  # client left mid-line: nothing to answer
@@ -196,6 +250,8 @@ class CommandServer:
             while True:
                 nl = chunk.find(b"\n", start)
                 if nl < 0:
+                    if line_start is None and start < len(chunk):
+                        line_start = time.monotonic()
                     if not discarding:
                         buf += chunk[start:]
                         if len(buf) > MAX_LINE_BYTES:
@@ -204,6 +260,8 @@ class CommandServer:
                             await self._error(writer, ProtocolError(
                                 "oversized", f"line exceeds {MAX_LINE_BYTES} bytes; dropped up to the next newline"))
                     break
+                line_start = None
+                last_line = time.monotonic()
                 if discarding:
                     discarding = False
                 else:
@@ -223,7 +281,11 @@ class CommandServer:
         msg.setdefault("t", time.time())
         writer.write(encode(msg))
         # a client that stops reading replies is cut off rather than allowed to grow our buffers
-        await asyncio.wait_for(writer.drain(), timeout=2.0)
+        try:
+            await asyncio.wait_for(writer.drain(), timeout=2.0)
+        except TimeoutError:
+            self.counts["slow_reader"] += 1
+            raise
 
     async def _error(self, writer: asyncio.StreamWriter, err: ProtocolError) -> None:
         self.counts[err.code] += 1
@@ -255,9 +317,14 @@ class CommandServer:
             if seq <= conn["last_seq"]:
                 raise ProtocolError("out_of_order", f"seq {seq} is not after the last accepted seq "
                                     f"{conn['last_seq']}", seq)
+            if kind in ("joint_command", "task_command"):
+                if self.owner is not None and self.owner != conn["id"]:
+                    raise ProtocolError("busy", f"another client commands robot {self.spec.name!r}; commands are "
+                                        f"accepted again {self.stale_timeout} s after it stops", seq)
             if kind == "joint_command":
                 target = self._check_joint_command(msg)
                 conn["last_seq"] = seq
+                self.owner, self._owner_t = conn["id"], time.monotonic()
                 self.counts["joint_command"] += 1
                 self.last_command_t = time.monotonic()
                 self.safe = False
@@ -270,6 +337,7 @@ class CommandServer:
                 await self._send(writer, {"type": "ack", "seq": seq})
             elif kind == "task_command":
                 conn["last_seq"] = seq
+                self.owner, self._owner_t = conn["id"], time.monotonic()
                 self.counts["task_command"] += 1
                 self.counts[f"task:{msg['name']}"] += 1
                 try:
@@ -284,6 +352,8 @@ class CommandServer:
                 await self._send(writer, {"type": "status", "seq": seq, **self.status()})
         except ProtocolError as err:
             await self._error(writer, err)
+            if not conn["authed"]:
+                return False  # with a token set, anything but a good hello ends an unauthenticated connection
         return True
 
     def _check_joint_command(self, msg: dict[str, Any]) -> np.ndarray:

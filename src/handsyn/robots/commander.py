@@ -58,7 +58,11 @@ class RobotCommander:
                 self.since_hand = 0.0
                 return self.filter(target, dt)
             self.mapping_errors += target is not None
+        was_holding = self.since_hand < self.hold_s
         self.since_hand += max(float(dt), 0.0) if np.isfinite(dt) else 0.0
         if self.since_hand < self.hold_s:
             return self.filter(self.filter.last, dt)
+        if was_holding:
+            # the hand is gone: when it comes back, its first postures must not be averaged with old ones
+            self.mapping.reset()
         return self.filter.toward_safe(dt)

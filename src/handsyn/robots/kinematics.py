@@ -98,7 +98,31 @@ class RobotKinematics:
             self.A[m.jnt_qposadr[jid], spec.index(c["follows"])] = c["ratio"]
         self.driven = np.any(self.A != 0, axis=1)
         self.qpos0 = np.where(self.driven, 0.0, m.qpos0)
+        self._check_limits()
         self._jacp = np.zeros((3, m.nv))
+
+    def _check_limits(self, tol: float = 1e-4) -> None:
+        """The YAML limits must lie inside the model's: every command within them keeps each actuated and
+        coupled joint inside its MJCF range and each actuator inside its control range (``tol`` rad)."""
+        m, spec = self.model, self.spec
+        lo = np.minimum(self.A * spec.lower, self.A * spec.upper).sum(axis=1) + self.qpos0
+        hi = np.maximum(self.A * spec.lower, self.A * spec.upper).sum(axis=1) + self.qpos0
+        for j in range(m.njnt):
+            a = m.jnt_qposadr[j]
+            if m.jnt_limited[j] and self.driven[a]:
+                r = m.jnt_range[j]
+                if lo[a] < r[0] - tol or hi[a] > r[1] + tol:
+                    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+                    raise InputError(
+                        f"{spec.source}: the joint limits let MJCF joint {name!r} reach [{lo[a]:.4f}, {hi[a]:.4f}] "
+                        f"rad, outside its range [{r[0]:.4f}, {r[1]:.4f}]; narrow the YAML limits (or the "
+                        f"coupling ratio) of the joints driving it")
+        for i, aid in enumerate(self.actuator_ids):
+            r = m.actuator_ctrlrange[aid]
+            if m.actuator_ctrllimited[aid] and (spec.lower[i] < r[0] - tol or spec.upper[i] > r[1] + tol):
+                raise InputError(
+                    f"{spec.source}: joint {spec.joints[i]!r}: limits [{spec.lower[i]:.4f}, {spec.upper[i]:.4f}] "
+                    f"exceed the control range [{r[0]:.4f}, {r[1]:.4f}] of MJCF actuator {spec.actuators[i]!r}")
 
     def tip_model(self, bodies: list[int], offsets: np.ndarray) -> dict[str, np.ndarray]:
         """Precompute what :meth:`tips` needs for points fixed in ``bodies`` at ``offsets`` (n, 3) m."""

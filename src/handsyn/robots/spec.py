@@ -233,11 +233,17 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
         default = raw.get("neutral", {"*": "0%"}) if key != "neutral" else {"*": "0%"}
         postures[key] = _posture(raw.get(key, default), key, joints, lower, upper, path)
     coupling = []
-    for c in raw.get("coupling", []) or []:
+    raw_coupling = raw.get("coupling", []) or []
+    if not isinstance(raw_coupling, list):
+        raise InputError(f"{path}: 'coupling' must be a list of {{joint, follows, ratio}} entries")
+    for c in raw_coupling:
         if not isinstance(c, dict) or not {"joint", "follows", "ratio"} <= set(c):
             raise InputError(f"{path}: each coupling entry needs 'joint', 'follows' and 'ratio'")
         if c["follows"] not in joints:
             raise InputError(f"{path}: coupling follows unknown joint {c['follows']!r}")
+        if not _is_finite_number(c["ratio"]):
+            raise InputError(f"{path}: coupling of {c['joint']!r}: 'ratio' must be a finite number, "
+                             f"got {c['ratio']!r}")
         coupling.append({"joint": str(c["joint"]), "follows": str(c["follows"]), "ratio": float(c["ratio"])})
     mjcf = raw.get("mjcf") or {}
     if mjcf and not (isinstance(mjcf, dict) and len(mjcf) == 1 and set(mjcf) <= {"package", "search", "path"}):
@@ -245,16 +251,60 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
     handed = raw.get("handedness")
     if handed not in (None, "right", "left"):
         raise InputError(f"{path}: 'handedness' must be right, left or absent, got {handed!r}")
-    jm = raw.get("joint_map") or {}
-    if jm:
-        unknown = set(jm.get("joints", {})) - set(joints)
-        if unknown:
-            raise InputError(f"{path}: joint_map names unknown joints: {', '.join(sorted(unknown))}")
+    jm = _joint_map(raw.get("joint_map") or {}, joints, path)
+    retarget = raw.get("retarget") or {}
+    if not isinstance(retarget, dict):
+        raise InputError(f"{path}: 'retarget' must be a mapping (see docs/robots.md)")
     return RobotSpec(
         name=str(raw["name"]), description=str(raw.get("description", "")), joints=joints,
         lower=lower, upper=upper, velocity=np.array(vel), actuators=tuple(act), handedness=handed,
         coupling=tuple(coupling), mjcf={str(k): str(v) for k, v in mjcf.items()}, joint_map=jm,
-        retarget=raw.get("retarget") or {}, view=_view(raw.get("view"), path), source=str(path), **postures)
+        retarget=retarget, view=_view(raw.get("view"), path), source=str(path), **postures)
+
+
+def _is_finite_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
+def _joint_map(jm: Any, joints: tuple[str, ...], path: Path) -> dict[str, Any]:
+    """Check the ``joint_map`` block (structure, joint and human-angle names, numbers); returns it."""
+    from handsyn.robots.hand_state import HUMAN_ANGLES
+
+    if not jm:
+        return {}
+    if not isinstance(jm, dict):
+        raise InputError(f"{path}: 'joint_map' must be a mapping (see docs/robots.md)")
+    for key in ("human_reference_deg", "human_range_deg", "gain"):
+        if key in jm and not _is_finite_number(jm[key]):
+            raise InputError(f"{path}: joint_map.{key} must be a finite number, got {jm[key]!r}")
+    if "human_range_deg" in jm and jm["human_range_deg"] == 0:
+        raise InputError(f"{path}: joint_map.human_range_deg must not be 0")
+    sm = jm.get("smoothing", 1)
+    if not isinstance(sm, int) or isinstance(sm, bool) or sm < 1:
+        raise InputError(f"{path}: joint_map.smoothing must be a whole number of frames >= 1, got {sm!r}")
+    table = jm.get("joints", {})
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: joint_map.joints must be a mapping robot joint -> {{human angle: weight}}")
+    unknown = [str(j) for j in table if j not in joints]
+    if unknown:
+        raise InputError(f"{path}: joint_map names unknown joints: {', '.join(sorted(unknown))}")
+    for jname, entry in table.items():
+        where = f"{path}: joint_map.joints.{jname}"
+        opts = entry if isinstance(entry, dict) and "sources" in entry else {}
+        sources = entry.get("sources") if opts else entry
+        if not isinstance(sources, dict) or not sources:
+            raise InputError(f"{where} must map human angle names to weights")
+        for hname, w in sources.items():
+            if hname not in HUMAN_ANGLES:
+                raise InputError(f"{where}: unknown human angle {hname!r}; known: {', '.join(HUMAN_ANGLES)}")
+            if not _is_finite_number(w):
+                raise InputError(f"{where}.{hname}: weight must be a finite number, got {w!r}")
+        for key in ("human_reference_deg", "human_range_deg", "gain"):
+            if key in opts and not _is_finite_number(opts[key]):
+                raise InputError(f"{where}.{key} must be a finite number, got {opts[key]!r}")
+        if opts.get("human_range_deg") == 0:
+            raise InputError(f"{where}.human_range_deg must not be 0")
+    return jm
 
 
 def _view(raw: Any, path: Path) -> dict[str, Any]:
@@ -262,6 +312,12 @@ def _view(raw: Any, path: Path) -> dict[str, Any]:
         return {}
     if not isinstance(raw, dict) or set(raw) - {"azimuth", "elevation", "distance", "lookat"}:
         raise InputError(f"{path}: 'view' takes azimuth, elevation, distance and lookat")
+    for key in ("azimuth", "elevation", "distance"):
+        if key in raw and not _is_finite_number(raw[key]):
+            raise InputError(f"{path}: view.{key} must be a number, got {raw[key]!r}")
+    look = raw.get("lookat")
+    if look is not None and not (isinstance(look, list) and len(look) == 3 and all(map(_is_finite_number, look))):
+        raise InputError(f"{path}: view.lookat must be [x, y, z] in metres, got {look!r}")
     return dict(raw)
 
 

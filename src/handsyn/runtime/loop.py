@@ -13,6 +13,7 @@ import os
 import queue
 import threading
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,8 @@ class LoopConfig:
     model_path: str | None = None        # MediaPipe hand landmarker
     hold_s: float = 0.5
     realtime: bool | None = None         # pace a file at its frame rate; None: when commanding a robot (link)
+    reconnect_s: float = 1.0             # a lost link is retried this often, s (connect timeout 0.25 s)
+    stop: threading.Event | None = None  # set it (e.g. from a signal handler) to end the loop cleanly: files kept
 
 
 class FrameQueue:
@@ -79,8 +82,15 @@ class FrameQueue:
     def close(self) -> None:
         self.put(self._END)
 
-    def get(self) -> Any:
-        item = self.q.get()
+    def get(self, stop: threading.Event | None = None) -> Any:
+        """Next frame, or None at the end of the stream (or once ``stop`` is set)."""
+        while True:
+            try:
+                item = self.q.get(timeout=0.1)
+                break
+            except queue.Empty:
+                if stop is not None and stop.is_set():
+                    return None
         return None if item is self._END else item
 
 
@@ -97,6 +107,34 @@ def _produce(source: str | int, fq: FrameQueue, max_frames: int | None, errors: 
         fq.close()
 
 
+def _tally(client: Any, replies: dict[str, Any]) -> None:
+    replies["acks"] += client.acks
+    replies["errors"].update(client.errors)
+
+
+def _reconnect(cfg: LoopConfig, robot: str, client: Any, replies: dict[str, Any], counts: dict[str, int],
+               state: dict[str, float]) -> Any:
+    """A new connection once the old one is gone (at most every ``cfg.reconnect_s``); None while it fails."""
+    from handsyn.link import CommandClient
+    if client is not None:
+        _tally(client, replies)
+        client.close()
+    now = time.monotonic()
+    if now < state["retry_at"]:
+        return None
+    state["retry_at"] = now + cfg.reconnect_s
+    try:
+        new = CommandClient(cfg.link, token=cfg.token, timeout=0.25)  # type: ignore[arg-type]
+    except HandsynError:
+        return None
+    if new.robot != robot:
+        new.close()
+        return None
+    counts["reconnects"] += 1
+    log.warning("link: reconnected to %s", cfg.link)
+    return new
+
+
 def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     """Run the loop until the source ends (or ``max_frames``); returns a report.
 
@@ -104,8 +142,9 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     -------
     dict
         ``frames``, ``frames_with_hand``, ``no_hand``, ``bad_frames``, ``dropped``, ``commands_sent``,
-        ``link_errors``, ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``,
-        ``tracking_error_rad`` (median / max |sim - command| when simulated), ``recorded``.
+        ``link_errors`` (commands that could not be sent), ``reconnects``, ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``,
+        ``tracking_error_rad`` (median / max |sim - command| when simulated), ``recorded``, ``interrupted``
+        (True when ``cfg.stop`` ended the loop; the recording and the video are still complete).
     """
     from handsyn.capture import HandLandmarkDetector, source_kind
 
@@ -117,11 +156,13 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     is_camera = source_kind(cfg.source) == "camera"
     drop = is_camera if cfg.drop_frames is None else cfg.drop_frames
     counts = {"frames": 0, "frames_with_hand": 0, "no_hand": 0, "commands_sent": 0, "link_errors": 0,
-              "detector_errors": 0}
+              "detector_errors": 0, "reconnects": 0}
+    replies = {"acks": 0, "errors": Counter()}   # summed over the connections of this run
     track: list[float] = []
     t_start = time.perf_counter()
     fq = FrameQueue(cfg.queue_size, drop)
     errors: list[BaseException] = []
+    interrupted = False
     producer = threading.Thread(target=_produce, args=(cfg.source, fq, cfg.max_frames, errors),
                                 name="handsyn-frames", daemon=True)
     try:
@@ -146,6 +187,7 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
             n = frame_count(cfg.source)
             n = min(n, cfg.max_frames) if n and cfg.max_frames else (n or cfg.max_frames or 1)
             snapshot_at = n // 2
+        link_state = {"retry_at": 0.0}
         pace = (cfg.link is not None and not is_camera) if cfg.realtime is None else cfg.realtime
         # everything built so far (models, MediaPipe, the synergy bank) lives for the whole loop: keep the garbage
         # collector from rescanning it every few frames (shorter, rarer GC pauses in the hot loop)
@@ -156,9 +198,13 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         first: tuple[float, float] | None = None  # (wall, frame time) of the first frame, for pacing
         with HandLandmarkDetector(model_path=cfg.model_path, num_hands=1, mode="video") as det:
             while True:
+                if cfg.stop is not None and cfg.stop.is_set():
+                    interrupted = True
+                    break
                 with timer.stage("wait"):
-                    frame = fq.get()
+                    frame = fq.get(cfg.stop)
                 if frame is None:
+                    interrupted = cfg.stop is not None and cfg.stop.is_set()
                     break
                 counts["frames"] += 1
                 t_frame = frame.timestamp_ms / 1000.0
@@ -185,7 +231,11 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
                 else:
                     counts["no_hand"] += 1
                     res = pipe.no_hand(dt)
+                if cfg.link and (client is None or not client.connected):
+                    client = _reconnect(cfg, spec.name, client, replies, counts, link_state)
                 if res.ok:
+                    if cfg.link and client is None:
+                        counts["link_errors"] += 1      # link down, reconnect pending: this command is lost
                     if client is not None:
                         with timer.stage("send"):
                             try:
@@ -193,7 +243,9 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
                                 counts["commands_sent"] += 1
                             except HandsynError as exc:
                                 counts["link_errors"] += 1
-                                log.warning("link: %s", exc)
+                                if counts["link_errors"] == 1:  # once, not 30 times a second
+                                    log.warning("link: %s (the robot side goes to its safe posture; the loop "
+                                                "reconnects every %.1f s)", exc, cfg.reconnect_s)
                     if recorder is not None:
                         recorder.write(spec.joints, res.command, time.time())
                 if sim is not None:
@@ -217,7 +269,7 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
                             from handsyn.atomic import atomic_path
                             with atomic_path(cfg.snapshot) as tmp:
                                 iio.imwrite(tmp, out)
-        if errors:
+        if errors and not interrupted:
             raise errors[0]
         if writer is not None:
             writer.__exit__(None, None, None)
@@ -242,14 +294,17 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     seconds = time.perf_counter() - t_start
     report: dict[str, Any] = {
         **counts, "bad_frames": pipe.bad_frames, "dropped": fq.dropped, "robot": spec.name,
-        "mapping": cfg.mapping, "seconds": seconds, "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
+        "mapping": cfg.mapping, "interrupted": interrupted, "seconds": seconds,
+        "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
         "latency": timer.summary(), "latency_table": timer.table(),
         "recorded": recorder.count if recorder is not None else 0,
         "safety": {"clamped": pipe.commander.filter.clamped, "rate_limited": pipe.commander.filter.rate_limited,
                    "rejected_values": pipe.commander.filter.rejected_values},
     }
-    if client is not None:
-        report["link_replies"] = {"acks": client.acks, "errors": dict(client.errors)}
+    if cfg.link:
+        if client is not None:
+            _tally(client, replies)
+        report["link_replies"] = {"acks": replies["acks"], "errors": dict(replies["errors"])}
     if track:
         report["tracking_error_rad"] = {"median": float(np.median(track)), "max": float(np.max(track))}
     return report

@@ -4,6 +4,7 @@ This is the part of the loop that must stay well under a frame period; ``benchma
 """
 from __future__ import annotations
 
+import logging
 import os
 import time
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ from handsyn.robots import HandState, RobotCommander, RobotSpec, load_robot, mak
 from handsyn.runtime.latency import StageTimer
 
 __all__ = ["FramePipeline", "FrameResult"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -100,8 +103,11 @@ class FramePipeline:
                 self.seq += 1
                 msg = encode(joint_command(self.seq, self.spec.name, cmd, t=time.time()))
             return FrameResult(cmd, gesture, posture, msg, True)
-        except (HandsynError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+        except Exception as exc:  # bad values, or a stage failing on them: skip the frame, never the loop
             self.bad_frames += 1
+            self._code = None     # the warm start may be what went wrong
+            if not isinstance(exc, (HandsynError, ArithmeticError, ValueError, np.linalg.LinAlgError)):
+                log.warning("frame skipped: %s: %s", type(exc).__name__, exc)
             return self.no_hand(dt)
 
     def no_hand(self, dt: float) -> FrameResult:
