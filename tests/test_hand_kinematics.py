@@ -147,3 +147,15 @@ def test_wrist_frame_is_a_rotation_with_documented_axes() -> None:
     up = lm[:, 9] - lm[:, 0]
     np.testing.assert_allclose(R[..., 1], up / np.linalg.norm(up, axis=1, keepdims=True), atol=1e-12)
     assert np.all(np.einsum("ni,ni->n", R[..., 2], palm_normal(lm)) > 0.9)
+
+
+def test_fused_angles_match_the_separate_definitions() -> None:
+    from handsyn.hand import ALL_ANGLES, all_joint_angles
+
+    fused = all_joint_angles(REAL)
+    assert fused.shape == (len(REAL), len(ALL_ANGLES))
+    assert np.allclose(fused[:, :15], flexion_angles(REAL))
+    assert np.allclose(fused[:, 15], hand_pitch(REAL))
+    assert np.allclose(fused[:, 16:], abduction_angles(REAL))
+    with pytest.raises(InputError, match="needs 3-D landmarks"):
+        all_joint_angles(REAL[..., :2])

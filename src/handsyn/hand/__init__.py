@@ -1,6 +1,8 @@
 """Hand kinematics from 21 landmarks: joint angles, abduction, palm orientation, finger states, normalisation."""
 from handsyn.hand.angles import (
     ABDUCTION_PAIRS,
+    ALL_ANGLES,
+    all_joint_angles,
     FLEXION_JOINTS,
     PAPER_JOINTS,
     abduction_angles,
@@ -25,7 +27,7 @@ from handsyn.hand.normalize import mirror, normalize_landmarks
 from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
 
 __all__ = [
-    "ABDUCTION_PAIRS", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
+    "ABDUCTION_PAIRS", "ALL_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
     "hand_pitch", "isotropic", "palm_normal", "paper_joint_angles", "wrist_frame",
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "mirror", "normalize_landmarks",

@@ -23,6 +23,7 @@ from handsyn.hand.topology import N_LANDMARKS
 __all__ = [
     "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "check_landmarks", "isotropic", "flexion_angles",
     "paper_joint_angles", "abduction_angles", "palm_normal", "wrist_frame", "hand_pitch",
+    "ALL_ANGLES", "all_joint_angles",
 ]
 
 # (name, proximal landmark, joint landmark, distal landmark)
@@ -201,3 +202,39 @@ def abduction_angles(landmarks: np.ndarray) -> np.ndarray:
         n = palm_normal(lm)[..., None, :]
         v = v - (v * n).sum(axis=-1, keepdims=True) * n
     return _angle(v[..., :-1, :], v[..., 1:, :])
+
+
+ALL_ANGLES: tuple[str, ...] = (*FLEXION_JOINTS, "wrist_cmc", "abd_thumb_index", "abd_index_middle",
+                               "abd_middle_ring", "abd_ring_pinky")
+"""Names of :func:`all_joint_angles`: the 15 flexion joints, ``wrist_cmc`` (hand pitch) and the 4 abductions."""
+
+
+def all_joint_angles(landmarks: np.ndarray) -> np.ndarray:
+    """Every angle of :data:`ALL_ANGLES` in one pass (the real-time loop's per-frame call).
+
+    Same definitions as :func:`flexion_angles`, :func:`hand_pitch` and :func:`abduction_angles`, fused so that a
+    single 3-D hand costs a few small array operations.
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (..., 21, 3)
+        Isotropic 3-D landmarks.
+
+    Returns
+    -------
+    ndarray, shape (..., 20)
+        Degrees.
+    """
+    lm = check_landmarks(landmarks)
+    if lm.shape[-1] != 3:
+        raise InputError(f"all_joint_angles needs 3-D landmarks, got shape {lm.shape}")
+    p = lm[..., _ALL_IDX, :]                                   # (..., 15, 3 landmarks, 3)
+    flex = _angle(p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 1, :])
+    d = lm[..., 9, :2] - lm[..., 0, :2]
+    pitch = np.degrees(np.arctan2(np.abs(d[..., 0]), -d[..., 1]))   # angle to image up (0, -1)
+    n = _cross(lm[..., 5, :] - lm[..., 0, :], lm[..., 17, :] - lm[..., 0, :])
+    n = n / np.sqrt((n * n).sum(axis=-1, keepdims=True))
+    v = lm[..., _PROX_END, :] - lm[..., _PROX_BASE, :]
+    v = v - (v * n[..., None, :]).sum(axis=-1, keepdims=True) * n[..., None, :]
+    abd = _angle(v[..., :-1, :], v[..., 1:, :])
+    return np.concatenate([flex, pitch[..., None], abd], axis=-1)

@@ -6,60 +6,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.angles import ABDUCTION_PAIRS, FLEXION_JOINTS, PAPER_JOINTS
+from handsyn.hand.angles import ALL_ANGLES, PAPER_JOINTS, all_joint_angles
 
 __all__ = ["HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "human_angle_index", "angles_from_paper_posture"]
 
-ABDUCTION_NAMES: tuple[str, ...] = ("abd_thumb_index", "abd_index_middle", "abd_middle_ring", "abd_ring_pinky")
-HUMAN_ANGLES: tuple[str, ...] = (*FLEXION_JOINTS, "wrist_cmc", *ABDUCTION_NAMES)
+ABDUCTION_NAMES: tuple[str, ...] = ALL_ANGLES[16:]
+HUMAN_ANGLES: tuple[str, ...] = ALL_ANGLES
 """Names a mapping may read (degrees): the 15 flexion joints, the paper's ``wrist_cmc`` and 4 abductions."""
 _INDEX = {n: i for i, n in enumerate(HUMAN_ANGLES)}
 _PAPER_IDX = np.array([_INDEX[n] for n in PAPER_JOINTS])
-
-# The definitions of handsyn.hand.angles (flexion_angles, hand_pitch, abduction_angles), fused into one pass
-# for a single hand: the real-time loop computes them every frame. tests/test_mapping.py checks they agree.
-_TRIPLES = {  # joint: (proximal, joint, distal) landmark
-    "thumb_cmc": (0, 1, 2), "thumb_mcp": (1, 2, 3), "thumb_ip": (2, 3, 4),
-    "index_mcp": (0, 5, 6), "index_pip": (5, 6, 7), "index_dip": (6, 7, 8),
-    "middle_mcp": (0, 9, 10), "middle_pip": (9, 10, 11), "middle_dip": (10, 11, 12),
-    "ring_mcp": (0, 13, 14), "ring_pip": (13, 14, 15), "ring_dip": (14, 15, 16),
-    "pinky_mcp": (0, 17, 18), "pinky_pip": (17, 18, 19), "pinky_dip": (18, 19, 20),
-}
-_TRI = np.array([_TRIPLES[n] for n in FLEXION_JOINTS])
-_PROX = {"thumb": (2, 3), "index": (5, 6), "middle": (9, 10), "ring": (13, 14), "pinky": (17, 18)}
-_ABD_A = np.array([_PROX[a] for a, _ in ABDUCTION_PAIRS])
-_ABD_B = np.array([_PROX[b] for _, b in ABDUCTION_PAIRS])
-
-
-_C1, _C2 = [1, 2, 0], [2, 0, 1]
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return u[..., _C1] * v[..., _C2] - u[..., _C2] * v[..., _C1]  # np.cross costs ~10x more for tiny arrays
-
-
-def _angle_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    c = _cross(u, v)
-    return np.arctan2(np.sqrt((c * c).sum(-1)), (u * v).sum(-1)) * (180.0 / np.pi)
-
-
-def _hand_angles(lm: np.ndarray) -> np.ndarray:
-    """All :data:`HUMAN_ANGLES` (deg) of one hand (21, 3)."""
-    p = lm[_TRI]                                  # (15, 3 landmarks, 3)
-    flex = _angle_deg(p[:, 1] - p[:, 0], p[:, 2] - p[:, 1])
-    d = lm[9] - lm[0]
-    pitch = np.arctan2(abs(d[0]), -d[1]) * (180.0 / np.pi)
-    n = _cross(lm[5] - lm[0], lm[17] - lm[0])
-    n = n / np.sqrt(n @ n)
-    a = lm[_ABD_A[:, 1]] - lm[_ABD_A[:, 0]]
-    b = lm[_ABD_B[:, 1]] - lm[_ABD_B[:, 0]]
-    a = a - (a @ n)[:, None] * n
-    b = b - (b @ n)[:, None] * n
-    out = np.empty(len(HUMAN_ANGLES))
-    out[:15] = flex
-    out[15] = pitch
-    out[16:] = _angle_deg(a, b)
-    return out
 
 
 def human_angle_index(name: str) -> int:
@@ -115,7 +70,7 @@ class HandState:
         if not np.all(np.isfinite(lm)):
             raise InputError("hand landmarks contain NaN or inf")
         with np.errstate(all="ignore"):
-            ang = _hand_angles(lm)
+            ang = all_joint_angles(lm)
         if not np.all(np.isfinite(ang)):
             raise InputError("hand landmarks are degenerate (joint angles are not finite)")
         state = cls(landmarks=lm, angles_deg=ang, handedness=handedness, gesture=gesture)
