@@ -11,7 +11,8 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-_SUBPACKAGES = ("capture", "hand", "gestures", "datasets", "persist", "viz", "synergies", "robots", "link", "sim")
+_SUBPACKAGES = ("capture", "hand", "gestures", "datasets", "persist", "viz", "synergies", "robots", "link", "sim",
+                "runtime")
 
 __all__ = ["__version__", *_SUBPACKAGES]
 
