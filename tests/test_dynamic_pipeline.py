@@ -13,8 +13,9 @@ from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic import (GARBAGE, DynamicGestureModel, GestureDictionary, apply_margin, compress,
                                       confusion_table, histogram_filter, margin_tradeoff, sequence_features,
                                       static_features)
-from handsyn.gestures.dynamic.features import path_features
-from handsyn.gestures.dynamic.quantize import kmeans_silhouette
+from handsyn.gestures.dynamic.features import KEY_DISTANCE_PAIRS, key_distances, path_distance_features, path_features
+from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
+from handsyn.gestures.dynamic.quantize import calibrate_threshold, kmeans_silhouette
 
 GESTURES = [3, 5, 7, 8]  # Expand, Rotation CW, Swipe Right, Swipe Left
 TRAIN_SUBJECTS = [2, 3, 4, 7, 8, 9, 10, 11]
@@ -108,6 +109,67 @@ def test_bad_input_and_corrupt_models(subset, tmp_path):
         out.writestr("manifest.json", zf.read("manifest.json"))
     with pytest.raises(ModelFileError, match="arrays missing"):
         DynamicGestureModel.load(tmp_path / "noarr.zip")
+
+
+def test_key_distances_in_hand_lengths(subset):
+    lm = subset[0][0]
+    kd = key_distances(lm)
+    assert kd.shape == (len(lm), 20) and len(KEY_DISTANCE_PAIRS) == 20
+    np.testing.assert_allclose(key_distances(lm * 1000.0), kd, rtol=1e-9)   # scale free
+    a, b = KEY_DISTANCE_PAIRS[0]                                               # thumb tip - index tip
+    assert (a, b) == (4, 8)
+    scale = np.median(np.linalg.norm(lm[:, [5, 9, 13, 17]] - lm[:, :1], axis=-1).mean(1))
+    np.testing.assert_allclose(kd[:, 0], np.linalg.norm(lm[:, 4] - lm[:, 8], axis=-1) / scale)
+    pdf = path_distance_features(lm)
+    np.testing.assert_allclose(pdf[:, :81], path_features(lm))
+    np.testing.assert_allclose(pdf[:, 81:], kd)
+
+
+def test_calibrated_dictionary_threshold_gives_the_asked_size():
+    rng = np.random.default_rng(1)
+    C = rng.normal(size=(400, 6))
+    thr = calibrate_threshold(C, 50)
+    d = GestureDictionary(thr)
+    d.add(C)
+    assert 35 <= len(d) <= 50                       # at most the target, and close to it
+    d2 = GestureDictionary(thr * 0.9)
+    d2.add(C)
+    assert len(d2) > 50                             # a smaller threshold gives more entries
+    assert calibrate_threshold(C[:10], 50) == 0.0   # fewer centroids than entries: every centroid its own
+    # scaling the features scales the threshold: the dictionary follows the feature scale
+    assert calibrate_threshold(C * 10.0, 50) == pytest.approx(10 * thr, rel=0.05)
+    d.freeze()
+    far = np.full((1, 6), 100.0)
+    assert d.lookup(far, unknown=None)[0] == d.lookup(far, unknown=None)[0] < len(d)  # nearest entry
+    assert d.lookup(far, unknown=-1)[0] == -1
+
+
+def test_thesis_pipeline_builds_a_compact_dictionary(subset):
+    from handsyn.gestures.dynamic.model import featurize
+
+    Xtr, ytr, _, _ = subset
+    F = featurize(Xtr, "f1f5-discrete")
+    clf = HMMGestureClassifier(dictionary_size=40).fit(F, ytr)
+    assert 30 <= len(clf.dictionary_) <= 40 and clf.threshold_ > 0
+    syms = clf.symbolize(F)
+    assert max(int(s.max()) for s in syms) < len(clf.dictionary_)   # nearest look-up: no "unknown" symbol
+    with pytest.raises(InputError, match="dictionary_threshold must be a number or 'auto'"):
+        HMMGestureClassifier(dictionary_threshold="big").fit(F, ytr)
+
+
+def test_ensemble_learns_real_gestures_and_round_trips(subset, tmp_path):
+    Xtr, ytr, Xte, yte = subset
+    small = {"max_iter": 60, "hidden_layer_sizes": (64,)}  # keeps the test short; defaults: 300, (256,)
+    m = DynamicGestureModel("temporal-ensemble", classifier_params=small).fit(Xtr, ytr)
+    assert m.features == "paths-distances"
+    labels, score = m.predict(Xte, margin=0.0)
+    assert np.mean(labels == yte) >= 0.75   # 4 classes, chance 0.25
+    p = m.classifier_.predict_proba(m._features(Xte, None))
+    np.testing.assert_allclose(p.sum(1), 1.0)
+    m2 = DynamicGestureModel.load(m.save(tmp_path / "ens.zip"))
+    l2, s2 = m2.predict(Xte, margin=0.0)
+    np.testing.assert_array_equal(l2, labels)
+    np.testing.assert_allclose(s2, score, rtol=1e-10)
 
 
 def test_margin_rule_and_confusion_with_garbage():

@@ -196,8 +196,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--data", required=True, help="SHREC'17 folder, point_history.csv or landmark table")
     _common(t)
     t.add_argument("-o", "--output", required=True, help="model file to write (.zip)")
-    t.add_argument("--method", default="temporal", choices=tuple(METHODS),
-                   help="temporal (default, most accurate), hmm (the thesis pipeline) or hmm-global")
+    t.add_argument("--method", default="temporal-ensemble", choices=tuple(METHODS),
+                   help="temporal-ensemble (default, most accurate), temporal (faster to train), hmm (the "
+                        "thesis pipeline), hmm-global or temporal-logreg")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
     t.add_argument("--states", type=int, help="HMM states per gesture")
     t.add_argument("--margin", type=float, default=0.10, help="garbage margin between the two best (0.10)")

@@ -26,7 +26,7 @@ from handsyn.errors import InputError
 __all__ = [
     "F_NAMES", "N_SEQUENCE_FEATURES", "N_STATIC_FEATURES", "N_JOINT_FEATURES", "palm_centre", "hand_length",
     "sequence_features", "static_features", "joint_features", "path_features", "trajectory_features",
-    "check_sequence",
+    "check_sequence", "KEY_DISTANCE_PAIRS", "key_distances", "path_distance_features",
 ]
 
 _TIPS = (4, 8, 12, 16, 20)
@@ -170,6 +170,40 @@ def path_features(landmarks: np.ndarray, name: str = "sequence") -> np.ndarray:
     scale = scale if scale > 1e-12 else 1.0
     rel = (lm - palm_centre(lm)[:1, None, :]) / scale
     return np.concatenate([sequence_features(lm, name=name), rel.reshape(len(lm), -1)], axis=1)
+
+
+# landmark pairs of :func:`key_distances`: fingertip-fingertip (10), wrist-fingertip (5), fingertip to the base
+# of its own finger (5: thumb CMC, finger MCPs) -- the joint-collection distances of DD-Net (Yang et al. 2019)
+# reduced to the pairs that carry grasp aperture and finger extension
+KEY_DISTANCE_PAIRS: tuple[tuple[int, int], ...] = (
+    tuple((a, b) for i, a in enumerate(_TIPS) for b in _TIPS[i + 1:])
+    + tuple((0, t) for t in _TIPS) + tuple((t - 3, t) for t in _TIPS))
+
+
+def key_distances(landmarks: np.ndarray, scale: float | None = None) -> np.ndarray:
+    """Distances of the :data:`KEY_DISTANCE_PAIRS` per frame, in hand lengths: shape (T, 20).
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (T, 21, d)
+    scale : float, optional
+        Hand length; default the median over the sequence of :func:`hand_length`.
+    """
+    lm = np.asarray(landmarks, dtype=float)
+    if scale is None:
+        scale = float(np.median(hand_length(lm)))
+    scale = scale if scale > 1e-12 else 1.0
+    a, b = np.array(KEY_DISTANCE_PAIRS).T
+    return np.linalg.norm(lm[:, a] - lm[:, b], axis=-1) / scale
+
+
+def path_distance_features(landmarks: np.ndarray, name: str = "sequence") -> np.ndarray:
+    """:func:`path_features` followed by :func:`key_distances`, per frame: shape (T, 101).
+
+    Used by the ``temporal-ensemble`` method (measured on SHREC'17, docs/dynamic.md).
+    """
+    lm = check_sequence(landmarks, name)
+    return np.concatenate([path_features(lm, name=name), key_distances(lm)], axis=1)
 
 
 def trajectory_features(points: np.ndarray, discrete: bool = False, dead_band: float = 0.35,

@@ -20,8 +20,8 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, apply_margin, certainty_from_loglik
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
-from handsyn.gestures.dynamic.quantize import (GestureDictionary, compress, histogram_filter, kmeans,
-                                              kmeans_silhouette, simplified_silhouette)
+from handsyn.gestures.dynamic.quantize import (GestureDictionary, calibrate_threshold, compress, histogram_filter,
+                                              kmeans, kmeans_silhouette, simplified_silhouette)
 
 __all__ = ["HMMGestureClassifier", "check_feature_sequences"]
 
@@ -63,8 +63,15 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
         Histogram filter window (9 in the thesis).
     compress_repeats : bool
         Remove consecutive repeated IDs (thesis: yes).
-    dictionary_threshold : float
-        Distance (standardised feature units) under which two centroids share a global ID.
+    dictionary_threshold : float or "auto"
+        Distance (standardised feature units) under which two centroids share a global ID; ``"auto"`` finds the
+        threshold that gives ``dictionary_size`` entries (:func:`calibrate_threshold`), so the threshold follows
+        the scale and dimension of the features.
+    dictionary_size : int
+        Target number of dictionary entries for ``dictionary_threshold="auto"``.
+    lookup : {"nearest", "threshold"}
+        At recognition, map a centroid to its nearest entry (thesis: "the dictionary returns the ID of the nearest
+        cluster centroid"), or to the "unknown" symbol when it is farther than the threshold.
     n_states : int
         HMM states per gesture.
     topology : {"left-right", "ergodic"}
@@ -86,11 +93,14 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
     bank_ : HMMBank
     n_symbols_ : int
         Dictionary size + 1 (the last symbol is "unknown cluster").
+    threshold_ : float
+        The dictionary threshold used (``dictionary_threshold`` or the calibrated one).
     """
 
     def __init__(self, quantizer: str = "per-sequence", k_min: int = 2, k_max: int = 8,
                  global_k: tuple[int, ...] = (16, 32, 64), filter_window: int = 9, compress_repeats: bool = True,
-                 dictionary_threshold: float = 1.5, n_states: int = 4, topology: str = "left-right",
+                 dictionary_threshold: float | str = "auto", dictionary_size: int = 128,
+                 lookup: str = "nearest", n_states: int = 4, topology: str = "left-right",
                  n_iter: int = 30, backend: str = "own", length_normalised: bool = True,
                  margin: float = DEFAULT_MARGIN, random_state: int = 0):
         self.quantizer = quantizer
@@ -100,6 +110,8 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
         self.filter_window = filter_window
         self.compress_repeats = compress_repeats
         self.dictionary_threshold = dictionary_threshold
+        self.dictionary_size = dictionary_size
+        self.lookup = lookup
         self.n_states = n_states
         self.topology = topology
         self.n_iter = n_iter
@@ -133,7 +145,8 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
                 out.append(self._finish(ids))
             else:
                 cent, lab = self._local(z, i)
-                glob = self.dictionary_.lookup(cent, unknown=self.n_symbols_ - 1)
+                glob = self.dictionary_.lookup(cent, unknown=None if self.lookup == "nearest"
+                                               else self.n_symbols_ - 1)
                 out.append(compress(glob[self._finish(lab)]) if self.compress_repeats else glob[self._finish(lab)])
         return out
 
@@ -179,13 +192,24 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
         self.scaler_scale_ = np.where(sd > 1e-9, sd, 1.0)
         Z = [(x - self.scaler_mean_) / self.scaler_scale_ for x in X]
         if self.quantizer == "global":
+            self.threshold_ = np.inf
             self.dictionary_ = self._fit_global_codebook(np.concatenate(Z))
             symbols = [self._finish(self.dictionary_.lookup(z, unknown=-1)) for z in Z]
         elif self.quantizer == "per-sequence":
-            self.dictionary_ = GestureDictionary(self.dictionary_threshold)
+            if self.lookup not in ("nearest", "threshold"):
+                raise InputError(f"unknown dictionary lookup {self.lookup!r}; use 'nearest' or 'threshold'")
+            local = [self._local(z, i) for i, z in enumerate(Z)]
+            if isinstance(self.dictionary_threshold, str):
+                if self.dictionary_threshold != "auto":
+                    raise InputError(f"dictionary_threshold must be a number or 'auto', got "
+                                     f"{self.dictionary_threshold!r}")
+                self.threshold_ = calibrate_threshold(np.concatenate([c for c, _ in local]),
+                                                      int(self.dictionary_size))
+            else:
+                self.threshold_ = float(self.dictionary_threshold)
+            self.dictionary_ = GestureDictionary(self.threshold_)
             symbols = []
-            for i, z in enumerate(Z):
-                cent, lab = self._local(z, i)
+            for cent, lab in local:
                 glob = self.dictionary_.add(cent)
                 s = glob[self._finish(lab)]
                 symbols.append(compress(s) if self.compress_repeats else s)
@@ -226,7 +250,8 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """JSON parameters and arrays describing the fitted classifier (no pickle)."""
         params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.get_params().items()}
-        return ({"params": params, "classes": self.classes_.tolist(), "n_symbols": int(self.n_symbols_)},
+        return ({"params": params, "classes": self.classes_.tolist(), "n_symbols": int(self.n_symbols_),
+                 "threshold": None if np.isinf(self.threshold_) else float(self.threshold_)},
                 {"scaler_mean": self.scaler_mean_, "scaler_scale": self.scaler_scale_,
                  "dictionary": self.dictionary_.centroids_, "startprob": self.bank_.startprob_,
                  "transmat": self.bank_.transmat_, "emissionprob": self.bank_.emissionprob_})
@@ -237,13 +262,15 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
         p = dict(spec["params"])
         if "global_k" in p:
             p["global_k"] = tuple(p["global_k"])
+        p.setdefault("lookup", "threshold")  # version-1 files written before the "nearest" look-up
         self = cls(**p)
         self.classes_ = np.asarray(spec["classes"], dtype=str)
         self.n_symbols_ = int(spec["n_symbols"])
         self.scaler_mean_ = np.asarray(arrays["scaler_mean"], dtype=float)
         self.scaler_scale_ = np.asarray(arrays["scaler_scale"], dtype=float)
-        thr = np.inf if self.quantizer == "global" else self.dictionary_threshold
-        self.dictionary_ = GestureDictionary(thr, arrays["dictionary"]).freeze()
+        thr = spec.get("threshold", self.dictionary_threshold)  # files before "threshold": params hold it
+        self.threshold_ = np.inf if self.quantizer == "global" or thr is None else float(thr)
+        self.dictionary_ = GestureDictionary(self.threshold_, arrays["dictionary"]).freeze()
         self.bank_ = HMMBank(arrays["startprob"], arrays["transmat"], arrays["emissionprob"])
         M = len(self.classes_)
         if self.bank_.startprob_.shape[0] != M or self.bank_.n_symbols != self.n_symbols_ or \

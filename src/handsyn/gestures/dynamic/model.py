@@ -7,11 +7,14 @@ kinds, fingertip trajectories (T, 2) for ``"trajectory"`` -- and is saved with :
 Methods (see docs/dynamic.md for the numbers behind the defaults):
 
 ``"hmm"``          the thesis pipeline: per-recording k-means + silhouette, histogram filter (9), compression, global
-                   dictionary (KD-tree + threshold), one left-right discrete HMM per gesture; F1-F5 discretised.
+                   dictionary (KD-tree + threshold calibrated to 256 entries), one left-right discrete HMM per
+                   gesture; continuous F1-F5 (landmarks) or discretised velocity + position (trajectories).
 ``"hmm-global"``   the same HMMs on a global k-means codebook of the richer ``"joints"`` features.
 ``"temporal"``     temporal descriptors + shrinkage LDA (landmarks) or logistic regression (trajectories)
                    (:class:`TemporalFeatureClassifier`).
 ``"temporal-logreg"`` the same descriptors + logistic regression.
+``"temporal-ensemble"`` descriptors of the paths + key joint distances, shrinkage LDA and an MLP averaged
+                   (geometric mean of their probabilities); logistic regression for trajectories.
 """
 from __future__ import annotations
 
@@ -24,7 +27,8 @@ import numpy as np
 
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
-from handsyn.gestures.dynamic.features import joint_features, path_features, sequence_features, trajectory_features
+from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features,
+                                               sequence_features, trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 
@@ -39,24 +43,32 @@ FEATURE_KINDS: dict[str, Callable[..., np.ndarray]] = {
     "f1f5": lambda x, name: sequence_features(x, name=name),
     "joints": lambda x, name: joint_features(x, name=name),
     "paths": lambda x, name: path_features(x, name=name),
+    "paths-distances": lambda x, name: path_distance_features(x, name=name),
     "trajectory": lambda x, name: trajectory_features(x, name=name),
     "trajectory-discrete": lambda x, name: trajectory_features(x, discrete=True, name=name),
 }
 
 # method -> (classifier factory (input_kind, **params), default landmark features, default trajectory features)
 METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
-    "hmm": (lambda kind, **kw: HMMGestureClassifier(quantizer="per-sequence", **kw), "f1f5-discrete",
-            "trajectory-discrete"),
+    # thesis pipeline; measured (docs/dynamic.md): continuous F1-F5 with k = 4..12 per recording and a calibrated
+    # 256-entry dictionary for landmark sequences; k = 2..8 for the 16-step fingertip windows
+    "hmm": (lambda kind, **kw: HMMGestureClassifier(**{
+        "quantizer": "per-sequence", "dictionary_threshold": "auto", "dictionary_size": 256,
+        **({"k_min": 4, "k_max": 12} if kind == "landmarks" else {}), **kw}), "f1f5", "trajectory-discrete"),
     "hmm-global": (lambda kind, **kw: HMMGestureClassifier(
         **{"quantizer": "global", "compress_repeats": False, "filter_window": 1, "n_states": 8, "global_k": (64,),
            **kw}), "joints", "trajectory"),
     # measured (docs/dynamic.md): shrinkage LDA is best on 3-D landmark sequences, logistic regression on the
     # short 2-D fingertip trajectories
     "temporal": (lambda kind, **kw: TemporalFeatureClassifier(
-        **({"classifier": "lda"} if kind == "landmarks" else {"classifier": "logreg", "alpha": 1.0}), **kw),
+        **{**({"classifier": "lda"} if kind == "landmarks" else {"classifier": "logreg", "alpha": 1.0}), **kw}),
         "paths", "trajectory"),
     "temporal-logreg": (lambda kind, **kw: TemporalFeatureClassifier(classifier="logreg", alpha=1.0, **kw),
                         "joints", "trajectory"),
+    "temporal-ensemble": (lambda kind, **kw: TemporalFeatureClassifier(
+        **{**({"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 300}
+              if kind == "landmarks" else {"classifier": "logreg", "alpha": 1.0}), **kw}),
+        "paths-distances", "trajectory"),
 }
 
 
@@ -75,7 +87,7 @@ class DynamicGestureModel:
 
     Parameters
     ----------
-    method : {"hmm", "hmm-global", "temporal", "temporal-logreg"}
+    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble"}
     features : str, optional
         Feature kind; default the method's choice for ``input_kind``.
     input_kind : {"landmarks", "trajectory"}
@@ -91,8 +103,9 @@ class DynamicGestureModel:
     classes_ : ndarray of str
     """
 
-    def __init__(self, method: str = "temporal", features: str | None = None, input_kind: str = "landmarks",
-                 margin: float = DEFAULT_MARGIN, classifier_params: dict[str, Any] | None = None):
+    def __init__(self, method: str = "temporal-ensemble", features: str | None = None,
+                 input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
+                 classifier_params: dict[str, Any] | None = None):
         if method not in METHODS:
             raise InputError(f"unknown dynamic gesture method {method!r}; known: {', '.join(METHODS)}")
         if input_kind not in ("landmarks", "trajectory"):

@@ -6,6 +6,8 @@
    :func:`compress` removes consecutive repeats;
 3. :class:`GestureDictionary` translates local IDs to global ones: each local centroid is looked up in a KD-tree
    (``scipy.spatial.cKDTree``) of the known centroids; farther than ``threshold`` it becomes a new entry.
+   :func:`calibrate_threshold` finds the threshold that gives a dictionary of a chosen size: the thesis gives no
+   value, and a fixed number means nothing without the scale of the features (see docs/dynamic.md).
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 __all__ = ["kmeans", "simplified_silhouette", "kmeans_silhouette", "histogram_filter", "compress",
-           "GestureDictionary"]
+           "GestureDictionary", "calibrate_threshold"]
 
 
 def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 30) -> tuple[np.ndarray, np.ndarray]:
@@ -163,8 +165,42 @@ class GestureDictionary:
         self._flush()
         return self
 
-    def lookup(self, centroids: np.ndarray, unknown: int) -> np.ndarray:
-        """Global IDs of ``centroids`` without adding entries; farther than ``threshold`` -> ``unknown``."""
+    def lookup(self, centroids: np.ndarray, unknown: int | None) -> np.ndarray:
+        """Global IDs of ``centroids`` without adding entries.
+
+        A centroid farther than ``threshold`` from every entry gets ``unknown``; with ``unknown=None`` every
+        centroid gets its nearest entry (the thesis's "ID of the nearest cluster centroid").
+        """
         self._flush()
         d, i = self._tree.query(np.asarray(centroids, dtype=float))
+        if unknown is None:
+            return np.asarray(i, dtype=np.intp)
         return np.where(d <= self.threshold, i, unknown).astype(np.intp)
+
+
+def calibrate_threshold(centroids: np.ndarray, size: int, n_steps: int = 24) -> float:
+    """Smallest threshold (to a factor of about 1.03) whose dictionary of ``centroids`` has at most ``size`` entries.
+
+    Bisection in log-space between the smallest and the largest nearest-neighbour scale of ``centroids`` (k, F),
+    adding them in the given (training) order, as :class:`GestureDictionary` does during training.
+    """
+    C = np.asarray(centroids, dtype=float)
+    if size < 1:
+        raise ValueError(f"dictionary size must be at least 1, got {size}")
+    if len(C) <= size:
+        return 0.0
+    spread = float(np.linalg.norm(C.max(0) - C.min(0)))
+    lo, hi = max(spread * 1e-6, 1e-12), max(spread, 1e-12)
+    for _ in range(n_steps):
+        mid = float(np.sqrt(lo * hi))
+        if _dictionary_size(C, mid) > size:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _dictionary_size(C: np.ndarray, threshold: float) -> int:
+    d = GestureDictionary(threshold)
+    d.add(C)
+    return len(d)

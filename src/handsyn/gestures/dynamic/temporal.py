@@ -4,18 +4,21 @@ Every feature sequence (T, F) is resampled to ``n_resample`` frames by linear in
 descriptor concatenates ``n_keyframes`` evenly spaced resampled frames, the per-feature mean, standard deviation,
 minimum and maximum over time, and a temporal pyramid (1, 2 and 4 segments) of mean velocities plus the mean
 absolute velocity. A :class:`~sklearn.preprocessing.StandardScaler` and a shrinkage linear discriminant (default;
-Ledoit-Wolf covariance, chosen by measurement on SHREC'17, docs/dynamic.md), logistic regression or an MLP
-classify it. Saved without pickle: the LDA as its scaler and linear decision arrays (probabilities are the
-softmax of the decision function, exactly as scikit-learn computes them), the others through
-:func:`handsyn.persist.export_estimator`.
+Ledoit-Wolf covariance, chosen by measurement on SHREC'17, docs/dynamic.md), logistic regression, an MLP, or the
+ensemble ``"lda+mlp"`` (normalised geometric mean of the LDA's and the MLP's probabilities, both on the same
+standardised descriptors) classify it. Saved without pickle: the LDA as its scaler and linear decision arrays
+(probabilities are the softmax of the decision function, exactly as scikit-learn computes them), the others
+through :func:`handsyn.persist.export_estimator`.
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.linear_model import LogisticRegression
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
@@ -57,7 +60,7 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
     ----------
     n_resample, n_keyframes : int
         See :func:`temporal_descriptor`.
-    classifier : {"lda", "logreg", "mlp"}
+    classifier : {"lda", "logreg", "mlp", "lda+mlp"}
     hidden_layer_sizes : tuple of int
         MLP hidden layers.
     alpha : float
@@ -95,6 +98,11 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
         return np.stack([temporal_descriptor(x, self.n_resample, self.n_keyframes) for x in X])
 
     def _make(self) -> Any:
+        if self.classifier == "lda+mlp":
+            from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
+            return Pipeline([("scale", StandardScaler()),
+                             ("clf", LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto"))])
         if self.classifier == "lda":
             from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
@@ -105,7 +113,7 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
         elif self.classifier == "logreg":
             clf = LogisticRegression(C=1.0 / self.alpha, max_iter=self.max_iter)
         else:
-            raise InputError(f"unknown classifier {self.classifier!r}; use 'lda', 'logreg' or 'mlp'")
+            raise InputError(f"unknown classifier {self.classifier!r}; use 'lda', 'logreg', 'mlp' or 'lda+mlp'")
         return Pipeline([("scale", StandardScaler()), ("clf", clf)])
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "TemporalFeatureClassifier":
@@ -116,29 +124,41 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
         y = np.asarray([str(v) for v in y])
         if len(y) != len(D):
             raise InputError(f"{len(D)} sequences but {len(y)} labels")
-        import warnings
-
-        from sklearn.exceptions import ConvergenceWarning
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConvergenceWarning)
             self.pipeline_ = self._make().fit(D, y)
         self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
         self.n_features_in_ = F
-        if self.classifier == "lda":
+        if self.classifier in ("lda", "lda+mlp"):
             sc, lda = self.pipeline_.named_steps["scale"], self.pipeline_.named_steps["clf"]
             self.scale_mean_, self.scale_scale_ = sc.mean_, sc.scale_
             self.coef_, self.intercept_ = np.atleast_2d(lda.coef_), np.atleast_1d(lda.intercept_)
+        if self.classifier == "lda+mlp":
+            mlp = MLPClassifier(hidden_layer_sizes=tuple(self.hidden_layer_sizes), alpha=self.alpha,
+                                max_iter=self.max_iter, early_stopping=False, random_state=self.random_state)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                self.mlp_ = mlp.fit((D - self.scale_mean_) / self.scale_scale_, y)
+            if not np.array_equal(np.asarray(self.mlp_.classes_, dtype=str), self.classes_):
+                raise InputError("internal: LDA and MLP class orders differ")  # both sort the labels
         return self
 
     def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Class probabilities (n, M) in :attr:`classes_` order."""
         D = self.descriptors(X, self.n_features_in_)
-        if self.classifier != "lda":
+        if self.classifier not in ("lda", "lda+mlp"):
             return self.pipeline_.predict_proba(D)
-        z = ((D - self.scale_mean_) / self.scale_scale_) @ self.coef_.T + self.intercept_
+        Ds = (D - self.scale_mean_) / self.scale_scale_
+        z = Ds @ self.coef_.T + self.intercept_
         if z.shape[1] == 1:  # two classes: one decision column, P(second class) = expit(z)
             z = np.hstack([np.zeros_like(z), z])
         z -= z.max(1, keepdims=True)
+        if self.classifier == "lda+mlp":
+            # geometric mean of the two members: average their log-probabilities, renormalise
+            log_lda = z - np.log(np.exp(z).sum(1, keepdims=True))
+            log_mlp = np.log(np.clip(self.mlp_.predict_proba(Ds), 1e-12, None))
+            z = 0.5 * (log_lda + log_mlp)
+            z -= z.max(1, keepdims=True)
         p = np.exp(z)
         return p / p.sum(1, keepdims=True)
 
@@ -154,9 +174,13 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
         """JSON parameters and arrays (via :func:`handsyn.persist.export_estimator`)."""
         params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.get_params().items()}
         base = {"params": params, "n_features_in": int(self.n_features_in_), "classes": self.classes_.tolist()}
-        if self.classifier == "lda":
-            return base, {"lda.scale_mean": self.scale_mean_, "lda.scale_scale": self.scale_scale_,
-                          "lda.coef": self.coef_, "lda.intercept": self.intercept_}
+        if self.classifier in ("lda", "lda+mlp"):
+            arrays = {"lda.scale_mean": self.scale_mean_, "lda.scale_scale": self.scale_scale_,
+                      "lda.coef": self.coef_, "lda.intercept": self.intercept_}
+            if self.classifier == "lda":
+                return base, arrays
+            spec, mlp_arrays = export_estimator(self.mlp_, prefix="mlp")
+            return {**base, "mlp": spec}, {**arrays, **mlp_arrays}
         spec, arrays = export_estimator(self.pipeline_, prefix="pipe")
         return {**base, "pipeline": spec}, arrays
 
@@ -166,7 +190,7 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
         p["hidden_layer_sizes"] = tuple(p.get("hidden_layer_sizes", (256,)))
         self = cls(**p)
         self.n_features_in_ = int(spec["n_features_in"])
-        if self.classifier == "lda":
+        if self.classifier in ("lda", "lda+mlp"):
             self.classes_ = np.asarray(spec["classes"], dtype=str)
             self.scale_mean_ = np.asarray(arrays["lda.scale_mean"], dtype=float)
             self.scale_scale_ = np.asarray(arrays["lda.scale_scale"], dtype=float)
@@ -175,6 +199,11 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
             n_out = len(self.classes_) if len(self.classes_) > 2 else 1
             if self.coef_.shape != (n_out, len(self.scale_mean_)) or self.intercept_.shape != (n_out,):
                 raise ValueError("inconsistent LDA array shapes")
+            if self.classifier == "lda+mlp":
+                self.mlp_ = import_estimator(spec["mlp"], arrays, prefix="mlp")
+                if not np.array_equal(np.asarray(self.mlp_.classes_, dtype=str), self.classes_) or \
+                        self.mlp_.n_features_in_ != len(self.scale_mean_):
+                    raise ValueError("ensemble members disagree on classes or descriptor size")
             return self
         self.pipeline_ = import_estimator(spec["pipeline"], arrays, prefix="pipe")
         self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
