@@ -6,7 +6,8 @@
    hmmlearn's ``CategoricalHMM.score`` called per model (the baseline), same models, same sequences. Target <= 50 us.
 2. Training the 14 gesture HMMs (Baum-Welch): ours versus hmmlearn, same symbols and start parameters.
 3. Stream latency: from the frame that ends a gesture (left hand leaves the start pose) to the DETECTED event,
-   through the producer/consumer loop paced at 30 fps, for the hmm and temporal models (12 gestures each).
+   through the producer/consumer loop paced at 30 fps, for the hmm, temporal and temporal-ensemble models
+   (12 gestures each).
 """
 from __future__ import annotations
 
@@ -92,9 +93,12 @@ def main(argv=None) -> int:
 
     # full recognition of one sequence (features + symbols + scoring / descriptor + classifier)
     temporal = DynamicGestureModel("temporal").fit([s.landmarks for s in train], [s.label14 for s in train])
+    ensemble = DynamicGestureModel("temporal-ensemble").fit([s.landmarks for s in train],
+                                                            [s.label14 for s in train])
     thesis = th
     one = test[0].landmarks
-    for name, m in (("hmm", thesis), ("hmm-global", model), ("temporal", temporal)):
+    for name, m in (("hmm", thesis), ("hmm-global", model), ("temporal", temporal),
+                    ("temporal-ensemble", ensemble)):
         rows.append((f"recognise 1 sequence end to end, {name} ({len(one)} frames)", None,
                      _timeit(lambda m=m: m.predict([one]), repeat=5, number=5) * 1e3, "ms"))
 
@@ -105,7 +109,7 @@ def main(argv=None) -> int:
     open_ = np.concatenate([s.landmarks[-3:] for s in expand])
     ss = StartStopSVM().fit(StartStopSVM.features(np.concatenate([fist, open_])),
                             ["start"] * len(fist) + ["stop"] * len(open_))
-    for name, m in (("hmm", thesis), ("temporal", temporal)):
+    for name, m in (("hmm", thesis), ("temporal", temporal), ("temporal-ensemble", ensemble)):
         frames, t = [], 0.0
         for s in test[:12]:
             for i in range(4):

@@ -4,13 +4,14 @@
 
 Experiments (each writes CSV tables, PNG figures and an entry of results.json):
   shrec      SHREC'17 training split (20 subjects), subject-disjoint 5-fold, 14 and 28 classes, methods hmm
-             (thesis), hmm-global and temporal (and temporal-logreg with --methods); margin trade-off curves.
+             (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg with --methods); margin
+             trade-off curves.
   backends   hmm-global with our Baum-Welch versus hmmlearn's CategoricalHMM (same folds, 14 classes).
   history    point_history.csv (Stop, Clockwise, Counter Clockwise, Move), stratified 5-fold.
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
              the six assembly commands and the other eight as the garbage row, 10 % margin.
   startstop  the start/stop RBF SVM on keypoint.csv (Close = start), 70/30.
-Takes about 20 minutes on 2 CPU cores.
+Takes about 40 minutes on 2 CPU cores; run parts with --only and --methods.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from handsyn.gestures.dynamic.decision import GARBAGE
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_COMMANDS = {"1": "home", "7": "hover", "5": "next", "3": "open", "6": "previous", "14": "stop"}
-METHODS = ["hmm", "hmm-global", "temporal"]
+METHODS = ["hmm", "hmm-global", "temporal", "temporal-ensemble"]
 
 
 def log(msg: str) -> None:
@@ -89,7 +90,8 @@ def history(data: Path, out: Path, results: dict) -> None:
     s = load_sequences(data / "mediapipe_keypoints" / "point_history.csv", "history")
     fold = fold_indices(s.labels, 5, seed=0)
     order = ["Stop", "Clockwise", "Counter Clockwise", "Move"]
-    for method in [m for m in METHODS if m != "hmm-global"]:
+    # temporal-ensemble is temporal for trajectories (logistic regression): not run twice
+    for method in [m for m in METHODS if m not in ("hmm-global", "temporal-ensemble")]:
         log(f"point_history {method}")
         cv = cross_validate(lambda: DynamicGestureModel(method, input_kind="trajectory"), s.sequences, s.labels,
                             fold, progress=log)
