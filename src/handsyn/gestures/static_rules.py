@@ -110,11 +110,12 @@ class StaticRuleRecognizer:
             lm = lm[None]
         if image_size is not None:
             lm = isotropic(lm, *image_size)
-        states = finger_states(lm, self.thresholds)
+        out = np.empty((len(lm), 7), dtype=int)
+        out[:, :5] = finger_states(lm, self.thresholds)
         pitch = hand_pitch(lm)
-        orient = np.where(pitch < self.up_below_deg, 0, np.where(pitch > self.down_above_deg, 2, 1))
-        spread = (abduction_angles(lm)[..., 1] > self.apart_above_deg).astype(int)
-        return np.column_stack([states, orient, spread])
+        out[:, 5] = np.where(pitch < self.up_below_deg, 0, np.where(pitch > self.down_above_deg, 2, 1))
+        out[:, 6] = abduction_angles(lm)[..., 1] > self.apart_above_deg
+        return out
 
     def mismatch(self, cues: np.ndarray) -> np.ndarray:
         """Mismatch of each frame against each rule, shape (n, n_rules)."""

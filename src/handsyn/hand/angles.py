@@ -120,9 +120,8 @@ def flexion_angles(landmarks: np.ndarray, joints: tuple[str, ...] = FLEXION_JOIN
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
+    n = np.sqrt((v * v).sum(axis=-1, keepdims=True))
+    return v / np.where(n > 0, n, np.nan)  # a zero vector has no direction: NaN, without a warning
 
 
 def _as3d(lm: np.ndarray) -> np.ndarray:
@@ -199,7 +198,7 @@ def abduction_angles(landmarks: np.ndarray) -> np.ndarray:
     lm = check_landmarks(landmarks)
     v = lm[..., _PROX_END, :] - lm[..., _PROX_BASE, :]  # (..., 5, d), thumb..pinky
     if lm.shape[-1] == 3:
-        n = palm_normal(lm)[..., None, :]
+        n = _unit(_cross(lm[..., 5, :] - lm[..., 0, :], lm[..., 17, :] - lm[..., 0, :]))[..., None, :]
         v = v - (v * n).sum(axis=-1, keepdims=True) * n
     return _angle(v[..., :-1, :], v[..., 1:, :])
 

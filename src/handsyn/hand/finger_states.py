@@ -22,6 +22,10 @@ __all__ = ["CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds"
            "finger_states"]
 
 CLOSED, HALF_OPEN, OPEN = 0, 1, 2
+# landmark pairs whose distances make the ratios, numerator then denominator for thumb, index, ..., pinky:
+# thumb |4-17| / |9-0|, then |tip-0| / |mcp-0| for each finger
+_RATIO_FROM = [4, 9, 8, 5, 12, 9, 16, 13, 20, 17]
+_RATIO_TO = [17, 0, 0, 0, 0, 0, 0, 0, 0, 0]
 STATE_NAMES = {CLOSED: "closed", HALF_OPEN: "half-open", OPEN: "open"}
 
 
@@ -61,15 +65,11 @@ def extension_ratios(landmarks: np.ndarray) -> np.ndarray:
     ndarray, shape (..., 5)
         Thumb: ``|tip4 - mcp17| / |mcp9 - wrist|``; fingers: ``|tip - wrist| / |mcp - wrist|``.
     """
-    lm = check_landmarks(landmarks)[..., :2]
-    wrist = lm[..., 0, :]
-    d = lambda a, b: np.linalg.norm(a - b, axis=-1)  # noqa: E731
-    palm = d(lm[..., 9, :], wrist)
+    xy = check_landmarks(landmarks)[..., :2]
+    v = xy[..., _RATIO_FROM, :] - xy[..., _RATIO_TO, :]
+    d = np.sqrt((v * v).sum(axis=-1))
     with np.errstate(invalid="ignore", divide="ignore"):
-        thumb = d(lm[..., 4, :], lm[..., 17, :]) / palm
-        fingers = [d(lm[..., tip, :], wrist) / d(lm[..., mcp, :], wrist)
-                   for mcp, tip in ((5, 8), (9, 12), (13, 16), (17, 20))]
-    return np.stack([thumb, *fingers], axis=-1)
+        return d[..., 0::2] / d[..., 1::2]
 
 
 def finger_states(landmarks: np.ndarray, thresholds: FingerStateThresholds | None = None) -> np.ndarray:
