@@ -2,9 +2,11 @@
 runner-up's by more than a margin (10 %), otherwise answer "garbage"."""
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-__all__ = ["GARBAGE", "DEFAULT_MARGIN", "apply_margin", "certainty_from_loglik"]
+__all__ = ["GARBAGE", "DEFAULT_MARGIN", "apply_margin", "certainty_from_loglik", "MarginRuleMixin"]
 
 GARBAGE = "garbage"
 DEFAULT_MARGIN = 0.10
@@ -57,3 +59,16 @@ def apply_margin(certainty: np.ndarray, classes: np.ndarray, margin: float = DEF
     if margin > 0:
         labels[gap <= margin] = GARBAGE
     return labels.astype(str), best, gap
+
+
+class MarginRuleMixin:
+    """``predict`` and ``predict_with_garbage`` for a classifier with ``predict_proba``, ``classes_``, ``margin``."""
+
+    def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
+        """Most probable gesture per sequence (no garbage), shape (n,)."""
+        return self.classes_[self.predict_proba(X).argmax(1)]
+
+    def predict_with_garbage(self, X: Sequence[np.ndarray], margin: float | None = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Labels with the margin rule, best certainty and gap; see :func:`apply_margin`."""
+        return apply_margin(self.predict_proba(X), self.classes_, self.margin if margin is None else margin)

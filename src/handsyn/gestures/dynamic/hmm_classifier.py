@@ -18,7 +18,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, apply_margin, certainty_from_loglik
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin, certainty_from_loglik
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
 from handsyn.gestures.dynamic.quantize import (GestureDictionary, calibrate_threshold, compress, histogram_filter,
                                               kmeans, kmeans_silhouette, simplified_silhouette)
@@ -48,7 +48,7 @@ def check_feature_sequences(X: Sequence[np.ndarray], n_features: int | None = No
     return out
 
 
-class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
+class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """One discrete HMM per gesture on clustered, filtered and compressed feature sequences.
 
     Parameters
@@ -236,15 +236,6 @@ class HMMGestureClassifier(ClassifierMixin, BaseEstimator):
         """Certainty levels (n, M), columns in :attr:`classes_` order."""
         ll, lengths = self.loglik(X)
         return certainty_from_loglik(ll, lengths if self.length_normalised else None)
-
-    def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
-        """Most probable gesture per sequence (no garbage)."""
-        return self.classes_[self.predict_proba(X).argmax(1)]
-
-    def predict_with_garbage(self, X: Sequence[np.ndarray], margin: float | None = None
-                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Labels with the margin rule, best certainty and gap; see :func:`apply_margin`."""
-        return apply_margin(self.predict_proba(X), self.classes_, self.margin if margin is None else margin)
 
     # -- persistence -----------------------------------------------------------------------------------------
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -25,7 +25,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, apply_margin
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
 from handsyn.persist import export_estimator, import_estimator
 
@@ -53,7 +53,7 @@ def temporal_descriptor(x: np.ndarray, n_resample: int = 32, n_keyframes: int = 
     return np.concatenate([key.ravel(), r.mean(0), r.std(0), r.min(0), r.max(0), *pyramid, np.abs(v).mean(0)])
 
 
-class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
+class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """Temporal descriptors + StandardScaler + MLP (default) or logistic regression.
 
     Parameters
@@ -161,14 +161,6 @@ class TemporalFeatureClassifier(ClassifierMixin, BaseEstimator):
             z -= z.max(1, keepdims=True)
         p = np.exp(z)
         return p / p.sum(1, keepdims=True)
-
-    def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
-        return self.classes_[self.predict_proba(X).argmax(1)]
-
-    def predict_with_garbage(self, X: Sequence[np.ndarray], margin: float | None = None
-                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Labels with the margin rule, best probability and gap; see :func:`apply_margin`."""
-        return apply_margin(self.predict_proba(X), self.classes_, self.margin if margin is None else margin)
 
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """JSON parameters and arrays (via :func:`handsyn.persist.export_estimator`)."""
