@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from handsyn.atomic import atomic_path
+from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["confusion_table", "plot_confusion", "rule_accuracy"]
 
@@ -28,11 +28,7 @@ def confusion_table(y_true: Any, y_pred: Any, labels: list[str] | None = None) -
 def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str = "",
                    normalize: bool = True) -> Path:
     """Save a confusion matrix as a PNG (rows normalised to fractions when ``normalize``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     m = table.to_numpy(dtype=float)
     if normalize:
         m = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
@@ -47,11 +43,7 @@ def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str
         ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()
-    dest = Path(path)
-    with atomic_path(dest) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
-    return dest
+    return save_figure(fig, path, dpi=130)
 
 
 def rule_accuracy(recognizer: Any, df: pd.DataFrame, label_col: str = "label",

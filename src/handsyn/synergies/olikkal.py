@@ -21,13 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from handsyn.atomic import atomic_path, atomic_write_text
+from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS
 from handsyn.synergies.extraction import TimeVaryingSynergies
 from handsyn.synergies.gesture_table import synthetic_gesture_profiles
 from handsyn.synergies.profiles import DEFAULT_N_SAMPLES
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor, reconstruction_accuracy
+from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["PAPER_RESULTS", "cyclic_folds", "reproduce_olikkal", "results_markdown", "write_reproduction"]
 
@@ -306,16 +307,9 @@ def results_markdown(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _savefig(fig: Any, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-
-
 def write_reproduction(res: dict[str, Any], out_dir: str | os.PathLike[str]) -> list[Path]:
     """Write ``results.json``, ``olikkal_table.md`` and the four figures into ``out_dir``; returns the paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -340,8 +334,7 @@ def write_reproduction(res: dict[str, Any], out_dir: str | os.PathLike[str]) -> 
     ax.set_xticks(k)
     ax.legend(fontsize=8, loc="center right")
     fig.tight_layout()
-    _savefig(fig, out / "variance_explained.png")
-    plt.close(fig)
+    save_figure(fig, out / "variance_explained.png", dpi=110)
 
     syn = figs["first_synergies"]
     fig, axes = plt.subplots(1, syn.shape[0], figsize=(12, 4), sharey=True)
@@ -354,8 +347,7 @@ def write_reproduction(res: dict[str, Any], out_dir: str | os.PathLike[str]) -> 
     np.atleast_1d(axes)[-1].legend(fontsize=7, ncol=1, loc="upper right")
     fig.suptitle("First three synthetic kinematic synergies per joint (fold 1; cf. Fig. 7)")
     fig.tight_layout()
-    _savefig(fig, out / "synergies_fig7.png")
-    plt.close(fig)
+    save_figure(fig, out / "synergies_fig7.png", dpi=110)
 
     ex = figs["examples"]
     fig, axes = plt.subplots(1, len(ex), figsize=(13, 4), sharey=True)
@@ -369,8 +361,7 @@ def write_reproduction(res: dict[str, Any], out_dir: str | os.PathLike[str]) -> 
     np.atleast_1d(axes)[0].set_ylabel("deg / sample (solid: original, dashed: reconstructed)")
     np.atleast_1d(axes)[0].legend(fontsize=6, loc="upper left", ncol=2)
     fig.tight_layout()
-    _savefig(fig, out / "reconstruction_fig5.png")
-    plt.close(fig)
+    save_figure(fig, out / "reconstruction_fig5.png", dpi=110)
 
     pg = res["per_gesture_accuracy"]
     names = list(pg)
@@ -382,8 +373,7 @@ def write_reproduction(res: dict[str, Any], out_dir: str | os.PathLike[str]) -> 
     ax.set_title(f"Per-gesture error over the 28 folds (mean accuracy {100 * res['mean_accuracy']:.1f} %; cf. Fig. 6)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _savefig(fig, out / "gesture_error_fig6.png")
-    plt.close(fig)
+    save_figure(fig, out / "gesture_error_fig6.png", dpi=110)
     written += [out / f for f in ("variance_explained.png", "synergies_fig7.png", "reconstruction_fig5.png",
                                   "gesture_error_fig6.png")]
     return written

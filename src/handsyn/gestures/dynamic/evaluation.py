@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from handsyn.atomic import atomic_path
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import GARBAGE, apply_margin
+from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["CVResult", "cross_validate", "fold_indices", "confusion_table", "plot_confusion", "margin_tradeoff",
            "plot_tradeoff"]
@@ -138,10 +138,7 @@ def confusion_table(y_true: Sequence[Any], y_pred: Sequence[Any], labels: Sequen
 
 def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str = "") -> Path:
     """Save a confusion table (row %) as a PNG heat map (matplotlib Agg), atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     n = len(table)
     fig, ax = plt.subplots(figsize=(1.0 + 0.55 * n, 0.8 + 0.5 * n))
@@ -159,11 +156,7 @@ def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str
     if title:
         ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    dest = Path(path)
-    with atomic_path(dest) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return dest
+    return save_figure(fig, path, dpi=120)
 
 
 def margin_tradeoff(proba: np.ndarray, classes: Sequence[str], y_true: Sequence[Any],
@@ -191,10 +184,7 @@ def margin_tradeoff(proba: np.ndarray, classes: Sequence[str], y_true: Sequence[
 
 def plot_tradeoff(curves: dict[str, pd.DataFrame], path: str | os.PathLike[str], title: str = "") -> Path:
     """Plot accuracy on accepted sequences against rejection rate, one line per named curve (PNG, atomic)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for name, df in curves.items():
@@ -209,8 +199,4 @@ def plot_tradeoff(curves: dict[str, pd.DataFrame], path: str | os.PathLike[str],
     if title:
         ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    dest = Path(path)
-    with atomic_path(dest) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return dest
+    return save_figure(fig, path, dpi=120)
