@@ -176,7 +176,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
             recorder = JointStateRecorder(cfg.record, frame_id=spec.name)
         if cfg.render:
             from handsyn.sim import RobotSim
-            from handsyn.viz import VideoWriter
+            from handsyn.sim.side_by_side import compose_side_by_side
+            from handsyn.viz import VideoWriter, draw_caption, draw_hand
             sim = RobotSim(spec, mjcf=cfg.mjcf)
             from handsyn.capture import source_fps
             writer = VideoWriter(cfg.render, fps=source_fps(cfg.source) or 30.0)
@@ -254,8 +255,6 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
                         sim.step(dt if dt > 0 else 1 / 30)
                         track.append(float(np.max(np.abs(sim.positions() - res.command))))
                     with timer.stage("render"):
-                        from handsyn.sim.side_by_side import compose_side_by_side
-                        from handsyn.viz import draw_caption, draw_hand
                         person = frame.rgb
                         if obs:
                             person = draw_hand(person, obs[0].landmarks,
