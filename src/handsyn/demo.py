@@ -14,6 +14,7 @@ pointing up) and a 21-second video of a right hand moving its fingers. No camera
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -31,6 +32,7 @@ from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, 
 from handsyn.capture.frames import Frame, frame_count, source_fps
 from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
+from handsyn.gestures.static_rules import StaticRuleRecognizer
 from handsyn.viz import VideoWriter, draw_caption, draw_hand
 
 __all__ = ["DEMO_PHOTOS", "DEMO_VIDEO", "media_path", "run_demo", "annotate_hands", "format_summary"]
@@ -57,16 +59,19 @@ def media_path(name: str) -> Path:
 
 def _analyse(hands: Sequence[HandObservation]) -> tuple[list[list[int]], list[str]]:
     """Finger states (n, 5) and rule gestures of the hands of one frame."""
-    from handsyn.gestures import recognize_rules
-    from handsyn.hand import finger_states, isotropic
-
     if not hands:
         return [], []
     lm = np.stack([h.landmarks for h in hands])
     w, h = hands[0].image_width, hands[0].image_height
-    states = finger_states(isotropic(lm, w, h))
-    gestures = recognize_rules(lm, image_size=(w, h))
+    rec = _rule_recognizer()
+    states = rec.cues(lm, image_size=(w, h))[:, :5]  # thumb..pinky finger states, the rules' first cues
+    gestures = rec.predict(lm, image_size=(w, h))
     return states.astype(int).tolist(), list(gestures)
+
+
+@functools.lru_cache(maxsize=1)
+def _rule_recognizer() -> StaticRuleRecognizer:
+    return StaticRuleRecognizer()
 
 
 def _states_text(states: Sequence[int]) -> str:

@@ -10,6 +10,7 @@ lists them. A frame is assigned the rule with the fewest mismatching cues; ties 
 from __future__ import annotations
 
 import csv
+import functools
 from dataclasses import dataclass
 from importlib import resources
 
@@ -37,14 +38,19 @@ class GestureRule:
 
 
 def load_rules() -> list[GestureRule]:
-    """Read the bundled rule table (33 gestures)."""
+    """The bundled rule table (33 gestures), read once per process."""
+    return list(_bundled_rules())
+
+
+@functools.lru_cache(maxsize=1)
+def _bundled_rules() -> tuple[GestureRule, ...]:
     text = resources.files("handsyn.gestures").joinpath("data/asl_static_rules.csv").read_text(encoding="utf-8")
     rules = []
     for row in csv.DictReader(text.splitlines()):
         cues = tuple(_STATE[row[f]] for f in ("thumb", "index", "middle", "ring", "pinky"))
         cues += (_ORIENT[row["orientation"]], _SPREAD[row["index_middle"]])
         rules.append(GestureRule(row["gesture"], row["kind"], cues, row["notes"]))
-    return rules
+    return tuple(rules)
 
 
 class StaticRuleRecognizer:
@@ -161,4 +167,9 @@ def recognize_rules(landmarks: np.ndarray, image_size: tuple[float, float] | Non
     landmarks : ndarray, shape (n, 21, 2|3)
         Isotropic landmarks, or image-normalised with ``image_size`` = (width, height).
     """
-    return StaticRuleRecognizer().predict(landmarks, image_size)
+    return _default_recognizer().predict(landmarks, image_size)
+
+
+@functools.lru_cache(maxsize=1)
+def _default_recognizer() -> StaticRuleRecognizer:
+    return StaticRuleRecognizer()
