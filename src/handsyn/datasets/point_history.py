@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handsyn.datasets.public import read_kazuhito_labels
 from handsyn.errors import InputError
 
 __all__ = ["POINT_HISTORY_CLASSES", "PointHistory", "read_point_history"]
@@ -49,11 +50,8 @@ class PointHistory:
 
 def _class_names(path: Path) -> tuple[str, ...]:
     lab = path.with_name("point_history_classifier_label.csv")
-    if lab.is_file():
-        names = tuple(n.strip().lstrip("\ufeff") for n in lab.read_text(encoding="utf-8").splitlines() if n.strip())
-        if names:
-            return names
-    return POINT_HISTORY_CLASSES
+    names = tuple(read_kazuhito_labels(lab)) if lab.is_file() else ()
+    return names or POINT_HISTORY_CLASSES
 
 
 def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHistory:

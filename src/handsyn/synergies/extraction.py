@@ -116,7 +116,6 @@ def _resolve_groups(joint_groups: Mapping[str, Sequence[int | str]] | None, n_jo
 class _GroupedPCA(BaseEstimator):
     """PCA over (n, n_joints, width) data, per joint group, with Eq. (3) selection."""
 
-    _center_default = True
 
     def _fit_blocks(self, data: np.ndarray) -> None:
         # data: (n, n_joints, width) where width is 1 (postures) or T (profiles)
