@@ -227,7 +227,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     e.add_argument("path")
     _common(e)
     e.add_argument("--margin", type=float, help="garbage margin (default: the model's)")
-    e.add_argument("-o", "--output", help="confusion table CSV (row %, with garbage row and column)")
+    e.add_argument("-o", "--output", help="confusion table CSV (row %%, with garbage row and column)")
     e.add_argument("--png", help="confusion matrix picture")
     e.add_argument("--unknown-as-garbage", action="store_true",
                    help="score sequences whose label the model does not know as garbage instead of failing")
