@@ -55,7 +55,7 @@ def test_run_demo_writes_annotated_outputs_with_side_panel(tmp_path):
     lm = landmarks_array(table)
     gestures = recognize_rules(lm, image_size=(1280, 720))
     assert sum(v["gestures"].values()) == 12
-    assert v["gestures"] == {g: gestures.count(g) for g in set(gestures)}
+    assert v["gestures"] == {g: int((gestures == g).sum()) for g in set(gestures.tolist())}
     assert finger_states(isotropic(lm, 1280, 720)).shape == (12, 5)
     assert json.loads((tmp_path / "out" / "demo_summary.json").read_text())["video"]["frames"] == 12
 

@@ -11,7 +11,7 @@ from conftest import shared_path
 from handsyn.datasets import (landmarks_array, read_any_landmark_table, read_asl_letters, read_kazuhito_keypoints,
                               read_landmark_table, temporal_block_split)
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_rules
+from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_rules, recognize_rules
 from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
 from handsyn.hand import normalize_landmarks
 
@@ -39,7 +39,17 @@ def test_rules_name_real_fixture_frames() -> None:
 def test_rules_mark_nan_frames_unknown() -> None:
     lm = np.full((2, 21, 3), np.nan)
     names, score = StaticRuleRecognizer().predict_with_score(lm)
-    assert names == ["unknown", "unknown"] and (score == 0).all()
+    assert names.tolist() == ["unknown", "unknown"] and (score == 0).all()
+
+
+def test_rules_predict_returns_an_ndarray_like_every_estimator() -> None:
+    df = read_landmark_table(FIX / "asl_letters_sample.csv")
+    lm = landmarks_array(df)
+    pred = StaticRuleRecognizer().predict(lm, image_size=(640, 480))
+    assert isinstance(pred, np.ndarray) and pred.shape == (len(df),) and pred.dtype.kind == "U"
+    assert isinstance(recognize_rules(lm, image_size=(640, 480)), np.ndarray)
+    # element-wise comparison with the labels works as for a scikit-learn classifier
+    assert (pred == df["label"].to_numpy()).dtype == bool
 
 
 @pytest.fixture(scope="module")

@@ -135,10 +135,15 @@ class StaticRuleRecognizer:
         return diff.sum(-1) - 0.5 * half.sum(-1)
 
     def predict_with_score(self, landmarks: np.ndarray,
-                           image_size: tuple[float, float] | None = None) -> tuple[list[str], np.ndarray]:
+                           image_size: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Gesture per frame and a score in [0, 1] (1 = every cue matches).
 
         Frames with NaN landmarks are ``"unknown"`` with score 0.
+
+        Returns
+        -------
+        gestures : ndarray of str, shape (n,)
+        score : ndarray of float, shape (n,)
         """
         lm = check_landmarks(landmarks)
         if lm.ndim == 2:
@@ -149,18 +154,18 @@ class StaticRuleRecognizer:
         best = np.argmin(mm, axis=1)
         best_mm = mm[np.arange(len(mm)), best]
         score = 1.0 - best_mm / cues.shape[1]
-        names = [self.rules[b].gesture if ok and m <= self.max_mismatch else UNKNOWN
-                 for b, m, ok in zip(best, best_mm, finite)]
+        names = np.array([self.rules[b].gesture for b in best], dtype=object)
+        names[~finite | (best_mm > self.max_mismatch)] = UNKNOWN
         score = np.where(finite, score, 0.0)
-        return names, score
+        return names.astype(str), score
 
-    def predict(self, landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> list[str]:
-        """Gesture per frame (``"unknown"`` when no rule fits)."""
+    def predict(self, landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> np.ndarray:
+        """Gesture per frame (``"unknown"`` when no rule fits), ndarray of str, shape (n,)."""
         return self.predict_with_score(landmarks, image_size)[0]
 
 
-def recognize_rules(landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> list[str]:
-    """Recognise static ASL gestures with the default rule recogniser.
+def recognize_rules(landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> np.ndarray:
+    """Recognise static ASL gestures with the default rule recogniser; ndarray of str, shape (n,).
 
     Parameters
     ----------
