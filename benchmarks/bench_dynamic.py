@@ -51,8 +51,8 @@ def main(argv=None) -> int:
     clf = model.classifier_
     from handsyn.gestures.dynamic.model import featurize
 
-    tr_sym = clf.symbolize(featurize([s.landmarks for s in train], model.features))
-    te_sym = clf.symbolize(featurize([s.landmarks for s in test], model.features))
+    tr_sym = clf.symbolize(featurize([s.landmarks for s in train], model.features_))
+    te_sym = clf.symbolize(featurize([s.landmarks for s in test], model.features_))
     y = np.array([str(s.label14) for s in train])
     V = clf.n_symbols_
     t_own = _timeit(lambda: [DiscreteHMM(8, V, n_iter=30).fit([s for s, c in zip(tr_sym, y) if c == k])

@@ -44,7 +44,7 @@ def test_startstop_svm_numpy_decision_matches_sklearn_and_round_trips(parts, tmp
     assert np.mean(ss.predict(X) == np.where(y == 1, "start", "stop")) > 0.95
     p = ss.save(tmp_path / "ss.zip")
     np.testing.assert_allclose(StartStopSVM.load(p).decision_function(X), ss.decision_function(X), rtol=1e-12)
-    with pytest.raises(InputError, match="expects 15 features, got 9"):
+    with pytest.raises(InputError, match="X has 9 features, but StartStopSVM is expecting 15 features.*3-D landmarks"):
         ss.decision_function(StartStopSVM.features(fist[:, :, :2]))
     with pytest.raises(ModelFileError, match="expected 'start-stop-svm'"):
         _, dyn, *_ = parts

@@ -98,8 +98,12 @@ def test_bad_input_and_corrupt_models(subset, tmp_path):
         m.predict([np.zeros((30, 22, 3))])
     with pytest.raises(InputError, match="reserved"):
         DynamicGestureModel("temporal").fit(Xtr[:3], ["a", "garbage", "b"])
-    with pytest.raises(InputError, match="unknown dynamic gesture method"):
-        DynamicGestureModel("lstm")
+    lstm = DynamicGestureModel("lstm")  # scikit-learn convention: parameters are checked by fit, not __init__
+    assert lstm.get_params()["method"] == "lstm"
+    with pytest.raises(InputError, match="unknown dynamic gesture method 'lstm'"):
+        lstm.fit(Xtr[:3], ytr[:3])
+    with pytest.raises(InputError, match="unknown feature kind 'angles'"):
+        DynamicGestureModel("temporal", features="angles").fit(Xtr[:3], ytr[:3])
     p = m.save(tmp_path / "ok.zip")
     (tmp_path / "junk.zip").write_bytes(p.read_bytes()[:200])
     with pytest.raises(ModelFileError, match="not a ZIP"):
@@ -161,7 +165,7 @@ def test_ensemble_learns_real_gestures_and_round_trips(subset, tmp_path):
     Xtr, ytr, Xte, yte = subset
     small = {"max_iter": 60, "hidden_layer_sizes": (64,)}  # keeps the test short; defaults: 300, (256,)
     m = DynamicGestureModel("temporal-ensemble", classifier_params=small).fit(Xtr, ytr)
-    assert m.features == "paths-distances"
+    assert m.features is None and m.features_ == "paths-distances"
     labels, score = m.predict(Xte, margin=0.0)
     assert np.mean(labels == yte) >= 0.75   # 4 classes, chance 0.25
     p = m.classifier_.predict_proba(m._features(Xte, None))

@@ -98,6 +98,13 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         self.mirror_left = mirror_left
         self.random_state = random_state
 
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        # input is landmarks (n, 21, 2|3), not an (n_samples, n_features) matrix
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        return tags
+
     def _features(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         lm = check_landmarks(landmarks)
         if lm.ndim == 2:
@@ -153,7 +160,8 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         """Predicted gesture per row, shape (n,)."""
-        return self.classes_[np.argmax(self.predict_proba(landmarks, handedness, image_size), axis=1)]
+        proba = self.predict_proba(landmarks, handedness, image_size)
+        return self.classes_[np.argmax(proba, axis=1)]
 
     # -- tables -----------------------------------------------------------------------------------------------
     def fit_table(self, df: pd.DataFrame, label_col: str = "label", name: str = "table") -> StaticGestureClassifier:

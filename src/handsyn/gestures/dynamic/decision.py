@@ -66,7 +66,8 @@ class MarginRuleMixin:
 
     def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Most probable gesture per sequence (no garbage), shape (n,)."""
-        return self.classes_[self.predict_proba(X).argmax(1)]
+        proba = self.predict_proba(X)  # raises NotFittedError before fit
+        return self.classes_[proba.argmax(1)]
 
     def predict_with_garbage(self, X: Sequence[np.ndarray], margin: float | None = None
                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
 
@@ -183,6 +184,11 @@ class DiscreteHMM(BaseEstimator):
         self.emission_floor = emission_floor
         self.random_state = random_state
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of integer symbol sequences
+        return tags
+
     def fit(self, sequences: Sequence[np.ndarray], y=None) -> "DiscreteHMM":
         """Fit to a list of integer symbol sequences (each (T_i,))."""
         if len(sequences) == 0:
@@ -220,6 +226,7 @@ class DiscreteHMM(BaseEstimator):
 
     def score(self, sequence: np.ndarray) -> float:
         """Log-likelihood of one symbol sequence (forward algorithm)."""
+        check_is_fitted(self, "emissionprob_")
         (s,) = _check_symbols([sequence], self.emissionprob_.shape[1])
         return forward_loglik(self.startprob_, self.transmat_, self.emissionprob_, s)
 
@@ -236,6 +243,11 @@ class HmmlearnHMM(BaseEstimator):
         self.tol = tol
         self.emission_floor = emission_floor
         self.random_state = random_state
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of integer symbol sequences
+        return tags
 
     def fit(self, sequences: Sequence[np.ndarray], y=None) -> "HmmlearnHMM":
         from hmmlearn.hmm import CategoricalHMM  # optional backend, imported on use
@@ -257,6 +269,8 @@ class HmmlearnHMM(BaseEstimator):
         return self
 
     def score(self, sequence: np.ndarray) -> float:
+        """Log-likelihood of one symbol sequence (hmmlearn's forward algorithm)."""
+        check_is_fitted(self, "model_")
         (s,) = _check_symbols([sequence], self.emissionprob_.shape[1])
         return float(self.model_.score(s[:, None]))
 

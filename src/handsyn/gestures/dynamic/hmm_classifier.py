@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin, certainty_from_loglik
@@ -120,6 +121,11 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         self.margin = margin
         self.random_state = random_state
 
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of (frames, features) sequences
+        return tags
+
     @property
     def min_frames(self) -> int:
         """Fewest frames a sequence must have."""
@@ -136,6 +142,7 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
 
     def symbolize(self, X: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Global symbol sequences of feature sequences (T_i, F) with the fitted dictionary."""
+        check_is_fitted(self, "dictionary_")
         X = check_feature_sequences(X, len(self.scaler_mean_), self.min_frames)
         out = []
         for i, x in enumerate(X):

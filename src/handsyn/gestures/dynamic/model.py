@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
@@ -82,8 +84,11 @@ def featurize(sequences: Sequence[np.ndarray], features: str, ids: Sequence[str]
     return [fn(s, name=n) for s, n in zip(sequences, names)]
 
 
-class DynamicGestureModel:
+class DynamicGestureModel(BaseEstimator):
     """Feature extractor + sequence classifier for dynamic gestures.
+
+    Follows scikit-learn's conventions (parameters are checked in :meth:`fit`, ``clone`` and ``get_params`` work),
+    but :meth:`predict` returns labels *and* scores, and the input is a list of raw sequences.
 
     Parameters
     ----------
@@ -101,29 +106,45 @@ class DynamicGestureModel:
     ----------
     classifier_ : HMMGestureClassifier or TemporalFeatureClassifier
     classes_ : ndarray of str
+    features_ : str
+        The feature kind used (``features`` or the method's default).
     """
 
     def __init__(self, method: str = "temporal-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None):
-        if method not in METHODS:
-            raise InputError(f"unknown dynamic gesture method {method!r}; known: {', '.join(METHODS)}")
-        if input_kind not in ("landmarks", "trajectory"):
-            raise InputError(f"unknown input kind {input_kind!r}; use 'landmarks' or 'trajectory'")
         self.method = method
+        self.features = features
         self.input_kind = input_kind
-        self.features = features or METHODS[method][1 if input_kind == "landmarks" else 2]
-        if self.features not in FEATURE_KINDS:
-            raise InputError(f"unknown feature kind {self.features!r}; known: {', '.join(FEATURE_KINDS)}")
         self.margin = margin
-        self.classifier_params = dict(classifier_params or {})
+        self.classifier_params = classifier_params
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of raw sequences (T, 21, 3) or (T, 2)
+        return tags
+
+    def _resolved_features(self) -> str:
+        """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""
+        if self.method not in METHODS:
+            raise InputError(f"unknown dynamic gesture method {self.method!r}; known: {', '.join(METHODS)}")
+        if self.input_kind not in ("landmarks", "trajectory"):
+            raise InputError(f"unknown input kind {self.input_kind!r}; use 'landmarks' or 'trajectory'")
+        features = self.features or METHODS[self.method][1 if self.input_kind == "landmarks" else 2]
+        if features not in FEATURE_KINDS:
+            raise InputError(f"unknown feature kind {features!r}; known: {', '.join(FEATURE_KINDS)}")
+        return features
+
+    def _new_classifier(self) -> Any:
+        return METHODS[self.method][0](self.input_kind, margin=self.margin, **(self.classifier_params or {}))
 
     @property
     def min_frames(self) -> int:
         """Fewest frames a sequence must have."""
-        clf = getattr(self, "classifier_", None) or METHODS[self.method][0](self.input_kind,
-                                                                             **self.classifier_params)
-        return int(clf.min_frames)
+        if hasattr(self, "classifier_"):
+            return int(self.classifier_.min_frames)
+        self._resolved_features()
+        return int(self._new_classifier().min_frames)
 
     def _features(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None) -> list[np.ndarray]:
         names = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
@@ -131,11 +152,12 @@ class DynamicGestureModel:
             if len(s) < self.min_frames:
                 raise InputError(f"{n}: has {len(s)} frame(s), the {self.method!r} model needs at least "
                                  f"{self.min_frames}")
-        return featurize(sequences, self.features, names)
+        return featurize(sequences, self.features_, names)
 
     def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], ids: Sequence[str] | None = None
             ) -> "DynamicGestureModel":
         """Fit on raw sequences and their labels (converted to str)."""
+        self.features_ = self._resolved_features()
         if len(sequences) != len(labels):
             raise InputError(f"{len(sequences)} sequences but {len(labels)} labels")
         labels = [str(v) for v in labels]
@@ -144,18 +166,19 @@ class DynamicGestureModel:
         if len(set(labels)) < 2:
             raise InputError(f"need at least 2 gesture classes to train, got {sorted(set(labels))}")
         X = self._features(sequences, ids)
-        self.classifier_ = METHODS[self.method][0](self.input_kind, margin=self.margin,
-                                                   **self.classifier_params).fit(X, labels)
+        self.classifier_ = self._new_classifier().fit(X, labels)
         self.classes_ = self.classifier_.classes_
         return self
 
     def predict_proba(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Certainty of each gesture (n, M), columns in :attr:`classes_` order."""
+        check_is_fitted(self, "classifier_")
         return self.classifier_.predict_proba(self._features(sequences, ids))
 
     def predict(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None,
                 margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Labels (``"garbage"`` where the margin rule rejects; ``margin=0`` never rejects) and scores."""
+        check_is_fitted(self, "classifier_")
         labels, score, _ = self.classifier_.predict_with_garbage(
             self._features(sequences, ids), self.margin if margin is None else margin)
         return labels, score
@@ -168,8 +191,8 @@ class DynamicGestureModel:
         if not hasattr(self, "classifier_"):
             raise InputError("cannot save an unfitted dynamic gesture model; call fit first")
         spec, arrays = self.classifier_.to_state()
-        params = {"method": self.method, "features": self.features, "input_kind": self.input_kind,
-                  "margin": self.margin, "classifier_params": self.classifier_params, "classifier": spec,
+        params = {"method": self.method, "features": self.features_, "input_kind": self.input_kind,
+                  "margin": self.margin, "classifier_params": self.classifier_params or {}, "classifier": spec,
                   "metadata": metadata or {}}
         return save_model(path, MODEL_KIND, MODEL_KIND_VERSION, params, arrays)
 
@@ -189,6 +212,7 @@ class DynamicGestureModel:
         try:
             self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
                        p.get("classifier_params") or {})
+            self.features_ = self._resolved_features()
             clf_cls = TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier
             self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
         except InputError as exc:

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic.features import static_features
@@ -27,20 +29,28 @@ STARTSTOP_KIND = "start-stop-svm"
 class StartStopSVM(ClassifierMixin, BaseEstimator):
     """RBF SVM telling the left hand's "start" pose from anything else ("stop").
 
+    A binary scikit-learn classifier: ``y`` holds two labels. The start label is ``classes_[1]`` (scikit-learn's
+    positive class, where :meth:`decision_function` > 0): the label ``"start"`` (any case), ``True`` or ``1`` when
+    one of the two is such, else the larger of the two as scikit-learn orders them.
+
     Parameters
     ----------
     C : float
-    gamma : float or "scale"
-        RBF width, as in :class:`sklearn.svm.SVC` (``"scale"`` = 1 / (n_features * var(X))).
+    gamma : float, "scale" or "auto"
+        RBF width, as in :class:`sklearn.svm.SVC` (``"scale"`` = 1 / (n_features * var(Z)) on the standardised
+        features Z, ``"auto"`` = 1 / n_features).
     standardize : bool
         Standardise features before the kernel (mean and scale stored with the model).
 
     Attributes
     ----------
+    classes_ : ndarray, shape (2,)
+        The two training labels, the start pose's second.
     support_vectors_ : ndarray (n_sv, F)
     dual_coef_ : ndarray (n_sv,)
     intercept_ : float
     gamma_ : float
+        The RBF width used (``gamma`` resolved on the training data).
     mean_, scale_ : ndarray (F,)
     n_features_in_ : int
     """
@@ -50,51 +60,82 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
         self.gamma = gamma
         self.standardize = standardize
 
-    classes_ = np.array([STOP, START])
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False  # start versus stop
+        return tags
 
     @staticmethod
     def features(landmarks: np.ndarray) -> np.ndarray:
         """F1-F4 of left-hand landmarks (..., 21, 2|3): (..., 15) for 3-D, (..., 9) for 2-D."""
         return static_features(landmarks)
 
+    def _resolve_gamma(self, Z: np.ndarray) -> float:
+        # the same rule as SVC's, computed here from the public parameter and the (standardised) data
+        if isinstance(self.gamma, str):
+            if self.gamma == "scale":
+                var = float(Z.var())
+                return 1.0 / (Z.shape[1] * var) if var > 0 else 1.0
+            if self.gamma == "auto":
+                return 1.0 / Z.shape[1]
+            raise InputError(f"gamma: must be a positive number, 'scale' or 'auto', got {self.gamma!r}")
+        if isinstance(self.gamma, bool) or not isinstance(self.gamma, (int, float, np.number)) \
+                or not np.isfinite(self.gamma) or self.gamma <= 0:
+            raise InputError(f"gamma: must be a positive number, 'scale' or 'auto', got {self.gamma!r}")
+        return float(self.gamma)
+
+    @staticmethod
+    def _order_classes(classes: np.ndarray) -> np.ndarray:
+        start = [i for i, c in enumerate(classes) if str(c).lower() in (START, "true", "1")]
+        return classes[::-1].copy() if start == [0] else classes
+
     def fit(self, X: np.ndarray, y: Sequence[Any]) -> "StartStopSVM":
-        """Fit on features (n, F) and labels, ``"start"`` (or True / 1) versus anything else."""
+        """Fit on features (n, F) and two labels, the start pose's (``"start"``, True or 1) and the other's."""
         from sklearn.svm import SVC
 
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or not np.isfinite(X).all():
-            raise InputError(f"start/stop features must be a finite (n, features) array, got shape {X.shape}")
-        yb = np.array([str(v).lower() in (START, "true", "1") for v in y])
-        if len(yb) != len(X):
-            raise InputError(f"{len(X)} samples but {len(yb)} labels")
-        if yb.all() or not yb.any():
-            raise InputError("start/stop training needs both 'start' and other ('stop') samples")
+        try:
+            X, y = validate_data(self, X, y, dtype=float)
+            check_classification_targets(y)
+        except ValueError as exc:
+            raise InputError(f"start/stop training data: {exc}") from None
+        classes = np.unique(y)
+        if len(classes) != 2:
+            # scikit-learn's wording for a binary-only classifier given more classes
+            hint = "Only binary classification is supported; label every other pose 'stop'" if len(classes) > 2 \
+                else "label the start pose 'start' and every other pose 'stop'"
+            raise InputError(f"start/stop training needs samples of exactly two classes, got {len(classes)} "
+                             f"class{'es' if len(classes) != 1 else ''} {classes.tolist()[:10]}. {hint}")
+        self.classes_ = self._order_classes(classes)
+        yb = (y == self.classes_[1]).astype(int)
         self.mean_ = X.mean(0) if self.standardize else np.zeros(X.shape[1])
         sd = X.std(0) if self.standardize else np.ones(X.shape[1])
         self.scale_ = np.where(sd > 1e-9, sd, 1.0)
         Z = (X - self.mean_) / self.scale_
-        svc = SVC(C=self.C, kernel="rbf", gamma=self.gamma).fit(Z, yb.astype(int))
+        self.gamma_ = self._resolve_gamma(Z)
+        svc = SVC(C=self.C, kernel="rbf", gamma=self.gamma_).fit(Z, yb)
         self.support_vectors_ = svc.support_vectors_.copy()
         self.dual_coef_ = svc.dual_coef_[0].copy()
         self.intercept_ = float(svc.intercept_[0])
-        self.gamma_ = float(svc._gamma)
-        self.n_features_in_ = X.shape[1]
         return self
 
     def decision_function(self, X: np.ndarray) -> np.ndarray:
-        """Signed distance-like score (n,); > 0 means start."""
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        if X.shape[1] != self.n_features_in_:
-            raise InputError(f"start/stop model expects {self.n_features_in_} features, got {X.shape[1]} "
-                             f"({'3-D' if self.n_features_in_ == 15 else '2-D'} landmarks were used to train it)")
+        """Signed distance-like score (n,); > 0 means start (``classes_[1]``)."""
+        check_is_fitted(self, "support_vectors_")
+        try:
+            X = validate_data(self, X, reset=False, dtype=float)
+        except ValueError as exc:
+            raise InputError(f"start/stop features: {exc} ({'3-D' if self.n_features_in_ == 15 else '2-D'} "
+                             "landmarks were used to train it)" if "features" in str(exc) else
+                             f"start/stop features: {exc}") from None
         Z = (X - self.mean_) / self.scale_
         d2 = (Z * Z).sum(1)[:, None] - 2 * Z @ self.support_vectors_.T + \
             (self.support_vectors_ ** 2).sum(1)[None, :]
         return np.exp(-self.gamma_ * np.maximum(d2, 0.0)) @ self.dual_coef_ + self.intercept_
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """``"start"`` or ``"stop"`` per sample."""
-        return np.where(self.decision_function(X) > 0, START, STOP)
+        """The start label (``classes_[1]``) or the other one per sample, shape (n,)."""
+        check_is_fitted(self, "support_vectors_")
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
 
     def is_start(self, landmarks: np.ndarray) -> bool:
         """Whether one left hand's landmarks (21, 2|3) show the start pose."""
@@ -105,7 +146,8 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
 
         return save_model(path, STARTSTOP_KIND, 1,
                           {"C": self.C, "gamma": self.gamma, "standardize": self.standardize,
-                           "intercept": self.intercept_, "gamma_value": self.gamma_, "metadata": metadata or {}},
+                           "intercept": self.intercept_, "gamma_value": self.gamma_, "metadata": metadata or {},
+                           "classes": self.classes_.tolist()},
                           {"support_vectors": self.support_vectors_, "dual_coef": self.dual_coef_,
                            "mean": self.mean_, "scale": self.scale_})
 
@@ -122,6 +164,7 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
             self.dual_coef_ = np.asarray(lm.arrays["dual_coef"], dtype=float).ravel()
             self.mean_ = np.asarray(lm.arrays["mean"], dtype=float)
             self.scale_ = np.asarray(lm.arrays["scale"], dtype=float)
+            self.classes_ = np.asarray(lm.params.get("classes", [STOP, START]))  # files before "classes"
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelFileError(f"{path}: corrupt start/stop model ({type(exc).__name__}: {exc})") from None
         if self.support_vectors_.ndim != 2 or len(self.dual_coef_) != len(self.support_vectors_) or \

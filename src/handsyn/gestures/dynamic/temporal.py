@@ -23,6 +23,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
@@ -92,6 +93,11 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
 
     min_frames = 2
 
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of (frames, features) sequences
+        return tags
+
     def descriptors(self, X: Sequence[np.ndarray], n_features: int | None = None) -> np.ndarray:
         """Descriptors of feature sequences, shape (n, D)."""
         X = check_feature_sequences(X, n_features, self.min_frames)
@@ -145,6 +151,7 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
 
     def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Class probabilities (n, M) in :attr:`classes_` order."""
+        check_is_fitted(self, "classes_")
         D = self.descriptors(X, self.n_features_in_)
         if self.classifier not in ("lda", "lda+mlp"):
             return self.pipeline_.predict_proba(D)
