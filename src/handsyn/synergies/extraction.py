@@ -14,6 +14,7 @@ group's joints only (zeros elsewhere) and its variance ratio is relative to its 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
@@ -234,7 +235,7 @@ class PosturalSynergies(TransformerMixin, _GroupedPCA):
             raise InputError(f"X (postures, shape (n_samples, n_joints)): {exc}") from None
 
 
-class TimeVaryingSynergies(_GroupedPCA):
+class TimeVaryingSynergies(TransformerMixin, _GroupedPCA):
     """Time-varying synergies: PCA of the cascaded angular-velocity matrix (Olikkal et al. §3.2).
 
     Parameters
@@ -268,6 +269,13 @@ class TimeVaryingSynergies(_GroupedPCA):
         self.center = center
         self.joint_groups = joint_groups
         self.joint_names = joint_names
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        # input is profiles (n_gestures, n_joints, T), not an (n_samples, n_features) matrix
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        return tags
 
     def fit(self, profiles: np.ndarray, y: None = None) -> TimeVaryingSynergies:
         """Fit on ``profiles`` of shape (n_gestures, n_joints, T) (>= 1 gesture; >= 2 when centred)."""

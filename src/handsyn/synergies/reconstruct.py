@@ -9,9 +9,10 @@ the bank of their time shifts, and codes any profile g as the sparse c of Eq. (4
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
@@ -50,7 +51,7 @@ def reconstruction_accuracy(original: np.ndarray, reconstructed: np.ndarray) -> 
     return 1.0 - reconstruction_error(original, reconstructed)
 
 
-class SparseSynergyReconstructor(BaseEstimator):
+class SparseSynergyReconstructor(TransformerMixin, BaseEstimator):
     """Time-varying synergies + time-shift bank + exact l1 sparse coding (Eq. 4).
 
     Parameters
@@ -107,6 +108,13 @@ class SparseSynergyReconstructor(BaseEstimator):
         self.tol = tol
         self.n_joints = n_joints
         self.joint_groups = joint_groups
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        # input is profiles (n_gestures, n_joints, T), not an (n_samples, n_features) matrix
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        return tags
 
     def _check_solver_params(self) -> None:
         if self.l_scale not in ("relative", "absolute"):
