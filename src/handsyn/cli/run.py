@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p = sub.add_parser(
         "run", help="steer a robot hand from a camera or video in real time",
         description="Landmarks -> gesture -> synergy reconstruction -> mapping -> safe joint commands. Frames "
-                    "with no hand are skipped and counted; the robot holds, then returns to its safe posture. "
+                    "with no hand are skipped and counted; the robot holds, then returns to its safe posture; a source "
+                    "with no hand in any frame is an error (exit 2). "
                     "Prints per-stage latency (median, p99) at the end.")
     p.add_argument("--source", required=True, help="video file, image folder, or camera index (0, 1, ...)")
     p.add_argument("--robot", default="mitra", help="robot name (handsyn robots list) or a robot YAML file")
@@ -61,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         report = {k: v for k, v in report.items() if k != "latency_table"}
         print(json.dumps(report, indent=2))
-        return 0
+        return _exit_code(report, source)
     out = sys.stdout
     if report["interrupted"]:
         print("stopped by a signal: the recording and the video hold every frame processed", file=out)
@@ -79,6 +80,17 @@ def _run(args: argparse.Namespace) -> int:
         if path:
             print(f"wrote {path}", file=out)
     print(report["latency_table"], file=out)
+    return _exit_code(report, source)
+
+
+def _exit_code(report: dict[str, Any], source: str | int) -> int:
+    """0, or :class:`NoHandError` when no frame had a hand (as ``handsyn landmarks``; some frames without are fine)."""
+    from handsyn.errors import NoHandError
+
+    if report["frames"] and not report["frames_with_hand"]:
+        name = f"camera {source}" if isinstance(source, int) else source
+        where = name if report["frames"] == 1 else f"any of the {report['frames']} frame(s) of {name}"
+        raise NoHandError(f"no hand found in {where}; the robot held its safe posture")
     return 0
 
 
