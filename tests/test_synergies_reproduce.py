@@ -81,7 +81,7 @@ def test_fit_encode_add_reconstruct_round_trip(tmp_path, capsys):
     lib = GestureLibrary.load(model)
     assert set(lib.entries) == {"seven", "fist"} and 0.5 < lib.entries["fist"].accuracy <= 1.0
     assert main(["synergies", "reconstruct", str(model), str(tmp_path / "seven.csv"), "-o",
-                 str(tmp_path / "rec.csv")]) == 0
+                 str(tmp_path / "rec.csv"), "--write", "velocity"]) == 0
     rec = read_profile_file(tmp_path / "rec.csv")
     np.testing.assert_allclose(rec, lib.reconstructor.reconstruct(seven), atol=1e-12)
     # same name again: refused, model unchanged
@@ -171,7 +171,8 @@ def test_a_photo_is_a_posture_demonstration(tmp_path, capsys):
     model = tmp_path / "m.hsyn"
     assert main(["synergies", "fit", "-o", str(model)]) == 0
     out = tmp_path / "victory.csv"
-    assert main(["synergies", "reconstruct", str(model), str(media_path("victory.jpg")), "-o", str(out)]) == 0
+    assert main(["synergies", "reconstruct", str(model), str(media_path("victory.jpg")), "-o", str(out),
+                 "--write", "velocity"]) == 0
     end = dict(zip(GestureLibrary.load(model).joints, velocity_profile_to_posture(read_profile_file(out))))
     assert min(end["ring_pip"], end["pinky_pip"]) > 40 > max(end["index_pip"], end["middle_pip"])
     assert main(["synergies", "encode", str(model), str(media_path("victory.jpg")), "--name", "peace", "--add"]) == 0

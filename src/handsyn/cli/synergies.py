@@ -78,7 +78,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
             e.set_defaults(func=run_encode)
         else:
             e.add_argument("-o", "--output", required=True, metavar="CSV",
-                           help="reconstructed profile: CSV, one column per joint, one row per sample")
+                           help="reconstruction as CSV, one column per joint, one row per sample (see --write)")
+            e.add_argument("--write", choices=("angles", "velocity"), default="angles",
+                           help="angles (default): joint angles in degrees, columns <joint>_deg, T+1 rows from "
+                                "the start posture (the demonstration's first frame with --mode movement, the "
+                                "open palm otherwise) to the end posture; velocity: the reconstructed "
+                                "angular-velocity profile the synergies work on, degrees per sample, columns "
+                                "<joint>_deg_per_sample, T rows (readable again as an INPUT)")
             e.set_defaults(func=run_reconstruct)
 
     r = s.add_parser("reproduce-olikkal", help="reproduce the paper's 28-fold experiment (table, JSON, figures)",
@@ -198,13 +204,18 @@ def _label_profiles(path: Path, n_samples: int, mode: str) -> tuple[list[str], n
 
 
 def _load(args: argparse.Namespace):  # noqa: ANN202
+    lib, profile, _ = _load_with_start(args)
+    return lib, profile
+
+
+def _load_with_start(args: argparse.Namespace):  # noqa: ANN202
     from handsyn.synergies import GestureLibrary
     from handsyn.synergies.inputs import demonstration_profile
 
     lib = GestureLibrary.load(args.model)
-    profile = demonstration_profile(args.input, lib.reconstructor.n_samples_, mode=args.mode, hand=args.hand,
-                                    smooth_frames=args.smooth)
-    return lib, profile
+    profile, start = demonstration_profile(args.input, lib.reconstructor.n_samples_, mode=args.mode,
+                                           hand=args.hand, smooth_frames=args.smooth, return_start=True)
+    return lib, profile, start
 
 
 def run_encode(args: argparse.Namespace) -> int:
@@ -239,19 +250,25 @@ def run_encode(args: argparse.Namespace) -> int:
 
 def run_reconstruct(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reconstruct``."""
-    from handsyn.synergies import reconstruction_accuracy, velocity_profile_to_posture
-    from handsyn.synergies.inputs import write_profile_csv
+    from handsyn.synergies import reconstruction_accuracy
+    from handsyn.synergies.inputs import write_angles_csv, write_profile_csv
 
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise InputError(f"{out}: the reconstruction is written as CSV; give a name ending in .csv")
-    lib, profile = _load(args)
+    lib, profile, start = _load_with_start(args)
     rec = lib.reconstructor.reconstruct(profile)
     acc = reconstruction_accuracy(profile, rec)
-    write_profile_csv(rec, out)
-    end = velocity_profile_to_posture(rec) if rec.shape[0] == 11 else rec.sum(axis=1)
+    # integrate the velocities (deg per sample) from the start posture: T + 1 angles, start to end
+    angles = start[:, None] + np.concatenate([np.zeros((rec.shape[0], 1)), np.cumsum(rec, axis=1)], axis=1)
+    if args.write == "angles":
+        write_angles_csv(angles, out)
+        what = f"joint angles (deg, {angles.shape[1]} samples from the start posture)"
+    else:
+        write_profile_csv(rec, out)
+        what = f"angular velocities (deg per sample, {rec.shape[1]} samples)"
     print(f"{args.input}: accuracy {100 * acc:.1f} %; end posture (deg) "
-          + ", ".join(f"{j}={v:.0f}" for j, v in zip(lib.joints, end)) + f"; wrote {out}")
+          + ", ".join(f"{j}={v:.0f}" for j, v in zip(lib.joints, angles[:, -1])) + f"; wrote {what} to {out}")
     return 0
 
 

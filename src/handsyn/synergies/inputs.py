@@ -10,14 +10,21 @@ import pandas as pd
 from handsyn.atomic import atomic_path
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS, isotropic
+from handsyn.hand.angles import paper_joint_angles
 from handsyn.synergies.profiles import (
+    angles_to_velocity_profile,
     end_posture_from_landmarks,
-    landmarks_to_velocity_profile,
     posture_to_velocity_profile,
+    smooth_angles,
 )
 
 __all__ = ["VIDEO_SUFFIXES", "TABLE_SUFFIXES", "read_profile_file", "write_profile_csv", "demonstration_profile",
-           "table_landmarks"]
+           "table_landmarks", "write_angles_csv", "VELOCITY_SUFFIX", "ANGLE_SUFFIX"]
+
+VELOCITY_SUFFIX = "_deg_per_sample"
+"""Column suffix of a velocity-profile CSV (degrees per sample of normalised time)."""
+ANGLE_SUFFIX = "_deg"
+"""Column suffix of a joint-angle CSV (degrees)."""
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 END_FRACTION = 0.25
@@ -40,15 +47,30 @@ def read_profile_file(path: str | os.PathLike[str]) -> np.ndarray:
         except (OSError, ValueError) as exc:
             raise InputError(f"{p}: not a readable .npz file ({exc})") from None
     df = _read_table(p)
-    missing = [j for j in PAPER_JOINTS if j not in df.columns]
-    if missing:
-        raise InputError(f"{p}: a profile CSV needs columns {', '.join(PAPER_JOINTS)}; missing {', '.join(missing)}")
-    return df[list(PAPER_JOINTS)].to_numpy(dtype=float).T
+    for suffix in ("", VELOCITY_SUFFIX):
+        cols = [j + suffix for j in PAPER_JOINTS]
+        if all(c in df.columns for c in cols):
+            return df[cols].to_numpy(dtype=float).T
+    if all(j + ANGLE_SUFFIX in df.columns for j in PAPER_JOINTS):
+        raise InputError(f"{p}: holds joint angles (columns <joint>{ANGLE_SUFFIX}), not a velocity profile; write "
+                         "the reconstruction with --write velocity, or give the landmark table with --mode movement")
+    missing = [j for j in PAPER_JOINTS if j not in df.columns and j + VELOCITY_SUFFIX not in df.columns]
+    raise InputError(f"{p}: a profile CSV needs columns {', '.join(PAPER_JOINTS)} (optionally ending in "
+                     f"{VELOCITY_SUFFIX}); missing {', '.join(missing)}")
 
 
 def write_profile_csv(profile: np.ndarray, path: str | os.PathLike[str]) -> Path:
-    """Write a (11, T) profile as CSV (columns = joints, rows = samples, deg/sample), atomically."""
-    df = pd.DataFrame(np.asarray(profile).T, columns=list(PAPER_JOINTS))
+    """Write a (11, T) velocity profile as CSV, atomically: one row per sample, columns ``<joint>_deg_per_sample``."""
+    return _write_joint_csv(profile, path, VELOCITY_SUFFIX)
+
+
+def write_angles_csv(angles_deg: np.ndarray, path: str | os.PathLike[str]) -> Path:
+    """Write a (11, T + 1) joint-angle trajectory as CSV, atomically: one row per sample, columns ``<joint>_deg``."""
+    return _write_joint_csv(angles_deg, path, ANGLE_SUFFIX)
+
+
+def _write_joint_csv(values: np.ndarray, path: str | os.PathLike[str], suffix: str) -> Path:
+    df = pd.DataFrame(np.asarray(values).T, columns=[j + suffix for j in PAPER_JOINTS])
     df.index.name = "sample"
     with atomic_path(path) as tmp:
         df.to_csv(tmp, float_format="%.17g")
@@ -84,8 +106,9 @@ def table_landmarks(df: pd.DataFrame, name: str) -> tuple[np.ndarray, np.ndarray
 
 
 def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: str = "posture",
-                          hand: int = 0, smooth_frames: int | None = None) -> np.ndarray:
-    """Profile (11, T) of one demonstration.
+                          hand: int = 0, smooth_frames: int | None = None, *, return_start: bool = False
+                          ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Profile (11, T) of one demonstration (and, with ``return_start``, its start posture (11,), degrees).
 
     Parameters
     ----------
@@ -103,7 +126,17 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
         Which hand of the table (``hand`` column) when there are several.
     smooth_frames : int, optional
         "movement" only: Savitzky–Golay window (odd, frames) applied to the joint angles first.
+    return_start : bool
+        Also return the posture the profile starts from: the (smoothed) first frame's angles in movement mode,
+        the open palm (zeros) for postures and profile files. ``start + cumsum(profile)`` is the angle trajectory.
     """
+    profile, start = _demonstration(path, n_samples, mode, hand, smooth_frames)
+    return (profile, start) if return_start else profile
+
+
+def _demonstration(path: str | os.PathLike[str], n_samples: int, mode: str, hand: int,
+                   smooth_frames: int | None) -> tuple[np.ndarray, np.ndarray]:
+    open_palm = np.zeros(len(PAPER_JOINTS))
     if mode not in ("posture", "movement"):
         raise InputError(f"mode: must be 'posture' or 'movement', got {mode!r}")
     p = Path(path)
@@ -119,11 +152,12 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
 
         df, _ = detect_landmarks(p, num_hands=1, require_hand=True)
     elif suffix == ".npz":
-        return read_profile_file(p)
+        return read_profile_file(p), open_palm
     elif suffix in TABLE_SUFFIXES:
         df = _read_table(p)
-        if all(j in df.columns for j in PAPER_JOINTS) and "x0" not in df.columns:
-            return read_profile_file(p)
+        if "x0" not in df.columns and any(all(j + s in df.columns for j in PAPER_JOINTS)
+                                          for s in ("", VELOCITY_SUFFIX, ANGLE_SUFFIX)):  # a profile CSV
+            return read_profile_file(p), open_palm
     else:
         raise InputError(f"{p}: unknown input type {suffix or '(no extension)'!r}: give a landmark table "
                          f"(.csv/.parquet), a profile (.csv/.npz), a photo ({', '.join(sorted(IMAGE_EXTENSIONS))}) "
@@ -146,7 +180,10 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
         # a demonstration usually starts from an open hand: the end posture is the held last part (the final
         # quarter of the frames with a hand), not the median of the whole clip, which would blend in the approach
         held = lm[ok][-max(1, int(np.ceil(END_FRACTION * ok.sum()))):]
-        return posture_to_velocity_profile(end_posture_from_landmarks(held), n_samples)
+        return posture_to_velocity_profile(end_posture_from_landmarks(held), n_samples), open_palm
     if ok.sum() < 2:
         raise InputError(f"{p}: a movement needs at least 2 frames with a hand, got {int(ok.sum())}")
-    return landmarks_to_velocity_profile(lm[ok], n_samples, None if ts is None else ts[ok], smooth_frames)
+    angles = paper_joint_angles(lm[ok])
+    if smooth_frames is not None:
+        angles = smooth_angles(angles, smooth_frames)
+    return angles_to_velocity_profile(angles, n_samples, None if ts is None else ts[ok]), angles[0]
