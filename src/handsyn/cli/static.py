@@ -4,11 +4,19 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+import pandas as pd
+
 from handsyn.atomic import atomic_path
-from handsyn.datasets import read_any_landmark_table
+from handsyn.datasets import read_any_landmark_table, temporal_block_split
 from handsyn.errors import InputError
 
-__all__ = ["register"]
+__all__ = ["register", "holdout_split"]
+
+HOLDOUT_EVERY = 5
+"""Split by recording: every 5th source (sorted by name) is held out, when the table has at least 5."""
+TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
+"""Split by time: each label's first 75 % of rows train, the last 20 % (after a 5 % gap) are held out."""
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
@@ -24,6 +32,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"))
     p.add_argument("--model", default="mlp", choices=MODELS, help="classifier (default: mlp, chosen by measurement)")
     p.add_argument("--no-mirror", action="store_true", help="do not mirror left hands onto right hands")
+    p.add_argument("--holdout", action=argparse.BooleanOptionalAction, default=True,
+                   help="also train on part of the table and report the accuracy on the rest (default: yes; "
+                        f"split by recording when the table has a 'source' column with >= {HOLDOUT_EVERY} "
+                        "sources, else by time within each label; never random frames). The saved model is "
+                        "trained on every row")
     p.add_argument("-o", "--output", required=True, help="model file to write")
     p.set_defaults(func=_train)
 
@@ -43,11 +56,58 @@ def _train(args: argparse.Namespace) -> int:
     df = read_any_landmark_table(args.data, args.format)
     clf = StaticGestureClassifier(model=args.model, mirror_left=not args.no_mirror)
     clf.fit_table(df, label_col=args.label_col, name=str(args.data))
-    train_acc = float((clf.predict_table(df)[0] == df[args.label_col].astype(str).to_numpy()).mean())
+    labels = df[args.label_col].astype(str).to_numpy()
+    train_acc = float((clf.predict_table(df)[0] == labels).mean())
+    held = _holdout_report(df, args) if args.holdout else "held-out accuracy not computed (--no-holdout)"
     clf.save(args.output)
     print(f"trained {args.model} on {len(df)} rows, {len(clf.classes_)} classes, {clf.dims_}-D landmarks; "
-          f"training accuracy {train_acc:.3f}; wrote {args.output}")
+          f"training accuracy {train_acc:.3f}; {held}; wrote {args.output}")
     return 0
+
+
+def holdout_split(df: pd.DataFrame, label_col: str = "label") -> tuple[np.ndarray, np.ndarray, str]:
+    """Training and held-out row positions of a landmark table, and how they were split.
+
+    By recording when a ``source`` column names at least :data:`HOLDOUT_EVERY` sources (every 5th, sorted, is held
+    out: no frame of a held-out recording is seen in training); otherwise by time within each label (each label's
+    rows ordered by ``source`` then ``timestamp_ms`` or ``frame`` when present, else by row: the first 75 % train,
+    the last 20 % are held out after a 5 % gap), as neighbouring frames are near copies of each other.
+    """
+    sources = df["source"].astype(str).to_numpy() if "source" in df.columns else None
+    if sources is not None and len(np.unique(sources)) >= HOLDOUT_EVERY:
+        names = np.unique(sources)
+        held = names[HOLDOUT_EVERY - 1::HOLDOUT_EVERY]
+        test = np.isin(sources, held)
+        return (np.flatnonzero(~test), np.flatnonzero(test),
+                f"split by recording: {len(held)} of {len(names)} sources held out")
+    keys = [c for c in ("source", "timestamp_ms", "frame") if c in df.columns]
+    rank = np.arange(len(df)) if not keys else \
+        np.argsort(np.lexsort([df[c].to_numpy() for c in reversed(keys)]), kind="stable")
+    tr, te = temporal_block_split(df.assign(_order=rank), TRAIN_FRACTION, GAP_FRACTION, label_col, "_order")
+    by = " then ".join(keys) if keys else "row order"
+    return tr, te, (f"split by time within each label, ordered by {by}: first {100 * TRAIN_FRACTION:.0f} % of "
+                    f"each label's rows train, last {100 * (1 - TRAIN_FRACTION - GAP_FRACTION):.0f} % held out "
+                    f"after a {100 * GAP_FRACTION:.0f} % gap")
+
+
+def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
+    from handsyn.gestures.static_classifier import StaticGestureClassifier
+
+    tr, te, how = holdout_split(df, args.label_col)
+    labels = df[args.label_col].astype(str).to_numpy()
+    seen = np.isin(labels[te], labels[tr])
+    if len(np.unique(labels[tr])) < 2 or not seen.any():
+        return f"held-out accuracy not computed: too few rows to hold some out ({how})"
+    unseen = sorted(set(labels[te[~seen]]))
+    te = te[seen]  # a label with no training row cannot be predicted: left out of the score, named below
+    clf = StaticGestureClassifier(model=args.model, mirror_left=not args.no_mirror)
+    try:
+        clf.fit_table(df.iloc[tr], label_col=args.label_col, name=str(args.data))
+    except InputError as exc:
+        return f"held-out accuracy not computed: the training part alone is too small ({exc}; {how})"
+    acc = float((clf.predict_table(df.iloc[te], name=str(args.data))[0] == labels[te]).mean())
+    note = f"; labels only in held-out recordings, not scored: {', '.join(unseen)}" if unseen else ""
+    return f"held-out accuracy {acc:.3f} on {len(te)} rows ({how}{note})"
 
 
 def _predict(args: argparse.Namespace) -> int:

@@ -148,7 +148,11 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
                 delattr(self, attr)
         X = self._features(lm, handedness, image_size)
         self.dims_ = int(lm.shape[-1])
-        self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+        try:
+            self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+        except ValueError as exc:  # e.g. the LDA on as many rows as classes
+            raise InputError(f"cannot train the {self.model} model on {len(y)} rows of {len(np.unique(y))} "
+                             f"classes: {exc}") from None
         self.classes_ = self.pipeline_.classes_
         self.n_features_in_ = X.shape[1]
         return self
