@@ -98,6 +98,13 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         self.mirror_left = mirror_left
         self.random_state = random_state
 
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        # input is landmarks (n, 21, 2|3), not an (n_samples, n_features) matrix
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        return tags
+
     def _features(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         lm = check_landmarks(landmarks)
         if lm.ndim == 2:
@@ -141,7 +148,11 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
                 delattr(self, attr)
         X = self._features(lm, handedness, image_size)
         self.dims_ = int(lm.shape[-1])
-        self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+        try:
+            self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+        except ValueError as exc:  # e.g. the LDA on as many rows as classes
+            raise InputError(f"cannot train the {self.model} model on {len(y)} rows of {len(np.unique(y))} "
+                             f"classes: {exc}") from None
         self.classes_ = self.pipeline_.classes_
         self.n_features_in_ = X.shape[1]
         return self
@@ -153,7 +164,8 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         """Predicted gesture per row, shape (n,)."""
-        return self.classes_[np.argmax(self.predict_proba(landmarks, handedness, image_size), axis=1)]
+        proba = self.predict_proba(landmarks, handedness, image_size)
+        return self.classes_[np.argmax(proba, axis=1)]
 
     # -- tables -----------------------------------------------------------------------------------------------
     def fit_table(self, df: pd.DataFrame, label_col: str = "label", name: str = "table") -> StaticGestureClassifier:
