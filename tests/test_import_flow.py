@@ -1,0 +1,291 @@
+"""Data flows one way through handsyn: no module imports from a later stage, and no two modules import each other.
+
+Every ``.py`` file under ``src/handsyn`` is parsed with :mod:`ast` (nothing is imported, so the test is fast and
+sees imports the interpreter would only run later): module-level imports, imports inside functions and
+``if TYPE_CHECKING`` blocks, relative imports (resolved against the file's package) and
+``importlib.import_module("handsyn....")`` with a literal name (an f-string counts by its literal prefix).
+
+The layers, lowest first. A module may import its own stage and any stage of a lower rank; a stage of the same
+rank that is not its own is a sibling and off limits (gestures and synergies are independent, so are link and
+sim, and the support layers).
+
+===== ==================================== ===============================================================
+rank  stage(s)                             why there
+===== ==================================== ===============================================================
+0     ``handsyn`` (root), ``errors``,      the error types, atomic writes, the version and the 21-landmark
+      ``atomic``, ``mujoco_gl``,           vocabulary (``hand.topology``: names, chains, connections) every
+      ``hand.topology``                    stage speaks; ``mujoco_gl`` picks MuJoCo's GL backend before
+                                           ``robots`` or ``sim`` loads ``mujoco``
+1     ``persist``, ``datasets``, ``viz``   support layers: model files, table/file formats and readers,
+                                           drawing; usable from every stage, they import no stage
+2     ``capture``                          frames -> MediaPipe landmarks -> the landmark table
+3     ``hand``                             landmarks -> angles, finger states, :class:`HandState`
+4     ``gestures``, ``synergies``          what the hand does (gestures) and how it moves (synergies)
+5     ``robots``                           robot specs, mappings from a HandState, the safety filter
+6     ``link``, ``sim``                    the robot side: the command link, the MuJoCo simulation
+7     ``runtime``                          the live loops that run all of the above
+8     ``demo``                             the demo, one scripted run of the stages
+9     ``cli``, ``__main__``                the command line that wires everything
+===== ==================================== ===============================================================
+
+The root package's lazy ``__getattr__`` (``importlib.import_module(f"handsyn.{name}")``) names no stage and is
+not counted; subpackages' lazy ``__getattr__`` with a literal prefix are.
+"""
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+TODAY = pytest.mark.xfail(strict=True, reason="main has these; the next commits fix them")
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+PKG = SRC / "handsyn"
+
+# module prefix -> (rank, stage); the longest matching prefix wins
+LAYERS: dict[str, tuple[int, str]] = {
+    "handsyn": (0, "foundation"),
+    "handsyn.errors": (0, "foundation"),
+    "handsyn.atomic": (0, "foundation"),
+    "handsyn.mujoco_gl": (0, "foundation"),
+    "handsyn.hand.topology": (0, "foundation"),
+    "handsyn.persist": (1, "persist"),
+    "handsyn.datasets": (1, "datasets"),
+    "handsyn.viz": (1, "viz"),
+    "handsyn.capture": (2, "capture"),
+    "handsyn.hand": (3, "hand"),
+    "handsyn.gestures": (4, "gestures"),
+    "handsyn.synergies": (4, "synergies"),
+    "handsyn.robots": (5, "robots"),
+    "handsyn.link": (6, "link"),
+    "handsyn.sim": (6, "sim"),
+    "handsyn.runtime": (7, "runtime"),
+    "handsyn.demo": (8, "demo"),
+    "handsyn.cli": (9, "cli"),
+    "handsyn.__main__": (9, "cli"),
+}
+
+
+@dataclass(frozen=True)
+class Import:
+    """One import of a handsyn module found in the source."""
+
+    importer: str      # dotted module name of the file
+    target: str        # dotted module name imported (a submodule when ``from pkg import submodule``)
+    path: Path
+    line: int
+    text: str          # the statement as written
+    in_function: bool
+    dynamic: bool = False  # an f-string ``import_module``: some submodule of ``target``, known only at run time
+
+    def where(self) -> str:
+        return f"{self.path.relative_to(SRC.parent)}:{self.line}: `{self.text}`"
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def all_modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sorted(PKG.rglob("*.py"))}
+
+
+def layer_of(module: str) -> tuple[int, str]:
+    parts = module.split(".")
+    for n in range(len(parts), 0, -1):
+        key = ".".join(parts[:n])
+        if key in LAYERS:
+            return LAYERS[key]
+    raise AssertionError(f"{module} is in no layer of LAYERS (tests/test_import_flow.py): add its stage")
+
+
+def _resolve_relative(importer: str, is_package: bool, level: int, module: str | None) -> str:
+    base = importer.split(".") if is_package else importer.split(".")[:-1]
+    base = base[:len(base) - (level - 1)]
+    return ".".join(base + ([module] if module else []))
+
+
+def _literal_import_module(node: ast.Call) -> tuple[str, bool] | None:
+    """The handsyn module named by ``importlib.import_module("...")``, and whether it is an f-string's prefix."""
+    f = node.func
+    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
+    if name != "import_module" or not node.args:
+        return None
+    arg = node.args[0]
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return arg.value, False
+    if isinstance(arg, ast.JoinedStr) and arg.values and isinstance(arg.values[0], ast.Constant):
+        prefix = str(arg.values[0].value).rstrip(".")
+        return (prefix, True) if prefix != "handsyn" else None  # the root's lazy subpackages name no stage
+    return None
+
+
+def find_imports(modules: dict[str, Path]) -> list[Import]:
+    found: list[Import] = []
+    for mod, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        is_package = path.name == "__init__.py"
+        in_function: set[int] = set()
+        for fn in ast.walk(tree):
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                in_function.update(id(n) for n in ast.walk(fn) if n is not fn)
+        for node in ast.walk(tree):
+            targets: list[str] = []
+            dynamic = False
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = (_resolve_relative(mod, is_package, node.level, node.module) if node.level
+                        else node.module or "")
+                # ``from pkg import sub`` imports the submodule ``pkg.sub`` when there is one
+                subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in modules]
+                targets = subs if len(subs) == len(node.names) else [base, *subs]
+            elif isinstance(node, ast.Call):
+                named = _literal_import_module(node)
+                if named:
+                    targets, dynamic = [named[0]], named[1]
+            for t in targets:
+                if t == "handsyn" or t.startswith("handsyn."):
+                    found.append(Import(mod, t, path, node.lineno, ast.unparse(node), id(node) in in_function,
+                                        dynamic))
+    return found
+
+
+MODULES = all_modules()
+IMPORTS = find_imports(MODULES)
+
+
+def test_the_parser_sees_every_kind_of_import():
+    """The scan is not vacuous: it finds top-level, relative, function-level and import_module imports."""
+    assert len(MODULES) > 80
+    by = {(i.importer, i.target) for i in IMPORTS}
+    assert ("handsyn.cli.main", "handsyn.errors") in by                    # plain top-level
+    assert ("handsyn.robots", "handsyn.robots.commander") in by            # package __init__ re-export
+    assert ("handsyn.cli.main", "handsyn.cli") in {(i.importer, i.target) for i in IMPORTS if i.dynamic}
+    assert any(i.in_function for i in IMPORTS)                             # imports inside functions
+    # relative imports resolve against the file's package
+    assert _resolve_relative("handsyn.gestures.dynamic.model", False, 1, "hmm") == "handsyn.gestures.dynamic.hmm"
+    assert _resolve_relative("handsyn.gestures.dynamic", True, 2, "evaluation") == "handsyn.gestures.evaluation"
+    assert _resolve_relative("handsyn.robots.mapping.joint", False, 2, None) == "handsyn.robots"
+
+
+def test_every_module_has_a_layer():
+    for mod in MODULES:
+        layer_of(mod)
+
+
+@TODAY
+def test_no_import_runs_against_the_flow():
+    bad = []
+    for imp in IMPORTS:
+        (ra, sa), (rb, sb) = layer_of(imp.importer), layer_of(imp.target)
+        if sa == sb or rb < ra:
+            continue
+        why = "a later stage" if rb > ra else "a sibling stage of the same rank"
+        bad.append(f"{imp.where()}: {sa} (rank {ra}) imports {sb} (rank {rb}), {why}")
+    assert not bad, "imports against the data flow (see the layer table in tests/test_import_flow.py):\n" + \
+        "\n".join(bad)
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one node (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    out: list[list[str]] = []
+    counter = 0
+    for root in sorted(edges):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(edges[root])))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(edges.get(w, ())))))
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+    return out
+
+
+def _graph(key, dynamic: bool) -> tuple[dict[str, set[str]], dict[tuple[str, str], Import]]:
+    edges: dict[str, set[str]] = defaultdict(set)
+    first: dict[tuple[str, str], Import] = {}
+    for imp in IMPORTS:
+        if imp.dynamic and not dynamic:
+            continue
+        a, b = key(imp.importer), key(imp.target)
+        if a != b and b in MODULES:
+            edges[a].add(b)
+            edges.setdefault(b, set())
+            first.setdefault((a, b), imp)
+    return edges, first
+
+
+def _describe(comp: list[str], edges: dict[str, set[str]], first: dict[tuple[str, str], Import]) -> str:
+    members = set(comp)
+    lines = [f"  {first[(a, b)].where()}" for a in comp for b in sorted(edges[a] & members)]
+    return " <-> ".join(comp) + "\n" + "\n".join(lines)
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert _cycles(edges) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+@TODAY
+def test_no_import_cycle_between_modules():
+    # a package's __init__ importing its own submodules is not a cycle with them unless a submodule imports the
+    # package back, which is exactly what this catches
+    # an f-string import_module names an unknown submodule, not the package itself: left out here
+    edges, first = _graph(lambda m: m, dynamic=False)
+    cycles = _cycles(edges)
+    assert not cycles, "import cycles between modules:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
+
+
+@TODAY
+def test_no_import_cycle_between_stages():
+    def stage(m: str) -> str:
+        return ".".join(m.split(".")[:2])
+    edges, first = _graph(stage, dynamic=True)
+    cycles = _cycles(edges)
+    assert not cycles, "import cycles between stages:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
+
+
+@TODAY
+def test_our_modules_are_imported_at_the_top_of_the_file():
+    """Imports of handsyn inside functions hide the dependency graph; only lazy ``__getattr__`` may do it."""
+    bad = [imp.where() for imp in IMPORTS
+           if imp.in_function and "import_module" not in imp.text]
+    assert not bad, "import handsyn modules at the top of the file:\n" + "\n".join(bad)
