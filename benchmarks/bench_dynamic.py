@@ -34,8 +34,8 @@ def main(argv=None) -> int:
     from hmmlearn.hmm import CategoricalHMM
 
     from handsyn.datasets.shrec17 import read_shrec17
-    from handsyn.gestures.dynamic import (CommandLoop, DynamicGestureModel, GestureStateMachine, ListSink,
-                                          StartStopSVM, StreamFrame)
+    from handsyn.gestures.dynamic import DynamicGestureModel, GestureStateMachine, StartStopSVM, StreamFrame
+    from handsyn.runtime import CommandLoop, ListSink
     from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 
     ap = argparse.ArgumentParser(description=__doc__)

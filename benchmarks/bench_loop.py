@@ -116,7 +116,8 @@ def bench_pipeline(lm: dict, robot: str, mapping: str) -> tuple[np.ndarray, dict
 
 
 def bench_vector(lm: dict) -> dict:
-    from handsyn.robots import HandState, VectorRetargeting, load_robot
+    from handsyn.hand import HandState
+    from handsyn.robots import VectorRetargeting, load_robot
     spec = load_robot("allegro")
     m = VectorRetargeting(spec)
     ms, errs, qs = [], [], []

@@ -12,8 +12,9 @@ from conftest import shared_path
 from handsyn.datasets.landmark_table import landmarks_to_frame
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.dynamic import (CircularBuffer, CommandLoop, DynamicGestureModel, FrameRing,
-                                      GestureStateMachine, ListSink, StartStopSVM, StreamFrame, frames_from_table)
+from handsyn.gestures.dynamic import (CircularBuffer, DynamicGestureModel, GestureStateMachine, StartStopSVM,
+                                      StreamFrame)
+from handsyn.runtime import CommandLoop, FrameQueue, ListSink, frames_from_table
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +125,7 @@ def test_buffers():
         b.append(np.array([i, i]))
     np.testing.assert_array_equal(b.snapshot()[:, 0], [2, 3, 4])
     assert b.overwritten == 2
-    r = FrameRing(2)
+    r = FrameQueue(2, drop=True)
     for i in range(4):
         r.put(i)
     r.close()

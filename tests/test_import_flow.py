@@ -38,10 +38,6 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
-
-TODAY = pytest.mark.xfail(strict=True, reason="main has these; the next commits fix them")
-
 SRC = Path(__file__).resolve().parents[1] / "src"
 PKG = SRC / "handsyn"
 
@@ -180,7 +176,6 @@ def test_every_module_has_a_layer():
         layer_of(mod)
 
 
-@TODAY
 def test_no_import_runs_against_the_flow():
     bad = []
     for imp in IMPORTS:
@@ -264,7 +259,6 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": set()}) == []
 
 
-@TODAY
 def test_no_import_cycle_between_modules():
     # a package's __init__ importing its own submodules is not a cycle with them unless a submodule imports the
     # package back, which is exactly what this catches
@@ -274,7 +268,6 @@ def test_no_import_cycle_between_modules():
     assert not cycles, "import cycles between modules:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
 
 
-@TODAY
 def test_no_import_cycle_between_stages():
     def stage(m: str) -> str:
         return ".".join(m.split(".")[:2])
@@ -283,7 +276,6 @@ def test_no_import_cycle_between_stages():
     assert not cycles, "import cycles between stages:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
 
 
-@TODAY
 def test_our_modules_are_imported_at_the_top_of_the_file():
     """Imports of handsyn inside functions hide the dependency graph; only lazy ``__getattr__`` may do it."""
     bad = [imp.where() for imp in IMPORTS

@@ -9,10 +9,8 @@ from conftest import shared_path
 from scipy.optimize import minimize
 
 from handsyn.errors import InputError
-from handsyn.robots import (
-    HUMAN_ANGLES, MODELS_ENV, HandState, JointMapping, SynergyMapping, VectorRetargeting, angles_from_paper_posture,
-    load_robot,
-)
+from handsyn.hand import HUMAN_ANGLES, HandState, angles_from_paper_posture
+from handsyn.robots import MODELS_ENV, JointMapping, SynergyMapping, VectorRetargeting, load_robot
 
 FIXTURE = Path(__file__).parent / "fixtures" / "robots" / "human_hand_video_every31.npz"
 

@@ -80,7 +80,7 @@ def test_pipeline_commands_stay_safe_for_adversarial_landmarks(pipelines, name, 
 @settings(max_examples=40, deadline=None)
 @given(data=st.data())
 def test_synergy_and_joint_mappings_stay_safe_for_any_angles(data):
-    from handsyn.robots import HUMAN_ANGLES, HandState
+    from handsyn.hand import HUMAN_ANGLES, HandState
     spec = SPECS[data.draw(st.sampled_from(ROBOTS))]
     commander = RobotCommander(make_mapping(data.draw(st.sampled_from(["joint", "synergy"])), spec))
     for _ in range(5):
@@ -106,7 +106,8 @@ def test_lost_hand_holds_then_returns_to_safe():
 def test_vector_retargeting_commands_stay_safe(monkeypatch):
     from conftest import shared_path
 
-    from handsyn.robots import MODELS_ENV, HandState
+    from handsyn.hand import HandState
+    from handsyn.robots import MODELS_ENV
     monkeypatch.setenv(MODELS_ENV, str(shared_path("robot_hands")))
     rng = np.random.default_rng(7)
     for name in ("allegro", "shadow"):
@@ -149,7 +150,7 @@ def test_a_stage_failing_on_one_frame_skips_that_frame_only(pipelines, monkeypat
 
 
 def test_a_returning_hand_is_not_averaged_with_the_posture_from_before_it_was_lost():
-    from handsyn.robots import HUMAN_ANGLES, HandState
+    from handsyn.hand import HUMAN_ANGLES, HandState
     spec = SPECS["mitra"]
     c = RobotCommander(make_mapping("joint", spec), hold_s=0.2)   # mitra smooths over 3 frames
     fist = np.zeros(len(HUMAN_ANGLES))

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from handsyn.robots import load_robot
-from handsyn.sim import RobotSim, compose_side_by_side
+from handsyn.sim import RobotSim
+from handsyn.viz import compose_side_by_side
 
 
 def test_mitra_tracks_targets_and_couples_pip_dip():
@@ -53,7 +54,7 @@ def test_render_png_and_side_by_side(tmp_path):
 def test_render_side_by_side_for_the_demo(tmp_path):
     from conftest import shared_path
 
-    from handsyn.sim import render_side_by_side
+    from handsyn.runtime import render_side_by_side
     video = shared_path("hand_media", "human_hand_video.mp4")
     out, png = tmp_path / "demo.mp4", tmp_path / "demo.png"
     rep = render_side_by_side(video, out, robot="mitra", max_frames=8, height=240, png_path=png)

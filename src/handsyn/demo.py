@@ -33,6 +33,7 @@ from handsyn.capture.frames import Frame, frame_count, source_fps
 from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
 from handsyn.gestures.static_rules import StaticRuleRecognizer
+from handsyn.hand import STATE_NAMES
 from handsyn.viz import VideoWriter, draw_caption, draw_hand
 
 __all__ = ["DEMO_PHOTOS", "DEMO_VIDEO", "media_path", "run_demo", "annotate_hands", "format_summary"]
@@ -75,7 +76,6 @@ def _rule_recognizer() -> StaticRuleRecognizer:
 
 
 def _states_text(states: Sequence[int]) -> str:
-    from handsyn.hand import STATE_NAMES
     return ", ".join(f"{f} {STATE_NAMES[int(s)]}" for f, s in zip(_FINGER_SHORT, states))
 
 

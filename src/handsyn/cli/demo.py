@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import argparse
 
+from handsyn.demo import format_summary, media_path, run_demo
+from handsyn.runtime import render_side_by_side
+
 __all__ = ["register", "run_demo_command"]
 
 
@@ -30,16 +33,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def run_demo_command(args: argparse.Namespace) -> int:
     """Handler of ``handsyn demo``."""
-    from handsyn.demo import format_summary, run_demo
-
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
                       progress=not args.no_progress)
     print(format_summary(result))
     if not args.no_robot:
         from pathlib import Path
-
-        from handsyn.demo import media_path
-        from handsyn.sim import render_side_by_side
 
         out = Path(args.outdir)
         report = render_side_by_side(media_path("human_hand_video.mp4"), out / "robot_side_by_side.mp4",

@@ -12,8 +12,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from handsyn.atomic import atomic_path, atomic_write_text
+from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.errors import InputError
+from handsyn.gestures.dynamic.evaluation import confusion_table, plot_confusion
+from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel
+from handsyn.gestures.dynamic.sequences import load_sequences
+from handsyn.gestures.dynamic.startstop import StartStopSVM
+from handsyn.gestures.dynamic.state_machine import GestureStateMachine
+from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frames_from_capture, frames_from_table
 
 __all__ = ["register"]
 
@@ -36,9 +44,6 @@ def _model_label_set(model: Any) -> str:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handsyn.gestures.dynamic.model import DynamicGestureModel
-    from handsyn.gestures.dynamic.sequences import load_sequences
-
     data = load_sequences(args.data, args.format, classes=args.classes, hand=args.hand)
     if data.labels is None:
         raise InputError(f"{args.data}: no labels to train on (a landmark table needs a 'label' column)")
@@ -59,9 +64,6 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predictions(args: argparse.Namespace):
-    from handsyn.gestures.dynamic.model import DynamicGestureModel
-    from handsyn.gestures.dynamic.sequences import load_sequences
-
     model = DynamicGestureModel.load(args.model)
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
@@ -83,8 +85,6 @@ def _predictions(args: argparse.Namespace):
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from handsyn.atomic import atomic_path
-
     _, data, labels, scores = _predictions(args)
     out = pd.DataFrame({"id": data.ids, "predicted": labels, "score": np.round(scores, 6)})
     with atomic_path(args.output) as tmp:
@@ -95,9 +95,6 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from handsyn.atomic import atomic_write_text
-    from handsyn.gestures.dynamic.evaluation import confusion_table, plot_confusion
-
     model, data, labels, _ = _predictions(args)
     if data.labels is None:
         raise InputError(f"{args.path}: has no labels to evaluate against")
@@ -123,9 +120,6 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _train_startstop(args: argparse.Namespace) -> int:
-    from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
-    from handsyn.gestures.dynamic.startstop import StartStopSVM
-
     df = read_landmark_table(args.data)
     if "label" not in df.columns:
         raise InputError(f"{args.data}: needs a 'label' column ({args.start_label!r} for the start pose)")
@@ -143,11 +137,6 @@ def _train_startstop(args: argparse.Namespace) -> int:
 
 
 def _command_loop(args: argparse.Namespace) -> int:
-    from handsyn.gestures.dynamic.live import (CommandLoop, GestureStateMachine, LinkSink, PrintSink,
-                                               frames_from_capture, frames_from_table)
-    from handsyn.gestures.dynamic.model import DynamicGestureModel
-    from handsyn.gestures.dynamic.startstop import StartStopSVM
-
     ss = StartStopSVM.load(args.startstop)
     dyn = DynamicGestureModel.load(args.model)
     commands = None
@@ -161,8 +150,6 @@ def _command_loop(args: argparse.Namespace) -> int:
     machine = GestureStateMachine(ss, dyn, commands=commands, margin=args.margin)
     sink = LinkSink(args.link, token=args.token, echo=sys.stdout) if args.link else PrintSink()
     if args.table:
-        from handsyn.datasets.landmark_table import read_landmark_table
-
         frames = frames_from_table(read_landmark_table(args.table, allow_nan=True), name=str(args.table))
     elif args.source is not None:
         frames = frames_from_capture(args.source)
@@ -189,8 +176,6 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add the dynamic gesture commands to the ``handsyn`` parser."""
-    from handsyn.gestures.dynamic.model import METHODS
-
     t = groups["train"].add_parser("dynamic", help="train a dynamic (moving) gesture model",
                                    description="Train a dynamic gesture model from labelled sequences.")
     t.add_argument("--data", required=True, help="SHREC'17 folder, point_history.csv or landmark table")

@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from handsyn.capture import detect_landmarks
+from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
 
 __all__ = ["register", "run_landmarks", "TABLE_SUFFIXES"]
@@ -37,9 +39,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def run_landmarks(args: argparse.Namespace) -> int:
     """Handler of ``handsyn landmarks``."""
-    from handsyn.capture import detect_landmarks
-    from handsyn.datasets import write_landmark_table
-
     out = Path(args.output)
     if out.suffix.lower() not in TABLE_SUFFIXES:  # fail before minutes of detection, not after
         raise InputError(f"{out}: unknown table format {out.suffix or '(no extension)'!r} (use .csv or .parquet)")

@@ -5,7 +5,10 @@ import argparse
 from pathlib import Path
 
 from handsyn.atomic import atomic_path
+from handsyn.capture import detect_landmarks
+from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
+from handsyn.gestures.recognize import recognize_table
 
 __all__ = ["register"]
 
@@ -29,9 +32,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _recognize(args: argparse.Namespace) -> int:
-    from handsyn.datasets import read_any_landmark_table
-    from handsyn.gestures.recognize import recognize_table
-
     src = args.input
     # check the output name before minutes of detection
     if args.output and Path(args.output).suffix.lower() not in _TABLE_SUFFIXES:
@@ -40,8 +40,6 @@ def _recognize(args: argparse.Namespace) -> int:
         df = read_any_landmark_table(src)
         summary = None
     else:
-        from handsyn.capture import detect_landmarks
-
         df, summary = detect_landmarks(src, model_path=args.hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
     out = recognize_table(df, args.model, name=str(src))

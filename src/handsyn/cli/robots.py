@@ -11,6 +11,12 @@ import sys
 import time
 from pathlib import Path
 
+from handsyn.atomic import atomic_write_text
+from handsyn.errors import HandsynError, InputError
+from handsyn.link import CommandServer, JointStateRecorder, LogBackend
+from handsyn.robots import list_robots, load_robot
+from handsyn.sim import RobotSim, SimBackend
+
 __all__ = ["register"]
 
 TOKEN_ENV = "HANDSYN_LINK_TOKEN"
@@ -44,7 +50,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _list(args: argparse.Namespace) -> int:
-    from handsyn.robots import list_robots, load_robot
     for name in list_robots():
         spec = load_robot(name)
         print(f"{name:<12} {spec.n_joints:>3} joints  {spec.description}")
@@ -52,7 +57,6 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from handsyn.robots import load_robot
     spec = load_robot(args.name)
     d = spec.to_dict()
     if args.json:
@@ -71,10 +75,6 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from handsyn.errors import HandsynError, InputError
-    from handsyn.link import CommandServer, JointStateRecorder, LogBackend
-    from handsyn.robots import load_robot
-
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port must be 0-65535, got {args.port}")
     if not args.stale_timeout > 0:
@@ -86,7 +86,6 @@ def _serve(args: argparse.Namespace) -> int:
     spec = load_robot(args.name)
     backend: object
     if args.sim:
-        from handsyn.sim import RobotSim, SimBackend
         backend = SimBackend(RobotSim(spec, mjcf=args.mjcf))
     else:
         backend = LogBackend(spec, log_path=args.log)
@@ -110,7 +109,6 @@ def _serve(args: argparse.Namespace) -> int:
             raise HandsynError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
         listening = True
         if args.port_file:
-            from handsyn.atomic import atomic_write_text
             atomic_write_text(args.port_file, f"{port}\n")
         print(f"robot {spec.name} listening on tcp://{args.host}:{port}", flush=True)
         t0 = time.monotonic()

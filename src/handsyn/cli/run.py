@@ -10,6 +10,9 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from handsyn.errors import InputError
+from handsyn.runtime import LoopConfig, run_loop
+
 __all__ = ["register"]
 
 TOKEN_ENV = "HANDSYN_LINK_TOKEN"
@@ -43,9 +46,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _run(args: argparse.Namespace) -> int:
-    from handsyn.errors import InputError
-    from handsyn.runtime import LoopConfig, run_loop
-
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames must be at least 1, got {args.max_frames}")
     source: str | int = int(args.source) if str(args.source).isdigit() else args.source

@@ -7,14 +7,13 @@ import sys
 from handsyn.atomic import atomic_path
 from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
+from handsyn.gestures.static_classifier import MODELS, StaticGestureClassifier
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add ``train static`` and ``predict``."""
-    from handsyn.gestures.static_classifier import MODELS
-
     p = groups["train"].add_parser(
         "static", help="train a static-gesture classifier on a landmark table",
         description="Train a static-gesture classifier on a landmark table (CSV/Parquet, or a headerless Kazuhito "
@@ -38,8 +37,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handsyn.gestures.static_classifier import StaticGestureClassifier
-
     df = read_any_landmark_table(args.data, args.format)
     clf = StaticGestureClassifier(model=args.model, mirror_left=not args.no_mirror)
     clf.fit_table(df, label_col=args.label_col, name=str(args.data))
@@ -51,8 +48,6 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from handsyn.gestures.static_classifier import StaticGestureClassifier
-
     clf = StaticGestureClassifier.load(args.model)
     df = read_any_landmark_table(args.table, args.format)
     pred, score = clf.predict_table(df, name=str(args.table))

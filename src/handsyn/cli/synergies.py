@@ -8,7 +8,20 @@ from pathlib import Path
 
 import numpy as np
 
+from handsyn.atomic import atomic_write_text
+from handsyn.capture import detect_landmarks
+from handsyn.datasets import read_landmark_table
+from handsyn.datasets.cyberglove import load_cyberglove_grasps
+from handsyn.datasets.santello import load_santello_synergies
 from handsyn.errors import InputError
+from handsyn.hand.angles import paper_joint_angles
+from handsyn.synergies import (THUMB_FINGER_GROUPS, GestureLibrary, SparseSynergyReconstructor, load_gesture_table,
+                               reconstruction_accuracy, velocity_profile_to_posture)
+from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
+from handsyn.synergies.inputs import VIDEO_SUFFIXES, demonstration_profile, table_landmarks, write_profile_csv
+from handsyn.synergies.olikkal import movement_summary, real_data_summary, reproduce_olikkal, write_reproduction
+from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
+                                        posture_to_velocity_profile)
 
 __all__ = ["register"]
 
@@ -116,9 +129,6 @@ def _positive_int(value: int, flag: str) -> int:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies fit``."""
-    from handsyn.synergies import GestureLibrary, SparseSynergyReconstructor, load_gesture_table
-    from handsyn.synergies.profiles import posture_to_velocity_profile
-
     T = _positive_int(args.n_samples, "--n-samples")
     if args.profiles:
         path = Path(args.profiles)
@@ -147,7 +157,6 @@ def run_fit(args: argparse.Namespace) -> int:
             raise InputError(f"--exclude: unknown gesture {args.exclude!r} (known: {', '.join(names)})")
         keep = [i for i, n in enumerate(names) if n != args.exclude]
         names, profiles = [names[i] for i in keep], profiles[keep]
-    from handsyn.synergies import THUMB_FINGER_GROUPS
 
     model = SparseSynergyReconstructor(n_synergies=args.n_synergies, variance_threshold=args.variance_threshold,
                                        shifts=args.shifts, l=args.l, l_scale=args.l_scale,
@@ -165,13 +174,6 @@ def run_fit(args: argparse.Namespace) -> int:
 def _label_profiles(path: Path, n_samples: int, mode: str) -> tuple[list[str], np.ndarray]:
     """One profile per ``label`` of a landmark table."""
     import pandas as pd
-
-    from handsyn.synergies.inputs import table_landmarks
-    from handsyn.synergies.profiles import (
-        end_posture_from_landmarks,
-        landmarks_to_velocity_profile,
-        posture_to_velocity_profile,
-    )
 
     if not path.is_file():
         raise InputError(f"{path}: landmark table not found")
@@ -198,8 +200,6 @@ def _label_profiles(path: Path, n_samples: int, mode: str) -> tuple[list[str], n
 
 
 def _load(args: argparse.Namespace):  # noqa: ANN202
-    from handsyn.synergies import GestureLibrary
-    from handsyn.synergies.inputs import demonstration_profile
 
     lib = GestureLibrary.load(args.model)
     profile = demonstration_profile(args.input, lib.reconstructor.n_samples_, mode=args.mode, hand=args.hand,
@@ -209,9 +209,6 @@ def _load(args: argparse.Namespace):  # noqa: ANN202
 
 def run_encode(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies encode``."""
-    from handsyn.atomic import atomic_write_text
-    from handsyn.synergies import reconstruction_accuracy
-
     if args.add and not args.name:
         raise InputError("--add needs --name GESTURE")
     if not args.add and (args.replace or args.output_model):
@@ -239,9 +236,6 @@ def run_encode(args: argparse.Namespace) -> int:
 
 def run_reconstruct(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reconstruct``."""
-    from handsyn.synergies import reconstruction_accuracy, velocity_profile_to_posture
-    from handsyn.synergies.inputs import write_profile_csv
-
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise InputError(f"{out}: the reconstruction is written as CSV; give a name ending in .csv")
@@ -257,8 +251,6 @@ def run_reconstruct(args: argparse.Namespace) -> int:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reproduce-olikkal``."""
-    from handsyn.synergies.olikkal import real_data_summary, reproduce_olikkal, write_reproduction
-
     T = _positive_int(args.n_samples, "--n-samples")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -275,20 +267,12 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _movement(args: argparse.Namespace, n_samples: int) -> dict:
-    from handsyn.hand.angles import paper_joint_angles
-    from handsyn.synergies.inputs import VIDEO_SUFFIXES, table_landmarks
-    from handsyn.synergies.olikkal import movement_summary
-
     path = Path(args.movement)
     if not path.exists():
         raise InputError(f"{path}: movement recording not found")
     if path.suffix.lower() in VIDEO_SUFFIXES:
-        from handsyn.capture import detect_landmarks
-
         df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
     else:
-        from handsyn.datasets import read_landmark_table
-
         df = read_landmark_table(path, allow_nan=True)
     if "hand" in df.columns:
         df = df[df["hand"] == 0].reset_index(drop=True)
@@ -300,14 +284,9 @@ def _movement(args: argparse.Namespace, n_samples: int) -> dict:
 
 def run_check_glove(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies check-glove``."""
-    from handsyn.atomic import atomic_write_text
-    from handsyn.datasets.cyberglove import load_cyberglove_grasps
-    from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
-
     data = load_cyberglove_grasps(args.cyberglove)
     santello = None
     if args.santello:
-        from handsyn.datasets.santello import load_santello_synergies
         santello = load_santello_synergies(args.santello)
     rows = []
     print("subject  max|VAF diff|  |cos| syn1-3          n(80%)  n(98%)" + ("  Santello |cos| 1,2" if santello else ""))

@@ -9,7 +9,7 @@ from handsyn.gestures.recognize import recognize_table  # noqa: E402
 
 __all__ += ["recognize_table"]
 
-_DYNAMIC = ("DynamicGestureModel", "load_dynamic_model", "StartStopSVM", "GestureStateMachine", "CommandLoop")
+_DYNAMIC = ("DynamicGestureModel", "load_dynamic_model", "StartStopSVM", "GestureStateMachine")
 __all__ += ["dynamic", *_DYNAMIC]
 
 

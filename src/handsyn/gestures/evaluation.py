@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["confusion_table", "plot_confusion", "rule_accuracy"]
@@ -57,8 +58,6 @@ def rule_accuracy(recognizer: Any, df: pd.DataFrame, label_col: str = "label",
         indistinguishable group as right), ``n_rows``, ``n_letters``, ``covered`` (labels the rules know),
         ``confusions`` (list of (true, predicted, count), most frequent first).
     """
-    from handsyn.datasets.landmark_table import landmarks_array
-
     known = set(recognizer.gestures)
     rows = df[df[label_col].astype(str).isin(known)]
     truth = rows[label_col].astype(str).to_numpy()

@@ -1,4 +1,5 @@
-"""Hand kinematics from 21 landmarks: joint angles, abduction, palm orientation, finger states, normalisation."""
+"""Hand kinematics from 21 landmarks: joint angles, abduction, palm orientation, finger states, normalisation,
+and the :class:`HandState` (landmarks + named angles) the robot mappings read."""
 from handsyn.hand.angles import (
     ABDUCTION_PAIRS,
     ALL_ANGLES,
@@ -24,6 +25,7 @@ from handsyn.hand.finger_states import (
     finger_states,
 )
 from handsyn.hand.normalize import mirror, normalize_landmarks
+from handsyn.hand.state import ABDUCTION_NAMES, HUMAN_ANGLES, HandState, angles_from_paper_posture, human_angle_index
 from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
 
 __all__ = [
@@ -31,5 +33,6 @@ __all__ = [
     "hand_pitch", "isotropic", "palm_normal", "paper_joint_angles", "wrist_frame",
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "mirror", "normalize_landmarks",
+    "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",
     "FINGER_CHAINS", "FINGERS", "FINGERTIPS", "HAND_CONNECTIONS", "LANDMARK_NAMES", "N_LANDMARKS",
 ]

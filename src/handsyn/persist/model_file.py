@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from handsyn import __version__
 from handsyn.atomic import atomic_path
 from handsyn.errors import InputError, ModelFileError
 
@@ -82,8 +83,6 @@ def save_model(path: str | os.PathLike[str], kind: str, kind_version: int, param
     Path
         The written path.
     """
-    from handsyn import __version__
-
     arrays = dict(arrays or {})
     for name, arr in arrays.items():
         arr = np.asarray(arr)

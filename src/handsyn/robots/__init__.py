@@ -1,14 +1,10 @@
 """Robot hands as data, human-to-robot mappings and the safety filter every command passes through.
 
 ``load_robot("mitra")`` reads ``data/mitra.yaml``; ``make_mapping("joint"|"synergy"|"vector", spec)`` builds a
-mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and velocity limits).
+mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and velocity limits). Mappings read a
+:class:`handsyn.hand.HandState`.
 """
-from handsyn.sim.gl_backend import configure_gl
-
-configure_gl()  # before anything imports mujoco
-
-from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping  # noqa: E402
-from handsyn.robots.hand_state import ABDUCTION_NAMES, HUMAN_ANGLES, HandState, angles_from_paper_posture
+from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
 from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
 from handsyn.robots.safety import SafetyFilter
@@ -17,7 +13,6 @@ from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, 
 __all__ = [
     "RobotSpec", "load_robot", "list_robots", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
     "RobotKinematics", "load_mjcf", "palm_frame",
-    "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture",
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
 ]

@@ -6,7 +6,8 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.robots.hand_state import HandState
+from handsyn.hand.state import HandState
+from handsyn.robots.mapping import JointMapping, SynergyMapping, VectorRetargeting
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import RobotSpec
@@ -18,7 +19,6 @@ MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector")
 
 def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> Mapping:
     """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures) or ``vector``."""
-    from handsyn.robots.mapping import JointMapping, SynergyMapping, VectorRetargeting
     if kind == "joint":
         return JointMapping(spec)
     if kind == "synergy":

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from handsyn.sim.gl_backend import configure_gl
+from handsyn.mujoco_gl import configure_gl
 
 configure_gl()
 import mujoco  # noqa: E402  (after choosing the GL backend)

@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 
 from handsyn.errors import InputError
+from handsyn.hand.state import HUMAN_ANGLES
 
 __all__ = [
     "RobotSpec", "load_robot", "list_robots", "robot_search_dirs", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
@@ -268,8 +269,6 @@ def _is_finite_number(v: Any) -> bool:
 
 def _joint_map(jm: Any, joints: tuple[str, ...], path: Path) -> dict[str, Any]:
     """Check the ``joint_map`` block (structure, joint and human-angle names, numbers); returns it."""
-    from handsyn.robots.hand_state import HUMAN_ANGLES
-
     if not jm:
         return {}
     if not isinstance(jm, dict):

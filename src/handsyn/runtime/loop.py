@@ -1,32 +1,40 @@
 """The real-time loop: frames -> landmarks -> gesture -> synergies -> mapping -> safe command -> robot.
 
-A producer thread reads frames into a bounded queue; the consumer (the calling thread) detects landmarks and
-runs :class:`FramePipeline`. For a live camera the queue keeps only the newest frames (stale ones are dropped and
+A :class:`~handsyn.runtime.stream.Producer` thread reads frames into a bounded
+:class:`~handsyn.runtime.stream.FrameQueue`; the consumer (the calling thread) detects landmarks and runs
+:class:`FramePipeline`. For a live camera the queue keeps only the newest frames (stale ones are dropped and
 counted); for a file every frame is processed unless ``drop_frames`` is set. Frames with no hand or bad values are
 skipped and counted while the robot holds, then returns to its safe posture.
+
+The stages of one frame are small functions: :func:`_next_frame` (wait, pace), :func:`_process_frame` (landmarks,
+pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulation, side-by-side video).
 """
 from __future__ import annotations
 
 import gc
-import logging
 import os
-import queue
 import threading
 import time
-from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import imageio.v3 as iio
 import numpy as np
 
-from handsyn.errors import HandsynError
+from handsyn.atomic import atomic_path
+from handsyn.capture import (Frame, HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps,
+                             source_kind)
+from handsyn.link import JointStateRecorder
+from handsyn.robots import RobotSpec
 from handsyn.runtime.latency import StageTimer
-from handsyn.runtime.pipeline import FramePipeline
+from handsyn.runtime.pipeline import FramePipeline, FrameResult
+from handsyn.runtime.robot_link import RobotLink
+from handsyn.runtime.stream import FrameQueue, Pacer, Producer, detect_or_skip
+from handsyn.sim import RobotSim
+from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand
 
-__all__ = ["LoopConfig", "run_loop", "FrameQueue"]
-
-log = logging.getLogger(__name__)
+__all__ = ["LoopConfig", "LoopOutputs", "run_loop"]
 
 
 @dataclass
@@ -55,84 +63,174 @@ class LoopConfig:
     stop: threading.Event | None = None  # set it (e.g. from a signal handler) to end the loop cleanly: files kept
 
 
-class FrameQueue:
-    """Bounded frame queue; with ``drop`` a full queue discards its oldest frame (counted in :attr:`dropped`)."""
+class LoopOutputs:
+    """What a run writes besides the commands: the MCAP recording, the simulated robot, the side-by-side video.
 
-    _END = object()
+    Build it, then :meth:`open` (inside the caller's ``try``, so a failure half-way is cleaned up by
+    :meth:`abort`); :meth:`finish` completes the files, :meth:`close` releases the simulator.
+    """
 
-    def __init__(self, maxsize: int, drop: bool) -> None:
-        self.q: queue.Queue[Any] = queue.Queue(maxsize=max(int(maxsize), 1))
-        self.drop = drop
-        self.dropped = 0
-        self.stop = threading.Event()
+    def __init__(self, cfg: LoopConfig, spec: RobotSpec) -> None:
+        self.cfg, self.spec = cfg, spec
+        self.recorder: JointStateRecorder | None = None
+        self.sim: RobotSim | None = None
+        self.writer: VideoWriter | None = None
+        self.snapshot_at: int | None = None
+        self.tracking_error: list[float] = []   # per simulated frame: max |sim - command|, rad
 
-    def put(self, item: Any) -> None:
-        while not self.stop.is_set():
-            try:
-                self.q.put(item, timeout=0.05)
-                return
-            except queue.Full:
-                if self.drop:
-                    try:
-                        self.q.get_nowait()
-                        self.dropped += 1
-                    except queue.Empty:
-                        pass
+    def open(self) -> LoopOutputs:
+        cfg = self.cfg
+        if cfg.record:
+            self.recorder = JointStateRecorder(cfg.record, frame_id=self.spec.name)
+        if cfg.render:
+            self.sim = RobotSim(self.spec, mjcf=cfg.mjcf)
+            self.writer = VideoWriter(cfg.render, fps=source_fps(cfg.source) or 30.0)
+            self.writer.__enter__()
+            if cfg.snapshot is not None:
+                self.snapshot_at = _middle_frame(cfg)
+        return self
+
+    def record(self, command: np.ndarray) -> None:
+        if self.recorder is not None:
+            self.recorder.write(self.spec.joints, command, time.time())
+
+    def show(self, frame: Frame, obs: list[HandObservation], res: FrameResult, dt: float, index: int,
+             timer: StageTimer) -> None:
+        """Step the simulated robot to the command and write the person | robot picture of this frame."""
+        if self.sim is None or self.writer is None:
+            return
+        with timer.stage("sim"):
+            self.sim.set_target(res.command)
+            self.sim.step(dt if dt > 0 else 1 / 30)
+            self.tracking_error.append(float(np.max(np.abs(self.sim.positions() - res.command))))
+        with timer.stage("render"):
+            h = self.cfg.render_height
+            person = frame.rgb
+            if obs:
+                person = draw_hand(person, obs[0].landmarks,
+                                   label=f"{obs[0].handedness}: {res.gesture or ''}".strip(": "))
+            robot_img = draw_caption(self.sim.render(h, h), [f"{self.spec.name} ({self.cfg.mapping})"])
+            out = compose_side_by_side(person, robot_img, h)
+            self.writer.write(out)
+            if index == self.snapshot_at and self.cfg.snapshot is not None:
+                with atomic_path(self.cfg.snapshot) as tmp:
+                    iio.imwrite(tmp, out)
+
+    def finish(self) -> None:
+        """Complete the video and the recording (renamed into place)."""
+        if self.writer is not None:
+            self.writer.__exit__(None, None, None)
+            self.writer = None
+        if self.recorder is not None:
+            self.recorder.close()
+
+    def abort(self, exc: BaseException) -> None:
+        """Drop the partial files."""
+        if self.writer is not None:
+            self.writer.__exit__(type(exc), exc, exc.__traceback__)
+            self.writer = None
+        if self.recorder is not None:
+            self.recorder.abort()
 
     def close(self) -> None:
-        self.put(self._END)
+        if self.sim is not None:
+            self.sim.close()
 
-    def get(self, stop: threading.Event | None = None) -> Any:
-        """Next frame, or None at the end of the stream (or once ``stop`` is set)."""
-        while True:
-            try:
-                item = self.q.get(timeout=0.1)
-                break
-            except queue.Empty:
-                if stop is not None and stop.is_set():
-                    return None
-        return None if item is self._END else item
+    @property
+    def recorded(self) -> int:
+        return self.recorder.count if self.recorder is not None else 0
 
 
-def _produce(source: str | int, fq: FrameQueue, max_frames: int | None, errors: list[BaseException]) -> None:
-    from handsyn.capture import iter_frames
-    try:
-        for i, frame in enumerate(iter_frames(source)):
-            if fq.stop.is_set() or (max_frames is not None and i >= max_frames):
-                break
-            fq.put(frame)
-    except BaseException as exc:  # surfaced by the consumer
-        errors.append(exc)
-    finally:
-        fq.close()
+def _middle_frame(cfg: LoopConfig) -> int:
+    n = frame_count(cfg.source)
+    n = min(n, cfg.max_frames) if n and cfg.max_frames else (n or cfg.max_frames or 1)
+    return n // 2
 
 
-def _tally(client: Any, replies: dict[str, Any]) -> None:
-    replies["acks"] += client.acks
-    replies["errors"].update(client.errors)
+@dataclass
+class _Clock:
+    """Frame time bookkeeping: the step ``dt`` between frames and, for a paced file, wall-clock pacing."""
+
+    pacer: Pacer | None
+    last_t: float | None = None
+
+    def tick(self, frame: Frame) -> float:
+        t = frame.timestamp_ms / 1000.0
+        if self.pacer is not None:  # a real robot lives in wall time: play a file no faster than it was filmed
+            self.pacer.wait(t)
+        dt = 1 / 30 if self.last_t is None else max(t - self.last_t, 0.0)
+        self.last_t = t
+        return dt
 
 
-def _reconnect(cfg: LoopConfig, robot: str, client: Any, replies: dict[str, Any], counts: dict[str, int],
-               state: dict[str, float]) -> Any:
-    """A new connection once the old one is gone (at most every ``cfg.reconnect_s``); None while it fails."""
-    from handsyn.link import CommandClient
-    if client is not None:
-        _tally(client, replies)
-        client.close()
-    now = time.monotonic()
-    if now < state["retry_at"]:
+def _next_frame(cfg: LoopConfig, frames: FrameQueue, timer: StageTimer) -> Frame | None:
+    """The next frame, or None at the end of the source or once ``cfg.stop`` is set."""
+    if cfg.stop is not None and cfg.stop.is_set():
         return None
-    state["retry_at"] = now + cfg.reconnect_s
-    try:
-        new = CommandClient(cfg.link, token=cfg.token, timeout=0.25)  # type: ignore[arg-type]
-    except HandsynError:
-        return None
-    if new.robot != robot:
-        new.close()
-        return None
-    counts["reconnects"] += 1
-    log.warning("link: reconnected to %s", cfg.link)
-    return new
+    with timer.stage("wait"):
+        return frames.get(cfg.stop)
+
+
+def _process_frame(frame: Frame, det: HandLandmarkDetector, pipe: FramePipeline, dt: float,
+                   counts: dict[str, int]) -> tuple[list[HandObservation], FrameResult]:
+    """Landmarks -> pipeline. A frame MediaPipe fails on, or without a hand, gives the safe hold command."""
+    with pipe.timer.stage("landmarks"):
+        obs = detect_or_skip(det, frame)
+    if obs is None:
+        counts["detector_errors"] += 1
+        obs = []
+    if not obs:
+        counts["no_hand"] += 1
+        return obs, pipe.no_hand(dt)
+    counts["frames_with_hand"] += 1
+    o = obs[0]
+    return obs, pipe.process(o.world_landmarks, o.landmarks, dt, handedness=o.handedness,
+                             image_size=(o.image_width, o.image_height))
+
+
+def _send(res: FrameResult, link: RobotLink | None, outputs: LoopOutputs, timer: StageTimer) -> None:
+    """A safe command goes to the robot (when linked) and into the recording."""
+    if not res.ok:
+        return
+    if link is not None:
+        with timer.stage("send"):
+            link.send_joint_command(res.command)
+    outputs.record(res.command)
+
+
+def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pipe: FramePipeline,
+             link: RobotLink | None, outputs: LoopOutputs, clock: _Clock, counts: dict[str, int]) -> bool:
+    """The consumer: every frame through the stages until the source ends; True when ``cfg.stop`` ended it."""
+    while True:
+        frame = _next_frame(cfg, frames, pipe.timer)
+        if frame is None:
+            return cfg.stop is not None and cfg.stop.is_set()
+        counts["frames"] += 1
+        dt = clock.tick(frame)
+        obs, res = _process_frame(frame, det, pipe, dt, counts)
+        if link is not None:
+            link.maintain()
+        _send(res, link, outputs, pipe.timer)
+        outputs.show(frame, obs, res, dt, counts["frames"] - 1, pipe.timer)
+
+
+def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames: FrameQueue,
+            link: RobotLink | None, outputs: LoopOutputs, interrupted: bool, seconds: float) -> dict[str, Any]:
+    f = pipe.commander.filter
+    report: dict[str, Any] = {
+        **counts, "commands_sent": link.sent if link else 0, "link_errors": link.lost if link else 0,
+        "reconnects": link.reconnects if link else 0, "bad_frames": pipe.bad_frames, "dropped": frames.dropped,
+        "robot": pipe.spec.name, "mapping": cfg.mapping, "interrupted": interrupted, "seconds": seconds,
+        "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
+        "latency": pipe.timer.summary(), "latency_table": pipe.timer.table(), "recorded": outputs.recorded,
+        "safety": {"clamped": f.clamped, "rate_limited": f.rate_limited, "rejected_values": f.rejected_values},
+    }
+    if link is not None:
+        report["link_replies"] = link.replies()
+    if outputs.tracking_error:
+        track = outputs.tracking_error
+        report["tracking_error_rad"] = {"median": float(np.median(track)), "max": float(np.max(track))}
+    return report
 
 
 def run_loop(cfg: LoopConfig) -> dict[str, Any]:
@@ -141,169 +239,44 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``frames``, ``frames_with_hand``, ``no_hand``, ``bad_frames``, ``dropped``, ``commands_sent``,
-        ``link_errors`` (commands that could not be sent), ``reconnects``, ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``,
-        ``tracking_error_rad`` (median / max |sim - command| when simulated), ``recorded``, ``interrupted``
-        (True when ``cfg.stop`` ended the loop; the recording and the video are still complete).
+        ``frames``, ``frames_with_hand``, ``no_hand``, ``detector_errors``, ``bad_frames``, ``dropped``,
+        ``commands_sent``, ``link_errors`` (commands that could not be sent), ``reconnects``, ``link_replies``,
+        ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``, ``safety`` (clamped,
+        rate-limited, rejected values), ``tracking_error_rad`` (median / max |sim - command| when simulated),
+        ``recorded``, ``interrupted`` (True when ``cfg.stop`` ended the loop; the recording and the video are
+        still complete).
     """
-    from handsyn.capture import HandLandmarkDetector, source_kind
-
-    timer = StageTimer()
     pipe = FramePipeline(cfg.robot, cfg.mapping, gestures=cfg.gestures, synergies=cfg.synergies, mjcf=cfg.mjcf,
-                         timer=timer, hold_s=cfg.hold_s)
-    spec = pipe.spec
-    client = recorder = sim = writer = None
+                         timer=StageTimer(), hold_s=cfg.hold_s)
     is_camera = source_kind(cfg.source) == "camera"
-    drop = is_camera if cfg.drop_frames is None else cfg.drop_frames
-    counts = {"frames": 0, "frames_with_hand": 0, "no_hand": 0, "commands_sent": 0, "link_errors": 0,
-              "detector_errors": 0, "reconnects": 0}
-    replies = {"acks": 0, "errors": Counter()}   # summed over the connections of this run
-    track: list[float] = []
+    frames = FrameQueue(cfg.queue_size, drop=is_camera if cfg.drop_frames is None else cfg.drop_frames)
+    producer = Producer(iter_frames(cfg.source), frames, cfg.max_frames)
+    pace = (cfg.link is not None and not is_camera) if cfg.realtime is None else cfg.realtime
+    counts = {"frames": 0, "frames_with_hand": 0, "no_hand": 0, "detector_errors": 0}
+    outputs = LoopOutputs(cfg, pipe.spec)
+    link: RobotLink | None = None
     t_start = time.perf_counter()
-    fq = FrameQueue(cfg.queue_size, drop)
-    errors: list[BaseException] = []
-    interrupted = False
-    producer = threading.Thread(target=_produce, args=(cfg.source, fq, cfg.max_frames, errors),
-                                name="handsyn-frames", daemon=True)
     try:
         if cfg.link:
-            from handsyn.link import CommandClient
-            client = CommandClient(cfg.link, token=cfg.token)
-            if client.robot != spec.name:
-                raise HandsynError(f"the robot at {cfg.link} is {client.robot!r}, not {spec.name!r}")
-        if cfg.record:
-            from handsyn.link import JointStateRecorder
-            recorder = JointStateRecorder(cfg.record, frame_id=spec.name)
-        if cfg.render:
-            from handsyn.sim import RobotSim
-            from handsyn.sim.side_by_side import compose_side_by_side
-            from handsyn.viz import VideoWriter, draw_caption, draw_hand
-            sim = RobotSim(spec, mjcf=cfg.mjcf)
-            from handsyn.capture import source_fps
-            writer = VideoWriter(cfg.render, fps=source_fps(cfg.source) or 30.0)
-            writer.__enter__()
-        snapshot_at = None
-        if cfg.snapshot is not None:
-            from handsyn.capture import frame_count
-            n = frame_count(cfg.source)
-            n = min(n, cfg.max_frames) if n and cfg.max_frames else (n or cfg.max_frames or 1)
-            snapshot_at = n // 2
-        link_state = {"retry_at": 0.0}
-        pace = (cfg.link is not None and not is_camera) if cfg.realtime is None else cfg.realtime
+            link = RobotLink(cfg.link, pipe.spec.name, token=cfg.token, reconnect_s=cfg.reconnect_s)
+        outputs.open()
         # everything built so far (models, MediaPipe, the synergy bank) lives for the whole loop: keep the garbage
         # collector from rescanning it every few frames (shorter, rarer GC pauses in the hot loop)
         gc.collect()
         gc.freeze()
         producer.start()
-        last_t: float | None = None
-        first: tuple[float, float] | None = None  # (wall, frame time) of the first frame, for pacing
         with HandLandmarkDetector(model_path=cfg.model_path, num_hands=1, mode="video") as det:
-            while True:
-                if cfg.stop is not None and cfg.stop.is_set():
-                    interrupted = True
-                    break
-                with timer.stage("wait"):
-                    frame = fq.get(cfg.stop)
-                if frame is None:
-                    interrupted = cfg.stop is not None and cfg.stop.is_set()
-                    break
-                counts["frames"] += 1
-                t_frame = frame.timestamp_ms / 1000.0
-                if pace:  # a real robot lives in wall time: play a file no faster than it was filmed
-                    if first is None:
-                        first = (time.perf_counter(), t_frame)
-                    ahead = (t_frame - first[1]) - (time.perf_counter() - first[0])
-                    if ahead > 0:
-                        time.sleep(ahead)
-                dt = 1 / 30 if last_t is None else max(t_frame - last_t, 0.0)
-                last_t = t_frame
-                with timer.stage("landmarks"):
-                    try:
-                        obs = det.detect(frame.rgb, timestamp_ms=frame.timestamp_ms, frame=frame.index)
-                    except (HandsynError, RuntimeError, ValueError) as exc:  # a corrupt frame: skip it, stay safe
-                        log.warning("frame %d: %s", frame.index, exc)
-                        counts["detector_errors"] += 1
-                        obs = []
-                if obs:
-                    counts["frames_with_hand"] += 1
-                    o = obs[0]
-                    res = pipe.process(o.world_landmarks, o.landmarks, dt, handedness=o.handedness,
-                                       image_size=(o.image_width, o.image_height))
-                else:
-                    counts["no_hand"] += 1
-                    res = pipe.no_hand(dt)
-                if cfg.link and (client is None or not client.connected):
-                    client = _reconnect(cfg, spec.name, client, replies, counts, link_state)
-                if res.ok:
-                    if cfg.link and client is None:
-                        counts["link_errors"] += 1      # link down, reconnect pending: this command is lost
-                    if client is not None:
-                        with timer.stage("send"):
-                            try:
-                                client.send_joint_command(res.command)
-                                counts["commands_sent"] += 1
-                            except HandsynError as exc:
-                                counts["link_errors"] += 1
-                                if counts["link_errors"] == 1:  # once, not 30 times a second
-                                    log.warning("link: %s (the robot side goes to its safe posture; the loop "
-                                                "reconnects every %.1f s)", exc, cfg.reconnect_s)
-                    if recorder is not None:
-                        recorder.write(spec.joints, res.command, time.time())
-                if sim is not None:
-                    with timer.stage("sim"):
-                        sim.set_target(res.command)
-                        sim.step(dt if dt > 0 else 1 / 30)
-                        track.append(float(np.max(np.abs(sim.positions() - res.command))))
-                    with timer.stage("render"):
-                        person = frame.rgb
-                        if obs:
-                            person = draw_hand(person, obs[0].landmarks,
-                                               label=f"{obs[0].handedness}: {res.gesture or ''}".strip(": "))
-                        robot_img = sim.render(cfg.render_height, cfg.render_height)
-                        robot_img = draw_caption(robot_img, [f"{spec.name} ({cfg.mapping})"])
-                        out = compose_side_by_side(person, robot_img, cfg.render_height)
-                        writer.write(out)
-                        if snapshot_at is not None and counts["frames"] - 1 == snapshot_at:
-                            import imageio.v3 as iio
-                            from handsyn.atomic import atomic_path
-                            with atomic_path(cfg.snapshot) as tmp:
-                                iio.imwrite(tmp, out)
-        if errors and not interrupted:
-            raise errors[0]
-        if writer is not None:
-            writer.__exit__(None, None, None)
-            writer = None
-        if recorder is not None:
-            recorder.close()
+            interrupted = _consume(cfg, frames, det, pipe, link, outputs, _Clock(Pacer() if pace else None), counts)
+        if producer.error is not None and not interrupted:
+            raise producer.error
+        outputs.finish()
     except BaseException as exc:
-        if writer is not None:
-            writer.__exit__(type(exc), exc, exc.__traceback__)
-        if recorder is not None:
-            recorder.abort()
+        outputs.abort(exc)
         raise
     finally:
         gc.unfreeze()
-        fq.stop.set()
-        if producer.is_alive():
-            producer.join(5)
-        if client is not None:
-            client.close()
-        if sim is not None:
-            sim.close()
-    seconds = time.perf_counter() - t_start
-    report: dict[str, Any] = {
-        **counts, "bad_frames": pipe.bad_frames, "dropped": fq.dropped, "robot": spec.name,
-        "mapping": cfg.mapping, "interrupted": interrupted, "seconds": seconds,
-        "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
-        "latency": timer.summary(), "latency_table": timer.table(),
-        "recorded": recorder.count if recorder is not None else 0,
-        "safety": {"clamped": pipe.commander.filter.clamped, "rate_limited": pipe.commander.filter.rate_limited,
-                   "rejected_values": pipe.commander.filter.rejected_values},
-    }
-    if cfg.link:
-        if client is not None:
-            _tally(client, replies)
-        report["link_replies"] = {"acks": replies["acks"], "errors": dict(replies["errors"])}
-    if track:
-        report["tracking_error_rad"] = {"median": float(np.median(track)), "max": float(np.max(track))}
-    return report
+        producer.stop()
+        if link is not None:
+            link.close()
+        outputs.close()
+    return _report(cfg, pipe, counts, frames, link, outputs, interrupted, time.perf_counter() - t_start)

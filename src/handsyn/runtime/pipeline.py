@@ -13,9 +13,12 @@ from typing import Any
 import numpy as np
 
 from handsyn.errors import HandsynError
+from handsyn.gestures import StaticRuleRecognizer
+from handsyn.hand import HandState
 from handsyn.link.protocol import encode, joint_command
-from handsyn.robots import HandState, RobotCommander, RobotSpec, load_robot, make_mapping
+from handsyn.robots import RobotCommander, RobotSpec, load_robot, make_mapping
 from handsyn.runtime.latency import StageTimer
+from handsyn.synergies import default_reconstructor, posture_to_velocity_profile, velocity_profile_to_posture
 
 __all__ = ["FramePipeline", "FrameResult"]
 
@@ -60,18 +63,15 @@ class FramePipeline:
         self.seq = 0
         self._recognizer: Any = None
         if gestures:
-            from handsyn.gestures import StaticRuleRecognizer
             self._recognizer = StaticRuleRecognizer()
         self._reconstructor: Any = None
         self._code: np.ndarray | None = None
         if synergies and mapping != "vector":
-            from handsyn.synergies import default_reconstructor
             self._reconstructor = default_reconstructor()
         self.bad_frames = 0
 
     def _synergy_posture(self, posture: np.ndarray) -> np.ndarray:
         """Olikkal et al.: end posture -> Eq. 1 velocity profile -> sparse synergy code -> integrated posture."""
-        from handsyn.synergies import posture_to_velocity_profile, velocity_profile_to_posture
         prof = posture_to_velocity_profile(posture)
         self._code = self._reconstructor.encode(prof, warm_start=self._code)  # warm start: the last frame's code
         return velocity_profile_to_posture(self._reconstructor.decode(self._code))

@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from handsyn.sim.gl_backend import configure_gl
+from handsyn.mujoco_gl import configure_gl
 
 configure_gl()
 import mujoco  # noqa: E402

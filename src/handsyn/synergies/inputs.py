@@ -8,13 +8,13 @@ import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path
+from handsyn.capture import detect_landmarks
+from handsyn.capture.frames import IMAGE_EXTENSIONS
+from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS, isotropic
-from handsyn.synergies.profiles import (
-    end_posture_from_landmarks,
-    landmarks_to_velocity_profile,
-    posture_to_velocity_profile,
-)
+from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
+                                        posture_to_velocity_profile)
 
 __all__ = ["VIDEO_SUFFIXES", "TABLE_SUFFIXES", "read_profile_file", "write_profile_csv", "demonstration_profile",
            "table_landmarks"]
@@ -68,8 +68,6 @@ def table_landmarks(df: pd.DataFrame, name: str) -> tuple[np.ndarray, np.ndarray
     World landmarks (metres) are used when present; otherwise image landmarks scaled by ``image_width`` /
     ``image_height`` (angles in normalised image units would be skewed by the aspect ratio).
     """
-    from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
-
     validate_landmark_table(df, name=name, allow_nan=True)
     if "wx0" in df.columns and df["wx0"].notna().any():
         lm = world_landmarks_array(df, name=name)
@@ -110,13 +108,10 @@ def demonstration_profile(path: str | os.PathLike[str], n_samples: int, mode: st
     if not p.exists():
         raise InputError(f"{p}: file not found")
     suffix = p.suffix.lower()
-    from handsyn.capture.frames import IMAGE_EXTENSIONS
 
     if suffix in IMAGE_EXTENSIONS and mode == "movement":
         raise InputError(f"{p}: a photo holds one posture, not a movement; use --mode posture or give a video")
     if suffix in VIDEO_SUFFIXES or suffix in IMAGE_EXTENSIONS:
-        from handsyn.capture import detect_landmarks
-
         df, _ = detect_landmarks(p, num_hands=1, require_hand=True)
     elif suffix == ".npz":
         return read_profile_file(p)

@@ -23,10 +23,12 @@ import numpy as np
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS
+from handsyn.hand.angles import PAPER_JOINTS, isotropic
+from handsyn.synergies.bank import paper_shifts
 from handsyn.synergies.extraction import TimeVaryingSynergies
-from handsyn.synergies.gesture_table import synthetic_gesture_profiles
-from handsyn.synergies.profiles import DEFAULT_N_SAMPLES
+from handsyn.synergies.gesture_table import synthetic_gesture_postures, synthetic_gesture_profiles
+from handsyn.synergies.movements import movement_windows, shift_benefit
+from handsyn.synergies.profiles import DEFAULT_N_SAMPLES, end_posture_from_landmarks, posture_to_velocity_profile
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor, reconstruction_accuracy
 from handsyn.viz.figures import pyplot, save_figure
 
@@ -174,10 +176,6 @@ def asl_letter_profiles(path: str | os.PathLike[str], n_samples: int = DEFAULT_N
     """
     import pandas as pd
 
-    from handsyn.hand.angles import isotropic
-    from handsyn.synergies.gesture_table import synthetic_gesture_postures
-    from handsyn.synergies.profiles import end_posture_from_landmarks, posture_to_velocity_profile
-
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: asl_letters.csv not found")
@@ -223,9 +221,6 @@ def movement_summary(angles_deg: np.ndarray, source: str, window_frames: int = 2
     Windows of ``window_frames`` frames, leave-one-window-out, 6 synergies; shift sets: none (0 only), the
     paper's five, and dense (every shift −0.2 T … 0.2 T); raw and smoothed angles.
     """
-    from handsyn.synergies.bank import paper_shifts
-    from handsyn.synergies.movements import movement_windows, shift_benefit
-
     span = int(round(0.2 * n_samples))
     sets = {"none": [0], "paper (5)": list(paper_shifts(n_samples)), "dense": list(range(-span, span + 1))}
     out: dict[str, Any] = {"source": source, "window_frames": window_frames, "smooth_frames": smooth_frames,

@@ -2,7 +2,8 @@
 
 Features F1-F5 (:mod:`.features`), the thesis HMM pipeline (:mod:`.quantize`, :mod:`.hmm`, :mod:`.hmm_classifier`),
 a temporal-descriptor alternative (:mod:`.temporal`), the complete saved model (:mod:`.model`), the start/stop SVM
-(:mod:`.startstop`), the state machine and producer/consumer loop (:mod:`.live`) and evaluation tools
+(:mod:`.startstop`), the start/stop state machine (:mod:`.state_machine`; the threads that run it live in
+:mod:`handsyn.runtime.command_loop`) and evaluation tools
 (:mod:`.evaluation`).
 """
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, apply_margin, certainty_from_loglik
@@ -12,13 +13,12 @@ from handsyn.gestures.dynamic.features import (F_NAMES, joint_features, sequence
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, forward_loglik, forward_loglik_bank
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
-from handsyn.gestures.dynamic.live import (TASKS, CircularBuffer, CommandLoop, Event, FrameRing,
-                                           GestureStateMachine, LinkSink, ListSink, PrintSink, StreamFrame,
-                                           frames_from_capture, frames_from_table)
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel, load_dynamic_model
 from handsyn.gestures.dynamic.quantize import GestureDictionary, compress, histogram_filter, kmeans_silhouette
 from handsyn.gestures.dynamic.sequences import SequenceSet, load_sequences, sequences_from_table
 from handsyn.gestures.dynamic.startstop import StartStopSVM
+from handsyn.gestures.dynamic.state_machine import (DETECTED, GARBAGE_EVENT, START, STOP, TASKS, CircularBuffer,
+                                                    Event, GestureStateMachine, LoopStats, StreamFrame)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, temporal_descriptor
 
 __all__ = [
@@ -28,11 +28,11 @@ __all__ = [
     "F_NAMES", "joint_features", "sequence_features", "static_features", "trajectory_features",
     "DiscreteHMM", "HMMBank", "HmmlearnHMM", "forward_loglik", "forward_loglik_bank",
     "HMMGestureClassifier",
-    "TASKS", "CircularBuffer", "CommandLoop", "Event", "FrameRing", "GestureStateMachine", "LinkSink", "ListSink",
-    "PrintSink", "StreamFrame", "frames_from_capture", "frames_from_table",
     "METHODS", "DynamicGestureModel", "load_dynamic_model",
     "GestureDictionary", "compress", "histogram_filter", "kmeans_silhouette",
     "SequenceSet", "load_sequences", "sequences_from_table",
     "StartStopSVM",
+    "TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "CircularBuffer", "Event", "GestureStateMachine",
+    "LoopStats", "StreamFrame",
     "TemporalFeatureClassifier", "temporal_descriptor",
 ]

@@ -27,10 +27,11 @@ import numpy as np
 
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
-from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features,
-                                               sequence_features, trajectory_features)
+from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
+                                               trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.persist import load_model, save_model
 
 __all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "METHODS", "FEATURE_KINDS", "DynamicGestureModel",
            "load_dynamic_model", "featurize"]
@@ -163,8 +164,6 @@ class DynamicGestureModel:
     # -- persistence -------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
         """Write the model file (atomic, pickle-free)."""
-        from handsyn.persist import save_model
-
         if not hasattr(self, "classifier_"):
             raise InputError("cannot save an unfitted dynamic gesture model; call fit first")
         spec, arrays = self.classifier_.to_state()
@@ -182,8 +181,6 @@ class DynamicGestureModel:
         ModelFileError
             Not a dynamic gesture model, unsupported version, or inconsistent content.
         """
-        from handsyn.persist import load_model
-
         lm = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_KIND_VERSION,))
         p = lm.params
         try:

@@ -14,6 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from handsyn.datasets.landmark_table import coord_columns, read_landmark_table, table_dims, world_columns
+from handsyn.datasets.point_history import read_point_history
+from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError
 
 __all__ = ["SequenceSet", "FORMATS", "load_sequences", "sequences_from_table"]
@@ -56,8 +59,6 @@ def sequences_from_table(df: pd.DataFrame, hand: str | None = None, name: str = 
     hand : {"Left", "Right"}, optional
         Keep only rows of that hand (needs a ``handedness`` column).
     """
-    from handsyn.datasets.landmark_table import coord_columns, table_dims, world_columns
-
     if hand is not None:
         if "handedness" not in df.columns:
             raise InputError(f"{name}: no 'handedness' column to select the {hand} hand")
@@ -120,8 +121,6 @@ def load_sequences(path: str | os.PathLike[str], fmt: str, classes: int = 14, ha
     """
     p = Path(path)
     if fmt == "shrec17":
-        from handsyn.datasets.shrec17 import read_shrec17
-
         if classes not in (14, 28):
             raise InputError(f"SHREC'17 has 14 or 28 classes, not {classes}")
         seqs = read_shrec17(p)
@@ -129,13 +128,9 @@ def load_sequences(path: str | os.PathLike[str], fmt: str, classes: int = 14, ha
                            np.asarray([str(s.label14 if classes == 14 else s.label28) for s in seqs]),
                            np.asarray([s.subject for s in seqs]), "landmarks")
     if fmt == "history":
-        from handsyn.datasets.point_history import read_point_history
-
         ph = read_point_history(p)
         return SequenceSet(ph.ids, list(ph.points), ph.labels, None, "trajectory")
     if fmt == "table":
-        from handsyn.datasets.landmark_table import read_landmark_table
-
         df = read_landmark_table(p, allow_nan=True)
         ids, seqs, labels = sequences_from_table(df, hand=hand, name=str(p))
         return SequenceSet(ids, seqs, labels, None, "landmarks")

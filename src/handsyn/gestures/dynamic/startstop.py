@@ -16,6 +16,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic.features import static_features
+from handsyn.persist import load_model, save_model
 
 __all__ = ["START", "STOP", "StartStopSVM", "STARTSTOP_KIND"]
 
@@ -101,8 +102,6 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
         return bool(self.decision_function(self.features(landmarks)[None])[0] > 0)
 
     def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-        from handsyn.persist import save_model
-
         return save_model(path, STARTSTOP_KIND, 1,
                           {"C": self.C, "gamma": self.gamma, "standardize": self.standardize,
                            "intercept": self.intercept_, "gamma_value": self.gamma_, "metadata": metadata or {}},
@@ -111,8 +110,6 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "StartStopSVM":
-        from handsyn.persist import load_model
-
         lm = load_model(path, kind=STARTSTOP_KIND, supported_versions=(1,))
         try:
             self = cls(C=float(lm.params["C"]), gamma=lm.params["gamma"], standardize=bool(lm.params["standardize"]))

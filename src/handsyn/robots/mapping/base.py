@@ -6,7 +6,7 @@ from collections import deque
 
 import numpy as np
 
-from handsyn.robots.hand_state import HandState
+from handsyn.hand.state import HandState
 from handsyn.robots.spec import RobotSpec
 
 __all__ = ["Mapping", "MovingAverage"]

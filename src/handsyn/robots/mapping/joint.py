@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.robots.hand_state import HUMAN_ANGLES, HandState, human_angle_index
+from handsyn.hand.state import HUMAN_ANGLES, HandState, human_angle_index
 from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.spec import RobotSpec
 

@@ -10,10 +10,11 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS
-from handsyn.robots.hand_state import HandState, angles_from_paper_posture
+from handsyn.hand.state import HandState, angles_from_paper_posture
 from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.mapping.joint import JointMapping
 from handsyn.robots.spec import RobotSpec
+from handsyn.synergies.gesture_table import synthetic_gesture_postures
 
 __all__ = ["SynergyMapping"]
 
@@ -89,7 +90,6 @@ class SynergyMapping(Mapping):
         ``postures`` (name -> 11 angles, deg) defaults to :func:`handsyn.synergies.synthetic_gesture_postures`.
         """
         if postures is None:
-            from handsyn.synergies.gesture_table import synthetic_gesture_postures
             postures = synthetic_gesture_postures()
         H = np.array(list(postures.values()), dtype=float)
         Q = JointMapping(spec, smoothing=1).map_angles(angles_from_paper_posture(H))

@@ -15,7 +15,7 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.robots.hand_state import HandState
+from handsyn.hand.state import HandState
 from handsyn.robots.kinematics import RobotKinematics, palm_frame
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.spec import RobotSpec

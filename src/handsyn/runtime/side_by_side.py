@@ -5,23 +5,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-import cv2
-import numpy as np
+from handsyn.runtime.loop import LoopConfig, run_loop
 
-__all__ = ["compose_side_by_side", "render_side_by_side"]
-
-
-def compose_side_by_side(person_rgb: np.ndarray, robot_rgb: np.ndarray, height: int = 480) -> np.ndarray:
-    """Scale both images to ``height`` and put them side by side; returns (height, W, 3) uint8 with W even."""
-    def fit(img: np.ndarray) -> np.ndarray:
-        h, w = img.shape[:2]
-        new_w = max(int(round(w * height / h)), 2)
-        return cv2.resize(img, (new_w, height), interpolation=cv2.INTER_AREA)
-
-    out = np.concatenate([fit(person_rgb), fit(robot_rgb)], axis=1)
-    if out.shape[1] % 2:
-        out = out[:, :-1]
-    return np.ascontiguousarray(out)
+__all__ = ["render_side_by_side"]
 
 
 def render_side_by_side(video_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
@@ -40,6 +26,8 @@ def render_side_by_side(video_path: str | os.PathLike[str], out_path: str | os.P
         Robot name and mapping kind (``joint``, ``synergy``, ``vector``).
     max_frames : int, optional
         Stop after this many frames.
+    height : int
+        Height of the output video, pixels.
     png_path : path, optional
         Also save the middle frame of the video as a PNG.
 
@@ -48,10 +36,9 @@ def render_side_by_side(video_path: str | os.PathLike[str], out_path: str | os.P
     dict
         The loop report (frames, frames_with_hand, skipped, latency per stage, fps, tracking error) plus ``out``.
     """
-    from handsyn.runtime.loop import LoopConfig, run_loop
-
     cfg = LoopConfig(source=str(video_path), robot=robot, mapping=mapping, mjcf=mjcf, render=Path(out_path),
-                     render_height=height, max_frames=max_frames, snapshot=png_path, drop_frames=False)
+                     render_height=height, max_frames=max_frames,
+                     snapshot=Path(png_path) if png_path is not None else None, drop_frames=False)
     report = run_loop(cfg)
     report["out"] = str(out_path)
     return report

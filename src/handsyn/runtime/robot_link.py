@@ -1,0 +1,126 @@
+"""The live loops' end of the command link: one connection to the robot server, re-made after a loss.
+
+A command that cannot be sent (link down, reconnect pending) is counted, never raised: the robot side sends the
+robot to its safe posture when commands stop, and the loop keeps going.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from handsyn.errors import HandsynError
+from handsyn.link import CommandClient
+
+__all__ = ["RobotLink"]
+
+log = logging.getLogger(__name__)
+
+
+class RobotLink:
+    """A :class:`~handsyn.link.CommandClient` that reconnects, with counters.
+
+    Parameters
+    ----------
+    url : str
+        ``tcp://HOST:PORT`` of the robot server.
+    robot : str, optional
+        The robot the loop commands; a server that serves another robot is refused (and a reconnect to one
+        ignored). None: any robot (task commands).
+    token : str, optional
+    reconnect_s : float
+        A lost connection is retried at most this often, s (connect timeout 0.25 s).
+    timeout : float
+        Connect / handshake timeout of the first connection, s.
+
+    Raises
+    ------
+    LinkError, HandsynError
+        The first connection fails, or the server serves another robot.
+    """
+
+    def __init__(self, url: str, robot: str | None = None, token: str | None = None, reconnect_s: float = 1.0,
+                 timeout: float = 5.0) -> None:
+        self.url, self.robot, self.token, self.reconnect_s = url, robot, token, float(reconnect_s)
+        self.sent = 0          # commands handed to the socket
+        self.lost = 0          # commands that could not be sent
+        self.reconnects = 0
+        self._acks = 0
+        self._errors: Counter[str] = Counter()
+        self._retry_at = 0.0
+        client: CommandClient | None = CommandClient(url, token=token, timeout=timeout)
+        if robot is not None and client.robot != robot:
+            client.close()
+            raise HandsynError(f"the robot at {url} is {client.robot!r}, not {robot!r}")
+        self.client = client
+
+    @property
+    def connected(self) -> bool:
+        return self.client is not None and self.client.connected
+
+    def _drop(self) -> None:
+        """Keep the counters of the current connection and close it."""
+        if self.client is not None:
+            self._acks += self.client.acks
+            self._errors.update(self.client.errors)
+            self.client.close()
+            self.client = None
+
+    def maintain(self) -> None:
+        """Reconnect if the connection is gone (at most every ``reconnect_s``); cheap when connected."""
+        if self.connected:
+            return
+        self._drop()
+        now = time.monotonic()
+        if now < self._retry_at:
+            return
+        self._retry_at = now + self.reconnect_s
+        try:
+            new = CommandClient(self.url, token=self.token, timeout=0.25)
+        except HandsynError:
+            return
+        if self.robot is not None and new.robot != self.robot:
+            new.close()
+            return
+        self.client = new
+        self.reconnects += 1
+        log.warning("link: reconnected to %s", self.url)
+
+    def _send(self, what: str, send: Any) -> bool:
+        self.maintain()
+        if self.client is None:
+            self.lost += 1  # link down, reconnect pending: this command is lost
+            return False
+        try:
+            send(self.client)
+        except HandsynError as exc:
+            self.lost += 1
+            if self.lost == 1:  # once, not 30 times a second
+                log.warning("link: %s not sent: %s (the robot side goes to its safe posture; the loop reconnects "
+                            "every %.1f s)", what, exc, self.reconnect_s)
+            return False
+        self.sent += 1
+        return True
+
+    def send_joint_command(self, command: np.ndarray) -> bool:
+        """Send joint targets (n_joints,) rad in the robot's joint order; False (counted) when not sent."""
+        return self._send("joint command", lambda c: c.send_joint_command(command))
+
+    def send_task_command(self, name: str, score: float | None = None) -> bool:
+        """Send a named task; False (counted) when not sent."""
+        return self._send(f"task {name!r}", lambda c: c.send_task_command(name, score=score))
+
+    def replies(self) -> dict[str, Any]:
+        """Acks and error replies (by code) summed over every connection of this link."""
+        errors = Counter(self._errors)
+        acks = self._acks
+        if self.client is not None:
+            acks += self.client.acks
+            errors.update(self.client.errors)
+        return {"acks": acks, "errors": dict(errors)}
+
+    def close(self) -> None:
+        self._drop()

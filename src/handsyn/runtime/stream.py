@@ -1,0 +1,168 @@
+"""The core both live loops share: a bounded frame queue, a producer thread, wall-clock pacing, safe detection.
+
+``handsyn run`` (:mod:`handsyn.runtime.loop`) and ``handsyn command-loop`` (:mod:`handsyn.runtime.command_loop`)
+read a source in a producer thread into a :class:`FrameQueue` and consume it in another; a live camera keeps only
+the newest frames (older ones dropped and counted), a file is paced by its timestamps when a robot lives in wall
+time (:class:`Pacer`), and a frame MediaPipe fails on is skipped and counted (:func:`detect_or_skip`).
+"""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Iterable
+from typing import Any
+
+from handsyn.capture import Frame, HandLandmarkDetector, HandObservation
+from handsyn.errors import HandsynError
+
+__all__ = ["FrameQueue", "Producer", "Pacer", "detect_or_skip", "DETECTOR_ERRORS"]
+
+log = logging.getLogger(__name__)
+
+# what MediaPipe raises on a corrupt frame: skip it, stay safe
+DETECTOR_ERRORS: tuple[type[BaseException], ...] = (HandsynError, RuntimeError, ValueError)
+
+
+class FrameQueue:
+    """Thread-safe bounded queue between a producer and a consumer.
+
+    Parameters
+    ----------
+    maxsize : int
+        Capacity (at least 1).
+    drop : bool
+        A full queue discards its oldest item (counted in :attr:`dropped`); otherwise :meth:`put` waits.
+    """
+
+    def __init__(self, maxsize: int = 2, drop: bool = True) -> None:
+        self.maxsize = max(int(maxsize), 1)
+        self.drop = drop
+        self.dropped = 0
+        self.stop = threading.Event()   # set by the consumer: the producer stops, a waiting put returns
+        self._items: deque[Any] = deque()
+        self._cond = threading.Condition()
+        self._closed = False
+
+    def put(self, item: Any) -> bool:
+        """Add an item; returns False (item not added) once :attr:`stop` is set or the queue is closed."""
+        with self._cond:
+            while not self.drop and len(self._items) >= self.maxsize and not self._ended():
+                self._cond.wait(0.05)
+            if self._ended():
+                return False
+            if len(self._items) >= self.maxsize:
+                self._items.popleft()
+                self.dropped += 1
+            self._items.append(item)
+            self._cond.notify_all()
+            return True
+
+    def _ended(self) -> bool:
+        return self._closed or self.stop.is_set()
+
+    def close(self) -> None:
+        """End of the stream: :meth:`get` returns what is left, then None."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def cancel(self) -> None:
+        """Stop the producer (a waiting :meth:`put` returns False)."""
+        self.stop.set()
+        with self._cond:
+            self._cond.notify_all()
+
+    def get(self, stop: threading.Event | None = None, timeout: float | None = None) -> Any | None:
+        """Next item, oldest first; None at the end of the stream, once ``stop`` is set, or after ``timeout`` s."""
+        end = None if timeout is None else time.monotonic() + timeout
+        with self._cond:
+            while not self._items and not self._closed:
+                if stop is not None and stop.is_set():
+                    return None
+                left = 0.1 if end is None else min(end - time.monotonic(), 0.1)
+                if left <= 0:
+                    return None
+                self._cond.wait(left)
+            if not self._items or (stop is not None and stop.is_set()):
+                return None  # closed and drained, or stopped
+            item = self._items.popleft()
+            self._cond.notify_all()
+            return item
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+
+class Pacer:
+    """Play a recorded stream no faster than it was filmed: :meth:`wait` sleeps until wall time reaches it."""
+
+    def __init__(self) -> None:
+        self._first: tuple[float, float] | None = None  # (wall, stream time) of the first frame, s
+
+    def wait(self, t_s: float) -> None:
+        """Sleep until ``t_s`` (stream time, s) is due, counted from the first call."""
+        now = time.perf_counter()
+        if self._first is None:
+            self._first = (now, t_s)
+            return
+        ahead = (t_s - self._first[1]) - (now - self._first[0])
+        if ahead > 0:
+            time.sleep(ahead)
+
+
+class Producer:
+    """A daemon thread that pumps ``items`` into ``queue`` and closes it at the end.
+
+    An exception raised by the source ends the stream; it is kept in :attr:`error` for the consumer to surface
+    (an interrupted loop may ignore it).
+
+    Parameters
+    ----------
+    items : iterable
+        The source (frames, stream frames); iterated in the thread.
+    queue : FrameQueue
+    max_items : int, optional
+        Stop after this many.
+    name : str
+        Thread name.
+    """
+
+    def __init__(self, items: Iterable[Any], queue: FrameQueue, max_items: int | None = None,
+                 name: str = "handsyn-frames") -> None:
+        self.items = items
+        self.queue = queue
+        self.max_items = max_items
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def _run(self) -> None:
+        try:
+            for i, item in enumerate(self.items):
+                if self.queue.stop.is_set() or (self.max_items is not None and i >= self.max_items):
+                    break
+                self.queue.put(item)
+        except BaseException as exc:  # surfaced by the consumer
+            self.error = exc
+        finally:
+            self.queue.close()
+
+    def start(self) -> Producer:
+        self.thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Cancel the queue and wait (up to ``timeout`` s) for the thread."""
+        self.queue.cancel()
+        if self.thread.is_alive():
+            self.thread.join(timeout)
+
+
+def detect_or_skip(detector: HandLandmarkDetector, frame: Frame) -> list[HandObservation] | None:
+    """The hands MediaPipe finds in ``frame``, or None when it fails on the frame (logged; the caller counts it)."""
+    try:
+        return detector.detect(frame.rgb, timestamp_ms=frame.timestamp_ms, frame=frame.index)
+    except DETECTOR_ERRORS as exc:
+        log.warning("frame %d: %s", frame.index, exc)
+        return None
