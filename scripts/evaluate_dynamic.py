@@ -55,7 +55,7 @@ def shrec(data: Path, out: Path, results: dict) -> None:
                             "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE)),
                             "fit_seconds_per_fold": float(np.mean(cv.fit_seconds))}
             log(f"  -> {cv.accuracy():.4f}")
-            table = confusion_table(cv.y_true, cv.predictions(0.0), labels=_order(s.labels), garbage=False)
+            table = confusion_table(cv.y_true, cv.predictions(0.0), labels=_order(s.labels), normalize=True)
             atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
             if classes == 14:
                 plot_confusion(table, out / f"{key}_confusion.png",
@@ -100,7 +100,7 @@ def history(data: Path, out: Path, results: dict) -> None:
                         "accuracy_margin_0.10": cv.accuracy(0.10),
                         "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE))}
         log(f"  -> {cv.accuracy():.4f}")
-        table = confusion_table(cv.y_true, cv.predictions(0.10), labels=order)
+        table = confusion_table(cv.y_true, cv.predictions(0.10), labels=order, garbage=GARBAGE, normalize=True)
         atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
         plot_confusion(table, out / f"{key}_confusion.png",
                        title=f"point_history, {method}, 5-fold, margin 0.10 ({100 * cv.accuracy(0.10):.1f} %)")
@@ -125,7 +125,7 @@ def thesis(data: Path, out: Path, results: dict) -> None:
             truth.extend(cmd[idx])
             pred.extend(p)
         truth, pred = np.array(truth), np.array(pred)
-        table = confusion_table(truth, pred, labels=order)
+        table = confusion_table(truth, pred, labels=order, garbage=GARBAGE, normalize=True)
         key = f"thesis_protocol_{method}"
         atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
         plot_confusion(table, out / f"{key}_confusion.png",
@@ -148,7 +148,7 @@ def startstop(data: Path, out: Path, results: dict) -> None:
     idx = rng.permutation(len(y))
     tr, te = idx[: int(0.7 * len(y))], idx[int(0.7 * len(y)):]
     m = StartStopSVM().fit(X[tr], y[tr])
-    table = confusion_table(y[te], m.predict(X[te]), labels=["start", "stop"], garbage=False)
+    table = confusion_table(y[te], m.predict(X[te]), labels=["start", "stop"], normalize=True)
     atomic_write_text(out / "startstop_keypoint_confusion.csv", table.round(1).to_csv())
     results["startstop_keypoint"] = {"accuracy": float(np.mean(m.predict(X[te]) == y[te])),
                                      "start_recall": float(table.loc["start", "start"] / 100),

@@ -176,7 +176,8 @@ def test_margin_rule_and_confusion_with_garbage():
     proba = np.array([[0.7, 0.2, 0.1], [0.45, 0.4, 0.15], [0.1, 0.1, 0.8]])
     labels, score, gap = apply_margin(proba, np.array(["next", "open", "stop"]), 0.10)
     assert labels.tolist() == ["next", GARBAGE, "stop"] and gap[1] == pytest.approx(0.05)
-    t = confusion_table(["next", "open", "stop", GARBAGE], [*labels, GARBAGE], labels=["next", "open", "stop"])
+    t = confusion_table(["next", "open", "stop", GARBAGE], [*labels, GARBAGE], labels=["next", "open", "stop"],
+                        garbage=GARBAGE, normalize=True)
     assert list(t.index) == list(t.columns) == ["next", "open", "stop", GARBAGE]
     assert t.loc["open", GARBAGE] == 100 and t.loc[GARBAGE, GARBAGE] == 100 and t.loc["next", "next"] == 100
     curve = margin_tradeoff(proba, ["next", "open", "stop"], ["next", "next", "stop"], margins=[0.0, 0.1, 0.9])

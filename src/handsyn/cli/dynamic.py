@@ -16,11 +16,12 @@ from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic.evaluation import confusion_table, plot_confusion
+from handsyn.gestures.dynamic.decision import GARBAGE
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel
 from handsyn.gestures.dynamic.sequences import load_sequences
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.state_machine import GestureStateMachine
+from handsyn.gestures.evaluation import confusion_table, plot_confusion
 from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frames_from_capture, frames_from_table
 
 __all__ = ["register"]
@@ -107,7 +108,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                          f"({', '.join(sorted(known))}); pass --unknown-as-garbage to score them as garbage")
     truth = np.array(["garbage" if t in unknown else t for t in data.labels])
     order = sorted(known, key=lambda s: (not s.isdigit(), int(s) if s.isdigit() else 0, s))
-    table = confusion_table(truth, labels, labels=order)
+    table = confusion_table(truth, labels, labels=order, garbage=GARBAGE, normalize=True)
     acc = float(np.mean(labels == truth))
     print(f"accuracy {100 * acc:.1f} % on {len(truth)} sequences; rejected {100 * np.mean(labels == 'garbage'):.1f} %")
     if args.output:

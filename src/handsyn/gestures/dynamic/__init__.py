@@ -7,8 +7,7 @@ a temporal-descriptor alternative (:mod:`.temporal`), the complete saved model (
 (:mod:`.evaluation`).
 """
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, apply_margin, certainty_from_loglik
-from handsyn.gestures.dynamic.evaluation import (CVResult, confusion_table, cross_validate, fold_indices,
-                                                 margin_tradeoff, plot_confusion, plot_tradeoff)
+from handsyn.gestures.dynamic.evaluation import CVResult, cross_validate, fold_indices, margin_tradeoff, plot_tradeoff
 from handsyn.gestures.dynamic.features import (F_NAMES, joint_features, sequence_features, static_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, forward_loglik, forward_loglik_bank
@@ -20,6 +19,7 @@ from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.state_machine import (DETECTED, GARBAGE_EVENT, START, STOP, TASKS, CircularBuffer,
                                                     Event, GestureStateMachine, LoopStats, StreamFrame)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, temporal_descriptor
+from handsyn.gestures.evaluation import confusion_table, plot_confusion  # one confusion table for all gestures
 
 __all__ = [
     "DEFAULT_MARGIN", "GARBAGE", "apply_margin", "certainty_from_loglik",

@@ -1,5 +1,6 @@
-"""Evaluation of dynamic gesture models: k-fold / subject-disjoint cross-validation, the thesis's 70/30 protocol,
-confusion matrices with a garbage row and column (tables and PNGs), and the rejection / accuracy trade-off."""
+"""Evaluation of dynamic gesture models: k-fold / subject-disjoint cross-validation, the thesis's 70/30 protocol and
+the rejection / accuracy trade-off. Confusion tables with a garbage row and column are
+:func:`handsyn.gestures.evaluation.confusion_table` (``garbage=GARBAGE``)."""
 from __future__ import annotations
 
 import os
@@ -15,8 +16,7 @@ from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import GARBAGE, apply_margin
 from handsyn.viz.figures import pyplot, save_figure
 
-__all__ = ["CVResult", "cross_validate", "fold_indices", "confusion_table", "plot_confusion", "margin_tradeoff",
-           "plot_tradeoff"]
+__all__ = ["CVResult", "cross_validate", "fold_indices", "margin_tradeoff", "plot_tradeoff"]
 
 
 @dataclass
@@ -104,59 +104,6 @@ def cross_validate(make_model: Callable[[], Any], sequences: Sequence[np.ndarray
             progress(f"fold {k + 1}/{len(np.unique(fold))}: accuracy "
                      f"{np.mean(classes[proba[te].argmax(1)] == y[te]):.3f} (fit {secs[-1]:.1f} s)")
     return CVResult(y, proba, classes, np.asarray(fold), secs)
-
-
-def confusion_table(y_true: Sequence[Any], y_pred: Sequence[Any], labels: Sequence[str] | None = None,
-                    garbage: bool = True, normalize: bool = True) -> pd.DataFrame:
-    """Confusion matrix, rows = true gesture, columns = recognised gesture, with a garbage column and row.
-
-    Parameters
-    ----------
-    labels : sequence of str, optional
-        Gesture order (default sorted true labels); ``"garbage"`` is appended as the last row and column.
-    normalize : bool
-        Row percentages (each row sums to 100) instead of counts; empty rows stay 0.
-    """
-    t = np.asarray([str(v) for v in y_true])
-    p = np.asarray([str(v) for v in y_pred])
-    names = [str(v) for v in (labels if labels is not None else np.unique(t[t != GARBAGE]))]
-    if garbage and GARBAGE not in names:
-        names.append(GARBAGE)
-    unknown = sorted(set(p) - set(names))
-    if unknown:
-        raise InputError(f"predicted label(s) {', '.join(unknown)} are not among {', '.join(names)}")
-    index = {n: i for i, n in enumerate(names)}
-    m = np.zeros((len(names), len(names)))
-    for a, b in zip(t, p):
-        if a in index:
-            m[index[a], index[b]] += 1
-    if normalize:
-        rows = m.sum(1, keepdims=True)
-        m = np.where(rows > 0, 100.0 * m / np.where(rows > 0, rows, 1), 0.0)
-    return pd.DataFrame(m, index=pd.Index(names, name="true"), columns=pd.Index(names, name="recognised"))
-
-
-def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str = "") -> Path:
-    """Save a confusion table (row %) as a PNG heat map (matplotlib Agg), atomically."""
-    plt = pyplot()
-
-    n = len(table)
-    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * n, 0.8 + 0.5 * n))
-    ax.imshow(table.to_numpy(), cmap="Blues", vmin=0, vmax=100)
-    ax.set_xticks(range(n), table.columns, rotation=60, ha="right", fontsize=8)
-    ax.set_yticks(range(n), table.index, fontsize=8)
-    ax.set_xlabel("recognised")
-    ax.set_ylabel("true")
-    for i in range(n):
-        for j in range(n):
-            v = table.iat[i, j]
-            if v >= 0.5:
-                ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=6,
-                        color="white" if v > 60 else "black")
-    if title:
-        ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    return save_figure(fig, path, dpi=120)
 
 
 def margin_tradeoff(proba: np.ndarray, classes: Sequence[str], y_true: Sequence[Any],
