@@ -25,7 +25,7 @@ import numpy as np
 from handsyn.capture import HandLandmarkDetector, iter_frames, observations_to_table
 from handsyn.datasets import landmarks_array
 from handsyn.demo import media_path
-from handsyn.hand import abduction_angles, finger_states, flexion_angles, isotropic, paper_joint_angles, wrist_frame
+from handsyn.hand import abduction_angles, finger_states, flexion_angles, to_pixels, paper_joint_angles, wrist_frame
 
 
 def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
@@ -102,7 +102,7 @@ def main() -> None:
     if len(table) == 0:
         raise SystemExit("no hand found in the video; cannot benchmark kinematics")
     w, h = int(table["image_width"].iloc[0]), int(table["image_height"].iloc[0])
-    iso = isotropic(landmarks_array(table), w, h)  # (n, 21, 3) pixels
+    iso = to_pixels(landmarks_array(table), w, h)  # (n, 21, 3) pixels
     n = len(iso)
     single = []
     for _ in range(args.repeat):

@@ -13,7 +13,7 @@ from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.demo import DEMO_PHOTOS, media_path, run_demo
 from handsyn.errors import InputError
 from handsyn.gestures import recognize_rules
-from handsyn.hand import finger_states, isotropic
+from handsyn.hand import finger_states, to_pixels
 
 
 def test_bundled_media_and_licences_are_installed():
@@ -56,7 +56,7 @@ def test_run_demo_writes_annotated_outputs_with_side_panel(tmp_path):
     gestures = recognize_rules(lm, image_size=(1280, 720))
     assert sum(v["gestures"].values()) == 12
     assert v["gestures"] == {g: gestures.count(g) for g in set(gestures)}
-    assert finger_states(isotropic(lm, 1280, 720)).shape == (12, 5)
+    assert finger_states(to_pixels(lm, 1280, 720)).shape == (12, 5)
     assert json.loads((tmp_path / "out" / "demo_summary.json").read_text())["video"]["frames"] == 12
 
 

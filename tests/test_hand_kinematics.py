@@ -13,11 +13,11 @@ from conftest import shared_path
 from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.errors import InputError
 from handsyn.hand import (CLOSED, HALF_OPEN, OPEN, FingerStateThresholds, abduction_angles, extension_ratios,
-                          finger_states, flexion_angles, hand_pitch, isotropic, mirror, normalize_landmarks,
+                          finger_states, flexion_angles, hand_pitch, to_pixels, mirror, normalize_landmarks,
                           palm_normal, paper_joint_angles, wrist_frame)
 
 FIX = Path(__file__).parent / "fixtures" / "static"
-REAL = isotropic(landmarks_array(read_landmark_table(FIX / "asl_letters_sample.csv")), 640, 480)
+REAL = to_pixels(landmarks_array(read_landmark_table(FIX / "asl_letters_sample.csv")), 640, 480)
 
 rotations = st.integers(0, 2**32 - 1).map(lambda s: Rotation.random(random_state=s).as_matrix())
 frames = st.integers(0, len(REAL) - 1)
@@ -107,7 +107,7 @@ def photo_landmarks() -> dict[str, np.ndarray]:
     for name in ("thumbs_up", "victory"):
         df, _ = detect_landmarks(shared_path("hand_media", f"{name}.jpg"), num_hands=1)
         assert len(df) == 1
-        out[name] = isotropic(landmarks_array(df), df["image_width"].to_numpy(), df["image_height"].to_numpy())[0]
+        out[name] = to_pixels(landmarks_array(df), df["image_width"].to_numpy(), df["image_height"].to_numpy())[0]
     return out
 
 

@@ -72,7 +72,7 @@ def test_a_robot_is_a_file_not_code(tmp_path, monkeypatch, capsys):
     assert "gripper" in list_robots()
     spec = load_robot("gripper")
     assert spec.reference == pytest.approx([0.5, 0.5])
-    assert RobotKinematics(spec).A.shape[1] == 2
+    assert RobotKinematics(spec).transmission.shape[1] == 2
     assert main(["robots", "show", "gripper"]) == 0
     assert "index" in capsys.readouterr().out
 
@@ -139,7 +139,7 @@ def test_yaml_limits_must_fit_inside_the_mjcf(tmp_path, old, new):
     shutil.copy(resolve_mjcf(load_robot("mitra")), tmp_path / "gripper.xml")
     p = tmp_path / "gripper.yaml"
     p.write_text(_GRIPPER)
-    assert RobotKinematics(load_robot(p)).A.shape[1] == 1          # as written, it fits
+    assert RobotKinematics(load_robot(p)).transmission.shape[1] == 1          # as written, it fits
     p.write_text(_GRIPPER.replace(old, new))
     with pytest.raises(InputError, match="gripper.yaml") as e:
         RobotKinematics(load_robot(p))

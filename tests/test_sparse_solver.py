@@ -105,7 +105,7 @@ def test_regularisation_limits():
 
 def test_warm_start_gives_the_same_optimum_in_fewer_steps():
     names, P = synthetic_gesture_profiles(100)
-    model = SparseSynergyReconstructor(n_synergies=6, l=0.01, l_scale="absolute").fit(P)
+    model = SparseSynergyReconstructor(n_synergies=6, l1_penalty=0.01, l1_penalty_scale="absolute").fit(P)
     prob = GramProblem(model.bank_.reshape(model.bank_.shape[0], -1))
     g0 = P[names.index("S")].ravel()
     cold0 = prob.solve(g0, 0.5)

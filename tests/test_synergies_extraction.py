@@ -135,7 +135,7 @@ def test_reconstructor_default_and_eq5():
     assert acc == pytest.approx(1 - np.sum((g - rec) ** 2) / np.sum(g ** 2), rel=1e-12)
     assert 0.9 < acc <= 1.0
     # more regularisation: sparser code, lower accuracy
-    sparse = SparseSynergyReconstructor(l=0.3).fit(P)
+    sparse = SparseSynergyReconstructor(l1_penalty=0.3).fit(P)
     assert np.count_nonzero(sparse.encode(g)) <= np.count_nonzero(r.encode(g))
     assert sparse.accuracy(g) < acc
     online = default_reconstructor(exclude="E")
@@ -155,7 +155,7 @@ def test_reconstructor_follows_scikit_learn_conventions():
 
     from sklearn.exceptions import NotFittedError
 
-    est = SparseSynergyReconstructor(n_synergies=4, shifts=[-5, 0, 5], l=0.02)
+    est = SparseSynergyReconstructor(n_synergies=4, shifts=[-5, 0, 5], l1_penalty=0.02)
     assert clone(est).get_params() == est.get_params()
     P = synthetic_gesture_profiles(40)[1]
     for method in (est.transform, est.score, est.accuracy, est.encode):
@@ -179,7 +179,7 @@ def test_reconstructor_with_thumb_and_finger_sub_synergies():
     g = P[names.index("M")]
     rec = sub.reconstruct(g)
     assert np.sum((rec[thumb] - g[thumb]) ** 2) / np.sum(g[thumb] ** 2) < 1e-2
-    exact = SparseSynergyReconstructor(n_synergies=2, joint_groups=THUMB_FINGER_GROUPS, l=1e-7).fit(P)
+    exact = SparseSynergyReconstructor(n_synergies=2, joint_groups=THUMB_FINGER_GROUPS, l1_penalty=1e-7).fit(P)
     rec_exact = exact.reconstruct(g)
     assert np.sum((rec_exact[thumb] - g[thumb]) ** 2) / np.sum(g[thumb] ** 2) < 1e-8
     # the wrist is in no group: not reconstructed

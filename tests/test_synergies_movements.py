@@ -18,8 +18,8 @@ from handsyn.synergies.olikkal import movement_summary
 def test_shifted_banks_rebuild_delayed_gestures():
     names, P = synthetic_gesture_profiles(100)
     delayed = shift_profile(P[names.index("S")], 10)  # the same fist, 10 samples later
-    aligned = SparseSynergyReconstructor(n_synergies=6, shifts=[0], l=1e-4).fit(P)
-    shifted = SparseSynergyReconstructor(n_synergies=6, shifts=[-10, 0, 10], l=1e-4).fit(P)
+    aligned = SparseSynergyReconstructor(n_synergies=6, shifts=[0], l1_penalty=1e-4).fit(P)
+    shifted = SparseSynergyReconstructor(n_synergies=6, shifts=[-10, 0, 10], l1_penalty=1e-4).fit(P)
     assert aligned.accuracy(delayed) < 0.7
     # the delayed fist is rebuilt as well as the original one is without shifts
     assert shifted.accuracy(delayed) == pytest.approx(aligned.accuracy(P[names.index("S")]), abs=2e-3)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from handsyn.datasets import read_landmark_table
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS, isotropic, paper_joint_angles
+from handsyn.hand.angles import PAPER_JOINTS, to_pixels, paper_joint_angles
 from handsyn.synergies import (
     angles_to_velocity_profile,
     gaussian_bell,
@@ -93,7 +93,7 @@ def test_angles_to_profile_constant_velocity_with_irregular_timestamps():
 
 def test_real_movement_profile_from_landmark_table():
     df = read_landmark_table(FIXTURES / "asl_B_to_A.csv")
-    lm = isotropic(np.asarray(df[[f"{a}{i}" for i in range(21) for a in "xyz"]], float).reshape(-1, 21, 3),
+    lm = to_pixels(np.asarray(df[[f"{a}{i}" for i in range(21) for a in "xyz"]], float).reshape(-1, 21, 3),
                    640, 480)
     prof = landmarks_to_velocity_profile(lm, 100, df["timestamp_ms"].to_numpy())
     assert prof.shape == (11, 100)

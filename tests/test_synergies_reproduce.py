@@ -222,12 +222,21 @@ def test_damaged_model_files_give_one_error_line(tmp_path, capsys):
 def test_model_file_hyper_parameters_are_checked_on_load(tmp_path):
     GestureLibrary(default_reconstructor()).save(tmp_path / "m.hsyn")
     m = load_model(tmp_path / "m.hsyn")
-    for key, value, message in (("l_scale", "zzz", "l_scale: must be 'relative' or 'absolute'"),
-                                ("l", -1.0, "l: must be a positive number"),
+    for key, value, message in (("l1_penalty_scale", "zzz", "l1_penalty_scale: must be 'relative' or 'absolute'"),
+                                ("l1_penalty", -1.0, "l1_penalty: must be a positive number"),
                                 ("tol", 0.0, "tol: must be a positive number")):
         save_model(tmp_path / "bad.hsyn", m.kind, m.kind_version, {**m.params, key: value}, m.arrays)
         with pytest.raises(ModelFileError, match=f"bad.hsyn: {message}"):
             GestureLibrary.load(tmp_path / "bad.hsyn")
+
+
+def test_a_model_file_of_0_1_0_with_l_and_l_scale_still_loads(tmp_path):
+    GestureLibrary(default_reconstructor()).save(tmp_path / "m.hsyn")
+    m = load_model(tmp_path / "m.hsyn")
+    old = {k: v for k, v in m.params.items() if not k.startswith("l1_penalty")}
+    save_model(tmp_path / "old.hsyn", m.kind, m.kind_version, {**old, "l": 0.05, "l_scale": "absolute"}, m.arrays)
+    r = GestureLibrary.load(tmp_path / "old.hsyn").reconstructor
+    assert r.l1_penalty == 0.05 and r.l1_penalty_scale == "absolute"
 
 
 def test_reproduce_refuses_a_file_as_output_folder_before_running(tmp_path, capsys):

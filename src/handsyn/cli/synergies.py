@@ -64,9 +64,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="keep synergies up to this variance fraction, in (0, 1] (default 0.98)")
     f.add_argument("--shifts", type=_shifts, default=None, metavar="S,S,...",
                    help="bank time shifts in samples (default five: -20,-10,0,10,20 for T=100)")
-    f.add_argument("--l", type=float, default=0.01, help="Eq. 4 regularisation (default 0.01, relative)")
-    f.add_argument("--l-scale", choices=("relative", "absolute"), default="relative",
-                   help="relative: l times the smallest l giving c = 0, per gesture (default)")
+    f.add_argument("--l1-penalty", type=float, default=0.01,
+                   help="Eq. 4 l1 penalty (the paper's l; default 0.01, relative)")
+    f.add_argument("--l1-penalty-scale", choices=("relative", "absolute"), default="relative",
+                   help="relative: the penalty times the smallest one giving c = 0, per gesture (default)")
     f.set_defaults(func=run_fit)
 
     for name, helptext in (("encode", "sparse code of a demonstration (optionally add it to the library)"),
@@ -100,7 +101,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                  "results.json and four figures into DIR.")
     r.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     r.add_argument("--n-samples", type=int, default=100, metavar="T")
-    r.add_argument("--l", type=float, default=0.01, help="relative Eq. 4 regularisation (default 0.01)")
+    r.add_argument("--l1-penalty", type=float, default=0.01,
+                   help="relative Eq. 4 l1 penalty (the paper's l; default 0.01)")
     r.add_argument("--shifts", type=_shifts, default=None, metavar="S,S,...")
     r.add_argument("--asl-letters", metavar="CSV", default=None,
                    help="also run it on real postures: asl_letters.csv (../shared/data/asl_letters)")
@@ -159,7 +161,8 @@ def run_fit(args: argparse.Namespace) -> int:
         names, profiles = [names[i] for i in keep], profiles[keep]
 
     model = SparseSynergyReconstructor(n_synergies=args.n_synergies, variance_threshold=args.variance_threshold,
-                                       shifts=args.shifts, l=args.l, l_scale=args.l_scale,
+                                       shifts=args.shifts, l1_penalty=args.l1_penalty,
+                                       l1_penalty_scale=args.l1_penalty_scale,
                                        joint_groups=THUMB_FINGER_GROUPS if args.sub_synergies else None
                                        ).fit(profiles)
     GestureLibrary(model, trained_on=names).save(args.output)
@@ -255,9 +258,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder; -o names the folder the results are written to")
-    res = reproduce_olikkal(n_samples=T, shifts=args.shifts, l=args.l)
+    res = reproduce_olikkal(n_samples=T, shifts=args.shifts, l1_penalty=args.l1_penalty)
     if args.asl_letters:
-        res["real_asl_letters"] = real_data_summary(args.asl_letters, T, args.l, args.shifts)
+        res["real_asl_letters"] = real_data_summary(args.asl_letters, T, args.l1_penalty, args.shifts)
     if args.movement:
         res["real_movement"] = _movement(args, T)
     paths = write_reproduction(res, args.output)
@@ -279,7 +282,7 @@ def _movement(args: argparse.Namespace, n_samples: int) -> dict:
     lm, _ = table_landmarks(df, str(path))
     ok = np.isfinite(lm).all(axis=(1, 2))
     return movement_summary(paper_joint_angles(lm[ok]), path.name, args.movement_window, args.movement_smooth,
-                            n_samples, args.l)
+                            n_samples, args.l1_penalty)
 
 
 def run_check_glove(args: argparse.Namespace) -> int:

@@ -16,7 +16,7 @@ from importlib import resources
 
 import numpy as np
 
-from handsyn.hand.angles import abduction_angles, check_landmarks, hand_pitch, isotropic
+from handsyn.hand.angles import abduction_angles, check_landmarks, hand_pitch, to_pixels
 from handsyn.hand.finger_states import CLOSED, HALF_OPEN, OPEN, FingerStateThresholds, finger_states
 
 __all__ = ["GestureRule", "StaticRuleRecognizer", "load_rules", "recognize_rules"]
@@ -115,7 +115,7 @@ class StaticRuleRecognizer:
         if lm.ndim == 2:
             lm = lm[None]
         if image_size is not None:
-            lm = isotropic(lm, *image_size)
+            lm = to_pixels(lm, *image_size)
         out = np.empty((len(lm), 7), dtype=int)
         out[:, :5] = finger_states(lm, self.thresholds)
         pitch = hand_pitch(lm)

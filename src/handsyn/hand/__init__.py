@@ -10,7 +10,7 @@ from handsyn.hand.angles import (
     check_landmarks,
     flexion_angles,
     hand_pitch,
-    isotropic,
+    to_pixels,
     palm_normal,
     paper_joint_angles,
     wrist_frame,
@@ -30,7 +30,7 @@ from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNE
 
 __all__ = [
     "ABDUCTION_PAIRS", "ALL_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
-    "hand_pitch", "isotropic", "palm_normal", "paper_joint_angles", "wrist_frame",
+    "hand_pitch", "to_pixels", "palm_normal", "paper_joint_angles", "wrist_frame",
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "mirror", "normalize_landmarks",
     "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",

@@ -10,7 +10,7 @@ Finger MCP flexion uses the wrist→MCP line as the metacarpal. All flexion and 
 translation, rotation and uniform scale of the landmarks.
 
 Image landmarks from MediaPipe are normalised by image width *and* height; multiply by ``(width, height, width)``
-(:func:`isotropic`) before measuring angles, or use the world landmarks (metres). A 2-D array (no z) gives
+(:func:`to_pixels`) before measuring angles, or use the world landmarks (metres). A 2-D array (no z) gives
 in-plane angles.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from handsyn.errors import InputError
 from handsyn.hand.topology import N_LANDMARKS
 
 __all__ = [
-    "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "check_landmarks", "isotropic", "flexion_angles",
+    "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "check_landmarks", "to_pixels", "flexion_angles",
     "paper_joint_angles", "abduction_angles", "palm_normal", "wrist_frame", "hand_pitch",
     "ALL_ANGLES", "all_joint_angles",
 ]
@@ -61,14 +61,23 @@ def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarra
     return lm
 
 
-def isotropic(landmarks: np.ndarray, width: float | np.ndarray, height: float | np.ndarray) -> np.ndarray:
-    """Scale MediaPipe image landmarks to pixels: x·width, y·height, z·width (z shares x's scale).
+def to_pixels(landmarks: np.ndarray, width: float | np.ndarray, height: float | np.ndarray) -> np.ndarray:
+    """Scale MediaPipe's normalised image landmarks to pixels: x·width, y·height, z·width (z shares x's scale).
+
+    Normalised x and y are fractions of the image width and height, so angles measured on them are distorted
+    unless the image is square; in pixels all three axes share one unit.
 
     Parameters
     ----------
     landmarks : ndarray, shape (..., 21, 2|3)
+        Image landmarks, x and y in [0, 1].
     width, height : float or ndarray of shape (...)
         Image size in pixels, one value or one per frame.
+
+    Returns
+    -------
+    ndarray, shape (..., 21, 2|3)
+        Landmarks in pixels.
     """
     lm = check_landmarks(landmarks)
     w = np.asarray(width, dtype=float)
@@ -101,7 +110,7 @@ def flexion_angles(landmarks: np.ndarray, joints: tuple[str, ...] = FLEXION_JOIN
     Parameters
     ----------
     landmarks : ndarray, shape (..., 21, 2|3)
-        Landmarks in an isotropic frame (world metres, or image landmarks through :func:`isotropic`).
+        Landmarks in an isotropic frame (world metres, or image landmarks through :func:`to_pixels`).
     joints : tuple of str
         Names from :data:`FLEXION_JOINTS`.
 

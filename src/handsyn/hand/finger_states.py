@@ -8,7 +8,7 @@ about 1.8-2 for a straight finger and below 1.2 for a finger curled into the pal
 closed / half-open / open. For the thumb, the paper's open/closed state uses the tip's distance from the
 little-finger MCP relative to the palm size (wrist to middle MCP): a thumb folded across the palm comes close to
 it. Only x and y are used, as in the paper, so image landmarks must be isotropic (see
-:func:`handsyn.hand.angles.isotropic`); the ratios are invariant to translation, in-plane rotation and scale.
+:func:`handsyn.hand.angles.to_pixels`); the ratios are invariant to translation, in-plane rotation and scale.
 """
 from __future__ import annotations
 

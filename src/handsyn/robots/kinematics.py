@@ -62,6 +62,14 @@ class RobotKinematics:
         Already loaded model (else loaded via :func:`load_mjcf`).
     mjcf : path, optional
         Explicit MJCF path (``--mjcf``).
+
+    Attributes
+    ----------
+    transmission : ndarray (nq, n_joints)
+        The linear map from command joints to MJCF joint positions, ``qpos = qpos0 + transmission @ cmd``:
+        1 for a joint actuator, the tendon's split for a fixed-tendon one, the ratio for a coupled joint.
+    driven : ndarray of bool (nq,)
+        MJCF joints some command moves; the others stay at ``qpos0``.
     """
 
     def __init__(self, spec: RobotSpec, model: mujoco.MjModel | None = None,
@@ -73,7 +81,7 @@ class RobotKinematics:
         if np.any((m.jnt_type != mujoco.mjtJoint.mjJNT_HINGE) & (m.jnt_type != mujoco.mjtJoint.mjJNT_SLIDE)):
             raise InputError(f"robot {spec.name!r}: only hinge and slide joints are supported in the hand model")
         # hinge/slide joints: qpos address == dof address order, one each
-        self.A = np.zeros((m.nq, spec.n_joints))  # qpos = qpos0 (where A has no entry) + A @ cmd
+        self.transmission = np.zeros((m.nq, spec.n_joints))
         self.actuator_ids = np.zeros(spec.n_joints, dtype=int)
         for i, act in enumerate(spec.actuators):
             aid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, act)
@@ -83,20 +91,20 @@ class RobotKinematics:
             self.actuator_ids[i] = aid
             trn, obj = m.actuator_trntype[aid], m.actuator_trnid[aid, 0]
             if trn == mujoco.mjtTrn.mjTRN_JOINT:
-                self.A[m.jnt_qposadr[obj], i] = 1.0
+                self.transmission[m.jnt_qposadr[obj], i] = 1.0
             elif trn == mujoco.mjtTrn.mjTRN_TENDON:
                 adr, num = m.tendon_adr[obj], m.tendon_num[obj]
                 ids, coef = m.wrap_objid[adr:adr + num], m.wrap_prm[adr:adr + num]
                 for jid, c in zip(ids, coef):
-                    self.A[m.jnt_qposadr[jid], i] = c / float(np.sum(coef ** 2))
+                    self.transmission[m.jnt_qposadr[jid], i] = c / float(np.sum(coef ** 2))
             else:
                 raise InputError(f"robot {spec.name!r}: actuator {act!r} has an unsupported transmission")
         for c in spec.coupling:
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, c["joint"])
             if jid < 0:
                 raise InputError(f"robot {spec.name!r}: coupled joint {c['joint']!r} is not in the MJCF")
-            self.A[m.jnt_qposadr[jid], spec.index(c["follows"])] = c["ratio"]
-        self.driven = np.any(self.A != 0, axis=1)
+            self.transmission[m.jnt_qposadr[jid], spec.index(c["follows"])] = c["ratio"]
+        self.driven = np.any(self.transmission != 0, axis=1)
         self.qpos0 = np.where(self.driven, 0.0, m.qpos0)
         self._check_limits()
         self._jacp = np.zeros((3, m.nv))
@@ -105,8 +113,8 @@ class RobotKinematics:
         """The YAML limits must lie inside the model's: every command within them keeps each actuated and
         coupled joint inside its MJCF range and each actuator inside its control range (``tol`` rad)."""
         m, spec = self.model, self.spec
-        lo = np.minimum(self.A * spec.lower, self.A * spec.upper).sum(axis=1) + self.qpos0
-        hi = np.maximum(self.A * spec.lower, self.A * spec.upper).sum(axis=1) + self.qpos0
+        lo = np.minimum(self.transmission * spec.lower, self.transmission * spec.upper).sum(axis=1) + self.qpos0
+        hi = np.maximum(self.transmission * spec.lower, self.transmission * spec.upper).sum(axis=1) + self.qpos0
         for j in range(m.njnt):
             a = m.jnt_qposadr[j]
             if m.jnt_limited[j] and self.driven[a]:
@@ -135,7 +143,8 @@ class RobotKinematics:
                 b = m.body_parentid[b]
         hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
         return {"bodies": np.asarray(bodies), "offsets": np.asarray(offsets, dtype=float)[:, :, None],
-                "mask": mask[..., None].astype(bool), "hinge": hinge[None, :, None], "A_jnt": self.A[m.jnt_qposadr]}
+                "mask": mask[..., None].astype(bool), "hinge": hinge[None, :, None],
+                "transmission_jnt": self.transmission[m.jnt_qposadr]}
 
     def tips(self, cmd: np.ndarray, tm: dict[str, np.ndarray], jacobian: bool = False
              ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -145,7 +154,7 @@ class RobotKinematics:
         slide joint along its axis (MuJoCo's ``xaxis``/``xanchor`` after ``mj_kinematics``).
         """
         d = self.data
-        d.qpos[:] = self.qpos0 + self.A @ cmd
+        d.qpos[:] = self.qpos0 + self.transmission @ cmd
         mujoco.mj_kinematics(self.model, d)
         b = tm["bodies"]
         p = d.xpos[b] + (d.xmat[b].reshape(-1, 3, 3) @ tm["offsets"])[:, :, 0]
@@ -158,11 +167,11 @@ class RobotKinematics:
         cr[..., 1] = ax[..., 2] * r[..., 0] - ax[..., 0] * r[..., 2]
         cr[..., 2] = ax[..., 0] * r[..., 1] - ax[..., 1] * r[..., 0]
         jq = np.where(tm["mask"], np.where(tm["hinge"], cr, ax), 0.0)   # d(point)/d(joint), zero off-chain
-        return p, jq.transpose(0, 2, 1) @ tm["A_jnt"]
+        return p, jq.transpose(0, 2, 1) @ tm["transmission_jnt"]
 
     def qpos(self, cmd: np.ndarray) -> np.ndarray:
         """MJCF joint positions (nq,) for command joints ``cmd`` (n_joints,), rad."""
-        return self.qpos0 + self.A @ cmd
+        return self.qpos0 + self.transmission @ cmd
 
     def command_from_qpos(self, qpos: np.ndarray) -> np.ndarray:
         """Command-space reading (n_joints,) of MJCF joint positions: each actuator's length (joint or tendon)."""
@@ -199,4 +208,4 @@ class RobotKinematics:
         """d(point)/d(cmd), shape (3, n_joints), at the state of the last :meth:`set_command` (``jacobians``)."""
         mujoco.mj_jac(self.model, self.data, self._jacp, None, point, body)
         # hinge/slide only: dof i <-> qpos i
-        return self._jacp @ self.A
+        return self._jacp @ self.transmission

@@ -12,7 +12,7 @@ from handsyn.capture import detect_landmarks
 from handsyn.capture.frames import IMAGE_EXTENSIONS
 from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS, isotropic
+from handsyn.hand.angles import PAPER_JOINTS, to_pixels
 from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
                                         posture_to_velocity_profile)
 
@@ -74,7 +74,7 @@ def table_landmarks(df: pd.DataFrame, name: str) -> tuple[np.ndarray, np.ndarray
     else:
         lm = landmarks_array(df, name=name)
         if "image_width" in df.columns and "image_height" in df.columns:
-            lm = isotropic(lm, df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
+            lm = to_pixels(lm, df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
     ts = df["timestamp_ms"].to_numpy(float) if "timestamp_ms" in df.columns else None
     if ts is not None and not np.isfinite(ts).all():
         ts = None

@@ -5,7 +5,8 @@ A synergy model file is a :mod:`handsyn.persist` container (ZIP of ``manifest.js
 
 params
     ``joints`` (joint names, in profile row order), ``n_samples`` (T), ``shifts`` (bank shifts, samples),
-    ``l``, ``l_scale``, ``tol``, ``variance_threshold``, ``n_synergies`` (the hyper-parameters),
+    ``l1_penalty``, ``l1_penalty_scale`` (``l``, ``l_scale`` in files of handsyn 0.1.0, still read), ``tol``,
+    ``variance_threshold``, ``n_synergies`` (the hyper-parameters),
     ``trained_on`` (names of the training gestures, or a description), ``joint_groups`` (sub-synergy groups or
     null), ``library`` (one object per learned
     gesture: ``name``, ``accuracy`` (1 − Eq. 5 error, in [−inf, 1]), ``source``, ``mode``).
@@ -118,7 +119,7 @@ class GestureLibrary:
         codes = np.stack([self.entries[n].code for n in names]) if names else np.zeros((0, n_bank))
         params: dict[str, Any] = {
             "joints": list(self.joints), "n_samples": r.n_samples_, "shifts": r.shifts_.tolist(),
-            "l": float(r.l), "l_scale": r.l_scale, "tol": float(r.tol),
+            "l1_penalty": float(r.l1_penalty), "l1_penalty_scale": r.l1_penalty_scale, "tol": float(r.tol),
             "variance_threshold": float(r.variance_threshold), "n_synergies": r.n_synergies,
             "trained_on": self.trained_on,
             "joint_groups": ({g: list(v) for g, v in r.joint_groups.items()} if r.joint_groups else None),
@@ -154,8 +155,10 @@ class GestureLibrary:
                 raise ModelFileError(f"{path}: synergies hold NaN or infinite values")
             r = SparseSynergyReconstructor(n_synergies=p.get("n_synergies"),
                                            variance_threshold=float(p["variance_threshold"]),
-                                           shifts=[int(s) for s in p["shifts"]], l=float(p["l"]),
-                                           l_scale=str(p["l_scale"]), tol=float(p["tol"]), n_joints=len(joints),
+                                           shifts=[int(s) for s in p["shifts"]],
+                                           l1_penalty=float(p["l1_penalty"] if "l1_penalty" in p else p["l"]),
+                                           l1_penalty_scale=str(p.get("l1_penalty_scale", p.get("l_scale"))),
+                                           tol=float(p["tol"]), n_joints=len(joints),
                                            joint_groups=p.get("joint_groups"))
             groups = a.get("component_group")
             r._set_state(syn, a["explained_variance_ratio"], a["all_explained_variance_ratio"], r.shifts,

@@ -60,7 +60,7 @@ def movement_windows(angles_deg: np.ndarray, window_frames: int, step_frames: in
 
 
 def shift_benefit(profiles: np.ndarray, shift_sets: dict[str, Sequence[int]], n_synergies: int = 6,
-                  l: float = 0.01) -> dict[str, dict[str, float]]:
+                  l1_penalty: float = 0.01) -> dict[str, dict[str, float]]:
     """Leave-one-out accuracy of each window reconstructed from synergies of the others, per shift set.
 
     Parameters
@@ -70,7 +70,7 @@ def shift_benefit(profiles: np.ndarray, shift_sets: dict[str, Sequence[int]], n_
     shift_sets : dict of str to sequence of int
         E.g. ``{"none": [0], "paper": paper_shifts(T), "dense": range(-20, 21)}``.
     n_synergies : int
-    l : float
+    l1_penalty : float
         Relative Eq. (4) regularisation.
 
     Returns
@@ -85,7 +85,7 @@ def shift_benefit(profiles: np.ndarray, shift_sets: dict[str, Sequence[int]], n_
     for name, shifts in shift_sets.items():
         acc, nnz = [], []
         for i in range(P.shape[0]):
-            m = SparseSynergyReconstructor(n_synergies=n_synergies, shifts=list(shifts), l=l,
+            m = SparseSynergyReconstructor(n_synergies=n_synergies, shifts=list(shifts), l1_penalty=l1_penalty,
                                            n_joints=P.shape[1]).fit(np.delete(P, i, axis=0))
             code = m.encode(P[i])
             rec = m.decode(code)

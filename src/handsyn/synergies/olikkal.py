@@ -23,7 +23,7 @@ import numpy as np
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS, isotropic
+from handsyn.hand.angles import PAPER_JOINTS, to_pixels
 from handsyn.synergies.bank import paper_shifts
 from handsyn.synergies.extraction import TimeVaryingSynergies
 from handsyn.synergies.gesture_table import synthetic_gesture_postures, synthetic_gesture_profiles
@@ -57,7 +57,7 @@ def cyclic_folds(n_items: int = 28, n_test: int = 8) -> list[np.ndarray]:
     return [np.sort([(k + d) % n_items for d in offsets]) for k in range(n_items)]
 
 
-def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] | None = None, l: float = 0.01,
+def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] | None = None, l1_penalty: float = 0.01,
                       variance_threshold: float = 0.98, n_synergies: int | None = 6,
                       l_sweep: Sequence[float] = (0.001, 0.01, 0.1),
                       gestures: tuple[list[str], np.ndarray] | None = None) -> dict[str, Any]:
@@ -69,7 +69,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
         T.
     shifts : sequence of int, optional
         Bank shifts (default five, :func:`~handsyn.synergies.bank.paper_shifts`).
-    l : float
+    l1_penalty : float
         Relative regularisation of Eq. (4) (see :class:`SparseSynergyReconstructor`).
     variance_threshold : float
         Eq. (3) threshold, used for ``n_synergies_98`` per fold.
@@ -100,7 +100,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
     for k, test in enumerate(folds):
         train = np.setdiff1d(np.arange(n), test)
         model = SparseSynergyReconstructor(n_synergies=n_synergies, variance_threshold=variance_threshold,
-                                           shifts=shifts, l=l).fit(profiles[train])
+                                           shifts=shifts, l1_penalty=l1_penalty).fit(profiles[train])
         ratio = model.all_explained_variance_ratio_
         cum.append(np.cumsum(ratio)[:12])
         centred = TimeVaryingSynergies(n_synergies=1, center=True).fit(profiles[train])
@@ -116,7 +116,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
                 examples[names[i]] = {"fold": k, "original": profiles[i], "reconstructed": rec,
                                       "n_nonzero": int(np.count_nonzero(model.last_code_.coef))}
         for v in sweep:
-            m2 = SparseSynergyReconstructor(n_synergies=n_synergies, shifts=shifts, l=v)
+            m2 = SparseSynergyReconstructor(n_synergies=n_synergies, shifts=shifts, l1_penalty=v)
             m2._set_state(model.synergies_, model.explained_variance_ratio_, ratio, model.shifts_)
             sweep[v] += [m2.accuracy(profiles[i]) for i in test]
         fold_records.append(rec_fold)
@@ -127,7 +127,8 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
     per_gesture = {g: float(np.mean(v)) for g, v in acc.items()}
     online = {}
     for i, g in enumerate(names):
-        m = SparseSynergyReconstructor(n_synergies=n_synergies, shifts=shifts, l=l).fit(np.delete(profiles, i, 0))
+        m = SparseSynergyReconstructor(n_synergies=n_synergies, shifts=shifts, l1_penalty=l1_penalty)
+        m.fit(np.delete(profiles, i, 0))
         online[g] = m.accuracy(profiles[i])
     worst = sorted(per_gesture, key=per_gesture.get)[:3]
     per_syn = [{"synergy": j + 1, "variance_ratio_mean": float(np.mean(np.diff(cum_arr, prepend=0, axis=1)[:, j])),
@@ -136,7 +137,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
                 "cumulative_mean_centred_pca": float(cum_c[:, j].mean())} for j in range(cum_arr.shape[1])]
     return {
         "paper": PAPER_RESULTS,
-        "settings": {"n_samples": n_samples, "shifts": list(model.shifts_.tolist()), "l_relative": l,
+        "settings": {"n_samples": n_samples, "shifts": list(model.shifts_.tolist()), "l_relative": l1_penalty,
                      "variance_threshold": variance_threshold, "n_synergies_in_bank": model.n_synergies_,
                      "pca": "uncentred SVD of the cascaded velocity matrix (rows = gestures)",
                      "folds": "cyclic, offsets floor(j*28/8), j=0..7", "n_folds": len(folds),
@@ -189,7 +190,7 @@ def asl_letter_profiles(path: str | os.PathLike[str], n_samples: int = DEFAULT_N
         rows = df[df["label"].astype(str) == g]
         if len(rows) == 0:
             continue
-        lm = isotropic(rows[cols].to_numpy(float).reshape(-1, 21, 3), *image_size)
+        lm = to_pixels(rows[cols].to_numpy(float).reshape(-1, 21, 3), *image_size)
         names.append(g)
         profiles.append(posture_to_velocity_profile(end_posture_from_landmarks(lm), n_samples))
     if len(names) < 3:
@@ -197,12 +198,12 @@ def asl_letter_profiles(path: str | os.PathLike[str], n_samples: int = DEFAULT_N
     return names, np.stack(profiles)
 
 
-def real_data_summary(path: str | os.PathLike[str], n_samples: int = DEFAULT_N_SAMPLES, l: float = 0.01,
+def real_data_summary(path: str | os.PathLike[str], n_samples: int = DEFAULT_N_SAMPLES, l1_penalty: float = 0.01,
                       shifts: Sequence[int] | None = None) -> dict[str, Any]:
     """The experiment on real postures (:func:`asl_letter_profiles`) and synthetic synergies tested on them."""
     names, profiles = asl_letter_profiles(path, n_samples)
-    res = reproduce_olikkal(n_samples, shifts, l, gestures=(names, profiles), l_sweep=())
-    synthetic = SparseSynergyReconstructor(n_synergies=6, shifts=shifts, l=l).fit(
+    res = reproduce_olikkal(n_samples, shifts, l1_penalty, gestures=(names, profiles), l_sweep=())
+    synthetic = SparseSynergyReconstructor(n_synergies=6, shifts=shifts, l1_penalty=l1_penalty).fit(
         synthetic_gesture_profiles(n_samples)[1])
     cross = {g: synthetic.accuracy(p) for g, p in zip(names, profiles)}
     keys = ("variance_1", "variance_1_2", "variance_1_6", "n_synergies_98", "mean_accuracy", "worst_gestures",
@@ -215,7 +216,7 @@ def real_data_summary(path: str | os.PathLike[str], n_samples: int = DEFAULT_N_S
 
 
 def movement_summary(angles_deg: np.ndarray, source: str, window_frames: int = 20, smooth_frames: int | None = 11,
-                     n_samples: int = DEFAULT_N_SAMPLES, l: float = 0.01) -> dict[str, Any]:
+                     n_samples: int = DEFAULT_N_SAMPLES, l1_penalty: float = 0.01) -> dict[str, Any]:
     """What the bank's time shifts buy on a real movement recording (see :mod:`handsyn.synergies.movements`).
 
     Windows of ``window_frames`` frames, leave-one-window-out, 6 synergies; shift sets: none (0 only), the
@@ -230,7 +231,7 @@ def movement_summary(angles_deg: np.ndarray, source: str, window_frames: int = 2
             continue
         P = movement_windows(angles_deg, window_frames, n_samples=n_samples, smooth_frames=sm)
         out["n_windows"] = int(P.shape[0])
-        out[label] = shift_benefit(P, sets, n_synergies=6, l=l)
+        out[label] = shift_benefit(P, sets, n_synergies=6, l1_penalty=l1_penalty)
     return out
 
 

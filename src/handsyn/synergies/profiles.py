@@ -186,7 +186,7 @@ def landmarks_to_velocity_profile(landmarks: np.ndarray, n_samples: int = DEFAUL
     Parameters
     ----------
     landmarks : ndarray, shape (n_frames, 21, 2|3)
-        One hand per frame, isotropic units (pixels or metres; see :func:`handsyn.hand.angles.isotropic`).
+        One hand per frame, isotropic units (pixels or metres; see :func:`handsyn.hand.angles.to_pixels`).
     n_samples : int
         T.
     timestamps_ms : ndarray, shape (n_frames,), optional

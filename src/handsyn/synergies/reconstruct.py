@@ -61,9 +61,9 @@ class SparseSynergyReconstructor(BaseEstimator):
         In (0, 1]; default 0.98 (the paper's).
     shifts : sequence of int, optional
         Time shifts in samples; default :func:`~handsyn.synergies.bank.paper_shifts` of T (five).
-    l : float
-        Regularisation of Eq. (4).
-    l_scale : {"relative", "absolute"}
+    l1_penalty : float
+        The l1 penalty of Eq. (4) (the paper's l): larger is sparser.
+    l1_penalty_scale : {"relative", "absolute"}
         "relative" (default): the l used for a gesture is ``l × l_max(g)``, where l_max = 2 max|B g| is the
         smallest l that gives c = 0, so the trade-off does not depend on the gesture's amplitude or units.
         "absolute": ``l`` as given.
@@ -96,24 +96,24 @@ class SparseSynergyReconstructor(BaseEstimator):
     """
 
     def __init__(self, n_synergies: int | None = None, variance_threshold: float = 0.98,
-                 shifts: Sequence[int] | None = None, l: float = 0.01, l_scale: str = "relative",
-                 tol: float = 1e-10, n_joints: int = N_JOINTS,
+                 shifts: Sequence[int] | None = None, l1_penalty: float = 0.01,
+                 l1_penalty_scale: str = "relative", tol: float = 1e-10, n_joints: int = N_JOINTS,
                  joint_groups: Mapping[str, Sequence[int | str]] | None = None) -> None:
         self.n_synergies = n_synergies
         self.variance_threshold = variance_threshold
         self.shifts = shifts
-        self.l = l
-        self.l_scale = l_scale
+        self.l1_penalty = l1_penalty
+        self.l1_penalty_scale = l1_penalty_scale
         self.tol = tol
         self.n_joints = n_joints
         self.joint_groups = joint_groups
 
     def _check_solver_params(self) -> None:
-        if self.l_scale not in ("relative", "absolute"):
-            raise InputError(f"l_scale: must be 'relative' or 'absolute', got {self.l_scale!r}")
-        if isinstance(self.l, bool) or not isinstance(self.l, (int, float, np.floating)) \
-                or not np.isfinite(self.l) or self.l <= 0:
-            raise InputError(f"l: must be a positive number, got {self.l!r}")
+        if self.l1_penalty_scale not in ("relative", "absolute"):
+            raise InputError(f"l1_penalty_scale: must be 'relative' or 'absolute', got {self.l1_penalty_scale!r}")
+        if isinstance(self.l1_penalty, bool) or not isinstance(self.l1_penalty, (int, float, np.floating)) \
+                or not np.isfinite(self.l1_penalty) or self.l1_penalty <= 0:
+            raise InputError(f"l1_penalty: must be a positive number, got {self.l1_penalty!r}")
         if isinstance(self.tol, bool) or not isinstance(self.tol, (int, float, np.floating)) \
                 or not np.isfinite(self.tol) or self.tol <= 0:
             raise InputError(f"tol: must be a positive number, got {self.tol!r}")
@@ -150,12 +150,12 @@ class SparseSynergyReconstructor(BaseEstimator):
         self.last_code_: SparseCode | None = None
 
     def _l_for(self, b: np.ndarray) -> float:
-        if self.l_scale == "absolute":
-            return float(self.l)
+        if self.l1_penalty_scale == "absolute":
+            return float(self.l1_penalty)
         lmax = 2.0 * float(np.max(np.abs(b)))
         if lmax <= 0:
             raise InputError("profile: is orthogonal to every synergy in the bank (or all zero); nothing to encode")
-        return float(self.l) * lmax
+        return float(self.l1_penalty) * lmax
 
     def _check(self, profile: np.ndarray, name: str = "profile") -> np.ndarray:
         check_is_fitted(self, "bank_")

@@ -54,10 +54,10 @@ class SparseCode:
     converged: bool
 
 
-def l1_objective(coef: np.ndarray, bank: np.ndarray, target: np.ndarray, l: float) -> float:
+def l1_objective(coef: np.ndarray, bank: np.ndarray, target: np.ndarray, l1_penalty: float) -> float:
     """Eq. (4): ``‖coef‖₁ + (1/l)‖coef @ bank − target‖²`` (bank (n_bank, d), target (d,))."""
     r = np.asarray(coef) @ np.asarray(bank) - np.asarray(target)
-    return float(np.abs(coef).sum() + (r @ r) / l)
+    return float(np.abs(coef).sum() + (r @ r) / l1_penalty)
 
 
 def lambda_max(bank: np.ndarray, target: np.ndarray) -> float:
@@ -86,18 +86,18 @@ class GramProblem:
         self.bank = B
         self.gram = B @ B.T
 
-    def solve(self, target: np.ndarray, l: float, warm_start: np.ndarray | None = None, tol: float = 1e-10,
-              max_iter: int | None = None) -> SparseCode:
+    def solve(self, target: np.ndarray, l1_penalty: float, warm_start: np.ndarray | None = None,
+              tol: float = 1e-10, max_iter: int | None = None) -> SparseCode:
         """Solve Eq. (4) for one flattened target (d,)."""
         g = np.asarray(target, dtype=float)
         if g.shape != (self.bank.shape[1],):
             raise InputError(f"target: expected shape ({self.bank.shape[1]},), got {g.shape}")
         if not np.isfinite(g).all():
             raise InputError("target: holds NaN or infinite values")
-        return solve_l1_gram(self.gram, self.bank @ g, float(g @ g), l, warm_start, tol, max_iter)
+        return solve_l1_gram(self.gram, self.bank @ g, float(g @ g), l1_penalty, warm_start, tol, max_iter)
 
 
-def solve_l1(bank: np.ndarray, target: np.ndarray, l: float, warm_start: np.ndarray | None = None,
+def solve_l1(bank: np.ndarray, target: np.ndarray, l1_penalty: float, warm_start: np.ndarray | None = None,
              tol: float = 1e-10, max_iter: int | None = None) -> SparseCode:
     """Solve Eq. (4) exactly.
 
@@ -105,7 +105,7 @@ def solve_l1(bank: np.ndarray, target: np.ndarray, l: float, warm_start: np.ndar
     ----------
     bank : ndarray, shape (n_bank, d)
     target : ndarray, shape (d,)
-    l : float
+    l1_penalty : float
         Regularisation parameter (> 0); larger l gives sparser codes (c = 0 for l >= :func:`lambda_max`).
     warm_start : ndarray, shape (n_bank,), optional
         Starting coefficients (e.g. the previous frame's).
@@ -114,7 +114,7 @@ def solve_l1(bank: np.ndarray, target: np.ndarray, l: float, warm_start: np.ndar
     max_iter : int, optional
         Feature-sign steps (default 50 n_bank + 100).
     """
-    return GramProblem(bank).solve(target, l, warm_start, tol, max_iter)
+    return GramProblem(bank).solve(target, l1_penalty, warm_start, tol, max_iter)
 
 
 def _objective(G: np.ndarray, b: np.ndarray, gamma: float, x: np.ndarray) -> float:
@@ -182,7 +182,7 @@ def _kkt(grad: np.ndarray, x: np.ndarray, gamma: float) -> tuple[float, float]:
     return v_nz, v_z
 
 
-def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l: float,
+def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l1_penalty: float,
                   warm_start: np.ndarray | None = None, tol: float = 1e-10, max_iter: int | None = None
                   ) -> SparseCode:
     """Eq. (4) in Gram form: ``G = B Bᵀ`` (n, n), ``b = B g`` (n,), ``target_sq = g·g``. See :func:`solve_l1`."""
@@ -191,9 +191,9 @@ def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l
     m = b.size
     if G.shape != (m, m):
         raise InputError(f"gram: expected shape ({m}, {m}), got {G.shape}")
-    if isinstance(l, bool) or not np.isfinite(l) or l <= 0:
-        raise InputError(f"l: the regularisation parameter must be a positive number, got {l!r}")
-    gamma = float(l)
+    if isinstance(l1_penalty, bool) or not np.isfinite(l1_penalty) or l1_penalty <= 0:
+        raise InputError(f"l1_penalty: the Eq. 4 penalty must be a positive number, got {l1_penalty!r}")
+    gamma = float(l1_penalty)
     if warm_start is None:
         x = np.zeros(m)
     else:
