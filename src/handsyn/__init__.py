@@ -1,8 +1,10 @@
 """handsyn: teach and steer robot hands with natural gestures.
 
 Data flows one way: ``capture`` (MediaPipe, recorded files) -> ``hand`` (landmarks -> joint angles, finger
-states) -> ``gestures`` (static, dynamic) and ``synergies`` -> ``robots`` -> ``link`` / ``sim``. ``cli`` wires
-them together. Subpackages are imported lazily so ``import handsyn`` stays cheap.
+states, the hand state) -> ``gestures`` (static, dynamic) and ``synergies`` -> ``robots`` -> ``link`` / ``sim`` ->
+``runtime`` (the live loops); ``cli`` wires them together. ``errors``, ``atomic``, ``persist``, ``datasets`` and
+``viz`` support every stage. No module imports from a later stage (``tests/test_import_flow.py``). Subpackages are
+imported lazily so ``import handsyn`` stays cheap.
 """
 from __future__ import annotations
 
