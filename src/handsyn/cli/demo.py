@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from handsyn.demo import format_summary, media_path, run_demo
 from handsyn.runtime import render_side_by_side
@@ -37,8 +38,6 @@ def run_demo_command(args: argparse.Namespace) -> int:
                       progress=not args.no_progress)
     print(format_summary(result))
     if not args.no_robot:
-        from pathlib import Path
-
         out = Path(args.outdir)
         report = render_side_by_side(media_path("human_hand_video.mp4"), out / "robot_side_by_side.mp4",
                                      robot=args.robot, mapping=args.mapping, max_frames=args.max_frames,
