@@ -27,7 +27,7 @@ def demo(tmp_path_factory) -> tuple[Path, Path, np.ndarray, np.ndarray]:
     model = tmp / "fist.hsyn"
     # one gesture and a tiny l: the bank spans the demonstration, so its reconstruction is near exact
     assert main(["synergies", "fit", "-o", str(model), "--landmarks", str(table), "--mode", "movement",
-                 "--l", "1e-9"]) == 0
+                 "--l1-penalty", "1e-9"]) == 0
     # image landmarks to pixels (x * width, y * height, z * width), so angles are not skewed by the 4:3 aspect
     w, h = df["image_width"].to_numpy(float), df["image_height"].to_numpy(float)
     lm = landmarks_array(df) * np.stack([w, h, w], axis=-1)[:, None, :]

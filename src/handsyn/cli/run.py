@@ -10,6 +10,9 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from handsyn.errors import InputError, NoHandError
+from handsyn.runtime import LoopConfig, run_loop
+
 __all__ = ["register"]
 
 TOKEN_ENV = "HANDSYN_LINK_TOKEN"
@@ -44,9 +47,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _run(args: argparse.Namespace) -> int:
-    from handsyn.errors import InputError
-    from handsyn.runtime import LoopConfig, run_loop
-
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames must be at least 1, got {args.max_frames}")
     source: str | int = int(args.source) if str(args.source).isdigit() else args.source
@@ -85,8 +85,6 @@ def _run(args: argparse.Namespace) -> int:
 
 def _exit_code(report: dict[str, Any], source: str | int) -> int:
     """0, or :class:`NoHandError` when no frame had a hand (as ``handsyn landmarks``; some frames without are fine)."""
-    from handsyn.errors import NoHandError
-
     if report["frames"] and not report["frames_with_hand"]:
         name = f"camera {source}" if isinstance(source, int) else source
         where = name if report["frames"] == 1 else f"any of the {report['frames']} frame(s) of {name}"

@@ -10,6 +10,7 @@ import pandas as pd
 from handsyn.atomic import atomic_path
 from handsyn.datasets import read_any_landmark_table, temporal_block_split
 from handsyn.errors import InputError
+from handsyn.gestures.static_classifier import MODELS, StaticGestureClassifier
 
 __all__ = ["register", "holdout_split"]
 
@@ -21,8 +22,6 @@ TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add ``train static`` and ``predict``."""
-    from handsyn.gestures.static_classifier import MODELS
-
     p = groups["train"].add_parser(
         "static", help="train a static-gesture classifier on a landmark table",
         description="Train a static-gesture classifier on a landmark table (CSV/Parquet, or a headerless Kazuhito "
@@ -51,8 +50,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handsyn.gestures.static_classifier import StaticGestureClassifier
-
     df = read_any_landmark_table(args.data, args.format)
     clf = StaticGestureClassifier(model=args.model, mirror_left=not args.no_mirror)
     clf.fit_table(df, label_col=args.label_col, name=str(args.data))
@@ -91,8 +88,6 @@ def holdout_split(df: pd.DataFrame, label_col: str = "label") -> tuple[np.ndarra
 
 
 def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
-    from handsyn.gestures.static_classifier import StaticGestureClassifier
-
     tr, te, how = holdout_split(df, args.label_col)
     labels = df[args.label_col].astype(str).to_numpy()
     seen = np.isin(labels[te], labels[tr])
@@ -111,8 +106,6 @@ def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from handsyn.gestures.static_classifier import StaticGestureClassifier
-
     clf = StaticGestureClassifier.load(args.model)
     df = read_any_landmark_table(args.table, args.format)
     pred, score = clf.predict_table(df, name=str(args.table))

@@ -8,7 +8,21 @@ from pathlib import Path
 
 import numpy as np
 
+from handsyn.atomic import atomic_write_text
+from handsyn.capture import detect_landmarks
+from handsyn.datasets import read_landmark_table
+from handsyn.datasets.cyberglove import load_cyberglove_grasps
+from handsyn.datasets.santello import load_santello_synergies
 from handsyn.errors import InputError
+from handsyn.hand.angles import paper_joint_angles
+from handsyn.synergies import (THUMB_FINGER_GROUPS, GestureLibrary, SparseSynergyReconstructor, load_gesture_table,
+                               reconstruction_accuracy)
+from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
+from handsyn.synergies.inputs import (VIDEO_SUFFIXES, demonstration_profile, table_landmarks, write_angles_csv,
+                                     write_profile_csv)
+from handsyn.synergies.olikkal import movement_summary, real_data_summary, reproduce_olikkal, write_reproduction
+from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
+                                        posture_to_velocity_profile)
 
 __all__ = ["register"]
 
@@ -51,9 +65,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="keep synergies up to this variance fraction, in (0, 1] (default 0.98)")
     f.add_argument("--shifts", type=_shifts, default=None, metavar="S,S,...",
                    help="bank time shifts in samples (default five: -20,-10,0,10,20 for T=100)")
-    f.add_argument("--l", type=float, default=0.01, help="Eq. 4 regularisation (default 0.01, relative)")
-    f.add_argument("--l-scale", choices=("relative", "absolute"), default="relative",
-                   help="relative: l times the smallest l giving c = 0, per gesture (default)")
+    f.add_argument("--l1-penalty", type=float, default=0.01,
+                   help="Eq. 4 l1 penalty (the paper's l; default 0.01, relative)")
+    f.add_argument("--l1-penalty-scale", choices=("relative", "absolute"), default="relative",
+                   help="relative: the penalty times the smallest one giving c = 0, per gesture (default)")
     f.set_defaults(func=run_fit)
 
     for name, helptext in (("encode", "sparse code of a demonstration (optionally add it to the library)"),
@@ -93,7 +108,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                  "results.json and four figures into DIR.")
     r.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     r.add_argument("--n-samples", type=int, default=100, metavar="T")
-    r.add_argument("--l", type=float, default=0.01, help="relative Eq. 4 regularisation (default 0.01)")
+    r.add_argument("--l1-penalty", type=float, default=0.01,
+                   help="relative Eq. 4 l1 penalty (the paper's l; default 0.01)")
     r.add_argument("--shifts", type=_shifts, default=None, metavar="S,S,...")
     r.add_argument("--asl-letters", metavar="CSV", default=None,
                    help="also run it on real postures: asl_letters.csv (../shared/data/asl_letters)")
@@ -122,9 +138,6 @@ def _positive_int(value: int, flag: str) -> int:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies fit``."""
-    from handsyn.synergies import GestureLibrary, SparseSynergyReconstructor, load_gesture_table
-    from handsyn.synergies.profiles import posture_to_velocity_profile
-
     T = _positive_int(args.n_samples, "--n-samples")
     if args.profiles:
         path = Path(args.profiles)
@@ -153,10 +166,10 @@ def run_fit(args: argparse.Namespace) -> int:
             raise InputError(f"--exclude: unknown gesture {args.exclude!r} (known: {', '.join(names)})")
         keep = [i for i, n in enumerate(names) if n != args.exclude]
         names, profiles = [names[i] for i in keep], profiles[keep]
-    from handsyn.synergies import THUMB_FINGER_GROUPS
 
     model = SparseSynergyReconstructor(n_synergies=args.n_synergies, variance_threshold=args.variance_threshold,
-                                       shifts=args.shifts, l=args.l, l_scale=args.l_scale,
+                                       shifts=args.shifts, l1_penalty=args.l1_penalty,
+                                       l1_penalty_scale=args.l1_penalty_scale,
                                        joint_groups=THUMB_FINGER_GROUPS if args.sub_synergies else None
                                        ).fit(profiles)
     GestureLibrary(model, trained_on=names).save(args.output)
@@ -171,13 +184,6 @@ def run_fit(args: argparse.Namespace) -> int:
 def _label_profiles(path: Path, n_samples: int, mode: str) -> tuple[list[str], np.ndarray]:
     """One profile per ``label`` of a landmark table."""
     import pandas as pd
-
-    from handsyn.synergies.inputs import table_landmarks
-    from handsyn.synergies.profiles import (
-        end_posture_from_landmarks,
-        landmarks_to_velocity_profile,
-        posture_to_velocity_profile,
-    )
 
     if not path.is_file():
         raise InputError(f"{path}: landmark table not found")
@@ -209,8 +215,6 @@ def _load(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _load_with_start(args: argparse.Namespace):  # noqa: ANN202
-    from handsyn.synergies import GestureLibrary
-    from handsyn.synergies.inputs import demonstration_profile
 
     lib = GestureLibrary.load(args.model)
     profile, start = demonstration_profile(args.input, lib.reconstructor.n_samples_, mode=args.mode,
@@ -220,9 +224,6 @@ def _load_with_start(args: argparse.Namespace):  # noqa: ANN202
 
 def run_encode(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies encode``."""
-    from handsyn.atomic import atomic_write_text
-    from handsyn.synergies import reconstruction_accuracy
-
     if args.add and not args.name:
         raise InputError("--add needs --name GESTURE")
     if not args.add and (args.replace or args.output_model):
@@ -250,9 +251,6 @@ def run_encode(args: argparse.Namespace) -> int:
 
 def run_reconstruct(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reconstruct``."""
-    from handsyn.synergies import reconstruction_accuracy
-    from handsyn.synergies.inputs import write_angles_csv, write_profile_csv
-
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise InputError(f"{out}: the reconstruction is written as CSV; give a name ending in .csv")
@@ -274,15 +272,13 @@ def run_reconstruct(args: argparse.Namespace) -> int:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reproduce-olikkal``."""
-    from handsyn.synergies.olikkal import real_data_summary, reproduce_olikkal, write_reproduction
-
     T = _positive_int(args.n_samples, "--n-samples")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder; -o names the folder the results are written to")
-    res = reproduce_olikkal(n_samples=T, shifts=args.shifts, l=args.l)
+    res = reproduce_olikkal(n_samples=T, shifts=args.shifts, l1_penalty=args.l1_penalty)
     if args.asl_letters:
-        res["real_asl_letters"] = real_data_summary(args.asl_letters, T, args.l, args.shifts)
+        res["real_asl_letters"] = real_data_summary(args.asl_letters, T, args.l1_penalty, args.shifts)
     if args.movement:
         res["real_movement"] = _movement(args, T)
     paths = write_reproduction(res, args.output)
@@ -292,39 +288,26 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _movement(args: argparse.Namespace, n_samples: int) -> dict:
-    from handsyn.hand.angles import paper_joint_angles
-    from handsyn.synergies.inputs import VIDEO_SUFFIXES, table_landmarks
-    from handsyn.synergies.olikkal import movement_summary
-
     path = Path(args.movement)
     if not path.exists():
         raise InputError(f"{path}: movement recording not found")
     if path.suffix.lower() in VIDEO_SUFFIXES:
-        from handsyn.capture import detect_landmarks
-
         df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
     else:
-        from handsyn.datasets import read_landmark_table
-
         df = read_landmark_table(path, allow_nan=True)
     if "hand" in df.columns:
         df = df[df["hand"] == 0].reset_index(drop=True)
     lm, _ = table_landmarks(df, str(path))
     ok = np.isfinite(lm).all(axis=(1, 2))
     return movement_summary(paper_joint_angles(lm[ok]), path.name, args.movement_window, args.movement_smooth,
-                            n_samples, args.l)
+                            n_samples, args.l1_penalty)
 
 
 def run_check_glove(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies check-glove``."""
-    from handsyn.atomic import atomic_write_text
-    from handsyn.datasets.cyberglove import load_cyberglove_grasps
-    from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
-
     data = load_cyberglove_grasps(args.cyberglove)
     santello = None
     if args.santello:
-        from handsyn.datasets.santello import load_santello_synergies
         santello = load_santello_synergies(args.santello)
     rows = []
     print("subject  max|VAF diff|  |cos| syn1-3          n(80%)  n(98%)" + ("  Santello |cos| 1,2" if santello else ""))

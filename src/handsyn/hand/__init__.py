@@ -1,4 +1,5 @@
-"""Hand kinematics from 21 landmarks: joint angles, abduction, palm orientation, finger states, normalisation."""
+"""Hand kinematics from 21 landmarks: joint angles, abduction, palm orientation, finger states, normalisation,
+and the :class:`HandState` (landmarks + named angles) the robot mappings read."""
 from handsyn.hand.angles import (
     ABDUCTION_PAIRS,
     ALL_ANGLES,
@@ -9,7 +10,7 @@ from handsyn.hand.angles import (
     check_landmarks,
     flexion_angles,
     hand_pitch,
-    isotropic,
+    to_pixels,
     palm_normal,
     paper_joint_angles,
     wrist_frame,
@@ -24,12 +25,14 @@ from handsyn.hand.finger_states import (
     finger_states,
 )
 from handsyn.hand.normalize import mirror, normalize_landmarks
+from handsyn.hand.state import ABDUCTION_NAMES, HUMAN_ANGLES, HandState, angles_from_paper_posture, human_angle_index
 from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
 
 __all__ = [
     "ABDUCTION_PAIRS", "ALL_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
-    "hand_pitch", "isotropic", "palm_normal", "paper_joint_angles", "wrist_frame",
+    "hand_pitch", "to_pixels", "palm_normal", "paper_joint_angles", "wrist_frame",
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "mirror", "normalize_landmarks",
+    "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",
     "FINGER_CHAINS", "FINGERS", "FINGERTIPS", "HAND_CONNECTIONS", "LANDMARK_NAMES", "N_LANDMARKS",
 ]

@@ -8,9 +8,11 @@ import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path
+from handsyn.capture import detect_landmarks
+from handsyn.capture.frames import IMAGE_EXTENSIONS
+from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS, isotropic
-from handsyn.hand.angles import paper_joint_angles
+from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles, to_pixels
 from handsyn.synergies.profiles import (
     angles_to_velocity_profile,
     end_posture_from_landmarks,
@@ -90,15 +92,13 @@ def table_landmarks(df: pd.DataFrame, name: str) -> tuple[np.ndarray, np.ndarray
     World landmarks (metres) are used when present; otherwise image landmarks scaled by ``image_width`` /
     ``image_height`` (angles in normalised image units would be skewed by the aspect ratio).
     """
-    from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
-
     validate_landmark_table(df, name=name, allow_nan=True)
     if "wx0" in df.columns and df["wx0"].notna().any():
         lm = world_landmarks_array(df, name=name)
     else:
         lm = landmarks_array(df, name=name)
         if "image_width" in df.columns and "image_height" in df.columns:
-            lm = isotropic(lm, df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
+            lm = to_pixels(lm, df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
     ts = df["timestamp_ms"].to_numpy(float) if "timestamp_ms" in df.columns else None
     if ts is not None and not np.isfinite(ts).all():
         ts = None
@@ -143,13 +143,10 @@ def _demonstration(path: str | os.PathLike[str], n_samples: int, mode: str, hand
     if not p.exists():
         raise InputError(f"{p}: file not found")
     suffix = p.suffix.lower()
-    from handsyn.capture.frames import IMAGE_EXTENSIONS
 
     if suffix in IMAGE_EXTENSIONS and mode == "movement":
         raise InputError(f"{p}: a photo holds one posture, not a movement; use --mode posture or give a video")
     if suffix in VIDEO_SUFFIXES or suffix in IMAGE_EXTENSIONS:
-        from handsyn.capture import detect_landmarks
-
         df, _ = detect_landmarks(p, num_hands=1, require_hand=True)
     elif suffix == ".npz":
         return read_profile_file(p), open_palm
