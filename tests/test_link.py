@@ -337,7 +337,9 @@ def test_one_commander_at_a_time(mitra):
 def test_slow_loris_and_silent_unauthenticated_clients_are_cut_off(mitra):
     server = CommandServer(mitra, stale_timeout=5.0, line_timeout=0.3)
     with ServerThread(server) as srv:
-        s = _raw(srv.port)   # dribbles a line that never ends
+        s = _raw(srv.port)   # says hello, then dribbles a line that never ends
+        s.sendall(encode({"v": 1, "type": "hello", "seq": 0, "t": 0.0}))
+        assert _replies(s, 1)[0]["type"] == "welcome"
         line = encode({"v": 1, "type": "status", "seq": 1, "t": 0.0})
         replies = []
         for byte in line[:-1]:

@@ -28,12 +28,19 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     sh.set_defaults(func=_show)
     sv = rs.add_parser("serve", help="play the robot: a TCP command-link server (simulated or logging)",
                        description="Accept line-delimited JSON commands (docs/link-protocol.md). Binds 127.0.0.1 "
-                                   "unless --host says otherwise.")
+                                   "unless --host says otherwise; a non-loopback --host needs a token (or "
+                                   "--insecure). Stops cleanly on Ctrl-C / SIGTERM.")
     sv.add_argument("name", help="robot name")
-    sv.add_argument("--host", default="127.0.0.1")
+    sv.add_argument("--host", default="127.0.0.1",
+                    help="bind address (default 127.0.0.1; 0.0.0.0 or a LAN address needs --token or --insecure)")
     sv.add_argument("--port", type=int, default=8765, help="TCP port (0: any free port)")
     sv.add_argument("--token", help=f"require this shared token (default ${TOKEN_ENV} if set)")
+    sv.add_argument("--insecure", action="store_true",
+                    help="allow a non-loopback --host without a token (anyone on the network can command the robot)")
     sv.add_argument("--stale-timeout", type=float, default=0.5, help="seconds without a command -> safe posture")
+    sv.add_argument("--idle-timeout", type=float,
+                    help="close connections silent for this many seconds (default: only those that never sent a "
+                         "valid message, after 5 s)")
     sv.add_argument("--sim", action="store_true", help="apply commands to a MuJoCo simulation of the robot")
     sv.add_argument("--mjcf", help="the robot's MJCF (else found via $HANDSYN_ROBOT_MODELS)")
     sv.add_argument("--record", type=Path, metavar="OUT.mcap", help="record applied commands (ROS 2 JointState)")
@@ -73,17 +80,18 @@ def _show(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace) -> int:
     from handsyn.errors import HandsynError, InputError
     from handsyn.link import CommandServer, JointStateRecorder, LogBackend
+    from handsyn.link.auth import check_bind
     from handsyn.robots import load_robot
 
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port must be 0-65535, got {args.port}")
     if not args.stale_timeout > 0:
         raise InputError(f"--stale-timeout must be > 0 s, got {args.stale_timeout}")
+    if args.idle_timeout is not None and not args.idle_timeout > 0:
+        raise InputError(f"--idle-timeout must be > 0 s, got {args.idle_timeout}")
     token = args.token or os.environ.get(TOKEN_ENV)
-    if args.host not in ("127.0.0.1", "localhost", "::1") and not token:
-        print(f"handsyn: warning: robot exposed on {args.host} without a token: anyone on the network can command "
-              f"it (set --token or ${TOKEN_ENV})", file=sys.stderr)
     spec = load_robot(args.name)
+    check_bind(args.host, token, args.insecure, spec.name)  # fail before a (slow) simulation starts; warns later
     backend: object
     if args.sim:
         from handsyn.sim import RobotSim, SimBackend
@@ -93,8 +101,8 @@ def _serve(args: argparse.Namespace) -> int:
     recorder = JointStateRecorder(args.record, topic="/handsyn/joint_command", frame_id=spec.name) \
         if args.record else None
     server = CommandServer(spec, backend=backend, host=args.host, port=args.port,  # type: ignore[arg-type]
-                           token=token, stale_timeout=args.stale_timeout,
-                           recorder=recorder)
+                           token=token, stale_timeout=args.stale_timeout, idle_timeout=args.idle_timeout,
+                           insecure=args.insecure, recorder=recorder)
 
     listening = False
 

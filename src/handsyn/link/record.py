@@ -65,7 +65,12 @@ class JointStateRecorder:
     def write(self, names: Sequence[str], positions: Sequence[float] | np.ndarray, t: float,
               velocity: Sequence[float] | None = None) -> None:
         """Append one JointState message; ``t`` is the command time in seconds (Unix time or stream time)."""
-        ns = int(round(float(t) * 1e9))
+        self.write_ns(names, positions, int(round(float(t) * 1e9)), velocity)
+
+    def write_ns(self, names: Sequence[str], positions: Sequence[float] | np.ndarray, stamp_ns: int,
+                 velocity: Sequence[float] | None = None) -> None:
+        """Append one JointState message stamped ``stamp_ns`` (integer nanoseconds: no rounding between stamps)."""
+        ns = int(stamp_ns)
         msg: dict[str, Any] = {
             "header": {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000},
                        "frame_id": self.frame_id},
@@ -108,7 +113,14 @@ class JointStateRecorder:
 
 
 def read_joint_states(path: str | os.PathLike[str], topic: str | None = DEFAULT_TOPIC) -> list[dict[str, Any]]:
-    """Read the JointState messages of an MCAP file: ``[{"t": s, "name": [...], "position": [...]}, ...]``."""
+    """Read the JointState messages of an MCAP file.
+
+    Returns
+    -------
+    list of dict
+        ``{"t": s, "t_ns": int ns, "name": [...], "position": [...], "frame_id": str}`` in file order; ``t_ns`` is
+        the exact stamp (``t`` as a float loses sub-microsecond detail at Unix-time magnitudes).
+    """
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -116,6 +128,6 @@ def read_joint_states(path: str | os.PathLike[str], topic: str | None = DEFAULT_
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _schema, _channel, message, ros in reader.iter_decoded_messages(topics=[topic] if topic else None):
-            out.append({"t": message.log_time / 1e9, "name": list(ros.name), "position": list(ros.position),
+            out.append({"t": message.log_time / 1e9, "t_ns": int(message.log_time), "name": list(ros.name), "position": list(ros.position),
                         "frame_id": ros.header.frame_id})
     return out

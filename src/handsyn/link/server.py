@@ -4,32 +4,39 @@ It never trusts a message: every line is size-limited, parsed, type-checked, seq
 a bad one gets an ``error`` reply and is counted, and the connection carries on. Accepted joint targets still pass
 a rate limiter (the robot's velocity limits, server clock). When no accepted ``joint_command`` arrives for
 ``stale_timeout`` seconds the robot is driven (rate-limited) to its safe posture.
+
+The parts, one job each: :mod:`~handsyn.link.connection` (framing, timeouts, back-pressure),
+:mod:`~handsyn.link.auth` (token, bind rule), :mod:`~handsyn.link.arbiter` (one commander at a time),
+:mod:`~handsyn.link.actuator` (rate limit, backend, recording), :mod:`~handsyn.link.watchdog` (stale stream);
+this module wires them to the messages.
 """
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import hmac
 import logging
-import threading
 import time
 from collections import Counter
 from typing import Any
 
 import numpy as np
 
+from handsyn.link.actuator import Actuator
+from handsyn.link.arbiter import CommandArbiter
+from handsyn.link.auth import check_bind, token_matches
 from handsyn.link.backend import LogBackend, RobotBackend
-from handsyn.link.protocol import (
-    MAX_LINE_BYTES, PROTOCOL_VERSION, ProtocolError, decode, encode, validate_client_message,
-)
+from handsyn.link.commands import joint_target
+from handsyn.link.connection import Connection, LineTimeout, Oversized, SlowReader
+from handsyn.link.protocol import MAX_LINE_BYTES, ProtocolError, decode, validate_client_message
 from handsyn.link.record import JointStateRecorder
+from handsyn.link.thread import ServerThread
+from handsyn.link.watchdog import StaleWatchdog
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import RobotSpec
 
 __all__ = ["CommandServer", "ServerThread"]
 
 log = logging.getLogger(__name__)
-_LIMIT_TOL = 1e-6  # rad; commands this far past a limit still count as inside (float round trips)
 
 
 class CommandServer:
@@ -41,7 +48,8 @@ class CommandServer:
     backend : RobotBackend, optional
         Where accepted commands go (default :class:`LogBackend`).
     host : str
-        Bind address; ``127.0.0.1`` by default (pass ``0.0.0.0`` deliberately to expose the robot).
+        Bind address; ``127.0.0.1`` by default. A non-loopback address (``0.0.0.0``, a LAN address) requires a
+        ``token``, or ``insecure=True``.
     port : int
         0 picks a free port (see :attr:`port` after :meth:`start`).
     token : str, optional
@@ -51,15 +59,18 @@ class CommandServer:
     max_clients : int
         Connections beyond this are told ``too_many_clients`` and closed.
     recorder : JointStateRecorder, optional
-        Every applied command is also written here (MCAP, ROS 2 JointState).
+        Every applied command is also written here (MCAP, ROS 2 JointState), stamped when it was applied.
     tick : float
         Period of the watchdog / backend step, s.
     line_timeout : float
-        A started line must end within this many seconds (slow-loris clients), and with a token set a connection
-        must authenticate within it; otherwise it gets a ``timeout`` error and is closed.
+        A started line must end within this many seconds (slow-loris clients), and a new connection must send a
+        valid first message (with a token set: a good ``hello``) within it; otherwise it gets a ``timeout`` error
+        and is closed, so silent connections do not hold client slots.
     idle_timeout : float, optional
-        Close connections that send no complete line for this long, s (default: never; the commanding loop sends
-        nothing while no hand is seen).
+        Also close connections that send no complete line for this long, s (default: never; the commanding loop
+        sends nothing while no hand is seen).
+    insecure : bool
+        Allow a non-loopback ``host`` without a token (a warning is logged at :meth:`start`).
 
     Notes
     -----
@@ -71,31 +82,58 @@ class CommandServer:
     def __init__(self, spec: RobotSpec, backend: RobotBackend | None = None, host: str = "127.0.0.1",
                  port: int = 0, token: str | None = None, stale_timeout: float = 0.5, max_clients: int = 128,
                  recorder: JointStateRecorder | None = None, tick: float = 0.01, line_timeout: float = 5.0,
-                 idle_timeout: float | None = None) -> None:
+                 idle_timeout: float | None = None, insecure: bool = False) -> None:
         self.spec = spec
         self.backend = backend if backend is not None else LogBackend(spec)
         self.host, self.port = host, port
         self.token = token
+        self.insecure = bool(insecure)
         self.stale_timeout = float(stale_timeout)
         self.max_clients = int(max_clients)
         self.recorder = recorder
         self.tick = float(tick)
         self.line_timeout = float(line_timeout)
         self.idle_timeout = None if idle_timeout is None else float(idle_timeout)
-        self.filter = SafetyFilter(spec)
+        self.actuator = Actuator(spec, self.backend, recorder)
+        self.watchdog = StaleWatchdog(self.actuator, self.stale_timeout)
+        self.arbiter = CommandArbiter(self.stale_timeout)
         self.counts: Counter[str] = Counter()       # accepted message kinds and error codes
         self.clients_now = 0
         self.clients_total = 0
-        self.safe = True                            # at (or moving to) the safe posture
-        self.stale_events = 0
-        self.last_command_t: float | None = None
-        self.last_applied_t = time.monotonic()
-        self.target = spec.safe.copy()
-        self.owner: int | None = None               # id of the connection commanding the robot
-        self._owner_t = 0.0                         # monotonic time of its last accepted command
         self._next_conn = 0
         self._server: asyncio.base_events.Server | None = None
+        self._watch_task: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[Any]] = set()
+        self._logged: set[str] = set()              # internal errors already logged with a traceback
+
+    # ---- state, as before the split (tests, status, in-process users) ------------------------------------------
+    @property
+    def filter(self) -> SafetyFilter:
+        return self.actuator.filter
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.actuator.target
+
+    @property
+    def last_applied_t(self) -> float:
+        return self.actuator.last_applied_t
+
+    @property
+    def safe(self) -> bool:
+        return self.watchdog.safe
+
+    @property
+    def stale_events(self) -> int:
+        return self.watchdog.stale_events
+
+    @property
+    def last_command_t(self) -> float | None:
+        return self.watchdog.last_command_t
+
+    @property
+    def owner(self) -> int | None:
+        return self.arbiter.owner
 
     # ---- lifecycle -------------------------------------------------------------------------------------------
     async def start(self) -> int:
@@ -103,34 +141,38 @@ class CommandServer:
 
         The rate limiter starts from the robot's measured posture when the backend has sensing (a real hand may
         be anywhere when the server starts), else from the safe posture.
+
+        Raises
+        ------
+        InputError
+            ``host`` is not a loopback address and neither a token nor ``insecure`` is set.
+        OSError
+            The address cannot be bound.
         """
-        measured = self.backend.measured()
-        if measured is not None:
-            q = np.asarray(measured, dtype=float)
-            if q.shape == (self.spec.n_joints,) and np.all(np.isfinite(q)):
-                self.filter.reset(q)
-                self.target = self.filter.last.copy()
-            else:
-                log.warning("robot %s: ignoring a measured posture of shape %s (non-finite or wrong size)",
-                            self.spec.name, q.shape)
-        self.last_applied_t = time.monotonic()
+        if check_bind(self.host, self.token, self.insecure, self.spec.name) and not self.token:
+            log.warning("robot %s is served on %s without a token (insecure): anyone on the network can command it",
+                        self.spec.name, self.host or "every interface")
+        self.actuator.reset()
         self._server = await asyncio.start_server(self._client, self.host, self.port, limit=MAX_LINE_BYTES)
         self.port = self._server.sockets[0].getsockname()[1]
-        self._watchdog = asyncio.create_task(self._watch())
+        self._watch_task = asyncio.create_task(self._watch())
         log.info("robot %s listening on %s:%d", self.spec.name, self.host, self.port)
         return self.port
 
     async def stop(self) -> None:
-        if self._server is not None:
-            self._server.close()
-            self._watchdog.cancel()
+        """Stop listening, end every connection and the watchdog (quietly: no tracebacks for the cancellations)."""
+        if self._server is None:
+            return
+        self._server.close()
+        if self._watch_task is not None:
+            self._watch_task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
-                await self._watchdog
-            for t in list(self._tasks):
-                t.cancel()
-            await asyncio.gather(*self._tasks, return_exceptions=True)
-            await self._server.wait_closed()
-            self._server = None
+                await self._watch_task
+        for t in list(self._tasks):
+            t.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        await self._server.wait_closed()
+        self._server = None
 
     async def serve_forever(self) -> None:
         if self._server is None:
@@ -140,7 +182,6 @@ class CommandServer:
         finally:
             await self.stop()
 
-    # ---- state -----------------------------------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
         """Counters and joint state (also the payload of a ``status`` reply)."""
         measured = self.backend.measured()
@@ -154,35 +195,14 @@ class CommandServer:
             "recorded": self.recorder.count if self.recorder is not None else 0,
         }
 
-    def _apply(self, target: np.ndarray) -> None:
-        now = time.monotonic()
-        q = self.filter(target, now - self.last_applied_t)
-        self.last_applied_t = now
-        self.backend.apply(q, now)
-        if self.recorder is not None:
-            self.recorder.write(self.spec.joints, q, time.time())
-
     async def _watch(self) -> None:
-        """Watchdog: stale stream -> safe posture; also steps the backend."""
+        """Watchdog: stale stream -> safe posture; a silent commander hands control back; steps the backend."""
         while True:
             await asyncio.sleep(self.tick)
             now = time.monotonic()
-            stale = self.last_command_t is None or now - self.last_command_t > self.stale_timeout
-            if self.owner is not None and now - self._owner_t > self.stale_timeout:
-                self.owner = None                   # a silent commander hands control back
-            # a backend fault must never stop the watchdog that keeps the robot safe
-            try:
-                if stale:
-                    if not self.safe:
-                        self.safe = True
-                        self.stale_events += 1
-                        log.warning("no command for %.2f s: robot %s goes to its safe posture",
-                                    self.stale_timeout, self.spec.name)
-                    if not np.allclose(self.filter.last, self.spec.safe):
-                        self.target = self.spec.safe.copy()
-                        self._apply(self.target)
-                elif not np.array_equal(self.filter.last, self.target):
-                    self._apply(self.target)  # keep moving (rate-limited) toward the last target between commands
+            self.arbiter.expire(now)
+            try:  # a backend fault must never stop the watchdog that keeps the robot safe
+                self.watchdog.tick(now)
                 self.backend.step(now)
             except Exception:
                 log.exception("robot backend failed in the watchdog")
@@ -195,245 +215,145 @@ class CommandServer:
             self._tasks.add(task)
         self.clients_total += 1
         self._next_conn += 1
-        conn = {"id": self._next_conn, "last_seq": -1, "authed": self.token is None, "opened": time.monotonic()}
+        conn = Connection(self._next_conn, reader, writer, self.line_timeout, authed=self.token is None)
         try:
             if self.clients_now >= self.max_clients:
-                self.counts["too_many_clients"] += 1
-                await self._send(writer, {"type": "error", "code": "too_many_clients", "seq": None,
-                                          "message": f"the robot serves at most {self.max_clients} clients"})
+                await self._error(conn, ProtocolError(
+                    "too_many_clients", f"the robot serves at most {self.max_clients} clients"))
                 return
             self.clients_now += 1
             try:
-                await self._serve(reader, writer, conn)
+                await self._serve(conn)
             finally:
                 self.clients_now -= 1
-                if self.owner == conn["id"]:
-                    self.owner = None               # the robot keeps its target; stale_timeout takes it to safety
-        except (ConnectionError, asyncio.IncompleteReadError, TimeoutError):
+                self.arbiter.release(conn.id)
+        except SlowReader:
+            self.counts["slow_reader"] += 1
+        except (ConnectionError, asyncio.IncompleteReadError):
             pass
-        except Exception:  # a bug must cost one connection, never the server
-            log.exception("command link: connection handler failed")
+        except asyncio.CancelledError:
+            # stop() cancels the handlers. Ending normally instead of cancelled keeps Python 3.10/3.11's stream
+            # callback from logging a CancelledError traceback per open connection on every shutdown.
+            pass
+        except Exception as exc:  # a bug outside one line's handling costs this connection, never the server
+            self._log_internal("connection handler", exc)
             self.counts["internal_error"] += 1
         finally:
             with contextlib.suppress(Exception):
-                writer.close()
+                conn.close()
             if task is not None:
                 self._tasks.discard(task)
 
-    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter, conn: dict[str, Any]) -> None:
-        buf = bytearray()
-        discarding = False  # inside an oversized line: drop bytes up to the next newline
-        line_start: float | None = None  # when the unfinished line began
-        last_line = time.monotonic()
+    def _deadline(self, conn: Connection) -> tuple[float | None, str]:
+        if not conn.identified:
+            what = "hello with the token" if self.token is not None else "valid message (send hello first)"
+            return conn.opened + self.line_timeout, f"no {what} within {self.line_timeout} s"
+        if self.idle_timeout is not None:
+            return conn.last_line + self.idle_timeout, f"no message for {self.idle_timeout} s"
+        return None, ""
+
+    async def _serve(self, conn: Connection) -> None:
         while True:
-            deadline, why = None, ""
-            if line_start is not None:
-                deadline, why = line_start + self.line_timeout, f"line not finished within {self.line_timeout} s"
-            elif not conn["authed"]:
-                deadline, why = conn["opened"] + self.line_timeout, f"no hello within {self.line_timeout} s"
-            elif self.idle_timeout is not None:
-                deadline, why = last_line + self.idle_timeout, f"no message for {self.idle_timeout} s"
             try:
-                if deadline is None:
-                    chunk = await reader.read(65536)
-                else:
-                    chunk = await asyncio.wait_for(reader.read(65536), max(deadline - time.monotonic(), 0.0))
-            except TimeoutError:
+                line = await conn.next_line(*self._deadline(conn))
+            except LineTimeout as exc:
                 with contextlib.suppress(Exception):
-                    await self._error(writer, ProtocolError("timeout", f"{why}; closing the connection"))
+                    await self._error(conn, ProtocolError("timeout", f"{exc}; closing the connection"))
                 return
-            if not chunk:
-                if buf and not discarding:
+            if line is None:
+                if conn.incomplete:
                     self.counts["incomplete_line"] += 1  # client left mid-line: nothing to answer
                 return
-            start = 0
-            while True:
-                nl = chunk.find(b"\n", start)
-                if nl < 0:
-                    if line_start is None and start < len(chunk):
-                        line_start = time.monotonic()
-                    if not discarding:
-                        buf += chunk[start:]
-                        if len(buf) > MAX_LINE_BYTES:
-                            discarding = True
-                            buf.clear()
-                            await self._error(writer, ProtocolError(
-                                "oversized", f"line exceeds {MAX_LINE_BYTES} bytes; dropped up to the next newline"))
-                    break
-                line_start = None
-                last_line = time.monotonic()
-                if discarding:
-                    discarding = False
-                else:
-                    buf += chunk[start:nl]
-                    line = bytes(buf)
-                    buf.clear()
-                    if line.strip():
-                        if len(line) > MAX_LINE_BYTES:
-                            await self._error(writer, ProtocolError(
-                                "oversized", f"line of {len(line)} bytes exceeds {MAX_LINE_BYTES}"))
-                        elif not await self._handle(line, writer, conn):
-                            return
-                start = nl + 1
+            if isinstance(line, Oversized):
+                size = f"of {line.size} bytes " if line.size is not None else ""
+                await self._error(conn, ProtocolError(
+                    "oversized", f"line {size}exceeds {MAX_LINE_BYTES} bytes; dropped up to its newline"))
+            elif not await self._handle(line, conn):
+                return
 
-    async def _send(self, writer: asyncio.StreamWriter, msg: dict[str, Any]) -> None:
-        msg.setdefault("v", PROTOCOL_VERSION)
-        msg.setdefault("t", time.time())
-        writer.write(encode(msg))
-        # a client that stops reading replies is cut off rather than allowed to grow our buffers
-        try:
-            await asyncio.wait_for(writer.drain(), timeout=2.0)
-        except TimeoutError:
-            self.counts["slow_reader"] += 1
-            raise
-
-    async def _error(self, writer: asyncio.StreamWriter, err: ProtocolError) -> None:
+    async def _error(self, conn: Connection, err: ProtocolError) -> None:
         self.counts[err.code] += 1
-        await self._send(writer, {"type": "error", "code": err.code, "seq": err.seq, "message": str(err)})
+        await conn.send({"type": "error", "code": err.code, "seq": err.seq, "message": str(err)})
 
-    async def _handle(self, line: bytes, writer: asyncio.StreamWriter, conn: dict[str, Any]) -> bool:
-        """Handle one line; returns False to close the connection."""
+    def _log_internal(self, where: str, exc: Exception) -> None:
+        """Log an unexpected exception with its traceback the first time its kind is seen, later at debug level."""
+        key = f"{where}:{type(exc).__name__}"
+        if key in self._logged:
+            log.debug("command link: %s failed again: %r", where, exc)
+        else:
+            self._logged.add(key)
+            log.error("command link: %s failed (further %s failures there are counted in internal_error, "
+                      "not logged)", where, type(exc).__name__, exc_info=exc)
+
+    async def _handle(self, line: bytes, conn: Connection) -> bool:
+        """Answer one line; returns False to close the connection."""
+        seq: int | None = None
         try:
             msg = validate_client_message(decode(line))
-            kind, seq = msg["type"], msg["seq"]
-            if kind == "hello":
-                if self.token is not None:
-                    tok = msg.get("token")
-                    if not (isinstance(tok, str) and hmac.compare_digest(tok.encode(), self.token.encode())):
-                        await self._error(writer, ProtocolError("unauthorized", "wrong or missing token", seq))
-                        return False
-                    conn["authed"] = True
-                conn["last_seq"] = max(conn["last_seq"], seq)
-                self.counts["hello"] += 1
-                await self._send(writer, {"type": "welcome", "seq": seq, "robot": self.spec.name,
-                                          "joints": list(self.spec.joints), "lower": self.spec.lower.tolist(),
-                                          "upper": self.spec.upper.tolist(),
-                                          "velocity": self.spec.velocity.tolist(),
-                                          "stale_timeout": self.stale_timeout, "max_line_bytes": MAX_LINE_BYTES})
-                return True
-            if not conn["authed"]:
-                await self._error(writer, ProtocolError("unauthorized", "send hello with the token first", seq))
-                return False
-            if seq <= conn["last_seq"]:
-                raise ProtocolError("out_of_order", f"seq {seq} is not after the last accepted seq "
-                                    f"{conn['last_seq']}", seq)
-            if kind in ("joint_command", "task_command"):
-                if self.owner is not None and self.owner != conn["id"]:
-                    raise ProtocolError("busy", f"another client commands robot {self.spec.name!r}; commands are "
-                                        f"accepted again {self.stale_timeout} s after it stops", seq)
-            if kind == "joint_command":
-                target = self._check_joint_command(msg)
-                conn["last_seq"] = seq
-                self.owner, self._owner_t = conn["id"], time.monotonic()
-                self.counts["joint_command"] += 1
-                self.last_command_t = time.monotonic()
-                self.safe = False
-                self.target = target
-                try:
-                    self._apply(target)
-                except Exception as exc:  # the robot backend (hardware driver) failed
-                    log.exception("robot backend failed to apply a command")
-                    raise ProtocolError("robot_fault", f"the robot failed to apply the command: {exc}", seq) from None
-                await self._send(writer, {"type": "ack", "seq": seq})
-            elif kind == "task_command":
-                conn["last_seq"] = seq
-                self.owner, self._owner_t = conn["id"], time.monotonic()
-                self.counts["task_command"] += 1
-                self.counts[f"task:{msg['name']}"] += 1
-                try:
-                    self.backend.task(msg["name"], msg.get("score"))
-                except Exception as exc:
-                    log.exception("robot backend failed a task")
-                    raise ProtocolError("robot_fault", f"the robot failed task {msg['name']!r}: {exc}", seq) from None
-                await self._send(writer, {"type": "ack", "seq": seq})
-            elif kind == "status":
-                conn["last_seq"] = seq
-                self.counts["status"] += 1
-                await self._send(writer, {"type": "status", "seq": seq, **self.status()})
+            seq = msg["seq"]
+            await self._dispatch(msg, conn)
         except ProtocolError as err:
-            await self._error(writer, err)
-            if not conn["authed"]:
-                return False  # with a token set, anything but a good hello ends an unauthenticated connection
-        return True
+            await self._error(conn, err)
+            if err.code == "unauthorized":
+                return False
+        except (ConnectionError, SlowReader):
+            raise
+        except Exception as exc:  # a bug: answer it, count it, keep serving
+            self._log_internal("message handler", exc)
+            await self._error(conn, ProtocolError(
+                "internal_error", f"the robot side failed on this message ({type(exc).__name__}); see the "
+                "robot's log", seq))
+        # with a token set, anything but a good hello ends an unauthenticated connection
+        return conn.authed
 
-    def _check_joint_command(self, msg: dict[str, Any]) -> np.ndarray:
-        spec, seq = self.spec, msg["seq"]
-        if msg["robot"] != spec.name:
-            raise ProtocolError("unknown_robot", f"this is robot {spec.name!r}, not {msg['robot']!r}", seq)
-        pos = msg["positions"]
-        if isinstance(pos, list):
-            if len(pos) != spec.n_joints:
-                raise ProtocolError("unknown_joint", f"positions list has {len(pos)} values; robot {spec.name!r} "
-                                    f"has {spec.n_joints} joints", seq)
-            target = np.array(pos, dtype=float)
-        else:
-            unknown = [k for k in pos if k not in spec.joints]
-            if unknown:
-                raise ProtocolError("unknown_joint", f"unknown joints {', '.join(unknown[:5])}; robot "
-                                    f"{spec.name!r} has {', '.join(spec.joints)}", seq)
-            target = self.target.copy()  # joints not named keep their current target
-            for k, v in pos.items():
-                target[spec.index(k)] = float(v)
-        bad = [spec.joints[i] for i in np.flatnonzero(~np.isfinite(target) | (target < spec.lower - _LIMIT_TOL)
-                                                       | (target > spec.upper + _LIMIT_TOL))]
-        if bad:
-            raise ProtocolError("out_of_limits", f"targets outside the joint limits at {', '.join(bad[:5])}", seq)
-        return np.clip(target, spec.lower, spec.upper)
-
-
-class ServerThread:
-    """Run a :class:`CommandServer` on its own event loop in a background thread (tests, in-process sims).
-
-    Examples
-    --------
-    >>> with ServerThread(CommandServer(load_robot("mitra"))) as srv:   # doctest: +SKIP
-    ...     client = CommandClient(f"tcp://127.0.0.1:{srv.port}")
-    """
-
-    def __init__(self, server: CommandServer) -> None:
-        self.server = server
-        self._loop = asyncio.new_event_loop()
-        self._ready = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="handsyn-robot-server", daemon=True)
-        self._error: BaseException | None = None
-
-    def _run(self) -> None:
-        asyncio.set_event_loop(self._loop)
-        try:
-            self._loop.run_until_complete(self.server.start())
-        except BaseException as exc:  # report bind errors to the starting thread
-            self._error = exc
-            self._ready.set()
+    async def _dispatch(self, msg: dict[str, Any], conn: Connection) -> None:
+        kind, seq = msg["type"], msg["seq"]
+        if kind == "hello":
+            if self.token is not None:
+                if not token_matches(self.token, msg.get("token")):
+                    raise ProtocolError("unauthorized", "wrong or missing token", seq)
+                conn.authed = True
+            conn.identified = True
+            conn.last_seq = max(conn.last_seq, seq)
+            self.counts["hello"] += 1
+            spec = self.spec
+            await conn.send({"type": "welcome", "seq": seq, "robot": spec.name, "joints": list(spec.joints),
+                             "lower": spec.lower.tolist(), "upper": spec.upper.tolist(),
+                             "velocity": spec.velocity.tolist(), "stale_timeout": self.stale_timeout,
+                             "max_line_bytes": MAX_LINE_BYTES})
             return
-        self._ready.set()
-        self._loop.run_forever()
-        self._loop.run_until_complete(self.server.stop())
-        self._loop.close()
-
-    @property
-    def port(self) -> int:
-        return self.server.port
-
-    def start(self) -> ServerThread:
-        self._thread.start()
-        self._ready.wait(10)
-        if self._error is not None:
-            raise self._error
-        return self
-
-    def call(self, fn: Any, *args: Any) -> Any:
-        """Run ``fn(*args)`` on the server's loop and return its result (thread-safe access to the state)."""
-        async def run() -> Any:
-            return fn(*args)
-        return asyncio.run_coroutine_threadsafe(run(), self._loop).result(10)
-
-    def stop(self) -> None:
-        if self._thread.is_alive():
-            self._loop.call_soon_threadsafe(self._loop.stop)
-            self._thread.join(10)
-
-    def __enter__(self) -> ServerThread:
-        return self.start()
-
-    def __exit__(self, *exc: Any) -> None:
-        self.stop()
+        if not conn.authed:
+            raise ProtocolError("unauthorized", "send hello with the token first", seq)
+        conn.identified = True
+        if seq <= conn.last_seq:
+            raise ProtocolError("out_of_order", f"seq {seq} is not after the last accepted seq {conn.last_seq}", seq)
+        if kind in ("joint_command", "task_command") and not self.arbiter.may_command(conn.id):
+            raise ProtocolError("busy", f"another client commands robot {self.spec.name!r}; commands are "
+                                f"accepted again {self.stale_timeout} s after it stops", seq)
+        if kind == "joint_command":
+            target = joint_target(self.spec, msg, self.actuator.target)
+            conn.last_seq = seq
+            now = time.monotonic()
+            self.arbiter.claim(conn.id, now)
+            self.counts["joint_command"] += 1
+            try:
+                self.watchdog.command(target, now)
+            except Exception as exc:  # the robot backend (hardware driver) failed
+                log.exception("robot backend failed to apply a command")
+                raise ProtocolError("robot_fault", f"the robot failed to apply the command: {exc}", seq) from None
+            await conn.send({"type": "ack", "seq": seq})
+        elif kind == "task_command":
+            conn.last_seq = seq
+            self.arbiter.claim(conn.id, time.monotonic())
+            self.counts["task_command"] += 1
+            self.counts[f"task:{msg['name']}"] += 1
+            try:
+                self.backend.task(msg["name"], msg.get("score"))
+            except Exception as exc:
+                log.exception("robot backend failed a task")
+                raise ProtocolError("robot_fault", f"the robot failed task {msg['name']!r}: {exc}", seq) from None
+            await conn.send({"type": "ack", "seq": seq})
+        elif kind == "status":
+            conn.last_seq = seq
+            self.counts["status"] += 1
+            await conn.send({"type": "status", "seq": seq, **self.status()})
