@@ -31,7 +31,7 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 60.0) -> str:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_serve_stops_quietly_on_a_signal_with_clients_connected(tmp_path, sig):
     """Silent, commanding and half-sent connections open when the signal comes: exit 0, the recording is complete
     and stderr holds no traceback (it used to hold one CancelledError traceback per open connection)."""

@@ -137,7 +137,7 @@ def test_depth_limit_matches_the_structure(value):
     (b'{"v":1,"token":"\\udc00"}', "lone UTF-16 surrogate"),
     (b"\xef\xbb\xbf{}", "not valid JSON"),
     (b"[1,2]", "got an array"),
-])
+], ids=lambda x: repr(x)[:24])
 def test_decode_refuses_with_a_short_reason(line, reason):
     assert len(line) <= MAX_LINE_BYTES
     with pytest.raises(ProtocolError, match=reason) as e:
@@ -159,7 +159,7 @@ def test_decode_accepts_what_is_valid():
     ("seq", True, "bad_field"), ("seq", -1, "bad_field"), ("seq", 2**63, "bad_field"), ("seq", 1.0, "bad_field"),
     ("t", False, "bad_field"), ("t", 10**400, "bad_field"), ("t", float("inf"), "bad_field"),
     ("type", ["status"], "bad_field"), ("type", "fly", "unknown_type"),
-])
+], ids=lambda x: repr(x)[:12])
 def test_envelope_is_strict(field, value, code):
     msg = {"v": 1, "type": "status", "seq": 1, "t": 0.0, field: value}
     with pytest.raises(ProtocolError) as e:
