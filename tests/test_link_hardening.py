@@ -116,6 +116,17 @@ def test_an_unexpected_failure_is_answered_counted_and_logged_once(mitra, caplog
         r.close()
 
 
+def test_status_with_an_unmeasurable_joint_is_still_answered(mitra):
+    """A sensing backend reporting NaN for a joint (a sensor dropout) made every status reply unencodable."""
+    class Dropout(LogBackend):
+        def measured(self):
+            return np.array([0.1, np.nan, 0.2, 0.3, 0.4])
+
+    with ServerThread(CommandServer(mitra, backend=Dropout(mitra), stale_timeout=5.0)) as srv:
+        with CommandClient(f"tcp://127.0.0.1:{srv.port}") as c:
+            assert c.status()["measured"] == [0.1, None, 0.2, 0.3, 0.4]
+
+
 def test_silent_connections_give_their_slots_back(mitra):
     """Without a token, max_clients silent connections used to lock every new client out for good. Now each must
     send a valid message within line_timeout or is told 'timeout' and closed; then a new client is served.

@@ -183,12 +183,13 @@ class CommandServer:
             await self.stop()
 
     def status(self) -> dict[str, Any]:
-        """Counters and joint state (also the payload of a ``status`` reply)."""
+        """Counters and joint state (also the payload of a ``status`` reply); ``measured`` entries may be None."""
         measured = self.backend.measured()
         return {
             "robot": self.spec.name, "joints": list(self.spec.joints),
             "target": self.target.tolist(), "command": self.filter.last.tolist(),
-            "measured": None if measured is None else [float(x) for x in measured],
+            # JSON has no NaN: a joint the robot cannot measure right now is null
+            "measured": None if measured is None else [float(x) if np.isfinite(x) else None for x in measured],
             "safe": self.safe, "stale_events": self.stale_events,
             "clients_now": self.clients_now, "clients_total": self.clients_total,
             "counts": dict(self.counts),
