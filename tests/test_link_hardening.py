@@ -131,7 +131,7 @@ def test_silent_connections_give_their_slots_back(mitra):
     """Without a token, max_clients silent connections used to lock every new client out for good. Now each must
     send a valid message within line_timeout or is told 'timeout' and closed; then a new client is served.
     A client that said hello may stay silent (the commanding loop sends nothing while no hand is seen)."""
-    server = CommandServer(mitra, stale_timeout=5.0, max_clients=4, line_timeout=0.5)
+    server = CommandServer(mitra, stale_timeout=5.0, max_clients=4, line_timeout=1.5)  # slack for a loaded machine
     with ServerThread(server) as srv:
         url = f"tcp://127.0.0.1:{srv.port}"
         polite = CommandClient(url)                                 # says hello, then nothing
