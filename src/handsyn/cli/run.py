@@ -23,9 +23,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                     "Prints per-stage latency (median, p99) at the end.")
     p.add_argument("--source", required=True, help="video file, image folder, or camera index (0, 1, ...)")
     p.add_argument("--robot", default="mitra", help="robot name (handsyn robots list) or a robot YAML file")
-    p.add_argument("--mapping", choices=("joint", "synergy", "vector"), default="joint",
+    p.add_argument("--mapping", choices=("joint", "synergy", "vector", "pls"), default="joint",
                    help="joint: joint-to-joint (50%% reference, moving average, scaling); synergy: Eq. 8 robot "
-                        "synergies; vector: fingertip-vector retargeting")
+                        "synergies; vector: fingertip-vector retargeting; pls: a PLS control law (--law)")
+    p.add_argument("--law", metavar="LAW", help="with --mapping pls: the control-law file (handsyn pls fit)")
     p.add_argument("--link", metavar="tcp://HOST:PORT", help="send the commands to a robot server")
     p.add_argument("--token", help=f"link shared token (default ${TOKEN_ENV})")
     p.add_argument("--record", type=Path, metavar="OUT.mcap", help="record the commands (ROS 2 JointState)")
@@ -51,7 +52,10 @@ def _run(args: argparse.Namespace) -> int:
     source: str | int = int(args.source) if str(args.source).isdigit() else args.source
     if isinstance(source, str) and not Path(source).exists():
         raise InputError(f"--source {source}: no such file or folder")
-    cfg = LoopConfig(source=source, robot=args.robot, mapping=args.mapping, link=args.link,
+    if (args.law is not None) != (args.mapping == "pls"):
+        raise InputError("--law LAW goes with --mapping pls (and --mapping pls needs --law)")
+    mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
+    cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
                      drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,

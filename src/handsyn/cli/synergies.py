@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handsyn.cli.synergies_evaluate import add_evaluate
 from handsyn.errors import InputError
 
 __all__ = ["register"]
@@ -106,6 +107,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     g.add_argument("--santello", metavar="DIR", help="folder with S_matrix.mat and qm.mat")
     g.add_argument("-o", "--output", metavar="JSON", help="write the results as JSON")
     g.set_defaults(func=run_check_glove)
+    add_evaluate(s)
 
 
 def _positive_int(value: int, flag: str) -> int:

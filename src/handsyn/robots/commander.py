@@ -13,12 +13,19 @@ from handsyn.robots.spec import RobotSpec
 
 __all__ = ["RobotCommander", "make_mapping", "MAPPINGS"]
 
-MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector")
+MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector", "pls")
 
 
 def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> Mapping:
-    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures) or ``vector``."""
-    from handsyn.robots.mapping import JointMapping, SynergyMapping, VectorRetargeting
+    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector`` or
+    ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`)."""
+    from handsyn.robots.mapping import JointMapping, PLSMapping, SynergyMapping, VectorRetargeting
+    if kind == "pls" or kind.startswith("pls:"):
+        law = kind[4:]
+        if not law:
+            raise InputError("the pls mapping needs a control-law file: --mapping pls --law LAW "
+                             "(written by `handsyn pls fit`)")
+        return PLSMapping(spec, law)
     if kind == "joint":
         return JointMapping(spec)
     if kind == "synergy":

@@ -1,0 +1,325 @@
+r"""PLS control laws (Wu & Asada, paper 001 §IV): robot joints from human joints, ``y = x A + b``.
+
+Partial least squares finds pairs of unit directions (v in the human joint space, w in the robot joint space)
+whose latent variables covary most (Eq. 5), deflates, and repeats; the regression on the first ``k`` latent
+variables is an affine law ``y = x A + b`` (Eq. 6, with the means folded into ``b``). The law is fitted with
+scikit-learn's :class:`~sklearn.cross_decomposition.PLSRegression` (NIPALS, no scaling: the paper mean-centres
+only) and stored as ``A`` (n_inputs, n_outputs) and ``b`` (n_outputs,), so a prediction is one matrix product.
+
+Sub-synergy groups ("thumb -> robot thumb, fingers -> robot finger", Table II) fit one law per group and assemble
+them block-wise: an output joint belongs to exactly one group and is predicted from that group's inputs only.
+
+The law file is a :mod:`handsyn.persist` container of kind ``"pls-control-law"``, version 1 (see
+:meth:`PLSControlLaw.save`).
+"""
+from __future__ import annotations
+
+import fnmatch
+import os
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.cross_decomposition import PLSRegression
+from sklearn.utils.validation import check_is_fitted
+
+from handsyn.errors import InputError, ModelFileError
+from handsyn.persist import load_model, save_model
+
+__all__ = ["LAW_KIND", "LAW_KIND_VERSION", "PLSControlLaw", "GroupVariance", "parse_groups", "error_summary",
+           "UNITS"]
+
+LAW_KIND = "pls-control-law"
+LAW_KIND_VERSION = 1
+UNITS = ("deg", "rad")
+
+
+@dataclass(frozen=True)
+class GroupVariance:
+    """Variance explained per PLS component of one group (Table II form), fractions in [0, 1].
+
+    Attributes
+    ----------
+    name : str
+    inputs, outputs : tuple of str
+    x, y, joint : ndarray (k,)
+        Share of the centred input / output / input+output sum of squares explained by each component.
+    """
+
+    name: str
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    x: np.ndarray
+    y: np.ndarray
+    joint: np.ndarray
+
+
+def parse_groups(specs: Sequence[str], inputs: Sequence[str], outputs: Sequence[str]
+                 ) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+    """Parse ``"[NAME:]HUMAN_PATTERNS=ROBOT_PATTERNS"`` group specifications.
+
+    Patterns are comma-separated shell wildcards (``T_*,PA=rt_*``), matched against the input and output names.
+
+    Returns
+    -------
+    list of (name, input names, output names)
+
+    Raises
+    ------
+    InputError
+        A malformed spec, a pattern matching nothing, an output claimed by two groups or by none.
+    """
+    groups = []
+    seen: dict[str, str] = {}
+    for i, spec in enumerate(specs):
+        name, _, body = spec.rpartition(":") if ":" in spec.split("=")[0] else ("", "", spec)
+        name = name or f"group{i + 1}"
+        if body.count("=") != 1:
+            raise InputError(f"group {spec!r}: expected HUMAN_PATTERNS=ROBOT_PATTERNS, e.g. 'thumb:T_*=rt_*'")
+        left, right = body.split("=")
+        ins = _match(left, inputs, spec, "human")
+        outs = _match(right, outputs, spec, "robot")
+        for o in outs:
+            if o in seen:
+                raise InputError(f"group {spec!r}: robot joint {o!r} is already predicted by group {seen[o]!r}")
+            seen[o] = name
+        groups.append((name, ins, outs))
+    missing = [o for o in outputs if o not in seen]
+    if groups and missing:
+        raise InputError(f"robot joints {', '.join(missing)} are in no group; every robot joint needs one")
+    return groups
+
+
+def _match(patterns: str, names: Sequence[str], spec: str, side: str) -> tuple[str, ...]:
+    out: list[str] = []
+    for pat in (p.strip() for p in patterns.split(",")):
+        if not pat:
+            continue
+        hit = [n for n in names if fnmatch.fnmatchcase(n, pat)]
+        if not hit:
+            raise InputError(f"group {spec!r}: {side} pattern {pat!r} matches none of {', '.join(names)}")
+        out += [n for n in hit if n not in out]
+    if not out:
+        raise InputError(f"group {spec!r}: no {side} joints given")
+    return tuple(out)
+
+
+class PLSControlLaw(RegressorMixin, BaseEstimator):
+    """Affine PLS control law ``y = x A + b``, whole or per sub-synergy group.
+
+    Parameters
+    ----------
+    n_components : int
+        PLS components per group (clipped, with a warning, to a group's number of inputs).
+    groups : sequence of str, optional
+        Group specs ``"[NAME:]HUMAN=ROBOT"`` (see :func:`parse_groups`); None: one law from all inputs.
+    input_names, output_names : sequence of str, optional
+        Joint names (default ``x0..``, ``y0..``).
+    input_unit, output_unit : {"deg", "rad"}
+        Units of X and Y (stored in the law file; the robot mapping converts the runtime's degrees).
+
+    Attributes
+    ----------
+    coef_ : ndarray (n_inputs, n_outputs)
+        ``A``.
+    intercept_ : ndarray (n_outputs,)
+        ``b``.
+    input_names_, output_names_ : tuple of str
+    groups_ : list of (name, inputs, outputs)
+    variance_ : list of GroupVariance
+    n_components_ : list of int
+        Components actually used per group.
+    """
+
+    def __init__(self, n_components: int = 3, groups: Sequence[str] | None = None,
+                 input_names: Sequence[str] | None = None, output_names: Sequence[str] | None = None,
+                 input_unit: str = "deg", output_unit: str = "rad") -> None:
+        self.n_components = n_components
+        self.groups = groups
+        self.input_names = input_names
+        self.output_names = output_names
+        self.input_unit = input_unit
+        self.output_unit = output_unit
+
+    def fit(self, X: np.ndarray, Y: np.ndarray) -> PLSControlLaw:
+        """Fit on paired postures ``X`` (n_samples, n_inputs) and ``Y`` (n_samples, n_outputs)."""
+        X, Y = _pair(X, Y)
+        n, p = X.shape
+        q = Y.shape[1]
+        self.input_names_ = _names(self.input_names, p, "x", "input_names")
+        self.output_names_ = _names(self.output_names, q, "y", "output_names")
+        for unit, what in ((self.input_unit, "input_unit"), (self.output_unit, "output_unit")):
+            if unit not in UNITS:
+                raise InputError(f"{what} must be one of {', '.join(UNITS)}, got {unit!r}")
+        k = int(self.n_components)
+        if k < 1:
+            raise InputError(f"n_components must be at least 1, got {k}")
+        if n < k + 1:
+            raise InputError(f"{n} paired samples cannot support {k} PLS components; give at least {k + 1}")
+        groups = (parse_groups(self.groups, self.input_names_, self.output_names_) if self.groups
+                  else [("all", self.input_names_, self.output_names_)])
+        A = np.zeros((p, q))
+        b = np.zeros(q)
+        self.variance_, self.n_components_ = [], []
+        for name, ins, outs in groups:
+            ii = [self.input_names_.index(s) for s in ins]
+            oo = [self.output_names_.index(s) for s in outs]
+            kg = min(k, len(ii))
+            if kg < k:
+                warnings.warn(f"group {name!r} has {len(ii)} inputs: using {kg} PLS components, not {k}",
+                              stacklevel=2)
+            Ag, bg, var = _fit_block(X[:, ii], Y[:, oo], kg)
+            A[np.ix_(ii, oo)] = Ag
+            b[oo] = bg
+            self.variance_.append(GroupVariance(name, tuple(ins), tuple(outs), *var))
+            self.n_components_.append(kg)
+        self.coef_, self.intercept_ = A, b
+        self.groups_ = [(n_, tuple(i_), tuple(o_)) for n_, i_, o_ in groups]
+        self.n_features_in_ = p
+        return self
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Outputs (n_samples, n_outputs) for inputs (n_samples, n_inputs), or (n_outputs,) for one (n_inputs,)."""
+        check_is_fitted(self, "coef_")
+        x = np.asarray(X, dtype=float)
+        if x.shape[-1] != self.coef_.shape[0] or x.ndim > 2:
+            raise InputError(f"the law takes {self.coef_.shape[0]} inputs ({', '.join(self.input_names_)}), "
+                             f"got shape {x.shape}")
+        return x @ self.coef_ + self.intercept_
+
+    # ---- evaluation -------------------------------------------------------------------------------------------
+    def errors(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """Signed prediction errors ``predict(X) - Y`` (n_samples, n_outputs), in the output unit."""
+        X, Y = _pair(X, Y)
+        if Y.shape[1] != self.coef_.shape[1]:
+            raise InputError(f"Y has {Y.shape[1]} columns, the law predicts {self.coef_.shape[1]}")
+        return self.predict(X) - Y
+
+    # ---- persistence ------------------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str], extra: dict[str, Any] | None = None) -> Path:
+        """Write the law file (kind ``pls-control-law`` v1).
+
+        params: ``input_names``, ``output_names``, ``input_unit``, ``output_unit``, ``n_components``, ``groups``
+        (name, inputs, outputs), ``variance`` (per group: x, y, joint lists), plus ``extra`` (e.g. the training
+        data's description and held-out errors). arrays: ``coef`` (n_inputs, n_outputs) float64, ``intercept``
+        (n_outputs,) float64.
+        """
+        check_is_fitted(self, "coef_")
+        params = {
+            "input_names": list(self.input_names_), "output_names": list(self.output_names_),
+            "input_unit": self.input_unit, "output_unit": self.output_unit,
+            "n_components": int(self.n_components), "n_components_used": list(self.n_components_),
+            "groups": [{"name": n, "inputs": list(i), "outputs": list(o)} for n, i, o in self.groups_],
+            "variance": [{"name": v.name, "x": v.x.tolist(), "y": v.y.tolist(), "joint": v.joint.tolist()}
+                         for v in self.variance_],
+            "extra": dict(extra or {}),
+        }
+        return save_model(path, LAW_KIND, LAW_KIND_VERSION, params,
+                          {"coef": self.coef_.astype(np.float64), "intercept": self.intercept_.astype(np.float64)})
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> PLSControlLaw:
+        """Read a law file, checking names, units and array shapes/dtypes (raises :class:`ModelFileError`)."""
+        m = load_model(path, kind=LAW_KIND, supported_versions=(LAW_KIND_VERSION,))
+        pr = m.params
+        try:
+            ins = tuple(str(s) for s in pr["input_names"])
+            outs = tuple(str(s) for s in pr["output_names"])
+            iu, ou = str(pr["input_unit"]), str(pr["output_unit"])
+            groups = [(str(g["name"]), tuple(g["inputs"]), tuple(g["outputs"])) for g in pr["groups"]]
+            variance = [GroupVariance(str(v["name"]), g[1], g[2], np.asarray(v["x"], float),
+                                      np.asarray(v["y"], float), np.asarray(v["joint"], float))
+                        for v, g in zip(pr["variance"], groups)]
+            coef, intercept = m.arrays["coef"], m.arrays["intercept"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFileError(f"{path}: malformed {LAW_KIND} file ({type(exc).__name__}: {exc})") from None
+        if iu not in UNITS or ou not in UNITS:
+            raise ModelFileError(f"{path}: units must be deg or rad, got input {iu!r}, output {ou!r}")
+        for name, arr, shape in (("coef", coef, (len(ins), len(outs))), ("intercept", intercept, (len(outs),))):
+            if arr.dtype.kind != "f" or arr.shape != shape:
+                raise ModelFileError(f"{path}: array {name!r} has dtype {arr.dtype} and shape {arr.shape}, "
+                                     f"expected float and {shape} for {len(ins)} inputs and {len(outs)} outputs")
+            if not np.all(np.isfinite(arr)):
+                raise ModelFileError(f"{path}: array {name!r} holds NaN or inf")
+        law = cls(n_components=int(pr.get("n_components", 1)),
+                  groups=None, input_names=ins, output_names=outs, input_unit=iu, output_unit=ou)
+        law.coef_, law.intercept_ = coef.astype(float), intercept.astype(float)
+        law.input_names_, law.output_names_ = ins, outs
+        law.groups_, law.variance_ = groups, variance
+        law.n_components_ = [int(c) for c in pr.get("n_components_used", [law.n_components] * len(groups))]
+        law.n_features_in_ = len(ins)
+        law.extra_ = dict(pr.get("extra") or {})
+        return law
+
+
+def _fit_block(X: np.ndarray, Y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+    """One PLS law: ``A`` (p, q), ``b`` (q,), and per-component variance shares (x, y, joint)."""
+    xs = X.std(axis=0)
+    # a constant column carries nothing to regress; sklearn would divide by its zero spread in its internals
+    live_x = xs > 1e-12 * max(1.0, float(np.abs(X).max()))
+    A = np.zeros((X.shape[1], Y.shape[1]))
+    Xc, Yc = X - X.mean(axis=0), Y - Y.mean(axis=0)
+    sx, sy = float(np.sum(Xc ** 2)), float(np.sum(Yc ** 2))
+    if not live_x.any() or sy == 0.0:
+        zero = np.zeros(k)
+        return A, Y.mean(axis=0), (zero, zero, zero)
+    k = min(k, int(live_x.sum()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # sklearn warns on a constant Y column; its coefficients are then 0
+        pls = PLSRegression(n_components=k, scale=False).fit(X[:, live_x], Y)
+    A[live_x] = pls.coef_.T
+    b = Y.mean(axis=0) - X.mean(axis=0) @ A
+    T = Xc[:, live_x] @ pls.x_rotations_                                   # (n, k) scores
+    tt = np.sum(T ** 2, axis=0)
+    ex = tt * np.sum(pls.x_loadings_ ** 2, axis=0)                         # |t_a p_a^T|^2
+    ey = tt * np.sum(pls.y_loadings_ ** 2, axis=0)                         # |t_a q_a^T|^2
+    pad = np.zeros(max(0, k - ex.size))
+    vx = np.concatenate([ex / sx, pad]) if sx > 0 else np.zeros(k)
+    vy = np.concatenate([ey / sy, pad])
+    vj = np.concatenate([(ex + ey) / (sx + sy), pad])
+    return A, b, (vx, vy, vj)
+
+
+def _pair(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    X = np.asarray(X, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim == 1:
+        Y = Y[:, None]
+    if X.ndim != 2 or Y.ndim != 2:
+        raise InputError(f"paired postures must be 2-D (samples, joints), got X {X.shape} and Y {Y.shape}")
+    if X.shape[0] != Y.shape[0]:
+        raise InputError(f"human and robot postures must pair row by row: {X.shape[0]} human rows vs "
+                         f"{Y.shape[0]} robot rows")
+    for arr, name in ((X, "human postures"), (Y, "robot postures")):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise InputError(f"{name} hold {int(bad.sum())} NaN or infinite values (first at row {r}, column {c})")
+    return X, Y
+
+
+def _names(names: Sequence[str] | None, n: int, prefix: str, what: str) -> tuple[str, ...]:
+    if names is None:
+        return tuple(f"{prefix}{i}" for i in range(n))
+    out = tuple(str(s) for s in names)
+    if len(out) != n:
+        raise InputError(f"{what} has {len(out)} names for {n} columns")
+    if len(set(out)) != n:
+        raise InputError(f"{what} has duplicate names")
+    return out
+
+
+def error_summary(errors: np.ndarray, threshold: float = 10.0) -> dict[str, Any]:
+    """Summary of signed prediction errors (n_samples, n_outputs), in the unit of ``threshold`` (deg).
+
+    Returns ``within`` (share of all |e| <= threshold, the paper's Fig. 8 figure), ``mae``, ``rmse``, ``p95``
+    (overall) and ``mae_per_output`` (list).
+    """
+    e = np.abs(np.asarray(errors, dtype=float))
+    return {"within": float(np.mean(e <= threshold)), "threshold": float(threshold), "mae": float(e.mean()),
+            "rmse": float(np.sqrt(np.mean(e ** 2))), "p95": float(np.percentile(e, 95)),
+            "mae_per_output": e.mean(axis=0).tolist()}
