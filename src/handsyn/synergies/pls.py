@@ -47,7 +47,8 @@ class GroupVariance:
     name : str
     inputs, outputs : tuple of str
     x, y, joint : ndarray (k,)
-        Share of the centred input / output / input+output sum of squares explained by each component.
+        Share of the centred input / output / input+output sum of squares explained by each component (the
+        joint share with both sides in the input unit).
     """
 
     name: str
@@ -172,7 +173,7 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
             if kg < k:
                 warnings.warn(f"group {name!r} has {len(ii)} inputs: using {kg} PLS components, not {k}",
                               stacklevel=2)
-            Ag, bg, var = _fit_block(X[:, ii], Y[:, oo], kg)
+            Ag, bg, var = _fit_block(X[:, ii], Y[:, oo], kg, _unit_factor(self.output_unit, self.input_unit))
             A[np.ix_(ii, oo)] = Ag
             b[oo] = bg
             self.variance_.append(GroupVariance(name, tuple(ins), tuple(outs), *var))
@@ -184,9 +185,11 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Outputs (n_samples, n_outputs) for inputs (n_samples, n_inputs), or (n_outputs,) for one (n_inputs,)."""
-        check_is_fitted(self, "coef_")
-        x = np.asarray(X, dtype=float)
-        if x.shape[-1] != self.coef_.shape[0] or x.ndim > 2:
+        A = getattr(self, "coef_", None)
+        if A is None:  # sklearn's check_is_fitted costs more than the product itself
+            check_is_fitted(self, "coef_")
+        x = X if isinstance(X, np.ndarray) and X.dtype == np.float64 else np.asarray(X, dtype=float)
+        if x.ndim > 2 or x.shape[-1] != A.shape[0]:
             raise InputError(f"the law takes {self.coef_.shape[0]} inputs ({', '.join(self.input_names_)}), "
                              f"got shape {x.shape}")
         return x @ self.coef_ + self.intercept_
@@ -256,8 +259,16 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
         return law
 
 
-def _fit_block(X: np.ndarray, Y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
-    """One PLS law: ``A`` (p, q), ``b`` (q,), and per-component variance shares (x, y, joint)."""
+def _unit_factor(src: str, dst: str) -> float:
+    return {("rad", "deg"): 180.0 / np.pi, ("deg", "rad"): np.pi / 180.0}.get((src, dst), 1.0)
+
+
+def _fit_block(X: np.ndarray, Y: np.ndarray, k: int, y_to_x: float = 1.0
+               ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+    """One PLS law: ``A`` (p, q), ``b`` (q,), and per-component variance shares (x, y, joint).
+
+    ``y_to_x`` converts Y to X's unit for the joint (input + output) share, so degrees and radians do not mix.
+    """
     xs = X.std(axis=0)
     # a constant column carries nothing to regress; sklearn would divide by its zero spread in its internals
     live_x = xs > 1e-12 * max(1.0, float(np.abs(X).max()))
@@ -280,7 +291,8 @@ def _fit_block(X: np.ndarray, Y: np.ndarray, k: int) -> tuple[np.ndarray, np.nda
     pad = np.zeros(max(0, k - ex.size))
     vx = np.concatenate([ex / sx, pad]) if sx > 0 else np.zeros(k)
     vy = np.concatenate([ey / sy, pad])
-    vj = np.concatenate([(ex + ey) / (sx + sy), pad])
+    f2 = y_to_x ** 2
+    vj = np.concatenate([(ex + f2 * ey) / (sx + f2 * sy), pad])
     return A, b, (vx, vy, vj)
 
 
