@@ -53,7 +53,7 @@ class PLSMapping(Mapping):
             raise InputError(f"{where} predicts {', '.join(missing)}, which robot {spec.name!r} does not have "
                              f"(its joints: {', '.join(spec.joints)})")
         x_scale = np.pi / 180.0 if self.law.input_unit == "rad" else 1.0    # the hand state is in degrees
-        y_scale = 180.0 / np.pi if self.law.output_unit == "deg" else 1.0   # robots take radians
+        y_scale = np.pi / 180.0 if self.law.output_unit == "deg" else 1.0   # robots take radians
         rows = [HUMAN_ANGLES.index(n) for n in self.law.input_names_]
         cols = [spec.index(n) for n in self.law.output_names_]
         self.matrix = np.zeros((len(HUMAN_ANGLES), spec.n_joints))           # deg -> rad, robot joint order
