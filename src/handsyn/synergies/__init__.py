@@ -46,6 +46,11 @@ from handsyn.synergies.reconstruct import (
     reconstruction_error,
 )
 from handsyn.synergies.sparse import GramProblem, SparseCode, l1_objective, lambda_max, solve_l1, solve_l1_gram
+from handsyn.synergies.pls import PLSControlLaw, error_summary  # noqa: I001  (synergy control, docs/synergy-control.md)
+from handsyn.synergies.new_user import NewUserSynergies, UserSynergies, evaluate_in_gallery, evaluate_left_out
+from handsyn.synergies.tucker import hooi, hosvd
+from handsyn.synergies.l1_fit import l1_fit
+from handsyn.synergies.rpca import principal_component_pursuit
 
 __all__ = [
     "build_bank", "paper_shifts", "shift_profile",
@@ -60,4 +65,6 @@ __all__ = [
     "PAPER_RESULTS", "cyclic_folds", "reproduce_olikkal", "write_reproduction",
     "SparseSynergyReconstructor", "default_reconstructor", "reconstruction_accuracy", "reconstruction_error",
     "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
+    "PLSControlLaw", "error_summary", "NewUserSynergies", "UserSynergies", "evaluate_in_gallery", "evaluate_left_out",
+    "hooi", "hosvd", "l1_fit", "principal_component_pursuit",
 ]
