@@ -38,8 +38,9 @@ HAND = tuple(f"{f}_{j}" for f in "TIMRL" for j in (("Rot", "MCP", "IP", "ABD") i
                                                      ("MCP", "PIP", "DIP", "ABD")))
 
 
-def per_call_us(fn, xs: np.ndarray, repeat: int = 3) -> float:
-    """Median over ``repeat`` passes of the mean time of ``fn(x)`` over the rows of ``xs``, microseconds."""
+def per_call_us(fn, xs: np.ndarray, repeat: int = 7) -> float:
+    """Best over ``repeat`` passes of the mean time of ``fn(x)`` over the rows of ``xs``, microseconds (the best
+    pass is the least disturbed by other processes on a shared machine)."""
     best = []
     for _ in range(repeat):
         gc.collect()
@@ -47,7 +48,7 @@ def per_call_us(fn, xs: np.ndarray, repeat: int = 3) -> float:
         for x in xs:
             fn(x)
         best.append((time.perf_counter() - t0) / len(xs) * 1e6)
-    return float(np.median(best))
+    return float(np.min(best))
 
 
 def speed_rows(name: str, X: np.ndarray, Y: np.ndarray, mapping_states: list | None, spec) -> list[str]:

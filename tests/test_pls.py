@@ -215,3 +215,19 @@ def test_sub_synergy_laws_beat_the_whole_hand_law_on_left_out_glove_subjects(tmp
     assert "leave one subject out (4 values)" in capsys.readouterr().out
     assert held["groups"]["within"] > held["whole"]["within"] + 0.1
     assert held["groups"]["within"] > 0.9 and held["whole"]["within"] > 0.5
+
+
+def test_frame_pipeline_runs_a_pls_law_and_keeps_commands_within_limits(tmp_path):
+    from handsyn.runtime import FramePipeline
+    spec = load_robot("sr_fingers")
+    df = read_landmark_table(FIXTURE)
+    rng = np.random.default_rng(2)
+    X = rng.uniform(0, 90, size=(60, len(HUMAN_ANGLES)))
+    Y = np.radians(X[:, :6]) * 5.0                                     # a law that overshoots the joint limits
+    law = PLSControlLaw(4, input_names=HUMAN_ANGLES, output_names=spec.joints).fit(X, Y)
+    path = law.save(tmp_path / "big.hpls")
+    pipe = FramePipeline(spec, f"pls:{path}", gestures=False, synergies=False)
+    for w, h in zip(world_landmarks_array(df), df["handedness"]):
+        res = pipe.process(w, None, 1.0, h)
+        assert res.ok and spec.within_limits(res.command)
+    assert pipe.bad_frames == 0

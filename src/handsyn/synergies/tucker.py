@@ -49,11 +49,16 @@ def mode_product(T: np.ndarray, M: np.ndarray, mode: int) -> np.ndarray:
 
 def _leading(M: np.ndarray, r: int) -> np.ndarray:
     """Leading ``r`` left singular vectors of ``M``, with a deterministic sign (largest entry positive)."""
+    # through the Gram matrix of the small side: much cheaper than an SVD of a long unfolding
     if M.shape[0] <= M.shape[1]:
-        w, V = np.linalg.eigh(M @ M.T)            # small side: the Gram matrix is cheaper than an SVD
-        U = V[:, ::-1][:, :r]
+        U = np.linalg.eigh(M @ M.T)[1][:, ::-1][:, :r]
     else:
-        U = np.linalg.svd(M, full_matrices=False)[0][:, :r]
+        w, V = np.linalg.eigh(M.T @ M)
+        w, V = w[::-1][:r], V[:, ::-1][:, :r]
+        if w[-1] > 1e-10 * max(w[0], 1e-300):
+            U = np.linalg.qr((M @ V) / np.sqrt(w))[0]     # re-orthonormalised against rounding
+        else:                                     # rank-deficient: the SVD is the safe route
+            U = np.linalg.svd(M, full_matrices=False)[0][:, :r]
     sign = np.sign(U[np.argmax(np.abs(U), axis=0), np.arange(U.shape[1])])
     return U * np.where(sign == 0, 1.0, sign)
 
@@ -97,6 +102,9 @@ def _rel_error(T: np.ndarray, core: np.ndarray) -> float:
 def hooi(T: np.ndarray, ranks: Sequence[int], max_iter: int = 100, tol: float = 1e-10) -> TuckerDecomposition:
     """Tucker decomposition by higher-order orthogonal iteration (ALS), started from HOSVD.
 
+    With at most one mode truncated (the new-user model keeps every joint and subject) the HOSVD is optimal and is
+    returned as is (``n_iter`` 0).
+
     Parameters
     ----------
     T : ndarray (I1, I2, I3)
@@ -107,6 +115,8 @@ def hooi(T: np.ndarray, ranks: Sequence[int], max_iter: int = 100, tol: float = 
         Stop when the squared core norm (the explained sum of squares) grows by less than this fraction.
     """
     T, r = _check(T, ranks)
+    if sum(r[m] < T.shape[m] for m in range(3)) <= 1:
+        return hosvd(T, r)   # one truncated mode: HOSVD is already the optimum (Eckart-Young on that unfolding)
     factors = [_leading(unfold(T, m), r[m]) for m in range(3)]
     fit = float(np.sum(_project(T, factors) ** 2))
     it = 0
