@@ -167,6 +167,10 @@ def test_error_summary_counts_the_share_within_the_threshold():
     s = error_summary(e)
     assert s["within"] == pytest.approx(4 / 6) and s["mae"] == pytest.approx(np.abs(e).mean())
     assert s["mae_per_output"] == pytest.approx([40.9 / 3, 22.0 / 3])
+    share = dict(zip(zip(s["histogram"]["edges"][:-1], s["histogram"]["edges"][1:]), s["histogram"]["share"]))
+    assert sum(share.values()) == pytest.approx(1.0)
+    assert share[("-inf", "-30.0")] == 0 and share[("-30.0", "-20.0")] == share[("-20.0", "-10.0")] == share[("10.0", "20.0")] == pytest.approx(1 / 6)
+    assert share[("0.0", "5.0")] == pytest.approx(2 / 6) and share[("5.0", "10.0")] == pytest.approx(1 / 6)
 
 
 def test_cli_pair_fit_report_on_real_landmarks(tmp_path, capsys):

@@ -146,6 +146,11 @@ def _report_text(law: PLSControlLaw, extra: dict) -> str:
         if e:
             lines.append(f"prediction error ({label}): {100 * e['within']:.1f} % within ±{e['threshold']:g} deg, "
                          f"MAE {e['mae']:.2f} deg, RMSE {e['rmse']:.2f} deg, 95th pct {e['p95']:.2f} deg")
+            h = e.get("histogram")
+            if h:
+                edges = h["edges"]
+                lines.append("  distribution (deg): " + ", ".join(
+                    f"[{a}, {b}) {100 * v:.1f} %" for a, b, v in zip(edges[:-1], edges[1:], h["share"])))
     return "\n".join(lines)
 
 

@@ -61,26 +61,31 @@ def run_evaluate(args: argparse.Namespace) -> int:
         raise InputError(f"--k must be a positive integer, got {args.k}")
     if args.step < 1:
         raise InputError(f"--step must be a positive integer, got {args.step}")
-    X, labels, dof = load_subject_recordings(args.train, args.train_subjects)
+    X, labels, _ = load_subject_recordings(args.train, args.train_subjects)
     if args.k > X.shape[2]:
         raise InputError(f"--k {args.k}: {args.train} has only {X.shape[2]} joints")
-    model = NewUserSynergies(args.method, args.k, tucker_rank=args.tucker_rank, step=args.step)
-    t0 = time.perf_counter()
-    if args.in_gallery:
-        if args.test:
-            raise InputError("--in-gallery scores the training subjects; leave out --test")
-        res, names, split = evaluate_in_gallery(X, model), labels, "training subjects, all in the gallery"
-    elif args.test:
+    T, tlabels = None, []
+    if args.in_gallery and args.test:
+        raise InputError("--in-gallery scores the training subjects; leave out --test")
+    if args.test:
         T, tlabels, _ = load_subject_recordings(args.test, args.test_subjects)
         if T.shape[1:] != X.shape[1:]:
             raise InputError(f"{args.test}: (samples, joints) {T.shape[1:]} differ from {args.train}'s "
                              f"{X.shape[1:]}; the protocol pairs them sample by sample")
-        res, names, split = evaluate_left_out(X, model, T), tlabels, f"fit on subjects {labels}"
-    else:
-        if X.shape[0] < 2:
-            raise InputError(f"{args.train}: leave-one-subject-out needs two or more subjects, it holds "
-                             f"{X.shape[0]}; give --test")
-        res, names, split = evaluate_left_out(X, model), labels, "leave-one-subject-out"
+    elif not args.in_gallery and X.shape[0] < 2:
+        raise InputError(f"{args.train}: leave-one-subject-out needs two or more subjects, it holds "
+                         f"{X.shape[0]}; give --test")
+    model = NewUserSynergies(args.method, args.k, tucker_rank=args.tucker_rank, step=args.step)
+    t0 = time.perf_counter()
+    try:   # what the protocol itself refuses (too few adaptation samples for k, too short a recording)
+        if args.in_gallery:
+            res, names, split = evaluate_in_gallery(X, model), labels, "training subjects, all in the gallery"
+        elif T is not None:
+            res, names, split = evaluate_left_out(X, model, T), tlabels, f"fit on subjects {labels}"
+        else:
+            res, names, split = evaluate_left_out(X, model), labels, "leave-one-subject-out"
+    except InputError as exc:
+        raise InputError(f"{args.test or args.train}: {exc}") from None
     seconds = time.perf_counter() - t0
     mae = {str(names[i]): float(np.degrees(v)) for i, v in res.items()}
     mean = float(np.mean(list(mae.values())))

@@ -329,9 +329,16 @@ def error_summary(errors: np.ndarray, threshold: float = 10.0) -> dict[str, Any]
     """Summary of signed prediction errors (n_samples, n_outputs), in the unit of ``threshold`` (deg).
 
     Returns ``within`` (share of all |e| <= threshold, the paper's Fig. 8 figure), ``mae``, ``rmse``, ``p95``
-    (overall) and ``mae_per_output`` (list).
+    (overall), ``mae_per_output`` (list) and ``histogram``: the share of signed errors in each bin of
+    ``HISTOGRAM_EDGES`` (deg; the outer bins are open), the distribution of Fig. 8.
     """
-    e = np.abs(np.asarray(errors, dtype=float))
+    signed = np.asarray(errors, dtype=float)
+    e = np.abs(signed)
+    counts = np.histogram(np.clip(signed, -1e300, 1e300), bins=np.array(HISTOGRAM_EDGES))[0]
     return {"within": float(np.mean(e <= threshold)), "threshold": float(threshold), "mae": float(e.mean()),
             "rmse": float(np.sqrt(np.mean(e ** 2))), "p95": float(np.percentile(e, 95)),
-            "mae_per_output": e.mean(axis=0).tolist()}
+            "mae_per_output": e.mean(axis=0).tolist(),
+            "histogram": {"edges": [str(x) for x in HISTOGRAM_EDGES], "share": (counts / e.size).tolist()}}
+
+
+HISTOGRAM_EDGES: tuple[float, ...] = (-np.inf, -30.0, -20.0, -10.0, -5.0, 0.0, 5.0, 10.0, 20.0, 30.0, np.inf)
