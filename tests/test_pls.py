@@ -3,8 +3,6 @@ mapping and ``handsyn pls``, on synthetic pairs and on the real CyberGlove grasp
 from __future__ import annotations
 
 import json
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
