@@ -7,18 +7,25 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.state import HandState
-from handsyn.robots.mapping import JointMapping, SynergyMapping, VectorRetargeting
+from handsyn.robots.mapping import JointMapping, PLSMapping, SynergyMapping, VectorRetargeting
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import RobotSpec
 
 __all__ = ["RobotCommander", "make_mapping", "MAPPINGS"]
 
-MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector")
+MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector", "pls")
 
 
 def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> Mapping:
-    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures) or ``vector``."""
+    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector`` or
+    ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`)."""
+    if kind == "pls" or kind.startswith("pls:"):
+        law = kind[4:]
+        if not law:
+            raise InputError("the pls mapping needs a control-law file: --mapping pls --law LAW "
+                             "(written by `handsyn pls fit`)")
+        return PLSMapping(spec, law)
     if kind == "joint":
         return JointMapping(spec)
     if kind == "synergy":
