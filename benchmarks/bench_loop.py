@@ -101,7 +101,7 @@ def bench_pipeline(lm: dict, robot: str, mapping: str) -> tuple[np.ndarray, dict
     pipe = FramePipeline(robot, mapping)
     for k in range(20):  # warm-up (first calls allocate)
         pipe.process(lm["world"][k], lm["image"][k], 1 / 30, "Right", lm["size"])
-    pipe.timer.samples.clear()
+    pipe.timer.reset()
     pipe.commander.filter.reset()
     gc.collect()
     gc.freeze()  # as run_loop does

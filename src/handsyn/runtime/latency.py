@@ -1,21 +1,95 @@
-"""Per-stage latency bookkeeping for the real-time loop (median and p99, milliseconds)."""
+"""Per-stage latency bookkeeping for the real-time loop (median and p99, milliseconds), in bounded memory.
+
+A live loop runs for hours, so durations are not kept one by one: each stage keeps an exact count, sum, minimum
+and maximum and a histogram on logarithmic bins (each bin ``BIN_RATIO`` = 1 % wider than the last, from 100 ns to
+1000 s). A quantile is read off the histogram and is within half a bin (0.5 %) of the exact sample quantile;
+memory per stage is fixed (about 19 KB) however many frames pass.
+"""
 from __future__ import annotations
 
+import math
 import time
-from collections import defaultdict
 from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
 
-__all__ = ["StageTimer"]
+__all__ = ["StageTimer", "StreamingQuantiles"]
+
+MIN_SECONDS = 1e-7
+MAX_SECONDS = 1e3
+BIN_RATIO = 1.01
+
+
+class StreamingQuantiles:
+    """Quantiles of a stream of positive durations in fixed memory (log-binned histogram).
+
+    Count, mean, minimum and maximum are exact; :meth:`quantile` is within a relative ``(BIN_RATIO - 1) / 2``
+    of the sample quantile for values in ``[MIN_SECONDS, MAX_SECONDS]`` (values outside are clamped into the
+    first/last bin, but still count exactly towards min/max/mean).
+    """
+
+    _LOG_RATIO = math.log(BIN_RATIO)
+    _LOG_MIN = math.log(MIN_SECONDS)
+    N_BINS = int(math.ceil(math.log(MAX_SECONDS / MIN_SECONDS) / math.log(BIN_RATIO))) + 1
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(self.N_BINS, dtype=np.int64)
+        self.n = 0
+        self.total = 0.0
+        self.min = math.inf
+        self.max = -math.inf
+
+    def add(self, seconds: float) -> None:
+        """Record one duration (seconds)."""
+        s = float(seconds)
+        self.n += 1
+        self.total += s
+        if s < self.min:
+            self.min = s
+        if s > self.max:
+            self.max = s
+        if s > MIN_SECONDS:
+            i = int((math.log(s) - self._LOG_MIN) / self._LOG_RATIO)
+            self.counts[i if i < self.N_BINS else self.N_BINS - 1] += 1
+        else:
+            self.counts[0] += 1
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.n if self.n else math.nan
+
+    def quantile(self, q: float) -> float:
+        """Estimate of the ``q``-quantile (0 <= q <= 1, numpy's default linear definition), seconds."""
+        if not 0.0 <= q <= 1.0:
+            raise ValueError(f"quantile must be in [0, 1], got {q}")
+        if self.n == 0:
+            return math.nan
+        if q == 0.0:
+            return self.min
+        if q == 1.0:
+            return self.max
+        rank = q * (self.n - 1)                        # 0-based rank numpy interpolates at
+        i = int(np.searchsorted(np.cumsum(self.counts), math.floor(rank) + 1))
+        # the bin's geometric centre, clipped to the exact extremes (the first/last bins are open-ended)
+        centre = math.exp(self._LOG_MIN + (i + 0.5) * self._LOG_RATIO)
+        return min(max(centre, self.min), self.max)
 
 
 class StageTimer:
-    """Collect durations per named stage; :meth:`summary` gives count, median, p99 and max in ms."""
+    """Collect durations per named stage; :meth:`summary` gives count, mean, median, p99 and max in ms.
+
+    Memory is bounded: each stage holds a :class:`StreamingQuantiles` of fixed size, never the samples.
+    """
 
     def __init__(self) -> None:
-        self.samples: dict[str, list[float]] = defaultdict(list)
+        self.stages: dict[str, StreamingQuantiles] = {}
+
+    def _get(self, name: str) -> StreamingQuantiles:
+        s = self.stages.get(name)
+        if s is None:
+            s = self.stages[name] = StreamingQuantiles()
+        return s
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
@@ -23,17 +97,20 @@ class StageTimer:
         try:
             yield
         finally:
-            self.samples[name].append(time.perf_counter() - t0)
+            self._get(name).add(time.perf_counter() - t0)
 
     def add(self, name: str, seconds: float) -> None:
-        self.samples[name].append(seconds)
+        self._get(name).add(seconds)
+
+    def reset(self) -> None:
+        """Forget every stage (e.g. after a warm-up)."""
+        self.stages.clear()
 
     def summary(self) -> dict[str, dict[str, float]]:
         out = {}
-        for name, s in self.samples.items():
-            a = np.asarray(s) * 1e3
-            out[name] = {"n": int(a.size), "median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
-                         "max_ms": float(a.max())}
+        for name, s in self.stages.items():
+            out[name] = {"n": s.n, "mean_ms": s.mean * 1e3, "median_ms": s.quantile(0.5) * 1e3,
+                         "p99_ms": s.quantile(0.99) * 1e3, "max_ms": s.max * 1e3}
         return out
 
     def table(self) -> str:
