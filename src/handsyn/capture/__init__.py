@@ -20,6 +20,7 @@ from handsyn.capture.model import (
     MODEL_ENV_VAR,
     MODEL_FILENAME,
     MODEL_SHA256,
+    SHIPPED_MODEL_PATH,
     file_sha256,
     installed_model_path,
     resolve_model_path,
@@ -30,7 +31,7 @@ from handsyn.capture.table import CAPTURE_METADATA_COLUMNS, observations_to_tabl
 __all__ = [
     # model
     "resolve_model_path", "installed_model_path", "file_sha256", "MODEL_SHA256", "MODEL_ENV_VAR", "MODEL_FILENAME",
-    "INSTALL_HINT",
+    "INSTALL_HINT", "SHIPPED_MODEL_PATH",
     # records
     "HandObservation", "HANDEDNESS_LABELS", "observations_to_table", "CAPTURE_METADATA_COLUMNS",
     # frames
