@@ -1,4 +1,5 @@
-"""Shared fixtures. Tests that need ``../shared/data`` skip, saying why, when it is absent."""
+"""Shared fixtures. Tests that need ``../shared/data`` skip, saying why, when it is absent; the run ends by saying
+how many skipped for that reason."""
 from __future__ import annotations
 
 import os
@@ -13,13 +14,16 @@ threadpool_limits(limits=1)
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("HANDSYN_SHARED_DATA", ROOT.parent / "shared" / "data"))
+FIXTURES = ROOT / "tests" / "fixtures"
+SHREC17_FIXTURE = FIXTURES / "shrec17"   # 39 real SHREC'17 sequences in the original layout (see its SOURCE.md)
+MISSING_DATA_REASON = "real data not available"
 
 
 def shared_path(*parts: str) -> Path:
     """Path under ``../shared/data``; skips the calling test when it does not exist."""
     p = SHARED_DATA.joinpath(*parts)
     if not p.exists():
-        pytest.skip(f"real data not available: {p} does not exist (../shared/data is only beside a dev checkout)")
+        pytest.skip(f"{MISSING_DATA_REASON}: {p} does not exist (../shared/data is only beside a dev checkout)")
     return p
 
 
@@ -27,3 +31,21 @@ def shared_path(*parts: str) -> Path:
 def shared_data() -> Path:
     """The ``../shared/data`` folder (skips when absent)."""
     return shared_path()
+
+
+@pytest.fixture(scope="session")
+def shrec17_root() -> Path:
+    """The bundled SHREC'17 fixture folder (always present)."""
+    return SHREC17_FIXTURE
+
+
+def _skip_reason(report: pytest.TestReport) -> str:
+    lr = report.longrepr
+    return lr[2] if isinstance(lr, tuple) and len(lr) == 3 else str(lr)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    """Say how many tests skipped because ``../shared/data`` (or ``$HANDSYN_SHARED_DATA``) is missing."""
+    skipped = {r.nodeid for r in terminalreporter.stats.get("skipped", [])
+               if MISSING_DATA_REASON in _skip_reason(r)}
+    terminalreporter.write_line(f"{len(skipped)} tests skipped for missing ../shared/data ({SHARED_DATA})")

@@ -9,9 +9,9 @@ from handsyn.cli.main import main
 
 
 @pytest.fixture(scope="module")
-def shrec_subset(tmp_path_factory):
-    """A SHREC'17-layout folder listing 3 gestures x 4 subjects (symlinks to the real data)."""
-    src = shared_path("shrec17")
+def shrec_subset(tmp_path_factory, shrec17_root):
+    """A SHREC'17-layout folder listing 3 gestures x 4 subjects (symlinks to the bundled real sequences)."""
+    src = shrec17_root
     root = tmp_path_factory.mktemp("shrec")
     keep = []
     for line in (src / "train_gestures.txt").read_text().splitlines():

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from conftest import shared_path
 from handsyn.datasets import landmarks_array, read_landmark_table
+from handsyn.demo import media_path
 from handsyn.errors import InputError
 from handsyn.hand import (CLOSED, HALF_OPEN, OPEN, FingerStateThresholds, abduction_angles, extension_ratios,
                           finger_states, flexion_angles, hand_pitch, isotropic, mirror, normalize_landmarks,
@@ -105,13 +105,12 @@ def photo_landmarks() -> dict[str, np.ndarray]:
 
     out = {}
     for name in ("thumbs_up", "victory"):
-        df, _ = detect_landmarks(shared_path("hand_media", f"{name}.jpg"), num_hands=1)
+        df, _ = detect_landmarks(media_path(f"{name}.jpg"), num_hands=1)
         assert len(df) == 1
         out[name] = isotropic(landmarks_array(df), df["image_width"].to_numpy(), df["image_height"].to_numpy())[0]
     return out
 
 
-@pytest.mark.shared_data
 def test_thumbs_up_thumb_extended_fingers_flexed(photo_landmarks: dict[str, np.ndarray]) -> None:
     lm = photo_landmarks["thumbs_up"]
     assert finger_states(lm).tolist() == [OPEN, CLOSED, CLOSED, CLOSED, CLOSED]
@@ -121,7 +120,6 @@ def test_thumbs_up_thumb_extended_fingers_flexed(photo_landmarks: dict[str, np.n
     assert min(flex[k] for k in ("index_mcp", "middle_mcp", "ring_mcp", "pinky_mcp")) > 60  # fist
 
 
-@pytest.mark.shared_data
 def test_victory_index_middle_extended(photo_landmarks: dict[str, np.ndarray]) -> None:
     lm = photo_landmarks["victory"]
     s = finger_states(lm)

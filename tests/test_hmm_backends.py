@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import shared_path
 
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError
@@ -13,8 +12,8 @@ from handsyn.gestures.dynamic.quantize import GestureDictionary, kmeans
 
 
 @pytest.fixture(scope="module")
-def real_symbols():
-    seqs = read_shrec17(shared_path("shrec17"), gestures=[5, 6], subjects=[2, 3, 4, 7])
+def real_symbols(shrec17_root):
+    seqs = read_shrec17(shrec17_root, gestures=[5, 7], subjects=[2, 3, 4, 25])
     feats = [joint_features(s.landmarks) for s in seqs]
     Z = np.concatenate(feats)
     mu, sd = Z.mean(0), Z.std(0) + 1e-9
@@ -40,7 +39,7 @@ def test_bank_scores_equal_single_models(real_symbols):
     syms, g = real_symbols
     g = np.asarray(g)
     models = [DiscreteHMM(n_states=n, n_symbols=12).fit([s for s, k in zip(syms, g) if k == c])
-              for n, c in ((3, 5), (5, 6))]
+              for n, c in ((3, 5), (5, 7))]
     bank = HMMBank.from_models(models)
     for s in syms[:6]:
         np.testing.assert_allclose(bank.loglik(s), [m.score(s) for m in models], rtol=1e-9)
@@ -49,7 +48,7 @@ def test_bank_scores_equal_single_models(real_symbols):
     assert np.isfinite(bank.loglik(long)).all()
     # each gesture's model prefers its own training sequences on average
     ll = np.stack([bank.loglik(s) for s in syms])
-    assert np.mean(ll[g == 5, 0] > ll[g == 5, 1]) > 0.6 and np.mean(ll[g == 6, 1] > ll[g == 6, 0]) > 0.6
+    assert np.mean(ll[g == 5, 0] > ll[g == 5, 1]) > 0.6 and np.mean(ll[g == 7, 1] > ll[g == 7, 0]) > 0.6
 
 
 def test_bad_symbols_are_named():

@@ -9,8 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import shared_path
-
+from handsyn.demo import media_path
 from handsyn.link import CommandClient, read_joint_states
 from handsyn.robots import load_robot
 from handsyn.runtime import LoopConfig, run_loop
@@ -42,7 +41,7 @@ def robot_server(tmp_path):
 
 @pytest.mark.slow
 def test_video_to_simulated_robot_over_tcp(tmp_path, robot_server):
-    video = shared_path("hand_media", "human_hand_video.mp4")
+    video = media_path("human_hand_video.mp4")
     url, proc = robot_server
     mcap = tmp_path / "commands.mcap"
     report = run_loop(LoopConfig(source=str(video), robot="mitra", mapping="joint", link=url, record=mcap,
@@ -95,7 +94,7 @@ def test_the_loop_reconnects_when_the_robot_server_restarts():
 
     from handsyn.link import CommandServer, ServerThread
 
-    video = shared_path("hand_media", "human_hand_video.mp4")
+    video = media_path("human_hand_video.mp4")
     spec = load_robot("mitra")
     first = CommandServer(spec, stale_timeout=5.0)
     srv = ServerThread(first).start()

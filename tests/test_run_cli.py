@@ -9,13 +9,13 @@ import sys
 import time
 
 import pytest
-from conftest import shared_path
 
 from handsyn.cli.main import main
+from handsyn.demo import media_path
 
 
 def test_run_reports_counts_and_latency(tmp_path, capsys):
-    video = shared_path("hand_media", "human_hand_video.mp4")
+    video = media_path("human_hand_video.mp4")
     out = tmp_path / "sbs.mp4"
     rc = main(["run", "--source", str(video), "--robot", "sr_fingers", "--mapping", "synergy",
                "--max-frames", "12", "--render", str(out), "--json"])
@@ -72,7 +72,7 @@ def test_sigterm_ends_a_run_cleanly_with_complete_recording_and_video(tmp_path):
     holding every frame processed, and the report still printed."""
     from handsyn.link import read_joint_states
 
-    video = shared_path("hand_media", "human_hand_video.mp4")   # 621 frames: ~20 s when paced
+    video = media_path("human_hand_video.mp4")   # 621 frames: ~20 s when paced
     mcap, mp4 = tmp_path / "run.mcap", tmp_path / "run.mp4"
     proc = subprocess.Popen([sys.executable, "-m", "handsyn.cli.main", "run", "--source", str(video),
                              "--robot", "mitra", "--realtime", "--record", str(mcap), "--render", str(mp4),

@@ -51,10 +51,9 @@ def test_render_png_and_side_by_side(tmp_path):
 
 @pytest.mark.slow
 def test_render_side_by_side_for_the_demo(tmp_path):
-    from conftest import shared_path
-
+    from handsyn.demo import media_path
     from handsyn.sim import render_side_by_side
-    video = shared_path("hand_media", "human_hand_video.mp4")
+    video = media_path("human_hand_video.mp4")
     out, png = tmp_path / "demo.mp4", tmp_path / "demo.png"
     rep = render_side_by_side(video, out, robot="mitra", max_frames=8, height=240, png_path=png)
     assert rep["out"] == str(out) and rep["frames"] == 8 and rep["frames_with_hand"] == 8
