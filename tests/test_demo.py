@@ -12,8 +12,7 @@ from handsyn.cli.main import main
 from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.demo import DEMO_PHOTOS, media_path, run_demo
 from handsyn.errors import InputError
-from handsyn.gestures import recognize_rules
-from handsyn.hand import finger_states, isotropic
+from handsyn.hand import CLOSED, OPEN
 
 
 def test_bundled_media_and_licences_are_installed():
@@ -43,6 +42,13 @@ def test_run_demo_writes_annotated_outputs_with_side_panel(tmp_path):
         assert np.abs(annotated.astype(int) - original).mean() > 1  # something was drawn
     assert by_name["victory.jpg"]["handedness"] == ["Right"]
     assert by_name["pointing_up.jpg"]["handedness"] == ["Left"]
+    # what each photo shows (by eye): a thumbs-up (thumb out, fingers curled), the victory sign (ASL V: index and
+    # middle up), a raised index (ASL 1)
+    assert by_name["thumbs_up.jpg"]["finger_states"] == [[OPEN, CLOSED, CLOSED, CLOSED, CLOSED]]
+    assert by_name["victory.jpg"]["finger_states"][0][1:] == [OPEN, OPEN, CLOSED, CLOSED]
+    assert by_name["victory.jpg"]["gestures"] == ["V"]
+    assert by_name["pointing_up.jpg"]["finger_states"][0][1:] == [OPEN, CLOSED, CLOSED, CLOSED]
+    assert by_name["pointing_up.jpg"]["gestures"] == ["1"]
 
     v = res["video"]
     assert v["frames"] == 12 and v["frames_with_hand"] == 12 and seen == [(i, 1) for i in range(12)]
@@ -50,13 +56,12 @@ def test_run_demo_writes_annotated_outputs_with_side_panel(tmp_path):
     meta = next(reader)
     assert meta["codec"] == "h264" and meta["size"] == (1280 + 200, 720) and sum(1 for _ in reader) == 12
 
-    # the reported gestures and states are those of the rule recogniser on the saved landmarks
+    # frames 0-9 of the video show an open hand, five fingers spread (looked at frame by frame); the thumb
+    # starts to fold in frames 10-11
+    assert sum(v["gestures"].values()) == 12 and v["gestures"].get("5", 0) >= 10
     table = read_landmark_table(v["landmarks"])
-    lm = landmarks_array(table)
-    gestures = recognize_rules(lm, image_size=(1280, 720))
-    assert sum(v["gestures"].values()) == 12
-    assert v["gestures"] == {g: gestures.count(g) for g in set(gestures)}
-    assert finger_states(isotropic(lm, 1280, 720)).shape == (12, 5)
+    assert len(table) == 12 and table["frame"].tolist() == list(range(12))
+    assert landmarks_array(table).shape == (12, 21, 3)
     assert json.loads((tmp_path / "out" / "demo_summary.json").read_text())["video"]["frames"] == 12
 
 

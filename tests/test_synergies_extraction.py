@@ -130,10 +130,22 @@ def test_reconstructor_default_and_eq5():
     assert r.bank_.shape == (30, 11, 100)
     np.testing.assert_allclose(r.bank_[6], shift_profile(r.synergies_[1], -10))
     g = P[names.index("E")]
-    rec = r.reconstruct(g)
+    # Eq. (5), err = sum (M - X)^2 / sum M^2, on hand-worked numbers: (0 + 0 + 0 + 1) / (1 + 4 + 9 + 16) = 1/30
+    M = np.array([[1.0, 2.0], [3.0, 4.0]])
+    assert reconstruction_error(M, np.array([[1.0, 2.0], [3.0, 3.0]])) == pytest.approx(1 / 30, rel=1e-15)
+    assert reconstruction_error(M, 0.5 * M) == pytest.approx(0.25, rel=1e-15)   # (M/2)^2 / M^2, any M
+    assert reconstruction_error(M, M) == 0.0
+    # Eq. (2): the reconstruction is the sparse code weighting the shifted synergies of the bank (done here by
+    # shifting the synergies ourselves), and the accuracy is 1 - Eq. (5) of that sum, summed by hand
+    code = r.encode(g)
+    X, T = np.zeros_like(g), g.shape[1]
+    for c, (k, d) in zip(code, [(k, d) for k in range(r.n_synergies_) for d in r.shifts_]):  # synergy-major
+        X[:, max(d, 0):T + min(d, 0)] += c * r.synergies_[k][:, max(-d, 0):T - max(d, 0)]   # delayed by d
+    np.testing.assert_allclose(r.reconstruct(g), X, atol=1e-9)
     acc = r.accuracy(g)
-    assert acc == pytest.approx(1 - np.sum((g - rec) ** 2) / np.sum(g ** 2), rel=1e-12)
-    assert 0.9 < acc <= 1.0
+    err = sum((g[j, t] - X[j, t]) ** 2 for j in range(11) for t in range(100)) / sum(v * v for v in g.ravel())
+    assert acc == pytest.approx(1 - err, rel=1e-9)
+    assert 0.9 < acc < 1.0
     # more regularisation: sparser code, lower accuracy
     sparse = SparseSynergyReconstructor(l=0.3).fit(P)
     assert np.count_nonzero(sparse.encode(g)) <= np.count_nonzero(r.encode(g))

@@ -6,12 +6,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sklearn.decomposition import PCA
 
 from handsyn.cli.main import main
 from handsyn.errors import ModelFileError
 from handsyn.persist import load_model, save_model
 from handsyn.synergies import GestureLibrary, default_reconstructor, posture_to_velocity_profile, \
-    synthetic_gesture_postures
+    synthetic_gesture_postures, synthetic_gesture_profiles
 from handsyn.synergies.inputs import read_profile_file, write_profile_csv
 from handsyn.synergies.olikkal import cyclic_folds
 
@@ -43,18 +44,30 @@ def test_reproduce_olikkal_writes_table_json_and_figures(reproduction):
                  "gesture_error_fig6.png"):
         assert (out / name).stat().st_size > 1000, name
     assert (out / "variance_explained.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert 0.0 <= res["mean_accuracy"] <= 1.0
-    assert isinstance(res["n_synergies_98"], int) and 1 <= res["n_synergies_98"] <= 11
     assert set(res["per_gesture_accuracy"]) == set(synthetic_gesture_postures())
     assert set(res["tests_per_gesture"].values()) == {8}
-    assert len(res["per_synergy"]) >= 6
-    cum = [s["cumulative_mean"] for s in res["per_synergy"]]
-    assert cum == sorted(cum) and res["variance_1_6"] == pytest.approx(cum[5])
-    assert res["paper"]["mean_accuracy"] == 0.957
-    # our numbers (documented in docs/synergies.md): variance by synergies 1-6 above 98 %, accuracy within
-    # a few points of the paper's 95.7 %
-    assert res["variance_1_6"] >= 0.98
-    assert 0.93 <= res["mean_accuracy"] <= 0.99
+    # variance explained, recomputed here by the textbook route: for each of the 28 folds, the singular values
+    # of the 20 training gestures' cascaded (11 x 100 -> 1100) velocity matrix, uncentred as in Eq. (2), and
+    # sklearn's PCA for the centred variant; mean over folds
+    names, P = synthetic_gesture_profiles(100)
+    uncentred, centred = [], []
+    for test in cyclic_folds(28, 8):
+        M = np.delete(P, test, axis=0).reshape(20, -1)
+        sv2 = np.linalg.svd(M, compute_uv=False) ** 2
+        uncentred.append(np.cumsum(sv2)[:6] / sv2.sum())
+        centred.append(np.cumsum(PCA(n_components=6).fit(M).explained_variance_ratio_))
+    cum = [s["cumulative_mean"] for s in res["per_synergy"][:6]]
+    np.testing.assert_allclose(cum, np.mean(uncentred, axis=0), rtol=1e-9)
+    np.testing.assert_allclose([s["cumulative_mean_centred_pca"] for s in res["per_synergy"][:6]],
+                               np.mean(centred, axis=0), rtol=1e-9)
+    assert res["variance_1_6"] == pytest.approx(cum[5])
+    assert res["n_synergies_98"] == int(np.argmax(np.mean(uncentred, axis=0) >= 0.98)) + 1
+    assert res["mean_accuracy"] == pytest.approx(np.mean(list(res["per_gesture_accuracy"].values())))
+    # against the paper's published numbers (Olikkal et al. 2024, §5.1: "the first six synergies together
+    # captured about 98.5 % of the variance"; "28 hand gestures were reconstructed with an accuracy of 95.7 %"):
+    # six synergies pass 98 % here too, and our accuracy is within 3.5 points of theirs
+    assert res["variance_1_6"] >= 0.98 and res["n_synergies_98"] <= 6
+    assert abs(res["mean_accuracy"] - 0.957) <= 0.035
     table = (out / "olikkal_table.md").read_text()
     assert "| variance explained, synergy 1 | 65.6 % |" in table and "95.7 %" in table
 
