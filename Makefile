@@ -1,10 +1,12 @@
-# handsyn: `make demo` sets everything up and runs the demo; `make test` sets everything up and runs the tests.
+# handsyn: `make demo` sets everything up and runs the demo; `make test` sets everything up and runs the tests;
+# `make results` regenerates docs/results and docs/images (needs ../shared/data; about an hour on 2 cores).
 PYTHON ?= python3
+SHARED_DATA ?= ../shared/data
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.handsyn-installed
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench results results-dynamic results-static results-olikkal images clean
 
 setup: $(STAMP)
 
@@ -23,6 +25,29 @@ test: setup
 bench: setup
 	$(BIN)/python benchmarks/bench_static.py
 	$(BIN)/python benchmarks/bench_hand.py
+
+# Each results folder is rewritten whole (nothing of an earlier run survives) and records the commit that made it.
+results: results-dynamic results-static results-olikkal images
+
+results-dynamic: setup
+	$(BIN)/python scripts/evaluate_dynamic.py --data $(SHARED_DATA) --out docs/results/dynamic
+
+results-static: setup
+	rm -rf docs/results/static
+	$(BIN)/python benchmarks/bench_static.py --shared $(SHARED_DATA) --out docs/results/static
+	$(BIN)/python scripts/provenance.py stamp docs/results/static/results.json \
+	    --command "python benchmarks/bench_static.py --out docs/results/static"
+
+results-olikkal: setup
+	rm -rf docs/results/olikkal
+	$(BIN)/handsyn synergies reproduce-olikkal -o docs/results/olikkal \
+	    --asl-letters $(SHARED_DATA)/asl_letters/asl_letters.csv \
+	    --movement $(SHARED_DATA)/hand_media/human_hand_video.mp4
+	$(BIN)/python scripts/provenance.py stamp docs/results/olikkal/results.json \
+	    --command "handsyn synergies reproduce-olikkal -o docs/results/olikkal --asl-letters ... --movement ..."
+
+images: setup
+	$(BIN)/python scripts/make_images.py --out docs/images
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache .hypothesis

@@ -2,7 +2,9 @@
 
     python scripts/evaluate_dynamic.py [--data ../shared/data] [--out docs/results/dynamic] [--only NAME ...]
 
-Experiments (each writes CSV tables, PNG figures and an entry of results.json):
+Experiments (each writes CSV tables, PNG figures and NAME.json; a run first removes the files the experiment wrote
+before, so docs/results/dynamic holds exactly what the last run of each experiment produced, and NAME.json
+records the git commit, whether the tree had local changes, and the date):
   shrec      SHREC'17 training split (20 subjects), subject-disjoint 5-fold, 14 and 28 classes, methods hmm
              (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg with --methods); margin
              trade-off curves.
@@ -11,7 +13,8 @@ Experiments (each writes CSV tables, PNG figures and an entry of results.json):
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
              the six assembly commands and the other eight as the garbage row, 10 % margin.
   startstop  the start/stop RBF SVM on keypoint.csv (Close = start), 70/30.
-Takes about 40 minutes on 2 CPU cores; run parts with --only and --methods.
+Takes about 40 minutes on 2 CPU cores; run parts with --only and --methods (with --methods, the experiment's
+files then hold only those methods).
 """
 from __future__ import annotations
 
@@ -23,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from provenance import provenance  # scripts/provenance.py
+
 from handsyn.atomic import atomic_write_text
 from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cross_validate, fold_indices,
                                       load_sequences, margin_tradeoff, plot_confusion, plot_tradeoff)
@@ -31,6 +36,9 @@ from handsyn.gestures.dynamic.decision import GARBAGE
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_COMMANDS = {"1": "home", "7": "hover", "5": "next", "3": "open", "6": "previous", "14": "stop"}
 METHODS = ["hmm", "hmm-global", "temporal", "temporal-ensemble"]
+# the files each experiment writes start with one of these (backends writes only its JSON)
+OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "backends": (), "history": ("point_history_",),
+                   "thesis": ("thesis_protocol_",), "startstop": ("startstop_",)}
 
 
 def log(msg: str) -> None:
@@ -63,12 +71,6 @@ def shrec(data: Path, out: Path, results: dict) -> None:
                                      f"({100 * cv.accuracy():.1f} %)")
                 curves[method] = margin_tradeoff(cv.proba, cv.classes, cv.y_true)
                 atomic_write_text(out / f"{key}_margin_tradeoff.csv", curves[method].round(4).to_csv(index=False))
-        if classes == 14:  # keep curves of methods run earlier so the figure shows all of them
-            for f in sorted(out.glob("shrec17_14_*_margin_tradeoff.csv")):
-                name = f.name[len("shrec17_14_"):-len("_margin_tradeoff.csv")]
-                if name not in curves:
-                    import pandas as pd
-                    curves[name] = pd.read_csv(f)
         if curves:
             plot_tradeoff(curves, out / "shrec17_14_margin_tradeoff.png",
                           title="SHREC'17 14 classes: garbage margin 0..0.9")
@@ -170,12 +172,25 @@ def main(argv=None) -> int:
     if args.methods:
         METHODS[:] = args.methods
     args.out.mkdir(parents=True, exist_ok=True)
-    res_path = args.out / "results.json"
-    results = json.loads(res_path.read_text()) if res_path.is_file() else {}
+    command = " ".join(["python scripts/evaluate_dynamic.py", *(argv if argv is not None else sys.argv[1:])])
     for name in args.only or EXPERIMENTS:
+        clear_outputs(args.out, name)
+        started = provenance(command)   # the code as it was when the experiment started
+        results: dict = {}
         EXPERIMENTS[name](args.data, args.out, results)
-        atomic_write_text(res_path, json.dumps(results, indent=2, sort_keys=True) + "\n")
+        doc = {"experiment": name, "methods": list(METHODS), "provenance": started, "results": results}
+        atomic_write_text(args.out / f"{name}.json", json.dumps(doc, indent=2, sort_keys=True) + "\n")
     return 0
+
+
+def clear_outputs(out: Path, name: str) -> list[Path]:
+    """Remove what experiment ``name`` wrote in ``out`` before (its JSON and its CSV/PNG files)."""
+    removed = []
+    for f in sorted(out.iterdir()):
+        if f.is_file() and (f.name == f"{name}.json" or f.name.startswith(OUTPUT_PREFIXES[name])):
+            f.unlink()
+            removed.append(f)
+    return removed
 
 
 if __name__ == "__main__":
