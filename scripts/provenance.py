@@ -45,7 +45,7 @@ def stamp(path: Path, command: str | None = None) -> None:
     if not isinstance(data, dict):
         raise SystemExit(f"{path}: expected a JSON object")
     data["provenance"] = provenance(command)
-    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
