@@ -69,7 +69,9 @@ def test_reproduce_olikkal_writes_table_json_and_figures(reproduction):
     assert res["variance_1_6"] >= 0.98 and res["n_synergies_98"] <= 6
     assert abs(res["mean_accuracy"] - 0.957) <= 0.035
     table = (out / "olikkal_table.md").read_text()
-    assert "| variance explained, synergy 1 | 65.6 % |" in table and "95.7 %" in table
+    # the table sets the paper's numbers (as printed in §5.1) beside ours, as recomputed above
+    assert f"| variance explained, synergy 1 | 65.6 % | {100 * np.mean(uncentred, axis=0)[0]:.1f} % |" in table
+    assert f"| mean reconstruction accuracy (28 folds) | 95.7 % | {100 * res['mean_accuracy']:.1f} % |" in table
 
 
 def test_fit_encode_add_reconstruct_round_trip(tmp_path, capsys):
