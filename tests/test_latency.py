@@ -58,25 +58,29 @@ def test_quantile_rejects_bad_q():
         StreamingQuantiles().quantile(1.5)
 
 
+def _footprint(sq: StreamingQuantiles) -> int:
+    return sum(sys.getsizeof(v) for v in vars(sq).values())   # an owned ndarray counts its data
+
+
 def test_memory_is_bounded_after_a_million_adds():
     t = StageTimer()
-    rng = np.random.default_rng(3)
-    for v in rng.lognormal(np.log(3e-4), 0.5, 1000):
+    xs = np.random.default_rng(3).lognormal(np.log(3e-4), 0.5, 1_000_000).tolist()
+    for v in xs[:1000]:
         t.add("angles", v)
-    size_before = t.stages["angles"].counts.nbytes
-    tracemalloc.start()
-    base, _ = tracemalloc.get_traced_memory()
-    xs = rng.lognormal(np.log(3e-4), 0.5, 1_000_000).tolist()
-    after_alloc, _ = tracemalloc.get_traced_memory()
+    size_before = _footprint(t.stages["angles"])
     for v in xs:
         t.add("angles", v)
-    del xs
+    assert t.stages["angles"].n == 1_001_000
+    # the storage is a fixed histogram (~19 KB); the old timer kept a list: 8 MB of pointers + floats for 10^6
+    assert _footprint(t.stages["angles"]) == size_before < 32_000
+    # and nothing else grows: the Python heap over another 100,000 adds, traced
+    tracemalloc.start()
+    base, _ = tracemalloc.get_traced_memory()
+    for v in xs[:100_000]:
+        t.add("angles", v)
     grown, _ = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    assert t.stages["angles"].n == 1_001_000
-    assert t.stages["angles"].counts.nbytes == size_before < 32_000
-    # a list of a million floats alone is ~32 MB; the timer holds a few hundred bytes more at most
-    assert grown - base < 10_000, (base, after_alloc, grown)
+    assert grown - base < 10_000, (base, grown)
 
 
 def test_stage_context_and_table():
