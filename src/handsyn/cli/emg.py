@@ -1,0 +1,214 @@
+"""``handsyn emg envelope|train|predict|grasp``: EMG files -> envelope, gesture recogniser, grasp commands."""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from handsyn.atomic import atomic_path
+from handsyn.capture.emg import EMG_FORMATS, list_emg_files, read_emg_file
+from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
+from handsyn.emg.features import FEATURE_SETS
+from handsyn.emg.quality import check_channels
+from handsyn.errors import InputError
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    """Add ``emg envelope``, ``emg train``, ``emg predict`` and ``emg grasp``."""
+    from handsyn.gestures.emg_classifier import EMG_MODELS
+    from handsyn.robots.emg_grasp import GRASP_POSTURES
+
+    emg = sub.add_parser("emg", help="surface EMG: envelope, grasp/wrist-motion recogniser, grasp force",
+                         description="Surface EMG files (3DC armband, Myo armband): the linear envelope of Kim et "
+                                     "al., a per-person gesture recogniser, and grasp commands (Eqs. 9-10).")
+    emg.set_defaults(func=lambda args: _help(emg))
+    cmds = emg.add_subparsers(dest="emg_command", metavar="COMMAND")
+
+    def add_input_opts(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--format", choices=EMG_FORMATS, default=None,
+                       help="file format (default: from the file name or the values per line)")
+        p.add_argument("--rate", type=float, default=None,
+                       help="sampling rate, Hz (default: the format's, 1000 for 3dc, 200 for myo)")
+
+    e = cmds.add_parser("envelope", help="linear envelope (and V(t) above a rest threshold) of one EMG file",
+                        description="Zero-phase linear envelope of every channel: high-pass, rectify, low-pass "
+                                    "(4th-order Butterworth, 30 Hz / 1 Hz by default, Kim et al.). With --rest, "
+                                    "also the rest threshold and the activation V(t) (mean over channels).")
+    e.add_argument("file", help="EMG file")
+    add_input_opts(e)
+    e.add_argument("--highpass", type=float, default=30.0, help="high-pass cut-off, Hz (default 30)")
+    e.add_argument("--lowpass", type=float, default=1.0, help="low-pass cut-off, Hz (default 1)")
+    e.add_argument("--order", type=int, default=4, help="Butterworth order (default 4)")
+    e.add_argument("--rest", default=None, help="rest recording of the same person (threshold calibration)")
+    e.add_argument("--k", type=float, default=3.0, help="threshold = rest mean + k * rest std (default 3)")
+    e.add_argument("-o", "--output", required=True, help="output CSV: time_s, env_<channel>..., [activation]")
+    e.set_defaults(func=_envelope)
+
+    t = cmds.add_parser("train", help="train a per-person gesture recogniser on a folder of EMG files",
+                        description="Train a windowed time-domain-feature recogniser on every file of DIR (one "
+                                    "person; 3DC files are labelled by their name, Myo files per sample).")
+    t.add_argument("--data", required=True, help="folder of EMG files (searched recursively)")
+    t.add_argument("--format", choices=EMG_FORMATS, required=True)
+    t.add_argument("--model", choices=EMG_MODELS, default="lda", help="classifier (default lda, chosen by measurement)")
+    t.add_argument("--features", choices=tuple(FEATURE_SETS), default="td4log+ar",
+                   help="feature set (default td4log+ar; td4 = Hudgins' MAV, WL, ZC, SSC, the standard baseline)")
+    t.add_argument("--window-ms", type=float, default=200.0, help="window length, ms (default 200)")
+    t.add_argument("--step-ms", type=float, default=50.0, help="step between windows, ms (default 50)")
+    t.add_argument("-o", "--output", required=True, help="model file to write")
+    t.set_defaults(func=_train)
+
+    p = cmds.add_parser("predict", help="recognise the gesture of every window of every EMG file",
+                        description="One row per window: file (its name; the path relative to DIR when names repeat), start (first sample of the "
+                                    "window), predicted (class number), score (its probability).")
+    p.add_argument("model", help="model file from 'handsyn emg train'")
+    p.add_argument("data", help="folder of EMG files, or one file")
+    p.add_argument("--format", choices=EMG_FORMATS, required=True)
+    p.add_argument("-o", "--output", required=True, help="output CSV")
+    p.set_defaults(func=_predict)
+
+    g = cmds.add_parser("grasp", help="robot grasp commands from an EMG file and a held posture (Eqs. 9-10)",
+                        description="V(t) above the rest threshold raises the held posture's synergy coefficients "
+                                    "(Eq. 9) and the robot synergies turn them into joint targets (Eq. 10); every "
+                                    "command passes the robot's joint and velocity limits.")
+    g.add_argument("file", help="EMG file of the grasp")
+    add_input_opts(g)
+    g.add_argument("--rest", required=True, help="rest recording of the same person (threshold calibration)")
+    g.add_argument("--max", dest="maximum", default=None,
+                   help="a strong contraction of the same person: its envelope counts as V = 1 (default: V is in "
+                        "file units above the threshold)")
+    g.add_argument("--robot", default="mitra", help="robot name or YAML (default mitra)")
+    g.add_argument("--grasp", choices=tuple(GRASP_POSTURES), default="power_grip", help="held posture")
+    g.add_argument("--gain", type=float, default=30.0, help="K of Eq. 9, synergy-coefficient units per unit V")
+    g.add_argument("-o", "--output", required=True, help="output CSV: time_s, activation, <joint>... (rad)")
+    g.set_defaults(func=_grasp)
+
+
+def _help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+@contextlib.contextmanager
+def _warnings_as_lines() -> Iterator[None]:
+    """Print warnings as one ``handsyn: warning: ...`` line each."""
+    def show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        print(f"handsyn: warning: {message}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        yield
+
+
+def _write_csv(df: pd.DataFrame, output: str) -> None:
+    if not output.lower().endswith(".csv"):
+        raise InputError(f"{output}: output must end in .csv")
+    with atomic_path(output) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6g")
+
+
+def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: EnvelopeSpec, k: float,
+                    n_channels: int) -> RestThreshold:
+    rest = read_emg_file(path, fmt, rate)
+    check_channels(rest)
+    if rest.n_channels != n_channels:
+        raise InputError(f"{path}: rest recording has {rest.n_channels} channels, the EMG file {n_channels}")
+    return RestThreshold(k=k).fit(linear_envelope(rest, spec=spec))
+
+
+def _envelope(args: argparse.Namespace) -> int:
+    with _warnings_as_lines():
+        rec = read_emg_file(args.file, args.format, args.rate)
+        check_channels(rec)
+        spec = EnvelopeSpec(args.highpass, args.lowpass, args.order)
+        env = linear_envelope(rec, spec=spec)
+        out = pd.DataFrame(env, columns=[f"env_{c}" for c in rec.channel_names])
+        out.insert(0, "time_s", rec.times())
+        if args.rest:
+            thr = _rest_threshold(args.rest, args.format, args.rate, spec, args.k, rec.n_channels)
+            out["activation"] = thr.activation(env)
+        _write_csv(out, args.output)
+    print(f"{rec.source}: {rec.n_samples} samples, {rec.n_channels} channels at {rec.rate_hz:g} Hz; envelope "
+          f"({spec.highpass_hz:g} Hz high-pass, {spec.lowpass_hz:g} Hz low-pass) -> {args.output}")
+    return 0
+
+
+def _load_folder(data: str, fmt: str) -> list:
+    """``(name, recording)`` of one file or every file of a folder; names are file names, or paths relative to
+    the folder when two files share a name."""
+    root = Path(data)
+    if root.is_file():
+        return [(root.name, read_emg_file(root, fmt))]
+    paths = [info.path for info in list_emg_files(root, fmt)]
+    unique = len({p.name for p in paths}) == len(paths)
+    return [(p.name if unique else p.relative_to(root).as_posix(), read_emg_file(p, fmt)) for p in paths]
+
+
+def _train(args: argparse.Namespace) -> int:
+    from handsyn.gestures.emg_classifier import EmgGestureClassifier
+
+    with _warnings_as_lines():
+        recs = [r for _, r in _load_folder(args.data, args.format)]
+        rates = {r.rate_hz for r in recs}
+        chans = {r.n_channels for r in recs}
+        if len(rates) > 1 or len(chans) > 1:
+            raise InputError(f"{args.data}: files differ in rate {sorted(rates)} or channels {sorted(chans)}")
+        clf = EmgGestureClassifier(window_ms=args.window_ms, step_ms=args.step_ms, feature_set=args.features,
+                                   model=args.model).fit(recs)
+        clf.save(args.output, metadata={"data": str(args.data), "format": args.format, "n_files": len(recs)})
+    print(f"trained {args.model} on {args.features} features of {len(recs)} files ({len(clf.classes_)} classes, "
+          f"{clf.window_ms:g} ms windows every {clf.step_ms:g} ms) -> {args.output}")
+    return 0
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from handsyn.gestures.emg_classifier import EmgGestureClassifier
+
+    clf = EmgGestureClassifier.load(args.model)
+    frames = []
+    hits = total = 0
+    with _warnings_as_lines():
+        for name, rec in _load_folder(args.data, args.format):
+            check_channels(rec)
+            starts, pred, score = clf.predict_recording(rec)
+            frames.append(pd.DataFrame({"file": name, "start": starts, "predicted": pred, "score": score}))
+            if rec.label is not None and rec.sample_labels is None:
+                hits += int((pred == rec.label).sum())
+                total += len(pred)
+        _write_csv(pd.concat(frames, ignore_index=True), args.output)
+    n = sum(len(f) for f in frames)
+    acc = f"; accuracy against the file labels {hits / total:.3f}" if total else ""
+    print(f"predicted {n} windows of {len(frames)} files{acc} -> {args.output}")
+    return 0
+
+
+def _grasp(args: argparse.Namespace) -> int:
+    from handsyn.robots import SynergyMapping, load_robot
+    from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
+
+    with _warnings_as_lines():
+        rec = read_emg_file(args.file, args.format, args.rate)
+        check_channels(rec)
+        thr = _rest_threshold(args.rest, args.format, args.rate, EnvelopeSpec(), 3.0, rec.n_channels)
+        if args.maximum:
+            mx = read_emg_file(args.maximum, args.format, args.rate)
+            thr.set_maximum(linear_envelope(mx))
+        v = thr.activation(linear_envelope(rec))
+        spec = load_robot(args.robot)
+        ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
+        q = ctrl.run(GRASP_POSTURES[args.grasp], v, rec.rate_hz)
+        out = pd.DataFrame(q, columns=list(spec.joints))
+        out.insert(0, "activation", v)
+        out.insert(0, "time_s", rec.times())
+        _write_csv(out, args.output)
+    print(f"{rec.source}: V(t) peak {np.max(v):.3g}; {len(q)} {spec.name} commands ({args.grasp}, K={args.gain:g}) "
+          f"-> {args.output}")
+    return 0

@@ -1,0 +1,334 @@
+"""Grasp and wrist-motion recognition from windows of surface EMG (scikit-learn estimator conventions).
+
+Each recording is high-pass filtered causally (4th-order Butterworth, 20 Hz by default: removes the DC offset
+and motion artefact the same way a live stream is filtered), cut into windows (200 ms every 50 ms by default),
+and each window becomes time-domain features (:func:`handsyn.emg.td_features`) that a standardised classifier
+labels. The defaults (feature set ``"td4log+ar"``, LDA) were chosen by leave-one-cycle-out cross-validation on
+the training cycles of the 3DC data; the standard baseline (the floor) is ``feature_set="td4"`` with LDA.
+Results: ``docs/emg.md``. Models are saved with :mod:`handsyn.persist` (no pickle).
+
+A model is trained per person from a few cycles of each gesture; it refuses recordings of another sampling
+rate or channel count, naming the file.
+"""
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+from sklearn.linear_model import LogisticRegression
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.neural_network import MLPClassifier
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
+
+from handsyn.capture.emg import EmgRecording
+from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, td_features
+from handsyn.emg.filters import CausalFilter, butter_sos
+from handsyn.emg.quality import check_channels
+from handsyn.errors import InputError, ModelFileError
+from handsyn.persist import export_estimator, import_estimator, load_model, save_model
+
+__all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream"]
+
+MODEL_KIND = "emg-gesture-classifier"
+MODEL_VERSION = 1
+EMG_MODELS = ("lda", "logreg", "mlp", "knn")
+
+
+def _make_model(name: str, random_state: int | None) -> Pipeline:
+    if name == "lda":
+        est: Any = LinearDiscriminantAnalysis()
+    elif name == "logreg":
+        est = LogisticRegression(C=1.0, max_iter=3000)
+    elif name == "mlp":
+        est = MLPClassifier(hidden_layer_sizes=(128,), alpha=0.1, max_iter=500, random_state=random_state)
+    elif name == "knn":
+        est = KNeighborsClassifier(n_neighbors=5)
+    else:
+        raise InputError(f"unknown EMG model {name!r}; choose one of {', '.join(EMG_MODELS)}")
+    return make_pipeline(StandardScaler(), est)
+
+
+class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
+    """Recognise the gesture of each window of a multi-channel EMG recording.
+
+    Parameters
+    ----------
+    window_ms : float
+        Window length, ms.
+    step_ms : float
+        Step between window starts, ms (one decision per step).
+    feature_set : {"td4log+ar", "td4"}
+        See :data:`handsyn.emg.FEATURE_SETS`.
+    model : {"lda", "logreg", "mlp", "knn"}
+        Classifier after standardisation.
+    highpass_hz : float
+        Causal high-pass cut-off applied to each recording before windowing, Hz.
+    deadzone : float
+        Zero-crossing / slope-change dead zone as a fraction of each channel's training standard deviation.
+    random_state : int or None
+        Seed of the MLP.
+
+    Attributes
+    ----------
+    classes_ : ndarray of int (n_classes,)
+    rate_hz_ : float
+        Sampling rate of the training recordings, Hz.
+    n_channels_ : int
+    channel_names_ : tuple of str
+    window_, step_ : int
+        Window length and step, samples.
+    deadzone_ : ndarray (n_channels,)
+        Dead zone in file units.
+    pipeline_ : sklearn.pipeline.Pipeline
+    """
+
+    def __init__(self, window_ms: float = 200.0, step_ms: float = 50.0, feature_set: str = "td4log+ar",
+                 model: str = "lda", highpass_hz: float = 20.0, deadzone: float = 0.0,
+                 random_state: int | None = 0) -> None:
+        self.window_ms = window_ms
+        self.step_ms = step_ms
+        self.feature_set = feature_set
+        self.model = model
+        self.highpass_hz = highpass_hz
+        self.deadzone = deadzone
+        self.random_state = random_state
+
+    # -- signal -> features -------------------------------------------------------------------------------------
+    def _highpass(self, rate_hz: float, n_channels: int, source: str) -> CausalFilter:
+        return CausalFilter(butter_sos(4, self.highpass_hz, rate_hz, "highpass", source), n_channels)
+
+    def _check_recording(self, rec: EmgRecording) -> None:
+        if not isinstance(rec, EmgRecording):
+            raise InputError(f"expected an EmgRecording, got {type(rec).__name__}")
+        if rec.rate_hz != self.rate_hz_:
+            raise InputError(f"{rec.source}: sampled at {rec.rate_hz:g} Hz but the model was trained at "
+                             f"{self.rate_hz_:g} Hz")
+        if rec.n_channels != self.n_channels_:
+            raise InputError(f"{rec.source}: {rec.n_channels} EMG channels but the model was trained on "
+                             f"{self.n_channels_}")
+
+    def window_features(self, windows: np.ndarray) -> np.ndarray:
+        """Features (n_windows, n_features) of high-pass filtered windows (n_windows, window, n_channels)."""
+        check_is_fitted(self, "deadzone_")
+        return td_features(windows, self.feature_set, self.deadzone_)
+
+    def recording_features(self, rec: EmgRecording) -> tuple[np.ndarray, np.ndarray]:
+        """Features of every full window of a recording and the windows' first samples.
+
+        Returns
+        -------
+        features : ndarray (n_windows, n_features)
+        starts : ndarray of int (n_windows,)
+        """
+        self._check_recording(rec)
+        x = self._highpass(rec.rate_hz, rec.n_channels, rec.source)(rec.data)
+        windows, starts = sliding_windows(x, self.window_, self.step_)
+        if not len(starts):
+            raise InputError(f"{rec.source}: {rec.n_samples} samples are shorter than one "
+                             f"{self.window_ms:g} ms window ({self.window_} samples)")
+        return self.window_features(windows), starts
+
+    # -- learning -----------------------------------------------------------------------------------------------
+    def fit(self, recordings: Sequence[EmgRecording], y: Sequence[int] | None = None) -> EmgGestureClassifier:
+        """Fit on recordings of one person.
+
+        Parameters
+        ----------
+        recordings : sequence of EmgRecording
+            Same rate and channel count. Each is labelled by ``y``, else by its own ``label``; a recording with
+            per-sample labels (Myo) labels each window by its last sample.
+        y : sequence of int, optional
+            One gesture label per recording.
+        """
+        recs = list(recordings)
+        if not recs:
+            raise InputError("no EMG recordings to train on")
+        if y is not None and len(y) != len(recs):
+            raise InputError(f"{len(recs)} recordings but {len(y)} labels")
+        if self.feature_set not in FEATURE_SETS:
+            raise InputError(f"unknown EMG feature set {self.feature_set!r}; expected one of "
+                             f"{', '.join(FEATURE_SETS)}")
+        _make_model(self.model, self.random_state)  # validates the name before any work
+        first = recs[0]
+        self.rate_hz_ = float(first.rate_hz)
+        self.n_channels_ = first.n_channels
+        self.channel_names_ = tuple(first.channel_names)
+        self.window_ = int(round(self.window_ms * self.rate_hz_ / 1000.0))
+        self.step_ = max(int(round(self.step_ms * self.rate_hz_ / 1000.0)), 1)
+        if self.window_ < 5:
+            raise InputError(f"a {self.window_ms:g} ms window is {self.window_} samples at {self.rate_hz_:g} Hz; "
+                             f"need at least 5")
+        filtered, labels = [], []
+        for i, rec in enumerate(recs):
+            self._check_recording(rec)
+            check_channels(rec)
+            label = y[i] if y is not None else rec.label
+            if label is None and rec.sample_labels is None:
+                raise InputError(f"{rec.source}: no gesture label (pass y, or name it 3dc_EMG_gesture_<c>_<k>.txt)")
+            filtered.append(self._highpass(rec.rate_hz, rec.n_channels, rec.source)(rec.data))
+            labels.append(label)
+        self.deadzone_ = float(self.deadzone) * np.concatenate(filtered).std(axis=0)
+        X, Y = [], []
+        for rec, x, label in zip(recs, filtered, labels):
+            windows, starts = sliding_windows(x, self.window_, self.step_)
+            if not len(starts):
+                warnings.warn(f"{rec.source}: shorter than one window; skipped", stacklevel=2)
+                continue
+            X.append(self.window_features(windows))
+            if label is not None:
+                Y.append(np.full(len(starts), int(label)))
+            else:
+                Y.append(np.asarray(rec.sample_labels)[starts + self.window_ - 1].astype(int))
+        if not X:
+            raise InputError("every EMG recording is shorter than one window")
+        Xa, Ya = np.concatenate(X), np.concatenate(Y)
+        if len(np.unique(Ya)) < 2:
+            raise InputError(f"need at least two gesture classes to train, got {sorted(set(Ya.tolist()))}")
+        self.pipeline_ = _make_model(self.model, self.random_state).fit(Xa, Ya)
+        self.classes_ = np.asarray(self.pipeline_.classes_).astype(int)
+        self.n_features_in_ = Xa.shape[1]
+        return self
+
+    # -- prediction ---------------------------------------------------------------------------------------------
+    def predict_proba_features(self, features: np.ndarray) -> np.ndarray:
+        """Class probabilities (n_windows, n_classes) of window features, columns in :attr:`classes_` order."""
+        check_is_fitted(self, "pipeline_")
+        F = np.asarray(features, dtype=float)
+        if F.ndim != 2 or F.shape[1] != self.n_features_in_:
+            raise InputError(f"features must have shape (n_windows, {self.n_features_in_}), got {F.shape}")
+        return self.pipeline_.predict_proba(F)
+
+    def predict_windows(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Class and probability of high-pass filtered windows (n_windows, window, n_channels)."""
+        w = np.asarray(windows, dtype=float)
+        if w.ndim == 2:
+            w = w[None]
+        check_is_fitted(self, "pipeline_")
+        if w.ndim != 3 or w.shape[1:] != (self.window_, self.n_channels_):
+            raise InputError(f"windows must have shape (n, {self.window_}, {self.n_channels_}), got {w.shape}")
+        proba = self.predict_proba_features(self.window_features(w))
+        best = proba.argmax(axis=1)
+        return self.classes_[best], proba[np.arange(len(best)), best]
+
+    def predict_recording(self, rec: EmgRecording) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(starts, predicted, score)`` for every full window of ``rec``; each (n_windows,)."""
+        check_is_fitted(self, "pipeline_")
+        F, starts = self.recording_features(rec)
+        proba = self.predict_proba_features(F)
+        best = proba.argmax(axis=1)
+        return starts, self.classes_[best], proba[np.arange(len(best)), best]
+
+    def predict(self, recordings: Sequence[EmgRecording]) -> np.ndarray:
+        """Predicted class of every window of every recording, concatenated (n_windows_total,)."""
+        return np.concatenate([self.predict_recording(r)[1] for r in recordings])
+
+    def score(self, recordings: Sequence[EmgRecording], y: Sequence[int] | None = None,
+              sample_weight: Any = None) -> float:
+        """Per-window accuracy over ``recordings`` (labelled by ``y`` or their own labels)."""
+        hits = total = 0
+        for i, rec in enumerate(recordings):
+            starts, pred, _ = self.predict_recording(rec)
+            label = y[i] if y is not None else rec.label
+            truth = (np.full(len(starts), int(label)) if label is not None
+                     else np.asarray(rec.sample_labels)[starts + self.window_ - 1])
+            hits += int((pred == truth).sum())
+            total += len(starts)
+        return hits / total if total else float("nan")
+
+    def feature_names_out(self) -> list[str]:
+        check_is_fitted(self, "pipeline_")
+        return feature_names(self.feature_set, self.channel_names_)
+
+    # -- persistence --------------------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
+        """Write the fitted model to a pickle-free model file (atomic)."""
+        check_is_fitted(self, "pipeline_")
+        spec, arrays = export_estimator(self.pipeline_, "pipeline")
+        arrays["deadzone"] = self.deadzone_
+        params = {**self.get_params(), "rate_hz": self.rate_hz_, "n_channels": self.n_channels_,
+                  "channel_names": list(self.channel_names_), "classes": [int(c) for c in self.classes_],
+                  "pipeline": spec, "metadata": dict(metadata or {})}
+        return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> EmgGestureClassifier:
+        """Read a model written by :meth:`save`, checking that its parts agree with each other."""
+        m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_VERSION,))
+        p = m.params
+        try:
+            obj = cls(**{k: p[k] for k in cls().get_params()})
+            if obj.feature_set not in FEATURE_SETS or obj.model not in EMG_MODELS:
+                raise ValueError(f"unknown feature set {obj.feature_set!r} or model {obj.model!r}")
+            obj.rate_hz_ = float(p["rate_hz"])
+            obj.n_channels_ = int(p["n_channels"])
+            obj.channel_names_ = tuple(str(c) for c in p["channel_names"])
+            obj.window_ = int(round(float(obj.window_ms) * obj.rate_hz_ / 1000.0))
+            obj.step_ = max(int(round(float(obj.step_ms) * obj.rate_hz_ / 1000.0)), 1)
+            obj.deadzone_ = np.asarray(m.arrays["deadzone"], dtype=float)
+            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
+            obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
+            obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
+            obj.metadata = dict(p.get("metadata") or {})
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ModelFileError(f"{path}: corrupt EMG gesture model ({exc!r})") from None
+        expected = len(feature_names(obj.feature_set, obj.channel_names_))
+        if (obj.rate_hz_ <= 0 or obj.n_channels_ != len(obj.channel_names_)
+                or obj.deadzone_.shape != (obj.n_channels_,) or obj.n_features_in_ != expected
+                or list(obj.classes_) != list(p["classes"])):
+            raise ModelFileError(f"{path}: EMG gesture model is inconsistent (rate {obj.rate_hz_}, "
+                                 f"{obj.n_channels_} channels, {obj.n_features_in_} features, expected {expected})")
+        return obj
+
+
+class EmgWindowStream:
+    """Live recognition: feed chunks of raw EMG, get one decision per step once a window is full.
+
+    The high-pass filter keeps its state across chunks, so a recording fed in chunks of any size gives exactly
+    the decisions :meth:`EmgGestureClassifier.predict_recording` gives on the whole recording.
+
+    Parameters
+    ----------
+    model : EmgGestureClassifier
+        Fitted.
+    """
+
+    def __init__(self, model: EmgGestureClassifier) -> None:
+        check_is_fitted(model, "pipeline_")
+        self.model = model
+        self._filter = model._highpass(model.rate_hz_, model.n_channels_, "EMG stream")
+        self._buf = np.zeros((0, model.n_channels_))
+        self._next_start = 0      # absolute sample index of the next window start
+        self._buf_start = 0       # absolute sample index of _buf[0]
+
+    def push(self, chunk: np.ndarray) -> list[tuple[int, int, float]]:
+        """Add samples (n, n_channels); returns ``(start, predicted, score)`` for each window completed."""
+        x = np.asarray(chunk, dtype=float)
+        if x.ndim != 2 or x.shape[1] != self.model.n_channels_:
+            raise InputError(f"EMG chunk must have shape (n, {self.model.n_channels_}), got {x.shape}")
+        if not np.isfinite(x).all():
+            raise InputError("EMG chunk contains NaN or inf")
+        self._buf = np.concatenate([self._buf, self._filter(x)])
+        w, step = self.model.window_, self.model.step_
+        starts = []
+        while self._next_start + w <= self._buf_start + len(self._buf):
+            starts.append(self._next_start)
+            self._next_start += step
+        out: list[tuple[int, int, float]] = []
+        if starts:
+            rel = np.asarray(starts) - self._buf_start
+            windows = np.stack([self._buf[r: r + w] for r in rel])
+            pred, score = self.model.predict_windows(windows)
+            out = [(int(s), int(p), float(c)) for s, p, c in zip(starts, pred, score)]
+        drop = min(self._next_start - self._buf_start, len(self._buf))
+        if drop > 0:
+            self._buf = self._buf[drop:]
+            self._buf_start += drop
+        return out
