@@ -154,7 +154,8 @@ class RestThreshold(BaseEstimator):
     threshold_ : ndarray (n_channels,)
         Envelope units.
     scale_ : ndarray (n_channels,)
-        Envelope above threshold that counts as V = 1 (from :meth:`set_maximum`; 1 until set).
+        Envelope above threshold that counts as V = 1 (from :meth:`set_maximum`; 1 until set, so V is in the
+        envelope's units); inf for a channel left out.
     """
 
     def __init__(self, k: float = 3.0, combine: str = "mean") -> None:
@@ -174,15 +175,24 @@ class RestThreshold(BaseEstimator):
         return self
 
     def set_maximum(self, max_envelope: np.ndarray) -> RestThreshold:
-        """Scale V so that the envelope (n_samples, n_channels) of a maximal contraction reaches 1 (its 95th
-        percentile per channel)."""
+        """Scale V so that the envelope (n_samples, n_channels) of a strong contraction reaches 1 on each channel
+        (at its 95th percentile). Channels that do not rise above their threshold in it are left out of V.
+
+        Raises
+        ------
+        InputError
+            Wrong channel count, or no channel rises above its rest threshold.
+        """
         check_is_fitted(self, "threshold_")
         e = np.asarray(max_envelope, dtype=float)
+        if e.ndim != 2 or e.shape[1] != self.n_features_in_:
+            raise InputError(f"the contraction envelope must have shape (n_samples, {self.n_features_in_}), "
+                             f"got {e.shape}")
         top = np.percentile(e, 95, axis=0) - self.threshold_
-        if e.ndim != 2 or e.shape[1] != self.n_features_in_ or np.any(top <= 0):
-            raise InputError("the maximal-contraction envelope must have the rest recording's channels and rise "
-                             "above the rest threshold on every channel")
-        self.scale_ = top
+        if not np.any(top > 0):
+            raise InputError("the contraction never rises above the rest threshold on any channel; is it a rest "
+                             "recording?")
+        self.scale_ = np.where(top > 0, top, np.inf)
         return self
 
     def activation(self, envelope: np.ndarray) -> np.ndarray:
@@ -193,7 +203,7 @@ class RestThreshold(BaseEstimator):
             raise InputError(f"envelope must have shape (n_samples, {self.n_features_in_}), got {e.shape}")
         v = np.maximum(e - self.threshold_, 0.0) / self.scale_
         if self.combine == "mean":
-            return v.mean(axis=1)
+            return v[:, np.isfinite(self.scale_)].mean(axis=1)
         if self.combine == "max":
             return v.max(axis=1)
         return v

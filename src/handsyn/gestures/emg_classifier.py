@@ -143,8 +143,8 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         Parameters
         ----------
         recordings : sequence of EmgRecording
-            Same rate and channel count. Each is labelled by ``y``, else by its own ``label``; a recording with
-            per-sample labels (Myo) labels each window by its last sample.
+            Same rate and channel count. Each is labelled by ``y``, else a recording with per-sample labels
+            (Myo) labels each window by its last sample, else its own ``label`` (3DC) labels every window.
         y : sequence of int, optional
             One gesture label per recording.
         """
@@ -170,7 +170,7 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         for i, rec in enumerate(recs):
             self._check_recording(rec)
             check_channels(rec)
-            label = y[i] if y is not None else rec.label
+            label = y[i] if y is not None else (None if rec.sample_labels is not None else rec.label)
             if label is None and rec.sample_labels is None:
                 raise InputError(f"{rec.source}: no gesture label (pass y, or name it 3dc_EMG_gesture_<c>_<k>.txt)")
             filtered.append(self._highpass(rec.rate_hz, rec.n_channels, rec.source)(rec.data))
@@ -236,7 +236,7 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         hits = total = 0
         for i, rec in enumerate(recordings):
             starts, pred, _ = self.predict_recording(rec)
-            label = y[i] if y is not None else rec.label
+            label = y[i] if y is not None else (None if rec.sample_labels is not None else rec.label)
             truth = (np.full(len(starts), int(label)) if label is not None
                      else np.asarray(rec.sample_labels)[starts + self.window_ - 1])
             hits += int((pred == truth).sum())

@@ -8,10 +8,16 @@ which a position-controlled hand turns into grasp force:
     c_r = c + K V(t) c / |c|        (Eq. 9)
     q_r = B_r c_r                   (Eq. 10)
 
-Our synergy mapping is centred, so ``q_r = q_mean + B_r c_r`` (the robot's mean paired posture plus Eq. 10). Every
-command then passes the robot's :class:`~handsyn.robots.SafetyFilter` (joint and velocity limits): however strong
-the EMG, the robot never leaves its limits. A posture with ``|c| = 0`` (the mean posture) has no grasp direction
-and is left as it is.
+The paper's synergies are uncentred (``q = B c``), so ``c`` is measured from the straight hand (all joint angles 0)
+and raising it along ``c / |c|`` scales the whole grasp: every joint closes further. Our
+:class:`~handsyn.robots.SynergyMapping` is centred (``q = q_mean + B_r S (p - p_mean)``, ``S`` the human synergies);
+we keep the paper's meaning by taking ``c = S p`` (the coefficients of the posture ``p`` from the straight hand), so
+
+    q_r = q_mean + B_r (c_r - S p_mean) = q(p) + K V(t) B_r c / |c|.
+
+Every command then passes the robot's :class:`~handsyn.robots.SafetyFilter` (joint and velocity limits): however
+strong the EMG, the robot never leaves its limits. The straight hand (``|c| = 0``) has no grasp direction and is
+left as it is.
 """
 from __future__ import annotations
 
@@ -92,8 +98,10 @@ class EmgGraspController:
         p = np.asarray(posture_deg, dtype=float)
         if p.shape != (len(PAPER_JOINTS),) or not np.isfinite(p).all():
             raise InputError(f"posture must be 11 finite joint angles (deg), got shape {p.shape}")
-        c_r = grasp_coefficients(self.mapping.coefficients(p), activation, self.gain)
-        return self.mapping.robot_mean_ + c_r @ self.mapping.robot_synergies_.T
+        m = self.mapping
+        c = m.human_synergies_ @ p                    # from the straight hand, as in the paper's q = B c
+        c_r = grasp_coefficients(c, activation, self.gain)
+        return m.robot_mean_ + (c_r - m.human_synergies_ @ m.human_mean_) @ m.robot_synergies_.T
 
     def command(self, posture_deg: np.ndarray, activation: float, dt: float) -> np.ndarray:
         """The next safe command (n_joints,), rad, ``dt`` s after the previous one.
