@@ -38,6 +38,16 @@ def test_held_out_cycle_of_real_emg_is_recognised(fitted):
     assert fitted.score(test) >= 0.95
 
 
+@pytest.mark.parametrize("model", ["lda", "logreg"])
+def test_the_folded_linear_model_gives_sklearns_probabilities(model):
+    recs = _recs(FIX / "train")
+    for subset in (recs, [r for r in recs if r.label in (0, 7)]):      # 3 classes, and the binary case
+        clf = EmgGestureClassifier(model=model).fit(subset)
+        F, _ = clf.recording_features(_recs(FIX / "test")[1])
+        np.testing.assert_allclose(clf.predict_proba_features(F), clf.pipeline_.predict_proba(F),
+                                   rtol=1e-9, atol=1e-12)
+
+
 def test_windows_fed_live_in_odd_chunks_give_the_offline_decisions(fitted):
     rec = _recs(FIX / "test")[1]
     stream = EmgWindowStream(fitted)

@@ -86,7 +86,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "file units above the threshold)")
     g.add_argument("--robot", default="mitra", help="robot name or YAML (default mitra)")
     g.add_argument("--grasp", choices=tuple(GRASP_POSTURES), default="power_grip", help="held posture")
-    g.add_argument("--gain", type=float, default=30.0, help="K of Eq. 9, synergy-coefficient units per unit V")
+    g.add_argument("--gain", type=float, default=60.0,
+                   help="K of Eq. 9, deg along the synergies per unit V (default 60: at V = 1 a power grip "
+                        "closes about a third further)")
     g.add_argument("-o", "--output", required=True, help="output CSV: time_s, activation, <joint>... (rad)")
     g.set_defaults(func=_grasp)
 

@@ -35,14 +35,15 @@ from handsyn.emg.quality import check_channels
 from handsyn.errors import InputError, ModelFileError
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
-__all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream"]
+__all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model"]
 
 MODEL_KIND = "emg-gesture-classifier"
 MODEL_VERSION = 1
 EMG_MODELS = ("lda", "logreg", "mlp", "knn")
 
 
-def _make_model(name: str, random_state: int | None) -> Pipeline:
+def make_emg_model(name: str, random_state: int | None = 0) -> Pipeline:
+    """The unfitted standardiser + classifier ``name`` (one of :data:`EMG_MODELS`) used on window features."""
     if name == "lda":
         est: Any = LinearDiscriminantAnalysis()
     elif name == "logreg":
@@ -54,6 +55,25 @@ def _make_model(name: str, random_state: int | None) -> Pipeline:
     else:
         raise InputError(f"unknown EMG model {name!r}; choose one of {', '.join(EMG_MODELS)}")
     return make_pipeline(StandardScaler(), est)
+
+
+def _linear_form(pipeline: Pipeline) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(W, b)`` with ``scores = X @ W + b`` for a fitted StandardScaler + LDA/logistic-regression pipeline, whose
+    probabilities are the softmax of those scores (binary: scores ``[0, d]``); None for other models."""
+    scaler, est = pipeline.steps[0][1], pipeline.steps[-1][1]
+    if len(pipeline.steps) != 2 or not isinstance(scaler, StandardScaler) or not isinstance(
+            est, (LinearDiscriminantAnalysis, LogisticRegression)):
+        return None
+    coef = np.asarray(est.coef_, dtype=float)
+    icpt = np.asarray(est.intercept_, dtype=float)
+    mean = np.zeros(coef.shape[1]) if scaler.mean_ is None else scaler.mean_
+    scale = np.ones(coef.shape[1]) if scaler.scale_ is None else scaler.scale_
+    W = (coef / scale).T                                     # (n_features, n_scores)
+    b = icpt - mean @ W
+    if coef.shape[0] == 1:                                   # binary: decision d for class 1
+        W = np.concatenate([np.zeros_like(W), W], axis=1)
+        b = np.concatenate([[0.0], b])
+    return np.ascontiguousarray(W), b
 
 
 class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
@@ -156,7 +176,7 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         if self.feature_set not in FEATURE_SETS:
             raise InputError(f"unknown EMG feature set {self.feature_set!r}; expected one of "
                              f"{', '.join(FEATURE_SETS)}")
-        _make_model(self.model, self.random_state)  # validates the name before any work
+        make_emg_model(self.model, self.random_state)  # validates the name before any work
         first = recs[0]
         self.rate_hz_ = float(first.rate_hz)
         self.n_channels_ = first.n_channels
@@ -192,19 +212,32 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         Xa, Ya = np.concatenate(X), np.concatenate(Y)
         if len(np.unique(Ya)) < 2:
             raise InputError(f"need at least two gesture classes to train, got {sorted(set(Ya.tolist()))}")
-        self.pipeline_ = _make_model(self.model, self.random_state).fit(Xa, Ya)
+        self.pipeline_ = make_emg_model(self.model, self.random_state).fit(Xa, Ya)
+        self._linear = _linear_form(self.pipeline_)
         self.classes_ = np.asarray(self.pipeline_.classes_).astype(int)
         self.n_features_in_ = Xa.shape[1]
         return self
 
     # -- prediction ---------------------------------------------------------------------------------------------
     def predict_proba_features(self, features: np.ndarray) -> np.ndarray:
-        """Class probabilities (n_windows, n_classes) of window features, columns in :attr:`classes_` order."""
+        """Class probabilities (n_windows, n_classes) of window features, columns in :attr:`classes_` order.
+
+        LDA and logistic regression are evaluated as one matrix product and a softmax (the scaler folded into
+        the weights): the same probabilities as ``pipeline_.predict_proba`` without scikit-learn's per-call
+        validation, which dominates the cost of one live window (``benchmarks/bench_emg.py``).
+        """
         check_is_fitted(self, "pipeline_")
         F = np.asarray(features, dtype=float)
         if F.ndim != 2 or F.shape[1] != self.n_features_in_:
             raise InputError(f"features must have shape (n_windows, {self.n_features_in_}), got {F.shape}")
-        return self.pipeline_.predict_proba(F)
+        lin = getattr(self, "_linear", None)
+        if lin is None:
+            return self.pipeline_.predict_proba(F)
+        z = F @ lin[0] + lin[1]
+        z -= z.max(axis=1, keepdims=True)
+        np.exp(z, out=z)
+        z /= z.sum(axis=1, keepdims=True)
+        return z
 
     def predict_windows(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Class and probability of high-pass filtered windows (n_windows, window, n_channels)."""
@@ -274,6 +307,7 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
             obj.step_ = max(int(round(float(obj.step_ms) * obj.rate_hz_ / 1000.0)), 1)
             obj.deadzone_ = np.asarray(m.arrays["deadzone"], dtype=float)
             obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
+            obj._linear = _linear_form(obj.pipeline_)
             obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
             obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
             obj.metadata = dict(p.get("metadata") or {})

@@ -79,7 +79,7 @@ class EmgGraspController:
         Longest time step credited to the rate limiter, s.
     """
 
-    def __init__(self, mapping: SynergyMapping, gain: float = 30.0, max_dt: float = 0.1) -> None:
+    def __init__(self, mapping: SynergyMapping, gain: float = 60.0, max_dt: float = 0.1) -> None:
         if not hasattr(mapping, "robot_synergies_"):
             raise InputError("EmgGraspController needs a fitted SynergyMapping (SynergyMapping.from_gestures)")
         self.mapping = mapping
