@@ -60,7 +60,7 @@ def main() -> None:
         # real filtered windows of the test cycles
         windows = []
         for rec in test[:: max(1, len(test) // 11)]:
-            x = ours._highpass(rec.rate_hz, rec.n_channels, rec.source)(rec.data)
+            x = ours.make_highpass(rec.source)(rec.data)
             windows += [x[s: s + ours.window_] for s in range(0, rec.n_samples - ours.window_, 500)]
         windows = [w[None] for w in windows]
         for w in windows[:50]:                                     # warm-up

@@ -111,7 +111,8 @@ def eval_3dc(data: Path, out: Path, results: dict) -> None:
                                                     "(200 ms every 50 ms)"}
     default = f"{EmgGestureClassifier().feature_set}/{EmgGestureClassifier().model}"
     floor = "/".join(FLOOR)
-    md = ["| participant | LDA on TD4 (floor) | default: LDA on td4log+ar | best other candidate |", "|---|---|---|---|"]
+    md = ["| participant | LDA on TD4 (floor) | default: LDA on td4log+ar | best other candidate |",
+          "|---|---|---|---|"]
     for part in PARTICIPANTS_3DC:
         others = {k: v for k, v in table[part].items() if k not in (default, floor)}
         bk = max(others, key=others.get)

@@ -17,15 +17,15 @@ from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
 from handsyn.emg.quality import check_channels
 from handsyn.errors import InputError
+from handsyn.gestures.emg_classifier import EMG_MODELS, EmgGestureClassifier
+from handsyn.robots import SynergyMapping, load_robot
+from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
 
 __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add ``emg envelope``, ``emg train``, ``emg predict`` and ``emg grasp``."""
-    from handsyn.gestures.emg_classifier import EMG_MODELS
-    from handsyn.robots.emg_grasp import GRASP_POSTURES
-
     emg = sub.add_parser("emg", help="surface EMG: envelope, grasp/wrist-motion recogniser, grasp force",
                          description="Surface EMG files (3DC armband, Myo armband): the linear envelope of Kim et "
                                      "al., a per-person gesture recogniser, and grasp commands (Eqs. 9-10).")
@@ -66,8 +66,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.set_defaults(func=_train)
 
     p = cmds.add_parser("predict", help="recognise the gesture of every window of every EMG file",
-                        description="One row per window: file (its name; the path relative to DIR when names repeat), start (first sample of the "
-                                    "window), predicted (class number), score (its probability).")
+                        description="One row per window: file (its name; the path relative to DIR when names "
+                                    "repeat), start (first sample of the window), predicted (class number), "
+                                    "score (its probability).")
     p.add_argument("model", help="model file from 'handsyn emg train'")
     p.add_argument("data", help="folder of EMG files, or one file")
     p.add_argument("--format", choices=EMG_FORMATS, required=True)
@@ -155,8 +156,6 @@ def _load_folder(data: str, fmt: str) -> list:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handsyn.gestures.emg_classifier import EmgGestureClassifier
-
     with _warnings_as_lines():
         recs = [r for _, r in _load_folder(args.data, args.format)]
         rates = {r.rate_hz for r in recs}
@@ -172,8 +171,6 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from handsyn.gestures.emg_classifier import EmgGestureClassifier
-
     clf = EmgGestureClassifier.load(args.model)
     frames = []
     hits = total = 0
@@ -193,9 +190,6 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _grasp(args: argparse.Namespace) -> int:
-    from handsyn.robots import SynergyMapping, load_robot
-    from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
-
     with _warnings_as_lines():
         rec = read_emg_file(args.file, args.format, args.rate)
         check_channels(rec)

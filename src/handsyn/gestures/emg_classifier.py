@@ -122,8 +122,10 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
 
     # -- signal -> features -------------------------------------------------------------------------------------
-    def _highpass(self, rate_hz: float, n_channels: int, source: str) -> CausalFilter:
-        return CausalFilter(butter_sos(4, self.highpass_hz, rate_hz, "highpass", source), n_channels)
+    def make_highpass(self, source: str = "EMG stream") -> CausalFilter:
+        """A fresh causal high-pass filter (4th-order Butterworth at ``highpass_hz``) for the model's rate and
+        channels: what every recording passes through before windowing."""
+        return CausalFilter(butter_sos(4, self.highpass_hz, self.rate_hz_, "highpass", source), self.n_channels_)
 
     def _check_recording(self, rec: EmgRecording) -> None:
         if not isinstance(rec, EmgRecording):
@@ -149,7 +151,7 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         starts : ndarray of int (n_windows,)
         """
         self._check_recording(rec)
-        x = self._highpass(rec.rate_hz, rec.n_channels, rec.source)(rec.data)
+        x = self.make_highpass(rec.source)(rec.data)
         windows, starts = sliding_windows(x, self.window_, self.step_)
         if not len(starts):
             raise InputError(f"{rec.source}: {rec.n_samples} samples are shorter than one "
@@ -193,7 +195,7 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
             label = y[i] if y is not None else (None if rec.sample_labels is not None else rec.label)
             if label is None and rec.sample_labels is None:
                 raise InputError(f"{rec.source}: no gesture label (pass y, or name it 3dc_EMG_gesture_<c>_<k>.txt)")
-            filtered.append(self._highpass(rec.rate_hz, rec.n_channels, rec.source)(rec.data))
+            filtered.append(self.make_highpass(rec.source)(rec.data))
             labels.append(label)
         self.deadzone_ = float(self.deadzone) * np.concatenate(filtered).std(axis=0)
         X, Y = [], []
@@ -337,7 +339,7 @@ class EmgWindowStream:
     def __init__(self, model: EmgGestureClassifier) -> None:
         check_is_fitted(model, "pipeline_")
         self.model = model
-        self._filter = model._highpass(model.rate_hz_, model.n_channels_, "EMG stream")
+        self._filter = model.make_highpass()
         self._buf = np.zeros((0, model.n_channels_))
         self._next_start = 0      # absolute sample index of the next window start
         self._buf_start = 0       # absolute sample index of _buf[0]

@@ -8,6 +8,7 @@ from handsyn.sim.gl_backend import configure_gl
 configure_gl()  # before anything imports mujoco
 
 from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping  # noqa: E402
+from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
 from handsyn.robots.hand_state import ABDUCTION_NAMES, HUMAN_ANGLES, HandState, angles_from_paper_posture
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
 from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
@@ -20,4 +21,5 @@ __all__ = [
     "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture",
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
+    "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
 ]
