@@ -1,9 +1,11 @@
-"""``handsyn emg envelope|train|predict|grasp``: EMG files -> envelope, gesture recogniser, grasp commands."""
+"""``handsyn emg envelope|train|predict|grasp|live|replay``: EMG files and LSL streams -> envelope, gesture
+recogniser, grasp commands."""
 from __future__ import annotations
 
 import argparse
 import contextlib
 import sys
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,11 +15,12 @@ import pandas as pd
 
 from handsyn.atomic import atomic_path
 from handsyn.capture.emg import EMG_FORMATS, list_emg_files, read_emg_file
+from handsyn.capture.lsl import LslEmgOutlet, LslEmgSource, replay_recording
 from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
 from handsyn.emg.quality import check_channels
 from handsyn.errors import InputError
-from handsyn.gestures.emg_classifier import EMG_MODELS, EmgGestureClassifier
+from handsyn.gestures.emg_classifier import EMG_MODELS, EmgGestureClassifier, EmgWindowStream
 from handsyn.robots import SynergyMapping, load_robot
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
 
@@ -92,6 +95,32 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "closes about a third further)")
     g.add_argument("-o", "--output", required=True, help="output CSV: time_s, activation, <joint>... (rad)")
     g.set_defaults(func=_grasp)
+
+    lv = cmds.add_parser("live", help="recognise gestures live from an LSL EMG stream",
+                         description="Read an EMG stream from Lab Streaming Layer and recognise every window as it "
+                                     "completes; one CSV row per window: time_s (LSL time of its last sample), "
+                                     "start (sample index since the stream opened), predicted, score.")
+    lv.add_argument("model", help="model file from 'handsyn emg train' (its rate and channels must match)")
+    lv.add_argument("--lsl-name", default=None, help="stream name to match")
+    lv.add_argument("--lsl-type", default="EMG", help="stream type to match (default EMG)")
+    lv.add_argument("--lsl-source-id", default=None, help="stream source id to match")
+    lv.add_argument("--timeout", type=float, default=10.0, help="how long to look for the stream, s (default 10)")
+    lv.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
+    lv.add_argument("--stop-when-stale", type=float, default=None, metavar="S",
+                    help="stop when no sample arrived for S seconds (after the first)")
+    lv.add_argument("-o", "--output", default=None, help="output CSV (default: print each decision)")
+    lv.set_defaults(func=_live)
+
+    rp = cmds.add_parser("replay", help="publish an EMG file as an LSL stream, at its own rate",
+                         description="Stream a recorded EMG file over Lab Streaming Layer in real time (to test a "
+                                     "live pipeline without an amplifier).")
+    rp.add_argument("file", help="EMG file")
+    add_input_opts(rp)
+    rp.add_argument("--name", default="handsyn-emg", help="stream name (default handsyn-emg)")
+    rp.add_argument("--source-id", default=None, help="stream source id (default: random)")
+    rp.add_argument("--wait", type=float, default=10.0, help="wait this long for a receiver first, s (default 10)")
+    rp.add_argument("--fast", action="store_true", help="push as fast as possible instead of in real time")
+    rp.set_defaults(func=_replay)
 
 
 def _help(parser: argparse.ArgumentParser) -> int:
@@ -207,4 +236,60 @@ def _grasp(args: argparse.Namespace) -> int:
         _write_csv(out, args.output)
     print(f"{rec.source}: V(t) peak {np.max(v):.3g}; {len(q)} {spec.name} commands ({args.grasp}, K={args.gain:g}) "
           f"-> {args.output}")
+    return 0
+
+
+def _live(args: argparse.Namespace) -> int:
+    clf = EmgGestureClassifier.load(args.model)
+    src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
+                       timeout_s=args.timeout)
+    rows: list[tuple[float, int, int, float]] = []
+    bad_chunks = 0
+    with src:
+        if src.rate_hz != clf.rate_hz_ or src.n_channels != clf.n_channels_:
+            raise InputError(f"{src.description} streams {src.n_channels} channels at {src.rate_hz:g} Hz but the "
+                             f"model was trained on {clf.n_channels_} at {clf.rate_hz_:g} Hz")
+        stream = EmgWindowStream(clf)
+        stamps = np.zeros(0)
+        t0 = time.monotonic()
+        try:
+            while args.seconds is None or time.monotonic() - t0 < args.seconds:
+                chunk = src.read(timeout_s=0.05)
+                if (args.stop_when_stale is not None and src.samples_received
+                        and src.seconds_since_data() > args.stop_when_stale):
+                    break
+                if not len(chunk):
+                    continue
+                try:
+                    decisions = stream.push(chunk.samples)
+                except InputError:
+                    bad_chunks += 1            # a NaN chunk is skipped; the stream goes on
+                    continue
+                stamps = np.concatenate([stamps, chunk.timestamps])[-(clf.window_ + len(chunk)):]
+                first = stream.samples_seen - len(stamps)   # sample index of stamps[0]
+                for start, pred, score in decisions:
+                    t_end = float(stamps[start + clf.window_ - 1 - first])
+                    rows.append((t_end, start, pred, score))
+                    if args.output is None:
+                        print(f"{t_end:.3f} {start} {pred} {score:.3f}", flush=True)
+        except KeyboardInterrupt:
+            pass
+    if args.output:
+        _write_csv(pd.DataFrame(rows, columns=["time_s", "start", "predicted", "score"]), args.output)
+    note = f", {bad_chunks} bad chunks skipped" if bad_chunks else ""
+    print(f"{src.description}: {src.samples_received} samples, {len(rows)} windows recognised{note}"
+          + (f" -> {args.output}" if args.output else ""), file=sys.stderr if args.output is None else sys.stdout)
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    rec = read_emg_file(args.file, args.format, args.rate)
+    outlet = LslEmgOutlet(args.name, rec.rate_hz, rec.channel_names, source_id=args.source_id)
+    print(f"streaming {rec.source} as LSL {args.name!r} (source_id {outlet.source_id}), {rec.n_channels} channels "
+          f"at {rec.rate_hz:g} Hz, {rec.duration_s:.1f} s", flush=True)
+    if args.wait > 0 and not outlet.wait_for_consumers(args.wait):
+        print(f"no receiver connected within {args.wait:g} s; streaming anyway", file=sys.stderr)
+    n = replay_recording(rec, outlet, realtime=not args.fast)
+    time.sleep(0.5)       # let the last chunk leave before the outlet closes
+    print(f"sent {n} samples")
     return 0

@@ -344,8 +344,19 @@ class EmgWindowStream:
         self._next_start = 0      # absolute sample index of the next window start
         self._buf_start = 0       # absolute sample index of _buf[0]
 
+    @property
+    def samples_seen(self) -> int:
+        """Samples accepted so far (a rejected chunk does not count)."""
+        return self._buf_start + len(self._buf)
+
     def push(self, chunk: np.ndarray) -> list[tuple[int, int, float]]:
-        """Add samples (n, n_channels); returns ``(start, predicted, score)`` for each window completed."""
+        """Add samples (n, n_channels); returns ``(start, predicted, score)`` for each window completed.
+
+        Raises
+        ------
+        InputError
+            Wrong shape or NaN/inf samples; the chunk is rejected and the stream state is unchanged.
+        """
         x = np.asarray(chunk, dtype=float)
         if x.ndim != 2 or x.shape[1] != self.model.n_channels_:
             raise InputError(f"EMG chunk must have shape (n, {self.model.n_channels_}), got {x.shape}")
