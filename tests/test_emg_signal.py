@@ -162,6 +162,8 @@ def test_flat_and_saturated_channels_warn_naming_the_file_and_channels():
     clipped = dataclasses.replace(myo, data=np.clip(myo.data * 20, -128, 127))
     frac = np.mean((clipped.data <= -128) | (clipped.data >= 127), axis=0)
     assert channel_quality(clipped).saturated == tuple(np.flatnonzero(frac > 0.01)) != ()
+    quiet = np.round(np.random.default_rng(5).normal(0, 1.0, size=(2000, 2)))   # -3..3: extremes recur, no clipping
+    assert channel_quality(quiet).ok
     with pytest.raises(InputError, match="every EMG channel is flat"):
         check_channels(dataclasses.replace(rec, data=np.zeros_like(data)))
 

@@ -22,6 +22,8 @@ log = logging.getLogger(__name__)
 FLAT_STD = 1e-6
 #: a channel with more than this fraction of its samples stuck at its extreme values (or the ADC's) is saturated
 SATURATED_FRACTION = 0.01
+# without a known ADC range, only channels with at least this many distinct values are checked for plateaus
+_MIN_LEVELS = 32
 
 
 class EmgQualityWarning(UserWarning):
@@ -56,7 +58,8 @@ def channel_quality(x: np.ndarray | EmgRecording, full_scale: tuple[float, float
 
     Saturation counts samples equal to the ADC limits ``full_scale`` when known (Myo: -128, 127); otherwise
     samples equal to the channel's own minimum or maximum, which is a plateau only when the signal clips (a
-    healthy EMG channel reaches its extremes once or twice).
+    healthy EMG channel reaches its extremes once or twice); channels with fewer than 32 distinct values (quiet
+    integer signals) are not judged that way.
     """
     if isinstance(x, EmgRecording):
         full_scale = x.full_scale if full_scale is None else full_scale
@@ -70,6 +73,9 @@ def channel_quality(x: np.ndarray | EmgRecording, full_scale: tuple[float, float
         at_limit = (a <= lo) | (a >= hi)
     else:
         at_limit = (a == a.min(axis=0)) | (a == a.max(axis=0))
+        # a quiet integer channel takes few distinct values and meets its extremes often without clipping
+        levels = np.array([np.unique(a[:, j]).size for j in range(a.shape[1])])
+        at_limit[:, levels < _MIN_LEVELS] = False
     frac = at_limit.mean(axis=0)
     frac[list(flat)] = 0.0
     saturated = tuple(int(i) for i in np.flatnonzero(frac > SATURATED_FRACTION))
