@@ -109,5 +109,9 @@ def test_a_model_refuses_files_of_another_channel_count(tmp_path, capsys):
     shutil.copy(FIX / "myo" / "7.txt", myo / "7.txt")
     assert main(["emg", "predict", str(model), str(myo), "--format", "myo", "-o", str(tmp_path / "o.csv")]) == 2
     assert "7.txt: sampled at 200 Hz but the model was trained at 1000 Hz" in capsys.readouterr().err
+    myo_model = tmp_path / "myo.hsm"
+    assert main(["emg", "train", "--data", str(myo), "--format", "myo", "-o", str(myo_model)]) == 0
+    assert main(["emg", "predict", str(myo_model), str(myo), "--format", "myo", "-o", str(tmp_path / "m.csv")]) == 0
+    assert "predicted 37 windows of 1 files; accuracy against the file labels" in capsys.readouterr().out
     assert main(["emg", "train", "--data", str(tmp_path / "none"), "--format", "3dc", "-o", str(model)]) == 2
     assert "EMG data folder not found" in capsys.readouterr().err

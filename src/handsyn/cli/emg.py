@@ -208,7 +208,10 @@ def _predict(args: argparse.Namespace) -> int:
             check_channels(rec)
             starts, pred, score = clf.predict_recording(rec)
             frames.append(pd.DataFrame({"file": name, "start": starts, "predicted": pred, "score": score}))
-            if rec.label is not None and rec.sample_labels is None:
+            if rec.sample_labels is not None:          # Myo: each window's last sample carries its label
+                hits += int((pred == rec.sample_labels[starts + clf.window_ - 1]).sum())
+                total += len(pred)
+            elif rec.label is not None:
                 hits += int((pred == rec.label).sum())
                 total += len(pred)
         _write_csv(pd.concat(frames, ignore_index=True), args.output)
