@@ -53,6 +53,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.viz": (1, "viz"),
     "handsyn.capture": (2, "capture"),
     "handsyn.hand": (3, "hand"),
+    "handsyn.emg": (3, "emg"),
     "handsyn.gestures": (4, "gestures"),
     "handsyn.synergies": (4, "synergies"),
     "handsyn.robots": (5, "robots"),

@@ -5,6 +5,7 @@ mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and ve
 :class:`handsyn.hand.HandState`.
 """
 from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
+from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
 from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
 from handsyn.robots.safety import SafetyFilter
@@ -15,4 +16,5 @@ __all__ = [
     "RobotKinematics", "load_mjcf", "palm_frame",
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
+    "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
 ]
