@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from handsyn.cli.body import predict_body
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
+from handsyn.datasets.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError
 
 __all__ = ["register"]
@@ -84,6 +86,9 @@ def _predictions(args: argparse.Namespace):
 
 def _predict(args: argparse.Namespace) -> int:
     from handsyn.atomic import atomic_path
+
+    if args.format in SKELETON_FORMATS:  # body-gesture models: cli/body.py
+        return predict_body(args)
 
     _, data, labels, scores = _predictions(args)
     out = pd.DataFrame({"id": data.ids, "predicted": labels, "score": np.round(scores, 6)})
@@ -180,9 +185,10 @@ def _command_loop(args: argparse.Namespace) -> int:
     return 0
 
 
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--format", required=True, choices=("shrec17", "history", "table"),
-                   help="shrec17 folder, point_history.csv, or landmark table (CSV/Parquet)")
+def _common(p: argparse.ArgumentParser, extra_formats: tuple[str, ...] = ()) -> None:
+    p.add_argument("--format", required=True, choices=("shrec17", "history", "table", *extra_formats),
+                   help="shrec17 folder, point_history.csv, or landmark table (CSV/Parquet)"
+                        + (f"; body models: {', '.join(extra_formats)}" if extra_formats else ""))
     p.add_argument("--classes", type=int, default=14, choices=(14, 28), help="SHREC'17 label set (default 14)")
     p.add_argument("--hand", choices=("Left", "Right"), help="landmark tables: use only this hand")
 
@@ -217,7 +223,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                        description="One CSV row per sequence: id, predicted (or 'garbage'), score.")
     p.add_argument("model")
     p.add_argument("path")
-    _common(p)
+    _common(p, SKELETON_FORMATS)
     p.add_argument("-o", "--output", required=True, help="CSV to write")
     p.add_argument("--margin", type=float, help="garbage margin (default: the model's; 0 never rejects)")
     p.set_defaults(func=_predict)

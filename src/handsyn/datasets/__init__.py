@@ -31,3 +31,6 @@ from handsyn.datasets.cyberglove import load_cyberglove_grasps  # noqa: E402
 from handsyn.datasets.santello import load_santello_synergies  # noqa: E402
 
 __all__ += ["load_cyberglove_grasps", "load_santello_synergies"]
+from handsyn.datasets.skeletons import SkeletonSet, load_skeletons, read_skeleton_npz, write_skeleton_npz  # noqa: E402
+
+__all__ += ["SkeletonSet", "load_skeletons", "read_skeleton_npz", "write_skeleton_npz"]

@@ -1,0 +1,131 @@
+"""Body gesture commands: ``train body``, ``evaluate-body`` and the body branch of ``predict-seq``."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from handsyn.atomic import atomic_path
+from handsyn.datasets.skeletons import (MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS, SkeletonSet,
+                                        load_skeletons, read_msr3d)
+from handsyn.errors import InputError
+from handsyn.gestures.body.evaluation import paper_tables, plot_table2
+from handsyn.gestures.body.model import load_body_model, save_body_model
+from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
+
+__all__ = ["register", "predict_body", "read_body_data"]
+
+ACTION_CHOICES = ("all", "upper", *MSR3D_ACTION_SETS)
+
+
+def read_body_data(path: str, fmt: str, actions: str = "all") -> SkeletonSet:
+    """Skeletons of ``path``; for msr3d, ``actions`` picks all 20, the 12 arm actions or AS1/AS2/AS3."""
+    if actions != "all" and fmt != "msr3d":
+        raise InputError(f"--actions {actions} applies to --format msr3d only")
+    if fmt == "msr3d":
+        sel = None if actions == "all" else (MSR3D_UPPER_BODY_ACTIONS if actions == "upper"
+                                             else MSR3D_ACTION_SETS[actions])
+        return read_msr3d(path, actions=sel)
+    return load_skeletons(path, fmt)
+
+
+def _train(args: argparse.Namespace) -> int:
+    data = read_body_data(args.data, args.format, args.actions)
+    if data.labels is None:
+        raise InputError(f"{args.data}: no labels to train on (a skeleton-npz file needs a 'label' array)")
+    model = BodySequenceRecognizer(args.method).fit(data.sequences, data.labels, data.joints, ids=data.ids)
+    save_body_model(model, args.output, metadata={"data": str(args.data), "format": args.format,
+                                                  "actions": args.actions, "n_sequences": len(data)})
+    print(f"trained {args.method} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
+    return 0
+
+
+def predict_body(args: argparse.Namespace) -> int:
+    """``predict-seq MODEL PATH --format msr3d|utkinect|skeleton-npz -o OUT.csv`` for body models."""
+    model, meta = load_body_model(args.model)
+    data = load_skeletons(args.path, args.format)
+    proba = model.predict_proba(data.sequences, data.joints, ids=data.ids)
+    best = proba.argmax(1)
+    out = pd.DataFrame({"id": data.ids, "predicted": model.classes_[best],
+                        "score": np.round(proba[np.arange(len(best)), best], 6)})
+    with atomic_path(args.output) as tmp:
+        out.to_csv(tmp, index=False)
+    if data.labels is not None:
+        unknown = sorted(set(data.labels) - set(model.classes_))
+        if unknown:
+            print(f"handsyn: note: label(s) {', '.join(unknown[:10])} of {args.path} are not classes of "
+                  f"{args.model}; those sequences can only be misrecognised", file=sys.stderr)
+    print(f"{len(out)} sequences -> {args.output}")
+    return 0
+
+
+def _parse_counts(text: str) -> list[int]:
+    try:
+        counts = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"--samples-per-class {text!r}: expected integers separated by commas, e.g. 4,6,8") from None
+    if not counts or min(counts) < 2:
+        raise InputError(f"--samples-per-class {text!r}: every count must be at least 2")
+    return counts
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    if args.actions is None:
+        args.actions = "upper" if args.format == "msr3d" else "all"
+    data = read_body_data(args.data, args.format, args.actions)
+    if args.model:
+        model, _ = load_body_model(args.model)
+        if data.labels is None:
+            raise InputError(f"{args.data}: has no labels to evaluate against")
+        unknown = sorted(set(data.labels) - set(model.classes_))
+        if unknown:
+            raise InputError(f"{args.data}: label(s) {', '.join(unknown[:10])} are not classes of {args.model} "
+                             f"({', '.join(model.classes_)})")
+        pred = model.predict(data.sequences, data.joints, ids=data.ids)
+        print(f"accuracy {100 * np.mean(pred == data.labels):.1f} % on {len(data)} sequences")
+        return 0
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    acc, timing = paper_tables(data, _parse_counts(args.samples_per_class), args.splits, seed=args.seed)
+    with atomic_path(out / "table2.csv") as tmp:
+        acc.round(3).to_csv(tmp, index=False)
+    with atomic_path(out / "table3.csv") as tmp:
+        timing.round(5).to_csv(tmp, index=False)
+    plot_table2(acc, str(out / "table2.png"),
+                title=f"Table 2 analogue: {Path(args.data).name} ({args.actions}), {args.splits} subject-disjoint splits")
+    wide = acc.pivot(index="classifier", columns="samples_per_class", values="mean").reindex(acc["classifier"].unique())
+    print(wide.round(1).to_string())
+    print(f"-> {out / 'table2.csv'}, {out / 'table3.csv'}, {out / 'table2.png'}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    """Add the body gesture commands to the ``handsyn`` parser."""
+    t = groups["train"].add_parser("body", help="train a body-gesture (skeleton sequence) model",
+                                   description="Train a body-gesture recogniser from labelled skeleton sequences.")
+    t.add_argument("--data", required=True, help="MSRAction3D / UTKinect folder or skeleton-npz file")
+    t.add_argument("--format", required=True, choices=SKELETON_FORMATS)
+    t.add_argument("--method", default="temporal-lda", choices=BODY_METHODS,
+                   help="temporal-lda (default, most accurate on unseen subjects), temporal-logreg, keyframe-energy "
+                        "(the paper's energy-based LMNN classifier on one key frame), keyframe-knn")
+    t.add_argument("--actions", default="all", choices=ACTION_CHOICES,
+                   help="msr3d: all 20 actions, the 12 arm actions (upper) or a standard subset AS1/AS2/AS3")
+    t.add_argument("-o", "--output", required=True, help="model file to write")
+    t.set_defaults(func=_train)
+
+    e = sub.add_parser("evaluate-body", help="the paper's Table 2/3 analogues, or a body model's accuracy",
+                       description="Without --model: accuracy vs training samples per class (Table 2) and time per "
+                                   "test sample (Table 3), subject-disjoint random splits, CSV + PNG into -o DIR. "
+                                   "With --model: that model's accuracy on the labelled data.")
+    e.add_argument("--data", required=True)
+    e.add_argument("--format", required=True, choices=SKELETON_FORMATS)
+    e.add_argument("--actions", choices=ACTION_CHOICES, help="msr3d action selection (default: upper)")
+    e.add_argument("--samples-per-class", default="4,6,8,10,12,14")
+    e.add_argument("--splits", type=int, default=5, help="random subject-disjoint splits per training size (5)")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--model", help="evaluate this trained body model instead")
+    e.add_argument("-o", "--output", default="body_tables", help="folder for table2.csv, table3.csv, table2.png")
+    e.set_defaults(func=_evaluate)

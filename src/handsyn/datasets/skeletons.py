@@ -1,0 +1,353 @@
+"""Body skeleton sequences: a common set with joint names, readers of the Kinect data sets and the skeleton-npz format.
+
+A :class:`SkeletonSet` holds ``n`` sequences, each (T_i, J, 3) joint positions in metres, with the J snake_case
+joint names shared by all of them, and optional labels, subjects and ids. Three readers fill it:
+
+- :func:`read_msr3d` -- MSRAction3D ``real_world_coordinates/aAA_sSS_eEE_skeleton3D.txt`` (20 rows per frame of
+  ``x y z confidence``, the dataset's own joint order :data:`MSR3D_JOINTS`, y up);
+- :func:`read_utkinect` -- UTKinect-Action3D ``joints/joints_sSS_eEE.txt`` (frame id + 20 joints x y z in the
+  Kinect SDK order :data:`KINECT_V1_JOINTS`) cut into actions by ``actionLabel.txt``;
+- :func:`read_skeleton_npz` -- the generic format any tracker can write (:func:`write_skeleton_npz`): keys
+  ``seqNNN`` holding (T, J, 3) float arrays in metres, ``label`` (one string per sequence, in key order),
+  ``subject`` (int per sequence), ``joints`` (J names).
+
+Frames the tracker lost (all joints at the origin in MSRAction3D) are stored as NaN; consumers drop them and count.
+"""
+from __future__ import annotations
+
+import os
+import re
+import zipfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handsyn.atomic import atomic_path
+from handsyn.errors import InputError
+
+__all__ = [
+    "KINECT_V1_JOINTS", "MSR3D_JOINTS", "MSR3D_ACTIONS", "MSR3D_ACTION_SETS", "MSR3D_UPPER_BODY_ACTIONS",
+    "UTKINECT_ACTIONS", "SKELETON_FORMATS", "SkeletonSet", "joint_indices", "read_msr3d", "read_utkinect",
+    "read_skeleton_npz", "write_skeleton_npz", "load_skeletons",
+]
+
+#: Kinect v1 (SDK) joint order, used by UTKinect.
+KINECT_V1_JOINTS: tuple[str, ...] = (
+    "hip_center", "spine", "shoulder_center", "head",
+    "left_shoulder", "left_elbow", "left_wrist", "left_hand",
+    "right_shoulder", "right_elbow", "right_wrist", "right_hand",
+    "left_hip", "left_knee", "left_ankle", "left_foot",
+    "right_hip", "right_knee", "right_ankle", "right_foot",
+)
+#: MSRAction3D's own joint order (its body model: head 20, hip centre 7, left wrist 10, ...).
+MSR3D_JOINTS: tuple[str, ...] = (
+    "left_shoulder", "right_shoulder", "shoulder_center", "spine", "left_hip", "right_hip", "hip_center",
+    "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
+    "left_knee", "right_knee", "left_ankle", "right_ankle", "left_foot", "right_foot", "head",
+)
+MSR3D_ACTIONS: tuple[str, ...] = (
+    "high_arm_wave", "horizontal_arm_wave", "hammer", "hand_catch", "forward_punch", "high_throw", "draw_x",
+    "draw_tick", "draw_circle", "hand_clap", "two_hand_wave", "side_boxing", "bend", "forward_kick", "side_kick",
+    "jogging", "tennis_swing", "tennis_serve", "golf_swing", "pickup_and_throw",
+)
+#: The standard subsets AS1, AS2, AS3 of Li et al. (2010), 1-based action numbers.
+MSR3D_ACTION_SETS: dict[str, tuple[int, ...]] = {
+    "AS1": (2, 3, 5, 6, 10, 13, 18, 20), "AS2": (1, 4, 7, 8, 9, 11, 12, 14), "AS3": (6, 14, 15, 16, 17, 18, 19, 20),
+}
+#: Actions 1-12: performed with the arms only (the upper-body set used for the paper's Table 2 analogue).
+MSR3D_UPPER_BODY_ACTIONS: tuple[int, ...] = tuple(range(1, 13))
+UTKINECT_ACTIONS: tuple[str, ...] = (
+    "walk", "sit_down", "stand_up", "pick_up", "carry", "throw", "push", "pull", "wave_hands", "clap_hands",
+)
+_UTK_LABEL = {"walk": "walk", "sitdown": "sit_down", "standup": "stand_up", "pickup": "pick_up", "carry": "carry",
+              "throw": "throw", "push": "push", "pull": "pull", "wavehands": "wave_hands", "claphands": "clap_hands"}
+SKELETON_FORMATS: tuple[str, ...] = ("msr3d", "utkinect", "skeleton-npz")
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+def joint_indices(joints: Sequence[str], needed: Iterable[str], what: str = "this model") -> np.ndarray:
+    """Indices of ``needed`` joint names in ``joints``; raises :class:`InputError` naming every missing one."""
+    pos = {n: i for i, n in enumerate(joints)}
+    needed = list(needed)
+    missing = [n for n in needed if n not in pos]
+    if missing:
+        raise InputError(f"{what} needs joint(s) {', '.join(missing)}, which the skeleton lacks "
+                         f"(it has: {', '.join(joints)})")
+    return np.array([pos[n] for n in needed], dtype=int)
+
+
+@dataclass
+class SkeletonSet:
+    """Skeleton sequences with shared joint names.
+
+    Attributes
+    ----------
+    sequences : list of ndarray (T_i, J, 3)
+        Joint positions in metres; NaN marks a frame (or joint) the tracker lost.
+    joints : tuple of str (J,)
+        Snake-case joint names, e.g. ``head``, ``shoulder_center``, ``right_hand``.
+    labels : ndarray of str (n,) or None
+    subjects : ndarray of int (n,) or None
+    ids : ndarray of str (n,)
+        Sequence key (npz) or file/segment name.
+    source : str
+    """
+
+    sequences: list[np.ndarray]
+    joints: tuple[str, ...]
+    labels: np.ndarray | None = None
+    subjects: np.ndarray | None = None
+    ids: np.ndarray = field(default_factory=lambda: np.array([], dtype=str))
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        self.joints = tuple(str(j) for j in self.joints)
+        if len(set(self.joints)) != len(self.joints):
+            raise InputError(f"{self.source or 'skeleton'}: duplicate joint names in {list(self.joints)}")
+        n = len(self.sequences)
+        if len(self.ids) == 0:
+            self.ids = np.array([f"seq{i:03d}" for i in range(n)])
+        self.ids = np.asarray(self.ids, dtype=str)
+        for name, arr in (("labels", self.labels), ("subjects", self.subjects), ("ids", self.ids)):
+            if arr is not None and len(arr) != n:
+                raise InputError(f"{self.source or 'skeleton'}: {n} sequences but {len(arr)} {name}")
+        if self.labels is not None:
+            self.labels = np.asarray(self.labels, dtype=str)
+        if self.subjects is not None:
+            self.subjects = np.asarray(self.subjects, dtype=int)
+        for i, s in zip(self.ids, self.sequences):
+            if s.ndim != 3 or s.shape[1:] != (len(self.joints), 3):
+                raise InputError(f"{self.source or 'skeleton'}: sequence {i} has shape {s.shape}, expected "
+                                 f"(frames, {len(self.joints)} joints, 3)")
+
+    def __len__(self) -> int:
+        return len(self.sequences)
+
+    def subset(self, mask: np.ndarray | Sequence[int]) -> "SkeletonSet":
+        """The sequences selected by a boolean mask or an index array."""
+        idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask, dtype=int)
+        return SkeletonSet([self.sequences[i] for i in idx], self.joints,
+                           None if self.labels is None else self.labels[idx],
+                           None if self.subjects is None else self.subjects[idx], self.ids[idx], self.source)
+
+
+def _msr_name(path: Path) -> tuple[int, int, int]:
+    m = re.match(r"^a(\d+)_s(\d+)_e(\d+)_skeleton3D\.txt$", path.name)
+    if not m:
+        raise InputError(f"{path}: not an MSRAction3D skeleton file name (aAA_sSS_eEE_skeleton3D.txt)")
+    return int(m.group(1)), int(m.group(2)), int(m.group(3))
+
+
+def _read_msr_file(path: Path) -> np.ndarray:
+    try:
+        raw = np.loadtxt(path, dtype=float, ndmin=2)
+    except ValueError as exc:
+        raise InputError(f"{path}: not a table of numbers ({exc})") from None
+    if raw.size == 0:
+        raise InputError(f"{path}: empty skeleton file")
+    if raw.shape[1] != 4 or len(raw) % 20:
+        raise InputError(f"{path}: expected 20 rows of 'x y z confidence' per frame, got {raw.shape[0]} rows "
+                         f"of {raw.shape[1]} values")
+    xyz = raw[:, :3].reshape(-1, 20, 3)
+    lost = np.all(np.abs(xyz) < 1e-9, axis=(1, 2))  # the tracker writes all-zero frames when it loses the body
+    xyz[lost] = np.nan
+    return xyz
+
+
+def read_msr3d(path: str | os.PathLike[str], actions: Sequence[int] | None = None, used_only: bool = True
+               ) -> SkeletonSet:
+    """Read MSRAction3D skeletons (``real_world_coordinates``).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``real_world_coordinates`` folder, its parent, or one ``aAA_sSS_eEE_skeleton3D.txt`` file.
+    actions : sequence of int, optional
+        1-based action numbers to keep (e.g. :data:`MSR3D_ACTION_SETS` ``["AS1"]``); default all.
+    used_only : bool
+        Keep only the 557 sequences of ``files_used_in_cvpr12_paper.txt`` (the standard set; the others are
+        badly tracked) when that list is present.
+
+    Returns
+    -------
+    SkeletonSet
+        Labels are action names (:data:`MSR3D_ACTIONS`), subjects 1-10, ids the file stems.
+    """
+    p = Path(path)
+    if p.is_dir() and (p / "real_world_coordinates").is_dir():
+        p = p / "real_world_coordinates"
+    if p.is_file():
+        files = [p]
+    elif p.is_dir():
+        files = sorted(p.glob("a*_s*_e*_skeleton3D.txt"))
+        if not files:
+            raise InputError(f"{p}: no MSRAction3D skeleton files (aAA_sSS_eEE_skeleton3D.txt)")
+    else:
+        raise InputError(f"{p}: no such file or folder")
+    used = p.parent / "files_used_in_cvpr12_paper.txt" if p.is_file() else p / "files_used_in_cvpr12_paper.txt"
+    keep = set(used.read_text().split()) if used_only and p.is_dir() and used.is_file() else None
+    seqs, labels, subjects, ids = [], [], [], []
+    for f in files:
+        a, s, _ = _msr_name(f)
+        stem = f.name[: -len("_skeleton3D.txt")]
+        if keep is not None and stem not in keep:
+            continue
+        if actions is not None and a not in actions:
+            continue
+        if not 1 <= a <= len(MSR3D_ACTIONS):
+            raise InputError(f"{f}: action number {a} outside 1..{len(MSR3D_ACTIONS)}")
+        seqs.append(_read_msr_file(f))
+        labels.append(MSR3D_ACTIONS[a - 1])
+        subjects.append(s)
+        ids.append(stem)
+    if not seqs:
+        raise InputError(f"{p}: no sequence left after selecting actions {list(actions or [])}")
+    return SkeletonSet(seqs, MSR3D_JOINTS, np.array(labels), np.array(subjects), np.array(ids), str(p))
+
+
+def _read_utk_labels(path: Path) -> dict[str, list[tuple[str, float, float]]]:
+    out: dict[str, list[tuple[str, float, float]]] = {}
+    cur = None
+    for ln, line in enumerate(path.read_text().splitlines(), 1):
+        line = line.strip()
+        if not line:
+            continue
+        if ":" not in line:
+            cur = line
+            out[cur] = []
+            continue
+        if cur is None:
+            raise InputError(f"{path}:{ln}: action line before any sequence name")
+        name, rest = line.split(":", 1)
+        vals = rest.split()
+        key = name.strip().lower()
+        if key not in _UTK_LABEL or len(vals) != 2:
+            raise InputError(f"{path}:{ln}: expected 'action: start end', got {line!r}")
+        out[cur].append((_UTK_LABEL[key], float(vals[0]), float(vals[1])))
+    return out
+
+
+def read_utkinect(path: str | os.PathLike[str], labels_file: str = "actionLabel.txt") -> SkeletonSet:
+    """Read UTKinect-Action3D skeletons cut into labelled actions.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``joints`` folder (holding ``joints_sSS_eEE.txt`` and ``actionLabel.txt``) or its parent.
+    labels_file : str
+        The segment file inside that folder: the dataset's ``actionLabel.txt`` (default) or a corrected copy.
+
+    Returns
+    -------
+    SkeletonSet
+        One sequence per labelled segment (the frames whose id lies in ``[start, end]``); segments marked NaN in
+        the label file are skipped. Ids are ``sSS_eEE_action``, subjects 1-10.
+    """
+    p = Path(path)
+    if p.is_dir() and (p / "joints").is_dir():
+        p = p / "joints"
+    lab = p / labels_file
+    if not lab.is_file():
+        raise InputError(f"{p}: no {labels_file} (the UTKinect action segments) in this folder")
+    segments = _read_utk_labels(lab)
+    seqs, labels, subjects, ids = [], [], [], []
+    for seq_name, segs in segments.items():
+        f = p / f"joints_{seq_name}.txt"
+        if not f.is_file():
+            raise InputError(f"{lab}: names sequence {seq_name}, but {f.name} is missing")
+        try:
+            raw = np.loadtxt(f, dtype=float, ndmin=2)
+        except ValueError as exc:
+            raise InputError(f"{f}: not a table of numbers ({exc})") from None
+        if raw.shape[1] != 61:
+            raise InputError(f"{f}: expected frame id + 20 joints x 3 = 61 values per row, got {raw.shape[1]}")
+        frame = raw[:, 0]
+        xyz = raw[:, 1:].reshape(-1, 20, 3)
+        subj = int(re.match(r"s(\d+)", seq_name).group(1)) if re.match(r"s(\d+)", seq_name) else 0
+        for label, start, end in segs:
+            if not (np.isfinite(start) and np.isfinite(end)):
+                continue
+            sel = (frame >= start) & (frame <= end)
+            if not sel.any():
+                raise InputError(f"{lab}: segment {seq_name} {label} {start:g}-{end:g} holds no frame of {f.name}")
+            seqs.append(xyz[sel].copy())
+            labels.append(label)
+            subjects.append(subj)
+            ids.append(f"{seq_name}_{label}")
+    return SkeletonSet(seqs, KINECT_V1_JOINTS, np.array(labels), np.array(subjects), np.array(ids), str(p))
+
+
+def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
+    """Read a skeleton-npz file (see the module docstring); every problem raises :class:`InputError` naming it."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such skeleton-npz file")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"{p}: not a readable .npz file ({exc})") from None
+    if "joints" not in data:
+        raise InputError(f"{p}: no 'joints' array (the J joint names)")
+    joints = [str(j) for j in np.atleast_1d(data["joints"])]
+    bad = [j for j in joints if not _NAME.match(j)]
+    if bad:
+        raise InputError(f"{p}: joint names must be snake_case, got {bad[:5]}")
+    keys = sorted((k for k in data if re.match(r"^seq\d+$", k)), key=lambda k: int(k[3:]))
+    other = sorted(set(data) - set(keys) - {"joints", "label", "subject"})
+    if other:
+        raise InputError(f"{p}: unknown key(s) {', '.join(other)} (expected seqNNN, label, subject, joints)")
+    if not keys:
+        raise InputError(f"{p}: no sequence (keys seq000, seq001, ...)")
+    seqs = []
+    for k in keys:
+        a = data[k]
+        if a.ndim != 3 or a.shape[2] != 3:
+            raise InputError(f"{p}: {k} has shape {a.shape}, expected (frames, joints, 3)")
+        if a.shape[1] != len(joints):
+            raise InputError(f"{p}: {k} has {a.shape[1]} joints per frame but 'joints' names {len(joints)}")
+        if a.shape[0] == 0:
+            raise InputError(f"{p}: {k} has no frame")
+        if not np.issubdtype(a.dtype, np.number):
+            raise InputError(f"{p}: {k} has dtype {a.dtype}, expected floats (metres)")
+        seqs.append(a.astype(float))
+    labels = subjects = None
+    if "label" in data:
+        labels = np.atleast_1d(data["label"]).astype(str)
+        if len(labels) != len(keys):
+            raise InputError(f"{p}: {len(keys)} sequences but {len(labels)} labels")
+    if "subject" in data:
+        subjects = np.atleast_1d(data["subject"])
+        if len(subjects) != len(keys) or not np.issubdtype(subjects.dtype, np.integer):
+            raise InputError(f"{p}: 'subject' must hold one integer per sequence ({len(keys)}), got "
+                             f"{subjects.dtype} of length {len(subjects)}")
+    return SkeletonSet(seqs, tuple(joints), labels, subjects, np.array(keys), str(p))
+
+
+def write_skeleton_npz(path: str | os.PathLike[str], data: SkeletonSet) -> Path:
+    """Write ``data`` as skeleton-npz (atomically); sequence keys become ``seq000``, ``seq001``, ..."""
+    arrays: dict[str, np.ndarray] = {f"seq{i:03d}": np.asarray(s, dtype=np.float32)
+                                     for i, s in enumerate(data.sequences)}
+    arrays["joints"] = np.asarray(data.joints, dtype=str)
+    if data.labels is not None:
+        arrays["label"] = np.asarray(data.labels, dtype=str)
+    if data.subjects is not None:
+        arrays["subject"] = np.asarray(data.subjects, dtype=np.int64)
+    dest = Path(path)
+    with atomic_path(dest, suffix=".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+    return dest
+
+
+def load_skeletons(path: str | os.PathLike[str], format: str) -> SkeletonSet:
+    """Read skeletons in one of :data:`SKELETON_FORMATS`."""
+    if format == "msr3d":
+        return read_msr3d(path)
+    if format == "utkinect":
+        return read_utkinect(path)
+    if format == "skeleton-npz":
+        return read_skeleton_npz(path)
+    raise InputError(f"unknown skeleton format {format!r}; use {', '.join(SKELETON_FORMATS)}")

@@ -1,0 +1,123 @@
+"""Body gestures from a live skeleton stream, and the recognised-gesture record robot reactions consume.
+
+:class:`BodyStreamRecognizer` keeps the last ``window`` valid frames of a stream (one (J, 3) skeleton per call,
+metres) and, every ``hop`` frames, classifies the window with a fitted
+:class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer`. A bad frame (wrong shape, NaN or inf in a joint
+the model reads) is skipped and counted, never raised: a live loop must not die on one frame.
+"""
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handsyn.datasets.skeletons import joint_indices
+from handsyn.errors import InputError
+from handsyn.gestures.body.sequences import BodySequenceRecognizer
+
+__all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters"]
+
+
+@dataclass(frozen=True)
+class RecognisedGesture:
+    """One recognised body gesture (the input of robot reactions).
+
+    Attributes
+    ----------
+    label : str
+        The gesture, e.g. ``"high_arm_wave"``.
+    score : float
+        Its score in [0, 1] (the model's probability, or softmax of negative energies for the energy classifier).
+    time : float
+        Stream time of the last frame it was recognised from, seconds.
+    source : str
+        Where the frames came from (file, camera, ``"kinect"``, ...).
+    scores : dict of str to float
+        Score of every class the model knows.
+    n_frames : int
+        Valid frames the decision used.
+    """
+
+    label: str
+    score: float
+    time: float
+    source: str
+    scores: dict[str, float] = field(default_factory=dict)
+    n_frames: int = 0
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {"label": self.label, "score": self.score, "time": self.time, "source": self.source,
+                "scores": dict(self.scores), "n_frames": self.n_frames}
+
+
+@dataclass
+class StreamCounters:
+    """Frames seen, skipped as bad, and decisions made."""
+
+    frames: int = 0
+    bad_frames: int = 0
+    decisions: int = 0
+
+
+class BodyStreamRecognizer:
+    """Sliding-window recognition of body gestures on a live skeleton stream.
+
+    Parameters
+    ----------
+    model : BodySequenceRecognizer
+        Fitted.
+    joint_names : sequence of str (J,)
+        Joint names of the stream's frames.
+    window : int
+        Frames per decision (about one gesture; MSRAction3D gestures are 30-60 frames at 15 Hz).
+    hop : int
+        Frames between decisions.
+    source : str
+        Put into each :class:`RecognisedGesture`.
+    """
+
+    def __init__(self, model: BodySequenceRecognizer, joint_names: Sequence[str], window: int = 40, hop: int = 10,
+                 source: str = "stream"):
+        if window < model.min_frames or hop < 1:
+            raise InputError(f"window must hold at least {model.min_frames} frames and hop at least 1, "
+                             f"got {window} and {hop}")
+        self.model = model
+        self.joint_names = tuple(joint_names)
+        self._idx = joint_indices(self.joint_names, model.joints_, "this body model")
+        self.window = int(window)
+        self.hop = int(hop)
+        self.source = source
+        self.counters = StreamCounters()
+        self._buf: deque[np.ndarray] = deque(maxlen=self.window)
+        self._since = 0
+
+    def push(self, frame: np.ndarray, t: float) -> RecognisedGesture | None:
+        """Add one skeleton frame (J, 3) taken at time ``t`` (s); returns a decision every ``hop`` valid frames."""
+        self.counters.frames += 1
+        try:
+            f = np.asarray(frame, dtype=float)
+        except (TypeError, ValueError):
+            self.counters.bad_frames += 1
+            return None
+        if f.shape != (len(self.joint_names), 3) or not np.isfinite(f[self._idx]).all():
+            self.counters.bad_frames += 1
+            return None
+        self._buf.append(f)
+        self._since += 1
+        if len(self._buf) < self.window or self._since < self.hop:
+            return None
+        self._since = 0
+        seq = np.stack(self._buf)
+        p = self.model.predict_proba([seq], self.joint_names)[0]
+        best = int(np.argmax(p))
+        self.counters.decisions += 1
+        return RecognisedGesture(str(self.model.classes_[best]), float(p[best]), float(t), self.source,
+                                 {str(c): float(v) for c, v in zip(self.model.classes_, p)}, len(seq))
+
+    def reset(self) -> None:
+        """Forget the buffered frames (e.g. after the person left the view)."""
+        self._buf.clear()
+        self._since = 0

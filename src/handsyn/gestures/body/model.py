@@ -1,0 +1,117 @@
+"""Save and load :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` as a handsyn model file.
+
+Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata) and NumPy arrays
+(the temporal classifier's arrays, or the key-frame min-max range, the LMNN map and the training set of the
+energy / kNN classifier), validated for shape and dtype on load. No pickle.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.pipeline import Pipeline
+
+from handsyn.errors import ModelFileError
+from handsyn.gestures.body.energy import EnergyClassifier
+from handsyn.gestures.body.features import FusedFeatures
+from handsyn.gestures.body.lmnn import LMNN
+from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
+from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.persist import load_model, save_model
+
+__all__ = ["BODY_MODEL_KIND", "save_body_model", "load_body_model"]
+
+BODY_MODEL_KIND = "body-gesture-model"
+BODY_MODEL_VERSION = 1
+
+
+def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
+                    metadata: dict[str, Any] | None = None) -> Path:
+    """Write a fitted recogniser (atomically)."""
+    params: dict[str, Any] = {"method": model.method, "joints": list(model.joints_),
+                              "descriptive_joints": list(model.descriptive_joints),
+                              "reference_joint": model.reference_joint, "k": int(model.k),
+                              "classes": model.classes_.tolist(), "metadata": dict(metadata or {})}
+    if model.method.startswith("temporal"):
+        spec, arrays = model.estimator_.to_state()
+        params["temporal"] = spec
+    else:
+        feat, clf = model.estimator_.named_steps["features"], model.estimator_.named_steps["clf"]
+        arrays = {"feat.min": feat.data_min_, "feat.range": feat.data_range_}
+        if isinstance(clf, EnergyClassifier):
+            params["mu"] = float(clf.mu)
+            arrays.update({"lmnn.L": clf.lmnn_.components_, "train.z": clf.train_z_, "train.y": clf.train_y_,
+                           "train.target_d": clf.train_target_d_})
+        else:
+            lmnn = model.estimator_.named_steps["map"]
+            arrays.update({"lmnn.L": lmnn.components_, "train.z": clf._fit_X,
+                           "train.y": np.searchsorted(model.classes_, clf.classes_[clf._y])})
+    return save_model(path, BODY_MODEL_KIND, BODY_MODEL_VERSION, params, arrays)
+
+
+def _array(p: Path, arrays: dict[str, np.ndarray], name: str, ndim: int, kind: str = "f") -> np.ndarray:
+    if name not in arrays:
+        raise ModelFileError(f"{p}: array {name!r} missing")
+    a = arrays[name]
+    if a.ndim != ndim or a.dtype.kind not in (kind, "i" if kind == "f" else kind, "u" if kind == "i" else kind):
+        raise ModelFileError(f"{p}: array {name!r} has shape {a.shape} and dtype {a.dtype}, expected {ndim}-D "
+                             f"{'floats' if kind == 'f' else 'integers'}")
+    if kind == "f" and not np.isfinite(a).all():
+        raise ModelFileError(f"{p}: array {name!r} holds NaN or inf")
+    return a.astype(float) if kind == "f" else a.astype(int)
+
+
+def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognizer, dict[str, Any]]:
+    """Read a body model; returns the recogniser and its metadata. Bad files raise :class:`ModelFileError`."""
+    p = Path(path)
+    lm = load_model(p, kind=BODY_MODEL_KIND, supported_versions=(BODY_MODEL_VERSION,))
+    q, a = lm.params, lm.arrays
+    try:
+        method = str(q["method"])
+        if method not in BODY_METHODS:
+            raise ModelFileError(f"{p}: unknown body method {method!r}")
+        m = BodySequenceRecognizer(method, joints=list(q["joints"]), descriptive_joints=list(q["descriptive_joints"]),
+                                   reference_joint=str(q["reference_joint"]), k=int(q["k"]))
+        m.joints_ = tuple(str(j) for j in q["joints"])
+        m.classes_ = np.asarray(q["classes"], dtype=str)
+        C = len(m.classes_)
+        if method.startswith("temporal"):
+            m.estimator_ = TemporalFeatureClassifier.from_state(q["temporal"], a)
+            if m.estimator_.n_features_in_ != 3 * len(m.joints_):
+                raise ModelFileError(f"{p}: classifier reads {m.estimator_.n_features_in_} features per frame, "
+                                     f"{len(m.joints_)} joints give {3 * len(m.joints_)}")
+        else:
+            feat = FusedFeatures(joint_names=m.joints_, descriptive_joints=m.descriptive_joints,
+                                 reference_joint=m.reference_joint)
+            feat.data_min_ = _array(p, a, "feat.min", 1)
+            feat.data_range_ = _array(p, a, "feat.range", 1)
+            feat.n_features_in_ = 3 * len(m.joints_)
+            d = 3 * len(m.descriptive_joints)
+            L = _array(p, a, "lmnn.L", 2)
+            Z = _array(p, a, "train.z", 2)
+            y = _array(p, a, "train.y", 1, "i")
+            if feat.data_min_.shape != (d,) or feat.data_range_.shape != (d,) or L.shape[1] != d \
+                    or Z.shape[1] != L.shape[0] or len(y) != len(Z) or y.min() < 0 or y.max() >= C:
+                raise ModelFileError(f"{p}: inconsistent key-frame model arrays (features {d}, L {L.shape}, "
+                                     f"training set {Z.shape}, labels {y.shape})")
+            lmnn = LMNN(k=m.k)
+            lmnn.components_, lmnn.n_features_in_ = L, d
+            if method == "keyframe-energy":
+                clf = EnergyClassifier(k=m.k, mu=float(q["mu"]))
+                clf.lmnn_, clf.classes_, clf.n_features_in_ = lmnn, m.classes_, d
+                clf.train_z_, clf.train_y_ = Z, y
+                clf.train_target_d_ = _array(p, a, "train.target_d", 2)
+                if len(clf.train_target_d_) != len(Z):
+                    raise ModelFileError(f"{p}: train.target_d has {len(clf.train_target_d_)} rows, not {len(Z)}")
+                m.estimator_ = Pipeline([("features", feat), ("clf", clf)])
+            else:
+                knn = KNeighborsClassifier(n_neighbors=m.k).fit(Z, m.classes_[y])
+                m.estimator_ = Pipeline([("features", feat), ("map", lmnn), ("clf", knn)])
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, ModelFileError):
+            raise
+        raise ModelFileError(f"{p}: corrupt body model ({type(exc).__name__}: {exc})") from None
+    return m, dict(q.get("metadata") or {})
