@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.ndimage import median_filter
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
@@ -141,12 +142,15 @@ def valid_frames(seq: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
 
 
 def key_frames(seq: np.ndarray, joint_names: Sequence[str], n: int = 1,
-               descriptive: Sequence[str] = DESCRIPTIVE_JOINTS, reference: str = REFERENCE_JOINT) -> np.ndarray:
+               descriptive: Sequence[str] = DESCRIPTIVE_JOINTS, reference: str = REFERENCE_JOINT,
+               smooth: int = 5) -> np.ndarray:
     """Key frames of a skeleton sequence (T, J, 3) -> (n, J, 3).
 
     ``n = 1``: the peak frame, where the descriptive joints are farthest (relative to the reference) from their
     posture in the first valid frame -- the "key snapshot" of a gesture. ``n > 1``: the peak frame's posture is
-    joined by evenly spaced frames in time, all in time order. Lost (NaN) frames are never chosen.
+    joined by evenly spaced frames in time, all in time order. Lost (NaN) frames are never chosen. The joints
+    are first median-filtered over ``smooth`` frames, so a one-frame tracking glitch (which is far from
+    everything) is not taken for the peak.
     """
     idx = joint_indices(joint_names, [*descriptive, reference], "key-frame selection")
     ok = np.flatnonzero(valid_frames(seq, idx))
@@ -154,6 +158,8 @@ def key_frames(seq: np.ndarray, joint_names: Sequence[str], n: int = 1,
         raise InputError("a sequence has no frame where all of " + ", ".join([*descriptive, reference])
                          + " are tracked")
     s = np.asarray(seq, dtype=float)[ok]
+    if smooth > 1 and len(s) > 1:
+        s = median_filter(s, size=(min(smooth, len(s)), 1, 1), mode="nearest")
     post = body_posture(s, joint_names, descriptive, reference)
     peak = int(np.argmax(np.linalg.norm(post - post[0], axis=1)))
     if n == 1:
