@@ -243,3 +243,25 @@ def test_pose_landmarks_map_to_kinect_style_joints():
     assert j["right_shoulder"][0] > j["left_shoulder"][0]          # subject's right has the larger x (as Kinect)
     with pytest.raises(InputError, match="expected \\(..., 33, 3\\)"):
         pose_landmarks_to_joints(np.zeros((21, 3)))
+
+
+def test_camera_pose_path_on_a_real_photo(monkeypatch, tmp_path):
+    from handsyn.capture.pose import pose_sequence, resolve_pose_model
+    from handsyn.errors import ModelNotFoundError
+
+    photo = shared_path("hand_media", "thumbs_down.jpg")
+    bogus = tmp_path / "pose_landmarker.task"
+    bogus.write_bytes(b"not a model")
+    monkeypatch.setenv("HANDSYN_POSE_MODEL", str(bogus))
+    with pytest.raises(ModelNotFoundError, match="failed its checksum"):
+        resolve_pose_model()
+    monkeypatch.delenv("HANDSYN_POSE_MODEL")
+    try:
+        resolve_pose_model()
+    except ModelNotFoundError as exc:
+        pytest.skip(f"no pose model installed: {exc}")
+    s = pose_sequence(photo)
+    j = dict(zip(s.joints, s.sequences[0][0]))
+    assert s.sequences[0].shape == (1, len(POSE_JOINTS), 3)
+    assert j["head"][1] > j["shoulder_center"][1] > j["hip_center"][1]     # y up
+    assert 0.2 < np.linalg.norm(j["left_shoulder"] - j["right_shoulder"]) < 0.6  # metres

@@ -12,7 +12,7 @@ from handsyn.atomic import atomic_path
 from handsyn.datasets.skeletons import (MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS, SkeletonSet,
                                         load_skeletons, read_msr3d)
 from handsyn.errors import InputError
-from handsyn.gestures.body.evaluation import paper_tables, plot_table2
+from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
 from handsyn.gestures.body.model import load_body_model, save_body_model
 from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
 
@@ -89,6 +89,23 @@ def _evaluate(args: argparse.Namespace) -> int:
         return 0
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
+    if args.protocol != "table2":
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        bad = sorted(set(methods) - set(BODY_METHODS))
+        if bad:
+            raise InputError(f"--methods: unknown method(s) {', '.join(bad)}; use {', '.join(BODY_METHODS)}")
+        rows = []
+        for m in methods:
+            r = sequence_accuracy(data, m, args.protocol)
+            rows.append({"data": Path(args.data).name, "actions": args.actions, "protocol": args.protocol,
+                         "method": m, **r})
+            print(f"{m}: {r['accuracy']:.1f} % of {r['n_test']} sequences of unseen subjects "
+                  f"({r['n_folds']} fold(s), fit {r['fit_s']:.2f} s, {r['predict_ms_per_sequence']:.2f} ms/sequence)")
+        name = f"sequences_{Path(args.data).name.lower()}_{args.actions}_{args.protocol}.csv"
+        with atomic_path(out / name) as tmp:
+            pd.DataFrame(rows).round(4).to_csv(tmp, index=False)
+        print(f"-> {out / name}")
+        return 0
     acc, timing = paper_tables(data, _parse_counts(args.samples_per_class), args.splits, seed=args.seed)
     with atomic_path(out / "table2.csv") as tmp:
         acc.round(3).to_csv(tmp, index=False)
@@ -126,6 +143,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     e.add_argument("--samples-per-class", default="4,6,8,10,12,14")
     e.add_argument("--splits", type=int, default=5, help="random subject-disjoint splits per training size (5)")
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--protocol", default="table2", choices=("table2", *PROTOCOLS),
+                   help="table2 (the paper's tables, default), or a whole-sequence comparison of --methods on "
+                        "unseen subjects: odd-even (odd subjects train, even test) or loso (leave one subject out)")
+    e.add_argument("--methods", default=",".join(BODY_METHODS), help="methods compared by --protocol odd-even|loso")
     e.add_argument("--model", help="evaluate this trained body model instead")
     e.add_argument("-o", "--output", default="body_tables", help="folder for table2.csv, table3.csv, table2.png")
     e.set_defaults(func=_evaluate)

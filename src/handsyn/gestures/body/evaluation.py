@@ -19,7 +19,8 @@ from handsyn.errors import InputError
 from handsyn.gestures.body.energy import EnergyClassifier, metric_knn
 from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames
 
-__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CLASSIFIERS", "keyframe_rows", "paper_tables", "plot_table2"]
+__all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CLASSIFIERS", "PROTOCOLS", "keyframe_rows", "paper_tables", "plot_table2",
+           "subject_folds", "sequence_accuracy"]
 
 CLASSIFIERS: tuple[str, ...] = ("KNN (Euclidean)", "KNN (PCA)", "KNN (LDA)", "KNN (LMNN)", "Energy (LMNN)")
 _N = (4, 6, 8, 10, 12, 14)
@@ -141,3 +142,47 @@ def plot_table2(accuracy: pd.DataFrame, path: str, title: str = "") -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     save_figure(fig, path)
+
+
+PROTOCOLS: tuple[str, ...] = ("odd-even", "loso")
+
+
+def subject_folds(subjects: np.ndarray, protocol: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Subject-disjoint (train, test) masks: ``odd-even`` (odd subjects train, even test: the standard
+    MSRAction3D cross-subject split) or ``loso`` (leave one subject out, one fold per subject)."""
+    s = np.asarray(subjects, dtype=int)
+    if protocol == "odd-even":
+        tr = s % 2 == 1
+        if tr.all() or not tr.any():
+            raise InputError("the odd-even protocol needs both odd- and even-numbered subjects")
+        return [(tr, ~tr)]
+    if protocol == "loso":
+        subj = np.unique(s)
+        if len(subj) < 2:
+            raise InputError("leave-one-subject-out needs at least 2 subjects")
+        return [(s != v, s == v) for v in subj]
+    raise InputError(f"unknown protocol {protocol!r}; use {', '.join(PROTOCOLS)}")
+
+
+def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even") -> dict[str, float]:
+    """Accuracy (%) of a :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` method on unseen
+    subjects, pooled over the folds of ``protocol``; also the mean fit time (s) and predict time per sequence (ms)."""
+    from handsyn.gestures.body.sequences import BodySequenceRecognizer
+
+    if data.labels is None or data.subjects is None:
+        raise InputError(f"{data.source}: cross-subject evaluation needs labels and subjects")
+    right = total = 0
+    fit_s, pred_ms = [], []
+    for tr, te in subject_folds(data.subjects, protocol):
+        itr, ite = np.flatnonzero(tr), np.flatnonzero(te)
+        t0 = time.perf_counter()
+        m = BodySequenceRecognizer(method).fit([data.sequences[i] for i in itr], data.labels[itr], data.joints)
+        t1 = time.perf_counter()
+        pred = m.predict([data.sequences[i] for i in ite], data.joints)
+        t2 = time.perf_counter()
+        right += int(np.sum(pred == data.labels[ite]))
+        total += len(ite)
+        fit_s.append(t1 - t0)
+        pred_ms.append(1e3 * (t2 - t1) / len(ite))
+    return {"accuracy": 100.0 * right / total, "n_test": total, "n_folds": len(fit_s),
+            "fit_s": float(np.mean(fit_s)), "predict_ms_per_sequence": float(np.median(pred_ms))}
