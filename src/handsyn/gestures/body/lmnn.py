@@ -60,23 +60,24 @@ def lmnn_loss_grad(L: np.ndarray, X: np.ndarray, y: np.ndarray, targets: np.ndar
     D = squared_distances(Z, Z)
     rows = np.arange(n)[:, None]
     d_t = D[rows, targets]                                      # (n, k)
+    D_imp = np.where(y[:, None] != y[None, :], D, np.inf)       # only other-class points can be impostors
     W = np.zeros((n, n))
-    np.add.at(W, (np.repeat(np.arange(n), k), targets.ravel()), 1.0 - mu)
-    diff = y[:, None] != y[None, :]                             # impostor candidates
     push, active = 0.0, 0
+    n_l = np.empty((n, k))
     for s in range(0, n, _BLOCK):
         e = slice(s, min(s + _BLOCK, n))
-        h = 1.0 + d_t[e, :, None] - D[e, None, :]               # (b, k, n)
-        h = np.where(diff[e, None, :] & (h > 0), h, 0.0)
+        h = (1.0 + d_t[e, :, None]) - D_imp[e, None, :]         # (b, k, n): hinge argument of each triple
         act = h > 0
-        push += float(h.sum())
-        active += int(act.sum())
-        n_l = act.sum(2)                                        # (b, k) active impostors per target pair
-        np.add.at(W, (np.repeat(np.arange(s, e.stop), k), targets[e].ravel()), mu * n_l.ravel())
-        W[e] -= mu * act.sum(1)                                 # (b, n) active target pairs per impostor pair
+        push += float(np.maximum(h, 0.0).sum())
+        n_l[e] = act.sum(2)                                     # active impostors per target pair
+        W[e] -= mu * act.sum(1)                                 # active target pairs per impostor pair
+    active = int(n_l.sum())
+    W[rows, targets] += (1.0 - mu) + mu * n_l                   # targets of one row are distinct: no add.at
     loss = (1.0 - mu) * float(d_t.sum()) + mu * push
-    lap = np.diag(W.sum(0) + W.sum(1)) - W - W.T
-    grad = 2.0 * L @ (X.T @ lap @ X)
+    deg = W.sum(0) + W.sum(1)
+    # X^T (diag(deg) - W - W^T) X without forming the Laplacian
+    inner = (X * deg[:, None]).T @ X - X.T @ ((W + W.T) @ X)
+    grad = 2.0 * L @ inner
     return loss, grad, active
 
 
