@@ -73,7 +73,7 @@ def paper_tables(data: SkeletonSet, samples_per_class: Sequence[int] = _N, n_spl
     -------
     accuracy : DataFrame
         Rows: classifier x samples per class; columns ``mean``, ``std`` (%, over splits), ``paper_mean``,
-        ``paper_std``, ``n_train_subjects``, ``n_test``.
+        ``paper_std``, ``n_train_subjects``, ``n_test`` (test sequences per split, mean).
     timing : DataFrame
         Rows: classifier x samples per class; ``ms_per_sample`` (median over splits of predict time / test
         samples, one call for the whole test half), ``fit_ms``, ``paper_ms``.
@@ -102,7 +102,7 @@ def paper_tables(data: SkeletonSet, samples_per_class: Sequence[int] = _N, n_spl
                                  for c in classes])
             feat = FusedFeatures(joint_names=need, n_frames=n_keyframes).fit(X[tr])
             Ftr, Fte = feat.transform(X[tr]), feat.transform(X[te])
-            n_test[n] = len(te)
+            n_test.setdefault(n, []).append(len(te))
             for name in classifiers:
                 t0 = time.perf_counter()
                 clf = _make(name).fit(Ftr, y[tr])
@@ -117,7 +117,7 @@ def paper_tables(data: SkeletonSet, samples_per_class: Sequence[int] = _N, n_spl
         pm, ps = PAPER_TABLE2.get(name, {}).get(n, (np.nan, np.nan))
         rows.append({"classifier": name, "samples_per_class": n, "mean": np.mean(v), "std": np.std(v),
                      "paper_mean": pm, "paper_std": ps, "n_train_subjects": len(subjects) // 2,
-                     "n_test": n_test[n]})
+                     "n_test": float(np.mean(n_test[n]))})
         trows.append({"classifier": name, "samples_per_class": n, "ms_per_sample": np.median(tms[(name, n)]),
                       "fit_ms": np.median(fms[(name, n)]),
                       "paper_ms": PAPER_TABLE3.get(name, {}).get(n, np.nan)})
