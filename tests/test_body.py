@@ -265,3 +265,13 @@ def test_camera_pose_path_on_a_real_photo(monkeypatch, tmp_path):
     assert s.sequences[0].shape == (1, len(POSE_JOINTS), 3)
     assert j["head"][1] > j["shoulder_center"][1] > j["hip_center"][1]     # y up
     assert 0.2 < np.linalg.norm(j["left_shoulder"] - j["right_shoulder"]) < 0.6  # metres
+    # camera-only fused input: pose skeleton + the hand landmarker's posture of the same frame
+    from handsyn.capture import detect_landmarks
+    from handsyn.gestures.body import hand_posture_by_frame
+
+    table, _ = detect_landmarks(photo, num_hands=1)
+    hand = table["handedness"].iloc[0]
+    angles = hand_posture_by_frame(table, 1, hand)
+    X = fuse_inputs(s.sequences[0], angles)
+    assert X.shape == (1, 3 * len(POSE_JOINTS) + 15) and np.isfinite(X).all()
+    assert np.isnan(hand_posture_by_frame(table, 1, "Left" if hand == "Right" else "Right")).all()

@@ -2,7 +2,8 @@
 skeleton-sequence recognition, live streams and the recognised-gesture record (docs/body.md)."""
 from handsyn.gestures.body.energy import DISTANCES, EnergyClassifier, metric_knn
 from handsyn.gestures.body.features import (DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, body_posture,
-                                            fuse_inputs, hand_posture, key_frames, valid_frames)
+                                            fuse_inputs, hand_posture, hand_posture_by_frame, key_frames,
+                                            valid_frames)
 from handsyn.gestures.body.live import BodyStreamRecognizer, RecognisedGesture, StreamCounters
 from handsyn.gestures.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
 from handsyn.gestures.body.model import BODY_MODEL_KIND, load_body_model, save_body_model
@@ -10,7 +11,7 @@ from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
 
 __all__ = [
     "DISTANCES", "EnergyClassifier", "metric_knn",
-    "DESCRIPTIVE_JOINTS", "REFERENCE_JOINT", "FusedFeatures", "body_posture", "fuse_inputs", "hand_posture",
+    "DESCRIPTIVE_JOINTS", "REFERENCE_JOINT", "FusedFeatures", "body_posture", "fuse_inputs", "hand_posture", "hand_posture_by_frame",
     "key_frames", "valid_frames",
     "BodyStreamRecognizer", "RecognisedGesture", "StreamCounters",
     "LMNN", "lmnn_loss_grad", "squared_distances", "target_neighbours",

@@ -14,15 +14,18 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import pandas as pd
 from scipy.ndimage import median_filter
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
+from handsyn.datasets.landmark_table import world_landmarks_array
 from handsyn.datasets.skeletons import joint_indices
 from handsyn.errors import InputError
 from handsyn.hand import flexion_angles
 
-__all__ = ["DESCRIPTIVE_JOINTS", "REFERENCE_JOINT", "body_posture", "hand_posture", "fuse_inputs",
+__all__ = ["DESCRIPTIVE_JOINTS", "REFERENCE_JOINT", "body_posture", "hand_posture", "hand_posture_by_frame",
+           "fuse_inputs",
            "FusedFeatures", "valid_frames", "key_frames"]
 
 DESCRIPTIVE_JOINTS: tuple[str, ...] = ("head", "right_shoulder", "right_elbow", "right_hand")
@@ -57,6 +60,34 @@ def body_posture(frames: np.ndarray, joint_names: Sequence[str],
 def hand_posture(landmarks: np.ndarray) -> np.ndarray:
     """Hand posture from MediaPipe landmarks (n, 21, 3): the 15 flexion angles in degrees, shape (n, 15)."""
     return flexion_angles(np.asarray(landmarks, dtype=float))
+
+
+def hand_posture_by_frame(table: pd.DataFrame, n_frames: int, handedness: str = "Right") -> np.ndarray:
+    """Hand posture per video frame from a landmark table (:func:`handsyn.capture.detect_landmarks`).
+
+    Parameters
+    ----------
+    table : DataFrame
+        Landmark table with ``frame``, ``handedness`` and world landmark columns.
+    n_frames : int
+        Frames of the video (rows of the result).
+    handedness : str
+        Whose hand ("Right": the subject's own right hand, the paper's glove hand).
+
+    Returns
+    -------
+    ndarray (n_frames, 15)
+        Flexion angles in degrees; NaN rows where that hand was not seen (drop them with the skeleton frame).
+    """
+    missing = [c for c in ("frame", "handedness") if c not in table.columns]
+    if missing:
+        raise InputError(f"landmark table lacks column(s) {', '.join(missing)}")
+    rows = table[table["handedness"].astype(str) == handedness]
+    rows = rows[(rows["frame"] >= 0) & (rows["frame"] < n_frames)].drop_duplicates("frame")
+    out = np.full((n_frames, 15), np.nan)
+    if len(rows):
+        out[rows["frame"].to_numpy(dtype=int)] = hand_posture(world_landmarks_array(rows))
+    return out
 
 
 def fuse_inputs(frames: np.ndarray, hand: np.ndarray | None = None) -> np.ndarray:
