@@ -13,6 +13,7 @@ axis, so y points up and the subject's right side has the larger x, as in MSRAct
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -52,8 +53,6 @@ _TO_KINECT = np.array([-1.0, -1.0, 1.0])  # 180 degrees about the camera axis
 def resolve_pose_model(path: str | os.PathLike[str] | None = None,
                        expected_sha256: str | None = POSE_MODEL_SHA256) -> Path:
     """Locate and verify ``pose_landmarker.task``; raises :class:`ModelNotFoundError` saying how to install it."""
-    import importlib.util
-
     if path:
         cand, origin = Path(path).expanduser(), "explicit path"
     elif os.environ.get(POSE_MODEL_ENV_VAR, "").strip():

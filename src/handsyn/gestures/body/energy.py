@@ -15,7 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.decomposition import PCA
 from sklearn.neighbors import KNeighborsClassifier
@@ -55,8 +55,6 @@ class _Capped(BaseEstimator):
         self.est = est
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "_Capped":
-        from sklearn.base import clone
-
         e = clone(self.est)
         n_classes = len(np.unique(y))
         cap = min(X.shape[1], len(X) - 1) if isinstance(e, PCA) else min(X.shape[1], n_classes - 1)

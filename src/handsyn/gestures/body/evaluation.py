@@ -18,6 +18,8 @@ from handsyn.datasets.skeletons import SkeletonSet, joint_indices
 from handsyn.errors import InputError
 from handsyn.gestures.body.energy import EnergyClassifier, metric_knn
 from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames
+from handsyn.gestures.body.sequences import BodySequenceRecognizer
+from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CLASSIFIERS", "PROTOCOLS", "keyframe_rows", "paper_tables", "plot_table2",
            "subject_folds", "sequence_accuracy"]
@@ -126,10 +128,7 @@ def paper_tables(data: SkeletonSet, samples_per_class: Sequence[int] = _N, n_spl
 
 def plot_table2(accuracy: pd.DataFrame, path: str, title: str = "") -> None:
     """Accuracy vs samples per class, ours (solid, std bars) beside the paper's (dashed)."""
-    from handsyn.viz import save_figure
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = pyplot().subplots(figsize=(7, 4.5))
     for i, (name, g) in enumerate(accuracy.groupby("classifier", sort=False)):
         col = f"C{i}"
         ax.errorbar(g["samples_per_class"], g["mean"], yerr=g["std"], color=col, marker="o", capsize=3,
@@ -167,8 +166,6 @@ def subject_folds(subjects: np.ndarray, protocol: str) -> list[tuple[np.ndarray,
 def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even") -> dict[str, float]:
     """Accuracy (%) of a :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` method on unseen
     subjects, pooled over the folds of ``protocol``; also the mean fit time (s) and predict time per sequence (ms)."""
-    from handsyn.gestures.body.sequences import BodySequenceRecognizer
-
     if data.labels is None or data.subjects is None:
         raise InputError(f"{data.source}: cross-subject evaluation needs labels and subjects")
     right = total = 0

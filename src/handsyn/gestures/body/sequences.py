@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.skeletons import joint_indices
@@ -144,9 +146,6 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         return self
 
     def _keyframe_pipeline(self) -> Any:
-        from sklearn.neighbors import KNeighborsClassifier
-        from sklearn.pipeline import Pipeline
-
         feat = FusedFeatures(joint_names=self.joints_, descriptive_joints=self.descriptive_joints,
                              reference_joint=self.reference_joint)
         last = EnergyClassifier(k=self.k) if self.method == "keyframe-energy" else None
