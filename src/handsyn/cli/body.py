@@ -16,7 +16,7 @@ from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table
 from handsyn.gestures.body.model import load_body_model, save_body_model
 from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
 
-__all__ = ["register", "predict_body", "read_body_data"]
+__all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats"]
 
 ACTION_CHOICES = ("all", "upper", *MSR3D_ACTION_SETS)
 
@@ -60,6 +60,16 @@ def predict_body(args: argparse.Namespace) -> int:
                   f"{args.model}; those sequences can only be misrecognised", file=sys.stderr)
     print(f"{len(out)} sequences -> {args.output}")
     return 0
+
+
+def add_skeleton_formats(parser: argparse.ArgumentParser) -> None:
+    """Let ``parser``'s ``--format`` (``predict-seq``'s) also accept the skeleton formats of body models."""
+    for action in parser._actions:
+        if "--format" in action.option_strings:
+            action.choices = (*(action.choices or ()), *SKELETON_FORMATS)
+            action.help = f"{action.help or ''}; body models: {', '.join(SKELETON_FORMATS)}"
+            return
+    raise RuntimeError("internal: the parser has no --format option")
 
 
 def _parse_counts(text: str) -> list[int]:

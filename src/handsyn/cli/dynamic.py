@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from handsyn.cli.body import predict_body
+from handsyn.cli.body import add_skeleton_formats, predict_body
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.datasets.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError
@@ -185,10 +185,9 @@ def _command_loop(args: argparse.Namespace) -> int:
     return 0
 
 
-def _common(p: argparse.ArgumentParser, extra_formats: tuple[str, ...] = ()) -> None:
-    p.add_argument("--format", required=True, choices=("shrec17", "history", "table", *extra_formats),
-                   help="shrec17 folder, point_history.csv, or landmark table (CSV/Parquet)"
-                        + (f"; body models: {', '.join(extra_formats)}" if extra_formats else ""))
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--format", required=True, choices=("shrec17", "history", "table"),
+                   help="shrec17 folder, point_history.csv, or landmark table (CSV/Parquet)")
     p.add_argument("--classes", type=int, default=14, choices=(14, 28), help="SHREC'17 label set (default 14)")
     p.add_argument("--hand", choices=("Left", "Right"), help="landmark tables: use only this hand")
 
@@ -223,7 +222,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                        description="One CSV row per sequence: id, predicted (or 'garbage'), score.")
     p.add_argument("model")
     p.add_argument("path")
-    _common(p, SKELETON_FORMATS)
+    _common(p)
+    add_skeleton_formats(p)  # body-gesture models (cli/body.py)
     p.add_argument("-o", "--output", required=True, help="CSV to write")
     p.add_argument("--margin", type=float, help="garbage margin (default: the model's; 0 never rejects)")
     p.set_defaults(func=_predict)
