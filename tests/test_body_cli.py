@@ -82,3 +82,23 @@ def test_evaluate_body_writes_table2_and_table3(tmp_path, capsys):
     assert main(["evaluate-body", "--data", str(msr), "--format", "msr3d", "--samples-per-class", "4,x",
                  "-o", str(tmp_path)]) == 2
     assert "expected integers separated by commas" in capsys.readouterr().err
+
+
+def test_pose_command_writes_camera_skeletons(tmp_path, capsys):
+    from handsyn.capture.pose import POSE_JOINTS, resolve_pose_model
+    from handsyn.errors import ModelNotFoundError
+
+    photo = shared_path("hand_media", "thumbs_down.jpg")
+    try:
+        resolve_pose_model()
+    except ModelNotFoundError as exc:
+        assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz")]) == 2
+        assert "pose landmarker model not found" in capsys.readouterr().err
+        return
+    assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz"), "--labels", "thumbs_down",
+                 "--subject", "3"]) == 0
+    s = read_skeleton_npz(tmp_path / "p.npz")
+    assert s.joints == POSE_JOINTS and s.sequences[0].shape == (1, 20, 3) and list(s.labels) == ["thumbs_down"]
+    assert list(s.subjects) == [3] and np.isfinite(s.sequences[0]).all()
+    assert main(["pose", str(photo), "-o", str(tmp_path / "q.npz"), "--labels", "a,b"]) == 2
+    assert "--labels gives 2 label(s) for 1 input(s)" in capsys.readouterr().err
