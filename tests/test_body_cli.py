@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from conftest import shared_path
 from handsyn.cli.main import main
@@ -91,7 +92,7 @@ def test_pose_command_writes_camera_skeletons(tmp_path, capsys):
     photo = shared_path("hand_media", "thumbs_down.jpg")
     try:
         resolve_pose_model()
-    except ModelNotFoundError as exc:
+    except ModelNotFoundError:
         assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz")]) == 2
         assert "pose landmarker model not found" in capsys.readouterr().err
         return
@@ -102,3 +103,28 @@ def test_pose_command_writes_camera_skeletons(tmp_path, capsys):
     assert list(s.subjects) == [3] and np.isfinite(s.sequences[0]).all()
     assert main(["pose", str(photo), "-o", str(tmp_path / "q.npz"), "--labels", "a,b"]) == 2
     assert "--labels gives 2 label(s) for 1 input(s)" in capsys.readouterr().err
+
+
+def test_body_live_on_a_real_video(tmp_path, capsys):
+    import json
+
+    from handsyn.capture.pose import resolve_pose_model
+    from handsyn.errors import ModelNotFoundError
+
+    video = shared_path("hand_media", "samples_gesture_test_video.mp4")
+    try:
+        resolve_pose_model()
+    except ModelNotFoundError as exc:
+        pytest.skip(f"no pose model installed: {exc}")
+    model = tmp_path / "body.hsm"
+    # trained on Kinect skeletons; runs on camera skeletons because joints are matched by name
+    assert main(["train", "body", "--data", str(FIXTURE), "--format", "skeleton-npz", "-o", str(model)]) == 0
+    capsys.readouterr()
+    assert main(["body-live", str(model), "--source", str(video), "--window", "20", "--hop", "10",
+                 "--max-frames", "60"]) == 0
+    out, err = capsys.readouterr()
+    decisions = [json.loads(line) for line in out.splitlines()]
+    summary = json.loads(err.strip().splitlines()[-1])
+    assert summary["frames"] == 60 and summary["decisions"] == len(decisions) == 5   # at frames 20, 30, ..., 60
+    assert all(d["label"] in {"bend", "hand_clap", "high_arm_wave"} and d["n_frames"] == 20 for d in decisions)
+    assert summary["bad_frames"] == summary["no_person"] == 0
