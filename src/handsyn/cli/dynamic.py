@@ -13,8 +13,10 @@ import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path, atomic_write_text
+from handsyn.cli.body import add_skeleton_formats, predict_body
 from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
+from handsyn.datasets.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import GARBAGE
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel
@@ -86,6 +88,9 @@ def _predictions(args: argparse.Namespace):
 
 
 def _predict(args: argparse.Namespace) -> int:
+    if args.format in SKELETON_FORMATS:  # body-gesture models: cli/body.py
+        return predict_body(args)
+
     _, data, labels, scores = _predictions(args)
     out = pd.DataFrame({"id": data.ids, "predicted": labels, "score": np.round(scores, 6)})
     with atomic_path(args.output) as tmp:
@@ -204,6 +209,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("model")
     p.add_argument("path")
     _common(p)
+    add_skeleton_formats(p)  # body-gesture models (cli/body.py)
     p.add_argument("-o", "--output", required=True, help="CSV to write")
     p.add_argument("--margin", type=float, help="garbage margin (default: the model's; 0 never rejects)")
     p.set_defaults(func=_predict)
