@@ -1,0 +1,71 @@
+"""The recurrent network of Eq. 23 compiled with numba (optional; :class:`RecurrentNetworkSolver` is the reference).
+
+Same iteration, same preconditioning, same stopping rule as the NumPy solver; cached on disk (``cache=True``), so
+only the first call in a fresh environment compiles. A problem the network cannot meet exactly (lambda runs
+away) goes to the NumPy solver's least-squares fallback.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from handsyn.robots.qp_ik import QPResult, RecurrentNetworkSolver
+
+__all__ = ["network_solve_numba"]
+
+
+@numba.njit(cache=True)
+def _kernel(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float, tol: float,
+            max_steps: int) -> tuple[np.ndarray, int, bool]:   # pragma: no cover (compiled)
+    m, n = J.shape
+    L = np.linalg.cholesky(J @ J.T)
+    Jw = np.linalg.solve(L, J)
+    rw = np.linalg.solve(L, rdot)
+    x = np.zeros(n)
+    lam = np.zeros(m)
+    ex = np.empty(n)
+    el = np.empty(m)
+    w = 1e10
+    for k in range(1, max_steps + 1):
+        err = 0.0
+        for j in range(n):
+            s = 0.0
+            for i in range(m):
+                s += Jw[i, j] * lam[i]
+            s = min(max(s, lo[j]), hi[j])
+            ex[j] = s - x[j]
+            err = max(err, abs(ex[j]))
+        big = 0.0
+        for i in range(m):
+            s = 0.0
+            for j in range(n):
+                s += Jw[i, j] * x[j]
+            v = min(max(lam[i] - (s - rw[i]), -w), w)
+            el[i] = v - lam[i]
+            err = max(err, abs(el[i]))
+        for j in range(n):
+            x[j] += h * ex[j]
+        for i in range(m):
+            lam[i] += h * el[i]
+            big = max(big, abs(lam[i]))
+        if err < tol:
+            return x, k, True
+        if big >= w:
+            return x, k, False
+    return x, max_steps, False
+
+
+_REFERENCE = RecurrentNetworkSolver()
+
+
+def network_solve_numba(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        step: float = 0.5, tol: float = 1e-10, max_steps: int = 20000) -> QPResult:
+    """:meth:`RecurrentNetworkSolver.solve` (preconditioned), compiled. Shapes as there."""
+    J = np.ascontiguousarray(J, dtype=float)
+    rdot = np.asarray(rdot, dtype=float)
+    x, it, ok = _kernel(J, rdot, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), step, tol, max_steps)
+    if not ok:
+        return _REFERENCE.solve(J, rdot, lo, hi)
+    x = np.minimum(np.maximum(x, lo), hi)
+    r = J @ x - rdot
+    return QPResult(x, True, float(np.sqrt(r @ r)), int(it))
