@@ -23,7 +23,9 @@ rank  stage(s)                             why there
 4     ``gestures``, ``synergies``          what the hand does (gestures) and how it moves (synergies)
 5     ``robots``                           robot specs, mappings from a HandState, the safety filter
 6     ``link``, ``sim``                    the robot side: the command link, the MuJoCo simulation
-7     ``runtime``                          the live loops that run all of the above
+7     ``runtime``, ``social``              the live loops that run all of the above; the social robot's
+                                           behaviour (reactions, speech and lip-sync, arm motions and the
+                                           perception/behaviour processes on a message bus), siblings
 8     ``demo``                             the demo, one scripted run of the stages
 9     ``cli``, ``__main__``                the command line that wires everything
 ===== ==================================== ===============================================================
@@ -59,6 +61,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.link": (6, "link"),
     "handsyn.sim": (6, "sim"),
     "handsyn.runtime": (7, "runtime"),
+    "handsyn.social": (7, "social"),
     "handsyn.demo": (8, "demo"),
     "handsyn.cli": (9, "cli"),
     "handsyn.__main__": (9, "cli"),

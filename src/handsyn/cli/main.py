@@ -21,7 +21,7 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 # command modules, in help order; a module that does not exist yet is skipped
 COMMAND_MODULES: tuple[str, ...] = (
-    "landmarks", "recognize", "static", "demo", "synergies", "dynamic", "robots", "run",
+    "landmarks", "recognize", "static", "demo", "synergies", "dynamic", "robots", "run", "social",
 )
 
 
