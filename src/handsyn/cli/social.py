@@ -3,9 +3,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import time
 
+from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
+from handsyn.link import CommandClient, JointStateRecorder
+from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
+from handsyn.social.handshake import plan_handshake, replay_in_mujoco
 from handsyn.social.say import say
+from handsyn.viz import VideoWriter, draw_caption
 
 __all__ = ["register"]
 
@@ -22,6 +29,82 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--fps", type=float, default=100.0, help="viseme track samples per second")
     p.add_argument("--no-figure", action="store_true")
     p.set_defaults(func=_say)
+
+    a = sub.add_parser("arms", help="dual-arm motions of the social robot (paper 004 section 5.3)")
+    ars = a.add_subparsers(dest="arms_cmd", metavar="MOTION")
+    a.set_defaults(func=lambda args: (a.print_help(), 2)[1])
+    h = ars.add_parser("handshake", help="reach a hand position, hold, shake, return (QP of Eqs. 18-20)",
+                       description="Plan a handshake on the dual_iiwa robot with the velocity-level QP, every "
+                                   "command through the safety filter; play it in MuJoCo and report the tracking "
+                                   "error; optionally render it, record the commands as MCAP and send them on "
+                                   "the command link.")
+    h.add_argument("--to", required=True, help="the person's hand, x,y,z in metres (robot frame: x forward, "
+                                               "y left, z up; e.g. 0.45,-0.2,1.05)")
+    h.add_argument("--solver", choices=IK_SOLVERS, default="daqp", help="QP solver (default daqp; network: Eq. 23)")
+    h.add_argument("--render", help="write an MP4 of the MuJoCo replay")
+    h.add_argument("--record", help="write the commands as MCAP (ROS 2 JointState)")
+    h.add_argument("--link", help="also send every command to a robot server, tcp://HOST:PORT "
+                                  "(e.g. handsyn robots serve dual_iiwa --sim)")
+    h.add_argument("--json", help="write the summary (reach, tracking error) as JSON here")
+    h.set_defaults(func=_handshake)
+
+
+def _parse_xyz(text: str) -> list[float]:
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise InputError(f"--to takes three numbers x,y,z in metres, got {text!r}")
+    return v
+
+
+def _handshake(args: argparse.Namespace) -> int:
+    target = _parse_xyz(args.to)
+    ik = DualArmIK("dual_iiwa", solver=args.solver)
+    client = CommandClient(args.link) if args.link else None
+    recorder = JointStateRecorder(args.record) if args.record else None
+    t_wall = time.time()
+    dt = 0.01
+
+    def on_command(t: float, q) -> None:
+        if recorder is not None:
+            recorder.write(ik.spec.joints, q, t_wall + t)
+        if client is not None:
+            client.send_joint_command(q)
+            time.sleep(dt)   # stream at the control rate
+
+    try:
+        plan = plan_handshake(target, ik=ik, dt=dt, on_command=on_command)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    finally:
+        if client is not None:
+            client.close()
+    if recorder is not None:
+        recorder.close()
+    replay = replay_in_mujoco(plan, render_every=4 if args.render else 0)
+    summary = {**plan.summary(), **replay.summary(plan), "solver": args.solver,
+               "within_limits": bool(all(ik.spec.within_limits(q) for q in plan.commands))}
+    if client is not None:
+        summary["link"] = {"sent": client.sent, "acks": client.acks, "errors": dict(client.errors)}
+    if args.render:
+        with VideoWriter(args.render, fps=25) as vw:
+            for k, frame in enumerate(replay.frames):
+                i = k * 4
+                frame = draw_caption(frame, f"handshake: {plan.phases[i]}  t={plan.times[i]:.2f}s  "
+                                    f"error {replay.error[i] * 1000:.1f} mm")
+                vw.write(frame)
+    if not plan.reached:
+        print(f"handsyn: the hand at {args.to} is out of reach: best effort within the joint limits, "
+              f"closest approach {plan.closest * 1000:.0f} mm")
+    text = json.dumps(summary, indent=2)
+    if args.json:
+        atomic_write_text(args.json, text + "\n")
+    print(text)
+    return 0
 
 
 def _say(args: argparse.Namespace) -> int:

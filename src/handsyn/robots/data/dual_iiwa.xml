@@ -6,8 +6,8 @@
   <compiler angle="radian" autolimits="true"/>
   <option integrator="implicitfast" timestep="0.002" gravity="0 0 0"/>
   <default>
-    <joint axis="0 0 1" damping="2" armature="0.1"/>
-    <position kp="400" kv="40"/>
+    <joint axis="0 0 1" damping="1" armature="0.1"/>
+    <position kp="3000" kv="150"/>
     <default class="link"><geom rgba="0.95 0.45 0.1 1" contype="0" conaffinity="0" density="800"/></default>
     <default class="hand"><geom rgba="0.85 0.85 0.85 1" contype="0" conaffinity="0" density="800"/></default>
   </default>

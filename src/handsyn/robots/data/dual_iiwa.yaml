@@ -25,4 +25,4 @@ joints:
 neutral: {left_j2: 0.15, left_j4: -0.5, left_j6: 0.35, right_j2: 0.15, right_j4: -0.5, right_j6: 0.35, "*": 0.0}
 reference: {left_j2: 0.15, left_j4: -0.5, left_j6: 0.35, right_j2: 0.15, right_j4: -0.5, right_j6: 0.35, "*": 0.0}
 safe: {left_j2: 0.15, left_j4: -0.5, left_j6: 0.35, right_j2: 0.15, right_j4: -0.5, right_j6: 0.35, "*": 0.0}   # arms down, elbows bent (off the stretched-arm singularity)
-view: {azimuth: 150, elevation: -15, distance: 2.2, lookat: [0.15, 0, 1.1]}
+view: {azimuth: 145, elevation: -12, distance: 2.1, lookat: [0.2, 0, 1.1]}   # 3/4 front view
