@@ -73,12 +73,14 @@ class HandshakePlan:
 def plan_handshake(person_hand: np.ndarray, ik: DualArmIK | None = None, dt: float = 0.01,
                    hold_s: float = 0.5, shake_cycles: int = 3, shake_hz: float = 2.0, shake_amplitude: float = 0.03,
                    reach_timeout_s: float = 4.0, reach_tolerance: float = 0.005,
-                   on_command: Callable[[float, np.ndarray], None] | None = None) -> HandshakePlan:
+                   on_command: Callable[[float, np.ndarray], None] | None = None,
+                   start: np.ndarray | None = None) -> HandshakePlan:
     """Plan a handshake toward ``person_hand`` (3,) m in the robot frame.
 
     An unreachable hand (too far, outside the workspace) gives the best effort within the limits: the hand
     stops as close as the arm allows, ``reached`` is False and the plan still holds, shakes and returns there.
     ``on_command(t, command)`` is called with each safe command as it is produced (e.g. to send it on a link).
+    ``start`` (n_joints,) rad is the posture the robot is in (default: its safe posture).
     """
     ik = ik if ik is not None else DualArmIK("dual_iiwa")
     ph = np.asarray(person_hand, dtype=float)
@@ -87,7 +89,7 @@ def plan_handshake(person_hand: np.ndarray, ik: DualArmIK | None = None, dt: flo
     if shake_cycles < 0 or shake_hz <= 0 or hold_s < 0 or not 0 <= shake_amplitude <= 0.2:
         raise InputError("handshake: shake_cycles >= 0, shake_hz > 0, hold_s >= 0, amplitude in [0, 0.2] m")
     spec = ik.spec
-    q = spec.safe.copy()
+    q = spec.safe.copy() if start is None else np.clip(np.asarray(start, dtype=float), spec.lower, spec.upper)
     safety = SafetyFilter(spec, initial=q)
     start = ik.hands(q)
     left_hold, right_start = start[0].copy(), start[1].copy()

@@ -1,0 +1,217 @@
+"""The robot's behaviour over time: idle sway between reactions, a reaction (speech, expression, arm motion) per
+recognised gesture, and a safe stop.
+
+:class:`BehaviourEngine` is stepped at the control rate (``dt``, default 10 ms) with the stream's own time: it
+never reads the wall clock, so a recording replayed at any speed gives the same commands. A gesture arriving
+while a reaction plays is counted and ignored; a gesture the table does not answer is counted and ignored.
+Every command passes the robot's :class:`SafetyFilter`.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handsyn.atomic import atomic_write_text
+from handsyn.robots.dual_arm import DualArmIK
+from handsyn.robots.safety import SafetyFilter
+from handsyn.social.handshake import plan_handshake
+from handsyn.social.lipsync import VISEMES, VisemeTrack, schedule_visemes
+from handsyn.social.reactions import Reaction, ReactionTable
+from handsyn.social.speech import Utterance, synthesize
+
+__all__ = ["BehaviourEngine", "SpokenLine", "DEFAULT_PERSON_HAND"]
+
+DEFAULT_PERSON_HAND = np.array([0.45, -0.2, 1.05])   # m, robot frame: where a person offers a hand by default
+
+
+@dataclass(frozen=True)
+class SpokenLine:
+    """One utterance placed on the timeline at ``start`` s."""
+
+    start: float
+    utterance: Utterance
+    visemes: VisemeTrack
+
+
+@dataclass
+class _Motion:
+    commands: np.ndarray          # (n, n_joints) rad, one per control step
+    gesture: str
+
+
+@dataclass
+class BehaviourEngine:
+    """Reactions and idle behaviour of the dual-arm social robot, one control step at a time.
+
+    Parameters
+    ----------
+    table : ReactionTable
+    ik : DualArmIK, optional
+    dt : float
+        Control step, s.
+    speak : bool
+        Synthesise the utterances (espeak-ng); without it, reactions are silent.
+    """
+
+    table: ReactionTable
+    ik: DualArmIK = field(default_factory=lambda: DualArmIK("dual_iiwa"))
+    dt: float = 0.01
+    speak: bool = True
+    t: float = 0.0
+    ignored_busy: int = 0
+    ignored_unknown: int = 0
+    events: list[dict[str, object]] = field(default_factory=list)
+    lines: list[SpokenLine] = field(default_factory=list)
+    times: list[float] = field(default_factory=list)
+    commands: list[np.ndarray] = field(default_factory=list)
+    expressions: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        spec = self.ik.spec
+        self.q = spec.safe.copy()
+        self.safety = SafetyFilter(spec, initial=self.q)
+        self.rest_hands = self.ik.hands(self.q)
+        self._motion: _Motion | None = None
+        self._k = 0
+        self._busy_until = -1.0
+        self._expression = "neutral"
+        self._safe_mode = False
+        rng = np.random.default_rng(0)
+        self._idle_phase = rng.uniform(0, 2 * np.pi, size=(2, 3, 3))
+
+    @property
+    def busy(self) -> bool:
+        return self.t < self._busy_until
+
+    def on_gesture(self, label: str, person_hand: np.ndarray | None = None) -> Reaction | None:
+        """A recognised gesture at the current time; returns the reaction started (None: ignored)."""
+        reaction = self.table.get(label)
+        if reaction is None:
+            self.ignored_unknown += 1
+            return None
+        if self.busy or self._safe_mode:
+            self.ignored_busy += 1
+            return None
+        duration = 0.0
+        line = None
+        if self.speak and reaction.utterance:
+            utt = synthesize(reaction.utterance)
+            line = SpokenLine(self.t, utt, schedule_visemes(utt.phonemes))
+            self.lines.append(line)
+            duration = utt.duration
+        motion = self._plan(reaction, person_hand)
+        if motion is not None:
+            self._motion, self._k = motion, 0
+            duration = max(duration, len(motion.commands) * self.dt)
+        self._busy_until = self.t + max(duration, 1.0)
+        self._expression = reaction.expression
+        self.events.append({"t": round(self.t, 3), "gesture": label, "utterance": reaction.utterance,
+                            "expression": reaction.expression, "motion": reaction.motion,
+                            "duration_s": round(max(duration, 1.0), 3)})
+        return reaction
+
+    def _plan(self, reaction: Reaction, person_hand: np.ndarray | None) -> _Motion | None:
+        if reaction.motion == "none":
+            return None
+        if reaction.motion == "handshake":
+            hand = DEFAULT_PERSON_HAND if person_hand is None else np.asarray(person_hand, dtype=float)
+            plan = plan_handshake(hand, ik=self.ik, dt=self.dt, start=self.q)
+            return _Motion(plan.commands, reaction.gesture)
+        r = self.rest_hands
+        if reaction.motion == "open_arms":
+            goal = np.array([[0.35, 0.42, 1.12], [0.35, -0.42, 1.12]])
+            way = [(goal, 1.2, None), (goal, 0.8, None), (r, 1.5, None)]
+        else:   # wave: right hand up beside the head, three side-to-side waves, down
+            up = np.array([r[0], [0.2, -0.38, 1.42]])
+            way = [(up, 1.2, None), (up, 1.5, "wave"), (r, 1.5, None)]
+        return _Motion(self._track(way), reaction.gesture)
+
+    def _track(self, waypoints: list[tuple[np.ndarray, float, str | None]]) -> np.ndarray:
+        """Hand targets held for the given durations (s), solved step by step by the QP; then back to safe."""
+        q = self.q.copy()
+        safety = SafetyFilter(self.ik.spec, initial=q)
+        out = []
+        for goal, secs, kind in waypoints:
+            n = int(round(secs / self.dt))
+            for i in range(n):
+                tg = goal.copy()
+                if kind == "wave":
+                    tg[1, 1] += 0.06 * np.sin(2 * np.pi * 2.0 * i * self.dt)
+                q = safety(self.ik.step(q, tg, self.dt).posture, self.dt)
+                out.append(q.copy())
+        while np.abs(q - self.ik.spec.safe).max() > 1e-9 and len(out) < 10_000:
+            q = safety(self.ik.spec.safe, self.dt)
+            out.append(q.copy())
+        return np.array(out)
+
+    def _idle_target(self) -> np.ndarray:
+        """Rest hand positions plus a smooth sway (three incommensurate sines per axis)."""
+        a, period = self.table.idle_amplitude, self.table.idle_period
+        w = 2 * np.pi / period * np.array([1.0, 1.7, 2.9])
+        s = np.sin(w[None, None, :] * self.t + self._idle_phase).sum(axis=2) / 3.0
+        return self.rest_hands + a * s
+
+    def step(self) -> np.ndarray:
+        """Advance one control step; returns the safe command (n_joints,) rad."""
+        if self._safe_mode:
+            target = self.ik.spec.safe
+        elif self._motion is not None:
+            target = self._motion.commands[self._k]
+            self._k += 1
+            if self._k >= len(self._motion.commands):
+                self._motion = None
+        else:
+            target = self.ik.step(self.q, self._idle_target(), self.dt).posture
+        if not self.busy:
+            self._expression = "neutral"
+        self.q = self.safety(target, self.dt)
+        self.t += self.dt
+        self.times.append(self.t)
+        self.commands.append(self.q.copy())
+        self.expressions.append(self._expression)
+        return self.q
+
+    def run_until(self, t: float) -> None:
+        """Step until the engine's clock reaches ``t`` s (stream time)."""
+        while self.t + self.dt <= t + 1e-9:
+            self.step()
+
+    def go_safe(self, reason: str) -> None:
+        """Abort any motion and send the arms to the safe posture (rate-limited), e.g. when perception is lost."""
+        self._safe_mode = True
+        self._motion = None
+        self.events.append({"t": round(self.t, 3), "safe": reason})
+
+    def settle(self, max_s: float = 10.0) -> None:
+        """Finish the running reaction (bounded by ``max_s``), then reach the safe posture."""
+        end = self.t + max_s
+        while (self.busy or self._motion is not None) and self.t < end:
+            self.step()
+        self._safe_mode = True
+        while np.abs(self.q - self.ik.spec.safe).max() > 1e-9 and self.t < end + 5.0:
+            self.step()
+
+    # ---- outputs ---------------------------------------------------------------------------------------------
+    def audio(self) -> tuple[np.ndarray, int]:
+        """All utterances mixed at their start times: int16 mono samples and the sample rate."""
+        rate = self.lines[0].utterance.sample_rate if self.lines else 22050
+        n = int(np.ceil(max([self.t] + [ln.start + ln.utterance.duration for ln in self.lines]) * rate))
+        mix = np.zeros(n, dtype=np.int32)
+        for ln in self.lines:
+            i = int(round(ln.start * rate))
+            a = ln.utterance.audio.astype(np.int32)[: n - i]
+            mix[i:i + len(a)] += a
+        return np.clip(mix, -32768, 32767).astype(np.int16), rate
+
+    def write_visemes(self, path: str | os.PathLike[str]) -> Path:
+        """``time_s,viseme,weight`` over the whole run (the mouth rests between utterances)."""
+        rows = ["time_s,viseme,weight"]
+        for ln in self.lines:
+            tr = ln.visemes
+            for t, w in zip(tr.times, tr.weights):
+                rows += [f"{ln.start + t:.4f},{VISEMES[i]},{w[i]:.6f}" for i in np.flatnonzero(w > 0)]
+        atomic_write_text(path, "\n".join(rows) + "\n")
+        return Path(path)
