@@ -10,7 +10,9 @@ from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
 from handsyn.link import CommandClient, JointStateRecorder
 from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
+from handsyn.social.bus import run_behaviour, run_perception
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
+from handsyn.social.run import run_social
 from handsyn.social.say import say
 from handsyn.viz import VideoWriter, draw_caption
 
@@ -47,6 +49,41 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                   "(e.g. handsyn robots serve dual_iiwa --sim)")
     h.add_argument("--json", help="write the summary (reach, tracking error) as JSON here")
     h.set_defaults(func=_handshake)
+
+    so = sub.add_parser("social", help="the social robot end to end: perception and behaviour over a message bus")
+    ss = so.add_subparsers(dest="social_cmd", metavar="ACTION")
+    so.set_defaults(func=lambda args: (so.print_help(), 2)[1])
+    r = ss.add_parser("run", help="recorded skeleton + gesture labels -> reactions: WAV, visemes, MCAP, video",
+                      description="Start the perception process (replays the skeleton and its gesture labels) and "
+                                  "the behaviour process (reaction table -> speech, visemes, arm motion) over "
+                                  "ZeroMQ on 127.0.0.1; stop both cleanly on Ctrl-C.")
+    r.add_argument("--skeleton", required=True, help="Kinect joints file (UTKinect format)")
+    r.add_argument("--labels", required=True, help="CSV frame,gesture: the recognised gestures (until the "
+                                                   "upper-body recogniser lands, labels from a file)")
+    r.add_argument("--reactions", help="reaction table YAML (default: paper 004 Table 1)")
+    r.add_argument("-o", "--out", default="social_out")
+    r.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
+    r.add_argument("--distance", type=float, default=1.0, help="person's distance in front of the robot, m")
+    r.add_argument("--no-render", action="store_true")
+    r.set_defaults(func=lambda a: run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
+                                             not a.no_render, a.distance))
+    pe = ss.add_parser("perceive", help=argparse.SUPPRESS)
+    pe.add_argument("--skeleton", required=True)
+    pe.add_argument("--labels", required=True)
+    pe.add_argument("--connect", required=True)
+    pe.add_argument("--speed", type=float, default=1.0)
+    pe.add_argument("--distance", type=float, default=1.0)
+    pe.add_argument("--peer-timeout", type=float, default=2.0)
+    pe.set_defaults(func=lambda a: run_perception(a.skeleton, a.labels, a.connect, speed=a.speed,
+                                                  distance=a.distance, peer_timeout=a.peer_timeout))
+    be = ss.add_parser("behave", help=argparse.SUPPRESS)
+    be.add_argument("-o", "--out", required=True)
+    be.add_argument("--port-file", required=True)
+    be.add_argument("--reactions")
+    be.add_argument("--peer-timeout", type=float, default=1.0)
+    be.add_argument("--no-render", action="store_true")
+    be.set_defaults(func=lambda a: run_behaviour(a.out, a.port_file, a.reactions, a.peer_timeout,
+                                                 render=not a.no_render))
 
 
 def _parse_xyz(text: str) -> list[float]:

@@ -102,6 +102,7 @@ class BehaviourEngine:
             line = SpokenLine(self.t, utt, schedule_visemes(utt.phonemes))
             self.lines.append(line)
             duration = utt.duration
+        self._motion_info: dict[str, object] = {}
         motion = self._plan(reaction, person_hand)
         if motion is not None:
             self._motion, self._k = motion, 0
@@ -110,7 +111,7 @@ class BehaviourEngine:
         self._expression = reaction.expression
         self.events.append({"t": round(self.t, 3), "gesture": label, "utterance": reaction.utterance,
                             "expression": reaction.expression, "motion": reaction.motion,
-                            "duration_s": round(max(duration, 1.0), 3)})
+                            "duration_s": round(max(duration, 1.0), 3), **self._motion_info})
         return reaction
 
     def _plan(self, reaction: Reaction, person_hand: np.ndarray | None) -> _Motion | None:
@@ -119,6 +120,7 @@ class BehaviourEngine:
         if reaction.motion == "handshake":
             hand = DEFAULT_PERSON_HAND if person_hand is None else np.asarray(person_hand, dtype=float)
             plan = plan_handshake(hand, ik=self.ik, dt=self.dt, start=self.q)
+            self._motion_info = {"handshake": plan.summary()}
             return _Motion(plan.commands, reaction.gesture)
         r = self.rest_hands
         if reaction.motion == "open_arms":
