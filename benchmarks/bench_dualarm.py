@@ -161,11 +161,14 @@ def network_numba(probs: list[tuple[np.ndarray, ...]]) -> tuple[float | None, fl
     t0 = time.perf_counter()
     network_solve_numba(J, rdot, lo, hi)
     cold = time.perf_counter() - t0
-    ts = []
+    ts, diff = [], 0.0
+    exact = ExactQPSolver("daqp")
     for q, J, rdot, lo, hi in probs:
         t0 = time.perf_counter()
-        network_solve_numba(J, rdot, lo, hi)
+        r = network_solve_numba(J, rdot, lo, hi)
         ts.append((time.perf_counter() - t0) * 1e6)
+        diff = max(diff, float(np.abs(r.velocity - exact.solve(J, rdot, lo, hi).velocity).max()))
+    print(f"numba network vs daqp: max |diff| {diff:.2e} rad/s")
     return float(np.median(ts)), cold
 
 

@@ -51,7 +51,7 @@ def test_bad_reaction_tables_are_named(tmp_path, body, message):
 
 
 def test_labels_hold_until_the_next_row(tmp_path):
-    assert read_labels(LABELS, np.array([190, 530, 600, 1700, 1800])) == ["", "be_confident", "", "shake_hand", ""]
+    assert read_labels(LABELS, np.array([190, 530, 600, 1750, 1800])) == ["", "be_confident", "", "shake_hand", ""]
     bad = tmp_path / "l.csv"
     bad.write_text("frame,label\n1,x\n")
     with pytest.raises(InputError, match="columns frame,gesture"):
@@ -87,6 +87,7 @@ def test_social_run_end_to_end_over_the_bus(tmp_path):
     assert ev["status"] == "completed" and ev["within_limits"] and ev["max_joint_speed_ratio"] <= 1 + 1e-9
     assert [r["gesture"] for r in ev["reactions"]] == ["be_confident", "shake_hand", "succeed"]
     assert [r["motion"] for r in ev["reactions"]] == ["open_arms", "handshake", "wave"]
+    assert ev["reactions"][1]["handshake"]["reached"]               # to the hand the skeleton offers
     audio, rate = read_wav(out / "speech.wav")
     assert len(audio) / rate == pytest.approx(ev["duration_s"], abs=0.05)
     t_speech = int(ev["reactions"][0]["t"] * rate)
