@@ -8,8 +8,10 @@ import time
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
-from handsyn.link import CommandClient, JointStateRecorder
+from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
 from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
+from handsyn.link import CommandServer, TASK_NAMES
+from handsyn.social.assembly import AssemblyBackend
 from handsyn.social.bus import run_behaviour, run_perception
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
 from handsyn.social.run import run_social
@@ -49,6 +51,18 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                   "(e.g. handsyn robots serve dual_iiwa --sim)")
     h.add_argument("--json", help="write the summary (reach, tracking error) as JSON here")
     h.set_defaults(func=_handshake)
+    asm = ars.add_parser("assembly", help="the thesis's pick-and-place assembly driven by task commands",
+                         description="Carry out task commands (home, hover, next, open, previous, stop) on the "
+                                     "assembly_arm cell in MuJoCo: --tasks runs a sequence (and renders it); "
+                                     "--serve puts the cell behind the command link for handsyn command-loop.")
+    asm.add_argument("--tasks", help="comma-separated task commands, e.g. next,next,previous,home")
+    asm.add_argument("--serve", action="store_true", help="serve the cell on the command link instead")
+    asm.add_argument("--host", default="127.0.0.1")
+    asm.add_argument("--port", type=int, default=8765)
+    asm.add_argument("--duration", type=float, help="serve for this many seconds (default: until Ctrl-C)")
+    asm.add_argument("--render", help="MP4 of the --tasks run")
+    asm.add_argument("--json", help="write the final state (placed parts, positions) as JSON")
+    asm.set_defaults(func=_assembly)
 
     so = sub.add_parser("social", help="the social robot end to end: perception and behaviour over a message bus")
     ss = so.add_subparsers(dest="social_cmd", metavar="ACTION")
@@ -84,6 +98,57 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     be.add_argument("--no-render", action="store_true")
     be.set_defaults(func=lambda a: run_behaviour(a.out, a.port_file, a.reactions, a.peer_timeout,
                                                  render=not a.no_render))
+
+
+def _assembly(args: argparse.Namespace) -> int:
+    import asyncio
+
+    backend = AssemblyBackend()
+    if args.serve:
+        server = CommandServer(backend.spec, backend, host=args.host, port=args.port, stale_timeout=1e9)
+
+        async def serve() -> None:
+            port = await server.start()
+            print(f"assembly cell listening on tcp://{args.host}:{port}", flush=True)
+            t0 = time.monotonic()
+            try:
+                while args.duration is None or time.monotonic() - t0 < args.duration:
+                    await asyncio.sleep(0.1)
+            finally:
+                await server.stop()
+
+        try:
+            asyncio.run(serve())
+        except KeyboardInterrupt:
+            pass
+        return 0
+    if not args.tasks:
+        raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
+    names = [t.strip() for t in args.tasks.split(",") if t.strip()]
+    bad = [t for t in names if t not in TASK_NAMES]
+    if bad:
+        raise InputError(f"unknown task {bad[0]!r}; tasks: {', '.join(TASK_NAMES)}")
+    frames: list = []
+    steps = [0]
+
+    def grab(name: str) -> None:
+        steps[0] += 1
+        if args.render and steps[0] % 4 == 0:
+            frames.append(draw_caption(backend.sim.render(640, 480), f"task: {name}   placed: {len(backend.placed)}"))
+
+    backend.run_tasks(names, on_step=grab)
+    state = {"tasks": names, "placed": [int(k) for k in backend.placed], "held": backend.held,
+             "parts_m": [[round(float(v), 4) for v in p.pos] for p in backend.parts], "log": backend.log,
+             "simulated_s": round(steps[0] * backend.dt, 2)}
+    if args.render:
+        with VideoWriter(args.render, fps=25) as vw:
+            for f in frames:
+                vw.write(f)
+    text = json.dumps(state, indent=2)
+    if args.json:
+        atomic_write_text(args.json, text + "\n")
+    print(text)
+    return 0
 
 
 def _parse_xyz(text: str) -> list[float]:

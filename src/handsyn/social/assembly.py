@@ -1,0 +1,222 @@
+"""The thesis's collaborative assembly, executed: task commands drive a pick-and-place sequence in MuJoCo.
+
+:class:`AssemblyBackend` is a :class:`handsyn.link.RobotBackend` for the ``assembly_arm`` robot (one 7-DoF arm with
+a parallel gripper, three parts, a fixture): behind a :class:`CommandServer`, the ``task_command`` messages the
+dynamic-gesture command loop sends are carried out:
+
+* ``next`` — pick the next part and place it on the fixture (the stack grows); a part already held is placed;
+* ``previous`` — take the last placed part back to where it came from;
+* ``hover`` — move above the next part to pick, gripper open;
+* ``open`` — open the gripper now (a held part is set down straight below);
+* ``home`` — drop whatever motion is queued and go to the home posture (a held part stays held);
+* ``stop`` — drop whatever motion is queued and hold still.
+
+``home`` and ``stop`` always win: they clear the queue whatever is running. Motions are hand-position waypoints
+solved by the velocity QP (:class:`DualArmIK` with one hand) at 100 Hz, every command through the safety filter.
+Parts are mocap bodies: carried rigidly while gripped (no friction grasp), set down on the surface below.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handsyn.robots.dual_arm import DualArmIK
+from handsyn.robots.safety import SafetyFilter
+from handsyn.sim.robot_sim import RobotSim
+
+__all__ = ["AssemblyBackend", "PART_SIZE"]
+
+PART_SIZE = 0.04          # m, cube edge
+_HOVER = 0.12             # m above a grasp point
+_OPEN, _CLOSED = 0.04, 0.018
+
+
+@dataclass
+class _Part:
+    body: int
+    home: np.ndarray      # pick position (centre), m
+    pos: np.ndarray
+
+
+@dataclass
+class AssemblyBackend:
+    """Carry out task commands on the simulated assembly cell.
+
+    Parameters
+    ----------
+    sim : RobotSim
+        The ``assembly_arm`` simulation.
+    realtime : float
+        Simulated seconds per second of server time (as :class:`handsyn.sim.SimBackend`).
+    """
+
+    sim: RobotSim = field(default_factory=lambda: RobotSim("assembly_arm"))
+    realtime: float = 1.0
+    dt: float = 0.01
+    tasks: list[str] = field(default_factory=list)
+    log: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.spec = self.sim.spec
+        self.ik = DualArmIK(self.spec, hand_sites=("grip",), gain=5.0, max_speed=0.4)
+        m = self.sim.model
+        self.parts = []
+        for k in range(m.nbody):
+            if m.body(k).name.startswith("part"):
+                p = np.array(m.body_pos[k])
+                self.parts.append(_Part(int(m.body_mocapid[k]), p.copy(), p.copy()))
+        self.fixture = np.array(m.geom("fixture").pos) + np.array([0, 0, 0.01])   # top of the fixture plate
+        self.table_top = float(m.geom("table").pos[2] + m.geom("table").size[2])
+        self.placed: list[int] = []
+        self.held: int | None = None
+        self._queue: deque[tuple[str, object]] = deque()
+        self.q = self.spec.safe.copy()
+        self.safety = SafetyFilter(self.spec, initial=self.q)
+        self._last: float | None = None
+        self._acc = 0.0
+        self._sync_parts()
+
+    # ---- RobotBackend ----------------------------------------------------------------------------------------
+    def apply(self, positions: np.ndarray, t: float) -> None:
+        """Joint commands are accepted too (teleoperation): they replace any queued motion."""
+        self._queue.clear()
+        self._queue.append(("joints", np.asarray(positions, dtype=float)))
+
+    def task(self, name: str, score: float | None = None) -> None:
+        self.tasks.append(name)
+        if name in ("home", "stop"):
+            self._queue.clear()
+            if name == "home":
+                self._queue.append(("joints", self.spec.safe.copy()))
+            self.log.append(name)
+            return
+        self.log.append(name)
+        if name == "open":
+            self._queue.append(("grip", _OPEN))
+        elif name == "hover":
+            nxt = self._next_part()
+            if nxt is not None:
+                self._queue.append(("move", self.parts[nxt].pos + [0, 0, _HOVER]))
+        elif name == "next":
+            self._plan_next()
+        elif name == "previous":
+            self._plan_previous()
+
+    def measured(self) -> np.ndarray:
+        return self.sim.positions()
+
+    def step(self, t: float) -> None:
+        if self._last is not None:
+            self._acc += min(t - self._last, 0.1) * self.realtime
+        self._last = t
+        while self._acc >= self.dt:
+            self._acc -= self.dt
+            self.control_step()
+
+    # ---- planning ----------------------------------------------------------------------------------------------
+    def _next_part(self) -> int | None:
+        left = [k for k in range(len(self.parts)) if k not in self.placed and k != self.held]
+        return left[0] if left else None
+
+    def _slot(self, n: int) -> np.ndarray:
+        return self.fixture + [0, 0, PART_SIZE / 2 + n * PART_SIZE]
+
+    def _pick_place(self, part: int | None, dest: np.ndarray, placing: bool) -> None:
+        q = self._queue
+        if part is not None:   # go and get it
+            src = self.parts[part].pos.copy()
+            q.extend([("grip", _OPEN), ("move", src + [0, 0, _HOVER]), ("move", src),
+                      ("grip", _CLOSED), ("attach", part), ("move", src + [0, 0, _HOVER])])
+        q.extend([("move", dest + [0, 0, _HOVER]), ("move", dest), ("grip", _OPEN),
+                  ("detach", ("placed" if placing else "home", dest)), ("move", dest + [0, 0, _HOVER])])
+
+    def _plan_next(self) -> None:
+        if self.held is not None:                       # resume a pick that was stopped: place it
+            self._pick_place(None, self._slot(len(self.placed)), True)
+            return
+        nxt = self._next_part()
+        if nxt is None:
+            self.log.append("assembly complete: nothing to place")
+            return
+        self._pick_place(nxt, self._slot(len(self.placed)), True)
+
+    def _plan_previous(self) -> None:
+        if self.held is not None:                       # put the held part back where it came from
+            self._pick_place(None, self.parts[self.held].home, False)
+            return
+        if not self.placed:
+            self.log.append("nothing placed: nothing to undo")
+            return
+        k = self.placed[-1]
+        self._pick_place(k, self.parts[k].home, False)
+
+    # ---- execution -----------------------------------------------------------------------------------------------
+    def control_step(self) -> None:
+        """One 10 ms step: advance the current queue item, command the arm, step the physics."""
+        target = self.q.copy()
+        if self._queue:
+            kind, arg = self._queue[0]
+            if kind == "move":
+                goal = np.asarray(arg, dtype=float)[None, :]
+                st = self.ik.step(self.q, goal, self.dt)
+                target = st.posture
+                target[-1] = self.q[-1]
+                if st.error[0] < 0.003:
+                    self._queue.popleft()
+            elif kind == "grip":
+                target[-1] = float(arg)
+                if abs(self.q[-1] - float(arg)) < 1e-9 and self._settled_grip(float(arg)):
+                    self._queue.popleft()
+            elif kind == "joints":
+                target = np.asarray(arg, dtype=float)
+                if np.abs(self.q - target).max() < 1e-6:
+                    self._queue.popleft()
+            elif kind == "attach":
+                self.held = int(arg)
+                self._queue.popleft()
+            elif kind == "detach":
+                what, dest = arg
+                self._release(np.asarray(dest, dtype=float), placed=(what == "placed"))
+                self._queue.popleft()
+        self.q = self.safety(target, self.dt)
+        self.sim.set_target(self.q)
+        self.sim.step(self.dt)
+        self._sync_parts()
+
+    def _settled_grip(self, width: float) -> bool:
+        return abs(self.sim.positions()[-1] - width) < 0.004
+
+    def _release(self, dest: np.ndarray, placed: bool) -> None:
+        k = self.held
+        if k is None:
+            return
+        self.held = None
+        self.parts[k].pos = dest.copy()
+        if placed:
+            self.placed.append(k)
+        elif k in self.placed:
+            self.placed.remove(k)
+
+    def _sync_parts(self) -> None:
+        d = self.sim.data
+        if self.held is not None:   # carried rigidly under the grip point
+            self.parts[self.held].pos = self.ik.hands(self.sim.positions())[0].copy()
+        for p in self.parts:
+            d.mocap_pos[p.body] = p.pos
+
+    @property
+    def idle(self) -> bool:
+        return not self._queue
+
+    def run_tasks(self, names: list[str], max_s: float = 60.0, on_step=None) -> None:
+        """Carry out ``names`` one after another in simulated time (each until the cell is idle)."""
+        for n in names:
+            self.task(n)
+            t = 0.0
+            while not self.idle and t < max_s:
+                self.control_step()
+                t += self.dt
+                if on_step is not None:
+                    on_step(n)
