@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import zmq
 
@@ -249,12 +250,16 @@ def _render(engine: BehaviourEngine, cmds: np.ndarray, skeleton_track: list[tupl
     events = [(e["t"], e) for e in engine.events if "gesture" in e]
     with RobotSim(engine.ik.spec) as sim, VideoWriter(path, fps=1.0 / (engine.dt * every)) as vw:
         sim.reset(engine.ik.spec.safe)
+        marker = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "person_hand")
         for k, q in enumerate(cmds):
             sim.set_target(q)
             sim.step(engine.dt)
             if k % every:
                 continue
             t = times[k]
+            if len(sk_t) and marker >= 0:
+                j = int(np.clip(np.searchsorted(sk_t, t), 0, len(sk_t) - 1))
+                sim.model.site_pos[marker] = np.asarray(skeleton_track[j][1])[RIGHT_HAND]
             robot_img = sim.render(480, 480)
             current = [e for te, e in events if te <= t <= te + float(e["duration_s"])]
             caption = f"t={t:.2f}s  " + (f"{current[-1]['gesture']} -> {current[-1]['motion']}, "
