@@ -129,3 +129,25 @@ def test_social_run_bad_input(tmp_path, capsys):
     assert main(["social", "run", "--skeleton", str(tmp_path / "none.txt"), "--labels", str(LABELS),
                  "-o", str(tmp_path)]) == 2
     assert "skeleton file" in capsys.readouterr().err
+
+
+def test_perception_stops_and_says_so_when_behaviour_dies(tmp_path):
+    skel = shared_path("kinect_skeletons/UTKinect/joints/joints_s01_e01.txt")
+    out, port_file = tmp_path / "out", tmp_path / "port"
+    py = [sys.executable, "-m", "handsyn", "social"]
+    behave = subprocess.Popen(py + ["behave", "-o", str(out), "--port-file", str(port_file), "--no-render"],
+                              stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not port_file.exists() and time.monotonic() - t0 < 60:
+        time.sleep(0.05)
+    perceive = subprocess.Popen(py + ["perceive", "--skeleton", str(skel), "--labels", str(LABELS),
+                                      "--connect", f"tcp://127.0.0.1:{port_file.read_text().strip()}",
+                                      "--speed", "5"], stderr=subprocess.PIPE, text=True)
+    for line in behave.stderr:
+        if "gesture 'be_confident'" in line:
+            break
+    behave.send_signal(signal.SIGKILL)
+    behave.wait()
+    _, err = perceive.communicate(timeout=60)
+    assert perceive.returncode == EXIT_PEER_LOST
+    assert "behaviour process silent for 2.0 s: stopping the replay" in err
