@@ -1,11 +1,14 @@
 """Speech (espeak-ng, real phoneme timings) and the section 5.1 lip-sync scheduler of paper 004."""
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 
 from handsyn.cli.main import main
 from handsyn.errors import InputError
+from handsyn.social import speech
 from handsyn.social.lipsync import FORBIDDEN, VISEMES, drop_short_phonemes, schedule_visemes, viseme_of
 from handsyn.social.speech import Phoneme, engine_available, read_wav, synthesize
 
@@ -115,3 +118,13 @@ def test_say_command_writes_wav_phonemes_visemes_and_figure(tmp_path, capsys):
     assert main(["say", "", "-o", str(tmp_path / "x")]) == 2
     assert "utterance is empty" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_without_the_engine_say_prints_one_line(tmp_path, capsys, monkeypatch):
+    """An environment without espeak-ng (the wheel missing): one clear line, exit 2, nothing written."""
+    monkeypatch.setitem(sys.modules, "espeakng_loader", None)   # import fails as if not installed
+    monkeypatch.setattr(speech, "_ENGINE", None)
+    assert main(["say", "I am Nadine", "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "handsyn: error: no speech engine: eSpeak NG is not installed (pip install espeakng-loader)"
+    assert not (tmp_path / "out").exists()
