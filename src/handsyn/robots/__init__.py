@@ -5,8 +5,10 @@ mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and ve
 :class:`handsyn.hand.HandState`.
 """
 from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
+from handsyn.robots.dual_arm import DualArmIK
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
 from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
+from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
 
@@ -15,4 +17,5 @@ __all__ = [
     "RobotKinematics", "load_mjcf", "palm_frame",
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
+    "DualArmIK", "ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds",
 ]
