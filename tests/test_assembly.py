@@ -72,3 +72,46 @@ def test_task_commands_over_the_link_drive_the_cell():
 def test_assembly_cli_bad_task(capsys):
     assert main(["arms", "assembly", "--tasks", "next,dance"]) == 2
     assert "unknown task 'dance'" in capsys.readouterr().err
+
+
+def test_recorded_shrec17_gestures_drive_the_assembly_through_the_command_loop(tmp_path, capsys):
+    """Real SHREC'17 hands of an unseen subject (26), replayed through handsyn command-loop: start/stop SVM on the
+    left hand, the dynamic-gesture model on the right; its task commands go over the link to the assembly cell."""
+    import json
+
+    import pandas as pd
+    from test_dynamic_live import _stream, parts  # noqa: F401  (the same real-data session as the live tests)
+
+    from handsyn.datasets.landmark_table import landmarks_to_frame
+
+    ss, dyn, fist, open_, test = parts.__wrapped__()
+    nxt = [s for s in test if s.gesture == 5]
+    prv = [s for s in test if s.gesture == 6]
+    frames, t = [], 0.0
+    for seq in (nxt[0], nxt[1], prv[0]):
+        f, t = _stream(fist, open_, seq.landmarks, t0=t + 33)
+        frames += f
+    rows = []
+    for i, f in enumerate(frames):
+        for hand, lm in (("Left", f.left), ("Right", f.right)):
+            if lm is not None:
+                df = landmarks_to_frame(lm[None], world=lm[None])
+                df["handedness"], df["frame"], df["timestamp_ms"] = hand, i, f.timestamp_ms
+                rows.append(df)
+    table = tmp_path / "session.csv"
+    pd.concat(rows, ignore_index=True).to_csv(table, index=False)
+    ss.save(tmp_path / "ss.zip")
+    dyn.save(tmp_path / "dyn.zip")
+    b = AssemblyBackend(realtime=10.0)
+    with ServerThread(CommandServer(b.spec, b, stale_timeout=1e9)) as srv:
+        rc = main(["command-loop", "--startstop", str(tmp_path / "ss.zip"), "--model", str(tmp_path / "dyn.zip"),
+                   "--table", str(table), "--link", f"tcp://127.0.0.1:{srv.port}"])
+        assert rc == 0
+        t0 = time.monotonic()
+        while (len(b.tasks) < 3 or not b.idle) and time.monotonic() - t0 < 90:
+            time.sleep(0.1)
+    detected = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+    detected = [e for e in detected if e["kind"] == "DETECTED"]
+    assert [e["command"] for e in detected] == ["next", "next", "previous"] == b.tasks
+    assert b.placed == [0] and b.held is None                    # two stacked, the second taken back
+    np.testing.assert_allclose(b.parts[1].pos, b.parts[1].home, atol=1e-9)

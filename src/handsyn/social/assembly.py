@@ -95,14 +95,8 @@ class AssemblyBackend:
         self.log.append(name)
         if name == "open":
             self._queue.append(("grip", _OPEN))
-        elif name == "hover":
-            nxt = self._next_part()
-            if nxt is not None:
-                self._queue.append(("move", self.parts[nxt].pos + [0, 0, _HOVER]))
-        elif name == "next":
-            self._plan_next()
-        elif name == "previous":
-            self._plan_previous()
+        elif name in ("hover", "next", "previous"):
+            self._queue.append(("plan", name))   # planned when it comes up: the state then is what counts
 
     def measured(self) -> np.ndarray:
         return self.sim.positions()
@@ -124,13 +118,24 @@ class AssemblyBackend:
         return self.fixture + [0, 0, PART_SIZE / 2 + n * PART_SIZE]
 
     def _pick_place(self, part: int | None, dest: np.ndarray, placing: bool) -> None:
-        q = self._queue
+        q: list[tuple[str, object]] = []
         if part is not None:   # go and get it
             src = self.parts[part].pos.copy()
             q.extend([("grip", _OPEN), ("move", src + [0, 0, _HOVER]), ("move", src),
                       ("grip", _CLOSED), ("attach", part), ("move", src + [0, 0, _HOVER])])
         q.extend([("move", dest + [0, 0, _HOVER]), ("move", dest), ("grip", _OPEN),
                   ("detach", ("placed" if placing else "home", dest)), ("move", dest + [0, 0, _HOVER])])
+        self._queue.extendleft(reversed(q))
+
+    def _expand(self, name: str) -> None:
+        if name == "hover":
+            nxt = self._next_part()
+            if nxt is not None:
+                self._queue.appendleft(("move", self.parts[nxt].pos + [0, 0, _HOVER]))
+        elif name == "next":
+            self._plan_next()
+        else:
+            self._plan_previous()
 
     def _plan_next(self) -> None:
         if self.held is not None:                       # resume a pick that was stopped: place it
@@ -156,6 +161,8 @@ class AssemblyBackend:
     def control_step(self) -> None:
         """One 10 ms step: advance the current queue item, command the arm, step the physics."""
         target = self.q.copy()
+        while self._queue and self._queue[0][0] == "plan":
+            self._expand(str(self._queue.popleft()[1]))
         if self._queue:
             kind, arg = self._queue[0]
             if kind == "move":
