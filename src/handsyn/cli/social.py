@@ -60,7 +60,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     asm.add_argument("--host", default="127.0.0.1")
     asm.add_argument("--port", type=int, default=8765)
     asm.add_argument("--duration", type=float, help="serve for this many seconds (default: until Ctrl-C)")
-    asm.add_argument("--render", help="MP4 of the --tasks run")
+    asm.add_argument("--render", help="MP4 of the run (with --serve: written when the server stops)")
+    asm.add_argument("--realtime", type=float, default=1.0, help="with --serve: simulated seconds per second")
     asm.add_argument("--json", help="write the final state (placed parts, positions) as JSON")
     asm.set_defaults(func=_assembly)
 
@@ -103,9 +104,25 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 def _assembly(args: argparse.Namespace) -> int:
     import asyncio
 
-    backend = AssemblyBackend()
+    backend = AssemblyBackend(realtime=args.realtime)
+    frames: list = []
+    steps = [0]
+
+    def grab(name: str) -> None:
+        steps[0] += 1
+        if args.render and steps[0] % 4 == 0:
+            frames.append(draw_caption(backend.sim.render(640, 480),
+                                       f"task: {name}   placed: {len(backend.placed)}   t={steps[0] * backend.dt:.1f}s"))
+
     if args.serve:
         server = CommandServer(backend.spec, backend, host=args.host, port=args.port, stale_timeout=1e9)
+        step = backend.control_step
+
+        def control_step() -> None:   # record the served run
+            step()
+            grab(backend.tasks[-1] if backend.tasks else "waiting")
+
+        backend.control_step = control_step  # type: ignore[method-assign]
 
         async def serve() -> None:
             port = await server.start()
@@ -121,6 +138,11 @@ def _assembly(args: argparse.Namespace) -> int:
             asyncio.run(serve())
         except KeyboardInterrupt:
             pass
+        if args.render:
+            with VideoWriter(args.render, fps=25) as vw:
+                for f in frames:
+                    vw.write(f)
+        print(json.dumps({"tasks": backend.tasks, "placed": backend.placed, "held": backend.held}))
         return 0
     if not args.tasks:
         raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
@@ -128,14 +150,6 @@ def _assembly(args: argparse.Namespace) -> int:
     bad = [t for t in names if t not in TASK_NAMES]
     if bad:
         raise InputError(f"unknown task {bad[0]!r}; tasks: {', '.join(TASK_NAMES)}")
-    frames: list = []
-    steps = [0]
-
-    def grab(name: str) -> None:
-        steps[0] += 1
-        if args.render and steps[0] % 4 == 0:
-            frames.append(draw_caption(backend.sim.render(640, 480), f"task: {name}   placed: {len(backend.placed)}"))
-
     backend.run_tasks(names, on_step=grab)
     state = {"tasks": names, "placed": [int(k) for k in backend.placed], "held": backend.held,
              "parts_m": [[round(float(v), 4) for v in p.pos] for p in backend.parts], "log": backend.log,
