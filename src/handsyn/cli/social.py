@@ -120,7 +120,7 @@ def _assembly(args: argparse.Namespace) -> int:
 
         def control_step() -> None:   # record the served run
             step()
-            grab(backend.tasks[-1] if backend.tasks else "waiting")
+            grab(backend.current)
 
         backend.control_step = control_step  # type: ignore[method-assign]
 

@@ -76,6 +76,7 @@ class AssemblyBackend:
         self.safety = SafetyFilter(self.spec, initial=self.q)
         self._last: float | None = None
         self._acc = 0.0
+        self.current = "waiting"   # the task being carried out (for captions and status)
         self._sync_parts()
 
     # ---- RobotBackend ----------------------------------------------------------------------------------------
@@ -86,6 +87,8 @@ class AssemblyBackend:
 
     def task(self, name: str, score: float | None = None) -> None:
         self.tasks.append(name)
+        if name in ("home", "stop", "open"):
+            self.current = name
         if name in ("home", "stop"):
             self._queue.clear()
             if name == "home":
@@ -162,7 +165,8 @@ class AssemblyBackend:
         """One 10 ms step: advance the current queue item, command the arm, step the physics."""
         target = self.q.copy()
         while self._queue and self._queue[0][0] == "plan":
-            self._expand(str(self._queue.popleft()[1]))
+            self.current = str(self._queue.popleft()[1])
+            self._expand(self.current)
         if self._queue:
             kind, arg = self._queue[0]
             if kind == "move":
