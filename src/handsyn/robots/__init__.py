@@ -6,8 +6,10 @@ mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and ve
 """
 from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
+from handsyn.robots.dual_arm import DualArmIK
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
 from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
+from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
 
@@ -17,4 +19,5 @@ __all__ = [
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
     "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
+    "DualArmIK", "ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds",
 ]

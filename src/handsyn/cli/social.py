@@ -1,0 +1,232 @@
+"""``handsyn say`` (speech + lip-sync) and ``handsyn arms handshake`` (the dual-arm QP in MuJoCo)."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+from handsyn.atomic import atomic_write_text
+from handsyn.errors import InputError
+from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
+from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
+from handsyn.link import CommandServer, TASK_NAMES
+from handsyn.social.assembly import AssemblyBackend
+from handsyn.social.bus import run_behaviour, run_perception
+from handsyn.social.handshake import plan_handshake, replay_in_mujoco
+from handsyn.social.run import run_social
+from handsyn.social.say import say
+from handsyn.viz import VideoWriter, draw_caption
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    p = sub.add_parser("say", help="speak a sentence offline (espeak-ng): WAV, phonemes, visemes, figure",
+                       description="Synthesise TEXT with espeak-ng and schedule the robot's visemes (paper 004 "
+                                   "section 5.1: phonemes < 0.1 s dropped, cosine interpolation, forbidden "
+                                   "transitions closed first).")
+    p.add_argument("text")
+    p.add_argument("-o", "--out", default="say_out", help="output folder (default say_out/)")
+    p.add_argument("--voice", default="en", help="espeak-ng voice (default en)")
+    p.add_argument("--wpm", type=int, default=160, help="speaking rate, words per minute (80-450)")
+    p.add_argument("--fps", type=float, default=100.0, help="viseme track samples per second")
+    p.add_argument("--no-figure", action="store_true")
+    p.set_defaults(func=_say)
+
+    a = sub.add_parser("arms", help="dual-arm motions of the social robot (paper 004 section 5.3)")
+    ars = a.add_subparsers(dest="arms_cmd", metavar="MOTION")
+    a.set_defaults(func=lambda args: (a.print_help(), 2)[1])
+    h = ars.add_parser("handshake", help="reach a hand position, hold, shake, return (QP of Eqs. 18-20)",
+                       description="Plan a handshake on the dual_iiwa robot with the velocity-level QP, every "
+                                   "command through the safety filter; play it in MuJoCo and report the tracking "
+                                   "error; optionally render it, record the commands as MCAP and send them on "
+                                   "the command link.")
+    h.add_argument("--to", required=True, help="the person's hand, x,y,z in metres (robot frame: x forward, "
+                                               "y left, z up; e.g. 0.45,-0.2,1.05)")
+    h.add_argument("--solver", choices=IK_SOLVERS, default="daqp", help="QP solver (default daqp; network: Eq. 23)")
+    h.add_argument("--render", help="write an MP4 of the MuJoCo replay")
+    h.add_argument("--record", help="write the commands as MCAP (ROS 2 JointState)")
+    h.add_argument("--link", help="also send every command to a robot server, tcp://HOST:PORT "
+                                  "(e.g. handsyn robots serve dual_iiwa --sim)")
+    h.add_argument("--json", help="write the summary (reach, tracking error) as JSON here")
+    h.set_defaults(func=_handshake)
+    asm = ars.add_parser("assembly", help="the thesis's pick-and-place assembly driven by task commands",
+                         description="Carry out task commands (home, hover, next, open, previous, stop) on the "
+                                     "assembly_arm cell in MuJoCo: --tasks runs a sequence (and renders it); "
+                                     "--serve puts the cell behind the command link for handsyn command-loop.")
+    asm.add_argument("--tasks", help="comma-separated task commands, e.g. next,next,previous,home")
+    asm.add_argument("--serve", action="store_true", help="serve the cell on the command link instead")
+    asm.add_argument("--host", default="127.0.0.1")
+    asm.add_argument("--port", type=int, default=8765)
+    asm.add_argument("--duration", type=float, help="serve for this many seconds (default: until Ctrl-C)")
+    asm.add_argument("--render", help="MP4 of the run (with --serve: written when the server stops)")
+    asm.add_argument("--realtime", type=float, default=1.0, help="with --serve: simulated seconds per second")
+    asm.add_argument("--json", help="write the final state (placed parts, positions) as JSON")
+    asm.set_defaults(func=_assembly)
+
+    so = sub.add_parser("social", help="the social robot end to end: perception and behaviour over a message bus")
+    ss = so.add_subparsers(dest="social_cmd", metavar="ACTION")
+    so.set_defaults(func=lambda args: (so.print_help(), 2)[1])
+    r = ss.add_parser("run", help="recorded skeleton + gesture labels -> reactions: WAV, visemes, MCAP, video",
+                      description="Start the perception process (replays the skeleton and its gesture labels) and "
+                                  "the behaviour process (reaction table -> speech, visemes, arm motion) over "
+                                  "ZeroMQ on 127.0.0.1; stop both cleanly on Ctrl-C.")
+    r.add_argument("--skeleton", required=True, help="Kinect joints file (UTKinect format)")
+    r.add_argument("--labels", required=True, help="CSV frame,gesture: the recognised gestures (until the "
+                                                   "upper-body recogniser lands, labels from a file)")
+    r.add_argument("--reactions", help="reaction table YAML (default: paper 004 Table 1)")
+    r.add_argument("-o", "--out", default="social_out")
+    r.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
+    r.add_argument("--distance", type=float, default=1.0, help="person's distance in front of the robot, m")
+    r.add_argument("--no-render", action="store_true")
+    r.set_defaults(func=lambda a: run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
+                                             not a.no_render, a.distance))
+    pe = ss.add_parser("perceive", help=argparse.SUPPRESS)
+    pe.add_argument("--skeleton", required=True)
+    pe.add_argument("--labels", required=True)
+    pe.add_argument("--connect", required=True)
+    pe.add_argument("--speed", type=float, default=1.0)
+    pe.add_argument("--distance", type=float, default=1.0)
+    pe.add_argument("--peer-timeout", type=float, default=2.0)
+    pe.set_defaults(func=lambda a: run_perception(a.skeleton, a.labels, a.connect, speed=a.speed,
+                                                  distance=a.distance, peer_timeout=a.peer_timeout))
+    be = ss.add_parser("behave", help=argparse.SUPPRESS)
+    be.add_argument("-o", "--out", required=True)
+    be.add_argument("--port-file", required=True)
+    be.add_argument("--reactions")
+    be.add_argument("--peer-timeout", type=float, default=1.0)
+    be.add_argument("--no-render", action="store_true")
+    be.set_defaults(func=lambda a: run_behaviour(a.out, a.port_file, a.reactions, a.peer_timeout,
+                                                 render=not a.no_render))
+
+
+def _assembly(args: argparse.Namespace) -> int:
+    import asyncio
+
+    backend = AssemblyBackend(realtime=args.realtime)
+    frames: list = []
+    steps = [0]
+
+    def grab(name: str) -> None:
+        steps[0] += 1
+        if args.render and steps[0] % 4 == 0:
+            frames.append(draw_caption(backend.sim.render(640, 480),
+                                       f"task: {name}   placed: {len(backend.placed)}   t={steps[0] * backend.dt:.1f}s"))
+
+    if args.serve:
+        server = CommandServer(backend.spec, backend, host=args.host, port=args.port, stale_timeout=1e9)
+        step = backend.control_step
+
+        def control_step() -> None:   # record the served run
+            step()
+            grab(backend.current)
+
+        backend.control_step = control_step  # type: ignore[method-assign]
+
+        async def serve() -> None:
+            port = await server.start()
+            print(f"assembly cell listening on tcp://{args.host}:{port}", flush=True)
+            t0 = time.monotonic()
+            try:
+                while args.duration is None or time.monotonic() - t0 < args.duration:
+                    await asyncio.sleep(0.1)
+            finally:
+                await server.stop()
+
+        try:
+            asyncio.run(serve())
+        except KeyboardInterrupt:
+            pass
+        if args.render:
+            with VideoWriter(args.render, fps=25) as vw:
+                for f in frames:
+                    vw.write(f)
+        print(json.dumps({"tasks": backend.tasks, "placed": backend.placed, "held": backend.held}))
+        return 0
+    if not args.tasks:
+        raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
+    names = [t.strip() for t in args.tasks.split(",") if t.strip()]
+    bad = [t for t in names if t not in TASK_NAMES]
+    if bad:
+        raise InputError(f"unknown task {bad[0]!r}; tasks: {', '.join(TASK_NAMES)}")
+    backend.run_tasks(names, on_step=grab)
+    state = {"tasks": names, "placed": [int(k) for k in backend.placed], "held": backend.held,
+             "parts_m": [[round(float(v), 4) for v in p.pos] for p in backend.parts], "log": backend.log,
+             "simulated_s": round(steps[0] * backend.dt, 2)}
+    if args.render:
+        with VideoWriter(args.render, fps=25) as vw:
+            for f in frames:
+                vw.write(f)
+    text = json.dumps(state, indent=2)
+    if args.json:
+        atomic_write_text(args.json, text + "\n")
+    print(text)
+    return 0
+
+
+def _parse_xyz(text: str) -> list[float]:
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise InputError(f"--to takes three numbers x,y,z in metres, got {text!r}")
+    return v
+
+
+def _handshake(args: argparse.Namespace) -> int:
+    target = _parse_xyz(args.to)
+    ik = DualArmIK("dual_iiwa", solver=args.solver)
+    client = CommandClient(args.link) if args.link else None
+    recorder = JointStateRecorder(args.record) if args.record else None
+    t_wall = time.time()
+    dt = 0.01
+
+    def on_command(t: float, q) -> None:
+        if recorder is not None:
+            recorder.write(ik.spec.joints, q, t_wall + t)
+        if client is not None:
+            client.send_joint_command(q)
+            time.sleep(dt)   # stream at the control rate
+
+    try:
+        plan = plan_handshake(target, ik=ik, dt=dt, on_command=on_command)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    finally:
+        if client is not None:
+            client.close()
+    if recorder is not None:
+        recorder.close()
+    replay = replay_in_mujoco(plan, render_every=4 if args.render else 0)
+    summary = {**plan.summary(), **replay.summary(plan), "solver": args.solver,
+               "within_limits": bool(all(ik.spec.within_limits(q) for q in plan.commands))}
+    if client is not None:
+        summary["link"] = {"sent": client.sent, "acks": client.acks, "errors": dict(client.errors)}
+    if args.render:
+        with VideoWriter(args.render, fps=25) as vw:
+            for k, frame in enumerate(replay.frames):
+                i = k * 4
+                frame = draw_caption(frame, f"handshake: {plan.phases[i]}  t={plan.times[i]:.2f}s  "
+                                    f"error {replay.error[i] * 1000:.1f} mm")
+                vw.write(frame)
+    if not plan.reached:
+        print(f"handsyn: the hand at {args.to} is out of reach: best effort within the joint limits, "
+              f"closest approach {plan.closest * 1000:.0f} mm")
+    text = json.dumps(summary, indent=2)
+    if args.json:
+        atomic_write_text(args.json, text + "\n")
+    print(text)
+    return 0
+
+
+def _say(args: argparse.Namespace) -> int:
+    if args.fps <= 0:
+        raise InputError(f"--fps must be > 0, got {args.fps}")
+    paths = say(args.text, args.out, voice=args.voice, words_per_minute=args.wpm, fps=args.fps,
+                figure=not args.no_figure)
+    print(json.dumps(paths, indent=2))
+    return 0
