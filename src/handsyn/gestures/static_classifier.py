@@ -30,6 +30,7 @@ from handsyn.errors import InputError, ModelFileError
 from handsyn.hand.angles import check_landmarks
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
+from handsyn.threads import small_matrix_threads
 
 __all__ = ["MODELS", "StaticGestureClassifier", "table_features_input"]
 
@@ -149,7 +150,8 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         X = self._features(lm, handedness, image_size)
         self.dims_ = int(lm.shape[-1])
         try:
-            self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+            with small_matrix_threads():  # small matrices: one BLAS thread is faster (handsyn.threads)
+                self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
         except ValueError as exc:  # e.g. the LDA on as many rows as classes
             raise InputError(f"cannot train the {self.model} model on {len(y)} rows of {len(np.unique(y))} "
                              f"classes: {exc}") from None
