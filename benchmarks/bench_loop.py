@@ -1,7 +1,9 @@
-"""Benchmark of the real-time loop, in one run (python benchmarks/bench_loop.py).
+"""Benchmark of the real-time loop, in one run (python benchmarks/bench_loop.py [--json] [--no-whole-loop]).
 
 1. Per-frame cost after landmarks (angles -> gesture -> sparse synergy reconstruction -> mapping -> serialised
-   command) on every frame of human_hand_video.mp4; target p99 <= 1 ms.
+   command) on every frame of human_hand_video.mp4, compiled kernels against the NumPy reference path (the
+   baseline, FramePipeline(jit=False)) in the same run; targets p99 <= 100 us (mitra joint / synergy) and
+   <= 250 us (Allegro vector), CPU time.
 2. Our fingertip-vector retargeting on Allegro against dex-retargeting's VectorOptimizer (the baseline) on the same
    landmark frames, if dex-retargeting is installed in a separate venv ($HANDSYN_DEX_PYTHON, default
    /tmp/dexvenv/bin/python; it needs `six` and `torch`, which it does not declare); target >= 10x faster at
@@ -9,9 +11,13 @@
 3. Whole-loop frames per second on human_hand_video.mp4 (MediaPipe included); target >= 30 fps.
 
 Needs ../shared/data (or $HANDSYN_SHARED_DATA) for the video and the Allegro MJCF/URDF.
+
+``--json`` prints, last, one line: ``{"mitra_joint": {"median_us": ..., "p99_us": ...}, "mitra_synergy": {...},
+"allegro_vector": {...}, "dex_vector_ms": ... or null}`` (CPU time per frame of the compiled path, after a warm-up).
 """
 from __future__ import annotations
 
+import argparse
 import gc
 import json
 import os
@@ -93,12 +99,12 @@ def detect(video: Path) -> dict[str, np.ndarray]:
 
 
 def stats(ms: np.ndarray) -> str:
-    return f"{np.median(ms):8.3f} {np.percentile(ms, 99):8.3f} {np.max(ms):8.3f}"
+    return f"{np.median(ms):8.1f} {np.percentile(ms, 99):8.1f} {np.max(ms):8.1f}"
 
 
-def bench_pipeline(lm: dict, robot: str, mapping: str) -> tuple[np.ndarray, dict]:
+def bench_pipeline(lm: dict, robot: str, mapping: str, jit: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
     from handsyn.runtime import FramePipeline
-    pipe = FramePipeline(robot, mapping)
+    pipe = FramePipeline(robot, mapping, jit=jit)
     for k in range(20):  # warm-up (first calls allocate)
         pipe.process(lm["world"][k], lm["image"][k], 1 / 30, "Right", lm["size"])
     pipe.timer.samples.clear()
@@ -172,6 +178,10 @@ def bench_whole_loop(robot: str, mapping: str, link: bool) -> dict:
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description="benchmark of the real-time loop")
+    ap.add_argument("--json", action="store_true", help="print one JSON line of the per-frame figures, last")
+    ap.add_argument("--no-whole-loop", action="store_true", help="skip part 3 (MediaPipe + pipeline fps)")
+    args = ap.parse_args()
     if not VIDEO.exists():
         print(f"needs {VIDEO} (../shared/data)")
         return 1
@@ -183,19 +193,31 @@ def main() -> int:
 
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (wall-clock p99 includes time the OS gave "
           "other processes; CPU time does not)")
-    print("1. per-frame cost after landmarks (ms)            median      p99      max   target p99 <= 1 ms")
+    print("1. per-frame cost after landmarks (us)            median      p99      max   target p99 (CPU)")
+    summary: dict = {}
     for robot, mapping in (("mitra", "joint"), ("mitra", "synergy"), ("allegro", "vector")):
-        ms, cpu, stages = bench_pipeline(lm, robot, mapping)
-        flag = "ok" if np.percentile(ms, 99) <= 1.0 else "MISSED"
-        print(f"   {robot + ' / ' + mapping + ', wall':<44} {stats(ms)}   {flag}")
-        flag = "ok" if np.percentile(cpu, 99) <= 1.0 else "MISSED"
-        print(f"   {robot + ' / ' + mapping + ', CPU time':<44} {stats(cpu)}   {flag}")
-        for name, s in stages.items():
-            print(f"      {name + ' (wall)':<41} {s['median_ms']:8.3f} {s['p99_ms']:8.3f} {s['max_ms']:8.3f}")
+        target = 250.0 if mapping == "vector" else 100.0
+        for jit in (False, True):
+            ms, cpu, stages = bench_pipeline(lm, robot, mapping, jit=jit)
+            us, cpu_us = 1e3 * ms, 1e3 * cpu
+            kind = "compiled" if jit else "NumPy reference"
+            print(f"   {robot + ' / ' + mapping + ', ' + kind + ', wall':<44} {stats(us)}")
+            flag = "ok" if np.percentile(cpu_us, 99) <= target else "MISSED"
+            print(f"   {robot + ' / ' + mapping + ', ' + kind + ', CPU time':<44} {stats(cpu_us)}   "
+                  f"<= {target:.0f} {flag}")
+            for name, st in stages.items():
+                print(f"      {name + ' (wall)':<41} {1e3 * st['median_ms']:8.1f} {1e3 * st['p99_ms']:8.1f} "
+                      f"{1e3 * st['max_ms']:8.1f}")
+            if jit:
+                summary[f"{robot}_{mapping}"] = {"median_us": round(float(np.median(cpu_us)), 1),
+                                                 "p99_us": round(float(np.percentile(cpu_us, 99)), 1)}
+    summary["dex_vector_ms"] = None
 
     print("\n2. vector retargeting on Allegro, same landmark frames")
     ours = bench_vector(lm)
     dex = bench_dex(lm)
+    if dex is not None:
+        summary["dex_vector_ms"] = round(float(np.median(dex["ms"])), 3)
     print(f"   {'solver':<34} {'median ms':>9} {'p99 ms':>8} {'own err mm':>10} {'our-metric err mm':>17}")
     our_err = our_metric(ours["mapping"], lm, ours["q"])
     print(f"   {'handsyn VectorRetargeting (LM)':<34} {np.median(ours['ms']):9.3f} "
@@ -211,6 +233,8 @@ def main() -> int:
         print("   (own err: each solver's mean |robot vector - scaled human vector| with its own model, frame and "
               "scaling; our-metric: both solutions through our MuJoCo Allegro and targets)")
 
+    if args.no_whole_loop:
+        return _finish(args, summary)
     print("\n3. whole loop on human_hand_video.mp4 (MediaPipe + pipeline), frames per second, target >= 30")
     for robot, mapping, link in (("mitra", "joint", False), ("allegro", "vector", False), ("mitra", "joint", True)):
         rep = bench_whole_loop(robot, mapping, link)
@@ -219,6 +243,12 @@ def main() -> int:
               f"{rep['fps']:6.1f} fps  ({rep['frames']} frames, landmarks median "
               f"{lat['landmarks']['median_ms']:.1f} ms, p99 {lat['landmarks']['p99_ms']:.1f} ms)"
               f"  {'ok' if rep['fps'] >= 30 else 'MISSED'}")
+    return _finish(args, summary)
+
+
+def _finish(args: argparse.Namespace, summary: dict) -> int:
+    if args.json:
+        print(json.dumps(summary))
     return 0
 
 

@@ -134,17 +134,17 @@ def test_a_stage_failing_on_one_frame_skips_that_frame_only(pipelines, monkeypat
     pipe = pipelines["mitra"]
     spec = pipe.spec
     assert pipe.process(world[0], image[0], 1 / 30).ok
-    real_predict = pipe._recognizer.predict
+    real_predict = pipe._recognizer.predict_one
 
     def broken(*args, **kwargs):
         raise IndexError("recogniser bug")               # not one of the 'bad value' errors
 
-    monkeypatch.setattr(pipe._recognizer, "predict", broken)
+    monkeypatch.setattr(pipe._recognizer, "predict_one", broken)
     before, prev = pipe.bad_frames, pipe.commander.filter.last.copy()
     res = pipe.process(world[1], image[1], 1 / 30)
     assert not res.ok and pipe.bad_frames == before + 1
     _ok(spec, prev, res.command, 1 / 30, pipe.commander.filter.max_dt)
-    monkeypatch.setattr(pipe._recognizer, "predict", real_predict)
+    monkeypatch.setattr(pipe._recognizer, "predict_one", real_predict)
     res = pipe.process(world[2], image[2], 1 / 30)
     assert res.ok and pipe.bad_frames == before + 1 and spec.within_limits(res.command)
 

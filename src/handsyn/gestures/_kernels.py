@@ -1,0 +1,125 @@
+"""The rule recogniser for one frame of the live loop: compiled cues and a table of every cue combination.
+
+The cues take 7 values with 2·3⁴·3·2 = 972 combinations, so the best rule of each combination is tabulated once
+(with :meth:`StaticRuleRecognizer.mismatch`, the reference) and a frame costs its cues plus one look-up. The NumPy
+reference is :meth:`StaticRuleRecognizer.predict`; ``tests/test_kernels.py`` checks both agree on every frame of
+the bundled video.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from handsyn.gestures.static_rules import UNKNOWN, StaticRuleRecognizer
+from handsyn.jit import jit_enabled, njit
+
+__all__ = ["FrameRuleRecognizer", "rule_cues_kernel"]
+
+_DEG = 180.0 / math.pi
+# extension-ratio landmark pairs (numerator, denominator) of handsyn.hand.finger_states, per digit
+_RATIO_FROM = np.array([4, 9, 8, 5, 12, 9, 16, 13, 20, 17], dtype=np.int64)
+_RATIO_TO = np.array([17, 0, 0, 0, 0, 0, 0, 0, 0, 0], dtype=np.int64)
+_RADIX = np.array([3, 3, 3, 3, 3, 3, 2], dtype=np.int64)   # thumb takes 0 or 2 (coded 0/1 below)
+
+
+@njit
+def rule_cues_kernel(lm: np.ndarray, width: float, height: float, params: np.ndarray, rfrom: np.ndarray,
+                     rto: np.ndarray, out: np.ndarray) -> int:
+    """:meth:`StaticRuleRecognizer.cues` of one frame into ``out``; returns the row of the combination table.
+
+    lm (21, 3) image-normalised landmarks; params = (finger_open, finger_closed, thumb_open, up_below_deg,
+    down_above_deg, apart_above_deg); out (7,) int64.
+    """
+    p = np.empty((21, 3))
+    for i in range(21):
+        p[i, 0] = lm[i, 0] * width
+        p[i, 1] = lm[i, 1] * height
+        p[i, 2] = lm[i, 2] * width
+    for f in range(5):
+        a, b = rfrom[2 * f], rto[2 * f]
+        c, d = rfrom[2 * f + 1], rto[2 * f + 1]
+        x0, y0 = p[a, 0] - p[b, 0], p[a, 1] - p[b, 1]
+        x1, y1 = p[c, 0] - p[d, 0], p[c, 1] - p[d, 1]
+        r = math.sqrt(x0 * x0 + y0 * y0) / math.sqrt(x1 * x1 + y1 * y1)
+        if f == 0:
+            out[0] = 2 if r >= params[2] else 0
+        else:
+            out[f] = 2 if r >= params[0] else (0 if r < params[1] else 1)
+    dx, dy = p[9, 0] - p[0, 0], p[9, 1] - p[0, 1]
+    pitch = math.atan2(abs(dx * -1.0 - dy * 0.0), dx * 0.0 + dy * -1.0) * _DEG
+    out[5] = 0 if pitch < params[3] else (2 if pitch > params[4] else 1)
+    u0, u1, u2 = p[5, 0] - p[0, 0], p[5, 1] - p[0, 1], p[5, 2] - p[0, 2]
+    w0, w1, w2 = p[17, 0] - p[0, 0], p[17, 1] - p[0, 1], p[17, 2] - p[0, 2]
+    n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+    nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
+    # index (5->6) and middle (9->10) proximal phalanges projected onto the palm plane
+    a0, a1, a2 = p[6, 0] - p[5, 0], p[6, 1] - p[5, 1], p[6, 2] - p[5, 2]
+    s = a0 * n0 + a1 * n1 + a2 * n2
+    a0, a1, a2 = a0 - s * n0, a1 - s * n1, a2 - s * n2
+    b0, b1, b2 = p[10, 0] - p[9, 0], p[10, 1] - p[9, 1], p[10, 2] - p[9, 2]
+    s = b0 * n0 + b1 * n1 + b2 * n2
+    b0, b1, b2 = b0 - s * n0, b1 - s * n1, b2 - s * n2
+    dot = a0 * b0 + a1 * b1 + a2 * b2
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    abd = math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), dot) * _DEG
+    out[6] = 1 if abd > params[5] else 0
+    code = 0
+    for k in range(7):   # mixed radix (3, 3, 3, 3, 3, 3, 2); the thumb's 0/2 counts as 0/1
+        code = code * (2 if k == 6 else 3) + (out[k] // 2 if k == 0 else out[k])
+    return code
+
+
+def _cue_code(cues: np.ndarray) -> np.ndarray:
+    """Row index of cue vectors (..., 7) in the combination table."""
+    c = np.asarray(cues, dtype=np.int64).copy()
+    c[..., 0] //= 2
+    code = np.zeros(c.shape[:-1], dtype=np.int64)
+    for k in range(7):
+        code = code * _RADIX[k] + c[..., k]
+    return code
+
+
+class FrameRuleRecognizer:
+    """:class:`StaticRuleRecognizer` for one frame at a time, compiled.
+
+    Parameters
+    ----------
+    recognizer : StaticRuleRecognizer, optional
+        The rules and thresholds (default: the default recogniser).
+    jit : bool, optional
+        False: every frame goes through the NumPy reference :meth:`StaticRuleRecognizer.predict`.
+    """
+
+    def __init__(self, recognizer: StaticRuleRecognizer | None = None, jit: bool | None = None) -> None:
+        self.recognizer = recognizer or StaticRuleRecognizer()
+        self.jit = jit_enabled(jit)
+        r, th = self.recognizer, self.recognizer.thresholds
+        self._params = np.array([th.finger_open, th.finger_closed, th.thumb_open, r.up_below_deg,
+                                 r.down_above_deg, r.apart_above_deg], dtype=float)
+        grids = np.meshgrid(*[np.arange(n) for n in _RADIX], indexing="ij")
+        combos = np.stack([g.ravel() for g in grids], axis=-1)
+        combos[:, 0] *= 2                                          # thumb states are CLOSED 0 / OPEN 2
+        assert np.array_equal(_cue_code(combos), np.arange(len(combos)))
+        mm = r.mismatch(combos)
+        best = np.argmin(mm, axis=1)
+        ok = mm[np.arange(len(mm)), best] <= r.max_mismatch
+        names = np.array([ru.gesture for ru in r.rules] + [UNKNOWN], dtype=object)
+        self._table = [str(v) for v in names[np.where(ok, best, len(r.rules))]]      # 972 gestures, one per cue combination
+        self._cues = np.empty(7, dtype=np.int64)
+        if self.jit:
+            self.predict_one(np.full((21, 3), 0.5) + np.arange(63).reshape(21, 3) * 1e-3, (640, 480))
+
+    def predict_one(self, image_landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> str:
+        """Gesture of one frame: ``image_landmarks`` (21, 3) normalised with ``image_size`` (width, height) pixels,
+        or isotropic without it (as :meth:`StaticRuleRecognizer.predict`)."""
+        if not self.jit:
+            return str(self.recognizer.predict(np.asarray(image_landmarks, dtype=float)[None], image_size)[0])
+        lm = np.ascontiguousarray(image_landmarks, dtype=float)
+        if lm.shape != (21, 3) or not np.isfinite(lm).all():
+            return str(self.recognizer.predict(lm[None] if lm.ndim == 2 else lm, image_size)[0])
+        width, height = (1.0, 1.0) if image_size is None else (float(image_size[0]), float(image_size[1]))
+        code = rule_cues_kernel(lm, width, height, self._params, _RATIO_FROM,
+                                _RATIO_TO, self._cues)
+        return self._table[code]

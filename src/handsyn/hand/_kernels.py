@@ -1,0 +1,81 @@
+"""Compiled per-frame hand kernels; the NumPy references are :func:`handsyn.hand.angles.all_joint_angles` and
+:meth:`handsyn.hand.HandState.from_landmarks` (``tests/test_kernels.py`` compares them on real landmarks)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.hand.angles import _ALL_IDX, _PROX_BASE, _PROX_END
+from handsyn.hand.state import HandState
+from handsyn.jit import jit_enabled, njit
+
+__all__ = ["joint_angles_kernel", "hand_state"]
+
+_TRIPLES = np.ascontiguousarray(_ALL_IDX, dtype=np.int64)        # (15, 3) proximal, joint, distal
+_BASE = np.array(_PROX_BASE, dtype=np.int64)
+_END = np.array(_PROX_END, dtype=np.int64)
+_DEG = 180.0 / math.pi
+
+
+@njit
+def _angle3(u0: float, u1: float, u2: float, v0: float, v1: float, v2: float) -> float:
+    dot = u0 * v0 + u1 * v1 + u2 * v2
+    c0 = u1 * v2 - u2 * v1
+    c1 = u2 * v0 - u0 * v2
+    c2 = u0 * v1 - u1 * v0
+    return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), dot) * _DEG
+
+
+@njit
+def joint_angles_kernel(lm: np.ndarray, triples: np.ndarray, base: np.ndarray, end: np.ndarray,
+                        out: np.ndarray) -> None:
+    """:func:`~handsyn.hand.angles.all_joint_angles` of one hand: lm (21, 3) -> out (20,) degrees, in place."""
+    for k in range(15):
+        a, j, b = triples[k, 0], triples[k, 1], triples[k, 2]
+        out[k] = _angle3(lm[j, 0] - lm[a, 0], lm[j, 1] - lm[a, 1], lm[j, 2] - lm[a, 2],
+                         lm[b, 0] - lm[j, 0], lm[b, 1] - lm[j, 1], lm[b, 2] - lm[j, 2])
+    dx = lm[9, 0] - lm[0, 0]
+    dy = lm[9, 1] - lm[0, 1]
+    out[15] = math.atan2(abs(dx), -dy) * _DEG
+    p0, p1, p2 = lm[5, 0] - lm[0, 0], lm[5, 1] - lm[0, 1], lm[5, 2] - lm[0, 2]
+    q0, q1, q2 = lm[17, 0] - lm[0, 0], lm[17, 1] - lm[0, 1], lm[17, 2] - lm[0, 2]
+    n0 = p1 * q2 - p2 * q1
+    n1 = p2 * q0 - p0 * q2
+    n2 = p0 * q1 - p1 * q0
+    nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
+    v = np.empty((5, 3))
+    for f in range(5):
+        w0 = lm[end[f], 0] - lm[base[f], 0]
+        w1 = lm[end[f], 1] - lm[base[f], 1]
+        w2 = lm[end[f], 2] - lm[base[f], 2]
+        s = w0 * n0 + w1 * n1 + w2 * n2
+        v[f, 0], v[f, 1], v[f, 2] = w0 - s * n0, w1 - s * n1, w2 - s * n2
+    for f in range(4):
+        out[16 + f] = _angle3(v[f, 0], v[f, 1], v[f, 2], v[f + 1, 0], v[f + 1, 1], v[f + 1, 2])
+
+
+def hand_state(landmarks: np.ndarray, handedness: str | None = None, jit: bool | None = None) -> HandState:
+    """:meth:`HandState.from_landmarks` (same checks, same errors) with the compiled angle kernel.
+
+    Parameters
+    ----------
+    landmarks : ndarray (21, 3)
+        Isotropic landmarks (world metres preferred).
+    jit : bool, optional
+        False: the NumPy reference (also when ``HANDSYN_NO_JIT`` is set).
+    """
+    if not jit_enabled(jit):
+        return HandState.from_landmarks(landmarks, handedness=handedness)
+    lm = np.ascontiguousarray(landmarks, dtype=float)
+    if lm.shape != (21, 3):
+        raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+    if not np.isfinite(lm).all():
+        raise InputError("hand landmarks contain NaN or inf")
+    ang = np.empty(20)
+    joint_angles_kernel(lm, _TRIPLES, _BASE, _END, ang)
+    if not np.isfinite(ang).all():
+        raise InputError("hand landmarks are degenerate (joint angles are not finite)")
+    return HandState(landmarks=lm, angles_deg=ang, handedness=handedness)
