@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from handsyn.capture import detect_landmarks
+from handsyn.capture.batch import default_workers, detect_landmarks_parallel
 from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
 
@@ -33,7 +33,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--fps", type=float, default=None,
                    help="frame rate that gives a folder of images timestamps (default: none, timestamp_ms empty)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes for a folder of images, one MediaPipe landmarker each (default: all cores, "
+                        f"here {default_workers()}; the table is the one a single process writes). A video is "
+                        "tracked frame by frame in one process")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (none either when stderr is not a "
+                                                               "terminal)")
     p.set_defaults(func=run_landmarks)
 
 
@@ -46,9 +51,12 @@ def run_landmarks(args: argparse.Namespace) -> int:
         raise InputError(f"{out}: is a folder; give a file name ending in .csv or .parquet")
     if args.num_hands < 1:
         raise InputError(f"--num-hands must be at least 1, got {args.num_hands}")
-    table, summary = detect_landmarks(
-        args.input, model_path=args.model, num_hands=args.num_hands, progress=not args.no_progress,
-        fps=args.fps, max_frames=args.max_frames, require_hand=True, min_detection_confidence=args.min_confidence)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    table, summary = detect_landmarks_parallel(
+        args.input, workers=args.workers, model_path=args.model, num_hands=args.num_hands,
+        progress=not args.no_progress, fps=args.fps, max_frames=args.max_frames, require_hand=True,
+        min_detection_confidence=args.min_confidence)
     write_landmark_table(table, out)
     print(f"{summary.source}: {summary.describe()}", file=sys.stderr)
     print(f"wrote {len(table)} row(s) to {out}", file=sys.stderr)
