@@ -1,6 +1,7 @@
 """Benchmark of the Eq. (4) sparse-coding solvers on the synergy banks of the Olikkal reproduction.
 
-In one run, on the same problems: our feature-sign solver (``handsyn.synergies.GramProblem``, bank factored once),
+In one run, on the same problems: our feature-sign solver (``handsyn.synergies.GramProblem``, bank factored once;
+compiled, and its NumPy reference with ``jit=False``),
 cvxpy with a parametrised problem (``cp.Parameter`` for the gesture and l, DPP so it is compiled once,
 Clarabel; timed once per gesture after a first, untimed compile), and
 scikit-learn ``Lasso`` (coordinate descent, Gram precomputed, tol 1e-12; Eq. 4 is Lasso with
@@ -66,9 +67,11 @@ def main() -> None:
         cvx = cp.Problem(cp.Minimize(l_par * cp.norm1(c_var) + cp.sum_squares(B.T @ c_var - g_par)))
         lasso = Lasso(alpha=1.0, fit_intercept=False, precompute=prob.gram, tol=1e-12, max_iter=200_000,
                       selection="cyclic")
-        times = {"ours (feature-sign)": [], "cvxpy (Parameter, Clarabel)": [], "sklearn Lasso (CD, Gram)": []}
+        times = {"ours (feature-sign)": [], "ours, NumPy (jit=False)": [], "cvxpy (Parameter, Clarabel)": [],
+                 "sklearn Lasso (CD, Gram)": []}
         objs = {k: [] for k in times}
         g_par.value, l_par.value = P[0].ravel(), 1.0
+        prob.solve(P[0].ravel(), 1.0)  # compile / load the cached kernel, untimed
         cvx.solve(solver=cp.CLARABEL)  # compile once, untimed
         for g3 in P:
             g = g3.ravel()
@@ -76,6 +79,9 @@ def main() -> None:
 
             def ours(g=g, l=l):
                 return prob.solve(g, l).coef
+
+            def ours_numpy(g=g, l=l):
+                return prob.solve(g, l, jit=False).coef
 
             def via_cvxpy(g=g, l=l):
                 g_par.value = g
@@ -90,7 +96,7 @@ def main() -> None:
                     lasso.fit(B.T, g)
                 return lasso.coef_.copy()
 
-            for key, fn in zip(times, (ours, via_cvxpy, via_lasso)):
+            for key, fn in zip(times, (ours, ours_numpy, via_cvxpy, via_lasso)):
                 t, c = _time(fn, 1 if fn is via_cvxpy else args.repeats)
                 times[key].append(t)
                 objs[key].append(l1_objective(c, B, g, l))

@@ -26,7 +26,8 @@ from handsyn.robots.mapping import JointMapping
 from handsyn.runtime import FramePipeline
 from handsyn.runtime.pipeline import encode_joint_command
 from handsyn.synergies import default_reconstructor
-from handsyn.synergies._kernels import PostureCoder, feature_sign_kernel
+from handsyn.synergies._feature_sign import feature_sign_kernel
+from handsyn.synergies._kernels import PostureCoder
 from handsyn.synergies.sparse import solve_l1_gram
 
 FIXTURE = Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz"
@@ -104,7 +105,9 @@ def test_feature_sign_kernel_on_a_random_bank_matches_the_reference():
         g = rng.normal(size=d)
         G, b = B @ B.T, B @ g
         gamma = 0.05 * 2 * np.abs(b).max()
-        ref = solve_l1_gram(G, b, g @ g, gamma)
+        ref = solve_l1_gram(G, b, g @ g, gamma, jit=False)
+        via_api = solve_l1_gram(G, b, g @ g, gamma)             # the compiled path behind the public API
+        assert via_api.objective == pytest.approx(ref.objective, rel=1e-9) and via_api.converged
         x = np.zeros(n_bank)
         _, viol = feature_sign_kernel(np.ascontiguousarray(G), b, gamma, x, 1e-10, 50 * n_bank + 100)
         obj = lambda c: np.abs(c).sum() + np.sum((c @ B - g) ** 2) / gamma   # noqa: E731

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from handsyn.errors import InputError
+from handsyn.jit import jit_enabled
+from handsyn.synergies._feature_sign import RANK_TOL, feature_sign_kernel
 
 __all__ = ["SparseCode", "GramProblem", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram"]
 
@@ -87,14 +89,14 @@ class GramProblem:
         self.gram = B @ B.T
 
     def solve(self, target: np.ndarray, l1_penalty: float, warm_start: np.ndarray | None = None,
-              tol: float = 1e-10, max_iter: int | None = None) -> SparseCode:
-        """Solve Eq. (4) for one flattened target (d,)."""
+              tol: float = 1e-10, max_iter: int | None = None, jit: bool | None = None) -> SparseCode:
+        """Solve Eq. (4) for one flattened target (d,); ``jit=False``: the NumPy reference solver."""
         g = np.asarray(target, dtype=float)
         if g.shape != (self.bank.shape[1],):
             raise InputError(f"target: expected shape ({self.bank.shape[1]},), got {g.shape}")
         if not np.isfinite(g).all():
             raise InputError("target: holds NaN or infinite values")
-        return solve_l1_gram(self.gram, self.bank @ g, float(g @ g), l1_penalty, warm_start, tol, max_iter)
+        return solve_l1_gram(self.gram, self.bank @ g, float(g @ g), l1_penalty, warm_start, tol, max_iter, jit)
 
 
 def solve_l1(bank: np.ndarray, target: np.ndarray, l1_penalty: float, warm_start: np.ndarray | None = None,
@@ -145,7 +147,7 @@ def _cd_sweep(G: np.ndarray, b: np.ndarray, gamma: float, x: np.ndarray) -> None
             x[j] = new
 
 
-_RANK_TOL = 1e-11
+_RANK_TOL = RANK_TOL
 
 
 def _null_step(xs: np.ndarray, theta: np.ndarray, v: np.ndarray) -> np.ndarray | None:
@@ -183,9 +185,13 @@ def _kkt(grad: np.ndarray, x: np.ndarray, gamma: float) -> tuple[float, float]:
 
 
 def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l1_penalty: float,
-                  warm_start: np.ndarray | None = None, tol: float = 1e-10, max_iter: int | None = None
-                  ) -> SparseCode:
-    """Eq. (4) in Gram form: ``G = B Bᵀ`` (n, n), ``b = B g`` (n,), ``target_sq = g·g``. See :func:`solve_l1`."""
+                  warm_start: np.ndarray | None = None, tol: float = 1e-10, max_iter: int | None = None,
+                  jit: bool | None = None) -> SparseCode:
+    """Eq. (4) in Gram form: ``G = B Bᵀ`` (n, n), ``b = B g`` (n,), ``target_sq = g·g``. See :func:`solve_l1`.
+
+    ``jit``: the compiled search (default, unless ``HANDSYN_NO_JIT`` is set) or, False, this module's NumPy
+    implementation, the reference it is tested against; both take the same steps.
+    """
     G = np.asarray(gram, dtype=float)
     b = np.asarray(bank_target, dtype=float)
     m = b.size
@@ -201,6 +207,12 @@ def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l
         if x.shape != (m,) or not np.isfinite(x).all():
             raise InputError(f"warm_start: expected {m} finite coefficients, got shape {x.shape}")
     max_iter = 50 * m + 100 if max_iter is None else int(max_iter)
+    if jit_enabled(jit):
+        n_iter, viol = feature_sign_kernel(np.ascontiguousarray(G), np.ascontiguousarray(b), gamma, x, float(tol),
+                                           max_iter)
+        objective = float(np.abs(x).sum() + (x @ (G @ x) - 2.0 * b @ x + target_sq) / gamma)
+        return SparseCode(coef=x, objective=objective, n_iter=int(n_iter), kkt_violation=float(viol),
+                          converged=bool(viol <= tol))
     tol_g = tol * gamma
     n_iter = 0
     f_cur = _objective(G, b, gamma, x)
