@@ -2,8 +2,9 @@
 
     python benchmarks/bench_dynamic.py [--data ../shared/data]
 
-1. Scoring one symbol sequence against all 14 gesture HMMs: our batched forward (:class:`HMMBank`) versus
-   hmmlearn's ``CategoricalHMM.score`` called per model (the baseline), same models, same sequences. Target <= 50 us.
+1. Scoring one symbol sequence against all 14 gesture HMMs: our batched forward (:class:`HMMBank`, compiled; and
+   its NumPy reference) versus hmmlearn's ``CategoricalHMM.score`` called per model (the baseline), same models,
+   same sequences. Target <= 50 us.
 2. Training the 14 gesture HMMs (Baum-Welch): ours versus hmmlearn, same symbols and start parameters.
 3. Stream latency: from the frame that ends a gesture (left hand leaves the start pose) to the DETECTED event,
    through the producer/consumer loop paced at 30 fps, for the hmm, temporal and temporal-ensemble models
@@ -74,6 +75,9 @@ def main(argv=None) -> int:
     per_ref = _timeit(lambda: [[h.score(s[:, None]) for h in ref_models] for s in sample], repeat=2) / len(sample)
     rows.append(("score 1 sequence vs 14 HMMs (8 states, "
                  f"{V} symbols, median {int(np.median(lens))} symbols)", per_ref * 1e6, per_own * 1e6, "us"))
+    per_np = _timeit(lambda: [bank.loglik(s, jit=False) for s in sample], repeat=5) / len(sample)
+    rows.append(("  same, our NumPy forward (jit=False, the reference) vs our compiled forward",
+                 per_np * 1e6, per_own * 1e6, "us"))
     # the thesis pipeline's compressed sequences are much shorter
     th = DynamicGestureModel("hmm").fit([s.landmarks for s in train], [s.label14 for s in train])
     th_sym = th.classifier_.symbolize(featurize([s.landmarks for s in test], th.features))[:200]

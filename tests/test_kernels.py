@@ -16,6 +16,7 @@ import pytest
 from handsyn.errors import InputError
 from handsyn.gestures import StaticRuleRecognizer
 from handsyn.gestures._kernels import FrameRuleRecognizer
+from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank
 from handsyn.hand import HandState
 from handsyn.hand._kernels import hand_state
 from handsyn.jit import JIT_ENABLED
@@ -177,3 +178,29 @@ def test_joint_command_line_is_the_json_encoders_byte_for_byte():
             assert encode_joint_command(12, robot, q, t) == encode(joint_command(12, robot, q, t=t))
     with pytest.raises(ValueError):
         encode_joint_command(1, "mitra", np.array([0.0, np.nan]), 1.0)
+
+
+def test_hmm_bank_forward_kernel_equals_the_numpy_forward():
+    """Trained models with unequal state counts (padding), long sequences (rescaling), and a bank in which some
+    models cannot emit a symbol (-inf)."""
+    rng = np.random.default_rng(2)
+    models = []
+    for k in range(6):
+        hmm = DiscreteHMM(n_states=3 + k % 4, n_symbols=9, topology="left-right" if k % 2 else "ergodic",
+                          n_iter=5, random_state=k)
+        models.append(hmm.fit([rng.integers(0, 9, size=40) for _ in range(5)]))
+    bank = HMMBank.from_models(models)
+    for T in (1, 2, 9, 64, 300):
+        seq = rng.integers(0, 9, size=T)
+        np.testing.assert_allclose(bank.loglik(seq), bank.loglik(seq, jit=False), rtol=1e-12, atol=0)
+    emit = bank.emissionprob_.copy()
+    emit[::2, :, 8] = 0.0                              # even models never emit symbol 8
+    emit /= emit.sum(axis=2, keepdims=True)
+    holes = HMMBank(bank.startprob_, bank.transmat_, emit)
+    seq = np.array([0, 1, 8, 2] * 5)
+    fast, ref = holes.loglik(seq), holes.loglik(seq, jit=False)
+    assert np.isneginf(ref[::2]).all() and np.isfinite(ref[1::2]).all()
+    assert np.array_equal(np.isneginf(fast), np.isneginf(ref))
+    np.testing.assert_allclose(fast[1::2], ref[1::2], rtol=1e-12)
+    with pytest.raises(IndexError, match="symbols must be in 0..8"):
+        holes.loglik(np.array([0, 9]))

@@ -17,6 +17,8 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
+from handsyn.gestures.dynamic._kernels import forward_bank_kernel
+from handsyn.jit import jit_enabled
 
 __all__ = ["DiscreteHMM", "HmmlearnHMM", "HMMBank", "forward_loglik", "forward_loglik_bank", "initial_hmm"]
 
@@ -286,9 +288,9 @@ class HMMBank:
     """
 
     def __init__(self, startprob: np.ndarray, transmat: np.ndarray, emissionprob: np.ndarray):
-        self.startprob_ = np.asarray(startprob, dtype=float)
-        self.transmat_ = np.asarray(transmat, dtype=float)
-        self.emissionprob_ = np.asarray(emissionprob, dtype=float)
+        self.startprob_ = np.ascontiguousarray(startprob, dtype=float)
+        self.transmat_ = np.ascontiguousarray(transmat, dtype=float)
+        self.emissionprob_ = np.ascontiguousarray(emissionprob, dtype=float)
         self.emit_by_symbol_ = np.ascontiguousarray(self.emissionprob_.transpose(2, 0, 1))
 
     @classmethod
@@ -311,7 +313,17 @@ class HMMBank:
     def n_symbols(self) -> int:
         return self.emissionprob_.shape[2]
 
-    def loglik(self, sequence: np.ndarray) -> np.ndarray:
-        """Log-likelihood of one symbol sequence under every model, shape (M,)."""
-        return _forward_by_symbol(self.startprob_, self.transmat_, self.emit_by_symbol_,
-                                  np.asarray(sequence, dtype=np.intp))
+    def loglik(self, sequence: np.ndarray, jit: bool | None = None) -> np.ndarray:
+        """Log-likelihood of one symbol sequence under every model, shape (M,).
+
+        ``jit``: the compiled forward pass (default unless ``HANDSYN_NO_JIT`` is set) or, False, the NumPy one.
+        """
+        obs = np.asarray(sequence, dtype=np.intp)
+        if not jit_enabled(jit) or obs.ndim != 1 or obs.size == 0:
+            return _forward_by_symbol(self.startprob_, self.transmat_, self.emit_by_symbol_, obs)
+        if obs.min() < 0 or obs.max() >= self.emit_by_symbol_.shape[0]:
+            raise IndexError(f"symbols must be in 0..{self.emit_by_symbol_.shape[0] - 1}, got {obs.min()}..{obs.max()}")
+        out = np.empty(self.startprob_.shape[0])
+        forward_bank_kernel(self.startprob_, self.transmat_, self.emit_by_symbol_,
+                            np.ascontiguousarray(obs, dtype=np.int64), 8, out)
+        return out
