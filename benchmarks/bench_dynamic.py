@@ -80,7 +80,7 @@ def main(argv=None) -> int:
                  per_np * 1e6, per_own * 1e6, "us"))
     # the thesis pipeline's compressed sequences are much shorter
     th = DynamicGestureModel("hmm").fit([s.landmarks for s in train], [s.label14 for s in train])
-    th_sym = th.classifier_.symbolize(featurize([s.landmarks for s in test], th.features))[:200]
+    th_sym = th.classifier_.symbolize(featurize([s.landmarks for s in test], th.features_))[:200]
     tb = th.classifier_.bank_
     th_ref = []
     for m in range(len(th.classifier_.classes_)):
