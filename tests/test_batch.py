@@ -65,3 +65,9 @@ def test_bad_workers_and_a_video_stays_in_one_process(capsys, tmp_path):
     table, summary = detect_landmarks_parallel(media_path("human_hand_video.mp4"), workers=4, num_hands=1,
                                                max_frames=5)
     assert summary.mode == "video" and list(table["frame"]) == list(range(5))
+
+
+def test_several_inputs_need_ray(capsys, tmp_path):
+    rc = main(["landmarks", str(media_path("victory.jpg")), str(media_path("thumbs_up.jpg")), "-o",
+               str(tmp_path / "x.csv")])
+    assert rc == 2 and "2 inputs given; without --ray" in capsys.readouterr().err

@@ -1,0 +1,169 @@
+"""Landmarks of many recordings on a Ray cluster: Ray Data over the sources, a partitioned Parquet dataset out.
+
+Each source (a video, an image, or a folder of images) is one work item, detected by
+:func:`~handsyn.capture.detect_landmarks` inside a Ray actor that keeps one MediaPipe landmarker per source; a
+video is therefore tracked frame after frame exactly as in one process, and every source's rows are the ones
+``handsyn landmarks SOURCE`` writes. The output is a Parquet dataset partitioned by ``source_id`` (the source's
+position in the sorted input list, ``00000``, ``00001``, ...); :func:`read_landmark_dataset` reads it back in
+source, frame and hand order.
+
+Ray is an optional dependency (``pip install 'handsyn[ray]'``); it is imported only here, on use.
+"""
+from __future__ import annotations
+
+import glob
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from handsyn.capture.detector import detect_landmarks
+from handsyn.capture.frames import IMAGE_EXTENSIONS, source_kind
+from handsyn.capture.table import CAPTURE_METADATA_COLUMNS
+from handsyn.errors import InputError
+
+__all__ = ["VIDEO_EXTENSIONS", "expand_sources", "ray_detect_landmarks", "read_landmark_dataset"]
+
+VIDEO_EXTENSIONS = frozenset({".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"})
+
+
+def expand_sources(inputs: Sequence[str | os.PathLike[str]]) -> list[str]:
+    """The work items of ``inputs``, sorted and without duplicates.
+
+    A folder holding videos gives its videos; a folder of images only is one source (as ``handsyn landmarks``
+    reads it); a glob pattern gives its matches; a file is itself.
+
+    Raises
+    ------
+    InputError
+        A path that does not exist, a pattern that matches nothing, or no source at all.
+    """
+    out: set[str] = set()
+    for raw in inputs:
+        s = str(raw)
+        if any(ch in s for ch in "*?["):
+            hits = sorted(glob.glob(s, recursive=True))
+            if not hits:
+                raise InputError(f"{s}: the pattern matches no file")
+            out.update(h for h in hits if Path(h).is_file())
+            continue
+        p = Path(s)
+        if not p.exists():
+            raise InputError(f"{s}: no such file or folder")
+        if p.is_dir():
+            videos = [f for f in p.iterdir() if f.is_file() and f.suffix.lower() in VIDEO_EXTENSIONS]
+            if videos:
+                out.update(str(f) for f in videos)
+            elif any(f.suffix.lower() in IMAGE_EXTENSIONS for f in p.iterdir()):
+                out.add(str(p))
+            else:
+                raise InputError(f"{s}: folder has no videos or images")
+        else:
+            out.add(str(p))
+    if not out:
+        raise InputError("no sources to process")
+    return sorted(out)
+
+
+class _Detector:
+    """A Ray Data actor: detects the sources of a batch one after the other."""
+
+    def __init__(self, model_path: str | None, num_hands: int, min_detection_confidence: float) -> None:
+        self.model_path = model_path
+        self.num_hands = num_hands
+        self.min_detection_confidence = min_detection_confidence
+
+    def __call__(self, batch: pd.DataFrame) -> pd.DataFrame:
+        parts = []
+        for sid, src in zip(batch["source_id"], batch["path"]):
+            kind = source_kind(src)
+            if kind == "camera":
+                raise InputError(f"{src}: a camera cannot be processed on a cluster")
+            table, _ = detect_landmarks(src, model_path=self.model_path, num_hands=self.num_hands,
+                                        min_detection_confidence=self.min_detection_confidence)
+            parts.append(table.assign(source_id=sid))
+        return pd.concat(parts, ignore_index=True)
+
+
+def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str | os.PathLike[str],
+                         address: str | None = "auto", workers: int | None = None,
+                         model_path: str | os.PathLike[str] | None = None, num_hands: int = 2,
+                         min_detection_confidence: float = 0.5, ray_init: dict[str, Any] | None = None) -> int:
+    """Detect landmarks of every source on a Ray cluster and write a partitioned Parquet dataset.
+
+    Parameters
+    ----------
+    inputs : sequence of path-like or glob patterns
+        See :func:`expand_sources`.
+    output : path-like
+        Folder of the Parquet dataset (must not exist or be empty).
+    address : str or None
+        ``"auto"`` (the running cluster, ``RAY_ADDRESS``), ``"ray://host:port"`` / ``"host:port"``, or None for a
+        new local cluster in this process.
+    workers : int, optional
+        Actors (each one MediaPipe landmarker, one CPU); default: the cluster's CPUs, at most one per source.
+    ray_init : dict, optional
+        More ``ray.init`` arguments (e.g. ``num_cpus`` for a local cluster).
+
+    Returns
+    -------
+    int
+        Rows written.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise InputError("the Ray backend needs Ray: pip install 'handsyn[ray]'") from None
+    sources = expand_sources(inputs)
+    out = Path(output)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputError(f"{out}: exists and is not an empty folder; the dataset needs a new folder")
+    started = False
+    if not ray.is_initialized():
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, **(ray_init or {}))
+        except ConnectionError as exc:
+            raise InputError(f"Ray cluster {address!r}: cannot connect ({exc}); start one with 'ray start --head' "
+                             "or run a local cluster (address None, --ray local)") from None
+        started = True
+    try:
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        n = max(1, min(len(sources), workers or cpus))
+        items = [{"source_id": f"{i:05d}", "path": s} for i, s in enumerate(sources)]
+        ds = ray.data.from_items(items, override_num_blocks=len(items))
+        ds = ds.map_batches(_Detector, batch_size=1, batch_format="pandas",
+                            compute=ray.data.ActorPoolStrategy(size=n), num_cpus=1,
+                            fn_constructor_kwargs={"model_path": None if model_path is None else str(model_path),
+                                                   "num_hands": num_hands,
+                                                   "min_detection_confidence": min_detection_confidence})
+        ds = ds.materialize()
+        rows = ds.count()
+        ds.write_parquet(str(out), partition_cols=["source_id"])
+        return int(rows)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _capture_dtypes(df: pd.DataFrame) -> pd.DataFrame:
+    """The landmark table's dtypes back (an all-null column comes back as objects)."""
+    types = {c: t for c, t in CAPTURE_METADATA_COLUMNS.items() if c in df}
+    types.update({c: "float64" for c in df.columns if c not in CAPTURE_METADATA_COLUMNS and c != "source_id"})
+    return df.astype(types)
+
+
+def read_landmark_dataset(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """A dataset written by :func:`ray_detect_landmarks` as one landmark table, in source, frame and hand order."""
+    p = Path(path)
+    if not p.is_dir():
+        raise InputError(f"{p}: not a landmark dataset folder")
+    parts = sorted(d for d in p.iterdir() if d.is_dir() and d.name.startswith("source_id="))
+    if not parts:
+        raise InputError(f"{p}: holds no source_id=... partitions (not written by ray_detect_landmarks)")
+    # partition by partition: a source whose column is all NaN (stills without timestamps) may be stored as
+    # Arrow's null type, which a whole-dataset read cannot merge with float64
+    tables = [_capture_dtypes(pd.read_parquet(d)).assign(source_id=d.name.split("=", 1)[1]) for d in parts]
+    df = pd.concat([t for t in tables if len(t)], ignore_index=True) if any(len(t) for t in tables) else tables[0]
+    return df.sort_values(["source_id", "frame", "hand"], kind="stable").reset_index(drop=True)
