@@ -5,7 +5,11 @@ A folder of N frames of the bundled human_hand_video.mp4 written as JPEG (real i
 ran before ``--workers``), 2, ... workers; each table is compared with the one-process table. Wall-clock frames/s,
 worker start-up (spawn + MediaPipe load) included.
 
-    python benchmarks/bench_batch.py [--frames 240] [--workers 1 2]
+    python benchmarks/bench_batch.py [--frames 240] [--workers 1 2] [--ray-videos 4]
+
+With ``--ray-videos K`` (needs Ray) it also cuts K videos of ``--frames / K`` frames from the bundled video and
+runs ``handsyn.capture.ray_batch.ray_detect_landmarks`` on a new local Ray cluster with 1, 2, ... actors against
+``detect_landmarks`` on each video in one process, comparing the rows.
 """
 from __future__ import annotations
 
@@ -13,9 +17,11 @@ import argparse
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from handsyn.capture import iter_frames
 from handsyn.capture.batch import default_workers, detect_landmarks_parallel
@@ -26,6 +32,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=240)
     ap.add_argument("--workers", type=int, nargs="+", default=sorted({1, 2, default_workers()}))
+    ap.add_argument("--ray-videos", type=int, default=0, help="also time the Ray backend on this many videos")
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()} (this process may use {default_workers()})  load average "
           f"{os.getloadavg()[0]:.1f}")
@@ -44,7 +51,41 @@ def main() -> int:
                 ref, base = table, s.fps
             same = "yes" if table.equals(ref) else "NO"
             print(f"{w:7d} {s.seconds:8.1f} {s.fps:9.1f} {s.fps / base:8.2f}x  {same}")
+        if args.ray_videos:
+            bench_ray(folder, args)
     return 0
+
+
+def bench_ray(folder: Path, args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from handsyn.capture import detect_landmarks
+    from handsyn.capture.ray_batch import expand_sources, ray_detect_landmarks, read_landmark_dataset
+    videos = folder / "videos"
+    videos.mkdir()
+    per = args.frames // args.ray_videos
+    frames = sorted(folder.glob("frame_*.jpg"))
+    for k in range(args.ray_videos):
+        out = cv2.VideoWriter(str(videos / f"clip_{k:02d}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 30, (1280, 720))
+        for f in frames[k * per:(k + 1) * per]:
+            out.write(cv2.imread(str(f)))
+        out.release()
+    t0 = time.perf_counter()
+    ref = pd.concat([detect_landmarks(v, num_hands=1)[0] for v in expand_sources([videos])], ignore_index=True)
+    base = (per * args.ray_videos) / (time.perf_counter() - t0)
+    print(f"\nRay backend, {args.ray_videos} videos of {per} frames, local cluster (start-up included)")
+    print(f"{'actors':>7} {'seconds':>8} {'frames/s':>9} {'vs 1 process':>12}  same rows as one process per video")
+    print(f"{'(none)':>7} {per * args.ray_videos / base:8.1f} {base:9.1f} {1.0:11.2f}x")
+    for w in args.workers:
+        out_dir = folder / f"ray_{w}"
+        t0 = time.perf_counter()
+        ray_detect_landmarks([videos], out_dir, address=None, workers=w, num_hands=1,
+                             ray_init={"num_cpus": max(w, 1)})
+        sec = time.perf_counter() - t0
+        got = read_landmark_dataset(out_dir)
+        same = all(np.array_equal(got[c].to_numpy(), ref[c].to_numpy()) for c in ref.columns if c != "source")
+        fps = per * args.ray_videos / sec
+        print(f"{w:7d} {sec:8.1f} {fps:9.1f} {fps / base:11.2f}x  {'yes' if same else 'NO'}")
 
 
 if __name__ == "__main__":

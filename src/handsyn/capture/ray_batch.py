@@ -164,6 +164,7 @@ def read_landmark_dataset(path: str | os.PathLike[str]) -> pd.DataFrame:
         raise InputError(f"{p}: holds no source_id=... partitions (not written by ray_detect_landmarks)")
     # partition by partition: a source whose column is all NaN (stills without timestamps) may be stored as
     # Arrow's null type, which a whole-dataset read cannot merge with float64
-    tables = [_capture_dtypes(pd.read_parquet(d)).assign(source_id=d.name.split("=", 1)[1]) for d in parts]
+    tables = [_capture_dtypes(pd.read_parquet(d)).copy().assign(source_id=d.name.split("=", 1)[1])
+              for d in parts]
     df = pd.concat([t for t in tables if len(t)], ignore_index=True) if any(len(t) for t in tables) else tables[0]
     return df.sort_values(["source_id", "frame", "hand"], kind="stable").reset_index(drop=True)
