@@ -54,6 +54,8 @@ class RobotSpec:
         Joint-to-joint mapping table (see :class:`handsyn.robots.JointMapping`).
     retarget : dict
         Vector retargeting settings (see :class:`handsyn.robots.VectorRetargeting`), empty when unsupported.
+    mimicry : dict
+        Palm frame and digit base/tip points for the mimicry measure (see :mod:`handsyn.robots.mimicry`).
     view : dict
         Free camera for rendering: ``azimuth``, ``elevation`` (deg), ``distance`` (m), optional ``lookat`` [x, y, z].
     """
@@ -74,6 +76,7 @@ class RobotSpec:
     joint_map: dict[str, Any] = field(default_factory=dict)
     retarget: dict[str, Any] = field(default_factory=dict)
     view: dict[str, float] = field(default_factory=dict)
+    mimicry: dict[str, Any] = field(default_factory=dict)
     source: str = ""
 
     @property
@@ -256,11 +259,14 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
     retarget = raw.get("retarget") or {}
     if not isinstance(retarget, dict):
         raise InputError(f"{path}: 'retarget' must be a mapping (see docs/robots.md)")
+    mimicry = raw.get("mimicry") or {}
+    if not isinstance(mimicry, dict):
+        raise InputError(f"{path}: 'mimicry' must be a mapping with 'palm' and 'fingers' (see docs/robots.md)")
     return RobotSpec(
         name=str(raw["name"]), description=str(raw.get("description", "")), joints=joints,
         lower=lower, upper=upper, velocity=np.array(vel), actuators=tuple(act), handedness=handed,
         coupling=tuple(coupling), mjcf={str(k): str(v) for k, v in mjcf.items()}, joint_map=jm,
-        retarget=retarget, view=_view(raw.get("view"), path), source=str(path), **postures)
+        retarget=retarget, view=_view(raw.get("view"), path), mimicry=mimicry, source=str(path), **postures)
 
 
 def _is_finite_number(v: Any) -> bool:

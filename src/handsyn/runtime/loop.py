@@ -26,7 +26,9 @@ from handsyn.atomic import atomic_path
 from handsyn.capture import (Frame, HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps,
                              source_kind)
 from handsyn.link import JointStateRecorder
+from handsyn.errors import InputError
 from handsyn.robots import RobotSpec
+from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_table
 from handsyn.runtime.latency import StageTimer
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
@@ -77,6 +79,15 @@ class LoopOutputs:
         self.writer: VideoWriter | None = None
         self.snapshot_at: int | None = None
         self.tracking_error: list[float] = []   # per simulated frame: max |sim - command|, rad
+        self.mimicry: MimicryMeter | None = None
+        self.mimicry_unavailable: str | None = None
+        if spec.mimicry:
+            try:
+                self.mimicry = MimicryMeter(RobotFingerDirections(spec, mjcf=cfg.mjcf))
+            except InputError as exc:   # e.g. a menagerie robot driven by the joint map without its MJCF
+                self.mimicry_unavailable = str(exc)
+        else:
+            self.mimicry_unavailable = f"robot {spec.name!r} has no 'mimicry' block"
 
     def open(self) -> LoopOutputs:
         cfg = self.cfg
@@ -115,6 +126,15 @@ class LoopOutputs:
             if index == self.snapshot_at and self.cfg.snapshot is not None:
                 with atomic_path(self.cfg.snapshot) as tmp:
                     iio.imwrite(tmp, out)
+
+    def measure(self, obs: list[HandObservation], res: FrameResult, timer: StageTimer) -> None:
+        """Mimicry of this frame: person vs the command (and the simulated posture, when simulated)."""
+        if self.mimicry is None or not res.ok or not obs:
+            return
+        o = obs[0]
+        lm = o.world_landmarks if o.world_landmarks is not None else o.landmarks
+        with timer.stage("mimicry"):
+            self.mimicry.add(lm, o.handedness, res.command, None if self.sim is None else self.sim.data.qpos)
 
     def finish(self) -> None:
         """Complete the video and the recording (renamed into place)."""
@@ -212,6 +232,7 @@ def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pip
             link.maintain()
         _send(res, link, outputs, pipe.timer)
         outputs.show(frame, obs, res, dt, counts["frames"] - 1, pipe.timer)
+        outputs.measure(obs, res, pipe.timer)
 
 
 def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames: FrameQueue,
@@ -230,6 +251,11 @@ def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames
     if outputs.tracking_error:
         track = outputs.tracking_error
         report["tracking_error_rad"] = {"median": float(np.median(track)), "max": float(np.max(track))}
+    if outputs.mimicry is not None and outputs.mimicry.command_cos:
+        report["mimicry"] = outputs.mimicry.summary()
+        report["mimicry_table"] = mimicry_table(report["mimicry"])
+    elif outputs.mimicry_unavailable:
+        report["mimicry_unavailable"] = outputs.mimicry_unavailable
     return report
 
 
@@ -243,6 +269,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         ``commands_sent``, ``link_errors`` (commands that could not be sent), ``reconnects``, ``link_replies``,
         ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``, ``safety`` (clamped,
         rate-limited, rejected values), ``tracking_error_rad`` (median / max |sim - command| when simulated),
+        ``mimicry`` (per source ``command`` / ``sim`` and digit: median, p10 and n of the cosine between the
+        person's and the robot's fingertip direction in the palm frame, :mod:`handsyn.robots.mimicry`),
         ``recorded``, ``interrupted`` (True when ``cfg.stop`` ended the loop; the recording and the video are
         still complete).
     """

@@ -63,3 +63,16 @@ retarget:
   fixed: []   # command joints held at neutral while retargeting
   regularization: 0.0002    # weight of |q - q_previous|^2 (rad^2) against the summed squared vector error (m^2)
   iterations: 8
+mimicry:
+  # the mimicry measure (handsyn.robots.mimicry): palm points as the human landmarks 0, 5, 9, 13 (no little
+  # finger: the ring knuckle is the side point); digit MCP -> tip (the thumb from its flexion joint tha2)
+  palm:
+    wrist: {body: palm, offset: [0, 0, -0.095]}
+    index: {body: ff_base}
+    middle: {body: mf_base}
+    side: {body: rf_base, landmark: 13}
+  fingers:
+    thumb:  {base: {body: th_medial}, tip: {body: th_tip, offset: [0, 0, 0.02]}}
+    index:  {base: {body: ff_proximal}, tip: {body: ff_tip, offset: [0, 0, 0.01]}}
+    middle: {base: {body: mf_proximal}, tip: {body: mf_tip, offset: [0, 0, 0.01]}}
+    ring:   {base: {body: rf_proximal}, tip: {body: rf_tip, offset: [0, 0, 0.01]}}

@@ -63,3 +63,16 @@ retarget:
   fixed: []   # command joints held at neutral while retargeting
   regularization: 0.0002    # weight of |q - q_previous|^2 (rad^2) against the summed squared vector error (m^2)
   iterations: 8
+mimicry:
+  # the mimicry measure (handsyn.robots.mimicry): palm points as the human landmarks 0, 5, 9, 13 (no little
+  # finger: the ring knuckle is the side point); digit MCP -> tip
+  palm:
+    wrist: {body: palm, offset: [-0.09, -0.0224, -0.0187]}   # in line with the middle finger
+    index: {body: if_bs}
+    middle: {body: mf_bs}
+    side: {body: rf_bs, landmark: 13}
+  fingers:
+    thumb:  {base: {body: th_px}, tip: {body: th_ds, offset: [0, -0.045, -0.015]}}
+    index:  {base: {body: if_bs}, tip: {body: if_ds, offset: [0, -0.035, 0.015]}}
+    middle: {base: {body: mf_bs}, tip: {body: mf_ds, offset: [0, -0.035, 0.015]}}
+    ring:   {base: {body: rf_bs}, tip: {body: rf_ds, offset: [0, -0.035, 0.015]}}

@@ -24,10 +24,10 @@
       <body name="thumb_base" pos="0.04 -0.01 0.025" euler="0 0.75 0">
         <geom fromto="0 0 0 0 0 0.04" size="0.011"/>
         <body name="thumb_proximal" pos="0 0 0.04">
-          <joint name="thumb_mcp" axis="0.3 1 0" range="0 1.2"/>
+          <joint name="thumb_mcp" axis="1 -0.7 0" range="0 1.2"/>
           <geom fromto="0 0 0 0 0 0.032" size="0.0095"/>
           <body name="thumb_distal" pos="0 0 0.032">
-            <joint name="thumb_ip" axis="0.3 1 0" range="0 1.2"/>
+            <joint name="thumb_ip" axis="1 -0.7 0" range="0 1.2"/>
             <geom fromto="0 0 0 0 0 0.028" size="0.009"/>
             <site name="thumb_tip" pos="0 0 0.028" size="0.004"/>
           </body>

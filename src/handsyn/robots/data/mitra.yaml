@@ -36,3 +36,16 @@ joint_map:
     middle: {middle_mcp: 0.5, middle_pip: 0.5}
     ring:   {ring_mcp: 0.5, ring_pip: 0.5}
     pinky:  {pinky_mcp: 0.5, pinky_pip: 0.5}
+mimicry:
+  # the mimicry measure (handsyn.robots.mimicry): palm points as the human landmarks 0, 5, 9, 17; digit MCP -> tip
+  palm:
+    wrist: {body: palm}
+    index: {body: index_base}
+    middle: {body: middle_base}
+    side: {body: pinky_base, landmark: 17}
+  fingers:
+    thumb:  {base: {body: thumb_proximal}, tip: {body: thumb_distal, offset: [0, 0, 0.028]}}
+    index:  {base: {body: index_base}, tip: {body: index_distal, offset: [0, 0, 0.022]}}
+    middle: {base: {body: middle_base}, tip: {body: middle_distal, offset: [0, 0, 0.024]}}
+    ring:   {base: {body: ring_base}, tip: {body: ring_distal, offset: [0, 0, 0.022]}}
+    pinky:  {base: {body: pinky_base}, tip: {body: pinky_distal, offset: [0, 0, 0.02]}}

@@ -68,3 +68,16 @@ retarget:
   fixed: [rh_A_WRJ2, rh_A_WRJ1]   # command joints held at neutral while retargeting
   regularization: 0.0002    # weight of |q - q_previous|^2 (rad^2) against the summed squared vector error (m^2)
   iterations: 8
+mimicry:
+  # the mimicry measure (handsyn.robots.mimicry): palm points as the human landmarks 0, 5, 9, 17; digit MCP -> tip
+  palm:
+    wrist: {body: rh_palm}
+    index: {body: rh_ffknuckle}
+    middle: {body: rh_mfknuckle}
+    side: {body: rh_lfknuckle, landmark: 17}
+  fingers:
+    thumb:  {base: {body: rh_thmiddle}, tip: {body: rh_thdistal, offset: [0, 0, 0.03]}}
+    index:  {base: {body: rh_ffproximal}, tip: {body: rh_ffdistal, offset: [0, 0, 0.026]}}
+    middle: {base: {body: rh_mfproximal}, tip: {body: rh_mfdistal, offset: [0, 0, 0.026]}}
+    ring:   {base: {body: rh_rfproximal}, tip: {body: rh_rfdistal, offset: [0, 0, 0.026]}}
+    pinky:  {base: {body: rh_lfproximal}, tip: {body: rh_lfdistal, offset: [0, 0, 0.026]}}

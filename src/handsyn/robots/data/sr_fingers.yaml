@@ -26,3 +26,15 @@ joint_map:
     rf_j1: {abd_index_middle: 0.5, abd_middle_ring: 0.5}
     rf_j2: {index_mcp: 0.25, middle_mcp: 0.25, ring_mcp: 0.25, pinky_mcp: 0.25}
     rf_j3: {index_pip: 0.25, middle_pip: 0.25, ring_pip: 0.25, pinky_pip: 0.25}
+mimicry:
+  # the mimicry measure (handsyn.robots.mimicry). The fingers are worn at the wrist, so the "palm" is the mount:
+  # straight out (+z) is the fingers' direction, flexion (+j2, +j3) turns towards -y, the side the palm faces.
+  # RT follows the person's thumb, RF the mean direction of the four fingers (the in-phase grasp synergy).
+  palm:
+    wrist: {body: mount}
+    index: {body: mount, offset: [0.03, 0, 0.09]}
+    middle: {body: mount, offset: [0, 0, 0.092]}
+    side: {body: mount, offset: [-0.03, 0, 0.085], landmark: 17}
+  fingers:
+    rt: {follows: thumb, base: {body: rt_base}, tip: {body: rt_link3, offset: [0, 0, 0.07]}}
+    rf: {follows: [index, middle, ring, pinky], base: {body: rf_base}, tip: {body: rf_link3, offset: [0, 0, 0.09]}}

@@ -1,0 +1,226 @@
+"""Does each robot follow the person? The mimicry table on both bundled videos, before and after the mapping fixes.
+
+    python scripts/mimicry.py [-o docs/results/mimicry] [--before-rev REV] [--no-frames]
+
+Per robot and mapping (``joint`` for every robot, ``vector`` where the YAML has a ``retarget`` block), each video
+is played through the same stages as ``handsyn run`` (world landmarks -> angles -> synergy reconstruction ->
+mapping -> safety filter, the simulated robot stepped at the video's frame rate) and, per digit and frame, the
+cosine between the person's and the robot's MCP->tip direction in the palm frame is taken
+(:mod:`handsyn.robots.mimicry`) for the command (forward kinematics) and the simulated posture. "before" runs the
+robot YAMLs of ``--before-rev`` (default ``main``) with this checkout's ``mimicry`` blocks; "after" this checkout.
+
+Videos: ``human_hand_video.mp4`` (bundled; used to calibrate) and ``samples_gesture_test_video.mp4`` (shared data:
+another person and camera; held out). Writes ``results.json``, ``README.md`` (the tables) and
+``frames/*.png`` (person | robot before | robot after, the same frames).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import imageio.v3 as iio
+import numpy as np
+import pandas as pd
+from threadpoolctl import threadpool_limits
+
+from handsyn.atomic import atomic_path, atomic_write_text
+from handsyn.capture import detect_landmarks, iter_frames, source_fps
+from handsyn.datasets import landmarks_array, world_landmarks_array
+from handsyn.errors import InputError
+from handsyn.robots import RobotSpec, load_robot, resolve_mjcf
+from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_table
+from handsyn.runtime.pipeline import FramePipeline
+from handsyn.sim import RobotSim
+from handsyn.viz import compose_side_by_side, draw_caption, draw_hand
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+from provenance import provenance  # noqa: E402
+
+ROBOTS = ("mitra", "sr_fingers", "allegro", "shadow", "leap_right")
+VIDEOS = {"human_hand_video": ROOT / "src" / "handsyn" / "data" / "media" / "human_hand_video.mp4",
+          "gesture_test_video": ROOT.parent / "shared" / "data" / "hand_media" / "samples_gesture_test_video.mp4"}
+CALIBRATION_VIDEO = "human_hand_video"
+MENAGERIE = ROOT.parent / "shared" / "data" / "robot_hands"
+
+
+@dataclasses.dataclass
+class Video:
+    name: str
+    path: Path
+    frames: np.ndarray      # (n,) frame index of each row with a hand
+    world: np.ndarray       # (n, 21, 3) m
+    image: np.ndarray       # (n, 21, 3) normalised
+    handedness: list[str]
+    dt: np.ndarray          # (n,) s since the previous row (the first: one frame period)
+
+
+def load_video(name: str, path: Path, cache: Path | None = None) -> Video:
+    """MediaPipe landmarks of every frame (one hand), or the landmark table cached in ``cache`` by a previous run."""
+    csv = cache / f"{name}.csv" if cache is not None else None
+    if csv is not None and csv.is_file():
+        table = pd.read_csv(csv)
+    else:
+        table, _ = detect_landmarks(path, num_hands=1)
+        if csv is not None:
+            cache.mkdir(parents=True, exist_ok=True)
+            table.to_csv(csv, index=False)
+    table = table.sort_values("frame")
+    t = table["timestamp_ms"].to_numpy(dtype=float) / 1000.0
+    period = 1.0 / (source_fps(str(path)) or 30.0)
+    dt = np.diff(t, prepend=t[0] - period)
+    return Video(name, path, table["frame"].to_numpy(), world_landmarks_array(table), landmarks_array(table),
+                 list(table["handedness"]), dt)
+
+
+def mjcf_for(spec: RobotSpec) -> Path | None:
+    if "search" in spec.mjcf:
+        try:
+            return resolve_mjcf(spec)
+        except InputError:
+            p = MENAGERIE / spec.mjcf["search"]
+            return p if p.is_file() else None
+    return resolve_mjcf(spec)
+
+
+def play(spec: RobotSpec, mapping: str, video: Video, mjcf: Path | None) -> tuple[dict[str, Any], np.ndarray]:
+    """The video through ``handsyn run``'s stages; returns the mimicry summary and the commands (n, n_joints)."""
+    pipe = FramePipeline(spec, mapping, gestures=False, synergies=True, mjcf=mjcf)
+    meter = MimicryMeter(RobotFingerDirections(spec, mjcf=mjcf))
+    cmds = []
+    with RobotSim(spec, mjcf=mjcf) as sim:
+        for w, im, h, dt in zip(video.world, video.image, video.handedness, video.dt):
+            res = pipe.process(w, im, dt, handedness=h)
+            sim.set_target(res.command)
+            sim.step(dt)
+            cmds.append(res.command)
+            if res.ok:
+                meter.add(w, h, res.command, sim.data.qpos)
+    return meter.summary(), np.array(cmds)
+
+
+def specs_at(rev: str, tmp: Path) -> dict[str, RobotSpec]:
+    """The robots as ``rev`` describes them, with this checkout's ``mimicry`` blocks (the measure is new)."""
+    out = {}
+    for name in ROBOTS:
+        now = load_robot(name)
+        for ext in (".yaml", ".xml"):
+            rel = f"src/handsyn/robots/data/{name}{ext}"
+            r = subprocess.run(["git", "show", f"{rev}:{rel}"], cwd=ROOT, capture_output=True, text=True)
+            if r.returncode == 0:
+                (tmp / f"{name}{ext}").write_text(r.stdout, encoding="utf-8")
+        out[name] = dataclasses.replace(load_robot(tmp / f"{name}.yaml"), mimicry=now.mimicry)
+    return out
+
+
+def frame_picture(video: Video, row: int, specs: list[RobotSpec], cmds: list[np.ndarray], labels: list[str],
+                  mjcf: Path | None, height: int = 360) -> np.ndarray:
+    """person | robot (one picture per spec), the robot at the command of that frame."""
+    want = int(video.frames[row])
+    rgb = next(f.rgb for f in iter_frames(str(video.path)) if f.index == want)
+    person = draw_hand(rgb, video.image[row], label=video.handedness[row])
+    pics = []
+    for spec, cmd, lab in zip(specs, cmds, labels):
+        with RobotSim(spec, mjcf=mjcf) as sim:
+            sim.reset(cmd)
+            pics.append(draw_caption(sim.render(height, height), [lab]))
+    out = compose_side_by_side(person, pics[0], height)
+    for p in pics[1:]:
+        out = np.concatenate([out, p], axis=1)
+    return out
+
+
+def markdown(results: dict[str, Any]) -> str:
+    lines = ["# Mimicry: does the robot follow the person?", "",
+             "Per digit: cosine between the person's MCP->tip direction (MediaPipe world landmarks) and the robot's "
+             "(forward kinematics of the command / of the simulated posture), both in the palm frame; median and "
+             "10th percentile over the frames with a hand. `human_hand_video` (bundled) was used to calibrate; "
+             "`gesture_test_video` (another person and camera) is held out.", "",
+             f"Command: `{results['provenance']['command']}` (commit {results['provenance']['commit']}).", ""]
+    for key in ("before", "after"):
+        lines += [f"## {key} ({results['revisions'][key]})", "",
+                  "| robot | mapping | video | " + " | ".join(f"digit {i + 1}" for i in range(5)) + " |",
+                  "|---|---|---|" + "---|" * 5]
+        for row in results[key]:
+            cells = []
+            for d, s in row["command"].items():
+                sim = row["sim"].get(d, {})
+                cells.append(f"{d} {s['median']:.2f} / {s['p10']:.2f} (sim {sim.get('median', float('nan')):.2f})")
+            cells += [""] * (5 - len(cells))
+            lines.append(f"| {row['robot']} | {row['mapping']} | {row['video']} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["Cells: digit, command median / 10th percentile (simulated posture median).", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--out", type=Path, default=ROOT / "docs" / "results" / "mimicry")
+    ap.add_argument("--before-rev", default="main", help="git revision whose robot YAMLs are 'before'")
+    ap.add_argument("--robots", nargs="*", default=list(ROBOTS))
+    ap.add_argument("--no-frames", action="store_true", help="skip the before/after pictures")
+    ap.add_argument("--cache", type=Path, help="keep the videos' landmark tables here and reuse them")
+    args = ap.parse_args(argv)
+    threadpool_limits(1)
+    videos = [load_video(n, p, args.cache) for n, p in VIDEOS.items() if p.is_file()]
+    results: dict[str, Any] = {"revisions": {"before": args.before_rev, "after": "this checkout"},
+                               "calibration_video": CALIBRATION_VIDEO,
+                               "videos": {v.name: {"path": str(v.path), "frames_with_hand": len(v.frames)}
+                                          for v in videos}}
+    picks: list[tuple[str, str, int, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        before = specs_at(args.before_rev, Path(tmp))
+        after = {n: load_robot(n) for n in ROBOTS}
+        for key, specs in (("before", before), ("after", after)):
+            rows = []
+            for name in args.robots:
+                spec = specs[name]
+                mjcf = mjcf_for(spec)
+                if mjcf is None:
+                    print(f"skip {name}: its MJCF is not available", file=sys.stderr)
+                    continue
+                for mapping in ("joint", "vector") if spec.retarget else ("joint",):
+                    for v in videos:
+                        summ, cmds = play(spec, mapping, v, mjcf)
+                        rows.append({"robot": name, "mapping": mapping, "video": v.name, **summ})
+                        results.setdefault("_cmds", {})[(key, name, mapping, v.name)] = cmds
+                        print(f"{key} {name} {mapping} {v.name}\n{mimicry_table(summ)}", flush=True)
+            results[key] = rows
+        if not args.no_frames:
+            frames_dir = args.out / "frames"
+            frames_dir.mkdir(parents=True, exist_ok=True)
+            for v in videos:
+                rows_ = np.linspace(0, len(v.frames) - 1, 5)[1:-1].round().astype(int)
+                for name in args.robots:
+                    spec_a, spec_b = after[name], before[name]
+                    mjcf = mjcf_for(spec_a)
+                    if mjcf is None:
+                        continue
+                    mapping = "vector" if spec_a.retarget else "joint"
+                    for r in rows_:
+                        cb = results["_cmds"][("before", name, mapping, v.name)][r]
+                        ca = results["_cmds"][("after", name, mapping, v.name)][r]
+                        pic = frame_picture(v, int(r), [spec_b, spec_a], [cb, ca],
+                                            [f"{name} {mapping}: before", f"{name} {mapping}: after"], mjcf)
+                        out = frames_dir / f"{v.name}_f{int(v.frames[r]):04d}_{name}_{mapping}.png"
+                        with atomic_path(out) as t:
+                            iio.imwrite(t, pic, extension=".png")
+                        picks.append((v.name, name, int(v.frames[r]), out.name))
+    results.pop("_cmds", None)
+    results["frames"] = [{"video": a, "robot": b, "frame": c, "file": d} for a, b, c, d in picks]
+    results["provenance"] = provenance()
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out / "results.json", json.dumps(results, indent=1))
+    atomic_write_text(args.out / "README.md", markdown(results))
+    print(f"wrote {args.out}/results.json, README.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,205 @@
+"""Does the robot follow the person? Per digit, where the fingertip points in the palm frame, person vs robot.
+
+For each digit the person's direction is the unit vector from its MCP to its tip in the palm frame
+(:func:`handsyn.hand.finger_directions`); the robot's is the same vector between two points of its model (the
+digit's base and tip, named in the YAML ``mimicry`` block), in a palm frame built the same way from four points
+of the robot's palm (wrist, index, middle and side knuckles). The mimicry of a frame is the cosine between the
+two (1: same direction, 0: at right angles, -1: opposite). The robot side is read by forward kinematics of the
+command (:meth:`RobotFingerDirections.from_command`) or of a simulated posture (:meth:`~RobotFingerDirections.from_qpos`).
+
+YAML block (units m, offsets in the body frame)::
+
+    mimicry:
+      palm:                                   # points fixed in the palm, as the human landmarks 0, 5, 9 and side
+        wrist: {body: palm, offset: [0, 0, -0.095]}
+        index: {body: ff_base}
+        middle: {body: mf_base}
+        side: {body: rf_base, landmark: 13}   # 17 (pinky MCP) unless the robot has no little finger
+      fingers:                                # robot digit -> its base and tip points; ``follows`` the person's
+        thumb: {base: {body: th_base}, tip: {body: th_tip, offset: [0, 0, 0.02]}}
+        rf: {follows: [index, middle, ring, pinky], base: {...}, tip: {...}}   # the mean of several digits
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+from handsyn.mujoco_gl import configure_gl
+
+configure_gl()
+import mujoco  # noqa: E402  (after choosing the GL backend)
+import numpy as np  # noqa: E402
+
+from handsyn.errors import InputError  # noqa: E402
+from handsyn.hand.directions import finger_directions  # noqa: E402
+from handsyn.hand.topology import FINGERS  # noqa: E402
+from handsyn.robots.kinematics import RobotKinematics  # noqa: E402
+from handsyn.robots.spec import RobotSpec  # noqa: E402
+
+__all__ = ["RobotFingerDirections", "MimicryMeter", "mimicry_cosines", "summarise_cosines", "mimicry_table"]
+
+_PALM_POINTS = ("wrist", "index", "middle", "side")
+
+
+def _point(raw: Any, where: str, kin: RobotKinematics) -> tuple[int, np.ndarray]:
+    if not isinstance(raw, dict) or "body" not in raw:
+        raise InputError(f"{kin.spec.source}: mimicry.{where} must be {{body: NAME, offset: [x, y, z]}}")
+    off = np.asarray(raw.get("offset", [0.0, 0.0, 0.0]), dtype=float)
+    if off.shape != (3,) or not np.all(np.isfinite(off)):
+        raise InputError(f"{kin.spec.source}: mimicry.{where}.offset must be 3 finite numbers (m), got {raw.get('offset')!r}")
+    return kin.body_id(str(raw["body"])), off
+
+
+class RobotFingerDirections:
+    """The robot's side of the measure: each digit's base->tip unit vector in its palm frame.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        A robot whose YAML has a ``mimicry`` block.
+    kinematics : RobotKinematics, optional
+        Its own kinematics (else built from the MJCF); its ``data`` is overwritten by every call.
+    mjcf : path, optional
+
+    Attributes
+    ----------
+    digits : tuple of str
+        Robot digit names (the YAML's ``fingers`` keys), in order.
+    follows : list of tuple of str
+        Per digit, the person's digits whose mean direction it is compared with.
+    side_landmark : int
+        Human landmark of the palm frame's side knuckle.
+    """
+
+    def __init__(self, spec: RobotSpec, kinematics: RobotKinematics | None = None,
+                 mjcf: str | os.PathLike[str] | None = None) -> None:
+        block = spec.mimicry
+        if not block:
+            raise InputError(f"robot {spec.name!r} has no 'mimicry' block in {spec.source} (see docs/robots.md)")
+        self.spec = spec
+        self.kin = kinematics if kinematics is not None else RobotKinematics(spec, mjcf=mjcf)
+        palm, fingers = block.get("palm"), block.get("fingers")
+        if not isinstance(palm, dict) or set(palm) != set(_PALM_POINTS):
+            raise InputError(f"{spec.source}: mimicry.palm needs exactly {', '.join(_PALM_POINTS)}")
+        if not isinstance(fingers, dict) or not fingers:
+            raise InputError(f"{spec.source}: mimicry.fingers must map robot digits to {{base, tip}}")
+        self.side_landmark = int(palm["side"].get("landmark", 17)) if isinstance(palm["side"], dict) else 17
+        if self.side_landmark not in (13, 17):
+            raise InputError(f"{spec.source}: mimicry.palm.side.landmark must be 13 (ring MCP) or 17 (pinky MCP)")
+        pts = [_point(palm[k], f"palm.{k}", self.kin) for k in _PALM_POINTS]
+        self.digits = tuple(str(k) for k in fingers)
+        self.follows: list[tuple[str, ...]] = []
+        for name, f in fingers.items():
+            if not isinstance(f, dict):
+                raise InputError(f"{spec.source}: mimicry.fingers.{name} must be {{base, tip}}")
+            fol = f.get("follows", name)
+            fol = (fol,) if isinstance(fol, str) else tuple(fol)
+            bad = [x for x in fol if x not in FINGERS]
+            if bad or not fol:
+                raise InputError(f"{spec.source}: mimicry.fingers.{name}: follows names no human digit "
+                                 f"({', '.join(map(str, bad)) or 'empty'}); known: {', '.join(FINGERS)}")
+            self.follows.append(fol)
+            pts.append(_point(f.get("base"), f"fingers.{name}.base", self.kin))
+            pts.append(_point(f.get("tip"), f"fingers.{name}.tip", self.kin))
+        self._bodies = np.array([b for b, _ in pts])
+        self._offsets = np.array([o for _, o in pts])[:, :, None]
+        # the person's digits the measure needs, and how to average them per robot digit
+        self.human_digits = tuple(dict.fromkeys(x for fol in self.follows for x in fol))
+        self._avg = np.zeros((len(self.digits), len(self.human_digits)))
+        for i, fol in enumerate(self.follows):
+            for x in fol:
+                self._avg[i, self.human_digits.index(x)] = 1.0
+
+    def _directions(self) -> np.ndarray:
+        d = self.kin.data
+        p = d.xpos[self._bodies] + (d.xmat[self._bodies].reshape(-1, 3, 3) @ self._offsets)[:, :, 0]
+        o, i, m, s = p[:4]
+        y = m - o
+        y = y / np.linalg.norm(y)
+        n = np.cross(i - o, s - o)
+        z = n - (n @ y) * y
+        z = z / np.linalg.norm(z)
+        R = np.stack([np.cross(y, z), y, z], axis=1)
+        v = p[5::2] - p[4::2]
+        return (v / np.linalg.norm(v, axis=1, keepdims=True)) @ R
+
+    def from_command(self, cmd: np.ndarray) -> np.ndarray:
+        """Directions (n_digits, 3) at command ``cmd`` (n_joints,) rad: forward kinematics of the command."""
+        self.kin.set_command(np.asarray(cmd, dtype=float))
+        return self._directions()
+
+    def from_qpos(self, qpos: np.ndarray) -> np.ndarray:
+        """Directions (n_digits, 3) at MJCF joint positions ``qpos`` (nq,), e.g. a simulated posture."""
+        self.kin.data.qpos[:] = np.asarray(qpos, dtype=float)
+        mujoco.mj_kinematics(self.kin.model, self.kin.data)
+        return self._directions()
+
+    def person(self, landmarks: np.ndarray, handedness: str | None = None) -> np.ndarray:
+        """The person's directions (..., n_digits, 3) matching :attr:`digits`, from landmarks (..., 21, 3).
+
+        A hand of the other side than the robot is mirrored (x -> -x) first; a robot digit that follows several
+        of the person's takes their normalised mean direction.
+        """
+        lm = np.asarray(landmarks, dtype=float)
+        if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness:
+            lm = lm * np.array([-1.0, 1.0, 1.0])
+        h = finger_directions(lm, side=self.side_landmark, fingers=self.human_digits)
+        v = np.einsum("dh,...hk->...dk", self._avg, h)
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def mimicry_cosines(person: np.ndarray, robot: np.ndarray) -> np.ndarray:
+    """Cosine (...,) between unit directions (..., 3) of the person and the robot."""
+    return np.clip(np.sum(np.asarray(person) * np.asarray(robot), axis=-1), -1.0, 1.0)
+
+
+def summarise_cosines(cos: np.ndarray, digits: tuple[str, ...]) -> dict[str, dict[str, float]]:
+    """Per digit: ``median``, ``p10`` (10th percentile) and ``n`` frames of a (n_frames, n_digits) cosine array."""
+    c = np.asarray(cos, dtype=float).reshape(-1, len(digits))
+    out = {}
+    for j, name in enumerate(digits):
+        col = c[np.isfinite(c[:, j]), j]
+        out[name] = ({"median": float(np.median(col)), "p10": float(np.percentile(col, 10)), "n": int(col.size)}
+                     if col.size else {"median": float("nan"), "p10": float("nan"), "n": 0})
+    return out
+
+
+def mimicry_table(summary: dict[str, dict[str, dict[str, float]]]) -> str:
+    """A plain-text table: one row per source (``command``, ``sim``), median / p10 per digit."""
+    rows = [s for s in summary.values() if s]
+    if not rows:
+        return ""
+    digits = list(next(iter(rows)))
+    head = "mimicry cos   " + "".join(f"{d:>14}" for d in digits)
+    lines = [head, "  (median / 10th pct of the per-frame cosine, person vs robot fingertip direction)"]
+    for src, s in summary.items():
+        if s:
+            lines.append(f"{src:<14}" + "".join(f"{s[d]['median']:>8.3f}/{s[d]['p10']:<5.2f}" for d in digits))
+    return "\n".join(lines)
+
+
+@dataclass
+class MimicryMeter:
+    """Collects the per-frame cosines of a run (command and, when simulated, the simulated posture).
+
+    ``add`` costs one forward kinematics pass per posture (tens of microseconds); only the cosines are kept.
+    """
+
+    directions: RobotFingerDirections
+    command_cos: list[np.ndarray] = field(default_factory=list)
+    sim_cos: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, landmarks: np.ndarray, handedness: str | None, command: np.ndarray,
+            qpos: np.ndarray | None = None) -> None:
+        d = self.directions
+        person = d.person(landmarks, handedness)
+        self.command_cos.append(mimicry_cosines(person, d.from_command(command)))
+        if qpos is not None:
+            self.sim_cos.append(mimicry_cosines(person, d.from_qpos(qpos)))
+
+    def summary(self) -> dict[str, dict[str, dict[str, float]]]:
+        """``{"command": {digit: {median, p10, n}}, "sim": {...}}`` (``sim`` empty when nothing was simulated)."""
+        digits = self.directions.digits
+        return {"command": summarise_cosines(np.array(self.command_cos), digits) if self.command_cos else {},
+                "sim": summarise_cosines(np.array(self.sim_cos), digits) if self.sim_cos else {}}
