@@ -32,9 +32,9 @@ import mujoco  # noqa: E402  (after choosing the GL backend)
 import numpy as np  # noqa: E402
 
 from handsyn.errors import InputError  # noqa: E402
-from handsyn.hand.directions import finger_directions  # noqa: E402
-from handsyn.hand.topology import FINGERS  # noqa: E402
-from handsyn.robots.kinematics import RobotKinematics  # noqa: E402
+from handsyn.hand.directions import DIGIT_BASES, finger_directions  # noqa: E402
+from handsyn.hand.topology import FINGERS, FINGERTIPS  # noqa: E402
+from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
 from handsyn.robots.spec import RobotSpec  # noqa: E402
 
 __all__ = ["RobotFingerDirections", "MimicryMeter", "mimicry_cosines", "summarise_cosines", "mimicry_table"]
@@ -110,19 +110,16 @@ class RobotFingerDirections:
         for i, fol in enumerate(self.follows):
             for x in fol:
                 self._avg[i, self.human_digits.index(x)] = 1.0
+        self._tips = np.array([FINGERTIPS[x] for x in self.human_digits])
+        self._bases = np.array([DIGIT_BASES[x] for x in self.human_digits])
+        self._identity = self._avg.shape[0] == self._avg.shape[1] and bool(np.all(self._avg == np.eye(len(self._avg))))
 
     def _directions(self) -> np.ndarray:
         d = self.kin.data
         p = d.xpos[self._bodies] + (d.xmat[self._bodies].reshape(-1, 3, 3) @ self._offsets)[:, :, 0]
-        o, i, m, s = p[:4]
-        y = m - o
-        y = y / np.linalg.norm(y)
-        n = np.cross(i - o, s - o)
-        z = n - (n @ y) * y
-        z = z / np.linalg.norm(z)
-        R = np.stack([np.cross(y, z), y, z], axis=1)
+        R = palm_frame(p[0], p[1], p[2], p[3])
         v = p[5::2] - p[4::2]
-        return (v / np.linalg.norm(v, axis=1, keepdims=True)) @ R
+        return (v / np.sqrt((v * v).sum(axis=1, keepdims=True))) @ R
 
     def from_command(self, cmd: np.ndarray) -> np.ndarray:
         """Directions (n_digits, 3) at command ``cmd`` (n_joints,) rad: forward kinematics of the command."""
@@ -144,9 +141,14 @@ class RobotFingerDirections:
         lm = np.asarray(landmarks, dtype=float)
         if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness:
             lm = lm * np.array([-1.0, 1.0, 1.0])
-        h = finger_directions(lm, side=self.side_landmark, fingers=self.human_digits)
-        v = np.einsum("dh,...hk->...dk", self._avg, h)
-        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+        if lm.shape == (21, 3):   # one hand, the per-frame case: the robots' own palm_frame, no broadcasting
+            d = lm[self._tips] - lm[self._bases]
+            h = (d / np.sqrt((d * d).sum(axis=1, keepdims=True))) @ palm_frame(lm[0], lm[5], lm[9],
+                                                                                lm[self.side_landmark])
+        else:
+            h = finger_directions(lm, side=self.side_landmark, fingers=self.human_digits)
+        v = h if self._identity else self._avg @ h
+        return v / np.sqrt((v * v).sum(axis=-1, keepdims=True))
 
 
 def mimicry_cosines(person: np.ndarray, robot: np.ndarray) -> np.ndarray:

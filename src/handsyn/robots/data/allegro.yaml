@@ -42,9 +42,13 @@ joint_map:
     rfa1: {ring_mcp: 1.0}
     rfa2: {ring_pip: 1.0}
     rfa3: {ring_dip: 1.0}
-    tha0: {thumb_cmc: 1.5}
-    tha2: {thumb_mcp: 1.0}
-    tha3: {thumb_ip: 1.0}
+    # thumb: the Allegro thumb opposes with tha0 and swings up with tha2, not as a human thumb flexes, so a
+    # 1:1 joint copy folded it across the palm. Affine map calibrated for mimicry (fingertip direction in the palm
+    # frame) on human_hand_video.mp4 by scripts/calibrate_mimicry.py (held out: samples_gesture_test_video.mp4)
+    tha0: {sources: {thumb_cmc: 1.732, thumb_mcp: 1.800, thumb_ip: 0.977, abd_thumb_index: -0.808}, human_reference_deg: 67.9, gain: 0.017453}
+    tha1: {sources: {thumb_cmc: 0.822, thumb_mcp: 1.476, thumb_ip: 0.824, abd_thumb_index: -0.349}, human_reference_deg: 43.1, gain: 0.017453}
+    tha2: {sources: {thumb_cmc: 0.903, thumb_mcp: 1.125, thumb_ip: 0.248, abd_thumb_index: -0.473}, human_reference_deg: -47.9, gain: 0.017453}
+    tha3: {sources: {thumb_cmc: 2.825, thumb_mcp: 0.529, thumb_ip: -1.514, abd_thumb_index: -0.783}, human_reference_deg: 49.4, gain: 0.017453}
 view: {azimuth: 0, elevation: -30, distance: 0.45}   # free camera for rendering: the palm facing the viewer, fingers up
 retarget:
   # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,

@@ -42,15 +42,21 @@ joint_map:
     rf_dip_act: {ring_dip: 1.0}
     if_rot_act: {sources: {abd_index_middle: 1.0}, human_reference_deg: 12.0, gain: -0.017453}   # spread about a relaxed 12 deg
     rf_rot_act: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: 0.017453}   # spread about a relaxed 12 deg
-    th_cmc_act: {thumb_cmc: 1.5}
-    th_mcp_act: {thumb_mcp: 1.0}
-    th_ipl_act: {thumb_ip: 1.0}
+    # thumb: a 1:1 joint copy left the LEAP thumb pointing across the palm. Affine map calibrated for mimicry
+    # (fingertip direction in the palm frame) on human_hand_video.mp4 by scripts/calibrate_mimicry.py
+    # (held out: samples_gesture_test_video.mp4)
+    th_cmc_act: {sources: {thumb_cmc: 2.980, thumb_mcp: 2.917, thumb_ip: -2.157, abd_thumb_index: -1.348}, human_reference_deg: 85.1, gain: 0.017453}
+    th_axl_act: {sources: {thumb_cmc: -0.802, thumb_mcp: 0.292, thumb_ip: -0.157, abd_thumb_index: -0.211}, human_reference_deg: -20.8, gain: 0.017453}
+    th_mcp_act: {sources: {thumb_cmc: 1.306, thumb_mcp: 1.972, thumb_ip: 0.385, abd_thumb_index: -0.274}, human_reference_deg: -28.0, gain: 0.017453}
+    th_ipl_act: {sources: {thumb_cmc: -0.553, thumb_mcp: 0.714, thumb_ip: 0.557, abd_thumb_index: -0.448}, human_reference_deg: 12.6, gain: 0.017453}
 view: {azimuth: 0, elevation: -30, distance: 0.45}   # free camera for rendering: the palm facing the viewer, fingers up
 retarget:
   # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,
   # both expressed in a palm frame built the same way (origin, index, middle and side knuckles).
-  scaling: 1.15
-  origin: {body: palm, offset: [-0.09, 0, 0]}
+  # origin in line with the middle finger, like the person's wrist (was [-0.09, 0, 0], 2.9 cm off that line);
+  # scaling 1.0 (was 1.15): the better 10th-percentile mimicry on human_hand_video.mp4 (scripts/mimicry.py)
+  scaling: 1.0
+  origin: {body: palm, offset: [-0.09, -0.0224, -0.0187]}
   frame:
     index: {landmark: 5, body: if_bs}
     middle: {landmark: 9, body: mf_bs}

@@ -20,9 +20,11 @@ joint_map:
   human_range_deg: 180.0     # gain (upper - lower) / 180 deg: 1 rad of robot per ~51 deg of human flexion
   smoothing: 3
   joints:
-    rt_j1: {thumb_cmc: 0.5}
-    rt_j2: {thumb_mcp: 1.0}
-    rt_j3: {thumb_ip: 1.0}
+    # RT follows the thumb's direction (issue 10): affine map calibrated for mimicry on human_hand_video.mp4 by
+    # scripts/calibrate_mimicry.py (held out: samples_gesture_test_video.mp4)
+    rt_j1: {sources: {thumb_cmc: -0.119, thumb_mcp: -0.103, thumb_ip: 0.128, abd_thumb_index: -0.661}, human_reference_deg: 55.0, gain: 0.017453}
+    rt_j2: {sources: {thumb_cmc: 2.055, thumb_mcp: 1.851, thumb_ip: 0.218, abd_thumb_index: -0.304}, human_reference_deg: 22.9, gain: 0.017453}
+    rt_j3: {sources: {thumb_cmc: -1.141, thumb_mcp: 2.031, thumb_ip: 1.213, abd_thumb_index: -0.811}, human_reference_deg: 48.1, gain: 0.017453}
     rf_j1: {abd_index_middle: 0.5, abd_middle_ring: 0.5}
     rf_j2: {index_mcp: 0.25, middle_mcp: 0.25, ring_mcp: 0.25, pinky_mcp: 0.25}
     rf_j3: {index_pip: 0.25, middle_pip: 0.25, ring_pip: 0.25, pinky_pip: 0.25}
