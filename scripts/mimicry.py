@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import subprocess
 import sys
@@ -120,7 +121,7 @@ def specs_at(rev: str, tmp: Path) -> dict[str, RobotSpec]:
 
 
 def frame_picture(video: Video, row: int, specs: list[RobotSpec], cmds: list[np.ndarray], labels: list[str],
-                  mjcf: Path | None, height: int = 360) -> np.ndarray:
+                  mjcf: Path | None, height: int = 240) -> np.ndarray:
     """person | robot (one picture per spec), the robot at the command of that frame."""
     want = int(video.frames[row])
     rgb = next(f.rgb for f in iter_frames(str(video.path)) if f.index == want)
@@ -196,13 +197,12 @@ def main(argv: list[str] | None = None) -> int:
             frames_dir = args.out / "frames"
             frames_dir.mkdir(parents=True, exist_ok=True)
             for v in videos:
-                rows_ = np.linspace(0, len(v.frames) - 1, 5)[1:-1].round().astype(int)
-                for name in args.robots:
+                rows_ = np.linspace(0, len(v.frames) - 1, 4)[1:-1].round().astype(int)
+                for name, mapping in itertools.product(args.robots, ("joint", "vector")):
                     spec_a, spec_b = after[name], before[name]
                     mjcf = mjcf_for(spec_a)
-                    if mjcf is None:
+                    if mjcf is None or (mapping == "vector" and not spec_a.retarget):
                         continue
-                    mapping = "vector" if spec_a.retarget else "joint"
                     for r in rows_:
                         cb = results["_cmds"][("before", name, mapping, v.name)][r]
                         ca = results["_cmds"][("after", name, mapping, v.name)][r]
