@@ -50,6 +50,16 @@ def test_person_directions_ignore_where_the_hand_is_and_how_big(world):
     assert np.allclose(np.linalg.norm(d0, axis=-1), 1.0)
 
 
+def test_one_frame_and_a_batch_give_the_same_person_directions(world):
+    rd = RobotFingerDirections(load_robot("sr_fingers"))      # RF follows the mean of the four fingers
+    batch = rd.person(world, "Right")
+    assert batch == pytest.approx(np.array([rd.person(w, "Right") for w in world]), abs=1e-12)
+    thumb = finger_directions(world, fingers=("thumb",))[:, 0]
+    assert batch[:, 0] == pytest.approx(thumb, abs=1e-12)
+    mean4 = finger_directions(world)[:, 1:].sum(axis=1)
+    assert batch[:, 1] == pytest.approx(mean4 / np.linalg.norm(mean4, axis=1, keepdims=True), abs=1e-12)
+
+
 def test_a_flat_open_hand_points_its_fingers_along_the_palm_axis():
     d = finger_directions(_flat_right_hand())
     assert d[1:] == pytest.approx(np.tile([0.0, 1.0, 0.0], (4, 1)), abs=1e-9)
@@ -117,7 +127,7 @@ def _medians(spec, mapping, world):
 # per-digit medians measured on the fixture (21 frames of the bundled video) after the issue-10 fixes, less a margin
 @pytest.mark.parametrize("robot, mapping, floor", [
     ("mitra", "joint", {"thumb": 0.85, "index": 0.9, "middle": 0.88, "ring": 0.93, "pinky": 0.9}),
-    ("sr_fingers", "joint", {"rt": 0.85, "rf": 0.9}),
+    ("sr_fingers", "joint", {"rt": 0.92, "rf": 0.9}),
 ])
 def test_real_video_the_shipped_robots_follow_every_digit(robot, mapping, floor, world):
     med = _medians(load_robot(robot), mapping, world)
@@ -125,9 +135,12 @@ def test_real_video_the_shipped_robots_follow_every_digit(robot, mapping, floor,
 
 
 @pytest.mark.parametrize("robot, mapping, floor", [
-    ("allegro", "vector", {"thumb": 0.85, "index": 0.9, "middle": 0.95, "ring": 0.9}),
-    ("shadow", "vector", {"thumb": 0.9, "index": 0.95, "middle": 0.95, "ring": 0.95, "pinky": 0.9}),
-    ("leap_right", "vector", {"thumb": 0.9, "index": 0.9, "middle": 0.95, "ring": 0.9}),
+    ("allegro", "vector", {"thumb": 0.9, "index": 0.95, "middle": 0.95, "ring": 0.93}),
+    ("allegro", "joint", {"thumb": 0.9, "index": 0.93, "middle": 0.93, "ring": 0.93}),   # thumb was 0.57 before
+    ("shadow", "vector", {"thumb": 0.95, "index": 0.95, "middle": 0.95, "ring": 0.95, "pinky": 0.93}),
+    ("shadow", "joint", {"thumb": 0.85, "index": 0.93, "middle": 0.93, "ring": 0.9, "pinky": 0.88}),
+    ("leap_right", "vector", {"thumb": 0.9, "index": 0.93, "middle": 0.95, "ring": 0.9}),
+    ("leap_right", "joint", {"thumb": 0.92, "index": 0.9, "middle": 0.9, "ring": 0.9}),   # thumb was 0.61 before
 ])
 def test_real_video_the_menagerie_robots_follow_every_digit(robot, mapping, floor, world, monkeypatch):
     med = _medians(_menagerie(monkeypatch, robot), mapping, world)
