@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.handsyn-installed
 
-.PHONY: setup demo test bench results results-dynamic results-static results-olikkal images clean
+.PHONY: setup demo test bench results results-dynamic results-static results-olikkal results-mimicry images clean
 
 setup: $(STAMP)
 
@@ -27,7 +27,11 @@ bench: setup
 	$(BIN)/python benchmarks/bench_hand.py
 
 # Each results folder is rewritten whole (nothing of an earlier run survives) and records the commit that made it.
-results: results-dynamic results-static results-olikkal images
+results: results-dynamic results-static results-olikkal results-mimicry images
+
+results-mimicry: setup
+	rm -rf docs/results/mimicry
+	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(BIN)/python scripts/mimicry.py --shared $(SHARED_DATA) -o docs/results/mimicry
 
 results-dynamic: setup
 	$(BIN)/python scripts/evaluate_dynamic.py --data $(SHARED_DATA) --out docs/results/dynamic

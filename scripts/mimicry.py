@@ -45,10 +45,19 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from provenance import provenance  # noqa: E402
 
 ROBOTS = ("mitra", "sr_fingers", "allegro", "shadow", "leap_right")
-VIDEOS = {"human_hand_video": ROOT / "src" / "handsyn" / "data" / "media" / "human_hand_video.mp4",
-          "gesture_test_video": ROOT.parent / "shared" / "data" / "hand_media" / "samples_gesture_test_video.mp4"}
+SHARED = ROOT.parent / "shared" / "data"
+BUNDLED = ROOT / "src" / "handsyn" / "data" / "media" / "human_hand_video.mp4"
 CALIBRATION_VIDEO = "human_hand_video"
-MENAGERIE = ROOT.parent / "shared" / "data" / "robot_hands"
+
+
+def videos_in(shared: Path) -> dict[str, Path]:
+    """The two videos: the bundled one and the shared data's (another person and camera)."""
+    return {"human_hand_video": BUNDLED,
+            "gesture_test_video": shared / "hand_media" / "samples_gesture_test_video.mp4"}
+
+
+VIDEOS = videos_in(SHARED)
+MENAGERIE = SHARED / "robot_hands"
 
 
 @dataclasses.dataclass
@@ -116,6 +125,8 @@ def specs_at(rev: str, tmp: Path) -> dict[str, RobotSpec]:
             r = subprocess.run(["git", "show", f"{rev}:{rel}"], cwd=ROOT, capture_output=True, text=True)
             if r.returncode == 0:
                 (tmp / f"{name}{ext}").write_text(r.stdout, encoding="utf-8")
+            elif ext == ".yaml":
+                raise InputError(f"git cannot show {rev}:{rel} (pass --before-rev REV): {r.stderr.strip()}")
         out[name] = dataclasses.replace(load_robot(tmp / f"{name}.yaml"), mimicry=now.mimicry)
     return out
 
@@ -167,9 +178,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robots", nargs="*", default=list(ROBOTS))
     ap.add_argument("--no-frames", action="store_true", help="skip the before/after pictures")
     ap.add_argument("--cache", type=Path, help="keep the videos' landmark tables here and reuse them")
+    ap.add_argument("--shared", type=Path, default=SHARED, help="the shared data folder (../shared/data)")
     args = ap.parse_args(argv)
     threadpool_limits(1)
-    videos = [load_video(n, p, args.cache) for n, p in VIDEOS.items() if p.is_file()]
+    videos = [load_video(n, p, args.cache) for n, p in videos_in(args.shared).items() if p.is_file()]
     results: dict[str, Any] = {"revisions": {"before": args.before_rev, "after": "this checkout"},
                                "calibration_video": CALIBRATION_VIDEO,
                                "videos": {v.name: {"path": str(v.path), "frames_with_hand": len(v.frames)}
