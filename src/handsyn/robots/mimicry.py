@@ -168,16 +168,16 @@ def summarise_cosines(cos: np.ndarray, digits: tuple[str, ...]) -> dict[str, dic
 
 
 def mimicry_table(summary: dict[str, dict[str, dict[str, float]]]) -> str:
-    """A plain-text table: one row per source (``command``, ``sim``), median / p10 per digit."""
-    rows = [s for s in summary.values() if s]
+    """A plain-text table: one row per source (``command``, ``sim``), median and 10th percentile per digit."""
+    rows = {src: s for src, s in summary.items() if s}
     if not rows:
         return ""
-    digits = list(next(iter(rows)))
-    head = "mimicry cos   " + "".join(f"{d:>14}" for d in digits)
-    lines = [head, "  (median / 10th pct of the per-frame cosine, person vs robot fingertip direction)"]
-    for src, s in summary.items():
-        if s:
-            lines.append(f"{src:<14}" + "".join(f"{s[d]['median']:>8.3f}/{s[d]['p10']:<5.2f}" for d in digits))
+    digits = list(next(iter(rows.values())))
+    lines = ["mimicry: cosine of the person's and the robot's fingertip direction in the palm frame (1 = same)",
+             f"{'':<9}" + "".join(f"{d:>14}" for d in digits),
+             f"{'':<9}" + "".join(f"{'median   p10':>14}" for _ in digits)]
+    for src, s in rows.items():
+        lines.append(f"{src:<9}" + "".join(f"{s[d]['median']:>8.2f}{s[d]['p10']:>6.2f}" for d in digits))
     return "\n".join(lines)
 
 
