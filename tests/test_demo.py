@@ -46,9 +46,10 @@ def test_run_demo_writes_annotated_outputs_with_side_panel(tmp_path):
     # middle up), a raised index (ASL 1)
     assert by_name["thumbs_up.jpg"]["finger_states"] == [[OPEN, CLOSED, CLOSED, CLOSED, CLOSED]]
     assert by_name["victory.jpg"]["finger_states"][0][1:] == [OPEN, OPEN, CLOSED, CLOSED]
-    assert by_name["victory.jpg"]["gestures"] == ["V"]
+    assert by_name["victory.jpg"]["gestures"] == ["victory"]  # the shipped common model names them
+    assert by_name["thumbs_up.jpg"]["gestures"] == ["thumb_up"]
     assert by_name["pointing_up.jpg"]["finger_states"][0][1:] == [OPEN, CLOSED, CLOSED, CLOSED]
-    assert by_name["pointing_up.jpg"]["gestures"] == ["1"]
+    assert by_name["pointing_up.jpg"]["gestures"] == ["pointing_up"]
 
     v = res["video"]
     assert v["frames"] == 12 and v["frames_with_hand"] == 12 and seen == [(i, 1) for i in range(12)]
@@ -58,7 +59,7 @@ def test_run_demo_writes_annotated_outputs_with_side_panel(tmp_path):
 
     # frames 0-9 of the video show an open hand, five fingers spread (looked at frame by frame); the thumb
     # starts to fold in frames 10-11
-    assert sum(v["gestures"].values()) == 12 and v["gestures"].get("5", 0) >= 10
+    assert sum(v["gestures"].values()) == 12 and v["gestures"].get("open_palm", 0) >= 10
     table = read_landmark_table(v["landmarks"])
     assert len(table) == 12 and table["frame"].tolist() == list(range(12))
     assert landmarks_array(table).shape == (12, 21, 3)
@@ -84,3 +85,13 @@ def test_demo_rejects_a_file_as_outdir(capsys, tmp_path):
     f.write_text("x")
     assert main(["demo", "-o", str(f)]) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+def test_demo_rules_asl_names_letters(tmp_path):
+    res = run_demo(tmp_path / "out", max_video_frames=2, rules="asl")
+    by_name = {im["name"]: im for im in res["images"]}
+    # the paper's rules: the victory sign is ASL V, a raised index ASL 1
+    assert by_name["victory.jpg"]["gestures"] == ["V"] and by_name["pointing_up.jpg"]["gestures"] == ["1"]
+    assert res["recognizer"] == "rules asl"
+    with pytest.raises(InputError, match="unknown rule set"):
+        run_demo(tmp_path / "out2", max_video_frames=1, rules="bsl")

@@ -32,6 +32,7 @@ from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, 
 from handsyn.capture.frames import Frame, frame_count, source_fps
 from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
+from handsyn.gestures.common import CommonGestureClassifier, load_static_model
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 from handsyn.hand import STATE_NAMES
 from handsyn.viz import VideoWriter, draw_caption, draw_hand
@@ -58,21 +59,31 @@ def media_path(name: str) -> Path:
     return p
 
 
-def _analyse(hands: Sequence[HandObservation]) -> tuple[list[list[int]], list[str]]:
-    """Finger states (n, 5) and rule gestures of the hands of one frame."""
+def _analyse(hands: Sequence[HandObservation], rules: str | None = None) -> tuple[list[list[int]], list[str]]:
+    """Finger states (n, 5) and gestures (the ``common`` model, or the rules with ``rules="asl"``) of one frame."""
     if not hands:
         return [], []
     lm = np.stack([h.landmarks for h in hands])
     w, h = hands[0].image_width, hands[0].image_height
     rec = _rule_recognizer()
     states = rec.cues(lm, image_size=(w, h))[:, :5]  # thumb..pinky finger states, the rules' first cues
-    gestures = rec.predict(lm, image_size=(w, h))
-    return states.astype(int).tolist(), list(gestures)
+    if rules is not None:
+        gestures = list(rec.predict(lm, image_size=(w, h)))
+    else:
+        gestures = list(_common_model().predict(lm, image_size=(w, h)))
+    return states.astype(int).tolist(), gestures
 
 
 @functools.lru_cache(maxsize=1)
 def _rule_recognizer() -> StaticRuleRecognizer:
     return StaticRuleRecognizer()
+
+
+@functools.lru_cache(maxsize=1)
+def _common_model() -> CommonGestureClassifier:
+    model = load_static_model("common")
+    assert isinstance(model, CommonGestureClassifier)
+    return model
 
 
 def _states_text(states: Sequence[int]) -> str:
@@ -95,13 +106,13 @@ def _write_jpeg(path: Path, rgb: np.ndarray) -> None:
         tmp.write_bytes(buf.tobytes())
 
 
-def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None) -> list[dict]:
+def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None, rules: str | None = None) -> list[dict]:
     results = []
     with HandLandmarkDetector(model_path, num_hands=2, mode="image") as det:
         for name in DEMO_PHOTOS:
             rgb = read_image(media_path(name))
             hands = det.detect(rgb, frame=0, source=name)
-            states, gestures = _analyse(hands)
+            states, gestures = _analyse(hands, rules)
             img = annotate_hands(rgb, hands, gestures)
             lines = [f"{name}: {len(hands)} hand(s)"]
             lines += [f"{h.handedness} {g}: {_states_text(s)}" for h, g, s in zip(hands, gestures, states)]
@@ -115,7 +126,7 @@ def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None) -> lis
 
 
 def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_frames: int | None,
-                progress: bool, side_panel: SidePanel | None) -> dict:
+                progress: bool, side_panel: SidePanel | None, rules: str | None = None) -> dict:
     src = media_path(DEMO_VIDEO)
     fps = source_fps(src) or 30.0
     total = frame_count(src)
@@ -140,7 +151,7 @@ def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_fra
             if max_frames is not None and n_frames >= max_frames:
                 break
             hands = det.detect(fr.rgb, timestamp_ms=fr.timestamp_ms, frame=fr.index, source=DEMO_VIDEO)
-            states, gestures = _analyse(hands)
+            states, gestures = _analyse(hands, rules)
             observations.extend(hands)
             gesture_counts.update(gestures)
             n_frames += 1
@@ -173,8 +184,11 @@ def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_fra
 
 def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | os.PathLike[str] | None = None,
              max_video_frames: int | None = None, progress: bool = False,
-             side_panel: SidePanel | None = None) -> dict:
+             side_panel: SidePanel | None = None, rules: str | None = None) -> dict:
     """Run the demo on the bundled media and write annotated pictures and video to ``outdir``.
+
+    Gestures are named by the shipped ``common`` model (thumb_up, victory, pointing_up, ...), or by the paper's
+    finger-state rules with ``rules="asl"``; finger states are always listed.
 
     Parameters
     ----------
@@ -189,6 +203,8 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
     side_panel : callable, optional
         ``side_panel(frame, hands) -> RGB uint8 (H, W2, 3)`` with the video's height, placed right of each
         annotated frame.
+    rules : {"asl"} or None
+        Name gestures with these finger-state rules instead of the ``common`` model.
 
     Returns
     -------
@@ -199,12 +215,15 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
     """
     if max_video_frames is not None and max_video_frames < 1:
         raise InputError(f"max_video_frames must be >= 1, got {max_video_frames}")
+    if rules not in (None, "asl"):
+        raise InputError(f"unknown rule set {rules!r}; known: asl")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    result = {"outdir": str(out), "images": _demo_photos(out, model_path),
-              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel)}
+    result = {"outdir": str(out), "images": _demo_photos(out, model_path, rules),
+              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel, rules),
+              "recognizer": "rules " + rules if rules else "common"}
     result["summary"] = str(out / "demo_summary.json")
     atomic_write_text(out / "demo_summary.json", json.dumps(result, indent=2) + "\n")
     return result
@@ -212,7 +231,7 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
 
 def format_summary(result: dict) -> str:
     """The demo's result as a plain-text table for the terminal."""
-    rows = [("input", "hands", "handedness", "gesture (rules)", "output")]
+    rows = [("input", "hands", "handedness", f"gesture ({result.get('recognizer', 'common')})", "output")]
     for im in result["images"]:
         rows.append((im["name"], str(im["hands"]), ", ".join(im["handedness"]) or "-",
                      ", ".join(im["gestures"]) or "-", Path(im["output"]).name))

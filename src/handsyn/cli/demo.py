@@ -15,8 +15,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p = sub.add_parser(
         "demo", help="run the pipeline on bundled sample photos and video, write annotated results",
         description="Detect hand landmarks in the bundled photos (thumbs up, victory, pointing up) and video "
-                    "(a right hand moving its fingers), compute finger states and the static gesture by the "
-                    "paper's finger-state rules, and write annotated JPEGs, an annotated MP4, the video's "
+                    "(a right hand moving its fingers), compute finger states and the static gesture (the "
+                    "shipped 'common' model, or the paper's finger-state rules with --rules asl), and write "
+                    "annotated JPEGs, an annotated MP4, the video's "
                     "landmark table and a JSON summary to OUTDIR; then a simulated robot hand (MuJoCo) mimics the person in "
                     "the video, written as a side-by-side MP4. No camera or network needed.")
     p.add_argument("-o", "--outdir", default="demo_out", help="output folder (default: demo_out)")
@@ -24,6 +25,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--max-frames", type=int, default=None, metavar="N",
                    help="process only the first N video frames (default: all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--rules", choices=("asl",), help="name gestures by the paper's finger-state rules (ASL letters) "
+                                                     "instead of the common model")
     p.add_argument("--robot", default="mitra",
                    help="robot hand that mimics the person in the video, in MuJoCo (default: mitra)")
     p.add_argument("--mapping", default="joint", choices=("joint", "synergy", "vector"),
@@ -35,7 +38,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 def run_demo_command(args: argparse.Namespace) -> int:
     """Handler of ``handsyn demo``."""
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, rules=args.rules)
     print(format_summary(result))
     if not args.no_robot:
         out = Path(args.outdir)

@@ -8,7 +8,7 @@ from handsyn.atomic import atomic_path
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
-from handsyn.gestures.recognize import recognize_table
+from handsyn.gestures.recognize import RULE_SETS, recognize_table
 
 __all__ = ["register"]
 
@@ -18,11 +18,17 @@ _TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add ``recognize``."""
     p = sub.add_parser(
-        "recognize", help="recognise static gestures per frame (rules or a trained model)",
+        "recognize", help="recognise static gestures per frame (the common model, a trained model, or rules)",
         description="Detect hands (or read a landmark table) and name the static gesture of every hand in every "
-                    "frame, with the paper's finger-state rules or a model from 'handsyn train static'.")
+                    "frame: by default with the shipped 'common' model (none, closed_fist, open_palm, pointing_up, "
+                    "thumb_down, thumb_up, victory, i_love_you), or a model from 'handsyn train static', or the "
+                    "paper's finger-state rules (--rules asl).")
     p.add_argument("input", help="image, folder of images, video, camera index, or a landmark table (.csv/.parquet)")
-    p.add_argument("--model", help="trained static model (default: the finger-state rules)")
+    p.add_argument("--model", default="common",
+                   help="'common' (default, the shipped everyday-gesture model) or a model file from "
+                        "'handsyn train static'")
+    p.add_argument("--rules", choices=RULE_SETS,
+                   help="use finger-state rules instead of a model: asl = the paper's 33 rules (ASL letters)")
     p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task (default: resolved automatically)")
     p.add_argument("--num-hands", type=int, default=2)
     p.add_argument("--max-frames", type=int, help="stop after this many frames (cameras)")
@@ -42,7 +48,7 @@ def _recognize(args: argparse.Namespace) -> int:
     else:
         df, summary = detect_landmarks(src, model_path=args.hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
-    out = recognize_table(df, args.model, name=str(src))
+    out = recognize_table(df, args.model, name=str(src), rules=args.rules)
     if args.output:
         with atomic_path(args.output) as tmp:
             if Path(args.output).suffix.lower() == ".csv":

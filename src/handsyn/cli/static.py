@@ -10,6 +10,7 @@ import pandas as pd
 from handsyn.atomic import atomic_path
 from handsyn.datasets import read_any_landmark_table, temporal_block_split
 from handsyn.errors import InputError
+from handsyn.gestures.common import load_static_model
 from handsyn.gestures.static_classifier import MODELS, StaticGestureClassifier
 
 __all__ = ["register", "holdout_split"]
@@ -42,7 +43,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     q = sub.add_parser("predict", help="predict static gestures for every row of a landmark table",
                        description="Predict the gesture of every row; OUT keeps the input's rows and order and adds "
                                    "'predicted' and 'score' (the class probability) columns.")
-    q.add_argument("model", help="model file from 'handsyn train static'")
+    q.add_argument("model", help="model file from 'handsyn train static', or 'common' (the shipped everyday-gesture "
+                                 "model)")
     q.add_argument("table", help="landmark table (CSV/Parquet or Kazuhito CSV)")
     q.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"))
     q.add_argument("-o", "--output", required=True, help="output CSV or Parquet")
@@ -106,7 +108,7 @@ def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    clf = StaticGestureClassifier.load(args.model)
+    clf = load_static_model(args.model)
     df = read_any_landmark_table(args.table, args.format)
     pred, score = clf.predict_table(df, name=str(args.table))
     out = df.copy()

@@ -1,4 +1,5 @@
-"""Recognise static gestures for every row of a landmark table, by the finger-state rules or a trained model."""
+"""Recognise static gestures for every row of a landmark table: the ``common`` model (default), a trained model,
+or the paper's finger-state rules."""
 from __future__ import annotations
 
 import os
@@ -7,48 +8,60 @@ import numpy as np
 import pandas as pd
 
 from handsyn.datasets.landmark_table import landmarks_array, validate_landmark_table
+from handsyn.errors import InputError
+from handsyn.gestures.common import CommonGestureClassifier, load_static_model
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 
-__all__ = ["recognize_table"]
+__all__ = ["RULE_SETS", "recognize_table"]
+
+RULE_SETS = ("asl",)
+"""Named rule sets: ``asl``, the paper's 33 finger-state rules (ASL letters and numbers)."""
 
 
-def recognize_table(df: pd.DataFrame, model: str | os.PathLike[str] | StaticGestureClassifier | None = None,
-                    name: str = "table") -> pd.DataFrame:
+def recognize_table(df: pd.DataFrame,
+                    model: str | os.PathLike[str] | StaticGestureClassifier | CommonGestureClassifier | None = "common",
+                    name: str = "table", rules: str | None = None) -> pd.DataFrame:
     """Gesture per row of a landmark table.
 
     Parameters
     ----------
     df : DataFrame
-        Landmark table. With ``image_width``/``image_height`` columns the rules see the hand's true aspect.
-    model : path, StaticGestureClassifier or None
-        A trained classifier; ``None`` uses the paper's finger-state rules.
+        Landmark table. With ``image_width``/``image_height`` columns the hand's true aspect is used; without
+        them the ``common`` model averages over likely aspects.
+    model : "common", path, fitted classifier or None
+        ``"common"`` (default): the shipped everyday-gesture model (none, closed_fist, open_palm, pointing_up,
+        thumb_down, thumb_up, victory, i_love_you); a model file from ``handsyn train static`` (or a ``common``
+        kind file); ``None``: the rules.
+    rules : {"asl"} or None
+        Use the named finger-state rules instead of a model (``"asl"``: the paper's 33 rules).
 
     Returns
     -------
     DataFrame
         The metadata columns present (``source, frame, timestamp_ms, hand, handedness``) plus ``gesture``,
-        ``score`` and, for the rules, ``thumb, index, middle, ring, pinky`` finger states.
+        ``score`` and the finger states ``thumb, index, middle, ring, pinky`` (closed, half, open).
     """
+    if rules is not None and rules not in RULE_SETS:
+        raise InputError(f"unknown rule set {rules!r}; known: {', '.join(RULE_SETS)}")
     validate_landmark_table(df, name)
     keep = [c for c in ("source", "frame", "timestamp_ms", "hand", "handedness") if c in df.columns]
     out = df[keep].copy().reset_index(drop=True)
-    if model is None:
-        rec = StaticRuleRecognizer()
-        size = None
-        if "image_width" in df.columns and "image_height" in df.columns:
-            size = (df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
-        lm = landmarks_array(df, name=name)
+    rec = StaticRuleRecognizer()
+    size = None
+    if "image_width" in df.columns and "image_height" in df.columns:
+        size = (df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
+    lm = landmarks_array(df, name=name)
+    if rules is not None or model is None:
         names, score = rec.predict_with_score(lm, image_size=size)
-        cues = rec.cues(lm, image_size=size)
-        out["gesture"] = names
-        out["score"] = np.round(score, 4)
-        labels = np.array(["closed", "half", "open"])
-        for i, f in enumerate(("thumb", "index", "middle", "ring", "pinky")):
-            out[f] = labels[cues[:, i]]
     else:
-        clf = model if isinstance(model, StaticGestureClassifier) else StaticGestureClassifier.load(model)
-        pred, score = clf.predict_table(df, name=name)
-        out["gesture"] = pred
-        out["score"] = np.round(score, 4)
+        clf = model if isinstance(model, (StaticGestureClassifier, CommonGestureClassifier)) \
+            else load_static_model(model)
+        names, score = clf.predict_table(df, name=name)
+    out["gesture"] = names
+    out["score"] = np.round(score, 4)
+    cues = rec.cues(lm, image_size=size)
+    labels = np.array(["closed", "half", "open"])
+    for i, f in enumerate(("thumb", "index", "middle", "ring", "pinky")):
+        out[f] = labels[cues[:, i]]
     return out

@@ -1,0 +1,294 @@
+"""Build the shipped ``common`` everyday-gesture model (src/handsyn/gestures/models/common.hsm) and measure it.
+
+Training data (both licences allow shipping a model trained on them; nothing of the data itself is shipped):
+
+- ``../shared/data/asl_letters/asl_letters.csv`` -- ASL letters as raw MediaPipe landmarks, one signer
+  (github.com/borisgraudt/asl-ai, MIT; Kaggle metadata CC0-1.0). Letters used as they are:
+  S, E, M, N, T -> closed_fist; B -> open_palm; D -> pointing_up; V -> victory; C, F, G, H, I, J, L, O, P, Q, W, X,
+  Y, Z -> none (A, K, L, R, U are left out: a thumb alongside the fist, a raised index with the thumb out, and two
+  raised fingers together or crossed are ambiguous).
+  Derived hands (a finger of one frame spliced onto another frame of the same signer, in the palm's frame, then
+  rotated in the image plane -- the augmentation the issue allows; checked by eye with ``--render``):
+  B + L's spread thumb -> open_palm ("5"); Y + D's raised index -> i_love_you; S + D's raised index ->
+  pointing_up; S + Y's extended thumb, rotated so
+  the thumb points up (+/-35 deg) -> thumb_up, down -> thumb_down, sideways (90 +/- 15 deg) -> none; D rotated by
+  90-180 deg (pointing sideways or down) -> none.
+- ``../shared/data/mediapipe_keypoints/keypoint.csv`` -- Kazuhito's 2-D keypoints (Apache-2.0): Open ->
+  open_palm, Close -> closed_fist, Pointer with the index within 35 deg of up -> pointing_up, more than 80 deg
+  from up -> none (the rest left out).
+
+Every hand is then augmented at fit time (:func:`handsyn.gestures.common.augment_landmarks`, 4 copies: mirror,
+in-plane rotation within a per-label range that keeps the label (``COMMON_ROTATIONS``: +/-180 deg for a fist,
++/-110 for an open palm, +/-50 for victory and i_love_you, +/-25 for pointing_up and none, +/-20 on top of the
+derived +/-35 for the thumbs), x/y aspect 0.5-2x, 1 % jitter).
+
+Held-out checks (the ``--evaluate`` report): (1) split by time within each ASL letter (first 75 % of each
+letter's frames train, last 20 % test after a 5 % gap; derived hands built inside each part) plus Kazuhito by
+time in the same way; (2) split by source: trained on ASL only, tested on all of Kazuhito (another person and
+camera); (3) the photos of ``../shared/data/hand_media`` (MediaPipe samples, Apache-2.0), never trained on. Each
+is scored with the true aspect where known, and with the image size withheld and x/y distorted as by a random
+camera aspect in 9:16 .. 16:9.
+
+Usage::
+
+    python scripts/train_common.py --evaluate          # held-out report, then writes the shipped model
+    python scripts/train_common.py --render DIR        # draws derived hands for checking by eye
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from handsyn.capture import detect_landmarks
+from handsyn.datasets import landmarks_array
+from handsyn.gestures.common import COMMON_LABELS, COMMON_ROTATIONS, CommonGestureClassifier, common_model_path
+from handsyn.gestures.evaluation import confusion_table
+from handsyn.hand import to_pixels
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+ASL_AS_IS = {**{c: "closed_fist" for c in "SEMNT"}, "B": "open_palm", "D": "pointing_up", "V": "victory",
+             **{c: "none" for c in "CFGHIJOPQWXYZ"}}
+PHOTOS = {"thumbs_up.jpg": "thumb_up", "thumbs_down.jpg": "thumb_down", "victory.jpg": "victory",
+          "pointing_up.jpg": "pointing_up", "samples_hand_thumb_up.jpg": "thumb_up"}
+TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
+
+
+def _palm_frame(lm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation (n, 2, 2) taking wrist->middle-MCP to image-up, and the palm length (n,)."""
+    v = lm[:, 9] - lm[:, 0]
+    length = np.linalg.norm(v, axis=1)
+    ang = np.arctan2(v[:, 0], -v[:, 1])  # 0 when the palm points up (y down)
+    c, s = np.cos(ang), np.sin(ang)
+    rot = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)  # rotates v onto (0, -|v|)
+    return rot, length
+
+
+def _to_palm(lm: np.ndarray) -> np.ndarray:
+    rot, length = _palm_frame(lm)
+    return np.einsum("nij,nkj->nki", rot, lm - lm[:, :1]) / length[:, None, None]
+
+
+def _from_palm(canon: np.ndarray, like: np.ndarray) -> np.ndarray:
+    rot, length = _palm_frame(like)
+    return np.einsum("nji,nkj->nki", rot, canon * length[:, None, None]) + like[:, :1]
+
+
+def splice(base: np.ndarray, donor: np.ndarray, joints: tuple[int, ...], anchor: int) -> np.ndarray:
+    """``base`` hands with ``joints`` taken from ``donor`` hands, placed relative to the base's ``anchor`` joint.
+
+    Both are (n, 21, 2); the splice is done in each hand's palm frame (wrist at 0, palm up, palm length 1), so a
+    finger of one pose of the signer is moved onto another pose with its shape and its angle to the palm kept.
+    """
+    b, d = _to_palm(base), _to_palm(donor)
+    out = b.copy()
+    out[:, list(joints)] = b[:, anchor:anchor + 1] + d[:, list(joints)] - d[:, anchor:anchor + 1]
+    return _from_palm(out, base)
+
+
+def rotate_to(lm: np.ndarray, a: int, b: int, target_deg: np.ndarray) -> np.ndarray:
+    """Rotate each hand about its wrist so the a->b vector points ``target_deg`` from image-up (clockwise +)."""
+    v = lm[:, b] - lm[:, a]
+    cur = np.arctan2(v[:, 0], -v[:, 1])
+    th = np.radians(target_deg) - cur
+    c, s = np.cos(th), np.sin(th)
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    return np.einsum("nij,nkj->nki", rot, lm - lm[:, :1]) + lm[:, :1]
+
+
+def _pairs(rng: np.random.Generator, base: np.ndarray, donor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return base, donor[rng.integers(0, len(donor), len(base))]
+
+
+def asl_hands(asl: pd.DataFrame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 2) landmarks and labels."""
+    lm = landmarks_array(asl, 3)[..., :2]
+    lab = asl["label"].astype(str).to_numpy()
+    by = {c: lm[lab == c] for c in np.unique(lab)}
+    xs, ys = [], []
+    for c, g in ASL_AS_IS.items():
+        if c in by:
+            xs.append(by[c])
+            ys += [g] * len(by[c])
+
+    def add(hands: np.ndarray, label: str) -> None:
+        xs.append(hands)
+        ys.extend([label] * len(hands))
+
+    add(splice(*_pairs(rng, by["B"], by["L"]), (1, 2, 3, 4), 1), "open_palm")
+    add(splice(*_pairs(rng, by["Y"], by["D"]), (5, 6, 7, 8), 5), "i_love_you")
+    add(splice(*_pairs(rng, by["S"], by["D"]), (5, 6, 7, 8), 5), "pointing_up")
+    fist_thumb = np.concatenate([splice(*_pairs(rng, by["S"], by["Y"]), (1, 2, 3, 4), 1),
+                                 splice(*_pairs(rng, by["E"], by["Y"]), (1, 2, 3, 4), 1)])
+    n = len(fist_thumb)
+    add(rotate_to(fist_thumb, 2, 4, rng.uniform(-35, 35, n)), "thumb_up")
+    add(rotate_to(fist_thumb, 2, 4, 180 + rng.uniform(-35, 35, n)), "thumb_down")
+    side = rng.choice([-90.0, 90.0], n // 2) + rng.uniform(-15, 15, n // 2)
+    add(rotate_to(fist_thumb[: n // 2], 2, 4, side), "none")
+    d = by["D"]
+    add(rotate_to(d, 5, 8, rng.choice([-1.0, 1.0], len(d)) * rng.uniform(90, 180, len(d))), "none")
+    return np.concatenate(xs), np.asarray(ys)
+
+
+def kazuhito_hands(kp: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Kazuhito's keypoints mapped to the common labels (pointers by the index's direction)."""
+    cls = kp[0].to_numpy()
+    lm = kp.iloc[:, 1:43].to_numpy(float).reshape(-1, 21, 2)
+    v = lm[:, 8] - lm[:, 5]
+    off_up = np.abs(np.degrees(np.arctan2(v[:, 0], -v[:, 1])))
+    lab = np.full(len(lm), "", dtype=object)
+    lab[cls == 0] = "open_palm"
+    lab[cls == 1] = "closed_fist"
+    lab[(cls == 2) & (off_up <= 35)] = "pointing_up"
+    lab[(cls == 2) & (off_up > 80)] = "none"
+    keep = lab != ""
+    return lm[keep], lab[keep].astype(str)
+
+
+def split_by_time(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First 75 % of each group's rows (in row order) train, the last 20 % test after a 5 % gap."""
+    tr, te = [], []
+    for g in np.unique(groups):
+        idx = np.flatnonzero(groups == g)
+        a = int(len(idx) * TRAIN_FRACTION)
+        b = int(len(idx) * (TRAIN_FRACTION + GAP_FRACTION))
+        tr.append(idx[:a])
+        te.append(idx[b:])
+    return np.concatenate(tr), np.concatenate(te)
+
+
+def distort(lm: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Hide the aspect: x divided by a random camera aspect, log-uniform in 9:16 .. 16:9, per hand (what raw
+    image-normalised coordinates of a camera of that aspect look like)."""
+    out = np.array(lm[..., :2], dtype=float)
+    out[..., 0] /= np.exp(rng.uniform(np.log(9 / 16), np.log(16 / 9), len(out)))[:, None]
+    return out
+
+
+def photo_hands() -> pd.DataFrame:
+    """Landmarks of the labelled hand_media photos (MediaPipe, real detection)."""
+    rows = []
+    for name, label in PHOTOS.items():
+        t, _ = detect_landmarks(DATA / "hand_media" / name, num_hands=1)
+        rows.append(t.assign(label=label))
+    return pd.concat(rows, ignore_index=True)
+
+
+def _photo_report(clf: CommonGestureClassifier, photos: pd.DataFrame) -> dict:
+    """Predictions on the photos with their size, raw without it, and as cameras of 5 aspects would give them."""
+    lmp = landmarks_array(photos, 3)
+    w, h = photos["image_width"].to_numpy(float), photos["image_height"].to_numpy(float)
+    truth = photos["label"].to_numpy()
+    rep = {"true": truth.tolist(), "with_size": clf.predict(lmp, (w, h)).tolist(),
+           "raw_without_size": clf.predict(lmp).tolist()}
+    px = to_pixels(lmp, w, h)
+    right = 0
+    for aspect in (16 / 9, 4 / 3, 1.0, 3 / 4, 9 / 16):
+        raw = px.copy()
+        raw[..., 0] /= aspect
+        right += int((clf.predict(raw) == truth).sum())
+    rep["correct_over_5_camera_aspects"] = f"{right}/{5 * len(truth)}"
+    return rep
+
+
+def _score(clf: CommonGestureClassifier, lm: np.ndarray, y: np.ndarray, size=None) -> float:
+    return float((clf.predict(lm, size) == y).mean())
+
+
+def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    report: dict = {}
+    # (1) split by time within each letter / class
+    atr, ate = split_by_time(asl["label"].to_numpy())
+    ktr, kte = split_by_time(kp[0].to_numpy())
+    Xa, ya = asl_hands(asl.iloc[atr], rng)
+    Xk, yk = kazuhito_hands(kp.iloc[ktr])
+    clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed)
+    clf.fit(np.concatenate([Xa, Xk]), np.concatenate([ya, yk]))
+    Ta, ta = asl_hands(asl.iloc[ate], rng)
+    Tk, tk = kazuhito_hands(kp.iloc[kte])
+    T, t = np.concatenate([Ta, Tk]), np.concatenate([ta, tk])
+    pred = clf.predict(T)
+    report["time_split"] = {"rows": len(t), "accuracy_raw": float((pred == t).mean()),
+                            "accuracy_aspect_distorted": _score(clf, distort(T, rng), t),
+                            "confusion": confusion_table(t, pred, labels=list(COMMON_LABELS)).to_dict()}
+    report["photos_time_split_model"] = _photo_report(clf, photos)
+    # (2) split by source: ASL only -> Kazuhito
+    Xa, ya = asl_hands(asl, rng)
+    clf2 = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed).fit(Xa, ya)
+    Tk, tk = kazuhito_hands(kp)
+    p2 = clf2.predict(Tk)
+    report["source_split_asl_to_kazuhito"] = {
+        "rows": len(tk), "accuracy": float((p2 == tk).mean()),
+        "accuracy_aspect_distorted": _score(clf2, distort(Tk, rng), tk),
+        "confusion": confusion_table(tk, p2, labels=list(COMMON_LABELS)).to_dict()}
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--evaluate", action="store_true", help="print the held-out report first")
+    ap.add_argument("--render", help="draw derived hands into this folder and stop")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("-o", "--output", default=str(common_model_path()))
+    args = ap.parse_args(argv)
+    asl = pd.read_csv(DATA / "asl_letters" / "asl_letters.csv")
+    kp = pd.read_csv(DATA / "mediapipe_keypoints" / "keypoint.csv", header=None)
+    rng = np.random.default_rng(args.seed)
+    if args.render:
+        _render(asl, rng, Path(args.render))
+        return 0
+    photos = photo_hands()
+    if args.evaluate:
+        rep = evaluate(asl, kp, photos, args.seed)
+        print(json.dumps({k: {kk: vv for kk, vv in v.items() if kk != "confusion"} for k, v in rep.items()},
+                         indent=1))
+        for k in ("time_split", "source_split_asl_to_kazuhito"):
+            print(k)
+            print(pd.DataFrame(rep[k]["confusion"]).to_string())
+    Xa, ya = asl_hands(asl, rng)
+    Xk, yk = kazuhito_hands(kp)
+    clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=args.seed)
+    clf.fit(np.concatenate([Xa, Xk]), np.concatenate([ya, yk]))
+    counts = pd.Series(np.concatenate([ya, yk])).value_counts().to_dict()
+    prov = {"data": ["asl_letters/asl_letters.csv (MIT / CC0-1.0)", "mediapipe_keypoints/keypoint.csv (Apache-2.0)"],
+            "script": "scripts/train_common.py", "seed": args.seed, "rows_per_label": counts}
+    clf.save(args.output, provenance=prov)
+    print("photos (held out), shipped model:", json.dumps(_photo_report(clf, photos)))
+    print(f"wrote {args.output} ({Path(args.output).stat().st_size} bytes); rows per label {counts}")
+    return 0
+
+
+def _render(asl: pd.DataFrame, rng: np.random.Generator, out: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from handsyn.hand.topology import HAND_CONNECTIONS
+
+    X, y = asl_hands(asl, rng)
+    out.mkdir(parents=True, exist_ok=True)
+    labels = ["thumb_up", "thumb_down", "i_love_you", "open_palm", "none", "closed_fist", "pointing_up", "victory"]
+    fig, axes = plt.subplots(len(labels), 6, figsize=(12, 2 * len(labels)))
+    for r, lab in enumerate(labels):
+        idx = rng.choice(np.flatnonzero(y == lab), 6, replace=False)
+        for c, i in enumerate(idx):
+            ax = axes[r, c]
+            h = X[i]
+            for a, b in HAND_CONNECTIONS:
+                ax.plot(h[[a, b], 0], h[[a, b], 1], "k-", lw=1)
+            ax.plot(h[4, 0], h[4, 1], "ro", ms=4)
+            ax.plot(h[8, 0], h[8, 1], "bo", ms=4)
+            ax.set_aspect("equal")
+            ax.invert_yaxis()
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(lab, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "derived_hands.png", dpi=70)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,121 @@
+"""The shipped ``common`` everyday-gesture model: held-out photos, unknown aspect, orientation, files, CLI."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import FIXTURES
+
+from handsyn.cli.main import main
+from handsyn.datasets import landmarks_array
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.common import (COMMON_LABELS, CommonGestureClassifier, augment_landmarks, common_model_path,
+                                     load_static_model)
+from handsyn.gestures.recognize import recognize_table
+from handsyn.gestures.static_classifier import StaticGestureClassifier
+from handsyn.hand import to_pixels
+
+PHOTOS = FIXTURES / "hand_media_landmarks.csv"
+# what each photo shows, by eye (MediaPipe's sample photos; never used to train the model)
+TRUTH = {"hand_media/thumbs_up.jpg": "thumb_up", "hand_media/thumbs_down.jpg": "thumb_down",
+         "hand_media/victory.jpg": "victory", "hand_media/pointing_up.jpg": "pointing_up",
+         "hand_media/samples_hand_thumb_up.jpg": "thumb_up"}
+
+
+@pytest.fixture(scope="module")
+def model() -> CommonGestureClassifier:
+    m = load_static_model("common")
+    assert isinstance(m, CommonGestureClassifier)
+    return m
+
+
+@pytest.fixture(scope="module")
+def photos() -> pd.DataFrame:
+    df = pd.read_csv(PHOTOS)
+    return df[df["source"].isin(TRUTH)].reset_index(drop=True)
+
+
+def test_shipped_model_has_exactly_the_canned_labels(model):
+    assert sorted(model.classes_) == sorted(COMMON_LABELS)
+    assert common_model_path().stat().st_size < 2_000_000
+
+
+def test_photos_with_and_without_the_image_size(model, photos):
+    truth = photos["source"].map(TRUTH).to_numpy()
+    pred, score = model.predict_table(photos)
+    assert list(pred) == list(truth) and (score > 0.5).all()
+    no_size = photos.drop(columns=["image_width", "image_height"])
+    assert list(model.predict_table(no_size)[0]) == list(truth)
+
+
+@pytest.mark.parametrize("aspect", [16 / 9, 4 / 3, 1.0, 3 / 4, 9 / 16])
+def test_unknown_aspect_raw_coordinates(model, photos, aspect):
+    # the same hands as raw image-normalised landmarks of a camera with this width/height, size not given
+    px = to_pixels(landmarks_array(photos), photos["image_width"].to_numpy(float),
+                   photos["image_height"].to_numpy(float))
+    raw = px / np.array([aspect, 1.0, aspect])
+    truth = photos["source"].map(TRUTH).to_numpy()
+    assert list(model.predict(raw)) == list(truth)
+
+
+def test_orientation_matters_and_mirroring_does_not(model, photos):
+    lm = landmarks_array(photos)
+    up = lm[photos["source"] == "hand_media/thumbs_up.jpg"]
+    # rotate 180 deg in the image plane about the wrist (x, y) -> (-x, -y): the thumb now points down
+    down = up.copy()
+    down[..., :2] = 2 * up[:, :1, :2] - up[..., :2]
+    assert model.predict(down)[0] == "thumb_down"
+    mirrored = lm.copy()
+    mirrored[..., 0] = 2 * lm[:, :1, 0] - lm[..., 0]
+    size = (photos["image_width"].to_numpy(float), photos["image_height"].to_numpy(float))
+    assert list(model.predict(mirrored, size)) == list(photos["source"].map(TRUTH))
+
+
+def test_fit_save_load_round_trip(tmp_path, photos):
+    lm = landmarks_array(photos)
+    y = photos["source"].map(TRUTH).to_numpy()
+    rng = np.random.default_rng(0)
+    X = np.concatenate([augment_landmarks(lm, rng, rotation_deg=5.0) for _ in range(20)])
+    clf = CommonGestureClassifier(n_augment=1, hidden=16, random_state=1).fit(X, np.tile(y, 20))
+    clf.save(tmp_path / "c.hsm", provenance={"data": "test"})
+    back = load_static_model(tmp_path / "c.hsm")
+    assert isinstance(back, CommonGestureClassifier)
+    np.testing.assert_allclose(back.predict_proba(lm), clf.predict_proba(lm))
+    with pytest.raises(InputError, match="two gesture classes"):
+        CommonGestureClassifier().fit(lm, ["a"] * len(lm))
+
+
+def test_load_static_model_dispatches_by_kind(tmp_path, photos):
+    lm = landmarks_array(photos)
+    y = photos["source"].map(TRUTH).to_numpy()
+    StaticGestureClassifier(model="lda").fit(np.concatenate([lm] * 4) + 0.001 * np.arange(4 * len(lm))[:, None, None],
+                                             np.tile(y, 4)).save(tmp_path / "s.hsm")
+    assert isinstance(load_static_model(tmp_path / "s.hsm"), StaticGestureClassifier)
+    with pytest.raises(InputError, match="model file not found"):
+        load_static_model(tmp_path / "nope.hsm")
+
+
+def test_predict_common_cli_and_recognize_default(tmp_path, photos, capsys):
+    table = tmp_path / "t.csv"
+    photos.drop(columns=["image_width", "image_height"]).to_csv(table, index=False)
+    out = tmp_path / "o.csv"
+    assert main(["predict", "common", str(table), "-o", str(out)]) == 0
+    res = pd.read_csv(out)
+    assert list(res["predicted"]) == list(photos["source"].map(TRUTH)) and len(res) == len(photos)
+    assert set(res["predicted"]) <= set(COMMON_LABELS)
+    rec = recognize_table(photos)
+    assert list(rec["gesture"]) == list(photos["source"].map(TRUTH))
+    rules = recognize_table(photos, rules="asl")
+    assert rules.loc[photos["source"] == "hand_media/victory.jpg", "gesture"].item() == "V"
+    assert main(["recognize", str(table), "--rules", "asl", "-o", str(tmp_path / "r.csv")]) == 0
+    assert "V" in set(pd.read_csv(tmp_path / "r.csv")["gesture"])
+    with pytest.raises(InputError, match="unknown rule set"):
+        recognize_table(photos, rules="bsl")
+
+
+def test_wrong_kind_of_model_is_refused(tmp_path, shrec17_root):
+    out = tmp_path / "dyn.zip"
+    assert main(["train", "dynamic", "--data", str(shrec17_root), "--format", "shrec17", "--method", "temporal",
+                 "-o", str(out)]) == 0
+    with pytest.raises(ModelFileError, match="is not a static-gesture model"):
+        load_static_model(out)
