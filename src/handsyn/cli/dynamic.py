@@ -169,8 +169,9 @@ def _command_loop(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--format", required=True, choices=("shrec17", "history", "table"),
-                   help="shrec17 folder, point_history.csv, or landmark table (CSV/Parquet)")
+    p.add_argument("--format", required=True, choices=("shrec17", "history", "table", "trajectory"),
+                   help="shrec17 folder, point_history.csv, landmark table, or trajectory table (CSV/Parquet: "
+                        "sequence, label, [subject], [t], x, y, [z]; docs/dynamic.md)")
     p.add_argument("--classes", type=int, default=14, choices=(14, 28), help="SHREC'17 label set (default 14)")
     p.add_argument("--hand", choices=("Left", "Right"), help="landmark tables: use only this hand")
 

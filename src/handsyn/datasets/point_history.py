@@ -67,7 +67,8 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
     Raises
     ------
     InputError
-        Missing file, a row with the wrong number of values, non-numeric values, NaN, or an unknown class id.
+        Missing file, a row with the wrong number of values, non-numeric values, NaN, or a class id that is not a
+        whole number >= 0. Ids without a name in the label file are named by their number (``"4"``).
     """
     p = Path(path)
     if not p.is_file():
@@ -88,8 +89,11 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
     if bad.any():
         raise InputError(f"{p}: NaN or infinite value on row {int(np.flatnonzero(bad)[0]) + 1}")
     ids = arr[:, 0].astype(int)
-    if (ids != arr[:, 0]).any() or ids.min() < 0 or ids.max() >= len(names):
-        r = int(np.flatnonzero((ids != arr[:, 0]) | (ids < 0) | (ids >= len(names)))[0])
-        raise InputError(f"{p}: row {r + 1} has class id {arr[r, 0]!r}; known ids are 0..{len(names) - 1} "
-                         f"({', '.join(names)})")
+    bad = (ids != arr[:, 0]) | (ids < 0)
+    if bad.any():
+        r = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{p}: row {r + 1} has class id {float(arr[r, 0]):g}; class ids are whole numbers >= 0")
+    if ids.max() >= len(names):
+        # ids beyond the label file (or the four default names) are classes of their own, named by their id
+        names = tuple(names) + tuple(str(i) for i in range(len(names), int(ids.max()) + 1))
     return PointHistory(arr[:, 1:].reshape(len(arr), steps, 2), ids, names)

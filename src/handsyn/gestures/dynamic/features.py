@@ -208,18 +208,19 @@ def path_distance_features(landmarks: np.ndarray, name: str = "sequence") -> np.
 
 def trajectory_features(points: np.ndarray, discrete: bool = False, dead_band: float = 0.35,
                         min_speed: float = 0.002, name: str = "sequence") -> np.ndarray:
-    """Features of a 2-D fingertip trajectory (``point_history``): position and velocity, shape (T, 4).
+    """Features of a fingertip or hand trajectory (``point_history``, trajectory tables): position and velocity,
+    shape (T, 2 d).
 
     Parameters
     ----------
-    points : ndarray, shape (T, 2)
-        Image-normalised positions relative to the first one.
+    points : ndarray, shape (T, d), d = 2 or 3
+        Positions relative to the first one (image-normalised, or scaled by the trajectory's extent).
     discrete : bool
         Map the velocity to -1/0/+1 per axis (unit vector, dead band) like F5; positions stay continuous.
     """
     p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 2:
-        raise InputError(f"{name}: expected a fingertip trajectory of shape (frames, 2), got {p.shape}")
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise InputError(f"{name}: expected a trajectory of shape (frames, 2) or (frames, 3), got {p.shape}")
     if len(p) < 2:
         raise InputError(f"{name}: has {len(p)} frame(s), a trajectory needs at least 2")
     if not np.isfinite(p).all():

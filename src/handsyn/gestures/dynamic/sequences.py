@@ -17,11 +17,12 @@ import pandas as pd
 from handsyn.datasets.landmark_table import coord_columns, read_landmark_table, table_dims, world_columns
 from handsyn.datasets.point_history import read_point_history
 from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.datasets.trajectory import read_trajectory_table
 from handsyn.errors import InputError
 
 __all__ = ["SequenceSet", "FORMATS", "load_sequences", "sequences_from_table"]
 
-FORMATS = ("shrec17", "history", "table")
+FORMATS = ("shrec17", "history", "table", "trajectory")
 
 
 @dataclass
@@ -112,8 +113,8 @@ def load_sequences(path: str | os.PathLike[str], fmt: str, classes: int = 14, ha
     Parameters
     ----------
     path : path-like
-        SHREC'17 folder, ``point_history.csv`` file or landmark table (CSV/Parquet).
-    fmt : {"shrec17", "history", "table"}
+        SHREC'17 folder, ``point_history.csv`` file, landmark table or trajectory table (CSV/Parquet).
+    fmt : {"shrec17", "history", "table", "trajectory"}
     classes : {14, 28}
         SHREC'17 label set.
     hand : str, optional
@@ -130,6 +131,9 @@ def load_sequences(path: str | os.PathLike[str], fmt: str, classes: int = 14, ha
     if fmt == "history":
         ph = read_point_history(p)
         return SequenceSet(ph.ids, list(ph.points), ph.labels, None, "trajectory")
+    if fmt == "trajectory":
+        ts = read_trajectory_table(p)
+        return SequenceSet(ts.ids, ts.trajectories, ts.labels, ts.subjects, "trajectory")
     if fmt == "table":
         df = read_landmark_table(p, allow_nan=True)
         ids, seqs, labels = sequences_from_table(df, hand=hand, name=str(p))
