@@ -8,6 +8,10 @@ Prints a table of accuracy per model on
 - ``mediapipe_keypoints/keypoint.csv``: stratified 5-fold cross-validation;
 and the rules' accuracy on the letters they cover (exact, and up to their indistinguishable groups). With
 ``--out`` it writes the confusion matrix of the default model as a PNG and a ``results.json``.
+
+A second table compares candidate classifiers on the same split and the same features (normalised landmarks,
+:func:`handsyn.hand.normalize_landmarks`, flattened x, y, z): the MLP, LDA, k-NN (k = 1, 3, 5), logistic
+regression and an RBF SVM; the default of ``handsyn train static`` is the best of those a model file can hold.
 """
 from __future__ import annotations
 
@@ -17,11 +21,44 @@ import time
 from pathlib import Path
 
 import numpy as np
+from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import StratifiedKFold
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.neural_network import MLPClassifier
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC
+from threadpoolctl import threadpool_limits
 
-from handsyn.datasets import read_asl_letters, read_kazuhito_keypoints, temporal_block_split
+from handsyn.datasets import landmarks_array, read_asl_letters, read_kazuhito_keypoints, temporal_block_split
 from handsyn.gestures import MODELS, StaticGestureClassifier, StaticRuleRecognizer, load_rules
 from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
+from handsyn.hand import normalize_landmarks
+
+CANDIDATES = {
+    "mlp (128, alpha 0.1)": lambda: MLPClassifier(hidden_layer_sizes=(128,), alpha=0.1, max_iter=600,
+                                                  random_state=0),
+    "lda": LinearDiscriminantAnalysis,
+    # not storable yet: handsyn.persist saves the svd solver's LDA only (lsqr has no scalings_/xbar_)
+    "lda, shrinkage (lsqr, auto)": lambda: LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto"),
+    "1-nn": lambda: KNeighborsClassifier(n_neighbors=1),
+    "3-nn": lambda: KNeighborsClassifier(n_neighbors=3),
+    "5-nn": lambda: KNeighborsClassifier(n_neighbors=5),
+    "logreg (C 10)": lambda: LogisticRegression(C=10.0, max_iter=2000),
+    "svm rbf (C 10)": lambda: SVC(C=10.0),
+}
+
+
+def compare_candidates(asl, tr: np.ndarray, te: np.ndarray) -> dict[str, float]:
+    """Accuracy of each candidate on the later block, on standardised normalised landmarks."""
+    X = normalize_landmarks(landmarks_array(asl, 3)).reshape(len(asl), -1)
+    y = asl.label.to_numpy()
+    out = {}
+    for name, make in CANDIDATES.items():
+        pipe = make_pipeline(StandardScaler(), make()).fit(X[tr], y[tr])
+        out[name] = float(np.mean(pipe.predict(X[te]) == y[te]))
+    return out
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,6 +103,13 @@ def main() -> None:
           f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – |")
     print(f"| rules, all 33 gestures allowed | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
           " | – | – | – |")
+    with threadpool_limits(1):
+        cand = compare_candidates(asl, tr, te)
+    results["candidates_asl_later_block"] = cand
+    print("\n| candidate (same features, same split) | ASL letters (later block) |")
+    print("|---|---|")
+    for name, a in sorted(cand.items(), key=lambda kv: -kv[1]):
+        print(f"| {name} | {a:.4f} |")
     print("\nrules, most confused letters:", ", ".join(f"{a}→{b} ({n})" for a, b, n in rule_res["confusions"][:8]))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -73,7 +117,7 @@ def main() -> None:
         pred, _ = clf.predict_table(asl.iloc[te])
         table = confusion_table(asl.label.to_numpy()[te], pred)
         plot_confusion(table, args.out / "asl_letters_confusion.png",
-                       title="ASL letters, default model, later block of frames")
+                       title="ASL letters, default model (lda), later block of frames")
         table.to_csv(args.out / "asl_letters_confusion.csv")
         (args.out / "results.json").write_text(json.dumps({"models": results, "rules_letters": rule_res, "rules_all33": rule_all}, indent=2))
         print(f"\nwrote {args.out}/asl_letters_confusion.png, results.json")

@@ -32,9 +32,10 @@ from handsyn.gestures.dynamic import DynamicGestureModel, fold_indices
 ROOT = Path(__file__).resolve().parents[1]
 # name -> (DynamicGestureModel method, classifier params)
 CANDIDATES = {
-    "temporal": ("temporal", {}),  # logistic regression on the temporal descriptor (the trajectory default)
+    "temporal": ("temporal", {}),  # logistic regression on the temporal descriptor
     "temporal-lda": ("temporal", {"classifier": "lda"}),
     "temporal-mlp": ("temporal", {"classifier": "mlp", "alpha": 1e-2}),
+    # = temporal-ensemble for trajectories, the default (chosen by this benchmark)
     "temporal-lda+mlp": ("temporal", {"classifier": "lda+mlp", "alpha": 1.0}),
     "hmm-global": ("hmm-global", {}),
 }

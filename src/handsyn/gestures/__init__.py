@@ -5,9 +5,10 @@ __all__ = ["GestureRule", "StaticRuleRecognizer", "load_rules", "recognize_rules
 from handsyn.gestures.static_classifier import MODELS, StaticGestureClassifier, table_features_input  # noqa: E402
 
 __all__ += ["MODELS", "StaticGestureClassifier", "table_features_input"]
+from handsyn.gestures.common import COMMON_LABELS, CommonGestureClassifier, load_static_model  # noqa: E402
 from handsyn.gestures.recognize import recognize_table  # noqa: E402
 
-__all__ += ["recognize_table"]
+__all__ += ["COMMON_LABELS", "CommonGestureClassifier", "load_static_model", "recognize_table"]
 
 _DYNAMIC = ("DynamicGestureModel", "load_dynamic_model", "StartStopSVM", "GestureStateMachine")
 __all__ += ["dynamic", *_DYNAMIC]

@@ -68,9 +68,12 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
         "paths", "trajectory"),
     "temporal-logreg": (lambda kind, **kw: TemporalFeatureClassifier(classifier="logreg", alpha=1.0, **kw),
                         "joints", "trajectory"),
+    # trajectories: LDA+MLP measured best subject-disjoint on SHREC'17 paths and on point_history
+    # (benchmarks/bench_trajectory.py, docs/dynamic.md)
     "temporal-ensemble": (lambda kind, **kw: TemporalFeatureClassifier(
         **{**({"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 300}
-              if kind == "landmarks" else {"classifier": "logreg", "alpha": 1.0}), **kw}),
+              if kind == "landmarks" else
+              {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 400}), **kw}),
         "paths-distances", "trajectory"),
 }
 
