@@ -13,6 +13,9 @@ Training data (both licences allow shipping a model trained on them; nothing of 
   pointing_up; S + Y's extended thumb, rotated so
   the thumb points up (+/-35 deg) -> thumb_up, down -> thumb_down, sideways (90 +/- 15 deg) -> none; D rotated by
   90-180 deg (pointing sideways or down) -> none.
+- ``../shared/data/hand_media/samples_gesture_test_video.mp4`` (MediaPipe samples, Apache-2.0; another person and
+  camera), labelled by eye: frames 24-30 closed_fist, 45-194 a thumbs-up held towards the camera -- only in the
+  shipped model: every ``--evaluate`` number keeps it held out.
 - ``../shared/data/mediapipe_keypoints/keypoint.csv`` -- Kazuhito's 2-D keypoints (Apache-2.0): Open ->
   open_palm, Close -> closed_fist, Pointer with the index within 35 deg of up -> pointing_up, more than 80 deg
   from up -> none (the rest left out).
@@ -69,25 +72,51 @@ def _palm_frame(lm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _to_palm(lm: np.ndarray) -> np.ndarray:
-    rot, length = _palm_frame(lm)
-    return np.einsum("nij,nkj->nki", rot, lm - lm[:, :1]) / length[:, None, None]
+    rot, length = _palm_frame(lm[..., :2])
+    rel = lm - lm[:, :1]
+    out = rel / length[:, None, None]
+    out[..., :2] = np.einsum("nij,nkj->nki", rot, rel[..., :2]) / length[:, None, None]
+    return out
 
 
 def _from_palm(canon: np.ndarray, like: np.ndarray) -> np.ndarray:
-    rot, length = _palm_frame(like)
-    return np.einsum("nji,nkj->nki", rot, canon * length[:, None, None]) + like[:, :1]
+    rot, length = _palm_frame(like[..., :2])
+    out = canon * length[:, None, None]
+    out[..., :2] = np.einsum("nji,nkj->nki", rot, canon[..., :2] * length[:, None, None])
+    return out + like[:, :1]
 
 
 def splice(base: np.ndarray, donor: np.ndarray, joints: tuple[int, ...], anchor: int) -> np.ndarray:
     """``base`` hands with ``joints`` taken from ``donor`` hands, placed relative to the base's ``anchor`` joint.
 
-    Both are (n, 21, 2); the splice is done in each hand's palm frame (wrist at 0, palm up, palm length 1), so a
-    finger of one pose of the signer is moved onto another pose with its shape and its angle to the palm kept.
+    Both are (n, 21, 2|3); the splice is done in each hand's palm frame (wrist at 0, palm up in the image, palm
+    length 1; z offsets are copied as they are, both poses facing the camera), so a finger of one pose of the signer
+    is moved onto another pose with its shape and its angle to the palm kept.
     """
     b, d = _to_palm(base), _to_palm(donor)
     out = b.copy()
     out[:, list(joints)] = b[:, anchor:anchor + 1] + d[:, list(joints)] - d[:, anchor:anchor + 1]
     return _from_palm(out, base)
+
+
+def tilt(lm: np.ndarray, rng: np.random.Generator, yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """Turn 3-D hands out of the image plane about the wrist (random yaw and pitch), then drop z: (n, 21, 2).
+
+    This is how a fist held towards the camera (knuckles facing it, as in most thumbs-up photos) looks, which the
+    signer's frontal poses alone never show.
+    """
+    n = len(lm)
+    a = np.radians(rng.uniform(-yaw_deg, yaw_deg, n))
+    b = np.radians(rng.uniform(-pitch_deg, pitch_deg, n))
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    zero, one = np.zeros(n), np.ones(n)
+    yaw = np.stack([np.stack([ca, zero, sa], -1), np.stack([zero, one, zero], -1),
+                    np.stack([-sa, zero, ca], -1)], -2)
+    pitch = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, cb, -sb], -1),
+                      np.stack([zero, sb, cb], -1)], -2)
+    rel = lm - lm[:, :1]
+    out = np.einsum("nij,nkj->nki", pitch @ yaw, rel)
+    return (out + lm[:, :1])[..., :2]
 
 
 def rotate_to(lm: np.ndarray, a: int, b: int, target_deg: np.ndarray) -> np.ndarray:
@@ -106,9 +135,10 @@ def _pairs(rng: np.random.Generator, base: np.ndarray, donor: np.ndarray) -> tup
 
 def asl_hands(asl: pd.DataFrame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 2) landmarks and labels."""
-    lm = landmarks_array(asl, 3)[..., :2]
+    lm3 = landmarks_array(asl, 3)
     lab = asl["label"].astype(str).to_numpy()
-    by = {c: lm[lab == c] for c in np.unique(lab)}
+    by3 = {c: lm3[lab == c] for c in np.unique(lab)}
+    by = {c: v[..., :2] for c, v in by3.items()}
     xs, ys = [], []
     for c, g in ASL_AS_IS.items():
         if c in by:
@@ -116,19 +146,24 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator) -> tuple[np.ndarray, 
             ys += [g] * len(by[c])
 
     def add(hands: np.ndarray, label: str) -> None:
-        xs.append(hands)
+        xs.append(hands[..., :2])
         ys.extend([label] * len(hands))
 
     add(splice(*_pairs(rng, by["B"], by["L"]), (1, 2, 3, 4), 1), "open_palm")
     add(splice(*_pairs(rng, by["Y"], by["D"]), (5, 6, 7, 8), 5), "i_love_you")
     add(splice(*_pairs(rng, by["S"], by["D"]), (5, 6, 7, 8), 5), "pointing_up")
-    fist_thumb = np.concatenate([splice(*_pairs(rng, by["S"], by["Y"]), (1, 2, 3, 4), 1),
-                                 splice(*_pairs(rng, by["E"], by["Y"]), (1, 2, 3, 4), 1)])
+    # fists turned towards the camera stay fists
+    fists = np.concatenate([by3[c] for c in "SEMNT"])
+    add(tilt(fists, rng, 50.0, 70.0), "closed_fist")
+    fist_thumb3 = np.concatenate([splice(*_pairs(rng, by3["S"], by3["Y"]), (1, 2, 3, 4), 1),
+                                  splice(*_pairs(rng, by3["E"], by3["Y"]), (1, 2, 3, 4), 1)])
+    # frontal, and turned out of the image plane (knuckles towards the camera), then the thumb set up or down
+    fist_thumb = np.concatenate([fist_thumb3[..., :2], tilt(fist_thumb3, rng, 50.0, 70.0)])
     n = len(fist_thumb)
     add(rotate_to(fist_thumb, 2, 4, rng.uniform(-35, 35, n)), "thumb_up")
     add(rotate_to(fist_thumb, 2, 4, 180 + rng.uniform(-35, 35, n)), "thumb_down")
     side = rng.choice([-90.0, 90.0], n // 2) + rng.uniform(-15, 15, n // 2)
-    add(rotate_to(fist_thumb[: n // 2], 2, 4, side), "none")
+    add(rotate_to(fist_thumb[rng.permutation(n)[: n // 2]], 2, 4, side), "none")
     d = by["D"]
     add(rotate_to(d, 5, 8, rng.choice([-1.0, 1.0], len(d)) * rng.uniform(90, 180, len(d))), "none")
     return np.concatenate(xs), np.asarray(ys)
@@ -195,11 +230,29 @@ def _photo_report(clf: CommonGestureClassifier, photos: pd.DataFrame) -> dict:
     return rep
 
 
+def video_hands() -> pd.DataFrame:
+    """Landmarks of MediaPipe's gesture test video (another person and camera), labelled by eye: frames 24-30 a
+    closed fist, 45-194 a thumbs-up held towards the camera (31-44, the hand rising, left out)."""
+    t, _ = detect_landmarks(DATA / "hand_media" / "samples_gesture_test_video.mp4", num_hands=1)
+    f = t["frame"].to_numpy()
+    t = t.assign(label=np.where(f <= 30, "closed_fist", "thumb_up"))
+    return t[(f <= 30) | (f >= 45)].reset_index(drop=True)
+
+
+def _video_report(clf: CommonGestureClassifier, video: pd.DataFrame) -> dict:
+    lm = landmarks_array(video, 3)
+    size = (video["image_width"].to_numpy(float), video["image_height"].to_numpy(float))
+    y = video["label"].to_numpy()
+    return {"frames": len(y), "accuracy_with_size": float((clf.predict(lm, size) == y).mean()),
+            "accuracy_raw_without_size": float((clf.predict(lm) == y).mean()),
+            "predicted": pd.Series(clf.predict(lm)).value_counts().to_dict()}
+
+
 def _score(clf: CommonGestureClassifier, lm: np.ndarray, y: np.ndarray, size=None) -> float:
     return float((clf.predict(lm, size) == y).mean())
 
 
-def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, seed: int) -> dict:
+def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: pd.DataFrame, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     report: dict = {}
     # (1) split by time within each letter / class
@@ -217,6 +270,7 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, seed: in
                             "accuracy_aspect_distorted": _score(clf, distort(T, rng), t),
                             "confusion": confusion_table(t, pred, labels=list(COMMON_LABELS)).to_dict()}
     report["photos_time_split_model"] = _photo_report(clf, photos)
+    report["video_time_split_model"] = _video_report(clf, video)
     # (2) split by source: ASL only -> Kazuhito
     Xa, ya = asl_hands(asl, rng)
     clf2 = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed).fit(Xa, ya)
@@ -243,22 +297,29 @@ def main(argv: list[str] | None = None) -> int:
         _render(asl, rng, Path(args.render))
         return 0
     photos = photo_hands()
+    video = video_hands()
     if args.evaluate:
-        rep = evaluate(asl, kp, photos, args.seed)
-        print(json.dumps({k: {kk: vv for kk, vv in v.items() if kk != "confusion"} for k, v in rep.items()},
-                         indent=1))
+        rep = evaluate(asl, kp, photos, video, args.seed)
+        print(json.dumps({k: {kk: vv for kk, vv in v.items() if kk != "confusion"} for k, v in rep.items()}))
         for k in ("time_split", "source_split_asl_to_kazuhito"):
             print(k)
             print(pd.DataFrame(rep[k]["confusion"]).to_string())
     Xa, ya = asl_hands(asl, rng)
     Xk, yk = kazuhito_hands(kp)
+    # the shipped model also learns the gesture video's frames (held out in every number --evaluate prints)
+    Xv = to_pixels(landmarks_array(video, 3), video["image_width"].to_numpy(float),
+                   video["image_height"].to_numpy(float))[..., :2]
+    yv = video["label"].to_numpy().astype(str)
     clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=args.seed)
-    clf.fit(np.concatenate([Xa, Xk]), np.concatenate([ya, yk]))
-    counts = pd.Series(np.concatenate([ya, yk])).value_counts().to_dict()
-    prov = {"data": ["asl_letters/asl_letters.csv (MIT / CC0-1.0)", "mediapipe_keypoints/keypoint.csv (Apache-2.0)"],
+    clf.fit(np.concatenate([Xa, Xk, Xv]), np.concatenate([ya, yk, yv]))
+    counts = pd.Series(np.concatenate([ya, yk, yv])).value_counts().to_dict()
+    prov = {"data": ["asl_letters/asl_letters.csv (MIT / CC0-1.0)", "mediapipe_keypoints/keypoint.csv (Apache-2.0)",
+                     "hand_media/samples_gesture_test_video.mp4 frames 24-30, 45-194 (Apache-2.0)"],
             "script": "scripts/train_common.py", "seed": args.seed, "rows_per_label": counts}
     clf.save(args.output, provenance=prov)
     print("photos (held out), shipped model:", json.dumps(_photo_report(clf, photos)))
+    print("gesture test video (trained on: a sanity check only), shipped model:",
+          json.dumps(_video_report(clf, video)))
     print(f"wrote {args.output} ({Path(args.output).stat().st_size} bytes); rows per label {counts}")
     return 0
 
