@@ -34,3 +34,6 @@ __all__ += ["load_cyberglove_grasps", "load_santello_synergies"]
 from handsyn.datasets.skeletons import SkeletonSet, load_skeletons, read_skeleton_npz, write_skeleton_npz  # noqa: E402
 
 __all__ += ["SkeletonSet", "load_skeletons", "read_skeleton_npz", "write_skeleton_npz"]
+from handsyn.datasets.trajectory import read_trajectory_table, trajectories_from_frame  # noqa: E402
+
+__all__ += ["read_trajectory_table", "trajectories_from_frame"]
