@@ -68,29 +68,43 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     so = sub.add_parser("social", help="the social robot end to end: perception and behaviour over a message bus")
     ss = so.add_subparsers(dest="social_cmd", metavar="ACTION")
     so.set_defaults(func=lambda args: (so.print_help(), 2)[1])
-    r = ss.add_parser("run", help="recorded skeleton + gesture labels -> reactions: WAV, visemes, MCAP, video",
-                      description="Start the perception process (replays the skeleton and its gesture labels) and "
-                                  "the behaviour process (reaction table -> speech, visemes, arm motion) over "
-                                  "ZeroMQ on 127.0.0.1; stop both cleanly on Ctrl-C.")
-    r.add_argument("--skeleton", required=True, help="Kinect joints file (UTKinect format)")
-    r.add_argument("--labels", required=True, help="CSV frame,gesture: the recognised gestures (until the "
-                                                   "upper-body recogniser lands, labels from a file)")
-    r.add_argument("--reactions", help="reaction table YAML (default: paper 004 Table 1)")
+    r = ss.add_parser("run", help="recorded skeleton -> recognised gestures -> reactions: WAV, visemes, MCAP, video",
+                      description="Start the perception process (replays the skeleton through a body gesture "
+                                  "model, or with gestures from a labels file) and the behaviour process "
+                                  "(reaction table -> speech, visemes, arm motion) over ZeroMQ on 127.0.0.1; "
+                                  "stop both cleanly on Ctrl-C.")
+    r.add_argument("--skeleton", required=True, help="one recording: UTKinect joints_sSS_eEE.txt, MSRAction3D "
+                                                     "aAA_sSS_eEE_skeleton3D.txt or skeleton-npz")
+    src = r.add_mutually_exclusive_group(required=True)
+    src.add_argument("--model", help="body gesture model (handsyn train body): recognises the gestures live")
+    src.add_argument("--labels", help="CSV frame,gesture: gestures from a file instead of a model")
+    r.add_argument("--reactions", help="reaction table YAML with its aliases (default: paper 004 Table 1, "
+                                       "aliases for the UTKinect and MSRAction3D actions)")
+    r.add_argument("--window", type=int, default=20, help="with --model: frames per decision (default 20)")
+    r.add_argument("--hop", type=int, default=5, help="with --model: frames between decisions (default 5)")
+    r.add_argument("--min-score", type=float, default=0.0,
+                   help="with --model: drop decisions scoring below this (0-1, default 0)")
     r.add_argument("-o", "--out", default="social_out")
     r.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
     r.add_argument("--distance", type=float, default=1.0, help="person's distance in front of the robot, m")
     r.add_argument("--no-render", action="store_true")
     r.set_defaults(func=lambda a: run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
-                                             not a.no_render, a.distance))
+                                             not a.no_render, a.distance, model=a.model, window=a.window,
+                                             hop=a.hop, min_score=a.min_score))
     pe = ss.add_parser("perceive", help=argparse.SUPPRESS)
     pe.add_argument("--skeleton", required=True)
-    pe.add_argument("--labels", required=True)
+    pe.add_argument("--labels")
+    pe.add_argument("--model")
+    pe.add_argument("--window", type=int, default=20)
+    pe.add_argument("--hop", type=int, default=5)
+    pe.add_argument("--min-score", type=float, default=0.0)
     pe.add_argument("--connect", required=True)
     pe.add_argument("--speed", type=float, default=1.0)
     pe.add_argument("--distance", type=float, default=1.0)
     pe.add_argument("--peer-timeout", type=float, default=2.0)
     pe.set_defaults(func=lambda a: run_perception(a.skeleton, a.labels, a.connect, speed=a.speed,
-                                                  distance=a.distance, peer_timeout=a.peer_timeout))
+                                                  distance=a.distance, peer_timeout=a.peer_timeout, model=a.model,
+                                                  window=a.window, hop=a.hop, min_score=a.min_score))
     be = ss.add_parser("behave", help=argparse.SUPPRESS)
     be.add_argument("-o", "--out", required=True)
     be.add_argument("--port-file", required=True)

@@ -63,6 +63,7 @@ class BehaviourEngine:
     t: float = 0.0
     ignored_busy: int = 0
     ignored_unknown: int = 0
+    unanswered: dict[str, int] = field(default_factory=dict)
     events: list[dict[str, object]] = field(default_factory=list)
     lines: list[SpokenLine] = field(default_factory=list)
     times: list[float] = field(default_factory=list)
@@ -86,11 +87,14 @@ class BehaviourEngine:
     def busy(self) -> bool:
         return self.t < self._busy_until
 
-    def on_gesture(self, label: str, person_hand: np.ndarray | None = None) -> Reaction | None:
-        """A recognised gesture at the current time; returns the reaction started (None: ignored)."""
+    def on_gesture(self, label: str, person_hand: np.ndarray | None = None,
+                   score: float | None = None) -> Reaction | None:
+        """A recognised gesture (a table gesture or an alias) at the current time; returns the reaction started
+        (None: ignored; labels the table does not answer are counted by name in ``unanswered``)."""
         reaction = self.table.get(label)
         if reaction is None:
             self.ignored_unknown += 1
+            self.unanswered[label] = self.unanswered.get(label, 0) + 1
             return None
         if self.busy or self._safe_mode:
             self.ignored_busy += 1
@@ -109,7 +113,11 @@ class BehaviourEngine:
             duration = max(duration, len(motion.commands) * self.dt)
         self._busy_until = self.t + max(duration, 1.0)
         self._expression = reaction.expression
-        self.events.append({"t": round(self.t, 3), "gesture": label, "utterance": reaction.utterance,
+        recognised: dict[str, object] = {} if label == reaction.gesture else {"label": label}
+        if score is not None:
+            recognised["score"] = round(float(score), 4)
+        self.events.append({"t": round(self.t, 3), "gesture": reaction.gesture, **recognised,
+                            "utterance": reaction.utterance,
                             "expression": reaction.expression, "motion": reaction.motion,
                             "duration_s": round(max(duration, 1.0), 3), **self._motion_info})
         return reaction

@@ -1,8 +1,11 @@
 """Perception and behaviour as two processes over ZeroMQ on 127.0.0.1 (``handsyn social run``).
 
-* **perception** replays a recorded Kinect skeleton with its gesture labels (a recogniser's output, or labels
-  written by hand) and pushes, per frame, ``{"type": "frame", "t", "joints", "hand"}``, on a label change
-  ``{"type": "gesture", "t", "label", "hand"}``, and at the end ``{"type": "end", "t"}``;
+* **perception** replays a recorded skeleton and either streams its frames through a body gesture model
+  (:class:`~handsyn.gestures.body.live.BodyStreamRecognizer`) or takes the gestures from a labels file, and
+  pushes, per frame, ``{"type": "frame", "t", "joints", "hand"}``, on a change of the recognised label
+  ``{"type": "gesture", "t", "label", "hand", "score", "source"}`` (the fields of a
+  :class:`~handsyn.gestures.body.live.RecognisedGesture`), and at the end ``{"type": "end", "t", "perception"}``
+  (frames seen, bad frames skipped, decisions made);
 * **behaviour** pulls them, runs :class:`BehaviourEngine` on the stream's time and writes the outputs (WAV, viseme
   track, MCAP of the arm commands, events, the arm motion video beside the skeleton).
 
@@ -28,11 +31,13 @@ import zmq
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
+from handsyn.gestures.body.live import BodyStreamRecognizer, RecognisedGesture
+from handsyn.gestures.body.model import load_body_model
 from handsyn.link import JointStateRecorder
 from handsyn.sim.robot_sim import RobotSim
 from handsyn.social.behaviour import BehaviourEngine
 from handsyn.social.reactions import load_reactions
-from handsyn.social.skeleton import RIGHT_HAND, draw_skeleton, read_kinect_joints, skeleton_in_robot_frame
+from handsyn.social.skeleton import RIGHT_HAND, draw_skeleton, read_recording, skeleton_in_robot_frame
 from handsyn.social.speech import Utterance
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption
 
@@ -83,18 +88,54 @@ def _log(who: str, msg: str) -> None:
     print(f"handsyn social {who}: {msg}", file=sys.stderr, flush=True)
 
 
-def run_perception(skeleton: str, labels: str, connect: str, fps: float = 30.0, speed: float = 1.0,
-                   distance: float = 1.0, peer_timeout: float = 2.0) -> int:
-    """Replay the skeleton and its labels to the behaviour process at ``connect`` (``tcp://127.0.0.1:PORT``).
+class _Recogniser:
+    """Frames -> recognised gestures: a body model's stream recogniser, or labels from a file."""
 
-    Frame ``f`` is sent at stream time ``(f - first frame) / fps`` (UTKinect numbers frames at the camera's
-    30 frames/s and keeps a skeleton every few), ``speed`` times faster than real time.
+    def __init__(self, frame_ids: np.ndarray, joint_names: tuple[str, ...], source: str, labels: str | None,
+                 model: str | None, window: int, hop: int, min_score: float):
+        if (labels is None) == (model is None):
+            raise InputError("give exactly one of --model (a body gesture model) and --labels (a CSV frame,gesture)")
+        if not 0.0 <= min_score <= 1.0:
+            raise InputError(f"--min-score must be in [0, 1], got {min_score}")
+        self.min_score = min_score
+        self.stream: BodyStreamRecognizer | None = None
+        self.labels: list[str] = []
+        if model is not None:
+            recogniser, _ = load_body_model(model)
+            self.stream = BodyStreamRecognizer(recogniser, joint_names, window=window, hop=hop, source=source)
+        else:
+            self.labels = read_labels(str(labels), frame_ids)
+
+    def push(self, i: int, frame: np.ndarray, t: float) -> RecognisedGesture | None:
+        if self.stream is None:
+            return RecognisedGesture(self.labels[i], 1.0, t, "labels") if self.labels[i] else None
+        g = self.stream.push(frame, t)
+        return g if g is not None and g.score >= self.min_score else None
+
+    def counters(self) -> dict[str, int]:
+        if self.stream is None:
+            return {}
+        c = self.stream.counters
+        return {"frames": c.frames, "bad_frames": c.bad_frames, "decisions": c.decisions}
+
+
+def run_perception(skeleton: str, labels: str | None, connect: str, fps: float = 30.0, speed: float = 1.0,
+                   distance: float = 1.0, peer_timeout: float = 2.0, model: str | None = None, window: int = 20,
+                   hop: int = 5, min_score: float = 0.0) -> int:
+    """Replay the skeleton to the behaviour process at ``connect`` (``tcp://127.0.0.1:PORT``) with the gestures
+    a body ``model`` recognises in it (every ``hop`` frames over the last ``window``; decisions scoring below
+    ``min_score`` dropped) or, instead, those of a ``labels`` CSV ``frame,gesture``.
+
+    Frames are sent at their recording times (UTKinect numbers frames at the camera's 30 frames/s and keeps a
+    skeleton every few; ``fps`` is the rate of a skeleton-npz file), ``speed`` times faster than real time. A
+    gesture message goes out when the recognised label changes.
     """
     if speed <= 0 or fps <= 0:
         raise InputError(f"replay speed and frame rate must be > 0, got {speed}, {fps}")
-    frames, joints = read_kinect_joints(skeleton)
-    robot = skeleton_in_robot_frame(joints, distance)
-    lab = read_labels(labels, frames)
+    rec = read_recording(skeleton, fps=fps)
+    robot = skeleton_in_robot_frame(rec.in_kinect_order(), distance)
+    recogniser = _Recogniser(rec.frame_ids, rec.joint_names, Path(skeleton).name, labels, model, window, hop,
+                             min_score)
     stop = _Stop()
     ctx = zmq.Context()
     push = ctx.socket(zmq.PUSH)
@@ -108,8 +149,8 @@ def run_perception(skeleton: str, labels: str, connect: str, fps: float = 30.0, 
         last_peer = time.monotonic()
         t0 = time.monotonic()
         prev = ""
-        for i in range(len(frames)):
-            t = (frames[i] - frames[0]) / fps
+        for i in range(len(rec.times)):
+            t = float(rec.times[i])
             wait = t0 + t / speed - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
@@ -123,13 +164,20 @@ def run_perception(skeleton: str, labels: str, connect: str, fps: float = 30.0, 
             if time.monotonic() - last_peer > peer_timeout:
                 _log("perception", f"behaviour process silent for {peer_timeout:.1f} s: stopping the replay")
                 return EXIT_PEER_LOST
-            hand = robot[i, RIGHT_HAND].tolist()
-            push.send_json({"type": "frame", "t": t, "frame": int(frames[i]), "hand": hand,
-                            "joints": np.round(robot[i], 4).tolist()})
-            if lab[i] and lab[i] != prev:
-                push.send_json({"type": "gesture", "t": t, "label": lab[i], "hand": hand})
-            prev = lab[i]
-        push.send_json({"type": "end", "t": (frames[-1] - frames[0]) / fps})
+            tracked = bool(np.isfinite(robot[i]).all())
+            hand = robot[i, RIGHT_HAND].tolist() if tracked else None
+            if tracked:
+                push.send_json({"type": "frame", "t": t, "frame": int(rec.frame_ids[i]), "hand": hand,
+                                "joints": np.round(robot[i], 4).tolist()})
+            else:   # a lost frame still beats the heartbeat
+                push.send_json({"type": "frame", "t": t, "frame": int(rec.frame_ids[i]), "hand": None, "joints": None})
+            g = recogniser.push(i, rec.joints[i], t)
+            label = g.label if g is not None else ("" if recogniser.stream is None else prev)
+            if g is not None and label != prev:
+                push.send_json({"type": "gesture", "t": t, "label": g.label, "score": g.score,
+                                "source": g.source, "hand": hand})
+            prev = label
+        push.send_json({"type": "end", "t": float(rec.times[-1]), "perception": recogniser.counters()})
         # wait for the behaviour side to finish writing (it says "done"), or give up when it goes silent
         while True:
             if pull.poll(int(peer_timeout * 1000)):
@@ -160,6 +208,7 @@ def run_behaviour(out_dir: str, port_file: str, reactions: str | None = None, pe
     push.setsockopt(zmq.LINGER, 1000)
     status, code = "completed", 0
     skeleton_track: list[tuple[float, list[list[float]]]] = []
+    perception: dict[str, int] = {}
     try:
         port = pull.bind_to_random_port("tcp://127.0.0.1")
         atomic_write_text(port_file, f"{port}\n")
@@ -196,12 +245,19 @@ def run_behaviour(out_dir: str, port_file: str, reactions: str | None = None, pe
             if "t" in msg:
                 engine.run_until(float(msg["t"]))
             if kind == "frame":
-                skeleton_track.append((float(msg["t"]), msg["joints"]))
+                if msg.get("joints") is not None:
+                    skeleton_track.append((float(msg["t"]), msg["joints"]))
             elif kind == "gesture":
-                r = engine.on_gesture(str(msg["label"]), np.asarray(msg["hand"], dtype=float))
-                _log("behaviour", f"t={msg['t']:.2f}s gesture {msg['label']!r} -> "
-                                  f"{'ignored' if r is None else r.motion + ', ' + repr(r.utterance)}")
+                hand = None if msg.get("hand") is None else np.asarray(msg["hand"], dtype=float)
+                label = str(msg["label"])
+                r = engine.on_gesture(label, hand, msg.get("score"))
+                if r is not None:
+                    answer = f"{r.gesture}: {r.motion}, {r.utterance!r}"
+                else:
+                    answer = "no reaction" if engine.table.get(label) is None else "ignored (busy)"
+                _log("behaviour", f"t={msg['t']:.2f}s gesture {label!r} -> {answer}")
             elif kind == "end":
+                perception = msg.get("perception") or {}
                 break
         engine.settle()
         if code == 0:   # perception may go; writing the outputs (the video) takes a while
@@ -209,8 +265,12 @@ def run_behaviour(out_dir: str, port_file: str, reactions: str | None = None, pe
                 push.send_json({"type": "done", "t": engine.t}, zmq.NOBLOCK)
             except zmq.Again:
                 pass
-        _write_outputs(engine, out, skeleton_track, render, status)
-        _log("behaviour", f"{status}; outputs in {out}")
+        summary = _write_outputs(engine, out, skeleton_track, render, status, perception)
+        if engine.unanswered:
+            _log("behaviour", f"{sum(engine.unanswered.values())} recognised gesture(s) with no reaction in the "
+                              f"table: " + ", ".join(f"{k} x{v}" for k, v in sorted(engine.unanswered.items())))
+        _log("behaviour", f"{status}; {len([e for e in summary['reactions'] if 'gesture' in e])} reaction(s), "
+                          f"{engine.ignored_busy} gesture(s) ignored while busy; outputs in {out}")
         return code
     finally:
         pull.close()
@@ -219,7 +279,7 @@ def run_behaviour(out_dir: str, port_file: str, reactions: str | None = None, pe
 
 
 def _write_outputs(engine: BehaviourEngine, out: Path, skeleton_track: list[tuple[float, Any]], render: bool,
-                   status: str) -> dict[str, Any]:
+                   status: str, perception: dict[str, int] | None = None) -> dict[str, Any]:
     spec = engine.ik.spec
     cmds = np.array(engine.commands)
     audio, rate = engine.audio()
@@ -234,7 +294,8 @@ def _write_outputs(engine: BehaviourEngine, out: Path, skeleton_track: list[tupl
                "max_joint_speed_ratio": float(np.max(np.abs(np.diff(cmds, axis=0)) / (spec.velocity * engine.dt)))
                if len(cmds) > 1 else 0.0,
                "reactions": engine.events, "ignored_busy": engine.ignored_busy,
-               "ignored_unknown": engine.ignored_unknown, "utterances": len(engine.lines)}
+               "ignored_unknown": engine.ignored_unknown, "unanswered": dict(sorted(engine.unanswered.items())),
+               "perception": dict(perception or {}), "utterances": len(engine.lines)}
     if render and len(cmds):
         _render(engine, cmds, skeleton_track, out / "arms.mp4")
         summary["video"] = str(out / "arms.mp4")

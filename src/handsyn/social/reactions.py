@@ -3,12 +3,16 @@
 ``load_reactions()`` reads the shipped ``data/reactions.yaml``; ``load_reactions(PATH)`` a user's table. Every
 problem is an :class:`InputError` naming the file and the entry: an unknown gesture (not in the table's
 ``gestures`` vocabulary, or not a class of the recogniser in use), motion or expression, an empty utterance.
+
+A recogniser's labels rarely are the table's gestures (UTKinect says ``wave_hands``, the paper ``shake_hand``):
+the table's ``aliases`` section maps a recognised label to the gesture whose reaction answers it. An alias must
+point at a gesture the table answers and must not shadow one of the table's own gestures.
 """
 from __future__ import annotations
 
 import os
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -40,10 +44,22 @@ class ReactionTable:
     idle_amplitude: float = 0.015
     idle_period: float = 5.0
     source: str = ""
+    aliases: dict[str, str] = field(default_factory=dict)
 
     def get(self, gesture: str) -> Reaction | None:
-        """The reaction to ``gesture``, or None for a gesture the table does not answer."""
-        return self.reactions.get(gesture)
+        """The reaction to ``gesture`` (a table gesture or an alias of one), or None when the table has none."""
+        return self.reactions.get(self.aliases.get(gesture, gesture))
+
+    def coverage(self, classes: Iterable[str]) -> tuple[dict[str, str], list[str]]:
+        """Which recogniser ``classes`` the table answers: {class: table gesture} and the unanswered classes."""
+        answered, silent = {}, []
+        for c in classes:
+            r = self.get(str(c))
+            if r is None:
+                silent.append(str(c))
+            else:
+                answered[str(c)] = r.gesture
+        return answered, silent
 
     def check_vocabulary(self, classes: Iterable[str]) -> None:
         """Raise if the table answers a gesture the recogniser cannot produce (``classes``: its labels)."""
@@ -96,4 +112,25 @@ def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
     for name, v, lo, hi in (("amplitude_m", amp, 0.0, 0.1), ("period_s", period, 0.5, 60.0)):
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not lo <= v <= hi:
             raise InputError(f"{p}: idle.{name} must be a number in [{lo}, {hi}], got {v!r}")
-    return ReactionTable(table, gestures, float(amp), float(period), str(p))
+    return ReactionTable(table, gestures, float(amp), float(period), str(p), _aliases(p, raw.get("aliases"), table,
+                                                                                   gestures))
+
+
+def _aliases(p: Path, raw: Any, table: dict[str, Reaction], gestures: tuple[str, ...]) -> dict[str, str]:
+    """The validated ``aliases`` section: recognised label -> table gesture."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise InputError(f"{p}: 'aliases' must be a mapping recognised label -> table gesture")
+    out: dict[str, str] = {}
+    for label, target in raw.items():
+        where = f"{p}: aliases.{label}"
+        if not isinstance(label, str) or not label.strip():
+            raise InputError(f"{p}: aliases: a recognised label must be a non-empty name, got {label!r}")
+        if label in gestures:
+            raise InputError(f"{where}: {label!r} is one of the table's own gestures; an alias cannot shadow it")
+        if not isinstance(target, str) or target not in table:
+            raise InputError(f"{where}: {target!r} is not a gesture the table answers; answered: "
+                             f"{', '.join(table)}")
+        out[label] = target
+    return out

@@ -1,35 +1,60 @@
-"""A recorded Kinect v1 body skeleton placed in front of the robot: where the person's hand is, and a drawing.
+"""A recorded body skeleton placed in front of the robot: frames with their times, where the person's hand is,
+and a drawing.
 
-Reads the UTKinect-Action3D joints format (one row per frame: frame id, then 20 joints x (x, y, z) m in the
-Kinect's frame: x to the sensor's left, y up, z away from the sensor). The person is put ``distance`` metres in
-front of the robot's shoulders, facing it, feet on the floor; robot frame x forward, y left, z up.
+:func:`read_recording` reads one whole recording with the joint names of :mod:`handsyn.datasets.skeletons`:
+a UTKinect-Action3D ``joints_sSS_eEE.txt`` (frame id + 20 joints x y z; ids count the camera's 30 frames/s, the
+dataset reader cuts such a file into labelled actions, here the whole file is replayed), an MSRAction3D
+``aAA_sSS_eEE_skeleton3D.txt`` (15 frames/s) or a skeleton-npz file (its sequences one after the other, at
+``fps``). Coordinates are the Kinect's frame (x to the sensor's left, y up, z away from the sensor). The person is
+put ``distance`` metres in front of the robot's shoulders, facing it, feet on the floor; robot frame x forward,
+y left, z up. Joints are found by name (:data:`KINECT_V1_JOINTS`), so any tracker naming them works.
 """
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from handsyn.datasets.skeletons import (KINECT_V1_JOINTS, joint_indices, read_msr3d, read_skeleton_npz)
 from handsyn.errors import InputError
 
-__all__ = ["KINECT_JOINTS", "KINECT_BONES", "read_kinect_joints", "skeleton_in_robot_frame", "handshake_frame",
-           "draw_skeleton"]
+__all__ = ["KINECT_JOINTS", "KINECT_BONES", "RIGHT_HAND", "SkeletonRecording", "read_recording", "read_kinect_joints",
+           "skeleton_in_robot_frame", "handshake_frame", "draw_skeleton"]
 
-KINECT_JOINTS = ("hip_center", "spine", "shoulder_center", "head", "left_shoulder", "left_elbow", "left_wrist",
-                 "left_hand", "right_shoulder", "right_elbow", "right_wrist", "right_hand", "left_hip", "left_knee",
-                 "left_ankle", "left_foot", "right_hip", "right_knee", "right_ankle", "right_foot")
-KINECT_BONES = ((0, 1), (1, 2), (2, 3), (2, 4), (4, 5), (5, 6), (6, 7), (2, 8), (8, 9), (9, 10), (10, 11),
-                (0, 12), (12, 13), (13, 14), (14, 15), (0, 16), (16, 17), (17, 18), (18, 19))
+KINECT_JOINTS = KINECT_V1_JOINTS
+_BONE_NAMES = (("hip_center", "spine"), ("spine", "shoulder_center"), ("shoulder_center", "head"),
+               ("shoulder_center", "left_shoulder"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
+               ("left_wrist", "left_hand"), ("shoulder_center", "right_shoulder"),
+               ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("right_wrist", "right_hand"),
+               ("hip_center", "left_hip"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"),
+               ("left_ankle", "left_foot"), ("hip_center", "right_hip"), ("right_hip", "right_knee"),
+               ("right_knee", "right_ankle"), ("right_ankle", "right_foot"))
+KINECT_BONES = tuple((KINECT_JOINTS.index(a), KINECT_JOINTS.index(b)) for a, b in _BONE_NAMES)
 RIGHT_HAND = KINECT_JOINTS.index("right_hand")
+UTKINECT_FPS = 30.0   # UTKinect frame ids count camera frames
+MSR3D_FPS = 15.0
 
 
-def read_kinect_joints(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Frame ids (n,) and joints (n, 20, 3) m of a UTKinect ``joints_sSS_eEE.txt`` file (repeated frames kept once)."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"skeleton file {p} does not exist")
+@dataclass(frozen=True)
+class SkeletonRecording:
+    """One recording: ``times`` (n,) s from its first frame, ``joints`` (n, J, 3) m, ``joint_names`` (J,), and
+    ``frame_ids`` (n,) int: the file's own frame numbers (UTKinect) or 0, 1, 2, ..."""
+
+    times: np.ndarray
+    joints: np.ndarray
+    joint_names: tuple[str, ...]
+    source: str
+    frame_ids: np.ndarray
+
+    def in_kinect_order(self) -> np.ndarray:
+        """The joints (n, 20, 3) in :data:`KINECT_JOINTS` order (raises naming any joint the recording lacks)."""
+        return self.joints[:, joint_indices(self.joint_names, KINECT_JOINTS, "the social robot's view")]
+
+
+def _read_utkinect_file(p: Path) -> SkeletonRecording:
     try:
         raw = np.loadtxt(p, ndmin=2)
     except ValueError as exc:
@@ -38,24 +63,57 @@ def read_kinect_joints(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.nda
         raise InputError(f"{p}: expected 61 columns (frame id + 20 joints x 3), got {raw.shape[1]}")
     if not np.all(np.isfinite(raw)):
         raise InputError(f"{p}: NaN or inf in the joints")
-    _, first = np.unique(raw[:, 0], return_index=True)
+    _, first = np.unique(raw[:, 0], return_index=True)   # the dataset repeats some frames
     raw = raw[np.sort(first)]
-    return raw[:, 0].astype(int), raw[:, 1:].reshape(-1, 20, 3)
+    return SkeletonRecording((raw[:, 0] - raw[0, 0]) / UTKINECT_FPS, raw[:, 1:].reshape(-1, 20, 3),
+                             KINECT_V1_JOINTS, str(p), raw[:, 0].astype(int))
+
+
+def read_kinect_joints(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Frame ids (n,) and joints (n, 20, 3) m of a UTKinect ``joints_sSS_eEE.txt`` file (repeated frames once)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"skeleton file {p} does not exist")
+    rec = _read_utkinect_file(p)
+    return rec.frame_ids, rec.joints
+
+
+def read_recording(path: str | os.PathLike[str], fps: float = UTKINECT_FPS) -> SkeletonRecording:
+    """Read one recording (UTKinect joints file, MSRAction3D skeleton file or skeleton-npz; see the module)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"skeleton file {p} does not exist")
+    if fps <= 0:
+        raise InputError(f"frame rate must be > 0, got {fps}")
+    if p.name.endswith("_skeleton3D.txt"):
+        s = read_msr3d(p, used_only=False)
+        seq = s.sequences[0]
+        return SkeletonRecording(np.arange(len(seq)) / MSR3D_FPS, seq, s.joints, str(p), np.arange(len(seq)))
+    if p.suffix == ".npz":
+        s = read_skeleton_npz(p)
+        seq = np.concatenate(s.sequences)
+        return SkeletonRecording(np.arange(len(seq)) / fps, seq, s.joints, str(p), np.arange(len(seq)))
+    return _read_utkinect_file(p)
 
 
 def skeleton_in_robot_frame(joints: np.ndarray, distance: float = 1.0) -> np.ndarray:
-    """Kinect joints (n, 20, 3) -> robot frame, the person's shoulder centre ``distance`` m ahead, feet at z = 0."""
+    """Kinect-order joints (n, 20, 3) -> robot frame, the shoulder centre ``distance`` m ahead, feet at z = 0.
+
+    Frames the tracker lost (NaN) stay NaN.
+    """
     j = np.asarray(joints, dtype=float)
     out = np.stack([j[..., 2], j[..., 0], j[..., 1]], axis=-1)   # (z, x, y): forward, left, up
-    sc = out[:, KINECT_JOINTS.index("shoulder_center")].mean(axis=0)
-    feet = out[:, [KINECT_JOINTS.index("left_foot"), KINECT_JOINTS.index("right_foot")], 2].min()
+    if not np.isfinite(out).any():
+        raise InputError("the recording holds no tracked frame")
+    sc = np.nanmean(out[:, KINECT_JOINTS.index("shoulder_center")], axis=0)
+    feet = np.nanmin(out[:, [KINECT_JOINTS.index("left_foot"), KINECT_JOINTS.index("right_foot")], 2])
     return out - np.array([sc[0] - distance, sc[1], feet])
 
 
 def handshake_frame(robot_joints: np.ndarray) -> int:
     """The frame whose right hand is furthest out toward the robot (the offered hand)."""
     reach = robot_joints[:, KINECT_JOINTS.index("shoulder_center"), 0] - robot_joints[:, RIGHT_HAND, 0]
-    return int(np.argmax(reach))
+    return int(np.nanargmax(reach))
 
 
 def draw_skeleton(robot_joints: np.ndarray, size: int = 480, highlight: int | None = RIGHT_HAND,
@@ -63,15 +121,16 @@ def draw_skeleton(robot_joints: np.ndarray, size: int = 480, highlight: int | No
     """The person seen from the robot (front view: image right = robot's right), (size, size, 3) uint8 RGB."""
     img = np.full((size, size, 3), 30, np.uint8)
     j = np.asarray(robot_joints, dtype=float)
-    scale = size / 2.2                              # 2.2 m tall view
-    px = (size / 2 - j[:, 1] * scale).astype(int)   # robot's left (+y) to the image left
-    py = (size - 10 - j[:, 2] * scale).astype(int)
-    for a, b in KINECT_BONES:
-        cv2.line(img, (px[a], py[a]), (px[b], py[b]), (90, 200, 255), 3, cv2.LINE_AA)
-    for k in range(len(j)):
-        cv2.circle(img, (px[k], py[k]), 5, (255, 255, 255), -1, cv2.LINE_AA)
-    if highlight is not None:
-        cv2.circle(img, (px[highlight], py[highlight]), 10, (60, 220, 80), 2, cv2.LINE_AA)
+    if np.isfinite(j).all():
+        scale = size / 2.2                              # 2.2 m tall view
+        px = (size / 2 - j[:, 1] * scale).astype(int)   # robot's left (+y) to the image left
+        py = (size - 10 - j[:, 2] * scale).astype(int)
+        for a, b in KINECT_BONES:
+            cv2.line(img, (px[a], py[a]), (px[b], py[b]), (90, 200, 255), 3, cv2.LINE_AA)
+        for k in range(len(j)):
+            cv2.circle(img, (px[k], py[k]), 5, (255, 255, 255), -1, cv2.LINE_AA)
+        if highlight is not None:
+            cv2.circle(img, (px[highlight], py[highlight]), 10, (60, 220, 80), 2, cv2.LINE_AA)
     if caption:
         cv2.putText(img, caption, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
     return img

@@ -18,6 +18,20 @@ reactions:
   drink:         {expression: moderate,   motion: none,      utterance: "You can have a drink. No problem."}
   read:          {expression: moderate,   motion: none,      utterance: "Please, take your time and read it carefully."}
   write:         {expression: moderate,   motion: none,      utterance: "If you need time for taking notes, I can slow my presentation."}
+# aliases: a recogniser's label -> the Table 1 gesture whose reaction answers it (our choices; the data sets'
+# actions are not the paper's gestures). Labels neither here nor in the table get no reaction (counted).
+aliases:
+  # UTKinect-Action3D (handsyn.datasets.skeletons.UTKINECT_ACTIONS)
+  wave_hands: shake_hand      # a greeting: the robot greets back and offers its hand
+  clap_hands: praise          # applause
+  push: stop                  # pushing the robot away
+  # MSRAction3D (MSR3D_ACTIONS)
+  high_arm_wave: shake_hand
+  two_hand_wave: be_confident
+  hand_clap: praise
+  horizontal_arm_wave: object # waving "no"
+  draw_x: object
+  draw_tick: succeed
 # between reactions: a slow, small, smooth sway of both hands (sum of incommensurate sines; the paper plans
 # Perlin noise), so the robot never stands completely still
 idle: {amplitude_m: 0.015, period_s: 5.0}
