@@ -29,6 +29,7 @@ import json
 import os
 import random
 import resource
+import select
 import shutil
 import signal
 import struct
@@ -602,8 +603,10 @@ def run_child(target: Target, case: Path, seed: Path, work: Path, mem_gb: float,
     for p in (err_path, res_path):
         p.unlink(missing_ok=True)
     t0 = time.monotonic()
+    rfd, wfd = os.pipe()  # the child holds the write end: it closes when the child exits, waking select()
     pid = os.fork()
     if pid == 0:  # child
+        os.close(rfd)
         try:
             resource.setrlimit(resource.RLIMIT_AS, (int(mem_gb * 2 ** 30), int(mem_gb * 2 ** 30)))
             fd = os.open(err_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
@@ -636,17 +639,14 @@ def run_child(target: Target, case: Path, seed: Path, work: Path, mem_gb: float,
         except BaseException:  # noqa: BLE001
             os._exit(3)
         os._exit(0)
-    deadline = t0 + timeout
-    status = None
-    while time.monotonic() < deadline:
-        wpid, status = os.waitpid(pid, os.WNOHANG)
-        if wpid:
-            break
-        time.sleep(0.002)
-    else:
+    os.close(wfd)
+    ready, _, _ = select.select([rfd], [], [], timeout)
+    os.close(rfd)
+    if not ready:
         os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)
         return {"outcome": "hang", "seconds": timeout}
+    _, status = os.waitpid(pid, 0)
     secs = time.monotonic() - t0
     if not res_path.is_file():
         return {"outcome": "crash", "status": status, "seconds": secs}
@@ -730,6 +730,8 @@ def main(argv: list[str] | None = None) -> int:
                 counts["skipped"] += 1
                 continue
             res = run_child(t, case, seed, args.work, args.mem_gb, args.timeout)
+            if (i + 1) % 100 == 0:
+                print(f"  {t.name}: {i + 1} cases, {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
             counts[res["outcome"]] += 1
             if res["outcome"] not in ("ok", "clean"):
                 key = res["outcome"] + (f":{res['exception']}@{res['where']}" if "exception" in res else "")

@@ -8,6 +8,7 @@ is stored with ``parser.set_defaults(func=handler)`` and returns an exit code. E
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import logging
 import os
@@ -17,7 +18,9 @@ from collections.abc import Sequence
 from handsyn import __version__
 from handsyn.errors import HandsynError
 
-__all__ = ["main", "build_parser", "COMMAND_MODULES"]
+__all__ = ["main", "build_parser", "COMMAND_MODULES", "MAX_ERROR_CHARS"]
+
+MAX_ERROR_CHARS = 1000  # safety net: an error message is cut here, whatever value it quotes
 
 # command modules, in help order; a module that does not exist yet is skipped
 COMMAND_MODULES: tuple[str, ...] = (
@@ -66,14 +69,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except HandsynError as exc:
-        print(f"handsyn: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(str(exc))
     except FileNotFoundError as exc:
-        print(f"handsyn: error: {exc.filename or exc}: file not found", file=sys.stderr)
-        return 2
+        return _error(f"{exc.filename or exc}: file not found")
+    except (PermissionError, IsADirectoryError, NotADirectoryError) as exc:
+        return _error(f"{exc.filename or ''}: {exc.strerror or exc}")
+    except OSError as exc:
+        if exc.errno != errno.ENAMETOOLONG:
+            raise
+        return _error(f"{str(exc.filename)[:80]}…: file name too long")
     except KeyboardInterrupt:
         print("handsyn: interrupted", file=sys.stderr)
         return 130
+
+
+def _error(message: str) -> int:
+    """Print ``handsyn: error: MESSAGE`` (cut to :data:`MAX_ERROR_CHARS`) and return exit code 2."""
+    if len(message) > MAX_ERROR_CHARS:
+        message = message[:MAX_ERROR_CHARS - 1] + "…"
+    print(f"handsyn: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

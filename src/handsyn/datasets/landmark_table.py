@@ -13,6 +13,7 @@ CSV floats are written with full precision, so CSV and Parquet round trips are l
 """
 from __future__ import annotations
 
+import logging
 import os
 import re
 from pathlib import Path
@@ -21,8 +22,10 @@ import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt, shorten
 from handsyn.hand.topology import N_LANDMARKS
+
+_log = logging.getLogger(__name__)
 
 __all__ = [
     "METADATA_COLUMNS", "coord_columns", "world_columns", "table_dims", "landmarks_array", "world_landmarks_array",
@@ -72,7 +75,7 @@ def table_dims(df: pd.DataFrame, name: str = "table") -> int:
                      " (a table is either 2-D or 3-D)")
 
 
-_LANDMARK_COLUMN = re.compile(r"^(w?)([xyz])(\d+)$")
+_LANDMARK_COLUMN = re.compile(r"^(w?)([xyz])(\d{1,6})$")
 
 
 def _check_landmark_count(cols: set[object], name: str) -> None:
@@ -103,9 +106,9 @@ def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bo
     cols = coord_columns(dims)
     for c in cols:
         if not pd.api.types.is_numeric_dtype(df[c]):
-            bad = pd.to_numeric(df[c], errors="coerce").isna() & df[c].notna()
+            bad = _to_numeric(df[c]).isna() & df[c].notna()
             row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
-            raise InputError(f"{name}: column {c} is not numeric (row {row}: {df[c].iloc[row]!r})")
+            raise InputError(f"{name}: column {c} is not numeric (row {row}: {excerpt(df[c].iloc[row])})")
     if not allow_nan:
         vals = df[cols].to_numpy(dtype=float)
         bad = ~np.isfinite(vals)
@@ -201,13 +204,58 @@ def read_landmark_table(path: str | os.PathLike[str], allow_nan: bool = False) -
         raise InputError(f"{p}: is a folder, expected a .csv or .parquet landmark table")
     fmt = _format_of(p)
     try:
-        df = pd.read_parquet(p) if fmt == "parquet" else pd.read_csv(p, low_memory=False)
+        df = _read_parquet(p) if fmt == "parquet" else pd.read_csv(p, low_memory=False)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
-        raise InputError(f"{p}: cannot read {fmt} table ({str(exc).splitlines()[0] if str(exc) else exc})") from None
+        raise InputError(f"{p}: cannot read {fmt} table ({_first_line(exc)})") from None
     if len(df) == 0:
         raise InputError(f"{p}: table has no rows")
     validate_landmark_table(df, str(p), allow_nan=allow_nan)
     return df
+
+
+def _to_numeric(col: pd.Series) -> pd.Series:
+    """Numbers of a column, NaN where a cell is not a number (or an integer beyond float range)."""
+    try:
+        return pd.to_numeric(col, errors="coerce")
+    except OverflowError:
+        return col.map(_float_or_nan)
+
+
+def _float_or_nan(v: object) -> float:
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return float("nan")
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip()
+    return shorten(text.splitlines()[0]) if text else type(exc).__name__
+
+
+def _read_parquet(p: Path) -> pd.DataFrame:
+    """A Parquet table; when its pandas metadata is damaged, the columns are read without it (with a warning)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(p)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read parquet table ({_first_line(exc)})") from None
+    try:
+        df = table.to_pandas()
+        # damaged metadata can also "succeed" with columns renamed to anything (dicts, numbers, duplicates)
+        if len(df) == table.num_rows and all(isinstance(c, str) for c in df.columns) and \
+                df.columns.is_unique and set(df.columns) <= set(table.column_names):
+            return df
+        _log.warning("%s: ignoring pandas metadata that does not match the stored columns", p)
+    except (pa.ArrowException, TypeError, KeyError, AttributeError, ValueError, IndexError) as exc:
+        # the "pandas" schema metadata only restores index and dtypes; the columns themselves are intact
+        _log.warning("%s: ignoring damaged pandas metadata (%s)", p, _first_line(exc))
+    try:
+        return table.replace_schema_metadata(None).to_pandas()
+    except (pa.ArrowException, TypeError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read parquet table ({_first_line(exc)})") from None
 
 
 def write_landmark_table(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:

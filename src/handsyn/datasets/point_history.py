@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.datasets.public import read_kazuhito_labels
-from handsyn.errors import InputError
+from handsyn.datasets.public import read_kazuhito_labels, read_text
+from handsyn.errors import InputError, excerpt
 
 __all__ = ["POINT_HISTORY_CLASSES", "PointHistory", "read_point_history"]
 
@@ -54,6 +54,14 @@ def _class_names(path: Path) -> tuple[str, ...]:
     return names or POINT_HISTORY_CLASSES
 
 
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
+
 def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHistory:
     """Read ``point_history.csv``.
 
@@ -73,7 +81,7 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
     if not p.is_file():
         raise InputError(f"{p}: point history file not found")
     names = _class_names(p)
-    rows: list[list[str]] = [ln.split(",") for ln in p.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    rows: list[list[str]] = [ln.split(",") for ln in read_text(p, "point history file").splitlines() if ln.strip()]
     if not rows:
         raise InputError(f"{p}: point history file is empty")
     want = 1 + 2 * steps
@@ -82,8 +90,9 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
             raise InputError(f"{p}: row {i + 1} has {len(r)} values, expected {want} (class id + {steps} x (x, y))")
     try:
         arr = np.asarray(rows, dtype=float)
-    except ValueError as exc:
-        raise InputError(f"{p}: non-numeric value ({exc})") from None
+    except ValueError:
+        r, c, v = next((r, c, v) for r, row in enumerate(rows) for c, v in enumerate(row) if not _is_float(v))
+        raise InputError(f"{p}: row {r + 1}, field {c + 1} is not a number: {excerpt(v.strip())}") from None
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         raise InputError(f"{p}: NaN or infinite value on row {int(np.flatnonzero(bad)[0]) + 1}")

@@ -16,10 +16,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from handsyn.datasets.landmark_table import coord_columns, validate_landmark_table
-from handsyn.errors import InputError
+from handsyn.datasets.landmark_table import _first_line, _to_numeric, coord_columns, validate_landmark_table
+from handsyn.errors import InputError, excerpt
 
-__all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split"]
+__all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split",
+           "read_text"]
+
+
+def read_text(path: Path, what: str = "file") -> str:
+    """A UTF-8 text file (a BOM is dropped); :class:`InputError` naming the file, byte and line if it is not."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}: {what} is not UTF-8 text (byte {exc.start}, line {line}: "
+                         f"{excerpt(data[exc.start:exc.start + 8])})") from None
 
 
 def read_kazuhito_labels(path: str | os.PathLike[str]) -> list[str]:
@@ -27,7 +42,7 @@ def read_kazuhito_labels(path: str | os.PathLike[str]) -> list[str]:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: file not found")
-    return [line.strip().strip('"').lstrip("\ufeff") for line in p.read_text(encoding="utf-8-sig").splitlines()
+    return [line.strip().strip('"').lstrip("\ufeff") for line in read_text(p, "label file").splitlines()
             if line.strip()]
 
 
@@ -55,21 +70,20 @@ def read_kazuhito_keypoints(path: str | os.PathLike[str], labels: str | os.PathL
     try:
         raw = pd.read_csv(p, header=None)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
-        raise InputError(f"{p}: cannot read Kazuhito keypoint CSV ({str(exc).splitlines()[0] if str(exc) else exc})"
-                         ) from None
+        raise InputError(f"{p}: cannot read Kazuhito keypoint CSV ({_first_line(exc)})") from None
     if raw.shape[1] != 43:
         raise InputError(f"{p}: expected 43 columns (class id + 21 x (x, y)), found {raw.shape[1]}")
-    values = raw.apply(pd.to_numeric, errors="coerce")
+    values = raw.apply(_to_numeric)
     bad = values.isna().to_numpy() | ~np.isfinite(values.to_numpy(dtype=float))
     if bad.any():
         r, c = np.argwhere(bad)[0]
         what = "class id" if c == 0 else f"{'xy'[(c - 1) % 2]}{(c - 1) // 2}"
-        shown = "empty" if pd.isna(raw.iat[r, c]) else repr(str(raw.iat[r, c]))
+        shown = "empty" if pd.isna(raw.iat[r, c]) else excerpt(str(raw.iat[r, c]))
         raise InputError(f"{p}: line {r + 1}, field {c + 1} ({what}) is not a finite number: {shown}")
     ids_f = values.iloc[:, 0].to_numpy(dtype=float)
     if np.any(ids_f != np.round(ids_f)) or np.any(ids_f < 0):
         r = int(np.flatnonzero((ids_f != np.round(ids_f)) | (ids_f < 0))[0])
-        raise InputError(f"{p}: line {r + 1}: class id {str(raw.iat[r, 0])!r} is not a non-negative integer")
+        raise InputError(f"{p}: line {r + 1}: class id {excerpt(str(raw.iat[r, 0]))} is not a non-negative integer")
     raw = values
     if labels is None:
         beside = p.with_name("keypoint_classifier_label.csv")
@@ -95,8 +109,7 @@ def read_asl_letters(path: str | os.PathLike[str]) -> pd.DataFrame:
     try:
         df = pd.read_csv(p)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
-        raise InputError(f"{p}: cannot read asl_letters CSV ({str(exc).splitlines()[0] if str(exc) else exc})"
-                         ) from None
+        raise InputError(f"{p}: cannot read asl_letters CSV ({_first_line(exc)})") from None
     for col in ("label", "frame"):
         if col not in df.columns:
             raise InputError(f"{p}: missing column {col!r}")

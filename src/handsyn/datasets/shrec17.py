@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import gzip
 import os
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from handsyn.errors import InputError
+from handsyn.datasets.public import read_text
+from handsyn.errors import InputError, excerpt, shorten
 
 __all__ = [
     "SHREC_N_JOINTS", "SHREC_JOINT_NAMES", "SHREC_PALM", "SHREC_TO_MEDIAPIPE", "SHREC_GESTURES",
@@ -28,6 +30,7 @@ __all__ = [
 ]
 
 SHREC_N_JOINTS = 22
+MAX_SKELETON_BYTES = 64 * 1024 * 1024  # one recording is ~100 KB of text; refuses gzip bombs
 SHREC_PALM = 1
 SHREC_JOINT_NAMES: tuple[str, ...] = ("wrist", "palm") + tuple(
     f"{f}_{p}" for f in ("thumb", "index", "middle", "ring", "pinky") for p in ("base", "first", "second", "tip"))
@@ -117,10 +120,19 @@ def read_skeleton_file(path: str | os.PathLike[str]) -> np.ndarray:
         raise InputError(f"{p}: SHREC'17 skeleton file not found")
     opener = gzip.open if p.suffix == ".gz" else open
     try:
-        with opener(p, "rt") as fh:
-            rows = [line.split() for line in fh if line.strip()]
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: cannot read skeleton file ({exc})") from None
+        with opener(p, "rb") as fh:
+            data = fh.read(MAX_SKELETON_BYTES + 1)
+    except (OSError, EOFError, zlib.error) as exc:
+        # gzip.BadGzipFile is an OSError; zlib.error: a damaged deflate stream inside a valid gzip header
+        raise InputError(f"{p}: cannot read skeleton file ({shorten(str(exc))})") from None
+    if len(data) > MAX_SKELETON_BYTES:
+        raise InputError(f"{p}: skeleton file is larger than {MAX_SKELETON_BYTES // 2 ** 20} MB uncompressed")
+    try:
+        text = data.decode("ascii")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{p}: skeleton file is not plain numbers (byte {exc.start}: "
+                         f"{excerpt(data[exc.start:exc.start + 8])})") from None
+    rows = [line.split() for line in text.splitlines() if line.strip()]
     if not rows:
         raise InputError(f"{p}: skeleton file has no frame")
     for i, r in enumerate(rows):
@@ -128,12 +140,21 @@ def read_skeleton_file(path: str | os.PathLike[str]) -> np.ndarray:
             raise InputError(f"{p}: line {i + 1} has {len(r)} values, expected 66 (22 joints x 3)")
     try:
         arr = np.asarray(rows, dtype=float).reshape(len(rows), SHREC_N_JOINTS, 3)
-    except ValueError as exc:
-        raise InputError(f"{p}: non-numeric value in skeleton file ({exc})") from None
+    except ValueError:
+        i, v = next((i, v) for i, r in enumerate(rows) for v in r if not _is_float(v))
+        raise InputError(f"{p}: line {i + 1}: non-numeric value {excerpt(v)} in skeleton file") from None
     bad = ~np.isfinite(arr).all(axis=(1, 2))
     if bad.any():
         raise InputError(f"{p}: NaN or infinite values on line {int(np.flatnonzero(bad)[0]) + 1}")
     return arr
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
 
 
 def _skeleton_path(folder: Path) -> Path:
@@ -181,7 +202,7 @@ def read_shrec17(root: str | os.PathLike[str], subjects: Iterable[int] | None = 
     keep_f = None if fingers is None else {int(f) for f in fingers}
     out: list[ShrecSequence] = []
     counts: dict[int, int] = {}
-    for lineno, line in enumerate(index.read_text().splitlines(), 1):
+    for lineno, line in enumerate(read_text(index, "SHREC'17 index file").splitlines(), 1):
         if not line.strip():
             continue
         parts = line.split()
@@ -191,7 +212,10 @@ def read_shrec17(root: str | os.PathLike[str], subjects: Iterable[int] | None = 
         try:
             g, f, s, e, l14, l28 = (int(v) for v in parts[:6])
         except ValueError:
-            raise InputError(f"{index}: line {lineno} has a non-integer value: {line.strip()!r}") from None
+            raise InputError(f"{index}: line {lineno} has a non-integer value: {excerpt(line.strip())}") from None
+        if not all(0 <= v < 10_000 for v in (g, f, s, e, l14, l28)):
+            raise InputError(f"{index}: line {lineno}: gesture, finger, subject, trial and labels must be numbers "
+                             f"0..9999, got {excerpt(line.strip())}")
         if (keep_s is not None and s not in keep_s) or (keep_g is not None and g not in keep_g) or \
                 (keep_f is not None and f not in keep_f):
             continue

@@ -26,7 +26,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.hand.angles import check_landmarks
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
@@ -190,12 +190,37 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         """Read a model written by :meth:`save`."""
         m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_VERSION,))
         p = m.params
+        for key, ok in (("model", lambda v: v in MODELS), ("mirror_left", lambda v: isinstance(v, bool)),
+                        ("random_state", lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool))),
+                        ("dims", lambda v: v in (2, 3) and not isinstance(v, bool)),
+                        ("pipeline", lambda v: isinstance(v, dict))):
+            if key not in p or not ok(p[key]):
+                raise ModelFileError(f"{path}: corrupt static-gesture model (parameter {key!r} is "
+                                     f"{excerpt(p.get(key)) if key in p else 'missing'})")
+        obj = cls(model=p["model"], mirror_left=p["mirror_left"], random_state=p["random_state"])
         try:
-            obj = cls(model=p["model"], mirror_left=bool(p["mirror_left"]), random_state=p["random_state"])
             obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
-            obj.dims_ = int(p["dims"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelFileError(f"{path}: corrupt static-gesture model ({exc!r})") from None
+        except ModelFileError as exc:
+            raise ModelFileError(f"{path}: corrupt static-gesture model ({exc})") from None
+        obj.dims_ = p["dims"]
         obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
         obj.n_features_in_ = 21 * obj.dims_
+        _self_check(obj, path)
         return obj
+
+
+def _self_check(obj: StaticGestureClassifier, path: str | os.PathLike[str]) -> None:
+    """One prediction on a neutral input: a model whose arrays do not fit together fails here, at load time."""
+    if getattr(obj.pipeline_, "n_features_in_", obj.n_features_in_) != obj.n_features_in_:
+        raise ModelFileError(f"{path}: corrupt static-gesture model (its classifier expects "
+                             f"{obj.pipeline_.n_features_in_} features, {obj.dims_}-D landmarks give "
+                             f"{obj.n_features_in_})")
+    try:
+        with np.errstate(all="ignore"):
+            proba = obj.pipeline_.predict_proba(np.zeros((1, obj.n_features_in_)))
+    except (ValueError, TypeError, IndexError, AttributeError, KeyError) as exc:
+        raise ModelFileError(f"{path}: corrupt static-gesture model ({type(exc).__name__}: "
+                             f"{shorten(str(exc))})") from None
+    if proba.shape != (1, len(obj.classes_)) or not np.isfinite(proba).all():
+        raise ModelFileError(f"{path}: corrupt static-gesture model (its probabilities have shape {proba.shape} "
+                             f"for {len(obj.classes_)} classes, or are not finite)")

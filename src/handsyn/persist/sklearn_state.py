@@ -6,7 +6,7 @@ every step is.
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
@@ -16,7 +16,7 @@ from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import LabelBinarizer, StandardScaler
 
-from handsyn.errors import ModelFileError
+from handsyn.errors import ModelFileError, excerpt, shorten
 
 __all__ = ["export_estimator", "import_estimator", "SUPPORTED_ESTIMATORS"]
 
@@ -95,37 +95,74 @@ def _restore_scalar(arr: np.ndarray) -> Any:
 def import_estimator(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str = "est") -> Any:
     """Rebuild an estimator written by :func:`export_estimator`.
 
+    The constructor parameters are validated (scikit-learn's own parameter checks) and every learned array is
+    checked for dtype and shape against the others, so a damaged file fails here, not at the first prediction.
+
     Raises
     ------
     ModelFileError
-        Unknown class or a missing array.
+        Unknown class, bad parameters, a missing array or arrays that do not fit together.
     """
+    if not isinstance(spec, dict):
+        raise ModelFileError(f"estimator {prefix!r}: description must be an object, got {excerpt(spec)}")
     name = spec.get("class")
     if name == "Pipeline":
-        steps = [(s["name"], import_estimator(s, arrays, f"{prefix}.{i}")) for i, s in enumerate(spec["steps"])]
-        return Pipeline(steps)
-    cls = SUPPORTED_ESTIMATORS.get(str(name))
+        steps_spec = spec.get("steps")
+        if not isinstance(steps_spec, list) or not steps_spec or \
+                not all(isinstance(s, dict) and isinstance(s.get("name"), str) for s in steps_spec):
+            raise ModelFileError(f"estimator {prefix!r}: a pipeline needs a list of named steps")
+        steps = [(s["name"], import_estimator(s, arrays, f"{prefix}.{i}")) for i, s in enumerate(steps_spec)]
+        if len({n for n, _ in steps}) != len(steps):
+            raise ModelFileError(f"estimator {prefix!r}: pipeline step names repeat")
+        pipe = Pipeline(steps)
+        dims = [getattr(e, "n_features_in_", None) for _, e in steps]
+        widths = [_output_width(e) for _, e in steps[:-1]]
+        for i, (w, d) in enumerate(zip(widths, dims[1:])):
+            if w is not None and d is not None and w != d:
+                raise ModelFileError(f"estimator {prefix!r}: step {i} outputs {w} features, step {i + 1} expects {d}")
+        return pipe
+    cls = SUPPORTED_ESTIMATORS.get(name) if isinstance(name, str) else None
     if cls is None:
-        raise ModelFileError(f"unknown estimator class {name!r} in model file")
+        raise ModelFileError(f"unknown estimator class {excerpt(name)} in model file")
+    params, attrs = spec.get("params", {}), spec.get("attrs", {})
+    if not isinstance(params, dict) or not isinstance(attrs, dict):
+        raise ModelFileError(f"estimator {prefix!r}: 'params' and 'attrs' must be objects")
     try:
-        est = cls(**spec.get("params", {}))
-    except TypeError as exc:
-        raise ModelFileError(f"bad parameters for {name}: {exc}") from None
-    getters: dict[str, Callable[[], Any]] = {}
-    try:
-        for attr, how in spec.get("attrs", {}).items():
+        est = cls(**params)
+        est._validate_params()
+    except (TypeError, ValueError) as exc:
+        raise ModelFileError(f"bad parameters for {name}: {shorten(str(exc))}") from None
+    expected = set(_ATTRS[cls]) | set(_STR_ATTRS.get(cls, ()))
+    if set(attrs) != expected:
+        raise ModelFileError(f"estimator {prefix!r} ({name}): learned attributes {excerpt(sorted(map(str, attrs)))}"
+                             f", expected {', '.join(sorted(expected))}")
+    getters: dict[str, Any] = {}
+    for attr, how in attrs.items():
+        if not isinstance(how, dict):
+            raise ModelFileError(f"estimator {prefix!r}: attribute {attr!r} is described by {excerpt(how)}")
+        try:
             if "list" in how:
-                value: Any = [arrays[f"{prefix}.{attr}.{j}"] for j in range(int(how["list"]))]
+                n = how["list"]
+                if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n <= 64:
+                    raise ModelFileError(f"estimator {prefix!r}: attribute {attr!r} has {excerpt(n)} parts")
+                value: Any = [arrays[f"{prefix}.{attr}.{j}"] for j in range(n)]
             elif "str" in how:
-                value = str(how["str"])
+                if attr not in _STR_ATTRS.get(cls, ()) or not isinstance(how["str"], str):
+                    raise ModelFileError(f"estimator {prefix!r}: attribute {attr!r} is not a string")
+                value = how["str"]
             else:
                 value = _restore_scalar(arrays[f"{prefix}.{attr}"])
-            getters[attr] = value
-    except KeyError as exc:
-        raise ModelFileError(f"model file lacks array {exc.args[0]!r}") from None
+        except KeyError as exc:
+            raise ModelFileError(f"model file lacks array {excerpt(exc.args[0])}") from None
+        getters[attr] = value
+    where = f"estimator {prefix!r} ({name})"
+    _check_state(cls, getters, where)
     if cls is KNeighborsClassifier:
-        classes = getters["classes_"]
-        est.fit(getters["_fit_X"], np.asarray(classes)[getters["_y"]])
+        classes = np.asarray(getters["classes_"])
+        try:
+            est.fit(getters["_fit_X"], classes[getters["_y"]])
+        except ValueError as exc:
+            raise ModelFileError(f"{where}: {shorten(str(exc))}") from None
         return est
     for attr, value in getters.items():
         setattr(est, attr, value)
@@ -134,3 +171,78 @@ def import_estimator(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix
         lb.fit(est.classes_)
         est._label_binarizer = lb
     return est
+
+
+def _output_width(est: Any) -> int | None:
+    """Features a transformer step outputs (StandardScaler keeps its input width)."""
+    return getattr(est, "n_features_in_", None) if isinstance(est, StandardScaler) else None
+
+
+def _int(v: Any, where: str, what: str, low: int = 0) -> int:
+    if isinstance(v, (np.ndarray, np.generic)) and np.ndim(v) == 0:
+        v = v.item()
+    if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < low:
+        raise ModelFileError(f"{where}: {what} must be an integer >= {low}, got {excerpt(v)}")
+    return int(v)
+
+
+def _arr(v: Any, where: str, what: str, shape: tuple[int | None, ...], kinds: str = "f") -> np.ndarray:
+    """``v`` as an array of one of ``kinds`` (int accepted for float) with ``shape`` (None: any length)."""
+    a = np.asarray(v)
+    ok_kind = a.dtype.kind in kinds or ("f" in kinds and a.dtype.kind in "iu")
+    if not ok_kind or a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape)):
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ModelFileError(f"{where}: {what} has shape {a.shape} and dtype {a.dtype}, expected shape {want} "
+                             f"of {'numbers' if 'f' in kinds else 'integers' if 'i' in kinds else 'labels'}")
+    return a
+
+
+def _check_state(cls: type, g: dict[str, Any], where: str) -> None:
+    """Dtypes and shapes of one estimator's learned attributes, against each other."""
+    if "n_features_in_" in g:
+        g["n_features_in_"] = _int(g["n_features_in_"], where, "n_features_in_", 1)
+    labels = "iufUb"
+    if "classes_" in g:
+        g["classes_"] = _arr(g["classes_"], where, "classes_", (None,), labels)
+        if len(g["classes_"]) < 2 or len(np.unique(g["classes_"])) != len(g["classes_"]):
+            raise ModelFileError(f"{where}: classes_ must list at least 2 distinct classes")
+    if cls is StandardScaler:
+        F = g["n_features_in_"]
+        for a in ("mean_", "scale_", "var_"):
+            g[a] = _arr(g[a], where, a, (F,))
+        if not (g["scale_"] > 0).all():
+            raise ModelFileError(f"{where}: scale_ must be positive")
+    elif cls is LogisticRegression or cls is LinearDiscriminantAnalysis:
+        F, C = g["n_features_in_"], len(g["classes_"])
+        rows = 1 if C == 2 else C
+        g["coef_"] = _arr(g["coef_"], where, "coef_", (rows, F))
+        g["intercept_"] = _arr(g["intercept_"], where, "intercept_", (rows,))
+        if cls is LinearDiscriminantAnalysis:
+            g["means_"] = _arr(g["means_"], where, "means_", (C, F))
+            g["priors_"] = _arr(g["priors_"], where, "priors_", (C,))
+            g["xbar_"] = _arr(g["xbar_"], where, "xbar_", (F,))
+            g["scalings_"] = _arr(g["scalings_"], where, "scalings_", (F, None))
+            g["explained_variance_ratio_"] = _arr(np.atleast_1d(g["explained_variance_ratio_"]), where,
+                                                  "explained_variance_ratio_", (None,))
+    elif cls is MLPClassifier:
+        F, C = g["n_features_in_"], len(g["classes_"])
+        coefs, inter = g["coefs_"], g["intercepts_"]
+        n_layers = _int(g["n_layers_"], where, "n_layers_", 2)
+        if len(coefs) != n_layers - 1 or len(inter) != n_layers - 1:
+            raise ModelFileError(f"{where}: {len(coefs)} weight matrices for {n_layers} layers")
+        width = F
+        for i, (W, b) in enumerate(zip(coefs, inter)):
+            W = _arr(W, where, f"coefs_[{i}]", (width, None))
+            b = _arr(b, where, f"intercepts_[{i}]", (W.shape[1],))
+            coefs[i], inter[i], width = W, b, W.shape[1]
+        out = 1 if C == 2 else C
+        if width != out or _int(g["n_outputs_"], where, "n_outputs_", 1) != out:
+            raise ModelFileError(f"{where}: the last layer has {width} outputs for {C} classes")
+        if g.get("out_activation_") not in ("logistic", "softmax"):
+            raise ModelFileError(f"{where}: out_activation_ {excerpt(g.get('out_activation_'))} is not "
+                                 "'logistic' or 'softmax'")
+    elif cls is KNeighborsClassifier:
+        X = _arr(g["_fit_X"], where, "_fit_X", (None, None))
+        y = _arr(g["_y"], where, "_y", (X.shape[0],), "iu")
+        if len(y) == 0 or y.min() < 0 or y.max() >= len(g["classes_"]):
+            raise ModelFileError(f"{where}: _y indexes classes outside 0..{len(g['classes_']) - 1}")

@@ -15,15 +15,22 @@ from typing import Any
 import numpy as np
 import yaml
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt, finite_float, shorten
 
 __all__ = [
     "RobotSpec", "load_robot", "list_robots", "robot_search_dirs", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
+    "MAX_ROBOT_FILE_BYTES", "MAX_ROBOT_JOINTS",
 ]
 
 MODELS_ENV = "HANDSYN_ROBOT_MODELS"   # folders holding third-party robot models (e.g. a mujoco_menagerie copy)
 ROBOTS_ENV = "HANDSYN_ROBOTS"         # extra folders holding robot YAML files
 _POSTURES = ("neutral", "reference", "safe")
+# A robot file is a few KB; these limits refuse what no robot needs before it costs time or memory.
+MAX_ROBOT_FILE_BYTES = 1024 * 1024
+MAX_ROBOT_JOINTS = 256
+_MAX_YAML_DEPTH = 32        # nesting of mappings / lists
+_MAX_YAML_ALIASES = 100     # uses of *alias
+_MAX_YAML_NODES = 200_000   # nodes after expanding aliases (an "alias bomb" expands to billions)
 
 
 @dataclass(frozen=True)
@@ -147,6 +154,94 @@ def _find_yaml(name: str) -> Path:
                      f"(add one as a YAML file, see docs/robots.md)")
 
 
+class _YAMLLimit(Exception):
+    """A robot YAML file beyond one of the limits above."""
+
+
+class _RobotYAMLLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with limits on nesting depth, alias uses and expanded size."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > _MAX_YAML_ALIASES:
+                raise _YAMLLimit(f"more than {_MAX_YAML_ALIASES} YAML aliases (*name)")
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > _MAX_YAML_DEPTH:
+            raise _YAMLLimit(f"YAML nested deeper than {_MAX_YAML_DEPTH} levels")
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self) -> Any:
+        node = super().get_single_node()
+        if node is not None and _expanded_size(node) > _MAX_YAML_NODES:
+            raise _YAMLLimit(f"YAML expands to more than {_MAX_YAML_NODES} values (aliases repeated in aliases)")
+        return node
+
+
+def _expanded_size(root: Any) -> int:
+    """Number of nodes of a composed YAML graph with every alias expanded (shared nodes counted per use)."""
+    size: dict[int, int] = {}
+    stack: list[tuple[Any, bool]] = [(root, False)]
+    while stack:  # post-order, iterative: depth is limited already, but recursion is not needed
+        node, done = stack.pop()
+        if id(node) in size:
+            continue
+        if isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            children = [n for kv in node.value for n in kv]
+        else:
+            size[id(node)] = 1
+            continue
+        if done:
+            size[id(node)] = 1 + sum(size[id(c)] for c in children)
+            if size[id(node)] > _MAX_YAML_NODES:
+                return size[id(node)]
+        else:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in size)
+    return size[id(root)]
+
+
+def _read_yaml(path: Path) -> Any:
+    """Parse a robot file: size limit, UTF-8, safe YAML with depth / alias / size limits."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_ROBOT_FILE_BYTES + 1)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read robot description ({exc.strerror or exc})") from None
+    if len(data) > MAX_ROBOT_FILE_BYTES:
+        raise InputError(f"{path}: robot description is larger than {MAX_ROBOT_FILE_BYTES // 1024} KB "
+                         "(a robot file is a few KB)")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start}, line {line}: "
+                         f"{excerpt(data[exc.start:exc.start + 8])})") from None
+    try:
+        return yaml.load(text, Loader=_RobotYAMLLoader)  # noqa: S506 - a SafeLoader subclass
+    except _YAMLLimit as exc:
+        raise InputError(f"{path}: {exc}; a robot description needs none of that") from None
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not valid YAML: {shorten(str(exc), 300)}") from None
+
+
+def _join(names: list[str], limit: int = 200) -> str:
+    """Names joined by commas, cut to ``limit`` characters with "…"."""
+    text = ", ".join(n if len(n) <= 40 else n[:39] + "…" for n in names[:20])
+    return text if len(text) <= limit and len(names) <= 20 else text[:limit - 1] + "…"
+
+
 def _posture(raw: Any, key: str, joints: tuple[str, ...], lower: np.ndarray, upper: np.ndarray,
              src: Path) -> np.ndarray:
     """A posture from a list, or a mapping joint -> value with optional ``"*"`` default.
@@ -160,11 +255,14 @@ def _posture(raw: Any, key: str, joints: tuple[str, ...], lower: np.ndarray, upp
             try:
                 frac = float(v.strip()[:-1]) / 100.0
             except ValueError:
-                raise InputError(f"{src}: {where}: bad percentage {v!r}") from None
+                raise InputError(f"{src}: {where}: bad percentage {excerpt(v)}") from None
+            if not np.isfinite(frac):
+                raise InputError(f"{src}: {where}: bad percentage {excerpt(v)}")
             return float(lower[i] + frac * (upper[i] - lower[i]))
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            return float(v)
-        raise InputError(f"{src}: {where}: expected a number (rad) or 'P%', got {v!r}")
+        f = finite_float(v)
+        if f is not None:
+            return f
+        raise InputError(f"{src}: {where}: expected a finite number (rad) or 'P%', got {excerpt(v)}")
 
     if isinstance(raw, list):
         if len(raw) != n:
@@ -173,16 +271,18 @@ def _posture(raw: Any, key: str, joints: tuple[str, ...], lower: np.ndarray, upp
     elif isinstance(raw, dict):
         unknown = set(raw) - set(joints) - {"*"}
         if unknown:
-            raise InputError(f"{src}: posture {key!r} names unknown joints: {', '.join(sorted(unknown))}")
+            raise InputError(f"{src}: posture {key!r} names unknown joints: "
+                             f"{_join(sorted(map(str, unknown)))}")
         if "*" not in raw and set(raw) != set(joints):
             missing = [j for j in joints if j not in raw]
-            raise InputError(f"{src}: posture {key!r} lacks joints {', '.join(missing)} (or give a '*' default)")
+            raise InputError(f"{src}: posture {key!r} lacks joints {_join(missing)} "
+                             "(or give a '*' default)")
         out = np.array([value(raw.get(j, raw.get("*")), i, f"{key}.{j}") for i, j in enumerate(joints)])
     else:
         raise InputError(f"{src}: posture {key!r} must be a list or a mapping joint -> value")
     bad = [joints[i] for i in range(n) if not (lower[i] - 1e-9 <= out[i] <= upper[i] + 1e-9)]
     if bad:
-        raise InputError(f"{src}: posture {key!r} is outside the joint limits at {', '.join(bad)}")
+        raise InputError(f"{src}: posture {key!r} is outside the joint limits at {_join(bad)}")
     return out
 
 
@@ -195,37 +295,47 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
         Unknown robot, or a YAML file that breaks the format (the message names file and field).
     """
     path = _find_yaml(str(name))
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise InputError(f"{path}: not valid YAML: {exc}") from None
+    raw = _read_yaml(path)
     if not isinstance(raw, dict):
         raise InputError(f"{path}: a robot description must be a YAML mapping")
     for key in ("name", "joints"):
         if key not in raw:
             raise InputError(f"{path}: missing required field {key!r}")
+    for key in ("name", "description"):
+        if key in raw and not isinstance(raw[key], str):
+            raise InputError(f"{path}: {key!r} must be a string, got {excerpt(raw[key])}")
     jl = raw["joints"]
     if not isinstance(jl, list) or not jl:
         raise InputError(f"{path}: 'joints' must be a non-empty list")
+    if len(jl) > MAX_ROBOT_JOINTS:
+        raise InputError(f"{path}: {len(jl)} joints; handsyn drives at most {MAX_ROBOT_JOINTS}")
     names, lo, hi, vel, act = [], [], [], [], []
     for i, j in enumerate(jl):
         if not isinstance(j, dict) or "name" not in j:
             raise InputError(f"{path}: joints[{i}] must be a mapping with a 'name'")
+        if not isinstance(j["name"], str) or not j["name"]:
+            raise InputError(f"{path}: joints[{i}].name must be a non-empty string, got {excerpt(j['name'])}")
+        if not isinstance(j.get("actuator", ""), str):
+            raise InputError(f"{path}: joints[{i}].actuator must be a string, got {excerpt(j['actuator'])}")
+        jn = excerpt(j["name"])
+        limits = {}
         for key in ("lower", "upper", "velocity"):
-            v = j.get(key)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v):
-                raise InputError(f"{path}: joint {j['name']!r}: {key!r} must be a finite number, got {v!r}")
-        if not j["lower"] < j["upper"]:
-            raise InputError(f"{path}: joint {j['name']!r}: lower {j['lower']} must be below upper {j['upper']}")
-        if not j["velocity"] > 0:
-            raise InputError(f"{path}: joint {j['name']!r}: velocity limit must be > 0, got {j['velocity']}")
-        names.append(str(j["name"]))
-        lo.append(float(j["lower"]))
-        hi.append(float(j["upper"]))
-        vel.append(float(j["velocity"]))
+            v = finite_float(j.get(key))
+            if v is None:
+                raise InputError(f"{path}: joint {jn}: {key!r} must be a finite number, got {excerpt(j.get(key))}")
+            limits[key] = v
+        if not limits["lower"] < limits["upper"]:
+            raise InputError(f"{path}: joint {jn}: lower {limits['lower']} must be below upper {limits['upper']}")
+        if not limits["velocity"] > 0:
+            raise InputError(f"{path}: joint {jn}: velocity limit must be > 0, got {limits['velocity']}")
+        names.append(j["name"])
+        lo.append(limits["lower"])
+        hi.append(limits["upper"])
+        vel.append(limits["velocity"])
         act.append(str(j.get("actuator", j["name"])))
     if len(set(names)) != len(names):
-        raise InputError(f"{path}: duplicate joint names")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise InputError(f"{path}: duplicate joint names: {_join(dup)}")
     joints = tuple(names)
     lower, upper = np.array(lo), np.array(hi)
     postures = {}
@@ -236,21 +346,24 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
     raw_coupling = raw.get("coupling", []) or []
     if not isinstance(raw_coupling, list):
         raise InputError(f"{path}: 'coupling' must be a list of {{joint, follows, ratio}} entries")
-    for c in raw_coupling:
+    for i, c in enumerate(raw_coupling):
         if not isinstance(c, dict) or not {"joint", "follows", "ratio"} <= set(c):
             raise InputError(f"{path}: each coupling entry needs 'joint', 'follows' and 'ratio'")
+        if not isinstance(c["joint"], str):
+            raise InputError(f"{path}: coupling[{i}].joint must be a joint name, got {excerpt(c['joint'])}")
         if c["follows"] not in joints:
-            raise InputError(f"{path}: coupling follows unknown joint {c['follows']!r}")
+            raise InputError(f"{path}: coupling follows unknown joint {excerpt(c['follows'])}")
         if not _is_finite_number(c["ratio"]):
-            raise InputError(f"{path}: coupling of {c['joint']!r}: 'ratio' must be a finite number, "
-                             f"got {c['ratio']!r}")
+            raise InputError(f"{path}: coupling of {excerpt(c['joint'])}: 'ratio' must be a finite number, "
+                             f"got {excerpt(c['ratio'])}")
         coupling.append({"joint": str(c["joint"]), "follows": str(c["follows"]), "ratio": float(c["ratio"])})
     mjcf = raw.get("mjcf") or {}
-    if mjcf and not (isinstance(mjcf, dict) and len(mjcf) == 1 and set(mjcf) <= {"package", "search", "path"}):
+    if mjcf and not (isinstance(mjcf, dict) and len(mjcf) == 1 and set(mjcf) <= {"package", "search", "path"}
+                     and all(isinstance(v, str) for v in mjcf.values())):
         raise InputError(f"{path}: 'mjcf' must be {{package: FILE}}, {{search: RELATIVE_PATH}} or {{path: FILE}}")
     handed = raw.get("handedness")
     if handed not in (None, "right", "left"):
-        raise InputError(f"{path}: 'handedness' must be right, left or absent, got {handed!r}")
+        raise InputError(f"{path}: 'handedness' must be right, left or absent, got {excerpt(handed)}")
     jm = _joint_map(raw.get("joint_map") or {}, joints, path)
     retarget = raw.get("retarget") or {}
     if not isinstance(retarget, dict):
@@ -263,7 +376,7 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
 
 
 def _is_finite_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+    return finite_float(v) is not None
 
 
 def _joint_map(jm: Any, joints: tuple[str, ...], path: Path) -> dict[str, Any]:
@@ -276,18 +389,18 @@ def _joint_map(jm: Any, joints: tuple[str, ...], path: Path) -> dict[str, Any]:
         raise InputError(f"{path}: 'joint_map' must be a mapping (see docs/robots.md)")
     for key in ("human_reference_deg", "human_range_deg", "gain"):
         if key in jm and not _is_finite_number(jm[key]):
-            raise InputError(f"{path}: joint_map.{key} must be a finite number, got {jm[key]!r}")
+            raise InputError(f"{path}: joint_map.{key} must be a finite number, got {excerpt(jm[key])}")
     if "human_range_deg" in jm and jm["human_range_deg"] == 0:
         raise InputError(f"{path}: joint_map.human_range_deg must not be 0")
     sm = jm.get("smoothing", 1)
     if not isinstance(sm, int) or isinstance(sm, bool) or sm < 1:
-        raise InputError(f"{path}: joint_map.smoothing must be a whole number of frames >= 1, got {sm!r}")
+        raise InputError(f"{path}: joint_map.smoothing must be a whole number of frames >= 1, got {excerpt(sm)}")
     table = jm.get("joints", {})
     if not isinstance(table, dict):
         raise InputError(f"{path}: joint_map.joints must be a mapping robot joint -> {{human angle: weight}}")
     unknown = [str(j) for j in table if j not in joints]
     if unknown:
-        raise InputError(f"{path}: joint_map names unknown joints: {', '.join(sorted(unknown))}")
+        raise InputError(f"{path}: joint_map names unknown joints: {_join(sorted(unknown))}")
     for jname, entry in table.items():
         where = f"{path}: joint_map.joints.{jname}"
         opts = entry if isinstance(entry, dict) and "sources" in entry else {}
@@ -296,12 +409,12 @@ def _joint_map(jm: Any, joints: tuple[str, ...], path: Path) -> dict[str, Any]:
             raise InputError(f"{where} must map human angle names to weights")
         for hname, w in sources.items():
             if hname not in HUMAN_ANGLES:
-                raise InputError(f"{where}: unknown human angle {hname!r}; known: {', '.join(HUMAN_ANGLES)}")
+                raise InputError(f"{where}: unknown human angle {excerpt(hname)}; known: {', '.join(HUMAN_ANGLES)}")
             if not _is_finite_number(w):
-                raise InputError(f"{where}.{hname}: weight must be a finite number, got {w!r}")
+                raise InputError(f"{where}.{hname}: weight must be a finite number, got {excerpt(w)}")
         for key in ("human_reference_deg", "human_range_deg", "gain"):
             if key in opts and not _is_finite_number(opts[key]):
-                raise InputError(f"{where}.{key} must be a finite number, got {opts[key]!r}")
+                raise InputError(f"{where}.{key} must be a finite number, got {excerpt(opts[key])}")
         if opts.get("human_range_deg") == 0:
             raise InputError(f"{where}.human_range_deg must not be 0")
     return jm
@@ -314,10 +427,10 @@ def _view(raw: Any, path: Path) -> dict[str, Any]:
         raise InputError(f"{path}: 'view' takes azimuth, elevation, distance and lookat")
     for key in ("azimuth", "elevation", "distance"):
         if key in raw and not _is_finite_number(raw[key]):
-            raise InputError(f"{path}: view.{key} must be a number, got {raw[key]!r}")
+            raise InputError(f"{path}: view.{key} must be a number, got {excerpt(raw[key])}")
     look = raw.get("lookat")
     if look is not None and not (isinstance(look, list) and len(look) == 3 and all(map(_is_finite_number, look))):
-        raise InputError(f"{path}: view.lookat must be [x, y, z] in metres, got {look!r}")
+        raise InputError(f"{path}: view.lookat must be [x, y, z] in metres, got {excerpt(look)}")
     return dict(raw)
 
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
 from handsyn.hand.angles import PAPER_JOINTS
 from handsyn.persist import load_model, save_model
 from handsyn.synergies._checks import as_profile
@@ -144,6 +144,7 @@ class GestureLibrary:
         """
         m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_KIND_VERSION,))
         p, a = m.params, m.arrays
+        _check_params(p, a, path)
         try:
             syn = np.asarray(a["synergies"], dtype=float)
             joints = tuple(p["joints"])
@@ -170,10 +171,73 @@ class GestureLibrary:
                 lib.entries[str(e["name"])] = LibraryEntry(str(e["name"]), np.asarray(prof, float),
                                                            np.asarray(code, float), float(e["accuracy"]),
                                                            str(e.get("source", "")), str(e.get("mode", "posture")))
-        except ModelFileError:
-            raise  # already names the file
+        except ModelFileError as exc:
+            if str(path) in str(exc):
+                raise  # already names the file
+            raise ModelFileError(f"{path}: {exc}") from None
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InputError):
                 raise ModelFileError(f"{path}: {exc}") from None
-            raise ModelFileError(f"{path}: malformed synergy model ({type(exc).__name__}: {exc})") from None
+            raise ModelFileError(f"{path}: malformed synergy model ({type(exc).__name__}: "
+                                 f"{shorten(str(exc))})") from None
         return lib
+
+
+def _check_params(p: dict[str, Any], a: dict[str, np.ndarray], path: str | os.PathLike[str]) -> None:
+    """Types of every parameter of a synergy model file and the shapes of its arrays, before anything is built."""
+    def bad(what: str, value: Any) -> ModelFileError:
+        return ModelFileError(f"{path}: malformed synergy model ({what}, got {excerpt(value)})")
+
+    def finite(v: Any) -> bool:
+        return finite_float(v) is not None
+
+    def whole(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    joints = p.get("joints")
+    if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints) or \
+            len(set(joints)) != len(joints):
+        raise bad("'joints' must be a list of distinct joint names", joints)
+    T = p.get("n_samples")
+    if not whole(T) or not 2 <= T <= 100_000:
+        raise bad("'n_samples' must be an integer in 2..100000", T)
+    shifts = p.get("shifts")
+    if not isinstance(shifts, list) or not shifts or not all(whole(v) and abs(v) < T for v in shifts):
+        raise bad(f"'shifts' must be a list of integers between -{T} and {T}", shifts)
+    for key in ("l", "tol", "variance_threshold"):
+        if not finite(p.get(key)) or not p[key] > 0:
+            raise bad(f"{key!r} must be a positive number", p.get(key))
+    if p.get("l_scale") not in ("relative", "absolute"):
+        raise bad("'l_scale' must be 'relative' or 'absolute'", p.get("l_scale"))
+    if p.get("n_synergies") is not None and not (whole(p["n_synergies"]) and p["n_synergies"] >= 1):
+        raise bad("'n_synergies' must be a positive integer or null", p["n_synergies"])
+    groups = p.get("joint_groups")
+    if groups is not None and not (isinstance(groups, dict) and all(
+            isinstance(v, list) and all(isinstance(j, str) for j in v) for v in groups.values())):
+        raise bad("'joint_groups' must map group names to lists of joint names", groups)
+    trained = p.get("trained_on", [])
+    if not isinstance(trained, list) or not all(isinstance(t, str) for t in trained):
+        raise bad("'trained_on' must be a list of gesture names", trained)
+    lib = p.get("library", [])
+    if not isinstance(lib, list) or not all(
+            isinstance(e, dict) and isinstance(e.get("name"), str) and finite(e.get("accuracy"))
+            and isinstance(e.get("source", ""), str) and isinstance(e.get("mode", "posture"), str) for e in lib):
+        raise bad("'library' must list {name, accuracy, source, mode} entries", lib)
+    if len({e["name"] for e in lib}) != len(lib):
+        raise bad("'library' names a gesture twice", [e["name"] for e in lib])
+    for key in ("synergies", "explained_variance_ratio", "all_explained_variance_ratio", "library_profiles",
+                "library_codes"):
+        if key not in a:
+            raise ModelFileError(f"{path}: malformed synergy model (no array {key!r})")
+        if a[key].dtype.kind not in "fiu":
+            raise bad(f"array {key!r} must hold numbers", str(a[key].dtype))
+    k = a["synergies"].shape[0] if a["synergies"].ndim == 3 else -1
+    for key, shape in (("explained_variance_ratio", (k,)), ("component_group", (k,))):
+        if key in a and a[key].shape != shape:
+            raise bad(f"array {key!r} must have shape {shape}", a[key].shape)
+    if a["all_explained_variance_ratio"].ndim != 1:
+        raise bad("array 'all_explained_variance_ratio' must be 1-D", a["all_explained_variance_ratio"].shape)
+    if a["library_profiles"].shape[1:] != (len(joints), T) or a["library_profiles"].ndim != 3:
+        raise bad(f"library profiles must have shape (n, {len(joints)}, {T})", a["library_profiles"].shape)
+    if a["library_codes"].ndim != 2:
+        raise bad("library codes must be 2-D", a["library_codes"].shape)

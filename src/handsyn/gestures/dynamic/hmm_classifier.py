@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin, certainty_from_loglik
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
 from handsyn.gestures.dynamic.quantize import (GestureDictionary, calibrate_threshold, compress, histogram_filter,
@@ -254,6 +254,7 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         if "global_k" in p:
             p["global_k"] = tuple(p["global_k"])
         p.setdefault("lookup", "threshold")  # version-1 files written before the "nearest" look-up
+        _check_state_params(p)
         self = cls(**p)
         self.classes_ = np.asarray(spec["classes"], dtype=str)
         self.n_symbols_ = int(spec["n_symbols"])
@@ -261,11 +262,42 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         self.scaler_scale_ = np.asarray(arrays["scaler_scale"], dtype=float)
         thr = spec.get("threshold", self.dictionary_threshold)  # files before "threshold": params hold it
         self.threshold_ = np.inf if self.quantizer == "global" or thr is None else float(thr)
-        self.dictionary_ = GestureDictionary(self.threshold_, arrays["dictionary"]).freeze()
-        self.bank_ = HMMBank(arrays["startprob"], arrays["transmat"], arrays["emissionprob"])
+        cent = np.asarray(arrays["dictionary"], dtype=float)
+        start, trans, emit = (np.asarray(arrays[k], dtype=float) for k in ("startprob", "transmat", "emissionprob"))
         M = len(self.classes_)
-        if self.bank_.startprob_.shape[0] != M or self.bank_.n_symbols != self.n_symbols_ or \
-                self.scaler_mean_.shape != self.scaler_scale_.shape or \
-                self.dictionary_.centroids_.shape[1:] != self.scaler_mean_.shape:
+        F = self.scaler_mean_.shape
+        if M < 2 or len(set(self.classes_)) != M or self.scaler_mean_.ndim != 1 or self.scaler_scale_.shape != F \
+                or not (self.scaler_scale_ > 0).all() or cent.ndim != 2 or cent.shape[1:] != F or \
+                self.n_symbols_ != len(cent) + 1 or start.ndim != 2 or start.shape[0] != M or \
+                trans.shape != start.shape + start.shape[1:] or emit.shape != start.shape + (self.n_symbols_,):
             raise ValueError("inconsistent array shapes in HMM classifier state")
+        for name, a in (("startprob", start), ("transmat", trans), ("emissionprob", emit)):
+            if (a < 0).any() or (a > 1 + 1e-9).any():
+                raise ValueError(f"{name} holds values outside [0, 1]")
+        self.dictionary_ = GestureDictionary(self.threshold_, cent).freeze()
+        self.bank_ = HMMBank(start, trans, emit)
         return self
+
+
+def _check_state_params(p: dict[str, Any]) -> None:
+    """Hyper-parameters read from a model file: types and ranges that prediction relies on."""
+    def whole(key: str, lo: int, hi: int) -> None:
+        v = p.get(key, lo)
+        if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+            raise ValueError(f"{key} must be an integer in {lo}..{hi}, got {excerpt(v)}")
+    whole("k_min", 1, 256)
+    whole("k_max", 1, 256)
+    whole("filter_window", 1, 1001)
+    whole("n_states", 1, 1000)
+    whole("dictionary_size", 1, 100_000)
+    for v in p.get("global_k", ()):
+        if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 100_000:
+            raise ValueError(f"global_k entries must be integers in 1..100000, got {excerpt(v)}")
+    choices = {"quantizer": ("per-sequence", "global"), "lookup": ("nearest", "threshold"),
+               "topology": ("left-right", "ergodic"), "backend": ("own", "hmmlearn")}
+    for key, allowed in choices.items():
+        if key in p and p[key] not in allowed:
+            raise ValueError(f"{key} must be one of {', '.join(allowed)}, got {excerpt(p[key])}")
+    for key in ("compress_repeats", "length_normalised"):
+        if key in p and not isinstance(p[key], bool):
+            raise ValueError(f"{key} must be true or false, got {excerpt(p[key])}")

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features,
                                                sequence_features, trajectory_features)
@@ -186,18 +186,47 @@ class DynamicGestureModel:
 
         lm = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_KIND_VERSION,))
         p = lm.params
+        for key, types in (("method", str), ("features", str), ("input_kind", str), ("margin", (int, float)),
+                           ("classifier", dict)):
+            if not isinstance(p.get(key), types) or isinstance(p.get(key), bool):
+                raise ModelFileError(f"{path}: corrupt dynamic gesture model (parameter {key!r} is "
+                                     f"{excerpt(p.get(key)) if key in p else 'missing'})")
+        for key in ("classifier_params", "metadata"):
+            if not isinstance(p.get(key) or {}, dict):
+                raise ModelFileError(f"{path}: corrupt dynamic gesture model ({key!r} must be an object)")
         try:
             self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
                        p.get("classifier_params") or {})
+            if not 0 <= self.margin <= 1:
+                raise ValueError(f"margin must be in [0, 1], got {self.margin}")
             clf_cls = TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier
             self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
+        except ModelFileError as exc:
+            raise ModelFileError(f"{path}: corrupt dynamic gesture model ({exc})") from None
         except InputError as exc:
             raise ModelFileError(f"{path}: {exc}") from None
-        except (KeyError, ValueError, TypeError, IndexError) as exc:
-            raise ModelFileError(f"{path}: corrupt dynamic gesture model ({type(exc).__name__}: {exc})") from None
+        except (KeyError, ValueError, TypeError, IndexError, OverflowError) as exc:
+            raise ModelFileError(f"{path}: corrupt dynamic gesture model ({type(exc).__name__}: "
+                                 f"{shorten(str(exc))})") from None
         self.classes_ = self.classifier_.classes_
         self.metadata = dict(p.get("metadata") or {})
+        _self_check(self.classifier_, path)
         return self
+
+
+def _self_check(clf: Any, path: str | os.PathLike[str]) -> None:
+    """Score one synthetic feature sequence: a model whose arrays do not fit together fails here, at load time."""
+    n_features = getattr(clf, "n_features_in_", None) or len(clf.scaler_mean_)
+    x = np.random.default_rng(0).normal(size=(max(int(clf.min_frames), 24), n_features))
+    try:
+        with np.errstate(all="ignore"):
+            proba = clf.predict_proba([x])
+    except (ValueError, TypeError, IndexError, KeyError, AttributeError, InputError) as exc:
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model ({type(exc).__name__}: "
+                             f"{shorten(str(exc))})") from None
+    if proba.shape != (1, len(clf.classes_)) or not np.isfinite(proba).all():
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model (its scores have shape {proba.shape} for "
+                             f"{len(clf.classes_)} classes, or are not finite)")
 
 
 def load_dynamic_model(path: str | os.PathLike[str]) -> DynamicGestureModel:

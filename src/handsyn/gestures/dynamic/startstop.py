@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
 from handsyn.gestures.dynamic.features import static_features
 
 __all__ = ["START", "STOP", "StartStopSVM", "STARTSTOP_KIND"]
@@ -114,18 +114,32 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
         from handsyn.persist import load_model
 
         lm = load_model(path, kind=STARTSTOP_KIND, supported_versions=(1,))
+        p = lm.params
+        for key in ("C", "intercept", "gamma_value"):
+            if finite_float(p.get(key)) is None:
+                raise ModelFileError(f"{path}: corrupt start/stop model ({key!r} must be a finite number, got "
+                                     f"{excerpt(p.get(key))})")
+        if not isinstance(p.get("standardize"), bool) or not (p["C"] > 0 and p["gamma_value"] > 0):
+            raise ModelFileError(f"{path}: corrupt start/stop model ('standardize' must be true or false, "
+                                 "'C' and 'gamma_value' positive)")
+        if not (isinstance(p.get("gamma"), str) or finite_float(p.get("gamma")) is not None):
+            raise ModelFileError(f"{path}: corrupt start/stop model ('gamma' is {excerpt(p.get('gamma'))})")
         try:
-            self = cls(C=float(lm.params["C"]), gamma=lm.params["gamma"], standardize=bool(lm.params["standardize"]))
-            self.intercept_ = float(lm.params["intercept"])
-            self.gamma_ = float(lm.params["gamma_value"])
+            self = cls(C=float(p["C"]), gamma=p["gamma"], standardize=p["standardize"])
+            self.intercept_ = float(p["intercept"])
+            self.gamma_ = float(p["gamma_value"])
             self.support_vectors_ = np.asarray(lm.arrays["support_vectors"], dtype=float)
             self.dual_coef_ = np.asarray(lm.arrays["dual_coef"], dtype=float).ravel()
             self.mean_ = np.asarray(lm.arrays["mean"], dtype=float)
             self.scale_ = np.asarray(lm.arrays["scale"], dtype=float)
         except (KeyError, ValueError, TypeError) as exc:
-            raise ModelFileError(f"{path}: corrupt start/stop model ({type(exc).__name__}: {exc})") from None
-        if self.support_vectors_.ndim != 2 or len(self.dual_coef_) != len(self.support_vectors_) or \
-                self.mean_.shape != (self.support_vectors_.shape[1],):
+            raise ModelFileError(f"{path}: corrupt start/stop model ({type(exc).__name__}: "
+                                 f"{shorten(str(exc))})") from None
+        if self.support_vectors_.ndim != 2 or len(self.support_vectors_) == 0 or \
+                len(self.dual_coef_) != len(self.support_vectors_) or \
+                self.mean_.shape != (self.support_vectors_.shape[1],) or self.scale_.shape != self.mean_.shape \
+                or not (self.scale_ > 0).all():
             raise ModelFileError(f"{path}: corrupt start/stop model (inconsistent array shapes)")
         self.n_features_in_ = self.support_vectors_.shape[1]
         return self
+

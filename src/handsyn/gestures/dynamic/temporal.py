@@ -24,7 +24,7 @@ from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
 from handsyn.persist import export_estimator, import_estimator
@@ -180,8 +180,20 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
     def from_state(cls, spec: dict[str, Any], arrays: dict[str, np.ndarray]) -> "TemporalFeatureClassifier":
         p = dict(spec["params"])
         p["hidden_layer_sizes"] = tuple(p.get("hidden_layer_sizes", (256,)))
+        for key, hi in (("n_resample", 4096), ("n_keyframes", 4096)):
+            v = p.get(key, 8)
+            if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= hi:
+                raise ValueError(f"{key} must be an integer in 1..{hi}, got {excerpt(v)}")
+        if p.get("n_resample", 32) < max(2, p.get("n_keyframes", 8)):
+            raise ValueError("n_resample must be >= 2 and >= n_keyframes")
+        if p.get("classifier", "lda") not in ("lda", "logreg", "mlp", "lda+mlp"):
+            raise ValueError(f"unknown classifier {excerpt(p.get('classifier'))}")
         self = cls(**p)
-        self.n_features_in_ = int(spec["n_features_in"])
+        F = spec["n_features_in"]
+        if not isinstance(F, int) or isinstance(F, bool) or not 1 <= F <= 100_000:
+            raise ValueError(f"n_features_in must be a positive integer, got {excerpt(F)}")
+        self.n_features_in_ = F
+        D = (self.n_keyframes + 12) * F  # descriptor length, see temporal_descriptor
         if self.classifier in ("lda", "lda+mlp"):
             self.classes_ = np.asarray(spec["classes"], dtype=str)
             self.scale_mean_ = np.asarray(arrays["lda.scale_mean"], dtype=float)
@@ -189,7 +201,10 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
             self.coef_ = np.asarray(arrays["lda.coef"], dtype=float)
             self.intercept_ = np.asarray(arrays["lda.intercept"], dtype=float)
             n_out = len(self.classes_) if len(self.classes_) > 2 else 1
-            if self.coef_.shape != (n_out, len(self.scale_mean_)) or self.intercept_.shape != (n_out,):
+            if len(self.classes_) < 2 or len(set(self.classes_)) != len(self.classes_) or \
+                    self.scale_mean_.shape != (D,) or self.scale_scale_.shape != (D,) or \
+                    not (self.scale_scale_ > 0).all() or \
+                    self.coef_.shape != (n_out, D) or self.intercept_.shape != (n_out,):
                 raise ValueError("inconsistent LDA array shapes")
             if self.classifier == "lda+mlp":
                 self.mlp_ = import_estimator(spec["mlp"], arrays, prefix="mlp")
@@ -199,4 +214,7 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
             return self
         self.pipeline_ = import_estimator(spec["pipeline"], arrays, prefix="pipe")
         self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
+        if getattr(self.pipeline_, "n_features_in_", D) != D:
+            raise ValueError(f"the classifier expects {self.pipeline_.n_features_in_} descriptor values, "
+                             f"{F} features per frame give {D}")
         return self
