@@ -37,7 +37,6 @@ import sys
 import time
 import traceback
 import zipfile
-import zlib
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
@@ -64,8 +63,6 @@ def build_corpus(work: Path) -> dict[str, Any]:
     from handsyn.datasets.point_history import read_point_history
     from handsyn.gestures.dynamic.model import DynamicGestureModel
     from handsyn.gestures.dynamic.startstop import StartStopSVM
-    from handsyn.datasets.public import read_kazuhito_keypoints
-    from handsyn.hand.normalize import normalize_landmarks  # noqa: F401  (warm import)
 
     seeds = work / "seeds"
     done = seeds / "DONE"
@@ -151,7 +148,6 @@ def build_corpus(work: Path) -> dict[str, Any]:
     assert main(["synergies", "encode", str(seeds / "syn.hsyn"), str(FIX / "synergies" / "asl_B_to_A.csv"),
                  "--name", "BA", "--add", "--output-model", str(seeds / "syn_lib.hsyn")]) == 0
     c["model-synergy"] = [str(seeds / "syn.hsyn"), str(seeds / "syn_lib.hsyn")]
-    del read_kazuhito_keypoints
     done.write_text(json.dumps(c))
     return c
 
@@ -726,7 +722,7 @@ def main(argv: list[str] | None = None) -> int:
             seed = Path(rng.choice(t.seeds))
             try:
                 what, case = make_case(t, rng, seed, args.work)
-            except Exception as exc:  # noqa: BLE001 - a mutation that cannot be built is skipped
+            except Exception:  # noqa: BLE001 - a mutation that cannot be built is skipped
                 counts["skipped"] += 1
                 continue
             res = run_child(t, case, seed, args.work, args.mem_gb, args.timeout)

@@ -2,7 +2,6 @@
 asl_letters.csv): every mutated file gives a clean error or a valid result, and the CLI keeps errors short."""
 from __future__ import annotations
 
-import errno
 import gzip
 import io
 import json
@@ -23,7 +22,7 @@ from handsyn.cli.main import MAX_ERROR_CHARS, main
 from handsyn.datasets.autodetect import read_any_landmark_table
 from handsyn.datasets.landmark_table import read_landmark_table
 from handsyn.datasets.point_history import read_point_history
-from handsyn.datasets.public import read_asl_letters, read_kazuhito_keypoints
+from handsyn.datasets.public import read_asl_letters
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import HandsynError, InputError
 
@@ -210,8 +209,5 @@ def test_cli_file_name_too_long(capsys):
     name = "m" * 300 + ".hsm"
     assert main(["predict", name, str(FIX / "hand_media_landmarks.csv"), "-o", "/tmp/never.csv"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("handsyn: error: ") and len(err) < 400
-    assert "file name too long" in err or "not found" in err
-    with pytest.raises(OSError) as info:
-        Path(name).is_file()
-    assert info.value.errno == errno.ENAMETOOLONG
+    assert err.startswith("handsyn: error: mmmm") and err.rstrip().endswith("…: file name too long")
+    assert len(err) < 200

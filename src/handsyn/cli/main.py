@@ -77,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         if exc.errno != errno.ENAMETOOLONG:
             raise
-        return _error(f"{str(exc.filename)[:80]}…: file name too long")
+        name = str(exc.filename)
+        return _error(f"{name if len(name) <= 80 else name[:79] + '…'}: file name too long")
     except KeyboardInterrupt:
         print("handsyn: interrupted", file=sys.stderr)
         return 130

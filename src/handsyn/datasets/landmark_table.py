@@ -109,6 +109,16 @@ def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bo
             bad = _to_numeric(df[c]).isna() & df[c].notna()
             row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
             raise InputError(f"{name}: column {c} is not numeric (row {row}: {excerpt(df[c].iloc[row])})")
+    for c in ("image_width", "image_height"):
+        if c in df.columns:
+            v = _to_numeric(df[c]).to_numpy(dtype=float)
+            bad = ~(np.isfinite(v) & (v > 0))
+            if allow_nan:
+                bad &= ~np.isnan(v)
+            if bad.any():
+                row = int(np.flatnonzero(bad)[0])
+                raise InputError(f"{name}: column {c} must hold image sizes in pixels (> 0); row {row}: "
+                                 f"{excerpt(df[c].iloc[row])}")
     if not allow_nan:
         vals = df[cols].to_numpy(dtype=float)
         bad = ~np.isfinite(vals)
