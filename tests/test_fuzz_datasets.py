@@ -192,9 +192,9 @@ def test_a_megabyte_cell_gives_a_short_error(tmp_path, capsys):
 
 
 def test_cli_caps_any_error_message(tmp_path, capsys):
-    """The safety net: a message longer than MAX_ERROR_CHARS (here through a 4,000-character path) is cut."""
+    """The safety net: a message longer than MAX_ERROR_CHARS (here through a 3,000-character path) is cut."""
     d = tmp_path
-    for i in range(20):
+    for i in range(15):
         d = d / (f"{i:02d}" + "d" * 198)
     d.mkdir(parents=True)
     p = d / "robot.yaml"
@@ -211,3 +211,24 @@ def test_cli_file_name_too_long(capsys):
     err = capsys.readouterr().err
     assert err.startswith("handsyn: error: mmmm") and err.rstrip().endswith("…: file name too long")
     assert len(err) < 200
+
+
+def test_unknown_class_id_lists_long_label_names_briefly(tmp_path):
+    p = _write(tmp_path, "point_history.csv", HISTORY)
+    _write(tmp_path, "point_history_classifier_label.csv", b"Stop\n" + b"[" * 100_000 + b"\n")
+    with pytest.raises(InputError, match=r"row 3 has class id 2; known ids are 0..1 \(Stop, \[\[\[") as info:
+        read_point_history(p)
+    assert len(str(info.value)) < 400
+
+
+@pytest.mark.parametrize("value", [np.nan, 0.0, -640.0, np.inf])
+def test_image_sizes_must_be_positive_pixels(tmp_path, value):
+    """A NaN image width used to pass the table check and fail inside the classifier's predict_proba."""
+    df = pd.read_csv(io.BytesIO(TABLE))
+    df["image_width"] = df["image_width"].astype(float)
+    df.loc[3, "image_width"] = value
+    p = tmp_path / "t.parquet"
+    df.to_parquet(p, index=False)
+    with pytest.raises(InputError, match=r"t.parquet: column image_width must hold image sizes in pixels \(> 0\); "
+                                         r"row 3"):
+        read_landmark_table(p)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.datasets.public import read_kazuhito_labels, read_text
-from handsyn.errors import InputError, excerpt
+from handsyn.errors import InputError, excerpt, shorten
 
 __all__ = ["POINT_HISTORY_CLASSES", "PointHistory", "read_point_history"]
 
@@ -99,6 +99,6 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
     ids = arr[:, 0].astype(int)
     if (ids != arr[:, 0]).any() or ids.min() < 0 or ids.max() >= len(names):
         r = int(np.flatnonzero((ids != arr[:, 0]) | (ids < 0) | (ids >= len(names)))[0])
-        raise InputError(f"{p}: row {r + 1} has class id {arr[r, 0]!r}; known ids are 0..{len(names) - 1} "
-                         f"({', '.join(names)})")
+        raise InputError(f"{p}: row {r + 1} has class id {arr[r, 0]:g}; known ids are 0..{len(names) - 1} "
+                         f"({shorten(', '.join(names))})")
     return PointHistory(arr[:, 1:].reshape(len(arr), steps, 2), ids, names)

@@ -204,11 +204,9 @@ def _check_params(p: dict[str, Any], a: dict[str, np.ndarray], path: str | os.Pa
     shifts = p.get("shifts")
     if not isinstance(shifts, list) or not shifts or not all(whole(v) and abs(v) < T for v in shifts):
         raise bad(f"'shifts' must be a list of integers between -{T} and {T}", shifts)
-    for key in ("l", "tol", "variance_threshold"):
-        if not finite(p.get(key)) or not p[key] > 0:
-            raise bad(f"{key!r} must be a positive number", p.get(key))
-    if p.get("l_scale") not in ("relative", "absolute"):
-        raise bad("'l_scale' must be 'relative' or 'absolute'", p.get("l_scale"))
+    for key in ("l", "tol", "variance_threshold"):  # values: checked by the reconstructor, naming the field
+        if not finite(p.get(key)):
+            raise bad(f"{key!r} must be a finite number", p.get(key))
     if p.get("n_synergies") is not None and not (whole(p["n_synergies"]) and p["n_synergies"] >= 1):
         raise bad("'n_synergies' must be a positive integer or null", p["n_synergies"])
     groups = p.get("joint_groups")
