@@ -99,11 +99,11 @@ def test_non_utf8_names_file_and_byte(tmp_path):
         load_robot(p)
 
 
-@pytest.mark.parametrize("value", ["1" + "0" * 400, "-1e400", ".nan", "true", "'0.5'"])
+@pytest.mark.parametrize("value", ["1" + "0" * 400, "9" * 5000, "-1e400", ".nan", "true", "'0.5'"])
 def test_limits_beyond_float_range_or_of_the_wrong_type(tmp_path, value):
     p = tmp_path / "big.yaml"
     p.write_text(f"name: x\njoints: [{{name: a, lower: 0, upper: {value}, velocity: 1}}]\n")
-    with pytest.raises(InputError, match=r"joint 'a': 'upper' must be a finite number"):
+    with pytest.raises(InputError, match=r"joint 'a': 'upper' must be a finite number|big.yaml: unreadable value"):
         load_robot(p)
 
 
@@ -114,7 +114,7 @@ def test_joint_count_and_file_size_limits(tmp_path):
     with pytest.raises(InputError, match=f"{MAX_ROBOT_JOINTS + 1} joints; handsyn drives at most"):
         load_robot(p)
     p.write_text("name: x\n" + JOINT + "# " + "x" * MAX_ROBOT_FILE_BYTES + "\n")
-    with pytest.raises(InputError, match="larger than 1024 KB"):
+    with pytest.raises(InputError, match=f"larger than {MAX_ROBOT_FILE_BYTES // 1024} KB"):
         load_robot(p)
 
 

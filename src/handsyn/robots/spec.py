@@ -26,7 +26,7 @@ MODELS_ENV = "HANDSYN_ROBOT_MODELS"   # folders holding third-party robot models
 ROBOTS_ENV = "HANDSYN_ROBOTS"         # extra folders holding robot YAML files
 _POSTURES = ("neutral", "reference", "safe")
 # A robot file is a few KB; these limits refuse what no robot needs before it costs time or memory.
-MAX_ROBOT_FILE_BYTES = 1024 * 1024
+MAX_ROBOT_FILE_BYTES = 256 * 1024  # pure-Python YAML parses ~0.2-1 MB/s: this bounds a load to about a second
 MAX_ROBOT_JOINTS = 256
 _MAX_YAML_DEPTH = 32        # nesting of mappings / lists
 _MAX_YAML_ALIASES = 100     # uses of *alias
@@ -234,6 +234,8 @@ def _read_yaml(path: Path) -> Any:
         raise InputError(f"{path}: {exc}; a robot description needs none of that") from None
     except yaml.YAMLError as exc:
         raise InputError(f"{path}: not valid YAML: {shorten(str(exc), 300)}") from None
+    except ValueError as exc:  # an integer of more than 4,300 digits (Python's int/str conversion limit)
+        raise InputError(f"{path}: unreadable value ({shorten(str(exc), 120)})") from None
 
 
 def _join(names: list[str], limit: int = 200) -> str:
