@@ -232,3 +232,13 @@ def test_image_sizes_must_be_positive_pixels(tmp_path, value):
     with pytest.raises(InputError, match=r"t.parquet: column image_width must hold image sizes in pixels \(> 0\); "
                                          r"row 3"):
         read_landmark_table(p)
+
+
+def test_absurd_finite_coordinates_are_refused(tmp_path):
+    """1e308 is finite, but normalising it overflowed to NaN inside the classifier's predict_proba."""
+    df = pd.read_csv(io.BytesIO(TABLE))
+    df["y4"] = 1e308
+    p = tmp_path / "t.parquet"
+    df.to_parquet(p, index=False)
+    with pytest.raises(InputError, match=r"value 1e\+308 in column y4 at row 0 is not a landmark coordinate"):
+        read_landmark_table(p)

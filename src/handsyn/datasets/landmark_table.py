@@ -35,6 +35,7 @@ __all__ = [
 METADATA_COLUMNS: tuple[str, ...] = ("source", "frame", "timestamp_ms", "hand", "handedness", "handedness_score",
                                      "image_width", "image_height", "label")
 _AXES = ("x", "y", "z")
+MAX_COORDINATE = 1e6  # largest |x|, |y|, |z| accepted (coordinates are image-normalised, about 0..1)
 
 
 def coord_columns(dims: int = 3, prefix: str = "") -> list[str]:
@@ -119,13 +120,19 @@ def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bo
                 row = int(np.flatnonzero(bad)[0])
                 raise InputError(f"{name}: column {c} must hold image sizes in pixels (> 0); row {row}: "
                                  f"{excerpt(df[c].iloc[row])}")
+    vals = df[cols].to_numpy(dtype=float)
     if not allow_nan:
-        vals = df[cols].to_numpy(dtype=float)
         bad = ~np.isfinite(vals)
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise InputError(f"{name}: NaN or infinite value in column {cols[c]} at row {r}"
                              f" ({int(bad.any(axis=1).sum())} row(s) affected)")
+    with np.errstate(invalid="ignore"):
+        huge = np.abs(vals) > MAX_COORDINATE
+    if huge.any():  # finite but absurd: distances and normalisation would overflow to inf / NaN
+        r, c = np.argwhere(huge)[0]
+        raise InputError(f"{name}: value {vals[r, c]:g} in column {cols[c]} at row {r} is not a landmark "
+                         f"coordinate (image-normalised x, y, z are about 0..1; |value| must be <= {MAX_COORDINATE:g})")
     return dims
 
 
