@@ -311,3 +311,12 @@ def test_bad_estimator_parameters_are_refused(models, tmp_path):
     p = _rewrite(models["static"], tmp_path / "param.hsm", **{"manifest.json": json.dumps(man).encode()})
     with pytest.raises(ModelFileError, match="bad parameters for LogisticRegression"):
         StaticGestureClassifier.load(p)
+
+
+def test_a_pipeline_must_end_with_a_classifier(models, tmp_path):
+    """A pipeline cut to its scaler used to load and fail with AttributeError on classes_."""
+    man = json.loads(zip_members(models["static"])["manifest.json"])
+    man["params"]["pipeline"]["steps"] = man["params"]["pipeline"]["steps"][:1]
+    p = _rewrite(models["static"], tmp_path / "scaler.hsm", **{"manifest.json": json.dumps(man).encode()})
+    with pytest.raises(ModelFileError, match="scaler.hsm: corrupt static-gesture model .*not a classifier"):
+        StaticGestureClassifier.load(p)

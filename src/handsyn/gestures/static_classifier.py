@@ -199,7 +199,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
                                      f"{excerpt(p.get(key)) if key in p else 'missing'})")
         obj = cls(model=p["model"], mirror_left=p["mirror_left"], random_state=p["random_state"])
         try:
-            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
+            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline", classifier=True)
         except ModelFileError as exc:
             raise ModelFileError(f"{path}: corrupt static-gesture model ({exc})") from None
         obj.dims_ = p["dims"]

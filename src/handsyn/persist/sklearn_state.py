@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from sklearn.base import ClassifierMixin
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.linear_model import LogisticRegression
 from sklearn.neighbors import KNeighborsClassifier
@@ -92,17 +93,31 @@ def _restore_scalar(arr: np.ndarray) -> Any:
     return arr.item() if arr.ndim == 0 else arr
 
 
-def import_estimator(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str = "est") -> Any:
+def import_estimator(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str = "est",
+                     classifier: bool = False) -> Any:
     """Rebuild an estimator written by :func:`export_estimator`.
 
     The constructor parameters are validated (scikit-learn's own parameter checks) and every learned array is
     checked for dtype and shape against the others, so a damaged file fails here, not at the first prediction.
+
+    Parameters
+    ----------
+    classifier : bool
+        The caller needs a classifier (``classes_``, ``predict_proba``): a pipeline must end with one.
 
     Raises
     ------
     ModelFileError
         Unknown class, bad parameters, a missing array or arrays that do not fit together.
     """
+    est = _import(spec, arrays, prefix)
+    if classifier and not isinstance(est.steps[-1][1] if isinstance(est, Pipeline) else est, ClassifierMixin):
+        raise ModelFileError(f"estimator {prefix!r} is a {type(est).__name__}, not a classifier"
+                             + (" (the pipeline does not end with one)" if isinstance(est, Pipeline) else ""))
+    return est
+
+
+def _import(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str) -> Any:
     if not isinstance(spec, dict):
         raise ModelFileError(f"estimator {prefix!r}: description must be an object, got {excerpt(spec)}")
     name = spec.get("class")
@@ -111,9 +126,11 @@ def import_estimator(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix
         if not isinstance(steps_spec, list) or not steps_spec or \
                 not all(isinstance(s, dict) and isinstance(s.get("name"), str) for s in steps_spec):
             raise ModelFileError(f"estimator {prefix!r}: a pipeline needs a list of named steps")
-        steps = [(s["name"], import_estimator(s, arrays, f"{prefix}.{i}")) for i, s in enumerate(steps_spec)]
+        steps = [(s["name"], _import(s, arrays, f"{prefix}.{i}")) for i, s in enumerate(steps_spec)]
         if len({n for n, _ in steps}) != len(steps):
             raise ModelFileError(f"estimator {prefix!r}: pipeline step names repeat")
+        if not all(isinstance(e, StandardScaler) for _, e in steps[:-1]):
+            raise ModelFileError(f"estimator {prefix!r}: only scalers may come before a pipeline's last step")
         pipe = Pipeline(steps)
         dims = [getattr(e, "n_features_in_", None) for _, e in steps]
         widths = [_output_width(e) for _, e in steps[:-1]]

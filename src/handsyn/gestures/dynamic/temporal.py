@@ -207,12 +207,12 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
                     self.coef_.shape != (n_out, D) or self.intercept_.shape != (n_out,):
                 raise ValueError("inconsistent LDA array shapes")
             if self.classifier == "lda+mlp":
-                self.mlp_ = import_estimator(spec["mlp"], arrays, prefix="mlp")
+                self.mlp_ = import_estimator(spec["mlp"], arrays, prefix="mlp", classifier=True)
                 if not np.array_equal(np.asarray(self.mlp_.classes_, dtype=str), self.classes_) or \
                         self.mlp_.n_features_in_ != len(self.scale_mean_):
                     raise ValueError("ensemble members disagree on classes or descriptor size")
             return self
-        self.pipeline_ = import_estimator(spec["pipeline"], arrays, prefix="pipe")
+        self.pipeline_ = import_estimator(spec["pipeline"], arrays, prefix="pipe", classifier=True)
         self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
         if getattr(self.pipeline_, "n_features_in_", D) != D:
             raise ValueError(f"the classifier expects {self.pipeline_.n_features_in_} descriptor values, "
