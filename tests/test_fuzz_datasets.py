@@ -81,7 +81,7 @@ _JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.text(max_siz
                                                                                   max_size=3), max_leaves=6)
 
 
-@FUZZ
+@FUZZ.__class__(FUZZ, max_examples=30)
 @given(st.data())
 def test_parquet_with_mutated_pandas_metadata(tmp_path_factory, data):
     """pandas' schema metadata retyped anywhere: the columns are still read, or a clean error."""

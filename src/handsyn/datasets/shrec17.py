@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 SHREC_N_JOINTS = 22
-MAX_SKELETON_BYTES = 64 * 1024 * 1024  # one recording is ~100 KB of text; refuses gzip bombs
+MAX_SKELETON_BYTES = 16 * 1024 * 1024  # one recording is ~100 KB of text; refuses gzip bombs
 SHREC_PALM = 1
 SHREC_JOINT_NAMES: tuple[str, ...] = ("wrist", "palm") + tuple(
     f"{f}_{p}" for f in ("thumb", "index", "middle", "ring", "pinky") for p in ("base", "first", "second", "tip"))
