@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.datasets.public import read_kazuhito_labels, read_text
+from handsyn.datasets.public import is_number, read_kazuhito_labels, read_text
 from handsyn.errors import InputError, excerpt, shorten
 
 __all__ = ["POINT_HISTORY_CLASSES", "PointHistory", "read_point_history"]
@@ -54,14 +54,6 @@ def _class_names(path: Path) -> tuple[str, ...]:
     return names or POINT_HISTORY_CLASSES
 
 
-def _is_float(v: str) -> bool:
-    try:
-        float(v)
-    except ValueError:
-        return False
-    return True
-
-
 def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHistory:
     """Read ``point_history.csv``.
 
@@ -91,7 +83,7 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
     try:
         arr = np.asarray(rows, dtype=float)
     except ValueError:
-        r, c, v = next((r, c, v) for r, row in enumerate(rows) for c, v in enumerate(row) if not _is_float(v))
+        r, c, v = next((r, c, v) for r, row in enumerate(rows) for c, v in enumerate(row) if not is_number(v))
         raise InputError(f"{p}: row {r + 1}, field {c + 1} is not a number: {excerpt(v.strip())}") from None
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():

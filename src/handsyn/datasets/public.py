@@ -20,7 +20,16 @@ from handsyn.datasets.landmark_table import _first_line, _to_numeric, coord_colu
 from handsyn.errors import InputError, excerpt
 
 __all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split",
-           "read_text"]
+           "read_text", "is_number"]
+
+
+def is_number(text: str) -> bool:
+    """Whether ``float(text)`` succeeds (for naming the first bad field of a numeric file)."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def read_text(path: Path, what: str = "file") -> str:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.datasets.public import read_text
+from handsyn.datasets.public import is_number, read_text
 from handsyn.errors import InputError, excerpt, shorten
 
 __all__ = [
@@ -141,20 +141,12 @@ def read_skeleton_file(path: str | os.PathLike[str]) -> np.ndarray:
     try:
         arr = np.asarray(rows, dtype=float).reshape(len(rows), SHREC_N_JOINTS, 3)
     except ValueError:
-        i, v = next((i, v) for i, r in enumerate(rows) for v in r if not _is_float(v))
+        i, v = next((i, v) for i, r in enumerate(rows) for v in r if not is_number(v))
         raise InputError(f"{p}: line {i + 1}: non-numeric value {excerpt(v)} in skeleton file") from None
     bad = ~np.isfinite(arr).all(axis=(1, 2))
     if bad.any():
         raise InputError(f"{p}: NaN or infinite values on line {int(np.flatnonzero(bad)[0]) + 1}")
     return arr
-
-
-def _is_float(v: str) -> bool:
-    try:
-        float(v)
-    except ValueError:
-        return False
-    return True
 
 
 def _skeleton_path(folder: Path) -> Path:
