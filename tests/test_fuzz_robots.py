@@ -84,11 +84,12 @@ def test_a_few_aliases_still_load(tmp_path):
     assert load_robot(p).velocity.tolist() == [2.0, 2.0]
 
 
-@pytest.mark.parametrize("nest", ["[" * 5000 + "]" * 5000, "{a: " * 2000 + "1" + "}" * 2000])
+@pytest.mark.parametrize("nest", ["[" * 5000 + "]" * 5000, "{a: " * 2000 + "1" + "}" * 2000, "[" * 40 + "]" * 40,
+                                  "\n" + "".join("  " * i + "- \n" for i in range(1, 60))])
 def test_deep_nesting_is_refused(tmp_path, nest):
     p = tmp_path / "deep.yaml"
     p.write_text(f"name: x\n{JOINT}extra: {nest}\n")
-    with pytest.raises(InputError, match="nested deeper than"):
+    with pytest.raises(InputError, match="nested deeper than 32 levels|exceeded maximum nesting depth"):
         load_robot(p)
 
 

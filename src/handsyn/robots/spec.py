@@ -158,58 +158,45 @@ class _YAMLLimit(Exception):
     """A robot YAML file beyond one of the limits above."""
 
 
-class _RobotYAMLLoader(yaml.SafeLoader):
-    """PyYAML's safe loader with limits on nesting depth, alias uses and expanded size."""
+_SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: ~10x faster
 
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
-        self._depth = 0
-        self._aliases = 0
 
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            self._aliases += 1
-            if self._aliases > _MAX_YAML_ALIASES:
+def _check_yaml_events(text: str) -> None:
+    """Depth, alias uses and expanded size of a YAML document, from its parse events (nothing is built yet).
+
+    The expanded size counts every value once per use, so aliases repeated inside aliases (an "alias bomb")
+    are measured without being expanded.
+    """
+    stack: list[int] = []          # values counted so far in each open collection
+    anchored: list[str | None] = []
+    sizes: dict[str, int] = {}     # anchor -> expanded size of its node
+    aliases = total = 0
+    for ev in yaml.parse(text, Loader=_SafeLoader):
+        if isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            stack.append(1)
+            anchored.append(ev.anchor)
+            if len(stack) > _MAX_YAML_DEPTH:
+                raise _YAMLLimit(f"YAML nested deeper than {_MAX_YAML_DEPTH} levels")
+            continue
+        if isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            n, anchor = stack.pop(), anchored.pop()
+        elif isinstance(ev, yaml.ScalarEvent):
+            n, anchor = 1, ev.anchor
+        elif isinstance(ev, yaml.AliasEvent):
+            aliases += 1
+            if aliases > _MAX_YAML_ALIASES:
                 raise _YAMLLimit(f"more than {_MAX_YAML_ALIASES} YAML aliases (*name)")
-            return super().compose_node(parent, index)
-        self._depth += 1
-        if self._depth > _MAX_YAML_DEPTH:
-            raise _YAMLLimit(f"YAML nested deeper than {_MAX_YAML_DEPTH} levels")
-        try:
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def get_single_node(self) -> Any:
-        node = super().get_single_node()
-        if node is not None and _expanded_size(node) > _MAX_YAML_NODES:
+            n, anchor = sizes.get(ev.anchor, 1), None
+        else:
+            continue
+        if anchor is not None:
+            sizes[anchor] = n
+        if stack:
+            stack[-1] += n
+        else:
+            total += n
+        if (stack[0] if stack else total) > _MAX_YAML_NODES or total > _MAX_YAML_NODES:
             raise _YAMLLimit(f"YAML expands to more than {_MAX_YAML_NODES} values (aliases repeated in aliases)")
-        return node
-
-
-def _expanded_size(root: Any) -> int:
-    """Number of nodes of a composed YAML graph with every alias expanded (shared nodes counted per use)."""
-    size: dict[int, int] = {}
-    stack: list[tuple[Any, bool]] = [(root, False)]
-    while stack:  # post-order, iterative: depth is limited already, but recursion is not needed
-        node, done = stack.pop()
-        if id(node) in size:
-            continue
-        if isinstance(node, yaml.SequenceNode):
-            children = list(node.value)
-        elif isinstance(node, yaml.MappingNode):
-            children = [n for kv in node.value for n in kv]
-        else:
-            size[id(node)] = 1
-            continue
-        if done:
-            size[id(node)] = 1 + sum(size[id(c)] for c in children)
-            if size[id(node)] > _MAX_YAML_NODES:
-                return size[id(node)]
-        else:
-            stack.append((node, True))
-            stack.extend((c, False) for c in children if id(c) not in size)
-    return size[id(root)]
 
 
 def _read_yaml(path: Path) -> Any:
@@ -229,7 +216,8 @@ def _read_yaml(path: Path) -> Any:
         raise InputError(f"{path}: not UTF-8 text (byte {exc.start}, line {line}: "
                          f"{excerpt(data[exc.start:exc.start + 8])})") from None
     try:
-        return yaml.load(text, Loader=_RobotYAMLLoader)  # noqa: S506 - a SafeLoader subclass
+        _check_yaml_events(text)
+        return yaml.load(text, Loader=_SafeLoader)  # noqa: S506 - the safe loader (C or Python)
     except _YAMLLimit as exc:
         raise InputError(f"{path}: {exc}; a robot description needs none of that") from None
     except yaml.YAMLError as exc:
