@@ -26,7 +26,7 @@ MODELS_ENV = "HANDSYN_ROBOT_MODELS"   # folders holding third-party robot models
 ROBOTS_ENV = "HANDSYN_ROBOTS"         # extra folders holding robot YAML files
 _POSTURES = ("neutral", "reference", "safe")
 # A robot file is a few KB; these limits refuse what no robot needs before it costs time or memory.
-MAX_ROBOT_FILE_BYTES = 256 * 1024  # pure-Python YAML parses ~0.2-1 MB/s: this bounds a load to about a second
+MAX_ROBOT_FILE_BYTES = 256 * 1024  # 60x the largest packaged robot; bounds a load to well under a second
 MAX_ROBOT_JOINTS = 256
 _MAX_YAML_DEPTH = 32        # nesting of mappings / lists
 _MAX_YAML_ALIASES = 100     # uses of *alias
