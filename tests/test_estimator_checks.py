@@ -32,7 +32,10 @@ from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or
                                             check_valid_tag_types, parametrize_with_checks)
 
 from handsyn.datasets import landmarks_array, read_landmark_table
+from handsyn.datasets.skeletons import read_skeleton_npz
+from handsyn.emg.envelope import RestThreshold
 from handsyn.gestures import StaticGestureClassifier
+from handsyn.gestures.body import LMNN, EnergyClassifier, FusedFeatures, fuse_inputs, key_frames
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.model import DynamicGestureModel
@@ -40,9 +43,11 @@ from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.synergies.extraction import PosturalSynergies, TimeVaryingSynergies
 from handsyn.synergies.gesture_table import synthetic_gesture_profiles
+from handsyn.synergies.pls import PLSControlLaw
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor
 
 FIX = Path(__file__).parent / "fixtures" / "static"
+SKELETONS = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
 
 # -- the one list of what scikit-learn's suite does not run, and why ---------------------------------------------
 SKIPPED_BY_DESIGN: dict[str, str] = {
@@ -54,18 +59,26 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
     "DynamicGestureModel": "input is a list of raw sequences; predict returns (labels, scores)",
     "DiscreteHMM": "input is a list of integer symbol sequences; score takes one sequence",
     "HmmlearnHMM": "input is a list of integer symbol sequences; score takes one sequence",
+    "FusedFeatures": "a row is skeleton frames (3 x joints x frames, joint-major) then hand values: its width and "
+                     "layout are fixed by joint_names, n_frames and n_hand",
 }
 """Estimators whose tags make scikit-learn skip its data checks (``input_tags.two_d_array = False``)."""
 
 EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {
     "StartStopSVM": {},
     "PosturalSynergies": {},
+    "EnergyClassifier": {},
+    "LMNN": {},
+    "PLSControlLaw": {"check_fit2d_predict1d": "predict maps one posture (n_inputs,) to one robot command "
+                                               "(n_outputs,) for the live loop"},
+    "RestThreshold": {},
 }
-"""Checks of scikit-learn's suite that the matrix estimators fail by design (none today)."""
+"""Checks of scikit-learn's suite that the matrix estimators fail by design, with the reason."""
 
 
 # -- matrix estimators: scikit-learn's whole suite --------------------------------------------------------------
-@parametrize_with_checks([StartStopSVM(C=1.0), PosturalSynergies()],
+@parametrize_with_checks([StartStopSVM(C=1.0), PosturalSynergies(), EnergyClassifier(max_iter=5), LMNN(max_iter=5),
+                          PLSControlLaw(n_components=2), RestThreshold()],
                          expected_failed_checks=lambda est: EXPECTED_FAILED_CHECKS[type(est).__name__])
 def test_sklearn_suite(estimator: BaseEstimator, check: Callable[[BaseEstimator], None]) -> None:
     check(estimator)
@@ -108,6 +121,11 @@ def _symbols() -> tuple[tuple[Any, ...], dict[str, Any]]:
     return ([np.sort(rng.integers(0, 5, int(n))) for n in rng.integers(8, 15, 6)],), {}
 
 
+def _fused_rows() -> tuple[tuple[Any, ...], dict[str, Any]]:
+    s = read_skeleton_npz(SKELETONS)
+    return (fuse_inputs(np.concatenate([key_frames(q, s.joints) for q in s.sequences])),), {}
+
+
 # name -> (small estimator, data factory, methods to call after fit)
 SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[str, Any]]], tuple[str, ...]]] = {
     "StaticGestureClassifier": (StaticGestureClassifier(model="lda"), _landmarks, ("predict", "predict_proba")),
@@ -121,6 +139,7 @@ SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[
                             ("predict", "predict_proba")),
     "DiscreteHMM": (DiscreteHMM(n_states=3, n_iter=5), _symbols, ("score",)),
     "HmmlearnHMM": (HmmlearnHMM(n_states=3, n_iter=5), _symbols, ("score",)),
+    "FusedFeatures": (FusedFeatures(joint_names=read_skeleton_npz(SKELETONS).joints), _fused_rows, ("transform",)),
 }
 
 API_CHECKS = (check_estimator_cloneable, check_estimator_tags_renamed, check_valid_tag_types, check_estimator_repr,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.capture.emg import EmgRecording
 from handsyn.emg.filters import CausalFilter, butter_sos, zero_phase
@@ -164,14 +164,15 @@ class RestThreshold(BaseEstimator):
 
     def fit(self, rest_envelope: np.ndarray, y: None = None) -> RestThreshold:
         """Learn the threshold from the envelope (n_samples, n_channels) of a rest recording."""
-        e = np.asarray(rest_envelope, dtype=float)
-        if e.ndim != 2 or len(e) < 2:
-            raise InputError(f"rest envelope must have shape (n_samples >= 2, n_channels), got {e.shape}")
+        try:  # scikit-learn's checks (shape, NaN/inf, complex, sparse, n_features_in_) with handsyn's error type
+            e = validate_data(self, rest_envelope, dtype=np.float64, ensure_min_samples=2)
+        except ValueError as exc:
+            raise InputError(f"rest envelope must have shape (n_samples >= 2, n_channels) and finite values: "
+                             f"{exc}") from None
         if self.combine not in ("mean", "max", "none"):
             raise InputError(f"combine must be 'mean', 'max' or 'none', got {self.combine!r}")
         self.threshold_ = e.mean(axis=0) + float(self.k) * e.std(axis=0)
         self.scale_ = np.ones(e.shape[1])
-        self.n_features_in_ = e.shape[1]
         return self
 
     def set_maximum(self, max_envelope: np.ndarray) -> RestThreshold:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.cross_decomposition import PLSRegression
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
 from handsyn.errors import InputError, ModelFileError
 from handsyn.persist import load_model, save_model
@@ -148,6 +148,14 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, Y: np.ndarray) -> PLSControlLaw:
         """Fit on paired postures ``X`` (n_samples, n_inputs) and ``Y`` (n_samples, n_outputs)."""
+        if Y is None:
+            raise InputError("PLSControlLaw requires y to be passed, but the target y is None (robot postures)")
+        try:  # scikit-learn's type checks (complex, sparse, empty, n_features_in_); handsyn's own for the rest
+            X = validate_data(self, X, dtype=np.float64, ensure_all_finite=False, ensure_min_samples=2)
+            Y = check_array(Y, dtype=np.float64, ensure_2d=False, ensure_all_finite=False, input_name="y")
+        except ValueError as exc:
+            raise InputError(f"PLS control law: {exc}") from None
+        self._flat_output = Y.ndim == 1  # a 1-D target gets 1-D predictions, as in scikit-learn's regressors
         X, Y = _pair(X, Y)
         n, p = X.shape
         q = Y.shape[1]
@@ -180,7 +188,6 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
             self.n_components_.append(kg)
         self.coef_, self.intercept_ = A, b
         self.groups_ = [(n_, tuple(i_), tuple(o_)) for n_, i_, o_ in groups]
-        self.n_features_in_ = p
         return self
 
     def predict(self, X: np.ndarray) -> np.ndarray:
@@ -188,11 +195,32 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
         A = getattr(self, "coef_", None)
         if A is None:  # sklearn's check_is_fitted costs more than the product itself
             check_is_fitted(self, "coef_")
-        x = X if isinstance(X, np.ndarray) and X.dtype == np.float64 else np.asarray(X, dtype=float)
-        if x.ndim > 2 or x.shape[-1] != A.shape[0]:
-            raise InputError(f"the law takes {self.coef_.shape[0]} inputs ({', '.join(self.input_names_)}), "
-                             f"got shape {x.shape}")
-        return x @ self.coef_ + self.intercept_
+        if isinstance(X, (list, tuple)) and np.ndim(X) == 1 or isinstance(X, np.ndarray) and X.ndim == 1 \
+                and X.dtype.kind in "biuf":
+            x = np.asarray(X, dtype=np.float64)  # one posture (the live loop): the cheap checks only
+            self._check_width(x.shape)
+            if not np.isfinite(x).all():
+                raise InputError(f"the posture holds NaN or inf: {x.tolist()}")
+        else:
+            if isinstance(X, np.ndarray):
+                self._check_width(X.shape)
+            try:
+                x = validate_data(self, X, dtype=np.float64, reset=False)
+            except ValueError as exc:
+                raise InputError(f"PLS control law: {exc}") from None
+        out = x @ A + self.intercept_
+        return out.ravel() if out.ndim == 2 and getattr(self, "_flat_output", False) else out
+
+    def _check_width(self, shape: tuple[int, ...]) -> None:
+        p = self.coef_.shape[0]
+        if len(shape) in (1, 2) and shape[-1] != p:
+            raise InputError(f"the law takes {p} inputs ({', '.join(self.input_names_)}), got shape {shape} "
+                             f"(X has {shape[-1]} features, but PLSControlLaw is expecting {p} features as input)")
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True  # Y holds one column per robot joint
+        return tags
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def errors(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -200,7 +228,7 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
         X, Y = _pair(X, Y)
         if Y.shape[1] != self.coef_.shape[1]:
             raise InputError(f"Y has {Y.shape[1]} columns, the law predicts {self.coef_.shape[1]}")
-        return self.predict(X) - Y
+        return self.predict(X).reshape(Y.shape) - Y
 
     # ---- persistence ------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str], extra: dict[str, Any] | None = None) -> Path:

@@ -20,7 +20,8 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.decomposition import PCA
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.errors import InputError
 from handsyn.gestures.body.lmnn import LMNN, squared_distances
@@ -90,6 +91,8 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
         Their class codes.
     train_target_d_ : ndarray (n, k)
         Squared LMNN distance of each training point to its target neighbours.
+    n_iter_ : int
+        L-BFGS iterations of the LMNN fit.
     n_features_in_ : int
     """
 
@@ -103,12 +106,16 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "EnergyClassifier":
         """Fit LMNN on (n, d) features and labels, and keep the training set for the energies."""
-        X = np.asarray(X, dtype=float)
+        try:  # scikit-learn's checks (shape, NaN/inf, complex, sparse, n_features_in_) with handsyn's error type
+            X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
+            check_classification_targets(y)
+        except ValueError as exc:
+            raise InputError(f"energy classifier: {exc}") from None
         self.classes_, codes = np.unique(np.asarray(y), return_inverse=True)
         self.lmnn_ = LMNN(k=self.k, mu=self.mu, n_components=self.n_components, init=self.init,
                           max_iter=self.max_iter).fit(X, codes)
         self._set_training(self.lmnn_.transform(X), codes, self.lmnn_.targets_)
-        self.n_features_in_ = X.shape[1]
+        self.n_iter_ = self.lmnn_.n_iter_
         return self
 
     def _set_training(self, Z: np.ndarray, codes: np.ndarray, targets: np.ndarray) -> None:
@@ -119,9 +126,10 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
     def energies(self, X: np.ndarray) -> np.ndarray:
         """Energy of each candidate class, shape (m, C); lower is better."""
         check_is_fitted(self, "train_z_")
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
-            raise InputError(f"energy classifier: input of shape {X.shape}, fitted on {self.n_features_in_} features")
+        try:
+            X = validate_data(self, X, dtype=np.float64, reset=False)
+        except ValueError as exc:
+            raise InputError(f"energy classifier: {exc}") from None
         Zt = self.lmnn_.transform(X)
         Dt = squared_distances(Zt, self.train_z_)                  # (m, n)
         mu, C = self.mu, len(self.classes_)
@@ -140,8 +148,10 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
         return E + mu * E3
 
     def decision_function(self, X: np.ndarray) -> np.ndarray:
-        """Negative energies (m, C); higher is better."""
-        return -self.energies(X)
+        """Negative energies (m, C); higher is better. Two classes: ``E(c0) - E(c1)`` (m,), > 0 for ``classes_[1]``
+        (scikit-learn's binary convention)."""
+        E = self.energies(X)
+        return E[:, 0] - E[:, 1] if E.shape[1] == 2 else -E
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """Softmax of the negative energies (m, C): a confidence, not a calibrated probability."""
@@ -152,4 +162,5 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Class of minimum energy (m,)."""
-        return self.classes_[np.argmin(self.energies(X), axis=1)]
+        E = self.energies(X)
+        return self.classes_[np.argmin(E, axis=1)]

@@ -12,12 +12,13 @@ coordinates (joint-major, in the order of ``joint_names``) followed by H hand va
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy.ndimage import median_filter
 from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.datasets.landmark_table import world_landmarks_array
 from handsyn.datasets.skeletons import joint_indices
@@ -152,12 +153,22 @@ class FusedFeatures(TransformerMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, y: object = None) -> "FusedFeatures":
         """Learn per-dimension minimum and maximum from training rows (n, 3J + H)."""
+        try:  # scikit-learn's type checks (complex, sparse, empty); the shape and NaN checks follow in _raw
+            X = validate_data(self, X, dtype=np.float64, ensure_all_finite=False, ensure_min_features=0)
+        except ValueError as exc:
+            raise InputError(f"fused features: {exc}") from None
         raw = self._raw(X)
         self.data_min_ = raw.min(0)
         rng = raw.max(0) - self.data_min_
         self.data_range_ = np.where(rng > 1e-12, rng, 1.0)
-        self.n_features_in_ = int(np.asarray(X).shape[1])
         return self
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        # a row is skeleton frames (3 x len(joint_names) x n_frames, joint-major) then n_hand values: its width
+        # and layout are fixed by the parameters, so scikit-learn's random matrices of any width do not apply
+        tags.input_tags.two_d_array = False
+        return tags
 
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Fused, scaled features (n, H + 3K); test values may fall outside [0, 1]."""

@@ -13,12 +13,15 @@ identity start (the L parametrisation keeps the metric L^T L positive semi-defin
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.decomposition import PCA
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.errors import InputError
 
@@ -137,12 +140,11 @@ class LMNN(TransformerMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "LMNN":
         """Learn L from training rows (n, d) and labels (n,)."""
-        X = np.asarray(X, dtype=float)
-        y = np.asarray(y)
-        if X.ndim != 2 or len(X) != len(y):
-            raise InputError(f"LMNN needs X of shape (n, d) and n labels, got {X.shape} and {len(y)}")
-        if not np.isfinite(X).all():
-            raise InputError("LMNN: training features hold NaN or inf")
+        try:  # scikit-learn's checks (shape, NaN/inf, complex, sparse, n_features_in_) with handsyn's error type
+            X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
+            check_classification_targets(y)
+        except ValueError as exc:
+            raise InputError(f"LMNN: {exc}") from None
         if not 0.0 <= self.mu <= 1.0:
             raise InputError(f"LMNN: mu must lie in [0, 1], got {self.mu}")
         _, codes, counts = np.unique(y, return_inverse=True, return_counts=True)
@@ -162,14 +164,19 @@ class LMNN(TransformerMixin, BaseEstimator):
         self.components_ = res.x.reshape(shape)
         self.loss_, _, self.n_active_ = lmnn_loss_grad(self.components_, X, codes, targets, self.mu)
         self.n_iter_ = int(res.nit)
-        self.n_features_in_ = X.shape[1]
         self.targets_ = targets
         return self
 
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Map rows (n, d) to the learned space (n, d_out)."""
         check_is_fitted(self, "components_")
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
-            raise InputError(f"LMNN: input of shape {X.shape}, fitted on {self.n_features_in_} features")
+        try:
+            X = validate_data(self, X, dtype=np.float64, reset=False)
+        except ValueError as exc:
+            raise InputError(f"LMNN: {exc}") from None
         return X @ self.components_.T
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.target_tags.required = True  # the class labels choose the target neighbours
+        return tags
