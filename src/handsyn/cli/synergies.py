@@ -13,6 +13,7 @@ from handsyn.cli.synergies_evaluate import add_evaluate
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import read_landmark_table
 from handsyn.datasets.cyberglove import load_cyberglove_grasps
+from handsyn.datasets.public import read_npz
 from handsyn.datasets.santello import load_santello_synergies
 from handsyn.errors import InputError
 from handsyn.hand.angles import paper_joint_angles
@@ -145,15 +146,14 @@ def run_fit(args: argparse.Namespace) -> int:
         path = Path(args.profiles)
         if not path.is_file():
             raise InputError(f"{path}: profiles file not found")
+        z = read_npz(path)
+        if "profiles" not in z:
+            raise InputError(f"{path}: no 'profiles' array (has: {', '.join(z) or 'nothing'})")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                if "profiles" not in z.files:
-                    raise InputError(f"{path}: no 'profiles' array (has: {', '.join(z.files) or 'nothing'})")
-                profiles = np.asarray(z["profiles"], dtype=float)
-                names = [str(n) for n in z["names"]] if "names" in z.files else [f"g{i}" for i in
-                                                                                range(len(profiles))]
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: not a readable .npz file ({exc})") from None
+            profiles = np.asarray(z["profiles"], dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{path}: the 'profiles' array is not numeric ({exc})") from None
+        names = [str(n) for n in z["names"]] if "names" in z else [f"g{i}" for i in range(len(profiles))]
         if len(names) != len(profiles):
             raise InputError(f"{path}: {len(names)} names for {len(profiles)} profiles")
     elif args.landmarks:

@@ -7,12 +7,12 @@ the authors' synergies ``V_by_subject`` (23, 23, subjects; columns are direction
 from __future__ import annotations
 
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
 
 __all__ = ["CYBERGLOVE_DOF", "CyberGloveGrasps", "load_cyberglove_grasps"]
@@ -61,16 +61,13 @@ def load_cyberglove_grasps(path: str | os.PathLike[str]) -> CyberGloveGrasps:
         p = p / "reach_to_grasp.npz"
     if not p.is_file():
         raise InputError(f"{p}: CyberGlove data file not found")
-    try:
-        with np.load(p, allow_pickle=False) as npz:
-            missing = {"X_by_subject", "V_by_subject", "VAF_by_subject", "subjects"} - set(npz.files)
-            if missing:
-                raise InputError(f"{p}: missing arrays {', '.join(sorted(missing))}")
-            X, V, vaf, subj = (npz[k] for k in ("X_by_subject", "V_by_subject", "VAF_by_subject", "subjects"))
-            dof = tuple(str(d) for d in npz["dof"]) if "dof" in npz.files else CYBERGLOVE_DOF
-            objects = tuple(str(o) for o in npz["objects"]) if "objects" in npz.files else ()
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{p}: not a readable .npz file ({exc})") from None
+    npz = read_npz(p)
+    missing = {"X_by_subject", "V_by_subject", "VAF_by_subject", "subjects"} - set(npz)
+    if missing:
+        raise InputError(f"{p}: missing arrays {', '.join(sorted(missing))}")
+    X, V, vaf, subj = (npz[k] for k in ("X_by_subject", "V_by_subject", "VAF_by_subject", "subjects"))
+    dof = tuple(str(d) for d in npz["dof"]) if "dof" in npz else CYBERGLOVE_DOF
+    objects = tuple(str(o) for o in npz["objects"]) if "objects" in npz else ()
     n_dof = len(dof)
     if X.ndim != 3 or X.shape[1] != n_dof:
         raise InputError(f"{p}: X_by_subject has shape {X.shape}, expected (samples, {n_dof}, subjects)")

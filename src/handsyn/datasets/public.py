@@ -11,6 +11,7 @@ Both return a landmark table (see :mod:`handsyn.datasets.landmark_table`) with a
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ from handsyn.datasets.landmark_table import _first_line, _to_numeric, coord_colu
 from handsyn.errors import InputError, excerpt
 
 __all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split",
-           "read_text", "is_number"]
+           "read_text", "is_number", "read_npz"]
 
 
 def is_number(text: str) -> bool:
@@ -44,6 +45,17 @@ def read_text(path: Path, what: str = "file") -> str:
         line = data[:exc.start].count(b"\n") + 1
         raise InputError(f"{path}: {what} is not UTF-8 text (byte {exc.start}, line {line}: "
                          f"{excerpt(data[exc.start:exc.start + 8])})") from None
+
+
+def read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of a ``.npz`` file, read with ``allow_pickle=False``; :class:`InputError` if it is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        # numpy's pickle message suggests loading unsafely: handsyn never does
+        why = "not a ZIP of .npy arrays, or one holding pickled objects" if "pickle" in str(exc) else exc
+        raise InputError(f"{path}: not a readable .npz file ({why})") from None
 
 
 def read_kazuhito_labels(path: str | os.PathLike[str]) -> list[str]:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import re
-import zipfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.atomic import atomic_path
+from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
 
 __all__ = [
@@ -284,11 +284,7 @@ def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such skeleton-npz file")
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{p}: not a readable .npz file ({exc})") from None
+    data = read_npz(p)
     if "joints" not in data:
         raise InputError(f"{p}: no 'joints' array (the J joint names)")
     joints = [str(j) for j in np.atleast_1d(data["joints"])]

@@ -11,6 +11,7 @@ from handsyn.atomic import atomic_path
 from handsyn.capture import detect_landmarks
 from handsyn.capture.frames import IMAGE_EXTENSIONS
 from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
+from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles, to_pixels
 from handsyn.synergies.profiles import (
@@ -41,13 +42,13 @@ def read_profile_file(path: str | os.PathLike[str]) -> np.ndarray:
     if not p.is_file():
         raise InputError(f"{p}: profile file not found")
     if p.suffix.lower() == ".npz":
+        z = read_npz(p)
+        if "profile" not in z:
+            raise InputError(f"{p}: no 'profile' array (has: {', '.join(z) or 'nothing'})")
         try:
-            with np.load(p, allow_pickle=False) as z:
-                if "profile" not in z.files:
-                    raise InputError(f"{p}: no 'profile' array (has: {', '.join(z.files) or 'nothing'})")
-                return np.asarray(z["profile"], dtype=float)
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{p}: not a readable .npz file ({exc})") from None
+            return np.asarray(z["profile"], dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{p}: the 'profile' array is not numeric ({exc})") from None
     df = _read_table(p)
     for suffix in ("", VELOCITY_SUFFIX):
         cols = [j + suffix for j in PAPER_JOINTS]

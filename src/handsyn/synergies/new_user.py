@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import os
 import warnings
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +40,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
+from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
 from handsyn.synergies.l1_fit import l1_fit
 from handsyn.synergies.rpca import principal_component_pursuit
@@ -374,16 +374,13 @@ def load_subject_recordings(path: str | os.PathLike[str], subjects: Sequence[int
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: file not found")
-    try:
-        with np.load(p, allow_pickle=False) as npz:
-            if "X_by_subject" not in npz.files:
-                raise InputError(f"{p}: no array 'X_by_subject' (samples, joints, subjects); it holds "
-                                 f"{', '.join(npz.files) or 'nothing'}")
-            raw = npz["X_by_subject"]
-            labels_arr = npz["subjects"] if "subjects" in npz.files else None
-            dof = tuple(str(d) for d in npz["dof"]) if "dof" in npz.files else ()
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{p}: not a readable .npz file ({exc})") from None
+    npz = read_npz(p)
+    if "X_by_subject" not in npz:
+        raise InputError(f"{p}: no array 'X_by_subject' (samples, joints, subjects); it holds "
+                         f"{', '.join(npz) or 'nothing'}")
+    raw = npz["X_by_subject"]
+    labels_arr = npz.get("subjects")
+    dof = tuple(str(d) for d in npz["dof"]) if "dof" in npz else ()
     if raw.ndim != 3 or raw.dtype.kind not in "fiu":
         raise InputError(f"{p}: X_by_subject must be a numeric (samples, joints, subjects) array, got shape "
                          f"{raw.shape} dtype {raw.dtype}")
