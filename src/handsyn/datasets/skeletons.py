@@ -6,7 +6,8 @@ joint names shared by all of them, and optional labels, subjects and ids. Three 
 - :func:`read_msr3d` -- MSRAction3D ``real_world_coordinates/aAA_sSS_eEE_skeleton3D.txt`` (20 rows per frame of
   ``x y z confidence``, the dataset's own joint order :data:`MSR3D_JOINTS`, y up);
 - :func:`read_utkinect` -- UTKinect-Action3D ``joints/joints_sSS_eEE.txt`` (frame id + 20 joints x y z in the
-  Kinect SDK order :data:`KINECT_V1_JOINTS`) cut into actions by ``actionLabel.txt``;
+  Kinect SDK order :data:`KINECT_V1_JOINTS`) cut into actions by ``actionLabel.txt``
+  (:func:`read_utkinect_recording` reads one such file whole);
 - :func:`read_skeleton_npz` -- the generic format any tracker can write (:func:`write_skeleton_npz`): keys
   ``seqNNN`` holding (T, J, 3) float arrays in metres, ``label`` (one string per sequence, in key order),
   ``subject`` (int per sequence), ``joints`` (J names).
@@ -30,7 +31,7 @@ from handsyn.errors import InputError
 __all__ = [
     "KINECT_V1_JOINTS", "MSR3D_JOINTS", "MSR3D_ACTIONS", "MSR3D_ACTION_SETS", "MSR3D_UPPER_BODY_ACTIONS",
     "UTKINECT_ACTIONS", "SKELETON_FORMATS", "SkeletonSet", "joint_indices", "read_msr3d", "read_utkinect",
-    "read_skeleton_npz", "write_skeleton_npz", "load_skeletons",
+    "read_utkinect_recording", "read_skeleton_npz", "write_skeleton_npz", "load_skeletons",
 ]
 
 #: Kinect v1 (SDK) joint order, used by UTKinect.
@@ -229,6 +230,38 @@ def _read_utk_labels(path: Path) -> dict[str, list[tuple[str, float, float]]]:
     return out
 
 
+def _read_utk_file(f: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Frame ids (n,) float and joints (n, 20, 3) m of one UTKinect joints file, rows as written."""
+    try:
+        raw = np.loadtxt(f, dtype=float, ndmin=2)
+    except ValueError as exc:
+        raise InputError(f"{f}: not a Kinect joints table (frame id + 60 numbers per row): {exc}") from None
+    if raw.shape[1] != 61:
+        raise InputError(f"{f}: expected 61 columns (frame id + 20 joints x 3) per row, got {raw.shape[1]}")
+    return raw[:, 0], raw[:, 1:].reshape(-1, 20, 3)
+
+
+def read_utkinect_recording(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Read one whole UTKinect-Action3D ``joints_sSS_eEE.txt`` file, uncut (:func:`read_utkinect` cuts it).
+
+    Returns
+    -------
+    frame_ids : ndarray of int, shape (n,)
+        The file's frame numbers (they count the camera's 30 frames/s); frames the dataset repeats are kept once.
+    joints : ndarray, shape (n, 20, 3)
+        Joint positions in metres, Kinect frame, in :data:`KINECT_V1_JOINTS` order.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"skeleton file {p} does not exist")
+    frame, xyz = _read_utk_file(p)
+    if not (np.all(np.isfinite(frame)) and np.all(np.isfinite(xyz))):
+        raise InputError(f"{p}: NaN or inf in the joints")
+    _, first = np.unique(frame, return_index=True)   # the dataset repeats some frames
+    keep = np.sort(first)
+    return frame[keep].astype(int), xyz[keep]
+
+
 def read_utkinect(path: str | os.PathLike[str], labels_file: str = "actionLabel.txt") -> SkeletonSet:
     """Read UTKinect-Action3D skeletons cut into labelled actions.
 
@@ -257,14 +290,7 @@ def read_utkinect(path: str | os.PathLike[str], labels_file: str = "actionLabel.
         f = p / f"joints_{seq_name}.txt"
         if not f.is_file():
             raise InputError(f"{lab}: names sequence {seq_name}, but {f.name} is missing")
-        try:
-            raw = np.loadtxt(f, dtype=float, ndmin=2)
-        except ValueError as exc:
-            raise InputError(f"{f}: not a table of numbers ({exc})") from None
-        if raw.shape[1] != 61:
-            raise InputError(f"{f}: expected frame id + 20 joints x 3 = 61 values per row, got {raw.shape[1]}")
-        frame = raw[:, 0]
-        xyz = raw[:, 1:].reshape(-1, 20, 3)
+        frame, xyz = _read_utk_file(f)
         subj = int(re.match(r"s(\d+)", seq_name).group(1)) if re.match(r"s(\d+)", seq_name) else 0
         for label, start, end in segs:
             if not (np.isfinite(start) and np.isfinite(end)):

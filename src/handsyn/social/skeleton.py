@@ -18,7 +18,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from handsyn.datasets.skeletons import (KINECT_V1_JOINTS, joint_indices, read_msr3d, read_skeleton_npz)
+from handsyn.datasets.skeletons import (KINECT_V1_JOINTS, joint_indices, read_msr3d, read_skeleton_npz,
+                                       read_utkinect_recording)
 from handsyn.errors import InputError
 
 __all__ = ["KINECT_JOINTS", "KINECT_BONES", "RIGHT_HAND", "SkeletonRecording", "read_recording", "read_kinect_joints",
@@ -55,27 +56,13 @@ class SkeletonRecording:
 
 
 def _read_utkinect_file(p: Path) -> SkeletonRecording:
-    try:
-        raw = np.loadtxt(p, ndmin=2)
-    except ValueError as exc:
-        raise InputError(f"{p}: not a Kinect joints table (frame id + 60 numbers per row): {exc}") from None
-    if raw.shape[1] != 61:
-        raise InputError(f"{p}: expected 61 columns (frame id + 20 joints x 3), got {raw.shape[1]}")
-    if not np.all(np.isfinite(raw)):
-        raise InputError(f"{p}: NaN or inf in the joints")
-    _, first = np.unique(raw[:, 0], return_index=True)   # the dataset repeats some frames
-    raw = raw[np.sort(first)]
-    return SkeletonRecording((raw[:, 0] - raw[0, 0]) / UTKINECT_FPS, raw[:, 1:].reshape(-1, 20, 3),
-                             KINECT_V1_JOINTS, str(p), raw[:, 0].astype(int))
+    frame_ids, joints = read_utkinect_recording(p)
+    return SkeletonRecording((frame_ids - frame_ids[0]) / UTKINECT_FPS, joints, KINECT_V1_JOINTS, str(p), frame_ids)
 
 
 def read_kinect_joints(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     """Frame ids (n,) and joints (n, 20, 3) m of a UTKinect ``joints_sSS_eEE.txt`` file (repeated frames once)."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"skeleton file {p} does not exist")
-    rec = _read_utkinect_file(p)
-    return rec.frame_ids, rec.joints
+    return read_utkinect_recording(path)
 
 
 def read_recording(path: str | os.PathLike[str], fps: float = UTKINECT_FPS) -> SkeletonRecording:
