@@ -4,6 +4,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from _shrec_session import gesture_stream, shrec_session_parts, write_session_table
 
 from handsyn.cli.main import main
 from handsyn.link import CommandClient, CommandServer, ServerThread
@@ -79,27 +80,14 @@ def test_recorded_shrec17_gestures_drive_the_assembly_through_the_command_loop(t
     left hand, the dynamic-gesture model on the right; its task commands go over the link to the assembly cell."""
     import json
 
-    import pandas as pd
-    from test_dynamic_live import _stream, parts  # noqa: F401  (the same real-data session as the live tests)
-
-    from handsyn.datasets.landmark_table import landmarks_to_frame
-
-    ss, dyn, fist, open_, test = parts.__wrapped__()
+    ss, dyn, fist, open_, test = shrec_session_parts()   # the same real-data session as the live tests
     nxt = [s for s in test if s.gesture == 5]
     prv = [s for s in test if s.gesture == 6]
     frames, t = [], 0.0
     for seq in (nxt[0], nxt[1], prv[0]):
-        f, t = _stream(fist, open_, seq.landmarks, t0=t + 33)
+        f, t = gesture_stream(fist, open_, seq.landmarks, t0=t + 33)
         frames += f
-    rows = []
-    for i, f in enumerate(frames):
-        for hand, lm in (("Left", f.left), ("Right", f.right)):
-            if lm is not None:
-                df = landmarks_to_frame(lm[None], world=lm[None])
-                df["handedness"], df["frame"], df["timestamp_ms"] = hand, i, f.timestamp_ms
-                rows.append(df)
-    table = tmp_path / "session.csv"
-    pd.concat(rows, ignore_index=True).to_csv(table, index=False)
+    table = write_session_table(frames, tmp_path / "session.csv")
     ss.save(tmp_path / "ss.zip")
     dyn.save(tmp_path / "dyn.zip")
     b = AssemblyBackend(realtime=10.0)

@@ -7,30 +7,17 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import shared_path
+from _shrec_session import gesture_stream, shrec_session_parts, write_session_table
 
 from handsyn.datasets.landmark_table import landmarks_to_frame
-from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.dynamic import (CircularBuffer, DynamicGestureModel, GestureStateMachine, StartStopSVM,
-                                      StreamFrame)
+from handsyn.gestures.dynamic import CircularBuffer, GestureStateMachine, StartStopSVM, StreamFrame
 from handsyn.runtime import CommandLoop, FrameQueue, ListSink, frames_from_table
 
 
 @pytest.fixture(scope="module")
 def parts():
-    root = shared_path("shrec17")
-    grab = read_shrec17(root, gestures=[1], fingers=[2], subjects=[2, 3, 4, 7, 8, 9])
-    expand = read_shrec17(root, gestures=[3], fingers=[2], subjects=[2, 3, 4, 7, 8, 9])
-    fist = np.concatenate([s.landmarks[-3:] for s in grab])       # end of a grab: closed hand = start pose
-    open_ = np.concatenate([s.landmarks[-3:] for s in expand])    # end of an expand: open hand = anything else
-    ss = StartStopSVM().fit(StartStopSVM.features(np.concatenate([fist, open_])),
-                            ["start"] * len(fist) + ["stop"] * len(open_))
-    train = read_shrec17(root, gestures=[5, 6], subjects=[2, 3, 4, 7, 8, 9, 10, 11, 12])
-    dyn = DynamicGestureModel("temporal").fit([s.landmarks for s in train],
-                                              ["next" if s.gesture == 5 else "previous" for s in train])
-    test = read_shrec17(root, gestures=[5, 6], subjects=[26], fingers=[2])
-    return ss, dyn, fist, open_, test
+    return shrec_session_parts()
 
 
 def test_startstop_svm_numpy_decision_matches_sklearn_and_round_trips(parts, tmp_path):
@@ -52,28 +39,11 @@ def test_startstop_svm_numpy_decision_matches_sklearn_and_round_trips(parts, tmp
         StartStopSVM.load(dyn.save(tmp_path / "dyn.zip"))
 
 
-def _stream(fist, open_, gesture, t0=0.0, bad_every=0):
-    frames, t = [], t0
-    for i in range(5):
-        frames.append(StreamFrame(t, open_[i], None))
-        t += 33
-    for i, r in enumerate(gesture):
-        left = fist[i % len(fist)]
-        if bad_every and i % bad_every == 3:
-            r = np.full((21, 3), np.nan)  # a bad frame: skipped and counted
-        frames.append(StreamFrame(t, left, r))
-        t += 33
-    for i in range(5):
-        frames.append(StreamFrame(t, open_[i], None))
-        t += 33
-    return frames, t
-
-
 def test_state_machine_detects_gestures_and_skips_bad_frames(parts):
     ss, dyn, fist, open_, test = parts
     frames, t, truth = [], 0.0, []
     for s in test[:6]:
-        f, t = _stream(fist, open_, s.landmarks, t, bad_every=10)
+        f, t = gesture_stream(fist, open_, s.landmarks, t, bad_every=10)
         frames += f
         truth.append("next" if s.gesture == 5 else "previous")
     frames.append(StreamFrame(t, np.zeros((20, 3)), None))  # wrong joint count
@@ -104,7 +74,7 @@ def test_short_window_is_garbage_and_unknown_task_rejected(parts):
 
 def test_producer_consumer_loop_survives_failing_sink(parts):
     ss, dyn, fist, open_, test = parts
-    frames, _ = _stream(fist, open_, test[0].landmarks)
+    frames, _ = gesture_stream(fist, open_, test[0].landmarks)
     seen = ListSink()
 
     def flaky(ev):
@@ -151,17 +121,9 @@ def test_command_loop_cli_replays_a_table_and_sends_tasks_over_the_link(parts, t
     from handsyn.robots import load_robot
 
     ss, dyn, fist, open_, test = parts
-    frames, _ = _stream(fist, open_, test[0].landmarks)
-    more, _ = _stream(fist, open_, test[-1].landmarks, t0=frames[-1].timestamp_ms + 33)
-    rows = []
-    for i, f in enumerate(frames + more):
-        for hand, lm in (("Left", f.left), ("Right", f.right)):
-            if lm is not None:
-                df = landmarks_to_frame(lm[None], world=lm[None])
-                df["handedness"], df["frame"], df["timestamp_ms"] = hand, i, f.timestamp_ms
-                rows.append(df)
-    table = tmp_path / "session.csv"
-    pd.concat(rows, ignore_index=True).to_csv(table, index=False)
+    frames, _ = gesture_stream(fist, open_, test[0].landmarks)
+    more, _ = gesture_stream(fist, open_, test[-1].landmarks, t0=frames[-1].timestamp_ms + 33)
+    table = write_session_table(frames + more, tmp_path / "session.csv")
     ss.save(tmp_path / "ss.zip")
     dyn.save(tmp_path / "dyn.zip")
     backend = link.LogBackend(load_robot("mitra"))
