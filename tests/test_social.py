@@ -96,7 +96,9 @@ def test_social_run_end_to_end_over_the_bus(tmp_path):
     assert len(read_joint_states(out / "arm_commands.mcap")) == ev["commands"]
 
 
-def test_behaviour_goes_safe_when_perception_dies(tmp_path):
+def _behave_and_perceive(tmp_path, **perceive_kw):
+    """Start ``social behave`` (its stderr piped), wait for its port file, then ``social perceive`` replaying UTKinect
+    s01_e01 at 5x into it; ``perceive_kw`` go to that Popen. Returns (behave, perceive, output folder)."""
     skel = shared_path("kinect_skeletons/UTKinect/joints/joints_s01_e01.txt")
     out, port_file = tmp_path / "out", tmp_path / "port"
     py = [sys.executable, "-m", "handsyn", "social"]
@@ -107,7 +109,12 @@ def test_behaviour_goes_safe_when_perception_dies(tmp_path):
         time.sleep(0.05)
     perceive = subprocess.Popen(py + ["perceive", "--skeleton", str(skel), "--labels", str(LABELS),
                                       "--connect", f"tcp://127.0.0.1:{port_file.read_text().strip()}",
-                                      "--speed", "5"])
+                                      "--speed", "5"], **perceive_kw)
+    return behave, perceive, out
+
+
+def test_behaviour_goes_safe_when_perception_dies(tmp_path):
+    behave, perceive, out = _behave_and_perceive(tmp_path)
     seen = []
     for line in behave.stderr:                                      # until the first reaction has started
         seen.append(line)
@@ -132,17 +139,7 @@ def test_social_run_bad_input(tmp_path, capsys):
 
 
 def test_perception_stops_and_says_so_when_behaviour_dies(tmp_path):
-    skel = shared_path("kinect_skeletons/UTKinect/joints/joints_s01_e01.txt")
-    out, port_file = tmp_path / "out", tmp_path / "port"
-    py = [sys.executable, "-m", "handsyn", "social"]
-    behave = subprocess.Popen(py + ["behave", "-o", str(out), "--port-file", str(port_file), "--no-render"],
-                              stderr=subprocess.PIPE, text=True)
-    t0 = time.monotonic()
-    while not port_file.exists() and time.monotonic() - t0 < 60:
-        time.sleep(0.05)
-    perceive = subprocess.Popen(py + ["perceive", "--skeleton", str(skel), "--labels", str(LABELS),
-                                      "--connect", f"tcp://127.0.0.1:{port_file.read_text().strip()}",
-                                      "--speed", "5"], stderr=subprocess.PIPE, text=True)
+    behave, perceive, out = _behave_and_perceive(tmp_path, stderr=subprocess.PIPE, text=True)
     for line in behave.stderr:
         if "gesture 'be_confident'" in line:
             break
