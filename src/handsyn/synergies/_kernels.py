@@ -21,7 +21,7 @@ from handsyn.synergies._checks import as_vector
 from handsyn.synergies._feature_sign import feature_sign_kernel
 from handsyn.synergies.profiles import N_JOINTS, gaussian_bell, posture_to_velocity_profile, velocity_profile_to_posture
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor
-from handsyn.synergies.sparse import solve_l1_gram
+from handsyn.synergies.sparse import solve_l1_gram, start_coefficients
 
 __all__ = ["PostureCoder"]
 
@@ -90,12 +90,7 @@ class PostureCoder:
                                  "nothing to encode")
             gamma = float(rec.l1_penalty) * lmax
         m = b.size
-        if warm_start is None:
-            x = np.zeros(m)
-        else:
-            x = np.array(warm_start, dtype=float)
-            if x.shape != (m,) or not np.isfinite(x).all():
-                raise InputError(f"warm_start: expected {m} finite coefficients, got shape {x.shape}")
+        x = start_coefficients(warm_start, m)
         _, viol = feature_sign_kernel(self._gram, b, gamma, x, float(rec.tol), self._max_iter)
         self.last_kkt_violation = float(viol)
         if not math.isfinite(viol):

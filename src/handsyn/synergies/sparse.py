@@ -184,6 +184,16 @@ def _kkt(grad: np.ndarray, x: np.ndarray, gamma: float) -> tuple[float, float]:
     return v_nz, v_z
 
 
+def start_coefficients(warm_start: np.ndarray | None, m: int) -> np.ndarray:
+    """A fresh, writable starting code of ``m`` coefficients: zeros, or a checked copy of ``warm_start``."""
+    if warm_start is None:
+        return np.zeros(m)
+    x = np.array(warm_start, dtype=float)
+    if x.shape != (m,) or not np.isfinite(x).all():
+        raise InputError(f"warm_start: expected {m} finite coefficients, got shape {x.shape}")
+    return x
+
+
 def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l1_penalty: float,
                   warm_start: np.ndarray | None = None, tol: float = 1e-10, max_iter: int | None = None,
                   jit: bool | None = None) -> SparseCode:
@@ -200,12 +210,7 @@ def solve_l1_gram(gram: np.ndarray, bank_target: np.ndarray, target_sq: float, l
     if isinstance(l1_penalty, bool) or not np.isfinite(l1_penalty) or l1_penalty <= 0:
         raise InputError(f"l1_penalty: the Eq. 4 penalty must be a positive number, got {l1_penalty!r}")
     gamma = float(l1_penalty)
-    if warm_start is None:
-        x = np.zeros(m)
-    else:
-        x = np.array(warm_start, dtype=float)
-        if x.shape != (m,) or not np.isfinite(x).all():
-            raise InputError(f"warm_start: expected {m} finite coefficients, got shape {x.shape}")
+    x = start_coefficients(warm_start, m)
     max_iter = 50 * m + 100 if max_iter is None else int(max_iter)
     if jit_enabled(jit):
         n_iter, viol = feature_sign_kernel(np.ascontiguousarray(G), np.ascontiguousarray(b), gamma, x, float(tol),
