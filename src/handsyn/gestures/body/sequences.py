@@ -28,7 +28,7 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.datasets.skeletons import joint_indices
 from handsyn.errors import InputError
 from handsyn.gestures.body.energy import EnergyClassifier
-from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames
+from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames, valid_frames
 from handsyn.gestures.body.lmnn import LMNN
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 
@@ -46,7 +46,7 @@ def normalised_body_frames(seq: np.ndarray, joint_names: Sequence[str], use: Seq
     """
     idx = joint_indices(joint_names, [*use, ROOT_JOINT, NECK_JOINT], "the body sequence recogniser")
     s = np.asarray(seq, dtype=float)[:, idx]
-    s = s[np.isfinite(s).all(axis=(1, 2))]
+    s = s[valid_frames(s)]
     if len(s) == 0:
         return np.zeros((0, 3 * len(use)))
     root, neck = s[:, -2:-1], s[:, -1]
