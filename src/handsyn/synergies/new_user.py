@@ -38,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
@@ -324,14 +324,14 @@ def evaluate_left_out(X: np.ndarray, model: NewUserSynergies, test: np.ndarray |
         if X.shape[0] < 2:
             raise InputError("leave-one-subject-out needs at least two subjects")
         for u in range(X.shape[0]):
-            m = _clone(model).fit(np.delete(X, u, axis=0))
+            m = clone(model).fit(np.delete(X, u, axis=0))
             out[u] = m.adapt(X[u][ad], ad).mean_absolute_error(X[u][sc])
         return out
     T = _gallery(test)
     if T.shape[1:] != X.shape[1:]:
         raise InputError(f"test subjects have (samples, joints) {T.shape[1:]}, the training subjects "
                          f"{X.shape[1:]}; they must match sample for sample")
-    m = _clone(model).fit(X)
+    m = clone(model).fit(X)
     return {u: m.adapt(T[u][ad], ad).mean_absolute_error(T[u][sc]) for u in range(T.shape[0])}
 
 
@@ -339,12 +339,8 @@ def evaluate_in_gallery(X: np.ndarray, model: NewUserSynergies) -> dict[int, flo
     """Protocol MAE of each training subject with the gallery holding all subjects (paper Fig. 6)."""
     X = _gallery(X)
     ad, sc = adaptation_split(X.shape[1], model.step)
-    m = _clone(model).fit(X)
+    m = clone(model).fit(X)
     return {s: m.gallery_subject(s, ad).mean_absolute_error(X[s][sc]) for s in range(X.shape[0])}
-
-
-def _clone(model: NewUserSynergies) -> NewUserSynergies:
-    return NewUserSynergies(**model.get_params())
 
 
 def load_subject_recordings(path: str | os.PathLike[str], subjects: Sequence[int] | None = None
