@@ -31,8 +31,7 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
-from handsyn.gestures.static_classifier import StaticGestureClassifier
-from handsyn.hand.angles import check_landmarks
+from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
 __all__ = ["COMMON_LABELS", "CommonGestureClassifier", "augment_landmarks", "common_features",
@@ -56,15 +55,7 @@ _DIRECTIONS = ((0, 9), (2, 4), (5, 8), (9, 12), (13, 16), (17, 20), (3, 4), (6, 
 
 
 def _as_2d(landmarks: np.ndarray) -> np.ndarray:
-    lm = check_landmarks(landmarks)
-    if lm.ndim == 2:
-        lm = lm[None]
-    if lm.ndim != 3:
-        raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
-    if not np.isfinite(lm[..., :2]).all():
-        row = int(np.flatnonzero(~np.isfinite(lm[..., :2]).all(axis=(1, 2)))[0])
-        raise InputError(f"landmarks contain NaN or infinite values (first at row {row})")
-    return lm[..., :2]
+    return landmark_batch(landmarks, 2)[..., :2]
 
 
 def common_features(landmarks: np.ndarray) -> np.ndarray:

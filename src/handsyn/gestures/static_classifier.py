@@ -73,6 +73,23 @@ def table_features_input(df: pd.DataFrame, dims: int | None = None, name: str = 
     return lm, hand, size
 
 
+def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.ndarray:
+    """Landmarks as a batch (n, 21, 2|3): one hand (21, 2|3) gains the batch axis.
+
+    The first ``n_coords`` coordinates (all when None) must be finite; the InputError names the first bad row.
+    """
+    lm = check_landmarks(landmarks)
+    if lm.ndim == 2:
+        lm = lm[None]
+    if lm.ndim != 3:
+        raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
+    used = lm[..., :n_coords]
+    if not np.isfinite(used).all():
+        row = int(np.flatnonzero(~np.isfinite(used).all(axis=(1, 2)))[0])
+        raise InputError(f"landmarks contain NaN or infinite values (first at row {row})")
+    return lm
+
+
 class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
     """Classify static hand gestures from 21 landmarks.
 
@@ -107,14 +124,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         return tags
 
     def _features(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
-        lm = check_landmarks(landmarks)
-        if lm.ndim == 2:
-            lm = lm[None]
-        if lm.ndim != 3:
-            raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
-        if not np.isfinite(lm).all():
-            row = int(np.flatnonzero(~np.isfinite(lm).all(axis=(1, 2)))[0])
-            raise InputError(f"landmarks contain NaN or infinite values (first at row {row})")
+        lm = landmark_batch(landmarks)
         if hasattr(self, "dims_"):
             if lm.shape[-1] < self.dims_:
                 raise InputError(f"model was trained on {self.dims_}-D landmarks; got {lm.shape[-1]}-D")
