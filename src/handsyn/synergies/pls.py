@@ -27,7 +27,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.cross_decomposition import PLSRegression
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.persist import load_model, save_model
 
 __all__ = ["LAW_KIND", "LAW_KIND_VERSION", "PLSControlLaw", "GroupVariance", "parse_groups", "error_summary",
@@ -267,9 +267,10 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
                         for v, g in zip(pr["variance"], groups)]
             coef, intercept = m.arrays["coef"], m.arrays["intercept"]
         except (KeyError, TypeError, ValueError) as exc:
-            raise ModelFileError(f"{path}: malformed {LAW_KIND} file ({type(exc).__name__}: {exc})") from None
+            raise ModelFileError(f"{path}: malformed {LAW_KIND} file "
+                                 f"({type(exc).__name__}: {shorten(str(exc))})") from None
         if iu not in UNITS or ou not in UNITS:
-            raise ModelFileError(f"{path}: units must be deg or rad, got input {iu!r}, output {ou!r}")
+            raise ModelFileError(f"{path}: units must be deg or rad, got input {excerpt(iu)}, output {excerpt(ou)}")
         for name, arr, shape in (("coef", coef, (len(ins), len(outs))), ("intercept", intercept, (len(outs),))):
             if arr.dtype.kind != "f" or arr.shape != shape:
                 raise ModelFileError(f"{path}: array {name!r} has dtype {arr.dtype} and shape {arr.shape}, "
