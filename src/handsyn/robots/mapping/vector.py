@@ -5,22 +5,34 @@ wrist->fingertip vectors, both expressed in a palm frame built the same way (:fu
 
     min_q  sum_i |v_i(q) - s * h_i|^2 + lambda * |q - q_prev|^2      s.t. lower <= q <= upper
 
-solved by projected Levenberg-Marquardt (damped Gauss-Newton) on analytic point Jacobians from MuJoCo's
-kinematics, warm-started at the previous solution.
+solved by projected Levenberg-Marquardt (damped Gauss-Newton) on analytic point Jacobians, warm-started at the
+previous solution. Two implementations give the same commands (``tests/test_vector_kernels.py``): the reference, a
+Python loop over MuJoCo's ``mj_kinematics`` and a NumPy Jacobian (``jit=False`` or ``HANDSYN_NO_JIT=1``), and the
+default, one compiled call per frame (:mod:`handsyn.robots._vector_kernels`) on the kinematic tree extracted once
+from the MJCF (:class:`handsyn.robots.kinematic_tree.KinematicTree`).
 """
 from __future__ import annotations
 
+import logging
 import os
 
 import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.state import HandState
+from handsyn.jit import jit_enabled
+from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, tree_points, vector_map_kernel,
+                                            vector_solve_kernel)
+from handsyn.robots.kinematic_tree import KinematicTree, UnsupportedKinematics
 from handsyn.robots.kinematics import RobotKinematics, palm_frame
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.spec import RobotSpec
 
 __all__ = ["VectorRetargeting"]
+
+log = logging.getLogger(__name__)
+
+_SELF_CHECK_TOL = 1e-9    # m (and m/rad): compiled tips and Jacobians against MuJoCo's at construction
 
 
 class VectorRetargeting(Mapping):
@@ -42,6 +54,21 @@ class VectorRetargeting(Mapping):
         Stop early when a step lowers the cost by less than this fraction.
     damping : float
         Initial Levenberg-Marquardt damping (m^2 per rad^2).
+    jit : bool, optional
+        Solve each frame in one compiled call (default: yes unless ``HANDSYN_NO_JIT`` is set); False runs the
+        reference (Python loop, MuJoCo kinematics), which gives the same commands.
+
+    Attributes
+    ----------
+    jit : bool
+        Whether the compiled solve is in use: False when asked, or when the robot's kinematics cannot be compiled
+        (:attr:`fallback_reason` says why; logged as a warning).
+    tree : KinematicTree or None
+        The tips' kinematic tree the compiled solve evaluates.
+    last_error : float
+        Mean |robot vector - target| of the last solve, m.
+    last_iterations, last_evaluations : int
+        Levenberg-Marquardt iterations and residual evaluations of the last solve.
     """
 
     name = "vector"
@@ -49,7 +76,7 @@ class VectorRetargeting(Mapping):
     def __init__(self, spec: RobotSpec, kinematics: RobotKinematics | None = None,
                  mjcf: str | os.PathLike[str] | None = None, iterations: int | None = None,
                  regularization: float | None = None, tol: float = 1e-3, ftol: float = 1e-2,
-                 damping: float = 1e-4) -> None:
+                 damping: float = 1e-4, jit: bool | None = None) -> None:
         rt = spec.retarget
         if not rt:
             raise InputError(f"robot {spec.name!r} has no 'retarget' block in {spec.source}; vector "
@@ -90,6 +117,73 @@ class VectorRetargeting(Mapping):
         self._tm = self.kin.tip_model(self.tip_bodies, np.array(self.tip_offsets))
         self.q = spec.neutral.copy()
         self.last_error = np.nan
+        self.last_iterations = 0
+        self.last_evaluations = 0
+        self.fallback_reason: str | None = None
+        self.tree: KinematicTree | None = None
+        self.jit = jit_enabled(jit) and self._compile()
+
+    def _compile(self) -> bool:
+        """Extract the tips' kinematic tree and check the compiled kinematics against MuJoCo's; False (with
+        :attr:`fallback_reason` set and logged) when they cannot stand in for it."""
+        spec = self.spec
+        try:
+            tree = KinematicTree.from_model(self.kin.model, self.kin.transmission, self.kin.qpos0,
+                                            self.tip_bodies, np.array(self.tip_offsets))
+        except UnsupportedKinematics as exc:
+            return self._fall_back(str(exc))
+        self.tree = tree
+        self._tree_args = tree.arrays()
+        self._free_idx = np.ascontiguousarray(self.free_idx, dtype=np.int64)
+        self._col = np.full(spec.n_joints, -1, dtype=np.int64)
+        self._col[self._free_idx] = np.arange(self._free_idx.size)
+        self._lower = np.ascontiguousarray(spec.lower, dtype=float)
+        self._upper = np.ascontiguousarray(spec.upper, dtype=float)
+        self._origin = np.ascontiguousarray(self.robot_origin, dtype=float)
+        self._frame = np.ascontiguousarray(self.robot_frame, dtype=float)
+        self._hidx = np.ascontiguousarray(np.concatenate([self.human_frame, self.human_tips]), dtype=np.int64)
+        self._params = np.array([self.regularization, self.tol, self.ftol, self.damping])
+        self._info = np.zeros(3)
+        # self-check (and compile / load the cache now, not on the first frame): the neutral posture and one
+        # seeded posture inside the limits
+        rng = np.random.default_rng(0)
+        for q in (spec.neutral, rng.uniform(spec.lower, spec.upper)):
+            p_ref, j_ref = self.kin.tips(q, self._tm, jacobian=True)
+            p, jac = self._compiled_tips(q)
+            gap = max(float(np.max(np.abs(p - p_ref))), float(np.max(np.abs(jac - j_ref))))
+            if not gap <= _SELF_CHECK_TOL:
+                return self._fall_back(f"its compiled tip kinematics differ from MuJoCo's by {gap:.3g}")
+        q = spec.neutral.copy()
+        vector_map_kernel(np.zeros((21, 3)), 1.0, self._hidx, self.scaling, self._params, 0, self._origin,
+                          self._frame, *self._tree_args, self._free_idx, self._col, self._lower, self._upper, q,
+                          self._info)
+        vector_solve_kernel(np.zeros((len(self.tip_bodies), 3)), self._params, 0, self._origin, self._frame,
+                            *self._tree_args, self._free_idx, self._col, self._lower, self._upper, q, self._info)
+        return True
+
+    def _fall_back(self, reason: str) -> bool:
+        self.fallback_reason = reason
+        self.tree = None
+        log.warning("robot %r: vector retargeting runs the reference (uncompiled) solve: %s", self.spec.name, reason)
+        return False
+
+    def _compiled_tips(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Compiled :meth:`RobotKinematics.tips` with the Jacobian: (n_tips, 3) m, (n_tips, 3, n_joints)."""
+        assert self.tree is not None
+        p = np.empty((self.tree.n_points, 3))
+        jac = np.empty((self.tree.n_points, 3, self.spec.n_joints))
+        tree_points(*self._tree_args, np.ascontiguousarray(q, dtype=float), p, jac)
+        return p, jac
+
+    def _status(self, status: int, q: np.ndarray) -> np.ndarray:
+        if status == STATUS_DEGENERATE:
+            raise InputError("hand landmarks are degenerate (palm frame undefined)")
+        if status != STATUS_OK:
+            raise np.linalg.LinAlgError("vector retargeting: the damped normal equations are singular")
+        self.last_error = float(self._info[0])
+        self.last_iterations = int(self._info[1])
+        self.last_evaluations = int(self._info[2])
+        return q
 
     def reset(self) -> None:
         self.q = self.spec.neutral.copy()
@@ -123,8 +217,24 @@ class VectorRetargeting(Mapping):
         """Joint command (n_joints,) whose tip vectors best match ``target`` (n_tips, 3), from ``q0``.
 
         Projected Levenberg-Marquardt (Gauss-Newton with adaptive damping): joints on a bound pushed outward are
-        held (active set); a step that does not lower the cost is refused and the damping raised.
+        held (active set); a step that does not lower the cost is refused and the damping raised. Compiled
+        (:func:`~handsyn.robots._vector_kernels.vector_solve_kernel`) when :attr:`jit`, else :meth:`solve_reference`.
         """
+        if not self.jit:
+            return self.solve_reference(target, q0)
+        t = np.ascontiguousarray(target, dtype=float)
+        if t.shape != (len(self.tip_bodies), 3):
+            raise InputError(f"target must have shape ({len(self.tip_bodies)}, 3), got {t.shape}")
+        q = np.array(q0, dtype=float).ravel()
+        if q.shape != (self.spec.n_joints,):
+            raise InputError(f"q0 must have shape ({self.spec.n_joints},), got {q.shape}")
+        self._params[:] = (self.regularization, self.tol, self.ftol, self.damping)
+        status = vector_solve_kernel(t, self._params, self.iterations, self._origin, self._frame, *self._tree_args,
+                                     self._free_idx, self._col, self._lower, self._upper, q, self._info)
+        return self._status(status, q)
+
+    def solve_reference(self, target: np.ndarray, q0: np.ndarray) -> np.ndarray:
+        """:meth:`solve` in NumPy on MuJoCo's kinematics: the reference the compiled solve is tested against."""
         spec = self.spec
         lam = self.regularization
         q = np.clip(np.asarray(q0, dtype=float).copy(), spec.lower, spec.upper)
@@ -138,7 +248,9 @@ class VectorRetargeting(Mapping):
         r = self._residual(q, J)
         cost = r @ r
         mu = self.damping
+        done = 0
         for _ in range(self.iterations):
+            done += 1
             dq = q[fi] - q_prev[fi]
             g = J.T @ r + lam * dq
             free = ~(((q[fi] <= lo) & (g > 0)) | ((q[fi] >= hi) & (g < 0)))
@@ -166,9 +278,24 @@ class VectorRetargeting(Mapping):
                 if mu > 1e3:
                     break
         self.last_error = float(np.mean(np.linalg.norm(r.reshape(-1, 3), axis=1)))
+        self.last_iterations = done
+        self.last_evaluations = done + 1
         return q
 
     def map(self, state: HandState) -> np.ndarray:
+        if self.jit:
+            lm = np.ascontiguousarray(state.landmarks, dtype=float)
+            if lm.shape != (21, 3):
+                raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+            h = state.handedness
+            mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
+            q = self.q.copy()
+            self._params[:] = (self.regularization, self.tol, self.ftol, self.damping)
+            status = vector_map_kernel(lm, mirror, self._hidx, self.scaling, self._params, self.iterations,
+                                       self._origin, self._frame, *self._tree_args, self._free_idx, self._col,
+                                       self._lower, self._upper, q, self._info)
+            self.q = self._status(status, q)
+            return q.copy()
         target = self.human_vectors(state.landmarks, state.handedness)
         if not np.all(np.isfinite(target)):
             raise InputError("hand landmarks are degenerate (palm frame undefined)")

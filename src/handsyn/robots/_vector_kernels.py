@@ -1,0 +1,412 @@
+"""Compiled fingertip-vector retargeting: forward kinematics, point Jacobians and the whole per-frame solve.
+
+The NumPy + MuJoCo reference is :class:`handsyn.robots.mapping.VectorRetargeting` with ``jit=False`` (MuJoCo's
+``mj_kinematics`` and an analytic Jacobian in NumPy, a Python Levenberg-Marquardt loop). Here the same computation
+runs in one compiled call per frame (:func:`vector_map_kernel`): the human palm frame and target vectors, then
+projected Levenberg-Marquardt with kinematics evaluated on a :class:`handsyn.robots.kinematic_tree.KinematicTree`
+exactly as ``mj_kinematics`` does. ``tests/test_vector_kernels.py`` compares the kinematics with MuJoCo and the solve
+with the reference on every frame of the bundled video.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from handsyn.jit import njit
+
+__all__ = ["tree_fk", "tree_points", "vector_solve_kernel", "vector_map_kernel",
+           "STATUS_OK", "STATUS_DEGENERATE", "STATUS_SINGULAR"]
+
+STATUS_OK = 0
+STATUS_DEGENERATE = 1      # landmarks give no palm frame (non-finite target vectors)
+STATUS_SINGULAR = 2        # the damped normal equations are not positive definite
+
+_HINGE = 3                 # mujoco.mjtJoint.mjJNT_HINGE (kinematic_tree.HINGE)
+
+
+@njit
+def _quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a * b (w, x, y, z); ``out`` may be ``a``."""
+    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    out[0] = w
+    out[1] = x
+    out[2] = y
+    out[3] = z
+
+
+@njit
+def _quat_mat(q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation matrix (3, 3) of a unit quaternion (MuJoCo's ``mju_quat2Mat``)."""
+    q00, q01, q02, q03 = q[0] * q[0], q[0] * q[1], q[0] * q[2], q[0] * q[3]
+    q11, q12, q13 = q[1] * q[1], q[1] * q[2], q[1] * q[3]
+    q22, q23, q33 = q[2] * q[2], q[2] * q[3], q[3] * q[3]
+    out[0, 0] = q00 + q11 - q22 - q33
+    out[1, 1] = q00 - q11 + q22 - q33
+    out[2, 2] = q00 - q11 - q22 + q33
+    out[0, 1] = 2.0 * (q12 - q03)
+    out[0, 2] = 2.0 * (q13 + q02)
+    out[1, 0] = 2.0 * (q12 + q03)
+    out[1, 2] = 2.0 * (q23 - q01)
+    out[2, 0] = 2.0 * (q13 - q02)
+    out[2, 1] = 2.0 * (q23 + q01)
+
+
+@njit
+def _rot(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """out = m @ v for a (3, 3) matrix and a 3-vector."""
+    for r in range(3):
+        out[r] = m[r, 0] * v[0] + m[r, 1] * v[1] + m[r, 2] * v[2]
+
+
+@njit
+def tree_fk(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, jnt_type: np.ndarray,
+            jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray, cmd: np.ndarray,
+            xpos: np.ndarray, xquat: np.ndarray, xmat: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray) -> None:
+    """World poses of the tree's bodies at command ``cmd`` (n_cmd,), computed as MuJoCo's ``mj_kinematics`` does.
+
+    Fills xpos (n_bodies, 3), xquat (n_bodies, 4), xmat (n_bodies, 3, 3), and the joints' world anchors and axes
+    xanchor, xaxis (n_joints, 3). Tree arrays as in :class:`~handsyn.robots.kinematic_tree.KinematicTree`.
+    """
+    quat = np.empty(4)
+    qloc = np.empty(4)
+    pos = np.empty(3)
+    rot = np.empty((3, 3))
+    vec = np.empty(3)
+    for i in range(parent.size):
+        p = parent[i]
+        bp = body_pose[i]
+        if p >= 0:          # fixed offset from the parent
+            for r in range(3):
+                pos[r] = xpos[p, r] + xmat[p, r, 0] * bp[0] + xmat[p, r, 1] * bp[1] + xmat[p, r, 2] * bp[2]
+            _quat_mul(xquat[p], bp[3:7], quat)
+        else:               # child of the world
+            for r in range(3):
+                pos[r] = bp[r]
+            for r in range(4):
+                quat[r] = bp[3 + r]
+        for j in range(jnt_start[i], jnt_start[i + 1]):
+            g = jnt_geom[j]
+            _quat_mat(quat, rot)            # not normalised, as mju_rotVecQuat on the running quaternion
+            _rot(rot, g[3:6], vec)
+            for r in range(3):
+                xanchor[j, r] = vec[r] + pos[r]
+            _rot(rot, g[0:3], vec)
+            for r in range(3):
+                xaxis[j, r] = vec[r]
+            angle = g[6]
+            for k in range(tr_ptr[j], tr_ptr[j + 1]):
+                angle += tr_coef[k] * cmd[tr_cmd[k]]
+            if jnt_type[j] == _HINGE:
+                s = math.sin(0.5 * angle)
+                qloc[0] = math.cos(0.5 * angle)
+                qloc[1] = g[0] * s
+                qloc[2] = g[1] * s
+                qloc[3] = g[2] * s
+                _quat_mul(quat, qloc, quat)
+                _quat_mat(quat, rot)
+                _rot(rot, g[3:6], vec)       # rotation about the anchor, not the body origin
+                for r in range(3):
+                    pos[r] = xanchor[j, r] - vec[r]
+            else:                           # slide
+                for r in range(3):
+                    pos[r] += xaxis[j, r] * angle
+        norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3])
+        for r in range(4):
+            xquat[i, r] = quat[r] / norm
+        for r in range(3):
+            xpos[i, r] = pos[r]
+        _quat_mat(xquat[i], xmat[i])
+
+
+@njit
+def _points(pt_body: np.ndarray, pt_offset: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
+            pts: np.ndarray) -> None:
+    """World positions (n_points, 3) of the points fixed in the tree's bodies (a body of -1 is the world)."""
+    for t in range(pt_body.size):
+        b = pt_body[t]
+        o = pt_offset[t]
+        for r in range(3):
+            if b >= 0:
+                pts[t, r] = xpos[b, r] + xmat[b, r, 0] * o[0] + xmat[b, r, 1] * o[1] + xmat[b, r, 2] * o[2]
+            else:
+                pts[t, r] = o[r]
+
+
+@njit
+def _point_jacobians(jnt_type: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray,
+                     pt_ptr: np.ndarray, pt_jnt: np.ndarray, col: np.ndarray, pts: np.ndarray,
+                     xanchor: np.ndarray, xaxis: np.ndarray, jac: np.ndarray) -> None:
+    """d(point)/d(cmd) into jac (n_points, 3, n_cols): command ``k`` goes to column ``col[k]`` (-1: dropped).
+
+    A hinge moves a point by ``axis x (point - anchor)`` per radian, a slide along its axis.
+    """
+    jac[:] = 0.0
+    for t in range(pt_ptr.size - 1):
+        for a in range(pt_ptr[t], pt_ptr[t + 1]):
+            j = pt_jnt[a]
+            ax = xaxis[j]
+            if jnt_type[j] == _HINGE:
+                d0 = pts[t, 0] - xanchor[j, 0]
+                d1 = pts[t, 1] - xanchor[j, 1]
+                d2 = pts[t, 2] - xanchor[j, 2]
+                v0 = ax[1] * d2 - ax[2] * d1
+                v1 = ax[2] * d0 - ax[0] * d2
+                v2 = ax[0] * d1 - ax[1] * d0
+            else:
+                v0, v1, v2 = ax[0], ax[1], ax[2]
+            for k in range(tr_ptr[j], tr_ptr[j + 1]):
+                c = col[tr_cmd[k]]
+                if c >= 0:
+                    w = tr_coef[k]
+                    jac[t, 0, c] += w * v0
+                    jac[t, 1, c] += w * v1
+                    jac[t, 2, c] += w * v2
+
+
+@njit
+def tree_points(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, jnt_type: np.ndarray,
+                jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray,
+                pt_body: np.ndarray, pt_offset: np.ndarray, pt_ptr: np.ndarray, pt_jnt: np.ndarray,
+                cmd: np.ndarray, pts: np.ndarray, jac: np.ndarray) -> None:
+    """World positions pts (n_points, 3) m of the tree's points at ``cmd`` and d(point)/d(cmd) jac
+    (n_points, 3, n_cmd), the quantities of :meth:`handsyn.robots.RobotKinematics.tips`."""
+    nb, nj = parent.size, jnt_type.size
+    xpos, xquat, xmat = np.empty((nb, 3)), np.empty((nb, 4)), np.empty((nb, 3, 3))
+    xanchor, xaxis = np.empty((nj, 3)), np.empty((nj, 3))
+    tree_fk(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, cmd,
+            xpos, xquat, xmat, xanchor, xaxis)
+    _points(pt_body, pt_offset, xpos, xmat, pts)
+    col = np.arange(cmd.size)
+    _point_jacobians(jnt_type, tr_ptr, tr_cmd, tr_coef, pt_ptr, pt_jnt, col, pts, xanchor, xaxis, jac)
+
+
+@njit
+def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, jnt_type: np.ndarray,
+              jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray,
+              pt_body: np.ndarray, pt_offset: np.ndarray, pt_ptr: np.ndarray, pt_jnt: np.ndarray,
+              col: np.ndarray, origin: np.ndarray, frame: np.ndarray, target: np.ndarray, q: np.ndarray,
+              xpos: np.ndarray, xquat: np.ndarray, xmat: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray,
+              pts: np.ndarray, jac: np.ndarray, r: np.ndarray, J: np.ndarray) -> None:
+    """Stacked residual r (3 n_points,) = palm-frame robot vectors - target, and its Jacobian J (3 n_points, n_free)."""
+    tree_fk(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, q,
+            xpos, xquat, xmat, xanchor, xaxis)
+    _points(pt_body, pt_offset, xpos, xmat, pts)
+    _point_jacobians(jnt_type, tr_ptr, tr_cmd, tr_coef, pt_ptr, pt_jnt, col, pts, xanchor, xaxis, jac)
+    nf = J.shape[1]
+    for t in range(pt_body.size):
+        d0 = pts[t, 0] - origin[0]
+        d1 = pts[t, 1] - origin[1]
+        d2 = pts[t, 2] - origin[2]
+        for c in range(3):
+            r[3 * t + c] = d0 * frame[0, c] + d1 * frame[1, c] + d2 * frame[2, c] - target[t, c]
+            for f in range(nf):
+                J[3 * t + c, f] = frame[0, c] * jac[t, 0, f] + frame[1, c] * jac[t, 1, f] + frame[2, c] * jac[t, 2, f]
+
+
+@njit
+def _solve_spd(H: np.ndarray, g: np.ndarray, act: np.ndarray, L: np.ndarray, step: np.ndarray) -> bool:
+    """step[act] = -H[act][:, act]^-1 g[act] by Cholesky (other entries 0); False when not positive definite."""
+    n = act.size
+    for a in range(n):
+        for b in range(a + 1):
+            s = H[act[a], act[b]]
+            for k in range(b):
+                s -= L[a, k] * L[b, k]
+            if a == b:
+                if not s > 0.0:
+                    return False
+                L[a, a] = math.sqrt(s)
+            else:
+                L[a, b] = s / L[b, b]
+    y = np.empty(n)
+    for a in range(n):
+        s = -g[act[a]]
+        for k in range(a):
+            s -= L[a, k] * y[k]
+        y[a] = s / L[a, a]
+    for a in range(n - 1, -1, -1):
+        s = y[a]
+        for k in range(a + 1, n):
+            s -= L[k, a] * y[k]
+        y[a] = s / L[a, a]
+    step[:] = 0.0
+    for a in range(n):
+        step[act[a]] = y[a]
+    return True
+
+
+@njit
+def vector_solve_kernel(target: np.ndarray, params: np.ndarray, iterations: int, origin: np.ndarray,
+                        frame: np.ndarray, parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray,
+                        jnt_type: np.ndarray, jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray,
+                        tr_coef: np.ndarray, pt_body: np.ndarray, pt_offset: np.ndarray, pt_ptr: np.ndarray,
+                        pt_jnt: np.ndarray, free_idx: np.ndarray, col: np.ndarray, lower: np.ndarray,
+                        upper: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
+    """Projected Levenberg-Marquardt from ``q`` (n_cmd,, updated in place) toward tip vectors ``target`` (n, 3).
+
+    The step rule, damping schedule and stopping rule of the reference
+    :meth:`~handsyn.robots.mapping.VectorRetargeting.solve`. params = (regularization, tol, ftol, damping);
+    ``col[k]`` is command ``k``'s position in ``free_idx`` (-1 when held). Writes info = (mean tip-vector error m,
+    iterations, residual evaluations); returns a STATUS_* code (``q`` is left clipped to the limits when not OK).
+    """
+    lam, tol, ftol, mu = params[0], params[1], params[2], params[3]
+    n, nf = q.size, free_idx.size
+    npt, nj, nb = pt_body.size, jnt_type.size, parent.size
+    m = 3 * npt
+    for k in range(n):
+        q[k] = min(max(q[k], lower[k]), upper[k])
+    q_prev = q.copy()
+    new = q.copy()
+    xpos, xquat, xmat = np.empty((nb, 3)), np.empty((nb, 4)), np.empty((nb, 3, 3))
+    xanchor, xaxis = np.empty((nj, 3)), np.empty((nj, 3))
+    pts, jac = np.empty((npt, 3)), np.empty((npt, 3, nf))
+    r, r_new = np.empty(m), np.empty(m)
+    J, J_new = np.empty((m, nf)), np.empty((m, nf))
+    g, H, L, step = np.empty(nf), np.empty((nf, nf)), np.empty((nf, nf)), np.empty(nf)
+    act = np.empty(nf, dtype=np.int64)
+    _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
+              pt_ptr, pt_jnt, col, origin, frame, target, q, xpos, xquat, xmat, xanchor, xaxis, pts, jac, r, J)
+    evaluations = 1
+    done = 0
+    cost = 0.0
+    for i in range(m):
+        cost += r[i] * r[i]
+    status = STATUS_OK
+    for _ in range(iterations):
+        done += 1
+        total = cost
+        n_act = 0
+        for a in range(nf):
+            k = free_idx[a]
+            dq = q[k] - q_prev[k]
+            total += lam * dq * dq
+            s = lam * dq
+            for i in range(m):
+                s += J[i, a] * r[i]
+            g[a] = s
+            if not ((q[k] <= lower[k] and s > 0.0) or (q[k] >= upper[k] and s < 0.0)):
+                act[n_act] = a
+                n_act += 1
+        for a in range(nf):
+            for b in range(a + 1):
+                s = 0.0
+                for i in range(m):
+                    s += J[i, a] * J[i, b]
+                H[a, b] = s
+                H[b, a] = s
+            H[a, a] += lam + mu
+        if not _solve_spd(H, g, act[:n_act], L, step):
+            status = STATUS_SINGULAR
+            break
+        moved = 0.0
+        for k in range(n):
+            new[k] = q[k]
+        for a in range(nf):
+            k = free_idx[a]
+            v = min(max(q[k] + step[a], lower[k]), upper[k])
+            new[k] = v
+            moved = max(moved, abs(v - q[k]))
+        _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
+                  pt_ptr, pt_jnt, col, origin, frame, target, new, xpos, xquat, xmat, xanchor, xaxis, pts, jac,
+                  r_new, J_new)
+        evaluations += 1
+        plain = 0.0
+        for i in range(m):
+            plain += r_new[i] * r_new[i]
+        cost_new = plain
+        for a in range(nf):
+            dn = new[free_idx[a]] - q_prev[free_idx[a]]
+            cost_new += lam * dn * dn
+        if cost_new < total:
+            for k in range(n):
+                q[k] = new[k]
+            r, r_new = r_new, r
+            J, J_new = J_new, J
+            cost = plain
+            mu = max(mu * 0.3, 1e-10)
+            if moved < tol or total - cost_new < ftol * total:
+                break
+        else:
+            mu *= 10.0
+            if mu > 1e3:
+                break
+    err = 0.0
+    for t in range(npt):
+        err += math.sqrt(r[3 * t] ** 2 + r[3 * t + 1] ** 2 + r[3 * t + 2] ** 2)
+    info[0] = err / npt
+    info[1] = done
+    info[2] = evaluations
+    return status
+
+
+@njit
+def _palm_frame(o: np.ndarray, i: np.ndarray, m: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
+    """:func:`handsyn.robots.kinematics.palm_frame` (columns x, y, z) into ``out`` (3, 3)."""
+    y = m - o
+    y /= math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+    a, b = i - o, s - o
+    n0 = a[1] * b[2] - a[2] * b[1]
+    n1 = a[2] * b[0] - a[0] * b[2]
+    n2 = a[0] * b[1] - a[1] * b[0]
+    d = n0 * y[0] + n1 * y[1] + n2 * y[2]
+    z0, z1, z2 = n0 - d * y[0], n1 - d * y[1], n2 - d * y[2]
+    nz = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+    z0, z1, z2 = z0 / nz, z1 / nz, z2 / nz
+    out[0, 0] = y[1] * z2 - y[2] * z1
+    out[1, 0] = y[2] * z0 - y[0] * z2
+    out[2, 0] = y[0] * z1 - y[1] * z0
+    out[0, 1], out[1, 1], out[2, 1] = y[0], y[1], y[2]
+    out[0, 2], out[1, 2], out[2, 2] = z0, z1, z2
+
+
+@njit
+def human_vectors_kernel(lm: np.ndarray, mirror: float, hidx: np.ndarray, scaling: float,
+                         target: np.ndarray) -> bool:
+    """:meth:`~handsyn.robots.mapping.VectorRetargeting.human_vectors` into target (n_tips, 3); False when not finite.
+
+    ``lm`` (21, 3) m, x multiplied by ``mirror`` (+-1); hidx = (index, middle, side, tip landmarks...).
+    """
+    pts = np.empty((hidx.size + 1, 3))
+    for r in range(3):
+        pts[0, r] = lm[0, r]
+    for a in range(hidx.size):
+        for r in range(3):
+            pts[a + 1, r] = lm[hidx[a], r]
+    for a in range(hidx.size + 1):
+        pts[a, 0] *= mirror
+    R = np.empty((3, 3))
+    _palm_frame(pts[0], pts[1], pts[2], pts[3], R)
+    ok = True
+    for t in range(hidx.size - 3):
+        d0 = pts[t + 4, 0] - pts[0, 0]
+        d1 = pts[t + 4, 1] - pts[0, 1]
+        d2 = pts[t + 4, 2] - pts[0, 2]
+        for c in range(3):
+            v = scaling * (d0 * R[0, c] + d1 * R[1, c] + d2 * R[2, c])
+            target[t, c] = v
+            ok = ok and math.isfinite(v)
+    return ok
+
+
+@njit
+def vector_map_kernel(lm: np.ndarray, mirror: float, hidx: np.ndarray, scaling: float, params: np.ndarray,
+                      iterations: int, origin: np.ndarray, frame: np.ndarray, parent: np.ndarray,
+                      body_pose: np.ndarray, jnt_start: np.ndarray, jnt_type: np.ndarray, jnt_geom: np.ndarray,
+                      tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray, pt_body: np.ndarray,
+                      pt_offset: np.ndarray, pt_ptr: np.ndarray, pt_jnt: np.ndarray, free_idx: np.ndarray,
+                      col: np.ndarray, lower: np.ndarray, upper: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
+    """One frame of :meth:`~handsyn.robots.mapping.VectorRetargeting.map`: landmarks (21, 3) m -> ``q`` in place.
+
+    Human target vectors (:func:`human_vectors_kernel`), then :func:`vector_solve_kernel` warm-started at ``q``.
+    Returns STATUS_DEGENERATE (``q`` untouched) when the landmarks give no palm frame.
+    """
+    target = np.empty((hidx.size - 3, 3))
+    if not human_vectors_kernel(lm, mirror, hidx, scaling, target):
+        return STATUS_DEGENERATE
+    return vector_solve_kernel(target, params, iterations, origin, frame, parent, body_pose, jnt_start, jnt_type,
+                               jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr, pt_jnt, free_idx,
+                               col, lower, upper, q, info)
