@@ -26,43 +26,6 @@ _HINGE = 3                 # mujoco.mjtJoint.mjJNT_HINGE (kinematic_tree.HINGE)
 
 
 @njit
-def _quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """out = a * b (w, x, y, z); ``out`` may be ``a``."""
-    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
-    out[0] = w
-    out[1] = x
-    out[2] = y
-    out[3] = z
-
-
-@njit
-def _quat_mat(q: np.ndarray, out: np.ndarray) -> None:
-    """Rotation matrix (3, 3) of a unit quaternion (MuJoCo's ``mju_quat2Mat``)."""
-    q00, q01, q02, q03 = q[0] * q[0], q[0] * q[1], q[0] * q[2], q[0] * q[3]
-    q11, q12, q13 = q[1] * q[1], q[1] * q[2], q[1] * q[3]
-    q22, q23, q33 = q[2] * q[2], q[2] * q[3], q[3] * q[3]
-    out[0, 0] = q00 + q11 - q22 - q33
-    out[1, 1] = q00 - q11 + q22 - q33
-    out[2, 2] = q00 - q11 - q22 + q33
-    out[0, 1] = 2.0 * (q12 - q03)
-    out[0, 2] = 2.0 * (q13 + q02)
-    out[1, 0] = 2.0 * (q12 + q03)
-    out[1, 2] = 2.0 * (q23 - q01)
-    out[2, 0] = 2.0 * (q13 - q02)
-    out[2, 1] = 2.0 * (q23 + q01)
-
-
-@njit
-def _rot(m: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
-    """out = m @ v for a (3, 3) matrix and a 3-vector."""
-    for r in range(3):
-        out[r] = m[r, 0] * v[0] + m[r, 1] * v[1] + m[r, 2] * v[2]
-
-
-@njit
 def tree_fk(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, jnt_type: np.ndarray,
             jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray, cmd: np.ndarray,
             xpos: np.ndarray, xquat: np.ndarray, xmat: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray) -> None:
@@ -70,56 +33,67 @@ def tree_fk(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, jn
 
     Fills xpos (n_bodies, 3), xquat (n_bodies, 4), xmat (n_bodies, 3, 3), and the joints' world anchors and axes
     xanchor, xaxis (n_joints, 3). Tree arrays as in :class:`~handsyn.robots.kinematic_tree.KinematicTree`.
+    Allocation-free: scalars only (it runs once per residual evaluation).
     """
-    quat = np.empty(4)
-    qloc = np.empty(4)
-    pos = np.empty(3)
-    rot = np.empty((3, 3))
-    vec = np.empty(3)
     for i in range(parent.size):
         p = parent[i]
         bp = body_pose[i]
-        if p >= 0:          # fixed offset from the parent
-            for r in range(3):
-                pos[r] = xpos[p, r] + xmat[p, r, 0] * bp[0] + xmat[p, r, 1] * bp[1] + xmat[p, r, 2] * bp[2]
-            _quat_mul(xquat[p], bp[3:7], quat)
+        if p >= 0:          # fixed offset from the parent: pos = xpos_p + xmat_p @ body_pos, quat = xquat_p * body_quat
+            px = xpos[p, 0] + xmat[p, 0, 0] * bp[0] + xmat[p, 0, 1] * bp[1] + xmat[p, 0, 2] * bp[2]
+            py = xpos[p, 1] + xmat[p, 1, 0] * bp[0] + xmat[p, 1, 1] * bp[1] + xmat[p, 1, 2] * bp[2]
+            pz = xpos[p, 2] + xmat[p, 2, 0] * bp[0] + xmat[p, 2, 1] * bp[1] + xmat[p, 2, 2] * bp[2]
+            a0, a1, a2, a3 = xquat[p, 0], xquat[p, 1], xquat[p, 2], xquat[p, 3]
+            b0, b1, b2, b3 = bp[3], bp[4], bp[5], bp[6]
+            w = a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3
+            x = a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2
+            y = a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1
+            z = a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0
         else:               # child of the world
-            for r in range(3):
-                pos[r] = bp[r]
-            for r in range(4):
-                quat[r] = bp[3 + r]
+            px, py, pz = bp[0], bp[1], bp[2]
+            w, x, y, z = bp[3], bp[4], bp[5], bp[6]
         for j in range(jnt_start[i], jnt_start[i + 1]):
             g = jnt_geom[j]
-            _quat_mat(quat, rot)            # not normalised, as mju_rotVecQuat on the running quaternion
-            _rot(rot, g[3:6], vec)
-            for r in range(3):
-                xanchor[j, r] = vec[r] + pos[r]
-            _rot(rot, g[0:3], vec)
-            for r in range(3):
-                xaxis[j, r] = vec[r]
+            # rotation matrix of the running quaternion (mju_quat2Mat; mju_rotVecQuat assumes it is unit)
+            ww, wx, wy, wz = w * w, w * x, w * y, w * z
+            xx, xy, xz, yy, yz, zz = x * x, x * y, x * z, y * y, y * z, z * z
+            r00, r01, r02 = ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)
+            r10, r11, r12 = 2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)
+            r20, r21, r22 = 2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz
+            ox, oy, oz = g[3], g[4], g[5]
+            xanchor[j, 0] = r00 * ox + r01 * oy + r02 * oz + px
+            xanchor[j, 1] = r10 * ox + r11 * oy + r12 * oz + py
+            xanchor[j, 2] = r20 * ox + r21 * oy + r22 * oz + pz
+            xaxis[j, 0] = r00 * g[0] + r01 * g[1] + r02 * g[2]
+            xaxis[j, 1] = r10 * g[0] + r11 * g[1] + r12 * g[2]
+            xaxis[j, 2] = r20 * g[0] + r21 * g[1] + r22 * g[2]
             angle = g[6]
             for k in range(tr_ptr[j], tr_ptr[j + 1]):
                 angle += tr_coef[k] * cmd[tr_cmd[k]]
             if jnt_type[j] == _HINGE:
                 s = math.sin(0.5 * angle)
-                qloc[0] = math.cos(0.5 * angle)
-                qloc[1] = g[0] * s
-                qloc[2] = g[1] * s
-                qloc[3] = g[2] * s
-                _quat_mul(quat, qloc, quat)
-                _quat_mat(quat, rot)
-                _rot(rot, g[3:6], vec)       # rotation about the anchor, not the body origin
-                for r in range(3):
-                    pos[r] = xanchor[j, r] - vec[r]
+                c0, c1, c2, c3 = math.cos(0.5 * angle), g[0] * s, g[1] * s, g[2] * s
+                w, x, y, z = (w * c0 - x * c1 - y * c2 - z * c3, w * c1 + x * c0 + y * c3 - z * c2,
+                              w * c2 - x * c3 + y * c0 + z * c1, w * c3 + x * c2 - y * c1 + z * c0)
+                px, py, pz = xanchor[j, 0], xanchor[j, 1], xanchor[j, 2]
+                if ox != 0.0 or oy != 0.0 or oz != 0.0:   # rotation about the anchor, not the body origin
+                    ww, wx, wy, wz = w * w, w * x, w * y, w * z
+                    xx, xy, xz, yy, yz, zz = x * x, x * y, x * z, y * y, y * z, z * z
+                    px -= (ww + xx - yy - zz) * ox + 2.0 * (xy - wz) * oy + 2.0 * (xz + wy) * oz
+                    py -= 2.0 * (xy + wz) * ox + (ww - xx + yy - zz) * oy + 2.0 * (yz - wx) * oz
+                    pz -= 2.0 * (xz - wy) * ox + 2.0 * (yz + wx) * oy + (ww - xx - yy + zz) * oz
             else:                           # slide
-                for r in range(3):
-                    pos[r] += xaxis[j, r] * angle
-        norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3])
-        for r in range(4):
-            xquat[i, r] = quat[r] / norm
-        for r in range(3):
-            xpos[i, r] = pos[r]
-        _quat_mat(xquat[i], xmat[i])
+                px += xaxis[j, 0] * angle
+                py += xaxis[j, 1] * angle
+                pz += xaxis[j, 2] * angle
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        xquat[i, 0], xquat[i, 1], xquat[i, 2], xquat[i, 3] = w, x, y, z
+        xpos[i, 0], xpos[i, 1], xpos[i, 2] = px, py, pz
+        ww, wx, wy, wz = w * w, w * x, w * y, w * z
+        xx, xy, xz, yy, yz, zz = x * x, x * y, x * z, y * y, y * z, z * z
+        xmat[i, 0, 0], xmat[i, 0, 1], xmat[i, 0, 2] = ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)
+        xmat[i, 1, 0], xmat[i, 1, 1], xmat[i, 1, 2] = 2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)
+        xmat[i, 2, 0], xmat[i, 2, 1], xmat[i, 2, 2] = 2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz
 
 
 @njit
@@ -190,21 +164,43 @@ def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, 
               pt_body: np.ndarray, pt_offset: np.ndarray, pt_ptr: np.ndarray, pt_jnt: np.ndarray,
               col: np.ndarray, origin: np.ndarray, frame: np.ndarray, target: np.ndarray, q: np.ndarray,
               xpos: np.ndarray, xquat: np.ndarray, xmat: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray,
-              pts: np.ndarray, jac: np.ndarray, r: np.ndarray, J: np.ndarray) -> None:
-    """Stacked residual r (3 n_points,) = palm-frame robot vectors - target, and its Jacobian J (3 n_points, n_free)."""
+              pts: np.ndarray, r: np.ndarray, J: np.ndarray) -> None:
+    """Stacked residual r (3 n_points,) = palm-frame robot vectors - target, and its Jacobian J (3 n_points, n_free).
+
+    J is the point Jacobian of :func:`_point_jacobians` expressed in the palm frame, columns the free commands.
+    """
     tree_fk(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, q,
             xpos, xquat, xmat, xanchor, xaxis)
     _points(pt_body, pt_offset, xpos, xmat, pts)
-    _point_jacobians(jnt_type, tr_ptr, tr_cmd, tr_coef, pt_ptr, pt_jnt, col, pts, xanchor, xaxis, jac)
-    nf = J.shape[1]
+    J[:] = 0.0
     for t in range(pt_body.size):
         d0 = pts[t, 0] - origin[0]
         d1 = pts[t, 1] - origin[1]
         d2 = pts[t, 2] - origin[2]
         for c in range(3):
             r[3 * t + c] = d0 * frame[0, c] + d1 * frame[1, c] + d2 * frame[2, c] - target[t, c]
-            for f in range(nf):
-                J[3 * t + c, f] = frame[0, c] * jac[t, 0, f] + frame[1, c] * jac[t, 1, f] + frame[2, c] * jac[t, 2, f]
+        for a in range(pt_ptr[t], pt_ptr[t + 1]):
+            j = pt_jnt[a]
+            ax = xaxis[j]
+            if jnt_type[j] == _HINGE:
+                e0 = pts[t, 0] - xanchor[j, 0]
+                e1 = pts[t, 1] - xanchor[j, 1]
+                e2 = pts[t, 2] - xanchor[j, 2]
+                v0 = ax[1] * e2 - ax[2] * e1
+                v1 = ax[2] * e0 - ax[0] * e2
+                v2 = ax[0] * e1 - ax[1] * e0
+            else:
+                v0, v1, v2 = ax[0], ax[1], ax[2]
+            u0 = frame[0, 0] * v0 + frame[1, 0] * v1 + frame[2, 0] * v2
+            u1 = frame[0, 1] * v0 + frame[1, 1] * v1 + frame[2, 1] * v2
+            u2 = frame[0, 2] * v0 + frame[1, 2] * v1 + frame[2, 2] * v2
+            for k in range(tr_ptr[j], tr_ptr[j + 1]):
+                f = col[tr_cmd[k]]
+                if f >= 0:
+                    w = tr_coef[k]
+                    J[3 * t, f] += w * u0
+                    J[3 * t + 1, f] += w * u1
+                    J[3 * t + 2, f] += w * u2
 
 
 @njit
@@ -263,13 +259,13 @@ def vector_solve_kernel(target: np.ndarray, params: np.ndarray, iterations: int,
     new = q.copy()
     xpos, xquat, xmat = np.empty((nb, 3)), np.empty((nb, 4)), np.empty((nb, 3, 3))
     xanchor, xaxis = np.empty((nj, 3)), np.empty((nj, 3))
-    pts, jac = np.empty((npt, 3)), np.empty((npt, 3, nf))
+    pts = np.empty((npt, 3))
     r, r_new = np.empty(m), np.empty(m)
     J, J_new = np.empty((m, nf)), np.empty((m, nf))
     g, H, L, step = np.empty(nf), np.empty((nf, nf)), np.empty((nf, nf)), np.empty(nf)
     act = np.empty(nf, dtype=np.int64)
     _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
-              pt_ptr, pt_jnt, col, origin, frame, target, q, xpos, xquat, xmat, xanchor, xaxis, pts, jac, r, J)
+              pt_ptr, pt_jnt, col, origin, frame, target, q, xpos, xquat, xmat, xanchor, xaxis, pts, r, J)
     evaluations = 1
     done = 0
     cost = 0.0
@@ -311,7 +307,7 @@ def vector_solve_kernel(target: np.ndarray, params: np.ndarray, iterations: int,
             new[k] = v
             moved = max(moved, abs(v - q[k]))
         _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
-                  pt_ptr, pt_jnt, col, origin, frame, target, new, xpos, xquat, xmat, xanchor, xaxis, pts, jac,
+                  pt_ptr, pt_jnt, col, origin, frame, target, new, xpos, xquat, xmat, xanchor, xaxis, pts,
                   r_new, J_new)
         evaluations += 1
         plain = 0.0

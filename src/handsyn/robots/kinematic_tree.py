@@ -71,6 +71,8 @@ class KinematicTree:
         Index of each body's parent in the tree, -1 for the world.
     body_pose : float (n_bodies, 7)
         Position (3) and unit quaternion (w, x, y, z) of each body in its parent's frame.
+    jnt_ids : int64 (n_joints,)
+        MuJoCo ids of the tree's joints, in the order the kernels apply them.
     jnt_start : int64 (n_bodies + 1,)
         Joints of body ``i`` are ``jnt_start[i]:jnt_start[i + 1]``, applied in that order.
     jnt_type : int64 (n_joints,)
@@ -91,6 +93,7 @@ class KinematicTree:
     body_ids: np.ndarray
     parent: np.ndarray
     body_pose: np.ndarray
+    jnt_ids: np.ndarray
     jnt_start: np.ndarray
     jnt_type: np.ndarray
     jnt_geom: np.ndarray
@@ -124,10 +127,12 @@ class KinematicTree:
         parent = np.array([index.get(int(model.body_parentid[b]), -1) for b in tree], dtype=np.int64)
         pose = np.array([np.concatenate([model.body_pos[b], model.body_quat[b]]) for b in tree], dtype=float)
         jnt_start, jnt_type, geom, rows, jnt_index = [0], [], [], [], {}
+        jnt_ids = []
         for b in tree:
             for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]):
                 a = model.jnt_qposadr[j]
                 jnt_index[j] = len(jnt_type)
+                jnt_ids.append(j)
                 jnt_type.append(int(model.jnt_type[j]))
                 geom.append(np.concatenate([model.jnt_axis[j], model.jnt_pos[j], [qpos_base[a] - model.qpos0[a]]]))
                 rows.append(np.asarray(transmission[a], dtype=float))
@@ -149,11 +154,12 @@ class KinematicTree:
             pt_ptr.append(len(pt_jnt))
         i64 = np.int64
         return cls(body_ids=np.array(tree, dtype=i64), parent=parent, body_pose=np.ascontiguousarray(pose),
-                   jnt_start=np.array(jnt_start, dtype=i64), jnt_type=np.array(jnt_type, dtype=i64),
+                   jnt_ids=np.array(jnt_ids, dtype=i64), jnt_start=np.array(jnt_start, dtype=i64),
+                   jnt_type=np.array(jnt_type, dtype=i64),
                    jnt_geom=np.array(geom, dtype=float).reshape(-1, 7),
                    tr_ptr=np.array(tr_ptr, dtype=i64), tr_cmd=np.array(tr_cmd, dtype=i64),
                    tr_coef=np.array(tr_coef, dtype=float),
-                   pt_body=np.array([index[int(b)] for b in bodies], dtype=i64),
+                   pt_body=np.array([index.get(int(b), -1) for b in bodies], dtype=i64),
                    pt_offset=np.ascontiguousarray(offsets), pt_ptr=np.array(pt_ptr, dtype=i64),
                    pt_jnt=np.array(pt_jnt, dtype=i64))
 
