@@ -16,7 +16,7 @@ from handsyn.errors import InputError
 from handsyn.hand import HandState
 from handsyn.jit import JIT_ENABLED
 from handsyn.robots import MODELS_ENV, RobotKinematics, VectorRetargeting, load_robot
-from handsyn.robots._vector_kernels import tree_fk, tree_points
+from handsyn.robots._vector_kernels import _unpack_tree, tree_fk, tree_points
 from handsyn.robots.kinematic_tree import KinematicTree, UnsupportedKinematics, tree_support
 
 FIXTURE = Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz"
@@ -58,6 +58,8 @@ def test_compiled_kinematics_equal_mujoco_on_random_postures(name, models_env):
     offsets = np.vstack([np.zeros((m.nbody - 1, 3)), vr.tip_offsets, m.site_pos.reshape(-1, 3)])
     tree = KinematicTree.from_model(m, kin.transmission, kin.qpos0, bodies, offsets)
     assert tree.n_bodies == m.nbody - 1 and tree.n_joints == m.njnt
+    for packed, plain in zip(_unpack_tree(*tree.packed()), tree.arrays()):   # the kernels' argument form
+        np.testing.assert_array_equal(packed, plain)
     nb, nj, npt = tree.n_bodies, tree.n_joints, tree.n_points
     rng = np.random.default_rng(7)
     span = spec.upper - spec.lower

@@ -15,7 +15,7 @@ import numpy as np
 
 from handsyn.jit import njit
 
-__all__ = ["tree_fk", "tree_points", "vector_solve_kernel", "vector_map_kernel",
+__all__ = ["tree_fk", "tree_points", "human_vectors_kernel", "vector_solve_kernel", "vector_map_kernel", "pack_task",
            "STATUS_OK", "STATUS_DEGENERATE", "STATUS_SINGULAR"]
 
 STATUS_OK = 0
@@ -236,18 +236,19 @@ def _solve_spd(H: np.ndarray, g: np.ndarray, act: np.ndarray, L: np.ndarray, ste
 
 
 @njit
-def vector_solve_kernel(target: np.ndarray, params: np.ndarray, iterations: int, origin: np.ndarray,
-                        frame: np.ndarray, parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray,
-                        jnt_type: np.ndarray, jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray,
-                        tr_coef: np.ndarray, pt_body: np.ndarray, pt_offset: np.ndarray, pt_ptr: np.ndarray,
-                        pt_jnt: np.ndarray, free_idx: np.ndarray, col: np.ndarray, lower: np.ndarray,
-                        upper: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
+def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: np.ndarray,
+              frame: np.ndarray, parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray,
+              jnt_type: np.ndarray, jnt_geom: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray,
+              tr_coef: np.ndarray, pt_body: np.ndarray, pt_offset: np.ndarray, pt_ptr: np.ndarray,
+              pt_jnt: np.ndarray, free_idx: np.ndarray, col: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
     """Projected Levenberg-Marquardt from ``q`` (n_cmd,, updated in place) toward tip vectors ``target`` (n, 3).
 
     The step rule, damping schedule and stopping rule of the reference
-    :meth:`~handsyn.robots.mapping.VectorRetargeting.solve`. params = (regularization, tol, ftol, damping);
-    ``col[k]`` is command ``k``'s position in ``free_idx`` (-1 when held). Writes info = (mean tip-vector error m,
-    iterations, residual evaluations); returns a STATUS_* code (``q`` is left clipped to the limits when not OK).
+    :meth:`~handsyn.robots.mapping.VectorRetargeting.solve_reference`. params = (regularization, tol, ftol,
+    damping); ``col[k]`` is command ``k``'s position in ``free_idx`` (-1 when held). Writes info = (mean tip-vector
+    error m, iterations, residual evaluations); returns a STATUS_* code (``q`` is left clipped to the limits when
+    not OK).
     """
     lam, tol, ftol, mu = params[0], params[1], params[2], params[3]
     n, nf = q.size, free_idx.size
@@ -388,21 +389,94 @@ def human_vectors_kernel(lm: np.ndarray, mirror: float, hidx: np.ndarray, scalin
     return ok
 
 
+# The per-frame kernels take the tree and the task packed into two arrays each: every array argument of a compiled
+# call costs ~0.25 us to unbox, and the unpacked call had 26 of them.
+
 @njit
-def vector_map_kernel(lm: np.ndarray, mirror: float, hidx: np.ndarray, scaling: float, params: np.ndarray,
-                      iterations: int, origin: np.ndarray, frame: np.ndarray, parent: np.ndarray,
-                      body_pose: np.ndarray, jnt_start: np.ndarray, jnt_type: np.ndarray, jnt_geom: np.ndarray,
-                      tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray, pt_body: np.ndarray,
-                      pt_offset: np.ndarray, pt_ptr: np.ndarray, pt_jnt: np.ndarray, free_idx: np.ndarray,
-                      col: np.ndarray, lower: np.ndarray, upper: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
+def _unpack_tree(ti: np.ndarray, tf: np.ndarray) -> tuple:
+    """Views of :meth:`KinematicTree.packed` arrays, in :meth:`KinematicTree.arrays` order."""
+    nb, nj, npt, nnz, npj = ti[0], ti[1], ti[2], ti[3], ti[4]
+    a = 5
+    parent = ti[a:a + nb]
+    a += nb
+    jnt_start = ti[a:a + nb + 1]
+    a += nb + 1
+    jnt_type = ti[a:a + nj]
+    a += nj
+    tr_ptr = ti[a:a + nj + 1]
+    a += nj + 1
+    tr_cmd = ti[a:a + nnz]
+    a += nnz
+    pt_body = ti[a:a + npt]
+    a += npt
+    pt_ptr = ti[a:a + npt + 1]
+    a += npt + 1
+    pt_jnt = ti[a:a + npj]
+    body_pose = tf[:7 * nb].reshape((nb, 7))
+    b = 7 * nb
+    jnt_geom = tf[b:b + 7 * nj].reshape((nj, 7))
+    b += 7 * nj
+    tr_coef = tf[b:b + nnz]
+    b += nnz
+    pt_offset = tf[b:b + 3 * npt].reshape((npt, 3))
+    return (parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
+            pt_ptr, pt_jnt)
+
+
+def pack_task(free_idx: np.ndarray, hidx: np.ndarray, scaling: float, params: np.ndarray, origin: np.ndarray,
+              frame: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The retargeting task as (ints, reals) for :func:`vector_map_kernel` / :func:`vector_solve_kernel`.
+
+    ints = (n_cmd, n_free, n_hidx, free_idx, col, hidx) with ``col[k]`` command ``k``'s column among the free ones
+    (-1: held); reals = (scaling, regularization, tol, ftol, damping, origin (3), palm frame (3, 3) row-major,
+    lower (n_cmd), upper (n_cmd)). ``params`` = (regularization, tol, ftol, damping): reals[1:5].
+    """
+    n = lower.size
+    col = np.full(n, -1, dtype=np.int64)
+    col[free_idx] = np.arange(free_idx.size)
+    ints = np.concatenate([[n, free_idx.size, hidx.size], free_idx, col, hidx]).astype(np.int64)
+    reals = np.concatenate([[scaling], params, origin, np.asarray(frame).ravel(), lower, upper]).astype(float)
+    return ints, reals
+
+
+@njit
+def _unpack_task(ki: np.ndarray, kf: np.ndarray) -> tuple:
+    n, nf, nh = ki[0], ki[1], ki[2]
+    free_idx = ki[3:3 + nf]
+    col = ki[3 + nf:3 + nf + n]
+    hidx = ki[3 + nf + n:3 + nf + n + nh]
+    return (free_idx, col, hidx, kf[0], kf[1:5], kf[5:8], kf[8:17].reshape((3, 3)), kf[17:17 + n],
+            kf[17 + n:17 + 2 * n])
+
+
+@njit
+def vector_solve_kernel(target: np.ndarray, iterations: int, tree_i: np.ndarray, tree_f: np.ndarray,
+                        task_i: np.ndarray, task_f: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
+    """:meth:`~handsyn.robots.mapping.VectorRetargeting.solve`: projected Levenberg-Marquardt from ``q`` (n_cmd,,
+    updated in place) toward tip vectors ``target`` (n_tips, 3) m, on a packed tree (:meth:`KinematicTree.packed`)
+    and task (:func:`pack_task`); see :func:`_lm_solve` for ``info`` and the returned status."""
+    free_idx, col, hidx, scaling, params, origin, frame, lower, upper = _unpack_task(task_i, task_f)
+    (parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr,
+     pt_jnt) = _unpack_tree(tree_i, tree_f)
+    return _lm_solve(target, params, iterations, origin, frame, parent, body_pose, jnt_start, jnt_type, jnt_geom,
+                     tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr, pt_jnt, free_idx, col, lower, upper, q,
+                     info)
+
+
+@njit
+def vector_map_kernel(lm: np.ndarray, mirror: float, iterations: int, tree_i: np.ndarray, tree_f: np.ndarray,
+                      task_i: np.ndarray, task_f: np.ndarray, q: np.ndarray, info: np.ndarray) -> int:
     """One frame of :meth:`~handsyn.robots.mapping.VectorRetargeting.map`: landmarks (21, 3) m -> ``q`` in place.
 
-    Human target vectors (:func:`human_vectors_kernel`), then :func:`vector_solve_kernel` warm-started at ``q``.
-    Returns STATUS_DEGENERATE (``q`` untouched) when the landmarks give no palm frame.
+    Human target vectors (:func:`human_vectors_kernel`, x times ``mirror``), then :func:`vector_solve_kernel`
+    warm-started at ``q``. Returns STATUS_DEGENERATE (``q`` untouched) when the landmarks give no palm frame.
     """
+    free_idx, col, hidx, scaling, params, origin, frame, lower, upper = _unpack_task(task_i, task_f)
     target = np.empty((hidx.size - 3, 3))
     if not human_vectors_kernel(lm, mirror, hidx, scaling, target):
         return STATUS_DEGENERATE
-    return vector_solve_kernel(target, params, iterations, origin, frame, parent, body_pose, jnt_start, jnt_type,
-                               jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr, pt_jnt, free_idx,
-                               col, lower, upper, q, info)
+    (parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr,
+     pt_jnt) = _unpack_tree(tree_i, tree_f)
+    return _lm_solve(target, params, iterations, origin, frame, parent, body_pose, jnt_start, jnt_type, jnt_geom,
+                     tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr, pt_jnt, free_idx, col, lower, upper, q,
+                     info)

@@ -175,6 +175,19 @@ class KinematicTree:
     def n_points(self) -> int:
         return int(self.pt_body.size)
 
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tree as two arrays (ints, reals), the form the per-frame kernels take.
+
+        ints = (n_bodies, n_joints, n_points, nnz, len(pt_jnt), parent, jnt_start, jnt_type, tr_ptr, tr_cmd,
+        pt_body, pt_ptr, pt_jnt); reals = (body_pose, jnt_geom, tr_coef, pt_offset), each row-major.
+        """
+        ints = np.concatenate([[self.n_bodies, self.n_joints, self.n_points, self.tr_cmd.size, self.pt_jnt.size],
+                               self.parent, self.jnt_start, self.jnt_type, self.tr_ptr, self.tr_cmd, self.pt_body,
+                               self.pt_ptr, self.pt_jnt]).astype(np.int64)
+        reals = np.concatenate([self.body_pose.ravel(), self.jnt_geom.ravel(), self.tr_coef,
+                                self.pt_offset.ravel()]).astype(float)
+        return ints, reals
+
     def arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the kernels take, in their argument order (``parent`` ... ``pt_jnt``)."""
         return (self.parent, self.body_pose, self.jnt_start, self.jnt_type, self.jnt_geom, self.tr_ptr,

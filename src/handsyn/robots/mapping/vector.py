@@ -21,8 +21,8 @@ import numpy as np
 from handsyn.errors import InputError
 from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled
-from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, tree_points, vector_map_kernel,
-                                            vector_solve_kernel)
+from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, pack_task, tree_points,
+                                            vector_map_kernel, vector_solve_kernel)
 from handsyn.robots.kinematic_tree import KinematicTree, UnsupportedKinematics
 from handsyn.robots.kinematics import RobotKinematics, palm_frame
 from handsyn.robots.mapping.base import Mapping
@@ -134,15 +134,10 @@ class VectorRetargeting(Mapping):
             return self._fall_back(str(exc))
         self.tree = tree
         self._tree_args = tree.arrays()
-        self._free_idx = np.ascontiguousarray(self.free_idx, dtype=np.int64)
-        self._col = np.full(spec.n_joints, -1, dtype=np.int64)
-        self._col[self._free_idx] = np.arange(self._free_idx.size)
-        self._lower = np.ascontiguousarray(spec.lower, dtype=float)
-        self._upper = np.ascontiguousarray(spec.upper, dtype=float)
-        self._origin = np.ascontiguousarray(self.robot_origin, dtype=float)
-        self._frame = np.ascontiguousarray(self.robot_frame, dtype=float)
-        self._hidx = np.ascontiguousarray(np.concatenate([self.human_frame, self.human_tips]), dtype=np.int64)
-        self._params = np.array([self.regularization, self.tol, self.ftol, self.damping])
+        self._tree_i, self._tree_f = tree.packed()
+        self._task_i, self._task_f = pack_task(
+            np.asarray(self.free_idx, dtype=np.int64), np.concatenate([self.human_frame, self.human_tips]),
+            self.scaling, np.array([self.regularization, self.tol, self.ftol, self.damping]), self.robot_origin, self.robot_frame, spec.lower, spec.upper)
         self._info = np.zeros(3)
         # self-check (and compile / load the cache now, not on the first frame): the neutral posture and one
         # seeded posture inside the limits
@@ -154,11 +149,10 @@ class VectorRetargeting(Mapping):
             if not gap <= _SELF_CHECK_TOL:
                 return self._fall_back(f"its compiled tip kinematics differ from MuJoCo's by {gap:.3g}")
         q = spec.neutral.copy()
-        vector_map_kernel(np.zeros((21, 3)), 1.0, self._hidx, self.scaling, self._params, 0, self._origin,
-                          self._frame, *self._tree_args, self._free_idx, self._col, self._lower, self._upper, q,
+        vector_map_kernel(np.zeros((21, 3)), 1.0, 0, self._tree_i, self._tree_f, self._task_i, self._task_f, q,
                           self._info)
-        vector_solve_kernel(np.zeros((len(self.tip_bodies), 3)), self._params, 0, self._origin, self._frame,
-                            *self._tree_args, self._free_idx, self._col, self._lower, self._upper, q, self._info)
+        vector_solve_kernel(np.zeros((len(self.tip_bodies), 3)), 0, self._tree_i, self._tree_f, self._task_i,
+                            self._task_f, q, self._info)
         return True
 
     def _fall_back(self, reason: str) -> bool:
@@ -228,9 +222,9 @@ class VectorRetargeting(Mapping):
         q = np.array(q0, dtype=float).ravel()
         if q.shape != (self.spec.n_joints,):
             raise InputError(f"q0 must have shape ({self.spec.n_joints},), got {q.shape}")
-        self._params[:] = (self.regularization, self.tol, self.ftol, self.damping)
-        status = vector_solve_kernel(t, self._params, self.iterations, self._origin, self._frame, *self._tree_args,
-                                     self._free_idx, self._col, self._lower, self._upper, q, self._info)
+        self._task_f[1:5] = (self.regularization, self.tol, self.ftol, self.damping)
+        status = vector_solve_kernel(t, self.iterations, self._tree_i, self._tree_f, self._task_i, self._task_f, q,
+                                     self._info)
         return self._status(status, q)
 
     def solve_reference(self, target: np.ndarray, q0: np.ndarray) -> np.ndarray:
@@ -290,10 +284,9 @@ class VectorRetargeting(Mapping):
             h = state.handedness
             mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
             q = self.q.copy()
-            self._params[:] = (self.regularization, self.tol, self.ftol, self.damping)
-            status = vector_map_kernel(lm, mirror, self._hidx, self.scaling, self._params, self.iterations,
-                                       self._origin, self._frame, *self._tree_args, self._free_idx, self._col,
-                                       self._lower, self._upper, q, self._info)
+            self._task_f[1:5] = (self.regularization, self.tol, self.ftol, self.damping)
+            status = vector_map_kernel(lm, mirror, self.iterations, self._tree_i, self._tree_f, self._task_i,
+                                       self._task_f, q, self._info)
             self.q = self._status(status, q)
             return q.copy()
         target = self.human_vectors(state.landmarks, state.handedness)
