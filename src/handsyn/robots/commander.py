@@ -17,9 +17,13 @@ __all__ = ["RobotCommander", "make_mapping", "MAPPINGS"]
 MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector", "pls")
 
 
-def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> Mapping:
+def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None,
+                 jit: bool | None = None) -> Mapping:
     """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector`` or
-    ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`)."""
+    ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`).
+
+    ``jit`` picks the vector mapping's compiled solve (default: unless ``HANDSYN_NO_JIT``) or, False, its NumPy
+    reference; the other mappings ignore it."""
     if kind == "pls" or kind.startswith("pls:"):
         law = kind[4:]
         if not law:
@@ -31,7 +35,7 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
     if kind == "synergy":
         return SynergyMapping.from_gestures(spec)
     if kind == "vector":
-        return VectorRetargeting(spec, mjcf=mjcf)
+        return VectorRetargeting(spec, mjcf=mjcf, jit=jit)
     raise InputError(f"unknown mapping {kind!r}; expected one of {', '.join(MAPPINGS)}")
 
 
