@@ -91,25 +91,26 @@ def test_compiled_kinematics_equal_mujoco_on_random_postures(name, models_env):
 @pytest.mark.skipif(not JIT_ENABLED, reason="HANDSYN_NO_JIT is set: only the reference solve runs")
 @pytest.mark.parametrize("name", VECTOR_ROBOTS)
 def test_compiled_solve_equals_the_reference_on_every_video_frame(name, models_env, video):
-    """621 frames, each warm-started from the previous one as in the loop: the same commands (1e-8 rad), the same
-    iteration count on every frame, the same fingertip error."""
+    """621 frames warm-started from the previous one as in the loop: the same iteration count on every frame, the
+    same commands to 1e-8 rad. Each frame's solve from the reference's own start agrees to 1e-12 rad; the chained gap
+    is larger because a solve stopped by its tolerances keeps what differs in its start (flat valleys)."""
     spec = load_robot(name)
     fast, ref = VectorRetargeting(spec), VectorRetargeting(spec, jit=False)
     assert fast.jit and fast.fallback_reason is None and not ref.jit
-    gaps, iterations = [], []
+    chained, same_start, iterations = [], [], []
     for w, h in zip(*video):
         st = HandState.from_landmarks(w, handedness=h)
+        one = fast.solve(ref.human_vectors(w, h), ref.q)     # the solve alone, from the reference's start
         qf, qr = fast.map(st), ref.map(st)
-        gaps.append(np.max(np.abs(qf - qr)))
+        same_start.append(np.max(np.abs(one - qr)))
+        chained.append(np.max(np.abs(qf - qr)))
         assert fast.last_iterations == ref.last_iterations and fast.last_evaluations == ref.last_evaluations
         assert fast.last_error == pytest.approx(ref.last_error, abs=1e-10)
         assert spec.within_limits(qf)
         iterations.append(ref.last_iterations)
-    assert max(gaps) <= 1e-8
+    assert max(same_start) <= 1e-12
+    assert max(chained) <= 1e-8
     assert max(iterations) > min(iterations)          # early stops and longer solves both exercised
-    # one frame from the same start (no warm-start history): the solve alone
-    target = ref.human_vectors(video[0][300], video[1][300])
-    assert fast.solve(target, spec.neutral) == pytest.approx(ref.solve(target, spec.neutral), abs=1e-10)
 
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="HANDSYN_NO_JIT is set: only the reference solve runs")

@@ -165,9 +165,10 @@ def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, 
               col: np.ndarray, origin: np.ndarray, frame: np.ndarray, target: np.ndarray, q: np.ndarray,
               xpos: np.ndarray, xquat: np.ndarray, xmat: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray,
               pts: np.ndarray, r: np.ndarray, J: np.ndarray) -> None:
-    """Stacked residual r (3 n_points,) = palm-frame robot vectors - target, and its Jacobian J (3 n_points, n_free).
+    """Stacked residual r (3 n_points,) = palm-frame robot vectors - target, and its Jacobian, transposed:
+    J (n_free, 3 n_points) (rows contiguous for J^T r and J^T J).
 
-    J is the point Jacobian of :func:`_point_jacobians` expressed in the palm frame, columns the free commands.
+    J is the point Jacobian of :func:`_point_jacobians` expressed in the palm frame, rows the free commands.
     """
     tree_fk(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, q,
             xpos, xquat, xmat, xanchor, xaxis)
@@ -198,9 +199,9 @@ def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, 
                 f = col[tr_cmd[k]]
                 if f >= 0:
                     w = tr_coef[k]
-                    J[3 * t, f] += w * u0
-                    J[3 * t + 1, f] += w * u1
-                    J[3 * t + 2, f] += w * u2
+                    J[f, 3 * t] += w * u0
+                    J[f, 3 * t + 1] += w * u1
+                    J[f, 3 * t + 2] += w * u2
 
 
 @njit
@@ -262,7 +263,7 @@ def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: n
     xanchor, xaxis = np.empty((nj, 3)), np.empty((nj, 3))
     pts = np.empty((npt, 3))
     r, r_new = np.empty(m), np.empty(m)
-    J, J_new = np.empty((m, nf)), np.empty((m, nf))
+    J, J_new = np.empty((nf, m)), np.empty((nf, m))
     g, H, L, step = np.empty(nf), np.empty((nf, nf)), np.empty((nf, nf)), np.empty(nf)
     act = np.empty(nf, dtype=np.int64)
     _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
@@ -283,7 +284,7 @@ def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: n
             total += lam * dq * dq
             s = lam * dq
             for i in range(m):
-                s += J[i, a] * r[i]
+                s += J[a, i] * r[i]
             g[a] = s
             if not ((q[k] <= lower[k] and s > 0.0) or (q[k] >= upper[k] and s < 0.0)):
                 act[n_act] = a
@@ -292,7 +293,7 @@ def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: n
             for b in range(a + 1):
                 s = 0.0
                 for i in range(m):
-                    s += J[i, a] * J[i, b]
+                    s += J[a, i] * J[b, i]
                 H[a, b] = s
                 H[b, a] = s
             H[a, a] += lam + mu
