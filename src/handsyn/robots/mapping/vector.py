@@ -139,8 +139,8 @@ class VectorRetargeting(Mapping):
             np.asarray(self.free_idx, dtype=np.int64), np.concatenate([self.human_frame, self.human_tips]),
             self.scaling, np.array([self.regularization, self.tol, self.ftol, self.damping]), self.robot_origin, self.robot_frame, spec.lower, spec.upper)
         self._info = np.zeros(3)
-        # self-check (and compile / load the cache now, not on the first frame): the neutral posture and one
-        # seeded posture inside the limits
+        # self-check against MuJoCo at the neutral posture and one seeded posture inside the limits; then compile /
+        # load the cache now, not on the first frame
         rng = np.random.default_rng(0)
         for q in (spec.neutral, rng.uniform(spec.lower, spec.upper)):
             p_ref, j_ref = self.kin.tips(q, self._tm, jacobian=True)
@@ -149,10 +149,9 @@ class VectorRetargeting(Mapping):
             if not gap <= _SELF_CHECK_TOL:
                 return self._fall_back(f"its compiled tip kinematics differ from MuJoCo's by {gap:.3g}")
         q = spec.neutral.copy()
+        # the per-frame kernel (solve() alone, not on the per-frame path, compiles or loads on its first call)
         vector_map_kernel(np.zeros((21, 3)), 1.0, 0, self._tree_i, self._tree_f, self._task_i, self._task_f, q,
                           self._info)
-        vector_solve_kernel(np.zeros((len(self.tip_bodies), 3)), 0, self._tree_i, self._tree_f, self._task_i,
-                            self._task_f, q, self._info)
         return True
 
     def _fall_back(self, reason: str) -> bool:
