@@ -205,13 +205,26 @@ def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, 
 
 
 @njit
-def _solve_spd(H: np.ndarray, g: np.ndarray, act: np.ndarray, L: np.ndarray, step: np.ndarray) -> bool:
-    """step[act] = -H[act][:, act]^-1 g[act] by Cholesky (other entries 0); False when not positive definite."""
+def _solve_spd(H: np.ndarray, g: np.ndarray, act: np.ndarray, L: np.ndarray, first: np.ndarray,
+               step: np.ndarray) -> bool:
+    """step[act] = -H[act][:, act]^-1 g[act] by Cholesky (other entries 0); False when not positive definite.
+
+    Envelope (skyline) Cholesky: row ``a`` of the factor is zero left of the row's first non-zero in H (``first``),
+    so independent fingers (a block-diagonal H) cost their blocks only; the skipped terms are exact zeros, the
+    result that of the dense factorisation.
+    """
     n = act.size
     for a in range(n):
-        for b in range(a + 1):
+        f = a
+        for b in range(a):
+            if H[act[a], act[b]] != 0.0:
+                f = b
+                break
+        first[a] = f
+    for a in range(n):
+        for b in range(first[a], a + 1):
             s = H[act[a], act[b]]
-            for k in range(b):
+            for k in range(max(first[a], first[b]), b):
                 s -= L[a, k] * L[b, k]
             if a == b:
                 if not s > 0.0:
@@ -219,20 +232,21 @@ def _solve_spd(H: np.ndarray, g: np.ndarray, act: np.ndarray, L: np.ndarray, ste
                 L[a, a] = math.sqrt(s)
             else:
                 L[a, b] = s / L[b, b]
-    y = np.empty(n)
+    sol = np.empty(n)           # L sol = -g, then L^T sol = sol
     for a in range(n):
         s = -g[act[a]]
-        for k in range(a):
-            s -= L[a, k] * y[k]
-        y[a] = s / L[a, a]
+        for k in range(first[a], a):
+            s -= L[a, k] * sol[k]
+        sol[a] = s / L[a, a]
     for a in range(n - 1, -1, -1):
-        s = y[a]
+        s = sol[a]
         for k in range(a + 1, n):
-            s -= L[k, a] * y[k]
-        y[a] = s / L[a, a]
+            if first[k] <= a:
+                s -= L[k, a] * sol[k]
+        sol[a] = s / L[a, a]
     step[:] = 0.0
     for a in range(n):
-        step[act[a]] = y[a]
+        step[act[a]] = sol[a]
     return True
 
 
@@ -265,7 +279,14 @@ def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: n
     r, r_new = np.empty(m), np.empty(m)
     J, J_new = np.empty((nf, m)), np.empty((nf, m))
     g, H, L, step = np.empty(nf), np.empty((nf, nf)), np.empty((nf, nf)), np.empty(nf)
-    act = np.empty(nf, dtype=np.int64)
+    act, first = np.empty(nf, dtype=np.int64), np.empty(nf, dtype=np.int64)
+    touch = np.zeros((nf, npt), dtype=np.bool_)      # free command a moves tip t
+    for t in range(npt):
+        for a in range(pt_ptr[t], pt_ptr[t + 1]):
+            j = pt_jnt[a]
+            for k in range(tr_ptr[j], tr_ptr[j + 1]):
+                if col[tr_cmd[k]] >= 0:
+                    touch[col[tr_cmd[k]], t] = True
     _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
               pt_ptr, pt_jnt, col, origin, frame, target, q, xpos, xquat, xmat, xanchor, xaxis, pts, r, J)
     evaluations = 1
@@ -289,15 +310,17 @@ def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: n
             if not ((q[k] <= lower[k] and s > 0.0) or (q[k] >= upper[k] and s < 0.0)):
                 act[n_act] = a
                 n_act += 1
-        for a in range(nf):
+        for a in range(nf):             # J^T J over the tips both commands move (fingers are independent)
             for b in range(a + 1):
                 s = 0.0
-                for i in range(m):
-                    s += J[a, i] * J[b, i]
+                for t in range(npt):
+                    if touch[a, t] and touch[b, t]:
+                        i = 3 * t
+                        s += J[a, i] * J[b, i] + J[a, i + 1] * J[b, i + 1] + J[a, i + 2] * J[b, i + 2]
                 H[a, b] = s
                 H[b, a] = s
             H[a, a] += lam + mu
-        if not _solve_spd(H, g, act[:n_act], L, step):
+        if not _solve_spd(H, g, act[:n_act], L, first, step):
             status = STATUS_SINGULAR
             break
         moved = 0.0
