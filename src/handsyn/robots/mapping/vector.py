@@ -154,6 +154,14 @@ class VectorRetargeting(Mapping):
                           self._info)
         return True
 
+    def _sync_params(self) -> None:
+        """Copy the solver settings into the packed task: they are attributes and may change between frames."""
+        f = self._task_f
+        f[1] = self.regularization
+        f[2] = self.tol
+        f[3] = self.ftol
+        f[4] = self.damping
+
     def _fall_back(self, reason: str) -> bool:
         self.fallback_reason = reason
         self.tree = None
@@ -221,7 +229,7 @@ class VectorRetargeting(Mapping):
         q = np.array(q0, dtype=float).ravel()
         if q.shape != (self.spec.n_joints,):
             raise InputError(f"q0 must have shape ({self.spec.n_joints},), got {q.shape}")
-        self._task_f[1:5] = (self.regularization, self.tol, self.ftol, self.damping)
+        self._sync_params()
         status = vector_solve_kernel(t, self.iterations, self._tree_i, self._tree_f, self._task_i, self._task_f, q,
                                      self._info)
         return self._status(status, q)
@@ -283,7 +291,7 @@ class VectorRetargeting(Mapping):
             h = state.handedness
             mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
             q = self.q.copy()
-            self._task_f[1:5] = (self.regularization, self.tol, self.ftol, self.damping)
+            self._sync_params()
             status = vector_map_kernel(lm, mirror, self.iterations, self._tree_i, self._tree_f, self._task_i,
                                        self._task_f, q, self._info)
             self.q = self._status(status, q)
