@@ -137,7 +137,8 @@ class VectorRetargeting(Mapping):
         self._tree_i, self._tree_f = tree.packed()
         self._task_i, self._task_f = pack_task(
             np.asarray(self.free_idx, dtype=np.int64), np.concatenate([self.human_frame, self.human_tips]),
-            self.scaling, np.array([self.regularization, self.tol, self.ftol, self.damping]), self.robot_origin, self.robot_frame, spec.lower, spec.upper)
+            self.scaling, np.array([self.regularization, self.tol, self.ftol, self.damping]), self.robot_origin,
+            self.robot_frame, spec.lower, spec.upper)
         self._info = np.zeros(3)
         # self-check against MuJoCo at the neutral posture and one seeded posture inside the limits; then compile /
         # load the cache now, not on the first frame
