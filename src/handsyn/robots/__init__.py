@@ -7,6 +7,7 @@ mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and ve
 from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
 from handsyn.robots.dual_arm import DualArmIK
+from handsyn.robots.kinematic_tree import KinematicTree
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
 from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
 from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
@@ -15,7 +16,7 @@ from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, 
 
 __all__ = [
     "RobotSpec", "load_robot", "list_robots", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
-    "RobotKinematics", "load_mjcf", "palm_frame",
+    "RobotKinematics", "load_mjcf", "palm_frame", "KinematicTree",
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
     "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
