@@ -16,8 +16,8 @@ from handsyn.errors import InputError
 from handsyn.hand import HandState
 from handsyn.jit import JIT_ENABLED
 from handsyn.robots import MODELS_ENV, RobotKinematics, VectorRetargeting, load_robot
-from handsyn.robots._vector_kernels import _unpack_tree, tree_fk, tree_points
-from handsyn.robots.kinematic_tree import KinematicTree, UnsupportedKinematics, tree_support
+from handsyn.robots._vector_kernels import _HINGE, _unpack_tree, tree_fk, tree_points
+from handsyn.robots.kinematic_tree import HINGE, KinematicTree, UnsupportedKinematics, tree_support
 
 FIXTURE = Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz"
 VECTOR_ROBOTS = ("allegro", "shadow", "leap_right")      # the shipped robots with a `retarget` block
@@ -41,6 +41,7 @@ def video():
 
 
 def test_the_shipped_vector_robots_are_the_ones_tested():
+    assert _HINGE == HINGE == int(mujoco.mjtJoint.mjJNT_HINGE)     # the kernels' joint code is MuJoCo's
     data = Path(__file__).resolve().parents[1] / "src" / "handsyn" / "robots" / "data"
     with_retarget = sorted(p.stem for p in data.glob("*.yaml") if load_robot(str(p)).retarget)
     assert with_retarget == sorted(VECTOR_ROBOTS)
