@@ -9,18 +9,20 @@ import socket
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 from urllib.parse import urlparse
 
 import numpy as np
 
 from handsyn.errors import HandsynError, InputError
-from handsyn.link.protocol import PROTOCOL_VERSION, encode, joint_command, task_command
+from handsyn.link.protocol import MAX_LINE_BYTES, PROTOCOL_VERSION, encode, joint_command, task_command
 
 __all__ = ["CommandClient", "LinkError", "parse_url"]
 
 log = logging.getLogger(__name__)
+
+_READ_CHUNK = 65536
 
 
 class LinkError(HandsynError):
@@ -43,7 +45,9 @@ class CommandClient:
     """Send joint and task commands to a robot over the command link.
 
     A background thread reads the robot's replies: acks, errors (counted in :attr:`errors`, the last ones kept
-    in :attr:`last_errors`) and status answers. Sending never waits for a reply.
+    in :attr:`last_errors`) and status answers. Sending never waits for a reply. A reply line longer than
+    ``max_reply_bytes`` is dropped unread up to its newline (never buffered whole), counted as
+    ``errors["oversized_reply"]`` and logged once per connection with a warning.
 
     Parameters
     ----------
@@ -53,6 +57,9 @@ class CommandClient:
         Shared secret, if the robot requires one.
     timeout : float
         Connect / handshake / send timeout, s.
+    max_reply_bytes : int
+        Longest reply line read, bytes without the newline (default: the server's request limit,
+        :data:`~handsyn.link.protocol.MAX_LINE_BYTES`).
 
     Raises
     ------
@@ -60,8 +67,12 @@ class CommandClient:
         When the robot cannot be reached or refuses the handshake.
     """
 
-    def __init__(self, url: str = "tcp://127.0.0.1:8765", token: str | None = None, timeout: float = 5.0) -> None:
+    def __init__(self, url: str = "tcp://127.0.0.1:8765", token: str | None = None, timeout: float = 5.0,
+                 max_reply_bytes: int = MAX_LINE_BYTES) -> None:
         self.url = url
+        if max_reply_bytes < 1:
+            raise InputError(f"max_reply_bytes must be at least 1, got {max_reply_bytes}")
+        self.max_reply_bytes = int(max_reply_bytes)
         self.host, self.port = parse_url(url)
         self.timeout = float(timeout)
         self._seq = itertools.count(1)
@@ -73,6 +84,7 @@ class CommandClient:
         self._status: queue.Queue[dict[str, Any]] = queue.Queue()
         self._welcome: queue.Queue[dict[str, Any]] = queue.Queue()
         self._closed = False
+        self._got_welcome = False           # set by the reader thread
         try:
             self._sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
         except OSError as exc:
@@ -108,10 +120,61 @@ class CommandClient:
                 raise LinkError(f"link to {self.url} lost: {exc.strerror or exc}") from None
             self.sent += 1
 
+    def _reply_lines(self) -> Iterator[bytes | None]:
+        """The robot's reply lines (without ``\\n``) until it hangs up; None stands for a line longer than
+        :attr:`max_reply_bytes`, whose bytes are dropped as they arrive (never buffered whole).
+
+        Reads the socket itself rather than through ``makefile``: the socket keeps the send timeout, and a
+        file object is unusable after one timed-out read, whereas here a quiet robot is simply waited for.
+        """
+        buf = bytearray()
+        discarding = False                  # inside an oversized line: drop bytes up to the next newline
+        while True:
+            try:
+                chunk = self._sock.recv(_READ_CHUNK)
+            except TimeoutError:            # no reply for `timeout` s: normal between commands
+                if self._closed:
+                    return
+                continue
+            if not chunk:
+                if buf and not discarding:
+                    yield bytes(buf)
+                return
+            start = 0
+            while True:
+                nl = chunk.find(b"\n", start)
+                if nl < 0:
+                    if not discarding:
+                        buf += chunk[start:]
+                        if len(buf) > self.max_reply_bytes:
+                            discarding = True
+                            buf.clear()
+                            yield None
+                    break
+                if discarding:
+                    discarding = False
+                else:
+                    buf += chunk[start:nl]
+                    yield None if len(buf) > self.max_reply_bytes else bytes(buf)
+                    buf.clear()
+                start = nl + 1
+
+    def _oversized_reply(self) -> None:
+        self.errors["oversized_reply"] += 1
+        msg = (f"the robot at {self.url} sent a reply line longer than {self.max_reply_bytes} bytes "
+               "(the link's line limit); it was dropped")
+        self.last_errors.append({"type": "error", "code": "oversized_reply", "message": msg})
+        if self.errors["oversized_reply"] == 1:
+            log.warning("%s (further ones are only counted in errors['oversized_reply'])", msg)
+        if not self._got_welcome:
+            self._welcome.put({"type": "oversized_reply"})  # a handshake still waiting fails now, naming why
+
     def _read_replies(self) -> None:
-        f = self._sock.makefile("rb")
         try:
-            for line in f:
+            for line in self._reply_lines():
+                if line is None:
+                    self._oversized_reply()
+                    continue
                 try:
                     msg = json.loads(line)
                 except ValueError:
@@ -130,11 +193,11 @@ class CommandClient:
                 elif kind == "status":
                     self._status.put(msg)
                 elif kind == "welcome":
+                    self._got_welcome = True
                     self._welcome.put(msg)
         except (OSError, ValueError):
             pass
         finally:
-            f.close()
             with self._lock:
                 self._closed = True                 # the robot hung up: the next send fails at once
             self._welcome.put({"type": "closed"})  # a handshake still waiting fails at once
