@@ -2,7 +2,8 @@
 
 Each command module defines ``register(sub, groups)``: ``sub`` is the top-level subparsers object and ``groups``
 holds shared sub-command groups (``groups["train"]`` for ``handsyn train static|dynamic``). A command's handler
-is stored with ``parser.set_defaults(func=handler)`` and returns an exit code. Errors derived from
+is stored with ``parser.set_defaults(func=handler)`` and returns an exit code. :data:`COMMANDS` names the module
+of every command, so a run imports that one module only. Errors derived from
 :class:`handsyn.errors.HandsynError` (and missing files) are printed as one line ``handsyn: error: ...`` and exit 2.
 """
 from __future__ import annotations
@@ -13,41 +14,87 @@ import importlib
 import logging
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
 from handsyn import __version__
 from handsyn.errors import HandsynError
 
-__all__ = ["main", "build_parser", "COMMAND_MODULES", "MAX_ERROR_CHARS"]
+__all__ = ["main", "build_parser", "COMMAND_MODULES", "COMMANDS", "command_module", "MAX_ERROR_CHARS"]
 
 MAX_ERROR_CHARS = 1000  # safety net: an error message is cut here, whatever value it quotes
 
-# command modules, in help order; a module that does not exist yet is skipped
-COMMAND_MODULES: tuple[str, ...] = (
-    "landmarks", "recognize", "static", "demo", "synergies", "dynamic", "robots", "run",
-    "pls", "emg", "body", "social",
-)
+# The command registry: module under handsyn.cli -> the commands its register() adds, with their one-line help
+# ("train KIND" for a kind of `handsyn train`), in help order. `handsyn COMMAND ...` imports COMMAND's module
+# only (the others' imports, sklearn, mujoco, ..., cost seconds); `handsyn --help` imports none.
+# tests/test_cli_registry.py checks this table against what each module registers.
+COMMANDS: dict[str, tuple[tuple[str, str], ...]] = {
+    "landmarks": (("landmarks", "detect hand landmarks (MediaPipe) in an image, folder, video or camera"),),
+    "recognize": (("recognize", "recognise static gestures per frame (the common model, a trained model, or "
+                                "rules)"),),
+    "static": (("train static", "train a static-gesture classifier on a landmark table"),
+               ("predict", "predict static gestures for every row of a landmark table")),
+    "demo": (("demo", "run the pipeline on bundled sample photos and video, write annotated results"),),
+    "synergies": (("synergies", "kinematic synergies: fit, encode, reconstruct, reproduce the paper"),),
+    "dynamic": (("train dynamic", "train a dynamic (moving) gesture model"),
+                ("train startstop", "train the left-hand start/stop SVM"),
+                ("predict-seq", "recognise dynamic gestures in sequences"),
+                ("evaluate-seq", "accuracy and confusion matrix of a dynamic model on labelled data"),
+                ("command-loop", "start/stop-gated dynamic gestures -> robot task commands")),
+    "robots": (("robots", "list and inspect robot hands; serve one on the command link"),),
+    "run": (("run", "steer a robot hand from a camera or video in real time"),),
+    "pls": (("pls", "PLS control laws: robot joints from human joints (fit, report)"),),
+    "emg": (("emg", "surface EMG: envelope, grasp/wrist-motion recogniser, grasp force"),),
+    "body": (("train body", "train a body-gesture (skeleton sequence) model"),
+             ("evaluate-body", "the paper's Table 2/3 analogues, or a body model's accuracy"),
+             ("pose", "camera-only skeletons: MediaPipe Pose on videos -> skeleton-npz"),
+             ("body-live", "recognise body gestures live from a camera or video (MediaPipe Pose)")),
+    "social": (("say", "speak a sentence offline (espeak-ng): WAV, phonemes, visemes, figure"),
+               ("arms", "dual-arm motions of the social robot (paper 004 section 5.3)"),
+               ("social", "the social robot end to end: perception and behaviour over a message bus")),
+}
+COMMAND_MODULES: tuple[str, ...] = tuple(COMMANDS)
+"""The command modules under ``handsyn.cli``, in help order."""
+_MODULE_OF = {cmd: mod for mod, rows in COMMANDS.items() for cmd, _ in rows}
+_TRAIN_HELP = "train a gesture model (static or dynamic)"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the full argument parser from the command modules."""
+def command_module(argv: Sequence[str]) -> str | None:
+    """The module of the command ``argv`` runs (``handsyn [-v] COMMAND ...`` or ``train KIND``), or None.
+
+    The top-level options take no value, so the command is the first word that is not an option.
+    """
+    words = [a for a in argv if not a.startswith("-")]
+    if not words:
+        return None
+    if words[0] == "train":
+        return _MODULE_OF.get(f"train {words[1]}") if len(words) > 1 else None
+    return _MODULE_OF.get(words[0])
+
+
+def build_parser(modules: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser with the commands of ``modules`` (default: all of :data:`COMMANDS`) in full.
+
+    Every other command is listed in the help by its registry entry only; choosing one re-parses with the full
+    parser (see :func:`main`), so the command line is the same whichever modules are loaded.
+    """
     parser = argparse.ArgumentParser(
         prog="handsyn",
         description="Teach and steer robot hands with natural gestures.")
     parser.add_argument("--version", action="version", version=f"handsyn {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details to stderr")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    train = sub.add_parser("train", help="train a gesture model (static or dynamic)")
+    train = sub.add_parser("train", help=_TRAIN_HELP)
     groups = {"train": train.add_subparsers(dest="train_kind", metavar="KIND")}
     train.set_defaults(func=lambda args: _missing(train))
-    for name in COMMAND_MODULES:
-        try:
-            mod = importlib.import_module(f"handsyn.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"handsyn.cli.{name}":
-                continue
-            raise
-        mod.register(sub, groups)
+    for name, rows in COMMANDS.items():
+        if modules is None or name in modules:
+            importlib.import_module(f"handsyn.cli.{name}").register(sub, groups)
+            continue
+        for cmd, help_ in rows:                    # listed, not loaded
+            kind = cmd.split(" ", 1)[1] if cmd.startswith("train ") else None
+            stub = (groups["train"] if kind else sub).add_parser(kind or cmd, help=help_, add_help=False)
+            stub.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+            stub.set_defaults(_unloaded=name)
     return parser
 
 
@@ -60,8 +107,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 on success)."""
     os.environ.setdefault("GLOG_minloglevel", "2")  # quieten MediaPipe's C++ logging
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    module = command_module(argv)
+    parser = build_parser(() if module is None else (module,))
     args = parser.parse_args(argv)
+    if getattr(args, "_unloaded", None):           # a command the registry did not find in argv: load them all
+        parser = build_parser()
+        args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     if not getattr(args, "func", None):
