@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 
 from handsyn.atomic import atomic_write_text
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
     a = sub.add_parser("arms", help="dual-arm motions of the social robot (paper 004 section 5.3)")
     ars = a.add_subparsers(dest="arms_cmd", metavar="MOTION")
-    a.set_defaults(func=lambda args: (a.print_help(), 2)[1])
+    a.set_defaults(func=lambda args: (a.print_help(sys.stderr), 2)[1])   # no MOTION: usage error
     h = ars.add_parser("handshake", help="reach a hand position, hold, shake, return (QP of Eqs. 18-20)",
                        description="Plan a handshake on the dual_iiwa robot with the velocity-level QP, every "
                                    "command through the safety filter; play it in MuJoCo and report the tracking "
@@ -67,7 +68,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
     so = sub.add_parser("social", help="the social robot end to end: perception and behaviour over a message bus")
     ss = so.add_subparsers(dest="social_cmd", metavar="ACTION")
-    so.set_defaults(func=lambda args: (so.print_help(), 2)[1])
+    so.set_defaults(func=lambda args: (so.print_help(sys.stderr), 2)[1])   # no ACTION: usage error
     r = ss.add_parser("run", help="recorded skeleton -> recognised gestures -> reactions: WAV, visemes, MCAP, video",
                       description="Start the perception process (replays the skeleton through a body gesture "
                                   "model, or with gestures from a labels file) and the behaviour process "
@@ -118,6 +119,15 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 def _assembly(args: argparse.Namespace) -> int:
     import asyncio
 
+    names: list[str] = []
+    if not args.serve:                 # the task list is checked before the MuJoCo cell is built
+        if not args.tasks:
+            raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
+        names = [t.strip() for t in args.tasks.split(",") if t.strip()]
+        bad = [t for t in names if t not in TASK_NAMES]
+        if bad or not names:
+            raise InputError(f"unknown task {bad[0]!r}; tasks: {', '.join(TASK_NAMES)}" if bad
+                             else f"--tasks {args.tasks!r} names no task; tasks: {', '.join(TASK_NAMES)}")
     backend = AssemblyBackend(realtime=args.realtime)
     frames: list = []
     steps = [0]
@@ -158,12 +168,6 @@ def _assembly(args: argparse.Namespace) -> int:
                     vw.write(f)
         print(json.dumps({"tasks": backend.tasks, "placed": backend.placed, "held": backend.held}))
         return 0
-    if not args.tasks:
-        raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
-    names = [t.strip() for t in args.tasks.split(",") if t.strip()]
-    bad = [t for t in names if t not in TASK_NAMES]
-    if bad:
-        raise InputError(f"unknown task {bad[0]!r}; tasks: {', '.join(TASK_NAMES)}")
     backend.run_tasks(names, on_step=grab)
     state = {"tasks": names, "placed": [int(k) for k in backend.placed], "held": backend.held,
              "parts_m": [[round(float(v), 4) for v in p.pos] for p in backend.parts], "log": backend.log,
@@ -229,7 +233,7 @@ def _handshake(args: argparse.Namespace) -> int:
                 vw.write(frame)
     if not plan.reached:
         print(f"handsyn: the hand at {args.to} is out of reach: best effort within the joint limits, "
-              f"closest approach {plan.closest * 1000:.0f} mm")
+              f"closest approach {plan.closest * 1000:.0f} mm", file=sys.stderr)   # stdout: the JSON only
     text = json.dumps(summary, indent=2)
     if args.json:
         atomic_write_text(args.json, text + "\n")
