@@ -207,8 +207,11 @@ class CommandClient:
         """False once the connection is closed (by us, or by the robot side)."""
         return not self._closed
 
-    def send_joint_command(self, positions: Mapping[str, float] | np.ndarray, robot: str | None = None) -> int:
+    def send_joint_command(self, positions: Mapping[str, float] | np.ndarray, robot: str | None = None,
+                           t: float | None = None) -> int:
         """Send joint targets (rad); an array is in the robot's joint order. Returns the message's seq.
+
+        ``t`` is the message's sender time, Unix s (default: now); ``handsyn run`` gives the stamp it records.
 
         Raises
         ------
@@ -223,7 +226,7 @@ class CommandClient:
                 raise InputError(f"robot {self.robot!r} takes {len(self.joints)} joint targets, got {arr.size}")
             positions = arr
         seq = next(self._seq)
-        self._send(joint_command(seq, robot or self.robot, positions))
+        self._send(joint_command(seq, robot or self.robot, positions, t=t))
         return seq
 
     def send_task_command(self, name: str, score: float | None = None) -> int:

@@ -12,6 +12,7 @@ pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulat
 from __future__ import annotations
 
 import gc
+import math
 import os
 import threading
 import time
@@ -78,6 +79,8 @@ class LoopOutputs:
         self.sim: RobotSim | None = None
         self.writer: VideoWriter | None = None
         self.snapshot_at: int | None = None
+        self._t0_mono_ns = time.monotonic_ns()
+        self._t0_unix_ns = time.time_ns()           # the stamp of frame time 0 (see stamp_ns)
         self.tracking_error: list[float] = []   # per simulated frame: max |sim - command|, rad
         self.mimicry: MimicryMeter | None = None
         self.mimicry_unavailable: str | None = None
@@ -101,9 +104,23 @@ class LoopOutputs:
                 self.snapshot_at = _middle_frame(cfg)
         return self
 
-    def record(self, command: np.ndarray) -> None:
+    def stamp_ns(self, frame_t: float) -> int:
+        """The Unix time stamp, ns, of the command of the frame captured at ``frame_t`` (s, the source's clock:
+        presentation time of a file, monotonic time since a camera opened).
+
+        It is the Unix time at which the run began plus ``frame_t``: stamps are as far apart as the frames (the
+        step the safety filter was given), however fast a file is processed; the server's recording
+        (:class:`~handsyn.link.actuator.Actuator`) is stamped the same way, one monotonic clock with a wall-clock
+        offset taken once. A frame without a timestamp (NaN) is stamped on the monotonic clock since the start.
+        """
+        if math.isfinite(frame_t):
+            return self._t0_unix_ns + round(frame_t * 1e9)
+        return self._t0_unix_ns + time.monotonic_ns() - self._t0_mono_ns
+
+    def record(self, command: np.ndarray, stamp_ns: int) -> None:
+        """Record a command stamped ``stamp_ns`` (MCAP log and publish time and ``header.stamp``)."""
         if self.recorder is not None:
-            self.recorder.write(self.spec.joints, command, time.time())
+            self.recorder.write_ns(self.spec.joints, command, stamp_ns)
 
     def show(self, frame: Frame, obs: list[HandObservation], res: FrameResult, dt: float, index: int,
              timer: StageTimer) -> None:
@@ -208,14 +225,16 @@ def _process_frame(frame: Frame, det: HandLandmarkDetector, pipe: FramePipeline,
                              image_size=(o.image_width, o.image_height))
 
 
-def _send(res: FrameResult, link: RobotLink | None, outputs: LoopOutputs, timer: StageTimer) -> None:
-    """A safe command goes to the robot (when linked) and into the recording."""
+def _send(res: FrameResult, frame: Frame, link: RobotLink | None, outputs: LoopOutputs,
+          timer: StageTimer) -> None:
+    """A safe command goes to the robot (when linked) and into the recording, stamped with its frame's time."""
     if not res.ok:
         return
+    stamp_ns = outputs.stamp_ns(frame.timestamp_ms / 1000.0)
     if link is not None:
         with timer.stage("send"):
-            link.send_joint_command(res.command)
-    outputs.record(res.command)
+            link.send_joint_command(res.command, t=stamp_ns / 1e9)
+    outputs.record(res.command, stamp_ns)
 
 
 def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pipe: FramePipeline,
@@ -230,7 +249,7 @@ def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pip
         obs, res = _process_frame(frame, det, pipe, dt, counts)
         if link is not None:
             link.maintain()
-        _send(res, link, outputs, pipe.timer)
+        _send(res, frame, link, outputs, pipe.timer)
         outputs.show(frame, obs, res, dt, counts["frames"] - 1, pipe.timer)
         outputs.measure(obs, res, pipe.timer)
 

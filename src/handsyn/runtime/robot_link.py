@@ -105,9 +105,10 @@ class RobotLink:
         self.sent += 1
         return True
 
-    def send_joint_command(self, command: np.ndarray) -> bool:
-        """Send joint targets (n_joints,) rad in the robot's joint order; False (counted) when not sent."""
-        return self._send("joint command", lambda c: c.send_joint_command(command))
+    def send_joint_command(self, command: np.ndarray, t: float | None = None) -> bool:
+        """Send joint targets (n_joints,) rad in the robot's joint order, sender time ``t`` (Unix s, default
+        now); False (counted) when not sent."""
+        return self._send("joint command", lambda c: c.send_joint_command(command, t=t))
 
     def send_task_command(self, name: str, score: float | None = None) -> bool:
         """Send a named task; False (counted) when not sent."""
