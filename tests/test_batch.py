@@ -71,3 +71,30 @@ def test_several_inputs_need_ray(capsys, tmp_path):
     rc = main(["landmarks", str(media_path("victory.jpg")), str(media_path("thumbs_up.jpg")), "-o",
                str(tmp_path / "x.csv")])
     assert rc == 2 and "2 inputs given; without --ray" in capsys.readouterr().err
+
+
+def test_expand_sources_takes_the_one_video_extension_list(tmp_path):
+    """Ray's work items: a folder of videos gives its videos (every suffix of ``VIDEO_EXTENSIONS``, the one list
+    the synergy inputs use too), a folder of images is one source, a glob gives its files."""
+    from handsyn.capture import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS
+    from handsyn.capture.ray_batch import expand_sources
+    from handsyn.synergies.inputs import demonstration_profile
+    videos, photos = tmp_path / "videos", tmp_path / "photos"
+    videos.mkdir()
+    photos.mkdir()
+    for i, ext in enumerate(sorted(VIDEO_EXTENSIONS)):
+        (videos / f"clip{i}{ext.upper() if i % 2 else ext}").write_bytes(b"")
+    (videos / "notes.txt").write_text("not a video")
+    (photos / "a.jpg").write_bytes(b"")
+    got = expand_sources([videos, photos, str(videos / "clip0*")])
+    assert got == sorted([str(p) for p in videos.iterdir() if p.suffix != ".txt"] + [str(photos)])
+    assert len(got) == len(VIDEO_EXTENSIONS) + 1 and ".m4v" in VIDEO_EXTENSIONS
+    assert not VIDEO_EXTENSIONS & IMAGE_EXTENSIONS
+    with pytest.raises(InputError, match="matches no file"):
+        expand_sources([str(tmp_path / "*.avi")])
+    with pytest.raises(InputError, match="no such file"):
+        expand_sources([tmp_path / "nope"])
+    unknown = tmp_path / "clip.xyz"
+    unknown.write_bytes(b"")
+    with pytest.raises(InputError, match="or a video \\(" + ", ".join(sorted(VIDEO_EXTENSIONS)) + "\\)"):
+        demonstration_profile(unknown, 50)

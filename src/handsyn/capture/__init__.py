@@ -6,6 +6,7 @@ See ``docs/capture.md`` for model resolution, the handedness convention and the 
 from handsyn.capture.detector import RUNNING_MODES, CaptureSummary, HandLandmarkDetector, detect_landmarks
 from handsyn.capture.frames import (
     IMAGE_EXTENSIONS,
+    VIDEO_EXTENSIONS,
     Frame,
     frame_count,
     iter_frames,
@@ -36,7 +37,7 @@ __all__ = [
     "HandObservation", "HANDEDNESS_LABELS", "observations_to_table", "CAPTURE_METADATA_COLUMNS",
     # frames
     "Frame", "iter_frames", "frame_count", "source_fps", "source_kind", "source_name", "read_image", "list_images",
-    "IMAGE_EXTENSIONS",
+    "IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS",
     # detection
     "HandLandmarkDetector", "detect_landmarks", "CaptureSummary", "RUNNING_MODES",
 ]

@@ -23,10 +23,13 @@ import numpy as np
 from handsyn.capture._quiet import native_stderr_silenced
 from handsyn.errors import InputError
 
-__all__ = ["Frame", "IMAGE_EXTENSIONS", "SourceKind", "source_kind", "source_name", "iter_frames", "frame_count",
+__all__ = ["Frame", "IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS", "SourceKind", "source_kind", "source_name", "iter_frames", "frame_count",
            "source_fps", "read_image", "list_images"]
 
 IMAGE_EXTENSIONS: frozenset[str] = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"})
+VIDEO_EXTENSIONS: frozenset[str] = frozenset({".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"})
+"""The suffixes taken for videos where a file's kind must be known before it is opened (a folder of videos, an
+input that may be a video or a table). :func:`source_kind` itself decodes any non-image file as a video."""
 SourceKind = str  # "image" | "folder" | "video" | "camera"
 Source = str | os.PathLike[str] | int
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from handsyn.atomic import atomic_write_text
 from handsyn.cli.synergies_evaluate import add_evaluate
-from handsyn.capture import detect_landmarks
+from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
 from handsyn.datasets import read_landmark_table
 from handsyn.datasets.cyberglove import load_cyberglove_grasps
 from handsyn.datasets.public import read_npz
@@ -20,7 +20,7 @@ from handsyn.hand.angles import paper_joint_angles
 from handsyn.synergies import (THUMB_FINGER_GROUPS, GestureLibrary, SparseSynergyReconstructor, load_gesture_table,
                                reconstruction_accuracy)
 from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
-from handsyn.synergies.inputs import (VIDEO_SUFFIXES, demonstration_profile, table_landmarks, write_angles_csv,
+from handsyn.synergies.inputs import (demonstration_profile, table_landmarks, write_angles_csv,
                                      write_profile_csv)
 from handsyn.synergies.olikkal import movement_summary, real_data_summary, reproduce_olikkal, write_reproduction
 from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
@@ -293,7 +293,7 @@ def _movement(args: argparse.Namespace, n_samples: int) -> dict:
     path = Path(args.movement)
     if not path.exists():
         raise InputError(f"{path}: movement recording not found")
-    if path.suffix.lower() in VIDEO_SUFFIXES:
+    if path.suffix.lower() in VIDEO_EXTENSIONS:
         df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
     else:
         df = read_landmark_table(path, allow_nan=True)

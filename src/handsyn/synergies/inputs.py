@@ -9,7 +9,7 @@ import pandas as pd
 
 from handsyn.atomic import atomic_path
 from handsyn.capture import detect_landmarks
-from handsyn.capture.frames import IMAGE_EXTENSIONS
+from handsyn.capture.frames import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS
 from handsyn.datasets import landmarks_array, validate_landmark_table, world_landmarks_array
 from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
@@ -21,7 +21,7 @@ from handsyn.synergies.profiles import (
     smooth_angles,
 )
 
-__all__ = ["VIDEO_SUFFIXES", "TABLE_SUFFIXES", "read_profile_file", "write_profile_csv", "demonstration_profile",
+__all__ = ["TABLE_SUFFIXES", "read_profile_file", "write_profile_csv", "demonstration_profile",
            "table_landmarks", "write_angles_csv", "VELOCITY_SUFFIX", "ANGLE_SUFFIX"]
 
 VELOCITY_SUFFIX = "_deg_per_sample"
@@ -29,7 +29,6 @@ VELOCITY_SUFFIX = "_deg_per_sample"
 ANGLE_SUFFIX = "_deg"
 """Column suffix of a joint-angle CSV (degrees)."""
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 END_FRACTION = 0.25
 """Posture mode: the end posture is the per-joint median over this last fraction of the frames with a hand."""
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
@@ -147,7 +146,7 @@ def _demonstration(path: str | os.PathLike[str], n_samples: int, mode: str, hand
 
     if suffix in IMAGE_EXTENSIONS and mode == "movement":
         raise InputError(f"{p}: a photo holds one posture, not a movement; use --mode posture or give a video")
-    if suffix in VIDEO_SUFFIXES or suffix in IMAGE_EXTENSIONS:
+    if suffix in VIDEO_EXTENSIONS or suffix in IMAGE_EXTENSIONS:
         df, _ = detect_landmarks(p, num_hands=1, require_hand=True)
     elif suffix == ".npz":
         return read_profile_file(p), open_palm
@@ -159,7 +158,7 @@ def _demonstration(path: str | os.PathLike[str], n_samples: int, mode: str, hand
     else:
         raise InputError(f"{p}: unknown input type {suffix or '(no extension)'!r}: give a landmark table "
                          f"(.csv/.parquet), a profile (.csv/.npz), a photo ({', '.join(sorted(IMAGE_EXTENSIONS))}) "
-                         f"or a video ({', '.join(VIDEO_SUFFIXES)})")
+                         f"or a video ({', '.join(sorted(VIDEO_EXTENSIONS))})")
     if "hand" in df.columns:
         present = sorted(int(h) for h in pd.unique(df["hand"].dropna()))
         df = df[df["hand"] == hand]
