@@ -6,6 +6,7 @@ writes the stream to MCAP (ROS 2 ``sensor_msgs/msg/JointState``). The wire forma
 """
 from handsyn.link.backend import LogBackend, RobotBackend
 from handsyn.link.client import CommandClient, LinkError, parse_url
+from handsyn.link.faults import FaultLog
 from handsyn.link.protocol import (
     ERROR_CODES, MAX_DEPTH, MAX_LINE_BYTES, MESSAGE_TYPES, PROTOCOL_VERSION, SEQ_MAX, TASK_NAMES, ProtocolError,
     decode, encode, joint_command, task_command, validate_client_message,
@@ -16,7 +17,7 @@ from handsyn.link.thread import ServerThread
 
 __all__ = [
     "CommandServer", "ServerThread", "CommandClient", "LinkError", "parse_url", "RobotBackend", "LogBackend",
-    "JointStateRecorder", "read_joint_states", "JOINT_STATE_MSGDEF", "DEFAULT_TOPIC",
+    "JointStateRecorder", "read_joint_states", "JOINT_STATE_MSGDEF", "DEFAULT_TOPIC", "FaultLog",
     "PROTOCOL_VERSION", "MAX_LINE_BYTES", "MAX_DEPTH", "SEQ_MAX", "TASK_NAMES", "MESSAGE_TYPES", "ERROR_CODES",
     "ProtocolError", "encode", "decode", "joint_command", "task_command", "validate_client_message",
 ]

@@ -27,6 +27,7 @@ from handsyn.link.auth import check_bind, token_matches
 from handsyn.link.backend import LogBackend, RobotBackend
 from handsyn.link.commands import joint_target
 from handsyn.link.connection import Connection, LineTimeout, Oversized, SlowReader
+from handsyn.link.faults import FaultLog
 from handsyn.link.protocol import MAX_LINE_BYTES, ProtocolError, decode, validate_client_message
 from handsyn.link.record import JointStateRecorder
 from handsyn.link.watchdog import StaleWatchdog
@@ -104,6 +105,10 @@ class CommandServer:
         self._watch_task: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[Any]] = set()
         self._logged: set[str] = set()              # internal errors already logged with a traceback
+        # backend faults repeat at the command or tick rate: first one with its traceback, then a summary a second
+        self.faults = {"command": FaultLog(log, "robot backend failed to apply a command"),
+                       "task": FaultLog(log, "robot backend failed a task"),
+                       "watchdog": FaultLog(log, "robot backend failed in the watchdog")}
 
     # ---- state, as before the split (tests, status, in-process users) ------------------------------------------
     @property
@@ -172,6 +177,8 @@ class CommandServer:
         await asyncio.gather(*self._tasks, return_exceptions=True)
         await self._server.wait_closed()
         self._server = None
+        for f in self.faults.values():
+            f.flush()
 
     async def serve_forever(self) -> None:
         if self._server is None:
@@ -204,9 +211,11 @@ class CommandServer:
             try:  # a backend fault must never stop the watchdog that keeps the robot safe
                 self.watchdog.tick(now)
                 self.backend.step(now)
-            except Exception:
-                log.exception("robot backend failed in the watchdog")
+            except Exception as exc:
+                self.faults["watchdog"].report(exc, now)
                 self.counts["backend_error"] += 1
+            for f in self.faults.values():   # a fault that stopped: its last repeats are summarised
+                f.poll(now)
 
     # ---- one connection --------------------------------------------------------------------------------------
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
@@ -339,7 +348,7 @@ class CommandServer:
             try:
                 self.watchdog.command(target, now)
             except Exception as exc:  # the robot backend (hardware driver) failed
-                log.exception("robot backend failed to apply a command")
+                self.faults["command"].report(exc, now)
                 raise ProtocolError("robot_fault", f"the robot failed to apply the command: {exc}", seq) from None
             await conn.send({"type": "ack", "seq": seq})
         elif kind == "task_command":
@@ -350,7 +359,7 @@ class CommandServer:
             try:
                 self.backend.task(msg["name"], msg.get("score"))
             except Exception as exc:
-                log.exception("robot backend failed a task")
+                self.faults["task"].report(exc)
                 raise ProtocolError("robot_fault", f"the robot failed task {msg['name']!r}: {exc}", seq) from None
             await conn.send({"type": "ack", "seq": seq})
         elif kind == "status":
