@@ -22,7 +22,7 @@ demo: setup
 	$(BIN)/handsyn demo -o demo_out
 
 test: setup
-	$(BIN)/python -m pytest -n 2 -q
+	$(BIN)/python -m pytest -n 2 --dist loadgroup -q
 
 bench: setup
 	$(BIN)/python benchmarks/bench_static.py

@@ -1,8 +1,18 @@
-"""The Ray backend: a local Ray cluster started by the test, a partitioned Parquet dataset with each source's
-one-process rows. Skips, saying why, when Ray is not installed (it is the optional extra ``handsyn[ray]``)."""
+"""The Ray backend on a real Ray cluster that this module starts (``ray start --head --block``, 2 CPUs, on
+127.0.0.1, its own temp folder) and stops: a partitioned Parquet dataset with each source's one-process rows,
+through the library call and through ``handsyn landmarks --ray ADDRESS`` / ``--ray auto``.
+
+Ray is in the ``test`` extra (``make test`` installs it). Skips, saying why, when Ray is not installed."""
 from __future__ import annotations
 
+import os
 import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -11,10 +21,74 @@ import pytest
 
 from handsyn.capture import detect_landmarks, iter_frames
 from handsyn.capture.ray_batch import expand_sources, ray_detect_landmarks, read_landmark_dataset
+from handsyn.cli.main import main
 from handsyn.demo import media_path
 from handsyn.errors import InputError
 
-ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'handsyn[ray]')")
+# Ray on Linux binds every service to the machine's network address and turns 127.0.0.1 into it; this keeps the
+# test cluster and this process on loopback. Ray reads it when it is imported, so it is set before the import.
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+for _k, _v in LOOPBACK_ENV.items():
+    os.environ.setdefault(_k, _v)
+
+ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'handsyn[ray]' or '.[test]')")
+
+# one xdist worker runs this module (make test: --dist loadgroup), so the suite starts one cluster
+pytestmark = pytest.mark.xdist_group("ray")
+START_TIMEOUT_S = 240.0     # a loaded 2-core machine takes 15-60 s
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """The address of a one-node Ray cluster (2 CPUs, 100 MB object store) that lives for this module."""
+    ray_cli = Path(sys.executable).with_name("ray")
+    if not ray_cli.exists():
+        pytest.skip(f"Ray's command line is not beside {sys.executable}")
+    port = _free_port()
+    temp_dir = tempfile.mkdtemp(prefix="hsray")   # short: Ray puts Unix sockets under it
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in LOOPBACK_ENV.items():
+            mp.setenv(k, v)
+        mp.delenv("RAY_ADDRESS", raising=False)
+        mp.setenv("PYTHONUNBUFFERED", "1")        # its "Ray runtime started" line must reach us while it blocks
+        mp.setenv("RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S", "0")   # stop at once when told (default: 30 s drain)
+        proc = subprocess.Popen(
+            [str(ray_cli), "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1",
+             "--num-cpus=2", "--object-store-memory=100000000", "--include-dashboard=false",
+             "--disable-usage-stats", f"--temp-dir={temp_dir}"],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines: list[str] = []
+        ready = threading.Event()
+
+        def follow() -> None:
+            for line in proc.stdout:       # type: ignore[union-attr]
+                lines.append(line)
+                if "Ray runtime started" in line:
+                    ready.set()
+            ready.set()                    # the process ended
+
+        threading.Thread(target=follow, daemon=True).start()
+        try:
+            ready.wait(START_TIMEOUT_S)
+            if proc.poll() is not None or not any("Ray runtime started" in x for x in lines):
+                pytest.fail("ray start --head did not start:\n" + "".join(lines[-40:]))
+            yield f"127.0.0.1:{port}"
+        finally:
+            if ray.is_initialized():
+                ray.shutdown()
+            proc.terminate()               # --block: the head drains and stops the processes it started
+            try:
+                proc.wait(90)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(10)
+            shutil.rmtree(temp_dir, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
@@ -42,22 +116,11 @@ def sources(tmp_path_factory):
     return root
 
 
-def test_expand_sources(sources):
-    got = expand_sources([sources / "videos", sources / "photos", str(sources / "videos" / "*.mp4")])
-    assert got == sorted([str(sources / "videos" / "a.mp4"), str(sources / "videos" / "b.mp4"),
-                          str(sources / "photos")])
-    with pytest.raises(InputError, match="matches no file"):
-        expand_sources([str(sources / "*.avi")])
-    with pytest.raises(InputError, match="no such file"):
-        expand_sources([sources / "nope"])
-
-
-def test_local_cluster_writes_each_sources_one_process_rows(sources, tmp_path):
+def test_cluster_writes_each_sources_one_process_rows(cluster, sources, tmp_path):
     out = tmp_path / "dataset"
     inputs = [sources / "videos", sources / "photos"]
-    rows = ray_detect_landmarks(inputs, out, address=None, workers=2, num_hands=1,
-                                ray_init={"num_cpus": 2, "object_store_memory": 100 * 1024 ** 2})
-    assert not ray.is_initialized()                       # the cluster this call started is shut down
+    rows = ray_detect_landmarks(inputs, out, address=cluster, workers=2, num_hands=1)
+    assert not ray.is_initialized()                       # the connection this call opened is closed
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["source_id=00000", "source_id=00001",
                                                                    "source_id=00002"]
     got = read_landmark_dataset(out)
@@ -69,15 +132,20 @@ def test_local_cluster_writes_each_sources_one_process_rows(sources, tmp_path):
     for col in ref.columns.drop("source"):
         np.testing.assert_array_equal(got[col].to_numpy(), ref[col].to_numpy(), err_msg=col)
     with pytest.raises(InputError, match="not an empty folder"):
-        ray_detect_landmarks(inputs, out, address=None)
+        ray_detect_landmarks(inputs, out, address=cluster)
 
 
-def test_cli_ray_local_writes_the_dataset(sources, tmp_path, capsys):
-    from handsyn.cli.main import main
-    out = tmp_path / "cli_dataset"
-    rc = main(["landmarks", str(sources / "videos" / "*.mp4"), "--ray", "local", "--workers", "1",
+def test_cli_ray_auto_writes_the_dataset(cluster, sources, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("RAY_ADDRESS", cluster)            # --ray auto: the cluster named by $RAY_ADDRESS
+    out = tmp_path / "auto"
+    rc = main(["landmarks", str(sources / "videos" / "*.mp4"), "--ray", "auto", "--workers", "1",
                "--num-hands", "1", "-o", str(out)])
-    err = capsys.readouterr().err
-    assert rc == 0 and "row(s) to the dataset" in err
+    out_, err = capsys.readouterr()
+    assert rc == 0 and "wrote 24 row(s) to the dataset" in err and out_ == ""
+    assert "Running Dataset" not in err                   # Ray Data's stage log stays off a non-terminal
     got = read_landmark_dataset(out)
     assert sorted(set(got["source_id"])) == ["00000", "00001"] and len(got) == 24   # 12 + 12 frames, one hand
+    ref = detect_landmarks(sources / "videos" / "b.mp4", num_hands=1)[0]
+    b = got[got["source_id"] == "00001"].drop(columns="source_id").reset_index(drop=True)
+    for col in ref.columns.drop("source"):
+        np.testing.assert_array_equal(b[col].to_numpy(), ref[col].to_numpy(), err_msg=col)

@@ -11,22 +11,23 @@ Ray is an optional dependency (``pip install 'handsyn[ray]'``); it is imported o
 """
 from __future__ import annotations
 
+import contextlib
 import glob
+import logging
 import os
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from handsyn.capture.detector import detect_landmarks
-from handsyn.capture.frames import IMAGE_EXTENSIONS, source_kind
+from handsyn.capture.frames import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, source_kind
 from handsyn.capture.table import CAPTURE_METADATA_COLUMNS
 from handsyn.errors import InputError
 
-__all__ = ["VIDEO_EXTENSIONS", "expand_sources", "ray_detect_landmarks", "read_landmark_dataset"]
-
-VIDEO_EXTENSIONS = frozenset({".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"})
+__all__ = ["expand_sources", "ray_detect_landmarks", "read_landmark_dataset"]
 
 
 def expand_sources(inputs: Sequence[str | os.PathLike[str]]) -> list[str]:
@@ -87,6 +88,24 @@ class _Detector:
         return pd.concat(parts, ignore_index=True)
 
 
+@contextlib.contextmanager
+def _ray_data_output(ray: Any) -> Iterator[None]:
+    """Ray Data's progress bars and per-stage log lines on a terminal only (a log or a pipe gets warnings)."""
+    if sys.stderr.isatty():
+        yield
+        return
+    ctx = ray.data.DataContext.get_current()
+    logger = logging.getLogger("ray.data")
+    bars, level = ctx.enable_progress_bars, logger.level
+    ctx.enable_progress_bars = False
+    logger.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        ctx.enable_progress_bars = bars
+        logger.setLevel(level)
+
+
 def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str | os.PathLike[str],
                          address: str | None = "auto", workers: int | None = None,
                          model_path: str | os.PathLike[str] | None = None, num_hands: int = 2,
@@ -100,8 +119,10 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
     output : path-like
         Folder of the Parquet dataset (must not exist or be empty).
     address : str or None
-        ``"auto"`` (the running cluster, ``RAY_ADDRESS``), ``"ray://host:port"`` / ``"host:port"``, or None for a
-        new local cluster in this process.
+        ``"auto"`` (the running cluster, ``RAY_ADDRESS``), ``"ray://host:port"`` / ``"host:port"``, or
+        ``"local"`` (or None) for a new local cluster in this process, even where ``ray start`` left a cluster
+        running. A cluster this call starts or connects to is shut down (disconnected) at the end; one this
+        process already joined (``ray.init`` before the call) is used as it is and left running.
     workers : int, optional
         Actors (each one MediaPipe landmarker, one CPU); default: the cluster's CPUs, at most one per source.
     ray_init : dict, optional
@@ -112,6 +133,11 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
     int
         Rows written.
     """
+    if address in (None, "local") and "ray" not in sys.modules:
+        # a cluster of this machine only: its services on loopback (Ray reads this when it is imported; on Linux
+        # it otherwise binds them to the machine's network address) and no usage report
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     try:
         import ray
     except ImportError:
@@ -122,6 +148,8 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
         raise InputError(f"{out}: exists and is not an empty folder; the dataset needs a new folder")
     started = False
     if not ray.is_initialized():
+        # Ray's own address=None joins a cluster that `ray start` left on this machine; "local" starts a new one
+        address = "local" if address is None else address
         try:
             ray.init(address=address, include_dashboard=False, log_to_driver=False, **(ray_init or {}))
         except ConnectionError as exc:
@@ -138,9 +166,10 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
                             fn_constructor_kwargs={"model_path": None if model_path is None else str(model_path),
                                                    "num_hands": num_hands,
                                                    "min_detection_confidence": min_detection_confidence})
-        ds = ds.materialize()
-        rows = ds.count()
-        ds.write_parquet(str(out), partition_cols=["source_id"])
+        with _ray_data_output(ray):
+            ds = ds.materialize()
+            rows = ds.count()
+            ds.write_parquet(str(out), partition_cols=["source_id"])
         return int(rows)
     finally:
         if started:

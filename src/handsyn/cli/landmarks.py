@@ -56,7 +56,7 @@ def run_landmarks(args: argparse.Namespace) -> int:
     if args.num_hands < 1:
         raise InputError(f"--num-hands must be at least 1, got {args.num_hands}")
     if args.ray is not None:
-        rows = ray_detect_landmarks(args.input, out, address=None if args.ray == "local" else args.ray,
+        rows = ray_detect_landmarks(args.input, out, address=args.ray,
                                     workers=args.workers, model_path=args.model, num_hands=args.num_hands,
                                     min_detection_confidence=args.min_confidence)
         print(f"wrote {rows} row(s) to the dataset {out} (partitioned by source_id)", file=sys.stderr)
