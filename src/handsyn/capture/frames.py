@@ -23,8 +23,8 @@ import numpy as np
 from handsyn.capture._quiet import native_stderr_silenced
 from handsyn.errors import InputError
 
-__all__ = ["Frame", "IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS", "SourceKind", "source_kind", "source_name", "iter_frames", "frame_count",
-           "source_fps", "read_image", "list_images"]
+__all__ = ["Frame", "IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS", "SourceKind", "source_kind", "source_name", "iter_frames",
+           "frame_count", "source_fps", "read_image", "list_images"]
 
 IMAGE_EXTENSIONS: frozenset[str] = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"})
 VIDEO_EXTENSIONS: frozenset[str] = frozenset({".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"})
