@@ -180,9 +180,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                    description="Train a body-gesture recogniser from labelled skeleton sequences.")
     t.add_argument("--data", required=True, help="MSRAction3D / UTKinect folder or skeleton-npz file")
     t.add_argument("--format", required=True, choices=SKELETON_FORMATS)
-    t.add_argument("--method", default="temporal-lda", choices=BODY_METHODS,
-                   help="temporal-lda (default, most accurate on unseen subjects), temporal-logreg, keyframe-energy "
-                        "(the paper's energy-based LMNN classifier on one key frame), keyframe-knn")
+    t.add_argument("--method", default="moving-pose", choices=BODY_METHODS,
+                   help="moving-pose (default, most accurate on unseen subjects: pose + velocity + acceleration "
+                        "frame votes), temporal-lda, temporal-logreg, keyframe-energy (the paper's energy-based "
+                        "LMNN classifier on one key frame), keyframe-knn")
     t.add_argument("--actions", default="all", choices=ACTION_CHOICES,
                    help="msr3d: all 20 actions, the 12 arm actions (upper) or a standard subset AS1/AS2/AS3")
     t.add_argument("-o", "--output", required=True, help="model file to write")

@@ -1,8 +1,9 @@
 """Save and load :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` as a handsyn model file.
 
 Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata) and NumPy arrays
-(the temporal classifier's arrays, or the key-frame min-max range, the LMNN map and the training set of the
-energy / kNN classifier), validated for shape and dtype on load. No pickle.
+(the moving-pose reference bone lengths, training frame descriptors and their class indices; the temporal
+classifier's arrays; or the key-frame min-max range, the LMNN map and the training set of the energy / kNN
+classifier), validated for shape, dtype and finiteness on load. No pickle.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from handsyn.errors import ModelFileError
 from handsyn.gestures.body.energy import EnergyClassifier
 from handsyn.gestures.body.features import FusedFeatures
 from handsyn.gestures.body.lmnn import LMNN
+from handsyn.gestures.body.moving_pose import MovingPoseClassifier
 from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.persist import load_model, save_model
@@ -35,7 +37,12 @@ def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
                               "descriptive_joints": list(model.descriptive_joints),
                               "reference_joint": model.reference_joint, "k": int(model.k),
                               "classes": model.classes_.tolist(), "metadata": dict(metadata or {})}
-    if model.method.startswith("temporal"):
+    if model.method == "moving-pose":
+        mp = model.estimator_
+        params.update({"n_neighbors": int(mp.n_neighbors), "velocity_weight": float(mp.velocity_weight),
+                       "acceleration_weight": float(mp.acceleration_weight)})
+        arrays = {"mp.bone_lengths": mp.bone_lengths_, "mp.frames": mp.frames_, "mp.frame_labels": mp.frame_labels_}
+    elif model.method.startswith("temporal"):
         spec, arrays = model.estimator_.to_state()
         params["temporal"] = spec
     else:
@@ -64,6 +71,29 @@ def _array(p: Path, arrays: dict[str, np.ndarray], name: str, ndim: int, kind: s
     return a.astype(float) if kind == "f" else a.astype(int)
 
 
+def _moving_pose(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], joints: tuple[str, ...],
+                 n_classes: int) -> MovingPoseClassifier:
+    k = q["n_neighbors"]
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
+        raise ModelFileError(f"{p}: n_neighbors must be a positive integer, got {k!r}")
+    wv, wa = float(q["velocity_weight"]), float(q["acceleration_weight"])
+    if not (np.isfinite(wv) and np.isfinite(wa)):
+        raise ModelFileError(f"{p}: moving-pose weights must be finite, got {wv}, {wa}")
+    mp = MovingPoseClassifier(joints, n_neighbors=k, velocity_weight=wv, acceleration_weight=wa)
+    mp.bone_lengths_ = _array(p, a, "mp.bone_lengths", 1)
+    mp.frames_ = _array(p, a, "mp.frames", 2).astype(np.float32)
+    mp.frame_labels_ = _array(p, a, "mp.frame_labels", 1, "i")
+    J, (N, D) = len(joints), mp.frames_.shape
+    if mp.bone_lengths_.shape != (J,) or D != 9 * J or len(mp.frame_labels_) != N or N < k \
+            or mp.frame_labels_.min() < 0 or mp.frame_labels_.max() >= n_classes:
+        raise ModelFileError(f"{p}: inconsistent moving-pose arrays (joints {J}, bone lengths "
+                             f"{mp.bone_lengths_.shape}, frames {mp.frames_.shape}, labels {mp.frame_labels_.shape}, "
+                             f"{n_classes} classes, {k} neighbours)")
+    mp.classes_ = np.asarray(q["classes"], dtype=str)
+    mp._index()
+    return mp
+
+
 def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognizer, dict[str, Any]]:
     """Read a body model; returns the recogniser and its metadata. Bad files raise :class:`ModelFileError`."""
     p = Path(path)
@@ -78,7 +108,10 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
         m.joints_ = tuple(str(j) for j in q["joints"])
         m.classes_ = np.asarray(q["classes"], dtype=str)
         C = len(m.classes_)
-        if method.startswith("temporal"):
+        if method == "moving-pose":
+            m.estimator_ = _moving_pose(p, q, a, m.joints_, C)
+            m.n_neighbors = m.estimator_.n_neighbors
+        elif method.startswith("temporal"):
             m.estimator_ = TemporalFeatureClassifier.from_state(q["temporal"], a)
             if m.estimator_.n_features_in_ != 3 * len(m.joints_):
                 raise ModelFileError(f"{p}: classifier reads {m.estimator_.n_features_in_} features per frame, "
