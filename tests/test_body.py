@@ -158,7 +158,7 @@ def test_sequence_recogniser_on_unseen_subjects(msr_as1, tmp_path):
     np.testing.assert_allclose(m2.predict_proba(tes, s.joints), m.predict_proba(tes, s.joints))
 
 
-@pytest.mark.parametrize("method", ["keyframe-energy", "keyframe-knn", "temporal-logreg"])
+@pytest.mark.parametrize("method", ["keyframe-energy", "keyframe-knn", "temporal-logreg", "moving-pose"])
 def test_other_methods_round_trip(method, tmp_path):
     s = read_skeleton_npz(FIXTURE)
     tr = s.subjects <= 4

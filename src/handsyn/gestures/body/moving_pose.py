@@ -225,10 +225,12 @@ class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
 
     def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Vote shares (n, C) in :attr:`classes_` order."""
+        check_is_fitted(self, "index_")
         X = self._check(X)
         v = np.stack([self.frame_votes(s).sum(0) for s in X])
         return v / v.sum(1, keepdims=True)
 
     def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Class with most frame votes per sequence (n,); ties go to the first class in :attr:`classes_`."""
-        return self.classes_[self.predict_proba(X).argmax(1)]
+        best = self.predict_proba(X).argmax(1)
+        return self.classes_[best]
