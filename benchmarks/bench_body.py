@@ -10,7 +10,7 @@
 2. Predict time per sample, Table 3 form: kNN-LDA, kNN-LMNN and the energy classifier with 4 ... 14 training
    samples per class (12 classes), one sample per call and the whole test half in one call.
 3. Per live frame: :class:`~handsyn.gestures.body.live.BodyStreamRecognizer` ``push`` with a decision on every
-   frame (window 40, hop 1) for temporal-lda and keyframe-energy; median and p99.
+   frame (window 40, hop 1) for moving-pose (the default), temporal-lda and keyframe-energy; median and p99.
 One BLAS thread throughout (small matrices).
 """
 from __future__ import annotations
@@ -68,15 +68,38 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--metric-learn-python", help="python of a venv with metric-learn 0.7 (and scikit-learn < 1.8)")
     ap.add_argument("-o", "--output", type=Path, default=ROOT / "docs" / "results" / "body" / "bench_body.csv")
+    ap.add_argument("--parts", default="fit,predict,live",
+                    help="comma-separated benches to run: fit, predict, live (all three by default)")
     args = ap.parse_args(argv)
+    parts = {p.strip() for p in args.parts.split(",") if p.strip()}
+    if not parts or parts - {"fit", "predict", "live"}:
+        ap.error(f"--parts {args.parts!r}: use a comma-separated subset of fit, predict, live")
     threadpool_limits(1)
-    from sklearn.neighbors import NeighborhoodComponentsAnalysis
 
     msr = args.data / "kinect_skeletons" / "MSRAction3D"
     data = read_msr3d(msr, actions=MSR3D_UPPER_BODY_ACTIONS)
     rows: list[dict[str, object]] = []
 
     # 1. metric learning fit time, 300 x 33
+    if "fit" in parts:
+        _bench_fit(args, data, rows)
+    if "predict" in parts:
+        _bench_predict(data, rows)
+    if "live" in parts:
+        _bench_live(msr, rows)
+    df = pd.DataFrame(rows)
+    with pd.option_context("display.width", 160, "display.max_columns", 20):
+        print(df.round(4).to_string(index=False))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(args.output) as tmp:
+        df.round(5).to_csv(tmp, index=False)
+    print(f"-> {args.output}")
+    return 0
+
+
+def _bench_fit(args: argparse.Namespace, data, rows: list[dict[str, object]]) -> None:
+    from sklearn.neighbors import NeighborhoodComponentsAnalysis
+
     X, names = keyframe_rows(data, 1, UPPER, "shoulder_center")
     y = data.labels
     rng = np.random.default_rng(0)
@@ -111,7 +134,12 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print("   metric-learn row skipped: pass --metric-learn-python (it breaks on scikit-learn >= 1.8)")
 
-    # 2. predict per sample, Table 3 form (12 classes, n per class from odd subjects, test on even subjects)
+
+
+def _bench_predict(data, rows: list[dict[str, object]]) -> None:
+    """2. predict per sample, Table 3 form (12 classes, n per class from odd subjects, test on even subjects)."""
+    rng = np.random.default_rng(1)
+    y = data.labels
     Xk, need = keyframe_rows(data)
     odd_all = data.subjects % 2 == 1
     te = np.flatnonzero(~odd_all)
@@ -128,13 +156,16 @@ def main(argv: list[str] | None = None) -> int:
             rows.append({"bench": "predict", "what": name, "samples_per_class": n, "ms": 1e3 * one,
                          "ms_batched": 1e3 * batch})
 
-    # 3. per live frame
+
+
+def _bench_live(msr: Path, rows: list[dict[str, object]]) -> None:
+    """3. per live frame: a decision on every frame over the last 40 (20 even-subject sequences end to end)."""
     full = read_msr3d(msr)
     trm = full.subjects % 2 == 1
     seqs = [full.sequences[i] for i in np.flatnonzero(trm)]
     stream = np.concatenate([full.sequences[i] for i in np.flatnonzero(~trm)[:20]])
     stream = stream[np.isfinite(stream).all(axis=(1, 2))]
-    for method in ("temporal-lda", "keyframe-energy"):
+    for method in ("moving-pose", "temporal-lda", "keyframe-energy"):
         m = BodySequenceRecognizer(method).fit(seqs, full.labels[trm], full.joints)
         live = BodyStreamRecognizer(m, full.joints, window=40, hop=1)
         lat = []
@@ -146,15 +177,6 @@ def main(argv: list[str] | None = None) -> int:
         lat = np.array(lat) * 1e3
         rows.append({"bench": "live frame", "what": method, "ms": float(np.median(lat)),
                      "ms_p99": float(np.percentile(lat, 99)), "frames": len(lat)})
-
-    df = pd.DataFrame(rows)
-    with pd.option_context("display.width", 160, "display.max_columns", 20):
-        print(df.round(4).to_string(index=False))
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.output) as tmp:
-        df.round(5).to_csv(tmp, index=False)
-    print(f"-> {args.output}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ from sklearn.utils.estimator_checks import check_get_params_invariance, check_no
 from conftest import shared_path
 from handsyn.datasets.skeletons import KINECT_V1_JOINTS, MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.body import BodySequenceRecognizer, BodyStreamRecognizer, load_body_model, save_body_model
+from handsyn.gestures.body import (BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate, RecognisedGesture,
+                                   load_body_model, save_body_model)
 from handsyn.gestures.body.moving_pose import (MovingPoseClassifier, bone_normalised, moving_pose_descriptors,
                                                reference_bone_lengths, skeleton_parents)
 
@@ -178,3 +179,18 @@ def test_live_stream_decisions_match_the_window_prediction():
         g = out[t]
         assert g.label == m.predict([seq[t - 9:t + 1]], s.joints)[0] and g.n_frames == 10
         assert g.score == pytest.approx(max(g.scores.values()))
+
+
+def test_decision_gate_needs_agreeing_confident_decisions():
+    g = [RecognisedGesture(lab, sc, float(i), "t") for i, (lab, sc) in
+         enumerate([("wave", 0.95), ("wave", 0.95), ("clap", 0.99), ("wave", 0.95), ("wave", 0.92), ("wave", 0.5),
+                    ("wave", 0.97), ("wave", 0.97), ("wave", 0.97)])]
+    gate = DecisionGate(min_score=0.9, hold=2)
+    passed = [gate.update(x) is not None for x in g]
+    assert passed == [False, True, False, False, True, False, False, True, True]
+    assert all(DecisionGate().update(x) is x for x in g)   # the defaults pass every decision
+    gate.reset()
+    assert gate.update(g[0]) is None
+    for bad, msg in (({"min_score": 1.5}, "min_score must be in"), ({"hold": 0}, "hold must be a positive")):
+        with pytest.raises(InputError, match=msg):
+            DecisionGate(**bad)

@@ -115,3 +115,31 @@ def test_social_run_with_a_body_model_end_to_end(tmp_path, utk_model):
     assert len(q) == ev["commands"] and all(spec.within_limits(x) for x in q)
     assert np.all(np.abs(np.diff(q, axis=0)) <= spec.velocity * 0.01 + 1e-9)
     np.testing.assert_allclose(q[-1], spec.safe, atol=1e-9)
+
+
+_SEGMENT = {"wave_hands": "waveHands", "clap_hands": "clapHands", "push": "push"}
+
+
+@pytest.mark.skipif(not _OK, reason=f"espeak-ng unavailable: {_WHY}")
+def test_gated_decisions_react_inside_the_annotated_gesture(tmp_path, utk_model):
+    """``--min-score 0.9 --hold 4`` (chosen on subjects 2-10, each held out in turn, docs/body.md): on the unseen
+    subject every reaction falls inside the annotated segment of the action that set it off."""
+    joints = shared_path("kinect_skeletons/UTKinect/joints")
+    out = tmp_path / "out"
+    rc = main(["social", "run", "--skeleton", str(joints / "joints_s01_e01.txt"), "--model", str(utk_model),
+               "-o", str(out), "--speed", "20", "--no-render", "--min-score", "0.9", "--hold", "4"])
+    assert rc == 0
+    ev = json.loads((out / "events.json").read_text())
+    reactions = [r for r in ev["reactions"] if "gesture" in r]
+    seg = _segments(joints / "actionLabel.txt", "s01_e01")
+    assert reactions
+    for r in reactions:
+        a, b = seg[_SEGMENT[r.get("label", r["gesture"])]]
+        assert (a - 190) / 30 <= r["t"] <= (b - 190) / 30 + 1.0, r
+
+
+def test_hold_is_checked_before_anything_starts(tmp_path, capsys, utk_model):
+    skel = shared_path("kinect_skeletons/UTKinect/joints/joints_s01_e01.txt")
+    assert main(["social", "run", "--skeleton", str(skel), "--model", str(utk_model), "--hold", "0",
+                 "-o", str(tmp_path / "o")]) == 2
+    assert "--hold must be at least 1" in capsys.readouterr().err and not (tmp_path / "o").exists()

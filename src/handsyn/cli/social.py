@@ -83,14 +83,16 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     r.add_argument("--window", type=int, default=20, help="with --model: frames per decision (default 20)")
     r.add_argument("--hop", type=int, default=5, help="with --model: frames between decisions (default 5)")
     r.add_argument("--min-score", type=float, default=0.0,
-                   help="with --model: drop decisions scoring below this (0-1, default 0)")
+                   help="with --model: a decision scoring below this is idle (0-1, default 0)")
+    r.add_argument("--hold", type=int, default=1,
+                   help="with --model: act only once this many consecutive decisions agree (default 1)")
     r.add_argument("-o", "--out", default="social_out")
     r.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
     r.add_argument("--distance", type=float, default=1.0, help="person's distance in front of the robot, m")
     r.add_argument("--no-render", action="store_true")
     r.set_defaults(func=lambda a: run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
                                              not a.no_render, a.distance, model=a.model, window=a.window,
-                                             hop=a.hop, min_score=a.min_score))
+                                             hop=a.hop, min_score=a.min_score, hold=a.hold))
     pe = ss.add_parser("perceive", help=argparse.SUPPRESS)
     pe.add_argument("--skeleton", required=True)
     pe.add_argument("--labels")
@@ -98,13 +100,15 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     pe.add_argument("--window", type=int, default=20)
     pe.add_argument("--hop", type=int, default=5)
     pe.add_argument("--min-score", type=float, default=0.0)
+    pe.add_argument("--hold", type=int, default=1)
     pe.add_argument("--connect", required=True)
     pe.add_argument("--speed", type=float, default=1.0)
     pe.add_argument("--distance", type=float, default=1.0)
     pe.add_argument("--peer-timeout", type=float, default=2.0)
     pe.set_defaults(func=lambda a: run_perception(a.skeleton, a.labels, a.connect, speed=a.speed,
                                                   distance=a.distance, peer_timeout=a.peer_timeout, model=a.model,
-                                                  window=a.window, hop=a.hop, min_score=a.min_score))
+                                                  window=a.window, hop=a.hop, min_score=a.min_score,
+                                                  hold=a.hold))
     be = ss.add_parser("behave", help=argparse.SUPPRESS)
     be.add_argument("-o", "--out", required=True)
     be.add_argument("--port-file", required=True)

@@ -31,7 +31,7 @@ import zmq
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
-from handsyn.gestures.body.live import BodyStreamRecognizer, RecognisedGesture
+from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
 from handsyn.gestures.body.model import load_body_model
 from handsyn.link import JointStateRecorder
 from handsyn.sim.robot_sim import RobotSim
@@ -92,12 +92,12 @@ class _Recogniser:
     """Frames -> recognised gestures: a body model's stream recogniser, or labels from a file."""
 
     def __init__(self, frame_ids: np.ndarray, joint_names: tuple[str, ...], source: str, labels: str | None,
-                 model: str | None, window: int, hop: int, min_score: float):
+                 model: str | None, window: int, hop: int, min_score: float, hold: int = 1):
         if (labels is None) == (model is None):
             raise InputError("give exactly one of --model (a body gesture model) and --labels (a CSV frame,gesture)")
         if not 0.0 <= min_score <= 1.0:
             raise InputError(f"--min-score must be in [0, 1], got {min_score}")
-        self.min_score = min_score
+        self.gate = DecisionGate(min_score, hold)
         self.stream: BodyStreamRecognizer | None = None
         self.labels: list[str] = []
         if model is not None:
@@ -106,11 +106,12 @@ class _Recogniser:
         else:
             self.labels = read_labels(str(labels), frame_ids)
 
-    def push(self, i: int, frame: np.ndarray, t: float) -> RecognisedGesture | None:
+    def push(self, i: int, frame: np.ndarray, t: float) -> tuple[bool, RecognisedGesture | None]:
+        """(whether this frame brought a decision, the gesture it passes or None for idle)."""
         if self.stream is None:
-            return RecognisedGesture(self.labels[i], 1.0, t, "labels") if self.labels[i] else None
+            return True, (RecognisedGesture(self.labels[i], 1.0, t, "labels") if self.labels[i] else None)
         g = self.stream.push(frame, t)
-        return g if g is not None and g.score >= self.min_score else None
+        return (False, None) if g is None else (True, self.gate.update(g))
 
     def counters(self) -> dict[str, int]:
         if self.stream is None:
@@ -121,21 +122,23 @@ class _Recogniser:
 
 def run_perception(skeleton: str, labels: str | None, connect: str, fps: float = 30.0, speed: float = 1.0,
                    distance: float = 1.0, peer_timeout: float = 2.0, model: str | None = None, window: int = 20,
-                   hop: int = 5, min_score: float = 0.0) -> int:
+                   hop: int = 5, min_score: float = 0.0, hold: int = 1) -> int:
     """Replay the skeleton to the behaviour process at ``connect`` (``tcp://127.0.0.1:PORT``) with the gestures
-    a body ``model`` recognises in it (every ``hop`` frames over the last ``window``; decisions scoring below
-    ``min_score`` dropped) or, instead, those of a ``labels`` CSV ``frame,gesture``.
+    a body ``model`` recognises in it (every ``hop`` frames over the last ``window``; a decision is idle unless it
+    scores at least ``min_score`` and the last ``hold`` decisions agree, see
+    :class:`~handsyn.gestures.body.live.DecisionGate`) or, instead, those of a ``labels`` CSV ``frame,gesture``.
 
     Frames are sent at their recording times (UTKinect numbers frames at the camera's 30 frames/s and keeps a
     skeleton every few; ``fps`` is the rate of a skeleton-npz file), ``speed`` times faster than real time. A
-    gesture message goes out when the recognised label changes.
+    gesture message goes out when the recognised label changes (an idle decision clears it, so the same gesture
+    recognised again after an idle spell is sent again).
     """
     if speed <= 0 or fps <= 0:
         raise InputError(f"replay speed and frame rate must be > 0, got {speed}, {fps}")
     rec = read_recording(skeleton, fps=fps)
     robot = skeleton_in_robot_frame(rec.in_kinect_order(), distance)
     recogniser = _Recogniser(rec.frame_ids, rec.joint_names, Path(skeleton).name, labels, model, window, hop,
-                             min_score)
+                             min_score, hold)
     stop = _Stop()
     ctx = zmq.Context()
     push = ctx.socket(zmq.PUSH)
@@ -171,8 +174,8 @@ def run_perception(skeleton: str, labels: str | None, connect: str, fps: float =
                                 "joints": np.round(robot[i], 4).tolist()})
             else:   # a lost frame still beats the heartbeat
                 push.send_json({"type": "frame", "t": t, "frame": int(rec.frame_ids[i]), "hand": None, "joints": None})
-            g = recogniser.push(i, rec.joints[i], t)
-            label = g.label if g is not None else ("" if recogniser.stream is None else prev)
+            decided, g = recogniser.push(i, rec.joints[i], t)
+            label = g.label if g is not None else ("" if decided else prev)
             if g is not None and label != prev:
                 push.send_json({"type": "gesture", "t": t, "label": g.label, "score": g.score,
                                 "source": g.source, "hand": hand})

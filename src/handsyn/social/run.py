@@ -37,12 +37,14 @@ def check_model_against_table(model: str, reactions: str | None) -> tuple[dict[s
 
 def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str | None = None, speed: float = 1.0,
                render: bool = True, distance: float = 1.0, timeout: float = 600.0, model: str | None = None,
-               window: int = 20, hop: int = 5, min_score: float = 0.0) -> int:
+               window: int = 20, hop: int = 5, min_score: float = 0.0, hold: int = 1) -> int:
     """Run perception (``model`` or ``labels``: exactly one) and behaviour; returns the exit code."""
     if (labels is None) == (model is None):
         raise InputError("give exactly one of --model (a body gesture model) and --labels (a CSV frame,gesture)")
     if not Path(skeleton).is_file():
         raise InputError(f"skeleton file {skeleton} does not exist")
+    if hold < 1:
+        raise InputError(f"--hold must be at least 1, got {hold}")
     if labels is not None and not Path(labels).is_file():
         raise InputError(f"labels file {labels} does not exist")
     if reactions is not None and not Path(reactions).is_file():
@@ -52,7 +54,8 @@ def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str |
         answered, silent = check_model_against_table(model, reactions)
         print("handsyn social run: reactions to " + ", ".join(f"{k} ({v})" for k, v in answered.items())
               + (f"; no reaction to {', '.join(silent)}" if silent else ""), file=sys.stderr, flush=True)
-        gestures = ["--model", model, "--window", str(window), "--hop", str(hop), "--min-score", str(min_score)]
+        gestures = ["--model", model, "--window", str(window), "--hop", str(hop), "--min-score", str(min_score),
+                    "--hold", str(hold)]
     py = [sys.executable, "-m", "handsyn", "social"]
     with tempfile.TemporaryDirectory(prefix="handsyn-social-") as tmp:
         port_file = Path(tmp) / "port"

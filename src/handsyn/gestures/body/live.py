@@ -4,6 +4,10 @@
 metres) and, every ``hop`` frames, classifies the window with a fitted
 :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer`. A bad frame (wrong shape, NaN or inf in a joint
 the model reads) is skipped and counted, never raised: a live loop must not die on one frame.
+
+:class:`DecisionGate` turns those decisions into acted-on gestures or *idle*: a decision passes only when it
+scores at least ``min_score`` and the last ``hold`` decisions agree on its label, so a window straddling two
+actions (or the pause between them) does not set off a reaction.
 """
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ from handsyn.datasets.skeletons import joint_indices
 from handsyn.errors import InputError
 from handsyn.gestures.body.sequences import BodySequenceRecognizer
 
-__all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters"]
+__all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
 
 
 @dataclass(frozen=True)
@@ -121,3 +125,41 @@ class BodyStreamRecognizer:
         """Forget the buffered frames (e.g. after the person left the view)."""
         self._buf.clear()
         self._since = 0
+
+
+class DecisionGate:
+    """Idle unless the last ``hold`` decisions agree on one label, each scoring at least ``min_score``.
+
+    Parameters
+    ----------
+    min_score : float in [0, 1]
+        A decision scoring less is idle (and breaks the run of agreeing decisions).
+    hold : int
+        Consecutive agreeing, confident decisions needed before they pass (1: every confident decision passes).
+
+    ``update(g)`` takes each decision of a :class:`BodyStreamRecognizer` (only frames that made one) and returns
+    it when it passes, else None (idle). Every agreeing decision after the ``hold``-th passes too.
+    """
+
+    def __init__(self, min_score: float = 0.0, hold: int = 1):
+        if not 0.0 <= float(min_score) <= 1.0:
+            raise InputError(f"min_score must be in [0, 1], got {min_score}")
+        if int(hold) != hold or hold < 1:
+            raise InputError(f"hold must be a positive integer, got {hold}")
+        self.min_score = float(min_score)
+        self.hold = int(hold)
+        self._label: str | None = None
+        self._run = 0
+
+    def update(self, g: RecognisedGesture) -> RecognisedGesture | None:
+        """The decision ``g`` if it passes, None for idle."""
+        if g.score < self.min_score:
+            self._label, self._run = None, 0
+            return None
+        self._run = self._run + 1 if g.label == self._label else 1
+        self._label = g.label
+        return g if self._run >= self.hold else None
+
+    def reset(self) -> None:
+        """Forget the run of decisions."""
+        self._label, self._run = None, 0
