@@ -15,6 +15,7 @@ from sklearn.utils.estimator_checks import check_get_params_invariance, check_no
 from conftest import shared_path
 from handsyn.datasets.skeletons import KINECT_V1_JOINTS, MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.body.evaluation import subject_folds
 from handsyn.gestures.body import (BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate, RecognisedGesture,
                                    load_body_model, save_body_model)
 from handsyn.gestures.body.moving_pose import (MovingPoseClassifier, bone_normalised, moving_pose_descriptors,
@@ -170,15 +171,22 @@ def test_live_stream_decisions_match_the_window_prediction():
     tr = s.subjects <= 4
     m = BodySequenceRecognizer("moving-pose").fit([s.sequences[i] for i in np.flatnonzero(tr)], s.labels[tr],
                                                   s.joints)
-    live = BodyStreamRecognizer(m, s.joints, window=10, hop=1, source="test")
-    seq = s.sequences[int(np.flatnonzero(~tr)[0])]
-    seq = seq[np.isfinite(seq).all(axis=(1, 2))]
-    out = [live.push(f, t / 15) for t, f in enumerate(seq)]
-    assert all(g is None for g in out[:9]) and all(g is not None for g in out[9:])
-    for t in (9, len(seq) - 1):
-        g = out[t]
-        assert g.label == m.predict([seq[t - 9:t + 1]], s.joints)[0] and g.n_frames == 10
-        assert g.score == pytest.approx(max(g.scores.values()))
+    stream = np.concatenate([s.sequences[i] for i in np.flatnonzero(~tr)[:3]])
+    stream = stream[np.isfinite(stream).all(axis=(1, 2))]
+    for window, hop in ((10, 1), (12, 3), (9, 20)):
+        live = BodyStreamRecognizer(m, s.joints, window=window, hop=hop, source="test")
+        out = [live.push(f, t / 15) for t, f in enumerate(stream)]
+        made = [t for t, g in enumerate(out) if g is not None]
+        assert made and made[0] == max(window, hop) - 1
+        assert all((t - made[0]) % hop == 0 for t in made)
+        for t in made:   # the kept votes of interior frames give exactly the window's own scores
+            g = out[t]
+            p = m.predict_proba([stream[t - window + 1:t + 1]], s.joints)[0]
+            np.testing.assert_allclose([g.scores[c] for c in m.classes_], p, atol=1e-12)
+            assert g.label == m.classes_[p.argmax()] and g.n_frames == window
+        assert len(live._votes) <= window
+        live.reset()
+        assert live.push(stream[0], 0.0) is None and not live._votes
 
 
 def test_decision_gate_needs_agreeing_confident_decisions():
@@ -194,3 +202,13 @@ def test_decision_gate_needs_agreeing_confident_decisions():
     for bad, msg in (({"min_score": 1.5}, "min_score must be in"), ({"hold": 0}, "hold must be a positive")):
         with pytest.raises(InputError, match=msg):
             DecisionGate(**bad)
+
+
+def test_odd_loso_folds_never_touch_the_even_subjects():
+    s = np.repeat(np.arange(1, 11), 3)
+    folds = subject_folds(s, "odd-loso")
+    assert len(folds) == 5
+    for (tr, te), v in zip(folds, (1, 3, 5, 7, 9)):
+        assert set(s[te]) == {v} and set(s[tr]) == {1, 3, 5, 7, 9} - {v}
+    with pytest.raises(InputError, match="at least 2 odd-numbered"):
+        subject_folds(np.array([1, 2, 4]), "odd-loso")

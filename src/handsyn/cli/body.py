@@ -201,7 +201,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--protocol", default="table2", choices=("table2", *PROTOCOLS),
                    help="table2 (the paper's tables, default), or a whole-sequence comparison of --methods on "
-                        "unseen subjects: odd-even (odd subjects train, even test) or loso (leave one subject out)")
+                        "unseen subjects: odd-even (odd subjects train, even test), loso (leave one subject out) "
+                        "or odd-loso (leave one odd subject out, odd subjects only: model selection)")
     e.add_argument("--methods", default=",".join(BODY_METHODS), help="methods compared by --protocol odd-even|loso")
     e.add_argument("--model", help="evaluate this trained body model instead")
     e.add_argument("-o", "--output", default="body_tables", help="folder for table2.csv, table3.csv, table2.png")

@@ -143,13 +143,20 @@ def plot_table2(accuracy: pd.DataFrame, path: str, title: str = "") -> None:
     save_figure(fig, path)
 
 
-PROTOCOLS: tuple[str, ...] = ("odd-even", "loso")
+PROTOCOLS: tuple[str, ...] = ("odd-even", "loso", "odd-loso")
 
 
 def subject_folds(subjects: np.ndarray, protocol: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """Subject-disjoint (train, test) masks: ``odd-even`` (odd subjects train, even test: the standard
-    MSRAction3D cross-subject split) or ``loso`` (leave one subject out, one fold per subject)."""
+    MSRAction3D cross-subject split), ``loso`` (leave one subject out, one fold per subject) or ``odd-loso``
+    (leave one *odd* subject out among the odd subjects only: model selection inside the odd-even training
+    half, never touching the even test subjects)."""
     s = np.asarray(subjects, dtype=int)
+    if protocol == "odd-loso":
+        odd = np.unique(s[s % 2 == 1])
+        if len(odd) < 2:
+            raise InputError("the odd-loso protocol needs at least 2 odd-numbered subjects")
+        return [((s % 2 == 1) & (s != v), s == v) for v in odd]
     if protocol == "odd-even":
         tr = s % 2 == 1
         if tr.all() or not tr.any():

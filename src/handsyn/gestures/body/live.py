@@ -3,7 +3,10 @@
 :class:`BodyStreamRecognizer` keeps the last ``window`` valid frames of a stream (one (J, 3) skeleton per call,
 metres) and, every ``hop`` frames, classifies the window with a fitted
 :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer`. A bad frame (wrong shape, NaN or inf in a joint
-the model reads) is skipped and counted, never raised: a live loop must not die on one frame.
+the model reads) is skipped and counted, never raised: a live loop must not die on one frame. For a moving-pose
+model the votes of frames far enough from both ends of the window (whose descriptors no longer change as it
+slides) are kept, so a decision searches neighbours only for the frames near the window's ends and the new ones;
+the scores are those of ``predict_proba`` on the window.
 
 :class:`DecisionGate` turns those decisions into acted-on gestures or *idle*: a decision passes only when it
 scores at least ``min_score`` and the last ``hold`` decisions agree on its label, so a window straddling two
@@ -19,6 +22,7 @@ import numpy as np
 
 from handsyn.datasets.skeletons import joint_indices
 from handsyn.errors import InputError
+from handsyn.gestures.body.moving_pose import MovingPoseClassifier
 from handsyn.gestures.body.sequences import BodySequenceRecognizer
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
@@ -97,6 +101,10 @@ class BodyStreamRecognizer:
         self.counters = StreamCounters()
         self._buf: deque[np.ndarray] = deque(maxlen=self.window)
         self._since = 0
+        self._count = 0                           # valid frames seen: absolute index of the next one
+        self._votes: dict[int, np.ndarray] = {}   # moving-pose: absolute frame index -> its (window-free) votes
+        est = getattr(model, "estimator_", None)
+        self._mp = est if isinstance(est, MovingPoseClassifier) else None
 
     def push(self, frame: np.ndarray, t: float) -> RecognisedGesture | None:
         """Add one skeleton frame (J, 3) taken at time ``t`` (s); returns a decision every ``hop`` valid frames."""
@@ -110,21 +118,45 @@ class BodyStreamRecognizer:
             self.counters.bad_frames += 1
             return None
         self._buf.append(f)
+        self._count += 1
         self._since += 1
         if len(self._buf) < self.window or self._since < self.hop:
             return None
         self._since = 0
         seq = np.stack(self._buf)
-        p = self.model.predict_proba([seq], self.joint_names)[0]
+        p = self._moving_pose_scores(seq) if self._mp is not None else \
+            self.model.predict_proba([seq], self.joint_names)[0]
         best = int(np.argmax(p))
         self.counters.decisions += 1
         return RecognisedGesture(str(self.model.classes_[best]), float(p[best]), float(t), self.source,
                                  {str(c): float(v) for c, v in zip(self.model.classes_, p)}, len(seq))
 
+    def _moving_pose_scores(self, seq: np.ndarray) -> np.ndarray:
+        """Vote shares of the window ``seq`` (W, J, 3), reusing the votes of its interior frames."""
+        mp, c, W = self._mp, self._mp.context, len(seq)
+        first = self._count - W                      # absolute index of the window's first frame
+        D = mp.frame_descriptors(seq[:, self._idx])
+        inner = range(c, W - c)                      # descriptors independent of where the window ends
+        todo = [i for i in range(W) if i not in inner or first + i not in self._votes]
+        votes = np.zeros((W, len(mp.classes_)))
+        if todo:
+            votes[todo] = mp.descriptor_votes(D[todo])
+        for i in inner:
+            a = first + i
+            if a in self._votes:
+                votes[i] = self._votes[a]
+            else:
+                self._votes[a] = votes[i].copy()
+        for a in [a for a in self._votes if a < first + c]:
+            del self._votes[a]
+        total = votes.sum(0)
+        return total / total.sum()
+
     def reset(self) -> None:
         """Forget the buffered frames (e.g. after the person left the view)."""
         self._buf.clear()
         self._since = 0
+        self._votes.clear()
 
 
 class DecisionGate:

@@ -214,10 +214,18 @@ class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
         self.index_ = NearestNeighbors(n_neighbors=self.n_neighbors, algorithm="brute").fit(
             self.frames_.astype(float))
 
+    #: Frames on each side whose descriptor depends on the sequence's ends (smoothing +-2, then differences +-2).
+    context = 4
+
     def frame_votes(self, seq: np.ndarray) -> np.ndarray:
         """Votes (T, C) of each frame of one finite sequence (T, J, 3): neighbours per class, rows sum to k."""
         check_is_fitted(self, "index_")
-        _, idx = self.index_.kneighbors(self.frame_descriptors(seq))
+        return self.descriptor_votes(self.frame_descriptors(seq))
+
+    def descriptor_votes(self, descriptors: np.ndarray) -> np.ndarray:
+        """Votes (n, C) of frame descriptors (n, 9 J) from :meth:`frame_descriptors`."""
+        check_is_fitted(self, "index_")
+        _, idx = self.index_.kneighbors(np.asarray(descriptors, dtype=float))
         lab = self.frame_labels_[idx]
         votes = np.zeros((len(lab), len(self.classes_)))
         np.add.at(votes, (np.repeat(np.arange(len(lab)), lab.shape[1]), lab.ravel()), 1.0)
