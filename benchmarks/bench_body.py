@@ -167,16 +167,23 @@ def _bench_live(msr: Path, rows: list[dict[str, object]]) -> None:
     stream = stream[np.isfinite(stream).all(axis=(1, 2))]
     for method in ("moving-pose", "temporal-lda", "keyframe-energy"):
         m = BodySequenceRecognizer(method).fit(seqs, full.labels[trm], full.joints)
-        live = BodyStreamRecognizer(m, full.joints, window=40, hop=1)
-        lat = []
-        for i, frame in enumerate(stream):
-            t0 = time.perf_counter()
-            live.push(frame, i / 15)
-            if i >= 40:
-                lat.append(time.perf_counter() - t0)
-        lat = np.array(lat) * 1e3
-        rows.append({"bench": "live frame", "what": method, "ms": float(np.median(lat)),
-                     "ms_p99": float(np.percentile(lat, 99)), "frames": len(lat)})
+        variants = [(method, None)]
+        if method == "moving-pose":   # the named baseline: predict_proba on every whole window, no vote reuse
+            variants.append(("moving-pose, no vote reuse (predict_proba per window)", m))
+        for name, direct in variants:
+            live = BodyStreamRecognizer(m, full.joints, window=40, hop=1)
+            lat = []
+            for i, frame in enumerate(stream):
+                t0 = time.perf_counter()
+                if direct is None:
+                    live.push(frame, i / 15)
+                elif i >= 39:
+                    direct.predict_proba([stream[i - 39:i + 1]], full.joints)
+                if i >= 40:
+                    lat.append(time.perf_counter() - t0)
+            lat = np.array(lat) * 1e3
+            rows.append({"bench": "live frame", "what": name, "ms": float(np.median(lat)),
+                         "ms_p99": float(np.percentile(lat, 99)), "frames": len(lat)})
 
 
 if __name__ == "__main__":

@@ -212,3 +212,17 @@ def test_odd_loso_folds_never_touch_the_even_subjects():
         assert set(s[te]) == {v} and set(s[tr]) == {1, 3, 5, 7, 9} - {v}
     with pytest.raises(InputError, match="at least 2 odd-numbered"):
         subject_folds(np.array([1, 2, 4]), "odd-loso")
+
+
+def test_neighbour_search_matches_scikit_learn():
+    from sklearn.neighbors import NearestNeighbors
+
+    s = read_skeleton_npz(FIXTURE)
+    X = [q[np.isfinite(q).all(axis=(1, 2))] for q in s.sequences]
+    est = MovingPoseClassifier(s.joints, n_neighbors=5).fit(X[:20], s.labels[:20])
+    Q = np.vstack([est.frame_descriptors(q) for q in X[20:]])
+    ours = est.neighbours(Q)
+    dist, ref = NearestNeighbors(n_neighbors=5, algorithm="brute").fit(est.frames_.astype(float)).kneighbors(Q)
+    mine = np.sort(np.linalg.norm(Q[:, None] - est.frames_[ours].astype(float), axis=2), axis=1)
+    np.testing.assert_allclose(mine, dist, rtol=1e-9, atol=1e-9)   # the same k distances (ties may swap indices)
+    assert np.mean([set(a) == set(b) for a, b in zip(ours, ref)]) > 0.99

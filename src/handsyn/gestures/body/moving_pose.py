@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.neighbors import NearestNeighbors
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
@@ -154,6 +153,8 @@ class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
         Descriptors of every training frame (float32 values).
     frame_labels_ : ndarray of int (N,)
         Class index of each training frame.
+    train_frames_, train_sq_norms_ : ndarray (N, 9 J), (N,)
+        ``frames_`` as float64 and their squared norms (the search arrays).
     """
 
     min_frames = 2
@@ -211,29 +212,41 @@ class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
         return self
 
     def _index(self) -> None:
-        self.index_ = NearestNeighbors(n_neighbors=self.n_neighbors, algorithm="brute").fit(
-            self.frames_.astype(float))
+        """The search arrays: training frames as float64 and their squared norms."""
+        self.train_frames_ = self.frames_.astype(float)
+        self.train_sq_norms_ = np.einsum("ij,ij->i", self.train_frames_, self.train_frames_)
+
+    def neighbours(self, descriptors: np.ndarray) -> np.ndarray:
+        """Indices (n, k) of the k nearest training frames (Euclidean) of each descriptor (n, 9 J), in no order.
+
+        Brute force by one matrix product, |x - y|^2 = |y|^2 - 2 x.y (+ |x|^2, the same for every y): at this
+        size (11 000 x 180) it costs a few milliseconds for a 40-frame window, where scikit-learn's
+        NearestNeighbors spends about as much on per-call overhead as on the search.
+        """
+        check_is_fitted(self, "train_frames_")
+        q = np.asarray(descriptors, dtype=float)
+        d2 = self.train_sq_norms_[None, :] - 2.0 * (q @ self.train_frames_.T)
+        k = self.n_neighbors
+        return np.argpartition(d2, k - 1, axis=1)[:, :k]
 
     #: Frames on each side whose descriptor depends on the sequence's ends (smoothing +-2, then differences +-2).
     context = 4
 
     def frame_votes(self, seq: np.ndarray) -> np.ndarray:
         """Votes (T, C) of each frame of one finite sequence (T, J, 3): neighbours per class, rows sum to k."""
-        check_is_fitted(self, "index_")
+        check_is_fitted(self, "train_frames_")
         return self.descriptor_votes(self.frame_descriptors(seq))
 
     def descriptor_votes(self, descriptors: np.ndarray) -> np.ndarray:
         """Votes (n, C) of frame descriptors (n, 9 J) from :meth:`frame_descriptors`."""
-        check_is_fitted(self, "index_")
-        _, idx = self.index_.kneighbors(np.asarray(descriptors, dtype=float))
-        lab = self.frame_labels_[idx]
+        lab = self.frame_labels_[self.neighbours(descriptors)]
         votes = np.zeros((len(lab), len(self.classes_)))
         np.add.at(votes, (np.repeat(np.arange(len(lab)), lab.shape[1]), lab.ravel()), 1.0)
         return votes
 
     def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Vote shares (n, C) in :attr:`classes_` order."""
-        check_is_fitted(self, "index_")
+        check_is_fitted(self, "train_frames_")
         X = self._check(X)
         v = np.stack([self.frame_votes(s).sum(0) for s in X])
         return v / v.sum(1, keepdims=True)
