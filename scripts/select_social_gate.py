@@ -108,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     for c in configs:
         i, o = inner[c], outer[c]
         mark = "  <- chosen" if c == best else ""
-        print(f"{c[0]:9.2f} {c[1]:4d} | {i[0]:6d} {i[1]:7d} {i[2]:8d} {i[2] - i[1]:9d} | {o[0]:6d} {o[1]:7d} {o[2]:8d}{mark}")
+        print(f"{c[0]:9.2f} {c[1]:4d} | {i[0]:6d} {i[1]:7d} {i[2]:8d} {i[2] - i[1]:9d} | "
+              f"{o[0]:6d} {o[1]:7d} {o[2]:8d}{mark}")
     if args.output:
         from handsyn.atomic import atomic_write_text
 
