@@ -8,6 +8,8 @@ and the behaviour's busy rule (a reaction blocks others for its duration, taken 
 reactions inside their own action's annotated segment (+1 s), reactions outside, gestures answered (wave / clap
 / push segments). Objective: gestures answered - reactions outside. Subject 1 (model trained on 2-10) is then
 measured for every setting; only the inner totals choose. Written as JSON (provenance: scripts/provenance.py).
+``--idle``: also train an ``idle`` class on the unannotated frames between the training subjects' segments
+(runs of >= 20 frames, cut into pieces of at most 60), so the model itself can say "no gesture".
 """
 from __future__ import annotations
 
@@ -34,6 +36,25 @@ def _segments(lines: list[str], rec: str) -> dict[str, tuple[int, int] | None]:
         name, rest = ln.split(":")
         a, b = rest.split()
         out[name.strip()] = None if "NaN" in (a, b) else (int(a), int(b))
+    return out
+
+
+def _idle_pieces(joints: Path, lines: list[str], subjects: list[int]) -> list[np.ndarray]:
+    """Unannotated stretches of the subjects' recordings: (T, 20, 3) pieces of 20-60 valid frames."""
+    out = []
+    for s in subjects:
+        for e in ("e01", "e02"):
+            rec = f"s{s:02d}_{e}"
+            ids, frames = read_utkinect_recording(joints / f"joints_{rec}.txt")
+            free = np.ones(len(ids), bool)
+            for seg in _segments(lines, rec).values():
+                if seg is not None:
+                    free &= ~((ids >= seg[0]) & (ids <= seg[1]))
+            free &= np.isfinite(frames).all(axis=(1, 2))
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], free.astype(int), [0]])))
+            for a, b in zip(edges[::2], edges[1::2]):
+                if b - a >= 20:
+                    out += [frames[i:min(i + 60, b)] for i in range(a, b, 60) if min(i + 60, b) - i >= 20]
     return out
 
 
@@ -74,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--method", default="temporal-lda")
     ap.add_argument("--scores", default="0,0.5,0.7,0.9", help="min-score grid")
     ap.add_argument("--holds", default="1,2,3,4", help="hold grid")
+    ap.add_argument("--idle", action="store_true", help="add an idle class from the unannotated frames")
     ap.add_argument("-o", "--output", type=Path)
     args = ap.parse_args(argv)
     joints = args.data / "joints"
@@ -84,7 +106,11 @@ def main(argv: list[str] | None = None) -> int:
 
     def run(train: list[int], subject: int) -> dict[tuple[float, int], list[int]]:
         tr = data.subset(np.isin(data.subjects, train))
-        model = BodySequenceRecognizer(args.method).fit(tr.sequences, tr.labels, tr.joints)
+        seqs, labels = list(tr.sequences), list(tr.labels)
+        if args.idle:
+            idle = _idle_pieces(joints, lines, train)
+            seqs, labels = seqs + idle, labels + ["idle"] * len(idle)
+        model = BodySequenceRecognizer(args.method).fit(seqs, labels, tr.joints)
         res = {c: [0, 0, 0] for c in configs}
         for e in ("e01", "e02"):
             rec = f"s{subject:02d}_{e}"
@@ -114,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         from handsyn.atomic import atomic_write_text
 
         atomic_write_text(args.output, json.dumps({
-            "experiment": "social gate (min_score, hold) on UTKinect", "method": args.method,
+            "experiment": "social gate (min_score, hold) on UTKinect", "method": args.method, "idle_class": args.idle,
             "reaction_durations_s": dur, "chosen": {"min_score": best[0], "hold": best[1]},
             "inner_subjects_2_10": [{"min_score": c[0], "hold": c[1], "inside": inner[c][0], "outside": inner[c][1],
                                      "answered": inner[c][2]} for c in configs],
