@@ -180,9 +180,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                    description="Train a body-gesture recogniser from labelled skeleton sequences.")
     t.add_argument("--data", required=True, help="MSRAction3D / UTKinect folder or skeleton-npz file")
     t.add_argument("--format", required=True, choices=SKELETON_FORMATS)
-    t.add_argument("--method", default="temporal-lda", choices=BODY_METHODS,
-                   help="temporal-lda (default, most accurate on unseen subjects), temporal-logreg, keyframe-energy "
-                        "(the paper's energy-based LMNN classifier on one key frame), keyframe-knn")
+    t.add_argument("--method", default="moving-pose", choices=BODY_METHODS,
+                   help="moving-pose (default, most accurate on unseen subjects: pose + velocity + acceleration "
+                        "frame votes), temporal-lda, temporal-logreg, keyframe-energy (the paper's energy-based "
+                        "LMNN classifier on one key frame), keyframe-knn")
     t.add_argument("--actions", default="all", choices=ACTION_CHOICES,
                    help="msr3d: all 20 actions, the 12 arm actions (upper) or a standard subset AS1/AS2/AS3")
     t.add_argument("-o", "--output", required=True, help="model file to write")
@@ -200,7 +201,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--protocol", default="table2", choices=("table2", *PROTOCOLS),
                    help="table2 (the paper's tables, default), or a whole-sequence comparison of --methods on "
-                        "unseen subjects: odd-even (odd subjects train, even test) or loso (leave one subject out)")
+                        "unseen subjects: odd-even (odd subjects train, even test), loso (leave one subject out) "
+                        "or odd-loso (leave one odd subject out, odd subjects only: model selection)")
     e.add_argument("--methods", default=",".join(BODY_METHODS), help="methods compared by --protocol odd-even|loso")
     e.add_argument("--model", help="evaluate this trained body model instead")
     e.add_argument("-o", "--output", default="body_tables", help="folder for table2.csv, table3.csv, table2.png")
