@@ -20,12 +20,10 @@ from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank
 from handsyn.hand import HandState
 from handsyn.hand._kernels import hand_state
 from handsyn.jit import JIT_ENABLED
-from handsyn.link.protocol import encode, joint_command
 from handsyn.robots import SafetyFilter, load_robot
 from handsyn.robots._kernels import FastJointMapping, FastSafetyFilter
 from handsyn.robots.mapping import JointMapping
 from handsyn.runtime import FramePipeline
-from handsyn.runtime.pipeline import encode_joint_command
 from handsyn.synergies import default_reconstructor
 from handsyn.synergies._feature_sign import feature_sign_kernel
 from handsyn.synergies._kernels import PostureCoder
@@ -167,17 +165,6 @@ def test_fast_joint_mapping_equals_the_reference_with_its_moving_average(video):
         if i == 100:
             fast.reset()
             ref.reset()
-
-
-def test_joint_command_line_is_the_json_encoders_byte_for_byte():
-    rng = np.random.default_rng(1)
-    for robot in ("mitra", "hand \"β\" 2"):
-        for _ in range(50):
-            q = rng.normal(size=7) * 10.0 ** rng.integers(-8, 3)
-            t = float(rng.uniform(0, 2e9))
-            assert encode_joint_command(12, robot, q, t) == encode(joint_command(12, robot, q, t=t))
-    with pytest.raises(ValueError):
-        encode_joint_command(1, "mitra", np.array([0.0, np.nan]), 1.0)
 
 
 def test_hmm_bank_forward_kernel_equals_the_numpy_forward():

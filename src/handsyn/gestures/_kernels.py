@@ -26,11 +26,16 @@ _RADIX = np.array([3, 3, 3, 3, 3, 3, 2], dtype=np.int64)   # thumb takes 0 or 2 
 @njit
 def rule_cues_kernel(lm: np.ndarray, width: float, height: float, params: np.ndarray, rfrom: np.ndarray,
                      rto: np.ndarray, out: np.ndarray) -> int:
-    """:meth:`StaticRuleRecognizer.cues` of one frame into ``out``; returns the row of the combination table.
+    """:meth:`StaticRuleRecognizer.cues` of one frame into ``out``; returns the row of the combination table, or
+    -1 (``out`` untouched) when a landmark is NaN or inf (the caller then asks the reference).
 
     lm (21, 3) image-normalised landmarks; params = (finger_open, finger_closed, thumb_open, up_below_deg,
     down_above_deg, apart_above_deg); out (7,) int64.
     """
+    for i in range(21):
+        for c in range(3):
+            if not math.isfinite(lm[i, c]):
+                return -1
     p = np.empty((21, 3))
     for i in range(21):
         p[i, 0] = lm[i, 0] * width
@@ -117,9 +122,13 @@ class FrameRuleRecognizer:
         if not self.jit:
             return str(self.recognizer.predict(np.asarray(image_landmarks, dtype=float)[None], image_size)[0])
         lm = np.ascontiguousarray(image_landmarks, dtype=float)
-        if lm.shape != (21, 3) or not np.isfinite(lm).all():
+        code = -1
+        if lm.shape == (21, 3):
+            if image_size is None:
+                code = rule_cues_kernel(lm, 1.0, 1.0, self._params, _RATIO_FROM, _RATIO_TO, self._cues)
+            else:
+                code = rule_cues_kernel(lm, float(image_size[0]), float(image_size[1]), self._params, _RATIO_FROM,
+                                        _RATIO_TO, self._cues)
+        if code < 0:     # a wrong shape or a NaN/inf landmark: the reference's answer (or its error)
             return str(self.recognizer.predict(lm[None] if lm.ndim == 2 else lm, image_size)[0])
-        width, height = (1.0, 1.0) if image_size is None else (float(image_size[0]), float(image_size[1]))
-        code = rule_cues_kernel(lm, width, height, self._params, _RATIO_FROM,
-                                _RATIO_TO, self._cues)
         return self._table[code]

@@ -11,7 +11,10 @@ from handsyn.hand.angles import _ALL_IDX, _PROX_BASE, _PROX_END
 from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled, njit
 
-__all__ = ["joint_angles_kernel", "hand_state"]
+__all__ = ["joint_angles_kernel", "checked_angles_kernel", "joint_angles_checked", "hand_state"]
+
+LANDMARKS_OK, LANDMARKS_NOT_FINITE, ANGLES_NOT_FINITE = 0, 1, 2
+"""Status codes of :func:`checked_angles_kernel`."""
 
 _TRIPLES = np.ascontiguousarray(_ALL_IDX, dtype=np.int64)        # (15, 3) proximal, joint, distal
 _BASE = np.array(_PROX_BASE, dtype=np.int64)
@@ -57,6 +60,39 @@ def joint_angles_kernel(lm: np.ndarray, triples: np.ndarray, base: np.ndarray, e
         out[16 + f] = _angle3(v[f, 0], v[f, 1], v[f, 2], v[f + 1, 0], v[f + 1, 1], v[f + 1, 2])
 
 
+@njit
+def checked_angles_kernel(lm: np.ndarray, triples: np.ndarray, base: np.ndarray, end: np.ndarray,
+                          out: np.ndarray) -> int:
+    """:func:`joint_angles_kernel` with :meth:`HandState.from_landmarks`'s finiteness checks, in one call.
+
+    Returns ``LANDMARKS_OK`` (0), ``LANDMARKS_NOT_FINITE`` (1, ``out`` untouched) or ``ANGLES_NOT_FINITE`` (2).
+    """
+    for i in range(lm.shape[0]):
+        for c in range(3):
+            if not math.isfinite(lm[i, c]):
+                return 1
+    joint_angles_kernel(lm, triples, base, end, out)
+    for k in range(out.size):
+        if not math.isfinite(out[k]):
+            return 2
+    return 0
+
+
+def joint_angles_checked(landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Checked landmarks (21, 3) float and their 20 angles (deg), compiled; the errors of
+    :meth:`HandState.from_landmarks` (wrong shape, NaN/inf, degenerate), as :class:`InputError`."""
+    lm = np.ascontiguousarray(landmarks, dtype=float)
+    if lm.shape != (21, 3):
+        raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+    ang = np.empty(20)
+    status = checked_angles_kernel(lm, _TRIPLES, _BASE, _END, ang)
+    if status == LANDMARKS_NOT_FINITE:
+        raise InputError("hand landmarks contain NaN or inf")
+    if status == ANGLES_NOT_FINITE:
+        raise InputError("hand landmarks are degenerate (joint angles are not finite)")
+    return lm, ang
+
+
 def hand_state(landmarks: np.ndarray, handedness: str | None = None, jit: bool | None = None) -> HandState:
     """:meth:`HandState.from_landmarks` (same checks, same errors) with the compiled angle kernel.
 
@@ -69,13 +105,5 @@ def hand_state(landmarks: np.ndarray, handedness: str | None = None, jit: bool |
     """
     if not jit_enabled(jit):
         return HandState.from_landmarks(landmarks, handedness=handedness)
-    lm = np.ascontiguousarray(landmarks, dtype=float)
-    if lm.shape != (21, 3):
-        raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
-    if not np.isfinite(lm).all():
-        raise InputError("hand landmarks contain NaN or inf")
-    ang = np.empty(20)
-    joint_angles_kernel(lm, _TRIPLES, _BASE, _END, ang)
-    if not np.isfinite(ang).all():
-        raise InputError("hand landmarks are degenerate (joint angles are not finite)")
+    lm, ang = joint_angles_checked(landmarks)
     return HandState(landmarks=lm, angles_deg=ang, handedness=handedness)

@@ -3,16 +3,18 @@
 A live loop runs for hours, so durations are not kept one by one: each stage keeps an exact count, sum, minimum
 and maximum and a histogram on logarithmic bins (each bin ``BIN_RATIO`` = 1 % wider than the last, from 100 ns to
 1000 s). A quantile is read off the histogram and is within half a bin (0.5 %) of the exact sample quantile;
-memory per stage is fixed (about 19 KB) however many frames pass.
+memory per stage is fixed (about 22 KB) however many frames pass.
+
+Recording is on the live loop's per-frame path (four or five stages a frame), so it is kept to plain Python
+arithmetic: the histogram is a list of ints (a NumPy element update costs several times more), and
+:meth:`StageTimer.stage` is a small slotted context manager rather than a generator.
 """
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-
-import numpy as np
+from itertools import accumulate
+from types import TracebackType
 
 __all__ = ["StageTimer", "StreamingQuantiles"]
 
@@ -34,7 +36,7 @@ class StreamingQuantiles:
     N_BINS = int(math.ceil(math.log(MAX_SECONDS / MIN_SECONDS) / math.log(BIN_RATIO))) + 1
 
     def __init__(self) -> None:
-        self.counts = np.zeros(self.N_BINS, dtype=np.int64)
+        self.counts: list[int] = [0] * self.N_BINS
         self.n = 0
         self.total = 0.0
         self.min = math.inf
@@ -50,8 +52,8 @@ class StreamingQuantiles:
         if s > self.max:
             self.max = s
         if s > MIN_SECONDS:
-            i = int((math.log(s) - self._LOG_MIN) / self._LOG_RATIO)
-            self.counts[i if i < self.N_BINS else self.N_BINS - 1] += 1
+            i = int((math.log(s) - _LOG_MIN) / _LOG_RATIO)
+            self.counts[i if i < _N_BINS else _N_BINS - 1] += 1
         else:
             self.counts[0] += 1
 
@@ -70,10 +72,32 @@ class StreamingQuantiles:
         if q == 1.0:
             return self.max
         rank = q * (self.n - 1)                        # 0-based rank numpy interpolates at
-        i = int(np.searchsorted(np.cumsum(self.counts), math.floor(rank) + 1))
+        need = math.floor(rank) + 1                    # the first bin whose cumulative count reaches it
+        i = next(k for k, c in enumerate(accumulate(self.counts)) if c >= need)
         # the bin's geometric centre, clipped to the exact extremes (the first/last bins are open-ended)
         centre = math.exp(self._LOG_MIN + (i + 0.5) * self._LOG_RATIO)
         return min(max(centre, self.min), self.max)
+
+
+_LOG_RATIO = StreamingQuantiles._LOG_RATIO
+_LOG_MIN = StreamingQuantiles._LOG_MIN
+_N_BINS = StreamingQuantiles.N_BINS
+
+
+class _Stage:
+    """``with timer.stage(name):`` — adds the duration of its block to ``timer`` (also when the block raises)."""
+
+    __slots__ = ("timer", "name", "t0")
+
+    def __init__(self, timer: StageTimer, name: str) -> None:
+        self.timer, self.name, self.t0 = timer, name, 0.0
+
+    def __enter__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.timer.add(self.name, time.perf_counter() - self.t0)
 
 
 class StageTimer:
@@ -91,16 +115,16 @@ class StageTimer:
             s = self.stages[name] = StreamingQuantiles()
         return s
 
-    @contextmanager
-    def stage(self, name: str) -> Iterator[None]:
-        t0 = time.perf_counter()
-        try:
-            yield
-        finally:
-            self._get(name).add(time.perf_counter() - t0)
+    def stage(self, name: str) -> _Stage:
+        """A context manager that adds the duration of its block to stage ``name`` (also when it raises)."""
+        return _Stage(self, name)
 
     def add(self, name: str, seconds: float) -> None:
-        self._get(name).add(seconds)
+        """Record one duration (seconds) of stage ``name``."""
+        s = self.stages.get(name)
+        if s is None:
+            s = self.stages[name] = StreamingQuantiles()
+        s.add(seconds)
 
     def reset(self) -> None:
         """Forget every stage (e.g. after a warm-up)."""

@@ -4,9 +4,7 @@ This is the part of the loop that must stay well under a frame period; ``benchma
 """
 from __future__ import annotations
 
-import json
 import logging
-import math
 import os
 import time
 from dataclasses import dataclass
@@ -15,51 +13,41 @@ import numpy as np
 
 from handsyn.errors import HandsynError
 from handsyn.gestures._kernels import FrameRuleRecognizer
-from handsyn.hand._kernels import hand_state
+from handsyn.hand._kernels import hand_state, joint_angles_checked
 from handsyn.jit import jit_enabled
-from handsyn.link.protocol import PROTOCOL_VERSION, encode, joint_command
 from handsyn.robots import RobotCommander, RobotSpec, load_robot, make_mapping
-from handsyn.robots._kernels import FastJointMapping, FastSafetyFilter
+from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command)
 from handsyn.runtime.latency import StageTimer
 from handsyn.synergies import default_reconstructor
 from handsyn.synergies._kernels import PostureCoder
 
-__all__ = ["FramePipeline", "FrameResult", "encode_joint_command"]
+__all__ = ["FramePipeline", "FrameResult"]
 
 log = logging.getLogger(__name__)
 
-
-def encode_joint_command(seq: int, robot: str, positions: np.ndarray, t: float) -> bytes:
-    """``encode(joint_command(seq, robot, positions, t=t))`` byte for byte, without building the dict.
-
-    Floats are written with ``repr``, as :mod:`json` does; NaN and inf are refused as :func:`encode` refuses them.
-    """
-    pos = [float(v) for v in np.asarray(positions, dtype=float).ravel()]
-    t = float(t)
-    if not (math.isfinite(t) and all(map(math.isfinite, pos))):
-        raise ValueError("Out of range float values are not JSON compliant")
-    return ('{"v":%d,"type":"joint_command","seq":%d,"t":%r,"robot":%s,"positions":[%s]}\n'
-            % (PROTOCOL_VERSION, int(seq), t, json.dumps(robot), ",".join(map(repr, pos)))).encode("utf-8")
+_BAD_VALUES = (HandsynError, ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
-@dataclass
+@dataclass(slots=True)
 class FrameResult:
     """What one frame produced."""
 
     command: np.ndarray          # (n_joints,) rad, safe
     gesture: str | None
     posture_deg: np.ndarray | None  # (11,) paper joints after synergy reconstruction
-    message: bytes | None        # the serialised joint_command line
     ok: bool                     # False: no hand or a bad frame (robot held / returned to safety)
 
 
 class FramePipeline:
-    """Per-frame processing after landmark detection.
+    """Per-frame processing after landmark detection: angles -> gesture -> synergy -> mapping + safety filter.
+
+    The command goes to the robot as :meth:`handsyn.link.CommandClient.send_joint_command` serialises it (the link
+    numbers its own messages), so the pipeline does not build a message of its own.
 
     Parameters
     ----------
     robot : RobotSpec or str
-    mapping : {"joint", "synergy", "vector"}
+    mapping : {"joint", "synergy", "vector"} or "pls:LAW_FILE"
     gestures : bool
         Recognise the static gesture (rule recogniser) each frame.
     synergies : bool
@@ -67,10 +55,13 @@ class FramePipeline:
         joint/synergy mapping (the vector mapping reads fingertips and ignores it).
     mjcf : path, optional
     timer : StageTimer, optional
-        Where stage durations go.
+        Where stage durations go (``angles``, ``gesture``, ``synergy``, ``mapping``).
     jit : bool, optional
         Compiled per-frame kernels (default: yes unless ``HANDSYN_NO_JIT`` is set); False runs the NumPy
         reference code of every stage, which gives the same commands and gestures (``tests/test_kernels.py``).
+        Compiled, the joint and synergy mappings run every stage as one compiled call on arrays (no
+        :class:`~handsyn.hand.HandState` is built); the other mappings take the reference stages with the compiled
+        angles, gesture and synergy kernels.
     """
 
     def __init__(self, robot: RobotSpec | str, mapping: str = "joint", gestures: bool = True,
@@ -81,12 +72,14 @@ class FramePipeline:
         self.jit = jit_enabled(jit)
         if self.jit and mapping == "joint":
             self.commander = RobotCommander(FastJointMapping(self.spec), hold_s=hold_s)
+        elif self.jit and mapping == "synergy":
+            self.commander = RobotCommander(FastSynergyMapping.from_gestures(self.spec), hold_s=hold_s)
         else:
             self.commander = RobotCommander(make_mapping(mapping, self.spec, mjcf=mjcf), hold_s=hold_s)
         if self.jit:
             self.commander.filter = FastSafetyFilter(self.spec)
+        self._fast = self.jit and isinstance(self.commander.mapping, (FastJointMapping, FastSynergyMapping))
         self.timer = timer if timer is not None else StageTimer()
-        self.seq = 0
         self._recognizer: FrameRuleRecognizer | None = None
         if gestures:
             self._recognizer = FrameRuleRecognizer(jit=self.jit)
@@ -109,36 +102,59 @@ class FramePipeline:
         A frame whose landmarks are missing, non-finite or degenerate is counted in :attr:`bad_frames` and treated
         as a frame without a hand.
         """
-        t = self.timer
         try:
-            lm = np.asarray(world if world is not None else image, dtype=float)
-            with t.stage("angles"):
-                state = hand_state(lm, handedness=handedness, jit=self.jit)
-            gesture = None
-            if self._recognizer is not None and image is not None:
-                with t.stage("gesture"):
-                    gesture = self._recognizer.predict_one(image, image_size)
-            posture = None
-            if self._coder is not None:
-                with t.stage("synergy"):
-                    posture = self._synergy_posture(state.paper_posture())
-                    state = state.with_posture(posture, gesture)
-            with t.stage("mapping"):
-                cmd = self.commander.command(state, dt)
-            with t.stage("serialise"):
-                self.seq += 1
-                if self.jit:
-                    msg = encode_joint_command(self.seq, self.spec.name, cmd, time.time())
-                else:
-                    msg = encode(joint_command(self.seq, self.spec.name, cmd, t=time.time()))
-            return FrameResult(cmd, gesture, posture, msg, True)
+            if self._fast:
+                return self._process_compiled(world, image, dt, image_size)
+            return self._process_stages(world, image, dt, handedness, image_size)
         except Exception as exc:  # bad values, or a stage failing on them: skip the frame, never the loop
             self.bad_frames += 1
             self._code = None     # the warm start may be what went wrong
-            if not isinstance(exc, (HandsynError, ArithmeticError, ValueError, np.linalg.LinAlgError)):
+            if not isinstance(exc, _BAD_VALUES):
                 log.warning("frame skipped: %s: %s", type(exc).__name__, exc)
             return self.no_hand(dt)
 
+    def _process_compiled(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
+                          image_size: tuple[int, int] | None) -> FrameResult:
+        """The joint / synergy mapping, compiled: one kernel call per stage, on arrays."""
+        clock, add = time.perf_counter, self.timer.add
+        t0 = clock()
+        _, angles = joint_angles_checked(world if world is not None else image)
+        t1 = clock()
+        add("angles", t1 - t0)
+        gesture = None
+        if self._recognizer is not None and image is not None:
+            gesture = self._recognizer.predict_one(image, image_size)
+            t0, t1 = t1, clock()
+            add("gesture", t1 - t0)
+        posture = None
+        if self._coder is not None:
+            angles, posture, self._code = self._coder.code_angles(angles, warm_start=self._code)
+            t0, t1 = t1, clock()
+            add("synergy", t1 - t0)
+        cmd = fast_command(self.commander, angles, dt)
+        add("mapping", clock() - t1)
+        return FrameResult(cmd, gesture, posture, True)
+
+    def _process_stages(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
+                        handedness: str | None, image_size: tuple[int, int] | None) -> FrameResult:
+        """Every stage through its :class:`~handsyn.hand.HandState` interface (the NumPy reference when not jit)."""
+        t = self.timer
+        lm = np.asarray(world if world is not None else image, dtype=float)
+        with t.stage("angles"):
+            state = hand_state(lm, handedness=handedness, jit=self.jit)
+        gesture = None
+        if self._recognizer is not None and image is not None:
+            with t.stage("gesture"):
+                gesture = self._recognizer.predict_one(image, image_size)
+        posture = None
+        if self._coder is not None:
+            with t.stage("synergy"):
+                posture = self._synergy_posture(state.paper_posture())
+                state = state.with_posture(posture, gesture)
+        with t.stage("mapping"):
+            cmd = self.commander.command(state, dt)
+        return FrameResult(cmd, gesture, posture, True)
+
     def no_hand(self, dt: float) -> FrameResult:
         """A frame without a usable hand: hold, then go to the safe posture (rate-limited)."""
-        return FrameResult(self.commander.command(None, dt), None, None, None, False)
+        return FrameResult(self.commander.command(None, dt), None, None, False)
