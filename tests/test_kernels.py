@@ -17,15 +17,15 @@ from handsyn.errors import InputError
 from handsyn.gestures import StaticRuleRecognizer
 from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank
-from handsyn.hand import HandState
+from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.hand._kernels import hand_state
 from handsyn.jit import JIT_ENABLED
-from handsyn.robots import SafetyFilter, load_robot
-from handsyn.robots._kernels import FastJointMapping, FastSafetyFilter
-from handsyn.robots.mapping import JointMapping
+from handsyn.robots import RobotCommander, SafetyFilter, load_robot
+from handsyn.robots._kernels import FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command
+from handsyn.robots.mapping import JointMapping, SynergyMapping
 from handsyn.runtime import FramePipeline
 from handsyn.synergies import default_reconstructor
-from handsyn.synergies._feature_sign import feature_sign_kernel
+from handsyn.synergies._feature_sign import RANK_TOL, _certified_solve, feature_sign_kernel
 from handsyn.synergies._kernels import PostureCoder
 from handsyn.synergies.sparse import solve_l1_gram
 
@@ -129,10 +129,14 @@ def test_pipeline_commands_and_gestures_equal_the_numpy_path(video, robot, mappi
 
 
 def test_no_jit_switch_never_imports_numba():
-    code = ("import sys; from handsyn.runtime import FramePipeline; p = FramePipeline('mitra', 'joint'); "
-            "assert not p.jit; assert 'numba' not in sys.modules, 'numba imported'")
+    code = ("import sys; import numpy as np; from handsyn.runtime import FramePipeline\n"
+            "for m in ('joint', 'synergy'):\n"
+            "    p = FramePipeline('mitra', m); assert not p.jit\n"
+            "    w = np.load(sys.argv[1])['world'][0].astype(float)\n"
+            "    assert p.process(w, None, 1 / 30).ok\n"
+            "assert 'numba' not in sys.modules, 'numba imported'")
     env = {"HANDSYN_NO_JIT": "1", "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    r = subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", code, str(FIXTURE)], env={**os.environ, **env}, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
 
@@ -165,6 +169,120 @@ def test_fast_joint_mapping_equals_the_reference_with_its_moving_average(video):
         if i == 100:
             fast.reset()
             ref.reset()
+
+
+def test_cholesky_shortcut_only_takes_active_sets_the_eigenvalue_test_calls_full_rank():
+    """The search solves an active set by Cholesky only when that proves it full-rank: on every subset size of
+    the live bank it solves (to rounding), and it declines rank-deficient and ill-conditioned sets."""
+    gram = default_reconstructor()._problem.gram
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        S = np.sort(rng.choice(gram.shape[0], size=int(rng.integers(1, gram.shape[0] + 1)), replace=False))
+        M = np.ascontiguousarray(gram[np.ix_(S, S)])
+        rhs, out = rng.normal(size=len(S)), np.empty(len(S))
+        assert _certified_solve(M, rhs, out)
+        np.testing.assert_allclose(out, np.linalg.solve(M, rhs), rtol=1e-10, atol=0)
+    for k, cond in ((2, 1e3), (5, 1e12), (9, 1e20)):
+        Q = np.linalg.qr(rng.normal(size=(k, k)))[0]
+        M = np.ascontiguousarray(Q @ np.diag(np.geomspace(1.0, 1.0 / cond, k)) @ Q.T)
+        w = np.linalg.eigvalsh(M)
+        certified = _certified_solve(M, np.ones(k), np.empty(k))
+        assert not (certified and w[0] <= RANK_TOL * w[-1])
+        assert certified == (cond < 1e4)
+
+
+def test_posture_coder_on_angle_vectors_equals_code_plus_with_posture(video):
+    """code_angles (the live loop's one call) = code() of the paper joints + HandState.with_posture, and the
+    NumPy path gives the same within the solver's tolerance; bad inputs raise the reference's errors."""
+    coder, ref = PostureCoder(default_reconstructor()), PostureCoder(default_reconstructor(), jit=False)
+    warm = warm_ref = None
+    for w in video["world"][::3]:
+        st = HandState.from_landmarks(w)
+        angles, posture, code = coder.code_angles(st.angles_deg, warm)
+        want_posture, want_code = coder.code(st.paper_posture(), warm)
+        np.testing.assert_array_equal(posture, want_posture)
+        np.testing.assert_array_equal(code, want_code)
+        np.testing.assert_array_equal(angles, st.with_posture(posture).angles_deg)
+        r_angles, r_posture, warm_ref = ref.code_angles(st.angles_deg, warm_ref)
+        np.testing.assert_allclose(angles, r_angles, rtol=0, atol=1e-8)
+        warm = code
+    good = HandState.from_landmarks(video["world"][0]).angles_deg
+    with pytest.raises(InputError, match="warm_start"):
+        coder.code_angles(good, np.full(code.size, np.nan))
+    with pytest.raises(InputError, match="warm_start"):
+        coder.code_angles(good, np.zeros(code.size + 1))
+    with pytest.raises(InputError, match="end_posture_deg"):
+        coder.code_angles(np.where(np.arange(good.size) == 1, np.inf, good))
+    with pytest.raises(InputError, match="nothing to encode"):
+        coder.code_angles(np.zeros(good.size))
+    with pytest.raises(InputError, match="angles_deg"):
+        coder.code_angles(good[:5])
+
+
+def test_fast_synergy_mapping_equals_the_reference_with_its_moving_average(video):
+    spec = load_robot("mitra")
+    fast, ref = FastSynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec)
+    assert fast.smoothing > 1
+    for i, w in enumerate(video["world"][:200]):
+        st = HandState.from_landmarks(w)
+        np.testing.assert_allclose(fast.map(st), ref.map(st), rtol=0, atol=1e-12)
+        if i == 100:
+            fast.reset()
+            ref.reset()
+    with pytest.raises(InputError, match="not fitted"):
+        FastSynergyMapping(spec).map(st)
+
+
+@pytest.mark.parametrize("kind", ["joint", "synergy"])
+def test_fast_command_equals_the_commander_on_hostile_angles(kind):
+    """fast_command (mapping + moving average + safety filter in one call) against RobotCommander.command with the
+    NumPy mapping and filter: commands, safety counters, mapping errors and the hold timer, over angles far outside
+    a hand's range, overflowing ones (non-finite targets), lost hands and odd time steps."""
+    spec = load_robot("mitra")
+    if kind == "joint":
+        fast_map, ref_map = FastJointMapping(spec), JointMapping(spec)
+    else:
+        fast_map, ref_map = FastSynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec)
+    fast, ref = RobotCommander(fast_map, hold_s=0.1), RobotCommander(ref_map, hold_s=0.1)
+    fast.filter = FastSafetyFilter(spec)
+    rng = np.random.default_rng(4)
+    n = len(HUMAN_ANGLES)
+    for k in range(400):
+        dt = [1 / 30, 0.0, -1.0, np.nan, 5.0, 0.05][k % 6]
+        if k % 23 in (5, 6, 7, 8):                          # a lost hand: hold, then back to safe
+            a, b = fast.command(None, dt), ref.command(None, dt)
+        else:
+            ang = rng.uniform(-200, 200, n) * (10.0 ** rng.integers(0, 4))
+            if k % 17 == 0:
+                ang[rng.integers(n)] = np.inf                # a non-finite target (and two averaged after it)
+            a = fast_command(fast, ang, dt)
+            with np.errstate(invalid="ignore", over="ignore"):        # inf * 0 in the reference's matmul
+                b = ref.command(HandState(np.zeros((21, 3)), ang), dt)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        assert fast.since_hand == ref.since_hand
+    f, r = fast.filter, ref.filter
+    assert (f.rejected_values, f.clamped, f.rate_limited) == (r.rejected_values, r.clamped, r.rate_limited)
+    assert fast.mapping_errors == ref.mapping_errors > 0 and r.clamped > 0 and r.rate_limited > 0
+
+
+@pytest.mark.parametrize("mapping", ["joint", "synergy"])
+def test_pipeline_bad_frames_are_skipped_as_the_numpy_path_skips_them(video, mapping):
+    """NaN, degenerate and wrongly shaped landmarks between good frames: the same bad-frame count, the same
+    commands (held, then safe) and the same recovery on both paths."""
+    fast, ref = FramePipeline("mitra", mapping, jit=True), FramePipeline("mitra", mapping, jit=False)
+    nan = video["world"][3].copy()
+    nan[4, 1] = np.nan
+    bad = {3: nan, 7: np.zeros((21, 3)), 8: np.zeros((21, 3)), 12: video["world"][12][:20]}
+    for i in range(40):
+        w = bad.get(i, video["world"][i])
+        a = fast.process(w, video["image"][i], 1 / 30, video["hand"][i], video["size"])
+        b = ref.process(w, video["image"][i], 1 / 30, video["hand"][i], video["size"])
+        assert a.ok == b.ok == (i not in bad) and a.gesture == b.gesture
+        np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-12)
+        if a.ok:
+            np.testing.assert_allclose(a.posture_deg, b.posture_deg, rtol=0, atol=1e-8)
+    assert fast.bad_frames == ref.bad_frames == len(bad)
+    assert set(fast.timer.summary()) == set(ref.timer.summary()) == {"angles", "gesture", "synergy", "mapping"}
 
 
 def test_hmm_bank_forward_kernel_equals_the_numpy_forward():

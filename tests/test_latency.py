@@ -92,3 +92,16 @@ def test_stage_context_and_table():
     assert "serialise" in t.table()
     t.reset()
     assert t.summary() == {}
+
+
+def test_a_stage_that_raises_is_still_timed_and_stages_nest():
+    t = StageTimer()
+    with pytest.raises(ZeroDivisionError):
+        with t.stage("mapping"):
+            1 / 0
+    with t.stage("outer"):
+        with t.stage("inner"):
+            sum(range(1000))
+    s = t.summary()
+    assert s["mapping"]["n"] == 1 and s["outer"]["n"] == s["inner"]["n"] == 1
+    assert s["outer"]["max_ms"] >= s["inner"]["max_ms"] > 0

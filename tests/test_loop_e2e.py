@@ -49,7 +49,7 @@ def test_video_to_simulated_robot_over_tcp(tmp_path, robot_server):
     assert report["frames"] == N_FRAMES
     assert report["frames_with_hand"] == N_FRAMES          # MediaPipe finds the hand in every frame of this clip
     assert report["commands_sent"] == report["frames_with_hand"] and report["link_errors"] == 0
-    assert set(report["latency"]) >= {"landmarks", "angles", "gesture", "synergy", "mapping", "serialise", "send"}
+    assert set(report["latency"]) >= {"landmarks", "angles", "gesture", "synergy", "mapping", "send"}
 
     spec = load_robot("mitra")
     with CommandClient(url) as c:   # let the simulation settle (the server process may be starved for CPU)

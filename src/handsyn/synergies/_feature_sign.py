@@ -2,7 +2,11 @@
 
 The same steps as the NumPy reference (``solve_l1_gram(..., jit=False)``): activate the worst KKT violator, solve
 the active set through its eigen-decomposition, line-search over sign changes, a null-direction step on
-rank-deficient active sets and a coordinate-descent sweep when a step makes no progress. ``tests/test_kernels.py``
+rank-deficient active sets and a coordinate-descent sweep when a step makes no progress. One shortcut: an active
+set whose Cholesky factor proves it well-conditioned (:func:`_certified_solve`) is solved through that factor,
+since the eigenvalue test would find it full-rank anyway; ``np.linalg.eigh`` (LAPACK ``dsyevd``, about 6 µs for
+the 5-8 active synergies of a live frame, most of its solve) runs only for the others. Every active set of the
+paper bank certifies (its Gram matrix has condition number ~220). ``tests/test_kernels.py``
 and ``tests/test_sparse_solver.py`` compare it with the reference and with cvxpy.
 """
 from __future__ import annotations
@@ -15,6 +19,58 @@ __all__ = ["RANK_TOL", "feature_sign_kernel"]
 
 RANK_TOL = 1e-11
 """Active sets whose smallest Gram eigenvalue is below this times the largest count as rank-deficient."""
+
+
+@njit
+def _certified_solve(A: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
+    """Solve ``A out = rhs`` by Cholesky if that proves ``A`` is not rank-deficient in :data:`RANK_TOL`'s sense.
+
+    The proof: ``λmax / λmin <= trace(A) · ||L⁻¹||_F²`` (A = L Lᵀ), required below ``0.5 / RANK_TOL``; then the
+    eigenvalue test of the search would also find the active set full-rank. Returns False (``out`` unspecified)
+    when the factorisation fails or the bound is not met: the caller takes the eigen-decomposition.
+    """
+    k = A.shape[0]
+    L = np.zeros((k, k))
+    trace = 0.0
+    for j in range(k):
+        trace += A[j, j]
+        s = A[j, j]
+        for r in range(j):
+            s -= L[j, r] * L[j, r]
+        if not s > 0.0:
+            return False
+        ljj = np.sqrt(s)
+        L[j, j] = ljj
+        for i in range(j + 1, k):
+            s = A[i, j]
+            for r in range(j):
+                s -= L[i, r] * L[j, r]
+            L[i, j] = s / ljj
+    inv_sq = 0.0                      # ||L^-1||_F^2, column by column of L^-1 (forward substitution on e_j)
+    col = np.empty(k)
+    for j in range(k):
+        for i in range(k):
+            if i < j:
+                col[i] = 0.0
+            else:
+                s = 1.0 if i == j else 0.0
+                for r in range(j, i):
+                    s -= L[i, r] * col[r]
+                col[i] = s / L[i, i]
+                inv_sq += col[i] * col[i]
+    if not trace * inv_sq < 0.5 / RANK_TOL:
+        return False
+    for i in range(k):                # L y = rhs, then Lᵀ out = y
+        s = rhs[i]
+        for r in range(i):
+            s -= L[i, r] * out[r]
+        out[i] = s / L[i, i]
+    for i in range(k - 1, -1, -1):
+        s = out[i]
+        for r in range(i + 1, k):
+            s -= L[r, i] * out[r]
+        out[i] = s / L[i, i]
+    return True
 
 
 @njit
@@ -134,38 +190,42 @@ def feature_sign_kernel(G: np.ndarray, b: np.ndarray, gamma: float, x: np.ndarra
             xs[p] = x[S[p]]
             for q in range(k):
                 G_ss[p, q] = G[S[p], S[q]]
-        w, V = np.linalg.eigh(G_ss)
         thr = 1e-15 * max(1.0, abs(f_cur))
-        if w[0] <= RANK_TOL * max(w[k - 1], 0.0):
-            step = np.empty(k)
-            if _null_step(xs, np.ascontiguousarray(V[:, 0]), step):
-                trial = x.copy()
-                for p in range(k):
-                    trial[S[p]] = step[p]
-                f_trial = _objective(G, b, gamma, trial)
-                if f_trial < f_cur - thr:
-                    x[:] = trial
-                    f_cur = f_trial
-                    continue
-            _cd_sweep(G, b, gamma, x)
-            f_new = _objective(G, b, gamma, x)
-            if f_new >= f_cur - thr:
-                break
-            f_cur = f_new
-            continue
-        # x_new = V diag(1/w) V^T (b_S - gamma/2 theta_S)
-        proj = np.zeros(k)
-        for q in range(k):
-            acc = 0.0
-            for p in range(k):
-                acc += V[p, q] * (b[S[p]] - 0.5 * gamma * theta[S[p]])
-            proj[q] = acc / w[q]
-        x_new = np.zeros(k)
+        rhs = np.empty(k)
         for p in range(k):
-            acc = 0.0
+            rhs[p] = b[S[p]] - 0.5 * gamma * theta[S[p]]
+        x_new = np.empty(k)
+        if not _certified_solve(G_ss, rhs, x_new):
+            w, V = np.linalg.eigh(G_ss)
+            if w[0] <= RANK_TOL * max(w[k - 1], 0.0):
+                step = np.empty(k)
+                if _null_step(xs, np.ascontiguousarray(V[:, 0]), step):
+                    trial = x.copy()
+                    for p in range(k):
+                        trial[S[p]] = step[p]
+                    f_trial = _objective(G, b, gamma, trial)
+                    if f_trial < f_cur - thr:
+                        x[:] = trial
+                        f_cur = f_trial
+                        continue
+                _cd_sweep(G, b, gamma, x)
+                f_new = _objective(G, b, gamma, x)
+                if f_new >= f_cur - thr:
+                    break
+                f_cur = f_new
+                continue
+            # x_new = V diag(1/w) V^T (b_S - gamma/2 theta_S)
+            proj = np.zeros(k)
             for q in range(k):
-                acc += V[p, q] * proj[q]
-            x_new[p] = acc
+                acc = 0.0
+                for p in range(k):
+                    acc += V[p, q] * rhs[p]
+                proj[q] = acc / w[q]
+            for p in range(k):
+                acc = 0.0
+                for q in range(k):
+                    acc += V[p, q] * proj[q]
+                x_new[p] = acc
         d = x_new - xs
         # candidate steps: every sign change of a non-zero coefficient in (0, 1], then the full step
         ts = np.empty(k + 1)

@@ -31,6 +31,7 @@ __all__ = ["PostureCoder", "code_posture_kernel", "code_angles_kernel"]
 
 PAPER_ANGLE_INDEX = np.ascontiguousarray(_PAPER_IDX, dtype=np.int64)
 """Where the 11 paper joints sit in a :data:`handsyn.hand.HUMAN_ANGLES` vector."""
+_MIN_ANGLES = int(PAPER_ANGLE_INDEX.max()) + 1
 
 # status codes of code_posture_kernel / code_angles_kernel
 CODE_OK, POSTURE_NOT_FINITE, WARM_START_NOT_FINITE, NOTHING_TO_ENCODE, CODE_NOT_FINITE = 0, 1, 2, 3, 4
@@ -171,7 +172,9 @@ class PostureCoder:
         x, out = np.empty(m), np.empty(N_JOINTS)
         status, viol = code_posture_kernel(p, self._to_b, self._to_posture, self._gram, self._l1, self._absolute,
                                            warm, warm is not self._no_warm, self._tol, self._max_iter, x, out)
-        self._raise(status, viol, p)
+        if status != CODE_OK:
+            self._raise(status, p)
+        self.last_kkt_violation = viol
         return out, x
 
     def code_angles(self, angles_deg: np.ndarray, warm_start: np.ndarray | None = None
@@ -193,7 +196,7 @@ class PostureCoder:
             out = a.copy()
             out[PAPER_ANGLE_INDEX] = posture
             return out, posture, code
-        if a.ndim != 1 or a.size <= int(PAPER_ANGLE_INDEX.max()):
+        if a.ndim != 1 or a.size < _MIN_ANGLES:
             raise InputError(f"angles_deg: expected a vector of {len(HUMAN_ANGLES)} angles, got shape {a.shape}")
         m = self._gram.shape[0]
         warm = self._warm(warm_start, m)
@@ -201,7 +204,9 @@ class PostureCoder:
         status, viol = code_angles_kernel(a, PAPER_ANGLE_INDEX, self._to_b, self._to_posture, self._gram, self._l1,
                                           self._absolute, warm, warm is not self._no_warm, self._tol,
                                           self._max_iter, x, posture, out)
-        self._raise(status, viol, a[PAPER_ANGLE_INDEX])
+        if status != CODE_OK:
+            self._raise(status, a[PAPER_ANGLE_INDEX])
+        self.last_kkt_violation = viol
         return out, posture, x
 
     def _warm(self, warm_start: np.ndarray | None, m: int) -> np.ndarray:
@@ -212,11 +217,8 @@ class PostureCoder:
             start_coefficients(w, m)                                   # raises the reference's error
         return w
 
-    def _raise(self, status: int, viol: float, posture: np.ndarray) -> None:
-        """The reference's :class:`InputError` for a kernel status (nothing for 0)."""
-        self.last_kkt_violation = float(viol)
-        if status == CODE_OK:
-            return
+    def _raise(self, status: int, posture: np.ndarray) -> None:
+        """The reference's :class:`InputError` for a non-zero kernel status."""
         if status == POSTURE_NOT_FINITE:
             as_vector(posture, N_JOINTS, "end_posture_deg")
         if status == WARM_START_NOT_FINITE:
