@@ -1,7 +1,7 @@
 """Benchmark of the real-time loop, in one run (python benchmarks/bench_loop.py [--json] [--no-whole-loop]).
 
-1. Per-frame cost after landmarks (angles -> gesture -> sparse synergy reconstruction -> mapping -> serialised
-   command) on every frame of human_hand_video.mp4, compiled kernels against the NumPy reference path (the
+1. Per-frame cost after landmarks (angles -> gesture -> sparse synergy reconstruction -> mapping + safety filter
+   -> the safe command the link sends) on every frame of human_hand_video.mp4, compiled kernels against the NumPy reference path (the
    baseline, FramePipeline(jit=False)) in the same run; targets p99 <= 100 us (mitra joint / synergy) and
    <= 250 us (Allegro vector), CPU time.
 2. Our fingertip-vector retargeting on Allegro against dex-retargeting's VectorOptimizer (the baseline) on the same

@@ -8,7 +8,7 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import _ALL_IDX, _PROX_BASE, _PROX_END
-from handsyn.hand.state import HandState
+from handsyn.hand.state import HUMAN_ANGLES, HandState
 from handsyn.jit import jit_enabled, njit
 
 __all__ = ["joint_angles_kernel", "checked_angles_kernel", "joint_angles_checked", "hand_state"]
@@ -70,12 +70,12 @@ def checked_angles_kernel(lm: np.ndarray, triples: np.ndarray, base: np.ndarray,
     for i in range(lm.shape[0]):
         for c in range(3):
             if not math.isfinite(lm[i, c]):
-                return 1
+                return LANDMARKS_NOT_FINITE
     joint_angles_kernel(lm, triples, base, end, out)
     for k in range(out.size):
         if not math.isfinite(out[k]):
-            return 2
-    return 0
+            return ANGLES_NOT_FINITE
+    return LANDMARKS_OK
 
 
 def joint_angles_checked(landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,7 +84,7 @@ def joint_angles_checked(landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     lm = np.ascontiguousarray(landmarks, dtype=float)
     if lm.shape != (21, 3):
         raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
-    ang = np.empty(20)
+    ang = np.empty(len(HUMAN_ANGLES))
     status = checked_angles_kernel(lm, _TRIPLES, _BASE, _END, ang)
     if status == LANDMARKS_NOT_FINITE:
         raise InputError("hand landmarks contain NaN or inf")

@@ -46,13 +46,13 @@ def code_posture_kernel(p: np.ndarray, to_b: np.ndarray, to_posture: np.ndarray,
 
     ``to_b`` (n_bank, 11), ``to_posture`` (11, n_bank), ``gram`` (n_bank, n_bank); ``l1_penalty`` absolute or, if
     not ``absolute``, relative to ``2 max|b|``; ``warm`` (n_bank,) the starting code when ``has_warm``.
-    Returns (status, KKT violation / gamma); status 0 ok, else the :class:`InputError` the reference raises:
-    1 posture not finite, 2 warm start not finite, 3 nothing to encode, 4 non-finite coefficients.
+    Returns (status, KKT violation / gamma); status ``CODE_OK`` (0), else the :class:`InputError` the reference
+    raises: ``POSTURE_NOT_FINITE``, ``WARM_START_NOT_FINITE``, ``NOTHING_TO_ENCODE``, ``CODE_NOT_FINITE``.
     """
     n, m = p.size, to_b.shape[0]
     for i in range(n):
         if not math.isfinite(p[i]):
-            return 1, math.nan
+            return POSTURE_NOT_FINITE, math.nan
     b = np.empty(m)
     bmax = 0.0
     for j in range(m):
@@ -66,24 +66,24 @@ def code_posture_kernel(p: np.ndarray, to_b: np.ndarray, to_posture: np.ndarray,
     else:
         lmax = 2.0 * bmax
         if not lmax > 0:
-            return 3, math.nan
+            return NOTHING_TO_ENCODE, math.nan
         gamma = l1_penalty * lmax
     if has_warm:
         for j in range(m):
             if not math.isfinite(warm[j]):
-                return 2, math.nan
+                return WARM_START_NOT_FINITE, math.nan
             x[j] = warm[j]
     else:
         x[:] = 0.0
     _, viol = feature_sign_kernel(gram, b, gamma, x, tol, max_iter)
     if not math.isfinite(viol):
-        return 4, viol
+        return CODE_NOT_FINITE, viol
     for i in range(n):
         acc = 0.0
         for j in range(m):
             acc += to_posture[i, j] * x[j]
         posture_out[i] = acc
-    return 0, viol
+    return CODE_OK, viol
 
 
 @njit
@@ -92,21 +92,21 @@ def code_angles_kernel(angles: np.ndarray, paper_idx: np.ndarray, to_b: np.ndarr
                        tol: float, max_iter: int, x: np.ndarray, posture_out: np.ndarray,
                        angles_out: np.ndarray) -> tuple[int, float]:
     """:func:`code_posture_kernel` on ``angles[paper_idx]``, then ``angles_out`` = ``angles`` with those 11 entries
-    replaced by the reconstruction (:meth:`HandState.with_posture`); status 5: the reconstruction is not finite."""
+    replaced by the reconstruction (:meth:`HandState.with_posture`); ``RECONSTRUCTION_NOT_FINITE``: it is not."""
     p = np.empty(paper_idx.size)
     for i in range(paper_idx.size):
         p[i] = angles[paper_idx[i]]
     status, viol = code_posture_kernel(p, to_b, to_posture, gram, l1_penalty, absolute, warm, has_warm, tol,
                                        max_iter, x, posture_out)
-    if status != 0:
+    if status != CODE_OK:
         return status, viol
     for i in range(posture_out.size):
         if not math.isfinite(posture_out[i]):
-            return 5, viol
+            return RECONSTRUCTION_NOT_FINITE, viol
     angles_out[:] = angles
     for i in range(paper_idx.size):
         angles_out[paper_idx[i]] = posture_out[i]
-    return 0, viol
+    return CODE_OK, viol
 
 
 class PostureCoder:
@@ -144,7 +144,7 @@ class PostureCoder:
         self._no_warm = np.zeros(m)
         if self.jit:   # compile or load the cached kernels now, not mid-stream
             self.code(np.linspace(10.0, 60.0, N_JOINTS))
-            self.code_angles(np.linspace(10.0, 60.0, 20))
+            self.code_angles(np.linspace(10.0, 60.0, len(HUMAN_ANGLES)))
 
     def reference(self, posture_deg: np.ndarray, warm_start: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +164,7 @@ class PostureCoder:
         """
         if not self.jit:
             return self.reference(posture_deg, warm_start)
-        p = np.asarray(posture_deg, dtype=float)
+        p = np.ascontiguousarray(posture_deg, dtype=float)
         if p.shape != (N_JOINTS,):
             p = as_vector(posture_deg, N_JOINTS, "end_posture_deg")   # raises the reference's error
         m = self._gram.shape[0]
@@ -212,7 +212,7 @@ class PostureCoder:
     def _warm(self, warm_start: np.ndarray | None, m: int) -> np.ndarray:
         if warm_start is None:
             return self._no_warm
-        w = np.asarray(warm_start, dtype=float)
+        w = np.ascontiguousarray(warm_start, dtype=float)
         if w.shape != (m,):
             start_coefficients(w, m)                                   # raises the reference's error
         return w
