@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from itertools import accumulate
 from types import TracebackType
 
@@ -36,6 +37,10 @@ class StreamingQuantiles:
     N_BINS = int(math.ceil(math.log(MAX_SECONDS / MIN_SECONDS) / math.log(BIN_RATIO))) + 1
 
     def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget every duration."""
         self.counts: list[int] = [0] * self.N_BINS
         self.n = 0
         self.total = 0.0
@@ -126,13 +131,24 @@ class StageTimer:
             s = self.stages[name] = StreamingQuantiles()
         s.add(seconds)
 
+    def recorder(self, name: str) -> Callable[[float], None]:
+        """``add`` for one stage, bound once: ``rec = timer.recorder("mapping"); rec(seconds)``.
+
+        Valid for the life of the timer (:meth:`reset` empties stages in place); a hot loop saves the name look-up.
+        """
+        return self._get(name).add
+
     def reset(self) -> None:
-        """Forget every stage (e.g. after a warm-up)."""
-        self.stages.clear()
+        """Forget every duration of every stage (e.g. after a warm-up); :meth:`summary` is empty afterwards."""
+        for s in self.stages.values():
+            s.clear()
 
     def summary(self) -> dict[str, dict[str, float]]:
+        """Per stage that recorded anything since the last :meth:`reset`: n, mean, median, p99 and max (ms)."""
         out = {}
         for name, s in self.stages.items():
+            if s.n == 0:
+                continue
             out[name] = {"n": s.n, "mean_ms": s.mean * 1e3, "median_ms": s.quantile(0.5) * 1e3,
                          "p99_ms": s.quantile(0.99) * 1e3, "max_ms": s.max * 1e3}
         return out

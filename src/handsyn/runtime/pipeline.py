@@ -88,6 +88,14 @@ class FramePipeline:
         if synergies and mapping != "vector":
             self._coder = PostureCoder(default_reconstructor(), jit=self.jit)
         self.bad_frames = 0
+        self._recorders_of: StageTimer | None = None
+
+    def _recorders(self) -> tuple:
+        """The timer's per-stage ``add`` (bound once per timer object; :meth:`StageTimer.reset` keeps them valid)."""
+        if self._recorders_of is not self.timer:
+            self._recorders_of = self.timer
+            self._rec = tuple(self.timer.recorder(n) for n in ("angles", "gesture", "synergy", "mapping"))
+        return self._rec
 
     def _synergy_posture(self, posture: np.ndarray) -> np.ndarray:
         """Olikkal et al.: end posture -> Eq. 1 velocity profile -> sparse synergy code -> integrated posture."""
@@ -116,23 +124,24 @@ class FramePipeline:
     def _process_compiled(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
                           image_size: tuple[int, int] | None) -> FrameResult:
         """The joint / synergy mapping, compiled: one kernel call per stage, on arrays."""
-        clock, add = time.perf_counter, self.timer.add
+        clock = time.perf_counter
+        rec_angles, rec_gesture, rec_synergy, rec_mapping = self._recorders()
         t0 = clock()
         _, angles = joint_angles_checked(world if world is not None else image)
         t1 = clock()
-        add("angles", t1 - t0)
+        rec_angles(t1 - t0)
         gesture = None
         if self._recognizer is not None and image is not None:
             gesture = self._recognizer.predict_one(image, image_size)
             t0, t1 = t1, clock()
-            add("gesture", t1 - t0)
+            rec_gesture(t1 - t0)
         posture = None
         if self._coder is not None:
             angles, posture, self._code = self._coder.code_angles(angles, warm_start=self._code)
             t0, t1 = t1, clock()
-            add("synergy", t1 - t0)
+            rec_synergy(t1 - t0)
         cmd = fast_command(self.commander, angles, dt)
-        add("mapping", clock() - t1)
+        rec_mapping(clock() - t1)
         return FrameResult(cmd, gesture, posture, True)
 
     def _process_stages(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
