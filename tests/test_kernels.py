@@ -128,6 +128,20 @@ def test_pipeline_commands_and_gestures_equal_the_numpy_path(video, robot, mappi
     assert fast.bad_frames == ref.bad_frames == 0
 
 
+@pytest.mark.parametrize("mapping", ["joint", "synergy"])
+def test_pipeline_without_gestures_or_synergies_equals_the_numpy_path(video, mapping):
+    """The compiled pipeline's optional stages: without the recogniser and the synergy reconstruction the
+    commands still equal the NumPy path's (the mapping then reads the measured paper joints)."""
+    kw = {"gestures": False, "synergies": False}
+    fast, ref = FramePipeline("mitra", mapping, jit=True, **kw), FramePipeline("mitra", mapping, jit=False, **kw)
+    for w, im, h in list(zip(video["world"], video["image"], video["hand"]))[:150]:
+        a = fast.process(w, im, 1 / 30, h, video["size"])
+        b = ref.process(w, im, 1 / 30, h, video["size"])
+        assert a.ok and b.ok and a.gesture is b.gesture is None and a.posture_deg is b.posture_deg is None
+        np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-12)
+    assert set(fast.timer.summary()) == set(ref.timer.summary()) == {"angles", "mapping"}
+
+
 def test_no_jit_switch_never_imports_numba():
     code = ("import sys; import numpy as np; from handsyn.runtime import FramePipeline\n"
             "for m in ('joint', 'synergy'):\n"
