@@ -11,7 +11,7 @@ from handsyn.hand.angles import _ALL_IDX, _PROX_BASE, _PROX_END
 from handsyn.hand.state import HUMAN_ANGLES, HandState
 from handsyn.jit import jit_enabled, njit
 
-__all__ = ["joint_angles_kernel", "checked_angles_kernel", "joint_angles_checked", "hand_state"]
+__all__ = ["joint_angles_kernel", "checked_angles_kernel", "joint_angles_checked", "hand_state", "load_kernels"]
 
 LANDMARKS_OK, LANDMARKS_NOT_FINITE, ANGLES_NOT_FINITE = 0, 1, 2
 """Status codes of :func:`checked_angles_kernel`."""
@@ -91,6 +91,12 @@ def joint_angles_checked(landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     if status == ANGLES_NOT_FINITE:
         raise InputError("hand landmarks are degenerate (joint angles are not finite)")
     return lm, ang
+
+
+def load_kernels() -> None:
+    """Compile (or load from numba's cache) the angle kernels now, so that a live loop's first frame does not."""
+    if jit_enabled():
+        checked_angles_kernel(np.zeros((21, 3)), _TRIPLES, _BASE, _END, np.empty(len(HUMAN_ANGLES)))
 
 
 def hand_state(landmarks: np.ndarray, handedness: str | None = None, jit: bool | None = None) -> HandState:

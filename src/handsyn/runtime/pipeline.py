@@ -13,7 +13,7 @@ import numpy as np
 
 from handsyn.errors import HandsynError
 from handsyn.gestures._kernels import FrameRuleRecognizer
-from handsyn.hand._kernels import hand_state, joint_angles_checked
+from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
 from handsyn.jit import jit_enabled
 from handsyn.robots import RobotCommander, RobotSpec, load_robot, make_mapping
 from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command)
@@ -78,6 +78,7 @@ class FramePipeline:
             self.commander = RobotCommander(make_mapping(mapping, self.spec, mjcf=mjcf), hold_s=hold_s)
         if self.jit:
             self.commander.filter = FastSafetyFilter(self.spec)
+            load_kernels()      # the other stages' kernels load in their constructors
         self._fast = self.jit and isinstance(self.commander.mapping, (FastJointMapping, FastSynergyMapping))
         self.timer = timer if timer is not None else StageTimer()
         self._recognizer: FrameRuleRecognizer | None = None
