@@ -32,6 +32,7 @@ __all__ = ["PostureCoder", "code_posture_kernel", "code_angles_kernel"]
 PAPER_ANGLE_INDEX = np.ascontiguousarray(_PAPER_IDX, dtype=np.int64)
 """Where the 11 paper joints sit in a :data:`handsyn.hand.HUMAN_ANGLES` vector."""
 _MIN_ANGLES = int(PAPER_ANGLE_INDEX.max()) + 1
+_IDENTITY = np.arange(N_JOINTS, dtype=np.int64)
 
 # status codes of code_posture_kernel / code_angles_kernel
 CODE_OK, POSTURE_NOT_FINITE, WARM_START_NOT_FINITE, NOTHING_TO_ENCODE, CODE_NOT_FINITE = 0, 1, 2, 3, 4
@@ -142,8 +143,7 @@ class PostureCoder:
         self._l1 = float(rec.l1_penalty)
         self._tol = float(rec.tol)
         self._no_warm = np.zeros(m)
-        if self.jit:   # compile or load the cached kernels now, not mid-stream
-            self.code(np.linspace(10.0, 60.0, N_JOINTS))
+        if self.jit:   # compile or load the cached kernel now, not mid-stream
             self.code_angles(np.linspace(10.0, 60.0, len(HUMAN_ANGLES)))
 
     def reference(self, posture_deg: np.ndarray, warm_start: np.ndarray | None = None
@@ -169,13 +169,15 @@ class PostureCoder:
             p = as_vector(posture_deg, N_JOINTS, "end_posture_deg")   # raises the reference's error
         m = self._gram.shape[0]
         warm = self._warm(warm_start, m)
-        x, out = np.empty(m), np.empty(N_JOINTS)
-        status, viol = code_posture_kernel(p, self._to_b, self._to_posture, self._gram, self._l1, self._absolute,
-                                           warm, warm is not self._no_warm, self._tol, self._max_iter, x, out)
+        x, posture, out = np.empty(m), np.empty(N_JOINTS), np.empty(N_JOINTS)
+        # the angle-vector kernel with the identity index: one compiled kernel (one cache load) serves both calls
+        status, viol = code_angles_kernel(p, _IDENTITY, self._to_b, self._to_posture, self._gram, self._l1,
+                                          self._absolute, warm, warm is not self._no_warm, self._tol,
+                                          self._max_iter, x, posture, out)
         if status != CODE_OK:
             self._raise(status, p)
         self.last_kkt_violation = viol
-        return out, x
+        return posture, x
 
     def code_angles(self, angles_deg: np.ndarray, warm_start: np.ndarray | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
