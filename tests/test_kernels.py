@@ -150,8 +150,8 @@ def test_no_jit_switch_never_imports_numba():
             "    assert p.process(w, None, 1 / 30).ok\n"
             "assert 'numba' not in sys.modules, 'numba imported'")
     env = {"HANDSYN_NO_JIT": "1", "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
-    r = subprocess.run([sys.executable, "-c", code, str(FIXTURE)], env={**os.environ, **env}, capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run([sys.executable, "-c", code, str(FIXTURE)], env={**os.environ, **env}, capture_output=True,
+                       text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
 
 

@@ -75,7 +75,7 @@ class FramePipeline:
         elif self.jit and mapping == "synergy":
             self.commander = RobotCommander(FastSynergyMapping.from_gestures(self.spec), hold_s=hold_s)
         else:
-            self.commander = RobotCommander(make_mapping(mapping, self.spec, mjcf=mjcf), hold_s=hold_s)
+            self.commander = RobotCommander(make_mapping(mapping, self.spec, mjcf=mjcf, jit=self.jit), hold_s=hold_s)
         if self.jit:
             self.commander.filter = FastSafetyFilter(self.spec)
             load_kernels()      # the other stages' kernels load in their constructors
