@@ -104,6 +104,7 @@ class CommandServer:
         self._server: asyncio.base_events.Server | None = None
         self._watch_task: asyncio.Task[None] | None = None
         self._tasks: set[asyncio.Task[Any]] = set()
+        self._writers: set[asyncio.StreamWriter] = set()   # open connections, closed for certain by stop()
         self._logged: set[str] = set()              # internal errors already logged with a traceback
         # backend faults repeat at the command or tick rate: first one with its traceback, then a summary a second
         self.faults = {"command": FaultLog(log, "robot backend failed to apply a command"),
@@ -172,10 +173,25 @@ class CommandServer:
             self._watch_task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await self._watch_task
-        for t in list(self._tasks):
+        # Cancelled handlers close their connections, flushing the replies already written. A connection that does
+        # not close within a second (a client that stops reading; wait_closed() waits for every one) is cut, so
+        # stopping never hangs on a client and every client sees the robot hang up.
+        writers = list(self._writers)
+        tasks = list(self._tasks)
+        for t in tasks:
             t.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
-        await self._server.wait_closed()
+        if tasks:
+            _, pending = await asyncio.wait(tasks, timeout=1.0)
+            for t in pending:
+                t.cancel()
+        try:
+            await asyncio.wait_for(self._server.wait_closed(), timeout=1.0)
+        except (asyncio.TimeoutError, TimeoutError):
+            for w in writers:
+                w.transport.abort()
+            await asyncio.gather(*self._tasks, return_exceptions=True)
+            await self._server.wait_closed()
+        self._writers.clear()
         self._server = None
         for f in self.faults.values():
             f.flush()
@@ -222,6 +238,7 @@ class CommandServer:
         task = asyncio.current_task()
         if task is not None:
             self._tasks.add(task)
+        self._writers.add(writer)
         self.clients_total += 1
         self._next_conn += 1
         conn = Connection(self._next_conn, reader, writer, self.line_timeout, authed=self.token is None)
@@ -250,6 +267,7 @@ class CommandServer:
         finally:
             with contextlib.suppress(Exception):
                 conn.close()
+            self._writers.discard(writer)
             if task is not None:
                 self._tasks.discard(task)
 
