@@ -1,17 +1,20 @@
 """Choose the static-gesture classifier by measurement, and compare it with the paper's finger-state rules.
 
-Run: ``python benchmarks/bench_static.py [--shared ../shared/data] [--out docs/results/static]``
+Run: ``python benchmarks/bench_static.py [--shared ../shared/data] [--out docs/results/static] [--quick]``
 
-Prints a table of accuracy per model on
-- ``asl_letters``: trained on the first 60 % of each letter's frames, tested on the last 30 % (a 10 % gap
-  between; never a random frame split, rows are consecutive video frames);
-- ``mediapipe_keypoints/keypoint.csv``: stratified 5-fold cross-validation;
-and the rules' accuracy on the letters they cover (exact, and up to their indistinguishable groups). With
-``--out`` it writes the confusion matrix of the default model as a PNG and a ``results.json``.
+Every number comes from a split that never tests on a frame next to a training frame:
 
-A second table compares candidate classifiers on the same split and the same features (normalised landmarks,
-:func:`handsyn.hand.normalize_landmarks`, flattened x, y, z): the MLP, LDA, k-NN (k = 1, 3, 5), logistic
-regression and an RBF SVM; the default of ``handsyn train static`` is the best of those a model file can hold.
+- ``asl_letters`` (one recording per letter, consecutive webcam frames, probably one signer; no second signer or
+  session exists in the data, so the splits are by time):
+  * **later block** (the default's split): each letter's first 60 % of frames train, the last 30 % test (10 % gap);
+  * **earlier block**: the reverse, the last 60 % train and the first 30 % test (10 % gap);
+  * **halves**: the first 50 % train, the last 50 % test (no gap);
+- ``mediapipe_keypoints/keypoint.csv`` (3 classes, both hands, unknown subjects): stratified 5-fold.
+
+Table 1 compares :class:`handsyn.gestures.StaticGestureClassifier` configurations (model x feature set), all of
+which a model file can hold; the default of ``handsyn train static`` is the one with the best worst case over the
+ASL later block and keypoint.csv. Table 2 compares further scikit-learn candidates on the same features and splits,
+storable or not. With ``--out`` it writes the default's confusion matrix (PNG, CSV) and a ``results.json``.
 """
 from __future__ import annotations
 
@@ -21,106 +24,151 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier
-from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 from threadpoolctl import threadpool_limits
 
 from handsyn.datasets import landmarks_array, read_asl_letters, read_kazuhito_keypoints, temporal_block_split
-from handsyn.gestures import MODELS, StaticGestureClassifier, StaticRuleRecognizer, load_rules
+from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_rules
 from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
+from handsyn.gestures.static_classifier import DEFAULT_FEATURES, DEFAULT_MODEL, static_features
 from handsyn.hand import normalize_landmarks
 
-CANDIDATES = {
-    "mlp (128, alpha 0.1)": lambda: MLPClassifier(hidden_layer_sizes=(128,), alpha=0.1, max_iter=600,
-                                                  random_state=0),
-    "lda": LinearDiscriminantAnalysis,
-    # not storable yet: handsyn.persist saves the svd solver's LDA only (lsqr has no scalings_/xbar_)
-    "lda, shrinkage (lsqr, auto)": lambda: LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto"),
-    "1-nn": lambda: KNeighborsClassifier(n_neighbors=1),
-    "3-nn": lambda: KNeighborsClassifier(n_neighbors=3),
-    "5-nn": lambda: KNeighborsClassifier(n_neighbors=5),
-    "logreg (C 10)": lambda: LogisticRegression(C=10.0, max_iter=2000),
-    "svm rbf (C 10)": lambda: SVC(C=10.0),
+ROOT = Path(__file__).resolve().parents[1]
+
+CONFIGS: tuple[tuple[str, str], ...] = (
+    ("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks+angles"), ("lda-shrinkage", "landmarks"),
+    ("mlp", "landmarks+angles"), ("mlp", "landmarks"), ("lda", "landmarks+angles"), ("lda", "landmarks"),
+    ("logreg", "landmarks"), ("knn", "landmarks"),
+)
+QUICK = (("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks+angles"), ("lda-shrinkage", "landmarks"))
+
+CANDIDATES = {  # scikit-learn models on the same standardised features; "storable": a model file can hold it
+    "1-nn": (lambda: KNeighborsClassifier(n_neighbors=1), True),
+    "3-nn": (lambda: KNeighborsClassifier(n_neighbors=3), True),
+    "svm rbf (C 10)": (lambda: SVC(C=10.0), False),
+    "svm linear (C 1)": (lambda: SVC(C=1.0, kernel="linear"), False),
+    "lda, eigen, shrinkage 0.1": (lambda: LinearDiscriminantAnalysis(solver="eigen", shrinkage=0.1), True),
 }
 
 
-def compare_candidates(asl, tr: np.ndarray, te: np.ndarray) -> dict[str, float]:
-    """Accuracy of each candidate on the later block, on standardised normalised landmarks."""
-    X = normalize_landmarks(landmarks_array(asl, 3)).reshape(len(asl), -1)
-    y = asl.label.to_numpy()
-    out = {}
-    for name, make in CANDIDATES.items():
-        pipe = make_pipeline(StandardScaler(), make()).fit(X[tr], y[tr])
-        out[name] = float(np.mean(pipe.predict(X[te]) == y[te]))
+def asl_splits(asl: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The three splits by time of the ASL letters (see the module docstring)."""
+    return {"later block": temporal_block_split(asl, 0.6, 0.1),
+            "earlier block": temporal_block_split(asl.assign(frame=-asl["frame"]), 0.6, 0.1),
+            "halves": temporal_block_split(asl, 0.5, 0.0)}
+
+
+def kp_folds(kp: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
+    return list(StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp["label"]))
+
+
+def measure_config(model: str, features: str, asl: pd.DataFrame, kp: pd.DataFrame) -> dict:
+    """Accuracy of one classifier configuration on every split, fit time and predict cost on the later block."""
+    y, yk = asl["label"].to_numpy(), kp["label"].to_numpy()
+    out: dict = {"model": model, "feature_set": features}
+    for split, (tr, te) in asl_splits(asl).items():
+        t0 = time.perf_counter()
+        clf = StaticGestureClassifier(model=model, feature_set=features).fit_table(asl.iloc[tr])
+        fit_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pred, _ = clf.predict_table(asl.iloc[te])
+        pred_us = (time.perf_counter() - t0) / len(te) * 1e6
+        out[f"asl {split}"] = float(np.mean(pred == y[te]))
+        out[f"asl {split} chose"] = clf.model_
+        if split == "later block":
+            out["fit_s"], out["predict_us_per_row"] = fit_s, pred_us
+    accs, chose = [], []
+    for a, b in kp_folds(kp):
+        c = StaticGestureClassifier(model=model, feature_set=features).fit_table(kp.iloc[a])
+        accs.append(float(np.mean(c.predict_table(kp.iloc[b])[0] == yk[b])))
+        chose.append(c.model_)
+    out["keypoint 5-fold"], out["keypoint 5-fold std"] = float(np.mean(accs)), float(np.std(accs))
+    out["keypoint chose"] = sorted(set(chose))
     return out
 
-ROOT = Path(__file__).resolve().parents[1]
+
+def compare_candidates(asl: pd.DataFrame, kp: pd.DataFrame, features: str) -> dict[str, dict[str, float]]:
+    """Accuracy of each scikit-learn candidate on the same features (standardised) and splits."""
+    X = static_features(normalize_landmarks(landmarks_array(asl, 3)), features)
+    Xk = static_features(normalize_landmarks(landmarks_array(kp, 2)), features)
+    y, yk = asl["label"].to_numpy(), kp["label"].to_numpy()
+    out = {}
+    for name, (make, storable) in CANDIDATES.items():
+        row: dict = {"storable": storable}
+        for split, (tr, te) in asl_splits(asl).items():
+            pipe = make_pipeline(StandardScaler(), make()).fit(X[tr], y[tr])
+            row[f"asl {split}"] = float(np.mean(pipe.predict(X[te]) == y[te]))
+        row["keypoint 5-fold"] = float(np.mean([np.mean(make_pipeline(StandardScaler(), make()).fit(
+            Xk[a], yk[a]).predict(Xk[b]) == yk[b]) for a, b in kp_folds(kp)]))
+        out[name] = row
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--quick", action="store_true", help="only the default and the LDA configurations")
     args = ap.parse_args()
     asl = read_asl_letters(args.shared / "asl_letters" / "asl_letters.csv")
     kp = read_kazuhito_keypoints(args.shared / "mediapipe_keypoints" / "keypoint.csv")
-    tr, te = temporal_block_split(asl)
-    rows = []
-    results: dict[str, dict] = {}
-    for name in MODELS:
-        t0 = time.perf_counter()
-        clf = StaticGestureClassifier(model=name).fit_table(asl.iloc[tr])
-        fit_s = time.perf_counter() - t0
-        pred, _ = clf.predict_table(asl.iloc[te])
-        acc_asl = float(np.mean(pred == asl.label.to_numpy()[te]))
-        t0 = time.perf_counter()
-        clf.predict_table(asl.iloc[te])
-        pred_us = (time.perf_counter() - t0) / len(te) * 1e6
-        accs = []
-        for ftr, fte in StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp.label):
-            c = StaticGestureClassifier(model=name).fit_table(kp.iloc[ftr])
-            accs.append(float(np.mean(c.predict_table(kp.iloc[fte])[0] == kp.label.to_numpy()[fte])))
-        results[name] = {"asl_letters_block_accuracy": acc_asl, "keypoint_5fold_accuracy": float(np.mean(accs)),
-                         "keypoint_5fold_std": float(np.std(accs)), "fit_s": fit_s, "predict_us_per_row": pred_us}
-        rows.append((name, acc_asl, np.mean(accs), np.std(accs), fit_s, pred_us))
+    splits = asl_splits(asl)
+    print(f"asl_letters: {len(asl)} rows, 26 letters, one recording each; splits by time: "
+          + "; ".join(f"{k} {len(tr)} train / {len(te)} test" for k, (tr, te) in splits.items()))
+    print(f"keypoint.csv: {len(kp)} rows, 3 classes, stratified 5-fold\n")
+    with threadpool_limits(1):
+        rows = [measure_config(m, f, asl, kp) for m, f in (QUICK if args.quick else CONFIGS)]
+    print("| model | features | ASL later block | ASL earlier block | ASL halves | keypoint.csv 5-fold "
+          "| fit (s) | predict (us/row) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        chose = f" ({r['asl later block chose']}; keypoint: {', '.join(r['keypoint chose'])})" \
+            if r["model"] == "auto" else ""
+        print(f"| {r['model']}{chose} | {r['feature_set']} | {r['asl later block']:.4f} | "
+              f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint 5-fold']:.4f} ± "
+              f"{r['keypoint 5-fold std']:.4f} | {r['fit_s']:.2f} | {r['predict_us_per_row']:.1f} |")
+    tr, te = splits["later block"]
     letters = [r.gesture for r in load_rules() if r.kind == "letter"]
     # the image size is not recorded; we assume a 4:3 webcam (640x480): the rules need isotropic coordinates
     rule_res = rule_accuracy(StaticRuleRecognizer(gestures=letters), asl.iloc[te], image_size=(640, 480))
     rule_all = rule_accuracy(StaticRuleRecognizer(), asl.iloc[te], image_size=(640, 480))
-    print(f"asl_letters: {len(tr)} training rows (first 60 % of each letter), {len(te)} test rows (last 30 %)")
-    print(f"keypoint.csv: {len(kp)} rows, 3 classes, stratified 5-fold\n")
-    print(f"| model | ASL letters (later block) | keypoint.csv 5-fold | fit (s) | predict (us/row) |")
-    print("|---|---|---|---|---|")
-    for name, a, k, ks, f, p in rows:
-        print(f"| {name} | {a:.3f} | {k:.4f} ± {ks:.4f} | {f:.2f} | {p:.1f} |")
-    print(f"| rules (paper, {rule_res['n_letters']} letters) | {rule_res['exact']:.3f} exact, "
-          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – |")
-    print(f"| rules, all 33 gestures allowed | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
-          " | – | – | – |")
-    with threadpool_limits(1):
-        cand = compare_candidates(asl, tr, te)
-    results["candidates_asl_later_block"] = cand
-    print("\n| candidate (same features, same split) | ASL letters (later block) |")
-    print("|---|---|")
-    for name, a in sorted(cand.items(), key=lambda kv: -kv[1]):
-        print(f"| {name} | {a:.4f} |")
+    print(f"| rules (paper, {rule_res['n_letters']} letters) | – | {rule_res['exact']:.3f} exact, "
+          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – | – | – |")
+    print(f"| rules, all 33 gestures allowed | – | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
+          " | – | – | – | – | – |")
+    cand: dict = {}
+    if not args.quick:
+        with threadpool_limits(1):
+            cand = compare_candidates(asl, kp, DEFAULT_FEATURES)
+        print(f"\n| candidate (features {DEFAULT_FEATURES}, same splits) | storable | ASL later block "
+              "| ASL earlier block | ASL halves | keypoint.csv 5-fold |")
+        print("|---|---|---|---|---|---|")
+        for name, r in cand.items():
+            print(f"| {name} | {'yes' if r['storable'] else 'no'} | {r['asl later block']:.4f} | "
+                  f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint 5-fold']:.4f} |")
     print("\nrules, most confused letters:", ", ".join(f"{a}→{b} ({n})" for a, b, n in rule_res["confusions"][:8]))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
-        clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
+        with threadpool_limits(1):
+            clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
         pred, _ = clf.predict_table(asl.iloc[te])
-        table = confusion_table(asl.label.to_numpy()[te], pred)
+        table = confusion_table(asl["label"].to_numpy()[te], pred)
         plot_confusion(table, args.out / "asl_letters_confusion.png",
-                       title="ASL letters, default model (lda), later block of frames")
+                       title=f"ASL letters, default model ({DEFAULT_MODEL}: {clf.model_}, {DEFAULT_FEATURES}), "
+                             "later block of frames")
         table.to_csv(args.out / "asl_letters_confusion.csv")
-        (args.out / "results.json").write_text(json.dumps({"models": results, "rules_letters": rule_res, "rules_all33": rule_all}, indent=2))
-        print(f"\nwrote {args.out}/asl_letters_confusion.png, results.json")
+        (args.out / "results.json").write_text(json.dumps(
+            {"default": {"model": DEFAULT_MODEL, "feature_set": DEFAULT_FEATURES, "chose": clf.model_,
+                         "selection": clf.selection_},
+             "configs": rows, "candidates": cand, "rules_letters": rule_res, "rules_all33": rule_all}, indent=2))
+        print(f"\nwrote {args.out}/asl_letters_confusion.png, asl_letters_confusion.csv, results.json")
 
 
 if __name__ == "__main__":

@@ -55,6 +55,10 @@ def models(tmp_path_factory) -> dict[str, Path]:
     kp = read_kazuhito_keypoints(FIX / "static" / "keypoint_sample.csv")
     StaticGestureClassifier(model="logreg").fit_table(kp).save(d / "static.hsm")
     out["static"] = d / "static.hsm"
+    # the lsqr LDA with shrinkage (no xbar_/scalings_, a covariance_) on the angle features: the ASL default
+    StaticGestureClassifier(model="lda-shrinkage", feature_set="landmarks+angles").fit_table(kp).save(
+        d / "static-lda.hsm")
+    out["static-lda"] = d / "static-lda.hsm"
     seqs, labels = _trajectories()
     for method in ("temporal", "hmm-global"):
         DynamicGestureModel(method, input_kind="trajectory").fit(seqs, labels).save(d / f"{method}.hsm")
@@ -75,7 +79,7 @@ def models(tmp_path_factory) -> dict[str, Path]:
 def _use(kind: str, path: Path) -> None:
     """Load a model and predict with it: either step may fail, but only with a HandsynError."""
     seqs, _ = _trajectories(3)
-    if kind == "static":
+    if kind in ("static", "static-lda"):
         m = StaticGestureClassifier.load(path)
         kp = read_kazuhito_keypoints(FIX / "static" / "keypoint_sample.csv")
         labels, proba = m.predict_table(kp)
@@ -94,7 +98,7 @@ def _use(kind: str, path: Path) -> None:
         assert np.isfinite(lib.reconstructor.encode(entry.profile)).all()
 
 
-KINDS = ("static", "temporal", "hmm-global", "startstop", "synergy")
+KINDS = ("static", "static-lda", "temporal", "hmm-global", "startstop", "synergy")
 
 
 def _check(models, kind: str, data: bytes, tmp: Path) -> None:
@@ -288,6 +292,8 @@ def test_object_and_nan_arrays(models, tmp_path):
 
 @pytest.mark.parametrize(("kind", "array", "message"), [
     ("static", "pipeline.1.coef_", "coef_ has shape"),
+    ("static-lda", "pipeline.1.covariance_", "covariance_ has shape"),
+    ("static-lda", "pipeline.1.means_", "means_ has shape"),
     ("temporal", "pipe.1.coef_", "coef_ has shape"),
     ("hmm-global", "transmat", "inconsistent array shapes in HMM classifier state"),
     ("synergy", "library_profiles", "library profiles must have shape"),
@@ -299,7 +305,7 @@ def test_array_shapes_are_checked_at_load(models, tmp_path, kind, array, message
     arrays[array] = arrays[array][..., :-1]
     p = tmp_path / f"shape{models[kind].suffix}"
     p.write_bytes(_with_arrays(members, arrays))
-    loader = {"static": StaticGestureClassifier.load, "temporal": DynamicGestureModel.load,
+    loader = {"static": StaticGestureClassifier.load, "static-lda": StaticGestureClassifier.load, "temporal": DynamicGestureModel.load,
               "hmm-global": DynamicGestureModel.load, "synergy": GestureLibrary.load}[kind]
     with pytest.raises(ModelFileError, match=message):
         loader(p)

@@ -12,6 +12,7 @@ from handsyn.datasets import (landmarks_array, read_any_landmark_table, read_asl
                               read_landmark_table, temporal_block_split)
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_rules, recognize_rules
+from handsyn.gestures.static_classifier import FEATURE_SETS, MODELS, select_model, static_features
 from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
 from handsyn.hand import normalize_landmarks
 
@@ -62,9 +63,14 @@ def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: P
     tr, te = temporal_block_split(asl)
     assert asl.iloc[tr].groupby("label")["frame"].max().lt(asl.iloc[te].groupby("label")["frame"].min()).all()
     clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
+    # the default (auto) fits both candidates on each letter's earlier training frames, scores the later ones
+    assert clf.model_ == "lda-shrinkage", clf.selection_
+    scores = clf.selection_["scores"]
+    assert scores["lda-shrinkage"] > scores["mlp"] + 0.01, scores
+    assert clf.selection_["n_fit"] + clf.selection_["n_scored"] < len(tr)  # a gap between the two
     pred, score = clf.predict_table(asl.iloc[te])
     acc = np.mean(pred == asl["label"].to_numpy()[te])
-    assert acc > 0.9, acc  # measured 0.951 (benchmarks/bench_static.py)
+    assert acc > 0.993, acc  # measured 0.9959 (benchmarks/bench_static.py)
     assert ((score > 0) & (score <= 1)).all()
     table = confusion_table(asl["label"].to_numpy()[te], pred)
     assert table.to_numpy().sum() == len(te)
@@ -94,17 +100,22 @@ def test_keypoint_csv_five_fold() -> None:
     accs = []
     for a, b in StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp["label"]):
         clf = StaticGestureClassifier().fit_table(kp.iloc[a])
+        assert clf.model_ == "mlp", clf.selection_  # the linear model cannot separate these both-hands poses
         accs.append(np.mean(clf.predict_table(kp.iloc[b])[0] == kp["label"].to_numpy()[b]))
-    assert np.mean(accs) > 0.98
+    assert np.mean(accs) > 0.99
 
 
-@pytest.mark.parametrize("model", ["mlp", "logreg", "knn", "lda"])
-def test_every_model_round_trips_without_pickle(model: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize("features", FEATURE_SETS)
+@pytest.mark.parametrize("model", MODELS)
+def test_every_model_round_trips_without_pickle(model: str, features: str, tmp_path: Path) -> None:
     df = read_landmark_table(FIX / "asl_letters_sample.csv")
-    clf = StaticGestureClassifier(model=model).fit_table(df)
+    clf = StaticGestureClassifier(model=model, feature_set=features).fit_table(df)
+    assert clf.n_features_in_ == 63 + (19 if features == "landmarks+angles" else 0)
     path = clf.save(tmp_path / "m.hsm")
     again = StaticGestureClassifier.load(path)
-    assert np.allclose(again.predict_proba(landmarks_array(df)), clf.predict_proba(landmarks_array(df)))
+    assert (again.model, again.model_, again.feature_set) == (model, clf.model_, features)
+    assert again.selection_ == clf.selection_
+    assert np.array_equal(again.predict_proba(landmarks_array(df)), clf.predict_proba(landmarks_array(df)))
     import zipfile
 
     with zipfile.ZipFile(path) as zf:
@@ -152,3 +163,76 @@ def test_corrupt_and_foreign_model_files(tmp_path: Path) -> None:
     save_model(tmp_path / "future.hsm", "static-gesture-classifier", 99, {})
     with pytest.raises(ModelFileError, match="version 99 is not supported"):
         StaticGestureClassifier.load(tmp_path / "future.hsm")
+
+
+def test_version_one_model_files_still_load(tmp_path: Path) -> None:
+    """A file written before feature sets and auto (kind version 1) loads as normalised landmarks only."""
+    import json
+
+    from _fuzz import write_zip, zip_members
+
+    df = read_landmark_table(FIX / "asl_letters_sample.csv")
+    clf = StaticGestureClassifier(model="lda", feature_set="landmarks").fit_table(df)
+    members = zip_members(clf.save(tmp_path / "v2.hsm"))
+    man = json.loads(members["manifest.json"])
+    man["kind_version"] = 1
+    for key in ("feature_set", "chosen_model", "selection"):
+        del man["params"][key]
+    (tmp_path / "v1.hsm").write_bytes(write_zip({**members, "manifest.json": json.dumps(man).encode()}))
+    old = StaticGestureClassifier.load(tmp_path / "v1.hsm")
+    assert (old.model, old.model_, old.feature_set) == ("lda", "lda", "landmarks")
+    assert np.array_equal(old.predict(landmarks_array(df)), clf.predict(landmarks_array(df)))
+    man["params"]["model"] = "auto"  # version 1 had no auto
+    (tmp_path / "v1auto.hsm").write_bytes(write_zip({**members, "manifest.json": json.dumps(man).encode()}))
+    with pytest.raises(ModelFileError, match="parameter 'chosen_model' is 'auto'"):
+        StaticGestureClassifier.load(tmp_path / "v1auto.hsm")
+
+
+def test_chosen_model_must_match_the_file(tmp_path: Path) -> None:
+    import json
+
+    from _fuzz import write_zip, zip_members
+
+    df = read_landmark_table(FIX / "asl_letters_sample.csv")
+    members = zip_members(StaticGestureClassifier(model="logreg").fit_table(df).save(tmp_path / "m.hsm"))
+    man = json.loads(members["manifest.json"])
+    man["params"]["chosen_model"] = "mlp"  # a named model cannot have chosen another
+    (tmp_path / "bad.hsm").write_bytes(write_zip({**members, "manifest.json": json.dumps(man).encode()}))
+    with pytest.raises(ModelFileError, match="bad.hsm: corrupt static-gesture model \\(parameter 'chosen_model'"):
+        StaticGestureClassifier.load(tmp_path / "bad.hsm")
+
+
+def test_angle_features_on_real_and_degenerate_hands() -> None:
+    df = read_landmark_table(FIX / "asl_letters_sample.csv")
+    norm = normalize_landmarks(landmarks_array(df))
+    X = static_features(norm, "landmarks+angles")
+    assert X.shape == (len(df), 63 + 19) and np.array_equal(X[:, :63], norm.reshape(len(df), -1))
+    ang = np.degrees(X[:, 63:])
+    assert (ang >= 0).all() and (ang <= 180).all()
+    labels = df["label"].to_numpy()
+    # index PIP (feature 4 of the flexion joints): straight in B, bent in A and S
+    assert ang[labels == "B", 4].max() < 40 < ang[np.isin(labels, ["A", "S"]), 4].min()
+    flat = static_features(np.zeros((2, 21, 3)), "landmarks+angles")  # no palm plane: angles 0, not NaN
+    assert np.isfinite(flat).all()
+    assert static_features(norm[..., :2], "landmarks+angles").shape == (len(df), 42 + 19)
+    with pytest.raises(InputError, match="unknown feature set 'angles'"):
+        static_features(norm, "angles")
+
+
+def test_select_model_prefers_the_later_rows_winner() -> None:
+    """On two letters that drift apart over time, the report names both candidates' scores on the later rows."""
+    df = read_landmark_table(FIX / "asl_letters_sample.csv")
+    rng = np.random.default_rng(0)
+    lm = landmarks_array(df)
+    pick = np.isin(df["label"].to_numpy(), ["A", "B", "L"])
+    base, y = lm[pick], df["label"].to_numpy()[pick].astype(str)
+    reps = np.concatenate([base + rng.normal(0, 0.004, base.shape) for _ in range(20)])
+    yy, order = np.tile(y, 20), np.repeat(np.arange(20), len(y))
+    X = static_features(normalize_landmarks(reps), "landmarks+angles")
+    name, report = select_model(X, yy, order)
+    assert name in ("lda-shrinkage", "mlp") and set(report["scores"]) == {"lda-shrinkage", "mlp"}
+    assert report["n_fit"] == int(round(0.75 * 60)) * 3 and report["n_scored"] == 3 * (60 - int(round(0.8 * 60)))
+    assert max(report["scores"].values()) > 0.9
+    one_each = [list(yy).index(c) for c in ("A", "B", "L")]  # one row per label: nothing to hold out
+    tiny, why = select_model(X[one_each], yy[one_each], order[one_each])
+    assert tiny == "mlp" and "too few rows" in why["reason"]  # the LDA needs more rows than classes

@@ -11,7 +11,8 @@ from handsyn.atomic import atomic_path
 from handsyn.datasets import read_any_landmark_table, temporal_block_split
 from handsyn.errors import InputError
 from handsyn.gestures.common import load_static_model
-from handsyn.gestures.static_classifier import MODELS, StaticGestureClassifier
+from handsyn.gestures.static_classifier import (DEFAULT_FEATURES, DEFAULT_MODEL, FEATURE_SETS, MODELS,
+                                                StaticGestureClassifier, table_time_order)
 
 __all__ = ["register", "holdout_split"]
 
@@ -30,7 +31,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--data", required=True, help="landmark table with a label column")
     p.add_argument("--label-col", default="label", help="column holding the gesture names (default: label)")
     p.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"))
-    p.add_argument("--model", default="mlp", choices=MODELS, help="classifier (default: mlp, chosen by measurement)")
+    p.add_argument("--model", default=DEFAULT_MODEL, choices=MODELS,
+                   help=f"classifier (default: {DEFAULT_MODEL}, chosen by measurement: fits lda-shrinkage and mlp on "
+                        "each label's earlier rows and keeps the one more accurate on the later rows)")
+    p.add_argument("--features", default=DEFAULT_FEATURES, choices=FEATURE_SETS,
+                   help=f"feature set (default: {DEFAULT_FEATURES}: normalised landmarks plus joint angles)")
     p.add_argument("--no-mirror", action="store_true", help="do not mirror left hands onto right hands")
     p.add_argument("--holdout", action=argparse.BooleanOptionalAction, default=True,
                    help="also train on part of the table and report the accuracy on the rest (default: yes; "
@@ -53,13 +58,14 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def _train(args: argparse.Namespace) -> int:
     df = read_any_landmark_table(args.data, args.format)
-    clf = StaticGestureClassifier(model=args.model, mirror_left=not args.no_mirror)
+    clf = StaticGestureClassifier(model=args.model, feature_set=args.features, mirror_left=not args.no_mirror)
     clf.fit_table(df, label_col=args.label_col, name=str(args.data))
     labels = df[args.label_col].astype(str).to_numpy()
     train_acc = float((clf.predict_table(df)[0] == labels).mean())
     held = _holdout_report(df, args) if args.holdout else "held-out accuracy not computed (--no-holdout)"
     clf.save(args.output)
-    print(f"trained {args.model} on {len(df)} rows, {len(clf.classes_)} classes, {clf.dims_}-D landmarks; "
+    what = f"auto (chose {clf.model_})" if args.model == "auto" else args.model
+    print(f"trained {what} on {len(df)} rows, {len(clf.classes_)} classes, {clf.dims_}-D landmarks; "
           f"training accuracy {train_acc:.3f}; {held}; wrote {args.output}")
     return 0
 
@@ -80,8 +86,7 @@ def holdout_split(df: pd.DataFrame, label_col: str = "label") -> tuple[np.ndarra
         return (np.flatnonzero(~test), np.flatnonzero(test),
                 f"split by recording: {len(held)} of {len(names)} sources held out")
     keys = [c for c in ("source", "timestamp_ms", "frame") if c in df.columns]
-    rank = np.arange(len(df)) if not keys else \
-        np.argsort(np.lexsort([df[c].to_numpy() for c in reversed(keys)]), kind="stable")
+    rank = table_time_order(df)
     tr, te = temporal_block_split(df.assign(_order=rank), TRAIN_FRACTION, GAP_FRACTION, label_col, "_order")
     by = " then ".join(keys) if keys else "row order"
     return tr, te, (f"split by time within each label, ordered by {by}: first {100 * TRAIN_FRACTION:.0f} % of "
@@ -97,14 +102,15 @@ def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
         return f"held-out accuracy not computed: too few rows to hold some out ({how})"
     unseen = sorted(set(labels[te[~seen]]))
     te = te[seen]  # a label with no training row cannot be predicted: left out of the score, named below
-    clf = StaticGestureClassifier(model=args.model, mirror_left=not args.no_mirror)
+    clf = StaticGestureClassifier(model=args.model, feature_set=args.features, mirror_left=not args.no_mirror)
     try:
         clf.fit_table(df.iloc[tr], label_col=args.label_col, name=str(args.data))
     except InputError as exc:
         return f"held-out accuracy not computed: the training part alone is too small ({exc}; {how})"
     acc = float((clf.predict_table(df.iloc[te], name=str(args.data))[0] == labels[te]).mean())
     note = f"; labels only in held-out recordings, not scored: {', '.join(unseen)}" if unseen else ""
-    return f"held-out accuracy {acc:.3f} on {len(te)} rows ({how}{note})"
+    chose = f"; auto chose {clf.model_} on the training part" if args.model == "auto" else ""
+    return f"held-out accuracy {acc:.3f} on {len(te)} rows ({how}{note}{chose})"
 
 
 def _predict(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ coordinate, left hands optionally mirrored onto right hands. That is the normali
 ``keypoint.csv``, so tables already normalised that way and raw MediaPipe tables share one feature space. A model
 trained on 2-D landmarks predicts on 3-D tables from their x, y.
 
-The default model (``model="mlp"``) was chosen by measurement (``benchmarks/bench_static.py``, results in
+The default (``model="auto"``, ``feature_set="landmarks+angles"``) was chosen by measurement (``benchmarks/bench_static.py``, results in
 ``docs/gestures.md``). Models are saved with :mod:`handsyn.persist` (no pickle).
 """
 from __future__ import annotations
@@ -26,17 +26,27 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
+from handsyn.datasets.public import temporal_block_split
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
-from handsyn.hand.angles import check_landmarks
+from handsyn.hand.angles import abduction_angles, check_landmarks, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 from handsyn.threads import small_matrix_threads
 
-__all__ = ["MODELS", "StaticGestureClassifier", "table_features_input"]
+__all__ = ["FEATURE_SETS", "MODELS", "StaticGestureClassifier", "static_features", "table_features_input"]
 
 MODEL_KIND = "static-gesture-classifier"
-MODEL_VERSION = 1
-MODELS = ("mlp", "logreg", "knn", "lda")
+MODEL_VERSION = 2
+"""Version 2 adds the ``feature_set`` parameter; version-1 files (normalised landmarks only) still load."""
+MODELS = ("auto", "mlp", "logreg", "knn", "lda", "lda-shrinkage")
+AUTO_CANDIDATES = ("lda-shrinkage", "mlp")
+"""What ``model="auto"`` chooses between, in order of preference on a tie."""
+AUTO_TRAIN_FRACTION, AUTO_GAP_FRACTION = 0.75, 0.05
+"""``model="auto"``'s inner split by time: each label's first 75 % of training rows fit, the last 20 % score."""
+FEATURE_SETS = ("landmarks", "landmarks+angles")
+DEFAULT_MODEL, DEFAULT_FEATURES = "auto", "landmarks+angles"
+"""``landmarks``: normalised coordinates (21 x dims); ``landmarks+angles``: those plus the 15 flexion and 4
+abduction angles (radians) of the normalised hand, in-plane for 2-D landmarks."""
 
 
 def _make_model(name: str, random_state: int | None) -> Pipeline:
@@ -49,6 +59,8 @@ def _make_model(name: str, random_state: int | None) -> Pipeline:
         est = KNeighborsClassifier(n_neighbors=5)
     elif name == "lda":
         est = LinearDiscriminantAnalysis()
+    elif name == "lda-shrinkage":  # Ledoit-Wolf shrinkage of the pooled covariance
+        est = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
     else:
         raise InputError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}")
     return make_pipeline(StandardScaler(), est)
@@ -73,6 +85,92 @@ def table_features_input(df: pd.DataFrame, dims: int | None = None, name: str = 
     return lm, hand, size
 
 
+def select_model(X: np.ndarray, y: np.ndarray, order: np.ndarray, random_state: int | None = 0,
+                 candidates: tuple[str, ...] = AUTO_CANDIDATES) -> tuple[str, dict[str, Any]]:
+    """Choose a classifier by its accuracy on the later rows of each label (what ``model="auto"`` does).
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, n_features)
+        Feature rows (:func:`static_features`).
+    y : ndarray of str, shape (n,)
+    order : ndarray, shape (n,)
+        Time order of the rows (frame index, timestamp or row number): each label's first
+        :data:`AUTO_TRAIN_FRACTION` fit the candidates, the last rows after a :data:`AUTO_GAP_FRACTION` gap score
+        them. Neighbouring frames are near copies, so a random split would reward memorising.
+    candidates : tuple of str
+        Model names (:data:`MODELS`, not ``auto``); a tie goes to the earlier one.
+
+    Returns
+    -------
+    name : str
+        The winner.
+    report : dict
+        ``scores`` (accuracy per candidate, or None where it could not be fitted) and ``n_fit``/``n_scored`` rows;
+        or ``reason`` when the table is too small to hold rows out (then the first candidate that fits all rows).
+    """
+    tr, te = temporal_block_split(pd.DataFrame({"label": y, "_order": order}), AUTO_TRAIN_FRACTION,
+                                  AUTO_GAP_FRACTION, "label", "_order")
+    scores: dict[str, float | None] = {}
+    if len(te) and len(tr) and set(y[te]) <= set(y[tr]) and len(np.unique(y[tr])) >= 2:
+        for name in candidates:
+            try:
+                with small_matrix_threads():
+                    pipe = _make_model(name, random_state).fit(X[tr], y[tr])
+                scores[name] = float(np.mean(pipe.predict(X[te]) == y[te]))
+            except ValueError:  # e.g. the LDA on too few rows
+                scores[name] = None
+    fitted = {k: v for k, v in scores.items() if v is not None}
+    if fitted:
+        best = max(fitted.values())
+        return next(k for k in candidates if fitted.get(k) == best), \
+            {"scores": scores, "n_fit": int(len(tr)), "n_scored": int(len(te))}
+    return candidates[0] if len(y) > len(np.unique(y)) else candidates[-1], \
+        {"reason": f"too few rows per label to hold the later ones out ({len(y)} rows)"}
+
+
+def static_features(normalised: np.ndarray, feature_set: str = "landmarks") -> np.ndarray:
+    """Feature rows of normalised landmarks (:func:`handsyn.hand.normalize_landmarks`).
+
+    Parameters
+    ----------
+    normalised : ndarray, shape (n, 21, d), d = 2 or 3
+        Wrist-relative, max-abs scaled landmarks (left hands already mirrored where wanted).
+    feature_set : str
+        One of :data:`FEATURE_SETS`.
+
+    Returns
+    -------
+    ndarray, shape (n, 21 * d) or (n, 21 * d + 19)
+        The flattened coordinates, then (``landmarks+angles``) the flexion angles of
+        :data:`handsyn.hand.FLEXION_JOINTS` and the abduction angles of :data:`handsyn.hand.ABDUCTION_PAIRS`, in
+        radians. The angles are invariant to translation, rotation and scale, so they carry the finger states
+        however the hand is held.
+    """
+    if feature_set not in FEATURE_SETS:
+        raise InputError(f"unknown feature set {feature_set!r}; choose one of {', '.join(FEATURE_SETS)}")
+    flat = normalised.reshape(len(normalised), -1)
+    if feature_set == "landmarks":
+        return flat
+    with np.errstate(invalid="ignore", divide="ignore"):
+        angles = np.concatenate([flexion_angles(normalised), abduction_angles(normalised)], axis=-1)
+    # a degenerate hand (coincident knuckles: no palm plane) has no abduction angle: 0, as for a closed spread
+    return np.concatenate([flat, np.nan_to_num(np.radians(angles), nan=0.0)], axis=1)
+
+
+def table_time_order(df: pd.DataFrame) -> np.ndarray:
+    """Rank of each row in time: by ``source`` then ``timestamp_ms`` or ``frame`` where present, else row order.
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+    """
+    keys = [c for c in ("source", "timestamp_ms", "frame") if c in df.columns]
+    if not keys:
+        return np.arange(len(df))
+    return np.argsort(np.lexsort([df[c].to_numpy() for c in reversed(keys)]), kind="stable")
+
+
 def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.ndarray:
     """Landmarks as a batch (n, 21, 2|3): one hand (21, 2|3) gains the batch axis.
 
@@ -95,8 +193,12 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
-    model : {"mlp", "logreg", "knn", "lda"}
-        The classifier after standardisation.
+    model : {"auto", "mlp", "logreg", "knn", "lda", "lda-shrinkage"}
+        The classifier after standardisation (``lda-shrinkage``: LDA with a Ledoit-Wolf shrunk covariance).
+        ``auto`` (the default) fits each of :data:`AUTO_CANDIDATES` on the earlier training rows of every label,
+        keeps the one most accurate on the later rows (:func:`select_model`) and refits it on all rows.
+    feature_set : {"landmarks", "landmarks+angles"}
+        Features of :func:`static_features`.
     mirror_left : bool
         Mirror left hands onto right hands (needs ``handedness`` at fit and predict time).
     random_state : int or None
@@ -109,10 +211,16 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         Landmark dimensionality the model was trained on (2 or 3).
     pipeline_ : sklearn.pipeline.Pipeline
         The fitted scaler + classifier.
+    model_ : str
+        The classifier fitted (``model``, or the one ``auto`` chose).
+    selection_ : dict
+        How ``auto`` chose (:func:`select_model`'s report); empty for a named model.
     """
 
-    def __init__(self, model: str = "mlp", mirror_left: bool = True, random_state: int | None = 0) -> None:
+    def __init__(self, model: str = DEFAULT_MODEL, feature_set: str = DEFAULT_FEATURES, mirror_left: bool = True,
+                 random_state: int | None = 0) -> None:
         self.model = model
+        self.feature_set = feature_set
         self.mirror_left = mirror_left
         self.random_state = random_state
 
@@ -129,11 +237,11 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
             if lm.shape[-1] < self.dims_:
                 raise InputError(f"model was trained on {self.dims_}-D landmarks; got {lm.shape[-1]}-D")
             lm = lm[..., : self.dims_]
-        feats = normalize_landmarks(lm, mirror_left=self.mirror_left, handedness=handedness, image_size=image_size)
-        return feats.reshape(len(feats), -1)
+        norm = normalize_landmarks(lm, mirror_left=self.mirror_left, handedness=handedness, image_size=image_size)
+        return static_features(norm, self.feature_set)
 
-    def fit(self, landmarks: np.ndarray, y: Any, handedness: Any = None, image_size: Any = None
-            ) -> StaticGestureClassifier:
+    def fit(self, landmarks: np.ndarray, y: Any, handedness: Any = None, image_size: Any = None,
+            order: Any = None) -> StaticGestureClassifier:
         """Fit on landmarks.
 
         Parameters
@@ -145,6 +253,8 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         handedness : array-like of str, shape (n,), optional
         image_size : (width, height), optional
             Pixels, scalars or arrays of shape (n,).
+        order : array-like, shape (n,), optional
+            Time order of the rows (default: row order); ``model="auto"`` holds out each label's later rows.
         """
         y = np.asarray(y).astype(str)
         lm = check_landmarks(landmarks)
@@ -154,16 +264,23 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
             raise InputError(f"{len(lm)} landmark rows but {len(y)} labels")
         if len(np.unique(y)) < 2:
             raise InputError(f"need at least two gesture classes to train, got {sorted(set(y))}")
+        order = np.arange(len(y)) if order is None else np.asarray(order)
+        if order.shape != (len(y),):
+            raise InputError(f"order must have one value per row ({len(y)}), got shape {order.shape}")
         for attr in ("dims_",):
             if hasattr(self, attr):
                 delattr(self, attr)
         X = self._features(lm, handedness, image_size)
         self.dims_ = int(lm.shape[-1])
+        if self.model == "auto":
+            self.model_, self.selection_ = select_model(X, y, order, self.random_state)
+        else:
+            self.model_, self.selection_ = self.model, {}
         try:
             with small_matrix_threads():  # small matrices: one BLAS thread is faster (handsyn.threads)
-                self.pipeline_ = _make_model(self.model, self.random_state).fit(X, y)
+                self.pipeline_ = _make_model(self.model_, self.random_state).fit(X, y)
         except ValueError as exc:  # e.g. the LDA on as many rows as classes
-            raise InputError(f"cannot train the {self.model} model on {len(y)} rows of {len(np.unique(y))} "
+            raise InputError(f"cannot train the {self.model_} model on {len(y)} rows of {len(np.unique(y))} "
                              f"classes: {exc}") from None
         self.classes_ = self.pipeline_.classes_
         self.n_features_in_ = X.shape[1]
@@ -186,7 +303,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
             raise InputError(f"{name}: no label column {label_col!r} (columns: {', '.join(map(str, df.columns[:8]))}"
                              f"{' ...' if len(df.columns) > 8 else ''})")
         lm, hand, size = table_features_input(df, None, name)
-        return self.fit(lm, df[label_col].astype(str).to_numpy(), hand, size)
+        return self.fit(lm, df[label_col].astype(str).to_numpy(), hand, size, order=table_time_order(df))
 
     def predict_table(self, df: pd.DataFrame, name: str = "table") -> tuple[np.ndarray, np.ndarray]:
         """Predicted gesture and its probability for every row of a landmark table (row order kept)."""
@@ -204,33 +321,53 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         """Write the fitted model to a pickle-free model file (atomic)."""
         check_is_fitted(self, "pipeline_")
         spec, arrays = export_estimator(self.pipeline_, "pipeline")
-        params = {"model": self.model, "mirror_left": self.mirror_left, "random_state": self.random_state,
-                  "dims": self.dims_, "classes": [str(c) for c in self.classes_], "pipeline": spec,
-                  "features": "normalize_landmarks(wrist-relative, max-abs scaled), flattened x,y[,z] per landmark"}
+        params = {"model": self.model, "chosen_model": self.model_, "selection": self.selection_,
+                  "feature_set": self.feature_set, "mirror_left": self.mirror_left,
+                  "random_state": self.random_state, "dims": self.dims_, "classes": [str(c) for c in self.classes_],
+                  "pipeline": spec,
+                  "features": "normalize_landmarks(wrist-relative, max-abs scaled), flattened x,y[,z] per landmark"
+                              + (", then 15 flexion + 4 abduction angles (rad)"
+                                 if self.feature_set == "landmarks+angles" else "")}
         return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> StaticGestureClassifier:
         """Read a model written by :meth:`save`."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_VERSION,))
-        p = m.params
-        for key, ok in (("model", lambda v: v in MODELS), ("mirror_left", lambda v: isinstance(v, bool)),
+        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, MODEL_VERSION))
+        p = dict(m.params)
+        if m.kind_version == 1:  # before feature sets and model="auto": normalised landmarks only
+            p.setdefault("feature_set", "landmarks")
+            p.setdefault("chosen_model", p.get("model"))
+            p.setdefault("selection", {})
+        for key, ok in (("model", lambda v: v in MODELS),
+                        ("chosen_model", lambda v: v in MODELS and v != "auto"
+                         and (v == p.get("model") or p.get("model") == "auto")),
+                        ("selection", lambda v: isinstance(v, dict)),
+                        ("feature_set", lambda v: v in FEATURE_SETS),
+                        ("mirror_left", lambda v: isinstance(v, bool)),
                         ("random_state", lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool))),
                         ("dims", lambda v: v in (2, 3) and not isinstance(v, bool)),
                         ("pipeline", lambda v: isinstance(v, dict))):
             if key not in p or not ok(p[key]):
                 raise ModelFileError(f"{path}: corrupt static-gesture model (parameter {key!r} is "
                                      f"{excerpt(p.get(key)) if key in p else 'missing'})")
-        obj = cls(model=p["model"], mirror_left=p["mirror_left"], random_state=p["random_state"])
+        obj = cls(model=p["model"], feature_set=p["feature_set"], mirror_left=p["mirror_left"],
+                  random_state=p["random_state"])
         try:
             obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline", classifier=True)
         except ModelFileError as exc:
             raise ModelFileError(f"{path}: corrupt static-gesture model ({exc})") from None
         obj.dims_ = p["dims"]
+        obj.model_, obj.selection_ = p["chosen_model"], p["selection"]
         obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
-        obj.n_features_in_ = 21 * obj.dims_
+        obj.n_features_in_ = _n_features(obj.dims_, obj.feature_set)
         _self_check(obj, path)
         return obj
+
+
+def _n_features(dims: int, feature_set: str) -> int:
+    """Width of :func:`static_features` for ``dims``-D landmarks."""
+    return 21 * dims + (19 if feature_set == "landmarks+angles" else 0)
 
 
 def _self_check(obj: StaticGestureClassifier, path: str | os.PathLike[str]) -> None:

@@ -32,7 +32,21 @@ _ATTRS: dict[type, tuple[str, ...]] = {
     KNeighborsClassifier: ("_fit_X", "_y", "classes_"),
 }
 _STR_ATTRS: dict[type, tuple[str, ...]] = {MLPClassifier: ("out_activation_",)}
+# the LDA's learned attributes depend on its solver: lsqr and eigen (which allow shrinkage) have no xbar_
+_LDA_ATTRS: dict[str, tuple[str, ...]] = {
+    "svd": _ATTRS[LinearDiscriminantAnalysis],
+    "lsqr": ("coef_", "intercept_", "classes_", "means_", "priors_", "covariance_", "n_features_in_"),
+    "eigen": ("coef_", "intercept_", "classes_", "means_", "priors_", "covariance_", "scalings_",
+              "explained_variance_ratio_", "n_features_in_"),
+}
 SUPPORTED_ESTIMATORS: dict[str, type] = {c.__name__: c for c in (*_ATTRS, Pipeline)}
+
+
+def _learned_attrs(est: Any) -> tuple[str, ...]:
+    """Names of the learned attributes stored for ``est`` (an estimator built from its parameters)."""
+    if type(est) is LinearDiscriminantAnalysis:
+        return _LDA_ATTRS[est.solver]
+    return _ATTRS[type(est)]
 
 
 def _check_json(name: str, value: Any) -> Any:
@@ -75,7 +89,7 @@ def export_estimator(est: Any, prefix: str = "est") -> tuple[dict[str, Any], dic
     params = {k: _check_json(k, v) for k, v in est.get_params(deep=False).items()}
     arrays: dict[str, np.ndarray] = {}
     attrs: dict[str, Any] = {}
-    for attr in _ATTRS[cls]:
+    for attr in _learned_attrs(est):
         value = getattr(est, attr)
         if isinstance(value, list):
             attrs[attr] = {"list": len(value)}
@@ -149,7 +163,7 @@ def _import(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str) ->
         est._validate_params()
     except (TypeError, ValueError) as exc:
         raise ModelFileError(f"bad parameters for {name}: {shorten(str(exc))}") from None
-    expected = set(_ATTRS[cls]) | set(_STR_ATTRS.get(cls, ()))
+    expected = set(_learned_attrs(est)) | set(_STR_ATTRS.get(cls, ()))
     if set(attrs) != expected:
         raise ModelFileError(f"estimator {prefix!r} ({name}): learned attributes {excerpt(sorted(map(str, attrs)))}"
                              f", expected {', '.join(sorted(expected))}")
@@ -214,6 +228,23 @@ def _arr(v: Any, where: str, what: str, shape: tuple[int | None, ...], kinds: st
     return a
 
 
+def _check_lda(g: dict[str, Any], F: int, C: int, where: str) -> None:
+    """The LDA's solver-dependent attributes (svd: xbar_, scalings_; lsqr: covariance_; eigen: both kinds)."""
+    g["means_"] = _arr(g["means_"], where, "means_", (C, F))
+    g["priors_"] = _arr(g["priors_"], where, "priors_", (C,))
+    if not (np.isfinite(g["priors_"]).all() and (g["priors_"] > 0).all()):
+        raise ModelFileError(f"{where}: priors_ must be positive")
+    if "xbar_" in g:
+        g["xbar_"] = _arr(g["xbar_"], where, "xbar_", (F,))
+    if "covariance_" in g:
+        g["covariance_"] = _arr(g["covariance_"], where, "covariance_", (F, F))
+    if "scalings_" in g:
+        g["scalings_"] = _arr(g["scalings_"], where, "scalings_", (F, None))
+    if "explained_variance_ratio_" in g:
+        g["explained_variance_ratio_"] = _arr(np.atleast_1d(g["explained_variance_ratio_"]), where,
+                                              "explained_variance_ratio_", (None,))
+
+
 def _check_state(cls: type, g: dict[str, Any], where: str) -> None:
     """Dtypes and shapes of one estimator's learned attributes, against each other."""
     if "n_features_in_" in g:
@@ -235,12 +266,7 @@ def _check_state(cls: type, g: dict[str, Any], where: str) -> None:
         g["coef_"] = _arr(g["coef_"], where, "coef_", (rows, F))
         g["intercept_"] = _arr(g["intercept_"], where, "intercept_", (rows,))
         if cls is LinearDiscriminantAnalysis:
-            g["means_"] = _arr(g["means_"], where, "means_", (C, F))
-            g["priors_"] = _arr(g["priors_"], where, "priors_", (C,))
-            g["xbar_"] = _arr(g["xbar_"], where, "xbar_", (F,))
-            g["scalings_"] = _arr(g["scalings_"], where, "scalings_", (F, None))
-            g["explained_variance_ratio_"] = _arr(np.atleast_1d(g["explained_variance_ratio_"]), where,
-                                                  "explained_variance_ratio_", (None,))
+            _check_lda(g, F, C, where)
     elif cls is MLPClassifier:
         F, C = g["n_features_in_"], len(g["classes_"])
         coefs, inter = g["coefs_"], g["intercepts_"]
