@@ -9,11 +9,14 @@ Every number comes from a split that never tests on a frame next to a training f
   * **later block** (the default's split): each letter's first 60 % of frames train, the last 30 % test (10 % gap);
   * **earlier block**: the reverse, the last 60 % train and the first 30 % test (10 % gap);
   * **halves**: the first 50 % train, the last 50 % test (no gap);
-- ``mediapipe_keypoints/keypoint.csv`` (3 classes, both hands, unknown subjects): stratified 5-fold.
+- ``mediapipe_keypoints/keypoint.csv`` (3 classes, both hands, unknown subjects): stratified 5-fold (random
+  frames: neighbouring frames land on both sides, so it rewards memorising), and the same two blocks by time
+  (row order within each class, the order Kazuhito's logger appends frames in): **later block** and **earlier
+  block** (60 % train, 10 % gap, 30 % test).
 
 Table 1 compares :class:`handsyn.gestures.StaticGestureClassifier` configurations (model x feature set), all of
-which a model file can hold; the default of ``handsyn train static`` is the one with the best worst case over the
-ASL later block and keypoint.csv. Table 2 compares further scikit-learn candidates on the same features and splits,
+which a model file can hold; the default of ``handsyn train static`` is the one with the best mean over the five
+splits by time (three ASL, two keypoint.csv). Table 2 compares further scikit-learn candidates on the same features and splits,
 storable or not. With ``--out`` it writes the default's confusion matrix (PNG, CSV) and a ``results.json``.
 """
 from __future__ import annotations
@@ -43,11 +46,11 @@ from handsyn.hand import normalize_landmarks
 ROOT = Path(__file__).resolve().parents[1]
 
 CONFIGS: tuple[tuple[str, str], ...] = (
-    ("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks+angles"), ("lda-shrinkage", "landmarks"),
+    ("lda-shrinkage", "landmarks+angles"), ("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks"),
     ("mlp", "landmarks+angles"), ("mlp", "landmarks"), ("lda", "landmarks+angles"), ("lda", "landmarks"),
     ("logreg", "landmarks"), ("knn", "landmarks"),
 )
-QUICK = (("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks+angles"), ("lda-shrinkage", "landmarks"))
+QUICK = (("lda-shrinkage", "landmarks+angles"), ("lda-shrinkage", "landmarks"), ("lda", "landmarks"))
 
 CANDIDATES = {  # scikit-learn models on the same standardised features; "storable": a model file can hold it
     "1-nn": (lambda: KNeighborsClassifier(n_neighbors=1), True),
@@ -55,6 +58,7 @@ CANDIDATES = {  # scikit-learn models on the same standardised features; "storab
     "svm rbf (C 10)": (lambda: SVC(C=10.0), False),
     "svm linear (C 1)": (lambda: SVC(C=1.0, kernel="linear"), False),
     "lda, eigen, shrinkage 0.1": (lambda: LinearDiscriminantAnalysis(solver="eigen", shrinkage=0.1), True),
+    "lda, lsqr, shrinkage 0.01": (lambda: LinearDiscriminantAnalysis(solver="lsqr", shrinkage=0.01), True),
 }
 
 
@@ -63,6 +67,12 @@ def asl_splits(asl: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return {"later block": temporal_block_split(asl, 0.6, 0.1),
             "earlier block": temporal_block_split(asl.assign(frame=-asl["frame"]), 0.6, 0.1),
             "halves": temporal_block_split(asl, 0.5, 0.0)}
+
+
+def kp_splits(kp: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """keypoint.csv's two blocks by time (row order within each class)."""
+    return {"later block": temporal_block_split(kp, 0.6, 0.1),
+            "earlier block": temporal_block_split(kp.assign(frame=-kp["frame"]), 0.6, 0.1)}
 
 
 def kp_folds(kp: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -84,6 +94,11 @@ def measure_config(model: str, features: str, asl: pd.DataFrame, kp: pd.DataFram
         out[f"asl {split} chose"] = clf.model_
         if split == "later block":
             out["fit_s"], out["predict_us_per_row"] = fit_s, pred_us
+    for split, (tr, te) in kp_splits(kp).items():
+        clf = StaticGestureClassifier(model=model, feature_set=features).fit_table(kp.iloc[tr])
+        out[f"keypoint {split}"] = float(np.mean(clf.predict_table(kp.iloc[te])[0] == yk[te]))
+    out["mean of splits by time"] = float(np.mean([out[f"asl {k}"] for k in asl_splits(asl)]
+                                                  + [out[f"keypoint {k}"] for k in kp_splits(kp)]))
     accs, chose = [], []
     for a, b in kp_folds(kp):
         c = StaticGestureClassifier(model=model, feature_set=features).fit_table(kp.iloc[a])
@@ -105,6 +120,9 @@ def compare_candidates(asl: pd.DataFrame, kp: pd.DataFrame, features: str) -> di
         for split, (tr, te) in asl_splits(asl).items():
             pipe = make_pipeline(StandardScaler(), make()).fit(X[tr], y[tr])
             row[f"asl {split}"] = float(np.mean(pipe.predict(X[te]) == y[te]))
+        for split, (tr, te) in kp_splits(kp).items():
+            pipe = make_pipeline(StandardScaler(), make()).fit(Xk[tr], yk[tr])
+            row[f"keypoint {split}"] = float(np.mean(pipe.predict(Xk[te]) == yk[te]))
         row["keypoint 5-fold"] = float(np.mean([np.mean(make_pipeline(StandardScaler(), make()).fit(
             Xk[a], yk[a]).predict(Xk[b]) == yk[b]) for a, b in kp_folds(kp)]))
         out[name] = row
@@ -115,7 +133,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--quick", action="store_true", help="only the default and the LDA configurations")
+    ap.add_argument("--quick", action="store_true", help="only the LDA configurations, no candidate table")
     args = ap.parse_args()
     asl = read_asl_letters(args.shared / "asl_letters" / "asl_letters.csv")
     kp = read_kazuhito_keypoints(args.shared / "mediapipe_keypoints" / "keypoint.csv")
@@ -125,14 +143,16 @@ def main() -> None:
     print(f"keypoint.csv: {len(kp)} rows, 3 classes, stratified 5-fold\n")
     with threadpool_limits(1):
         rows = [measure_config(m, f, asl, kp) for m, f in (QUICK if args.quick else CONFIGS)]
-    print("| model | features | ASL later block | ASL earlier block | ASL halves | keypoint.csv 5-fold "
-          "| fit (s) | predict (us/row) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| model | features | ASL later block | ASL earlier block | ASL halves | keypoint.csv later block "
+          "| keypoint.csv earlier block | mean by time | keypoint.csv 5-fold (random frames) | fit (s) "
+          "| predict (us/row) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         chose = f" ({r['asl later block chose']}; keypoint: {', '.join(r['keypoint chose'])})" \
             if r["model"] == "auto" else ""
         print(f"| {r['model']}{chose} | {r['feature_set']} | {r['asl later block']:.4f} | "
-              f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint 5-fold']:.4f} ± "
+              f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint later block']:.4f} | "
+              f"{r['keypoint earlier block']:.4f} | {r['mean of splits by time']:.4f} | {r['keypoint 5-fold']:.4f} ± "
               f"{r['keypoint 5-fold std']:.4f} | {r['fit_s']:.2f} | {r['predict_us_per_row']:.1f} |")
     tr, te = splits["later block"]
     letters = [r.gesture for r in load_rules() if r.kind == "letter"]
@@ -140,19 +160,21 @@ def main() -> None:
     rule_res = rule_accuracy(StaticRuleRecognizer(gestures=letters), asl.iloc[te], image_size=(640, 480))
     rule_all = rule_accuracy(StaticRuleRecognizer(), asl.iloc[te], image_size=(640, 480))
     print(f"| rules (paper, {rule_res['n_letters']} letters) | – | {rule_res['exact']:.3f} exact, "
-          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – | – | – |")
+          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – | – | – | – | – | – |")
     print(f"| rules, all 33 gestures allowed | – | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
-          " | – | – | – | – | – |")
+          " | – | – | – | – | – | – | – | – |")
     cand: dict = {}
     if not args.quick:
         with threadpool_limits(1):
             cand = compare_candidates(asl, kp, DEFAULT_FEATURES)
         print(f"\n| candidate (features {DEFAULT_FEATURES}, same splits) | storable | ASL later block "
-              "| ASL earlier block | ASL halves | keypoint.csv 5-fold |")
-        print("|---|---|---|---|---|---|")
+              "| ASL earlier block | ASL halves | keypoint.csv later block | keypoint.csv earlier block "
+              "| keypoint.csv 5-fold |")
+        print("|---|---|---|---|---|---|---|---|")
         for name, r in cand.items():
             print(f"| {name} | {'yes' if r['storable'] else 'no'} | {r['asl later block']:.4f} | "
-                  f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint 5-fold']:.4f} |")
+                  f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint later block']:.4f} | "
+                  f"{r['keypoint earlier block']:.4f} | {r['keypoint 5-fold']:.4f} |")
     print("\nrules, most confused letters:", ", ".join(f"{a}→{b} ({n})" for a, b, n in rule_res["confusions"][:8]))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -67,3 +67,33 @@ def test_too_small_a_table_says_why(tmp_path, capsys):
                  "-o", str(tmp_path / "lda.hsm")]) == 2
     assert "cannot train the lda model on 2 rows of 2 classes" in capsys.readouterr().err
     assert not (tmp_path / "lda.hsm").exists()
+
+
+def test_auto_names_its_choice_and_scores_honestly(tmp_path, capsys):
+    """``--model auto`` chooses on the training part only; the held-out line says what it chose there."""
+    df = read_landmark_table(FIX / "asl_letters_sample.csv")
+    rng = np.random.default_rng(1)
+    # 12 frames per letter: the fixture's 3, repeated with small noise in time order (frame 0..11)
+    reps = []
+    for k in range(4):
+        part = df.copy()
+        coords = [c for c in df.columns if c[0] in "xyz" and c[1:].isdigit()]
+        part[coords] = part[coords].to_numpy() + rng.normal(0, 0.003, (len(df), len(coords)))
+        part["frame"] = part["frame"] + 3 * k
+        reps.append(part)
+    table = tmp_path / "t.csv"
+    pd.concat(reps).to_csv(table, index=False)
+    assert main(["train", "static", "--data", str(table), "--model", "auto", "-o", str(tmp_path / "m.hsm")]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"trained auto \(chose (lda-shrinkage|mlp)\) on 312 rows, 26 classes, 3-D landmarks", out)
+    assert m, out
+    assert re.search(r"auto chose (lda-shrinkage|mlp) on the training part\)", out), out
+    saved = StaticGestureClassifier.load(tmp_path / "m.hsm")
+    assert saved.model == "auto" and saved.model_ == m.group(1) and saved.feature_set == "landmarks+angles"
+    # the held-out score is the score of auto refitted on the training part alone
+    full = pd.read_csv(table)
+    # each label's 12 rows: the first 9 (75 %) train, row 10 is the gap, the last 2 are held out
+    last = full.groupby("label")["frame"].rank(method="first") > 10
+    part = StaticGestureClassifier(model="auto").fit_table(full[full.groupby("label")["frame"].rank(method="first") <= 9])
+    want = float(np.mean(part.predict_table(full[last])[0] == full.loc[last, "label"].to_numpy()))
+    assert _held_out(out) == (round(want, 3), int(last.sum()))

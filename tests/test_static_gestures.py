@@ -63,14 +63,10 @@ def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: P
     tr, te = temporal_block_split(asl)
     assert asl.iloc[tr].groupby("label")["frame"].max().lt(asl.iloc[te].groupby("label")["frame"].min()).all()
     clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
-    # the default (auto) fits both candidates on each letter's earlier training frames, scores the later ones
-    assert clf.model_ == "lda-shrinkage", clf.selection_
-    scores = clf.selection_["scores"]
-    assert scores["lda-shrinkage"] > scores["mlp"] + 0.01, scores
-    assert clf.selection_["n_fit"] + clf.selection_["n_scored"] < len(tr)  # a gap between the two
+    assert (clf.model_, clf.feature_set, clf.n_features_in_) == ("lda-shrinkage", "landmarks+angles", 63 + 19)
     pred, score = clf.predict_table(asl.iloc[te])
     acc = np.mean(pred == asl["label"].to_numpy()[te])
-    assert acc > 0.993, acc  # measured 0.9959 (benchmarks/bench_static.py)
+    assert acc > 0.994, acc  # measured 0.9959 (benchmarks/bench_static.py)
     assert ((score > 0) & (score <= 1)).all()
     table = confusion_table(asl["label"].to_numpy()[te], pred)
     assert table.to_numpy().sum() == len(te)
@@ -100,9 +96,31 @@ def test_keypoint_csv_five_fold() -> None:
     accs = []
     for a, b in StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp["label"]):
         clf = StaticGestureClassifier().fit_table(kp.iloc[a])
-        assert clf.model_ == "mlp", clf.selection_  # the linear model cannot separate these both-hands poses
         accs.append(np.mean(clf.predict_table(kp.iloc[b])[0] == kp["label"].to_numpy()[b]))
-    assert np.mean(accs) > 0.99
+    # measured 0.972; the MLP gets 0.997 on these random folds, whose test frames have neighbours in training,
+    # but not on the later block (test_keypoint_csv_later_block)
+    assert np.mean(accs) > 0.965
+
+
+@pytest.mark.shared_data
+def test_keypoint_csv_later_block() -> None:
+    """On each class's later frames (split by time), the default beats the MLP on normalised landmarks."""
+    kp = read_kazuhito_keypoints(shared_path("mediapipe_keypoints", "keypoint.csv"))
+    tr, te = temporal_block_split(kp)
+    truth = kp["label"].to_numpy()[te]
+    acc = {m: np.mean(StaticGestureClassifier(model=m, feature_set=f).fit_table(kp.iloc[tr]).predict_table(
+        kp.iloc[te])[0] == truth) for m, f in (("lda-shrinkage", "landmarks+angles"), ("mlp", "landmarks"))}
+    assert acc["lda-shrinkage"] > acc["mlp"] + 0.02, acc  # measured 0.885 and 0.840
+
+
+@pytest.mark.shared_data
+def test_auto_chooses_on_each_labels_later_training_frames(asl: pd.DataFrame) -> None:
+    tr, _ = temporal_block_split(asl)
+    clf = StaticGestureClassifier(model="auto").fit_table(asl.iloc[tr])
+    assert clf.model_ == "lda-shrinkage", clf.selection_
+    scores = clf.selection_["scores"]
+    assert scores["lda-shrinkage"] > scores["mlp"] + 0.01, scores
+    assert clf.selection_["n_fit"] + clf.selection_["n_scored"] < len(tr)  # a gap between the two
 
 
 @pytest.mark.parametrize("features", FEATURE_SETS)
