@@ -63,7 +63,8 @@ def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: P
     tr, te = temporal_block_split(asl)
     assert asl.iloc[tr].groupby("label")["frame"].max().lt(asl.iloc[te].groupby("label")["frame"].min()).all()
     clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
-    assert (clf.model_, clf.feature_set, clf.n_features_in_) == ("lda-shrinkage", "landmarks+angles", 63 + 19)
+    # the default, auto, chose the LDA with shrinkage on the letters' later training frames
+    assert (clf.model, clf.model_, clf.feature_set) == ("auto", "lda-shrinkage", "landmarks+angles")
     pred, score = clf.predict_table(asl.iloc[te])
     acc = np.mean(pred == asl["label"].to_numpy()[te])
     assert acc > 0.994, acc  # measured 0.9959 (benchmarks/bench_static.py)
@@ -97,20 +98,24 @@ def test_keypoint_csv_five_fold() -> None:
     for a, b in StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp["label"]):
         clf = StaticGestureClassifier().fit_table(kp.iloc[a])
         accs.append(np.mean(clf.predict_table(kp.iloc[b])[0] == kp["label"].to_numpy()[b]))
-    # measured 0.972; the MLP gets 0.997 on these random folds, whose test frames have neighbours in training,
-    # but not on the later block (test_keypoint_csv_later_block)
+    # measured 0.972 (auto chose the LDA in every fold); the MLP gets 0.997 on these random folds, whose test
+    # frames have neighbours in training, but not on the later block (test_keypoint_csv_later_block)
     assert np.mean(accs) > 0.965
 
 
 @pytest.mark.shared_data
 def test_keypoint_csv_later_block() -> None:
-    """On each class's later frames (split by time), the default beats the MLP on normalised landmarks."""
+    """On each class's later frames (split by time), the default and the shrinkage LDA beat the old default (the
+    MLP on normalised landmarks); auto chooses the MLP on the angle features here."""
     kp = read_kazuhito_keypoints(shared_path("mediapipe_keypoints", "keypoint.csv"))
     tr, te = temporal_block_split(kp)
     truth = kp["label"].to_numpy()[te]
-    acc = {m: np.mean(StaticGestureClassifier(model=m, feature_set=f).fit_table(kp.iloc[tr]).predict_table(
-        kp.iloc[te])[0] == truth) for m, f in (("lda-shrinkage", "landmarks+angles"), ("mlp", "landmarks"))}
-    assert acc["lda-shrinkage"] > acc["mlp"] + 0.02, acc  # measured 0.885 and 0.840
+    acc, chose = {}, {}
+    for m, f in (("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks+angles"), ("mlp", "landmarks")):
+        clf = StaticGestureClassifier(model=m, feature_set=f).fit_table(kp.iloc[tr])
+        acc[m], chose[m] = np.mean(clf.predict_table(kp.iloc[te])[0] == truth), clf.model_
+    assert chose["auto"] == "mlp", chose
+    assert acc["auto"] > acc["lda-shrinkage"] > acc["mlp"] + 0.02, acc  # measured 0.902, 0.885, 0.840
 
 
 @pytest.mark.shared_data
