@@ -12,11 +12,12 @@ Every number comes from a split that never tests on a frame next to a training f
 - ``mediapipe_keypoints/keypoint.csv`` (3 classes, both hands, unknown subjects): stratified 5-fold (random
   frames: neighbouring frames land on both sides, so it rewards memorising), and the same two blocks by time
   (row order within each class, the order Kazuhito's logger appends frames in): **later block** and **earlier
-  block** (60 % train, 10 % gap, 30 % test).
+  block** (60 % train, 10 % gap, 30 % test), and **last 20 %** (the first 75 % train, 5 % gap: the split by time
+  of ``handsyn train static``'s held-out score).
 
 Table 1 compares :class:`handsyn.gestures.StaticGestureClassifier` configurations (model x feature set), all of
-which a model file can hold; the default of ``handsyn train static`` is the one with the best mean over the five
-splits by time (three ASL, two keypoint.csv). Table 2 compares further scikit-learn candidates on the same features and splits,
+which a model file can hold; the default of ``handsyn train static`` is the one with the best mean over the six
+splits by time (three ASL, three keypoint.csv). Table 2 compares further scikit-learn candidates on the same features and splits,
 storable or not. With ``--out`` it writes the default's confusion matrix (PNG, CSV) and a ``results.json``.
 """
 from __future__ import annotations
@@ -72,7 +73,8 @@ def asl_splits(asl: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 def kp_splits(kp: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """keypoint.csv's two blocks by time (row order within each class)."""
     return {"later block": temporal_block_split(kp, 0.6, 0.1),
-            "earlier block": temporal_block_split(kp.assign(frame=-kp["frame"]), 0.6, 0.1)}
+            "earlier block": temporal_block_split(kp.assign(frame=-kp["frame"]), 0.6, 0.1),
+            "last 20 %": temporal_block_split(kp, 0.75, 0.05)}
 
 
 def kp_folds(kp: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -97,6 +99,7 @@ def measure_config(model: str, features: str, asl: pd.DataFrame, kp: pd.DataFram
     for split, (tr, te) in kp_splits(kp).items():
         clf = StaticGestureClassifier(model=model, feature_set=features).fit_table(kp.iloc[tr])
         out[f"keypoint {split}"] = float(np.mean(clf.predict_table(kp.iloc[te])[0] == yk[te]))
+        out[f"keypoint {split} chose"] = clf.model_
     out["mean of splits by time"] = float(np.mean([out[f"asl {k}"] for k in asl_splits(asl)]
                                                   + [out[f"keypoint {k}"] for k in kp_splits(kp)]))
     accs, chose = [], []
@@ -144,15 +147,17 @@ def main() -> None:
     with threadpool_limits(1):
         rows = [measure_config(m, f, asl, kp) for m, f in (QUICK if args.quick else CONFIGS)]
     print("| model | features | ASL later block | ASL earlier block | ASL halves | keypoint.csv later block "
-          "| keypoint.csv earlier block | mean by time | keypoint.csv 5-fold (random frames) | fit (s) "
-          "| predict (us/row) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| keypoint.csv earlier block | keypoint.csv last 20 % | mean by time | keypoint.csv 5-fold (random frames) "
+          "| fit (s) | predict (us/row) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        chose = f" ({r['asl later block chose']}; keypoint: {', '.join(r['keypoint chose'])})" \
-            if r["model"] == "auto" else ""
+        chose = (" (chose: ASL " + "/".join(r[f"asl {k} chose"] for k in splits) + "; keypoint.csv blocks "
+                 + "/".join(r[f"keypoint {k} chose"] for k in kp_splits(kp)) + "; folds "
+                 + ", ".join(r["keypoint chose"]) + ")") if r["model"] == "auto" else ""
         print(f"| {r['model']}{chose} | {r['feature_set']} | {r['asl later block']:.4f} | "
               f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint later block']:.4f} | "
-              f"{r['keypoint earlier block']:.4f} | {r['mean of splits by time']:.4f} | {r['keypoint 5-fold']:.4f} ± "
+              f"{r['keypoint earlier block']:.4f} | {r['keypoint last 20 %']:.4f} | {r['mean of splits by time']:.4f} | "
+              f"{r['keypoint 5-fold']:.4f} ± "
               f"{r['keypoint 5-fold std']:.4f} | {r['fit_s']:.2f} | {r['predict_us_per_row']:.1f} |")
     tr, te = splits["later block"]
     letters = [r.gesture for r in load_rules() if r.kind == "letter"]
@@ -160,21 +165,21 @@ def main() -> None:
     rule_res = rule_accuracy(StaticRuleRecognizer(gestures=letters), asl.iloc[te], image_size=(640, 480))
     rule_all = rule_accuracy(StaticRuleRecognizer(), asl.iloc[te], image_size=(640, 480))
     print(f"| rules (paper, {rule_res['n_letters']} letters) | – | {rule_res['exact']:.3f} exact, "
-          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – | – | – | – | – | – |")
+          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – | – | – | – | – | – | – |")
     print(f"| rules, all 33 gestures allowed | – | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
-          " | – | – | – | – | – | – | – | – |")
+          " | – | – | – | – | – | – | – | – | – |")
     cand: dict = {}
     if not args.quick:
         with threadpool_limits(1):
             cand = compare_candidates(asl, kp, DEFAULT_FEATURES)
         print(f"\n| candidate (features {DEFAULT_FEATURES}, same splits) | storable | ASL later block "
               "| ASL earlier block | ASL halves | keypoint.csv later block | keypoint.csv earlier block "
-              "| keypoint.csv 5-fold |")
-        print("|---|---|---|---|---|---|---|---|")
+              "| keypoint.csv last 20 % | keypoint.csv 5-fold |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for name, r in cand.items():
             print(f"| {name} | {'yes' if r['storable'] else 'no'} | {r['asl later block']:.4f} | "
                   f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint later block']:.4f} | "
-                  f"{r['keypoint earlier block']:.4f} | {r['keypoint 5-fold']:.4f} |")
+                  f"{r['keypoint earlier block']:.4f} | {r['keypoint last 20 %']:.4f} | {r['keypoint 5-fold']:.4f} |")
     print("\nrules, most confused letters:", ", ".join(f"{a}→{b} ({n})" for a, b, n in rule_res["confusions"][:8]))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)

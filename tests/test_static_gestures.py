@@ -63,8 +63,7 @@ def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: P
     tr, te = temporal_block_split(asl)
     assert asl.iloc[tr].groupby("label")["frame"].max().lt(asl.iloc[te].groupby("label")["frame"].min()).all()
     clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
-    # the default, auto, chose the LDA with shrinkage on the letters' later training frames
-    assert (clf.model, clf.model_, clf.feature_set) == ("auto", "lda-shrinkage", "landmarks+angles")
+    assert (clf.model, clf.model_, clf.feature_set) == ("lda-shrinkage", "lda-shrinkage", "landmarks+angles")
     pred, score = clf.predict_table(asl.iloc[te])
     acc = np.mean(pred == asl["label"].to_numpy()[te])
     assert acc > 0.994, acc  # measured 0.9959 (benchmarks/bench_static.py)
@@ -98,14 +97,14 @@ def test_keypoint_csv_five_fold() -> None:
     for a, b in StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp["label"]):
         clf = StaticGestureClassifier().fit_table(kp.iloc[a])
         accs.append(np.mean(clf.predict_table(kp.iloc[b])[0] == kp["label"].to_numpy()[b]))
-    # measured 0.972 (auto chose the LDA in every fold); the MLP gets 0.997 on these random folds, whose test
-    # frames have neighbours in training, but not on the later block (test_keypoint_csv_later_block)
+    # measured 0.972; the MLP gets 0.997 on these random folds, whose test frames have neighbours in training,
+    # but not on the later block (test_keypoint_csv_later_block)
     assert np.mean(accs) > 0.965
 
 
 @pytest.mark.shared_data
 def test_keypoint_csv_later_block() -> None:
-    """On each class's later frames (split by time), the default and the shrinkage LDA beat the old default (the
+    """On each class's later frames (split by time), the default (shrinkage LDA) and auto beat the old default (the
     MLP on normalised landmarks); auto chooses the MLP on the angle features here."""
     kp = read_kazuhito_keypoints(shared_path("mediapipe_keypoints", "keypoint.csv"))
     tr, te = temporal_block_split(kp)

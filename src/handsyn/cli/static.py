@@ -32,9 +32,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--label-col", default="label", help="column holding the gesture names (default: label)")
     p.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"))
     p.add_argument("--model", default=DEFAULT_MODEL, choices=MODELS,
-                   help=f"classifier (default: {DEFAULT_MODEL}, chosen by measurement on splits by time: fits "
-                        "lda-shrinkage and mlp on each label's earlier rows and keeps the one more accurate on the "
-                        "later rows)")
+                   help=f"classifier (default: {DEFAULT_MODEL}, LDA with a shrunk covariance, chosen by measurement "
+                        "on splits by time; auto fits lda-shrinkage and mlp on each label's earlier rows and keeps "
+                        "the one more accurate on the later rows)")
     p.add_argument("--features", default=DEFAULT_FEATURES, choices=FEATURE_SETS,
                    help=f"feature set (default: {DEFAULT_FEATURES}: normalised landmarks plus joint angles)")
     p.add_argument("--no-mirror", action="store_true", help="do not mirror left hands onto right hands")

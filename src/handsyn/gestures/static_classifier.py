@@ -6,8 +6,8 @@ coordinate, left hands optionally mirrored onto right hands. That is the normali
 trained on 2-D landmarks predicts on 3-D tables from their x, y. The ``landmarks+angles`` feature set adds the
 joint angles of that hand (:func:`static_features`).
 
-The default (``model="auto"``: LDA with shrinkage or the MLP, whichever is more accurate on the later rows of the
-training data; ``feature_set="landmarks+angles"``) was chosen by measurement on splits by time (``benchmarks/bench_static.py``, results in ``docs/gestures.md``). Models are saved with
+The default (``model="lda-shrinkage"``, ``feature_set="landmarks+angles"``) was chosen by measurement on splits by
+time (``benchmarks/bench_static.py``, results in ``docs/gestures.md``). Models are saved with
 :mod:`handsyn.persist` (no pickle).
 """
 from __future__ import annotations
@@ -46,7 +46,7 @@ AUTO_CANDIDATES = ("lda-shrinkage", "mlp")
 AUTO_TRAIN_FRACTION, AUTO_GAP_FRACTION = 0.75, 0.05
 """``model="auto"``'s inner split by time: each label's first 75 % of training rows fit, the last 20 % score."""
 FEATURE_SETS = ("landmarks", "landmarks+angles")
-DEFAULT_MODEL, DEFAULT_FEATURES = "auto", "landmarks+angles"
+DEFAULT_MODEL, DEFAULT_FEATURES = "lda-shrinkage", "landmarks+angles"
 """``landmarks``: normalised coordinates (21 x dims); ``landmarks+angles``: those plus the 15 flexion and 4
 abduction angles (radians) of the normalised hand, in-plane for 2-D landmarks."""
 
@@ -196,9 +196,9 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
     Parameters
     ----------
     model : {"auto", "mlp", "logreg", "knn", "lda", "lda-shrinkage"}
-        The classifier after standardisation. ``auto`` (the default) fits each of :data:`AUTO_CANDIDATES` on the
-        earlier training rows of every label, keeps the one most accurate on the later rows (:func:`select_model`)
-        and refits it on all rows. ``lda-shrinkage``: LDA with a Ledoit-Wolf shrunk covariance.
+        The classifier after standardisation. ``lda-shrinkage`` (the default): LDA with a Ledoit-Wolf shrunk
+        covariance. ``auto`` fits each of :data:`AUTO_CANDIDATES` on the earlier training rows of every label,
+        keeps the one most accurate on the later rows (:func:`select_model`) and refits it on all rows.
     feature_set : {"landmarks", "landmarks+angles"}
         Features of :func:`static_features` (default ``landmarks+angles``).
     mirror_left : bool
