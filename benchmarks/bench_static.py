@@ -17,8 +17,8 @@ Every number comes from a split that never tests on a frame next to a training f
 
 Table 1 compares :class:`handsyn.gestures.StaticGestureClassifier` configurations (model x feature set), all of
 which a model file can hold; the default of ``handsyn train static`` is the one with the best mean over the six
-splits by time (three ASL, three keypoint.csv). Table 2 compares further scikit-learn candidates on the same features and splits,
-storable or not. With ``--out`` it writes the default's confusion matrix (PNG, CSV) and a ``results.json``.
+splits by time (three ASL, three keypoint.csv). Table 2 compares further scikit-learn candidates on the same
+features and splits, storable or not. With ``--out`` it writes the default's confusion matrix (PNG, CSV) and a ``results.json``.
 """
 from __future__ import annotations
 
@@ -156,8 +156,8 @@ def main() -> None:
                  + ", ".join(r["keypoint chose"]) + ")") if r["model"] == "auto" else ""
         print(f"| {r['model']}{chose} | {r['feature_set']} | {r['asl later block']:.4f} | "
               f"{r['asl earlier block']:.4f} | {r['asl halves']:.4f} | {r['keypoint later block']:.4f} | "
-              f"{r['keypoint earlier block']:.4f} | {r['keypoint last 20 %']:.4f} | {r['mean of splits by time']:.4f} | "
-              f"{r['keypoint 5-fold']:.4f} ± "
+              f"{r['keypoint earlier block']:.4f} | {r['keypoint last 20 %']:.4f} | "
+              f"{r['mean of splits by time']:.4f} | {r['keypoint 5-fold']:.4f} ± "
               f"{r['keypoint 5-fold std']:.4f} | {r['fit_s']:.2f} | {r['predict_us_per_row']:.1f} |")
     tr, te = splits["later block"]
     letters = [r.gesture for r in load_rules() if r.kind == "letter"]
@@ -165,9 +165,9 @@ def main() -> None:
     rule_res = rule_accuracy(StaticRuleRecognizer(gestures=letters), asl.iloc[te], image_size=(640, 480))
     rule_all = rule_accuracy(StaticRuleRecognizer(), asl.iloc[te], image_size=(640, 480))
     print(f"| rules (paper, {rule_res['n_letters']} letters) | – | {rule_res['exact']:.3f} exact, "
-          f"{rule_res['group']:.3f} up to indistinguishable groups | – | – | – | – | – | – | – | – | – |")
+          f"{rule_res['group']:.3f} up to indistinguishable groups" + " | –" * 9 + " |")
     print(f"| rules, all 33 gestures allowed | – | {rule_all['exact']:.3f} exact, {rule_all['group']:.3f} by group"
-          " | – | – | – | – | – | – | – | – | – |")
+          + " | –" * 9 + " |")
     cand: dict = {}
     if not args.quick:
         with threadpool_limits(1):

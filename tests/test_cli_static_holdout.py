@@ -94,6 +94,7 @@ def test_auto_names_its_choice_and_scores_honestly(tmp_path, capsys):
     full = pd.read_csv(table)
     # each label's 12 rows: the first 9 (75 %) train, row 10 is the gap, the last 2 are held out
     last = full.groupby("label")["frame"].rank(method="first") > 10
-    part = StaticGestureClassifier(model="auto").fit_table(full[full.groupby("label")["frame"].rank(method="first") <= 9])
+    first = full.groupby("label")["frame"].rank(method="first") <= 9
+    part = StaticGestureClassifier(model="auto").fit_table(full[first])
     want = float(np.mean(part.predict_table(full[last])[0] == full.loc[last, "label"].to_numpy()))
     assert _held_out(out) == (round(want, 3), int(last.sum()))

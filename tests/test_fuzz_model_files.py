@@ -305,7 +305,8 @@ def test_array_shapes_are_checked_at_load(models, tmp_path, kind, array, message
     arrays[array] = arrays[array][..., :-1]
     p = tmp_path / f"shape{models[kind].suffix}"
     p.write_bytes(_with_arrays(members, arrays))
-    loader = {"static": StaticGestureClassifier.load, "static-lda": StaticGestureClassifier.load, "temporal": DynamicGestureModel.load,
+    loader = {"static": StaticGestureClassifier.load, "static-lda": StaticGestureClassifier.load,
+              "temporal": DynamicGestureModel.load,
               "hmm-global": DynamicGestureModel.load, "synergy": GestureLibrary.load}[kind]
     with pytest.raises(ModelFileError, match=message):
         loader(p)

@@ -2,9 +2,11 @@
 from handsyn.gestures.static_rules import GestureRule, StaticRuleRecognizer, load_rules, recognize_rules
 
 __all__ = ["GestureRule", "StaticRuleRecognizer", "load_rules", "recognize_rules"]
-from handsyn.gestures.static_classifier import MODELS, StaticGestureClassifier, table_features_input  # noqa: E402
+from handsyn.gestures.static_classifier import (  # noqa: E402
+    FEATURE_SETS, MODELS, StaticGestureClassifier, select_model, static_features, table_features_input)
 
-__all__ += ["MODELS", "StaticGestureClassifier", "table_features_input"]
+__all__ += ["FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
+            "table_features_input"]
 from handsyn.gestures.common import COMMON_LABELS, CommonGestureClassifier, load_static_model  # noqa: E402
 from handsyn.gestures.recognize import recognize_table  # noqa: E402
 

@@ -35,7 +35,8 @@ from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 from handsyn.threads import small_matrix_threads
 
-__all__ = ["FEATURE_SETS", "MODELS", "StaticGestureClassifier", "static_features", "table_features_input"]
+__all__ = ["AUTO_CANDIDATES", "FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
+           "table_features_input", "table_time_order"]
 
 MODEL_KIND = "static-gesture-classifier"
 MODEL_VERSION = 2
