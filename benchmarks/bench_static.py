@@ -17,7 +17,7 @@ Every number comes from a split that never tests on a frame next to a training f
 
 Table 1 compares :class:`handsyn.gestures.StaticGestureClassifier` configurations (model x feature set), all of
 which a model file can hold; the default of ``handsyn train static`` is the one with the best mean over the six
-splits by time (three ASL, three keypoint.csv). Table 2 compares further scikit-learn candidates on the same
+splits by time (three ASL, three keypoint.csv) among those that reach the aim of 99.5 % on the ASL later block. Table 2 compares further scikit-learn candidates on the same
 features and splits, storable or not. With ``--out`` it writes the default's confusion matrix (PNG, CSV) and a ``results.json``.
 """
 from __future__ import annotations
