@@ -1,6 +1,6 @@
 """Build the shipped ``common`` everyday-gesture model (src/handsyn/gestures/models/common.hsm) and measure it.
 
-Training data (both licences allow shipping a model trained on them; nothing of the data itself is shipped):
+Training data (every licence here allows shipping a model trained on it; nothing of the data itself is shipped):
 
 - ``../shared/data/asl_letters/asl_letters.csv`` -- ASL letters as raw MediaPipe landmarks, one signer
   (github.com/borisgraudt/asl-ai, MIT; Kaggle metadata CC0-1.0). Letters used as they are:
@@ -14,28 +14,36 @@ Training data (both licences allow shipping a model trained on them; nothing of 
   the thumb points up (+/-35 deg) -> thumb_up, down -> thumb_down, sideways (90 +/- 15 deg) -> none; D rotated by
   90-180 deg (pointing sideways or down) -> none.
 - ``../shared/data/hand_media/samples_gesture_test_video.mp4`` (MediaPipe samples, Apache-2.0; another person and
-  camera), labelled by eye: frames 24-30 closed_fist, 45-194 a thumbs-up held towards the camera -- only in the
-  shipped model: every ``--evaluate`` number keeps it held out.
+  camera), labelled by eye: frames 24-30 closed_fist, 45-194 a thumbs-up held towards the camera.
+- ``../shared/data/hand_media/human_hand_video.mp4`` (dex-retargeting, MIT; another person), via the landmarks of
+  ``tests/fixtures/human_hand_video_landmarks.npz``: open_palm frames (every finger straight in MediaPipe's world
+  landmarks for 9 frames in a row, checked by eye) and closed_fist frames (by eye), see :func:`human_video_hands`.
 - ``../shared/data/mediapipe_keypoints/keypoint.csv`` -- Kazuhito's 2-D keypoints (Apache-2.0): Open ->
   open_palm, Close -> closed_fist, Pointer with the index within 35 deg of up -> pointing_up, more than 80 deg
   from up -> none (the rest left out).
 
+The ASL recording has no image size: its aspect (16:9, :data:`ASL_ASPECT`) is the one that makes the signer's palm
+most rigid over all its frames (``--calibrate-aspect``, :func:`handsyn.hand.aspect.palm_rigidity`).
+
 Every hand is then augmented at fit time (:func:`handsyn.gestures.common.augment_landmarks`, 4 copies: mirror,
 in-plane rotation within a per-label range that keeps the label (``COMMON_ROTATIONS``: +/-180 deg for a fist,
 +/-110 for an open palm, +/-50 for victory and i_love_you, +/-25 for pointing_up and none, +/-20 on top of the
-derived +/-35 for the thumbs), x/y aspect 0.5-2x, 1 % jitter).
+derived +/-35 for the thumbs), x/y aspect 0.7-1.43x, 1 % jitter).
 
 Held-out checks (the ``--evaluate`` report): (1) split by time within each ASL letter (first 75 % of each
 letter's frames train, last 20 % test after a 5 % gap; derived hands built inside each part) plus Kazuhito by
-time in the same way; (2) split by source: trained on ASL only, tested on all of Kazuhito (another person and
-camera); (3) the photos of ``../shared/data/hand_media`` (MediaPipe samples, Apache-2.0), never trained on. Each
-is scored with the true aspect where known, and with the image size withheld and x/y distorted as by a random
-camera aspect in 9:16 .. 16:9.
+time in the same way; (2) leave one other-person source out: for each of Kazuhito, the gesture video and the
+human-hand video, a model trained on the ASL signer and the other two is tested on it -- with the image size, raw
+without it (the probabilities averaged over aspects, or the aspect estimated from the palm), and as cameras of
+random aspect (9:16 .. 16:9) would give the hands -- with confusion tables, one per source and pooled; (3) the
+photos of ``../shared/data/hand_media`` (MediaPipe samples, Apache-2.0), never trained on, by the shipped model;
+(4) the palm-based aspect estimate against the true aspect of the 3-D sources.
 
 Usage::
 
     python scripts/train_common.py --evaluate          # held-out report, then writes the shipped model
     python scripts/train_common.py --render DIR        # draws derived hands for checking by eye
+    python scripts/train_common.py --calibrate-aspect  # the aspect estimator's constants, from the ASL recording
 """
 from __future__ import annotations
 
@@ -51,14 +59,20 @@ from handsyn.capture import detect_landmarks
 from handsyn.datasets import landmarks_array
 from handsyn.gestures.common import COMMON_LABELS, COMMON_ROTATIONS, CommonGestureClassifier, common_model_path
 from handsyn.gestures.evaluation import confusion_table
-from handsyn.hand import to_pixels
+from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "fixtures"
 ASL_AS_IS = {**{c: "closed_fist" for c in "SEMNT"}, "B": "open_palm", "D": "pointing_up", "V": "victory",
              **{c: "none" for c in "CFGHIJOPQWXYZ"}}
 PHOTOS = {"thumbs_up.jpg": "thumb_up", "thumbs_down.jpg": "thumb_down", "victory.jpg": "victory",
           "pointing_up.jpg": "pointing_up", "samples_hand_thumb_up.jpg": "thumb_up"}
 TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
+TILT_ALL: tuple[float, float] | None = None
+"""Out-of-plane turn (yaw, pitch, degrees) of an extra copy of every ASL letter used as it is; off: (45, 45)
+lowered the leave-Kazuhito-out accuracy from 67.6 % to 63.1 %."""
+ASL_ASPECT = 1.80
+"""Width/height of the ASL recording's camera, found by :func:`handsyn.hand.aspect.palm_rigidity` (16:9)."""
 
 
 def _palm_frame(lm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,9 +147,15 @@ def _pairs(rng: np.random.Generator, base: np.ndarray, donor: np.ndarray) -> tup
     return base, donor[rng.integers(0, len(donor), len(base))]
 
 
-def asl_hands(asl: pd.DataFrame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 2) landmarks and labels."""
-    lm3 = landmarks_array(asl, 3)
+def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float, float] | None = TILT_ALL
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 2) landmarks and labels.
+
+    The recording's raw coordinates are first put in one unit with its aspect (:data:`ASL_ASPECT`, from the palm's
+    rigidity), so the derived hands are rotated as true shapes.
+    ``tilt_all`` (yaw, pitch in degrees) adds one copy of every letter used as it is, turned out of the image plane
+    (other people hold their hands at other angles to other cameras)."""
+    lm3 = apply_aspect(landmarks_array(asl, 3), ASL_ASPECT)
     lab = asl["label"].astype(str).to_numpy()
     by3 = {c: lm3[lab == c] for c in np.unique(lab)}
     by = {c: v[..., :2] for c, v in by3.items()}
@@ -144,6 +164,9 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator) -> tuple[np.ndarray, 
         if c in by:
             xs.append(by[c])
             ys += [g] * len(by[c])
+            if tilt_all is not None:
+                xs.append(tilt(by3[c], rng, *tilt_all))
+                ys += [g] * len(by[c])
 
     def add(hands: np.ndarray, label: str) -> None:
         xs.append(hands[..., :2])
@@ -213,23 +236,6 @@ def photo_hands() -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)
 
 
-def _photo_report(clf: CommonGestureClassifier, photos: pd.DataFrame) -> dict:
-    """Predictions on the photos with their size, raw without it, and as cameras of 5 aspects would give them."""
-    lmp = landmarks_array(photos, 3)
-    w, h = photos["image_width"].to_numpy(float), photos["image_height"].to_numpy(float)
-    truth = photos["label"].to_numpy()
-    rep = {"true": truth.tolist(), "with_size": clf.predict(lmp, (w, h)).tolist(),
-           "raw_without_size": clf.predict(lmp).tolist()}
-    px = to_pixels(lmp, w, h)
-    right = 0
-    for aspect in (16 / 9, 4 / 3, 1.0, 3 / 4, 9 / 16):
-        raw = px.copy()
-        raw[..., 0] /= aspect
-        right += int((clf.predict(raw) == truth).sum())
-    rep["correct_over_5_camera_aspects"] = f"{right}/{5 * len(truth)}"
-    return rep
-
-
 def video_hands() -> pd.DataFrame:
     """Landmarks of MediaPipe's gesture test video (another person and camera), labelled by eye: frames 24-30 a
     closed fist, 45-194 a thumbs-up held towards the camera (31-44, the hand rising, left out)."""
@@ -239,23 +245,102 @@ def video_hands() -> pd.DataFrame:
     return t[(f <= 30) | (f >= 45)].reset_index(drop=True)
 
 
-def _video_report(clf: CommonGestureClassifier, video: pd.DataFrame) -> dict:
-    lm = landmarks_array(video, 3)
-    size = (video["image_width"].to_numpy(float), video["image_height"].to_numpy(float))
-    y = video["label"].to_numpy()
-    return {"frames": len(y), "accuracy_with_size": float((clf.predict(lm, size) == y).mean()),
-            "accuracy_raw_without_size": float((clf.predict(lm) == y).mean()),
-            "predicted": pd.Series(clf.predict(lm)).value_counts().to_dict()}
+def _angle(w: np.ndarray, a: int, b: int, c: int) -> np.ndarray:
+    u, v = w[:, a] - w[:, b], w[:, c] - w[:, b]
+    cos = np.sum(u * v, 1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def _score(clf: CommonGestureClassifier, lm: np.ndarray, y: np.ndarray, size=None) -> float:
-    return float((clf.predict(lm, size) == y).mean())
+def human_video_hands() -> tuple[np.ndarray, np.ndarray]:
+    """dex-retargeting's ``human_hand_video.mp4`` (MIT; another person, 1280x720), from the landmarks of its 621
+    frames in ``tests/fixtures/human_hand_video_landmarks.npz``: raw image landmarks (n, 21, 3) and labels.
+
+    closed_fist: frames 257-278 and 608-620 (by eye). open_palm: frames where MediaPipe's world landmarks show every
+    finger straight (PIP and DIP angles > 130 deg, MCP > 141 deg, thumb > 150 deg) for 9 frames in a row, checked
+    by eye on a sample, except 549-577 (the hand edge-on, the thumb hidden). Everything else is left out.
+    """
+    npz = np.load(FIXTURES / "human_hand_video_landmarks.npz")
+    w, img = npz["world"].astype(float), npz["image"].astype(float)
+    straight = np.min([np.minimum(_angle(w, m, p, d), _angle(w, p, d, t))
+                       for m, p, d, t in ((5, 6, 7, 8), (9, 10, 11, 12), (13, 14, 15, 16), (17, 18, 19, 20))], axis=0)
+    mcp = np.min([_angle(w, 0, m, p) for m, p in ((5, 6), (9, 10), (13, 14), (17, 18))], axis=0)
+    thumb = np.minimum(_angle(w, 2, 3, 4), _angle(w, 1, 2, 3))
+    ok = (straight > 130) & (mcp > 141) & (thumb > 150)
+    held = np.array([ok[max(0, i - 4): i + 5].all() for i in range(len(ok))])
+    frames = np.arange(len(ok))
+    open_idx = np.flatnonzero(held & ~((frames >= 549) & (frames <= 577)))
+    fist_idx = np.r_[257:279, 608:621]
+    idx = np.r_[open_idx, fist_idx]
+    return img[idx], np.array(["open_palm"] * len(open_idx) + ["closed_fist"] * len(fist_idx))
+
+
+def _source_sets(video: pd.DataFrame, photos: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The other-person 3-D sources: raw image landmarks (n, 21, 3), their true width/height (n,), labels (n,)."""
+    hv, hy = human_video_hands()
+    return {"gesture_video": (landmarks_array(video, 3), (video["image_width"] / video["image_height"]).to_numpy(float),
+                              video["label"].to_numpy().astype(str)),
+            "human_video": (hv, np.full(len(hv), 1280 / 720), hy),
+            "photos": (landmarks_array(photos, 3), (photos["image_width"] / photos["image_height"]).to_numpy(float),
+                       photos["label"].to_numpy().astype(str))}
+
+
+TRAINED_SOURCES = ("kazuhito", "gesture_video", "human_video")
+"""Other-person sources the shipped model trains on (with the ASL signer); the photos are only ever tested on."""
+
+
+def _training_set(Xa: np.ndarray, ya: np.ndarray, kazuhito: tuple[np.ndarray, np.ndarray], sources: dict,
+                  leave_out: str | None) -> tuple[np.ndarray, np.ndarray]:
+    xs, ys = [Xa], [ya]
+    for name in TRAINED_SOURCES:
+        if name == leave_out:
+            continue
+        if name == "kazuhito":
+            xs.append(kazuhito[0])
+            ys.append(kazuhito[1])
+        else:
+            lm, aspect, y = sources[name]
+            xs.append(apply_aspect(lm, aspect)[..., :2])
+            ys.append(y)
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def _camera_raw(lm: np.ndarray, aspect: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The hands as raw landmarks of cameras of random width/height, log-uniform in 9:16 .. 16:9."""
+    cam = np.exp(rng.uniform(np.log(9 / 16), np.log(16 / 9), len(lm)))
+    return apply_aspect(apply_aspect(lm, aspect), 1.0 / cam)
+
+
+def _held_out_report(clf: CommonGestureClassifier, lm: np.ndarray, aspect: np.ndarray, y: np.ndarray,
+                     rng: np.random.Generator) -> tuple[dict, dict[str, np.ndarray]]:
+    """Accuracy with the size, raw without it, and as random cameras give them; averaged / estimated aspect."""
+    cam = _camera_raw(lm, aspect, rng)
+    pred = {"with_size": clf.predict(apply_aspect(lm, aspect)),
+            "raw_average": clf.predict(lm), "raw_estimate": clf.predict(lm, unknown_aspect="estimate"),
+            "camera_average": clf.predict(cam), "camera_estimate": clf.predict(cam, unknown_aspect="estimate")}
+    return {"rows": len(y), **{k: float((v == y).mean()) for k, v in pred.items()}}, pred
+
+
+def _confusion(y: np.ndarray, pred: np.ndarray) -> pd.DataFrame:
+    return confusion_table(y, pred, labels=list(COMMON_LABELS))
+
+
+def aspect_report(sources: dict) -> dict:
+    """How far :func:`estimate_aspect` is from each source's true width/height (as |log| error, in %)."""
+    out = {}
+    for name, (lm, aspect, _) in sources.items():
+        err = np.abs(np.log(estimate_aspect(lm) / aspect))
+        out[name] = {"rows": len(lm), "median_error_pct": round(100 * float(np.expm1(np.median(err))), 1),
+                     "p90_error_pct": round(100 * float(np.expm1(np.quantile(err, 0.9))), 1)}
+    return out
 
 
 def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: pd.DataFrame, seed: int) -> dict:
+    """The held-out report: a split by time, then leave-one-source-out over the other people's sources."""
     rng = np.random.default_rng(seed)
     report: dict = {}
-    # (1) split by time within each letter / class
+    sources = _source_sets(video, photos)
+    report["aspect_estimate"] = aspect_report(sources)
+    # (1) split by time within each letter / class (ASL signer and Kazuhito)
     atr, ate = split_by_time(asl["label"].to_numpy())
     ktr, kte = split_by_time(kp[0].to_numpy())
     Xa, ya = asl_hands(asl.iloc[atr], rng)
@@ -266,26 +351,67 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: p
     Tk, tk = kazuhito_hands(kp.iloc[kte])
     T, t = np.concatenate([Ta, Tk]), np.concatenate([ta, tk])
     pred = clf.predict(T)
-    report["time_split"] = {"rows": len(t), "accuracy_raw": float((pred == t).mean()),
-                            "accuracy_aspect_distorted": _score(clf, distort(T, rng), t),
-                            "confusion": confusion_table(t, pred, labels=list(COMMON_LABELS)).to_dict()}
-    report["photos_time_split_model"] = _photo_report(clf, photos)
-    report["video_time_split_model"] = _video_report(clf, video)
-    # (2) split by source: ASL only -> Kazuhito
+    report["time_split"] = {"rows": len(t), "with_size": float((pred == t).mean()),
+                            "camera_average": float((clf.predict(distort(T, rng)) == t).mean()),
+                            "confusion": _confusion(t, pred)}
+    # (2) leave one other-person source out (trained on the ASL signer and every other trained source)
     Xa, ya = asl_hands(asl, rng)
-    clf2 = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed).fit(Xa, ya)
-    Tk, tk = kazuhito_hands(kp)
-    p2 = clf2.predict(Tk)
-    report["source_split_asl_to_kazuhito"] = {
-        "rows": len(tk), "accuracy": float((p2 == tk).mean()),
-        "accuracy_aspect_distorted": _score(clf2, distort(Tk, rng), tk),
-        "confusion": confusion_table(tk, p2, labels=list(COMMON_LABELS)).to_dict()}
+    kaz = kazuhito_hands(kp)
+    pooled: dict[str, list] = {"true": [], "with_size": [], "raw_average": []}
+    for name in TRAINED_SOURCES:
+        X, y = _training_set(Xa, ya, kaz, sources, leave_out=name)
+        clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed).fit(X, y)
+        if name == "kazuhito":  # 2-D, already in pixels: no z to estimate from
+            p_size = clf.predict(kaz[0])
+            p_cam = clf.predict(distort(kaz[0], rng))
+            rep = {"rows": len(kaz[1]), "with_size": float((p_size == kaz[1]).mean()),
+                   "camera_average": float((p_cam == kaz[1]).mean())}
+            preds = {"with_size": p_size, "raw_average": p_cam}
+            y = kaz[1]
+        else:
+            lm, aspect, y = sources[name]
+            rep, preds = _held_out_report(clf, lm, aspect, y, rng)
+        rep["confusion"] = _confusion(y, preds["with_size"])
+        report[f"leave_out_{name}"] = rep
+        pooled["true"].append(y)
+        pooled["with_size"].append(preds["with_size"])
+        pooled["raw_average"].append(preds["raw_average"])
+    y = np.concatenate(pooled["true"])
+    report["leave_one_source_out_pooled"] = {
+        "rows": len(y), "with_size": float((np.concatenate(pooled["with_size"]) == y).mean()),
+        "without_size": float((np.concatenate(pooled["raw_average"]) == y).mean()),
+        "confusion": _confusion(y, np.concatenate(pooled["with_size"])),
+        "confusion_without_size": _confusion(y, np.concatenate(pooled["raw_average"]))}
     return report
+
+
+def calibrate_aspect(asl: pd.DataFrame) -> dict:
+    """Recompute the aspect estimator's constants from the ASL recording: the (aspect, z gain) that make its palm
+    most rigid over all its frames, and the palm shape there (``handsyn.hand.aspect.CANONICAL_PALM``)."""
+    lm = landmarks_array(asl, 3)
+    aspects = np.exp(np.linspace(np.log(1.4), np.log(2.3), 91))
+    gains = np.exp(np.linspace(np.log(1.0), np.log(2.2), 81))
+    cost = np.array([[palm_rigidity(lm, a, g)[0] for g in gains] for a in aspects])
+    i, j = np.unravel_index(np.argmin(cost), cost.shape)
+    shape = palm_rigidity(lm, aspects[i], gains[j])[1]
+    return {"aspect": round(float(aspects[i]), 3), "z_gain": round(float(gains[j]), 3),
+            "canonical_palm": [round(float(v), 4) for v in shape]}
+
+
+def _print_report(rep: dict) -> None:
+    print(json.dumps({k: {kk: vv for kk, vv in v.items() if not kk.startswith("confusion")} for k, v in rep.items()},
+                     indent=1))
+    for k, v in rep.items():
+        for kk, vv in v.items():
+            if kk.startswith("confusion"):
+                print(f"{k} {kk} (rows true, columns predicted)")
+                print(vv.to_string())
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--evaluate", action="store_true", help="print the held-out report first")
+    ap.add_argument("--calibrate-aspect", action="store_true", help="recompute the aspect estimator's constants")
     ap.add_argument("--render", help="draw derived hands into this folder and stop")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-o", "--output", default=str(common_model_path()))
@@ -296,30 +422,30 @@ def main(argv: list[str] | None = None) -> int:
     if args.render:
         _render(asl, rng, Path(args.render))
         return 0
+    if args.calibrate_aspect:
+        print(json.dumps(calibrate_aspect(asl)))
+        return 0
     photos = photo_hands()
     video = video_hands()
     if args.evaluate:
-        rep = evaluate(asl, kp, photos, video, args.seed)
-        print(json.dumps({k: {kk: vv for kk, vv in v.items() if kk != "confusion"} for k, v in rep.items()}))
-        for k in ("time_split", "source_split_asl_to_kazuhito"):
-            print(k)
-            print(pd.DataFrame(rep[k]["confusion"]).to_string())
+        _print_report(evaluate(asl, kp, photos, video, args.seed))
+    sources = _source_sets(video, photos)
     Xa, ya = asl_hands(asl, rng)
-    Xk, yk = kazuhito_hands(kp)
-    # the shipped model also learns the gesture video's frames (held out in every number --evaluate prints)
-    Xv = to_pixels(landmarks_array(video, 3), video["image_width"].to_numpy(float),
-                   video["image_height"].to_numpy(float))[..., :2]
-    yv = video["label"].to_numpy().astype(str)
-    clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=args.seed)
-    clf.fit(np.concatenate([Xa, Xk, Xv]), np.concatenate([ya, yk, yv]))
-    counts = pd.Series(np.concatenate([ya, yk, yv])).value_counts().to_dict()
+    X, y = _training_set(Xa, ya, kazuhito_hands(kp), sources, leave_out=None)
+    clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=args.seed).fit(X, y)
+    counts = {str(k): int(v) for k, v in pd.Series(y).value_counts().items()}
     prov = {"data": ["asl_letters/asl_letters.csv (MIT / CC0-1.0)", "mediapipe_keypoints/keypoint.csv (Apache-2.0)",
-                     "hand_media/samples_gesture_test_video.mp4 frames 24-30, 45-194 (Apache-2.0)"],
+                     "hand_media/samples_gesture_test_video.mp4 frames 24-30, 45-194 (Apache-2.0)",
+                     "hand_media/human_hand_video.mp4 open-palm and fist frames (MIT)"],
             "script": "scripts/train_common.py", "seed": args.seed, "rows_per_label": counts}
     clf.save(args.output, provenance=prov)
-    print("photos (held out), shipped model:", json.dumps(_photo_report(clf, photos)))
-    print("gesture test video (trained on: a sanity check only), shipped model:",
-          json.dumps(_video_report(clf, video)))
+    lm, aspect, truth = sources["photos"]
+    rep, _ = _held_out_report(clf, lm, aspect, truth, np.random.default_rng(args.seed))
+    right = 0
+    for cam in (16 / 9, 4 / 3, 1.0, 3 / 4, 9 / 16):
+        right += int((clf.predict(apply_aspect(apply_aspect(lm, aspect), 1 / cam)) == truth).sum())
+    print("photos (never trained on), shipped model:", json.dumps(rep),
+          f"correct over 5 camera aspects {right}/{5 * len(truth)}")
     print(f"wrote {args.output} ({Path(args.output).stat().st_size} bytes); rows per label {counts}")
     return 0
 

@@ -2,14 +2,18 @@
 
 Labels (exactly MediaPipe's canned set, lower case): ``none, closed_fist, open_palm, pointing_up, thumb_down,
 thumb_up, victory, i_love_you``. :class:`CommonGestureClassifier` reads 2-D landmarks (image-normalised or
-already in pixels; z is not used, so 2-D tables work and cameras' differing z scales do not matter) and keeps the
-image's up direction: a thumb pointing up and one pointing down are different gestures, so rotation is *not*
-normalised away. Mirror images are the same gesture (left and right hands need no handedness column).
+already in pixels; z is not used by the classifier, so 2-D tables work and cameras' differing z scales do not
+matter) and keeps the image's up direction: a thumb pointing up and one pointing down are different gestures, so
+rotation is *not* normalised away. Mirror images are the same gesture (left and right hands need no handedness
+column).
 
 Robust to the image aspect: tables of raw image-normalised landmarks often come without the image size, so x and
-y are in different units. The model is trained on landmarks whose x was rescaled by random factors (0.45-2.4x, see
-:func:`augment_landmarks`) and, when a table has no ``image_width``/``image_height``, it averages its class
-probabilities over a few aspect factors at prediction time.
+y are in different units. The model is trained on landmarks whose x was rescaled by random factors (0.7-1.43x,
+see :func:`augment_landmarks`) and, when a table has no ``image_width``/``image_height``, it averages its class
+probabilities over :data:`TTA_ASPECTS` (width/height factors 0.6-1.67, which with the training spread cover
+cameras from 9:16 to 16:9). ``unknown_aspect="estimate"`` instead takes each hand's aspect from its palm
+(:func:`handsyn.hand.aspect.estimate_aspect`, 3-D landmarks only); it was measured and is not the default (see
+``docs/gestures.md``).
 
 The shipped model (``handsyn/gestures/models/common.hsm``) is built by ``scripts/train_common.py`` from
 permissively licensed data only; :func:`load_static_model` finds it by the name ``"common"``.
@@ -32,9 +36,10 @@ from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
+from handsyn.hand.aspect import apply_aspect, estimate_aspect
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
-__all__ = ["COMMON_LABELS", "CommonGestureClassifier", "augment_landmarks", "common_features",
+__all__ = ["COMMON_LABELS", "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
            "common_model_path", "load_static_model"]
 
 COMMON_LABELS = ("none", "closed_fist", "open_palm", "pointing_up", "thumb_down", "thumb_up", "victory",
@@ -48,6 +53,10 @@ COMMON_ROTATIONS = {"none": 25.0, "closed_fist": 180.0, "open_palm": 110.0, "poi
 classes get their +/-35 deg spread when they are derived, see ``scripts/train_common.py``)."""
 TTA_ASPECTS = (0.6, 0.78, 1.0, 1.28, 1.67)
 """x/y scale factors averaged over when the image aspect is unknown (log-spaced about 1)."""
+UNKNOWN_ASPECT_MODES = ("average", "estimate")
+"""What :meth:`CommonGestureClassifier.predict_proba` does without the image size: average over
+:data:`TTA_ASPECTS` (the default, chosen by the leave-one-source-out measurement of ``scripts/train_common.py``), or
+estimate each hand's aspect from its palm."""
 
 _TIPS = (4, 8, 12, 16, 20)
 _BASES = (2, 5, 9, 13, 17)
@@ -157,7 +166,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
     pipeline_ : sklearn Pipeline (StandardScaler + MLPClassifier)
     """
 
-    def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.45, 2.4),
+    def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
                  random_state: int = 0) -> None:
         self.n_augment = n_augment
@@ -197,7 +206,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         self.n_features_in_ = X.shape[1]
         return self
 
-    def predict_proba(self, landmarks: np.ndarray, image_size: Any = None) -> np.ndarray:
+    def predict_proba(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "average"
+                      ) -> np.ndarray:
         """Class probabilities (n, n_classes) in :attr:`classes_` order.
 
         Parameters
@@ -205,9 +215,21 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         landmarks : ndarray, shape (n, 21, 2|3)
             Image-normalised landmarks (or pixels when ``image_size`` is None and they are already in pixels).
         image_size : (width, height), optional
-            Pixels; without it the probabilities are averaged over :data:`TTA_ASPECTS` x/y factors.
+            Pixels; without it the aspect is handled as ``unknown_aspect`` says.
+        unknown_aspect : {"average", "estimate"}
+            Without the size: average the probabilities over :data:`TTA_ASPECTS` x/y factors, or scale x by each
+            hand's aspect estimated from its palm (:func:`handsyn.hand.aspect.estimate_aspect`; needs z).
         """
         check_is_fitted(self, "pipeline_")
+        if unknown_aspect not in UNKNOWN_ASPECT_MODES:
+            raise InputError(f"unknown_aspect must be one of {UNKNOWN_ASPECT_MODES}, got {unknown_aspect!r}")
+        if image_size is None and unknown_aspect == "estimate":
+            lm3 = landmark_batch(landmarks, 2)
+            if lm3.shape[-1] != 3:
+                raise InputError("unknown_aspect='estimate' needs 3-D landmarks (x, y, z); this table has no z")
+            lm3 = landmark_batch(lm3, 3)
+            hands = apply_aspect(lm3, estimate_aspect(lm3))
+            return self.pipeline_.predict_proba(common_features(hands))
         lm = _as_2d(landmarks).copy()
         if image_size is not None:
             w = np.asarray(image_size[0], dtype=float)
@@ -222,17 +244,18 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
             proba += self.pipeline_.predict_proba(common_features(scaled))
         return proba / len(TTA_ASPECTS)
 
-    def predict(self, landmarks: np.ndarray, image_size: Any = None) -> np.ndarray:
-        """Predicted gesture per row, shape (n,)."""
-        return self.classes_[np.argmax(self.predict_proba(landmarks, image_size), axis=1)]
+    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "average") -> np.ndarray:
+        """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`)."""
+        return self.classes_[np.argmax(self.predict_proba(landmarks, image_size, unknown_aspect), axis=1)]
 
-    def predict_table(self, df: pd.DataFrame, name: str = "table") -> tuple[np.ndarray, np.ndarray]:
+    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str = "average"
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Gesture and its probability for every row of a landmark table (uses the image size when present)."""
         lm = landmarks_array(df, table_dims(df, name), name)
         size = None
         if "image_width" in df.columns and "image_height" in df.columns:
             size = (df["image_width"].to_numpy(dtype=float), df["image_height"].to_numpy(dtype=float))
-        proba = self.predict_proba(lm, size)
+        proba = self.predict_proba(lm, size, unknown_aspect)
         best = np.argmax(proba, axis=1)
         return self.classes_[best], proba[np.arange(len(best)), best]
 
