@@ -57,7 +57,8 @@ import pandas as pd
 
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import landmarks_array
-from handsyn.gestures.common import COMMON_LABELS, COMMON_ROTATIONS, CommonGestureClassifier, common_model_path
+from handsyn.gestures.common import (COMMON_LABELS, COMMON_ROTATIONS, UNKNOWN_ASPECT_MODES, CommonGestureClassifier,
+                                     common_model_path)
 from handsyn.gestures.evaluation import confusion_table
 from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 
@@ -70,7 +71,8 @@ PHOTOS = {"thumbs_up.jpg": "thumb_up", "thumbs_down.jpg": "thumb_down", "victory
 TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
 TILT_ALL: tuple[float, float] | None = None
 """Out-of-plane turn (yaw, pitch, degrees) of an extra copy of every ASL letter used as it is; off: (45, 45)
-lowered the leave-Kazuhito-out accuracy from 67.6 % to 63.1 %."""
+lowered the leave-Kazuhito-out accuracy from 67.6 % to 63.1 % (and raised the held-out gesture video under random
+cameras from 90.4 % to 92.4 %)."""
 ASL_ASPECT = 1.80
 """Width/height of the ASL recording's camera, found by :func:`handsyn.hand.aspect.palm_rigidity` (16:9)."""
 
@@ -312,11 +314,14 @@ def _camera_raw(lm: np.ndarray, aspect: np.ndarray, rng: np.random.Generator) ->
 
 def _held_out_report(clf: CommonGestureClassifier, lm: np.ndarray, aspect: np.ndarray, y: np.ndarray,
                      rng: np.random.Generator) -> tuple[dict, dict[str, np.ndarray]]:
-    """Accuracy with the size, raw without it, and as random cameras give them; averaged / estimated aspect."""
+    """Accuracy with the size, raw without it, and as random cameras give them; the unknown aspect handled as
+    combined (the default), averaged or estimated (:data:`handsyn.gestures.common.UNKNOWN_ASPECT_MODES`)."""
     cam = _camera_raw(lm, aspect, rng)
     pred = {"with_size": clf.predict(apply_aspect(lm, aspect)),
-            "raw_average": clf.predict(lm), "raw_estimate": clf.predict(lm, unknown_aspect="estimate"),
-            "camera_average": clf.predict(cam), "camera_estimate": clf.predict(cam, unknown_aspect="estimate")}
+            "raw_combined": clf.predict(lm), "raw_average": clf.predict(lm, unknown_aspect="average"),
+            "raw_estimate": clf.predict(lm, unknown_aspect="estimate"),
+            "camera_combined": clf.predict(cam), "camera_average": clf.predict(cam, unknown_aspect="average"),
+            "camera_estimate": clf.predict(cam, unknown_aspect="estimate")}
     return {"rows": len(y), **{k: float((v == y).mean()) for k, v in pred.items()}}, pred
 
 
@@ -357,7 +362,7 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: p
     # (2) leave one other-person source out (trained on the ASL signer and every other trained source)
     Xa, ya = asl_hands(asl, rng)
     kaz = kazuhito_hands(kp)
-    pooled: dict[str, list] = {"true": [], "with_size": [], "raw_average": []}
+    pooled: dict[str, list] = {"true": [], "with_size": [], "raw_combined": []}
     for name in TRAINED_SOURCES:
         X, y = _training_set(Xa, ya, kaz, sources, leave_out=name)
         clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed).fit(X, y)
@@ -366,7 +371,7 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: p
             p_cam = clf.predict(distort(kaz[0], rng))
             rep = {"rows": len(kaz[1]), "with_size": float((p_size == kaz[1]).mean()),
                    "camera_average": float((p_cam == kaz[1]).mean())}
-            preds = {"with_size": p_size, "raw_average": p_cam}
+            preds = {"with_size": p_size, "raw_combined": p_cam}
             y = kaz[1]
         else:
             lm, aspect, y = sources[name]
@@ -375,13 +380,13 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: p
         report[f"leave_out_{name}"] = rep
         pooled["true"].append(y)
         pooled["with_size"].append(preds["with_size"])
-        pooled["raw_average"].append(preds["raw_average"])
+        pooled["raw_combined"].append(preds["raw_combined"])
     y = np.concatenate(pooled["true"])
     report["leave_one_source_out_pooled"] = {
         "rows": len(y), "with_size": float((np.concatenate(pooled["with_size"]) == y).mean()),
-        "without_size": float((np.concatenate(pooled["raw_average"]) == y).mean()),
+        "without_size": float((np.concatenate(pooled["raw_combined"]) == y).mean()),
         "confusion": _confusion(y, np.concatenate(pooled["with_size"])),
-        "confusion_without_size": _confusion(y, np.concatenate(pooled["raw_average"]))}
+        "confusion_without_size": _confusion(y, np.concatenate(pooled["raw_combined"]))}
     return report
 
 
@@ -441,11 +446,13 @@ def main(argv: list[str] | None = None) -> int:
     clf.save(args.output, provenance=prov)
     lm, aspect, truth = sources["photos"]
     rep, _ = _held_out_report(clf, lm, aspect, truth, np.random.default_rng(args.seed))
-    right = 0
+    right = {mode: 0 for mode in UNKNOWN_ASPECT_MODES}
     for cam in (16 / 9, 4 / 3, 1.0, 3 / 4, 9 / 16):
-        right += int((clf.predict(apply_aspect(apply_aspect(lm, aspect), 1 / cam)) == truth).sum())
+        raw = apply_aspect(apply_aspect(lm, aspect), 1 / cam)
+        for mode in right:
+            right[mode] += int((clf.predict(raw, unknown_aspect=mode) == truth).sum())
     print("photos (never trained on), shipped model:", json.dumps(rep),
-          f"correct over 5 camera aspects {right}/{5 * len(truth)}")
+          "correct over 5 camera aspects", {k: f"{v}/{5 * len(truth)}" for k, v in right.items()})
     print(f"wrote {args.output} ({Path(args.output).stat().st_size} bytes); rows per label {counts}")
     return 0
 

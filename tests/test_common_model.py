@@ -58,6 +58,27 @@ def test_unknown_aspect_raw_coordinates(model, photos, aspect):
     assert list(model.predict(raw)) == list(truth)
 
 
+@pytest.mark.parametrize("aspect", [16 / 9, 1.0, 9 / 16])
+def test_unknown_aspect_estimated_from_the_palm(model, photos, aspect):
+    px = to_pixels(landmarks_array(photos), photos["image_width"].to_numpy(float),
+                   photos["image_height"].to_numpy(float))
+    raw = px / np.array([aspect, 1.0, aspect])
+    truth = photos["source"].map(TRUTH).to_numpy()
+    assert list(model.predict(raw, unknown_aspect="estimate")) == list(truth)
+    pred, _ = model.predict_table(photos.drop(columns=["image_width", "image_height"]), unknown_aspect="estimate")
+    assert list(pred) == list(truth)
+
+
+def test_unknown_aspect_mode_and_dimensions_are_checked(model, photos):
+    lm = landmarks_array(photos)
+    with pytest.raises(InputError, match="unknown_aspect must be one of"):
+        model.predict(lm, unknown_aspect="guess")
+    with pytest.raises(InputError, match="needs 3-D landmarks"):
+        model.predict(lm[..., :2], unknown_aspect="estimate")
+    # 2-D tables (no z) still work with the default, averaged handling
+    assert list(model.predict(lm[..., :2])) == list(photos["source"].map(TRUTH))
+
+
 def test_orientation_matters_and_mirroring_does_not(model, photos):
     lm = landmarks_array(photos)
     up = lm[photos["source"] == "hand_media/thumbs_up.jpg"]

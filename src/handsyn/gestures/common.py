@@ -9,11 +9,10 @@ column).
 
 Robust to the image aspect: tables of raw image-normalised landmarks often come without the image size, so x and
 y are in different units. The model is trained on landmarks whose x was rescaled by random factors (0.7-1.43x,
-see :func:`augment_landmarks`) and, when a table has no ``image_width``/``image_height``, it averages its class
-probabilities over :data:`TTA_ASPECTS` (width/height factors 0.6-1.67, which with the training spread cover
-cameras from 9:16 to 16:9). ``unknown_aspect="estimate"`` instead takes each hand's aspect from its palm
-(:func:`handsyn.hand.aspect.estimate_aspect`, 3-D landmarks only); it was measured and is not the default (see
-``docs/gestures.md``).
+see :func:`augment_landmarks`) and, when a table has no ``image_width``/``image_height``, it takes the mean of two
+answers: its class probabilities averaged over :data:`TTA_ASPECTS` (width/height factors 0.6-1.67), and those at
+the aspect estimated from the hand's own palm (:func:`handsyn.hand.aspect.estimate_aspect`, 3-D landmarks; 2-D
+tables get the average alone). See :data:`UNKNOWN_ASPECT_MODES` and ``docs/gestures.md`` for the measurement.
 
 The shipped model (``handsyn/gestures/models/common.hsm``) is built by ``scripts/train_common.py`` from
 permissively licensed data only; :func:`load_static_model` finds it by the name ``"common"``.
@@ -53,10 +52,11 @@ COMMON_ROTATIONS = {"none": 25.0, "closed_fist": 180.0, "open_palm": 110.0, "poi
 classes get their +/-35 deg spread when they are derived, see ``scripts/train_common.py``)."""
 TTA_ASPECTS = (0.6, 0.78, 1.0, 1.28, 1.67)
 """x/y scale factors averaged over when the image aspect is unknown (log-spaced about 1)."""
-UNKNOWN_ASPECT_MODES = ("average", "estimate")
-"""What :meth:`CommonGestureClassifier.predict_proba` does without the image size: average over
-:data:`TTA_ASPECTS` (the default, chosen by the leave-one-source-out measurement of ``scripts/train_common.py``), or
-estimate each hand's aspect from its palm."""
+UNKNOWN_ASPECT_MODES = ("combined", "average", "estimate")
+"""What :meth:`CommonGestureClassifier.predict_proba` does without the image size: ``average`` the probabilities
+over :data:`TTA_ASPECTS`; ``estimate`` each hand's aspect from its palm (3-D landmarks); ``combined`` (the default)
+the mean of the two, for 3-D landmarks (2-D ones get ``average``). Chosen by ``scripts/train_common.py --evaluate``:
+averaging fails photos of cameras far from square, the estimate fails palms seen edge-on."""
 
 _TIPS = (4, 8, 12, 16, 20)
 _BASES = (2, 5, 9, 13, 17)
@@ -206,7 +206,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         self.n_features_in_ = X.shape[1]
         return self
 
-    def predict_proba(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "average"
+    def predict_proba(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "combined"
                       ) -> np.ndarray:
         """Class probabilities (n, n_classes) in :attr:`classes_` order.
 
@@ -216,20 +216,24 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
             Image-normalised landmarks (or pixels when ``image_size`` is None and they are already in pixels).
         image_size : (width, height), optional
             Pixels; without it the aspect is handled as ``unknown_aspect`` says.
-        unknown_aspect : {"average", "estimate"}
+        unknown_aspect : {"combined", "average", "estimate"}
             Without the size: average the probabilities over :data:`TTA_ASPECTS` x/y factors, or scale x by each
-            hand's aspect estimated from its palm (:func:`handsyn.hand.aspect.estimate_aspect`; needs z).
+            hand's aspect estimated from its palm (:func:`handsyn.hand.aspect.estimate_aspect`; needs z), or the
+            mean of both (3-D landmarks; 2-D ones are averaged). See :data:`UNKNOWN_ASPECT_MODES`.
         """
         check_is_fitted(self, "pipeline_")
         if unknown_aspect not in UNKNOWN_ASPECT_MODES:
             raise InputError(f"unknown_aspect must be one of {UNKNOWN_ASPECT_MODES}, got {unknown_aspect!r}")
-        if image_size is None and unknown_aspect == "estimate":
+        if image_size is None and unknown_aspect != "average":
             lm3 = landmark_batch(landmarks, 2)
-            if lm3.shape[-1] != 3:
+            if lm3.shape[-1] == 3:
+                lm3 = landmark_batch(lm3, 3)
+                est = self.pipeline_.predict_proba(common_features(apply_aspect(lm3, estimate_aspect(lm3))))
+                if unknown_aspect == "estimate":
+                    return est
+                return 0.5 * (est + self.predict_proba(lm3, None, "average"))
+            if unknown_aspect == "estimate":
                 raise InputError("unknown_aspect='estimate' needs 3-D landmarks (x, y, z); this table has no z")
-            lm3 = landmark_batch(lm3, 3)
-            hands = apply_aspect(lm3, estimate_aspect(lm3))
-            return self.pipeline_.predict_proba(common_features(hands))
         lm = _as_2d(landmarks).copy()
         if image_size is not None:
             w = np.asarray(image_size[0], dtype=float)
@@ -244,11 +248,12 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
             proba += self.pipeline_.predict_proba(common_features(scaled))
         return proba / len(TTA_ASPECTS)
 
-    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "average") -> np.ndarray:
+    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "combined"
+                ) -> np.ndarray:
         """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`)."""
         return self.classes_[np.argmax(self.predict_proba(landmarks, image_size, unknown_aspect), axis=1)]
 
-    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str = "average"
+    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str = "combined"
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Gesture and its probability for every row of a landmark table (uses the image size when present)."""
         lm = landmarks_array(df, table_dims(df, name), name)
