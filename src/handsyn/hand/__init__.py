@@ -15,6 +15,7 @@ from handsyn.hand.angles import (
     paper_joint_angles,
     wrist_frame,
 )
+from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 from handsyn.hand.directions import DIGIT_BASES, finger_directions, palm_axes
 from handsyn.hand.finger_states import (
     CLOSED,
@@ -33,6 +34,7 @@ __all__ = [
     "ABDUCTION_PAIRS", "ALL_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
     "hand_pitch", "to_pixels", "palm_normal", "paper_joint_angles", "wrist_frame",
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
+    "apply_aspect", "estimate_aspect", "palm_rigidity",
     "mirror", "normalize_landmarks", "DIGIT_BASES", "finger_directions", "palm_axes",
     "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",
     "FINGER_CHAINS", "FINGERS", "FINGERTIPS", "HAND_CONNECTIONS", "LANDMARK_NAMES", "N_LANDMARKS",
