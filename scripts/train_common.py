@@ -4,9 +4,10 @@ Training data (every licence here allows shipping a model trained on it; nothing
 
 - ``../shared/data/asl_letters/asl_letters.csv`` -- ASL letters as raw MediaPipe landmarks, one signer
   (github.com/borisgraudt/asl-ai, MIT; Kaggle metadata CC0-1.0). Letters used as they are:
-  S, E, M, N, T -> closed_fist; B -> open_palm; D -> pointing_up; V -> victory; C, F, G, H, I, J, L, O, P, Q, W, X,
-  Y, Z -> none (A, K, L, R, U are left out: a thumb alongside the fist, a raised index with the thumb out, and two
-  raised fingers together or crossed are ambiguous).
+  S, E, M, N, T -> closed_fist; B -> open_palm; D -> pointing_up; V -> victory; C, F, G, H, I, J, O, P, Q, W, Y
+  -> none (A, K, L, R, U, X, Z are left out: a thumb alongside the fist, a raised index with the thumb out, two
+  raised fingers together or crossed, and an index raised and hooked (X) or pointing (Z) are ambiguous -- with X
+  and Z as none, other people's pointing hands read none: held-out Kazuhito 65.9 %, without them 78.9 %).
   Derived hands (a finger of one frame spliced onto another frame of the same signer, in the palm's frame, then
   rotated in the image plane -- the augmentation the issue allows; checked by eye with ``--render``):
   B + L's spread thumb -> open_palm ("5"); Y + D's raised index -> i_love_you; S + D's raised index ->
@@ -65,7 +66,7 @@ from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "fixtures"
 ASL_AS_IS = {**{c: "closed_fist" for c in "SEMNT"}, "B": "open_palm", "D": "pointing_up", "V": "victory",
-             **{c: "none" for c in "CFGHIJOPQWXYZ"}}
+             **{c: "none" for c in "CFGHIJOPQWY"}}
 PHOTOS = {"thumbs_up.jpg": "thumb_up", "thumbs_down.jpg": "thumb_down", "victory.jpg": "victory",
           "pointing_up.jpg": "pointing_up", "samples_hand_thumb_up.jpg": "thumb_up"}
 TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
