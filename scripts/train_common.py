@@ -7,7 +7,7 @@ Training data (every licence here allows shipping a model trained on it; nothing
   S, E, M, N, T -> closed_fist; B -> open_palm; D -> pointing_up; V -> victory; C, F, G, H, I, J, O, P, Q, W, Y
   -> none (A, K, L, R, U, X, Z are left out: a thumb alongside the fist, a raised index with the thumb out, two
   raised fingers together or crossed, and an index raised and hooked (X) or pointing (Z) are ambiguous -- with X
-  and Z as none, other people's pointing hands read none: held-out Kazuhito 65.9 %, without them 78.9 %).
+  and Z as none, other people's pointing hands read none: held-out Kazuhito 65.9 %, without them 76.0 %).
   Derived hands (a finger of one frame spliced onto another frame of the same signer, in the palm's frame, then
   rotated in the image plane -- the augmentation the issue allows; checked by eye with ``--render``):
   B + L's spread thumb -> open_palm ("5"); Y + D's raised index -> i_love_you; S + D's raised index ->
@@ -68,7 +68,8 @@ FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "fixtures"
 ASL_AS_IS = {**{c: "closed_fist" for c in "SEMNT"}, "B": "open_palm", "D": "pointing_up", "V": "victory",
              **{c: "none" for c in "CFGHIJOPQWY"}}
 PHOTOS = {"thumbs_up.jpg": "thumb_up", "thumbs_down.jpg": "thumb_down", "victory.jpg": "victory",
-          "pointing_up.jpg": "pointing_up", "samples_hand_thumb_up.jpg": "thumb_up"}
+          "pointing_up.jpg": "pointing_up", "samples_hand_thumb_up.jpg": "thumb_up",
+          "samples_hand_landmarker_test_image.jpg": "thumb_up"}
 TRAIN_FRACTION, GAP_FRACTION = 0.75, 0.05
 TILT_ALL: tuple[float, float] | None = None
 """Out-of-plane turn (yaw, pitch, degrees) of an extra copy of every ASL letter used as it is; off: (45, 45)

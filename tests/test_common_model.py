@@ -19,7 +19,8 @@ PHOTOS = FIXTURES / "hand_media_landmarks.csv"
 # what each photo shows, by eye (MediaPipe's sample photos; never used to train the model)
 TRUTH = {"hand_media/thumbs_up.jpg": "thumb_up", "hand_media/thumbs_down.jpg": "thumb_down",
          "hand_media/victory.jpg": "victory", "hand_media/pointing_up.jpg": "pointing_up",
-         "hand_media/samples_hand_thumb_up.jpg": "thumb_up"}
+         "hand_media/samples_hand_thumb_up.jpg": "thumb_up",
+         "hand_media/samples_hand_landmarker_test_image.jpg": "thumb_up"}
 
 
 @pytest.fixture(scope="module")
