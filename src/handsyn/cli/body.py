@@ -18,7 +18,7 @@ from handsyn.errors import InputError
 from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
 from handsyn.gestures.body.live import BodyStreamRecognizer
 from handsyn.gestures.body.model import load_body_model, save_body_model
-from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
+from handsyn.gestures.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
 
 __all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats"]
 
@@ -40,10 +40,13 @@ def _train(args: argparse.Namespace) -> int:
     data = read_body_data(args.data, args.format, args.actions)
     if data.labels is None:
         raise InputError(f"{args.data}: no labels to train on (a skeleton-npz file needs a 'label' array)")
-    model = BodySequenceRecognizer(args.method).fit(data.sequences, data.labels, data.joints, ids=data.ids)
+    model = BodySequenceRecognizer(args.method).fit(data.sequences, data.labels, data.joints, ids=data.ids,
+                                                    subjects=data.subjects)
     save_body_model(model, args.output, metadata={"data": str(args.data), "format": args.format,
                                                   "actions": args.actions, "n_sequences": len(data)})
-    print(f"trained {args.method} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
+    if args.method == "auto":
+        print(f"auto chose {model.chosen_method_}: {model.selection_}")
+    print(f"trained {model.chosen_method_} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
     return 0
 
 
@@ -105,9 +108,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.protocol != "table2":
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-        bad = sorted(set(methods) - set(BODY_METHODS))
+        bad = sorted(set(methods) - set(BODY_METHOD_CHOICES))
         if bad:
-            raise InputError(f"--methods: unknown method(s) {', '.join(bad)}; use {', '.join(BODY_METHODS)}")
+            raise InputError(f"--methods: unknown method(s) {', '.join(bad)}; use {', '.join(BODY_METHOD_CHOICES)}")
         rows = []
         for m in methods:
             r = sequence_accuracy(data, m, args.protocol)
@@ -180,10 +183,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                    description="Train a body-gesture recogniser from labelled skeleton sequences.")
     t.add_argument("--data", required=True, help="MSRAction3D / UTKinect folder or skeleton-npz file")
     t.add_argument("--format", required=True, choices=SKELETON_FORMATS)
-    t.add_argument("--method", default="moving-pose", choices=BODY_METHODS,
-                   help="moving-pose (default, most accurate on unseen subjects: pose + velocity + acceleration "
-                        "frame votes), temporal-lda, temporal-logreg, keyframe-energy (the paper's energy-based "
-                        "LMNN classifier on one key frame), keyframe-knn")
+    t.add_argument("--method", default="auto", choices=BODY_METHOD_CHOICES,
+                   help=f"auto (default: the better of {', '.join(AUTO_CANDIDATES)} by leave-one-subject-out "
+                        "cross-validation over the training subjects, grouped 5-fold above 10 subjects; "
+                        "moving-pose when there is one subject), moving-pose (pose + velocity + acceleration "
+                        "frame votes; best on MSRAction3D), temporal-lda (best on UTKinect), temporal-logreg, "
+                        "keyframe-energy (the paper's energy-based LMNN classifier on one key frame), keyframe-knn")
     t.add_argument("--actions", default="all", choices=ACTION_CHOICES,
                    help="msr3d: all 20 actions, the 12 arm actions (upper) or a standard subset AS1/AS2/AS3")
     t.add_argument("-o", "--output", required=True, help="model file to write")
@@ -203,7 +208,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="table2 (the paper's tables, default), or a whole-sequence comparison of --methods on "
                         "unseen subjects: odd-even (odd subjects train, even test), loso (leave one subject out) "
                         "or odd-loso (leave one odd subject out, odd subjects only: model selection)")
-    e.add_argument("--methods", default=",".join(BODY_METHODS), help="methods compared by --protocol odd-even|loso")
+    e.add_argument("--methods", default=",".join(BODY_METHODS), help="methods compared by --protocol odd-even|loso "
+                   "(auto too: its inner cross-validation runs inside each training fold)")
     e.add_argument("--model", help="evaluate this trained body model instead")
     e.add_argument("-o", "--output", default="body_tables", help="folder for table2.csv, table3.csv, table2.png")
     e.set_defaults(func=_evaluate)

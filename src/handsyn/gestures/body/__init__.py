@@ -8,7 +8,8 @@ from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, Recog
 from handsyn.gestures.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
 from handsyn.gestures.body.moving_pose import MovingPoseClassifier
 from handsyn.gestures.body.model import BODY_MODEL_KIND, load_body_model, save_body_model
-from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer, normalised_body_frames
+from handsyn.gestures.body.sequences import (AUTO_CANDIDATES, AUTO_FALLBACK, BODY_METHOD_CHOICES, BODY_METHODS,
+                                             BodySequenceRecognizer, normalised_body_frames)
 
 __all__ = [
     "DISTANCES", "EnergyClassifier", "metric_knn",
@@ -17,5 +18,5 @@ __all__ = [
     "BodyStreamRecognizer", "DecisionGate", "RecognisedGesture", "StreamCounters",
     "LMNN", "lmnn_loss_grad", "squared_distances", "target_neighbours",
     "BODY_MODEL_KIND", "load_body_model", "save_body_model",
-    "BODY_METHODS", "BodySequenceRecognizer", "normalised_body_frames", "MovingPoseClassifier",
+    "AUTO_CANDIDATES", "AUTO_FALLBACK", "BODY_METHOD_CHOICES", "BODY_METHODS", "BodySequenceRecognizer", "normalised_body_frames", "MovingPoseClassifier",
 ]

@@ -180,7 +180,8 @@ def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even"
     for tr, te in subject_folds(data.subjects, protocol):
         itr, ite = np.flatnonzero(tr), np.flatnonzero(te)
         t0 = time.perf_counter()
-        m = BodySequenceRecognizer(method).fit([data.sequences[i] for i in itr], data.labels[itr], data.joints)
+        m = BodySequenceRecognizer(method).fit([data.sequences[i] for i in itr], data.labels[itr], data.joints,
+                                               subjects=data.subjects[itr])
         t1 = time.perf_counter()
         pred = m.predict([data.sequences[i] for i in ite], data.joints)
         t2 = time.perf_counter()

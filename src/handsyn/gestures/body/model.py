@@ -1,6 +1,7 @@
 """Save and load :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` as a handsyn model file.
 
-Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata) and NumPy arrays
+Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata; for a model trained
+with ``method="auto"`` the chosen method plus ``auto``: its candidates, inner scores and how it chose) and NumPy arrays
 (the moving-pose reference bone lengths, training frame descriptors and their class indices; the temporal
 classifier's arrays; or the key-frame min-max range, the LMNN map and the training set of the energy / kNN
 classifier), validated for shape, dtype and finiteness on load. No pickle.
@@ -33,16 +34,21 @@ BODY_MODEL_VERSION = 1
 def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
                     metadata: dict[str, Any] | None = None) -> Path:
     """Write a fitted recogniser (atomically)."""
-    params: dict[str, Any] = {"method": model.method, "joints": list(model.joints_),
+    method = model.chosen_method_ if model.method == "auto" else model.method
+    params: dict[str, Any] = {"method": method, "joints": list(model.joints_),
                               "descriptive_joints": list(model.descriptive_joints),
                               "reference_joint": model.reference_joint, "k": int(model.k),
                               "classes": model.classes_.tolist(), "metadata": dict(metadata or {})}
-    if model.method == "moving-pose":
+    if model.method == "auto":
+        params["auto"] = {"candidates": list(model.candidates),
+                          "inner_scores": {c: float(v) for c, v in model.inner_scores_.items()},
+                          "selection": str(model.selection_)}
+    if method == "moving-pose":
         mp = model.estimator_
         params.update({"n_neighbors": int(mp.n_neighbors), "velocity_weight": float(mp.velocity_weight),
                        "acceleration_weight": float(mp.acceleration_weight)})
         arrays = {"mp.bone_lengths": mp.bone_lengths_, "mp.frames": mp.frames_, "mp.frame_labels": mp.frame_labels_}
-    elif model.method.startswith("temporal"):
+    elif method.startswith("temporal"):
         spec, arrays = model.estimator_.to_state()
         params["temporal"] = spec
     else:
@@ -94,6 +100,24 @@ def _moving_pose(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], joints: t
     return mp
 
 
+def _auto(p: Path, auto: Any, m: BodySequenceRecognizer) -> None:
+    """Restore what ``method="auto"`` recorded: the model stays a model of its chosen method."""
+    if not isinstance(auto, dict):
+        raise ModelFileError(f"{p}: 'auto' must be an object, got {type(auto).__name__}")
+    cands, scores = auto["candidates"], auto["inner_scores"]
+    if not isinstance(cands, list) or not cands or any(c not in BODY_METHODS for c in cands):
+        raise ModelFileError(f"{p}: auto candidates {cands!r} are not body methods")
+    if not isinstance(scores, dict) or any(c not in cands for c in scores) \
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v <= 100
+                       for v in scores.values()):
+        raise ModelFileError(f"{p}: auto inner scores {scores!r} must map candidates to accuracies 0-100")
+    if m.chosen_method_ not in cands:
+        raise ModelFileError(f"{p}: method {m.chosen_method_!r} is not one of the auto candidates {cands}")
+    m.method, m.candidates = "auto", tuple(str(c) for c in cands)
+    m.inner_scores_ = {str(c): float(v) for c, v in scores.items()}
+    m.selection_ = str(auto["selection"])
+
+
 def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognizer, dict[str, Any]]:
     """Read a body model; returns the recogniser and its metadata. Bad files raise :class:`ModelFileError`."""
     p = Path(path)
@@ -107,6 +131,9 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
                                    reference_joint=str(q["reference_joint"]), k=int(q["k"]))
         m.joints_ = tuple(str(j) for j in q["joints"])
         m.classes_ = np.asarray(q["classes"], dtype=str)
+        m.chosen_method_ = method
+        if "auto" in q:
+            _auto(p, q["auto"], m)
         C = len(m.classes_)
         if method == "moving-pose":
             m.estimator_ = _moving_pose(p, q, a, m.joints_, C)

@@ -1,8 +1,13 @@
 """Recognise whole body-gesture sequences (a wave, a bow) from skeleton recordings or a live stream.
 
-Three descriptor families, chosen by ``method``:
+Three descriptor families, chosen by ``method``, or ``auto`` (the default) to let the training data choose:
 
-- ``moving-pose`` (default): every frame's bone-length-normalised pose, velocity and acceleration, and votes of
+- ``auto``: scores :data:`AUTO_CANDIDATES` (moving-pose, temporal-lda) by a subject-disjoint inner
+  cross-validation over the training subjects (leave one subject out with at most 10 subjects, else grouped
+  5-fold), refits the best on all the training data and records the choice (``chosen_method_``,
+  ``inner_scores_``). Neither family wins on every data set (docs/body.md): moving-pose on MSRAction3D,
+  temporal-lda on UTKinect. Without subjects (or with one) it falls back to moving-pose and logs why.
+- ``moving-pose``: every frame's bone-length-normalised pose, velocity and acceleration, and votes of
   each frame's nearest training frames (:class:`~handsyn.gestures.body.moving_pose.MovingPoseClassifier`).
   Chosen by leave-one-subject-out cross-validation over MSRAction3D's training (odd) subjects (docs/body.md).
 - ``temporal-lda``, ``temporal-logreg``: every frame's joints relative to the hip centre, divided by the
@@ -19,11 +24,13 @@ frames than the method needs raises :class:`~handsyn.errors.InputError` naming i
 """
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
@@ -35,11 +42,23 @@ from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, 
 from handsyn.gestures.body.lmnn import LMNN
 from handsyn.gestures.body.moving_pose import MovingPoseClassifier
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.threads import small_matrix_threads
 
-__all__ = ["BODY_METHODS", "BodySequenceRecognizer", "normalised_body_frames"]
+__all__ = ["AUTO_CANDIDATES", "AUTO_FALLBACK", "BODY_METHOD_CHOICES", "BODY_METHODS", "BodySequenceRecognizer",
+           "normalised_body_frames"]
+
+log = logging.getLogger(__name__)
 
 BODY_METHODS: tuple[str, ...] = ("moving-pose", "temporal-lda", "temporal-logreg", "keyframe-energy",
                                   "keyframe-knn")
+#: The methods ``auto`` chooses among, in the order that breaks ties (moving-pose: better on average).
+AUTO_CANDIDATES: tuple[str, ...] = ("moving-pose", "temporal-lda")
+#: What ``auto`` trains when the data cannot be split by subject (better on average over MSRAction3D + UTKinect).
+AUTO_FALLBACK = "moving-pose"
+#: ``method`` values: ``auto`` and the concrete :data:`BODY_METHODS`.
+BODY_METHOD_CHOICES: tuple[str, ...] = ("auto", *BODY_METHODS)
+#: ``auto`` uses leave-one-subject-out up to this many subjects, grouped 5-fold above.
+AUTO_LOSO_MAX_SUBJECTS = 10
 ROOT_JOINT, NECK_JOINT = "hip_center", "shoulder_center"
 
 
@@ -66,7 +85,7 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
-    method : one of :data:`BODY_METHODS`
+    method : ``"auto"`` (default) or one of :data:`BODY_METHODS`
     joints : sequence of str, optional
         Joints the moving-pose and temporal methods use (default: every joint of the training data).
     descriptive_joints, reference_joint :
@@ -76,6 +95,8 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         Neighbours of the key-frame methods (3).
     n_neighbors : int
         Neighbours each frame votes for in the moving-pose method (5).
+    candidates : sequence of str
+        The methods ``auto`` scores (:data:`AUTO_CANDIDATES`).
 
     Attributes
     ----------
@@ -83,55 +104,75 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
     joints_ : tuple of str
         Joint names the model reads, looked up by name in each input.
     estimator_ : MovingPoseClassifier, TemporalFeatureClassifier or sklearn Pipeline
+    chosen_method_ : str
+        The method trained: ``method`` itself, or the one ``auto`` chose.
+    inner_scores_ : dict of str to float
+        ``auto`` only: each candidate's inner cross-validation accuracy (%, pooled over the held-out subjects'
+        sequences); empty when ``auto`` fell back.
+    selection_ : str
+        ``auto`` only: how the choice was made (folds, subjects, or why it fell back).
     """
 
-    def __init__(self, method: str = "moving-pose", joints: Sequence[str] | None = None,
+    def __init__(self, method: str = "auto", joints: Sequence[str] | None = None,
                  descriptive_joints: Sequence[str] = DESCRIPTIVE_JOINTS, reference_joint: str = REFERENCE_JOINT,
-                 k: int = 3, n_neighbors: int = 5):
+                 k: int = 3, n_neighbors: int = 5, candidates: Sequence[str] = AUTO_CANDIDATES):
         self.method = method
         self.joints = joints
         self.descriptive_joints = descriptive_joints
         self.reference_joint = reference_joint
         self.k = k
         self.n_neighbors = n_neighbors
+        self.candidates = candidates
+
+    @property
+    def _active(self) -> str:
+        """The concrete method in use: ``method``, or once ``auto`` is fitted, its choice."""
+        if self.method == "auto":
+            return getattr(self, "chosen_method_", AUTO_FALLBACK)
+        return self.method
 
     @property
     def min_frames(self) -> int:
         """Valid frames a sequence needs: 2 for the moving-pose and temporal methods (velocities), 1 for the
         key-frame ones."""
-        return 1 if self.method.startswith("keyframe") else 2
+        return 1 if self._active.startswith("keyframe") else 2
 
     def _check_method(self) -> None:
-        if self.method not in BODY_METHODS:
-            raise InputError(f"unknown body method {self.method!r}; use {', '.join(BODY_METHODS)}")
+        if self.method not in BODY_METHOD_CHOICES:
+            raise InputError(f"unknown body method {self.method!r}; use {', '.join(BODY_METHOD_CHOICES)}")
+        if self.method == "auto":
+            bad = [c for c in self.candidates if c not in BODY_METHODS]
+            if bad or len(self.candidates) == 0:
+                raise InputError(f"auto candidates {list(self.candidates)!r}: use one or more of "
+                                 f"{', '.join(BODY_METHODS)}")
 
     def _descriptor_input(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str],
                           ids: Sequence[str] | None) -> Any:
         ids = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
         if len(sequences) == 0:
             raise InputError("no sequence given")
-        if self.method == "moving-pose":
+        if self._active == "moving-pose":
             idx = joint_indices(joint_names, self.joints_, "the moving-pose model")
             out = []
             for i, s in zip(ids, sequences):
                 f = np.asarray(s, dtype=float)[:, idx]
                 f = f[valid_frames(f)]
                 if len(f) < self.min_frames:
-                    raise InputError(f"{i}: {len(f)} valid frame(s) (of {len(s)}); the {self.method} method needs "
+                    raise InputError(f"{i}: {len(f)} valid frame(s) (of {len(s)}); the {self._active} method needs "
                                      f"at least {self.min_frames}")
                 out.append(f)
             return out
-        if self.method.startswith("temporal"):
+        if self._active.startswith("temporal"):
             out = []
             for i, s in zip(ids, sequences):
                 f = normalised_body_frames(s, joint_names, self.joints_)
                 if len(f) < self.min_frames:
-                    raise InputError(f"{i}: {len(f)} valid frame(s) (of {len(s)}); the {self.method} method needs "
+                    raise InputError(f"{i}: {len(f)} valid frame(s) (of {len(s)}); the {self._active} method needs "
                                      f"at least {self.min_frames}")
                 out.append(f)
             return out
         need = [*self.descriptive_joints, self.reference_joint]
-        idx = joint_indices(joint_names, need, f"the {self.method} model")
+        idx = joint_indices(joint_names, need, f"the {self._active} model")
         rows = []
         for i, s in zip(ids, sequences):
             try:
@@ -143,34 +184,92 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         return np.stack(rows)
 
     def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
-            ids: Sequence[str] | None = None) -> "BodySequenceRecognizer":
-        """Fit from skeleton sequences (list of (T_i, J, 3)), labels (n,) and the J joint names."""
+            ids: Sequence[str] | None = None, subjects: Sequence[Any] | None = None) -> "BodySequenceRecognizer":
+        """Fit from skeleton sequences (list of (T_i, J, 3)), labels (n,) and the J joint names.
+
+        ``subjects`` (n,), the person of each sequence, is what ``auto`` splits its inner cross-validation by;
+        the other methods ignore it.
+        """
         self._check_method()
         y = np.asarray([str(v) for v in labels])
         if len(y) != len(sequences):
             raise InputError(f"{len(sequences)} sequences but {len(y)} labels")
         if len(np.unique(y)) < 2:
             raise InputError(f"need at least 2 gesture classes to train, got {sorted(set(y))}")
-        if not self.method.startswith("keyframe"):
+        if self.method == "auto":
+            self._choose(sequences, y, joint_names, ids, subjects)
+        else:
+            self.chosen_method_ = self.method
+        self._fit_active(sequences, y, joint_names, ids)
+        return self
+
+    def _candidate(self, method: str) -> "BodySequenceRecognizer":
+        return BodySequenceRecognizer(method, joints=self.joints, descriptive_joints=self.descriptive_joints,
+                                      reference_joint=self.reference_joint, k=self.k, n_neighbors=self.n_neighbors)
+
+    def _choose(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
+                ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> None:
+        """Set ``chosen_method_``, ``inner_scores_`` and ``selection_`` by subject-disjoint inner CV."""
+        cands = tuple(dict.fromkeys(self.candidates))
+        self.inner_scores_: dict[str, float] = {}
+        groups = None if subjects is None else np.asarray([str(v) for v in subjects])
+        if groups is not None and len(groups) != len(y):
+            raise InputError(f"{len(y)} sequences but {len(groups)} subjects")
+        n_subj = 0 if groups is None else len(np.unique(groups))
+        fallback = AUTO_FALLBACK if AUTO_FALLBACK in cands else cands[0]
+        if len(cands) == 1 or n_subj < 2:
+            why = ("one candidate" if len(cands) == 1 else "no subjects given" if groups is None
+                   else "only one subject")
+            self.chosen_method_ = fallback
+            self.selection_ = (f"fell back to {fallback} ({why}: no subject-disjoint inner cross-validation "
+                               f"possible; {AUTO_FALLBACK} is the better method on average, docs/body.md)")
+            log.warning("body method auto: %s", self.selection_)
+            return
+        if n_subj <= AUTO_LOSO_MAX_SUBJECTS:
+            splitter, how = LeaveOneGroupOut(), f"leave one subject out, {n_subj} subjects"
+        else:
+            splitter, how = GroupKFold(n_splits=5), f"grouped 5-fold over {n_subj} subjects"
+        ids = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
+        folds = [(tr, te) for tr, te in splitter.split(np.zeros(len(y)), y, groups) if len(np.unique(y[tr])) >= 2]
+        if not folds:
+            raise InputError("auto: every inner training fold has a single gesture class; choose --method")
+        with small_matrix_threads():
+            for c in cands:
+                right = total = 0
+                for tr, te in folds:
+                    m = self._candidate(c).fit([sequences[i] for i in tr], y[tr], joint_names,
+                                               [ids[i] for i in tr])
+                    pred = m.predict([sequences[i] for i in te], joint_names, [ids[i] for i in te])
+                    right += int(np.sum(pred == y[te]))
+                    total += len(te)
+                self.inner_scores_[c] = 100.0 * right / total
+        best = max(self.inner_scores_.values())
+        self.chosen_method_ = next(c for c in cands if self.inner_scores_[c] == best)
+        scores = ", ".join(f"{c} {v:.1f} %" for c, v in self.inner_scores_.items())
+        self.selection_ = f"{how} ({len(folds)} folds): {scores}"
+        log.info("body method auto chose %s: %s", self.chosen_method_, self.selection_)
+
+    def _fit_active(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
+                    ids: Sequence[str] | None) -> None:
+        if not self._active.startswith("keyframe"):
             self.joints_ = tuple(self.joints) if self.joints is not None else tuple(joint_names)
         else:
             self.joints_ = (*self.descriptive_joints, self.reference_joint)
         D = self._descriptor_input(sequences, joint_names, ids)
-        if self.method == "moving-pose":
+        if self._active == "moving-pose":
             self.estimator_ = MovingPoseClassifier(self.joints_, n_neighbors=self.n_neighbors).fit(D, y)
-        elif self.method.startswith("temporal"):
-            clf = "lda" if self.method == "temporal-lda" else "logreg"
+        elif self._active.startswith("temporal"):
+            clf = "lda" if self._active == "temporal-lda" else "logreg"
             self.estimator_ = TemporalFeatureClassifier(classifier=clf, **({"alpha": 10.0} if clf == "logreg"
                                                                            else {})).fit(D, y)
         else:
             self.estimator_ = self._keyframe_pipeline().fit(D, y)
         self.classes_ = np.asarray(self.estimator_.classes_, dtype=str)
-        return self
 
     def _keyframe_pipeline(self) -> Any:
         feat = FusedFeatures(joint_names=self.joints_, descriptive_joints=self.descriptive_joints,
                              reference_joint=self.reference_joint)
-        last = EnergyClassifier(k=self.k) if self.method == "keyframe-energy" else None
+        last = EnergyClassifier(k=self.k) if self._active == "keyframe-energy" else None
         if last is None:
             return Pipeline([("features", feat), ("map", LMNN(k=self.k)),
                              ("clf", KNeighborsClassifier(n_neighbors=self.k))])
