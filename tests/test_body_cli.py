@@ -22,6 +22,10 @@ def test_train_and_predict_seq_on_skeleton_npz(tmp_path, capsys):
     model = tmp_path / "body.hsm"
     assert main(["train", "body", "--data", str(tmp_path / "train.npz"), "--format", "skeleton-npz",
                  "-o", str(model)]) == 0
+    # the default method is auto: it prints its choice and the leave-one-subject-out scores of subjects 1-4
+    out = capsys.readouterr().out
+    assert "auto chose" in out and "leave one subject out, 4 subjects (4 folds): moving-pose" in out
+    assert "temporal-lda" in out and "trained " in out
     assert main(["predict-seq", str(model), str(tmp_path / "test.npz"), "--format", "skeleton-npz",
                  "-o", str(tmp_path / "out.csv")]) == 0
     out = pd.read_csv(tmp_path / "out.csv")

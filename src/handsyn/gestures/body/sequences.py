@@ -188,8 +188,14 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         """Fit from skeleton sequences (list of (T_i, J, 3)), labels (n,) and the J joint names.
 
         ``subjects`` (n,), the person of each sequence, is what ``auto`` splits its inner cross-validation by;
-        the other methods ignore it.
+        the other methods ignore it. Fits (and ``auto``'s inner cross-validation) run with one BLAS thread
+        (:func:`handsyn.threads.small_matrix_threads`).
         """
+        with small_matrix_threads():
+            return self._fit(sequences, labels, joint_names, ids, subjects)
+
+    def _fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
+             ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> "BodySequenceRecognizer":
         self._check_method()
         y = np.asarray([str(v) for v in labels])
         if len(y) != len(sequences):
@@ -216,13 +222,15 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         if groups is not None and len(groups) != len(y):
             raise InputError(f"{len(y)} sequences but {len(groups)} subjects")
         n_subj = 0 if groups is None else len(np.unique(groups))
-        fallback = AUTO_FALLBACK if AUTO_FALLBACK in cands else cands[0]
-        if len(cands) == 1 or n_subj < 2:
-            why = ("one candidate" if len(cands) == 1 else "no subjects given" if groups is None
-                   else "only one subject")
+        if len(cands) == 1:
+            self.chosen_method_, self.selection_ = cands[0], f"the only candidate, {cands[0]}"
+            return
+        if n_subj < 2:
+            fallback = AUTO_FALLBACK if AUTO_FALLBACK in cands else cands[0]
+            why = "no subjects given" if groups is None else f"only one subject ({groups[0]})"
             self.chosen_method_ = fallback
-            self.selection_ = (f"fell back to {fallback} ({why}: no subject-disjoint inner cross-validation "
-                               f"possible; {AUTO_FALLBACK} is the better method on average, docs/body.md)")
+            self.selection_ = (f"fell back to {fallback}: {why}, so no subject-disjoint inner cross-validation; "
+                               f"{AUTO_FALLBACK} is the better method on average (docs/body.md)")
             log.warning("body method auto: %s", self.selection_)
             return
         if n_subj <= AUTO_LOSO_MAX_SUBJECTS:
@@ -233,16 +241,14 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         folds = [(tr, te) for tr, te in splitter.split(np.zeros(len(y)), y, groups) if len(np.unique(y[tr])) >= 2]
         if not folds:
             raise InputError("auto: every inner training fold has a single gesture class; choose --method")
-        with small_matrix_threads():
-            for c in cands:
-                right = total = 0
-                for tr, te in folds:
-                    m = self._candidate(c).fit([sequences[i] for i in tr], y[tr], joint_names,
-                                               [ids[i] for i in tr])
-                    pred = m.predict([sequences[i] for i in te], joint_names, [ids[i] for i in te])
-                    right += int(np.sum(pred == y[te]))
-                    total += len(te)
-                self.inner_scores_[c] = 100.0 * right / total
+        for c in cands:
+            right = total = 0
+            for tr, te in folds:
+                m = self._candidate(c).fit([sequences[i] for i in tr], y[tr], joint_names, [ids[i] for i in tr])
+                pred = m.predict([sequences[i] for i in te], joint_names, [ids[i] for i in te])
+                right += int(np.sum(pred == y[te]))
+                total += len(te)
+            self.inner_scores_[c] = 100.0 * right / total
         best = max(self.inner_scores_.values())
         self.chosen_method_ = next(c for c in cands if self.inner_scores_[c] == best)
         scores = ", ".join(f"{c} {v:.1f} %" for c, v in self.inner_scores_.items())
