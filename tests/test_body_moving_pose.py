@@ -119,8 +119,8 @@ def test_moving_pose_on_unseen_subjects_and_its_model_file(msr_as1, tmp_path):
     s, tr = msr_as1
     trs = [s.sequences[i] for i in np.flatnonzero(tr)]
     tes = [s.sequences[i] for i in np.flatnonzero(~tr)]
-    m = BodySequenceRecognizer().fit(trs, s.labels[tr], s.joints)
-    assert m.method == "moving-pose"
+    m = BodySequenceRecognizer("moving-pose").fit(trs, s.labels[tr], s.joints)
+    assert m.method == m.chosen_method_ == "moving-pose"
     pred = m.predict(tes, s.joints)
     assert np.mean(pred == s.labels[~tr]) > 0.85  # AS1 cross-subject (odd subjects train, even test)
     perm = np.random.default_rng(0).permutation(len(s.joints))
