@@ -28,9 +28,10 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
+from handsyn.gestures.dynamic.lda import shrinkage_lda
 from handsyn.persist import export_estimator, import_estimator
 
-__all__ = ["resample_sequence", "temporal_descriptor", "TemporalFeatureClassifier"]
+__all__ = ["resample_sequence", "descriptor_length", "temporal_descriptor", "TemporalFeatureClassifier"]
 
 
 def resample_sequence(x: np.ndarray, n: int) -> np.ndarray:
@@ -45,13 +46,25 @@ def resample_sequence(x: np.ndarray, n: int) -> np.ndarray:
     return x[i] * (1 - w) + x[i + 1] * w
 
 
-def temporal_descriptor(x: np.ndarray, n_resample: int = 32, n_keyframes: int = 8) -> np.ndarray:
-    """Fixed-length descriptor of one feature sequence (T, F): shape ((n_keyframes + 12) * F,)."""
+def descriptor_length(n_features: int, n_keyframes: int = 8, duration: bool = False) -> int:
+    """Length of :func:`temporal_descriptor` for ``n_features`` values per frame."""
+    return (n_keyframes + 12) * n_features + int(duration)
+
+
+def temporal_descriptor(x: np.ndarray, n_resample: int = 32, n_keyframes: int = 8, duration: bool = False
+                        ) -> np.ndarray:
+    """Fixed-length descriptor of one feature sequence (T, F): shape ((n_keyframes + 12) * F + duration,).
+
+    With ``duration`` the last value is ``log(T)``, the length in frames that the resampling to ``n_resample``
+    frames hides (a tap is shorter than a swipe).
+    """
     r = resample_sequence(x, n_resample)
     key = r[np.linspace(0, n_resample - 1, n_keyframes).round().astype(int)]
     v = np.diff(r, axis=0) * n_resample
     pyramid = [seg.mean(0) for parts in (1, 2, 4) for seg in np.array_split(v, parts)]
-    return np.concatenate([key.ravel(), r.mean(0), r.std(0), r.min(0), r.max(0), *pyramid, np.abs(v).mean(0)])
+    extra = [np.log([float(len(x))])] if duration else []
+    return np.concatenate([key.ravel(), r.mean(0), r.std(0), r.min(0), r.max(0), *pyramid, np.abs(v).mean(0),
+                           *extra])
 
 
 class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
@@ -59,7 +72,7 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
 
     Parameters
     ----------
-    n_resample, n_keyframes : int
+    n_resample, n_keyframes, duration : int, int, bool
         See :func:`temporal_descriptor`.
     classifier : {"lda", "logreg", "mlp", "lda+mlp"}
     hidden_layer_sizes : tuple of int
@@ -81,7 +94,7 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
 
     def __init__(self, n_resample: int = 32, n_keyframes: int = 8, classifier: str = "lda",
                  hidden_layer_sizes: tuple[int, ...] = (256,), alpha: float = 1e-2, max_iter: int = 400,
-                 margin: float = DEFAULT_MARGIN, random_state: int = 0):
+                 margin: float = DEFAULT_MARGIN, random_state: int = 0, duration: bool = False):
         self.n_resample = n_resample
         self.n_keyframes = n_keyframes
         self.classifier = classifier
@@ -90,6 +103,7 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
         self.max_iter = max_iter
         self.margin = margin
         self.random_state = random_state
+        self.duration = duration
 
     min_frames = 2
 
@@ -101,19 +115,11 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
     def descriptors(self, X: Sequence[np.ndarray], n_features: int | None = None) -> np.ndarray:
         """Descriptors of feature sequences, shape (n, D)."""
         X = check_feature_sequences(X, n_features, self.min_frames)
-        return np.stack([temporal_descriptor(x, self.n_resample, self.n_keyframes) for x in X])
+        return np.stack([temporal_descriptor(x, self.n_resample, self.n_keyframes, self.duration) for x in X])
 
     def _make(self) -> Any:
-        if self.classifier == "lda+mlp":
-            from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-
-            return Pipeline([("scale", StandardScaler()),
-                             ("clf", LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto"))])
-        if self.classifier == "lda":
-            from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-
-            clf = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
-        elif self.classifier == "mlp":
+        """The scikit-learn pipeline of the ``"logreg"`` and ``"mlp"`` classifiers."""
+        if self.classifier == "mlp":
             clf = MLPClassifier(hidden_layer_sizes=tuple(self.hidden_layer_sizes), alpha=self.alpha,
                                 max_iter=self.max_iter, early_stopping=False, random_state=self.random_state)
         elif self.classifier == "logreg":
@@ -130,15 +136,19 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
         y = np.asarray([str(v) for v in y])
         if len(y) != len(D):
             raise InputError(f"{len(D)} sequences but {len(y)} labels")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            self.pipeline_ = self._make().fit(D, y)
-        self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
-        self.n_features_in_ = F
         if self.classifier in ("lda", "lda+mlp"):
-            sc, lda = self.pipeline_.named_steps["scale"], self.pipeline_.named_steps["clf"]
-            self.scale_mean_, self.scale_scale_ = sc.mean_, sc.scale_
-            self.coef_, self.intercept_ = np.atleast_2d(lda.coef_), np.atleast_1d(lda.intercept_)
+            # the shrinkage LDA of scikit-learn (lsqr, Ledoit-Wolf), solved in sample space (handsyn...lda)
+            sc = StandardScaler().fit(D)
+            scale = np.where(sc.scale_ > 0, sc.scale_, 1.0)
+            self.scale_mean_, self.scale_scale_ = sc.mean_, scale
+            self.classes_, self.coef_, self.intercept_ = shrinkage_lda((D - sc.mean_) / scale, y)
+            self.classes_ = np.asarray(self.classes_, dtype=str)
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                self.pipeline_ = self._make().fit(D, y)
+            self.classes_ = np.asarray(self.pipeline_.classes_, dtype=str)
+        self.n_features_in_ = F
         if self.classifier == "lda+mlp":
             mlp = MLPClassifier(hidden_layer_sizes=tuple(self.hidden_layer_sizes), alpha=self.alpha,
                                 max_iter=self.max_iter, early_stopping=False, random_state=self.random_state)
@@ -193,6 +203,8 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
                 raise ValueError(f"{key} must be an integer in 1..{hi}, got {excerpt(v)}")
         if p.get("n_resample", 32) < max(2, p.get("n_keyframes", 8)):
             raise ValueError("n_resample must be >= 2 and >= n_keyframes")
+        if not isinstance(p.get("duration", False), bool):
+            raise ValueError(f"duration must be true or false, got {excerpt(p.get('duration'))}")
         if p.get("classifier", "lda") not in ("lda", "logreg", "mlp", "lda+mlp"):
             raise ValueError(f"unknown classifier {excerpt(p.get('classifier'))}")
         self = cls(**p)
@@ -200,7 +212,7 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
         if not isinstance(F, int) or isinstance(F, bool) or not 1 <= F <= 100_000:
             raise ValueError(f"n_features_in must be a positive integer, got {excerpt(F)}")
         self.n_features_in_ = F
-        D = (self.n_keyframes + 12) * F  # descriptor length, see temporal_descriptor
+        D = descriptor_length(F, self.n_keyframes, self.duration)
         if self.classifier in ("lda", "lda+mlp"):
             self.classes_ = np.asarray(spec["classes"], dtype=str)
             self.scale_mean_ = np.asarray(arrays["lda.scale_mean"], dtype=float)
