@@ -6,8 +6,9 @@ Experiments (each writes CSV tables, PNG figures and NAME.json; a run first remo
 before, so docs/results/dynamic holds exactly what the last run of each experiment produced, and NAME.json
 records the git commit, whether the tree had local changes, and the date):
   shrec      SHREC'17 training split (20 subjects), subject-disjoint 5-fold, 14 and 28 classes, methods hmm
-             (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg with --methods); margin
-             trade-off curves.
+             (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg or the CANDIDATES
+             temporal-8kf, temporal-ensemble-8kf -- the recipes before 4 key frames + log duration -- with
+             --methods); margin trade-off curves; predict time per sequence.
   backends   hmm-global with our Baum-Welch versus hmmlearn's CategoricalHMM (same folds, 14 classes).
   history    point_history.csv (Stop, Clockwise, Counter Clockwise, Move), stratified 5-fold.
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
@@ -36,6 +37,18 @@ from handsyn.gestures.dynamic.decision import GARBAGE
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_COMMANDS = {"1": "home", "7": "hover", "5": "next", "3": "open", "6": "previous", "14": "stop"}
 METHODS = ["hmm", "hmm-global", "temporal", "temporal-ensemble"]
+# candidates measured beside the methods (name -> method, classifier parameters); --methods can name them
+CANDIDATES = {
+    # the temporal-ensemble recipe before 2026-12-20: 8 key frames, no duration
+    "temporal-ensemble-8kf": ("temporal-ensemble", {"n_keyframes": 8, "duration": False}),
+    "temporal-8kf": ("temporal", {"n_keyframes": 8, "duration": False}),
+}
+
+
+def make_model(name: str, **kw) -> DynamicGestureModel:
+    """A fresh model of a method or of a named candidate (:data:`CANDIDATES`)."""
+    method, params = CANDIDATES.get(name, (name, {}))
+    return DynamicGestureModel(method, classifier_params=dict(params) or None, **kw)
 # the files each experiment writes start with one of these (backends writes only its JSON)
 OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "backends": (), "history": ("point_history_",),
                    "thesis": ("thesis_protocol_",), "startstop": ("startstop_",)}
@@ -56,13 +69,14 @@ def shrec(data: Path, out: Path, results: dict) -> None:
         curves = {}
         for method in METHODS:
             log(f"SHREC'17 {classes} classes, {method}")
-            cv = cross_validate(lambda: DynamicGestureModel(method), s.sequences, s.labels, fold, progress=log)
+            cv = cross_validate(lambda: make_model(method), s.sequences, s.labels, fold, progress=log)
             key = f"shrec17_{classes}_{method}"
             results[key] = {"accuracy": cv.accuracy(), "fold_accuracies": cv.fold_accuracies(),
                             "accuracy_margin_0.10": cv.accuracy(0.10),
                             "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE)),
-                            "fit_seconds_per_fold": float(np.mean(cv.fit_seconds))}
-            log(f"  -> {cv.accuracy():.4f}")
+                            "fit_seconds_per_fold": float(np.mean(cv.fit_seconds)),
+                            "predict_ms_per_sequence": cv.predict_ms_per_sequence()}
+            log(f"  -> {cv.accuracy():.4f}, predict {cv.predict_ms_per_sequence():.2f} ms/sequence")
             table = confusion_table(cv.y_true, cv.predictions(0.0), labels=_order(s.labels), normalize=True)
             atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
             if classes == 14:
@@ -95,7 +109,7 @@ def history(data: Path, out: Path, results: dict) -> None:
     # temporal-ensemble is temporal for trajectories (logistic regression): not run twice
     for method in [m for m in METHODS if m not in ("hmm-global", "temporal-ensemble")]:
         log(f"point_history {method}")
-        cv = cross_validate(lambda: DynamicGestureModel(method, input_kind="trajectory"), s.sequences, s.labels,
+        cv = cross_validate(lambda: make_model(method, input_kind="trajectory"), s.sequences, s.labels,
                             fold, progress=log)
         key = f"point_history_{method}"
         results[key] = {"accuracy": cv.accuracy(), "fold_accuracies": cv.fold_accuracies(),
@@ -121,7 +135,7 @@ def thesis(data: Path, out: Path, results: dict) -> None:
             test_subj = np.concatenate([chunks[(r + j) % 10] for j in range(3)])
             te = np.isin(s.groups, test_subj)
             tr = ~te & (cmd != GARBAGE)
-            m = DynamicGestureModel(method).fit([s.sequences[i] for i in np.flatnonzero(tr)], cmd[tr])
+            m = make_model(method).fit([s.sequences[i] for i in np.flatnonzero(tr)], cmd[tr])
             idx = np.flatnonzero(te)
             p, _ = m.predict([s.sequences[i] for i in idx], margin=0.10)
             truth.extend(cmd[idx])

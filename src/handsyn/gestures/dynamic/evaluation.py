@@ -33,6 +33,8 @@ class CVResult:
         Test fold of each sequence.
     fit_seconds : list of float
         Training time per fold.
+    predict_seconds : list of float
+        Time per fold to score that fold's test sequences (features included), seconds.
     """
 
     y_true: np.ndarray
@@ -40,6 +42,11 @@ class CVResult:
     classes: np.ndarray
     fold: np.ndarray
     fit_seconds: list[float] = field(default_factory=list)
+    predict_seconds: list[float] = field(default_factory=list)
+
+    def predict_ms_per_sequence(self) -> float:
+        """Mean scoring time of one sequence (batch scoring of a fold, features included), milliseconds."""
+        return 1000.0 * float(np.sum(self.predict_seconds)) / max(1, len(self.y_true))
 
     def predictions(self, margin: float = 0.0) -> np.ndarray:
         """Predicted labels; with ``margin > 0`` ambiguous ones are ``"garbage"``."""
@@ -91,19 +98,21 @@ def cross_validate(make_model: Callable[[], Any], sequences: Sequence[np.ndarray
     y = np.asarray([str(v) for v in labels])
     classes = np.unique(y)
     proba = np.zeros((len(y), len(classes)))
-    secs = []
+    secs, psecs = [], []
     for k in np.unique(fold):
         tr, te = np.flatnonzero(fold != k), np.flatnonzero(fold == k)
         t0 = time.perf_counter()
         m = make_model().fit([sequences[i] for i in tr], y[tr])
         secs.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
         p = m.predict_proba([sequences[i] for i in te])
+        psecs.append(time.perf_counter() - t0)
         cols = np.searchsorted(classes, np.asarray(m.classes_, dtype=str))
         proba[np.ix_(te, cols)] = p
         if progress:
             progress(f"fold {k + 1}/{len(np.unique(fold))}: accuracy "
                      f"{np.mean(classes[proba[te].argmax(1)] == y[te]):.3f} (fit {secs[-1]:.1f} s)")
-    return CVResult(y, proba, classes, np.asarray(fold), secs)
+    return CVResult(y, proba, classes, np.asarray(fold), secs, psecs)
 
 
 def margin_tradeoff(proba: np.ndarray, classes: Sequence[str], y_true: Sequence[Any],

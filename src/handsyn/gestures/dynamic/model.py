@@ -10,11 +10,12 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
                    dictionary (KD-tree + threshold calibrated to 256 entries), one left-right discrete HMM per
                    gesture; continuous F1-F5 (landmarks) or discretised velocity + position (trajectories).
 ``"hmm-global"``   the same HMMs on a global k-means codebook of the richer ``"joints"`` features.
-``"temporal"``     temporal descriptors + shrinkage LDA (landmarks) or logistic regression (trajectories)
+``"temporal"``     temporal descriptors (4 key frames, statistics, velocity pyramid, log duration) of the paths + key
+                   joint distances + shrinkage LDA (landmarks), or logistic regression (trajectories)
                    (:class:`TemporalFeatureClassifier`).
-``"temporal-logreg"`` the same descriptors + logistic regression.
-``"temporal-ensemble"`` descriptors of the paths + key joint distances, shrinkage LDA and an MLP averaged
-                   (geometric mean of their probabilities); logistic regression for trajectories.
+``"temporal-logreg"`` descriptors (8 key frames) of the ``"joints"`` features + logistic regression.
+``"temporal-ensemble"`` the same descriptors, shrinkage LDA and an MLP averaged (geometric mean of their
+                   probabilities); LDA + MLP on position/velocity descriptors for trajectories.
 """
 from __future__ import annotations
 
@@ -65,14 +66,16 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
     # measured (docs/dynamic.md): shrinkage LDA is best on 3-D landmark sequences, logistic regression on the
     # short 2-D fingertip trajectories
     "temporal": (lambda kind, **kw: TemporalFeatureClassifier(
-        **{**({"classifier": "lda"} if kind == "landmarks" else {"classifier": "logreg", "alpha": 1.0}), **kw}),
-        "paths", "trajectory"),
+        **{**({"classifier": "lda", "n_keyframes": 4, "duration": True} if kind == "landmarks" else
+              {"classifier": "logreg", "alpha": 1.0}), **kw}),
+        "paths-distances", "trajectory"),
     "temporal-logreg": (lambda kind, **kw: TemporalFeatureClassifier(classifier="logreg", alpha=1.0, **kw),
                         "joints", "trajectory"),
     # trajectories: LDA+MLP measured best subject-disjoint on SHREC'17 paths and on point_history
     # (benchmarks/bench_trajectory.py, docs/dynamic.md)
     "temporal-ensemble": (lambda kind, **kw: TemporalFeatureClassifier(
-        **{**({"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 300}
+        **{**({"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 300,
+               "n_keyframes": 4, "duration": True}   # 4 key frames + log duration: measured, docs/dynamic.md
               if kind == "landmarks" else
               {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 400}), **kw}),
         "paths-distances", "trajectory"),
