@@ -3,10 +3,12 @@
 bad input."""
 from __future__ import annotations
 
+import json
 import zipfile
 
 import numpy as np
 import pytest
+from _fuzz import write_zip, zip_members
 
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError, ModelFileError
@@ -16,6 +18,7 @@ from handsyn.gestures.dynamic import (GARBAGE, DynamicGestureModel, GestureDicti
 from handsyn.gestures.dynamic.features import KEY_DISTANCE_PAIRS, key_distances, path_distance_features, path_features
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.quantize import calibrate_threshold, kmeans_silhouette
+from handsyn.gestures.dynamic.temporal import descriptor_length
 
 GESTURES = [3, 5, 7, 8]  # Expand, Rotation CW, Swipe Right, Swipe Left
 TRAIN_SUBJECTS = [2, 3, 4]
@@ -199,3 +202,32 @@ def test_margin_rule_and_confusion_with_garbage():
     curve = margin_tradeoff(proba, ["next", "open", "stop"], ["next", "next", "stop"], margins=[0.0, 0.1, 0.9])
     assert curve["rejection_rate"].tolist() == pytest.approx([0.0, 1 / 3, 1.0])
     assert curve["accuracy_accepted"].iloc[1] == 1.0
+
+
+def test_temporal_descriptor_duration_saved_and_checked(subset, tmp_path):
+    """The landmark temporal default appends log(frames) to the descriptor; the flag is saved, a file whose flag
+    does not match its arrays, or is not a boolean, is refused at load; a flag-less (older) file reads as False."""
+    Xtr, ytr, Xte, _ = subset
+    m = DynamicGestureModel("temporal").fit(Xtr, ytr)
+    clf = m.classifier_
+    assert clf.duration and clf.n_keyframes == 4 and m.features_ == "paths-distances"
+    n_feat = clf.n_features_in_
+    assert clf.coef_.shape[1] == descriptor_length(n_feat, 4, True) == 16 * n_feat + 1
+    d = clf.descriptors(m._features(Xte[:1], None))
+    assert d[0, -1] == pytest.approx(np.log(len(Xte[0])))      # last value: log of the frame count
+    p = m.save(tmp_path / "t.hsm")
+    m2 = DynamicGestureModel.load(p)
+    np.testing.assert_allclose(m2.predict_proba(Xte), m.predict_proba(Xte), rtol=1e-12)
+    members = zip_members(p)
+    man = json.loads(members["manifest.json"])
+    assert man["params"]["classifier"]["params"]["duration"] is True
+    for value, match in (("yes", "duration must be true or false"), (False, "inconsistent LDA array shapes")):
+        man["params"]["classifier"]["params"]["duration"] = value
+        members["manifest.json"] = json.dumps(man).encode()
+        (tmp_path / "bad.hsm").write_bytes(write_zip(members))
+        with pytest.raises(ModelFileError, match=match):
+            DynamicGestureModel.load(tmp_path / "bad.hsm")
+    old = DynamicGestureModel("temporal", classifier_params={"n_keyframes": 8, "duration": False}).fit(Xtr, ytr)
+    man_old = json.loads(zip_members(old.save(tmp_path / "old.hsm"))["manifest.json"])
+    assert "duration" not in man_old["params"]["classifier"]["params"]    # same file layout as before the flag
+    assert not DynamicGestureModel.load(tmp_path / "old.hsm").classifier_.duration

@@ -182,6 +182,8 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """JSON parameters and arrays (via :func:`handsyn.persist.export_estimator`)."""
         params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.get_params().items()}
+        if not self.duration:
+            del params["duration"]   # files without a duration read as before it existed
         base = {"params": params, "n_features_in": int(self.n_features_in_), "classes": self.classes_.tolist()}
         if self.classifier in ("lda", "lda+mlp"):
             arrays = {"lda.scale_mean": self.scale_mean_, "lda.scale_scale": self.scale_scale_,
