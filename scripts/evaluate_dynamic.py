@@ -9,6 +9,8 @@ records the git commit, whether the tree had local changes, and the date):
              (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg or the CANDIDATES
              temporal-8kf, temporal-ensemble-8kf -- the recipes before 4 key frames + log duration -- with
              --methods); margin trade-off curves; predict time per sequence.
+  features   feature families of the temporal descriptor on SHREC'17 (DD-Net's joint collection distances and
+             two-scale global motion, key frames, log duration), one shrinkage LDA each, same folds, 14 and 28.
   backends   hmm-global with our Baum-Welch versus hmmlearn's CategoricalHMM (same folds, 14 classes).
   history    point_history.csv (Stop, Clockwise, Counter Clockwise, Move), stratified 5-fold.
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
@@ -33,6 +35,10 @@ from handsyn.atomic import atomic_write_text
 from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cross_validate, fold_indices,
                                       load_sequences, margin_tradeoff, plot_confusion, plot_tradeoff)
 from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.gestures.dynamic.features import hand_length, palm_centre
+from handsyn.gestures.dynamic.lda import shrinkage_lda
+from handsyn.gestures.dynamic.model import featurize
+from handsyn.gestures.dynamic.temporal import resample_sequence, temporal_descriptor
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_COMMANDS = {"1": "home", "7": "hover", "5": "next", "3": "open", "6": "previous", "14": "stop"}
@@ -50,7 +56,7 @@ def make_model(name: str, **kw) -> DynamicGestureModel:
     method, params = CANDIDATES.get(name, (name, {}))
     return DynamicGestureModel(method, classifier_params=dict(params) or None, **kw)
 # the files each experiment writes start with one of these (backends writes only its JSON)
-OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "backends": (), "history": ("point_history_",),
+OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "features": (), "backends": (), "history": ("point_history_",),
                    "thesis": ("thesis_protocol_",), "startstop": ("startstop_",)}
 
 
@@ -173,7 +179,63 @@ def startstop(data: Path, out: Path, results: dict) -> None:
     log(f"start/stop -> {results['startstop_keypoint']}")
 
 
-EXPERIMENTS = {"shrec": shrec, "backends": backends, "history": history, "thesis": thesis, "startstop": startstop}
+def _jcd(lm: np.ndarray) -> np.ndarray:
+    """DD-Net's joint collection distances: all 210 landmark pairs per frame, in hand lengths, (T, 210)."""
+    i, j = np.triu_indices(21, 1)
+    scale = float(np.median(hand_length(lm))) or 1.0
+    return np.linalg.norm(lm[:, i] - lm[:, j], axis=-1) / scale
+
+
+def _motion(lm: np.ndarray, n: int = 32) -> np.ndarray:
+    """DD-Net's global motion at two scales: the skeleton relative to the first palm centre, resampled to ``n``
+    frames, differenced at stride 1 and 2, flattened ((n - 1) + n // 2 - 1) x 63 values."""
+    scale = float(np.median(hand_length(lm))) or 1.0
+    r = resample_sequence(((lm - palm_centre(lm)[:1, None]) / scale).reshape(len(lm), -1), n)
+    return np.concatenate([(r[1:] - r[:-1]).ravel(), (r[2::2] - r[:-2:2]).ravel()])
+
+
+def _lda_cv(D: np.ndarray, y: np.ndarray, fold: np.ndarray) -> float:
+    """Subject-disjoint accuracy of StandardScaler + shrinkage LDA on fixed descriptors (n, D)."""
+    right = 0
+    for k in np.unique(fold):
+        tr, te = fold != k, fold == k
+        mean, sd = D[tr].mean(0), D[tr].std(0)
+        sd = np.where(sd > 0, sd, 1.0)
+        classes, coef, icpt = shrinkage_lda((D[tr] - mean) / sd, y[tr])
+        right += int(np.sum(classes[(((D[te] - mean) / sd) @ coef.T + icpt).argmax(1)] == y[te]))
+    return right / len(y)
+
+
+def features(data: Path, out: Path, results: dict) -> None:
+    """Feature families for the temporal descriptor, one shrinkage LDA each (same folds as shrec)."""
+    s14 = load_sequences(data / "shrec17", "shrec17", classes=14)
+    s28 = load_sequences(data / "shrec17", "shrec17", classes=28)
+    fold = fold_indices(s14.labels, 5, groups=s14.groups)
+    pd_feats = featurize(s14.sequences, "paths-distances")
+    log("descriptors")
+    blocks = {
+        "paths-distances, 8 key frames": [temporal_descriptor(f, 32, 8) for f in pd_feats],
+        "paths-distances, 4 key frames": [temporal_descriptor(f, 32, 4) for f in pd_feats],
+        "paths-distances, 16 key frames": [temporal_descriptor(f, 32, 16) for f in pd_feats],
+        "paths-distances, 4 key frames + log duration": [temporal_descriptor(f, 32, 4, True) for f in pd_feats],
+        "paths, 8 key frames": [temporal_descriptor(f, 32, 8) for f in featurize(s14.sequences, "paths")],
+        "JCD (210 distances), 8 key frames": [temporal_descriptor(_jcd(x), 32, 8) for x in s14.sequences],
+        "global motion, strides 1 and 2": [_motion(x) for x in s14.sequences],
+    }
+    blocks = {k: np.stack(v) for k, v in blocks.items()}
+    combos = {name: [name] for name in blocks}
+    combos["paths-distances 8 + JCD"] = ["paths-distances, 8 key frames", "JCD (210 distances), 8 key frames"]
+    combos["paths-distances 8 + global motion"] = ["paths-distances, 8 key frames", "global motion, strides 1 and 2"]
+    for name, parts in combos.items():
+        D = np.hstack([blocks[p] for p in parts])
+        row = {"descriptor_length": int(D.shape[1])}
+        for classes, s in ((14, s14), (28, s28)):
+            row[f"accuracy_{classes}"] = _lda_cv(D, np.asarray(s.labels), fold)
+        results[name] = row
+        log(f"{name}: {row}")
+
+
+EXPERIMENTS = {"shrec": shrec, "features": features, "backends": backends, "history": history, "thesis": thesis, "startstop": startstop}
 
 
 def main(argv=None) -> int:
