@@ -9,6 +9,11 @@
 3. Stream latency: from the frame that ends a gesture (left hand leaves the start pose) to the DETECTED event,
    through the producer/consumer loop paced at 30 fps, for the hmm, temporal and temporal-ensemble models
    (12 gestures each).
+4. ``--only temporal``: fitting the shrinkage LDA of the temporal methods, scikit-learn's
+   ``LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")`` (the baseline) versus our sample-space solve
+   (:func:`handsyn.gestures.dynamic.lda.shrinkage_lda`), same standardised descriptors, same arrays; and recognising
+   one sequence end to end with the temporal descriptor of 8 key frames (the recipe before, the baseline) versus
+   4 key frames + log duration (now).
 """
 from __future__ import annotations
 
@@ -41,11 +46,16 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--only", choices=("all", "temporal"), default="all",
+                    help="temporal: only benchmark 4 (LDA fit, temporal recognition)")
     args = ap.parse_args(argv)
     seqs = read_shrec17(args.data / "shrec17")
     train = [s for s in seqs if s.subject not in (25, 26, 27)]
     test = [s for s in seqs if s.subject in (25, 26, 27)]
     rows = []
+    if args.only == "temporal":
+        _print(_temporal_rows(train, test), "before")
+        return 0
 
     # 1 + 2: HMMs of the hmm-global pipeline (8 states, 65 symbols), 14 gestures
     model = DynamicGestureModel("hmm-global").fit([s.landmarks for s in train], [s.label14 for s in train])
@@ -132,11 +142,49 @@ def main(argv=None) -> int:
         rows.append((f"stream latency last frame -> event, {name} (median / p95 of {len(lat)})", None,
                      1e3 * float(np.median(lat)), f"ms (p95 {1e3 * float(np.percentile(lat, 95)):.1f} ms)"))
 
-    print(f"{'benchmark':78s} {'hmmlearn':>10s} {'handsyn':>10s}  unit  speed-up")
+    _print(rows + _temporal_rows(train, test), "hmmlearn")
+    return 0
+
+
+def _print(rows: list, baseline: str) -> None:
+    print(f"{'benchmark':78s} {baseline:>10s} {'handsyn':>10s}  unit  speed-up")
     for name, ref, own, unit in rows:
         sp = f"{ref / own:.1f}x" if ref else ""
         print(f"{name:78s} {ref if ref is not None else float('nan'):10.2f} {own:10.2f}  {unit}  {sp}")
-    return 0
+
+
+def _temporal_rows(train: list, test: list) -> list:
+    """Benchmark 4: LDA fit (scikit-learn vs sample space) and temporal recognition (8 key frames vs 4 + duration)."""
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.preprocessing import StandardScaler
+
+    from handsyn.gestures.dynamic import DynamicGestureModel
+    from handsyn.gestures.dynamic.lda import shrinkage_lda
+    from handsyn.gestures.dynamic.model import featurize
+    from handsyn.gestures.dynamic.temporal import temporal_descriptor
+    from handsyn.threads import small_matrix_threads
+
+    rows = []
+    X, y = [s.landmarks for s in train], np.array([str(s.label14) for s in train])
+    feats = featurize(X, "paths-distances")
+    for kf, dur in ((8, False), (4, True)):
+        D = StandardScaler().fit_transform(np.stack([temporal_descriptor(f, 32, kf, dur) for f in feats]))
+        with small_matrix_threads():
+            t_sk = _timeit(lambda: LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto").fit(D, y), repeat=1)
+            t_own = _timeit(lambda: shrinkage_lda(D, y), repeat=3)
+        ref = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto").fit(D, y)
+        assert np.allclose(shrinkage_lda(D, y)[1], ref.coef_, rtol=1e-6, atol=1e-9 * np.abs(ref.coef_).max()), \
+            "LDA arrays differ"
+        rows.append((f"fit shrinkage LDA, {len(D)} sequences x {D.shape[1]} values (scikit-learn vs ours)",
+                     t_sk, t_own, "s"))
+    one = test[0].landmarks
+    before = DynamicGestureModel("temporal", classifier_params={"n_keyframes": 8, "duration": False}).fit(X, y)
+    now = DynamicGestureModel("temporal").fit(X, y)
+    t_b = _timeit(lambda: before.predict([one]), repeat=5, number=5)
+    t_n = _timeit(lambda: now.predict([one]), repeat=5, number=5)
+    rows.append((f"recognise 1 sequence end to end, temporal ({len(one)} frames; 8 key frames vs 4 + duration)",
+                 t_b * 1e3, t_n * 1e3, "ms"))
+    return rows
 
 
 if __name__ == "__main__":
