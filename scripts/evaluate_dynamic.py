@@ -68,8 +68,11 @@ def _order(labels) -> list[str]:
     return sorted({str(v) for v in labels}, key=lambda s: (not s.isdigit(), int(s) if s.isdigit() else 0, s))
 
 
+SHREC_CLASSES = [14, 28]
+
+
 def shrec(data: Path, out: Path, results: dict) -> None:
-    for classes in (14, 28):
+    for classes in SHREC_CLASSES:
         s = load_sequences(data / "shrec17", "shrec17", classes=classes)
         fold = fold_indices(s.labels, 5, groups=s.groups)
         curves = {}
@@ -244,7 +247,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "dynamic")
     ap.add_argument("--only", nargs="*", choices=tuple(EXPERIMENTS), help="run only these experiments")
     ap.add_argument("--methods", nargs="*", help=f"methods to run (default {' '.join(METHODS)})")
+    ap.add_argument("--classes", nargs="*", type=int, choices=(14, 28), help="shrec: label sets (default 14 28)")
     args = ap.parse_args(argv)
+    if args.classes:
+        SHREC_CLASSES[:] = args.classes
     if args.methods:
         METHODS[:] = args.methods
     args.out.mkdir(parents=True, exist_ok=True)

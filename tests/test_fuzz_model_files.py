@@ -1,6 +1,7 @@
 """Model files of every kind: a damaged file is one clear error at load time, never a traceback or a model that
 fails later. Tiny models are trained here on the small fixtures (static: Kazuhito keypoints; dynamic and start/stop:
-synthetic trajectories and asl-letter landmarks; synergies: the packaged gesture table)."""
+synthetic trajectories, SHREC'17 fixture landmarks and asl-letter landmarks; synergies: the packaged gesture
+table)."""
 from __future__ import annotations
 
 import io
@@ -19,6 +20,7 @@ from hypothesis import strategies as st
 
 from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.datasets.public import read_kazuhito_keypoints
+from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.model import DynamicGestureModel
 from handsyn.gestures.dynamic.startstop import StartStopSVM
@@ -59,6 +61,10 @@ def models(tmp_path_factory) -> dict[str, Path]:
     for method in ("temporal", "hmm-global"):
         DynamicGestureModel(method, input_kind="trajectory").fit(seqs, labels).save(d / f"{method}.hsm")
         out[method] = d / f"{method}.hsm"
+    shrec = read_shrec17(FIX / "shrec17")   # landmark temporal model: shrinkage LDA, 4 key frames + duration
+    DynamicGestureModel("temporal").fit([s.landmarks for s in shrec], [s.label14 for s in shrec]).save(
+        d / "temporal-landmarks.hsm")
+    out["temporal-landmarks"] = d / "temporal-landmarks.hsm"
     asl = pd.read_csv(FIX / "static" / "asl_letters_sample.csv")
     X = np.stack([StartStopSVM.features(x) for x in landmarks_array(asl)])
     StartStopSVM().fit(X, np.where(asl["label"] == "A", "start", "stop")).save(d / "startstop.hsm")
@@ -84,6 +90,10 @@ def _use(kind: str, path: Path) -> None:
         m = DynamicGestureModel.load(path)
         labels, score = m.predict(seqs)
         assert len(labels) == 3 and np.isfinite(score).all()
+    elif kind == "temporal-landmarks":
+        m = DynamicGestureModel.load(path)
+        labels, score = m.predict([s.landmarks for s in read_shrec17(FIX / "shrec17", subjects=[25])][:3])
+        assert len(labels) == 3 and np.isfinite(score).all()
     elif kind == "startstop":
         m = StartStopSVM.load(path)
         asl = pd.read_csv(FIX / "static" / "asl_letters_sample.csv")
@@ -94,7 +104,7 @@ def _use(kind: str, path: Path) -> None:
         assert np.isfinite(lib.reconstructor.encode(entry.profile)).all()
 
 
-KINDS = ("static", "temporal", "hmm-global", "startstop", "synergy")
+KINDS = ("static", "temporal", "hmm-global", "temporal-landmarks", "startstop", "synergy")
 
 
 def _check(models, kind: str, data: bytes, tmp: Path) -> None:
@@ -290,6 +300,7 @@ def test_object_and_nan_arrays(models, tmp_path):
     ("static", "pipeline.1.coef_", "coef_ has shape"),
     ("temporal", "pipe.1.coef_", "coef_ has shape"),
     ("hmm-global", "transmat", "inconsistent array shapes in HMM classifier state"),
+    ("temporal-landmarks", "lda.coef", "inconsistent LDA array shapes"),
     ("synergy", "library_profiles", "library profiles must have shape"),
 ])
 def test_array_shapes_are_checked_at_load(models, tmp_path, kind, array, message):
@@ -300,7 +311,8 @@ def test_array_shapes_are_checked_at_load(models, tmp_path, kind, array, message
     p = tmp_path / f"shape{models[kind].suffix}"
     p.write_bytes(_with_arrays(members, arrays))
     loader = {"static": StaticGestureClassifier.load, "temporal": DynamicGestureModel.load,
-              "hmm-global": DynamicGestureModel.load, "synergy": GestureLibrary.load}[kind]
+              "hmm-global": DynamicGestureModel.load, "temporal-landmarks": DynamicGestureModel.load,
+              "synergy": GestureLibrary.load}[kind]
     with pytest.raises(ModelFileError, match=message):
         loader(p)
 
