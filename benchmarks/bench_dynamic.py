@@ -180,8 +180,10 @@ def _temporal_rows(train: list, test: list) -> list:
     one = test[0].landmarks
     before = DynamicGestureModel("temporal", classifier_params={"n_keyframes": 8, "duration": False}).fit(X, y)
     now = DynamicGestureModel("temporal").fit(X, y)
-    t_b = _timeit(lambda: before.predict([one]), repeat=5, number=5)
-    t_n = _timeit(lambda: now.predict([one]), repeat=5, number=5)
+    t_b, t_n = np.inf, np.inf
+    for _ in range(10):   # interleaved, best of 10 x 5 each: the shared cores' load hits both alike
+        t_b = min(t_b, _timeit(lambda: before.predict([one]), repeat=1, number=5))
+        t_n = min(t_n, _timeit(lambda: now.predict([one]), repeat=1, number=5))
     rows.append((f"recognise 1 sequence end to end, temporal ({len(one)} frames; 8 key frames vs 4 + duration)",
                  t_b * 1e3, t_n * 1e3, "ms"))
     return rows
