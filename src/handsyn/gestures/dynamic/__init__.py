@@ -1,7 +1,7 @@
 """Dynamic gestures and the collaborative-assembly command loop (thesis of Ch. 3.2, 4, 5 in docs/dynamic.md).
 
 Features F1-F5 (:mod:`.features`), the thesis HMM pipeline (:mod:`.quantize`, :mod:`.hmm`, :mod:`.hmm_classifier`),
-a temporal-descriptor alternative (:mod:`.temporal`), the complete saved model (:mod:`.model`), the start/stop SVM
+a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), the complete saved model (:mod:`.model`), the start/stop SVM
 (:mod:`.startstop`), the start/stop state machine (:mod:`.state_machine`; the threads that run it live in
 :mod:`handsyn.runtime.command_loop`) and evaluation tools
 (:mod:`.evaluation`).
@@ -12,13 +12,14 @@ from handsyn.gestures.dynamic.features import (F_NAMES, joint_features, sequence
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, forward_loglik, forward_loglik_bank
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
+from handsyn.gestures.dynamic.lda import shrinkage_lda
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel, load_dynamic_model
 from handsyn.gestures.dynamic.quantize import GestureDictionary, compress, histogram_filter, kmeans_silhouette
 from handsyn.gestures.dynamic.sequences import SequenceSet, load_sequences, sequences_from_table
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.state_machine import (DETECTED, GARBAGE_EVENT, START, STOP, TASKS, CircularBuffer,
                                                     Event, GestureStateMachine, LoopStats, StreamFrame)
-from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, temporal_descriptor
+from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, descriptor_length, temporal_descriptor
 from handsyn.gestures.evaluation import confusion_table, plot_confusion  # one confusion table for all gestures
 
 __all__ = [
@@ -27,12 +28,12 @@ __all__ = [
     "plot_tradeoff",
     "F_NAMES", "joint_features", "sequence_features", "static_features", "trajectory_features",
     "DiscreteHMM", "HMMBank", "HmmlearnHMM", "forward_loglik", "forward_loglik_bank",
-    "HMMGestureClassifier",
+    "HMMGestureClassifier", "shrinkage_lda",
     "METHODS", "DynamicGestureModel", "load_dynamic_model",
     "GestureDictionary", "compress", "histogram_filter", "kmeans_silhouette",
     "SequenceSet", "load_sequences", "sequences_from_table",
     "StartStopSVM",
     "TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "CircularBuffer", "Event", "GestureStateMachine",
     "LoopStats", "StreamFrame",
-    "TemporalFeatureClassifier", "temporal_descriptor",
+    "TemporalFeatureClassifier", "descriptor_length", "temporal_descriptor",
 ]

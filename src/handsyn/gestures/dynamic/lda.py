@@ -10,7 +10,8 @@ Ledoit-Wolf shrunk covariance of each class (computed on that class's standardis
 a diagonal ``A`` plus a rank-``n`` part ``U' U`` (``U`` stacks the scaled centred samples). The Ledoit-Wolf
 shrinkage ``l_k`` needs only ``||Z' Z||_F = ||Z Z'||_F``, so it comes from the ``n_k x n_k`` Gram matrix, and
 ``Sigma^-1 M`` comes from the Woodbury identity with one ``n x n`` solve. Cost ``O(n^2 D)`` instead of ``O(D^3)``:
-on SHREC'17 (1568 training sequences, 2020-value descriptors) 3 s instead of 52 s per fit (docs/dynamic.md).
+on SHREC'17 (1540-1568 training sequences, 2020-value descriptors) 3-7 s instead of 52-103 s per fit on
+loaded cores (docs/dynamic.md).
 """
 from __future__ import annotations
 
