@@ -6,8 +6,11 @@ Experiments (each writes CSV tables, PNG figures and NAME.json; a run first remo
 before, so docs/results/dynamic holds exactly what the last run of each experiment produced, and NAME.json
 records the git commit, whether the tree had local changes, and the date):
   shrec      SHREC'17 training split (20 subjects), subject-disjoint 5-fold, 14 and 28 classes, methods hmm
-             (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg with --methods); margin
-             trade-off curves.
+             (thesis), hmm-global, temporal and temporal-ensemble (and temporal-logreg or the CANDIDATES
+             temporal-8kf, temporal-ensemble-8kf -- the recipes before 4 key frames + log duration -- with
+             --methods); margin trade-off curves; predict time per sequence.
+  features   feature families of the temporal descriptor on SHREC'17 (DD-Net's joint collection distances and
+             two-scale global motion, key frames, log duration), one shrinkage LDA each, same folds, 14 and 28.
   backends   hmm-global with our Baum-Welch versus hmmlearn's CategoricalHMM (same folds, 14 classes).
   history    point_history.csv (Stop, Clockwise, Counter Clockwise, Move), stratified 5-fold.
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
@@ -32,12 +35,28 @@ from handsyn.atomic import atomic_write_text
 from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cross_validate, fold_indices,
                                       load_sequences, margin_tradeoff, plot_confusion, plot_tradeoff)
 from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.gestures.dynamic.features import hand_length, palm_centre
+from handsyn.gestures.dynamic.lda import shrinkage_lda
+from handsyn.gestures.dynamic.model import featurize
+from handsyn.gestures.dynamic.temporal import resample_sequence, temporal_descriptor
 
 ROOT = Path(__file__).resolve().parents[1]
 THESIS_COMMANDS = {"1": "home", "7": "hover", "5": "next", "3": "open", "6": "previous", "14": "stop"}
 METHODS = ["hmm", "hmm-global", "temporal", "temporal-ensemble"]
+# candidates measured beside the methods (name -> method, classifier parameters); --methods can name them
+CANDIDATES = {
+    # the temporal-ensemble recipe before 2026-12-20: 8 key frames, no duration
+    "temporal-ensemble-8kf": ("temporal-ensemble", {"n_keyframes": 8, "duration": False}),
+    "temporal-8kf": ("temporal", {"n_keyframes": 8, "duration": False}),
+}
+
+
+def make_model(name: str, **kw) -> DynamicGestureModel:
+    """A fresh model of a method or of a named candidate (:data:`CANDIDATES`)."""
+    method, params = CANDIDATES.get(name, (name, {}))
+    return DynamicGestureModel(method, classifier_params=dict(params) or None, **kw)
 # the files each experiment writes start with one of these (backends writes only its JSON)
-OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "backends": (), "history": ("point_history_",),
+OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "features": (), "backends": (), "history": ("point_history_",),
                    "thesis": ("thesis_protocol_",), "startstop": ("startstop_",)}
 
 
@@ -49,20 +68,24 @@ def _order(labels) -> list[str]:
     return sorted({str(v) for v in labels}, key=lambda s: (not s.isdigit(), int(s) if s.isdigit() else 0, s))
 
 
+SHREC_CLASSES = [14, 28]
+
+
 def shrec(data: Path, out: Path, results: dict) -> None:
-    for classes in (14, 28):
+    for classes in SHREC_CLASSES:
         s = load_sequences(data / "shrec17", "shrec17", classes=classes)
         fold = fold_indices(s.labels, 5, groups=s.groups)
         curves = {}
         for method in METHODS:
             log(f"SHREC'17 {classes} classes, {method}")
-            cv = cross_validate(lambda: DynamicGestureModel(method), s.sequences, s.labels, fold, progress=log)
+            cv = cross_validate(lambda: make_model(method), s.sequences, s.labels, fold, progress=log)
             key = f"shrec17_{classes}_{method}"
             results[key] = {"accuracy": cv.accuracy(), "fold_accuracies": cv.fold_accuracies(),
                             "accuracy_margin_0.10": cv.accuracy(0.10),
                             "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE)),
-                            "fit_seconds_per_fold": float(np.mean(cv.fit_seconds))}
-            log(f"  -> {cv.accuracy():.4f}")
+                            "fit_seconds_per_fold": float(np.mean(cv.fit_seconds)),
+                            "predict_ms_per_sequence": cv.predict_ms_per_sequence()}
+            log(f"  -> {cv.accuracy():.4f}, predict {cv.predict_ms_per_sequence():.2f} ms/sequence")
             table = confusion_table(cv.y_true, cv.predictions(0.0), labels=_order(s.labels), normalize=True)
             atomic_write_text(out / f"{key}_confusion.csv", table.round(1).to_csv())
             if classes == 14:
@@ -95,7 +118,7 @@ def history(data: Path, out: Path, results: dict) -> None:
     # temporal-ensemble is temporal for trajectories (logistic regression): not run twice
     for method in [m for m in METHODS if m not in ("hmm-global", "temporal-ensemble")]:
         log(f"point_history {method}")
-        cv = cross_validate(lambda: DynamicGestureModel(method, input_kind="trajectory"), s.sequences, s.labels,
+        cv = cross_validate(lambda: make_model(method, input_kind="trajectory"), s.sequences, s.labels,
                             fold, progress=log)
         key = f"point_history_{method}"
         results[key] = {"accuracy": cv.accuracy(), "fold_accuracies": cv.fold_accuracies(),
@@ -121,7 +144,7 @@ def thesis(data: Path, out: Path, results: dict) -> None:
             test_subj = np.concatenate([chunks[(r + j) % 10] for j in range(3)])
             te = np.isin(s.groups, test_subj)
             tr = ~te & (cmd != GARBAGE)
-            m = DynamicGestureModel(method).fit([s.sequences[i] for i in np.flatnonzero(tr)], cmd[tr])
+            m = make_model(method).fit([s.sequences[i] for i in np.flatnonzero(tr)], cmd[tr])
             idx = np.flatnonzero(te)
             p, _ = m.predict([s.sequences[i] for i in idx], margin=0.10)
             truth.extend(cmd[idx])
@@ -159,7 +182,63 @@ def startstop(data: Path, out: Path, results: dict) -> None:
     log(f"start/stop -> {results['startstop_keypoint']}")
 
 
-EXPERIMENTS = {"shrec": shrec, "backends": backends, "history": history, "thesis": thesis, "startstop": startstop}
+def _jcd(lm: np.ndarray) -> np.ndarray:
+    """DD-Net's joint collection distances: all 210 landmark pairs per frame, in hand lengths, (T, 210)."""
+    i, j = np.triu_indices(21, 1)
+    scale = float(np.median(hand_length(lm))) or 1.0
+    return np.linalg.norm(lm[:, i] - lm[:, j], axis=-1) / scale
+
+
+def _motion(lm: np.ndarray, n: int = 32) -> np.ndarray:
+    """DD-Net's global motion at two scales: the skeleton relative to the first palm centre, resampled to ``n``
+    frames, differenced at stride 1 and 2, flattened ((n - 1) + n // 2 - 1) x 63 values."""
+    scale = float(np.median(hand_length(lm))) or 1.0
+    r = resample_sequence(((lm - palm_centre(lm)[:1, None]) / scale).reshape(len(lm), -1), n)
+    return np.concatenate([(r[1:] - r[:-1]).ravel(), (r[2::2] - r[:-2:2]).ravel()])
+
+
+def _lda_cv(D: np.ndarray, y: np.ndarray, fold: np.ndarray) -> float:
+    """Subject-disjoint accuracy of StandardScaler + shrinkage LDA on fixed descriptors (n, D)."""
+    right = 0
+    for k in np.unique(fold):
+        tr, te = fold != k, fold == k
+        mean, sd = D[tr].mean(0), D[tr].std(0)
+        sd = np.where(sd > 0, sd, 1.0)
+        classes, coef, icpt = shrinkage_lda((D[tr] - mean) / sd, y[tr])
+        right += int(np.sum(classes[(((D[te] - mean) / sd) @ coef.T + icpt).argmax(1)] == y[te]))
+    return right / len(y)
+
+
+def features(data: Path, out: Path, results: dict) -> None:
+    """Feature families for the temporal descriptor, one shrinkage LDA each (same folds as shrec)."""
+    s14 = load_sequences(data / "shrec17", "shrec17", classes=14)
+    s28 = load_sequences(data / "shrec17", "shrec17", classes=28)
+    fold = fold_indices(s14.labels, 5, groups=s14.groups)
+    pd_feats = featurize(s14.sequences, "paths-distances")
+    log("descriptors")
+    blocks = {
+        "paths-distances, 8 key frames": [temporal_descriptor(f, 32, 8) for f in pd_feats],
+        "paths-distances, 4 key frames": [temporal_descriptor(f, 32, 4) for f in pd_feats],
+        "paths-distances, 16 key frames": [temporal_descriptor(f, 32, 16) for f in pd_feats],
+        "paths-distances, 4 key frames + log duration": [temporal_descriptor(f, 32, 4, True) for f in pd_feats],
+        "paths, 8 key frames": [temporal_descriptor(f, 32, 8) for f in featurize(s14.sequences, "paths")],
+        "JCD (210 distances), 8 key frames": [temporal_descriptor(_jcd(x), 32, 8) for x in s14.sequences],
+        "global motion, strides 1 and 2": [_motion(x) for x in s14.sequences],
+    }
+    blocks = {k: np.stack(v) for k, v in blocks.items()}
+    combos = {name: [name] for name in blocks}
+    combos["paths-distances 8 + JCD"] = ["paths-distances, 8 key frames", "JCD (210 distances), 8 key frames"]
+    combos["paths-distances 8 + global motion"] = ["paths-distances, 8 key frames", "global motion, strides 1 and 2"]
+    for name, parts in combos.items():
+        D = np.hstack([blocks[p] for p in parts])
+        row = {"descriptor_length": int(D.shape[1])}
+        for classes, s in ((14, s14), (28, s28)):
+            row[f"accuracy_{classes}"] = _lda_cv(D, np.asarray(s.labels), fold)
+        results[name] = row
+        log(f"{name}: {row}")
+
+
+EXPERIMENTS = {"shrec": shrec, "features": features, "backends": backends, "history": history, "thesis": thesis, "startstop": startstop}
 
 
 def main(argv=None) -> int:
@@ -168,7 +247,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "dynamic")
     ap.add_argument("--only", nargs="*", choices=tuple(EXPERIMENTS), help="run only these experiments")
     ap.add_argument("--methods", nargs="*", help=f"methods to run (default {' '.join(METHODS)})")
+    ap.add_argument("--classes", nargs="*", type=int, choices=(14, 28), help="shrec: label sets (default 14 28)")
     args = ap.parse_args(argv)
+    if args.classes:
+        SHREC_CLASSES[:] = args.classes
     if args.methods:
         METHODS[:] = args.methods
     args.out.mkdir(parents=True, exist_ok=True)
