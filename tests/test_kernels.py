@@ -173,16 +173,22 @@ def test_fast_safety_filter_equals_the_reference_on_hostile_targets():
         fast(np.zeros(spec.n_joints + 1), 0.1)
 
 
-def test_fast_joint_mapping_equals_the_reference_with_its_moving_average(video):
-    spec = load_robot("mitra")
-    fast, ref = FastJointMapping(spec), JointMapping(spec)
-    assert fast.smoother.window > 1                     # the moving average is exercised
+def _assert_fast_mapping_equals_reference(fast, ref, video) -> HandState:
+    """200 frames of the bundled video, with a reset half-way (the moving average restarts on both)."""
     for i, w in enumerate(video["world"][:200]):
         st = HandState.from_landmarks(w)
         np.testing.assert_allclose(fast.map(st), ref.map(st), rtol=0, atol=1e-12)
         if i == 100:
             fast.reset()
             ref.reset()
+    return st
+
+
+def test_fast_joint_mapping_equals_the_reference_with_its_moving_average(video):
+    spec = load_robot("mitra")
+    fast, ref = FastJointMapping(spec), JointMapping(spec)
+    assert fast.smoother.window > 1                     # the moving average is exercised
+    _assert_fast_mapping_equals_reference(fast, ref, video)
 
 
 def test_cholesky_shortcut_only_takes_active_sets_the_eigenvalue_test_calls_full_rank():
@@ -237,12 +243,7 @@ def test_fast_synergy_mapping_equals_the_reference_with_its_moving_average(video
     spec = load_robot("mitra")
     fast, ref = FastSynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec)
     assert fast.smoothing > 1
-    for i, w in enumerate(video["world"][:200]):
-        st = HandState.from_landmarks(w)
-        np.testing.assert_allclose(fast.map(st), ref.map(st), rtol=0, atol=1e-12)
-        if i == 100:
-            fast.reset()
-            ref.reset()
+    st = _assert_fast_mapping_equals_reference(fast, ref, video)
     with pytest.raises(InputError, match="not fitted"):
         FastSynergyMapping(spec).map(st)
 

@@ -111,6 +111,19 @@ def _points(pt_body: np.ndarray, pt_offset: np.ndarray, xpos: np.ndarray, xmat: 
 
 
 @njit
+def _point_velocity(jtype: int, ax: np.ndarray, anchor: np.ndarray, pts: np.ndarray,
+                    t: int) -> tuple[float, float, float]:
+    """World velocity (3,) of point ``t`` per unit of one joint's motion: ``axis x (point - anchor)`` per radian
+    for a hinge, the axis itself for a slide."""
+    if jtype == _HINGE:
+        d0 = pts[t, 0] - anchor[0]
+        d1 = pts[t, 1] - anchor[1]
+        d2 = pts[t, 2] - anchor[2]
+        return ax[1] * d2 - ax[2] * d1, ax[2] * d0 - ax[0] * d2, ax[0] * d1 - ax[1] * d0
+    return ax[0], ax[1], ax[2]
+
+
+@njit
 def _point_jacobians(jnt_type: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarray, tr_coef: np.ndarray,
                      pt_ptr: np.ndarray, pt_jnt: np.ndarray, col: np.ndarray, pts: np.ndarray,
                      xanchor: np.ndarray, xaxis: np.ndarray, jac: np.ndarray) -> None:
@@ -122,16 +135,7 @@ def _point_jacobians(jnt_type: np.ndarray, tr_ptr: np.ndarray, tr_cmd: np.ndarra
     for t in range(pt_ptr.size - 1):
         for a in range(pt_ptr[t], pt_ptr[t + 1]):
             j = pt_jnt[a]
-            ax = xaxis[j]
-            if jnt_type[j] == _HINGE:
-                d0 = pts[t, 0] - xanchor[j, 0]
-                d1 = pts[t, 1] - xanchor[j, 1]
-                d2 = pts[t, 2] - xanchor[j, 2]
-                v0 = ax[1] * d2 - ax[2] * d1
-                v1 = ax[2] * d0 - ax[0] * d2
-                v2 = ax[0] * d1 - ax[1] * d0
-            else:
-                v0, v1, v2 = ax[0], ax[1], ax[2]
+            v0, v1, v2 = _point_velocity(jnt_type[j], xaxis[j], xanchor[j], pts, t)
             for k in range(tr_ptr[j], tr_ptr[j + 1]):
                 c = col[tr_cmd[k]]
                 if c >= 0:
@@ -182,16 +186,7 @@ def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, 
             r[3 * t + c] = d0 * frame[0, c] + d1 * frame[1, c] + d2 * frame[2, c] - target[t, c]
         for a in range(pt_ptr[t], pt_ptr[t + 1]):
             j = pt_jnt[a]
-            ax = xaxis[j]
-            if jnt_type[j] == _HINGE:
-                e0 = pts[t, 0] - xanchor[j, 0]
-                e1 = pts[t, 1] - xanchor[j, 1]
-                e2 = pts[t, 2] - xanchor[j, 2]
-                v0 = ax[1] * e2 - ax[2] * e1
-                v1 = ax[2] * e0 - ax[0] * e2
-                v2 = ax[0] * e1 - ax[1] * e0
-            else:
-                v0, v1, v2 = ax[0], ax[1], ax[2]
+            v0, v1, v2 = _point_velocity(jnt_type[j], xaxis[j], xanchor[j], pts, t)
             u0 = frame[0, 0] * v0 + frame[1, 0] * v1 + frame[2, 0] * v2
             u1 = frame[0, 1] * v0 + frame[1, 1] * v1 + frame[2, 1] * v2
             u2 = frame[0, 2] * v0 + frame[1, 2] * v1 + frame[2, 2] * v2
