@@ -34,6 +34,7 @@ results: results-dynamic results-static results-olikkal results-mimicry images
 results-mimicry: setup
 	rm -rf docs/results/mimicry
 	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(BIN)/python scripts/mimicry.py --shared $(SHARED_DATA) -o docs/results/mimicry
+	rm -rf docs/results/mimicry_ceiling
 	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(BIN)/python scripts/mimicry_bound.py --shared $(SHARED_DATA) -o docs/results/mimicry_ceiling
 
 results-dynamic: setup
