@@ -6,10 +6,10 @@ Per robot digit and video frame (every ``--step``-th frame with a hand), the joi
 fingertip direction (found by forward kinematics: each joint nudged by 0.05 rad from the frame's command) are
 optimised, within the joint limits, to maximise the mimicry cosine (:mod:`handsyn.robots.mimicry`) against the
 person's direction, starting from the command, the middle of the range and near the lower limit (L-BFGS-B, best of
-three). Printed per digit: the cosine at the joint mapping's command (as in ``scripts/mimicry.py``, synergy
-reconstruction on) and the ceiling, median / 10th percentile; ``fraction at a limit``: frames of the command
-with a joint of that digit within 0.02 rad of a limit; ``chord``: the person's median MCP->tip distance over the
-finger's summed segment lengths (1: straight, small: curled into a fist). A ceiling below 0.9 means no command
+three). Per digit: the cosine at the joint mapping's command (as in ``scripts/mimicry.py``, synergy
+reconstruction on) and the ceiling, median / 10th percentile; ``command at a limit``: the fraction of frames whose
+command has a joint of that digit within 0.02 rad of a limit; ``person chord``: the person's median MCP->tip
+distance over the finger's summed segment lengths (1: straight, small: curled into a fist). A ceiling below 0.9 means no command
 reaches the aim on that video, whatever the mapping; that is a property of the robot (joint limits, phalanx
 lengths) against this person's hand, not of the mapping. Writes ``results.json`` and ``README.md`` (the table).
 """
@@ -35,6 +35,34 @@ from provenance import provenance  # noqa: E402
 
 _CHAIN = {"thumb": [1, 2, 3, 4], "index": [5, 6, 7, 8], "middle": [9, 10, 11, 12], "ring": [13, 14, 15, 16],
           "pinky": [17, 18, 19, 20]}
+
+
+def digit_joints(rd: RobotFingerDirections, command: np.ndarray, digit: int) -> np.ndarray:
+    """Indices of the command joints that turn robot digit ``digit``'s direction (each nudged by 0.05 rad)."""
+    spec = rd.spec
+    r0 = rd.from_command(command)[digit]
+    js = []
+    for j in range(spec.n_joints):
+        c = command.copy()
+        c[j] = c[j] + 0.05 if c[j] + 0.05 <= spec.upper[j] else c[j] - 0.05
+        if np.linalg.norm(rd.from_command(c)[digit] - r0) > 1e-4:
+            js.append(j)
+    return np.array(js, dtype=int)
+
+
+def ceiling(rd: RobotFingerDirections, command: np.ndarray, person: np.ndarray, digit: int,
+            joints: np.ndarray) -> float:
+    """The best mimicry cosine of ``digit`` against the person's unit direction ``person`` (3,) over ``joints``
+    within their limits, the other joints held at ``command`` (L-BFGS-B from three starts)."""
+    lo, hi = rd.spec.lower[joints], rd.spec.upper[joints]
+
+    def loss(q: np.ndarray) -> float:
+        c = command.copy()
+        c[joints] = q
+        return -float(person @ rd.from_command(c)[digit])
+
+    starts = (np.clip(command[joints], lo, hi), (lo + hi) / 2, lo + 0.1 * (hi - lo))
+    return -min(minimize(loss, x0, bounds=list(zip(lo, hi)), method="L-BFGS-B").fun for x0 in starts)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,17 +95,9 @@ def main(argv: list[str] | None = None) -> int:
                 if res.ok:
                     rows.append((w, h, res.command.copy()))
             for d, digit in enumerate(rd.digits):
-                cmd0 = rows[len(rows) // 2][2]
-                r0 = rd.from_command(cmd0)[d]
-                js = []
-                for j in range(spec.n_joints):
-                    c = cmd0.copy()
-                    c[j] = c[j] + 0.05 if c[j] + 0.05 <= spec.upper[j] else c[j] - 0.05
-                    if np.linalg.norm(rd.from_command(c)[d] - r0) > 1e-4:
-                        js.append(j)
-                js = np.array(js)
+                js = digit_joints(rd, rows[len(rows) // 2][2], d)
                 lo, hi = spec.lower[js], spec.upper[js]
-                at_cmd, ceiling, at_limit, chord = [], [], [], []
+                at_cmd, best, at_limit, chord = [], [], [], []
                 for k, (w, h, cmd) in enumerate(rows):
                     p = rd.person(w, h)[d]
                     at_cmd.append(float(p @ rd.from_command(cmd)[d]))
@@ -85,23 +105,13 @@ def main(argv: list[str] | None = None) -> int:
                     chain = _CHAIN[rd.follows[d][0]]
                     chord.append(np.linalg.norm(w[chain[-1]] - w[chain[0]])
                                  / np.linalg.norm(np.diff(w[chain], axis=0), axis=1).sum())
-                    if k % args.step:
-                        continue
-
-                    def loss(q: np.ndarray, cmd=cmd, p=p) -> float:
-                        c = cmd.copy()
-                        c[js] = q
-                        return -float(p @ rd.from_command(c)[d])
-
-                    starts = (np.clip(cmd[js], lo, hi), (lo + hi) / 2, lo + 0.1 * (hi - lo))
-                    best = min((minimize(loss, x0, bounds=list(zip(lo, hi)), method="L-BFGS-B") for x0 in starts),
-                               key=lambda r: r.fun)
-                    ceiling.append(-best.fun)
+                    if k % args.step == 0:
+                        best.append(ceiling(rd, cmd, p, d, js))
                 row = {"robot": name, "video": v.name, "digit": digit, "joints": [spec.joints[j] for j in js],
                        "command": {"median": float(np.median(at_cmd)), "p10": float(np.percentile(at_cmd, 10)),
                                    "n": len(at_cmd)},
-                       "ceiling": {"median": float(np.median(ceiling)), "p10": float(np.percentile(ceiling, 10)),
-                                   "n": len(ceiling)},
+                       "ceiling": {"median": float(np.median(best)), "p10": float(np.percentile(best, 10)),
+                                   "n": len(best)},
                        "command_at_limit": float(np.mean(at_limit)), "person_chord": float(np.median(chord))}
                 results.append(row)
                 lines.append(f"| {name} | {v.name} | {digit} | {row['command']['median']:.2f} / "

@@ -1,4 +1,5 @@
-"""scripts/evaluate_dynamic.py rewrites an experiment's results whole and records the commit that made them."""
+"""scripts/evaluate_dynamic.py rewrites an experiment's results whole and records the commit that made them;
+scripts/mimicry_bound.py's ceiling is an optimum."""
 from __future__ import annotations
 
 import importlib.util
@@ -7,7 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from handsyn.robots import load_robot
+from handsyn.robots.mimicry import RobotFingerDirections
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = Path(__file__).parent / "fixtures"
@@ -72,3 +77,25 @@ def test_provenance_stamp_rewrites_a_results_file(tmp_path):
     status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)docs/results",
                   ":(exclude)docs/images")
     assert doc["provenance"]["dirty"] is (None if status is None else bool(status))
+
+
+def test_mimicry_ceiling_reaches_any_reachable_direction_and_never_falls_below_the_command():
+    """scripts/mimicry_bound.py: the digit's joints are the ones that move it, and the optimum is an optimum."""
+    mb = _script("mimicry_bound")
+    spec = load_robot("mitra")
+    rd = RobotFingerDirections(spec)
+    rng = np.random.default_rng(0)
+    index = rd.digits.index("index")
+    joints = mb.digit_joints(rd, spec.reference.copy(), index)
+    assert len(joints) >= 1 and all(spec.joints[j].lower().startswith("index") for j in joints), \
+        [spec.joints[j] for j in joints]
+    for d in range(len(rd.digits)):
+        js = mb.digit_joints(rd, spec.reference.copy(), d)
+        q = spec.lower + rng.uniform(0.2, 0.8, spec.n_joints) * (spec.upper - spec.lower)
+        target = rd.from_command(q)[d]             # a direction the robot can reach
+        start = spec.reference.copy()
+        start[js] = spec.lower[js] + 0.05 * (spec.upper[js] - spec.lower[js])
+        assert mb.ceiling(rd, start, target, d, js) > 0.999, rd.digits[d]
+        person = np.array([0.0, -0.6, 0.8])        # pointing back into the palm: not reachable by every digit
+        at_cmd = float(person @ rd.from_command(start)[d])
+        assert at_cmd - 1e-9 <= mb.ceiling(rd, start, person, d, js) <= 1.0
