@@ -9,9 +9,13 @@ person's direction, starting from the command, the middle of the range and near 
 three). Per digit: the cosine at the joint mapping's command (as in ``scripts/mimicry.py``, synergy
 reconstruction on) and the ceiling, median / 10th percentile; ``command at a limit``: the fraction of frames whose
 command has a joint of that digit within 0.02 rad of a limit; ``person chord``: the person's median MCP->tip
-distance over the finger's summed segment lengths (1: straight, small: curled into a fist). A ceiling below 0.9 means no command
-reaches the aim on that video, whatever the mapping; that is a property of the robot (joint limits, phalanx
-lengths) against this person's hand, not of the mapping. Writes ``results.json`` and ``README.md`` (the table).
+distance over the finger's summed segment lengths (1: straight, small: curled into a fist); ``command, no
+synergy``: the cosine's median with the synergy reconstruction off (the person's angles mapped as measured);
+``person distal / proximal``: the median length ratio of the person's distal and proximal phalanx landmarks
+(the thumb: tip segment over its CMC->MCP segment; a hand's fingers have about 0.6-0.8). A ceiling below 0.9 means
+no command reaches the aim on that video, whatever the mapping; that is a property of the robot (joint limits,
+phalanx lengths) against this person's hand, not of the mapping. Writes ``results.json`` and ``README.md`` (the
+table).
 """
 from __future__ import annotations
 
@@ -76,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     threadpool_limits(1)
     videos = [load_video(n, p, args.cache) for n, p in videos_in(args.shared).items() if p.is_file()]
-    head = ["| robot | video | digit | command median / p10 | ceiling median / p10 | command at a limit | person chord |",
-            "|---|---|---|---|---|---|---|"]
+    head = ["| robot | video | digit | command median / p10 | ceiling median / p10 | command at a limit | person chord "
+            "| command, no synergy | person distal / proximal |", "|---|---|---|---|---|---|---|---|---|"]
     print("\n".join(head))
     lines, results = [], []
     for name in args.robots:
@@ -89,22 +93,25 @@ def main(argv: list[str] | None = None) -> int:
         rd = RobotFingerDirections(spec, mjcf=mjcf)
         for v in videos:
             pipe = FramePipeline(spec, "joint", gestures=False, synergies=True, mjcf=mjcf)
+            raw = FramePipeline(spec, "joint", gestures=False, synergies=False, mjcf=mjcf)
             rows = []
             for w, im, h, dt in zip(v.world, v.image, v.handedness, v.dt):
-                res = pipe.process(w, im, dt, handedness=h)
-                if res.ok:
-                    rows.append((w, h, res.command.copy()))
+                res, res_raw = pipe.process(w, im, dt, handedness=h), raw.process(w, im, dt, handedness=h)
+                if res.ok and res_raw.ok:
+                    rows.append((w, h, res.command.copy(), res_raw.command.copy()))
             for d, digit in enumerate(rd.digits):
                 js = digit_joints(rd, rows[len(rows) // 2][2], d)
                 lo, hi = spec.lower[js], spec.upper[js]
-                at_cmd, best, at_limit, chord = [], [], [], []
-                for k, (w, h, cmd) in enumerate(rows):
+                at_cmd, at_raw, best, at_limit, chord, distal = [], [], [], [], [], []
+                for k, (w, h, cmd, cmd_raw) in enumerate(rows):
                     p = rd.person(w, h)[d]
                     at_cmd.append(float(p @ rd.from_command(cmd)[d]))
+                    at_raw.append(float(p @ rd.from_command(cmd_raw)[d]))
                     at_limit.append(bool(np.any((cmd[js] - lo < 0.02) | (hi - cmd[js] < 0.02))))
                     chain = _CHAIN[rd.follows[d][0]]
-                    chord.append(np.linalg.norm(w[chain[-1]] - w[chain[0]])
-                                 / np.linalg.norm(np.diff(w[chain], axis=0), axis=1).sum())
+                    seg = np.linalg.norm(np.diff(w[chain], axis=0), axis=1)
+                    chord.append(np.linalg.norm(w[chain[-1]] - w[chain[0]]) / seg.sum())
+                    distal.append(seg[-1] / seg[0])
                     if k % args.step == 0:
                         best.append(ceiling(rd, cmd, p, d, js))
                 row = {"robot": name, "video": v.name, "digit": digit, "joints": [spec.joints[j] for j in js],
@@ -112,12 +119,16 @@ def main(argv: list[str] | None = None) -> int:
                                    "n": len(at_cmd)},
                        "ceiling": {"median": float(np.median(best)), "p10": float(np.percentile(best, 10)),
                                    "n": len(best)},
-                       "command_at_limit": float(np.mean(at_limit)), "person_chord": float(np.median(chord))}
+                       "command_no_synergy": {"median": float(np.median(at_raw)),
+                                              "p10": float(np.percentile(at_raw, 10))},
+                       "command_at_limit": float(np.mean(at_limit)), "person_chord": float(np.median(chord)),
+                       "person_distal_over_proximal": float(np.median(distal))}
                 results.append(row)
                 lines.append(f"| {name} | {v.name} | {digit} | {row['command']['median']:.2f} / "
                              f"{row['command']['p10']:.2f} | {row['ceiling']['median']:.2f} / "
                              f"{row['ceiling']['p10']:.2f} | {row['command_at_limit']:.2f} | "
-                             f"{row['person_chord']:.2f} |")
+                             f"{row['person_chord']:.2f} | {row['command_no_synergy']['median']:.2f} | "
+                             f"{row['person_distal_over_proximal']:.2f} |")
                 print(lines[-1], flush=True)
     prov = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
