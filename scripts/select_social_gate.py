@@ -9,7 +9,8 @@ reactions inside their own action's annotated segment (+1 s), reactions outside,
 / push segments). Objective: gestures answered - reactions outside. Subject 1 (model trained on 2-10) is then
 measured for every setting; only the inner totals choose. Written as JSON (provenance: scripts/provenance.py).
 ``--idle``: also train an ``idle`` class on the unannotated frames between the training subjects' segments
-(runs of >= 20 frames, cut into pieces of at most 60), so the model itself can say "no gesture".
+(:func:`handsyn.datasets.skeletons.read_utkinect_idle`: runs of >= 20 frames, pieces of at most 60), so the model
+itself can say "no gesture" (as ``handsyn train body --idle``).
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.datasets.skeletons import read_utkinect, read_utkinect_recording
+from handsyn.datasets.skeletons import read_utkinect, read_utkinect_idle, read_utkinect_recording
 from handsyn.gestures.body import BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate
 from handsyn.social.behaviour import BehaviourEngine
 from handsyn.social.reactions import load_reactions
@@ -36,25 +37,6 @@ def _segments(lines: list[str], rec: str) -> dict[str, tuple[int, int] | None]:
         name, rest = ln.split(":")
         a, b = rest.split()
         out[name.strip()] = None if "NaN" in (a, b) else (int(a), int(b))
-    return out
-
-
-def _idle_pieces(joints: Path, lines: list[str], subjects: list[int]) -> list[np.ndarray]:
-    """Unannotated stretches of the subjects' recordings: (T, 20, 3) pieces of 20-60 valid frames."""
-    out = []
-    for s in subjects:
-        for e in ("e01", "e02"):
-            rec = f"s{s:02d}_{e}"
-            ids, frames = read_utkinect_recording(joints / f"joints_{rec}.txt")
-            free = np.ones(len(ids), bool)
-            for seg in _segments(lines, rec).values():
-                if seg is not None:
-                    free &= ~((ids >= seg[0]) & (ids <= seg[1]))
-            free &= np.isfinite(frames).all(axis=(1, 2))
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], free.astype(int), [0]])))
-            for a, b in zip(edges[::2], edges[1::2]):
-                if b - a >= 20:
-                    out += [frames[i:min(i + 60, b)] for i in range(a, b, 60) if min(i + 60, b) - i >= 20]
     return out
 
 
@@ -108,8 +90,8 @@ def main(argv: list[str] | None = None) -> int:
         tr = data.subset(np.isin(data.subjects, train))
         seqs, labels = list(tr.sequences), list(tr.labels)
         if args.idle:
-            idle = _idle_pieces(joints, lines, train)
-            seqs, labels = seqs + idle, labels + ["idle"] * len(idle)
+            idle = read_utkinect_idle(joints, subjects=train)
+            seqs, labels = seqs + list(idle.sequences), labels + list(idle.labels)
         model = BodySequenceRecognizer(args.method).fit(seqs, labels, tr.joints)
         res = {c: [0, 0, 0] for c in configs}
         for e in ("e01", "e02"):

@@ -12,8 +12,8 @@ import pandas as pd
 from handsyn.atomic import atomic_path
 from handsyn.capture.frames import iter_frames, source_name
 from handsyn.capture.pose import POSE_JOINTS, PoseTracker, pose_sequence
-from handsyn.datasets.skeletons import (MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS, SkeletonSet,
-                                        load_skeletons, read_msr3d, write_skeleton_npz)
+from handsyn.datasets.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS,
+                                        SkeletonSet, load_idle_skeletons, load_skeletons, read_msr3d, write_skeleton_npz)
 from handsyn.errors import InputError
 from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
 from handsyn.gestures.body.live import BodyStreamRecognizer
@@ -37,13 +37,22 @@ def read_body_data(path: str, fmt: str, actions: str = "all") -> SkeletonSet:
 
 
 def _train(args: argparse.Namespace) -> int:
+    idle = load_idle_skeletons(args.data, args.format) if args.idle else None   # fails early for msr3d / npz
     data = read_body_data(args.data, args.format, args.actions)
     if data.labels is None:
         raise InputError(f"{args.data}: no labels to train on (a skeleton-npz file needs a 'label' array)")
+    if idle is not None:
+        if IDLE_LABEL in set(data.labels):
+            raise InputError(f"{args.data}: already has sequences labelled {IDLE_LABEL!r}; drop --idle")
+        data = SkeletonSet(list(data.sequences) + list(idle.sequences), data.joints,
+                           np.concatenate([data.labels, idle.labels]),
+                           None if data.subjects is None else np.concatenate([data.subjects, idle.subjects]),
+                           np.concatenate([data.ids, idle.ids]), data.source)
     model = BodySequenceRecognizer(args.method).fit(data.sequences, data.labels, data.joints, ids=data.ids,
                                                     subjects=data.subjects)
     save_body_model(model, args.output, metadata={"data": str(args.data), "format": args.format,
-                                                  "actions": args.actions, "n_sequences": len(data)})
+                                                  "actions": args.actions, "n_sequences": len(data),
+                                                  "idle_pieces": 0 if idle is None else len(idle)})
     if args.method == "auto":
         print(f"auto chose {model.chosen_method_}: {model.selection_}")
     print(f"trained {model.chosen_method_} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
@@ -191,6 +200,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "keyframe-energy (the paper's energy-based LMNN classifier on one key frame), keyframe-knn")
     t.add_argument("--actions", default="all", choices=ACTION_CHOICES,
                    help="msr3d: all 20 actions, the 12 arm actions (upper) or a standard subset AS1/AS2/AS3")
+    t.add_argument("--idle", action="store_true",
+                   help=f"also train an '{IDLE_LABEL}' class on the unannotated frames between the annotated "
+                        "segments (runs of >= 20 frames cut into pieces of <= 60; utkinect only): live, the model "
+                        "can then say 'no gesture' (social run reacts to nothing on it)")
     t.add_argument("-o", "--output", required=True, help="model file to write")
     t.set_defaults(func=_train)
 

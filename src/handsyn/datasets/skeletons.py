@@ -31,8 +31,12 @@ from handsyn.errors import InputError
 __all__ = [
     "KINECT_V1_JOINTS", "MSR3D_JOINTS", "MSR3D_ACTIONS", "MSR3D_ACTION_SETS", "MSR3D_UPPER_BODY_ACTIONS",
     "UTKINECT_ACTIONS", "SKELETON_FORMATS", "SkeletonSet", "joint_indices", "read_msr3d", "read_utkinect",
-    "read_utkinect_recording", "read_skeleton_npz", "write_skeleton_npz", "load_skeletons",
+    "read_utkinect_recording", "read_utkinect_idle", "read_skeleton_npz", "write_skeleton_npz", "load_skeletons",
+    "load_idle_skeletons", "IDLE_LABEL",
 ]
+
+#: The label of "no gesture" pieces (:func:`read_utkinect_idle`); a model's ``idle`` decision is no gesture.
+IDLE_LABEL = "idle"
 
 #: Kinect v1 (SDK) joint order, used by UTKinect.
 KINECT_V1_JOINTS: tuple[str, ...] = (
@@ -303,6 +307,78 @@ def read_utkinect(path: str | os.PathLike[str], labels_file: str = "actionLabel.
             subjects.append(subj)
             ids.append(f"{seq_name}_{label}")
     return SkeletonSet(seqs, KINECT_V1_JOINTS, np.array(labels), np.array(subjects), np.array(ids), str(p))
+
+
+def read_utkinect_idle(path: str | os.PathLike[str], labels_file: str = "actionLabel.txt",
+                       subjects: Iterable[int] | None = None, min_frames: int = 20,
+                       max_frames: int = 60) -> SkeletonSet:
+    """Cut :data:`IDLE_LABEL` pieces from the unannotated frames of UTKinect's whole recordings.
+
+    Parameters
+    ----------
+    path, labels_file : as in :func:`read_utkinect`.
+    subjects : iterable of int or None
+        Only these subjects' recordings (None: all in the label file).
+    min_frames, max_frames : int
+        Runs of at least ``min_frames`` consecutive frames outside every annotated segment (segments marked NaN
+        do not count) are cut into pieces of ``max_frames`` frames; a last piece shorter than ``min_frames``
+        is dropped.
+
+    Returns
+    -------
+    SkeletonSet
+        Pieces (T, 20, 3) in metres labelled ``idle``, ids ``sSS_eEE_idle_FIRSTFRAME``.
+    """
+    if not 1 <= min_frames <= max_frames:
+        raise InputError(f"idle pieces need 1 <= min_frames <= max_frames, got {min_frames}, {max_frames}")
+    p = Path(path)
+    if p.is_dir() and (p / "joints").is_dir():
+        p = p / "joints"
+    lab = p / labels_file
+    if not lab.is_file():
+        raise InputError(f"{p}: no {labels_file} (the UTKinect action segments) in this folder")
+    keep = None if subjects is None else {int(s) for s in subjects}
+    seqs, subj_out, ids = [], [], []
+    for seq_name, segs in _read_utk_labels(lab).items():
+        m = re.match(r"s(\d+)", seq_name)
+        subj = int(m.group(1)) if m else 0
+        if keep is not None and subj not in keep:
+            continue
+        f = p / f"joints_{seq_name}.txt"
+        if not f.is_file():
+            raise InputError(f"{lab}: names sequence {seq_name}, but {f.name} is missing")
+        frame_ids, frames = read_utkinect_recording(f)
+        free = np.ones(len(frame_ids), bool)
+        for _, start, end in segs:
+            if np.isfinite(start) and np.isfinite(end):
+                free &= ~((frame_ids >= start) & (frame_ids <= end))
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], free.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            for i in range(a, b, max_frames):
+                j = min(i + max_frames, b)
+                if j - i >= min_frames:
+                    seqs.append(frames[i:j].copy())
+                    subj_out.append(subj)
+                    ids.append(f"{seq_name}_{IDLE_LABEL}_{int(frame_ids[i])}")
+    if not seqs:
+        raise InputError(f"{lab}: no run of >= {min_frames} unannotated frames to cut idle pieces from")
+    return SkeletonSet(seqs, KINECT_V1_JOINTS, np.array([IDLE_LABEL] * len(seqs), dtype=str),
+                       np.array(subj_out, dtype=int), np.array(ids, dtype=str), str(p))
+
+
+def load_idle_skeletons(path: str | os.PathLike[str], format: str,
+                        subjects: Iterable[int] | None = None) -> SkeletonSet:
+    """:data:`IDLE_LABEL` pieces of ``path`` in one of :data:`SKELETON_FORMATS`; only utkinect has them."""
+    if format == "utkinect":
+        return read_utkinect_idle(path, subjects=subjects)
+    if format == "msr3d":
+        raise InputError("--idle needs whole recordings with annotated segments (utkinect); msr3d holds "
+                         "already-segmented actions, so there are no unannotated frames to cut idle pieces from")
+    if format == "skeleton-npz":
+        raise InputError("--idle needs whole recordings with annotated segments (utkinect); a skeleton-npz file "
+                         "holds separate labelled sequences, with no unannotated frames between them to cut idle "
+                         "pieces from")
+    raise InputError(f"unknown skeleton format {format!r}; use {', '.join(SKELETON_FORMATS)}")
 
 
 def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:

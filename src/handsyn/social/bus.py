@@ -30,6 +30,7 @@ import numpy as np
 import zmq
 
 from handsyn.atomic import atomic_write_text
+from handsyn.datasets.skeletons import IDLE_LABEL
 from handsyn.errors import InputError
 from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
 from handsyn.gestures.body.model import load_body_model
@@ -100,6 +101,7 @@ class _Recogniser:
         self.gate = DecisionGate(min_score, hold)
         self.stream: BodyStreamRecognizer | None = None
         self.labels: list[str] = []
+        self.idle_decisions = 0   # passed decisions of the model's idle class: no gesture
         if model is not None:
             recogniser, _ = load_body_model(model)
             self.stream = BodyStreamRecognizer(recogniser, joint_names, window=window, hop=hop, source=source)
@@ -107,17 +109,29 @@ class _Recogniser:
             self.labels = read_labels(str(labels), frame_ids)
 
     def push(self, i: int, frame: np.ndarray, t: float) -> tuple[bool, RecognisedGesture | None]:
-        """(whether this frame brought a decision, the gesture it passes or None for idle)."""
+        """(whether this frame brought a decision, the gesture it passes or None for idle).
+
+        A decision labelled :data:`~handsyn.datasets.skeletons.IDLE_LABEL` (a model trained with ``--idle``, or a
+        labels file saying ``idle``) is no gesture: it passes as None and is counted in ``idle_decisions``.
+        """
         if self.stream is None:
-            return True, (RecognisedGesture(self.labels[i], 1.0, t, "labels") if self.labels[i] else None)
+            label = self.labels[i]
+            return True, (RecognisedGesture(label, 1.0, t, "labels") if label and label != IDLE_LABEL else None)
         g = self.stream.push(frame, t)
-        return (False, None) if g is None else (True, self.gate.update(g))
+        if g is None:
+            return False, None
+        passed = self.gate.update(g)
+        if passed is not None and passed.label == IDLE_LABEL:
+            self.idle_decisions += 1
+            return True, None
+        return True, passed
 
     def counters(self) -> dict[str, int]:
         if self.stream is None:
             return {}
         c = self.stream.counters
-        return {"frames": c.frames, "bad_frames": c.bad_frames, "decisions": c.decisions}
+        return {"frames": c.frames, "bad_frames": c.bad_frames, "decisions": c.decisions,
+                "idle_decisions": self.idle_decisions}
 
 
 def run_perception(skeleton: str, labels: str | None, connect: str, fps: float = 30.0, speed: float = 1.0,
