@@ -266,6 +266,29 @@ def read_utkinect_recording(path: str | os.PathLike[str]) -> tuple[np.ndarray, n
     return frame[keep].astype(int), xyz[keep]
 
 
+def _utk_recordings(path: str | os.PathLike[str], labels_file: str, subjects: set[int] | None = None
+                    ) -> tuple[Path, Path, list[tuple[str, int, Path, list[tuple[str, float, float]]]]]:
+    """The ``joints`` folder, its segment file, and per recording named there (of ``subjects`` only, if given):
+    (name, subject, joints file, segments), each joints file checked to exist."""
+    p = Path(path)
+    if p.is_dir() and (p / "joints").is_dir():
+        p = p / "joints"
+    lab = p / labels_file
+    if not lab.is_file():
+        raise InputError(f"{p}: no {labels_file} (the UTKinect action segments) in this folder")
+    out = []
+    for seq_name, segs in _read_utk_labels(lab).items():
+        m = re.match(r"s(\d+)", seq_name)
+        subj = int(m.group(1)) if m else 0
+        if subjects is not None and subj not in subjects:
+            continue
+        f = p / f"joints_{seq_name}.txt"
+        if not f.is_file():
+            raise InputError(f"{lab}: names sequence {seq_name}, but {f.name} is missing")
+        out.append((seq_name, subj, f, segs))
+    return p, lab, out
+
+
 def read_utkinect(path: str | os.PathLike[str], labels_file: str = "actionLabel.txt") -> SkeletonSet:
     """Read UTKinect-Action3D skeletons cut into labelled actions.
 
@@ -282,20 +305,10 @@ def read_utkinect(path: str | os.PathLike[str], labels_file: str = "actionLabel.
         One sequence per labelled segment (the frames whose id lies in ``[start, end]``); segments marked NaN in
         the label file are skipped. Ids are ``sSS_eEE_action``, subjects 1-10.
     """
-    p = Path(path)
-    if p.is_dir() and (p / "joints").is_dir():
-        p = p / "joints"
-    lab = p / labels_file
-    if not lab.is_file():
-        raise InputError(f"{p}: no {labels_file} (the UTKinect action segments) in this folder")
-    segments = _read_utk_labels(lab)
+    p, lab, recordings = _utk_recordings(path, labels_file)
     seqs, labels, subjects, ids = [], [], [], []
-    for seq_name, segs in segments.items():
-        f = p / f"joints_{seq_name}.txt"
-        if not f.is_file():
-            raise InputError(f"{lab}: names sequence {seq_name}, but {f.name} is missing")
+    for seq_name, subj, f, segs in recordings:
         frame, xyz = _read_utk_file(f)
-        subj = int(re.match(r"s(\d+)", seq_name).group(1)) if re.match(r"s(\d+)", seq_name) else 0
         for label, start, end in segs:
             if not (np.isfinite(start) and np.isfinite(end)):
                 continue
@@ -331,22 +344,10 @@ def read_utkinect_idle(path: str | os.PathLike[str], labels_file: str = "actionL
     """
     if not 1 <= min_frames <= max_frames:
         raise InputError(f"idle pieces need 1 <= min_frames <= max_frames, got {min_frames}, {max_frames}")
-    p = Path(path)
-    if p.is_dir() and (p / "joints").is_dir():
-        p = p / "joints"
-    lab = p / labels_file
-    if not lab.is_file():
-        raise InputError(f"{p}: no {labels_file} (the UTKinect action segments) in this folder")
     keep = None if subjects is None else {int(s) for s in subjects}
+    p, lab, recordings = _utk_recordings(path, labels_file, keep)
     seqs, subj_out, ids = [], [], []
-    for seq_name, segs in _read_utk_labels(lab).items():
-        m = re.match(r"s(\d+)", seq_name)
-        subj = int(m.group(1)) if m else 0
-        if keep is not None and subj not in keep:
-            continue
-        f = p / f"joints_{seq_name}.txt"
-        if not f.is_file():
-            raise InputError(f"{lab}: names sequence {seq_name}, but {f.name} is missing")
+    for seq_name, subj, f, segs in recordings:
         frame_ids, frames = read_utkinect_recording(f)
         free = np.ones(len(frame_ids), bool)
         for _, start, end in segs:
