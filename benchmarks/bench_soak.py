@@ -2,7 +2,7 @@
 
 The landmarks of the bundled video (``src/handsyn/data/media/human_hand_video.mp4``, detected once with MediaPipe)
 are cycled through :class:`handsyn.runtime.FramePipeline` (angles -> gesture -> sparse synergy reconstruction ->
-mapping -> serialised command, mitra / synergy mapping, the stages ``handsyn run`` executes after landmarks) for
+mapping + safety filter, mitra / synergy mapping, the stages ``handsyn run`` executes after landmarks) for
 FRAMES frames (default 100,000). The resident set size (``VmRSS`` from ``/proc/self/status``) and the Python heap
 (``tracemalloc``, when ``--tracemalloc`` is given; it slows the run ~3x) are printed at intervals. Growth is
 measured from the end of a warm-up (first 2 % of the frames, at least 2,000) to the end.
