@@ -41,7 +41,8 @@ def test_reader_groups_orders_and_normalises():
 @pytest.mark.parametrize("change, message", [
     (lambda d: d.drop(columns="sequence"), r"lacks column\(s\) sequence"),
     (lambda d: d.assign(x=["1", "oops", "2", "3", "4"]), r"column 'x' row 3 .* is 'oops', not a finite number"),
-    (lambda d: d.assign(y=[0, 0, np.nan, 0, 0]), r"column 'y' row 4"),
+    (lambda d: d.assign(y=[0, 0, np.nan, 0, 0]), r"column 'y' row 4 .* is empty or NaN, not a finite number"),
+    (lambda d: d.assign(y=[0, 0, np.inf, 0, 0]), r"column 'y' row 4 .* is 'inf', not a finite number"),
     (lambda d: d.assign(label=["up", "left", "down", "left", "up"]), r"sequence 'b' mixes labels"),
     (lambda d: d.assign(label=["up", "left", None, "left", "up"]), r"column 'label' is empty on row 4"),
     (lambda d: d.iloc[[0, 1, 2, 4]], r"sequence 'a' has 1 sample"),

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 
 __all__ = ["TRAJECTORY_COLUMNS", "TrajectorySet", "normalize_trajectory", "read_trajectory_table",
            "trajectories_from_frame"]
@@ -91,7 +91,9 @@ def trajectories_from_frame(df: pd.DataFrame, name: str = "table", normalize: bo
         bad = ~np.isfinite(vals)
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
-            raise InputError(f"{name}: column {c!r} row {r + 2} (line of the file) is {df[c].iloc[r]!r}, "
+            v = df[c].iloc[r]   # a value as the file gave it, not NumPy's repr (np.float64(nan))
+            shown = "empty or NaN" if pd.isna(v) else excerpt(v if isinstance(v, str) else str(v))
+            raise InputError(f"{name}: column {c!r} row {r + 2} (line of the file) is {shown}, "
                              "not a finite number")
         df[c] = vals
     if df["sequence"].isna().any():
