@@ -149,3 +149,15 @@ def test_cli_ray_auto_writes_the_dataset(cluster, sources, tmp_path, capsys, mon
     b = got[got["source_id"] == "00001"].drop(columns="source_id").reset_index(drop=True)
     for col in ref.columns.drop("source"):
         np.testing.assert_array_equal(b[col].to_numpy(), ref[col].to_numpy(), err_msg=col)
+
+
+def test_unreachable_address_fails_at_once_naming_it(sources, tmp_path, capsys):
+    # ray.init would retry such a connection for ever; the call names the address instead, and writes nothing
+    port = _free_port()
+    with pytest.raises(InputError, match=rf"nothing listens at 127\.0\.0\.1:{port}"):
+        ray_detect_landmarks([sources / "photos"], tmp_path / "a", address=f"127.0.0.1:{port}")
+    with pytest.raises(InputError, match="not an address"):
+        ray_detect_landmarks([sources / "photos"], tmp_path / "b", address="127.0.0.1:http")
+    rc = main(["landmarks", str(sources / "photos"), "--ray", f"ray://127.0.0.1:{port}", "-o", str(tmp_path / "c")])
+    assert rc != 0 and f"nothing listens at 127.0.0.1:{port}" in capsys.readouterr().err
+    assert not ray.is_initialized() and not any(tmp_path.iterdir())

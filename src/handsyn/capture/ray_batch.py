@@ -14,7 +14,9 @@ from __future__ import annotations
 import contextlib
 import glob
 import logging
+import ipaddress
 import os
+import socket
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -150,6 +152,7 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
     if not ray.is_initialized():
         # Ray's own address=None joins a cluster that `ray start` left on this machine; "local" starts a new one
         address = "local" if address is None else address
+        _check_reachable(address, ray)
         try:
             ray.init(address=address, include_dashboard=False, log_to_driver=False, **(ray_init or {}))
         except ConnectionError as exc:
@@ -174,6 +177,53 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
     finally:
         if started:
             ray.shutdown()
+
+
+def _host_port(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of an explicit ``host:port`` / ``ray://host:port`` address; None for ``auto``/``local``."""
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    if address in ("auto", "local") or ":" not in rest:
+        return None
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not port.isdigit() or not host:
+        raise InputError(f"Ray cluster {address!r}: not an address; give host:port, ray://host:port, auto or local")
+    return host, int(port)
+
+
+def _listens(host: str, port: int, timeout_s: float) -> bool:
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def _check_reachable(address: str, ray: Any, timeout_s: float = 3.0) -> None:
+    """Fail at once, naming the address, where ``ray.init`` would retry a connection for ever.
+
+    Nothing listening at an explicit ``host:port`` is one case. The other: on Linux Ray replaces a loopback host by
+    this machine's network address before connecting, so a cluster started on ``127.0.0.1`` only is unreachable
+    even though the given address answers.
+    """
+    hp = _host_port(address)
+    if hp is None:
+        return
+    host, port = hp
+    if not _listens(host, port, timeout_s):
+        raise InputError(f"Ray cluster {address!r}: nothing listens at {host}:{port} (refused or no answer in "
+                         f"{timeout_s:g} s); start one with 'ray start --head --port={port}' or use --ray local")
+    try:
+        loopback = ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        loopback = False
+    if loopback and os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "1").strip().lower() not in ("0", "false"):
+        mapped = ray.util.get_node_ip_address()
+        if not ipaddress.ip_address(mapped).is_loopback and not _listens(mapped, port, timeout_s):
+            raise InputError(f"Ray cluster {address!r}: Ray connects to this machine's address {mapped}:{port} "
+                             "instead of loopback, and the cluster does not listen there; start it with "
+                             f"'ray start --head --node-ip-address={mapped}', or set "
+                             "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 before starting both the cluster and handsyn")
 
 
 def _capture_dtypes(df: pd.DataFrame) -> pd.DataFrame:
