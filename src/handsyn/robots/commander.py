@@ -7,23 +7,24 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.state import HandState
-from handsyn.robots.mapping import JointMapping, PLSMapping, SynergyMapping, VectorRetargeting
+from handsyn.robots.mapping import DirectionRetargeting, JointMapping, PLSMapping, SynergyMapping, VectorRetargeting
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import RobotSpec
 
 __all__ = ["RobotCommander", "make_mapping", "MAPPINGS"]
 
-MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector", "pls")
+MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector", "direction", "pls")
 
 
 def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None,
                  jit: bool | None = None) -> Mapping:
-    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector`` or
-    ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`).
+    """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector``,
+    ``direction`` (fingertip directions near the joint mapping, :class:`handsyn.robots.mapping.DirectionRetargeting`)
+    or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`).
 
-    ``jit`` picks the vector mapping's compiled solve (default: unless ``HANDSYN_NO_JIT``) or, False, its NumPy
-    reference; the other mappings ignore it."""
+    ``jit`` picks the vector and direction mappings' compiled solve (default: unless ``HANDSYN_NO_JIT``) or, False,
+    their NumPy reference; the other mappings ignore it."""
     if kind == "pls" or kind.startswith("pls:"):
         law = kind[4:]
         if not law:
@@ -36,6 +37,8 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
         return SynergyMapping.from_gestures(spec)
     if kind == "vector":
         return VectorRetargeting(spec, mjcf=mjcf, jit=jit)
+    if kind == "direction":
+        return DirectionRetargeting(spec, mjcf=mjcf, jit=jit)
     raise InputError(f"unknown mapping {kind!r}; expected one of {', '.join(MAPPINGS)}")
 
 

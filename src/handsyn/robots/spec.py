@@ -125,6 +125,8 @@ def available_mappings(spec: RobotSpec) -> list[str]:
         out += ["joint", "synergy"]
     if spec.retarget:
         out.append("vector")
+    if spec.joint_map and spec.mimicry:
+        out.append("direction")
     return out
 
 
