@@ -2,12 +2,17 @@
 
     python scripts/mimicry.py [-o docs/results/mimicry] [--before-rev REV] [--no-frames]
 
-Per robot and mapping (``joint`` for every robot, ``vector`` where the YAML has a ``retarget`` block), each video
+Per robot and mapping (``joint`` and ``direction`` for every robot, ``vector`` where the YAML has a ``retarget``
+block), each video
 is played through the same stages as ``handsyn run`` (world landmarks -> angles -> synergy reconstruction ->
 mapping -> safety filter, the simulated robot stepped at the video's frame rate) and, per digit and frame, the
 cosine between the person's and the robot's MCP->tip direction in the palm frame is taken
 (:mod:`handsyn.robots.mimicry`) for the command (forward kinematics) and the simulated posture. "before" runs the
-robot YAMLs of ``--before-rev`` (default ``main``) with this checkout's ``mimicry`` blocks; "after" this checkout.
+robot YAMLs of ``--before-rev`` (default ``main``) with this checkout's ``mimicry`` blocks and main's mappings
+(joint, vector); "after" this checkout, with the ``direction`` mapping (each digit's fingertip direction near the
+joint mapping's command, :class:`handsyn.robots.mapping.DirectionRetargeting`) added. The "after" table also gives
+each digit's ceiling from ``docs/results/mimicry_ceiling/results.json`` (the best cosine any command within the
+joint limits reaches, ``scripts/mimicry_bound.py``).
 
 Videos: ``human_hand_video.mp4`` (bundled; used to calibrate) and ``samples_gesture_test_video.mp4`` (shared data:
 another person and camera; held out). Writes ``results.json``, ``README.md`` (the tables) and
@@ -35,6 +40,7 @@ from handsyn.capture import detect_landmarks, iter_frames, source_fps
 from handsyn.datasets import landmarks_array, world_landmarks_array
 from handsyn.errors import InputError
 from handsyn.robots import RobotSpec, load_robot, resolve_mjcf
+from handsyn.robots.spec import available_mappings
 from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_table
 from handsyn.runtime.pipeline import FramePipeline
 from handsyn.sim import RobotSim
@@ -148,6 +154,17 @@ def frame_picture(video: Video, row: int, specs: list[RobotSpec], cmds: list[np.
     return out
 
 
+CEILING = ROOT / "docs" / "results" / "mimicry_ceiling" / "results.json"
+
+
+def ceilings() -> dict[tuple[str, str, str], float]:
+    """(robot, video, digit) -> the median ceiling of ``scripts/mimicry_bound.py`` (empty when not computed)."""
+    if not CEILING.is_file():
+        return {}
+    rows = json.loads(CEILING.read_text(encoding="utf-8"))["rows"]
+    return {(r["robot"], r["video"], r["digit"]): float(r["ceiling"]["median"]) for r in rows}
+
+
 def markdown(results: dict[str, Any]) -> str:
     lines = ["# Mimicry: does the robot follow the person?", "",
              "Per digit: cosine between the person's MCP->tip direction (MediaPipe world landmarks) and the robot's "
@@ -155,6 +172,7 @@ def markdown(results: dict[str, Any]) -> str:
              "10th percentile over the frames with a hand. `human_hand_video` (bundled) was used to calibrate; "
              "`gesture_test_video` (another person and camera) is held out.", "",
              f"Command: `{results['provenance']['command']}` (commit {results['provenance']['commit']}).", ""]
+    ceil = ceilings()
     for key in ("before", "after"):
         lines += [f"## {key} ({results['revisions'][key]})", "",
                   "| robot | mapping | video | " + " | ".join(f"digit {i + 1}" for i in range(5)) + " |",
@@ -164,10 +182,14 @@ def markdown(results: dict[str, Any]) -> str:
             for d, s in row["command"].items():
                 sim = row["sim"].get(d, {})
                 cells.append(f"{d} {s['median']:.2f} / {s['p10']:.2f} (sim {sim.get('median', float('nan')):.2f})")
+                if key == "after" and (row["robot"], row["video"], d) in ceil:
+                    cells[-1] += f" [ceiling {ceil[(row['robot'], row['video'], d)]:.2f}]"
             cells += [""] * (5 - len(cells))
             lines.append(f"| {row['robot']} | {row['mapping']} | {row['video']} | " + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["Cells: digit, command median / 10th percentile (simulated posture median).", ""]
+    lines += ["Cells: digit, command median / 10th percentile (simulated posture median) [after: the digit's ceiling, "
+              "the median over frames of the best cosine any command within the joint limits reaches, "
+              "docs/results/mimicry_ceiling]. `direction`: the fingertip-direction mapping (new).", ""]
     return "\n".join(lines)
 
 
@@ -198,7 +220,10 @@ def main(argv: list[str] | None = None) -> int:
                 if mjcf is None:
                     print(f"skip {name}: its MJCF is not available", file=sys.stderr)
                     continue
-                for mapping in ("joint", "vector") if spec.retarget else ("joint",):
+                kinds = [k for k in ("joint", "vector", "direction") if k in available_mappings(spec)]
+                if key == "before":     # the mappings main had (the direction mapping is new)
+                    kinds = [k for k in kinds if k != "direction"]
+                for mapping in kinds:
                     for v in videos:
                         summ, cmds = play(spec, mapping, v, mjcf)
                         rows.append({"robot": name, "mapping": mapping, "video": v.name, **summ})
@@ -210,16 +235,20 @@ def main(argv: list[str] | None = None) -> int:
             frames_dir.mkdir(parents=True, exist_ok=True)
             for v in videos:
                 rows_ = np.linspace(0, len(v.frames) - 1, 4)[1:-1].round().astype(int)
-                for name, mapping in itertools.product(args.robots, ("joint", "vector")):
+                # before (main's mapping) | after: each mapping against itself, and the direction mapping
+                # against main's joint mapping
+                pairs = (("joint", "joint"), ("vector", "vector"), ("joint", "direction"))
+                for name, (m_before, mapping) in itertools.product(args.robots, pairs):
                     spec_a, spec_b = after[name], before[name]
                     mjcf = mjcf_for(spec_a)
-                    if mjcf is None or (mapping == "vector" and not spec_a.retarget):
+                    cmds = results.get("_cmds", {})
+                    if mjcf is None or ("after", name, mapping, v.name) not in cmds:
                         continue
                     for r in rows_:
-                        cb = results["_cmds"][("before", name, mapping, v.name)][r]
-                        ca = results["_cmds"][("after", name, mapping, v.name)][r]
+                        cb = cmds[("before", name, m_before, v.name)][r]
+                        ca = cmds[("after", name, mapping, v.name)][r]
                         pic = frame_picture(v, int(r), [spec_b, spec_a], [cb, ca],
-                                            [f"{name} {mapping}: before", f"{name} {mapping}: after"], mjcf)
+                                            [f"{name} {m_before}: before", f"{name} {mapping}: after"], mjcf)
                         out = frames_dir / f"{v.name}_f{int(v.frames[r]):04d}_{name}_{mapping}.png"
                         with atomic_path(out) as t:
                             iio.imwrite(t, pic, extension=".png")

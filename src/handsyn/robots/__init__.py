@@ -9,7 +9,8 @@ from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_c
 from handsyn.robots.dual_arm import DualArmIK
 from handsyn.robots.kinematic_tree import KinematicTree
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
-from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
+from handsyn.robots.mapping import (DirectionRetargeting, JointMapping, Mapping, MovingAverage, SynergyMapping,
+                                    VectorRetargeting)
 from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
@@ -17,7 +18,7 @@ from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, 
 __all__ = [
     "RobotSpec", "load_robot", "list_robots", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
     "RobotKinematics", "load_mjcf", "palm_frame", "KinematicTree",
-    "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
+    "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting", "DirectionRetargeting",
     "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
     "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
     "DualArmIK", "ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds",

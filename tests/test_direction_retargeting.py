@@ -1,0 +1,165 @@
+"""The fingertip-direction mapping (issue 10): compiled kernel against the NumPy reference, the joint limits, and
+on real held-out frames a digit the joint mapping left behind now follows the person."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import shared_path
+
+from handsyn.errors import InputError
+from handsyn.hand import HandState
+from handsyn.hand.state import HUMAN_ANGLES
+from handsyn.jit import JIT_ENABLED
+from handsyn.robots import MODELS_ENV, DirectionRetargeting, load_robot, make_mapping
+from handsyn.robots._direction_kernels import person_directions_kernel
+from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections
+
+FIXTURES = Path(__file__).parent / "fixtures" / "robots"
+PACKAGED = ("mitra", "sr_fingers")                 # MJCF shipped in the package
+MENAGERIE = ("allegro", "shadow", "leap_right")    # MJCF from ../shared/data/robot_hands
+
+needs_jit = pytest.mark.skipif(not JIT_ENABLED, reason="HANDSYN_NO_JIT is set: no compiled kernel to compare")
+
+
+@pytest.fixture(scope="module")
+def calibration():
+    return np.load(FIXTURES / "human_hand_video_every31.npz")["world_landmarks"].astype(float)
+
+
+@pytest.fixture(scope="module")
+def held_out():
+    return np.load(FIXTURES / "gesture_test_video_every4.npz")["world_landmarks"].astype(float)
+
+
+def _spec(name: str, monkeypatch):
+    if name in MENAGERIE:
+        monkeypatch.setenv(MODELS_ENV, str(shared_path("robot_hands")))
+    return load_robot(name)
+
+
+@needs_jit
+@pytest.mark.parametrize("name", PACKAGED + MENAGERIE)
+def test_the_compiled_solve_equals_the_reference_on_real_frames(name, calibration, held_out, monkeypatch):
+    """Frame by frame, both solves start from the same previous command and prior; the commands agree."""
+    spec = _spec(name, monkeypatch)
+    fast = DirectionRetargeting(spec, jit=True)
+    ref = DirectionRetargeting(spec, kinematics=fast.kin, jit=False)
+    assert fast.jit and fast.fallback_reason is None and not ref.jit
+    q = None
+    for w in np.concatenate([calibration, held_out]):
+        st = HandState.from_landmarks(w, "Right")
+        prior = fast.prior.map_angles(st.angles_deg)
+        q0 = prior if q is None else q
+        person = fast.person_directions(w, "Right")
+        a = fast.solve(person, prior, q0)
+        b = ref.solve(person, prior, q0)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-8)
+        assert fast.last_iterations == ref.last_iterations
+        assert fast.last_cosine == pytest.approx(ref.last_cosine, abs=1e-9)
+        q = a
+
+
+@needs_jit
+@pytest.mark.parametrize("name", PACKAGED)
+def test_the_compiled_person_directions_equal_the_measure(name, held_out):
+    d = RobotFingerDirections(load_robot(name))
+    out = np.empty((len(d.digits), 3))
+    for w in held_out[:10]:
+        for hand in ("Right", "Left"):      # a hand of the other side than the robot is mirrored
+            mirror = -1.0 if d.spec.handedness and d.spec.handedness != hand.lower() else 1.0
+            assert person_directions_kernel(w, mirror, d.side_landmark, np.asarray(d._tips), np.asarray(d._bases),
+                                            d._avg, out)
+            np.testing.assert_allclose(out, d.person(w, hand), rtol=0, atol=1e-12)
+    assert not person_directions_kernel(np.zeros((21, 3)), 1.0, d.side_landmark, np.asarray(d._tips),
+                                        np.asarray(d._bases), d._avg, out)
+
+
+@pytest.mark.parametrize("jit", [True, False])
+@pytest.mark.parametrize("name", PACKAGED)
+def test_commands_stay_within_the_limits_and_held_joints_take_the_prior(name, jit, held_out):
+    spec = load_robot(name)
+    m = DirectionRetargeting(spec, jit=jit)
+    span = spec.upper - spec.lower
+    rng = np.random.default_rng(3)
+    for w in held_out[:8]:
+        person = m.person_directions(w, "Right")
+        prior = spec.lower + rng.uniform(-1.0, 2.0, spec.n_joints) * span        # far outside the limits
+        q0 = spec.lower + rng.uniform(-1.0, 2.0, spec.n_joints) * span
+        q = m.solve(person, prior, q0)
+        assert spec.within_limits(q), (q, spec.lower, spec.upper)
+        held = ~m.free
+        np.testing.assert_array_equal(q[held], np.clip(prior, spec.lower, spec.upper)[held])
+    if name == "mitra":     # one joint per digit: a direction past the limit drives it to the limit, not past
+        beyond = m.robot_directions(spec.upper + 0.3)
+        q = m.solve(beyond, spec.neutral, spec.neutral)
+        np.testing.assert_allclose(q, spec.upper, rtol=0, atol=1e-9)
+
+
+def test_the_solve_moves_the_command_toward_the_person_and_the_regulariser_toward_the_prior(held_out):
+    spec = load_robot("sr_fingers")
+    person = RobotFingerDirections(spec).person(held_out[20], "Right")
+    cos = {}
+    for lam in (0.0, 0.02, 10.0):
+        m = DirectionRetargeting(spec, regularization=lam, smoothness=0.0, iterations=30)
+        q = m.solve(person, spec.neutral, spec.neutral)
+        cos[lam] = (float(np.sum(m.robot_directions(q) * person, axis=1).mean()),
+                    float(np.linalg.norm(q - spec.neutral)))
+    assert cos[0.0][0] >= cos[0.02][0] - 1e-6 > cos[10.0][0]     # stronger pull to the prior: lower cosine
+    assert cos[10.0][1] < cos[0.02][1]                             # ... and a command nearer the prior
+    assert cos[0.02][0] > 0.95
+
+
+def _medians(spec, mapping, world):
+    meter = MimicryMeter(RobotFingerDirections(spec))
+    m = make_mapping(mapping, spec)
+    for w in world:
+        q = np.clip(m.map(HandState.from_landmarks(w, "Right")), spec.lower, spec.upper)
+        meter.add(w, "Right", q)
+    return {d: s["median"] for d, s in meter.summary()["command"].items()}
+
+
+# held-out video (another person, mostly a fist): joint mapping's median there, and what the direction mapping
+# must reach; the ceilings (docs/results/mimicry_ceiling) are 0.99 (sr_fingers rf), 1.00 (leap middle, shadow pinky)
+@pytest.mark.parametrize("robot, digit, joint_below, direction_at_least", [
+    ("sr_fingers", "rf", 0.85, 0.93),
+    ("mitra", "thumb", 0.95, 0.97),
+    ("leap_right", "middle", 0.8, 0.95),
+    ("leap_right", "index", 0.95, 0.97),
+    ("shadow", "pinky", 0.85, 0.88),
+    ("allegro", "index", 0.85, 0.9),
+])
+def test_real_held_out_video_the_direction_mapping_follows_where_the_joint_mapping_did_not(
+        robot, digit, joint_below, direction_at_least, held_out, monkeypatch):
+    spec = _spec(robot, monkeypatch)
+    joint, direction = _medians(spec, "joint", held_out), _medians(spec, "direction", held_out)
+    assert joint[digit] < joint_below, joint
+    assert direction[digit] >= direction_at_least, direction
+    assert all(direction[d] >= joint[d] - 0.02 for d in joint), (joint, direction)   # no digit left behind
+
+
+def test_real_calibration_video_the_direction_mapping_keeps_every_digit(calibration):
+    for name in PACKAGED:
+        spec = load_robot(name)
+        joint, direction = _medians(spec, "joint", calibration), _medians(spec, "direction", calibration)
+        assert all(direction[d] >= max(0.9, joint[d] - 0.02) for d in joint), (name, joint, direction)
+
+
+def test_a_bad_direction_block_is_refused():
+    spec = load_robot("mitra")
+    bad = dataclasses.replace(spec, mimicry={**spec.mimicry, "direction": {"gain": 1.0}})
+    with pytest.raises(InputError, match="mimicry.direction"):
+        DirectionRetargeting(bad)
+    bad = dataclasses.replace(spec, mimicry={**spec.mimicry, "direction": {"iterations": 0}})
+    with pytest.raises(InputError, match="iterations"):
+        DirectionRetargeting(bad)
+    with pytest.raises(InputError, match="shape"):
+        DirectionRetargeting(spec).solve(np.zeros((2, 3)), spec.neutral, spec.neutral)
+
+
+def test_degenerate_landmarks_are_a_clear_error():
+    m = make_mapping("direction", load_robot("mitra"))
+    with pytest.raises(InputError, match="degenerate"):
+        m.map(HandState(landmarks=np.zeros((21, 3)), angles_deg=np.zeros(len(HUMAN_ANGLES)), handedness="Right"))
