@@ -60,6 +60,12 @@ def test_the_compiled_solve_equals_the_reference_on_real_frames(name, calibratio
         assert fast.last_iterations == ref.last_iterations
         assert fast.last_cosine == pytest.approx(ref.last_cosine, abs=1e-9)
         q = a
+    # the per-frame call (prior from the angles inside the kernel, warm start from the last command) likewise
+    fast.reset()
+    ref.reset()
+    for w in held_out:
+        st = HandState.from_landmarks(w, "Left")          # the other hand: mirrored on both sides
+        np.testing.assert_allclose(fast.map(st), ref.map(st), rtol=0, atol=1e-8)
 
 
 @needs_jit

@@ -24,7 +24,7 @@ from handsyn.jit import njit
 from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, STATUS_SINGULAR, _palm_frame,
                                             _point_velocity, _points, _solve_spd, _unpack_tree, tree_fk)
 
-__all__ = ["person_directions_kernel", "direction_solve_kernel", "direction_map_kernel", "pack_direction_task",
+__all__ = ["person_directions_kernel", "joint_prior_kernel", "direction_solve_kernel", "direction_map_kernel", "pack_direction_task",
            "STATUS_OK", "STATUS_DEGENERATE", "STATUS_SINGULAR"]
 
 
@@ -129,27 +129,34 @@ def _direction_residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np
 
 
 def pack_direction_task(free_idx: np.ndarray, side: int, h_tips: np.ndarray, h_bases: np.ndarray, avg: np.ndarray,
-                        params: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                        params: np.ndarray, lower: np.ndarray, upper: np.ndarray, weights: np.ndarray,
+                        human_reference: np.ndarray, gain: np.ndarray, mapped: np.ndarray,
+                        reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The direction task as (ints, reals) for :func:`direction_map_kernel` / :func:`direction_solve_kernel`.
 
-    ints = (n_cmd, n_free, n_digits, n_human, side, free_idx, col, h_tips, h_bases) with ``col[k]`` command ``k``'s
-    column among the free ones (-1: held at the prior); reals = (regularization, smoothness, tol, ftol, damping,
-    lower (n_cmd), upper (n_cmd), avg (n_digits, n_human) row-major). ``params`` = reals[0:5].
+    ints = (n_cmd, n_free, n_digits, n_human, side, n_angles, free_idx, col, h_tips, h_bases) with ``col[k]``
+    command ``k``'s column among the free ones (-1: held at the prior); reals = (regularization, smoothness, tol,
+    ftol, damping, lower (n_cmd), upper (n_cmd), avg (n_digits, n_human), then the joint mapping that gives the
+    prior (:meth:`handsyn.robots.JointMapping.map_angles`): weights (n_cmd, n_angles) per deg, human_reference
+    (n_cmd) deg, gain (n_cmd) rad/deg, mapped (n_cmd) 0/1, reference (n_cmd) rad), each row-major.
+    ``params`` = reals[0:5].
     """
     n = lower.size
     col = np.full(n, -1, dtype=np.int64)
     col[free_idx] = np.arange(free_idx.size)
     avg = np.asarray(avg, dtype=float)
-    ints = np.concatenate([[n, free_idx.size, avg.shape[0], avg.shape[1], side], free_idx, col, h_tips,
-                           h_bases]).astype(np.int64)
-    reals = np.concatenate([params, lower, upper, avg.ravel()]).astype(float)
+    weights = np.asarray(weights, dtype=float).reshape(n, -1)
+    ints = np.concatenate([[n, free_idx.size, avg.shape[0], avg.shape[1], side, weights.shape[1]], free_idx, col,
+                           h_tips, h_bases]).astype(np.int64)
+    reals = np.concatenate([params, lower, upper, avg.ravel(), weights.ravel(), human_reference, gain,
+                            np.asarray(mapped, dtype=float), reference]).astype(float)
     return ints, reals
 
 
 @njit
 def _unpack_direction_task(ki: np.ndarray, kf: np.ndarray) -> tuple:
     n, nf, nd, nh, side = ki[0], ki[1], ki[2], ki[3], ki[4]
-    a = 5
+    a = 6
     free_idx = ki[a:a + nf]
     a += nf
     col = ki[a:a + n]
@@ -159,6 +166,30 @@ def _unpack_direction_task(ki: np.ndarray, kf: np.ndarray) -> tuple:
     h_bases = ki[a:a + nh]
     return (free_idx, col, side, h_tips, h_bases, kf[0:5], kf[5:5 + n], kf[5 + n:5 + 2 * n],
             kf[5 + 2 * n:5 + 2 * n + nd * nh].reshape((nd, nh)))
+
+
+@njit
+def _unpack_prior(ki: np.ndarray, kf: np.ndarray) -> tuple:
+    """The joint mapping's arrays of a packed task: weights (n, n_angles), human_reference, gain, mapped, reference."""
+    n, nd, nh, na = ki[0], ki[2], ki[3], ki[5]
+    b = 5 + 2 * n + nd * nh
+    weights = kf[b:b + n * na].reshape((n, na))
+    b += n * na
+    return weights, kf[b:b + n], kf[b + n:b + 2 * n], kf[b + 2 * n:b + 3 * n], kf[b + 3 * n:b + 4 * n]
+
+
+@njit
+def joint_prior_kernel(angles: np.ndarray, task_i: np.ndarray, task_f: np.ndarray, prior: np.ndarray) -> None:
+    """:meth:`handsyn.robots.JointMapping.map_angles` of ``angles`` (n_angles,) deg into ``prior`` (n_cmd,) rad."""
+    weights, href, gain, mapped, reference = _unpack_prior(task_i, task_f)
+    for j in range(prior.size):
+        if mapped[j] != 0.0:
+            s = 0.0
+            for k in range(angles.size):
+                s += angles[k] * weights[j, k]
+            prior[j] = reference[j] + gain[j] * (s - href[j])
+        else:
+            prior[j] = reference[j]
 
 
 @njit
@@ -279,15 +310,24 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
 
 
 @njit
-def direction_map_kernel(lm: np.ndarray, mirror: float, prior: np.ndarray, iterations: int, tree_i: np.ndarray,
-                         tree_f: np.ndarray, task_i: np.ndarray, task_f: np.ndarray, q: np.ndarray,
-                         info: np.ndarray) -> int:
-    """One frame of :meth:`~handsyn.robots.mapping.DirectionRetargeting.map`: landmarks (21, 3) m and the joint
-    mapping's command ``prior`` -> ``q`` in place (:func:`person_directions_kernel`, then
-    :func:`direction_solve_kernel`). Returns STATUS_DEGENERATE (``q`` untouched) when the person's directions are
-    not finite."""
+def direction_map_kernel(lm: np.ndarray, angles: np.ndarray, mirror: float, warm: bool, iterations: int,
+                         tree_i: np.ndarray, tree_f: np.ndarray, task_i: np.ndarray, task_f: np.ndarray,
+                         q: np.ndarray, info: np.ndarray) -> int:
+    """One frame of :meth:`~handsyn.robots.mapping.DirectionRetargeting.map`: landmarks (21, 3) m and the person's
+    angles (n_angles,) deg -> ``q`` in place. The prior is the joint mapping of ``angles``
+    (:func:`joint_prior_kernel`); the solve starts from ``q`` (the previous command) when ``warm``, else from the
+    prior; then :func:`person_directions_kernel` and :func:`direction_solve_kernel`. Returns STATUS_DEGENERATE
+    (``q`` untouched) when the person's directions or the prior are not finite."""
     free_idx, col, side, h_tips, h_bases, params, lower, upper, avg = _unpack_direction_task(task_i, task_f)
     person = np.empty((avg.shape[0], 3))
     if not person_directions_kernel(lm, mirror, side, h_tips, h_bases, avg, person):
         return STATUS_DEGENERATE
+    prior = np.empty(q.size)
+    joint_prior_kernel(angles, task_i, task_f, prior)
+    for k in range(q.size):
+        if not math.isfinite(prior[k]):
+            return STATUS_DEGENERATE
+    if not warm:
+        for k in range(q.size):
+            q[k] = prior[k]
     return direction_solve_kernel(person, prior, iterations, tree_i, tree_f, task_i, task_f, q, info)

@@ -77,7 +77,8 @@ class DirectionRetargeting(Mapping):
     Attributes
     ----------
     prior : JointMapping
-        The joint mapping whose command regularises the solve (and drives the held joints).
+        The joint mapping (no moving average: the smoothness term smooths) whose command regularises the solve and
+        drives the held joints.
     directions : RobotFingerDirections
         The mimicry measure's robot side (digits, their bases and tips, the person's digits each follows).
     free_idx : int array
@@ -98,7 +99,7 @@ class DirectionRetargeting(Mapping):
                  ftol: float = 1e-3, damping: float = 1e-3, jit: bool | None = None) -> None:
         self.spec = spec
         self.kin = kinematics if kinematics is not None else RobotKinematics(spec, mjcf=mjcf)
-        self.prior = JointMapping(spec)
+        self.prior = JointMapping(spec, smoothing=1)
         self.directions = RobotFingerDirections(spec, kinematics=self.kin)
         cfg = dict(DIRECTION_DEFAULTS)
         block = spec.mimicry.get("direction") or {}
@@ -163,9 +164,11 @@ class DirectionRetargeting(Mapping):
         self.tree = tree
         self._tree_args = tree.arrays()
         self._tree_i, self._tree_f = tree.packed()
+        p = self.prior
         self._task_i, self._task_f = pack_direction_task(self.free_idx, self.directions.side_landmark,
                                                          self._h_tips, self._h_bases, self.directions._avg,
-                                                         self._params(), spec.lower, spec.upper)
+                                                         self._params(), spec.lower, spec.upper, p.weights,
+                                                         p.human_reference, p.gain, p.mapped, spec.reference)
         rng = np.random.default_rng(0)
         for q in (spec.neutral, rng.uniform(spec.lower, spec.upper)):
             p_ref, j_ref = self.kin.tips(q, self._tm, jacobian=True)
@@ -177,8 +180,8 @@ class DirectionRetargeting(Mapping):
                 return self._fall_back(f"its compiled kinematics differ from MuJoCo's by {gap:.3g}")
         # compile / load the per-frame kernel now, not on the first frame
         q = spec.neutral.copy()
-        direction_map_kernel(np.zeros((21, 3)), 1.0, q.copy(), 0, self._tree_i, self._tree_f, self._task_i,
-                             self._task_f, q, self._info)
+        direction_map_kernel(np.zeros((21, 3)), np.zeros(self.prior.weights.shape[1]), 1.0, False, 0,
+                             self._tree_i, self._tree_f, self._task_i, self._task_f, q, self._info)
         return True
 
     def _fall_back(self, reason: str) -> bool:
@@ -192,7 +195,6 @@ class DirectionRetargeting(Mapping):
         self._task_f[:5] = self._params()
 
     def reset(self) -> None:
-        self.prior.reset()
         self.q = None
 
     def person_directions(self, landmarks: np.ndarray, handedness: str | None = None) -> np.ndarray:
@@ -301,22 +303,23 @@ class DirectionRetargeting(Mapping):
         return q
 
     def map(self, state: HandState) -> np.ndarray:
-        prior = np.ascontiguousarray(self.prior.map(state), dtype=float)
-        q0 = prior if self.q is None else self.q
         if self.jit:
             lm = np.ascontiguousarray(state.landmarks, dtype=float)
             if lm.shape != (21, 3):
                 raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
             h = state.handedness
             mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
-            q = np.array(q0, dtype=float)
+            warm = self.q is not None
+            q = self.q.copy() if warm else np.empty(self.spec.n_joints)
             self._sync_params()
-            self._status(direction_map_kernel(lm, mirror, prior, self.iterations, self._tree_i, self._tree_f,
-                                              self._task_i, self._task_f, q, self._info))
+            self._status(direction_map_kernel(lm, np.ascontiguousarray(state.angles_deg, dtype=float), mirror, warm,
+                                              self.iterations, self._tree_i, self._tree_f, self._task_i,
+                                              self._task_f, q, self._info))
         else:
+            prior = self.prior.map_angles(state.angles_deg)
             person = self.person_directions(state.landmarks, state.handedness)
-            if not np.all(np.isfinite(person)):
+            if not (np.all(np.isfinite(person)) and np.all(np.isfinite(prior))):
                 raise InputError("hand landmarks are degenerate (digit directions undefined)")
-            q = self.solve_reference(person, prior, np.asarray(q0, dtype=float))
+            q = self.solve_reference(person, prior, prior if self.q is None else self.q)
         self.q = q
         return q.copy()
