@@ -16,6 +16,7 @@ from handsyn.jit import JIT_ENABLED
 from handsyn.robots import MODELS_ENV, DirectionRetargeting, load_robot, make_mapping
 from handsyn.robots._direction_kernels import person_directions_kernel
 from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections
+from handsyn.runtime import FramePipeline
 
 FIXTURES = Path(__file__).parent / "fixtures" / "robots"
 PACKAGED = ("mitra", "sr_fingers")                 # MJCF shipped in the package
@@ -169,3 +170,24 @@ def test_degenerate_landmarks_are_a_clear_error():
     m = make_mapping("direction", load_robot("mitra"))
     with pytest.raises(InputError, match="degenerate"):
         m.map(HandState(landmarks=np.zeros((21, 3)), angles_deg=np.zeros(len(HUMAN_ANGLES)), handedness="Right"))
+
+
+@needs_jit
+@pytest.mark.parametrize("robot", PACKAGED)
+def test_the_compiled_pipeline_equals_the_numpy_path_with_the_direction_mapping(robot):
+    """FramePipeline(..., "direction"): compiled stages (angles, synergy code, the direction kernel, the safety
+    filter) against the NumPy reference path, on the bundled video with bad frames between good ones."""
+    d = np.load(Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz")
+    world, image, hands = d["world"].astype(float), d["image"].astype(float), [str(h) for h in d["handedness"]]
+    fast, ref = FramePipeline(robot, "direction", jit=True), FramePipeline(robot, "direction", jit=False)
+    assert fast._direction and not ref.jit
+    nan = world[5].copy()
+    nan[8, 2] = np.nan
+    bad = {5: nan, 9: np.zeros((21, 3))}
+    for i in range(120):
+        w = bad.get(i, world[i])
+        a = fast.process(w, image[i], 1 / 30, hands[i])
+        b = ref.process(w, image[i], 1 / 30, hands[i])
+        assert a.ok == b.ok == (i not in bad)
+        np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-8)
+    assert fast.bad_frames == ref.bad_frames == len(bad)

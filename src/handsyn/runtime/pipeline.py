@@ -14,8 +14,9 @@ import numpy as np
 from handsyn.errors import HandsynError
 from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
+from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled
-from handsyn.robots import RobotCommander, RobotSpec, load_robot, make_mapping
+from handsyn.robots import DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping
 from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command)
 from handsyn.runtime.latency import StageTimer
 from handsyn.synergies import default_reconstructor
@@ -47,7 +48,7 @@ class FramePipeline:
     Parameters
     ----------
     robot : RobotSpec or str
-    mapping : {"joint", "synergy", "vector"} or "pls:LAW_FILE"
+    mapping : {"joint", "synergy", "vector", "direction"} or "pls:LAW_FILE"
     gestures : bool
         Recognise the static gesture (rule recogniser) each frame.
     synergies : bool
@@ -79,7 +80,9 @@ class FramePipeline:
         if self.jit:
             self.commander.filter = FastSafetyFilter(self.spec)
             load_kernels()      # the other stages' kernels load in their constructors
-        self._fast = self.jit and isinstance(self.commander.mapping, (FastJointMapping, FastSynergyMapping))
+        self._fast = self.jit and isinstance(self.commander.mapping, (FastJointMapping, FastSynergyMapping,
+                                                                      DirectionRetargeting))
+        self._direction = self._fast and isinstance(self.commander.mapping, DirectionRetargeting)
         self.timer = timer if timer is not None else StageTimer()
         self._recognizer: FrameRuleRecognizer | None = None
         if gestures:
@@ -113,7 +116,7 @@ class FramePipeline:
         """
         try:
             if self._fast:
-                return self._process_compiled(world, image, dt, image_size)
+                return self._process_compiled(world, image, dt, image_size, handedness)
             return self._process_stages(world, image, dt, handedness, image_size)
         except Exception as exc:  # bad values, or a stage failing on them: skip the frame, never the loop
             self.bad_frames += 1
@@ -123,8 +126,9 @@ class FramePipeline:
             return self.no_hand(dt)
 
     def _process_compiled(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
-                          image_size: tuple[int, int] | None) -> FrameResult:
-        """The joint / synergy mapping, compiled: one kernel call per stage, on arrays."""
+                          image_size: tuple[int, int] | None, handedness: str | None = None) -> FrameResult:
+        """The joint / synergy / direction mapping, compiled: one kernel call per stage, on arrays (the direction
+        mapping, a compiled solve, reads the landmarks and angles through a bare :class:`HandState`)."""
         clock = time.perf_counter
         rec_angles, rec_gesture, rec_synergy, rec_mapping = self._recorders()
         t0 = clock()
@@ -141,7 +145,11 @@ class FramePipeline:
             angles, posture, self._code = self._coder.code_angles(angles, warm_start=self._code)
             t0, t1 = t1, clock()
             rec_synergy(t1 - t0)
-        cmd = fast_command(self.commander, angles, dt)
+        if self._direction:
+            lm = world if world is not None else image
+            cmd = self.commander.command(HandState(lm, angles, handedness), dt)
+        else:
+            cmd = fast_command(self.commander, angles, dt)
         rec_mapping(clock() - t1)
         return FrameResult(cmd, gesture, posture, True)
 
