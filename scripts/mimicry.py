@@ -109,16 +109,17 @@ def play(spec: RobotSpec, mapping: str, video: Video, mjcf: Path | None) -> tupl
     """The video through ``handsyn run``'s stages; returns the mimicry summary and the commands (n, n_joints)."""
     pipe = FramePipeline(spec, mapping, gestures=False, synergies=True, mjcf=mjcf)
     meter = MimicryMeter(RobotFingerDirections(spec, mjcf=mjcf))
-    cmds = []
+    cmds, track = [], []
     with RobotSim(spec, mjcf=mjcf) as sim:
         for w, im, h, dt in zip(video.world, video.image, video.handedness, video.dt):
             res = pipe.process(w, im, dt, handedness=h)
             sim.set_target(res.command)
             sim.step(dt)
             cmds.append(res.command)
+            track.append(float(np.max(np.abs(sim.positions() - res.command))))   # as handsyn run reports it
             if res.ok:
                 meter.add(w, h, res.command, sim.data.qpos)
-    return meter.summary(), np.array(cmds)
+    return {**meter.summary(), "tracking_error_rad": float(np.median(track))}, np.array(cmds)
 
 
 def specs_at(rev: str, tmp: Path) -> dict[str, RobotSpec]:
@@ -175,8 +176,8 @@ def markdown(results: dict[str, Any]) -> str:
     ceil = ceilings()
     for key in ("before", "after"):
         lines += [f"## {key} ({results['revisions'][key]})", "",
-                  "| robot | mapping | video | " + " | ".join(f"digit {i + 1}" for i in range(5)) + " |",
-                  "|---|---|---|" + "---|" * 5]
+                  "| robot | mapping | video | " + " | ".join(f"digit {i + 1}" for i in range(5))
+                  + " | sim tracking error, rad |", "|---|---|---|" + "---|" * 6]
         for row in results[key]:
             cells = []
             for d, s in row["command"].items():
@@ -185,11 +186,16 @@ def markdown(results: dict[str, Any]) -> str:
                 if key == "after" and (row["robot"], row["video"], d) in ceil:
                     cells[-1] += f" [ceiling {ceil[(row['robot'], row['video'], d)]:.2f}]"
             cells += [""] * (5 - len(cells))
-            lines.append(f"| {row['robot']} | {row['mapping']} | {row['video']} | " + " | ".join(cells) + " |")
+            track = row.get("tracking_error_rad", float("nan"))
+            default = row["mapping"] == (load_robot(row["robot"]).default_mapping if key == "after" else "joint")
+            mapping = f"**{row['mapping']}** (default)" if default else row["mapping"]
+            lines.append(f"| {row['robot']} | {mapping} | {row['video']} | " + " | ".join(cells)
+                         + f" | {track:.3f} |")
         lines.append("")
     lines += ["Cells: digit, command median / 10th percentile (simulated posture median) [after: the digit's ceiling, "
               "the median over frames of the best cosine any command within the joint limits reaches, "
-              "docs/results/mimicry_ceiling]. `direction`: the fingertip-direction mapping (new).", ""]
+              "docs/results/mimicry_ceiling]. `direction`: the fingertip-direction mapping (new). Sim tracking error: median "
+              "over frames of max |simulated joint - command| (as `handsyn run --render` reports it).", ""]
     return "\n".join(lines)
 
 

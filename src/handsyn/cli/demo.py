@@ -29,8 +29,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                                      "instead of the common model")
     p.add_argument("--robot", default="mitra",
                    help="robot hand that mimics the person in the video, in MuJoCo (default: mitra)")
-    p.add_argument("--mapping", default="joint", choices=("joint", "synergy", "vector"),
-                   help="human-to-robot mapping for the robot video (default: joint)")
+    p.add_argument("--mapping", default="default", choices=("default", "joint", "synergy", "vector", "direction"),
+                   help="human-to-robot mapping for the robot video (default: the robot's own)")
     p.add_argument("--no-robot", action="store_true", help="skip the robot side-by-side video")
     p.set_defaults(func=run_demo_command)
 
@@ -46,7 +46,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
                                      robot=args.robot, mapping=args.mapping, max_frames=args.max_frames,
                                      png_path=out / "robot_side_by_side.png")
         err = report.get("tracking_error_rad", {})
-        print(f"\nrobot: {args.robot} ({args.mapping} mapping) mimicked {report['frames_with_hand']}/"
+        print(f"\nrobot: {args.robot} ({report['mapping']} mapping) mimicked {report['frames_with_hand']}/"
               f"{report['frames']} frames in MuJoCo at {report['fps']:.1f} frames/s; joint tracking error "
               f"median {err.get('median', float('nan')):.3f} rad, max {err.get('max', float('nan')):.3f} rad")
         print(f"side-by-side video: {out / 'robot_side_by_side.mp4'} (still: {out / 'robot_side_by_side.png'})")

@@ -27,9 +27,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                     "Prints per-stage latency (median, p99) at the end.")
     p.add_argument("--source", required=True, help="video file, image folder, or camera index (0, 1, ...)")
     p.add_argument("--robot", default="mitra", help="robot name (handsyn robots list) or a robot YAML file")
-    p.add_argument("--mapping", choices=("joint", "synergy", "vector", "pls"), default="joint",
-                   help="joint: joint-to-joint (50%% reference, moving average, scaling); synergy: Eq. 8 robot "
-                        "synergies; vector: fingertip-vector retargeting; pls: a PLS control law (--law)")
+    p.add_argument("--mapping", choices=("default", "joint", "synergy", "vector", "direction", "pls"),
+                   default="default",
+                   help="default: the robot's own (handsyn robots show ROBOT); joint: joint-to-joint (50%% "
+                        "reference, moving average, scaling); synergy: Eq. 8 robot synergies; vector: fingertip-vector "
+                        "retargeting; direction: each fingertip's direction in the palm frame, near the joint "
+                        "mapping; pls: a PLS control law (--law)")
     p.add_argument("--law", metavar="LAW", help="with --mapping pls: the control-law file (handsyn pls fit)")
     p.add_argument("--link", metavar="tcp://HOST:PORT", help="send the commands to a robot server")
     p.add_argument("--token", help=f"link shared token (default ${TOKEN_ENV})")

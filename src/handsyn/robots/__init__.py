@@ -4,7 +4,7 @@
 mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and velocity limits). Mappings read a
 :class:`handsyn.hand.HandState`.
 """
-from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
+from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping, resolve_mapping
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
 from handsyn.robots.dual_arm import DualArmIK
 from handsyn.robots.kinematic_tree import KinematicTree
@@ -19,7 +19,7 @@ __all__ = [
     "RobotSpec", "load_robot", "list_robots", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
     "RobotKinematics", "load_mjcf", "palm_frame", "KinematicTree",
     "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting", "DirectionRetargeting",
-    "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
+    "SafetyFilter", "RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS",
     "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
     "DualArmIK", "ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds",
 ]

@@ -1,6 +1,7 @@
 """Mapping + safety filter: the one object a loop asks for the next safe robot command."""
 from __future__ import annotations
 
+import logging
 import os
 
 import numpy as np
@@ -10,21 +11,41 @@ from handsyn.hand.state import HandState
 from handsyn.robots.mapping import DirectionRetargeting, JointMapping, PLSMapping, SynergyMapping, VectorRetargeting
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.safety import SafetyFilter
-from handsyn.robots.spec import RobotSpec
+from handsyn.robots.spec import RobotSpec, resolve_mjcf
 
-__all__ = ["RobotCommander", "make_mapping", "MAPPINGS"]
+__all__ = ["RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS"]
+
+log = logging.getLogger(__name__)
 
 MAPPINGS: tuple[str, ...] = ("joint", "synergy", "vector", "direction", "pls")
+
+
+def resolve_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> str:
+    """The mapping ``kind`` names: itself, or for ``default`` the robot's (YAML ``mapping``), unless that needs the
+    robot's MJCF (``vector``, ``direction``) and it cannot be found: then ``joint``, with a warning saying why."""
+    if kind != "default":
+        return kind
+    kind = spec.default_mapping
+    if kind in ("vector", "direction"):
+        try:
+            resolve_mjcf(spec, mjcf)
+        except InputError as exc:
+            log.warning("robot %r: its default mapping %r needs the MJCF (%s); using the joint mapping",
+                        spec.name, kind, exc)
+            return "joint"
+    return kind
 
 
 def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None,
                  jit: bool | None = None) -> Mapping:
     """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector``,
     ``direction`` (fingertip directions near the joint mapping, :class:`handsyn.robots.mapping.DirectionRetargeting`)
-    or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`).
+    or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`); ``default``: the
+    robot's own (:func:`resolve_mapping`).
 
     ``jit`` picks the vector and direction mappings' compiled solve (default: unless ``HANDSYN_NO_JIT``) or, False,
     their NumPy reference; the other mappings ignore it."""
+    kind = resolve_mapping(kind, spec, mjcf)
     if kind == "pls" or kind.startswith("pls:"):
         law = kind[4:]
         if not law:

@@ -7,7 +7,7 @@ environment variable ``HANDSYN_ROBOTS`` and it appears in ``handsyn robots list`
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -65,6 +65,8 @@ class RobotSpec:
         Palm frame and digit base/tip points for the mimicry measure (see :mod:`handsyn.robots.mimicry`).
     view : dict
         Free camera for rendering: ``azimuth``, ``elevation`` (deg), ``distance`` (m), optional ``lookat`` [x, y, z].
+    default_mapping : str
+        The mapping used when none is named (YAML ``mapping``, default ``joint``; one of :func:`available_mappings`).
     """
 
     name: str
@@ -85,6 +87,7 @@ class RobotSpec:
     view: dict[str, float] = field(default_factory=dict)
     mimicry: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+    default_mapping: str = "joint"
 
     @property
     def n_joints(self) -> int:
@@ -115,7 +118,7 @@ class RobotSpec:
             "velocity": self.velocity.tolist(), "neutral": self.neutral.tolist(),
             "reference": self.reference.tolist(), "safe": self.safe.tolist(),
             "coupling": [dict(c) for c in self.coupling], "mjcf": dict(self.mjcf), "source": self.source,
-            "mappings": available_mappings(self),
+            "mappings": available_mappings(self), "default_mapping": self.default_mapping,
         }
 
 
@@ -367,11 +370,18 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
     mimicry = raw.get("mimicry") or {}
     if not isinstance(mimicry, dict):
         raise InputError(f"{path}: 'mimicry' must be a mapping with 'palm' and 'fingers' (see docs/robots.md)")
-    return RobotSpec(
+    spec = RobotSpec(
         name=str(raw["name"]), description=str(raw.get("description", "")), joints=joints,
         lower=lower, upper=upper, velocity=np.array(vel), actuators=tuple(act), handedness=handed,
         coupling=tuple(coupling), mjcf={str(k): str(v) for k, v in mjcf.items()}, joint_map=jm,
         retarget=retarget, view=_view(raw.get("view"), path), mimicry=mimicry, source=str(path), **postures)
+    if "mapping" not in raw:
+        return spec
+    default = raw["mapping"]
+    if default not in available_mappings(spec):
+        raise InputError(f"{path}: 'mapping' (the default mapping) must be one this robot supports "
+                         f"({', '.join(available_mappings(spec)) or 'none'}), got {excerpt(default)}")
+    return replace(spec, default_mapping=str(default))
 
 
 def _is_finite_number(v: Any) -> bool:

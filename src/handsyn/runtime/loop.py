@@ -11,6 +11,7 @@ pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulat
 """
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import os
@@ -46,7 +47,7 @@ class LoopConfig:
 
     source: str | int
     robot: str = "mitra"
-    mapping: str = "joint"
+    mapping: str = "default"             # the robot's own (its YAML's ``mapping``), or a mapping name
     link: str | None = None              # tcp://HOST:PORT of a robot server
     token: str | None = None
     record: Path | None = None           # MCAP of the commands sent
@@ -295,6 +296,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     """
     pipe = FramePipeline(cfg.robot, cfg.mapping, gestures=cfg.gestures, synergies=cfg.synergies, mjcf=cfg.mjcf,
                          timer=StageTimer(), hold_s=cfg.hold_s)
+    if cfg.mapping == "default":            # report and caption the mapping actually used
+        cfg = dataclasses.replace(cfg, mapping=pipe.mapping_kind)
     is_camera = source_kind(cfg.source) == "camera"
     frames = FrameQueue(cfg.queue_size, drop=is_camera if cfg.drop_frames is None else cfg.drop_frames)
     producer = Producer(iter_frames(cfg.source), frames, cfg.max_frames)

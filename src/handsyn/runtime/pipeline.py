@@ -16,7 +16,8 @@ from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
 from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled
-from handsyn.robots import DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping
+from handsyn.robots import (DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping,
+                            resolve_mapping)
 from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command)
 from handsyn.runtime.latency import StageTimer
 from handsyn.synergies import default_reconstructor
@@ -48,7 +49,8 @@ class FramePipeline:
     Parameters
     ----------
     robot : RobotSpec or str
-    mapping : {"joint", "synergy", "vector", "direction"} or "pls:LAW_FILE"
+    mapping : {"joint", "synergy", "vector", "direction", "default"} or "pls:LAW_FILE"
+        ``default``: the robot's own (YAML ``mapping``, :func:`handsyn.robots.commander.resolve_mapping`).
     gestures : bool
         Recognise the static gesture (rule recogniser) each frame.
     synergies : bool
@@ -69,6 +71,7 @@ class FramePipeline:
                  synergies: bool = True, mjcf: str | os.PathLike[str] | None = None,
                  timer: StageTimer | None = None, hold_s: float = 0.5, jit: bool | None = None) -> None:
         self.spec = load_robot(robot) if isinstance(robot, str) else robot
+        mapping = resolve_mapping(mapping, self.spec, mjcf)
         self.mapping_kind = mapping
         self.jit = jit_enabled(jit)
         if self.jit and mapping == "joint":

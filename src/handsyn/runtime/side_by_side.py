@@ -11,7 +11,7 @@ __all__ = ["render_side_by_side"]
 
 
 def render_side_by_side(video_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
-                        robot: str = "mitra", mapping: str = "joint", mjcf: str | os.PathLike[str] | None = None,
+                        robot: str = "mitra", mapping: str = "default", mjcf: str | os.PathLike[str] | None = None,
                         max_frames: int | None = None, height: int = 480,
                         png_path: str | os.PathLike[str] | None = None) -> dict[str, Any]:
     """Run the whole loop on a video and write the side-by-side MP4 (robot hand in MuJoCo mimicking the person).
@@ -23,7 +23,7 @@ def render_side_by_side(video_path: str | os.PathLike[str], out_path: str | os.P
     out_path : path
         Output MP4 (written atomically).
     robot, mapping : str
-        Robot name and mapping kind (``joint``, ``synergy``, ``vector``).
+        Robot name and mapping kind (``joint``, ``synergy``, ``vector``, ``direction``; ``default``: the robot's own).
     max_frames : int, optional
         Stop after this many frames.
     height : int

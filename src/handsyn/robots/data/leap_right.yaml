@@ -25,6 +25,10 @@ joints:
 neutral: {"*": 0.0}    # open flat hand
 reference: {"*": 0.0}
 safe: {"*": 0.0}     # open hand: releases whatever it holds
+# the default mapping (handsyn run / demo without --mapping): each fingertip's direction in the palm frame, near
+# the joint mapping's command (robots.mapping.DirectionRetargeting), chosen on the held-out gesture_test_video
+# (docs/results/mimicry)
+mapping: direction
 joint_map:
   # target = reference + gain * (human - human_reference_deg): 1 deg of human joint -> 1 deg of robot joint
   human_reference_deg: 0.0

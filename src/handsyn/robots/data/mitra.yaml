@@ -24,6 +24,10 @@ coupling:                   # passive joints (MJCF joint equality constraints), 
   - {joint: ring_dip,   follows: ring,   ratio: 0.7}
   - {joint: pinky_pip,  follows: pinky,  ratio: 1.0}
   - {joint: pinky_dip,  follows: pinky,  ratio: 0.7}
+# the default mapping (handsyn run / demo without --mapping): each fingertip's direction in the palm frame, near
+# the joint mapping's command (robots.mapping.DirectionRetargeting), chosen on the held-out gesture_test_video
+# (docs/results/mimicry)
+mapping: direction
 joint_map:
   # target = reference + gain * (human - human_reference_deg); gain defaults to (upper - lower) / human_range_deg,
   # so a human digit at 45 deg mean flexion gives the 50 % reference and 90 deg gives the upper limit.

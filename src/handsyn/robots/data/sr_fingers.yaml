@@ -15,6 +15,10 @@ neutral: {"*": 0.0}
 reference: {"*": 0.0}
 view: {azimuth: 90, elevation: -15, distance: 0.5, lookat: [0, 0, 0.1]}
 safe: {"*": 0.0}             # straight out, away from the wearer's hand
+# the default mapping (handsyn run / demo without --mapping): each fingertip's direction in the palm frame, near
+# the joint mapping's command (robots.mapping.DirectionRetargeting), chosen on the held-out gesture_test_video
+# (docs/results/mimicry)
+mapping: direction
 joint_map:
   human_reference_deg: 0.0
   human_range_deg: 180.0     # gain (upper - lower) / 180 deg: 1 rad of robot per ~51 deg of human flexion
