@@ -234,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
                         summ, cmds = play(spec, mapping, v, mjcf)
                         rows.append({"robot": name, "mapping": mapping, "video": v.name, **summ})
                         results.setdefault("_cmds", {})[(key, name, mapping, v.name)] = cmds
-                        print(f"{key} {name} {mapping} {v.name}\n{mimicry_table(summ)}", flush=True)
+                        print(f"{key} {name} {mapping} {v.name} (sim tracking error {summ['tracking_error_rad']:.3f} rad)\n"
+                              f"{mimicry_table({k: summ[k] for k in ('command', 'sim')})}", flush=True)
             results[key] = rows
         if not args.no_frames:
             frames_dir = args.out / "frames"

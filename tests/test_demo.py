@@ -75,7 +75,7 @@ def test_demo_cli_prints_summary_table(capsys, tmp_path):
     assert (tmp_path / "victory_annotated.jpg").is_file()
     assert (tmp_path / "human_hand_video_annotated.mp4").is_file()
     # the robot hand mimics the video in MuJoCo, side by side with the person
-    assert "robot: mitra (joint mapping) mimicked 3/3 frames" in out
+    assert "robot: mitra (direction mapping) mimicked 3/3 frames" in out   # the robot's default mapping
     assert (tmp_path / "robot_side_by_side.mp4").stat().st_size > 1000
     assert (tmp_path / "robot_side_by_side.png").read_bytes()[:4] == b"\x89PNG"
 
