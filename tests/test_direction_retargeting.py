@@ -13,7 +13,7 @@ from handsyn.errors import InputError
 from handsyn.hand import HandState
 from handsyn.hand.state import HUMAN_ANGLES
 from handsyn.jit import JIT_ENABLED
-from handsyn.robots import MODELS_ENV, DirectionRetargeting, load_robot, make_mapping
+from handsyn.robots import MODELS_ENV, DirectionRetargeting, load_robot, make_mapping, resolve_mapping
 from handsyn.robots._direction_kernels import person_directions_kernel
 from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections
 from handsyn.runtime import FramePipeline
@@ -191,3 +191,28 @@ def test_the_compiled_pipeline_equals_the_numpy_path_with_the_direction_mapping(
         assert a.ok == b.ok == (i not in bad)
         np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-8)
     assert fast.bad_frames == ref.bad_frames == len(bad)
+
+
+def test_the_shipped_hands_default_to_the_direction_mapping_and_a_bad_default_is_refused(tmp_path):
+    for name in PACKAGED + MENAGERIE:
+        assert load_robot(name).default_mapping == "direction"
+        assert load_robot(name).to_dict()["default_mapping"] == "direction"
+    assert load_robot("dual_iiwa").default_mapping == "joint"          # no `mapping` key: joint
+    assert resolve_mapping("default", load_robot("mitra")) == "direction"
+    assert resolve_mapping("vector", load_robot("mitra")) == "vector"  # a named mapping is taken as named
+    text = Path(load_robot("sr_fingers").source).read_text(encoding="utf-8")
+    bad = tmp_path / "sr_bad.yaml"
+    bad.write_text(text.replace("mapping: direction", "mapping: vector"), encoding="utf-8")
+    with pytest.raises(InputError, match=r"sr_bad.yaml: 'mapping'.*joint, synergy, direction.*'vector'"):
+        load_robot(str(bad))
+
+
+def test_a_default_that_needs_a_missing_mjcf_falls_back_to_the_joint_mapping(monkeypatch, caplog):
+    monkeypatch.delenv(MODELS_ENV, raising=False)
+    spec = load_robot("allegro")                 # its MJCF is looked up in $HANDSYN_ROBOT_MODELS, now unset
+    with caplog.at_level("WARNING"):
+        assert resolve_mapping("default", spec) == "joint"
+    assert "default mapping 'direction' needs the MJCF" in caplog.text
+    assert FramePipeline(spec, "default", gestures=False).mapping_kind == "joint"
+    with pytest.raises(InputError):
+        make_mapping("direction", spec)          # named explicitly, it is an error, not a fallback
