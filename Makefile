@@ -32,10 +32,10 @@ bench: setup
 results: results-dynamic results-static results-olikkal results-mimicry images
 
 results-mimicry: setup
-	rm -rf docs/results/mimicry
-	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(BIN)/python scripts/mimicry.py --shared $(SHARED_DATA) -o docs/results/mimicry
 	rm -rf docs/results/mimicry_ceiling
 	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(BIN)/python scripts/mimicry_bound.py --shared $(SHARED_DATA) -o docs/results/mimicry_ceiling
+	rm -rf docs/results/mimicry   # after the ceiling: its table quotes it
+	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(BIN)/python scripts/mimicry.py --shared $(SHARED_DATA) -o docs/results/mimicry
 
 results-dynamic: setup
 	$(BIN)/python scripts/evaluate_dynamic.py --data $(SHARED_DATA) --out docs/results/dynamic
