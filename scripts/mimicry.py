@@ -194,7 +194,8 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append("")
     lines += ["Cells: digit, command median / 10th percentile (simulated posture median) [after: the digit's ceiling, "
               "the median over frames of the best cosine any command within the joint limits reaches, "
-              "docs/results/mimicry_ceiling]. `direction`: the fingertip-direction mapping (new). Sim tracking error: median "
+              "docs/results/mimicry_ceiling]. `direction`: the fingertip-direction mapping (new). "
+              "Sim tracking error: median "
               "over frames of max |simulated joint - command| (as `handsyn run --render` reports it).", ""]
     return "\n".join(lines)
 
@@ -234,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
                         summ, cmds = play(spec, mapping, v, mjcf)
                         rows.append({"robot": name, "mapping": mapping, "video": v.name, **summ})
                         results.setdefault("_cmds", {})[(key, name, mapping, v.name)] = cmds
-                        print(f"{key} {name} {mapping} {v.name} (sim tracking error {summ['tracking_error_rad']:.3f} rad)\n"
+                        track = summ["tracking_error_rad"]
+                        print(f"{key} {name} {mapping} {v.name} (sim tracking error {track:.3f} rad)\n"
                               f"{mimicry_table({k: summ[k] for k in ('command', 'sim')})}", flush=True)
             results[key] = rows
         if not args.no_frames:

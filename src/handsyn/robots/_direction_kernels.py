@@ -24,7 +24,8 @@ from handsyn.jit import njit
 from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, STATUS_SINGULAR, _palm_frame,
                                             _point_velocity, _points, _solve_spd, _unpack_tree, tree_fk)
 
-__all__ = ["person_directions_kernel", "joint_prior_kernel", "direction_solve_kernel", "direction_map_kernel", "pack_direction_task",
+__all__ = ["person_directions_kernel", "joint_prior_kernel", "direction_solve_kernel", "direction_map_kernel",
+           "pack_direction_task",
            "STATUS_OK", "STATUS_DEGENERATE", "STATUS_SINGULAR"]
 
 
