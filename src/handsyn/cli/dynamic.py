@@ -51,6 +51,8 @@ def _train(args: argparse.Namespace) -> int:
     if data.labels is None:
         raise InputError(f"{args.data}: no labels to train on (a landmark table needs a 'label' column)")
     params: dict[str, Any] = {}
+    if args.method is None:   # measured defaults: normalised paths for trajectories (docs/dynamic.md)
+        args.method = "trajectory" if data.input_kind == "trajectory" else "temporal-ensemble"
     if args.method.startswith("hmm"):
         params["backend"] = args.backend
         if args.states:
@@ -188,9 +190,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--data", required=True, help="SHREC'17 folder, point_history.csv or landmark table")
     _common(t)
     t.add_argument("-o", "--output", required=True, help="model file to write (.zip)")
-    t.add_argument("--method", default="temporal-ensemble", choices=tuple(METHODS),
-                   help="temporal-ensemble (default, most accurate), temporal (faster to train), hmm (the "
-                        "thesis pipeline), hmm-global or temporal-logreg")
+    t.add_argument("--method", choices=tuple(METHODS),
+                   help="default: trajectory for --format trajectory/history (normalised paths: robust to size, "
+                        "speed, sampling rate, idle ends), temporal-ensemble otherwise (most accurate on "
+                        "landmarks); temporal (faster to train), hmm (the thesis pipeline), hmm-global or "
+                        "temporal-logreg")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
     t.add_argument("--states", type=int, help="HMM states per gesture")
     t.add_argument("--margin", type=float, default=0.10, help="garbage margin between the two best (0.10)")

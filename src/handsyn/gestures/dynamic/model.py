@@ -16,6 +16,9 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 ``"temporal-logreg"`` descriptors (8 key frames) of the ``"joints"`` features + logistic regression.
 ``"temporal-ensemble"`` the same descriptors, shrinkage LDA and an MLP averaged (geometric mean of their
                    probabilities); LDA + MLP on position/velocity descriptors for trajectories.
+``"trajectory"``   normalised paths (smoothed, idle ends trimmed, arc-length resampled, centred, scaled; plus time
+                   share and log extent) + LDA + MLP, with a planar member for 2-D input
+                   (:class:`TrajectoryPathClassifier`; the palm-centre path of landmark sequences).
 """
 from __future__ import annotations
 
@@ -34,6 +37,7 @@ from handsyn.gestures.dynamic.features import (joint_features, path_distance_fea
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
 from handsyn.threads import small_matrix_threads
 
@@ -51,6 +55,8 @@ FEATURE_KINDS: dict[str, Callable[..., np.ndarray]] = {
     "paths-distances": lambda x, name: path_distance_features(x, name=name),
     "trajectory": lambda x, name: trajectory_features(x, name=name),
     "trajectory-discrete": lambda x, name: trajectory_features(x, discrete=True, name=name),
+    "trajectory-path": lambda x, name: trajectory_positions(x, name=name),   # raw positions, normalised later
+    "palm-path": lambda x, name: palm_path(x, name=name),
 }
 
 # method -> (classifier factory (input_kind, **params), default landmark features, default trajectory features)
@@ -79,6 +85,9 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
               if kind == "landmarks" else
               {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 400}), **kw}),
         "paths-distances", "trajectory"),
+    # the trajectory-table default: normalised paths (trajectory_classifier.py), chosen subject-disjoint over clean
+    # and stressed paths (benchmarks/bench_trajectory.py, docs/dynamic.md)
+    "trajectory": (lambda kind, **kw: TrajectoryPathClassifier(**kw), "palm-path", "trajectory-path"),
 }
 
 
@@ -100,7 +109,7 @@ class DynamicGestureModel(BaseEstimator):
 
     Parameters
     ----------
-    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble"}
+    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "trajectory"}
     features : str, optional
         Feature kind; default the method's choice for ``input_kind``.
     input_kind : {"landmarks", "trajectory"}
@@ -228,7 +237,8 @@ class DynamicGestureModel(BaseEstimator):
             if not 0 <= self.margin <= 1:
                 raise ValueError(f"margin must be in [0, 1], got {self.margin}")
             self.features_ = self._resolved_features()
-            clf_cls = TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier
+            clf_cls = (TemporalFeatureClassifier if self.method.startswith("temporal") else
+                       TrajectoryPathClassifier if self.method == "trajectory" else HMMGestureClassifier)
             self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
         except ModelFileError as exc:
             raise ModelFileError(f"{path}: corrupt dynamic gesture model ({exc})") from None
