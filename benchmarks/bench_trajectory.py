@@ -59,6 +59,7 @@ CANDIDATES: dict[str, tuple[str, dict]] = {
     "temporal-ensemble": ("temporal-ensemble", {}),   # the trajectory default before this benchmark
     "trajectory": ("trajectory", {}),                 # the default now
     "trajectory-no-extent": ("trajectory", {"extent": False}),
+    "trajectory-exact-extent": ("trajectory", {"extent_jitter": 0.0}),   # log extent not jittered in training
     "trajectory-no-trim": ("trajectory", {"idle_fraction": 0.0}),
     "trajectory-lda": ("trajectory", {"classifier": "lda"}),
     "dollar1": ("", {}),   # $1-recogniser style: 64 normalised points, Euclidean 1-NN (no rotation invariance)

@@ -9,11 +9,12 @@ Columns (CSV or Parquet):
 - ``x``, ``y`` -- position, any unit (pixels, image-normalised, metres); required.
 - ``z`` -- optional third coordinate.
 
-Each sequence becomes a (T, 2|3) array relative to its first sample (:func:`normalize_trajectory`): where a
-gesture starts does not matter, but its size does, so train and predict with one unit (image-normalised, pixels
-of one camera, or metres). Dividing by each trajectory's extent as well was measured and rejected
-(``benchmarks/bench_trajectory.py``): it turns a still hand's jitter into a full-size movement
-(point_history "Stop": 92.0 % -> 75.7 % split by order) and did not help on SHREC'17 (84.6 -> 84.3 %).
+Each sequence becomes a (T, 2|3) array relative to its first sample (:func:`normalize_trajectory`; the unit is
+kept). The default method of these tables, ``trajectory``
+(:mod:`handsyn.gestures.dynamic.trajectory_classifier`), then normalises each path itself -- smoothing, idle
+ends trimmed, arc-length resampling, centring, division by its extent, keeping the log extent as one feature --
+so another person's bigger, faster, differently sampled gesture, or a table without ``z``, still matches
+(``benchmarks/bench_trajectory.py`` measures it clean and stressed; docs/dynamic.md).
 """
 from __future__ import annotations
 

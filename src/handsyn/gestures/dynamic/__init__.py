@@ -1,7 +1,7 @@
 """Dynamic gestures and the collaborative-assembly command loop (thesis of Ch. 3.2, 4, 5 in docs/dynamic.md).
 
 Features F1-F5 (:mod:`.features`), the thesis HMM pipeline (:mod:`.quantize`, :mod:`.hmm`, :mod:`.hmm_classifier`),
-a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), the complete saved model (:mod:`.model`), the start/stop SVM
+a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), normalised trajectory paths and their classifier (:mod:`.trajectory_path`, :mod:`.trajectory_classifier`), the complete saved model (:mod:`.model`), the start/stop SVM
 (:mod:`.startstop`), the start/stop state machine (:mod:`.state_machine`; the threads that run it live in
 :mod:`handsyn.runtime.command_loop`) and evaluation tools
 (:mod:`.evaluation`).
@@ -20,6 +20,8 @@ from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.state_machine import (DETECTED, GARBAGE_EVENT, START, STOP, TASKS, CircularBuffer,
                                                     Event, GestureStateMachine, LoopStats, StreamFrame)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, descriptor_length, temporal_descriptor
+from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier
+from handsyn.gestures.dynamic.trajectory_path import normalize_path, resample_arclength, trim_idle
 from handsyn.gestures.evaluation import confusion_table, plot_confusion  # one confusion table for all gestures
 
 __all__ = [
@@ -36,4 +38,5 @@ __all__ = [
     "TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "CircularBuffer", "Event", "GestureStateMachine",
     "LoopStats", "StreamFrame",
     "TemporalFeatureClassifier", "descriptor_length", "temporal_descriptor",
+    "TrajectoryPathClassifier", "normalize_path", "resample_arclength", "trim_idle",
 ]

@@ -80,6 +80,10 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         Idle-end trimming threshold, fraction of the peak speed (0: no trimming).
     extent : bool
         Append the log raw extent (keeps "still" apart from "small").
+    extent_jitter : float
+        Training only: each path's log extent is shifted by a uniform random amount in +- this (default log 2),
+        so the members rely on size only where it differs by more than a factor of 2 (a still hand vs a
+        movement), not for a person who moves twice as big.
     planar : bool
         With 3-D training paths, also fit a member on x, y (used for 2-D input).
     classifier, hidden_layer_sizes, alpha, max_iter, random_state
@@ -99,11 +103,12 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
     min_frames = 2
 
     def __init__(self, n_points: int = DEFAULT_POINTS, idle_fraction: float = 0.1, extent: bool = True,
-                 planar: bool = True, classifier: str = "lda+mlp", hidden_layer_sizes: tuple[int, ...] = (256,),
+                 extent_jitter: float = float(np.log(2.0)), planar: bool = True, classifier: str = "lda+mlp", hidden_layer_sizes: tuple[int, ...] = (256,),
                  alpha: float = 1.0, max_iter: int = 400, margin: float = DEFAULT_MARGIN, random_state: int = 0):
         self.n_points = n_points
         self.idle_fraction = idle_fraction
         self.extent = extent
+        self.extent_jitter = extent_jitter
         self.planar = planar
         self.classifier = classifier
         self.hidden_layer_sizes = hidden_layer_sizes
@@ -130,6 +135,14 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         return [path_descriptor_columns(p[:, :d], self.n_points, self.idle_fraction, self.extent, f"sequence {i}")
                 for i, p in enumerate(P)]
 
+    def _training_columns(self, P: Sequence[np.ndarray], d: int) -> list[np.ndarray]:
+        cols = self._columns(P, d)
+        if self.extent and self.extent_jitter > 0:
+            shift = np.random.default_rng(self.random_state).uniform(-self.extent_jitter, self.extent_jitter,
+                                                                     len(cols))
+            cols = [np.column_stack([c[:, :-1], c[:, -1] + s]) for c, s in zip(cols, shift)]
+        return cols
+
     def _member(self) -> TemporalFeatureClassifier:
         return TemporalFeatureClassifier(n_resample=self.n_points, n_keyframes=8, classifier=self.classifier,
                                          hidden_layer_sizes=tuple(self.hidden_layer_sizes), alpha=self.alpha,
@@ -146,8 +159,10 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         y = np.asarray([str(v) for v in y])
         if len(y) != len(P):
             raise InputError(f"{len(P)} trajectories but {len(y)} labels")
+        if not 0 <= float(self.extent_jitter) <= 5:
+            raise InputError(f"extent_jitter must be in [0, 5] (log units), got {excerpt(self.extent_jitter)}")
         dims = [d] + ([2] if d == 3 and self.planar else [])
-        self.members_ = {k: self._member().fit(self._columns(P, k), y) for k in dims}
+        self.members_ = {k: self._member().fit(self._training_columns(P, k), y) for k in dims}
         self.classes_ = self.members_[d].classes_
         self.n_features_in_ = d
         return self
@@ -184,6 +199,9 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         f = p.get("idle_fraction", 0.1)
         if not isinstance(f, (int, float)) or isinstance(f, bool) or not 0 <= f < 1:
             raise ValueError(f"idle_fraction must be in [0, 1), got {excerpt(f)}")
+        j = p.get("extent_jitter", 0.0)
+        if not isinstance(j, (int, float)) or isinstance(j, bool) or not 0 <= j <= 5:
+            raise ValueError(f"extent_jitter must be in [0, 5], got {excerpt(j)}")
         for key in ("extent", "planar"):
             if not isinstance(p.get(key, True), bool):
                 raise ValueError(f"{key} must be true or false, got {excerpt(p.get(key))}")
