@@ -204,3 +204,20 @@ def test_subject_disjoint_accuracy_on_shrec17_paths_clean_and_stressed():
     assert acc["clean"] > 0.75, acc
     assert min(acc.values()) > 0.70, acc
     assert abs(acc["x0.5"] - acc["clean"]) < 0.08 and abs(acc["time2"] - acc["clean"]) < 0.05, acc
+
+
+def test_trajectory_method_on_landmark_sequences_reads_the_palm_path(shrec17_root, tmp_path):
+    shrec = read_shrec17(shrec17_root)
+    keep = [s for s in shrec if SHREC_GESTURES[s.gesture] in PATH_GESTURES]
+    model = DynamicGestureModel("trajectory", classifier_params={"classifier": "lda"})
+    model.fit([s.landmarks for s in keep], [SHREC_GESTURES[s.gesture] for s in keep])
+    assert model.features_ == "palm-path" and model.classifier_.n_features_in_ == 3
+    direct = TrajectoryPathClassifier(classifier="lda").fit([s.palm for s in keep],
+                                                            [SHREC_GESTURES[s.gesture] for s in keep])
+    np.testing.assert_allclose(model.predict_proba([s.landmarks for s in keep]),
+                               direct.predict_proba([s.palm for s in keep]), atol=1e-9)
+    model.save(tmp_path / "m.hsm")
+    np.testing.assert_allclose(DynamicGestureModel.load(tmp_path / "m.hsm").predict_proba([keep[0].landmarks]),
+                               model.predict_proba([keep[0].landmarks]))
+    with pytest.raises(InputError, match=r"expected landmarks of shape \(frames, 21, 3\)"):
+        model.predict_proba([keep[0].palm])
