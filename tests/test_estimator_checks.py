@@ -41,6 +41,7 @@ from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.model import DynamicGestureModel
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier
 from handsyn.synergies.extraction import PosturalSynergies, TimeVaryingSynergies
 from handsyn.synergies.gesture_table import synthetic_gesture_profiles
 from handsyn.synergies.pls import PLSControlLaw
@@ -56,6 +57,7 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
     "TimeVaryingSynergies": "input is velocity profiles (n_gestures, n_joints, T)",
     "TemporalFeatureClassifier": "input is a list of feature sequences (T_i, F) of different lengths",
     "HMMGestureClassifier": "input is a list of feature sequences (T_i, F) of different lengths",
+    "TrajectoryPathClassifier": "input is a list of raw trajectories (T_i, 2|3) of different lengths",
     "DynamicGestureModel": "input is a list of raw sequences; predict returns (labels, scores)",
     "DiscreteHMM": "input is a list of integer symbol sequences; score takes one sequence",
     "HmmlearnHMM": "input is a list of integer symbol sequences; score takes one sequence",
@@ -137,6 +139,8 @@ SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[
                              _sequences, ("predict", "predict_proba")),
     "DynamicGestureModel": (DynamicGestureModel("temporal", input_kind="trajectory"), _trajectories,
                             ("predict", "predict_proba")),
+    "TrajectoryPathClassifier": (TrajectoryPathClassifier(n_points=16, classifier="logreg", planar=False),
+                                 _trajectories, ("predict", "predict_proba")),
     "DiscreteHMM": (DiscreteHMM(n_states=3, n_iter=5), _symbols, ("score",)),
     "HmmlearnHMM": (HmmlearnHMM(n_states=3, n_iter=5), _symbols, ("score",)),
     "FusedFeatures": (FusedFeatures(joint_names=read_skeleton_npz(SKELETONS).joints), _fused_rows, ("transform",)),

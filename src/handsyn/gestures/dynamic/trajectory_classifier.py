@@ -103,7 +103,8 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
     min_frames = 2
 
     def __init__(self, n_points: int = DEFAULT_POINTS, idle_fraction: float = 0.1, extent: bool = True,
-                 extent_jitter: float = float(np.log(2.0)), planar: bool = True, classifier: str = "lda+mlp", hidden_layer_sizes: tuple[int, ...] = (256,),
+                 extent_jitter: float = float(np.log(2.0)), planar: bool = True, classifier: str = "lda+mlp",
+                 hidden_layer_sizes: tuple[int, ...] = (256,),
                  alpha: float = 1.0, max_iter: int = 400, margin: float = DEFAULT_MARGIN, random_state: int = 0):
         self.n_points = n_points
         self.idle_fraction = idle_fraction
