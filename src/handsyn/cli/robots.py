@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import json
 import os
@@ -13,10 +12,9 @@ from pathlib import Path
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import HandsynError, InputError
-from handsyn.link import CommandServer, JointStateRecorder, LogBackend
+from handsyn import link, sim  # lazy packages: `robots serve` loads the server (and, with --sim, MuJoCo)
 from handsyn.link.auth import check_bind
-from handsyn.robots import list_robots, load_robot
-from handsyn.sim import RobotSim, SimBackend
+from handsyn.robots.spec import list_robots, load_robot
 
 __all__ = ["register"]
 
@@ -83,6 +81,8 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
+    import asyncio  # here, not at the top: `robots list` / `show` need no event loop (asyncio is ~0.1 s to import)
+
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port must be 0-65535, got {args.port}")
     if not args.stale_timeout > 0:
@@ -94,12 +94,12 @@ def _serve(args: argparse.Namespace) -> int:
     check_bind(args.host, token, args.insecure, spec.name)  # fail before a (slow) simulation starts; warns later
     backend: object
     if args.sim:
-        backend = SimBackend(RobotSim(spec, mjcf=args.mjcf))
+        backend = sim.SimBackend(sim.RobotSim(spec, mjcf=args.mjcf))
     else:
-        backend = LogBackend(spec, log_path=args.log)
-    recorder = JointStateRecorder(args.record, topic="/handsyn/joint_command", frame_id=spec.name) \
+        backend = link.LogBackend(spec, log_path=args.log)
+    recorder = link.JointStateRecorder(args.record, topic="/handsyn/joint_command", frame_id=spec.name) \
         if args.record else None
-    server = CommandServer(spec, backend=backend, host=args.host, port=args.port,  # type: ignore[arg-type]
+    server = link.CommandServer(spec, backend=backend, host=args.host, port=args.port,  # type: ignore[arg-type]
                            token=token, stale_timeout=args.stale_timeout, idle_timeout=args.idle_timeout,
                            insecure=args.insecure, recorder=recorder)
 

@@ -3,22 +3,40 @@
 ``load_robot("mitra")`` reads ``data/mitra.yaml``; ``make_mapping("joint"|"synergy"|"vector", spec)`` builds a
 mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and velocity limits). Mappings read a
 :class:`handsyn.hand.HandState`.
-"""
-from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
-from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
-from handsyn.robots.dual_arm import DualArmIK
-from handsyn.robots.kinematic_tree import KinematicTree
-from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
-from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
-from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
-from handsyn.robots.safety import SafetyFilter
-from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
 
-__all__ = [
-    "RobotSpec", "load_robot", "list_robots", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",
-    "RobotKinematics", "load_mjcf", "palm_frame", "KinematicTree",
-    "Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
-    "SafetyFilter", "RobotCommander", "make_mapping", "MAPPINGS",
-    "EmgGraspController", "GRASP_POSTURES", "grasp_coefficients",
-    "DualArmIK", "ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds",
-]
+The names below load on first use (:func:`handsyn.lazy.lazy_exports`): ``from handsyn.robots.spec import
+load_robot`` or ``from handsyn.robots import load_robot`` reads the robot descriptions without loading the
+mappings (PLS -> scikit-learn, vector -> MuJoCo, numba).
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from handsyn.lazy import lazy_exports
+
+if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py checks that they agree)
+    from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping
+    from handsyn.robots.dual_arm import DualArmIK
+    from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
+    from handsyn.robots.kinematic_tree import KinematicTree
+    from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
+    from handsyn.robots.mapping import JointMapping, Mapping, MovingAverage, SynergyMapping, VectorRetargeting
+    from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
+    from handsyn.robots.safety import SafetyFilter
+    from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
+
+# public name -> the submodule that defines it, in __all__ order
+_EXPORTS: dict[str, str] = {
+    **dict.fromkeys(("RobotSpec", "load_robot", "list_robots", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV"), "spec"),
+    **dict.fromkeys(("RobotKinematics", "load_mjcf", "palm_frame"), "kinematics"),
+    "KinematicTree": "kinematic_tree",
+    **dict.fromkeys(("Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting"), "mapping"),
+    "SafetyFilter": "safety",
+    **dict.fromkeys(("RobotCommander", "make_mapping", "MAPPINGS"), "commander"),
+    **dict.fromkeys(("EmgGraspController", "GRASP_POSTURES", "grasp_coefficients"), "emg_grasp"),
+    "DualArmIK": "dual_arm",
+    **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds"), "qp_ik"),
+}
+
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 
 from handsyn.errors import HandsynError, InputError
+from handsyn.tasks import TASKS  # re-exported: the vocabulary lives at the foundation (handsyn.tasks)
 
 __all__ = ["TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "StreamFrame", "Event", "LoopStats",
            "CircularBuffer", "GestureStateMachine"]
 
-TASKS: tuple[str, ...] = ("home", "hover", "next", "open", "previous", "stop")
 START, STOP, DETECTED, GARBAGE_EVENT = "START", "STOP", "DETECTED", "GARBAGE"
 
 
