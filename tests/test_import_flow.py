@@ -287,3 +287,42 @@ def test_our_modules_are_imported_at_the_top_of_the_file():
     bad = [imp.where() for imp in IMPORTS
            if imp.in_function and "import_module" not in imp.text]
     assert not bad, "import handsyn modules at the top of the file:\n" + "\n".join(bad)
+
+
+def _lazy_packages() -> dict[str, tuple[dict[str, str], dict[str, str], list[str]]]:
+    """Packages whose ``__init__`` uses :func:`handsyn.lazy.lazy_exports`: (``_EXPORTS``, the ``if TYPE_CHECKING``
+    imports as name -> submodule, ``__all__``), all read from the source."""
+    out = {}
+    for mod, path in MODULES.items():
+        if path.name != "__init__.py" or "lazy_exports(" not in path.read_text(encoding="utf-8"):
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        namespace: dict[str, object] = {}
+        checked: dict[str, str] = {}
+        for node in tree.body:
+            if isinstance(node, ast.AnnAssign) and getattr(node.target, "id", None) == "_EXPORTS":
+                namespace["_EXPORTS"] = eval(compile(ast.Expression(node.value), str(path), "eval"))  # literals
+            elif isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["__all__"]:
+                namespace["__all__"] = eval(compile(ast.Expression(node.value), str(path), "eval"),
+                                            {"_EXPORTS": namespace.get("_EXPORTS", {})})
+            elif isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING":
+                for imp in node.body:
+                    assert isinstance(imp, ast.ImportFrom) and imp.module and imp.module.startswith(mod + "."), \
+                        f"{path}: only `from {mod}.SUBMODULE import ...` belongs in the TYPE_CHECKING block"
+                    checked.update({a.asname or a.name: imp.module[len(mod) + 1:] for a in imp.names})
+        out[mod] = (dict(namespace.get("_EXPORTS", {})), checked, list(namespace.get("__all__", [])))
+    return out
+
+
+def test_lazy_packages_spell_each_export_the_same_way_twice():
+    """A lazy package's run-time table, its TYPE_CHECKING imports (the graph edges above) and ``__all__`` agree."""
+    lazy = _lazy_packages()
+    assert {"handsyn.robots", "handsyn.link", "handsyn.sim"} <= set(lazy)
+    for pkg, (exports, checked, all_) in lazy.items():
+        assert exports, f"{pkg}: no literal `_EXPORTS: dict[str, str] = {{...}}` found"
+        assert exports == checked, f"{pkg}: _EXPORTS and the TYPE_CHECKING imports differ: " \
+            f"only in _EXPORTS {sorted(exports.items() - checked.items())}, " \
+            f"only imported {sorted(checked.items() - exports.items())}"
+        assert all_ == list(exports), f"{pkg}: __all__ is not list(_EXPORTS)"
+        for sub in set(exports.values()):
+            assert f"{pkg}.{sub}" in MODULES, f"{pkg}: _EXPORTS names {pkg}.{sub}, which is no module"

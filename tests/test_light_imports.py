@@ -1,0 +1,105 @@
+"""Light paths stay light: listing or showing robots, speaking the link protocol or reading a robot description
+loads none of the heavy libraries (scikit-learn, MuJoCo, numba, ...), and the lazy package exports
+(:func:`handsyn.lazy.lazy_exports`) still give every public name. Behaviour, not timing: each case runs in a fresh
+interpreter and reads ``sys.modules``; the seconds are in ``benchmarks/bench_cli_startup.py``."""
+from __future__ import annotations
+
+import importlib
+import json
+import subprocess
+import sys
+
+import pytest
+
+import handsyn.link
+import handsyn.robots
+import handsyn.sim
+from handsyn.lazy import lazy_exports
+
+HEAVY = ("sklearn", "scipy", "pandas", "numba", "mujoco", "hmmlearn", "cv2", "mediapipe", "matplotlib", "asyncio")
+
+PROBE = """
+import json, sys
+CODE
+print(json.dumps({"rc": RC, "loaded": sorted(m for m in HEAVY if m in sys.modules),
+                  "handsyn": sorted(m for m in sys.modules if m.startswith("handsyn."))}))
+"""
+
+CLI = """
+from handsyn.cli.main import main
+try:
+    RC = main(ARGV)
+except SystemExit as exc:
+    RC = exc.code
+"""
+
+
+def _probe(code: str) -> dict:
+    src = PROBE.replace("CODE", code).replace("HEAVY", repr(HEAVY))
+    out = subprocess.run([sys.executable, "-c", src], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _cli(*argv: str) -> dict:
+    return _probe(CLI.replace("ARGV", repr(list(argv))))
+
+
+@pytest.mark.parametrize("argv", [("robots", "list"), ("robots", "show", "mitra"), ("robots", "show", "mitra",
+                                                                                     "--json"),
+                                  ("robots", "serve", "--help"), ("--help",)])
+def test_light_commands_load_no_heavy_library(argv):
+    got = _cli(*argv)
+    assert got["rc"] == 0
+    assert got["loaded"] == [], f"handsyn {' '.join(argv)} loaded {got['loaded']}"
+    if argv[:1] == ("robots",):  # what it does load: the robot descriptions, not the mappings or the server
+        assert "handsyn.robots.spec" in got["handsyn"]
+        assert not {"handsyn.robots.commander", "handsyn.robots.mapping", "handsyn.link.server",
+                    "handsyn.sim.robot_sim", "handsyn.synergies"} & set(got["handsyn"])
+
+
+@pytest.mark.parametrize("module", ["handsyn.link.protocol", "handsyn.link.auth", "handsyn.robots.spec",
+                                    "handsyn.robots.safety", "handsyn.tasks"])
+def test_light_modules_load_no_heavy_library(module):
+    got = _probe(f"import {module}\nRC = 0")
+    assert got["loaded"] == [], f"import {module} loaded {got['loaded']}"
+    assert not any(m.startswith(("handsyn.gestures", "handsyn.synergies")) for m in got["handsyn"])
+
+
+def test_the_probe_sees_a_heavy_import():
+    """The check above can fail: asking the lazy package for a mapping loads scikit-learn (PLS) and MuJoCo."""
+    got = _probe("from handsyn.robots import RobotCommander\nRC = 0")
+    assert {"sklearn", "mujoco"} <= set(got["loaded"])
+    assert "handsyn.robots.commander" in got["handsyn"]
+
+
+def test_one_task_vocabulary():
+    """The gesture state machine and the command link speak the same tuple, from the foundation."""
+    from handsyn.gestures.dynamic.state_machine import TASKS as machine_tasks
+    from handsyn.link.protocol import TASK_NAMES
+    from handsyn.tasks import TASKS
+    assert TASKS == ("home", "hover", "next", "open", "previous", "stop")
+    assert machine_tasks is TASKS and TASK_NAMES is TASKS and handsyn.link.TASK_NAMES is TASKS
+
+
+@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim], ids=lambda p: p.__name__)
+def test_every_lazy_export_is_the_defining_modules_object(package):
+    for name in package.__all__:
+        sub = package._EXPORTS[name]
+        assert getattr(package, name) is getattr(importlib.import_module(f"{package.__name__}.{sub}"), name)
+    assert set(package.__all__) <= set(dir(package))
+    namespace: dict = {}
+    exec(f"from {package.__name__} import *", namespace)
+    assert set(package.__all__) <= set(namespace)
+
+
+def test_an_unknown_name_is_an_attribute_error():
+    with pytest.raises(AttributeError, match="'handsyn.robots' has no attribute 'load_robots'"):
+        handsyn.robots.load_robots  # noqa: B018
+    with pytest.raises(ImportError, match="load_robots"):
+        exec("from handsyn.robots import load_robots", {})
+    getattr_, dir_ = lazy_exports("handsyn.sim", {"RobotSim": "robot_sim"})
+    assert getattr_("RobotSim") is handsyn.sim.RobotSim
+    assert "RobotSim" in dir_()
+    with pytest.raises(AttributeError, match="SimBackend2"):
+        getattr_("SimBackend2")
