@@ -32,7 +32,10 @@ rank  stage(s)                             why there
 ===== ==================================== ===============================================================
 
 The root package's lazy ``__getattr__`` (``importlib.import_module(f"handsyn.{name}")``) names no stage and is
-not counted; subpackages' lazy ``__getattr__`` with a literal prefix are.
+not counted; subpackages' lazy ``__getattr__`` with a literal prefix are. A package that exports lazily through
+:func:`handsyn.lazy.lazy_exports` (``robots``, ``link``, ``sim``) writes its re-exports as imports under ``if
+TYPE_CHECKING:``; those are its edges here, and they must name exactly what its run-time table ``_EXPORTS`` and
+``__all__`` name (``test_lazy_packages_spell_each_export_the_same_way_twice``).
 """
 from __future__ import annotations
 
