@@ -13,7 +13,7 @@ so load changes hit all alike:
 CPU is the child's user + system time (``resource.getrusage``); on a loaded machine it varies less than the wall
 clock. The load average is printed before and after.
 
-    python benchmarks/bench_cli_startup.py [--runs 7] [--baseline-src DIR] [--cases "robots list" "--help"]
+    python benchmarks/bench_cli_startup.py [--runs 7] [--baseline-src DIR] [--case "robots list" --case=--help]
 """
 from __future__ import annotations
 
@@ -50,12 +50,12 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--baseline-src", metavar="DIR",
                     help="also time `python -m handsyn` with PYTHONPATH=DIR (another checkout's src folder)")
-    ap.add_argument("--cases", nargs="+", metavar="ARGS",
-                    help="command lines to time, each one quoted string (default: " +
-                         "; ".join(" ".join(c) for c in CASES) + ")")
+    ap.add_argument("--case", action="append", metavar="ARGS",
+                    help="a command line to time, one quoted string, repeatable; write --case=--help for an "
+                         "option (default: " + "; ".join(" ".join(c) for c in CASES) + ")")
     ap.add_argument("--no-full", action="store_true", help="skip the all-modules baseline (the slowest column)")
     args = ap.parse_args()
-    cases = [tuple(shlex.split(c)) for c in args.cases] if args.cases else list(CASES)
+    cases = [tuple(shlex.split(c)) for c in args.case] if args.case else list(CASES)
     variants: dict[str, tuple[list[str], dict[str, str] | None]] = {
         "this tree": ([sys.executable, "-m", "handsyn"], None)}
     if args.baseline_src:

@@ -14,9 +14,10 @@ rank  stage(s)                             why there
 ===== ==================================== ===============================================================
 0     ``handsyn`` (root), ``errors``,      the error types, atomic writes, the version and the 21-landmark
       ``atomic``, ``mujoco_gl``,           vocabulary (``hand.topology``: names, chains, connections) every
-      ``hand.topology``, ``tasks``         stage speaks; ``tasks``, the robot task names that both the gesture
-                                           state machine and the command link speak; ``mujoco_gl`` picks
-                                           MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``
+      ``hand.topology``, ``tasks``,        stage speaks; ``tasks``, the robot task names that both the gesture
+      ``lazy``                             state machine and the command link speak; ``mujoco_gl`` picks
+                                           MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``;
+                                           ``lazy``, the packages' load-on-first-use exports
 1     ``persist``, ``datasets``, ``viz``   support layers: model files, table/file formats and readers,
                                            drawing; usable from every stage, they import no stage
 2     ``capture``                          frames -> MediaPipe landmarks -> the landmark table
@@ -55,6 +56,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.mujoco_gl": (0, "foundation"),
     "handsyn.hand.topology": (0, "foundation"),
     "handsyn.tasks": (0, "foundation"),
+    "handsyn.lazy": (0, "foundation"),
     "handsyn.persist": (1, "persist"),
     "handsyn.datasets": (1, "datasets"),
     "handsyn.viz": (1, "viz"),
