@@ -1,4 +1,4 @@
-"""Start-up of the ``handsyn`` command: fresh processes, wall clock and CPU, medians (python benchmarks/bench_cli_startup.py).
+"""Start-up of the ``handsyn`` command: fresh processes, wall clock and CPU, medians.
 
 Each row runs ``python -m handsyn ARGS`` in a new interpreter, with this tree's ``handsyn`` (whatever ``import
 handsyn`` finds: set ``PYTHONPATH=src`` to time a checkout). Two baselines, in the same run and interleaved with it

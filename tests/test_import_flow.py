@@ -305,9 +305,11 @@ def _lazy_packages() -> dict[str, tuple[dict[str, str], dict[str, str], list[str
         namespace: dict[str, object] = {}
         checked: dict[str, str] = {}
         for node in tree.body:
-            if isinstance(node, ast.AnnAssign) and getattr(node.target, "id", None) == "_EXPORTS":
+            names = ([getattr(node.target, "id", None)] if isinstance(node, ast.AnnAssign) and node.value
+                     else [getattr(t, "id", None) for t in node.targets] if isinstance(node, ast.Assign) else [])
+            if names == ["_EXPORTS"]:
                 namespace["_EXPORTS"] = eval(compile(ast.Expression(node.value), str(path), "eval"))  # literals
-            elif isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["__all__"]:
+            elif names == ["__all__"]:
                 namespace["__all__"] = eval(compile(ast.Expression(node.value), str(path), "eval"),
                                             {"_EXPORTS": namespace.get("_EXPORTS", {})})
             elif isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING":

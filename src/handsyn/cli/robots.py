@@ -10,9 +10,9 @@ import sys
 import time
 from pathlib import Path
 
+from handsyn import link, sim  # lazy packages: only `robots serve` loads the server (and, with --sim, MuJoCo)
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import HandsynError, InputError
-from handsyn import link, sim  # lazy packages: `robots serve` loads the server (and, with --sim, MuJoCo)
 from handsyn.link.auth import check_bind
 from handsyn.robots.spec import list_robots, load_robot
 
