@@ -14,8 +14,10 @@ rank  stage(s)                             why there
 ===== ==================================== ===============================================================
 0     ``handsyn`` (root), ``errors``,      the error types, atomic writes, the version and the 21-landmark
       ``atomic``, ``mujoco_gl``,           vocabulary (``hand.topology``: names, chains, connections) every
-      ``hand.topology``                    stage speaks; ``mujoco_gl`` picks MuJoCo's GL backend before
-                                           ``robots`` or ``sim`` loads ``mujoco``
+      ``hand.topology``, ``tasks``,        stage speaks; ``tasks``, the robot task names that both the gesture
+      ``lazy``                             state machine and the command link speak; ``mujoco_gl`` picks
+                                           MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``;
+                                           ``lazy``, the packages' load-on-first-use exports
 1     ``persist``, ``datasets``, ``viz``   support layers: model files, table/file formats and readers,
                                            drawing; usable from every stage, they import no stage
 2     ``capture``                          frames -> MediaPipe landmarks -> the landmark table
@@ -31,7 +33,10 @@ rank  stage(s)                             why there
 ===== ==================================== ===============================================================
 
 The root package's lazy ``__getattr__`` (``importlib.import_module(f"handsyn.{name}")``) names no stage and is
-not counted; subpackages' lazy ``__getattr__`` with a literal prefix are.
+not counted; subpackages' lazy ``__getattr__`` with a literal prefix are. A package that exports lazily through
+:func:`handsyn.lazy.lazy_exports` (``robots``, ``link``, ``sim``) writes its re-exports as imports under ``if
+TYPE_CHECKING:``; those are its edges here, and they must name exactly what its run-time table ``_EXPORTS`` and
+``__all__`` name (``test_lazy_packages_spell_each_export_the_same_way_twice``).
 """
 from __future__ import annotations
 
@@ -50,6 +55,8 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.atomic": (0, "foundation"),
     "handsyn.mujoco_gl": (0, "foundation"),
     "handsyn.hand.topology": (0, "foundation"),
+    "handsyn.tasks": (0, "foundation"),
+    "handsyn.lazy": (0, "foundation"),
     "handsyn.persist": (1, "persist"),
     "handsyn.datasets": (1, "datasets"),
     "handsyn.viz": (1, "viz"),
@@ -285,3 +292,44 @@ def test_our_modules_are_imported_at_the_top_of_the_file():
     bad = [imp.where() for imp in IMPORTS
            if imp.in_function and "import_module" not in imp.text]
     assert not bad, "import handsyn modules at the top of the file:\n" + "\n".join(bad)
+
+
+def _lazy_packages() -> dict[str, tuple[dict[str, str], dict[str, str], list[str]]]:
+    """Packages whose ``__init__`` uses :func:`handsyn.lazy.lazy_exports`: (``_EXPORTS``, the ``if TYPE_CHECKING``
+    imports as name -> submodule, ``__all__``), all read from the source."""
+    out = {}
+    for mod, path in MODULES.items():
+        if path.name != "__init__.py" or "lazy_exports(" not in path.read_text(encoding="utf-8"):
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        namespace: dict[str, object] = {}
+        checked: dict[str, str] = {}
+        for node in tree.body:
+            names = ([getattr(node.target, "id", None)] if isinstance(node, ast.AnnAssign) and node.value
+                     else [getattr(t, "id", None) for t in node.targets] if isinstance(node, ast.Assign) else [])
+            if names == ["_EXPORTS"]:
+                namespace["_EXPORTS"] = eval(compile(ast.Expression(node.value), str(path), "eval"))  # literals
+            elif names == ["__all__"]:
+                namespace["__all__"] = eval(compile(ast.Expression(node.value), str(path), "eval"),
+                                            {"_EXPORTS": namespace.get("_EXPORTS", {})})
+            elif isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING":
+                for imp in node.body:
+                    assert isinstance(imp, ast.ImportFrom) and imp.module and imp.module.startswith(mod + "."), \
+                        f"{path}: only `from {mod}.SUBMODULE import ...` belongs in the TYPE_CHECKING block"
+                    checked.update({a.asname or a.name: imp.module[len(mod) + 1:] for a in imp.names})
+        out[mod] = (dict(namespace.get("_EXPORTS", {})), checked, list(namespace.get("__all__", [])))
+    return out
+
+
+def test_lazy_packages_spell_each_export_the_same_way_twice():
+    """A lazy package's run-time table, its TYPE_CHECKING imports (the graph edges above) and ``__all__`` agree."""
+    lazy = _lazy_packages()
+    assert {"handsyn.robots", "handsyn.link", "handsyn.sim"} <= set(lazy)
+    for pkg, (exports, checked, all_) in lazy.items():
+        assert exports, f"{pkg}: no literal `_EXPORTS: dict[str, str] = {{...}}` found"
+        assert exports == checked, f"{pkg}: _EXPORTS and the TYPE_CHECKING imports differ: " \
+            f"only in _EXPORTS {sorted(exports.items() - checked.items())}, " \
+            f"only imported {sorted(checked.items() - exports.items())}"
+        assert all_ == list(exports), f"{pkg}: __all__ is not list(_EXPORTS)"
+        for sub in set(exports.values()):
+            assert f"{pkg}.{sub}" in MODULES, f"{pkg}: _EXPORTS names {pkg}.{sub}, which is no module"
