@@ -16,6 +16,11 @@ records the git commit, whether the tree had local changes, and the date):
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
              the six assembly commands and the other eight as the garbage row, 10 % margin.
   startstop  the start/stop RBF SVM on keypoint.csv (Close = start), 70/30.
+  net        SHREC'17, the same subject-disjoint 5 folds, 14 and 28 classes: the net-ensemble method (needs the
+             optional extra train-net, PyTorch) and, from the same fitted models, each of its members alone (the
+             compact temporal network, method net; the temporal-ensemble LDA + MLP) and the geometric mean at other
+             network weights (a sensitivity read on the test folds, not a choice). --net-epochs shortens training
+             for a quick check.
 Takes about 40 minutes on 2 CPU cores; run parts with --only and --methods (with --methods, the experiment's
 files then hold only those methods).
 """
@@ -57,7 +62,8 @@ def make_model(name: str, **kw) -> DynamicGestureModel:
     return DynamicGestureModel(method, classifier_params=dict(params) or None, **kw)
 # the files each experiment writes start with one of these (backends writes only its JSON)
 OUTPUT_PREFIXES = {"shrec": ("shrec17_",), "features": (), "backends": (), "history": ("point_history_",),
-                   "thesis": ("thesis_protocol_",), "startstop": ("startstop_",)}
+                   "thesis": ("thesis_protocol_",), "startstop": ("startstop_",),
+                   "net": ("net_shrec17_",)}
 
 
 def log(msg: str) -> None:
@@ -182,6 +188,65 @@ def startstop(data: Path, out: Path, results: dict) -> None:
     log(f"start/stop -> {results['startstop_keypoint']}")
 
 
+NET_EPOCHS: list[int] = []   # --net-epochs
+
+
+def net(data: Path, out: Path, results: dict) -> None:
+    """net-ensemble on SHREC'17 (same folds as shrec) with its members' out-of-fold accuracies; the label sets run
+    in parallel processes (one PyTorch thread each)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=len(SHREC_CLASSES)) as pool:
+        for part in pool.map(_net_classes, [data] * len(SHREC_CLASSES), [out] * len(SHREC_CLASSES),
+                             SHREC_CLASSES, [list(NET_EPOCHS)] * len(SHREC_CLASSES)):
+            results.update(part)
+
+
+def _net_classes(data: Path, out: Path, classes: int, net_epochs: list[int]) -> dict:
+    results: dict = {}
+    s = load_sequences(data / "shrec17", "shrec17", classes=classes)
+    fold = fold_indices(s.labels, 5, groups=s.groups)
+    y = np.asarray([str(v) for v in s.labels])
+    fitted: list[DynamicGestureModel] = []
+
+    def make() -> DynamicGestureModel:
+        params = {"net_params": {"epochs": net_epochs[0]}} if net_epochs else None
+        fitted.append(DynamicGestureModel("net-ensemble", classifier_params=params))
+        return fitted[-1]
+
+    log(f"SHREC'17 {classes} classes, net-ensemble")
+    cv = cross_validate(make, s.sequences, y, fold, progress=log)
+    log_net, log_temporal = np.zeros_like(cv.proba), np.zeros_like(cv.proba)
+    for k, m in zip(np.unique(fold), fitted):
+        te = np.flatnonzero(fold == k)
+        X = m._features([s.sequences[i] for i in te], None)
+        cols = np.searchsorted(cv.classes, m.classes_)
+        log_net[np.ix_(te, cols)] = m.classifier_.net_.predict_log_proba(X)
+        log_temporal[np.ix_(te, cols)] = np.log(np.clip(
+            m.classifier_.temporal_.predict_proba(m.classifier_._temporal_features(X)), 1e-12, None))
+    members = {"net-ensemble": cv.proba, "net": np.exp(log_net), "temporal-ensemble member": np.exp(log_temporal)}
+    for name, proba in members.items():
+        pred = cv.classes[proba.argmax(1)]
+        key = f"shrec17_{classes}_{name.replace(' ', '_')}"
+        results[key] = {"accuracy": float(np.mean(pred == y)),
+                        "fold_accuracies": [float(np.mean(pred[fold == k] == y[fold == k]))
+                                            for k in np.unique(fold)]}
+        if name == "net-ensemble":
+            results[key].update({"accuracy_margin_0.10": cv.accuracy(0.10),
+                                 "rejected_margin_0.10": float(np.mean(cv.predictions(0.10) == GARBAGE)),
+                                 "fit_seconds_per_fold": float(np.mean(cv.fit_seconds)),
+                                 "predict_ms_per_sequence": cv.predict_ms_per_sequence()})
+        log(f"  {name}: {results[key]['accuracy']:.4f}")
+        if name != "temporal-ensemble member":
+            table = confusion_table(y, pred, labels=_order(y), normalize=True)
+            atomic_write_text(out / f"net_shrec17_{classes}_{name}_confusion.csv", table.round(1).to_csv())
+    results[f"shrec17_{classes}_net_weight_sensitivity"] = {
+        f"{w:.1f}": float(np.mean(cv.classes[(w * log_net + (1 - w) * log_temporal).argmax(1)] == y))
+        for w in np.linspace(0, 1, 11)}
+    log(f"  weights: {results[f'shrec17_{classes}_net_weight_sensitivity']}")
+    return results
+
+
 def _jcd(lm: np.ndarray) -> np.ndarray:
     """DD-Net's joint collection distances: all 210 landmark pairs per frame, in hand lengths, (T, 210)."""
     i, j = np.triu_indices(21, 1)
@@ -238,7 +303,8 @@ def features(data: Path, out: Path, results: dict) -> None:
         log(f"{name}: {row}")
 
 
-EXPERIMENTS = {"shrec": shrec, "features": features, "backends": backends, "history": history, "thesis": thesis, "startstop": startstop}
+EXPERIMENTS = {"shrec": shrec, "features": features, "backends": backends, "history": history, "thesis": thesis,
+               "startstop": startstop, "net": net}
 
 
 def main(argv=None) -> int:
@@ -248,7 +314,10 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", choices=tuple(EXPERIMENTS), help="run only these experiments")
     ap.add_argument("--methods", nargs="*", help=f"methods to run (default {' '.join(METHODS)})")
     ap.add_argument("--classes", nargs="*", type=int, choices=(14, 28), help="shrec: label sets (default 14 28)")
+    ap.add_argument("--net-epochs", type=int, help="net: training epochs of the network (default the method's)")
     args = ap.parse_args(argv)
+    if args.net_epochs:
+        NET_EPOCHS[:] = [args.net_epochs]
     if args.classes:
         SHREC_CLASSES[:] = args.classes
     if args.methods:
@@ -260,7 +329,7 @@ def main(argv=None) -> int:
         started = provenance(command)   # the code as it was when the experiment started
         results: dict = {}
         EXPERIMENTS[name](args.data, args.out, results)
-        doc = {"experiment": name, "methods": list(METHODS), "provenance": started, "results": results}
+        doc = {"experiment": name, "methods": ["net-ensemble"] if name == "net" else list(METHODS), "provenance": started, "results": results}
         atomic_write_text(args.out / f"{name}.json", json.dumps(doc, indent=2, sort_keys=True) + "\n")
     return 0
 

@@ -16,6 +16,9 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 ``"temporal-logreg"`` descriptors (8 key frames) of the ``"joints"`` features + logistic regression.
 ``"temporal-ensemble"`` the same descriptors, shrinkage LDA and an MLP averaged (geometric mean of their
                    probabilities); LDA + MLP on position/velocity descriptors for trajectories.
+``"net"``          a compact DD-Net-style temporal network on normalised poses (:mod:`.motion_net`); landmarks only;
+                   training needs PyTorch (extra ``train-net``), inference is NumPy.
+``"net-ensemble"`` the network and the temporal-ensemble's LDA + MLP, log-probabilities averaged.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
+from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.persist import load_model, save_model
 from handsyn.threads import small_matrix_threads
@@ -50,6 +54,7 @@ FEATURE_KINDS: dict[str, Callable[..., np.ndarray]] = {
     "paths": lambda x, name: path_features(x, name=name),
     "paths-distances": lambda x, name: path_distance_features(x, name=name),
     "trajectory": lambda x, name: trajectory_features(x, name=name),
+    "pose": lambda x, name: pose_features(x, name=name),
     "trajectory-discrete": lambda x, name: trajectory_features(x, discrete=True, name=name),
 }
 
@@ -79,7 +84,20 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
               if kind == "landmarks" else
               {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 400}), **kw}),
         "paths-distances", "trajectory"),
+    # the compact temporal network (training needs the optional extra train-net; inference is NumPy)
+    "net": (lambda kind, **kw: _landmarks_only(kind, "net", MotionNetClassifier, kw), "pose", "pose"),
+    "net-ensemble": (lambda kind, **kw: _landmarks_only(kind, "net-ensemble", NetEnsembleClassifier, kw),
+                     "pose", "pose"),
 }
+# the classifier class each method's model file holds
+CLASSIFIER_CLASSES: dict[str, type] = {"net": MotionNetClassifier, "net-ensemble": NetEnsembleClassifier}
+
+
+def _landmarks_only(kind: str, method: str, cls: type, params: dict[str, Any]) -> Any:
+    if kind != "landmarks":
+        raise InputError(f"the {method!r} method reads hand landmark sequences, not {kind} input; use "
+                         f"'temporal-ensemble' for trajectories")
+    return cls(**params)
 
 
 def featurize(sequences: Sequence[np.ndarray], features: str, ids: Sequence[str] | None = None
@@ -228,7 +246,8 @@ class DynamicGestureModel(BaseEstimator):
             if not 0 <= self.margin <= 1:
                 raise ValueError(f"margin must be in [0, 1], got {self.margin}")
             self.features_ = self._resolved_features()
-            clf_cls = TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier
+            clf_cls = CLASSIFIER_CLASSES.get(self.method) or (
+                TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier)
             self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
         except ModelFileError as exc:
             raise ModelFileError(f"{path}: corrupt dynamic gesture model ({exc})") from None
