@@ -189,8 +189,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     _common(t)
     t.add_argument("-o", "--output", required=True, help="model file to write (.zip)")
     t.add_argument("--method", default="temporal-ensemble", choices=tuple(METHODS),
-                   help="temporal-ensemble (default, most accurate), temporal (faster to train), hmm (the "
-                        "thesis pipeline), hmm-global or temporal-logreg")
+                   help="temporal-ensemble (default), temporal (faster to train), hmm (the thesis pipeline), "
+                        "hmm-global, temporal-logreg, or net / net-ensemble (the compact temporal network alone or "
+                        "averaged with temporal-ensemble; most accurate on SHREC'17; training needs the extra "
+                        "train-net, PyTorch; the model file runs with NumPy)")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
     t.add_argument("--states", type=int, help="HMM states per gesture")
     t.add_argument("--margin", type=float, default=0.10, help="garbage margin between the two best (0.10)")

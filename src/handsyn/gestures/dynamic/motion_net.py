@@ -29,7 +29,7 @@ from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.features import check_sequence, hand_length, palm_centre, path_distance_features
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
-from handsyn.gestures.dynamic.motion_net_train import train_motion_net
+from handsyn.gestures.dynamic.motion_net_train import require_torch, train_motion_net
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, resample_sequence
 
 __all__ = ["N_POSE_FEATURES", "pose_features", "net_inputs", "layer_shapes", "motion_net_forward",
@@ -228,6 +228,7 @@ class MotionNetClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "MotionNetClassifier":
         """Train (needs PyTorch: ``pip install 'handsyn[train-net]'``) on pose sequences and labels."""
+        require_torch()
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
         y = np.asarray([str(v) for v in y])
         if len(y) != len(X):
@@ -348,6 +349,7 @@ class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         """Fit both members on pose sequences (list of (T, 63)) and labels."""
         if not 0.0 <= self.net_weight <= 1.0:
             raise InputError(f"net_weight must be in [0, 1], got {self.net_weight}")
+        require_torch()   # before the temporal member's minutes of training
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
         self.temporal_ = TemporalFeatureClassifier(**{**self.TEMPORAL_DEFAULTS, **(self.temporal_params or {})})
         self.temporal_.fit(self._temporal_features(X), y)

@@ -1,0 +1,225 @@
+"""The compact temporal network (handsyn.gestures.dynamic.motion_net): the NumPy forward pass against an explicit
+reference and, where PyTorch is installed (the optional extra train-net), against PyTorch's own forward pass; model
+files load, validate and refuse inconsistent content without PyTorch; the net methods name the missing extra."""
+from __future__ import annotations
+
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or_set_params,
+                                            check_estimator_cloneable, check_estimator_repr,
+                                            check_get_params_invariance, check_mixin_order,
+                                            check_no_attributes_set_in_init, check_parameters_default_constructible,
+                                            check_set_params)
+
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.dynamic import DynamicGestureModel, load_dynamic_model, load_sequences
+from handsyn.gestures.dynamic.features import path_distance_features
+from handsyn.gestures.dynamic.motion_net import (N_POSE_FEATURES, MotionNetClassifier, NetEnsembleClassifier,
+                                                 _conv, _pool, layer_shapes, motion_net_forward, net_inputs,
+                                                 pose_features)
+from handsyn.gestures.dynamic.motion_net_train import train_motion_net
+from handsyn.persist import load_model, save_model
+
+# scikit-learn's data-independent API checks (as tests/test_estimator_checks.py runs them on the other sequence
+# classifiers; fitting needs PyTorch, so the data checks are in the torch tests below)
+API_CHECKS = (check_estimator_cloneable, check_estimator_repr, check_no_attributes_set_in_init,
+              check_parameters_default_constructible, check_get_params_invariance, check_set_params,
+              check_do_not_raise_errors_in_init_or_set_params, check_mixin_order)
+
+
+def _hand_sequences(n_per_class: int = 8, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
+    """Landmark sequences (T, 21, 3) of three moving gestures: a hand sliding right, sliding up, or closing."""
+    rng = np.random.default_rng(seed)
+    base = np.concatenate([np.zeros((1, 3)), rng.normal(size=(20, 3)) * 0.05], axis=0)
+    base[(5, 9, 13, 17), :] = [[0.03, 0.08, 0], [0.0, 0.09, 0], [-0.02, 0.085, 0], [-0.04, 0.075, 0]]
+    X, y = [], []
+    for label in ("right", "up", "close"):
+        for _ in range(n_per_class):
+            t = np.linspace(0, 1, int(rng.integers(18, 40)))[:, None, None]
+            seq = np.repeat(base[None], len(t), axis=0) + 0.002 * rng.standard_normal((len(t), 21, 3))
+            if label == "right":
+                seq = seq + t * np.array([0.2, 0, 0])
+            elif label == "up":
+                seq = seq + t * np.array([0, 0.2, 0])
+            else:
+                seq[:, (4, 8, 12, 16, 20)] *= 1 - 0.7 * t
+            X.append(seq + rng.normal(size=3))
+            y.append(label)
+    return X, np.array(y)
+
+
+def _random_weights(filters: int, n_classes: int, duration: bool, seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    w = {}
+    for name, shape in layer_shapes(filters, n_classes, duration).items():
+        w[name] = rng.normal(size=shape) / np.sqrt(np.prod(shape[1:]))
+        w[f"{name}.b"] = 0.1 * rng.normal(size=shape[0])
+    return w
+
+
+def _fitted_without_torch(filters: int = 4, duration: bool = True) -> MotionNetClassifier:
+    """A network with random weights, built through the loader (no PyTorch needed)."""
+    spec = {"params": MotionNetClassifier(filters=filters, duration=duration).get_params(),
+            "classes": ["close", "right", "up"], "n_features_in": N_POSE_FEATURES}
+    arrays = {f"net.{k}": v for k, v in _random_weights(filters, 3, duration).items()}
+    return MotionNetClassifier.from_state(spec, arrays)
+
+
+# -- the NumPy forward pass -------------------------------------------------------------------------------------
+def test_conv_and_pool_match_an_explicit_loop() -> None:
+    rng = np.random.default_rng(1)
+    x, w, b = rng.normal(size=(2, 5, 9)), rng.normal(size=(4, 5, 3)), rng.normal(size=4)
+    xp = np.pad(x, ((0, 0), (0, 0), (1, 1)))
+    ref = np.zeros((2, 4, 9))
+    for n in range(2):
+        for o in range(4):
+            for t in range(9):
+                ref[n, o, t] = np.sum(xp[n, :, t:t + 3] * w[o]) + b[o]
+    ref = np.where(ref > 0, ref, 0.2 * ref)
+    np.testing.assert_allclose(_conv(x, w, b), ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(_pool(x), np.maximum(x[:, :, 0:8:2], x[:, :, 1:8:2]))
+
+
+def test_pose_features_are_normalised_and_keep_the_path_distance_features() -> None:
+    X, _ = _hand_sequences(2)
+    for lm in X[:3]:
+        pose = pose_features(lm)
+        assert pose.shape == (len(lm), N_POSE_FEATURES)
+        # the temporal member reads the path + distance features from the normalised pose: the same values
+        np.testing.assert_allclose(path_distance_features(pose.reshape(-1, 21, 3)), path_distance_features(lm),
+                                   rtol=1e-9, atol=1e-9)
+        p, jcd = net_inputs(pose, 32)
+        assert p.shape == (32, 21, 3) and jcd.shape == (32, 210)
+        assert np.isclose(jcd[0, 0], np.linalg.norm(p[0, 0] - p[0, 1]))
+
+
+def test_forward_shapes_and_duration_input() -> None:
+    clf = _fitted_without_torch()
+    X = [pose_features(x) for x in _hand_sequences(2)[0]]
+    z = clf.decision_function(X)
+    assert z.shape == (len(X), 3) and np.isfinite(z).all()
+    np.testing.assert_allclose(clf.predict_proba(X).sum(1), 1.0)
+    # the log length is an input: the same poses at another length score differently
+    doubled = [np.repeat(x, 2, axis=0) for x in X]
+    assert not np.allclose(clf.decision_function(doubled), z)
+
+
+# -- model files ------------------------------------------------------------------------------------------------
+def test_model_file_round_trip_and_validation(tmp_path) -> None:
+    clf = _fitted_without_torch()
+    spec, arrays = clf.to_state()
+    X = [pose_features(x) for x in _hand_sequences(2)[0]]
+    again = MotionNetClassifier.from_state(spec, arrays)
+    np.testing.assert_array_equal(again.predict_proba(X), clf.predict_proba(X))
+
+    bad = dict(arrays)
+    bad["net.body.0"] = bad["net.body.0"][:, :-1]
+    with pytest.raises(ValueError, match=r"net.body.0 must be finite floats of shape"):
+        MotionNetClassifier.from_state(spec, bad)
+    bad = {k: v for k, v in arrays.items() if k != "net.out.b"}
+    with pytest.raises(ValueError, match=r"missing \['net.out.b'\]"):
+        MotionNetClassifier.from_state(spec, bad)
+    bad = dict(arrays, **{"net.head.1": np.full((128, 128), np.nan)})
+    with pytest.raises(ValueError, match="net.head.1 must be finite"):
+        MotionNetClassifier.from_state(spec, bad)
+    with pytest.raises(ValueError, match="filters must be an integer"):
+        MotionNetClassifier.from_state({**spec, "params": {**spec["params"], "filters": 0}}, arrays)
+    with pytest.raises(ValueError, match=r"net.jcd.0 must be finite floats of shape \(16, 210, 1\)"):
+        MotionNetClassifier.from_state({**spec, "params": {**spec["params"], "filters": 8}}, arrays)
+    with pytest.raises(ValueError, match="classes must be a list"):
+        MotionNetClassifier.from_state({**spec, "classes": ["a", "a", "b"]}, arrays)
+
+
+def test_dynamic_model_file_of_a_net_loads_without_torch_and_refuses_a_corrupt_one(tmp_path) -> None:
+    X, y = _hand_sequences(2)
+    model = DynamicGestureModel("net")
+    model.features_ = "pose"
+    model.classifier_ = _fitted_without_torch()
+    model.classes_ = model.classifier_.classes_
+    path = model.save(tmp_path / "net.zip", metadata={"note": "random weights"})
+    loaded = load_dynamic_model(path)
+    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+    labels, scores = loaded.predict(X, margin=0.0)
+    assert set(labels) <= {"close", "right", "up"} and np.all((scores >= 0) & (scores <= 1))
+
+    lm = load_model(path)
+    arrays = dict(lm.arrays)
+    arrays["net.jcd.0"] = arrays["net.jcd.0"][:5]
+    save_model(tmp_path / "bad.zip", lm.kind, lm.kind_version, lm.params, arrays)
+    with pytest.raises(ModelFileError, match=r"bad.zip: corrupt dynamic gesture model .*net.jcd.0"):
+        load_dynamic_model(tmp_path / "bad.zip")
+
+
+def test_net_methods_refuse_trajectories() -> None:
+    X, y = _hand_sequences(2)
+    with pytest.raises(InputError, match="'net' method reads hand landmark sequences"):
+        DynamicGestureModel("net", input_kind="trajectory").fit([x[:, 8, :2] for x in X], y)
+
+
+def test_training_without_torch_names_the_extra(monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "torch", None)   # as if PyTorch were not installed
+    X, y = _hand_sequences(2)
+    for method in ("net", "net-ensemble"):
+        with pytest.raises(InputError, match=r"pip install 'handsyn\[train-net\]'"):
+            DynamicGestureModel(method).fit(X, y)
+
+
+@pytest.mark.parametrize("check", API_CHECKS, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("est", [MotionNetClassifier(), NetEnsembleClassifier()], ids=lambda e: type(e).__name__)
+def test_sklearn_api_checks(est, check) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        check(type(est).__name__, clone(est))
+
+
+# -- with PyTorch: training and the torch forward pass --------------------------------------------------------------
+@pytest.mark.slow
+def test_numpy_forward_matches_torch_and_training_learns() -> None:
+    torch = pytest.importorskip("torch", reason="PyTorch (optional extra train-net) is not installed")
+    X, y = _hand_sequences(10)
+    poses = [pose_features(x) for x in X]
+    clf = MotionNetClassifier(filters=4, epochs=40, batch_size=16, learning_rate=5e-3)
+    pose, jcd, log_len = clf._inputs(poses, 32)
+    pose2, jcd2, _ = clf._inputs(poses, 64)
+    classes = np.unique(y)
+    weights, net = train_motion_net(pose, jcd, pose2, jcd2, log_len, np.searchsorted(classes, y), 3, filters=4,
+                                    epochs=40, batch_size=16, learning_rate=5e-3, return_module=True)
+    # batch normalisation learnt non-trivial statistics, so folding it is really tested
+    assert not np.allclose(net.layers["body_0"][1].running_var.numpy(), 1.0)
+    z_np = motion_net_forward(weights, pose, jcd, log_len)
+    with torch.no_grad():
+        z32 = net(torch.tensor(pose, dtype=torch.float32), torch.tensor(jcd, dtype=torch.float32),
+                  torch.tensor(log_len, dtype=torch.float32)).numpy()
+        z64 = net.double()(torch.tensor(pose), torch.tensor(jcd), torch.tensor(log_len)).numpy()
+    np.testing.assert_allclose(z_np, z64, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(z_np, z32, rtol=1e-4, atol=1e-5)
+    assert np.mean(classes[z_np.argmax(1)] == y) >= 0.9   # three easy gestures, seen in training
+
+
+@pytest.mark.slow
+def test_net_and_net_ensemble_fit_predict_save_load(tmp_path) -> None:
+    pytest.importorskip("torch", reason="PyTorch (optional extra train-net) is not installed")
+    X, y = _hand_sequences(8)
+    for method in ("net", "net-ensemble"):
+        net = {"epochs": 40, "filters": 4, "batch_size": 8, "learning_rate": 5e-3}
+        params = net if method == "net" else {"net_params": net}
+        model = DynamicGestureModel(method, classifier_params=params).fit(X, y)
+        assert np.mean(model.predict(X, margin=0.0)[0] == y) >= 0.9
+        loaded = load_dynamic_model(model.save(tmp_path / f"{method}.zip"))
+        np.testing.assert_allclose(loaded.predict_proba(X), model.predict_proba(X), rtol=1e-12, atol=1e-12)
+        if method == "net":   # seeded: training twice gives the same network
+            again = clone(model).fit(X, y)
+            np.testing.assert_allclose(again.predict_proba(X), model.predict_proba(X), rtol=1e-6, atol=1e-8)
+
+
+def test_net_reads_shrec17(shrec17_root) -> None:
+    s = load_sequences(shrec17_root, "shrec17", classes=14)
+    pose = pose_features(s.sequences[0])
+    np.testing.assert_allclose(path_distance_features(pose.reshape(-1, 21, 3)),
+                               path_distance_features(s.sequences[0]), rtol=1e-9, atol=1e-9)
+    clf = _fitted_without_torch()
+    assert clf.predict_proba([pose_features(x) for x in s.sequences[:5]]).shape == (5, 3)
