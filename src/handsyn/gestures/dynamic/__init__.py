@@ -1,7 +1,8 @@
 """Dynamic gestures and the collaborative-assembly command loop (thesis of Ch. 3.2, 4, 5 in docs/dynamic.md).
 
 Features F1-F5 (:mod:`.features`), the thesis HMM pipeline (:mod:`.quantize`, :mod:`.hmm`, :mod:`.hmm_classifier`),
-a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), the complete saved model (:mod:`.model`), the start/stop SVM
+a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), a compact temporal network
+(:mod:`.motion_net`, NumPy inference; training with PyTorch in :mod:`.motion_net_train`), the complete saved model (:mod:`.model`), the start/stop SVM
 (:mod:`.startstop`), the start/stop state machine (:mod:`.state_machine`; the threads that run it live in
 :mod:`handsyn.runtime.command_loop`) and evaluation tools
 (:mod:`.evaluation`).
@@ -13,6 +14,7 @@ from handsyn.gestures.dynamic.features import (F_NAMES, joint_features, sequence
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, forward_loglik, forward_loglik_bank
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.lda import shrinkage_lda
+from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel, load_dynamic_model
 from handsyn.gestures.dynamic.quantize import GestureDictionary, compress, histogram_filter, kmeans_silhouette
 from handsyn.gestures.dynamic.sequences import SequenceSet, load_sequences, sequences_from_table
@@ -30,6 +32,7 @@ __all__ = [
     "DiscreteHMM", "HMMBank", "HmmlearnHMM", "forward_loglik", "forward_loglik_bank",
     "HMMGestureClassifier", "shrinkage_lda",
     "METHODS", "DynamicGestureModel", "load_dynamic_model",
+    "MotionNetClassifier", "NetEnsembleClassifier", "pose_features",
     "GestureDictionary", "compress", "histogram_filter", "kmeans_silhouette",
     "SequenceSet", "load_sequences", "sequences_from_table",
     "StartStopSVM",

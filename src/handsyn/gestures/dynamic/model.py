@@ -118,7 +118,7 @@ class DynamicGestureModel(BaseEstimator):
 
     Parameters
     ----------
-    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble"}
+    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "net", "net-ensemble"}
     features : str, optional
         Feature kind; default the method's choice for ``input_kind``.
     input_kind : {"landmarks", "trajectory"}
@@ -130,7 +130,7 @@ class DynamicGestureModel(BaseEstimator):
 
     Attributes
     ----------
-    classifier_ : HMMGestureClassifier or TemporalFeatureClassifier
+    classifier_ : HMMGestureClassifier, TemporalFeatureClassifier, MotionNetClassifier or NetEnsembleClassifier
     classes_ : ndarray of str
     features_ : str
         The feature kind used (``features`` or the method's default).
