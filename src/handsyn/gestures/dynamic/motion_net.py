@@ -103,15 +103,17 @@ def layer_shapes(filters: int, n_classes: int, duration: bool) -> dict[str, tupl
 
 def _conv(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
     """'Same' 1-D convolution (cross-correlation, as torch) of x (B, C, T) with w (O, C, K), plus bias, leaky ReLU."""
-    k = w.shape[2]
+    o, c, k = w.shape
+    T = x.shape[2]
+    xt = x.transpose(0, 2, 1)                                                      # (B, T, C)
     if k > 1:
-        xp = np.pad(x, ((0, 0), (0, 0), (k // 2, k // 2)))
-        cols = np.stack([xp[:, :, j:j + x.shape[2]] for j in range(k)], axis=2)   # (B, C, K, T)
-        y = np.einsum("bckt,ock->bot", cols, w, optimize=True)
+        xp = np.pad(xt, ((0, 0), (k // 2, k // 2), (0, 0)))
+        cols = np.concatenate([xp[:, j:j + T] for j in range(k)], axis=2)          # (B, T, K * C)
+        y = cols @ w.transpose(2, 1, 0).reshape(k * c, o)
     else:
-        y = np.einsum("bct,oc->bot", x, w[:, :, 0], optimize=True)
-    y += b[None, :, None]
-    return np.where(y > 0, y, LEAK * y)
+        y = xt @ w[:, :, 0].T
+    y += b
+    return np.where(y > 0, y, LEAK * y).transpose(0, 2, 1)
 
 
 def _pool(x: np.ndarray) -> np.ndarray:
