@@ -7,6 +7,7 @@ import sys
 import warnings
 
 import numpy as np
+import pandas as pd
 import pytest
 from sklearn.base import clone
 from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or_set_params,
@@ -15,6 +16,7 @@ from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or
                                             check_no_attributes_set_in_init, check_parameters_default_constructible,
                                             check_set_params)
 
+from handsyn.cli.main import main
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic import DynamicGestureModel, load_dynamic_model, load_sequences
 from handsyn.gestures.dynamic.features import path_distance_features
@@ -223,3 +225,42 @@ def test_net_reads_shrec17(shrec17_root) -> None:
                                path_distance_features(s.sequences[0]), rtol=1e-9, atol=1e-9)
     clf = _fitted_without_torch()
     assert clf.predict_proba([pose_features(x) for x in s.sequences[:5]]).shape == (5, 3)
+
+
+# -- the command line -------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def shrec_subset(tmp_path_factory, shrec17_root):
+    """A SHREC'17-layout folder listing 3 gestures x 2 subjects (symlinks to the real sequences)."""
+    root = tmp_path_factory.mktemp("shrec")
+    keep = [line for line in (shrec17_root / "train_gestures.txt").read_text().splitlines()
+            if int(line.split()[0]) in (5, 7, 8) and int(line.split()[2]) in (2, 3)]
+    (root / "train_gestures.txt").write_text("\n".join(keep) + "\n")
+    for g in (5, 7, 8):
+        (root / f"gesture_{g}").symlink_to(shrec17_root / f"gesture_{g}")
+    return root
+
+
+def test_cli_train_net_without_torch_exits_naming_the_extra(shrec_subset, tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "torch", None)
+    assert main(["train", "dynamic", "--data", str(shrec_subset), "--format", "shrec17", "--method", "net",
+                 "-o", str(tmp_path / "net.zip")]) == 2
+    assert "handsyn[train-net]" in capsys.readouterr().err
+    assert not (tmp_path / "net.zip").exists()
+
+
+def test_cli_predicts_with_a_net_model_without_torch(shrec_subset, tmp_path, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "torch", None)   # inference is NumPy only
+    spec = {"params": MotionNetClassifier(filters=4).get_params(), "classes": ["5", "7", "8"],
+            "n_features_in": N_POSE_FEATURES}
+    model = DynamicGestureModel("net")
+    model.features_ = "pose"
+    model.classifier_ = MotionNetClassifier.from_state(
+        spec, {f"net.{k}": v for k, v in _random_weights(4, 3, True).items()})
+    model.classes_ = model.classifier_.classes_
+    path = model.save(tmp_path / "net.zip", metadata={"format": "shrec17", "label_set": "shrec14"})
+    out = tmp_path / "pred.csv"
+    assert main(["predict-seq", str(path), str(shrec_subset), "--format", "shrec17", "-o", str(out),
+                 "--margin", "0"]) == 0
+    pred = pd.read_csv(out, dtype={"predicted": str})
+    n = len((shrec_subset / "train_gestures.txt").read_text().splitlines())
+    assert len(pred) == n and set(pred["predicted"]) <= {"5", "7", "8"}
