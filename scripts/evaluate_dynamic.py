@@ -27,6 +27,7 @@ files then hold only those methods).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 import time
@@ -325,6 +326,10 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     command = " ".join(["python scripts/evaluate_dynamic.py", *(argv if argv is not None else sys.argv[1:])])
     for name in args.only or EXPERIMENTS:
+        if name == "net" and importlib.util.find_spec("torch") is None:
+            log("net: skipped, training the network needs PyTorch (pip install 'handsyn[train-net]'); "
+                f"{args.out / 'net.json'} is left as it was")
+            continue
         clear_outputs(args.out, name)
         started = provenance(command)   # the code as it was when the experiment started
         results: dict = {}
