@@ -16,6 +16,9 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 ``"temporal-logreg"`` descriptors (8 key frames) of the ``"joints"`` features + logistic regression.
 ``"temporal-ensemble"`` the same descriptors, shrinkage LDA and an MLP averaged (geometric mean of their
                    probabilities); LDA + MLP on position/velocity descriptors for trajectories.
+``"trajectory"``   normalised paths (smoothed, idle ends trimmed, arc-length resampled, centred, scaled; plus time
+                   share and log extent) + LDA + MLP, with a planar member for 2-D input
+                   (:class:`TrajectoryPathClassifier`; the palm-centre path of landmark sequences).
 ``"net"``          a compact DD-Net-style temporal network on normalised poses (:mod:`.motion_net`); landmarks only;
                    training needs PyTorch (extra ``train-net``), inference is NumPy.
 ``"net-ensemble"`` the network and the temporal-ensemble's LDA + MLP, log-probabilities averaged.
@@ -38,6 +41,7 @@ from handsyn.gestures.dynamic.features import (joint_features, path_distance_fea
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
 from handsyn.threads import small_matrix_threads
 
@@ -56,6 +60,8 @@ FEATURE_KINDS: dict[str, Callable[..., np.ndarray]] = {
     "trajectory": lambda x, name: trajectory_features(x, name=name),
     "pose": lambda x, name: pose_features(x, name=name),
     "trajectory-discrete": lambda x, name: trajectory_features(x, discrete=True, name=name),
+    "trajectory-path": lambda x, name: trajectory_positions(x, name=name),   # raw positions, normalised later
+    "palm-path": lambda x, name: palm_path(x, name=name),
 }
 
 # method -> (classifier factory (input_kind, **params), default landmark features, default trajectory features)
@@ -84,6 +90,9 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
               if kind == "landmarks" else
               {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 400}), **kw}),
         "paths-distances", "trajectory"),
+    # the trajectory-table default: normalised paths (trajectory_classifier.py), chosen subject-disjoint over clean
+    # and stressed paths (benchmarks/bench_trajectory.py, docs/dynamic.md)
+    "trajectory": (lambda kind, **kw: TrajectoryPathClassifier(**kw), "palm-path", "trajectory-path"),
     # the compact temporal network (training needs the optional extra train-net; inference is NumPy)
     "net": (lambda kind, **kw: _landmarks_only(kind, "net", MotionNetClassifier, kw), "pose", "pose"),
     "net-ensemble": (lambda kind, **kw: _landmarks_only(kind, "net-ensemble", NetEnsembleClassifier, kw),
@@ -118,7 +127,8 @@ class DynamicGestureModel(BaseEstimator):
 
     Parameters
     ----------
-    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "net", "net-ensemble"}
+    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "trajectory", "net",
+              "net-ensemble"}
     features : str, optional
         Feature kind; default the method's choice for ``input_kind``.
     input_kind : {"landmarks", "trajectory"}
@@ -247,7 +257,8 @@ class DynamicGestureModel(BaseEstimator):
                 raise ValueError(f"margin must be in [0, 1], got {self.margin}")
             self.features_ = self._resolved_features()
             clf_cls = CLASSIFIER_CLASSES.get(self.method) or (
-                TemporalFeatureClassifier if self.method.startswith("temporal") else HMMGestureClassifier)
+                TemporalFeatureClassifier if self.method.startswith("temporal") else
+                TrajectoryPathClassifier if self.method == "trajectory" else HMMGestureClassifier)
             self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
         except ModelFileError as exc:
             raise ModelFileError(f"{path}: corrupt dynamic gesture model ({exc})") from None
