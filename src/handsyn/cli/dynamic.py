@@ -193,8 +193,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--method", choices=tuple(METHODS),
                    help="default: trajectory for --format trajectory/history (normalised paths: robust to size, "
                         "speed, sampling rate, idle ends), temporal-ensemble otherwise (most accurate on "
-                        "landmarks); temporal (faster to train), hmm (the thesis pipeline), hmm-global or "
-                        "temporal-logreg")
+                        "landmarks); temporal (faster to train), hmm (the thesis pipeline), hmm-global, "
+                        "temporal-logreg, or net / net-ensemble (the compact temporal network alone or averaged "
+                        "with temporal-ensemble; most accurate on SHREC'17 landmarks; training needs the extra "
+                        "train-net, PyTorch; the model file runs with NumPy)")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
     t.add_argument("--states", type=int, help="HMM states per gesture")
     t.add_argument("--margin", type=float, default=0.10, help="garbage margin between the two best (0.10)")

@@ -19,6 +19,9 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 ``"trajectory"``   normalised paths (smoothed, idle ends trimmed, arc-length resampled, centred, scaled; plus time
                    share and log extent) + LDA + MLP, with a planar member for 2-D input
                    (:class:`TrajectoryPathClassifier`; the palm-centre path of landmark sequences).
+``"net"``          a compact DD-Net-style temporal network on normalised poses (:mod:`.motion_net`); landmarks only;
+                   training needs PyTorch (extra ``train-net``), inference is NumPy.
+``"net-ensemble"`` the network and the temporal-ensemble's LDA + MLP, log-probabilities averaged.
 """
 from __future__ import annotations
 
@@ -36,6 +39,7 @@ from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
+from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
@@ -54,6 +58,7 @@ FEATURE_KINDS: dict[str, Callable[..., np.ndarray]] = {
     "paths": lambda x, name: path_features(x, name=name),
     "paths-distances": lambda x, name: path_distance_features(x, name=name),
     "trajectory": lambda x, name: trajectory_features(x, name=name),
+    "pose": lambda x, name: pose_features(x, name=name),
     "trajectory-discrete": lambda x, name: trajectory_features(x, discrete=True, name=name),
     "trajectory-path": lambda x, name: trajectory_positions(x, name=name),   # raw positions, normalised later
     "palm-path": lambda x, name: palm_path(x, name=name),
@@ -88,7 +93,20 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
     # the trajectory-table default: normalised paths (trajectory_classifier.py), chosen subject-disjoint over clean
     # and stressed paths (benchmarks/bench_trajectory.py, docs/dynamic.md)
     "trajectory": (lambda kind, **kw: TrajectoryPathClassifier(**kw), "palm-path", "trajectory-path"),
+    # the compact temporal network (training needs the optional extra train-net; inference is NumPy)
+    "net": (lambda kind, **kw: _landmarks_only(kind, "net", MotionNetClassifier, kw), "pose", "pose"),
+    "net-ensemble": (lambda kind, **kw: _landmarks_only(kind, "net-ensemble", NetEnsembleClassifier, kw),
+                     "pose", "pose"),
 }
+# the classifier class each method's model file holds
+CLASSIFIER_CLASSES: dict[str, type] = {"net": MotionNetClassifier, "net-ensemble": NetEnsembleClassifier}
+
+
+def _landmarks_only(kind: str, method: str, cls: type, params: dict[str, Any]) -> Any:
+    if kind != "landmarks":
+        raise InputError(f"the {method!r} method reads hand landmark sequences, not {kind} input; use "
+                         f"'temporal-ensemble' for trajectories")
+    return cls(**params)
 
 
 def featurize(sequences: Sequence[np.ndarray], features: str, ids: Sequence[str] | None = None
@@ -109,7 +127,8 @@ class DynamicGestureModel(BaseEstimator):
 
     Parameters
     ----------
-    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "trajectory"}
+    method : {"hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "trajectory", "net",
+              "net-ensemble"}
     features : str, optional
         Feature kind; default the method's choice for ``input_kind``.
     input_kind : {"landmarks", "trajectory"}
@@ -121,7 +140,7 @@ class DynamicGestureModel(BaseEstimator):
 
     Attributes
     ----------
-    classifier_ : HMMGestureClassifier or TemporalFeatureClassifier
+    classifier_ : HMMGestureClassifier, TemporalFeatureClassifier, MotionNetClassifier or NetEnsembleClassifier
     classes_ : ndarray of str
     features_ : str
         The feature kind used (``features`` or the method's default).
@@ -237,8 +256,9 @@ class DynamicGestureModel(BaseEstimator):
             if not 0 <= self.margin <= 1:
                 raise ValueError(f"margin must be in [0, 1], got {self.margin}")
             self.features_ = self._resolved_features()
-            clf_cls = (TemporalFeatureClassifier if self.method.startswith("temporal") else
-                       TrajectoryPathClassifier if self.method == "trajectory" else HMMGestureClassifier)
+            clf_cls = CLASSIFIER_CLASSES.get(self.method) or (
+                TemporalFeatureClassifier if self.method.startswith("temporal") else
+                TrajectoryPathClassifier if self.method == "trajectory" else HMMGestureClassifier)
             self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
         except ModelFileError as exc:
             raise ModelFileError(f"{path}: corrupt dynamic gesture model ({exc})") from None
