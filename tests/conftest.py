@@ -8,6 +8,11 @@ from pathlib import Path
 import pytest
 from threadpoolctl import threadpool_limits
 
+from handsyn.mujoco_gl import configure_gl
+
+# a test module may import mujoco itself before any handsyn module that chooses the off-screen GL backend
+configure_gl()
+
 # One BLAS thread per test process: the suite runs two processes on two cores (pytest -n 2), and OpenBLAS
 # threads spinning against each other made single tests 15x slower.
 threadpool_limits(limits=1)

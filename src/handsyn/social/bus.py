@@ -25,7 +25,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-import mujoco
+from handsyn.mujoco_gl import configure_gl
+
+configure_gl()
+import mujoco  # noqa: E402  (after choosing the GL backend: the first import of mujoco fixes it)
 import numpy as np
 import zmq
 

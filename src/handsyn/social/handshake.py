@@ -11,7 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import mujoco
+from handsyn.mujoco_gl import configure_gl
+
+configure_gl()
+import mujoco  # noqa: E402  (after choosing the GL backend: the first import of mujoco fixes it)
 import numpy as np
 
 from handsyn.errors import InputError
