@@ -254,6 +254,31 @@ def fast_command(commander: RobotCommander, angles: np.ndarray, dt: float) -> np
     return q.copy()
 
 
+def fast_direction_command(commander: RobotCommander, landmarks: np.ndarray, angles: np.ndarray,
+                           handedness: str | None, dt: float) -> np.ndarray:
+    """:meth:`RobotCommander.command` for the compiled direction mapping on bare arrays (landmarks (21, 3), checked
+    angles (len(HUMAN_ANGLES),) deg): the compiled solve, then the compiled clamp and rate limit, with the same
+    command, counters and hold timer, without building a :class:`~handsyn.hand.HandState` per frame.
+
+    ``commander.mapping`` must be a :class:`~handsyn.robots.mapping.DirectionRetargeting` with ``jit`` on and
+    ``commander.filter`` a :class:`FastSafetyFilter`.
+    """
+    f = commander.filter
+    try:
+        target = commander.mapping.map_arrays(landmarks, angles, handedness)
+    except (InputError, np.linalg.LinAlgError, FloatingPointError):
+        commander.mapping_errors += 1           # the commander's no-target branch: hold, then the safe posture
+        return commander.command(None, dt)
+    q = np.empty(f._lower.size)
+    bad, clamped, limited = _safe(target, f.last, f._lower, f._upper, f._velocity, float(dt), f.max_dt, q)
+    f.rejected_values += bad
+    f.clamped += clamped
+    f.rate_limited += limited
+    f.last = q
+    commander.since_hand = 0.0
+    return q.copy()
+
+
 class FastSafetyFilter(SafetyFilter):
     """:class:`SafetyFilter` with the per-command clamp and rate limit compiled (same counters, same result)."""
 

@@ -14,11 +14,11 @@ import numpy as np
 from handsyn.errors import HandsynError
 from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
-from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled
 from handsyn.robots import (DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping,
                             resolve_mapping)
-from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command)
+from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command,
+                                     fast_direction_command)
 from handsyn.runtime.latency import StageTimer
 from handsyn.synergies import default_reconstructor
 from handsyn.synergies._kernels import PostureCoder
@@ -131,7 +131,7 @@ class FramePipeline:
     def _process_compiled(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
                           image_size: tuple[int, int] | None, handedness: str | None = None) -> FrameResult:
         """The joint / synergy / direction mapping, compiled: one kernel call per stage, on arrays (the direction
-        mapping, a compiled solve, reads the landmarks and angles through a bare :class:`HandState`)."""
+        mapping's compiled solve reads the landmarks and angles as they are)."""
         clock = time.perf_counter
         rec_angles, rec_gesture, rec_synergy, rec_mapping = self._recorders()
         t0 = clock()
@@ -150,7 +150,7 @@ class FramePipeline:
             rec_synergy(t1 - t0)
         if self._direction:
             lm = world if world is not None else image
-            cmd = self.commander.command(HandState(lm, angles, handedness), dt)
+            cmd = fast_direction_command(self.commander, lm, angles, handedness, dt)
         else:
             cmd = fast_command(self.commander, angles, dt)
         rec_mapping(clock() - t1)

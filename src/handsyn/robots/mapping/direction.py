@@ -126,6 +126,7 @@ class DirectionRetargeting(Mapping):
         self._h_tips = np.asarray(d._tips, dtype=np.int64)
         self._h_bases = np.asarray(d._bases, dtype=np.int64)
         self.q: np.ndarray | None = None
+        self._buffer = np.empty(self.spec.n_joints)     # the other of the two command buffers (map_arrays)
         self.last_cosine = np.nan
         self.last_iterations = 0
         self.last_evaluations = 0
@@ -302,19 +303,30 @@ class DirectionRetargeting(Mapping):
         self.last_evaluations = done + 1
         return q
 
+    def map_arrays(self, landmarks: np.ndarray, angles_deg: np.ndarray, handedness: str | None) -> np.ndarray:
+        """The compiled :meth:`map` on bare arrays: landmarks (21, 3), angles (len(HUMAN_ANGLES),) deg.
+
+        Returns the mapping's own command buffer (n_joints,) rad, overwritten by the next call: copy it to keep it.
+        """
+        lm = np.ascontiguousarray(landmarks, dtype=float)
+        if lm.shape != (21, 3):
+            raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+        mirror = -1.0 if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness else 1.0
+        warm = self.q is not None
+        q = self._buffer if warm else np.empty(self.spec.n_joints)
+        if warm:
+            q[:] = self.q
+        self._sync_params()
+        self._status(direction_map_kernel(lm, np.ascontiguousarray(angles_deg, dtype=float), mirror, warm,
+                                          self.iterations, self._tree_i, self._tree_f, self._task_i,
+                                          self._task_f, q, self._info))
+        # two buffers in turn: self.q (the warm start) stays intact if the next solve fails half-way
+        self._buffer, self.q = (self.q if warm else np.empty(self.spec.n_joints)), q
+        return q
+
     def map(self, state: HandState) -> np.ndarray:
         if self.jit:
-            lm = np.ascontiguousarray(state.landmarks, dtype=float)
-            if lm.shape != (21, 3):
-                raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
-            h = state.handedness
-            mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
-            warm = self.q is not None
-            q = self.q.copy() if warm else np.empty(self.spec.n_joints)
-            self._sync_params()
-            self._status(direction_map_kernel(lm, np.ascontiguousarray(state.angles_deg, dtype=float), mirror, warm,
-                                              self.iterations, self._tree_i, self._tree_f, self._task_i,
-                                              self._task_f, q, self._info))
+            return self.map_arrays(state.landmarks, state.angles_deg, state.handedness).copy()
         else:
             prior = self.prior.map_angles(state.angles_deg)
             person = self.person_directions(state.landmarks, state.handedness)
