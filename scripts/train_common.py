@@ -58,8 +58,8 @@ import pandas as pd
 
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import landmarks_array
-from handsyn.gestures.common import (COMMON_LABELS, COMMON_ROTATIONS, UNKNOWN_ASPECT_MODES, CommonGestureClassifier,
-                                     common_model_path)
+from handsyn.gestures.common import (COMMON_FEATURES, COMMON_LABELS, COMMON_ROTATIONS, COMMON_TILT,
+                                     UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path)
 from handsyn.gestures.evaluation import confusion_table
 from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 
@@ -118,7 +118,7 @@ def splice(base: np.ndarray, donor: np.ndarray, joints: tuple[int, ...], anchor:
 
 
 def tilt(lm: np.ndarray, rng: np.random.Generator, yaw_deg: float, pitch_deg: float) -> np.ndarray:
-    """Turn 3-D hands out of the image plane about the wrist (random yaw and pitch), then drop z: (n, 21, 2).
+    """Turn 3-D hands out of the image plane about the wrist (random yaw and pitch): (n, 21, 3).
 
     This is how a fist held towards the camera (knuckles facing it, as in most thumbs-up photos) looks, which the
     signer's frontal poses alone never show.
@@ -134,17 +134,20 @@ def tilt(lm: np.ndarray, rng: np.random.Generator, yaw_deg: float, pitch_deg: fl
                       np.stack([zero, sb, cb], -1)], -2)
     rel = lm - lm[:, :1]
     out = np.einsum("nij,nkj->nki", pitch @ yaw, rel)
-    return (out + lm[:, :1])[..., :2]
+    return out + lm[:, :1]
 
 
 def rotate_to(lm: np.ndarray, a: int, b: int, target_deg: np.ndarray) -> np.ndarray:
-    """Rotate each hand about its wrist so the a->b vector points ``target_deg`` from image-up (clockwise +)."""
+    """Rotate each hand (n, 21, 2|3) in the image plane about its wrist so the a->b vector points ``target_deg``
+    from image-up (clockwise +); z is kept."""
     v = lm[:, b] - lm[:, a]
     cur = np.arctan2(v[:, 0], -v[:, 1])
     th = np.radians(target_deg) - cur
     c, s = np.cos(th), np.sin(th)
     rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-    return np.einsum("nij,nkj->nki", rot, lm - lm[:, :1]) + lm[:, :1]
+    out = np.array(lm, dtype=float)
+    out[..., :2] = np.einsum("nij,nkj->nki", rot, lm[..., :2] - lm[:, :1, :2]) + lm[:, :1, :2]
+    return out
 
 
 def _pairs(rng: np.random.Generator, base: np.ndarray, donor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -153,7 +156,7 @@ def _pairs(rng: np.random.Generator, base: np.ndarray, donor: np.ndarray) -> tup
 
 def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float, float] | None = TILT_ALL
               ) -> tuple[np.ndarray, np.ndarray]:
-    """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 2) landmarks and labels.
+    """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 3) landmarks and labels.
 
     The recording's raw coordinates are first put in one unit with its aspect (:data:`ASL_ASPECT`, from the palm's
     rigidity), so the derived hands are rotated as true shapes.
@@ -162,7 +165,7 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float
     lm3 = apply_aspect(landmarks_array(asl, 3), ASL_ASPECT)
     lab = asl["label"].astype(str).to_numpy()
     by3 = {c: lm3[lab == c] for c in np.unique(lab)}
-    by = {c: v[..., :2] for c, v in by3.items()}
+    by = by3
     xs, ys = [], []
     for c, g in ASL_AS_IS.items():
         if c in by:
@@ -173,7 +176,7 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float
                 ys += [g] * len(by[c])
 
     def add(hands: np.ndarray, label: str) -> None:
-        xs.append(hands[..., :2])
+        xs.append(hands)
         ys.extend([label] * len(hands))
 
     add(splice(*_pairs(rng, by["B"], by["L"]), (1, 2, 3, 4), 1), "open_palm")
@@ -185,7 +188,7 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float
     fist_thumb3 = np.concatenate([splice(*_pairs(rng, by3["S"], by3["Y"]), (1, 2, 3, 4), 1),
                                   splice(*_pairs(rng, by3["E"], by3["Y"]), (1, 2, 3, 4), 1)])
     # frontal, and turned out of the image plane (knuckles towards the camera), then the thumb set up or down
-    fist_thumb = np.concatenate([fist_thumb3[..., :2], tilt(fist_thumb3, rng, 50.0, 70.0)])
+    fist_thumb = np.concatenate([fist_thumb3, tilt(fist_thumb3, rng, 50.0, 70.0)])
     n = len(fist_thumb)
     add(rotate_to(fist_thumb, 2, 4, rng.uniform(-35, 35, n)), "thumb_up")
     add(rotate_to(fist_thumb, 2, 4, 180 + rng.uniform(-35, 35, n)), "thumb_down")
@@ -197,7 +200,8 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float
 
 
 def kazuhito_hands(kp: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Kazuhito's keypoints mapped to the common labels (pointers by the index's direction)."""
+    """Kazuhito's keypoints mapped to the common labels (pointers by the index's direction): (n, 21, 3) with z NaN
+    (the file is 2-D), and labels."""
     cls = kp[0].to_numpy()
     lm = kp.iloc[:, 1:43].to_numpy(float).reshape(-1, 21, 2)
     v = lm[:, 8] - lm[:, 5]
@@ -208,7 +212,8 @@ def kazuhito_hands(kp: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     lab[(cls == 2) & (off_up <= 35)] = "pointing_up"
     lab[(cls == 2) & (off_up > 80)] = "none"
     keep = lab != ""
-    return lm[keep], lab[keep].astype(str)
+    lm3 = np.concatenate([lm, np.full(lm.shape[:2] + (1,), np.nan)], axis=2)
+    return lm3[keep], lab[keep].astype(str)
 
 
 def split_by_time(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -292,6 +297,14 @@ TRAINED_SOURCES = ("kazuhito", "gesture_video", "human_video")
 """Other-person sources the shipped model trains on (with the ASL signer); the photos are only ever tested on."""
 
 
+def make_classifier(seed: int, features: str = COMMON_FEATURES, tilt_deg: float = COMMON_TILT,
+                    rotation_deg: dict[str, float] | None = None) -> CommonGestureClassifier:
+    """The shipped model's settings (:data:`handsyn.gestures.common.COMMON_FEATURES`, ``COMMON_TILT``,
+    ``COMMON_ROTATIONS``), or a variant of them for ``--compare``."""
+    return CommonGestureClassifier(rotation_deg=dict(COMMON_ROTATIONS) if rotation_deg is None else rotation_deg,
+                                   features=features, tilt_deg=tilt_deg, random_state=seed)
+
+
 def _training_set(Xa: np.ndarray, ya: np.ndarray, kazuhito: tuple[np.ndarray, np.ndarray], sources: dict,
                   leave_out: str | None) -> tuple[np.ndarray, np.ndarray]:
     xs, ys = [Xa], [ya]
@@ -303,7 +316,7 @@ def _training_set(Xa: np.ndarray, ya: np.ndarray, kazuhito: tuple[np.ndarray, np
             ys.append(kazuhito[1])
         else:
             lm, aspect, y = sources[name]
-            xs.append(apply_aspect(lm, aspect)[..., :2])
+            xs.append(apply_aspect(lm, aspect))
             ys.append(y)
     return np.concatenate(xs), np.concatenate(ys)
 
@@ -352,24 +365,33 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: p
     ktr, kte = split_by_time(kp[0].to_numpy())
     Xa, ya = asl_hands(asl.iloc[atr], rng)
     Xk, yk = kazuhito_hands(kp.iloc[ktr])
-    clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed)
+    clf = make_classifier(seed)
     clf.fit(np.concatenate([Xa, Xk]), np.concatenate([ya, yk]))
     Ta, ta = asl_hands(asl.iloc[ate], rng)
     Tk, tk = kazuhito_hands(kp.iloc[kte])
     T, t = np.concatenate([Ta, Tk]), np.concatenate([ta, tk])
-    pred = clf.predict(T)
+    pred = clf.predict(T[..., :2], unknown_aspect=1.0)
     report["time_split"] = {"rows": len(t), "with_size": float((pred == t).mean()),
                             "camera_average": float((clf.predict(distort(T, rng)) == t).mean()),
                             "confusion": _confusion(t, pred)}
-    # (2) leave one other-person source out (trained on the ASL signer and every other trained source)
+    report.update(leave_one_source_out(asl, kp, sources, rng, seed))
+    return report
+
+
+def leave_one_source_out(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, rng: np.random.Generator, seed: int,
+                         **variant: object) -> dict:
+    """Leave one other-person source out: for each of :data:`TRAINED_SOURCES`, a model trained on the ASL signer
+    and the other sources (``variant``: settings of :func:`make_classifier`) is tested on it; per source and
+    pooled, with the confusion tables."""
+    report: dict = {}
     Xa, ya = asl_hands(asl, rng)
     kaz = kazuhito_hands(kp)
     pooled: dict[str, list] = {"true": [], "with_size": [], "raw_combined": []}
     for name in TRAINED_SOURCES:
         X, y = _training_set(Xa, ya, kaz, sources, leave_out=name)
-        clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=seed).fit(X, y)
+        clf = make_classifier(seed, **variant).fit(X, y)
         if name == "kazuhito":  # 2-D, already in pixels: no z to estimate from
-            p_size = clf.predict(kaz[0])
+            p_size = clf.predict(kaz[0][..., :2], unknown_aspect=1.0)
             p_cam = clf.predict(distort(kaz[0], rng))
             rep = {"rows": len(kaz[1]), "with_size": float((p_size == kaz[1]).mean()),
                    "camera_average": float((p_cam == kaz[1]).mean())}
@@ -390,6 +412,33 @@ def evaluate(asl: pd.DataFrame, kp: pd.DataFrame, photos: pd.DataFrame, video: p
         "confusion": _confusion(y, np.concatenate(pooled["with_size"])),
         "confusion_without_size": _confusion(y, np.concatenate(pooled["raw_combined"]))}
     return report
+
+
+VARIANTS: dict[str, dict] = {
+    "distances": {"features": "distances", "tilt_deg": 0.0},
+    "shape": {"features": "shape", "tilt_deg": 0.0},
+    "shape+open180": {"features": "shape", "tilt_deg": 0.0,
+                      "rotation_deg": {**COMMON_ROTATIONS, "open_palm": 180.0}},
+    "shape+open180+tilt45": {"features": "shape", "tilt_deg": 45.0,
+                             "rotation_deg": {**COMMON_ROTATIONS, "open_palm": 180.0}},
+}
+"""Feature sets and augmentations compared by ``--compare`` (leave one source out, no aspect given)."""
+
+
+def compare(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int, names: list[str]) -> pd.DataFrame:
+    """Leave-one-source-out accuracy of each variant: per source, pooled and the worst source."""
+    rows = []
+    for name in names:
+        rep = leave_one_source_out(asl, kp, sources, np.random.default_rng(seed), seed, **VARIANTS[name])
+        row = {"variant": name}
+        for src in TRAINED_SOURCES:
+            r = rep[f"leave_out_{src}"]
+            row[src] = r["with_size"] if src == "kazuhito" else r["raw_combined"]
+        row["pooled"] = rep["leave_one_source_out_pooled"]["without_size"]
+        row["worst"] = min(row[src] for src in TRAINED_SOURCES)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return pd.DataFrame(rows)
 
 
 def calibrate_aspect(asl: pd.DataFrame) -> dict:
@@ -420,6 +469,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evaluate", action="store_true", help="print the held-out report first")
     ap.add_argument("--calibrate-aspect", action="store_true", help="recompute the aspect estimator's constants")
     ap.add_argument("--render", help="draw derived hands into this folder and stop")
+    ap.add_argument("--compare", nargs="*", metavar="VARIANT", choices=sorted(VARIANTS),
+                    help=f"leave-one-source-out table of these variants (default: all of {', '.join(VARIANTS)}), "
+                         "then stop")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-o", "--output", default=str(common_model_path()))
     args = ap.parse_args(argv)
@@ -434,12 +486,16 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     photos = photo_hands()
     video = video_hands()
+    if args.compare is not None:
+        table = compare(asl, kp, _source_sets(video, photos), args.seed, args.compare or list(VARIANTS))
+        print(table.to_string(index=False, float_format=lambda v: f"{100 * v:.1f}"))
+        return 0
     if args.evaluate:
         _print_report(evaluate(asl, kp, photos, video, args.seed))
     sources = _source_sets(video, photos)
     Xa, ya = asl_hands(asl, rng)
     X, y = _training_set(Xa, ya, kazuhito_hands(kp), sources, leave_out=None)
-    clf = CommonGestureClassifier(rotation_deg=COMMON_ROTATIONS, random_state=args.seed).fit(X, y)
+    clf = make_classifier(args.seed).fit(X, y)
     counts = {str(k): int(v) for k, v in pd.Series(y).value_counts().items()}
     prov = {"data": ["asl_letters/asl_letters.csv (MIT / CC0-1.0)", "mediapipe_keypoints/keypoint.csv (Apache-2.0)",
                      "hand_media/samples_gesture_test_video.mp4 frames 24-30, 45-194 (Apache-2.0)",

@@ -10,7 +10,8 @@ from handsyn.cli.main import main
 from handsyn.datasets import landmarks_array
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.common import (COMMON_LABELS, CommonGestureClassifier, augment_landmarks, common_model_path,
-                                     load_static_model)
+                                     finger_shape_features, gesture_features, load_static_model, parse_aspect,
+                                     tilt_landmarks)
 from handsyn.gestures.recognize import recognize_table
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.hand import to_pixels
@@ -141,3 +142,90 @@ def test_wrong_kind_of_model_is_refused(tmp_path, shrec17_root):
                  "-o", str(out)]) == 0
     with pytest.raises(ModelFileError, match="is not a static-gesture model"):
         load_static_model(out)
+
+
+@pytest.mark.parametrize("text, expected", [("combined", "combined"), ("average", "average"),
+                                            ("estimate", "estimate"), ("16:9", 16 / 9), ("4:3", 4 / 3),
+                                            ("1.5", 1.5), (" 9:16 ", 9 / 16)])
+def test_parse_aspect_accepts_modes_and_ratios(text, expected):
+    got = parse_aspect(text)
+    assert got == pytest.approx(expected) if isinstance(expected, float) else got == expected
+
+
+@pytest.mark.parametrize("bad", ["wide", "16:0", "0:9", "-4:3", "0", "-1.2", "16:9:1", "", "nan", "inf", "a:b"])
+def test_parse_aspect_refuses_bad_values(bad):
+    with pytest.raises(InputError, match="aspect must be one of"):
+        parse_aspect(bad)
+
+
+def test_fixed_aspect_equals_the_true_image_size(model, photos):
+    # telling the model the camera's width/height is the same as giving it the image size
+    lm = landmarks_array(photos)
+    w, h = photos["image_width"].to_numpy(float), photos["image_height"].to_numpy(float)
+    for i in range(len(photos)):
+        np.testing.assert_allclose(model.predict_proba(lm[i:i + 1], unknown_aspect=w[i] / h[i]),
+                                   model.predict_proba(lm[i:i + 1], (w[i], h[i])), atol=1e-9)
+    for bad in (0.0, -1.0, float("nan"), True, "16:9"):
+        with pytest.raises(InputError, match="unknown_aspect"):
+            model.predict(lm, unknown_aspect=bad)
+
+
+def test_predict_and_recognize_aspect_option(tmp_path, photos, capsys):
+    truth = list(photos["source"].map(TRUTH))
+    table = tmp_path / "t.csv"
+    photos.drop(columns=["image_width", "image_height"]).to_csv(table, index=False)
+    for aspect in ("estimate", "average", "combined"):
+        out = tmp_path / f"o_{aspect}.csv"
+        assert main(["predict", "common", str(table), "--aspect", aspect, "-o", str(out)]) == 0
+        assert list(pd.read_csv(out)["predicted"]) == truth
+    # each photo's own width:height, one photo at a time
+    for i, row in photos.iterrows():
+        one = tmp_path / f"p{i}.csv"
+        photos.iloc[[i]].drop(columns=["image_width", "image_height"]).to_csv(one, index=False)
+        out = tmp_path / f"o{i}.csv"
+        assert main(["predict", "common", str(one), "--aspect",
+                     f"{int(row['image_width'])}:{int(row['image_height'])}", "-o", str(out)]) == 0
+        assert pd.read_csv(out)["predicted"].item() == truth[i]
+    assert main(["recognize", str(table), "--aspect", "estimate", "-o", str(tmp_path / "r.csv")]) == 0
+    assert list(pd.read_csv(tmp_path / "r.csv")["gesture"]) == truth
+    assert main(["predict", "common", str(table), "--aspect", "wide", "-o", str(tmp_path / "x.csv")]) != 0
+    assert "aspect must be one of" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+    assert main(["recognize", str(table), "--rules", "asl", "--aspect", "16:9"]) != 0
+    assert "only the common model" in capsys.readouterr().err
+
+
+def test_finger_shape_features_hold_when_the_hand_turns(photos):
+    # a turn out of the image plane changes the projected lengths of the fingers, but a straight finger stays
+    # straight: the chord ratios of the victory photo's raised index and middle stay near 1, its folded ring's below
+    lm = landmarks_array(photos)
+    w, h = photos["image_width"].to_numpy(float), photos["image_height"].to_numpy(float)
+    px = to_pixels(lm, w, h)
+    v = px[photos["source"] == "hand_media/victory.jpg"]
+    flat = finger_shape_features(v)
+    assert flat.shape == (1, 30)
+    turned = tilt_landmarks(v, np.array([40.0]), np.array([-40.0]))
+    f = finger_shape_features(turned)
+    assert (f[0, [1, 2]] > 0.9).all() and f[0, 3] < 0.8  # index, middle straight; ring curled
+    np.testing.assert_allclose(f[0, [1, 2]], flat[0, [1, 2]], atol=0.05)
+    assert gesture_features(v).shape == (1, 65) and gesture_features(v, "distances").shape == (1, 35)
+    with pytest.raises(InputError, match="features must be one of"):
+        gesture_features(v, "angles")
+
+
+def test_tilt_keeps_up_and_2d_rows_are_not_turned():
+    rng = np.random.default_rng(0)
+    hand = np.zeros((1, 21, 3))
+    hand[0, :, 1] = -np.linspace(0, 1, 21)  # every joint straight above the wrist (y down)
+    hand[0, :, 2] = np.linspace(0, 0.3, 21)
+    turned = tilt_landmarks(np.repeat(hand, 50, 0), rng.uniform(-60, 60, 50), rng.uniform(-60, 60, 50))
+    up = turned[:, 20] / np.linalg.norm(turned[:, 20], axis=1, keepdims=True)
+    assert (up[:, 1] < -0.5).all()  # still points up in the image
+    flat = hand.copy()
+    flat[..., 2] = np.nan  # a 2-D source: z unknown, so never turned
+    a = augment_landmarks(flat, np.random.default_rng(1), rotation_deg=0.0, mirror=False, jitter=0.0,
+                          aspect_range=(1.0, 1.0), tilt_deg=45.0)
+    np.testing.assert_allclose(a[0], hand[0, :, :2] - hand[0, :1, :2], atol=1e-12)
+    b = augment_landmarks(hand, np.random.default_rng(1), rotation_deg=0.0, mirror=False, jitter=0.0,
+                          aspect_range=(1.0, 1.0), tilt_deg=45.0)
+    assert not np.allclose(b[0], a[0])

@@ -8,6 +8,7 @@ from handsyn.atomic import atomic_path
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
+from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, parse_aspect
 from handsyn.gestures.recognize import RULE_SETS, recognize_table
 
 __all__ = ["register"]
@@ -29,6 +30,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "'handsyn train static'")
     p.add_argument("--rules", choices=RULE_SETS,
                    help="use finger-state rules instead of a model: asl = the paper's 33 rules (ASL letters)")
+    p.add_argument("--aspect", metavar="MODE|W:H",
+                   help="common model, landmark table without image_width/image_height: how the unknown image "
+                        f"aspect is handled ({', '.join(UNKNOWN_ASPECT_MODES)}; default combined), or the camera's "
+                        "width:height (e.g. 16:9)")
     p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task (default: resolved automatically)")
     p.add_argument("--num-hands", type=int, default=2)
     p.add_argument("--max-frames", type=int, help="stop after this many frames (cameras)")
@@ -39,6 +44,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def _recognize(args: argparse.Namespace) -> int:
     src = args.input
+    aspect = parse_aspect(args.aspect) if args.aspect is not None else "combined"
+    if args.aspect is not None and (args.rules is not None or args.model != "common"):
+        raise InputError(f"--aspect {args.aspect}: only the common model handles an unknown image aspect")
     # check the output name before minutes of detection
     if args.output and Path(args.output).suffix.lower() not in _TABLE_SUFFIXES:
         raise InputError(f"{args.output}: output must end in .csv or .parquet")
@@ -48,7 +56,7 @@ def _recognize(args: argparse.Namespace) -> int:
     else:
         df, summary = detect_landmarks(src, model_path=args.hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
-    out = recognize_table(df, args.model, name=str(src), rules=args.rules)
+    out = recognize_table(df, args.model, name=str(src), rules=args.rules, aspect=aspect)
     if args.output:
         with atomic_path(args.output) as tmp:
             if Path(args.output).suffix.lower() == ".csv":

@@ -10,11 +10,11 @@ import pandas as pd
 from handsyn.atomic import atomic_path
 from handsyn.datasets import read_any_landmark_table, temporal_block_split
 from handsyn.errors import InputError
-from handsyn.gestures.common import load_static_model
+from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, CommonGestureClassifier, load_static_model, parse_aspect
 from handsyn.gestures.static_classifier import (DEFAULT_FEATURES, DEFAULT_MODEL, FEATURE_SETS, MODELS,
                                                 StaticGestureClassifier, table_time_order)
 
-__all__ = ["register", "holdout_split"]
+__all__ = ["register", "common_aspect_option", "holdout_split"]
 
 HOLDOUT_EVERY = 5
 """Split by recording: every 5th source (sorted by name) is held out, when the table has at least 5."""
@@ -53,6 +53,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                  "model)")
     q.add_argument("table", help="landmark table (CSV/Parquet or Kazuhito CSV)")
     q.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"))
+    q.add_argument("--aspect", metavar="MODE|W:H",
+                   help="common model, table without image_width/image_height: how the unknown image aspect is "
+                        f"handled ({', '.join(UNKNOWN_ASPECT_MODES)}; default combined), or the camera's "
+                        "width:height when you know it (e.g. 16:9)")
     q.add_argument("-o", "--output", required=True, help="output CSV or Parquet")
     q.set_defaults(func=_predict)
 
@@ -114,10 +118,24 @@ def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
     return f"held-out accuracy {acc:.3f} on {len(te)} rows ({how}{note}{chose})"
 
 
+def common_aspect_option(clf: object, aspect: str | None) -> str | float:
+    """The ``--aspect`` value for the common model (``combined`` when not given); an error for other models."""
+    if aspect is None:
+        return "combined"
+    if not isinstance(clf, CommonGestureClassifier):
+        raise InputError(f"--aspect {aspect}: only the common model handles an unknown image aspect; this model "
+                         "reads landmarks as they are")
+    return parse_aspect(aspect)
+
+
 def _predict(args: argparse.Namespace) -> int:
     clf = load_static_model(args.model)
+    aspect = common_aspect_option(clf, args.aspect)
     df = read_any_landmark_table(args.table, args.format)
-    pred, score = clf.predict_table(df, name=str(args.table))
+    if isinstance(clf, CommonGestureClassifier):
+        pred, score = clf.predict_table(df, name=str(args.table), unknown_aspect=aspect)
+    else:
+        pred, score = clf.predict_table(df, name=str(args.table))
     out = df.copy()
     out["predicted"] = pred
     out["score"] = score

@@ -35,11 +35,12 @@ from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
-from handsyn.hand.aspect import apply_aspect, estimate_aspect
+from handsyn.hand.aspect import Z_GAIN, estimate_aspect
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
-__all__ = ["COMMON_LABELS", "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
-           "common_model_path", "load_static_model"]
+__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS", "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
+           "common_model_path", "finger_shape_features", "gesture_features", "load_static_model", "parse_aspect",
+           "tilt_landmarks"]
 
 COMMON_LABELS = ("none", "closed_fist", "open_palm", "pointing_up", "thumb_down", "thumb_up", "victory",
                  "i_love_you")
@@ -50,6 +51,10 @@ COMMON_ROTATIONS = {"none": 25.0, "closed_fist": 180.0, "open_palm": 110.0, "poi
                     "thumb_down": 20.0, "thumb_up": 20.0, "victory": 50.0, "i_love_you": 50.0}
 """Rotation ranges of the shipped model: a fist is a fist at any angle; a raised index only near up (the thumb
 classes get their +/-35 deg spread when they are derived, see ``scripts/train_common.py``)."""
+COMMON_FEATURES = "shape"
+"""Feature set of the shipped model (:data:`FEATURE_SETS`), chosen by ``scripts/train_common.py --compare``."""
+COMMON_TILT = 0.0
+"""Out-of-plane turn (+/- degrees) of the shipped model's augmented 3-D training rows (see ``--compare``)."""
 TTA_ASPECTS = (0.6, 0.78, 1.0, 1.28, 1.67)
 """x/y scale factors averaged over when the image aspect is unknown (log-spaced about 1)."""
 UNKNOWN_ASPECT_MODES = ("combined", "average", "estimate")
@@ -101,14 +106,106 @@ def common_features(landmarks: np.ndarray) -> np.ndarray:
     return np.hstack([tips, bases, to_centre, thumb, *dirs])
 
 
-def augment_landmarks(landmarks: np.ndarray, rng: np.random.Generator, aspect_range: tuple[float, float] = (0.5, 2.0),
-                      rotation_deg: float | np.ndarray = 20.0, mirror: bool = True, jitter: float = 0.01
-                      ) -> np.ndarray:
-    """One random copy of each hand: mirrored (half of them), rotated in the image plane, x/y aspect changed.
+_CHAINS = ((1, 2, 3, 4), (5, 6, 7, 8), (9, 10, 11, 12), (13, 14, 15, 16), (17, 18, 19, 20))
+"""Each finger's joints from its base (thumb CMC, finger MCPs) to its tip."""
+FEATURE_SETS = ("distances", "shape")
+"""``distances``: :func:`common_features` alone (35); ``shape``: those plus :func:`finger_shape_features` (30)."""
+
+
+def finger_shape_features(landmarks: np.ndarray) -> np.ndarray:
+    """How straight each finger is, in ways a turn of the hand out of the image plane changes little.
+
+    A straight finger projects to a straight line from any viewpoint; only its length shrinks. So per finger
+    (thumb first) these are ratios and cosines, not lengths: the chord over the chain length (base to tip over the
+    sum of its three segments, 1 when straight), the cosines of the three bends (wrist/base -> first segment, and
+    between consecutive segments), the tip's distance to the wrist over the middle joint's (< 1 when curled), and
+    the chord of the last two segments over their length.
 
     Parameters
     ----------
     landmarks : ndarray, shape (n, 21, 2|3)
+        x and y in one unit.
+
+    Returns
+    -------
+    ndarray, shape (n, 30)
+        5 chord ratios, 15 bend cosines (5 fingers x 3), 5 tip/middle-joint distance ratios to the wrist, 5 chord
+        ratios of the last two segments (thumb MCP or finger PIP to the tip).
+    """
+    lm = _as_2d(landmarks)
+
+    def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = np.linalg.norm(v, axis=-1, keepdims=True)
+        return v / np.where(n > 0, n, 1.0), n[..., 0]
+
+    chord, bends, fold, tip2 = [], [], [], []
+    for b, p, d, t in _CHAINS:
+        segs = [lm[:, p] - lm[:, b], lm[:, d] - lm[:, p], lm[:, t] - lm[:, d]]
+        units, lengths = zip(*(unit(v) for v in segs))
+        total = np.maximum(lengths[0] + lengths[1] + lengths[2], 1e-12)
+        chord.append(np.linalg.norm(lm[:, t] - lm[:, b], axis=1) / total)
+        root, _ = unit(lm[:, b] - lm[:, 0])
+        for u, v in ((root, units[0]), (units[0], units[1]), (units[1], units[2])):
+            bends.append(np.sum(u * v, axis=1))
+        fold.append(np.linalg.norm(lm[:, t] - lm[:, 0], axis=1)
+                    / np.maximum(np.linalg.norm(lm[:, p] - lm[:, 0], axis=1), 1e-12))
+        tip2.append(np.linalg.norm(lm[:, t] - lm[:, p], axis=1) / np.maximum(lengths[1] + lengths[2], 1e-12))
+    return np.column_stack([*chord, *bends, *fold, *tip2])
+
+
+def gesture_features(landmarks: np.ndarray, features: str = "shape") -> np.ndarray:
+    """The classifier's input features of a feature set in :data:`FEATURE_SETS`, shape (n, 35 | 65)."""
+    if features == "distances":
+        return common_features(landmarks)
+    if features == "shape":
+        return np.hstack([common_features(landmarks), finger_shape_features(landmarks)])
+    raise InputError(f"features must be one of {FEATURE_SETS}, got {features!r}")
+
+
+def tilt_landmarks(landmarks: np.ndarray, yaw_deg: np.ndarray, pitch_deg: np.ndarray,
+                   z_gain: float = Z_GAIN) -> np.ndarray:
+    """Turn 3-D hands out of the image plane about the wrist, then project: (n, 21, 2), wrist-relative.
+
+    The hand turns by ``yaw`` about the image's vertical axis, then by ``pitch`` about its horizontal axis (as the
+    same hand seen by a camera further left/right or above/below). Neither moves a direction that was up in the
+    image to anything but up (shortened), so thumbs-up and pointing-up keep their meaning within +/-90 deg.
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (n, 21, 3)
+        x, y and MediaPipe's image z, x and y in one unit; z is multiplied by ``z_gain`` to put it on x's scale
+        (:data:`handsyn.hand.aspect.Z_GAIN`).
+    yaw_deg, pitch_deg : ndarray, shape (n,)
+        Angles in degrees.
+
+    Returns
+    -------
+    ndarray, shape (n, 21, 2)
+    """
+    lm = np.asarray(landmarks, dtype=float)
+    rel = lm - lm[:, :1]
+    rel = rel * np.array([1.0, 1.0, z_gain])
+    a, b = np.radians(yaw_deg), np.radians(pitch_deg)
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    zero, one = np.zeros_like(a), np.ones_like(a)
+    yaw = np.stack([np.stack([ca, zero, sa], -1), np.stack([zero, one, zero], -1),
+                    np.stack([-sa, zero, ca], -1)], -2)
+    pitch = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, cb, -sb], -1),
+                      np.stack([zero, sb, cb], -1)], -2)
+    return np.einsum("nij,nkj->nki", pitch @ yaw, rel)[..., :2]
+
+
+def augment_landmarks(landmarks: np.ndarray, rng: np.random.Generator, aspect_range: tuple[float, float] = (0.5, 2.0),
+                      rotation_deg: float | np.ndarray = 20.0, mirror: bool = True, jitter: float = 0.01,
+                      tilt_deg: float = 0.0) -> np.ndarray:
+    """One random copy of each hand: turned out of the image plane, mirrored (half of them), rotated in the image
+    plane, x/y aspect changed.
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (n, 21, 2|3)
+        x and y in one unit; z (MediaPipe's image z) is only used to turn the hand, and a row whose z is not
+        finite (a 2-D source padded with NaN) is not turned.
     rng : numpy Generator
     aspect_range : (low, high)
         x is multiplied by a log-uniform factor in this range (an unknown camera aspect).
@@ -119,14 +216,23 @@ def augment_landmarks(landmarks: np.ndarray, rng: np.random.Generator, aspect_ra
         Flip x for a random half of the hands (a left hand is the same gesture).
     jitter : float
         Gaussian noise on every coordinate, as a fraction of the hand's size.
+    tilt_deg : float
+        Out-of-plane turn (:func:`tilt_landmarks`), yaw and pitch each uniform within +/- this many degrees, for
+        3-D rows (0: none).
 
     Returns
     -------
     ndarray, shape (n, 21, 2)
     """
-    lm = _as_2d(landmarks)
-    n = len(lm)
-    rel = lm - lm[:, :1]
+    batch = landmark_batch(landmarks, 2)
+    n = len(batch)
+    rel = batch[..., :2] - batch[:, :1, :2]
+    if tilt_deg > 0:
+        yaw = rng.uniform(-tilt_deg, tilt_deg, n)
+        pitch = rng.uniform(-tilt_deg, tilt_deg, n)
+        if batch.shape[-1] == 3:
+            ok = np.isfinite(batch[..., 2]).all(axis=1)
+            rel[ok] = tilt_landmarks(batch[ok], yaw[ok], pitch[ok])
     size = np.max(np.abs(rel), axis=(1, 2))[:, None, None]
     if mirror:
         flip = rng.random(n) < 0.5
@@ -139,6 +245,51 @@ def augment_landmarks(landmarks: np.ndarray, rng: np.random.Generator, aspect_ra
     rel[:, :, 0] *= aspect[:, None]
     rel += rng.normal(0.0, jitter, rel.shape) * size
     return rel
+
+
+def parse_aspect(text: str) -> str | float:
+    """An aspect option as given on the command line: a mode of :data:`UNKNOWN_ASPECT_MODES`, or a camera's
+    width/height as ``W:H`` (``16:9``) or one positive number (``1.78``).
+
+    Raises
+    ------
+    InputError
+        Anything else, naming the accepted forms.
+    """
+    t = str(text).strip()
+    if t in UNKNOWN_ASPECT_MODES:
+        return t
+    parts = t.split(":")
+    try:
+        if len(parts) == 2:
+            w, h = float(parts[0]), float(parts[1])
+            value = w / h if h != 0 else float("nan")
+        elif len(parts) == 1:
+            w = h = value = float(parts[0])
+        else:
+            raise ValueError(t)
+    except ValueError:
+        value = w = h = float("nan")
+    if not (np.isfinite(value) and value > 0 and w > 0 and h > 0):
+        raise InputError(f"aspect must be one of {', '.join(UNKNOWN_ASPECT_MODES)}, or the camera's width:height "
+                         f"(e.g. 16:9) or width/height as one positive number; got {text!r}")
+    return float(value)
+
+
+def _fixed_aspect(mode: str | float) -> float | None:
+    """``mode`` as a known width/height (None for the modes of :data:`UNKNOWN_ASPECT_MODES`); checked."""
+    if isinstance(mode, str):
+        if mode not in UNKNOWN_ASPECT_MODES:
+            raise InputError(f"unknown_aspect must be one of {UNKNOWN_ASPECT_MODES} or a positive width/height, "
+                             f"got {mode!r}")
+        return None
+    if isinstance(mode, (bool, np.bool_)) or not isinstance(mode, (int, float, np.integer, np.floating)):
+        raise InputError(f"unknown_aspect must be one of {UNKNOWN_ASPECT_MODES} or a positive width/height, "
+                         f"got {mode!r}")
+    value = float(mode)
+    if not (np.isfinite(value) and value > 0):
+        raise InputError(f"unknown_aspect as a width/height must be a positive finite number, got {mode!r}")
+    return value
 
 
 class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
@@ -159,6 +310,11 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         L2 penalty of the MLP.
     random_state : int
         Seed of the augmentation and of the MLP.
+    features : {"distances", "shape"}
+        Feature set (:data:`FEATURE_SETS`, :func:`gesture_features`).
+    tilt_deg : float
+        Out-of-plane turn of the augmented copies of 3-D training rows (yaw and pitch within +/- this, degrees;
+        :func:`augment_landmarks`).
 
     Attributes
     ----------
@@ -168,13 +324,15 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
-                 random_state: int = 0) -> None:
+                 random_state: int = 0, features: str = "shape", tilt_deg: float = 0.0) -> None:
         self.n_augment = n_augment
         self.aspect_range = aspect_range
         self.rotation_deg = rotation_deg
         self.hidden = hidden
         self.alpha = alpha
         self.random_state = random_state
+        self.features = features
+        self.tilt_deg = tilt_deg
 
     def __sklearn_tags__(self) -> Any:
         tags = super().__sklearn_tags__()
@@ -183,8 +341,13 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         return tags
 
     def fit(self, landmarks: np.ndarray, y: Any) -> CommonGestureClassifier:
-        """Fit on landmarks (n, 21, 2|3) with x and y in one unit, and their labels (n,)."""
-        lm = _as_2d(landmarks)
+        """Fit on landmarks (n, 21, 2|3) with x and y in one unit, and their labels (n,).
+
+        z, where given, is used only to turn the augmented copies (``tilt_deg``); NaN z marks a 2-D row.
+        """
+        if self.features not in FEATURE_SETS:
+            raise InputError(f"features must be one of {FEATURE_SETS}, got {self.features!r}")
+        lm = landmark_batch(landmarks, 2)
         y = np.asarray(y).astype(str)
         if len(lm) != len(y):
             raise InputError(f"{len(lm)} landmark rows but {len(y)} labels")
@@ -194,11 +357,11 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         rot = self.rotation_deg
         per_row = (np.array([float(rot.get(v, DEFAULT_ROTATION)) for v in y]) if isinstance(rot, dict)
                    else float(rot))
-        xs, ys = [lm], [y]
+        xs, ys = [lm[..., :2]], [y]
         for _ in range(self.n_augment):
-            xs.append(augment_landmarks(lm, rng, tuple(self.aspect_range), per_row))
+            xs.append(augment_landmarks(lm, rng, tuple(self.aspect_range), per_row, tilt_deg=float(self.tilt_deg)))
             ys.append(y)
-        X = common_features(np.concatenate(xs))
+        X = gesture_features(np.concatenate(xs), self.features)
         mlp = MLPClassifier(hidden_layer_sizes=(self.hidden,), alpha=self.alpha, max_iter=120, early_stopping=False,
                             random_state=self.random_state)
         self.pipeline_: Pipeline = make_pipeline(StandardScaler(), mlp).fit(X, np.concatenate(ys))
@@ -206,7 +369,16 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         self.n_features_in_ = X.shape[1]
         return self
 
-    def predict_proba(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "combined"
+    def _proba_at(self, lm: np.ndarray, aspect: float | np.ndarray = 1.0) -> np.ndarray:
+        """Probabilities of checked landmarks (n, 21, 2|3) with x multiplied by ``aspect`` (one or one per hand)."""
+        scaled = np.array(lm[..., :2], dtype=float)
+        scaled[..., 0] *= np.broadcast_to(np.asarray(aspect, dtype=float), scaled.shape[:1])[:, None]
+        return self.pipeline_.predict_proba(gesture_features(scaled, self.features))
+
+    def _proba_average(self, lm: np.ndarray) -> np.ndarray:
+        return sum(self._proba_at(lm, a) for a in TTA_ASPECTS) / len(TTA_ASPECTS)
+
+    def predict_proba(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
                       ) -> np.ndarray:
         """Class probabilities (n, n_classes) in :attr:`classes_` order.
 
@@ -215,47 +387,44 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         landmarks : ndarray, shape (n, 21, 2|3)
             Image-normalised landmarks (or pixels when ``image_size`` is None and they are already in pixels).
         image_size : (width, height), optional
-            Pixels; without it the aspect is handled as ``unknown_aspect`` says.
-        unknown_aspect : {"combined", "average", "estimate"}
+            Pixels (one pair, or arrays of shape (n,)); without it the aspect is handled as ``unknown_aspect`` says.
+        unknown_aspect : {"combined", "average", "estimate"} or float
             Without the size: average the probabilities over :data:`TTA_ASPECTS` x/y factors, or scale x by each
             hand's aspect estimated from its palm (:func:`handsyn.hand.aspect.estimate_aspect`; needs z), or the
-            mean of both (3-D landmarks; 2-D ones are averaged). See :data:`UNKNOWN_ASPECT_MODES`.
+            mean of both (3-D landmarks; 2-D ones are averaged), or a known camera width/height (a positive
+            number, e.g. 16 / 9; see :func:`parse_aspect`). See :data:`UNKNOWN_ASPECT_MODES`.
         """
         check_is_fitted(self, "pipeline_")
-        if unknown_aspect not in UNKNOWN_ASPECT_MODES:
-            raise InputError(f"unknown_aspect must be one of {UNKNOWN_ASPECT_MODES}, got {unknown_aspect!r}")
-        if image_size is None and unknown_aspect != "average":
-            lm3 = landmark_batch(landmarks, 2)
-            if lm3.shape[-1] == 3:
-                lm3 = landmark_batch(lm3, 3)
-                est = self.pipeline_.predict_proba(common_features(apply_aspect(lm3, estimate_aspect(lm3))))
-                if unknown_aspect == "estimate":
-                    return est
-                return 0.5 * (est + self.predict_proba(lm3, None, "average"))
-            if unknown_aspect == "estimate":
-                raise InputError("unknown_aspect='estimate' needs 3-D landmarks (x, y, z); this table has no z")
-        lm = _as_2d(landmarks).copy()
+        fixed = _fixed_aspect(unknown_aspect)
+        needs_z = image_size is None and fixed is None and unknown_aspect != "average"
+        lm = landmark_batch(landmarks, 3 if needs_z else 2)
         if image_size is not None:
-            w = np.asarray(image_size[0], dtype=float)
-            h = np.asarray(image_size[1], dtype=float)
-            lm[..., 0] *= np.broadcast_to(w, lm.shape[:1])[:, None]
-            lm[..., 1] *= np.broadcast_to(h, lm.shape[:1])[:, None]
-            return self.pipeline_.predict_proba(common_features(lm))
-        proba = np.zeros((len(lm), len(self.classes_)))
-        for a in TTA_ASPECTS:
-            scaled = lm.copy()
-            scaled[..., 0] *= a
-            proba += self.pipeline_.predict_proba(common_features(scaled))
-        return proba / len(TTA_ASPECTS)
+            w = np.broadcast_to(np.asarray(image_size[0], dtype=float), lm.shape[:1])
+            h = np.broadcast_to(np.asarray(image_size[1], dtype=float), lm.shape[:1])
+            return self._proba_at(lm[..., :2] * np.stack([w, h], -1)[:, None, :])
+        if fixed is not None:
+            return self._proba_at(lm, fixed)
+        if needs_z and lm.shape[-1] == 3:
+            est = self._proba_at(lm, estimate_aspect(lm))
+            if unknown_aspect == "estimate":
+                return est
+            return 0.5 * (est + self._proba_average(lm))
+        if unknown_aspect == "estimate":
+            raise InputError("unknown_aspect='estimate' needs 3-D landmarks (x, y, z); this table has no z")
+        return self._proba_average(lm)
 
-    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str = "combined"
+    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
                 ) -> np.ndarray:
         """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`)."""
         return self.classes_[np.argmax(self.predict_proba(landmarks, image_size, unknown_aspect), axis=1)]
 
-    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str = "combined"
+    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str | float = "combined"
                       ) -> tuple[np.ndarray, np.ndarray]:
-        """Gesture and its probability for every row of a landmark table (uses the image size when present)."""
+        """Gesture and its probability for every row of a landmark table.
+
+        The table's ``image_width``/``image_height`` are used when it has both; otherwise ``unknown_aspect``
+        (a mode of :data:`UNKNOWN_ASPECT_MODES` or a camera width/height) says how the aspect is handled.
+        """
         lm = landmarks_array(df, table_dims(df, name), name)
         size = None
         if "image_width" in df.columns and "image_height" in df.columns:
@@ -268,7 +437,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         """Write the model (pickle-free, atomic); ``provenance`` (JSON) records what it was trained on."""
         check_is_fitted(self, "pipeline_")
         spec, arrays = export_estimator(self.pipeline_, "pipeline")
-        params = {"n_augment": self.n_augment, "aspect_range": list(self.aspect_range),
+        params = {"features": self.features, "tilt_deg": float(self.tilt_deg), "n_augment": self.n_augment, "aspect_range": list(self.aspect_range),
                   "rotation_deg": self.rotation_deg, "hidden": self.hidden, "alpha": self.alpha,
                   "random_state": self.random_state, "classes": [str(c) for c in self.classes_],
                   "tta_aspects": list(TTA_ASPECTS), "pipeline": spec, "provenance": provenance or {}}
@@ -284,7 +453,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
             rot = {str(k): float(v) for k, v in rot.items()} if isinstance(rot, dict) else float(rot)
             obj = cls(n_augment=int(p["n_augment"]), aspect_range=tuple(p["aspect_range"]), rotation_deg=rot,
                       hidden=int(p["hidden"]), alpha=float(p["alpha"]),
-                      random_state=int(p["random_state"]))
+                      random_state=int(p["random_state"]), features=str(p.get("features", "distances")),
+                      tilt_deg=float(p.get("tilt_deg", 0.0)))
             obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{path}: corrupt common-gesture model ({exc!r})") from None

@@ -21,7 +21,8 @@ RULE_SETS = ("asl",)
 
 def recognize_table(df: pd.DataFrame,
                     model: str | os.PathLike[str] | StaticGestureClassifier | CommonGestureClassifier | None = "common",
-                    name: str = "table", rules: str | None = None) -> pd.DataFrame:
+                    name: str = "table", rules: str | None = None, aspect: str | float = "combined"
+                    ) -> pd.DataFrame:
     """Gesture per row of a landmark table.
 
     Parameters
@@ -35,6 +36,10 @@ def recognize_table(df: pd.DataFrame,
         kind file); ``None``: the rules.
     rules : {"asl"} or None
         Use the named finger-state rules instead of a model (``"asl"``: the paper's 33 rules).
+    aspect : str or float
+        The common model's handling of an unknown image aspect (a mode of
+        :data:`handsyn.gestures.common.UNKNOWN_ASPECT_MODES`, or a known camera width/height); other models and the
+        rules ignore it.
 
     Returns
     -------
@@ -57,7 +62,8 @@ def recognize_table(df: pd.DataFrame,
     else:
         clf = model if isinstance(model, (StaticGestureClassifier, CommonGestureClassifier)) \
             else load_static_model(model)
-        names, score = clf.predict_table(df, name=name)
+        names, score = (clf.predict_table(df, name=name, unknown_aspect=aspect)
+                        if isinstance(clf, CommonGestureClassifier) else clf.predict_table(df, name=name))
     out["gesture"] = names
     out["score"] = np.round(score, 4)
     cues = rec.cues(lm, image_size=size)
