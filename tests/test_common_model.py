@@ -208,7 +208,7 @@ def test_finger_shape_features_hold_when_the_hand_turns(photos):
     f = finger_shape_features(turned)
     assert (f[0, [1, 2]] > 0.9).all() and f[0, 3] < 0.8  # index, middle straight; ring curled
     np.testing.assert_allclose(f[0, [1, 2]], flat[0, [1, 2]], atol=0.05)
-    assert gesture_features(v).shape == (1, 65) and gesture_features(v, "distances").shape == (1, 35)
+    assert gesture_features(v, "shape").shape == (1, 64) and gesture_features(v).shape == (1, 34)
     with pytest.raises(InputError, match="features must be one of"):
         gesture_features(v, "angles")
 

@@ -51,7 +51,7 @@ COMMON_ROTATIONS = {"none": 25.0, "closed_fist": 180.0, "open_palm": 110.0, "poi
                     "thumb_down": 20.0, "thumb_up": 20.0, "victory": 50.0, "i_love_you": 50.0}
 """Rotation ranges of the shipped model: a fist is a fist at any angle; a raised index only near up (the thumb
 classes get their +/-35 deg spread when they are derived, see ``scripts/train_common.py``)."""
-COMMON_FEATURES = "shape"
+COMMON_FEATURES = "distances"
 """Feature set of the shipped model (:data:`FEATURE_SETS`), chosen by ``scripts/train_common.py --compare``."""
 COMMON_TILT = 0.0
 """Out-of-plane turn (+/- degrees) of the shipped model's augmented 3-D training rows (see ``--compare``)."""
@@ -82,14 +82,18 @@ def common_features(landmarks: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (n, 35)
+    ndarray, shape (n, 34)
         Distances over the palm length (wrist to middle MCP): each fingertip and each finger base to the wrist,
         each fingertip to the palm centre (mean of the wrist and the four MCPs), the thumb tip to the index and
         pinky MCPs and to the index tip; then unit direction vectors (x, y) of the palm (wrist -> middle MCP), of
         each finger (base -> tip) and of the thumb's and index's last segments. Raw coordinates are left out on
         purpose: they fit one person's hand shape (measured in ``scripts/train_common.py``).
     """
-    lm = _as_2d(landmarks)
+    return _distance_features(_as_2d(landmarks))
+
+
+def _distance_features(lm: np.ndarray) -> np.ndarray:
+    """:func:`common_features` of checked finite landmarks (n, 21, 2)."""
     rel = lm - lm[:, :1]
     palm = np.linalg.norm(rel[:, 9], axis=1, keepdims=True)
     palm = np.where(palm > 0, palm, 1.0)
@@ -109,7 +113,8 @@ def common_features(landmarks: np.ndarray) -> np.ndarray:
 _CHAINS = ((1, 2, 3, 4), (5, 6, 7, 8), (9, 10, 11, 12), (13, 14, 15, 16), (17, 18, 19, 20))
 """Each finger's joints from its base (thumb CMC, finger MCPs) to its tip."""
 FEATURE_SETS = ("distances", "shape")
-"""``distances``: :func:`common_features` alone (35); ``shape``: those plus :func:`finger_shape_features` (30)."""
+"""``distances``: :func:`common_features` alone (34); ``shape``: those plus :func:`finger_shape_features` (30)."""
+_N_FEATURES = {"distances": 34, "shape": 64}
 
 
 def finger_shape_features(landmarks: np.ndarray) -> np.ndarray:
@@ -132,7 +137,11 @@ def finger_shape_features(landmarks: np.ndarray) -> np.ndarray:
         5 chord ratios, 15 bend cosines (5 fingers x 3), 5 tip/middle-joint distance ratios to the wrist, 5 chord
         ratios of the last two segments (thumb MCP or finger PIP to the tip).
     """
-    lm = _as_2d(landmarks)
+    return _shape_features(_as_2d(landmarks))
+
+
+def _shape_features(lm: np.ndarray) -> np.ndarray:
+    """:func:`finger_shape_features` of checked finite landmarks (n, 21, 2)."""
 
     def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = np.linalg.norm(v, axis=-1, keepdims=True)
@@ -153,13 +162,18 @@ def finger_shape_features(landmarks: np.ndarray) -> np.ndarray:
     return np.column_stack([*chord, *bends, *fold, *tip2])
 
 
-def gesture_features(landmarks: np.ndarray, features: str = "shape") -> np.ndarray:
-    """The classifier's input features of a feature set in :data:`FEATURE_SETS`, shape (n, 35 | 65)."""
+def gesture_features(landmarks: np.ndarray, features: str = "distances") -> np.ndarray:
+    """The classifier's input features of a feature set in :data:`FEATURE_SETS`, shape (n, 34 | 64)."""
+    if features not in FEATURE_SETS:
+        raise InputError(f"features must be one of {FEATURE_SETS}, got {features!r}")
+    return _features(_as_2d(landmarks), features)
+
+
+def _features(lm: np.ndarray, features: str) -> np.ndarray:
+    """:func:`gesture_features` of checked finite landmarks (n, 21, 2) and a known feature set."""
     if features == "distances":
-        return common_features(landmarks)
-    if features == "shape":
-        return np.hstack([common_features(landmarks), finger_shape_features(landmarks)])
-    raise InputError(f"features must be one of {FEATURE_SETS}, got {features!r}")
+        return _distance_features(lm)
+    return np.hstack([_distance_features(lm), _shape_features(lm)])
 
 
 def tilt_landmarks(landmarks: np.ndarray, yaw_deg: np.ndarray, pitch_deg: np.ndarray,
@@ -324,7 +338,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
-                 random_state: int = 0, features: str = "shape", tilt_deg: float = 0.0) -> None:
+                 random_state: int = 0, features: str = "distances", tilt_deg: float = 0.0) -> None:
         self.n_augment = n_augment
         self.aspect_range = aspect_range
         self.rotation_deg = rotation_deg
@@ -361,7 +375,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         for _ in range(self.n_augment):
             xs.append(augment_landmarks(lm, rng, tuple(self.aspect_range), per_row, tilt_deg=float(self.tilt_deg)))
             ys.append(y)
-        X = gesture_features(np.concatenate(xs), self.features)
+        X = _features(np.concatenate(xs), self.features)
         mlp = MLPClassifier(hidden_layer_sizes=(self.hidden,), alpha=self.alpha, max_iter=120, early_stopping=False,
                             random_state=self.random_state)
         self.pipeline_: Pipeline = make_pipeline(StandardScaler(), mlp).fit(X, np.concatenate(ys))
@@ -373,7 +387,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         """Probabilities of checked landmarks (n, 21, 2|3) with x multiplied by ``aspect`` (one or one per hand)."""
         scaled = np.array(lm[..., :2], dtype=float)
         scaled[..., 0] *= np.broadcast_to(np.asarray(aspect, dtype=float), scaled.shape[:1])[:, None]
-        return self.pipeline_.predict_proba(gesture_features(scaled, self.features))
+        return self.pipeline_.predict_proba(_features(scaled, self.features))
 
     def _proba_average(self, lm: np.ndarray) -> np.ndarray:
         return sum(self._proba_at(lm, a) for a in TTA_ASPECTS) / len(TTA_ASPECTS)
@@ -460,6 +474,10 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
             raise ModelFileError(f"{path}: corrupt common-gesture model ({exc!r})") from None
         obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
         obj.n_features_in_ = int(obj.pipeline_[0].n_features_in_)
+        expected = _N_FEATURES.get(obj.features)
+        if expected != obj.n_features_in_:
+            raise ModelFileError(f"{path}: feature set {obj.features!r} ({expected} features; known: "
+                                 f"{', '.join(FEATURE_SETS)}) does not match the model's {obj.n_features_in_} inputs")
         return obj
 
 
