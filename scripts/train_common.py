@@ -31,6 +31,10 @@ in-plane rotation within a per-label range that keeps the label (``COMMON_ROTATI
 +/-110 for an open palm, +/-50 for victory and i_love_you, +/-25 for pointing_up and none, +/-20 on top of the
 derived +/-35 for the thumbs), x/y aspect 0.7-1.43x, 1 % jitter).
 
+The shipped settings (:func:`make_classifier`: ``COMMON_FEATURES`` "distances", ``COMMON_TILT`` 0) were chosen
+by ``--compare`` (leave one source out, no image size): the finger-shape features and out-of-plane turns of the
+3-D training rows lost points on held-out Kazuhito (``docs/gestures.md``).
+
 Held-out checks (the ``--evaluate`` report): (1) split by time within each ASL letter (first 75 % of each
 letter's frames train, last 20 % test after a 5 % gap; derived hands built inside each part) plus Kazuhito by
 time in the same way; (2) leave one other-person source out: for each of Kazuhito, the gesture video and the
@@ -43,6 +47,7 @@ photos of ``../shared/data/hand_media`` (MediaPipe samples, Apache-2.0), never t
 Usage::
 
     python scripts/train_common.py --evaluate          # held-out report, then writes the shipped model
+    python scripts/train_common.py --compare           # feature sets / augmentations, leave one source out
     python scripts/train_common.py --render DIR        # draws derived hands for checking by eye
     python scripts/train_common.py --calibrate-aspect  # the aspect estimator's constants, from the ASL recording
 """
