@@ -229,3 +229,20 @@ def test_tilt_keeps_up_and_2d_rows_are_not_turned():
     b = augment_landmarks(hand, np.random.default_rng(1), rotation_deg=0.0, mirror=False, jitter=0.0,
                           aspect_range=(1.0, 1.0), tilt_deg=45.0)
     assert not np.allclose(b[0], a[0])
+
+
+def test_shape_features_and_tilt_round_trip(tmp_path, photos):
+    lm = landmarks_array(photos)
+    px = to_pixels(lm, photos["image_width"].to_numpy(float), photos["image_height"].to_numpy(float))
+    y = photos["source"].map(TRUTH).to_numpy()
+    rng = np.random.default_rng(0)
+    X = np.concatenate([px] + [np.concatenate([augment_landmarks(px, rng, rotation_deg=5.0), px[..., 2:]], axis=2)
+                               for _ in range(9)])
+    clf = CommonGestureClassifier(n_augment=1, hidden=16, features="shape", tilt_deg=20.0, random_state=1)
+    clf.fit(X, np.tile(y, 10))
+    assert clf.n_features_in_ == 64
+    back = load_static_model(clf.save(tmp_path / "s.hsm"))
+    assert back.features == "shape" and back.tilt_deg == 20.0
+    np.testing.assert_allclose(back.predict_proba(lm), clf.predict_proba(lm))
+    with pytest.raises(InputError, match="features must be one of"):
+        CommonGestureClassifier(features="angles").fit(X, np.tile(y, 10))

@@ -12,7 +12,14 @@ y are in different units. The model is trained on landmarks whose x was rescaled
 see :func:`augment_landmarks`) and, when a table has no ``image_width``/``image_height``, it takes the mean of two
 answers: its class probabilities averaged over :data:`TTA_ASPECTS` (width/height factors 0.6-1.67), and those at
 the aspect estimated from the hand's own palm (:func:`handsyn.hand.aspect.estimate_aspect`, 3-D landmarks; 2-D
-tables get the average alone). See :data:`UNKNOWN_ASPECT_MODES` and ``docs/gestures.md`` for the measurement.
+tables get the average alone). When the camera's width/height is known but the table has no image size, pass it
+as ``unknown_aspect`` (a number; ``--aspect W:H`` on the command line, :func:`parse_aspect`). See
+:data:`UNKNOWN_ASPECT_MODES` and ``docs/gestures.md`` for the measurement.
+
+Viewpoint: two options, measured and (for now) off by default -- finger-shape features that a turn of the hand out
+of the image plane changes little (:func:`finger_shape_features`, ``features="shape"``) and out-of-plane turns of
+3-D training rows (:func:`tilt_landmarks`, ``tilt_deg``); on held-out other people both lost to the default
+(``scripts/train_common.py --compare``).
 
 The shipped model (``handsyn/gestures/models/common.hsm``) is built by ``scripts/train_common.py`` from
 permissively licensed data only; :func:`load_static_model` finds it by the name ``"common"``.
