@@ -422,6 +422,7 @@ def leave_one_source_out(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, rng
 _OPEN110 = {**COMMON_ROTATIONS, "open_palm": 110.0}
 VARIANTS: dict[str, dict] = {
     "distances": {"features": "distances", "tilt_deg": 0.0, "rotation_deg": _OPEN110},  # the previous model
+    "distances+tilt30": {"features": "distances", "tilt_deg": 30.0, "rotation_deg": _OPEN110},
     "shape": {"features": "shape", "tilt_deg": 0.0, "rotation_deg": _OPEN110},
     "shape+open180": {"features": "shape", "tilt_deg": 0.0, "rotation_deg": {**COMMON_ROTATIONS, "open_palm": 180.0}},
     "shape+open180+tilt45": {"features": "shape", "tilt_deg": 45.0,
