@@ -233,6 +233,18 @@ class FastSynergyMapping(SynergyMapping):
             self._state[:] = 0
 
 
+def _commanded(commander: RobotCommander, q: np.ndarray, bad: int, clamped: int, limited: int) -> np.ndarray:
+    """Book a compiled safe command ``q`` (n_joints,) rad as :meth:`RobotCommander.command` would: the filter's
+    counters and last command, the hand's hold timer."""
+    f = commander.filter
+    f.rejected_values += bad
+    f.clamped += clamped
+    f.rate_limited += limited
+    f.last = q
+    commander.since_hand = 0.0
+    return q.copy()
+
+
 def fast_command(commander: RobotCommander, angles: np.ndarray, dt: float) -> np.ndarray:
     """:meth:`RobotCommander.command` for a hand whose angles (len(HUMAN_ANGLES),) deg are already checked, as one
     compiled call: the same command, counters, hold timer and smoothing history.
@@ -246,12 +258,7 @@ def fast_command(commander: RobotCommander, angles: np.ndarray, dt: float) -> np
     if not ok:                                  # a non-finite target: the commander's no-target branch
         commander.mapping_errors += 1
         return commander.command(None, dt)
-    f.rejected_values += bad
-    f.clamped += clamped
-    f.rate_limited += limited
-    f.last = q
-    commander.since_hand = 0.0
-    return q.copy()
+    return _commanded(commander, q, bad, clamped, limited)
 
 
 def fast_direction_command(commander: RobotCommander, landmarks: np.ndarray, angles: np.ndarray,
@@ -271,12 +278,7 @@ def fast_direction_command(commander: RobotCommander, landmarks: np.ndarray, ang
         return commander.command(None, dt)
     q = np.empty(f._lower.size)
     bad, clamped, limited = _safe(target, f.last, f._lower, f._upper, f._velocity, float(dt), f.max_dt, q)
-    f.rejected_values += bad
-    f.clamped += clamped
-    f.rate_limited += limited
-    f.last = q
-    commander.since_hand = 0.0
-    return q.copy()
+    return _commanded(commander, q, bad, clamped, limited)
 
 
 class FastSafetyFilter(SafetyFilter):

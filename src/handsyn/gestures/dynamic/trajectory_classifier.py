@@ -24,7 +24,7 @@ from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.features import palm_centre
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
-from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
+from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, check_trajectory, normalize_path
 
 __all__ = ["TrajectoryPathClassifier", "path_descriptor_columns", "trajectory_positions", "palm_path"]
 
@@ -33,14 +33,7 @@ _TINY = 1e-12
 
 def trajectory_positions(x: np.ndarray, name: str = "trajectory") -> np.ndarray:
     """A raw trajectory (T, 2 | 3) as floats, checked (the ``"trajectory-path"`` feature kind)."""
-    p = np.asarray(x, dtype=float)
-    if p.ndim != 2 or p.shape[1] not in (2, 3):
-        raise InputError(f"{name}: expected a trajectory of shape (samples, 2) or (samples, 3), got {p.shape}")
-    if len(p) < 2:
-        raise InputError(f"{name}: has {len(p)} sample(s), a trajectory needs at least 2")
-    if not np.isfinite(p).all():
-        raise InputError(f"{name}: NaN or infinite value in sample {int(np.flatnonzero(~np.isfinite(p).all(1))[0])}")
-    return p
+    return check_trajectory(x, name)
 
 
 def palm_path(x: np.ndarray, name: str = "sequence") -> np.ndarray:

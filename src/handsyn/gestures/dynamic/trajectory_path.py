@@ -23,12 +23,13 @@ import numpy as np
 
 from handsyn.errors import InputError
 
-__all__ = ["smooth_path", "trim_idle", "resample_arclength", "normalize_path", "DEFAULT_POINTS"]
+__all__ = ["smooth_path", "trim_idle", "resample_arclength", "normalize_path", "check_trajectory", "DEFAULT_POINTS"]
 
 DEFAULT_POINTS = 32
 
 
-def _check(points: np.ndarray, name: str) -> np.ndarray:
+def check_trajectory(points: np.ndarray, name: str = "trajectory") -> np.ndarray:
+    """A raw trajectory (T, 2 | 3) as floats, at least 2 finite samples; else an :class:`InputError` naming it."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] not in (2, 3):
         raise InputError(f"{name}: expected a trajectory of shape (samples, 2) or (samples, 3), got {p.shape}")
@@ -141,7 +142,7 @@ def normalize_path(points: np.ndarray, n_points: int = DEFAULT_POINTS, idle_frac
     InputError
         Not (T, 2 | 3), fewer than 2 samples, or a non-finite value.
     """
-    p = _check(points, name)
+    p = check_trajectory(points, name)
     if smooth:
         p = smooth_path(p)
     p = trim_idle(p, idle_fraction)
