@@ -213,6 +213,10 @@ def test_net_and_net_ensemble_fit_predict_save_load(tmp_path) -> None:
         assert np.mean(model.predict(X, margin=0.0)[0] == y) >= 0.9
         loaded = load_dynamic_model(model.save(tmp_path / f"{method}.zip"))
         np.testing.assert_allclose(loaded.predict_proba(X), model.predict_proba(X), rtol=1e-12, atol=1e-12)
+        if method == "net-ensemble":   # a loaded ensemble reports the settings it was trained with
+            ens = loaded.classifier_
+            assert {k: ens.net_params[k] for k in net} == net
+            assert ens.temporal_params == model.classifier_.temporal_.get_params()
         if method == "net":   # seeded: training twice gives the same network
             again = clone(model).fit(X, y)
             np.testing.assert_allclose(again.predict_proba(X), model.predict_proba(X), rtol=1e-6, atol=1e-8)

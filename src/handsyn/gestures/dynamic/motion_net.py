@@ -374,7 +374,8 @@ class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "net_")
         net_spec, net_arrays = self.net_.to_state()
         t_spec, t_arrays = self.temporal_.to_state()
-        spec = {"net_weight": float(self.net_weight), "net": net_spec, "temporal": t_spec}
+        spec = {"net_weight": float(self.net_weight), "margin": float(self.margin), "net": net_spec,
+                "temporal": t_spec}
         return spec, {**net_arrays, **{f"temporal.{k}": v for k, v in t_arrays.items()}}
 
     @classmethod
@@ -382,7 +383,10 @@ class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         w = spec.get("net_weight")
         if not isinstance(w, (int, float)) or isinstance(w, bool) or not 0.0 <= w <= 1.0:
             raise ValueError(f"net_weight must be a number in [0, 1], got {excerpt(w)}")
-        self = cls(net_weight=float(w))
+        margin = spec.get("margin", DEFAULT_MARGIN)        # files written before the margin was stored
+        if not isinstance(margin, (int, float)) or isinstance(margin, bool) or not np.isfinite(margin):
+            raise ValueError(f"margin must be a finite number, got {excerpt(margin)}")
+        self = cls(net_weight=float(w), margin=float(margin))
         self.net_ = MotionNetClassifier.from_state(spec["net"], {k: v for k, v in arrays.items()
                                                                  if k.startswith("net.")})
         self.temporal_ = TemporalFeatureClassifier.from_state(
@@ -394,4 +398,7 @@ class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
                              f"the {N_PATH_DISTANCE_FEATURES} path + distance features")
         self.classes_ = self.net_.classes_
         self.n_features_in_ = N_POSE_FEATURES
+        # the members' settings as loaded, so get_params() of a loaded model says how it was trained
+        self.net_params = self.net_.get_params()
+        self.temporal_params = self.temporal_.get_params()
         return self
