@@ -172,6 +172,17 @@ def test_error_summary_counts_the_share_within_the_threshold():
     assert share[("0.0", "5.0")] == pytest.approx(2 / 6) and share[("5.0", "10.0")] == pytest.approx(1 / 6)
 
 
+def test_cli_pair_with_the_direction_mapping(tmp_path, capsys):
+    h, r = tmp_path / "h.csv", tmp_path / "r.csv"
+    assert main(["pls", "pair", str(FIXTURE), "--robot", "sr_fingers", "--mapping", "direction",
+                 "--human-out", str(h), "--robot-out", str(r)]) == 0
+    assert "direction mapping on sr_fingers" in capsys.readouterr().out
+    spec = load_robot("sr_fingers")
+    R = pd.read_csv(r).to_numpy()
+    assert len(R) == 8 and np.all(R >= spec.lower - 1e-12) and np.all(R <= spec.upper + 1e-12)
+    assert np.ptp(R, axis=0).max() > 0.05      # the postures follow the hand, not one fixed command
+
+
 def test_cli_pair_fit_report_on_real_landmarks(tmp_path, capsys):
     h, r, law = tmp_path / "h.csv", tmp_path / "r.csv", tmp_path / "sr.hpls"
     assert main(["pls", "pair", str(FIXTURE), "--robot", "sr_fingers", "--mapping", "joint",

@@ -43,13 +43,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     f.add_argument("--threshold", type=float, default=10.0, help="error threshold, deg (default 10)")
     f.add_argument("-o", "--output", required=True, metavar="LAW", help="law file to write")
     f.set_defaults(func=run_fit)
-    pr = s.add_parser("pair", help="paired tables from a landmark table and an existing mapping (vector, joint)",
+    pr = s.add_parser("pair", help="paired tables from a landmark table and an existing mapping (vector, joint, synergy, direction)",
                       description="For each hand of a landmark table (handsyn landmarks), the human angles the "
                                   "live loop sees (deg) and the robot posture an existing mapping gives for it "
                                   "(rad, clipped to the joint limits), row for row: the input of `pls fit`.")
     pr.add_argument("landmarks", metavar="TABLE", help="landmark table with world landmarks (.csv or .parquet)")
     pr.add_argument("--robot", required=True, help="robot name or YAML")
-    pr.add_argument("--mapping", choices=("vector", "joint", "synergy"), default="vector",
+    pr.add_argument("--mapping", choices=("vector", "joint", "synergy", "direction"), default="vector",
                     help="the mapping whose postures the law will learn (default vector)")
     pr.add_argument("--mjcf", help="the robot's MJCF (vector mapping), else found via $HANDSYN_ROBOT_MODELS")
     pr.add_argument("--human-out", required=True, metavar="CSV", help="human angles, deg (+ source, frame)")
