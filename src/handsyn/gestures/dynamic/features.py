@@ -26,7 +26,7 @@ from handsyn.errors import InputError
 __all__ = [
     "F_NAMES", "N_SEQUENCE_FEATURES", "N_STATIC_FEATURES", "N_JOINT_FEATURES", "palm_centre", "hand_length",
     "sequence_features", "static_features", "joint_features", "path_features", "trajectory_features",
-    "check_sequence", "KEY_DISTANCE_PAIRS", "key_distances", "path_distance_features",
+    "check_sequence", "check_trajectory", "KEY_DISTANCE_PAIRS", "key_distances", "path_distance_features",
 ]
 
 _TIPS = (4, 8, 12, 16, 20)
@@ -62,6 +62,19 @@ def check_sequence(landmarks: np.ndarray, name: str = "sequence", min_frames: in
         raise InputError(f"{name}: NaN or infinite landmarks in frame {int(np.flatnonzero(bad)[0])} "
                          f"({int(bad.sum())} bad frame(s)); drop or interpolate them first")
     return arr
+
+
+def check_trajectory(points: np.ndarray, name: str = "trajectory", unit: str = "sample") -> np.ndarray:
+    """A raw trajectory (T, 2 | 3) as floats, at least 2 finite ``unit``\ s (the messages' word for a row); else an
+    :class:`InputError` naming it."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise InputError(f"{name}: expected a trajectory of shape ({unit}s, 2) or ({unit}s, 3), got {p.shape}")
+    if len(p) < 2:
+        raise InputError(f"{name}: has {len(p)} {unit}(s), a trajectory needs at least 2")
+    if not np.isfinite(p).all():
+        raise InputError(f"{name}: NaN or infinite value in {unit} {int(np.flatnonzero(~np.isfinite(p).all(1))[0])}")
+    return p
 
 
 def palm_centre(landmarks: np.ndarray) -> np.ndarray:
@@ -218,13 +231,7 @@ def trajectory_features(points: np.ndarray, discrete: bool = False, dead_band: f
     discrete : bool
         Map the velocity to -1/0/+1 per axis (unit vector, dead band) like F5; positions stay continuous.
     """
-    p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] not in (2, 3):
-        raise InputError(f"{name}: expected a trajectory of shape (frames, 2) or (frames, 3), got {p.shape}")
-    if len(p) < 2:
-        raise InputError(f"{name}: has {len(p)} frame(s), a trajectory needs at least 2")
-    if not np.isfinite(p).all():
-        raise InputError(f"{name}: NaN or infinite value in frame {int(np.flatnonzero(~np.isfinite(p).all(1))[0])}")
+    p = check_trajectory(points, name, unit="frame")
     vel = np.gradient(p, axis=0)
     if discrete:
         speed = np.linalg.norm(vel, axis=-1, keepdims=True)

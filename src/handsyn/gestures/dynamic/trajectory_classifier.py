@@ -22,9 +22,9 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
-from handsyn.gestures.dynamic.features import palm_centre
+from handsyn.gestures.dynamic.features import check_trajectory, palm_centre
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
-from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, check_trajectory, normalize_path
+from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
 
 __all__ = ["TrajectoryPathClassifier", "path_descriptor_columns", "trajectory_positions", "palm_path"]
 

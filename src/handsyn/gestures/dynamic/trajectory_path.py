@@ -21,23 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from handsyn.errors import InputError
+from handsyn.gestures.dynamic.features import check_trajectory
 
-__all__ = ["smooth_path", "trim_idle", "resample_arclength", "normalize_path", "check_trajectory", "DEFAULT_POINTS"]
+__all__ = ["smooth_path", "trim_idle", "resample_arclength", "normalize_path", "DEFAULT_POINTS"]
 
 DEFAULT_POINTS = 32
-
-
-def check_trajectory(points: np.ndarray, name: str = "trajectory") -> np.ndarray:
-    """A raw trajectory (T, 2 | 3) as floats, at least 2 finite samples; else an :class:`InputError` naming it."""
-    p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] not in (2, 3):
-        raise InputError(f"{name}: expected a trajectory of shape (samples, 2) or (samples, 3), got {p.shape}")
-    if len(p) < 2:
-        raise InputError(f"{name}: has {len(p)} sample(s), a trajectory needs at least 2")
-    if not np.isfinite(p).all():
-        raise InputError(f"{name}: NaN or infinite value in sample {int(np.flatnonzero(~np.isfinite(p).all(1))[0])}")
-    return p
 
 
 def _window(n: int, divisor: int) -> int:
