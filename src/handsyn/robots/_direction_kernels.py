@@ -21,8 +21,9 @@ import math
 import numpy as np
 
 from handsyn.jit import njit
-from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, STATUS_SINGULAR, _palm_frame,
-                                            _point_velocity, _points, _solve_spd, _unpack_tree, tree_fk)
+from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, STATUS_SINGULAR, _clamped_step,
+                                            _palm_frame, _point_velocity, _points, _solve_spd, _unpack_tree,
+                                            tree_fk)
 
 __all__ = ["person_directions_kernel", "joint_prior_kernel", "direction_solve_kernel", "direction_map_kernel",
            "pack_direction_task",
@@ -269,14 +270,7 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
         if not _solve_spd(H, g, act[:n_act], L, first, step):
             status = STATUS_SINGULAR
             break
-        moved = 0.0
-        for k in range(n):
-            new[k] = q[k]
-        for a in range(nf):
-            k = free_idx[a]
-            v = min(max(q[k] + step[a], lower[k]), upper[k])
-            new[k] = v
-            moved = max(moved, abs(v - q[k]))
+        moved = _clamped_step(q, step, free_idx, lower, upper, new)
         _direction_residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body,
                             pt_offset, pt_ptr, pt_jnt, col, frame, person, new, xpos, xquat, xmat, xanchor, xaxis,
                             pts, jp, u, r_new, J_new)

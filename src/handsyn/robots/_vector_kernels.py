@@ -200,6 +200,22 @@ def _residual(parent: np.ndarray, body_pose: np.ndarray, jnt_start: np.ndarray, 
 
 
 @njit
+def _clamped_step(q: np.ndarray, step: np.ndarray, free_idx: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                  new: np.ndarray) -> float:
+    """``new`` (n,) = ``q`` with the free joints moved by ``step`` (nf,) and clamped to their limits; returns the
+    largest joint move (rad), the solves' convergence test."""
+    moved = 0.0
+    for k in range(q.size):
+        new[k] = q[k]
+    for a in range(free_idx.size):
+        k = free_idx[a]
+        v = min(max(q[k] + step[a], lower[k]), upper[k])
+        new[k] = v
+        moved = max(moved, abs(v - q[k]))
+    return moved
+
+
+@njit
 def _solve_spd(H: np.ndarray, g: np.ndarray, act: np.ndarray, L: np.ndarray, first: np.ndarray,
                step: np.ndarray) -> bool:
     """step[act] = -H[act][:, act]^-1 g[act] by Cholesky (other entries 0); False when not positive definite.
@@ -318,14 +334,7 @@ def _lm_solve(target: np.ndarray, params: np.ndarray, iterations: int, origin: n
         if not _solve_spd(H, g, act[:n_act], L, first, step):
             status = STATUS_SINGULAR
             break
-        moved = 0.0
-        for k in range(n):
-            new[k] = q[k]
-        for a in range(nf):
-            k = free_idx[a]
-            v = min(max(q[k] + step[a], lower[k]), upper[k])
-            new[k] = v
-            moved = max(moved, abs(v - q[k]))
+        moved = _clamped_step(q, step, free_idx, lower, upper, new)
         _residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset,
                   pt_ptr, pt_jnt, col, origin, frame, target, new, xpos, xquat, xmat, xanchor, xaxis, pts,
                   r_new, J_new)
