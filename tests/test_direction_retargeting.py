@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _mimicry import command_medians
 from conftest import shared_path
 
 from handsyn.errors import InputError
@@ -15,7 +16,7 @@ from handsyn.hand.state import HUMAN_ANGLES
 from handsyn.jit import JIT_ENABLED
 from handsyn.robots import MODELS_ENV, DirectionRetargeting, load_robot, make_mapping, resolve_mapping
 from handsyn.robots._direction_kernels import person_directions_kernel
-from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections
+from handsyn.robots.mimicry import RobotFingerDirections
 from handsyn.runtime import FramePipeline
 
 FIXTURES = Path(__file__).parent / "fixtures" / "robots"
@@ -119,15 +120,6 @@ def test_the_solve_moves_the_command_toward_the_person_and_the_regulariser_towar
     assert cos[0.02][0] > 0.95
 
 
-def _medians(spec, mapping, world):
-    meter = MimicryMeter(RobotFingerDirections(spec))
-    m = make_mapping(mapping, spec)
-    for w in world:
-        q = np.clip(m.map(HandState.from_landmarks(w, "Right")), spec.lower, spec.upper)
-        meter.add(w, "Right", q)
-    return {d: s["median"] for d, s in meter.summary()["command"].items()}
-
-
 # held-out video (another person, mostly a fist): joint mapping's median there, and what the direction mapping
 # must reach; the ceilings (docs/results/mimicry_ceiling) are 0.99 (sr_fingers rf), 1.00 (leap middle, shadow pinky)
 @pytest.mark.parametrize("robot, digit, joint_below, direction_at_least", [
@@ -141,7 +133,7 @@ def _medians(spec, mapping, world):
 def test_real_held_out_video_the_direction_mapping_follows_where_the_joint_mapping_did_not(
         robot, digit, joint_below, direction_at_least, held_out, monkeypatch):
     spec = _spec(robot, monkeypatch)
-    joint, direction = _medians(spec, "joint", held_out), _medians(spec, "direction", held_out)
+    joint, direction = command_medians(spec, "joint", held_out), command_medians(spec, "direction", held_out)
     assert joint[digit] < joint_below, joint
     assert direction[digit] >= direction_at_least, direction
     assert all(direction[d] >= joint[d] - 0.02 for d in joint), (joint, direction)   # no digit left behind
@@ -150,7 +142,7 @@ def test_real_held_out_video_the_direction_mapping_follows_where_the_joint_mappi
 def test_real_calibration_video_the_direction_mapping_keeps_every_digit(calibration):
     for name in PACKAGED:
         spec = load_robot(name)
-        joint, direction = _medians(spec, "joint", calibration), _medians(spec, "direction", calibration)
+        joint, direction = command_medians(spec, "joint", calibration), command_medians(spec, "direction", calibration)
         assert all(direction[d] >= max(0.9, joint[d] - 0.02) for d in joint), (name, joint, direction)
 
 

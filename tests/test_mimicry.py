@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _mimicry import command_medians
 from conftest import shared_path
 from scipy.spatial.transform import Rotation
 
 from handsyn.errors import InputError
-from handsyn.hand import HandState, finger_directions
-from handsyn.robots import MODELS_ENV, load_robot, make_mapping
-from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_cosines, mimicry_table
+from handsyn.hand import finger_directions
+from handsyn.robots import MODELS_ENV, load_robot
+from handsyn.robots.mimicry import RobotFingerDirections, mimicry_cosines, mimicry_table
 from handsyn.runtime import LoopConfig, run_loop
 
 FIXTURE = Path(__file__).parent / "fixtures" / "robots" / "human_hand_video_every31.npz"
@@ -115,22 +116,13 @@ def test_a_yaml_without_the_block_or_with_a_bad_body_is_refused():
         RobotFingerDirections(dataclasses.replace(spec, mimicry=bad))
 
 
-def _medians(spec, mapping, world):
-    meter = MimicryMeter(RobotFingerDirections(spec))
-    m = make_mapping(mapping, spec)
-    for w in world:
-        q = np.clip(m.map(HandState.from_landmarks(w, "Right")), spec.lower, spec.upper)
-        meter.add(w, "Right", q)
-    return {d: s["median"] for d, s in meter.summary()["command"].items()}
-
-
 # per-digit medians measured on the fixture (21 frames of the bundled video) after the issue-10 fixes, less a margin
 @pytest.mark.parametrize("robot, mapping, floor", [
     ("mitra", "joint", {"thumb": 0.85, "index": 0.9, "middle": 0.88, "ring": 0.93, "pinky": 0.9}),
     ("sr_fingers", "joint", {"rt": 0.92, "rf": 0.9}),
 ])
 def test_real_video_the_shipped_robots_follow_every_digit(robot, mapping, floor, world):
-    med = _medians(load_robot(robot), mapping, world)
+    med = command_medians(load_robot(robot), mapping, world)
     assert all(med[d] >= floor[d] for d in floor), med
 
 
@@ -143,7 +135,7 @@ def test_real_video_the_shipped_robots_follow_every_digit(robot, mapping, floor,
     ("leap_right", "joint", {"thumb": 0.92, "index": 0.9, "middle": 0.9, "ring": 0.9}),   # thumb was 0.61 before
 ])
 def test_real_video_the_menagerie_robots_follow_every_digit(robot, mapping, floor, world, monkeypatch):
-    med = _medians(_menagerie(monkeypatch, robot), mapping, world)
+    med = command_medians(_menagerie(monkeypatch, robot), mapping, world)
     assert all(med[d] >= floor[d] for d in floor), med
 
 
