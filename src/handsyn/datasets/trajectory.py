@@ -94,8 +94,8 @@ def trajectories_from_frame(df: pd.DataFrame, name: str = "table", normalize: bo
             r = int(np.flatnonzero(bad)[0])
             v = df[c].iloc[r]   # a value as the file gave it, not NumPy's repr (np.float64(nan))
             shown = "empty or NaN" if pd.isna(v) else excerpt(v if isinstance(v, str) else str(v))
-            raise InputError(f"{name}: column {c!r} row {r + 2} (line of the file) is {shown}, "
-                             "not a finite number")
+            raise InputError(f"{name}: column {c!r} row {r + 2} (line {r + 2} of a CSV, its header line 1) is "
+                             f"{shown}, not a finite number")
         df[c] = vals
     if df["sequence"].isna().any():
         r = int(np.flatnonzero(df["sequence"].isna().to_numpy())[0])
