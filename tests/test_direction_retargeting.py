@@ -185,6 +185,22 @@ def test_the_compiled_pipeline_equals_the_numpy_path_with_the_direction_mapping(
     assert fast.bad_frames == ref.bad_frames == len(bad)
 
 
+def test_the_compiled_pipeline_takes_a_reference_direction_mapping_as_it_is():
+    """A direction mapping without its compiled solve (e.g. kinematics the kernel does not cover) in a compiled
+    pipeline: every frame is mapped by the NumPy solve, as in the all-NumPy pipeline, not skipped."""
+    d = np.load(Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz")
+    world, image, hands = d["world"].astype(float), d["image"].astype(float), [str(h) for h in d["handedness"]]
+    fast, ref = FramePipeline("mitra", "direction", jit=True), FramePipeline("mitra", "direction", jit=False)
+    fast.commander.mapping = DirectionRetargeting(fast.spec, jit=False)
+    assert fast._direction and not fast.commander.mapping.jit
+    for i in range(40):
+        a = fast.process(world[i], image[i], 1 / 30, hands[i])
+        b = ref.process(world[i], image[i], 1 / 30, hands[i])
+        assert a.ok and b.ok
+        np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-8)
+    assert fast.bad_frames == 0 and fast.commander.mapping_errors == 0
+
+
 def test_the_shipped_hands_default_to_the_direction_mapping_and_a_bad_default_is_refused(tmp_path):
     for name in PACKAGED + MENAGERIE:
         assert load_robot(name).default_mapping == "direction"

@@ -304,10 +304,18 @@ class DirectionRetargeting(Mapping):
         return q
 
     def map_arrays(self, landmarks: np.ndarray, angles_deg: np.ndarray, handedness: str | None) -> np.ndarray:
-        """The compiled :meth:`map` on bare arrays: landmarks (21, 3), angles (len(HUMAN_ANGLES),) deg.
+        """:meth:`map` on bare arrays: landmarks (21, 3), angles (len(HUMAN_ANGLES),) deg; compiled when
+        :attr:`jit`, else the NumPy reference solve.
 
-        Returns the mapping's own command buffer (n_joints,) rad, overwritten by the next call: copy it to keep it.
+        Returns the mapping's own command (n_joints,) rad, overwritten by the next call: copy it to keep it.
         """
+        if not self.jit:
+            prior = self.prior.map_angles(angles_deg)
+            person = self.person_directions(landmarks, handedness)
+            if not (np.all(np.isfinite(person)) and np.all(np.isfinite(prior))):
+                raise InputError("hand landmarks are degenerate (digit directions undefined)")
+            self.q = self.solve_reference(person, prior, prior if self.q is None else self.q)
+            return self.q
         lm = np.ascontiguousarray(landmarks, dtype=float)
         if lm.shape != (21, 3):
             raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
@@ -325,13 +333,4 @@ class DirectionRetargeting(Mapping):
         return q
 
     def map(self, state: HandState) -> np.ndarray:
-        if self.jit:
-            return self.map_arrays(state.landmarks, state.angles_deg, state.handedness).copy()
-        else:
-            prior = self.prior.map_angles(state.angles_deg)
-            person = self.person_directions(state.landmarks, state.handedness)
-            if not (np.all(np.isfinite(person)) and np.all(np.isfinite(prior))):
-                raise InputError("hand landmarks are degenerate (digit directions undefined)")
-            q = self.solve_reference(person, prior, prior if self.q is None else self.q)
-        self.q = q
-        return q.copy()
+        return self.map_arrays(state.landmarks, state.angles_deg, state.handedness).copy()
