@@ -185,6 +185,7 @@ def test_the_compiled_pipeline_equals_the_numpy_path_with_the_direction_mapping(
     assert fast.bad_frames == ref.bad_frames == len(bad)
 
 
+@needs_jit
 def test_the_compiled_pipeline_takes_a_reference_direction_mapping_as_it_is():
     """A direction mapping without its compiled solve (e.g. kinematics the kernel does not cover) in a compiled
     pipeline: every frame is mapped by the NumPy solve, as in the all-NumPy pipeline, not skipped."""
