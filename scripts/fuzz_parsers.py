@@ -585,6 +585,28 @@ def targets(c: dict[str, Any], work: Path) -> list[Target]:
     ]
 
 
+PLUGINS = Path(__file__).resolve().parent / "fuzz_targets"
+
+
+def plugin_targets(work: Path) -> list[Target]:
+    """Targets of ``scripts/fuzz_targets/*.py``: one module per subject, each ``targets(harness, work)``.
+
+    A plugin gets this module as ``harness`` (for :class:`Target`, the mutations and ``SHARED`` / ``FIX``) and builds
+    its own seeds under ``work``; a plugin whose seeds need data that is missing returns no targets.
+    """
+    import importlib.util
+    out: list[Target] = []
+    for f in sorted(PLUGINS.glob("*.py")):
+        if f.name.startswith("_"):
+            continue
+        spec = importlib.util.spec_from_file_location(f"fuzz_targets_{f.stem}", f)
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        out.extend(mod.targets(sys.modules[__name__], work))
+    return out
+
+
 def _innermost(tb: Any) -> str:
     frames = traceback.extract_tb(tb)
     ours = [f for f in frames if "handsyn" in f.filename]
@@ -705,7 +727,7 @@ def main(argv: list[str] | None = None) -> int:
     import handsyn.datasets.public, handsyn.gestures.dynamic.live, handsyn.gestures.dynamic.model  # noqa: E401,F401
     import handsyn.gestures.dynamic.startstop, handsyn.synergies.library, pyarrow.parquet  # noqa: E401,F401
     corpus = build_corpus(args.work)
-    chosen = targets(corpus, args.work)
+    chosen = targets(corpus, args.work) + plugin_targets(args.work)
     if args.targets != "all":
         want = set(args.targets.split(","))
         chosen = [t for t in chosen if t.name in want]
