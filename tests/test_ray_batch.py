@@ -1,11 +1,14 @@
 """The Ray backend on a real Ray cluster that this module starts (``ray start --head --block``, 2 CPUs, on
-127.0.0.1, its own temp folder) and stops: a partitioned Parquet dataset with each source's one-process rows,
-through the library call and through ``handsyn landmarks --ray ADDRESS`` / ``--ray auto``.
+127.0.0.1, its own temp folder and its own authentication token there) and stops: a partitioned Parquet dataset
+with each source's one-process rows, through the library call and through ``handsyn landmarks --ray ADDRESS`` /
+``--ray auto``; a missing or wrong token is one clear error; ``--ray local`` runs with an empty home folder and
+leaves nothing in it.
 
-Ray is in the ``test`` extra (``make test`` installs it). Skips, saying why, when Ray is not installed."""
+Ray is in the ``test`` extra (``make test`` installs it): a missing Ray fails these tests, it does not skip them."""
 from __future__ import annotations
 
 import os
+import secrets
 import shutil
 import socket
 import subprocess
@@ -20,7 +23,7 @@ import pandas as pd
 import pytest
 
 from handsyn.capture import detect_landmarks, iter_frames
-from handsyn.capture.ray_batch import expand_sources, ray_detect_landmarks, read_landmark_dataset
+from handsyn.capture.ray_batch import expand_sources, find_ray_token, ray_detect_landmarks, read_landmark_dataset
 from handsyn.cli.main import main
 from handsyn.demo import media_path
 from handsyn.errors import InputError
@@ -31,7 +34,7 @@ LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABL
 for _k, _v in LOOPBACK_ENV.items():
     os.environ.setdefault(_k, _v)
 
-ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'handsyn[ray]' or '.[test]')")
+import ray  # noqa: E402 - after the loopback settings above
 
 # one xdist worker runs this module (make test: --dist loadgroup), so the suite starts one cluster
 pytestmark = pytest.mark.xdist_group("ray")
@@ -45,24 +48,38 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    """The address of a one-node Ray cluster (2 CPUs, 100 MB object store) that lives for this module."""
+def empty_home(tmp_path_factory):
+    """This module's HOME: an empty folder, so no ``~/.ray/auth_token`` of the machine can make a test pass."""
+    home = tmp_path_factory.mktemp("home")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HOME", str(home))
+        for k in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH", "RAY_ADDRESS"):
+            mp.delenv(k, raising=False)
+        mp.setenv("RAY_AUTH_MODE", "token")   # Ray's default since 2.61; said here for the older Rays we admit
+        yield home
+
+
+@pytest.fixture(scope="module")
+def cluster(empty_home):
+    """``(address, token_file)`` of a one-node Ray cluster (2 CPUs, 100 MB object store, token authentication with
+    its own token) that lives for this module."""
     ray_cli = Path(sys.executable).with_name("ray")
-    if not ray_cli.exists():
-        pytest.skip(f"Ray's command line is not beside {sys.executable}")
+    assert ray_cli.exists(), f"Ray's command line is not beside {sys.executable}"
     port = _free_port()
     temp_dir = tempfile.mkdtemp(prefix="hsray")   # short: Ray puts Unix sockets under it
+    token_file = Path(temp_dir) / "auth_token"
+    token_file.write_text(secrets.token_hex(32) + "\n")
     with pytest.MonkeyPatch.context() as mp:
         for k, v in LOOPBACK_ENV.items():
             mp.setenv(k, v)
-        mp.delenv("RAY_ADDRESS", raising=False)
-        mp.setenv("PYTHONUNBUFFERED", "1")        # its "Ray runtime started" line must reach us while it blocks
-        mp.setenv("RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S", "0")   # stop at once when told (default: 30 s drain)
+        env = dict(os.environ, PYTHONUNBUFFERED="1",            # its "Ray runtime started" line must reach us
+                   RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S="0",   # stop at once when told (default: 30 s drain)
+                   RAY_AUTH_MODE="token", RAY_AUTH_TOKEN_PATH=str(token_file))
         proc = subprocess.Popen(
             [str(ray_cli), "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1",
              "--num-cpus=2", "--object-store-memory=100000000", "--include-dashboard=false",
              "--disable-usage-stats", f"--temp-dir={temp_dir}"],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
         lines: list[str] = []
         ready = threading.Event()
 
@@ -78,7 +95,7 @@ def cluster():
             ready.wait(START_TIMEOUT_S)
             if proc.poll() is not None or not any("Ray runtime started" in x for x in lines):
                 pytest.fail("ray start --head did not start:\n" + "".join(lines[-40:]))
-            yield f"127.0.0.1:{port}"
+            yield f"127.0.0.1:{port}", token_file
         finally:
             if ray.is_initialized():
                 ray.shutdown()
@@ -117,9 +134,10 @@ def sources(tmp_path_factory):
 
 
 def test_cluster_writes_each_sources_one_process_rows(cluster, sources, tmp_path):
+    address, token_file = cluster
     out = tmp_path / "dataset"
     inputs = [sources / "videos", sources / "photos"]
-    rows = ray_detect_landmarks(inputs, out, address=cluster, workers=2, num_hands=1)
+    rows = ray_detect_landmarks(inputs, out, address=address, workers=2, num_hands=1, token_file=token_file)
     assert not ray.is_initialized()                       # the connection this call opened is closed
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["source_id=00000", "source_id=00001",
                                                                    "source_id=00002"]
@@ -132,14 +150,15 @@ def test_cluster_writes_each_sources_one_process_rows(cluster, sources, tmp_path
     for col in ref.columns.drop("source"):
         np.testing.assert_array_equal(got[col].to_numpy(), ref[col].to_numpy(), err_msg=col)
     with pytest.raises(InputError, match="not an empty folder"):
-        ray_detect_landmarks(inputs, out, address=cluster)
+        ray_detect_landmarks(inputs, out, address=address, token_file=token_file)
 
 
 def test_cli_ray_auto_writes_the_dataset(cluster, sources, tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("RAY_ADDRESS", cluster)            # --ray auto: the cluster named by $RAY_ADDRESS
+    address, token_file = cluster
+    monkeypatch.setenv("RAY_ADDRESS", address)            # --ray auto: the cluster named by $RAY_ADDRESS
     out = tmp_path / "auto"
     rc = main(["landmarks", str(sources / "videos" / "*.mp4"), "--ray", "auto", "--workers", "1",
-               "--num-hands", "1", "-o", str(out)])
+               "--num-hands", "1", "--ray-token-file", str(token_file), "-o", str(out)])
     out_, err = capsys.readouterr()
     assert rc == 0 and "wrote 24 row(s) to the dataset" in err and out_ == ""
     assert "Running Dataset" not in err                   # Ray Data's stage log stays off a non-terminal
@@ -161,3 +180,64 @@ def test_unreachable_address_fails_at_once_naming_it(sources, tmp_path, capsys):
     rc = main(["landmarks", str(sources / "photos"), "--ray", f"ray://127.0.0.1:{port}", "-o", str(tmp_path / "c")])
     assert rc != 0 and f"nothing listens at 127.0.0.1:{port}" in capsys.readouterr().err
     assert not ray.is_initialized() and not any(tmp_path.iterdir())
+
+
+def test_token_from_ray_s_own_places(cluster, sources, tmp_path, empty_home, monkeypatch):
+    # $RAY_AUTH_TOKEN_PATH, then ~/.ray/auth_token, as Ray itself reads them; the environment is left as it was
+    address, token_file = cluster
+    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(token_file))
+    assert ray_detect_landmarks([sources / "photos"], tmp_path / "a", address=address, num_hands=1) > 0
+    assert os.environ["RAY_AUTH_TOKEN_PATH"] == str(token_file) and "RAY_AUTH_TOKEN" not in os.environ
+    monkeypatch.delenv("RAY_AUTH_TOKEN_PATH")
+    (empty_home / ".ray").mkdir()
+    shutil.copyfile(token_file, empty_home / ".ray" / "auth_token")
+    try:
+        assert ray_detect_landmarks([sources / "photos"], tmp_path / "b", address=address, num_hands=1) > 0
+    finally:
+        shutil.rmtree(empty_home / ".ray")
+
+
+def test_missing_or_wrong_token_is_one_clear_error(cluster, sources, tmp_path, capsys):
+    address, _ = cluster
+    with pytest.raises(InputError, match=r"needs an authentication token and none was found: run 'ray "
+                                         r"get-auth-token' on the head node and put the token in ~/\.ray/auth_token"):
+        ray_detect_landmarks([sources / "photos"], tmp_path / "a", address=address)
+    assert not ray.is_initialized() and not (tmp_path / "a").exists()
+    wrong = tmp_path / "wrong_token"
+    wrong.write_text(secrets.token_hex(32))
+    rc = main(["landmarks", str(sources / "photos"), "--ray", address, "--ray-token-file", str(wrong),
+               "-o", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert rc == 2 and f"refused the token from --ray-token-file {wrong}" in err
+    assert err.count("handsyn: error:") == 1 and not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("content, message", [(None, "the Ray token file does not exist"),
+                                              (b"", "the Ray token file is empty"),
+                                              (b"two words", "is not one word"),
+                                              (b"\xff\xfe", "is not ASCII text"),
+                                              (b"a" * 5000, "is over 4096 bytes")])
+def test_bad_token_file_names_the_file(content, message, tmp_path, empty_home):
+    f = tmp_path / "token"
+    if content is not None:
+        f.write_bytes(content)
+    with pytest.raises(InputError, match=rf"{f}: {message}" if "does not" in message else message):
+        find_ray_token(f)
+    assert main(["landmarks", str(tmp_path), "--ray-token-file", str(f), "-o", str(tmp_path / "t.csv")]) == 2
+
+
+def test_ray_local_runs_with_an_empty_home_and_writes_nothing_there(sources, tmp_path, empty_home):
+    # a new local cluster gets a token made for the run (Ray >= 2.61 enables token authentication by default);
+    # nothing of it lands in the home folder. In a child process: this one may hold a connection to the module's
+    # cluster, and a local cluster needs a process of its own.
+    env = dict(os.environ, HOME=str(empty_home), **LOOPBACK_ENV)
+    for k in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH", "RAY_ADDRESS"):
+        env.pop(k, None)
+    out = tmp_path / "local"
+    proc = subprocess.run([sys.executable, "-m", "handsyn", "landmarks", str(sources / "photos"), "--ray", "local",
+                           "--workers", "1", "--num-hands", "1", "-o", str(out)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "wrote 3 row(s) to the dataset" in proc.stderr
+    assert len(read_landmark_dataset(out)) == 3
+    assert not (empty_home / ".ray").exists()

@@ -8,6 +8,12 @@ position in the sorted input list, ``00000``, ``00001``, ...); :func:`read_landm
 source, frame and hand order.
 
 Ray is an optional dependency (``pip install 'handsyn[ray]'``); it is imported only here, on use.
+
+Token authentication (Ray's default for every cluster since 2.61): a new local cluster gets a token made for the
+run and passed to its workers through the environment (nothing is written to ``~/.ray``); a running cluster's
+token is read from ``token_file`` (``--ray-token-file``), ``$RAY_AUTH_TOKEN``, ``$RAY_AUTH_TOKEN_PATH`` or
+``~/.ray/auth_token``, in that order, and a cluster that refuses the connection for want of a token is one
+:class:`~handsyn.errors.InputError` saying where to put it.
 """
 from __future__ import annotations
 
@@ -16,6 +22,7 @@ import glob
 import logging
 import ipaddress
 import os
+import secrets
 import socket
 import sys
 from collections.abc import Iterator, Sequence
@@ -27,9 +34,9 @@ import pandas as pd
 from handsyn.capture.detector import detect_landmarks
 from handsyn.capture.frames import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, source_kind
 from handsyn.capture.table import CAPTURE_METADATA_COLUMNS
-from handsyn.errors import InputError
+from handsyn.errors import InputError, shorten
 
-__all__ = ["expand_sources", "ray_detect_landmarks", "read_landmark_dataset"]
+__all__ = ["expand_sources", "find_ray_token", "ray_detect_landmarks", "read_landmark_dataset"]
 
 
 def expand_sources(inputs: Sequence[str | os.PathLike[str]]) -> list[str]:
@@ -111,7 +118,8 @@ def _ray_data_output(ray: Any) -> Iterator[None]:
 def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str | os.PathLike[str],
                          address: str | None = "auto", workers: int | None = None,
                          model_path: str | os.PathLike[str] | None = None, num_hands: int = 2,
-                         min_detection_confidence: float = 0.5, ray_init: dict[str, Any] | None = None) -> int:
+                         min_detection_confidence: float = 0.5, ray_init: dict[str, Any] | None = None,
+                         token_file: str | os.PathLike[str] | None = None) -> int:
     """Detect landmarks of every source on a Ray cluster and write a partitioned Parquet dataset.
 
     Parameters
@@ -129,6 +137,10 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
         Actors (each one MediaPipe landmarker, one CPU); default: the cluster's CPUs, at most one per source.
     ray_init : dict, optional
         More ``ray.init`` arguments (e.g. ``num_cpus`` for a local cluster).
+    token_file : path-like, optional
+        File holding the cluster's authentication token (``ray get-auth-token`` on the head node prints it);
+        default: ``$RAY_AUTH_TOKEN``, ``$RAY_AUTH_TOKEN_PATH``, ``~/.ray/auth_token``, and for a new local cluster
+        a token made for this run.
 
     Returns
     -------
@@ -149,15 +161,26 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"{out}: exists and is not an empty folder; the dataset needs a new folder")
     started = False
+    restore: Any = lambda: None  # noqa: E731 - the token environment to put back
     if not ray.is_initialized():
         # Ray's own address=None joins a cluster that `ray start` left on this machine; "local" starts a new one
         address = "local" if address is None else address
         _check_reachable(address, ray)
+        token, where = find_ray_token(token_file)
+        if token is None and address == "local":
+            token, where = secrets.token_hex(32), "a token made for this run"
+        restore = _use_token(ray, token)
         try:
             ray.init(address=address, include_dashboard=False, log_to_driver=False, **(ray_init or {}))
-        except ConnectionError as exc:
+        except ConnectionError as exc:   # ray.exceptions.AuthenticationError is a ConnectionError
+            restore()
+            if type(exc).__name__ == "AuthenticationError":
+                raise InputError(_token_message(address, where, str(exc))) from None
             raise InputError(f"Ray cluster {address!r}: cannot connect ({exc}); start one with 'ray start --head' "
                              "or run a local cluster (address None, --ray local)") from None
+        except BaseException:
+            restore()
+            raise
         started = True
     try:
         cpus = int(ray.cluster_resources().get("CPU", 1))
@@ -177,6 +200,106 @@ def ray_detect_landmarks(inputs: Sequence[str | os.PathLike[str]], output: str |
     finally:
         if started:
             ray.shutdown()
+            restore()
+
+
+TOKEN_HELP = ("run 'ray get-auth-token' on the head node and put the token in ~/.ray/auth_token on this machine, "
+              "or set RAY_AUTH_TOKEN (or RAY_AUTH_TOKEN_PATH to a file holding it), or pass --ray-token-file FILE")
+MAX_TOKEN_BYTES = 4096
+
+
+def _read_token(path: Path, what: str) -> str:
+    try:
+        raw = path.read_bytes()[:MAX_TOKEN_BYTES + 1]
+    except FileNotFoundError:
+        raise InputError(f"{path}: {what} does not exist") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    if len(raw) > MAX_TOKEN_BYTES:
+        raise InputError(f"{path}: {what} is over {MAX_TOKEN_BYTES} bytes; a Ray token is one short line")
+    try:
+        token = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: {what} is not ASCII text; a Ray token is one line of letters and digits") from None
+    if not token or any(c.isspace() for c in token):
+        raise InputError(f"{path}: {what} is {'empty' if not token else 'not one word'}; "
+                         "it must hold the one-line token that 'ray get-auth-token' prints")
+    return token
+
+
+def find_ray_token(token_file: str | os.PathLike[str] | None = None) -> tuple[str | None, str]:
+    """The Ray authentication token to use, and where it came from.
+
+    Looked up in Ray's own order after ``token_file``: ``$RAY_AUTH_TOKEN``, the file ``$RAY_AUTH_TOKEN_PATH``,
+    ``~/.ray/auth_token``. With ``RAY_AUTH_MODE=disabled`` there is no token to use.
+
+    Returns
+    -------
+    token : str or None
+        None where none was found (or authentication is disabled).
+    where : str
+        The source, for messages ("--ray-token-file /path", "$RAY_AUTH_TOKEN", ...).
+
+    Raises
+    ------
+    InputError
+        ``token_file`` or ``$RAY_AUTH_TOKEN_PATH`` names a file that is missing, unreadable, empty or not a token.
+    """
+    if os.environ.get("RAY_AUTH_MODE", "").strip().lower() == "disabled":
+        if token_file is not None:
+            raise InputError("--ray-token-file given while RAY_AUTH_MODE=disabled; unset one of them")
+        return None, "RAY_AUTH_MODE=disabled"
+    if token_file is not None:
+        return _read_token(Path(token_file), "the Ray token file"), f"--ray-token-file {token_file}"
+    env = os.environ.get("RAY_AUTH_TOKEN", "").strip()
+    if env:
+        return env, "$RAY_AUTH_TOKEN"
+    env_path = os.environ.get("RAY_AUTH_TOKEN_PATH", "").strip()
+    if env_path:
+        return _read_token(Path(env_path), "the file named by $RAY_AUTH_TOKEN_PATH"), f"$RAY_AUTH_TOKEN_PATH {env_path}"
+    default = Path.home() / ".ray" / "auth_token"
+    if default.is_file():
+        return _read_token(default, "Ray's token file"), str(default)
+    return None, "no token (none given, none in $RAY_AUTH_TOKEN, $RAY_AUTH_TOKEN_PATH or ~/.ray/auth_token)"
+
+
+def _use_token(ray: Any, token: str | None) -> Any:
+    """Put ``token`` in this process's environment for Ray (and a local cluster's workers, which inherit it).
+
+    Returns the function that restores the environment as it was. Ray's C++ token loader caches the token it
+    read, so its cache is reset on both sides of the change.
+    """
+    if token is None:
+        return lambda: None
+    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")}
+    os.environ["RAY_AUTH_TOKEN"] = token
+    os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+    _reset_token_cache(ray)
+
+    def restore() -> None:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        _reset_token_cache(ray)
+    return restore
+
+
+def _reset_token_cache(ray: Any) -> None:
+    try:
+        from ray._raylet import AuthenticationTokenLoader
+    except ImportError:   # a Ray without token authentication: nothing cached
+        return
+    with contextlib.suppress(AttributeError):
+        AuthenticationTokenLoader.instance().reset_cache()
+
+
+def _token_message(address: str, where: str, detail: str) -> str:
+    """The one error for a connection the cluster refused for its token (``detail``: Ray's message)."""
+    if where.startswith("no token"):
+        return f"Ray cluster {address!r} needs an authentication token and none was found: " + TOKEN_HELP
+    return (f"Ray cluster {address!r} refused the token from {where} ({shorten(detail, 120)}); " + TOKEN_HELP)
 
 
 def _host_port(address: str) -> tuple[str, int] | None:

@@ -43,6 +43,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="run on a Ray cluster (pip install 'handsyn[ray]'): 'auto' (the running cluster, "
                         "$RAY_ADDRESS), HOST:PORT or ray://HOST:PORT, or 'local' (a new cluster on this machine); "
                         "-o is then a folder that receives a Parquet dataset partitioned by source_id")
+    p.add_argument("--ray-token-file", metavar="FILE", default=None,
+                   help="the cluster's authentication token (what 'ray get-auth-token' prints on the head node); "
+                        "default: $RAY_AUTH_TOKEN, $RAY_AUTH_TOKEN_PATH, ~/.ray/auth_token; a new local cluster "
+                        "(--ray local) gets a token made for the run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (none either when stderr is not a "
                                                                "terminal)")
     p.set_defaults(func=run_landmarks)
@@ -55,10 +59,12 @@ def run_landmarks(args: argparse.Namespace) -> int:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     if args.num_hands < 1:
         raise InputError(f"--num-hands must be at least 1, got {args.num_hands}")
+    if args.ray_token_file is not None and args.ray is None:
+        raise InputError("--ray-token-file is for a Ray cluster: give --ray ADDRESS too")
     if args.ray is not None:
         rows = ray_detect_landmarks(args.input, out, address=args.ray,
                                     workers=args.workers, model_path=args.model, num_hands=args.num_hands,
-                                    min_detection_confidence=args.min_confidence)
+                                    min_detection_confidence=args.min_confidence, token_file=args.ray_token_file)
         print(f"wrote {rows} row(s) to the dataset {out} (partitioned by source_id)", file=sys.stderr)
         return 0
     if len(args.input) > 1:
