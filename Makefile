@@ -21,8 +21,23 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(BIN)/handsyn demo -o demo_out
 
+# The tests run with an empty HOME and cache folders of their own (removed afterwards), so nothing a
+# developer's home folder holds (a Ray token, a matplotlib cache, a config file) can make them pass; numba's
+# compiled kernels are cached in the venv (keyed by source file and time, so never stale); the Ray and handsyn
+# variables of the caller's shell are not passed on either.
+TEST_ENV = -u RAY_ADDRESS -u RAY_AUTH_TOKEN -u RAY_AUTH_TOKEN_PATH -u RAY_AUTH_MODE \
+	-u HANDSYN_ROBOT_MODELS -u HANDSYN_ROBOTS -u HANDSYN_HAND_MODEL -u HANDSYN_NO_JIT
+
+PYTEST_ARGS ?= -n 2 --dist loadgroup -q
+
 test: setup
-	$(BIN)/python -m pytest -n 2 --dist loadgroup -q
+	@home=$$(mktemp -d "$${TMPDIR:-/tmp}/handsyn-test-home.XXXXXX"); \
+	echo "make test: HOME=$$home (empty; removed afterwards)"; \
+	env $(TEST_ENV) HOME="$$home" XDG_CACHE_HOME="$$home/.cache" XDG_CONFIG_HOME="$$home/.config" \
+	    XDG_DATA_HOME="$$home/.local/share" MPLCONFIGDIR="$$home/.config/matplotlib" \
+	    NUMBA_CACHE_DIR="$(abspath $(VENV))/numba-cache" \
+	    $(BIN)/python -m pytest $(PYTEST_ARGS); \
+	rc=$$?; rm -rf "$$home"; exit $$rc
 
 bench: setup
 	$(BIN)/python benchmarks/bench_static.py
