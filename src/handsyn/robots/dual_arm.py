@@ -66,10 +66,15 @@ class DualArmIK:
         Cap on each hand's asked-for speed, m/s.
     nu : float
         The ``nu`` of Eq. 20, 1/s.
+    network_seconds : float, optional
+        With ``solver="network"``: wall-clock bound of one control step's solve, s (default: the control step
+        ``dt`` itself, as a real-time controller must); past it the step takes the best effort so far, inside
+        the limits (``qp.feasible`` False). The network's iterations are bounded too (its ``max_steps``).
     """
 
     def __init__(self, spec: RobotSpec | str = "dual_iiwa", hand_sites: tuple[str, ...] = ("left_palm", "right_palm"),
-                 solver: str = "daqp", gain: float = 4.0, max_speed: float = 0.5, nu: float = 2.0) -> None:
+                 solver: str = "daqp", gain: float = 4.0, max_speed: float = 0.5, nu: float = 2.0,
+                 network_seconds: float | None = None) -> None:
         self.spec = load_robot(spec) if isinstance(spec, str) else spec
         if solver not in IK_SOLVERS:
             raise InputError(f"unknown IK solver {solver!r}; expected one of {', '.join(IK_SOLVERS)}")
@@ -93,6 +98,9 @@ class DualArmIK:
         self.solver_name = solver
         self._solver = RecurrentNetworkSolver() if solver == "network" else ExactQPSolver(solver)
         self.gain, self.max_speed, self.nu = float(gain), float(max_speed), float(nu)
+        if network_seconds is not None and not (np.isfinite(network_seconds) and network_seconds > 0):
+            raise InputError(f"network_seconds must be a finite number > 0 s, got {network_seconds!r}")
+        self.network_seconds = network_seconds
 
     def hands(self, posture: np.ndarray) -> np.ndarray:
         """Hand positions (n_hands, 3) m at ``posture`` (n_joints,) rad."""
@@ -140,6 +148,10 @@ class DualArmIK:
         speed = np.linalg.norm(v, axis=1, keepdims=True)
         v = v * np.minimum(1.0, self.max_speed / np.maximum(speed, 1e-12))
         lo, hi = xi_bounds(q, self.spec.lower, self.spec.upper, self.spec.velocity, self.nu)
-        res = self._solver.solve(J, v.ravel(), lo, hi)
+        if isinstance(self._solver, RecurrentNetworkSolver):
+            budget = dt if self.network_seconds is None else self.network_seconds
+            res = self._solver.solve(J, v.ravel(), lo, hi, max_seconds=budget)
+        else:
+            res = self._solver.solve(J, v.ravel(), lo, hi)
         nxt = np.clip(q + res.velocity * dt, self.spec.lower, self.spec.upper)
         return ArmStep(nxt, res.velocity, p, np.linalg.norm(err, axis=1), res)

@@ -20,13 +20,15 @@ its reach), both fall back to the best effort inside the bounds: the least-squar
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from handsyn.errors import InputError
 
-__all__ = ["QPResult", "xi_bounds", "block_jacobian", "ExactQPSolver", "solve_exact", "RecurrentNetworkSolver", "SOLVERS"]
+__all__ = ["QPResult", "xi_bounds", "block_jacobian", "ExactQPSolver", "solve_exact", "RecurrentNetworkSolver", "SOLVERS",
+           "unreachable"]
 
 SOLVERS = ("daqp", "quadprog")
 _FALLBACK_EPS = 1e-3     # weight of |thetadot|^2 in the least-squares fallback (1/s^2 relative to m^2/s^2)
@@ -229,6 +231,15 @@ class RecurrentNetworkSolver:
     ``u <- u + h (P_Omega(u - (Gamma u + q)) - u)`` with ``h = gamma * dt``; it stops when the residual of Eq. 22,
     ``|P_Omega(u - (Gamma u + q)) - u|_inf``, is below ``tol``.
 
+    On an unreachable ``rdot`` the network never settles (``thetadot`` sits on its bounds while ``lambda`` grows
+    without end), so every few steps the residual ``d = rdot - J thetadot`` is tried as a Farkas certificate:
+    when ``max over the box of (J^T d)' x < d' rdot`` no joint velocity inside the bounds meets Eq. 19, and the
+    network stops at once (exactly; a reachable ``rdot`` can never pass the test). The least-squares fallback is
+    then solved by projected gradient steps with Nesterov momentum (restarted when it stops descending): the plain
+    network needs ~10,000 steps on it, this a few hundred. Both phases are bounded by ``max_steps`` and all of one
+    solve by ``max_seconds``; past a bound the answer is the best effort so far, inside the bounds, with
+    ``feasible=False``.
+
     Parameters
     ----------
     step : float
@@ -236,29 +247,42 @@ class RecurrentNetworkSolver:
     tol : float
         Stopping residual of Eq. 22 (rad/s and m/s).
     max_steps : int
+        Most steps of each phase (the network; the fallback).
     precondition : bool
         Replace Eq. 19 by the equivalent ``L^-1 J thetadot = L^-1 rdot`` with ``L L^T = J J^T`` (same feasible
         set, same solution): the network's convergence rate no longer depends on the conditioning of ``J``. The
         paper's plain network is ``precondition=False`` (far more steps near a singular posture).
+    max_seconds : float or None
+        Wall-clock bound of one solve, s (None: only ``max_steps``).
     """
 
     def __init__(self, step: float = 0.5, tol: float = 1e-10, max_steps: int = 20000,
-                 precondition: bool = True) -> None:
+                 precondition: bool = True, max_seconds: float | None = None) -> None:
+        if not 0 < step <= 1:
+            raise InputError(f"Euler step h = gamma * dt must be in (0, 1], got {step}")
+        if not (isinstance(max_steps, (int, np.integer)) and 1 <= max_steps <= 10_000_000):
+            raise InputError(f"max_steps must be an integer in [1, 10000000], got {max_steps!r}")
+        if max_seconds is not None and not (np.isfinite(max_seconds) and max_seconds > 0):
+            raise InputError(f"max_seconds must be a finite number > 0 (or None), got {max_seconds!r}")
         self.step = step
         self.tol = tol
-        self.max_steps = max_steps
+        self.max_steps = int(max_steps)
         self.precondition = precondition
+        self.max_seconds = max_seconds
 
     def solve(self, J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-              u0: np.ndarray | None = None) -> QPResult:
+              u0: np.ndarray | None = None, max_seconds: float | None = None) -> QPResult:
         """Joint velocities (2n,) solving Eqs. 18-20 (see :func:`solve_exact` for the arguments).
 
-        ``u0`` (2n + 2m,) warm-starts the network from the previous control step's state.
+        ``u0`` (2n + 2m,) warm-starts the network from the previous control step's state; ``max_seconds``
+        overrides the solver's wall-clock bound for this solve.
         """
         J, rdot, lo, hi = _check(J, rdot, lo, hi)
         _check_values(J, rdot, lo, hi)
         if not 0 < self.step <= 1:
             raise InputError(f"Euler step h = gamma * dt must be in (0, 1], got {self.step}")
+        budget = self.max_seconds if max_seconds is None else max_seconds
+        deadline = None if budget is None else time.monotonic() + budget
         Jw, rw = J, rdot
         if self.precondition:
             try:
@@ -267,15 +291,15 @@ class RecurrentNetworkSolver:
                 rw = np.linalg.solve(L, rdot)
             except np.linalg.LinAlgError:   # rank-deficient J: keep the plain network
                 pass
-        x, it, ok = self._run_equality(Jw, rw, lo, hi, u0)
+        x, it, ok = self._run_equality(Jw, rw, lo, hi, u0, deadline)
         if ok:
             return _result(x, J, rdot, lo, hi, it, hard=True)
         H, f = _fallback_qp(J, rdot)
-        x, it2 = self._run_box(H, f, lo, hi)
+        x, it2 = self._run_box(H, f, lo, hi, np.clip(x, lo, hi), deadline)
         return _result(x, J, rdot, lo, hi, it + it2, hard=False)
 
     def _run_equality(self, J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                      u0: np.ndarray | None) -> tuple[np.ndarray, int, bool]:
+                      u0: np.ndarray | None, deadline: float | None = None) -> tuple[np.ndarray, int, bool]:
         n, m = J.shape[1], J.shape[0]
         w = 1e10
         x = np.zeros(n) if u0 is None else np.asarray(u0[:n], dtype=float).copy()
@@ -285,24 +309,50 @@ class RecurrentNetworkSolver:
             # P_Omega(u - (Gamma u + q)) - u, split into its theta-dot and lambda parts
             ex = np.clip(J.T @ lam, lo, hi) - x                # x - (x - J^T lam) = J^T lam
             el = np.clip(lam - (J @ x - rdot), -w, w) - lam
+            if max(np.abs(ex).max(initial=0.0), np.abs(el).max(initial=0.0)) < self.tol:
+                x += h * ex
+                return x, k, True
+            if k % 8 == 0:
+                if unreachable(J, rdot, lo, hi, rdot - J @ x):   # Eq. 19 cannot hold within the bounds
+                    return x, k, False
+                if deadline is not None and k % 256 == 0 and time.monotonic() > deadline:
+                    return x, k, False
             x += h * ex
             lam += h * el
-            if max(np.abs(ex).max(initial=0.0), np.abs(el).max(initial=0.0)) < self.tol:
-                return x, k, True
             if np.abs(lam).max(initial=0.0) >= w:   # Eq. 19 unreachable within the bounds: lambda runs away
                 return x, k, False
         return x, self.max_steps, False
 
-    def _run_box(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, int]:
-        """The same network on the box-constrained fallback ``min x'Hx/2 + f'x``, scaled so the Euler map
-        contracts (``H / |H|_2``)."""
+    def _run_box(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 x0: np.ndarray | None = None, deadline: float | None = None) -> tuple[np.ndarray, int]:
+        """The box-constrained fallback ``min x'Hx/2 + f'x``: projected gradient steps of length ``1 / |H|_2``
+        with Nesterov momentum, restarted whenever the objective would rise (a bounded, monotone descent)."""
         s = 1.0 / max(np.linalg.norm(H, 2), 1e-12)
-        Hs, fs = H * s, f * s
-        x = np.clip(np.zeros_like(f), lo, hi)
-        h = self.step
+        x = np.clip(np.zeros_like(f) if x0 is None else x0, lo, hi)
+        y, t = x.copy(), 1.0
         for k in range(1, self.max_steps + 1):
-            e = np.clip(x - (Hs @ x + fs), lo, hi) - x
-            x += h * e
-            if np.abs(e).max(initial=0.0) < self.tol * s:
+            nxt = np.clip(y - s * (H @ y + f), lo, hi)
+            if np.abs(nxt - y).max(initial=0.0) < self.tol * s and np.abs(nxt - x).max(initial=0.0) < self.tol * s:
+                return nxt, k
+            if (H @ y + f) @ (nxt - x) > 0:   # momentum overshot: restart from the last point
+                y, t = x.copy(), 1.0
+                continue
+            t_next = (1.0 + np.sqrt(1.0 + 4.0 * t * t)) / 2.0
+            y = nxt + ((t - 1.0) / t_next) * (nxt - x)
+            x, t = nxt, t_next
+            if deadline is not None and k % 256 == 0 and time.monotonic() > deadline:
                 return x, k
         return x, self.max_steps
+
+
+def unreachable(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, d: np.ndarray) -> bool:
+    """Whether ``d`` proves that no ``lo <= x <= hi`` gives ``J x = rdot`` (Farkas: the largest ``(J^T d)' x``
+    over the box is below ``d' rdot``, so ``d' (rdot - J x) > 0`` for every such ``x``).
+
+    A margin of 1e-9 of the magnitudes involved keeps rounding from ever calling a reachable ``rdot`` unreachable.
+    """
+    g = J.T @ d
+    top = float(np.maximum(g * lo, g * hi).sum())
+    dr = float(d @ rdot)
+    scale = float(np.abs(g) @ np.maximum(np.abs(lo), np.abs(hi))) + abs(dr)
+    return dr - top > 1e-9 * scale and dr - top > 0.0

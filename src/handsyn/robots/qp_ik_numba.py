@@ -1,8 +1,8 @@
 """The recurrent network of Eq. 23 compiled with numba (optional; :class:`RecurrentNetworkSolver` is the reference).
 
-Same iteration, same preconditioning, same stopping rule as the NumPy solver; cached on disk (``cache=True``), so
-only the first call in a fresh environment compiles. A problem the network cannot meet exactly (lambda runs
-away) goes to the NumPy solver's least-squares fallback.
+Same iteration, same preconditioning, same stopping rule (and the same Farkas test of an unreachable ``rdot``) as
+the NumPy solver; cached on disk (``cache=True``), so only the first call in a fresh environment compiles. A
+problem the network cannot meet exactly goes to the NumPy solver, whose least-squares fallback is the answer.
 """
 from __future__ import annotations
 
@@ -52,7 +52,29 @@ def _kernel(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: 
             return x, k, True
         if big >= w:
             return x, k, False
+        if k % 8 == 0 and _unreachable(Jw, rw, lo, hi, x):
+            return x, k, False
     return x, max_steps, False
+
+
+@numba.njit(cache=True)
+def _unreachable(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 x: np.ndarray) -> bool:   # pragma: no cover (compiled)
+    """:func:`handsyn.robots.qp_ik.unreachable` with ``d = rdot - J x``."""
+    m, n = J.shape
+    d = rdot - J @ x
+    dr = 0.0
+    for i in range(m):
+        dr += d[i] * rdot[i]
+    top = 0.0
+    scale = abs(dr)
+    for j in range(n):
+        g = 0.0
+        for i in range(m):
+            g += J[i, j] * d[i]
+        top += max(g * lo[j], g * hi[j])
+        scale += abs(g) * max(abs(lo[j]), abs(hi[j]))
+    return dr - top > 1e-9 * scale and dr - top > 0.0
 
 
 _REFERENCE = RecurrentNetworkSolver()
