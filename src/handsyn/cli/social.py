@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
 import time
 
@@ -12,6 +14,7 @@ from handsyn.errors import InputError
 from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
 from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
 from handsyn.link import CommandServer, TASK_NAMES
+from handsyn.link.auth import check_bind
 from handsyn.social.assembly import AssemblyBackend
 from handsyn.social.bus import run_behaviour, run_perception
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
@@ -19,7 +22,15 @@ from handsyn.social.run import run_social
 from handsyn.social.say import say
 from handsyn.viz import VideoWriter, draw_caption
 
-__all__ = ["register"]
+__all__ = ["register", "EXIT_UNREACHED", "EXIT_TASKS_UNFINISHED", "parse_xyz", "parse_tasks"]
+
+EXIT_UNREACHED = 3          # arms handshake: the hand did not reach the person's hand (best effort done)
+EXIT_TASKS_UNFINISHED = 3   # arms assembly: a task was ended by a limit or Ctrl-C rather than carried out
+TOKEN_ENV = "HANDSYN_LINK_TOKEN"
+_MAX_TASKS = 1000           # --tasks: a sequence longer than this is a mistake, not an assembly
+# argparse reads any word starting with "-" as an option unless it is one plain negative number: let the
+# handshake parser take coordinate lists such as -1,0,1 or -.5,-2e-1,1 as values
+_COORDS = re.compile(r"^-\.?\d[0-9.eE+\-]*(,[-+]?[0-9.eE+\-]*)*$")
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
@@ -42,9 +53,14 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                        description="Plan a handshake on the dual_iiwa robot with the velocity-level QP, every "
                                    "command through the safety filter; play it in MuJoCo and report the tracking "
                                    "error; optionally render it, record the commands as MCAP and send them on "
-                                   "the command link.")
+                                   "the command link.",
+                       epilog=f"exit status: 0 the hand reached the person's hand; 2 bad input (one 'handsyn: "
+                              f"error:' line); {EXIT_UNREACHED} the point is out of reach: the best effort within "
+                              f"the joint limits was carried out and the summary (reached: false, closest "
+                              f"approach) is still printed and written.")
+    h._negative_number_matcher = _COORDS   # --to -1,0,1 is a value, not an option
     h.add_argument("--to", required=True, help="the person's hand, x,y,z in metres (robot frame: x forward, "
-                                               "y left, z up; e.g. 0.45,-0.2,1.05)")
+                                               "y left, z up; e.g. 0.45,-0.2,1.05 or -0.1,0.3,1)")
     h.add_argument("--solver", choices=IK_SOLVERS, default="daqp", help="QP solver (default daqp; network: Eq. 23)")
     h.add_argument("--render", help="write an MP4 of the MuJoCo replay")
     h.add_argument("--record", help="write the commands as MCAP (ROS 2 JointState)")
@@ -55,15 +71,34 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     asm = ars.add_parser("assembly", help="the thesis's pick-and-place assembly driven by task commands",
                          description="Carry out task commands (home, hover, next, open, previous, stop) on the "
                                      "assembly_arm cell in MuJoCo: --tasks runs a sequence (and renders it); "
-                                     "--serve puts the cell behind the command link for handsyn command-loop.")
+                                     "--serve puts the cell behind the command link for handsyn command-loop. "
+                                     "When the link stops (--duration, Ctrl-C) the tasks still queued are carried "
+                                     "out in simulated time (at most --finish-limit s). The summary (stdout, and "
+                                     "--json) lists every task received: done, interrupted / not run (a stop, "
+                                     "home or joint command came) or unfinished, each with why.",
+                           epilog=f"exit status: 0 every task was carried out or dropped by a stop / home as "
+                                  f"asked; 2 bad input; {EXIT_TASKS_UNFINISHED} a task was unfinished (ended by "
+                                  f"--finish-limit, the per-task limit of --tasks, or a second Ctrl-C); the "
+                                  f"summary is still printed and written. A --host off loopback needs --token "
+                                  f"(or ${TOKEN_ENV}) or --insecure.")
     asm.add_argument("--tasks", help="comma-separated task commands, e.g. next,next,previous,home")
     asm.add_argument("--serve", action="store_true", help="serve the cell on the command link instead")
-    asm.add_argument("--host", default="127.0.0.1")
-    asm.add_argument("--port", type=int, default=8765)
+    asm.add_argument("--host", default="127.0.0.1",
+                     help="with --serve: bind address (default 127.0.0.1; off loopback needs --token or --insecure)")
+    asm.add_argument("--port", type=int, default=8765, help="with --serve: TCP port (0: any free port)")
+    asm.add_argument("--token", help=f"with --serve: require this shared token (default ${TOKEN_ENV} if set); "
+                                     f"handsyn command-loop --token sends it")
+    asm.add_argument("--insecure", action="store_true",
+                     help="with --serve: allow a non-loopback --host without a token (anyone on the network can "
+                          "command the cell)")
     asm.add_argument("--duration", type=float, help="serve for this many seconds (default: until Ctrl-C)")
+    asm.add_argument("--finish-limit", type=float, default=120.0,
+                     help="with --serve: after the link stops, carry out the queued tasks for at most this many "
+                          "simulated seconds (default 120; 0: end them at once, reported unfinished)")
     asm.add_argument("--render", help="MP4 of the run (with --serve: written when the server stops)")
     asm.add_argument("--realtime", type=float, default=1.0, help="with --serve: simulated seconds per second")
-    asm.add_argument("--json", help="write the final state (placed parts, positions) as JSON")
+    asm.add_argument("--json", help="write the summary (tasks and what became of each, placed parts, positions) "
+                                    "as JSON here too")
     asm.set_defaults(func=_assembly)
 
     so = sub.add_parser("social", help="the social robot end to end: perception and behaviour over a message bus")
@@ -120,18 +155,46 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                                  render=not a.no_render))
 
 
+def parse_tasks(text: str | None) -> list[str]:
+    """``--tasks`` as a list of task names (checked: known names, at least one, at most 1,000)."""
+    if not text:
+        raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in names if t not in TASK_NAMES]
+    if bad:
+        shown = bad[0] if len(bad[0]) <= 40 else bad[0][:39] + "…"
+        raise InputError(f"unknown task {shown!r} in --tasks; tasks: {', '.join(TASK_NAMES)}")
+    if not names:
+        shown = text if len(text) <= 40 else text[:39] + "…"
+        raise InputError(f"--tasks {shown!r} names no task; tasks: {', '.join(TASK_NAMES)}")
+    if len(names) > _MAX_TASKS:
+        raise InputError(f"--tasks names {len(names)} tasks; at most {_MAX_TASKS}")
+    return names
+
+
+def _check_assembly_args(args: argparse.Namespace) -> str | None:
+    """Numbers and the bind rule, before the (slow) MuJoCo cell is built; the token to require."""
+    for name, value, ok in (("--realtime", args.realtime, lambda v: 0 < v <= 100),
+                            ("--duration", args.duration, lambda v: v is None or 0 <= v <= 1e7),
+                            ("--finish-limit", args.finish_limit, lambda v: 0 <= v <= 1e5)):
+        if value is not None and not (math.isfinite(value) and ok(value)):
+            raise InputError(f"{name} out of range: {value}" + {"--realtime": " (0 < x <= 100)",
+                                                                "--duration": " s (0-1e7)",
+                                                                "--finish-limit": " s (0-1e5)"}[name])
+    if not args.serve:
+        return None
+    if not 0 <= args.port <= 65535:
+        raise InputError(f"--port must be 0-65535, got {args.port}")
+    token = args.token or os.environ.get(TOKEN_ENV) or None
+    check_bind(args.host, token, args.insecure, "assembly_arm")
+    return token
+
+
 def _assembly(args: argparse.Namespace) -> int:
     import asyncio
 
-    names: list[str] = []
-    if not args.serve:                 # the task list is checked before the MuJoCo cell is built
-        if not args.tasks:
-            raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
-        names = [t.strip() for t in args.tasks.split(",") if t.strip()]
-        bad = [t for t in names if t not in TASK_NAMES]
-        if bad or not names:
-            raise InputError(f"unknown task {bad[0]!r}; tasks: {', '.join(TASK_NAMES)}" if bad
-                             else f"--tasks {args.tasks!r} names no task; tasks: {', '.join(TASK_NAMES)}")
+    names = [] if args.serve else parse_tasks(args.tasks)   # checked before the MuJoCo cell is built
+    token = _check_assembly_args(args)
     backend = AssemblyBackend(realtime=args.realtime)
     frames: list = []
     steps = [0]
@@ -142,8 +205,11 @@ def _assembly(args: argparse.Namespace) -> int:
             frames.append(draw_caption(backend.sim.render(640, 480),
                                        f"task: {name}   placed: {len(backend.placed)}   t={steps[0] * backend.dt:.1f}s"))
 
+    served_s = None
+    interrupted = False
     if args.serve:
-        server = CommandServer(backend.spec, backend, host=args.host, port=args.port, stale_timeout=1e9)
+        server = CommandServer(backend.spec, backend, host=args.host, port=args.port, token=token,
+                               stale_timeout=1e9, insecure=args.insecure)
         step = backend.control_step
 
         def control_step() -> None:   # record the served run
@@ -153,29 +219,36 @@ def _assembly(args: argparse.Namespace) -> int:
         backend.control_step = control_step  # type: ignore[method-assign]
 
         async def serve() -> None:
-            port = await server.start()
+            try:
+                port = await server.start()
+            except OSError as exc:
+                raise InputError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
             print(f"assembly cell listening on tcp://{args.host}:{port}", flush=True)
-            t0 = time.monotonic()
             try:
                 while args.duration is None or time.monotonic() - t0 < args.duration:
                     await asyncio.sleep(0.1)
             finally:
                 await server.stop()
 
+        t0 = time.monotonic()
         try:
             asyncio.run(serve())
         except KeyboardInterrupt:
             pass
-        if args.render:
-            with VideoWriter(args.render, fps=25) as vw:
-                for f in frames:
-                    vw.write(f)
-        print(json.dumps({"tasks": backend.tasks, "placed": backend.placed, "held": backend.held}))
-        return 0
-    backend.run_tasks(names, on_step=grab)
-    state = {"tasks": names, "placed": [int(k) for k in backend.placed], "held": backend.held,
+        served_s = time.monotonic() - t0
+        try:   # what was queued when the link stopped is carried out (or reported), never cut silently
+            backend.finish(args.finish_limit)
+        except KeyboardInterrupt:
+            interrupted = True
+    else:
+        backend.run_tasks(names, on_step=grab)
+    state = {"tasks": list(backend.tasks), "task_report": backend.report(),
+             "unfinished_tasks": backend.unfinished,
+             "placed": [int(k) for k in backend.placed], "held": backend.held,
              "parts_m": [[round(float(v), 4) for v in p.pos] for p in backend.parts], "log": backend.log,
-             "simulated_s": round(steps[0] * backend.dt, 2)}
+             "simulated_s": round(backend.simulated_s, 2)}
+    if served_s is not None:
+        state["served_s"] = round(served_s, 2)   # wall time on the link: simulated time lags it under load
     if args.render:
         with VideoWriter(args.render, fps=25) as vw:
             for f in frames:
@@ -184,21 +257,30 @@ def _assembly(args: argparse.Namespace) -> int:
     if args.json:
         atomic_write_text(args.json, text + "\n")
     print(text)
+    if backend.unfinished:
+        left = [f"{r['task']} ({r['why']})" for r in backend.report() if r["status"] == "unfinished"]
+        shown = "; ".join(left[:3]) + (f"; and {len(left) - 3} more" if len(left) > 3 else "")
+        print(f"handsyn: {len(left)} task(s) unfinished: {shown}", file=sys.stderr)
+        return EXIT_TASKS_UNFINISHED
+    if interrupted:
+        return 130
     return 0
 
 
-def _parse_xyz(text: str) -> list[float]:
+def parse_xyz(text: str) -> list[float]:
+    """``--to`` as three finite numbers, metres."""
     try:
-        v = [float(x) for x in text.split(",")]
+        v = [float(x) for x in text.split(",")] if len(text) <= 200 else []
     except ValueError:
         v = []
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise InputError(f"--to takes three numbers x,y,z in metres, got {text!r}")
+        shown = text if len(text) <= 60 else text[:59] + "…"
+        raise InputError(f"--to takes three numbers x,y,z in metres, got {shown!r}")
     return v
 
 
 def _handshake(args: argparse.Namespace) -> int:
-    target = _parse_xyz(args.to)
+    target = parse_xyz(args.to)
     ik = DualArmIK("dual_iiwa", solver=args.solver)
     client = CommandClient(args.link) if args.link else None
     recorder = JointStateRecorder(args.record) if args.record else None
@@ -242,7 +324,7 @@ def _handshake(args: argparse.Namespace) -> int:
     if args.json:
         atomic_write_text(args.json, text + "\n")
     print(text)
-    return 0
+    return 0 if plan.reached else EXIT_UNREACHED
 
 
 def _say(args: argparse.Namespace) -> int:

@@ -11,7 +11,10 @@ dynamic-gesture command loop sends are carried out:
 * ``home`` — drop whatever motion is queued and go to the home posture (a held part stays held);
 * ``stop`` — drop whatever motion is queued and hold still.
 
-``home`` and ``stop`` always win: they clear the queue whatever is running. Motions are hand-position waypoints
+``home`` and ``stop`` always win: they clear the queue whatever is running. Every task is accounted for in
+:meth:`AssemblyBackend.report`: ``done``, ``interrupted`` (running when a ``stop`` / ``home`` / joint command
+came), ``not run`` (dropped by one of those while queued) or ``unfinished`` (still queued or running when the run
+ended, see :meth:`AssemblyBackend.finish`), each with why. Motions are hand-position waypoints
 solved by the velocity QP (:class:`DualArmIK` with one hand) at 100 Hz, every command through the safety filter.
 Parts are mocap bodies: carried rigidly while gripped (no friction grasp), set down on the surface below.
 """
@@ -26,11 +29,12 @@ from handsyn.robots.dual_arm import DualArmIK
 from handsyn.robots.safety import SafetyFilter
 from handsyn.sim.robot_sim import RobotSim
 
-__all__ = ["AssemblyBackend", "PART_SIZE"]
+__all__ = ["AssemblyBackend", "PART_SIZE", "TASK_STATES"]
 
 PART_SIZE = 0.04          # m, cube edge
 _HOVER = 0.12             # m above a grasp point
 _OPEN, _CLOSED = 0.04, 0.018
+TASK_STATES = ("queued", "running", "done", "interrupted", "not run", "unfinished")
 
 
 @dataclass
@@ -71,7 +75,9 @@ class AssemblyBackend:
         self.table_top = float(m.geom("table").pos[2] + m.geom("table").size[2])
         self.placed: list[int] = []
         self.held: int | None = None
-        self._queue: deque[tuple[str, object]] = deque()
+        self._queue: deque[tuple[str, object, int | None]] = deque()   # (kind, argument, task index)
+        self.records: list[dict[str, object]] = []   # one per task(): {"task", "status", "why"?}
+        self.simulated_s = 0.0
         self.q = self.spec.safe.copy()
         self.safety = SafetyFilter(self.spec, initial=self.q)
         self._last: float | None = None
@@ -82,24 +88,46 @@ class AssemblyBackend:
     # ---- RobotBackend ----------------------------------------------------------------------------------------
     def apply(self, positions: np.ndarray, t: float) -> None:
         """Joint commands are accepted too (teleoperation): they replace any queued motion."""
-        self._queue.clear()
-        self._queue.append(("joints", np.asarray(positions, dtype=float)))
+        self._drop("a joint command")
+        self._queue.append(("joints", np.asarray(positions, dtype=float), None))
 
     def task(self, name: str, score: float | None = None) -> None:
         self.tasks.append(name)
+        tid = len(self.records)
+        self.records.append({"task": name, "status": "queued"})
         if name in ("home", "stop", "open"):
             self.current = name
         if name in ("home", "stop"):
-            self._queue.clear()
+            self._drop(name)
             if name == "home":
-                self._queue.append(("joints", self.spec.safe.copy()))
+                self._queue.append(("joints", self.spec.safe.copy(), tid))
+            else:
+                self.records[tid]["status"] = "done"   # holding still starts now
             self.log.append(name)
             return
         self.log.append(name)
         if name == "open":
-            self._queue.append(("grip", _OPEN))
+            self._queue.append(("grip", _OPEN, tid))
         elif name in ("hover", "next", "previous"):
-            self._queue.append(("plan", name))   # planned when it comes up: the state then is what counts
+            self._queue.append(("plan", name, tid))   # planned when it comes up: the state then is what counts
+        else:
+            self.records[tid].update(status="not run", why=f"unknown task {name!r}")
+
+    def _drop(self, by: str) -> None:
+        """Clear the queue; its tasks become ``interrupted`` (was running) or ``not run`` (was waiting)."""
+        for tid in dict.fromkeys(e[2] for e in self._queue if e[2] is not None):
+            rec = self.records[tid]
+            if rec["status"] == "running":
+                rec.update(status="interrupted", why=f"{by} came at t={self.simulated_s:.2f} s")
+            else:
+                rec.update(status="not run", why=f"dropped by {by} while queued")
+        self._queue.clear()
+
+    def _pop(self) -> None:
+        """Take the head of the queue off; its task is done once none of its items is left (they are adjacent)."""
+        _, _, tid = self._queue.popleft()
+        if tid is not None and (not self._queue or self._queue[0][2] != tid):
+            self.records[tid]["status"] = "done"
 
     def measured(self) -> np.ndarray:
         return self.sim.positions()
@@ -120,7 +148,7 @@ class AssemblyBackend:
     def _slot(self, n: int) -> np.ndarray:
         return self.fixture + [0, 0, PART_SIZE / 2 + n * PART_SIZE]
 
-    def _pick_place(self, part: int | None, dest: np.ndarray, placing: bool) -> None:
+    def _pick_place(self, part: int | None, dest: np.ndarray, placing: bool, tid: int | None) -> None:
         q: list[tuple[str, object]] = []
         if part is not None:   # go and get it
             src = self.parts[part].pos.copy()
@@ -128,72 +156,85 @@ class AssemblyBackend:
                       ("grip", _CLOSED), ("attach", part), ("move", src + [0, 0, _HOVER])])
         q.extend([("move", dest + [0, 0, _HOVER]), ("move", dest), ("grip", _OPEN),
                   ("detach", ("placed" if placing else "home", dest)), ("move", dest + [0, 0, _HOVER])])
-        self._queue.extendleft(reversed(q))
+        self._queue.extendleft(reversed([(kind, arg, tid) for kind, arg in q]))
 
-    def _expand(self, name: str) -> None:
+    def _expand(self, name: str, tid: int | None) -> str | None:
+        """Put the motions of task ``name`` at the head of the queue; a note when there is nothing to do."""
         if name == "hover":
             nxt = self._next_part()
-            if nxt is not None:
-                self._queue.appendleft(("move", self.parts[nxt].pos + [0, 0, _HOVER]))
-        elif name == "next":
-            self._plan_next()
-        else:
-            self._plan_previous()
+            if nxt is None:
+                return "every part is placed: nothing to hover over"
+            self._queue.appendleft(("move", self.parts[nxt].pos + [0, 0, _HOVER], tid))
+            return None
+        if name == "next":
+            return self._plan_next(tid)
+        return self._plan_previous(tid)
 
-    def _plan_next(self) -> None:
+    def _plan_next(self, tid: int | None) -> str | None:
         if self.held is not None:                       # resume a pick that was stopped: place it
-            self._pick_place(None, self._slot(len(self.placed)), True)
-            return
+            self._pick_place(None, self._slot(len(self.placed)), True, tid)
+            return None
         nxt = self._next_part()
         if nxt is None:
             self.log.append("assembly complete: nothing to place")
-            return
-        self._pick_place(nxt, self._slot(len(self.placed)), True)
+            return "assembly complete: nothing to place"
+        self._pick_place(nxt, self._slot(len(self.placed)), True, tid)
+        return None
 
-    def _plan_previous(self) -> None:
+    def _plan_previous(self, tid: int | None) -> str | None:
         if self.held is not None:                       # put the held part back where it came from
-            self._pick_place(None, self.parts[self.held].home, False)
-            return
+            self._pick_place(None, self.parts[self.held].home, False, tid)
+            return None
         if not self.placed:
             self.log.append("nothing placed: nothing to undo")
-            return
+            return "nothing placed: nothing to undo"
         k = self.placed[-1]
-        self._pick_place(k, self.parts[k].home, False)
+        self._pick_place(k, self.parts[k].home, False, tid)
+        return None
 
     # ---- execution -----------------------------------------------------------------------------------------------
     def control_step(self) -> None:
         """One 10 ms step: advance the current queue item, command the arm, step the physics."""
         target = self.q.copy()
         while self._queue and self._queue[0][0] == "plan":
-            self.current = str(self._queue.popleft()[1])
-            self._expand(self.current)
+            _, name, tid = self._queue.popleft()
+            self.current = str(name)
+            note = self._expand(self.current, tid)
+            if tid is not None:
+                if note is None:
+                    self.records[tid]["status"] = "running"
+                else:
+                    self.records[tid].update(status="done", why=note)
         if self._queue:
-            kind, arg = self._queue[0]
+            kind, arg, tid = self._queue[0]
+            if tid is not None and self.records[tid]["status"] == "queued":
+                self.records[tid]["status"] = "running"
             if kind == "move":
                 goal = np.asarray(arg, dtype=float)[None, :]
                 st = self.ik.step(self.q, goal, self.dt)
                 target = st.posture
                 target[-1] = self.q[-1]
                 if st.error[0] < 0.003:
-                    self._queue.popleft()
+                    self._pop()
             elif kind == "grip":
                 target[-1] = float(arg)
                 if abs(self.q[-1] - float(arg)) < 1e-9 and self._settled_grip(float(arg)):
-                    self._queue.popleft()
+                    self._pop()
             elif kind == "joints":
                 target = np.asarray(arg, dtype=float)
                 if np.abs(self.q - target).max() < 1e-6:
-                    self._queue.popleft()
+                    self._pop()
             elif kind == "attach":
                 self.held = int(arg)
-                self._queue.popleft()
+                self._pop()
             elif kind == "detach":
                 what, dest = arg
                 self._release(np.asarray(dest, dtype=float), placed=(what == "placed"))
-                self._queue.popleft()
+                self._pop()
         self.q = self.safety(target, self.dt)
         self.sim.set_target(self.q)
         self.sim.step(self.dt)
+        self.simulated_s += self.dt
         self._sync_parts()
 
     def _settled_grip(self, width: float) -> bool:
@@ -222,7 +263,10 @@ class AssemblyBackend:
         return not self._queue
 
     def run_tasks(self, names: list[str], max_s: float = 60.0, on_step=None) -> None:
-        """Carry out ``names`` one after another in simulated time (each until the cell is idle)."""
+        """Carry out ``names`` one after another in simulated time (each until the cell is idle).
+
+        A task still going after ``max_s`` simulated seconds is ended there: ``unfinished`` in :meth:`report`.
+        """
         for n in names:
             self.task(n)
             t = 0.0
@@ -231,3 +275,42 @@ class AssemblyBackend:
                 t += self.dt
                 if on_step is not None:
                     on_step(n)
+            if not self.idle:
+                self.give_up(f"not finished within {max_s:g} s of simulated time")
+
+    def finish(self, max_s: float, on_step=None) -> bool:
+        """Carry out what is still queued, for at most ``max_s`` simulated seconds; True when all of it finished.
+
+        What is left after that is ended (``unfinished`` in :meth:`report`). A KeyboardInterrupt ends it too (the
+        tasks left say so) and is raised again.
+        """
+        t = 0.0
+        try:
+            while not self.idle and t < max_s:
+                self.control_step()
+                t += self.dt
+                if on_step is not None:
+                    on_step(self.current)
+        except KeyboardInterrupt:
+            self.give_up("interrupted (Ctrl-C) before it finished")
+            raise
+        if self.idle:
+            return True
+        self.give_up(f"not finished within --finish-limit {max_s:g} s of simulated time after the link stopped")
+        return False
+
+    def give_up(self, why: str) -> None:
+        """End every queued task now: each becomes ``unfinished`` with ``why``; the arm holds still."""
+        for tid in dict.fromkeys(e[2] for e in self._queue if e[2] is not None):
+            was = self.records[tid]["status"]
+            self.records[tid].update(status="unfinished", why=f"{why} ({'started' if was == 'running' else 'never started'})")
+        self._queue.clear()
+
+    def report(self) -> list[dict[str, object]]:
+        """Every task received, in order: ``{"task", "status", "why"}`` (``why`` for all but a plain ``done``)."""
+        return [dict(r) for r in self.records]
+
+    @property
+    def unfinished(self) -> int:
+        """Tasks ended by a limit or an interrupt rather than carried out (or dropped by a stop / home)."""
+        return sum(r["status"] in ("unfinished", "queued", "running") for r in self.records)
