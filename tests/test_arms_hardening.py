@@ -21,7 +21,7 @@ from handsyn.cli.main import build_parser, main
 from handsyn.link import CommandClient
 from handsyn.link.client import LinkError
 from handsyn.robots.dual_arm import DualArmIK
-from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, unreachable, xi_bounds
+from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
 from handsyn.social.assembly import AssemblyBackend
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -164,6 +164,8 @@ def _far_step(ik: DualArmIK) -> tuple[np.ndarray, ...]:
 
 def test_network_solver_stops_early_on_an_unreachable_target_with_the_best_effort():
     """On main the network ran its 20,000 steps and ~10,000 fallback steps on every such control step."""
+    from handsyn.robots.qp_ik import unreachable
+
     ik = DualArmIK("dual_iiwa")
     J, rdot, lo, hi = _far_step(ik)
     r = RecurrentNetworkSolver().solve(J, rdot, lo, hi)
