@@ -12,10 +12,25 @@ from typing import Any, Callable
 
 from handsyn.errors import InputError, NoHandError
 from handsyn.runtime import LoopConfig, run_loop
+from handsyn.runtime.stream import ProgressLine
 
-__all__ = ["register"]
+__all__ = ["register", "EXIT_COMMANDS_LOST"]
 
 TOKEN_ENV = "HANDSYN_LINK_TOKEN"
+EXIT_COMMANDS_LOST = 3
+"""Exit code of a run whose link lost commands (the robot server went away or restarted mid-run)."""
+
+_EPILOG = f"""\
+While it runs, a progress line goes to stderr once a second (frames, fps, gesture, link state; one line updated in
+place on a terminal, plain lines otherwise; --quiet turns it off). A lost link and each reconnect are printed at once.
+
+exit status:
+  0    every frame processed; with --link, every command sent
+  2    bad input: a bad option, a missing file or robot model, the robot server unreachable at the start,
+       or no hand in any frame
+  {EXIT_COMMANDS_LOST}    with --link: commands were lost (the link went down during the run; the report says how many)
+  130  interrupted by a second Ctrl-C
+"""
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
@@ -24,7 +39,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
         description="Landmarks -> gesture -> synergy reconstruction -> mapping -> safe joint commands. Frames "
                     "with no hand are skipped and counted; the robot holds, then returns to its safe posture; a source "
                     "with no hand in any frame is an error (exit 2). "
-                    "Prints per-stage latency (median, p99) at the end.")
+                    "Prints per-stage latency (median, p99) at the end.",
+        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--source", required=True, help="video file, image folder, or camera index (0, 1, ...)")
     p.add_argument("--robot", default="mitra", help="robot name (handsyn robots list) or a robot YAML file")
     p.add_argument("--mapping", choices=("default", "joint", "synergy", "vector", "direction", "pls"),
@@ -47,6 +63,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--no-synergies", action="store_true", help="map the measured posture, not its reconstruction")
     p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress line on stderr (a lost link and reconnects are still printed)")
     p.set_defaults(func=_run)
 
 
@@ -59,11 +77,13 @@ def _run(args: argparse.Namespace) -> int:
     if (args.law is not None) != (args.mapping == "pls"):
         raise InputError("--law LAW goes with --mapping pls (and --mapping pls needs --law)")
     mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
+    mapping = _check_robot_model(args, mapping)
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
                      drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,
-                     model_path=args.model, realtime=args.realtime)
+                     model_path=args.model, realtime=args.realtime,
+                     progress=ProgressLine(sys.stderr, updates=not args.quiet))
     cfg.stop = threading.Event()
     report = _run_until_signal(cfg, run_loop)
     if args.json:
@@ -78,7 +98,8 @@ def _run(args: argparse.Namespace) -> int:
           f"{report['dropped']} dropped; {report['fps']:.1f} fps", file=out)
     if cfg.link:
         print(f"link {cfg.link}: {report['commands_sent']} commands sent, {report['link_errors']} send errors, "
-              f"{report['reconnects']} reconnects, replies {report.get('link_replies')}", file=out)
+              f"lost {report['link_losses']} time(s), {report['reconnects']} reconnects, "
+              f"replies {report.get('link_replies')}", file=out)
     if "tracking_error_rad" in report:
         te = report["tracking_error_rad"]
         print(f"simulated tracking |q - command|: median {te['median']:.4f} rad, max {te['max']:.4f} rad", file=out)
@@ -93,12 +114,54 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _exit_code(report: dict[str, Any], source: str | int) -> int:
-    """0, or :class:`NoHandError` when no frame had a hand (as ``handsyn landmarks``; some frames without are fine)."""
+    """0; :class:`NoHandError` when no frame had a hand (as ``handsyn landmarks``; some frames without are fine);
+    :data:`EXIT_COMMANDS_LOST`, said on stderr, when the link lost commands."""
     if report["frames"] and not report["frames_with_hand"]:
         name = f"camera {source}" if isinstance(source, int) else source
         where = name if report["frames"] == 1 else f"any of the {report['frames']} frame(s) of {name}"
         raise NoHandError(f"no hand found in {where}; the robot held its safe posture")
+    lost = report.get("link_errors", 0)
+    if lost:
+        total = lost + report["commands_sent"]
+        print(f"handsyn: {lost} of {total} commands were not sent: the link went down "
+              f"{report.get('link_losses', 0)} time(s), {report['reconnects']} reconnect(s) "
+              f"(exit {EXIT_COMMANDS_LOST})", file=sys.stderr)
+        return EXIT_COMMANDS_LOST
     return 0
+
+
+def _check_robot_model(args: argparse.Namespace, mapping: str) -> str:
+    """The mapping to run, checked before anything starts: a robot MJCF model this run needs (``--render``,
+    ``--mapping vector`` / ``direction``) but cannot find is one error saying how to point handsyn at the models;
+    a default mapping that needs it falls back to the joint mapping with one warning saying the same."""
+    from handsyn.robots import load_robot
+    from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
+
+    if args.mjcf is not None:        # an explicit --mjcf is checked, naming the file, where it is read
+        return mapping
+    spec = load_robot(args.robot)
+    if "search" not in spec.mjcf:    # packaged (or absolute) models are the package's own
+        return mapping
+    try:
+        resolve_mjcf(spec)
+        return mapping
+    except InputError:
+        pass
+    rel = spec.mjcf["search"]
+    dirs = [d for d in os.environ.get(MODELS_ENV, "").split(os.pathsep) if d]
+    where = f"not in {', '.join(dirs)}" if dirs else f"${MODELS_ENV} is not set"
+    todo = (f"Set {MODELS_ENV} to the folder of the robot hand models, e.g. {MODELS_ENV}=../shared/data/robot_hands "
+            f"(a copy of github.com/google-deepmind/mujoco_menagerie), or pass --mjcf PATH/{rel}")
+    needs = [what for what, yes in (("--render", args.render is not None),
+                                    (f"--mapping {mapping}", mapping in ("vector", "direction"))) if yes]
+    if needs:
+        raise InputError(f"robot {spec.name!r}: {' and '.join(needs)} {'need' if len(needs) > 1 else 'needs'} "
+                         f"its MJCF model {rel} ({where}). {todo}")
+    if mapping == "default" and spec.default_mapping in ("vector", "direction"):
+        print(f"handsyn: warning: robot {spec.name!r}: its {spec.default_mapping} mapping needs its MJCF model "
+              f"{rel} ({where}); using the joint mapping. {todo}", file=sys.stderr)
+        return "joint"
+    return mapping
 
 
 def _run_until_signal(cfg: Any, run_loop: Callable[[Any], dict[str, Any]]) -> dict[str, Any]:

@@ -28,13 +28,13 @@ from handsyn.atomic import atomic_path
 from handsyn.capture import (Frame, HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps,
                              source_kind)
 from handsyn.link import JointStateRecorder
-from handsyn.errors import InputError
+from handsyn.errors import HandsynError, InputError
 from handsyn.robots import RobotSpec
 from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_table
 from handsyn.runtime.latency import StageTimer
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
-from handsyn.runtime.stream import FrameQueue, Pacer, Producer, detect_or_skip
+from handsyn.runtime.stream import FrameQueue, Pacer, Producer, ProgressLine, detect_or_skip
 from handsyn.sim import RobotSim
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand
 
@@ -65,6 +65,7 @@ class LoopConfig:
     realtime: bool | None = None         # pace a file at its frame rate; None: when commanding a robot (link)
     reconnect_s: float = 1.0             # a lost link is retried this often, s (connect timeout 0.25 s)
     stop: threading.Event | None = None  # set it (e.g. from a signal handler) to end the loop cleanly: files kept
+    progress: ProgressLine | None = None  # status line (frames, fps, gesture, link) and link events while it runs
 
 
 class LoopOutputs:
@@ -238,9 +239,33 @@ def _send(res: FrameResult, frame: Frame, link: RobotLink | None, outputs: LoopO
     outputs.record(res.command, stamp_ns)
 
 
+class _Status:
+    """The text of the progress line: frames (of how many), frame rate since the last line, gesture, link."""
+
+    def __init__(self, total: int | None) -> None:
+        self.total = total
+        self._last = (time.monotonic(), 0)
+
+    def text(self, frames: int, res: FrameResult, link: RobotLink | None) -> str:
+        now = time.monotonic()
+        t0, n0 = self._last
+        self._last = (now, frames)
+        fps = (frames - n0) / (now - t0) if now > t0 else 0.0
+        done = f"frame {frames}" + (f"/{self.total}" if self.total else "")
+        gesture = (res.gesture or "-") if res.ok else "no hand"
+        out = f"{done}  {fps:.1f} fps  gesture {gesture}"
+        if link is not None:
+            out += f"  link {link.state} ({link.sent} sent, {link.lost} lost, {link.reconnects} reconnects)"
+        return out
+
+
 def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pipe: FramePipeline,
              link: RobotLink | None, outputs: LoopOutputs, clock: _Clock, counts: dict[str, int]) -> bool:
     """The consumer: every frame through the stages until the source ends; True when ``cfg.stop`` ended it."""
+    progress = cfg.progress
+    status = _Status(_frames_expected(cfg)) if progress is not None and progress.updates else None
+    if progress is not None:
+        progress.start()
     while True:
         frame = _next_frame(cfg, frames, pipe.timer)
         if frame is None:
@@ -253,6 +278,19 @@ def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pip
         _send(res, frame, link, outputs, pipe.timer)
         outputs.show(frame, obs, res, dt, counts["frames"] - 1, pipe.timer)
         outputs.measure(obs, res, pipe.timer)
+        if status is not None and progress is not None and progress.due():
+            progress.show(status.text(counts["frames"], res, link))
+
+
+def _frames_expected(cfg: LoopConfig) -> int | None:
+    """How many frames the run will read (None for a camera or a video that does not say)."""
+    try:
+        n = frame_count(cfg.source)
+    except (HandsynError, OSError):   # only for the progress line: never fail a run over it
+        n = None
+    if n and cfg.max_frames:
+        return min(n, cfg.max_frames)
+    return n or None
 
 
 def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames: FrameQueue,
@@ -260,7 +298,8 @@ def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames
     f = pipe.commander.filter
     report: dict[str, Any] = {
         **counts, "commands_sent": link.sent if link else 0, "link_errors": link.lost if link else 0,
-        "reconnects": link.reconnects if link else 0, "bad_frames": pipe.bad_frames, "dropped": frames.dropped,
+        "reconnects": link.reconnects if link else 0, "link_losses": link.losses if link else 0,
+        "bad_frames": pipe.bad_frames, "dropped": frames.dropped,
         "robot": pipe.spec.name, "mapping": cfg.mapping, "interrupted": interrupted, "seconds": seconds,
         "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
         "latency": pipe.timer.summary(), "latency_table": pipe.timer.table(), "recorded": outputs.recorded,
@@ -286,7 +325,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     -------
     dict
         ``frames``, ``frames_with_hand``, ``no_hand``, ``detector_errors``, ``bad_frames``, ``dropped``,
-        ``commands_sent``, ``link_errors`` (commands that could not be sent), ``reconnects``, ``link_replies``,
+        ``commands_sent``, ``link_errors`` (commands that could not be sent), ``link_losses`` (times the link
+        went down), ``reconnects``, ``link_replies``,
         ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``, ``safety`` (clamped,
         rate-limited, rejected values), ``tracking_error_rad`` (median / max |sim - command| when simulated),
         ``mimicry`` (per source ``command`` / ``sim`` and digit: median, p10 and n of the cosine between the
@@ -308,7 +348,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     t_start = time.perf_counter()
     try:
         if cfg.link:
-            link = RobotLink(cfg.link, pipe.spec.name, token=cfg.token, reconnect_s=cfg.reconnect_s)
+            link = RobotLink(cfg.link, pipe.spec.name, token=cfg.token, reconnect_s=cfg.reconnect_s,
+                             notify=None if cfg.progress is None else cfg.progress.say)
         outputs.open()
         # everything built so far (models, MediaPipe, the synergy bank) lives for the whole loop: keep the garbage
         # collector from rescanning it every few frames (shorter, rarer GC pauses in the hot loop)
@@ -325,6 +366,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         raise
     finally:
         gc.unfreeze()
+        if cfg.progress is not None:
+            cfg.progress.close()
         producer.stop()
         if link is not None:
             link.close()

@@ -4,20 +4,22 @@
 read a source in a producer thread into a :class:`FrameQueue` and consume it in another; a live camera keeps only
 the newest frames (older ones dropped and counted), a file is paced by its timestamps when a robot lives in wall
 time (:class:`Pacer`), and a frame MediaPipe fails on is skipped and counted (:func:`detect_or_skip`).
+:class:`ProgressLine` tells the person watching how the run goes while it runs.
 """
 from __future__ import annotations
 
 import logging
+import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, TextIO
 
 from handsyn.capture import Frame, HandLandmarkDetector, HandObservation
 from handsyn.errors import HandsynError
 
-__all__ = ["FrameQueue", "Producer", "Pacer", "detect_or_skip", "DETECTOR_ERRORS"]
+__all__ = ["FrameQueue", "Producer", "Pacer", "ProgressLine", "detect_or_skip", "DETECTOR_ERRORS"]
 
 log = logging.getLogger(__name__)
 
@@ -157,6 +159,75 @@ class Producer:
         self.queue.cancel()
         if self.thread.is_alive():
             self.thread.join(timeout)
+
+
+class ProgressLine:
+    """A live loop's status on stderr, at most once per ``interval_s``, and its events at once.
+
+    On a terminal the status is one line rewritten in place; otherwise (a pipe, a log file) each status is a plain
+    line. :meth:`say` prints an event (``link ... lost``) on a line of its own at once, above the status line.
+
+    Parameters
+    ----------
+    stream : text file, optional
+        Where to write (default: ``sys.stderr`` at construction).
+    interval_s : float
+        Shortest time between two status lines, s.
+    updates : bool
+        False (``--quiet``): no status lines, events only.
+    tty : bool, optional
+        Rewrite one line in place (default: when ``stream`` is a terminal).
+    """
+
+    def __init__(self, stream: TextIO | None = None, interval_s: float = 1.0, updates: bool = True,
+                 tty: bool | None = None) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.interval_s = float(interval_s)
+        self.updates = updates
+        if tty is None:
+            isatty = getattr(self.stream, "isatty", None)
+            tty = bool(isatty()) if callable(isatty) else False
+        self.tty = tty
+        self._next = time.monotonic() + self.interval_s
+        self._drawn = False             # a status line is on the terminal, not yet ended by a newline
+
+    def start(self) -> None:
+        """The run starts now: the first status line is due ``interval_s`` from here."""
+        self._next = time.monotonic() + self.interval_s
+
+    def due(self) -> bool:
+        """True when a status line is due (cheap: call it every frame, build the text only when True)."""
+        if not self.updates:
+            return False
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + self.interval_s
+        return True
+
+    def show(self, text: str) -> None:
+        """Write the status line ``text``."""
+        if self.tty:
+            self.stream.write(f"\r{text}\x1b[K")
+            self._drawn = True
+        else:
+            self.stream.write(f"{text}\n")
+        self.stream.flush()
+
+    def say(self, text: str) -> None:
+        """Print the event ``text`` at once, as ``handsyn: TEXT`` on a line of its own."""
+        if self._drawn:
+            self.stream.write("\r\x1b[K")
+            self._drawn = False
+        self.stream.write(f"handsyn: {text}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the status line (a terminal's next output starts on a line of its own)."""
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._drawn = False
 
 
 def detect_or_skip(detector: HandLandmarkDetector, frame: Frame) -> list[HandObservation] | None:

@@ -1,0 +1,177 @@
+"""Issue 18: what a person running ``handsyn run`` (and using the Python API) sees when something goes wrong."""
+from __future__ import annotations
+
+import io
+import os
+import queue
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from handsyn.cli.main import main
+from handsyn.demo import media_path
+
+PROGRESS = re.compile(r"^frame \d+(/\d+)?  \d+\.\d fps  gesture \S+")
+
+
+# --- handsyn run: the link goes away mid-run ------------------------------------------------------------------------
+
+def _read_lines(stream, out: queue.Queue, proc: subprocess.Popen) -> None:
+    """Each line with whether the process was still running when it arrived."""
+    for line in stream:
+        out.put((line.rstrip("\n"), proc.poll() is None))
+    out.put((None, False))
+
+
+def _wait_for(lines: queue.Queue, pattern: str, seen: list[str], deadline: float) -> bool:
+    """Read lines until one matches ``pattern``; returns whether the run was alive then."""
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            pytest.fail(f"no line matching {pattern!r} in time; stderr so far:\n" + "\n".join(seen))
+        try:
+            line, alive = lines.get(timeout=left)
+        except queue.Empty:
+            continue
+        if line is None:
+            pytest.fail(f"the run ended before a line matching {pattern!r}; stderr:\n" + "\n".join(seen))
+        seen.append(line)
+        if re.search(pattern, line):
+            return alive
+
+
+@pytest.mark.slow
+def test_run_says_link_lost_at_once_shows_the_reconnect_and_exits_3_when_commands_were_lost():
+    """A real robot server (the link's CommandServer) stops while ``handsyn run`` drives it, then comes back on
+    the same port: the run says "link ... lost" while it runs, then "reconnected", and ends with exit 3 and a line
+    saying how many commands were lost (it used to print nothing until the end, then exit 0)."""
+    from handsyn.cli.run import EXIT_COMMANDS_LOST
+    from handsyn.link import CommandServer, ServerThread
+    from handsyn.robots import load_robot
+
+    spec = load_robot("mitra")
+    srv = ServerThread(CommandServer(spec, stale_timeout=5.0)).start()
+    port = srv.port
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "handsyn.cli.main", "run", "--source", str(media_path("human_hand_video.mp4")),
+         "--robot", "mitra", "--mapping", "joint", "--link", f"tcp://127.0.0.1:{port}", "--realtime"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=_read_lines, args=(proc.stderr, lines, proc), daemon=True).start()
+    seen: list[str] = []
+    deadline = time.monotonic() + 90
+    try:
+        _wait_for(lines, r"link up \(\d+ sent", seen, deadline)     # the progress line shows the link up
+        first = srv.server
+        while srv.call(lambda: first.counts["joint_command"]) < 5:   # and the server's loop is serving it
+            assert time.monotonic() < deadline and proc.poll() is None, "\n".join(seen)
+            time.sleep(0.05)
+        srv.stop()                                                  # the robot server goes away
+        assert _wait_for(lines, r"^handsyn: link tcp://127\.0\.0\.1:\d+ lost", seen, deadline), \
+            "'link lost' must be said while the run goes on, not at its end"
+        assert _wait_for(lines, r"link down \(", seen, deadline)
+        srv = ServerThread(CommandServer(spec, port=port, stale_timeout=5.0)).start()   # ... and comes back
+        assert _wait_for(lines, r"^handsyn: link tcp://127\.0\.0\.1:\d+ reconnected \(reconnect 1;", seen, deadline)
+        proc.send_signal(signal.SIGTERM)                            # end the run cleanly
+        proc.wait(max(deadline - time.monotonic(), 5))
+        out = proc.stdout.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        srv.stop()
+    while (line := lines.get(timeout=10)[0]) is not None:      # the rest of stderr, to its end
+        seen.append(line)
+    assert proc.returncode == EXIT_COMMANDS_LOST == 3, "\n".join(seen)
+    summary = [s for s in seen if "commands were not sent" in s]
+    assert len(summary) == 1 and re.match(r"handsyn: \d+ of \d+ commands were not sent: the link went down 1 "
+                                          r"time\(s\), 1 reconnect\(s\) \(exit 3\)", summary[0]), seen
+    assert re.search(r"commands sent, [1-9]\d* send errors, lost 1 time\(s\), 1 reconnects", out), out
+
+
+def test_run_help_documents_the_exit_codes(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert "exit status:" in text
+    assert re.search(r"^  3 +with --link: commands were lost", text, re.M), text
+    assert re.search(r"^  2 +bad input", text, re.M)
+    assert "--quiet" in text
+
+
+# --- handsyn run: progress while it runs ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_run_prints_a_progress_line_while_it_runs_unless_quiet(quiet, capsys):
+    """A paced clip of 40 frames (1.3 s) gives at least one progress line on stderr; --quiet none."""
+    argv = ["run", "--source", str(media_path("human_hand_video.mp4")), "--robot", "mitra", "--mapping", "joint",
+            "--realtime", "--max-frames", "40"] + (["--quiet"] if quiet else [])
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    progress = [line for line in cap.err.splitlines() if PROGRESS.match(line)]
+    if quiet:
+        assert not progress, cap.err
+    else:
+        assert progress, cap.err
+        assert re.match(r"frame \d+/40  ", progress[0])
+    assert "40 frames" in cap.out
+
+
+def test_progress_line_rewrites_one_line_on_a_terminal_and_says_events_above_it():
+    from handsyn.runtime.stream import ProgressLine
+
+    out = io.StringIO()
+    p = ProgressLine(out, tty=True)
+    p.show("frame 1/9")
+    p.show("frame 2/9")
+    p.say("link tcp://h:1 lost: x")
+    p.show("frame 3/9")
+    p.close()
+    assert out.getvalue() == ("\rframe 1/9\x1b[K\rframe 2/9\x1b[K\r\x1b[Khandsyn: link tcp://h:1 lost: x\n"
+                              "\rframe 3/9\x1b[K\n")
+    plain = io.StringIO()
+    p = ProgressLine(plain, tty=False)
+    p.show("frame 1/9")
+    p.say("event")
+    p.close()
+    assert plain.getvalue() == "frame 1/9\nhandsyn: event\n"
+
+
+# --- handsyn run: a robot whose MJCF model is not found -------------------------------------------------------------
+
+def test_run_allegro_render_without_models_is_one_error_saying_what_to_do(tmp_path, monkeypatch, capsys, caplog):
+    monkeypatch.delenv("HANDSYN_ROBOT_MODELS", raising=False)
+    out = tmp_path / "sbs.mp4"
+    rc = main(["run", "--source", str(media_path("thumbs_up.jpg")), "--robot", "allegro", "--render", str(out)])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("handsyn: error: robot 'allegro': --render needs its MJCF model "
+                             "wonik_allegro/right_hand.xml ($HANDSYN_ROBOT_MODELS is not set)")
+    assert ("Set HANDSYN_ROBOT_MODELS to the folder of the robot hand models, e.g. "
+            "HANDSYN_ROBOT_MODELS=../shared/data/robot_hands") in err[0]
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]   # no "using the joint mapping" first
+    assert not list(tmp_path.iterdir())
+
+
+def test_run_allegro_without_models_warns_once_and_uses_the_joint_mapping(monkeypatch, capsys, caplog):
+    monkeypatch.delenv("HANDSYN_ROBOT_MODELS", raising=False)
+    rc = main(["run", "--source", str(media_path("thumbs_up.jpg")), "--robot", "allegro"])
+    assert rc == 0
+    cap = capsys.readouterr()
+    warnings = [line for line in cap.err.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "using the joint mapping. Set HANDSYN_ROBOT_MODELS" in warnings[0], cap.err
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]
+    assert "robot allegro (joint mapping)" in cap.out
+
+
+def test_run_allegro_finds_the_models_folder(monkeypatch, capsys, shared_data):
+    monkeypatch.setenv("HANDSYN_ROBOT_MODELS", str(shared_data / "robot_hands"))
+    assert main(["run", "--source", str(media_path("thumbs_up.jpg")), "--robot", "allegro"]) == 0
+    assert "robot allegro (direction mapping)" in capsys.readouterr().out
