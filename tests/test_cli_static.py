@@ -46,7 +46,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
     (lambda df: df.drop(columns=["x5"]), "missing landmark column(s) x5"),
     (lambda df: df.drop(columns=["z1", "z2", "z3"]), "has 18 of 21 z columns"),
     (lambda df: df.assign(y9=np.where(np.arange(len(df)) == 2, np.nan, df["y9"])),
-     "NaN or infinite value in column y9 at row 2"),
+     "NaN or infinite value in column y9 at data row 3 (line 4 of a CSV, its header line 1)"),
     (lambda df: df.assign(x21=0.1, y21=0.2, z21=0.0), "has landmark column(s) x21, y21, z21 beyond the 21"),
 ])
 def test_bad_tables_give_one_clear_line(tmp_path: Path, mutate, message: str) -> None:

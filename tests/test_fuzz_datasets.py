@@ -187,7 +187,8 @@ def test_a_megabyte_cell_gives_a_short_error(tmp_path, capsys):
     df.to_csv(p, index=False)
     assert main(["recognize", str(p), "-o", str(tmp_path / "out.csv")]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("handsyn: error: ") and "column x3 is not numeric (row 2: 'AAAA" in err
+    assert err.startswith("handsyn: error: ")
+    assert "column x3 is not numeric at data row 3 (line 4 of a CSV, its header line 1): 'AAAA" in err
     assert len(err) < 300 and not (tmp_path / "out.csv").exists()
 
 
@@ -235,7 +236,7 @@ def test_image_sizes_must_be_positive_pixels(tmp_path, value):
     p = tmp_path / "t.parquet"
     df.to_parquet(p, index=False)
     with pytest.raises(InputError, match=r"t.parquet: column image_width must hold image sizes in pixels \(> 0\); "
-                                         r"row 3"):
+                                         r"data row 4: "):
         read_landmark_table(p)
 
 
@@ -245,5 +246,5 @@ def test_absurd_finite_coordinates_are_refused(tmp_path):
     df["y4"] = 1e308
     p = tmp_path / "t.parquet"
     df.to_parquet(p, index=False)
-    with pytest.raises(InputError, match=r"value 1e\+308 in column y4 at row 0 is not a landmark coordinate"):
+    with pytest.raises(InputError, match=r"value 1e\+308 in column y4 at data row 1 is not a landmark coordinate"):
         read_landmark_table(p)

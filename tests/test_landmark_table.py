@@ -57,7 +57,8 @@ def test_nan_is_reported_with_row_and_column(tmp_path: Path) -> None:
     df = _table()
     df.loc[4, "x12"] = np.nan
     df.to_csv(tmp_path / "nan.csv", index=False)
-    with pytest.raises(InputError, match="NaN or infinite value in column x12 at row 4"):
+    with pytest.raises(InputError, match=r"NaN or infinite value in column x12 at data row 5 "
+                                         r"\(line 6 of a CSV, its header line 1\)"):
         read_landmark_table(tmp_path / "nan.csv")
 
 

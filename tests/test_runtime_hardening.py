@@ -175,3 +175,56 @@ def test_run_allegro_finds_the_models_folder(monkeypatch, capsys, shared_data):
     monkeypatch.setenv("HANDSYN_ROBOT_MODELS", str(shared_data / "robot_hands"))
     assert main(["run", "--source", str(media_path("thumbs_up.jpg")), "--robot", "allegro"]) == 0
     assert "robot allegro (direction mapping)" in capsys.readouterr().out
+
+
+# --- recognize: messages that name the right option and the right line ---------------------------------------------
+
+def test_recognize_bad_hand_model_names_hand_model_not_model(tmp_path, capsys):
+    rc = main(["recognize", str(media_path("thumbs_up.jpg")), "--hand-model", str(tmp_path / "nope.task")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("handsyn: error: hand landmarker model not found: ")
+    assert "(from --hand-model)" in err and "pass --hand-model PATH" in err
+    assert "--model" not in err.replace("--hand-model", "")     # --model is the gesture model of this command
+
+
+def _line_of(path, number: int) -> str:
+    return path.read_text().splitlines()[number - 1]
+
+
+def test_a_nan_in_a_landmark_csv_names_the_1_based_data_row_and_its_file_line(tmp_path, capsys):
+    """The message's row and line are where a person opening the file finds the bad cell."""
+    import pandas as pd
+    from conftest import FIXTURES
+
+    df = pd.read_csv(FIXTURES / "hand_media_landmarks.csv")
+    df["x7"] = df["x7"].astype(float)
+    df.loc[3, "x7"] = float("nan")               # the 4th data row, line 5 (header on line 1)
+    p = tmp_path / "nan.csv"
+    df.to_csv(p, index=False)
+    assert main(["recognize", str(p)]) == 2
+    err = capsys.readouterr().err
+    m = re.search(r"NaN or infinite value in column x7 at data row (\d+) \(line (\d+) of a CSV, its header line 1\)",
+                  err)
+    assert m, err
+    row, line = int(m.group(1)), int(m.group(2))
+    assert (row, line) == (4, 5)
+    cells = _line_of(p, line).split(",")
+    assert cells[list(df.columns).index("x7")] == ""      # that line holds the empty cell
+
+
+def test_a_bad_value_in_a_headerless_kazuhito_file_names_its_line(tmp_path):
+    """Kazuhito's keypoint.csv has no header: data row N is line N."""
+    import numpy as np
+
+    from handsyn.datasets import read_any_landmark_table
+    from handsyn.errors import InputError
+
+    rows = np.tile(np.r_[0, np.linspace(-0.5, 0.5, 42)], (6, 1))
+    rows[4, 9] = 1e300                                        # 5th row, line 5: finite, not a coordinate
+    p = tmp_path / "keypoint.csv"
+    np.savetxt(p, rows, delimiter=",", fmt="%.6g")
+    with pytest.raises(InputError, match=r"at data row 5 \(line 5 of the file, which has no header\) is not a "
+                                         r"landmark coordinate"):
+        read_any_landmark_table(p)
+    assert "1e+300" in _line_of(p, 5)

@@ -5,9 +5,9 @@ import argparse
 from pathlib import Path
 
 from handsyn.atomic import atomic_path
-from handsyn.capture import detect_landmarks
+from handsyn.capture import detect_landmarks, resolve_model_path
 from handsyn.datasets import read_any_landmark_table
-from handsyn.errors import InputError
+from handsyn.errors import InputError, ModelNotFoundError
 from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, parse_aspect
 from handsyn.gestures.recognize import RULE_SETS, recognize_table
 
@@ -54,7 +54,8 @@ def _recognize(args: argparse.Namespace) -> int:
         df = read_any_landmark_table(src)
         summary = None
     else:
-        df, summary = detect_landmarks(src, model_path=args.hand_model, num_hands=args.num_hands,
+        hand_model = _hand_model(args.hand_model)
+        df, summary = detect_landmarks(src, model_path=hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
     out = recognize_table(df, args.model, name=str(src), rules=args.rules, aspect=aspect)
     if args.output:
@@ -71,3 +72,13 @@ def _recognize(args: argparse.Namespace) -> int:
     counts = out["gesture"].value_counts()
     print("gestures: " + ", ".join(f"{k} x{v}" for k, v in counts.items()))
     return 0
+
+
+def _hand_model(path: str | None) -> Path:
+    """The MediaPipe model, found before detection starts; its errors name this command's option, --hand-model
+    (``--model`` is the gesture model here)."""
+    try:
+        return resolve_model_path(path)
+    except ModelNotFoundError as exc:
+        text = str(exc).replace("(from explicit path)", "(from --hand-model)")
+        raise ModelNotFoundError(text.replace("pass --model PATH", "pass --hand-model PATH")) from None

@@ -29,7 +29,7 @@ _log = logging.getLogger(__name__)
 
 __all__ = [
     "METADATA_COLUMNS", "coord_columns", "world_columns", "table_dims", "landmarks_array", "world_landmarks_array",
-    "landmarks_to_frame", "read_landmark_table", "write_landmark_table", "validate_landmark_table",
+    "landmarks_to_frame", "read_landmark_table", "write_landmark_table", "validate_landmark_table", "data_row",
 ]
 
 METADATA_COLUMNS: tuple[str, ...] = ("source", "frame", "timestamp_ms", "hand", "handedness", "handedness_score",
@@ -95,13 +95,30 @@ def _check_landmark_count(cols: set[object], name: str) -> None:
                          f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''} (give all wx0..wz20 or none)")
 
 
-def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bool = False) -> int:
+def data_row(r: int, header_lines: int | None = 1) -> str:
+    """Where the 0-based row position ``r`` of a table is, for a message: the 1-based data row and its file line.
+
+    ``header_lines`` lines come before the first data row in the file (1 for a CSV with a header, 0 for a
+    headerless one such as Kazuhito's ``keypoint.csv``); None: a table not read from a text file.
+    """
+    if header_lines is None:
+        return f"data row {r + 1}"
+    if header_lines == 0:
+        return f"data row {r + 1} (line {r + 1} of the file, which has no header)"
+    return f"data row {r + 1} (line {r + 1 + header_lines} of a CSV, its header line {header_lines})"
+
+
+def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bool = False,
+                            header_lines: int | None = 1) -> int:
     """Check columns, numeric types and NaNs of a landmark table; return its dims (2 or 3).
+
+    ``header_lines``: lines before the first data row in the file, for the messages (:func:`data_row`).
 
     Raises
     ------
     InputError
-        Missing columns, non-numeric values or (unless ``allow_nan``) NaN/inf, naming column and row.
+        Missing columns, non-numeric values or (unless ``allow_nan``) NaN/inf, naming the column, the 1-based data
+        row and its line in the file.
     """
     dims = table_dims(df, name)
     cols = coord_columns(dims)
@@ -109,7 +126,8 @@ def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bo
         if not pd.api.types.is_numeric_dtype(df[c]):
             bad = _to_numeric(df[c]).isna() & df[c].notna()
             row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
-            raise InputError(f"{name}: column {c} is not numeric (row {row}: {excerpt(df[c].iloc[row])})")
+            raise InputError(f"{name}: column {c} is not numeric at {data_row(row, header_lines)}: "
+                             f"{excerpt(df[c].iloc[row])}")
     for c in ("image_width", "image_height"):
         if c in df.columns:
             v = _to_numeric(df[c]).to_numpy(dtype=float)
@@ -118,20 +136,23 @@ def validate_landmark_table(df: pd.DataFrame, name: str = "table", allow_nan: bo
                 bad &= ~np.isnan(v)
             if bad.any():
                 row = int(np.flatnonzero(bad)[0])
-                raise InputError(f"{name}: column {c} must hold image sizes in pixels (> 0); row {row}: "
-                                 f"{excerpt(df[c].iloc[row])}")
+                v = df[c].iloc[row]     # as the file gave it, not NumPy's repr (np.float64(nan))
+                shown = "empty or NaN" if pd.isna(v) else excerpt(v if isinstance(v, str) else str(v))
+                raise InputError(f"{name}: column {c} must hold image sizes in pixels (> 0); "
+                                 f"{data_row(row, header_lines)}: {shown}")
     vals = df[cols].to_numpy(dtype=float)
     if not allow_nan:
         bad = ~np.isfinite(vals)
         if bad.any():
             r, c = np.argwhere(bad)[0]
-            raise InputError(f"{name}: NaN or infinite value in column {cols[c]} at row {r}"
-                             f" ({int(bad.any(axis=1).sum())} row(s) affected)")
+            raise InputError(f"{name}: NaN or infinite value in column {cols[c]} at {data_row(r, header_lines)}"
+                             f"; {int(bad.any(axis=1).sum())} row(s) affected")
     with np.errstate(invalid="ignore"):
         huge = np.abs(vals) > MAX_COORDINATE
     if huge.any():  # finite but absurd: distances and normalisation would overflow to inf / NaN
         r, c = np.argwhere(huge)[0]
-        raise InputError(f"{name}: value {vals[r, c]:g} in column {cols[c]} at row {r} is not a landmark "
+        raise InputError(f"{name}: value {vals[r, c]:g} in column {cols[c]} at {data_row(r, header_lines)} is not a "
+                         "landmark "
                          f"coordinate (image-normalised x, y, z are about 0..1; |value| must be <= {MAX_COORDINATE:g})")
     return dims
 
@@ -226,7 +247,7 @@ def read_landmark_table(path: str | os.PathLike[str], allow_nan: bool = False) -
         raise InputError(f"{p}: cannot read {fmt} table ({_first_line(exc)})") from None
     if len(df) == 0:
         raise InputError(f"{p}: table has no rows")
-    validate_landmark_table(df, str(p), allow_nan=allow_nan)
+    validate_landmark_table(df, str(p), allow_nan=allow_nan, header_lines=None if fmt == "parquet" else 1)
     return df
 
 
@@ -279,7 +300,7 @@ def write_landmark_table(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path
     """Write a landmark table atomically as CSV or Parquet (by extension), losslessly."""
     p = Path(path)
     fmt = _format_of(p)
-    validate_landmark_table(df, str(p), allow_nan=True)
+    validate_landmark_table(df, str(p), allow_nan=True, header_lines=None)
     with atomic_path(p) as tmp:
         if fmt == "parquet":
             df.to_parquet(tmp, index=False)

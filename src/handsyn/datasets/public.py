@@ -118,7 +118,7 @@ def read_kazuhito_keypoints(path: str | os.PathLike[str], labels: str | os.PathL
     df.insert(0, "source", p.name)
     df.insert(0, "class_id", ids)
     df.insert(0, "label", names)
-    validate_landmark_table(df, str(p))
+    validate_landmark_table(df, str(p), header_lines=0)
     return df
 
 
