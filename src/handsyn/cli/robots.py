@@ -28,14 +28,14 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     ls = rs.add_parser("list", help="robots handsyn knows (package and $HANDSYN_ROBOTS)")
     ls.set_defaults(func=_list)
     sh = rs.add_parser("show", help="joints, limits, postures and mappings of one robot")
-    sh.add_argument("name")
-    sh.add_argument("--json", action="store_true")
+    sh.add_argument("name", help="robot name (handsyn robots list) or a robot YAML file")
+    sh.add_argument("--json", action="store_true", help="print the robot as JSON")
     sh.set_defaults(func=_show)
     sv = rs.add_parser("serve", help="play the robot: a TCP command-link server (simulated or logging)",
                        description="Accept line-delimited JSON commands (docs/link-protocol.md). Binds 127.0.0.1 "
                                    "unless --host says otherwise; a non-loopback --host needs a token (or "
                                    "--insecure). Stops cleanly on Ctrl-C / SIGTERM.")
-    sv.add_argument("name", help="robot name")
+    sv.add_argument("name", help="robot name (handsyn robots list) or a robot YAML file")
     sv.add_argument("--host", default="127.0.0.1",
                     help="bind address (default 127.0.0.1; 0.0.0.0 or a LAN address needs --token or --insecure)")
     sv.add_argument("--port", type=int, default=8765, help="TCP port (0: any free port)")
