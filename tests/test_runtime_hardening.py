@@ -228,3 +228,79 @@ def test_a_bad_value_in_a_headerless_kazuhito_file_names_its_line(tmp_path):
                                          r"landmark coordinate"):
         read_any_landmark_table(p)
     assert "1e+300" in _line_of(p, 5)
+
+
+# --- atomic writes: the temp files of killed writers -----------------------------------------------------------------
+
+SRC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
+
+# Writes half of a CSV through atomic_path, prints the temp's path, then waits for a line on stdin and finishes.
+_HELD_WRITER = r'''
+import sys
+from handsyn.atomic import atomic_path
+with atomic_path(sys.argv[1]) as tmp:
+    with open(tmp, "w") as f:
+        for i in range(50_000):
+            f.write(f"{i},{i * i}\n")
+        f.flush()
+        print(tmp, flush=True)
+        sys.stdin.readline()
+        for i in range(50_000, 60_000):
+            f.write(f"{i},{i * i}\n")
+'''
+
+
+def _held_writer(out) -> tuple[subprocess.Popen, str]:
+    """A real writer process stopped half-way through writing ``out``; returns it and its temp file's path."""
+    p = subprocess.Popen([sys.executable, "-c", _HELD_WRITER, str(out)], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=SRC))
+    tmp = p.stdout.readline().strip()
+    assert tmp and os.path.getsize(tmp) > 100_000, tmp
+    return p, tmp
+
+
+def _hidden_names(folder) -> list[str]:
+    return sorted(q.name for q in folder.iterdir() if q.name.startswith("."))
+
+
+def test_next_write_in_the_folder_removes_killed_writers_temps_and_keeps_a_live_writers(tmp_path):
+    """Two writers are killed (SIGKILL) mid-write of two outputs, a third is alive mid-write of a third output; the
+    next handsyn write into that folder, of yet another output in a fresh process, removes both dead writers'
+    half-written temps and leaves the live writer's alone, which then completes its output."""
+    live, live_tmp = _held_writer(tmp_path / "live.csv")
+    try:
+        writers = [_held_writer(tmp_path / name) for name in ("pred.csv", "model.json")]   # all three mid-write
+        killed = []
+        for p, tmp in writers:
+            p.kill()
+            p.wait(30)                           # reaped: its pid is free, as after a real crash
+            assert p.returncode == -signal.SIGKILL
+            killed.append(os.path.basename(tmp))
+        assert _hidden_names(tmp_path) == sorted(killed + [os.path.basename(live_tmp)])
+        subprocess.run([sys.executable, "-c", "import sys; from handsyn.atomic import atomic_write_text;"
+                        " atomic_write_text(sys.argv[1], 'a,b\\n1,2\\n')", str(tmp_path / "other.csv")],
+                       check=True, env=dict(os.environ, PYTHONPATH=SRC), timeout=60)
+        assert _hidden_names(tmp_path) == [os.path.basename(live_tmp)]   # only the live writer's temp is left
+        assert (tmp_path / "other.csv").read_text() == "a,b\n1,2\n"
+        live.stdin.write("go\n")
+        live.stdin.flush()
+        assert live.wait(30) == 0
+    finally:
+        if live.poll() is None:
+            live.kill()
+            live.wait(10)
+    assert _hidden_names(tmp_path) == []
+    lines = (tmp_path / "live.csv").read_text().splitlines()
+    assert len(lines) == 60_000 and lines[-1] == "59999,3599880001"
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["live.csv", "other.csv"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_a_writer_stopped_by_sigterm_or_sighup_removes_its_temp_and_still_dies_of_the_signal(tmp_path, sig):
+    """``timeout``, a closed terminal or ``kill PID`` mid-write: no temp is left, no output, and the process ends
+    as that signal's default action ends it (its exit status says so)."""
+    p, tmp = _held_writer(tmp_path / "pred.csv")
+    p.send_signal(sig)
+    assert p.wait(30) == -sig
+    assert not os.path.exists(tmp)
+    assert list(tmp_path.iterdir()) == []
