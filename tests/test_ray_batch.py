@@ -2,7 +2,7 @@
 127.0.0.1, its own temp folder) and stops: a partitioned Parquet dataset with each source's one-process rows,
 through the library call and through ``handsyn landmarks --ray ADDRESS`` / ``--ray auto``.
 
-Ray is in the ``test`` extra (``make test`` installs it). Skips, saying why, when Ray is not installed."""
+Ray is in the ``test`` extra (``make test`` installs it): a missing Ray fails this module, it does not skip it."""
 from __future__ import annotations
 
 import os
@@ -31,7 +31,7 @@ LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABL
 for _k, _v in LOOPBACK_ENV.items():
     os.environ.setdefault(_k, _v)
 
-ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'handsyn[ray]' or '.[test]')")
+import ray  # noqa: E402  (after the environment above; in the test extra: pip install '.[test]')
 
 # one xdist worker runs this module (make test: --dist loadgroup), so the suite starts one cluster
 pytestmark = pytest.mark.xdist_group("ray")

@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 import pytest
-from conftest import shared_path
 
 from handsyn.capture import Frame, HandLandmarkDetector, read_image
+from handsyn.demo import media_path
 from handsyn.errors import InputError
 from handsyn.link import CommandServer, LinkError, LogBackend, ServerThread
 from handsyn.robots import load_robot
@@ -80,7 +80,7 @@ def test_the_pacer_plays_a_recording_no_faster_than_filmed():
 
 
 def test_a_frame_mediapipe_cannot_read_is_skipped_not_raised():
-    img = read_image(shared_path("hand_media", "thumbs_up.jpg"))
+    img = read_image(media_path("thumbs_up.jpg"))   # bundled package data: never skipped
     with HandLandmarkDetector(num_hands=1, mode="video") as det:
         good = detect_or_skip(det, Frame(0, 0.0, img, "test"))
         bad = detect_or_skip(det, Frame(1, 33.0, img.astype(np.float32), "test"))   # not uint8

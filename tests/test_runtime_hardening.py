@@ -304,3 +304,19 @@ def test_a_writer_stopped_by_sigterm_or_sighup_removes_its_temp_and_still_dies_o
     assert p.wait(30) == -sig
     assert not os.path.exists(tmp)
     assert list(tmp_path.iterdir()) == []
+
+
+# --- the test extra's packages fail when missing, never skip --------------------------------------------------------
+
+def test_no_test_skips_when_a_package_of_the_test_extra_is_missing():
+    """cvxpy (the independent reference of the l1 solvers) and Ray are in the ``test`` extra: a test that
+    ``importorskip``s them would silently vanish on a broken install instead of failing."""
+    tests = os.path.dirname(os.path.abspath(__file__))
+    found = []
+    for name in sorted(os.listdir(tests)):
+        if name.endswith(".py"):
+            with open(os.path.join(tests, name), encoding="utf-8") as f:
+                for number, line in enumerate(f, 1):
+                    if re.search(r"importorskip\(\s*[\"'](cvxpy|ray)\b", line):
+                        found.append(f"{name}:{number}: {line.strip()}")
+    assert not found, found

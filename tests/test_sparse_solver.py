@@ -1,6 +1,7 @@
 """The exact Eq. (4) solver against cvxpy, KKT conditions, warm starts and bad input."""
 from __future__ import annotations
 
+import cvxpy as cp   # the independent reference; in the test extra, so a missing one fails, never skips
 import numpy as np
 import pytest
 
@@ -15,8 +16,6 @@ from handsyn.synergies import (
     synthetic_gesture_profiles,
 )
 from handsyn.synergies.olikkal import cyclic_folds
-
-cp = pytest.importorskip("cvxpy")
 
 
 def _cvxpy_objective(B: np.ndarray, g: np.ndarray, l: float) -> float:

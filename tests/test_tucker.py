@@ -60,7 +60,7 @@ def test_bad_tensors_and_ranks_are_named():
 
 @pytest.mark.parametrize("seed", range(6))
 def test_l1_fit_matches_cvxpy(seed):
-    cp = pytest.importorskip("cvxpy")
+    import cvxpy as cp   # in the test extra: a missing cvxpy fails here, it does not skip the reference check
     rng = np.random.default_rng(seed)
     m, n = (40, 3) if seed % 2 else (300, 4)
     D = rng.normal(size=(m, n))
