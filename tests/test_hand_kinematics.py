@@ -95,7 +95,8 @@ def test_thresholds_are_parameters() -> None:
 
 
 def test_bad_shape_is_rejected() -> None:
-    with pytest.raises(InputError, match=r"shape \(\.\.\., 21, 2\) or \(\.\.\., 21, 3\), got \(20, 3\)"):
+    with pytest.raises(InputError,
+                       match=r"shape \(n, 21, 2\) or \(n, 21, 3\) .*\(n, 42\).*\(n, 63\).*got shape \(20, 3\)"):
         flexion_angles(np.zeros((20, 3)))
 
 

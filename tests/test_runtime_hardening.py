@@ -320,3 +320,85 @@ def test_no_test_skips_when_a_package_of_the_test_extra_is_missing():
                     if re.search(r"importorskip\(\s*[\"'](cvxpy|ray)\b", line):
                         found.append(f"{name}:{number}: {line.strip()}")
     assert not found, found
+
+
+# --- estimators take the tables' flat rows (n, 42) / (n, 63), as scikit-learn users pass them ------------------------
+
+def _asl_flat():
+    """ASL letters (3 real frames per letter): flat (n, 63) rows x0, y0, z0, ..., z20 as the table holds them."""
+    import pandas as pd
+    from conftest import FIXTURES
+
+    from handsyn.datasets.landmark_table import coord_columns
+
+    df = pd.read_csv(FIXTURES / "static" / "asl_letters_sample.csv")
+    return df[coord_columns(3)].to_numpy(dtype=float), df["label"].to_numpy(dtype=str)
+
+
+def test_static_classifier_takes_flat_63_and_42_rows_like_the_3d_arrays():
+    import numpy as np
+    from sklearn.model_selection import cross_val_score
+
+    from handsyn.gestures import StaticGestureClassifier
+
+    flat, y = _asl_flat()
+    hands = flat.reshape(len(flat), 21, 3)
+    ref = StaticGestureClassifier().fit(hands, y)
+    est = StaticGestureClassifier().fit(flat, y)                      # (n, 63), the table's own rows
+    assert est.dims_ == 3
+    np.testing.assert_array_equal(est.predict_proba(flat), ref.predict_proba(hands))
+    assert (est.predict(flat[:5]) == y[:5]).all()
+    flat2 = hands[..., :2].reshape(len(flat), 42)                     # (n, 42): x0, y0, ..., x20, y20
+    ref2 = StaticGestureClassifier().fit(hands[..., :2], y)
+    np.testing.assert_array_equal(StaticGestureClassifier().fit(flat2, y).predict_proba(flat2),
+                                  ref2.predict_proba(hands[..., :2]))
+    assert StaticGestureClassifier().fit(flat, y).predict(flat[0]).tolist() == [y[0]]   # one flat row (63,)
+    # what a scikit-learn user writes, on Kazuhito's keypoint.csv rows as shipped: label, then 42 flat values
+    from conftest import FIXTURES
+
+    rows = np.loadtxt(FIXTURES / "static" / "keypoint_sample.csv", delimiter=",")
+    scores = cross_val_score(StaticGestureClassifier(), rows[:, 1:], rows[:, 0].astype(int).astype(str), cv=3)
+    assert scores.shape == (3,) and scores.min() > 0.8, scores
+
+
+def test_the_shipped_common_model_and_the_rules_take_flat_rows():
+    import numpy as np
+    import pandas as pd
+    from conftest import FIXTURES
+
+    from handsyn.datasets import landmarks_array
+    from handsyn.datasets.landmark_table import coord_columns
+    from handsyn.gestures import StaticRuleRecognizer, load_static_model
+
+    df = pd.read_csv(FIXTURES / "hand_media_landmarks.csv")
+    hands = landmarks_array(df)
+    flat = df[coord_columns(3)].to_numpy(dtype=float)
+    size = (df["image_width"].to_numpy(), df["image_height"].to_numpy())
+    common = load_static_model("common")
+    got = common.predict(flat, image_size=size)
+    assert got.tolist() == common.predict(hands, image_size=size).tolist()
+    assert got[df["source"].tolist().index("hand_media/thumbs_up.jpg")] == "thumb_up"
+    flat2 = hands[..., :2].reshape(len(df), 42)
+    np.testing.assert_array_equal(common.predict_proba(flat2, unknown_aspect="average"),
+                                  common.predict_proba(hands[..., :2], unknown_aspect="average"))
+    rules = StaticRuleRecognizer()
+    assert rules.predict(flat, image_size=size).tolist() == rules.predict(hands, image_size=size).tolist()
+
+
+@pytest.mark.parametrize("shape", [(5, 40), (5, 64), (5, 21, 4), (5, 20, 3), (63, 1), (7,)])
+def test_other_landmark_shapes_are_one_clear_error_naming_the_shape(shape):
+    import numpy as np
+
+    from handsyn.errors import InputError
+    from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_static_model
+
+    flat, y = _asl_flat()
+    fitted = StaticGestureClassifier().fit(flat, y)
+    bad = np.zeros(shape)
+    for call in (lambda: fitted.predict(bad), lambda: StaticGestureClassifier().fit(bad, ["a", "b"] * 3),
+                 lambda: load_static_model("common").predict(bad), lambda: StaticRuleRecognizer().predict(bad)):
+        with pytest.raises(InputError) as exc:
+            call()
+        msg = str(exc.value)
+        assert f"got shape {shape}" in msg, msg
+        assert "(n, 42)" in msg and "(n, 63)" in msg and "(n, 21, 3)" in msg, msg

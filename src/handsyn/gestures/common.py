@@ -362,7 +362,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         return tags
 
     def fit(self, landmarks: np.ndarray, y: Any) -> CommonGestureClassifier:
-        """Fit on landmarks (n, 21, 2|3) with x and y in one unit, and their labels (n,).
+        """Fit on landmarks (n, 21, 2|3) or flat rows (n, 42|63) with x and y in one unit, and their labels (n,).
 
         z, where given, is used only to turn the augmented copies (``tilt_deg``); NaN z marks a 2-D row.
         """
@@ -405,7 +405,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
 
         Parameters
         ----------
-        landmarks : ndarray, shape (n, 21, 2|3)
+        landmarks : ndarray, shape (n, 21, 2|3) or flat rows (n, 42|63)
             Image-normalised landmarks (or pixels when ``image_size`` is None and they are already in pixels).
         image_size : (width, height), optional
             Pixels (one pair, or arrays of shape (n,)); without it the aspect is handled as ``unknown_aspect`` says.

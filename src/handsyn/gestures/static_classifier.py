@@ -175,7 +175,8 @@ def table_time_order(df: pd.DataFrame) -> np.ndarray:
 
 
 def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.ndarray:
-    """Landmarks as a batch (n, 21, 2|3): one hand (21, 2|3) gains the batch axis.
+    """Landmarks as a batch (n, 21, 2|3): one hand (21, 2|3) gains the batch axis; flat table rows (n, 42|63)
+    (:func:`~handsyn.hand.angles.check_landmarks`) are reshaped.
 
     The first ``n_coords`` coordinates (all when None) must be finite; the InputError names the first bad row.
     """
@@ -183,7 +184,7 @@ def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.nda
     if lm.ndim == 2:
         lm = lm[None]
     if lm.ndim != 3:
-        raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
+        raise InputError(f"landmarks must have shape (n, 21, 2|3) or be flat rows (n, 42|63), got shape {lm.shape}")
     used = lm[..., :n_coords]
     if not np.isfinite(used).all():
         row = int(np.flatnonzero(~np.isfinite(used).all(axis=(1, 2)))[0])
@@ -229,7 +230,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def __sklearn_tags__(self) -> Any:
         tags = super().__sklearn_tags__()
-        # input is landmarks (n, 21, 2|3), not an (n_samples, n_features) matrix
+        # input is landmarks (n, 21, 2|3) (flat rows (n, 42|63) are accepted too, but no other feature matrix)
         tags.input_tags.two_d_array = False
         tags.input_tags.three_d_array = True
         return tags
@@ -249,7 +250,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
         Parameters
         ----------
-        landmarks : ndarray, shape (n, 21, 2|3)
+        landmarks : ndarray, shape (n, 21, 2|3) or flat rows (n, 42|63)
             Image-normalised or Kazuhito-normalised landmarks.
         y : array-like of str, shape (n,)
             Gesture labels.

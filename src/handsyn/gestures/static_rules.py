@@ -103,7 +103,7 @@ class StaticRuleRecognizer:
 
         Parameters
         ----------
-        landmarks : ndarray, shape (n, 21, 2|3) or (21, 2|3)
+        landmarks : ndarray, shape (n, 21, 2|3) or (21, 2|3), or flat rows (n, 42|63)
             Isotropic landmarks, or image-normalised ones with ``image_size`` = (width, height) pixels.
 
         Returns
@@ -169,7 +169,7 @@ def recognize_rules(landmarks: np.ndarray, image_size: tuple[float, float] | Non
 
     Parameters
     ----------
-    landmarks : ndarray, shape (n, 21, 2|3)
+    landmarks : ndarray, shape (n, 21, 2|3) or flat rows (n, 42|63)
         Isotropic landmarks, or image-normalised with ``image_size`` = (width, height).
     """
     return _default_recognizer().predict(landmarks, image_size)

@@ -53,11 +53,39 @@ _IDX = {name: (a, j, b) for name, a, j, b in _FLEXION_TRIPLES}
 _ALL_IDX = np.array([(a, j, b) for _, a, j, b in _FLEXION_TRIPLES])
 
 
+FLAT_WIDTHS: dict[int, int] = {2 * N_LANDMARKS: 2, 3 * N_LANDMARKS: 3}
+"""Width of a flat landmark row (42 or 63 values) -> coordinates per landmark (2 or 3)."""
+
+
 def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarray:
-    """Return ``landmarks`` as a float array of shape (..., 21, 2|3), or raise :class:`InputError`."""
-    lm = np.asarray(landmarks, dtype=float)
+    """Return ``landmarks`` as a float array of shape (..., 21, 2|3), or raise :class:`InputError`.
+
+    Parameters
+    ----------
+    landmarks : array-like
+        Hands of shape (n, 21, 2|3) (or one hand (21, 2|3), or any leading axes), or flat rows as the landmark
+        tables hold them (what a scikit-learn user passes): (n, 42) ``x0, y0, x1, y1, ..., x20, y20`` or (n, 63)
+        ``x0, y0, z0, ..., x20, y20, z20``, or one such row (42,) / (63,). Flat rows are reshaped to
+        (n, 21, 2) / (n, 21, 3) (one row to (21, 2|3)).
+    name : str
+        What the error message calls the array.
+
+    Raises
+    ------
+    InputError
+        Not numbers, or another shape (the message names the shape given).
+    """
+    try:
+        lm = np.asarray(landmarks, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be an array of numbers of shape (n, 21, 2|3) or flat rows (n, 42|63): "
+                         f"{exc}") from None
+    if lm.ndim in (1, 2) and lm.shape[-1] in FLAT_WIDTHS:    # 42 / 63 wide: never (21, 2|3), so never ambiguous
+        return lm.reshape(lm.shape[:-1] + (N_LANDMARKS, FLAT_WIDTHS[lm.shape[-1]]))
     if lm.ndim < 2 or lm.shape[-2] != N_LANDMARKS or lm.shape[-1] not in (2, 3):
-        raise InputError(f"{name} must have shape (..., 21, 2) or (..., 21, 3), got {lm.shape}")
+        raise InputError(f"{name} must have shape (n, 21, 2) or (n, 21, 3) (one hand: (21, 2|3)), or be flat rows "
+                         f"(n, 42) x0, y0, ..., x20, y20 or (n, 63) x0, y0, z0, ..., x20, y20, z20 as the landmark "
+                         f"tables hold them; got shape {lm.shape}")
     return lm
 
 
