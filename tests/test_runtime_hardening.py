@@ -402,3 +402,37 @@ def test_other_landmark_shapes_are_one_clear_error_naming_the_shape(shape):
         msg = str(exc.value)
         assert f"got shape {shape}" in msg, msg
         assert "(n, 42)" in msg and "(n, 63)" in msg and "(n, 21, 3)" in msg, msg
+
+
+# --- HandState.from_landmarks says which coordinates it wants ---------------------------------------------------------
+
+def test_hand_state_docstring_says_world_metres_or_pixels_and_the_claims_hold():
+    """The docstring names the two right inputs (world metres, image landmarks in pixels via to_pixels) and warns
+    against MediaPipe's normalised image coordinates; on real photos: the angles are unit-free (metres, millimetres
+    and pixels at any scale agree), and normalised coordinates on a non-square photo distort them."""
+    import numpy as np
+    import pandas as pd
+    from conftest import FIXTURES
+
+    from handsyn.datasets import landmarks_array, world_landmarks_array
+    from handsyn.hand import HandState, to_pixels
+
+    doc = " ".join(HandState.from_landmarks.__doc__.split())
+    for phrase in ("shape (21, 3)", "x, y and z in **one unit** (isotropic)", "**MediaPipe's world landmarks**",
+                   "metres", "``wx0, wy0, wz0, ..., wz20``", "image landmarks **in pixels**",
+                   "*normalised* (x / image width and y / image height, 0..1", ":func:`handsyn.hand.to_pixels`",
+                   "on a non-square image x and y are in different units and every angle is distorted"):
+        assert phrase in doc, phrase
+    df = pd.read_csv(FIXTURES / "hand_media_landmarks.csv")
+    w, h = df["image_width"].to_numpy(), df["image_height"].to_numpy()
+    image, world = landmarks_array(df), world_landmarks_array(df)
+    pixels = to_pixels(image, w, h)
+    worst = 0.0
+    for i in range(len(df)):
+        ang = HandState.from_landmarks(pixels[i]).angles_deg
+        np.testing.assert_allclose(HandState.from_landmarks(pixels[i] / 37.0).angles_deg, ang, atol=1e-9)
+        np.testing.assert_allclose(HandState.from_landmarks(world[i] * 1000).angles_deg,
+                                   HandState.from_landmarks(world[i]).angles_deg, atol=1e-9)
+        if abs(w[i] / h[i] - 1) > 0.2:                     # a non-square photo
+            worst = max(worst, np.abs(HandState.from_landmarks(image[i]).angles_deg - ang).max())
+    assert worst > 5.0, worst                               # normalised coordinates: angles off by degrees

@@ -32,7 +32,8 @@ class HandState:
     Attributes
     ----------
     landmarks : ndarray (21, 3)
-        Isotropic 3-D landmarks: MediaPipe world landmarks (m) when available.
+        Isotropic 3-D landmarks (x, y, z in one unit): MediaPipe world landmarks (m) when available, else image
+        landmarks in pixels (see :meth:`from_landmarks`).
     angles_deg : ndarray (len(HUMAN_ANGLES),)
         Named angles in degrees (see :data:`HUMAN_ANGLES`); the paper's 11 joints are replaced by the synergy
         reconstruction when one was given.
@@ -54,10 +55,26 @@ class HandState:
 
         Parameters
         ----------
-        landmarks : ndarray (21, 3)
-            Isotropic landmarks (world metres preferred).
-        posture_deg : ndarray (11,), optional
-            The paper's 11 joint angles after synergy reconstruction; they replace the measured ones.
+        landmarks : ndarray, shape (21, 3)
+            One hand's 21 landmarks in MediaPipe's order (wrist first; :data:`handsyn.hand.topology.LANDMARK_NAMES`),
+            x, y and z in **one unit** (isotropic), finite. What to pass:
+
+            - **MediaPipe's world landmarks** (preferred): metres, origin near the hand's centre, x right, y down
+              (``HandObservation.world_landmarks``; the ``wx0, wy0, wz0, ..., wz20`` columns of a landmark table).
+              ``handsyn run`` passes these, and the fingertip-vector mapping needs them: it scales wrist-to-tip
+              vectors in metres.
+            - or image landmarks **in pixels**: MediaPipe's image landmarks are *normalised* (x / image width and
+              y / image height, 0..1 inside the image; z relative depth in about x's scale;
+              ``HandObservation.landmarks``, the ``x0, y0, z0, ...`` columns). Convert them with
+              :func:`handsyn.hand.to_pixels` (x, y, z times width, height, width) first. The joint angles are
+              unit-free, so pixels give the same angles as any other common unit, but normalised coordinates do
+              not: on a non-square image x and y are in different units and every angle is distorted.
+        handedness : {"Right", "Left"}, optional
+            The subject's hand (mirrors the mappings for the other side).
+        gesture : str, optional
+            The recognised static gesture.
+        posture_deg : ndarray, shape (11,), optional
+            The paper's 11 joint angles (degrees) after synergy reconstruction; they replace the measured ones.
 
         Raises
         ------
