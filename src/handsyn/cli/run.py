@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from handsyn.errors import InputError, NoHandError
+from handsyn.robots import load_robot
+from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
 from handsyn.runtime import LoopConfig, run_loop
 from handsyn.runtime.stream import ProgressLine
 
@@ -134,9 +136,6 @@ def _check_robot_model(args: argparse.Namespace, mapping: str) -> str:
     """The mapping to run, checked before anything starts: a robot MJCF model this run needs (``--render``,
     ``--mapping vector`` / ``direction``) but cannot find is one error saying how to point handsyn at the models;
     a default mapping that needs it falls back to the joint mapping with one warning saying the same."""
-    from handsyn.robots import load_robot
-    from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
-
     if args.mjcf is not None:        # an explicit --mjcf is checked, naming the file, where it is read
         return mapping
     spec = load_robot(args.robot)

@@ -15,7 +15,7 @@ from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.errors import InputError
 from handsyn.viz.figures import pyplot, save_figure
 
-__all__ = ["confusion_table", "plot_confusion", "rule_accuracy"]
+__all__ = ["confusion_table", "confusion_figure", "plot_confusion", "rule_accuracy", "CONFUSION_DPI"]
 
 
 def confusion_table(y_true: Sequence[Any], y_pred: Sequence[Any], labels: Sequence[str] | None = None,
@@ -71,11 +71,16 @@ def confusion_table(y_true: Sequence[Any], y_pred: Sequence[Any], labels: Sequen
     return pd.DataFrame(values, index=pd.Index(rows, name="true"), columns=pd.Index(cols, name="predicted"))
 
 
-def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str = "") -> Path:
-    """Save a confusion table (counts or row %) as a PNG heat map, atomically.
+CONFUSION_DPI = 130
+"""Resolution of the PNG :func:`plot_confusion` writes."""
+
+
+def confusion_figure(table: pd.DataFrame, title: str = "") -> Any:
+    """The heat map of a confusion table (counts or row %) as a matplotlib figure (Agg; the caller closes it).
 
     The colour of a cell is its fraction of the row (so counts and row percentages look the same); cells of at
-    least 0.5 % are labelled with the table's value.
+    least 0.5 % of their row are labelled with the table's value, rounded to a whole number (up to 30 x 30
+    cells). Rows are the true labels, columns the predicted ones, both in the table's order.
     """
     plt = pyplot()
     v = table.to_numpy(dtype=float)
@@ -97,7 +102,12 @@ def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str
         ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, fraction=0.046, label="fraction of the row")
     fig.tight_layout()
-    return save_figure(fig, path, dpi=130)
+    return fig
+
+
+def plot_confusion(table: pd.DataFrame, path: str | os.PathLike[str], title: str = "") -> Path:
+    """Save a confusion table (counts or row %) as a PNG heat map (:func:`confusion_figure`), atomically."""
+    return save_figure(confusion_figure(table, title), path, dpi=CONFUSION_DPI)
 
 
 def rule_accuracy(recognizer: Any, df: pd.DataFrame, label_col: str = "label",
