@@ -385,7 +385,7 @@ def test_the_shipped_common_model_and_the_rules_take_flat_rows():
     assert rules.predict(flat, image_size=size).tolist() == rules.predict(hands, image_size=size).tolist()
 
 
-@pytest.mark.parametrize("shape", [(5, 40), (5, 64), (5, 21, 4), (5, 20, 3), (63, 1), (7,)])
+@pytest.mark.parametrize("shape", [(5, 40), (5, 64), (5, 21, 4), (5, 20, 3), (63, 1), (7,), (3, 2, 21, 3)])
 def test_other_landmark_shapes_are_one_clear_error_naming_the_shape(shape):
     import numpy as np
 
@@ -436,3 +436,20 @@ def test_hand_state_docstring_says_world_metres_or_pixels_and_the_claims_hold():
         if abs(w[i] / h[i] - 1) > 0.2:                     # a non-square photo
             worst = max(worst, np.abs(HandState.from_landmarks(image[i]).angles_deg - ang).max())
     assert worst > 5.0, worst                               # normalised coordinates: angles off by degrees
+
+
+def test_no_hands_give_no_rows_and_non_numbers_are_one_clear_error():
+    import numpy as np
+
+    from handsyn.errors import InputError
+    from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_static_model
+
+    flat, y = _asl_flat()
+    models = (StaticGestureClassifier().fit(flat, y), load_static_model("common"), StaticRuleRecognizer())
+    for model in models:
+        for empty in (np.zeros((0, 63)), np.zeros((0, 42)), np.zeros((0, 21, 3))):
+            assert model.predict(empty).shape == (0,)                   # used to be scikit-learn's ValueError
+        for bad, says in (([[1.0, 2.0], [3.0]], "must be an array of numbers"), ([["a"] * 42], "must be an array"),
+                          (np.zeros((2, 63), dtype=complex), "must be real numbers, got complex values")):
+            with pytest.raises(InputError, match=says):
+                model.predict(bad)

@@ -419,6 +419,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         fixed = _fixed_aspect(unknown_aspect)
         needs_z = image_size is None and fixed is None and unknown_aspect != "average"
         lm = landmark_batch(landmarks, 3 if needs_z else 2)
+        if len(lm) == 0:                     # no hands: no rows (scikit-learn refuses an empty matrix)
+            return np.empty((0, len(self.classes_)))
         if image_size is not None:
             w = np.broadcast_to(np.asarray(image_size[0], dtype=float), lm.shape[:1])
             h = np.broadcast_to(np.asarray(image_size[1], dtype=float), lm.shape[:1])

@@ -30,7 +30,7 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.datasets.public import temporal_block_split
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
-from handsyn.hand.angles import abduction_angles, check_landmarks, flexion_angles
+from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 from handsyn.threads import small_matrix_threads
@@ -180,11 +180,7 @@ def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.nda
 
     The first ``n_coords`` coordinates (all when None) must be finite; the InputError names the first bad row.
     """
-    lm = check_landmarks(landmarks)
-    if lm.ndim == 2:
-        lm = lm[None]
-    if lm.ndim != 3:
-        raise InputError(f"landmarks must have shape (n, 21, 2|3) or be flat rows (n, 42|63), got shape {lm.shape}")
+    lm = check_landmark_batch(landmarks)
     used = lm[..., :n_coords]
     if not np.isfinite(used).all():
         row = int(np.flatnonzero(~np.isfinite(used).all(axis=(1, 2)))[0])
@@ -261,7 +257,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
             Time order of the rows (default: row order); ``model="auto"`` holds out each label's later rows.
         """
         y = np.asarray(y).astype(str)
-        lm = check_landmarks(landmarks)
+        lm = check_landmark_batch(landmarks)
         if len(lm) == 0:
             raise InputError("cannot train on an empty table")
         if len(lm) != len(y):
@@ -293,6 +289,8 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
     def predict_proba(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         """Class probabilities, shape (n, n_classes), columns in :attr:`classes_` order."""
         check_is_fitted(self, "pipeline_")
+        if len(landmark_batch(landmarks)) == 0:   # no hands: no rows (scikit-learn refuses an empty matrix)
+            return np.empty((0, len(self.classes_)))
         return self.pipeline_.predict_proba(self._features(landmarks, handedness, image_size))
 
     def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:

@@ -16,7 +16,7 @@ from importlib import resources
 
 import numpy as np
 
-from handsyn.hand.angles import abduction_angles, check_landmarks, hand_pitch, to_pixels
+from handsyn.hand.angles import abduction_angles, check_landmark_batch, hand_pitch, to_pixels
 from handsyn.hand.finger_states import CLOSED, HALF_OPEN, OPEN, FingerStateThresholds, finger_states
 
 __all__ = ["GestureRule", "StaticRuleRecognizer", "load_rules", "recognize_rules"]
@@ -111,9 +111,7 @@ class StaticRuleRecognizer:
         ndarray of int, shape (n, 7)
             Thumb, index, middle, ring, pinky states, orientation (0 up, 1 side, 2 down), index-middle (0/1).
         """
-        lm = check_landmarks(landmarks)
-        if lm.ndim == 2:
-            lm = lm[None]
+        lm = check_landmark_batch(landmarks)
         if image_size is not None:
             lm = to_pixels(lm, *image_size)
         out = np.empty((len(lm), 7), dtype=int)
@@ -145,9 +143,7 @@ class StaticRuleRecognizer:
         gestures : ndarray of str, shape (n,)
         score : ndarray of float, shape (n,)
         """
-        lm = check_landmarks(landmarks)
-        if lm.ndim == 2:
-            lm = lm[None]
+        lm = check_landmark_batch(landmarks)
         finite = np.isfinite(lm).all(axis=(-2, -1))
         cues = self.cues(np.where(finite[:, None, None], lm, 0.0), image_size)
         mm = self.mismatch(cues)

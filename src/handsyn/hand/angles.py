@@ -21,8 +21,8 @@ from handsyn.errors import InputError
 from handsyn.hand.topology import N_LANDMARKS
 
 __all__ = [
-    "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "check_landmarks", "to_pixels", "flexion_angles",
-    "paper_joint_angles", "abduction_angles", "palm_normal", "wrist_frame", "hand_pitch",
+    "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "FLAT_WIDTHS", "check_landmarks", "check_landmark_batch",
+    "to_pixels", "flexion_angles", "paper_joint_angles", "abduction_angles", "palm_normal", "wrist_frame", "hand_pitch",
     "ALL_ANGLES", "all_joint_angles",
 ]
 
@@ -76,16 +76,31 @@ def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarra
         Not numbers, or another shape (the message names the shape given).
     """
     try:
-        lm = np.asarray(landmarks, dtype=float)
+        raw = np.asarray(landmarks)
+        lm = None if np.iscomplexobj(raw) else raw.astype(float, copy=False)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name} must be an array of numbers of shape (n, 21, 2|3) or flat rows (n, 42|63): "
                          f"{exc}") from None
+    if lm is None:
+        raise InputError(f"{name} must be real numbers, got complex values")
     if lm.ndim in (1, 2) and lm.shape[-1] in FLAT_WIDTHS:    # 42 / 63 wide: never (21, 2|3), so never ambiguous
         return lm.reshape(lm.shape[:-1] + (N_LANDMARKS, FLAT_WIDTHS[lm.shape[-1]]))
     if lm.ndim < 2 or lm.shape[-2] != N_LANDMARKS or lm.shape[-1] not in (2, 3):
         raise InputError(f"{name} must have shape (n, 21, 2) or (n, 21, 3) (one hand: (21, 2|3)), or be flat rows "
                          f"(n, 42) x0, y0, ..., x20, y20 or (n, 63) x0, y0, z0, ..., x20, y20, z20 as the landmark "
                          f"tables hold them; got shape {lm.shape}")
+    return lm
+
+
+def check_landmark_batch(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarray:
+    """:func:`check_landmarks` as a batch (n, 21, 2|3): one hand (21, 2|3) or one flat row (42|63,) gains the
+    batch axis; more leading axes are an :class:`InputError` naming the shape."""
+    lm = check_landmarks(landmarks, name)
+    if lm.ndim == 2:
+        lm = lm[None]
+    if lm.ndim != 3:
+        raise InputError(f"{name} must be a batch of hands (n, 21, 2) / (n, 21, 3) or flat rows (n, 42) / (n, 63), "
+                         f"got shape {np.shape(landmarks)}")
     return lm
 
 
