@@ -362,7 +362,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         return tags
 
     def fit(self, landmarks: np.ndarray, y: Any) -> CommonGestureClassifier:
-        """Fit on landmarks (n, 21, 2|3) with x and y in one unit, and their labels (n,).
+        """Fit on landmarks (n, 21, 2|3) or flat rows (n, 42|63) with x and y in one unit, and their labels (n,).
 
         z, where given, is used only to turn the augmented copies (``tilt_deg``); NaN z marks a 2-D row.
         """
@@ -405,7 +405,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
 
         Parameters
         ----------
-        landmarks : ndarray, shape (n, 21, 2|3)
+        landmarks : ndarray, shape (n, 21, 2|3) or flat rows (n, 42|63)
             Image-normalised landmarks (or pixels when ``image_size`` is None and they are already in pixels).
         image_size : (width, height), optional
             Pixels (one pair, or arrays of shape (n,)); without it the aspect is handled as ``unknown_aspect`` says.
@@ -419,6 +419,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         fixed = _fixed_aspect(unknown_aspect)
         needs_z = image_size is None and fixed is None and unknown_aspect != "average"
         lm = landmark_batch(landmarks, 3 if needs_z else 2)
+        if len(lm) == 0:                     # no hands: no rows (scikit-learn refuses an empty matrix)
+            return np.empty((0, len(self.classes_)))
         if image_size is not None:
             w = np.broadcast_to(np.asarray(image_size[0], dtype=float), lm.shape[:1])
             h = np.broadcast_to(np.asarray(image_size[1], dtype=float), lm.shape[:1])

@@ -30,7 +30,7 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.datasets.public import temporal_block_split
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
-from handsyn.hand.angles import abduction_angles, check_landmarks, flexion_angles
+from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 from handsyn.threads import small_matrix_threads
@@ -175,15 +175,12 @@ def table_time_order(df: pd.DataFrame) -> np.ndarray:
 
 
 def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.ndarray:
-    """Landmarks as a batch (n, 21, 2|3): one hand (21, 2|3) gains the batch axis.
+    """Landmarks as a batch (n, 21, 2|3): one hand (21, 2|3) gains the batch axis; flat table rows (n, 42|63)
+    (:func:`~handsyn.hand.angles.check_landmarks`) are reshaped.
 
     The first ``n_coords`` coordinates (all when None) must be finite; the InputError names the first bad row.
     """
-    lm = check_landmarks(landmarks)
-    if lm.ndim == 2:
-        lm = lm[None]
-    if lm.ndim != 3:
-        raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
+    lm = check_landmark_batch(landmarks)
     used = lm[..., :n_coords]
     if not np.isfinite(used).all():
         row = int(np.flatnonzero(~np.isfinite(used).all(axis=(1, 2)))[0])
@@ -229,7 +226,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def __sklearn_tags__(self) -> Any:
         tags = super().__sklearn_tags__()
-        # input is landmarks (n, 21, 2|3), not an (n_samples, n_features) matrix
+        # input is landmarks (n, 21, 2|3) (flat rows (n, 42|63) are accepted too, but no other feature matrix)
         tags.input_tags.two_d_array = False
         tags.input_tags.three_d_array = True
         return tags
@@ -249,7 +246,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
 
         Parameters
         ----------
-        landmarks : ndarray, shape (n, 21, 2|3)
+        landmarks : ndarray, shape (n, 21, 2|3) or flat rows (n, 42|63)
             Image-normalised or Kazuhito-normalised landmarks.
         y : array-like of str, shape (n,)
             Gesture labels.
@@ -260,7 +257,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
             Time order of the rows (default: row order); ``model="auto"`` holds out each label's later rows.
         """
         y = np.asarray(y).astype(str)
-        lm = check_landmarks(landmarks)
+        lm = check_landmark_batch(landmarks)
         if len(lm) == 0:
             raise InputError("cannot train on an empty table")
         if len(lm) != len(y):
@@ -292,6 +289,8 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
     def predict_proba(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         """Class probabilities, shape (n, n_classes), columns in :attr:`classes_` order."""
         check_is_fitted(self, "pipeline_")
+        if len(landmark_batch(landmarks)) == 0:   # no hands: no rows (scikit-learn refuses an empty matrix)
+            return np.empty((0, len(self.classes_)))
         return self.pipeline_.predict_proba(self._features(landmarks, handedness, image_size))
 
     def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
