@@ -13,9 +13,10 @@ from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
 from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
 from handsyn.link import CommandServer, TASK_NAMES
 from handsyn.social.assembly import AssemblyBackend
-from handsyn.social.bus import run_behaviour, run_perception
+from handsyn.social.bus import env_token, run_behaviour, run_perception
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
 from handsyn.social.run import run_social
+from handsyn.social.lipsync import MAX_FPS, MIN_FPS
 from handsyn.social.say import say
 from handsyn.viz import VideoWriter, draw_caption
 
@@ -27,11 +28,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                        description="Synthesise TEXT with espeak-ng and schedule the robot's visemes (paper 004 "
                                    "section 5.1: phonemes < 0.1 s dropped, cosine interpolation, forbidden "
                                    "transitions closed first).")
-    p.add_argument("text")
+    p.add_argument("text", help="the sentence to speak (at most 2,000 characters; quote it)")
     p.add_argument("-o", "--out", default="say_out", help="output folder (default say_out/)")
     p.add_argument("--voice", default="en", help="espeak-ng voice (default en)")
     p.add_argument("--wpm", type=int, default=160, help="speaking rate, words per minute (80-450)")
-    p.add_argument("--fps", type=float, default=100.0, help="viseme track samples per second")
+    p.add_argument("--fps", type=float, default=100.0,
+                   help=f"viseme track samples per second ({MIN_FPS:g}-{MAX_FPS:g}, default 100)")
     p.add_argument("--no-figure", action="store_true")
     p.set_defaults(func=_say)
 
@@ -94,7 +96,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     r.set_defaults(func=lambda a: run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
                                              not a.no_render, a.distance, model=a.model, window=a.window,
                                              hop=a.hop, min_score=a.min_score, hold=a.hold))
-    pe = ss.add_parser("perceive", help=argparse.SUPPRESS)
+    # perceive / behave: the two processes social run starts; no help= keeps them out of the ACTION listing
+    pe = ss.add_parser("perceive", description="(internal) the perception process of social run")
     pe.add_argument("--skeleton", required=True)
     pe.add_argument("--labels")
     pe.add_argument("--model")
@@ -109,15 +112,15 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     pe.set_defaults(func=lambda a: run_perception(a.skeleton, a.labels, a.connect, speed=a.speed,
                                                   distance=a.distance, peer_timeout=a.peer_timeout, model=a.model,
                                                   window=a.window, hop=a.hop, min_score=a.min_score,
-                                                  hold=a.hold))
-    be = ss.add_parser("behave", help=argparse.SUPPRESS)
+                                                  hold=a.hold, token=env_token()))
+    be = ss.add_parser("behave", description="(internal) the behaviour process of social run")
     be.add_argument("-o", "--out", required=True)
     be.add_argument("--port-file", required=True)
     be.add_argument("--reactions")
     be.add_argument("--peer-timeout", type=float, default=1.0)
     be.add_argument("--no-render", action="store_true")
     be.set_defaults(func=lambda a: run_behaviour(a.out, a.port_file, a.reactions, a.peer_timeout,
-                                                 render=not a.no_render))
+                                                 render=not a.no_render, token=env_token()))
 
 
 def _assembly(args: argparse.Namespace) -> int:
@@ -246,8 +249,9 @@ def _handshake(args: argparse.Namespace) -> int:
 
 
 def _say(args: argparse.Namespace) -> int:
-    if args.fps <= 0:
-        raise InputError(f"--fps must be > 0, got {args.fps}")
+    if not MIN_FPS <= args.fps <= MAX_FPS:   # NaN fails too
+        raise InputError(f"--fps must be a number of viseme samples per second in [{MIN_FPS:g}, {MAX_FPS:g}], "
+                         f"got {args.fps:g}")
     paths = say(args.text, args.out, voice=args.voice, words_per_minute=args.wpm, fps=args.fps,
                 figure=not args.no_figure)
     print(json.dumps(paths, indent=2))

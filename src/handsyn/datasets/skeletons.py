@@ -26,7 +26,7 @@ import numpy as np
 
 from handsyn.atomic import atomic_path
 from handsyn.datasets.public import read_npz
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt, shorten
 
 __all__ = [
     "KINECT_V1_JOINTS", "MSR3D_JOINTS", "MSR3D_ACTIONS", "MSR3D_ACTION_SETS", "MSR3D_UPPER_BODY_ACTIONS",
@@ -34,6 +34,11 @@ __all__ = [
     "read_utkinect_recording", "read_utkinect_idle", "read_skeleton_npz", "write_skeleton_npz", "load_skeletons",
     "load_idle_skeletons", "IDLE_LABEL",
 ]
+
+#: UTKinect frame ids count the camera's 30 frames/s; the dataset's reach about 5,000 (a frame id past this, about
+#: 9 hours of camera time, is not a UTKinect recording).
+UTK_MAX_FRAME = 1_000_000
+UTK_MAX_BYTES = 64 * 2 ** 20   # the dataset's joints files are about 1 MB
 
 #: The label of "no gesture" pieces (:func:`read_utkinect_idle`); a model's ``idle`` decision is no gesture.
 IDLE_LABEL = "idle"
@@ -212,10 +217,34 @@ def read_msr3d(path: str | os.PathLike[str], actions: Sequence[int] | None = Non
     return SkeletonSet(seqs, MSR3D_JOINTS, np.array(labels), np.array(subjects), np.array(ids), str(p))
 
 
+def _read_utk_text(path: Path, what: str) -> str:
+    """A UTKinect text file (segments or joints) as text: bounded in size, UTF-8 (the dataset's are ASCII)."""
+    size = path.stat().st_size
+    if size > UTK_MAX_BYTES:
+        raise InputError(f"{path}: {size:,} bytes is too large for a UTKinect {what} (at most {UTK_MAX_BYTES:,})")
+    raw = path.read_bytes()
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}:{line}: not UTF-8 text (byte {raw[exc.start]:#04x}); a UTKinect {what} is "
+                         f"plain ASCII") from None
+
+
+def _utk_frame_number(text: str) -> float:
+    """A segment bound: a whole frame number in [0, UTK_MAX_FRAME], or NaN (the dataset's missing segment)."""
+    v = float(text)   # ValueError for anything that is not a number
+    if np.isnan(v):
+        return v
+    if not (v.is_integer() and 0 <= v <= UTK_MAX_FRAME):
+        raise ValueError(text)
+    return v
+
+
 def _read_utk_labels(path: Path) -> dict[str, list[tuple[str, float, float]]]:
     out: dict[str, list[tuple[str, float, float]]] = {}
     cur = None
-    for ln, line in enumerate(path.read_text().splitlines(), 1):
+    for ln, line in enumerate(_read_utk_text(path, "segment file").splitlines(), 1):
         line = line.strip()
         if not line:
             continue
@@ -228,21 +257,42 @@ def _read_utk_labels(path: Path) -> dict[str, list[tuple[str, float, float]]]:
         name, rest = line.split(":", 1)
         vals = rest.split()
         key = name.strip().lower()
+        expected = f"expected 'action: start end' (an action of {', '.join(_UTK_LABEL)} and two frame numbers)"
         if key not in _UTK_LABEL or len(vals) != 2:
-            raise InputError(f"{path}:{ln}: expected 'action: start end', got {line!r}")
-        out[cur].append((_UTK_LABEL[key], float(vals[0]), float(vals[1])))
+            raise InputError(f"{path}:{ln}: {expected}, got {excerpt(line)}")
+        try:
+            start, end = _utk_frame_number(vals[0]), _utk_frame_number(vals[1])
+        except ValueError:
+            raise InputError(f"{path}:{ln}: {expected}: whole frame numbers 0-{UTK_MAX_FRAME:,} or NaN, got "
+                             f"{excerpt(line)}") from None
+        if start > end:
+            raise InputError(f"{path}:{ln}: segment ends (frame {end:g}) before it starts ({start:g})")
+        out[cur].append((_UTK_LABEL[key], start, end))
     return out
 
 
 def _read_utk_file(f: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Frame ids (n,) float and joints (n, 20, 3) m of one UTKinect joints file, rows as written."""
+    """Frame ids (n,) float and joints (n, 20, 3) m of one UTKinect joints file, rows as written.
+
+    Frame ids must be whole numbers in [0, :data:`UTK_MAX_FRAME`] (the dataset's reach about 5,000).
+    """
+    text = _read_utk_text(f, "joints file")
     try:
-        raw = np.loadtxt(f, dtype=float, ndmin=2)
+        raw = np.loadtxt(text.splitlines(), dtype=float, ndmin=2)
     except ValueError as exc:
-        raise InputError(f"{f}: not a Kinect joints table (frame id + 60 numbers per row): {exc}") from None
+        raise InputError(f"{f}: not a Kinect joints table (frame id + 60 numbers per row): "
+                         f"{shorten(str(exc), 160)}") from None
+    if raw.shape[0] == 0:
+        raise InputError(f"{f}: no frame (a Kinect joints table has a frame id + 60 numbers per row)")
     if raw.shape[1] != 61:
         raise InputError(f"{f}: expected 61 columns (frame id + 20 joints x 3) per row, got {raw.shape[1]}")
-    return raw[:, 0], raw[:, 1:].reshape(-1, 20, 3)
+    frame = raw[:, 0]
+    bad = np.flatnonzero(~(np.isfinite(frame) & (frame >= 0) & (frame <= UTK_MAX_FRAME)
+                           & (frame == np.round(frame))))
+    if len(bad):
+        raise InputError(f"{f}: row {bad[0] + 1}: the frame id must be a whole number 0-{UTK_MAX_FRAME:,}, got "
+                         f"{frame[bad[0]]:g}")
+    return frame, raw[:, 1:].reshape(-1, 20, 3)
 
 
 def read_utkinect_recording(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -22,8 +22,9 @@ from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
 from handsyn.social.speech import Phoneme
 
-__all__ = ["VISEMES", "FORBIDDEN", "viseme_of", "drop_short_phonemes", "VisemeTrack", "schedule_visemes"]
+__all__ = ["MIN_FPS", "MAX_FPS", "VISEMES", "FORBIDDEN", "viseme_of", "drop_short_phonemes", "VisemeTrack", "schedule_visemes"]
 
+MIN_FPS, MAX_FPS = 1.0, 1000.0   # viseme track samples per second (animation runs at 24-120)
 VISEMES = ("rest", "AI", "E", "O", "U", "WQ", "MBP", "FV", "L", "etc")
 _ROUND, _SPREAD = ("O", "U", "WQ"), ("E",)
 FORBIDDEN = frozenset({(a, b) for a in _ROUND for b in _SPREAD} | {(b, a) for a in _ROUND for b in _SPREAD})
@@ -126,15 +127,15 @@ def schedule_visemes(phonemes: Iterable[Phoneme], fps: float = 100.0, min_durati
     phonemes : iterable of Phoneme
         Contiguous phonemes (e.g. :attr:`Utterance.phonemes`).
     fps : float
-        Samples per second of the track.
+        Samples per second of the track, :data:`MIN_FPS` to :data:`MAX_FPS`.
     min_duration : float
         The paper's 0.1 s: the fastest mouth change the robot can make.
     """
     src = list(phonemes)
     if not src:
         raise InputError("no phonemes to lip-sync (an empty utterance?)")
-    if fps <= 0:
-        raise InputError(f"viseme track rate must be > 0 frames/s, got {fps}")
+    if not MIN_FPS <= fps <= MAX_FPS:   # NaN fails too
+        raise InputError(f"viseme track rate must be {MIN_FPS:g}-{MAX_FPS:g} samples/s, got {fps:g}")
     kept, kept_idx = _drop_short(src, min_duration)
     keys: list[tuple[float, str]] = [(kept[0].start, "rest")]
     for p in kept:

@@ -19,9 +19,16 @@ from typing import Any
 
 import yaml
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt, finite_float, shorten
+from handsyn.social.speech import check_utterance
 
-__all__ = ["Reaction", "ReactionTable", "load_reactions", "MOTIONS", "EXPRESSIONS"]
+__all__ = ["Reaction", "ReactionTable", "load_reactions", "MOTIONS", "EXPRESSIONS", "MAX_TABLE_BYTES", "MAX_NAME_CHARS",
+           "MAX_ALIASES"]
+
+MAX_TABLE_BYTES = 256 * 1024   # the shipped table is 3 KB
+MAX_NAME_CHARS = 200           # a gesture name or recognised label
+MAX_ALIASES = 1000
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml when installed: tens of times faster
 
 MOTIONS = ("none", "handshake", "open_arms", "wave")
 EXPRESSIONS = ("neutral", "happy", "moderate", "sad", "head_nod", "head_shake")
@@ -70,48 +77,95 @@ class ReactionTable:
                              f"{', '.join(unknown)}; its classes: {', '.join(sorted(known))}")
 
 
+def _name_problem(name: Any) -> str | None:
+    """Why ``name`` is not a gesture name or recognised label (None when it is one)."""
+    if not isinstance(name, str):
+        return f"must be text, got {type(name).__name__} {excerpt(name)}"
+    if not name.strip() or len(name) > MAX_NAME_CHARS or not name.isprintable():
+        return f"must be a printable name of 1-{MAX_NAME_CHARS} characters, got {excerpt(name)}"
+    return None
+
+
+def _read_yaml(p: Path) -> Any:
+    """The YAML tree of a table: bounded in size, UTF-8, not nested too deeply (libyaml's parser when there)."""
+    size = p.stat().st_size
+    if size > MAX_TABLE_BYTES:
+        raise InputError(f"{p}: {size:,} bytes is too large for a reaction table (at most {MAX_TABLE_BYTES:,})")
+    raw = p.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise InputError(f"{p}: line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})") from None
+    try:
+        return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader (CSafeLoader or SafeLoader)
+    except yaml.YAMLError as exc:
+        raise InputError(f"{p}: not valid YAML: {shorten(str(exc), 300)}") from None
+    except RecursionError:
+        raise InputError(f"{p}: not a reaction table: YAML nested too deeply") from None
+
+
 def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
-    """Read and validate a reaction table (default: the shipped paper 004 Table 1)."""
+    """Read and validate a reaction table (default: the shipped paper 004 Table 1).
+
+    The file is at most :data:`MAX_TABLE_BYTES` of UTF-8 YAML; gesture names and aliases are printable names of
+    at most :data:`MAX_NAME_CHARS` characters, at most :data:`MAX_ALIASES` aliases; an utterance is text
+    :func:`~handsyn.social.speech.synthesize` can speak. Every problem is an :class:`InputError` naming the entry.
+    """
     p = Path(path) if path is not None else Path(str(resources.files("handsyn.social") / "data" / "reactions.yaml"))
     if not p.is_file():
         raise InputError(f"reaction table {p} does not exist")
-    try:
-        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise InputError(f"{p}: not valid YAML: {exc}") from None
+    raw = _read_yaml(p)
     if not isinstance(raw, dict) or not isinstance(raw.get("reactions"), dict) or not raw["reactions"]:
         raise InputError(f"{p}: a reaction table is a mapping with a non-empty 'reactions' mapping")
     vocab = raw.get("gestures")
-    if vocab is not None and (not isinstance(vocab, list) or not all(isinstance(g, str) for g in vocab)):
-        raise InputError(f"{p}: 'gestures' must be a list of gesture names")
-    gestures = tuple(vocab) if vocab is not None else tuple(str(g) for g in raw["reactions"])
+    if vocab is not None and (not isinstance(vocab, list) or not vocab
+                              or any(_name_problem(g) for g in vocab)):
+        bad = next((g for g in vocab if _name_problem(g)), None) if isinstance(vocab, list) else vocab
+        raise InputError(f"{p}: 'gestures' must be a list of gesture names (printable, 1-{MAX_NAME_CHARS} "
+                         f"characters), got {excerpt(bad)}")
+    for g in raw["reactions"]:
+        why = _name_problem(g)
+        if why:
+            raise InputError(f"{p}: reactions: a gesture name {why}")
+    gestures = tuple(vocab) if vocab is not None else tuple(raw["reactions"])
     table: dict[str, Reaction] = {}
     for g, entry in raw["reactions"].items():
         where = f"{p}: reactions.{g}"
-        if str(g) not in gestures:
-            raise InputError(f"{where}: unknown gesture {g!r}; the table's gestures: {', '.join(gestures)}")
+        if g not in gestures:
+            raise InputError(f"{where}: unknown gesture {g!r}; the table's gestures: "
+                             f"{shorten(', '.join(gestures), 300)}")
         if not isinstance(entry, dict):
             raise InputError(f"{where} must be a mapping with utterance, expression, motion")
-        extra = set(entry) - {"utterance", "expression", "motion"}
+        extra = sorted(k if isinstance(k, str) and len(k) <= 40 and k.isprintable() else excerpt(k, 40)
+                       for k in entry if k not in ("utterance", "expression", "motion"))
         if extra:
-            raise InputError(f"{where}: unknown keys {', '.join(sorted(extra))} (utterance, expression, motion)")
+            raise InputError(f"{where}: unknown keys {', '.join(extra[:10])} (utterance, expression, motion)")
         utt: Any = entry.get("utterance")
-        if utt is not None and (not isinstance(utt, str) or not utt.strip()):
+        if utt is not None and not isinstance(utt, str):
+            raise InputError(f"{where}: the utterance must be text, got {excerpt(utt)}")
+        if utt is not None and not utt.strip():
             raise InputError(f"{where}: empty utterance (omit 'utterance' for a silent reaction)")
+        if utt is not None:
+            try:
+                check_utterance(utt)
+            except InputError as exc:
+                raise InputError(f"{where}: {exc}") from None
         expr = entry.get("expression", "neutral")
-        if expr not in EXPRESSIONS:
-            raise InputError(f"{where}: unknown expression {expr!r}; known: {', '.join(EXPRESSIONS)}")
+        if not isinstance(expr, str) or expr not in EXPRESSIONS:
+            raise InputError(f"{where}: unknown expression {excerpt(expr)}; known: {', '.join(EXPRESSIONS)}")
         motion = entry.get("motion", "none")
-        if motion not in MOTIONS:
-            raise InputError(f"{where}: unknown motion {motion!r}; known: {', '.join(MOTIONS)}")
-        table[str(g)] = Reaction(str(g), utt, str(expr), str(motion))
+        if not isinstance(motion, str) or motion not in MOTIONS:
+            raise InputError(f"{where}: unknown motion {excerpt(motion)}; known: {', '.join(MOTIONS)}")
+        table[g] = Reaction(g, utt, expr, motion)
     idle = raw.get("idle") or {}
     if not isinstance(idle, dict):
         raise InputError(f"{p}: 'idle' must be a mapping (amplitude_m, period_s)")
     amp, period = idle.get("amplitude_m", 0.015), idle.get("period_s", 5.0)
     for name, v, lo, hi in (("amplitude_m", amp, 0.0, 0.1), ("period_s", period, 0.5, 60.0)):
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not lo <= v <= hi:
-            raise InputError(f"{p}: idle.{name} must be a number in [{lo}, {hi}], got {v!r}")
+        f = finite_float(v)
+        if f is None or not lo <= f <= hi:
+            raise InputError(f"{p}: idle.{name} must be a number in [{lo}, {hi}], got {excerpt(v)}")
     return ReactionTable(table, gestures, float(amp), float(period), str(p), _aliases(p, raw.get("aliases"), table,
                                                                                    gestures))
 
@@ -122,15 +176,18 @@ def _aliases(p: Path, raw: Any, table: dict[str, Reaction], gestures: tuple[str,
         return {}
     if not isinstance(raw, dict):
         raise InputError(f"{p}: 'aliases' must be a mapping recognised label -> table gesture")
+    if len(raw) > MAX_ALIASES:
+        raise InputError(f"{p}: {len(raw):,} aliases (at most {MAX_ALIASES:,})")
     out: dict[str, str] = {}
     for label, target in raw.items():
+        why = _name_problem(label)
+        if why:
+            raise InputError(f"{p}: aliases: a recognised label {why}")
         where = f"{p}: aliases.{label}"
-        if not isinstance(label, str) or not label.strip():
-            raise InputError(f"{p}: aliases: a recognised label must be a non-empty name, got {label!r}")
         if label in gestures:
             raise InputError(f"{where}: {label!r} is one of the table's own gestures; an alias cannot shadow it")
         if not isinstance(target, str) or target not in table:
-            raise InputError(f"{where}: {target!r} is not a gesture the table answers; answered: "
-                             f"{', '.join(table)}")
+            raise InputError(f"{where}: {excerpt(target)} is not a gesture the table answers; answered: "
+                             f"{shorten(', '.join(table), 300)}")
         out[label] = target
     return out

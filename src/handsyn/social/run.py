@@ -4,12 +4,17 @@ Before anything starts, the inputs are checked: the skeleton file, exactly one o
 labels file, the reaction table; with a model, its classes against the table (which of them get a reaction,
 directly or through the table's ``aliases``; a model none of whose classes the table answers is an error).
 
-Behaviour starts first and binds a free port on 127.0.0.1 (written to a file); perception connects to it. Ctrl-C
-or SIGTERM is passed to both, which stop cleanly (arms to the safe posture, outputs complete). The exit code is
-the first non-zero code of the two (3: a peer went silent).
+The skeleton (and a labels file) are read once here too, so a malformed one fails at once, before any process
+starts. Behaviour starts first and binds a free port on 127.0.0.1 (written to a file); perception connects to it;
+the bus's token, fresh per run, reaches both through the environment. A perception process that fails stops
+behaviour at once. Ctrl-C or SIGTERM is passed to both, which stop cleanly (arms to the safe posture, outputs
+complete). The exit code is the first non-zero code of the two (perception's when it failed; 3: a peer went
+silent).
 """
 from __future__ import annotations
 
+import os
+import secrets
 import signal
 import subprocess
 import sys
@@ -17,9 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from handsyn.errors import HandsynError, InputError
+from handsyn.errors import HandsynError, InputError, finite_float
 from handsyn.gestures.body.model import load_body_model
+from handsyn.social.bus import EXIT_PEER_LOST, TOKEN_ENV, read_labels
 from handsyn.social.reactions import load_reactions
+from handsyn.social.skeleton import read_recording, skeleton_in_robot_frame
 
 __all__ = ["run_social", "check_model_against_table"]
 
@@ -38,18 +45,32 @@ def check_model_against_table(model: str, reactions: str | None) -> tuple[dict[s
 def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str | None = None, speed: float = 1.0,
                render: bool = True, distance: float = 1.0, timeout: float = 600.0, model: str | None = None,
                window: int = 20, hop: int = 5, min_score: float = 0.0, hold: int = 1) -> int:
-    """Run perception (``model`` or ``labels``: exactly one) and behaviour; returns the exit code."""
+    """Run perception (``model`` or ``labels``: exactly one) and behaviour; returns the exit code.
+
+    The skeleton (and a labels file) are read here first, so a bad one fails at once with its own error; should
+    perception still fail, behaviour is stopped at once and perception's code returned. The bus gets a fresh
+    token, passed to both processes in the environment (:data:`~handsyn.social.bus.TOKEN_ENV`).
+    """
     if (labels is None) == (model is None):
         raise InputError("give exactly one of --model (a body gesture model) and --labels (a CSV frame,gesture)")
     if not Path(skeleton).is_file():
         raise InputError(f"skeleton file {skeleton} does not exist")
     if hold < 1:
         raise InputError(f"--hold must be at least 1, got {hold}")
+    if not (finite_float(speed) and 0 < speed <= 1000):
+        raise InputError(f"--speed must be a number in (0, 1000] (1 = real time), got {speed}")
+    if not (finite_float(distance) and 0.2 <= distance <= 5.0):
+        raise InputError(f"--distance must be the person's distance in front of the robot, 0.2-5 m, got {distance}")
     if labels is not None and not Path(labels).is_file():
         raise InputError(f"labels file {labels} does not exist")
     if reactions is not None and not Path(reactions).is_file():
         raise InputError(f"reaction table {reactions} does not exist")
+    rec = read_recording(skeleton)          # what perception reads first: its errors, here, at once
+    skeleton_in_robot_frame(rec.in_kinect_order(), distance)
     gestures = ["--labels", str(labels)]
+    if labels is not None:
+        read_labels(labels, rec.frame_ids)
+        load_reactions(reactions)
     if model is not None:
         answered, silent = check_model_against_table(model, reactions)
         print("handsyn social run: reactions to " + ", ".join(f"{k} ({v})" for k, v in answered.items())
@@ -57,6 +78,7 @@ def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str |
         gestures = ["--model", model, "--window", str(window), "--hop", str(hop), "--min-score", str(min_score),
                     "--hold", str(hold)]
     py = [sys.executable, "-m", "handsyn", "social"]
+    env = {**os.environ, TOKEN_ENV: secrets.token_urlsafe(24)}   # this run's bus token, never on a command line
     with tempfile.TemporaryDirectory(prefix="handsyn-social-") as tmp:
         port_file = Path(tmp) / "port"
         behave = py + ["behave", "-o", out_dir, "--port-file", str(port_file)]
@@ -64,7 +86,7 @@ def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str |
             behave += ["--reactions", reactions]
         if not render:
             behave.append("--no-render")
-        procs = [subprocess.Popen(behave)]
+        procs = [subprocess.Popen(behave, env=env)]
         try:
             t0 = time.monotonic()
             while not port_file.exists():
@@ -76,13 +98,32 @@ def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str |
             port = int(port_file.read_text().strip())
             procs.append(subprocess.Popen(py + ["perceive", "--skeleton", skeleton, *gestures,
                                                 "--connect", f"tcp://127.0.0.1:{port}", "--speed", str(speed),
-                                                "--distance", str(distance)]))
-            codes = [p.wait(timeout=timeout) for p in procs]
+                                                "--distance", str(distance)], env=env))
+            return _wait(procs, timeout)
         except (KeyboardInterrupt, subprocess.TimeoutExpired):
             for p in procs:
                 if p.poll() is None:
                     p.send_signal(signal.SIGTERM)
             codes = [p.wait(timeout=60) for p in procs]
             print("handsyn social run: stopped; both processes shut down", file=sys.stderr)
-        return next((c for c in codes if c), 0)
+            return next((c for c in codes if c), 0)
 
+
+def _wait(procs: list[subprocess.Popen], timeout: float) -> int:
+    """Wait for behaviour and perception; a perception failing (other than a lost peer) stops behaviour at once.
+
+    Returns the first non-zero exit code (perception's when it failed), else 0.
+    """
+    behave, perceive = procs
+    deadline = time.monotonic() + timeout
+    while behave.poll() is None:
+        code = perceive.poll()
+        if code not in (None, 0, EXIT_PEER_LOST):   # it has said why on stderr; behaviour would wait for it
+            behave.send_signal(signal.SIGTERM)
+            behave.wait(timeout=60)
+            return code
+        if time.monotonic() > deadline:
+            raise subprocess.TimeoutExpired(behave.args, timeout)
+        time.sleep(0.05)
+    codes = [behave.returncode, perceive.wait(timeout=max(1.0, deadline - time.monotonic()))]
+    return next((c for c in codes if c), 0)

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.atomic import atomic_write_text
-from handsyn.social.lipsync import VISEMES, VisemeTrack, schedule_visemes
+from handsyn.errors import InputError
+from handsyn.social.lipsync import MAX_FPS, MIN_FPS, VISEMES, VisemeTrack, schedule_visemes
 from handsyn.social.speech import Utterance, synthesize
 from handsyn.viz import pyplot, save_figure
 
@@ -45,7 +46,14 @@ def plot_lipsync(utt: Utterance, track: VisemeTrack, path: str | os.PathLike[str
 def say(text: str, out_dir: str | os.PathLike[str], voice: str = "en", words_per_minute: int = 160,
         fps: float = 100.0, figure: bool = True) -> dict[str, str]:
     """Synthesise ``text`` and write ``speech.wav``, ``phonemes.csv``, ``visemes.csv``, ``lipsync.png`` and
-    ``say.json`` (a summary) to ``out_dir``; returns the paths written."""
+    ``say.json`` (a summary) to ``out_dir``; returns the paths written.
+
+    ``fps`` (viseme samples per second) must lie in [:data:`~handsyn.social.lipsync.MIN_FPS`,
+    :data:`~handsyn.social.lipsync.MAX_FPS`]; bad text, voice, rate or ``fps`` raise :class:`InputError` before
+    anything is written.
+    """
+    if not MIN_FPS <= fps <= MAX_FPS:   # before synthesis (NaN fails too)
+        raise InputError(f"viseme track rate must be {MIN_FPS:g}-{MAX_FPS:g} samples/s, got {fps:g}")
     utt = synthesize(text, voice=voice, words_per_minute=words_per_minute)
     track = schedule_visemes(utt.phonemes, fps=fps)
     out = Path(out_dir)

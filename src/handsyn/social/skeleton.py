@@ -5,9 +5,10 @@ and a drawing.
 a UTKinect-Action3D ``joints_sSS_eEE.txt`` (frame id + 20 joints x y z; ids count the camera's 30 frames/s, the
 dataset reader cuts such a file into labelled actions, here the whole file is replayed), an MSRAction3D
 ``aAA_sSS_eEE_skeleton3D.txt`` (15 frames/s) or a skeleton-npz file (its sequences one after the other, at
-``fps``). Coordinates are the Kinect's frame (x to the sensor's left, y up, z away from the sensor). The person is
-put ``distance`` metres in front of the robot's shoulders, facing it, feet on the floor; robot frame x forward,
-y left, z up. Joints are found by name (:data:`KINECT_V1_JOINTS`), so any tracker naming them works.
+``fps``). A recording lasts at most :data:`MAX_REPLAY_S` with no gap over :data:`MAX_FRAME_GAP_S` between frames
+(UTKinect frame ids must increase), so a replay can neither sleep for hours nor run for ever. Coordinates are
+the Kinect's frame (x to the sensor's left, y up, z away from the sensor). The person is put ``distance`` metres
+in front of the robot's shoulders, facing it, feet on the floor; robot frame x forward, y left, z up. Joints are found by name (:data:`KINECT_V1_JOINTS`), so any tracker naming them works.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from handsyn.datasets.skeletons import (KINECT_V1_JOINTS, joint_indices, read_ms
                                        read_utkinect_recording)
 from handsyn.errors import InputError
 
-__all__ = ["KINECT_JOINTS", "KINECT_BONES", "RIGHT_HAND", "SkeletonRecording", "read_recording", "read_kinect_joints",
+__all__ = ["MAX_REPLAY_S", "MAX_FRAME_GAP_S", "MAX_PERSON_M", "KINECT_JOINTS", "KINECT_BONES", "RIGHT_HAND", "SkeletonRecording", "read_recording", "read_kinect_joints",
            "skeleton_in_robot_frame", "handshake_frame", "draw_skeleton"]
 
 KINECT_JOINTS = KINECT_V1_JOINTS
@@ -37,6 +38,9 @@ KINECT_BONES = tuple((KINECT_JOINTS.index(a), KINECT_JOINTS.index(b)) for a, b i
 RIGHT_HAND = KINECT_JOINTS.index("right_hand")
 UTKINECT_FPS = 30.0   # UTKinect frame ids count camera frames
 MSR3D_FPS = 15.0
+MAX_REPLAY_S = 3600.0     # a recording replayed to the robot lasts at most this (UTKinect's last about 2 min)
+MAX_FRAME_GAP_S = 60.0    # and has no gap between consecutive frames longer than this (UTKinect's: 10 s)
+MAX_PERSON_M = 10.0       # a joint further than this from the robot is no person in front of it
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,15 @@ class SkeletonRecording:
 
 def _read_utkinect_file(p: Path) -> SkeletonRecording:
     frame_ids, joints = read_utkinect_recording(p)
+    steps = np.diff(frame_ids)
+    if len(steps) and steps.min() <= 0:
+        i = int(np.argmax(steps <= 0))
+        raise InputError(f"{p}: frame ids must increase through the file; frame {frame_ids[i + 1]} (row "
+                         f"{i + 2} of the distinct frames) follows frame {frame_ids[i]}")
+    if len(steps) and steps.max() > MAX_FRAME_GAP_S * UTKINECT_FPS:
+        i = int(np.argmax(steps))
+        raise InputError(f"{p}: frames {frame_ids[i]} and {frame_ids[i + 1]} are {steps[i] / UTKINECT_FPS:g} s "
+                         f"apart; a replayed recording has no gap over {MAX_FRAME_GAP_S:g} s")
     return SkeletonRecording((frame_ids - frame_ids[0]) / UTKINECT_FPS, joints, KINECT_V1_JOINTS, str(p), frame_ids)
 
 
@@ -70,31 +83,48 @@ def read_recording(path: str | os.PathLike[str], fps: float = UTKINECT_FPS) -> S
     p = Path(path)
     if not p.is_file():
         raise InputError(f"skeleton file {p} does not exist")
-    if fps <= 0:
-        raise InputError(f"frame rate must be > 0, got {fps}")
+    if not (isinstance(fps, (int, float)) and 1.0 <= fps <= 1000.0):   # NaN fails too
+        raise InputError(f"frame rate must be 1-1000 frames/s, got {fps}")
     if p.name.endswith("_skeleton3D.txt"):
         s = read_msr3d(p, used_only=False)
         seq = s.sequences[0]
-        return SkeletonRecording(np.arange(len(seq)) / MSR3D_FPS, seq, s.joints, str(p), np.arange(len(seq)))
-    if p.suffix == ".npz":
+        rec = SkeletonRecording(np.arange(len(seq)) / MSR3D_FPS, seq, s.joints, str(p), np.arange(len(seq)))
+    elif p.suffix == ".npz":
         s = read_skeleton_npz(p)
         seq = np.concatenate(s.sequences)
-        return SkeletonRecording(np.arange(len(seq)) / fps, seq, s.joints, str(p), np.arange(len(seq)))
-    return _read_utkinect_file(p)
+        rec = SkeletonRecording(np.arange(len(seq)) / fps, seq, s.joints, str(p), np.arange(len(seq)))
+    else:
+        rec = _read_utkinect_file(p)
+    if rec.times[-1] > MAX_REPLAY_S:
+        raise InputError(f"{p}: the recording lasts {rec.times[-1]:,.0f} s; a replay is at most {MAX_REPLAY_S:g} s")
+    return rec
 
 
 def skeleton_in_robot_frame(joints: np.ndarray, distance: float = 1.0) -> np.ndarray:
     """Kinect-order joints (n, 20, 3) -> robot frame, the shoulder centre ``distance`` m ahead, feet at z = 0.
 
-    Frames the tracker lost (NaN) stay NaN.
+    Frames the tracker lost (NaN) stay NaN. Raises :class:`InputError` when the shoulder centre or the feet are
+    never tracked, or a joint ends up more than :data:`MAX_PERSON_M` from the robot (not metres, or not a person).
     """
     j = np.asarray(joints, dtype=float)
     out = np.stack([j[..., 2], j[..., 0], j[..., 1]], axis=-1)   # (z, x, y): forward, left, up
     if not np.isfinite(out).any():
         raise InputError("the recording holds no tracked frame")
-    sc = np.nanmean(out[:, KINECT_JOINTS.index("shoulder_center")], axis=0)
-    feet = np.nanmin(out[:, [KINECT_JOINTS.index("left_foot"), KINECT_JOINTS.index("right_foot")], 2])
-    return out - np.array([sc[0] - distance, sc[1], feet])
+    sc_track = out[:, KINECT_JOINTS.index("shoulder_center")]
+    feet_z = out[:, [KINECT_JOINTS.index("left_foot"), KINECT_JOINTS.index("right_foot")], 2]
+    if not (np.isfinite(sc_track).all(axis=-1).any() and np.isfinite(feet_z).any()):
+        raise InputError("the recording never tracks the shoulder centre and the feet together: cannot place "
+                         "the person in front of the robot")
+    sc = np.nanmean(sc_track[np.isfinite(sc_track).all(axis=-1)], axis=0)
+    feet = np.nanmin(feet_z)
+    placed = out - np.array([sc[0] - distance, sc[1], feet])
+    with np.errstate(invalid="ignore"):
+        far = np.abs(placed) > MAX_PERSON_M
+    if far.any():
+        n, k, _ = np.argwhere(far)[0]
+        raise InputError(f"frame {n + 1}: joint {KINECT_JOINTS[k]} lies {np.abs(placed[n, k]).max():.3g} m from "
+                         f"the robot (at most {MAX_PERSON_M:g} m: are the joints in metres?)")
+    return placed
 
 
 def handshake_frame(robot_joints: np.ndarray) -> int:

@@ -8,7 +8,9 @@ Without the engine, :class:`SpeechEngineUnavailable` says so in one line.
 from __future__ import annotations
 
 import ctypes
+import operator
 import os
+import re
 import threading
 import wave
 from dataclasses import dataclass
@@ -18,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from handsyn.atomic import atomic_path, atomic_write_text
-from handsyn.errors import HandsynError, InputError
+from handsyn.errors import HandsynError, InputError, excerpt
 
-__all__ = ["Phoneme", "Utterance", "synthesize", "SpeechEngineUnavailable", "engine_available", "read_wav"]
+__all__ = ["Phoneme", "Utterance", "synthesize", "check_utterance", "SpeechEngineUnavailable", "engine_available", "read_wav"]
 
 _EVENT_END_OF_LIST, _EVENT_PHONEME = 0, 7
 _AUDIO_OUTPUT_SYNCHRONOUS = 2
@@ -28,6 +30,7 @@ _INITIALIZE_PHONEME_EVENTS = 0x0001
 _POS_CHARACTER = 1
 _CHARS_UTF8 = 1
 _MAX_CHARS = 2000
+_VOICE = re.compile(r"^[A-Za-z0-9_+-]{1,64}$")   # espeak-ng voice names: en, en-us, en+f3, mb-en1
 
 
 class SpeechEngineUnavailable(HandsynError):
@@ -174,6 +177,19 @@ def engine_available() -> tuple[bool, str]:
         return False, str(exc)
 
 
+def check_utterance(text: object) -> None:
+    """Raise :class:`InputError` unless ``text`` is something :func:`synthesize` can speak: non-empty text of at
+    most 2,000 characters, without NUL or lone surrogates (the bytes of a command line that were not UTF-8)."""
+    if not isinstance(text, str) or not text.strip():
+        raise InputError("nothing to say: the utterance is empty")
+    if len(text) > _MAX_CHARS:
+        raise InputError(f"utterance too long: {len(text):,} characters (at most {_MAX_CHARS:,})")
+    bad = next((i for i, ch in enumerate(text) if "\ud800" <= ch <= "\udfff" or ch == "\x00"), None)
+    if bad is not None:
+        raise InputError(f"the utterance is not valid text: character {bad + 1} is {excerpt(text[bad])} "
+                         f"(was the text UTF-8?)")
+
+
 def synthesize(text: str, voice: str = "en", words_per_minute: int = 160) -> Utterance:
     """Speak ``text`` offline; the waveform and its phoneme timings.
 
@@ -193,19 +209,23 @@ def synthesize(text: str, voice: str = "en", words_per_minute: int = 160) -> Utt
     SpeechEngineUnavailable
         eSpeak NG is not installed.
     """
-    if not isinstance(text, str) or not text.strip():
-        raise InputError("nothing to say: the utterance is empty")
-    if len(text) > _MAX_CHARS:
-        raise InputError(f"utterance too long: {len(text)} characters (at most {_MAX_CHARS})")
-    if not 80 <= int(words_per_minute) <= 450:
-        raise InputError(f"speaking rate {words_per_minute} words/min is outside espeak-ng's 80-450")
+    check_utterance(text)
+    if not isinstance(voice, str) or not _VOICE.match(voice):
+        raise InputError(f"not an espeak-ng voice name: {excerpt(voice)} (letters, digits, - _ +; e.g. en, "
+                         f"en-us, fr)")
+    try:
+        wpm = operator.index(words_per_minute)   # int or NumPy integer, not 160.5
+    except TypeError:
+        wpm = None
+    if wpm is None or not 80 <= wpm <= 450:
+        raise InputError(f"speaking rate {excerpt(words_per_minute)} words/min is outside espeak-ng's 80-450")
     with _LOCK:
         eng = _engine()
         if eng.voice != voice:
             if eng.lib.espeak_SetVoiceByName(voice.encode()) != 0:
                 raise InputError(f"espeak-ng has no voice {voice!r}")
             eng.voice = voice
-        eng.lib.espeak_SetParameter(1, int(words_per_minute), 0)   # espeakRATE, absolute
+        eng.lib.espeak_SetParameter(1, wpm, 0)   # espeakRATE, absolute
         eng.chunks, eng.events = [], []
         raw = text.encode("utf-8")
         err = eng.lib.espeak_Synth(raw, len(raw) + 1, 0, _POS_CHARACTER, 0, _CHARS_UTF8, None, None)
