@@ -25,6 +25,8 @@ from handsyn.social.speech import Utterance, synthesize
 __all__ = ["BehaviourEngine", "SpokenLine", "DEFAULT_PERSON_HAND"]
 
 DEFAULT_PERSON_HAND = np.array([0.45, -0.2, 1.05])   # m, robot frame: where a person offers a hand by default
+MAX_UNANSWERED_NAMES = 100          # distinct unanswered labels counted by name; the rest under OTHER_UNANSWERED
+OTHER_UNANSWERED = "(other labels)"
 
 
 @dataclass(frozen=True)
@@ -90,10 +92,13 @@ class BehaviourEngine:
     def on_gesture(self, label: str, person_hand: np.ndarray | None = None,
                    score: float | None = None) -> Reaction | None:
         """A recognised gesture (a table gesture or an alias) at the current time; returns the reaction started
-        (None: ignored; labels the table does not answer are counted by name in ``unanswered``)."""
+        (None: ignored; labels the table does not answer are counted by name in ``unanswered``, the first
+        :data:`MAX_UNANSWERED_NAMES` of them, the rest together under :data:`OTHER_UNANSWERED`)."""
         reaction = self.table.get(label)
         if reaction is None:
             self.ignored_unknown += 1
+            if label not in self.unanswered and len(self.unanswered) >= MAX_UNANSWERED_NAMES:
+                label = OTHER_UNANSWERED   # a stream of ever new labels must not grow the counts for ever
             self.unanswered[label] = self.unanswered.get(label, 0) + 1
             return None
         if self.busy or self._safe_mode:
