@@ -196,6 +196,8 @@ def test_utkinect_frame_ids_are_bounded_before_any_replay(tmp_path, ids, message
     (b"s01_e01\nwalk: 3250: 3448\n", "actionLabel.txt:2: expected 'action: start end'.*got 'walk: 3250: 3448'"),
     (b"s01_e01\nwalk: 1e400 5\n", "actionLabel.txt:2: .*whole frame numbers"),
     (b"s01_e01\nwalk: 400 300\n", "actionLabel.txt:2: segment ends \\(frame 300\\) before it starts"),
+    (b"s01_e01" + b"A" * 300 + b"\nwalk: 252 390\n", "actionLabel.txt:1: expected a sequence name like s01_e01"),
+    (b"../s01_e01\nwalk: 252 390\n", "actionLabel.txt:1: expected a sequence name.*got '../s01_e01'"),
 ])
 def test_bad_utkinect_segment_files_name_the_line(tmp_path, body, message):
     (tmp_path / "actionLabel.txt").write_bytes(body)

@@ -241,6 +241,9 @@ def _utk_frame_number(text: str) -> float:
     return v
 
 
+_UTK_SEQUENCE = re.compile(r"[A-Za-z0-9_-]{1,64}")   # names joints_<name>.txt beside it
+
+
 def _read_utk_labels(path: Path) -> dict[str, list[tuple[str, float, float]]]:
     out: dict[str, list[tuple[str, float, float]]] = {}
     cur = None
@@ -249,6 +252,9 @@ def _read_utk_labels(path: Path) -> dict[str, list[tuple[str, float, float]]]:
         if not line:
             continue
         if ":" not in line:
+            if not _UTK_SEQUENCE.fullmatch(line):
+                raise InputError(f"{path}:{ln}: expected a sequence name like s01_e01 (letters, digits, '_', "
+                                 f"'-', at most 64) or 'action: start end', got {excerpt(line)}")
             cur = line
             out[cur] = []
             continue
