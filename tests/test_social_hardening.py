@@ -140,6 +140,10 @@ def test_social_run_with_a_malformed_skeleton_fails_at_once(tmp_path, capfd):
     (b"reactions:\n  clap: {utterance: Hi}\naliases:\n" + b"".join(b"  l%d: clap\n" % i for i in range(100_000)),
      "too large for a reaction table"),
     (b"reactions:\n  clap: {utterance: " + b"A" * 3000 + b"}\n", "utterance too long: 3,000 characters"),
+    (b"reactions:\n  clap: {utterance: Hi}\n  clap: {utterance: Bye}\n",
+     "line 3: key 'clap' is given twice in the same mapping"),
+    (b"reactions:\n  clap: {utterance: Hi}\n  push: {motion: none}\naliases:\n  wave: clap\n  wave: push\n",
+     "line 6: key 'wave' is given twice"),
 ])
 def test_bad_reaction_tables_are_one_clear_error(tmp_path, body, message):
     p = tmp_path / "r.yaml"

@@ -11,6 +11,7 @@ point at a gesture the table answers and must not shadow one of the table's own 
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -98,11 +99,34 @@ def _read_yaml(p: Path) -> Any:
         line = raw[:exc.start].count(b"\n") + 1
         raise InputError(f"{p}: line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})") from None
     try:
+        _check_duplicate_keys(p, yaml.compose(text, Loader=_LOADER))
         return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader (CSafeLoader or SafeLoader)
     except yaml.YAMLError as exc:
         raise InputError(f"{p}: not valid YAML: {shorten(str(exc), 300)}") from None
     except RecursionError:
         raise InputError(f"{p}: not a reaction table: YAML nested too deeply") from None
+
+
+def _check_duplicate_keys(p: Path, root: yaml.Node | None) -> None:
+    """A key given twice in one mapping (YAML keeps the last silently: a reaction or alias replaced unseen)."""
+    seen: set[int] = set()   # nodes shared through aliases are walked once
+    todo = deque([root] if root is not None else [])
+    while todo:   # breadth first: the first duplicate in document order within each level
+        node = todo.popleft()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            keys: set[str] = set()
+            for k, v in node.value:
+                if isinstance(k, yaml.ScalarNode) and k.value != "<<":
+                    if k.value in keys:
+                        raise InputError(f"{p}: line {k.start_mark.line + 1}: key {excerpt(k.value)} is given twice "
+                                         "in the same mapping (YAML would keep the last one silently)")
+                    keys.add(k.value)
+                todo.extend((k, v))
+        elif isinstance(node, yaml.SequenceNode):
+            todo.extend(node.value)
 
 
 def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
