@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -14,11 +15,13 @@ import pandas as pd
 
 from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.cli.body import add_skeleton_formats, predict_body
+from handsyn.datasets.autodetect import read_any_landmark_table
 from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.datasets.skeletons import SKELETON_FORMATS
-from handsyn.errors import InputError
-from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.errors import InputError, excerpt
+from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
+from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel
 from handsyn.gestures.dynamic.sequences import load_sequences
 from handsyn.gestures.dynamic.startstop import StartStopSVM
@@ -29,6 +32,47 @@ from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frame
 __all__ = ["register"]
 
 log = logging.getLogger(__name__)
+
+MAX_SVM_C = 1e6       # the RBF SVM's C: larger values only slow the solver down
+
+
+def _int_option(text: str | None, flag: str, lo: int, hi: int) -> int | None:
+    """An integer option in ``lo..hi`` (None when not given); else an :class:`InputError` naming the option.
+
+    Options are parsed here, not by argparse, so that every bad value ends in one ``handsyn: error:`` line."""
+    if text is None:
+        return None
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise InputError(f"{flag} must be an integer in {lo}..{hi}, got {excerpt(text)}") from None
+    if not lo <= value <= hi:
+        raise InputError(f"{flag} must be an integer in {lo}..{hi}, got {excerpt(text)}")
+    return value
+
+
+def _float_option(text: str | None, flag: str) -> float | None:
+    """A finite float option (None when not given); else an :class:`InputError` naming the option."""
+    if text is None:
+        return None
+    try:
+        value = float(str(text).strip())
+    except ValueError:
+        raise InputError(f"{flag} must be a number, got {excerpt(text)}") from None
+    if not math.isfinite(value):
+        raise InputError(f"{flag} must be a finite number, got {excerpt(text)}")
+    return value
+
+
+def _margin_option(text: str | None, flag: str = "--margin") -> float | None:
+    """The garbage margin option: a number in [0, 1] (:func:`~handsyn.gestures.dynamic.decision.check_margin`)."""
+    if text is None:
+        return None
+    try:
+        value = float(str(text).strip())
+    except ValueError:
+        raise InputError(f"{flag} must be a number in [0, 1], got {excerpt(text)}") from None
+    return check_margin(value, flag)
 
 
 def _shrec_label_set(args: argparse.Namespace) -> str | None:
@@ -47,17 +91,26 @@ def _model_label_set(model: Any) -> str:
 
 
 def _train(args: argparse.Namespace) -> int:
+    # options first: a bad value is reported before minutes of reading and training
+    states = _int_option(args.states, "--states", 1, MAX_STATES)
+    margin = _margin_option(args.margin)
+    if states is not None and args.method is not None and not args.method.startswith("hmm"):
+        raise InputError(f"--states sets the HMM states per gesture; method {args.method!r} has no HMM "
+                         "(use --method hmm or hmm-global)")
     data = load_sequences(args.data, args.format, classes=args.classes, hand=args.hand)
     if data.labels is None:
         raise InputError(f"{args.data}: no labels to train on (a landmark table needs a 'label' column)")
     params: dict[str, Any] = {}
     if args.method is None:   # measured defaults: normalised paths for trajectories (docs/dynamic.md)
         args.method = "trajectory" if data.input_kind == "trajectory" else "temporal-ensemble"
+        if states is not None:
+            raise InputError(f"--states sets the HMM states per gesture; the default method here, "
+                             f"{args.method!r}, has no HMM (add --method hmm or hmm-global)")
     if args.method.startswith("hmm"):
         params["backend"] = args.backend
-        if args.states:
-            params["n_states"] = args.states
-    model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=args.margin,
+        if states is not None:
+            params["n_states"] = states
+    model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=margin,
                                 classifier_params=params)
     model.fit(data.sequences, data.labels, ids=data.ids)
     meta = {"data": str(args.data), "format": args.format, "n_sequences": len(data), "hand": args.hand}
@@ -69,6 +122,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predictions(args: argparse.Namespace):
+    args.margin = _margin_option(args.margin)
     model = DynamicGestureModel.load(args.model)
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
@@ -128,7 +182,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _train_startstop(args: argparse.Namespace) -> int:
-    df = read_landmark_table(args.data)
+    C = _float_option(args.C, "-C")
+    if C is not None and not 0 < C <= MAX_SVM_C:
+        raise InputError(f"-C must be in (0, {MAX_SVM_C:g}] (the SVM's misclassification cost), got {excerpt(args.C)}")
+    df = read_any_landmark_table(args.data, args.format)  # our tables, or Kazuhito's keypoint.csv as shipped
     if "label" not in df.columns:
         raise InputError(f"{args.data}: needs a 'label' column ({args.start_label!r} for the start pose)")
     if args.hand and "handedness" in df.columns:
@@ -138,13 +195,14 @@ def _train_startstop(args: argparse.Namespace) -> int:
     y = np.where(df["label"].astype(str) == args.start_label, "start", "stop")
     if not (y == "start").any():
         raise InputError(f"{args.data}: no row labelled {args.start_label!r} (the start pose)")
-    m = StartStopSVM(C=args.C).fit(StartStopSVM.features(landmarks_array(df)), y)
+    m = StartStopSVM(C=10.0 if C is None else C).fit(StartStopSVM.features(landmarks_array(df, name=str(args.data))), y)
     m.save(args.output, metadata={"data": str(args.data), "start_label": args.start_label})
     print(f"start/stop SVM: {len(m.support_vectors_)} support vectors from {len(df)} samples -> {args.output}")
     return 0
 
 
 def _command_loop(args: argparse.Namespace) -> int:
+    args.margin = _margin_option(args.margin)
     ss = StartStopSVM.load(args.startstop)
     dyn = DynamicGestureModel.load(args.model)
     commands = None
@@ -172,6 +230,9 @@ def _command_loop(args: argparse.Namespace) -> int:
     print(json.dumps({"frames": stats.frames, "skipped_frames": stats.skipped_frames,
                       "dropped_frames": stats.dropped_frames, "events": stats.events,
                       "sink_errors": stats.sink_errors}), file=sys.stderr)
+    if loop.source_error is not None:  # no video, no camera, a camera lost, a table that cannot be replayed
+        after = f" (the loop stopped after {stats.frames} frame(s))" if stats.frames else ""
+        raise InputError(f"{loop.source_error}{after}")
     return 0
 
 
@@ -198,34 +259,43 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "with temporal-ensemble; most accurate on SHREC'17 landmarks; training needs the extra "
                         "train-net, PyTorch; the model file runs with NumPy)")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
-    t.add_argument("--states", type=int, help="HMM states per gesture")
-    t.add_argument("--margin", type=float, default=0.10, help="garbage margin between the two best (0.10)")
+    t.add_argument("--states", metavar="N", help=f"HMM states per gesture, 1..{MAX_STATES} (hmm methods only; "
+                                                 "default: the method's)")
+    t.add_argument("--margin", default="0.10", metavar="M",
+                   help="garbage margin in [0, 1] between the two best certainties (default 0.10; 0 never rejects)")
     t.set_defaults(func=_train)
 
     s = groups["train"].add_parser("startstop", help="train the left-hand start/stop SVM",
                                    description="Train the RBF SVM telling the start pose from any other.")
-    s.add_argument("--data", required=True, help="landmark table with a 'label' column")
+    s.add_argument("--data", required=True,
+                   help="landmark table with a 'label' column, or a Kazuhito keypoint.csv (headerless; labels "
+                        "from keypoint_classifier_label.csv beside it; a 2-D model: the command loop gives it the "
+                        "left hand's x, y)")
+    s.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"),
+                   help="table format (default auto: a headerless 43-column CSV is Kazuhito's)")
     s.add_argument("--start-label", required=True, help="label of the start pose rows")
     s.add_argument("--hand", choices=("Left", "Right"), help="use only this hand's rows")
-    s.add_argument("-C", type=float, default=10.0, help="SVM C (default 10)")
+    s.add_argument("-C", metavar="C", help=f"SVM C, in (0, {MAX_SVM_C:g}] (default 10)")
     s.add_argument("-o", "--output", required=True)
     s.set_defaults(func=_train_startstop)
 
     p = sub.add_parser("predict-seq", help="recognise dynamic gestures in sequences",
                        description="One CSV row per sequence: id, predicted (or 'garbage'), score.")
-    p.add_argument("model")
-    p.add_argument("path")
+    p.add_argument("model", help="dynamic gesture model file (train dynamic), or a body-gesture model (train body)")
+    p.add_argument("path", help="the sequences: SHREC'17 folder, point_history.csv, landmark table, trajectory "
+                                "table or skeleton file, as --format says")
     _common(p)
     add_skeleton_formats(p)  # body-gesture models (cli/body.py)
     p.add_argument("-o", "--output", required=True, help="CSV to write")
-    p.add_argument("--margin", type=float, help="garbage margin (default: the model's; 0 never rejects)")
+    p.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's; 0 never rejects)")
     p.set_defaults(func=_predict)
 
     e = sub.add_parser("evaluate-seq", help="accuracy and confusion matrix of a dynamic model on labelled data")
-    e.add_argument("model")
-    e.add_argument("path")
+    e.add_argument("model", help="dynamic gesture model file (train dynamic)")
+    e.add_argument("path", help="labelled sequences: SHREC'17 folder, point_history.csv, landmark table or "
+                                "trajectory table, as --format says")
     _common(e)
-    e.add_argument("--margin", type=float, help="garbage margin (default: the model's)")
+    e.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's)")
     e.add_argument("-o", "--output", help="confusion table CSV (row %%, with garbage row and column)")
     e.add_argument("--png", help="confusion matrix picture")
     e.add_argument("--unknown-as-garbage", action="store_true",
@@ -243,6 +313,6 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="map a gesture label to a robot task (home, hover, next, open, previous, stop)")
     c.add_argument("--link", help="send task commands to this command link, e.g. tcp://127.0.0.1:8765")
     c.add_argument("--token", help="command link token")
-    c.add_argument("--margin", type=float, help="garbage margin (default: the model's)")
+    c.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's)")
     c.add_argument("--realtime", action="store_true", help="pace a replayed table by its timestamps")
     c.set_defaults(func=_command_loop)

@@ -93,6 +93,7 @@ class CommandLoop:
         self.queue = FrameQueue(queue_frames, drop=True)
         self.realtime = realtime
         self.source_error: BaseException | None = None
+        self.consumer_error: BaseException | None = None
 
     @property
     def stats(self) -> LoopStats:
@@ -107,21 +108,28 @@ class CommandLoop:
             yield f
 
     def _consume(self) -> None:
-        while True:
-            f = self.queue.get()
-            if f is None:
-                break
-            for ev in self.machine.step(f):
-                try:
-                    self.sink(ev)
-                except Exception:  # noqa: BLE001 - a failing sink must not stop the robot loop
-                    self.machine.stats.sink_errors += 1
+        try:
+            while True:
+                f = self.queue.get()
+                if f is None:
+                    break
+                for ev in self.machine.step(f):
+                    try:
+                        self.sink(ev)
+                    except Exception:  # noqa: BLE001 - a failing sink must not stop the robot loop
+                        self.machine.stats.sink_errors += 1
+        except BaseException as exc:  # the machine itself failed (not one bad frame): end the loop, report it
+            self.consumer_error = exc
+            self.queue.cancel()
 
     def run(self, frames: Iterable[StreamFrame]) -> LoopStats:
         """Run until the source ends (or :meth:`stop`); returns the counters.
 
-        A source that fails with a :class:`~handsyn.errors.HandsynError` (e.g. a lost camera) ends the loop
-        cleanly (kept in :attr:`source_error`); any other error of the source is raised here.
+        A source that fails with a :class:`~handsyn.errors.HandsynError` (a video that does not exist, no camera, a
+        camera lost, a table without a ``handedness`` column) ends the loop cleanly: the error is kept in
+        :attr:`source_error` for the caller to report (``handsyn command-loop`` exits 2 with it), the counters are
+        returned. Any other error of the source, or an error of the state machine itself (kept in
+        :attr:`consumer_error`), is raised here.
         """
         producer = Producer(self._stamped(frames), self.queue, name="handsyn-producer")
         cons = threading.Thread(target=self._consume, name="handsyn-consumer", daemon=True)
@@ -136,6 +144,8 @@ class CommandLoop:
             raise
         self.machine.stats.dropped_frames = self.queue.dropped
         self.source_error = producer.error
+        if self.consumer_error is not None:
+            raise self.consumer_error
         if producer.error is not None and not isinstance(producer.error, HandsynError):
             raise producer.error
         return self.machine.stats

@@ -2,14 +2,41 @@
 runner-up's by more than a margin (10 %), otherwise answer "garbage"."""
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["GARBAGE", "DEFAULT_MARGIN", "apply_margin", "certainty_from_loglik", "MarginRuleMixin"]
+from handsyn.errors import InputError, excerpt
+
+__all__ = ["GARBAGE", "DEFAULT_MARGIN", "apply_margin", "certainty_from_loglik", "check_margin",
+           "MarginRuleMixin"]
 
 GARBAGE = "garbage"
 DEFAULT_MARGIN = 0.10
+
+
+def check_margin(margin: object, name: str = "margin") -> float:
+    """The garbage margin as a float in [0, 1], the one rule for training, prediction and model files.
+
+    Certainties sum to 1, so the gap between the two best lies in [0, 1]: 0 never rejects, 1 rejects every
+    sequence, and anything outside (or NaN) has no meaning.
+
+    Raises
+    ------
+    InputError
+        ``margin`` is not a real number in [0, 1] (``name`` says where it came from, e.g. ``--margin``).
+    """
+    if isinstance(margin, (bool, np.bool_)) or not isinstance(margin, (int, float, np.integer, np.floating)):
+        raise InputError(f"{name} must be a number in [0, 1] (0 never rejects), got {excerpt(margin)}")
+    try:
+        m = float(margin)
+    except OverflowError:
+        m = math.inf
+    if not 0.0 <= m <= 1.0:   # also NaN
+        raise InputError(f"{name} must be in [0, 1] (the gap between the two best certainties; 0 never "
+                         f"rejects, 0.10 in the thesis), got {excerpt(margin)}")
+    return m
 
 
 def certainty_from_loglik(loglik: np.ndarray, lengths: np.ndarray | None = None) -> np.ndarray:
@@ -50,6 +77,7 @@ def apply_margin(certainty: np.ndarray, classes: np.ndarray, margin: float = DEF
     gap : ndarray (n,)
         Best minus runner-up certainty.
     """
+    margin = check_margin(margin)
     c = np.asarray(certainty, dtype=float)
     order = np.argsort(-c, axis=1)
     best = c[np.arange(len(c)), order[:, 0]]

@@ -24,7 +24,9 @@ from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
 from handsyn.gestures.dynamic.quantize import (GestureDictionary, calibrate_threshold, compress, histogram_filter,
                                               kmeans, kmeans_silhouette, simplified_silhouette)
 
-__all__ = ["HMMGestureClassifier", "check_feature_sequences"]
+__all__ = ["HMMGestureClassifier", "check_feature_sequences", "MAX_STATES"]
+
+MAX_STATES = 50  # HMM states per gesture: the thesis uses 4-8; beyond this only memory and time grow
 
 
 def check_feature_sequences(X: Sequence[np.ndarray], n_features: int | None = None, min_frames: int = 1
@@ -193,6 +195,10 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
                 raise InputError(f"sequence {i}: has {x.shape[1]} features per frame, sequence 0 has {F}")
         if self.backend not in ("own", "hmmlearn"):
             raise InputError(f"unknown HMM backend {self.backend!r}; use 'own' or 'hmmlearn'")
+        for key, lo, hi in (("n_states", 1, MAX_STATES), ("n_iter", 1, 10_000)):
+            v = getattr(self, key)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+                raise InputError(f"{key} must be an integer in {lo}..{hi}, got {excerpt(v)}")
         frames = np.concatenate(X)
         self.scaler_mean_ = frames.mean(0)
         sd = frames.std(0)

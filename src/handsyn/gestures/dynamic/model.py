@@ -35,7 +35,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
-from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, check_margin
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
@@ -194,6 +194,7 @@ class DynamicGestureModel(BaseEstimator):
             ) -> "DynamicGestureModel":
         """Fit on raw sequences and their labels (converted to str)."""
         self.features_ = self._resolved_features()
+        check_margin(self.margin)   # before training: the saved model must load again
         if len(sequences) != len(labels):
             raise InputError(f"{len(sequences)} sequences but {len(labels)} labels")
         labels = [str(v) for v in labels]
@@ -216,8 +217,8 @@ class DynamicGestureModel(BaseEstimator):
                 margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Labels (``"garbage"`` where the margin rule rejects; ``margin=0`` never rejects) and scores."""
         check_is_fitted(self, "classifier_")
-        labels, score, _ = self.classifier_.predict_with_garbage(
-            self._features(sequences, ids), self.margin if margin is None else margin)
+        margin = self.margin if margin is None else check_margin(margin)   # before the features are computed
+        labels, score, _ = self.classifier_.predict_with_garbage(self._features(sequences, ids), margin)
         return labels, score
 
     # -- persistence -------------------------------------------------------------------------------------------
@@ -253,8 +254,7 @@ class DynamicGestureModel(BaseEstimator):
         try:
             self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
                        p.get("classifier_params") or {})
-            if not 0 <= self.margin <= 1:
-                raise ValueError(f"margin must be in [0, 1], got {self.margin}")
+            check_margin(self.margin, "its margin")
             self.features_ = self._resolved_features()
             clf_cls = CLASSIFIER_CLASSES.get(self.method) or (
                 TemporalFeatureClassifier if self.method.startswith("temporal") else

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from handsyn.errors import HandsynError, InputError
+from handsyn.gestures.dynamic.decision import check_margin
 from handsyn.tasks import TASKS  # re-exported: the vocabulary lives at the foundation (handsyn.tasks)
 
 __all__ = ["TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "StreamFrame", "Event", "LoopStats",
@@ -146,7 +147,10 @@ class GestureStateMachine:
         Consecutive frames with / without the start pose needed for START / STOP (debounce; a lost left hand
         counts as "no start pose").
     margin : float, optional
-        Override of the model's garbage margin.
+        Override of the model's garbage margin, in [0, 1].
+
+    A start/stop model trained on 2-D landmarks (``n_features_in_`` 9, e.g. from a Kazuhito ``keypoint.csv``) is
+    given the x, y of the left hand: its features (distances in hand lengths, angles) do not depend on the unit.
     """
 
     def __init__(self, start_stop: Any, recognizer: Any, commands: dict[str, str] | None = None,
@@ -162,7 +166,8 @@ class GestureStateMachine:
         self.buffer = CircularBuffer(buffer_frames)
         self.start_frames = start_frames
         self.stop_frames = stop_frames
-        self.margin = margin
+        self.margin = None if margin is None else check_margin(margin)
+        self._left_dims = 2 if getattr(start_stop, "n_features_in_", None) == 9 else 3
         self.state = 0
         self.stats = LoopStats()
         self._run = 0  # consecutive frames agreeing with the next transition
@@ -175,7 +180,7 @@ class GestureStateMachine:
         except ValueError:
             self.stats.skipped_frames += 1
             return []
-        start_pose = left is not None and bool(self.start_stop.is_start(left))
+        start_pose = left is not None and bool(self.start_stop.is_start(left[:, :self._left_dims]))
         events: list[Event] = []
         if self.state == 0:
             self._run = self._run + 1 if start_pose else 0
