@@ -13,7 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.datasets.public import is_number, read_kazuhito_labels, read_text
+from handsyn.datasets.trajectory import MAX_COORDINATE
 from handsyn.errors import InputError, excerpt
+
+MAX_CLASS_ID = 9999  # Kazuhito's demo has 4 classes; ids beyond the label file are named by number, one class each
 
 __all__ = ["POINT_HISTORY_CLASSES", "PointHistory", "read_point_history"]
 
@@ -74,26 +77,37 @@ def read_point_history(path: str | os.PathLike[str], steps: int = 16) -> PointHi
     if not p.is_file():
         raise InputError(f"{p}: point history file not found")
     names = _class_names(p)
-    rows: list[list[str]] = [ln.split(",") for ln in read_text(p, "point history file").splitlines() if ln.strip()]
-    if not rows:
+    numbered = [(n, ln.split(",")) for n, ln in enumerate(read_text(p, "point history file").splitlines(), 1)
+                if ln.strip()]
+    if not numbered:
         raise InputError(f"{p}: point history file is empty")
+    lines = [n for n, _ in numbered]   # file line of each row ("row N" is line N; blank lines are skipped)
+    rows = [r for _, r in numbered]
     want = 1 + 2 * steps
-    for i, r in enumerate(rows):
+    for n, r in numbered:
         if len(r) != want:
-            raise InputError(f"{p}: row {i + 1} has {len(r)} values, expected {want} (class id + {steps} x (x, y))")
+            raise InputError(f"{p}: row {n} has {len(r)} values, expected {want} (class id + {steps} x (x, y))")
     try:
         arr = np.asarray(rows, dtype=float)
     except ValueError:
-        r, c, v = next((r, c, v) for r, row in enumerate(rows) for c, v in enumerate(row) if not is_number(v))
-        raise InputError(f"{p}: row {r + 1}, field {c + 1} is not a number: {excerpt(v.strip())}") from None
+        n, c, v = next((n, c, v) for n, row in numbered for c, v in enumerate(row) if not is_number(v))
+        raise InputError(f"{p}: row {n}, field {c + 1} is not a number: {excerpt(v.strip())}") from None
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
-        raise InputError(f"{p}: NaN or infinite value on row {int(np.flatnonzero(bad)[0]) + 1}")
-    ids = arr[:, 0].astype(int)
-    bad = (ids != arr[:, 0]) | (ids < 0)
+        raise InputError(f"{p}: NaN or infinite value on row {lines[int(np.flatnonzero(bad)[0])]}")
+    far = (np.abs(arr[:, 1:]) > MAX_COORDINATE).any(axis=1)
+    if far.any():
+        r = int(np.flatnonzero(far)[0])
+        v = float(arr[r, 1:][np.abs(arr[r, 1:]).argmax()])
+        raise InputError(f"{p}: row {lines[r]}: coordinate {v:.3g} is beyond +-{MAX_COORDINATE:g} (the points are "
+                         "image-normalised, relative to the first step)")
+    cid = arr[:, 0]
+    bad = (cid != np.round(cid)) | (cid < 0) | (cid > MAX_CLASS_ID)
     if bad.any():
         r = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{p}: row {r + 1} has class id {float(arr[r, 0]):g}; class ids are whole numbers >= 0")
+        raise InputError(f"{p}: row {lines[r]} has class id {float(cid[r]):g}; class ids are whole numbers >= 0 "
+                         f"(at most {MAX_CLASS_ID})")
+    ids = cid.astype(int)
     if ids.max() >= len(names):
         # ids beyond the label file (or the four default names) are classes of their own, named by their id
         names = tuple(names) + tuple(str(i) for i in range(len(names), int(ids.max()) + 1))

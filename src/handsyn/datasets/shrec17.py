@@ -31,6 +31,9 @@ __all__ = [
 
 SHREC_N_JOINTS = 22
 MAX_SKELETON_BYTES = 16 * 1024 * 1024  # one recording is ~100 KB of text; refuses gzip bombs
+# Largest |coordinate| in metres: the RealSense sees hands within about 1 m (the data set's largest is 0.83 m); a
+# value beyond this is a damaged file, and 1e308 overflows the features (squares of differences) to inf
+SHREC_MAX_ABS_M = 100.0
 SHREC_PALM = 1
 SHREC_JOINT_NAMES: tuple[str, ...] = ("wrist", "palm") + tuple(
     f"{f}_{p}" for f in ("thumb", "index", "middle", "ring", "pinky") for p in ("base", "first", "second", "tip"))
@@ -113,7 +116,8 @@ def read_skeleton_file(path: str | os.PathLike[str]) -> np.ndarray:
     Raises
     ------
     InputError
-        Missing file, unreadable numbers, a line without 66 values, NaN values or no frame at all.
+        Missing file, unreadable numbers, a line without 66 values, NaN values, a coordinate beyond
+        +-:data:`SHREC_MAX_ABS_M` metres or no frame at all.
     """
     p = Path(path)
     if not p.is_file():
@@ -132,20 +136,28 @@ def read_skeleton_file(path: str | os.PathLike[str]) -> np.ndarray:
     except UnicodeDecodeError as exc:
         raise InputError(f"{p}: skeleton file is not plain numbers (byte {exc.start}: "
                          f"{excerpt(data[exc.start:exc.start + 8])})") from None
-    rows = [line.split() for line in text.splitlines() if line.strip()]
-    if not rows:
+    numbered = [(n, line.split()) for n, line in enumerate(text.splitlines(), 1) if line.strip()]
+    if not numbered:
         raise InputError(f"{p}: skeleton file has no frame")
-    for i, r in enumerate(rows):
+    lines = [n for n, _ in numbered]   # file line of each frame (blank lines are skipped)
+    rows = [r for _, r in numbered]
+    for n, r in numbered:
         if len(r) != SHREC_N_JOINTS * 3:
-            raise InputError(f"{p}: line {i + 1} has {len(r)} values, expected 66 (22 joints x 3)")
+            raise InputError(f"{p}: line {n} has {len(r)} values, expected 66 (22 joints x 3)")
     try:
         arr = np.asarray(rows, dtype=float).reshape(len(rows), SHREC_N_JOINTS, 3)
     except ValueError:
-        i, v = next((i, v) for i, r in enumerate(rows) for v in r if not is_number(v))
-        raise InputError(f"{p}: line {i + 1}: non-numeric value {excerpt(v)} in skeleton file") from None
+        n, v = next((n, v) for n, r in numbered for v in r if not is_number(v))
+        raise InputError(f"{p}: line {n}: non-numeric value {excerpt(v)} in skeleton file") from None
     bad = ~np.isfinite(arr).all(axis=(1, 2))
     if bad.any():
-        raise InputError(f"{p}: NaN or infinite values on line {int(np.flatnonzero(bad)[0]) + 1}")
+        raise InputError(f"{p}: NaN or infinite values on line {lines[int(np.flatnonzero(bad)[0])]}")
+    far = (np.abs(arr) > SHREC_MAX_ABS_M).any(axis=(1, 2))
+    if far.any():
+        i = int(np.flatnonzero(far)[0])
+        v = float(arr[i].flat[np.abs(arr[i]).argmax()])
+        raise InputError(f"{p}: line {lines[i]}: coordinate {v:.3g} m is not a hand position (beyond +-"
+                         f"{SHREC_MAX_ABS_M:g} m; SHREC'17 holds world coordinates in metres, within about 1 m)")
     return arr
 
 

@@ -25,13 +25,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from handsyn.datasets.landmark_table import _read_parquet
 from handsyn.errors import InputError, excerpt
 
-__all__ = ["TRAJECTORY_COLUMNS", "TrajectorySet", "normalize_trajectory", "read_trajectory_table",
+__all__ = ["MAX_COORDINATE", "TRAJECTORY_COLUMNS", "TrajectorySet", "normalize_trajectory", "read_trajectory_table",
            "trajectories_from_frame"]
 
 TRAJECTORY_COLUMNS = ("sequence", "label", "subject", "t", "x", "y", "z")
 MIN_SAMPLES = 2
+# Largest |coordinate| accepted, in any unit (pixels, millimetres, metres): real positions are far smaller, and the
+# features square differences of positions, which overflow to inf beyond ~1e154.
+MAX_COORDINATE = 1e9
+MAX_TIME = 1e12   # seconds: a time column beyond this is not a recording's
 
 
 @dataclass(frozen=True)
@@ -69,67 +74,124 @@ def normalize_trajectory(points: np.ndarray) -> np.ndarray:
     return p - p[:1]
 
 
+def _nested_cell(col: pd.Series) -> int | None:
+    """Row of the first cell holding a list, array, dict or set (a Parquet list / struct / map column), or None."""
+    if col.dtype != object and not isinstance(col.dtype, pd.ArrowDtype):
+        return None
+    nested = col.map(lambda v: isinstance(v, (list, tuple, dict, set, np.ndarray))).to_numpy(dtype=bool)
+    return int(np.flatnonzero(nested)[0]) if nested.any() else None
+
+
+def _row(r: int) -> str:
+    return f"row {r + 2} (line {r + 2} of a CSV, its header line 1)"
+
+
 def trajectories_from_frame(df: pd.DataFrame, name: str = "table", normalize: bool = True) -> TrajectorySet:
     """Group a trajectory table (a DataFrame) into sequences; see the module docstring for the columns.
 
     Raises
     ------
     InputError
-        A missing required column, a non-numeric or non-finite coordinate or time (naming the row), a sequence
-        with fewer than 2 samples or mixing labels or subjects, or a partly labelled table.
+        A missing required column, a cell holding a list or struct, a non-numeric, non-finite or absurd (beyond
+        +-1e9) coordinate or time (naming the row), a sequence with fewer than 2 samples or mixing labels or
+        subjects, or a partly labelled table.
     """
     missing = [c for c in ("sequence", "x", "y") if c not in df.columns]
     if missing:
-        have = ", ".join(map(str, df.columns[:10]))
+        have = ", ".join(excerpt(str(c), 40) for c in df.columns[:10])
         raise InputError(f"{name}: trajectory table lacks column(s) {', '.join(missing)} "
                          f"(needs sequence, x, y; optional label, subject, t, z; has {have})")
     if df.empty:
         raise InputError(f"{name}: the trajectory table has no row")
     df = df.reset_index(drop=True)
+    used = [c for c in TRAJECTORY_COLUMNS if c in df.columns]
+    if len(set(df.columns)) != len(df.columns):
+        dup = [c for c in used if list(df.columns).count(c) > 1]
+        if dup:
+            raise InputError(f"{name}: column {dup[0]!r} appears more than once")
+    for c in used:
+        r = _nested_cell(df[c])
+        if r is not None:
+            raise InputError(f"{name}: column {c!r} {_row(r)} holds {type(df[c].iloc[r]).__name__} "
+                             f"{excerpt(df[c].iloc[r])}; a trajectory table has one number or name per cell "
+                             "(a Parquet list or struct column cannot be read)")
     coords = ["x", "y"] + (["z"] if "z" in df.columns else [])
+    values: dict[str, np.ndarray] = {}
     for c in coords + (["t"] if "t" in df.columns else []):
-        vals = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        try:
+            vals = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        except (TypeError, ValueError, OverflowError):   # e.g. integers beyond float range
+            vals = np.array([_float_or_nan(v) for v in df[c]], dtype=float)
         bad = ~np.isfinite(vals)
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
             v = df[c].iloc[r]   # a value as the file gave it, not NumPy's repr (np.float64(nan))
-            shown = "empty or NaN" if pd.isna(v) else excerpt(v if isinstance(v, str) else str(v))
-            raise InputError(f"{name}: column {c!r} row {r + 2} (line {r + 2} of a CSV, its header line 1) is "
-                             f"{shown}, not a finite number")
-        df[c] = vals
-    if df["sequence"].isna().any():
-        r = int(np.flatnonzero(df["sequence"].isna().to_numpy())[0])
+            shown = "empty or NaN" if _isna(v) else excerpt(v if isinstance(v, str) else str(v))
+            raise InputError(f"{name}: column {c!r} {_row(r)} is {shown}, not a finite number")
+        huge = np.abs(vals) > (MAX_TIME if c == "t" else MAX_COORDINATE)
+        if huge.any():
+            r = int(np.flatnonzero(huge)[0])
+            what = f"a time beyond +-{MAX_TIME:g} s" if c == "t" else \
+                f"beyond +-{MAX_COORDINATE:g} (any unit: a real position is far smaller)"
+            raise InputError(f"{name}: column {c!r} {_row(r)} is {vals[r]:.3g}, {what}")
+        values[c] = vals
+    seq = df["sequence"]
+    if seq.isna().any():
+        r = int(np.flatnonzero(seq.isna().to_numpy())[0])
         raise InputError(f"{name}: column 'sequence' is empty on row {r + 2}")
-    key = df["sequence"].astype(str)
-    labelled = "label" in df.columns and df["label"].notna().any() and (df["label"].astype(str).str.strip() != "").any()
-    if labelled:
-        empty = df["label"].isna() | (df["label"].astype(str).str.strip() == "")
-        if empty.any():
-            r = int(np.flatnonzero(empty.to_numpy())[0])
-            raise InputError(f"{name}: column 'label' is empty on row {r + 2} (sequence {key.iloc[r]!r}); "
+    key = seq.astype(str).to_numpy(dtype=object)
+    labelled = False
+    if "label" in df.columns:
+        lab = df["label"]
+        empty = (lab.isna() | (lab.astype(str).str.strip() == "")).to_numpy(dtype=bool)
+        labelled = not empty.all()
+        if labelled and empty.any():
+            r = int(np.flatnonzero(empty)[0])
+            raise InputError(f"{name}: column 'label' is empty on row {r + 2} (sequence {excerpt(key[r])}); "
                              "label every row, or none at predict time")
-    ids: list[str] = []
-    trajs: list[np.ndarray] = []
-    labels: list[str] = []
-    subjects: list[str] = []
-    for k, g in df.groupby(key, sort=False):
-        if "t" in g.columns:
-            g = g.sort_values("t", kind="stable")
-        if len(g) < MIN_SAMPLES:
-            raise InputError(f"{name}: sequence {k!r} has {len(g)} sample(s); a trajectory needs at least "
-                             f"{MIN_SAMPLES}")
-        for col, out in (("label", labels), ("subject", subjects)):
-            if col == "label" and not labelled or col not in g.columns:
-                continue
-            vals = g[col].astype(str).unique()
-            if len(vals) > 1:
-                raise InputError(f"{name}: sequence {k!r} mixes {col}s {', '.join(vals[:5])}")
-            out.append(str(vals[0]))
-        p = g[coords].to_numpy(dtype=float)
-        ids.append(str(k))
-        trajs.append(normalize_trajectory(p) if normalize else p)
-    return TrajectorySet(ids, trajs, np.asarray(labels) if labelled else None,
-                         np.asarray(subjects) if "subject" in df.columns else None)
+    # group by sequence in order of first appearance, ordered by t (stable) within one: vectorised, so 100,000
+    # short sequences take well under a second
+    codes, uniques = pd.factorize(key, sort=False)
+    order = np.lexsort((values["t"], codes)) if "t" in values else np.argsort(codes, kind="stable")
+    counts = np.bincount(codes, minlength=len(uniques))
+    short = np.flatnonzero(counts < MIN_SAMPLES)
+    if len(short):
+        k = int(short[0])
+        raise InputError(f"{name}: sequence {excerpt(str(uniques[k]))} has {counts[k]} sample(s); a trajectory "
+                         f"needs at least {MIN_SAMPLES}")
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    per_sequence: dict[str, np.ndarray | None] = {"label": None, "subject": None}
+    for col in per_sequence:
+        if col not in df.columns or (col == "label" and not labelled):
+            continue
+        text = df[col].astype(str).to_numpy(dtype=object)[order]
+        first = text[bounds[:-1]]
+        mixed = np.flatnonzero(text != np.repeat(first, counts))
+        if len(mixed):
+            k = int(np.searchsorted(bounds, mixed[0], side="right") - 1)
+            vals = pd.unique(text[bounds[k]:bounds[k + 1]])
+            raise InputError(f"{name}: sequence {excerpt(str(uniques[k]))} mixes {col}s "
+                             f"{', '.join(excerpt(str(v), 40) for v in vals[:5])}")
+        per_sequence[col] = first.astype(str)
+    points = np.column_stack([values[c] for c in coords])[order]
+    trajs = [points[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    if normalize:
+        trajs = [normalize_trajectory(p) for p in trajs]
+    return TrajectorySet([str(u) for u in uniques], trajs, per_sequence["label"], per_sequence["subject"])
+
+
+def _isna(v: object) -> bool:
+    try:
+        return bool(pd.isna(v))
+    except (TypeError, ValueError):
+        return False
+
+
+def _float_or_nan(v: object) -> float:
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return float("nan")
 
 
 def read_trajectory_table(path: str | os.PathLike[str], normalize: bool = True) -> TrajectorySet:
@@ -142,7 +204,7 @@ def read_trajectory_table(path: str | os.PathLike[str], normalize: bool = True) 
         if suffix == ".csv":
             df = pd.read_csv(p)
         elif suffix in (".parquet", ".pq"):
-            df = pd.read_parquet(p)
+            df = _read_parquet(p)   # falls back to the stored columns when the pandas metadata is damaged
         else:
             raise InputError(f"{p}: a trajectory table must be .csv or .parquet")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:

@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from handsyn.datasets.trajectory import MAX_COORDINATE  # largest |coordinate|, any unit
 from handsyn.errors import InputError
 
 __all__ = [
     "F_NAMES", "N_SEQUENCE_FEATURES", "N_STATIC_FEATURES", "N_JOINT_FEATURES", "palm_centre", "hand_length",
     "sequence_features", "static_features", "joint_features", "path_features", "trajectory_features",
     "check_sequence", "check_trajectory", "KEY_DISTANCE_PAIRS", "key_distances", "path_distance_features",
+    "MAX_COORDINATE",
 ]
 
 _TIPS = (4, 8, 12, 16, 20)
@@ -61,12 +63,17 @@ def check_sequence(landmarks: np.ndarray, name: str = "sequence", min_frames: in
     if bad.any():
         raise InputError(f"{name}: NaN or infinite landmarks in frame {int(np.flatnonzero(bad)[0])} "
                          f"({int(bad.sum())} bad frame(s)); drop or interpolate them first")
+    huge = (np.abs(arr) > MAX_COORDINATE).any(axis=(1, 2))
+    if huge.any():
+        f = int(np.flatnonzero(huge)[0])
+        raise InputError(f"{name}: landmark coordinate {float(arr[f].flat[np.abs(arr[f]).argmax()]):.3g} in frame {f} is beyond "
+                         f"+-{MAX_COORDINATE:g} (any unit: a real position is far smaller)")
     return arr
 
 
 def check_trajectory(points: np.ndarray, name: str = "trajectory", unit: str = "sample") -> np.ndarray:
-    """A raw trajectory (T, 2 | 3) as floats, at least 2 finite ``unit``\ s (the messages' word for a row); else an
-    :class:`InputError` naming it."""
+    """A raw trajectory (T, 2 | 3) as floats: at least 2 rows, finite and within +-:data:`MAX_COORDINATE`; else an
+    :class:`InputError` naming it (``unit`` is the messages' word for a row)."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] not in (2, 3):
         raise InputError(f"{name}: expected a trajectory of shape ({unit}s, 2) or ({unit}s, 3), got {p.shape}")
@@ -74,6 +81,11 @@ def check_trajectory(points: np.ndarray, name: str = "trajectory", unit: str = "
         raise InputError(f"{name}: has {len(p)} {unit}(s), a trajectory needs at least 2")
     if not np.isfinite(p).all():
         raise InputError(f"{name}: NaN or infinite value in {unit} {int(np.flatnonzero(~np.isfinite(p).all(1))[0])}")
+    huge = (np.abs(p) > MAX_COORDINATE).any(axis=1)
+    if huge.any():
+        i = int(np.flatnonzero(huge)[0])
+        raise InputError(f"{name}: coordinate {float(p[i][np.abs(p[i]).argmax()]):.3g} in {unit} {i} is beyond "
+                         f"+-{MAX_COORDINATE:g} (any unit: a real position is far smaller)")
     return p
 
 

@@ -11,7 +11,8 @@ a diagonal ``A`` plus a rank-``n`` part ``U' U`` (``U`` stacks the scaled centre
 shrinkage ``l_k`` needs only ``||Z' Z||_F = ||Z Z'||_F``, so it comes from the ``n_k x n_k`` Gram matrix, and
 ``Sigma^-1 M`` comes from the Woodbury identity with one ``n x n`` solve. Cost ``O(n^2 D)`` instead of ``O(D^3)``:
 on SHREC'17 (1540-1568 training sequences, 2020-value descriptors) 3-7 s instead of 52-103 s per fit on
-loaded cores (docs/dynamic.md).
+loaded cores (docs/dynamic.md). With more samples than features (thousands of short trajectories, a few dozen
+values each) the ``D x D`` system is the smaller one and is solved directly: ``O(n D^2)``, never ``O(n^3)``.
 """
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def ledoit_wolf_shrinkage(z: np.ndarray) -> tuple[float, float]:
     sq = np.einsum("ij,ij->i", z, z)                     # squared norm of each sample
     trace = sq.sum() / n
     mu = trace / d
-    gram = z @ z.T
+    gram = z @ z.T if n <= d else z.T @ z                 # the smaller Gram matrix: same Frobenius norm
     delta_ = float(np.einsum("ij,ij->", gram, gram)) / n ** 2   # ||z'z||_F^2 / n^2 = ||z z'||_F^2 / n^2
     beta_ = float((sq ** 2).sum())                        # sum_ij ((z^2)'(z^2))_ij
     beta = (beta_ / n - delta_) / (d * n)
@@ -93,6 +94,8 @@ def shrinkage_lda(X: np.ndarray, y: Sequence[Any]) -> tuple[np.ndarray, np.ndarr
     if not (diag > 0).all():   # no shrinkage anywhere (degenerate classes): least squares, as scikit-learn
         coef = np.linalg.lstsq(np.diag(diag) + u.T @ u, means.T, rcond=None)[0].T
         return _finish(classes, priors, means, coef)
+    if len(u) > d:   # more samples than features (many short sequences): the D x D system is the smaller one
+        return _finish(classes, priors, means, np.linalg.solve(np.diag(diag) + u.T @ u, means.T).T)
     inv = 1.0 / diag
     a_m = inv[:, None] * means.T                          # A^-1 M, (D, M)
     u_a = u * inv                                         # U A^-1, (m, D)
