@@ -1,23 +1,46 @@
-"""The start/stop SVM and the state machine / producer-consumer loop on a stream built from real SHREC'17 hands."""
+"""The start/stop SVM and the state machine / producer-consumer loop on a stream built from real SHREC'17 hands:
+the 39 sequences bundled in ``tests/fixtures/shrec17``, so these tests run on every checkout."""
 from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from _shrec_session import gesture_stream, shrec_session_parts, write_session_table
+from _shrec_session import gesture_stream, write_session_table
 
+from handsyn import link
 from handsyn.datasets.landmark_table import landmarks_to_frame
+from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.dynamic import CircularBuffer, GestureStateMachine, StartStopSVM, StreamFrame
+from handsyn.gestures.dynamic import CircularBuffer, DynamicGestureModel, GestureStateMachine, StartStopSVM, StreamFrame
 from handsyn.runtime import CommandLoop, FrameQueue, ListSink, frames_from_table
+
+SHREC_FIXTURE = Path(__file__).parent / "fixtures" / "shrec17"
+TASK_OF_GESTURE = {7: "next", 8: "previous"}   # swipe right / swipe left
+
+
+def fixture_session_parts():
+    """Start/stop SVM, dynamic model, closed and open hands ``(n, 21, 3)``, and subject 25's test sequences, from
+    the bundled SHREC'17 excerpt (subjects 2, 3, 4 train; 25 is unseen)."""
+    grab = read_shrec17(SHREC_FIXTURE, gestures=[1], fingers=[2], subjects=[2, 3, 4, 25])
+    expand = read_shrec17(SHREC_FIXTURE, gestures=[3], fingers=[2], subjects=[2, 3, 4, 25])
+    fist = np.concatenate([s.landmarks[-3:] for s in grab])       # end of a grab: closed hand = start pose
+    open_ = np.concatenate([s.landmarks[-3:] for s in expand])    # end of an expand: open hand = anything else
+    ss = StartStopSVM().fit(StartStopSVM.features(np.concatenate([fist, open_])),
+                            ["start"] * len(fist) + ["stop"] * len(open_))
+    train = read_shrec17(SHREC_FIXTURE, gestures=[7, 8], subjects=[2, 3, 4])
+    dyn = DynamicGestureModel("trajectory").fit([s.landmarks for s in train],
+                                                [TASK_OF_GESTURE[s.gesture] for s in train])
+    test = read_shrec17(SHREC_FIXTURE, gestures=[7, 8], subjects=[25])
+    return ss, dyn, fist, open_, test
 
 
 @pytest.fixture(scope="module")
 def parts():
-    return shrec_session_parts()
+    return fixture_session_parts()
 
 
 def test_startstop_svm_numpy_decision_matches_sklearn_and_round_trips(parts, tmp_path):
@@ -42,20 +65,20 @@ def test_startstop_svm_numpy_decision_matches_sklearn_and_round_trips(parts, tmp
 def test_state_machine_detects_gestures_and_skips_bad_frames(parts):
     ss, dyn, fist, open_, test = parts
     frames, t, truth = [], 0.0, []
-    for s in test[:6]:
+    for s in test:
         f, t = gesture_stream(fist, open_, s.landmarks, t, bad_every=10)
         frames += f
-        truth.append("next" if s.gesture == 5 else "previous")
+        truth.append(TASK_OF_GESTURE[s.gesture])
     frames.append(StreamFrame(t, np.zeros((20, 3)), None))  # wrong joint count
     sm = GestureStateMachine(ss, dyn)
     events = [e for f in frames for e in sm.step(f)]
     kinds = [e.kind for e in events]
-    assert kinds.count("START") == kinds.count("STOP") == 6
+    assert len(test) == 4 and kinds.count("START") == kinds.count("STOP") == 4
     assert kinds[:2] == ["START", "STOP"] and kinds[2] in ("DETECTED", "GARBAGE")
     detected = [e for e in events if e.kind in ("DETECTED", "GARBAGE")]
-    assert len(detected) == 6
+    assert len(detected) == 4
     right = sum(e.label == want for e, want in zip(detected, truth))
-    assert right >= 5
+    assert right >= 3
     assert all(e.command == e.label for e in detected if e.kind == "DETECTED")  # next / previous are tasks
     n_bad = sum(1 for f in frames if f.right is not None and np.isnan(f.right).any()) + 1
     assert sm.stats.skipped_frames == n_bad and sm.state == 0
@@ -116,7 +139,6 @@ def test_frames_from_table_replays_hands(parts):
 
 
 def test_command_loop_cli_replays_a_table_and_sends_tasks_over_the_link(parts, tmp_path, capsys):
-    link = pytest.importorskip("handsyn.link")
     from handsyn.cli.main import main
     from handsyn.robots import load_robot
 
@@ -138,5 +160,5 @@ def test_command_loop_cli_replays_a_table_and_sends_tasks_over_the_link(parts, t
     detected = [e for e in out if e["kind"] == "DETECTED"]
     assert [e["kind"] for e in out].count("START") == 2
     assert backend.tasks == [e["command"] for e in detected] and len(detected) == 2
-    want = ["next" if s.gesture == 5 else "previous" for s in (test[0], test[-1])]
+    want = [TASK_OF_GESTURE[s.gesture] for s in (test[0], test[-1])]
     assert [e["label"] for e in detected] == want
