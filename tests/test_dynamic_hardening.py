@@ -295,3 +295,73 @@ def test_positional_arguments_have_help(command, capsys):
     block = out.split("positional arguments:")[1].split("options:")[0]
     described = {ln.split()[0]: ln.split()[1:] for ln in block.splitlines() if ln.strip()}
     assert described.get("model") and described.get("path"), block
+
+
+# -- 7. model files: class names are strings; a SHREC'17 model's label set agrees with its classes ----------------
+def _rewrite_manifest(src: Path, dest: Path, edit) -> Path:
+    import json
+    import zipfile
+    with zipfile.ZipFile(src) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    man = json.loads(members["manifest.json"])
+    edit(man)
+    members["manifest.json"] = json.dumps(man).encode()
+    with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, b in members.items():
+            z.writestr(n, b)
+    return dest
+
+
+@pytest.fixture(scope="module")
+def shrec_model(tmp_path_factory):
+    d = tmp_path_factory.mktemp("shrec_model")
+    assert main(["train", "dynamic", "--data", str(SHREC), "--format", "shrec17", "--method", "temporal",
+                 "-o", str(d / "m.zip")]) == 0
+    return d / "m.zip"
+
+
+@pytest.mark.parametrize("value, says", [(5, "class 1 must be a name \\(a string\\), got 5"),
+                                         ({"a": 1}, "class 1 must be a name"),
+                                         (None, "class 1 must be a name")])
+def test_a_model_file_with_a_class_that_is_not_a_name_is_refused(shrec_model, value, says, tmp_path, capsys):
+    bad = _rewrite_manifest(shrec_model, tmp_path / "bad.zip",
+                            lambda m: m["params"]["classifier"]["classes"].__setitem__(0, value))
+    rc = main(["predict-seq", str(bad), str(SHREC), "--format", "shrec17", "-o", str(tmp_path / "p.csv")])
+    assert rc == 2
+    assert re.search(f"bad.zip: corrupt dynamic gesture model \\({says}", _error(capsys))
+    assert not (tmp_path / "p.csv").exists()
+
+
+@pytest.mark.parametrize("classes, label_set, says", [
+    (["1", "3", "5", "7", "20"], "shrec14", "says label set shrec14, but its class 20 is not a SHREC'17 class 1-14"),
+    (["1", "3", "5", "7", "\u00b2"], "shrec14", "was not trained on SHREC'17 gesture numbers"),
+])
+def test_a_shrec_model_whose_label_set_disagrees_with_its_classes_is_refused(shrec_model, classes, label_set, says,
+                                                                            tmp_path, capsys):
+    def edit(m):
+        m["params"]["classifier"]["classes"] = classes
+        m["params"]["metadata"]["label_set"] = label_set
+    bad = _rewrite_manifest(shrec_model, tmp_path / "bad.zip", edit)
+    rc = main(["evaluate-seq", str(bad), str(SHREC), "--format", "shrec17", "--unknown-as-garbage"])
+    assert rc == 2
+    assert says in _error(capsys)
+
+
+# -- 8. trajectory tables: a column named twice or in the wrong case is not silently ignored ------------------------
+@pytest.mark.parametrize("header, says", [
+    ("sequence,label,t,x,y,label", "column 'label' appears more than once in the header"),
+    ("sequence,label,x,x,y", "column 'x' appears more than once in the header"),
+    ("sequence,label,T,x,y", "column 'T': the trajectory columns are named in lower case without spaces \\('t'\\)"),
+    ("sequence,Label,t,x,y", "column 'Label': .* \\('label'\\)"),
+])
+def test_trajectory_csv_header_with_a_doubled_or_miscased_column_is_refused(header, says, tmp_path, capsys):
+    df = _table()[["sequence", "label", "t", "x", "y"]]
+    body = df.to_csv(index=False).split("\n", 1)[1]
+    if header.count(",") == 5:   # one more column: its values
+        body = "\n".join(ln + ",left" if ln else ln for ln in body.split("\n"))
+    (tmp_path / "t.csv").write_text(header + "\n" + body)
+    rc = main(["train", "dynamic", "--data", str(tmp_path / "t.csv"), "--format", "trajectory",
+               "-o", str(tmp_path / "m.zip")])
+    assert rc == 2
+    assert re.search(says, _error(capsys))
+    assert not (tmp_path / "m.zip").exists()

@@ -79,14 +79,25 @@ def _shrec_label_set(args: argparse.Namespace) -> str | None:
     return f"shrec{args.classes}" if args.format == "shrec17" else None
 
 
-def _model_label_set(model: Any) -> str:
-    """``shrec14`` or ``shrec28``: from the model's metadata, else from its class labels."""
+def _whole_number(text: str) -> bool:
+    """``text`` is a plain whole number (ASCII digits, at most 18: ``int`` takes it, no Unicode digit)."""
+    return text.isascii() and text.isdigit() and len(text) <= 18
+
+
+def _model_label_set(model: Any, name: str = "this model") -> str:
+    """``shrec14`` or ``shrec28``: from the model's metadata, else from its class labels (``name``: the model
+    file, for the messages)."""
     ls = getattr(model, "metadata", {}).get("label_set")
-    if ls in ("shrec14", "shrec28"):
-        return ls
-    nums = [int(c) for c in model.classes_ if str(c).isdigit()]
+    nums = [int(c) for c in map(str, model.classes_) if _whole_number(c)]
     if len(nums) != len(model.classes_):
-        raise InputError("this model was not trained on SHREC'17 gesture numbers; use the format it was trained on")
+        raise InputError(f"{name}: was not trained on SHREC'17 gesture numbers; use the format it was trained on")
+    if ls in ("shrec14", "shrec28"):
+        top = 14 if ls == "shrec14" else 28
+        bad = [n for n in nums if not 1 <= n <= top]
+        if bad:
+            raise InputError(f"{name}: says label set {ls}, but its class {bad[0]} is not a SHREC'17 class "
+                             f"1-{top}")
+        return ls
     return "shrec28" if max(nums) > 14 else "shrec14"  # a 28-class model with only labels <= 14 is not useful
 
 
@@ -127,7 +138,7 @@ def _predictions(args: argparse.Namespace):
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
         raise InputError(f"{args.model}: was trained on --format {trained_on} data, not {args.format}")
-    label_set = _model_label_set(model) if args.format == "shrec17" else None
+    label_set = _model_label_set(model, args.model) if args.format == "shrec17" else None
     if args.format == "shrec17" and args.classes == 28 and label_set == "shrec14":
         raise InputError(f"{args.model}: was trained on the 14 SHREC'17 classes; --classes 28 needs a model "
                          "trained with --classes 28")
@@ -161,14 +172,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     if data.labels is None:
         raise InputError(f"{args.path}: has no labels to evaluate against")
     known = {str(c) for c in model.classes_}
-    if args.format == "shrec17" and _model_label_set(model) == "shrec28" and args.classes == 14:
+    if args.format == "shrec17" and _model_label_set(model, args.model) == "shrec28" and args.classes == 14:
         known = {str(shrec_gesture_of_label28(c)) for c in known}
     unknown = sorted(set(data.labels) - known)
     if unknown and not args.unknown_as_garbage:
         raise InputError(f"{args.path}: label(s) {', '.join(unknown[:10])} are not classes of {args.model} "
                          f"({', '.join(sorted(known))}); pass --unknown-as-garbage to score them as garbage")
     truth = np.array(["garbage" if t in unknown else t for t in data.labels])
-    order = sorted(known, key=lambda s: (not s.isdigit(), int(s) if s.isdigit() else 0, s))
+    order = sorted(known, key=lambda s: (not _whole_number(s), int(s) if _whole_number(s) else 0, s))
     table = confusion_table(truth, labels, labels=order, garbage=GARBAGE, normalize=True)
     acc = float(np.mean(labels == truth))
     print(f"accuracy {100 * acc:.1f} % on {len(truth)} sequences; rejected {100 * np.mean(labels == 'garbage'):.1f} %")

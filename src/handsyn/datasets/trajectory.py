@@ -18,6 +18,7 @@ so another person's bigger, faster, differently sampled gesture, or a table with
 """
 from __future__ import annotations
 
+import csv
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,6 +106,11 @@ def trajectories_from_frame(df: pd.DataFrame, name: str = "table", normalize: bo
         raise InputError(f"{name}: the trajectory table has no row")
     df = df.reset_index(drop=True)
     used = [c for c in TRAJECTORY_COLUMNS if c in df.columns]
+    for c in df.columns:   # 'T' or 'Subject' would be ignored as an extra column: the recording unordered, unsplit
+        low = str(c).strip().lower()
+        if low in TRAJECTORY_COLUMNS and low not in df.columns:
+            raise InputError(f"{name}: column {excerpt(str(c), 40)}: the trajectory columns are named in lower case "
+                             f"without spaces ({low!r})")
     if len(set(df.columns)) != len(df.columns):
         dup = [c for c in used if list(df.columns).count(c) > 1]
         if dup:
@@ -194,6 +200,16 @@ def _float_or_nan(v: object) -> float:
         return float("nan")
 
 
+def _check_csv_header(p: Path) -> None:
+    """A column named twice in a CSV header (pandas would rename the second ``x.1`` and read the first alone)."""
+    with open(p, "rb") as fh:
+        line = fh.readline(1 << 20).decode("utf-8", "replace")
+    names = [c.strip() for c in next(csv.reader([line]), [])]
+    dup = next((c for c in TRAJECTORY_COLUMNS if names.count(c) > 1), None)
+    if dup is not None:
+        raise InputError(f"{p}: column {dup!r} appears more than once in the header")
+
+
 def read_trajectory_table(path: str | os.PathLike[str], normalize: bool = True) -> TrajectorySet:
     """Read a trajectory table from CSV or Parquet (see the module docstring)."""
     p = Path(path)
@@ -203,6 +219,7 @@ def read_trajectory_table(path: str | os.PathLike[str], normalize: bool = True) 
     try:
         if suffix == ".csv":
             df = pd.read_csv(p)
+            _check_csv_header(p)
         elif suffix in (".parquet", ".pq"):
             df = _read_parquet(p)   # falls back to the stored columns when the pandas metadata is damaged
         else:

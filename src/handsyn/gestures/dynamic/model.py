@@ -251,6 +251,10 @@ class DynamicGestureModel(BaseEstimator):
         for key in ("classifier_params", "metadata"):
             if not isinstance(p.get(key) or {}, dict):
                 raise ModelFileError(f"{path}: corrupt dynamic gesture model ({key!r} must be an object)")
+        spec = p["classifier"]   # the class names: at its top, or in each member of a net ensemble
+        for part in (spec, spec.get("net"), spec.get("temporal")):
+            if isinstance(part, dict) and "classes" in part:
+                _check_class_names(part["classes"], path)
         try:
             self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
                        p.get("classifier_params") or {})
@@ -271,6 +275,21 @@ class DynamicGestureModel(BaseEstimator):
         self.metadata = dict(p.get("metadata") or {})
         _self_check(self.classifier_, path)
         return self
+
+
+def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:
+    """The class names a model file stores: a list of 2 or more distinct strings (training writes nothing else);
+    a number or an object would come out of ``predict-seq`` as a made-up label."""
+    if not isinstance(classes, list) or len(classes) < 2:
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model (its classes must be a list of 2 or more "
+                             f"names, got {excerpt(classes)})")
+    for i, c in enumerate(classes):
+        if not isinstance(c, str):
+            raise ModelFileError(f"{path}: corrupt dynamic gesture model (class {i + 1} must be a name (a "
+                                 f"string), got {excerpt(c)})")
+    if len(set(classes)) != len(classes):
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model (its classes repeat a name: "
+                             f"{excerpt(classes)})")
 
 
 def _self_check(clf: Any, path: str | os.PathLike[str]) -> None:
