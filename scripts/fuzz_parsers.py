@@ -614,6 +614,14 @@ def _innermost(tb: Any) -> str:
     return f"{Path(f.filename).name}:{f.name}"
 
 
+def _mapped_bytes() -> int:
+    """This process's virtual memory size (0 where /proc is missing)."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
 def run_child(target: Target, case: Path, seed: Path, work: Path, mem_gb: float, timeout: float) -> dict[str, Any]:
     """Run one case in a forked child; the outcome as a dict."""
     err_path = work / f"stderr-{os.getpid()}.txt"  # per harness process: several may share a work folder
@@ -626,7 +634,10 @@ def run_child(target: Target, case: Path, seed: Path, work: Path, mem_gb: float,
     if pid == 0:  # child
         os.close(rfd)
         try:
-            resource.setrlimit(resource.RLIMIT_AS, (int(mem_gb * 2 ** 30), int(mem_gb * 2 ** 30)))
+            # on top of what the harness already maps (a fork inherits it: pyarrow's allocator alone reserves
+            # gigabytes once a Parquet case was built, and a child left no room cannot start a thread)
+            limit = _mapped_bytes() + int(mem_gb * 2 ** 30)
+            resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
             fd = os.open(err_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
             os.dup2(fd, 2)
             devnull = os.open(os.devnull, os.O_WRONLY)
@@ -724,7 +735,7 @@ def main(argv: list[str] | None = None) -> int:
     threadpool_limits(1)
     import importlib
     importlib.import_module("handsyn.cli.main").build_parser()  # import every command module before forking
-    import handsyn.datasets.public, handsyn.gestures.dynamic.live, handsyn.gestures.dynamic.model  # noqa: E401,F401
+    import handsyn.datasets.public, handsyn.runtime.command_loop, handsyn.gestures.dynamic.model  # noqa: E401,F401
     import handsyn.gestures.dynamic.startstop, handsyn.synergies.library, pyarrow.parquet  # noqa: E401,F401
     corpus = build_corpus(args.work)
     chosen = targets(corpus, args.work) + plugin_targets(args.work)
