@@ -35,7 +35,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
-from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, check_margin
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
@@ -194,6 +194,7 @@ class DynamicGestureModel(BaseEstimator):
             ) -> "DynamicGestureModel":
         """Fit on raw sequences and their labels (converted to str)."""
         self.features_ = self._resolved_features()
+        check_margin(self.margin)   # before training: the saved model must load again
         if len(sequences) != len(labels):
             raise InputError(f"{len(sequences)} sequences but {len(labels)} labels")
         labels = [str(v) for v in labels]
@@ -216,8 +217,8 @@ class DynamicGestureModel(BaseEstimator):
                 margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Labels (``"garbage"`` where the margin rule rejects; ``margin=0`` never rejects) and scores."""
         check_is_fitted(self, "classifier_")
-        labels, score, _ = self.classifier_.predict_with_garbage(
-            self._features(sequences, ids), self.margin if margin is None else margin)
+        margin = self.margin if margin is None else check_margin(margin)   # before the features are computed
+        labels, score, _ = self.classifier_.predict_with_garbage(self._features(sequences, ids), margin)
         return labels, score
 
     # -- persistence -------------------------------------------------------------------------------------------
@@ -250,11 +251,14 @@ class DynamicGestureModel(BaseEstimator):
         for key in ("classifier_params", "metadata"):
             if not isinstance(p.get(key) or {}, dict):
                 raise ModelFileError(f"{path}: corrupt dynamic gesture model ({key!r} must be an object)")
+        spec = p["classifier"]   # the class names: at its top, or in each member of a net ensemble
+        for part in (spec, spec.get("net"), spec.get("temporal")):
+            if isinstance(part, dict) and "classes" in part:
+                _check_class_names(part["classes"], path)
         try:
             self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
                        p.get("classifier_params") or {})
-            if not 0 <= self.margin <= 1:
-                raise ValueError(f"margin must be in [0, 1], got {self.margin}")
+            check_margin(self.margin, "its margin")
             self.features_ = self._resolved_features()
             clf_cls = CLASSIFIER_CLASSES.get(self.method) or (
                 TemporalFeatureClassifier if self.method.startswith("temporal") else
@@ -271,6 +275,21 @@ class DynamicGestureModel(BaseEstimator):
         self.metadata = dict(p.get("metadata") or {})
         _self_check(self.classifier_, path)
         return self
+
+
+def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:
+    """The class names a model file stores: a list of 2 or more distinct strings (training writes nothing else);
+    a number or an object would come out of ``predict-seq`` as a made-up label."""
+    if not isinstance(classes, list) or len(classes) < 2:
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model (its classes must be a list of 2 or more "
+                             f"names, got {excerpt(classes)})")
+    for i, c in enumerate(classes):
+        if not isinstance(c, str):
+            raise ModelFileError(f"{path}: corrupt dynamic gesture model (class {i + 1} must be a name (a "
+                                 f"string), got {excerpt(c)})")
+    if len(set(classes)) != len(classes):
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model (its classes repeat a name: "
+                             f"{excerpt(classes)})")
 
 
 def _self_check(clf: Any, path: str | os.PathLike[str]) -> None:
