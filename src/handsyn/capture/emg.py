@@ -11,12 +11,15 @@ counts), the sampling rate, channel names and where it came from. Formats:
     label alternates between 0 (rest) and the file's gesture. Lines that are two lines glued together (17
     fields) are skipped with a warning; labels may carry spaces.
 
-A wrong channel count or a non-numeric value is an :class:`~handsyn.errors.InputError` naming the file and the
-line; flat and saturated channels are reported by :func:`handsyn.emg.channel_quality`.
+A wrong channel count, a non-numeric value, or a value that is not finite or lies beyond ``±EMG_MAX_ABS`` (2^31,
+the range of a 32-bit ADC) is an :class:`~handsyn.errors.InputError` naming the file, the line and the column;
+flat and saturated channels are reported by :func:`handsyn.emg.channel_quality`.
 """
 from __future__ import annotations
 
+import io
 import logging
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -24,12 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 
 __all__ = [
     "EMG_FORMATS", "EmgRecording", "EmgFileInfo", "THREEDC_CLASSES", "MYO_CLASSES", "THREEDC_RATE_HZ",
     "MYO_RATE_HZ", "read_emg_file", "read_3dc_file", "read_myo_file", "list_emg_files", "parse_3dc_name",
-    "detect_emg_format",
+    "detect_emg_format", "EMG_MAX_ABS",
 ]
 
 log = logging.getLogger(__name__)
@@ -51,6 +54,9 @@ MYO_CLASSES: dict[int, str] = {
 }
 # ADC range of the int8 Myo samples; the 3DC range is not documented, so saturation there is found from plateaus
 _MYO_FULL_SCALE = (-128.0, 127.0)
+#: Largest |sample| read from a file: EMG files hold ADC counts, and no converter gives more than 32 bits; larger
+#: values (1e308) would overflow the envelope filters into empty cells.
+EMG_MAX_ABS = 2.0 ** 31
 _THREEDC_NAME = re.compile(r"^3dc_EMG_gesture_(\d+)_(\d+)\.txt$", re.IGNORECASE)
 
 
@@ -132,23 +138,48 @@ def parse_3dc_name(path: str | os.PathLike[str]) -> tuple[int, int]:
     return cycle, label
 
 
-def _read_lines(path: Path) -> list[str]:
+def _read_text(path: Path) -> str:
     if not path.is_file():
         raise InputError(f"{path}: EMG file not found" if not path.exists() else f"{path}: not a file")
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
+        return path.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not a text EMG file ({exc.reason} at byte {exc.start})") from None
-    lines = text.splitlines()
-    return lines
 
 
-def _parse_rows(path: Path, lines: list[str], n_fields: int, skip_doubled: bool) -> tuple[np.ndarray, int]:
-    """Parse comma-separated numbers, ``n_fields`` per line; returns (rows, number of skipped glued lines)."""
+def _read_lines(path: Path) -> list[str]:
+    return _read_text(path).splitlines()
+
+
+def _fast_rows(text: str, n_fields: int) -> np.ndarray | None:
+    """The samples of a well-formed file in one C pass (numpy's reader), or None when any line is unusual (a glued
+    line, a bad value, a value out of range, a blank line with spaces): the line-by-line parser then reads it and
+    names the problem."""
+    if not text.strip():
+        return None
+    try:
+        a = np.loadtxt(io.StringIO(text), delimiter=",", comments=None, dtype=float, ndmin=2)
+    except ValueError:
+        return None
+    if a.shape[0] == 0 or a.shape[1] != n_fields or not (np.abs(a) <= EMG_MAX_ABS).all():
+        return None
+    return a
+
+
+def _parse_rows(path: Path, text: str, n_fields: int, skip_doubled: bool) -> tuple[np.ndarray, int]:
+    """Parse comma-separated numbers, ``n_fields`` per line; returns (rows, number of skipped glued lines).
+
+    Every value must be finite and within ``±EMG_MAX_ABS`` (ADC counts); a bad one is named by its file line and
+    column.
+    """
+    fast = _fast_rows(text, n_fields)
+    if fast is not None:
+        return fast, 0
     rows: list[list[float]] = []
+    line_of: list[int] = []
     skipped = 0
     first_skipped = 0
-    for i, line in enumerate(lines, start=1):
+    for i, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s:
             continue
@@ -161,20 +192,23 @@ def _parse_rows(path: Path, lines: list[str], n_fields: int, skip_doubled: bool)
             raise InputError(f"{path}: line {i} has {len(parts)} values, expected {n_fields} "
                              f"(wrong channel count for this format?)")
         try:
-            rows.append([float(p) for p in parts])
+            row = [float(p) for p in parts]
         except ValueError:
             bad = next(p for p in parts if not _is_number(p))
-            raise InputError(f"{path}: line {i}: {bad.strip()!r} is not a number") from None
+            raise InputError(f"{path}: line {i}: {excerpt(bad.strip())} is not a number") from None
+        for c, v in enumerate(row):
+            if not (abs(v) <= EMG_MAX_ABS):   # also False for NaN
+                what = "not a finite number" if not math.isfinite(v) else \
+                    f"beyond ±{EMG_MAX_ABS:.0f}, the range of a 32-bit ADC (EMG files hold ADC counts)"
+                raise InputError(f"{path}: line {i}, column {c + 1}: value {excerpt(parts[c].strip())} is {what}")
+        rows.append(row)
+        line_of.append(i)
     if not rows:
         raise InputError(f"{path}: no EMG samples in the file")
     if skipped:
         log.warning("%s: skipped %d malformed line(s) holding two samples glued together (first at line %d)",
                     path, skipped, first_skipped)
-    a = np.asarray(rows, dtype=float)
-    if not np.isfinite(a).all():
-        r, c = np.argwhere(~np.isfinite(a))[0]
-        raise InputError(f"{path}: non-finite value at sample {r}, column {c + 1}")
-    return a, skipped
+    return np.asarray(rows, dtype=float), skipped
 
 
 def _is_number(s: str) -> bool:
@@ -196,7 +230,7 @@ def read_3dc_file(path: str | os.PathLike[str], rate_hz: float = THREEDC_RATE_HZ
         Missing file, a line with other than 10 values, a value that is not a number, an empty file.
     """
     p = Path(path)
-    data, _ = _parse_rows(p, _read_lines(p), THREEDC_CHANNELS, skip_doubled=False)
+    data, _ = _parse_rows(p, _read_text(p), THREEDC_CHANNELS, skip_doubled=False)
     cycle = label = None
     if _THREEDC_NAME.match(p.name):
         cycle, label = parse_3dc_name(p)
@@ -218,7 +252,7 @@ def read_myo_file(path: str | os.PathLike[str], rate_hz: float = MYO_RATE_HZ) ->
         warning), a value that is not a number, a label outside 0-7.
     """
     p = Path(path)
-    rows, skipped = _parse_rows(p, _read_lines(p), MYO_CHANNELS + 1, skip_doubled=True)
+    rows, skipped = _parse_rows(p, _read_text(p), MYO_CHANNELS + 1, skip_doubled=True)
     labels = rows[:, -1]
     if np.any(labels != np.round(labels)) or not np.isin(labels, list(MYO_CLASSES)).all():
         i = int(np.flatnonzero(~np.isin(labels, list(MYO_CLASSES)) | (labels != np.round(labels)))[0])
@@ -254,11 +288,11 @@ def read_emg_file(path: str | os.PathLike[str], fmt: str | None = None, rate_hz:
 
     ``rate_hz`` overrides the format's nominal sampling rate.
     """
+    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise InputError(f"{path}: sampling rate must be a positive number of Hz, got {rate_hz}")
     fmt = detect_emg_format(path) if fmt is None else fmt
     if fmt not in EMG_FORMATS:
         raise InputError(f"unknown EMG format {fmt!r}; expected one of {', '.join(EMG_FORMATS)}")
-    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise InputError(f"{path}: sampling rate must be a positive number of Hz, got {rate_hz}")
     reader = read_3dc_file if fmt == "3dc" else read_myo_file
     return reader(path) if rate_hz is None else reader(path, rate_hz=rate_hz)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import sys
 import time
 import warnings
@@ -85,14 +86,18 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     g.add_argument("file", help="EMG file of the grasp")
     add_input_opts(g)
     g.add_argument("--rest", required=True, help="rest recording of the same person (threshold calibration)")
-    g.add_argument("--max", dest="maximum", default=None,
-                   help="a strong contraction of the same person: its envelope counts as V = 1 (default: V is in "
-                        "file units above the threshold)")
+    norm = g.add_mutually_exclusive_group()   # one is needed: checked in _grasp, with why
+    norm.add_argument("--max", dest="maximum", default=None, metavar="MVC",
+                      help="a maximal voluntary contraction (MVC) of the same person: its envelope (95th "
+                           "percentile, per channel) counts as V = 1, the normalised V(t) of Eqs. 9-10")
+    norm.add_argument("--raw-activation", action="store_true",
+                      help="no MVC recording: V(t) stays in raw envelope units (ADC counts above the rest "
+                           "threshold), so --gain must be scaled to the amplifier; warns with the numbers")
     g.add_argument("--robot", default="mitra", help="robot name or YAML (default mitra)")
     g.add_argument("--grasp", choices=tuple(GRASP_POSTURES), default="power_grip", help="held posture")
     g.add_argument("--gain", type=float, default=60.0,
-                   help="K of Eq. 9, deg along the synergies per unit V (default 60: at V = 1 a power grip "
-                        "closes about a third further)")
+                   help="K of Eq. 9, deg along the synergies per unit V (default 60: at V = 1, the MVC, a power "
+                        "grip closes about a third further)")
     g.add_argument("-o", "--output", required=True, help="output CSV: time_s, activation, <joint>... (rad)")
     g.set_defaults(func=_grasp)
 
@@ -141,10 +146,24 @@ def _warnings_as_lines() -> Iterator[None]:
 
 
 def _write_csv(df: pd.DataFrame, output: str) -> None:
+    """Write ``df`` with 6 significant digits, atomically.
+
+    A table of finite floats (an envelope, grasp commands) is formatted one row per ``%`` operation: pandas'
+    per-cell formatter took most of the time of a long recording (10 of 17 s for 600,000 samples).
+    """
     if not output.lower().endswith(".csv"):
         raise InputError(f"{output}: output must end in .csv")
+    floats = len(df.columns) > 0 and all(pd.api.types.is_float_dtype(t) for t in df.dtypes)
+    values = df.to_numpy(dtype=float) if floats else None
     with atomic_path(output) as tmp:
-        df.to_csv(tmp, index=False, float_format="%.6g")
+        if values is None or not np.isfinite(values).all():
+            df.to_csv(tmp, index=False, float_format="%.6g")
+            return
+        row = ",".join(["%.6g"] * values.shape[1]) + "\n"
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            csv.writer(fh, lineterminator="\n").writerow([str(c) for c in df.columns])
+            for i in range(0, len(values), 20_000):
+                fh.write("".join(row % tuple(r) for r in values[i:i + 20_000].tolist()))
 
 
 def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: EnvelopeSpec, k: float,
@@ -156,11 +175,17 @@ def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: Envelo
     return RestThreshold(k=k).fit(linear_envelope(rest, spec=spec))
 
 
+def _check_k(k: float) -> None:
+    if not (np.isfinite(k) and k >= 0):
+        raise InputError(f"--k must be a finite number >= 0 (threshold = rest mean + k * rest std), got {k:g}")
+
+
 def _envelope(args: argparse.Namespace) -> int:
+    spec = EnvelopeSpec(args.highpass, args.lowpass, args.order)   # options first: no file read for a bad one
+    _check_k(args.k)
     with _warnings_as_lines():
         rec = read_emg_file(args.file, args.format, args.rate)
         check_channels(rec)
-        spec = EnvelopeSpec(args.highpass, args.lowpass, args.order)
         env = linear_envelope(rec, spec=spec)
         out = pd.DataFrame(env, columns=[f"env_{c}" for c in rec.channel_names])
         out.insert(0, "time_s", rec.times())
@@ -222,24 +247,64 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _grasp(args: argparse.Namespace) -> int:
+    if not args.maximum and not args.raw_activation:
+        raise InputError("emg grasp needs V(t) normalised (Eqs. 9-10): give --max MVC_FILE, a maximal voluntary "
+                         "contraction of the same person whose envelope counts as V = 1; or --raw-activation to "
+                         "keep V in raw envelope units (ADC counts above the rest threshold, tens to hundreds) "
+                         "with a --gain scaled to them. With the default --gain 60, raw V drives every joint to "
+                         "its limit")
+    if not np.isfinite(args.gain):
+        raise InputError(f"--gain must be a finite number (K of Eq. 9, deg per unit V), got {args.gain:g}")
+    spec = load_robot(args.robot)
     with _warnings_as_lines():
         rec = read_emg_file(args.file, args.format, args.rate)
         check_channels(rec)
         thr = _rest_threshold(args.rest, args.format, args.rate, EnvelopeSpec(), 3.0, rec.n_channels)
         if args.maximum:
             mx = read_emg_file(args.maximum, args.format, args.rate)
-            thr.set_maximum(linear_envelope(mx))
+            check_channels(mx)
+            if mx.n_channels != rec.n_channels:
+                raise InputError(f"{args.maximum}: the --max contraction has {mx.n_channels} channels, the EMG "
+                                 f"file {rec.n_channels}")
+            try:
+                thr.set_maximum(linear_envelope(mx))
+            except InputError as exc:
+                raise InputError(f"{args.maximum}: {exc}") from None
         v = thr.activation(linear_envelope(rec))
-        spec = load_robot(args.robot)
         ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
-        q = ctrl.run(GRASP_POSTURES[args.grasp], v, rec.rate_hz)
+        posture = GRASP_POSTURES[args.grasp]
+        clamped = _clamped_share(ctrl, posture, v)
+        peak = float(np.max(v))
+        if args.raw_activation:
+            fix = (f"; or keep raw units with --gain about {args.gain / peak:.3g} (K / peak V) for V = 1 at this "
+                   "peak" if peak > 0 else "")
+            warnings.warn(f"V(t) is in raw envelope units (ADC counts above the rest threshold), not normalised as "
+                          f"in Eqs. 9-10: it peaks at {peak:.3g}, so K*V reaches {args.gain * peak:.3g} deg along "
+                          f"the synergies and {100 * clamped:.0f} % of the commands asked beyond the joint limits "
+                          f"(clamped). Give --max MVC_FILE (a maximal contraction of the same person) to normalise "
+                          f"V{fix}")
+        elif clamped > 0.1:
+            warnings.warn(f"V(t) peaks at {peak:.3g} times the --max contraction and {100 * clamped:.0f} % of the "
+                          f"commands asked beyond the joint limits (clamped); record a stronger --max contraction "
+                          f"or lower --gain")
+        q = ctrl.run(posture, v, rec.rate_hz)
         out = pd.DataFrame(q, columns=list(spec.joints))
         out.insert(0, "activation", v)
         out.insert(0, "time_s", rec.times())
         _write_csv(out, args.output)
-    print(f"{rec.source}: V(t) peak {np.max(v):.3g}; {len(q)} {spec.name} commands ({args.grasp}, K={args.gain:g}) "
-          f"-> {args.output}")
+    unit = "raw envelope units" if args.raw_activation else "x the --max contraction"
+    print(f"{rec.source}: V(t) peak {peak:.3g} ({unit}); {len(q)} {spec.name} commands ({args.grasp}, "
+          f"K={args.gain:g}, {100 * clamped:.0f} % at a joint limit) -> {args.output}")
     return 0
+
+
+def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray) -> float:
+    """Share of samples whose Eq. 10 target leaves a joint limit (the safety filter clamps those)."""
+    if not len(v):
+        return 0.0
+    q = ctrl.targets(posture, np.where(np.isfinite(v), v, 0.0))
+    s = ctrl.mapping.spec
+    return float(np.mean(np.any((q < s.lower - 1e-9) | (q > s.upper + 1e-9), axis=1)))
 
 
 def _live(args: argparse.Namespace) -> int:

@@ -22,8 +22,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from handsyn.capture.emg import EmgRecording
-from handsyn.emg.filters import CausalFilter, butter_sos, zero_phase
+from handsyn.capture.emg import EMG_MAX_ABS, EmgRecording
+from handsyn.emg.filters import CausalFilter, butter_sos, check_order, zero_phase
 from handsyn.errors import InputError
 
 __all__ = ["EnvelopeSpec", "PAPER_ENVELOPE", "linear_envelope", "LiveEnvelope", "RestThreshold", "as_samples"]
@@ -47,6 +47,14 @@ class EnvelopeSpec:
     lowpass_hz: float = 1.0
     order: int = 4
 
+    def __post_init__(self) -> None:
+        # checked here, before any file is read; the cut-offs against Nyquist once the rate is known (design)
+        check_order(self.order)
+        for what, hz in (("high-pass", self.highpass_hz), ("low-pass", self.lowpass_hz)):
+            if isinstance(hz, bool) or not isinstance(hz, (int, float, np.integer, np.floating)) \
+                    or not (np.isfinite(hz) and hz > 0):
+                raise InputError(f"{what} cut-off must be a positive number of Hz, got {hz!r}")
+
     def design(self, rate_hz: float, source: str = "EMG") -> tuple[np.ndarray, np.ndarray]:
         """(high-pass SOS, low-pass SOS) for ``rate_hz``; raises :class:`InputError` if a cut-off breaks Nyquist."""
         return (butter_sos(self.order, self.highpass_hz, rate_hz, "highpass", source),
@@ -66,9 +74,11 @@ def as_samples(x: np.ndarray | EmgRecording, source: str = "EMG") -> tuple[np.nd
         a = a[:, None]
     if a.ndim != 2 or a.shape[1] == 0:
         raise InputError(f"{source}: EMG samples must have shape (n_samples, n_channels), got {a.shape}")
-    if not np.isfinite(a).all():
-        r, c = np.argwhere(~np.isfinite(a))[0]
-        raise InputError(f"{source}: non-finite EMG value at sample {r}, channel {c}")
+    bad = ~(np.abs(a) <= EMG_MAX_ABS)   # NaN too
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        what = "non-finite" if not np.isfinite(a[r, c]) else f"out-of-range (beyond ±{EMG_MAX_ABS:.0f} ADC counts)"
+        raise InputError(f"{source}: {what} EMG value at sample {r}, channel {c} ({a[r, c]:g})")
     return a, source
 
 
@@ -101,6 +111,8 @@ def linear_envelope(x: np.ndarray | EmgRecording, rate_hz: float | None = None,
     a, source = as_samples(x, source)
     hp, lp = spec.design(rate_hz, source)
     env = zero_phase(lp, np.abs(zero_phase(hp, a, source)), source)
+    if not np.isfinite(env).all():   # cannot happen for bounded samples and orders; never write empty cells
+        raise InputError(f"{source}: the envelope filters became unstable (non-finite output); lower --order")
     return np.maximum(env, 0.0)
 
 
@@ -171,6 +183,10 @@ class RestThreshold(BaseEstimator):
                              f"{exc}") from None
         if self.combine not in ("mean", "max", "none"):
             raise InputError(f"combine must be 'mean', 'max' or 'none', got {self.combine!r}")
+        if isinstance(self.k, bool) or not isinstance(self.k, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(self.k) and self.k >= 0):
+            raise InputError(f"threshold k (rest mean + k standard deviations) must be a finite number >= 0, "
+                             f"got {self.k!r}")
         self.threshold_ = e.mean(axis=0) + float(self.k) * e.std(axis=0)
         self.scale_ = np.ones(e.shape[1])
         return self

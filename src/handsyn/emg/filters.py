@@ -11,7 +11,11 @@ from scipy import signal
 
 from handsyn.errors import InputError
 
-__all__ = ["butter_sos", "check_cutoff", "CausalFilter", "zero_phase"]
+__all__ = ["butter_sos", "check_cutoff", "check_order", "CausalFilter", "zero_phase", "MAX_ORDER"]
+
+#: Highest Butterworth order accepted. EMG envelopes use 2-8 (Kim et al.: 4); the forward-backward pass already
+#: doubles the order, a higher one only sharpens the cut-off a little while the filtering time grows with it.
+MAX_ORDER = 12
 
 
 def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG") -> None:
@@ -30,6 +34,15 @@ def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG
                          f"{source}: {what} cut-off must be a positive number of Hz, got {cutoff_hz}")
 
 
+def check_order(order: object) -> int:
+    """``order`` as an int; :class:`InputError` unless it is an integer from 1 to :data:`MAX_ORDER`."""
+    if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(order) or int(order) != order or not 1 <= order <= MAX_ORDER:
+        raise InputError(f"filter order must be an integer from 1 to {MAX_ORDER}, got {order!r} (EMG envelopes use "
+                         f"2-8; the paper's is 4)")
+    return int(order)
+
+
 def butter_sos(order: int, cutoff_hz: float, rate_hz: float, btype: str, source: str = "EMG") -> np.ndarray:
     """A Butterworth filter as second-order sections, shape (n_sections, 6), after :func:`check_cutoff`.
 
@@ -43,10 +56,9 @@ def butter_sos(order: int, cutoff_hz: float, rate_hz: float, btype: str, source:
         Sampling rate, Hz.
     btype : {"highpass", "lowpass"}
     """
-    if int(order) != order or order < 1:
-        raise InputError(f"filter order must be a positive integer, got {order}")
+    order = check_order(order)
     check_cutoff(cutoff_hz, rate_hz, btype.replace("pass", "-pass"), source)
-    return signal.butter(int(order), cutoff_hz, btype=btype, fs=rate_hz, output="sos")
+    return signal.butter(order, cutoff_hz, btype=btype, fs=rate_hz, output="sos")
 
 
 def zero_phase(sos: np.ndarray, x: np.ndarray, source: str = "EMG") -> np.ndarray:
