@@ -13,10 +13,10 @@ import pandas as pd
 from handsyn.atomic import atomic_write_text
 from handsyn.datasets import read_landmark_table
 from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_landmarks_array
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping
-from handsyn.synergies.pls import UNITS, PLSControlLaw, error_summary
+from handsyn.synergies.pls import MAX_ANGLE, UNITS, PLSControlLaw, error_summary
 
 __all__ = ["register", "read_posture_table"]
 
@@ -99,34 +99,73 @@ def read_posture_table(path: str | Path, cols: str | None, exclude: tuple[str, .
     bad = ~np.isfinite(X)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise InputError(f"{p}: {int(bad.sum())} missing or non-finite values (first at row {r}, column {names[c]!r})")
+        raise InputError(f"{p}: {int(bad.sum())} missing or non-finite values (first at {_row(p, r)}, column "
+                         f"{excerpt(names[c])})")
+    big = np.abs(X) > MAX_ANGLE
+    if big.any():
+        r, c = np.argwhere(big)[0]
+        raise InputError(f"{p}: value {X[r, c]:g} at {_row(p, r)}, column {excerpt(names[c])} is beyond "
+                         f"±{MAX_ANGLE:g}; joint angles (deg or rad) are far smaller: a wrong column or unit?")
     return X, tuple(names), df
+
+
+
+def _row(path: Path, r: int) -> str:
+    """Data row ``r`` (0-based) as the user finds it: 1-based, and its line in a CSV (the header is line 1)."""
+    return f"row {r + 1}" if path.suffix.lower() in (".parquet", ".pq") else f"row {r + 1} (line {r + 2})"
+
+
+#: Most distinct --split-col values (leave-one-out folds): subjects or sessions, not a continuous column.
+MAX_SPLIT_GROUPS = 200
+
+
+def _split_groups(args: argparse.Namespace, hdf: pd.DataFrame) -> tuple[np.ndarray, list]:
+    """The --split-col values per row and the distinct ones, checked before any fit."""
+    col = args.split_col
+    if col not in hdf.columns:
+        raise InputError(f"{args.human}: no column {excerpt(col)} for --split-col")
+    missing = hdf[col].isna().to_numpy()
+    if missing.any():
+        r = int(np.flatnonzero(missing)[0])
+        raise InputError(f"{args.human}: --split-col {excerpt(col)} has {int(missing.sum())} missing value(s) "
+                         f"(first at {_row(Path(args.human), r)}); every row needs its group")
+    split = hdf[col].to_numpy()
+    values = list(dict.fromkeys(split.tolist()))
+    if len(values) < 2:
+        raise InputError(f"{args.human}: --split-col {excerpt(col)} has one value; held-out errors need two")
+    if len(values) > MAX_SPLIT_GROUPS:
+        raise InputError(f"{args.human}: --split-col {excerpt(col)} has {len(values)} distinct values; leave-one-"
+                         f"out takes at most {MAX_SPLIT_GROUPS} groups (subjects or sessions, not a continuous "
+                         f"column)")
+    return split, values
 
 
 def run_fit(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls fit``."""
+    if not (np.isfinite(args.threshold) and args.threshold > 0):
+        raise InputError(f"--threshold must be a positive number of degrees, got {args.threshold:g}")
+    if args.components < 1:
+        raise InputError(f"-k/--components must be at least 1, got {args.components}")
     exclude = (args.split_col,) if args.split_col else ()
     X, xn, hdf = read_posture_table(args.human, args.human_cols, exclude)
     Y, yn, _ = read_posture_table(args.robot, args.robot_cols)
     if X.shape[0] != Y.shape[0]:
         raise InputError(f"{args.human} has {X.shape[0]} rows and {args.robot} {Y.shape[0]}; row i of one must "
                          "pair with row i of the other")
+    split, values = _split_groups(args, hdf) if args.split_col else (None, [])
     law = PLSControlLaw(args.components, args.groups, xn, yn, args.human_unit, args.robot_unit)
     law.fit(X, Y)
     to_deg = 180.0 / np.pi if args.robot_unit == "rad" else 1.0
     extra: dict = {"human_table": str(args.human), "robot_table": str(args.robot), "n_pairs": int(X.shape[0]),
                    "training_errors": error_summary(law.errors(X, Y) * to_deg, args.threshold)}
     if args.split_col:
-        if args.split_col not in hdf.columns:
-            raise InputError(f"{args.human}: no column {args.split_col!r} for --split-col")
-        split = hdf[args.split_col].to_numpy()
-        values = list(dict.fromkeys(split.tolist()))
-        if len(values) < 2:
-            raise InputError(f"{args.human}: --split-col {args.split_col} has one value; held-out errors need two")
         E = np.empty_like(Y)
         for v in values:
             te = split == v
-            E[te] = PLSControlLaw(**law.get_params()).fit(X[~te], Y[~te]).errors(X[te], Y[te])
+            try:
+                E[te] = PLSControlLaw(**law.get_params()).fit(X[~te], Y[~te]).errors(X[te], Y[te])
+            except InputError as exc:
+                raise InputError(f"held-out fit leaving out {args.split_col} = {excerpt(v)}: {exc}") from None
         extra["held_out_errors"] = error_summary(E * to_deg, args.threshold)
         extra["split"] = f"leave one {args.split_col} out ({len(values)} values)"
     law.save(args.output, extra=extra)

@@ -27,15 +27,18 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.cross_decomposition import PLSRegression
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
-from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
 from handsyn.persist import load_model, save_model
 
 __all__ = ["LAW_KIND", "LAW_KIND_VERSION", "PLSControlLaw", "GroupVariance", "parse_groups", "error_summary",
-           "UNITS"]
+           "UNITS", "MAX_ANGLE"]
 
 LAW_KIND = "pls-control-law"
 LAW_KIND_VERSION = 1
 UNITS = ("deg", "rad")
+#: Largest |joint angle| accepted in paired postures (either unit): 1e6 deg is 2,778 turns. Larger values are a
+#: wrong column or unit, and near 1e308 their squares overflow inside the SVD.
+MAX_ANGLE = 1e6
 
 
 @dataclass(frozen=True)
@@ -257,18 +260,38 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
         """Read a law file, checking names, units and array shapes/dtypes (raises :class:`ModelFileError`)."""
         m = load_model(path, kind=LAW_KIND, supported_versions=(LAW_KIND_VERSION,))
         pr = m.params
+
+        def bad(what: str) -> ModelFileError:
+            return ModelFileError(f"{path}: malformed {LAW_KIND} file ({what})")
+
         try:
-            ins = tuple(str(s) for s in pr["input_names"])
-            outs = tuple(str(s) for s in pr["output_names"])
+            ins = _str_list(pr["input_names"], "input_names")
+            outs = _str_list(pr["output_names"], "output_names")
             iu, ou = str(pr["input_unit"]), str(pr["output_unit"])
-            groups = [(str(g["name"]), tuple(g["inputs"]), tuple(g["outputs"])) for g in pr["groups"]]
-            variance = [GroupVariance(str(v["name"]), g[1], g[2], np.asarray(v["x"], float),
-                                      np.asarray(v["y"], float), np.asarray(v["joint"], float))
-                        for v, g in zip(pr["variance"], groups)]
+            if not isinstance(pr["groups"], list) or not isinstance(pr["variance"], list):
+                raise ValueError("'groups' and 'variance' must be lists")
+            if len(pr["groups"]) != len(pr["variance"]):
+                raise ValueError(f"{len(pr['groups'])} groups but {len(pr['variance'])} variance entries")
+            groups = [(str(g["name"]), _str_list(g["inputs"], "group inputs"),
+                       _str_list(g["outputs"], "group outputs")) for g in pr["groups"]]
+            variance = [GroupVariance(str(v["name"]), g[1], g[2], *_shares(v)) for v, g in zip(pr["variance"], groups)]
+            n_components = _count(pr.get("n_components", 1), "n_components")
+            used = pr.get("n_components_used", [n_components] * len(groups))
+            if not isinstance(used, list) or len(used) != len(groups):
+                raise ValueError(f"'n_components_used' must list one count per group ({len(groups)})")
+            used = [_count(c, "n_components_used") for c in used]
+            extra = pr.get("extra") or {}
+            if not isinstance(extra, dict):
+                raise ValueError(f"'extra' must be an object, got {type(extra).__name__}")
+            for key in ("training_errors", "held_out_errors"):
+                if extra.get(key) is not None:
+                    _check_summary(extra[key], key)
+            if not isinstance(extra.get("split", ""), str):
+                raise ValueError("'split' must be a string")
             coef, intercept = m.arrays["coef"], m.arrays["intercept"]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelFileError(f"{path}: malformed {LAW_KIND} file "
-                                 f"({type(exc).__name__}: {shorten(str(exc))})") from None
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            what = f"missing {exc}" if isinstance(exc, KeyError) else shorten(str(exc))
+            raise bad(what) from None
         if iu not in UNITS or ou not in UNITS:
             raise ModelFileError(f"{path}: units must be deg or rad, got input {excerpt(iu)}, output {excerpt(ou)}")
         for name, arr, shape in (("coef", coef, (len(ins), len(outs))), ("intercept", intercept, (len(outs),))):
@@ -277,15 +300,63 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
                                      f"expected float and {shape} for {len(ins)} inputs and {len(outs)} outputs")
             if not np.all(np.isfinite(arr)):
                 raise ModelFileError(f"{path}: array {name!r} holds NaN or inf")
-        law = cls(n_components=int(pr.get("n_components", 1)),
+        law = cls(n_components=n_components,
                   groups=None, input_names=ins, output_names=outs, input_unit=iu, output_unit=ou)
         law.coef_, law.intercept_ = coef.astype(float), intercept.astype(float)
         law.input_names_, law.output_names_ = ins, outs
         law.groups_, law.variance_ = groups, variance
-        law.n_components_ = [int(c) for c in pr.get("n_components_used", [law.n_components] * len(groups))]
+        law.n_components_ = used
         law.n_features_in_ = len(ins)
-        law.extra_ = dict(pr.get("extra") or {})
+        law.extra_ = dict(extra)
         return law
+
+
+def _str_list(value: Any, what: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise ValueError(f"{what!r} must be a list of names, got {excerpt(value)}")
+    return tuple(value)
+
+
+def _count(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 10_000:
+        raise ValueError(f"{what!r} must be a component count, got {excerpt(value)}")
+    return value
+
+
+def _finite_list(value: Any, what: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) > 10_000 or \
+            not all(finite_float(v) is not None for v in value):
+        raise ValueError(f"{what} must be a list of finite numbers, got {excerpt(value)}")
+    return np.asarray(value, dtype=float)
+
+
+def _shares(v: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A group's (x, y, joint) variance shares from a law file: lists of finite numbers of one length."""
+    if not isinstance(v, dict):
+        raise ValueError(f"a variance entry must be an object, got {excerpt(v)}")
+    x, y, j = (_finite_list(v[k], f"variance {k!r}") for k in ("x", "y", "joint"))
+    if not x.size == y.size == j.size:
+        raise ValueError(f"variance of group {excerpt(v.get('name'))} has {x.size} / {y.size} / {j.size} "
+                         f"x / y / joint shares; one per component each")
+    return x, y, j
+
+
+def _check_summary(e: Any, key: str) -> None:
+    """An error summary of a law file (see :func:`error_summary`): the numbers ``pls report`` prints."""
+    if not isinstance(e, dict):
+        raise ValueError(f"{key!r} must be an object, got {excerpt(e)}")
+    for k in ("within", "threshold", "mae", "rmse", "p95"):
+        if finite_float(e.get(k)) is None:
+            raise ValueError(f"{key}.{k} must be a finite number, got {excerpt(e.get(k))}")
+    h = e.get("histogram")
+    if h is not None:
+        if not isinstance(h, dict):
+            raise ValueError(f"{key}.histogram must be an object, got {excerpt(h)}")
+        share = _finite_list(h.get("share"), f"{key}.histogram.share")
+        edges = h.get("edges")
+        if not isinstance(edges, list) or len(edges) != share.size + 1 or \
+                not all(isinstance(x, (str, int, float)) and not isinstance(x, bool) for x in edges):
+            raise ValueError(f"{key}.histogram.edges must list {share.size + 1} bin edges, got {excerpt(edges)}")
 
 
 def _unit_factor(src: str, dst: str) -> float:
@@ -340,6 +411,11 @@ def _pair(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise InputError(f"{name} hold {int(bad.sum())} NaN or infinite values (first at row {r}, column {c})")
+        big = np.abs(arr) > MAX_ANGLE
+        if big.any():
+            r, c = np.argwhere(big)[0]
+            raise InputError(f"{name} hold {arr[r, c]:g} at row {r}, column {c}: beyond ±{MAX_ANGLE:g}, far larger "
+                             f"than any joint angle in deg or rad")
     return X, Y
 
 
