@@ -14,7 +14,7 @@ from handsyn.capture.frames import iter_frames, source_name
 from handsyn.capture.pose import POSE_JOINTS, PoseTracker, pose_sequence
 from handsyn.datasets.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS,
                                         SkeletonSet, load_idle_skeletons, load_skeletons, read_msr3d, write_skeleton_npz)
-from handsyn.errors import InputError
+from handsyn.errors import InputError, shorten
 from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
 from handsyn.gestures.body.live import BodyStreamRecognizer
 from handsyn.gestures.body.model import load_body_model, save_body_model
@@ -67,15 +67,20 @@ def predict_body(args: argparse.Namespace) -> int:
     best = proba.argmax(1)
     out = pd.DataFrame({"id": data.ids, "predicted": model.classes_[best],
                         "score": np.round(proba[np.arange(len(best)), best], 6)})
+    unknown = [] if data.labels is None else sorted(set(data.labels) - set(model.classes_))
     with atomic_path(args.output) as tmp:
         out.to_csv(tmp, index=False)
-    if data.labels is not None:
-        unknown = sorted(set(data.labels) - set(model.classes_))
-        if unknown:
-            print(f"handsyn: note: label(s) {', '.join(unknown[:10])} of {args.path} are not classes of "
-                  f"{args.model}; those sequences can only be misrecognised", file=sys.stderr)
+    if unknown:
+        print(f"handsyn: note: label(s) {_labels_text(unknown)} of {args.path} are not classes of "
+              f"{args.model}; those sequences can only be misrecognised", file=sys.stderr)
     print(f"{len(out)} sequences -> {args.output}")
     return 0
+
+
+def _labels_text(labels: list[str], most: int = 6) -> str:
+    """Labels for a message: each cut to 40 characters, at most ``most`` of them."""
+    more = f" and {len(labels) - most} more" if len(labels) > most else ""
+    return ", ".join(shorten(str(v), 40) for v in labels[:most]) + more
 
 
 def add_skeleton_formats(parser: argparse.ArgumentParser) -> None:
@@ -108,8 +113,8 @@ def _evaluate(args: argparse.Namespace) -> int:
             raise InputError(f"{args.data}: has no labels to evaluate against")
         unknown = sorted(set(data.labels) - set(model.classes_))
         if unknown:
-            raise InputError(f"{args.data}: label(s) {', '.join(unknown[:10])} are not classes of {args.model} "
-                             f"({', '.join(model.classes_)})")
+            raise InputError(f"{args.data}: label(s) {_labels_text(unknown)} are not classes of {args.model} "
+                             f"({_labels_text(list(model.classes_))})")
         pred = model.predict(data.sequences, data.joints, ids=data.ids)
         print(f"accuracy {100 * np.mean(pred == data.labels):.1f} % on {len(data)} sequences")
         return 0

@@ -16,6 +16,7 @@ Frames the tracker lost (all joints at the origin in MSRAction3D) are stored as 
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 from collections.abc import Iterable, Sequence
@@ -25,8 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.atomic import atomic_path
-from handsyn.datasets.public import read_npz
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt, shorten
 
 __all__ = [
     "KINECT_V1_JOINTS", "MSR3D_JOINTS", "MSR3D_ACTIONS", "MSR3D_ACTION_SETS", "MSR3D_UPPER_BODY_ACTIONS",
@@ -382,22 +382,84 @@ def load_idle_skeletons(path: str | os.PathLike[str], format: str,
     raise InputError(f"unknown skeleton format {format!r}; use {', '.join(SKELETON_FORMATS)}")
 
 
+#: Limits of a skeleton-npz file, checked from the member headers before any array is read: the declared size of
+#: all arrays together (256 MiB is about 6 hours of a 20-joint float32 skeleton at 30 fps), the number of members,
+#: a label's length, and the largest |coordinate| (metres; millimetres fit too).
+NPZ_MAX_BYTES = 256 * 2 ** 20
+NPZ_MAX_MEMBERS = 100_000
+NPZ_MAX_LABEL_CHARS = 256
+NPZ_MAX_COORD = 1e6
+_SEQ_KEY = re.compile(r"^seq\d{1,9}$")
+
+
+def _npz_arrays(p: Path) -> dict[str, np.ndarray]:
+    """The arrays of a skeleton-npz file, after checking every member's declared dtype and shape (its ``.npy``
+    header) against :data:`NPZ_MAX_BYTES`: a header declaring a 1.9 GB array is refused before anything is read."""
+    import zipfile
+    import zlib
+    from numpy.lib import format as npy
+
+    readers = {(1, 0): npy.read_array_header_1_0, (2, 0): npy.read_array_header_2_0}
+    try:
+        with zipfile.ZipFile(p) as zf:
+            infos = zf.infolist()
+            if len(infos) > NPZ_MAX_MEMBERS:
+                raise InputError(f"{p}: {len(infos)} arrays; a skeleton-npz file holds at most {NPZ_MAX_MEMBERS}")
+            total = 0
+            for info in infos:
+                name = info.filename
+                if not name.endswith(".npy") or "/" in name or name in (".npy",):
+                    raise InputError(f"{p}: member {excerpt(name)} is not a .npy array")
+                with zf.open(info) as fh:
+                    version = npy.read_magic(fh)
+                    if version not in readers:
+                        raise InputError(f"{p}: {excerpt(name)} has .npy format version {version}; expected 1.0 or "
+                                         f"2.0")
+                    shape, _, dtype = readers[version](fh)
+                if dtype.hasobject:
+                    raise InputError(f"{p}: {excerpt(name[:-4])} holds Python objects (pickled); handsyn reads only "
+                                     f"plain arrays")
+                nbytes = math.prod(shape) * dtype.itemsize
+                total += nbytes
+                if total > NPZ_MAX_BYTES:
+                    raise InputError(f"{p}: {excerpt(name[:-4])} declares shape {excerpt(shape)} of {dtype} "
+                                     f"({nbytes / 2 ** 20:,.0f} MiB); a skeleton-npz file may hold at most "
+                                     f"{NPZ_MAX_BYTES // 2 ** 20} MiB of arrays")
+            with np.load(p, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+    except InputError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError, NotImplementedError,
+            KeyError) as exc:   # RuntimeError: an encrypted member; NotImplementedError: an unknown compression
+        raise InputError(f"{p}: not a readable .npz file ({shorten(str(exc)) or type(exc).__name__})") from None
+
+
 def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
-    """Read a skeleton-npz file (see the module docstring); every problem raises :class:`InputError` naming it."""
+    """Read a skeleton-npz file (see the module docstring); every problem raises :class:`InputError` naming it.
+
+    Everything is checked before the set is returned (sizes from the member headers first, see
+    :data:`NPZ_MAX_BYTES`): ``joints`` one snake_case name per joint, every ``seqNNN`` a (frames, joints, 3) real
+    array with no infinite or absurd coordinate (NaN marks a lost joint), ``label`` one string per sequence,
+    ``subject`` one integer per sequence.
+    """
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such skeleton-npz file")
-    data = read_npz(p)
+    data = _npz_arrays(p)
     if "joints" not in data:
         raise InputError(f"{p}: no 'joints' array (the J joint names)")
-    joints = [str(j) for j in np.atleast_1d(data["joints"])]
-    bad = [j for j in joints if not _NAME.match(j)]
+    jn = data["joints"]
+    if jn.ndim > 1 or jn.dtype.kind not in "US" or jn.size == 0:
+        raise InputError(f"{p}: 'joints' must be a list of joint names, got {jn.dtype} of shape {jn.shape}")
+    joints = [str(j) for j in np.atleast_1d(jn)]
+    bad = [excerpt(j) for j in joints if not _NAME.match(j)]
     if bad:
-        raise InputError(f"{p}: joint names must be snake_case, got {bad[:5]}")
-    keys = sorted((k for k in data if re.match(r"^seq\d+$", k)), key=lambda k: int(k[3:]))
+        raise InputError(f"{p}: joint names must be snake_case, got {', '.join(bad[:5])}")
+    keys = sorted((k for k in data if _SEQ_KEY.match(k)), key=lambda k: int(k[3:]))
     other = sorted(set(data) - set(keys) - {"joints", "label", "subject"})
     if other:
-        raise InputError(f"{p}: unknown key(s) {', '.join(other)} (expected seqNNN, label, subject, joints)")
+        raise InputError(f"{p}: unknown key(s) {', '.join(excerpt(k) for k in other[:5])}"
+                         f"{' ...' if len(other) > 5 else ''} (expected seqNNN, label, subject, joints)")
     if not keys:
         raise InputError(f"{p}: no sequence (keys seq000, seq001, ...)")
     seqs = []
@@ -409,19 +471,36 @@ def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
             raise InputError(f"{p}: {k} has {a.shape[1]} joints per frame but 'joints' names {len(joints)}")
         if a.shape[0] == 0:
             raise InputError(f"{p}: {k} has no frame")
-        if not np.issubdtype(a.dtype, np.number):
+        if a.dtype.kind not in "fiu":
             raise InputError(f"{p}: {k} has dtype {a.dtype}, expected floats (metres)")
-        seqs.append(a.astype(float))
+        a = a.astype(float)
+        big = np.abs(a) > NPZ_MAX_COORD   # False for NaN, a joint the tracker lost
+        if big.any():
+            f, j, c = np.argwhere(big)[0]
+            raise InputError(f"{p}: {k} frame {f}, joint {joints[j]}, {'xyz'[c]} = {a[f, j, c]:g}: not a finite "
+                             f"position (|value| <= {NPZ_MAX_COORD:g}; NaN marks a lost joint)")
+        seqs.append(a)
     labels = subjects = None
     if "label" in data:
-        labels = np.atleast_1d(data["label"]).astype(str)
+        lab = data["label"]
+        if lab.ndim > 1 or lab.dtype.kind not in "USiu":
+            raise InputError(f"{p}: 'label' must hold one string per sequence ({len(keys)}), got {lab.dtype} of "
+                             f"shape {lab.shape}")
+        labels = np.atleast_1d(lab).astype(str)
         if len(labels) != len(keys):
             raise InputError(f"{p}: {len(keys)} sequences but {len(labels)} labels")
+        long = [i for i, v in enumerate(labels) if len(v) > NPZ_MAX_LABEL_CHARS]
+        if long:
+            i = long[0]
+            raise InputError(f"{p}: the label of {keys[i]} has {len(labels[i]):,} characters (at most "
+                             f"{NPZ_MAX_LABEL_CHARS}): {excerpt(str(labels[i]))}")
     if "subject" in data:
-        subjects = np.atleast_1d(data["subject"])
-        if len(subjects) != len(keys) or not np.issubdtype(subjects.dtype, np.integer):
+        subjects = data["subject"]
+        if subjects.ndim > 1 or len(np.atleast_1d(subjects)) != len(keys) \
+                or not np.issubdtype(subjects.dtype, np.integer):
             raise InputError(f"{p}: 'subject' must hold one integer per sequence ({len(keys)}), got "
-                             f"{subjects.dtype} of length {len(subjects)}")
+                             f"{subjects.dtype} of shape {subjects.shape}")
+        subjects = np.atleast_1d(subjects)
     return SkeletonSet(seqs, tuple(joints), labels, subjects, np.array(keys), str(p))
 
 
