@@ -1,0 +1,319 @@
+"""Issue 18, EMG / PLS / body slice: every bad input ends in one clear error (or a loud warning with its numbers),
+never a traceback, a silent wrong answer or a half-written output. Real EMG slices, real landmark pairs and real
+MSRAction3D skeletons from tests/fixtures."""
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from numpy.lib import format as npy
+
+from handsyn.capture.emg import read_3dc_file
+from handsyn.cli.main import main
+from handsyn.datasets.skeletons import read_skeleton_npz
+from handsyn.emg import linear_envelope
+from handsyn.errors import InputError, ModelFileError
+from handsyn.persist import save_model
+from handsyn.synergies.pls import LAW_KIND, PLSControlLaw
+
+FIX = Path(__file__).parent / "fixtures"
+EMG = FIX / "emg" / "3dc"
+REST, POWER = EMG / "train" / "3dc_EMG_gesture_0_0.txt", EMG / "test" / "3dc_EMG_gesture_0_7.txt"
+MVC = EMG / "train" / "3dc_EMG_gesture_0_7.txt"
+LANDMARKS = FIX / "hand_media_landmarks.csv"
+SKELETONS = FIX / "skeletons" / "msr3d_small.npz"
+
+
+def _error(capsys) -> str:
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("handsyn: error: ")]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def _edit_line(src: Path, dest: Path, line: int, first_value: str) -> Path:
+    """``src`` with the first value of 1-based ``line`` replaced."""
+    lines = src.read_text().splitlines()
+    lines[line - 1] = ",".join([first_value] + lines[line - 1].split(",")[1:])
+    dest.write_text("\n".join(lines) + "\n")
+    return dest
+
+
+# ---------------------------------------------------------------------------------------------------- EMG grasp
+def test_grasp_without_a_normalisation_is_refused_saying_what_to_give(tmp_path, capsys):
+    out = tmp_path / "q.csv"
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "-o", str(out)]) == 2
+    err = _error(capsys)
+    assert "needs V(t) normalised" in err and "--max MVC_FILE" in err and "--raw-activation" in err
+    assert not out.exists()
+
+
+def test_grasp_in_raw_units_warns_with_the_peak_and_the_clamped_share(tmp_path, capsys):
+    out = tmp_path / "q.csv"
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--raw-activation", "-o", str(out)]) == 0
+    cap = capsys.readouterr()
+    warning = next(ln for ln in cap.err.splitlines() if ln.startswith("handsyn: warning: V(t) is in raw"))
+    df = pd.read_csv(out)
+    peak = df["activation"].max()
+    assert peak > 10                                   # ADC counts above the threshold, not a fraction of an MVC
+    assert f"peaks at {peak:.3g}" in warning and "% of the commands asked beyond the joint limits" in warning
+    assert "--max MVC_FILE" in warning
+    assert "(raw envelope units)" in cap.out
+
+
+def test_grasp_with_an_mvc_stays_inside_the_limits_without_a_warning(tmp_path, capsys):
+    out = tmp_path / "q.csv"
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--max", str(MVC), "-o", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "warning: V(t)" not in cap.err and "x the --max contraction" in cap.out and "0 % at a joint limit" in cap.out
+    assert pd.read_csv(out)["activation"].max() < 3
+
+
+def test_grasp_max_recording_at_rest_names_that_file(tmp_path, capsys):
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--max", str(REST), "-o",
+                 str(tmp_path / "q.csv")]) == 2
+    assert _error(capsys).startswith(f"handsyn: error: {REST}: the contraction never rises above the rest threshold")
+
+
+# ------------------------------------------------------------------------------------------------ EMG values
+@pytest.mark.parametrize("value, what", [("1e308", "is beyond ±2147483648"), ("inf", "is not a finite number"),
+                                         ("nan", "is not a finite number")])
+def test_a_huge_or_non_finite_sample_is_an_error_naming_line_and_column(tmp_path, capsys, value, what):
+    bad = _edit_line(POWER, tmp_path / "3dc_EMG_gesture_0_7.txt", 5, value)
+    out = tmp_path / "env.csv"
+    assert main(["emg", "envelope", str(bad), "-o", str(out)]) == 2
+    assert f"{bad}: line 5, column 1: value '{value}' {what}" in _error(capsys)
+    assert not out.exists()
+
+
+def test_the_line_number_counts_blank_lines(tmp_path, capsys):
+    lines = POWER.read_text().splitlines()
+    parts = lines[9].split(",")
+    parts[1] = "1e12"
+    lines[9] = ",".join(parts)
+    p = tmp_path / "gaps.txt"
+    p.write_text("\n".join(lines[:3] + ["", ""] + lines[3:]) + "\n")    # line 10 of the data is line 12 here
+    assert main(["emg", "envelope", str(p), "--format", "3dc", "-o", str(tmp_path / "e.csv")]) == 2
+    assert f"{p}: line 12, column 2: value '1e12' is beyond" in _error(capsys)
+
+
+def test_library_envelope_refuses_values_that_would_overflow_the_filters():
+    x = read_3dc_file(POWER).data.copy()
+    x[100, 3] = 1e308
+    with pytest.raises(InputError, match=r"out-of-range .* at sample 100, channel 3"):
+        linear_envelope(x, rate_hz=1000.0)
+
+
+# ----------------------------------------------------------------------------------------------- EMG options
+def test_filter_order_out_of_range_is_refused_before_any_file_is_read(tmp_path, capsys):
+    missing = tmp_path / "not_recorded_yet.txt"
+    assert main(["emg", "envelope", str(missing), "--order", "100", "-o", str(tmp_path / "e.csv")]) == 2
+    assert "filter order must be an integer from 1 to 12, got 100" in _error(capsys)
+    assert main(["emg", "envelope", str(POWER), "--order", "0", "-o", str(tmp_path / "e.csv")]) == 2
+    assert "from 1 to 12, got 0" in _error(capsys)
+
+
+def test_the_highest_order_still_gives_a_finite_envelope(tmp_path):
+    out = tmp_path / "e.csv"
+    assert main(["emg", "envelope", str(POWER), "--order", "12", "-o", str(out)]) == 0
+    env = pd.read_csv(out).iloc[:, 1:].to_numpy()
+    assert env.shape == (500, 10) and np.isfinite(env).all() and env.max() > 1
+
+
+@pytest.mark.parametrize("opt", [["--k", "nan"], ["--k", "-1"], ["--highpass", "inf"], ["--lowpass", "nan"]])
+def test_bad_threshold_and_cutoffs_are_refused(tmp_path, capsys, opt):
+    out = tmp_path / "e.csv"
+    assert main(["emg", "envelope", str(POWER), "--rest", str(REST), *opt, "-o", str(out)]) == 2
+    err = _error(capsys)
+    assert ("--k must be a finite number >= 0" in err) if opt[0] == "--k" else "cut-off must be a positive" in err
+    assert not out.exists()
+
+
+def test_the_envelope_csv_is_what_pandas_would_write(tmp_path):
+    out = tmp_path / "e.csv"
+    assert main(["emg", "envelope", str(POWER), "--rest", str(REST), "-o", str(out)]) == 0
+    df = pd.read_csv(out)
+    ref = tmp_path / "ref.csv"
+    df_full = pd.DataFrame(linear_envelope(read_3dc_file(POWER)), columns=[f"env_ch{i}" for i in range(1, 11)])
+    df_full.insert(0, "time_s", np.arange(500) / 1000.0)
+    df_full["activation"] = df["activation"]          # V(t) itself is checked in test_emg_cli
+    df_full.to_csv(ref, index=False, float_format="%.6g")
+    got, want = out.read_text().splitlines(), ref.read_text().splitlines()
+    assert got[0] == want[0] and len(got) == len(want) == 501
+    assert [ln.rsplit(",", 1)[0] for ln in got] == [ln.rsplit(",", 1)[0] for ln in want]
+
+
+# ---------------------------------------------------------------------------------------------------------- PLS
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory) -> tuple[Path, Path]:
+    d = tmp_path_factory.mktemp("pairs")
+    h, r = d / "h.csv", d / "r.csv"
+    assert main(["pls", "pair", str(LANDMARKS), "--robot", "sr_fingers", "--mapping", "joint",
+                 "--human-out", str(h), "--robot-out", str(r)]) == 0
+    return h, r
+
+
+@pytest.mark.parametrize("threshold", ["inf", "nan", "0", "-5"])
+def test_pls_fit_refuses_a_threshold_that_is_not_a_positive_number(tmp_path, capsys, pairs, threshold):
+    h, r = pairs
+    law = tmp_path / "law.hpls"
+    assert main(["pls", "fit", "--human", str(h), "--robot", str(r), "-k", "2", "--threshold", threshold,
+                 "-o", str(law)]) == 2
+    assert "--threshold must be a positive number of degrees" in _error(capsys)
+    assert not law.exists()
+
+
+def test_pls_fit_refuses_a_huge_value_naming_row_line_and_column(tmp_path, capsys, pairs):
+    h, r = pairs
+    df = pd.read_csv(h)
+    df.loc[3, "thumb_mcp"] = 1e308
+    bad = tmp_path / "h.csv"
+    df.to_csv(bad, index=False)
+    assert main(["pls", "fit", "--human", str(bad), "--robot", str(r), "-k", "2", "-o", str(tmp_path / "l")]) == 2
+    assert f"{bad}: value 1e+308 at row 4 (line 5), column 'thumb_mcp' is beyond ±1e+06" in _error(capsys)
+
+
+def test_pls_nan_message_gives_the_file_line(tmp_path, capsys, pairs):
+    h, r = pairs
+    df = pd.read_csv(r)
+    df.loc[2, "rf_j2"] = np.nan
+    bad = tmp_path / "r.csv"
+    df.to_csv(bad, index=False)
+    assert main(["pls", "fit", "--human", str(h), "--robot", str(bad), "-k", "2", "-o", str(tmp_path / "l")]) == 2
+    assert "first at row 3 (line 4), column 'rf_j2'" in _error(capsys)
+
+
+def test_pls_split_column_with_a_missing_value_is_refused_before_fitting(tmp_path, capsys, pairs):
+    h, r = pairs
+    df = pd.read_csv(h)
+    df.insert(0, "subject", [1.0, 1, 2, 2, np.nan, 3, 3, 3])
+    bad = tmp_path / "h.csv"
+    df.to_csv(bad, index=False)
+    law = tmp_path / "law.hpls"
+    assert main(["pls", "fit", "--human", str(bad), "--robot", str(r), "-k", "1", "--split-col", "subject",
+                 "-o", str(law)]) == 2
+    assert "--split-col 'subject' has 1 missing value(s) (first at row 5 (line 6))" in _error(capsys)
+    assert not law.exists()
+
+
+def test_pls_library_refuses_values_beyond_any_joint_angle():
+    X = np.random.default_rng(0).normal(size=(20, 3))
+    Y = X @ np.ones((3, 2))
+    X[7, 1] = 1e308
+    with pytest.raises(InputError, match=r"human postures hold 1e\+308 at row 7, column 1: beyond"):
+        PLSControlLaw(2).fit(X, Y)
+
+
+_PARAMS = {"input_names": ["a", "b"], "output_names": ["c"], "input_unit": "deg", "output_unit": "rad",
+           "n_components": 1, "n_components_used": [1],
+           "groups": [{"name": "all", "inputs": ["a", "b"], "outputs": ["c"]}],
+           "variance": [{"name": "all", "x": [0.5], "y": [0.5], "joint": [0.5]}],
+           "extra": {"training_errors": {"within": 0.5, "threshold": 10.0, "mae": 1.0, "rmse": 2.0, "p95": 3.0,
+                                         "histogram": {"edges": ["-inf", "0.0", "inf"], "share": [0.5, 0.5]}}}}
+
+
+def _law(tmp_path: Path, **change) -> Path:
+    params = {**_PARAMS, **change}
+    return save_model(tmp_path / "law.hpls", LAW_KIND, 1, params,
+                      {"coef": np.ones((2, 1)), "intercept": np.zeros(1)})
+
+
+def test_pls_report_prints_a_valid_law(tmp_path, capsys):
+    assert main(["pls", "report", str(_law(tmp_path))]) == 0
+    assert "50.0 % within ±10 deg" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"variance": [{"name": "all", "x": [0.5, 0.1], "y": [0.5], "joint": [0.5]}]}, "has 2 / 1 / 1 x / y / joint"),
+    ({"variance": []}, "1 groups but 0 variance entries"),
+    ({"n_components": "x"}, "'n_components' must be a component count"),
+    ({"n_components_used": [1, 2]}, "'n_components_used' must list one count per group"),
+    ({"extra": [1]}, "'extra' must be an object"),
+    ({"extra": {"training_errors": {"within": "x"}}}, "training_errors.within must be a finite number"),
+    ({"extra": {"training_errors": {**_PARAMS["extra"]["training_errors"],
+                                    "histogram": {"edges": ["0"], "share": [1.0]}}}}, "must list 2 bin edges"),
+    ({"groups": [{"name": "all", "inputs": "ab", "outputs": ["c"]}]}, "'group inputs' must be a list of names"),
+])
+def test_pls_report_on_a_malformed_law_file_is_one_clear_error(tmp_path, capsys, change, message):
+    law = _law(tmp_path, **change)
+    with pytest.raises(ModelFileError, match="malformed pls-control-law file"):
+        PLSControlLaw.load(law)
+    assert main(["pls", "report", str(law)]) == 2
+    assert message in _error(capsys)
+
+
+# --------------------------------------------------------------------------------------------------------- body
+def _npz_members(**replace: bytes | np.ndarray) -> dict[str, bytes]:
+    with np.load(SKELETONS) as z:
+        arrays = {k: z[k] for k in z.files}
+    out = {}
+    for k, a in {**arrays, **replace}.items():
+        if isinstance(a, bytes):
+            out[k + ".npy"] = a
+        else:
+            b = io.BytesIO()
+            np.save(b, a)
+            out[k + ".npy"] = b.getvalue()
+    return out
+
+
+def _write_npz(path: Path, members: dict[str, bytes]) -> Path:
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for n, b in members.items():
+            zf.writestr(n, b)
+    return path
+
+
+@pytest.fixture(scope="module")
+def body_model(tmp_path_factory) -> Path:
+    model = tmp_path_factory.mktemp("body") / "body.hsm"
+    assert main(["train", "body", "--data", str(SKELETONS), "--format", "skeleton-npz", "--method", "temporal-lda",
+                 "-o", str(model)]) == 0
+    return model
+
+
+def test_a_two_d_label_array_is_refused_before_anything_is_written(tmp_path, capsys, body_model):
+    with np.load(SKELETONS) as z:
+        labels = z["label"]
+    bad = _write_npz(tmp_path / "two_d.npz", _npz_members(label=np.stack([labels, labels], axis=1)))
+    out = tmp_path / "out.csv"
+    assert main(["predict-seq", str(body_model), str(bad), "--format", "skeleton-npz", "-o", str(out)]) == 2
+    assert "'label' must hold one string per sequence (34), got <U13 of shape (34, 2)" in _error(capsys)
+    assert not out.exists()
+
+
+def test_a_member_declaring_a_huge_array_is_refused_from_its_header(tmp_path, capsys):
+    head = io.BytesIO()
+    npy.write_array_header_1_0(head, {"descr": "<f4", "fortran_order": False, "shape": (8_000_000, 20, 3)})
+    bad = _write_npz(tmp_path / "huge.npz", _npz_members(seq005=head.getvalue() + b"\0" * 1024))
+    with pytest.raises(InputError, match=r"'seq005' declares shape \(8000000, 20, 3\) of float32 \(1,831 MiB\); a "
+                                         r"skeleton-npz file may hold at most 256 MiB"):
+        read_skeleton_npz(bad)
+
+
+@pytest.mark.parametrize("replace, message", [
+    ({"seq002": np.full((5, 20, 3), np.inf)}, "seq002 frame 0, joint "),
+    ({"label": np.array(["x" * 1000] * 34)}, "the label of seq000 has 1,000 characters (at most 256)"),
+    ({"subject": np.ones((34, 2), dtype=int)}, "'subject' must hold one integer per sequence (34)"),
+    ({"joints": np.zeros(20)}, "'joints' must be a list of joint names, got float64"),
+    ({"seq001": np.ones((5, 20, 3), dtype=complex)}, "seq001 has dtype complex128, expected floats"),
+])
+def test_skeleton_npz_contents_are_checked(tmp_path, replace, message):
+    bad = _write_npz(tmp_path / "bad.npz", _npz_members(**replace))
+    with pytest.raises(InputError, match="^" + str(bad).replace("\\", "\\\\") + ": ") as exc:
+        read_skeleton_npz(bad)
+    assert message in str(exc.value)
+
+
+def test_a_corrupt_deflate_stream_is_a_clean_error(tmp_path):
+    data = bytearray(SKELETONS.read_bytes())
+    i = data.find(b"seq003.npy") + 200          # inside that member's compressed data
+    data[i:i + 64] = bytes(64)
+    bad = tmp_path / "corrupt.npz"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(InputError, match="not a readable .npz file"):
+        read_skeleton_npz(bad)
