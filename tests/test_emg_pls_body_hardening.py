@@ -132,6 +132,37 @@ def test_bad_threshold_and_cutoffs_are_refused(tmp_path, capsys, opt):
     assert ("--k must be a finite number >= 0" in err) if opt[0] == "--k" else "cut-off must be a positive" in err
     assert not out.exists()
 
+@pytest.mark.parametrize("cutoff", ["1e-300", "1e-8"])
+def test_a_cut_off_too_narrow_to_design_is_refused(tmp_path, capsys, cutoff):
+    out = tmp_path / "e.csv"
+    assert main(["emg", "envelope", str(POWER), f"--lowpass={cutoff}", "-o", str(out)]) == 2
+    assert f"{POWER}: low-pass cut-off {float(cutoff):g} Hz is below 1e-06 of the Nyquist" in _error(capsys)
+    assert not out.exists()
+    assert main(["emg", "envelope", str(POWER), "--lowpass=0.01", "-o", str(out)]) == 0   # narrow, still designable
+    assert np.isfinite(pd.read_csv(out).iloc[:, 1:].to_numpy()).all()
+
+
+@pytest.mark.parametrize("opt, message", [
+    (["--step-ms=0"], "--step-ms must be a number of ms in (0, --window-ms = 200], got 0"),
+    (["--step-ms=300"], "--step-ms must be a number of ms in (0, --window-ms = 200], got 300"),
+    (["--window-ms=nan"], "--window-ms must be a number of ms in (0, 10000], got nan"),
+    (["--window-ms=-200"], "--window-ms must be a number of ms in (0, 10000], got -200"),
+])
+def test_emg_train_windows_are_checked_before_training(tmp_path, capsys, opt, message):
+    out = tmp_path / "m.hsm"
+    assert main(["emg", "train", "--data", str(EMG), "--format", "3dc", *opt, "-o", str(out)]) == 2
+    assert message in _error(capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("gain", ["1e308", "inf", "-60"])
+def test_grasp_gain_out_of_range_is_refused(tmp_path, capsys, gain):
+    out = tmp_path / "q.csv"
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--max", str(MVC), f"--gain={gain}",
+                 "-o", str(out)]) == 2
+    assert "--gain must be a number from 0 to 1e+06 (K of Eq. 9" in _error(capsys)
+    assert not out.exists()
+
 
 def test_the_envelope_csv_is_what_pandas_would_write(tmp_path):
     out = tmp_path / "e.csv"

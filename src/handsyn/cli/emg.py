@@ -27,6 +27,10 @@ from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
 
 __all__ = ["register"]
 
+#: Largest K of Eq. 9 (deg per unit V): raw ADC-count activations can need a small K, never a larger one; beyond
+#: this every command is at a joint limit (and near 1e308 K*V overflows).
+MAX_GAIN = 1e6
+
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add ``emg envelope``, ``emg train``, ``emg predict`` and ``emg grasp``."""
@@ -209,7 +213,16 @@ def _load_folder(data: str, fmt: str) -> list:
     return [(p.name if unique else p.relative_to(root).as_posix(), read_emg_file(p, fmt)) for p in paths]
 
 
+#: Longest recogniser window, ms: gestures are held for seconds, a window longer than this sees several.
+MAX_WINDOW_MS = 10_000.0
+
+
 def _train(args: argparse.Namespace) -> int:
+    if not (np.isfinite(args.window_ms) and 0 < args.window_ms <= MAX_WINDOW_MS):
+        raise InputError(f"--window-ms must be a number of ms in (0, {MAX_WINDOW_MS:g}], got {args.window_ms:g}")
+    if not (np.isfinite(args.step_ms) and 0 < args.step_ms <= args.window_ms):
+        raise InputError(f"--step-ms must be a number of ms in (0, --window-ms = {args.window_ms:g}], got "
+                         f"{args.step_ms:g} (the step between windows; 0 would give one window per sample)")
     with _warnings_as_lines():
         recs = [r for _, r in _load_folder(args.data, args.format)]
         rates = {r.rate_hz for r in recs}
@@ -253,8 +266,9 @@ def _grasp(args: argparse.Namespace) -> int:
                          "keep V in raw envelope units (ADC counts above the rest threshold, tens to hundreds) "
                          "with a --gain scaled to them. With the default --gain 60, raw V drives every joint to "
                          "its limit")
-    if not np.isfinite(args.gain):
-        raise InputError(f"--gain must be a finite number (K of Eq. 9, deg per unit V), got {args.gain:g}")
+    if not (np.isfinite(args.gain) and 0 <= args.gain <= MAX_GAIN):
+        raise InputError(f"--gain must be a number from 0 to {MAX_GAIN:g} (K of Eq. 9, deg along the synergies per "
+                         f"unit V), got {args.gain:g}")
     spec = load_robot(args.robot)
     with _warnings_as_lines():
         rec = read_emg_file(args.file, args.format, args.rate)

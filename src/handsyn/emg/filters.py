@@ -11,11 +11,15 @@ from scipy import signal
 
 from handsyn.errors import InputError
 
-__all__ = ["butter_sos", "check_cutoff", "check_order", "CausalFilter", "zero_phase", "MAX_ORDER"]
+__all__ = ["butter_sos", "check_cutoff", "check_order", "CausalFilter", "zero_phase", "MAX_ORDER",
+           "MIN_RELATIVE_CUTOFF"]
 
 #: Highest Butterworth order accepted. EMG envelopes use 2-8 (Kim et al.: 4); the forward-backward pass already
 #: doubles the order, a higher one only sharpens the cut-off a little while the filtering time grows with it.
 MAX_ORDER = 12
+#: Lowest cut-off as a fraction of the Nyquist frequency (the paper's 1 Hz at 1000 Hz is 2e-3): below about 1e-9
+#: the design's poles round onto the unit circle and the filter's initial state cannot be solved.
+MIN_RELATIVE_CUTOFF = 1e-6
 
 
 def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG") -> None:
@@ -32,6 +36,10 @@ def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG
                          f"cut-off or check the sampling rate"
                          if np.isfinite(cutoff_hz) and cutoff_hz > 0 else
                          f"{source}: {what} cut-off must be a positive number of Hz, got {cutoff_hz}")
+    if cutoff_hz < MIN_RELATIVE_CUTOFF * nyq:
+        raise InputError(f"{source}: {what} cut-off {cutoff_hz:g} Hz is below {MIN_RELATIVE_CUTOFF:g} of the Nyquist "
+                         f"frequency {nyq:g} Hz of a {rate_hz:g} Hz signal: no Butterworth filter can be designed "
+                         f"reliably that narrow; raise the cut-off or check the sampling rate")
 
 
 def check_order(order: object) -> int:
