@@ -724,7 +724,7 @@ def main(argv: list[str] | None = None) -> int:
     threadpool_limits(1)
     import importlib
     importlib.import_module("handsyn.cli.main").build_parser()  # import every command module before forking
-    import handsyn.datasets.public, handsyn.gestures.dynamic.live, handsyn.gestures.dynamic.model  # noqa: E401,F401
+    import handsyn.datasets.public, handsyn.runtime.command_loop, handsyn.gestures.dynamic.model  # noqa: E401,F401
     import handsyn.gestures.dynamic.startstop, handsyn.synergies.library, pyarrow.parquet  # noqa: E401,F401
     corpus = build_corpus(args.work)
     chosen = targets(corpus, args.work) + plugin_targets(args.work)
