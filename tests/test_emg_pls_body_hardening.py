@@ -17,7 +17,7 @@ from handsyn.cli.main import main
 from handsyn.datasets.skeletons import read_skeleton_npz
 from handsyn.emg import linear_envelope
 from handsyn.errors import InputError, ModelFileError
-from handsyn.persist import save_model
+from handsyn.persist import load_model, save_model
 from handsyn.synergies.pls import LAW_KIND, PLSControlLaw
 
 FIX = Path(__file__).parent / "fixtures"
@@ -162,6 +162,31 @@ def test_grasp_gain_out_of_range_is_refused(tmp_path, capsys, gain):
                  "-o", str(out)]) == 2
     assert "--gain must be a number from 0 to 1e+06 (K of Eq. 9" in _error(capsys)
     assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def emg_model(tmp_path_factory) -> Path:
+    model = tmp_path_factory.mktemp("emg") / "lda.hsm"
+    assert main(["emg", "train", "--data", str(EMG), "--format", "3dc", "-o", str(model)]) == 0
+    return model
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"classes": [[], 7, 8]}, "classes must be a list of integers"),
+    ({"classes": [0, 7, 9]}, "EMG gesture model is inconsistent"),
+    ({"rate_hz": 1e9}, "is not a sampling rate"), ({"rate_hz": -1000.0}, "is not a sampling rate"),
+    ({"window_ms": 1e308}, "are not 0 < step <= window <= 10000 ms"),
+    ({"step_ms": -50.0}, "are not 0 < step <= window <= 10000 ms"),
+])
+def test_a_malformed_emg_model_is_one_clear_error(tmp_path, capsys, emg_model, change, message):
+    m = load_model(emg_model)
+    bad = save_model(tmp_path / "bad.hsm", m.kind, m.kind_version, {**m.params, **change}, dict(m.arrays))
+    out = tmp_path / "p.csv"
+    assert main(["emg", "predict", str(bad), str(EMG / "test"), "--format", "3dc", "-o", str(out)]) == 2
+    err = _error(capsys)
+    assert f"{bad}: " in err and message in err
+    assert not out.exists()
+    assert main(["emg", "predict", str(emg_model), str(EMG / "test"), "--format", "3dc", "-o", str(out)]) == 0
 
 
 def test_the_envelope_csv_is_what_pandas_would_write(tmp_path):

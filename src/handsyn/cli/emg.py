@@ -21,7 +21,7 @@ from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
 from handsyn.emg.quality import check_channels
 from handsyn.errors import InputError
-from handsyn.gestures.emg_classifier import EMG_MODELS, EmgGestureClassifier, EmgWindowStream
+from handsyn.gestures.emg_classifier import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.robots import SynergyMapping, load_robot
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
 
@@ -214,7 +214,7 @@ def _load_folder(data: str, fmt: str) -> list:
 
 
 #: Longest recogniser window, ms: gestures are held for seconds, a window longer than this sees several.
-MAX_WINDOW_MS = 10_000.0
+MAX_WINDOW_MS = MAX_MODEL_WINDOW_MS
 
 
 def _train(args: argparse.Namespace) -> int:

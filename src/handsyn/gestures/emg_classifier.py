@@ -32,7 +32,7 @@ from handsyn.capture.emg import EmgRecording
 from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, td_features
 from handsyn.emg.filters import CausalFilter, butter_sos
 from handsyn.emg.quality import check_channels
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
 __all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model"]
@@ -40,6 +40,10 @@ __all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_mo
 MODEL_KIND = "emg-gesture-classifier"
 MODEL_VERSION = 1
 EMG_MODELS = ("lda", "logreg", "mlp", "knn")
+#: Limits of a model file's sampling rate (armbands sample at 200-2,000 Hz) and window length (``emg train``'s
+#: bound); beyond them the file is corrupt.
+MAX_MODEL_RATE_HZ = 100_000.0
+MAX_MODEL_WINDOW_MS = 10_000.0
 
 
 def make_emg_model(name: str, random_state: int | None = 0) -> Pipeline:
@@ -303,24 +307,36 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
             if obj.feature_set not in FEATURE_SETS or obj.model not in EMG_MODELS:
                 raise ValueError(f"unknown feature set {obj.feature_set!r} or model {obj.model!r}")
             obj.rate_hz_ = float(p["rate_hz"])
+            window_ms, step_ms = float(obj.window_ms), float(obj.step_ms)
+            if not (np.isfinite(obj.rate_hz_) and 0 < obj.rate_hz_ <= MAX_MODEL_RATE_HZ):
+                raise ValueError(f"rate_hz {obj.rate_hz_!r} is not a sampling rate in (0, {MAX_MODEL_RATE_HZ:g}] Hz")
+            if not (np.isfinite(window_ms) and 0 < window_ms <= MAX_MODEL_WINDOW_MS
+                    and np.isfinite(step_ms) and 0 < step_ms <= window_ms):
+                raise ValueError(f"window {window_ms!r} ms / step {step_ms!r} ms are not 0 < step <= window <= "
+                                 f"{MAX_MODEL_WINDOW_MS:g} ms")
             obj.n_channels_ = int(p["n_channels"])
             obj.channel_names_ = tuple(str(c) for c in p["channel_names"])
-            obj.window_ = int(round(float(obj.window_ms) * obj.rate_hz_ / 1000.0))
-            obj.step_ = max(int(round(float(obj.step_ms) * obj.rate_hz_ / 1000.0)), 1)
+            obj.window_ = int(round(window_ms * obj.rate_hz_ / 1000.0))
+            obj.step_ = max(int(round(step_ms * obj.rate_hz_ / 1000.0)), 1)
             obj.deadzone_ = np.asarray(m.arrays["deadzone"], dtype=float)
             obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
             obj._linear = _linear_form(obj.pipeline_)
             obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
             obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
             obj.metadata = dict(p.get("metadata") or {})
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise ModelFileError(f"{path}: corrupt EMG gesture model ({exc!r})") from None
+            stored = p["classes"]
+            if not (isinstance(stored, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in stored)):
+                raise ValueError(f"classes must be a list of integers, got {excerpt(stored)}")
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise ModelFileError(f"{path}: corrupt EMG gesture model ({type(exc).__name__}: "
+                                 f"{shorten(str(exc))})") from None
         expected = len(feature_names(obj.feature_set, obj.channel_names_))
-        if (obj.rate_hz_ <= 0 or obj.n_channels_ != len(obj.channel_names_)
-                or obj.deadzone_.shape != (obj.n_channels_,) or obj.n_features_in_ != expected
-                or list(obj.classes_) != list(p["classes"])):
-            raise ModelFileError(f"{path}: EMG gesture model is inconsistent (rate {obj.rate_hz_}, "
-                                 f"{obj.n_channels_} channels, {obj.n_features_in_} features, expected {expected})")
+        if (obj.window_ < 2 or obj.n_channels_ != len(obj.channel_names_)
+                or obj.deadzone_.shape != (obj.n_channels_,) or not np.isfinite(obj.deadzone_).all()
+                or obj.n_features_in_ != expected or obj.classes_.tolist() != stored):
+            raise ModelFileError(f"{path}: EMG gesture model is inconsistent (rate {obj.rate_hz_:g} Hz, window "
+                                 f"{obj.window_} samples, {obj.n_channels_} channels, {obj.n_features_in_} features, "
+                                 f"expected {expected})")
         return obj
 
 
