@@ -256,6 +256,54 @@ def test_pls_split_column_with_a_missing_value_is_refused_before_fitting(tmp_pat
     assert not law.exists()
 
 
+@pytest.mark.parametrize("pandas_meta", [b'{"columns": 5}', b'{"index_columns": 7, "columns": []}', b"[]"])
+def test_pls_fit_reads_a_parquet_table_with_damaged_pandas_metadata(tmp_path, capsys, pairs, pandas_meta):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    h, r = pairs
+    t = pa.Table.from_pandas(pd.read_csv(h), preserve_index=False)
+    hp = tmp_path / "h.parquet"
+    pq.write_table(t.replace_schema_metadata({**t.schema.metadata, b"pandas": pandas_meta}), hp)
+    law = tmp_path / "law.hpls"
+    assert main(["pls", "fit", "--human", str(hp), "--robot", str(r), "-o", str(law)]) == 0
+    assert PLSControlLaw.load(law).input_names_[0] == "thumb_cmc"
+
+
+def test_pls_fit_refuses_a_parquet_column_twice_in_one_message(tmp_path, capsys, pairs):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    h, r = pairs
+    df = pd.read_csv(h)
+    t = pa.table([pa.array(df[c]) for c in df.columns[:3]] + [pa.array(df["thumb_mcp"])],
+                 names=[*df.columns[:3], "thumb_mcp"])
+    hp = tmp_path / "h.parquet"
+    pq.write_table(t, hp)
+    rows = tmp_path / "r.csv"
+    pd.read_csv(r).to_csv(rows, index=False)
+    assert main(["pls", "fit", "--human", str(hp), "--robot", str(rows), "-o", str(tmp_path / "law.hpls")]) == 2
+    err = _error(capsys)
+    assert f"{hp}: cannot read parquet table (Multiple matches for FieldRef.Name(thumb_mcp)" in err
+    assert err.count("cannot read") == 1
+
+
+def test_pls_pair_names_a_world_landmark_cell_that_is_not_a_number(tmp_path, capsys):
+    lines = LANDMARKS.read_text().splitlines()
+    header = lines[0].split(",")
+    col = header.index("wy7")
+    cells = lines[3].split(",")
+    cells[col] = "0x10"
+    lines[3] = ",".join(cells)
+    bad = tmp_path / "lm.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    h, r = tmp_path / "h.csv", tmp_path / "r.csv"
+    assert main(["pls", "pair", str(bad), "--robot", "sr_fingers", "--mapping", "joint",
+                 "--human-out", str(h), "--robot-out", str(r)]) == 2
+    assert f"{bad}: world landmark column wy7 is not numeric at row 3 (line 4): '0x10'" in _error(capsys)
+    assert not h.exists() and not r.exists()
+
+
 def test_pls_library_refuses_values_beyond_any_joint_angle():
     X = np.random.default_rng(0).normal(size=(20, 3))
     Y = X @ np.ones((3, 2))

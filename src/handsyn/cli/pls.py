@@ -12,8 +12,9 @@ import pandas as pd
 
 from handsyn.atomic import atomic_write_text
 from handsyn.datasets import read_landmark_table
-from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_landmarks_array
-from handsyn.errors import InputError, excerpt
+from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_columns, world_landmarks_array
+from handsyn.datasets.landmark_table import _read_parquet as read_parquet_table  # damaged pandas metadata: a warning
+from handsyn.errors import InputError, excerpt, shorten
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping
 from handsyn.synergies.pls import MAX_ANGLE, UNITS, PLSControlLaw, error_summary
@@ -76,10 +77,13 @@ def read_posture_table(path: str | Path, cols: str | None, exclude: tuple[str, .
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: table not found")
-    try:
-        df = pd.read_parquet(p) if p.suffix.lower() in (".parquet", ".pq") else pd.read_csv(p)
-    except (OSError, ValueError, pd.errors.ParserError) as exc:
-        raise InputError(f"{p}: cannot read the table ({exc})") from None
+    if p.suffix.lower() in (".parquet", ".pq"):
+        df = read_parquet_table(p)
+    else:
+        try:
+            df = pd.read_csv(p)
+        except (OSError, ValueError, pd.errors.ParserError) as exc:
+            raise InputError(f"{p}: cannot read the table ({shorten(str(exc)) or type(exc).__name__})") from None
     if cols:
         names: list[str] = []
         for pat in (c.strip() for c in cols.split(",") if c.strip()):
@@ -197,9 +201,28 @@ def _report_text(law: PLSControlLaw, extra: dict) -> str:
     return "\n".join(lines)
 
 
+def _check_world_columns(df: pd.DataFrame, path: Path) -> None:
+    """Raise :class:`InputError` naming the first world-landmark cell that is not a number (NaN is a lost hand)."""
+    for c in world_columns():
+        if c in df.columns and not pd.api.types.is_numeric_dtype(df[c]):
+            num = pd.to_numeric(df[c].map(_number_or_nan), errors="coerce")
+            bad = (num.isna() & df[c].notna()).to_numpy()
+            r = int(np.flatnonzero(bad)[0]) if bad.any() else 0
+            raise InputError(f"{path}: world landmark column {c} is not numeric at {_row(path, r)}: "
+                             f"{excerpt(df[c].iloc[r])}")
+
+
+def _number_or_nan(v: object) -> float:
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return float("nan")
+
+
 def run_pair(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls pair``."""
     df = read_landmark_table(args.landmarks, allow_nan=True)
+    _check_world_columns(df, Path(args.landmarks))
     world = world_landmarks_array(df, str(args.landmarks))
     spec = load_robot(args.robot)
     mapping = make_mapping(args.mapping, spec, mjcf=args.mjcf)
