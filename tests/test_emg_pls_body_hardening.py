@@ -421,3 +421,28 @@ def test_a_corrupt_deflate_stream_is_a_clean_error(tmp_path):
     bad.write_bytes(bytes(data))
     with pytest.raises(InputError, match="not a readable .npz file"):
         read_skeleton_npz(bad)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"joints": list(range(5000))}, "'joints' must list 1 to 100 joint names, got [0, 1, 2"),
+    ({"joints": [0] * 20}, "'joints' holds 0, not a snake_case joint name"),
+    ({"descriptive_joints": ["Head!"]}, "'descriptive_joints' holds 'Head!', not a snake_case joint name"),
+])
+def test_a_body_model_with_malformed_joints_is_a_short_clear_error(tmp_path, capsys, body_model, change, message):
+    m = load_model(body_model)
+    bad = save_model(tmp_path / "bad.hsm", m.kind, m.kind_version, {**m.params, **change}, dict(m.arrays))
+    out = tmp_path / "p.csv"
+    assert main(["predict-seq", str(bad), str(SKELETONS), "--format", "skeleton-npz", "-o", str(out)]) == 2
+    err = _error(capsys)
+    assert f"{bad}: corrupt body model ({message}" in err and len(err) < 400
+
+
+@pytest.mark.parametrize("metadata", [5, 1.5, ["data"], "x"])
+def test_a_body_model_with_malformed_metadata_is_one_clear_error(tmp_path, capsys, body_model, metadata):
+    m = load_model(body_model)
+    bad = save_model(tmp_path / "bad.hsm", m.kind, m.kind_version, {**m.params, "metadata": metadata},
+                     dict(m.arrays))
+    out = tmp_path / "p.csv"
+    assert main(["predict-seq", str(bad), str(SKELETONS), "--format", "skeleton-npz", "-o", str(out)]) == 2
+    assert f"{bad}: corrupt body model ('metadata' must be an object" in _error(capsys)
+    assert not out.exists()

@@ -111,7 +111,7 @@ def targets(harness, work: Path) -> list:
     files = [str(p) for p in sorted(seeds.glob("*.txt"))]
 
     def file_argv(p: Path, seed: Path) -> list[str]:
-        if seed.name in ("7.txt", MYO_SHARED):      # Myo: its own rest samples are in the file; the rest of a 3dc file differs
+        if seed.name in ("7.txt", MYO_SHARED):   # Myo: a Myo rest recording (a 3dc one has other channels)
             return ["emg", "envelope", str(p), "--rest", myo, "-o", out]
         return ["emg", "envelope", str(p), "--rest", rest_3dc, "-o", out]
 

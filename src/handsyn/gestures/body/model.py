@@ -9,6 +9,7 @@ classifier), validated for shape, dtype and finiteness on load. No pickle.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import numpy as np
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 
-from handsyn.errors import ModelFileError
+from handsyn.errors import ModelFileError, excerpt
 from handsyn.gestures.body.energy import EnergyClassifier
 from handsyn.gestures.body.features import FusedFeatures
 from handsyn.gestures.body.lmnn import LMNN
@@ -118,6 +119,22 @@ def _auto(p: Path, auto: Any, m: BodySequenceRecognizer) -> None:
     m.selection_ = str(auto["selection"])
 
 
+#: Most joints a body model may name (Kinect v1: 20, v2: 25, MediaPipe Pose: 33).
+MAX_MODEL_JOINTS = 100
+_JOINT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
+
+
+def _joint_names(p: Path, value: Any, key: str) -> None:
+    """Raise :class:`ModelFileError` unless ``value`` lists at most :data:`MAX_MODEL_JOINTS` snake_case names."""
+    if not isinstance(value, list) or not 0 < len(value) <= MAX_MODEL_JOINTS:
+        raise ModelFileError(f"{p}: corrupt body model ({key!r} must list 1 to {MAX_MODEL_JOINTS} joint names, got "
+                             f"{excerpt(value)})")
+    bad = [v for v in value if not (isinstance(v, str) and _JOINT_NAME.match(v))]
+    if bad:
+        raise ModelFileError(f"{p}: corrupt body model ({key!r} holds {excerpt(bad[0])}, not a snake_case joint "
+                             f"name)")
+
+
 def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognizer, dict[str, Any]]:
     """Read a body model; returns the recogniser and its metadata. Bad files raise :class:`ModelFileError`."""
     p = Path(path)
@@ -127,6 +144,8 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
         method = str(q["method"])
         if method not in BODY_METHODS:
             raise ModelFileError(f"{p}: unknown body method {method!r}")
+        _joint_names(p, q["joints"], "joints")
+        _joint_names(p, q["descriptive_joints"], "descriptive_joints")
         m = BodySequenceRecognizer(method, joints=list(q["joints"]), descriptive_joints=list(q["descriptive_joints"]),
                                    reference_joint=str(q["reference_joint"]), k=int(q["k"]))
         m.joints_ = tuple(str(j) for j in q["joints"])
@@ -174,4 +193,7 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
         if isinstance(exc, ModelFileError):
             raise
         raise ModelFileError(f"{p}: corrupt body model ({type(exc).__name__}: {exc})") from None
-    return m, dict(q.get("metadata") or {})
+    meta = q.get("metadata") or {}
+    if not isinstance(meta, dict):
+        raise ModelFileError(f"{p}: corrupt body model ('metadata' must be an object, got {type(meta).__name__})")
+    return m, dict(meta)
