@@ -427,6 +427,8 @@ def test_a_corrupt_deflate_stream_is_a_clean_error(tmp_path):
     ({"joints": list(range(5000))}, "'joints' must list 1 to 100 joint names, got [0, 1, 2"),
     ({"joints": [0] * 20}, "'joints' holds 0, not a snake_case joint name"),
     ({"descriptive_joints": ["Head!"]}, "'descriptive_joints' holds 'Head!', not a snake_case joint name"),
+    ({"classes": ["bend", "hand_clap"]}, "it names classes ['bend', 'hand_clap'], its classifier scores ['bend', "),
+    ({"classes": ["bend"]}, "it names classes ['bend'], its classifier scores"),
 ])
 def test_a_body_model_with_malformed_joints_is_a_short_clear_error(tmp_path, capsys, body_model, change, message):
     m = load_model(body_model)

@@ -189,6 +189,10 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
             else:
                 knn = KNeighborsClassifier(n_neighbors=m.k).fit(Z, m.classes_[y])
                 m.estimator_ = Pipeline([("features", feat), ("map", lmnn), ("clf", knn)])
+        scored = np.asarray(getattr(m.estimator_, "classes_", m.classes_), dtype=str)
+        if len(m.classes_) < 2 or not np.array_equal(scored, m.classes_):
+            raise ModelFileError(f"{p}: corrupt body model (it names classes {excerpt(m.classes_.tolist())}, its "
+                                 f"classifier scores {excerpt(scored.tolist())})")
     except (KeyError, TypeError, ValueError) as exc:
         if isinstance(exc, ModelFileError):
             raise
