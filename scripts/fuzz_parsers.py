@@ -614,6 +614,18 @@ def _innermost(tb: Any) -> str:
     return f"{Path(f.filename).name}:{f.name}"
 
 
+def _address_space() -> int:
+    """Bytes of address space this process has mapped (0 where /proc is missing).
+
+    A fork inherits its parent's mappings: once pyarrow has run here (a Parquet mutation) they reach about 2.5 GB,
+    so an absolute limit would leave a case no room to grow its stack (a segfault on deep recursion, counted as a
+    crash of the parser)."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
 def run_child(target: Target, case: Path, seed: Path, work: Path, mem_gb: float, timeout: float) -> dict[str, Any]:
     """Run one case in a forked child; the outcome as a dict."""
     err_path = work / f"stderr-{os.getpid()}.txt"  # per harness process: several may share a work folder
@@ -626,7 +638,8 @@ def run_child(target: Target, case: Path, seed: Path, work: Path, mem_gb: float,
     if pid == 0:  # child
         os.close(rfd)
         try:
-            resource.setrlimit(resource.RLIMIT_AS, (int(mem_gb * 2 ** 30), int(mem_gb * 2 ** 30)))
+            limit = _address_space() + int(mem_gb * 2 ** 30)   # on top of what the fork inherited
+            resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
             fd = os.open(err_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
             os.dup2(fd, 2)
             devnull = os.open(os.devnull, os.O_WRONLY)
@@ -713,7 +726,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--targets", default="all")
     ap.add_argument("--work", type=Path, default=Path("/tmp/handsyn_fuzz"))
     ap.add_argument("--timeout", type=float, default=10.0, help="seconds per case")
-    ap.add_argument("--mem-gb", type=float, default=2.0, help="address-space limit per case")
+    ap.add_argument("--mem-gb", type=float, default=2.0, help="address space a case may add to what it inherits, GiB")
     ap.add_argument("--json", type=Path, help="write the non-clean cases here")
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
