@@ -11,7 +11,15 @@ from scipy import signal
 
 from handsyn.errors import InputError
 
-__all__ = ["butter_sos", "check_cutoff", "CausalFilter", "zero_phase"]
+__all__ = ["butter_sos", "check_cutoff", "check_order", "CausalFilter", "zero_phase", "MAX_ORDER",
+           "MIN_RELATIVE_CUTOFF"]
+
+#: Highest Butterworth order accepted. EMG envelopes use 2-8 (Kim et al.: 4); the forward-backward pass already
+#: doubles the order, a higher one only sharpens the cut-off a little while the filtering time grows with it.
+MAX_ORDER = 12
+#: Lowest cut-off as a fraction of the Nyquist frequency (the paper's 1 Hz at 1000 Hz is 2e-3): below about 1e-9
+#: the design's poles round onto the unit circle and the filter's initial state cannot be solved.
+MIN_RELATIVE_CUTOFF = 1e-6
 
 
 def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG") -> None:
@@ -28,6 +36,19 @@ def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG
                          f"cut-off or check the sampling rate"
                          if np.isfinite(cutoff_hz) and cutoff_hz > 0 else
                          f"{source}: {what} cut-off must be a positive number of Hz, got {cutoff_hz}")
+    if cutoff_hz < MIN_RELATIVE_CUTOFF * nyq:
+        raise InputError(f"{source}: {what} cut-off {cutoff_hz:g} Hz is below {MIN_RELATIVE_CUTOFF:g} of the Nyquist "
+                         f"frequency {nyq:g} Hz of a {rate_hz:g} Hz signal: no Butterworth filter can be designed "
+                         f"reliably that narrow; raise the cut-off or check the sampling rate")
+
+
+def check_order(order: object) -> int:
+    """``order`` as an int; :class:`InputError` unless it is an integer from 1 to :data:`MAX_ORDER`."""
+    if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(order) or int(order) != order or not 1 <= order <= MAX_ORDER:
+        raise InputError(f"filter order must be an integer from 1 to {MAX_ORDER}, got {order!r} (EMG envelopes use "
+                         f"2-8; the paper's is 4)")
+    return int(order)
 
 
 def butter_sos(order: int, cutoff_hz: float, rate_hz: float, btype: str, source: str = "EMG") -> np.ndarray:
@@ -43,10 +64,9 @@ def butter_sos(order: int, cutoff_hz: float, rate_hz: float, btype: str, source:
         Sampling rate, Hz.
     btype : {"highpass", "lowpass"}
     """
-    if int(order) != order or order < 1:
-        raise InputError(f"filter order must be a positive integer, got {order}")
+    order = check_order(order)
     check_cutoff(cutoff_hz, rate_hz, btype.replace("pass", "-pass"), source)
-    return signal.butter(int(order), cutoff_hz, btype=btype, fs=rate_hz, output="sos")
+    return signal.butter(order, cutoff_hz, btype=btype, fs=rate_hz, output="sos")
 
 
 def zero_phase(sos: np.ndarray, x: np.ndarray, source: str = "EMG") -> np.ndarray:
