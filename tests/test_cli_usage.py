@@ -54,7 +54,7 @@ def test_a_missing_social_argument_is_argparses_usage_error(capsys):
 
 
 @pytest.mark.parametrize("tasks, message", [
-    ("next,dance", "unknown task 'dance'; tasks: " + ", ".join(TASKS)),
+    ("next,dance", "unknown task 'dance' in --tasks; tasks: " + ", ".join(TASKS)),
     (" , ", "names no task; tasks: "),
 ])
 def test_a_bad_task_list_is_refused_on_stderr_naming_the_state_machines_tasks(tasks, message, capsys):
