@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from provenance import provenance  # scripts/provenance.py
+from provenance import provenance, script_command  # scripts/provenance.py
 
 from handsyn.atomic import atomic_write_text
 from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cross_validate, fold_indices,
@@ -324,7 +324,7 @@ def main(argv=None) -> int:
     if args.methods:
         METHODS[:] = args.methods
     args.out.mkdir(parents=True, exist_ok=True)
-    command = " ".join(["python scripts/evaluate_dynamic.py", *(argv if argv is not None else sys.argv[1:])])
+    command = script_command([__file__, *(argv if argv is not None else sys.argv[1:])])
     for name in args.only or EXPERIMENTS:
         if name == "net" and importlib.util.find_spec("torch") is None:
             log("net: skipped, training the network needs PyTorch (pip install 'handsyn[train-net]'); "

@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from provenance import provenance, script_command  # scripts/provenance.py
+
 from handsyn.atomic import atomic_write_text
 from handsyn.capture.emg import MYO_CLASSES, THREEDC_CLASSES, list_emg_files, read_3dc_file, read_myo_file
 from handsyn.emg import RestThreshold, linear_envelope
@@ -216,11 +218,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "results.json"
+    # --only reruns a part: the other experiments' entries are kept, and their commits under "provenance_of"
     results = json.loads(path.read_text()) if path.exists() else {}
+    results.pop("provenance", None)
+    stamps = results.pop("provenance_of", {})
+    started = provenance(script_command([__file__, *(argv if argv is not None else sys.argv[1:])]))
     with threadpool_limits(limits=1):
         for name in args.only or EXPERIMENTS:
             EXPERIMENTS[name](args.data, args.out, results)
-            atomic_write_text(path, json.dumps(results, indent=2, sort_keys=True) + "\n")
+            stamps[name] = started
+            atomic_write_text(path, json.dumps({**results, "provenance": started, "provenance_of": stamps},
+                                               indent=2, sort_keys=True) + "\n")
     return 0
 
 

@@ -119,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{c[0]:9.2f} {c[1]:4d} | {i[0]:6d} {i[1]:7d} {i[2]:8d} {i[2] - i[1]:9d} | "
               f"{o[0]:6d} {o[1]:7d} {o[2]:8d}{mark}")
     if args.output:
+        from provenance import provenance  # scripts/provenance.py
+
         from handsyn.atomic import atomic_write_text
 
         atomic_write_text(args.output, json.dumps({
@@ -127,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
             "inner_subjects_2_10": [{"min_score": c[0], "hold": c[1], "inside": inner[c][0], "outside": inner[c][1],
                                      "answered": inner[c][2]} for c in configs],
             "subject_1": [{"min_score": c[0], "hold": c[1], "inside": outer[c][0], "outside": outer[c][1],
-                           "answered": outer[c][2]} for c in configs]}, indent=2) + "\n")
+                           "answered": outer[c][2]} for c in configs],
+            "provenance": provenance()}, indent=2) + "\n")
     return 0
 
 

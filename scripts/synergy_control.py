@@ -1,10 +1,12 @@
 """Synergy-control results on the real CyberGlove grasps (West & Hogan, 4 subjects): Tables I-III analogues,
 few-sensor control and the paired tables for ``handsyn pls fit``.
 
-    python scripts/synergy_control.py [--data ../shared/data/cyberglove_grasps] [-o OUT_DIR]
+    python scripts/synergy_control.py [--data ../shared/data/cyberglove_grasps] [-o OUT_DIR] [--no-paired-tables]
 
-Writes ``OUT_DIR/results.json``, ``OUT_DIR/tables.md`` and the paired tables ``glove_human.csv`` /
-``sr_fingers_robot.csv`` (human glove angles in degrees with a ``subject`` column; the rule's robot angles in rad).
+Writes ``OUT_DIR/results.json`` (with its provenance), ``OUT_DIR/tables.md``, ``OUT_DIR/new_users.md`` (new-user
+synergies per subject: every method of ``handsyn synergies evaluate`` at k = 2 and 3, left out and in the gallery)
+and the paired tables ``glove_human.csv`` / ``sr_fingers_robot.csv`` (human glove angles in degrees with a
+``subject`` column; the rule's robot angles in rad; about 3 MB, left out with ``--no-paired-tables``).
 Every held-out number is leave-one-subject-out; the robot postures come from the stated rule in
 :mod:`handsyn.robots.pairing` (the paper's person-chosen pairs are not available).
 """
@@ -13,13 +15,16 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from handsyn.atomic import atomic_write_text
+from provenance import provenance  # scripts/provenance.py
+
+from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.datasets.cyberglove import load_cyberglove_grasps
 from handsyn.robots import load_robot
 from handsyn.robots.pairing import sr_fingers_from_glove
@@ -155,12 +160,50 @@ def markdown(t1: dict, t2: dict, fs: dict, k: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> None:
+NEW_USER_METHODS = ("tucker", "pca", "rpca", "user-pca", "auto")
+NEW_USER_KS = (2, 3)
+
+
+def new_users(npz: Path) -> tuple[list[dict], str]:
+    """MAE (deg) per subject of each new-user method (k = 2, 3), left out (leave-one-subject-out) and in the
+    gallery (all four subjects fitted), the protocol of ``handsyn synergies evaluate``; rows and a markdown table."""
+    from handsyn.synergies.new_user import (ADAPT_STEP, NewUserSynergies, evaluate_in_gallery, evaluate_left_out,
+                                            load_subject_recordings)
+
+    X, labels, _ = load_subject_recordings(str(npz), None)
+    rows = []
+    for k, method in itertools.product(NEW_USER_KS, NEW_USER_METHODS):
+        for split, run in (("left out", evaluate_left_out), ("training", evaluate_in_gallery)):
+            res = run(X, NewUserSynergies(method, k))
+            mae = {str(labels[i]): float(np.degrees(v)) for i, v in res.items()}
+            rows.append({"split": split, "method": method, "k": k, "subjects": mae,
+                         "mean": float(np.mean(list(mae.values())))})
+    n_ad = len(range(0, X.shape[1], ADAPT_STEP))
+    subjects = list(rows[0]["subjects"])
+    md = ["# New-user synergies on the CyberGlove grasps: MAE (deg) per subject", "",
+          f"Protocol: adapt from every {ADAPT_STEP}th sample ({n_ad} of {X.shape[1]}), score the other "
+          f"{X.shape[1] - n_ad} samples, each reconstructed from k",
+          "synergies by least squares (Eq. 6); MAE over all 23 joints. Left out = leave-one-subject-out over "
+          "subjects 1-4",
+          "(Fig. 7 form); training = all four subjects in the gallery (Fig. 6 form, `--in-gallery`).",
+          f"Reproduce: `python scripts/synergy_control.py` (this file), one row: `handsyn synergies evaluate --train "
+          f"../shared/data/cyberglove_grasps/{npz.name} --method M --k K [--in-gallery]`.", "",
+          "| split | method | k | " + " | ".join(f"subject {s}" for s in subjects) + " | mean |",
+          "|---|---|---|" + "---|" * (len(subjects) + 1)]
+    md += [f"| {r['split']} | {r['method']} | {r['k']} | " + " | ".join(f"{v:.2f}" for v in r["subjects"].values())
+           + f" | {r['mean']:.2f} |" for r in rows]
+    return rows, "\n".join(md) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "cyberglove_grasps"))
     ap.add_argument("-o", "--output", default="synergy_control_out")
     ap.add_argument("-k", type=int, default=3, help="PLS components (default 3, as in the paper)")
-    args = ap.parse_args()
+    ap.add_argument("--no-paired-tables", action="store_true",
+                    help="do not write glove_human.csv / sr_fingers_robot.csv (about 3 MB)")
+    args = ap.parse_args(argv)
+    prov = provenance()
     data = load_cyberglove_grasps(args.data)
     spec = load_robot("sr_fingers")
     G = data.angles                                                        # (S, N, 23) rad
@@ -177,17 +220,26 @@ def main() -> None:
         t2 = pls_tables(H, Rd, subj, args.k)
         fs = few_sensors(G, data.dof, R)
         fs["calibrated"] = few_sensors(Gc, data.dof, Rc)   # each user's mean posture known (a glove calibration)
+        data_path = Path(args.data)
+        nu_rows, nu_md = new_users(data_path if data_path.suffix == ".npz" else data_path / "reach_to_grasp.npz")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "results.json", json.dumps({"table_1": t1, "table_2": t2, "few_sensors": fs},
-                                                       indent=2) + "\n")
+    atomic_write_text(out / "results.json", json.dumps({"table_1": t1, "table_2": t2, "few_sensors": fs,
+                                                        "new_users": nu_rows, "provenance": prov}, indent=2) + "\n")
     md = markdown(t1, t2, fs, args.k)
     atomic_write_text(out / "tables.md", md)
-    H.assign(subject=subj).to_csv(out / "glove_human.csv", index=False)
-    Rd.to_csv(out / "sr_fingers_robot.csv", index=False)
+    atomic_write_text(out / "new_users.md", nu_md)
+    written = ["results.json", "tables.md", "new_users.md"]
+    if not args.no_paired_tables:
+        with atomic_path(out / "glove_human.csv") as tmp:
+            H.assign(subject=subj).to_csv(tmp, index=False)
+        with atomic_path(out / "sr_fingers_robot.csv") as tmp:
+            Rd.to_csv(tmp, index=False)
+        written += ["glove_human.csv", "sr_fingers_robot.csv"]
     print(md)
-    print(f"wrote {out}/results.json, tables.md, glove_human.csv, sr_fingers_robot.csv")
+    print(nu_md)
+    print(f"wrote {out}/: {', '.join(written)}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
