@@ -73,7 +73,8 @@ folder SHARED_DATA=$(SHARED_DATA) does not exist); nothing was run or deleted. S
 ../shared/data (beside the repository): point it at yours, e.g. make $(MAKECMDGOALS) SHARED_DATA=/path/to/shared/data)
 endif
 # what each results file records as the make command that made it
-RESULTS_MAKE = make $@$(if $(filter ../shared/data,$(SHARED_DATA)),, SHARED_DATA=$(SHARED_DATA))
+RESULTS_MAKE = make $@$(if $(filter ../shared/data,$(SHARED_DATA)),, SHARED_DATA=$(SHARED_DATA))$(if \
+	$(and $(filter results-dynamic,$@),$(DYNAMIC_ONLY)), DYNAMIC_ONLY="$(DYNAMIC_ONLY)")
 RUN = HANDSYN_RESULTS_TARGET='$(RESULTS_MAKE)' $(BIN)/python
 DYNAMIC_ONLY ?=
 

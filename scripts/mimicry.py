@@ -48,7 +48,7 @@ from handsyn.viz import compose_side_by_side, draw_caption, draw_hand
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
-from provenance import provenance  # noqa: E402
+from provenance import provenance, relative_argument  # noqa: E402
 
 ROBOTS = ("mitra", "sr_fingers", "allegro", "shadow", "leap_right")
 SHARED = ROOT.parent / "shared" / "data"
@@ -213,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     videos = [load_video(n, p, args.cache) for n, p in videos_in(args.shared).items() if p.is_file()]
     results: dict[str, Any] = {"revisions": {"before": args.before_rev, "after": "this checkout"},
                                "calibration_video": CALIBRATION_VIDEO,
-                               "videos": {v.name: {"path": str(v.path), "frames_with_hand": len(v.frames)}
+                               "videos": {v.name: {"path": relative_argument(str(v.path)),
+                                                   "frames_with_hand": len(v.frames)}
                                           for v in videos}}
     picks: list[tuple[str, str, int, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:

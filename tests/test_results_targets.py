@@ -83,3 +83,22 @@ def test_recorded_command_is_one_a_user_can_run_from_the_repository_root(monkeyp
     p = prov.provenance("python scripts/evaluate_dynamic.py")
     assert p["make"] == "make results-dynamic" and p["command"] == "python scripts/evaluate_dynamic.py"
     assert isinstance(p["dirty"], bool) and len(p["commit"]) == 40
+
+
+def test_partial_dynamic_run_records_its_experiments_in_the_make_command(tmp_path):
+    """`make results-dynamic DYNAMIC_ONLY='history'` reruns only those experiments: the make command each file
+    records says so (a bare `make results-dynamic` would rerun all of them)."""
+    data = tmp_path / "data"
+    (data / "shrec17").mkdir(parents=True)
+    (data / "mediapipe_keypoints").mkdir()
+    for name in ("point_history.csv", "keypoint.csv"):
+        (data / "mediapipe_keypoints" / name).write_text("")
+    venv = tmp_path / "no-venv"
+    r = _make("-n", "results-dynamic", f"SHARED_DATA={data}", "DYNAMIC_ONLY=history startstop", venv=venv)
+    assert r.returncode == 0, r.stderr
+    assert (f"HANDSYN_RESULTS_TARGET='make results-dynamic SHARED_DATA={data} "
+            "DYNAMIC_ONLY=\"history startstop\"'") in r.stdout, r.stdout
+    assert "--only history startstop" in r.stdout and "rm -rf docs/results/dynamic" not in r.stdout
+    r = _make("-n", "results-dynamic", f"SHARED_DATA={data}", venv=venv)
+    assert f"HANDSYN_RESULTS_TARGET='make results-dynamic SHARED_DATA={data}'" in r.stdout, r.stdout
+    assert not venv.exists()
