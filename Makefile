@@ -52,9 +52,10 @@ bench: setup
 # $(SHARED_DATA) is checked before anything runs or is deleted: a missing one stops make at once, naming it and the
 # override (make results SHARED_DATA=/path/to/shared/data). results-dynamic also needs PyTorch (the extra
 # train-net) for its `net` experiment; DYNAMIC_ONLY='shrec history ...' reruns only those experiments (in place).
-# Wall time measured here (2 cores shared with other jobs, load average 5-8; nice -n 10): static 2 min,
-# olikkal 1 min, emg 6 min, synergy-control 3 min, mimicry 12 min, body 25 min, dynamic about 3 h (not run
-# whole: see docs/results/dynamic/README.md), images 3 min.
+# Wall time measured here (2 cores shared with other jobs; nice -n 10), 2026-12-24 at load average about 3:
+# static 2 min, olikkal 1 min, emg 2 min, synergy-control 1 min, mimicry 5 min, body 2 min, dynamic 21 min without
+# net (net about 40 min more with PyTorch; not run whole: see docs/results/dynamic/README.md), images 3 min; at
+# load average 5-8 about 3 times as long.
 RESULTS_PARTS := static olikkal emg synergy-control mimicry body dynamic
 RESULTS_INPUTS_static := asl_letters/asl_letters.csv mediapipe_keypoints/keypoint.csv
 RESULTS_INPUTS_olikkal := asl_letters/asl_letters.csv hand_media/human_hand_video.mp4
@@ -145,7 +146,9 @@ results-dynamic: setup
 	    $(if $(DYNAMIC_ONLY),--only $(DYNAMIC_ONLY))
 
 images: setup
-	$(BIN)/python scripts/make_images.py --out docs/images
+	$(RUN) scripts/make_images.py --out docs/images
+	$(RUN) scripts/provenance.py record docs/images/provenance.json \
+	    --command "python scripts/make_images.py --out docs/images" docs/images/side_by_side.png docs/images/demo_frame.png
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache .hypothesis

@@ -102,3 +102,13 @@ def test_partial_dynamic_run_records_its_experiments_in_the_make_command(tmp_pat
     r = _make("-n", "results-dynamic", f"SHARED_DATA={data}", venv=venv)
     assert f"HANDSYN_RESULTS_TARGET='make results-dynamic SHARED_DATA={data}'" in r.stdout, r.stdout
     assert not venv.exists()
+
+
+def test_images_record_the_commit_that_made_them(tmp_path):
+    """`make images` (the last part of `make results`) writes docs/images/provenance.json beside the pictures it
+    makes, with the command and the make target."""
+    r = _make("-n", "images", venv=tmp_path / "no-venv")
+    assert r.returncode == 0, r.stderr
+    assert ("HANDSYN_RESULTS_TARGET='make images' " in r.stdout
+            and "scripts/provenance.py record docs/images/provenance.json" in r.stdout), r.stdout
+    assert "docs/images/side_by_side.png docs/images/demo_frame.png" in r.stdout
