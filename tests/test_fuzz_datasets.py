@@ -166,7 +166,7 @@ def test_non_utf8_index_file(shrec, tmp_path):
     root, _ = _copy(shrec, tmp_path)
     index = root / "train_gestures.txt"
     index.write_bytes(b"\xff\xfe" + index.read_bytes())
-    with pytest.raises(InputError, match=r"train_gestures.txt: SHREC'17 index file is not UTF-8 text \(byte 0"):
+    with pytest.raises(InputError, match=r"train_gestures.txt: line \d+: SHREC'17 index file is not UTF-8 text \(byte 0x"):
         read_shrec17(root)
 
 

@@ -131,7 +131,7 @@ def test_social_run_with_a_malformed_skeleton_fails_at_once(tmp_path, capfd):
 
 # --------------------------------------------------------------------------------------------- reaction tables
 @pytest.mark.parametrize("body, message", [
-    (b"reactions:\n  clap: {utterance: caf\xe9}\n", "line 2: not UTF-8 text"),
+    (b"reactions:\n  clap: {utterance: caf\xe9}\n", "line 2: a reaction table is not UTF-8 text \\(byte 0xe9 at offset 34\\)"),
     (b"reactions:\n  clap: {utterance: Hi, 1: x, volume: 3}\n", "unknown keys 1, volume"),
     (b"reactions:\n  7: {utterance: Hi}\n", "a gesture name must be text, got int 7"),
     (b"reactions:\n  clap: " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply|not valid YAML"),
@@ -156,7 +156,7 @@ def test_bad_reaction_tables_are_one_clear_error(tmp_path, body, message):
 
 # ---------------------------------------------------------------------------------------------- labels CSV
 @pytest.mark.parametrize("body, message", [
-    (b"frame,gesture\n1,caf\xe9\n", "line 2: not UTF-8 text"),
+    (b"frame,gesture\n1,caf\xe9\n", "line 2: a labels CSV is not UTF-8 text \\(byte 0xe9 at offset 19\\)"),
     (b"frame,gesture\n1," + b"x" * 200_000 + b"\n", "not a readable CSV row"),
     (b"frame,gesture\n1," + b"w" * 100_000 + b"\n", "line 2: a gesture label is a printable name of at most 200"),
     (b"gesture,frame\nwave\n", "line 2: frame must be a whole number, got None"),
@@ -196,7 +196,7 @@ def test_utkinect_frame_ids_are_bounded_before_any_replay(tmp_path, ids, message
 
 
 @pytest.mark.parametrize("body, message", [
-    (b"s01_e01\nwalk: 252 390\ncarry: caf\xe9 1\n", "actionLabel.txt:3: not UTF-8 text \\(byte 0xe9\\)"),
+    (b"s01_e01\nwalk: 252 390\ncarry: caf\xe9 1\n", "actionLabel.txt: line 3: a UTKinect segment file \\(plain ASCII\\) is not UTF-8 text \\(byte 0xe9"),
     (b"s01_e01\nwalk: 3250: 3448\n", "actionLabel.txt:2: expected 'action: start end'.*got 'walk: 3250: 3448'"),
     (b"s01_e01\nwalk: 1e400 5\n", "actionLabel.txt:2: .*whole frame numbers"),
     (b"s01_e01\nwalk: 400 300\n", "actionLabel.txt:2: segment ends \\(frame 300\\) before it starts"),

@@ -9,7 +9,7 @@ import math
 import reprlib
 
 __all__ = ["HandsynError", "InputError", "ModelFileError", "ModelNotFoundError", "NoHandError", "excerpt",
-           "EXCERPT_CHARS", "finite_float", "shorten"]
+           "EXCERPT_CHARS", "decode_utf8", "finite_float", "shorten"]
 
 EXCERPT_CHARS = 80  # longest quote of a user value in an error message
 
@@ -78,3 +78,19 @@ class ModelNotFoundError(HandsynError, FileNotFoundError):
 
 class NoHandError(HandsynError):
     """No hand was detected where one was required."""
+
+
+def decode_utf8(raw: bytes, path: object, what: str = "file") -> str:
+    """``raw`` (the bytes of the text file ``path``) as text, a UTF-8 byte-order mark dropped.
+
+    Raises
+    ------
+    InputError
+        ``raw`` is not UTF-8: the message names the file, the line, what the file is, the byte and its offset.
+    """
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}: line {line}: {what} is not UTF-8 text (byte {raw[exc.start]:#04x} at offset "
+                         f"{exc.start})") from None

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from handsyn.datasets.landmark_table import _first_line, _to_numeric, coord_columns, validate_landmark_table
-from handsyn.errors import InputError, excerpt
+from handsyn.errors import InputError, decode_utf8, excerpt
 
 __all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split",
            "read_text", "is_number", "read_npz"]
@@ -39,12 +39,7 @@ def read_text(path: Path, what: str = "file") -> str:
         data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(f"{path}: {what} is not UTF-8 text (byte {exc.start}, line {line}: "
-                         f"{excerpt(data[exc.start:exc.start + 8])})") from None
+    return decode_utf8(data, path, what)
 
 
 def read_npz(path: Path) -> dict[str, np.ndarray]:

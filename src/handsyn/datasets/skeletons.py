@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.atomic import atomic_path
-from handsyn.errors import InputError, excerpt, shorten
+from handsyn.errors import InputError, decode_utf8, excerpt, shorten
 
 __all__ = [
     "KINECT_V1_JOINTS", "MSR3D_JOINTS", "MSR3D_ACTIONS", "MSR3D_ACTION_SETS", "MSR3D_UPPER_BODY_ACTIONS",
@@ -222,13 +222,7 @@ def _read_utk_text(path: Path, what: str) -> str:
     size = path.stat().st_size
     if size > UTK_MAX_BYTES:
         raise InputError(f"{path}: {size:,} bytes is too large for a UTKinect {what} (at most {UTK_MAX_BYTES:,})")
-    raw = path.read_bytes()
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise InputError(f"{path}:{line}: not UTF-8 text (byte {raw[exc.start]:#04x}); a UTKinect {what} is "
-                         f"plain ASCII") from None
+    return decode_utf8(path.read_bytes(), path, f"a UTKinect {what} (plain ASCII)")
 
 
 def _utk_frame_number(text: str) -> float:

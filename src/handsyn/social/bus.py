@@ -51,7 +51,7 @@ import zmq
 
 from handsyn.atomic import atomic_write_text
 from handsyn.datasets.skeletons import IDLE_LABEL
-from handsyn.errors import InputError, excerpt, finite_float, shorten
+from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
 from handsyn.gestures.body.model import load_body_model
 from handsyn.link import JointStateRecorder
@@ -86,12 +86,7 @@ def read_labels(path: str | os.PathLike[str], frames: np.ndarray) -> list[str]:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"labels file {p} does not exist")
-    raw = p.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise InputError(f"{p}: line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})") from None
+    text = decode_utf8(p.read_bytes(), p, "a labels CSV")
     reader = csv.DictReader(io.StringIO(text, newline=""))
     try:
         rows = list(reader)

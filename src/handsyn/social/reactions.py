@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from handsyn.errors import InputError, excerpt, finite_float, shorten
+from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.social.speech import check_utterance
 
 __all__ = ["Reaction", "ReactionTable", "load_reactions", "MOTIONS", "EXPRESSIONS", "MAX_TABLE_BYTES", "MAX_NAME_CHARS",
@@ -92,12 +92,7 @@ def _read_yaml(p: Path) -> Any:
     size = p.stat().st_size
     if size > MAX_TABLE_BYTES:
         raise InputError(f"{p}: {size:,} bytes is too large for a reaction table (at most {MAX_TABLE_BYTES:,})")
-    raw = p.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise InputError(f"{p}: line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})") from None
+    text = decode_utf8(p.read_bytes(), p, "a reaction table")
     try:
         _check_duplicate_keys(p, yaml.compose(text, Loader=_LOADER))
         return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader (CSafeLoader or SafeLoader)
