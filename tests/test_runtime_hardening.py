@@ -235,8 +235,12 @@ def test_a_bad_value_in_a_headerless_kazuhito_file_names_its_line(tmp_path):
 SRC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
 
 # Writes half of a CSV through atomic_path, prints the temp's path, then waits for a line on stdin and finishes.
+# the writer runs with SIGTERM / SIGHUP at their default action, as in a terminal: a test runner started under
+# nohup (SIGHUP ignored, inherited by its children) must not turn the SIGHUP case into a process that never dies
 _HELD_WRITER = r'''
-import sys
+import signal, sys
+for _sig in (signal.SIGTERM, signal.SIGHUP):
+    signal.signal(_sig, signal.SIG_DFL)
 from handsyn.atomic import atomic_path
 with atomic_path(sys.argv[1]) as tmp:
     with open(tmp, "w") as f:
