@@ -448,3 +448,17 @@ def test_a_body_model_with_malformed_metadata_is_one_clear_error(tmp_path, capsy
     assert main(["predict-seq", str(bad), str(SKELETONS), "--format", "skeleton-npz", "-o", str(out)]) == 2
     assert f"{bad}: corrupt body model ('metadata' must be an object" in _error(capsys)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("value", ["inf", "1e308", "nan"])
+def test_msr3d_file_with_a_non_position_names_the_row_frame_and_joint(tmp_path, value):
+    """MSRAction3D text files: a coordinate of inf / 1e308 / nan was read and classified (exit 0, a wrong answer)."""
+    from handsyn.datasets.skeletons import read_msr3d
+
+    rows = [[0.1 * j, 0.2, 2.5, 1.0] for _ in range(2) for j in range(20)]
+    rows[27][1] = value                                  # frame 2, joint 8
+    f = tmp_path / "a01_s01_e01_skeleton3D.txt"
+    f.write_text("\n".join(" ".join(str(v) for v in r) for r in rows) + "\n")
+    with pytest.raises(InputError, match=r"a01_s01_e01_skeleton3D.txt: data row 28 \(frame 2, joint 8\): .* is not a "
+                                         r"position"):
+        read_msr3d(tmp_path)

@@ -160,6 +160,12 @@ def _read_msr_file(path: Path) -> np.ndarray:
     if raw.shape[1] != 4 or len(raw) % 20:
         raise InputError(f"{path}: expected 20 rows of 'x y z confidence' per frame, got {raw.shape[0]} rows "
                          f"of {raw.shape[1]} values")
+    bad = np.flatnonzero(~np.all(np.isfinite(raw), axis=1) | np.any(np.abs(raw[:, :3]) > NPZ_MAX_COORD, axis=1))
+    if bad.size:   # inf / 1e308 would pass through the features as a silent wrong answer
+        r = int(bad[0])
+        raise InputError(f"{path}: data row {r + 1} (frame {r // 20 + 1}, joint {r % 20 + 1}): "
+                         f"{' '.join(f'{v:g}' for v in raw[r])} is not a position (finite, |x, y, z| <= "
+                         f"{NPZ_MAX_COORD:g}); {bad.size} such row(s)")
     xyz = raw[:, :3].reshape(-1, 20, 3)
     lost = np.all(np.abs(xyz) < 1e-9, axis=(1, 2))  # the tracker writes all-zero frames when it loses the body
     xyz[lost] = np.nan
