@@ -462,3 +462,16 @@ def test_msr3d_file_with_a_non_position_names_the_row_frame_and_joint(tmp_path, 
     with pytest.raises(InputError, match=r"a01_s01_e01_skeleton3D.txt: data row 28 \(frame 2, joint 8\): .* is not a "
                                          r"position"):
         read_msr3d(tmp_path)
+
+
+@pytest.mark.parametrize("cutoff, says", [([], "cut-off must be a positive number of Hz, got \\[\\]"),
+                                          ("30", "cut-off must be a positive number of Hz, got '30'"),
+                                          (True, "got True"), (10 ** 400, "cut-off must be a positive number")])
+def test_a_filter_cut_off_that_is_not_a_number_is_one_error(cutoff, says):
+    """A model file's cut-off as a list, string, bool or huge int reached np.isfinite (ValueError/TypeError, fuzz)."""
+    from handsyn.emg.filters import butter_sos
+
+    with pytest.raises(InputError, match=says):
+        butter_sos(4, cutoff, 1000.0, "highpass", source="p1.hsm")
+    with pytest.raises(InputError, match="sampling rate must be a positive number of Hz, got 'x'"):
+        butter_sos(4, 30.0, "x", "highpass", source="p1.hsm")

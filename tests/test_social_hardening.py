@@ -237,3 +237,13 @@ def test_social_help_hides_the_internal_processes_and_say_text_has_help(capsys):
         main(["say", "--help"])
     out = capsys.readouterr().out
     assert "the sentence to speak" in out and "(1-1000, default 100)" in out
+
+
+def test_a_reaction_table_with_an_integer_of_5000_digits_is_one_error(tmp_path):
+    """Python refuses to build an int of > 4,300 digits from text: a ValueError out of the YAML loader (fuzz)."""
+    from handsyn.social.reactions import load_reactions
+
+    f = tmp_path / "r.yaml"
+    f.write_text("reactions:\n  clap: {utterance: hi, priority: " + "9" * 5000 + "}\n")
+    with pytest.raises(InputError, match=r"r.yaml: not a reaction table: a value YAML cannot read \(Exceeds the limit"):
+        load_reactions(f)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt, finite_float
 
 __all__ = ["butter_sos", "check_cutoff", "check_order", "CausalFilter", "zero_phase", "MAX_ORDER",
            "MIN_RELATIVE_CUTOFF"]
@@ -22,13 +22,24 @@ MAX_ORDER = 12
 MIN_RELATIVE_CUTOFF = 1e-6
 
 
+def _real(value: object) -> float | None:
+    """``value`` as a finite float when it is one real number (a NumPy scalar included), else None."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return None
+    return finite_float(value if isinstance(value, int) else float(value))
+
+
 def check_cutoff(cutoff_hz: float, rate_hz: float, what: str, source: str = "EMG") -> None:
     """Raise :class:`InputError` unless ``0 < cutoff_hz < rate_hz / 2`` (both finite).
 
     ``what`` names the filter (``"high-pass"``), ``source`` the file or stream, for the message.
     """
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise InputError(f"{source}: sampling rate must be a positive number of Hz, got {rate_hz}")
+    rate, cut = _real(rate_hz), _real(cutoff_hz)   # a model file may hold anything: a list, a string, []
+    if rate is None or not rate > 0:
+        raise InputError(f"{source}: sampling rate must be a positive number of Hz, got {excerpt(rate_hz)}")
+    if cut is None:
+        raise InputError(f"{source}: {what} cut-off must be a positive number of Hz, got {excerpt(cutoff_hz)}")
+    rate_hz, cutoff_hz = rate, cut
     nyq = rate_hz / 2.0
     if not (np.isfinite(cutoff_hz) and 0 < cutoff_hz < nyq):
         raise InputError(f"{source}: {what} cut-off {cutoff_hz:g} Hz is not below the Nyquist frequency "

@@ -100,6 +100,10 @@ def _read_yaml(p: Path) -> Any:
         raise InputError(f"{p}: not valid YAML: {shorten(str(exc), 300)}") from None
     except RecursionError:
         raise InputError(f"{p}: not a reaction table: YAML nested too deeply") from None
+    except InputError:
+        raise
+    except ValueError as exc:   # a scalar YAML cannot build, e.g. an integer of more than 4,300 digits
+        raise InputError(f"{p}: not a reaction table: a value YAML cannot read ({shorten(str(exc), 120)})") from None
 
 
 def _check_duplicate_keys(p: Path, root: yaml.Node | None) -> None:
