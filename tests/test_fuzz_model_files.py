@@ -338,3 +338,31 @@ def test_a_pipeline_must_end_with_a_classifier(models, tmp_path):
     p = _rewrite(models["static"], tmp_path / "scaler.hsm", **{"manifest.json": json.dumps(man).encode()})
     with pytest.raises(ModelFileError, match="scaler.hsm: corrupt static-gesture model .*not a classifier"):
         StaticGestureClassifier.load(p)
+
+
+@pytest.mark.parametrize("array, value, message", [
+    ("synergies", 1e200, r"synergies hold 1e\+200, beyond \+-1e6"),          # finite, but the Gram matrix overflowed
+    ("library_codes", np.inf, r"array 'library_codes' holds NaN or infinite values"),   # the loader's own check
+])
+def test_synergy_arrays_that_reach_the_l1_solver_are_refused_at_load(models, tmp_path, array, value, message):
+    """Fuzz (seed 19): a huge synergy value became inf in G = B Bᵀ, a LinAlgError inside LAPACK at predict time."""
+    members = zip_members(models["synergy"])
+    arrays = _arrays(members)
+    arrays[array] = arrays[array].astype(float).copy()
+    arrays[array].flat[0] = value
+    p = tmp_path / "big.hsyn"
+    p.write_bytes(_with_arrays(members, arrays))
+    with pytest.raises(ModelFileError, match=message):
+        GestureLibrary.load(p)
+
+
+@pytest.mark.parametrize("kind, field", [("synergy", ("params", "l1_penalty_scale")), ("temporal", ("params", "method"))])
+def test_a_long_bad_manifest_string_is_quoted_short(models, tmp_path, kind, field):
+    """Fuzz (seed 19): a 1,000-character method / penalty-scale name was echoed whole in the one-line error."""
+    man = json.loads(zip_members(models[kind])["manifest.json"])
+    man[field[0]][field[1]] = "A" * 1000
+    p = _rewrite(models[kind], tmp_path / f"long{models[kind].suffix}", **{"manifest.json": json.dumps(man).encode()})
+    loader = {"synergy": GestureLibrary.load, "temporal": DynamicGestureModel.load}[kind]
+    with pytest.raises(ModelFileError) as exc:
+        loader(p)
+    assert "AAAA" in str(exc.value) and len(str(exc.value)) < 300, str(exc.value)

@@ -154,6 +154,9 @@ class GestureLibrary:
                                      f"{len(joints)} joints x {p['n_samples']} samples")
             if not np.isfinite(syn).all():
                 raise ModelFileError(f"{path}: synergies hold NaN or infinite values")
+            if np.abs(syn).max(initial=0.0) > 1e6:   # unit-norm components: a huge value overflows the Gram matrix
+                raise ModelFileError(f"{path}: synergies hold {np.abs(syn).max():.3g}, beyond +-1e6 (each synergy "
+                                     f"is a unit-norm component)")
             r = SparseSynergyReconstructor(n_synergies=p.get("n_synergies"),
                                            variance_threshold=float(p["variance_threshold"]),
                                            shifts=[int(s) for s in p["shifts"]],

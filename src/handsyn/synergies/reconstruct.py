@@ -15,7 +15,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.hand.angles import PAPER_JOINTS
 from handsyn.synergies._checks import as_profile, as_profiles
 from handsyn.synergies.bank import build_bank, paper_shifts
@@ -118,7 +118,7 @@ class SparseSynergyReconstructor(TransformerMixin, BaseEstimator):
 
     def _check_solver_params(self) -> None:
         if self.l1_penalty_scale not in ("relative", "absolute"):
-            raise InputError(f"l1_penalty_scale: must be 'relative' or 'absolute', got {self.l1_penalty_scale!r}")
+            raise InputError(f"l1_penalty_scale: must be 'relative' or 'absolute', got {excerpt(self.l1_penalty_scale)}")
         if isinstance(self.l1_penalty, bool) or not isinstance(self.l1_penalty, (int, float, np.floating)) \
                 or not np.isfinite(self.l1_penalty) or self.l1_penalty <= 0:
             raise InputError(f"l1_penalty: must be a positive number, got {self.l1_penalty!r}")

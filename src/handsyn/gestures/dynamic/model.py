@@ -163,7 +163,7 @@ class DynamicGestureModel(BaseEstimator):
     def _resolved_features(self) -> str:
         """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""
         if self.method not in METHODS:
-            raise InputError(f"unknown dynamic gesture method {self.method!r}; known: {', '.join(METHODS)}")
+            raise InputError(f"unknown dynamic gesture method {excerpt(self.method)}; known: {', '.join(METHODS)}")
         if self.input_kind not in ("landmarks", "trajectory"):
             raise InputError(f"unknown input kind {self.input_kind!r}; use 'landmarks' or 'trajectory'")
         features = self.features or METHODS[self.method][1 if self.input_kind == "landmarks" else 2]
