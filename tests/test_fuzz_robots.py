@@ -96,7 +96,7 @@ def test_deep_nesting_is_refused(tmp_path, nest):
 def test_non_utf8_names_file_and_byte(tmp_path):
     p = tmp_path / "latin1.yaml"
     p.write_bytes("name: Mão\n".encode("latin-1") + JOINT.encode())
-    with pytest.raises(InputError, match=r"latin1.yaml: not UTF-8 text \(byte 7, line 1"):
+    with pytest.raises(InputError, match=r"latin1.yaml: line 1: robot description is not UTF-8 text \(byte 0x[0-9a-f]{2} at offset 7\)"):
         load_robot(p)
 
 
@@ -136,3 +136,13 @@ def test_a_long_value_is_quoted_as_a_short_excerpt(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("handsyn: error: ") and "'upper' must be a finite number, got 'AAAA" in err
     assert len(err) < 400 and "…" in err
+
+
+def test_a_robot_file_giving_a_key_twice_names_the_line(tmp_path):
+    """YAML keeps the last of two equal keys silently: a joint limit given twice was replaced unseen."""
+    from handsyn.robots.spec import load_robot
+
+    f = tmp_path / "twice.yaml"
+    f.write_text("name: twice\nname: again\n")
+    with pytest.raises(InputError, match=r"twice.yaml: line 2: key 'name' is given twice in the same mapping"):
+        load_robot(f)

@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from handsyn.errors import InputError, excerpt, finite_float, shorten
+from handsyn.datasets.yaml_keys import check_duplicate_keys
+from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.hand.state import HUMAN_ANGLES
 
 __all__ = [
@@ -218,19 +219,17 @@ def _read_yaml(path: Path) -> Any:
     if len(data) > MAX_ROBOT_FILE_BYTES:
         raise InputError(f"{path}: robot description is larger than {MAX_ROBOT_FILE_BYTES // 1024} KB "
                          "(a robot file is a few KB)")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(f"{path}: not UTF-8 text (byte {exc.start}, line {line}: "
-                         f"{excerpt(data[exc.start:exc.start + 8])})") from None
+    text = decode_utf8(data, path, "robot description")
     try:
         _check_yaml_events(text)
+        check_duplicate_keys(path, yaml.compose(text, Loader=_SafeLoader))
         return yaml.load(text, Loader=_SafeLoader)  # noqa: S506 - the safe loader (C or Python)
     except _YAMLLimit as exc:
         raise InputError(f"{path}: {exc}; a robot description needs none of that") from None
     except yaml.YAMLError as exc:
         raise InputError(f"{path}: not valid YAML: {shorten(str(exc), 300)}") from None
+    except InputError:
+        raise
     except ValueError as exc:  # an integer of more than 4,300 digits (Python's int/str conversion limit)
         raise InputError(f"{path}: unreadable value ({shorten(str(exc), 120)})") from None
 

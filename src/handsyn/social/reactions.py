@@ -11,7 +11,6 @@ point at a gesture the table answers and must not shadow one of the table's own 
 from __future__ import annotations
 
 import os
-from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -20,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from handsyn.datasets.yaml_keys import check_duplicate_keys
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.social.speech import check_utterance
 
@@ -94,7 +94,7 @@ def _read_yaml(p: Path) -> Any:
         raise InputError(f"{p}: {size:,} bytes is too large for a reaction table (at most {MAX_TABLE_BYTES:,})")
     text = decode_utf8(p.read_bytes(), p, "a reaction table")
     try:
-        _check_duplicate_keys(p, yaml.compose(text, Loader=_LOADER))
+        check_duplicate_keys(p, yaml.compose(text, Loader=_LOADER))
         return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader (CSafeLoader or SafeLoader)
     except yaml.YAMLError as exc:
         raise InputError(f"{p}: not valid YAML: {shorten(str(exc), 300)}") from None
@@ -104,28 +104,6 @@ def _read_yaml(p: Path) -> Any:
         raise
     except ValueError as exc:   # a scalar YAML cannot build, e.g. an integer of more than 4,300 digits
         raise InputError(f"{p}: not a reaction table: a value YAML cannot read ({shorten(str(exc), 120)})") from None
-
-
-def _check_duplicate_keys(p: Path, root: yaml.Node | None) -> None:
-    """A key given twice in one mapping (YAML keeps the last silently: a reaction or alias replaced unseen)."""
-    seen: set[int] = set()   # nodes shared through aliases are walked once
-    todo = deque([root] if root is not None else [])
-    while todo:   # breadth first: the first duplicate in document order within each level
-        node = todo.popleft()
-        if id(node) in seen:
-            continue
-        seen.add(id(node))
-        if isinstance(node, yaml.MappingNode):
-            keys: set[str] = set()
-            for k, v in node.value:
-                if isinstance(k, yaml.ScalarNode) and k.value != "<<":
-                    if k.value in keys:
-                        raise InputError(f"{p}: line {k.start_mark.line + 1}: key {excerpt(k.value)} is given twice "
-                                         "in the same mapping (YAML would keep the last one silently)")
-                    keys.add(k.value)
-                todo.extend((k, v))
-        elif isinstance(node, yaml.SequenceNode):
-            todo.extend(node.value)
 
 
 def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
