@@ -57,6 +57,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.hand.topology": (0, "foundation"),
     "handsyn.tasks": (0, "foundation"),
     "handsyn.lazy": (0, "foundation"),
+    "handsyn.yaml_keys": (0, "foundation"),
     "handsyn.persist": (1, "persist"),
     "handsyn.datasets": (1, "datasets"),
     "handsyn.viz": (1, "viz"),

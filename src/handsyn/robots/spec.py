@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from handsyn.datasets.yaml_keys import check_duplicate_keys
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.hand.state import HUMAN_ANGLES
+from handsyn.yaml_keys import check_duplicate_keys
 
 __all__ = [
     "RobotSpec", "load_robot", "list_robots", "robot_search_dirs", "resolve_mjcf", "MODELS_ENV", "ROBOTS_ENV",

@@ -19,9 +19,9 @@ from typing import Any
 
 import yaml
 
-from handsyn.datasets.yaml_keys import check_duplicate_keys
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.social.speech import check_utterance
+from handsyn.yaml_keys import check_duplicate_keys
 
 __all__ = ["Reaction", "ReactionTable", "load_reactions", "MOTIONS", "EXPRESSIONS", "MAX_TABLE_BYTES", "MAX_NAME_CHARS",
            "MAX_ALIASES"]
