@@ -366,3 +366,17 @@ def test_a_long_bad_manifest_string_is_quoted_short(models, tmp_path, kind, fiel
     with pytest.raises(ModelFileError) as exc:
         loader(p)
     assert "AAAA" in str(exc.value) and len(str(exc.value)) < 300, str(exc.value)
+
+
+def test_mlp_classes_that_are_not_labels_are_refused_at_load(tmp_path):
+    """Fuzz (seed 20): an MLP's classes_ of floats (1e308, 1, 2) reached LabelBinarizer ("Unknown label type")."""
+    p = tmp_path / "mlp.hsm"
+    StaticGestureClassifier(model="mlp").fit_table(read_kazuhito_keypoints(FIX / "static" / "keypoint_sample.csv")
+                                                   ).save(p)
+    members = zip_members(p)
+    arrays = _arrays(members)
+    key = next(k for k in arrays if k.endswith(".classes_"))
+    arrays[key] = np.array([1e308, 1.0, 2.0])[: len(arrays[key])]
+    p.write_bytes(_with_arrays(members, arrays))
+    with pytest.raises(ModelFileError, match=r"MLPClassifier\): classes_ .* are not class labels"):
+        StaticGestureClassifier.load(p)

@@ -192,14 +192,18 @@ def _import(spec: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str) ->
         classes = np.asarray(getters["classes_"])
         try:
             est.fit(getters["_fit_X"], classes[getters["_y"]])
-        except ValueError as exc:
+        except (ValueError, IndexError, TypeError) as exc:
             raise ModelFileError(f"{where}: {shorten(str(exc))}") from None
         return est
     for attr, value in getters.items():
         setattr(est, attr, value)
     if cls is MLPClassifier:
         lb = LabelBinarizer()
-        lb.fit(est.classes_)
+        try:   # classes_ of a type no classifier makes (e.g. floats of 1e308) fail here
+            lb.fit(est.classes_)
+        except ValueError as exc:
+            raise ModelFileError(f"{where}: classes_ {excerpt(est.classes_)} are not class labels "
+                                 f"({shorten(str(exc), 120)})") from None
         est._label_binarizer = lb
     return est
 
