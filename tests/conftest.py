@@ -32,6 +32,14 @@ def shared_path(*parts: str) -> Path:
     return p
 
 
+def one_error_line(capsys) -> str:
+    """The one ``handsyn: error:`` line a failed command printed on stderr (asserts there is exactly one)."""
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("handsyn: error: ")]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
 @pytest.fixture
 def shared_data() -> Path:
     """The ``../shared/data`` folder (skips when absent)."""

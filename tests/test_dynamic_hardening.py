@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import shared_path
+from conftest import one_error_line, shared_path
 
 from handsyn.cli.main import main
 from handsyn.datasets.point_history import read_point_history
@@ -28,13 +28,6 @@ from handsyn.gestures.dynamic import (DynamicGestureModel, GestureStateMachine, 
 FIX = Path(__file__).parent / "fixtures"
 SHREC = FIX / "shrec17"
 KAZUHITO = FIX / "static" / "keypoint_sample.csv"
-
-
-def _error(capsys) -> str:
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.startswith("handsyn: error: ")]
-    assert len(lines) == 1, err
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +51,7 @@ def test_command_loop_reports_a_missing_video_or_camera(models, source, says, ca
     ss, dyn, *_ = models
     rc = main(["command-loop", "--startstop", str(ss), "--model", str(dyn), "--source", source])
     assert rc == 2
-    assert says in _error(capsys)
+    assert says in one_error_line(capsys)
 
 
 def test_command_loop_reports_a_table_it_cannot_replay(models, tmp_path, capsys):
@@ -68,7 +61,7 @@ def test_command_loop_reports_a_table_it_cannot_replay(models, tmp_path, capsys)
     table.to_csv(tmp_path / "t.csv", index=False)
     rc = main(["command-loop", "--startstop", str(ss), "--model", str(dyn), "--table", str(tmp_path / "t.csv")])
     assert rc == 2
-    assert "needs a 'handedness' column" in _error(capsys)
+    assert "needs a 'handedness' column" in one_error_line(capsys)
 
 
 # -- 2./3. option values: checked first, one rule for the margin -------------------------------------------------
@@ -87,7 +80,7 @@ def test_train_dynamic_refuses_bad_option_values_and_writes_nothing(extra, says,
     out = tmp_path / "m.zip"
     rc = main(["train", "dynamic", "--data", str(SHREC), "--format", "shrec17", "-o", str(out), *extra])
     assert rc == 2
-    assert says in _error(capsys)
+    assert says in one_error_line(capsys)
     assert not out.exists()
 
 
@@ -98,7 +91,7 @@ def test_predict_and_evaluate_refuse_a_margin_outside_0_1(models, command, margi
     argv = [command, str(dyn), str(SHREC), "--format", "shrec17", "--margin", margin]
     rc = main(argv + (["-o", str(tmp_path / "p.csv")] if command == "predict-seq" else []))
     assert rc == 2
-    assert "--margin must be in [0, 1]" in _error(capsys)
+    assert "--margin must be in [0, 1]" in one_error_line(capsys)
 
 
 def test_margin_rule_is_the_same_in_the_estimator_and_the_model_file(models, tmp_path):
@@ -136,7 +129,7 @@ def test_train_startstop_refuses_a_bad_C(C, tmp_path, capsys):
     rc = main(["train", "startstop", "--data", str(KAZUHITO), "--start-label", "1", "-C", C,
                "-o", str(tmp_path / "ss.zip")])
     assert rc == 2
-    assert "-C must be" in _error(capsys)
+    assert "-C must be" in one_error_line(capsys)
 
 
 # -- 4. train startstop reads Kazuhito's keypoint.csv as shipped -------------------------------------------------
@@ -178,7 +171,7 @@ def test_trajectory_table_refuses_a_huge_value_with_its_row(tmp_path, capsys):
         read_trajectory_table(tmp_path / "t.csv")
     assert main(["train", "dynamic", "--data", str(tmp_path / "t.csv"), "--format", "trajectory",
                  "-o", str(tmp_path / "m.zip")]) == 2
-    assert "row 7" in _error(capsys)
+    assert "row 7" in one_error_line(capsys)
     with pytest.raises(InputError, match=r"column 't' row 2 .* a time beyond"):
         trajectories_from_frame(_table().assign(t=1e15))
 
@@ -194,7 +187,7 @@ def test_trajectory_parquet_with_a_list_or_struct_column_is_a_clean_error(column
     rc = main(["train", "dynamic", "--data", str(tmp_path / "t.parquet"), "--format", "trajectory",
                "-o", str(tmp_path / "m.zip")])
     assert rc == 2
-    assert f"column {column!r} row 2" in _error(capsys)
+    assert f"column {column!r} row 2" in one_error_line(capsys)
 
 
 def test_many_two_sample_trajectories_group_in_order_and_train(tmp_path):
@@ -253,7 +246,7 @@ def test_shrec_reader_rejects_absurd_coordinates_with_file_and_line(value, tmp_p
         read_skeleton_file(skel)
     assert main(["train", "dynamic", "--data", str(root), "--format", "shrec17", "--method", "temporal",
                  "-o", str(tmp_path / "m.zip")]) == 2
-    assert f"{skel}: line 3: coordinate" in _error(capsys)
+    assert f"{skel}: line 3: coordinate" in one_error_line(capsys)
 
 
 def test_shrec_line_numbers_count_blank_lines(tmp_path):
@@ -328,7 +321,7 @@ def test_a_model_file_with_a_class_that_is_not_a_name_is_refused(shrec_model, va
                             lambda m: m["params"]["classifier"]["classes"].__setitem__(0, value))
     rc = main(["predict-seq", str(bad), str(SHREC), "--format", "shrec17", "-o", str(tmp_path / "p.csv")])
     assert rc == 2
-    assert re.search(f"bad.zip: corrupt dynamic gesture model \\({says}", _error(capsys))
+    assert re.search(f"bad.zip: corrupt dynamic gesture model \\({says}", one_error_line(capsys))
     assert not (tmp_path / "p.csv").exists()
 
 
@@ -344,7 +337,7 @@ def test_a_shrec_model_whose_label_set_disagrees_with_its_classes_is_refused(shr
     bad = _rewrite_manifest(shrec_model, tmp_path / "bad.zip", edit)
     rc = main(["evaluate-seq", str(bad), str(SHREC), "--format", "shrec17", "--unknown-as-garbage"])
     assert rc == 2
-    assert says in _error(capsys)
+    assert says in one_error_line(capsys)
 
 
 # -- 8. trajectory tables: a column named twice or in the wrong case is not silently ignored ------------------------
@@ -363,5 +356,5 @@ def test_trajectory_csv_header_with_a_doubled_or_miscased_column_is_refused(head
     rc = main(["train", "dynamic", "--data", str(tmp_path / "t.csv"), "--format", "trajectory",
                "-o", str(tmp_path / "m.zip")])
     assert rc == 2
-    assert re.search(says, _error(capsys))
+    assert re.search(says, one_error_line(capsys))
     assert not (tmp_path / "m.zip").exists()

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import one_error_line
 from numpy.lib import format as npy
 
 from handsyn.capture.emg import read_3dc_file
@@ -28,13 +29,6 @@ LANDMARKS = FIX / "hand_media_landmarks.csv"
 SKELETONS = FIX / "skeletons" / "msr3d_small.npz"
 
 
-def _error(capsys) -> str:
-    err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.startswith("handsyn: error: ")]
-    assert len(lines) == 1, err
-    return lines[0]
-
-
 def _edit_line(src: Path, dest: Path, line: int, first_value: str) -> Path:
     """``src`` with the first value of 1-based ``line`` replaced."""
     lines = src.read_text().splitlines()
@@ -47,7 +41,7 @@ def _edit_line(src: Path, dest: Path, line: int, first_value: str) -> Path:
 def test_grasp_without_a_normalisation_is_refused_saying_what_to_give(tmp_path, capsys):
     out = tmp_path / "q.csv"
     assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "-o", str(out)]) == 2
-    err = _error(capsys)
+    err = one_error_line(capsys)
     assert "needs V(t) normalised" in err and "--max MVC_FILE" in err and "--raw-activation" in err
     assert not out.exists()
 
@@ -76,7 +70,7 @@ def test_grasp_with_an_mvc_stays_inside_the_limits_without_a_warning(tmp_path, c
 def test_grasp_max_recording_at_rest_names_that_file(tmp_path, capsys):
     assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--max", str(REST), "-o",
                  str(tmp_path / "q.csv")]) == 2
-    assert _error(capsys).startswith(f"handsyn: error: {REST}: the contraction never rises above the rest threshold")
+    assert one_error_line(capsys).startswith(f"handsyn: error: {REST}: the contraction never rises above the rest threshold")
 
 
 # ------------------------------------------------------------------------------------------------ EMG values
@@ -86,7 +80,7 @@ def test_a_huge_or_non_finite_sample_is_an_error_naming_line_and_column(tmp_path
     bad = _edit_line(POWER, tmp_path / "3dc_EMG_gesture_0_7.txt", 5, value)
     out = tmp_path / "env.csv"
     assert main(["emg", "envelope", str(bad), "-o", str(out)]) == 2
-    assert f"{bad}: line 5, column 1: value '{value}' {what}" in _error(capsys)
+    assert f"{bad}: line 5, column 1: value '{value}' {what}" in one_error_line(capsys)
     assert not out.exists()
 
 
@@ -98,7 +92,7 @@ def test_the_line_number_counts_blank_lines(tmp_path, capsys):
     p = tmp_path / "gaps.txt"
     p.write_text("\n".join(lines[:3] + ["", ""] + lines[3:]) + "\n")    # line 10 of the data is line 12 here
     assert main(["emg", "envelope", str(p), "--format", "3dc", "-o", str(tmp_path / "e.csv")]) == 2
-    assert f"{p}: line 12, column 2: value '1e12' is beyond" in _error(capsys)
+    assert f"{p}: line 12, column 2: value '1e12' is beyond" in one_error_line(capsys)
 
 
 def test_library_envelope_refuses_values_that_would_overflow_the_filters():
@@ -112,9 +106,9 @@ def test_library_envelope_refuses_values_that_would_overflow_the_filters():
 def test_filter_order_out_of_range_is_refused_before_any_file_is_read(tmp_path, capsys):
     missing = tmp_path / "not_recorded_yet.txt"
     assert main(["emg", "envelope", str(missing), "--order", "100", "-o", str(tmp_path / "e.csv")]) == 2
-    assert "filter order must be an integer from 1 to 12, got 100" in _error(capsys)
+    assert "filter order must be an integer from 1 to 12, got 100" in one_error_line(capsys)
     assert main(["emg", "envelope", str(POWER), "--order", "0", "-o", str(tmp_path / "e.csv")]) == 2
-    assert "from 1 to 12, got 0" in _error(capsys)
+    assert "from 1 to 12, got 0" in one_error_line(capsys)
 
 
 def test_the_highest_order_still_gives_a_finite_envelope(tmp_path):
@@ -128,7 +122,7 @@ def test_the_highest_order_still_gives_a_finite_envelope(tmp_path):
 def test_bad_threshold_and_cutoffs_are_refused(tmp_path, capsys, opt):
     out = tmp_path / "e.csv"
     assert main(["emg", "envelope", str(POWER), "--rest", str(REST), *opt, "-o", str(out)]) == 2
-    err = _error(capsys)
+    err = one_error_line(capsys)
     assert ("--k must be a finite number >= 0" in err) if opt[0] == "--k" else "cut-off must be a positive" in err
     assert not out.exists()
 
@@ -136,7 +130,7 @@ def test_bad_threshold_and_cutoffs_are_refused(tmp_path, capsys, opt):
 def test_a_cut_off_too_narrow_to_design_is_refused(tmp_path, capsys, cutoff):
     out = tmp_path / "e.csv"
     assert main(["emg", "envelope", str(POWER), f"--lowpass={cutoff}", "-o", str(out)]) == 2
-    assert f"{POWER}: low-pass cut-off {float(cutoff):g} Hz is below 1e-06 of the Nyquist" in _error(capsys)
+    assert f"{POWER}: low-pass cut-off {float(cutoff):g} Hz is below 1e-06 of the Nyquist" in one_error_line(capsys)
     assert not out.exists()
     assert main(["emg", "envelope", str(POWER), "--lowpass=0.01", "-o", str(out)]) == 0   # narrow, still designable
     assert np.isfinite(pd.read_csv(out).iloc[:, 1:].to_numpy()).all()
@@ -151,7 +145,7 @@ def test_a_cut_off_too_narrow_to_design_is_refused(tmp_path, capsys, cutoff):
 def test_emg_train_windows_are_checked_before_training(tmp_path, capsys, opt, message):
     out = tmp_path / "m.hsm"
     assert main(["emg", "train", "--data", str(EMG), "--format", "3dc", *opt, "-o", str(out)]) == 2
-    assert message in _error(capsys)
+    assert message in one_error_line(capsys)
     assert not out.exists()
 
 
@@ -160,7 +154,7 @@ def test_grasp_gain_out_of_range_is_refused(tmp_path, capsys, gain):
     out = tmp_path / "q.csv"
     assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--max", str(MVC), f"--gain={gain}",
                  "-o", str(out)]) == 2
-    assert "--gain must be a number from 0 to 1e+06 (K of Eq. 9" in _error(capsys)
+    assert "--gain must be a number from 0 to 1e+06 (K of Eq. 9" in one_error_line(capsys)
     assert not out.exists()
 
 
@@ -183,7 +177,7 @@ def test_a_malformed_emg_model_is_one_clear_error(tmp_path, capsys, emg_model, c
     bad = save_model(tmp_path / "bad.hsm", m.kind, m.kind_version, {**m.params, **change}, dict(m.arrays))
     out = tmp_path / "p.csv"
     assert main(["emg", "predict", str(bad), str(EMG / "test"), "--format", "3dc", "-o", str(out)]) == 2
-    err = _error(capsys)
+    err = one_error_line(capsys)
     assert f"{bad}: " in err and message in err
     assert not out.exists()
     assert main(["emg", "predict", str(emg_model), str(EMG / "test"), "--format", "3dc", "-o", str(out)]) == 0
@@ -219,7 +213,7 @@ def test_pls_fit_refuses_a_threshold_that_is_not_a_positive_number(tmp_path, cap
     law = tmp_path / "law.hpls"
     assert main(["pls", "fit", "--human", str(h), "--robot", str(r), "-k", "2", "--threshold", threshold,
                  "-o", str(law)]) == 2
-    assert "--threshold must be a positive number of degrees" in _error(capsys)
+    assert "--threshold must be a positive number of degrees" in one_error_line(capsys)
     assert not law.exists()
 
 
@@ -230,7 +224,7 @@ def test_pls_fit_refuses_a_huge_value_naming_row_line_and_column(tmp_path, capsy
     bad = tmp_path / "h.csv"
     df.to_csv(bad, index=False)
     assert main(["pls", "fit", "--human", str(bad), "--robot", str(r), "-k", "2", "-o", str(tmp_path / "l")]) == 2
-    assert f"{bad}: value 1e+308 at row 4 (line 5), column 'thumb_mcp' is beyond ±1e+06" in _error(capsys)
+    assert f"{bad}: value 1e+308 at row 4 (line 5), column 'thumb_mcp' is beyond ±1e+06" in one_error_line(capsys)
 
 
 def test_pls_nan_message_gives_the_file_line(tmp_path, capsys, pairs):
@@ -240,7 +234,7 @@ def test_pls_nan_message_gives_the_file_line(tmp_path, capsys, pairs):
     bad = tmp_path / "r.csv"
     df.to_csv(bad, index=False)
     assert main(["pls", "fit", "--human", str(h), "--robot", str(bad), "-k", "2", "-o", str(tmp_path / "l")]) == 2
-    assert "first at row 3 (line 4), column 'rf_j2'" in _error(capsys)
+    assert "first at row 3 (line 4), column 'rf_j2'" in one_error_line(capsys)
 
 
 def test_pls_split_column_with_a_missing_value_is_refused_before_fitting(tmp_path, capsys, pairs):
@@ -252,7 +246,7 @@ def test_pls_split_column_with_a_missing_value_is_refused_before_fitting(tmp_pat
     law = tmp_path / "law.hpls"
     assert main(["pls", "fit", "--human", str(bad), "--robot", str(r), "-k", "1", "--split-col", "subject",
                  "-o", str(law)]) == 2
-    assert "--split-col 'subject' has 1 missing value(s) (first at row 5 (line 6))" in _error(capsys)
+    assert "--split-col 'subject' has 1 missing value(s) (first at row 5 (line 6))" in one_error_line(capsys)
     assert not law.exists()
 
 
@@ -283,7 +277,7 @@ def test_pls_fit_refuses_a_parquet_column_twice_in_one_message(tmp_path, capsys,
     rows = tmp_path / "r.csv"
     pd.read_csv(r).to_csv(rows, index=False)
     assert main(["pls", "fit", "--human", str(hp), "--robot", str(rows), "-o", str(tmp_path / "law.hpls")]) == 2
-    err = _error(capsys)
+    err = one_error_line(capsys)
     assert f"{hp}: cannot read parquet table (Multiple matches for FieldRef.Name(thumb_mcp)" in err
     assert err.count("cannot read") == 1
 
@@ -300,7 +294,7 @@ def test_pls_pair_names_a_world_landmark_cell_that_is_not_a_number(tmp_path, cap
     h, r = tmp_path / "h.csv", tmp_path / "r.csv"
     assert main(["pls", "pair", str(bad), "--robot", "sr_fingers", "--mapping", "joint",
                  "--human-out", str(h), "--robot-out", str(r)]) == 2
-    assert f"{bad}: world landmark column wy7 is not numeric at row 3 (line 4): '0x10'" in _error(capsys)
+    assert f"{bad}: world landmark column wy7 is not numeric at row 3 (line 4): '0x10'" in one_error_line(capsys)
     assert not h.exists() and not r.exists()
 
 
@@ -347,7 +341,7 @@ def test_pls_report_on_a_malformed_law_file_is_one_clear_error(tmp_path, capsys,
     with pytest.raises(ModelFileError, match="malformed pls-control-law file"):
         PLSControlLaw.load(law)
     assert main(["pls", "report", str(law)]) == 2
-    assert message in _error(capsys)
+    assert message in one_error_line(capsys)
 
 
 # --------------------------------------------------------------------------------------------------------- body
@@ -386,7 +380,7 @@ def test_a_two_d_label_array_is_refused_before_anything_is_written(tmp_path, cap
     bad = _write_npz(tmp_path / "two_d.npz", _npz_members(label=np.stack([labels, labels], axis=1)))
     out = tmp_path / "out.csv"
     assert main(["predict-seq", str(body_model), str(bad), "--format", "skeleton-npz", "-o", str(out)]) == 2
-    assert "'label' must hold one string per sequence (34), got <U13 of shape (34, 2)" in _error(capsys)
+    assert "'label' must hold one string per sequence (34), got <U13 of shape (34, 2)" in one_error_line(capsys)
     assert not out.exists()
 
 
@@ -435,7 +429,7 @@ def test_a_body_model_with_malformed_joints_is_a_short_clear_error(tmp_path, cap
     bad = save_model(tmp_path / "bad.hsm", m.kind, m.kind_version, {**m.params, **change}, dict(m.arrays))
     out = tmp_path / "p.csv"
     assert main(["predict-seq", str(bad), str(SKELETONS), "--format", "skeleton-npz", "-o", str(out)]) == 2
-    err = _error(capsys)
+    err = one_error_line(capsys)
     assert f"{bad}: corrupt body model ({message}" in err and len(err) < 400
 
 
@@ -446,7 +440,7 @@ def test_a_body_model_with_malformed_metadata_is_one_clear_error(tmp_path, capsy
                      dict(m.arrays))
     out = tmp_path / "p.csv"
     assert main(["predict-seq", str(bad), str(SKELETONS), "--format", "skeleton-npz", "-o", str(out)]) == 2
-    assert f"{bad}: corrupt body model ('metadata' must be an object" in _error(capsys)
+    assert f"{bad}: corrupt body model ('metadata' must be an object" in one_error_line(capsys)
     assert not out.exists()
 
 

@@ -10,7 +10,7 @@ import sys
 import time
 
 from handsyn.atomic import atomic_write_text
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
 from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
 from handsyn.link import CommandServer, TASK_NAMES
@@ -165,11 +165,9 @@ def parse_tasks(text: str | None) -> list[str]:
     names = [t.strip() for t in text.split(",") if t.strip()]
     bad = [t for t in names if t not in TASK_NAMES]
     if bad:
-        shown = bad[0] if len(bad[0]) <= 40 else bad[0][:39] + "…"
-        raise InputError(f"unknown task {shown!r} in --tasks; tasks: {', '.join(TASK_NAMES)}")
+        raise InputError(f"unknown task {excerpt(bad[0], 42)} in --tasks; tasks: {', '.join(TASK_NAMES)}")
     if not names:
-        shown = text if len(text) <= 40 else text[:39] + "…"
-        raise InputError(f"--tasks {shown!r} names no task; tasks: {', '.join(TASK_NAMES)}")
+        raise InputError(f"--tasks {excerpt(text, 42)} names no task; tasks: {', '.join(TASK_NAMES)}")
     if len(names) > _MAX_TASKS:
         raise InputError(f"--tasks names {len(names)} tasks; at most {_MAX_TASKS}")
     return names
@@ -277,8 +275,7 @@ def parse_xyz(text: str) -> list[float]:
     except ValueError:
         v = []
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        shown = text if len(text) <= 60 else text[:59] + "…"
-        raise InputError(f"--to takes three numbers x,y,z in metres, got {shown!r}")
+        raise InputError(f"--to takes three numbers x,y,z in metres, got {excerpt(text, 62)}")
     return v
 
 
