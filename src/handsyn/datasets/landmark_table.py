@@ -255,7 +255,7 @@ def _to_numeric(col: pd.Series) -> pd.Series:
     """Numbers of a column, NaN where a cell is not a number (or an integer beyond float range)."""
     try:
         return pd.to_numeric(col, errors="coerce")
-    except OverflowError:
+    except (TypeError, ValueError, OverflowError):   # e.g. integers beyond float range
         return col.map(_float_or_nan)
 
 

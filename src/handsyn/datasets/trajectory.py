@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from handsyn.datasets.landmark_table import _read_parquet
+from handsyn.datasets.landmark_table import _read_parquet, _to_numeric
 from handsyn.errors import InputError, excerpt
 
 __all__ = ["MAX_COORDINATE", "TRAJECTORY_COLUMNS", "TrajectorySet", "normalize_trajectory", "read_trajectory_table",
@@ -124,10 +124,7 @@ def trajectories_from_frame(df: pd.DataFrame, name: str = "table", normalize: bo
     coords = ["x", "y"] + (["z"] if "z" in df.columns else [])
     values: dict[str, np.ndarray] = {}
     for c in coords + (["t"] if "t" in df.columns else []):
-        try:
-            vals = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
-        except (TypeError, ValueError, OverflowError):   # e.g. integers beyond float range
-            vals = np.array([_float_or_nan(v) for v in df[c]], dtype=float)
+        vals = _to_numeric(df[c]).to_numpy(dtype=float)
         bad = ~np.isfinite(vals)
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
@@ -191,13 +188,6 @@ def _isna(v: object) -> bool:
         return bool(pd.isna(v))
     except (TypeError, ValueError):
         return False
-
-
-def _float_or_nan(v: object) -> float:
-    try:
-        return float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError, OverflowError):
-        return float("nan")
 
 
 def _check_csv_header(p: Path) -> None:
