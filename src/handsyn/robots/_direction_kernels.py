@@ -203,7 +203,8 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
     ``prior`` (n_cmd,) is the joint mapping's command (clipped to the limits here; held joints take it);
     ``q`` (n_cmd,) is the previous frame's command on entry (warm start and the smoothness anchor) and the result
     on return. The step rule, damping schedule and stopping rule of
-    :meth:`~handsyn.robots.mapping.DirectionRetargeting.solve_reference`. Writes info = (mean cosine over the
+    :meth:`~handsyn.robots.mapping.DirectionRetargeting.solve_reference`, which also starts from the prior when
+    that costs less than the warm start. Writes info = (mean cosine over the
     digits, iterations, residual evaluations); returns a STATUS_* code.
     """
     free_idx, col, side, h_tips, h_bases, params, lower, upper, avg = _unpack_direction_task(task_i, task_f)
@@ -245,6 +246,31 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
     for a in range(nf):
         k = free_idx[a]
         cost += lam * (q[k] - qp[k]) ** 2 + smooth * (q[k] - q_prev[k]) ** 2
+    # start from the prior instead when it is the better point of the same cost: a warm start can sit in a folded
+    # local minimum (a digit pointing right with its joints bent against each other) the steps never leave
+    far = False
+    for a in range(nf):
+        k = free_idx[a]
+        new[k] = qp[k]
+        if qp[k] != q[k]:
+            far = True
+    if far:
+        _direction_residual(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body,
+                            pt_offset, pt_ptr, pt_jnt, col, frame, person, new, xpos, xquat, xmat, xanchor, xaxis,
+                            pts, jp, u, r_new, J_new)
+        evaluations += 1
+        cost_new = 0.0
+        for i in range(m):
+            cost_new += r_new[i] * r_new[i]
+        for a in range(nf):
+            k = free_idx[a]
+            cost_new += smooth * (new[k] - q_prev[k]) ** 2
+        if cost_new < cost:
+            for k in range(n):
+                q[k] = new[k]
+            r, r_new = r_new, r
+            J, J_new = J_new, J
+            cost = cost_new
     done = 0
     status = STATUS_OK
     for _ in range(iterations):

@@ -9,7 +9,7 @@ same way on both sides. Per frame::
 ``u_d`` the robot digit's direction at command ``q`` (forward kinematics), ``p_d`` the person's, ``q_joint`` the
 joint mapping's command for the same frame (it settles what the directions leave free: coupled PIP/DIP,
 abduction, joints that move no digit's direction) and ``q_prev`` the previous frame's command (smoothness; also the
-warm start). ``|u - p|^2 = 2 - 2 cos``, so the solve raises the mimicry cosine as far as the joint limits allow.
+warm start, unless the prior is the better start of the same cost). ``|u - p|^2 = 2 - 2 cos``, so the solve raises the mimicry cosine as far as the joint limits allow.
 Joints that move the palm points (a wrist) are held at ``q_joint``. Projected Levenberg-Marquardt on analytic
 Jacobians, as :class:`~handsyn.robots.mapping.VectorRetargeting`. Two implementations give the same commands
 (``tests/test_direction_kernels.py``): the reference (``jit=False`` or ``HANDSYN_NO_JIT=1``: a Python loop on
@@ -272,6 +272,16 @@ class DirectionRetargeting(Mapping):
 
         r = self._residual(q, frame, person, J)
         cost = full_cost(r, q)
+        evaluations = 1
+        # start from the prior instead when it is the better point of the same cost: a warm start can sit in a
+        # folded local minimum (a digit pointing right with its joints bent against each other) steps never leave
+        if np.any(qp[fi] != q[fi]):
+            r_p = self._residual(qp, frame, person, J_new)
+            evaluations += 1
+            cost_p = full_cost(r_p, qp)
+            if cost_p < cost:
+                q, r, cost = qp.copy(), r_p, cost_p
+                J, J_new = J_new, J
         mu = self.damping
         done = 0
         for _ in range(self.iterations):
@@ -300,7 +310,7 @@ class DirectionRetargeting(Mapping):
                     break
         self.last_cosine = float(np.mean(1.0 - 0.5 * np.sum(r.reshape(-1, 3) ** 2, axis=1)))
         self.last_iterations = done
-        self.last_evaluations = done + 1
+        self.last_evaluations = done + evaluations
         return q
 
     def map_arrays(self, landmarks: np.ndarray, angles_deg: np.ndarray, handedness: str | None) -> np.ndarray:
