@@ -14,6 +14,7 @@ import numpy as np
 from handsyn.errors import HandsynError
 from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
+from handsyn.hand.depth import DEPTH_GAIN, scale_depth
 from handsyn.jit import jit_enabled
 from handsyn.robots import (DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping,
                             resolve_mapping)
@@ -59,6 +60,9 @@ class FramePipeline:
     mjcf : path, optional
     timer : StageTimer, optional
         Where stage durations go (``angles``, ``gesture``, ``synergy``, ``mapping``).
+    depth_gain : float
+        Factor on the world landmarks' z before any stage (:func:`handsyn.hand.depth.scale_depth`; 1 reads them
+        as MediaPipe gives them).
     jit : bool, optional
         Compiled per-frame kernels (default: yes unless ``HANDSYN_NO_JIT`` is set); False runs the NumPy
         reference code of every stage, which gives the same commands and gestures (``tests/test_kernels.py``).
@@ -69,7 +73,11 @@ class FramePipeline:
 
     def __init__(self, robot: RobotSpec | str, mapping: str = "joint", gestures: bool = True,
                  synergies: bool = True, mjcf: str | os.PathLike[str] | None = None,
-                 timer: StageTimer | None = None, hold_s: float = 0.5, jit: bool | None = None) -> None:
+                 timer: StageTimer | None = None, hold_s: float = 0.5, jit: bool | None = None,
+                 depth_gain: float = DEPTH_GAIN) -> None:
+        if not (np.isfinite(depth_gain) and depth_gain > 0):
+            raise HandsynError(f"depth_gain must be a positive number, got {depth_gain!r}")
+        self.depth_gain = float(depth_gain)
         self.spec = load_robot(robot) if isinstance(robot, str) else robot
         mapping = resolve_mapping(mapping, self.spec, mjcf)
         self.mapping_kind = mapping
@@ -115,9 +123,11 @@ class FramePipeline:
         """One frame with a hand (``world`` (21,3) m, ``image`` (21,3) normalised); never raises on bad values.
 
         A frame whose landmarks are missing, non-finite or degenerate is counted in :attr:`bad_frames` and treated
-        as a frame without a hand.
+        as a frame without a hand. ``world`` is read with its depth scaled by :attr:`depth_gain`.
         """
         try:
+            if world is not None:
+                world = scale_depth(world, self.depth_gain)
             if self._fast:
                 return self._process_compiled(world, image, dt, image_size, handedness)
             return self._process_stages(world, image, dt, handedness, image_size)
