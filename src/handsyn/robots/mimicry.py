@@ -33,11 +33,12 @@ import numpy as np  # noqa: E402
 
 from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand.directions import DIGIT_BASES, finger_directions  # noqa: E402
+from handsyn.hand.flexion import digit_flexion  # noqa: E402
 from handsyn.hand.topology import FINGERS, FINGERTIPS  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
 from handsyn.robots.spec import RobotSpec  # noqa: E402
 
-__all__ = ["RobotFingerDirections", "MimicryMeter", "mimicry_cosines", "summarise_cosines", "mimicry_table"]
+__all__ = ["RobotFingerDirections", "RobotDigitFlexion", "MimicryMeter", "mimicry_cosines", "summarise_cosines", "mimicry_table"]
 
 _PALM_POINTS = ("wrist", "index", "middle", "side")
 
@@ -114,9 +115,13 @@ class RobotFingerDirections:
         self._bases = np.array([DIGIT_BASES[x] for x in self.human_digits])
         self._identity = self._avg.shape[0] == self._avg.shape[1] and bool(np.all(self._avg == np.eye(len(self._avg))))
 
-    def _directions(self) -> np.ndarray:
+    def _points(self) -> np.ndarray:
+        """The palm's four points, then each digit's base and tip (4 + 2 n_digits, 3), at the current state."""
         d = self.kin.data
-        p = d.xpos[self._bodies] + (d.xmat[self._bodies].reshape(-1, 3, 3) @ self._offsets)[:, :, 0]
+        return d.xpos[self._bodies] + (d.xmat[self._bodies].reshape(-1, 3, 3) @ self._offsets)[:, :, 0]
+
+    def _directions(self) -> np.ndarray:
+        p = self._points()
         R = palm_frame(p[0], p[1], p[2], p[3])
         v = p[5::2] - p[4::2]
         return (v / np.sqrt((v * v).sum(axis=1, keepdims=True))) @ R
@@ -149,6 +154,100 @@ class RobotFingerDirections:
             h = finger_directions(lm, side=self.side_landmark, fingers=self.human_digits)
         v = h if self._identity else self._avg @ h
         return v / np.sqrt((v * v).sum(axis=-1, keepdims=True))
+
+
+class RobotDigitFlexion:
+    """The robot's side of the posture check no mapping optimises: each digit's closure, 0 straight .. 1 curled.
+
+    As for the person (:func:`handsyn.hand.flexion.digit_flexion`) a closure reads distances only: a finger's tip
+    distance to the palm's wrist point, the thumb's to its own base point (the YAML ``mimicry`` block names both),
+    as ``arccos(reach / open reach) / arccos(closed reach / open reach)`` between the digit's most open (0) and
+    most closed (1) reach within the joint limits. The two ends are found once, from :data:`N_SAMPLES` postures drawn uniformly within the limits plus
+    the lower and upper corners, so every robot is judged on its own range; the person's hand on human ratios.
+    Also gives each fingertip's position in the palm frame over the palm length (wrist to middle knuckle), to
+    compare with the person's (:meth:`person_tips`).
+
+    Parameters
+    ----------
+    directions : RobotFingerDirections
+        The robot's palm and digit points (its kinematics is shared).
+    """
+
+    N_SAMPLES = 2048
+
+    def __init__(self, directions: RobotFingerDirections) -> None:
+        self.points = directions
+        spec = directions.spec
+        self.digits = directions.digits
+        self._thumb = np.array([d == "thumb" or "thumb" in f for d, f in zip(self.digits, directions.follows)])
+        rng = np.random.default_rng(0)
+        lo, hi = spec.lower, spec.upper
+        samples = np.vstack([lo, hi, lo + rng.random((self.N_SAMPLES, len(lo))) * (hi - lo)])
+        reach = np.array([self._reach_at(q) for q in samples])
+        self.open_reach_ = reach.max(axis=0)
+        self.closed_reach_ = reach.min(axis=0)
+        # the person's digits averaged per robot digit (a robot digit may follow several)
+        self._avg = directions._avg / directions._avg.sum(axis=1, keepdims=True)
+        self._human = [FINGERS.index(x) for x in directions.human_digits]
+
+    def _reach(self) -> np.ndarray:
+        p = self.points._points()
+        tips = p[5::2]
+        anchor = np.where(self._thumb[:, None], p[4::2], p[0])
+        return np.sqrt(((tips - anchor) ** 2).sum(axis=1))
+
+    def _reach_at(self, cmd: np.ndarray) -> np.ndarray:
+        self.points.kin.set_command(cmd)
+        return self._reach()
+
+    def _closure(self, reach: np.ndarray) -> np.ndarray:
+        r = np.clip(reach / self.open_reach_, -1.0, 1.0)
+        r_closed = np.clip(self.closed_reach_ / self.open_reach_, -1.0, 1.0)
+        return np.clip(np.arccos(r) / np.maximum(np.arccos(r_closed), 1e-9), 0.0, 1.0)
+
+    def from_command(self, cmd: np.ndarray) -> np.ndarray:
+        """Closures (n_digits,) at command ``cmd`` (n_joints,) rad."""
+        return self._closure(self._reach_at(np.asarray(cmd, dtype=float)))
+
+    def from_qpos(self, qpos: np.ndarray) -> np.ndarray:
+        """Closures (n_digits,) at MJCF joint positions ``qpos`` (nq,), e.g. a simulated posture."""
+        kin = self.points.kin
+        kin.data.qpos[:] = np.asarray(qpos, dtype=float)
+        mujoco.mj_kinematics(kin.model, kin.data)
+        return self._closure(self._reach())
+
+    def person(self, landmarks: np.ndarray) -> np.ndarray:
+        """The person's closures (..., n_digits) matching :attr:`digits`, from landmarks (..., 21, 3)."""
+        f = digit_flexion(landmarks)[..., self._human]
+        return f @ self._avg.T
+
+    def tips_from_command(self, cmd: np.ndarray) -> np.ndarray:
+        """Robot fingertips (n_digits, 3) in its palm frame, over its palm length, at command ``cmd``."""
+        self.points.kin.set_command(np.asarray(cmd, dtype=float))
+        return self._tips()
+
+    def tips_from_qpos(self, qpos: np.ndarray) -> np.ndarray:
+        kin = self.points.kin
+        kin.data.qpos[:] = np.asarray(qpos, dtype=float)
+        mujoco.mj_kinematics(kin.model, kin.data)
+        return self._tips()
+
+    def _tips(self) -> np.ndarray:
+        p = self.points._points()
+        R = palm_frame(p[0], p[1], p[2], p[3])
+        return (p[5::2] - p[0]) @ R / np.sqrt(((p[2] - p[0]) ** 2).sum())
+
+    def person_tips(self, landmarks: np.ndarray, handedness: str | None = None) -> np.ndarray:
+        """The person's fingertips (n_digits, 3) in the palm frame over the palm length (wrist to middle MCP),
+        mirrored for the other side as :meth:`RobotFingerDirections.person`; a robot digit following several of
+        the person's takes their mean."""
+        d = self.points
+        lm = np.asarray(landmarks, dtype=float)
+        if handedness and d.spec.handedness and handedness.lower() != d.spec.handedness:
+            lm = lm * np.array([-1.0, 1.0, 1.0])
+        R = palm_frame(lm[0], lm[5], lm[9], lm[d.side_landmark])
+        tips = (lm[d._tips] - lm[0]) @ R / np.sqrt(((lm[9] - lm[0]) ** 2).sum())
+        return self._avg @ tips
 
 
 def mimicry_cosines(person: np.ndarray, robot: np.ndarray) -> np.ndarray:
