@@ -17,6 +17,7 @@ import yaml
 
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.hand.state import HUMAN_ANGLES
+from handsyn.robots.sim_block import parse_sim_block
 from handsyn.yaml_keys import check_duplicate_keys
 
 __all__ = [
@@ -64,6 +65,9 @@ class RobotSpec:
         Vector retargeting settings (see :class:`handsyn.robots.VectorRetargeting`), empty when unsupported.
     mimicry : dict
         Palm frame and digit base/tip points for the mimicry measure (see :mod:`handsyn.robots.mimicry`).
+    sim : dict
+        Physics settings applied to the loaded MuJoCo model (:mod:`handsyn.robots.sim_block`): gravity
+        compensation, actuator gains / force ranges, excluded contacts, time step.
     view : dict
         Free camera for rendering: ``azimuth``, ``elevation`` (deg), ``distance`` (m), optional ``lookat`` [x, y, z].
     default_mapping : str
@@ -87,6 +91,7 @@ class RobotSpec:
     retarget: dict[str, Any] = field(default_factory=dict)
     view: dict[str, float] = field(default_factory=dict)
     mimicry: dict[str, Any] = field(default_factory=dict)
+    sim: dict[str, Any] = field(default_factory=dict)
     source: str = ""
     default_mapping: str = "joint"
 
@@ -373,7 +378,8 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
         name=str(raw["name"]), description=str(raw.get("description", "")), joints=joints,
         lower=lower, upper=upper, velocity=np.array(vel), actuators=tuple(act), handedness=handed,
         coupling=tuple(coupling), mjcf={str(k): str(v) for k, v in mjcf.items()}, joint_map=jm,
-        retarget=retarget, view=_view(raw.get("view"), path), mimicry=mimicry, source=str(path), **postures)
+        retarget=retarget, view=_view(raw.get("view"), path), mimicry=mimicry,
+        sim=parse_sim_block(raw.get("sim"), joints, path), source=str(path), **postures)
     if "mapping" not in raw:
         return spec
     default = raw["mapping"]

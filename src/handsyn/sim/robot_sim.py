@@ -11,8 +11,9 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from handsyn.errors import HandsynError, InputError  # noqa: E402
-from handsyn.robots.kinematics import RobotKinematics, load_mjcf  # noqa: E402
+from handsyn.robots.kinematics import RobotKinematics  # noqa: E402
 from handsyn.robots.spec import RobotSpec, load_robot  # noqa: E402
+from handsyn.sim.physics import SelfContacts, load_sim_model  # noqa: E402
 
 __all__ = ["RobotSim", "SimBackend"]
 
@@ -26,14 +27,17 @@ class RobotSim:
         The robot (or its name).
     mjcf : path, optional
         Explicit MJCF (``--mjcf``).
+
+    The model is the MJCF with the robot's ``sim:`` block applied (:func:`handsyn.sim.physics.load_sim_model`).
     """
 
     def __init__(self, spec: RobotSpec | str, mjcf: str | os.PathLike[str] | None = None) -> None:
         self.spec = load_robot(spec) if isinstance(spec, str) else spec
-        self.model = load_mjcf(self.spec, mjcf)
+        self.model = load_sim_model(self.spec, mjcf)
         self.data = mujoco.MjData(self.model)
         self.kin = RobotKinematics(self.spec, model=self.model)
         self.actuators = self.kin.actuator_ids
+        self._contacts = SelfContacts(self.model, self.actuators)
         self.reset()
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._camera: Any = None
@@ -69,6 +73,10 @@ class RobotSim:
     def positions(self) -> np.ndarray:
         """Joint positions in command space (n_joints,) rad (tendon actuators read their tendon length)."""
         return self.kin.command_from_qpos(self.data.qpos)
+
+    def self_contacts(self) -> np.ndarray:
+        """(n_joints,) bool: the command joints that press a body they move on another part of the robot."""
+        return self._contacts.touching(self.data)
 
     # ---- rendering -------------------------------------------------------------------------------------------
     def _make_camera(self) -> Any:

@@ -84,3 +84,10 @@ mimicry:
     index:  {base: {body: ff_proximal}, tip: {body: ff_tip, offset: [0, 0, 0.01]}}
     middle: {base: {body: mf_proximal}, tip: {body: mf_tip, offset: [0, 0, 0.01]}}
     ring:   {base: {body: rf_proximal}, tip: {body: rf_tip, offset: [0, 0, 0.01]}}
+sim:
+  # physics of the simulated robot, applied to the loaded Menagerie model (handsyn.sim.physics; docs/robots.md).
+  # Menagerie's kp 1 N m/rad against damping 0.1 N m s/rad is a 0.1 s lag (0.16 rad median behind the command on
+  # human_hand_video) and a 0.03 rad sag under the fingers' weight: a stiffer position loop, weight carried.
+  gravity_compensation: true
+  actuators:
+    "*": {kp: 5.0}

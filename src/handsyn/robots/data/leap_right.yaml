@@ -86,3 +86,9 @@ mimicry:
     index:  {base: {body: if_bs}, tip: {body: if_ds, offset: [0, -0.035, 0.015]}}
     middle: {base: {body: mf_bs}, tip: {body: mf_ds, offset: [0, -0.035, 0.015]}}
     ring:   {base: {body: rf_bs}, tip: {body: rf_ds, offset: [0, -0.035, 0.015]}}
+sim:
+  # physics of the simulated robot, applied to the loaded Menagerie model (handsyn.sim.physics; docs/robots.md).
+  # The fingers' weight is carried, as LEAP's Dynamixel position control does (without it the MCPs hung 0.024 rad
+  # below a held command). Gains stay Menagerie's (kp 3): a fist whose fingertips go into the palm is a command
+  # into the robot's own body, reported as such (tracking "into own body"), not pushed through.
+  gravity_compensation: true

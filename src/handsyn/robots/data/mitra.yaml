@@ -53,3 +53,11 @@ mimicry:
     middle: {base: {body: middle_base}, tip: {body: middle_distal, offset: [0, 0, 0.024]}}
     ring:   {base: {body: ring_base}, tip: {body: ring_distal, offset: [0, 0, 0.022]}}
     pinky:  {base: {body: pinky_base}, tip: {body: pinky_distal, offset: [0, 0, 0.02]}}
+sim:
+  # physics of the simulated robot (handsyn.sim.physics; docs/robots.md): the fingers' weight is carried, as the
+  # real hand's position controller does (without it they hung 0.003-0.005 rad below a held command), and the
+  # position loop is stiffer: mitra.xml's kp 1.5 N m/rad lagged a moving command by up to 0.13 rad (p95 on
+  # human_hand_video; 0.011 at kp 5; kp 10 overshoots with the model's kv 0.04)
+  gravity_compensation: true
+  actuators:
+    "*": {kp: 5.0}

@@ -85,3 +85,19 @@ mimicry:
     middle: {base: {body: rh_mfproximal}, tip: {body: rh_mfdistal, offset: [0, 0, 0.026]}}
     ring:   {base: {body: rh_rfproximal}, tip: {body: rh_rfdistal, offset: [0, 0, 0.026]}}
     pinky:  {base: {body: rh_lfproximal}, tip: {body: rh_lfdistal, offset: [0, 0, 0.026]}}
+sim:
+  # physics of the simulated robot, applied to the loaded Menagerie model (handsyn.sim.physics; docs/robots.md).
+  # Menagerie's finger actuators (kp 0.4-1 N m/rad, +-1 N m) sag 0.06 rad under the hand's weight (wrist) and lag
+  # the command; the weight is carried and the finger loops are stiffer (the wrists keep their gains).
+  gravity_compensation: true
+  actuators:
+    "*": {kp: 3.0, forcerange: [-3.0, 3.0]}
+    rh_A_WRJ2: {kp: 10.0, forcerange: [-10.0, 10.0]}
+    rh_A_WRJ1: {kp: 8.0, forcerange: [-5.0, 5.0]}
+  # the proximal phalanx's collision box meets the palm's (and the little finger's, its metacarpal's) at 90 deg
+  # of MCP flexion, which the real hand reaches: spurious contacts two links apart, not a finger in the way
+  exclude_contacts:
+    - [rh_palm, rh_ffproximal]
+    - [rh_palm, rh_mfproximal]
+    - [rh_palm, rh_rfproximal]
+    - [rh_lfmetacarpal, rh_lfproximal]

@@ -44,3 +44,10 @@ mimicry:
   fingers:
     rt: {follows: thumb, base: {body: rt_base}, tip: {body: rt_link3, offset: [0, 0, 0.07]}}
     rf: {follows: [index, middle, ring, pinky], base: {body: rf_base}, tip: {body: rf_link3, offset: [0, 0, 0.09]}}
+sim:
+  # physics of the simulated robot (handsyn.sim.physics; docs/robots.md): the links' weight is carried, as a
+  # position controller does (without it they hung up to 0.004 rad below a held command), and the position loop
+  # is stiffer: sr_fingers.xml's kp 6 N m/rad lagged a moving command by up to 0.1 rad (p95; 0.005 at kp 15)
+  gravity_compensation: true
+  actuators:
+    "*": {kp: 15.0}
