@@ -89,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
     cfg.stop = threading.Event()
     report = _run_until_signal(cfg, run_loop)
     if args.json:
-        report = {k: v for k, v in report.items() if k not in ("latency_table", "mimicry_table")}
+        report = {k: v for k, v in report.items() if k not in ("latency_table", "mimicry_table", "tracking_table")}
         print(json.dumps(report, indent=2))
         return _exit_code(report, source)
     out = sys.stdout
@@ -105,6 +105,7 @@ def _run(args: argparse.Namespace) -> int:
     if "tracking_error_rad" in report:
         te = report["tracking_error_rad"]
         print(f"simulated tracking |q - command|: median {te['median']:.4f} rad, max {te['max']:.4f} rad", file=out)
+        print(report["tracking_table"], file=out)
     if report.get("mimicry_table"):
         print(report["mimicry_table"], file=out)
     for what in ("record", "render", "snapshot"):

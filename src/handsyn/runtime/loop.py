@@ -36,6 +36,7 @@ from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
 from handsyn.runtime.stream import FrameQueue, Pacer, Producer, ProgressLine, detect_or_skip
 from handsyn.sim import RobotSim
+from handsyn.sim.tracking import TrackingMeter, tracking_table
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand
 
 __all__ = ["LoopConfig", "LoopOutputs", "run_loop"]
@@ -84,6 +85,7 @@ class LoopOutputs:
         self._t0_mono_ns = time.monotonic_ns()
         self._t0_unix_ns = time.time_ns()           # the stamp of frame time 0 (see stamp_ns)
         self.tracking_error: list[float] = []   # per simulated frame: max |sim - command|, rad
+        self.tracking = TrackingMeter(spec.joints)   # per joint and simulated frame
         self.mimicry: MimicryMeter | None = None
         self.mimicry_unavailable: str | None = None
         if spec.mimicry:
@@ -132,7 +134,8 @@ class LoopOutputs:
         with timer.stage("sim"):
             self.sim.set_target(res.command)
             self.sim.step(dt if dt > 0 else 1 / 30)
-            self.tracking_error.append(float(np.max(np.abs(self.sim.positions() - res.command))))
+            q = self.sim.positions()
+            self.tracking_error.append(self.tracking.add(res.command, q, self.sim.self_contacts()))
         with timer.stage("render"):
             h = self.cfg.render_height
             person = frame.rgb
@@ -310,6 +313,8 @@ def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames
     if outputs.tracking_error:
         track = outputs.tracking_error
         report["tracking_error_rad"] = {"median": float(np.median(track)), "max": float(np.max(track))}
+        report["tracking"] = outputs.tracking.summary()
+        report["tracking_table"] = tracking_table(report["tracking"])
     if outputs.mimicry is not None and outputs.mimicry.command_cos:
         report["mimicry"] = outputs.mimicry.summary()
         report["mimicry_table"] = mimicry_table(report["mimicry"])
@@ -328,7 +333,9 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         ``commands_sent``, ``link_errors`` (commands that could not be sent), ``link_losses`` (times the link
         went down), ``reconnects``, ``link_replies``,
         ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``, ``safety`` (clamped,
-        rate-limited, rejected values), ``tracking_error_rad`` (median / max |sim - command| when simulated),
+        rate-limited, rejected values), ``tracking_error_rad`` (median / max over frames of the largest
+        |sim - command| when simulated), ``tracking`` (per joint: median, p95, max, share held off by the robot's
+        own body; :class:`handsyn.sim.tracking.TrackingMeter`),
         ``mimicry`` (per source ``command`` / ``sim`` and digit: median, p10 and n of the cosine between the
         person's and the robot's fingertip direction in the palm frame, :mod:`handsyn.robots.mimicry`),
         ``recorded``, ``interrupted`` (True when ``cfg.stop`` ended the loop; the recording and the video are
