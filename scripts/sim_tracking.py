@@ -4,7 +4,8 @@ Plays recorded MediaPipe landmarks (an ``.npz`` with ``world`` (n,21,3) m, ``ima
 ``t`` (n,) ms, ``size`` (k,2)) through :class:`handsyn.runtime.FramePipeline` (the robot's default mapping) and
 steps a :class:`handsyn.sim.RobotSim` at the frame times, as ``handsyn run --render`` does; prints a Markdown table
 of the per-joint |sim - command| (median and p95 over frames and joints, the median of each frame's largest, the
-worst joint by p95, the share of (frame, joint) values held off by the robot's own body).
+worst joint by p95, the share of (frame, joint) values held off by the robot's own body and the median of the
+others).
 
     PYTHONPATH=src MUJOCO_GL=egl HANDSYN_ROBOT_MODELS=/path/to/robot_hands \
         python scripts/sim_tracking.py CACHE/human_hand_video.npz CACHE/samples_gesture_test_video.npz
@@ -64,8 +65,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="also write the summaries here")
     args = ap.parse_args(argv)
     rows, dump = [], {}
-    print("| robot | video | sim block | median | p95 | frame max (median) | worst joint (p95) | into own body |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| robot | video | sim block | median | p95 | frame max (median) | worst joint (p95) | into own body "
+          "| median of the rest |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots.split(","):
         spec = load_robot(robot)
         for path in args.recordings:
@@ -77,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                 w = sm["worst"][0]
                 row = (f"| {robot} | {path.stem} | {label} | {sm['median']:.3f} | {sm['p95']:.3f} | "
                        f"{sm['frame_max_median']:.3f} | {w} {sm['joints'][w]['p95']:.3f} | "
-                       f"{100 * sm['self_contact']:.1f} % |")
+                       f"{100 * sm['self_contact']:.1f} % | {sm['free_median']:.3f} |")
                 print(row, flush=True)
                 rows.append(row)
                 dump[f"{robot}/{path.stem}/{label}"] = sm
