@@ -175,3 +175,10 @@ def test_a_sim_block_changes_the_loaded_model_not_the_file(tmp_path):
         assert not m.actuator_forcelimited[a1]
     assert (tmp_path / "sr_fingers.xml").read_bytes() == before
     assert math.isclose(load_robot("sr_fingers").sim["actuators"]["rt_j1"]["kp"], 15.0)
+
+
+def test_all_held_off_has_no_free_median():
+    m = TrackingMeter(("a",))
+    m.add([1.0], [0.5], touching=[True])
+    s = m.summary()
+    assert s["self_contact"] == 1.0 and s["free_median"] is None and "median of the rest -" in tracking_table(s)

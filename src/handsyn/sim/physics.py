@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import os
 
-import mujoco
-import numpy as np
+from handsyn.mujoco_gl import configure_gl
 
-from handsyn.errors import InputError, excerpt
-from handsyn.robots.kinematics import load_mjcf
-from handsyn.robots.spec import RobotSpec, resolve_mjcf
+configure_gl()
+import mujoco  # noqa: E402  (after choosing the GL backend)
+import numpy as np  # noqa: E402
+
+from handsyn.errors import InputError, excerpt  # noqa: E402
+from handsyn.robots.kinematics import load_mjcf  # noqa: E402
+from handsyn.robots.spec import RobotSpec, resolve_mjcf  # noqa: E402
 
 __all__ = ["load_sim_model", "SelfContacts"]
 

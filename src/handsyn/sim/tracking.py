@@ -63,7 +63,8 @@ class TrackingMeter:
             ``frames``; ``median`` / ``p95`` over all (frame, joint) values; ``frame_max_median`` (median of each
             frame's largest error); ``self_contact`` (share of (frame, joint) values off by more than
             :data:`REACHED_RAD` while the joint pressed on the robot's own body); ``free_median`` (the median of
-            the other values: how well the physics follows what it can reach); ``joints`` {name: {median, p95,
+            the other values: how well the physics follows what it can reach; None when there are none);
+            ``joints`` {name: {median, p95,
             max, self_contact}}; ``worst``: the ``worst`` joints by p95, worst first. Empty when no frame was added.
         """
         if not self._err:
@@ -77,7 +78,7 @@ class TrackingMeter:
             "median": float(np.median(e)), "p95": float(np.percentile(e, 95)),
             "frame_max_median": float(np.median(e.max(axis=1))),
             "self_contact": float(b.mean()),
-            "free_median": float(np.median(e[~b])) if (~b).any() else float("nan"),
+            "free_median": float(np.median(e[~b])) if (~b).any() else None,
             "joints": {j: {"median": float(med[k]), "p95": float(p95[k]), "max": float(e[:, k].max()),
                            "self_contact": float(b[:, k].mean())} for k, j in enumerate(self.joints)},
             "worst": [self.joints[k] for k in order],
@@ -88,6 +89,10 @@ class TrackingMeter:
         return tracking_table(self.summary())
 
 
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
 def tracking_table(summary: dict[str, Any]) -> str:
     """A per-joint table of a :meth:`TrackingMeter.summary` (median, p95, max in rad; self-contact share)."""
     if not summary:
@@ -96,7 +101,7 @@ def tracking_table(summary: dict[str, Any]) -> str:
     lines = [f"sim vs command per joint, rad ({summary['frames']} frames; median {summary['median']:.3f}, "
              f"p95 {summary['p95']:.3f}; worst: {', '.join(summary['worst'])}; "
              f"{100 * summary['self_contact']:.1f} % held off by the robot's own body, median of the rest "
-             f"{summary['free_median']:.3f})",
+             f"{_num(summary['free_median'])})",
              f"  {'joint':<{width}}  median     p95     max  into own body"]
     for j, s in summary["joints"].items():
         lines.append(f"  {j:<{width}}  {s['median']:6.3f}  {s['p95']:6.3f}  {s['max']:6.3f}  "
