@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                 w = sm["worst"][0]
                 row = (f"| {robot} | {path.stem} | {label} | {sm['median']:.3f} | {sm['p95']:.3f} | "
                        f"{sm['frame_max_median']:.3f} | {w} {sm['joints'][w]['p95']:.3f} | "
-                       f"{100 * sm['self_contact']:.1f} % | {sm['free_median'] if sm['free_median'] is None else round(sm['free_median'], 3)} |")
+                       f"{100 * sm['self_contact']:.1f} % | {'-' if sm['free_median'] is None else format(sm['free_median'], '.3f')} |")
                 print(row, flush=True)
                 rows.append(row)
                 dump[f"{robot}/{path.stem}/{label}"] = sm
