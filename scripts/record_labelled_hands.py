@@ -2,6 +2,10 @@
 
     python scripts/record_labelled_hands.py [--shared ../shared/data] [-o tests/data/labelled_hands.npz]
 
+Also writes ``tests/data/human_hand_video_200-349.npz``: every frame 200..349 of the bundled video (open palm,
+pinches, a fist and back), ``world``, ``image``, ``handedness``, ``size`` as above and ``t`` (n,) ms, for the test
+that the live loop commands what the public mapping chain commands.
+
 Videos are detected as ``handsyn run`` detects them (VIDEO mode, every frame in order, one hand), photos in IMAGE
 mode (two hands; ``hand`` picks one by the wrist's image height). The npz holds, per labelled row in CSV order:
 ``world`` (n, 21, 3) m and ``image`` (n, 21, 3) normalised landmarks (float32), ``handedness`` (n,), ``size``
@@ -23,6 +27,7 @@ from handsyn.capture import HandLandmarkDetector, iter_frames
 
 ROOT = Path(__file__).resolve().parents[1]
 MEDIA = ROOT / "src" / "handsyn" / "data" / "media"
+SEQUENCE = ("human_hand_video.mp4", 200, 350)
 
 
 def read_labels(path: Path) -> pd.DataFrame:
@@ -47,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     labels = read_labels(args.labels)
     model = str(args.model or args.shared / "models" / "hand_landmarker.task")
     found: dict[tuple[str, int, int], tuple] = {}
+    sequence: list[tuple] = []
     for source, rows in labels.groupby("source", sort=False):
         path = _find(source, args.shared)
         if path.suffix.lower() in (".jpg", ".jpeg", ".png"):
@@ -61,11 +67,18 @@ def main(argv: list[str] | None = None) -> int:
                                                  (o.image_width, o.image_height))
             continue
         wanted = set(int(f) for f in rows["frame"])
+        in_sequence = source == SEQUENCE[0]
         with HandLandmarkDetector(model_path=model, num_hands=1, mode="video") as det:
             for fr in iter_frames(path):
-                if fr.index > max(wanted):
+                if fr.index > max(wanted) and not (in_sequence and fr.index < SEQUENCE[2]):
                     break
                 obs = det.detect(fr.rgb, timestamp_ms=fr.timestamp_ms, frame=fr.index)
+                if in_sequence and SEQUENCE[1] <= fr.index < SEQUENCE[2]:
+                    o = obs[0] if obs else None
+                    sequence.append((np.full((21, 3), np.nan) if o is None else o.world_landmarks,
+                                     np.full((21, 3), np.nan) if o is None else o.landmarks,
+                                     "" if o is None else o.handedness,
+                                     (fr.rgb.shape[1], fr.rgb.shape[0]), fr.timestamp_ms))
                 if fr.index in wanted:
                     if not obs:
                         raise SystemExit(f"{source} frame {fr.index}: no hand detected; relabel")
@@ -80,6 +93,13 @@ def main(argv: list[str] | None = None) -> int:
                                 handedness=np.array(hand), size=np.array(size, np.int32),
                                 source=np.array([k[0] for k in keys]), frame=np.array([k[1] for k in keys]))
     print(f"wrote {args.out}: {len(keys)} hands", file=sys.stderr)
+    seq_out = args.out.parent / f"{Path(SEQUENCE[0]).stem}_{SEQUENCE[1]}-{SEQUENCE[2] - 1}.npz"
+    world, image, hand, size, t = zip(*sequence)
+    with atomic_path(seq_out) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, world=np.array(world, np.float32), image=np.array(image, np.float32),
+                                handedness=np.array(hand), size=np.array(size, np.int32), t=np.array(t, float))
+    print(f"wrote {seq_out}: {len(sequence)} frames", file=sys.stderr)
     return 0
 
 

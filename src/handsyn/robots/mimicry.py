@@ -33,12 +33,14 @@ import numpy as np  # noqa: E402
 
 from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand.directions import DIGIT_BASES, finger_directions  # noqa: E402
-from handsyn.hand.flexion import digit_flexion  # noqa: E402
+from handsyn.hand.depth import DEPTH_GAIN, scale_depth  # noqa: E402
+from handsyn.hand.flexion import digit_flexion, flexion_class  # noqa: E402
 from handsyn.hand.topology import FINGERS, FINGERTIPS  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
 from handsyn.robots.spec import RobotSpec  # noqa: E402
 
-__all__ = ["RobotFingerDirections", "RobotDigitFlexion", "MimicryMeter", "mimicry_cosines", "summarise_cosines", "mimicry_table"]
+__all__ = ["RobotFingerDirections", "RobotDigitFlexion", "MimicryMeter", "mimicry_cosines", "summarise_cosines",
+           "summarise_closures", "summarise_tips", "mimicry_table"]
 
 _PALM_POINTS = ("wrist", "index", "middle", "side")
 
@@ -266,41 +268,123 @@ def summarise_cosines(cos: np.ndarray, digits: tuple[str, ...]) -> dict[str, dic
     return out
 
 
-def mimicry_table(summary: dict[str, dict[str, dict[str, float]]]) -> str:
-    """A plain-text table: one row per source (``command``, ``sim``), median and 10th percentile per digit."""
-    rows = {src: s for src, s in summary.items() if s}
+def summarise_closures(person: np.ndarray, robot: np.ndarray, digits: tuple[str, ...]) -> dict[str, dict[str, float]]:
+    """Per digit: how the robot's closure follows the person's over a run.
+
+    ``agree``: share of frames whose strict classes (straight / half / curled,
+    :func:`handsyn.hand.flexion.flexion_class`) are the same; ``error``: median and ``error_p90`` 90th percentile
+    of |robot - person| closure; ``n`` frames. Inputs (n_frames, n_digits).
+    """
+    p = np.asarray(person, dtype=float).reshape(-1, len(digits))
+    r = np.asarray(robot, dtype=float).reshape(-1, len(digits))
+    out = {}
+    for j, name in enumerate(digits):
+        ok = np.isfinite(p[:, j]) & np.isfinite(r[:, j])
+        if not ok.any():
+            out[name] = {"agree": float("nan"), "error": float("nan"), "error_p90": float("nan"), "n": 0}
+            continue
+        e = np.abs(r[ok, j] - p[ok, j])
+        out[name] = {"agree": float(np.mean(flexion_class(r[ok, j]) == flexion_class(p[ok, j]))),
+                     "error": float(np.median(e)), "error_p90": float(np.percentile(e, 90)), "n": int(ok.sum())}
+    return out
+
+
+def summarise_tips(err: np.ndarray, digits: tuple[str, ...]) -> dict[str, dict[str, float]]:
+    """Per digit: median and 90th percentile of the fingertip position error (palm lengths), n frames."""
+    e = np.asarray(err, dtype=float).reshape(-1, len(digits))
+    out = {}
+    for j, name in enumerate(digits):
+        col = e[np.isfinite(e[:, j]), j]
+        out[name] = ({"median": float(np.median(col)), "p90": float(np.percentile(col, 90)), "n": int(col.size)}
+                     if col.size else {"median": float("nan"), "p90": float("nan"), "n": 0})
+    return out
+
+
+def mimicry_table(summary: dict[str, Any]) -> str:
+    """A plain-text table per measure: rows per source (``command``, ``sim``), one column per digit.
+
+    ``summary`` is :meth:`MimicryMeter.summary` (the direction cosines under ``command`` / ``sim``; the closure
+    and fingertip measures, when present, under ``closure`` / ``tips``).
+    """
+    rows = {src: summary.get(src) for src in ("command", "sim") if summary.get(src)}
     if not rows:
         return ""
     digits = list(next(iter(rows.values())))
-    lines = ["mimicry: cosine of the person's and the robot's fingertip direction in the palm frame (1 = same)",
-             f"{'':<9}" + "".join(f"{d:>14}" for d in digits),
+    head = f"{'':<9}" + "".join(f"{d:>14}" for d in digits)
+    lines = ["mimicry: cosine of the person's and the robot's fingertip direction in the palm frame (1 = same; the "
+             "direction mapping maximises it)", head,
              f"{'':<9}" + "".join(f"{'median   p10':>14}" for _ in digits)]
     for src, s in rows.items():
         lines.append(f"{src:<9}" + "".join(f"{s[d]['median']:>8.2f}{s[d]['p10']:>6.2f}" for d in digits))
+    closure = {src: s for src, s in (summary.get("closure") or {}).items() if s}
+    if closure:
+        lines += ["closure (no mapping optimises it): share of frames where the robot's digit is straight / half / "
+                  "curled as the person's, and the median |closure difference| (0 straight .. 1 curled)", head,
+                  f"{'':<9}" + "".join(f"{'agree  err':>14}" for _ in digits)]
+        for src, s in closure.items():
+            lines.append(f"{src:<9}" + "".join(f"{100 * s[d]['agree']:>8.0f}%{s[d]['error']:>5.2f}" for d in digits))
+    tips = {src: s for src, s in (summary.get("tips") or {}).items() if s}
+    if tips:
+        lines += ["fingertip position in the palm frame, person vs robot, in palm lengths (wrist to middle knuckle)",
+                  head, f"{'':<9}" + "".join(f"{'median   p90':>14}" for _ in digits)]
+        for src, s in tips.items():
+            lines.append(f"{src:<9}" + "".join(f"{s[d]['median']:>8.2f}{s[d]['p90']:>6.2f}" for d in digits))
     return "\n".join(lines)
 
 
 @dataclass
 class MimicryMeter:
-    """Collects the per-frame cosines of a run (command and, when simulated, the simulated posture).
+    """Collects, per frame of a run, how the robot follows the person: the direction cosines (what the direction
+    mapping maximises), and the digit closures and fingertip positions (what no mapping optimises), for the
+    command and, when simulated, the simulated posture.
 
-    ``add`` costs one forward kinematics pass per posture (tens of microseconds); only the cosines are kept.
+    ``add`` costs a few forward kinematics passes per posture (tens of microseconds each); only the per-digit
+    numbers are kept. The person's landmarks are read as the pipeline reads them (``depth_gain``,
+    :func:`handsyn.hand.depth.scale_depth`).
     """
 
     directions: RobotFingerDirections
+    depth_gain: float = DEPTH_GAIN
     command_cos: list[np.ndarray] = field(default_factory=list)
     sim_cos: list[np.ndarray] = field(default_factory=list)
+    person_closure: list[np.ndarray] = field(default_factory=list)
+    command_closure: list[np.ndarray] = field(default_factory=list)
+    sim_person_closure: list[np.ndarray] = field(default_factory=list)
+    sim_closure: list[np.ndarray] = field(default_factory=list)
+    command_tips: list[np.ndarray] = field(default_factory=list)
+    sim_tips: list[np.ndarray] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.flexion = RobotDigitFlexion(self.directions)
 
     def add(self, landmarks: np.ndarray, handedness: str | None, command: np.ndarray,
             qpos: np.ndarray | None = None) -> None:
-        d = self.directions
-        person = d.person(landmarks, handedness)
+        d, f = self.directions, self.flexion
+        lm = scale_depth(landmarks, self.depth_gain)
+        person = d.person(lm, handedness)
+        closure = f.person(lm)
+        tips = f.person_tips(lm, handedness)
         self.command_cos.append(mimicry_cosines(person, d.from_command(command)))
+        self.person_closure.append(closure)
+        self.command_closure.append(f.from_command(command))
+        self.command_tips.append(np.linalg.norm(f._tips() - tips, axis=1))   # the state from_command left
         if qpos is not None:
             self.sim_cos.append(mimicry_cosines(person, d.from_qpos(qpos)))
+            self.sim_person_closure.append(closure)
+            self.sim_closure.append(f.from_qpos(qpos))
+            self.sim_tips.append(np.linalg.norm(f._tips() - tips, axis=1))
 
-    def summary(self) -> dict[str, dict[str, dict[str, float]]]:
-        """``{"command": {digit: {median, p10, n}}, "sim": {...}}`` (``sim`` empty when nothing was simulated)."""
+    def summary(self) -> dict[str, Any]:
+        """``{"command": {digit: {median, p10, n}}, "sim": {...}, "closure": {"command": {digit: {agree, error,
+        error_p90, n}}, "sim": {...}}, "tips": {"command": {digit: {median, p90, n}}, "sim": {...}}}`` (a ``sim``
+        entry is empty when nothing was simulated)."""
         digits = self.directions.digits
         return {"command": summarise_cosines(np.array(self.command_cos), digits) if self.command_cos else {},
-                "sim": summarise_cosines(np.array(self.sim_cos), digits) if self.sim_cos else {}}
+                "sim": summarise_cosines(np.array(self.sim_cos), digits) if self.sim_cos else {},
+                "closure": {
+                    "command": summarise_closures(np.array(self.person_closure), np.array(self.command_closure),
+                                                  digits) if self.command_closure else {},
+                    "sim": summarise_closures(np.array(self.sim_person_closure), np.array(self.sim_closure),
+                                              digits) if self.sim_closure else {}},
+                "tips": {"command": summarise_tips(np.array(self.command_tips), digits) if self.command_tips else {},
+                         "sim": summarise_tips(np.array(self.sim_tips), digits) if self.sim_tips else {}}}
