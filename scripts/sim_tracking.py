@@ -25,12 +25,13 @@ from handsyn.runtime.pipeline import FramePipeline
 from handsyn.sim import RobotSim
 from handsyn.sim.tracking import TrackingMeter
 
+MAPPING = __import__("os").environ.get("HANDSYN_SIM_TRACKING_MAPPING", "default")
 ROBOTS = ("mitra", "sr_fingers", "allegro", "shadow", "leap_right")
 
 
 def commands(robot: str, rec: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The default mapping's command per frame (n, n_joints) rad and the frame steps (n,) s, as the live loop."""
-    pipe = FramePipeline(robot, "default")
+    pipe = FramePipeline(robot, MAPPING)
     size = tuple(int(v) for v in rec["size"][0])
     t = rec["t"] / 1000.0
     out, steps, last = [], [], None

@@ -25,10 +25,12 @@ joints:
 neutral: {"*": 0.0}    # open flat hand
 reference: {"*": 0.0}
 safe: {"*": 0.0}     # open hand: releases whatever it holds
-# the default mapping (handsyn run / demo without --mapping): each fingertip's direction in the palm frame, near
-# the joint mapping's command (robots.mapping.DirectionRetargeting), chosen on the held-out gesture_test_video
-# (docs/results/mimicry)
-mapping: direction
+# the default mapping (handsyn run / demo without --mapping): Eq. 8 robot synergies (robots.mapping.SynergyMapping).
+# On the calibration hands of tests/data/labelled_hands.csv (human_hand_video.mp4) it and the direction mapping put
+# the digits straight / curled as the person's equally often (99 %); the direction mapping drives LEAP's fist into
+# its own palm (9.1 % of simulated (frame, joint) values held off by the robot's body on that video, synergy 4.9 %:
+# scripts/sim_tracking.py), so synergy (docs/results/mimicry)
+mapping: synergy
 joint_map:
   # target = reference + gain * (human - human_reference_deg): 1 deg of human joint -> 1 deg of robot joint
   human_reference_deg: 0.0

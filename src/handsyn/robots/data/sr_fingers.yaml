@@ -15,10 +15,12 @@ neutral: {"*": 0.0}
 reference: {"*": 0.0}
 view: {azimuth: 90, elevation: -15, distance: 0.5, lookat: [0, 0, 0.1]}
 safe: {"*": 0.0}             # straight out, away from the wearer's hand
-# the default mapping (handsyn run / demo without --mapping): each fingertip's direction in the palm frame, near
-# the joint mapping's command (robots.mapping.DirectionRetargeting), chosen on the held-out gesture_test_video
-# (docs/results/mimicry)
-mapping: direction
+# the default mapping (handsyn run / demo without --mapping): Eq. 8 robot synergies (robots.mapping.SynergyMapping).
+# The direction mapping bent RT to point where the person's thumb points (the fingers sit on the wrist, not where a
+# thumb grows), so a straight thumb made a half-bent RT; on the calibration hands of tests/data/labelled_hands.csv
+# (human_hand_video.mp4) the synergy mapping's digits are straight / curled as the person's in 100 % of cases,
+# the direction mapping's in 96 % (docs/results/mimicry)
+mapping: synergy
 joint_map:
   human_reference_deg: 0.0
   human_range_deg: 180.0     # gain (upper - lower) / 180 deg: 1 rad of robot per ~51 deg of human flexion
