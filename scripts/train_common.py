@@ -48,6 +48,7 @@ Usage::
 
     python scripts/train_common.py --evaluate          # held-out report, then writes the shipped model
     python scripts/train_common.py --compare           # feature sets / augmentations, leave one source out
+    python scripts/train_common.py --finger-check      # the finger-state check on and off, leave one source out
     python scripts/train_common.py --render DIR        # draws derived hands for checking by eye
     python scripts/train_common.py --calibrate-aspect  # the aspect estimator's constants, from the ASL recording
 """
@@ -447,6 +448,40 @@ def compare(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int, names
     return pd.DataFrame(rows)
 
 
+def finger_check_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int) -> pd.DataFrame:
+    """Leave one source out with the shipped settings, each held-out source read by the same fitted model with
+    and without the finger-state check (:func:`handsyn.gestures.common.finger_check`): accuracy with the size
+    (Kazuhito: at its pixel proportions) and without it (Kazuhito averaged over aspects, the videos combined), and
+    how many rows the check changed; the photos by the model trained on every source."""
+    rng = np.random.default_rng(seed)
+    Xa, ya = asl_hands(asl, rng)
+    kaz = kazuhito_hands(kp)
+    rows = []
+    for name in (*TRAINED_SOURCES, "photos"):
+        X, y = _training_set(Xa, ya, kaz, sources, leave_out=name)
+        clf = make_classifier(seed).fit(X, y)
+        if name == "kazuhito":
+            inputs = {"with_size": (kaz[0][..., :2], 1.0), "without_size": (kaz[0][..., :2], "average")}
+            y = kaz[1]
+        else:
+            lm, aspect, y = sources[name]
+            inputs = {"with_size": (apply_aspect(lm, aspect), 1.0), "without_size": (lm, "combined")}
+        row: dict = {"held_out": name, "rows": len(y)}
+        for what, (lm_in, mode) in inputs.items():
+            pred = {}
+            for check in (False, True):
+                clf.check_fingers = check
+                pred[check] = clf.predict(lm_in, unknown_aspect=mode)
+            row[f"{what}_before"] = float((pred[False] == y).mean())
+            row[f"{what}_checked"] = float((pred[True] == y).mean())
+            row[f"{what}_changed"] = int((pred[True] != pred[False]).sum())
+            row[f"{what}_wrong_to_right"] = int(((pred[False] != y) & (pred[True] == y)).sum())
+            row[f"{what}_right_to_wrong"] = int(((pred[False] == y) & (pred[True] != y)).sum())
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return pd.DataFrame(rows)
+
+
 def calibrate_aspect(asl: pd.DataFrame) -> dict:
     """Recompute the aspect estimator's constants from the ASL recording: the (aspect, z gain) that make its palm
     most rigid over all its frames, and the palm shape there (``handsyn.hand.aspect.CANONICAL_PALM``)."""
@@ -478,6 +513,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--compare", nargs="*", metavar="VARIANT", choices=sorted(VARIANTS),
                     help=f"leave-one-source-out table of these variants (default: all of {', '.join(VARIANTS)}), "
                          "then stop")
+    ap.add_argument("--finger-check", action="store_true",
+                    help="leave one source out, each source read with and without the finger-state check, then stop")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-o", "--output", default=str(common_model_path()))
     args = ap.parse_args(argv)
@@ -495,6 +532,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare is not None:
         table = compare(asl, kp, _source_sets(video, photos), args.seed, args.compare or list(VARIANTS))
         print(table.to_string(index=False, float_format=lambda v: f"{100 * v:.1f}"))
+        return 0
+    if args.finger_check:
+        table = finger_check_report(asl, kp, _source_sets(video, photos), args.seed)
+        print(table.to_string(index=False))
         return 0
     if args.evaluate:
         _print_report(evaluate(asl, kp, photos, video, args.seed))

@@ -43,11 +43,12 @@ from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
 from handsyn.hand.aspect import Z_GAIN, estimate_aspect
+from handsyn.hand.finger_states import FingerStateThresholds, extension_ratios
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
 __all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS", "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
-           "common_model_path", "finger_shape_features", "gesture_features", "load_static_model", "parse_aspect",
-           "tilt_landmarks"]
+           "common_model_path", "finger_check", "finger_shape_features", "gesture_features", "load_static_model",
+           "parse_aspect", "tilt_landmarks"]
 
 COMMON_LABELS = ("none", "closed_fist", "open_palm", "pointing_up", "thumb_down", "thumb_up", "victory",
                  "i_love_you")
@@ -115,6 +116,52 @@ def _distance_features(lm: np.ndarray) -> np.ndarray:
         n = np.linalg.norm(v, axis=1, keepdims=True)
         dirs.append(v / np.where(n > 0, n, 1.0))
     return np.hstack([tips, bases, to_centre, thumb, *dirs])
+
+
+_FINGER_OPEN = FingerStateThresholds().finger_open
+_CURLED_LABELS = ("closed_fist",)
+"""Labels a hand with all four fingers open (:func:`finger_check`) cannot have."""
+
+
+def finger_check(landmarks: np.ndarray, proba: np.ndarray, classes: np.ndarray) -> np.ndarray:
+    """Probabilities that agree with the finger states: a hand whose index, middle, ring and pinky are all open
+    (extension ratio |tip - wrist| / |MCP - wrist| >= 1.5, the finger states of ``handsyn recognize``) is not a
+    closed fist.
+
+    The model reads a flat hand foreshortened over a surface (woman_hands.jpg: fingers 0.7 palm lengths long in
+    the image) as a fist; the finger states, which compare each finger with its own MCP, still say open.
+    The fist's probability is moved to the other classes in proportion (to ``none`` if it had it all).
+
+    Parameters
+    ----------
+    landmarks : ndarray, shape (n, 21, 2|3)
+        x and y in one unit, as the classifier read them.
+    proba : ndarray, shape (n, n_classes)
+    classes : ndarray of str, shape (n_classes,)
+
+    Returns
+    -------
+    ndarray, shape (n, n_classes)
+        ``proba`` itself when no row changes, else a corrected copy.
+    """
+    cols = [i for i, c in enumerate(classes) if c in _CURLED_LABELS]
+    if not cols or len(proba) == 0:
+        return proba
+    with np.errstate(invalid="ignore"):
+        open4 = np.all(extension_ratios(landmarks[..., :2])[:, 1:] >= _FINGER_OPEN, axis=1)
+    if not open4.any():
+        return proba
+    out = np.array(proba, dtype=float)
+    p = out[open4]
+    p[:, cols] = 0.0
+    total = p.sum(axis=1, keepdims=True)
+    empty = total[:, 0] <= 0
+    if empty.any():
+        none = np.flatnonzero(np.asarray(classes) == "none")
+        p[np.ix_(empty, none if len(none) else np.arange(p.shape[1]))] = 1.0
+        total = p.sum(axis=1, keepdims=True)
+    out[open4] = p / total
+    return out
 
 
 _CHAINS = ((1, 2, 3, 4), (5, 6, 7, 8), (9, 10, 11, 12), (13, 14, 15, 16), (17, 18, 19, 20))
@@ -336,6 +383,9 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
     tilt_deg : float
         Out-of-plane turn of the augmented copies of 3-D training rows (yaw and pitch within +/- this, degrees;
         :func:`augment_landmarks`).
+    check_fingers : bool
+        Predictions agree with the finger states (:func:`finger_check`: four open fingers are not a fist); a
+        rule at prediction time, not saved in the model file (on by default when loaded).
 
     Attributes
     ----------
@@ -345,7 +395,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
 
     def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
-                 random_state: int = 0, features: str = "distances", tilt_deg: float = 0.0) -> None:
+                 random_state: int = 0, features: str = "distances", tilt_deg: float = 0.0,
+                 check_fingers: bool = True) -> None:
         self.n_augment = n_augment
         self.aspect_range = aspect_range
         self.rotation_deg = rotation_deg
@@ -354,6 +405,7 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.features = features
         self.tilt_deg = tilt_deg
+        self.check_fingers = check_fingers
 
     def __sklearn_tags__(self) -> Any:
         tags = super().__sklearn_tags__()
@@ -394,7 +446,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         """Probabilities of checked landmarks (n, 21, 2|3) with x multiplied by ``aspect`` (one or one per hand)."""
         scaled = np.array(lm[..., :2], dtype=float)
         scaled[..., 0] *= np.broadcast_to(np.asarray(aspect, dtype=float), scaled.shape[:1])[:, None]
-        return self.pipeline_.predict_proba(_features(scaled, self.features))
+        proba = self.pipeline_.predict_proba(_features(scaled, self.features))
+        return finger_check(scaled, proba, self.classes_) if self.check_fingers else proba
 
     def _proba_average(self, lm: np.ndarray) -> np.ndarray:
         return sum(self._proba_at(lm, a) for a in TTA_ASPECTS) / len(TTA_ASPECTS)
