@@ -14,7 +14,7 @@ import numpy as np
 from handsyn.gestures.static_rules import UNKNOWN, StaticRuleRecognizer
 from handsyn.jit import jit_enabled, njit
 
-__all__ = ["FrameRuleRecognizer", "rule_cues_kernel"]
+__all__ = ["FrameRuleRecognizer", "common_proba_kernel", "rule_cues_kernel"]
 
 _DEG = 180.0 / math.pi
 # extension-ratio landmark pairs (numerator, denominator) of handsyn.hand.finger_states, per digit
@@ -76,6 +76,103 @@ def rule_cues_kernel(lm: np.ndarray, width: float, height: float, params: np.nda
     return code
 
 
+_TIPS = np.array([4, 8, 12, 16, 20], dtype=np.int64)
+_BASES = np.array([2, 5, 9, 13, 17], dtype=np.int64)
+_MCPS = np.array([5, 9, 13, 17], dtype=np.int64)
+_DIRECTIONS = np.array([0, 9, 2, 4, 5, 8, 9, 12, 13, 16, 17, 20, 3, 4, 6, 8], dtype=np.int64)
+
+
+@njit
+def common_proba_kernel(lm: np.ndarray, width: float, height: float, mean: np.ndarray, scale: np.ndarray,
+                        w1: np.ndarray, b1: np.ndarray, w2: np.ndarray, b2: np.ndarray, fist: int, none: int,
+                        finger_open: float, out: np.ndarray) -> int:
+    """The ``common`` model's class probabilities of one hand into ``out`` (n_classes,); returns the best class, or
+    -1 (``out`` untouched) when a landmark is NaN or inf (the caller then asks the reference).
+
+    The reference is :meth:`CommonGestureClassifier.predict_proba` with the image size: the 34
+    :func:`~handsyn.gestures.common.common_features` of the hand in pixels, the scaler (``mean``, ``scale``
+    (34,)), the MLP's ReLU layer (``w1`` (34, h), ``b1`` (h,)) and softmax layer (``w2`` (h, k), ``b2`` (k,)),
+    then :func:`~handsyn.gestures.common.finger_check` (``fist``, ``none``: class indices, -1 when absent).
+    lm (21, 3) image-normalised landmarks, width/height in pixels.
+    """
+    for i in range(21):
+        for c in range(2):
+            if not math.isfinite(lm[i, c]):
+                return -1
+    x = np.empty(21)
+    y = np.empty(21)
+    for i in range(21):
+        x[i] = (lm[i, 0] - lm[0, 0]) * width
+        y[i] = (lm[i, 1] - lm[0, 1]) * height
+    palm = math.sqrt(x[9] * x[9] + y[9] * y[9])
+    if not palm > 0:
+        palm = 1.0
+    cx = (x[0] + x[5] + x[9] + x[13] + x[17]) / 5.0
+    cy = (y[0] + y[5] + y[9] + y[13] + y[17]) / 5.0
+    f = np.empty(34)
+    for k in range(5):
+        t, b = _TIPS[k], _BASES[k]
+        f[k] = math.sqrt(x[t] * x[t] + y[t] * y[t]) / palm
+        f[5 + k] = math.sqrt(x[b] * x[b] + y[b] * y[b]) / palm
+        f[10 + k] = math.sqrt((x[t] - cx) ** 2 + (y[t] - cy) ** 2) / palm
+    for k, j in enumerate((5, 17, 8)):
+        f[15 + k] = math.sqrt((x[4] - x[j]) ** 2 + (y[4] - y[j]) ** 2) / palm
+    for k in range(8):
+        a, b = _DIRECTIONS[2 * k], _DIRECTIONS[2 * k + 1]
+        vx, vy = x[b] - x[a], y[b] - y[a]
+        n = math.sqrt(vx * vx + vy * vy)
+        if not n > 0:
+            n = 1.0
+        f[18 + 2 * k] = vx / n
+        f[19 + 2 * k] = vy / n
+    for k in range(34):
+        f[k] = (f[k] - mean[k]) / scale[k]
+    nh, nc = w1.shape[1], w2.shape[1]
+    h = np.empty(nh)
+    for j in range(nh):
+        acc = b1[j]
+        for k in range(34):
+            acc += f[k] * w1[k, j]
+        h[j] = acc if acc > 0 else 0.0
+    top = -np.inf
+    for c in range(nc):
+        acc = b2[c]
+        for j in range(nh):
+            acc += h[j] * w2[j, c]
+        out[c] = acc
+        if acc > top:
+            top = acc
+    total = 0.0
+    for c in range(nc):
+        out[c] = math.exp(out[c] - top)
+        total += out[c]
+    for c in range(nc):
+        out[c] /= total
+    if fist >= 0:
+        open4 = True
+        for m in _MCPS:
+            tip = m + 3
+            r = math.sqrt(x[tip] * x[tip] + y[tip] * y[tip]) / math.sqrt(x[m] * x[m] + y[m] * y[m])
+            if not r >= finger_open:
+                open4 = False
+        if open4:
+            out[fist] = 0.0
+            total = 0.0
+            for c in range(nc):
+                total += out[c]
+            if not total > 0:       # the fist had it all: none (every class when the model has no none)
+                for c in range(nc):
+                    out[c] = 1.0 if (c == none or none < 0) else 0.0
+                total = 1.0 if none >= 0 else float(nc)
+            for c in range(nc):
+                out[c] /= total
+    best = 0
+    for c in range(1, nc):
+        if out[c] > out[best]:
+            best = c
+    return best
+
+
 def _cue_code(cues: np.ndarray) -> np.ndarray:
     """Row index of cue vectors (..., 7) in the combination table."""
     c = np.asarray(cues, dtype=np.int64).copy()
@@ -112,6 +209,7 @@ class FrameRuleRecognizer:
         ok = mm[np.arange(len(mm)), best] <= r.max_mismatch
         names = np.array([ru.gesture for ru in r.rules] + [UNKNOWN], dtype=object)
         self._table = [str(v) for v in names[np.where(ok, best, len(r.rules))]]      # 972 gestures, one per cue combination
+        self._scores = [float(v) for v in 1.0 - mm[np.arange(len(mm)), best] / combos.shape[1]]
         self._cues = np.empty(7, dtype=np.int64)
         if self.jit:
             self.predict_one(np.full((21, 3), 0.5) + np.arange(63).reshape(21, 3) * 1e-3, (640, 480))
@@ -119,8 +217,16 @@ class FrameRuleRecognizer:
     def predict_one(self, image_landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> str:
         """Gesture of one frame: ``image_landmarks`` (21, 3) normalised with ``image_size`` (width, height) pixels,
         or isotropic without it (as :meth:`StaticRuleRecognizer.predict`)."""
+        return self.predict_one_scored(image_landmarks, image_size)[0]
+
+    def predict_one_scored(self, image_landmarks: np.ndarray, image_size: tuple[float, float] | None = None
+                           ) -> tuple[str, float]:
+        """Gesture of one frame and its score, the fraction of cues the best rule matches (as
+        :meth:`StaticRuleRecognizer.predict_with_score`)."""
         if not self.jit:
-            return str(self.recognizer.predict(np.asarray(image_landmarks, dtype=float)[None], image_size)[0])
+            names, score = self.recognizer.predict_with_score(np.asarray(image_landmarks, dtype=float)[None],
+                                                              image_size)
+            return str(names[0]), float(score[0])
         lm = np.ascontiguousarray(image_landmarks, dtype=float)
         code = -1
         if lm.shape == (21, 3):
@@ -130,5 +236,6 @@ class FrameRuleRecognizer:
                 code = rule_cues_kernel(lm, float(image_size[0]), float(image_size[1]), self._params, _RATIO_FROM,
                                         _RATIO_TO, self._cues)
         if code < 0:     # a wrong shape or a NaN/inf landmark: the reference's answer (or its error)
-            return str(self.recognizer.predict(lm[None] if lm.ndim == 2 else lm, image_size)[0])
-        return self._table[code]
+            names, score = self.recognizer.predict_with_score(lm[None] if lm.ndim == 2 else lm, image_size)
+            return str(names[0]), float(score[0])
+        return self._table[code], self._scores[code]

@@ -1,5 +1,5 @@
 """Recognise static gestures for every row of a landmark table: the ``common`` model (default), a trained model,
-or the paper's finger-state rules."""
+or the paper's finger-state rules (one choice, :func:`handsyn.gestures.choice.gesture_recognizer`)."""
 from __future__ import annotations
 
 import os
@@ -9,7 +9,8 @@ import pandas as pd
 
 from handsyn.datasets.landmark_table import landmarks_array, validate_landmark_table
 from handsyn.errors import InputError
-from handsyn.gestures.common import CommonGestureClassifier, load_static_model
+from handsyn.gestures.choice import CommonFrameRecognizer, FrameGestureRecognizer, gesture_recognizer
+from handsyn.gestures.common import CommonGestureClassifier
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 
@@ -20,7 +21,8 @@ RULE_SETS = ("asl",)
 
 
 def recognize_table(df: pd.DataFrame,
-                    model: str | os.PathLike[str] | StaticGestureClassifier | CommonGestureClassifier | None = "common",
+                    model: str | os.PathLike[str] | StaticGestureClassifier | CommonGestureClassifier
+                    | FrameGestureRecognizer | None = "common",
                     name: str = "table", rules: str | None = None, aspect: str | float = "combined"
                     ) -> pd.DataFrame:
     """Gesture per row of a landmark table.
@@ -30,10 +32,11 @@ def recognize_table(df: pd.DataFrame,
     df : DataFrame
         Landmark table. With ``image_width``/``image_height`` columns the hand's true aspect is used; without
         them the ``common`` model averages over likely aspects.
-    model : "common", path, fitted classifier or None
-        ``"common"`` (default): the shipped everyday-gesture model (none, closed_fist, open_palm, pointing_up,
-        thumb_down, thumb_up, victory, i_love_you); a model file from ``handsyn train static`` (or a ``common``
-        kind file); ``None``: the rules.
+    model : "common", "asl-rules", path, fitted classifier, recogniser or None
+        A ``--gestures`` value (:func:`handsyn.gestures.choice.gesture_recognizer`): ``"common"`` (default): the
+        shipped everyday-gesture model (none, closed_fist, open_palm, pointing_up, thumb_down, thumb_up, victory,
+        i_love_you); ``"asl-rules"``: the rules; a model file from ``handsyn train static`` (or a ``common``
+        kind file); or a fitted classifier or recogniser object; ``None``: the rules.
     rules : {"asl"} or None
         Use the named finger-state rules instead of a model (``"asl"``: the paper's 33 rules).
     aspect : str or float
@@ -57,13 +60,24 @@ def recognize_table(df: pd.DataFrame,
     if "image_width" in df.columns and "image_height" in df.columns:
         size = (df["image_width"].to_numpy(float), df["image_height"].to_numpy(float))
     lm = landmarks_array(df, name=name)
+    clf: object = model
     if rules is not None or model is None:
-        names, score = rec.predict_with_score(lm, image_size=size)
-    else:
-        clf = model if isinstance(model, (StaticGestureClassifier, CommonGestureClassifier)) \
-            else load_static_model(model)
-        names, score = (clf.predict_table(df, name=name, unknown_aspect=aspect)
-                        if isinstance(clf, CommonGestureClassifier) else clf.predict_table(df, name=name))
+        clf = "asl-rules"
+    if isinstance(clf, (str, os.PathLike)):
+        if str(clf) == "none":
+            raise InputError("gestures 'none': recognising a table needs a recogniser (common, asl-rules or a "
+                             "model file)")
+        clf = gesture_recognizer(clf, unknown_aspect=aspect)
+    if isinstance(clf, CommonFrameRecognizer):
+        clf = clf.model
+    if isinstance(clf, CommonGestureClassifier):
+        names, score = clf.predict_table(df, name=name, unknown_aspect=aspect)
+    elif isinstance(clf, StaticGestureClassifier):
+        names, score = clf.predict_table(df, name=name)
+    elif hasattr(clf, "model") and isinstance(clf.model, StaticGestureClassifier):   # a model file's recogniser
+        names, score = clf.model.predict_table(df, name=name)
+    else:                                                                             # the rules, or another
+        names, score = clf.predict(lm, size)
     out["gesture"] = names
     out["score"] = np.round(score, 4)
     cues = rec.cues(lm, image_size=size)
