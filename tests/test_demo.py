@@ -92,6 +92,6 @@ def test_demo_rules_asl_names_letters(tmp_path):
     by_name = {im["name"]: im for im in res["images"]}
     # the paper's rules: the victory sign is ASL V, a raised index ASL 1
     assert by_name["victory.jpg"]["gestures"] == ["V"] and by_name["pointing_up.jpg"]["gestures"] == ["1"]
-    assert res["recognizer"] == "rules asl"
+    assert res["recognizer"] == "asl-rules"
     with pytest.raises(InputError, match="unknown rule set"):
         run_demo(tmp_path / "out2", max_video_frames=1, rules="bsl")

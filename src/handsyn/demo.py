@@ -32,7 +32,7 @@ from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, 
 from handsyn.capture.frames import Frame, frame_count, source_fps
 from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
-from handsyn.gestures.common import CommonGestureClassifier, load_static_model
+from handsyn.gestures.choice import DEFAULT_GESTURES, FrameGestureRecognizer, gesture_recognizer
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 from handsyn.hand import STATE_NAMES
 from handsyn.viz import VideoWriter, draw_caption, draw_hand
@@ -59,31 +59,23 @@ def media_path(name: str) -> Path:
     return p
 
 
-def _analyse(hands: Sequence[HandObservation], rules: str | None = None) -> tuple[list[list[int]], list[str]]:
-    """Finger states (n, 5) and gestures (the ``common`` model, or the rules with ``rules="asl"``) of one frame."""
+def _analyse(hands: Sequence[HandObservation], recognizer: FrameGestureRecognizer | None
+             ) -> tuple[list[list[int]], list[str]]:
+    """Finger states (n, 5) and gestures (the chosen recogniser's; "" for none) of one frame."""
     if not hands:
         return [], []
     lm = np.stack([h.landmarks for h in hands])
     w, h = hands[0].image_width, hands[0].image_height
-    rec = _rule_recognizer()
-    states = rec.cues(lm, image_size=(w, h))[:, :5]  # thumb..pinky finger states, the rules' first cues
-    if rules is not None:
-        gestures = list(rec.predict(lm, image_size=(w, h)))
-    else:
-        gestures = list(_common_model().predict(lm, image_size=(w, h)))
+    states = _rule_recognizer().cues(lm, image_size=(w, h))[:, :5]  # thumb..pinky finger states, the rules' first cues
+    if recognizer is None:
+        return states.astype(int).tolist(), [""] * len(hands)
+    gestures = [str(g) for g in recognizer.predict(lm, (w, h), [x.handedness for x in hands])[0]]
     return states.astype(int).tolist(), gestures
 
 
 @functools.lru_cache(maxsize=1)
 def _rule_recognizer() -> StaticRuleRecognizer:
     return StaticRuleRecognizer()
-
-
-@functools.lru_cache(maxsize=1)
-def _common_model() -> CommonGestureClassifier:
-    model = load_static_model("common")
-    assert isinstance(model, CommonGestureClassifier)
-    return model
 
 
 def _states_text(states: Sequence[int]) -> str:
@@ -94,7 +86,7 @@ def annotate_hands(rgb: np.ndarray, hands: Sequence[HandObservation], gestures: 
     """Draw every hand with the label ``"<handedness>: <gesture>"``; returns a new image."""
     out = rgb.copy()
     for hand, gesture in zip(hands, gestures):
-        out = draw_hand(out, hand.landmarks, f"{hand.handedness}: {gesture}", copy=False)
+        out = draw_hand(out, hand.landmarks, f"{hand.handedness}: {gesture}".strip(": "), copy=False)
     return out
 
 
@@ -106,13 +98,14 @@ def _write_jpeg(path: Path, rgb: np.ndarray) -> None:
         tmp.write_bytes(buf.tobytes())
 
 
-def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None, rules: str | None = None) -> list[dict]:
+def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None,
+                 recognizer: FrameGestureRecognizer | None) -> list[dict]:
     results = []
     with HandLandmarkDetector(model_path, num_hands=2, mode="image") as det:
         for name in DEMO_PHOTOS:
             rgb = read_image(media_path(name))
             hands = det.detect(rgb, frame=0, source=name)
-            states, gestures = _analyse(hands, rules)
+            states, gestures = _analyse(hands, recognizer)
             img = annotate_hands(rgb, hands, gestures)
             lines = [f"{name}: {len(hands)} hand(s)"]
             lines += [f"{h.handedness} {g}: {_states_text(s)}" for h, g, s in zip(hands, gestures, states)]
@@ -126,7 +119,7 @@ def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None, rules:
 
 
 def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_frames: int | None,
-                progress: bool, side_panel: SidePanel | None, rules: str | None = None) -> dict:
+                progress: bool, side_panel: SidePanel | None, recognizer: FrameGestureRecognizer | None) -> dict:
     src = media_path(DEMO_VIDEO)
     fps = source_fps(src) or 30.0
     total = frame_count(src)
@@ -151,7 +144,7 @@ def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_fra
             if max_frames is not None and n_frames >= max_frames:
                 break
             hands = det.detect(fr.rgb, timestamp_ms=fr.timestamp_ms, frame=fr.index, source=DEMO_VIDEO)
-            states, gestures = _analyse(hands, rules)
+            states, gestures = _analyse(hands, recognizer)
             observations.extend(hands)
             gesture_counts.update(gestures)
             n_frames += 1
@@ -184,11 +177,13 @@ def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_fra
 
 def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | os.PathLike[str] | None = None,
              max_video_frames: int | None = None, progress: bool = False,
-             side_panel: SidePanel | None = None, rules: str | None = None) -> dict:
+             side_panel: SidePanel | None = None, rules: str | None = None,
+             gestures: str | os.PathLike[str] | None = None) -> dict:
     """Run the demo on the bundled media and write annotated pictures and video to ``outdir``.
 
-    Gestures are named by the shipped ``common`` model (thumb_up, victory, pointing_up, ...), or by the paper's
-    finger-state rules with ``rules="asl"``; finger states are always listed.
+    Gestures are named by the shipped ``common`` model (thumb_up, victory, pointing_up, ...), or by the
+    recogniser ``gestures`` names (``asl-rules``, the paper's finger-state rules; ``none``; a model file); finger
+    states are always listed.
 
     Parameters
     ----------
@@ -204,7 +199,9 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
         ``side_panel(frame, hands) -> RGB uint8 (H, W2, 3)`` with the video's height, placed right of each
         annotated frame.
     rules : {"asl"} or None
-        Name gestures with these finger-state rules instead of the ``common`` model.
+        The older spelling of ``gestures="asl-rules"``.
+    gestures : str or path, optional
+        A ``--gestures`` value (:func:`handsyn.gestures.choice.gesture_recognizer`); default ``common``.
 
     Returns
     -------
@@ -217,13 +214,17 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
         raise InputError(f"max_video_frames must be >= 1, got {max_video_frames}")
     if rules not in (None, "asl"):
         raise InputError(f"unknown rule set {rules!r}; known: asl")
+    if rules is not None and gestures not in (None, "asl-rules"):
+        raise InputError(f"rules={rules!r} and gestures={gestures!r}: give one")
+    choice = "asl-rules" if rules is not None else (DEFAULT_GESTURES if gestures is None else str(gestures))
+    recognizer = gesture_recognizer(choice)
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    result = {"outdir": str(out), "images": _demo_photos(out, model_path, rules),
-              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel, rules),
-              "recognizer": "rules " + rules if rules else "common"}
+    result = {"outdir": str(out), "images": _demo_photos(out, model_path, recognizer),
+              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel, recognizer),
+              "recognizer": "none" if recognizer is None else recognizer.name}
     result["summary"] = str(out / "demo_summary.json")
     atomic_write_text(out / "demo_summary.json", json.dumps(result, indent=2) + "\n")
     return result

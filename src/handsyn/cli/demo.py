@@ -5,6 +5,7 @@ import argparse
 from pathlib import Path
 
 from handsyn.demo import format_summary, media_path, run_demo
+from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP
 from handsyn.runtime import render_side_by_side
 
 __all__ = ["register", "run_demo_command"]
@@ -16,7 +17,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
         "demo", help="run the pipeline on bundled sample photos and video, write annotated results",
         description="Detect hand landmarks in the bundled photos (thumbs up, victory, pointing up) and video "
                     "(a right hand moving its fingers), compute finger states and the static gesture (the "
-                    "shipped 'common' model, or the paper's finger-state rules with --rules asl), and write "
+                    "shipped 'common' model, or another with --gestures), and write "
                     "annotated JPEGs, an annotated MP4, the video's "
                     "landmark table and a JSON summary to OUTDIR; then a simulated robot hand (MuJoCo) mimics the person in "
                     "the video, written as a side-by-side MP4. No camera or network needed.")
@@ -25,8 +26,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--max-frames", type=int, default=None, metavar="N",
                    help="process only the first N video frames (default: all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--rules", choices=("asl",), help="name gestures by the paper's finger-state rules (ASL letters) "
-                                                     "instead of the common model")
+    p.add_argument("--gestures", default=DEFAULT_GESTURES, metavar="common|asl-rules|none|MODEL", help=GESTURES_HELP)
+    p.add_argument("--rules", choices=("asl",), help=argparse.SUPPRESS)  # older spelling of --gestures asl-rules
     p.add_argument("--robot", default="mitra",
                    help="robot hand that mimics the person in the video, in MuJoCo (default: mitra)")
     p.add_argument("--mapping", default="default", choices=("default", "joint", "synergy", "vector", "direction"),
@@ -38,7 +39,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 def run_demo_command(args: argparse.Namespace) -> int:
     """Handler of ``handsyn demo``."""
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
-                      progress=not args.no_progress, rules=args.rules)
+                      progress=not args.no_progress, rules=args.rules,
+                      gestures=None if args.rules and args.gestures == DEFAULT_GESTURES else args.gestures)
     print(format_summary(result))
     if not args.no_robot:
         out = Path(args.outdir)

@@ -8,6 +8,7 @@ from handsyn.atomic import atomic_path
 from handsyn.capture import detect_landmarks, resolve_model_path
 from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError, ModelNotFoundError
+from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, CommonFrameRecognizer, gesture_recognizer
 from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, parse_aspect
 from handsyn.gestures.recognize import RULE_SETS, recognize_table
 
@@ -23,13 +24,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
         description="Detect hands (or read a landmark table) and name the static gesture of every hand in every "
                     "frame: by default with the shipped 'common' model (none, closed_fist, open_palm, pointing_up, "
                     "thumb_down, thumb_up, victory, i_love_you), or a model from 'handsyn train static', or the "
-                    "paper's finger-state rules (--rules asl).")
+                    "paper's finger-state rules (--gestures asl-rules).")
     p.add_argument("input", help="image, folder of images, video, camera index, or a landmark table (.csv/.parquet)")
-    p.add_argument("--model", default="common",
-                   help="'common' (default, the shipped everyday-gesture model) or a model file from "
-                        "'handsyn train static'")
-    p.add_argument("--rules", choices=RULE_SETS,
-                   help="use finger-state rules instead of a model: asl = the paper's 33 rules (ASL letters)")
+    p.add_argument("--gestures", metavar="common|asl-rules|MODEL", help=GESTURES_HELP.replace(", none,", ","))
+    # the options before --gestures, kept working: --model common|FILE, --rules asl
+    p.add_argument("--model", help=argparse.SUPPRESS)
+    p.add_argument("--rules", choices=RULE_SETS, help=argparse.SUPPRESS)
     p.add_argument("--aspect", metavar="MODE|W:H",
                    help="common model, landmark table without image_width/image_height: how the unknown image "
                         f"aspect is handled ({', '.join(UNKNOWN_ASPECT_MODES)}; default combined), or the camera's "
@@ -42,10 +42,27 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.set_defaults(func=_recognize)
 
 
+def _choice(args: argparse.Namespace) -> str:
+    """The ``--gestures`` value, from it or from the older ``--model`` / ``--rules asl`` (one of them only)."""
+    given = [(o, v) for o, v in (("--gestures", args.gestures), ("--model", args.model),
+                                 ("--rules", args.rules)) if v is not None]
+    if len(given) > 1:
+        raise InputError(f"{' and '.join(o for o, _ in given)}: give one (--gestures common|asl-rules|MODEL)")
+    if not given:
+        return DEFAULT_GESTURES
+    option, value = given[0]
+    if option == "--rules":
+        return "asl-rules"
+    if value == "none":
+        raise InputError(f"{option} none: recognize needs a recogniser (common, asl-rules or a model file)")
+    return value
+
+
 def _recognize(args: argparse.Namespace) -> int:
     src = args.input
     aspect = parse_aspect(args.aspect) if args.aspect is not None else "combined"
-    if args.aspect is not None and (args.rules is not None or args.model != "common"):
+    recognizer = gesture_recognizer(_choice(args), unknown_aspect=aspect)
+    if args.aspect is not None and not isinstance(recognizer, CommonFrameRecognizer):
         raise InputError(f"--aspect {args.aspect}: only the common model handles an unknown image aspect")
     # check the output name before minutes of detection
     if args.output and Path(args.output).suffix.lower() not in _TABLE_SUFFIXES:
@@ -57,7 +74,7 @@ def _recognize(args: argparse.Namespace) -> int:
         hand_model = _hand_model(args.hand_model)
         df, summary = detect_landmarks(src, model_path=hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
-    out = recognize_table(df, args.model, name=str(src), rules=args.rules, aspect=aspect)
+    out = recognize_table(df, recognizer, name=str(src), aspect=aspect)
     if args.output:
         with atomic_path(args.output) as tmp:
             if Path(args.output).suffix.lower() == ".csv":

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from handsyn.errors import InputError, NoHandError
+from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, gesture_recognizer
 from handsyn.robots import load_robot
 from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
 from handsyn.runtime import LoopConfig, run_loop
@@ -63,6 +64,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=None,
                    help="play a file at its frame rate (default: yes with --link, no otherwise)")
     p.add_argument("--no-synergies", action="store_true", help="map the measured posture, not its reconstruction")
+    p.add_argument("--gestures", default=DEFAULT_GESTURES, metavar="common|asl-rules|none|MODEL",
+                   help=GESTURES_HELP + "; names the person's hand in the video and the progress line")
     p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -80,10 +83,12 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--law LAW goes with --mapping pls (and --mapping pls needs --law)")
     mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
     mapping = _check_robot_model(args, mapping)
+    gestures = gesture_recognizer(args.gestures)    # a bad value is one error before anything starts
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
                      drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,
+                     gestures=gestures,
                      model_path=args.model, realtime=args.realtime,
                      progress=ProgressLine(sys.stderr, updates=not args.quiet))
     cfg.stop = threading.Event()
@@ -98,6 +103,9 @@ def _run(args: argparse.Namespace) -> int:
     print(f"robot {report['robot']} ({report['mapping']} mapping): {report['frames']} frames, "
           f"{report['frames_with_hand']} with a hand, {report['no_hand']} without, {report['bad_frames']} bad, "
           f"{report['dropped']} dropped; {report['fps']:.1f} fps", file=out)
+    if report.get("gesture_recognizer", "none") != "none":
+        top = ", ".join(f"{g} x{n}" for g, n in list(report["gestures"].items())[:6]) or "-"
+        print(f"gestures ({report['gesture_recognizer']}): {top}", file=out)
     if cfg.link:
         print(f"link {cfg.link}: {report['commands_sent']} commands sent, {report['link_errors']} send errors, "
               f"lost {report['link_losses']} time(s), {report['reconnects']} reconnects, "

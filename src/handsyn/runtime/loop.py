@@ -17,6 +17,7 @@ import math
 import os
 import threading
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ from handsyn.errors import HandsynError, InputError
 from handsyn.robots import RobotSpec
 from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_table
 from handsyn.runtime.latency import StageTimer
+from handsyn.gestures.choice import FrameGestureRecognizer
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
 from handsyn.runtime.stream import FrameQueue, Pacer, Producer, ProgressLine, detect_or_skip
@@ -58,7 +60,7 @@ class LoopConfig:
     max_frames: int | None = None
     drop_frames: bool | None = None      # None: drop stale frames for cameras only
     queue_size: int = 2
-    gestures: bool = True
+    gestures: str | FrameGestureRecognizer | bool | None = "common"  # --gestures (handsyn.gestures.choice)
     synergies: bool = True
     model_path: str | None = None        # MediaPipe hand landmarker
     hold_s: float = 0.5
@@ -84,6 +86,8 @@ class LoopOutputs:
         self._t0_mono_ns = time.monotonic_ns()
         self._t0_unix_ns = time.time_ns()           # the stamp of frame time 0 (see stamp_ns)
         self.tracking_error: list[float] = []   # per simulated frame: max |sim - command|, rad
+        self.gestures: Counter[str] = Counter()  # frames per recognised gesture (frames with a hand)
+        self.video_labels: Counter[str] = Counter()  # frames per label drawn on the person in the video
         self.mimicry: MimicryMeter | None = None
         self.mimicry_unavailable: str | None = None
         if spec.mimicry:
@@ -137,8 +141,9 @@ class LoopOutputs:
             h = self.cfg.render_height
             person = frame.rgb
             if obs:
-                person = draw_hand(person, obs[0].landmarks,
-                                   label=f"{obs[0].handedness}: {res.gesture or ''}".strip(": "))
+                label = f"{obs[0].handedness}: {res.gesture or ''}".strip(": ")
+                self.video_labels[label] += 1
+                person = draw_hand(person, obs[0].landmarks, label=label)
             robot_img = draw_caption(self.sim.render(h, h), [f"{self.spec.name} ({self.cfg.mapping})"])
             out = compose_side_by_side(person, robot_img, h)
             self.writer.write(out)
@@ -147,7 +152,10 @@ class LoopOutputs:
                     iio.imwrite(tmp, out)
 
     def measure(self, obs: list[HandObservation], res: FrameResult, timer: StageTimer) -> None:
-        """Mimicry of this frame: person vs the command (and the simulated posture, when simulated)."""
+        """Count this frame's gesture; mimicry of this frame: person vs the command (and the simulated posture,
+        when simulated)."""
+        if res.ok and res.gesture is not None:
+            self.gestures[res.gesture] += 1
         if self.mimicry is None or not res.ok or not obs:
             return
         o = obs[0]
@@ -307,6 +315,10 @@ def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames
     }
     if link is not None:
         report["link_replies"] = link.replies()
+    report["gesture_recognizer"] = pipe.gesture_name
+    report["gestures"] = dict(outputs.gestures.most_common())
+    if outputs.video_labels:
+        report["video_labels"] = dict(outputs.video_labels.most_common())
     if outputs.tracking_error:
         track = outputs.tracking_error
         report["tracking_error_rad"] = {"median": float(np.median(track)), "max": float(np.max(track))}
@@ -329,6 +341,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         went down), ``reconnects``, ``link_replies``,
         ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``, ``safety`` (clamped,
         rate-limited, rejected values), ``tracking_error_rad`` (median / max |sim - command| when simulated),
+        ``gesture_recognizer`` (``common``, ``asl-rules``, ``none`` or the model file), ``gestures`` (frames per
+        recognised gesture), ``video_labels`` (frames per label drawn on the person, when rendered),
         ``mimicry`` (per source ``command`` / ``sim`` and digit: median, p10 and n of the cosine between the
         person's and the robot's fingertip direction in the palm frame, :mod:`handsyn.robots.mimicry`),
         ``recorded``, ``interrupted`` (True when ``cfg.stop`` ended the loop; the recording and the video are

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from handsyn.errors import HandsynError
-from handsyn.gestures._kernels import FrameRuleRecognizer
+from handsyn.gestures.choice import FrameGestureRecognizer, gesture_recognizer
 from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
 from handsyn.jit import jit_enabled
 from handsyn.robots import (DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping,
@@ -51,8 +51,10 @@ class FramePipeline:
     robot : RobotSpec or str
     mapping : {"joint", "synergy", "vector", "direction", "default"} or "pls:LAW_FILE"
         ``default``: the robot's own (YAML ``mapping``, :func:`handsyn.robots.commander.resolve_mapping`).
-    gestures : bool
-        Recognise the static gesture (rule recogniser) each frame.
+    gestures : str, recogniser, bool or None
+        The static gesture recogniser of each frame: a ``--gestures`` value (``common``, the shipped model, the
+        default; ``asl-rules``; ``none``; a model file; :func:`handsyn.gestures.choice.gesture_recognizer`), a
+        recogniser object, True (``common``) or False / None (none).
     synergies : bool
         Replace the measured 11-joint posture by its sparse synergy reconstruction (Olikkal et al.) before the
         joint/synergy mapping (the vector mapping reads fingertips and ignores it).
@@ -67,7 +69,8 @@ class FramePipeline:
         angles, gesture and synergy kernels.
     """
 
-    def __init__(self, robot: RobotSpec | str, mapping: str = "joint", gestures: bool = True,
+    def __init__(self, robot: RobotSpec | str, mapping: str = "joint",
+                 gestures: str | FrameGestureRecognizer | bool | None = "common",
                  synergies: bool = True, mjcf: str | os.PathLike[str] | None = None,
                  timer: StageTimer | None = None, hold_s: float = 0.5, jit: bool | None = None) -> None:
         self.spec = load_robot(robot) if isinstance(robot, str) else robot
@@ -87,9 +90,12 @@ class FramePipeline:
                                                                       DirectionRetargeting))
         self._direction = self._fast and isinstance(self.commander.mapping, DirectionRetargeting)
         self.timer = timer if timer is not None else StageTimer()
-        self._recognizer: FrameRuleRecognizer | None = None
-        if gestures:
-            self._recognizer = FrameRuleRecognizer(jit=self.jit)
+        self._recognizer: FrameGestureRecognizer | None = None
+        if gestures is True or isinstance(gestures, (str, os.PathLike)):
+            self._recognizer = gesture_recognizer("common" if gestures is True else gestures, jit=self.jit)
+        elif gestures:
+            self._recognizer = gestures
+        self.gesture_name = "none" if self._recognizer is None else str(self._recognizer.name)
         self._coder: PostureCoder | None = None
         self._code: np.ndarray | None = None
         if synergies and mapping != "vector":
@@ -140,7 +146,7 @@ class FramePipeline:
         rec_angles(t1 - t0)
         gesture = None
         if self._recognizer is not None and image is not None:
-            gesture = self._recognizer.predict_one(image, image_size)
+            gesture = self._recognizer.predict_one(image, image_size, handedness)[0]
             t0, t1 = t1, clock()
             rec_gesture(t1 - t0)
         posture = None
@@ -166,7 +172,7 @@ class FramePipeline:
         gesture = None
         if self._recognizer is not None and image is not None:
             with t.stage("gesture"):
-                gesture = self._recognizer.predict_one(image, image_size)
+                gesture = self._recognizer.predict_one(image, image_size, handedness)[0]
         posture = None
         if self._coder is not None:
             with t.stage("synergy"):
