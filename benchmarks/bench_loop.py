@@ -102,9 +102,10 @@ def stats(ms: np.ndarray) -> str:
     return f"{np.median(ms):8.1f} {np.percentile(ms, 99):8.1f} {np.max(ms):8.1f}"
 
 
-def bench_pipeline(lm: dict, robot: str, mapping: str, jit: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
+def bench_pipeline(lm: dict, robot: str, mapping: str, jit: bool = True, gestures: str = "common"
+                   ) -> tuple[np.ndarray, np.ndarray, dict]:
     from handsyn.runtime import FramePipeline
-    pipe = FramePipeline(robot, mapping, jit=jit)
+    pipe = FramePipeline(robot, mapping, jit=jit, gestures=gestures)
     for k in range(20):  # warm-up (first calls allocate)
         pipe.process(lm["world"][k], lm["image"][k], 1 / 30, "Right", lm["size"])
     pipe.timer.reset()
@@ -181,6 +182,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description="benchmark of the real-time loop")
     ap.add_argument("--json", action="store_true", help="print one JSON line of the per-frame figures, last")
     ap.add_argument("--no-whole-loop", action="store_true", help="skip part 3 (MediaPipe + pipeline fps)")
+    ap.add_argument("--gestures", default="common", help="the gesture recogniser of part 1 (as handsyn run "
+                                                         "--gestures; default common)")
     args = ap.parse_args()
     if not VIDEO.exists():
         print(f"needs {VIDEO} (../shared/data)")
@@ -193,12 +196,13 @@ def main() -> int:
 
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (wall-clock p99 includes time the OS gave "
           "other processes; CPU time does not)")
-    print("1. per-frame cost after landmarks (us)            median      p99      max   target p99 (CPU)")
+    print(f"1. per-frame cost after landmarks (us), --gestures {args.gestures:<9} median      p99      max   "
+          "target p99 (CPU)")
     summary: dict = {}
     for robot, mapping in (("mitra", "joint"), ("mitra", "synergy"), ("allegro", "vector")):
         target = 250.0 if mapping == "vector" else 100.0
         for jit in (False, True):
-            ms, cpu, stages = bench_pipeline(lm, robot, mapping, jit=jit)
+            ms, cpu, stages = bench_pipeline(lm, robot, mapping, jit=jit, gestures=args.gestures)
             us, cpu_us = 1e3 * ms, 1e3 * cpu
             kind = "compiled" if jit else "NumPy reference"
             print(f"   {robot + ' / ' + mapping + ', ' + kind + ', wall':<44} {stats(us)}")

@@ -1,4 +1,4 @@
-"""One static-gesture recogniser choice for every command: ``common`` (default), ``asl-rules``, ``none`` or a model file.
+"""One static-gesture recogniser choice for every command: common (default), asl-rules, none or a model file.
 
 :func:`gesture_recognizer` turns the value of ``--gestures`` (``handsyn run``, ``demo``, ``recognize``) into a
 recogniser with one method for one hand of one frame, :meth:`~FrameGestureRecognizer.predict_one` ->
