@@ -1,8 +1,8 @@
-"""Record the MediaPipe landmarks of the hands labelled by eye (``tests/data/labelled_hands.csv``).
+"""Record the MediaPipe landmarks of the hands labelled by eye (``tests/fixtures/robots/labelled_hands.csv``).
 
-    python scripts/record_labelled_hands.py [--shared ../shared/data] [-o tests/data/labelled_hands.npz]
+    python scripts/record_labelled_hands.py [--shared ../shared/data] [-o tests/fixtures/robots/labelled_hands.npz]
 
-Also writes ``tests/data/human_hand_video_200-349.npz``: every frame 200..349 of the bundled video (open palm,
+Also writes ``tests/fixtures/robots/human_hand_video_200-349.npz``: every frame 200..349 of the bundled video (open palm,
 pinches, a fist and back), ``world``, ``image``, ``handedness``, ``size`` as above and ``t`` (n,) ms, for the test
 that the live loop commands what the public mapping chain commands.
 
@@ -44,10 +44,10 @@ def _find(source: str, shared: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--labels", type=Path, default=ROOT / "tests" / "data" / "labelled_hands.csv")
+    ap.add_argument("--labels", type=Path, default=ROOT / "tests" / "fixtures" / "robots" / "labelled_hands.csv")
     ap.add_argument("--shared", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--model", type=Path, default=None, help="hand_landmarker.task (default: the shared data's)")
-    ap.add_argument("-o", "--out", type=Path, default=ROOT / "tests" / "data" / "labelled_hands.npz")
+    ap.add_argument("-o", "--out", type=Path, default=ROOT / "tests" / "fixtures" / "robots" / "labelled_hands.npz")
     args = ap.parse_args(argv)
     labels = read_labels(args.labels)
     model = str(args.model or args.shared / "models" / "hand_landmarker.task")

@@ -125,7 +125,9 @@ def test_the_solve_moves_the_command_toward_the_person_and_the_regulariser_towar
 @pytest.mark.parametrize("robot, digit, joint_below, direction_at_least", [
     ("sr_fingers", "rf", 0.85, 0.93),
     ("mitra", "thumb", 0.95, 0.97),
-    ("leap_right", "middle", 0.8, 0.95),
+    # 0.95 before issue 19 scaled the world depth by 0.25: it also flattens this fist seen knuckles-first, and
+    # LEAP's middle finger cannot point where the flattened one points (0.70 now; the joint mapping 0.07)
+    ("leap_right", "middle", 0.8, 0.65),
     ("leap_right", "index", 0.95, 0.97),
     ("shadow", "pinky", 0.85, 0.88),
     ("allegro", "index", 0.85, 0.9),
@@ -202,16 +204,18 @@ def test_the_compiled_pipeline_takes_a_reference_direction_mapping_as_it_is():
     assert fast.bad_frames == 0 and fast.commander.mapping_errors == 0
 
 
-def test_the_shipped_hands_default_to_the_direction_mapping_and_a_bad_default_is_refused(tmp_path):
+def test_the_shipped_hands_default_to_their_mappings_and_a_bad_default_is_refused(tmp_path):
+    # sr_fingers and LEAP: the synergy mapping, chosen on the labelled calibration hands (issue 19)
     for name in PACKAGED + MENAGERIE:
-        assert load_robot(name).default_mapping == "direction"
-        assert load_robot(name).to_dict()["default_mapping"] == "direction"
+        want = "synergy" if name in ("sr_fingers", "leap_right") else "direction"
+        assert load_robot(name).default_mapping == want
+        assert load_robot(name).to_dict()["default_mapping"] == want
     assert load_robot("dual_iiwa").default_mapping == "joint"          # no `mapping` key: joint
     assert resolve_mapping("default", load_robot("mitra")) == "direction"
     assert resolve_mapping("vector", load_robot("mitra")) == "vector"  # a named mapping is taken as named
     text = Path(load_robot("sr_fingers").source).read_text(encoding="utf-8")
     bad = tmp_path / "sr_bad.yaml"
-    bad.write_text(text.replace("mapping: direction", "mapping: vector"), encoding="utf-8")
+    bad.write_text(text.replace("mapping: synergy", "mapping: vector"), encoding="utf-8")
     with pytest.raises(InputError, match=r"sr_bad.yaml: 'mapping'.*joint, synergy, direction.*'vector'"):
         load_robot(str(bad))
 

@@ -1,6 +1,6 @@
 """The robot does what the person does (issue 19), checked on hands labelled by eye.
 
-``tests/data/labelled_hands.csv`` says, per digit, whether each of 82 hands (both shared videos and five photos:
+``tests/fixtures/robots/labelled_hands.csv`` says, per digit, whether each of 82 hands (both shared videos and five photos:
 open palms, edge-on open hands, fists, pinches, thumbs-up/down, pointing and victory) is straight, half or
 curled; ``labelled_hands.npz`` holds their MediaPipe landmarks as ``handsyn run`` detects them
 (``scripts/record_labelled_hands.py``). The closure measure (:mod:`handsyn.hand.flexion`,
@@ -22,7 +22,7 @@ from handsyn.robots.mimicry import MimicryMeter, RobotDigitFlexion, RobotFingerD
 from handsyn.runtime.pipeline import FramePipeline
 from handsyn.synergies import default_reconstructor, posture_to_velocity_profile, velocity_profile_to_posture
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parent / "fixtures" / "robots"
 ROBOTS = ("mitra", "sr_fingers", "allegro", "shadow", "leap_right")
 CALIBRATION = "human_hand_video.mp4"
 

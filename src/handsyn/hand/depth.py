@@ -8,7 +8,7 @@ every mapping that reads angles or 3-D directions turns that into half-closed ro
 from the camera, and removes the spurious depth.
 
 :data:`DEPTH_GAIN` was chosen on the calibration hands only (``human_hand_video.mp4`` rows of
-``tests/data/labelled_hands.csv``): the gain at which the robots' default commands agree best with the by-eye
+``tests/fixtures/robots/labelled_hands.csv``): the gain at which the robots' default commands agree best with the by-eye
 labels (``scripts/mimicry.py --depth-gains``); the held-out video and photos are reported, not used.
 """
 from __future__ import annotations
@@ -32,3 +32,4 @@ def scale_depth(landmarks: np.ndarray, gain: float = DEPTH_GAIN) -> np.ndarray:
         z0 = lm[..., :1, 2]
         lm[..., 2] = z0 + gain * (lm[..., 2] - z0)
     return lm
+

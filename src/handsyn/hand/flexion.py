@@ -13,7 +13,7 @@ thumb's closure reads its own chain (CMC -> MCP -> IP -> tip) the same way, with
 how bent the thumb is, not where it is opposed to (a pinch's thumb is near straight).
 
 The two ratios are anatomical, measured on the calibration hands only (the fists of ``human_hand_video.mp4`` in
-``tests/data/labelled_hands.csv``; never the held-out video or photos): :data:`FIST_RATIO` (a finger's
+``tests/fixtures/robots/labelled_hands.csv``; never the held-out video or photos): :data:`FIST_RATIO` (a finger's
 tip-to-wrist distance in a fist, over its chain length) and :data:`THUMB_FIST_RATIO` (the thumb's tip-to-CMC
 distance over its length, wrapped over a fist). Distances are unit-free, so world landmarks (m) and pixels give the same values; a
 depth gain (:func:`handsyn.hand.depth.scale_depth`) applies to them as to the angles.
@@ -38,7 +38,7 @@ POSTURE_CLASSES: dict[str, tuple[float, float]] = {
     "C": (0.65, np.inf),    # curled
     "B": (0.2, np.inf),     # bent: half or curled
 }
-"""Closure bands (lower, upper) that agree with each label of ``tests/data/labelled_hands.csv``."""
+"""Closure bands (lower, upper) that agree with each label of ``tests/fixtures/robots/labelled_hands.csv``."""
 
 _THUMB = list(FINGER_CHAINS["thumb"][1:])                          # CMC, MCP, IP, tip
 _FINGER_CHAINS = np.array([FINGER_CHAINS[f] for f in FINGERS[1:]])  # (4, 5): wrist .. tip

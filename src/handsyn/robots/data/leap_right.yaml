@@ -26,7 +26,7 @@ neutral: {"*": 0.0}    # open flat hand
 reference: {"*": 0.0}
 safe: {"*": 0.0}     # open hand: releases whatever it holds
 # the default mapping (handsyn run / demo without --mapping): Eq. 8 robot synergies (robots.mapping.SynergyMapping).
-# On the calibration hands of tests/data/labelled_hands.csv (human_hand_video.mp4) it and the direction mapping put
+# On the calibration hands of tests/fixtures/robots/labelled_hands.csv (human_hand_video.mp4) it and the direction mapping put
 # the digits straight / curled as the person's equally often (99 %); the direction mapping drives LEAP's fist into
 # its own palm (9.1 % of simulated (frame, joint) values held off by the robot's body on that video, synergy 4.9 %:
 # scripts/sim_tracking.py), so synergy (docs/results/mimicry)

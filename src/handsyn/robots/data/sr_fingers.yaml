@@ -17,7 +17,7 @@ view: {azimuth: 90, elevation: -15, distance: 0.5, lookat: [0, 0, 0.1]}
 safe: {"*": 0.0}             # straight out, away from the wearer's hand
 # the default mapping (handsyn run / demo without --mapping): Eq. 8 robot synergies (robots.mapping.SynergyMapping).
 # The direction mapping bent RT to point where the person's thumb points (the fingers sit on the wrist, not where a
-# thumb grows), so a straight thumb made a half-bent RT; on the calibration hands of tests/data/labelled_hands.csv
+# thumb grows), so a straight thumb made a half-bent RT; on the calibration hands of tests/fixtures/robots/labelled_hands.csv
 # (human_hand_video.mp4) the synergy mapping's digits are straight / curled as the person's in 100 % of cases,
 # the direction mapping's in 96 % (docs/results/mimicry)
 mapping: synergy
