@@ -139,7 +139,8 @@ class LoopOutputs:
             if obs:
                 person = draw_hand(person, obs[0].landmarks,
                                    label=f"{obs[0].handedness}: {res.gesture or ''}".strip(": "))
-            robot_img = draw_caption(self.sim.render(h, h), [f"{self.spec.name} ({self.cfg.mapping})"])
+            robot_img = draw_caption(self.sim.render(h, h, hand=obs[0] if obs else None, dt=dt),
+                                     [f"{self.spec.name} ({self.cfg.mapping})"])
             out = compose_side_by_side(person, robot_img, h)
             self.writer.write(out)
             if index == self.snapshot_at and self.cfg.snapshot is not None:

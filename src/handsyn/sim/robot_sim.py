@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from handsyn.mujoco_gl import configure_gl
 
@@ -13,6 +13,10 @@ import numpy as np  # noqa: E402
 from handsyn.errors import HandsynError, InputError  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, load_mjcf  # noqa: E402
 from handsyn.robots.spec import RobotSpec, load_robot  # noqa: E402
+from handsyn.sim.camera import PalmCamera, add_studio, camera_landmarks, exposure_for  # noqa: E402
+
+if TYPE_CHECKING:
+    from handsyn.capture.observation import HandObservation
 
 __all__ = ["RobotSim", "SimBackend"]
 
@@ -37,6 +41,9 @@ class RobotSim:
         self.reset()
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._camera: Any = None
+        self._exposure = 1.0
+        self._free = mujoco.MjvCamera()   # the scene is built with it, then PalmCamera moves the GL camera
+        mujoco.mjv_defaultFreeCamera(self.model, self._free)
 
     @property
     def time(self) -> float:
@@ -72,7 +79,15 @@ class RobotSim:
 
     # ---- rendering -------------------------------------------------------------------------------------------
     def _make_camera(self) -> Any:
+        """The render camera: the YAML's ``view`` (a fixed free camera) when given, else a :class:`PalmCamera` for a
+        hand (a YAML ``mimicry.palm`` block), else the MJCF's ``front`` camera or a default free one."""
         view = self.spec.view
+        if not view and (self.spec.mimicry or {}).get("palm"):
+            rest = mujoco.MjData(self.model)          # framed at the open (safe) posture, whatever the state now
+            rest.qpos[:] = self.kin.qpos(self.spec.safe)
+            mujoco.mj_kinematics(self.model, rest)
+            self._exposure = exposure_for(self.model)
+            return PalmCamera(self.spec, self.model, rest)
         if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "front") >= 0 and not view:
             return "front"
         cam = mujoco.MjvCamera()
@@ -83,8 +98,26 @@ class RobotSim:
         cam.elevation = float(view.get("elevation", -30.0))
         return cam
 
-    def render(self, width: int = 480, height: int = 480) -> np.ndarray:
+    @property
+    def camera(self) -> Any:
+        """The render camera: a :class:`~handsyn.sim.camera.PalmCamera` (a hand without a ``view``), else a MuJoCo
+        camera (an ``MjvCamera`` or a camera name)."""
+        if self._camera is None:
+            self._camera = self._make_camera()
+        return self._camera
+
+    def render(self, width: int = 480, height: int = 480, hand: np.ndarray | HandObservation | None = None,
+               handedness: str | None = None, dt: float | None = None) -> np.ndarray:
         """Render the current state off-screen; returns (height, width, 3) uint8 RGB.
+
+        A hand (a robot with a ``mimicry.palm`` block) is shown as the person's camera shows the person's hand:
+        ``hand`` is a detected hand (its image landmarks are used, :func:`~handsyn.sim.camera.camera_landmarks`) or
+        landmarks (21, 3) in camera-aligned axes (:func:`~handsyn.sim.camera.person_palm_axes`), ``handedness``
+        its side (taken from a detected hand), ``dt`` s the
+        time since the previous frame. A video passes ``dt`` every frame, with ``hand=None`` when no hand is seen
+        (the camera holds, then turns back to the default view); without ``hand`` and ``dt`` the camera stays
+        where it is (at first: palm to the viewer, fingers up). A robot with a YAML ``view`` (the arms), or without
+        a ``mimicry.palm`` block, is shown by that fixed camera and ``hand`` is not used.
 
         Raises
         ------
@@ -108,9 +141,17 @@ class RobotSim:
                     f"MuJoCo off-screen rendering failed{hint}: {type(exc).__name__}: {exc}; set MUJOCO_GL=egl, or "
                     "MUJOCO_GL=osmesa after 'apt-get install libosmesa6', before starting Python") from None
             self._renderers[key] = r
-            if self._camera is None:
-                self._camera = self._make_camera()
-        r.update_scene(self.data, camera=self._camera)
+        cam = self.camera
+        if isinstance(cam, PalmCamera):
+            if hasattr(hand, "landmarks"):   # a HandObservation
+                hand, handedness = camera_landmarks(hand), hand.handedness
+            if hand is not None or dt is not None:
+                cam.update(hand, handedness, 1 / 30 if dt is None else dt)
+            r.update_scene(self.data, camera=self._free)
+            cam.apply(r.scene, self.data)
+            add_studio(r.scene, behind=cam.distance + 2.5 * cam.radius, exposure=self._exposure)
+        else:
+            r.update_scene(self.data, camera=cam)
         # shadows and reflections cost most of a software-GL frame and add little to a hand picture
         r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False

@@ -53,7 +53,6 @@ joint_map:
     tha1: {sources: {thumb_cmc: 0.822, thumb_mcp: 1.476, thumb_ip: 0.824, abd_thumb_index: -0.349}, human_reference_deg: 43.1, gain: 0.017453}
     tha2: {sources: {thumb_cmc: 0.903, thumb_mcp: 1.125, thumb_ip: 0.248, abd_thumb_index: -0.473}, human_reference_deg: -47.9, gain: 0.017453}
     tha3: {sources: {thumb_cmc: 2.825, thumb_mcp: 0.529, thumb_ip: -1.514, abd_thumb_index: -0.783}, human_reference_deg: 49.4, gain: 0.017453}
-view: {azimuth: 0, elevation: -30, distance: 0.45}   # free camera for rendering: the palm facing the viewer, fingers up
 retarget:
   # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,
   # both expressed in a palm frame built the same way (origin, index, middle and side knuckles).

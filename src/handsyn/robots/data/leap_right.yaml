@@ -53,7 +53,6 @@ joint_map:
     th_axl_act: {sources: {thumb_cmc: -0.802, thumb_mcp: 0.292, thumb_ip: -0.157, abd_thumb_index: -0.211}, human_reference_deg: -20.8, gain: 0.017453}
     th_mcp_act: {sources: {thumb_cmc: 1.306, thumb_mcp: 1.972, thumb_ip: 0.385, abd_thumb_index: -0.274}, human_reference_deg: -28.0, gain: 0.017453}
     th_ipl_act: {sources: {thumb_cmc: -0.553, thumb_mcp: 0.714, thumb_ip: 0.557, abd_thumb_index: -0.448}, human_reference_deg: 12.6, gain: 0.017453}
-view: {azimuth: 0, elevation: -30, distance: 0.45}   # free camera for rendering: the palm facing the viewer, fingers up
 retarget:
   # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,
   # both expressed in a palm frame built the same way (origin, index, middle and side knuckles).

@@ -12,7 +12,6 @@ joints:
   - {name: pinky,  actuator: pinky,  lower: 0.0, upper: 1.57, velocity: 5.0}
 neutral: {"*": "0%"}        # open palm
 reference: {"*": "50%"}     # the paper's 50 % flexed reference: above = flexion, below = extension
-view: {azimuth: 125, elevation: -15, distance: 0.38, lookat: [0, 0, 0.08]}   # 3/4 view: flexion shows
 safe: {"*": "0%"}           # open hand: nothing gripped, nothing pinched
 coupling:                   # passive joints (MJCF joint equality constraints), joint = ratio * MCP
   - {joint: thumb_ip,   follows: thumb,  ratio: 1.0}

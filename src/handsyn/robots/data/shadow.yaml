@@ -53,7 +53,6 @@ joint_map:
     rh_A_THJ4: {thumb_cmc: 1.0}
     rh_A_THJ2: {thumb_mcp: 1.0}
     rh_A_THJ1: {thumb_ip: 1.0}
-view: {azimuth: 0, elevation: -89, distance: 0.5, lookat: [0.32, 0, 0.01]}   # free camera for rendering: the palm facing the viewer, fingers up
 retarget:
   # fingertip-vector retargeting: robot origin->tip vectors match scaling x human wrist->tip vectors,
   # both expressed in a palm frame built the same way (origin, index, middle and side knuckles).

@@ -13,7 +13,6 @@ joints:
   - {name: rf_j3, lower: -1.745, upper: 1.745, velocity: 5.0}
 neutral: {"*": 0.0}
 reference: {"*": 0.0}
-view: {azimuth: 90, elevation: -15, distance: 0.5, lookat: [0, 0, 0.1]}
 safe: {"*": 0.0}             # straight out, away from the wearer's hand
 # the default mapping (handsyn run / demo without --mapping): each fingertip's direction in the palm frame, near
 # the joint mapping's command (robots.mapping.DirectionRetargeting), chosen on the held-out gesture_test_video
