@@ -191,10 +191,14 @@ class PalmCamera:
         self.axes = _mat(q / np.linalg.norm(q))
         return self.axes
 
+    def camera_axes(self, data: mujoco.MjData) -> np.ndarray:
+        """The camera's axes in world axes (3, 3), columns x (image right), y (image down), z (forward)."""
+        return self.robot_palm(data)[1] @ self.axes.T
+
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Camera position (3,) m, forward (3,) and up (3,) unit vectors in world axes for the robot's state."""
         o, R = self.robot_palm(data)
-        M = R @ self.axes.T                  # camera axes (x right, y down, z forward) in world axes
+        M = R @ self.axes.T
         target = o + R @ self.center
         forward, up = M[:, 2], -M[:, 1]
         return target - self.distance * forward, forward, up
