@@ -64,8 +64,10 @@ RESULTS_INPUTS_synergy-control := cyberglove_grasps/reach_to_grasp.npz
 RESULTS_INPUTS_mimicry := robot_hands hand_media/samples_gesture_test_video.mp4
 RESULTS_INPUTS_body := kinect_skeletons/MSRAction3D kinect_skeletons/UTKinect
 RESULTS_INPUTS_dynamic := shrec17 mediapipe_keypoints/point_history.csv mediapipe_keypoints/keypoint.csv
-results_requested := $(if $(filter results,$(MAKECMDGOALS)),$(RESULTS_PARTS),\
-	$(patsubst results-%,%,$(filter $(RESULTS_PARTS:%=results-%),$(MAKECMDGOALS))))
+RESULTS_INPUTS_images := robot_hands hand_media/samples_gesture_test_video.mp4
+results_requested := $(if $(filter results,$(MAKECMDGOALS)),$(RESULTS_PARTS) images,\
+	$(patsubst results-%,%,$(filter $(RESULTS_PARTS:%=results-%),$(MAKECMDGOALS))) \
+	$(filter images,$(MAKECMDGOALS)))
 results_missing := $(strip $(foreach p,$(sort $(foreach t,$(results_requested),$(RESULTS_INPUTS_$(t)))),\
 	$(if $(wildcard $(SHARED_DATA)/$(p)),,$(SHARED_DATA)/$(p))))
 ifneq ($(results_missing),)
@@ -146,9 +148,10 @@ results-dynamic: setup
 	    $(if $(DYNAMIC_ONLY),--only $(DYNAMIC_ONLY))
 
 images: setup
-	$(RUN) scripts/make_images.py --out docs/images
+	$(RUN) scripts/make_images.py --out docs/images --shared $(SHARED_DATA)
 	$(RUN) scripts/provenance.py record docs/images/provenance.json \
-	    --command "python scripts/make_images.py --out docs/images" docs/images/side_by_side.png docs/images/demo_frame.png
+	    --command "python scripts/make_images.py --out docs/images --shared $(SHARED_DATA)" \
+	    docs/images/side_by_side.png docs/images/demo_frame.png docs/images/robots_grid.png
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache .hypothesis

@@ -127,6 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=None, help="keep / reuse the videos' landmark tables here")
     ap.add_argument("--grid-only", action="store_true", help="make only robots_grid.png")
     args = ap.parse_args(argv)
+    need = [args.shared / "hand_media" / "samples_gesture_test_video.mp4", args.shared / "robot_hands"]
+    missing = [str(p) for p in need if not p.exists()]
+    if missing:
+        ap.error(f"robots_grid.png needs {', '.join(missing)}: pass --shared PATH/TO/shared/data")
     args.out.mkdir(parents=True, exist_ok=True)
     grid = robots_grid(args.shared, args.cache)
     with atomic_path(args.out / "robots_grid.png") as dest:
