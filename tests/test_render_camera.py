@@ -20,6 +20,7 @@ ROBOTS = ("mitra", "sr_fingers", "allegro", "shadow", "leap_right")
 MENAGERIE = {"allegro", "shadow", "leap_right"}
 HANDS = ("mitra", "allegro", "shadow", "leap_right")          # a thumb and a side knuckle: chirality shows
 FIXTURE = Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz"
+ROOT_VIDEO = Path(__file__).resolve().parents[1] / "src" / "handsyn" / "data" / "media" / "human_hand_video.mp4"
 OPEN_PALM = 10          # frame of the bundled video: right hand, palm to the camera, fingers up and a little left
 
 
@@ -198,3 +199,35 @@ def test_a_robot_with_a_view_keeps_its_fixed_camera():
         assert isinstance(sim.camera, mujoco.MjvCamera)
         img = sim.render(64, 48, hand=np.zeros((21, 3)), dt=1 / 30)   # the hand is not used
         assert img.shape == (48, 64, 3)
+
+
+def test_the_run_loop_turns_the_camera_to_the_persons_hand(tmp_path, video):
+    """``handsyn run --render``'s outputs (LoopOutputs.show) pass each frame's hand: after 20 frames of the bundled
+    video the camera shows the person's palm axes (lagging less than 5 deg), not the default view."""
+    from handsyn.capture import HandObservation, iter_frames
+    from handsyn.runtime.latency import StageTimer
+    from handsyn.runtime.loop import LoopConfig, LoopOutputs
+    from handsyn.runtime.pipeline import FrameResult
+
+    px, hand = video
+    d = np.load(FIXTURE)
+    spec = load_robot("mitra")
+    cfg = LoopConfig(source=str(ROOT_VIDEO), robot="mitra", render=tmp_path / "out.mp4", render_height=96)
+    out = LoopOutputs(cfg, spec).open()
+    try:
+        for frame in iter_frames(str(ROOT_VIDEO)):
+            if frame.index >= 20:
+                break
+            i = frame.index
+            obs = HandObservation(source=str(ROOT_VIDEO), frame=i, timestamp_ms=frame.timestamp_ms, hand=0,
+                                  handedness=str(hand[i]), handedness_score=1.0, landmarks=d["image"][i],
+                                  world_landmarks=d["world"][i], image_width=int(d["image_size"][0]),
+                                  image_height=int(d["image_size"][1]))
+            out.show(frame, [obs], FrameResult(spec.safe, None, None, True), 1 / 30, i, StageTimer())
+        axes = out.sim.camera.axes
+        assert _rotation_deg(axes, person_palm_axes(px[19], "Right", "right")) < 5
+        assert _rotation_deg(axes, PALM_TO_VIEWER) > 15
+        out.finish()
+    finally:
+        out.close()
+    assert (tmp_path / "out.mp4").stat().st_size > 0
