@@ -151,7 +151,7 @@ class PalmCamera:
     def _body(self, name: str) -> int:
         i = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, str(name))
         if i < 0:
-            raise InputError(f"{self.spec.source}: mimicry.palm names body {name!r}, not in the MJCF")
+            raise InputError(f"{self.spec.source}: mimicry names body {name!r}, which the MJCF does not have")
         return i
 
     def _points(self, data: mujoco.MjData) -> np.ndarray:
