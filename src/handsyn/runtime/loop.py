@@ -147,7 +147,8 @@ class LoopOutputs:
                 label = f"{obs[0].handedness}: {res.gesture or ''}".strip(": ")
                 self.video_labels[label] += 1
                 person = draw_hand(person, obs[0].landmarks, label=label)
-            robot_img = draw_caption(self.sim.render(h, h), [f"{self.spec.name} ({self.cfg.mapping})"])
+            robot_img = draw_caption(self.sim.render(h, h, hand=obs[0] if obs else None, dt=dt),
+                                     [f"{self.spec.name} ({self.cfg.mapping})"])
             out = compose_side_by_side(person, robot_img, h)
             self.writer.write(out)
             if index == self.snapshot_at and self.cfg.snapshot is not None:
