@@ -53,7 +53,7 @@ bench: setup
 # override (make results SHARED_DATA=/path/to/shared/data). results-dynamic also needs PyTorch (the extra
 # train-net) for its `net` experiment; DYNAMIC_ONLY='shrec history ...' reruns only those experiments (in place).
 # Wall time measured here (2 cores shared with other jobs; nice -n 10), 2026-12-24 at load average about 3:
-# static 2 min, olikkal 1 min, emg 2 min, synergy-control 1 min, mimicry 5 min, body 2 min, dynamic 21 min without
+# static 2 min, olikkal 1 min, emg 2 min, synergy-control 1 min, mimicry 7 min, body 2 min, dynamic 21 min without
 # net (net about 40 min more with PyTorch; not run whole: see docs/results/dynamic/README.md), images 3 min; at
 # load average 5-8 about 3 times as long.
 RESULTS_PARTS := static olikkal emg synergy-control mimicry body dynamic
@@ -115,6 +115,9 @@ results-mimicry: setup
 	rm -rf docs/results/mimicry   # after the ceiling: its table quotes it
 	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(RUN) scripts/mimicry.py --shared $(SHARED_DATA) \
 	    -o docs/results/mimicry
+	rm -rf docs/results/robot_follows_person   # the by-eye labels and the closure check (issue 19)
+	HANDSYN_ROBOT_MODELS=$(SHARED_DATA)/robot_hands $(RUN) scripts/robot_follows_person.py --shared $(SHARED_DATA) \
+	    -o docs/results/robot_follows_person
 
 BODY_OUT := docs/results/body
 BODY_TABLE2 = evaluate-body --data $(SHARED_DATA)/kinect_skeletons/MSRAction3D --format msr3d \
