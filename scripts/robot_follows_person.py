@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robots", default=",".join(ROBOTS))
     args = ap.parse_args(argv)
     robots = args.robots.split(",")
-    models = args.shared / "robot_hands"
+    models = (args.shared / "robot_hands").resolve()
     lab = pd.read_csv(FIXTURES / "labelled_hands.csv", comment="#", keep_default_na=False)
     labels = lab[list(FINGERS)].to_numpy()
     with np.load(FIXTURES / "labelled_hands.npz") as z:
