@@ -229,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"skip {name}: its MJCF is not available", file=sys.stderr)
                     continue
                 kinds = [k for k in ("joint", "vector", "direction") if k in available_mappings(spec)]
+                if spec.default_mapping == "synergy":   # sr_fingers and LEAP since issue 19
+                    kinds.append("synergy")
                 if key == "before":     # the mappings main had (the direction mapping is new)
                     kinds = [k for k in kinds if k != "direction"]
                 for mapping in kinds:
