@@ -1,0 +1,204 @@
+"""Draw which stage of handsyn imports which, as a Mermaid flowchart, from the source itself.
+
+    python scripts/import_graph.py            # rewrite the drawing in docs/architecture.md
+    python scripts/import_graph.py --check    # exit 1 (and say so) when the committed drawing is out of date
+    python scripts/import_graph.py --print    # print the drawing, write nothing
+
+Every ``.py`` file under ``src/handsyn`` is parsed with :mod:`ast`; nothing is imported, so the drawing needs no
+dependency and sees every import: at module level, inside functions, under ``if TYPE_CHECKING``, relative ones
+(resolved against the file's package) and ``importlib.import_module("handsyn....")`` with a literal name (an
+f-string by its literal prefix). The stages and their ranks are read from ``LAYERS`` in
+``tests/test_import_flow.py``, the one table of them (the longest matching module prefix names a module's stage).
+
+The drawing has one node per stage, labelled ``rank · stage``, and an arrow ``A --> B`` when some module of A
+imports a module of B. The rank-0 foundation is not drawn (every stage may import it); the text under the drawing
+names its modules. A dashed red arrow labelled with a module's name is a private (``_``-prefixed) module imported from
+outside its own package, which issue 20 removes. The test checks that the committed drawing
+is what this script writes now (``tests/test_import_graph.py``).
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+PKG = SRC / "handsyn"
+FLOW_TEST = ROOT / "tests" / "test_import_flow.py"
+DOC = ROOT / "docs" / "architecture.md"
+BEGIN = "<!-- import-graph: written by scripts/import_graph.py, do not edit by hand -->"
+END = "<!-- import-graph end -->"
+
+
+def read_layers(path: Path = FLOW_TEST) -> dict[str, tuple[int, str]]:
+    """``LAYERS`` (module prefix -> (rank, stage)) as written in the import-flow test, read without running it."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    for node in tree.body:
+        target = node.target if isinstance(node, ast.AnnAssign) else (
+            node.targets[0] if isinstance(node, ast.Assign) and len(node.targets) == 1 else None)
+        if isinstance(target, ast.Name) and target.id == "LAYERS" and node.value is not None:
+            return {k: tuple(v) for k, v in ast.literal_eval(node.value).items()}
+    raise SystemExit(f"{path}: no literal `LAYERS = {{...}}` found")
+
+
+def module_name(path: Path, src: Path = SRC) -> str:
+    """Dotted module name of a source file (a package's ``__init__.py`` names the package)."""
+    parts = list(path.relative_to(src).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _literal_import_module(node: ast.Call) -> str | None:
+    """The module named by ``importlib.import_module("...")`` (an f-string: its literal prefix), else None."""
+    f = node.func
+    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
+    if name != "import_module" or not node.args:
+        return None
+    arg = node.args[0]
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return arg.value
+    if isinstance(arg, ast.JoinedStr) and arg.values and isinstance(arg.values[0], ast.Constant):
+        prefix = str(arg.values[0].value).rstrip(".")
+        return prefix if prefix != "handsyn" else None  # the root's lazy f"handsyn.{name}" names no stage
+    return None
+
+
+def module_imports(pkg: Path = PKG) -> tuple[set[str], set[tuple[str, str]]]:
+    """Every module under ``pkg`` and every (importer, imported) pair of handsyn modules among them.
+
+    Returns
+    -------
+    modules : set of str
+        Dotted names of the modules found.
+    pairs : set of (str, str)
+        ``from a import b`` counts as importing the submodule ``a.b`` when there is one, else ``a``.
+    """
+    src = pkg.parent
+    files = {module_name(p, src): p for p in sorted(pkg.rglob("*.py"))}
+    pairs: set[tuple[str, str]] = set()
+    for mod, path in files.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        here = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
+        for node in ast.walk(tree):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = ".".join(here[:len(here) - (node.level - 1)] + ([node.module] if node.module else []))
+                else:
+                    base = node.module or ""
+                subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in files]
+                targets = subs if len(subs) == len(node.names) else [base, *subs]
+            elif isinstance(node, ast.Call):
+                named = _literal_import_module(node)
+                targets = [named] if named else []
+            pairs.update((mod, t) for t in targets if t == "handsyn" or t.startswith("handsyn."))
+    return set(files), pairs
+
+
+def stage_of(module: str, layers: dict[str, tuple[int, str]]) -> tuple[int, str]:
+    """(rank, stage) of a module: the longest prefix of it in ``layers``."""
+    parts = module.split(".")
+    for n in range(len(parts), 0, -1):
+        key = ".".join(parts[:n])
+        if key in layers:
+            return layers[key]
+    raise SystemExit(f"{module} is in no layer of LAYERS ({FLOW_TEST.relative_to(ROOT)}): add its stage")
+
+
+def is_private_from_outside(importer: str, target: str) -> bool:
+    """Whether ``target`` is a ``_``-prefixed module imported from outside the package that holds it."""
+    *package, last = target.split(".")
+    return (last.startswith("_") and not last.startswith("__")
+            and not (importer + ".").startswith(".".join(package) + "."))
+
+
+def stage_edges(modules: set[str], pairs: set[tuple[str, str]], layers: dict[str, tuple[int, str]]
+                ) -> tuple[set[tuple[str, str]], dict[tuple[str, str], set[str]]]:
+    """Stage-to-stage imports, and the private modules imported across packages (per stage pair)."""
+    edges: set[tuple[str, str]] = set()
+    private: dict[tuple[str, str], set[str]] = {}
+    for importer, target in pairs:
+        a, b = stage_of(importer, layers)[1], stage_of(target, layers)[1]
+        if is_private_from_outside(importer, target):
+            private.setdefault((a, b), set()).add(target.removeprefix("handsyn."))
+        elif a != b:
+            edges.add((a, b))
+    return edges, private
+
+
+def mermaid(pkg: Path = PKG, layers: dict[str, tuple[int, str]] | None = None) -> str:
+    """The Markdown block (between the markers) that draws the stage imports of the source under ``pkg``."""
+    layers = read_layers() if layers is None else layers
+    modules, pairs = module_imports(pkg)
+    edges, private = stage_edges(modules, pairs, layers)
+    rank = {stage: r for r, stage in layers.values()}
+    foundation = {s for s, r in rank.items() if r == 0}
+    drawn = sorted({s for e in edges | set(private) for s in e} - foundation, key=lambda s: (-rank[s], s))
+    lines = [BEGIN, "", "```mermaid", "flowchart TD"]
+    lines += [f'    s_{s}["{rank[s]} · {s}"]' for s in drawn]     # s_: no stage name can be a Mermaid keyword
+    solid = sorted(((a, b) for a, b in edges if b not in foundation), key=lambda e: (-rank[e[0]], e))
+    lines += [f"    s_{a} --> s_{b}" for a, b in solid]
+    dashed = sorted(private.items(), key=lambda kv: (-rank[kv[0][0]], kv[0]))
+    lines += [f"    s_{a} -.->|{', '.join(sorted(mods))}| s_{b}" for (a, b), mods in dashed]
+    if dashed:
+        first = len(solid)
+        ids = ",".join(str(i) for i in range(first, first + len(dashed)))
+        lines.append(f"    linkStyle {ids} stroke:#c62828,color:#c62828")
+    lines.append("```")
+    found_mods = sorted(m.removeprefix("handsyn.") or "handsyn" for m in modules
+                        if stage_of(m, layers)[1] in foundation)
+    n_private = sum(len(m) for m in private.values())
+    lines += ["", f"{len(solid)} arrows between {len(drawn)} stages, "
+              + (f"{n_private} private module{'s' * (n_private != 1)} imported from outside "
+                 f"{'their' if n_private != 1 else 'its'} package (dashed)" if private
+                 else "no private module imported from outside its package")
+              + ". Not drawn: the rank-0 foundation, which every stage may import: "
+              + ", ".join(f"`{m}`" for m in found_mods) + ".", "", END]
+    return "\n".join(lines) + "\n"
+
+
+def splice(doc: str, block: str) -> str:
+    """``doc`` with the text from BEGIN to END (inclusive) replaced by ``block``."""
+    start, end = doc.find(BEGIN), doc.find(END)
+    if start < 0 or end < start:
+        raise SystemExit(f"{DOC.relative_to(ROOT)}: the markers {BEGIN!r} ... {END!r} are missing")
+    return doc[:start] + block + doc[end + len(END):].removeprefix("\n")
+
+
+def committed_block(doc: str) -> str:
+    """The drawing as committed in ``doc`` (from BEGIN to END, with END's newline)."""
+    start, end = doc.find(BEGIN), doc.find(END)
+    return doc[start:end + len(END)] + "\n" if 0 <= start < end else ""
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--check", action="store_true", help="exit 1 when docs/architecture.md is out of date")
+    mode.add_argument("--print", action="store_true", help="print the drawing and write nothing")
+    args = ap.parse_args(argv)
+    block = mermaid()
+    if args.print:
+        sys.stdout.write(block)
+        return 0
+    doc = DOC.read_text(encoding="utf-8")
+    if args.check:
+        if committed_block(doc) != block:
+            print(f"{DOC.relative_to(ROOT)}: the import drawing is out of date; run python scripts/import_graph.py",
+                  file=sys.stderr)
+            return 1
+        return 0
+    new = splice(doc, block)
+    if new != doc:
+        DOC.write_text(new, encoding="utf-8")
+        print(f"wrote {DOC.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
