@@ -27,7 +27,7 @@ from handsyn.datasets.cyberglove import load_cyberglove_grasps
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import VectorRetargeting, load_robot
 from handsyn.robots.mapping.pls import PLSMapping
-from handsyn.robots.pairing import sr_fingers_from_glove
+from handsyn.robots.pairing import postures_from_glove
 from handsyn.synergies.pls import PLSControlLaw, error_summary
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -127,7 +127,7 @@ def main() -> int:
     sr = load_robot("sr_fingers")
     G = glove.angles.reshape(-1, glove.angles.shape[2])
     Xg = np.degrees(G[:, [glove.dof.index(n) for n in HAND]])
-    Yg = sr_fingers_from_glove(G, glove.dof, sr)
+    Yg = postures_from_glove(G, glove.dof, sr)
     for line in speed_rows("glove -> sr_fingers", Xg, Yg, None, sr):
         print(line)
 

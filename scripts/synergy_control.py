@@ -27,7 +27,7 @@ from provenance import provenance  # scripts/provenance.py
 from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.datasets.cyberglove import load_cyberglove_grasps
 from handsyn.robots import load_robot
-from handsyn.robots.pairing import sr_fingers_from_glove
+from handsyn.robots.pairing import postures_from_glove
 from handsyn.synergies.pls import PLSControlLaw, error_summary
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> None:
     data = load_cyberglove_grasps(args.data)
     spec = load_robot("sr_fingers")
     G = data.angles                                                        # (S, N, 23) rad
-    R = np.stack([sr_fingers_from_glove(g, data.dof, spec) for g in G])    # (S, N, 6) rad
+    R = np.stack([postures_from_glove(g, data.dof, spec) for g in G])    # (S, N, 6) rad
     subj = np.repeat(data.subjects, G.shape[1])
     Gc = G - G.mean(axis=1, keepdims=True)
     Rc = R - R.mean(axis=1, keepdims=True)

@@ -3,6 +3,7 @@ mapping and ``handsyn pls``, on synthetic pairs and on the real CyberGlove grasp
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,7 +19,7 @@ from handsyn.persist import save_model
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import load_robot, make_mapping
 from handsyn.robots.mapping.pls import PLSMapping
-from handsyn.robots.pairing import sr_fingers_from_glove
+from handsyn.robots.pairing import postures_from_glove
 from handsyn.synergies.pls import LAW_KIND, PLSControlLaw, error_summary, parse_groups
 
 FIXTURE = ROOT / "tests" / "fixtures" / "hand_media_landmarks.csv"
@@ -213,7 +214,7 @@ def test_sub_synergy_laws_beat_the_whole_hand_law_on_left_out_glove_subjects(tmp
     data = load_cyberglove_grasps(shared_path("cyberglove_grasps"))
     spec = load_robot("sr_fingers")
     G = data.angles[:, ::8]                                        # 500 samples per subject
-    R = np.stack([sr_fingers_from_glove(g, data.dof, spec) for g in G])
+    R = np.stack([postures_from_glove(g, data.dof, spec) for g in G])
     hand = [d for d in data.dof if d[0] in "TIMRL" and d != "PA"]
     H = pd.DataFrame(np.degrees(G.reshape(-1, 23)), columns=data.dof)[hand]
     H["subject"] = np.repeat(data.subjects, G.shape[1])
@@ -245,3 +246,29 @@ def test_frame_pipeline_runs_a_pls_law_and_keeps_commands_within_limits(tmp_path
         res = pipe.process(w, None, 1.0, h)
         assert res.ok and spec.within_limits(res.command)
     assert pipe.bad_frames == 0
+
+
+def test_the_glove_pairing_rule_is_robot_data(tmp_path):
+    """Issue 20: the SR fingers' glove rule lives in their YAML (glove_pairing), validated like every block."""
+    from handsyn.errors import InputError
+    from handsyn.robots import load_robot
+    spec = load_robot("sr_fingers")
+    assert spec.glove_pairing["rt_j1"] == {"T_Rot": 1.0, "T_ABD": 0.5}
+    assert spec.glove_pairing["rf_j2"] == {f"{f}_MCP": 0.25 for f in "IMRL"}
+    dof = ("T_Rot", "T_ABD", "T_MCP", "T_IP", "I_ABD", "M_ABD", "R_ABD", "L_ABD", "I_MCP", "M_MCP", "R_MCP",
+           "L_MCP", "I_PIP", "M_PIP", "R_PIP", "L_PIP")
+    q = postures_from_glove(np.full((1, len(dof)), 0.2), dof, spec)[0]
+    assert q[spec.index("rt_j1")] == pytest.approx(spec.reference[spec.index("rt_j1")] + 0.3)
+    assert q[spec.index("rf_j3")] == pytest.approx(spec.reference[spec.index("rf_j3")] + 0.2)
+    with pytest.raises(InputError, match="no 'glove_pairing' rule"):
+        postures_from_glove(np.zeros((1, len(dof))), dof, load_robot("mitra"))
+    with pytest.raises(InputError, match="reads glove DoF 'T_IP'"):
+        postures_from_glove(np.zeros((1, 3)), ("T_Rot", "T_ABD", "T_MCP"), spec)
+    text = Path(spec.source).read_text(encoding="utf-8")
+    for bad, msg in (("rt_j3: {T_IP: 1.0}", "not a joint of this robot"), ("rt_j3: {T_IP: .nan}", "finite number"),
+                     ("rt_j3: {T_IP: true}", "finite number")):
+        src = text.replace("rt_j3: {T_IP: 1.0}", bad.replace("rt_j3", "rx_j9") if "joint" in msg else bad, 1)
+        f = tmp_path / "sr.yaml"
+        f.write_text(src, encoding="utf-8")
+        with pytest.raises(InputError, match=msg):
+            load_robot(str(f))

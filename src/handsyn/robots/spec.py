@@ -65,6 +65,10 @@ class RobotSpec:
         Vector retargeting settings (see :class:`handsyn.robots.VectorRetargeting`), empty when unsupported.
     mimicry : dict
         Palm frame and digit base/tip points for the mimicry measure (see :mod:`handsyn.robots.mimicry`).
+    glove_pairing : dict
+        ``{robot joint: {glove DoF: weight}}``: the stated rule that pairs a data-glove posture (rad) with a robot
+        posture, ``q = reference + sum_k w_k glove_k`` (:func:`handsyn.robots.pairing.postures_from_glove`); empty
+        when the robot has none.
     sim : dict
         Physics settings applied to the loaded MuJoCo model (:mod:`handsyn.robots.sim_block`): gravity
         compensation, actuator gains / force ranges, excluded contacts, time step.
@@ -92,6 +96,7 @@ class RobotSpec:
     view: dict[str, float] = field(default_factory=dict)
     mimicry: dict[str, Any] = field(default_factory=dict)
     sim: dict[str, Any] = field(default_factory=dict)
+    glove_pairing: dict[str, dict[str, float]] = field(default_factory=dict)
     source: str = ""
     default_mapping: str = "joint"
 
@@ -379,7 +384,8 @@ def load_robot(name: str | os.PathLike[str]) -> RobotSpec:
         lower=lower, upper=upper, velocity=np.array(vel), actuators=tuple(act), handedness=handed,
         coupling=tuple(coupling), mjcf={str(k): str(v) for k, v in mjcf.items()}, joint_map=jm,
         retarget=retarget, view=_view(raw.get("view"), path), mimicry=mimicry,
-        sim=parse_sim_block(raw.get("sim"), joints, path), source=str(path), **postures)
+        sim=parse_sim_block(raw.get("sim"), joints, path),
+        glove_pairing=_glove_pairing(raw.get("glove_pairing"), joints, path), source=str(path), **postures)
     if "mapping" not in raw:
         return spec
     default = raw["mapping"]
@@ -430,6 +436,32 @@ def _joint_map(jm: Any, joints: tuple[str, ...], path: Path) -> dict[str, Any]:
         if opts.get("human_range_deg") == 0:
             raise InputError(f"{where}.human_range_deg must not be 0")
     return jm
+
+
+def _glove_pairing(raw: Any, joints: tuple[str, ...], path: Path) -> dict[str, dict[str, float]]:
+    """The YAML ``glove_pairing`` block: ``{JOINT: {GLOVE_DOF: weight}}``, weights finite numbers."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict) or not raw:
+        raise InputError(f"{path}: 'glove_pairing' must map robot joints to {{glove DoF: weight}}, "
+                         f"got {excerpt(raw)}")
+    out: dict[str, dict[str, float]] = {}
+    for joint, sources in raw.items():
+        if joint not in joints:
+            raise InputError(f"{path}: glove_pairing names {excerpt(joint)}, not a joint of this robot "
+                             f"({', '.join(joints)})")
+        if not isinstance(sources, dict) or not sources:
+            raise InputError(f"{path}: glove_pairing.{joint} must map glove DoF names to weights, "
+                             f"got {excerpt(sources)}")
+        row = {}
+        for dof, w in sources.items():
+            if not isinstance(dof, str) or isinstance(w, bool) or not isinstance(w, (int, float)) \
+                    or not np.isfinite(w) or abs(w) > 1e3:
+                raise InputError(f"{path}: glove_pairing.{joint}.{excerpt(dof)} must be a finite number within "
+                                 f"+-1000, got {excerpt(w)}")
+            row[dof] = float(w)
+        out[str(joint)] = row
+    return out
 
 
 def _view(raw: Any, path: Path) -> dict[str, Any]:

@@ -33,6 +33,16 @@ joint_map:
     rf_j1: {abd_index_middle: 0.5, abd_middle_ring: 0.5}
     rf_j2: {index_mcp: 0.25, middle_mcp: 0.25, ring_mcp: 0.25, pinky_mcp: 0.25}
     rf_j3: {index_pip: 0.25, middle_pip: 0.25, ring_pip: 0.25, pinky_pip: 0.25}
+glove_pairing:
+  # the stated rule that pairs a CyberGlove posture with an SR posture where no paired recording exists
+  # (robots.pairing.postures_from_glove; handsyn pls fit --pair-with, scripts/synergy_control.py): robot joint ->
+  # {glove DoF: weight}, radians on both sides; RT follows the thumb, RF the mean of the four fingers
+  rt_j1: {T_Rot: 1.0, T_ABD: 0.5}
+  rt_j2: {T_MCP: 1.0}
+  rt_j3: {T_IP: 1.0}
+  rf_j1: {I_ABD: 0.25, M_ABD: 0.25, R_ABD: 0.25, L_ABD: 0.25}
+  rf_j2: {I_MCP: 0.25, M_MCP: 0.25, R_MCP: 0.25, L_MCP: 0.25}
+  rf_j3: {I_PIP: 0.25, M_PIP: 0.25, R_PIP: 0.25, L_PIP: 0.25}
 mimicry:
   # the mimicry measure (handsyn.robots.mimicry). The fingers are worn at the wrist, so the "palm" is the mount:
   # straight out (+z) is the fingers' direction, flexion (+j2, +j3) turns towards -y, the side the palm faces.
