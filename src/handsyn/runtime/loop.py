@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import imageio.v3 as iio
+import cv2
 import numpy as np
 
 from handsyn.atomic import atomic_path
@@ -152,8 +152,14 @@ class LoopOutputs:
             out = compose_side_by_side(person, robot_img, h)
             self.writer.write(out)
             if index == self.snapshot_at and self.cfg.snapshot is not None:
+                try:
+                    ok, encoded = cv2.imencode(self.cfg.snapshot.suffix or ".png", cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
+                except cv2.error:   # an extension OpenCV has no encoder for
+                    ok = False
+                if not ok:
+                    raise InputError(f"{self.cfg.snapshot}: cannot write the snapshot (use .png or .jpg)")
                 with atomic_path(self.cfg.snapshot) as tmp:
-                    iio.imwrite(tmp, out)
+                    tmp.write_bytes(encoded.tobytes())
 
     def measure(self, obs: list[HandObservation], res: FrameResult, timer: StageTimer) -> None:
         """Count this frame's gesture; mimicry of this frame: person vs the command (and the simulated posture,
