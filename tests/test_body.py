@@ -1,6 +1,7 @@
 """Body gestures: fused features, LMNN, the energy classifier, sequence recognition, model files, live streams."""
 from __future__ import annotations
 
+import hashlib
 import json
 import zipfile
 from pathlib import Path
@@ -246,7 +247,7 @@ def test_pose_landmarks_map_to_kinect_style_joints():
 
 
 def test_camera_pose_path_on_a_real_photo(monkeypatch, tmp_path):
-    from handsyn.capture.pose import pose_sequence, resolve_pose_model
+    from handsyn.capture.pose import POSE_MODEL_SHA256, SHIPPED_POSE_MODEL_PATH, pose_sequence, resolve_pose_model
     from handsyn.errors import ModelNotFoundError
 
     photo = shared_path("hand_media", "thumbs_down.jpg")
@@ -256,10 +257,11 @@ def test_camera_pose_path_on_a_real_photo(monkeypatch, tmp_path):
     with pytest.raises(ModelNotFoundError, match="failed its checksum"):
         resolve_pose_model()
     monkeypatch.delenv("HANDSYN_POSE_MODEL")
-    try:
-        resolve_pose_model()
-    except ModelNotFoundError as exc:
-        pytest.skip(f"no pose model installed: {exc}")
+    # shipped inside the package like the hand model: checked here with hashlib over the whole file, and its notice
+    shipped = resolve_pose_model()
+    assert shipped == SHIPPED_POSE_MODEL_PATH and shipped.stat().st_size == 9_398_198
+    assert hashlib.sha256(shipped.read_bytes()).hexdigest() == POSE_MODEL_SHA256
+    assert POSE_MODEL_SHA256 in (shipped.parent / "NOTICE.md").read_text()
     s = pose_sequence(photo)
     j = dict(zip(s.joints, s.sequences[0][0]))
     assert s.sequences[0].shape == (1, len(POSE_JOINTS), 3)

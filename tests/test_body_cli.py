@@ -5,7 +5,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pytest
 
 from conftest import shared_path
 from handsyn.cli.main import main
@@ -90,16 +89,11 @@ def test_evaluate_body_writes_table2_and_table3(tmp_path, capsys):
 
 
 def test_pose_command_writes_camera_skeletons(tmp_path, capsys):
-    from handsyn.capture.pose import POSE_JOINTS, resolve_pose_model
-    from handsyn.errors import ModelNotFoundError
+    from handsyn.capture.pose import POSE_JOINTS
 
     photo = shared_path("hand_media", "thumbs_down.jpg")
-    try:
-        resolve_pose_model()
-    except ModelNotFoundError:
-        assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz")]) == 2
-        assert "pose landmarker model not found" in capsys.readouterr().err
-        return
+    assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz"), "--model", str(tmp_path / "none.task")]) == 2
+    assert "pose landmarker model not found" in capsys.readouterr().err
     assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz"), "--labels", "thumbs_down",
                  "--subject", "3"]) == 0
     s = read_skeleton_npz(tmp_path / "p.npz")
@@ -112,14 +106,7 @@ def test_pose_command_writes_camera_skeletons(tmp_path, capsys):
 def test_body_live_on_a_real_video(tmp_path, capsys):
     import json
 
-    from handsyn.capture.pose import resolve_pose_model
-    from handsyn.errors import ModelNotFoundError
-
     video = shared_path("hand_media", "samples_gesture_test_video.mp4")
-    try:
-        resolve_pose_model()
-    except ModelNotFoundError as exc:
-        pytest.skip(f"no pose model installed: {exc}")
     model = tmp_path / "body.hsm"
     # trained on Kinect skeletons; runs on camera skeletons because joints are matched by name
     assert main(["train", "body", "--data", str(FIXTURE), "--format", "skeleton-npz", "-o", str(model)]) == 0

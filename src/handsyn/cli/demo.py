@@ -5,6 +5,7 @@ import argparse
 from pathlib import Path
 
 from handsyn.demo import format_summary, media_path, run_demo
+from handsyn.extras import require_for
 from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP
 from handsyn.runtime import render_side_by_side
 
@@ -38,6 +39,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def run_demo_command(args: argparse.Namespace) -> int:
     """Handler of ``handsyn demo``."""
+    require_for("handsyn demo", (None, "video"), *([] if args.no_robot else [(None, "sim")]))
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
                       progress=not args.no_progress, rules=args.rules,
                       gestures=None if args.rules and args.gestures == DEFAULT_GESTURES else args.gestures)

@@ -1,12 +1,10 @@
-"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq``, ``evaluate-seq`` and
-``command-loop``."""
+"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq`` and ``evaluate-seq``
+(``command-loop``, which needs the live loop, is in :mod:`handsyn.cli.command_loop`)."""
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,18 +14,17 @@ import pandas as pd
 from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.cli.body import add_skeleton_formats, predict_body
 from handsyn.datasets.autodetect import read_any_landmark_table
-from handsyn.datasets.landmark_table import landmarks_array, read_landmark_table
+from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.datasets.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError, excerpt
+from handsyn.extras import require_for
 from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
 from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
 from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel
 from handsyn.gestures.dynamic.sequences import load_sequences
 from handsyn.gestures.dynamic.startstop import StartStopSVM
-from handsyn.gestures.dynamic.state_machine import GestureStateMachine
 from handsyn.gestures.evaluation import confusion_table, plot_confusion
-from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frames_from_capture, frames_from_table
 
 __all__ = ["register"]
 
@@ -103,6 +100,8 @@ def _model_label_set(model: Any, name: str = "this model") -> str:
 
 def _train(args: argparse.Namespace) -> int:
     # options first: a bad value is reported before minutes of reading and training
+    require_for("handsyn train dynamic", *([("--backend hmmlearn", "hmmlearn")] if args.backend == "hmmlearn" else []),
+                *([(f"--method {args.method}", "train-net")] if str(args.method).startswith("net") else []))
     states = _int_option(args.states, "--states", 1, MAX_STATES)
     margin = _margin_option(args.margin)
     if states is not None and args.method is not None and not args.method.startswith("hmm"):
@@ -212,41 +211,6 @@ def _train_startstop(args: argparse.Namespace) -> int:
     return 0
 
 
-def _command_loop(args: argparse.Namespace) -> int:
-    args.margin = _margin_option(args.margin)
-    ss = StartStopSVM.load(args.startstop)
-    dyn = DynamicGestureModel.load(args.model)
-    commands = None
-    if args.command:
-        commands = {}
-        for item in args.command:
-            if "=" not in item:
-                raise InputError(f"--command {item!r}: expected GESTURE=TASK, e.g. 5=next")
-            k, v = item.split("=", 1)
-            commands[k] = v
-    machine = GestureStateMachine(ss, dyn, commands=commands, margin=args.margin)
-    sink = LinkSink(args.link, token=args.token, echo=sys.stdout) if args.link else PrintSink()
-    if args.table:
-        frames = frames_from_table(read_landmark_table(args.table, allow_nan=True), name=str(args.table))
-    elif args.source is not None:
-        frames = frames_from_capture(args.source)
-    else:
-        raise InputError("give --table LANDMARKS.csv (replay) or --source CAMERA|VIDEO (live)")
-    loop = CommandLoop(machine, sink, realtime=args.realtime)
-    try:
-        stats = loop.run(frames)
-    finally:
-        if hasattr(sink, "close"):
-            sink.close()
-    print(json.dumps({"frames": stats.frames, "skipped_frames": stats.skipped_frames,
-                      "dropped_frames": stats.dropped_frames, "events": stats.events,
-                      "sink_errors": stats.sink_errors}), file=sys.stderr)
-    if loop.source_error is not None:  # no video, no camera, a camera lost, a table that cannot be replayed
-        after = f" (the loop stopped after {stats.frames} frame(s))" if stats.frames else ""
-        raise InputError(f"{loop.source_error}{after}")
-    return 0
-
-
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", required=True, choices=("shrec17", "history", "table", "trajectory"),
                    help="shrec17 folder, point_history.csv, landmark table, or trajectory table (CSV/Parquet: "
@@ -312,18 +276,3 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     e.add_argument("--unknown-as-garbage", action="store_true",
                    help="score sequences whose label the model does not know as garbage instead of failing")
     e.set_defaults(func=_evaluate)
-
-    c = sub.add_parser("command-loop", help="start/stop-gated dynamic gestures -> robot task commands",
-                       description="Left hand start pose opens a window; the right-hand gesture in it becomes a "
-                                   "task command (printed, or sent over the command link with --link).")
-    c.add_argument("--startstop", required=True, help="start/stop SVM model")
-    c.add_argument("--model", required=True, help="dynamic gesture model (landmark input)")
-    c.add_argument("--table", help="replay this landmark table (needs handedness and frame columns)")
-    c.add_argument("--source", help="camera index, video or image folder (live, needs MediaPipe)")
-    c.add_argument("--command", action="append", metavar="GESTURE=TASK",
-                   help="map a gesture label to a robot task (home, hover, next, open, previous, stop)")
-    c.add_argument("--link", help="send task commands to this command link, e.g. tcp://127.0.0.1:8765")
-    c.add_argument("--token", help="command link token")
-    c.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's)")
-    c.add_argument("--realtime", action="store_true", help="pace a replayed table by its timestamps")
-    c.set_defaults(func=_command_loop)

@@ -21,6 +21,7 @@ from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
 from handsyn.emg.quality import check_channels
 from handsyn.errors import InputError
+from handsyn.extras import require
 from handsyn.gestures.emg_classifier import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.robots import SynergyMapping, load_robot
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
@@ -322,6 +323,7 @@ def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray)
 
 
 def _live(args: argparse.Namespace) -> int:
+    require("lsl", what="handsyn emg live")
     clf = EmgGestureClassifier.load(args.model)
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
                        timeout_s=args.timeout)
@@ -365,6 +367,7 @@ def _live(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    require("lsl", what="handsyn emg replay")
     rec = read_emg_file(args.file, args.format, args.rate)
     outlet = LslEmgOutlet(args.name, rec.rate_hz, rec.channel_names, source_id=args.source_id)
     print(f"streaming {rec.source} as LSL {args.name!r} (source_id {outlet.source_id}), {rec.n_channels} channels "

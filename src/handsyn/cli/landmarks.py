@@ -9,6 +9,7 @@ from handsyn.capture.batch import default_workers, detect_landmarks_parallel
 from handsyn.capture.ray_batch import ray_detect_landmarks
 from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
+from handsyn.extras import require
 
 __all__ = ["register", "run_landmarks", "TABLE_SUFFIXES"]
 
@@ -62,6 +63,7 @@ def run_landmarks(args: argparse.Namespace) -> int:
     if args.ray_token_file is not None and args.ray is None:
         raise InputError("--ray-token-file is for a Ray cluster: give --ray ADDRESS too")
     if args.ray is not None:
+        require("ray", what="handsyn landmarks --ray")
         rows = ray_detect_landmarks(args.input, out, address=args.ray,
                                     workers=args.workers, model_path=args.model, num_hands=args.num_hands,
                                     min_detection_confidence=args.min_confidence, token_file=args.ray_token_file)

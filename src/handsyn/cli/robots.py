@@ -13,6 +13,7 @@ from pathlib import Path
 from handsyn import link, sim  # lazy packages: only `robots serve` loads the server (and, with --sim, MuJoCo)
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import HandsynError, InputError
+from handsyn.extras import require_for
 from handsyn.link.auth import check_bind
 from handsyn.robots.spec import list_robots, load_robot
 
@@ -89,6 +90,8 @@ def _serve(args: argparse.Namespace) -> int:
         raise InputError(f"--stale-timeout must be > 0 s, got {args.stale_timeout}")
     if args.idle_timeout is not None and not args.idle_timeout > 0:
         raise InputError(f"--idle-timeout must be > 0 s, got {args.idle_timeout}")
+    require_for("handsyn robots serve", *([("--sim", "sim")] if args.sim else []),
+                *([("--record", "mcap")] if args.record else []))
     token = args.token or os.environ.get(TOKEN_ENV)
     spec = load_robot(args.name)
     check_bind(args.host, token, args.insecure, spec.name)  # fail before a (slow) simulation starts; warns later

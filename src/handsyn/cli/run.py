@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from handsyn.errors import InputError, NoHandError
+from handsyn.extras import require_for
 from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, gesture_recognizer
 from handsyn.robots import load_robot
 from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
@@ -74,6 +75,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _run(args: argparse.Namespace) -> int:
+    require_for("handsyn run", (None, "sim"), *([("--render", "video")] if args.render else []),
+                *([("--record", "mcap")] if args.record else []))
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames must be at least 1, got {args.max_frames}")
     source: str | int = int(args.source) if str(args.source).isdigit() else args.source

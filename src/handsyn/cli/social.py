@@ -1,4 +1,5 @@
-"""``handsyn say`` (speech + lip-sync) and ``handsyn arms handshake`` (the dual-arm QP in MuJoCo)."""
+"""``handsyn arms handshake|assembly`` (the dual-arm QP in MuJoCo) and ``handsyn social`` (the social robot end to
+end); ``handsyn say`` is in :mod:`handsyn.cli.say`."""
 from __future__ import annotations
 
 import argparse
@@ -11,6 +12,7 @@ import time
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError, excerpt
+from handsyn.extras import require_for
 from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
 from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
 from handsyn.link import CommandServer, TASK_NAMES
@@ -19,8 +21,6 @@ from handsyn.social.assembly import AssemblyBackend
 from handsyn.social.bus import env_token, run_behaviour, run_perception
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
 from handsyn.social.run import run_social
-from handsyn.social.lipsync import MAX_FPS, MIN_FPS
-from handsyn.social.say import say
 from handsyn.viz import VideoWriter, draw_caption
 
 __all__ = ["register", "EXIT_UNREACHED", "EXIT_TASKS_UNFINISHED", "parse_xyz", "parse_tasks"]
@@ -35,19 +35,6 @@ _COORDS = re.compile(r"^-\.?\d[0-9.eE+\-]*(,[-+]?[0-9.eE+\-]*)*$")
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
-    p = sub.add_parser("say", help="speak a sentence offline (espeak-ng): WAV, phonemes, visemes, figure",
-                       description="Synthesise TEXT with espeak-ng and schedule the robot's visemes (paper 004 "
-                                   "section 5.1: phonemes < 0.1 s dropped, cosine interpolation, forbidden "
-                                   "transitions closed first).")
-    p.add_argument("text", help="the sentence to speak (at most 2,000 characters; quote it)")
-    p.add_argument("-o", "--out", default="say_out", help="output folder (default say_out/)")
-    p.add_argument("--voice", default="en", help="espeak-ng voice (default en)")
-    p.add_argument("--wpm", type=int, default=160, help="speaking rate, words per minute (80-450)")
-    p.add_argument("--fps", type=float, default=100.0,
-                   help=f"viseme track samples per second ({MIN_FPS:g}-{MAX_FPS:g}, default 100)")
-    p.add_argument("--no-figure", action="store_true")
-    p.set_defaults(func=_say)
-
     a = sub.add_parser("arms", help="dual-arm motions of the social robot (paper 004 section 5.3)")
     ars = a.add_subparsers(dest="arms_cmd", metavar="MOTION")
     a.set_defaults(func=lambda args: (a.print_help(sys.stderr), 2)[1])   # no MOTION: usage error
@@ -128,7 +115,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     r.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
     r.add_argument("--distance", type=float, default=1.0, help="person's distance in front of the robot, m")
     r.add_argument("--no-render", action="store_true")
-    r.set_defaults(func=lambda a: run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
+    r.set_defaults(func=lambda a: _require_social(a) or run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
                                              not a.no_render, a.distance, model=a.model, window=a.window,
                                              hop=a.hop, min_score=a.min_score, hold=a.hold))
     # perceive / behave: the two processes social run starts; no help= keeps them out of the ACTION listing
@@ -156,6 +143,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     be.add_argument("--no-render", action="store_true")
     be.set_defaults(func=lambda a: run_behaviour(a.out, a.port_file, a.reactions, a.peer_timeout,
                                                  render=not a.no_render, token=env_token()))
+
+
+def _require_social(args: argparse.Namespace) -> None:
+    """``social run`` starts the perception and behaviour processes: check their extras first, in this one."""
+    require_for("handsyn social run", (None, "social"), *([] if args.no_render else [(None, "video")]))
 
 
 def parse_tasks(text: str | None) -> list[str]:
@@ -194,6 +186,7 @@ def _check_assembly_args(args: argparse.Namespace) -> str | None:
 def _assembly(args: argparse.Namespace) -> int:
     import asyncio
 
+    require_for("handsyn arms assembly", (None, "qp"), *([("--render", "video")] if args.render else []))
     names = [] if args.serve else parse_tasks(args.tasks)   # checked before the MuJoCo cell is built
     token = _check_assembly_args(args)
     backend = AssemblyBackend(realtime=args.realtime)
@@ -280,6 +273,8 @@ def parse_xyz(text: str) -> list[float]:
 
 
 def _handshake(args: argparse.Namespace) -> int:
+    require_for("handsyn arms handshake", *([(None, "qp")] if args.solver == "daqp" else []),
+                *([("--render", "video")] if args.render else []), *([("--record", "mcap")] if args.record else []))
     target = parse_xyz(args.to)
     ik = DualArmIK("dual_iiwa", solver=args.solver)
     client = CommandClient(args.link) if args.link else None
@@ -325,13 +320,3 @@ def _handshake(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, text + "\n")
     print(text)
     return 0 if plan.reached else EXIT_UNREACHED
-
-
-def _say(args: argparse.Namespace) -> int:
-    if not MIN_FPS <= args.fps <= MAX_FPS:   # NaN fails too
-        raise InputError(f"--fps must be a number of viseme samples per second in [{MIN_FPS:g}, {MAX_FPS:g}], "
-                         f"got {args.fps:g}")
-    paths = say(args.text, args.out, voice=args.voice, words_per_minute=args.wpm, fps=args.fps,
-                figure=not args.no_figure)
-    print(json.dumps(paths, indent=2))
-    return 0
