@@ -52,7 +52,8 @@ def test_the_help_is_the_same_with_no_module_loaded():
 @pytest.mark.parametrize("argv, module", [
     (["landmarks", "x.jpg", "-o", "x.csv"], "landmarks"), (["-v", "robots", "list"], "robots"),
     (["train", "static", "t.csv"], "static"), (["train", "startstop"], "dynamic"), (["train", "body"], "body"),
-    (["say", "hi"], "social"), (["--help"], None), ([], None), (["train"], None), (["nope"], None),
+    (["say", "hi"], "say"), (["arms", "handshake"], "social"), (["command-loop"], "command_loop"),
+    (["--help"], None), ([], None), (["train"], None), (["nope"], None),
 ])
 def test_command_module(argv, module):
     assert command_module(argv) == module
