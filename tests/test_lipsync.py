@@ -126,5 +126,6 @@ def test_without_the_engine_say_prints_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(speech, "_ENGINE", None)
     assert main(["say", "I am Nadine", "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert err.strip() == "handsyn: error: no speech engine: eSpeak NG is not installed (pip install espeakng-loader)"
+    assert err.strip() == ("handsyn: error: handsyn say needs the 'speech' extra (espeakng-loader is not installed): "
+                           "pip install 'handsyn[speech]'")
     assert not (tmp_path / "out").exists()

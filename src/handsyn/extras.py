@@ -36,7 +36,7 @@ class Extra:
 #: check that the two agree.
 EXTRAS: dict[str, Extra] = {
     "sim": Extra("MuJoCo: robot kinematics and mappings, simulation, rendering (run, demo, command-loop, pls, "
-                 "emg grasp, robots serve --sim, arms, social)", (("mujoco", "mujoco"),)),
+                 "emg, robots serve --sim, arms, social)", (("mujoco", "mujoco"),)),
     "video": Extra("writing MP4 videos (FFmpeg): demo, run --render, arms --render, social run",
                    (("imageio-ffmpeg", "imageio_ffmpeg"),)),
     "speech": Extra("offline speech with phoneme timings (espeak-ng): say, social run",

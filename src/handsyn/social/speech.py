@@ -34,7 +34,7 @@ _VOICE = re.compile(r"^[A-Za-z0-9_+-]{1,64}$")   # espeak-ng voice names: en, en
 
 
 class SpeechEngineUnavailable(HandsynError):
-    """eSpeak NG is not installed (``pip install espeakng-loader``) or failed to start."""
+    """eSpeak NG is not installed (``pip install 'handsyn[speech]'``) or failed to start."""
 
 
 @dataclass(frozen=True)
@@ -122,7 +122,7 @@ class _Engine:
             import espeakng_loader  # the wheel that bundles libespeak-ng and espeak-ng-data
         except ImportError:
             raise SpeechEngineUnavailable(
-                "no speech engine: eSpeak NG is not installed (pip install espeakng-loader)") from None
+                "no speech engine: eSpeak NG is not installed (pip install 'handsyn[speech]')") from None
         try:
             lib = ctypes.CDLL(espeakng_loader.get_library_path())
         except OSError as exc:
