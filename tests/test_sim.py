@@ -61,4 +61,9 @@ def test_render_side_by_side_for_the_demo(tmp_path):
     import imageio.v3 as iio
     frames = iio.imread(out, index=None)
     assert frames.shape[0] == 8 and frames.shape[1] == 240
-    assert iio.imread(png).shape[0] == 240
+    still = iio.imread(png)
+    assert still.shape == frames.shape[1:]
+    # the still is one of the video's frames, in RGB (OpenCV writes it: a BGR mix-up would show here)
+    diff = [np.abs(f.astype(float) - still).mean() for f in frames]
+    swapped = [np.abs(f.astype(float) - still[..., ::-1]).mean() for f in frames]
+    assert min(diff) < 3 and min(swapped) > 2 * min(diff) + 1, (min(diff), min(swapped))
