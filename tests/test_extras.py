@@ -179,7 +179,8 @@ def test_the_core_commands_run_with_every_extra_missing(tmp_path):
         if argv[0] == "synergies" and "--landmarks" in argv:
             import pandas as pd
             df = pd.read_csv(table)
-            df.assign(label=["open" if i < len(df) // 2 else "close" for i in range(len(df))]).to_csv(table, index=False)
+            labels = ["open" if i < len(df) // 2 else "close" for i in range(len(df))]
+            df.assign(label=labels).to_csv(table, index=False)
         out = _blocked_cli(ALL_OPTIONAL, *argv)
         assert out.returncode == 0, (argv, out.stderr)
         assert says in out.stdout + out.stderr, (argv, out.stdout, out.stderr)

@@ -5,9 +5,10 @@
 (:data:`EXTRAS`): ``pip install 'handsyn[sim]'``, or ``'handsyn[all]'`` for every extra but ``train-net``.
 
 A command that needs an extra calls :func:`require` before it does any work; a missing one is a
-:class:`MissingExtraError` whose message is the one line the CLI prints::
+:class:`MissingExtraError` whose message is the one line the CLI prints (here cut in two)::
 
-    handsyn: error: handsyn run --render needs the 'video' extra (imageio-ffmpeg is not installed): pip install 'handsyn[video]'
+    handsyn: error: handsyn run --render needs the 'video' extra (imageio-ffmpeg is not installed):
+    pip install 'handsyn[video]'
 
 :func:`require` looks the packages up with :func:`importlib.util.find_spec`, without importing them (importing
 MuJoCo fixes its GL backend, which :mod:`handsyn.mujoco_gl` must choose first). An import that still fails later,

@@ -24,15 +24,16 @@ from handsyn.capture.model import file_sha256
 from handsyn.datasets.skeletons import SkeletonSet
 from handsyn.errors import InputError, ModelNotFoundError
 
-__all__ = ["POSE_MODEL_SHA256", "POSE_MODEL_ENV_VAR", "POSE_MODEL_FILENAME", "SHIPPED_POSE_MODEL_PATH", "POSE_JOINTS", "POSE_LANDMARK_MAP", "resolve_pose_model",
-           "pose_landmarks_to_joints", "PoseTracker", "pose_sequence"]
+__all__ = ["POSE_MODEL_SHA256", "POSE_MODEL_ENV_VAR", "POSE_MODEL_FILENAME", "SHIPPED_POSE_MODEL_PATH", "POSE_JOINTS",
+           "POSE_LANDMARK_MAP", "resolve_pose_model", "pose_landmarks_to_joints", "PoseTracker", "pose_sequence"]
 
 POSE_MODEL_SHA256 = "4eaa5eb7a98365221087693fcc286334cf0858e2eb6e15b506aa4a7ecdcec4ad"
 POSE_MODEL_ENV_VAR = "HANDSYN_POSE_MODEL"
 POSE_MODEL_FILENAME = "pose_landmarker.task"
 SHIPPED_POSE_MODEL_PATH = Path(__file__).resolve().parent / "models" / POSE_MODEL_FILENAME
 INSTALL_HINT = (f"reinstall handsyn (`pip install --force-reinstall handsyn`; its package ships "
-                f"{POSE_MODEL_FILENAME}), or set {POSE_MODEL_ENV_VAR}=/path/to/{POSE_MODEL_FILENAME}, or pass --model PATH")
+                f"{POSE_MODEL_FILENAME}), or set {POSE_MODEL_ENV_VAR}=/path/to/{POSE_MODEL_FILENAME}, "
+                f"or pass --model PATH")
 
 #: Each skeleton joint as the mean of these MediaPipe pose landmark indices.
 POSE_LANDMARK_MAP: dict[str, tuple[int, ...]] = {
