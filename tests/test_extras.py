@@ -180,7 +180,7 @@ def test_the_core_commands_run_with_every_extra_missing(tmp_path):
             import pandas as pd
             df = pd.read_csv(table)
             labels = ["open" if i < len(df) // 2 else "close" for i in range(len(df))]
-            df.assign(label=labels).to_csv(table, index=False)
+            pd.concat([df, pd.Series(labels, name="label")], axis=1).to_csv(table, index=False)
         out = _blocked_cli(ALL_OPTIONAL, *argv)
         assert out.returncode == 0, (argv, out.stderr)
         assert says in out.stdout + out.stderr, (argv, out.stdout, out.stderr)
