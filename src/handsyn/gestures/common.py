@@ -492,7 +492,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
     def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
                 ) -> np.ndarray:
         """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`)."""
-        return self.classes_[np.argmax(self.predict_proba(landmarks, image_size, unknown_aspect), axis=1)]
+        proba = self.predict_proba(landmarks, image_size, unknown_aspect)  # first: NotFittedError before fit
+        return self.classes_[np.argmax(proba, axis=1)]
 
     def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str | float = "combined"
                       ) -> tuple[np.ndarray, np.ndarray]:

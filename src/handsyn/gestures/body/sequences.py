@@ -101,6 +101,8 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
     Attributes
     ----------
     classes_ : ndarray of str (C,)
+    joint_names_ : tuple of str (J,)
+        Joint order of the training sequences: what :meth:`predict` assumes when given no ``joint_names``.
     joints_ : tuple of str
         Joint names the model reads, looked up by name in each input.
     estimator_ : MovingPoseClassifier, TemporalFeatureClassifier or sklearn Pipeline
@@ -123,6 +125,11 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         self.k = k
         self.n_neighbors = n_neighbors
         self.candidates = candidates
+
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of (frames, joints, 3) sequences and the joint names
+        return tags
 
     @property
     def _active(self) -> str:
@@ -207,6 +214,7 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         else:
             self.chosen_method_ = self.method
         self._fit_active(sequences, y, joint_names, ids)
+        self.joint_names_ = tuple(str(j) for j in joint_names)
         return self
 
     def _candidate(self, method: str) -> "BodySequenceRecognizer":
@@ -281,15 +289,19 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
                              ("clf", KNeighborsClassifier(n_neighbors=self.k))])
         return Pipeline([("features", feat), ("clf", last)])
 
-    def predict_proba(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str],
+    def predict_proba(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
                       ids: Sequence[str] | None = None) -> np.ndarray:
         """Per-class scores (n, C) in :attr:`classes_` order (probabilities, frame-vote shares for moving-pose, or
-        softmax of negative energies)."""
+        softmax of negative energies); ``joint_names`` (J,) default: the training order, :attr:`joint_names_`."""
         check_is_fitted(self, "estimator_")
-        D = self._descriptor_input(sequences, joint_names, ids)
+        names = getattr(self, "joint_names_", None) if joint_names is None else joint_names
+        if names is None:  # a model read from a file records the joints it reads, not the training order
+            raise InputError("give the joint names of the sequences: this model does not know their joint order")
+        D = self._descriptor_input(sequences, names, ids)
         return np.asarray(self.estimator_.predict_proba(D), dtype=float)
 
-    def predict(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str],
+    def predict(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
                 ids: Sequence[str] | None = None) -> np.ndarray:
-        """Best label per sequence (n,)."""
-        return self.classes_[self.predict_proba(sequences, joint_names, ids).argmax(1)]
+        """Best label per sequence (n,) (arguments as :meth:`predict_proba`)."""
+        proba = self.predict_proba(sequences, joint_names, ids)  # first: NotFittedError before fit
+        return self.classes_[proba.argmax(1)]
