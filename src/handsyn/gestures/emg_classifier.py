@@ -125,10 +125,16 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         self.deadzone = deadzone
         self.random_state = random_state
 
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a list of EmgRecording (samples, channels) at one rate
+        return tags
+
     # -- signal -> features -------------------------------------------------------------------------------------
     def make_highpass(self, source: str = "EMG stream") -> CausalFilter:
         """A fresh causal high-pass filter (4th-order Butterworth at ``highpass_hz``) for the model's rate and
         channels: what every recording passes through before windowing."""
+        check_is_fitted(self, "rate_hz_")
         return CausalFilter(butter_sos(4, self.highpass_hz, self.rate_hz_, "highpass", source), self.n_channels_)
 
     def _check_recording(self, rec: EmgRecording) -> None:

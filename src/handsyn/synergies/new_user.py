@@ -35,6 +35,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
@@ -185,8 +186,15 @@ class NewUserSynergies(BaseEstimator):
         self.auto_gallery = auto_gallery
         self.step = step
 
-    def fit(self, gallery: np.ndarray) -> NewUserSynergies:
-        """``gallery`` (n_subjects, n_samples, n_joints): the training subjects' aligned recordings."""
+    def __sklearn_tags__(self) -> Any:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # input is a gallery (subjects, samples, joints)
+        tags.input_tags.three_d_array = True
+        return tags
+
+    def fit(self, gallery: np.ndarray, y: None = None) -> NewUserSynergies:
+        """``gallery`` (n_subjects, n_samples, n_joints): the training subjects' aligned recordings; ``y`` is
+        ignored (scikit-learn's signature)."""
         G = _gallery(gallery)
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
