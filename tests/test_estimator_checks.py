@@ -2,18 +2,24 @@
 
 Estimators that take an ``(n_samples, n_features)`` matrix run scikit-learn's whole suite
 (:func:`~sklearn.utils.estimator_checks.parametrize_with_checks`). The others take landmarks (n, 21, 2|3), profiles
-(n, joints, T) or lists of sequences; their tags say so (``input_tags.two_d_array = False``), which makes
-scikit-learn skip its data checks by design (they feed random matrices of any width). For those, scikit-learn's
-data-independent API checks run here, and the core data checks are repeated on input of the right shape:
-NotFittedError before fit, ``fit`` returns self and adds only ``_`` attributes without touching parameters, a
-clone refits to the same result, fitting twice gives the same result.
+(n, joints, T), galleries (subjects, samples, joints), EMG recordings or lists of sequences; their tags say so
+(``input_tags.two_d_array = False``), which makes scikit-learn skip its data checks by design (they feed random
+matrices of any width). For those, scikit-learn's data-independent API checks run here, and the core data checks
+are repeated on real input of the right shape (:data:`SHAPED`): NotFittedError before fit, ``fit`` returns self and
+adds only ``_`` attributes without touching parameters, a clone refits to the same result, fitting twice gives the
+same result.
 
-:data:`SKIPPED_BY_DESIGN` is the one list of what does not run and why (docs/gestures.md, "scikit-learn
-compatibility").
+:data:`SKIPPED_BY_DESIGN` is the one list of what does not run and why, :data:`CHECKED_ELSEWHERE` the estimators
+whose checks live in another test file; :func:`test_every_exported_estimator_is_checked` finds every estimator in
+the public ``__all__`` of handsyn's modules and fails on one that is in none of these lists (docs/gestures.md,
+"scikit-learn compatibility").
 """
 from __future__ import annotations
 
 import copy
+import importlib
+import inspect
+import pkgutil
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -31,11 +37,14 @@ from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or
                                             check_parameters_default_constructible, check_set_params,
                                             check_valid_tag_types, parametrize_with_checks)
 
+import handsyn
+from handsyn.capture.emg import list_emg_files, read_3dc_file
 from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.datasets.skeletons import read_skeleton_npz
 from handsyn.emg.envelope import RestThreshold
-from handsyn.gestures import StaticGestureClassifier
-from handsyn.gestures.body import LMNN, EnergyClassifier, FusedFeatures, fuse_inputs, key_frames
+from handsyn.gestures import CommonGestureClassifier, EmgGestureClassifier, StaticGestureClassifier
+from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
+                                   MovingPoseClassifier, fuse_inputs, key_frames, valid_frames)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.model import DynamicGestureModel
@@ -43,12 +52,15 @@ from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier
 from handsyn.synergies.extraction import PosturalSynergies, TimeVaryingSynergies
+from handsyn.hand.angles import flexion_angles
 from handsyn.synergies.gesture_table import synthetic_gesture_profiles
+from handsyn.synergies.new_user import NewUserSynergies
 from handsyn.synergies.pls import PLSControlLaw
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor
 
-FIX = Path(__file__).parent / "fixtures" / "static"
-SKELETONS = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
+FIXTURES = Path(__file__).parent / "fixtures"
+FIX = FIXTURES / "static"
+SKELETONS = FIXTURES / "skeletons" / "msr3d_small.npz"
 
 # -- the one list of what scikit-learn's suite does not run, and why ---------------------------------------------
 SKIPPED_BY_DESIGN: dict[str, str] = {
@@ -63,8 +75,23 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
     "HmmlearnHMM": "input is a list of integer symbol sequences; score takes one sequence",
     "FusedFeatures": "a row is skeleton frames (3 x joints x frames, joint-major) then hand values: its width and "
                      "layout are fixed by joint_names, n_frames and n_hand",
+    "CommonGestureClassifier": "input is landmarks (n, 21, 2|3) plus optional image size / aspect",
+    "EmgGestureClassifier": "input is a list of EmgRecording (samples, channels) at one rate, labelled by y or "
+                            "by the recordings themselves",
+    "NewUserSynergies": "input is a gallery (subjects, samples, joints); its output is adapt(samples, index), "
+                        "one user's synergies",
+    "BodySequenceRecognizer": "input is a list of skeleton sequences (T_i, J, 3) plus the J joint names",
+    "MovingPoseClassifier": "input is a list of skeleton sequences (T_i, J, 3) in the order of joint_names",
 }
 """Estimators whose tags make scikit-learn skip its data checks (``input_tags.two_d_array = False``)."""
+
+CHECKED_ELSEWHERE: dict[str, str] = {
+    "MotionNetClassifier": "fitting needs PyTorch (the optional extra train-net): tests/test_dynamic_motion_net.py "
+                           "runs the same API checks, and fit / predict / clone-refit (seeded, to 1e-6) with torch",
+    "NetEnsembleClassifier": "fitting needs PyTorch (the optional extra train-net): tests/test_dynamic_motion_net.py "
+                             "runs the same API checks, and fit / predict / save-load with torch",
+}
+"""Exported estimators whose scikit-learn checks are in another test file, and why."""
 
 EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {
     "StartStopSVM": {},
@@ -79,9 +106,11 @@ EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {
 
 
 # -- matrix estimators: scikit-learn's whole suite --------------------------------------------------------------
-@parametrize_with_checks([StartStopSVM(C=1.0), PosturalSynergies(), EnergyClassifier(max_iter=5), LMNN(max_iter=5),
-                          PLSControlLaw(n_components=2), RestThreshold()],
-                         expected_failed_checks=lambda est: EXPECTED_FAILED_CHECKS[type(est).__name__])
+_SUITE = [StartStopSVM(C=1.0), PosturalSynergies(), EnergyClassifier(max_iter=5), LMNN(max_iter=5),
+          PLSControlLaw(n_components=2), RestThreshold()]
+
+
+@parametrize_with_checks(_SUITE, expected_failed_checks=lambda est: EXPECTED_FAILED_CHECKS[type(est).__name__])
 def test_sklearn_suite(estimator: BaseEstimator, check: Callable[[BaseEstimator], None]) -> None:
     check(estimator)
 
@@ -128,6 +157,32 @@ def _fused_rows() -> tuple[tuple[Any, ...], dict[str, Any]]:
     return (fuse_inputs(np.concatenate([key_frames(q, s.joints) for q in s.sequences])),), {}
 
 
+def _emg_recordings() -> tuple[tuple[Any, ...], dict[str, Any]]:
+    # real 3DC slices, classes 0 / 7 / 8, labelled by their file names
+    return ([read_3dc_file(i.path) for i in list_emg_files(FIXTURES / "emg" / "3dc" / "train", "3dc")],), {}
+
+
+def _angle_gallery() -> tuple[tuple[Any, ...], dict[str, Any]]:
+    # three recordings of 40 postures (flexion angles, rad): two stretches of the bundled video, the held-out
+    # person's video
+    a = np.load(FIXTURES / "robots" / "human_hand_video_200-349.npz")["world"]
+    b = np.load(FIXTURES / "robots" / "gesture_test_video_every4.npz")["world_landmarks"]
+    return (np.radians(flexion_angles(np.stack([a[:40], a[100:140], b[:40]]).astype(float))),), {}
+
+
+def _skeleton_sequences(drop_lost: bool = False, subjects: int = 6) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    # real MSRAction3D sequences of three actions
+    s = read_skeleton_npz(SKELETONS)
+    keep = [i for i, subj in enumerate(s.subjects) if int(subj) <= subjects]
+    seqs = [s.sequences[i] for i in keep]
+    if drop_lost:
+        seqs = [q[valid_frames(q)] for q in seqs]
+    labels = np.asarray(s.labels)[keep]
+    if drop_lost:
+        return (seqs, labels), {}
+    return (seqs, labels), {"joint_names": s.joints, "subjects": np.asarray(s.subjects)[keep]}
+
+
 # name -> (small estimator, data factory, methods to call after fit)
 SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[str, Any]]], tuple[str, ...]]] = {
     "StaticGestureClassifier": (StaticGestureClassifier(model="lda"), _landmarks, ("predict", "predict_proba")),
@@ -144,6 +199,14 @@ SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[
     "DiscreteHMM": (DiscreteHMM(n_states=3, n_iter=5), _symbols, ("score",)),
     "HmmlearnHMM": (HmmlearnHMM(n_states=3, n_iter=5), _symbols, ("score",)),
     "FusedFeatures": (FusedFeatures(joint_names=read_skeleton_npz(SKELETONS).joints), _fused_rows, ("transform",)),
+    "CommonGestureClassifier": (CommonGestureClassifier(n_augment=1, hidden=16), _landmarks,
+                                ("predict", "predict_proba")),
+    "EmgGestureClassifier": (EmgGestureClassifier(), _emg_recordings, ("predict", "score")),
+    "NewUserSynergies": (NewUserSynergies(step=8), _angle_gallery, ("adapt",)),
+    "BodySequenceRecognizer": (BodySequenceRecognizer(), lambda: _skeleton_sequences(subjects=3),
+                               ("predict", "predict_proba")),
+    "MovingPoseClassifier": (MovingPoseClassifier(joint_names=read_skeleton_npz(SKELETONS).joints, n_neighbors=3),
+                             lambda: _skeleton_sequences(drop_lost=True), ("predict", "predict_proba")),
 }
 
 API_CHECKS = (check_estimator_cloneable, check_estimator_tags_renamed, check_valid_tag_types, check_estimator_repr,
@@ -168,6 +231,10 @@ def test_sklearn_api_checks(name: str, check: Callable[..., None]) -> None:
 def _call(est: BaseEstimator, method: str, data: tuple[Any, ...]) -> Any:
     if method == "score" and isinstance(est, (DiscreteHMM, HmmlearnHMM)):
         return np.array([est.score(s) for s in data[0]])
+    if method == "adapt":  # NewUserSynergies: the first subject as a new user, from every step-th sample
+        index = np.arange(0, data[0].shape[1], est.step)
+        syn = est.adapt(data[0][0][index], index)
+        return syn.offset, syn.basis
     if method == "score" and len(data) > 1:
         return est.score(*data)
     return getattr(est, method)(data[0])
@@ -184,7 +251,7 @@ def _same(a: Any, b: Any) -> None:
 @pytest.mark.parametrize("name", sorted(SHAPED))
 def test_shaped_data_checks(name: str) -> None:
     proto, make_data, methods = SHAPED[name]
-    data, _ = make_data()
+    data, fit_kw = make_data()
     est = clone(proto)
     for method in methods:  # check_estimators_unfitted
         with pytest.raises(NotFittedError):
@@ -193,7 +260,7 @@ def test_shaped_data_checks(name: str) -> None:
     before = set(vars(est))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert est.fit(*data) is est  # check_estimators_fit_returns_self
+        assert est.fit(*data, **fit_kw) is est  # check_estimators_fit_returns_self
     # check_dont_overwrite_parameters: parameters untouched, only private or trailing-underscore attributes added
     assert repr(est.get_params()) == repr(params)
     added = set(vars(est)) - before
@@ -202,11 +269,11 @@ def test_shaped_data_checks(name: str) -> None:
     # check_fit_idempotent, and a clone of a fitted estimator is unfitted and refits to the same model
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        est.fit(*data)
+        est.fit(*data, **fit_kw)
         again = clone(est)
         with pytest.raises(NotFittedError):
             _call(again, methods[0], data)
-        again.fit(*data)
+        again.fit(*data, **fit_kw)
     for m in methods:
         _same(_call(est, m, data), first[m])
         _same(_call(again, m, data), first[m])
@@ -230,3 +297,39 @@ def test_dynamic_model_checks_its_parameters_in_fit_not_init() -> None:
         est.fit(X, y)
     with pytest.raises(ValueError, match="unknown input kind 'video'"):
         est.set_params(method="temporal").fit(X, y)
+
+
+# -- no estimator escapes the checks ----------------------------------------------------------------------------
+def _exported_estimators() -> tuple[dict[str, set[str]], list[str]]:
+    """``{class name: modules exporting it}`` over the ``__all__`` of every public handsyn module, and the modules
+    that could not be imported because a third-party package (an optional extra) is missing."""
+    found: dict[str, set[str]] = {}
+    missing = []
+    for info in pkgutil.walk_packages(handsyn.__path__, "handsyn."):
+        if any(part.startswith("_") for part in info.name.split(".")):
+            continue
+        try:
+            module = importlib.import_module(info.name)
+        except ModuleNotFoundError as exc:
+            if (exc.name or "").split(".")[0] == "handsyn":
+                raise
+            missing.append(f"{info.name} (needs {exc.name})")
+            continue
+        for name in getattr(module, "__all__", ()):
+            obj = getattr(module, name, None)
+            if inspect.isclass(obj) and issubclass(obj, BaseEstimator) and obj.__module__.startswith("handsyn."):
+                found.setdefault(obj.__name__, set()).add(info.name)
+    return found, missing
+
+
+def test_every_exported_estimator_is_checked() -> None:
+    found, missing = _exported_estimators()
+    suite = {type(e).__name__ for e in _SUITE}
+    assert not (suite & set(SHAPED)) and not (set(CHECKED_ELSEWHERE) & (suite | set(SHAPED)))
+    unchecked = {n: sorted(m) for n, m in found.items() if n not in suite | set(SHAPED) | set(CHECKED_ELSEWHERE)}
+    assert not unchecked, f"estimators under no scikit-learn check (add them to this file): {unchecked}"
+    assert all(CHECKED_ELSEWHERE.values()) and all(SKIPPED_BY_DESIGN.values())
+    if missing:  # a core install: the estimators of the missing extras cannot be looked for
+        pytest.skip(f"modules not importable without their extras: {', '.join(missing)}")
+    # every listed estimator is still exported (a renamed one must not leave a stale entry)
+    assert suite | set(SHAPED) | set(CHECKED_ELSEWHERE) == set(found)
