@@ -42,9 +42,11 @@ from handsyn.capture.emg import list_emg_files, read_3dc_file
 from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.datasets.skeletons import read_skeleton_npz
 from handsyn.emg.envelope import RestThreshold
+from handsyn.errors import InputError
 from handsyn.gestures import CommonGestureClassifier, EmgGestureClassifier, StaticGestureClassifier
 from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
-                                   MovingPoseClassifier, fuse_inputs, key_frames, valid_frames)
+                                   MovingPoseClassifier, fuse_inputs, key_frames, load_body_model, save_body_model,
+                                   valid_frames)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.model import DynamicGestureModel
@@ -297,6 +299,22 @@ def test_dynamic_model_checks_its_parameters_in_fit_not_init() -> None:
         est.fit(X, y)
     with pytest.raises(ValueError, match="unknown input kind 'video'"):
         est.set_params(method="temporal").fit(X, y)
+
+
+def test_body_recognizer_predicts_in_the_training_joint_order_unless_told(tmp_path: Path) -> None:
+    (X, y), kw = _skeleton_sequences(subjects=3)
+    model = BodySequenceRecognizer("temporal-lda").fit(X, y, kw["joint_names"])
+    assert model.joint_names_ == tuple(kw["joint_names"])
+    np.testing.assert_array_equal(model.predict(X), model.predict(X, kw["joint_names"]))
+    # the same sequences with their joints in reverse order, and the names to match
+    flipped = [q[:, ::-1] for q in X]
+    np.testing.assert_allclose(model.predict_proba(flipped, kw["joint_names"][::-1]), model.predict_proba(X))
+    assert np.mean(model.predict(X) == y) > 0.9
+    # a model file records the joints it reads, not the training order: the names must be given
+    loaded, _ = load_body_model(save_body_model(model, tmp_path / "body.hsm"))
+    with pytest.raises(InputError, match="give the joint names of the sequences"):
+        loaded.predict(X)
+    np.testing.assert_array_equal(loaded.predict(X, kw["joint_names"]), model.predict(X))
 
 
 # -- no estimator escapes the checks ----------------------------------------------------------------------------
