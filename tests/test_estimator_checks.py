@@ -5,14 +5,14 @@ Estimators that take an ``(n_samples, n_features)`` matrix run scikit-learn's wh
 (n, joints, T), galleries (subjects, samples, joints), EMG recordings or lists of sequences; their tags say so
 (``input_tags.two_d_array = False``), which makes scikit-learn skip its data checks by design (they feed random
 matrices of any width). For those, scikit-learn's data-independent API checks run here, and the core data checks
-are repeated on real input of the right shape (:data:`SHAPED`): NotFittedError before fit, ``fit`` returns self and
-adds only ``_`` attributes without touching parameters, a clone refits to the same result, fitting twice gives the
-same result.
+are repeated on input of the right shape (:data:`SHAPED`; real fixtures where the input is measured): NotFittedError
+before fit, ``fit`` returns self and adds only ``_`` attributes without touching parameters, a clone refits to the
+same result, fitting twice gives the same result.
 
 :data:`SKIPPED_BY_DESIGN` is the one list of what does not run and why, :data:`CHECKED_ELSEWHERE` the estimators
-whose checks live in another test file; :func:`test_every_exported_estimator_is_checked` finds every estimator in
-the public ``__all__`` of handsyn's modules and fails on one that is in none of these lists (docs/gestures.md,
-"scikit-learn compatibility").
+whose data checks live in another test file (fitting them needs PyTorch);
+:func:`test_every_exported_estimator_is_checked` finds every estimator in the public ``__all__`` of handsyn's
+modules and fails on one that is in none of these lists (docs/gestures.md, "scikit-learn compatibility").
 """
 from __future__ import annotations
 
@@ -50,6 +50,7 @@ from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, EnergyClassifie
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.model import DynamicGestureModel
+from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier
@@ -88,12 +89,12 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
 """Estimators whose tags make scikit-learn skip its data checks (``input_tags.two_d_array = False``)."""
 
 CHECKED_ELSEWHERE: dict[str, str] = {
-    "MotionNetClassifier": "fitting needs PyTorch (the optional extra train-net): tests/test_dynamic_motion_net.py "
-                           "runs the same API checks, and fit / predict / clone-refit (seeded, to 1e-6) with torch",
-    "NetEnsembleClassifier": "fitting needs PyTorch (the optional extra train-net): tests/test_dynamic_motion_net.py "
-                             "runs the same API checks, and fit / predict / save-load with torch",
+    "MotionNetClassifier": "fitting needs PyTorch (the optional extra train-net): the API checks run here, fit / "
+                           "predict / a seeded clone refit (to 1e-6) in tests/test_dynamic_motion_net.py with torch",
+    "NetEnsembleClassifier": "fitting needs PyTorch (the optional extra train-net): the API checks run here, fit / "
+                             "predict / save-load in tests/test_dynamic_motion_net.py with torch",
 }
-"""Exported estimators whose scikit-learn checks are in another test file, and why."""
+"""Exported estimators whose data checks are in another test file, and why (their API checks run here)."""
 
 EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {
     "StartStopSVM": {},
@@ -223,11 +224,13 @@ def test_every_shaped_estimator_is_listed_with_its_reason() -> None:
 
 
 @pytest.mark.parametrize("check", API_CHECKS, ids=lambda c: c.__name__)
-@pytest.mark.parametrize("name", sorted(SHAPED))
+@pytest.mark.parametrize("name", sorted([*SHAPED, *CHECKED_ELSEWHERE]))
 def test_sklearn_api_checks(name: str, check: Callable[..., None]) -> None:
+    est = SHAPED[name][0] if name in SHAPED else {"MotionNetClassifier": MotionNetClassifier(),
+                                                  "NetEnsembleClassifier": NetEnsembleClassifier()}[name]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        check(name, clone(SHAPED[name][0]))
+        check(name, clone(est))
 
 
 def _call(est: BaseEstimator, method: str, data: tuple[Any, ...]) -> Any:
