@@ -107,8 +107,12 @@ def test_partial_dynamic_run_records_its_experiments_in_the_make_command(tmp_pat
 def test_images_record_the_commit_that_made_them(tmp_path):
     """`make images` (the last part of `make results`) writes docs/images/provenance.json beside the pictures it
     makes, with the command and the make target."""
-    r = _make("-n", "images", venv=tmp_path / "no-venv")
+    data = tmp_path / "shared"                      # the inputs make checks before anything runs
+    (data / "robot_hands").mkdir(parents=True)
+    (data / "hand_media").mkdir()
+    (data / "hand_media" / "samples_gesture_test_video.mp4").write_bytes(b"")
+    r = _make("-n", "images", f"SHARED_DATA={data}", venv=tmp_path / "no-venv")
     assert r.returncode == 0, r.stderr
-    assert ("HANDSYN_RESULTS_TARGET='make images' " in r.stdout
+    assert (f"HANDSYN_RESULTS_TARGET='make images SHARED_DATA={data}' " in r.stdout
             and "scripts/provenance.py record docs/images/provenance.json" in r.stdout), r.stdout
     assert "docs/images/side_by_side.png docs/images/demo_frame.png" in r.stdout
