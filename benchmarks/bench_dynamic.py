@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     # 1 + 2: HMMs of the hmm-global pipeline (8 states, 65 symbols), 14 gestures
     model = DynamicGestureModel("hmm-global").fit([s.landmarks for s in train], [s.label14 for s in train])
     clf = model.classifier_
-    from handsyn.gestures.dynamic.model import featurize
+    from handsyn.gestures.dynamic.dynamic_model import featurize
 
     tr_sym = clf.symbolize(featurize([s.landmarks for s in train], model.features_))
     te_sym = clf.symbolize(featurize([s.landmarks for s in test], model.features_))
@@ -160,9 +160,9 @@ def _temporal_rows(train: list, test: list) -> list:
 
     from handsyn.gestures.dynamic import DynamicGestureModel
     from handsyn.gestures.dynamic.lda import shrinkage_lda
-    from handsyn.gestures.dynamic.model import featurize
+    from handsyn.gestures.dynamic.dynamic_model import featurize
     from handsyn.gestures.dynamic.temporal import temporal_descriptor
-    from handsyn.threads import small_matrix_threads
+    from handsyn.blas_threads import small_matrix_threads
 
     rows = []
     X, y = [s.landmarks for s in train], np.array([str(s.label14) for s in train])

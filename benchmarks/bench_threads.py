@@ -4,7 +4,7 @@
 
 Runs the same CLI commands twice each in fresh processes: with ``HANDSYN_BLAS_THREADS=0`` (the pools as the
 library's default chose: one thread per core) and with handsyn's default (one BLAS thread while fitting, see
-``handsyn.threads``). ``OPENBLAS_NUM_THREADS`` / ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS`` are removed from the
+``handsyn.blas_threads``). ``OPENBLAS_NUM_THREADS`` / ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS`` are removed from the
 children's environment so the "left alone" case really is the library default. Wall-clock seconds.
 
 Needs ../shared/data (or $HANDSYN_SHARED_DATA): shrec17 and asl_letters.

@@ -43,7 +43,7 @@ from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cros
 from handsyn.gestures.dynamic.decision import GARBAGE
 from handsyn.gestures.dynamic.features import hand_length, palm_centre
 from handsyn.gestures.dynamic.lda import shrinkage_lda
-from handsyn.gestures.dynamic.model import featurize
+from handsyn.gestures.dynamic.dynamic_model import featurize
 from handsyn.gestures.dynamic.temporal import resample_sequence, temporal_descriptor
 
 ROOT = Path(__file__).resolve().parents[1]

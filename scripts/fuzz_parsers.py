@@ -61,7 +61,7 @@ def build_corpus(work: Path) -> dict[str, Any]:
     import pandas as pd
 
     from handsyn.datasets.point_history import read_point_history
-    from handsyn.gestures.dynamic.model import DynamicGestureModel
+    from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
     from handsyn.gestures.dynamic.startstop import StartStopSVM
 
     seeds = work / "seeds"
@@ -737,7 +737,7 @@ def main(argv: list[str] | None = None) -> int:
     threadpool_limits(1)
     import importlib
     importlib.import_module("handsyn.cli.main").build_parser()  # import every command module before forking
-    import handsyn.datasets.public, handsyn.runtime.command_loop, handsyn.gestures.dynamic.model  # noqa: E401,F401
+    import handsyn.datasets.public, handsyn.runtime.command_loop, handsyn.gestures.dynamic.dynamic_model  # noqa: E401,F401
     import handsyn.gestures.dynamic.startstop, handsyn.synergies.library, pyarrow.parquet  # noqa: E401,F401
     corpus = build_corpus(args.work)
     chosen = targets(corpus, args.work) + plugin_targets(args.work)

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 from conftest import ROOT, shared_path
 
-import handsyn.capture.model as model_mod
+import handsyn.capture.landmarker_models as model_mod
 from handsyn.capture import (
     MODEL_ENV_VAR,
     MODEL_SHA256,

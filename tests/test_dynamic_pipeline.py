@@ -164,7 +164,7 @@ def test_calibrated_dictionary_threshold_gives_the_asked_size():
 
 
 def test_thesis_pipeline_builds_a_compact_dictionary(subset):
-    from handsyn.gestures.dynamic.model import featurize
+    from handsyn.gestures.dynamic.dynamic_model import featurize
 
     Xtr, ytr, _, _ = subset
     F = featurize(Xtr, "f1f5-discrete")

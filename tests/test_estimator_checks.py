@@ -49,7 +49,7 @@ from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, EnergyClassifie
                                    valid_frames)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
-from handsyn.gestures.dynamic.model import DynamicGestureModel
+from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier

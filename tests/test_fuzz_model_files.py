@@ -22,7 +22,7 @@ from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.datasets.public import read_kazuhito_keypoints
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import ModelFileError
-from handsyn.gestures.dynamic.model import DynamicGestureModel
+from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.persist import load_model

@@ -55,7 +55,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.atomic": (0, "foundation"),
     "handsyn.mujoco_gl": (0, "foundation"),
     "handsyn.hand.topology": (0, "foundation"),
-    "handsyn.tasks": (0, "foundation"),
+    "handsyn.robot_tasks": (0, "foundation"),
     "handsyn.lazy": (0, "foundation"),
     "handsyn.yaml_keys": (0, "foundation"),
     "handsyn.persist": (1, "persist"),
@@ -178,7 +178,7 @@ def test_the_parser_sees_every_kind_of_import():
     assert ("handsyn.cli.main", "handsyn.cli") in {(i.importer, i.target) for i in IMPORTS if i.dynamic}
     assert any(i.in_function for i in IMPORTS)                             # imports inside functions
     # relative imports resolve against the file's package
-    assert _resolve_relative("handsyn.gestures.dynamic.model", False, 1, "hmm") == "handsyn.gestures.dynamic.hmm"
+    assert _resolve_relative("handsyn.gestures.dynamic.dynamic_model", False, 1, "hmm") == "handsyn.gestures.dynamic.hmm"
     assert _resolve_relative("handsyn.gestures.dynamic", True, 2, "evaluation") == "handsyn.gestures.evaluation"
     assert _resolve_relative("handsyn.robots.mapping.joint", False, 2, None) == "handsyn.robots"
 

@@ -59,7 +59,7 @@ def test_light_commands_load_no_heavy_library(argv):
 
 
 @pytest.mark.parametrize("module", ["handsyn.link.protocol", "handsyn.link.auth", "handsyn.robots.spec",
-                                    "handsyn.robots.safety", "handsyn.tasks"])
+                                    "handsyn.robots.safety", "handsyn.robot_tasks"])
 def test_light_modules_load_no_heavy_library(module):
     got = _probe(f"import {module}\nRC = 0")
     assert got["loaded"] == [], f"import {module} loaded {got['loaded']}"
@@ -77,7 +77,7 @@ def test_one_task_vocabulary():
     """The gesture state machine and the command link speak the same tuple, from the foundation."""
     from handsyn.gestures.dynamic.state_machine import TASKS as machine_tasks
     from handsyn.link.protocol import TASK_NAMES
-    from handsyn.tasks import TASKS
+    from handsyn.robot_tasks import TASKS
     assert TASKS == ("home", "hover", "next", "open", "previous", "stop")
     assert machine_tasks is TASKS and TASK_NAMES is TASKS and handsyn.link.TASK_NAMES is TASKS
 

@@ -15,7 +15,7 @@ from handsyn.synergies import (
     solve_l1,
     synthetic_gesture_profiles,
 )
-from handsyn.synergies.olikkal import cyclic_folds
+from handsyn.synergies.paper_reproduction import cyclic_folds
 
 
 def _cvxpy_objective(B: np.ndarray, g: np.ndarray, l: float) -> float:

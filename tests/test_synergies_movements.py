@@ -12,7 +12,7 @@ from handsyn.synergies import (
     smooth_angles,
     synthetic_gesture_profiles,
 )
-from handsyn.synergies.olikkal import movement_summary
+from handsyn.synergies.paper_reproduction import movement_summary
 
 
 def test_shifted_banks_rebuild_delayed_gestures():

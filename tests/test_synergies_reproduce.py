@@ -14,7 +14,7 @@ from handsyn.persist import load_model, save_model
 from handsyn.synergies import GestureLibrary, default_reconstructor, posture_to_velocity_profile, \
     synthetic_gesture_postures, synthetic_gesture_profiles
 from handsyn.synergies.inputs import read_profile_file, write_profile_csv
-from handsyn.synergies.olikkal import cyclic_folds
+from handsyn.synergies.paper_reproduction import cyclic_folds
 
 FIXTURES = Path(__file__).parent / "fixtures" / "synergies"
 
@@ -152,7 +152,7 @@ def test_model_file_is_checked_on_load(tmp_path):
 def test_the_experiment_runs_on_real_mediapipe_postures():
     from conftest import shared_path
 
-    from handsyn.synergies.olikkal import asl_letter_profiles, real_data_summary
+    from handsyn.synergies.paper_reproduction import asl_letter_profiles, real_data_summary
 
     csv = shared_path("asl_letters", "asl_letters.csv")
     names, profiles = asl_letter_profiles(csv)

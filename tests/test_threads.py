@@ -1,4 +1,4 @@
-"""One BLAS thread while fitting small-matrix models (handsyn.threads), and the HANDSYN_BLAS_THREADS override."""
+"""One BLAS thread while fitting small-matrix models (handsyn.blas_threads), and the HANDSYN_BLAS_THREADS override."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,7 +7,7 @@ from threadpoolctl import threadpool_info
 
 from handsyn.errors import InputError
 from handsyn.gestures.static_classifier import StaticGestureClassifier
-from handsyn.threads import fit_blas_threads, small_matrix_threads
+from handsyn.blas_threads import fit_blas_threads, small_matrix_threads
 
 
 def _blas_threads() -> list[int]:

@@ -261,7 +261,7 @@ def _options_call(case: Path) -> Any:
     method, states, margin, pmargin = (os.fsdecode(p.replace(b"\0", b"")) for p in parts[:4])
     model = str(_OUT / "options.zip")
     argv = ["train", "dynamic", "--data", str(_HISTORY_TINY), "--format", "history", "-o", model]
-    from handsyn.gestures.dynamic.model import METHODS
+    from handsyn.gestures.dynamic.dynamic_model import METHODS
     if method.strip() in METHODS and not method.strip().startswith("net"):
         argv.append(f"--method={method.strip()}")   # argparse choices; NAME=VALUE: a value may start with "-"
     if states != "-":

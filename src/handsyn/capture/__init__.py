@@ -16,7 +16,7 @@ from handsyn.capture.frames import (
     source_kind,
     source_name,
 )
-from handsyn.capture.model import (
+from handsyn.capture.landmarker_models import (
     INSTALL_HINT,
     MODEL_ENV_VAR,
     MODEL_FILENAME,

@@ -25,7 +25,7 @@ import pandas as pd
 
 from handsyn.capture._quiet import native_stderr_silenced
 from handsyn.capture.frames import Frame, frame_count, iter_frames, source_fps, source_kind, source_name
-from handsyn.capture.model import resolve_model_path
+from handsyn.capture.landmarker_models import resolve_model_path
 from handsyn.capture.observation import HandObservation
 from handsyn.capture.table import observations_to_table
 from handsyn.errors import InputError, NoHandError

@@ -20,7 +20,7 @@ import numpy as np
 
 from handsyn.capture._quiet import native_stderr_silenced
 from handsyn.capture.frames import Source, iter_frames, source_name
-from handsyn.capture.model import file_sha256
+from handsyn.capture.landmarker_models import file_sha256
 from handsyn.datasets.skeletons import SkeletonSet
 from handsyn.errors import InputError, ModelNotFoundError
 

@@ -17,7 +17,7 @@ from handsyn.datasets.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPP
 from handsyn.errors import InputError, shorten
 from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
 from handsyn.gestures.body.live import BodyStreamRecognizer
-from handsyn.gestures.body.model import load_body_model, save_body_model
+from handsyn.gestures.body.model_file import load_body_model, save_body_model
 from handsyn.gestures.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
 
 __all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats"]

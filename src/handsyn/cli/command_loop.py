@@ -12,7 +12,7 @@ import sys
 from handsyn.cli.dynamic import _margin_option
 from handsyn.datasets.landmark_table import read_landmark_table
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic.model import DynamicGestureModel
+from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.dynamic.state_machine import GestureStateMachine
 from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frames_from_capture, frames_from_table

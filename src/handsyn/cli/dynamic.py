@@ -21,7 +21,7 @@ from handsyn.errors import InputError, excerpt
 from handsyn.extras import require_for
 from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
 from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
-from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel
+from handsyn.gestures.dynamic.dynamic_model import METHODS, DynamicGestureModel
 from handsyn.gestures.dynamic.sequences import load_sequences
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.evaluation import confusion_table, plot_confusion

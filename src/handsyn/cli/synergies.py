@@ -22,7 +22,7 @@ from handsyn.synergies import (THUMB_FINGER_GROUPS, GestureLibrary, SparseSynerg
 from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
 from handsyn.synergies.inputs import (demonstration_profile, table_landmarks, write_angles_csv,
                                      write_profile_csv)
-from handsyn.synergies.olikkal import movement_summary, real_data_summary, reproduce_olikkal, write_reproduction
+from handsyn.synergies.paper_reproduction import movement_summary, real_data_summary, reproduce_olikkal, write_reproduction
 from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
                                         posture_to_velocity_profile)
 

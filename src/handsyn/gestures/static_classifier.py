@@ -33,7 +33,7 @@ from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
-from handsyn.threads import small_matrix_threads
+from handsyn.blas_threads import small_matrix_threads
 
 __all__ = ["AUTO_CANDIDATES", "FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
            "table_features_input", "table_time_order"]
@@ -277,7 +277,7 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         else:
             self.model_, self.selection_ = self.model, {}
         try:
-            with small_matrix_threads():  # small matrices: one BLAS thread is faster (handsyn.threads)
+            with small_matrix_threads():  # small matrices: one BLAS thread is faster (handsyn.blas_threads)
                 self.pipeline_ = _make_model(self.model_, self.random_state).fit(X, y)
         except ValueError as exc:  # e.g. the LDA on as many rows as classes
             raise InputError(f"cannot train the {self.model_} model on {len(y)} rows of {len(np.unique(y))} "

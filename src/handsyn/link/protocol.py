@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from handsyn.tasks import TASKS
+from handsyn.robot_tasks import TASKS
 
 __all__ = [
     "PROTOCOL_VERSION", "MAX_LINE_BYTES", "MAX_DEPTH", "SEQ_MAX", "TASK_NAMES", "MESSAGE_TYPES", "ERROR_CODES",
@@ -30,7 +30,7 @@ PROTOCOL_VERSION = 1
 MAX_LINE_BYTES = 65536  # one line longer than this is rejected as "oversized" without being buffered
 MAX_DEPTH = 16  # nesting of JSON objects/arrays; a message needs 2 (envelope, positions)
 SEQ_MAX = 2**63 - 1  # seq fits a signed 64-bit integer (what most languages read JSON integers into)
-TASK_NAMES: tuple[str, ...] = TASKS  # one vocabulary (handsyn.tasks): the tasks the gesture state machine emits
+TASK_NAMES: tuple[str, ...] = TASKS  # one vocabulary (handsyn.robot_tasks): the tasks the gesture state machine emits
 MESSAGE_TYPES: tuple[str, ...] = ("hello", "joint_command", "task_command", "status")
 ERROR_CODES: tuple[str, ...] = (
     "malformed",      # not UTF-8 / not strict JSON (see decode) / not an object

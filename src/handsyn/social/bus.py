@@ -53,7 +53,7 @@ from handsyn.atomic import atomic_write_text
 from handsyn.datasets.skeletons import IDLE_LABEL
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
-from handsyn.gestures.body.model import load_body_model
+from handsyn.gestures.body.model_file import load_body_model
 from handsyn.link import JointStateRecorder
 from handsyn.link.auth import token_matches
 from handsyn.sim.robot_sim import RobotSim

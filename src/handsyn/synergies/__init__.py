@@ -27,7 +27,7 @@ from handsyn.synergies.glove import (
 from handsyn.synergies.inputs import demonstration_profile, read_profile_file, write_profile_csv
 from handsyn.synergies.library import MODEL_KIND, MODEL_KIND_VERSION, GestureLibrary, LibraryEntry
 from handsyn.synergies.movements import movement_windows, shift_benefit
-from handsyn.synergies.olikkal import PAPER_RESULTS, cyclic_folds, reproduce_olikkal, write_reproduction
+from handsyn.synergies.paper_reproduction import PAPER_RESULTS, cyclic_folds, reproduce_olikkal, write_reproduction
 from handsyn.synergies.profiles import (
     DEFAULT_N_SAMPLES,
     N_JOINTS,

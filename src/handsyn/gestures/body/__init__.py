@@ -7,7 +7,7 @@ from handsyn.gestures.body.features import (DESCRIPTIVE_JOINTS, REFERENCE_JOINT,
 from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture, StreamCounters
 from handsyn.gestures.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
 from handsyn.gestures.body.moving_pose import MovingPoseClassifier
-from handsyn.gestures.body.model import BODY_MODEL_KIND, load_body_model, save_body_model
+from handsyn.gestures.body.model_file import BODY_MODEL_KIND, load_body_model, save_body_model
 from handsyn.gestures.body.sequences import (AUTO_CANDIDATES, AUTO_FALLBACK, BODY_METHOD_CHOICES, BODY_METHODS,
                                              BodySequenceRecognizer, normalised_body_frames)
 

@@ -42,7 +42,7 @@ from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, 
 from handsyn.gestures.body.lmnn import LMNN
 from handsyn.gestures.body.moving_pose import MovingPoseClassifier
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
-from handsyn.threads import small_matrix_threads
+from handsyn.blas_threads import small_matrix_threads
 
 __all__ = ["AUTO_CANDIDATES", "AUTO_FALLBACK", "BODY_METHOD_CHOICES", "BODY_METHODS", "BodySequenceRecognizer",
            "normalised_body_frames"]
@@ -196,7 +196,7 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
 
         ``subjects`` (n,), the person of each sequence, is what ``auto`` splits its inner cross-validation by;
         the other methods ignore it. Fits (and ``auto``'s inner cross-validation) run with one BLAS thread
-        (:func:`handsyn.threads.small_matrix_threads`).
+        (:func:`handsyn.blas_threads.small_matrix_threads`).
         """
         with small_matrix_threads():
             return self._fit(sequences, labels, joint_names, ids, subjects)

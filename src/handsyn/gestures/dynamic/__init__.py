@@ -15,7 +15,7 @@ from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, forw
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.lda import shrinkage_lda
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
-from handsyn.gestures.dynamic.model import METHODS, DynamicGestureModel, load_dynamic_model
+from handsyn.gestures.dynamic.dynamic_model import METHODS, DynamicGestureModel, load_dynamic_model
 from handsyn.gestures.dynamic.quantize import GestureDictionary, compress, histogram_filter, kmeans_silhouette
 from handsyn.gestures.dynamic.sequences import SequenceSet, load_sequences, sequences_from_table
 from handsyn.gestures.dynamic.startstop import StartStopSVM

@@ -20,7 +20,7 @@ import numpy as np
 
 from handsyn.errors import HandsynError, InputError
 from handsyn.gestures.dynamic.decision import check_margin
-from handsyn.tasks import TASKS  # re-exported: the vocabulary lives at the foundation (handsyn.tasks)
+from handsyn.robot_tasks import TASKS  # re-exported: the vocabulary lives at the foundation (handsyn.robot_tasks)
 
 __all__ = ["TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "StreamFrame", "Event", "LoopStats",
            "CircularBuffer", "GestureStateMachine"]

@@ -43,7 +43,7 @@ from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsemble
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
-from handsyn.threads import small_matrix_threads
+from handsyn.blas_threads import small_matrix_threads
 
 __all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "METHODS", "FEATURE_KINDS", "DynamicGestureModel",
            "load_dynamic_model", "featurize"]
@@ -202,7 +202,7 @@ class DynamicGestureModel(BaseEstimator):
             raise InputError(f"{GARBAGE!r} is reserved for rejected sequences; rename that training label")
         if len(set(labels)) < 2:
             raise InputError(f"need at least 2 gesture classes to train, got {sorted(set(labels))}")
-        with small_matrix_threads():  # small matrices: one BLAS thread is 3-4.6x faster (handsyn.threads)
+        with small_matrix_threads():  # small matrices: one BLAS thread is 3-4.6x faster (handsyn.blas_threads)
             X = self._features(sequences, ids)
             self.classifier_ = self._new_classifier().fit(X, labels)
         self.classes_ = self.classifier_.classes_
