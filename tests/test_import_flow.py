@@ -32,6 +32,10 @@ rank  stage(s)                             why there
 9     ``cli``, ``__main__``                the command line that wires everything
 ===== ==================================== ===============================================================
 
+A private module (a ``_``-prefixed name such as ``hand/_kernels.py``) belongs to the package that holds it: only
+modules inside that package (and its subpackages) may import it; every other stage goes through the package's
+public objects (``test_no_private_module_is_imported_from_another_package``).
+
 The root package's lazy ``__getattr__`` (``importlib.import_module(f"handsyn.{name}")``) names no stage and is
 not counted; subpackages' lazy ``__getattr__`` with a literal prefix are. A package that exports lazily through
 :func:`handsyn.lazy.lazy_exports` (``robots``, ``link``, ``sim``) writes its re-exports as imports under ``if
@@ -198,6 +202,36 @@ def test_no_import_runs_against_the_flow():
         bad.append(f"{imp.where()}: {sa} (rank {ra}) imports {sb} (rank {rb}), {why}")
     assert not bad, "imports against the data flow (see the layer table in tests/test_import_flow.py):\n" + \
         "\n".join(bad)
+
+
+def _private_home(module: str) -> str | None:
+    """The package a private module belongs to (``handsyn.hand`` for ``handsyn.hand._kernels``), or None when no
+    part of the name is private (``__init__`` / ``__main__`` are not private)."""
+    parts = module.split(".")
+    for k, part in enumerate(parts[1:], start=1):
+        if part.startswith("_") and not (part.startswith("__") and part.endswith("__")):
+            return ".".join(parts[:k])
+    return None
+
+
+def test_the_private_rule_knows_what_is_private():
+    assert _private_home("handsyn.hand._kernels") == "handsyn.hand"
+    assert _private_home("handsyn.gestures.dynamic._kernels") == "handsyn.gestures.dynamic"
+    assert _private_home("handsyn.hand.state") is None and _private_home("handsyn.__main__") is None
+    # the scan sees the private imports that are allowed (the rule below is not vacuous)
+    assert any(_private_home(i.target) == "handsyn.robots" and i.importer.startswith("handsyn.robots.mapping.")
+               for i in IMPORTS)
+
+
+def test_no_private_module_is_imported_from_another_package():
+    """A ``_``-prefixed module is its package's own: the runtime (and every other stage) calls public objects,
+    which pick their compiled or reference code themselves."""
+    bad = []
+    for imp in IMPORTS:
+        home = _private_home(imp.target)
+        if home is not None and imp.importer != home and not imp.importer.startswith(home + "."):
+            bad.append(f"{imp.where()}: {imp.importer} imports {imp.target}, private to {home}")
+    assert not bad, "private modules imported from another package:\n" + "\n".join(bad)
 
 
 def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:

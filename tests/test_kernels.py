@@ -17,16 +17,13 @@ from handsyn.errors import InputError
 from handsyn.gestures import StaticRuleRecognizer
 from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank
-from handsyn.hand import HUMAN_ANGLES, HandState
-from handsyn.hand._kernels import hand_state
+from handsyn.hand import HUMAN_ANGLES, HandAngles, HandState
 from handsyn.jit import JIT_ENABLED
 from handsyn.robots import RobotCommander, SafetyFilter, load_robot
-from handsyn.robots._kernels import FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command
 from handsyn.robots.mapping import JointMapping, SynergyMapping
 from handsyn.runtime import FramePipeline
-from handsyn.synergies import default_reconstructor
+from handsyn.synergies import PostureCoder, default_reconstructor
 from handsyn.synergies._feature_sign import RANK_TOL, _certified_solve, feature_sign_kernel
-from handsyn.synergies._kernels import PostureCoder
 from handsyn.synergies.sparse import solve_l1_gram
 
 FIXTURE = Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz"
@@ -42,8 +39,10 @@ def video():
 
 
 def test_angles_equal_the_numpy_reference(video):
+    angles = HandAngles()
+    assert angles.jit and not HandAngles(jit=False).jit
     for w, h in zip(video["world"], video["hand"]):
-        fast, ref = hand_state(w, h), HandState.from_landmarks(w, handedness=h)
+        fast, ref = angles.state(w, h), HandState.from_landmarks(w, handedness=h)
         np.testing.assert_allclose(fast.angles_deg, ref.angles_deg, rtol=0, atol=1e-10)
         assert fast.handedness == h
 
@@ -53,7 +52,9 @@ def test_angles_raise_the_same_errors():
     for bad, msg in ((lm[:20], "shape"), (np.where(np.arange(63).reshape(21, 3) == 4, np.nan, lm), "NaN"),
                      (np.zeros((21, 3)), "degenerate")):
         with pytest.raises(InputError, match=msg):
-            hand_state(bad)
+            HandAngles().state(bad)
+        with pytest.raises(InputError, match=msg):
+            HandAngles().angles(bad)
         with pytest.raises(InputError, match=msg):
             HandState.from_landmarks(bad)
 
@@ -155,9 +156,10 @@ def test_no_jit_switch_never_imports_numba():
     assert r.returncode == 0, r.stderr[-2000:]
 
 
-def test_fast_safety_filter_equals_the_reference_on_hostile_targets():
+def test_compiled_safety_filter_equals_the_reference_on_hostile_targets():
     spec = load_robot("mitra")
-    fast, ref = FastSafetyFilter(spec), SafetyFilter(spec)
+    fast, ref = SafetyFilter(spec), SafetyFilter(spec, jit=False)
+    assert fast.jit and not ref.jit
     rng = np.random.default_rng(5)
     span = spec.upper - spec.lower
     for k in range(300):
@@ -165,7 +167,14 @@ def test_fast_safety_filter_equals_the_reference_on_hostile_targets():
         if k % 7 == 0:
             t[rng.integers(spec.n_joints)] = [np.nan, np.inf, -np.inf][k % 3]
         dt = [1 / 30, 0.0, -1.0, np.nan, 5.0][k % 5]
-        np.testing.assert_array_equal(fast(t, dt), ref(t, dt))
+        if k % 2:
+            np.testing.assert_array_equal(fast(t, dt), ref(t, dt))
+        else:           # the commander's call: a target with a non-finite value changes nothing
+            a, b = fast.follow(t, dt), ref.follow(t, dt)
+            assert (a is None) == (b is None) == (not np.all(np.isfinite(t)))
+            if a is not None:
+                np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(fast.last, ref.last)
     assert (fast.rejected_values, fast.clamped, fast.rate_limited) == \
         (ref.rejected_values, ref.clamped, ref.rate_limited)
     assert ref.rejected_values > 0 and ref.clamped > 0 and ref.rate_limited > 0
@@ -184,9 +193,10 @@ def _assert_fast_mapping_equals_reference(fast, ref, video) -> HandState:
     return st
 
 
-def test_fast_joint_mapping_equals_the_reference_with_its_moving_average(video):
+def test_compiled_joint_mapping_equals_the_reference_with_its_moving_average(video):
     spec = load_robot("mitra")
-    fast, ref = FastJointMapping(spec), JointMapping(spec)
+    fast, ref = JointMapping(spec), JointMapping(spec, jit=False)
+    assert fast.jit and not ref.jit
     assert fast.smoother.window > 1                     # the moving average is exercised
     _assert_fast_mapping_equals_reference(fast, ref, video)
 
@@ -239,27 +249,28 @@ def test_posture_coder_on_angle_vectors_equals_code_plus_with_posture(video):
         coder.code_angles(good[:5])
 
 
-def test_fast_synergy_mapping_equals_the_reference_with_its_moving_average(video):
+def test_compiled_synergy_mapping_equals_the_reference_with_its_moving_average(video):
     spec = load_robot("mitra")
-    fast, ref = FastSynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec)
-    assert fast.smoothing > 1
+    fast, ref = SynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec, jit=False)
+    assert fast.jit and not ref.jit and fast.smoothing > 1
     st = _assert_fast_mapping_equals_reference(fast, ref, video)
     with pytest.raises(InputError, match="not fitted"):
-        FastSynergyMapping(spec).map(st)
+        SynergyMapping(spec).map(st)
 
 
 @pytest.mark.parametrize("kind", ["joint", "synergy"])
-def test_fast_command_equals_the_commander_on_hostile_angles(kind):
-    """fast_command (mapping + moving average + safety filter in one call) against RobotCommander.command with the
-    NumPy mapping and filter: commands, safety counters, mapping errors and the hold timer, over angles far outside
-    a hand's range, overflowing ones (non-finite targets), lost hands and odd time steps."""
+def test_compiled_command_equals_the_commander_on_hostile_angles(kind):
+    """RobotCommander.command_arrays with the compiled mapping (mapping + moving average) and filter against
+    RobotCommander.command with the NumPy mapping and filter: commands, safety counters, mapping errors and the
+    hold timer, over angles far outside a hand's range, overflowing ones (non-finite targets), lost hands and odd
+    time steps."""
     spec = load_robot("mitra")
     if kind == "joint":
-        fast_map, ref_map = FastJointMapping(spec), JointMapping(spec)
+        fast_map, ref_map = JointMapping(spec), JointMapping(spec, jit=False)
     else:
-        fast_map, ref_map = FastSynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec)
+        fast_map, ref_map = SynergyMapping.from_gestures(spec), SynergyMapping.from_gestures(spec, jit=False)
     fast, ref = RobotCommander(fast_map, hold_s=0.1), RobotCommander(ref_map, hold_s=0.1)
-    fast.filter = FastSafetyFilter(spec)
+    assert fast.filter.jit and not ref.filter.jit     # the commander's filter follows its mapping
     rng = np.random.default_rng(4)
     n = len(HUMAN_ANGLES)
     for k in range(400):
@@ -270,7 +281,8 @@ def test_fast_command_equals_the_commander_on_hostile_angles(kind):
             ang = rng.uniform(-200, 200, n) * (10.0 ** rng.integers(0, 4))
             if k % 17 == 0:
                 ang[rng.integers(n)] = np.inf                # a non-finite target (and two averaged after it)
-            a = fast_command(fast, ang, dt)
+            with np.errstate(invalid="ignore", over="ignore"):
+                a = fast.command_arrays(np.zeros((21, 3)), ang, None, dt)
             with np.errstate(invalid="ignore", over="ignore"):        # inf * 0 in the reference's matmul
                 b = ref.command(HandState(np.zeros((21, 3)), ang), dt)
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)

@@ -1,7 +1,9 @@
 """Compiled per-frame kernels: numba, cached on disk, with a switch back to the NumPy reference code.
 
-Every kernel in handsyn (``hand/_kernels.py``, ``gestures/_kernels.py``, ``synergies/_kernels.py``) has a NumPy
-reference that the tests compare it with on real landmarks. ``HANDSYN_NO_JIT=1`` (read at import) runs the NumPy
+Every kernel in handsyn (the ``_kernels`` modules of ``hand``, ``gestures``, ``synergies`` and ``robots``,
+``robots/qp_ik_numba.py``) has a NumPy reference that the tests compare it with on real landmarks. Each stage's
+public object picks its own (a ``jit`` argument, default :func:`jit_enabled`); nothing outside a package calls
+its kernels. ``HANDSYN_NO_JIT=1`` (read at import) runs the NumPy
 path everywhere and never imports numba. Kernels compile on their first call (about 20 s once per machine, then
 loaded from numba's on-disk cache: ``__pycache__`` next to the source, or ``NUMBA_CACHE_DIR``).
 """
@@ -24,13 +26,14 @@ def jit_enabled(jit: bool | None = None) -> bool:
     return JIT_ENABLED and (True if jit is None else bool(jit))
 
 
-if JIT_ENABLED:
+def njit(func: F) -> F:
+    """Compile in nopython mode, cached; NumPy's floating-point error model (0/0 is NaN, not an exception).
+
+    ``HANDSYN_NO_JIT``: the plain Python function (callers take their NumPy path instead). numba is imported on the
+    first kernel defined, not with this module.
+    """
+    if not JIT_ENABLED:
+        return func
     import numba
 
-    def njit(func: F) -> F:
-        """Compile in nopython mode, cached; NumPy's floating-point error model (0/0 is NaN, not an exception)."""
-        return numba.njit(cache=True, nogil=True, error_model="numpy")(func)  # type: ignore[no-any-return]
-else:
-    def njit(func: F) -> F:
-        """``HANDSYN_NO_JIT``: the plain Python function (callers take their NumPy path instead)."""
-        return func
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(func)  # type: ignore[no-any-return]

@@ -27,7 +27,8 @@ from handsyn.hand.finger_states import (
     finger_states,
 )
 from handsyn.hand.normalize import mirror, normalize_landmarks
-from handsyn.hand.state import ABDUCTION_NAMES, HUMAN_ANGLES, HandState, angles_from_paper_posture, human_angle_index
+from handsyn.hand.state import (ABDUCTION_NAMES, HUMAN_ANGLES, PAPER_ANGLE_INDEX, HandAngles, HandState,
+                                angles_from_paper_posture, human_angle_index)
 from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
 
 __all__ = [
@@ -36,6 +37,6 @@ __all__ = [
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "apply_aspect", "estimate_aspect", "palm_rigidity",
     "mirror", "normalize_landmarks", "DIGIT_BASES", "finger_directions", "palm_axes",
-    "HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",
+    "HandState", "HandAngles", "PAPER_ANGLE_INDEX", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",
     "FINGER_CHAINS", "FINGERS", "FINGERTIPS", "HAND_CONNECTIONS", "LANDMARK_NAMES", "N_LANDMARKS",
 ]

@@ -1,17 +1,17 @@
-"""Compiled per-frame hand kernels; the NumPy references are :func:`handsyn.hand.angles.all_joint_angles` and
-:meth:`handsyn.hand.HandState.from_landmarks` (``tests/test_kernels.py`` compares them on real landmarks)."""
+"""Compiled per-frame hand kernels, called by :class:`handsyn.hand.HandAngles`; the NumPy references are
+:func:`handsyn.hand.angles.all_joint_angles` and :meth:`handsyn.hand.HandState.from_landmarks`
+(``tests/test_kernels.py`` compares them on real landmarks)."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from handsyn.errors import InputError
 from handsyn.hand.angles import _ALL_IDX, _PROX_BASE, _PROX_END
-from handsyn.hand.state import HUMAN_ANGLES, HandState
-from handsyn.jit import jit_enabled, njit
+from handsyn.jit import njit
 
-__all__ = ["joint_angles_kernel", "checked_angles_kernel", "joint_angles_checked", "hand_state", "load_kernels"]
+__all__ = ["joint_angles_kernel", "checked_angles_kernel", "checked_angles", "LANDMARKS_OK", "LANDMARKS_NOT_FINITE",
+           "ANGLES_NOT_FINITE"]
 
 LANDMARKS_OK, LANDMARKS_NOT_FINITE, ANGLES_NOT_FINITE = 0, 1, 2
 """Status codes of :func:`checked_angles_kernel`."""
@@ -78,38 +78,6 @@ def checked_angles_kernel(lm: np.ndarray, triples: np.ndarray, base: np.ndarray,
     return LANDMARKS_OK
 
 
-def joint_angles_checked(landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Checked landmarks (21, 3) float and their 20 angles (deg), compiled; the errors of
-    :meth:`HandState.from_landmarks` (wrong shape, NaN/inf, degenerate), as :class:`InputError`."""
-    lm = np.ascontiguousarray(landmarks, dtype=float)
-    if lm.shape != (21, 3):
-        raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
-    ang = np.empty(len(HUMAN_ANGLES))
-    status = checked_angles_kernel(lm, _TRIPLES, _BASE, _END, ang)
-    if status == LANDMARKS_NOT_FINITE:
-        raise InputError("hand landmarks contain NaN or inf")
-    if status == ANGLES_NOT_FINITE:
-        raise InputError("hand landmarks are degenerate (joint angles are not finite)")
-    return lm, ang
-
-
-def load_kernels() -> None:
-    """Compile (or load from numba's cache) the angle kernels now, so that a live loop's first frame does not."""
-    if jit_enabled():
-        checked_angles_kernel(np.zeros((21, 3)), _TRIPLES, _BASE, _END, np.empty(len(HUMAN_ANGLES)))
-
-
-def hand_state(landmarks: np.ndarray, handedness: str | None = None, jit: bool | None = None) -> HandState:
-    """:meth:`HandState.from_landmarks` (same checks, same errors) with the compiled angle kernel.
-
-    Parameters
-    ----------
-    landmarks : ndarray (21, 3)
-        Isotropic landmarks (world metres preferred).
-    jit : bool, optional
-        False: the NumPy reference (also when ``HANDSYN_NO_JIT`` is set).
-    """
-    if not jit_enabled(jit):
-        return HandState.from_landmarks(landmarks, handedness=handedness)
-    lm, ang = joint_angles_checked(landmarks)
-    return HandState(landmarks=lm, angles_deg=ang, handedness=handedness)
+def checked_angles(lm: np.ndarray, out: np.ndarray) -> int:
+    """:func:`checked_angles_kernel` of landmarks ``lm`` (21, 3) float C-contiguous into ``out`` (20,)."""
+    return checked_angles_kernel(lm, _TRIPLES, _BASE, _END, out)

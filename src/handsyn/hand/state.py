@@ -1,20 +1,26 @@
 """The human hand state a mapping reads: landmarks plus the named joint angles derived from them."""
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, replace
+from types import ModuleType
 
 import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import ALL_ANGLES, PAPER_JOINTS, all_joint_angles
+from handsyn.jit import jit_enabled
 
-__all__ = ["HandState", "HUMAN_ANGLES", "ABDUCTION_NAMES", "human_angle_index", "angles_from_paper_posture"]
+__all__ = ["HandState", "HandAngles", "HUMAN_ANGLES", "ABDUCTION_NAMES", "PAPER_ANGLE_INDEX", "human_angle_index",
+           "angles_from_paper_posture"]
 
 ABDUCTION_NAMES: tuple[str, ...] = ALL_ANGLES[16:]
 HUMAN_ANGLES: tuple[str, ...] = ALL_ANGLES
 """Names a mapping may read (degrees): the 15 flexion joints, the paper's ``wrist_cmc`` and 4 abductions."""
 _INDEX = {n: i for i, n in enumerate(HUMAN_ANGLES)}
-_PAPER_IDX = np.array([_INDEX[n] for n in PAPER_JOINTS])
+PAPER_ANGLE_INDEX = np.array([_INDEX[n] for n in PAPER_JOINTS], dtype=np.int64)
+"""Where the paper's 11 joints (:data:`handsyn.hand.angles.PAPER_JOINTS`) sit in a :data:`HUMAN_ANGLES` vector."""
+_PAPER_IDX = PAPER_ANGLE_INDEX
 
 
 def human_angle_index(name: str) -> int:
@@ -108,6 +114,50 @@ class HandState:
     def paper_posture(self) -> np.ndarray:
         """The paper's 11 joint angles (deg), in :data:`handsyn.hand.angles.PAPER_JOINTS` order."""
         return self.angles_deg[_PAPER_IDX].copy()
+
+
+class HandAngles:
+    """One hand's landmarks -> checked joint angles, per frame: the compiled kernel, or the NumPy reference.
+
+    The checks and errors are :meth:`HandState.from_landmarks`'s (wrong shape, NaN/inf, degenerate landmarks:
+    :class:`~handsyn.errors.InputError`); the angles equal the reference's to 1e-10 deg (``tests/test_kernels.py``).
+
+    Parameters
+    ----------
+    jit : bool, optional
+        The compiled kernel (default: yes unless ``HANDSYN_NO_JIT`` is set; loaded here, not on the first frame);
+        False: :meth:`HandState.from_landmarks` (the reference). Without jit numba is never imported.
+    """
+
+    def __init__(self, jit: bool | None = None) -> None:
+        self.jit = jit_enabled(jit)
+        self._kernels: ModuleType | None = None
+        if self.jit:    # imported here: ``handsyn.hand`` itself loads no compiler
+            self._kernels = importlib.import_module("handsyn.hand._kernels")
+            self._kernels.checked_angles(np.zeros((21, 3)), np.empty(len(HUMAN_ANGLES)))
+
+    def angles(self, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Checked landmarks (21, 3) float and their angles (len(HUMAN_ANGLES),) deg."""
+        if self._kernels is None:
+            state = HandState.from_landmarks(landmarks)
+            return state.landmarks, state.angles_deg
+        lm = np.ascontiguousarray(landmarks, dtype=float)
+        if lm.shape != (21, 3):
+            raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+        ang = np.empty(len(HUMAN_ANGLES))
+        status = self._kernels.checked_angles(lm, ang)
+        if status == self._kernels.LANDMARKS_NOT_FINITE:
+            raise InputError("hand landmarks contain NaN or inf")
+        if status == self._kernels.ANGLES_NOT_FINITE:
+            raise InputError("hand landmarks are degenerate (joint angles are not finite)")
+        return lm, ang
+
+    def state(self, landmarks: np.ndarray, handedness: str | None = None) -> HandState:
+        """:meth:`HandState.from_landmarks` (same checks, same errors) with these angles."""
+        if self._kernels is None:
+            return HandState.from_landmarks(landmarks, handedness=handedness)
+        lm, ang = self.angles(landmarks)
+        return HandState(landmarks=lm, angles_deg=ang, handedness=handedness)
 
 
 # relaxed values of the angles the paper's 11 joints do not cover (deg)

@@ -43,8 +43,8 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
     or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`); ``default``: the
     robot's own (:func:`resolve_mapping`).
 
-    ``jit`` picks the vector and direction mappings' compiled solve (default: unless ``HANDSYN_NO_JIT``) or, False,
-    their NumPy reference; the other mappings ignore it."""
+    ``jit`` picks each mapping's compiled per-frame code (default: unless ``HANDSYN_NO_JIT``) or, False, its NumPy
+    reference (the PLS mapping has only NumPy code)."""
     kind = resolve_mapping(kind, spec, mjcf)
     if kind == "pls" or kind.startswith("pls:"):
         law = kind[4:]
@@ -53,9 +53,9 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
                              "(written by `handsyn pls fit`)")
         return PLSMapping(spec, law)
     if kind == "joint":
-        return JointMapping(spec)
+        return JointMapping(spec, jit=jit)
     if kind == "synergy":
-        return SynergyMapping.from_gestures(spec)
+        return SynergyMapping.from_gestures(spec, jit=jit)
     if kind == "vector":
         return VectorRetargeting(spec, mjcf=mjcf, jit=jit)
     if kind == "direction":
@@ -66,33 +66,58 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
 class RobotCommander:
     """Turn hand states into safe commands; with no usable hand, hold then return to the safe posture.
 
+    The one state machine of a robot's commands: the mapping's target goes through the :class:`SafetyFilter`
+    (its counters and last command), and the hold timer :attr:`since_hand` runs while no target comes. A loop
+    calls :meth:`command` with a :class:`~handsyn.hand.HandState`, or :meth:`command_arrays` with the arrays a
+    frame gives (no state object per frame; the live loop's call).
+
     Parameters
     ----------
     mapping : Mapping
     hold_s : float
         After the last good hand, hold the last command this long before moving to the safe posture, s.
+    jit : bool, optional
+        The safety filter's compiled clamp and rate limit (default: the mapping's ``jit`` where it has one, else
+        yes unless ``HANDSYN_NO_JIT`` is set); False: its NumPy reference (same commands).
     """
 
-    def __init__(self, mapping: Mapping, hold_s: float = 0.5) -> None:
+    def __init__(self, mapping: Mapping, hold_s: float = 0.5, jit: bool | None = None) -> None:
         self.mapping = mapping
         self.spec = mapping.spec
-        self.filter = SafetyFilter(mapping.spec)
+        self.filter = SafetyFilter(mapping.spec, jit=getattr(mapping, "jit", None) if jit is None else jit)
         self.hold_s = float(hold_s)
         self.since_hand = 0.0
         self.mapping_errors = 0
 
     def command(self, state: HandState | None, dt: float) -> np.ndarray:
         """Next safe command (n_joints,) rad, ``dt`` s after the previous one; ``state`` None = no hand."""
-        if state is not None:
-            try:
-                target = self.mapping.map(state)
-            except (InputError, np.linalg.LinAlgError, FloatingPointError):
-                self.mapping_errors += 1
-                target = None
-            if target is not None and np.all(np.isfinite(target)):
-                self.since_hand = 0.0
-                return self.filter(target, dt)
-            self.mapping_errors += target is not None
+        if state is None:
+            return self.no_hand(dt)
+        return self.command_arrays(state.landmarks, state.angles_deg, state.handedness, dt)
+
+    def command_arrays(self, landmarks: np.ndarray, angles_deg: np.ndarray, handedness: str | None,
+                       dt: float) -> np.ndarray:
+        """:meth:`command` of one hand given as arrays: ``landmarks`` (21, 3), ``angles_deg``
+        (len(HUMAN_ANGLES),) deg (checked, as :class:`~handsyn.hand.HandAngles` gives them), ``handedness``.
+
+        A target the mapping cannot give (degenerate landmarks, a singular solve, a non-finite value) counts in
+        :attr:`mapping_errors` and is a frame without a hand.
+        """
+        try:
+            target = self.mapping.map_arrays(landmarks, angles_deg, handedness)
+        except (InputError, np.linalg.LinAlgError, FloatingPointError):
+            self.mapping_errors += 1
+            return self.no_hand(dt)
+        q = self.filter.follow(target, dt)
+        if q is None:
+            self.mapping_errors += 1
+            return self.no_hand(dt)
+        self.since_hand = 0.0
+        return q
+
+    def no_hand(self, dt: float) -> np.ndarray:
+        """Next safe command (n_joints,) rad with no usable hand: hold for :attr:`hold_s`, then step toward the
+        safe posture (rate-limited)."""
         was_holding = self.since_hand < self.hold_s
         self.since_hand += max(float(dt), 0.0) if np.isfinite(dt) else 0.0
         if self.since_hand < self.hold_s:

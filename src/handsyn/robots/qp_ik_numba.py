@@ -1,20 +1,21 @@
 """The recurrent network of Eq. 23 compiled with numba (optional; :class:`RecurrentNetworkSolver` is the reference).
 
 Same iteration, same preconditioning, same stopping rule (and the same Farkas test of an unreachable ``rdot``) as
-the NumPy solver; cached on disk (``cache=True``), so only the first call in a fresh environment compiles. A
-problem the network cannot meet exactly goes to the NumPy solver, whose least-squares fallback is the answer.
+the NumPy solver; compiled through :func:`handsyn.jit.njit` (cached on disk, so only the first call in a fresh
+environment compiles). A problem the network cannot meet exactly goes to the NumPy solver, whose least-squares
+fallback is the answer. With ``HANDSYN_NO_JIT`` (or ``jit=False``) every call is the NumPy solver's.
 """
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from handsyn.jit import jit_enabled, njit
 from handsyn.robots.qp_ik import QPResult, RecurrentNetworkSolver
 
 __all__ = ["network_solve_numba"]
 
 
-@numba.njit(cache=True)
+@njit
 def _kernel(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float, tol: float,
             max_steps: int) -> tuple[np.ndarray, int, bool]:   # pragma: no cover (compiled)
     m, n = J.shape
@@ -57,7 +58,7 @@ def _kernel(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: 
     return x, max_steps, False
 
 
-@numba.njit(cache=True)
+@njit
 def _unreachable(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  x: np.ndarray) -> bool:   # pragma: no cover (compiled)
     """:func:`handsyn.robots.qp_ik.unreachable` with ``d = rdot - J x``."""
@@ -81,8 +82,14 @@ _REFERENCE = RecurrentNetworkSolver()
 
 
 def network_solve_numba(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                        step: float = 0.5, tol: float = 1e-10, max_steps: int = 20000) -> QPResult:
-    """:meth:`RecurrentNetworkSolver.solve` (preconditioned), compiled. Shapes as there."""
+                        step: float = 0.5, tol: float = 1e-10, max_steps: int = 20000,
+                        jit: bool | None = None) -> QPResult:
+    """:meth:`RecurrentNetworkSolver.solve` (preconditioned), compiled. Shapes as there.
+
+    ``jit`` False (or ``HANDSYN_NO_JIT``): the NumPy solver itself.
+    """
+    if not jit_enabled(jit):
+        return RecurrentNetworkSolver(step=step, tol=tol, max_steps=max_steps).solve(J, rdot, lo, hi)
     J = np.ascontiguousarray(J, dtype=float)
     rdot = np.asarray(rdot, dtype=float)
     x, it, ok = _kernel(J, rdot, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), step, tol, max_steps)

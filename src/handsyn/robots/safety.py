@@ -1,9 +1,12 @@
 """The last gate before a robot: clamp every command to the joint limits and rate-limit it to the velocity limits."""
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 
 from handsyn.errors import InputError
+from handsyn.jit import jit_enabled
 from handsyn.robots.spec import RobotSpec
 
 __all__ = ["SafetyFilter"]
@@ -23,15 +26,29 @@ class SafetyFilter:
         ``velocity * max_dt`` in one command.
     initial : ndarray (n_joints,), optional
         Current robot posture (rad); defaults to the safe posture.
+    jit : bool, optional
+        Each step as one compiled call (default: yes unless ``HANDSYN_NO_JIT`` is set); False runs the NumPy
+        reference. Both give the same commands and counters (``tests/test_kernels.py``).
     """
 
-    def __init__(self, spec: RobotSpec, max_dt: float = 0.1, initial: np.ndarray | None = None) -> None:
+    def __init__(self, spec: RobotSpec, max_dt: float = 0.1, initial: np.ndarray | None = None,
+                 jit: bool | None = None) -> None:
         self.spec = spec
         self.max_dt = float(max_dt)
         self.rejected_values = 0
         self.clamped = 0
         self.rate_limited = 0
         self.reset(initial)
+        self.jit = jit_enabled(jit)
+        if self.jit:    # imported here: a filter alone (the command server's) loads no compiler without jit
+            kernels = importlib.import_module("handsyn.robots._kernels")
+            self._step, self._finite_step = kernels.safe_step_kernel, kernels.finite_step_kernel
+            c = np.ascontiguousarray
+            self._lower, self._upper = c(spec.lower, dtype=float), c(spec.upper, dtype=float)
+            self._velocity = c(spec.velocity, dtype=float)
+            q = np.empty(spec.n_joints)         # compile / load the kernels now, not on the first frame
+            self._step(self.last, self.last, self._lower, self._upper, self._velocity, 0.0, self.max_dt, q)
+            self._finite_step(self.last, self.last, self._lower, self._upper, self._velocity, 0.0, self.max_dt, q)
 
     def reset(self, posture: np.ndarray | None = None) -> None:
         """Forget the history; the robot is at ``posture`` (default: its safe posture)."""
@@ -60,6 +77,11 @@ class SafetyFilter:
         t = np.asarray(target, dtype=float)
         if t.shape != (spec.n_joints,):
             raise InputError(f"robot {spec.name!r} takes {spec.n_joints} joint targets, got shape {t.shape}")
+        if self.jit:
+            q = np.empty(spec.n_joints)
+            bad_n, clamped, limited = self._step(np.ascontiguousarray(t), self.last, self._lower, self._upper,
+                                                 self._velocity, float(dt), self.max_dt, q)
+            return self._book(q, bad_n, clamped, limited)
         bad = ~np.isfinite(t)
         if bad.any():
             self.rejected_values += int(bad.sum())
@@ -72,6 +94,32 @@ class SafetyFilter:
         limited = np.clip(d, -step, step)
         self.rate_limited += int(np.count_nonzero(limited != d))
         q = np.clip(self.last + limited, spec.lower, spec.upper)
+        self.last = q
+        return q.copy()
+
+    def follow(self, target: np.ndarray, dt: float) -> np.ndarray | None:
+        """:meth:`__call__` for a target whose every entry is finite; None, with nothing changed, when one is not.
+
+        The call a :class:`~handsyn.robots.RobotCommander` makes for a mapping's target (a non-finite target is
+        a mapping error there: the robot holds, then goes to the safe posture).
+        """
+        if not self.jit:
+            t = np.asarray(target, dtype=float)
+            return self(t, dt) if np.all(np.isfinite(t)) else None
+        spec = self.spec
+        t = np.ascontiguousarray(target, dtype=float)
+        if t.shape != (spec.n_joints,):
+            raise InputError(f"robot {spec.name!r} takes {spec.n_joints} joint targets, got shape {t.shape}")
+        q = np.empty(spec.n_joints)
+        ok, bad, clamped, limited = self._finite_step(t, self.last, self._lower, self._upper, self._velocity,
+                                                      float(dt), self.max_dt, q)
+        return self._book(q, bad, clamped, limited) if ok else None
+
+    def _book(self, q: np.ndarray, bad: int, clamped: int, limited: int) -> np.ndarray:
+        """Count a compiled step's events and make ``q`` the last command."""
+        self.rejected_values += bad
+        self.clamped += clamped
+        self.rate_limited += limited
         self.last = q
         return q.copy()
 

@@ -13,16 +13,12 @@ import numpy as np
 
 from handsyn.errors import HandsynError
 from handsyn.gestures.choice import FrameGestureRecognizer, gesture_recognizer
-from handsyn.hand._kernels import hand_state, joint_angles_checked, load_kernels
+from handsyn.hand import HandAngles
 from handsyn.hand.depth import DEPTH_GAIN, scale_depth
 from handsyn.jit import jit_enabled
-from handsyn.robots import (DirectionRetargeting, RobotCommander, RobotSpec, load_robot, make_mapping,
-                            resolve_mapping)
-from handsyn.robots._kernels import (FastJointMapping, FastSafetyFilter, FastSynergyMapping, fast_command,
-                                     fast_direction_command)
+from handsyn.robots import RobotCommander, RobotSpec, load_robot, make_mapping, resolve_mapping
 from handsyn.runtime.latency import StageTimer
-from handsyn.synergies import default_reconstructor
-from handsyn.synergies._kernels import PostureCoder
+from handsyn.synergies import PostureCoder, default_reconstructor
 
 __all__ = ["FramePipeline", "FrameResult"]
 
@@ -68,9 +64,10 @@ class FramePipeline:
     jit : bool, optional
         Compiled per-frame kernels (default: yes unless ``HANDSYN_NO_JIT`` is set); False runs the NumPy
         reference code of every stage, which gives the same commands and gestures (``tests/test_kernels.py``).
-        Compiled, the joint and synergy mappings run every stage as one compiled call on arrays (no
-        :class:`~handsyn.hand.HandState` is built); the other mappings take the reference stages with the compiled
-        angles, gesture and synergy kernels.
+        Each stage's public object picks its own code from it: :class:`~handsyn.hand.HandAngles`, the recogniser
+        (:func:`~handsyn.gestures.choice.gesture_recognizer`), :class:`~handsyn.synergies.PostureCoder`, the
+        mapping (:func:`~handsyn.robots.make_mapping`) and the :class:`~handsyn.robots.RobotCommander`'s safety
+        filter. A frame passes between them as arrays (no :class:`~handsyn.hand.HandState` is built).
     """
 
     def __init__(self, robot: RobotSpec | str, mapping: str = "joint",
@@ -85,18 +82,9 @@ class FramePipeline:
         mapping = resolve_mapping(mapping, self.spec, mjcf)
         self.mapping_kind = mapping
         self.jit = jit_enabled(jit)
-        if self.jit and mapping == "joint":
-            self.commander = RobotCommander(FastJointMapping(self.spec), hold_s=hold_s)
-        elif self.jit and mapping == "synergy":
-            self.commander = RobotCommander(FastSynergyMapping.from_gestures(self.spec), hold_s=hold_s)
-        else:
-            self.commander = RobotCommander(make_mapping(mapping, self.spec, mjcf=mjcf, jit=self.jit), hold_s=hold_s)
-        if self.jit:
-            self.commander.filter = FastSafetyFilter(self.spec)
-            load_kernels()      # the other stages' kernels load in their constructors
-        self._fast = self.jit and isinstance(self.commander.mapping, (FastJointMapping, FastSynergyMapping,
-                                                                      DirectionRetargeting))
-        self._direction = self._fast and isinstance(self.commander.mapping, DirectionRetargeting)
+        self.commander = RobotCommander(make_mapping(mapping, self.spec, mjcf=mjcf, jit=self.jit), hold_s=hold_s,
+                                        jit=self.jit)
+        self.hand_angles = HandAngles(jit=self.jit)
         self.timer = timer if timer is not None else StageTimer()
         self._recognizer: FrameGestureRecognizer | None = None
         if gestures is True or isinstance(gestures, (str, os.PathLike)):
@@ -118,12 +106,6 @@ class FramePipeline:
             self._rec = tuple(self.timer.recorder(n) for n in ("angles", "gesture", "synergy", "mapping"))
         return self._rec
 
-    def _synergy_posture(self, posture: np.ndarray) -> np.ndarray:
-        """Olikkal et al.: end posture -> Eq. 1 velocity profile -> sparse synergy code -> integrated posture."""
-        assert self._coder is not None
-        out, self._code = self._coder.code(posture, warm_start=self._code)  # warm start: the last frame's code
-        return out
-
     def process(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
                 handedness: str | None = None, image_size: tuple[int, int] | None = None) -> FrameResult:
         """One frame with a hand (``world`` (21,3) m, ``image`` (21,3) normalised); never raises on bad values.
@@ -134,9 +116,7 @@ class FramePipeline:
         try:
             if world is not None:
                 world = scale_depth(world, self.depth_gain)
-            if self._fast:
-                return self._process_compiled(world, image, dt, image_size, handedness)
-            return self._process_stages(world, image, dt, handedness, image_size)
+            return self._process(world, image, dt, handedness, image_size)
         except Exception as exc:  # bad values, or a stage failing on them: skip the frame, never the loop
             self.bad_frames += 1
             self._code = None     # the warm start may be what went wrong
@@ -144,14 +124,13 @@ class FramePipeline:
                 log.warning("frame skipped: %s: %s", type(exc).__name__, exc)
             return self.no_hand(dt)
 
-    def _process_compiled(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
-                          image_size: tuple[int, int] | None, handedness: str | None = None) -> FrameResult:
-        """The joint / synergy / direction mapping, compiled: one kernel call per stage, on arrays (the direction
-        mapping's compiled solve reads the landmarks and angles as they are)."""
+    def _process(self, world: np.ndarray | None, image: np.ndarray | None, dt: float, handedness: str | None,
+                 image_size: tuple[int, int] | None) -> FrameResult:
+        """The stages of one frame, each a public object's call on arrays."""
         clock = time.perf_counter
         rec_angles, rec_gesture, rec_synergy, rec_mapping = self._recorders()
         t0 = clock()
-        _, angles = joint_angles_checked(world if world is not None else image)
+        lm, angles = self.hand_angles.angles(world if world is not None else image)
         t1 = clock()
         rec_angles(t1 - t0)
         gesture = None
@@ -160,38 +139,14 @@ class FramePipeline:
             t0, t1 = t1, clock()
             rec_gesture(t1 - t0)
         posture = None
-        if self._coder is not None:
+        if self._coder is not None:   # Olikkal et al.; warm start: the last frame's code
             angles, posture, self._code = self._coder.code_angles(angles, warm_start=self._code)
             t0, t1 = t1, clock()
             rec_synergy(t1 - t0)
-        if self._direction:
-            lm = world if world is not None else image
-            cmd = fast_direction_command(self.commander, lm, angles, handedness, dt)
-        else:
-            cmd = fast_command(self.commander, angles, dt)
+        cmd = self.commander.command_arrays(lm, angles, handedness, dt)
         rec_mapping(clock() - t1)
-        return FrameResult(cmd, gesture, posture, True)
-
-    def _process_stages(self, world: np.ndarray | None, image: np.ndarray | None, dt: float,
-                        handedness: str | None, image_size: tuple[int, int] | None) -> FrameResult:
-        """Every stage through its :class:`~handsyn.hand.HandState` interface (the NumPy reference when not jit)."""
-        t = self.timer
-        lm = np.asarray(world if world is not None else image, dtype=float)
-        with t.stage("angles"):
-            state = hand_state(lm, handedness=handedness, jit=self.jit)
-        gesture = None
-        if self._recognizer is not None and image is not None:
-            with t.stage("gesture"):
-                gesture = self._recognizer.predict_one(image, image_size, handedness)[0]
-        posture = None
-        if self._coder is not None:
-            with t.stage("synergy"):
-                posture = self._synergy_posture(state.paper_posture())
-                state = state.with_posture(posture, gesture)
-        with t.stage("mapping"):
-            cmd = self.commander.command(state, dt)
         return FrameResult(cmd, gesture, posture, True)
 
     def no_hand(self, dt: float) -> FrameResult:
         """A frame without a usable hand: hold, then go to the safe posture (rate-limited)."""
-        return FrameResult(self.commander.command(None, dt), None, None, False)
+        return FrameResult(self.commander.no_hand(dt), None, None, False)

@@ -2,7 +2,8 @@
 
 See ``docs/synergies.md``. The Synergy API used by the robot loop:
 :func:`posture_to_velocity_profile`, :func:`velocity_profile_to_posture`, :class:`SparseSynergyReconstructor`,
-:func:`default_reconstructor`, :func:`synthetic_gesture_postures`.
+:func:`default_reconstructor`, :class:`PostureCoder` (the live loop's step, compiled or NumPy),
+:func:`synthetic_gesture_postures`.
 """
 from handsyn.synergies.bank import build_bank, paper_shifts, shift_profile
 from handsyn.synergies.extraction import (
@@ -45,6 +46,7 @@ from handsyn.synergies.reconstruct import (
     reconstruction_accuracy,
     reconstruction_error,
 )
+from handsyn.synergies.posture_coder import PostureCoder
 from handsyn.synergies.sparse import GramProblem, SparseCode, l1_objective, lambda_max, solve_l1, solve_l1_gram
 from handsyn.synergies.pls import PLSControlLaw, error_summary  # noqa: I001  (synergy control, docs/synergy-control.md)
 from handsyn.synergies.new_user import NewUserSynergies, UserSynergies, evaluate_in_gallery, evaluate_left_out
@@ -63,7 +65,7 @@ __all__ = [
     "MATCHED_JOINTS", "GloveSubjectCheck", "check_cyberglove_subjects", "compare_with_santello",
     "demonstration_profile", "read_profile_file", "write_profile_csv",
     "PAPER_RESULTS", "cyclic_folds", "reproduce_olikkal", "write_reproduction",
-    "SparseSynergyReconstructor", "default_reconstructor", "reconstruction_accuracy", "reconstruction_error",
+    "SparseSynergyReconstructor", "default_reconstructor", "PostureCoder", "reconstruction_accuracy", "reconstruction_error",
     "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
     "PLSControlLaw", "error_summary", "NewUserSynergies", "UserSynergies", "evaluate_in_gallery", "evaluate_left_out",
     "hooi", "hosvd", "l1_fit", "principal_component_pursuit",

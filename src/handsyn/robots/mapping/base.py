@@ -17,14 +17,26 @@ class Mapping(ABC):
 
     Targets are *raw*: they may leave the joint limits. Pass them through :class:`handsyn.robots.SafetyFilter`
     (the :class:`handsyn.robots.RobotCommander` does) before sending them to a robot.
+
+    A mapping implements :meth:`map_arrays`, the per-frame call on bare arrays (compiled where the mapping has
+    compiled code and ``jit`` is on); :meth:`map` reads a :class:`~handsyn.hand.HandState` through it.
     """
 
     name: str = ""
     spec: RobotSpec
 
     @abstractmethod
+    def map_arrays(self, landmarks: np.ndarray, angles_deg: np.ndarray, handedness: str | None) -> np.ndarray:
+        """Joint targets (n_joints,) rad of one hand: ``landmarks`` (21, 3) (as :attr:`HandState.landmarks`),
+        ``angles_deg`` (len(HUMAN_ANGLES),) deg (as :attr:`HandState.angles_deg`), ``handedness`` "Right",
+        "Left" or None.
+
+        The result may be the mapping's own buffer, overwritten by the next call: copy it to keep it.
+        """
+
     def map(self, state: HandState) -> np.ndarray:
-        """Joint targets (n_joints,) for one hand state."""
+        """Joint targets (n_joints,) for one hand state (a new array)."""
+        return np.array(self.map_arrays(state.landmarks, state.angles_deg, state.handedness), dtype=float)
 
     def reset(self) -> None:
         """Forget any history (smoothing, warm start)."""

@@ -26,7 +26,6 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled
 from handsyn.robots._direction_kernels import (STATUS_DEGENERATE, STATUS_OK, direction_map_kernel,
                                                direction_solve_kernel, pack_direction_task)
@@ -99,7 +98,7 @@ class DirectionRetargeting(Mapping):
                  ftol: float = 1e-3, damping: float = 1e-3, jit: bool | None = None) -> None:
         self.spec = spec
         self.kin = kinematics if kinematics is not None else RobotKinematics(spec, mjcf=mjcf)
-        self.prior = JointMapping(spec, smoothing=1)
+        self.prior = JointMapping(spec, smoothing=1, jit=False)   # map_angles only: the solve is compiled whole
         self.directions = RobotFingerDirections(spec, kinematics=self.kin)
         cfg = dict(DIRECTION_DEFAULTS)
         block = spec.mimicry.get("direction") or {}
@@ -341,6 +340,3 @@ class DirectionRetargeting(Mapping):
         # two buffers in turn: self.q (the warm start) stays intact if the next solve fails half-way
         self._buffer, self.q = (self.q if warm else np.empty(self.spec.n_joints)), q
         return q
-
-    def map(self, state: HandState) -> np.ndarray:
-        return self.map_arrays(state.landmarks, state.angles_deg, state.handedness).copy()

@@ -4,7 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.state import HUMAN_ANGLES, HandState, human_angle_index
+from handsyn.hand.state import HUMAN_ANGLES, human_angle_index
+from handsyn.jit import jit_enabled
+from handsyn.robots._kernels import joint_map_kernel
 from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.spec import RobotSpec
 
@@ -23,11 +25,15 @@ class JointMapping(Mapping):
     spec : RobotSpec
     smoothing : int, optional
         Moving-average window in frames (default: the YAML's ``smoothing``, else 1).
+    jit : bool, optional
+        :meth:`map_arrays` (mapping + moving average) as one compiled call (default: yes unless
+        ``HANDSYN_NO_JIT`` is set); False runs the NumPy reference (:meth:`map_angles` + :class:`MovingAverage`),
+        which gives the same targets (``tests/test_kernels.py``).
     """
 
     name = "joint"
 
-    def __init__(self, spec: RobotSpec, smoothing: int | None = None) -> None:
+    def __init__(self, spec: RobotSpec, smoothing: int | None = None, jit: bool | None = None) -> None:
         self.spec = spec
         jm = spec.joint_map
         if not jm or not jm.get("joints"):
@@ -54,6 +60,13 @@ class JointMapping(Mapping):
             self.gain[j] = float(gain)
         self.mapped = np.any(self.weights != 0, axis=1)
         self.smoother = MovingAverage(jm.get("smoothing", 1) if smoothing is None else smoothing)
+        self.jit = jit_enabled(jit)
+        if self.jit:
+            self._w = np.ascontiguousarray(self.weights)
+            self._ring = np.zeros((self.smoother.window, spec.n_joints))   # the last raw targets
+            self._state = np.zeros(2, dtype=np.int64)                       # next slot, rows filled
+            self.map_arrays(None, np.zeros(self._w.shape[1]), None)        # compile / load the kernel now
+            self.reset()
 
     def map_angles(self, angles_deg: np.ndarray) -> np.ndarray:
         """Targets (..., n_joints) from angle vectors (..., len(HUMAN_ANGLES)) in degrees, without smoothing.
@@ -64,8 +77,21 @@ class JointMapping(Mapping):
         drive = a @ self.weights.T - self.human_reference
         return self.spec.reference + np.where(self.mapped, self.gain * drive, 0.0)
 
-    def map(self, state: HandState) -> np.ndarray:
-        return self.smoother(self.map_angles(state.angles_deg))
+    def map_arrays(self, landmarks: np.ndarray | None, angles_deg: np.ndarray, handedness: str | None = None
+                   ) -> np.ndarray:
+        """Smoothed targets (n_joints,) of one angle vector (len(HUMAN_ANGLES),) deg (the landmarks and the
+        handedness are not read)."""
+        if not self.jit:
+            return self.smoother(self.map_angles(angles_deg))
+        a = np.ascontiguousarray(angles_deg, dtype=float)
+        if a.shape != (self._w.shape[1],):
+            raise InputError(f"angles_deg must have shape ({self._w.shape[1]},), got {a.shape}")
+        out = np.empty(self._w.shape[0])
+        joint_map_kernel(a, self._w, self.human_reference, self.gain, self.mapped, self.spec.reference,
+                         self._ring, self._state, out)
+        return out
 
     def reset(self) -> None:
         self.smoother.reset()
+        if self.jit:
+            self._state[:] = 0

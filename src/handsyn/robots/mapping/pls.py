@@ -13,7 +13,7 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.state import HUMAN_ANGLES, HandState
+from handsyn.hand.state import HUMAN_ANGLES
 from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.spec import RobotSpec
 from handsyn.synergies.pls import PLSControlLaw
@@ -66,8 +66,10 @@ class PLSMapping(Mapping):
         """Targets (..., n_joints) rad from human angle vectors (..., len(HUMAN_ANGLES)) deg, unsmoothed."""
         return np.asarray(angles_deg, dtype=float) @ self.matrix + self.offset
 
-    def map(self, state: HandState) -> np.ndarray:
-        return self.smoother(state.angles_deg @ self.matrix + self.offset)
+    def map_arrays(self, landmarks: np.ndarray | None, angles_deg: np.ndarray, handedness: str | None = None
+                   ) -> np.ndarray:
+        """Smoothed targets (n_joints,) rad of one angle vector (len(HUMAN_ANGLES),) deg (NumPy only)."""
+        return self.smoother(np.asarray(angles_deg, dtype=float) @ self.matrix + self.offset)
 
     def reset(self) -> None:
         self.smoother.reset()

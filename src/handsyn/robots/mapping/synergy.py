@@ -10,7 +10,9 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS
-from handsyn.hand.state import HandState, angles_from_paper_posture
+from handsyn.hand.state import HUMAN_ANGLES, PAPER_ANGLE_INDEX, angles_from_paper_posture
+from handsyn.jit import jit_enabled
+from handsyn.robots._kernels import synergy_map_kernel
 from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.mapping.joint import JointMapping
 from handsyn.robots.spec import RobotSpec
@@ -29,6 +31,10 @@ class SynergyMapping(Mapping):
         Number of synergies k (6 in Olikkal et al.).
     smoothing : int
         Moving-average window over output targets, frames.
+    jit : bool, optional
+        :meth:`map_arrays` (Eq. 8 + moving average) as one compiled call (default: yes unless ``HANDSYN_NO_JIT``
+        is set); False runs the NumPy reference (:meth:`map_posture` + :class:`MovingAverage`), which gives the
+        same targets (``tests/test_kernels.py``).
 
     Attributes
     ----------
@@ -45,10 +51,11 @@ class SynergyMapping(Mapping):
 
     name = "synergy"
 
-    def __init__(self, spec: RobotSpec, n_synergies: int = 6, smoothing: int = 3) -> None:
+    def __init__(self, spec: RobotSpec, n_synergies: int = 6, smoothing: int = 3, jit: bool | None = None) -> None:
         self.spec = spec
         self.n_synergies = n_synergies
         self.smoothing = smoothing
+        self.jit = jit_enabled(jit)
 
     def fit(self, human_postures: np.ndarray, robot_postures: np.ndarray) -> SynergyMapping:
         """Learn the synergies from paired postures.
@@ -80,11 +87,19 @@ class SynergyMapping(Mapping):
         self.robot_mean_ = Q.mean(axis=0)
         self.robot_synergies_ = (Q - self.robot_mean_).T @ np.linalg.pinv(C.T)  # Eq. 8: B_r = Q_r C^+
         self._smoother = MovingAverage(self.smoothing)
+        if self.jit:
+            c = np.ascontiguousarray
+            self._hm, self._hs = c(self.human_mean_, dtype=float), c(self.human_synergies_, dtype=float)
+            self._rm, self._rs = c(self.robot_mean_, dtype=float), c(self.robot_synergies_, dtype=float)
+            self._ring = np.zeros((self._smoother.window, self.spec.n_joints))   # the last raw targets
+            self._state = np.zeros(2, dtype=np.int64)                           # next slot, rows filled
+            self.map_arrays(None, np.zeros(len(HUMAN_ANGLES)), None)   # compile / load the kernel now
+            self.reset()
         return self
 
     @classmethod
     def from_gestures(cls, spec: RobotSpec, n_synergies: int = 6, smoothing: int = 3,
-                      postures: dict[str, np.ndarray] | None = None) -> SynergyMapping:
+                      postures: dict[str, np.ndarray] | None = None, jit: bool | None = None) -> SynergyMapping:
         """Fit on the paper's synthetic gestures, each paired with the robot posture its joint mapping gives.
 
         ``postures`` (name -> 11 angles, deg) defaults to :func:`handsyn.synergies.synthetic_gesture_postures`.
@@ -92,9 +107,9 @@ class SynergyMapping(Mapping):
         if postures is None:
             postures = synthetic_gesture_postures()
         H = np.array(list(postures.values()), dtype=float)
-        Q = JointMapping(spec, smoothing=1).map_angles(angles_from_paper_posture(H))
+        Q = JointMapping(spec, smoothing=1, jit=False).map_angles(angles_from_paper_posture(H))
         Q = np.clip(Q, spec.lower, spec.upper)  # the pairs are postures the robot can reach
-        return cls(spec, n_synergies=n_synergies, smoothing=smoothing).fit(H, Q)
+        return cls(spec, n_synergies=n_synergies, smoothing=smoothing, jit=jit).fit(H, Q)
 
     def coefficients(self, posture_deg: np.ndarray) -> np.ndarray:
         """Human synergy coefficients (k,) of an 11-joint posture (deg)."""
@@ -104,11 +119,21 @@ class SynergyMapping(Mapping):
         """Robot targets (n_joints,) for an 11-joint human posture (deg), without smoothing."""
         return self.robot_mean_ + self.robot_synergies_ @ self.coefficients(posture_deg)
 
-    def map(self, state: HandState) -> np.ndarray:
+    def map_arrays(self, landmarks: np.ndarray | None, angles_deg: np.ndarray, handedness: str | None = None
+                   ) -> np.ndarray:
+        """Smoothed targets (n_joints,) of the paper joints of one angle vector (len(HUMAN_ANGLES),) deg (the
+        landmarks and the handedness are not read)."""
         if not hasattr(self, "robot_synergies_"):
             raise InputError("SynergyMapping is not fitted; call fit() or SynergyMapping.from_gestures()")
-        return self._smoother(self.map_posture(state.paper_posture()))
+        posture = np.asarray(angles_deg, dtype=float)[PAPER_ANGLE_INDEX]
+        if not self.jit:
+            return self._smoother(self.map_posture(posture))
+        out = np.empty(self.spec.n_joints)
+        synergy_map_kernel(posture, self._hm, self._hs, self._rm, self._rs, self._ring, self._state, out)
+        return out
 
     def reset(self) -> None:
         if hasattr(self, "_smoother"):
             self._smoother.reset()
+        if hasattr(self, "_state"):
+            self._state[:] = 0

@@ -19,7 +19,6 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.state import HandState
 from handsyn.jit import jit_enabled
 from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, pack_task, tree_points,
                                             vector_map_kernel, vector_solve_kernel)
@@ -284,12 +283,15 @@ class VectorRetargeting(Mapping):
         self.last_evaluations = done + 1
         return q
 
-    def map(self, state: HandState) -> np.ndarray:
+    def map_arrays(self, landmarks: np.ndarray, angles_deg: np.ndarray | None = None,
+                   handedness: str | None = None) -> np.ndarray:
+        """Command (n_joints,) rad for one hand's landmarks (21, 3) (the angles are not read): one compiled call
+        when :attr:`jit`, else :meth:`human_vectors` + :meth:`solve_reference`."""
         if self.jit:
-            lm = np.ascontiguousarray(state.landmarks, dtype=float)
+            lm = np.ascontiguousarray(landmarks, dtype=float)
             if lm.shape != (21, 3):
                 raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
-            h = state.handedness
+            h = handedness
             mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
             q = self.q.copy()
             self._sync_params()
@@ -297,7 +299,7 @@ class VectorRetargeting(Mapping):
                                        self._task_f, q, self._info)
             self.q = self._status(status, q)
             return q.copy()
-        target = self.human_vectors(state.landmarks, state.handedness)
+        target = self.human_vectors(landmarks, handedness)
         if not np.all(np.isfinite(target)):
             raise InputError("hand landmarks are degenerate (palm frame undefined)")
         self.q = self.solve(target, self.q)
