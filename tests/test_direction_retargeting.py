@@ -174,7 +174,7 @@ def test_the_compiled_pipeline_equals_the_numpy_path_with_the_direction_mapping(
     d = np.load(Path(__file__).parent / "fixtures" / "human_hand_video_landmarks.npz")
     world, image, hands = d["world"].astype(float), d["image"].astype(float), [str(h) for h in d["handedness"]]
     fast, ref = FramePipeline(robot, "direction", jit=True), FramePipeline(robot, "direction", jit=False)
-    assert fast._direction and not ref.jit
+    assert fast.jit and fast.commander.mapping.jit and not ref.jit and not ref.commander.mapping.jit
     nan = world[5].copy()
     nan[8, 2] = np.nan
     bad = {5: nan, 9: np.zeros((21, 3))}
@@ -195,7 +195,7 @@ def test_the_compiled_pipeline_takes_a_reference_direction_mapping_as_it_is():
     world, image, hands = d["world"].astype(float), d["image"].astype(float), [str(h) for h in d["handedness"]]
     fast, ref = FramePipeline("mitra", "direction", jit=True), FramePipeline("mitra", "direction", jit=False)
     fast.commander.mapping = DirectionRetargeting(fast.spec, jit=False)
-    assert fast._direction and not fast.commander.mapping.jit
+    assert fast.jit and fast.commander.filter.jit and not fast.commander.mapping.jit
     for i in range(40):
         a = fast.process(world[i], image[i], 1 / 30, hands[i])
         b = ref.process(world[i], image[i], 1 / 30, hands[i])

@@ -7,7 +7,11 @@ pointing up) and a 21-second video of a right hand moving its fingers. No camera
 - ``<photo>_annotated.jpg`` for each photo: landmarks, bones, handedness and gesture drawn, finger states listed;
 - ``human_hand_video_annotated.mp4``: the same on every frame of the video (H.264, plays in browsers);
 - ``human_hand_video_landmarks.csv``: the video's landmark table;
+- ``robot_side_by_side.mp4`` / ``.png`` (``robot_video``): a simulated robot hand mimicking the person;
 - ``demo_summary.json``: what :func:`run_demo` returns.
+
+The video is read and detected once: the live loop (:func:`handsyn.runtime.run_loop`) writes the annotated video,
+the table and the robot video from the same pass.
 
 :func:`run_demo` is the whole demo; the CLI is a thin wrapper. ``side_panel`` lets a caller put another picture
 (e.g. a simulated robot hand following the person) beside each video frame.
@@ -17,10 +21,7 @@ from __future__ import annotations
 import functools
 import json
 import os
-import time
-from collections import Counter
 from collections.abc import Callable, Sequence
-from contextlib import ExitStack
 from importlib import resources
 from pathlib import Path
 
@@ -28,14 +29,15 @@ import cv2
 import numpy as np
 
 from handsyn.atomic import atomic_path, atomic_write_text
-from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, observations_to_table, read_image
-from handsyn.capture.frames import Frame, frame_count, source_fps
-from handsyn.datasets import write_landmark_table
+from handsyn.capture import HandLandmarkDetector, HandObservation, read_image
+from handsyn.capture.frames import Frame
 from handsyn.errors import InputError
 from handsyn.gestures.choice import DEFAULT_GESTURES, FrameGestureRecognizer, gesture_recognizer
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 from handsyn.hand import STATE_NAMES
-from handsyn.viz import VideoWriter, draw_caption, draw_hand
+from handsyn.runtime import FrameResult, LoopConfig, run_loop
+from handsyn.runtime.stream import ProgressLine
+from handsyn.viz import draw_caption, draw_hand
 
 __all__ = ["DEMO_PHOTOS", "DEMO_VIDEO", "media_path", "run_demo", "annotate_hands", "format_summary"]
 
@@ -119,67 +121,62 @@ def _demo_photos(outdir: Path, model_path: str | os.PathLike[str] | None,
 
 
 def _demo_video(outdir: Path, model_path: str | os.PathLike[str] | None, max_frames: int | None,
-                progress: bool, side_panel: SidePanel | None, recognizer: FrameGestureRecognizer | None) -> dict:
+                progress: bool, side_panel: SidePanel | None, recognizer: FrameGestureRecognizer | None,
+                robot: str, mapping: str, robot_video: bool) -> dict:
+    """The video through the live loop (:func:`handsyn.runtime.run_loop`), once: the annotated person video, the
+    landmark table and, with ``robot_video``, the robot side by side in MuJoCo all come from the same pass."""
     src = media_path(DEMO_VIDEO)
-    fps = source_fps(src) or 30.0
-    total = frame_count(src)
-    if max_frames is not None:
-        total = min(total or max_frames, max_frames)
     out_video = outdir / f"{Path(DEMO_VIDEO).stem}_annotated.mp4"
-    observations: list[HandObservation] = []
-    gesture_counts: Counter[str] = Counter()
-    n_frames = n_with = 0
-    t0 = time.perf_counter()
-    with ExitStack() as stack:
-        det = stack.enter_context(HandLandmarkDetector(model_path, num_hands=1, mode="video"))
-        writer = stack.enter_context(VideoWriter(out_video, fps=fps))
-        bar = None
-        if progress:
-            from tqdm import tqdm
-            bar = stack.enter_context(tqdm(total=total, unit="frame", desc=DEMO_VIDEO, leave=False,
-                                           disable=None))  # None: off when stderr is no terminal
-        frames = iter_frames(src)
-        stack.callback(frames.close)
-        for fr in frames:
-            if max_frames is not None and n_frames >= max_frames:
-                break
-            hands = det.detect(fr.rgb, timestamp_ms=fr.timestamp_ms, frame=fr.index, source=DEMO_VIDEO)
-            states, gestures = _analyse(hands, recognizer)
-            observations.extend(hands)
-            gesture_counts.update(gestures)
-            n_frames += 1
-            n_with += bool(hands)
-            img = annotate_hands(fr.rgb, hands, gestures)
-            caption = [f"{DEMO_VIDEO}  frame {fr.index}  t = {fr.timestamp_ms / 1000:.2f} s"]
-            caption += [f"{h.handedness} {g}: {_states_text(s)}" for h, g, s in zip(hands, gestures, states)]
-            if not hands:
-                caption.append("no hand")
-            img = draw_caption(img, caption, copy=False)
-            if side_panel is not None:
-                panel = np.asarray(side_panel(fr, hands))
-                if panel.dtype != np.uint8 or panel.ndim != 3 or panel.shape[0] != img.shape[0]:
-                    raise InputError(f"side_panel must return RGB uint8 of height {img.shape[0]},"
-                                     f" got {panel.dtype} {panel.shape}")
-                img = np.hstack([img, panel])
-            writer.write(img)
-            if bar is not None:
-                bar.update(1)
-    seconds = time.perf_counter() - t0
     out_table = outdir / f"{Path(DEMO_VIDEO).stem}_landmarks.csv"
-    if observations:
-        write_landmark_table(observations_to_table(observations), out_table)
-    return {"name": DEMO_VIDEO, "frames": n_frames, "frames_with_hand": n_with,
-            "hand_fraction": n_with / n_frames if n_frames else 0.0,
-            "gestures": dict(gesture_counts.most_common()), "seconds": round(seconds, 2),
-            "fps": round(n_frames / seconds, 1) if seconds > 0 else 0.0, "output": str(out_video),
-            "landmarks": str(out_table) if observations else None}
+
+    def annotate(frame: Frame, hands: list[HandObservation], res: FrameResult) -> np.ndarray:
+        gestures = [res.gesture or ""] * len(hands)       # the loop's recogniser, one hand per frame
+        states, _ = _analyse(hands, None)
+        img = annotate_hands(frame.rgb, hands, gestures)
+        caption = [f"{DEMO_VIDEO}  frame {frame.index}  t = {frame.timestamp_ms / 1000:.2f} s"]
+        caption += [f"{h.handedness} {g}: {_states_text(st)}" for h, g, st in zip(hands, gestures, states)]
+        if not hands:
+            caption.append("no hand")
+        img = draw_caption(img, caption, copy=False)
+        if side_panel is not None:
+            panel = np.asarray(side_panel(frame, hands))
+            if panel.dtype != np.uint8 or panel.ndim != 3 or panel.shape[0] != img.shape[0]:
+                raise InputError(f"side_panel must return RGB uint8 of height {img.shape[0]},"
+                                 f" got {panel.dtype} {panel.shape}")
+            img = np.hstack([img, panel])
+        return img
+
+    cfg = LoopConfig(source=str(src), robot=robot, mapping=mapping, gestures=recognizer,
+                     model_path=None if model_path is None else str(model_path), max_frames=max_frames,
+                     drop_frames=False, annotated=out_video, annotate=annotate, landmarks=out_table,
+                     render=outdir / "robot_side_by_side.mp4" if robot_video else None,
+                     snapshot=outdir / "robot_side_by_side.png" if robot_video else None,
+                     progress=ProgressLine() if progress else None)
+    report = run_loop(cfg)
+    n_frames, n_with, seconds = report["frames"], report["frames_with_hand"], report["seconds"]
+    video = {"name": DEMO_VIDEO, "frames": n_frames, "frames_with_hand": n_with,
+             "hand_fraction": n_with / n_frames if n_frames else 0.0, "gestures": report["gestures"],
+             "seconds": round(seconds, 2), "fps": round(n_frames / seconds, 1) if seconds > 0 else 0.0,
+             "output": str(out_video), "landmarks": report["landmarks"]}
+    if robot_video:
+        video["robot"] = {"robot": report["robot"], "mapping": report["mapping"],
+                          "frames": n_frames, "frames_with_hand": n_with,
+                          "tracking_error_rad": report.get("tracking_error_rad", {}),
+                          "output": str(cfg.render), "still": str(cfg.snapshot)}
+    return video
 
 
 def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | os.PathLike[str] | None = None,
              max_video_frames: int | None = None, progress: bool = False,
              side_panel: SidePanel | None = None, rules: str | None = None,
-             gestures: str | os.PathLike[str] | None = None) -> dict:
+             gestures: str | os.PathLike[str] | None = None, robot: str = "mitra", mapping: str = "default",
+             robot_video: bool = False) -> dict:
     """Run the demo on the bundled media and write annotated pictures and video to ``outdir``.
+
+    The video goes once through the live loop (:func:`handsyn.runtime.run_loop`: landmarks, gesture, synergies,
+    ``robot``'s mapping and safety filter), which writes the annotated video and the landmark table and, with
+    ``robot_video``, the robot hand mimicking the person in MuJoCo beside them (``robot_side_by_side.mp4`` and
+    its middle frame, ``robot_side_by_side.png``).
 
     Gestures are named by the shipped ``common`` model (thumb_up, victory, pointing_up, ...), or by the
     recogniser ``gestures`` names (``asl-rules``, the paper's finger-state rules; ``none``; a model file); finger
@@ -202,13 +199,19 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
         The older spelling of ``gestures="asl-rules"``.
     gestures : str or path, optional
         A ``--gestures`` value (:func:`handsyn.gestures.choice.gesture_recognizer`); default ``common``.
+    robot, mapping : str
+        The robot hand the loop commands and its mapping (``default``: the robot's own).
+    robot_video : bool
+        Also simulate and render the robot beside the person.
 
     Returns
     -------
     dict
         ``{"outdir", "images": [per photo: name, hands, handedness, handedness_score, finger_states (n, 5),
-        gestures, output], "video": {name, frames, frames_with_hand, hand_fraction, gestures (name -> frames),
-        seconds, fps, output, landmarks}, "summary"}``; also written to ``outdir/demo_summary.json``.
+        gestures, output], "video": {name, frames, frames_with_hand, hand_fraction, gestures (name -> frames
+        with a hand), seconds, fps, output, landmarks, and with ``robot_video`` robot: {robot, mapping, frames,
+        frames_with_hand, tracking_error_rad, output, still}}, "summary"}``; also written to
+        ``outdir/demo_summary.json``.
     """
     if max_video_frames is not None and max_video_frames < 1:
         raise InputError(f"max_video_frames must be >= 1, got {max_video_frames}")
@@ -223,7 +226,8 @@ def run_demo(outdir: str | os.PathLike[str] = "demo_out", *, model_path: str | o
         raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     result = {"outdir": str(out), "images": _demo_photos(out, model_path, recognizer),
-              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel, recognizer),
+              "video": _demo_video(out, model_path, max_video_frames, progress, side_panel, recognizer, robot,
+                                   mapping, robot_video),
               "recognizer": "none" if recognizer is None else recognizer.name}
     result["summary"] = str(out / "demo_summary.json")
     atomic_write_text(out / "demo_summary.json", json.dumps(result, indent=2) + "\n")

@@ -2,11 +2,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
-from handsyn.demo import format_summary, media_path, run_demo
+from handsyn.demo import format_summary, run_demo
 from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP
-from handsyn.runtime import render_side_by_side
 
 __all__ = ["register", "run_demo_command"]
 
@@ -40,16 +37,14 @@ def run_demo_command(args: argparse.Namespace) -> int:
     """Handler of ``handsyn demo``."""
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
                       progress=not args.no_progress, rules=args.rules,
-                      gestures=None if args.rules and args.gestures == DEFAULT_GESTURES else args.gestures)
+                      gestures=None if args.rules and args.gestures == DEFAULT_GESTURES else args.gestures,
+                      robot=args.robot, mapping=args.mapping, robot_video=not args.no_robot)
     print(format_summary(result))
-    if not args.no_robot:
-        out = Path(args.outdir)
-        report = render_side_by_side(media_path("human_hand_video.mp4"), out / "robot_side_by_side.mp4",
-                                     robot=args.robot, mapping=args.mapping, max_frames=args.max_frames,
-                                     png_path=out / "robot_side_by_side.png")
-        err = report.get("tracking_error_rad", {})
-        print(f"\nrobot: {args.robot} ({report['mapping']} mapping) mimicked {report['frames_with_hand']}/"
-              f"{report['frames']} frames in MuJoCo at {report['fps']:.1f} frames/s; joint tracking error "
+    report = result["video"].get("robot")
+    if report is not None:      # the same pass of the live loop as the annotated video
+        err = report["tracking_error_rad"]
+        print(f"\nrobot: {report['robot']} ({report['mapping']} mapping) mimicked {report['frames_with_hand']}/"
+              f"{report['frames']} frames in MuJoCo at {result['video']['fps']:.1f} frames/s; joint tracking error "
               f"median {err.get('median', float('nan')):.3f} rad, max {err.get('max', float('nan')):.3f} rad")
-        print(f"side-by-side video: {out / 'robot_side_by_side.mp4'} (still: {out / 'robot_side_by_side.png'})")
+        print(f"side-by-side video: {report['output']} (still: {report['still']})")
     return 0

@@ -7,7 +7,9 @@ counted); for a file every frame is processed unless ``drop_frames`` is set. Fra
 skipped and counted while the robot holds, then returns to its safe posture.
 
 The stages of one frame are small functions: :func:`_next_frame` (wait, pace), :func:`_process_frame` (landmarks,
-pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulation, side-by-side video).
+pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulation, side-by-side video, the
+annotated person video). ``handsyn demo`` runs this loop too: its annotated video and landmark table come from the
+same pass (``LoopConfig.annotated``, ``annotate``, ``landmarks``).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import os
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,8 +29,9 @@ import imageio.v3 as iio
 import numpy as np
 
 from handsyn.atomic import atomic_path
-from handsyn.capture import (Frame, HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps,
-                             source_kind)
+from handsyn.capture import (Frame, HandLandmarkDetector, HandObservation, frame_count, iter_frames,
+                             observations_to_table, source_fps, source_kind)
+from handsyn.datasets import write_landmark_table
 from handsyn.link import JointStateRecorder
 from handsyn.errors import HandsynError, InputError
 from handsyn.robots import RobotSpec
@@ -41,7 +45,10 @@ from handsyn.sim import RobotSim
 from handsyn.sim.tracking import TrackingMeter, tracking_table
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand
 
-__all__ = ["LoopConfig", "LoopOutputs", "run_loop"]
+__all__ = ["LoopConfig", "LoopOutputs", "run_loop", "Annotate"]
+
+Annotate = Callable[[Frame, list[HandObservation], FrameResult], np.ndarray]
+"""``annotate(frame, hands, result) -> RGB uint8``: the picture of the person written to ``LoopConfig.annotated``."""
 
 
 @dataclass
@@ -69,6 +76,9 @@ class LoopConfig:
     reconnect_s: float = 1.0             # a lost link is retried this often, s (connect timeout 0.25 s)
     stop: threading.Event | None = None  # set it (e.g. from a signal handler) to end the loop cleanly: files kept
     progress: ProgressLine | None = None  # status line (frames, fps, gesture, link) and link events while it runs
+    annotated: Path | None = None        # MP4 of the person, annotated (every frame; the demo's video)
+    annotate: Annotate | None = None     # draws that picture (default: the hand, its label and the frame time)
+    landmarks: Path | None = None        # landmark table (CSV / Parquet) of every hand detected
 
 
 class LoopOutputs:
@@ -83,6 +93,8 @@ class LoopOutputs:
         self.recorder: JointStateRecorder | None = None
         self.sim: RobotSim | None = None
         self.writer: VideoWriter | None = None
+        self.person_writer: VideoWriter | None = None
+        self.observations: list[HandObservation] = []   # every hand detected, when a landmark table is written
         self.snapshot_at: int | None = None
         self._t0_mono_ns = time.monotonic_ns()
         self._t0_unix_ns = time.time_ns()           # the stamp of frame time 0 (see stamp_ns)
@@ -110,6 +122,9 @@ class LoopOutputs:
             self.writer.__enter__()
             if cfg.snapshot is not None:
                 self.snapshot_at = _middle_frame(cfg)
+        if cfg.annotated:
+            self.person_writer = VideoWriter(cfg.annotated, fps=source_fps(cfg.source) or 30.0)
+            self.person_writer.__enter__()
         return self
 
     def stamp_ns(self, frame_t: float) -> int:
@@ -132,7 +147,11 @@ class LoopOutputs:
 
     def show(self, frame: Frame, obs: list[HandObservation], res: FrameResult, dt: float, index: int,
              timer: StageTimer) -> None:
-        """Step the simulated robot to the command and write the person | robot picture of this frame."""
+        """Step the simulated robot to the command and write the person | robot picture of this frame; write the
+        annotated person picture (``annotated``)."""
+        if self.person_writer is not None:
+            with timer.stage("annotate"):
+                self.person_writer.write(self._annotate(frame, obs, res))
         if self.sim is None or self.writer is None:
             return
         with timer.stage("sim"):
@@ -155,11 +174,22 @@ class LoopOutputs:
                 with atomic_path(self.cfg.snapshot) as tmp:
                     iio.imwrite(tmp, out)
 
+    def _annotate(self, frame: Frame, obs: list[HandObservation], res: FrameResult) -> np.ndarray:
+        if self.cfg.annotate is not None:
+            return self.cfg.annotate(frame, obs, res)
+        img = frame.rgb
+        if obs:
+            img = draw_hand(img, obs[0].landmarks, label=f"{obs[0].handedness}: {res.gesture or ''}".strip(": "))
+        return draw_caption(img, [f"frame {frame.index}  t = {frame.timestamp_ms / 1000:.2f} s"]
+                            + ([] if obs else ["no hand"]))
+
     def measure(self, obs: list[HandObservation], res: FrameResult, timer: StageTimer) -> None:
         """Count this frame's gesture; mimicry of this frame: person vs the command (and the simulated posture,
         when simulated)."""
         if res.ok and res.gesture is not None:
             self.gestures[res.gesture] += 1
+        if self.cfg.landmarks is not None:
+            self.observations.extend(obs)
         if self.mimicry is None or not res.ok or not obs:
             return
         o = obs[0]
@@ -168,18 +198,22 @@ class LoopOutputs:
             self.mimicry.add(lm, o.handedness, res.command, None if self.sim is None else self.sim.data.qpos)
 
     def finish(self) -> None:
-        """Complete the video and the recording (renamed into place)."""
-        if self.writer is not None:
-            self.writer.__exit__(None, None, None)
-            self.writer = None
+        """Complete the videos, the landmark table and the recording (renamed into place)."""
+        for writer in (self.writer, self.person_writer):
+            if writer is not None:
+                writer.__exit__(None, None, None)
+        self.writer = self.person_writer = None
+        if self.cfg.landmarks is not None and self.observations:
+            write_landmark_table(observations_to_table(self.observations), self.cfg.landmarks)
         if self.recorder is not None:
             self.recorder.close()
 
     def abort(self, exc: BaseException) -> None:
         """Drop the partial files."""
-        if self.writer is not None:
-            self.writer.__exit__(type(exc), exc, exc.__traceback__)
-            self.writer = None
+        for writer in (self.writer, self.person_writer):
+            if writer is not None:
+                writer.__exit__(type(exc), exc, exc.__traceback__)
+        self.writer = self.person_writer = None
         if self.recorder is not None:
             self.recorder.abort()
 
@@ -319,6 +353,10 @@ def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames
     }
     if link is not None:
         report["link_replies"] = link.replies()
+    if cfg.annotated:
+        report["annotated"] = str(cfg.annotated)
+    if cfg.landmarks is not None:
+        report["landmarks"] = str(cfg.landmarks) if outputs.observations else None
     report["gesture_recognizer"] = pipe.gesture_name
     report["gestures"] = dict(outputs.gestures.most_common())
     if outputs.video_labels:

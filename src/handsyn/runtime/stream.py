@@ -231,9 +231,10 @@ class ProgressLine:
 
 
 def detect_or_skip(detector: HandLandmarkDetector, frame: Frame) -> list[HandObservation] | None:
-    """The hands MediaPipe finds in ``frame``, or None when it fails on the frame (logged; the caller counts it)."""
+    """The hands MediaPipe finds in ``frame`` (their ``source``: the frame's), or None when it fails on the frame
+    (logged; the caller counts it)."""
     try:
-        return detector.detect(frame.rgb, timestamp_ms=frame.timestamp_ms, frame=frame.index)
+        return detector.detect(frame.rgb, timestamp_ms=frame.timestamp_ms, frame=frame.index, source=frame.source)
     except DETECTOR_ERRORS as exc:
         log.warning("frame %d: %s", frame.index, exc)
         return None
