@@ -21,6 +21,8 @@ from handsyn.hand import HUMAN_ANGLES, HandAngles, HandState
 from handsyn.jit import JIT_ENABLED
 from handsyn.robots import RobotCommander, SafetyFilter, load_robot
 from handsyn.robots.mapping import JointMapping, SynergyMapping
+from handsyn.robots.qp_ik import RecurrentNetworkSolver
+from handsyn.robots.qp_ik_numba import network_solve_numba
 from handsyn.runtime import FramePipeline
 from handsyn.synergies import PostureCoder, default_reconstructor
 from handsyn.synergies._feature_sign import RANK_TOL, _certified_solve, feature_sign_kernel
@@ -154,6 +156,28 @@ def test_no_jit_switch_never_imports_numba():
     r = subprocess.run([sys.executable, "-c", code, str(FIXTURE)], env={**os.environ, **env}, capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_no_jit_switch_reaches_the_compiled_qp_network():
+    """robots/qp_ik_numba.py compiles through handsyn.jit: with HANDSYN_NO_JIT it is the NumPy solver itself (the
+    same answer, numba never imported); with jit on, the compiled network agrees with it."""
+    code = ("import sys; import numpy as np\n"
+            "from handsyn.robots.qp_ik import RecurrentNetworkSolver\n"
+            "from handsyn.robots.qp_ik_numba import network_solve_numba\n"
+            "rng = np.random.default_rng(1); J = rng.normal(size=(3, 7)); rdot = rng.normal(size=3)\n"
+            "lo, hi = -np.ones(7), np.ones(7)\n"
+            "a, b = network_solve_numba(J, rdot, lo, hi), RecurrentNetworkSolver().solve(J, rdot, lo, hi)\n"
+            "assert a.feasible and np.array_equal(a.velocity, b.velocity)\n"
+            "assert 'numba' not in sys.modules, 'numba imported'")
+    env = {"HANDSYN_NO_JIT": "1", "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    r = subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rng = np.random.default_rng(1)
+    J, rdot, lo, hi = rng.normal(size=(3, 7)), rng.normal(size=3), -np.ones(7), np.ones(7)
+    fast, ref = network_solve_numba(J, rdot, lo, hi), RecurrentNetworkSolver().solve(J, rdot, lo, hi)
+    assert fast.feasible and ref.feasible
+    np.testing.assert_allclose(fast.velocity, ref.velocity, rtol=0, atol=1e-9)
 
 
 def test_compiled_safety_filter_equals_the_reference_on_hostile_targets():

@@ -7,8 +7,10 @@ import subprocess
 import sys
 import time
 
+import imageio_ffmpeg
 import numpy as np
 import pytest
+from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.demo import media_path
 from handsyn.link import CommandClient, read_joint_states
 from handsyn.robots import load_robot
@@ -127,3 +129,18 @@ def test_the_loop_reconnects_when_the_robot_server_restarts():
     assert out["interrupted"] and out["reconnects"] >= 1
     assert out["commands_sent"] + out["link_errors"] == out["frames_with_hand"]
     assert out["link_replies"]["acks"] >= 10 and not out["link_replies"]["errors"]
+
+
+def test_one_pass_writes_the_annotated_person_video_and_the_landmark_table(tmp_path):
+    """What ``handsyn demo`` reads from the loop: every frame of the person, annotated, and the table of every
+    hand detected, from the same pass that commands the robot (the video is detected once)."""
+    video = media_path("human_hand_video.mp4")
+    report = run_loop(LoopConfig(source=str(video), robot="mitra", mapping="joint", max_frames=6,
+                                 annotated=tmp_path / "person.mp4", landmarks=tmp_path / "hands.csv"))
+    assert report["frames"] == report["frames_with_hand"] == 6
+    assert report["latency"]["landmarks"]["n"] == 6 and report["latency"]["annotate"]["n"] == 6
+    reader = imageio_ffmpeg.read_frames(report["annotated"])
+    meta = next(reader)
+    assert meta["size"] == (1280, 720) and sum(1 for _ in reader) == 6
+    table = read_landmark_table(report["landmarks"])
+    assert table["frame"].tolist() == list(range(6)) and landmarks_array(table).shape == (6, 21, 3)

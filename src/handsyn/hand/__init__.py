@@ -37,6 +37,7 @@ __all__ = [
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "apply_aspect", "estimate_aspect", "palm_rigidity",
     "mirror", "normalize_landmarks", "DIGIT_BASES", "finger_directions", "palm_axes",
-    "HandState", "HandAngles", "PAPER_ANGLE_INDEX", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture", "human_angle_index",
+    "HandState", "HandAngles", "PAPER_ANGLE_INDEX", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture",
+    "human_angle_index",
     "FINGER_CHAINS", "FINGERS", "FINGERTIPS", "HAND_CONNECTIONS", "LANDMARK_NAMES", "N_LANDMARKS",
 ]

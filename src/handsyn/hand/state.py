@@ -20,7 +20,6 @@ HUMAN_ANGLES: tuple[str, ...] = ALL_ANGLES
 _INDEX = {n: i for i, n in enumerate(HUMAN_ANGLES)}
 PAPER_ANGLE_INDEX = np.array([_INDEX[n] for n in PAPER_JOINTS], dtype=np.int64)
 """Where the paper's 11 joints (:data:`handsyn.hand.angles.PAPER_JOINTS`) sit in a :data:`HUMAN_ANGLES` vector."""
-_PAPER_IDX = PAPER_ANGLE_INDEX
 
 
 def human_angle_index(name: str) -> int:
@@ -105,7 +104,7 @@ class HandState:
         if post.shape != (len(PAPER_JOINTS),) or not np.all(np.isfinite(post)):
             raise InputError(f"posture_deg must be 11 finite angles (deg), got shape {post.shape}")
         ang = self.angles_deg.copy()
-        ang[_PAPER_IDX] = post
+        ang[PAPER_ANGLE_INDEX] = post
         return replace(self, angles_deg=ang, gesture=self.gesture if gesture is None else gesture)
 
     def angle(self, name: str) -> float:
@@ -113,7 +112,7 @@ class HandState:
 
     def paper_posture(self) -> np.ndarray:
         """The paper's 11 joint angles (deg), in :data:`handsyn.hand.angles.PAPER_JOINTS` order."""
-        return self.angles_deg[_PAPER_IDX].copy()
+        return self.angles_deg[PAPER_ANGLE_INDEX].copy()
 
 
 class HandAngles:
@@ -178,7 +177,7 @@ def angles_from_paper_posture(posture_deg: np.ndarray) -> np.ndarray:
     out = np.empty(p.shape[:-1] + (len(HUMAN_ANGLES),))
     out[..., _INDEX["thumb_cmc"]] = _RELAXED_THUMB_CMC
     out[..., [_INDEX[n] for n in ABDUCTION_NAMES]] = _RELAXED_SPREAD
-    out[..., _PAPER_IDX] = p
+    out[..., PAPER_ANGLE_INDEX] = p
     for f in ("index", "middle", "ring", "pinky"):
         out[..., _INDEX[f"{f}_dip"]] = _DIP_PER_PIP * out[..., _INDEX[f"{f}_pip"]]
     return out

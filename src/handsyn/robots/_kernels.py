@@ -40,45 +40,49 @@ def _all_finite(x: np.ndarray) -> bool:
 
 
 @njit
-def joint_map_kernel(angles: np.ndarray, weights: np.ndarray, href: np.ndarray, gain: np.ndarray,
-                     mapped: np.ndarray, reference: np.ndarray, ring: np.ndarray, state: np.ndarray,
-                     out: np.ndarray) -> None:
+def joint_map_kernel(angles: np.ndarray, weights: np.ndarray, params: np.ndarray, ring: np.ndarray,
+                     state: np.ndarray, out: np.ndarray) -> None:
     """Targets of one angle vector, averaged with the last ``len(ring) - 1`` ones.
 
-    ring (window, n_joints) holds the last raw targets, state = (next slot, rows filled), both updated in place.
+    weights (n_joints, n_angles) per deg; params (4, n_joints): the human reference (deg), the gain (rad per deg),
+    the robot reference (rad) and 1 where the joint is mapped (else it stays at the reference); ring (window,
+    n_joints) holds the last raw targets, state = (next slot, rows filled), both updated in place.
     """
     n, m = weights.shape
     slot = state[0]
     for j in range(n):
-        if mapped[j]:
+        if params[3, j] != 0.0:
             drive = 0.0
             for k in range(m):
                 drive += angles[k] * weights[j, k]
-            ring[slot, j] = reference[j] + gain[j] * (drive - href[j])
+            ring[slot, j] = params[2, j] + params[1, j] * (drive - params[0, j])
         else:
-            ring[slot, j] = reference[j]
+            ring[slot, j] = params[2, j]
     _ring_average(ring, state, out)
 
 
 @njit
-def synergy_map_kernel(posture: np.ndarray, human_mean: np.ndarray, human_synergies: np.ndarray,
-                       robot_mean: np.ndarray, robot_synergies: np.ndarray, ring: np.ndarray, state: np.ndarray,
-                       out: np.ndarray) -> None:
-    """:meth:`SynergyMapping.map_posture` of one 11-joint posture, averaged with the last ``len(ring) - 1`` ones
-    (ring and state as in :func:`joint_map_kernel`)."""
-    k, n = human_synergies.shape
+def synergy_map_kernel(angles: np.ndarray, paper_idx: np.ndarray, human: np.ndarray, robot: np.ndarray,
+                       ring: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
+    """:meth:`SynergyMapping.map_posture` of the 11-joint posture ``angles[paper_idx]``, averaged with the last
+    ``len(ring) - 1`` ones (ring and state as in :func:`joint_map_kernel`).
+
+    human (1 + k, 11): the mean human posture (deg), then the k human synergies (rows); robot (n_joints, 1 + k):
+    the mean robot posture (rad), then the k robot synergies (columns).
+    """
+    k, n = human.shape[0] - 1, human.shape[1]
     c = np.empty(k)
     for i in range(k):
         acc = 0.0
         for j in range(n):
-            acc += human_synergies[i, j] * (posture[j] - human_mean[j])
+            acc += human[1 + i, j] * (angles[paper_idx[j]] - human[0, j])
         c[i] = acc
     slot = state[0]
-    for j in range(robot_mean.size):
+    for j in range(robot.shape[0]):
         acc = 0.0
         for i in range(k):
-            acc += robot_synergies[j, i] * c[i]
-        ring[slot, j] = robot_mean[j] + acc
+            acc += robot[j, 1 + i] * c[i]
+        ring[slot, j] = robot[j, 0] + acc
     _ring_average(ring, state, out)
 
 
@@ -104,24 +108,25 @@ def safety_kernel(target: np.ndarray, last: np.ndarray, lower: np.ndarray, upper
 
 
 @njit
-def safe_step_kernel(target: np.ndarray, last: np.ndarray, lower: np.ndarray, upper: np.ndarray, velocity: np.ndarray,
-          dt: float, max_dt: float, out: np.ndarray) -> tuple[int, int, int]:
+def safe_step_kernel(target: np.ndarray, last: np.ndarray, limits: np.ndarray, dt: float, max_dt: float,
+                     out: np.ndarray) -> tuple[int, int, int]:
     """:func:`safety_kernel` with the step ``velocity * min(dt, max_dt)`` (dt non-finite or negative: 0): the
-    filter's ``__call__``."""
+    filter's ``__call__``. limits (3, n_joints): lower, upper (rad), velocity (rad/s)."""
     dt = dt if math.isfinite(dt) and dt > 0 else 0.0
     h = min(dt, max_dt)
-    step = np.empty(velocity.size)
-    for i in range(velocity.size):
-        step[i] = velocity[i] * h
-    return safety_kernel(target, last, lower, upper, step, out)
+    n = limits.shape[1]
+    step = np.empty(n)
+    for i in range(n):
+        step[i] = limits[2, i] * h
+    return safety_kernel(target, last, limits[0], limits[1], step, out)
 
 
 @njit
-def finite_step_kernel(target: np.ndarray, last: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                       velocity: np.ndarray, dt: float, max_dt: float, out: np.ndarray) -> tuple[bool, int, int, int]:
+def finite_step_kernel(target: np.ndarray, last: np.ndarray, limits: np.ndarray, dt: float, max_dt: float,
+                       out: np.ndarray) -> tuple[bool, int, int, int]:
     """:func:`safe_step_kernel` of a target whose every entry is finite (the filter's ``follow``): returns (all
     finite, non-finite values, clamped, rate-limited); ``out`` is untouched when a value is not finite."""
     if not _all_finite(target):
         return False, 0, 0, 0
-    bad, clamped, limited = safe_step_kernel(target, last, lower, upper, velocity, dt, max_dt, out)
+    bad, clamped, limited = safe_step_kernel(target, last, limits, dt, max_dt, out)
     return True, bad, clamped, limited

@@ -43,12 +43,10 @@ class SafetyFilter:
         if self.jit:    # imported here: a filter alone (the command server's) loads no compiler without jit
             kernels = importlib.import_module("handsyn.robots._kernels")
             self._step, self._finite_step = kernels.safe_step_kernel, kernels.finite_step_kernel
-            c = np.ascontiguousarray
-            self._lower, self._upper = c(spec.lower, dtype=float), c(spec.upper, dtype=float)
-            self._velocity = c(spec.velocity, dtype=float)
+            self._limits = np.ascontiguousarray(np.stack([spec.lower, spec.upper, spec.velocity]), dtype=float)
             q = np.empty(spec.n_joints)         # compile / load the kernels now, not on the first frame
-            self._step(self.last, self.last, self._lower, self._upper, self._velocity, 0.0, self.max_dt, q)
-            self._finite_step(self.last, self.last, self._lower, self._upper, self._velocity, 0.0, self.max_dt, q)
+            self._step(self.last, self.last, self._limits, 0.0, self.max_dt, q)
+            self._finite_step(self.last, self.last, self._limits, 0.0, self.max_dt, q)
 
     def reset(self, posture: np.ndarray | None = None) -> None:
         """Forget the history; the robot is at ``posture`` (default: its safe posture)."""
@@ -79,8 +77,8 @@ class SafetyFilter:
             raise InputError(f"robot {spec.name!r} takes {spec.n_joints} joint targets, got shape {t.shape}")
         if self.jit:
             q = np.empty(spec.n_joints)
-            bad_n, clamped, limited = self._step(np.ascontiguousarray(t), self.last, self._lower, self._upper,
-                                                 self._velocity, float(dt), self.max_dt, q)
+            bad_n, clamped, limited = self._step(np.ascontiguousarray(t), self.last, self._limits, float(dt),
+                                                 self.max_dt, q)
             return self._book(q, bad_n, clamped, limited)
         bad = ~np.isfinite(t)
         if bad.any():
@@ -111,8 +109,7 @@ class SafetyFilter:
         if t.shape != (spec.n_joints,):
             raise InputError(f"robot {spec.name!r} takes {spec.n_joints} joint targets, got shape {t.shape}")
         q = np.empty(spec.n_joints)
-        ok, bad, clamped, limited = self._finite_step(t, self.last, self._lower, self._upper, self._velocity,
-                                                      float(dt), self.max_dt, q)
+        ok, bad, clamped, limited = self._finite_step(t, self.last, self._limits, float(dt), self.max_dt, q)
         return self._book(q, bad, clamped, limited) if ok else None
 
     def _book(self, q: np.ndarray, bad: int, clamped: int, limited: int) -> np.ndarray:

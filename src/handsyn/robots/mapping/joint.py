@@ -63,6 +63,9 @@ class JointMapping(Mapping):
         self.jit = jit_enabled(jit)
         if self.jit:
             self._w = np.ascontiguousarray(self.weights)
+            self._params = np.ascontiguousarray(np.stack([self.human_reference, self.gain, spec.reference,
+                                                          self.mapped.astype(float)]), dtype=float)
+            self._out = np.empty(spec.n_joints)       # map_arrays' result (the caller copies what it keeps)
             self._ring = np.zeros((self.smoother.window, spec.n_joints))   # the last raw targets
             self._state = np.zeros(2, dtype=np.int64)                       # next slot, rows filled
             self.map_arrays(None, np.zeros(self._w.shape[1]), None)        # compile / load the kernel now
@@ -80,16 +83,14 @@ class JointMapping(Mapping):
     def map_arrays(self, landmarks: np.ndarray | None, angles_deg: np.ndarray, handedness: str | None = None
                    ) -> np.ndarray:
         """Smoothed targets (n_joints,) of one angle vector (len(HUMAN_ANGLES),) deg (the landmarks and the
-        handedness are not read)."""
+        handedness are not read); compiled, the mapping's own buffer (see :meth:`Mapping.map_arrays`)."""
         if not self.jit:
             return self.smoother(self.map_angles(angles_deg))
         a = np.ascontiguousarray(angles_deg, dtype=float)
         if a.shape != (self._w.shape[1],):
             raise InputError(f"angles_deg must have shape ({self._w.shape[1]},), got {a.shape}")
-        out = np.empty(self._w.shape[0])
-        joint_map_kernel(a, self._w, self.human_reference, self.gain, self.mapped, self.spec.reference,
-                         self._ring, self._state, out)
-        return out
+        joint_map_kernel(a, self._w, self._params, self._ring, self._state, self._out)
+        return self._out
 
     def reset(self) -> None:
         self.smoother.reset()

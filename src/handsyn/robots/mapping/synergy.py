@@ -89,8 +89,9 @@ class SynergyMapping(Mapping):
         self._smoother = MovingAverage(self.smoothing)
         if self.jit:
             c = np.ascontiguousarray
-            self._hm, self._hs = c(self.human_mean_, dtype=float), c(self.human_synergies_, dtype=float)
-            self._rm, self._rs = c(self.robot_mean_, dtype=float), c(self.robot_synergies_, dtype=float)
+            self._human = c(np.vstack([self.human_mean_, self.human_synergies_]), dtype=float)    # (1 + k, 11)
+            self._robot = c(np.column_stack([self.robot_mean_, self.robot_synergies_]), dtype=float)  # (n, 1 + k)
+            self._out = np.empty(self.spec.n_joints)  # map_arrays' result (the caller copies what it keeps)
             self._ring = np.zeros((self._smoother.window, self.spec.n_joints))   # the last raw targets
             self._state = np.zeros(2, dtype=np.int64)                           # next slot, rows filled
             self.map_arrays(None, np.zeros(len(HUMAN_ANGLES)), None)   # compile / load the kernel now
@@ -122,15 +123,17 @@ class SynergyMapping(Mapping):
     def map_arrays(self, landmarks: np.ndarray | None, angles_deg: np.ndarray, handedness: str | None = None
                    ) -> np.ndarray:
         """Smoothed targets (n_joints,) of the paper joints of one angle vector (len(HUMAN_ANGLES),) deg (the
-        landmarks and the handedness are not read)."""
+        landmarks and the handedness are not read); compiled, the mapping's own buffer (see
+        :meth:`Mapping.map_arrays`)."""
         if not hasattr(self, "robot_synergies_"):
             raise InputError("SynergyMapping is not fitted; call fit() or SynergyMapping.from_gestures()")
-        posture = np.asarray(angles_deg, dtype=float)[PAPER_ANGLE_INDEX]
         if not self.jit:
-            return self._smoother(self.map_posture(posture))
-        out = np.empty(self.spec.n_joints)
-        synergy_map_kernel(posture, self._hm, self._hs, self._rm, self._rs, self._ring, self._state, out)
-        return out
+            return self._smoother(self.map_posture(np.asarray(angles_deg, dtype=float)[PAPER_ANGLE_INDEX]))
+        a = np.ascontiguousarray(angles_deg, dtype=float)
+        if a.shape != (len(HUMAN_ANGLES),):
+            raise InputError(f"angles_deg must have shape ({len(HUMAN_ANGLES)},), got {a.shape}")
+        synergy_map_kernel(a, PAPER_ANGLE_INDEX, self._human, self._robot, self._ring, self._state, self._out)
+        return self._out
 
     def reset(self) -> None:
         if hasattr(self, "_smoother"):
