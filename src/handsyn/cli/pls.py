@@ -13,7 +13,7 @@ import pandas as pd
 from handsyn.atomic import atomic_write_text
 from handsyn.datasets import read_landmark_table
 from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_columns, world_landmarks_array
-from handsyn.datasets.landmark_table import _read_parquet as read_parquet_table  # damaged pandas metadata: a warning
+from handsyn.datasets.landmark_table import read_parquet_table  # damaged pandas metadata: a warning
 from handsyn.errors import InputError, excerpt, shorten
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping

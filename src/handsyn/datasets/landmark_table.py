@@ -242,7 +242,7 @@ def read_landmark_table(path: str | os.PathLike[str], allow_nan: bool = False) -
         raise InputError(f"{p}: is a folder, expected a .csv or .parquet landmark table")
     fmt = _format_of(p)
     try:
-        df = _read_parquet(p) if fmt == "parquet" else pd.read_csv(p, low_memory=False)
+        df = read_parquet_table(p) if fmt == "parquet" else pd.read_csv(p, low_memory=False)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
         raise InputError(f"{p}: cannot read {fmt} table ({_first_line(exc)})") from None
     if len(df) == 0:
@@ -271,7 +271,7 @@ def _first_line(exc: Exception) -> str:
     return shorten(text.splitlines()[0]) if text else type(exc).__name__
 
 
-def _read_parquet(p: Path) -> pd.DataFrame:
+def read_parquet_table(p: Path) -> pd.DataFrame:
     """A Parquet table; when its pandas metadata is damaged, the columns are read without it (with a warning)."""
     import pyarrow as pa
     import pyarrow.parquet as pq

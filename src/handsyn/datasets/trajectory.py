@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from handsyn.datasets.landmark_table import _read_parquet, _to_numeric
+from handsyn.datasets.landmark_table import read_parquet_table, _to_numeric
 from handsyn.errors import InputError, excerpt
 
 __all__ = ["MAX_COORDINATE", "TRAJECTORY_COLUMNS", "TrajectorySet", "normalize_trajectory", "read_trajectory_table",
@@ -211,7 +211,7 @@ def read_trajectory_table(path: str | os.PathLike[str], normalize: bool = True) 
             df = pd.read_csv(p)
             _check_csv_header(p)
         elif suffix in (".parquet", ".pq"):
-            df = _read_parquet(p)   # falls back to the stored columns when the pandas metadata is damaged
+            df = read_parquet_table(p)   # falls back to the stored columns when the pandas metadata is damaged
         else:
             raise InputError(f"{p}: a trajectory table must be .csv or .parquet")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
