@@ -368,3 +368,17 @@ def test_lazy_packages_spell_each_export_the_same_way_twice():
         assert all_ == list(exports), f"{pkg}: __all__ is not list(_EXPORTS)"
         for sub in set(exports.values()):
             assert f"{pkg}.{sub}" in MODULES, f"{pkg}: _EXPORTS names {pkg}.{sub}, which is no module"
+
+
+def test_no_private_name_is_imported_from_another_package():
+    """Issue 20: a package's `_`-prefixed names are its own, as its `_`-prefixed modules are."""
+    import ast
+    bad = []
+    for f in sorted((SRC / "handsyn").rglob("*.py")):
+        own = f.relative_to(SRC / "handsyn").parts[0].removesuffix(".py")
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("handsyn."):
+                if node.module.split(".")[1] != own:
+                    bad += [f"{f.relative_to(SRC)}: from {node.module} import {a.name}" for a in node.names
+                            if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not bad, bad
