@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from handsyn.capture.emg import list_emg_files, read_3dc_file
 from handsyn.emg import LiveEnvelope
-from handsyn.gestures.emg_classifier import EmgGestureClassifier, EmgWindowStream
+from handsyn.emg.readers import list_emg_files, read_3dc_file
+from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream
 
 ROOT = Path(__file__).resolve().parents[1]
 

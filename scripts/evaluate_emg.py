@@ -29,12 +29,12 @@ from threadpoolctl import threadpool_limits
 from provenance import provenance, script_command  # scripts/provenance.py
 
 from handsyn.atomic import atomic_write_text
-from handsyn.capture.emg import MYO_CLASSES, THREEDC_CLASSES, list_emg_files, read_3dc_file, read_myo_file
 from handsyn.emg import RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
-from handsyn.gestures.emg_classifier import EMG_MODELS, EmgGestureClassifier, make_emg_model
+from handsyn.emg.grasp import GRASP_POSTURES, EmgGraspController
+from handsyn.emg.readers import MYO_CLASSES, THREEDC_CLASSES, list_emg_files, read_3dc_file, read_myo_file
+from handsyn.emg.recognizer import EMG_MODELS, EmgGestureClassifier, make_emg_model
 from handsyn.robots import SynergyMapping, load_robot
-from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
 from handsyn.viz import pyplot, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,9 +11,9 @@ import pytest
 from conftest import shared_path
 from sklearn.exceptions import NotFittedError
 
-from handsyn.capture.emg import list_emg_files, read_3dc_file, read_myo_file
+from handsyn.emg.readers import list_emg_files, read_3dc_file, read_myo_file
+from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.emg_classifier import EmgGestureClassifier, EmgWindowStream
 
 FIX = Path(__file__).parent / "fixtures" / "emg" / "3dc"
 

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handsyn.capture.emg import read_3dc_file
 from handsyn.cli.main import main
 from handsyn.emg import RestThreshold, linear_envelope
+from handsyn.emg.readers import read_3dc_file
 
 FIX = Path(__file__).parent / "fixtures" / "emg"
 TRAIN, TEST = FIX / "3dc" / "train", FIX / "3dc" / "test"

@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handsyn.capture.emg import read_3dc_file
 from handsyn.emg import RestThreshold, linear_envelope
+from handsyn.emg.grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
+from handsyn.emg.readers import read_3dc_file
 from handsyn.errors import InputError
 from handsyn.robots import SynergyMapping, load_robot
-from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
 
 FIX = Path(__file__).parent / "fixtures" / "emg" / "3dc" / "train"
 

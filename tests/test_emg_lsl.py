@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handsyn.capture.emg import list_emg_files, read_3dc_file
-from handsyn.capture.lsl import EmgChunk, LslEmgOutlet, LslEmgSource, LslStreamNotFoundError, replay_recording
 from handsyn.cli.main import main
-from handsyn.gestures.emg_classifier import EmgGestureClassifier, EmgWindowStream
+from handsyn.emg.live import EmgChunk, LslEmgOutlet, LslEmgSource, LslStreamNotFoundError, replay_recording
+from handsyn.emg.readers import list_emg_files, read_3dc_file
+from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream
 
 pytest.importorskip("pylsl", reason="pylsl (LSL) is not installed: pip install 'handsyn[lsl]'")
 
@@ -98,7 +98,7 @@ def test_live_refuses_a_stream_the_model_was_not_trained_for(tmp_path, capsys):
 def test_without_pylsl_the_source_gives_one_clear_error(monkeypatch):
     import sys
 
-    from handsyn.capture.lsl import LslUnavailableError
+    from handsyn.emg.live import LslUnavailableError
     monkeypatch.setitem(sys.modules, "pylsl", None)          # what an interpreter without pylsl sees
     with pytest.raises(LslUnavailableError, match=r"live EMG over LSL needs pylsl.*pip install 'handsyn\[lsl\]'"):
         LslEmgSource(name="x").open()

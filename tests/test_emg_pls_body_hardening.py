@@ -13,10 +13,10 @@ import pytest
 from conftest import one_error_line
 from numpy.lib import format as npy
 
-from handsyn.capture.emg import read_3dc_file
 from handsyn.cli.main import main
 from handsyn.datasets.skeletons import read_skeleton_npz
 from handsyn.emg import linear_envelope
+from handsyn.emg.readers import read_3dc_file
 from handsyn.errors import InputError, ModelFileError
 from handsyn.persist import load_model, save_model
 from handsyn.synergies.pls import LAW_KIND, PLSControlLaw

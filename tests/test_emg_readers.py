@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import shared_path
 
-from handsyn.capture.emg import (
+from handsyn.emg.readers import (
     THREEDC_CLASSES,
     detect_emg_format,
     list_emg_files,

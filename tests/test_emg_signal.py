@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from handsyn.capture.emg import read_3dc_file, read_myo_file
+from handsyn.emg.readers import read_3dc_file, read_myo_file
 from handsyn.emg import (
     EmgQualityWarning,
     EnvelopeSpec,

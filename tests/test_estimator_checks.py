@@ -38,12 +38,13 @@ from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or
                                             check_valid_tag_types, parametrize_with_checks)
 
 import handsyn
-from handsyn.capture.emg import list_emg_files, read_3dc_file
 from handsyn.datasets import landmarks_array, read_landmark_table
 from handsyn.datasets.skeletons import read_skeleton_npz
 from handsyn.emg.envelope import RestThreshold
+from handsyn.emg.readers import list_emg_files, read_3dc_file
+from handsyn.emg.recognizer import EmgGestureClassifier
 from handsyn.errors import InputError
-from handsyn.gestures import CommonGestureClassifier, EmgGestureClassifier, StaticGestureClassifier
+from handsyn.gestures import CommonGestureClassifier, StaticGestureClassifier
 from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
                                    MovingPoseClassifier, fuse_inputs, key_frames, load_body_model, save_body_model,
                                    valid_frames)

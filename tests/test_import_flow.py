@@ -22,9 +22,14 @@ rank  stage(s)                             why there
                                            drawing; usable from every stage, they import no stage
 2     ``capture``                          frames -> MediaPipe landmarks -> the landmark table
 3     ``hand``                             landmarks -> angles, finger states, :class:`HandState`
-4     ``gestures``, ``synergies``          what the hand does (gestures) and how it moves (synergies)
-5     ``robots``                           robot specs, mappings from a HandState, the safety filter
-6     ``link``, ``sim``                    the robot side: the command link, the MuJoCo simulation
+3     ``emg`` (filters, envelope, quality, surface EMG signal processing (the EMG readers ``emg.readers`` and
+      features)                            the live source ``emg.live`` are capture, rank 2)
+4     ``gestures``, ``synergies``          what the hand does (gestures, and ``emg.recognizer``) and how it moves
+                                           (synergies)
+5     ``robots``                           robot specs, mappings from a HandState, the safety filter; EMG grasp
+                                           control (``emg.grasp``)
+6     ``link``, ``sim``, ``emg_package``   the robot side: the command link, the MuJoCo simulation; the ``emg``
+                                           package's lazy exports, which name every EMG module
 7     ``runtime``, ``social``              the live loops that run all of the above; the social robot's
                                            behaviour (reactions, speech and lip-sync, arm motions and the
                                            perception/behaviour processes on a message bus), siblings
@@ -67,7 +72,18 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.viz": (1, "viz"),
     "handsyn.capture": (2, "capture"),
     "handsyn.hand": (3, "hand"),
-    "handsyn.emg": (3, "emg"),
+    # EMG has one home, handsyn/emg/, whose modules sit at the rank of what they need; its __init__ (lazy
+    # exports of all of them, the grasp controller included) sits above robots, and so does any new module there
+    # until it is given its own rank here
+    "handsyn.emg": (6, "emg_package"),
+    "handsyn.emg.readers": (2, "capture"),
+    "handsyn.emg.live": (2, "capture"),
+    "handsyn.emg.filters": (3, "emg"),
+    "handsyn.emg.envelope": (3, "emg"),
+    "handsyn.emg.quality": (3, "emg"),
+    "handsyn.emg.features": (3, "emg"),
+    "handsyn.emg.recognizer": (4, "gestures"),
+    "handsyn.emg.grasp": (5, "robots"),
     "handsyn.gestures": (4, "gestures"),
     "handsyn.synergies": (4, "synergies"),
     "handsyn.robots": (5, "robots"),

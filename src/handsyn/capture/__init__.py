@@ -41,8 +41,3 @@ __all__ = [
     # detection
     "HandLandmarkDetector", "detect_landmarks", "CaptureSummary", "RUNNING_MODES",
 ]
-from handsyn.capture.emg import EMG_FORMATS, EmgRecording, list_emg_files, read_emg_file  # noqa: E402
-from handsyn.capture.lsl import EmgChunk, LslEmgOutlet, LslEmgSource, replay_recording  # noqa: E402
-
-__all__ += ["EMG_FORMATS", "EmgRecording", "list_emg_files", "read_emg_file",
-            "EmgChunk", "LslEmgOutlet", "LslEmgSource", "replay_recording"]

@@ -15,16 +15,16 @@ import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path
-from handsyn.capture.emg import EMG_FORMATS, list_emg_files, read_emg_file
-from handsyn.capture.lsl import LslEmgOutlet, LslEmgSource, replay_recording
 from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
+from handsyn.emg.grasp import GRASP_POSTURES, EmgGraspController
+from handsyn.emg.live import LslEmgOutlet, LslEmgSource, replay_recording
 from handsyn.emg.quality import check_channels
+from handsyn.emg.readers import EMG_FORMATS, list_emg_files, read_emg_file
+from handsyn.emg.recognizer import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.errors import InputError
 from handsyn.extras import require
-from handsyn.gestures.emg_classifier import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.robots import SynergyMapping, load_robot
-from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
 
 __all__ = ["register"]
 

@@ -22,8 +22,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from handsyn.capture.emg import EMG_MAX_ABS, EmgRecording
 from handsyn.emg.filters import CausalFilter, butter_sos, check_order, zero_phase
+from handsyn.emg.readers import EMG_MAX_ABS, EmgRecording
 from handsyn.errors import InputError
 
 __all__ = ["EnvelopeSpec", "PAPER_ENVELOPE", "linear_envelope", "LiveEnvelope", "RestThreshold", "as_samples"]

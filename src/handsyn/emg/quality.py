@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handsyn.capture.emg import EmgRecording
+from handsyn.emg.readers import EmgRecording
 from handsyn.errors import InputError
 
 __all__ = ["ChannelQuality", "channel_quality", "check_channels", "EmgQualityWarning"]

@@ -26,6 +26,3 @@ def __getattr__(name: str):  # dynamic gestures are imported on first use (they 
     if name in _DYNAMIC:
         return getattr(importlib.import_module("handsyn.gestures.dynamic"), name)
     raise AttributeError(f"module 'handsyn.gestures' has no attribute {name!r}")
-from handsyn.gestures.emg_classifier import EmgGestureClassifier, EmgWindowStream  # noqa: E402
-
-__all__ += ["EmgGestureClassifier", "EmgWindowStream"]

@@ -17,7 +17,6 @@ from handsyn.lazy import lazy_exports
 if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py checks that they agree)
     from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping, resolve_mapping
     from handsyn.robots.dual_arm import DualArmIK
-    from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
     from handsyn.robots.kinematic_tree import KinematicTree
     from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
     from handsyn.robots.mapping import (DirectionRetargeting, JointMapping, Mapping, MovingAverage, SynergyMapping,
@@ -35,7 +34,6 @@ _EXPORTS: dict[str, str] = {
                       "DirectionRetargeting"), "mapping"),
     "SafetyFilter": "safety",
     **dict.fromkeys(("RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS"), "commander"),
-    **dict.fromkeys(("EmgGraspController", "GRASP_POSTURES", "grasp_coefficients"), "emg_grasp"),
     "DualArmIK": "dual_arm",
     **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds"), "qp_ik"),
 }

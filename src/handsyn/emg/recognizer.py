@@ -28,10 +28,10 @@ from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.capture.emg import EmgRecording
 from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, td_features
 from handsyn.emg.filters import CausalFilter, butter_sos
 from handsyn.emg.quality import check_channels
+from handsyn.emg.readers import EmgRecording
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from handsyn.capture.emg import EmgRecording
+from handsyn.emg.readers import EmgRecording
 from handsyn.errors import HandsynError, InputError
 
 __all__ = ["EmgChunk", "LslEmgSource", "LslEmgOutlet", "LslUnavailableError", "LslStreamNotFoundError",
