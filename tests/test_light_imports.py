@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+import handsyn.emg
 import handsyn.link
 import handsyn.robots
 import handsyn.sim
@@ -66,11 +67,31 @@ def test_light_modules_load_no_heavy_library(module):
     assert not any(m.startswith(("handsyn.gestures", "handsyn.synergies")) for m in got["handsyn"])
 
 
+@pytest.mark.parametrize(("code", "allowed"), [
+    ("import handsyn.emg", set()),
+    ("from handsyn.emg import read_3dc_file, list_emg_files", set()),
+    ("from handsyn.emg import LslEmgSource", set()),
+    ("from handsyn.emg import EmgGestureClassifier", {"sklearn", "scipy", "pandas", "asyncio"}),  # scikit-learn
+])
+def test_emg_loads_what_it_uses_and_no_camera_or_robot_code(code, allowed):
+    """EMG has one home whose modules sit at different ranks: the package's lazy exports load only the module
+    asked for, so reading EMG files loads no scikit-learn, and the recogniser no OpenCV (capture), MuJoCo or robot
+    code (the grasp controller's)."""
+    got = _probe(f"{code}\nRC = 0")
+    assert set(got["loaded"]) <= allowed, f"{code} loaded {got['loaded']}"
+    assert not any(m.startswith(("handsyn.capture", "handsyn.robots", "handsyn.gestures", "handsyn.emg.grasp"))
+                   for m in got["handsyn"]), got["handsyn"]
+    if code == "import handsyn.emg":
+        assert not [m for m in got["handsyn"] if m.startswith("handsyn.emg.")], got["handsyn"]
+
+
 def test_the_probe_sees_a_heavy_import():
     """The check above can fail: asking the lazy package for a mapping loads scikit-learn (PLS) and MuJoCo."""
     got = _probe("from handsyn.robots import RobotCommander\nRC = 0")
     assert {"sklearn", "mujoco"} <= set(got["loaded"])
     assert "handsyn.robots.commander" in got["handsyn"]
+    got = _probe("from handsyn.emg import EmgGraspController\nRC = 0")  # the grasp controller is robot code
+    assert "mujoco" in got["loaded"] and "handsyn.robots.safety" in got["handsyn"]
 
 
 def test_one_task_vocabulary():
@@ -82,7 +103,7 @@ def test_one_task_vocabulary():
     assert machine_tasks is TASKS and TASK_NAMES is TASKS and handsyn.link.TASK_NAMES is TASKS
 
 
-@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim], ids=lambda p: p.__name__)
+@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim, handsyn.emg], ids=lambda p: p.__name__)
 def test_every_lazy_export_is_the_defining_modules_object(package):
     for name in package.__all__:
         sub = package._EXPORTS[name]
