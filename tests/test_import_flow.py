@@ -22,8 +22,8 @@ rank  stage(s)                             why there
                                            drawing; usable from every stage, they import no stage
 2     ``capture``                          frames -> MediaPipe landmarks -> the landmark table
 3     ``hand``                             landmarks -> angles, finger states, :class:`HandState`
-3     ``emg`` (filters, envelope, quality, surface EMG signal processing (the EMG readers ``emg.readers`` and
-      features)                            the live source ``emg.live`` are capture, rank 2)
+3     ``emg.filters``, ``.envelope``,      surface EMG signal processing (the EMG file readers ``emg.readers``
+      ``.quality``, ``.features``          and the live LSL source ``emg.live`` are capture, rank 2)
 4     ``gestures``, ``synergies``          what the hand does (gestures, and ``emg.recognizer``) and how it moves
                                            (synergies)
 5     ``robots``                           robot specs, mappings from a HandState, the safety filter; EMG grasp
