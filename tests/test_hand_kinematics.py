@@ -149,10 +149,10 @@ def test_wrist_frame_is_a_rotation_with_documented_axes() -> None:
 
 
 def test_fused_angles_match_the_separate_definitions() -> None:
-    from handsyn.hand import ALL_ANGLES, all_joint_angles
+    from handsyn.hand import HUMAN_ANGLES, all_joint_angles
 
     fused = all_joint_angles(REAL)
-    assert fused.shape == (len(REAL), len(ALL_ANGLES))
+    assert fused.shape == (len(REAL), len(HUMAN_ANGLES))
     assert np.allclose(fused[:, :15], flexion_angles(REAL))
     assert np.allclose(fused[:, 15], hand_pitch(REAL))
     assert np.allclose(fused[:, 16:], abduction_angles(REAL))

@@ -2,7 +2,7 @@
 and the :class:`HandState` (landmarks + named angles) the robot mappings read."""
 from handsyn.hand.angles import (
     ABDUCTION_PAIRS,
-    ALL_ANGLES,
+    HUMAN_ANGLES,
     all_joint_angles,
     FLEXION_JOINTS,
     PAPER_JOINTS,
@@ -27,17 +27,17 @@ from handsyn.hand.finger_states import (
     finger_states,
 )
 from handsyn.hand.normalize import mirror, normalize_landmarks
-from handsyn.hand.state import (ABDUCTION_NAMES, HUMAN_ANGLES, PAPER_ANGLE_INDEX, HandAngles, HandState,
+from handsyn.hand.state import (ABDUCTION_NAMES, PAPER_ANGLE_INDEX, HandAngles, HandState,
                                 angles_from_paper_posture, human_angle_index)
 from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
 
 __all__ = [
-    "ABDUCTION_PAIRS", "ALL_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
+    "ABDUCTION_PAIRS", "HUMAN_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",
     "hand_pitch", "to_pixels", "palm_normal", "paper_joint_angles", "wrist_frame",
     "CLOSED", "HALF_OPEN", "OPEN", "STATE_NAMES", "FingerStateThresholds", "extension_ratios", "finger_states",
     "apply_aspect", "estimate_aspect", "palm_rigidity",
     "mirror", "normalize_landmarks", "DIGIT_BASES", "finger_directions", "palm_axes",
-    "HandState", "HandAngles", "PAPER_ANGLE_INDEX", "HUMAN_ANGLES", "ABDUCTION_NAMES", "angles_from_paper_posture",
+    "HandState", "HandAngles", "PAPER_ANGLE_INDEX", "ABDUCTION_NAMES", "angles_from_paper_posture",
     "human_angle_index",
     "FINGER_CHAINS", "FINGERS", "FINGERTIPS", "HAND_CONNECTIONS", "LANDMARK_NAMES", "N_LANDMARKS",
 ]

@@ -23,7 +23,7 @@ from handsyn.hand.topology import N_LANDMARKS
 __all__ = [
     "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "FLAT_WIDTHS", "check_landmarks", "check_landmark_batch",
     "to_pixels", "flexion_angles", "paper_joint_angles", "abduction_angles", "palm_normal", "wrist_frame", "hand_pitch",
-    "ALL_ANGLES", "all_joint_angles",
+    "HUMAN_ANGLES", "all_joint_angles",
 ]
 
 # (name, proximal landmark, joint landmark, distal landmark)
@@ -255,13 +255,13 @@ def abduction_angles(landmarks: np.ndarray) -> np.ndarray:
     return _angle(v[..., :-1, :], v[..., 1:, :])
 
 
-ALL_ANGLES: tuple[str, ...] = (*FLEXION_JOINTS, "wrist_cmc", "abd_thumb_index", "abd_index_middle",
+HUMAN_ANGLES: tuple[str, ...] = (*FLEXION_JOINTS, "wrist_cmc", "abd_thumb_index", "abd_index_middle",
                                "abd_middle_ring", "abd_ring_pinky")
 """Names of :func:`all_joint_angles`: the 15 flexion joints, ``wrist_cmc`` (hand pitch) and the 4 abductions."""
 
 
 def all_joint_angles(landmarks: np.ndarray) -> np.ndarray:
-    """Every angle of :data:`ALL_ANGLES` in one pass (the real-time loop's per-frame call).
+    """Every angle of :data:`HUMAN_ANGLES` in one pass (the real-time loop's per-frame call).
 
     Same definitions as :func:`flexion_angles`, :func:`hand_pitch` and :func:`abduction_angles`, fused so that a
     single 3-D hand costs a few small array operations.

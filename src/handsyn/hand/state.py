@@ -8,15 +8,13 @@ from types import ModuleType
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.angles import ALL_ANGLES, PAPER_JOINTS, all_joint_angles
+from handsyn.hand.angles import HUMAN_ANGLES, PAPER_JOINTS, all_joint_angles
 from handsyn.jit import jit_enabled
 
 __all__ = ["HandState", "HandAngles", "HUMAN_ANGLES", "ABDUCTION_NAMES", "PAPER_ANGLE_INDEX", "human_angle_index",
            "angles_from_paper_posture"]
 
-ABDUCTION_NAMES: tuple[str, ...] = ALL_ANGLES[16:]
-HUMAN_ANGLES: tuple[str, ...] = ALL_ANGLES
-"""Names a mapping may read (degrees): the 15 flexion joints, the paper's ``wrist_cmc`` and 4 abductions."""
+ABDUCTION_NAMES: tuple[str, ...] = HUMAN_ANGLES[16:]
 _INDEX = {n: i for i, n in enumerate(HUMAN_ANGLES)}
 PAPER_ANGLE_INDEX = np.array([_INDEX[n] for n in PAPER_JOINTS], dtype=np.int64)
 """Where the paper's 11 joints (:data:`handsyn.hand.angles.PAPER_JOINTS`) sit in a :data:`HUMAN_ANGLES` vector."""
