@@ -565,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
 def _render(asl: pd.DataFrame, rng: np.random.Generator, out: Path) -> None:
     import matplotlib.pyplot as plt
 
-    from handsyn.hand.topology import HAND_CONNECTIONS
+    from handsyn.hand_topology import HAND_CONNECTIONS
 
     X, y = asl_hands(asl, rng)
     out.mkdir(parents=True, exist_ok=True)

@@ -13,8 +13,8 @@ sim, and the support layers).
 rank  stage(s)                             why there
 ===== ==================================== ===============================================================
 0     ``handsyn`` (root), ``errors``,      the error types, atomic writes, the version and the 21-landmark
-      ``atomic``, ``mujoco_gl``,           vocabulary (``hand.topology``: names, chains, connections) every
-      ``hand.topology``, ``tasks``,        stage speaks; ``tasks``, the robot task names that both the gesture
+      ``atomic``, ``mujoco_gl``,           vocabulary (``hand_topology``: names, chains, connections) every
+      ``hand_topology``, ``tasks``,        stage speaks; ``tasks``, the robot task names that both the gesture
       ``lazy``                             state machine and the command link speak; ``mujoco_gl`` picks
                                            MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``;
                                            ``lazy``, the packages' load-on-first-use exports
@@ -63,7 +63,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.errors": (0, "foundation"),
     "handsyn.atomic": (0, "foundation"),
     "handsyn.mujoco_gl": (0, "foundation"),
-    "handsyn.hand.topology": (0, "foundation"),
+    "handsyn.hand_topology": (0, "foundation"),
     "handsyn.robot_tasks": (0, "foundation"),
     "handsyn.lazy": (0, "foundation"),
     "handsyn.yaml_keys": (0, "foundation"),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from handsyn.errors import InputError
-from handsyn.hand.topology import HAND_CONNECTIONS
+from handsyn.hand_topology import HAND_CONNECTIONS
 from handsyn.viz import FINGER_COLORS, VideoWriter, draw_caption, draw_hand, landmarks_to_pixels
 
 

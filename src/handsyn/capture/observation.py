@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.topology import N_LANDMARKS
+from handsyn.hand_topology import N_LANDMARKS
 
 __all__ = ["HandObservation", "HANDEDNESS_LABELS"]
 

@@ -8,7 +8,7 @@ import pandas as pd
 
 from handsyn.capture.observation import HandObservation
 from handsyn.datasets.landmark_table import coord_columns, landmarks_to_frame, world_columns
-from handsyn.hand.topology import N_LANDMARKS
+from handsyn.hand_topology import N_LANDMARKS
 
 __all__ = ["observations_to_table", "CAPTURE_METADATA_COLUMNS"]
 

@@ -23,7 +23,7 @@ import pandas as pd
 
 from handsyn.atomic import atomic_path
 from handsyn.errors import InputError, excerpt, shorten
-from handsyn.hand.topology import N_LANDMARKS
+from handsyn.hand_topology import N_LANDMARKS
 
 _log = logging.getLogger(__name__)
 

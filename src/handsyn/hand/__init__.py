@@ -29,7 +29,7 @@ from handsyn.hand.finger_states import (
 from handsyn.hand.normalize import mirror, normalize_landmarks
 from handsyn.hand.state import (ABDUCTION_NAMES, PAPER_ANGLE_INDEX, HandAngles, HandState,
                                 angles_from_paper_posture, human_angle_index)
-from handsyn.hand.topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
+from handsyn.hand_topology import FINGER_CHAINS, FINGERS, FINGERTIPS, HAND_CONNECTIONS, LANDMARK_NAMES, N_LANDMARKS
 
 __all__ = [
     "ABDUCTION_PAIRS", "HUMAN_ANGLES", "all_joint_angles", "FLEXION_JOINTS", "PAPER_JOINTS", "abduction_angles", "check_landmarks", "flexion_angles",

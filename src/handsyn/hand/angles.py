@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.topology import N_LANDMARKS
+from handsyn.hand_topology import N_LANDMARKS
 
 __all__ = [
     "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "FLAT_WIDTHS", "check_landmarks", "check_landmark_batch",

@@ -11,7 +11,7 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import check_landmarks
-from handsyn.hand.topology import FINGERS, FINGERTIPS, MCP
+from handsyn.hand_topology import FINGERS, FINGERTIPS, MCP
 
 __all__ = ["DIGIT_BASES", "palm_axes", "finger_directions"]
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from handsyn.hand.angles import check_landmarks
-from handsyn.hand.topology import FINGER_CHAINS, FINGERS
+from handsyn.hand_topology import FINGER_CHAINS, FINGERS
 
 __all__ = ["FIST_RATIO", "THUMB_FIST_RATIO", "POSTURE_CLASSES", "digit_flexion",
            "flexion_class", "label_agrees"]

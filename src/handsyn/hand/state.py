@@ -59,7 +59,7 @@ class HandState:
         Parameters
         ----------
         landmarks : ndarray, shape (21, 3)
-            One hand's 21 landmarks in MediaPipe's order (wrist first; :data:`handsyn.hand.topology.LANDMARK_NAMES`),
+            One hand's 21 landmarks in MediaPipe's order (wrist first; :data:`handsyn.hand_topology.LANDMARK_NAMES`),
             x, y and z in **one unit** (isotropic), finite. What to pass:
 
             - **MediaPipe's world landmarks** (preferred): metres, origin near the hand's centre, x right, y down

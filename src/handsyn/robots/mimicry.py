@@ -35,7 +35,7 @@ from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand.directions import DIGIT_BASES, finger_directions  # noqa: E402
 from handsyn.hand.depth import DEPTH_GAIN, scale_depth  # noqa: E402
 from handsyn.hand.flexion import digit_flexion, flexion_class  # noqa: E402
-from handsyn.hand.topology import FINGERS, FINGERTIPS  # noqa: E402
+from handsyn.hand_topology import FINGERS, FINGERTIPS  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
 from handsyn.robots.spec import RobotSpec  # noqa: E402
 

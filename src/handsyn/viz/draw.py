@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand.topology import FINGER_CHAINS, HAND_CONNECTIONS, N_LANDMARKS
+from handsyn.hand_topology import FINGER_CHAINS, HAND_CONNECTIONS, N_LANDMARKS
 
 __all__ = ["FINGER_COLORS", "PALM_COLOR", "draw_hand", "draw_caption", "landmarks_to_pixels"]
 
