@@ -9,7 +9,7 @@
    subjects train, even test).
 2. Predict time per sample, Table 3 form: kNN-LDA, kNN-LMNN and the energy classifier with 4 ... 14 training
    samples per class (12 classes), one sample per call and the whole test half in one call.
-3. Per live frame: :class:`~handsyn.gestures.body.live.BodyStreamRecognizer` ``push`` with a decision on every
+3. Per live frame: :class:`~handsyn.body.live.BodyStreamRecognizer` ``push`` with a decision on every
    frame (window 40, hop 1) for moving-pose (the default), temporal-lda and keyframe-energy; median and p99.
 One BLAS thread throughout (small matrices).
 """
@@ -28,10 +28,10 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from handsyn.atomic import atomic_path
-from handsyn.datasets.skeletons import MSR3D_UPPER_BODY_ACTIONS, read_msr3d
-from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, BodyStreamRecognizer, EnergyClassifier,
-                                   FusedFeatures, metric_knn)
-from handsyn.gestures.body.evaluation import keyframe_rows
+from handsyn.body.skeletons import MSR3D_UPPER_BODY_ACTIONS, read_msr3d
+from handsyn.body import (LMNN, BodySequenceRecognizer, BodyStreamRecognizer, EnergyClassifier,
+                          FusedFeatures, metric_knn)
+from handsyn.body.evaluation import keyframe_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 UPPER = ("head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",

@@ -29,8 +29,8 @@ from provenance import provenance, script_command  # scripts/provenance.py
 
 from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.cli.body import read_body_data
-from handsyn.gestures.body.evaluation import sequence_accuracy
-from handsyn.gestures.body.sequences import BODY_METHODS
+from handsyn.body.evaluation import sequence_accuracy
+from handsyn.body.sequences import BODY_METHODS
 
 ROOT = Path(__file__).resolve().parents[1]
 MSR, UTK = ("kinect_skeletons/MSRAction3D", "msr3d"), ("kinect_skeletons/UTKinect", "utkinect")
@@ -53,7 +53,7 @@ def _run(data: Path, where: tuple[str, str], actions: str, protocol: str, method
     name = Path(path).name
     rows, choices = [], []
     catch = _AutoChoices()
-    logger = logging.getLogger("handsyn.gestures.body.sequences")
+    logger = logging.getLogger("handsyn.body.sequences")
     logger.addHandler(catch)
     level = logger.level
     logger.setLevel(logging.INFO)

@@ -3,13 +3,13 @@
     python scripts/select_social_gate.py [--method temporal-lda] [-o docs/results/body/social_gate.json]
 
 For each of subjects 2-10, a body model trained on the other eight streams that subject's two recordings
-(window 20, hop 5, as ``social run``); every decision goes through :class:`handsyn.gestures.body.DecisionGate`
+(window 20, hop 5, as ``social run``); every decision goes through :class:`handsyn.body.DecisionGate`
 and the behaviour's busy rule (a reaction blocks others for its duration, taken from the engine). Counted:
 reactions inside their own action's annotated segment (+1 s), reactions outside, gestures answered (wave / clap
 / push segments). Objective: gestures answered - reactions outside. Subject 1 (model trained on 2-10) is then
 measured for every setting; only the inner totals choose. Written as JSON (provenance: scripts/provenance.py).
 ``--idle``: also train an ``idle`` class on the unannotated frames between the training subjects' segments
-(:func:`handsyn.datasets.skeletons.read_utkinect_idle`: runs of >= 20 frames, pieces of at most 60), so the model
+(:func:`handsyn.body.skeletons.read_utkinect_idle`: runs of >= 20 frames, pieces of at most 60), so the model
 itself can say "no gesture" (as ``handsyn train body --idle``).
 """
 from __future__ import annotations
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.datasets.skeletons import read_utkinect, read_utkinect_idle, read_utkinect_recording
-from handsyn.gestures.body import BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate
+from handsyn.body.skeletons import read_utkinect, read_utkinect_idle, read_utkinect_recording
+from handsyn.body import BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate
 from handsyn.social.behaviour import BehaviourEngine
 from handsyn.social.reactions import load_reactions
 

@@ -14,12 +14,12 @@ from sklearn.model_selection import StratifiedKFold, cross_val_score
 from sklearn.preprocessing import MinMaxScaler
 
 from conftest import shared_path
-from handsyn.datasets.skeletons import MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
+from handsyn.body.skeletons import MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.body import (BodySequenceRecognizer, BodyStreamRecognizer, EnergyClassifier, FusedFeatures,
-                                   LMNN, fuse_inputs, key_frames, lmnn_loss_grad, load_body_model, metric_knn,
-                                   save_body_model, target_neighbours)
-from handsyn.capture.pose import POSE_JOINTS, pose_landmarks_to_joints
+from handsyn.body import (BodySequenceRecognizer, BodyStreamRecognizer, EnergyClassifier, FusedFeatures,
+                          LMNN, fuse_inputs, key_frames, lmnn_loss_grad, load_body_model, metric_knn,
+                          save_body_model, target_neighbours)
+from handsyn.body.pose import POSE_JOINTS, pose_landmarks_to_joints
 
 FIXTURE = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
 
@@ -247,7 +247,7 @@ def test_pose_landmarks_map_to_kinect_style_joints():
 
 
 def test_camera_pose_path_on_a_real_photo(monkeypatch, tmp_path):
-    from handsyn.capture.pose import POSE_MODEL_SHA256, SHIPPED_POSE_MODEL_PATH, pose_sequence, resolve_pose_model
+    from handsyn.body.pose import POSE_MODEL_SHA256, SHIPPED_POSE_MODEL_PATH, pose_sequence, resolve_pose_model
     from handsyn.errors import ModelNotFoundError
 
     photo = shared_path("hand_media", "thumbs_down.jpg")
@@ -269,7 +269,7 @@ def test_camera_pose_path_on_a_real_photo(monkeypatch, tmp_path):
     assert 0.2 < np.linalg.norm(j["left_shoulder"] - j["right_shoulder"]) < 0.6  # metres
     # camera-only fused input: pose skeleton + the hand landmarker's posture of the same frame
     from handsyn.capture import detect_landmarks
-    from handsyn.gestures.body import hand_posture_by_frame
+    from handsyn.body import hand_posture_by_frame
 
     table, _ = detect_landmarks(photo, num_hands=1)
     hand = table["handedness"].iloc[0]

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handsyn.datasets.skeletons import read_skeleton_npz
+from handsyn.body.skeletons import read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.body import AUTO_CANDIDATES, BodySequenceRecognizer, load_body_model, save_body_model
+from handsyn.body import AUTO_CANDIDATES, BodySequenceRecognizer, load_body_model, save_body_model
 
 FIXTURE = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
 
@@ -98,7 +98,7 @@ def test_auto_record_is_validated_on_load(auto_model, tmp_path):
 def test_one_subject_or_none_falls_back_to_moving_pose_and_says_so(split, caplog, tmp_path):
     tr, te = split
     one = tr.subset(tr.subjects == 1)
-    with caplog.at_level(logging.WARNING, logger="handsyn.gestures.body.sequences"):
+    with caplog.at_level(logging.WARNING, logger="handsyn.body.sequences"):
         m = BodySequenceRecognizer().fit(one.sequences, one.labels, one.joints, subjects=one.subjects)
     assert m.chosen_method_ == "moving-pose" and m.inner_scores_ == {}
     assert "only one subject (1)" in m.selection_ and "fell back to moving-pose" in caplog.text
@@ -106,7 +106,7 @@ def test_one_subject_or_none_falls_back_to_moving_pose_and_says_so(split, caplog
                                BodySequenceRecognizer("moving-pose").fit(one.sequences, one.labels, one.joints)
                                .predict_proba(te.sequences, te.joints))
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="handsyn.gestures.body.sequences"):
+    with caplog.at_level(logging.WARNING, logger="handsyn.body.sequences"):
         m = BodySequenceRecognizer().fit(one.sequences, one.labels, one.joints)
     assert m.chosen_method_ == "moving-pose" and "no subjects given" in caplog.text
     m2, _ = load_body_model(save_body_model(m, tmp_path / "fb.hsm"))

@@ -8,7 +8,7 @@ import pandas as pd
 
 from conftest import shared_path
 from handsyn.cli.main import main
-from handsyn.datasets.skeletons import read_skeleton_npz, write_skeleton_npz
+from handsyn.body.skeletons import read_skeleton_npz, write_skeleton_npz
 
 FIXTURE = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
 
@@ -89,7 +89,7 @@ def test_evaluate_body_writes_table2_and_table3(tmp_path, capsys):
 
 
 def test_pose_command_writes_camera_skeletons(tmp_path, capsys):
-    from handsyn.capture.pose import POSE_JOINTS
+    from handsyn.body.pose import POSE_JOINTS
 
     photo = shared_path("hand_media", "thumbs_down.jpg")
     assert main(["pose", str(photo), "-o", str(tmp_path / "p.npz"), "--model", str(tmp_path / "none.task")]) == 2

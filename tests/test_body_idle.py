@@ -9,9 +9,9 @@ import pytest
 from conftest import shared_path
 
 from handsyn.cli.main import main
-from handsyn.datasets.skeletons import (IDLE_LABEL, read_utkinect_idle, read_utkinect_recording,
-                                        write_skeleton_npz)
-from handsyn.gestures.body import load_body_model
+from handsyn.body.skeletons import (IDLE_LABEL, read_utkinect_idle, read_utkinect_recording,
+                                    write_skeleton_npz)
+from handsyn.body import load_body_model
 
 FIXTURE_NPZ = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
 

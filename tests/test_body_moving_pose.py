@@ -13,13 +13,13 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils.estimator_checks import check_get_params_invariance, check_no_attributes_set_in_init
 
 from conftest import shared_path
-from handsyn.datasets.skeletons import KINECT_V1_JOINTS, MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
+from handsyn.body.skeletons import KINECT_V1_JOINTS, MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.body.evaluation import subject_folds
-from handsyn.gestures.body import (BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate, RecognisedGesture,
-                                   load_body_model, save_body_model)
-from handsyn.gestures.body.moving_pose import (MovingPoseClassifier, bone_normalised, moving_pose_descriptors,
-                                               reference_bone_lengths, skeleton_parents)
+from handsyn.body.evaluation import subject_folds
+from handsyn.body import (BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate, RecognisedGesture,
+                          load_body_model, save_body_model)
+from handsyn.body.moving_pose import (MovingPoseClassifier, bone_normalised, moving_pose_descriptors,
+                                      reference_bone_lengths, skeleton_parents)
 
 FIXTURE = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"
 

@@ -15,7 +15,7 @@ from numpy.lib import format as npy
 
 from handsyn.capture.emg import read_3dc_file
 from handsyn.cli.main import main
-from handsyn.datasets.skeletons import read_skeleton_npz
+from handsyn.body.skeletons import read_skeleton_npz
 from handsyn.emg import linear_envelope
 from handsyn.errors import InputError, ModelFileError
 from handsyn.persist import load_model, save_model
@@ -447,7 +447,7 @@ def test_a_body_model_with_malformed_metadata_is_one_clear_error(tmp_path, capsy
 @pytest.mark.parametrize("value", ["inf", "1e308", "nan"])
 def test_msr3d_file_with_a_non_position_names_the_row_frame_and_joint(tmp_path, value):
     """MSRAction3D text files: a coordinate of inf / 1e308 / nan was read and classified (exit 0, a wrong answer)."""
-    from handsyn.datasets.skeletons import read_msr3d
+    from handsyn.body.skeletons import read_msr3d
 
     rows = [[0.1 * j, 0.2, 2.5, 1.0] for _ in range(2) for j in range(20)]
     rows[27][1] = value                                  # frame 2, joint 8

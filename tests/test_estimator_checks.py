@@ -40,13 +40,13 @@ from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or
 import handsyn
 from handsyn.capture.emg import list_emg_files, read_3dc_file
 from handsyn.datasets import landmarks_array, read_landmark_table
-from handsyn.datasets.skeletons import read_skeleton_npz
+from handsyn.body.skeletons import read_skeleton_npz
 from handsyn.emg.envelope import RestThreshold
 from handsyn.errors import InputError
 from handsyn.gestures import CommonGestureClassifier, EmgGestureClassifier, StaticGestureClassifier
-from handsyn.gestures.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
-                                   MovingPoseClassifier, fuse_inputs, key_frames, load_body_model, save_body_model,
-                                   valid_frames)
+from handsyn.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
+                          MovingPoseClassifier, fuse_inputs, key_frames, load_body_model, save_body_model,
+                          valid_frames)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel

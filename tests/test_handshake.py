@@ -13,7 +13,7 @@ from handsyn.link import CommandServer, ServerThread, read_joint_states
 from handsyn.robots import load_robot
 from handsyn.sim import RobotSim, SimBackend
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
-from handsyn.social.skeleton import handshake_frame, read_kinect_joints, skeleton_in_robot_frame
+from handsyn.body.recording import handshake_frame, read_kinect_joints, skeleton_in_robot_frame
 
 PERSON = np.array([0.45, -0.2, 1.05])
 

@@ -32,6 +32,11 @@ rank  stage(s)                             why there
 9     ``cli``, ``__main__``                the command line that wires everything
 ===== ==================================== ===============================================================
 
+A subject's one home may hold modules of several stages, since the longest matching prefix of ``LAYERS`` wins:
+in ``handsyn.body`` the skeleton readers (``body.skeletons``, ``body.recording``) are datasets (rank 1), the camera
+path (``body.pose``) is capture (rank 2), and the features, recognisers and the package's lazy exports are gestures
+(rank 4). A module keeps the stage of what it does, wherever its subject lives.
+
 A private module (a ``_``-prefixed name such as ``hand/_kernels.py``) belongs to the package that holds it: only
 modules inside that package (and its subpackages) may import it; every other stage goes through the package's
 public objects (``test_no_private_module_is_imported_from_another_package``).
@@ -69,6 +74,12 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.hand": (3, "hand"),
     "handsyn.emg": (3, "emg"),
     "handsyn.gestures": (4, "gestures"),
+    # the body's one home holds modules of three stages: its readers are datasets, its camera path capture, the
+    # rest (features, recognisers, the package's lazy exports) gestures
+    "handsyn.body": (4, "gestures"),
+    "handsyn.body.skeletons": (1, "datasets"),
+    "handsyn.body.recording": (1, "datasets"),
+    "handsyn.body.pose": (2, "capture"),
     "handsyn.synergies": (4, "synergies"),
     "handsyn.robots": (5, "robots"),
     "handsyn.link": (6, "link"),

@@ -59,7 +59,7 @@ def test_light_commands_load_no_heavy_library(argv):
 
 
 @pytest.mark.parametrize("module", ["handsyn.link.protocol", "handsyn.link.auth", "handsyn.robots.spec",
-                                    "handsyn.robots.safety", "handsyn.robot_tasks"])
+                                    "handsyn.robots.safety", "handsyn.robot_tasks", "handsyn.body.skeletons"])
 def test_light_modules_load_no_heavy_library(module):
     got = _probe(f"import {module}\nRC = 0")
     assert got["loaded"] == [], f"import {module} loaded {got['loaded']}"

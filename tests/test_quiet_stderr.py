@@ -24,7 +24,7 @@ def test_overlapping_windows_of_two_threads_stay_silent_and_restore_stderr():
     # thread A opens a window, B opens one inside it, A closes, B writes to fd 2, B closes, then fd 2 works again
     r = _python("""
         import os, threading
-        from handsyn.capture._quiet import native_stderr_silenced
+        from handsyn.capture.quiet import native_stderr_silenced
         a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
         def a():
             with native_stderr_silenced():

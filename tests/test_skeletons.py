@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from conftest import shared_path
-from handsyn.datasets.skeletons import (KINECT_V1_JOINTS, MSR3D_JOINTS, SkeletonSet, joint_indices, read_msr3d,
-                                        read_skeleton_npz, read_utkinect, write_skeleton_npz)
+from handsyn.body.skeletons import (KINECT_V1_JOINTS, MSR3D_JOINTS, SkeletonSet, joint_indices, read_msr3d,
+                                    read_skeleton_npz, read_utkinect, write_skeleton_npz)
 from handsyn.errors import InputError
 
 FIXTURE = Path(__file__).parent / "fixtures" / "skeletons" / "msr3d_small.npz"

@@ -18,11 +18,11 @@ import pytest
 import zmq
 
 from handsyn.cli.main import main
-from handsyn.datasets.skeletons import read_utkinect
+from handsyn.body.skeletons import read_utkinect
 from handsyn.errors import InputError
 from handsyn.social.bus import read_labels
 from handsyn.social.reactions import load_reactions
-from handsyn.social.skeleton import read_recording
+from handsyn.body.recording import read_recording
 from handsyn.social.speech import engine_available
 
 LABELS = Path(__file__).parent / "fixtures" / "social" / "labels_s01_e01.csv"

@@ -11,14 +11,15 @@ import pytest
 from conftest import shared_path
 
 from handsyn.cli.main import main
-from handsyn.datasets.skeletons import read_utkinect
+from handsyn.body.skeletons import read_utkinect
 from handsyn.errors import InputError
-from handsyn.gestures.body import BodySequenceRecognizer, save_body_model
+from handsyn.body import BodySequenceRecognizer, save_body_model
 from handsyn.link import read_joint_states
 from handsyn.robots import load_robot
 from handsyn.social.behaviour import BehaviourEngine
 from handsyn.social.reactions import load_reactions
-from handsyn.social.skeleton import KINECT_JOINTS, read_recording
+from handsyn.body.recording import read_recording
+from handsyn.body.skeletons import KINECT_V1_JOINTS
 from handsyn.social.speech import engine_available, read_wav
 
 _OK, _WHY = engine_available()
@@ -69,11 +70,11 @@ def test_aliases_map_dataset_labels_and_are_validated(tmp_path):
 
 def test_recording_reader_uses_the_dataset_joint_names(tmp_path):
     rec = read_recording(shared_path("kinect_skeletons/UTKinect/joints/joints_s01_e01.txt"))
-    assert rec.joint_names == KINECT_JOINTS and rec.frame_ids[0] == 190 and rec.times[0] == 0.0
+    assert rec.joint_names == KINECT_V1_JOINTS and rec.frame_ids[0] == 190 and rec.times[0] == 0.0
     np.testing.assert_allclose(rec.times[1:], (rec.frame_ids[1:] - 190) / 30.0)
     msr = read_recording(shared_path("kinect_skeletons/MSRAction3D/real_world_coordinates/a01_s01_e01_skeleton3D.txt"))
     k = msr.in_kinect_order()                          # MSRAction3D's own joint order, found by name
-    np.testing.assert_array_equal(k[:, KINECT_JOINTS.index("head")], msr.joints[:, msr.joint_names.index("head")])
+    np.testing.assert_array_equal(k[:, KINECT_V1_JOINTS.index("head")], msr.joints[:, msr.joint_names.index("head")])
 
 
 def test_model_or_labels_exactly_one(tmp_path, capsys, utk_model):

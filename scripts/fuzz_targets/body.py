@@ -127,7 +127,7 @@ def _utk_seed(shared: Path, dest: Path) -> bool:
     utk = shared / "kinect_skeletons" / "UTKinect"
     if not utk.is_dir():
         return False
-    from handsyn.datasets.skeletons import SkeletonSet, read_utkinect, write_skeleton_npz
+    from handsyn.body.skeletons import SkeletonSet, read_utkinect, write_skeleton_npz
     from handsyn.errors import HandsynError
 
     try:
@@ -143,7 +143,7 @@ def _utk_seed(shared: Path, dest: Path) -> bool:
 
 def targets(harness: Any, work: Path) -> list:
     import handsyn.cli.body  # noqa: F401 - imported before the harness forks its cases
-    import handsyn.gestures.body.model_file  # noqa: F401
+    import handsyn.body.model_file  # noqa: F401
     from handsyn.cli.main import main
 
     fixture = harness.FIX / "skeletons" / "msr3d_small.npz"

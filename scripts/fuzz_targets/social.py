@@ -8,10 +8,10 @@
   valid frame afterwards, else the case fails;
 * ``reactions``: a mutated reaction table through :func:`~handsyn.social.reactions.load_reactions`;
 * ``social-labels``: a mutated labels CSV ``frame,gesture`` through :func:`~handsyn.social.bus.read_labels`;
-* ``utkinect``: a mutated UTKinect ``joints_sSS_eEE.txt`` through :func:`~handsyn.social.skeleton.read_recording`
+* ``utkinect``: a mutated UTKinect ``joints_sSS_eEE.txt`` through :func:`~handsyn.body.recording.read_recording`
   and the placement in front of the robot (what ``social perceive`` does first);
 * ``utkinect-labels``: a mutated ``actionLabel.txt`` beside real joints files through
-  :func:`~handsyn.datasets.skeletons.read_utkinect` and :func:`~handsyn.datasets.skeletons.read_utkinect_idle`;
+  :func:`~handsyn.body.skeletons.read_utkinect` and :func:`~handsyn.body.skeletons.read_utkinect_idle`;
 * ``say``: ``handsyn say`` with a mutated text, ``--fps``, ``--wpm`` and ``--voice`` (the case file holds them one
   a line, decoded as the OS decodes ``argv``).
 """
@@ -39,7 +39,7 @@ def _bus_seeds(work: Path, harness: Any) -> list[str]:
     joints: Any = None
     src = harness.SHARED / "kinect_skeletons" / "UTKinect" / "joints" / "joints_s01_e01.txt"
     if src.is_file():
-        from handsyn.social.skeleton import read_recording, skeleton_in_robot_frame
+        from handsyn.body.recording import read_recording, skeleton_in_robot_frame
         rec = read_recording(src)
         joints = np.round(skeleton_in_robot_frame(rec.in_kinect_order())[40], 4).tolist()
     else:
@@ -171,7 +171,7 @@ def _labels_mutate(rng: random.Random, data: bytes, path: Path, harness: Any) ->
 
 
 def _utk_call(case: Path) -> Any:
-    from handsyn.social.skeleton import read_recording, skeleton_in_robot_frame
+    from handsyn.body.recording import read_recording, skeleton_in_robot_frame
     rec = read_recording(case)
     return skeleton_in_robot_frame(rec.in_kinect_order()).shape
 
@@ -189,7 +189,7 @@ def _utk_mutate(rng: random.Random, data: bytes, path: Path, harness: Any) -> tu
 
 
 def _utk_labels_call(case: Path) -> Any:
-    from handsyn.datasets.skeletons import read_utkinect, read_utkinect_idle
+    from handsyn.body.skeletons import read_utkinect, read_utkinect_idle
     folder = case.parent
     if case.name != "actionLabel.txt":
         case.rename(folder / "actionLabel.txt")
@@ -294,7 +294,7 @@ def targets(harness: Any, work: Path) -> list:
                                   lambda rng, data, path: _labels_mutate(rng, data, path, harness), ".csv",
                                   call=_labels_call))
         return out
-    from handsyn.social.skeleton import read_recording
+    from handsyn.body.recording import read_recording
     _UTK_DIR = root / "utk"
     _UTK_DIR.mkdir()
     for name in _UTK:

@@ -14,7 +14,7 @@ from typing import Any
 __version__ = "0.1.0"
 
 _SUBPACKAGES = ("capture", "hand", "gestures", "datasets", "persist", "viz", "synergies", "robots", "link", "sim",
-                "runtime", "emg", "social")
+                "runtime", "emg", "body", "social")
 
 __all__ = ["__version__", *_SUBPACKAGES]
 

@@ -23,7 +23,7 @@ from types import TracebackType
 import numpy as np
 import pandas as pd
 
-from handsyn.capture._quiet import native_stderr_silenced
+from handsyn.capture.quiet import native_stderr_silenced
 from handsyn.capture.frames import Frame, frame_count, iter_frames, source_fps, source_kind, source_name
 from handsyn.capture.landmarker_models import resolve_model_path
 from handsyn.capture.observation import HandObservation

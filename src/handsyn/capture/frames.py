@@ -20,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from handsyn.capture._quiet import native_stderr_silenced
+from handsyn.capture.quiet import native_stderr_silenced
 from handsyn.errors import InputError
 
 __all__ = ["Frame", "IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS", "SourceKind", "source_kind", "source_name", "iter_frames",

@@ -11,14 +11,14 @@ import pandas as pd
 
 from handsyn.atomic import atomic_path
 from handsyn.capture.frames import iter_frames, source_name
-from handsyn.capture.pose import POSE_JOINTS, PoseTracker, pose_sequence
-from handsyn.datasets.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS,
-                                        SkeletonSet, load_idle_skeletons, load_skeletons, read_msr3d, write_skeleton_npz)
+from handsyn.body.pose import POSE_JOINTS, PoseTracker, pose_sequence
+from handsyn.body.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS,
+                                    SkeletonSet, load_idle_skeletons, load_skeletons, read_msr3d, write_skeleton_npz)
 from handsyn.errors import InputError, shorten
-from handsyn.gestures.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
-from handsyn.gestures.body.live import BodyStreamRecognizer
-from handsyn.gestures.body.model_file import load_body_model, save_body_model
-from handsyn.gestures.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
+from handsyn.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
+from handsyn.body.live import BodyStreamRecognizer
+from handsyn.body.model_file import load_body_model, save_body_model
+from handsyn.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
 
 __all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats"]
 
@@ -234,7 +234,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
     c = sub.add_parser("pose", help="camera-only skeletons: MediaPipe Pose on videos -> skeleton-npz",
                        description="One skeleton sequence per input (video, image folder or camera index), the "
-                                   "Kinect-style joint names of handsyn.capture.pose, written as skeleton-npz.")
+                                   "Kinect-style joint names of handsyn.body.pose, written as skeleton-npz.")
     c.add_argument("inputs", nargs="+", help="videos, image folders or camera indices")
     c.add_argument("-o", "--output", required=True, help="skeleton-npz file to write")
     c.add_argument("--labels", help="comma-separated label per input (for training)")

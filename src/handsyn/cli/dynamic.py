@@ -16,7 +16,7 @@ from handsyn.cli.body import add_skeleton_formats, predict_body
 from handsyn.datasets.autodetect import read_any_landmark_table
 from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
-from handsyn.datasets.skeletons import SKELETON_FORMATS
+from handsyn.body.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError, excerpt
 from handsyn.extras import require_for
 from handsyn.gestures.dynamic.decision import GARBAGE, check_margin

@@ -31,9 +31,6 @@ from handsyn.datasets.cyberglove import load_cyberglove_grasps  # noqa: E402
 from handsyn.datasets.santello import load_santello_synergies  # noqa: E402
 
 __all__ += ["load_cyberglove_grasps", "load_santello_synergies"]
-from handsyn.datasets.skeletons import SkeletonSet, load_skeletons, read_skeleton_npz, write_skeleton_npz  # noqa: E402
-
-__all__ += ["SkeletonSet", "load_skeletons", "read_skeleton_npz", "write_skeleton_npz"]
 from handsyn.datasets.trajectory import read_trajectory_table, trajectories_from_frame  # noqa: E402
 
 __all__ += ["read_trajectory_table", "trajectories_from_frame"]

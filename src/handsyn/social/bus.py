@@ -1,11 +1,11 @@
 """Perception and behaviour as two processes over ZeroMQ on 127.0.0.1 (``handsyn social run``).
 
 * **perception** replays a recorded skeleton and either streams its frames through a body gesture model
-  (:class:`~handsyn.gestures.body.live.BodyStreamRecognizer`) or takes the gestures from a labels file, and
+  (:class:`~handsyn.body.live.BodyStreamRecognizer`) or takes the gestures from a labels file, and
   pushes ``{"type": "hello", "reply_port"}`` (where behaviour answers), then per frame
   ``{"type": "frame", "t", "joints", "hand"}``, on a change of the recognised label
   ``{"type": "gesture", "t", "label", "hand", "score", "source"}`` (the fields of a
-  :class:`~handsyn.gestures.body.live.RecognisedGesture`), and at the end ``{"type": "end", "t", "perception"}``
+  :class:`~handsyn.body.live.RecognisedGesture`), and at the end ``{"type": "end", "t", "perception"}``
   (frames seen, bad frames skipped, decisions made);
 * **behaviour** pulls them, runs :class:`BehaviourEngine` on the stream's time and writes the outputs (WAV, viseme
   track, MCAP of the arm commands, events, the arm motion video beside the skeleton).
@@ -50,17 +50,17 @@ import numpy as np
 import zmq
 
 from handsyn.atomic import atomic_write_text
-from handsyn.datasets.skeletons import IDLE_LABEL
+from handsyn.body.skeletons import IDLE_LABEL
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
-from handsyn.gestures.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
-from handsyn.gestures.body.model_file import load_body_model
+from handsyn.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
+from handsyn.body.model_file import load_body_model
 from handsyn.link import JointStateRecorder
 from handsyn.link.auth import token_matches
 from handsyn.sim.robot_sim import RobotSim
 from handsyn.social.behaviour import BehaviourEngine
 from handsyn.social.reactions import MAX_NAME_CHARS, load_reactions
-from handsyn.social.skeleton import (MAX_FRAME_GAP_S, MAX_PERSON_M, MAX_REPLAY_S, RIGHT_HAND, draw_skeleton,
-                                     read_recording, skeleton_in_robot_frame)
+from handsyn.body.recording import (MAX_FRAME_GAP_S, MAX_PERSON_M, MAX_REPLAY_S, RIGHT_HAND, draw_skeleton,
+                                    read_recording, skeleton_in_robot_frame)
 from handsyn.social.speech import Utterance
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption
 
@@ -154,7 +154,7 @@ class _Recogniser:
     def push(self, i: int, frame: np.ndarray, t: float) -> tuple[bool, RecognisedGesture | None]:
         """(whether this frame brought a decision, the gesture it passes or None for idle).
 
-        A decision labelled :data:`~handsyn.datasets.skeletons.IDLE_LABEL` (a model trained with ``--idle``, or a
+        A decision labelled :data:`~handsyn.body.skeletons.IDLE_LABEL` (a model trained with ``--idle``, or a
         labels file saying ``idle``) is no gesture: it passes as None and is counted in ``idle_decisions``.
         """
         if self.stream is None:
@@ -456,7 +456,7 @@ def run_perception(skeleton: str, labels: str | None, connect: str, fps: float =
     """Replay the skeleton to the behaviour process at ``connect`` (``tcp://127.0.0.1:PORT``) with the gestures
     a body ``model`` recognises in it (every ``hop`` frames over the last ``window``; a decision is idle unless it
     scores at least ``min_score`` and the last ``hold`` decisions agree, see
-    :class:`~handsyn.gestures.body.live.DecisionGate`) or, instead, those of a ``labels`` CSV ``frame,gesture``.
+    :class:`~handsyn.body.live.DecisionGate`) or, instead, those of a ``labels`` CSV ``frame,gesture``.
 
     Frames are sent at their recording times (UTKinect numbers frames at the camera's 30 frames/s and keeps a
     skeleton every few; ``fps`` is the rate of a skeleton-npz file), ``speed`` times faster than real time. A

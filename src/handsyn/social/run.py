@@ -23,10 +23,10 @@ import time
 from pathlib import Path
 
 from handsyn.errors import HandsynError, InputError, finite_float
-from handsyn.gestures.body.model_file import load_body_model
+from handsyn.body.model_file import load_body_model
 from handsyn.social.bus import EXIT_PEER_LOST, TOKEN_ENV, read_labels
 from handsyn.social.reactions import load_reactions
-from handsyn.social.skeleton import read_recording, skeleton_in_robot_frame
+from handsyn.body.recording import read_recording, skeleton_in_robot_frame
 
 __all__ = ["run_social", "check_model_against_table"]
 

@@ -21,7 +21,7 @@ reactions:
 # aliases: a recogniser's label -> the Table 1 gesture whose reaction answers it (our choices; the data sets'
 # actions are not the paper's gestures). Labels neither here nor in the table get no reaction (counted).
 aliases:
-  # UTKinect-Action3D (handsyn.datasets.skeletons.UTKINECT_ACTIONS)
+  # UTKinect-Action3D (handsyn.body.skeletons.UTKINECT_ACTIONS)
   wave_hands: shake_hand      # a greeting: the robot greets back and offers its hand
   clap_hands: praise          # applause
   push: stop                  # pushing the robot away

@@ -2,7 +2,7 @@
 
 :class:`BodyStreamRecognizer` keeps the last ``window`` valid frames of a stream (one (J, 3) skeleton per call,
 metres) and, every ``hop`` frames, classifies the window with a fitted
-:class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer`. A bad frame (wrong shape, NaN or inf in a joint
+:class:`~handsyn.body.sequences.BodySequenceRecognizer`. A bad frame (wrong shape, NaN or inf in a joint
 the model reads) is skipped and counted, never raised: a live loop must not die on one frame. For a moving-pose
 model the votes of frames far enough from both ends of the window (whose descriptors no longer change as it
 slides) are kept, so a decision searches neighbours only for the frames near the window's ends and the new ones;
@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from handsyn.datasets.skeletons import joint_indices
+from handsyn.body.skeletons import joint_indices
 from handsyn.errors import InputError
-from handsyn.gestures.body.moving_pose import MovingPoseClassifier
-from handsyn.gestures.body.sequences import BodySequenceRecognizer
+from handsyn.body.moving_pose import MovingPoseClassifier
+from handsyn.body.sequences import BodySequenceRecognizer
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
 

@@ -24,7 +24,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.errors import InputError
-from handsyn.gestures.body.lmnn import LMNN, squared_distances
+from handsyn.body.lmnn import LMNN, squared_distances
 
 __all__ = ["EnergyClassifier", "metric_knn", "DISTANCES"]
 
@@ -79,7 +79,7 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
         Target neighbours (3).
     mu : float
         Push weight (0.5), used in training and in the energy.
-    n_components, init, max_iter : see :class:`~handsyn.gestures.body.lmnn.LMNN`.
+    n_components, init, max_iter : see :class:`~handsyn.body.lmnn.LMNN`.
 
     Attributes
     ----------

@@ -1,14 +1,15 @@
 """A recorded body skeleton placed in front of the robot: frames with their times, where the person's hand is,
 and a drawing.
 
-:func:`read_recording` reads one whole recording with the joint names of :mod:`handsyn.datasets.skeletons`:
+:func:`read_recording` reads one whole recording with the joint names of :mod:`handsyn.body.skeletons`:
 a UTKinect-Action3D ``joints_sSS_eEE.txt`` (frame id + 20 joints x y z; ids count the camera's 30 frames/s, the
 dataset reader cuts such a file into labelled actions, here the whole file is replayed), an MSRAction3D
 ``aAA_sSS_eEE_skeleton3D.txt`` (15 frames/s) or a skeleton-npz file (its sequences one after the other, at
 ``fps``). A recording lasts at most :data:`MAX_REPLAY_S` with no gap over :data:`MAX_FRAME_GAP_S` between frames
 (UTKinect frame ids must increase), so a replay can neither sleep for hours nor run for ever. Coordinates are
 the Kinect's frame (x to the sensor's left, y up, z away from the sensor). The person is put ``distance`` metres
-in front of the robot's shoulders, facing it, feet on the floor; robot frame x forward, y left, z up. Joints are found by name (:data:`KINECT_V1_JOINTS`), so any tracker naming them works.
+in front of the robot's shoulders, facing it, feet on the floor; robot frame x forward, y left, z up. Joints are found by name
+(:data:`~handsyn.body.skeletons.KINECT_V1_JOINTS`), so any tracker naming them works.
 """
 from __future__ import annotations
 
@@ -19,14 +20,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from handsyn.datasets.skeletons import (KINECT_V1_JOINTS, joint_indices, read_msr3d, read_skeleton_npz,
-                                       read_utkinect_recording)
+from handsyn.body.skeletons import (KINECT_V1_JOINTS, joint_indices, read_msr3d, read_skeleton_npz,
+                                    read_utkinect_recording)
 from handsyn.errors import InputError
 
-__all__ = ["MAX_REPLAY_S", "MAX_FRAME_GAP_S", "MAX_PERSON_M", "KINECT_JOINTS", "KINECT_BONES", "RIGHT_HAND", "SkeletonRecording", "read_recording", "read_kinect_joints",
-           "skeleton_in_robot_frame", "handshake_frame", "draw_skeleton"]
+__all__ = ["MAX_REPLAY_S", "MAX_FRAME_GAP_S", "MAX_PERSON_M", "KINECT_V1_BONES", "RIGHT_HAND", "SkeletonRecording",
+           "read_recording", "read_kinect_joints", "skeleton_in_robot_frame", "handshake_frame", "draw_skeleton"]
 
-KINECT_JOINTS = KINECT_V1_JOINTS
 _BONE_NAMES = (("hip_center", "spine"), ("spine", "shoulder_center"), ("shoulder_center", "head"),
                ("shoulder_center", "left_shoulder"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
                ("left_wrist", "left_hand"), ("shoulder_center", "right_shoulder"),
@@ -34,8 +34,8 @@ _BONE_NAMES = (("hip_center", "spine"), ("spine", "shoulder_center"), ("shoulder
                ("hip_center", "left_hip"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"),
                ("left_ankle", "left_foot"), ("hip_center", "right_hip"), ("right_hip", "right_knee"),
                ("right_knee", "right_ankle"), ("right_ankle", "right_foot"))
-KINECT_BONES = tuple((KINECT_JOINTS.index(a), KINECT_JOINTS.index(b)) for a, b in _BONE_NAMES)
-RIGHT_HAND = KINECT_JOINTS.index("right_hand")
+KINECT_V1_BONES = tuple((KINECT_V1_JOINTS.index(a), KINECT_V1_JOINTS.index(b)) for a, b in _BONE_NAMES)
+RIGHT_HAND = KINECT_V1_JOINTS.index("right_hand")
 UTKINECT_FPS = 30.0   # UTKinect frame ids count camera frames
 MSR3D_FPS = 15.0
 MAX_REPLAY_S = 3600.0     # a recording replayed to the robot lasts at most this (UTKinect's last about 2 min)
@@ -55,8 +55,8 @@ class SkeletonRecording:
     frame_ids: np.ndarray
 
     def in_kinect_order(self) -> np.ndarray:
-        """The joints (n, 20, 3) in :data:`KINECT_JOINTS` order (raises naming any joint the recording lacks)."""
-        return self.joints[:, joint_indices(self.joint_names, KINECT_JOINTS, "the social robot's view")]
+        """The joints (n, 20, 3) in :data:`KINECT_V1_JOINTS` order (raises naming any joint the recording lacks)."""
+        return self.joints[:, joint_indices(self.joint_names, KINECT_V1_JOINTS, "the social robot's view")]
 
 
 def _read_utkinect_file(p: Path) -> SkeletonRecording:
@@ -110,8 +110,8 @@ def skeleton_in_robot_frame(joints: np.ndarray, distance: float = 1.0) -> np.nda
     out = np.stack([j[..., 2], j[..., 0], j[..., 1]], axis=-1)   # (z, x, y): forward, left, up
     if not np.isfinite(out).any():
         raise InputError("the recording holds no tracked frame")
-    sc_track = out[:, KINECT_JOINTS.index("shoulder_center")]
-    feet_z = out[:, [KINECT_JOINTS.index("left_foot"), KINECT_JOINTS.index("right_foot")], 2]
+    sc_track = out[:, KINECT_V1_JOINTS.index("shoulder_center")]
+    feet_z = out[:, [KINECT_V1_JOINTS.index("left_foot"), KINECT_V1_JOINTS.index("right_foot")], 2]
     if not (np.isfinite(sc_track).all(axis=-1).any() and np.isfinite(feet_z).any()):
         raise InputError("the recording never tracks the shoulder centre and the feet together: cannot place "
                          "the person in front of the robot")
@@ -122,14 +122,14 @@ def skeleton_in_robot_frame(joints: np.ndarray, distance: float = 1.0) -> np.nda
         far = np.abs(placed) > MAX_PERSON_M
     if far.any():
         n, k, _ = np.argwhere(far)[0]
-        raise InputError(f"frame {n + 1}: joint {KINECT_JOINTS[k]} lies {np.abs(placed[n, k]).max():.3g} m from "
+        raise InputError(f"frame {n + 1}: joint {KINECT_V1_JOINTS[k]} lies {np.abs(placed[n, k]).max():.3g} m from "
                          f"the robot (at most {MAX_PERSON_M:g} m: are the joints in metres?)")
     return placed
 
 
 def handshake_frame(robot_joints: np.ndarray) -> int:
     """The frame whose right hand is furthest out toward the robot (the offered hand)."""
-    reach = robot_joints[:, KINECT_JOINTS.index("shoulder_center"), 0] - robot_joints[:, RIGHT_HAND, 0]
+    reach = robot_joints[:, KINECT_V1_JOINTS.index("shoulder_center"), 0] - robot_joints[:, RIGHT_HAND, 0]
     return int(np.nanargmax(reach))
 
 
@@ -142,7 +142,7 @@ def draw_skeleton(robot_joints: np.ndarray, size: int = 480, highlight: int | No
         scale = size / 2.2                              # 2.2 m tall view
         px = (size / 2 - j[:, 1] * scale).astype(int)   # robot's left (+y) to the image left
         py = (size - 10 - j[:, 2] * scale).astype(int)
-        for a, b in KINECT_BONES:
+        for a, b in KINECT_V1_BONES:
             cv2.line(img, (px[a], py[a]), (px[b], py[b]), (90, 200, 255), 3, cv2.LINE_AA)
         for k in range(len(j)):
             cv2.circle(img, (px[k], py[k]), 5, (255, 255, 255), -1, cv2.LINE_AA)

@@ -1,4 +1,4 @@
-"""Save and load :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` as a handsyn model file.
+"""Save and load :class:`~handsyn.body.sequences.BodySequenceRecognizer` as a handsyn model file.
 
 Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata; for a model trained
 with ``method="auto"`` the chosen method plus ``auto``: its candidates, inner scores and how it chose) and NumPy arrays
@@ -18,11 +18,11 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 
 from handsyn.errors import ModelFileError, excerpt
-from handsyn.gestures.body.energy import EnergyClassifier
-from handsyn.gestures.body.features import FusedFeatures
-from handsyn.gestures.body.lmnn import LMNN
-from handsyn.gestures.body.moving_pose import MovingPoseClassifier
-from handsyn.gestures.body.sequences import BODY_METHODS, BodySequenceRecognizer
+from handsyn.body.energy import EnergyClassifier
+from handsyn.body.features import FusedFeatures
+from handsyn.body.lmnn import LMNN
+from handsyn.body.moving_pose import MovingPoseClassifier
+from handsyn.body.sequences import BODY_METHODS, BodySequenceRecognizer
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.persist import load_model, save_model
 

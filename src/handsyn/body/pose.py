@@ -1,10 +1,11 @@
-"""Camera-only body skeletons: MediaPipe Pose Landmarker -> the skeleton joint names of :mod:`handsyn.datasets.skeletons`.
+"""Camera-only body skeletons: MediaPipe Pose Landmarker -> the skeleton joint names of
+:mod:`handsyn.body.skeletons`.
 
 The model is Google's ``pose_landmarker.task`` (pose_landmarker_full, float16, Apache-2.0: a ZIP of
 ``pose_detector.tflite`` and ``pose_landmarks_detector.tflite`` dated 2023-04-28), shipped inside handsyn like the
-hand model (``handsyn/capture/models``, see the ``NOTICE.md`` beside it). It is found without network access, in
-order: an explicit path, ``$HANDSYN_POSE_MODEL``, the shipped copy; the first one set is the one used, and its
-SHA-256 is checked.
+hand model and beside it (``handsyn/capture/models``, see the ``NOTICE.md`` there). It is found without network
+access, in order: an explicit path, ``$HANDSYN_POSE_MODEL``, the shipped copy; the first one set is the one used,
+and its SHA-256 is checked.
 
 MediaPipe's 33 world landmarks (metres, origin between the hips, x to the image right, y down) are mapped to
 Kinect-style joints (:data:`POSE_JOINTS`, :data:`POSE_LANDMARK_MAP`) and rotated 180 degrees about the camera
@@ -18,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from handsyn.capture._quiet import native_stderr_silenced
+from handsyn.body.skeletons import SkeletonSet
 from handsyn.capture.frames import Source, iter_frames, source_name
-from handsyn.capture.landmarker_models import file_sha256
-from handsyn.datasets.skeletons import SkeletonSet
+from handsyn.capture.landmarker_models import SHIPPED_MODEL_PATH, file_sha256
+from handsyn.capture.quiet import native_stderr_silenced
 from handsyn.errors import InputError, ModelNotFoundError
 
 __all__ = ["POSE_MODEL_SHA256", "POSE_MODEL_ENV_VAR", "POSE_MODEL_FILENAME", "SHIPPED_POSE_MODEL_PATH", "POSE_JOINTS",
@@ -30,7 +31,7 @@ __all__ = ["POSE_MODEL_SHA256", "POSE_MODEL_ENV_VAR", "POSE_MODEL_FILENAME", "SH
 POSE_MODEL_SHA256 = "4eaa5eb7a98365221087693fcc286334cf0858e2eb6e15b506aa4a7ecdcec4ad"
 POSE_MODEL_ENV_VAR = "HANDSYN_POSE_MODEL"
 POSE_MODEL_FILENAME = "pose_landmarker.task"
-SHIPPED_POSE_MODEL_PATH = Path(__file__).resolve().parent / "models" / POSE_MODEL_FILENAME
+SHIPPED_POSE_MODEL_PATH = SHIPPED_MODEL_PATH.parent / POSE_MODEL_FILENAME   # beside the hand model
 INSTALL_HINT = (f"reinstall handsyn (`pip install --force-reinstall handsyn`; its package ships "
                 f"{POSE_MODEL_FILENAME}), or set {POSE_MODEL_ENV_VAR}=/path/to/{POSE_MODEL_FILENAME}, "
                 f"or pass --model PATH")

@@ -1,6 +1,6 @@
 """The paper's Table 2 (accuracy vs training samples per class) and Table 3 (test time per sample) on real skeletons.
 
-Protocol (docs/body.md): one key frame per sequence (:func:`~handsyn.gestures.body.features.key_frames`), the
+Protocol (docs/body.md): one key frame per sequence (:func:`~handsyn.body.features.key_frames`), the
 fused descriptive-joint features with min-max scaling fitted on the training samples only; for each of
 ``n_splits`` random splits the subjects are halved (subject-disjoint: nobody is in both halves), ``n`` samples
 per class are drawn from the training half and every sequence of the test half is classified by kNN (k = 3) with
@@ -14,11 +14,11 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from handsyn.datasets.skeletons import SkeletonSet, joint_indices
+from handsyn.body.skeletons import SkeletonSet, joint_indices
 from handsyn.errors import InputError
-from handsyn.gestures.body.energy import EnergyClassifier, metric_knn
-from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames
-from handsyn.gestures.body.sequences import BodySequenceRecognizer
+from handsyn.body.energy import EnergyClassifier, metric_knn
+from handsyn.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames
+from handsyn.body.sequences import BodySequenceRecognizer
 from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CLASSIFIERS", "PROTOCOLS", "keyframe_rows", "paper_tables", "plot_table2",
@@ -171,7 +171,7 @@ def subject_folds(subjects: np.ndarray, protocol: str) -> list[tuple[np.ndarray,
 
 
 def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even") -> dict[str, float]:
-    """Accuracy (%) of a :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` method on unseen
+    """Accuracy (%) of a :class:`~handsyn.body.sequences.BodySequenceRecognizer` method on unseen
     subjects, pooled over the folds of ``protocol``; also the mean fit time (s) and predict time per sequence (ms)."""
     if data.labels is None or data.subjects is None:
         raise InputError(f"{data.source}: cross-subject evaluation needs labels and subjects")

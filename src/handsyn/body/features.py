@@ -21,7 +21,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handsyn.datasets.landmark_table import world_landmarks_array
-from handsyn.datasets.skeletons import joint_indices
+from handsyn.body.skeletons import joint_indices
 from handsyn.errors import InputError
 from handsyn.hand import flexion_angles
 

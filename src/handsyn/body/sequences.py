@@ -8,7 +8,7 @@ Three descriptor families, chosen by ``method``, or ``auto`` (the default) to le
   ``inner_scores_``). Neither family wins on every data set (docs/body.md): moving-pose on MSRAction3D,
   temporal-lda on UTKinect. Without subjects (or with one) it falls back to moving-pose and logs why.
 - ``moving-pose``: every frame's bone-length-normalised pose, velocity and acceleration, and votes of
-  each frame's nearest training frames (:class:`~handsyn.gestures.body.moving_pose.MovingPoseClassifier`).
+  each frame's nearest training frames (:class:`~handsyn.body.moving_pose.MovingPoseClassifier`).
   Chosen by leave-one-subject-out cross-validation over MSRAction3D's training (odd) subjects (docs/body.md).
 - ``temporal-lda``, ``temporal-logreg``: every frame's joints relative to the hip centre, divided by the
   person's torso length (median shoulder-centre to hip-centre distance, so people of any size match), are
@@ -16,8 +16,8 @@ Three descriptor families, chosen by ``method``, or ``auto`` (the default) to le
   velocity pyramid) and classified by :class:`~handsyn.gestures.dynamic.temporal.TemporalFeatureClassifier`
   (the default before moving-pose).
 - ``keyframe-energy``, ``keyframe-knn``: the paper's static recogniser -- the sequence's peak key frame
-  (:func:`~handsyn.gestures.body.features.key_frames`), the fused descriptive-joint features
-  (:class:`~handsyn.gestures.body.features.FusedFeatures`) and the energy-based LMNN classifier or kNN-LMNN.
+  (:func:`~handsyn.body.features.key_frames`), the fused descriptive-joint features
+  (:class:`~handsyn.body.features.FusedFeatures`) and the energy-based LMNN classifier or kNN-LMNN.
 
 Lost frames (any NaN in the joints a model uses) are dropped before the descriptor; a sequence left with fewer
 frames than the method needs raises :class:`~handsyn.errors.InputError` naming it.
@@ -35,12 +35,12 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.datasets.skeletons import joint_indices
+from handsyn.body.skeletons import joint_indices
 from handsyn.errors import InputError
-from handsyn.gestures.body.energy import EnergyClassifier
-from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames, valid_frames
-from handsyn.gestures.body.lmnn import LMNN
-from handsyn.gestures.body.moving_pose import MovingPoseClassifier
+from handsyn.body.energy import EnergyClassifier
+from handsyn.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames, valid_frames
+from handsyn.body.lmnn import LMNN
+from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.blas_threads import small_matrix_threads
 
