@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+import handsyn.body
 import handsyn.link
 import handsyn.robots
 import handsyn.sim
@@ -82,7 +83,8 @@ def test_one_task_vocabulary():
     assert machine_tasks is TASKS and TASK_NAMES is TASKS and handsyn.link.TASK_NAMES is TASKS
 
 
-@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim], ids=lambda p: p.__name__)
+@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim, handsyn.body],
+                         ids=lambda p: p.__name__)
 def test_every_lazy_export_is_the_defining_modules_object(package):
     for name in package.__all__:
         sub = package._EXPORTS[name]
