@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+import handsyn.body
 import handsyn.emg
 import handsyn.link
 import handsyn.robots
@@ -60,7 +61,7 @@ def test_light_commands_load_no_heavy_library(argv):
 
 
 @pytest.mark.parametrize("module", ["handsyn.link.protocol", "handsyn.link.auth", "handsyn.robots.spec",
-                                    "handsyn.robots.safety", "handsyn.robot_tasks"])
+                                    "handsyn.robots.safety", "handsyn.robot_tasks", "handsyn.body.skeletons"])
 def test_light_modules_load_no_heavy_library(module):
     got = _probe(f"import {module}\nRC = 0")
     assert got["loaded"] == [], f"import {module} loaded {got['loaded']}"
@@ -103,7 +104,8 @@ def test_one_task_vocabulary():
     assert machine_tasks is TASKS and TASK_NAMES is TASKS and handsyn.link.TASK_NAMES is TASKS
 
 
-@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim, handsyn.emg], ids=lambda p: p.__name__)
+@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim, handsyn.emg, handsyn.body],
+                         ids=lambda p: p.__name__)
 def test_every_lazy_export_is_the_defining_modules_object(package):
     for name in package.__all__:
         sub = package._EXPORTS[name]
