@@ -21,7 +21,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from handsyn.synergies.l1_fit import l1_fit
-from handsyn.synergies.new_user import METHODS, NewUserSynergies, adaptation_split, load_subject_recordings
+from handsyn.evaluation import every_nth_splits
+from handsyn.synergies.new_user import ADAPT_STEP, METHODS, NewUserSynergies, load_subject_recordings
 from handsyn.synergies.tucker import hooi
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,7 +41,7 @@ def timed(fn, repeat: int = 3) -> tuple[float, object]:
 def main() -> int:
     X, labels, _ = load_subject_recordings(SHARED / "cyberglove_grasps" / "reach_to_grasp.npz")
     gallery, user = X[:-1], X[-1]
-    ad, sc = adaptation_split(X.shape[1])
+    [(ad, sc)] = every_nth_splits(X.shape[1], ADAPT_STEP)
     print(f"gallery: subjects {labels[:-1]}, new user {labels[-1]}; {len(ad)} adaptation samples, {len(sc)} scored")
 
     model = NewUserSynergies("tucker", 3).fit(gallery)

@@ -31,16 +31,16 @@ import numpy as np
 import pandas as pd
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.linear_model import LogisticRegression
-from sklearn.model_selection import StratifiedKFold
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 from threadpoolctl import threadpool_limits
 
-from handsyn.datasets import landmarks_array, read_asl_letters, read_kazuhito_keypoints, temporal_block_split
+from handsyn.datasets import landmarks_array, read_asl_letters, read_kazuhito_keypoints
+from handsyn.evaluation import confusion_table, kfold_splits, time_block_splits
 from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_rules
-from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
+from handsyn.gestures.evaluation import plot_confusion, rule_accuracy
 from handsyn.gestures.static_classifier import DEFAULT_FEATURES, DEFAULT_MODEL, static_features
 from handsyn.hand import normalize_landmarks
 
@@ -63,22 +63,27 @@ CANDIDATES = {  # scikit-learn models on the same standardised features; "storab
 }
 
 
+def _block(labels: pd.Series, order: pd.Series, train: float, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    [(tr, te)] = time_block_splits(labels, order, train, gap)
+    return tr, te
+
+
 def asl_splits(asl: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The three splits by time of the ASL letters (see the module docstring)."""
-    return {"later block": temporal_block_split(asl, 0.6, 0.1),
-            "earlier block": temporal_block_split(asl.assign(frame=-asl["frame"]), 0.6, 0.1),
-            "halves": temporal_block_split(asl, 0.5, 0.0)}
+    return {"later block": _block(asl["label"], asl["frame"], 0.6, 0.1),
+            "earlier block": _block(asl["label"], -asl["frame"], 0.6, 0.1),
+            "halves": _block(asl["label"], asl["frame"], 0.5, 0.0)}
 
 
 def kp_splits(kp: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """keypoint.csv's two blocks by time (row order within each class)."""
-    return {"later block": temporal_block_split(kp, 0.6, 0.1),
-            "earlier block": temporal_block_split(kp.assign(frame=-kp["frame"]), 0.6, 0.1),
-            "last 20 %": temporal_block_split(kp, 0.75, 0.05)}
+    return {"later block": _block(kp["label"], kp["frame"], 0.6, 0.1),
+            "earlier block": _block(kp["label"], -kp["frame"], 0.6, 0.1),
+            "last 20 %": _block(kp["label"], kp["frame"], 0.75, 0.05)}
 
 
 def kp_folds(kp: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
-    return list(StratifiedKFold(5, shuffle=True, random_state=0).split(kp, kp["label"]))
+    return list(kfold_splits(kp["label"], 5, seed=0))
 
 
 def measure_config(model: str, features: str, asl: pd.DataFrame, kp: pd.DataFrame) -> dict:

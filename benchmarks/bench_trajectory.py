@@ -41,7 +41,8 @@ from threadpoolctl import threadpool_limits
 from handsyn.datasets.point_history import read_point_history
 from handsyn.datasets.shrec17 import SHREC_GESTURES, read_shrec17
 from handsyn.datasets.trajectory import trajectories_from_frame
-from handsyn.gestures.dynamic import DynamicGestureModel, fold_indices
+from handsyn.evaluation import fold_numbers, kfold_splits
+from handsyn.gestures.dynamic import DynamicGestureModel
 from handsyn.gestures.dynamic.trajectory_path import normalize_path
 
 try:
@@ -157,7 +158,7 @@ def load_bench(data: Path, bench: str) -> tuple[list[np.ndarray], np.ndarray, li
     keep = np.flatnonzero(np.isin(ts.labels, sorted(MOTION))) if kind == "shrec10" else np.arange(len(ts.ids))
     seqs = [ts.trajectories[i] for i in keep]
     y, g = ts.labels[keep], ts.subjects[keep]
-    fold = fold_indices(y, 5, groups=g)
+    fold = fold_numbers(kfold_splits(y, 5, groups=g), len(y))
     return seqs, y, [(np.flatnonzero(fold != k), np.flatnonzero(fold == k)) for k in range(5)]
 
 

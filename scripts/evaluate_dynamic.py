@@ -38,8 +38,9 @@ import numpy as np
 from provenance import provenance, script_command  # scripts/provenance.py
 
 from handsyn.atomic import atomic_write_text
-from handsyn.gestures.dynamic import (DynamicGestureModel, confusion_table, cross_validate, fold_indices,
-                                      load_sequences, margin_tradeoff, plot_confusion, plot_tradeoff)
+from handsyn.evaluation import confusion_table, fold_numbers, kfold_splits
+from handsyn.gestures.dynamic import (DynamicGestureModel, cross_validate, load_sequences, margin_tradeoff,
+                                      plot_confusion, plot_tradeoff)
 from handsyn.gestures.dynamic.decision import GARBAGE
 from handsyn.gestures.dynamic.features import hand_length, palm_centre
 from handsyn.gestures.dynamic.lda import shrinkage_lda
@@ -81,7 +82,7 @@ SHREC_CLASSES = [14, 28]
 def shrec(data: Path, out: Path, results: dict) -> None:
     for classes in SHREC_CLASSES:
         s = load_sequences(data / "shrec17", "shrec17", classes=classes)
-        fold = fold_indices(s.labels, 5, groups=s.groups)
+        fold = fold_numbers(kfold_splits(s.labels, 5, groups=s.groups), len(s.labels))
         curves = {}
         for method in METHODS:
             log(f"SHREC'17 {classes} classes, {method}")
@@ -108,7 +109,7 @@ def shrec(data: Path, out: Path, results: dict) -> None:
 
 def backends(data: Path, out: Path, results: dict) -> None:
     s = load_sequences(data / "shrec17", "shrec17", classes=14)
-    fold = fold_indices(s.labels, 5, groups=s.groups)
+    fold = fold_numbers(kfold_splits(s.labels, 5, groups=s.groups), len(s.labels))
     for backend in ("own", "hmmlearn"):
         log(f"hmm-global backend {backend}")
         cv = cross_validate(lambda: DynamicGestureModel("hmm-global", classifier_params={"backend": backend}),
@@ -120,7 +121,7 @@ def backends(data: Path, out: Path, results: dict) -> None:
 
 def history(data: Path, out: Path, results: dict) -> None:
     s = load_sequences(data / "mediapipe_keypoints" / "point_history.csv", "history")
-    fold = fold_indices(s.labels, 5, seed=0)
+    fold = fold_numbers(kfold_splits(s.labels, 5, seed=0), len(s.labels))
     order = ["Stop", "Clockwise", "Counter Clockwise", "Move"]
     # temporal-ensemble is temporal for trajectories (logistic regression): not run twice
     for method in [m for m in METHODS if m not in ("hmm-global", "temporal-ensemble")]:
@@ -206,7 +207,7 @@ def net(data: Path, out: Path, results: dict) -> None:
 def _net_classes(data: Path, out: Path, classes: int, net_epochs: list[int]) -> dict:
     results: dict = {}
     s = load_sequences(data / "shrec17", "shrec17", classes=classes)
-    fold = fold_indices(s.labels, 5, groups=s.groups)
+    fold = fold_numbers(kfold_splits(s.labels, 5, groups=s.groups), len(s.labels))
     y = np.asarray([str(v) for v in s.labels])
     fitted: list[DynamicGestureModel] = []
 
@@ -279,7 +280,7 @@ def features(data: Path, out: Path, results: dict) -> None:
     """Feature families for the temporal descriptor, one shrinkage LDA each (same folds as shrec)."""
     s14 = load_sequences(data / "shrec17", "shrec17", classes=14)
     s28 = load_sequences(data / "shrec17", "shrec17", classes=28)
-    fold = fold_indices(s14.labels, 5, groups=s14.groups)
+    fold = fold_numbers(kfold_splits(s14.labels, 5, groups=s14.groups), len(s14.labels))
     pd_feats = featurize(s14.sequences, "paths-distances")
     log("descriptors")
     blocks = {

@@ -32,6 +32,7 @@ from handsyn.atomic import atomic_write_text
 from handsyn.capture.emg import MYO_CLASSES, THREEDC_CLASSES, list_emg_files, read_3dc_file, read_myo_file
 from handsyn.emg import RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
+from handsyn.evaluation import confusion_table, group_splits
 from handsyn.gestures.emg_classifier import EMG_MODELS, EmgGestureClassifier, make_emg_model
 from handsyn.robots import SynergyMapping, load_robot
 from handsyn.robots.emg_grasp import GRASP_POSTURES, EmgGraspController
@@ -71,9 +72,7 @@ def select(data: Path, out: Path, results: dict) -> None:
             X, Y = _features(recs, fs)
             for model in EMG_MODELS:
                 accs = []
-                for c in np.unique(cycles):
-                    tr = [i for i in range(len(recs)) if cycles[i] != c]
-                    te = [i for i in range(len(recs)) if cycles[i] == c]
+                for tr, te in group_splits(cycles):  # leave one cycle out
                     est = make_emg_model(model).fit(np.concatenate([X[i] for i in tr]),
                                                     np.concatenate([Y[i] for i in tr]))
                     Xt, Yt = np.concatenate([X[i] for i in te]), np.concatenate([Y[i] for i in te])
@@ -100,13 +99,16 @@ def eval_3dc(data: Path, out: Path, results: dict) -> None:
         log(f"3dc {part}: " + ", ".join(f"{k} {v:.4f}" for k, v in table[part].items()))
         # confusion of the default model on this participant
         clf = EmgGestureClassifier().fit(train)
-        conf = np.zeros((11, 11), dtype=int)
+        names = [THREEDC_CLASSES[k] for k in range(11)]
+        truth, pred = [], []
         for r in test:
-            _, pred, _ = clf.predict_recording(r)
-            np.add.at(conf, (np.full(len(pred), r.label), pred), 1)
-        lines = ["true \\ predicted," + ",".join(THREEDC_CLASSES[k] for k in range(11))]
-        lines += [THREEDC_CLASSES[k] + "," + ",".join(map(str, conf[k])) for k in range(11)]
-        atomic_write_text(out / f"3dc_{part.lower()}_confusion.csv", "\n".join(lines) + "\n")
+            p = clf.predict_recording(r)[1]
+            truth.append(np.full(len(p), r.label))
+            pred.append(p)
+        conf = confusion_table(np.take(names, np.concatenate(truth)), np.take(names, np.concatenate(pred)),
+                               labels=names)
+        atomic_write_text(out / f"3dc_{part.lower()}_confusion.csv",
+                          conf.rename_axis(index="true \\ predicted").to_csv(lineterminator="\n"))
     mean = {k: float(np.mean([table[p][k] for p in PARTICIPANTS_3DC])) for k in table[PARTICIPANTS_3DC[0]]}
     results["3dc_train_to_test_cycles"] = {"per_participant": table, "mean": mean,
                                            "split": "per participant: 4 train cycles -> 4 test cycles; per window "

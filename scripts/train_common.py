@@ -64,9 +64,9 @@ import pandas as pd
 
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import landmarks_array
+from handsyn.evaluation import confusion_table
 from handsyn.gestures.common import (COMMON_FEATURES, COMMON_LABELS, COMMON_ROTATIONS, COMMON_TILT,
                                      UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path)
-from handsyn.gestures.evaluation import confusion_table
 from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"

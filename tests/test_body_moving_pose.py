@@ -15,7 +15,7 @@ from sklearn.utils.estimator_checks import check_get_params_invariance, check_no
 from conftest import shared_path
 from handsyn.datasets.skeletons import KINECT_V1_JOINTS, MSR3D_ACTION_SETS, read_msr3d, read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.body.evaluation import subject_folds
+from handsyn.evaluation import subject_splits
 from handsyn.gestures.body import (BodySequenceRecognizer, BodyStreamRecognizer, DecisionGate, RecognisedGesture,
                                    load_body_model, save_body_model)
 from handsyn.gestures.body.moving_pose import (MovingPoseClassifier, bone_normalised, moving_pose_descriptors,
@@ -206,12 +206,12 @@ def test_decision_gate_needs_agreeing_confident_decisions():
 
 def test_odd_loso_folds_never_touch_the_even_subjects():
     s = np.repeat(np.arange(1, 11), 3)
-    folds = subject_folds(s, "odd-loso")
+    folds = list(subject_splits(s, "odd-loso"))
     assert len(folds) == 5
     for (tr, te), v in zip(folds, (1, 3, 5, 7, 9)):
         assert set(s[te]) == {v} and set(s[tr]) == {1, 3, 5, 7, 9} - {v}
     with pytest.raises(InputError, match="at least 2 odd-numbered"):
-        subject_folds(np.array([1, 2, 4]), "odd-loso")
+        subject_splits(np.array([1, 2, 4]), "odd-loso")
 
 
 def test_neighbour_search_matches_scikit_learn():

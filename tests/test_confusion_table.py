@@ -7,7 +7,8 @@ from sklearn.metrics import confusion_matrix
 
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic import GARBAGE
-from handsyn.gestures.evaluation import CONFUSION_DPI, confusion_figure, confusion_table, plot_confusion
+from handsyn.evaluation import confusion_table
+from handsyn.gestures.evaluation import CONFUSION_DPI, confusion_figure, plot_confusion
 from handsyn.viz.figures import pyplot
 
 TRUE = ["a", "a", "b", "b", "b", "c", "c", "a"]

@@ -12,9 +12,9 @@ from _fuzz import write_zip, zip_members
 
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError, ModelFileError
+from handsyn.evaluation import confusion_table
 from handsyn.gestures.dynamic import (GARBAGE, DynamicGestureModel, GestureDictionary, apply_margin, compress,
-                                      confusion_table, histogram_filter, margin_tradeoff, sequence_features,
-                                      static_features)
+                                      histogram_filter, margin_tradeoff, sequence_features, static_features)
 from handsyn.gestures.dynamic.features import KEY_DISTANCE_PAIRS, key_distances, path_distance_features, path_features
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.quantize import calibrate_threshold, kmeans_silhouette

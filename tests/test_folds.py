@@ -1,5 +1,6 @@
-"""fold_indices and cross_validate, which every published dynamic number comes from: subject-disjoint folds that
-cover each sequence once, deterministic given a seed, and an accuracy equal to a by-hand per-fold computation."""
+"""handsyn.evaluation's k-fold splits (as test-fold numbers) and cross_validate, which every published dynamic
+number comes from: subject-disjoint folds that cover each sequence once, deterministic given a seed, and an accuracy
+equal to a by-hand per-fold computation."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,7 +9,12 @@ from sklearn.linear_model import LogisticRegression
 
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic import cross_validate, fold_indices
+from handsyn.evaluation import fold_numbers, kfold_splits
+from handsyn.gestures.dynamic import cross_validate
+
+
+def fold_indices(y, n_splits, groups=None, seed=0):  # the test-fold number of each sample
+    return fold_numbers(kfold_splits(y, n_splits, groups=groups, seed=seed), len(y))
 
 
 class MeanPoseClassifier:

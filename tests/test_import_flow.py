@@ -18,8 +18,9 @@ rank  stage(s)                             why there
       ``lazy``                             state machine and the command link speak; ``mujoco_gl`` picks
                                            MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``;
                                            ``lazy``, the packages' load-on-first-use exports
-1     ``persist``, ``datasets``, ``viz``   support layers: model files, table/file formats and readers,
-                                           drawing; usable from every stage, they import no stage
+1     ``persist``, ``datasets``, ``viz``,  support layers: model files, table/file formats and readers,
+      ``evaluation``                       drawing, splits and the confusion table; usable from every stage,
+                                           they import no stage
 2     ``capture``                          frames -> MediaPipe landmarks -> the landmark table
 3     ``hand``                             landmarks -> angles, finger states, :class:`HandState`
 4     ``gestures``, ``synergies``          what the hand does (gestures) and how it moves (synergies)
@@ -64,6 +65,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.yaml_keys": (0, "foundation"),
     "handsyn.persist": (1, "persist"),
     "handsyn.datasets": (1, "datasets"),
+    "handsyn.evaluation": (1, "evaluation"),
     "handsyn.viz": (1, "viz"),
     "handsyn.capture": (2, "capture"),
     "handsyn.hand": (3, "hand"),

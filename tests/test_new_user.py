@@ -10,11 +10,12 @@ from conftest import shared_path
 
 from handsyn.cli.main import main
 from handsyn.errors import InputError
+from handsyn.evaluation import every_nth_splits
 from handsyn.synergies.new_user import (
+    ADAPT_STEP,
     AUTO_CANDIDATES,
     NewUserSynergies,
     UserSynergies,
-    adaptation_split,
     evaluate_in_gallery,
     evaluate_left_out,
     l1_subspace,
@@ -49,7 +50,7 @@ def test_user_synergies_are_least_squares_reconstructions():
 
 def test_tucker_recovers_a_new_users_synergies_from_a_few_samples():
     gallery, user = _gallery()
-    ad, sc = adaptation_split(user.shape[0])
+    [(ad, sc)] = every_nth_splits(user.shape[0], ADAPT_STEP)
     model = NewUserSynergies("tucker", 2, tucker_rank=2).fit(gallery)
     assert model.tucker_error_ < 1e-7
     assert model.adapt(user[ad], ad).mean_absolute_error(user[sc]) < 1e-8
@@ -62,11 +63,11 @@ def test_tucker_recovers_a_new_users_synergies_from_a_few_samples():
 
 
 def test_protocol_split_is_every_16th_sample():
-    ad, sc = adaptation_split(4000)
+    [(ad, sc)] = every_nth_splits(4000, ADAPT_STEP)
     assert len(ad) == 250 and len(sc) == 3750 and set(ad) | set(sc) == set(range(4000))
     assert ad[:3].tolist() == [0, 16, 32]
     with pytest.raises(InputError, match="too short for the protocol"):
-        adaptation_split(20)
+        list(every_nth_splits(20, ADAPT_STEP))
 
 
 def test_l1_subspace_lowers_the_absolute_error_of_pca_under_heavy_tails():
@@ -144,7 +145,7 @@ def test_real_glove_subjects_follow_the_papers_figure_6_and_auto_beats_user_pca(
     deg = {m: np.degrees(list(evaluate_in_gallery(X, NewUserSynergies(m, 2)).values())) for m in ("tucker", "pca")}
     assert np.all(deg["tucker"] < deg["pca"])        # Fig. 6: training subjects, every one
     # a new user (leave-one-subject-out, subjects 1 and 4): auto at its nested choice for this protocol (w = 0)
-    ad, sc = adaptation_split(X.shape[1])
+    [(ad, sc)] = every_nth_splits(X.shape[1], ADAPT_STEP)
     for u in (0, 3):
         gallery = np.delete(X, u, axis=0)
         user_pca = NewUserSynergies("user-pca", 2).fit(gallery).adapt(X[u][ad])

@@ -15,7 +15,7 @@ from handsyn.synergies import (
     solve_l1,
     synthetic_gesture_profiles,
 )
-from handsyn.synergies.paper_reproduction import cyclic_folds
+from handsyn.evaluation import cyclic_splits
 
 
 def _cvxpy_objective(B: np.ndarray, g: np.ndarray, l: float) -> float:
@@ -51,8 +51,7 @@ def test_equals_cvxpy_on_150_random_problems():
 
 def test_equals_cvxpy_on_the_reproduced_problems():
     names, P = synthetic_gesture_profiles(100)
-    test = cyclic_folds(28, 8)[0]
-    train = np.setdiff1d(np.arange(28), test)
+    train, test = next(cyclic_splits(28, 8))
     model = SparseSynergyReconstructor(n_synergies=6).fit(P[train])
     B = model.bank_.reshape(model.bank_.shape[0], -1)
     for i in test:

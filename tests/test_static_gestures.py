@@ -9,11 +9,12 @@ import pytest
 
 from conftest import shared_path
 from handsyn.datasets import (landmarks_array, read_any_landmark_table, read_asl_letters, read_kazuhito_keypoints,
-                              read_landmark_table, temporal_block_split)
+                              read_landmark_table)
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures import StaticGestureClassifier, StaticRuleRecognizer, load_rules, recognize_rules
 from handsyn.gestures.static_classifier import FEATURE_SETS, MODELS, select_model, static_features
-from handsyn.gestures.evaluation import confusion_table, plot_confusion, rule_accuracy
+from handsyn.evaluation import confusion_table, time_block_splits
+from handsyn.gestures.evaluation import plot_confusion, rule_accuracy
 from handsyn.hand import normalize_landmarks
 
 FIX = Path(__file__).parent / "fixtures" / "static"
@@ -60,7 +61,7 @@ def asl() -> pd.DataFrame:
 
 @pytest.mark.shared_data
 def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: Path) -> None:
-    tr, te = temporal_block_split(asl)
+    [(tr, te)] = time_block_splits(asl["label"], asl["frame"])
     assert asl.iloc[tr].groupby("label")["frame"].max().lt(asl.iloc[te].groupby("label")["frame"].min()).all()
     clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
     assert (clf.model, clf.model_, clf.feature_set) == ("lda-shrinkage", "lda-shrinkage", "landmarks+angles")
@@ -107,7 +108,7 @@ def test_keypoint_csv_later_block() -> None:
     """On each class's later frames (split by time), the default (shrinkage LDA) and auto beat the old default (the
     MLP on normalised landmarks); auto chooses the MLP on the angle features here."""
     kp = read_kazuhito_keypoints(shared_path("mediapipe_keypoints", "keypoint.csv"))
-    tr, te = temporal_block_split(kp)
+    [(tr, te)] = time_block_splits(kp["label"], kp["frame"])
     truth = kp["label"].to_numpy()[te]
     acc, chose = {}, {}
     for m, f in (("auto", "landmarks+angles"), ("lda-shrinkage", "landmarks+angles"), ("mlp", "landmarks")):
@@ -119,7 +120,7 @@ def test_keypoint_csv_later_block() -> None:
 
 @pytest.mark.shared_data
 def test_auto_chooses_on_each_labels_later_training_frames(asl: pd.DataFrame) -> None:
-    tr, _ = temporal_block_split(asl)
+    [(tr, _)] = time_block_splits(asl["label"], asl["frame"])
     clf = StaticGestureClassifier(model="auto").fit_table(asl.iloc[tr])
     assert clf.model_ == "lda-shrinkage", clf.selection_
     scores = clf.selection_["scores"]

@@ -14,13 +14,13 @@ from handsyn.persist import load_model, save_model
 from handsyn.synergies import GestureLibrary, default_reconstructor, posture_to_velocity_profile, \
     synthetic_gesture_postures, synthetic_gesture_profiles
 from handsyn.synergies.inputs import read_profile_file, write_profile_csv
-from handsyn.synergies.paper_reproduction import cyclic_folds
+from handsyn.evaluation import cyclic_splits
 
 FIXTURES = Path(__file__).parent / "fixtures" / "synergies"
 
 
 def test_fold_design_tests_each_gesture_eight_times():
-    folds = cyclic_folds(28, 8)
+    folds = [te for _, te in cyclic_splits(28, 8)]
     assert len(folds) == 28
     assert all(len(np.unique(f)) == 8 for f in folds)
     counts = np.bincount(np.concatenate(folds), minlength=28)
@@ -51,7 +51,7 @@ def test_reproduce_olikkal_writes_table_json_and_figures(reproduction):
     # sklearn's PCA for the centred variant; mean over folds
     names, P = synthetic_gesture_profiles(100)
     uncentred, centred = [], []
-    for test in cyclic_folds(28, 8):
+    for _, test in cyclic_splits(28, 8):
         M = np.delete(P, test, axis=0).reshape(20, -1)
         sv2 = np.linalg.svd(M, compute_uv=False) ** 2
         uncentred.append(np.cumsum(sv2)[:6] / sv2.sum())

@@ -14,7 +14,8 @@ from sklearn.base import clone
 from handsyn.cli.main import main
 from handsyn.datasets.shrec17 import SHREC_GESTURES, read_shrec17
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic import DynamicGestureModel, fold_indices
+from handsyn.evaluation import fold_numbers, kfold_splits
+from handsyn.gestures.dynamic import DynamicGestureModel
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, path_descriptor_columns
 from handsyn.gestures.dynamic.trajectory_path import normalize_path, resample_arclength, smooth_path, trim_idle
 
@@ -191,7 +192,7 @@ def test_subject_disjoint_accuracy_on_shrec17_paths_clean_and_stressed():
     motion = np.isin(y, [SHREC_GESTURES[k] for k in range(5, 15)])
     seqs = [s for s, m in zip(seqs, motion) if m]
     y, g = y[motion], g[motion]
-    fold = fold_indices(y, 5, groups=g)
+    fold = fold_numbers(kfold_splits(y, 5, groups=g), len(y))
     tr, te = np.flatnonzero(fold != 0), np.flatnonzero(fold == 0)
     assert not set(g[tr]) & set(g[te])
     model = DynamicGestureModel("trajectory", input_kind="trajectory", classifier_params={"classifier": "lda"})

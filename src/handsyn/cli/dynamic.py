@@ -18,13 +18,14 @@ from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.datasets.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError, excerpt
+from handsyn.evaluation import confusion_table
 from handsyn.extras import require_for
 from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
 from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
 from handsyn.gestures.dynamic.dynamic_model import METHODS, DynamicGestureModel
 from handsyn.gestures.dynamic.sequences import load_sequences
 from handsyn.gestures.dynamic.startstop import StartStopSVM
-from handsyn.gestures.evaluation import confusion_table, plot_confusion
+from handsyn.gestures.evaluation import plot_confusion
 
 __all__ = ["register"]
 

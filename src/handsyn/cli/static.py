@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path
-from handsyn.datasets import read_any_landmark_table, temporal_block_split
+from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
+from handsyn.evaluation import recording_splits, time_block_splits
 from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, CommonGestureClassifier, load_static_model, parse_aspect
 from handsyn.gestures.static_classifier import (DEFAULT_FEATURES, DEFAULT_MODEL, FEATURE_SETS, MODELS,
                                                 StaticGestureClassifier, table_time_order)
@@ -85,14 +86,12 @@ def holdout_split(df: pd.DataFrame, label_col: str = "label") -> tuple[np.ndarra
     """
     sources = df["source"].astype(str).to_numpy() if "source" in df.columns else None
     if sources is not None and len(np.unique(sources)) >= HOLDOUT_EVERY:
-        names = np.unique(sources)
-        held = names[HOLDOUT_EVERY - 1::HOLDOUT_EVERY]
-        test = np.isin(sources, held)
-        return (np.flatnonzero(~test), np.flatnonzero(test),
-                f"split by recording: {len(held)} of {len(names)} sources held out")
+        [(tr, te)] = recording_splits(sources, HOLDOUT_EVERY)
+        n_src = len(np.unique(sources))
+        return tr, te, f"split by recording: {n_src // HOLDOUT_EVERY} of {n_src} sources held out"
     keys = [c for c in ("source", "timestamp_ms", "frame") if c in df.columns]
     rank = table_time_order(df)
-    tr, te = temporal_block_split(df.assign(_order=rank), TRAIN_FRACTION, GAP_FRACTION, label_col, "_order")
+    [(tr, te)] = time_block_splits(df[label_col].to_numpy(), rank, TRAIN_FRACTION, GAP_FRACTION)
     by = " then ".join(keys) if keys else "row order"
     return tr, te, (f"split by time within each label, ordered by {by}: first {100 * TRAIN_FRACTION:.0f} % of "
                     f"each label's rows train, last {100 * (1 - TRAIN_FRACTION - GAP_FRACTION):.0f} % held out "

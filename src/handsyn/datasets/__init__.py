@@ -20,10 +20,9 @@ from handsyn.datasets.public import (  # noqa: E402
     read_asl_letters,
     read_kazuhito_keypoints,
     read_kazuhito_labels,
-    temporal_block_split,
 )
 
-__all__ += ["read_asl_letters", "read_kazuhito_keypoints", "read_kazuhito_labels", "temporal_block_split"]
+__all__ += ["read_asl_letters", "read_kazuhito_keypoints", "read_kazuhito_labels"]
 from handsyn.datasets.autodetect import read_any_landmark_table  # noqa: E402
 
 __all__ += ["read_any_landmark_table"]

@@ -20,7 +20,7 @@ import pandas as pd
 from handsyn.datasets.landmark_table import _first_line, _to_numeric, coord_columns, validate_landmark_table
 from handsyn.errors import InputError, decode_utf8, excerpt
 
-__all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters", "temporal_block_split",
+__all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters",
            "read_text", "is_number", "read_npz"]
 
 
@@ -133,30 +133,3 @@ def read_asl_letters(path: str | os.PathLike[str]) -> pd.DataFrame:
     df.insert(0, "source", p.name)
     validate_landmark_table(df, str(p))
     return df
-
-
-def temporal_block_split(df: pd.DataFrame, train_fraction: float = 0.6, gap_fraction: float = 0.1,
-                         label_col: str = "label", order_col: str = "frame") -> tuple[np.ndarray, np.ndarray]:
-    """Split consecutive video frames per class into an early training block and a later test block.
-
-    Random frame splits leak (neighbouring frames are near copies); this keeps the first ``train_fraction`` of
-    each class's frames (by ``order_col``) for training, skips a ``gap_fraction`` gap, and tests on the rest.
-
-    Returns
-    -------
-    train_idx, test_idx : ndarray of int
-        Row positions.
-    """
-    if not 0 < train_fraction < 1 or not 0 <= gap_fraction < 1 - train_fraction:
-        raise InputError(f"bad split fractions train={train_fraction}, gap={gap_fraction}")
-    train, test = [], []
-    order = df[order_col].to_numpy() if order_col in df.columns else np.arange(len(df))
-    labels = df[label_col].to_numpy()
-    for lab in pd.unique(labels):
-        rows = np.flatnonzero(labels == lab)
-        rows = rows[np.argsort(order[rows], kind="stable")]
-        n = len(rows)
-        a, b = int(round(n * train_fraction)), int(round(n * (train_fraction + gap_fraction)))
-        train.extend(rows[:a])
-        test.extend(rows[b:])
-    return np.array(sorted(train), dtype=int), np.array(sorted(test), dtype=int)

@@ -1,10 +1,9 @@
-"""Evaluation helpers: the confusion table and its plot (static and dynamic gestures), accuracy of the finger-state
-rules."""
+"""Gesture evaluation: the plot of a confusion table (static and dynamic gestures; the table itself is
+:func:`handsyn.evaluation.confusion_table`), accuracy of the finger-state rules."""
 from __future__ import annotations
 
 import os
 from collections import Counter
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -12,63 +11,9 @@ import numpy as np
 import pandas as pd
 
 from handsyn.datasets.landmark_table import landmarks_array
-from handsyn.errors import InputError
 from handsyn.viz.figures import pyplot, save_figure
 
-__all__ = ["confusion_table", "confusion_figure", "plot_confusion", "rule_accuracy", "CONFUSION_DPI"]
-
-
-def confusion_table(y_true: Sequence[Any], y_pred: Sequence[Any], labels: Sequence[str] | None = None,
-                    garbage: str | None = None, normalize: bool = False) -> pd.DataFrame:
-    """Confusion table of static or dynamic gestures: rows are true labels, columns predicted labels.
-
-    Every sample is counted once: rows are ``labels`` (then ``garbage``), columns the same labels followed by
-    any predicted label that is not among them (sorted), so no prediction is dropped and each row sums to the
-    number of samples of its label (or to 100 with ``normalize``).
-
-    Parameters
-    ----------
-    y_true, y_pred : sequence (n,)
-        True and predicted labels (compared as strings).
-    labels : sequence of str, optional
-        Row (and first column) order; default: the sorted true labels other than ``garbage``.
-    garbage : str, optional
-        The rejection label (e.g. ``"garbage"`` of the margin rule): appended as the last row and column even
-        when it does not occur.
-    normalize : bool
-        Row percentages (each non-empty row sums to 100, an empty one stays 0) instead of counts.
-
-    Returns
-    -------
-    DataFrame
-        Index ``true``, columns ``predicted``; int counts, or float percentages with ``normalize``.
-
-    Raises
-    ------
-    InputError
-        ``y_true`` and ``y_pred`` differ in length, or a true label is not among ``labels`` (and not
-        ``garbage``).
-    """
-    t = np.asarray([str(v) for v in y_true], dtype=object)
-    p = np.asarray([str(v) for v in y_pred], dtype=object)
-    if len(t) != len(p):
-        raise InputError(f"confusion table: {len(t)} true labels but {len(p)} predictions")
-    rows = [str(v) for v in labels] if labels is not None else sorted(set(t) - {garbage})
-    if garbage is not None and garbage not in rows:
-        rows.append(garbage)
-    missing = sorted(set(t) - set(rows))
-    if missing:
-        raise InputError(f"confusion table: true label(s) {', '.join(missing[:10])} are not among the labels "
-                         f"{', '.join(rows)}")
-    cols = rows + sorted(set(p) - set(rows))
-    ri, ci = {n: i for i, n in enumerate(rows)}, {n: i for i, n in enumerate(cols)}
-    m = np.zeros((len(rows), len(cols)), dtype=np.int64)
-    np.add.at(m, ([ri[v] for v in t], [ci[v] for v in p]), 1)
-    values: np.ndarray = m
-    if normalize:
-        n = m.sum(axis=1, keepdims=True)
-        values = np.where(n > 0, 100.0 * m / np.maximum(n, 1), 0.0)
-    return pd.DataFrame(values, index=pd.Index(rows, name="true"), columns=pd.Index(cols, name="predicted"))
+__all__ = ["confusion_figure", "plot_confusion", "rule_accuracy", "CONFUSION_DPI"]
 
 
 CONFUSION_DPI = 130

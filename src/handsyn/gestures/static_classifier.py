@@ -28,8 +28,8 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
-from handsyn.datasets.public import temporal_block_split
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.evaluation import time_block_splits
 from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
@@ -112,8 +112,7 @@ def select_model(X: np.ndarray, y: np.ndarray, order: np.ndarray, random_state: 
         ``scores`` (accuracy per candidate, or None where it could not be fitted) and ``n_fit``/``n_scored`` rows;
         or ``reason`` when the table is too small to hold rows out (then the first candidate that fits all rows).
     """
-    tr, te = temporal_block_split(pd.DataFrame({"label": y, "_order": order}), AUTO_TRAIN_FRACTION,
-                                  AUTO_GAP_FRACTION, "label", "_order")
+    [(tr, te)] = time_block_splits(y, order, AUTO_TRAIN_FRACTION, AUTO_GAP_FRACTION)
     scores: dict[str, float | None] = {}
     if len(te) and len(tr) and set(y[te]) <= set(y[tr]) and len(np.unique(y[tr])) >= 2:
         for name in candidates:

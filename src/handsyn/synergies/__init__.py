@@ -28,7 +28,7 @@ from handsyn.synergies.glove import (
 from handsyn.synergies.inputs import demonstration_profile, read_profile_file, write_profile_csv
 from handsyn.synergies.library import MODEL_KIND, MODEL_KIND_VERSION, GestureLibrary, LibraryEntry
 from handsyn.synergies.movements import movement_windows, shift_benefit
-from handsyn.synergies.paper_reproduction import PAPER_RESULTS, cyclic_folds, reproduce_olikkal, write_reproduction
+from handsyn.synergies.paper_reproduction import PAPER_RESULTS, reproduce_olikkal, write_reproduction
 from handsyn.synergies.profiles import (
     DEFAULT_N_SAMPLES,
     N_JOINTS,
@@ -64,7 +64,7 @@ __all__ = [
     "movement_windows", "shift_benefit",
     "MATCHED_JOINTS", "GloveSubjectCheck", "check_cyberglove_subjects", "compare_with_santello",
     "demonstration_profile", "read_profile_file", "write_profile_csv",
-    "PAPER_RESULTS", "cyclic_folds", "reproduce_olikkal", "write_reproduction",
+    "PAPER_RESULTS", "reproduce_olikkal", "write_reproduction",
     "SparseSynergyReconstructor", "default_reconstructor", "PostureCoder", "reconstruction_accuracy", "reconstruction_error",
     "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
     "PLSControlLaw", "error_summary", "NewUserSynergies", "UserSynergies", "evaluate_in_gallery", "evaluate_left_out",

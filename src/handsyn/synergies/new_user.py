@@ -43,11 +43,12 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
+from handsyn.evaluation import every_nth_splits
 from handsyn.synergies.l1_fit import l1_fit
 from handsyn.synergies.rpca import principal_component_pursuit
 from handsyn.synergies.tucker import hooi, mode_product
 
-__all__ = ["METHODS", "UserSynergies", "NewUserSynergies", "adaptation_split", "l1_subspace",
+__all__ = ["METHODS", "UserSynergies", "NewUserSynergies", "l1_subspace",
            "evaluate_left_out", "evaluate_in_gallery", "ADAPT_STEP", "load_subject_recordings", "AUTO_CANDIDATES"]
 
 METHODS: tuple[str, ...] = ("tucker", "pca", "rpca", "user-pca", "auto")
@@ -86,15 +87,6 @@ class UserSynergies:
     def mean_absolute_error(self, postures: np.ndarray) -> float:
         """Mean |reconstruction - posture| over all joints and samples, in the data's unit."""
         return float(np.mean(np.abs(self.reconstruct(postures) - np.asarray(postures, dtype=float))))
-
-
-def adaptation_split(n_samples: int, step: int = ADAPT_STEP) -> tuple[np.ndarray, np.ndarray]:
-    """Sample indices (adaptation, scoring): every ``step``-th sample adapts, all the others score."""
-    if n_samples < 2 * step:
-        raise InputError(f"a recording of {n_samples} samples is too short for the protocol (every {step}th "
-                         f"sample adapts); it needs at least {2 * step}")
-    ad = np.arange(0, n_samples, step)
-    return ad, np.setdiff1d(np.arange(n_samples), ad)
 
 
 def _top(C: np.ndarray, k: int) -> np.ndarray:
@@ -326,7 +318,7 @@ def evaluate_left_out(X: np.ndarray, model: NewUserSynergies, test: np.ndarray |
     positions in ``X`` (left-out) or in ``test``. The adaptation step is ``model.step``.
     """
     X = _gallery(X)
-    ad, sc = adaptation_split(X.shape[1], model.step)
+    [(ad, sc)] = every_nth_splits(X.shape[1], model.step)
     out = {}
     if test is None:
         if X.shape[0] < 2:
@@ -346,7 +338,7 @@ def evaluate_left_out(X: np.ndarray, model: NewUserSynergies, test: np.ndarray |
 def evaluate_in_gallery(X: np.ndarray, model: NewUserSynergies) -> dict[int, float]:
     """Protocol MAE of each training subject with the gallery holding all subjects (paper Fig. 6)."""
     X = _gallery(X)
-    ad, sc = adaptation_split(X.shape[1], model.step)
+    [(ad, sc)] = every_nth_splits(X.shape[1], model.step)
     m = clone(model).fit(X)
     return {s: m.gallery_subject(s, ad).mean_absolute_error(X[s][sc]) for s in range(X.shape[0])}
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
+from handsyn.evaluation import cyclic_splits
 from handsyn.hand.angles import PAPER_JOINTS, to_pixels
 from handsyn.synergies.bank import paper_shifts
 from handsyn.synergies.extraction import TimeVaryingSynergies
@@ -32,7 +33,7 @@ from handsyn.synergies.profiles import DEFAULT_N_SAMPLES, end_posture_from_landm
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor, reconstruction_accuracy
 from handsyn.viz.figures import pyplot, save_figure
 
-__all__ = ["PAPER_RESULTS", "cyclic_folds", "reproduce_olikkal", "results_markdown", "write_reproduction"]
+__all__ = ["PAPER_RESULTS", "reproduce_olikkal", "results_markdown", "write_reproduction"]
 
 PAPER_RESULTS: dict[str, Any] = {
     "variance_1": 0.656, "variance_1_2": 0.80, "variance_1_6": 0.985, "n_synergies_98": 6,
@@ -41,20 +42,6 @@ PAPER_RESULTS: dict[str, Any] = {
 """The paper's numbers (§5.1, Fig. 6): variance by synergy 1, 1–2, 1–6; synergies for 98 %; mean accuracy."""
 
 FIG5_GESTURES = ("E", "X", "3")
-
-
-def cyclic_folds(n_items: int = 28, n_test: int = 8) -> list[np.ndarray]:
-    """Test indices of the n_items folds of the balanced cyclic design (see module docstring).
-
-    Returns
-    -------
-    list of ndarray of int
-        ``n_items`` arrays of ``n_test`` distinct indices; every index occurs in exactly ``n_test`` of them.
-    """
-    if not 0 < n_test < n_items:
-        raise InputError(f"cyclic_folds: need 0 < n_test < n_items, got n_test={n_test}, n_items={n_items}")
-    offsets = [(j * n_items) // n_test for j in range(n_test)]
-    return [np.sort([(k + d) % n_items for d in offsets]) for k in range(n_items)]
 
 
 def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] | None = None, l1_penalty: float = 0.01,
@@ -79,7 +66,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
         Extra relative l values whose mean accuracy is reported (sensitivity; the paper gives no l).
     gestures : (names, profiles), optional
         Run the same experiment on other profiles (n, 11, T) (e.g. real ones); the fold design keeps the paper's
-        test fraction: ``cyclic_folds(n, round(8 n / 28))``.
+        test fraction: ``cyclic_splits(n, round(8 n / 28))`` (:mod:`handsyn.evaluation`).
 
     Returns
     -------
@@ -88,7 +75,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
     """
     names, profiles = synthetic_gesture_profiles(n_samples) if gestures is None else gestures
     n = len(names)
-    folds = cyclic_folds(n, 8 if n == 28 else max(1, round(8 * n / 28)))
+    folds = list(cyclic_splits(n, 8 if n == 28 else max(1, round(8 * n / 28))))
     cum = []
     cum_centred = []
     n98 = []
@@ -97,8 +84,7 @@ def reproduce_olikkal(n_samples: int = DEFAULT_N_SAMPLES, shifts: Sequence[int] 
     sweep: dict[float, list[float]] = {float(v): [] for v in l_sweep}
     fold_records = []
     examples: dict[str, Any] = {}
-    for k, test in enumerate(folds):
-        train = np.setdiff1d(np.arange(n), test)
+    for k, (train, test) in enumerate(folds):
         model = SparseSynergyReconstructor(n_synergies=n_synergies, variance_threshold=variance_threshold,
                                            shifts=shifts, l1_penalty=l1_penalty).fit(profiles[train])
         ratio = model.all_explained_variance_ratio_

@@ -16,13 +16,14 @@ import pandas as pd
 
 from handsyn.datasets.skeletons import SkeletonSet, joint_indices
 from handsyn.errors import InputError
+from handsyn.evaluation import PROTOCOLS, subject_splits
 from handsyn.gestures.body.energy import EnergyClassifier, metric_knn
 from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames
 from handsyn.gestures.body.sequences import BodySequenceRecognizer
 from handsyn.viz.figures import pyplot, save_figure
 
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "CLASSIFIERS", "PROTOCOLS", "keyframe_rows", "paper_tables", "plot_table2",
-           "subject_folds", "sequence_accuracy"]
+           "sequence_accuracy"]
 
 CLASSIFIERS: tuple[str, ...] = ("KNN (Euclidean)", "KNN (PCA)", "KNN (LDA)", "KNN (LMNN)", "Energy (LMNN)")
 _N = (4, 6, 8, 10, 12, 14)
@@ -143,33 +144,6 @@ def plot_table2(accuracy: pd.DataFrame, path: str, title: str = "") -> None:
     save_figure(fig, path)
 
 
-PROTOCOLS: tuple[str, ...] = ("odd-even", "loso", "odd-loso")
-
-
-def subject_folds(subjects: np.ndarray, protocol: str) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Subject-disjoint (train, test) masks: ``odd-even`` (odd subjects train, even test: the standard
-    MSRAction3D cross-subject split), ``loso`` (leave one subject out, one fold per subject) or ``odd-loso``
-    (leave one *odd* subject out among the odd subjects only: model selection inside the odd-even training
-    half, never touching the even test subjects)."""
-    s = np.asarray(subjects, dtype=int)
-    if protocol == "odd-loso":
-        odd = np.unique(s[s % 2 == 1])
-        if len(odd) < 2:
-            raise InputError("the odd-loso protocol needs at least 2 odd-numbered subjects")
-        return [((s % 2 == 1) & (s != v), s == v) for v in odd]
-    if protocol == "odd-even":
-        tr = s % 2 == 1
-        if tr.all() or not tr.any():
-            raise InputError("the odd-even protocol needs both odd- and even-numbered subjects")
-        return [(tr, ~tr)]
-    if protocol == "loso":
-        subj = np.unique(s)
-        if len(subj) < 2:
-            raise InputError("leave-one-subject-out needs at least 2 subjects")
-        return [(s != v, s == v) for v in subj]
-    raise InputError(f"unknown protocol {protocol!r}; use {', '.join(PROTOCOLS)}")
-
-
 def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even") -> dict[str, float]:
     """Accuracy (%) of a :class:`~handsyn.gestures.body.sequences.BodySequenceRecognizer` method on unseen
     subjects, pooled over the folds of ``protocol``; also the mean fit time (s) and predict time per sequence (ms)."""
@@ -177,8 +151,7 @@ def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even"
         raise InputError(f"{data.source}: cross-subject evaluation needs labels and subjects")
     right = total = 0
     fit_s, pred_ms = [], []
-    for tr, te in subject_folds(data.subjects, protocol):
-        itr, ite = np.flatnonzero(tr), np.flatnonzero(te)
+    for itr, ite in subject_splits(data.subjects, protocol):
         t0 = time.perf_counter()
         m = BodySequenceRecognizer(method).fit([data.sequences[i] for i in itr], data.labels[itr], data.joints,
                                                subjects=data.subjects[itr])

@@ -30,13 +30,13 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.skeletons import joint_indices
 from handsyn.errors import InputError
+from handsyn.evaluation import group_splits
 from handsyn.gestures.body.energy import EnergyClassifier
 from handsyn.gestures.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames, valid_frames
 from handsyn.gestures.body.lmnn import LMNN
@@ -241,12 +241,10 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
                                f"{AUTO_FALLBACK} is the better method on average (docs/body.md)")
             log.warning("body method auto: %s", self.selection_)
             return
-        if n_subj <= AUTO_LOSO_MAX_SUBJECTS:
-            splitter, how = LeaveOneGroupOut(), f"leave one subject out, {n_subj} subjects"
-        else:
-            splitter, how = GroupKFold(n_splits=5), f"grouped 5-fold over {n_subj} subjects"
+        loso = n_subj <= AUTO_LOSO_MAX_SUBJECTS
+        how = f"leave one subject out, {n_subj} subjects" if loso else f"grouped 5-fold over {n_subj} subjects"
         ids = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
-        folds = [(tr, te) for tr, te in splitter.split(np.zeros(len(y)), y, groups) if len(np.unique(y[tr])) >= 2]
+        folds = [(tr, te) for tr, te in group_splits(groups, None if loso else 5) if len(np.unique(y[tr])) >= 2]
         if not folds:
             raise InputError("auto: every inner training fold has a single gesture class; choose --method")
         for c in cands:

@@ -8,7 +8,7 @@ a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.ld
 (:mod:`.evaluation`).
 """
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, apply_margin, certainty_from_loglik
-from handsyn.gestures.dynamic.evaluation import CVResult, cross_validate, fold_indices, margin_tradeoff, plot_tradeoff
+from handsyn.gestures.dynamic.evaluation import CVResult, cross_validate, margin_tradeoff, plot_tradeoff
 from handsyn.gestures.dynamic.features import (F_NAMES, joint_features, sequence_features, static_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, forward_loglik, forward_loglik_bank
@@ -24,11 +24,11 @@ from handsyn.gestures.dynamic.state_machine import (DETECTED, GARBAGE_EVENT, STA
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, descriptor_length, temporal_descriptor
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier
 from handsyn.gestures.dynamic.trajectory_path import normalize_path, resample_arclength, trim_idle
-from handsyn.gestures.evaluation import confusion_table, plot_confusion  # one confusion table for all gestures
+from handsyn.gestures.evaluation import plot_confusion
 
 __all__ = [
     "DEFAULT_MARGIN", "GARBAGE", "apply_margin", "certainty_from_loglik",
-    "CVResult", "confusion_table", "cross_validate", "fold_indices", "margin_tradeoff", "plot_confusion",
+    "CVResult", "cross_validate", "margin_tradeoff", "plot_confusion",
     "plot_tradeoff",
     "F_NAMES", "joint_features", "sequence_features", "static_features", "trajectory_features",
     "DiscreteHMM", "HMMBank", "HmmlearnHMM", "forward_loglik", "forward_loglik_bank",

@@ -1,6 +1,7 @@
-"""Evaluation of dynamic gesture models: k-fold / subject-disjoint cross-validation, the thesis's 70/30 protocol and
-the rejection / accuracy trade-off. Confusion tables with a garbage row and column are
-:func:`handsyn.gestures.evaluation.confusion_table` (``garbage=GARBAGE``)."""
+"""Evaluation of dynamic gesture models: cross-validation over given folds, the thesis's 70/30 protocol and the
+rejection / accuracy trade-off. The folds come from :mod:`handsyn.evaluation` (``fold_numbers(kfold_splits(y, k,
+groups))``: stratified or subject-disjoint); confusion tables with a garbage row and column are
+:func:`handsyn.evaluation.confusion_table` (``garbage=GARBAGE``)."""
 from __future__ import annotations
 
 import os
@@ -12,11 +13,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from handsyn.errors import InputError
 from handsyn.gestures.dynamic.decision import GARBAGE, apply_margin
 from handsyn.viz.figures import pyplot, save_figure
 
-__all__ = ["CVResult", "cross_validate", "fold_indices", "margin_tradeoff", "plot_tradeoff"]
+__all__ = ["CVResult", "cross_validate", "margin_tradeoff", "plot_tradeoff"]
 
 
 @dataclass
@@ -61,25 +61,6 @@ class CVResult:
         return [float(np.mean(p[self.fold == k] == self.y_true[self.fold == k])) for k in np.unique(self.fold)]
 
 
-def fold_indices(y: Sequence[Any], n_splits: int = 5, groups: Sequence[Any] | None = None, seed: int = 0
-                 ) -> np.ndarray:
-    """Test-fold number of each sample: stratified k-fold, or group-disjoint (e.g. subjects) when ``groups``."""
-    from sklearn.model_selection import GroupKFold, StratifiedKFold
-
-    y = np.asarray([str(v) for v in y])
-    fold = np.empty(len(y), dtype=int)
-    if groups is not None:
-        g = np.asarray(groups)
-        if len(np.unique(g)) < n_splits:
-            raise InputError(f"{len(np.unique(g))} groups cannot make {n_splits} group-disjoint folds")
-        splits = GroupKFold(n_splits=n_splits).split(np.zeros(len(y)), y, g)
-    else:
-        splits = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed).split(np.zeros(len(y)), y)
-    for k, (_, te) in enumerate(splits):
-        fold[te] = k
-    return fold
-
-
 def cross_validate(make_model: Callable[[], Any], sequences: Sequence[np.ndarray], labels: Sequence[Any],
                    fold: np.ndarray, progress: Callable[[str], None] | None = None) -> CVResult:
     """Fit a fresh model per fold on the other folds and collect out-of-fold certainties.
@@ -91,7 +72,7 @@ def cross_validate(make_model: Callable[[], Any], sequences: Sequence[np.ndarray
     sequences : list of ndarray
     labels : sequence (n,)
     fold : ndarray of int (n,)
-        Test fold of each sequence (:func:`fold_indices`).
+        Test fold of each sequence (:func:`handsyn.evaluation.fold_numbers`).
     """
     import time
 
