@@ -184,7 +184,8 @@ def every_nth_splits(n_samples: int, step: int) -> Iterator[Split]:
 
 
 def cyclic_splits(n_items: int = 28, n_test: int = 8) -> Iterator[Split]:
-    """The ``n_items`` folds of the balanced cyclic design of Olikkal et al. (2024, §5.1; used in :mod:`handsyn.synergies.paper_reproduction`).
+    """The ``n_items`` folds of the balanced cyclic design of Olikkal et al. (2024, §5.1; the paper's 28 gestures:
+    :mod:`handsyn.synergies.paper_reproduction`).
 
     Fold ``k`` tests items ``(k + floor(j n_items / n_test)) mod n_items``, ``j = 0 .. n_test-1``: offsets spread
     over the items, and every item is tested in exactly ``n_test`` folds.
