@@ -15,9 +15,10 @@ rank  stage(s)                             why there
 0     ``handsyn`` (root), ``errors``,      the error types, atomic writes, the version and the 21-landmark
       ``atomic``, ``mujoco_gl``,           vocabulary (``hand_topology``: names, chains, connections) every
       ``hand_topology``, ``tasks``,        stage speaks; ``tasks``, the robot task names that both the gesture
-      ``lazy``                             state machine and the command link speak; ``mujoco_gl`` picks
+      ``lazy``, ``estimators``             state machine and the command link speak; ``mujoco_gl`` picks
                                            MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``;
-                                           ``lazy``, the packages' load-on-first-use exports
+                                           ``lazy``, the packages' load-on-first-use exports; ``estimators``,
+                                           the estimators' shaped-input tags and checks
 1     ``persist``, ``datasets``, ``viz``,  support layers: model files, table/file formats and readers,
       ``evaluation``                       drawing, splits and the confusion table; usable from every stage,
                                            they import no stage
@@ -73,6 +74,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.robot_tasks": (0, "foundation"),
     "handsyn.lazy": (0, "foundation"),
     "handsyn.yaml_keys": (0, "foundation"),
+    "handsyn.estimators": (0, "foundation"),
     "handsyn.persist": (1, "persist"),
     "handsyn.datasets": (1, "datasets"),
     "handsyn.evaluation": (1, "evaluation"),

@@ -20,10 +20,10 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.decomposition import PCA
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
-from sklearn.utils.multiclass import check_classification_targets
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.body.lmnn import LMNN, squared_distances
 
 __all__ = ["EnergyClassifier", "metric_knn", "DISTANCES"]
@@ -70,7 +70,7 @@ class _Capped(BaseEstimator):
         return self.fit(X, y).transform(X)
 
 
-class EnergyClassifier(ClassifierMixin, BaseEstimator):
+class EnergyClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """Energy-based classification with an LMNN metric.
 
     Parameters
@@ -96,6 +96,8 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
     n_features_in_ : int
     """
 
+    _input_name = "energy classifier"
+
     def __init__(self, k: int = 3, mu: float = 0.5, n_components: int | None = None, init: str = "pca",
                  max_iter: int = 200):
         self.k = k
@@ -106,11 +108,7 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "EnergyClassifier":
         """Fit LMNN on (n, d) features and labels, and keep the training set for the energies."""
-        try:  # scikit-learn's checks (shape, NaN/inf, complex, sparse, n_features_in_) with handsyn's error type
-            X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
-            check_classification_targets(y)
-        except ValueError as exc:
-            raise InputError(f"energy classifier: {exc}") from None
+        X, y = self._validate_shaped(X, y, classes=True, dtype=np.float64, ensure_min_samples=2)
         self.classes_, codes = np.unique(np.asarray(y), return_inverse=True)
         self.lmnn_ = LMNN(k=self.k, mu=self.mu, n_components=self.n_components, init=self.init,
                           max_iter=self.max_iter).fit(X, codes)
@@ -126,10 +124,7 @@ class EnergyClassifier(ClassifierMixin, BaseEstimator):
     def energies(self, X: np.ndarray) -> np.ndarray:
         """Energy of each candidate class, shape (m, C); lower is better."""
         check_is_fitted(self, "train_z_")
-        try:
-            X = validate_data(self, X, dtype=np.float64, reset=False)
-        except ValueError as exc:
-            raise InputError(f"energy classifier: {exc}") from None
+        X = self._validate_shaped(X, reset=False, dtype=np.float64)
         Zt = self.lmnn_.transform(X)
         Dt = squared_distances(Zt, self.train_z_)                  # (m, n)
         mu, C = self.mu, len(self.classes_)

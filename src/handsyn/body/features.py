@@ -12,17 +12,17 @@ coordinates (joint-major, in the order of ``joint_names``) followed by H hand va
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy.ndimage import median_filter
 from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import world_landmarks_array
 from handsyn.body.skeletons import joint_indices
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.hand import flexion_angles
 
 __all__ = ["DESCRIPTIVE_JOINTS", "REFERENCE_JOINT", "body_posture", "hand_posture", "hand_posture_by_frame",
@@ -105,7 +105,7 @@ def fuse_inputs(frames: np.ndarray, hand: np.ndarray | None = None) -> np.ndarra
     return np.hstack([flat, h])
 
 
-class FusedFeatures(TransformerMixin, BaseEstimator):
+class FusedFeatures(ShapedInputMixin, TransformerMixin, BaseEstimator):
     """Fused hand + upper-body feature vector with min-max scaling learned on the training set (Eq. 7-8).
 
     Parameters
@@ -128,6 +128,11 @@ class FusedFeatures(TransformerMixin, BaseEstimator):
     n_features_in_ : int
         3J n_frames + H.
     """
+
+    # a row is skeleton frames (3 x len(joint_names) x n_frames, joint-major) then n_hand values: its width and
+    # layout are fixed by the parameters, so scikit-learn's random matrices of any width do not apply
+    _input_kind = "rows"
+    _input_name = "fused features"
 
     def __init__(self, joint_names: Sequence[str] = (), descriptive_joints: Sequence[str] = DESCRIPTIVE_JOINTS,
                  reference_joint: str = REFERENCE_JOINT, n_hand: int = 0, n_frames: int = 1):
@@ -153,22 +158,13 @@ class FusedFeatures(TransformerMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, y: object = None) -> "FusedFeatures":
         """Learn per-dimension minimum and maximum from training rows (n, 3J + H)."""
-        try:  # scikit-learn's type checks (complex, sparse, empty); the shape and NaN checks follow in _raw
-            X = validate_data(self, X, dtype=np.float64, ensure_all_finite=False, ensure_min_features=0)
-        except ValueError as exc:
-            raise InputError(f"fused features: {exc}") from None
+        # scikit-learn's type checks (complex, sparse, empty); the shape and NaN checks follow in _raw
+        X = self._validate_shaped(X, dtype=np.float64, ensure_all_finite=False, ensure_min_features=0)
         raw = self._raw(X)
         self.data_min_ = raw.min(0)
         rng = raw.max(0) - self.data_min_
         self.data_range_ = np.where(rng > 1e-12, rng, 1.0)
         return self
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        # a row is skeleton frames (3 x len(joint_names) x n_frames, joint-major) then n_hand values: its width
-        # and layout are fixed by the parameters, so scikit-learn's random matrices of any width do not apply
-        tags.input_tags.two_d_array = False
-        return tags
 
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Fused, scaled features (n, H + 3K); test values may fall outside [0, 1]."""

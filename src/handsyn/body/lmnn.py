@@ -13,17 +13,16 @@ identity start (the L parametrisation keeps the metric L^T L positive semi-defin
 """
 from __future__ import annotations
 
-from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.decomposition import PCA
-from sklearn.utils.multiclass import check_classification_targets
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 
 __all__ = ["LMNN", "lmnn_loss_grad", "target_neighbours", "squared_distances"]
 
@@ -84,7 +83,7 @@ def lmnn_loss_grad(L: np.ndarray, X: np.ndarray, y: np.ndarray, targets: np.ndar
     return loss, grad, active
 
 
-class LMNN(TransformerMixin, BaseEstimator):
+class LMNN(ShapedInputMixin, TransformerMixin, BaseEstimator):
     """Large-margin nearest-neighbour metric learning as a scikit-learn transformer.
 
     Parameters
@@ -115,6 +114,9 @@ class LMNN(TransformerMixin, BaseEstimator):
     n_features_in_ : int
     """
 
+    _input_name = "LMNN"
+    _target_required = True  # the class labels choose the target neighbours
+
     def __init__(self, k: int = 3, mu: float = 0.5, n_components: int | None = None, init: str = "pca",
                  max_iter: int = 200, tol: float = 1e-5):
         self.k = k
@@ -140,11 +142,7 @@ class LMNN(TransformerMixin, BaseEstimator):
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "LMNN":
         """Learn L from training rows (n, d) and labels (n,)."""
-        try:  # scikit-learn's checks (shape, NaN/inf, complex, sparse, n_features_in_) with handsyn's error type
-            X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
-            check_classification_targets(y)
-        except ValueError as exc:
-            raise InputError(f"LMNN: {exc}") from None
+        X, y = self._validate_shaped(X, y, classes=True, dtype=np.float64, ensure_min_samples=2)
         if not 0.0 <= self.mu <= 1.0:
             raise InputError(f"LMNN: mu must lie in [0, 1], got {self.mu}")
         _, codes, counts = np.unique(y, return_inverse=True, return_counts=True)
@@ -170,13 +168,5 @@ class LMNN(TransformerMixin, BaseEstimator):
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Map rows (n, d) to the learned space (n, d_out)."""
         check_is_fitted(self, "components_")
-        try:
-            X = validate_data(self, X, dtype=np.float64, reset=False)
-        except ValueError as exc:
-            raise InputError(f"LMNN: {exc}") from None
+        X = self._validate_shaped(X, reset=False, dtype=np.float64)
         return X @ self.components_.T
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.target_tags.required = True  # the class labels choose the target neighbours
-        return tags

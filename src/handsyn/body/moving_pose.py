@@ -24,6 +24,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 
 __all__ = ["BONE_PARENTS", "ROOT", "skeleton_parents", "reference_bone_lengths", "bone_normalised",
            "moving_pose_descriptors", "MovingPoseClassifier"]
@@ -132,7 +133,7 @@ def moving_pose_descriptors(pose: np.ndarray, velocity_weight: float, accelerati
     return np.hstack([x, velocity_weight * v, acceleration_weight * a])
 
 
-class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
+class MovingPoseClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """Skeleton sequences (lists of (T_i, J, 3), one joint order) -> labels, by moving-pose frame votes.
 
     Parameters
@@ -157,6 +158,8 @@ class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
         ``frames_`` as float64 and their squared norms (the search arrays).
     """
 
+    _input_kind = "sequences"  # a list of (frames, joints, 3) sequences
+
     min_frames = 2
 
     def __init__(self, joint_names: Sequence[str] = (), n_neighbors: int = 5, velocity_weight: float = 7.5,
@@ -165,11 +168,6 @@ class MovingPoseClassifier(ClassifierMixin, BaseEstimator):
         self.n_neighbors = n_neighbors
         self.velocity_weight = velocity_weight
         self.acceleration_weight = acceleration_weight
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of (frames, joints, 3) sequences
-        return tags
 
     def _check(self, X: Sequence[np.ndarray]) -> list[np.ndarray]:
         J = len(self.joint_names)

@@ -36,6 +36,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.body.skeletons import joint_indices
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.body.energy import EnergyClassifier
 from handsyn.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames, valid_frames
 from handsyn.body.lmnn import LMNN
@@ -80,7 +81,7 @@ def normalised_body_frames(seq: np.ndarray, joint_names: Sequence[str], use: Seq
     return ((s[:, :-2] - root) / torso).reshape(len(s), -1)
 
 
-class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
+class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """Skeleton sequence -> gesture label.
 
     Parameters
@@ -115,6 +116,8 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         ``auto`` only: how the choice was made (folds, subjects, or why it fell back).
     """
 
+    _input_kind = "sequences"  # a list of (frames, joints, 3) sequences and the joint names
+
     def __init__(self, method: str = "auto", joints: Sequence[str] | None = None,
                  descriptive_joints: Sequence[str] = DESCRIPTIVE_JOINTS, reference_joint: str = REFERENCE_JOINT,
                  k: int = 3, n_neighbors: int = 5, candidates: Sequence[str] = AUTO_CANDIDATES):
@@ -125,11 +128,6 @@ class BodySequenceRecognizer(ClassifierMixin, BaseEstimator):
         self.k = k
         self.n_neighbors = n_neighbors
         self.candidates = candidates
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of (frames, joints, 3) sequences and the joint names
-        return tags
 
     @property
     def _active(self) -> str:

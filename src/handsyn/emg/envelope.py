@@ -20,11 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.base import BaseEstimator
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.emg.filters import CausalFilter, butter_sos, check_order, zero_phase
 from handsyn.emg.readers import EMG_MAX_ABS, EmgRecording
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 
 __all__ = ["EnvelopeSpec", "PAPER_ENVELOPE", "linear_envelope", "LiveEnvelope", "RestThreshold", "as_samples"]
 
@@ -151,7 +152,7 @@ class LiveEnvelope:
         return np.maximum(self._lp(r), 0.0)
 
 
-class RestThreshold(BaseEstimator):
+class RestThreshold(ShapedInputMixin, BaseEstimator):
     """Per-channel envelope threshold from rest, and the activation V(t) above it.
 
     Parameters
@@ -170,17 +171,15 @@ class RestThreshold(BaseEstimator):
         envelope's units); inf for a channel left out.
     """
 
+    _input_name = "rest envelope must have shape (n_samples >= 2, n_channels) and finite values"
+
     def __init__(self, k: float = 3.0, combine: str = "mean") -> None:
         self.k = k
         self.combine = combine
 
     def fit(self, rest_envelope: np.ndarray, y: None = None) -> RestThreshold:
         """Learn the threshold from the envelope (n_samples, n_channels) of a rest recording."""
-        try:  # scikit-learn's checks (shape, NaN/inf, complex, sparse, n_features_in_) with handsyn's error type
-            e = validate_data(self, rest_envelope, dtype=np.float64, ensure_min_samples=2)
-        except ValueError as exc:
-            raise InputError(f"rest envelope must have shape (n_samples >= 2, n_channels) and finite values: "
-                             f"{exc}") from None
+        e = self._validate_shaped(rest_envelope, dtype=np.float64, ensure_min_samples=2)
         if self.combine not in ("mean", "max", "none"):
             raise InputError(f"combine must be 'mean', 'max' or 'none', got {self.combine!r}")
         if isinstance(self.k, bool) or not isinstance(self.k, (int, float, np.integer, np.floating)) \

@@ -33,6 +33,7 @@ from handsyn.emg.filters import CausalFilter, butter_sos
 from handsyn.emg.quality import check_channels
 from handsyn.emg.readers import EmgRecording
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.estimators import ShapedInputMixin
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
 __all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model"]
@@ -80,7 +81,7 @@ def _linear_form(pipeline: Pipeline) -> tuple[np.ndarray, np.ndarray] | None:
     return np.ascontiguousarray(W), b
 
 
-class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
+class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """Recognise the gesture of each window of a multi-channel EMG recording.
 
     Parameters
@@ -114,6 +115,8 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
     pipeline_ : sklearn.pipeline.Pipeline
     """
 
+    _input_kind = "sequences"  # a list of EmgRecording (samples, channels) at one rate
+
     def __init__(self, window_ms: float = 200.0, step_ms: float = 50.0, feature_set: str = "td4log+ar",
                  model: str = "lda", highpass_hz: float = 20.0, deadzone: float = 0.0,
                  random_state: int | None = 0) -> None:
@@ -124,11 +127,6 @@ class EmgGestureClassifier(ClassifierMixin, BaseEstimator):
         self.highpass_hz = highpass_hz
         self.deadzone = deadzone
         self.random_state = random_state
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of EmgRecording (samples, channels) at one rate
-        return tags
 
     # -- signal -> features -------------------------------------------------------------------------------------
     def make_highpass(self, source: str = "EMG stream") -> CausalFilter:

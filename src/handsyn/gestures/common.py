@@ -40,6 +40,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.errors import InputError, ModelFileError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
 from handsyn.hand.aspect import Z_GAIN, estimate_aspect
@@ -360,7 +361,7 @@ def _fixed_aspect(mode: str | float) -> float | None:
     return value
 
 
-class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
+class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """Everyday static gestures from 21 landmarks, trained with aspect, rotation and mirror augmentation.
 
     Parameters
@@ -393,6 +394,8 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
     pipeline_ : sklearn Pipeline (StandardScaler + MLPClassifier)
     """
 
+    _input_kind = "landmarks"
+
     def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
                  random_state: int = 0, features: str = "distances", tilt_deg: float = 0.0,
@@ -406,12 +409,6 @@ class CommonGestureClassifier(ClassifierMixin, BaseEstimator):
         self.features = features
         self.tilt_deg = tilt_deg
         self.check_fingers = check_fingers
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        return tags
 
     def fit(self, landmarks: np.ndarray, y: Any) -> CommonGestureClassifier:
         """Fit on landmarks (n, 21, 2|3) or flat rows (n, 42|63) with x and y in one unit, and their labels (n,).

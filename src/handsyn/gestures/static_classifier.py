@@ -29,6 +29,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.estimators import ShapedInputMixin
 from handsyn.evaluation import time_block_splits
 from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
@@ -187,7 +188,7 @@ def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.nda
     return lm
 
 
-class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
+class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """Classify static hand gestures from 21 landmarks.
 
     Parameters
@@ -216,19 +217,14 @@ class StaticGestureClassifier(ClassifierMixin, BaseEstimator):
         How ``auto`` chose (:func:`select_model`'s report); empty for a named model.
     """
 
+    _input_kind = "landmarks"  # flat rows (n, 42|63) are accepted too, but no other feature matrix
+
     def __init__(self, model: str = DEFAULT_MODEL, feature_set: str = DEFAULT_FEATURES, mirror_left: bool = True,
                  random_state: int | None = 0) -> None:
         self.model = model
         self.feature_set = feature_set
         self.mirror_left = mirror_left
         self.random_state = random_state
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        # input is landmarks (n, 21, 2|3) (flat rows (n, 42|63) are accepted too, but no other feature matrix)
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        return tags
 
     def _features(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         lm = landmark_batch(landmarks)

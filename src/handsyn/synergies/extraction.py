@@ -14,13 +14,13 @@ group's joints only (zeros elsewhere) and its variance ratio is relative to its 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.synergies._checks import as_profiles
 
 __all__ = ["n_for_variance", "principal_directions", "PosturalSynergies", "TimeVaryingSynergies",
@@ -114,9 +114,10 @@ def _resolve_groups(joint_groups: Mapping[str, Sequence[int | str]] | None, n_jo
     return out
 
 
-class _GroupedPCA(BaseEstimator):
+class _GroupedPCA(ShapedInputMixin, BaseEstimator):
     """PCA over (n, n_joints, width) data, per joint group, with Eq. (3) selection."""
 
+    _input_name = "X (postures, shape (n_samples, n_joints))"
 
     def _fit_blocks(self, data: np.ndarray) -> None:
         # data: (n, n_joints, width) where width is 1 (postures) or T (profiles)
@@ -228,11 +229,7 @@ class PosturalSynergies(TransformerMixin, _GroupedPCA):
         return self._validate(X, reset=False)
 
     def _validate(self, X: np.ndarray, reset: bool) -> np.ndarray:
-        # scikit-learn's checks (shape, NaN, sparse, complex, sample count), raised as InputError
-        try:
-            return validate_data(self, X, reset=reset, dtype=float, ensure_min_samples=2 if reset else 1)
-        except ValueError as exc:
-            raise InputError(f"X (postures, shape (n_samples, n_joints)): {exc}") from None
+        return self._validate_shaped(X, reset=reset, dtype=float, ensure_min_samples=2 if reset else 1)
 
 
 class TimeVaryingSynergies(TransformerMixin, _GroupedPCA):
@@ -261,6 +258,8 @@ class TimeVaryingSynergies(TransformerMixin, _GroupedPCA):
         T.
     """
 
+    _input_kind = "array3d"  # profiles (n_gestures, n_joints, T)
+
     def __init__(self, n_synergies: int | None = None, variance_threshold: float = 0.98, center: bool = False,
                  joint_groups: Mapping[str, Sequence[int | str]] | None = None,
                  joint_names: Sequence[str] | None = None) -> None:
@@ -269,13 +268,6 @@ class TimeVaryingSynergies(TransformerMixin, _GroupedPCA):
         self.center = center
         self.joint_groups = joint_groups
         self.joint_names = joint_names
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        # input is profiles (n_gestures, n_joints, T), not an (n_samples, n_features) matrix
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        return tags
 
     def fit(self, profiles: np.ndarray, y: None = None) -> TimeVaryingSynergies:
         """Fit on ``profiles`` of shape (n_gestures, n_joints, T) (>= 1 gesture; >= 2 when centred)."""

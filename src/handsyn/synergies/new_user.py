@@ -35,7 +35,6 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
@@ -43,6 +42,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.evaluation import every_nth_splits
 from handsyn.synergies.l1_fit import l1_fit
 from handsyn.synergies.rpca import principal_component_pursuit
@@ -130,7 +130,7 @@ def l1_subspace(Y: np.ndarray, k: int, weights: np.ndarray | None = None, n_iter
     return UserSynergies(m, V)
 
 
-class NewUserSynergies(BaseEstimator):
+class NewUserSynergies(ShapedInputMixin, BaseEstimator):
     """Fit synergies on a gallery of subjects, then adapt them to a new user.
 
     Parameters
@@ -168,6 +168,8 @@ class NewUserSynergies(BaseEstimator):
         Nested validation MAE per candidate "w/form" (auto, when chosen).
     """
 
+    _input_kind = "array3d"  # a gallery (subjects, samples, joints)
+
     def __init__(self, method: str = "auto", n_synergies: int = 2, tucker_rank: int = 8,
                  auto_weight: float | None = None, auto_gallery: str = "recentred", step: int = ADAPT_STEP
                  ) -> None:
@@ -177,12 +179,6 @@ class NewUserSynergies(BaseEstimator):
         self.auto_weight = auto_weight
         self.auto_gallery = auto_gallery
         self.step = step
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a gallery (subjects, samples, joints)
-        tags.input_tags.three_d_array = True
-        return tags
 
     def fit(self, gallery: np.ndarray, y: None = None) -> NewUserSynergies:
         """``gallery`` (n_subjects, n_samples, n_joints): the training subjects' aligned recordings; ``y`` is

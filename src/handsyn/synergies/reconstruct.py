@@ -9,13 +9,13 @@ the bank of their time shifts, and codes any profile g as the sparse c of Eq. (4
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, excerpt
+from handsyn.estimators import ShapedInputMixin
 from handsyn.hand.angles import PAPER_JOINTS
 from handsyn.synergies._checks import as_profile, as_profiles
 from handsyn.synergies.bank import build_bank, paper_shifts
@@ -51,7 +51,7 @@ def reconstruction_accuracy(original: np.ndarray, reconstructed: np.ndarray) -> 
     return 1.0 - reconstruction_error(original, reconstructed)
 
 
-class SparseSynergyReconstructor(TransformerMixin, BaseEstimator):
+class SparseSynergyReconstructor(ShapedInputMixin, TransformerMixin, BaseEstimator):
     """Time-varying synergies + time-shift bank + exact l1 sparse coding (Eq. 4).
 
     Parameters
@@ -96,6 +96,8 @@ class SparseSynergyReconstructor(TransformerMixin, BaseEstimator):
         Solver details of the most recent :meth:`encode`.
     """
 
+    _input_kind = "array3d"  # profiles (n_gestures, n_joints, T)
+
     def __init__(self, n_synergies: int | None = None, variance_threshold: float = 0.98,
                  shifts: Sequence[int] | None = None, l1_penalty: float = 0.01,
                  l1_penalty_scale: str = "relative", tol: float = 1e-10, n_joints: int = N_JOINTS,
@@ -108,13 +110,6 @@ class SparseSynergyReconstructor(TransformerMixin, BaseEstimator):
         self.tol = tol
         self.n_joints = n_joints
         self.joint_groups = joint_groups
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        # input is profiles (n_gestures, n_joints, T), not an (n_samples, n_features) matrix
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        return tags
 
     def _check_solver_params(self) -> None:
         if self.l1_penalty_scale not in ("relative", "absolute"):

@@ -35,6 +35,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, check_margin
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
                                                trajectory_features)
@@ -119,7 +120,7 @@ def featurize(sequences: Sequence[np.ndarray], features: str, ids: Sequence[str]
     return [fn(s, name=n) for s, n in zip(sequences, names)]
 
 
-class DynamicGestureModel(BaseEstimator):
+class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
     """Feature extractor + sequence classifier for dynamic gestures.
 
     Follows scikit-learn's conventions (parameters are checked in :meth:`fit`, ``clone`` and ``get_params`` work),
@@ -146,6 +147,8 @@ class DynamicGestureModel(BaseEstimator):
         The feature kind used (``features`` or the method's default).
     """
 
+    _input_kind = "sequences"  # a list of raw sequences (T, 21, 3) or (T, 2)
+
     def __init__(self, method: str = "temporal-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None):
@@ -154,11 +157,6 @@ class DynamicGestureModel(BaseEstimator):
         self.input_kind = input_kind
         self.margin = margin
         self.classifier_params = classifier_params
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of raw sequences (T, 21, 3) or (T, 2)
-        return tags
 
     def _resolved_features(self) -> str:
         """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""

@@ -17,6 +17,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic._kernels import forward_bank_kernel
 from handsyn.jit import jit_enabled
 
@@ -146,7 +147,7 @@ def _forward_by_symbol(start, trans, emit_vmn, obs, rescale_every: int = 8) -> n
         return logc + np.log(a.sum(2)[:, 0])
 
 
-class DiscreteHMM(BaseEstimator):
+class DiscreteHMM(ShapedInputMixin, BaseEstimator):
     """A categorical-emission HMM trained by vectorised Baum-Welch.
 
     Parameters
@@ -176,6 +177,8 @@ class DiscreteHMM(BaseEstimator):
         Total training log-likelihood after the last iteration.
     """
 
+    _input_kind = "sequences"  # a list of integer symbol sequences
+
     def __init__(self, n_states: int = 5, n_symbols: int | None = None, topology: str = "left-right",
                  n_iter: int = 50, tol: float = 1e-3, emission_floor: float = 1e-3, random_state: int = 0):
         self.n_states = n_states
@@ -185,11 +188,6 @@ class DiscreteHMM(BaseEstimator):
         self.tol = tol
         self.emission_floor = emission_floor
         self.random_state = random_state
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of integer symbol sequences
-        return tags
 
     def fit(self, sequences: Sequence[np.ndarray], y=None) -> "DiscreteHMM":
         """Fit to a list of integer symbol sequences (each (T_i,))."""
@@ -233,8 +231,10 @@ class DiscreteHMM(BaseEstimator):
         return forward_loglik(self.startprob_, self.transmat_, self.emissionprob_, s)
 
 
-class HmmlearnHMM(BaseEstimator):
+class HmmlearnHMM(ShapedInputMixin, BaseEstimator):
     """``hmmlearn.hmm.CategoricalHMM`` behind the :class:`DiscreteHMM` interface (same start parameters)."""
+
+    _input_kind = "sequences"  # a list of integer symbol sequences
 
     def __init__(self, n_states: int = 5, n_symbols: int | None = None, topology: str = "left-right",
                  n_iter: int = 50, tol: float = 1e-3, emission_floor: float = 1e-3, random_state: int = 0):
@@ -245,11 +245,6 @@ class HmmlearnHMM(BaseEstimator):
         self.tol = tol
         self.emission_floor = emission_floor
         self.random_state = random_state
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of integer symbol sequences
-        return tags
 
     def fit(self, sequences: Sequence[np.ndarray], y=None) -> "HmmlearnHMM":
         from hmmlearn.hmm import CategoricalHMM  # optional backend, imported on use

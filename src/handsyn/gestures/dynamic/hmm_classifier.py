@@ -19,6 +19,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, excerpt
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin, certainty_from_loglik
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
 from handsyn.gestures.dynamic.quantize import (GestureDictionary, calibrate_threshold, compress, histogram_filter,
@@ -51,7 +52,7 @@ def check_feature_sequences(X: Sequence[np.ndarray], n_features: int | None = No
     return out
 
 
-class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
+class HMMGestureClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """One discrete HMM per gesture on clustered, filtered and compressed feature sequences.
 
     Parameters
@@ -100,6 +101,8 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         The dictionary threshold used (``dictionary_threshold`` or the calibrated one).
     """
 
+    _input_kind = "sequences"  # a list of (frames, features) sequences
+
     def __init__(self, quantizer: str = "per-sequence", k_min: int = 2, k_max: int = 8,
                  global_k: tuple[int, ...] = (16, 32, 64), filter_window: int = 9, compress_repeats: bool = True,
                  dictionary_threshold: float | str = "auto", dictionary_size: int = 128,
@@ -122,11 +125,6 @@ class HMMGestureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         self.length_normalised = length_normalised
         self.margin = margin
         self.random_state = random_state
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of (frames, features) sequences
-        return tags
 
     @property
     def min_frames(self) -> int:

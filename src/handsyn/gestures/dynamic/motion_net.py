@@ -26,6 +26,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, excerpt
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.features import check_sequence, hand_length, palm_centre, path_distance_features
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
@@ -172,7 +173,7 @@ def _check_int(p: dict[str, Any], key: str, lo: int, hi: int) -> int:
     return v
 
 
-class MotionNetClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
+class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """The compact temporal network on pose sequences (list of (T, 63) :func:`pose_features`).
 
     Parameters
@@ -200,6 +201,8 @@ class MotionNetClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         63.
     """
 
+    _input_kind = "sequences"  # a list of (frames, 63) pose sequences
+
     min_frames = 2
 
     def __init__(self, n_frames: int = 32, filters: int = 16, duration: bool = True, epochs: int = 60,
@@ -218,11 +221,6 @@ class MotionNetClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         self.n_threads = n_threads
         self.margin = margin
         self.random_state = random_state
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of (frames, 63) pose sequences
-        return tags
 
     def _inputs(self, X: Sequence[np.ndarray], n_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pose, jcd = zip(*(net_inputs(x, n_frames) for x in X))
@@ -306,7 +304,7 @@ class MotionNetClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         return self
 
 
-class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
+class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """The network and the temporal-descriptor ensemble (shrinkage LDA + MLP on path + distance descriptors) on the
     same pose sequences; probabilities are their weighted geometric mean, renormalised.
 
@@ -326,6 +324,8 @@ class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
     classes_ : ndarray of str (M,)
     """
 
+    _input_kind = "sequences"  # a list of (frames, 63) pose sequences
+
     min_frames = 2
     TEMPORAL_DEFAULTS = {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 300,
                          "n_keyframes": 4, "duration": True}
@@ -336,11 +336,6 @@ class NetEnsembleClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         self.net_params = net_params
         self.temporal_params = temporal_params
         self.margin = margin
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False
-        return tags
 
     @staticmethod
     def _temporal_features(X: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.utils.multiclass import check_classification_targets
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.features import static_features
 from handsyn.persist import load_model, save_model
 
@@ -27,7 +27,7 @@ STOP = "stop"
 STARTSTOP_KIND = "start-stop-svm"
 
 
-class StartStopSVM(ClassifierMixin, BaseEstimator):
+class StartStopSVM(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     """RBF SVM telling the left hand's "start" pose from anything else ("stop").
 
     A binary scikit-learn classifier: ``y`` holds two labels. The start label is ``classes_[1]`` (scikit-learn's
@@ -56,15 +56,19 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
     n_features_in_ : int
     """
 
+    _input_name = "start/stop features"
+    _binary_only = True  # start versus stop
+
     def __init__(self, C: float = 10.0, gamma: float | str = "scale", standardize: bool = True):
         self.C = C
         self.gamma = gamma
         self.standardize = standardize
 
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.classifier_tags.multi_class = False  # start versus stop
-        return tags
+    def _input_hint(self, message: str, reset: bool) -> str:
+        # a feature count that does not match says which landmarks the model expects
+        if reset or "features" not in message:
+            return ""
+        return f" ({'3-D' if self.n_features_in_ == 15 else '2-D'} landmarks were used to train it)"
 
     @staticmethod
     def features(landmarks: np.ndarray) -> np.ndarray:
@@ -94,11 +98,7 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
         """Fit on features (n, F) and two labels, the start pose's (``"start"``, True or 1) and the other's."""
         from sklearn.svm import SVC
 
-        try:
-            X, y = validate_data(self, X, y, dtype=float)
-            check_classification_targets(y)
-        except ValueError as exc:
-            raise InputError(f"start/stop training data: {exc}") from None
+        X, y = self._validate_shaped(X, y, what="start/stop training data", classes=True, dtype=float)
         classes = np.unique(y)
         if len(classes) != 2:
             # scikit-learn's wording for a binary-only classifier given more classes
@@ -122,12 +122,7 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
     def decision_function(self, X: np.ndarray) -> np.ndarray:
         """Signed distance-like score (n,); > 0 means start (``classes_[1]``)."""
         check_is_fitted(self, "support_vectors_")
-        try:
-            X = validate_data(self, X, reset=False, dtype=float)
-        except ValueError as exc:
-            raise InputError(f"start/stop features: {exc} ({'3-D' if self.n_features_in_ == 15 else '2-D'} "
-                             "landmarks were used to train it)" if "features" in str(exc) else
-                             f"start/stop features: {exc}") from None
+        X = self._validate_shaped(X, reset=False, dtype=float)
         Z = (X - self.mean_) / self.scale_
         d2 = (Z * Z).sum(1)[:, None] - 2 * Z @ self.support_vectors_.T + \
             (self.support_vectors_ ** 2).sum(1)[None, :]
@@ -182,4 +177,3 @@ class StartStopSVM(ClassifierMixin, BaseEstimator):
             raise ModelFileError(f"{path}: corrupt start/stop model (inconsistent array shapes)")
         self.n_features_in_ = self.support_vectors_.shape[1]
         return self
-

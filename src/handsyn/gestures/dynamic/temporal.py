@@ -26,6 +26,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, excerpt
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
 from handsyn.gestures.dynamic.lda import shrinkage_lda
@@ -67,7 +68,7 @@ def temporal_descriptor(x: np.ndarray, n_resample: int = 32, n_keyframes: int = 
                            *extra])
 
 
-class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
+class TemporalFeatureClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """Temporal descriptors + StandardScaler + MLP (default) or logistic regression.
 
     Parameters
@@ -92,6 +93,8 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
         Features per frame.
     """
 
+    _input_kind = "sequences"  # a list of (frames, features) sequences
+
     def __init__(self, n_resample: int = 32, n_keyframes: int = 8, classifier: str = "lda",
                  hidden_layer_sizes: tuple[int, ...] = (256,), alpha: float = 1e-2, max_iter: int = 400,
                  margin: float = DEFAULT_MARGIN, random_state: int = 0, duration: bool = False):
@@ -106,11 +109,6 @@ class TemporalFeatureClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator)
         self.duration = duration
 
     min_frames = 2
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of (frames, features) sequences
-        return tags
 
     def descriptors(self, X: Sequence[np.ndarray], n_features: int | None = None) -> np.ndarray:
         """Descriptors of feature sequences, shape (n, D)."""

@@ -21,6 +21,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, excerpt
+from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.features import check_trajectory, palm_centre
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
@@ -62,7 +63,7 @@ def path_descriptor_columns(points: np.ndarray, n_points: int = DEFAULT_POINTS, 
     return np.column_stack([path, np.full(n_points, np.log(size + _TINY))])
 
 
-class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
+class TrajectoryPathClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, BaseEstimator):
     """Normalised-path descriptors + :class:`TemporalFeatureClassifier`; a planar member for tables without z.
 
     Parameters
@@ -93,6 +94,8 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         One member per accepted input dimension.
     """
 
+    _input_kind = "sequences"  # a list of (samples, 2 | 3) trajectories
+
     min_frames = 2
 
     def __init__(self, n_points: int = DEFAULT_POINTS, idle_fraction: float = 0.1, extent: bool = True,
@@ -110,11 +113,6 @@ class TrajectoryPathClassifier(MarginRuleMixin, ClassifierMixin, BaseEstimator):
         self.max_iter = max_iter
         self.margin = margin
         self.random_state = random_state
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False  # input is a list of (samples, 2 | 3) trajectories
-        return tags
 
     def _dims(self, X: Sequence[np.ndarray]) -> tuple[list[np.ndarray], int]:
         if len(X) == 0:
