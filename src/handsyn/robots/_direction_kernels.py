@@ -195,6 +195,19 @@ def joint_prior_kernel(angles: np.ndarray, task_i: np.ndarray, task_f: np.ndarra
 
 
 @njit
+def _full_cost(r: np.ndarray, q: np.ndarray, qp: np.ndarray, q_prev: np.ndarray, free_idx: np.ndarray, lam: float,
+               smooth: float) -> float:
+    """``|r|^2 + lam |q - qp|^2 + smooth |q - q_prev|^2`` over the free joints: the solve's objective."""
+    cost = 0.0
+    for i in range(r.size):
+        cost += r[i] * r[i]
+    for a in range(free_idx.size):
+        k = free_idx[a]
+        cost += lam * (q[k] - qp[k]) ** 2 + smooth * (q[k] - q_prev[k]) ** 2
+    return cost
+
+
+@njit
 def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: int, tree_i: np.ndarray,
                            tree_f: np.ndarray, task_i: np.ndarray, task_f: np.ndarray, q: np.ndarray,
                            info: np.ndarray) -> int:
@@ -240,12 +253,7 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
                         pt_offset, pt_ptr, pt_jnt, col, frame, person, q, xpos, xquat, xmat, xanchor, xaxis, pts,
                         jp, u, r, J)
     evaluations = 1
-    cost = 0.0
-    for i in range(m):
-        cost += r[i] * r[i]
-    for a in range(nf):
-        k = free_idx[a]
-        cost += lam * (q[k] - qp[k]) ** 2 + smooth * (q[k] - q_prev[k]) ** 2
+    cost = _full_cost(r, q, qp, q_prev, free_idx, lam, smooth)
     # start from the prior instead when it is the better point of the same cost: a warm start can sit in a folded
     # local minimum (a digit pointing right with its joints bent against each other) the steps never leave
     far = False
@@ -259,12 +267,7 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
                             pt_offset, pt_ptr, pt_jnt, col, frame, person, new, xpos, xquat, xmat, xanchor, xaxis,
                             pts, jp, u, r_new, J_new)
         evaluations += 1
-        cost_new = 0.0
-        for i in range(m):
-            cost_new += r_new[i] * r_new[i]
-        for a in range(nf):
-            k = free_idx[a]
-            cost_new += smooth * (new[k] - q_prev[k]) ** 2
+        cost_new = _full_cost(r_new, new, qp, q_prev, free_idx, lam, smooth)   # its prior term is 0
         if cost_new < cost:
             for k in range(n):
                 q[k] = new[k]
@@ -301,12 +304,7 @@ def direction_solve_kernel(person: np.ndarray, prior: np.ndarray, iterations: in
                             pt_offset, pt_ptr, pt_jnt, col, frame, person, new, xpos, xquat, xmat, xanchor, xaxis,
                             pts, jp, u, r_new, J_new)
         evaluations += 1
-        cost_new = 0.0
-        for i in range(m):
-            cost_new += r_new[i] * r_new[i]
-        for a in range(nf):
-            k = free_idx[a]
-            cost_new += lam * (new[k] - qp[k]) ** 2 + smooth * (new[k] - q_prev[k]) ** 2
+        cost_new = _full_cost(r_new, new, qp, q_prev, free_idx, lam, smooth)
         if cost_new < cost:
             for k in range(n):
                 q[k] = new[k]
