@@ -26,9 +26,9 @@ from threadpoolctl import threadpool_limits
 from handsyn.datasets.cyberglove import load_cyberglove_grasps
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import VectorRetargeting, load_robot
-from handsyn.robots.mapping.pls import PLSMapping
-from handsyn.robots.pairing import postures_from_glove
-from handsyn.synergies.pls import PLSControlLaw, error_summary
+from handsyn.pls.mapping import PLSMapping
+from handsyn.pls.pairing import postures_from_glove
+from handsyn.pls.law import PLSControlLaw, error_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("HANDSYN_SHARED_DATA", ROOT.parent / "shared" / "data"))

@@ -8,7 +8,7 @@ synergies per subject: every method of ``handsyn synergies evaluate`` at k = 2 a
 and the paired tables ``glove_human.csv`` / ``sr_fingers_robot.csv`` (human glove angles in degrees with a
 ``subject`` column; the rule's robot angles in rad; about 3 MB, left out with ``--no-paired-tables``).
 Every held-out number is leave-one-subject-out; the robot postures come from the stated rule in
-:mod:`handsyn.robots.pairing` (the paper's person-chosen pairs are not available).
+:mod:`handsyn.pls.pairing` (the paper's person-chosen pairs are not available).
 """
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ from provenance import provenance  # scripts/provenance.py
 from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.datasets.cyberglove import load_cyberglove_grasps
 from handsyn.robots import load_robot
-from handsyn.robots.pairing import postures_from_glove
-from handsyn.synergies.pls import PLSControlLaw, error_summary
+from handsyn.pls.pairing import postures_from_glove
+from handsyn.pls.law import PLSControlLaw, error_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 THUMB = ("T_Rot", "T_MCP", "T_IP", "T_ABD")

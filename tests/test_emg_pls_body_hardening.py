@@ -19,7 +19,7 @@ from handsyn.emg import linear_envelope
 from handsyn.emg.readers import read_3dc_file
 from handsyn.errors import InputError, ModelFileError
 from handsyn.persist import load_model, save_model
-from handsyn.synergies.pls import LAW_KIND, PLSControlLaw
+from handsyn.pls.law import LAW_KIND, PLSControlLaw
 
 FIX = Path(__file__).parent / "fixtures"
 EMG = FIX / "emg" / "3dc"

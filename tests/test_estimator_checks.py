@@ -59,7 +59,7 @@ from handsyn.synergies.extraction import PosturalSynergies, TimeVaryingSynergies
 from handsyn.hand.angles import flexion_angles
 from handsyn.synergies.gesture_table import synthetic_gesture_profiles
 from handsyn.synergies.new_user import NewUserSynergies
-from handsyn.synergies.pls import PLSControlLaw
+from handsyn.pls.law import PLSControlLaw
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor
 
 FIXTURES = Path(__file__).parent / "fixtures"

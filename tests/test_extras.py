@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from conftest import shared_path
@@ -185,3 +187,38 @@ def test_the_core_commands_run_with_every_extra_missing(tmp_path):
         assert out.returncode == 0, (argv, out.stderr)
         assert says in out.stdout + out.stderr, (argv, out.stdout, out.stderr)
     assert table.stat().st_size > 1000 and (tmp_path / "static.hsm").is_file() and (tmp_path / "syn.hsyn").is_file()
+
+
+def test_pls_fit_and_report_need_no_mujoco(tmp_path):
+    """``handsyn.robots.mapping`` exports lazily, so ``pls fit`` and ``pls report`` run without
+    MuJoCo (blocked here as if not installed); ``pls pair`` with the vector mapping, which needs the robot's
+    kinematics, names the 'sim' extra in one line before it writes anything."""
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0.0, 90.0, (60, 4))
+    Y = np.radians(X @ rng.uniform(-0.5, 0.5, (4, 2)) + 5.0)
+    pd.DataFrame(X, columns=["a", "b", "c", "d"]).to_csv(tmp_path / "human.csv", index=False)
+    pd.DataFrame(Y, columns=["j1", "j2"]).to_csv(tmp_path / "robot.csv", index=False)
+    law = tmp_path / "law.hpls"
+    fit = _blocked_cli(["mujoco"], "pls", "fit", "--human", str(tmp_path / "human.csv"), "--robot",
+                       str(tmp_path / "robot.csv"), "--components", "2", "-o", str(law))
+    assert fit.returncode == 0, fit.stderr
+    assert law.is_file()
+    report = _blocked_cli(["mujoco"], "pls", "report", str(law))
+    assert report.returncode == 0, report.stderr
+    assert "4 human inputs (deg) -> 2 robot outputs (rad)" in report.stdout, report.stdout
+    pair = _blocked_cli(["mujoco"], "pls", "pair", str(tmp_path / "none.csv"), "--robot", "allegro", "--mapping",
+                        "vector", "--human-out", str(tmp_path / "h.csv"), "--robot-out", str(tmp_path / "r.csv"))
+    assert pair.returncode == 2
+    assert pair.stderr.splitlines() == ["handsyn: error: handsyn pls pair --mapping vector needs the 'sim' extra "
+                                        "(mujoco is not installed): pip install 'handsyn[sim]'"]
+    assert not (tmp_path / "h.csv").exists() and not (tmp_path / "r.csv").exists()
+
+
+@pytest.mark.shared_data
+def test_emg_train_needs_no_mujoco(tmp_path):
+    """The EMG commands load no MuJoCo mapping either (the grasp controller is a synergy mapping)."""
+    emg = shared_path("emg_3dc", "Participant1", "train")
+    train = _blocked_cli(["mujoco"], "emg", "train", "--data", str(emg), "--format", "3dc", "-o",
+                         str(tmp_path / "emg.hsm"))
+    assert train.returncode == 0, train.stderr
+    assert (tmp_path / "emg.hsm").is_file()

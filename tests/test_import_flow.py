@@ -99,6 +99,12 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.body.recording": (1, "datasets"),
     "handsyn.body.pose": (2, "capture"),
     "handsyn.synergies": (4, "synergies"),
+    # PLS has one home too: the law is a synergies estimator, the paired postures and the robot mapping read a
+    # RobotSpec (robots); the package's lazy exports name all three, so it sits above robots like emg's
+    "handsyn.pls": (6, "pls_package"),
+    "handsyn.pls.law": (4, "synergies"),
+    "handsyn.pls.pairing": (5, "robots"),
+    "handsyn.pls.mapping": (5, "robots"),
     "handsyn.robots": (5, "robots"),
     "handsyn.link": (6, "link"),
     "handsyn.sim": (6, "sim"),
@@ -315,7 +321,7 @@ def _graph(key, dynamic: bool) -> tuple[dict[str, set[str]], dict[tuple[str, str
         if imp.dynamic and not dynamic:
             continue
         a, b = key(imp.importer), key(imp.target)
-        if a != b and b in MODULES:
+        if a != b and imp.target in MODULES:   # a module of ours (keys may name a stage, not a module)
             edges[a].add(b)
             edges.setdefault(b, set())
             first.setdefault((a, b), imp)
@@ -343,9 +349,28 @@ def test_no_import_cycle_between_modules():
     assert not cycles, "import cycles between modules:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
 
 
+def _stage_key(module: str) -> str:
+    """The stage a module counts in for the cycle check. A module keeps the stage of what it does wherever its
+    subject lives: one whose stage has a package of its own counts in that package (``handsyn.pls.mapping``, a
+    robots mapping, counts as ``handsyn.robots``; ``handsyn.pls.law`` as ``handsyn.synergies``;
+    ``handsyn.emg.readers`` as ``handsyn.capture``); any other counts as its package and stage
+    (``handsyn.emg:emg`` for the EMG signal modules, ``handsyn.emg:emg_package`` for that package's exports)."""
+    rank, name = layer_of(module)
+    home = f"handsyn.{name}"
+    return home if LAYERS.get(home) == (rank, name) else ".".join(module.split(".")[:2]) + f":{name}"
+
+
+def test_the_stage_key_puts_home_modules_in_their_stage():
+    assert _stage_key("handsyn.pls.mapping") == "handsyn.robots" == _stage_key("handsyn.robots.commander")
+    assert _stage_key("handsyn.pls.law") == "handsyn.synergies"
+    assert _stage_key("handsyn.pls") == "handsyn.pls:pls_package"
+    assert _stage_key("handsyn.emg.filters") == "handsyn.emg:emg" != _stage_key("handsyn.emg")
+    assert _stage_key("handsyn.body.skeletons") == "handsyn.datasets"
+    assert _stage_key("handsyn.errors") == "handsyn.errors:foundation" != _stage_key("handsyn.atomic")
+
+
 def test_no_import_cycle_between_stages():
-    def stage(m: str) -> str:
-        return ".".join(m.split(".")[:2])
+    stage = _stage_key
     edges, first = _graph(stage, dynamic=True)
     cycles = _cycles(edges)
     assert not cycles, "import cycles between stages:\n" + "\n".join(_describe(c, edges, first) for c in cycles)

@@ -14,7 +14,9 @@ import pytest
 import handsyn.body
 import handsyn.emg
 import handsyn.link
+import handsyn.pls
 import handsyn.robots
+import handsyn.robots.mapping
 import handsyn.sim
 from handsyn.lazy import lazy_exports
 
@@ -87,12 +89,36 @@ def test_emg_loads_what_it_uses_and_no_camera_or_robot_code(code, allowed):
 
 
 def test_the_probe_sees_a_heavy_import():
-    """The check above can fail: asking the lazy package for a mapping loads scikit-learn (PLS) and MuJoCo."""
+    """The check above can fail: asking the lazy package for a mapping loads scikit-learn (PLS), and a mapping that
+    needs robot kinematics loads MuJoCo."""
     got = _probe("from handsyn.robots import RobotCommander\nRC = 0")
-    assert {"sklearn", "mujoco"} <= set(got["loaded"])
-    assert "handsyn.robots.commander" in got["handsyn"]
-    got = _probe("from handsyn.emg import EmgGraspController\nRC = 0")  # the grasp controller is robot code
-    assert "mujoco" in got["loaded"] and "handsyn.robots.safety" in got["handsyn"]
+    assert "sklearn" in got["loaded"] and "handsyn.robots.commander" in got["handsyn"]
+    got = _probe("from handsyn.robots import VectorRetargeting\nRC = 0")
+    assert "mujoco" in got["loaded"] and "handsyn.robots.kinematics" in got["handsyn"]
+
+
+@pytest.mark.parametrize("code", ["from handsyn.robots import RobotCommander, make_mapping",
+                                  "from handsyn.emg import EmgGraspController",
+                                  "from handsyn.pls import PLSMapping, postures_from_glove",
+                                  "import handsyn.cli.pls, handsyn.cli.emg"])
+def test_the_mapping_registry_and_the_pls_and_emg_commands_load_no_mujoco(code):
+    """``handsyn.robots.mapping`` exports lazily: the registry (``make_mapping``), the EMG grasp controller (a
+    synergy mapping) and the PLS and EMG commands load a MuJoCo mapping's module only when it is built."""
+    got = _probe(f"{code}\nRC = 0")
+    assert "mujoco" not in got["loaded"], f"{code} loaded {got['loaded']}"
+    assert not {"handsyn.robots.kinematics", "handsyn.robots.mapping.vector",
+                "handsyn.robots.mapping.direction"} & set(got["handsyn"]), got["handsyn"]
+    if "EmgGraspController" in code:   # it is robot code all the same
+        assert "handsyn.robots.safety" in got["handsyn"]
+
+
+def test_pls_loads_what_it_uses():
+    """PLS has one home; the law alone loads no robot code."""
+    got = _probe("import handsyn.pls\nRC = 0")
+    assert not [m for m in got["handsyn"] if m.startswith("handsyn.pls.")], got["handsyn"]
+    got = _probe("from handsyn.pls import PLSControlLaw\nRC = 0")
+    assert "handsyn.pls.law" in got["handsyn"] and "sklearn" in got["loaded"]
+    assert not any(m.startswith("handsyn.robots") for m in got["handsyn"]), got["handsyn"]
 
 
 def test_one_task_vocabulary():
@@ -104,7 +130,8 @@ def test_one_task_vocabulary():
     assert machine_tasks is TASKS and TASK_NAMES is TASKS and handsyn.link.TASK_NAMES is TASKS
 
 
-@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim, handsyn.emg, handsyn.body],
+@pytest.mark.parametrize("package", [handsyn.robots, handsyn.link, handsyn.sim, handsyn.emg, handsyn.body,
+                                     handsyn.pls, handsyn.robots.mapping],
                          ids=lambda p: p.__name__)
 def test_every_lazy_export_is_the_defining_modules_object(package):
     for name in package.__all__:

@@ -18,9 +18,9 @@ from handsyn.errors import InputError, ModelFileError
 from handsyn.persist import save_model
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import load_robot, make_mapping
-from handsyn.robots.mapping.pls import PLSMapping
-from handsyn.robots.pairing import postures_from_glove
-from handsyn.synergies.pls import LAW_KIND, PLSControlLaw, error_summary, parse_groups
+from handsyn.pls.mapping import PLSMapping
+from handsyn.pls.pairing import postures_from_glove
+from handsyn.pls.law import LAW_KIND, PLSControlLaw, error_summary, parse_groups
 
 FIXTURE = ROOT / "tests" / "fixtures" / "hand_media_landmarks.csv"
 

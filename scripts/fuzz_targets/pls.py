@@ -66,7 +66,7 @@ def targets(harness: Any, work: Path) -> list:
     import pandas as pd
 
     import handsyn.cli.pls  # noqa: F401 - imported before the harness forks its cases
-    import handsyn.synergies.pls  # noqa: F401
+    import handsyn.pls.law  # noqa: F401
     from handsyn.cli.main import main
 
     landmarks = harness.FIX / "hand_media_landmarks.csv"

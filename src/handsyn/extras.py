@@ -36,8 +36,9 @@ class Extra:
 #: Every extra of ``pyproject.toml`` except ``all`` and the development ones (``test``, ``bench``); the tests
 #: check that the two agree.
 EXTRAS: dict[str, Extra] = {
-    "sim": Extra("MuJoCo: robot kinematics and mappings, simulation, rendering (run, demo, command-loop, pls, "
-                 "emg, robots serve --sim, arms, social)", (("mujoco", "mujoco"),)),
+    "sim": Extra("MuJoCo: robot kinematics and the mappings that need them (vector, direction), simulation, "
+                 "rendering (run, demo, command-loop, pls pair --mapping vector|direction, robots serve --sim, arms, "
+                 "social)", (("mujoco", "mujoco"),)),
     "video": Extra("writing MP4 videos (FFmpeg): demo, run --render, arms --render, social run",
                    (("imageio-ffmpeg", "imageio_ffmpeg"),)),
     "speech": Extra("offline speech with phoneme timings (espeak-ng): say, social run",

@@ -1,4 +1,4 @@
-"""``handsyn pls fit|report``: PLS control laws from paired human / robot posture tables (Wu & Asada, paper 001)."""
+"""``handsyn pls fit|pair|report``: PLS control laws from paired human / robot posture tables (Wu & Asada, paper 001)."""
 from __future__ import annotations
 
 import argparse
@@ -15,9 +15,10 @@ from handsyn.datasets import read_landmark_table
 from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_columns, world_landmarks_array
 from handsyn.datasets.landmark_table import read_parquet_table  # damaged pandas metadata: a warning
 from handsyn.errors import InputError, excerpt, shorten
+from handsyn.extras import require_for
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping
-from handsyn.synergies.pls import MAX_ANGLE, UNITS, PLSControlLaw, error_summary
+from handsyn.pls.law import MAX_ANGLE, UNITS, PLSControlLaw, error_summary
 
 __all__ = ["register", "read_posture_table"]
 
@@ -221,6 +222,9 @@ def _number_or_nan(v: object) -> float:
 
 def run_pair(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls pair``."""
+    # the vector and direction mappings need the robot's kinematics (MuJoCo); fit, report and the other mappings not
+    require_for("handsyn pls pair", *([(f"--mapping {args.mapping}", "sim")] if args.mapping in ("vector", "direction")
+                                      else []))
     df = read_landmark_table(args.landmarks, allow_nan=True)
     _check_world_columns(df, Path(args.landmarks))
     world = world_landmarks_array(df, str(args.landmarks))

@@ -8,7 +8,8 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.state import HandState
-from handsyn.robots.mapping import DirectionRetargeting, JointMapping, PLSMapping, SynergyMapping, VectorRetargeting
+from handsyn.pls.mapping import PLSMapping
+from handsyn.robots import mapping as mappings  # lazy: a mapping's module (MuJoCo for vector, direction) on first use
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import RobotSpec, resolve_mjcf
@@ -40,7 +41,7 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
                  jit: bool | None = None) -> Mapping:
     """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector``,
     ``direction`` (fingertip directions near the joint mapping, :class:`handsyn.robots.mapping.DirectionRetargeting`)
-    or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.robots.mapping.pls.PLSMapping`); ``default``: the
+    or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.pls.PLSMapping`); ``default``: the
     robot's own (:func:`resolve_mapping`).
 
     ``jit`` picks each mapping's compiled per-frame code (default: unless ``HANDSYN_NO_JIT``) or, False, its NumPy
@@ -53,13 +54,13 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
                              "(written by `handsyn pls fit`)")
         return PLSMapping(spec, law)
     if kind == "joint":
-        return JointMapping(spec, jit=jit)
+        return mappings.JointMapping(spec, jit=jit)
     if kind == "synergy":
-        return SynergyMapping.from_gestures(spec, jit=jit)
+        return mappings.SynergyMapping.from_gestures(spec, jit=jit)
     if kind == "vector":
-        return VectorRetargeting(spec, mjcf=mjcf, jit=jit)
+        return mappings.VectorRetargeting(spec, mjcf=mjcf, jit=jit)
     if kind == "direction":
-        return DirectionRetargeting(spec, mjcf=mjcf, jit=jit)
+        return mappings.DirectionRetargeting(spec, mjcf=mjcf, jit=jit)
     raise InputError(f"unknown mapping {kind!r}; expected one of {', '.join(MAPPINGS)}")
 
 

@@ -67,7 +67,7 @@ class RobotSpec:
         Palm frame and digit base/tip points for the mimicry measure (see :mod:`handsyn.robots.mimicry`).
     glove_pairing : dict
         ``{robot joint: {glove DoF: weight}}``: the stated rule that pairs a data-glove posture (rad) with a robot
-        posture, ``q = reference + sum_k w_k glove_k`` (:func:`handsyn.robots.pairing.postures_from_glove`); empty
+        posture, ``q = reference + sum_k w_k glove_k`` (:func:`handsyn.pls.pairing.postures_from_glove`); empty
         when the robot has none.
     sim : dict
         Physics settings applied to the loaded MuJoCo model (:mod:`handsyn.robots.sim_block`): gravity

@@ -48,7 +48,6 @@ from handsyn.synergies.reconstruct import (
 )
 from handsyn.synergies.posture_coder import PostureCoder
 from handsyn.synergies.sparse import GramProblem, SparseCode, l1_objective, lambda_max, solve_l1, solve_l1_gram
-from handsyn.synergies.pls import PLSControlLaw, error_summary  # noqa: I001  (synergy control, docs/synergy-control.md)
 from handsyn.synergies.new_user import NewUserSynergies, UserSynergies, evaluate_in_gallery, evaluate_left_out
 from handsyn.synergies.tucker import hooi, hosvd
 from handsyn.synergies.l1_fit import l1_fit
@@ -67,6 +66,6 @@ __all__ = [
     "PAPER_RESULTS", "reproduce_olikkal", "write_reproduction",
     "SparseSynergyReconstructor", "default_reconstructor", "PostureCoder", "reconstruction_accuracy", "reconstruction_error",
     "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
-    "PLSControlLaw", "error_summary", "NewUserSynergies", "UserSynergies", "evaluate_in_gallery", "evaluate_left_out",
+    "NewUserSynergies", "UserSynergies", "evaluate_in_gallery", "evaluate_left_out",
     "hooi", "hosvd", "l1_fit", "principal_component_pursuit",
 ]

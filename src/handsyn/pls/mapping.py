@@ -1,6 +1,6 @@
 """PLS control-law mapping (Wu & Asada, paper 001 Eq. 6): robot joints = human angles x A + b, from a law file.
 
-The law (:class:`handsyn.synergies.PLSControlLaw`, ``handsyn pls fit``) names its human inputs and robot outputs.
+The law (:class:`handsyn.pls.PLSControlLaw`, ``handsyn pls fit``) names its human inputs and robot outputs.
 For the live loop its inputs must be names of :data:`handsyn.robots.HUMAN_ANGLES` (what :class:`HandState`
 carries) and its outputs joints of the robot; robot joints the law does not predict stay at the reference posture.
 The law, the unit conversions and the scatter into the robot's joint order are folded into one matrix at
@@ -16,7 +16,7 @@ from handsyn.errors import InputError
 from handsyn.hand.state import HUMAN_ANGLES
 from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.spec import RobotSpec
-from handsyn.synergies.pls import PLSControlLaw
+from handsyn.pls.law import PLSControlLaw
 
 __all__ = ["PLSMapping"]
 
