@@ -35,7 +35,7 @@ joint_map:
     rf_j3: {index_pip: 0.25, middle_pip: 0.25, ring_pip: 0.25, pinky_pip: 0.25}
 glove_pairing:
   # the stated rule that pairs a CyberGlove posture with an SR posture where no paired recording exists
-  # (pls.pairing.postures_from_glove; handsyn pls fit --pair-with, scripts/synergy_control.py): robot joint ->
+  # (handsyn.pls.postures_from_glove; scripts/synergy_control.py, benchmarks/bench_pls.py): robot joint ->
   # {glove DoF: weight}, radians on both sides; RT follows the thumb, RF the mean of the four fingers
   rt_j1: {T_Rot: 1.0, T_ABD: 0.5}
   rt_j2: {T_MCP: 1.0}
