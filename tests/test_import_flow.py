@@ -26,11 +26,12 @@ rank  stage(s)                             why there
 3     ``emg.filters``, ``.envelope``,      surface EMG signal processing (the EMG file readers ``emg.readers``
       ``.quality``, ``.features``          and the live LSL source ``emg.live`` are capture, rank 2)
 4     ``gestures``, ``synergies``          what the hand does (gestures, and ``emg.recognizer``) and how it moves
-                                           (synergies)
+                                           (synergies, and the PLS law ``pls.law``)
 5     ``robots``                           robot specs, mappings from a HandState, the safety filter; EMG grasp
-                                           control (``emg.grasp``)
-6     ``link``, ``sim``, ``emg_package``   the robot side: the command link, the MuJoCo simulation; the ``emg``
-                                           package's lazy exports, which name every EMG module
+                                           control (``emg.grasp``); PLS paired postures and mapping
+                                           (``pls.pairing``, ``pls.mapping``)
+6     ``link``, ``sim``, ``emg_package``,  the robot side: the command link, the MuJoCo simulation; the ``emg``
+      ``pls_package``                      and ``pls`` packages' lazy exports, which name every module there
 7     ``runtime``, ``social``              the live loops that run all of the above; the social robot's
                                            behaviour (reactions, speech and lip-sync, arm motions and the
                                            perception/behaviour processes on a message bus), siblings
@@ -41,7 +42,9 @@ rank  stage(s)                             why there
 A subject's one home may hold modules of several stages, since the longest matching prefix of ``LAYERS`` wins:
 in ``handsyn.body`` the skeleton readers (``body.skeletons``, ``body.recording``) are datasets (rank 1), the camera
 path (``body.pose``) is capture (rank 2), and the features, recognisers and the package's lazy exports are gestures
-(rank 4). A module keeps the stage of what it does, wherever its subject lives.
+(rank 4). A module keeps the stage of what it does, wherever its subject lives; the check for cycles between
+stages counts it there too (``handsyn.pls.mapping`` is a robots module, so ``robots.commander`` building it is no
+robots <-> pls cycle; see :func:`_stage_key`).
 
 A private module (a ``_``-prefixed name such as ``hand/_kernels.py``) belongs to the package that holds it: only
 modules inside that package (and its subpackages) may import it; every other stage goes through the package's
