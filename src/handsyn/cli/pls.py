@@ -1,4 +1,4 @@
-"""``handsyn pls fit|pair|report``: PLS control laws from paired human / robot posture tables (Wu & Asada, paper 001)."""
+"""``handsyn pls fit|pair|report``: PLS control laws from paired human / robot postures (Wu & Asada, paper 001)."""
 from __future__ import annotations
 
 import argparse
