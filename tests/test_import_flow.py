@@ -27,11 +27,12 @@ rank  stage(s)                             why there
 3     ``emg.filters``, ``.envelope``,      surface EMG signal processing (the EMG file readers ``emg.readers``
       ``.quality``, ``.features``          and the live LSL source ``emg.live`` are capture, rank 2)
 4     ``gestures``, ``synergies``          what the hand does (gestures, and ``emg.recognizer``) and how it moves
-                                           (synergies)
+                                           (synergies, and the PLS law ``pls.law``)
 5     ``robots``                           robot specs, mappings from a HandState, the safety filter; EMG grasp
-                                           control (``emg.grasp``)
-6     ``link``, ``sim``, ``emg_package``   the robot side: the command link, the MuJoCo simulation; the ``emg``
-                                           package's lazy exports, which name every EMG module
+                                           control (``emg.grasp``); PLS paired postures and mapping
+                                           (``pls.pairing``, ``pls.mapping``)
+6     ``link``, ``sim``, ``emg_package``,  the robot side: the command link, the MuJoCo simulation; the ``emg``
+      ``pls_package``                      and ``pls`` packages' lazy exports, which name every module there
 7     ``runtime``, ``social``              the live loops that run all of the above; the social robot's
                                            behaviour (reactions, speech and lip-sync, arm motions and the
                                            perception/behaviour processes on a message bus), siblings
@@ -42,7 +43,9 @@ rank  stage(s)                             why there
 A subject's one home may hold modules of several stages, since the longest matching prefix of ``LAYERS`` wins:
 in ``handsyn.body`` the skeleton readers (``body.skeletons``, ``body.recording``) are datasets (rank 1), the camera
 path (``body.pose``) is capture (rank 2), and the features, recognisers and the package's lazy exports are gestures
-(rank 4). A module keeps the stage of what it does, wherever its subject lives.
+(rank 4). A module keeps the stage of what it does, wherever its subject lives; the check for cycles between
+stages counts it there too (``handsyn.pls.mapping`` is a robots module, so ``robots.commander`` building it is no
+robots <-> pls cycle; see :func:`_stage_key`).
 
 A private module (a ``_``-prefixed name such as ``hand/_kernels.py``) belongs to the package that holds it: only
 modules inside that package (and its subpackages) may import it; every other stage goes through the package's
@@ -101,6 +104,12 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.body.recording": (1, "datasets"),
     "handsyn.body.pose": (2, "capture"),
     "handsyn.synergies": (4, "synergies"),
+    # PLS has one home too: the law is a synergies estimator, the paired postures and the robot mapping read a
+    # RobotSpec (robots); the package's lazy exports name all three, so it sits above robots like emg's
+    "handsyn.pls": (6, "pls_package"),
+    "handsyn.pls.law": (4, "synergies"),
+    "handsyn.pls.pairing": (5, "robots"),
+    "handsyn.pls.mapping": (5, "robots"),
     "handsyn.robots": (5, "robots"),
     "handsyn.link": (6, "link"),
     "handsyn.sim": (6, "sim"),
@@ -317,7 +326,7 @@ def _graph(key, dynamic: bool) -> tuple[dict[str, set[str]], dict[tuple[str, str
         if imp.dynamic and not dynamic:
             continue
         a, b = key(imp.importer), key(imp.target)
-        if a != b and b in MODULES:
+        if a != b and imp.target in MODULES:   # a module of ours (keys may name a stage, not a module)
             edges[a].add(b)
             edges.setdefault(b, set())
             first.setdefault((a, b), imp)
@@ -345,9 +354,28 @@ def test_no_import_cycle_between_modules():
     assert not cycles, "import cycles between modules:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
 
 
+def _stage_key(module: str) -> str:
+    """The stage a module counts in for the cycle check. A module keeps the stage of what it does wherever its
+    subject lives: one whose stage has a package of its own counts in that package (``handsyn.pls.mapping``, a
+    robots mapping, counts as ``handsyn.robots``; ``handsyn.pls.law`` as ``handsyn.synergies``;
+    ``handsyn.emg.readers`` as ``handsyn.capture``); any other counts as its package and stage
+    (``handsyn.emg:emg`` for the EMG signal modules, ``handsyn.emg:emg_package`` for that package's exports)."""
+    rank, name = layer_of(module)
+    home = f"handsyn.{name}"
+    return home if LAYERS.get(home) == (rank, name) else ".".join(module.split(".")[:2]) + f":{name}"
+
+
+def test_the_stage_key_puts_home_modules_in_their_stage():
+    assert _stage_key("handsyn.pls.mapping") == "handsyn.robots" == _stage_key("handsyn.robots.commander")
+    assert _stage_key("handsyn.pls.law") == "handsyn.synergies"
+    assert _stage_key("handsyn.pls") == "handsyn.pls:pls_package"
+    assert _stage_key("handsyn.emg.filters") == "handsyn.emg:emg" != _stage_key("handsyn.emg")
+    assert _stage_key("handsyn.body.skeletons") == "handsyn.datasets"
+    assert _stage_key("handsyn.errors") == "handsyn.errors:foundation" != _stage_key("handsyn.atomic")
+
+
 def test_no_import_cycle_between_stages():
-    def stage(m: str) -> str:
-        return ".".join(m.split(".")[:2])
+    stage = _stage_key
     edges, first = _graph(stage, dynamic=True)
     cycles = _cycles(edges)
     assert not cycles, "import cycles between stages:\n" + "\n".join(_describe(c, edges, first) for c in cycles)
