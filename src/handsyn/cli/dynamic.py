@@ -137,7 +137,7 @@ def _predictions(args: argparse.Namespace):
     model = DynamicGestureModel.load(args.model)
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
-        raise InputError(f"{args.model}: was trained on --format {trained_on} data, not {args.format}")
+        raise InputError(f"{args.model}: was trained on --format {excerpt(trained_on)} data, not {args.format}")
     label_set = _model_label_set(model, args.model) if args.format == "shrec17" else None
     if args.format == "shrec17" and args.classes == 28 and label_set == "shrec14":
         raise InputError(f"{args.model}: was trained on the 14 SHREC'17 classes; --classes 28 needs a model "
