@@ -81,4 +81,4 @@ def test_history_hmm_and_errors(tmp_path, capsys):
                  "-o", str(out)]) == 2
     assert "not a handsyn model file" in capsys.readouterr().err
     assert main(["predict-seq", str(model), str(sub), "--format", "shrec17", "-o", str(out)]) == 2
-    assert "was trained on --format 'history' data, not shrec17" in capsys.readouterr().err
+    assert "was trained on --format history data, not shrec17" in capsys.readouterr().err

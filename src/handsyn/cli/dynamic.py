@@ -17,7 +17,7 @@ from handsyn.datasets.autodetect import read_any_landmark_table
 from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.datasets.shrec17 import shrec_gesture_of_label28
 from handsyn.body.skeletons import SKELETON_FORMATS
-from handsyn.errors import InputError, excerpt
+from handsyn.errors import InputError, excerpt, shorten
 from handsyn.evaluation import confusion_table
 from handsyn.extras import require_for
 from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
@@ -137,7 +137,7 @@ def _predictions(args: argparse.Namespace):
     model = DynamicGestureModel.load(args.model)
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
-        raise InputError(f"{args.model}: was trained on --format {excerpt(trained_on)} data, not {args.format}")
+        raise InputError(f"{args.model}: was trained on --format {shorten(str(trained_on), 40)} data, not {args.format}")
     label_set = _model_label_set(model, args.model) if args.format == "shrec17" else None
     if args.format == "shrec17" and args.classes == 28 and label_set == "shrec14":
         raise InputError(f"{args.model}: was trained on the 14 SHREC'17 classes; --classes 28 needs a model "
