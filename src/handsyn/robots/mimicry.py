@@ -122,22 +122,37 @@ class RobotFingerDirections:
         d = self.kin.data
         return d.xpos[self._bodies] + (d.xmat[self._bodies].reshape(-1, 3, 3) @ self._offsets)[:, :, 0]
 
-    def _directions(self) -> np.ndarray:
-        p = self._points()
+    def points_at(self, cmd: np.ndarray | None = None, qpos: np.ndarray | None = None) -> np.ndarray:
+        """The points of :meth:`_points` after one forward kinematics pass of a command ``cmd`` (n_joints,) rad or of
+        MJCF joint positions ``qpos`` (nq,) (e.g. a simulated posture)."""
+        if qpos is None:
+            self.kin.set_command(np.asarray(cmd, dtype=float))
+        else:
+            self.kin.data.qpos[:] = np.asarray(qpos, dtype=float)
+            mujoco.mj_kinematics(self.kin.model, self.kin.data)
+        return self._points()
+
+    @staticmethod
+    def directions_of(p: np.ndarray) -> np.ndarray:
+        """Directions (n_digits, 3) in the palm frame from points ``p`` of :meth:`points_at`."""
         R = palm_frame(p[0], p[1], p[2], p[3])
         v = p[5::2] - p[4::2]
         return (v / np.sqrt((v * v).sum(axis=1, keepdims=True))) @ R
 
     def from_command(self, cmd: np.ndarray) -> np.ndarray:
         """Directions (n_digits, 3) at command ``cmd`` (n_joints,) rad: forward kinematics of the command."""
-        self.kin.set_command(np.asarray(cmd, dtype=float))
-        return self._directions()
+        return self.directions_of(self.points_at(cmd))
 
     def from_qpos(self, qpos: np.ndarray) -> np.ndarray:
         """Directions (n_digits, 3) at MJCF joint positions ``qpos`` (nq,), e.g. a simulated posture."""
-        self.kin.data.qpos[:] = np.asarray(qpos, dtype=float)
-        mujoco.mj_kinematics(self.kin.model, self.kin.data)
-        return self._directions()
+        return self.directions_of(self.points_at(qpos=qpos))
+
+    def mirrored(self, landmarks: np.ndarray, handedness: str | None) -> np.ndarray:
+        """Landmarks (..., 21, 3) as floats, mirrored (x -> -x) when the hand is of the other side than the robot."""
+        lm = np.asarray(landmarks, dtype=float)
+        if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness:
+            lm = lm * np.array([-1.0, 1.0, 1.0])
+        return lm
 
     def person(self, landmarks: np.ndarray, handedness: str | None = None) -> np.ndarray:
         """The person's directions (..., n_digits, 3) matching :attr:`digits`, from landmarks (..., 21, 3).
@@ -145,9 +160,7 @@ class RobotFingerDirections:
         A hand of the other side than the robot is mirrored (x -> -x) first; a robot digit that follows several
         of the person's takes their normalised mean direction.
         """
-        lm = np.asarray(landmarks, dtype=float)
-        if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness:
-            lm = lm * np.array([-1.0, 1.0, 1.0])
+        lm = self.mirrored(landmarks, handedness)
         if lm.shape == (21, 3):   # one hand, the per-frame case: the robots' own palm_frame, no broadcasting
             d = lm[self._tips] - lm[self._bases]
             h = (d / np.sqrt((d * d).sum(axis=1, keepdims=True))) @ palm_frame(lm[0], lm[5], lm[9],
@@ -185,57 +198,42 @@ class RobotDigitFlexion:
         rng = np.random.default_rng(0)
         lo, hi = spec.lower, spec.upper
         samples = np.vstack([lo, hi, lo + rng.random((self.N_SAMPLES, len(lo))) * (hi - lo)])
-        reach = np.array([self._reach_at(q) for q in samples])
+        reach = np.array([self.reach_of(directions.points_at(q)) for q in samples])
         self.open_reach_ = reach.max(axis=0)
         self.closed_reach_ = reach.min(axis=0)
+        self._closed_angle = np.maximum(np.arccos(np.clip(self.closed_reach_ / self.open_reach_, -1.0, 1.0)), 1e-9)
         # the person's digits averaged per robot digit (a robot digit may follow several)
         self._avg = directions._avg / directions._avg.sum(axis=1, keepdims=True)
         self._human = [FINGERS.index(x) for x in directions.human_digits]
 
-    def _reach(self) -> np.ndarray:
-        p = self.points._points()
-        tips = p[5::2]
+    def reach_of(self, p: np.ndarray) -> np.ndarray:
+        """Each digit's tip distance (n_digits,) m to its anchor (the wrist point; the thumb's base), points ``p``
+        of :meth:`RobotFingerDirections.points_at`."""
         anchor = np.where(self._thumb[:, None], p[4::2], p[0])
-        return np.sqrt(((tips - anchor) ** 2).sum(axis=1))
+        return np.sqrt(((p[5::2] - anchor) ** 2).sum(axis=1))
 
-    def _reach_at(self, cmd: np.ndarray) -> np.ndarray:
-        self.points.kin.set_command(cmd)
-        return self._reach()
-
-    def _closure(self, reach: np.ndarray) -> np.ndarray:
-        r = np.clip(reach / self.open_reach_, -1.0, 1.0)
-        r_closed = np.clip(self.closed_reach_ / self.open_reach_, -1.0, 1.0)
-        return np.clip(np.arccos(r) / np.maximum(np.arccos(r_closed), 1e-9), 0.0, 1.0)
+    def closure_of(self, p: np.ndarray) -> np.ndarray:
+        """Closures (n_digits,) from points ``p`` of :meth:`RobotFingerDirections.points_at`."""
+        r = np.clip(self.reach_of(p) / self.open_reach_, -1.0, 1.0)
+        return np.clip(np.arccos(r) / self._closed_angle, 0.0, 1.0)
 
     def from_command(self, cmd: np.ndarray) -> np.ndarray:
         """Closures (n_digits,) at command ``cmd`` (n_joints,) rad."""
-        return self._closure(self._reach_at(np.asarray(cmd, dtype=float)))
+        return self.closure_of(self.points.points_at(cmd))
 
     def from_qpos(self, qpos: np.ndarray) -> np.ndarray:
         """Closures (n_digits,) at MJCF joint positions ``qpos`` (nq,), e.g. a simulated posture."""
-        kin = self.points.kin
-        kin.data.qpos[:] = np.asarray(qpos, dtype=float)
-        mujoco.mj_kinematics(kin.model, kin.data)
-        return self._closure(self._reach())
+        return self.closure_of(self.points.points_at(qpos=qpos))
 
     def person(self, landmarks: np.ndarray) -> np.ndarray:
         """The person's closures (..., n_digits) matching :attr:`digits`, from landmarks (..., 21, 3)."""
         f = digit_flexion(landmarks)[..., self._human]
         return f @ self._avg.T
 
-    def tips_from_command(self, cmd: np.ndarray) -> np.ndarray:
-        """Robot fingertips (n_digits, 3) in its palm frame, over its palm length, at command ``cmd``."""
-        self.points.kin.set_command(np.asarray(cmd, dtype=float))
-        return self._tips()
-
-    def tips_from_qpos(self, qpos: np.ndarray) -> np.ndarray:
-        kin = self.points.kin
-        kin.data.qpos[:] = np.asarray(qpos, dtype=float)
-        mujoco.mj_kinematics(kin.model, kin.data)
-        return self._tips()
-
-    def _tips(self) -> np.ndarray:
-        p = self.points._points()
+    @staticmethod
+    def tips_of(p: np.ndarray) -> np.ndarray:
+        """Robot fingertips (n_digits, 3) in its palm frame over its palm length, points ``p`` of
+        :meth:`RobotFingerDirections.points_at`."""
         R = palm_frame(p[0], p[1], p[2], p[3])
         return (p[5::2] - p[0]) @ R / np.sqrt(((p[2] - p[0]) ** 2).sum())
 
@@ -244,9 +242,7 @@ class RobotDigitFlexion:
         mirrored for the other side as :meth:`RobotFingerDirections.person`; a robot digit following several of
         the person's takes their mean."""
         d = self.points
-        lm = np.asarray(landmarks, dtype=float)
-        if handedness and d.spec.handedness and handedness.lower() != d.spec.handedness:
-            lm = lm * np.array([-1.0, 1.0, 1.0])
+        lm = d.mirrored(landmarks, handedness)
         R = palm_frame(lm[0], lm[5], lm[9], lm[d.side_landmark])
         tips = (lm[d._tips] - lm[0]) @ R / np.sqrt(((lm[9] - lm[0]) ** 2).sum())
         return self._avg @ tips
@@ -364,15 +360,17 @@ class MimicryMeter:
         person = d.person(lm, handedness)
         closure = f.person(lm)
         tips = f.person_tips(lm, handedness)
-        self.command_cos.append(mimicry_cosines(person, d.from_command(command)))
+        p = d.points_at(command)      # one forward kinematics pass per posture serves the three measures
+        self.command_cos.append(mimicry_cosines(person, d.directions_of(p)))
         self.person_closure.append(closure)
-        self.command_closure.append(f.from_command(command))
-        self.command_tips.append(np.linalg.norm(f._tips() - tips, axis=1))   # the state from_command left
+        self.command_closure.append(f.closure_of(p))
+        self.command_tips.append(np.linalg.norm(f.tips_of(p) - tips, axis=1))
         if qpos is not None:
-            self.sim_cos.append(mimicry_cosines(person, d.from_qpos(qpos)))
+            p = d.points_at(qpos=qpos)
+            self.sim_cos.append(mimicry_cosines(person, d.directions_of(p)))
             self.sim_person_closure.append(closure)
-            self.sim_closure.append(f.from_qpos(qpos))
-            self.sim_tips.append(np.linalg.norm(f._tips() - tips, axis=1))
+            self.sim_closure.append(f.closure_of(p))
+            self.sim_tips.append(np.linalg.norm(f.tips_of(p) - tips, axis=1))
 
     def summary(self) -> dict[str, Any]:
         """``{"command": {digit: {median, p10, n}}, "sim": {...}, "closure": {"command": {digit: {agree, error,
