@@ -73,7 +73,7 @@ def digit_flexion(landmarks: np.ndarray) -> np.ndarray:
 def flexion_class(flexion: np.ndarray) -> np.ndarray:
     """The strict class of each closure: ``"S"`` below 0.35, ``"C"`` above 0.65, ``"H"`` between (str array)."""
     f = np.asarray(flexion, dtype=float)
-    return np.where(f < 0.35, "S", np.where(f > 0.65, "C", "H"))
+    return np.where(f < POSTURE_CLASSES["S"][1], "S", np.where(f > POSTURE_CLASSES["C"][0], "C", "H"))
 
 
 def label_agrees(label: np.ndarray, flexion: np.ndarray) -> np.ndarray:
