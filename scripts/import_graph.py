@@ -4,7 +4,7 @@
     python scripts/import_graph.py --check    # exit 1 (and say so) when the committed drawing is out of date
     python scripts/import_graph.py --print    # print the drawing, write nothing
 
-Every ``.py`` file under ``src/handsyn`` is parsed with :mod:`ast`; nothing is imported, so the drawing needs no
+Every ``.py`` file under ``src/handsyn`` is parsed with :mod:`ast` (``scripts/import_scan.py``, the scanner the import-flow test uses too); nothing is imported, so the drawing needs no
 dependency and sees every import: at module level, inside functions, under ``if TYPE_CHECKING``, relative ones
 (resolved against the file's package) and ``importlib.import_module("handsyn....")`` with a literal name (an
 f-string by its literal prefix). The stages and their ranks are read from ``LAYERS`` in
@@ -22,6 +22,9 @@ import argparse
 import ast
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from import_scan import all_modules, find_imports  # noqa: E402  (the scanner the import-flow test uses)
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
@@ -43,29 +46,6 @@ def read_layers(path: Path = FLOW_TEST) -> dict[str, tuple[int, str]]:
     raise SystemExit(f"{path}: no literal `LAYERS = {{...}}` found")
 
 
-def module_name(path: Path, src: Path = SRC) -> str:
-    """Dotted module name of a source file (a package's ``__init__.py`` names the package)."""
-    parts = list(path.relative_to(src).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
-
-
-def _literal_import_module(node: ast.Call) -> str | None:
-    """The module named by ``importlib.import_module("...")`` (an f-string: its literal prefix), else None."""
-    f = node.func
-    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
-    if name != "import_module" or not node.args:
-        return None
-    arg = node.args[0]
-    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
-        return arg.value
-    if isinstance(arg, ast.JoinedStr) and arg.values and isinstance(arg.values[0], ast.Constant):
-        prefix = str(arg.values[0].value).rstrip(".")
-        return prefix if prefix != "handsyn" else None  # the root's lazy f"handsyn.{name}" names no stage
-    return None
-
-
 def module_imports(pkg: Path = PKG) -> tuple[set[str], set[tuple[str, str]]]:
     """Every module under ``pkg`` and every (importer, imported) pair of handsyn modules among them.
 
@@ -74,30 +54,10 @@ def module_imports(pkg: Path = PKG) -> tuple[set[str], set[tuple[str, str]]]:
     modules : set of str
         Dotted names of the modules found.
     pairs : set of (str, str)
-        ``from a import b`` counts as importing the submodule ``a.b`` when there is one, else ``a``.
+        Read by :func:`import_scan.find_imports`, the scanner ``tests/test_import_flow.py`` uses too.
     """
-    src = pkg.parent
-    files = {module_name(p, src): p for p in sorted(pkg.rglob("*.py"))}
-    pairs: set[tuple[str, str]] = set()
-    for mod, path in files.items():
-        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        here = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
-        for node in ast.walk(tree):
-            targets: list[str] = []
-            if isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = ".".join(here[:len(here) - (node.level - 1)] + ([node.module] if node.module else []))
-                else:
-                    base = node.module or ""
-                subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in files]
-                targets = subs if len(subs) == len(node.names) else [base, *subs]
-            elif isinstance(node, ast.Call):
-                named = _literal_import_module(node)
-                targets = [named] if named else []
-            pairs.update((mod, t) for t in targets if t == "handsyn" or t.startswith("handsyn."))
-    return set(files), pairs
+    modules = all_modules(pkg)
+    return set(modules), {(i.importer, i.target) for i in find_imports(modules)}
 
 
 def stage_of(module: str, layers: dict[str, tuple[int, str]]) -> tuple[int, str]:

@@ -60,12 +60,16 @@ TYPE_CHECKING:``; those are its edges here, and they must name exactly what its 
 from __future__ import annotations
 
 import ast
+import sys
 from collections import defaultdict
-from dataclasses import dataclass
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
 PKG = SRC / "handsyn"
+sys.path.insert(0, str(ROOT / "scripts"))
+import import_scan  # noqa: E402  (the scanner scripts/import_graph.py shares; handsyn-free)
+from import_scan import Import  # noqa: E402
 
 # module prefix -> (rank, stage); the longest matching prefix wins
 LAYERS: dict[str, tuple[int, str]] = {
@@ -121,31 +125,12 @@ LAYERS: dict[str, tuple[int, str]] = {
 }
 
 
-@dataclass(frozen=True)
-class Import:
-    """One import of a handsyn module found in the source."""
-
-    importer: str      # dotted module name of the file
-    target: str        # dotted module name imported (a submodule when ``from pkg import submodule``)
-    path: Path
-    line: int
-    text: str          # the statement as written
-    in_function: bool
-    dynamic: bool = False  # an f-string ``import_module``: some submodule of ``target``, known only at run time
-
-    def where(self) -> str:
-        return f"{self.path.relative_to(SRC.parent)}:{self.line}: `{self.text}`"
-
-
 def module_name(path: Path) -> str:
-    parts = list(path.relative_to(SRC).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
+    return import_scan.module_name(path, SRC)
 
 
 def all_modules() -> dict[str, Path]:
-    return {module_name(p): p for p in sorted(PKG.rglob("*.py"))}
+    return import_scan.all_modules(PKG)
 
 
 def layer_of(module: str) -> tuple[int, str]:
@@ -157,56 +142,8 @@ def layer_of(module: str) -> tuple[int, str]:
     raise AssertionError(f"{module} is in no layer of LAYERS (tests/test_import_flow.py): add its stage")
 
 
-def _resolve_relative(importer: str, is_package: bool, level: int, module: str | None) -> str:
-    base = importer.split(".") if is_package else importer.split(".")[:-1]
-    base = base[:len(base) - (level - 1)]
-    return ".".join(base + ([module] if module else []))
-
-
-def _literal_import_module(node: ast.Call) -> tuple[str, bool] | None:
-    """The handsyn module named by ``importlib.import_module("...")``, and whether it is an f-string's prefix."""
-    f = node.func
-    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
-    if name != "import_module" or not node.args:
-        return None
-    arg = node.args[0]
-    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
-        return arg.value, False
-    if isinstance(arg, ast.JoinedStr) and arg.values and isinstance(arg.values[0], ast.Constant):
-        prefix = str(arg.values[0].value).rstrip(".")
-        return (prefix, True) if prefix != "handsyn" else None  # the root's lazy subpackages name no stage
-    return None
-
-
-def find_imports(modules: dict[str, Path]) -> list[Import]:
-    found: list[Import] = []
-    for mod, path in modules.items():
-        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        is_package = path.name == "__init__.py"
-        in_function: set[int] = set()
-        for fn in ast.walk(tree):
-            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
-                in_function.update(id(n) for n in ast.walk(fn) if n is not fn)
-        for node in ast.walk(tree):
-            targets: list[str] = []
-            dynamic = False
-            if isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                base = (_resolve_relative(mod, is_package, node.level, node.module) if node.level
-                        else node.module or "")
-                # ``from pkg import sub`` imports the submodule ``pkg.sub`` when there is one
-                subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in modules]
-                targets = subs if len(subs) == len(node.names) else [base, *subs]
-            elif isinstance(node, ast.Call):
-                named = _literal_import_module(node)
-                if named:
-                    targets, dynamic = [named[0]], named[1]
-            for t in targets:
-                if t == "handsyn" or t.startswith("handsyn."):
-                    found.append(Import(mod, t, path, node.lineno, ast.unparse(node), id(node) in in_function,
-                                        dynamic))
-    return found
+_resolve_relative = import_scan.resolve_relative
+find_imports = import_scan.find_imports
 
 
 MODULES = all_modules()
@@ -239,7 +176,7 @@ def test_no_import_runs_against_the_flow():
         if sa == sb or rb < ra:
             continue
         why = "a later stage" if rb > ra else "a sibling stage of the same rank"
-        bad.append(f"{imp.where()}: {sa} (rank {ra}) imports {sb} (rank {rb}), {why}")
+        bad.append(f"{imp.where(ROOT)}: {sa} (rank {ra}) imports {sb} (rank {rb}), {why}")
     assert not bad, "imports against the data flow (see the layer table in tests/test_import_flow.py):\n" + \
         "\n".join(bad)
 
@@ -270,7 +207,7 @@ def test_no_private_module_is_imported_from_another_package():
     for imp in IMPORTS:
         home = _private_home(imp.target)
         if home is not None and imp.importer != home and not imp.importer.startswith(home + "."):
-            bad.append(f"{imp.where()}: {imp.importer} imports {imp.target}, private to {home}")
+            bad.append(f"{imp.where(ROOT)}: {imp.importer} imports {imp.target}, private to {home}")
     assert not bad, "private modules imported from another package:\n" + "\n".join(bad)
 
 
@@ -335,7 +272,7 @@ def _graph(key, dynamic: bool) -> tuple[dict[str, set[str]], dict[tuple[str, str
 
 def _describe(comp: list[str], edges: dict[str, set[str]], first: dict[tuple[str, str], Import]) -> str:
     members = set(comp)
-    lines = [f"  {first[(a, b)].where()}" for a in comp for b in sorted(edges[a] & members)]
+    lines = [f"  {first[(a, b)].where(ROOT)}" for a in comp for b in sorted(edges[a] & members)]
     return " <-> ".join(comp) + "\n" + "\n".join(lines)
 
 
@@ -383,7 +320,7 @@ def test_no_import_cycle_between_stages():
 
 def test_our_modules_are_imported_at_the_top_of_the_file():
     """Imports of handsyn inside functions hide the dependency graph; only lazy ``__getattr__`` may do it."""
-    bad = [imp.where() for imp in IMPORTS
+    bad = [imp.where(ROOT) for imp in IMPORTS
            if imp.in_function and "import_module" not in imp.text]
     assert not bad, "import handsyn modules at the top of the file:\n" + "\n".join(bad)
 
