@@ -1,5 +1,6 @@
 """The drawing of the imports in docs/architecture.md is what ``scripts/import_graph.py`` draws from today's source,
-it agrees with ``tests/test_import_flow.py`` (both read imports through ``scripts/import_scan.py``), and it changes when the imports do."""
+it agrees with ``tests/test_import_flow.py`` (both read imports through ``scripts/import_scan.py``), and it changes
+when the imports do."""
 from __future__ import annotations
 
 import importlib.util
