@@ -5,9 +5,9 @@
     python scripts/import_graph.py --print    # print the drawing, write nothing
 
 Every ``.py`` file under ``src/handsyn`` is parsed with :mod:`ast` (``scripts/import_scan.py``, the scanner the
-import-flow test uses too); nothing is imported, so the drawing needs no dependency and sees every import: at module level, inside functions, under ``if TYPE_CHECKING``, relative ones
-(resolved against the file's package) and ``importlib.import_module("handsyn....")`` with a literal name (an
-f-string by its literal prefix). The stages and their ranks are read from ``LAYERS`` in
+import-flow test uses too); nothing is imported, so the drawing needs no dependency and sees every import: at
+module level, inside functions, under ``if TYPE_CHECKING``, relative ones (resolved against the file's package)
+and ``importlib.import_module("handsyn....")`` with a literal name (an f-string by its literal prefix). The stages and their ranks are read from ``LAYERS`` in
 ``tests/test_import_flow.py``, the one table of them (the longest matching module prefix names a module's stage).
 
 The drawing has one node per stage, labelled ``rank · stage``, and an arrow ``A --> B`` when some module of A
