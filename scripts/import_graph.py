@@ -7,8 +7,9 @@
 Every ``.py`` file under ``src/handsyn`` is parsed with :mod:`ast` (``scripts/import_scan.py``, the scanner the
 import-flow test uses too); nothing is imported, so the drawing needs no dependency and sees every import: at
 module level, inside functions, under ``if TYPE_CHECKING``, relative ones (resolved against the file's package)
-and ``importlib.import_module("handsyn....")`` with a literal name (an f-string by its literal prefix). The stages and their ranks are read from ``LAYERS`` in
-``tests/test_import_flow.py``, the one table of them (the longest matching module prefix names a module's stage).
+and ``importlib.import_module("handsyn....")`` with a literal name (an f-string by its literal prefix). The stages
+and their ranks are read from ``LAYERS`` in ``tests/test_import_flow.py``, the one table of them (the longest
+matching module prefix names a module's stage).
 
 The drawing has one node per stage, labelled ``rank · stage``, and an arrow ``A --> B`` when some module of A
 imports a module of B. The rank-0 foundation is not drawn (every stage may import it); the text under the drawing
