@@ -96,12 +96,6 @@ def _commands(src: Path, robots: list[str], rev: str | None, work: Path, models:
         return {k.replace("__", "/"): z[k] for k in z.files}
 
 
-def _robot_labels(directions: RobotFingerDirections, labels: np.ndarray) -> np.ndarray:
-    """Per robot digit, the label of the person's digits it follows where they agree ('-' otherwise)."""
-    cols = [[FINGERS.index(x) for x in fol] for fol in directions.follows]
-    return np.stack([np.array([r[0] if len(set(r)) == 1 else "-" for r in labels[:, c]]) for c in cols], axis=1)
-
-
 def _agreement(ok: np.ndarray, judged: np.ndarray, lab: pd.DataFrame) -> dict[str, float]:
     cal = (lab["source"] == CALIBRATION).to_numpy()[:, None]
     out = {"all": float(ok[judged].mean()), "calibration": float(ok[judged & cal].mean()),
@@ -179,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         mjcf = mjcf_for(spec)
         directions = RobotFingerDirections(spec, mjcf=mjcf)
         flex = RobotDigitFlexion(directions)
-        rl = _robot_labels(directions, labels)
+        rl = directions.person_labels(labels)
         judged = rl != "-"
         entry: dict[str, Any] = {"digits": list(directions.digits)}
         for when, cmds in runs.items():

@@ -94,6 +94,13 @@ def _held_command(pipe: FramePipeline, world: np.ndarray, image: np.ndarray, han
     return res.command
 
 
+def test_a_robot_digit_takes_the_label_its_person_digits_agree_on():
+    """sr_fingers' second digit follows the four fingers: judged only where their labels agree."""
+    directions = RobotFingerDirections(_spec_or_skip("sr_fingers"))
+    labels = np.array([["S", "C", "C", "C", "C"], ["H", "S", "S", "H", "S"], ["-", "B", "B", "B", "B"]])
+    assert directions.person_labels(labels).tolist() == [["S", "C"], ["H", "-"], ["-", "B"]]
+
+
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_every_robot_commands_what_the_person_shows(robot):
     """Done means of issue 19: each shipped robot's default command puts each digit straight / half / curled as
@@ -102,9 +109,8 @@ def test_every_robot_commands_what_the_person_shows(robot):
     lab, labels, z = _labels()
     directions = RobotFingerDirections(spec)
     flex = RobotDigitFlexion(directions)
-    cols = [[FINGERS.index(x) for x in fol] for fol in directions.follows]
     # a robot digit following several of the person's is judged where their labels agree
-    robot_labels = np.stack([np.array([r[0] if len(set(r)) == 1 else "-" for r in labels[:, c]]) for c in cols], 1)
+    robot_labels = directions.person_labels(labels)
     pipe = FramePipeline(spec, "default", gestures=False)
     closures = []
     for i in range(len(lab)):

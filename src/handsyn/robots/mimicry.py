@@ -154,6 +154,23 @@ class RobotFingerDirections:
             lm = lm * np.array([-1.0, 1.0, 1.0])
         return lm
 
+    def person_labels(self, labels: np.ndarray) -> np.ndarray:
+        """Per robot digit, the by-eye label of the person's digits it follows where they agree, else ``"-"``.
+
+        Parameters
+        ----------
+        labels : array of str (n, 5)
+            Per hand, the person's digit labels in :data:`~handsyn.hand_topology.FINGERS` order (``S``, ``H``,
+            ``C``, ``B`` or ``-``, as :func:`handsyn.hand.flexion.label_agrees` reads them).
+
+        Returns
+        -------
+        array of str (n, n_digits)
+        """
+        lab = np.asarray(labels)
+        cols = [[FINGERS.index(x) for x in fol] for fol in self.follows]
+        return np.stack([np.array([r[0] if len(set(r)) == 1 else "-" for r in lab[:, c]]) for c in cols], axis=1)
+
     def person(self, landmarks: np.ndarray, handedness: str | None = None) -> np.ndarray:
         """The person's directions (..., n_digits, 3) matching :attr:`digits`, from landmarks (..., 21, 3).
 
