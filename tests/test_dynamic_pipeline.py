@@ -102,7 +102,7 @@ def test_bad_input_and_corrupt_models(subset, tmp_path):
         m.predict([Xte[0][:1]])
     bad = Xte[0].copy()
     bad[4, 3] = np.nan
-    with pytest.raises(InputError, match="NaN or infinite landmarks in frame 4"):
+    with pytest.raises(InputError, match=r"1 of \d+ frames hold NaN or infinite values \(first: frame 4\); drop"):
         m.predict([bad])
     with pytest.raises(InputError, match=r"22-joint skeletons: map them"):
         m.predict([np.zeros((30, 22, 3))])

@@ -61,5 +61,6 @@ def test_canonical_palm_comes_from_the_asl_recording():
 
 
 def test_two_d_landmarks_are_refused(video):
-    with pytest.raises(InputError, match=r"needs 3-D landmarks of shape \(n, 21, 3\)"):
+    with pytest.raises(InputError, match=r"3-D landmarks\): expected landmarks of shape \(n, 21, 3\) or flat rows "
+                                        r"\(n, 63\), got \(\d+, 21, 2\)"):
         estimate_aspect(video[..., :2])

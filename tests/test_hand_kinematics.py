@@ -96,7 +96,7 @@ def test_thresholds_are_parameters() -> None:
 
 def test_bad_shape_is_rejected() -> None:
     with pytest.raises(InputError,
-                       match=r"shape \(n, 21, 2\) or \(n, 21, 3\) .*\(n, 42\).*\(n, 63\).*got shape \(20, 3\)"):
+                       match=r"shape \(\.\.\., 21, 2\|3\) or flat rows \(\.\.\., 42\|63\), got \(20, 3\)"):
         flexion_angles(np.zeros((20, 3)))
 
 
@@ -156,5 +156,6 @@ def test_fused_angles_match_the_separate_definitions() -> None:
     assert np.allclose(fused[:, :15], flexion_angles(REAL))
     assert np.allclose(fused[:, 15], hand_pitch(REAL))
     assert np.allclose(fused[:, 16:], abduction_angles(REAL))
-    with pytest.raises(InputError, match="needs 3-D landmarks"):
+    with pytest.raises(InputError, match=r"all_joint_angles \(3-D landmarks\): expected landmarks of shape "
+                                        r"\(\.\.\., 21, 3\)"):
         all_joint_angles(REAL[..., :2])

@@ -14,8 +14,9 @@ rank  stage(s)                             why there
 ===== ==================================== ===============================================================
 0     ``handsyn`` (root), ``errors``,      the error types, atomic writes, the version and the 21-landmark
       ``atomic``, ``mujoco_gl``,           vocabulary (``hand_topology``: names, chains, connections) every
-      ``hand_topology``, ``tasks``,        stage speaks; ``tasks``, the robot task names that both the gesture
-      ``lazy``, ``estimators``             state machine and the command link speak; ``mujoco_gl`` picks
+      ``hand_topology``, ``tasks``,        stage speaks, and its one input check (``landmark_checks``);
+      ``lazy``, ``estimators``,            ``tasks``, the robot task names that both the gesture state
+      ``landmark_checks``                  machine and the command link speak; ``mujoco_gl`` picks
                                            MuJoCo's GL backend before ``robots`` or ``sim`` loads ``mujoco``;
                                            ``lazy``, the packages' load-on-first-use exports; ``estimators``,
                                            the estimators' shaped-input tags and checks
@@ -74,6 +75,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.atomic": (0, "foundation"),
     "handsyn.mujoco_gl": (0, "foundation"),
     "handsyn.hand_topology": (0, "foundation"),
+    "handsyn.landmark_checks": (0, "foundation"),
     "handsyn.robot_tasks": (0, "foundation"),
     "handsyn.lazy": (0, "foundation"),
     "handsyn.yaml_keys": (0, "foundation"),

@@ -404,8 +404,8 @@ def test_other_landmark_shapes_are_one_clear_error_naming_the_shape(shape):
         with pytest.raises(InputError) as exc:
             call()
         msg = str(exc.value)
-        assert f"got shape {shape}" in msg, msg
-        assert "(n, 42)" in msg and "(n, 63)" in msg and "(n, 21, 3)" in msg, msg
+        assert f"got {shape}" in msg, msg
+        assert "(n, 21, 2|3) or flat rows (n, 42|63)" in msg, msg
 
 
 # --- HandState.from_landmarks says which coordinates it wants ---------------------------------------------------------
@@ -453,7 +453,8 @@ def test_no_hands_give_no_rows_and_non_numbers_are_one_clear_error():
     for model in models:
         for empty in (np.zeros((0, 63)), np.zeros((0, 42)), np.zeros((0, 21, 3))):
             assert model.predict(empty).shape == (0,)                   # used to be scikit-learn's ValueError
-        for bad, says in (([[1.0, 2.0], [3.0]], "must be an array of numbers"), ([["a"] * 42], "must be an array"),
-                          (np.zeros((2, 63), dtype=complex), "must be real numbers, got complex values")):
+        for bad, says in (([[1.0, 2.0], [3.0]], r"expected landmarks of shape .* as numbers"),
+                          ([["a"] * 42], r"expected landmarks of shape .* as numbers"),
+                          (np.zeros((2, 63), dtype=complex), "expected landmarks as real numbers, got complex")):
             with pytest.raises(InputError, match=says):
                 model.predict(bad)

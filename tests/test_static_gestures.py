@@ -169,7 +169,7 @@ def test_training_errors() -> None:
         StaticGestureClassifier().fit(np.zeros((0, 21, 2)), [])
     lm = landmarks_array(df)
     lm[3, 4, 0] = np.nan
-    with pytest.raises(InputError, match="NaN or infinite values \\(first at row 3\\)"):
+    with pytest.raises(InputError, match=r"landmarks: 1 of \d+ rows hold NaN or infinite values \(first: row 3\)"):
         StaticGestureClassifier(model="lda").fit(lm, df["label"])
 
 

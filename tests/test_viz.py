@@ -44,7 +44,7 @@ def test_draw_hand_skips_nan_hand_and_rejects_bad_shapes():
     lm = _open_hand()
     lm[3] = np.nan
     assert not draw_hand(img, lm, "x").any()
-    with pytest.raises(InputError, match=r"shape \(21, 2\) or \(21, 3\)"):
+    with pytest.raises(InputError, match=r"expected landmarks of shape \(21, 2\|3\), got \(20, 3\)"):
         draw_hand(img, np.zeros((20, 3)))
     with pytest.raises(InputError, match="RGB uint8"):
         draw_hand(img.astype(float), _open_hand())

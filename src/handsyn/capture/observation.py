@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand_topology import N_LANDMARKS
+from handsyn.landmark_checks import check_landmarks
 
 __all__ = ["HandObservation", "HANDEDNESS_LABELS"]
 
@@ -15,9 +15,8 @@ HANDEDNESS_LABELS: tuple[str, str] = ("Left", "Right")
 
 
 def _frozen_array(a: object, name: str) -> np.ndarray:
-    arr = np.array(a, dtype=float)  # a private copy, so the record cannot change under the caller
-    if arr.shape != (N_LANDMARKS, 3):
-        raise InputError(f"HandObservation.{name} must have shape (21, 3), got {arr.shape}")
+    # a private copy, so the record cannot change under the caller
+    arr = check_landmarks(np.array(a, dtype=float), name=f"HandObservation.{name}", dims=(3,), lead=None)
     arr.setflags(write=False)
     return arr
 

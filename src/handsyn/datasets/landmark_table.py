@@ -24,6 +24,7 @@ import pandas as pd
 from handsyn.atomic import atomic_path
 from handsyn.errors import InputError, excerpt, shorten
 from handsyn.hand_topology import N_LANDMARKS
+from handsyn.landmark_checks import check_landmarks
 
 _log = logging.getLogger(__name__)
 
@@ -72,7 +73,7 @@ def table_dims(df: pd.DataFrame, name: str = "table") -> int:
     if not present:
         return 2
     missing = [c for c in z if c not in cols]
-    raise InputError(f"{name}: has {len(present)} of 21 z columns; missing {', '.join(missing[:5])}"
+    raise InputError(f"{name}: has {len(present)} of {N_LANDMARKS} z columns; missing {', '.join(missing[:5])}"
                      " (a table is either 2-D or 3-D)")
 
 
@@ -200,9 +201,7 @@ def landmarks_to_frame(landmarks: np.ndarray, world: np.ndarray | None = None,
     metadata : dict or DataFrame, optional
         Extra columns (scalars are broadcast), placed first.
     """
-    lm = np.asarray(landmarks, dtype=float)
-    if lm.ndim != 3 or lm.shape[1] != N_LANDMARKS or lm.shape[2] not in (2, 3):
-        raise InputError(f"landmarks must have shape (n, 21, 2|3), got {lm.shape}")
+    lm = check_landmarks(landmarks)
     n, _, d = lm.shape
     parts = []
     if metadata is not None:
@@ -211,9 +210,7 @@ def landmarks_to_frame(landmarks: np.ndarray, world: np.ndarray | None = None,
         parts.append(meta.reset_index(drop=True))
     parts.append(pd.DataFrame(lm.reshape(n, N_LANDMARKS * d), columns=coord_columns(d)))
     if world is not None:
-        w = np.asarray(world, dtype=float)
-        if w.shape != (n, N_LANDMARKS, 3):
-            raise InputError(f"world landmarks must have shape ({n}, 21, 3), got {w.shape}")
+        w = check_landmarks(world, name="world landmarks", dims=(3,), lead=n)
         parts.append(pd.DataFrame(w.reshape(n, N_LANDMARKS * 3), columns=world_columns()))
     return pd.concat(parts, axis=1)
 

@@ -33,6 +33,8 @@ from handsyn.estimators import ShapedInputMixin
 from handsyn.evaluation import time_block_splits
 from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_angles
 from handsyn.hand.normalize import normalize_landmarks
+from handsyn.hand_topology import N_LANDMARKS
+from handsyn.landmark_checks import check_finite_frames
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 from handsyn.blas_threads import small_matrix_threads
 
@@ -181,10 +183,7 @@ def landmark_batch(landmarks: np.ndarray, n_coords: int | None = None) -> np.nda
     The first ``n_coords`` coordinates (all when None) must be finite; the InputError names the first bad row.
     """
     lm = check_landmark_batch(landmarks)
-    used = lm[..., :n_coords]
-    if not np.isfinite(used).all():
-        row = int(np.flatnonzero(~np.isfinite(used).all(axis=(1, 2)))[0])
-        raise InputError(f"landmarks contain NaN or infinite values (first at row {row})")
+    check_finite_frames(lm, unit="row", coords=n_coords)
     return lm
 
 
@@ -364,7 +363,7 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
 def _n_features(dims: int, feature_set: str) -> int:
     """Width of :func:`static_features` for ``dims``-D landmarks."""
-    return 21 * dims + (19 if feature_set == "landmarks+angles" else 0)
+    return N_LANDMARKS * dims + (19 if feature_set == "landmarks+angles" else 0)
 
 
 def _self_check(obj: StaticGestureClassifier, path: str | os.PathLike[str]) -> None:

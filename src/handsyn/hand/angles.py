@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand_topology import N_LANDMARKS
+from handsyn.landmark_checks import FLAT_WIDTHS
+from handsyn.landmark_checks import check_landmarks as _check
 
 __all__ = [
     "FLEXION_JOINTS", "PAPER_JOINTS", "ABDUCTION_PAIRS", "FLAT_WIDTHS", "check_landmarks", "check_landmark_batch",
@@ -53,12 +54,11 @@ _IDX = {name: (a, j, b) for name, a, j, b in _FLEXION_TRIPLES}
 _ALL_IDX = np.array([(a, j, b) for _, a, j, b in _FLEXION_TRIPLES])
 
 
-FLAT_WIDTHS: dict[int, int] = {2 * N_LANDMARKS: 2, 3 * N_LANDMARKS: 3}
-"""Width of a flat landmark row (42 or 63 values) -> coordinates per landmark (2 or 3)."""
-
 
 def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarray:
     """Return ``landmarks`` as a float array of shape (..., 21, 2|3), or raise :class:`InputError`.
+
+    :func:`handsyn.landmark_checks.check_landmarks` with any leading axes and flat rows.
 
     Parameters
     ----------
@@ -75,33 +75,13 @@ def check_landmarks(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarra
     InputError
         Not numbers, or another shape (the message names the shape given).
     """
-    try:
-        raw = np.asarray(landmarks)
-        lm = None if np.iscomplexobj(raw) else raw.astype(float, copy=False)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be an array of numbers of shape (n, 21, 2|3) or flat rows (n, 42|63): "
-                         f"{exc}") from None
-    if lm is None:
-        raise InputError(f"{name} must be real numbers, got complex values")
-    if lm.ndim in (1, 2) and lm.shape[-1] in FLAT_WIDTHS:    # 42 / 63 wide: never (21, 2|3), so never ambiguous
-        return lm.reshape(lm.shape[:-1] + (N_LANDMARKS, FLAT_WIDTHS[lm.shape[-1]]))
-    if lm.ndim < 2 or lm.shape[-2] != N_LANDMARKS or lm.shape[-1] not in (2, 3):
-        raise InputError(f"{name} must have shape (n, 21, 2) or (n, 21, 3) (one hand: (21, 2|3)), or be flat rows "
-                         f"(n, 42) x0, y0, ..., x20, y20 or (n, 63) x0, y0, z0, ..., x20, y20, z20 as the landmark "
-                         f"tables hold them; got shape {lm.shape}")
-    return lm
+    return _check(landmarks, name=name, lead="...", flat=True)
 
 
 def check_landmark_batch(landmarks: np.ndarray, name: str = "landmarks") -> np.ndarray:
     """:func:`check_landmarks` as a batch (n, 21, 2|3): one hand (21, 2|3) or one flat row (42|63,) gains the
     batch axis; more leading axes are an :class:`InputError` naming the shape."""
-    lm = check_landmarks(landmarks, name)
-    if lm.ndim == 2:
-        lm = lm[None]
-    if lm.ndim != 3:
-        raise InputError(f"{name} must be a batch of hands (n, 21, 2) / (n, 21, 3) or flat rows (n, 42) / (n, 63), "
-                         f"got shape {np.shape(landmarks)}")
-    return lm
+    return _check(landmarks, name=name, lead="n", flat=True, promote=True)
 
 
 def to_pixels(landmarks: np.ndarray, width: float | np.ndarray, height: float | np.ndarray) -> np.ndarray:
@@ -276,9 +256,7 @@ def all_joint_angles(landmarks: np.ndarray) -> np.ndarray:
     ndarray, shape (..., 20)
         Degrees.
     """
-    lm = check_landmarks(landmarks)
-    if lm.shape[-1] != 3:
-        raise InputError(f"all_joint_angles needs 3-D landmarks, got shape {lm.shape}")
+    lm = _check(landmarks, name="all_joint_angles (3-D landmarks)", dims=(3,), lead="...", flat=True)
     p = lm[..., _ALL_IDX, :]                                   # (..., 15, 3 landmarks, 3)
     flex = _angle(p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 1, :])
     d = lm[..., 9, :2] - lm[..., 0, :2]

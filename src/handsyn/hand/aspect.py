@@ -21,8 +21,8 @@ import itertools
 
 import numpy as np
 
-from handsyn.errors import InputError
 from handsyn.hand.angles import check_landmarks
+from handsyn.landmark_checks import check_landmarks as check_shaped
 
 __all__ = ["CANONICAL_PALM", "PALM_JOINTS", "PALM_PAIRS", "Z_GAIN", "apply_aspect", "estimate_aspect",
            "palm_rigidity"]
@@ -41,9 +41,7 @@ ASPECT_GRID = np.exp(np.linspace(np.log(0.3), np.log(3.3), 241))
 
 
 def _palm_deltas(landmarks: np.ndarray) -> np.ndarray:
-    lm = check_landmarks(landmarks)
-    if lm.ndim != 3 or lm.shape[-1] != 3:
-        raise InputError(f"aspect estimation needs 3-D landmarks of shape (n, 21, 3), got {lm.shape}")
+    lm = check_shaped(landmarks, name="aspect estimation (3-D landmarks)", dims=(3,), flat=True)
     return lm[:, PALM_PAIRS[:, 1]] - lm[:, PALM_PAIRS[:, 0]]
 
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handsyn.errors import InputError
-from handsyn.hand.angles import check_landmarks
 from handsyn.hand_topology import FINGERS, FINGERTIPS, MCP
+from handsyn.landmark_checks import check_landmarks
 
 __all__ = ["DIGIT_BASES", "palm_axes", "finger_directions"]
 
@@ -60,9 +59,7 @@ def finger_directions(landmarks: np.ndarray, side: int = 17, fingers: tuple[str,
         Unit vectors, palm-frame coordinates (x across the palm towards the index, y towards the fingers,
         z out of the palm for a right hand). NaN where the palm or a digit is degenerate.
     """
-    lm = check_landmarks(landmarks)
-    if lm.shape[-1] != 3:
-        raise InputError(f"finger_directions needs 3-D landmarks, got shape {lm.shape}")
+    lm = check_landmarks(landmarks, name="finger_directions (3-D landmarks)", dims=(3,), lead="...", flat=True)
     R = palm_axes(lm[..., 0, :], lm[..., 5, :], lm[..., 9, :], lm[..., side, :])
     tips = [FINGERTIPS[f] for f in fingers]
     bases = [DIGIT_BASES[f] for f in fingers]

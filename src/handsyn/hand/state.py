@@ -9,7 +9,9 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import HUMAN_ANGLES, PAPER_JOINTS, all_joint_angles
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled
+from handsyn.landmark_checks import check_finite_frames, check_landmarks, shape_error
 
 __all__ = ["HandState", "HandAngles", "HUMAN_ANGLES", "ABDUCTION_NAMES", "PAPER_ANGLE_INDEX", "human_angle_index",
            "angles_from_paper_posture"]
@@ -84,11 +86,7 @@ class HandState:
         InputError
             Wrong shape, or non-finite landmarks / posture.
         """
-        lm = np.asarray(landmarks, dtype=float)
-        if lm.shape != (21, 3):
-            raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
-        if not np.all(np.isfinite(lm)):
-            raise InputError("hand landmarks contain NaN or inf")
+        lm = check_landmarks(landmarks, name="hand landmarks", dims=(3,), lead=None, allow_nan=False)
         with np.errstate(all="ignore"):
             ang = all_joint_angles(lm)
         if not np.all(np.isfinite(ang)):
@@ -131,7 +129,7 @@ class HandAngles:
         self._kernels: ModuleType | None = None
         if self.jit:    # imported here: ``handsyn.hand`` itself loads no compiler
             self._kernels = importlib.import_module("handsyn.hand._kernels")
-            self._kernels.checked_angles(np.zeros((21, 3)), np.empty(len(HUMAN_ANGLES)))
+            self._kernels.checked_angles(np.zeros((N_LANDMARKS, 3)), np.empty(len(HUMAN_ANGLES)))
 
     def angles(self, landmarks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Checked landmarks (21, 3) float and their angles (len(HUMAN_ANGLES),) deg."""
@@ -139,12 +137,12 @@ class HandAngles:
             state = HandState.from_landmarks(landmarks)
             return state.landmarks, state.angles_deg
         lm = np.ascontiguousarray(landmarks, dtype=float)
-        if lm.shape != (21, 3):
-            raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+        if lm.shape != (N_LANDMARKS, 3):   # per frame: the shape compared here, the message the shared one
+            raise shape_error(lm.shape, name="hand landmarks", dims=(3,), lead=None)
         ang = np.empty(len(HUMAN_ANGLES))
         status = self._kernels.checked_angles(lm, ang)
         if status == self._kernels.LANDMARKS_NOT_FINITE:
-            raise InputError("hand landmarks contain NaN or inf")
+            check_finite_frames(lm, name="hand landmarks")
         if status == self._kernels.ANGLES_NOT_FINITE:
             raise InputError("hand landmarks are degenerate (joint angles are not finite)")
         return lm, ang

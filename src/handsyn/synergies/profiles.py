@@ -19,6 +19,7 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles
+from handsyn.landmark_checks import check_landmarks
 from handsyn.synergies._checks import as_profile, as_vector
 
 __all__ = [
@@ -198,9 +199,7 @@ def landmarks_to_velocity_profile(landmarks: np.ndarray, n_samples: int = DEFAUL
     ndarray, shape (11, T)
         Degrees per sample; the first frame is the reference posture.
     """
-    lm = np.asarray(landmarks, dtype=float)
-    if lm.ndim != 3:
-        raise InputError(f"landmarks: expected shape (n_frames, 21, 2|3), got {lm.shape}")
+    lm = check_landmarks(landmarks, lead="n_frames")
     return angles_to_velocity_profile(paper_joint_angles(lm), n_samples, timestamps_ms, smooth_frames)
 
 
@@ -216,14 +215,11 @@ def end_posture_from_landmarks(landmarks: np.ndarray) -> np.ndarray:
     ndarray, shape (11,)
         Degrees. Frames with NaN are ignored; all-NaN input raises :class:`InputError`.
     """
-    lm = np.asarray(landmarks, dtype=float)
-    if lm.ndim == 2:
-        lm = lm[None]
-    if lm.ndim != 3 or lm.shape[0] == 0:
-        raise InputError(f"landmarks: expected shape (n_frames, 21, 2|3), got {lm.shape}")
+    lm = check_landmarks(landmarks, lead="n_frames", promote=True)
     ok = np.isfinite(lm).all(axis=(1, 2))
     if not ok.any():
-        raise InputError("landmarks: every frame holds NaN (no hand in any frame)")
+        raise InputError(f"landmarks: {len(lm)} of {len(lm)} frames hold NaN or infinite values (no hand in any "
+                         f"frame)")
     return np.median(paper_joint_angles(lm[ok]), axis=0)
 
 

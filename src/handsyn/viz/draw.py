@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.hand_topology import FINGER_CHAINS, HAND_CONNECTIONS, N_LANDMARKS
+from handsyn.hand_topology import FINGER_CHAINS, HAND_CONNECTIONS
+from handsyn.landmark_checks import check_landmarks
 
 __all__ = ["FINGER_COLORS", "PALM_COLOR", "draw_hand", "draw_caption", "landmarks_to_pixels"]
 
@@ -42,9 +43,7 @@ def landmarks_to_pixels(landmarks: np.ndarray, width: int, height: int, normaliz
     -------
     ndarray, shape (21, 2), float
     """
-    lm = np.asarray(landmarks, dtype=float)
-    if lm.shape not in ((N_LANDMARKS, 2), (N_LANDMARKS, 3)):
-        raise InputError(f"landmarks must have shape (21, 2) or (21, 3), got {lm.shape}")
+    lm = check_landmarks(landmarks, lead=None)
     xy = lm[:, :2]
     return xy * np.array([width, height], dtype=float) if normalized else xy.copy()
 

@@ -23,6 +23,8 @@ import numpy as np
 
 from handsyn.datasets.trajectory import MAX_COORDINATE  # largest |coordinate|, any unit
 from handsyn.errors import InputError
+from handsyn.hand_topology import N_LANDMARKS
+from handsyn.landmark_checks import check_finite_frames, check_landmarks
 
 __all__ = [
     "F_NAMES", "N_SEQUENCE_FEATURES", "N_STATIC_FEATURES", "N_JOINT_FEATURES", "palm_centre", "hand_length",
@@ -39,7 +41,7 @@ F_NAMES: tuple[str, ...] = (
     + tuple(f"f3_{a}" for a in "xyz") + tuple(f"f4_{a}" for a in "xyz") + tuple(f"f5_{a}" for a in "xyz"))
 N_SEQUENCE_FEATURES = 18
 N_STATIC_FEATURES = 15  # F1-F4
-N_JOINT_FEATURES = N_SEQUENCE_FEATURES + 63 + 3
+N_JOINT_FEATURES = N_SEQUENCE_FEATURES + 3 * N_LANDMARKS + 3
 
 
 def check_sequence(landmarks: np.ndarray, name: str = "sequence", min_frames: int = 1,
@@ -51,18 +53,13 @@ def check_sequence(landmarks: np.ndarray, name: str = "sequence", min_frames: in
     InputError
         Wrong shape or joint count, fewer than ``min_frames`` frames, or NaN / infinite values (naming the frame).
     """
-    arr = np.asarray(landmarks, dtype=float)
-    if arr.ndim != 3 or arr.shape[1] != 21 or arr.shape[2] not in dims:
-        hint = " (SHREC'17 22-joint skeletons: map them with shrec_to_mediapipe)" if arr.ndim == 3 and \
-            arr.shape[1] == 22 else ""
-        raise InputError(f"{name}: expected landmarks of shape (frames, 21, {'|'.join(map(str, dims))}), "
-                         f"got {arr.shape}{hint}")
+    shape = np.shape(landmarks)
+    hint = " (SHREC'17 22-joint skeletons: map them with shrec_to_mediapipe)" if len(shape) == 3 and \
+        shape[1] == 22 else ""
+    arr = check_landmarks(landmarks, name=name, dims=dims, lead="frames", hint=hint)
     if arr.shape[0] < min_frames:
         raise InputError(f"{name}: has {arr.shape[0]} frame(s), the model needs at least {min_frames}")
-    bad = ~np.isfinite(arr).all(axis=(1, 2))
-    if bad.any():
-        raise InputError(f"{name}: NaN or infinite landmarks in frame {int(np.flatnonzero(bad)[0])} "
-                         f"({int(bad.sum())} bad frame(s)); drop or interpolate them first")
+    check_finite_frames(arr, name=name, advice="; drop or interpolate them first")
     huge = (np.abs(arr) > MAX_COORDINATE).any(axis=(1, 2))
     if huge.any():
         f = int(np.flatnonzero(huge)[0])
@@ -117,9 +114,7 @@ def static_features(landmarks: np.ndarray, scale: np.ndarray | float | None = No
     scale : float or ndarray (...,), optional
         Hand length to divide F1 by; default the per-frame :func:`hand_length`.
     """
-    lm = np.asarray(landmarks, dtype=float)
-    if lm.ndim < 2 or lm.shape[-2] != 21 or lm.shape[-1] not in (2, 3):
-        raise InputError(f"expected landmarks of shape (..., 21, 2|3), got {lm.shape}")
+    lm = check_landmarks(landmarks, lead="...")
     scale = hand_length(lm) if scale is None else np.asarray(scale, dtype=float)
     scale = np.where(scale > 1e-12, scale, 1.0)
     palm = palm_centre(lm)

@@ -20,6 +20,8 @@ import numpy as np
 
 from handsyn.errors import HandsynError, InputError
 from handsyn.gestures.dynamic.decision import check_margin
+from handsyn.hand_topology import N_LANDMARKS
+from handsyn.landmark_checks import check_landmarks
 from handsyn.robot_tasks import TASKS  # re-exported: the vocabulary lives at the foundation (handsyn.robot_tasks)
 
 __all__ = ["TASKS", "START", "STOP", "DETECTED", "GARBAGE_EVENT", "StreamFrame", "Event", "LoopStats",
@@ -88,7 +90,7 @@ class CircularBuffer:
     frame_shape : tuple of int
     """
 
-    def __init__(self, capacity: int, frame_shape: tuple[int, ...] = (21, 3)):
+    def __init__(self, capacity: int, frame_shape: tuple[int, ...] = (N_LANDMARKS, 3)):
         if capacity < 1:
             raise InputError(f"buffer capacity must be >= 1, got {capacity}")
         self._data = np.empty((capacity, *frame_shape))
@@ -124,10 +126,7 @@ class CircularBuffer:
 def _valid(lm: Any) -> np.ndarray | None:
     if lm is None:
         return None
-    a = np.asarray(lm, dtype=float)
-    if a.shape != (21, 3) or not np.isfinite(a).all():
-        raise ValueError(f"bad hand landmarks (shape {a.shape}, finite {bool(np.isfinite(a).all())})")
-    return a
+    return check_landmarks(lm, name="hand landmarks", dims=(3,), lead=None, allow_nan=False)
 
 
 class GestureStateMachine:

@@ -26,6 +26,7 @@ from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.features import check_trajectory, palm_centre
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
+from handsyn.landmark_checks import check_landmarks
 
 __all__ = ["TrajectoryPathClassifier", "path_descriptor_columns", "trajectory_positions", "palm_path"]
 
@@ -39,9 +40,7 @@ def trajectory_positions(x: np.ndarray, name: str = "trajectory") -> np.ndarray:
 
 def palm_path(x: np.ndarray, name: str = "sequence") -> np.ndarray:
     """The palm-centre path (T, 3) of a landmark sequence (T, 21, 3), for the ``"trajectory"`` method on landmarks."""
-    a = np.asarray(x, dtype=float)
-    if a.ndim != 3 or a.shape[1:] != (21, 3):
-        raise InputError(f"{name}: expected landmarks of shape (frames, 21, 3), got {a.shape}")
+    a = check_landmarks(x, name=name, dims=(3,), lead="frames")
     return trajectory_positions(palm_centre(a), name)
 
 

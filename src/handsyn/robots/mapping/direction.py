@@ -26,7 +26,9 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled
+from handsyn.landmark_checks import shape_error
 from handsyn.robots._direction_kernels import (STATUS_DEGENERATE, STATUS_OK, direction_map_kernel,
                                                direction_solve_kernel, pack_direction_task)
 from handsyn.robots._vector_kernels import tree_points
@@ -180,7 +182,7 @@ class DirectionRetargeting(Mapping):
                 return self._fall_back(f"its compiled kinematics differ from MuJoCo's by {gap:.3g}")
         # compile / load the per-frame kernel now, not on the first frame
         q = spec.neutral.copy()
-        direction_map_kernel(np.zeros((21, 3)), np.zeros(self.prior.weights.shape[1]), 1.0, False, 0,
+        direction_map_kernel(np.zeros((N_LANDMARKS, 3)), np.zeros(self.prior.weights.shape[1]), 1.0, False, 0,
                              self._tree_i, self._tree_f, self._task_i, self._task_f, q, self._info)
         return True
 
@@ -326,8 +328,8 @@ class DirectionRetargeting(Mapping):
             self.q = self.solve_reference(person, prior, prior if self.q is None else self.q)
             return self.q
         lm = np.ascontiguousarray(landmarks, dtype=float)
-        if lm.shape != (21, 3):
-            raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+        if lm.shape != (N_LANDMARKS, 3):
+            raise shape_error(lm.shape, name="hand landmarks", dims=(3,), lead=None)
         mirror = -1.0 if handedness and self.spec.handedness and handedness.lower() != self.spec.handedness else 1.0
         warm = self.q is not None
         q = self._buffer if warm else np.empty(self.spec.n_joints)

@@ -19,7 +19,9 @@ import os
 import numpy as np
 
 from handsyn.errors import InputError
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled
+from handsyn.landmark_checks import shape_error
 from handsyn.robots._vector_kernels import (STATUS_DEGENERATE, STATUS_OK, pack_task, tree_points,
                                             vector_map_kernel, vector_solve_kernel)
 from handsyn.robots.kinematic_tree import KinematicTree, UnsupportedKinematics
@@ -150,7 +152,7 @@ class VectorRetargeting(Mapping):
                 return self._fall_back(f"its compiled tip kinematics differ from MuJoCo's by {gap:.3g}")
         q = spec.neutral.copy()
         # the per-frame kernel (solve() alone, not on the per-frame path, compiles or loads on its first call)
-        vector_map_kernel(np.zeros((21, 3)), 1.0, 0, self._tree_i, self._tree_f, self._task_i, self._task_f, q,
+        vector_map_kernel(np.zeros((N_LANDMARKS, 3)), 1.0, 0, self._tree_i, self._tree_f, self._task_i, self._task_f, q,
                           self._info)
         return True
 
@@ -289,8 +291,8 @@ class VectorRetargeting(Mapping):
         when :attr:`jit`, else :meth:`human_vectors` + :meth:`solve_reference`."""
         if self.jit:
             lm = np.ascontiguousarray(landmarks, dtype=float)
-            if lm.shape != (21, 3):
-                raise InputError(f"hand landmarks must have shape (21, 3), got {lm.shape}")
+            if lm.shape != (N_LANDMARKS, 3):
+                raise shape_error(lm.shape, name="hand landmarks", dims=(3,), lead=None)
             h = handedness
             mirror = -1.0 if h and self.spec.handedness and h.lower() != self.spec.handedness else 1.0
             q = self.q.copy()
