@@ -19,6 +19,7 @@ import pandas as pd
 
 from handsyn.datasets.landmark_table import _first_line, _to_numeric, coord_columns, validate_landmark_table
 from handsyn.errors import InputError, decode_utf8, excerpt
+from handsyn.hand_topology import N_LANDMARKS
 
 __all__ = ["read_kazuhito_keypoints", "read_kazuhito_labels", "read_asl_letters",
            "read_text", "is_number", "read_npz"]
@@ -87,8 +88,9 @@ def read_kazuhito_keypoints(path: str | os.PathLike[str], labels: str | os.PathL
         raw = pd.read_csv(p, header=None)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError, ValueError) as exc:
         raise InputError(f"{p}: cannot read Kazuhito keypoint CSV ({_first_line(exc)})") from None
-    if raw.shape[1] != 43:
-        raise InputError(f"{p}: expected 43 columns (class id + 21 x (x, y)), found {raw.shape[1]}")
+    if raw.shape[1] != 1 + 2 * N_LANDMARKS:
+        raise InputError(f"{p}: expected {1 + 2 * N_LANDMARKS} columns (class id + {N_LANDMARKS} x (x, y)), found "
+                         f"{raw.shape[1]}")
     values = raw.apply(_to_numeric)
     bad = values.isna().to_numpy() | ~np.isfinite(values.to_numpy(dtype=float))
     if bad.any():

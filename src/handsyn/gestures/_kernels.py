@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from handsyn.gestures.static_rules import UNKNOWN, StaticRuleRecognizer
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled, njit
 
 __all__ = ["FrameRuleRecognizer", "common_proba_kernel", "rule_cues_kernel"]
@@ -32,12 +33,12 @@ def rule_cues_kernel(lm: np.ndarray, width: float, height: float, params: np.nda
     lm (21, 3) image-normalised landmarks; params = (finger_open, finger_closed, thumb_open, up_below_deg,
     down_above_deg, apart_above_deg); out (7,) int64.
     """
-    for i in range(21):
+    for i in range(N_LANDMARKS):
         for c in range(3):
             if not math.isfinite(lm[i, c]):
                 return -1
-    p = np.empty((21, 3))
-    for i in range(21):
+    p = np.empty((N_LANDMARKS, 3))
+    for i in range(N_LANDMARKS):
         p[i, 0] = lm[i, 0] * width
         p[i, 1] = lm[i, 1] * height
         p[i, 2] = lm[i, 2] * width
@@ -95,13 +96,13 @@ def common_proba_kernel(lm: np.ndarray, width: float, height: float, mean: np.nd
     then :func:`~handsyn.gestures.common.finger_check` (``fist``, ``none``: class indices, -1 when absent).
     lm (21, 3) image-normalised landmarks, width/height in pixels.
     """
-    for i in range(21):
+    for i in range(N_LANDMARKS):
         for c in range(2):
             if not math.isfinite(lm[i, c]):
                 return -1
-    x = np.empty(21)
-    y = np.empty(21)
-    for i in range(21):
+    x = np.empty(N_LANDMARKS)
+    y = np.empty(N_LANDMARKS)
+    for i in range(N_LANDMARKS):
         x[i] = (lm[i, 0] - lm[0, 0]) * width
         y[i] = (lm[i, 1] - lm[0, 1]) * height
     palm = math.sqrt(x[9] * x[9] + y[9] * y[9])
@@ -212,7 +213,8 @@ class FrameRuleRecognizer:
         self._scores = [float(v) for v in 1.0 - mm[np.arange(len(mm)), best] / combos.shape[1]]
         self._cues = np.empty(7, dtype=np.int64)
         if self.jit:
-            self.predict_one(np.full((21, 3), 0.5) + np.arange(63).reshape(21, 3) * 1e-3, (640, 480))
+            warm = np.full((N_LANDMARKS, 3), 0.5) + np.arange(3 * N_LANDMARKS).reshape(N_LANDMARKS, 3) * 1e-3
+            self.predict_one(warm, (640, 480))
 
     def predict_one(self, image_landmarks: np.ndarray, image_size: tuple[float, float] | None = None) -> str:
         """Gesture of one frame: ``image_landmarks`` (21, 3) normalised with ``image_size`` (width, height) pixels,
@@ -229,7 +231,7 @@ class FrameRuleRecognizer:
             return str(names[0]), float(score[0])
         lm = np.ascontiguousarray(image_landmarks, dtype=float)
         code = -1
-        if lm.shape == (21, 3):
+        if lm.shape == (N_LANDMARKS, 3):
             if image_size is None:
                 code = rule_cues_kernel(lm, 1.0, 1.0, self._params, _RATIO_FROM, _RATIO_TO, self._cues)
             else:

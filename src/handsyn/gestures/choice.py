@@ -23,6 +23,7 @@ from handsyn.gestures._kernels import FrameRuleRecognizer, common_proba_kernel
 from handsyn.gestures.common import _FINGER_OPEN, CommonGestureClassifier, load_static_model
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_rules import StaticRuleRecognizer
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled
 
 __all__ = ["DEFAULT_GESTURES", "GESTURE_CHOICES", "GESTURES_HELP", "CommonFrameRecognizer",
@@ -90,7 +91,8 @@ class CommonFrameRecognizer:
                           self._index("closed_fist") if loaded.check_fingers else -1, self._index("none"),
                           float(_FINGER_OPEN))
             self._proba = np.empty(len(self.classes))
-            self.predict_one(np.full((21, 3), 0.5) + np.arange(63).reshape(21, 3) * 1e-3, (640, 480))
+            warm = np.full((N_LANDMARKS, 3), 0.5) + np.arange(3 * N_LANDMARKS).reshape(N_LANDMARKS, 3) * 1e-3
+            self.predict_one(warm, (640, 480))
 
     def _index(self, label: str) -> int:
         return self.classes.index(label) if label in self.classes else -1
@@ -100,7 +102,7 @@ class CommonFrameRecognizer:
         """Gesture and its probability (``handedness`` is not needed: mirror images are the same gesture)."""
         if self.jit and image_size is not None:
             lm = np.ascontiguousarray(image_landmarks, dtype=float)
-            if lm.shape == (21, 3):
+            if lm.shape == (N_LANDMARKS, 3):
                 best = common_proba_kernel(lm, float(image_size[0]), float(image_size[1]), *self._args, self._proba)
                 if best >= 0:
                     return self.classes[best], float(self._proba[best])

@@ -35,7 +35,7 @@ from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand.directions import DIGIT_BASES, finger_directions  # noqa: E402
 from handsyn.hand.depth import DEPTH_GAIN, scale_depth  # noqa: E402
 from handsyn.hand.flexion import digit_flexion, flexion_class  # noqa: E402
-from handsyn.hand_topology import FINGERS, FINGERTIPS  # noqa: E402
+from handsyn.hand_topology import FINGERS, FINGERTIPS, N_LANDMARKS  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
 from handsyn.robots.spec import RobotSpec  # noqa: E402
 
@@ -161,7 +161,7 @@ class RobotFingerDirections:
         of the person's takes their normalised mean direction.
         """
         lm = self.mirrored(landmarks, handedness)
-        if lm.shape == (21, 3):   # one hand, the per-frame case: the robots' own palm_frame, no broadcasting
+        if lm.shape == (N_LANDMARKS, 3):   # one hand, the per-frame case: the robots' own palm_frame, no broadcasting
             d = lm[self._tips] - lm[self._bases]
             h = (d / np.sqrt((d * d).sum(axis=1, keepdims=True))) @ palm_frame(lm[0], lm[5], lm[9],
                                                                                 lm[self.side_landmark])

@@ -23,6 +23,7 @@ from handsyn.capture import HandLandmarkDetector, iter_frames
 from handsyn.datasets.landmark_table import coord_columns, world_columns
 from handsyn.errors import HandsynError, InputError
 from handsyn.gestures.dynamic.state_machine import DETECTED, Event, GestureStateMachine, LoopStats, StreamFrame
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.link import LinkError
 from handsyn.runtime.robot_link import RobotLink
 from handsyn.runtime.stream import FrameQueue, Pacer, Producer, detect_or_skip
@@ -175,7 +176,7 @@ def frames_from_table(df: Any, name: str = "table") -> Iterator[StreamFrame]:
         ts = float(g["timestamp_ms"].iloc[0]) if "timestamp_ms" in cols else float(k)
         hands: dict[str, np.ndarray] = {}
         for _, row in g.iterrows():
-            hands[str(row["handedness"])] = row[use].to_numpy(dtype=float).reshape(21, 3)
+            hands[str(row["handedness"])] = row[use].to_numpy(dtype=float).reshape(N_LANDMARKS, 3)
         yield StreamFrame(ts, hands.get("Left"), hands.get("Right"))
 
 
@@ -188,7 +189,7 @@ def frames_from_capture(source: Any, model_path: Any = None) -> Iterator[StreamF
         for fr in iter_frames(source):
             obs = detect_or_skip(det, fr)
             if obs is None:
-                bad = np.full((21, 3), math.nan)
+                bad = np.full((N_LANDMARKS, 3), math.nan)
                 yield StreamFrame(fr.timestamp_ms, bad, bad)
                 continue
             hands = {o.handedness: o.world_landmarks for o in obs}

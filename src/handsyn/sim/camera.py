@@ -24,6 +24,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from handsyn.errors import InputError  # noqa: E402
+from handsyn.hand_topology import N_LANDMARKS  # noqa: E402
 from handsyn.robots.kinematics import palm_frame  # noqa: E402
 from handsyn.robots.spec import RobotSpec  # noqa: E402
 
@@ -62,7 +63,7 @@ def person_palm_axes(landmarks: np.ndarray, handedness: str | None = None, robot
         Columns: palm x (towards the index), y (wrist to middle knuckle), z (palm normal) in camera axes.
     """
     lm = np.asarray(landmarks, dtype=float)
-    if lm.shape != (21, 3) or not np.all(np.isfinite(lm[[0, 5, 9, side]])):
+    if lm.shape != (N_LANDMARKS, 3) or not np.all(np.isfinite(lm[[0, 5, 9, side]])):
         return None
     if handedness and robot_handedness and handedness.lower() != robot_handedness.lower():
         lm = lm * np.array([-1.0, 1.0, 1.0])

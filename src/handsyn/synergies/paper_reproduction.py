@@ -25,6 +25,7 @@ from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError
 from handsyn.evaluation import cyclic_splits
 from handsyn.hand.angles import PAPER_JOINTS, to_pixels
+from handsyn.hand_topology import N_LANDMARKS
 from handsyn.synergies.bank import paper_shifts
 from handsyn.synergies.extraction import TimeVaryingSynergies
 from handsyn.synergies.gesture_table import synthetic_gesture_postures, synthetic_gesture_profiles
@@ -167,7 +168,7 @@ def asl_letter_profiles(path: str | os.PathLike[str], n_samples: int = DEFAULT_N
     if not p.is_file():
         raise InputError(f"{p}: asl_letters.csv not found")
     df = pd.read_csv(p)
-    cols = [f"{a}{i}" for i in range(21) for a in "xyz"]
+    cols = [f"{a}{i}" for i in range(N_LANDMARKS) for a in "xyz"]
     missing = [c for c in ["label", *cols] if c not in df.columns]
     if missing:
         raise InputError(f"{p}: missing columns {', '.join(missing[:4])}")
@@ -176,7 +177,7 @@ def asl_letter_profiles(path: str | os.PathLike[str], n_samples: int = DEFAULT_N
         rows = df[df["label"].astype(str) == g]
         if len(rows) == 0:
             continue
-        lm = to_pixels(rows[cols].to_numpy(float).reshape(-1, 21, 3), *image_size)
+        lm = to_pixels(rows[cols].to_numpy(float).reshape(-1, N_LANDMARKS, 3), *image_size)
         names.append(g)
         profiles.append(posture_to_velocity_profile(end_posture_from_landmarks(lm), n_samples))
     if len(names) < 3:

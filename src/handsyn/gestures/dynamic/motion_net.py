@@ -32,14 +32,15 @@ from handsyn.gestures.dynamic.features import check_sequence, hand_length, palm_
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
 from handsyn.gestures.dynamic.motion_net_train import require_torch, train_motion_net
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, resample_sequence
+from handsyn.hand_topology import N_LANDMARKS
 
 __all__ = ["N_POSE_FEATURES", "pose_features", "net_inputs", "layer_shapes", "motion_net_forward",
            "MotionNetClassifier", "NetEnsembleClassifier"]
 
-N_POSE_FEATURES = 63
+N_POSE_FEATURES = 3 * N_LANDMARKS
 N_PAIRS = 210
 N_PATH_DISTANCE_FEATURES = 101   # path_distance_features: F1-F5 (18) + paths (63) + key distances (20)
-_PAIR_I, _PAIR_J = np.triu_indices(21, 1)
+_PAIR_I, _PAIR_J = np.triu_indices(N_LANDMARKS, 1)
 LEAK = 0.2
 MAX_FILTERS = 1024
 
@@ -68,7 +69,7 @@ def net_inputs(poses: np.ndarray, n_frames: int = 32) -> tuple[np.ndarray, np.nd
     jcd : ndarray (n_frames, 210)
         Distance of every landmark pair (upper triangle, row-major), hand lengths.
     """
-    p = resample_sequence(poses, n_frames).reshape(n_frames, 21, 3)
+    p = resample_sequence(poses, n_frames).reshape(n_frames, N_LANDMARKS, 3)
     return p, np.linalg.norm(p[:, _PAIR_I] - p[:, _PAIR_J], axis=-1)
 
 
@@ -340,7 +341,7 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
     @staticmethod
     def _temporal_features(X: Sequence[np.ndarray]) -> list[np.ndarray]:
         # the path + distance features are invariant to the pose normalisation (translation, hand-length scale)
-        return [path_distance_features(x.reshape(len(x), 21, 3)) for x in X]
+        return [path_distance_features(x.reshape(len(x), N_LANDMARKS, 3)) for x in X]
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "NetEnsembleClassifier":
         """Fit both members on pose sequences (list of (T, 63)) and labels."""

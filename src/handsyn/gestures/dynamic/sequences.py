@@ -19,6 +19,7 @@ from handsyn.datasets.point_history import read_point_history
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.datasets.trajectory import read_trajectory_table
 from handsyn.errors import InputError
+from handsyn.hand_topology import N_LANDMARKS
 
 __all__ = ["SequenceSet", "FORMATS", "load_sequences", "sequences_from_table"]
 
@@ -94,7 +95,7 @@ def sequences_from_table(df: pd.DataFrame, hand: str | None = None, name: str = 
     for k, g in df.groupby(key, sort=False):
         if order:
             g = g.sort_values(order, kind="stable")
-        arr = g[cols].to_numpy(dtype=float).reshape(len(g), 21, 3)
+        arr = g[cols].to_numpy(dtype=float).reshape(len(g), N_LANDMARKS, 3)
         ids.append(str(k))
         seqs.append(arr)
         if "label" in g.columns:
