@@ -72,11 +72,14 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
     "SparseSynergyReconstructor": "input is velocity profiles (n_gestures, n_joints, T)",
     "TimeVaryingSynergies": "input is velocity profiles (n_gestures, n_joints, T)",
     "TemporalFeatureClassifier": "input is a list of feature sequences (T_i, F) of different lengths",
-    "HMMGestureClassifier": "input is a list of feature sequences (T_i, F) of different lengths",
+    "HMMGestureClassifier": "input is a list of feature sequences (T_i, F) of different lengths, or hmmlearn's "
+                            "(X, lengths)",
     "TrajectoryPathClassifier": "input is a list of raw trajectories (T_i, 2|3) of different lengths",
     "DynamicGestureModel": "input is a list of raw sequences; predict returns (labels, scores)",
-    "DiscreteHMM": "input is a list of integer symbol sequences; score takes one sequence",
-    "HmmlearnHMM": "input is a list of integer symbol sequences; score takes one sequence",
+    "DiscreteHMM": "input is a list of integer symbol sequences or hmmlearn's (X, lengths); score takes one "
+                   "sequence",
+    "HmmlearnHMM": "input is a list of integer symbol sequences or hmmlearn's (X, lengths); score takes one "
+                   "sequence",
     "FusedFeatures": "a row is skeleton frames (3 x joints x frames, joint-major) then hand values: its width and "
                      "layout are fixed by joint_names, n_frames and n_hand",
     "CommonGestureClassifier": "input is landmarks (n, 21, 2|3) plus optional image size / aspect",

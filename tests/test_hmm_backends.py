@@ -58,3 +58,55 @@ def test_bad_symbols_are_named():
         DiscreteHMM(n_states=2).fit([np.array([], dtype=int)])
     with pytest.raises(InputError, match="unknown HMM topology"):
         DiscreteHMM(n_states=2, topology="circular").fit([np.array([0, 1])])
+
+
+# --- hmmlearn's sequence convention (X, lengths) beside the list of sequences -----------------------------------------
+
+@pytest.mark.parametrize("cls", [DiscreteHMM, HmmlearnHMM])
+def test_x_lengths_gives_the_same_model_and_scores_as_the_list(real_symbols, cls):
+    syms, _ = real_symbols
+    X, lengths = np.concatenate(syms)[:, None], [len(s) for s in syms]     # hmmlearn's (n_samples, 1) column
+    listed = cls(n_states=4, n_symbols=12, n_iter=10).fit(syms)
+    stacked = cls(n_states=4, n_symbols=12, n_iter=10).fit(X, lengths=lengths)
+    flat = cls(n_states=4, n_symbols=12, n_iter=10).fit(X[:, 0], lengths=np.array(lengths))
+    for m in (stacked, flat):
+        np.testing.assert_array_equal(m.transmat_, listed.transmat_)
+        np.testing.assert_array_equal(m.emissionprob_, listed.emissionprob_)
+        assert m.n_iter_ == listed.n_iter_
+    total = sum(listed.score(s) for s in syms)
+    assert stacked.score(X, lengths=lengths) == pytest.approx(total, rel=1e-12)
+    assert listed.score(syms[3]) == stacked.score(syms[3])              # one sequence, no lengths: as before
+    if cls is HmmlearnHMM:                                             # hmmlearn's own total on the same data
+        assert stacked.score(X, lengths=lengths) == pytest.approx(stacked.model_.score(X, lengths), rel=1e-9)
+
+
+def test_bad_lengths_are_named(real_symbols):
+    syms, _ = real_symbols
+    X = np.concatenate(syms)
+    with pytest.raises(InputError, match=rf"lengths: sum to {len(X) - 1} but X has {len(X)} samples"):
+        DiscreteHMM(n_states=2).fit(X, lengths=[len(s) for s in syms[:-1]] + [len(syms[-1]) - 1])
+    for bad in ([0, len(X)], [1.5, 2], []):
+        with pytest.raises(InputError, match="lengths: expected positive integers, one per sequence"):
+            DiscreteHMM(n_states=2).fit(X, lengths=bad)
+
+
+def test_classifier_takes_x_lengths_with_the_same_results(shrec17_root):
+    from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
+
+    train = read_shrec17(shrec17_root, gestures=[5, 7], subjects=[2, 3, 4])
+    test = read_shrec17(shrec17_root, gestures=[5, 7], subjects=[25])       # another subject
+    F = [joint_features(s.landmarks) for s in train]
+    y = [str(s.gesture) for s in train]
+    G = [joint_features(s.landmarks) for s in test]
+    yt = [str(s.gesture) for s in test]
+    X, lengths = np.concatenate(F), [len(f) for f in F]
+    Xt, lt = np.concatenate(G), [len(g) for g in G]
+    listed = HMMGestureClassifier(n_states=4, n_iter=10).fit(F, y)
+    stacked = HMMGestureClassifier(n_states=4, n_iter=10).fit(X, y, lengths=lengths)
+    np.testing.assert_array_equal(stacked.bank_.transmat_, listed.bank_.transmat_)
+    np.testing.assert_array_equal(stacked.predict_proba(Xt, lengths=lt), listed.predict_proba(G))
+    np.testing.assert_array_equal(stacked.predict(Xt, lengths=lt), listed.predict(G))
+    assert stacked.score(Xt, yt, lengths=lt) == listed.score(G, yt)
+    for a, b in zip(stacked.predict_with_garbage(Xt, lengths=lt), listed.predict_with_garbage(G)):
+        np.testing.assert_array_equal(a, b)
+    assert np.ptp(listed.predict_proba(G), axis=0).max() > 0.1   # the sequences score differently: not vacuous

@@ -11,17 +11,19 @@ the same data (see ``benchmarks/bench_dynamic.py``).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic._kernels import forward_bank_kernel
 from handsyn.jit import jit_enabled
 
-__all__ = ["DiscreteHMM", "HmmlearnHMM", "HMMBank", "forward_loglik", "forward_loglik_bank", "initial_hmm"]
+__all__ = ["DiscreteHMM", "HmmlearnHMM", "HMMBank", "forward_loglik", "forward_loglik_bank", "initial_hmm",
+           "split_by_lengths"]
 
 _TINY = 1e-300
 
@@ -77,6 +79,37 @@ def _check_symbols(seqs: Sequence[np.ndarray], n_symbols: int | None) -> list[np
                              f"0..{(n_symbols or 0) - 1}")
         out.append(a.astype(np.intp))
     return out
+
+
+def split_by_lengths(X: Any, lengths: Any = None, name: str = "X") -> Any:
+    """hmmlearn's sequence convention ``(X, lengths)`` as the list of sequences the estimators here take.
+
+    Parameters
+    ----------
+    X : array-like (n_samples, ...) or list of arrays
+        All sequences one after the other (hmmlearn), or, with ``lengths`` None, the list of sequences itself
+        (returned as given).
+    lengths : array-like of int (n_sequences,), optional
+        Samples of each sequence; they must sum to ``len(X)``.
+
+    Returns
+    -------
+    list of ndarray, or ``X`` itself when ``lengths`` is None
+    """
+    if lengths is None:
+        return X
+    L = np.asarray(lengths)
+    if L.ndim != 1 or L.size == 0 or not np.issubdtype(L.dtype, np.integer) or (L < 1).any():
+        raise InputError(f"lengths: expected positive integers, one per sequence, got {excerpt(lengths)}")
+    a = np.asarray(X)
+    if a.ndim == 0 or int(L.sum()) != len(a):
+        raise InputError(f"lengths: sum to {int(L.sum())} but {name} has {len(a) if a.ndim else 0} samples")
+    return np.split(a, np.cumsum(L)[:-1])
+
+
+def _symbol_column(pieces: Any) -> Any:
+    # hmmlearn holds categorical symbols as one column (n_samples, 1)
+    return [p[:, 0] if isinstance(p, np.ndarray) and p.ndim == 2 and p.shape[1] == 1 else p for p in pieces]
 
 
 def _forward_backward(start, trans, emit, obs, mask):
@@ -147,7 +180,53 @@ def _forward_by_symbol(start, trans, emit_vmn, obs, rescale_every: int = 8) -> n
         return logc + np.log(a.sum(2)[:, 0])
 
 
-class DiscreteHMM(ShapedInputMixin, BaseEstimator):
+class _CategoricalHMM(ShapedInputMixin, BaseEstimator):
+    """What :class:`DiscreteHMM` and :class:`HmmlearnHMM` share: the parameters, the symbol checks, the start
+    parameters, and sequences given as a list or as hmmlearn's ``(X, lengths)``; a subclass trains
+    (:meth:`_train`) and scores one checked sequence (:meth:`_loglik`)."""
+
+    _input_kind = "sequences"  # a list of integer symbol sequences, or (X, lengths)
+
+    def __init__(self, n_states: int = 5, n_symbols: int | None = None, topology: str = "left-right",
+                 n_iter: int = 50, tol: float = 1e-3, emission_floor: float = 1e-3, random_state: int = 0):
+        self.n_states = n_states
+        self.n_symbols = n_symbols
+        self.topology = topology
+        self.n_iter = n_iter
+        self.tol = tol
+        self.emission_floor = emission_floor
+        self.random_state = random_state
+
+    def fit(self, X: Sequence[np.ndarray] | np.ndarray, y: Any = None, *, lengths: Any = None) -> Any:
+        """Fit to integer symbol sequences: a list of (T_i,) arrays, or hmmlearn's ``X`` (n_samples,) or
+        (n_samples, 1) with ``lengths`` (n_sequences,) (the same model either way)."""
+        sequences = _symbol_column(split_by_lengths(X, lengths))
+        if len(sequences) == 0:
+            raise InputError(f"{type(self).__name__}.fit: no training sequence")
+        seqs = _check_symbols(sequences, self.n_symbols)
+        V = self.n_symbols or int(max(s.max() for s in seqs)) + 1
+        start, trans, emit = initial_hmm(int(self.n_states), V, self.topology,
+                                         np.random.default_rng(self.random_state))
+        self._train(seqs, V, start, trans, emit)
+        return self
+
+    def score(self, X: np.ndarray, lengths: Any = None) -> float:
+        """Log-likelihood of one symbol sequence (T,); with ``lengths`` (hmmlearn's convention), the summed
+        log-likelihood of the sequences ``X`` holds one after the other."""
+        check_is_fitted(self, "emissionprob_")
+        pieces = [X] if lengths is None else _symbol_column(split_by_lengths(X, lengths))
+        seqs = _check_symbols(pieces, self.emissionprob_.shape[1])
+        return float(sum(self._loglik(s) for s in seqs)) if lengths is not None else self._loglik(seqs[0])
+
+    def _train(self, seqs: list[np.ndarray], V: int, start: np.ndarray, trans: np.ndarray,
+               emit: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _loglik(self, s: np.ndarray) -> float:
+        raise NotImplementedError
+
+
+class DiscreteHMM(_CategoricalHMM):
     """A categorical-emission HMM trained by vectorised Baum-Welch.
 
     Parameters
@@ -167,6 +246,9 @@ class DiscreteHMM(ShapedInputMixin, BaseEstimator):
     random_state : int
         Seed of the initial emissions.
 
+    Sequences come as a list of (T_i,) integer arrays or as hmmlearn's ``fit(X, lengths=...)`` /
+    ``score(X, lengths=...)`` (one column of all symbols, and each sequence's length).
+
     Attributes
     ----------
     startprob_ : ndarray (N,)
@@ -177,26 +259,9 @@ class DiscreteHMM(ShapedInputMixin, BaseEstimator):
         Total training log-likelihood after the last iteration.
     """
 
-    _input_kind = "sequences"  # a list of integer symbol sequences
-
-    def __init__(self, n_states: int = 5, n_symbols: int | None = None, topology: str = "left-right",
-                 n_iter: int = 50, tol: float = 1e-3, emission_floor: float = 1e-3, random_state: int = 0):
-        self.n_states = n_states
-        self.n_symbols = n_symbols
-        self.topology = topology
-        self.n_iter = n_iter
-        self.tol = tol
-        self.emission_floor = emission_floor
-        self.random_state = random_state
-
-    def fit(self, sequences: Sequence[np.ndarray], y=None) -> "DiscreteHMM":
-        """Fit to a list of integer symbol sequences (each (T_i,))."""
-        if len(sequences) == 0:
-            raise InputError("DiscreteHMM.fit: no training sequence")
-        seqs = _check_symbols(sequences, self.n_symbols)
-        V = self.n_symbols or int(max(s.max() for s in seqs)) + 1
+    def _train(self, seqs: list[np.ndarray], V: int, start: np.ndarray, trans: np.ndarray,
+               emit: np.ndarray) -> None:
         N = int(self.n_states)
-        start, trans, emit = initial_hmm(N, V, self.topology, np.random.default_rng(self.random_state))
         obs, mask, _ = _pad(seqs)
         prev = -np.inf
         onehot = np.zeros((obs.shape[0], obs.shape[1], V))
@@ -222,38 +287,20 @@ class DiscreteHMM(ShapedInputMixin, BaseEstimator):
             prev = ll
         self.startprob_, self.transmat_, self.emissionprob_ = start, trans, emit
         self.loglik_ = ll
-        return self
 
-    def score(self, sequence: np.ndarray) -> float:
-        """Log-likelihood of one symbol sequence (forward algorithm)."""
-        check_is_fitted(self, "emissionprob_")
-        (s,) = _check_symbols([sequence], self.emissionprob_.shape[1])
+    def _loglik(self, s: np.ndarray) -> float:
+        """Log-likelihood of one checked symbol sequence (forward algorithm)."""
         return forward_loglik(self.startprob_, self.transmat_, self.emissionprob_, s)
 
 
-class HmmlearnHMM(ShapedInputMixin, BaseEstimator):
-    """``hmmlearn.hmm.CategoricalHMM`` behind the :class:`DiscreteHMM` interface (same start parameters)."""
+class HmmlearnHMM(_CategoricalHMM):
+    """``hmmlearn.hmm.CategoricalHMM`` behind the :class:`DiscreteHMM` interface (same parameters, same start
+    parameters, the same two sequence conventions)."""
 
-    _input_kind = "sequences"  # a list of integer symbol sequences
-
-    def __init__(self, n_states: int = 5, n_symbols: int | None = None, topology: str = "left-right",
-                 n_iter: int = 50, tol: float = 1e-3, emission_floor: float = 1e-3, random_state: int = 0):
-        self.n_states = n_states
-        self.n_symbols = n_symbols
-        self.topology = topology
-        self.n_iter = n_iter
-        self.tol = tol
-        self.emission_floor = emission_floor
-        self.random_state = random_state
-
-    def fit(self, sequences: Sequence[np.ndarray], y=None) -> "HmmlearnHMM":
+    def _train(self, seqs: list[np.ndarray], V: int, start: np.ndarray, trans: np.ndarray,
+               emit: np.ndarray) -> None:
         from hmmlearn.hmm import CategoricalHMM  # optional backend, imported on use
 
-        if len(sequences) == 0:
-            raise InputError("HmmlearnHMM.fit: no training sequence")
-        seqs = _check_symbols(sequences, self.n_symbols)
-        V = self.n_symbols or int(max(s.max() for s in seqs)) + 1
-        start, trans, emit = initial_hmm(self.n_states, V, self.topology, np.random.default_rng(self.random_state))
         m = CategoricalHMM(n_components=self.n_states, n_features=V, n_iter=self.n_iter, tol=self.tol,
                            init_params="", params="ste", random_state=self.random_state,
                            emissionprob_prior=1.0 + self.emission_floor)
@@ -263,12 +310,9 @@ class HmmlearnHMM(ShapedInputMixin, BaseEstimator):
         self.model_ = m
         self.startprob_, self.transmat_, self.emissionprob_ = m.startprob_, m.transmat_, m.emissionprob_
         self.n_iter_ = int(m.monitor_.iter)
-        return self
 
-    def score(self, sequence: np.ndarray) -> float:
-        """Log-likelihood of one symbol sequence (hmmlearn's forward algorithm)."""
-        check_is_fitted(self, "model_")
-        (s,) = _check_symbols([sequence], self.emissionprob_.shape[1])
+    def _loglik(self, s: np.ndarray) -> float:
+        """Log-likelihood of one checked symbol sequence (hmmlearn's forward algorithm)."""
         return float(self.model_.score(s[:, None]))
 
 

@@ -21,7 +21,7 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.errors import InputError, excerpt
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin, certainty_from_loglik
-from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM
+from handsyn.gestures.dynamic.hmm import DiscreteHMM, HMMBank, HmmlearnHMM, split_by_lengths
 from handsyn.gestures.dynamic.quantize import (GestureDictionary, calibrate_threshold, compress, histogram_filter,
                                               kmeans, kmeans_silhouette, simplified_silhouette)
 
@@ -89,6 +89,9 @@ class HMMGestureClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, B
         Gap between the two best certainties below which :meth:`predict_with_garbage` says "garbage".
     random_state : int
 
+    Sequences come as a list of (T_i, F) feature arrays, or in hmmlearn's convention: ``X`` (sum T_i, F), all
+    sequences one after the other, with ``lengths=`` (n,) in ``fit``, ``predict``, ``predict_proba``, ``score``...
+
     Attributes
     ----------
     classes_ : ndarray of str (M,)
@@ -140,10 +143,10 @@ class HMMGestureClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, B
         ids = histogram_filter(ids, self.filter_window)
         return compress(ids) if self.compress_repeats else ids
 
-    def symbolize(self, X: Sequence[np.ndarray]) -> list[np.ndarray]:
-        """Global symbol sequences of feature sequences (T_i, F) with the fitted dictionary."""
+    def symbolize(self, X: Sequence[np.ndarray], lengths: Any = None) -> list[np.ndarray]:
+        """Global symbol sequences of feature sequences (T_i, F) (or ``(X, lengths)``) with the fitted dictionary."""
         check_is_fitted(self, "dictionary_")
-        X = check_feature_sequences(X, len(self.scaler_mean_), self.min_frames)
+        X = check_feature_sequences(split_by_lengths(X, lengths), len(self.scaler_mean_), self.min_frames)
         out = []
         for i, x in enumerate(X):
             z = (x - self.scaler_mean_) / self.scaler_scale_
@@ -181,9 +184,11 @@ class HMMGestureClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, B
         return GestureDictionary(np.inf, cent).freeze()
 
     # -- fit / score -----------------------------------------------------------------------------------------
-    def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "HMMGestureClassifier":
-        """Fit from feature sequences ``X`` (list of (T_i, F)) and gesture labels ``y`` (n,)."""
-        X = check_feature_sequences(X, None, self.min_frames)
+    def fit(self, X: Sequence[np.ndarray] | np.ndarray, y: Sequence[Any], *,
+            lengths: Any = None) -> "HMMGestureClassifier":
+        """Fit from feature sequences ``X`` (list of (T_i, F)), or hmmlearn's ``X`` (sum T_i, F) with ``lengths``
+        (n,), and gesture labels ``y`` (n,), one per sequence (the same model either way)."""
+        X = check_feature_sequences(split_by_lengths(X, lengths), None, self.min_frames)
         y = np.asarray([str(v) for v in y])
         if len(y) != len(X):
             raise InputError(f"{len(X)} sequences but {len(y)} labels")
@@ -238,15 +243,29 @@ class HMMGestureClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, B
         self.bank_ = HMMBank.from_models(self.models_)
         return self
 
-    def loglik(self, X: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def loglik(self, X: Sequence[np.ndarray], lengths: Any = None) -> tuple[np.ndarray, np.ndarray]:
         """Forward log-likelihood of each sequence under each gesture HMM: (n, M), and symbol lengths (n,)."""
-        syms = self.symbolize(X)
+        syms = self.symbolize(X, lengths)
         return np.stack([self.bank_.loglik(s) for s in syms]), np.array([len(s) for s in syms])
 
-    def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
+    def predict_proba(self, X: Sequence[np.ndarray], lengths: Any = None) -> np.ndarray:
         """Certainty levels (n, M), columns in :attr:`classes_` order."""
-        ll, lengths = self.loglik(X)
-        return certainty_from_loglik(ll, lengths if self.length_normalised else None)
+        ll, n_symbols = self.loglik(X, lengths)
+        return certainty_from_loglik(ll, n_symbols if self.length_normalised else None)
+
+    def predict(self, X: Sequence[np.ndarray], lengths: Any = None) -> np.ndarray:
+        """Most probable gesture per sequence (no garbage), shape (n,); ``X`` a list or ``(X, lengths)``."""
+        return super().predict(split_by_lengths(X, lengths))
+
+    def predict_with_garbage(self, X: Sequence[np.ndarray], margin: float | None = None, lengths: Any = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`MarginRuleMixin.predict_with_garbage` with ``X`` a list or ``(X, lengths)``."""
+        return super().predict_with_garbage(split_by_lengths(X, lengths), margin)
+
+    def score(self, X: Sequence[np.ndarray], y: Sequence[Any], sample_weight: Any = None,
+              lengths: Any = None) -> float:
+        """Accuracy on sequences ``X`` (a list or ``(X, lengths)``) with labels ``y`` (n,)."""
+        return super().score(split_by_lengths(X, lengths), y, sample_weight)
 
     # -- persistence -----------------------------------------------------------------------------------------
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
