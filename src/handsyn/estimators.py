@@ -42,12 +42,15 @@ class ShapedInputMixin:
         the estimator needs ``y`` (a transformer fitted on labels); classifiers need it anyway.
     ``_binary_only``
         a classifier of exactly two classes.
+    ``_multi_output``
+        a regressor whose target has one column per output (e.g. one per robot joint).
     """
 
     _input_kind: ClassVar[str] = "matrix"
     _input_name: ClassVar[str] = "X"
     _target_required: ClassVar[bool] = False
     _binary_only: ClassVar[bool] = False
+    _multi_output: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -62,6 +65,8 @@ class ShapedInputMixin:
             tags.target_tags.required = True
         if self._binary_only:
             tags.classifier_tags.multi_class = False
+        if self._multi_output:
+            tags.target_tags.multi_output = True
         return tags
 
     def _input_hint(self, message: str, reset: bool) -> str:

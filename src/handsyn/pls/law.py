@@ -28,6 +28,7 @@ from sklearn.cross_decomposition import PLSRegression
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
 from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
+from handsyn.estimators import ShapedInputMixin
 from handsyn.persist import load_model, save_model
 
 __all__ = ["LAW_KIND", "LAW_KIND_VERSION", "PLSControlLaw", "GroupVariance", "parse_groups", "error_summary",
@@ -112,7 +113,7 @@ def _match(patterns: str, names: Sequence[str], spec: str, side: str) -> tuple[s
     return tuple(out)
 
 
-class PLSControlLaw(RegressorMixin, BaseEstimator):
+class PLSControlLaw(ShapedInputMixin, RegressorMixin, BaseEstimator):
     """Affine PLS control law ``y = x A + b``, whole or per sub-synergy group.
 
     Parameters
@@ -138,6 +139,9 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
     n_components_ : list of int
         Components actually used per group.
     """
+
+    _input_name = "PLS control law"
+    _multi_output = True  # Y holds one column per robot joint
 
     def __init__(self, n_components: int = 3, groups: Sequence[str] | None = None,
                  input_names: Sequence[str] | None = None, output_names: Sequence[str] | None = None,
@@ -219,11 +223,6 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
         if len(shape) in (1, 2) and shape[-1] != p:
             raise InputError(f"the law takes {p} inputs ({', '.join(self.input_names_)}), got shape {shape} "
                              f"(X has {shape[-1]} features, but PLSControlLaw is expecting {p} features as input)")
-
-    def __sklearn_tags__(self) -> Any:
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True  # Y holds one column per robot joint
-        return tags
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def errors(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:

@@ -119,8 +119,19 @@ class _GroupedPCA(ShapedInputMixin, BaseEstimator):
 
     _input_name = "X (postures, shape (n_samples, n_joints))"
 
-    def _fit_blocks(self, data: np.ndarray) -> None:
-        # data: (n, n_joints, width) where width is 1 (postures) or T (profiles)
+    def __init__(self, n_synergies: int | None, variance_threshold: float, center: bool,
+                 joint_groups: Mapping[str, Sequence[int | str]] | None, joint_names: Sequence[str] | None) -> None:
+        # the one place the parameters are stored; each subclass's signature gives its own defaults
+        self.n_synergies = n_synergies
+        self.variance_threshold = variance_threshold
+        self.center = center
+        self.joint_groups = joint_groups
+        self.joint_names = joint_names
+
+    def _fit_blocks(self, data: np.ndarray, what: str) -> None:
+        # data: (n, n_joints, width) where width is 1 (postures) or T (profiles); ``what`` names it in messages
+        if self.joint_names is not None and len(self.joint_names) != data.shape[1]:
+            raise InputError(f"{what}: has {data.shape[1]} joints but joint_names has {len(self.joint_names)}")
         if self.n_synergies is None:
             _check_threshold(self.variance_threshold)
         elif isinstance(self.n_synergies, bool) or not isinstance(self.n_synergies, (int, np.integer)) \
@@ -195,18 +206,12 @@ class PosturalSynergies(TransformerMixin, _GroupedPCA):
     def __init__(self, n_synergies: int | None = None, variance_threshold: float = 0.98, center: bool = True,
                  joint_groups: Mapping[str, Sequence[int | str]] | None = None,
                  joint_names: Sequence[str] | None = None) -> None:
-        self.n_synergies = n_synergies
-        self.variance_threshold = variance_threshold
-        self.center = center
-        self.joint_groups = joint_groups
-        self.joint_names = joint_names
+        super().__init__(n_synergies, variance_threshold, center, joint_groups, joint_names)
 
     def fit(self, X: np.ndarray, y: None = None) -> PosturalSynergies:
         """Fit on postures ``X`` of shape (n_samples, n_joints) (>= 2 samples, finite)."""
         X = self._validate(X, reset=True)
-        if self.joint_names is not None and len(self.joint_names) != X.shape[1]:
-            raise InputError(f"X: has {X.shape[1]} joints but joint_names has {len(self.joint_names)}")
-        self._fit_blocks(X[:, :, None])
+        self._fit_blocks(X[:, :, None], "X")
         self.components_ = self.components_full_[:, :, 0]
         self.mean_ = self.mean_full_[:, 0]
         return self
@@ -263,20 +268,14 @@ class TimeVaryingSynergies(TransformerMixin, _GroupedPCA):
     def __init__(self, n_synergies: int | None = None, variance_threshold: float = 0.98, center: bool = False,
                  joint_groups: Mapping[str, Sequence[int | str]] | None = None,
                  joint_names: Sequence[str] | None = None) -> None:
-        self.n_synergies = n_synergies
-        self.variance_threshold = variance_threshold
-        self.center = center
-        self.joint_groups = joint_groups
-        self.joint_names = joint_names
+        super().__init__(n_synergies, variance_threshold, center, joint_groups, joint_names)
 
     def fit(self, profiles: np.ndarray, y: None = None) -> TimeVaryingSynergies:
         """Fit on ``profiles`` of shape (n_gestures, n_joints, T) (>= 1 gesture; >= 2 when centred)."""
         P = as_profiles(profiles, None, "profiles")
         if self.center and P.shape[0] < 2:
             raise InputError("profiles: need at least 2 gestures for a centred PCA")
-        if self.joint_names is not None and len(self.joint_names) != P.shape[1]:
-            raise InputError(f"profiles: have {P.shape[1]} joints but joint_names has {len(self.joint_names)}")
-        self._fit_blocks(P)
+        self._fit_blocks(P, "profiles")
         self.synergies_ = self.components_full_
         self.mean_ = self.mean_full_
         self.n_samples_ = int(P.shape[2])
