@@ -75,11 +75,11 @@ def check_finite_frames(landmarks: np.ndarray, *, name: str = "landmarks", unit:
     advice : str
         Added to the message (e.g. ``"; drop or interpolate them first"``).
     """
-    used = landmarks[..., :coords]
-    if used.ndim == 2:
-        if not np.isfinite(used).all():
-            raise InputError(f"{name}: holds NaN or infinite values{advice}")
+    used = landmarks if coords is None else landmarks[..., :coords]
+    if np.isfinite(used).all():     # the common case in one pass; the frames are counted only for the message
         return
+    if used.ndim == 2:
+        raise InputError(f"{name}: holds NaN or infinite values{advice}")
     bad = ~np.isfinite(used.reshape(-1, used.shape[-2] * used.shape[-1])).all(axis=1)
     if bad.any():
         raise InputError(f"{name}: {int(bad.sum())} of {bad.size} {unit}s hold NaN or infinite values "
