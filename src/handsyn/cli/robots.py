@@ -32,6 +32,18 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     sh.add_argument("name", help="robot name (handsyn robots list) or a robot YAML file")
     sh.add_argument("--json", action="store_true", help="print the robot as JSON")
     sh.set_defaults(func=_show)
+    ad = rs.add_parser("add", help="write a robot (YAML + MJCF) from a URDF hand, with a first mapping guess",
+                       description="Read a URDF hand (MuJoCo's URDF reader; meshes relative to the file or "
+                                   "package://), write NAME.yaml + NAME.xml: the URDF's joints, limits and velocity "
+                                   "limits, a safe posture, position actuators, fingertip sites, and GUESSES (marked "
+                                   "in the YAML) of handedness, digits and the joint map for you to edit. The pair is "
+                                   "loaded back as a shipped hand before anything is written (docs/robots.md).")
+    ad.add_argument("urdf", type=Path, help="the URDF file")
+    ad.add_argument("--name", help="robot name (default: the URDF's robot name, lower case)")
+    ad.add_argument("--out", type=Path, metavar="DIR",
+                    help="folder for NAME.yaml and NAME.xml (default: the first $HANDSYN_ROBOTS folder, else .)")
+    ad.add_argument("--force", action="store_true", help="replace existing files of that name")
+    ad.set_defaults(func=_add)
     sv = rs.add_parser("serve", help="play the robot: a TCP command-link server (simulated or logging)",
                        description="Accept line-delimited JSON commands (docs/link-protocol.md). Binds 127.0.0.1 "
                                    "unless --host says otherwise; a non-loopback --host needs a token (or "
@@ -60,6 +72,24 @@ def _list(args: argparse.Namespace) -> int:
     for name in list_robots():
         spec = load_robot(name)
         print(f"{name:<12} {spec.n_joints:>3} joints  {spec.description}")
+    return 0
+
+
+def _add(args: argparse.Namespace) -> int:
+    require_for("handsyn robots add", (None, "sim"))
+    from handsyn.robots.urdf_robot import add_urdf_robot
+
+    added = add_urdf_robot(args.urdf, out_dir=args.out, name=args.name, force=args.force)
+    spec, g = added.spec, added.guess
+    print(f"wrote {added.yaml} and {added.mjcf}: robot {spec.name!r}, {spec.n_joints} joints, "
+          f"{len(g.fingers)} digits ({', '.join(f.digit for f in g.fingers)}, by {g.digits_by}), "
+          f"handedness {g.handedness or 'unknown'} (guess)")
+    where = added.yaml.parent.resolve()
+    on_path = any(Path(d).resolve() == where for d in os.environ.get("HANDSYN_ROBOTS", "").split(os.pathsep) if d)
+    use = spec.name if on_path else str(added.yaml)
+    print(f"check the GUESS lines of {added.yaml}, then: handsyn robots show {use}; "
+          f"handsyn run --source VIDEO --robot {use} --render out.mp4"
+          + ("" if on_path else f" (or export HANDSYN_ROBOTS={where} to use the name {spec.name})"))
     return 0
 
 

@@ -6,6 +6,7 @@ import json
 import os
 import signal
 import sys
+import tempfile
 import threading
 from pathlib import Path
 from typing import Any, Callable
@@ -46,7 +47,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                     "Prints per-stage latency (median, p99) at the end.",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--source", required=True, help="video file, image folder, or camera index (0, 1, ...)")
-    p.add_argument("--robot", default="mitra", help="robot name (handsyn robots list) or a robot YAML file")
+    p.add_argument("--robot", help="robot name (handsyn robots list) or a robot YAML file (default mitra)")
+    p.add_argument("--urdf", type=Path, metavar="HAND.urdf",
+                   help="drive a robot hand read straight from a URDF (as `handsyn robots add` writes it, into a "
+                        "temporary folder: its joint-map guess, unedited); not with --robot / --mjcf")
     p.add_argument("--mapping", choices=("default", "joint", "synergy", "vector", "direction", "pls"),
                    default="default",
                    help="default: the robot's own (handsyn robots show ROBOT); joint: joint-to-joint (50%% "
@@ -59,7 +63,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--record", type=Path, metavar="OUT.mcap", help="record the commands (ROS 2 JointState)")
     p.add_argument("--render", type=Path, metavar="OUT.mp4", help="write the side-by-side video (person | robot)")
     p.add_argument("--snapshot", type=Path, metavar="OUT.png", help="with --render: save the middle frame")
-    p.add_argument("--mjcf", help="the robot's MJCF file (else found via $HANDSYN_ROBOT_MODELS)")
+    p.add_argument("--mjcf", help="the --robot's MJCF file or folder (else found via its YAML / "
+                                  "$HANDSYN_ROBOT_MODELS)")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
     p.add_argument("--drop-stale", action="store_true", help="drop stale frames for files too (always for cameras)")
     p.add_argument("--realtime", action=argparse.BooleanOptionalAction, default=None,
@@ -85,6 +90,30 @@ def _run(args: argparse.Namespace) -> int:
     if (args.law is not None) != (args.mapping == "pls"):
         raise InputError("--law LAW goes with --mapping pls (and --mapping pls needs --law)")
     mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
+    if args.urdf is not None:
+        if args.robot is not None or args.mjcf is not None:
+            raise InputError("--urdf HAND.urdf is the robot: give it without --robot and --mjcf")
+        with tempfile.TemporaryDirectory(prefix="handsyn-urdf-") as tmp:
+            args.robot = str(_robot_from_urdf(args.urdf, Path(tmp)))
+            return _run_robot(args, source, mapping)
+    if args.robot is None:
+        args.robot = "mitra"
+    return _run_robot(args, source, mapping)
+
+
+def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
+    """The robot YAML ``robots add`` writes for ``urdf``, in ``folder`` (a shipped robot's name gets ``_urdf``)."""
+    from handsyn.robots.spec import list_robots
+    from handsyn.robots.urdf_import import read_urdf
+    from handsyn.robots.urdf_robot import add_urdf_robot, robot_name_from
+
+    name = robot_name_from(read_urdf(urdf).name)
+    if name in list_robots():
+        name += "_urdf"
+    return add_urdf_robot(urdf, out_dir=folder, name=name).yaml
+
+
+def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:
     mapping = _check_robot_model(args, mapping)
     gestures = gesture_recognizer(args.gestures)    # a bad value is one error before anything starts
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,

@@ -8,8 +8,9 @@ in the YAML. The rules, on the model at its zero posture (0 clipped into each jo
   model whose joints form one chain has no palm: not a hand.
 * **finger chain**: in each child subtree of the palm, the path to the leaf with the most joints; its last jointed
   body is the **distal** body; its bodies without joints below (a fixed ``tip`` link) belong to it.
-* **fingertip**: the far end of the distal body's geometry (visual geoms when it has any, else all): along the
-  line from the distal joint to the geometry's centroid, the farthest extent of the geometry.
+* **fingertip**: the far end of the distal body's geometry (visual geoms when it has any, else all) along the
+  finger's axis: the line from the distal joint to a fixed child link's origin (a URDF ``tip`` link), else the
+  previous segment's line (previous joint -> distal joint), else the line to the geometry's centroid.
 * **digits**: by names (thumb / index / middle / ring / pinky, or Shadow-style th / ff / mf / rf / lf prefixes)
   when every chain names a different digit; otherwise by position: the thumb is the chain whose knuckle sits
   lowest along the fingers' mean direction, the others ordered from the thumb's side (index, middle, ring, pinky).
@@ -200,7 +201,11 @@ def guess_hand(model: mujoco.MjModel, joints: list[str] | None = None, source: s
                 bl.append(_name(m, mujoco.mjtObj.mjOBJ_BODY, body))
                 anchors.append(m.jnt_pos[j].copy())
         distal = path[-1]
-        tip = _tip(m, d, distal, kids, njnt_sub)
+        jd = m.body_jntadr[distal]   # the distal body's joint; the one before it in the chain
+        prev = None
+        if len(jl) >= 2:
+            prev = d.xanchor[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jl[-2])].copy()
+        tip = _tip(m, d, distal, kids, njnt_sub, prev if jd >= 0 else None)
         j0 = m.body_jntadr[path[0]]
         fingers.append(Finger(digit="", joints=jl, bodies=bl, distal=_name(m, mujoco.mjtObj.mjOBJ_BODY, distal),
                               tip=tip, knuckle=d.xanchor[j0].copy(), anchors=anchors))
@@ -255,23 +260,28 @@ def _static_below(kids: list[list[int]], njnt_sub: np.ndarray, b: int) -> list[i
     return out
 
 
-def _tip(m: mujoco.MjModel, d: mujoco.MjData, distal: int, kids: list[list[int]],
-         njnt_sub: np.ndarray) -> np.ndarray:
-    """The far end of the distal body's geometry, in its frame (m)."""
+def _tip(m: mujoco.MjModel, d: mujoco.MjData, distal: int, kids: list[list[int]], njnt_sub: np.ndarray,
+         previous: np.ndarray | None) -> np.ndarray:
+    """The far end of the distal body's geometry, in its frame (m), along the finger's axis: from the distal joint
+    towards a fixed child link's origin (a URDF ``tip`` link), else along the previous segment (previous joint
+    -> distal joint, ``previous`` in world coordinates), else towards the geometry's centroid."""
     bodies = _static_below(kids, njnt_sub, distal)
     geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies]
     visual = [g for g in geoms if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0]
     R, x = d.xmat[distal].reshape(3, 3), d.xpos[distal]
     anchor = m.jnt_pos[m.body_jntadr[distal]] if m.body_jntnum[distal] else np.zeros(3)
-    if not geoms:   # no geometry: the deepest fixed child link's origin (a "tip" frame), else the joint
-        last = bodies[-1]
-        return R.T @ (d.xpos[last] - x) if last != distal else anchor.copy()
-    pts = np.vstack([geom_points(m, d, g) for g in (visual or geoms)]) @ R - x @ R   # in the distal frame
-    axis = pts.mean(axis=0) - anchor
-    n = np.linalg.norm(axis)
-    if n < 1e-9:
+    pts = np.vstack([geom_points(m, d, g) for g in (visual or geoms)]) @ R - x @ R if geoms else None
+    candidates = [R.T @ (d.xpos[b] - x) - anchor for b in bodies[1:]]
+    if previous is not None:
+        candidates.append(anchor - R.T @ (previous - x))
+    if pts is not None:
+        candidates.append(pts.mean(axis=0) - anchor)
+    axis = next((c / np.linalg.norm(c) for c in candidates if np.linalg.norm(c) > 1e-4), None)
+    if axis is None:
         return anchor.copy()
-    axis /= n
+    if pts is None:   # no geometry: the farthest fixed child link's origin, else the joint
+        far = max((float(c @ axis) for c in candidates[:len(bodies) - 1]), default=0.0)
+        return anchor + axis * far
     return anchor + axis * float(np.max((pts - anchor) @ axis))
 
 
