@@ -3,8 +3,8 @@
 The joint correspondence is written out here (URDF ``joint_{4f+i}.0`` is finger f's i-th joint, fingers in the
 URDF's order index, middle, ring, thumb on the right hand and ring, middle, index, thumb on the left (its
 ``joint_0.0`` sits where Menagerie's left ``rf_base`` does); Menagerie names them ``{ff,mf,rf,th}j{i}``), not taken
-from the code under test. Positions are compared after a rigid fit of the base frames on the zero posture (the two models place
-the palm differently in the world); the other postures are then checked with that same transform.
+from the code under test. Positions are compared after a rigid fit of the base frames on the zero posture (the two
+models place the palm differently in the world); the other postures are then checked with that same transform.
 """
 from __future__ import annotations
 
@@ -292,6 +292,7 @@ if __name__ == "__main__":   # the comparison table: PYTHONPATH=src:tests python
         for us, ms, ft in (("right", "right", True), ("left", "left", False), ("right", "left", True)):
             res = compare(us, ms, Path(tmp) / f"{us}-{ms}", fit_thumb=ft)
             for k, row in res["postures"].items():
-                print(f"| allegro_hand_{us}.urdf | wonik_allegro/{ms}_hand.xml{'' if ft else ' (fit without the thumb)'} "
+                twin = f"wonik_allegro/{ms}_hand.xml{'' if ft else ' (fit without the thumb)'}"
+                print(f"| allegro_hand_{us}.urdf | {twin} "
                       f"| {res['limit_diff_rad']:.1e} | {k} | {row['tips_max_mm']:.4f} / {row['tips_median_mm']:.4f} "
                       f"| {row['joints_max_mm']:.4f} | {row['fingers_max_mm']:.4f} | {row['thumb_max_mm']:.4f} |")

@@ -10,7 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-from handsyn import link, sim  # lazy packages: only `robots serve` loads the server (and, with --sim, MuJoCo)
+# lazy packages: only `robots serve` loads the server (and, with --sim, MuJoCo), only `robots add` the URDF reader
+from handsyn import link, robots, sim
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import HandsynError, InputError
 from handsyn.extras import require_for
@@ -77,9 +78,7 @@ def _list(args: argparse.Namespace) -> int:
 
 def _add(args: argparse.Namespace) -> int:
     require_for("handsyn robots add", (None, "sim"))
-    from handsyn.robots.urdf_robot import add_urdf_robot
-
-    added = add_urdf_robot(args.urdf, out_dir=args.out, name=args.name, force=args.force)
+    added = robots.add_urdf_robot(args.urdf, out_dir=args.out, name=args.name, force=args.force)
     spec, g = added.spec, added.guess
     print(f"wrote {added.yaml} and {added.mjcf}: robot {spec.name!r}, {spec.n_joints} joints, "
           f"{len(g.fingers)} digits ({', '.join(f.digit for f in g.fingers)}, by {g.digits_by}), "

@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
 from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, gesture_recognizer
@@ -103,14 +104,8 @@ def _run(args: argparse.Namespace) -> int:
 
 def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
     """The robot YAML ``robots add`` writes for ``urdf``, in ``folder`` (a shipped robot's name gets ``_urdf``)."""
-    from handsyn.robots.spec import list_robots
-    from handsyn.robots.urdf_import import read_urdf
-    from handsyn.robots.urdf_robot import add_urdf_robot, robot_name_from
-
-    name = robot_name_from(read_urdf(urdf).name)
-    if name in list_robots():
-        name += "_urdf"
-    return add_urdf_robot(urdf, out_dir=folder, name=name).yaml
+    name = robots.urdf_robot_name(urdf, avoid_shipped=True)
+    return robots.add_urdf_robot(urdf, out_dir=folder, name=name).yaml
 
 
 def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:

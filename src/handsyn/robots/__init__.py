@@ -1,6 +1,7 @@
 """Robot hands as data, human-to-robot mappings and the safety filter every command passes through.
 
-``load_robot("mitra")`` reads ``data/mitra.yaml``; ``make_mapping("joint"|"synergy"|"vector"|"direction", spec)`` builds a
+``load_robot("mitra")`` reads ``data/mitra.yaml``; ``add_urdf_robot("hand.urdf", DIR)`` writes a robot (YAML +
+MJCF) from a URDF hand; ``make_mapping("joint"|"synergy"|"vector"|"direction", spec)`` builds a
 mapping; :class:`RobotCommander` = mapping + :class:`SafetyFilter` (joint and velocity limits). Mappings read a
 :class:`handsyn.hand.HandState`.
 
@@ -24,6 +25,7 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
     from handsyn.robots.safety import SafetyFilter
     from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
+    from handsyn.robots.urdf_robot import AddedRobot, add_urdf_robot, urdf_robot_name
 
 # public name -> the submodule that defines it, in __all__ order
 _EXPORTS: dict[str, str] = {
@@ -36,6 +38,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(("RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS"), "commander"),
     "DualArmIK": "dual_arm",
     **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds"), "qp_ik"),
+    **dict.fromkeys(("add_urdf_robot", "AddedRobot", "urdf_robot_name"), "urdf_robot"),
 }
 
 __all__ = list(_EXPORTS)

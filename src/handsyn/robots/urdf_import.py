@@ -96,13 +96,14 @@ def _floats(text: str | None, n: int, where: str, default: tuple[float, ...] | N
         if default is None:
             raise InputError(f"{where}: missing")
         return default
+    what = "a number" if n == 1 else f"{n} numbers"
     parts = text.split()
     try:
         vals = tuple(float(p) for p in parts)
     except ValueError:
-        raise InputError(f"{where}: expected {n} numbers, got {excerpt(text)}") from None
+        raise InputError(f"{where}: expected {what}, got {excerpt(text)}") from None
     if len(vals) != n or not all(math.isfinite(v) for v in vals):
-        raise InputError(f"{where}: expected {n} finite numbers, got {excerpt(text)}")
+        raise InputError(f"{where}: expected {what.replace('number', 'finite number')}, got {excerpt(text)}")
     return vals
 
 
@@ -238,6 +239,8 @@ def read_urdf(path: str | os.PathLike[str]) -> UrdfRobot:
         if inert is not None:
             where = f"{path}: link {excerpt(ln.get('name'))} <inertial>"
             m = inert.find("mass")
+            if m is None or inert.find("inertia") is None:   # MuJoCo's URDF reader needs both
+                raise InputError(f"{where}: needs <mass value=...> and <inertia .../>")
             if m is not None:
                 mv = _float(m, "value", f"{where} <mass>")
                 if mv is None or mv < 0:

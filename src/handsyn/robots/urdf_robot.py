@@ -16,15 +16,19 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError, excerpt
+from handsyn.robots.commander import make_mapping
 from handsyn.robots.hand_guess import HandGuess, guess_hand
-from handsyn.robots.spec import RobotSpec, load_robot, robot_search_dirs
+from handsyn.robots.kinematics import RobotKinematics
+from handsyn.robots.mimicry import RobotFingerDirections
+from handsyn.robots.spec import RobotSpec, available_mappings, list_robots, load_robot, robot_search_dirs
 from handsyn.robots.urdf_import import DEFAULT_VELOCITY, UrdfRobot, compile_urdf, read_urdf
 
-__all__ = ["AddedRobot", "add_urdf_robot", "urdf_robot_texts", "robot_name_from", "ACTUATOR_KP",
+__all__ = ["AddedRobot", "add_urdf_robot", "urdf_robot_texts", "urdf_robot_name", "robot_name_from", "ACTUATOR_KP",
            "HUMAN_HAND_LENGTH_M"]
 
 ACTUATOR_KP = 5.0            # N m/rad: the shipped Allegro's position gain (its sim block), critically damped
@@ -54,6 +58,13 @@ def robot_name_from(text: str) -> str:
     return name[:64] or "robot"
 
 
+def urdf_robot_name(urdf: str | os.PathLike[str], avoid_shipped: bool = False) -> str:
+    """The default robot name of a URDF: its ``<robot name>`` (:func:`robot_name_from`); with ``avoid_shipped``, a
+    name handsyn already knows gets ``_urdf``."""
+    name = robot_name_from(read_urdf(urdf).name)
+    return name + "_urdf" if avoid_shipped and name in list_robots() else name
+
+
 def _q(s: str) -> str:
     return json.dumps(s)   # JSON strings are YAML strings: any joint / body name is safe
 
@@ -78,8 +89,6 @@ def _point(body: str, offset: np.ndarray | None = None, landmark: int | None = N
 def _mjcf(robot: UrdfRobot, guess: HandGuess, commanded: list, out_dir: Path | None) -> str:
     """The MJCF text: MuJoCo's model of the URDF + position actuators + fingertip sites; mesh paths relative to
     ``out_dir`` (absolute when None)."""
-    import mujoco
-
     spec, _ = compile_urdf(robot)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST   # actuator damping implicit: stable
     for j in commanded:
@@ -269,11 +278,6 @@ def _points(g: HandGuess) -> list[str]:
 
 def _validate(spec: RobotSpec) -> None:
     """Load the robot as ``handsyn run`` does: the MJCF against the YAML limits, every mapping it offers."""
-    from handsyn.robots.commander import make_mapping
-    from handsyn.robots.kinematics import RobotKinematics
-    from handsyn.robots.mimicry import RobotFingerDirections
-    from handsyn.robots.spec import available_mappings
-
     kin = RobotKinematics(spec)
     if spec.mimicry:
         RobotFingerDirections(spec, kinematics=kin)
@@ -303,7 +307,7 @@ def add_urdf_robot(urdf: str | os.PathLike[str], out_dir: str | os.PathLike[str]
     """
     dirs = robot_search_dirs()
     out = Path(out_dir) if out_dir is not None else (dirs[0] if len(dirs) > 1 else Path("."))
-    robot_name = name if name is not None else robot_name_from(read_urdf(urdf).name)
+    robot_name = name if name is not None else urdf_robot_name(urdf)
     if not _NAME.fullmatch(robot_name):
         raise InputError(f"robot name {excerpt(robot_name)}: use 1-64 letters, digits, '_', '-' or '.', starting "
                          "with a letter or digit")
@@ -328,7 +332,5 @@ def add_urdf_robot(urdf: str | os.PathLike[str], out_dir: str | os.PathLike[str]
     atomic_write_text(mpath, mtext)
     atomic_write_text(ypath, ytext)
     spec = load_robot(ypath)
-    from handsyn.robots.kinematics import RobotKinematics
-
     RobotKinematics(spec)   # the written MJCF finds its meshes (relative paths)
     return AddedRobot(yaml=ypath, mjcf=mpath, spec=spec, guess=guess)
