@@ -296,3 +296,21 @@ if __name__ == "__main__":   # the comparison table: PYTHONPATH=src:tests python
                 print(f"| allegro_hand_{us}.urdf | {twin} "
                       f"| {res['limit_diff_rad']:.1e} | {k} | {row['tips_max_mm']:.4f} / {row['tips_median_mm']:.4f} "
                       f"| {row['joints_max_mm']:.4f} | {row['fingers_max_mm']:.4f} | {row['thumb_max_mm']:.4f} |")
+
+
+def test_simulated_added_hand_reaches_its_commands(added):
+    """The written MJCF's servos track (a finger's first link is kept off the palm: MuJoCo does not filter contacts
+    with a parent welded to the world), and its collision boxes are hidden behind the visual meshes (group 3)."""
+    from handsyn.sim import RobotSim
+
+    spec = load_robot(added.yaml)
+    rng = np.random.default_rng(0)
+    with RobotSim(spec) as sim:
+        for cmd in [(spec.lower + spec.upper) / 2, *rng.uniform(spec.lower, spec.upper, (3, spec.n_joints)),
+                    spec.safe]:
+            sim.set_target(cmd)
+            sim.step(0.5)
+            assert np.abs(sim.positions() - cmd).max() < 0.05
+        m = sim.model
+        collide = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+        assert np.all(m.geom_group[collide] == 3) and np.all(m.geom_group[~collide] == 2)

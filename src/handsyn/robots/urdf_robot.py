@@ -22,7 +22,7 @@ import numpy as np
 from handsyn.atomic import atomic_write_text
 from handsyn.errors import InputError, excerpt
 from handsyn.robots.commander import make_mapping
-from handsyn.robots.hand_guess import HandGuess, guess_hand
+from handsyn.robots.hand_guess import HandGuess, guess_hand, zero_posture
 from handsyn.robots.kinematics import RobotKinematics
 from handsyn.robots.mimicry import RobotFingerDirections
 from handsyn.robots.spec import RobotSpec, available_mappings, list_robots, load_robot, robot_search_dirs
@@ -89,7 +89,14 @@ def _point(body: str, offset: np.ndarray | None = None, landmark: int | None = N
 def _mjcf(robot: UrdfRobot, guess: HandGuess, commanded: list, out_dir: Path | None) -> str:
     """The MJCF text: MuJoCo's model of the URDF + position actuators + fingertip sites; mesh paths relative to
     ``out_dir`` (absolute when None)."""
-    spec, _ = compile_urdf(robot)
+    spec, model = compile_urdf(robot)
+    for a, b in _excluded_contacts(model):
+        e = spec.add_exclude()
+        e.bodyname1, e.bodyname2 = a, b
+    visual = [g.contype == 0 and g.conaffinity == 0 for g in spec.geoms]
+    if any(visual):   # Menagerie's groups: visual 2 (drawn), collision 3 (hidden); else the boxes hide the meshes
+        for g, v in zip(spec.geoms, visual):
+            g.group = 2 if v else 3
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST   # actuator damping implicit: stable
     for j in commanded:
         a = spec.add_actuator()
@@ -112,9 +119,30 @@ def _mjcf(robot: UrdfRobot, guess: HandGuess, commanded: list, out_dir: Path | N
         rel = os.path.relpath(found, out_dir.resolve()) if shared else str(found)
         xml = xml.replace(f'file="{found}"', f'file="{Path(rel).as_posix()}"')
     head = (f"<!-- {robot.name}: MuJoCo's model of {robot.path.name} (handsyn robots add). Position actuators "
-            f"(kp {ACTUATOR_KP} N m/rad, critically damped, ctrlrange = the URDF limits) and fingertip sites "
-            "(<digit>_tip, guessed) added. -->\n")
+            f"(kp {ACTUATOR_KP} N m/rad, critically damped, ctrlrange = the URDF limits), fingertip sites "
+            "(<digit>_tip, guessed) and contact exclusions (a finger's first link and the palm; links touching at "
+            "the zero posture) added. -->\n")
     return head + xml
+
+
+def _excluded_contacts(m: mujoco.MjModel) -> list[tuple[str, str]]:
+    """Body pairs whose contacts are modelling artefacts: a jointed body and its parent when the parent is welded to
+    the world (MuJoCo filters parent-child contacts except there: a finger's first link against the palm), and the
+    pairs already touching at the zero posture (collision shapes of neighbouring links that overlap)."""
+    pairs = set()
+    for b in range(1, m.nbody):
+        p = m.body_parentid[b]
+        if m.body_jntnum[b] and p and m.body_weldid[p] == 0:
+            pairs.add((p, b))
+    d = mujoco.MjData(m)
+    d.qpos[:] = zero_posture(m)
+    mujoco.mj_forward(m, d)
+    for c in d.contact[:d.ncon]:
+        b1, b2 = sorted((int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])))
+        if c.dist < 0:
+            pairs.add((b1, b2))
+    name = lambda i: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i)  # noqa: E731
+    return sorted((name(a), name(b)) for a, b in pairs)
 
 
 def urdf_robot_texts(urdf: str | os.PathLike[str], name: str, out_dir: Path | None = None
