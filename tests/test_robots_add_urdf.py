@@ -314,3 +314,23 @@ def test_simulated_added_hand_reaches_its_commands(added):
         m = sim.model
         collide = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
         assert np.all(m.geom_group[collide] == 3) and np.all(m.geom_group[~collide] == 2)
+
+
+def test_spread_guess_spreads_the_flexed_finger_away_from_the_middle(added):
+    """The Allegro's first finger joint turns about the straight finger's own axis: it spreads the finger only once
+    it bends. A person's index spread (abd_index_middle above its 12 deg reference) must move the bent robot
+    index away from the middle finger, the ring's (abd_middle_ring) the ring away."""
+    spec = load_robot(added.yaml)
+    m = mujoco.MjModel.from_xml_path(str(added.mjcf))
+    d = mujoco.MjData(m)
+    for spread, flex, mid_knuckle, tip in (("joint_0.0", "joint_1.0", "link_4.0", "index_tip"),
+                                           ("joint_8.0", "joint_9.0", "link_4.0", "ring_tip")):
+        gain = spec.joint_map["joints"][spread]["gain"]
+        lateral = []
+        for q in (0.0, 0.2 * np.sign(gain)):       # the person spreads 11.5 deg beyond the reference
+            d.qpos[:] = 0
+            d.qpos[m.jnt_qposadr[m.joint(flex).id]] = 1.0
+            d.qpos[m.jnt_qposadr[m.joint(spread).id]] = q
+            mujoco.mj_kinematics(m, d)
+            lateral.append(abs(d.site_xpos[m.site(tip).id][1] - d.xpos[m.body(mid_knuckle).id][1]))
+        assert lateral[1] > lateral[0] + 0.005, (spread, lateral)

@@ -316,14 +316,23 @@ def _roles(m: mujoco.MjModel, d: mujoco.MjData, fingers: list[Finger], commanded
 
 
 def _spread_sign(m: mujoco.MjModel, d: mujoco.MjData, f: Finger, j: int, mid: Finger) -> float:
-    """+1 when turning joint ``j`` positive moves the finger's tip away from the middle finger."""
+    """+1 when turning joint ``j`` positive moves the finger's tip away from the middle finger, the finger half
+    flexed (0.5 rad at each flexion joint, towards its larger range): a spread joint whose axis runs along the
+    straight finger (the Allegro's) moves the tip only once the finger bends."""
     distal = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f.distal)
-    d2 = mujoco.MjData(m)
-    d2.qpos[:] = d.qpos
-    before = _world(d, distal, f.tip)
-    d2.qpos[m.jnt_qposadr[j]] += 0.1
-    mujoco.mj_kinematics(m, d2)
-    move = _world(d2, distal, f.tip) - before
+    d1 = mujoco.MjData(m)
+    d1.qpos[:] = d.qpos
+    for jn in f.joints:
+        k = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jn)
+        if k != j and int(m.jnt_type[k]) == int(mujoco.mjtJoint.mjJNT_HINGE):
+            lo, hi = m.jnt_range[k] if m.jnt_limited[k] else (-np.pi, np.pi)
+            a = m.jnt_qposadr[k]
+            d1.qpos[a] = np.clip(d1.qpos[a] + (0.5 if hi >= -lo else -0.5), lo, hi)
+    mujoco.mj_kinematics(m, d1)
+    before = _world(d1, distal, f.tip)
+    d1.qpos[m.jnt_qposadr[j]] += 0.1
+    mujoco.mj_kinematics(m, d1)
+    move = _world(d1, distal, f.tip) - before
     return 1.0 if float(move @ (f.knuckle - mid.knuckle)) >= 0 else -1.0
 
 
