@@ -18,7 +18,7 @@ import pytest
 from conftest import FIXTURES, one_error_line, shared_path
 from handsyn.cli.main import main
 from handsyn.errors import InputError
-from handsyn.robots import load_robot
+from handsyn.robots import RobotKinematics, load_robot
 from handsyn.robots.urdf_robot import add_urdf_robot
 
 FINGERS = ("ff", "mf", "rf", "th")
@@ -334,3 +334,29 @@ def test_spread_guess_spreads_the_flexed_finger_away_from_the_middle(added):
             mujoco.mj_kinematics(m, d)
             lateral.append(abs(d.site_xpos[m.site(tip).id][1] - d.xpos[m.body(mid_knuckle).id][1]))
         assert lateral[1] > lateral[0] + 0.005, (spread, lateral)
+
+
+def test_package_mesh_found_and_pair_moves_with_its_folder(tmp_path):
+    """``package://PKG/...`` meshes are found under the URDF's folder; the MJCF names them relative to itself."""
+    pkg = tmp_path / "my_hand_description"
+    (pkg / "meshes").mkdir(parents=True)
+    (pkg / "meshes" / "tip.obj").write_text("v 0 0 0\nv 0.01 0 0\nv 0 0.01 0\nv 0 0 0.02\n"
+                                            "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n")
+    links = ["palm", "th1", "th2", "ix1", "ix2", "md1", "md2"]
+    joints = [("thumb_j1", "palm", "th1", "0.03 0 -0.03"), ("thumb_j2", "th1", "th2", "0 0 0.03"),
+              ("index_j1", "palm", "ix1", "0.02 0 0.05"), ("index_j2", "ix1", "ix2", "0 0 0.03"),
+              ("middle_j1", "palm", "md1", "0 0 0.05"), ("middle_j2", "md1", "md2", "0 0 0.03")]
+    text = _robot(links, joints).replace(
+        '<link name="ix2"><inertial>', '<link name="ix2"><visual><geometry><mesh filename="package://'
+        'my_hand_description/meshes/tip.obj"/></geometry></visual><inertial>')
+    (pkg / "urdf").mkdir()
+    urdf = pkg / "urdf" / "hand.urdf"
+    urdf.write_text(text)
+    added = add_urdf_robot(urdf, out_dir=tmp_path / "robots")
+    assert 'file="../my_hand_description/meshes/tip.obj"' in added.mjcf.read_text()
+    new = tmp_path / "moved"                      # the robots folder and the meshes move together: still found
+    new.mkdir()
+    for d in ("robots", "my_hand_description"):
+        (tmp_path / d).rename(new / d)
+    kin = RobotKinematics(load_robot(new / "robots" / added.yaml.name))
+    assert kin.model.nmesh == 1

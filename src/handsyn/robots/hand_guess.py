@@ -95,7 +95,6 @@ class HandGuess:
     wrist: np.ndarray
     wrist_by: str
     length: float
-    notes: list[str] = field(default_factory=list)
 
     def finger(self, digit: str) -> Finger | None:
         return next((f for f in self.fingers if f.digit == digit), None)
@@ -201,11 +200,8 @@ def guess_hand(model: mujoco.MjModel, joints: list[str] | None = None, source: s
                 bl.append(_name(m, mujoco.mjtObj.mjOBJ_BODY, body))
                 anchors.append(m.jnt_pos[j].copy())
         distal = path[-1]
-        jd = m.body_jntadr[distal]   # the distal body's joint; the one before it in the chain
-        prev = None
-        if len(jl) >= 2:
-            prev = d.xanchor[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jl[-2])].copy()
-        tip = _tip(m, d, distal, kids, njnt_sub, prev if jd >= 0 else None)
+        prev = d.xanchor[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jl[-2])].copy() if len(jl) >= 2 else None
+        tip = _tip(m, d, distal, kids, njnt_sub, prev)
         j0 = m.body_jntadr[path[0]]
         fingers.append(Finger(digit="", joints=jl, bodies=bl, distal=_name(m, mujoco.mjtObj.mjOBJ_BODY, distal),
                               tip=tip, knuckle=d.xanchor[j0].copy(), anchors=anchors))
@@ -213,7 +209,6 @@ def guess_hand(model: mujoco.MjModel, joints: list[str] | None = None, source: s
     dirs = np.array([tips_w[id(f)] - f.knuckle for f in fingers])
     u = dirs.sum(axis=0)
     u = u / (np.linalg.norm(u) or 1.0)
-    notes: list[str] = []
     by = _digits_by_name(m, fingers)
     if by:
         for f in fingers:
@@ -245,7 +240,7 @@ def guess_hand(model: mujoco.MjModel, joints: list[str] | None = None, source: s
     mtip = tips_w[id(mid)]
     return HandGuess(palm=_name(m, mujoco.mjtObj.mjOBJ_BODY, palm), fingers=fingers, arm_joints=arm,
                      handedness=hand, digits_by=digits_by, wrist=R.T @ (wrist_w - x), wrist_by=wrist_by,
-                     length=float(np.linalg.norm(mtip - wrist_w)), notes=notes)
+                     length=float(np.linalg.norm(mtip - wrist_w)))
 
 
 def _world(d: mujoco.MjData, body: int, p: np.ndarray) -> np.ndarray:
