@@ -129,8 +129,10 @@ def test_the_solve_moves_the_command_toward_the_person_and_the_regulariser_towar
     # LEAP's middle finger cannot point where the flattened one points (0.70 now; the joint mapping 0.07)
     ("leap_right", "middle", 0.8, 0.65),
     ("leap_right", "index", 0.95, 0.97),
-    ("shadow", "pinky", 0.85, 0.88),
-    ("allegro", "index", 0.85, 0.9),
+    # the joint mapping's shadow pinky (0.68) and allegro index (0.75) rows went when their spread signs were
+    # fixed (0.95, 0.97 now; test_mapping.py::test_the_robot_spreads_its_fingers_when_the_person_does)
+    ("shadow", "thumb", 0.85, 0.95),
+    ("allegro", "ring", 0.85, 0.9),
 ])
 def test_real_held_out_video_the_direction_mapping_follows_where_the_joint_mapping_did_not(
         robot, digit, joint_below, direction_at_least, held_out, monkeypatch):

@@ -165,3 +165,34 @@ def test_analytic_tip_jacobian_matches_mujoco(name, allegro):
         m.kin.set_command(q, jacobians=True)
         ref = np.array([m.kin.point_jacobian(b, m.kin.point(b, o)) for b, o in zip(m.tip_bodies, m.tip_offsets)])
         assert jac == pytest.approx(ref, abs=1e-12)
+
+
+@pytest.fixture()
+def menagerie_models(monkeypatch):
+    monkeypatch.setenv(MODELS_ENV, str(shared_path("robot_hands")))
+
+
+@pytest.mark.parametrize("robot", ["allegro", "shadow", "leap_right"])
+def test_the_robot_spreads_its_fingers_when_the_person_does(robot, menagerie_models):
+    """Each spread joint's sign, from the robot's own kinematics: a person spreading bent fingers (5 -> 25 deg
+    between neighbours) moves every pair of the robot's neighbouring fingertips apart (the shipped Allegro and
+    Shadow maps once moved the index and ring towards the middle finger)."""
+    from handsyn.robots.mimicry import RobotFingerDirections
+
+    spec = load_robot(robot)
+    directions, mapping = RobotFingerDirections(spec), JointMapping(spec, smoothing=1, jit=False)
+    names = list(directions.digits)
+    pairs = [(a, b) for a, b in (("index", "middle"), ("middle", "ring"), ("ring", "pinky")) if b in names]
+
+    def gaps(spread_deg: float) -> np.ndarray:
+        a = np.zeros(len(HUMAN_ANGLES))
+        for f in ("index", "middle", "ring", "pinky"):
+            for joint, deg in (("mcp", 45.0), ("pip", 45.0), ("dip", 30.0)):
+                a[HUMAN_ANGLES.index(f"{f}_{joint}")] = deg
+        for k in ("abd_index_middle", "abd_middle_ring", "abd_ring_pinky"):
+            a[HUMAN_ANGLES.index(k)] = spread_deg
+        tips = directions.points_at(np.clip(mapping.map_angles(a), spec.lower, spec.upper))[5::2]  # base, tip pairs
+        return np.array([np.linalg.norm(tips[names.index(x)] - tips[names.index(y)]) for x, y in pairs])
+
+    closed, spread = gaps(5.0), gaps(25.0)
+    assert np.all(spread > closed + 0.004), f"{robot}: fingertip gaps {pairs} {closed} -> {spread} m"

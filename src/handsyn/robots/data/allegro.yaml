@@ -35,14 +35,14 @@ joint_map:
   gain: 0.017453
   smoothing: 3
   joints:
-    ffa0: {sources: {abd_index_middle: 1.0}, human_reference_deg: 12.0, gain: -0.017453}   # spread about a relaxed 12 deg
+    ffa0: {sources: {abd_index_middle: 1.0}, human_reference_deg: 12.0, gain: 0.017453}    # spread about a relaxed 12 deg: +ffj0 moves the bent index away from the middle finger
     ffa1: {index_mcp: 1.0}
     ffa2: {index_pip: 1.0}
     ffa3: {index_dip: 1.0}
     mfa1: {middle_mcp: 1.0}
     mfa2: {middle_pip: 1.0}
     mfa3: {middle_dip: 1.0}
-    rfa0: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: 0.017453}   # spread about a relaxed 12 deg
+    rfa0: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: -0.017453}   # spread about a relaxed 12 deg: -rfj0 moves the bent ring away from the middle finger
     rfa1: {ring_mcp: 1.0}
     rfa2: {ring_pip: 1.0}
     rfa3: {ring_dip: 1.0}

@@ -48,8 +48,9 @@ joint_map:
     rh_A_LFJ3: {pinky_mcp: 1.0}
     rh_A_LFJ0: {pinky_pip: 1.0, pinky_dip: 1.0}
     rh_A_FFJ4: {sources: {abd_index_middle: 1.0}, human_reference_deg: 12.0, gain: -0.017453}   # spread about a relaxed 12 deg
-    rh_A_RFJ4: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: 0.017453}   # spread about a relaxed 12 deg
-    rh_A_LFJ4: {sources: {abd_ring_pinky: 1.0}, human_reference_deg: 12.0, gain: 0.017453}   # spread about a relaxed 12 deg
+    rh_A_RFJ4: {sources: {abd_middle_ring: 1.0}, human_reference_deg: 12.0, gain: -0.017453}  # spread about a relaxed 12 deg: -RFJ4 moves the ring away from the middle finger
+    # the little finger spreads from the middle finger by both gaps (-LFJ4 moves it away from the ring)
+    rh_A_LFJ4: {sources: {abd_middle_ring: 1.0, abd_ring_pinky: 1.0}, human_reference_deg: 24.0, gain: -0.017453}
     rh_A_THJ4: {thumb_cmc: 1.0}
     rh_A_THJ2: {thumb_mcp: 1.0}
     rh_A_THJ1: {thumb_ip: 1.0}
