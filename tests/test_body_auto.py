@@ -95,22 +95,22 @@ def test_auto_record_is_validated_on_load(auto_model, tmp_path):
             load_body_model(_rewrite(path, tmp_path / f"bad{i}.hsm", edit))
 
 
-def test_one_subject_or_none_falls_back_to_moving_pose_and_says_so(split, caplog, tmp_path):
+def test_one_subject_or_none_falls_back_to_the_compact_model_and_says_so(split, caplog, tmp_path):
     tr, te = split
     one = tr.subset(tr.subjects == 1)
     with caplog.at_level(logging.WARNING, logger="handsyn.body.sequences"):
         m = BodySequenceRecognizer().fit(one.sequences, one.labels, one.joints, subjects=one.subjects)
-    assert m.chosen_method_ == "moving-pose" and m.inner_scores_ == {}
-    assert "only one subject (1)" in m.selection_ and "fell back to moving-pose" in caplog.text
+    assert m.chosen_method_ == "moving-pose-prototypes" and m.inner_scores_ == {}
+    assert "only one subject (1)" in m.selection_ and "fell back to moving-pose-prototypes" in caplog.text
     np.testing.assert_allclose(m.predict_proba(te.sequences, te.joints),
-                               BodySequenceRecognizer("moving-pose").fit(one.sequences, one.labels, one.joints)
+                               BodySequenceRecognizer("moving-pose-prototypes").fit(one.sequences, one.labels, one.joints)
                                .predict_proba(te.sequences, te.joints))
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="handsyn.body.sequences"):
         m = BodySequenceRecognizer().fit(one.sequences, one.labels, one.joints)
-    assert m.chosen_method_ == "moving-pose" and "no subjects given" in caplog.text
+    assert m.chosen_method_ == "moving-pose-prototypes" and "no subjects given" in caplog.text
     m2, _ = load_body_model(save_body_model(m, tmp_path / "fb.hsm"))
-    assert m2.chosen_method_ == "moving-pose" and m2.inner_scores_ == {} and "no subjects given" in m2.selection_
+    assert m2.chosen_method_ == "moving-pose-prototypes" and m2.inner_scores_ == {} and "no subjects given" in m2.selection_
 
 
 def test_auto_rejects_unknown_candidates(split):

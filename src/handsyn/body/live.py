@@ -6,7 +6,13 @@ metres) and, every ``hop`` frames, classifies the window with a fitted
 the model reads) is skipped and counted, never raised: a live loop must not die on one frame. For a moving-pose
 model the votes of frames far enough from both ends of the window (whose descriptors no longer change as it
 slides) are kept, so a decision searches neighbours only for the frames near the window's ends and the new ones;
-the scores are those of ``predict_proba`` on the window.
+the scores are those of ``predict_proba`` on the window; the compact ``moving-pose-prototypes`` model keeps each
+interior frame's class distances the same way. The stream's joints may be of any layout of
+:mod:`handsyn.body.joint_names` (aliases resolved, reference joints derived, per frame).
+
+Open-set rejection: a decision whose window's novelty exceeds the threshold (the model's calibrated
+``reject_threshold_`` unless ``reject_threshold`` is given) is labelled :data:`~handsyn.body.rejection.REJECT_LABEL`
+-- none of the taught gestures -- and its ``novelty`` is recorded.
 
 :class:`DecisionGate` turns those decisions into acted-on gestures or *idle*: a decision passes only when it
 scores at least ``min_score`` and the last ``hold`` decisions agree on its label, so a window straddling two
@@ -20,9 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from handsyn.body.skeletons import joint_indices
+from handsyn.body.joint_names import canonical_layout, require_joints
 from handsyn.errors import InputError
 from handsyn.body.moving_pose import MovingPoseClassifier
+from handsyn.body.prototypes import PosePrototypeClassifier
+from handsyn.body.rejection import REJECT_LABEL
 from handsyn.body.sequences import BodySequenceRecognizer
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
@@ -46,6 +54,9 @@ class RecognisedGesture:
         Score of every class the model knows.
     n_frames : int
         Valid frames the decision used.
+    novelty : float
+        How unlike every taught gesture the window was (:meth:`BodySequenceRecognizer.novelty
+        <handsyn.body.sequences.BodySequenceRecognizer.novelty>`); NaN when not measured.
     """
 
     label: str
@@ -54,11 +65,13 @@ class RecognisedGesture:
     source: str
     scores: dict[str, float] = field(default_factory=dict)
     n_frames: int = 0
+    novelty: float = float("nan")
 
     def to_dict(self) -> dict[str, object]:
-        """JSON-ready form."""
+        """JSON-ready form (``novelty`` None when not measured)."""
         return {"label": self.label, "score": self.score, "time": self.time, "source": self.source,
-                "scores": dict(self.scores), "n_frames": self.n_frames}
+                "scores": dict(self.scores), "n_frames": self.n_frames,
+                "novelty": None if np.isnan(self.novelty) else self.novelty}
 
 
 @dataclass
@@ -85,16 +98,27 @@ class BodyStreamRecognizer:
         Frames between decisions.
     source : str
         Put into each :class:`RecognisedGesture`.
+    reject_threshold : float, optional
+        Novelty above which a decision is :data:`~handsyn.body.rejection.REJECT_LABEL` (default: the model's
+        ``reject_threshold_``; NaN or inf: never reject).
     """
 
     def __init__(self, model: BodySequenceRecognizer, joint_names: Sequence[str], window: int = 40, hop: int = 10,
-                 source: str = "stream"):
+                 source: str = "stream", reject_threshold: float | None = None):
         if window < model.min_frames or hop < 1:
             raise InputError(f"window must hold at least {model.min_frames} frames and hop at least 1, "
                              f"got {window} and {hop}")
         self.model = model
         self.joint_names = tuple(joint_names)
-        self._idx = joint_indices(self.joint_names, model.joints_, "this body model")
+        self._layout = canonical_layout(self.joint_names)
+        self._names = self._layout.names
+        self._idx = require_joints(self._layout, model.joints_, "this body model")
+        # the stream joints the model's joints come from: a frame is bad when one of these is not finite
+        self._src = np.unique(np.concatenate([self._layout.sources[i] for i in self._idx]))
+        t = getattr(model, "reject_threshold_", float("nan")) if reject_threshold is None else reject_threshold
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or (np.isfinite(t) and t < 0):
+            raise InputError(f"reject threshold must be a number >= 0 (or NaN / inf: never reject), got {t!r}")
+        self.reject_threshold = float(t)
         self.window = int(window)
         self.hop = int(hop)
         self.source = source
@@ -102,9 +126,10 @@ class BodyStreamRecognizer:
         self._buf: deque[np.ndarray] = deque(maxlen=self.window)
         self._since = 0
         self._count = 0                           # valid frames seen: absolute index of the next one
-        self._votes: dict[int, np.ndarray] = {}   # moving-pose: absolute frame index -> its (window-free) votes
+        self._votes: dict[int, np.ndarray] = {}   # absolute frame index -> its (window-free) votes or distances
         est = getattr(model, "estimator_", None)
         self._mp = est if isinstance(est, MovingPoseClassifier) else None
+        self._pp = est if isinstance(est, PosePrototypeClassifier) else None
 
     def push(self, frame: np.ndarray, t: float) -> RecognisedGesture | None:
         """Add one skeleton frame (J, 3) taken at time ``t`` (s); returns a decision every ``hop`` valid frames."""
@@ -114,33 +139,45 @@ class BodyStreamRecognizer:
         except (TypeError, ValueError):
             self.counters.bad_frames += 1
             return None
-        if f.shape != (len(self.joint_names), 3) or not np.isfinite(f[self._idx]).all():
+        if f.shape != (len(self.joint_names), 3) or not np.isfinite(f[self._src]).all():
             self.counters.bad_frames += 1
             return None
-        self._buf.append(f)
+        self._buf.append(self._layout.apply(f))
         self._count += 1
         self._since += 1
         if len(self._buf) < self.window or self._since < self.hop:
             return None
         self._since = 0
         seq = np.stack(self._buf)
-        p = self._moving_pose_scores(seq) if self._mp is not None else \
-            self.model.predict_proba([seq], self.joint_names)[0]
+        if self._pp is not None:
+            dist = self._window_rows(seq, self._pp.frame_distances).mean(0)
+            p, novelty = self._pp.scores_from_distances(dist[None])[0], float(self._pp.novelty_from_distances(dist))
+        elif self._mp is not None:
+            total = self._window_rows(seq, self._mp.descriptor_votes).sum(0)
+            p = total / total.sum()
+            novelty = 1.0 - float(p.max())
+        else:
+            p = self.model.predict_proba([seq], self._names)[0]
+            novelty = 1.0 - float(p.max())
         best = int(np.argmax(p))
         self.counters.decisions += 1
-        return RecognisedGesture(str(self.model.classes_[best]), float(p[best]), float(t), self.source,
-                                 {str(c): float(v) for c, v in zip(self.model.classes_, p)}, len(seq))
+        label = str(self.model.classes_[best])
+        if np.isfinite(self.reject_threshold) and novelty > self.reject_threshold:
+            label = REJECT_LABEL
+        return RecognisedGesture(label, float(p[best]), float(t), self.source,
+                                 {str(c): float(v) for c, v in zip(self.model.classes_, p)}, len(seq), novelty)
 
-    def _moving_pose_scores(self, seq: np.ndarray) -> np.ndarray:
-        """Vote shares of the window ``seq`` (W, J, 3), reusing the votes of its interior frames."""
-        mp, c, W = self._mp, self._mp.context, len(seq)
+    def _window_rows(self, seq: np.ndarray, per_frame) -> np.ndarray:
+        """Per-frame rows (W, C) of the window ``seq`` (W, J, 3): ``per_frame(descriptors)`` (votes or class
+        distances), reusing the rows of its interior frames."""
+        mp = self._pp if self._pp is not None else self._mp
+        c, W = mp.context, len(seq)
         first = self._count - W                      # absolute index of the window's first frame
-        D = mp.frame_descriptors(seq[:, self._idx])
         inner = range(c, W - c)                      # descriptors independent of where the window ends
         todo = [i for i in range(W) if i not in inner or first + i not in self._votes]
         votes = np.zeros((W, len(mp.classes_)))
         if todo:
-            votes[todo] = mp.descriptor_votes(D[todo])
+            votes[todo] = per_frame(self._descriptors(mp, seq[:, self._idx], todo))
         for i in inner:
             a = first + i
             if a in self._votes:
@@ -149,8 +186,27 @@ class BodyStreamRecognizer:
                 self._votes[a] = votes[i].copy()
         for a in [a for a in self._votes if a < first + c]:
             del self._votes[a]
-        total = votes.sum(0)
-        return total / total.sum()
+        return votes
+
+    @staticmethod
+    def _descriptors(mp: MovingPoseClassifier, seq: np.ndarray, todo: list[int]) -> np.ndarray:
+        """Descriptors of the frames ``todo`` (sorted) of the window ``seq``, computed from only the frames they
+        depend on: a descriptor reads +-``context`` frames, so the head and the tail of the window are described
+        separately (the same values as describing the whole window)."""
+        c, W = mp.context, len(seq)
+        if len(todo) > 4 * c + 2:                    # the first decision: every frame
+            return mp.frame_descriptors(seq)[todo]
+        head = [i for i in todo if i < c]
+        tail = [i for i in todo if i >= c]
+        parts = []
+        if head:
+            parts.append(mp.frame_descriptors(seq[:min(W, head[-1] + c + 1)])[head])
+        if tail:
+            a = max(0, tail[0] - c)
+            if a < (head[-1] + 1 if head else 0) + c:   # the two segments would overlap: describe them together
+                return mp.frame_descriptors(seq)[todo]
+            parts.append(mp.frame_descriptors(seq[a:])[[i - a for i in tail]])
+        return np.vstack(parts)
 
     def reset(self) -> None:
         """Forget the buffered frames (e.g. after the person left the view)."""

@@ -1,8 +1,10 @@
 """Save and load :class:`~handsyn.body.sequences.BodySequenceRecognizer` as a handsyn model file.
 
 Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata; for a model trained
-with ``method="auto"`` the chosen method plus ``auto``: its candidates, inner scores and how it chose) and NumPy arrays
-(the moving-pose reference bone lengths, training frame descriptors and their class indices; the temporal
+with ``method="auto"`` the chosen method plus ``auto``: its candidates, inner scores and how it chose; ``reject``: the
+open-set novelty threshold, or null, and how it was calibrated) and NumPy arrays (the compact model's bone lengths
+and class prototypes, float16; the moving-pose reference bone lengths, training frame descriptors and their class
+indices; the temporal
 classifier's arrays; or the key-frame min-max range, the LMNN map and the training set of the energy / kNN
 classifier), validated for shape, dtype and finiteness on load. No pickle.
 """
@@ -22,6 +24,7 @@ from handsyn.body.energy import EnergyClassifier
 from handsyn.body.features import FusedFeatures
 from handsyn.body.lmnn import LMNN
 from handsyn.body.moving_pose import MovingPoseClassifier
+from handsyn.body.prototypes import PosePrototypeClassifier
 from handsyn.body.sequences import BODY_METHODS, BodySequenceRecognizer
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.persist import load_model, save_model
@@ -44,7 +47,17 @@ def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
         params["auto"] = {"candidates": list(model.candidates),
                           "inner_scores": {c: float(v) for c, v in model.inner_scores_.items()},
                           "selection": str(model.selection_)}
-    if method == "moving-pose":
+    thr = float(getattr(model, "reject_threshold_", float("nan")))
+    params["reject"] = {"threshold": None if np.isnan(thr) else thr,
+                        "how": str(getattr(model, "reject_how_", "not calibrated"))}
+    if method == "moving-pose-prototypes":
+        pp = model.estimator_
+        params.update({"n_prototypes": int(pp.n_prototypes), "velocity_weight": float(pp.velocity_weight),
+                       "acceleration_weight": float(pp.acceleration_weight), "temperature": float(pp.temperature_)})
+        # float16 halves the file; distances move by < 1e-3 of their size (docs/body.md)
+        arrays = {"pp.bone_lengths": pp.bone_lengths_, "pp.prototypes": pp.prototypes_.astype(np.float16),
+                  "pp.prototype_labels": pp.prototype_labels_.astype(np.int16)}
+    elif method == "moving-pose":
         mp = model.estimator_
         params.update({"n_neighbors": int(mp.n_neighbors), "velocity_weight": float(mp.velocity_weight),
                        "acceleration_weight": float(mp.acceleration_weight)})
@@ -101,6 +114,46 @@ def _moving_pose(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], joints: t
     return mp
 
 
+def _prototypes(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], joints: tuple[str, ...],
+                n_classes: int) -> PosePrototypeClassifier:
+    k, temp = q["n_prototypes"], float(q["temperature"])
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
+        raise ModelFileError(f"{p}: n_prototypes must be a positive integer, got {k!r}")
+    wv, wa = float(q["velocity_weight"]), float(q["acceleration_weight"])
+    if not (np.isfinite(wv) and np.isfinite(wa) and np.isfinite(temp) and temp > 0):
+        raise ModelFileError(f"{p}: prototype model weights and temperature must be finite (temperature > 0), got "
+                             f"{wv}, {wa}, {temp}")
+    pp = PosePrototypeClassifier(joints, n_prototypes=k, velocity_weight=wv, acceleration_weight=wa)
+    pp.bone_lengths_ = _array(p, a, "pp.bone_lengths", 1)
+    pp.prototypes_ = _array(p, a, "pp.prototypes", 2).astype(np.float32)
+    pp.prototype_labels_ = _array(p, a, "pp.prototype_labels", 1, "i")
+    J, (N, D) = len(joints), pp.prototypes_.shape
+    lab = pp.prototype_labels_
+    if pp.bone_lengths_.shape != (J,) or D != 9 * J or len(lab) != N or N < n_classes \
+            or np.any(np.diff(lab) < 0) or not np.array_equal(np.unique(lab), np.arange(n_classes)):
+        raise ModelFileError(f"{p}: inconsistent prototype arrays (joints {J}, bone lengths {pp.bone_lengths_.shape}, "
+                             f"prototypes {pp.prototypes_.shape}, labels {lab.shape}: every one of the {n_classes} "
+                             f"classes needs prototypes, grouped in class order)")
+    pp.classes_ = np.asarray(q["classes"], dtype=str)
+    pp.temperature_ = temp
+    pp._index()
+    return pp
+
+
+def _reject(p: Path, r: Any, m: BodySequenceRecognizer) -> None:
+    """Restore the open-set threshold (absent in older files: no rejection)."""
+    if r is None:
+        m.reject_threshold_, m.reject_how_ = float("nan"), "not calibrated (a model file without 'reject')"
+        return
+    if not isinstance(r, dict) or not isinstance(r.get("how", ""), str):
+        raise ModelFileError(f"{p}: 'reject' must be an object with 'threshold' and 'how', got {excerpt(r)}")
+    t = r.get("threshold")
+    if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not np.isfinite(t)):
+        raise ModelFileError(f"{p}: reject threshold must be a finite number or null, got {excerpt(t)}")
+    m.reject_threshold_ = float("nan") if t is None else float(t)
+    m.reject_how_ = str(r.get("how", ""))
+
+
 def _auto(p: Path, auto: Any, m: BodySequenceRecognizer) -> None:
     """Restore what ``method="auto"`` recorded: the model stays a model of its chosen method."""
     if not isinstance(auto, dict):
@@ -154,7 +207,11 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
         if "auto" in q:
             _auto(p, q["auto"], m)
         C = len(m.classes_)
-        if method == "moving-pose":
+        _reject(p, q.get("reject"), m)
+        if method == "moving-pose-prototypes":
+            m.estimator_ = _prototypes(p, q, a, m.joints_, C)
+            m.n_prototypes = m.estimator_.n_prototypes
+        elif method == "moving-pose":
             m.estimator_ = _moving_pose(p, q, a, m.joints_, C)
             m.n_neighbors = m.estimator_.n_neighbors
         elif method.startswith("temporal"):

@@ -111,11 +111,19 @@ def bone_normalised(seq: np.ndarray, parents: np.ndarray, order: np.ndarray, len
     b = _bones(seq, parents)
     n = np.linalg.norm(b, axis=2, keepdims=True)
     unit = np.divide(b, n, out=np.zeros_like(b), where=n > 1e-9)
-    out = np.zeros_like(b)
+    # joint j = sum of the rescaled bones on its path from the root: one product with the path matrix
+    return np.einsum("jk,tkc->tjc", _path_matrix(parents, order) * np.asarray(lengths, dtype=float)[None, :], unit)
+
+
+def _path_matrix(parents: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """(J, J) matrix, [j, k] = 1 where bone k (joint k and its parent) lies on the root-to-j path."""
+    J = len(parents)
+    m = np.zeros((J, J))
     for j in order:
         if parents[j] >= 0:
-            out[:, j] = out[:, parents[j]] + lengths[j] * unit[:, j]
-    return out
+            m[j] = m[parents[j]]
+            m[j, j] = 1.0
+    return m
 
 
 def moving_pose_descriptors(pose: np.ndarray, velocity_weight: float, acceleration_weight: float) -> np.ndarray:

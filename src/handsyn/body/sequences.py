@@ -34,7 +34,9 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.body.skeletons import joint_indices
+from handsyn.body.joint_names import canonical_layout, canonical_name, require_joints
+from handsyn.body.prototypes import N_PROTOTYPES, PosePrototypeClassifier
+from handsyn.body.rejection import REJECT_LABEL, calibrate_threshold
 from handsyn.errors import InputError
 from handsyn.estimators import ShapedInputMixin
 from handsyn.body.energy import EnergyClassifier
@@ -50,12 +52,14 @@ __all__ = ["AUTO_CANDIDATES", "AUTO_FALLBACK", "BODY_METHOD_CHOICES", "BODY_METH
 
 log = logging.getLogger(__name__)
 
-BODY_METHODS: tuple[str, ...] = ("moving-pose", "temporal-lda", "temporal-logreg", "keyframe-energy",
-                                  "keyframe-knn")
-#: The methods ``auto`` chooses among, in the order that breaks ties (moving-pose: better on average).
-AUTO_CANDIDATES: tuple[str, ...] = ("moving-pose", "temporal-lda")
+BODY_METHODS: tuple[str, ...] = ("moving-pose-prototypes", "moving-pose", "temporal-lda", "temporal-logreg",
+                                  "keyframe-energy", "keyframe-knn")
+#: The methods ``auto`` chooses among, in the order that breaks ties (both compact: no stored training frames).
+AUTO_CANDIDATES: tuple[str, ...] = ("moving-pose-prototypes", "temporal-lda")
 #: What ``auto`` trains when the data cannot be split by subject (better on average over MSRAction3D + UTKinect).
-AUTO_FALLBACK = "moving-pose"
+AUTO_FALLBACK = "moving-pose-prototypes"
+#: The methods that read a sequence's frames as moving-pose descriptors.
+MOVING_POSE_METHODS: tuple[str, ...] = ("moving-pose-prototypes", "moving-pose")
 #: ``method`` values: ``auto`` and the concrete :data:`BODY_METHODS`.
 BODY_METHOD_CHOICES: tuple[str, ...] = ("auto", *BODY_METHODS)
 #: ``auto`` uses leave-one-subject-out up to this many subjects, grouped 5-fold above.
@@ -69,8 +73,9 @@ def normalised_body_frames(seq: np.ndarray, joint_names: Sequence[str], use: Seq
     Joints ``use`` relative to the hip centre, divided by the median torso length; frames with a NaN in these
     joints are dropped (T' <= T).
     """
-    idx = joint_indices(joint_names, [*use, ROOT_JOINT, NECK_JOINT], "the body sequence recogniser")
-    s = np.asarray(seq, dtype=float)[:, idx]
+    layout = canonical_layout(joint_names)
+    idx = require_joints(layout, [*use, ROOT_JOINT, NECK_JOINT], "the body sequence recogniser")
+    s = layout.apply(seq)[:, idx]
     s = s[valid_frames(s)]
     if len(s) == 0:
         return np.zeros((0, 3 * len(use)))
@@ -98,6 +103,11 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         Neighbours each frame votes for in the moving-pose method (5).
     candidates : sequence of str
         The methods ``auto`` scores (:data:`AUTO_CANDIDATES`).
+    n_prototypes : int
+        Prototypes per class of ``moving-pose-prototypes`` (:data:`~handsyn.body.prototypes.N_PROTOTYPES`).
+    reject : bool
+        Calibrate an open-set rejection threshold in :meth:`fit` (:mod:`handsyn.body.rejection`; needs >= 2
+        subjects and >= 3 classes, else the model rejects nothing and says why in ``reject_how_``).
 
     Attributes
     ----------
@@ -114,13 +124,19 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         sequences); empty when ``auto`` fell back.
     selection_ : str
         ``auto`` only: how the choice was made (folds, subjects, or why it fell back).
+    reject_threshold_ : float
+        Novelty above which :meth:`predict_open` answers :data:`~handsyn.body.rejection.REJECT_LABEL`; NaN: no
+        rejection (not calibrated).
+    reject_how_ : str
+        How the threshold was calibrated (folds, rates on held-out training subjects), or why not.
     """
 
     _input_kind = "sequences"  # a list of (frames, joints, 3) sequences and the joint names
 
     def __init__(self, method: str = "auto", joints: Sequence[str] | None = None,
                  descriptive_joints: Sequence[str] = DESCRIPTIVE_JOINTS, reference_joint: str = REFERENCE_JOINT,
-                 k: int = 3, n_neighbors: int = 5, candidates: Sequence[str] = AUTO_CANDIDATES):
+                 k: int = 3, n_neighbors: int = 5, candidates: Sequence[str] = AUTO_CANDIDATES,
+                 n_prototypes: int = N_PROTOTYPES, reject: bool = True):
         self.method = method
         self.joints = joints
         self.descriptive_joints = descriptive_joints
@@ -128,6 +144,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.k = k
         self.n_neighbors = n_neighbors
         self.candidates = candidates
+        self.n_prototypes = n_prototypes
+        self.reject = reject
 
     @property
     def _active(self) -> str:
@@ -156,11 +174,12 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         ids = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
         if len(sequences) == 0:
             raise InputError("no sequence given")
-        if self._active == "moving-pose":
-            idx = joint_indices(joint_names, self.joints_, "the moving-pose model")
+        layout = canonical_layout(joint_names)
+        if self._active in MOVING_POSE_METHODS:
+            idx = require_joints(layout, self.joints_, f"the {self._active} model")
             out = []
             for i, s in zip(ids, sequences):
-                f = np.asarray(s, dtype=float)[:, idx]
+                f = layout.apply(s)[:, idx]
                 f = f[valid_frames(f)]
                 if len(f) < self.min_frames:
                     raise InputError(f"{i}: {len(f)} valid frame(s) (of {len(s)}); the {self._active} method needs "
@@ -177,11 +196,11 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                 out.append(f)
             return out
         need = [*self.descriptive_joints, self.reference_joint]
-        idx = joint_indices(joint_names, need, f"the {self._active} model")
+        idx = require_joints(layout, need, f"the {self._active} model")
         rows = []
         for i, s in zip(ids, sequences):
             try:
-                kf = key_frames(np.asarray(s, dtype=float)[:, idx], need, 1, self.descriptive_joints,
+                kf = key_frames(layout.apply(s)[:, idx], need, 1, self.descriptive_joints,
                                 self.reference_joint)
             except InputError as exc:
                 raise InputError(f"{i}: {exc}") from None
@@ -189,15 +208,60 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return np.stack(rows)
 
     def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
-            ids: Sequence[str] | None = None, subjects: Sequence[Any] | None = None) -> "BodySequenceRecognizer":
-        """Fit from skeleton sequences (list of (T_i, J, 3)), labels (n,) and the J joint names.
+            ids: Sequence[str] | None = None, subjects: Sequence[Any] | None = None,
+            reject_sequences: Sequence[np.ndarray] = (), reject_joint_names: Sequence[str] | None = None,
+            reject_subjects: Sequence[Any] | None = None) -> "BodySequenceRecognizer":
+        """Fit from skeleton sequences (list of (T_i, J, 3)), labels (n,) and the J joint names (any layout of
+        :mod:`handsyn.body.joint_names`).
 
-        ``subjects`` (n,), the person of each sequence, is what ``auto`` splits its inner cross-validation by;
-        the other methods ignore it. Fits (and ``auto``'s inner cross-validation) run with one BLAS thread
+        ``subjects`` (n,), the person of each sequence, is what ``auto`` splits its inner cross-validation and
+        the rejection calibration by. ``reject_sequences`` (with their joint names, default ``joint_names``, and
+        optional subjects): non-gestures that the rejection threshold should refuse (``--reject-data``). Fits
+        (and ``auto``'s inner cross-validation) run with one BLAS thread
         (:func:`handsyn.blas_threads.small_matrix_threads`).
         """
         with small_matrix_threads():
-            return self._fit(sequences, labels, joint_names, ids, subjects)
+            self._fit(sequences, labels, joint_names, ids, subjects)
+            self._calibrate(sequences, labels, joint_names, subjects, reject_sequences,
+                            joint_names if reject_joint_names is None else reject_joint_names, reject_subjects)
+            return self
+
+    def _calibrate(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
+                   subjects: Sequence[Any] | None,
+                   reject_sequences: Sequence[np.ndarray], reject_names: Sequence[str],
+                   reject_subjects: Sequence[Any] | None) -> None:
+        """Set ``reject_threshold_`` and ``reject_how_`` (:func:`~handsyn.body.rejection.calibrate_threshold`)."""
+        self.reject_threshold_, self.reject_how_ = float("nan"), "not calibrated (reject=False)"
+        if not self.reject:
+            return
+        y = np.asarray([str(v) for v in labels])
+        if subjects is None or len(set(str(v) for v in subjects)) < 2 or len(np.unique(y)) < 3:
+            self.reject_how_ = ("not calibrated: it needs >= 2 subjects and >= 3 classes; the model rejects "
+                                "nothing unless given a threshold")
+            log.warning("body rejection: %s", self.reject_how_)
+            return
+        layout, rej_layout = canonical_layout(joint_names), canonical_layout(reject_names)
+        names = layout.names
+        seqs = [layout.apply(s) for s in sequences]
+        rej = [rej_layout.apply(r) for r in reject_sequences]
+
+        def fit(xs: list[np.ndarray], ys: np.ndarray) -> "BodySequenceRecognizer":
+            m = self._candidate(self.chosen_method_)
+            m.reject = False
+            return m._fit(xs, ys, names, None, None)
+
+        def score(m: "BodySequenceRecognizer", xs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+            return m._predict_with_novelty(xs, names, None)
+
+        try:
+            cal = calibrate_threshold(fit, score, seqs, y, np.asarray([str(v) for v in subjects]), rej,
+                                      None if reject_subjects is None else np.asarray(reject_subjects))
+        except InputError as exc:   # e.g. every fold's held-out subject has only taught classes
+            self.reject_how_ = f"not calibrated ({exc}); the model rejects nothing unless given a threshold"
+            log.warning("body rejection: %s", self.reject_how_)
+            return
+        self.reject_threshold_, self.reject_how_ = float(cal["threshold"]), str(cal["how"])
+        log.info("body rejection threshold %.4g: %s", self.reject_threshold_, self.reject_how_)
 
     def _fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
              ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> "BodySequenceRecognizer":
@@ -217,7 +281,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     def _candidate(self, method: str) -> "BodySequenceRecognizer":
         return BodySequenceRecognizer(method, joints=self.joints, descriptive_joints=self.descriptive_joints,
-                                      reference_joint=self.reference_joint, k=self.k, n_neighbors=self.n_neighbors)
+                                      reference_joint=self.reference_joint, k=self.k, n_neighbors=self.n_neighbors,
+                                      n_prototypes=self.n_prototypes, reject=False)
 
     def _choose(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
                 ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> None:
@@ -248,7 +313,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         for c in cands:
             right = total = 0
             for tr, te in folds:
-                m = self._candidate(c).fit([sequences[i] for i in tr], y[tr], joint_names, [ids[i] for i in tr])
+                m = self._candidate(c)._fit([sequences[i] for i in tr], y[tr], joint_names, [ids[i] for i in tr], None)
                 pred = m.predict([sequences[i] for i in te], joint_names, [ids[i] for i in te])
                 right += int(np.sum(pred == y[te]))
                 total += len(te)
@@ -262,11 +327,14 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def _fit_active(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
                     ids: Sequence[str] | None) -> None:
         if not self._active.startswith("keyframe"):
-            self.joints_ = tuple(self.joints) if self.joints is not None else tuple(joint_names)
+            self.joints_ = (tuple(canonical_name(j) for j in self.joints) if self.joints is not None
+                            else canonical_layout(joint_names).names)
         else:
             self.joints_ = (*self.descriptive_joints, self.reference_joint)
         D = self._descriptor_input(sequences, joint_names, ids)
-        if self._active == "moving-pose":
+        if self._active == "moving-pose-prototypes":
+            self.estimator_ = PosePrototypeClassifier(self.joints_, n_prototypes=self.n_prototypes).fit(D, y)
+        elif self._active == "moving-pose":
             self.estimator_ = MovingPoseClassifier(self.joints_, n_neighbors=self.n_neighbors).fit(D, y)
         elif self._active.startswith("temporal"):
             clf = "lda" if self._active == "temporal-lda" else "logreg"
@@ -298,6 +366,40 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     def predict(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
                 ids: Sequence[str] | None = None) -> np.ndarray:
-        """Best label per sequence (n,) (arguments as :meth:`predict_proba`)."""
+        """Best label per sequence (n,) (arguments as :meth:`predict_proba`); closed set, never rejects (see
+        :meth:`predict_open`)."""
         proba = self.predict_proba(sequences, joint_names, ids)  # first: NotFittedError before fit
         return self.classes_[proba.argmax(1)]
+
+    def _names(self, joint_names: Sequence[str] | None) -> Sequence[str]:
+        names = getattr(self, "joint_names_", None) if joint_names is None else joint_names
+        if names is None:
+            raise InputError("give the joint names of the sequences: this model does not know their joint order")
+        return names
+
+    def _predict_with_novelty(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None,
+                              ids: Sequence[str] | None) -> tuple[np.ndarray, np.ndarray]:
+        check_is_fitted(self, "estimator_")
+        D = self._descriptor_input(sequences, self._names(joint_names), ids)
+        if isinstance(self.estimator_, PosePrototypeClassifier):
+            dist = self.estimator_.sequence_distances(D)
+            return self.classes_[dist.argmin(1)], self.estimator_.novelty_from_distances(dist)
+        proba = np.asarray(self.estimator_.predict_proba(D), dtype=float)
+        return self.classes_[proba.argmax(1)], 1.0 - proba.max(1)
+
+    def novelty(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
+                ids: Sequence[str] | None = None) -> np.ndarray:
+        """How unlike every taught gesture each sequence is (n,), in [0, 1]: for ``moving-pose-prototypes`` the best
+        class's mean nearest-prototype distance over the second best's, else one minus the best score. Larger is
+        more novel."""
+        return self._predict_with_novelty(sequences, joint_names, ids)[1]
+
+    def predict_open(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
+                     ids: Sequence[str] | None = None, threshold: float | None = None) -> np.ndarray:
+        """Best label per sequence (n,), or :data:`~handsyn.body.rejection.REJECT_LABEL` where its
+        :meth:`novelty` exceeds ``threshold`` (default: the calibrated ``reject_threshold_``; NaN: never)."""
+        pred, nov = self._predict_with_novelty(sequences, joint_names, ids)
+        t = getattr(self, "reject_threshold_", float("nan")) if threshold is None else float(threshold)
+        if not np.isnan(t):
+            pred = np.where(nov > t, REJECT_LABEL, pred)
+        return pred

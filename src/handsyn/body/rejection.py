@@ -1,0 +1,135 @@
+"""Open-set rejection for body gestures: a novelty threshold calibrated on held-out training subjects *and* classes.
+
+A body model scores each sequence's *novelty* (:meth:`BodySequenceRecognizer.novelty
+<handsyn.body.sequences.BodySequenceRecognizer.novelty>`): for the default ``moving-pose-prototypes`` its mean
+distance to the nearest prototypes of its best class; for the other methods one minus its best score. A
+sequence whose novelty exceeds the model's threshold is answered :data:`REJECT_LABEL` ("unknown": none of the
+taught gestures).
+
+The threshold needs no examples of what to reject (:func:`calibrate_threshold`): the training data is split into
+subject folds x class groups; in each, a model is trained on the other subjects' sequences of the other class
+groups and scores the held-out subjects' sequences -- of taught classes (named right when accepted and correct)
+and of the held-out classes (untaught: should be rejected). The threshold maximises the smaller of the two rates
+(named right, untaught rejected) pooled over all folds. Sequences of ``--reject-data`` (non-gestures the user
+recorded) count as untaught in every fold too. Nothing of the test people or the test gestures is used.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.evaluation import group_splits
+
+__all__ = ["REJECT_LABEL", "CALIBRATION_CLASS_GROUPS", "CALIBRATION_SUBJECT_FOLDS", "operating_point",
+           "calibrate_threshold", "open_set_rates"]
+
+#: The answer for a sequence the model rejects (none of its classes).
+REJECT_LABEL = "unknown"
+#: Class groups left out in turn during calibration (each group's classes are the untaught ones of its folds).
+CALIBRATION_CLASS_GROUPS = 4
+#: Subject folds of the calibration: leave one subject out up to this many subjects, grouped k-fold above.
+CALIBRATION_SUBJECT_FOLDS = 5
+
+
+def open_set_rates(novelty_known: np.ndarray, correct_known: np.ndarray, novelty_unknown: np.ndarray,
+                   threshold: float) -> tuple[float, float]:
+    """(named right, untaught rejected), fractions in [0, 1], at ``threshold`` (accept: novelty <= threshold)."""
+    nk, ck, nu = (np.asarray(v, dtype=float) for v in (novelty_known, correct_known, novelty_unknown))
+    named = float(np.mean((nk <= threshold) & (ck > 0))) if len(nk) else float("nan")
+    rejected = float(np.mean(nu > threshold)) if len(nu) else float("nan")
+    return named, rejected
+
+
+def operating_point(novelty_known: np.ndarray, correct_known: np.ndarray, novelty_unknown: np.ndarray
+                    ) -> tuple[float, float, float]:
+    """The threshold maximising min(named right, untaught rejected); returns (threshold, named, rejected).
+
+    Ties go to the larger named-right rate, then to the larger threshold. The threshold is set midway between
+    neighbouring scores, so it does not sit on a calibration value.
+    """
+    nk, nu = np.asarray(novelty_known, dtype=float), np.asarray(novelty_unknown, dtype=float)
+    if len(nk) == 0 or len(nu) == 0:
+        raise InputError("calibrating a rejection threshold needs held-out sequences of taught and untaught classes")
+    v = np.unique(np.concatenate([nk, nu]))
+    cands = np.concatenate([[v[0] - 1e-9], (v[1:] + v[:-1]) / 2, [v[-1] + 1e-9]])
+    best = None
+    for t in cands:
+        named, rej = open_set_rates(nk, correct_known, nu, float(t))
+        key = (min(named, rej), named, t)
+        if best is None or key > best[0]:
+            best = (key, float(t), named, rej)
+    assert best is not None
+    return best[1], best[2], best[3]
+
+
+def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
+                        score: Callable[[Any, list[np.ndarray]], tuple[np.ndarray, np.ndarray]],
+                        sequences: Sequence[np.ndarray], labels: np.ndarray, subjects: np.ndarray,
+                        reject_sequences: Sequence[np.ndarray] = (), reject_subjects: np.ndarray | None = None,
+                        n_class_groups: int = CALIBRATION_CLASS_GROUPS, seed: int = 0) -> dict[str, Any]:
+    """Open-set calibration over subject folds x class groups of the training data.
+
+    Parameters
+    ----------
+    fit : callable (sequences, labels) -> model
+        Trains a model of the chosen method (without rejection).
+    score : callable (model, sequences) -> (predicted labels (n,), novelty (n,))
+    sequences, labels, subjects : the training data (n sequences).
+    reject_sequences, reject_subjects : optional non-gesture sequences (counted as untaught); with subjects, each
+        fold scores only those of its held-out subjects.
+    n_class_groups : int
+        Class groups left out in turn (at most C - 2, so every fold trains at least 2 classes).
+
+    Returns
+    -------
+    dict
+        ``threshold``, the pooled calibration rates ``named_right`` and ``rejected`` (fractions), counts
+        ``n_known``, ``n_unknown``, ``n_reject_data``, ``n_folds``, and ``how`` (a sentence).
+    """
+    y = np.asarray(labels).astype(str)
+    g = np.asarray([str(v) for v in subjects])
+    classes = np.unique(y)
+    n_subj = len(np.unique(g))
+    if n_subj < 2 or len(classes) < 3:
+        raise InputError(f"rejection calibration needs >= 2 subjects and >= 3 classes (got {n_subj} subject(s), "
+                         f"{len(classes)} class(es))")
+    n_groups = max(1, min(int(n_class_groups), len(classes) - 2))
+    rng = np.random.default_rng(seed)
+    groups = np.array_split(rng.permutation(classes), n_groups)
+    sub_folds = list(group_splits(g, None if n_subj <= CALIBRATION_SUBJECT_FOLDS else CALIBRATION_SUBJECT_FOLDS))
+    rej = list(reject_sequences)
+    rg = None if reject_subjects is None else np.asarray([str(v) for v in reject_subjects])
+    nk, ck, nu, n_rej, folds = [], [], [], 0, 0
+    for tr, te in sub_folds:
+        held = set(g[te])
+        for untaught in groups:
+            teach = tr[~np.isin(y[tr], untaught)]
+            if len(np.unique(y[teach])) < 2:
+                continue
+            model = fit([sequences[i] for i in teach], y[teach])
+            folds += 1
+            known = te[~np.isin(y[te], untaught)]
+            unknown = te[np.isin(y[te], untaught)]
+            if len(known):
+                pred, nov = score(model, [sequences[i] for i in known])
+                nk.append(nov)
+                ck.append(pred == y[known])
+            if len(unknown):
+                nu.append(score(model, [sequences[i] for i in unknown])[1])
+            if rej and untaught is groups[0]:   # the non-gestures once per subject fold
+                pick = [i for i in range(len(rej)) if rg is None or rg[i] in held]
+                if pick:
+                    nu.append(score(model, [rej[i] for i in pick])[1])
+                    n_rej += len(pick)
+    if not nk or not nu:
+        raise InputError("rejection calibration: no fold held out both taught and untaught sequences")
+    nk_a, ck_a, nu_a = np.concatenate(nk), np.concatenate(ck), np.concatenate(nu)
+    t, named, rejected = operating_point(nk_a, ck_a, nu_a)
+    how = (f"{len(sub_folds)} subject folds x {n_groups} left-out class groups ({folds} fits): held-out subjects' "
+           f"taught sequences named right {100 * named:.1f} %, untaught rejected {100 * rejected:.1f} %"
+           + (f" (with {n_rej} --reject-data sequences)" if n_rej else ""))
+    return {"threshold": t, "named_right": named, "rejected": rejected, "n_known": int(len(nk_a)),
+            "n_unknown": int(len(nu_a)), "n_reject_data": int(n_rej), "n_folds": int(folds), "how": how}
