@@ -18,9 +18,10 @@ from handsyn.errors import InputError, shorten
 from handsyn.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
 from handsyn.body.live import BodyStreamRecognizer
 from handsyn.body.model_file import load_body_model, save_body_model
+from handsyn.body.rejection import REJECT_LABEL
 from handsyn.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
 
-__all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats"]
+__all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats", "reject_threshold_arg"]
 
 ACTION_CHOICES = ("all", "upper", *MSR3D_ACTION_SETS)
 
@@ -36,8 +37,24 @@ def read_body_data(path: str, fmt: str, actions: str = "all") -> SkeletonSet:
     return load_skeletons(path, fmt)
 
 
+def reject_threshold_arg(text: str) -> float:
+    """``--reject-threshold``: a novelty >= 0, or ``off`` (never reject: inf)."""
+    if text.strip().lower() in ("off", "none", "inf"):
+        return float("inf")
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0 or 'off', got {text!r}") from None
+    if not (np.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0 or 'off', got {text!r}")
+    return v
+
+
 def _train(args: argparse.Namespace) -> int:
     idle = load_idle_skeletons(args.data, args.format) if args.idle else None   # fails early for msr3d / npz
+    reject = None
+    if args.reject_data:
+        reject = load_skeletons(args.reject_data, args.reject_format or args.format)
     data = read_body_data(args.data, args.format, args.actions)
     if data.labels is None:
         raise InputError(f"{args.data}: no labels to train on (a skeleton-npz file needs a 'label' array)")
@@ -48,13 +65,23 @@ def _train(args: argparse.Namespace) -> int:
                            np.concatenate([data.labels, idle.labels]),
                            None if data.subjects is None else np.concatenate([data.subjects, idle.subjects]),
                            np.concatenate([data.ids, idle.ids]), data.source)
-    model = BodySequenceRecognizer(args.method).fit(data.sequences, data.labels, data.joints, ids=data.ids,
-                                                    subjects=data.subjects)
+    given = args.reject_threshold
+    model = BodySequenceRecognizer(args.method, reject=given is None).fit(
+        data.sequences, data.labels, data.joints, ids=data.ids, subjects=data.subjects,
+        reject_sequences=() if reject is None else reject.sequences,
+        reject_joint_names=None if reject is None else reject.joints,
+        reject_subjects=None if reject is None else reject.subjects)
+    if given is not None:
+        model.reject_threshold_ = float("nan") if np.isinf(given) else float(given)
+        model.reject_how_ = "no rejection (--reject-threshold off)" if np.isinf(given) else \
+            f"--reject-threshold {given:g}, given when training"
     save_body_model(model, args.output, metadata={"data": str(args.data), "format": args.format,
                                                   "actions": args.actions, "n_sequences": len(data),
                                                   "idle_pieces": 0 if idle is None else len(idle)})
     if args.method == "auto":
         print(f"auto chose {model.chosen_method_}: {model.selection_}")
+    thr = model.reject_threshold_
+    print(f"rejection: {'none' if np.isnan(thr) else f'novelty above {thr:.4g} is unknown'} ({model.reject_how_})")
     print(f"trained {model.chosen_method_} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
     return 0
 
@@ -65,8 +92,13 @@ def predict_body(args: argparse.Namespace) -> int:
     data = load_skeletons(args.path, args.format)
     proba = model.predict_proba(data.sequences, data.joints, ids=data.ids)
     best = proba.argmax(1)
+    novelty = model.novelty(data.sequences, data.joints, ids=data.ids)
+    thr = model.reject_threshold_
     out = pd.DataFrame({"id": data.ids, "predicted": model.classes_[best],
-                        "score": np.round(proba[np.arange(len(best)), best], 6)})
+                        "score": np.round(proba[np.arange(len(best)), best], 6),
+                        "novelty": np.round(novelty, 6),
+                        # the open-set answer: the model's stored threshold refuses what it was never taught
+                        "decision": np.where(~np.isnan(thr) & (novelty > thr), REJECT_LABEL, model.classes_[best])})
     unknown = [] if data.labels is None else sorted(set(data.labels) - set(model.classes_))
     with atomic_path(args.output) as tmp:
         out.to_csv(tmp, index=False)
@@ -200,8 +232,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--method", default="auto", choices=BODY_METHOD_CHOICES,
                    help=f"auto (default: the better of {', '.join(AUTO_CANDIDATES)} by leave-one-subject-out "
                         "cross-validation over the training subjects, grouped 5-fold above 10 subjects; "
-                        "moving-pose when there is one subject), moving-pose (pose + velocity + acceleration "
-                        "frame votes; best on MSRAction3D), temporal-lda (best on UTKinect), temporal-logreg, "
+                        "moving-pose-prototypes when there is one subject), moving-pose-prototypes (compact: "
+                        "k-means prototypes of the moving-pose frame descriptors per class, best on MSRAction3D), "
+                        "moving-pose (votes of the nearest stored training frames), temporal-lda, temporal-logreg, "
                         "keyframe-energy (the paper's energy-based LMNN classifier on one key frame), keyframe-knn")
     t.add_argument("--actions", default="all", choices=ACTION_CHOICES,
                    help="msr3d: all 20 actions, the 12 arm actions (upper) or a standard subset AS1/AS2/AS3")
@@ -209,6 +242,14 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help=f"also train an '{IDLE_LABEL}' class on the unannotated frames between the annotated "
                         "segments (runs of >= 20 frames cut into pieces of <= 60; utkinect only): live, the model "
                         "can then say 'no gesture' (social run reacts to nothing on it)")
+    t.add_argument("--reject-data", help="non-gesture sequences (same --format unless --reject-format) the open-set "
+                                         "rejection threshold should refuse, beside the untaught classes it "
+                                         "holds out of the training subjects")
+    t.add_argument("--reject-format", choices=SKELETON_FORMATS, help="format of --reject-data (default: --format)")
+    t.add_argument("--reject-threshold", type=reject_threshold_arg, metavar="X|off",
+                   help="store this novelty threshold (0-1) instead of calibrating one (off: never reject); "
+                        "default: calibrated on held-out training subjects and left-out classes (needs >= 2 "
+                        "subjects and >= 3 classes)")
     t.add_argument("-o", "--output", required=True, help="model file to write")
     t.set_defaults(func=_train)
 

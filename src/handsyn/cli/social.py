@@ -11,6 +11,7 @@ import sys
 import time
 
 from handsyn.atomic import atomic_write_text
+from handsyn.cli.body import reject_threshold_arg
 from handsyn.errors import InputError, excerpt
 from handsyn.extras import require_for
 from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
@@ -111,13 +112,17 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="with --model: a decision scoring below this is idle (0-1, default 0)")
     r.add_argument("--hold", type=int, default=1,
                    help="with --model: act only once this many consecutive decisions agree (default 1)")
+    r.add_argument("--reject-threshold", type=reject_threshold_arg, default=None, metavar="X|off",
+                   help="with --model: a decision whose novelty exceeds X is 'unknown', no gesture (default: the "
+                        "threshold calibrated and stored in the model; off: never reject)")
     r.add_argument("-o", "--out", default="social_out")
     r.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
     r.add_argument("--distance", type=float, default=1.0, help="person's distance in front of the robot, m")
     r.add_argument("--no-render", action="store_true")
     r.set_defaults(func=lambda a: _require_social(a) or run_social(a.skeleton, a.labels, a.out, a.reactions, a.speed,
                                              not a.no_render, a.distance, model=a.model, window=a.window,
-                                             hop=a.hop, min_score=a.min_score, hold=a.hold))
+                                             hop=a.hop, min_score=a.min_score, hold=a.hold,
+                                             reject_threshold=a.reject_threshold))
     # perceive / behave: the two processes social run starts; no help= keeps them out of the ACTION listing
     pe = ss.add_parser("perceive", description="(internal) the perception process of social run")
     pe.add_argument("--skeleton", required=True)
@@ -127,6 +132,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     pe.add_argument("--hop", type=int, default=5)
     pe.add_argument("--min-score", type=float, default=0.0)
     pe.add_argument("--hold", type=int, default=1)
+    pe.add_argument("--reject-threshold", type=reject_threshold_arg, default=None)
     pe.add_argument("--connect", required=True)
     pe.add_argument("--speed", type=float, default=1.0)
     pe.add_argument("--distance", type=float, default=1.0)
@@ -134,7 +140,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     pe.set_defaults(func=lambda a: run_perception(a.skeleton, a.labels, a.connect, speed=a.speed,
                                                   distance=a.distance, peer_timeout=a.peer_timeout, model=a.model,
                                                   window=a.window, hop=a.hop, min_score=a.min_score,
-                                                  hold=a.hold, token=env_token()))
+                                                  hold=a.hold, token=env_token(),
+                                                  reject_threshold=a.reject_threshold))
     be = ss.add_parser("behave", description="(internal) the behaviour process of social run")
     be.add_argument("-o", "--out", required=True)
     be.add_argument("--port-file", required=True)

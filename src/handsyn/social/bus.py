@@ -54,6 +54,7 @@ from handsyn.body.skeletons import IDLE_LABEL
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
 from handsyn.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture
 from handsyn.body.model_file import load_body_model
+from handsyn.body.rejection import REJECT_LABEL
 from handsyn.link import JointStateRecorder
 from handsyn.link.auth import token_matches
 from handsyn.sim.robot_sim import RobotSim
@@ -136,7 +137,8 @@ class _Recogniser:
     """Frames -> recognised gestures: a body model's stream recogniser, or labels from a file."""
 
     def __init__(self, frame_ids: np.ndarray, joint_names: tuple[str, ...], source: str, labels: str | None,
-                 model: str | None, window: int, hop: int, min_score: float, hold: int = 1):
+                 model: str | None, window: int, hop: int, min_score: float, hold: int = 1,
+                 reject_threshold: float | None = None):
         if (labels is None) == (model is None):
             raise InputError("give exactly one of --model (a body gesture model) and --labels (a CSV frame,gesture)")
         if not 0.0 <= min_score <= 1.0:
@@ -145,9 +147,11 @@ class _Recogniser:
         self.stream: BodyStreamRecognizer | None = None
         self.labels: list[str] = []
         self.idle_decisions = 0   # passed decisions of the model's idle class: no gesture
+        self.rejected_decisions = 0   # decisions the model's open-set threshold refused: no gesture
         if model is not None:
             recogniser, _ = load_body_model(model)
-            self.stream = BodyStreamRecognizer(recogniser, joint_names, window=window, hop=hop, source=source)
+            self.stream = BodyStreamRecognizer(recogniser, joint_names, window=window, hop=hop, source=source,
+                                               reject_threshold=reject_threshold)
         else:
             self.labels = read_labels(str(labels), frame_ids)
 
@@ -155,7 +159,9 @@ class _Recogniser:
         """(whether this frame brought a decision, the gesture it passes or None for idle).
 
         A decision labelled :data:`~handsyn.body.skeletons.IDLE_LABEL` (a model trained with ``--idle``, or a
-        labels file saying ``idle``) is no gesture: it passes as None and is counted in ``idle_decisions``.
+        labels file saying ``idle``) is no gesture: it passes as None and is counted in ``idle_decisions``. A
+        decision the model's open-set threshold rejects (:data:`~handsyn.body.rejection.REJECT_LABEL`) is no
+        gesture too, counted in ``rejected_decisions``.
         """
         if self.stream is None:
             label = self.labels[i]
@@ -163,6 +169,10 @@ class _Recogniser:
         g = self.stream.push(frame, t)
         if g is None:
             return False, None
+        if g.label == REJECT_LABEL:   # none of the taught gestures: no gesture, and it breaks a run of agreement
+            self.rejected_decisions += 1
+            self.gate.reset()
+            return True, None
         passed = self.gate.update(g)
         if passed is not None and passed.label == IDLE_LABEL:
             self.idle_decisions += 1
@@ -174,7 +184,7 @@ class _Recogniser:
             return {}
         c = self.stream.counters
         return {"frames": c.frames, "bad_frames": c.bad_frames, "decisions": c.decisions,
-                "idle_decisions": self.idle_decisions}
+                "idle_decisions": self.idle_decisions, "rejected_decisions": self.rejected_decisions}
 
 
 
@@ -452,7 +462,8 @@ def _from_behaviour(raw: bytes, token: str | None) -> dict[str, Any] | None:
 
 def run_perception(skeleton: str, labels: str | None, connect: str, fps: float = 30.0, speed: float = 1.0,
                    distance: float = 1.0, peer_timeout: float = 2.0, model: str | None = None, window: int = 20,
-                   hop: int = 5, min_score: float = 0.0, hold: int = 1, token: str | None = None) -> int:
+                   hop: int = 5, min_score: float = 0.0, hold: int = 1, token: str | None = None,
+                   reject_threshold: float | None = None) -> int:
     """Replay the skeleton to the behaviour process at ``connect`` (``tcp://127.0.0.1:PORT``) with the gestures
     a body ``model`` recognises in it (every ``hop`` frames over the last ``window``; a decision is idle unless it
     scores at least ``min_score`` and the last ``hold`` decisions agree, see
@@ -472,7 +483,7 @@ def run_perception(skeleton: str, labels: str | None, connect: str, fps: float =
     rec = read_recording(skeleton, fps=fps)
     robot = skeleton_in_robot_frame(rec.in_kinect_order(), distance)
     recogniser = _Recogniser(rec.frame_ids, rec.joint_names, Path(skeleton).name, labels, model, window, hop,
-                             min_score, hold)
+                             min_score, hold, reject_threshold)
     stop = _Stop()
     ctx = zmq.Context()
     push = ctx.socket(zmq.PUSH)

@@ -44,7 +44,8 @@ def check_model_against_table(model: str, reactions: str | None) -> tuple[dict[s
 
 def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str | None = None, speed: float = 1.0,
                render: bool = True, distance: float = 1.0, timeout: float = 600.0, model: str | None = None,
-               window: int = 20, hop: int = 5, min_score: float = 0.0, hold: int = 1) -> int:
+               window: int = 20, hop: int = 5, min_score: float = 0.0, hold: int = 1,
+               reject_threshold: float | None = None) -> int:
     """Run perception (``model`` or ``labels``: exactly one) and behaviour; returns the exit code.
 
     The skeleton (and a labels file) are read here first, so a bad one fails at once with its own error; should
@@ -77,6 +78,8 @@ def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str |
               + (f"; no reaction to {', '.join(silent)}" if silent else ""), file=sys.stderr, flush=True)
         gestures = ["--model", model, "--window", str(window), "--hop", str(hop), "--min-score", str(min_score),
                     "--hold", str(hold)]
+        if reject_threshold is not None:
+            gestures += ["--reject-threshold", repr(float(reject_threshold))]
     py = [sys.executable, "-m", "handsyn", "social"]
     env = {**os.environ, TOKEN_ENV: secrets.token_urlsafe(24)}   # this run's bus token, never on a command line
     with tempfile.TemporaryDirectory(prefix="handsyn-social-") as tmp:
