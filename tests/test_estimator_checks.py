@@ -46,8 +46,8 @@ from handsyn.emg.recognizer import EmgGestureClassifier
 from handsyn.errors import InputError
 from handsyn.gestures import CommonGestureClassifier, StaticGestureClassifier
 from handsyn.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
-                          MovingPoseClassifier, fuse_inputs, key_frames, load_body_model, save_body_model,
-                          valid_frames)
+                          MovingPoseClassifier, PosePrototypeClassifier, fuse_inputs, key_frames, load_body_model,
+                          save_body_model, valid_frames)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
@@ -86,6 +86,7 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
                         "one user's synergies",
     "BodySequenceRecognizer": "input is a list of skeleton sequences (T_i, J, 3) plus the J joint names",
     "MovingPoseClassifier": "input is a list of skeleton sequences (T_i, J, 3) in the order of joint_names",
+    "PosePrototypeClassifier": "input is a list of skeleton sequences (T_i, J, 3) in the order of joint_names",
 }
 """Estimators whose tags make scikit-learn skip its data checks (``input_tags.two_d_array = False``)."""
 
@@ -209,6 +210,9 @@ SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[
     "NewUserSynergies": (NewUserSynergies(step=8), _angle_gallery, ("adapt",)),
     "BodySequenceRecognizer": (BodySequenceRecognizer(), lambda: _skeleton_sequences(subjects=3),
                                ("predict", "predict_proba")),
+    "PosePrototypeClassifier": (PosePrototypeClassifier(joint_names=read_skeleton_npz(SKELETONS).joints,
+                                                        n_prototypes=4),
+                                lambda: _skeleton_sequences(drop_lost=True), ("predict", "predict_proba")),
     "MovingPoseClassifier": (MovingPoseClassifier(joint_names=read_skeleton_npz(SKELETONS).joints, n_neighbors=3),
                              lambda: _skeleton_sequences(drop_lost=True), ("predict", "predict_proba")),
 }

@@ -11,10 +11,14 @@ module                  rank  what it holds
 ``body.recording``      1     one whole recording replayed to the social robot: times, the person placed in the
                               robot's frame, the offered hand, a drawing
 ``body.pose``           2     the camera-only path: MediaPipe Pose Landmarker -> skeleton joints
+``body.joint_names``    4     one joint vocabulary: aliases of the common layouts (Kinect v1/v2, OpenNI 15, MediaPipe
+                              Pose, COCO-17) and the reference joints derived from what is there
 ``body.features``       4     fused hand + body features (:class:`FusedFeatures`), key frames
 ``body.lmnn``,          4     LMNN metric learning, the energy-based classifier, the moving-pose descriptor
 ``body.energy``,              classifier
 ``body.moving_pose``
+``body.prototypes``     4     the compact default: class prototypes of moving-pose frames (:class:`PosePrototypeClassifier`)
+``body.rejection``      4     open-set rejection: the novelty threshold calibrated on held-out subjects and classes
 ``body.sequences``      4     :class:`BodySequenceRecognizer`, the whole-sequence recogniser (``--method``)
 ``body.live``           4     live streams: :class:`BodyStreamRecognizer`, :class:`DecisionGate`
 ``body.model_file``     4     saving and loading body models
@@ -35,10 +39,14 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.body.features import (DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, body_posture, fuse_inputs,
                                        hand_posture, hand_posture_by_frame, key_frames, valid_frames)
     from handsyn.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture, StreamCounters
+    from handsyn.body.joint_names import (DERIVED_JOINTS, JOINT_ALIASES, VOCABULARY, JointLayout, canonical_layout,
+                                          to_canonical)
     from handsyn.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
     from handsyn.body.model_file import BODY_MODEL_KIND, load_body_model, save_body_model
     from handsyn.body.moving_pose import MovingPoseClassifier
     from handsyn.body.pose import PoseTracker, pose_sequence
+    from handsyn.body.prototypes import PosePrototypeClassifier
+    from handsyn.body.rejection import REJECT_LABEL
     from handsyn.body.recording import SkeletonRecording, read_recording
     from handsyn.body.sequences import (AUTO_CANDIDATES, AUTO_FALLBACK, BODY_METHOD_CHOICES, BODY_METHODS,
                                         BodySequenceRecognizer, normalised_body_frames)
@@ -63,7 +71,9 @@ _EXPORTS: dict[str, str] = {
     "BODY_MODEL_KIND": "model_file", "load_body_model": "model_file", "save_body_model": "model_file",
     "AUTO_CANDIDATES": "sequences", "AUTO_FALLBACK": "sequences", "BODY_METHOD_CHOICES": "sequences",
     "BODY_METHODS": "sequences", "BodySequenceRecognizer": "sequences", "normalised_body_frames": "sequences",
-    "MovingPoseClassifier": "moving_pose",
+    "MovingPoseClassifier": "moving_pose", "PosePrototypeClassifier": "prototypes", "REJECT_LABEL": "rejection",
+    "VOCABULARY": "joint_names", "JOINT_ALIASES": "joint_names", "DERIVED_JOINTS": "joint_names",
+    "JointLayout": "joint_names", "canonical_layout": "joint_names", "to_canonical": "joint_names",
 }
 
 __all__ = list(_EXPORTS)

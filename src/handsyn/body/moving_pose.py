@@ -194,8 +194,17 @@ class MovingPoseClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     def frame_descriptors(self, seq: np.ndarray) -> np.ndarray:
         """Descriptors (T, 9 J) of one finite sequence (T, J, 3), with the fitted bone lengths."""
-        parents, order = skeleton_parents(self.joint_names)
-        pose = bone_normalised(seq, parents, order, self.bone_lengths_).reshape(len(seq), -1)
+        key = (tuple(self.joint_names), tuple(np.asarray(self.bone_lengths_, dtype=float).tolist()))
+        tree = getattr(self, "_tree", None)
+        if tree is None or tree[0] != key:   # the skeleton tree and the rescaled path matrix, once per fit
+            parents, order = skeleton_parents(self.joint_names)
+            path = _path_matrix(parents, order) * np.asarray(self.bone_lengths_, dtype=float)[None, :]
+            tree = self._tree = (key, parents, path)
+        _, parents, path = tree
+        b = _bones(seq, parents)
+        n = np.linalg.norm(b, axis=2, keepdims=True)
+        unit = np.divide(b, n, out=np.zeros_like(b), where=n > 1e-9)
+        pose = np.einsum("jk,tkc->tjc", path, unit).reshape(len(seq), -1)   # = bone_normalised(...)
         return moving_pose_descriptors(pose, self.velocity_weight, self.acceleration_weight)
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "MovingPoseClassifier":

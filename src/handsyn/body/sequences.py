@@ -384,14 +384,26 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         if isinstance(self.estimator_, PosePrototypeClassifier):
             dist = self.estimator_.sequence_distances(D)
             return self.classes_[dist.argmin(1)], self.estimator_.novelty_from_distances(dist)
-        proba = np.asarray(self.estimator_.predict_proba(D), dtype=float)
-        return self.classes_[proba.argmax(1)], 1.0 - proba.max(1)
+        z = self._log_scores(D)
+        top = np.sort(z, axis=1)
+        # the second best class's probability over the best's, from log scores (the LDA's posteriors saturate)
+        nov = np.exp(top[:, -2] - top[:, -1]) if z.shape[1] > 1 else np.zeros(len(z))
+        return self.classes_[z.argmax(1)], nov
+
+    def _log_scores(self, D: Any) -> np.ndarray:
+        """Unnormalised log-probabilities (n, C) of descriptor input ``D``."""
+        est = self.estimator_
+        if isinstance(est, TemporalFeatureClassifier) and est.classifier == "lda":
+            Ds = (est.descriptors(D, est.n_features_in_) - est.scale_mean_) / est.scale_scale_
+            z = Ds @ est.coef_.T + est.intercept_
+            return np.hstack([np.zeros_like(z), z]) if z.shape[1] == 1 else z
+        return np.log(np.clip(np.asarray(est.predict_proba(D), dtype=float), 1e-300, None))
 
     def novelty(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
                 ids: Sequence[str] | None = None) -> np.ndarray:
-        """How unlike every taught gesture each sequence is (n,), in [0, 1]: for ``moving-pose-prototypes`` the best
-        class's mean nearest-prototype distance over the second best's, else one minus the best score. Larger is
-        more novel."""
+        """How unlike any one taught gesture each sequence is (n,), in [0, 1]: for ``moving-pose-prototypes`` the
+        best class's mean nearest-prototype distance over the second best's, else the second best class's
+        probability over the best's (from log scores). Near 1: no taught class fits clearly better than another."""
         return self._predict_with_novelty(sequences, joint_names, ids)[1]
 
     def predict_open(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
