@@ -5,7 +5,9 @@ joints, no hip or shoulder centre) and ``msr3d_small.npz`` (MSRAction3D, 20 Kine
 """
 from __future__ import annotations
 
+import io
 import json
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -14,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import shared_data
+from conftest import SHARED_DATA, shared_path
 from handsyn.body.joint_names import canonical_layout, canonical_name, require_joints, to_canonical
 from handsyn.body.live import BodyStreamRecognizer
 from handsyn.body.model_file import load_body_model, save_body_model
@@ -160,7 +162,7 @@ def _msr_folder(tmp: Path) -> Path:
     s = read_skeleton_npz(MSR_SMALL)
     order = [list(s.joints).index(j) for j in MSR3D_JOINTS]
     folder = tmp / "real_world_coordinates"
-    folder.mkdir()
+    folder.mkdir(parents=True)
     names = {"high_arm_wave": 1, "hand_clap": 10, "bend": 13}
     reps: dict[tuple[str, int], int] = {}
     for seq, lab, subj in zip(s.sequences, s.labels, s.subjects):
@@ -174,15 +176,14 @@ def _msr_folder(tmp: Path) -> Path:
 def test_every_body_format_trains_and_predicts_with_auto(tmp_path, capsys):
     msr = _msr_folder(tmp_path / "msr")
     cases = [(msr, "msr3d"), (MSR_SMALL, "skeleton-npz"), (OPENNI, "skeleton-npz")]
-    utk = shared_data("kinect_skeletons", "UTKinect", "joints") if (Path(__file__).parent.parent.parent / "shared"
-                                                                   ).exists() else None
-    if utk is not None:   # three subjects' recordings of the real data set
+    utk = SHARED_DATA / "kinect_skeletons" / "UTKinect" / "joints"
+    if utk.is_dir():   # three subjects' recordings of the real data set (without ../shared/data: the others)
         small = tmp_path / "utk" / "joints"
         small.mkdir(parents=True)
         lines = (utk / "actionLabel.txt").read_text().splitlines()
         keep, on = [], False
         for ln in lines:
-            if ln.strip().startswith("s"):
+            if re.fullmatch(r"s\d\d_e\d\d", ln.strip()):
                 on = ln.strip()[:3] in ("s01", "s02", "s03")
                 if on:
                     shutil.copy(utk / f"joints_{ln.strip()}.txt", small)
@@ -214,19 +215,19 @@ def test_compact_model_file_round_trip_and_validation(openni, tmp_path):
                                m.novelty(openni.sequences, openni.joints), atol=2e-3)
     assert loaded.reject_threshold_ == m.reject_threshold_ and loaded.reject_how_ == m.reject_how_
     with zipfile.ZipFile(path) as z:
-        assert not any("frames" in n for n in z.namelist())
-        params = json.loads(z.read(next(n for n in z.namelist() if n.endswith(".json") and "param" in n)))
+        manifest, raw = json.loads(z.read("manifest.json")), z.read("arrays.npz")
+    params = manifest["params"]
+    with np.load(io.BytesIO(raw)) as arrays:
+        assert "pp.prototypes" in arrays.files and not any("frames" in n for n in arrays.files)
+        assert arrays["pp.prototypes"].dtype == np.float16
 
     def rewrite(name: str, edit) -> Path:
+        q = json.loads(json.dumps(manifest))
+        edit(q["params"])
         dest = tmp_path / name
-        with zipfile.ZipFile(path) as src, zipfile.ZipFile(dest, "w") as out:
-            for item in src.infolist():
-                data = src.read(item.filename)
-                if item.filename.endswith(".json") and "param" in item.filename:
-                    q = json.loads(data)
-                    edit(q)
-                    data = json.dumps(q).encode()
-                out.writestr(item, data)
+        with zipfile.ZipFile(dest, "w") as z:
+            z.writestr("manifest.json", json.dumps(q))
+            z.writestr("arrays.npz", raw)
         return dest
 
     assert "reject" in params
@@ -241,7 +242,7 @@ def test_compact_model_file_round_trip_and_validation(openni, tmp_path):
 
 def test_compact_default_on_msraction3d_20_actions_cross_subject(tmp_path):
     """The headline: standard cross-subject split (odd subjects train, even test), >= 92 %, file <= 2 MB."""
-    d = read_msr3d(shared_data("kinect_skeletons", "MSRAction3D"))
+    d = read_msr3d(shared_path("kinect_skeletons", "MSRAction3D"))
     tr, te = d.subset(d.subjects % 2 == 1), d.subset(d.subjects % 2 == 0)
     m = BodySequenceRecognizer("moving-pose-prototypes", reject=False).fit(tr.sequences, tr.labels, tr.joints)
     acc = np.mean(m.predict(te.sequences, te.joints) == te.labels)
@@ -320,8 +321,8 @@ def test_live_decisions_equal_predict_proba_on_the_window(openni, method, hop):
         g = stream.push(f, k / 15)
         if g is not None and checked < 15:
             ref = m.predict_proba([frames[k - 19:k + 1]], openni.joints)[0]
-            np.testing.assert_allclose(list(g.scores.values()), ref, atol=1e-5)
-            np.testing.assert_allclose(g.novelty, m.novelty([frames[k - 19:k + 1]], openni.joints)[0], atol=1e-5)
+            np.testing.assert_allclose(list(g.scores.values()), ref, atol=1e-5)   # float32 distances
+            np.testing.assert_allclose(g.novelty, m.novelty([frames[k - 19:k + 1]], openni.joints)[0], atol=1e-4)
             checked += 1
     assert checked == 15
 

@@ -155,10 +155,11 @@ class BodyStreamRecognizer:
         elif self._mp is not None:
             total = self._window_rows(seq, self._mp.descriptor_votes).sum(0)
             p = total / total.sum()
-            novelty = 1.0 - float(p.max())
+            top = np.sort(np.log(np.clip(p, 1e-300, None)))   # as BodySequenceRecognizer.novelty
+            novelty = float(np.exp(top[-2] - top[-1])) if len(top) > 1 else 0.0
         else:
             p = self.model.predict_proba([seq], self._names)[0]
-            novelty = 1.0 - float(p.max())
+            novelty = float(self.model.novelty([seq], self._names)[0])
         best = int(np.argmax(p))
         self.counters.decisions += 1
         label = str(self.model.classes_[best])

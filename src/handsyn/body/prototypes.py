@@ -115,14 +115,16 @@ class PosePrototypeClassifier(MovingPoseClassifier):
 
     def _index(self) -> None:
         """Search arrays: the prototypes (float32), their squared norms and each class's first row."""
-        self.train_frames_ = np.ascontiguousarray(self.prototypes_, dtype=np.float32)
+        # centred on the prototypes' mean: smaller norms, less float32 cancellation in |x|^2 - 2 x.p + |p|^2
+        self._centre = self.prototypes_.astype(float).mean(0)
+        self.train_frames_ = np.ascontiguousarray(self.prototypes_ - self._centre, dtype=np.float32)
         self.train_sq_norms_ = np.einsum("ij,ij->i", self.train_frames_, self.train_frames_)
         self._starts = np.searchsorted(self.prototype_labels_, np.arange(len(self.classes_)))
 
     def frame_distances(self, descriptors: np.ndarray) -> np.ndarray:
         """Euclidean distance (n, C) of each frame descriptor (n, 9 J) to each class's nearest prototype."""
         check_is_fitted(self, "train_frames_")
-        q = np.asarray(descriptors, dtype=np.float32)   # float32: half the time; errors ~1e-5 of distances ~1
+        q = (np.asarray(descriptors, dtype=float) - self._centre).astype(np.float32)   # float32: half the time
         d2 = self.train_sq_norms_[None, :] - 2.0 * (q @ self.train_frames_.T) + np.einsum("ij,ij->i", q, q)[:, None]
         return np.sqrt(np.maximum(np.minimum.reduceat(d2, self._starts, axis=1), 0.0)).astype(float)
 

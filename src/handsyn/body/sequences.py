@@ -327,6 +327,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def _fit_active(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
                     ids: Sequence[str] | None) -> None:
         if not self._active.startswith("keyframe"):
+            # the reference joints first, so a skeleton without them hears what they could be derived from
+            require_joints(canonical_layout(joint_names), (ROOT_JOINT, NECK_JOINT), f"the {self._active} model")
             self.joints_ = (tuple(canonical_name(j) for j in self.joints) if self.joints is not None
                             else canonical_layout(joint_names).names)
         else:
