@@ -28,7 +28,8 @@ def test_train_and_predict_seq_on_skeleton_npz(tmp_path, capsys):
     assert main(["predict-seq", str(model), str(tmp_path / "test.npz"), "--format", "skeleton-npz",
                  "-o", str(tmp_path / "out.csv")]) == 0
     out = pd.read_csv(tmp_path / "out.csv")
-    assert list(out.columns) == ["id", "predicted", "score"]
+    assert list(out.columns) == ["id", "predicted", "score", "novelty", "decision"]
+    assert out["novelty"].between(0, 1).all() and set(out["decision"]) <= set(s.labels) | {"unknown"}
     assert list(out["id"]) == [f"seq{i:03d}" for i in range(len(te))]
     assert set(out["predicted"]) <= set(s.labels) and out["score"].between(0, 1).all()
     assert np.mean(out["predicted"].to_numpy() == te.labels) > 0.6  # subjects 5 and 6 are unseen

@@ -159,4 +159,5 @@ class PosePrototypeClassifier(MovingPoseClassifier):
 
     def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Class of the smallest mean nearest-prototype distance per sequence (n,)."""
-        return self.classes_[self.sequence_distances(X).argmin(1)]
+        best = self.sequence_distances(X).argmin(1)   # first: NotFittedError before fit
+        return self.classes_[best]
