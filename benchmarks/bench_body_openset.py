@@ -223,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", default=["closed", "open", "live"], choices=["closed", "open", "live"])
     ap.add_argument("--datasets", nargs="+", default=["msr", "utk15"], choices=["msr", "utk15"])
     ap.add_argument("--idle", action="store_true", help="open: UTKinect idle pieces of the test subjects too")
+    ap.add_argument("--open-methods", nargs="+", default=["auto", "moving-pose"],
+                    help="open: the methods compared (default: auto, moving-pose)")
     args = ap.parse_args(argv)
     logging.getLogger("handsyn").setLevel(logging.ERROR)
     base = Path(args.data) / "kinect_skeletons"
@@ -244,14 +246,15 @@ def main(argv: list[str] | None = None) -> int:
             rows, curves = [], {}
             if "msr" in args.datasets:
                 r, c = open_set("MSRAction3D-20 odd/even", msr, np.array([1, 3, 5, 7, 9]),
-                                ("auto", "moving-pose"))
+                                tuple(args.open_methods))
                 rows += r
                 curves.update(c)
             if "utk15" in args.datasets:
                 idle = None
                 if args.idle:
                     idle = openni15(read_utkinect_idle(base / "UTKinect", subjects=[7, 8, 9, 10]))
-                r, c = open_set("UTKinect OpenNI-15 s1-6/s7-10", utk, np.arange(1, 7), ("auto", "moving-pose"), idle)
+                r, c = open_set("UTKinect OpenNI-15 s1-6/s7-10", utk, np.arange(1, 7), tuple(args.open_methods),
+                                idle)
                 rows += r
                 curves.update(c)
             out["open"], out["curves"] = rows, curves
@@ -265,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     dest = Path(args.out)
     dest.mkdir(parents=True, exist_ok=True)
     name = "bench_body_openset" + ("" if set(args.only) == {"closed", "open", "live"} else "_" + "_".join(args.only))
+    if args.open_methods != ["auto", "moving-pose"] or args.datasets != ["msr", "utk15"]:
+        name += "_" + "_".join(args.datasets + args.open_methods)
     atomic_write_text(dest / f"{name}.json", json.dumps(out, indent=1, default=float) + "\n")
     for key in ("closed", "open", "live"):
         if key in out:
