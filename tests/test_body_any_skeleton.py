@@ -344,3 +344,23 @@ def test_to_canonical_keeps_a_vocabulary_skeleton_as_it_is():
     seqs, names = to_canonical(s.sequences[:2], s.joints)
     assert names == s.joints and all(a is b or np.array_equal(a, b, equal_nan=True)
                                      for a, b in zip(seqs, s.sequences[:2]))
+
+
+def test_social_perception_treats_a_rejected_decision_as_no_gesture(tmp_path):
+    from handsyn.body.recording import read_recording
+    from handsyn.social.bus import _Recogniser
+
+    s = read_skeleton_npz(MSR_SMALL)
+    m = BodySequenceRecognizer("moving-pose-prototypes", reject=False).fit(s.sequences, s.labels, s.joints)
+    path = save_body_model(m, tmp_path / "m.hsm")
+    one = tmp_path / "one.npz"
+    write_skeleton_npz(one, s.subset([0]))
+    rec = read_recording(one)
+    for thr, rejected in ((0.0, True), (None, False)):   # None: the model's own (not calibrated: never)
+        r = _Recogniser(rec.frame_ids, rec.joint_names, "one.npz", None, str(path), window=10, hop=3, min_score=0.0,
+                        reject_threshold=thr)
+        passed = [r.push(i, f, t)[1] for i, (f, t) in enumerate(zip(rec.joints, rec.times))]
+        c = r.counters()
+        assert c["decisions"] > 0
+        assert (c["rejected_decisions"] == c["decisions"] and all(p is None for p in passed)) if rejected else \
+            (c["rejected_decisions"] == 0 and any(p is not None for p in passed))
