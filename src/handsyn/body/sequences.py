@@ -2,11 +2,15 @@
 
 Three descriptor families, chosen by ``method``, or ``auto`` (the default) to let the training data choose:
 
-- ``auto``: scores :data:`AUTO_CANDIDATES` (moving-pose, temporal-lda) by a subject-disjoint inner
-  cross-validation over the training subjects (leave one subject out with at most 10 subjects, else grouped
-  5-fold), refits the best on all the training data and records the choice (``chosen_method_``,
-  ``inner_scores_``). Neither family wins on every data set (docs/body.md): moving-pose on MSRAction3D,
-  temporal-lda on UTKinect. Without subjects (or with one) it falls back to moving-pose and logs why.
+- ``auto``: scores :data:`AUTO_CANDIDATES` (moving-pose-prototypes, temporal-lda: both compact) by a
+  subject-disjoint inner cross-validation over the training subjects (leave one subject out with at most 10
+  subjects, else grouped 5-fold), refits the best on all the training data and records the choice
+  (``chosen_method_``, ``inner_scores_``). Neither family wins on every data set (docs/body.md): the prototypes on
+  MSRAction3D, temporal-lda on UTKinect. Without subjects (or with one) it falls back to moving-pose-prototypes
+  and logs why.
+- ``moving-pose-prototypes``: the moving-pose frame descriptors below, summarised per class by k-means prototypes,
+  and each sequence's mean distance to every class's nearest prototype
+  (:class:`~handsyn.body.prototypes.PosePrototypeClassifier`; no training frames stored).
 - ``moving-pose``: every frame's bone-length-normalised pose, velocity and acceleration, and votes of
   each frame's nearest training frames (:class:`~handsyn.body.moving_pose.MovingPoseClassifier`).
   Chosen by leave-one-subject-out cross-validation over MSRAction3D's training (odd) subjects (docs/body.md).
@@ -18,6 +22,10 @@ Three descriptor families, chosen by ``method``, or ``auto`` (the default) to le
 - ``keyframe-energy``, ``keyframe-knn``: the paper's static recogniser -- the sequence's peak key frame
   (:func:`~handsyn.body.features.key_frames`), the fused descriptive-joint features
   (:class:`~handsyn.body.features.FusedFeatures`) and the energy-based LMNN classifier or kNN-LMNN.
+
+Joints are looked up by name in any layout of :mod:`handsyn.body.joint_names` (aliases resolved, ``hip_center`` /
+``shoulder_center`` / ``spine`` derived when the tracker lacks them). Every fitted model also calibrates an
+open-set rejection threshold (:mod:`handsyn.body.rejection`; :meth:`BodySequenceRecognizer.predict_open`).
 
 Lost frames (any NaN in the joints a model uses) are dropped before the descriptor; a sequence left with fewer
 frames than the method needs raises :class:`~handsyn.errors.InputError` naming it.
