@@ -73,7 +73,6 @@ def test_common_layouts_reach_the_reference_joints(names, derived):
 
 
 def test_mediapipe_pose_33_names_get_head_hands_and_centres():
-    from handsyn.body.pose import POSE_LANDMARK_MAP  # noqa: F401  (the camera path's own mapping stays as it is)
     mp33 = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye", "right_eye_outer",
             "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder", "right_shoulder", "left_elbow",
             "right_elbow", "left_wrist", "right_wrist", "left_pinky", "right_pinky", "left_index", "right_index",

@@ -17,7 +17,7 @@ module                  rank  what it holds
 ``body.lmnn``,          4     LMNN metric learning, the energy-based classifier, the moving-pose descriptor
 ``body.energy``,              classifier
 ``body.moving_pose``
-``body.prototypes``     4     the compact default: class prototypes of moving-pose frames (:class:`PosePrototypeClassifier`)
+``body.prototypes``     4     the compact default: class prototypes of moving-pose frames
 ``body.rejection``      4     open-set rejection: the novelty threshold calibrated on held-out subjects and classes
 ``body.sequences``      4     :class:`BodySequenceRecognizer`, the whole-sequence recogniser (``--method``)
 ``body.live``           4     live streams: :class:`BodyStreamRecognizer`, :class:`DecisionGate`

@@ -98,7 +98,8 @@ def predict_body(args: argparse.Namespace) -> int:
                         "score": np.round(proba[np.arange(len(best)), best], 6),
                         "novelty": np.round(novelty, 6),
                         # the open-set answer: the model's stored threshold refuses what it was never taught
-                        "decision": np.where(~np.isnan(thr) & (novelty > thr), REJECT_LABEL, model.classes_[best])})
+                        "decision": np.where(~np.isnan(thr) & (novelty > thr), REJECT_LABEL,
+                                             model.classes_[best])})
     unknown = [] if data.labels is None else sorted(set(data.labels) - set(model.classes_))
     with atomic_path(args.output) as tmp:
         out.to_csv(tmp, index=False)
