@@ -10,7 +10,8 @@
 2. Predict time per sample, Table 3 form: kNN-LDA, kNN-LMNN and the energy classifier with 4 ... 14 training
    samples per class (12 classes), one sample per call and the whole test half in one call.
 3. Per live frame: :class:`~handsyn.body.live.BodyStreamRecognizer` ``push`` with a decision on every
-   frame (window 40, hop 1) for moving-pose (the default), temporal-lda and keyframe-energy; median and p99.
+   frame (window 40, hop 1) for moving-pose-prototypes (the default), moving-pose, temporal-lda and keyframe-energy;
+   median and p99.
 One BLAS thread throughout (small matrices).
 """
 from __future__ import annotations
@@ -165,8 +166,8 @@ def _bench_live(msr: Path, rows: list[dict[str, object]]) -> None:
     seqs = [full.sequences[i] for i in np.flatnonzero(trm)]
     stream = np.concatenate([full.sequences[i] for i in np.flatnonzero(~trm)[:20]])
     stream = stream[np.isfinite(stream).all(axis=(1, 2))]
-    for method in ("moving-pose", "temporal-lda", "keyframe-energy"):
-        m = BodySequenceRecognizer(method).fit(seqs, full.labels[trm], full.joints)
+    for method in ("moving-pose-prototypes", "moving-pose", "temporal-lda", "keyframe-energy"):
+        m = BodySequenceRecognizer(method, reject=False).fit(seqs, full.labels[trm], full.joints)
         variants = [(method, None)]
         if method == "moving-pose":   # the named baseline: predict_proba on every whole window, no vote reuse
             variants.append(("moving-pose, no vote reuse (predict_proba per window)", m))

@@ -153,8 +153,9 @@ def sequence_accuracy(data: SkeletonSet, method: str, protocol: str = "odd-even"
     fit_s, pred_ms = [], []
     for itr, ite in subject_splits(data.subjects, protocol):
         t0 = time.perf_counter()
-        m = BodySequenceRecognizer(method).fit([data.sequences[i] for i in itr], data.labels[itr], data.joints,
-                                               subjects=data.subjects[itr])
+        # closed-set accuracy: no rejection threshold to calibrate (benchmarks/bench_body_openset.py measures it)
+        m = BodySequenceRecognizer(method, reject=False).fit([data.sequences[i] for i in itr], data.labels[itr],
+                                                             data.joints, subjects=data.subjects[itr])
         t1 = time.perf_counter()
         pred = m.predict([data.sequences[i] for i in ite], data.joints)
         t2 = time.perf_counter()
