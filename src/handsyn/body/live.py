@@ -130,6 +130,7 @@ class BodyStreamRecognizer:
         est = getattr(model, "estimator_", None)
         self._mp = est if isinstance(est, MovingPoseClassifier) else None
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
+        self._classes = [str(c) for c in model.classes_]
 
     def push(self, frame: np.ndarray, t: float) -> RecognisedGesture | None:
         """Add one skeleton frame (J, 3) taken at time ``t`` (s); returns a decision every ``hop`` valid frames."""
@@ -162,11 +163,11 @@ class BodyStreamRecognizer:
             novelty = float(self.model.novelty([seq], self._names)[0])
         best = int(np.argmax(p))
         self.counters.decisions += 1
-        label = str(self.model.classes_[best])
+        label = self._classes[best]
         if np.isfinite(self.reject_threshold) and novelty > self.reject_threshold:
             label = REJECT_LABEL
         return RecognisedGesture(label, float(p[best]), float(t), self.source,
-                                 {str(c): float(v) for c, v in zip(self.model.classes_, p)}, len(seq), novelty)
+                                 dict(zip(self._classes, np.asarray(p, dtype=float).tolist())), len(seq), novelty)
 
     def _window_rows(self, seq: np.ndarray, per_frame) -> np.ndarray:
         """Per-frame rows (W, C) of the window ``seq`` (W, J, 3): ``per_frame(descriptors)`` (votes or class
