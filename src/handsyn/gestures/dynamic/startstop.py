@@ -15,12 +15,13 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
+from handsyn.errors import InputError, excerpt
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.features import static_features
-from handsyn.persist import load_model, save_model
+from handsyn.persist.declared import (Array, Param, Schema, Value, any_of, flag, json_object, load_declared, number,
+                                     save_declared, text)
 
-__all__ = ["START", "STOP", "StartStopSVM", "STARTSTOP_KIND"]
+__all__ = ["START", "STOP", "StartStopSVM", "STARTSTOP_KIND", "STARTSTOP_SCHEMA"]
 
 START = "start"
 STOP = "stop"
@@ -138,42 +139,46 @@ class StartStopSVM(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return bool(self.decision_function(self.features(landmarks)[None])[0] > 0)
 
     def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-        return save_model(path, STARTSTOP_KIND, 1,
-                          {"C": self.C, "gamma": self.gamma, "standardize": self.standardize,
-                           "intercept": self.intercept_, "gamma_value": self.gamma_, "metadata": metadata or {},
-                           "classes": self.classes_.tolist()},
-                          {"support_vectors": self.support_vectors_, "dual_coef": self.dual_coef_,
-                           "mean": self.mean_, "scale": self.scale_})
+        """Write the model file (kind ``start-stop-svm`` v1, see :data:`STARTSTOP_SCHEMA`; atomic, no pickle)."""
+        check_is_fitted(self, "support_vectors_")
+        return save_declared(self, path, STARTSTOP_SCHEMA, metadata=dict(metadata or {}))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "StartStopSVM":
-        lm = load_model(path, kind=STARTSTOP_KIND, supported_versions=(1,))
-        p = lm.params
-        for key in ("C", "intercept", "gamma_value"):
-            if finite_float(p.get(key)) is None:
-                raise ModelFileError(f"{path}: corrupt start/stop model ({key!r} must be a finite number, got "
-                                     f"{excerpt(p.get(key))})")
-        if not isinstance(p.get("standardize"), bool) or not (p["C"] > 0 and p["gamma_value"] > 0):
-            raise ModelFileError(f"{path}: corrupt start/stop model ('standardize' must be true or false, "
-                                 "'C' and 'gamma_value' positive)")
-        if not (isinstance(p.get("gamma"), str) or finite_float(p.get("gamma")) is not None):
-            raise ModelFileError(f"{path}: corrupt start/stop model ('gamma' is {excerpt(p.get('gamma'))})")
-        try:
-            self = cls(C=float(p["C"]), gamma=p["gamma"], standardize=p["standardize"])
-            self.intercept_ = float(p["intercept"])
-            self.gamma_ = float(p["gamma_value"])
-            self.support_vectors_ = np.asarray(lm.arrays["support_vectors"], dtype=float)
-            self.dual_coef_ = np.asarray(lm.arrays["dual_coef"], dtype=float).ravel()
-            self.mean_ = np.asarray(lm.arrays["mean"], dtype=float)
-            self.scale_ = np.asarray(lm.arrays["scale"], dtype=float)
-            self.classes_ = np.asarray(lm.params.get("classes", [STOP, START]))  # files before "classes"
-        except (KeyError, ValueError, TypeError) as exc:
-            raise ModelFileError(f"{path}: corrupt start/stop model ({type(exc).__name__}: "
-                                 f"{shorten(str(exc))})") from None
-        if self.support_vectors_.ndim != 2 or len(self.support_vectors_) == 0 or \
-                len(self.dual_coef_) != len(self.support_vectors_) or \
-                self.mean_.shape != (self.support_vectors_.shape[1],) or self.scale_.shape != self.mean_.shape \
-                or not (self.scale_ > 0).all():
-            raise ModelFileError(f"{path}: corrupt start/stop model (inconsistent array shapes)")
-        self.n_features_in_ = self.support_vectors_.shape[1]
-        return self
+        """Read a model file written by :meth:`save`; a bad one raises ModelFileError naming file and key."""
+        return load_declared(path, STARTSTOP_SCHEMA)
+
+
+def _two_labels(v: Any) -> np.ndarray:
+    if not (isinstance(v, list) and len(v) == 2 and len(set(map(str, v))) == 2
+            and all(isinstance(c, (str, int)) for c in v)):
+        raise ValueError(f"must list the two class labels (stop, start), got {excerpt(v)}")
+    return np.asarray(v)
+
+
+def _finish(m: StartStopSVM) -> None:
+    sv = m.support_vectors_
+    if len(sv) == 0 or m.dual_coef_.shape != (len(sv),) or m.mean_.shape != (sv.shape[1],) \
+            or m.scale_.shape != m.mean_.shape:
+        raise ValueError(f"inconsistent array shapes (support_vectors {sv.shape}, dual_coef {m.dual_coef_.shape}, "
+                         f"mean {m.mean_.shape}, scale {m.scale_.shape})")
+    if not (m.scale_ > 0).all():
+        raise ValueError("array 'scale' must be positive")
+    m.n_features_in_ = sv.shape[1]
+
+
+#: The start/stop model file: hyper-parameters, the resolved RBF width and intercept, the two labels (files
+#: before "classes" are stop/start), the support vectors and the standardisation.
+STARTSTOP_SCHEMA = Schema(StartStopSVM, STARTSTOP_KIND, 1, (
+    Param("C", number(positive=True)),
+    Param("gamma", any_of(text("scale", "auto"), number(positive=True))),
+    Param("standardize", flag()),
+    Value("intercept_", number()),
+    Value("gamma_", number(positive=True), key="gamma_value"),
+    Value("classes_", _two_labels, default=np.array([STOP, START])),
+    Value(None, json_object(), key="metadata", default={}),
+    Array("support_vectors_", "f", 2),
+    Array("dual_coef_", "f", 1),
+    Array("mean_", "f", 1),
+    Array("scale_", "f", 1),
+), finish=_finish)
