@@ -13,7 +13,8 @@ reads it back, checking
 * the object as a whole: the schema's ``finish`` hook checks the fields against each other and rebuilds derived
   state.
 
-A bad file is one :class:`~handsyn.errors.ModelFileError` ``"<file>: <key>: <problem>"``. The layout is flat: a
+A bad file is one :class:`~handsyn.errors.ModelFileError` ``"<file>: malformed <kind> file ('<key>' <problem>)"``
+(an array: ``"<file>: array '<key>' ..."``; a cross-field problem: the ``finish`` hook's words). The layout is flat: a
 field's key is its attribute name without the trailing ``_`` unless declared otherwise, which is the layout the
 hand-written loaders already wrote, so their files (kind versions unchanged) keep loading.
 
@@ -26,8 +27,8 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
@@ -360,8 +361,8 @@ def save_declared(obj: Any, path: str | os.PathLike[str], schema: Schema, **valu
 
 
 # -- load -----------------------------------------------------------------------------------------------------
-def _bad(path: Any, key: str, problem: str) -> ModelFileError:
-    return ModelFileError(f"{path}: {key}: {shorten(problem, 300)}")
+def _bad(path: Any, kind: str, key: str, problem: str) -> ModelFileError:
+    return ModelFileError(f"{path}: malformed {kind} file ({excerpt(key)} {shorten(problem, 300)})")
 
 
 def _array(a: np.ndarray, f: Array, key: str, path: Any) -> np.ndarray:
@@ -390,11 +391,11 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
             name = f.attr or key
         elif isinstance(f, Estimator):
             if key not in params:
-                raise ModelFileError(f"{path}: {key}: missing (a {schema.kind} model holds this estimator)")
+                raise _bad(path, schema.kind, key, "is missing (an estimator)")
             try:
                 v = import_estimator(params[key], dict(arrays), key, classifier=f.classifier)
             except ModelFileError as exc:
-                raise ModelFileError(f"{path}: {key}: {exc}") from None
+                raise ModelFileError(f"{path}: malformed {schema.kind} file ({exc})") from None
             name = f.attr
         else:
             found = [k for k in (f.file_key, *f.aliases) if prefix + k in params]
@@ -403,9 +404,9 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
                 try:
                     v = f.check(params[key])
                 except ValueError as exc:
-                    raise _bad(path, key, str(exc)) from None
+                    raise _bad(path, schema.kind, key, str(exc)) from None
             elif f.default is REQUIRED:
-                raise ModelFileError(f"{path}: {key}: missing (a {schema.kind} model holds it)")
+                raise _bad(path, schema.kind, key, "is missing")
             else:
                 v = copy.deepcopy(f.default)
             name = f.name if isinstance(f, Param) else (f.attr or f.file_key)
@@ -416,10 +417,11 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
             schema.finish(obj)
     except ModelFileError as exc:
         raise exc if str(path) in str(exc) else ModelFileError(f"{path}: {exc}") from None
-    except (InputError, ValueError, TypeError, KeyError, IndexError) as exc:
-        # InputError: the class's own parameter checks; the others: values that do not fit together
-        msg = str(exc) if isinstance(exc, (InputError, ValueError)) else f"{type(exc).__name__}: {exc}"
-        raise ModelFileError(f"{path}: {shorten(msg, 300)}") from None
+    except InputError as exc:   # the class's own parameter checks: their message names the parameter
+        raise ModelFileError(f"{path}: {shorten(str(exc), 300)}") from None
+    except (ValueError, TypeError, KeyError, IndexError) as exc:   # values that do not fit together
+        msg = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+        raise ModelFileError(f"{path}: malformed {schema.kind} file ({shorten(msg, 300)})") from None
     return obj
 
 
@@ -442,8 +444,8 @@ def _check_keys(schema: Schema, params: Mapping[str, Any], arrays: Mapping[str, 
     estimators = [k for k, how in declared if how == "estimator"]
     for k in params:
         if k not in json_keys:
-            raise ModelFileError(f"{path}: {excerpt(k)}: not a field of a {schema.kind} model "
-                                 f"(fields: {shorten(', '.join(sorted(json_keys)), 240)})")
+            raise _bad(path, schema.kind, k, f"is not a field of a {schema.kind} model "
+                                             f"(fields: {shorten(', '.join(sorted(json_keys)), 200)})")
     for k in arrays:
         if k not in array_keys and not any(k.startswith(e + ".") for e in estimators):
             raise ModelFileError(f"{path}: array {excerpt(k)} is not part of a {schema.kind} model")

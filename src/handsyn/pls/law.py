@@ -27,10 +27,11 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.cross_decomposition import PLSRegression
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
-from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
-from handsyn.persist import load_model, save_model
+from handsyn.errors import InputError, ModelFileError, excerpt, finite_float
+from handsyn.persist.declared import (Array, Param, Schema, Value, flag, json_object, list_of, load_declared, names,
+                                     optional, save_declared, text)
 
-__all__ = ["LAW_KIND", "LAW_KIND_VERSION", "PLSControlLaw", "GroupVariance", "parse_groups", "error_summary",
+__all__ = ["LAW_KIND", "LAW_KIND_VERSION", "LAW_SCHEMA", "PLSControlLaw", "GroupVariance", "parse_groups", "error_summary",
            "UNITS", "MAX_ANGLE"]
 
 LAW_KIND = "pls-control-law"
@@ -235,92 +236,94 @@ class PLSControlLaw(RegressorMixin, BaseEstimator):
 
     # ---- persistence ------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str], extra: dict[str, Any] | None = None) -> Path:
-        """Write the law file (kind ``pls-control-law`` v1).
+        """Write the law file (kind ``pls-control-law`` v1, declared by :data:`LAW_SCHEMA`).
 
-        params: ``input_names``, ``output_names``, ``input_unit``, ``output_unit``, ``n_components``, ``groups``
-        (name, inputs, outputs), ``variance`` (per group: x, y, joint lists), plus ``extra`` (e.g. the training
-        data's description and held-out errors). arrays: ``coef`` (n_inputs, n_outputs) float64, ``intercept``
+        params: ``input_names``, ``output_names``, ``input_unit``, ``output_unit``, ``n_components``,
+        ``n_components_used``, ``group_specs`` (the ``groups`` parameter), ``groups`` (name, inputs, outputs),
+        ``variance`` (per group: x, y, joint lists), ``flat_output``, plus ``extra`` (e.g. the training data's
+        description and held-out errors). arrays: ``coef`` (n_inputs, n_outputs) float64, ``intercept``
         (n_outputs,) float64.
         """
         check_is_fitted(self, "coef_")
-        params = {
-            "input_names": list(self.input_names_), "output_names": list(self.output_names_),
-            "input_unit": self.input_unit, "output_unit": self.output_unit,
-            "n_components": int(self.n_components), "n_components_used": list(self.n_components_),
-            "groups": [{"name": n, "inputs": list(i), "outputs": list(o)} for n, i, o in self.groups_],
-            "variance": [{"name": v.name, "x": v.x.tolist(), "y": v.y.tolist(), "joint": v.joint.tolist()}
-                         for v in self.variance_],
-            "extra": dict(extra or {}),
-        }
-        return save_model(path, LAW_KIND, LAW_KIND_VERSION, params,
-                          {"coef": self.coef_.astype(np.float64), "intercept": self.intercept_.astype(np.float64)})
+        return save_declared(self, path, LAW_SCHEMA, extra=dict(extra or {}))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PLSControlLaw:
         """Read a law file, checking names, units and array shapes/dtypes (raises :class:`ModelFileError`)."""
-        m = load_model(path, kind=LAW_KIND, supported_versions=(LAW_KIND_VERSION,))
-        pr = m.params
+        return load_declared(path, LAW_SCHEMA)
 
-        def bad(what: str) -> ModelFileError:
-            return ModelFileError(f"{path}: malformed {LAW_KIND} file ({what})")
 
-        try:
-            ins = _str_list(pr["input_names"], "input_names")
-            outs = _str_list(pr["output_names"], "output_names")
-            iu, ou = str(pr["input_unit"]), str(pr["output_unit"])
-            if not isinstance(pr["groups"], list) or not isinstance(pr["variance"], list):
-                raise ValueError("'groups' and 'variance' must be lists")
-            if len(pr["groups"]) != len(pr["variance"]):
-                raise ValueError(f"{len(pr['groups'])} groups but {len(pr['variance'])} variance entries")
-            groups = [(str(g["name"]), _str_list(g["inputs"], "group inputs"),
-                       _str_list(g["outputs"], "group outputs")) for g in pr["groups"]]
-            variance = [GroupVariance(str(v["name"]), g[1], g[2], *_shares(v)) for v, g in zip(pr["variance"], groups)]
-            n_components = _count(pr.get("n_components", 1), "n_components")
-            used = pr.get("n_components_used", [n_components] * len(groups))
-            if not isinstance(used, list) or len(used) != len(groups):
-                raise ValueError(f"'n_components_used' must list one count per group ({len(groups)})")
-            used = [_count(c, "n_components_used") for c in used]
-            extra = pr.get("extra") or {}
-            if not isinstance(extra, dict):
-                raise ValueError(f"'extra' must be an object, got {type(extra).__name__}")
-            for key in ("training_errors", "held_out_errors"):
-                if extra.get(key) is not None:
-                    _check_summary(extra[key], key)
-            if not isinstance(extra.get("split", ""), str):
-                raise ValueError("'split' must be a string")
-            coef, intercept = m.arrays["coef"], m.arrays["intercept"]
-        except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            what = f"missing {exc}" if isinstance(exc, KeyError) else shorten(str(exc))
-            raise bad(what) from None
-        if iu not in UNITS or ou not in UNITS:
-            raise ModelFileError(f"{path}: units must be deg or rad, got input {excerpt(iu)}, output {excerpt(ou)}")
-        for name, arr, shape in (("coef", coef, (len(ins), len(outs))), ("intercept", intercept, (len(outs),))):
-            if arr.dtype.kind != "f" or arr.shape != shape:
-                raise ModelFileError(f"{path}: array {name!r} has dtype {arr.dtype} and shape {arr.shape}, "
-                                     f"expected float and {shape} for {len(ins)} inputs and {len(outs)} outputs")
-            if not np.all(np.isfinite(arr)):
-                raise ModelFileError(f"{path}: array {name!r} holds NaN or inf")
-        law = cls(n_components=n_components,
-                  groups=None, input_names=ins, output_names=outs, input_unit=iu, output_unit=ou)
-        law.coef_, law.intercept_ = coef.astype(float), intercept.astype(float)
-        law.input_names_, law.output_names_ = ins, outs
-        law.groups_, law.variance_ = groups, variance
-        law.n_components_ = used
-        law.n_features_in_ = len(ins)
-        law.extra_ = dict(extra)
-        return law
+def _group(g: Any) -> tuple[str, tuple[str, ...], tuple[str, ...]]:
+    if not isinstance(g, dict) or not isinstance(g.get("name"), str):
+        raise ValueError(f"must be a {{name, inputs, outputs}} object, got {excerpt(g)}")
+    return g["name"], _str_list(g.get("inputs"), "group inputs"), _str_list(g.get("outputs"), "group outputs")
+
+
+def _extra(e: Any) -> dict[str, Any]:
+    if not isinstance(e, dict):
+        raise ValueError(f"must be an object, got {type(e).__name__}")
+    for key in ("training_errors", "held_out_errors"):
+        if e.get(key) is not None:
+            _check_summary(e[key], key)
+    if not isinstance(e.get("split", ""), str):
+        raise ValueError("'split' must be a string")
+    return dict(e)
+
+
+def _finish_law(law: PLSControlLaw) -> None:
+    """Groups, variance and component counts against each other; the arrays against the joint names."""
+    ins, outs, groups = law.input_names, law.output_names, law.groups_
+    if len(groups) != len(law.variance_):
+        raise ValueError(f"{len(groups)} groups but {len(law.variance_)} variance entries")
+    law.variance_ = [GroupVariance(str(v.get("name")) if isinstance(v, dict) else "", g[1], g[2], *_shares(v))
+                     for v, g in zip(law.variance_, groups)]
+    used = law.n_components_
+    if used is None:
+        used = [law.n_components] * len(groups)
+    if len(used) != len(groups):
+        raise ValueError(f"'n_components_used' must list one count per group ({len(groups)})")
+    law.n_components_ = list(used)
+    for name, arr, shape in (("coef", law.coef_, (len(ins), len(outs))), ("intercept", law.intercept_, (len(outs),))):
+        if arr.shape != shape:
+            raise ModelFileError(f"array {name!r} has dtype {arr.dtype} and shape {arr.shape}, expected float and "
+                                 f"{shape} for {len(ins)} inputs and {len(outs)} outputs")
+    law.input_names_, law.output_names_ = tuple(ins), tuple(outs)
+    law.n_features_in_ = len(ins)
+
+
+def _component_count(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 10_000:
+        raise ValueError(f"must be a component count, got {excerpt(v)}")
+    return v
+
+
+#: The law file. ``input_names`` / ``output_names`` hold the fitted joint names (the parameters come back as
+#: them); ``group_specs`` (the ``groups`` parameter) and ``flat_output`` are absent from files before 2026-12-25.
+LAW_SCHEMA = Schema(PLSControlLaw, LAW_KIND, LAW_KIND_VERSION, (
+    Param("input_names", names(as_tuple=True), get=lambda law: list(law.input_names_)),
+    Param("output_names", names(as_tuple=True), get=lambda law: list(law.output_names_)),
+    Param("input_unit", text(*UNITS)),
+    Param("output_unit", text(*UNITS)),
+    Param("n_components", _component_count, default=1),
+    Param("groups", optional(names()), key="group_specs", default=None),
+    Value("n_components_", optional(list_of(_component_count)), key="n_components_used",
+          default=None),
+    Value("groups_", list_of(_group, max_len=10_000), key="groups",
+          encode=lambda gs: [{"name": n, "inputs": list(i), "outputs": list(o)} for n, i, o in gs]),
+    Value("variance_", list_of(json_object(), max_len=10_000), key="variance",
+          encode=lambda vs: [{"name": v.name, "x": v.x.tolist(), "y": v.y.tolist(), "joint": v.joint.tolist()}
+                             for v in vs]),
+    Value("_flat_output", flag(), key="flat_output", default=False),
+    Value("extra_", _extra, key="extra", default={}, get=lambda law: getattr(law, "extra_", {})),
+    Array("coef_", "f", 2),
+    Array("intercept_", "f", 1),
+), finish=_finish_law)
 
 
 def _str_list(value: Any, what: str) -> tuple[str, ...]:
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
         raise ValueError(f"{what!r} must be a list of names, got {excerpt(value)}")
     return tuple(value)
-
-
-def _count(value: Any, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 10_000:
-        raise ValueError(f"{what!r} must be a component count, got {excerpt(value)}")
-    return value
 
 
 def _finite_list(value: Any, what: str) -> np.ndarray:
