@@ -331,6 +331,8 @@ def _collect(obj: Any, schema: Schema, prefix: str, values: Mapping[str, Any], p
         key = prefix + f.file_key
         if key in values:
             v = values[key]
+        elif f.get is not None:
+            v = f.get(obj)
         elif getattr(f, "attr", "") is None:   # no attribute: given to save_declared, or its default
             if f.default is REQUIRED:  # type: ignore[union-attr]
                 raise TypeError(f"{schema.kind}: give the value of {key!r} to save_declared")

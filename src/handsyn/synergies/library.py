@@ -26,13 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
+from handsyn.errors import InputError, ModelFileError, excerpt, finite_float
 from handsyn.hand.angles import PAPER_JOINTS
-from handsyn.persist import load_model, save_model
+from handsyn.persist.declared import (Array, Nested, Param, Schema, Value, list_of, load_declared, names, number,
+                                     optional, save_declared, text)
 from handsyn.synergies._checks import as_profile
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor, reconstruction_accuracy
 
-__all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "LibraryEntry", "GestureLibrary"]
+__all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "LibraryEntry", "GestureLibrary", "LIBRARY_SCHEMA", "RECONSTRUCTOR_SCHEMA"]
 
 MODEL_KIND = "synergy-model"
 MODEL_KIND_VERSION = 1
@@ -110,27 +111,8 @@ class GestureLibrary:
         return entry
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the model file atomically (never half a model)."""
-        r = self.reconstructor
-        names = list(self.entries)
-        n_bank = r.bank_.shape[0]
-        profiles = (np.stack([self.entries[n].profile for n in names]) if names
-                    else np.zeros((0, r.n_features_in_, r.n_samples_)))
-        codes = np.stack([self.entries[n].code for n in names]) if names else np.zeros((0, n_bank))
-        params: dict[str, Any] = {
-            "joints": list(self.joints), "n_samples": r.n_samples_, "shifts": r.shifts_.tolist(),
-            "l1_penalty": float(r.l1_penalty), "l1_penalty_scale": r.l1_penalty_scale, "tol": float(r.tol),
-            "variance_threshold": float(r.variance_threshold), "n_synergies": r.n_synergies,
-            "trained_on": self.trained_on,
-            "joint_groups": ({g: list(v) for g, v in r.joint_groups.items()} if r.joint_groups else None),
-            "library": [{"name": n, "accuracy": self.entries[n].accuracy, "source": self.entries[n].source,
-                         "mode": self.entries[n].mode} for n in names],
-        }
-        arrays = {"synergies": r.synergies_, "explained_variance_ratio": r.explained_variance_ratio_,
-                  "all_explained_variance_ratio": r.all_explained_variance_ratio_,
-                  "component_group": r.component_group_.astype(str),
-                  "library_profiles": profiles, "library_codes": codes}
-        return save_model(path, MODEL_KIND, MODEL_KIND_VERSION, params, arrays)
+        """Write the model file atomically (never half a model), as :data:`LIBRARY_SCHEMA` declares it."""
+        return save_declared(self, path, LIBRARY_SCHEMA)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GestureLibrary:
@@ -141,108 +123,113 @@ class GestureLibrary:
         InputError
             The file does not exist.
         ModelFileError
-            Not a synergy model, an unsupported version, or inconsistent content.
+            Not a synergy model, an unsupported version, or inconsistent content (the message names the key).
         """
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_KIND_VERSION,))
-        p, a = m.params, m.arrays
-        _check_params(p, a, path)
-        try:
-            syn = np.asarray(a["synergies"], dtype=float)
-            joints = tuple(p["joints"])
-            if syn.ndim != 3 or syn.shape[1] != len(joints) or syn.shape[2] != int(p["n_samples"]):
-                raise ModelFileError(f"{path}: synergies have shape {syn.shape}, inconsistent with "
-                                     f"{len(joints)} joints x {p['n_samples']} samples")
-            if not np.isfinite(syn).all():
-                raise ModelFileError(f"{path}: synergies hold NaN or infinite values")
-            if np.abs(syn).max(initial=0.0) > 1e6:   # unit-norm components: a huge value overflows the Gram matrix
-                raise ModelFileError(f"{path}: synergies hold {np.abs(syn).max():.3g}, beyond +-1e6 (each synergy "
-                                     f"is a unit-norm component)")
-            r = SparseSynergyReconstructor(n_synergies=p.get("n_synergies"),
-                                           variance_threshold=float(p["variance_threshold"]),
-                                           shifts=[int(s) for s in p["shifts"]],
-                                           l1_penalty=float(p["l1_penalty"] if "l1_penalty" in p else p["l"]),
-                                           l1_penalty_scale=str(p.get("l1_penalty_scale", p.get("l_scale"))),
-                                           tol=float(p["tol"]), n_joints=len(joints),
-                                           joint_groups=p.get("joint_groups"))
-            groups = a.get("component_group")
-            r._set_state(syn, a["explained_variance_ratio"], a["all_explained_variance_ratio"], r.shifts,
-                         None if groups is None else [str(g) for g in groups])
-            lib = cls(r, trained_on=list(p.get("trained_on", [])), joints=joints)
-            entries = p.get("library", [])
-            profs, codes = a["library_profiles"], a["library_codes"]
-            if profs.shape[0] != len(entries) or codes.shape != (len(entries), r.bank_.shape[0]):
-                raise ModelFileError(f"{path}: the library lists {len(entries)} gestures but holds "
-                                     f"{profs.shape[0]} profiles and codes of shape {codes.shape}")
-            for e, prof, code in zip(entries, profs, codes):
-                lib.entries[str(e["name"])] = LibraryEntry(str(e["name"]), np.asarray(prof, float),
-                                                           np.asarray(code, float), float(e["accuracy"]),
-                                                           str(e.get("source", "")), str(e.get("mode", "posture")))
-        except ModelFileError as exc:
-            if str(path) in str(exc):
-                raise  # already names the file
-            raise ModelFileError(f"{path}: {exc}") from None
-        except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, InputError):
-                raise ModelFileError(f"{path}: {exc}") from None
-            raise ModelFileError(f"{path}: malformed synergy model ({type(exc).__name__}: "
-                                 f"{shorten(str(exc))})") from None
-        return lib
+        return load_declared(path, LIBRARY_SCHEMA)
 
 
-def _check_params(p: dict[str, Any], a: dict[str, np.ndarray], path: str | os.PathLike[str]) -> None:
-    """Types of every parameter of a synergy model file and the shapes of its arrays, before anything is built."""
-    def bad(what: str, value: Any) -> ModelFileError:
-        return ModelFileError(f"{path}: malformed synergy model ({what}, got {excerpt(value)})")
+def _shifts(v: Any) -> list[int]:
+    if not isinstance(v, list) or not v or len(v) > 10_000 or \
+            not all(isinstance(s, int) and not isinstance(s, bool) and abs(s) < 100_000 for s in v):
+        raise ValueError(f"must be a list of integer shifts (samples), got {excerpt(v)}")
+    return list(v)
 
-    def finite(v: Any) -> bool:
-        return finite_float(v) is not None
 
-    def whole(v: Any) -> bool:
-        return isinstance(v, int) and not isinstance(v, bool)
+def _joint_groups(v: Any) -> dict[str, list[str | int]] | None:
+    if v is None:
+        return None
+    if not (isinstance(v, dict) and all(isinstance(g, list) and all(isinstance(j, (str, int)) and not isinstance(
+            j, bool) for j in g) for g in v.values())):
+        raise ValueError(f"must map group names to lists of joint names, got {excerpt(v)}")
+    return {str(k): list(g) for k, g in v.items()}
 
-    joints = p.get("joints")
-    if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints) or \
-            len(set(joints)) != len(joints):
-        raise bad("'joints' must be a list of distinct joint names", joints)
-    T = p.get("n_samples")
-    if not whole(T) or not 2 <= T <= 100_000:
-        raise bad("'n_samples' must be an integer in 2..100000", T)
-    shifts = p.get("shifts")
-    if not isinstance(shifts, list) or not shifts or not all(whole(v) and abs(v) < T for v in shifts):
-        raise bad(f"'shifts' must be a list of integers between -{T} and {T}", shifts)
-    penalty = "l1_penalty" if "l1_penalty" in p else "l"  # "l" in files of handsyn 0.1.0
-    for key in (penalty, "tol", "variance_threshold"):  # values: checked by the reconstructor, naming the field
-        if not finite(p.get(key)):
-            raise bad(f"{key!r} must be a finite number", p.get(key))
-    if p.get("n_synergies") is not None and not (whole(p["n_synergies"]) and p["n_synergies"] >= 1):
-        raise bad("'n_synergies' must be a positive integer or null", p["n_synergies"])
-    groups = p.get("joint_groups")
-    if groups is not None and not (isinstance(groups, dict) and all(
-            isinstance(v, list) and all(isinstance(j, str) for j in v) for v in groups.values())):
-        raise bad("'joint_groups' must map group names to lists of joint names", groups)
-    trained = p.get("trained_on", [])
-    if not isinstance(trained, list) or not all(isinstance(t, str) for t in trained):
-        raise bad("'trained_on' must be a list of gesture names", trained)
-    lib = p.get("library", [])
-    if not isinstance(lib, list) or not all(
-            isinstance(e, dict) and isinstance(e.get("name"), str) and finite(e.get("accuracy"))
-            and isinstance(e.get("source", ""), str) and isinstance(e.get("mode", "posture"), str) for e in lib):
-        raise bad("'library' must list {name, accuracy, source, mode} entries", lib)
-    if len({e["name"] for e in lib}) != len(lib):
-        raise bad("'library' names a gesture twice", [e["name"] for e in lib])
-    for key in ("synergies", "explained_variance_ratio", "all_explained_variance_ratio", "library_profiles",
-                "library_codes"):
-        if key not in a:
-            raise ModelFileError(f"{path}: malformed synergy model (no array {key!r})")
-        if a[key].dtype.kind not in "fiu":
-            raise bad(f"array {key!r} must hold numbers", str(a[key].dtype))
-    k = a["synergies"].shape[0] if a["synergies"].ndim == 3 else -1
-    for key, shape in (("explained_variance_ratio", (k,)), ("component_group", (k,))):
-        if key in a and a[key].shape != shape:
-            raise bad(f"array {key!r} must have shape {shape}", a[key].shape)
-    if a["all_explained_variance_ratio"].ndim != 1:
-        raise bad("array 'all_explained_variance_ratio' must be 1-D", a["all_explained_variance_ratio"].shape)
-    if a["library_profiles"].shape[1:] != (len(joints), T) or a["library_profiles"].ndim != 3:
-        raise bad(f"library profiles must have shape (n, {len(joints)}, {T})", a["library_profiles"].shape)
-    if a["library_codes"].ndim != 2:
-        raise bad("library codes must be 2-D", a["library_codes"].shape)
+
+def _entry(e: Any) -> dict[str, Any]:
+    if not (isinstance(e, dict) and isinstance(e.get("name"), str) and finite_float(e.get("accuracy")) is not None
+            and isinstance(e.get("source", ""), str) and isinstance(e.get("mode", "posture"), str)):
+        raise ValueError(f"must be a {{name, accuracy, source, mode}} entry, got {excerpt(e)}")
+    return {"name": e["name"], "accuracy": float(e["accuracy"]), "source": e.get("source", ""),
+            "mode": e.get("mode", "posture")}
+
+
+def _build_reconstructor(v: dict[str, Any]) -> SparseSynergyReconstructor:
+    syn, T = v["synergies_"], v["n_samples_"]
+    n_joints = syn.shape[1] if v["n_joints"] is None else v["n_joints"]
+    if syn.shape[1:] != (n_joints, T):
+        raise ModelFileError(f"synergies have shape {syn.shape}, inconsistent with {n_joints} joints x {T} samples")
+    if np.abs(syn).max(initial=0.0) > 1e6:   # unit-norm components: a huge value overflows the Gram matrix
+        raise ModelFileError(f"synergies hold {np.abs(syn).max():.3g}, beyond +-1e6 (each synergy is a unit-norm "
+                             "component)")
+    k = syn.shape[0]
+    for key in ("explained_variance_ratio_", "component_group_"):
+        if v[key] is not None and v[key].shape != (k,):
+            raise ModelFileError(f"array {key[:-1]!r} must have shape ({k},), got {v[key].shape}")
+    if not all(abs(s) < T for s in v["shifts"]):
+        raise ModelFileError(f"'shifts' must be a list of integers between -{T} and {T}, got {excerpt(v['shifts'])}")
+    r = SparseSynergyReconstructor(n_synergies=v["n_synergies"], variance_threshold=v["variance_threshold"],
+                                   shifts=v["shifts"], l1_penalty=v["l1_penalty"],
+                                   l1_penalty_scale=v["l1_penalty_scale"], tol=v["tol"], n_joints=n_joints,
+                                   joint_groups=v["joint_groups"])
+    groups = v["component_group_"]
+    r._set_state(syn, v["explained_variance_ratio_"], v["all_explained_variance_ratio_"], r.shifts,
+                 None if groups is None else [str(g) for g in groups])
+    return r
+
+
+def _build_library(v: dict[str, Any]) -> GestureLibrary:
+    r, joints = v["reconstructor"], v["joints"]
+    if r.n_features_in_ != len(joints):
+        raise ModelFileError(f"synergies have shape {r.synergies_.shape}, inconsistent with {len(joints)} joints x "
+                             f"{r.n_samples_} samples")
+    lib = GestureLibrary(r, trained_on=v["trained_on"], joints=joints)
+    entries, profs, codes = v["library"], v["library_profiles"], v["library_codes"]
+    if profs.shape[1:] != (len(joints), r.n_samples_):
+        raise ModelFileError(f"library profiles must have shape (n, {len(joints)}, {r.n_samples_}), got "
+                             f"{profs.shape}")
+    if len({e["name"] for e in entries}) != len(entries):
+        raise ModelFileError(f"'library' names a gesture twice: {excerpt([e['name'] for e in entries])}")
+    if profs.shape[0] != len(entries) or codes.shape != (len(entries), r.bank_.shape[0]):
+        raise ModelFileError(f"the library lists {len(entries)} gestures but holds {profs.shape[0]} profiles and "
+                             f"codes of shape {codes.shape}")
+    for e, prof, code in zip(entries, profs, codes):
+        lib.entries[e["name"]] = LibraryEntry(e["name"], prof, code, e["accuracy"], e["source"], e["mode"])
+    return lib
+
+
+def _library_arrays(lib: GestureLibrary) -> tuple[np.ndarray, np.ndarray]:
+    r, names = lib.reconstructor, list(lib.entries)
+    profiles = (np.stack([lib.entries[n].profile for n in names]) if names
+                else np.zeros((0, r.n_features_in_, r.n_samples_)))
+    codes = np.stack([lib.entries[n].code for n in names]) if names else np.zeros((0, r.bank_.shape[0]))
+    return profiles, codes
+
+
+#: The fitted reconstructor, its keys beside the library's (``l`` / ``l_scale``: files of handsyn 0.1.0; no
+#: ``n_joints`` before 2026-12-25: the synergies' second axis). Its own checks name a bad penalty or tolerance.
+RECONSTRUCTOR_SCHEMA = Schema(SparseSynergyReconstructor, MODEL_KIND, MODEL_KIND_VERSION, (
+    Param("n_synergies", optional(number(integer=True, positive=True))),
+    Param("variance_threshold", number()),
+    Param("shifts", _shifts, get=lambda r: r.shifts_.tolist()),
+    Param("l1_penalty", number(), aliases=("l",)),
+    Param("l1_penalty_scale", text(), aliases=("l_scale",)),
+    Param("tol", number()),
+    Param("n_joints", optional(number(integer=True, positive=True)), default=None),
+    Param("joint_groups", _joint_groups, default=None),
+    Value("n_samples_", number(integer=True, low=2, high=100_000)),
+    Array("synergies_", "f", 3),
+    Array("explained_variance_ratio_", "f", 1),
+    Array("all_explained_variance_ratio_", "f", 1),
+    Array("component_group_", "U", 1, default=None),
+), build=_build_reconstructor)
+
+#: The synergy model file: the reconstructor, the training record and the learned gestures.
+LIBRARY_SCHEMA = Schema(GestureLibrary, MODEL_KIND, MODEL_KIND_VERSION, (
+    Nested("reconstructor", RECONSTRUCTOR_SCHEMA),
+    Param("joints", names(distinct=True, nonempty=True, as_tuple=True), get=lambda lib: list(lib.joints)),
+    Param("trained_on", names(), default=[]),
+    Value(None, list_of(_entry), key="library", default=[],
+          get=lambda lib: [{"name": n, "accuracy": e.accuracy, "source": e.source, "mode": e.mode}
+                           for n, e in lib.entries.items()]),
+    Array(None, "f", 3, key="library_profiles", get=lambda lib: _library_arrays(lib)[0]),
+    Array(None, "f", 2, key="library_codes", get=lambda lib: _library_arrays(lib)[1]),
+), build=_build_library)
