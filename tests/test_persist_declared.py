@@ -152,6 +152,24 @@ def _with_default(schema: Schema) -> set[str]:
     return out
 
 
+@pytest.mark.parametrize("schema, cls, src", CASES, ids=["startstop", "pls", "synergy"])
+def test_every_array_of_wrong_dtype_rank_or_missing_names_file_and_key(tmp_path, schema, cls, src):
+    members, params, arrays = _parts(src)
+    for key in _array_keys(schema):
+        a = arrays[key]
+        wrong_dtype = np.zeros(a.shape) if a.dtype.kind == "U" else np.ones(a.shape, bool)
+        for how, bad in (("dtype", wrong_dtype), ("rank", a[None]), ("missing", None)):
+            changed = {k: v for k, v in arrays.items() if k != key}
+            if bad is not None:
+                changed[key] = bad
+            p = _write(tmp_path / f"{key}-{how}{src.suffix}", members, params, changed)
+            if how == "missing" and key == "component_group":
+                cls.load(p)   # files before it: every synergy of the group "all"
+                continue
+            with pytest.raises(ModelFileError, match=rf"{p.name}: .*array '{key}'"):
+                cls.load(p)
+
+
 _WRONG = {"str": "x" * 5, "list": [[1]], "number": -3.5, "object": {"a": 1}}
 
 
