@@ -133,12 +133,12 @@ CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCH
 
 
 def _array_keys(schema: Schema) -> list[str]:
-    return [k for k, how in schema._keys("") if how == "array"]
+    return [k for k, how in schema.file_keys() if how == "array"]
 
 
 def _json_keys(schema: Schema) -> list[str]:
     aliases = {"l", "l_scale"}
-    return [k for k, how in schema._keys("") if how == "json" and k not in aliases]
+    return [k for k, how in schema.file_keys() if how == "json" and k not in aliases]
 
 
 def _with_default(schema: Schema) -> set[str]:

@@ -91,9 +91,7 @@ def _use(path: Path) -> None:
 
 
 def targets(harness: Any, work: Path) -> list:
-    import handsyn.gestures.dynamic.startstop  # noqa: F401 - imported before the harness forks its cases
-    import handsyn.pls.law  # noqa: F401
-    import handsyn.synergies.library  # noqa: F401
+    # imported here, before the harness forks its cases
     from handsyn.gestures.dynamic.startstop import StartStopSVM
     from handsyn.pls.law import PLSControlLaw
     from handsyn.synergies.library import GestureLibrary

@@ -3,7 +3,11 @@
 A handsyn model file is a ZIP archive holding ``manifest.json`` (format name and version, the model kind and its
 own version, JSON parameters) and ``arrays.npz`` (NumPy arrays, loaded with ``allow_pickle=False``). Nothing in it
 is executed on load, so a model received from someone else is safe to open. See ``docs/formats.md``.
+
+An estimator declares what its file holds once (:class:`Schema`: constructor parameters, fitted values and arrays,
+nested estimators) and saves / loads with :func:`save_declared` / :func:`load_declared`, every value checked.
 """
+from handsyn.persist.declared import Array, Estimator, Nested, Param, Schema, Value, load_declared, save_declared
 from handsyn.persist.model_file import MODEL_FORMAT, MODEL_FORMAT_VERSION, LoadedModel, load_model, save_model
 from handsyn.persist.sklearn_state import export_estimator, import_estimator
 
@@ -15,4 +19,12 @@ __all__ = [
     "save_model",
     "export_estimator",
     "import_estimator",
+    "Schema",
+    "Param",
+    "Value",
+    "Array",
+    "Estimator",
+    "Nested",
+    "save_declared",
+    "load_declared",
 ]

@@ -281,17 +281,18 @@ class Schema:
     finish: Callable[[Any], None] | None = None
 
     def __post_init__(self) -> None:
-        keys = [k for k, _ in self._keys("")]
+        keys = [k for k, _ in self.file_keys()]
         dup = sorted({k for k in keys if keys.count(k) > 1})
         if dup:
             raise ValueError(f"schema {self.kind!r}: keys declared twice: {', '.join(dup)}")
 
-    def _keys(self, prefix: str) -> list[tuple[str, str]]:
-        """(file key, "json" | "array" | "estimator") of every field, nested ones flattened."""
+    def file_keys(self, prefix: str = "") -> list[tuple[str, str]]:
+        """(file key, ``"json"`` | ``"array"`` | ``"estimator"``) of every field (and alias), nested ones
+        flattened."""
         out: list[tuple[str, str]] = []
         for f in self.fields:
             if isinstance(f, Nested):
-                out += f.schema._keys(prefix + f.prefix)
+                out += f.schema.file_keys(prefix + f.prefix)
             elif isinstance(f, Array):
                 out.append((prefix + f.file_key, "array"))
             elif isinstance(f, Estimator):
@@ -353,7 +354,7 @@ def save_declared(obj: Any, path: str | os.PathLike[str], schema: Schema, **valu
 
     ``values``: file keys whose value is given here instead of read from the object (e.g. a training record).
     """
-    unknown = set(values) - {k for k, _ in schema._keys("")}
+    unknown = set(values) - {k for k, _ in schema.file_keys()}
     if unknown:
         raise TypeError(f"{schema.kind}: no field with key {', '.join(sorted(unknown))}")
     params: dict[str, Any] = {}
@@ -405,7 +406,7 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
                 key = prefix + found[0]
                 try:
                     v = f.check(params[key])
-                except ValueError as exc:
+                except (ValueError, TypeError, OverflowError) as exc:
                     raise _bad(path, schema.kind, key, str(exc)) from None
             elif f.default is REQUIRED:
                 raise _bad(path, schema.kind, key, "is missing")
@@ -440,7 +441,7 @@ def _default_build(schema: Schema, values: dict[str, Any]) -> Any:
 
 def _check_keys(schema: Schema, params: Mapping[str, Any], arrays: Mapping[str, np.ndarray], path: Any) -> None:
     """Refuse keys and arrays the schema does not declare (an estimator's arrays are checked by name below)."""
-    declared = schema._keys("")
+    declared = schema.file_keys()
     json_keys = {k for k, how in declared if how in ("json", "estimator")}
     array_keys = {k for k, how in declared if how == "array"}
     estimators = [k for k, how in declared if how == "estimator"]
@@ -453,13 +454,14 @@ def _check_keys(schema: Schema, params: Mapping[str, Any], arrays: Mapping[str, 
             raise ModelFileError(f"{path}: array {excerpt(k)} is not part of a {schema.kind} model")
 
 
-def _check_estimator_arrays(obj: Any, schema: Schema, arrays: Mapping[str, np.ndarray], path: Any) -> None:
+def _check_estimator_arrays(obj: Any, schema: Schema, arrays: Mapping[str, np.ndarray], path: Any,
+                            prefix: str = "") -> None:
     """Every array under an estimator's prefix is one the rebuilt estimator would write again."""
     for f in schema.fields:
         if isinstance(f, Nested):
-            _check_estimator_arrays(_read(obj, f), f.schema, arrays, path)
+            _check_estimator_arrays(_read(obj, f), f.schema, arrays, path, prefix + f.prefix)
         elif isinstance(f, Estimator):
-            key = f.file_key
+            key = prefix + f.file_key
             want = set(export_estimator(_read(obj, f), key)[1])
             extra = sorted(k for k in arrays if k.startswith(key + ".") and k not in want)
             if extra:
