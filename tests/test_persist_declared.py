@@ -282,6 +282,16 @@ def test_no_pickle_is_ever_used(tmp_path, monkeypatch):
         PLSControlLaw.load(p)
 
 
+def test_a_law_gain_beyond_any_joint_angle_is_refused_at_load(tmp_path):
+    """Fuzz (declared-model, seed 2, case 672): a coefficient of 1e308 loaded, and predict answered inf."""
+    members, params, arrays = _parts(MODELS / "pls_v1.hpls")
+    coef = arrays["coef"].copy()
+    coef[0, 0] = 1e308
+    p = _write(tmp_path / "huge.hpls", members, params, {**arrays, "coef": coef})
+    with pytest.raises(ModelFileError, match=r"huge.hpls: array 'coef' holds 1e\+308, beyond \+-1e\+06"):
+        PLSControlLaw.load(p)
+
+
 def test_a_schema_refuses_a_key_declared_twice():
     with pytest.raises(ValueError, match="keys declared twice: C"):
         Schema(StartStopSVM, "x", 1, (Param("C", number()), Value("C_", number())))

@@ -287,6 +287,9 @@ def _finish_law(law: PLSControlLaw) -> None:
         if arr.shape != shape:
             raise ModelFileError(f"array {name!r} has dtype {arr.dtype} and shape {arr.shape}, expected float and "
                                  f"{shape} for {len(ins)} inputs and {len(outs)} outputs")
+        # a gain or offset beyond any joint angle (MAX_ANGLE) is no control law; near 1e308 predict gave inf
+        if np.abs(arr).max(initial=0.0) > MAX_ANGLE:
+            raise ModelFileError(f"array {name!r} holds {np.abs(arr).max():.3g}, beyond +-{MAX_ANGLE:g}")
     law.input_names_, law.output_names_ = tuple(ins), tuple(outs)
     law.n_features_in_ = len(ins)
 
