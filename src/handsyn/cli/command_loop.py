@@ -9,7 +9,7 @@ import argparse
 import json
 import sys
 
-from handsyn.cli.dynamic import _margin_option
+from handsyn.cli.dynamic import _margin_option, _threshold_option
 from handsyn.datasets.landmark_table import read_landmark_table
 from handsyn.errors import InputError
 from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
@@ -34,14 +34,20 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     c.add_argument("--link", help="send task commands to this command link, e.g. tcp://127.0.0.1:8765")
     c.add_argument("--token", help="command link token")
     c.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's)")
+    c.add_argument("--threshold", metavar="T",
+                   help="novelty threshold above which a motion is garbage and issues no command (default: the "
+                        "model's calibrated one; inf never rejects an untaught motion)")
     c.add_argument("--realtime", action="store_true", help="pace a replayed table by its timestamps")
     c.set_defaults(func=_command_loop)
 
 
 def _command_loop(args: argparse.Namespace) -> int:
     args.margin = _margin_option(args.margin)
+    threshold = _threshold_option(args.threshold)
     ss = StartStopSVM.load(args.startstop)
     dyn = DynamicGestureModel.load(args.model)
+    if threshold is not None:   # the machine calls dyn.predict: the override travels as the model's point
+        dyn.set_threshold(threshold)
     commands = None
     if args.command:
         commands = {}

@@ -22,7 +22,8 @@ from handsyn.evaluation import confusion_table
 from handsyn.extras import require_for
 from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
 from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
-from handsyn.gestures.dynamic.dynamic_model import METHODS, DynamicGestureModel
+from handsyn.gestures.dynamic.dynamic_model import METHODS, REJECTIONS, DynamicGestureModel
+from handsyn.gestures.dynamic.openset import DEFAULT_TARGET, check_threshold
 from handsyn.gestures.dynamic.sequences import load_sequences
 from handsyn.gestures.dynamic.startstop import StartStopSVM
 from handsyn.gestures.evaluation import plot_confusion
@@ -73,6 +74,26 @@ def _margin_option(text: str | None, flag: str = "--margin") -> float | None:
     return check_margin(value, flag)
 
 
+def _threshold_option(text: str | None, flag: str = "--threshold") -> float | None:
+    """The novelty threshold option: a number, or ``inf`` (never reject by novelty)."""
+    if text is None:
+        return None
+    try:
+        value = float(str(text).strip())
+    except ValueError:
+        raise InputError(f"{flag} must be a number (the novelty score above which a sequence is garbage; inf "
+                         f"never rejects), got {excerpt(text)}") from None
+    return check_threshold(value, flag)
+
+
+def _fraction_option(text: str | None, flag: str, lo: float, hi: float) -> float | None:
+    """A fraction option in [lo, hi) (None when not given)."""
+    value = _float_option(text, flag)
+    if value is not None and not lo <= value < hi:
+        raise InputError(f"{flag} must be in [{lo:g}, {hi:g}), got {excerpt(text)}")
+    return value
+
+
 def _shrec_label_set(args: argparse.Namespace) -> str | None:
     return f"shrec{args.classes}" if args.format == "shrec17" else None
 
@@ -105,6 +126,7 @@ def _train(args: argparse.Namespace) -> int:
                 *([(f"--method {args.method}", "train-net")] if str(args.method).startswith("net") else []))
     states = _int_option(args.states, "--states", 1, MAX_STATES)
     margin = _margin_option(args.margin)
+    target = _fraction_option(args.reject_target, "--reject-target", 0.5, 1.0)
     if states is not None and args.method is not None and not args.method.startswith("hmm"):
         raise InputError(f"--states sets the HMM states per gesture; method {args.method!r} has no HMM "
                          "(use --method hmm or hmm-global)")
@@ -121,19 +143,42 @@ def _train(args: argparse.Namespace) -> int:
         params["backend"] = args.backend
         if states is not None:
             params["n_states"] = states
+    reject = None
+    if args.reject_data:   # every sequence of it is a non-gesture example, whatever its label
+        reject = load_sequences(args.reject_data, args.format, classes=args.classes, hand=args.hand)
+        if reject.input_kind != data.input_kind:
+            raise InputError(f"--reject-data {args.reject_data}: holds {reject.input_kind} input, --data "
+                             f"{args.data} holds {data.input_kind}")
     model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=margin,
-                                classifier_params=params)
-    model.fit(data.sequences, data.labels, ids=data.ids)
+                                classifier_params=params, rejection=args.rejection,
+                                reject_target=DEFAULT_TARGET if target is None else target)
+    rg = None
+    if reject is not None and data.groups is not None:
+        rg = reject.groups if reject.groups is not None else ["non-gesture"] * len(reject)
+    model.fit(data.sequences, data.labels, ids=data.ids, groups=data.groups,
+              reject_sequences=None if reject is None else reject.sequences, reject_groups=rg)
     meta = {"data": str(args.data), "format": args.format, "n_sequences": len(data), "hand": args.hand}
+    if reject is not None:
+        meta["reject_data"], meta["n_reject_sequences"] = str(args.reject_data), len(reject)
     if args.format == "shrec17":
         meta["label_set"] = _shrec_label_set(args)
     model.save(args.output, metadata=meta)
     print(f"trained {args.method} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
+    r = model.rejection_
+    if r:
+        held = "held-out subjects" if r["calibration"] == "subjects" else \
+            "held-out sequences (no subjects in the data)" if r["calibration"] == "sequences" else \
+            "the training sequences (too few for held-out folds)"
+        extra = f", {100 * r['reject_rejected']:.0f} % of non-gestures rejected" if r["reject_rejected"] is not None \
+            else ""
+        print(f"garbage threshold {r['threshold']:.4g} ({r['score']} score): {100 * r['known_passed']:.0f} % of "
+              f"known gestures of {held} pass{extra}")
     return 0
 
 
 def _predictions(args: argparse.Namespace):
     args.margin = _margin_option(args.margin)
+    args.threshold = _threshold_option(args.threshold)
     model = DynamicGestureModel.load(args.model)
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
@@ -146,7 +191,7 @@ def _predictions(args: argparse.Namespace):
     if data.input_kind != model.input_kind:
         raise InputError(f"{args.model}: expects {model.input_kind} input, {args.path} ({args.format}) holds "
                          f"{data.input_kind}")
-    labels, scores = model.predict(data.sequences, ids=data.ids, margin=args.margin)
+    labels, scores = model.predict(data.sequences, ids=data.ids, margin=args.margin, threshold=args.threshold)
     if label_set == "shrec28" and args.classes == 14:  # 28-class label -> gesture number
         labels = np.array([str(shrec_gesture_of_label28(v)) if v.isdigit() else v for v in labels])
         if data.labels is not None:
@@ -239,6 +284,16 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                                  "default: the method's)")
     t.add_argument("--margin", default="0.10", metavar="M",
                    help="garbage margin in [0, 1] between the two best certainties (default 0.10; 0 never rejects)")
+    t.add_argument("--rejection", default="auto", choices=REJECTIONS,
+                   help="open-set rejection of untaught motions (default auto: distance to the taught gestures in "
+                        "the model's feature space for the temporal methods, the margin rule alone for hmm, "
+                        "1 - best certainty otherwise; threshold calibrated on held-out training subjects)")
+    t.add_argument("--reject-target", metavar="F",
+                   help=f"fraction of known gestures of held-out subjects the garbage threshold lets pass, "
+                        f"[0.5, 1) (default {DEFAULT_TARGET})")
+    t.add_argument("--reject-data", metavar="PATH",
+                   help="non-gesture examples (idle motion, other gestures) in the same --format: trained as a "
+                        "garbage class and used to place the threshold; their labels are ignored")
     t.set_defaults(func=_train)
 
     s = groups["train"].add_parser("startstop", help="train the left-hand start/stop SVM",
@@ -264,6 +319,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     add_skeleton_formats(p)  # body-gesture models (cli/body.py)
     p.add_argument("-o", "--output", required=True, help="CSV to write")
     p.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's; 0 never rejects)")
+    p.add_argument("--threshold", metavar="T", help="novelty threshold (default: the model's calibrated one; inf "
+                                                    "never rejects an untaught motion)")
     p.set_defaults(func=_predict)
 
     e = sub.add_parser("evaluate-seq", help="accuracy and confusion matrix of a dynamic model on labelled data")
@@ -272,6 +329,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                 "trajectory table, as --format says")
     _common(e)
     e.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's)")
+    e.add_argument("--threshold", metavar="T", help="novelty threshold (default: the model's; inf never rejects)")
     e.add_argument("-o", "--output", help="confusion table CSV (row %%, with garbage row and column)")
     e.add_argument("--png", help="confusion matrix picture")
     e.add_argument("--unknown-as-garbage", action="store_true",

@@ -22,9 +22,17 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 ``"net"``          a compact DD-Net-style temporal network on normalised poses (:mod:`.motion_net`); landmarks only;
                    training needs PyTorch (extra ``train-net``), inference is NumPy.
 ``"net-ensemble"`` the network and the temporal-ensemble's LDA + MLP, log-probabilities averaged.
+
+Open-set rejection (:mod:`.openset`): besides the margin rule, a fitted model answers ``garbage`` for a sequence
+whose novelty score (distance to the taught gestures in the classifier's feature space, or one minus its best
+certainty) exceeds a threshold chosen on held-out training subjects so that ``reject_target`` (95 %) of known
+gestures of new people pass. The operating point is stored in the model file (``rejection``); ``predict(...,
+threshold=)`` overrides it. ``rejection="margin"`` (the default of the thesis ``hmm`` methods under ``"auto"``)
+keeps only the margin rule.
 """
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -36,11 +44,13 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.estimators import ShapedInputMixin
-from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, check_margin
+from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, apply_margin, check_margin
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
+from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, SCORES, NoveltyScorer, calibrate_threshold,
+                                              check_threshold, fit_scorer, score_kind)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
@@ -99,6 +109,7 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
     "net-ensemble": (lambda kind, **kw: _landmarks_only(kind, "net-ensemble", NetEnsembleClassifier, kw),
                      "pose", "pose"),
 }
+REJECTIONS = ("auto", "distance", "certainty", "margin")
 # the classifier class each method's model file holds
 CLASSIFIER_CLASSES: dict[str, type] = {"net": MotionNetClassifier, "net-ensemble": NetEnsembleClassifier}
 
@@ -138,6 +149,14 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         Garbage margin (thesis: 0.10).
     classifier_params : dict, optional
         Extra hyper-parameters of the classifier.
+    rejection : {"auto", "distance", "certainty", "margin"}
+        Open-set rejection (:mod:`.openset`): ``"auto"`` is ``"distance"`` for the temporal methods with an LDA,
+        ``"margin"`` (the margin rule alone, as in the thesis) for the ``hmm`` methods and ``"certainty"`` for the
+        others.
+    reject_target : float
+        Fraction of known gestures of held-out training subjects that the calibrated threshold lets pass.
+    calibration_folds : int
+        Inner subject-disjoint folds for the calibration (each refits the classifier once).
 
     Attributes
     ----------
@@ -145,18 +164,25 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
     classes_ : ndarray of str
     features_ : str
         The feature kind used (``features`` or the method's default).
+    rejection_ : dict or None
+        The stored operating point (``score``, ``threshold``, ``target``, ``calibration``, ...); None with the margin
+        rule alone.
     """
 
     _input_kind = "sequences"  # a list of raw sequences (T, 21, 3) or (T, 2)
 
     def __init__(self, method: str = "temporal-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
-                 classifier_params: dict[str, Any] | None = None):
+                 classifier_params: dict[str, Any] | None = None, rejection: str = "auto",
+                 reject_target: float = DEFAULT_TARGET, calibration_folds: int = 3):
         self.method = method
         self.features = features
         self.input_kind = input_kind
         self.margin = margin
         self.classifier_params = classifier_params
+        self.rejection = rejection
+        self.reject_target = reject_target
+        self.calibration_folds = calibration_folds
 
     def _resolved_features(self) -> str:
         """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""
@@ -188,35 +214,135 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
                                  f"{self.min_frames}")
         return featurize(sequences, self.features_, names)
 
-    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], ids: Sequence[str] | None = None
-            ) -> "DynamicGestureModel":
-        """Fit on raw sequences and their labels (converted to str)."""
+    def _check_rejection_params(self) -> None:
+        if self.rejection not in REJECTIONS:
+            raise InputError(f"unknown rejection {excerpt(self.rejection)}; known: {', '.join(REJECTIONS)}")
+        t = self.reject_target
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating)) or not 0.5 <= float(t) < 1.0:
+            raise InputError(f"reject_target must be a fraction in [0.5, 1) (known gestures to pass), got "
+                             f"{excerpt(t)}")
+        k = self.calibration_folds
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 2 <= int(k) <= 20:
+            raise InputError(f"calibration_folds must be an integer in 2..20, got {excerpt(k)}")
+
+    def _rejection_kind(self) -> str | None:
+        """The score of this model's open-set rejection, or None for the margin rule alone."""
+        if self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm")):
+            return None
+        kind = score_kind(self.classifier_) if self.rejection == "auto" else self.rejection
+        if kind == "distance" and score_kind(self.classifier_) != "distance":
+            raise InputError(f"rejection 'distance' needs a temporal method with an LDA (temporal, "
+                             f"temporal-ensemble), not {self.method!r}; use 'certainty'")
+        return kind
+
+    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], ids: Sequence[str] | None = None,
+            groups: Sequence[Any] | None = None, reject_sequences: Sequence[np.ndarray] | None = None,
+            reject_groups: Sequence[Any] | None = None) -> "DynamicGestureModel":
+        """Fit on raw sequences and their labels (converted to str), then calibrate the open-set rejection.
+
+        Parameters
+        ----------
+        sequences, labels, ids
+            Raw sequences, their gesture labels and names (for messages).
+        groups : sequence (n,), optional
+            Subject (or recording) of each sequence: the calibration holds out whole subjects. Without, it holds
+            out stratified sequences, which overstates how many gestures of new people pass.
+        reject_sequences : list of raw sequences, optional
+            Explicit non-gesture examples (idle motion, other gestures): trained as a ``garbage`` class and used to
+            place the threshold.
+        reject_groups : sequence, optional
+            Subjects of ``reject_sequences``.
+        """
         self.features_ = self._resolved_features()
         check_margin(self.margin)   # before training: the saved model must load again
+        self._check_rejection_params()
         if len(sequences) != len(labels):
             raise InputError(f"{len(sequences)} sequences but {len(labels)} labels")
         labels = [str(v) for v in labels]
         if GARBAGE in labels:
-            raise InputError(f"{GARBAGE!r} is reserved for rejected sequences; rename that training label")
+            raise InputError(f"{GARBAGE!r} is reserved for rejected sequences; rename that training label "
+                             f"(non-gesture examples go to reject_sequences / --reject-data)")
         if len(set(labels)) < 2:
             raise InputError(f"need at least 2 gesture classes to train, got {sorted(set(labels))}")
+        if groups is not None and len(groups) != len(sequences):
+            raise InputError(f"{len(sequences)} sequences but {len(groups)} groups")
+        reject = list(reject_sequences) if reject_sequences is not None else []
+        if reject_groups is not None and len(reject_groups) != len(reject):
+            raise InputError(f"{len(reject)} non-gesture sequences but {len(reject_groups)} groups")
+        known = np.unique(labels)
+        names = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
+        names += [f"non-gesture sequence {i}" for i in range(len(reject))]
+        y = np.asarray(labels + [GARBAGE] * len(reject))
+        g = None
+        if groups is not None:
+            rg = list(reject_groups) if reject_groups is not None else ["non-gesture"] * len(reject)
+            g = np.asarray([str(v) for v in list(groups) + rg])
         with small_matrix_threads():  # small matrices: one BLAS thread is 3-4.6x faster (handsyn.blas_threads)
-            X = self._features(sequences, ids)
-            self.classifier_ = self._new_classifier().fit(X, labels)
+            X = self._features(list(sequences) + reject, names)
+            self.classifier_ = self._new_classifier().fit(X, y)
+            kind = self._rejection_kind()
+            self.rejection_, self.scorer_ = None, None
+            if kind is not None:
+                self.scorer_ = fit_scorer(self.classifier_, X, y, known) if kind == "distance" else \
+                    NoveltyScorer("certainty", known)
+                point = calibrate_threshold(self._new_classifier, X, y, g, known, float(self.reject_target),
+                                            int(self.calibration_folds), fallback=(self.classifier_, self.scorer_))
+                self.rejection_ = {"score": kind, **point}
         self.classes_ = self.classifier_.classes_
         return self
+
+    def novelty(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
+        """Novelty score of each sequence (n,): larger is less like any taught gesture; NaN-free. A model with the
+        margin rule alone (``rejection_`` None) scores with ``"certainty"``."""
+        check_is_fitted(self, "classifier_")
+        scorer = getattr(self, "scorer_", None) or NoveltyScorer(
+            "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
+        with small_matrix_threads():
+            return scorer(self.classifier_, self._features(sequences, ids))
 
     def predict_proba(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Certainty of each gesture (n, M), columns in :attr:`classes_` order."""
         check_is_fitted(self, "classifier_")
         return self.classifier_.predict_proba(self._features(sequences, ids))
 
+    @property
+    def threshold(self) -> float:
+        """The novelty threshold ``predict`` applies: the override of :meth:`set_threshold`, else the stored one
+        (``inf`` with the margin rule alone)."""
+        check_is_fitted(self, "classifier_")
+        override = getattr(self, "threshold_override_", None)
+        if override is not None:
+            return override
+        return float(self.rejection_["threshold"]) if getattr(self, "rejection_", None) else math.inf
+
+    def set_threshold(self, threshold: float | None) -> "DynamicGestureModel":
+        """Override the stored novelty threshold for every later ``predict`` (None: back to the stored one); the
+        model file keeps its calibrated point."""
+        self.threshold_override_ = None if threshold is None else check_threshold(threshold)
+        return self
+
     def predict(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None,
-                margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Labels (``"garbage"`` where the margin rule rejects; ``margin=0`` never rejects) and scores."""
+                margin: float | None = None, threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Labels and scores (the best certainty).
+
+        ``"garbage"`` where the margin rule rejects (``margin=0`` never rejects), where the novelty score exceeds
+        the threshold (default the stored one; ``threshold=inf`` never rejects; a model with the margin rule alone
+        scores novelty by certainty when given a threshold), or where a ``garbage`` class trained from
+        non-gesture examples wins.
+        """
         check_is_fitted(self, "classifier_")
         margin = self.margin if margin is None else check_margin(margin)   # before the features are computed
-        labels, score, _ = self.classifier_.predict_with_garbage(self._features(sequences, ids), margin)
+        threshold = self.threshold if threshold is None else check_threshold(threshold)
+        with small_matrix_threads():
+            X = self._features(sequences, ids)
+            proba = self.classifier_.predict_proba(X)
+        labels, score, _ = apply_margin(proba, self.classifier_.classes_, margin)
+        if math.isfinite(threshold):
+            scorer = getattr(self, "scorer_", None) or NoveltyScorer(
+                "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
+            with small_matrix_threads():
+                novel = scorer(self.classifier_, X, proba) > threshold
+            labels = np.where(novel, GARBAGE, labels)
         return labels, score
 
     # -- persistence -------------------------------------------------------------------------------------------
@@ -228,6 +354,10 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         params = {"method": self.method, "features": self.features_, "input_kind": self.input_kind,
                   "margin": self.margin, "classifier_params": self.classifier_params or {}, "classifier": spec,
                   "metadata": metadata or {}}
+        if getattr(self, "rejection_", None):
+            params["rejection"] = dict(self.rejection_)
+            for i, (mu, P) in enumerate(zip(self.scorer_.means, self.scorer_.precisions)):
+                arrays[f"openset.means.{i}"], arrays[f"openset.precision.{i}"] = mu, P
         return save_model(path, MODEL_KIND, MODEL_KIND_VERSION, params, arrays)
 
     @classmethod
@@ -272,7 +402,50 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         self.classes_ = self.classifier_.classes_
         self.metadata = dict(p.get("metadata") or {})
         _self_check(self.classifier_, path)
+        self.rejection_, self.scorer_ = _load_rejection(p.get("rejection"), lm.arrays, self.classifier_, path)
+        self.rejection = self.rejection_["score"] if self.rejection_ else "margin"
         return self
+
+
+def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: str | os.PathLike[str]
+                    ) -> tuple[dict[str, Any] | None, NoveltyScorer | None]:
+    """The stored operating point and novelty scorer, checked against the classifier (files written before the
+    open-set rejection have none: the margin rule alone)."""
+    if spec is None:
+        return None, None
+
+    def bad(key: str, what: str) -> ModelFileError:
+        return ModelFileError(f"{path}: corrupt dynamic gesture model (key {key!r} {what})")
+
+    if not isinstance(spec, dict):
+        raise bad("rejection", f"must be an object, got {excerpt(spec)}")
+    if spec.get("score") not in SCORES:
+        raise bad("rejection.score", f"must be one of {', '.join(SCORES)}, got {excerpt(spec.get('score'))}")
+    t = spec.get("threshold")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(float(t)):
+        raise bad("rejection.threshold", f"must be a finite number, got {excerpt(t)}")
+    tg = spec.get("target")
+    if isinstance(tg, bool) or not isinstance(tg, (int, float)) or not 0.0 < float(tg) < 1.0:
+        raise bad("rejection.target", f"must be a fraction in (0, 1), got {excerpt(tg)}")
+    known = np.asarray([c for c in np.asarray(clf.classes_, dtype=str) if c != GARBAGE], dtype=str)
+    if spec["score"] == "certainty":
+        if float(t) > 1.0:
+            raise bad("rejection.threshold", f"of a certainty score must be at most 1, got {excerpt(t)}")
+        return dict(spec), NoveltyScorer("certainty", known)
+    if score_kind(clf) != "distance":
+        raise bad("rejection.score", "is 'distance' but the classifier has no LDA to measure it in")
+    dims = [clf.coef_.shape[0]] + ([clf.mlp_.coefs_[0].shape[1]] if clf.classifier == "lda+mlp" else [])
+    means, precisions = [], []
+    for i, d in enumerate(dims):
+        for key, shape in ((f"openset.means.{i}", (len(known), d)), (f"openset.precision.{i}", (d, d))):
+            a = arrays.get(key)
+            if a is None or a.shape != shape or not np.issubdtype(a.dtype, np.floating) or \
+                    not np.isfinite(a).all():
+                raise bad(key, f"must be a finite float array of shape {shape}, got "
+                               f"{'nothing' if a is None else f'{a.dtype} {a.shape}'}")
+        means.append(np.asarray(arrays[f"openset.means.{i}"], dtype=float))
+        precisions.append(np.asarray(arrays[f"openset.precision.{i}"], dtype=float))
+    return dict(spec), NoveltyScorer("distance", known, means, precisions)
 
 
 def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:

@@ -1,0 +1,212 @@
+"""Open-set rejection of dynamic gestures: say ``garbage`` to a motion the model was never taught.
+
+The margin rule (:mod:`.decision`) only rejects a sequence whose two best gestures are close; an untaught gesture
+usually lands confidently on one taught gesture. This module adds a *novelty score* in the classifier's own feature
+space and a threshold on it chosen without any example of what to reject:
+
+``"distance"`` (temporal methods with an LDA: ``temporal``, ``temporal-ensemble``)
+    the Mahalanobis distance to the nearest class mean (one covariance shared by the classes, Ledoit-Wolf shrunk)
+    in the LDA's discriminant space and, for the ensemble, in the MLP's hidden layer; the score is the sum of the
+    logs of those distances (measured on SHREC'17 with untaught gestures of unseen people, AUROC 0.88 against 0.85
+    for the LDA space alone and 0.82 for the ensemble's best certainty; benchmarks/bench_openset.py).
+``"certainty"`` (every other method)
+    one minus the best certainty.
+
+Calibration (:func:`calibrate_threshold`): inner folds over the *training subjects* (the subjects of each inner
+fold are held out; without subjects, stratified folds of the sequences), a classifier refit on the others, the
+scores of the held-out sequences; the threshold is their ``target`` quantile (default 0.95: 95 % of known gestures
+of new people pass). With explicit non-gesture examples (``reject`` sequences) the threshold maximises known passed
++ non-gestures rejected on the held-out folds, never letting fewer than ``target - 0.05`` of the known pass.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from handsyn.errors import InputError, excerpt
+
+__all__ = ["SCORES", "DEFAULT_TARGET", "NoveltyScorer", "feature_spaces", "fit_scorer", "calibrate_threshold",
+           "inner_folds", "check_threshold"]
+
+SCORES = ("distance", "certainty")
+DEFAULT_TARGET = 0.95
+EPS = 1e-12
+
+
+def check_threshold(value: object, name: str = "threshold") -> float:
+    """A novelty threshold: a real number (``inf`` never rejects); else :class:`InputError` naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{name} must be a number (the novelty score above which a sequence is garbage; inf "
+                         f"never rejects), got {excerpt(value)}")
+    v = float(value)
+    if math.isnan(v) or v == -math.inf:
+        raise InputError(f"{name} must be a number or inf, got {excerpt(value)}")
+    return v
+
+
+def _ledoit_wolf_precision(R: np.ndarray) -> np.ndarray:
+    from sklearn.covariance import LedoitWolf
+
+    if len(R) < 2:
+        return np.eye(R.shape[1])
+    return LedoitWolf(assume_centered=True).fit(R).precision_
+
+
+def feature_spaces(clf: Any, X: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """The representations of feature sequences the ``"distance"`` score reads: the LDA's discriminant values and,
+    for the ``"lda+mlp"`` ensemble, the MLP's hidden layer, each (n, d)."""
+    from sklearn.neural_network._base import ACTIVATIONS
+
+    Ds = (clf.descriptors(X, clf.n_features_in_) - clf.scale_mean_) / clf.scale_scale_
+    spaces = [Ds @ clf.coef_.T]
+    if clf.classifier == "lda+mlp":
+        h = Ds @ clf.mlp_.coefs_[0] + clf.mlp_.intercepts_[0]
+        ACTIVATIONS[clf.mlp_.activation](h)   # in place
+        spaces.append(h)
+    return spaces
+
+
+def score_kind(clf: Any) -> str:
+    """``"distance"`` where the classifier has an LDA member (temporal methods), else ``"certainty"``."""
+    return "distance" if getattr(clf, "classifier", None) in ("lda", "lda+mlp") and hasattr(clf, "coef_") \
+        else "certainty"
+
+
+@dataclass
+class NoveltyScorer:
+    """Novelty score of feature sequences under a fitted classifier (larger = less like any taught gesture).
+
+    Attributes
+    ----------
+    score : {"distance", "certainty"}
+    known : ndarray of str (K,)
+        The taught gestures (the classifier's classes without ``garbage``).
+    means : list of ndarray (K, d_s)
+        Class means per feature space (``"distance"`` only).
+    precisions : list of ndarray (d_s, d_s)
+        Shared inverse covariance per feature space.
+    """
+
+    score: str
+    known: np.ndarray
+    means: list[np.ndarray] = field(default_factory=list)
+    precisions: list[np.ndarray] = field(default_factory=list)
+
+    def __call__(self, clf: Any, X: Sequence[np.ndarray], proba: np.ndarray | None = None) -> np.ndarray:
+        """Scores (n,); ``proba``: the classifier's certainties when already computed (``"certainty"``)."""
+        if self.score == "certainty":
+            p = clf.predict_proba(X) if proba is None else proba
+            cols = np.isin(np.asarray(clf.classes_, dtype=str), self.known)
+            return 1.0 - p[:, cols].max(1)
+        total = 0.0
+        for F, mu, P in zip(feature_spaces(clf, X), self.means, self.precisions):
+            d = np.stack([np.einsum("ij,jk,ik->i", F - m, P, F - m) for m in mu], axis=1)
+            total = total + np.log(np.maximum(d.min(1), EPS))
+        return np.asarray(total, dtype=float)
+
+
+def fit_scorer(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, known: np.ndarray) -> NoveltyScorer:
+    """The novelty scorer of a classifier fitted on ``X``, ``y`` (class means of the ``known`` classes only)."""
+    kind = score_kind(clf)
+    if kind == "certainty":
+        return NoveltyScorer(kind, np.asarray(known, dtype=str))
+    y = np.asarray(y, dtype=str)
+    keep = np.isin(y, known)
+    means, precisions = [], []
+    for F in feature_spaces(clf, [x for x, k in zip(X, keep) if k]):
+        yk = y[keep]
+        mu = np.stack([F[yk == c].mean(0) for c in known])
+        R = F - mu[np.searchsorted(known, yk)]
+        means.append(mu)
+        precisions.append(_ledoit_wolf_precision(R))
+    return NoveltyScorer(kind, np.asarray(known, dtype=str), means, precisions)
+
+
+def inner_folds(y: np.ndarray, groups: np.ndarray | None, n_folds: int) -> tuple[list[np.ndarray], str]:
+    """Test indices of the calibration folds and how they were made: ``"subjects"`` (each fold holds out whole
+    groups), ``"sequences"`` (stratified, no groups or fewer than 2), or ``"none"`` (too little data)."""
+    from sklearn.model_selection import GroupKFold, StratifiedKFold
+
+    n = len(y)
+    if groups is not None and len(np.unique(groups)) >= 2:
+        k = min(n_folds, len(np.unique(groups)))
+        return [te for _, te in GroupKFold(n_splits=k).split(np.zeros(n), y, groups)], "subjects"
+    _, counts = np.unique(y, return_counts=True)
+    k = min(n_folds, int(counts.min()))
+    if k < 2:
+        return [], "none"
+    cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=0)
+    return [te for _, te in cv.split(np.zeros(n), y)], "sequences"
+
+
+def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y: np.ndarray,
+                        groups: np.ndarray | None, known: np.ndarray, target: float = DEFAULT_TARGET,
+                        n_folds: int = 3, fallback: tuple[Any, NoveltyScorer] | None = None
+                        ) -> dict[str, Any]:
+    """Choose the novelty threshold on held-out training subjects.
+
+    Parameters
+    ----------
+    make_clf : callable
+        Returns a fresh, unfitted classifier of feature sequences.
+    X : list of ndarray (T_i, F)
+        Feature sequences of the training set, non-gesture examples included (label ``garbage``).
+    y : ndarray of str (n,)
+    groups : ndarray (n,) or None
+        Subject of each sequence.
+    known : ndarray of str (K,)
+        Taught gestures.
+    target : float
+        Fraction of held-out known gestures that must pass (the quantile of their scores).
+    fallback : (classifier, scorer), optional
+        The fitted full model, scored on its own training data when no inner fold can be made.
+
+    Returns
+    -------
+    dict
+        ``threshold``, ``target``, ``calibration`` (how the folds were made), ``folds``, ``n_known`` /
+        ``n_reject`` (held-out sequences scored), ``known_passed`` / ``reject_rejected`` at the threshold.
+    """
+    from handsyn.gestures.dynamic.decision import GARBAGE
+
+    y = np.asarray(y, dtype=str)
+    folds, how = inner_folds(y, groups, n_folds)
+    s_known, s_reject = [], []
+    used = 0
+    for te in folds:
+        tr = np.setdiff1d(np.arange(len(y)), te)
+        known_tr = np.intersect1d(np.unique(y[tr]), known)
+        if len(np.unique(y[tr])) < 2 or len(known_tr) < 1:
+            continue
+        Xtr = [X[i] for i in tr]
+        clf = make_clf().fit(Xtr, y[tr])
+        sc = fit_scorer(clf, Xtr, y[tr], known_tr)
+        s = sc(clf, [X[i] for i in te])
+        s_known.append(s[y[te] != GARBAGE])
+        s_reject.append(s[y[te] == GARBAGE])
+        used += 1
+    if not used:   # too little data for held-out folds: the training scores themselves (optimistic)
+        if fallback is None:
+            raise InputError("too few sequences to calibrate the garbage threshold")
+        clf, sc = fallback
+        s = sc(clf, X)
+        s_known, s_reject, how = [s[y != GARBAGE]], [s[y == GARBAGE]], "training"
+    sk, sr = np.concatenate(s_known), np.concatenate(s_reject)
+    threshold = float(np.quantile(sk, target))
+    if len(sr):
+        # candidate cuts between the held-out scores; keep at least target - 0.05 of the known gestures
+        floor = float(np.quantile(sk, max(0.0, target - 0.05)))
+        cands = np.unique(np.concatenate([sk, sr]))
+        cands = cands[cands >= floor]
+        gain = [np.mean(sk <= c) + np.mean(sr > c) for c in cands]
+        threshold = float(cands[int(np.argmax(gain))])
+    quantiles = {f"{q:.2f}": float(np.quantile(sk, q)) for q in (0.80, 0.85, 0.90, 0.95, 0.98, 0.99)}
+    return {"threshold": threshold, "target": float(target), "calibration": how, "folds": int(max(used, 1)),
+            "n_known": int(len(sk)), "n_reject": int(len(sr)),
+            "known_passed": float(np.mean(sk <= threshold)),
+            "reject_rejected": float(np.mean(sr > threshold)) if len(sr) else None,
+            "known_quantiles": quantiles}
