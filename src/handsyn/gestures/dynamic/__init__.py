@@ -2,7 +2,7 @@
 
 Features F1-F5 (:mod:`.features`), the thesis HMM pipeline (:mod:`.quantize`, :mod:`.hmm`, :mod:`.hmm_classifier`),
 a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), normalised trajectory paths and their classifier (:mod:`.trajectory_path`, :mod:`.trajectory_classifier`), a compact temporal network
-(:mod:`.motion_net`, NumPy inference; training with PyTorch in :mod:`.motion_net_train`), the complete saved model (:mod:`.model`), the start/stop SVM
+(:mod:`.motion_net`, NumPy inference; training with PyTorch in :mod:`.motion_net_train`), the complete saved model (:mod:`.dynamic_model`) and its open-set rejection (:mod:`.openset`), the start/stop SVM
 (:mod:`.startstop`), the start/stop state machine (:mod:`.state_machine`; the threads that run it live in
 :mod:`handsyn.runtime.command_loop`) and evaluation tools
 (:mod:`.evaluation`).
@@ -16,6 +16,7 @@ from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.lda import shrinkage_lda
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.dynamic_model import METHODS, DynamicGestureModel, load_dynamic_model
+from handsyn.gestures.dynamic.openset import NoveltyScorer, calibrate_threshold
 from handsyn.gestures.dynamic.quantize import GestureDictionary, compress, histogram_filter, kmeans_silhouette
 from handsyn.gestures.dynamic.sequences import SequenceSet, load_sequences, sequences_from_table
 from handsyn.gestures.dynamic.startstop import StartStopSVM
@@ -33,7 +34,7 @@ __all__ = [
     "F_NAMES", "joint_features", "sequence_features", "static_features", "trajectory_features",
     "DiscreteHMM", "HMMBank", "HmmlearnHMM", "forward_loglik", "forward_loglik_bank",
     "HMMGestureClassifier", "shrinkage_lda",
-    "METHODS", "DynamicGestureModel", "load_dynamic_model",
+    "METHODS", "DynamicGestureModel", "load_dynamic_model", "NoveltyScorer", "calibrate_threshold",
     "MotionNetClassifier", "NetEnsembleClassifier", "pose_features",
     "GestureDictionary", "compress", "histogram_filter", "kmeans_silhouette",
     "SequenceSet", "load_sequences", "sequences_from_table",

@@ -50,7 +50,7 @@ from handsyn.gestures.dynamic.features import (joint_features, path_distance_fea
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, SCORES, NoveltyScorer, calibrate_threshold,
-                                              check_threshold, fit_scorer, score_kind)
+                                              check_threshold, fit_scorer, lda_member, score_kind)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
@@ -150,13 +150,15 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
     classifier_params : dict, optional
         Extra hyper-parameters of the classifier.
     rejection : {"auto", "distance", "certainty", "margin"}
-        Open-set rejection (:mod:`.openset`): ``"auto"`` is ``"distance"`` for the temporal methods with an LDA,
+        Open-set rejection (:mod:`.openset`): ``"auto"`` is ``"distance"`` (in the LDA's discriminant space) for
+        the temporal methods with an LDA,
         ``"margin"`` (the margin rule alone, as in the thesis) for the ``hmm`` methods and ``"certainty"`` for the
         others.
     reject_target : float
         Fraction of known gestures of held-out training subjects that the calibrated threshold lets pass.
-    calibration_folds : int
-        Inner subject-disjoint folds for the calibration (each refits the classifier once).
+    calibration_folds : int, optional
+        Inner subject-disjoint folds for the calibration; default 10 for ``"distance"`` (each refits the LDA
+        only, fast) and 3 for ``"certainty"`` (each refits the whole classifier).
 
     Attributes
     ----------
@@ -174,7 +176,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
     def __init__(self, method: str = "temporal-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None, rejection: str = "auto",
-                 reject_target: float = DEFAULT_TARGET, calibration_folds: int = 3):
+                 reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None):
         self.method = method
         self.features = features
         self.input_kind = input_kind
@@ -222,8 +224,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             raise InputError(f"reject_target must be a fraction in [0.5, 1) (known gestures to pass), got "
                              f"{excerpt(t)}")
         k = self.calibration_folds
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 2 <= int(k) <= 20:
-            raise InputError(f"calibration_folds must be an integer in 2..20, got {excerpt(k)}")
+        if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 2 <= int(k) <= 20):
+            raise InputError(f"calibration_folds must be None or an integer in 2..20, got {excerpt(k)}")
 
     def _rejection_kind(self) -> str | None:
         """The score of this model's open-set rejection, or None for the margin rule alone."""
@@ -285,8 +287,11 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             if kind is not None:
                 self.scorer_ = fit_scorer(self.classifier_, X, y, known) if kind == "distance" else \
                     NoveltyScorer("certainty", known)
-                point = calibrate_threshold(self._new_classifier, X, y, g, known, float(self.reject_target),
-                                            int(self.calibration_folds), fallback=(self.classifier_, self.scorer_))
+                clf = self.classifier_
+                make = (lambda: lda_member(clf)) if kind == "distance" else self._new_classifier
+                folds = self.calibration_folds or (10 if kind == "distance" else 3)
+                point = calibrate_threshold(make, X, y, g, known, float(self.reject_target), int(folds),
+                                            fallback=(self.classifier_, self.scorer_))
                 self.rejection_ = {"score": kind, **point}
         self.classes_ = self.classifier_.classes_
         return self
@@ -434,7 +439,7 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
         return dict(spec), NoveltyScorer("certainty", known)
     if score_kind(clf) != "distance":
         raise bad("rejection.score", "is 'distance' but the classifier has no LDA to measure it in")
-    dims = [clf.coef_.shape[0]] + ([clf.mlp_.coefs_[0].shape[1]] if clf.classifier == "lda+mlp" else [])
+    dims = [clf.coef_.shape[0]]
     means, precisions = [], []
     for i, d in enumerate(dims):
         for key, shape in ((f"openset.means.{i}", (len(known), d)), (f"openset.precision.{i}", (d, d))):

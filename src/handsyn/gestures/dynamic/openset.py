@@ -5,17 +5,21 @@ usually lands confidently on one taught gesture. This module adds a *novelty sco
 space and a threshold on it chosen without any example of what to reject:
 
 ``"distance"`` (temporal methods with an LDA: ``temporal``, ``temporal-ensemble``)
-    the Mahalanobis distance to the nearest class mean (one covariance shared by the classes, Ledoit-Wolf shrunk)
-    in the LDA's discriminant space and, for the ensemble, in the MLP's hidden layer; the score is the sum of the
-    logs of those distances (measured on SHREC'17 with untaught gestures of unseen people, AUROC 0.88 against 0.85
-    for the LDA space alone and 0.82 for the ensemble's best certainty; benchmarks/bench_openset.py).
+    the log Mahalanobis distance to the nearest taught-gesture mean (one covariance shared by the classes,
+    Ledoit-Wolf shrunk) in the LDA's discriminant space. Measured on SHREC'17, 6 taught gestures, untaught
+    gestures of unseen people (12 folds, the splits of benchmarks/bench_openset.py; exploratory, not stored):
+    AUROC 0.85 against 0.82 for the ensemble's best certainty; the sum with the same distance in the MLP's hidden
+    layer reached 0.88, but calibrating it needs the MLP refit per inner fold, so only 3 folds are affordable and
+    the threshold they give is far too lenient (held-out subjects of a model trained on 2/3 of the subjects are
+    further than new people are from the full model); the LDA alone refits in a fraction of a second, so its
+    threshold comes from 10 subject folds, within 1-2 points of the best threshold for the test subjects.
 ``"certainty"`` (every other method)
     one minus the best certainty.
 
 Calibration (:func:`calibrate_threshold`): inner folds over the *training subjects* (the subjects of each inner
-fold are held out; without subjects, stratified folds of the sequences), a classifier refit on the others, the
-scores of the held-out sequences; the threshold is their ``target`` quantile (default 0.95: 95 % of known gestures
-of new people pass). With explicit non-gesture examples (``reject`` sequences) the threshold maximises known passed
+fold are held out; without subjects, stratified folds of the sequences), the scored model (the LDA member, or the
+whole classifier for ``"certainty"``) refit on the others, the scores of the held-out sequences; the threshold is
+their ``target`` quantile (default 0.95: 95 % of known gestures of new people pass). With explicit non-gesture examples (``reject`` sequences) the threshold maximises known passed
 + non-gestures rejected on the held-out folds, never letting fewer than ``target - 0.05`` of the known pass.
 """
 from __future__ import annotations
@@ -28,6 +32,8 @@ from typing import Any
 import numpy as np
 
 from handsyn.errors import InputError, excerpt
+from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 
 __all__ = ["SCORES", "DEFAULT_TARGET", "NoveltyScorer", "feature_spaces", "fit_scorer", "calibrate_threshold",
            "inner_folds", "check_threshold"]
@@ -57,17 +63,17 @@ def _ledoit_wolf_precision(R: np.ndarray) -> np.ndarray:
 
 
 def feature_spaces(clf: Any, X: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """The representations of feature sequences the ``"distance"`` score reads: the LDA's discriminant values and,
-    for the ``"lda+mlp"`` ensemble, the MLP's hidden layer, each (n, d)."""
-    from sklearn.neural_network._base import ACTIVATIONS
-
+    """The representations of feature sequences the ``"distance"`` score reads: the LDA's discriminant values
+    (n, d), d = classes - 1 (1 for two classes)."""
     Ds = (clf.descriptors(X, clf.n_features_in_) - clf.scale_mean_) / clf.scale_scale_
-    spaces = [Ds @ clf.coef_.T]
-    if clf.classifier == "lda+mlp":
-        h = Ds @ clf.mlp_.coefs_[0] + clf.mlp_.intercepts_[0]
-        ACTIVATIONS[clf.mlp_.activation](h)   # in place
-        spaces.append(h)
-    return spaces
+    return [Ds @ clf.coef_.T]
+
+
+def lda_member(clf: Any) -> Any:
+    """A fresh LDA-only temporal classifier with ``clf``'s descriptor: what the ``"distance"`` score needs refit
+    (the same standardiser and shrinkage LDA the ensemble's LDA member is fitted with)."""
+    return TemporalFeatureClassifier(n_resample=clf.n_resample, n_keyframes=clf.n_keyframes, classifier="lda",
+                                     duration=clf.duration)
 
 
 def score_kind(clf: Any) -> str:
@@ -171,8 +177,6 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         ``threshold``, ``target``, ``calibration`` (how the folds were made), ``folds``, ``n_known`` /
         ``n_reject`` (held-out sequences scored), ``known_passed`` / ``reject_rejected`` at the threshold.
     """
-    from handsyn.gestures.dynamic.decision import GARBAGE
-
     y = np.asarray(y, dtype=str)
     folds, how = inner_folds(y, groups, n_folds)
     s_known, s_reject = [], []

@@ -1,0 +1,180 @@
+"""Open-set benchmark of the dynamic gesture models on SHREC'17: untaught gestures AND unseen people.
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_openset.py [--data ../shared/data] [--all] [--quick] [--json OUT]
+
+Each fold teaches ``k = 6`` of the 14 gestures and trains on 15 of the 20 subjects; it tests on the other 5
+subjects, all 14 gestures: the 6 taught ones must be named right (a rejection counts as wrong), the 8 untaught ones
+must come out ``garbage``. Default: 3 folds, gesture split i with subject fold i (``--all``: every gesture split x
+every subject fold, 12 folds). Methods:
+
+- ``temporal-ensemble`` (the default of ``handsyn train dynamic``) at its stored operating point (novelty threshold
+  calibrated inside ``fit`` on held-out training subjects, 95 % of known gestures to pass) and, from the same
+  fitted model, with the margin rule alone (``threshold=inf``: what main did before the open-set rejection);
+- the thesis ``hmm`` with its margin rule (0.10), as shipped.
+
+The curve: named right / rejected at the stored known-score quantiles 0.80 ... 0.99 (other operating points the
+same calibration gives; ``--reject-target`` at training) and the AUROC of the novelty score (known vs untaught
+sequences of the test subjects); for the HMM, the margin from 0 to 0.5.
+``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# taught gestures per split: the thesis's six commands (scripts/evaluate_dynamic.py THESIS_COMMANDS), then two
+# splits that teach each other gesture at least once
+GESTURE_SPLITS = [("1", "3", "5", "6", "7", "14"), ("2", "4", "8", "9", "10", "12"), ("1", "4", "7", "10", "11", "13")]
+QUANTILES = ("0.80", "0.85", "0.90", "0.95", "0.98", "0.99")
+MARGINS = (0.0, 0.05, 0.10, 0.20, 0.30, 0.50)
+
+
+def auroc(known: np.ndarray, novel: np.ndarray) -> float:
+    """Probability that an untaught sequence scores above a known one (ties count half)."""
+    s = np.concatenate([known, novel])
+    ranks = np.empty(len(s))
+    order = np.argsort(s, kind="mergesort")
+    ranks[order] = np.arange(1, len(s) + 1)
+    for v in np.unique(s):   # average ranks of ties
+        tie = s == v
+        if tie.sum() > 1:
+            ranks[tie] = ranks[tie].mean()
+    r = ranks[len(known):].sum()
+    return float((r - len(novel) * (len(novel) + 1) / 2) / (len(known) * len(novel)))
+
+
+def rates(pred: np.ndarray, truth: np.ndarray, known: np.ndarray) -> tuple[float, float]:
+    """(named right among known, rejected among untaught)."""
+    return float(np.mean(pred[known] == truth[known])), float(np.mean(pred[~known] == "garbage"))
+
+
+def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dict]:
+    from handsyn.gestures.dynamic import DynamicGestureModel
+
+    y = np.asarray(s.labels, dtype=str)
+    g = np.asarray(s.groups)
+    tr = np.flatnonzero(np.isin(y, taught) & np.isin(g, train_subjects))
+    te = np.flatnonzero(np.isin(g, test_subjects))
+    truth, known = y[te], np.isin(y[te], taught)
+    Xte = [s.sequences[i] for i in te]
+    rows = []
+    for method in methods:
+        t0 = time.perf_counter()
+        m = DynamicGestureModel(method).fit([s.sequences[i] for i in tr], y[tr], groups=g[tr])
+        fit_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pred, _ = m.predict(Xte)
+        pred_ms = 1000 * (time.perf_counter() - t0) / len(te)
+        named, rejected = rates(pred, truth, known)
+        row = {"method": method, "taught": list(taught), "test_subjects": [int(v) for v in test_subjects],
+               "n_train": int(len(tr)), "n_known": int(known.sum()), "n_untaught": int((~known).sum()),
+               "fit_s": fit_s, "predict_ms": pred_ms, "named": named, "rejected": rejected}
+        if m.rejection_:
+            base, _ = m.predict(Xte, threshold=np.inf)
+            nov = m.novelty(Xte)
+            assert np.array_equal(np.where(nov > m.threshold, "garbage", base), pred)   # same rule as predict
+            row["threshold"] = m.threshold
+            row["calibration"] = m.rejection_["calibration"]
+            row["margin_only"] = rates(base, truth, known)
+            row["auroc"] = auroc(nov[known], nov[~known])
+            row["curve"] = {q: rates(np.where(nov > t, "garbage", base), truth, known)
+                            for q, t in m.rejection_["known_quantiles"].items()}
+        else:   # the margin rule: sweep it (certainties of one scoring)
+            from handsyn.gestures.dynamic.decision import apply_margin
+
+            proba = m.predict_proba(Xte)
+            row["curve"] = {f"{mg:.2f}": rates(apply_margin(proba, m.classes_, mg)[0], truth, known)
+                            for mg in MARGINS}
+            row["auroc"] = auroc(1 - proba[known].max(1), 1 - proba[~known].max(1))
+        rows.append(row)
+        log(f"  {method}: named right {100 * named:.1f} %, untaught rejected {100 * rejected:.1f} % "
+            f"(fit {fit_s:.0f} s)")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    from handsyn.gestures.dynamic import load_sequences
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--all", action="store_true", help="every gesture split x every subject fold (12 folds)")
+    ap.add_argument("--quick", action="store_true", help="one small fold, temporal-ensemble only (CI)")
+    ap.add_argument("--methods", default="temporal-ensemble,hmm", help="comma-separated (default %(default)s)")
+    ap.add_argument("--json", type=Path, help="write the rows here")
+    args = ap.parse_args(argv)
+
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    t_start = time.perf_counter()
+    s = load_sequences(args.data / "shrec17", "shrec17", classes=14)
+    subjects = np.unique(s.groups)
+    sfolds = np.array_split(subjects, 4)
+    methods = args.methods.split(",")
+    if args.quick:
+        plan = [(GESTURE_SPLITS[0], sfolds[0][:2], np.setdiff1d(subjects, sfolds[0])[:6])]
+        methods = ["temporal-ensemble"]
+    elif args.all:
+        plan = [(gs, sf, np.setdiff1d(subjects, sf)) for gs in GESTURE_SPLITS for sf in sfolds]
+    else:
+        plan = [(gs, sfolds[i], np.setdiff1d(subjects, sfolds[i])) for i, gs in enumerate(GESTURE_SPLITS)]
+    rows = []
+    for k, (taught, test_subj, train_subj) in enumerate(plan):
+        log(f"fold {k + 1}/{len(plan)}: taught {','.join(taught)}; test subjects {list(map(int, test_subj))}")
+        for r in run_fold(s, taught, test_subj, train_subj, methods, log):
+            r["fold"] = k + 1
+            rows.append(r)
+    print_tables(rows, methods)
+    print(f"\n{len(plan)} fold(s), {time.perf_counter() - t_start:.0f} s in all "
+          f"(OMP_NUM_THREADS={__import__('os').environ.get('OMP_NUM_THREADS', 'unset')})")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+def print_tables(rows: list[dict], methods: list[str]) -> None:
+    pct = lambda v: f"{100 * v:5.1f}"
+    print("\nSHREC'17 open set: 6 taught gestures, 8 untaught; test subjects not in training")
+    print(f"{'fold':>4}  {'taught':<17} {'method':<28} {'named right %':>13} {'untaught rejected %':>19} "
+          f"{'AUROC':>6} {'fit s':>6}")
+    for r in rows:
+        tag = r["method"] + (" (stored point)" if "threshold" in r else " (margin 0.10)")
+        print(f"{r['fold']:>4}  {','.join(r['taught']):<17} {tag:<28} {pct(r['named']):>13} "
+              f"{pct(r['rejected']):>19} {r['auroc']:6.3f} {r['fit_s']:6.0f}")
+        if "margin_only" in r:
+            n, j = r["margin_only"]
+            print(f"{'':>4}  {'':<17} {'  same, margin rule alone':<28} {pct(n):>13} {pct(j):>19}")
+    print("mean")
+    for method in methods:
+        rs = [r for r in rows if r["method"] == method]
+        if not rs:
+            continue
+        tag = method + (" (stored point)" if "threshold" in rs[0] else " (margin 0.10)")
+        print(f"{'':>4}  {'':<17} {tag:<28} {pct(np.mean([r['named'] for r in rs])):>13} "
+              f"{pct(np.mean([r['rejected'] for r in rs])):>19} {np.mean([r['auroc'] for r in rs]):6.3f} "
+              f"{np.mean([r['fit_s'] for r in rs]):6.0f}")
+        if "margin_only" in rs[0]:
+            print(f"{'':>4}  {'':<17} {'  same, margin rule alone':<28} "
+                  f"{pct(np.mean([r['margin_only'][0] for r in rs])):>13} "
+                  f"{pct(np.mean([r['margin_only'][1] for r in rs])):>19}")
+    print("\ncurve (mean over folds): named right % / untaught rejected %")
+    for method in methods:
+        rs = [r for r in rows if r["method"] == method]
+        if not rs:
+            continue
+        keys = list(rs[0]["curve"])
+        head = "known-score quantile" if "threshold" in rs[0] else "margin"
+        print(f"  {method} ({head}): " + "   ".join(
+            f"{k}: {pct(np.mean([r['curve'][k][0] for r in rs])).strip()} / "
+            f"{pct(np.mean([r['curve'][k][1] for r in rs])).strip()}" for k in keys))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,226 @@
+"""Open-set rejection of dynamic gesture models (:mod:`handsyn.gestures.dynamic.openset`): the threshold calibrated
+on held-out training subjects, stored in the model file and checked on load, overridden at predict time, honoured
+by ``command-loop``; on the small SHREC'17 fixture and on real SHREC'17 subsets (skipped without shared data)."""
+from __future__ import annotations
+
+import io
+import json
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import shared_path
+
+from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.dynamic import DynamicGestureModel
+
+FIX = Path(__file__).parent / "fixtures" / "shrec17"
+TAUGHT = (1, 3, 5, 6, 7, 14)           # the thesis's six commands (scripts/evaluate_dynamic.py)
+TRAIN_SUBJECTS = [2, 3, 4, 7, 8, 9, 10, 11, 12]
+TEST_SUBJECTS = [25, 26]
+
+
+@pytest.fixture(scope="module")
+def fixture_model():
+    s = read_shrec17(FIX)
+    m = DynamicGestureModel("temporal").fit([x.landmarks for x in s], [x.label14 for x in s],
+                                            groups=[x.subject for x in s])
+    return m, s
+
+
+@pytest.fixture(scope="module")
+def real():
+    """A temporal model taught six SHREC'17 gestures by 9 subjects, and every gesture of 2 other subjects."""
+    root = shared_path("shrec17")
+    tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
+    m = DynamicGestureModel("temporal").fit([s.landmarks for s in tr], [s.gesture for s in tr],
+                                            groups=[s.subject for s in tr])
+    te = read_shrec17(root, subjects=TEST_SUBJECTS)
+    truth = np.array([str(s.gesture) for s in te])
+    return m, [s.landmarks for s in te], truth, np.isin(truth, m.classes_)
+
+
+def test_threshold_is_calibrated_on_held_out_subjects(real):
+    m, X, truth, known = real
+    r = m.rejection_
+    assert r["score"] == "distance" and r["calibration"] == "subjects" and r["folds"] == len(TRAIN_SUBJECTS)   # one subject out each
+    assert r["target"] == 0.95 and 0.93 <= r["known_passed"] <= 0.97   # the 95 % quantile of held-out scores
+    q = r["known_quantiles"]
+    assert math.isfinite(r["threshold"]) and q["0.90"] < r["threshold"] <= q["0.98"]
+    nov = m.novelty(X)
+    assert nov[~known].mean() > nov[known].mean()
+    # on new people: most known gestures still pass and are named right; more untaught ones are garbage than
+    # with the margin rule alone
+    pred, _ = m.predict(X)
+    base, _ = m.predict(X, threshold=math.inf)
+    assert np.mean(pred[known] == truth[known]) >= 0.85
+    assert np.mean(pred[~known] == "garbage") > np.mean(base[~known] == "garbage") + 0.03
+    # the most novel untaught sequence is rejected, the most familiar known one passes, named right
+    i, j = np.flatnonzero(~known)[nov[~known].argmax()], np.flatnonzero(known)[nov[known].argmin()]
+    assert pred[i] == "garbage" and base[i] != "garbage"
+    assert pred[j] == truth[j]
+
+
+def test_reject_data_trains_a_garbage_class(real):
+    m, X, truth, known = real
+    root = shared_path("shrec17")
+    tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
+    idle = read_shrec17(root, gestures=[9, 10], subjects=TRAIN_SUBJECTS)    # swipes up / down: the non-gestures
+    r = DynamicGestureModel("temporal").fit([s.landmarks for s in tr], [s.gesture for s in tr],
+                                            groups=[s.subject for s in tr],
+                                            reject_sequences=[s.landmarks for s in idle],
+                                            reject_groups=[s.subject for s in idle])
+    assert "garbage" in r.classes_ and r.rejection_["n_reject"] == len(idle)
+    assert r.rejection_["known_passed"] >= 0.90 and r.rejection_["reject_rejected"] > 0.5
+    pred, _ = r.predict(X)
+    swipes = np.isin(truth, ["9", "10"])
+    assert np.mean(pred[swipes] == "garbage") >= 0.8        # the kind of motion it was shown, of new people
+    assert np.mean(pred[known] == truth[known]) >= 0.75       # the price: swipe right is near them (0.78 measured)
+    assert np.mean(m.predict(X)[0][swipes] == "garbage") < 0.5   # without them, far fewer
+
+
+def test_round_trip_override_and_margin_only(fixture_model, tmp_path):
+    m, s = fixture_model
+    X = [x.landmarks for x in s]
+    assert m.rejection_["calibration"] == "subjects" and m.rejection_["folds"] == 4
+    path = m.save(tmp_path / "m.zip")
+    m2 = DynamicGestureModel.load(path)
+    assert m2.rejection == "distance" and m2.rejection_ == m.rejection_ and m2.threshold == m.threshold
+    np.testing.assert_allclose(m2.novelty(X), m.novelty(X))
+    assert np.array_equal(m2.predict(X)[0], m.predict(X)[0])
+    # overrides: a threshold below every score rejects all; inf and a huge one reject nothing by novelty
+    nov = m.novelty(X)
+    assert (m.predict(X, threshold=nov.min() - 1)[0] == "garbage").all()
+    assert np.array_equal(m.predict(X, threshold=math.inf)[0], m.predict(X, threshold=1e9)[0])
+    m2.set_threshold(nov.min() - 1)
+    assert m2.threshold == nov.min() - 1 and (m2.predict(X)[0] == "garbage").all()
+    m2.set_threshold(None)
+    assert m2.threshold == m.threshold
+    for bad in (float("nan"), -math.inf, "0.5", True):
+        with pytest.raises(InputError, match="threshold"):
+            m.predict(X[:1], threshold=bad)
+    # the margin rule alone: nothing stored, nothing rejected for novelty, and the file loads as before
+    mm = DynamicGestureModel("temporal", rejection="margin").fit(X, [x.label14 for x in s])
+    assert mm.rejection_ is None and mm.threshold == math.inf
+    mm2 = DynamicGestureModel.load(mm.save(tmp_path / "mm.zip"))
+    assert mm2.rejection == "margin" and mm2.rejection_ is None
+    assert np.array_equal(mm2.predict(X)[0], mm.predict(X)[0])
+    # without subjects the calibration holds out stratified sequences, and says so
+    ms = DynamicGestureModel("temporal").fit(X, [x.label14 for x in s])
+    assert ms.rejection_["calibration"] == "sequences"
+
+
+def test_certainty_score_for_other_methods(fixture_model):
+    _, s = fixture_model
+    X = [x.landmarks for x in s]
+    m = DynamicGestureModel("temporal-logreg").fit(X, [x.label14 for x in s], groups=[x.subject for x in s])
+    assert m.rejection_["score"] == "certainty" and 0.0 <= m.threshold <= 1.0
+    assert ((m.novelty(X) >= 0) & (m.novelty(X) <= 1)).all()
+    with pytest.raises(InputError, match="rejection 'distance' needs a temporal method with an LDA"):
+        DynamicGestureModel("temporal-logreg", rejection="distance").fit(X, [x.label14 for x in s])
+    for bad, msg in ((dict(rejection="open"), "unknown rejection"), (dict(reject_target=1.0), "reject_target"),
+                     (dict(calibration_folds=1), "calibration_folds")):
+        with pytest.raises(InputError, match=msg):
+            DynamicGestureModel("temporal", **bad).fit(X, [x.label14 for x in s])
+
+
+def _rewrite(src: Path, dest: Path, fn) -> Path:
+    with zipfile.ZipFile(src) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    man = json.loads(members["manifest.json"])
+    arrays = dict(np.load(io.BytesIO(members["arrays.npz"])))
+    fn(man, arrays)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    members["manifest.json"], members["arrays.npz"] = json.dumps(man).encode(), buf.getvalue()
+    with zipfile.ZipFile(dest, "w") as zf:
+        for n, b in members.items():
+            zf.writestr(n, b)
+    return dest
+
+
+def _params(man):
+    return man["params"]
+
+
+@pytest.mark.parametrize("key, change", [
+    ("rejection.threshold", lambda man, a: _params(man)["rejection"].update(threshold="high")),
+    ("rejection.threshold", lambda man, a: _params(man)["rejection"].update(threshold=None)),
+    ("rejection.score", lambda man, a: _params(man)["rejection"].update(score="energy")),
+    ("rejection.target", lambda man, a: _params(man)["rejection"].update(target=1.5)),
+    ("rejection", lambda man, a: _params(man).update(rejection=[1, 2])),
+    ("openset.means.0", lambda man, a: a.update({"openset.means.0": a["openset.means.0"][:, :1]})),
+    ("openset.precision.0", lambda man, a: a.update({"openset.precision.0": np.full((1, 1), np.nan)})),
+])
+def test_corrupt_operating_point_is_a_model_file_error(fixture_model, tmp_path, key, change):
+    m, _ = fixture_model
+    src = m.save(tmp_path / "m.zip")
+    if "params" not in json.loads(zipfile.ZipFile(src).read("manifest.json")):
+        pytest.skip("manifest keeps the parameters elsewhere")
+    bad = _rewrite(src, tmp_path / "bad.zip", change)
+    with pytest.raises(ModelFileError) as exc:
+        DynamicGestureModel.load(bad)
+    assert str(bad) in str(exc.value) and key in str(exc.value)
+
+
+def test_cli_threshold_and_reject_data(tmp_path, capsys):
+    from handsyn.cli.main import main
+
+    model = tmp_path / "m.zip"
+    assert main(["train", "dynamic", "--data", str(FIX), "--format", "shrec17", "-o", str(model),
+                 "--method", "temporal"]) == 0
+    out = capsys.readouterr().out
+    assert "garbage threshold" in out and "held-out subjects pass" in out
+    pred = tmp_path / "p.csv"
+    assert main(["predict-seq", str(model), str(FIX), "--format", "shrec17", "-o", str(pred),
+                 "--threshold=-1e9"]) == 0
+    assert f"{len(read_shrec17(FIX))} rejected as garbage" in capsys.readouterr().out
+    assert main(["predict-seq", str(model), str(FIX), "--format", "shrec17", "-o", str(pred),
+                 "--threshold", "inf", "--margin", "0"]) == 0
+    assert "(0 rejected as garbage)" in capsys.readouterr().out
+    assert main(["predict-seq", str(model), str(FIX), "--format", "shrec17", "-o", str(pred),
+                 "--threshold", "high"]) == 2
+    assert "--threshold must be a number" in capsys.readouterr().err
+    assert main(["train", "dynamic", "--data", str(FIX), "--format", "shrec17", "-o", str(model),
+                 "--reject-target", "1.2"]) == 2
+    assert "--reject-target must be in [0.5, 1)" in capsys.readouterr().err
+    # non-gesture examples: the fixture itself stands in (every sequence of --reject-data is garbage)
+    r = tmp_path / "r.zip"
+    assert main(["train", "dynamic", "--data", str(FIX), "--format", "shrec17", "-o", str(r), "--method",
+                 "temporal", "--reject-data", str(FIX)]) == 0
+    assert "of non-gestures rejected" in capsys.readouterr().out
+    assert "garbage" in DynamicGestureModel.load(r).classes_
+
+
+def test_command_loop_issues_no_command_for_an_untaught_motion(real, tmp_path, capsys):
+    """The product path: a stream with a known gesture and an untaught one, replayed by ``command-loop``."""
+    from _shrec_session import gesture_stream, shrec_session_parts, write_session_table
+
+    from handsyn.cli.main import main
+
+    m, X, truth, known = real
+    ss, _, fist, open_, _ = shrec_session_parts()
+    pred, _ = m.predict(X)
+    nov = m.novelty(X)
+    i = np.flatnonzero(~known)[nov[~known].argmax()]                       # rejected (test above)
+    j = np.flatnonzero(known & (pred == truth))[nov[known & (pred == truth)].argmin()]
+    first, t = gesture_stream(fist, open_, X[j])
+    second, _ = gesture_stream(fist, open_, X[i], t0=t)
+    table = write_session_table(first + second, tmp_path / "session.csv")
+    ss.save(tmp_path / "ss.zip")
+    m.save(tmp_path / "dyn.zip")
+    args = ["command-loop", "--startstop", str(tmp_path / "ss.zip"), "--model", str(tmp_path / "dyn.zip"),
+            "--table", str(table), "--command", f"{truth[j]}=next"]
+    for extra, want in (([], [truth[j]]), (["--threshold", "inf"], [truth[j], "untaught"])):
+        assert main(args + extra) == 0
+        events = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
+        detected = [e["label"] for e in events if e["kind"] == "DETECTED"]
+        assert [e["kind"] for e in events].count("START") == 2
+        if extra:   # without the stored rejection the untaught motion becomes some taught gesture
+            assert len(detected) == 2 and detected[0] == truth[j] and detected[1] != "garbage"
+        else:
+            assert detected == want
+            assert [e["kind"] for e in events].count("GARBAGE") == 1
