@@ -302,8 +302,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         check_is_fitted(self, "classifier_")
         scorer = getattr(self, "scorer_", None) or NoveltyScorer(
             "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
-        with small_matrix_threads():
-            return scorer(self.classifier_, self._features(sequences, ids))
+        return scorer(self.classifier_, self._features(sequences, ids))
 
     def predict_proba(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Certainty of each gesture (n, M), columns in :attr:`classes_` order."""
@@ -338,16 +337,14 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         check_is_fitted(self, "classifier_")
         margin = self.margin if margin is None else check_margin(margin)   # before the features are computed
         threshold = self.threshold if threshold is None else check_threshold(threshold)
-        with small_matrix_threads():
-            X = self._features(sequences, ids)
-            proba = self.classifier_.predict_proba(X)
+        # no small_matrix_threads() here: entering it costs ~10 ms, ten times a live decision
+        X = self._features(sequences, ids)
+        proba = self.classifier_.predict_proba(X)
         labels, score, _ = apply_margin(proba, self.classifier_.classes_, margin)
         if math.isfinite(threshold):
             scorer = getattr(self, "scorer_", None) or NoveltyScorer(
                 "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
-            with small_matrix_threads():
-                novel = scorer(self.classifier_, X, proba) > threshold
-            labels = np.where(novel, GARBAGE, labels)
+            labels = np.where(scorer(self.classifier_, X, proba) > threshold, GARBAGE, labels)
         return labels, score
 
     # -- persistence -------------------------------------------------------------------------------------------
