@@ -88,6 +88,7 @@ def test_round_trip_override_and_margin_only(fixture_model, tmp_path):
     assert m.rejection_["calibration"] == "subjects" and m.rejection_["folds"] == 4
     path = m.save(tmp_path / "m.zip")
     m2 = DynamicGestureModel.load(path)
+    assert m2.scorer_.path_lda is not None and len(m2.scorer_.means) == 2   # descriptor LDA + palm-path LDA
     assert m2.rejection == "distance" and m2.rejection_ == m.rejection_ and m2.threshold == m.threshold
     np.testing.assert_allclose(m2.novelty(X), m.novelty(X))
     assert np.array_equal(m2.predict(X)[0], m.predict(X)[0])
@@ -154,6 +155,9 @@ def _params(man):
     ("rejection", lambda man, a: _params(man).update(rejection=[1, 2])),
     ("openset.means.0", lambda man, a: a.update({"openset.means.0": a["openset.means.0"][:, :1]})),
     ("openset.precision.0", lambda man, a: a.update({"openset.precision.0": np.full((1, 1), np.nan)})),
+    ("openset.path.scale", lambda man, a: a.update({"openset.path.scale": np.zeros_like(a["openset.path.scale"])})),
+    ("openset.path.coef", lambda man, a: a.update({"openset.path.coef": a["openset.path.coef"][:, :5]})),
+    ("openset.means.1", lambda man, a: a.update({"openset.means.1": a["openset.means.1"][:, :1]})),
 ])
 def test_corrupt_operating_point_is_a_model_file_error(fixture_model, tmp_path, key, change):
     m, _ = fixture_model

@@ -49,8 +49,9 @@ from handsyn.gestures.dynamic.features import (joint_features, path_distance_fea
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
-from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, SCORES, NoveltyScorer, calibrate_threshold,
-                                              check_threshold, fit_scorer, lda_member, score_kind)
+from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORES, NoveltyScorer,
+                                              calibrate_threshold, check_threshold, fit_scorer, lda_member,
+                                              palm_path_descriptors, score_kind)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
@@ -285,13 +286,15 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             kind = self._rejection_kind()
             self.rejection_, self.scorer_ = None, None
             if kind is not None:
-                self.scorer_ = fit_scorer(self.classifier_, X, y, known) if kind == "distance" else \
+                paths = palm_path_descriptors(list(sequences) + reject) if kind == "distance" and \
+                    self.input_kind == "landmarks" else None
+                self.scorer_ = fit_scorer(self.classifier_, X, y, known, paths) if kind == "distance" else \
                     NoveltyScorer("certainty", known)
                 clf = self.classifier_
                 make = (lambda: lda_member(clf)) if kind == "distance" else self._new_classifier
                 folds = self.calibration_folds or (10 if kind == "distance" else 3)
                 point = calibrate_threshold(make, X, y, g, known, float(self.reject_target), int(folds),
-                                            fallback=(self.classifier_, self.scorer_))
+                                            fallback=(self.classifier_, self.scorer_), paths=paths)
                 self.rejection_ = {"score": kind, **point}
         self.classes_ = self.classifier_.classes_
         return self
@@ -302,7 +305,11 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         check_is_fitted(self, "classifier_")
         scorer = getattr(self, "scorer_", None) or NoveltyScorer(
             "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
-        return scorer(self.classifier_, self._features(sequences, ids))
+        return scorer(self.classifier_, self._features(sequences, ids), paths=self._paths(scorer, sequences))
+
+    @staticmethod
+    def _paths(scorer: NoveltyScorer, sequences: Sequence[np.ndarray]) -> np.ndarray | None:
+        return palm_path_descriptors(sequences) if scorer.path_lda is not None else None
 
     def predict_proba(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Certainty of each gesture (n, M), columns in :attr:`classes_` order."""
@@ -344,7 +351,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         if math.isfinite(threshold):
             scorer = getattr(self, "scorer_", None) or NoveltyScorer(
                 "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
-            labels = np.where(scorer(self.classifier_, X, proba) > threshold, GARBAGE, labels)
+            novel = scorer(self.classifier_, X, proba, paths=self._paths(scorer, sequences)) > threshold
+            labels = np.where(novel, GARBAGE, labels)
         return labels, score
 
     # -- persistence -------------------------------------------------------------------------------------------
@@ -360,6 +368,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             params["rejection"] = dict(self.rejection_)
             for i, (mu, P) in enumerate(zip(self.scorer_.means, self.scorer_.precisions)):
                 arrays[f"openset.means.{i}"], arrays[f"openset.precision.{i}"] = mu, P
+            for key, a in (self.scorer_.path_lda or {}).items():
+                arrays[f"openset.path.{key}"] = a
         return save_model(path, MODEL_KIND, MODEL_KIND_VERSION, params, arrays)
 
     @classmethod
@@ -437,6 +447,18 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
     if score_kind(clf) != "distance":
         raise bad("rejection.score", "is 'distance' but the classifier has no LDA to measure it in")
     dims = [clf.coef_.shape[0]]
+    path_lda = None
+    if "openset.path.coef" in arrays:
+        path_lda = {}
+        for key, shape in (("mean", (PATH_LENGTH,)), ("scale", (PATH_LENGTH,)), ("coef", (None, PATH_LENGTH))):
+            a = arrays.get(f"openset.path.{key}")
+            if a is None or a.ndim != len(shape) or any(w is not None and v != w for v, w in zip(a.shape, shape)) \
+                    or not np.issubdtype(a.dtype, np.floating) or not np.isfinite(a).all() or \
+                    (key == "scale" and not (a > 0).all()) or (key == "coef" and not 1 <= len(a) <= 10_000):
+                raise bad(f"openset.path.{key}", f"must be a finite float array of shape {shape} (scale > 0), got "
+                                                 f"{'nothing' if a is None else f'{a.dtype} {a.shape}'}")
+            path_lda[key] = np.asarray(a, dtype=float)
+        dims.append(len(path_lda["coef"]))
     means, precisions = [], []
     for i, d in enumerate(dims):
         for key, shape in ((f"openset.means.{i}", (len(known), d)), (f"openset.precision.{i}", (d, d))):
@@ -447,7 +469,10 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
                                f"{'nothing' if a is None else f'{a.dtype} {a.shape}'}")
         means.append(np.asarray(arrays[f"openset.means.{i}"], dtype=float))
         precisions.append(np.asarray(arrays[f"openset.precision.{i}"], dtype=float))
-    return dict(spec), NoveltyScorer("distance", known, means, precisions)
+    for key in arrays:
+        if key.startswith("openset.means.") and key[len("openset.means."):] not in map(str, range(len(dims))):
+            raise bad(key, f"is one feature space more than the {len(dims)} this model has")
+    return dict(spec), NoveltyScorer("distance", known, means, precisions, path_lda)
 
 
 def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:

@@ -6,7 +6,10 @@ space and a threshold on it chosen without any example of what to reject:
 
 ``"distance"`` (temporal methods with an LDA: ``temporal``, ``temporal-ensemble``)
     the log Mahalanobis distance to the nearest taught-gesture mean (one covariance shared by the classes,
-    Ledoit-Wolf shrunk) in the LDA's discriminant space. Measured on SHREC'17, 6 taught gestures, untaught
+    Ledoit-Wolf shrunk) in the LDA's discriminant space, plus (landmark input) the same in the discriminant space
+    of a second LDA on the normalised palm path (:func:`palm_path_descriptors`): the two spaces see different
+    things (hand shape and joint motion; where the hand travels), and their sum rejects 40 % of untaught gestures
+    at 95 % of known ones passing where the first alone rejects 27 % (12 folds, oracle thresholds, exploratory). Measured on SHREC'17, 6 taught gestures, untaught
     gestures of unseen people (12 folds, the splits of benchmarks/bench_openset.py; exploratory, not stored):
     AUROC 0.85 against 0.82 for the ensemble's best certainty; the sum with the same distance in the MLP's hidden
     layer reached 0.88, but calibrating it needs the MLP refit per inner fold, so only 3 folds are affordable and
@@ -33,12 +36,23 @@ import numpy as np
 
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.gestures.dynamic.lda import shrinkage_lda
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
+from handsyn.gestures.dynamic.trajectory_classifier import palm_path
+from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
 
-__all__ = ["SCORES", "DEFAULT_TARGET", "NoveltyScorer", "feature_spaces", "fit_scorer", "calibrate_threshold",
-           "inner_folds", "check_threshold"]
+__all__ = ["SCORES", "DEFAULT_TARGET", "PATH_LENGTH", "NoveltyScorer", "feature_spaces", "fit_scorer",
+           "calibrate_threshold", "inner_folds", "check_threshold", "palm_path_descriptors"]
 
 SCORES = ("distance", "certainty")
+PATH_LENGTH = 4 * DEFAULT_POINTS    # normalised palm path: (x, y, z, time share) at DEFAULT_POINTS points
+
+
+def palm_path_descriptors(sequences: Sequence[np.ndarray]) -> np.ndarray:
+    """The normalised palm-centre path of landmark sequences (T, 21, 3), flattened: (n, PATH_LENGTH)
+    (:func:`~handsyn.gestures.dynamic.trajectory_path.normalize_path`: smoothed, idle ends trimmed, arc-length
+    resampled, centred, scaled)."""
+    return np.stack([normalize_path(palm_path(x)).ravel() for x in sequences]).reshape(len(sequences), -1)
 DEFAULT_TARGET = 0.95
 EPS = 1e-12
 
@@ -95,41 +109,64 @@ class NoveltyScorer:
         Class means per feature space (``"distance"`` only).
     precisions : list of ndarray (d_s, d_s)
         Shared inverse covariance per feature space.
+    path_lda : dict of ndarray, optional
+        ``mean``, ``scale`` (PATH_LENGTH,) and ``coef`` (d, PATH_LENGTH): a second LDA, on the normalised palm path
+        (:func:`palm_path_descriptors`; landmark input), whose discriminant space is the last feature space.
     """
 
     score: str
     known: np.ndarray
     means: list[np.ndarray] = field(default_factory=list)
     precisions: list[np.ndarray] = field(default_factory=list)
+    path_lda: dict[str, np.ndarray] | None = None
 
-    def __call__(self, clf: Any, X: Sequence[np.ndarray], proba: np.ndarray | None = None) -> np.ndarray:
-        """Scores (n,); ``proba``: the classifier's certainties when already computed (``"certainty"``)."""
+    def __call__(self, clf: Any, X: Sequence[np.ndarray], proba: np.ndarray | None = None,
+                 paths: np.ndarray | None = None) -> np.ndarray:
+        """Scores (n,); ``proba``: the classifier's certainties when already computed (``"certainty"``);
+        ``paths``: :func:`palm_path_descriptors` of the raw sequences (needed with ``path_lda``)."""
         if self.score == "certainty":
             p = clf.predict_proba(X) if proba is None else proba
             cols = np.isin(np.asarray(clf.classes_, dtype=str), self.known)
             return 1.0 - p[:, cols].max(1)
+        spaces = feature_spaces(clf, X)
+        if self.path_lda is not None:
+            if paths is None:
+                raise InputError("internal: this novelty score needs the palm paths of the raw sequences")
+            pl = self.path_lda
+            spaces.append((np.asarray(paths) - pl["mean"]) / pl["scale"] @ pl["coef"].T)
         total = 0.0
-        for F, mu, P in zip(feature_spaces(clf, X), self.means, self.precisions):
+        for F, mu, P in zip(spaces, self.means, self.precisions):
             d = np.stack([np.einsum("ij,jk,ik->i", F - m, P, F - m) for m in mu], axis=1)
             total = total + np.log(np.maximum(d.min(1), EPS))
         return np.asarray(total, dtype=float)
 
 
-def fit_scorer(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, known: np.ndarray) -> NoveltyScorer:
-    """The novelty scorer of a classifier fitted on ``X``, ``y`` (class means of the ``known`` classes only)."""
+def fit_scorer(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, known: np.ndarray,
+               paths: np.ndarray | None = None) -> NoveltyScorer:
+    """The novelty scorer of a classifier fitted on ``X``, ``y`` (class means of the ``known`` classes only); with
+    ``paths`` (:func:`palm_path_descriptors` of the same sequences) also in a palm-path LDA fitted here."""
     kind = score_kind(clf)
     if kind == "certainty":
         return NoveltyScorer(kind, np.asarray(known, dtype=str))
     y = np.asarray(y, dtype=str)
     keep = np.isin(y, known)
+    spaces = feature_spaces(clf, [x for x, k in zip(X, keep) if k])
+    path_lda = None
+    if paths is not None and len(np.unique(y)) >= 2:
+        paths = np.asarray(paths, dtype=float)
+        mean, sd = paths.mean(0), paths.std(0)
+        sd = np.where(sd > 0, sd, 1.0)
+        _, coef, _ = shrinkage_lda((paths - mean) / sd, y)
+        path_lda = {"mean": mean, "scale": sd, "coef": np.asarray(coef, dtype=float)}
+        spaces.append(((paths - mean) / sd @ path_lda["coef"].T)[keep])
     means, precisions = [], []
-    for F in feature_spaces(clf, [x for x, k in zip(X, keep) if k]):
+    for F in spaces:
         yk = y[keep]
         mu = np.stack([F[yk == c].mean(0) for c in known])
         R = F - mu[np.searchsorted(known, yk)]
         means.append(mu)
         precisions.append(_ledoit_wolf_precision(R))
-    return NoveltyScorer(kind, np.asarray(known, dtype=str), means, precisions)
+    return NoveltyScorer(kind, np.asarray(known, dtype=str), means, precisions, path_lda)
 
 
 def inner_folds(y: np.ndarray, groups: np.ndarray | None, n_folds: int) -> tuple[list[np.ndarray], str]:
@@ -151,8 +188,8 @@ def inner_folds(y: np.ndarray, groups: np.ndarray | None, n_folds: int) -> tuple
 
 def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y: np.ndarray,
                         groups: np.ndarray | None, known: np.ndarray, target: float = DEFAULT_TARGET,
-                        n_folds: int = 3, fallback: tuple[Any, NoveltyScorer] | None = None
-                        ) -> dict[str, Any]:
+                        n_folds: int = 3, fallback: tuple[Any, NoveltyScorer] | None = None,
+                        paths: np.ndarray | None = None) -> dict[str, Any]:
     """Choose the novelty threshold on held-out training subjects.
 
     Parameters
@@ -170,6 +207,8 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         Fraction of held-out known gestures that must pass (the quantile of their scores).
     fallback : (classifier, scorer), optional
         The fitted full model, scored on its own training data when no inner fold can be made.
+    paths : ndarray (n, PATH_LENGTH), optional
+        Palm-path descriptors of the sequences, for a scorer with a palm-path LDA.
 
     Returns
     -------
@@ -188,8 +227,8 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
             continue
         Xtr = [X[i] for i in tr]
         clf = make_clf().fit(Xtr, y[tr])
-        sc = fit_scorer(clf, Xtr, y[tr], known_tr)
-        s = sc(clf, [X[i] for i in te])
+        sc = fit_scorer(clf, Xtr, y[tr], known_tr, None if paths is None else paths[tr])
+        s = sc(clf, [X[i] for i in te], paths=None if paths is None else paths[te])
         s_known.append(s[y[te] != GARBAGE])
         s_reject.append(s[y[te] == GARBAGE])
         used += 1
@@ -197,7 +236,7 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         if fallback is None:
             raise InputError("too few sequences to calibrate the garbage threshold")
         clf, sc = fallback
-        s = sc(clf, X)
+        s = sc(clf, X, paths=paths)
         s_known, s_reject, how = [s[y != GARBAGE]], [s[y == GARBAGE]], "training"
     sk, sr = np.concatenate(s_known), np.concatenate(s_reject)
     threshold = float(np.quantile(sk, target))
