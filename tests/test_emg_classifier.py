@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import zipfile
 from pathlib import Path
@@ -29,16 +30,18 @@ def fitted() -> EmgGestureClassifier:
 
 def test_held_out_cycle_of_real_emg_is_recognised(fitted):
     test = _recs(FIX / "test")
-    assert list(fitted.classes_) == [0, 7, 8] and fitted.window_ == 200 and fitted.step_ == 50
+    assert list(fitted.classes_) == [0, 7, 8] and fitted.window_ == 250 and fitted.step_ == 50
+    assert fitted.feature_set == "tdpsd+cov" and fitted.model_ == "slda"   # 18 windows a class: shrinkage
+    assert fitted.n_features_in_ == 6 * 10 + 55
     for rec in test:
         starts, pred, score = fitted.predict_recording(rec)
-        assert list(starts) == [0, 50, 100, 150, 200, 250, 300]
-        assert np.mean(pred == rec.label) >= 6 / 7, rec.source
+        assert list(starts) == [0, 50, 100, 150, 200, 250]
+        assert np.mean(pred == rec.label) >= 5 / 6, rec.source
         assert np.all((score > 0) & (score <= 1))
     assert fitted.score(test) >= 0.95
 
 
-@pytest.mark.parametrize("model", ["lda", "logreg"])
+@pytest.mark.parametrize("model", ["lda", "slda", "logreg"])
 def test_the_folded_linear_model_gives_sklearns_probabilities(model):
     recs = _recs(FIX / "train")
     for subset in (recs, [r for r in recs if r.label in (0, 7)]):      # 3 classes, and the binary case
@@ -75,11 +78,95 @@ def test_save_load_round_trip_and_corrupt_models(fitted, tmp_path):
         manifest["params"]["channel_names"] = [f"e{i}" for i in range(8)]
         zout.writestr("manifest.json", json.dumps(manifest))
         zout.writestr("arrays.npz", zin.read("arrays.npz"))
-    with pytest.raises(ModelFileError, match="bad.hsm: EMG gesture model is inconsistent"):
+    with pytest.raises(ModelFileError, match="bad.hsm: (EMG gesture model is inconsistent|channel_profile must be 8)"):
         EmgGestureClassifier.load(bad)
     (tmp_path / "junk.hsm").write_bytes(b"not a zip")
     with pytest.raises(ModelFileError, match="not a handsyn model file"):
         EmgGestureClassifier.load(tmp_path / "junk.hsm")
+
+
+def _rewrite(src: Path, dst: Path, edit_manifest=None, edit_arrays=None) -> Path:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        manifest = json.loads(zin.read("manifest.json"))
+        if edit_manifest:
+            edit_manifest(manifest)
+        raw = zin.read("arrays.npz")
+        if edit_arrays:
+            arrays = dict(np.load(io.BytesIO(raw)))
+            edit_arrays(arrays)
+            manifest["arrays"] = [k for k in manifest["arrays"] if k in arrays]
+            buf = io.BytesIO()
+            np.savez(buf, **arrays)
+            raw = buf.getvalue()
+        zout.writestr("manifest.json", json.dumps(manifest))
+        zout.writestr("arrays.npz", raw)
+    return dst
+
+
+def test_stored_shift_profile_and_resolved_model_are_validated_on_load(fitted, tmp_path):
+    clf = EmgGestureClassifier(channel_shift=3).fit(_recs(FIX / "train"))
+    path = clf.save(tmp_path / "m.hsm")
+    back = EmgGestureClassifier.load(path)
+    assert back.channel_shift == 3 and back.model_ == "slda"
+    np.testing.assert_allclose(back.channel_profile_, clf.channel_profile_)
+    rec = _recs(FIX / "test")[0]
+    np.testing.assert_array_equal(back.predict_recording(rec)[1], clf.predict_recording(rec)[1])
+
+    def params(**kw):
+        return lambda m: m["params"].update(kw)
+
+    cases = [
+        (params(channel_shift=10), "channel_shift 10 is not an integer in"),
+        (params(channel_shift=True), "channel_shift True is not an integer"),
+        (params(resolved_model="knn"), "resolved_model 'knn' does not fit model 'auto'"),
+        (params(resolved_model="lda"), "resolved_model 'lda' but the stored pipeline's classifier"),
+    ]
+    for i, (edit, message) in enumerate(cases):
+        bad = _rewrite(path, tmp_path / f"bad{i}.hsm", edit_manifest=edit)
+        with pytest.raises(ModelFileError, match=f"bad{i}.hsm: {message}"):
+            EmgGestureClassifier.load(bad)
+    bad = _rewrite(path, tmp_path / "short.hsm", edit_arrays=lambda a: a.update(channel_profile=np.zeros(4)))
+    with pytest.raises(ModelFileError, match=r"short.hsm: channel_profile must be 10 finite values"):
+        EmgGestureClassifier.load(bad)
+    bad = _rewrite(path, tmp_path / "gone.hsm", edit_arrays=lambda a: a.pop("channel_profile"))
+    with pytest.raises(ModelFileError, match="gone.hsm: channel_profile array is missing"):
+        EmgGestureClassifier.load(bad)
+
+
+def test_a_version_1_model_file_still_loads_without_alignment(tmp_path):
+    clf = EmgGestureClassifier(feature_set="td4log+ar", model="lda", window_ms=200.0).fit(_recs(FIX / "train"))
+    path = clf.save(tmp_path / "new.hsm")
+
+    def as_v1(m):
+        m["kind_version"] = 1
+        for k in ("channel_shift", "resolved_model"):
+            del m["params"][k]
+
+    old = EmgGestureClassifier.load(_rewrite(path, tmp_path / "v1.hsm", edit_manifest=as_v1,
+                                             edit_arrays=lambda a: a.pop("channel_profile")))
+    rec = _recs(FIX / "test")[0]
+    np.testing.assert_array_equal(old.predict_recording(rec)[1], clf.predict_recording(rec)[1])
+    assert old.model_ == "lda" and old.channel_shift == 0
+    with pytest.raises(InputError, match="saved before model version 2"):
+        old.estimate_channel_shift([rec])
+
+
+def test_a_rotated_armband_is_found_and_undone_exactly(fitted):
+    test = _recs(FIX / "test")
+    ref = [fitted.predict_recording(r)[2] for r in test]
+    clf = EmgGestureClassifier().fit(_recs(FIX / "train"))
+    assert clf.estimate_channel_shift(test) == 0
+    for k in (1, 4, 9):
+        moved = [dataclasses.replace(r, data=np.roll(r.data, k, axis=1)) for r in test]  # channel c reads c - k
+        clf.set_params(channel_shift=0)
+        assert clf.align_channels(moved) == k
+        for r, want in zip(moved, ref):
+            np.testing.assert_allclose(clf.predict_recording(r)[2], want, rtol=1e-9)
+        stream = EmgWindowStream(clf)                           # the live path reads the same shift
+        live = [o[2] for o in stream.push(moved[1].data)]
+        np.testing.assert_allclose(live, ref[1], rtol=1e-9)
+    with pytest.raises(InputError, match="channel_shift must be an integer"):
+        EmgGestureClassifier(channel_shift=1.5).fit(_recs(FIX / "train"))
 
 
 def test_recordings_of_another_rate_or_channel_count_are_refused_by_name(fitted):
@@ -90,13 +177,13 @@ def test_recordings_of_another_rate_or_channel_count_are_refused_by_name(fitted)
     myo = read_myo_file(FIX.parent / "myo" / "7.txt")
     with pytest.raises(InputError, match=r"7.txt: (sampled at 200 Hz|8 EMG channels)"):
         fitted.predict_recording(myo)
-    with pytest.raises(InputError, match="shorter than one 200 ms window"):
+    with pytest.raises(InputError, match="shorter than one 250 ms window"):
         fitted.predict_recording(dataclasses.replace(rec, data=rec.data[:150]))
 
 
 def test_estimator_conventions_and_bad_parameters():
     with pytest.raises(NotFittedError):
-        EmgGestureClassifier().predict_windows(np.zeros((1, 200, 10)))
+        EmgGestureClassifier().predict_windows(np.zeros((1, 250, 10)))
     recs = _recs(FIX / "train")
     with pytest.raises(InputError, match="unknown EMG model 'svm'"):
         EmgGestureClassifier(model="svm").fit(recs)
@@ -113,6 +200,44 @@ def test_myo_windows_are_labelled_by_their_last_sample():
     starts, pred, _ = clf.predict_recording(myo)
     truth = myo.sample_labels[starts + 39]
     assert np.mean(pred == truth) > 0.8
+
+
+# Floors measured on the shared data (scripts/evaluate_emg.py --only 3dc myo calibration, docs/results/emg), each
+# with a margin below the measured minimum over participants.
+FLOOR_3DC_MIN = 0.89          # measured minimum 0.914 (Participant2); old default 0.880, TD4 floor 0.764
+FLOOR_MYO_MIN = 0.80          # sessions 1-2 -> 3, measured minimum 0.824 (12345)
+
+
+@pytest.mark.shared_data
+@pytest.mark.slow
+def test_real_3dc_every_participant_on_unseen_cycles_is_above_the_floor():
+    accs, old = {}, {}
+    for part in ("Participant1", "Participant2"):
+        root = shared_path("emg_3dc", part)
+        train, test = _recs(root / "train"), _recs(root / "test")
+        accs[part] = EmgGestureClassifier().fit(train).score(test)
+        old[part] = EmgGestureClassifier(feature_set="td4log+ar", model="lda", window_ms=200.0).fit(train).score(test)
+    assert min(accs.values()) >= FLOOR_3DC_MIN, accs
+    assert min(accs.values()) > min(old.values()) + 0.02, (accs, old)
+
+
+@pytest.mark.shared_data
+@pytest.mark.slow
+def test_real_myo_session_3_of_every_participant_and_a_rotated_armband():
+    root = shared_path("emg_myo", "_readings_right_hand")
+    accs = {}
+    for person in ("10000", "10101", "12345"):
+        def recs(session: str) -> list:
+            return [read_myo_file(i.path) for i in list_emg_files(root / f"{person}-{session}", "myo")]
+        clf = EmgGestureClassifier().fit(recs("1") + recs("2"))
+        test = recs("3")
+        accs[person] = clf.score(test)
+        moved = [dataclasses.replace(r, data=np.roll(r.data, 2, axis=1)) for r in test]   # 90 degrees round
+        head = [dataclasses.replace(r, data=r.data[:2000], sample_labels=r.sample_labels[:2000]) for r in moved]
+        assert clf.score(moved) < accs[person] - 0.2                    # a rotation breaks the model ...
+        assert clf.align_channels(head) == 2                            # ... 10 s of each file find it, unlabelled
+        assert clf.score(moved) == pytest.approx(accs[person], abs=1e-12)
+    assert min(accs.values()) >= FLOOR_MYO_MIN, accs
 
 
 @pytest.mark.shared_data

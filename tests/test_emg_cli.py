@@ -37,14 +37,26 @@ def test_train_then_predict_one_row_per_window(tmp_path, capsys):
     assert main(["emg", "predict", str(model), str(TEST), "--format", "3dc", "-o", str(out)]) == 0
     df = pd.read_csv(out)
     assert list(df.columns) == ["file", "start", "predicted", "score"]
-    assert len(df) == 3 * 7 and set(df["file"]) == {f"3dc_EMG_gesture_0_{k}.txt" for k in (0, 7, 8)}
-    assert list(df.loc[df["file"] == "3dc_EMG_gesture_0_7.txt", "start"]) == [0, 50, 100, 150, 200, 250, 300]
+    assert len(df) == 3 * 6 and set(df["file"]) == {f"3dc_EMG_gesture_0_{k}.txt" for k in (0, 7, 8)}
+    assert list(df.loc[df["file"] == "3dc_EMG_gesture_0_7.txt", "start"]) == [0, 50, 100, 150, 200, 250]
     truth = df["file"].str.extract(r"_(\d+)\.txt$")[0].astype(int)
     assert (df["predicted"] == truth).mean() >= 0.95
-    assert "accuracy against the file labels" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "accuracy against the file labels" in printed and "trained slda on tdpsd+cov features" in printed
     one = tmp_path / "one.csv"
     assert main(["emg", "predict", str(model), str(POWER), "--format", "3dc", "-o", str(one)]) == 0
-    assert len(pd.read_csv(one)) == 7
+    assert len(pd.read_csv(one)) == 6
+    # the same session recorded with the armband rotated by 3 electrodes: --align finds it from the files
+    rotated = tmp_path / "rotated"
+    rotated.mkdir()
+    for f in TEST.iterdir():
+        rows = np.loadtxt(f, delimiter=",", dtype=np.int64)
+        np.savetxt(rotated / f.name, np.roll(rows, 3, axis=1), fmt="%d", delimiter=",")
+    aligned = tmp_path / "aligned.csv"
+    assert main(["emg", "predict", str(model), str(rotated), "--format", "3dc", "--align", str(rotated),
+                 "-o", str(aligned)]) == 0
+    assert "rotated by 3 electrode(s)" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(pd.read_csv(aligned), df)
 
 
 def test_grasp_writes_safe_robot_commands(tmp_path):
@@ -112,6 +124,6 @@ def test_a_model_refuses_files_of_another_channel_count(tmp_path, capsys):
     myo_model = tmp_path / "myo.hsm"
     assert main(["emg", "train", "--data", str(myo), "--format", "myo", "-o", str(myo_model)]) == 0
     assert main(["emg", "predict", str(myo_model), str(myo), "--format", "myo", "-o", str(tmp_path / "m.csv")]) == 0
-    assert "predicted 37 windows of 1 files; accuracy against the file labels" in capsys.readouterr().out
+    assert "predicted 36 windows of 1 files; accuracy against the file labels" in capsys.readouterr().out
     assert main(["emg", "train", "--data", str(tmp_path / "none"), "--format", "3dc", "-o", str(model)]) == 2
     assert "EMG data folder not found" in capsys.readouterr().err

@@ -66,10 +66,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                     "person; 3DC files are labelled by their name, Myo files per sample).")
     t.add_argument("--data", required=True, help="folder of EMG files (searched recursively)")
     t.add_argument("--format", choices=EMG_FORMATS, required=True)
-    t.add_argument("--model", choices=EMG_MODELS, default="lda", help="classifier (default lda, chosen by measurement)")
-    t.add_argument("--features", choices=tuple(FEATURE_SETS), default="td4log+ar",
-                   help="feature set (default td4log+ar; td4 = Hudgins' MAV, WL, ZC, SSC, the standard baseline)")
-    t.add_argument("--window-ms", type=float, default=200.0, help="window length, ms (default 200)")
+    t.add_argument("--model", choices=EMG_MODELS, default="auto",
+                   help="classifier (default auto: LDA, with Ledoit-Wolf shrinkage (slda) when there are few "
+                        "training windows; chosen by measurement)")
+    t.add_argument("--features", choices=tuple(FEATURE_SETS), default="tdpsd+cov",
+                   help="feature set (default tdpsd+cov: TD-PSD + channel log-covariance; td4log+ar the previous "
+                        "default; td4 = Hudgins' MAV, WL, ZC, SSC, the standard baseline)")
+    t.add_argument("--window-ms", type=float, default=250.0, help="window length, ms (default 250)")
     t.add_argument("--step-ms", type=float, default=50.0, help="step between windows, ms (default 50)")
     t.add_argument("-o", "--output", required=True, help="model file to write")
     t.set_defaults(func=_train)
@@ -82,6 +85,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("data", help="folder of EMG files, or one file")
     p.add_argument("--format", choices=EMG_FORMATS, required=True)
     p.add_argument("-o", "--output", required=True, help="output CSV")
+    p.add_argument("--align", default=None, metavar="PATH",
+                   help="EMG file or folder of this session (unlabelled, a few seconds of the usual gestures): "
+                        "undo a rotation of the armband by whole electrodes before predicting")
     p.set_defaults(func=_predict)
 
     g = cmds.add_parser("grasp", help="robot grasp commands from an EMG file and a held posture (Eqs. 9-10)",
@@ -233,7 +239,7 @@ def _train(args: argparse.Namespace) -> int:
         clf = EmgGestureClassifier(window_ms=args.window_ms, step_ms=args.step_ms, feature_set=args.features,
                                    model=args.model).fit(recs)
         clf.save(args.output, metadata={"data": str(args.data), "format": args.format, "n_files": len(recs)})
-    print(f"trained {args.model} on {args.features} features of {len(recs)} files ({len(clf.classes_)} classes, "
+    print(f"trained {clf.model_} on {args.features} features of {len(recs)} files ({len(clf.classes_)} classes, "
           f"{clf.window_ms:g} ms windows every {clf.step_ms:g} ms) -> {args.output}")
     return 0
 
@@ -243,6 +249,9 @@ def _predict(args: argparse.Namespace) -> int:
     frames = []
     hits = total = 0
     with _warnings_as_lines():
+        if args.align is not None:
+            shift = clf.align_channels([r for _, r in _load_folder(args.align, args.format)])
+            print(f"channels aligned from {args.align}: the armband reads rotated by {shift} electrode(s)")
         for name, rec in _load_folder(args.data, args.format):
             check_channels(rec)
             starts, pred, score = clf.predict_recording(rec)

@@ -1,14 +1,18 @@
 """Grasp and wrist-motion recognition from windows of surface EMG (scikit-learn estimator conventions).
 
 Each recording is high-pass filtered causally (4th-order Butterworth, 20 Hz by default: removes the DC offset
-and motion artefact the same way a live stream is filtered), cut into windows (200 ms every 50 ms by default),
-and each window becomes time-domain features (:func:`handsyn.emg.td_features`) that a standardised classifier
-labels. The defaults (feature set ``"td4log+ar"``, LDA) were chosen by leave-one-cycle-out cross-validation on
-the training cycles of the 3DC data; the standard baseline (the floor) is ``feature_set="td4"`` with LDA.
-Results: ``docs/emg.md``. Models are saved with :mod:`handsyn.persist` (no pickle).
+and motion artefact the same way a live stream is filtered), cut into windows (250 ms every 50 ms by default),
+and each window becomes features (:func:`handsyn.emg.td_features`) that a standardised classifier labels. The
+defaults (feature set ``"tdpsd+cov"``: Khushaba's TD-PSD descriptors + the log-covariance of the channels; model
+``"auto"``: LDA, with Ledoit-Wolf shrinkage when there are few training windows; 250 ms windows) were chosen by
+leave-one-cycle-out cross-validation on the training cycles of the 3DC data only
+(``scripts/evaluate_emg.py --only select``); the previous default was ``"td4log+ar"`` + LDA on 200 ms, the
+standard baseline (the floor) is ``feature_set="td4"`` with LDA. Results: ``docs/emg.md``. Models are saved
+with :mod:`handsyn.persist` (no pickle).
 
 A model is trained per person from a few cycles of each gesture; it refuses recordings of another sampling
-rate or channel count, naming the file.
+rate or channel count, naming the file. An armband put back on rotated by whole electrodes is undone by
+:meth:`EmgGestureClassifier.align_channels` from a few seconds of unlabelled EMG of the new session.
 """
 from __future__ import annotations
 
@@ -36,21 +40,36 @@ from handsyn.errors import InputError, ModelFileError, excerpt, shorten
 from handsyn.estimators import ShapedInputMixin
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
-__all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model"]
+__all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model", "resolve_emg_model"]
 
 MODEL_KIND = "emg-gesture-classifier"
-MODEL_VERSION = 1
-EMG_MODELS = ("lda", "logreg", "mlp", "knn")
+MODEL_VERSION = 2          # 2: channel_profile array, resolved_model and channel_shift parameters
+EMG_MODELS = ("auto", "lda", "slda", "logreg", "mlp", "knn")
+#: ``model="auto"`` shrinks the LDA's covariance (Ledoit-Wolf) below this many training windows per class per
+#: feature; chosen on the 3DC calibration grid's inner folds (1-20 s per gesture, ``evaluate_emg.py --only
+#: calibration``): shrinkage wins up to 5 s per gesture, plain LDA from 10 s.
+AUTO_SHRINK_BELOW = 1.5
 #: Limits of a model file's sampling rate (armbands sample at 200-2,000 Hz) and window length (``emg train``'s
 #: bound); beyond them the file is corrupt.
 MAX_MODEL_RATE_HZ = 100_000.0
 MAX_MODEL_WINDOW_MS = 10_000.0
 
 
+def resolve_emg_model(name: str, n_windows: int, n_classes: int, n_features: int) -> str:
+    """The classifier ``name`` stands for on a training set of that size: ``"auto"`` -> ``"slda"`` with fewer
+    than :data:`AUTO_SHRINK_BELOW` windows per class per feature, else ``"lda"``; other names are themselves."""
+    if name != "auto":
+        return name
+    return "slda" if n_windows < AUTO_SHRINK_BELOW * n_classes * n_features else "lda"
+
+
 def make_emg_model(name: str, random_state: int | None = 0) -> Pipeline:
-    """The unfitted standardiser + classifier ``name`` (one of :data:`EMG_MODELS`) used on window features."""
+    """The unfitted standardiser + classifier ``name`` (one of :data:`EMG_MODELS` but ``"auto"``, which
+    :func:`resolve_emg_model` turns into one of them) used on window features."""
     if name == "lda":
         est: Any = LinearDiscriminantAnalysis()
+    elif name == "slda":
+        est = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
     elif name == "logreg":
         est = LogisticRegression(C=1.0, max_iter=3000)
     elif name == "mlp":
@@ -90,16 +109,20 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         Window length, ms.
     step_ms : float
         Step between window starts, ms (one decision per step).
-    feature_set : {"td4log+ar", "td4"}
+    feature_set : {"tdpsd+cov", "td4log+ar", "td4"}
         See :data:`handsyn.emg.FEATURE_SETS`.
-    model : {"lda", "logreg", "mlp", "knn"}
-        Classifier after standardisation.
+    model : {"auto", "lda", "slda", "logreg", "mlp", "knn"}
+        Classifier after standardisation; ``"slda"`` is LDA with Ledoit-Wolf shrinkage, ``"auto"`` picks it or
+        the plain LDA by the size of the training set (:func:`resolve_emg_model`).
     highpass_hz : float
         Causal high-pass cut-off applied to each recording before windowing, Hz.
     deadzone : float
         Zero-crossing / slope-change dead zone as a fraction of each channel's training standard deviation.
     random_state : int or None
         Seed of the MLP.
+    channel_shift : int
+        Circular electrode shift: the model reads input channel ``(c + channel_shift) % n_channels`` as its
+        channel ``c`` (an armband put on rotated by whole electrodes); set by :meth:`align_channels`.
 
     Attributes
     ----------
@@ -113,13 +136,18 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     deadzone_ : ndarray (n_channels,)
         Dead zone in file units.
     pipeline_ : sklearn.pipeline.Pipeline
+    model_ : str
+        The classifier ``model`` resolved to (``"auto"`` -> ``"lda"`` or ``"slda"``).
+    channel_profile_ : ndarray (n_channels,)
+        Log mean power of each (shifted) channel of the high-pass filtered training EMG, centred: the reference
+        :meth:`estimate_channel_shift` matches a new session against.
     """
 
     _input_kind = "sequences"  # a list of EmgRecording (samples, channels) at one rate
 
-    def __init__(self, window_ms: float = 200.0, step_ms: float = 50.0, feature_set: str = "td4log+ar",
-                 model: str = "lda", highpass_hz: float = 20.0, deadzone: float = 0.0,
-                 random_state: int | None = 0) -> None:
+    def __init__(self, window_ms: float = 250.0, step_ms: float = 50.0, feature_set: str = "tdpsd+cov",
+                 model: str = "auto", highpass_hz: float = 20.0, deadzone: float = 0.0,
+                 random_state: int | None = 0, channel_shift: int = 0) -> None:
         self.window_ms = window_ms
         self.step_ms = step_ms
         self.feature_set = feature_set
@@ -127,6 +155,7 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.highpass_hz = highpass_hz
         self.deadzone = deadzone
         self.random_state = random_state
+        self.channel_shift = channel_shift
 
     # -- signal -> features -------------------------------------------------------------------------------------
     def make_highpass(self, source: str = "EMG stream") -> CausalFilter:
@@ -145,10 +174,61 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             raise InputError(f"{rec.source}: {rec.n_channels} EMG channels but the model was trained on "
                              f"{self.n_channels_}")
 
+    def _shift(self) -> int:
+        k = self.channel_shift
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise InputError(f"channel_shift must be an integer number of channels, got {k!r}")
+        return int(k) % self.n_channels_
+
     def window_features(self, windows: np.ndarray) -> np.ndarray:
-        """Features (n_windows, n_features) of high-pass filtered windows (n_windows, window, n_channels)."""
+        """Features (n_windows, n_features) of high-pass filtered windows (n_windows, window, n_channels), after
+        the circular :attr:`channel_shift`."""
         check_is_fitted(self, "deadzone_")
-        return td_features(windows, self.feature_set, self.deadzone_)
+        k = self._shift()
+        w = np.roll(windows, -k, axis=2) if k else windows
+        return td_features(w, self.feature_set, self.deadzone_)
+
+    def _channel_power(self, recordings: Sequence[EmgRecording]) -> np.ndarray:
+        """Centred log mean power of each input channel (n_channels,) of high-pass filtered recordings."""
+        total, n = np.zeros(self.n_channels_), 0
+        for rec in recordings:
+            self._check_recording(rec)
+            x = self.make_highpass(rec.source)(rec.data)
+            total += (x ** 2).sum(axis=0)
+            n += len(x)
+        if n == 0:
+            raise InputError("no EMG samples to measure the channels' power on")
+        p = np.log(total / n + 1e-12)
+        return p - p.mean()
+
+    def estimate_channel_shift(self, recordings: Sequence[EmgRecording]) -> int:
+        """The circular shift that best matches the channels' power in ``recordings`` to the training profile.
+
+        Parameters
+        ----------
+        recordings : sequence of EmgRecording
+            Unlabelled EMG of the new session (a few seconds of the usual gestures, rest included); the model's
+            rate and channel count.
+
+        Returns
+        -------
+        int
+            The ``channel_shift`` in ``[0, n_channels)`` maximising the correlation between the training
+            :attr:`channel_profile_` and the shifted power of ``recordings``.
+        """
+        check_is_fitted(self, "channel_profile_")
+        if self.channel_profile_ is None:
+            raise InputError("this model has no channel profile (saved before model version 2); retrain it to "
+                             "align channels")
+        p = self._channel_power(list(recordings))
+        ref = self.channel_profile_
+        score = [float(np.dot(ref, np.roll(p, -k))) for k in range(self.n_channels_)]
+        return int(np.argmax(score))
+
+    def align_channels(self, recordings: Sequence[EmgRecording]) -> int:
+        """Set :attr:`channel_shift` to :meth:`estimate_channel_shift` of ``recordings``; returns it."""
+        self.channel_shift = self.estimate_channel_shift(recordings)
+        return self.channel_shift
 
     def recording_features(self, rec: EmgRecording) -> tuple[np.ndarray, np.ndarray]:
         """Features of every full window of a recording and the windows' first samples.
@@ -186,7 +266,8 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         if self.feature_set not in FEATURE_SETS:
             raise InputError(f"unknown EMG feature set {self.feature_set!r}; expected one of "
                              f"{', '.join(FEATURE_SETS)}")
-        make_emg_model(self.model, self.random_state)  # validates the name before any work
+        if self.model not in EMG_MODELS:  # validates the name before any work
+            raise InputError(f"unknown EMG model {self.model!r}; choose one of {', '.join(EMG_MODELS)}")
         first = recs[0]
         self.rate_hz_ = float(first.rate_hz)
         self.n_channels_ = first.n_channels
@@ -196,6 +277,7 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         if self.window_ < 5:
             raise InputError(f"a {self.window_ms:g} ms window is {self.window_} samples at {self.rate_hz_:g} Hz; "
                              f"need at least 5")
+        shift = self._shift()
         filtered, labels = [], []
         for i, rec in enumerate(recs):
             self._check_recording(rec)
@@ -205,7 +287,10 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                 raise InputError(f"{rec.source}: no gesture label (pass y, or name it 3dc_EMG_gesture_<c>_<k>.txt)")
             filtered.append(self.make_highpass(rec.source)(rec.data))
             labels.append(label)
-        self.deadzone_ = float(self.deadzone) * np.concatenate(filtered).std(axis=0)
+        every = np.concatenate(filtered)
+        self.deadzone_ = float(self.deadzone) * np.roll(every.std(axis=0), -shift)
+        power = np.log((every ** 2).mean(axis=0) + 1e-12)
+        self.channel_profile_ = np.roll(power - power.mean(), -shift)
         X, Y = [], []
         for rec, x, label in zip(recs, filtered, labels):
             windows, starts = sliding_windows(x, self.window_, self.step_)
@@ -222,7 +307,8 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         Xa, Ya = np.concatenate(X), np.concatenate(Y)
         if len(np.unique(Ya)) < 2:
             raise InputError(f"need at least two gesture classes to train, got {sorted(set(Ya.tolist()))}")
-        self.pipeline_ = make_emg_model(self.model, self.random_state).fit(Xa, Ya)
+        self.model_ = resolve_emg_model(self.model, len(Ya), len(np.unique(Ya)), Xa.shape[1])
+        self.pipeline_ = make_emg_model(self.model_, self.random_state).fit(Xa, Ya)
         self._linear = _linear_form(self.pipeline_)
         self.classes_ = np.asarray(self.pipeline_.classes_).astype(int)
         self.n_features_in_ = Xa.shape[1]
@@ -296,7 +382,10 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "pipeline_")
         spec, arrays = export_estimator(self.pipeline_, "pipeline")
         arrays["deadzone"] = self.deadzone_
+        if self.channel_profile_ is not None:
+            arrays["channel_profile"] = self.channel_profile_
         params = {**self.get_params(), "rate_hz": self.rate_hz_, "n_channels": self.n_channels_,
+                  "resolved_model": self.model_,
                   "channel_names": list(self.channel_names_), "classes": [int(c) for c in self.classes_],
                   "pipeline": spec, "metadata": dict(metadata or {})}
         return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
@@ -304,12 +393,19 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> EmgGestureClassifier:
         """Read a model written by :meth:`save`, checking that its parts agree with each other."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_VERSION,))
+        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, MODEL_VERSION))
         p = m.params
+        v1 = m.kind_version == 1  # before channel alignment: no channel_shift / resolved_model / channel_profile
         try:
-            obj = cls(**{k: p[k] for k in cls().get_params()})
+            obj = cls(**{k: (0 if v1 and k == "channel_shift" else p[k]) for k in cls().get_params()})
             if obj.feature_set not in FEATURE_SETS or obj.model not in EMG_MODELS:
                 raise ValueError(f"unknown feature set {obj.feature_set!r} or model {obj.model!r}")
+            obj.model_ = obj.model if v1 else p["resolved_model"]
+            if obj.model_ not in EMG_MODELS or obj.model_ == "auto" or (
+                    obj.model != "auto" and obj.model_ != obj.model) or (
+                    obj.model == "auto" and obj.model_ not in ("lda", "slda")):
+                raise ModelFileError(f"{path}: resolved_model {excerpt(obj.model_)} does not fit model "
+                                     f"{obj.model!r}")
             obj.rate_hz_ = float(p["rate_hz"])
             window_ms, step_ms = float(obj.window_ms), float(obj.step_ms)
             if not (np.isfinite(obj.rate_hz_) and 0 < obj.rate_hz_ <= MAX_MODEL_RATE_HZ):
@@ -323,7 +419,26 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             obj.window_ = int(round(window_ms * obj.rate_hz_ / 1000.0))
             obj.step_ = max(int(round(step_ms * obj.rate_hz_ / 1000.0)), 1)
             obj.deadzone_ = np.asarray(m.arrays["deadzone"], dtype=float)
+            shift = obj.channel_shift
+            if isinstance(shift, bool) or not isinstance(shift, int) or not 0 <= shift < max(obj.n_channels_, 1):
+                raise ModelFileError(f"{path}: channel_shift {excerpt(shift)} is not an integer in "
+                                     f"[0, n_channels = {obj.n_channels_})")
+            if v1:
+                obj.channel_profile_ = None
+            else:
+                if "channel_profile" not in m.arrays:
+                    raise ModelFileError(f"{path}: channel_profile array is missing")
+                prof = np.asarray(m.arrays["channel_profile"], dtype=float)
+                if prof.shape != (obj.n_channels_,) or not np.isfinite(prof).all():
+                    raise ModelFileError(f"{path}: channel_profile must be {obj.n_channels_} finite values, got "
+                                         f"shape {prof.shape}")
+                obj.channel_profile_ = prof
             obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
+            est = obj.pipeline_.steps[-1][1]
+            solver = {"lda": "svd", "slda": "lsqr"}.get(obj.model_)
+            if solver is not None and getattr(est, "solver", None) != solver:
+                raise ModelFileError(f"{path}: resolved_model {obj.model_!r} but the stored pipeline's classifier "
+                                     f"is {type(est).__name__} (solver {getattr(est, 'solver', None)!r})")
             obj._linear = _linear_form(obj.pipeline_)
             obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
             obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
@@ -331,6 +446,8 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             stored = p["classes"]
             if not (isinstance(stored, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in stored)):
                 raise ValueError(f"classes must be a list of integers, got {excerpt(stored)}")
+        except ModelFileError:
+            raise
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise ModelFileError(f"{path}: corrupt EMG gesture model ({type(exc).__name__}: "
                                  f"{shorten(str(exc))})") from None
