@@ -11,8 +11,9 @@ Experiments:
            cross-validation on the 3DC *training* cycles of each participant (4 folds, a whole cycle of all 11
            classes held out each time; the test cycles are not looked at): the candidate with the highest
            *minimum* over participants wins, among windows within the latency budget (<= 250 ms window, one
-           decision every 50 ms: a decision is at most 300 ms behind the EMG it covers); also a majority vote
-           (mean posterior) over the last 3 / 5 decisions.
+           decision every 50 ms: a decision is at most 300 ms behind the EMG it covers; 300 ms shown for
+           reference); also a majority vote (mean posterior) over the last 3 / 5 decisions. Accuracy pooled over
+           the held-out cycle's windows.
   3dc      per-participant accuracy on the 3DC test cycles (train: the 4 train cycles, test: the 4 test cycles),
            the new default beside the old one (td4log+ar + LDA, 200 ms) and the LDA-on-TD4 floor; per test cycle
            too; training and inference time of both in one run.
@@ -66,7 +67,7 @@ SELECT_MODELS = ("lda", "slda", "svm", "logreg", "mlp")
 SELECT_WINDOWS_MS = (200.0, 250.0, 300.0)
 LATENCY_BUDGET_WINDOW_MS = 250.0
 VOTES = (1, 3, 5)
-CALIBRATION_S = (1, 2, 5, 10, 20)
+CALIBRATION_S = (1, 2, 5, 10, 20, None)   # None: everything (4 cycles, 20-23 s per gesture)
 
 
 def log(msg: str) -> None:
@@ -137,16 +138,22 @@ def select(data: Path, out: Path, results: dict) -> None:
             for fs in SELECT_FEATURES:
                 X, Y = _features(recs, fs, wms)
                 for model in SELECT_MODELS:
-                    if model in ("mlp", "svm", "logreg") and fs == "td4":
-                        continue
+                    if model in ("mlp", "svm", "logreg") and (fs == "td4" or wms != LATENCY_BUDGET_WINDOW_MS):
+                        continue    # the slower candidates at the budget's window only
                     hits = {k: [] for k in VOTES}
                     for tr, te in group_splits(cycles):  # leave one cycle out
                         est = _candidate(model).fit(np.concatenate([X[i] for i in tr]),
                                                     np.concatenate([Y[i] for i in tr]))
-                        for k in (VOTES if hasattr(est, "predict_proba") else (1,)):
-                            acc = [np.mean(est.classes_[_vote(est.predict_proba(X[i]), k).argmax(1)] == Y[i])
-                                   for i in te]
-                            hits[k].append(float(np.mean(acc)))
+                        # pooled over the held-out cycle's windows, as EmgGestureClassifier.score counts
+                        truth = np.concatenate([Y[i] for i in te])
+                        if not hasattr(est, "predict_proba"):
+                            pred = np.concatenate([est.predict(X[i]) for i in te])
+                            hits[1].append(float(np.mean(pred == truth)))
+                            continue
+                        for k in VOTES:
+                            pred = np.concatenate([est.classes_[_vote(est.predict_proba(X[i]), k).argmax(1)]
+                                                   for i in te])
+                            hits[k].append(float(np.mean(pred == truth)))
                     for k, v in hits.items():
                         if v:
                             key = f"{fs}/{model}/{wms:g}ms" + (f"/vote{k}" if k > 1 else "")
@@ -287,8 +294,11 @@ def eval_myo(data: Path, out: Path, results: dict) -> None:
     atomic_write_text(out / "myo_cross_session.md", "\n".join(md) + "\n")
 
 
-def _first_seconds(recs: list, cycles: list[int], seconds: float) -> list:
-    """The first ``seconds`` of each gesture, taken from ``cycles`` in order (whole recordings, then a head)."""
+def _first_seconds(recs: list, cycles: list[int], seconds: float | None) -> list:
+    """The first ``seconds`` of each gesture, taken from ``cycles`` in order (whole recordings, then a head);
+    None: all of them."""
+    if seconds is None:
+        return [r for r in recs if r.cycle in cycles]
     out, have = [], {}
     for c in cycles:
         for r in recs:
@@ -303,6 +313,18 @@ def _first_seconds(recs: list, cycles: list[int], seconds: float) -> list:
     return out
 
 
+def _spread_seconds(recs: list, cycles: list[int], seconds: float | None) -> list:
+    """``seconds`` of each gesture as equal heads of its recordings in ``cycles`` (several short repetitions)."""
+    if seconds is None:
+        return [r for r in recs if r.cycle in cycles]
+    n = seconds / len(cycles)
+    return [dataclasses.replace(r, data=r.data[:int(round(n * r.rate_hz))]) for r in recs if r.cycle in cycles]
+
+
+def _s(sec: float | None) -> str:
+    return "all" if sec is None else f"{sec:g} s"
+
+
 def calibration(data: Path, out: Path, results: dict) -> None:
     curve: dict[str, dict[str, float]] = {}
     inner: dict[str, dict[str, float]] = {}
@@ -312,35 +334,46 @@ def calibration(data: Path, out: Path, results: dict) -> None:
         for sec in CALIBRATION_S:
             for name in (OLD, NEW):
                 clf = EmgGestureClassifier(**CONFIGS[name]).fit(_first_seconds(train, [0, 1, 2, 3], sec))
-                curve[part][f"{name}, {sec} s"] = clf.score(test)
+                curve[part][f"{name}, {_s(sec)}"] = clf.score(test)
+                if sec is not None and sec >= 2:   # the same seconds as 4 short repetitions (>= 1 window each)
+                    clf = EmgGestureClassifier(**CONFIGS[name]).fit(_spread_seconds(train, [0, 1, 2, 3], sec))
+                    curve[part][f"{name}, {_s(sec)} in 4 repetitions"] = clf.score(test)
             # inner folds on the train cycles: <= 5 s from one cycle, tested on the other three; more from three
             # cycles, tested on the fourth
             for model in ("lda", "slda", "auto"):
                 accs = []
                 for held in range(4):
                     rest = [c for c in range(4) if c != held]
-                    src, tst = ([held], rest) if sec <= 5 else (rest, [held])
+                    src, tst = ([held], rest) if sec is not None and sec <= 5 else (rest, [held])
                     clf = EmgGestureClassifier(model=model).fit(_first_seconds(train, src, sec))
                     accs.append(clf.score([r for r in train if r.cycle in tst]))
-                inner[part][f"{model}, {sec} s"] = float(np.mean(accs))
-            log(f"calibration {part} {sec} s: " + ", ".join(f"{k} {v:.3f}" for k, v in curve[part].items()
-                                                            if k.endswith(f" {sec} s")))
+                inner[part][f"{model}, {_s(sec)}"] = float(np.mean(accs))
+            log(f"calibration {part} {_s(sec)}: " + ", ".join(f"{k} {v:.3f}" for k, v in curve[part].items()
+                                                              if f", {_s(sec)}" in k))
     results["calibration_3dc"] = {"test_cycles": curve, "summary": _summary(curve, PARTICIPANTS_3DC),
                                   "inner_train_cycles": inner, "inner_summary": _summary(inner, PARTICIPANTS_3DC),
                                   "seconds_per_gesture": list(CALIBRATION_S)}
-    md = ["A new user: the first S seconds of each of the 11 gestures (S <= 5 from train cycle 0; 10 = cycles 0-1; "
-          "20 = all 4 train cycles), tested on the 4 unseen test cycles. Minimum / mean over participants.", "",
-          "| seconds per gesture | " + " | ".join(f"{n} min | {n} mean" for n in ("old", "new")) + " |",
-          "|---|---|---|---|---|"]
+    md = ["A new user: S seconds of each of the 11 gestures, tested on the 4 unseen test cycles; minimum / mean over "
+          "participants. One hold: the first S s (S <= 5 from train cycle 0; 10 = cycles 0-1; 20 = cycles 0-3 up "
+          "to 20 s; all = the 4 train cycles, 20-23 s). 4 repetitions: S/4 s from the start of each of the 4 train "
+          "cycles.", "",
+          "| seconds per gesture | old, one hold: min | mean | new, one hold: min | mean | "
+          "new, 4 repetitions: min | mean |", "|---|---|---|---|---|---|---|"]
     sm = _summary(curve, PARTICIPANTS_3DC)
+
+    def cell(key: str) -> str:
+        return f"{_pct(sm[key]['min'])} | {_pct(sm[key]['mean'])}" if key in sm else "- | -"
+
     for sec in CALIBRATION_S:
-        md.append(f"| {sec} | " + " | ".join(f"{_pct(sm[f'{n}, {sec} s']['min'])} | {_pct(sm[f'{n}, {sec} s']['mean'])}"
-                                            for n in (OLD, NEW)) + " |")
-    md += ["", "Inner folds on the train cycles (what chose model='auto'): minimum over participants", "",
+        md.append(f"| {_s(sec)} | {cell(f'{OLD}, {_s(sec)}')} | {cell(f'{NEW}, {_s(sec)}')} | "
+                  f"{cell(f'{NEW}, {_s(sec)} in 4 repetitions')} |")
+    md += ["", "Inner folds on the train cycles (what chose model='auto'): minimum over participants (<= 5 s: one "
+           "cycle trains, the other three test; more: three cycles train, the fourth tests)", "",
            "| seconds per gesture | lda | slda | auto |", "|---|---|---|---|"]
     si = _summary(inner, PARTICIPANTS_3DC)
     for sec in CALIBRATION_S:
-        md.append(f"| {sec} | " + " | ".join(_pct(si[f"{m}, {sec} s"]["min"]) for m in ("lda", "slda", "auto")) + " |")
+        md.append(f"| {_s(sec)} | " + " | ".join(_pct(si[f"{m}, {_s(sec)}"]["min"]) for m in ("lda", "slda", "auto"))
+                  + " |")
     atomic_write_text(out / "calibration.md", "\n".join(md) + "\n")
 
 
