@@ -81,7 +81,7 @@ def test_cli_replay_into_cli_live_recognises_the_file_as_offline(tmp_path, capsy
     assert list(df["start"]) == list(starts) and list(df["predicted"]) == list(pred)
     np.testing.assert_allclose(df["score"], score, rtol=1e-5)
     assert np.all(np.diff(df["time_s"]) >= 0)
-    assert "500 samples, 7 windows recognised" in capsys.readouterr().out
+    assert "500 samples, 6 windows recognised" in capsys.readouterr().out  # 250 ms windows every 50 ms
 
 
 def test_live_refuses_a_stream_the_model_was_not_trained_for(tmp_path, capsys):
