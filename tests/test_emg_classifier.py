@@ -206,6 +206,7 @@ def test_myo_windows_are_labelled_by_their_last_sample():
 # with a margin below the measured minimum over participants.
 FLOOR_3DC_MIN = 0.89          # measured minimum 0.914 (Participant2); old default 0.880, TD4 floor 0.764
 FLOOR_MYO_MIN = 0.80          # sessions 1-2 -> 3, measured minimum 0.824 (12345)
+FLOOR_CALIBRATION_10S = 0.88  # 2.5 s of each gesture from each of the 4 train cycles: measured minimum 0.912
 
 
 @pytest.mark.shared_data
@@ -219,6 +220,19 @@ def test_real_3dc_every_participant_on_unseen_cycles_is_above_the_floor():
         old[part] = EmgGestureClassifier(feature_set="td4log+ar", model="lda", window_ms=200.0).fit(train).score(test)
     assert min(accs.values()) >= FLOOR_3DC_MIN, accs
     assert min(accs.values()) > min(old.values()) + 0.02, (accs, old)
+
+
+@pytest.mark.shared_data
+@pytest.mark.slow
+def test_real_3dc_calibration_of_4_repetitions_of_2_5_s_per_gesture():
+    accs = {}
+    for part in ("Participant1", "Participant2"):
+        root = shared_path("emg_3dc", part)
+        short = [dataclasses.replace(r, data=r.data[:2500]) for r in _recs(root / "train")]   # 4 x 2.5 s
+        clf = EmgGestureClassifier().fit(short)
+        assert clf.model_ == "lda"                         # 4 x 46 windows a class >= 1.5 x 115 features
+        accs[part] = clf.score(_recs(root / "test"))
+    assert min(accs.values()) >= FLOOR_CALIBRATION_10S, accs
 
 
 @pytest.mark.shared_data
