@@ -21,7 +21,8 @@ Experiments:
            (another donning of the armband); windows labelled by their last sample. Also session 3 rotated by
            1 and 2 electrodes (45 / 90 degrees), read as is and after align_channels on the first 10 s of each
            session-3 file (unlabelled), and recalibration: sessions 1-2 plus the first T s of each session-3
-           file (labelled), tested on the rest of session 3.
+           file (labelled), tested on the rest of session 3; and the within-session reference (first half of
+           each session-3 file -> its second half).
   calibration  a new user: train on the first S seconds of each gesture (S = 1, 2, 5 from cycle 0; 10 = cycles
            0-1; 20 = all 4 train cycles), test on the 4 test cycles; old and new default, and the LDA / shrinkage
            LDA inner-fold grid that chose model="auto"'s switch.
@@ -267,6 +268,11 @@ def eval_myo(data: Path, out: Path, results: dict) -> None:
                     rot[person][f"rotated {k}, aligned"] = clf.score(moved)
                 clf.set_params(channel_shift=0)
                 shifts[person][0] = clf.estimate_channel_shift(calib)
+        # the within-session reference: first half of each session-3 file -> its second half
+        half = [r.n_samples // 2 for r in test]
+        within = EmgGestureClassifier().fit([_head(r, h) for r, h in zip(test, half)])
+        table[person]["new default, within session 3 (reference)"] = within.score(
+            [_tail(r, h) for r, h in zip(test, half)])
         recal[person] = {}
         for t_s in (0, 10, 20, 30):
             n = int(t_s * rate)
@@ -285,8 +291,9 @@ def eval_myo(data: Path, out: Path, results: dict) -> None:
                  "its last sample; rotation: session-3 channels rolled by k electrodes, aligned from the first "
                  "10 s of each session-3 file (unlabelled); recalibration: + the first T s of each session-3 file "
                  "(about T/2 s of its gesture, T/2 of rest), tested on the rest of session 3"}
-    md = ["Myo, per participant: train on sessions 1-2, test on session 3 (per window, one decision every 50 ms).",
-          ""] + _min_mean_rows(table, people, list(CONFIGS))
+    md = ["Myo, per participant: train on sessions 1-2, test on session 3 (per window, one decision every 50 ms); "
+          "the last column is the within-session reference (first half of each session-3 file -> second half).",
+          ""] + _min_mean_rows(table, people, list(table[people[0]]))
     md += ["", "Session 3 with the armband rotated by k electrodes (new default; aligned = align_channels on the "
            "first 10 s of each session-3 file, unlabelled):", ""] + _min_mean_rows(rot, people, list(rot[people[0]]))
     md += ["", "Recalibration: sessions 1-2 + the first T s of each session-3 file (labelled), tested on the rest "
