@@ -137,8 +137,8 @@ def test_a_cut_off_too_narrow_to_design_is_refused(tmp_path, capsys, cutoff):
 
 
 @pytest.mark.parametrize("opt, message", [
-    (["--step-ms=0"], "--step-ms must be a number of ms in (0, --window-ms = 200], got 0"),
-    (["--step-ms=300"], "--step-ms must be a number of ms in (0, --window-ms = 200], got 300"),
+    (["--step-ms=0"], "--step-ms must be a number of ms in (0, --window-ms = 250], got 0"),
+    (["--step-ms=300"], "--step-ms must be a number of ms in (0, --window-ms = 250], got 300"),
     (["--window-ms=nan"], "--window-ms must be a number of ms in (0, 10000], got nan"),
     (["--window-ms=-200"], "--window-ms must be a number of ms in (0, 10000], got -200"),
 ])

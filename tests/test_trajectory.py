@@ -75,7 +75,7 @@ def test_train_and_predict_trajectory_table_cli(shrec17_root, tmp_path, capsys):
                  "-o", str(model)]) == 0
     out = tmp_path / "pred.csv"
     assert main(["predict-seq", str(model), str(tmp_path / "test.parquet"), "--format", "trajectory",
-                 "-o", str(out), "--margin", "0"]) == 0
+                 "-o", str(out), "--margin", "0", "--threshold", "inf"]) == 0
     pred = pd.read_csv(out)
     assert list(pred.columns) == ["id", "predicted", "score"]
     truth = test.groupby("sequence", sort=False)["label"].first()

@@ -283,7 +283,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--states", metavar="N", help=f"HMM states per gesture, 1..{MAX_STATES} (hmm methods only; "
                                                  "default: the method's)")
     t.add_argument("--margin", default="0.10", metavar="M",
-                   help="garbage margin in [0, 1] between the two best certainties (default 0.10; 0 never rejects)")
+                   help="garbage margin in [0, 1] between the two best certainties (default 0.10; 0: the margin "
+                        "rule never rejects, the novelty threshold still does)")
     t.add_argument("--rejection", default="auto", choices=REJECTIONS,
                    help="open-set rejection of untaught motions (default auto: distance to the taught gestures in "
                         "the model's feature space for the temporal methods, the margin rule alone for hmm, "
@@ -318,7 +319,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     _common(p)
     add_skeleton_formats(p)  # body-gesture models (cli/body.py)
     p.add_argument("-o", "--output", required=True, help="CSV to write")
-    p.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's; 0 never rejects)")
+    p.add_argument("--margin", metavar="M", help="garbage margin in [0, 1] (default: the model's; 0: the margin rule never "
+                                                 "rejects; --threshold inf turns off the novelty check)")
     p.add_argument("--threshold", metavar="T", help="novelty threshold (default: the model's calibrated one; inf "
                                                     "never rejects an untaught motion)")
     p.set_defaults(func=_predict)

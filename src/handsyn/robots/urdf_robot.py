@@ -16,17 +16,21 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
-import numpy as np
+from handsyn.mujoco_gl import configure_gl
 
-from handsyn.atomic import atomic_write_text
-from handsyn.errors import InputError, excerpt
-from handsyn.robots.commander import make_mapping
-from handsyn.robots.hand_guess import HandGuess, guess_hand, zero_posture
-from handsyn.robots.kinematics import RobotKinematics
-from handsyn.robots.mimicry import RobotFingerDirections
-from handsyn.robots.spec import RobotSpec, available_mappings, list_robots, load_robot, robot_search_dirs
-from handsyn.robots.urdf_import import DEFAULT_VELOCITY, UrdfRobot, compile_urdf, read_urdf
+configure_gl()
+
+import mujoco  # noqa: E402  (after choosing the GL backend)
+import numpy as np  # noqa: E402
+
+from handsyn.atomic import atomic_write_text  # noqa: E402
+from handsyn.errors import InputError, excerpt  # noqa: E402
+from handsyn.robots.commander import make_mapping  # noqa: E402
+from handsyn.robots.hand_guess import HandGuess, guess_hand, zero_posture  # noqa: E402
+from handsyn.robots.kinematics import RobotKinematics  # noqa: E402
+from handsyn.robots.mimicry import RobotFingerDirections  # noqa: E402
+from handsyn.robots.spec import RobotSpec, available_mappings, list_robots, load_robot, robot_search_dirs  # noqa: E402
+from handsyn.robots.urdf_import import DEFAULT_VELOCITY, UrdfRobot, compile_urdf, read_urdf  # noqa: E402
 
 __all__ = ["AddedRobot", "add_urdf_robot", "urdf_robot_texts", "urdf_robot_name", "robot_name_from", "ACTUATOR_KP",
            "HUMAN_HAND_LENGTH_M"]
