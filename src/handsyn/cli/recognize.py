@@ -34,6 +34,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="common model, landmark table without image_width/image_height: how the unknown image "
                         f"aspect is handled ({', '.join(UNKNOWN_ASPECT_MODES)}; default combined), or the camera's "
                         "width:height (e.g. 16:9)")
+    p.add_argument("--reject-threshold", type=float, metavar="NOVELTY",
+                   help="open-set operating point: a hand whose novelty (distance to every taught class, about 1 for a "
+                        "typical taught hand) is above this is named none; default: the one stored in the model "
+                        "(calibrated on held-out training people); inf never refuses")
     p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task (default: resolved automatically)")
     p.add_argument("--num-hands", type=int, default=2)
     p.add_argument("--max-frames", type=int, help="stop after this many frames (cameras)")
@@ -61,7 +65,9 @@ def _choice(args: argparse.Namespace) -> str:
 def _recognize(args: argparse.Namespace) -> int:
     src = args.input
     aspect = parse_aspect(args.aspect) if args.aspect is not None else "combined"
-    recognizer = gesture_recognizer(_choice(args), unknown_aspect=aspect)
+    recognizer = gesture_recognizer(_choice(args), unknown_aspect=aspect, reject_threshold=args.reject_threshold)
+    if args.reject_threshold is not None and not hasattr(recognizer, "reject_threshold"):
+        raise InputError("--reject-threshold: the asl-rules recogniser has no open-set threshold")
     if args.aspect is not None and not isinstance(recognizer, CommonFrameRecognizer):
         raise InputError(f"--aspect {args.aspect}: only the common model handles an unknown image aspect")
     # check the output name before minutes of detection
@@ -74,7 +80,7 @@ def _recognize(args: argparse.Namespace) -> int:
         hand_model = _hand_model(args.hand_model)
         df, summary = detect_landmarks(src, model_path=hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
-    out = recognize_table(df, recognizer, name=str(src), aspect=aspect)
+    out = recognize_table(df, recognizer, name=str(src), aspect=aspect, reject_threshold=args.reject_threshold)
     if args.output:
         with atomic_path(args.output) as tmp:
             if Path(args.output).suffix.lower() == ".csv":

@@ -67,6 +67,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--no-synergies", action="store_true", help="map the measured posture, not its reconstruction")
     p.add_argument("--gestures", default=DEFAULT_GESTURES, metavar="common|asl-rules|none|MODEL",
                    help=GESTURES_HELP + "; names the person's hand in the video and the progress line")
+    p.add_argument("--reject-threshold", type=float, metavar="NOVELTY",
+                   help="--gestures model: novelty above which a hand is named none (default: the model's stored "
+                        "open-set operating point; inf never refuses)")
     p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -86,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--law LAW goes with --mapping pls (and --mapping pls needs --law)")
     mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
     mapping = _check_robot_model(args, mapping)
-    gestures = gesture_recognizer(args.gestures)    # a bad value is one error before anything starts
+    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold)  # errors before start
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,

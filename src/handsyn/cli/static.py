@@ -14,6 +14,7 @@ from handsyn.evaluation import recording_splits, time_block_splits
 from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, CommonGestureClassifier, load_static_model, parse_aspect
 from handsyn.gestures.static_classifier import (DEFAULT_FEATURES, DEFAULT_MODEL, FEATURE_SETS, MODELS,
                                                 StaticGestureClassifier, table_time_order)
+from handsyn.gestures.static_openset import REJECT_LABEL
 
 __all__ = ["register", "common_aspect_option", "holdout_split"]
 
@@ -39,6 +40,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--features", default=DEFAULT_FEATURES, choices=FEATURE_SETS,
                    help=f"feature set (default: {DEFAULT_FEATURES}: normalised landmarks plus joint angles)")
     p.add_argument("--no-mirror", action="store_true", help="do not mirror left hands onto right hands")
+    p.add_argument("--reject-data", metavar="PATH",
+                   help="optional landmark table of hands that are no gesture (idle, transitions, other shapes): "
+                        f"trained as the class '{REJECT_LABEL}'. Without it the model still refuses hands unlike "
+                        "every taught class (a novelty threshold calibrated on held-out sources / later rows)")
     p.add_argument("--holdout", action=argparse.BooleanOptionalAction, default=True,
                    help="also train on part of the table and report the accuracy on the rest (default: yes; "
                         f"split by recording when the table has a 'source' column with >= {HOLDOUT_EVERY} "
@@ -54,6 +59,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                  "model)")
     q.add_argument("table", help="landmark table (CSV/Parquet or Kazuhito CSV)")
     q.add_argument("--format", default="auto", choices=("auto", "table", "kazuhito"))
+    q.add_argument("--reject-threshold", type=float, metavar="NOVELTY",
+                   help="novelty above which a row is predicted none (default: the model's stored open-set "
+                        "operating point; inf never refuses)")
     q.add_argument("--aspect", metavar="MODE|W:H",
                    help="common model, table without image_width/image_height: how the unknown image aspect is "
                         f"handled ({', '.join(UNKNOWN_ASPECT_MODES)}; default combined), or the camera's "
@@ -64,15 +72,26 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def _train(args: argparse.Namespace) -> int:
     df = read_any_landmark_table(args.data, args.format)
+    if args.label_col not in df.columns:
+        raise InputError(f"{args.data}: no label column {args.label_col!r}")
+    if args.reject_data:
+        rej = read_any_landmark_table(args.reject_data, args.format).assign(**{args.label_col: REJECT_LABEL})
+        if "source" in df.columns and "source" not in rej.columns:
+            rej["source"] = f"reject:{args.reject_data}"
+        df = pd.concat([df, rej[[c for c in df.columns if c in rej.columns]]], ignore_index=True)
     clf = StaticGestureClassifier(model=args.model, feature_set=args.features, mirror_left=not args.no_mirror)
     clf.fit_table(df, label_col=args.label_col, name=str(args.data))
     labels = df[args.label_col].astype(str).to_numpy()
-    train_acc = float((clf.predict_table(df)[0] == labels).mean())
+    train_acc = float((clf.predict_table(df, reject_threshold=float("inf"))[0] == labels).mean())
     held = _holdout_report(df, args) if args.holdout else "held-out accuracy not computed (--no-holdout)"
     clf.save(args.output)
     what = f"auto (chose {clf.model_})" if args.model == "auto" else args.model
+    cal = clf.novelty_.calibration if clf.novelty_ is not None else {}
+    refuse = (f"refuses hands with novelty > {clf.reject_threshold_:.3f} (keeps {100 * cal['accept']:.0f} % of "
+              f"held-out hands, {cal['folds']})" if "accept" in cal else
+              f"no open-set threshold ({cal.get('reason', 'not calibrated')})")
     print(f"trained {what} on {len(df)} rows, {len(clf.classes_)} classes, {clf.dims_}-D landmarks; "
-          f"training accuracy {train_acc:.3f}; {held}; wrote {args.output}")
+          f"training accuracy {train_acc:.3f}; {held}; {refuse}; wrote {args.output}")
     return 0
 
 
@@ -111,7 +130,8 @@ def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
         clf.fit_table(df.iloc[tr], label_col=args.label_col, name=str(args.data))
     except InputError as exc:
         return f"held-out accuracy not computed: the training part alone is too small ({exc}; {how})"
-    acc = float((clf.predict_table(df.iloc[te], name=str(args.data))[0] == labels[te]).mean())
+    acc = float((clf.predict_table(df.iloc[te], name=str(args.data), reject_threshold=float("inf"))[0]
+                 == labels[te]).mean())  # closed-set: the named classes
     note = f"; labels only in held-out recordings, not scored: {', '.join(unseen)}" if unseen else ""
     chose = f"; auto chose {clf.model_} on the training part" if args.model == "auto" else ""
     return f"held-out accuracy {acc:.3f} on {len(te)} rows ({how}{note}{chose})"
@@ -132,9 +152,10 @@ def _predict(args: argparse.Namespace) -> int:
     aspect = common_aspect_option(clf, args.aspect)
     df = read_any_landmark_table(args.table, args.format)
     if isinstance(clf, CommonGestureClassifier):
-        pred, score = clf.predict_table(df, name=str(args.table), unknown_aspect=aspect)
+        pred, score = clf.predict_table(df, name=str(args.table), unknown_aspect=aspect,
+                                        reject_threshold=args.reject_threshold)
     else:
-        pred, score = clf.predict_table(df, name=str(args.table))
+        pred, score = clf.predict_table(df, name=str(args.table), reject_threshold=args.reject_threshold)
     out = df.copy()
     out["predicted"] = pred
     out["score"] = score

@@ -7,11 +7,12 @@ from handsyn.gestures.static_classifier import (  # noqa: E402
 
 __all__ += ["FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
             "table_features_input"]
+from handsyn.gestures.static_openset import REJECT_LABEL, NoveltyModel  # noqa: E402
 from handsyn.gestures.common import COMMON_LABELS, CommonGestureClassifier, load_static_model  # noqa: E402
 from handsyn.gestures.recognize import recognize_table  # noqa: E402
 from handsyn.gestures.choice import GESTURE_CHOICES, gesture_recognizer  # noqa: E402
 
-__all__ += ["COMMON_LABELS", "CommonGestureClassifier", "load_static_model", "recognize_table", "GESTURE_CHOICES",
+__all__ += ["REJECT_LABEL", "NoveltyModel", "COMMON_LABELS", "CommonGestureClassifier", "load_static_model", "recognize_table", "GESTURE_CHOICES",
             "gesture_recognizer"]
 
 _DYNAMIC = ("DynamicGestureModel", "load_dynamic_model", "StartStopSVM", "GestureStateMachine")

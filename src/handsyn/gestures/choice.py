@@ -22,6 +22,7 @@ from handsyn.errors import InputError
 from handsyn.gestures._kernels import FrameRuleRecognizer, common_proba_kernel
 from handsyn.gestures.common import _FINGER_OPEN, CommonGestureClassifier, load_static_model
 from handsyn.gestures.static_classifier import StaticGestureClassifier
+from handsyn.gestures.static_openset import REJECT_LABEL, check_reject_threshold
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 from handsyn.jit import jit_enabled
 
@@ -69,13 +70,17 @@ class CommonFrameRecognizer:
     jit : bool, optional
         False: every frame through :meth:`CommonGestureClassifier.predict_proba` (the reference).
     name : str
+    reject_threshold : float, optional
+        Novelty above which a hand is ``none`` (default: the model's stored operating point; inf: never).
     """
 
     def __init__(self, model: CommonGestureClassifier | None = None, unknown_aspect: str | float = "combined",
-                 jit: bool | None = None, name: str = "common") -> None:
+                 jit: bool | None = None, name: str = "common", reject_threshold: float | None = None) -> None:
         loaded = model if model is not None else load_static_model("common")
         assert isinstance(loaded, CommonGestureClassifier)
         self.model, self.unknown_aspect, self.name = loaded, unknown_aspect, name
+        thr = check_reject_threshold(reject_threshold, "reject threshold")
+        self.reject_threshold = loaded.reject_threshold_ if thr is None else thr
         self.jit = jit_enabled(jit) and loaded.features == "distances"
         self.classes = [str(c) for c in loaded.classes_]
         scaler, mlp = loaded.pipeline_[0], loaded.pipeline_[-1]
@@ -103,16 +108,19 @@ class CommonFrameRecognizer:
             if lm.shape == (21, 3):
                 best = common_proba_kernel(lm, float(image_size[0]), float(image_size[1]), *self._args, self._proba)
                 if best >= 0:
+                    if np.isfinite(self.reject_threshold) and self.model.refused(
+                            lm[None], image_size, reject_threshold=self.reject_threshold)[0]:
+                        none = self._index(REJECT_LABEL)
+                        return REJECT_LABEL, float(self._proba[none]) if none >= 0 else 0.0
                     return self.classes[best], float(self._proba[best])
         names, score = self.predict(np.asarray(image_landmarks, dtype=float)[None], image_size)
         return str(names[0]), float(score[0])
 
     def predict(self, landmarks: np.ndarray, image_size: ImageSize = None,
                 handedness: Any = None) -> tuple[np.ndarray, np.ndarray]:
-        """Gestures and probabilities of many hands (:meth:`CommonGestureClassifier.predict_proba`)."""
-        proba = self.model.predict_proba(landmarks, image_size, self.unknown_aspect)
-        best = np.argmax(proba, axis=1)
-        return self.model.classes_[best].astype(str), proba[np.arange(len(best)), best]
+        """Gestures and probabilities of many hands (:meth:`CommonGestureClassifier.predict_with_score`; refused
+        hands ``none``)."""
+        return self.model.predict_with_score(landmarks, image_size, self.unknown_aspect, self.reject_threshold)
 
 
 class RuleFrameRecognizer:
@@ -137,8 +145,9 @@ class RuleFrameRecognizer:
 class ModelFrameRecognizer:
     """A model from ``handsyn train static`` (its own labels; left hands mirrored by ``handedness``)."""
 
-    def __init__(self, model: StaticGestureClassifier, name: str) -> None:
+    def __init__(self, model: StaticGestureClassifier, name: str, reject_threshold: float | None = None) -> None:
         self.model, self.name = model, name
+        self.reject_threshold = check_reject_threshold(reject_threshold, "reject threshold")
 
     def predict_one(self, image_landmarks: np.ndarray, image_size: tuple[float, float] | None = None,
                     handedness: str | None = None) -> tuple[str, float]:
@@ -148,14 +157,12 @@ class ModelFrameRecognizer:
 
     def predict(self, landmarks: np.ndarray, image_size: ImageSize = None,
                 handedness: Any = None) -> tuple[np.ndarray, np.ndarray]:
-        proba = self.model.predict_proba(landmarks, handedness, image_size)
-        best = np.argmax(proba, axis=1)
-        return np.asarray(self.model.classes_)[best].astype(str), proba[np.arange(len(best)), best]
+        return self.model.predict_with_score(landmarks, handedness, image_size, self.reject_threshold)
 
 
 def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES, *, jit: bool | None = None,
-                       unknown_aspect: str | float = "combined", option: str = "--gestures"
-                       ) -> FrameGestureRecognizer | None:
+                       unknown_aspect: str | float = "combined", option: str = "--gestures",
+                       reject_threshold: float | None = None) -> FrameGestureRecognizer | None:
     """The recogniser of a ``--gestures`` value (None for ``none``).
 
     Parameters
@@ -168,6 +175,8 @@ def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES,
         The common model's handling of hands without an image size.
     option : str
         The option named in errors.
+    reject_threshold : float, optional
+        Overrides a model's stored open-set operating point (novelty above it: ``none``; inf: never refuse).
 
     Raises
     ------
@@ -179,7 +188,7 @@ def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES,
     if text == "none":
         return None
     if text == "common":
-        return CommonFrameRecognizer(unknown_aspect=unknown_aspect, jit=jit)
+        return CommonFrameRecognizer(unknown_aspect=unknown_aspect, jit=jit, reject_threshold=reject_threshold)
     if text == "asl-rules":
         return RuleFrameRecognizer(jit=jit)
     if not text.strip() or not Path(text).is_file():
@@ -188,5 +197,6 @@ def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES,
                          "(a model from 'handsyn train static')")
     model = load_static_model(text)
     if isinstance(model, CommonGestureClassifier):
-        return CommonFrameRecognizer(model, unknown_aspect=unknown_aspect, jit=jit, name=text)
-    return ModelFrameRecognizer(model, text)
+        return CommonFrameRecognizer(model, unknown_aspect=unknown_aspect, jit=jit, name=text,
+                                     reject_threshold=reject_threshold)
+    return ModelFrameRecognizer(model, text, reject_threshold)

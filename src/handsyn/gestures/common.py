@@ -21,6 +21,10 @@ of the image plane changes little (:func:`finger_shape_features`, ``features="sh
 3-D training rows (:func:`tilt_landmarks`, ``tilt_deg``); on held-out other people both lost to the default
 (``scripts/train_common.py --compare``).
 
+Open set: a hand unlike every taught class (its novelty in the standardised feature space above the threshold
+calibrated on training people held out in inner folds, :mod:`handsyn.gestures.static_openset`) is named ``none``,
+as the catch-all class; ``reject_threshold`` (``--reject-threshold``) overrides the stored threshold.
+
 The shipped model (``handsyn/gestures/models/common.hsm``) is built by ``scripts/train_common.py`` from
 permissively licensed data only; :func:`load_static_model` finds it by the name ``"common"``.
 """
@@ -43,18 +47,22 @@ from handsyn.errors import InputError, ModelFileError
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
+from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, NoveltyModel, check_reject_threshold,
+                                             fit_novelty)
 from handsyn.hand.aspect import Z_GAIN, estimate_aspect
 from handsyn.hand.finger_states import FingerStateThresholds, extension_ratios
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
-__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS", "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
+__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS", "UNKNOWN_ASPECT_MODES",
+           "CommonGestureClassifier", "augment_landmarks", "common_features",
            "common_model_path", "finger_check", "finger_shape_features", "gesture_features", "load_static_model",
            "parse_aspect", "tilt_landmarks"]
 
 COMMON_LABELS = ("none", "closed_fist", "open_palm", "pointing_up", "thumb_down", "thumb_up", "victory",
                  "i_love_you")
 MODEL_KIND = "common-gesture-classifier"
-MODEL_VERSION = 1
+MODEL_VERSION = 2
+"""Version 2 adds the open-set rejection (``novelty``); version-1 files still load and never refuse a hand."""
 DEFAULT_ROTATION = 20.0
 COMMON_ROTATIONS = {"none": 25.0, "closed_fist": 180.0, "open_palm": 110.0, "pointing_up": 25.0,
                     "thumb_down": 20.0, "thumb_up": 20.0, "victory": 50.0, "i_love_you": 50.0}
@@ -387,11 +395,19 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     check_fingers : bool
         Predictions agree with the finger states (:func:`finger_check`: four open fingers are not a fist); a
         rule at prediction time, not saved in the model file (on by default when loaded).
+    reject_accept : float
+        Open-set rejection (:mod:`handsyn.gestures.static_openset`): the novelty threshold keeps this fraction of
+        the hands of training people held out in inner folds (``groups`` in :meth:`fit`). A hand above it is
+        predicted ``none``.
 
     Attributes
     ----------
     classes_ : ndarray of str
     pipeline_ : sklearn Pipeline (StandardScaler + MLPClassifier)
+    novelty_ : NoveltyModel or None
+        Class statistics in the standardised feature space and the calibrated threshold (None: a version-1 file).
+    reject_threshold_ : float
+        The stored operating point (``inf``: never refuse).
     """
 
     _input_kind = "landmarks"
@@ -399,7 +415,7 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
                  random_state: int = 0, features: str = "distances", tilt_deg: float = 0.0,
-                 check_fingers: bool = True) -> None:
+                 check_fingers: bool = True, reject_accept: float = DEFAULT_ACCEPT) -> None:
         self.n_augment = n_augment
         self.aspect_range = aspect_range
         self.rotation_deg = rotation_deg
@@ -409,11 +425,14 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.features = features
         self.tilt_deg = tilt_deg
         self.check_fingers = check_fingers
+        self.reject_accept = reject_accept
 
-    def fit(self, landmarks: np.ndarray, y: Any) -> CommonGestureClassifier:
+    def fit(self, landmarks: np.ndarray, y: Any, groups: Any = None) -> CommonGestureClassifier:
         """Fit on landmarks (n, 21, 2|3) or flat rows (n, 42|63) with x and y in one unit, and their labels (n,).
 
         z, where given, is used only to turn the augmented copies (``tilt_deg``); NaN z marks a 2-D row.
+        ``groups`` (n,): the person / recording of each row; the rejection threshold is calibrated leaving one
+        group out at a time (without groups: each label's later rows).
         """
         if self.features not in FEATURE_SETS:
             raise InputError(f"features must be one of {FEATURE_SETS}, got {self.features!r}")
@@ -437,6 +456,14 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.pipeline_: Pipeline = make_pipeline(StandardScaler(), mlp).fit(X, np.concatenate(ys))
         self.classes_ = np.asarray(self.pipeline_.classes_).astype(str)
         self.n_features_in_ = X.shape[1]
+        if groups is not None:
+            groups = np.asarray(groups).astype(str)
+            if groups.shape != (len(y),):
+                raise InputError(f"groups must have one value per row ({len(y)}), got shape {groups.shape}")
+        self.novelty_: NoveltyModel | None = fit_novelty(
+            self.pipeline_[0].transform(X), np.concatenate(ys), np.tile(np.arange(len(y)), self.n_augment + 1),
+            groups, accept=float(self.reject_accept))
+        self.reject_threshold_ = float(self.novelty_.threshold)
         return self
 
     def _proba_at(self, lm: np.ndarray, aspect: float | np.ndarray = 1.0) -> np.ndarray:
@@ -446,8 +473,40 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         proba = self.pipeline_.predict_proba(_features(scaled, self.features))
         return finger_check(scaled, proba, self.classes_) if self.check_fingers else proba
 
+    def _novelty_at(self, lm: np.ndarray, aspect: float | np.ndarray = 1.0) -> np.ndarray:
+        """Novelty (n,) of checked landmarks with x multiplied by ``aspect`` (inf-free zeros without statistics)."""
+        if self.novelty_ is None:
+            return np.zeros(len(lm))
+        scaled = np.array(lm[..., :2], dtype=float)
+        scaled[..., 0] *= np.broadcast_to(np.asarray(aspect, dtype=float), scaled.shape[:1])[:, None]
+        return self.novelty_.score(self.pipeline_[0].transform(_features(scaled, self.features)))
+
     def _proba_average(self, lm: np.ndarray) -> np.ndarray:
         return sum(self._proba_at(lm, a) for a in TTA_ASPECTS) / len(TTA_ASPECTS)
+
+    def _dispatch(self, landmarks: np.ndarray, image_size: Any, unknown_aspect: str | float, at: Any, pool: Any,
+                  width: int) -> np.ndarray:
+        """``at(lm, aspect)`` at the aspect(s) the arguments call for, ``pool`` combining several (the unknown
+        aspect: :data:`TTA_ASPECTS`, and the palm estimate for 3-D landmarks)."""
+        fixed = _fixed_aspect(unknown_aspect)
+        needs_z = image_size is None and fixed is None and unknown_aspect != "average"
+        lm = landmark_batch(landmarks, 3 if needs_z else 2)
+        if len(lm) == 0:                     # no hands: no rows (scikit-learn refuses an empty matrix)
+            return np.empty((0, width)) if width else np.empty(0)
+        if image_size is not None:
+            w = np.broadcast_to(np.asarray(image_size[0], dtype=float), lm.shape[:1])
+            h = np.broadcast_to(np.asarray(image_size[1], dtype=float), lm.shape[:1])
+            return at(lm[..., :2] * np.stack([w, h], -1)[:, None, :])
+        if fixed is not None:
+            return at(lm, fixed)
+        if needs_z and lm.shape[-1] == 3:
+            est = at(lm, estimate_aspect(lm))
+            if unknown_aspect == "estimate":
+                return est
+            return pool([est, pool([at(lm, a) for a in TTA_ASPECTS])])
+        if unknown_aspect == "estimate":
+            raise InputError("unknown_aspect='estimate' needs 3-D landmarks (x, y, z); this table has no z")
+        return pool([at(lm, a) for a in TTA_ASPECTS])
 
     def predict_proba(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
                       ) -> np.ndarray:
@@ -466,35 +525,52 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             number, e.g. 16 / 9; see :func:`parse_aspect`). See :data:`UNKNOWN_ASPECT_MODES`.
         """
         check_is_fitted(self, "pipeline_")
-        fixed = _fixed_aspect(unknown_aspect)
-        needs_z = image_size is None and fixed is None and unknown_aspect != "average"
-        lm = landmark_batch(landmarks, 3 if needs_z else 2)
-        if len(lm) == 0:                     # no hands: no rows (scikit-learn refuses an empty matrix)
-            return np.empty((0, len(self.classes_)))
-        if image_size is not None:
-            w = np.broadcast_to(np.asarray(image_size[0], dtype=float), lm.shape[:1])
-            h = np.broadcast_to(np.asarray(image_size[1], dtype=float), lm.shape[:1])
-            return self._proba_at(lm[..., :2] * np.stack([w, h], -1)[:, None, :])
-        if fixed is not None:
-            return self._proba_at(lm, fixed)
-        if needs_z and lm.shape[-1] == 3:
-            est = self._proba_at(lm, estimate_aspect(lm))
-            if unknown_aspect == "estimate":
-                return est
-            return 0.5 * (est + self._proba_average(lm))
-        if unknown_aspect == "estimate":
-            raise InputError("unknown_aspect='estimate' needs 3-D landmarks (x, y, z); this table has no z")
-        return self._proba_average(lm)
+        return self._dispatch(landmarks, image_size, unknown_aspect, self._proba_at,
+                              lambda xs: sum(xs) / len(xs), len(self.classes_))
 
-    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
+    def novelty(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
                 ) -> np.ndarray:
-        """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`)."""
-        proba = self.predict_proba(landmarks, image_size, unknown_aspect)  # first: NotFittedError before fit
-        return self.classes_[np.argmax(proba, axis=1)]
+        """How far each hand is from every taught class, shape (n,) (:mod:`handsyn.gestures.static_openset`;
+        arguments as :meth:`predict_proba`; an unknown aspect takes the least novel of the aspects tried).
+        Zeros for a version-1 model file, which has no class statistics."""
+        check_is_fitted(self, "pipeline_")
+        return self._dispatch(landmarks, image_size, unknown_aspect, self._novelty_at,
+                              lambda xs: np.minimum.reduce(xs), 0)
 
-    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str | float = "combined"
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """Gesture and its probability for every row of a landmark table.
+    def refused(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined",
+                reject_threshold: float | None = None) -> np.ndarray:
+        """Boolean (n,): hands above the novelty threshold (``reject_threshold``, default the stored one)."""
+        thr = check_reject_threshold(reject_threshold)
+        thr = self.reject_threshold_ if thr is None else thr
+        if self.novelty_ is None or not np.isfinite(thr):
+            check_is_fitted(self, "pipeline_")
+            return np.zeros(len(landmark_batch(landmarks, 2)), bool)
+        return self.novelty(landmarks, image_size, unknown_aspect) > thr
+
+    def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined",
+                reject_threshold: float | None = None) -> np.ndarray:
+        """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`): ``none`` where the hand is
+        refused as like no taught class (``reject_threshold`` overrides the stored threshold; ``inf``: never)."""
+        return self.predict_with_score(landmarks, image_size, unknown_aspect, reject_threshold)[0]
+
+    def predict_with_score(self, landmarks: np.ndarray, image_size: Any = None,
+                             unknown_aspect: str | float = "combined", reject_threshold: float | None = None
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """Gesture (n,) and its probability (n,), refused hands ``none`` with the probability of ``none``."""
+        proba = self.predict_proba(landmarks, image_size, unknown_aspect)  # first: NotFittedError before fit
+        best = np.argmax(proba, axis=1)
+        names = self.classes_[best].astype(object)
+        score = proba[np.arange(len(best)), best]
+        off = self.refused(landmarks, image_size, unknown_aspect, reject_threshold)
+        if off.any():
+            none = np.flatnonzero(self.classes_ == REJECT_LABEL)
+            names[off] = REJECT_LABEL
+            score = np.where(off, proba[:, none[0]] if len(none) else 0.0, score)
+        return names.astype(str), score
+
+    def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str | float = "combined",
+                      reject_threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Gesture and its probability for every row of a landmark table (refused hands ``none``).
 
         The table's ``image_width``/``image_height`` are used when it has both; otherwise ``unknown_aspect``
         (a mode of :data:`UNKNOWN_ASPECT_MODES` or a camera width/height) says how the aspect is handled.
@@ -503,9 +579,7 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         size = None
         if "image_width" in df.columns and "image_height" in df.columns:
             size = (df["image_width"].to_numpy(dtype=float), df["image_height"].to_numpy(dtype=float))
-        proba = self.predict_proba(lm, size, unknown_aspect)
-        best = np.argmax(proba, axis=1)
-        return self.classes_[best], proba[np.arange(len(best)), best]
+        return self.predict_with_score(lm, size, unknown_aspect, reject_threshold)
 
     def save(self, path: str | os.PathLike[str], provenance: dict[str, Any] | None = None) -> Path:
         """Write the model (pickle-free, atomic); ``provenance`` (JSON) records what it was trained on."""
@@ -514,13 +588,17 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         params = {"features": self.features, "tilt_deg": float(self.tilt_deg), "n_augment": self.n_augment, "aspect_range": list(self.aspect_range),
                   "rotation_deg": self.rotation_deg, "hidden": self.hidden, "alpha": self.alpha,
                   "random_state": self.random_state, "classes": [str(c) for c in self.classes_],
-                  "tta_aspects": list(TTA_ASPECTS), "pipeline": spec, "provenance": provenance or {}}
+                  "tta_aspects": list(TTA_ASPECTS), "pipeline": spec, "provenance": provenance or {},
+                  "reject_accept": float(self.reject_accept)}
+        if self.novelty_ is not None:
+            params["novelty"], more = self.novelty_.export()
+            arrays = {**arrays, **more}
         return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> CommonGestureClassifier:
         """Read a model written by :meth:`save`."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_VERSION,))
+        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, MODEL_VERSION))
         p = m.params
         try:
             rot = p["rotation_deg"]
@@ -538,6 +616,16 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         if expected != obj.n_features_in_:
             raise ModelFileError(f"{path}: feature set {obj.features!r} ({expected} features; known: "
                                  f"{', '.join(FEATURE_SETS)}) does not match the model's {obj.n_features_in_} inputs")
+        obj.novelty_, obj.reject_threshold_ = None, float("inf")
+        if m.kind_version >= 2:
+            acc = p.get("reject_accept")
+            if isinstance(acc, bool) or not isinstance(acc, (int, float)) or not 0 < acc < 1:
+                raise ModelFileError(f"{path}: corrupt common-gesture model ('reject_accept' is {acc!r})")
+            obj.reject_accept = float(acc)
+            if "novelty" not in p:
+                raise ModelFileError(f"{path}: corrupt common-gesture model ('novelty' is missing)")
+            obj.novelty_ = NoveltyModel.restore(p["novelty"], m.arrays, obj.n_features_in_, obj.classes_, path)
+            obj.reject_threshold_ = obj.novelty_.threshold
         return obj
 
 

@@ -23,8 +23,8 @@ RULE_SETS = ("asl",)
 def recognize_table(df: pd.DataFrame,
                     model: str | os.PathLike[str] | StaticGestureClassifier | CommonGestureClassifier
                     | FrameGestureRecognizer | None = "common",
-                    name: str = "table", rules: str | None = None, aspect: str | float = "combined"
-                    ) -> pd.DataFrame:
+                    name: str = "table", rules: str | None = None, aspect: str | float = "combined",
+                    reject_threshold: float | None = None) -> pd.DataFrame:
     """Gesture per row of a landmark table.
 
     Parameters
@@ -43,6 +43,9 @@ def recognize_table(df: pd.DataFrame,
         The common model's handling of an unknown image aspect (a mode of
         :data:`handsyn.gestures.common.UNKNOWN_ASPECT_MODES`, or a known camera width/height); other models and the
         rules ignore it.
+    reject_threshold : float, optional
+        Overrides a model's stored open-set operating point (a hand more novel is ``none``; inf: never refuse;
+        a model given as a recogniser object keeps its own).
 
     Returns
     -------
@@ -67,15 +70,16 @@ def recognize_table(df: pd.DataFrame,
         if str(clf) == "none":
             raise InputError("gestures 'none': recognising a table needs a recogniser (common, asl-rules or a "
                              "model file)")
-        clf = gesture_recognizer(clf, unknown_aspect=aspect)
+        clf = gesture_recognizer(clf, unknown_aspect=aspect, reject_threshold=reject_threshold)
+    thr = reject_threshold
     if isinstance(clf, CommonFrameRecognizer):
-        clf = clf.model
+        clf, thr = clf.model, clf.reject_threshold
     if isinstance(clf, CommonGestureClassifier):
-        names, score = clf.predict_table(df, name=name, unknown_aspect=aspect)
+        names, score = clf.predict_table(df, name=name, unknown_aspect=aspect, reject_threshold=thr)
     elif isinstance(clf, StaticGestureClassifier):
-        names, score = clf.predict_table(df, name=name)
+        names, score = clf.predict_table(df, name=name, reject_threshold=thr)
     elif hasattr(clf, "model") and isinstance(clf.model, StaticGestureClassifier):   # a model file's recogniser
-        names, score = clf.model.predict_table(df, name=name)
+        names, score = clf.model.predict_table(df, name=name, reject_threshold=getattr(clf, "reject_threshold", None))
     else:                                                                             # the rules, or another
         names, score = clf.predict(lm, size)
     out["gesture"] = names

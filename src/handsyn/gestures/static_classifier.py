@@ -35,13 +35,16 @@ from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 from handsyn.blas_threads import small_matrix_threads
+from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, NoveltyModel, check_reject_threshold,
+                                             fit_novelty)
 
 __all__ = ["AUTO_CANDIDATES", "FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
            "table_features_input", "table_time_order"]
 
 MODEL_KIND = "static-gesture-classifier"
-MODEL_VERSION = 2
-"""Version 2 adds the ``feature_set`` parameter; version-1 files (normalised landmarks only) still load."""
+MODEL_VERSION = 3
+"""Version 2 adds the ``feature_set`` parameter; version 3 the open-set rejection (``novelty``). Older files
+still load (they never refuse a hand)."""
 MODELS = ("auto", "mlp", "logreg", "knn", "lda", "lda-shrinkage")
 AUTO_CANDIDATES = ("lda-shrinkage", "mlp")
 """What ``model="auto"`` chooses between, in order of preference on a tie."""
@@ -203,6 +206,10 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         Mirror left hands onto right hands (needs ``handedness`` at fit and predict time).
     random_state : int or None
         Seed of the MLP.
+    reject_accept : float
+        Open-set rejection (:mod:`handsyn.gestures.static_openset`): the novelty threshold keeps this fraction of
+        the held-out hands of inner folds (one ``source`` / group left out; without groups each label's later
+        rows). A hand above it is predicted ``none``.
 
     Attributes
     ----------
@@ -215,16 +222,21 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         The classifier fitted (``model``, or the one ``auto`` chose).
     selection_ : dict
         How ``auto`` chose (:func:`select_model`'s report); empty for a named model.
+    novelty_ : NoveltyModel or None
+        Class statistics in the standardised feature space and the calibrated threshold (None: an older file).
+    reject_threshold_ : float
+        The stored operating point (``inf``: never refuse).
     """
 
     _input_kind = "landmarks"  # flat rows (n, 42|63) are accepted too, but no other feature matrix
 
     def __init__(self, model: str = DEFAULT_MODEL, feature_set: str = DEFAULT_FEATURES, mirror_left: bool = True,
-                 random_state: int | None = 0) -> None:
+                 random_state: int | None = 0, reject_accept: float = DEFAULT_ACCEPT) -> None:
         self.model = model
         self.feature_set = feature_set
         self.mirror_left = mirror_left
         self.random_state = random_state
+        self.reject_accept = reject_accept
 
     def _features(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
         lm = landmark_batch(landmarks)
@@ -236,7 +248,7 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return static_features(norm, self.feature_set)
 
     def fit(self, landmarks: np.ndarray, y: Any, handedness: Any = None, image_size: Any = None,
-            order: Any = None) -> StaticGestureClassifier:
+            order: Any = None, groups: Any = None) -> StaticGestureClassifier:
         """Fit on landmarks.
 
         Parameters
@@ -250,6 +262,8 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             Pixels, scalars or arrays of shape (n,).
         order : array-like, shape (n,), optional
             Time order of the rows (default: row order); ``model="auto"`` holds out each label's later rows.
+        groups : array-like, shape (n,), optional
+            Person / recording of each row: the rejection threshold is calibrated leaving one out at a time.
         """
         y = np.asarray(y).astype(str)
         lm = check_landmark_batch(landmarks)
@@ -279,6 +293,13 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                              f"classes: {exc}") from None
         self.classes_ = self.pipeline_.classes_
         self.n_features_in_ = X.shape[1]
+        if groups is not None:
+            groups = np.asarray(groups).astype(str)
+            if groups.shape != (len(y),):
+                raise InputError(f"groups must have one value per row ({len(y)}), got shape {groups.shape}")
+        self.novelty_: NoveltyModel | None = fit_novelty(self.pipeline_[0].transform(X), y, None, groups, order,
+                                                         accept=float(self.reject_accept))
+        self.reject_threshold_ = float(self.novelty_.threshold)
         return self
 
     def predict_proba(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
@@ -288,10 +309,38 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             return np.empty((0, len(self.classes_)))
         return self.pipeline_.predict_proba(self._features(landmarks, handedness, image_size))
 
-    def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
-        """Predicted gesture per row, shape (n,)."""
+    def novelty(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None) -> np.ndarray:
+        """How far each hand is from every taught class, shape (n,) (:mod:`handsyn.gestures.static_openset`);
+        zeros for an older model file."""
+        check_is_fitted(self, "pipeline_")
+        if self.novelty_ is None:
+            return np.zeros(len(landmark_batch(landmarks)))
+        if len(landmark_batch(landmarks)) == 0:
+            return np.empty(0)
+        return self.novelty_.score(self.pipeline_[0].transform(self._features(landmarks, handedness, image_size)))
+
+    def predict_with_score(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None,
+                           reject_threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Gesture (n,) and its probability (n,); hands above the novelty threshold (``reject_threshold``,
+        default the stored one; ``inf``: never) are ``none`` with score 0 (or the probability of a ``none``
+        class)."""
+        thr = check_reject_threshold(reject_threshold)
         proba = self.predict_proba(landmarks, handedness, image_size)
-        return self.classes_[np.argmax(proba, axis=1)]
+        best = np.argmax(proba, axis=1)
+        names = np.asarray(self.classes_)[best].astype(object)
+        score = proba[np.arange(len(best)), best]
+        thr = self.reject_threshold_ if thr is None else thr
+        if self.novelty_ is not None and np.isfinite(thr) and len(best):
+            off = self.novelty(landmarks, handedness, image_size) > thr
+            none = np.flatnonzero(np.asarray(self.classes_) == REJECT_LABEL)
+            names[off] = REJECT_LABEL
+            score = np.where(off, proba[:, none[0]] if len(none) else 0.0, score)
+        return names.astype(str), score
+
+    def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None,
+                reject_threshold: float | None = None) -> np.ndarray:
+        """Predicted gesture per row, shape (n,): ``none`` for a hand like no taught class."""
+        return self.predict_with_score(landmarks, handedness, image_size, reject_threshold)[0]
 
     # -- tables -----------------------------------------------------------------------------------------------
     def fit_table(self, df: pd.DataFrame, label_col: str = "label", name: str = "table") -> StaticGestureClassifier:
@@ -300,18 +349,20 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             raise InputError(f"{name}: no label column {label_col!r} (columns: {', '.join(map(str, df.columns[:8]))}"
                              f"{' ...' if len(df.columns) > 8 else ''})")
         lm, hand, size = table_features_input(df, None, name)
-        return self.fit(lm, df[label_col].astype(str).to_numpy(), hand, size, order=table_time_order(df))
+        groups = df["source"].astype(str).to_numpy() if "source" in df.columns else None
+        return self.fit(lm, df[label_col].astype(str).to_numpy(), hand, size, order=table_time_order(df),
+                        groups=groups)
 
-    def predict_table(self, df: pd.DataFrame, name: str = "table") -> tuple[np.ndarray, np.ndarray]:
-        """Predicted gesture and its probability for every row of a landmark table (row order kept)."""
+    def predict_table(self, df: pd.DataFrame, name: str = "table", reject_threshold: float | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted gesture and its probability for every row of a landmark table (row order kept; refused
+        hands ``none``)."""
         check_is_fitted(self, "pipeline_")
         have = table_dims(df, name)
         if have < self.dims_:
             raise InputError(f"{name}: model was trained on {self.dims_}-D landmarks but the table is {have}-D")
         lm, hand, size = table_features_input(df, self.dims_, name)
-        proba = self.predict_proba(lm, hand, size)
-        best = np.argmax(proba, axis=1)
-        return self.classes_[best], proba[np.arange(len(best)), best]
+        return self.predict_with_score(lm, hand, size, reject_threshold)
 
     # -- persistence ------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -324,13 +375,17 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                   "pipeline": spec,
                   "features": "normalize_landmarks(wrist-relative, max-abs scaled), flattened x,y[,z] per landmark"
                               + (", then 15 flexion + 4 abduction angles (rad)"
-                                 if self.feature_set == "landmarks+angles" else "")}
+                                 if self.feature_set == "landmarks+angles" else ""),
+                  "reject_accept": float(self.reject_accept)}
+        if self.novelty_ is not None:
+            params["novelty"], more = self.novelty_.export()
+            arrays = {**arrays, **more}
         return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> StaticGestureClassifier:
         """Read a model written by :meth:`save`."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, MODEL_VERSION))
+        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, 2, MODEL_VERSION))
         p = dict(m.params)
         if m.kind_version == 1:  # before feature sets and model="auto": normalised landmarks only
             p.setdefault("feature_set", "landmarks")
@@ -359,6 +414,17 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
         obj.n_features_in_ = _n_features(obj.dims_, obj.feature_set)
         _self_check(obj, path)
+        obj.novelty_, obj.reject_threshold_ = None, float("inf")
+        if m.kind_version >= 3:
+            acc = p.get("reject_accept")
+            if isinstance(acc, bool) or not isinstance(acc, (int, float)) or not 0 < acc < 1:
+                raise ModelFileError(f"{path}: corrupt static-gesture model (parameter 'reject_accept' is "
+                                     f"{excerpt(acc)})")
+            obj.reject_accept = float(acc)
+            if "novelty" not in p:
+                raise ModelFileError(f"{path}: corrupt static-gesture model (parameter 'novelty' is missing)")
+            obj.novelty_ = NoveltyModel.restore(p["novelty"], m.arrays, obj.n_features_in_, obj.classes_, path)
+            obj.reject_threshold_ = obj.novelty_.threshold
         return obj
 
 

@@ -1,0 +1,224 @@
+"""Open-set rejection of static gestures (handsyn.gestures.static_openset): real hands, model files, overrides."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from _fuzz import write_zip, zip_members
+from conftest import FIXTURES, shared_path
+
+from handsyn.cli.main import main
+from handsyn.datasets import landmarks_array, read_any_landmark_table, read_landmark_table
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.choice import gesture_recognizer
+from handsyn.gestures.common import CommonGestureClassifier, load_static_model
+from handsyn.gestures.recognize import recognize_table
+from handsyn.gestures.static_classifier import StaticGestureClassifier
+from handsyn.gestures.static_openset import REJECT_LABEL, calibration_folds, check_reject_threshold, fit_novelty
+
+STATIC = FIXTURES / "static"
+PHOTOS = FIXTURES / "hand_media_landmarks.csv"
+TRUTH = {"hand_media/thumbs_up.jpg": "thumb_up", "hand_media/thumbs_down.jpg": "thumb_down",
+         "hand_media/victory.jpg": "victory", "hand_media/pointing_up.jpg": "pointing_up",
+         "hand_media/samples_hand_thumb_up.jpg": "thumb_up",
+         "hand_media/samples_hand_landmarker_test_image.jpg": "thumb_up"}
+
+
+@pytest.fixture(scope="module")
+def common() -> CommonGestureClassifier:
+    m = load_static_model("common")
+    assert isinstance(m, CommonGestureClassifier)
+    return m
+
+
+@pytest.fixture(scope="module")
+def photos() -> pd.DataFrame:
+    df = pd.read_csv(PHOTOS)
+    return df[df["source"].isin(TRUTH)].reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def kazuhito() -> pd.DataFrame:
+    """Kazuhito's keypoints (Open, Close, Pointer), every 100th row per class, as two 'recordings' by time."""
+    df = read_any_landmark_table(STATIC / "keypoint_sample.csv")
+    return df.assign(source=np.where(np.arange(len(df)) % 2 == 0, "even", "odd"))
+
+
+def test_shipped_model_stores_an_operating_point_from_held_out_people(common):
+    cal = common.novelty_.calibration
+    assert np.isfinite(common.reject_threshold_) and common.reject_threshold_ > 0
+    assert cal["folds"].startswith("leave one of 4 groups out") and cal["n_folds"] == 4
+    assert cal["accept"] == common.reject_accept
+
+
+def test_shipped_model_keeps_known_photos_of_new_people(common, photos):
+    """The photos (people never trained on) are named right and none is refused at the stored point."""
+    pred = common.predict_table(photos)[0]
+    assert list(pred) == [TRUTH[s] for s in photos["source"]]
+    assert not common.refused(landmarks_array(photos), (photos["image_width"], photos["image_height"])).any()
+
+
+@pytest.fixture(scope="module")
+def kazuhito_full() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All of Kazuhito's keypoints (shared data) as the common labels, in two halves by time as two groups."""
+    kp = pd.read_csv(shared_path("mediapipe_keypoints", "keypoint.csv"), header=None)
+    cls = kp[0].to_numpy()
+    half = np.where(np.arange(len(cls)) < len(cls) // 2, "first", "second")
+    return (kp.iloc[:, 1:43].to_numpy(float).reshape(-1, 21, 2),
+            np.array(["open_palm", "closed_fist", "pointing_up"])[cls], half)
+
+
+@pytest.mark.parametrize("family", ["common", "static"])
+def test_untaught_shape_of_a_new_person_is_refused(family, kazuhito_full, photos):
+    """Taught Kazuhito's open palm, fist and pointer: the victory photo (another person, a shape never taught)
+    is refused; the pointing-up photo and woman_hands.jpg's two open palms (other people, taught shapes) pass."""
+    lm, y, groups = kazuhito_full
+    clf = (CommonGestureClassifier(n_augment=1, hidden=32) if family == "common" else StaticGestureClassifier())
+    clf.fit(lm, y, groups=groups)
+    assert clf.novelty_.calibration["folds"] == "leave one of 2 groups out"
+    df = pd.read_csv(PHOTOS)
+    pick = df[df["source"].isin(["hand_media/victory.jpg", "hand_media/pointing_up.jpg",
+                                 "hand_media/woman_hands.jpg"])].reset_index(drop=True)
+    size = (pick["image_width"].to_numpy(), pick["image_height"].to_numpy())
+    hands = landmarks_array(pick)
+    pred = (clf.predict(hands, size) if family == "common" else clf.predict(hands[..., :2], image_size=size))
+    expected = {"hand_media/victory.jpg": REJECT_LABEL, "hand_media/pointing_up.jpg": "pointing_up",
+                "hand_media/woman_hands.jpg": "open_palm"}
+    assert list(pred) == [expected[s] for s in pick["source"]]
+    nov = clf.novelty(hands, size) if family == "common" else clf.novelty(hands[..., :2], image_size=size)
+    assert nov[pick["source"] == "hand_media/victory.jpg"].min() > clf.reject_threshold_ > nov[
+        pick["source"] != "hand_media/victory.jpg"].max()
+
+
+def test_static_classifier_refuses_more_untaught_than_taught_hands(kazuhito_full):
+    """Taught only Open and Close (two halves of the recording as groups): a fifth or more of his Pointer hands
+    is refused, at most 2 % of Open and Close. (The novelty alone does not refuse most of them: his Close holds
+    fists with a raised thumb or finger; the benchmark measures the whole picture.)"""
+    lm, y, groups = kazuhito_full
+    taught = y != "pointing_up"
+    clf = StaticGestureClassifier().fit(lm[taught], y[taught], groups=groups[taught])
+    pred = clf.predict(lm)
+    assert np.mean(pred[~taught] == REJECT_LABEL) >= 0.15
+    assert np.mean(pred[taught] == REJECT_LABEL) <= 0.02
+
+
+def test_threshold_override(common, photos):
+    lm, size = landmarks_array(photos), (photos["image_width"], photos["image_height"])
+    nov = common.novelty(lm, size)
+    assert nov.shape == (len(photos),) and (nov > 0).all()
+    low = float(nov.min()) / 2
+    assert (common.predict(lm, size, reject_threshold=low) == REJECT_LABEL).all()
+    assert list(common.predict(lm, size, reject_threshold=np.inf)) == [TRUTH[s] for s in photos["source"]]
+    rec = gesture_recognizer("common", reject_threshold=low)
+    assert rec.predict_one(lm[0], (photos["image_width"][0], photos["image_height"][0]))[0] == REJECT_LABEL
+    assert set(recognize_table(photos, "common", reject_threshold=low)["gesture"]) == {REJECT_LABEL}
+    for bad in (0, -1, "x", True):
+        with pytest.raises(InputError, match="reject_threshold must be a positive number"):
+            common.predict(lm, size, reject_threshold=bad)
+    assert check_reject_threshold("inf") == np.inf
+
+
+def test_model_file_round_trip_keeps_the_operating_point(tmp_path, kazuhito):
+    clf = StaticGestureClassifier().fit_table(kazuhito)
+    back = StaticGestureClassifier.load(clf.save(tmp_path / "m.hsm"))
+    assert back.reject_threshold_ == clf.reject_threshold_ and back.reject_accept == clf.reject_accept
+    lm = landmarks_array(kazuhito)
+    np.testing.assert_allclose(back.novelty(lm), clf.novelty(lm))
+    assert np.array_equal(back.predict(lm), clf.predict(lm))
+
+
+def test_common_model_file_round_trip(tmp_path, photos):
+    asl = read_landmark_table(STATIC / "asl_letters_sample.csv")
+    groups = np.arange(len(asl)) % 3
+    clf = CommonGestureClassifier(n_augment=1, hidden=16).fit(landmarks_array(asl), asl["label"], groups=groups)
+    assert clf.novelty_.calibration["folds"] == "leave one of 3 groups out"
+    back = CommonGestureClassifier.load(clf.save(tmp_path / "c.hsm"))
+    assert back.reject_threshold_ == clf.reject_threshold_
+    lm = landmarks_array(photos)
+    np.testing.assert_allclose(back.novelty(lm), clf.novelty(lm))
+
+
+def _rewrite(path: Path, out: Path, change) -> Path:
+    members = zip_members(path)
+    man = json.loads(members["manifest.json"])
+    change(man["params"])
+    out.write_bytes(write_zip({**members, "manifest.json": json.dumps(man).encode()}))
+    return out
+
+
+@pytest.mark.parametrize("change, key", [
+    (lambda p: p["novelty"].update(threshold=-1.0), "novelty.threshold"),
+    (lambda p: p["novelty"].update(threshold="high"), "novelty.threshold"),
+    (lambda p: p["novelty"].update(classes=["a"]), "novelty.classes"),
+    (lambda p: p.pop("novelty"), "novelty"),
+    (lambda p: p.update(reject_accept=2), "reject_accept"),
+])
+def test_corrupt_operating_point_is_a_model_file_error(tmp_path, kazuhito, change, key):
+    good = StaticGestureClassifier().fit_table(kazuhito).save(tmp_path / "m.hsm")
+    bad = _rewrite(good, tmp_path / "bad.hsm", change)
+    with pytest.raises(ModelFileError, match=rf"bad\.hsm: corrupt .*'{key}'"):
+        StaticGestureClassifier.load(bad)
+
+
+def test_corrupt_novelty_arrays_are_a_model_file_error(tmp_path, kazuhito):
+    import io
+
+    good = StaticGestureClassifier().fit_table(kazuhito).save(tmp_path / "m.hsm")
+    members = zip_members(good)
+    arrays = dict(np.load(io.BytesIO(members["arrays.npz"])))
+    arrays["novelty_means"] = arrays["novelty_means"][:, :3]
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    (tmp_path / "bad.hsm").write_bytes(write_zip({**members, "arrays.npz": buf.getvalue()}))
+    with pytest.raises(ModelFileError, match=r"bad\.hsm: corrupt open-set rejection \('novelty_means'"):
+        StaticGestureClassifier.load(tmp_path / "bad.hsm")
+
+
+def test_calibration_folds_hold_out_whole_groups():
+    y = np.array(list("aabbaabb"))
+    folds, how = calibration_folds(y, np.array([0, 0, 0, 0, 1, 1, 1, 1]))
+    assert how == "leave one of 2 groups out"
+    assert [sorted(te) for _, te in folds] == [[0, 1, 2, 3], [4, 5, 6, 7]]
+    _, how = calibration_folds(y, None)
+    assert how == "each label's later rows held out"
+
+
+def test_threshold_keeps_the_accepted_fraction_of_held_out_people():
+    rng = np.random.default_rng(0)
+    Z = np.concatenate([rng.normal(0, 1, (400, 3)), rng.normal(5, 1, (400, 3))])
+    y = np.repeat(["a", "b"], 400)
+    groups = np.tile(np.repeat([0, 1, 2, 3], 100), 2)
+    nm = fit_novelty(Z, y, groups=groups, accept=0.9)
+    assert abs(np.mean(nm.score(rng.normal(0, 1, (4000, 3))) <= nm.threshold) - 0.9) < 0.04
+    assert (nm.score(np.full((5, 3), 20.0)) > nm.threshold).all()
+
+
+def test_cli_train_static_reject_data_and_threshold_options(tmp_path, kazuhito, capsys):
+    data = tmp_path / "kaz.csv"
+    kazuhito[kazuhito["label"].isin(["0", "1"])].to_csv(data, index=False)
+    rej = tmp_path / "rej.csv"
+    kazuhito[kazuhito["label"] == "2"].drop(columns=["label"]).to_csv(rej, index=False)
+    model = tmp_path / "m.hsm"
+    assert main(["train", "static", "--data", str(data), "--reject-data", str(rej), "-o", str(model)]) == 0
+    out = capsys.readouterr().out
+    assert "refuses hands with novelty >" in out and "leave one of 2 groups out" in out
+    clf = StaticGestureClassifier.load(model)
+    assert REJECT_LABEL in clf.classes_
+    pred = tmp_path / "p.csv"
+    assert main(["predict", str(model), str(data), "--reject-threshold", "1e-9", "-o", str(pred)]) == 0
+    assert set(pd.read_csv(pred)["predicted"]) == {REJECT_LABEL}
+    assert main(["recognize", str(data), "--gestures", str(model), "--reject-threshold", "inf",
+                 "-o", str(tmp_path / "r.csv")]) == 0
+    assert REJECT_LABEL not in set(pd.read_csv(tmp_path / "r.csv")["gesture"])
+
+
+def test_shipped_model_refuses_few_known_hands_of_another_person(common):
+    """Kazuhito's Open / Close / upward Pointer hands (shared data): the open-set check refuses at most 2 %."""
+    kp = pd.read_csv(shared_path("mediapipe_keypoints", "keypoint.csv"), header=None)
+    lm = kp.iloc[:, 1:43].to_numpy(float).reshape(-1, 21, 2)
+    v = lm[:, 8] - lm[:, 5]
+    up = (kp[0].to_numpy() < 2) | (np.abs(np.degrees(np.arctan2(v[:, 0], -v[:, 1]))) <= 35)
+    assert np.mean(common.refused(lm[up], unknown_aspect=1.0)) <= 0.02
