@@ -15,7 +15,9 @@ Training data (every licence here allows shipping a model trained on it; nothing
   the thumb points up (+/-35 deg) -> thumb_up, down -> thumb_down, sideways (90 +/- 15 deg) -> none; D rotated by
   90-180 deg (pointing sideways or down) -> none.
 - ``../shared/data/hand_media/samples_gesture_test_video.mp4`` (MediaPipe samples, Apache-2.0; another person and
-  camera), labelled by eye: frames 24-30 closed_fist, 45-194 a thumbs-up held towards the camera.
+  camera), labelled by eye: frames 24-30 closed_fist, 54-194 a thumbs-up held towards the camera (45-53, the thumb
+  cut off by the image's top edge, left out since issue 21: :data:`VIDEO_THUMB_FROM`); its thumbs-ups turned
+  180 deg in the image are thumbs-downs of that person (:data:`THUMBS_DOWN_FROM_UP`, :func:`rotate_180`).
 - ``../shared/data/hand_media/human_hand_video.mp4`` (dex-retargeting, MIT; another person), via the landmarks of
   ``tests/fixtures/human_hand_video_landmarks.npz``: open_palm frames (every finger straight in MediaPipe's world
   landmarks for 9 frames in a row, checked by eye) and closed_fist frames (by eye), see :func:`human_video_hands`.
@@ -35,6 +37,10 @@ The shipped settings (:func:`make_classifier`: ``COMMON_FEATURES`` "distances", 
 by ``--compare`` (leave one source out, no image size): the finger-shape features and out-of-plane turns of the
 3-D training rows lost points on held-out Kazuhito (``docs/gestures.md``).
 
+The open-set threshold is calibrated inside ``fit`` leaving one training person out at a time (the ASL signer,
+Kazuhito, the two videos: ``groups``); ``benchmarks/bench_static_openset.py`` measures it with people and classes
+left out together.
+
 Held-out checks (the ``--evaluate`` report): (1) split by time within each ASL letter (first 75 % of each
 letter's frames train, last 20 % test after a 5 % gap; derived hands built inside each part) plus Kazuhito by
 time in the same way; (2) leave one other-person source out: for each of Kazuhito, the gesture video and the
@@ -47,6 +53,7 @@ photos of ``../shared/data/hand_media`` (MediaPipe samples, Apache-2.0), never t
 Usage::
 
     python scripts/train_common.py --evaluate          # held-out report, then writes the shipped model
+    python scripts/train_common.py --by-person [--before]  # per-class accuracy on people not in training
     python scripts/train_common.py --compare           # feature sets / augmentations, leave one source out
     python scripts/train_common.py --finger-check      # the finger-state check on and off, leave one source out
     python scripts/train_common.py --render DIR        # draws derived hands for checking by eye
@@ -251,13 +258,28 @@ def photo_hands() -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)
 
 
-def video_hands() -> pd.DataFrame:
+VIDEO_THUMB_FROM = 54
+"""First thumbs-up frame of the gesture video. Frames 45-53 (labelled thumb_up before) show the hand at the top
+edge of the image with the thumb cut off by it (checked by eye): MediaPipe puts the thumb tip 0.4-0.7 palm lengths
+from the index MCP, as in the fist frames 24-30 (from frame 54 on: 1.1-3.1), so no model can read a thumb there."""
+
+
+def video_hands(thumb_from: int = VIDEO_THUMB_FROM) -> pd.DataFrame:
     """Landmarks of MediaPipe's gesture test video (another person and camera), labelled by eye: frames 24-30 a
-    closed fist, 45-194 a thumbs-up held towards the camera (31-44, the hand rising, left out)."""
+    closed fist, 54-194 a thumbs-up held towards the camera (31-53, the hand rising and its thumb cut off by the
+    image's top edge, left out: :data:`VIDEO_THUMB_FROM`)."""
     t, _ = detect_landmarks(DATA / "hand_media" / "samples_gesture_test_video.mp4", num_hands=1)
     f = t["frame"].to_numpy()
     t = t.assign(label=np.where(f <= 30, "closed_fist", "thumb_up"))
-    return t[(f <= 30) | (f >= 45)].reset_index(drop=True)
+    return t[(f <= 30) | (f >= thumb_from)].reset_index(drop=True)
+
+
+def rotate_180(lm: np.ndarray) -> np.ndarray:
+    """Hands (n, 21, 2|3) turned half a turn in the image plane about the wrist (z kept): a thumbs-up becomes
+    a thumbs-down of the same person and camera."""
+    out = np.array(lm, dtype=float)
+    out[..., :2] = 2 * out[:, :1, :2] - out[..., :2]
+    return out
 
 
 def _angle(w: np.ndarray, a: int, b: int, c: int) -> np.ndarray:
@@ -311,20 +333,33 @@ def make_classifier(seed: int, features: str = COMMON_FEATURES, tilt_deg: float 
                                    features=features, tilt_deg=tilt_deg, random_state=seed)
 
 
+THUMBS_DOWN_FROM_UP = True
+"""Every other-person thumbs-up trained on is also trained on turned 180 deg as a thumbs-down (the only
+thumbs-downs of people other than the ASL signer; ``--by-person``)."""
+
+
 def _training_set(Xa: np.ndarray, ya: np.ndarray, kazuhito: tuple[np.ndarray, np.ndarray], sources: dict,
-                  leave_out: str | None) -> tuple[np.ndarray, np.ndarray]:
-    xs, ys = [Xa], [ya]
+                  leave_out: str | None, thumbs_down: bool | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Training hands (n, 21, 3), labels and the person (source) of each, ``leave_out`` left out."""
+    thumbs_down = THUMBS_DOWN_FROM_UP if thumbs_down is None else thumbs_down
+    xs, ys, gs = [Xa], [ya], [np.full(len(ya), "asl_signer")]
     for name in TRAINED_SOURCES:
         if name == leave_out:
             continue
         if name == "kazuhito":
-            xs.append(kazuhito[0])
-            ys.append(kazuhito[1])
+            lm, y = kazuhito
         else:
-            lm, aspect, y = sources[name]
-            xs.append(apply_aspect(lm, aspect))
-            ys.append(y)
-    return np.concatenate(xs), np.concatenate(ys)
+            raw, aspect, y = sources[name]
+            lm = apply_aspect(raw, aspect)
+        up = y == "thumb_up"
+        if thumbs_down and up.any():
+            lm = np.concatenate([lm, rotate_180(lm[up])])
+            y = np.concatenate([y, np.full(int(up.sum()), "thumb_down")])
+        xs.append(lm)
+        ys.append(y)
+        gs.append(np.full(len(y), name))
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(gs)
 
 
 def _camera_raw(lm: np.ndarray, aspect: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -394,8 +429,8 @@ def leave_one_source_out(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, rng
     kaz = kazuhito_hands(kp)
     pooled: dict[str, list] = {"true": [], "with_size": [], "raw_combined": []}
     for name in TRAINED_SOURCES:
-        X, y = _training_set(Xa, ya, kaz, sources, leave_out=name)
-        clf = make_classifier(seed, **variant).fit(X, y)
+        X, y, g = _training_set(Xa, ya, kaz, sources, leave_out=name)
+        clf = make_classifier(seed, **variant).fit(X, y, groups=g)
         if name == "kazuhito":  # 2-D, already in pixels: no z to estimate from
             p_size = clf.predict(kaz[0][..., :2], unknown_aspect=1.0)
             p_cam = clf.predict(distort(kaz[0], rng))
@@ -458,8 +493,8 @@ def finger_check_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed
     kaz = kazuhito_hands(kp)
     rows = []
     for name in (*TRAINED_SOURCES, "photos"):
-        X, y = _training_set(Xa, ya, kaz, sources, leave_out=name)
-        clf = make_classifier(seed).fit(X, y)
+        X, y, g = _training_set(Xa, ya, kaz, sources, leave_out=name)
+        clf = make_classifier(seed).fit(X, y, groups=g)
         if name == "kazuhito":
             inputs = {"with_size": (kaz[0][..., :2], 1.0), "without_size": (kaz[0][..., :2], "average")}
             y = kaz[1]
@@ -479,6 +514,58 @@ def finger_check_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed
             row[f"{what}_right_to_wrong"] = int(((pred[False] == y) & (pred[True] != y)).sum())
         rows.append(row)
         print(json.dumps(row), flush=True)
+    return pd.DataFrame(rows)
+
+
+def _person_tests(lm: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A held-out person's hands (x, y in one unit), their thumbs-ups turned 180 deg as thumbs-downs, and the
+    mirror image of all of them (a left hand): (m, 21, 2) and labels."""
+    up = y == "thumb_up"
+    X = np.concatenate([lm[..., :2], rotate_180(lm[up])[..., :2]])
+    t = np.concatenate([y, np.full(int(up.sum()), "thumb_down")])
+    mirror = X.copy()
+    mirror[..., 0] = 2 * mirror[:, :1, 0] - mirror[..., 0]
+    return np.concatenate([X, mirror]), np.concatenate([t, t])
+
+
+def by_person_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int, before: bool = False
+                     ) -> pd.DataFrame:
+    """Per-class accuracy on people not in training: each of :data:`TRAINED_SOURCES` held out in turn (model
+    trained on the ASL signer and the other two), the photos by the model trained on all; every held-out hand
+    also turned 180 deg where it is a thumbs-up (a thumbs-down of that person) and mirrored (a left hand).
+    Columns: rows, accuracy without rejection (closed set) and at the stored open-set threshold.
+    ``before``: the recipe before issue 21 (no thumbs-downs from other people in training; the gesture video's
+    thumbs-ups from frame 45, thumb cut off by the image edge in 45-53)."""
+    rng = np.random.default_rng(seed)
+    Xa, ya = asl_hands(asl, rng)
+    kaz = kazuhito_hands(kp)
+    rows: list[dict] = []
+    truth, closed, opened = [], [], []
+    for name in (*TRAINED_SOURCES, "photos"):
+        if name == "photos":
+            X, y, g = _training_set(Xa, ya, kaz, sources, leave_out=None, thumbs_down=not before)
+            clf = make_classifier(seed).fit(X, y, groups=g)
+        else:
+            X, y, g = _training_set(Xa, ya, kaz, sources, leave_out=name, thumbs_down=not before)
+            clf = make_classifier(seed).fit(X, y, groups=g)
+        if name == "kazuhito":
+            lm, t = kaz[0][..., :2], kaz[1]
+        else:
+            raw, aspect, t = sources[name]
+            lm = apply_aspect(raw, aspect)
+        T, t = _person_tests(lm, t)
+        truth.append(t)
+        closed.append(clf.predict(T, unknown_aspect=1.0, reject_threshold=float("inf")))
+        opened.append(clf.predict(T, unknown_aspect=1.0))
+        print(json.dumps({"held_out": name, "rows": len(t), "closed_set": float((closed[-1] == t).mean()),
+                          "open_set": float((opened[-1] == t).mean()),
+                          "threshold": clf.reject_threshold_}), flush=True)
+    t, c, o = np.concatenate(truth), np.concatenate(closed), np.concatenate(opened)
+    for lab in COMMON_LABELS:
+        m = t == lab
+        if m.any():
+            rows.append({"class": lab, "rows": int(m.sum()), "closed_set": float((c[m] == lab).mean()),
+                         "open_set": float((o[m] == lab).mean())})
     return pd.DataFrame(rows)
 
 
@@ -515,6 +602,11 @@ def main(argv: list[str] | None = None) -> int:
                          "then stop")
     ap.add_argument("--finger-check", action="store_true",
                     help="leave one source out, each source read with and without the finger-state check, then stop")
+    ap.add_argument("--by-person", action="store_true",
+                    help="per-class accuracy on people not in training (leave one person out), then stop")
+    ap.add_argument("--before", action="store_true",
+                    help="with --by-person: the recipe before issue 21 (gesture video thumbs-ups from frame 45, no "
+                         "other-person thumbs-downs)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-o", "--output", default=str(common_model_path()))
     args = ap.parse_args(argv)
@@ -528,7 +620,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(calibrate_aspect(asl)))
         return 0
     photos = photo_hands()
-    video = video_hands()
+    video = video_hands(45 if args.before else VIDEO_THUMB_FROM)
+    if args.by_person:
+        table = by_person_report(asl, kp, _source_sets(video, photos), args.seed, before=args.before)
+        print(table.to_string(index=False, float_format=lambda v: f"{100 * v:.1f}"))
+        return 0
     if args.compare is not None:
         table = compare(asl, kp, _source_sets(video, photos), args.seed, args.compare or list(VARIANTS))
         print(table.to_string(index=False, float_format=lambda v: f"{100 * v:.1f}"))
@@ -541,13 +637,15 @@ def main(argv: list[str] | None = None) -> int:
         _print_report(evaluate(asl, kp, photos, video, args.seed))
     sources = _source_sets(video, photos)
     Xa, ya = asl_hands(asl, rng)
-    X, y = _training_set(Xa, ya, kazuhito_hands(kp), sources, leave_out=None)
-    clf = make_classifier(args.seed).fit(X, y)
+    X, y, g = _training_set(Xa, ya, kazuhito_hands(kp), sources, leave_out=None)
+    clf = make_classifier(args.seed).fit(X, y, groups=g)
     counts = {str(k): int(v) for k, v in pd.Series(y).value_counts().items()}
     prov = {"data": ["asl_letters/asl_letters.csv (MIT / CC0-1.0)", "mediapipe_keypoints/keypoint.csv (Apache-2.0)",
-                     "hand_media/samples_gesture_test_video.mp4 frames 24-30, 45-194 (Apache-2.0)",
+                     f"hand_media/samples_gesture_test_video.mp4 frames 24-30, {VIDEO_THUMB_FROM}-194 (Apache-2.0)"
+                     + (", its thumbs-ups also turned 180 deg as thumbs-downs" if THUMBS_DOWN_FROM_UP else ""),
                      "hand_media/human_hand_video.mp4 open-palm and fist frames (MIT)"],
-            "script": "scripts/train_common.py", "seed": args.seed, "rows_per_label": counts}
+            "script": "scripts/train_common.py", "seed": args.seed, "rows_per_label": counts,
+            "open_set": {"threshold": clf.reject_threshold_, **clf.novelty_.calibration}}
     clf.save(args.output, provenance=prov)
     lm, aspect, truth = sources["photos"]
     rep, _ = _held_out_report(clf, lm, aspect, truth, np.random.default_rng(args.seed))
