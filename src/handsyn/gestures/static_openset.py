@@ -26,11 +26,16 @@ __all__ = ["DEFAULT_ACCEPT", "REJECT_LABEL", "NoveltyModel", "calibration_folds"
 
 REJECT_LABEL = "none"
 """What a refused hand is called (the ``common`` model's own catch-all class; no action is issued for it)."""
-DEFAULT_ACCEPT = 0.95
-"""Fraction of held-out known hands (inner person-disjoint folds) the calibrated threshold keeps."""
+DEFAULT_ACCEPT = 0.99
+"""Fraction of held-out known hands (inner person-disjoint folds) the calibrated threshold keeps. Chosen on the
+by-person folds of ``benchmarks/bench_static_openset.py`` and ``scripts/train_common.py --by-person``: at 0.95 the
+common model refused as many untaught hands (within 0.1 point) but named 1-16 points fewer known hands of new
+people (a thumbs-up held towards the camera is novel to every training person)."""
 RIDGE = 0.3
 """Added to each class covariance's diagonal (standardised units): a class seen in few poses keeps a finite
-precision, and a feature constant in training does not make every other value infinitely novel."""
+precision, and a feature constant in training does not make every other value infinitely novel. 0.3 separated
+untaught from taught hands of held-out people a little better than 0.05 (AUC 0.60 / 0.50 / 0.75 vs
+0.53 / 0.43 / 0.74 on Kazuhito's three folds) and named more than 1.0."""
 MAX_FOLDS = 8
 """At most this many inner folds (groups are pooled round-robin beyond it)."""
 
