@@ -65,7 +65,11 @@ def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: P
     assert asl.iloc[tr].groupby("label")["frame"].max().lt(asl.iloc[te].groupby("label")["frame"].min()).all()
     clf = StaticGestureClassifier().fit_table(asl.iloc[tr])
     assert (clf.model, clf.model_, clf.feature_set) == ("lda-shrinkage", "lda-shrinkage", "landmarks+angles")
-    pred, score = clf.predict_table(asl.iloc[te])
+    # the open-set check refuses some of this later block (measured 6.7 %: one signer, no groups, so the
+    # threshold is calibrated on each label's later training rows); the closed-set accuracy is measured without it
+    refused = np.mean(clf.predict_table(asl.iloc[te])[0] == "none")
+    assert refused < 0.08, refused
+    pred, score = clf.predict_table(asl.iloc[te], reject_threshold=np.inf)
     acc = np.mean(pred == asl["label"].to_numpy()[te])
     assert acc > 0.994, acc  # measured 0.9959 (benchmarks/bench_static.py)
     assert ((score > 0) & (score <= 1)).all()
@@ -76,7 +80,7 @@ def test_classifier_on_later_block_of_asl_letters(asl: pd.DataFrame, tmp_path: P
     # the saved model predicts exactly the same
     clf.save(tmp_path / "m.hsm")
     again = StaticGestureClassifier.load(tmp_path / "m.hsm")
-    assert np.array_equal(again.predict_table(asl.iloc[te])[0], pred)
+    assert np.array_equal(again.predict_table(asl.iloc[te], reject_threshold=np.inf)[0], pred)
 
 
 @pytest.mark.shared_data

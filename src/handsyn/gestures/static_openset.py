@@ -21,7 +21,7 @@ from sklearn.covariance import ledoit_wolf
 from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.evaluation import time_block_splits
 
-__all__ = ["DEFAULT_ACCEPT", "REJECT_LABEL", "NoveltyModel", "calibration_folds", "check_reject_threshold",
+__all__ = ["DEFAULT_ACCEPT", "MIN_HELD_OUT", "REJECT_LABEL", "NoveltyModel", "calibration_folds", "check_reject_threshold",
            "fit_novelty"]
 
 REJECT_LABEL = "none"
@@ -36,6 +36,9 @@ RIDGE = 0.3
 precision, and a feature constant in training does not make every other value infinitely novel. 0.3 separated
 untaught from taught hands of held-out people a little better than 0.05 (AUC 0.60 / 0.50 / 0.75 vs
 0.53 / 0.43 / 0.74 on Kazuhito's three folds) and named more than 1.0."""
+MIN_HELD_OUT = 100
+"""Fewest held-out hands (all folds together) a threshold is calibrated on; with fewer, a 99 % point would be
+the largest of a handful of values, and the model refuses nothing (``calibration['reason']`` says so)."""
 MAX_FOLDS = 8
 """At most this many inner folds (groups are pooled round-robin beyond it)."""
 
@@ -223,6 +226,10 @@ def fit_novelty(Z: np.ndarray, y: np.ndarray, origin: np.ndarray | None = None, 
     if not scores:
         return NoveltyModel(classes, means, precs, float("inf"),
                             {"reason": "too few rows or groups to hold some out", "folds": how})
+    if n_scored < MIN_HELD_OUT:
+        return NoveltyModel(classes, means, precs, float("inf"),
+                            {"reason": f"only {n_scored} held-out hands to calibrate on (need {MIN_HELD_OUT})",
+                             "folds": how})
     s, w = np.concatenate(scores), np.concatenate(weights)
     idx = np.argsort(s)
     cum = np.cumsum(w[idx]) / w.sum()
