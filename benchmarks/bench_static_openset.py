@@ -21,6 +21,7 @@ Usage::
 
     python benchmarks/bench_static_openset.py            # the table and the curve (about 5 fits of the common model)
     python benchmarks/bench_static_openset.py --quick    # fewer folds (Kazuhito's three only)
+    python benchmarks/bench_static_openset.py --timing   # live decision time with and without the check
 """
 from __future__ import annotations
 
@@ -101,7 +102,8 @@ def run(seed: int, folds: tuple) -> tuple[pd.DataFrame, pd.DataFrame]:
             right, refused = _rates(pc, nov, t, untaught, thr)
             right0, refused0 = _rates(pc, nov, t, untaught, np.inf)
             letters_refused = float(np.mean(np.where(novl > thr, REJECT_LABEL, pl) == REJECT_LABEL))
-            row = {"family": fam, "held_out": person, "left_out": "+".join(left_out), "taught_rows": int((~untaught).sum()),
+            row = {"family": fam, "held_out": person, "left_out": "+".join(left_out),
+                   "taught_rows": int((~untaught).sum()),
                    "untaught_rows": int(untaught.sum()), "threshold": thr, "named_right": right, "refused": refused,
                    "named_right_no_rejection": right0, "refused_no_rejection": refused0,
                    "asl_unused_letters_refused": letters_refused, "fit_s": round(fit_s, 1)}
@@ -116,11 +118,37 @@ def run(seed: int, folds: tuple) -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(rows), pd.DataFrame(curves)
 
 
+def timing(repeats: int = 2000) -> pd.DataFrame:
+    """Live decision time of the shipped model, one hand per frame (the compiled kernel path of ``handsyn run``),
+    with the open-set check and without it (``reject_threshold=inf``: the model before issue 21), interleaved in
+    one run; the photos fixture's hands with their image size."""
+    from handsyn.gestures.choice import gesture_recognizer
+
+    df = pd.read_csv(Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "hand_media_landmarks.csv")
+    hands = landmarks_array(df)
+    sizes = list(zip(df["image_width"], df["image_height"]))
+    recs = {"with open-set check": gesture_recognizer("common"),
+            "without (inf)": gesture_recognizer("common", reject_threshold=float("inf"))}
+    times: dict[str, list[float]] = {k: [] for k in recs}
+    for i in range(repeats):
+        j = i % len(hands)
+        for name, rec in recs.items():
+            t0 = time.perf_counter()
+            rec.predict_one(hands[j], sizes[j])
+            times[name].append(time.perf_counter() - t0)
+    return pd.DataFrame([{"recogniser": k, "median_us": 1e6 * float(np.median(v)),
+                          "p99_us": 1e6 * float(np.quantile(v, 0.99))} for k, v in times.items()])
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="Kazuhito's three folds only")
+    ap.add_argument("--timing", action="store_true", help="only the live decision time with and without the check")
     args = ap.parse_args(argv)
+    if args.timing:
+        print(timing().to_string(index=False, float_format=lambda v: f"{v:.0f}"))
+        return 0
     table, curve = run(args.seed, FOLDS[:3] if args.quick else FOLDS)
     pct = lambda v: f"{100 * v:.1f}"  # noqa: E731
     cols = ["family", "held_out", "left_out", "taught_rows", "untaught_rows", "threshold", "named_right", "refused",

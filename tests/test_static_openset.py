@@ -249,3 +249,18 @@ def test_shipped_model_refuses_few_known_hands_of_another_person(common):
     v = lm[:, 8] - lm[:, 5]
     up = (kp[0].to_numpy() < 2) | (np.abs(np.degrees(np.arctan2(v[:, 0], -v[:, 1]))) <= 35)
     assert np.mean(common.refused(lm[up], unknown_aspect=1.0)) <= 0.02
+
+
+def test_compiled_per_frame_path_refuses_the_same_hands(common, photos):
+    """``handsyn run``'s one-hand path (compiled kernel + a vector sum for the check) agrees with the model's
+    batch ``refused`` at thresholds between the photos' own novelties."""
+    lm = landmarks_array(photos)
+    sizes = list(zip(photos["image_width"], photos["image_height"]))
+    nov = np.sort(common.novelty(lm, (photos["image_width"], photos["image_height"])))
+    for thr in (*((nov[:-1] + nov[1:]) / 2), common.reject_threshold_):
+        rec = gesture_recognizer("common", reject_threshold=thr)
+        assert not rec.jit or rec._check is not None
+        got = [rec.predict_one(h, s)[0] == REJECT_LABEL for h, s in zip(lm, sizes)]
+        want = common.refused(lm, (photos["image_width"], photos["image_height"]), reject_threshold=thr)
+        assert got == list(want)
+        assert sum(got) == int(np.sum(nov > thr))

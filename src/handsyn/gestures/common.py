@@ -53,8 +53,8 @@ from handsyn.hand.aspect import Z_GAIN, estimate_aspect
 from handsyn.hand.finger_states import FingerStateThresholds, extension_ratios
 from handsyn.persist import export_estimator, import_estimator, load_model, save_model
 
-__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS", "UNKNOWN_ASPECT_MODES",
-           "CommonGestureClassifier", "augment_landmarks", "common_features",
+__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS",
+           "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
            "common_model_path", "finger_check", "finger_shape_features", "gesture_features", "load_static_model",
            "parse_aspect", "tilt_landmarks"]
 
@@ -585,7 +585,8 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         """Write the model (pickle-free, atomic); ``provenance`` (JSON) records what it was trained on."""
         check_is_fitted(self, "pipeline_")
         spec, arrays = export_estimator(self.pipeline_, "pipeline")
-        params = {"features": self.features, "tilt_deg": float(self.tilt_deg), "n_augment": self.n_augment, "aspect_range": list(self.aspect_range),
+        params = {"features": self.features, "tilt_deg": float(self.tilt_deg), "n_augment": self.n_augment,
+                  "aspect_range": list(self.aspect_range),
                   "rotation_deg": self.rotation_deg, "hidden": self.hidden, "alpha": self.alpha,
                   "random_state": self.random_state, "classes": [str(c) for c in self.classes_],
                   "tta_aspects": list(TTA_ASPECTS), "pipeline": spec, "provenance": provenance or {},
