@@ -8,8 +8,9 @@ concatenated and pass three blocks of two convolutions (2, 4 and 8 times ``filte
 them), a global max over time, optionally the log of the sequence length, two dense layers of 128 and a linear layer
 to the class scores. Every convolution and dense layer is followed by batch normalisation and a leaky ReLU (0.2).
 
-Training needs PyTorch (the optional extra ``train-net``, :mod:`.motion_net_train`); inference does not: the trained
-weights are stored with batch normalisation folded into each layer (``W' = W * g / sqrt(v + eps)``,
+Training needs only NumPy (:mod:`.motion_net_numpy`, a hand-written backward pass, the default ``backend``);
+PyTorch (the optional extra ``train-net``, :mod:`.motion_net_train`) is an optional backend of the same network.
+Inference is NumPy either way: the trained weights are stored with batch normalisation folded into each layer (``W' = W * g / sqrt(v + eps)``,
 ``b' = beta - m * g / sqrt(v + eps)``) and :func:`motion_net_forward` evaluates them with NumPy. Model files hold
 only JSON parameters and arrays (:mod:`handsyn.persist`).
 
@@ -30,6 +31,7 @@ from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, MarginRuleMixin
 from handsyn.gestures.dynamic.features import check_sequence, hand_length, palm_centre, path_distance_features
 from handsyn.gestures.dynamic.hmm_classifier import check_feature_sequences
+from handsyn.gestures.dynamic.motion_net_numpy import train_motion_net_numpy
 from handsyn.gestures.dynamic.motion_net_train import require_torch, train_motion_net
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier, resample_sequence
 
@@ -42,6 +44,7 @@ N_PATH_DISTANCE_FEATURES = 101   # path_distance_features: F1-F5 (18) + paths (6
 _PAIR_I, _PAIR_J = np.triu_indices(21, 1)
 LEAK = 0.2
 MAX_FILTERS = 1024
+BACKENDS = ("numpy", "torch")
 
 
 def pose_features(landmarks: np.ndarray, name: str = "sequence") -> np.ndarray:
@@ -187,8 +190,12 @@ class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, Ba
     epochs, batch_size, learning_rate, weight_decay, label_smoothing : training (one-cycle AdamW schedule)
     augment : bool
         Random time crops and warps, rotations (15 degrees per axis), scaling (10 %) and jitter while training.
+    backend : {"numpy", "torch"}
+        The trainer: NumPy (:mod:`.motion_net_numpy`, core dependencies only) or PyTorch (the optional extra
+        ``train-net``, :mod:`.motion_net_train`). Same network, schedule and augmentation; different random
+        streams, so the two train different networks from one seed. Each is deterministic for a seed.
     n_threads : int
-        PyTorch threads while training.
+        BLAS (numpy) or PyTorch (torch) threads while training.
     margin : float
     random_state : int
 
@@ -207,7 +214,7 @@ class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, Ba
 
     def __init__(self, n_frames: int = 32, filters: int = 16, duration: bool = True, epochs: int = 60,
                  batch_size: int = 64, learning_rate: float = 2e-3, weight_decay: float = 1e-4,
-                 label_smoothing: float = 0.1, augment: bool = True, n_threads: int = 1,
+                 label_smoothing: float = 0.1, augment: bool = True, backend: str = "numpy", n_threads: int = 1,
                  margin: float = DEFAULT_MARGIN, random_state: int = 0):
         self.n_frames = n_frames
         self.filters = filters
@@ -218,6 +225,7 @@ class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, Ba
         self.weight_decay = weight_decay
         self.label_smoothing = label_smoothing
         self.augment = augment
+        self.backend = backend
         self.n_threads = n_threads
         self.margin = margin
         self.random_state = random_state
@@ -227,8 +235,11 @@ class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, Ba
         return np.stack(pose), np.stack(jcd), np.log(np.array([float(len(x)) for x in X]))
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "MotionNetClassifier":
-        """Train (needs PyTorch: ``pip install 'handsyn[train-net]'``) on pose sequences and labels."""
-        require_torch()
+        """Train on pose sequences and labels (``backend="torch"`` needs ``pip install 'handsyn[train-net]'``)."""
+        if self.backend not in BACKENDS:
+            raise InputError(f"unknown network backend {excerpt(self.backend)}; use one of {', '.join(BACKENDS)}")
+        if self.backend == "torch":
+            require_torch()
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
         y = np.asarray([str(v) for v in y])
         if len(y) != len(X):
@@ -241,7 +252,8 @@ class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, Ba
             raise InputError(f"need at least 2 gesture classes to train, got {self.classes_.tolist()}")
         pose, jcd, log_len = self._inputs(X, self.n_frames)
         pose2, jcd2, _ = self._inputs(X, 2 * self.n_frames)   # the source of the random time crops and warps
-        self.weights_ = train_motion_net(
+        trainer = train_motion_net if self.backend == "torch" else train_motion_net_numpy
+        self.weights_ = trainer(
             pose, jcd, pose2, jcd2, log_len, np.searchsorted(self.classes_, y), len(self.classes_),
             filters=self.filters, duration=self.duration, epochs=self.epochs, batch_size=self.batch_size,
             learning_rate=self.learning_rate, weight_decay=self.weight_decay,
@@ -282,6 +294,8 @@ class MotionNetClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, Ba
         _check_int(p, "filters", 1, MAX_FILTERS)
         if not isinstance(p.get("duration", True), bool):
             raise ValueError(f"duration must be true or false, got {excerpt(p.get('duration'))}")
+        if p.get("backend", "numpy") not in BACKENDS:   # files written before the NumPy trainer have none
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {excerpt(p.get('backend'))}")
         self = cls(**p)
         classes = spec.get("classes")
         if not isinstance(classes, list) or len(classes) < 2 or len(set(map(str, classes))) != len(classes):
@@ -346,7 +360,8 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
         """Fit both members on pose sequences (list of (T, 63)) and labels."""
         if not 0.0 <= self.net_weight <= 1.0:
             raise InputError(f"net_weight must be in [0, 1], got {self.net_weight}")
-        require_torch()   # before the temporal member's minutes of training
+        if (self.net_params or {}).get("backend") == "torch":
+            require_torch()   # before the temporal member's minutes of training
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
         self.temporal_ = TemporalFeatureClassifier(**{**self.TEMPORAL_DEFAULTS, **(self.temporal_params or {})})
         self.temporal_.fit(self._temporal_features(X), y)
