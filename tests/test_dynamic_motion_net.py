@@ -1,6 +1,8 @@
 """The compact temporal network (handsyn.gestures.dynamic.motion_net): the NumPy forward pass against an explicit
-reference and, where PyTorch is installed (the optional extra train-net), against PyTorch's own forward pass; model
-files load, validate and refuse inconsistent content without PyTorch; the net methods name the missing extra."""
+reference and, where PyTorch is installed (the optional extra train-net), against PyTorch's own forward pass; the
+NumPy trainer (motion_net_numpy): its gradients against finite differences, its batch-norm folding, its schedule,
+seeded determinism and a short real training run on SHREC'17; model files load, validate and refuse inconsistent
+content; the torch backend names the missing extra."""
 from __future__ import annotations
 
 import sys
@@ -9,6 +11,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import shared_path
 from sklearn.base import clone
 from sklearn.utils.estimator_checks import (check_do_not_raise_errors_in_init_or_set_params,
                                             check_estimator_cloneable, check_estimator_repr,
@@ -23,6 +26,7 @@ from handsyn.gestures.dynamic.features import path_distance_features
 from handsyn.gestures.dynamic.motion_net import (N_POSE_FEATURES, MotionNetClassifier, NetEnsembleClassifier,
                                                  _conv, _pool, layer_shapes, motion_net_forward, net_inputs,
                                                  pose_features)
+from handsyn.gestures.dynamic import motion_net_numpy
 from handsyn.gestures.dynamic.motion_net_train import train_motion_net
 from handsyn.persist import load_model, save_model
 
@@ -162,12 +166,88 @@ def test_net_methods_refuse_trajectories() -> None:
         DynamicGestureModel("net", input_kind="trajectory").fit([x[:, 8, :2] for x in X], y)
 
 
-def test_training_without_torch_names_the_extra(monkeypatch) -> None:
+def test_the_torch_backend_without_torch_names_the_extra(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "torch", None)   # as if PyTorch were not installed
     X, y = _hand_sequences(2)
-    for method in ("net", "net-ensemble"):
+    for method, params in (("net", {"backend": "torch"}), ("net-ensemble", {"net_params": {"backend": "torch"}})):
         with pytest.raises(InputError, match=r"pip install 'handsyn\[train-net\]'"):
-            DynamicGestureModel(method).fit(X, y)
+            DynamicGestureModel(method, classifier_params=params).fit(X, y)
+    with pytest.raises(InputError, match="unknown network backend 'jax'"):
+        DynamicGestureModel("net", classifier_params={"backend": "jax"}).fit(X, y)
+
+
+# -- the NumPy trainer ------------------------------------------------------------------------------------------
+def _batch(rng: np.random.Generator, B: int = 5, T: int = 8):
+    return (rng.normal(size=(B, T, 21, 3)), rng.normal(size=(B, T, 210)), rng.normal(size=B) + 3,
+            rng.integers(0, 3, B))
+
+
+@pytest.mark.parametrize("duration", [True, False])
+def test_numpy_gradients_match_finite_differences(duration) -> None:
+    rng = np.random.default_rng(3)
+    params, _ = motion_net_numpy.init_params(2, 3, duration, rng, np.float64)
+    for k in params:   # batch-norm scales and shifts away from 1 and 0, so their gradients are really tested
+        if k.endswith((".g", ".beta")):
+            params[k] = params[k] + 0.3 * rng.normal(size=params[k].shape)
+    pose, jcd, ll, y = _batch(rng)
+    ll = ll if duration else None
+    _, grads = motion_net_numpy.forward_backward(params, pose, jcd, ll, y, 3)
+    assert set(grads) == set(params)
+    worst = 0.0
+    for key, w in params.items():
+        for _ in range(3):
+            ix = tuple(int(rng.integers(0, n)) for n in w.shape)
+            old, h = w[ix], 1e-6
+            w[ix] = old + h
+            up = motion_net_numpy.forward_backward(params, pose, jcd, ll, y, 3)[0]
+            w[ix] = old - h
+            down = motion_net_numpy.forward_backward(params, pose, jcd, ll, y, 3)[0]
+            w[ix] = old
+            num = (up - down) / (2 * h)
+            # relative, with an absolute floor for gradients near zero (central differences err by ~1e-9)
+            worst = max(worst, abs(num - grads[key][ix]) / (1e-4 * max(abs(num), abs(grads[key][ix])) + 1e-7))
+    assert worst < 1.0
+
+
+def test_numpy_trainer_folds_batch_norm_as_the_inference_reads_it() -> None:
+    rng = np.random.default_rng(4)
+    params, stats = motion_net_numpy.init_params(2, 3, True, rng, np.float64)
+    for k in params:
+        if k.endswith((".g", ".beta")):
+            params[k] = params[k] + 0.3 * rng.normal(size=params[k].shape)
+    pose, jcd, ll, y = _batch(rng)
+    # momentum 1: the running statistics become this batch's own, so inference must reproduce the training logits
+    _, _, z = motion_net_numpy.forward_backward(params, pose, jcd, ll, y, 3, stats=stats, momentum=1.0,
+                                                return_logits=True)
+    weights = motion_net_numpy.fold_params(params, stats, 2, 3, True)
+    assert {k: v.shape for k, v in weights.items() if not k.endswith(".b")} == layer_shapes(2, 3, True)
+    np.testing.assert_allclose(motion_net_forward(weights, pose, jcd, ll), z, rtol=1e-10, atol=1e-10)
+
+
+def test_one_cycle_schedule_as_pytorch() -> None:
+    total, lr = 200, 2e-3
+    values = [motion_net_numpy.one_cycle(s, total, lr) for s in range(total)]
+    lrs, betas = np.array(values).T
+    assert np.isclose(lrs[0], lr / 25) and np.isclose(betas[0], 0.95)
+    peak = int(0.15 * total) - 1                        # OneCycleLR's end of the warm-up
+    assert np.isclose(lrs[peak], lr) and np.isclose(betas[peak], 0.85) and lrs.argmax() == peak
+    assert np.isclose(lrs[-1], lr / 25 / 1e4) and np.isclose(betas[-1], 0.95)
+    assert np.all(np.diff(lrs[:peak + 1]) > 0) and np.all(np.diff(lrs[peak:]) < 0)
+
+
+def test_numpy_training_learns_is_seeded_and_round_trips(tmp_path) -> None:
+    X, y = _hand_sequences(8)
+    params = {"epochs": 30, "filters": 4, "batch_size": 8, "learning_rate": 5e-3}
+    model = DynamicGestureModel("net", classifier_params=params).fit(X, y)
+    assert np.mean(model.predict(X, margin=0.0)[0] == y) >= 0.9
+    again = clone(model).fit(X, y)                       # seeded: training twice gives the same network
+    for k, w in model.classifier_.weights_.items():
+        np.testing.assert_array_equal(again.classifier_.weights_[k], w)
+    other = DynamicGestureModel("net", classifier_params={**params, "random_state": 1}).fit(X, y)
+    assert not np.allclose(other.classifier_.weights_["out"], model.classifier_.weights_["out"])
+    loaded = load_dynamic_model(model.save(tmp_path / "net.zip"))
+    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+    assert loaded.classifier_.backend == "numpy"
 
 
 @pytest.mark.parametrize("check", API_CHECKS, ids=lambda c: c.__name__)
@@ -204,7 +284,6 @@ def test_numpy_forward_matches_torch_and_training_learns() -> None:
 
 @pytest.mark.slow
 def test_net_and_net_ensemble_fit_predict_save_load(tmp_path) -> None:
-    pytest.importorskip("torch", reason="PyTorch (optional extra train-net) is not installed")
     X, y = _hand_sequences(8)
     for method in ("net", "net-ensemble"):
         net = {"epochs": 40, "filters": 4, "batch_size": 8, "learning_rate": 5e-3}
@@ -244,12 +323,26 @@ def shrec_subset(tmp_path_factory, shrec17_root):
     return root
 
 
-def test_cli_train_net_without_torch_exits_naming_the_extra(shrec_subset, tmp_path, capsys, monkeypatch) -> None:
-    monkeypatch.setitem(sys.modules, "torch", None)
+def test_cli_trains_a_net_without_torch(shrec_subset, tmp_path, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "torch", None)   # the default install: NumPy trains the network
     assert main(["train", "dynamic", "--data", str(shrec_subset), "--format", "shrec17", "--method", "net",
-                 "-o", str(tmp_path / "net.zip")]) == 2
-    assert "handsyn[train-net]" in capsys.readouterr().err
-    assert not (tmp_path / "net.zip").exists()
+                 "-o", str(tmp_path / "net.zip")]) == 0
+    model = load_dynamic_model(tmp_path / "net.zip")
+    assert model.method == "net" and list(model.classes_) == ["5", "7", "8"]
+    assert model.classifier_.backend == "numpy" and model.classifier_.epochs == 60
+
+
+def test_numpy_training_on_real_shrec17_sequences() -> None:
+    """A short run on a small subset of ../shared/data (4 gestures, 6 subjects train, 3 others test): well above
+    chance (25 %) on people not in training (measured 86 %; temporal 94 % on the same split)."""
+    s = load_sequences(shared_path("shrec17"), "shrec17", classes=14)
+    keep = np.isin(s.labels, ["1", "5", "7", "9"])
+    subjects = np.unique(s.groups)
+    tr, te = keep & np.isin(s.groups, subjects[:6]), keep & np.isin(s.groups, subjects[6:9])
+    model = DynamicGestureModel("net", classifier_params={"epochs": 30, "filters": 8, "batch_size": 32})
+    model.fit([x for x, t in zip(s.sequences, tr) if t], s.labels[tr])
+    pred = model.predict([x for x, t in zip(s.sequences, te) if t], margin=0.0)[0]
+    assert np.mean(pred == s.labels[te]) >= 0.75
 
 
 def test_cli_predicts_with_a_net_model_without_torch(shrec_subset, tmp_path, monkeypatch) -> None:

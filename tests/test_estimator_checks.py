@@ -90,10 +90,10 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
 """Estimators whose tags make scikit-learn skip its data checks (``input_tags.two_d_array = False``)."""
 
 CHECKED_ELSEWHERE: dict[str, str] = {
-    "MotionNetClassifier": "fitting needs PyTorch (the optional extra train-net): the API checks run here, fit / "
-                           "predict / a seeded clone refit (to 1e-6) in tests/test_dynamic_motion_net.py with torch",
-    "NetEnsembleClassifier": "fitting needs PyTorch (the optional extra train-net): the API checks run here, fit / "
-                             "predict / save-load in tests/test_dynamic_motion_net.py with torch",
+    "MotionNetClassifier": "input is a list of pose sequences (T_i, 63): the API checks run here, fit / predict / a "
+                           "seeded clone refit (exact) in tests/test_dynamic_motion_net.py",
+    "NetEnsembleClassifier": "input is a list of pose sequences (T_i, 63): the API checks run here, fit / predict / "
+                             "save-load in tests/test_dynamic_motion_net.py",
 }
 """Exported estimators whose data checks are in another test file, and why (their API checks run here)."""
 

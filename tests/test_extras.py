@@ -139,8 +139,6 @@ def _cases(tmp: Path) -> list[tuple[str, list[str], list[str], str]]:
         ("hmmlearn", ["hmmlearn"], ["train", "dynamic", "--data", str(tmp / "none.csv"), "--format", "history",
                                     "--method", "hmm", "--backend", "hmmlearn", "-o", str(tmp / "m.zip")],
          "handsyn train dynamic --backend hmmlearn"),
-        ("train-net", ["torch"], ["train", "dynamic", "--data", str(tmp / "none.csv"), "--format", "history",
-                                  "--method", "net", "-o", str(tmp / "m.zip")], "handsyn train dynamic --method net"),
     ]
 
 

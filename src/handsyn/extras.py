@@ -52,7 +52,7 @@ EXTRAS: dict[str, Extra] = {
     "ray": Extra("landmarks on a Ray cluster: landmarks --ray", (("ray", "ray"),)),
     "hmmlearn": Extra("hmmlearn's HMM as the dynamic-gesture backend: train dynamic --backend hmmlearn",
                       (("hmmlearn", "hmmlearn"),)),
-    "train-net": Extra("training the temporal network (PyTorch): train dynamic --method net|net-ensemble",
+    "train-net": Extra("the optional PyTorch trainer of the temporal network: MotionNetClassifier(backend='torch')",
                        (("torch", "torch"),)),
 }
 

@@ -101,8 +101,7 @@ def _model_label_set(model: Any, name: str = "this model") -> str:
 
 def _train(args: argparse.Namespace) -> int:
     # options first: a bad value is reported before minutes of reading and training
-    require_for("handsyn train dynamic", *([("--backend hmmlearn", "hmmlearn")] if args.backend == "hmmlearn" else []),
-                *([(f"--method {args.method}", "train-net")] if str(args.method).startswith("net") else []))
+    require_for("handsyn train dynamic", *([("--backend hmmlearn", "hmmlearn")] if args.backend == "hmmlearn" else []))
     states = _int_option(args.states, "--states", 1, MAX_STATES)
     margin = _margin_option(args.margin)
     if states is not None and args.method is not None and not args.method.startswith("hmm"):
@@ -232,8 +231,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "speed, sampling rate, idle ends), temporal-ensemble otherwise (most accurate on "
                         "landmarks); temporal (faster to train), hmm (the thesis pipeline), hmm-global, "
                         "temporal-logreg, or net / net-ensemble (the compact temporal network alone or averaged "
-                        "with temporal-ensemble; most accurate on SHREC'17 landmarks; training needs the extra "
-                        "train-net, PyTorch; the model file runs with NumPy)")
+                        "with temporal-ensemble; most accurate on SHREC'17 landmarks; trained and run with NumPy)")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
     t.add_argument("--states", metavar="N", help=f"HMM states per gesture, 1..{MAX_STATES} (hmm methods only; "
                                                  "default: the method's)")

@@ -10,9 +10,9 @@ to the class scores. Every convolution and dense layer is followed by batch norm
 
 Training needs only NumPy (:mod:`.motion_net_numpy`, a hand-written backward pass, the default ``backend``);
 PyTorch (the optional extra ``train-net``, :mod:`.motion_net_train`) is an optional backend of the same network.
-Inference is NumPy either way: the trained weights are stored with batch normalisation folded into each layer (``W' = W * g / sqrt(v + eps)``,
-``b' = beta - m * g / sqrt(v + eps)``) and :func:`motion_net_forward` evaluates them with NumPy. Model files hold
-only JSON parameters and arrays (:mod:`handsyn.persist`).
+Inference is NumPy either way: the trained weights are stored with batch normalisation folded into each layer
+(``W' = W * g / sqrt(v + eps)``, ``b' = beta - m * g / sqrt(v + eps)``) and :func:`motion_net_forward` evaluates
+them with NumPy. Model files hold only JSON parameters and arrays (:mod:`handsyn.persist`).
 
 ``NetEnsembleClassifier`` averages the network's log-probabilities with those of the temporal-descriptor ensemble
 (shrinkage LDA + MLP, :class:`~handsyn.gestures.dynamic.temporal.TemporalFeatureClassifier`) on the same poses.

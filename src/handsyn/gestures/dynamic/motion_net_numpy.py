@@ -215,7 +215,8 @@ def forward_backward(params: dict[str, np.ndarray], pose: np.ndarray, jcd: np.nd
         for i, k in enumerate((1, 3, 1)):
             name = f"{branch}.{i}"
             cols = _shifted(h, k)
-            h, bn = _bn_act(cols @ params[f"{name}.w"], params[f"{name}.g"], params[f"{name}.beta"], name, stats, momentum)
+            h, bn = _bn_act(cols @ params[f"{name}.w"], params[f"{name}.g"], params[f"{name}.beta"], name, stats,
+                            momentum)
             drop = None
             if i < 2:
                 h, drop = _channel_dropout(h, 0.1, rng)
@@ -231,7 +232,8 @@ def forward_backward(params: dict[str, np.ndarray], pose: np.ndarray, jcd: np.nd
     for i in range(6):
         name = f"body.{i}"
         cols = _shifted(h, 3)
-        h, bn = _bn_act(cols @ params[f"{name}.w"], params[f"{name}.g"], params[f"{name}.beta"], name, stats, momentum)
+        h, bn = _bn_act(cols @ params[f"{name}.w"], params[f"{name}.g"], params[f"{name}.beta"], name, stats,
+                        momentum)
         pool = drop = None
         if i in (1, 3):
             h, pool = _pool(h)
@@ -246,7 +248,8 @@ def forward_backward(params: dict[str, np.ndarray], pose: np.ndarray, jcd: np.nd
         h = np.concatenate([h, (np.asarray(log_length, dt) - 4.0)[:, None]], axis=1)
     for name in ("head.0", "head.1"):
         x_in = h
-        h, bn = _bn_act(x_in @ params[f"{name}.w"], params[f"{name}.g"], params[f"{name}.beta"], name, stats, momentum)
+        h, bn = _bn_act(x_in @ params[f"{name}.w"], params[f"{name}.g"], params[f"{name}.beta"], name, stats,
+                        momentum)
         h, drop = _dropout(h, 0.5, rng)
         caches[name] = (x_in, bn, drop)
     z = h @ params["out.w"] + params["out.b"]
