@@ -16,8 +16,8 @@ records the git commit, whether the tree had local changes, and the date):
   thesis     the thesis protocol: 70 % train / 30 % test, 10 subject-disjoint rotations, six SHREC'17 gestures as
              the six assembly commands and the other eight as the garbage row, 10 % margin.
   startstop  the start/stop RBF SVM on keypoint.csv (Close = start), 70/30.
-  net        SHREC'17, the same subject-disjoint 5 folds, 14 and 28 classes: the net-ensemble method (needs the
-             optional extra train-net, PyTorch) and, from the same fitted models, each of its members alone (the
+  net        SHREC'17, the same subject-disjoint 5 folds, 14 and 28 classes: the net-ensemble method (NumPy
+             trainer) and, from the same fitted models, each of its members alone (the
              compact temporal network, method net; the temporal-ensemble LDA + MLP) and the geometric mean at other
              network weights (a sensitivity read on the test folds, not a choice). --net-epochs shortens training
              for a quick check.
@@ -27,7 +27,6 @@ files then hold only those methods).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import sys
 import time
@@ -327,10 +326,6 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     command = script_command([__file__, *(argv if argv is not None else sys.argv[1:])])
     for name in args.only or EXPERIMENTS:
-        if name == "net" and importlib.util.find_spec("torch") is None:
-            log("net: skipped, training the network needs PyTorch (pip install 'handsyn[train-net]'); "
-                f"{args.out / 'net.json'} is left as it was")
-            continue
         clear_outputs(args.out, name)
         started = provenance(command)   # the code as it was when the experiment started
         results: dict = {}

@@ -2,7 +2,7 @@
 
 Features F1-F5 (:mod:`.features`), the thesis HMM pipeline (:mod:`.quantize`, :mod:`.hmm`, :mod:`.hmm_classifier`),
 a temporal-descriptor alternative (:mod:`.temporal`, its shrinkage LDA :mod:`.lda`), normalised trajectory paths and their classifier (:mod:`.trajectory_path`, :mod:`.trajectory_classifier`), a compact temporal network
-(:mod:`.motion_net`, NumPy inference; training with PyTorch in :mod:`.motion_net_train`), the complete saved model (:mod:`.model`), the start/stop SVM
+(:mod:`.motion_net`, NumPy inference and training in :mod:`.motion_net_numpy`; PyTorch optional in :mod:`.motion_net_train`), the complete saved model (:mod:`.model`), the start/stop SVM
 (:mod:`.startstop`), the start/stop state machine (:mod:`.state_machine`; the threads that run it live in
 :mod:`handsyn.runtime.command_loop`) and evaluation tools
 (:mod:`.evaluation`).

@@ -20,7 +20,7 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
                    share and log extent) + LDA + MLP, with a planar member for 2-D input
                    (:class:`TrajectoryPathClassifier`; the palm-centre path of landmark sequences).
 ``"net"``          a compact DD-Net-style temporal network on normalised poses (:mod:`.motion_net`); landmarks only;
-                   training needs PyTorch (extra ``train-net``), inference is NumPy.
+                   trained and run with NumPy (PyTorch an optional trainer).
 ``"net-ensemble"`` the network and the temporal-ensemble's LDA + MLP, log-probabilities averaged.
 """
 from __future__ import annotations
@@ -94,7 +94,7 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
     # the trajectory-table default: normalised paths (trajectory_classifier.py), chosen subject-disjoint over clean
     # and stressed paths (benchmarks/bench_trajectory.py, docs/dynamic.md)
     "trajectory": (lambda kind, **kw: TrajectoryPathClassifier(**kw), "palm-path", "trajectory-path"),
-    # the compact temporal network (training needs the optional extra train-net; inference is NumPy)
+    # the compact temporal network (trained and run with NumPy; PyTorch an optional backend)
     "net": (lambda kind, **kw: _landmarks_only(kind, "net", MotionNetClassifier, kw), "pose", "pose"),
     "net-ensemble": (lambda kind, **kw: _landmarks_only(kind, "net-ensemble", NetEnsembleClassifier, kw),
                      "pose", "pose"),
