@@ -325,7 +325,10 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
     Parameters
     ----------
     net_weight : float
-        Weight of the network's log-probabilities (the temporal ensemble gets ``1 - net_weight``).
+        Weight of the network's log-probabilities (the temporal ensemble gets ``1 - net_weight``). 0.8: chosen on
+        SHREC'17 subject-disjoint folds, each test fold's weight from the other folds' out-of-fold accuracy (0.8 for
+        9 of the 10 folds of 14 and 28 classes; ``benchmarks/bench_motion_net_train.py``): 96.1 / 92.9 % against
+        95.5 / 91.7 % for the network alone and 95.5 / 91.0 % at 0.5.
     net_params, temporal_params : dict, optional
         Parameters of :class:`MotionNetClassifier` and :class:`TemporalFeatureClassifier` (default: the
         ``temporal-ensemble`` recipe for landmarks).
@@ -344,7 +347,7 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
     TEMPORAL_DEFAULTS = {"classifier": "lda+mlp", "alpha": 1.0, "hidden_layer_sizes": (256,), "max_iter": 300,
                          "n_keyframes": 4, "duration": True}
 
-    def __init__(self, net_weight: float = 0.5, net_params: dict[str, Any] | None = None,
+    def __init__(self, net_weight: float = 0.8, net_params: dict[str, Any] | None = None,
                  temporal_params: dict[str, Any] | None = None, margin: float = DEFAULT_MARGIN):
         self.net_weight = net_weight
         self.net_params = net_params
