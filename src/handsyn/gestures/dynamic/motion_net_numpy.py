@@ -13,8 +13,13 @@ Activations are kept as (batch, time, channels), float32 while training (float64
 weights (k * C, O). The returned weights have batch normalisation folded in, the layout
 :func:`~handsyn.gestures.dynamic.motion_net.motion_net_forward` reads.
 
-Measured here (2 shared cores, one BLAS thread, SHREC'17 1 568 training sequences, filters 16, 32 frames,
-batch 64): see ``benchmarks/bench_motion_net_train.py``.
+Why NumPy (measured 2026-12-25 on 2 shared cores, one thread, filters 16, 32 frames, batch 64): it adds no
+dependency and trains an epoch of SHREC'17's 1 568 training sequences in about 2.6 s at load 2-5 (2.5-4 min for
+60 epochs at load 6-11, ``benchmarks/bench_motion_net_train.py``). JAX 0.10.2 on CPU (in the registries; jax +
+jaxlib + ml_dtypes + opt_einsum: 89 MB to download, 383 MB installed, 30 s to install) ran the same forward +
+backward pass about 2x faster (94 against 192 ms a batch, same process, load 7) after a 27 s compilation per batch
+shape: not worth a 383 MB core dependency. PyTorch from the registries is the CUDA build (torch 2.14.1 554 MB plus
+about 2.4 GB of nvidia-* and triton wheels); the CPU-only index is not served, so it stays the optional extra.
 """
 from __future__ import annotations
 
