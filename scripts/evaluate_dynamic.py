@@ -224,7 +224,7 @@ def _net_classes(data: Path, out: Path, classes: int, net_epochs: list[int]) -> 
         cols = np.searchsorted(cv.classes, m.classes_)
         log_net[np.ix_(te, cols)] = m.classifier_.net_.predict_log_proba(X)
         log_temporal[np.ix_(te, cols)] = np.log(np.clip(
-            m.classifier_.temporal_.predict_proba(m.classifier_._temporal_features(X)), 1e-12, None))
+            m.classifier_.temporal_.predict_proba(m.classifier_.temporal_features(X)), 1e-12, None))
     members = {"net-ensemble": cv.proba, "net": np.exp(log_net), "temporal-ensemble member": np.exp(log_temporal)}
     for name, proba in members.items():
         pred = cv.classes[proba.argmax(1)]

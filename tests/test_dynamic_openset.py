@@ -228,3 +228,27 @@ def test_command_loop_issues_no_command_for_an_untaught_motion(real, tmp_path, c
         else:
             assert detected == want
             assert [e["kind"] for e in events].count("GARBAGE") == 1
+
+
+def test_net_ensemble_rejects_with_its_temporal_members_lda_without_refitting_the_network(tmp_path):
+    """The net ensemble's novelty is the distance in its temporal member's LDA (and palm-path LDA) spaces: the
+    calibration refits only that LDA per held-out subject, the stored point survives the model file, and the
+    ensemble's scores equal those of the same LDA scorer applied to the member alone."""
+    from handsyn.gestures.dynamic.openset import distance_member, member_features
+
+    s = read_shrec17(FIX)
+    m = DynamicGestureModel("net-ensemble", classifier_params={"net_params": {"epochs": 2}}).fit(
+        [x.landmarks for x in s], [x.label14 for x in s], groups=[x.subject for x in s])
+    r = m.rejection_
+    assert r["score"] == "distance" and r["calibration"] == "subjects" and math.isfinite(r["threshold"])
+    assert m.scorer_.path_lda is not None
+    member = distance_member(m.classifier_)
+    assert member is m.classifier_.temporal_
+    seqs = [x.landmarks for x in s]
+    X = m._features(seqs, None)
+    direct = m.scorer_(member, member_features(m.classifier_, X), paths=m._paths(m.scorer_, seqs))
+    assert np.allclose(m.novelty([x.landmarks for x in s]), direct)
+    m.save(tmp_path / "net.zip")
+    back = DynamicGestureModel.load(tmp_path / "net.zip")
+    assert back.rejection_["threshold"] == r["threshold"]
+    assert np.allclose(back.novelty([x.landmarks for x in s]), m.novelty([x.landmarks for x in s]))

@@ -134,7 +134,7 @@ def _train(args: argparse.Namespace) -> int:
         raise InputError(f"{args.data}: no labels to train on (a landmark table needs a 'label' column)")
     params: dict[str, Any] = {}
     if args.method is None:   # measured defaults: normalised paths for trajectories (docs/dynamic.md)
-        args.method = "trajectory" if data.input_kind == "trajectory" else "temporal-ensemble"
+        args.method = "trajectory" if data.input_kind == "trajectory" else "net-ensemble"
         if states is not None:
             raise InputError(f"--states sets the HMM states per gesture; the default method here, "
                              f"{args.method!r}, has no HMM (add --method hmm or hmm-global)")
@@ -273,10 +273,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("-o", "--output", required=True, help="model file to write (.zip)")
     t.add_argument("--method", choices=tuple(METHODS),
                    help="default: trajectory for --format trajectory/history (normalised paths: robust to size, "
-                        "speed, sampling rate, idle ends), temporal-ensemble otherwise (most accurate on "
-                        "landmarks); temporal (faster to train), hmm (the thesis pipeline), hmm-global, "
-                        "temporal-logreg, or net / net-ensemble (the compact temporal network alone or averaged "
-                        "with temporal-ensemble; most accurate on SHREC'17 landmarks; trained and run with NumPy)")
+                        "speed, sampling rate, idle ends), net-ensemble otherwise (the compact temporal network "
+                        "averaged with temporal-ensemble, trained and run with NumPy: most accurate on SHREC'17 "
+                        "landmarks, ~5x slower to train); temporal-ensemble, temporal (faster to train), net, "
+                        "hmm (the thesis pipeline), hmm-global, temporal-logreg")
     t.add_argument("--backend", default="own", choices=("own", "hmmlearn"), help="HMM implementation")
     t.add_argument("--states", metavar="N", help=f"HMM states per gesture, 1..{MAX_STATES} (hmm methods only; "
                                                  "default: the method's)")

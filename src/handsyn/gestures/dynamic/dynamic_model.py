@@ -50,8 +50,8 @@ from handsyn.gestures.dynamic.features import (joint_features, path_distance_fea
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORES, NoveltyScorer,
-                                              calibrate_threshold, check_threshold, fit_scorer, lda_member,
-                                              palm_path_descriptors, score_kind)
+                                              calibrate_threshold, check_threshold, distance_member, fit_scorer,
+                                              lda_member, member_features, palm_path_descriptors, score_kind)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist import load_model, save_model
@@ -118,7 +118,7 @@ CLASSIFIER_CLASSES: dict[str, type] = {"net": MotionNetClassifier, "net-ensemble
 def _landmarks_only(kind: str, method: str, cls: type, params: dict[str, Any]) -> Any:
     if kind != "landmarks":
         raise InputError(f"the {method!r} method reads hand landmark sequences, not {kind} input; use "
-                         f"'temporal-ensemble' for trajectories")
+                         f"'trajectory' (the trajectory default) or 'temporal-ensemble' for trajectories")
     return cls(**params)
 
 
@@ -174,7 +174,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
 
     _input_kind = "sequences"  # a list of raw sequences (T, 21, 3) or (T, 2)
 
-    def __init__(self, method: str = "temporal-ensemble", features: str | None = None,
+    def __init__(self, method: str = "net-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None, rejection: str = "auto",
                  reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None):
@@ -234,8 +234,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             return None
         kind = score_kind(self.classifier_) if self.rejection == "auto" else self.rejection
         if kind == "distance" and score_kind(self.classifier_) != "distance":
-            raise InputError(f"rejection 'distance' needs a temporal method with an LDA (temporal, "
-                             f"temporal-ensemble), not {self.method!r}; use 'certainty'")
+            raise InputError(f"rejection 'distance' needs a method with an LDA (temporal, temporal-ensemble, "
+                             f"net-ensemble), not {self.method!r}; use 'certainty'")
         return kind
 
     def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], ids: Sequence[str] | None = None,
@@ -291,10 +291,14 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
                 self.scorer_ = fit_scorer(self.classifier_, X, y, known, paths) if kind == "distance" else \
                     NoveltyScorer("certainty", known)
                 clf = self.classifier_
-                make = (lambda: lda_member(clf)) if kind == "distance" else self._new_classifier
                 folds = self.calibration_folds or (10 if kind == "distance" else 3)
-                point = calibrate_threshold(make, X, y, g, known, float(self.reject_target), int(folds),
-                                            fallback=(self.classifier_, self.scorer_), paths=paths)
+                if kind == "distance":   # refit only the LDA (a net ensemble's temporal member: no network)
+                    point = calibrate_threshold(lambda: lda_member(clf), member_features(clf, X), y, g, known,
+                                                float(self.reject_target), int(folds),
+                                                fallback=(distance_member(clf), self.scorer_), paths=paths)
+                else:
+                    point = calibrate_threshold(self._new_classifier, X, y, g, known, float(self.reject_target),
+                                                int(folds), fallback=(clf, self.scorer_), paths=paths)
                 self.rejection_ = {"score": kind, **point}
         self.classes_ = self.classifier_.classes_
         return self
@@ -446,7 +450,7 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
         return dict(spec), NoveltyScorer("certainty", known)
     if score_kind(clf) != "distance":
         raise bad("rejection.score", "is 'distance' but the classifier has no LDA to measure it in")
-    dims = [clf.coef_.shape[0]]
+    dims = [distance_member(clf).coef_.shape[0]]
     path_lda = None
     if "openset.path.coef" in arrays:
         path_lda = {}

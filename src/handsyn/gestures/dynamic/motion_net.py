@@ -356,8 +356,9 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
         self.margin = margin
 
     @staticmethod
-    def _temporal_features(X: Sequence[np.ndarray]) -> list[np.ndarray]:
-        # the path + distance features are invariant to the pose normalisation (translation, hand-length scale)
+    def temporal_features(X: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """The temporal member's path + distance feature sequences (list of (T, 168)) of pose sequences (list of
+        (T, 63)); invariant to the pose normalisation (translation, hand-length scale)."""
         return [path_distance_features(x.reshape(len(x), N_LANDMARKS, 3)) for x in X]
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[Any]) -> "NetEnsembleClassifier":
@@ -368,7 +369,7 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
             require_torch()   # before the temporal member's minutes of training
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
         self.temporal_ = TemporalFeatureClassifier(**{**self.TEMPORAL_DEFAULTS, **(self.temporal_params or {})})
-        self.temporal_.fit(self._temporal_features(X), y)
+        self.temporal_.fit(self.temporal_features(X), y)
         self.net_ = MotionNetClassifier(**(self.net_params or {})).fit(X, y)
         if not np.array_equal(self.net_.classes_, self.temporal_.classes_):
             raise InputError("internal: the ensemble members' class orders differ")  # both sort the labels
@@ -380,7 +381,7 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
         """Class probabilities (n, M) in :attr:`classes_` order."""
         check_is_fitted(self, "net_")
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
-        log_t = np.log(np.clip(self.temporal_.predict_proba(self._temporal_features(X)), 1e-12, None))
+        log_t = np.log(np.clip(self.temporal_.predict_proba(self.temporal_features(X)), 1e-12, None))
         z = self.net_weight * self.net_.predict_log_proba(X) + (1 - self.net_weight) * log_t
         return np.exp(_log_softmax(z))
 

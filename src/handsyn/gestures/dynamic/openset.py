@@ -4,7 +4,8 @@ The margin rule (:mod:`.decision`) only rejects a sequence whose two best gestur
 usually lands confidently on one taught gesture. This module adds a *novelty score* in the classifier's own feature
 space and a threshold on it chosen without any example of what to reject:
 
-``"distance"`` (temporal methods with an LDA: ``temporal``, ``temporal-ensemble``)
+``"distance"`` (methods with an LDA: ``temporal``, ``temporal-ensemble``, and ``net-ensemble`` through its
+temporal member, so the network needs no refit to calibrate)
     the log Mahalanobis distance to the nearest taught-gesture mean (one covariance shared by the classes,
     Ledoit-Wolf shrunk) in the LDA's discriminant space, plus (landmark input) the same in the discriminant space
     of a second LDA on the normalised palm path (:func:`palm_path_descriptors`): the two spaces see different
@@ -42,6 +43,7 @@ from handsyn.gestures.dynamic.trajectory_classifier import palm_path
 from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
 
 __all__ = ["SCORES", "DEFAULT_TARGET", "PATH_LENGTH", "NoveltyScorer", "feature_spaces", "fit_scorer",
+           "distance_member", "member_features",
            "calibrate_threshold", "inner_folds", "check_threshold", "palm_path_descriptors"]
 
 SCORES = ("distance", "certainty")
@@ -76,23 +78,39 @@ def _ledoit_wolf_precision(R: np.ndarray) -> np.ndarray:
     return LedoitWolf(assume_centered=True).fit(R).precision_
 
 
+def distance_member(clf: Any) -> Any:
+    """The classifier whose LDA the ``"distance"`` score reads: ``clf`` itself (temporal methods), or the temporal
+    member of a net ensemble (``net-ensemble``), which reads its own path + distance features of the poses."""
+    inner = getattr(clf, "temporal_", None)
+    return inner if inner is not None and hasattr(clf, "net_") else clf
+
+
+def member_features(clf: Any, X: Sequence[np.ndarray]) -> Sequence[np.ndarray]:
+    """The feature sequences :func:`distance_member` of ``clf`` reads, from the sequences ``clf`` reads."""
+    return clf.temporal_features(X) if distance_member(clf) is not clf else X
+
+
 def feature_spaces(clf: Any, X: Sequence[np.ndarray]) -> list[np.ndarray]:
     """The representations of feature sequences the ``"distance"`` score reads: the LDA's discriminant values
     (n, d), d = classes - 1 (1 for two classes)."""
-    Ds = (clf.descriptors(X, clf.n_features_in_) - clf.scale_mean_) / clf.scale_scale_
-    return [Ds @ clf.coef_.T]
+    m, X = distance_member(clf), member_features(clf, X)
+    Ds = (m.descriptors(X, m.n_features_in_) - m.scale_mean_) / m.scale_scale_
+    return [Ds @ m.coef_.T]
 
 
 def lda_member(clf: Any) -> Any:
-    """A fresh LDA-only temporal classifier with ``clf``'s descriptor: what the ``"distance"`` score needs refit
-    (the same standardiser and shrinkage LDA the ensemble's LDA member is fitted with)."""
-    return TemporalFeatureClassifier(n_resample=clf.n_resample, n_keyframes=clf.n_keyframes, classifier="lda",
-                                     duration=clf.duration)
+    """A fresh LDA-only temporal classifier with the descriptor of ``clf``'s :func:`distance_member`: what the
+    ``"distance"`` score needs refit (the same standardiser and shrinkage LDA the LDA member is fitted with)."""
+    m = distance_member(clf)
+    return TemporalFeatureClassifier(n_resample=m.n_resample, n_keyframes=m.n_keyframes, classifier="lda",
+                                     duration=m.duration)
 
 
 def score_kind(clf: Any) -> str:
-    """``"distance"`` where the classifier has an LDA member (temporal methods), else ``"certainty"``."""
-    return "distance" if getattr(clf, "classifier", None) in ("lda", "lda+mlp") and hasattr(clf, "coef_") \
+    """``"distance"`` where the classifier has an LDA member (temporal methods, the net ensemble's temporal
+    member), else ``"certainty"``."""
+    m = distance_member(clf)
+    return "distance" if getattr(m, "classifier", None) in ("lda", "lda+mlp") and hasattr(m, "coef_") \
         else "certainty"
 
 
