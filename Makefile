@@ -143,9 +143,6 @@ results-body: setup
 	    --command "python $(BODY_BENCH); python $(BODY_BENCH_LIVE)" $(BODY_OUT)/bench_body.csv $(BODY_OUT)/bench_body_live.csv
 
 results-dynamic: setup
-	@$(BIN)/python -c "import torch" 2>/dev/null || [ -n "$(DYNAMIC_ONLY)" ] || { echo "make $@: the net \
-	experiment needs PyTorch: $(BIN)/python -m pip install -e '.[train-net]' (or run the other experiments only, \
-	e.g. make $@ DYNAMIC_ONLY='shrec features backends history thesis startstop'); nothing was deleted" >&2; exit 2; }
 	$(if $(DYNAMIC_ONLY),,rm -rf docs/results/dynamic)
 	$(RUN) scripts/evaluate_dynamic.py --data $(SHARED_DATA) --out docs/results/dynamic \
 	    $(if $(DYNAMIC_ONLY),--only $(DYNAMIC_ONLY))
