@@ -120,7 +120,8 @@ def test_certainty_score_for_other_methods(fixture_model):
     m = DynamicGestureModel("temporal-logreg").fit(X, [x.label14 for x in s], groups=[x.subject for x in s])
     assert m.rejection_["score"] == "certainty" and 0.0 <= m.threshold <= 1.0
     assert ((m.novelty(X) >= 0) & (m.novelty(X) <= 1)).all()
-    with pytest.raises(InputError, match="rejection 'distance' needs a method with an LDA \(temporal, temporal-ensemble, net-ensemble\)"):
+    with pytest.raises(InputError, match=r"rejection 'distance' needs a method with an LDA \(temporal, "
+                                         r"temporal-ensemble, net-ensemble\)"):
         DynamicGestureModel("temporal-logreg", rejection="distance").fit(X, [x.label14 for x in s])
     for bad, msg in ((dict(rejection="open"), "unknown rejection"), (dict(reject_target=1.0), "reject_target"),
                      (dict(calibration_folds=1), "calibration_folds")):
