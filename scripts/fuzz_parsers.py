@@ -135,6 +135,12 @@ def build_corpus(work: Path) -> dict[str, Any]:
     dl.save(seeds / "dyn_landmarks.hsm")
     c["dyn-landmarks"] = str(seeds / "dyn_landmarks.hsm")
     c["model-dynamic"].append(c["dyn-landmarks"])
+    # the landmark default (net-ensemble: a network, a temporal member and the open-set arrays), briefly trained
+    net = DynamicGestureModel("net-ensemble", classifier_params={
+        "net_params": {"epochs": 2}, "temporal_params": {"hidden_layer_sizes": (16,), "max_iter": 50}})
+    net.fit(data.sequences, data.labels)
+    net.save(seeds / "dyn_net_ensemble.hsm")
+    c["model-dynamic"].append(str(seeds / "dyn_net_ensemble.hsm"))
     # start/stop SVM on 3-D asl letters ("A" = start)
     from handsyn.datasets.landmark_table import landmarks_array
     lm = landmarks_array(asl)
