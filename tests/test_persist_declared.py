@@ -1,6 +1,6 @@
 """The generic declared persistence (handsyn.persist.declared) and the classes on it: StartStopSVM, PLSControlLaw,
-GestureLibrary. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
-hand-written savers) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
+GestureLibrary, EmgGestureClassifier. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
+hand-written savers; emg_v2.hsm and the others of make_v2_fixtures.py) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
 missing, unknown extra) is one ModelFileError naming file and key; nothing is ever unpickled."""
 from __future__ import annotations
 
@@ -17,6 +17,8 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from handsyn.datasets.landmark_table import landmarks_array
+from handsyn.emg import list_emg_files, read_3dc_file
+from handsyn.emg.recognizer import EMG_SCHEMA, EmgGestureClassifier
 from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.startstop import STARTSTOP_SCHEMA, StartStopSVM
 from handsyn.persist.declared import (REQUIRED, Array, Estimator, Nested, Param, Schema, Value, load_declared, number,
@@ -29,6 +31,16 @@ from handsyn.synergies.reconstruct import SparseSynergyReconstructor
 FIX = Path(__file__).parent / "fixtures"
 MODELS = FIX / "models"
 EXPECTED = np.load(MODELS / "v1_expected.npz")
+EXPECTED2 = np.load(MODELS / "v2_expected.npz")
+
+
+def _emg_recs(part: str) -> list:
+    return [read_3dc_file(i.path) for i in list_emg_files(FIX / "emg" / "3dc" / part, "3dc")]
+
+
+def _emg_decisions(clf: EmgGestureClassifier) -> tuple[np.ndarray, np.ndarray]:
+    out = [clf.predict_recording(r) for r in _emg_recs("test")]
+    return np.concatenate([o[1] for o in out]), np.concatenate([o[2] for o in out])
 
 
 # -- real models of the three classes ---------------------------------------------------------------------------
@@ -96,6 +108,23 @@ def test_files_of_the_hand_written_savers_still_load_and_predict_the_same():
     assert list(lib.entries) == ["A", "B"] and lib.reconstructor.n_joints == 11
 
 
+def test_emg_classifier_round_trips_and_its_hand_written_v2_file_loads(tmp_path):
+    old = EmgGestureClassifier.load(MODELS / "emg_v2.hsm")
+    pred, score = _emg_decisions(old)
+    np.testing.assert_array_equal(pred, EXPECTED2["emg_pred"])
+    np.testing.assert_array_equal(score, EXPECTED2["emg_score"])
+    assert old.channel_shift == 2 and old.feature_set == "td4" and old.model_ == "slda"
+    assert old.metadata["note"].startswith("written by EmgGestureClassifier.save")
+    back = EmgGestureClassifier.load(old.save(tmp_path / "again.hsm", metadata={"p": 1}))
+    np.testing.assert_array_equal(_emg_decisions(back)[1], score)
+    np.testing.assert_array_equal(back.channel_profile_, old.channel_profile_)
+    assert back.get_params() == old.get_params() and back.metadata == {"p": 1}
+    clf = EmgGestureClassifier(model="logreg").fit(_emg_recs("train"))   # a fresh fit, another classifier
+    back = EmgGestureClassifier.load(clf.save(tmp_path / "logreg.hsm"))
+    for a, b in zip(_emg_decisions(back), _emg_decisions(clf)):
+        np.testing.assert_array_equal(a, b)
+
+
 # -- damage to each kind of stored key ---------------------------------------------------------------------------
 def _members(p: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(p) as zf:
@@ -129,7 +158,9 @@ def _parts(p: Path) -> tuple[dict[str, bytes], dict, dict[str, np.ndarray]]:
 
 
 CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCHEMA, PLSControlLaw,
-         MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn")]
+         MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn"),
+         (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm")]
+IDS = ["startstop", "pls", "synergy", "emg"]
 
 
 def _array_keys(schema: Schema) -> list[str]:
@@ -152,7 +183,7 @@ def _with_default(schema: Schema) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("schema, cls, src", CASES, ids=["startstop", "pls", "synergy"])
+@pytest.mark.parametrize("schema, cls, src", CASES, ids=IDS)
 def test_every_array_of_wrong_dtype_rank_or_missing_names_file_and_key(tmp_path, schema, cls, src):
     members, params, arrays = _parts(src)
     for key in _array_keys(schema):
@@ -173,7 +204,7 @@ def test_every_array_of_wrong_dtype_rank_or_missing_names_file_and_key(tmp_path,
 _WRONG = {"str": "x" * 5, "list": [[1]], "number": -3.5, "object": {"a": 1}}
 
 
-@pytest.mark.parametrize("schema, cls, src", CASES, ids=["startstop", "pls", "synergy"])
+@pytest.mark.parametrize("schema, cls, src", CASES, ids=IDS)
 def test_every_json_key_of_wrong_type_missing_or_unknown_names_file_and_key(tmp_path, schema, cls, src):
     members, params, arrays = _parts(src)
     for key in _json_keys(schema):
@@ -194,7 +225,8 @@ def test_every_json_key_of_wrong_type_missing_or_unknown_names_file_and_key(tmp_
                 except ModelFileError as exc:
                     assert str(exc).startswith(f"{p}: "), str(exc)
                 continue
-            with pytest.raises(ModelFileError, match=rf"{p.name}: malformed {schema.kind} file \('{key}' "):
+            # file and key named: the generic words, or a class's own (EMG's channel_shift, classes keep their old messages)
+            with pytest.raises(ModelFileError, match=rf"{p.name}: (malformed {schema.kind} file \()?'?{key}'? "):
                 cls.load(p)
     for extra in ("unknown_key", "coef_"):
         p = _write(tmp_path / f"extra{src.suffix}", members, {**params, extra: 1}, arrays)

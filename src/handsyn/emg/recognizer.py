@@ -36,11 +36,12 @@ from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, t
 from handsyn.emg.filters import CausalFilter, butter_sos
 from handsyn.emg.quality import check_channels
 from handsyn.emg.readers import EmgRecording
-from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.estimators import ShapedInputMixin
-from handsyn.persist import export_estimator, import_estimator, load_model, save_model
+from handsyn.persist.declared import (KIND_VERSION, Array, Estimator, Param, Schema, Value, json_object,
+                                     load_declared, names, number, optional, save_declared, text)
 
-__all__ = ["EMG_MODELS", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model", "resolve_emg_model"]
+__all__ = ["EMG_MODELS", "EMG_SCHEMA", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model", "resolve_emg_model"]
 
 MODEL_KIND = "emg-gesture-classifier"
 MODEL_VERSION = 2          # 2: channel_profile array, resolved_model and channel_shift parameters
@@ -378,87 +379,106 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     # -- persistence --------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-        """Write the fitted model to a pickle-free model file (atomic)."""
+        """Write the fitted model to a pickle-free model file (atomic; layout :data:`EMG_SCHEMA`)."""
         check_is_fitted(self, "pipeline_")
-        spec, arrays = export_estimator(self.pipeline_, "pipeline")
-        arrays["deadzone"] = self.deadzone_
-        if self.channel_profile_ is not None:
-            arrays["channel_profile"] = self.channel_profile_
-        params = {**self.get_params(), "rate_hz": self.rate_hz_, "n_channels": self.n_channels_,
-                  "resolved_model": self.model_,
-                  "channel_names": list(self.channel_names_), "classes": [int(c) for c in self.classes_],
-                  "pipeline": spec, "metadata": dict(metadata or {})}
-        return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
+        if self.channel_profile_ is None:
+            raise InputError("this model has no channel profile (read from a version-1 file); retrain it to save "
+                             "it as a version-2 model")
+        return save_declared(self, path, EMG_SCHEMA, metadata=dict(metadata or {}),
+                             classes=[int(c) for c in self.classes_])
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> EmgGestureClassifier:
         """Read a model written by :meth:`save`, checking that its parts agree with each other."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, MODEL_VERSION))
-        p = m.params
-        v1 = m.kind_version == 1  # before channel alignment: no channel_shift / resolved_model / channel_profile
-        try:
-            obj = cls(**{k: (0 if v1 and k == "channel_shift" else p[k]) for k in cls().get_params()})
-            if obj.feature_set not in FEATURE_SETS or obj.model not in EMG_MODELS:
-                raise ValueError(f"unknown feature set {obj.feature_set!r} or model {obj.model!r}")
-            obj.model_ = obj.model if v1 else p["resolved_model"]
-            if obj.model_ not in EMG_MODELS or obj.model_ == "auto" or (
-                    obj.model != "auto" and obj.model_ != obj.model) or (
-                    obj.model == "auto" and obj.model_ not in ("lda", "slda")):
-                raise ModelFileError(f"{path}: resolved_model {excerpt(obj.model_)} does not fit model "
-                                     f"{obj.model!r}")
-            obj.rate_hz_ = float(p["rate_hz"])
-            window_ms, step_ms = float(obj.window_ms), float(obj.step_ms)
-            if not (np.isfinite(obj.rate_hz_) and 0 < obj.rate_hz_ <= MAX_MODEL_RATE_HZ):
-                raise ValueError(f"rate_hz {obj.rate_hz_!r} is not a sampling rate in (0, {MAX_MODEL_RATE_HZ:g}] Hz")
-            if not (np.isfinite(window_ms) and 0 < window_ms <= MAX_MODEL_WINDOW_MS
-                    and np.isfinite(step_ms) and 0 < step_ms <= window_ms):
-                raise ValueError(f"window {window_ms!r} ms / step {step_ms!r} ms are not 0 < step <= window <= "
-                                 f"{MAX_MODEL_WINDOW_MS:g} ms")
-            obj.n_channels_ = int(p["n_channels"])
-            obj.channel_names_ = tuple(str(c) for c in p["channel_names"])
-            obj.window_ = int(round(window_ms * obj.rate_hz_ / 1000.0))
-            obj.step_ = max(int(round(step_ms * obj.rate_hz_ / 1000.0)), 1)
-            obj.deadzone_ = np.asarray(m.arrays["deadzone"], dtype=float)
-            shift = obj.channel_shift
-            if isinstance(shift, bool) or not isinstance(shift, int) or not 0 <= shift < max(obj.n_channels_, 1):
-                raise ModelFileError(f"{path}: channel_shift {excerpt(shift)} is not an integer in "
-                                     f"[0, n_channels = {obj.n_channels_})")
-            if v1:
-                obj.channel_profile_ = None
-            else:
-                if "channel_profile" not in m.arrays:
-                    raise ModelFileError(f"{path}: channel_profile array is missing")
-                prof = np.asarray(m.arrays["channel_profile"], dtype=float)
-                if prof.shape != (obj.n_channels_,) or not np.isfinite(prof).all():
-                    raise ModelFileError(f"{path}: channel_profile must be {obj.n_channels_} finite values, got "
-                                         f"shape {prof.shape}")
-                obj.channel_profile_ = prof
-            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
-            est = obj.pipeline_.steps[-1][1]
-            solver = {"lda": "svd", "slda": "lsqr"}.get(obj.model_)
-            if solver is not None and getattr(est, "solver", None) != solver:
-                raise ModelFileError(f"{path}: resolved_model {obj.model_!r} but the stored pipeline's classifier "
-                                     f"is {type(est).__name__} (solver {getattr(est, 'solver', None)!r})")
-            obj._linear = _linear_form(obj.pipeline_)
-            obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
-            obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
-            obj.metadata = dict(p.get("metadata") or {})
-            stored = p["classes"]
-            if not (isinstance(stored, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in stored)):
-                raise ValueError(f"classes must be a list of integers, got {excerpt(stored)}")
-        except ModelFileError:
-            raise
-        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
-            raise ModelFileError(f"{path}: corrupt EMG gesture model ({type(exc).__name__}: "
-                                 f"{shorten(str(exc))})") from None
-        expected = len(feature_names(obj.feature_set, obj.channel_names_))
-        if (obj.window_ < 2 or obj.n_channels_ != len(obj.channel_names_)
-                or obj.deadzone_.shape != (obj.n_channels_,) or not np.isfinite(obj.deadzone_).all()
-                or obj.n_features_in_ != expected or obj.classes_.tolist() != stored):
-            raise ModelFileError(f"{path}: EMG gesture model is inconsistent (rate {obj.rate_hz_:g} Hz, window "
-                                 f"{obj.window_} samples, {obj.n_channels_} channels, {obj.n_features_in_} features, "
-                                 f"expected {expected})")
-        return obj
+        return load_declared(path, EMG_SCHEMA)
+
+
+def _any(v: Any) -> Any:
+    """A JSON value checked by :func:`_build_emg` (which keeps the messages of the hand-written loader)."""
+    return v
+
+
+def _build_emg(v: dict[str, Any]) -> EmgGestureClassifier:
+    """The classifier from a model file's checked values: the cross-field checks and the derived state."""
+    v1 = v[KIND_VERSION] == 1  # before channel alignment: no channel_shift / resolved_model / channel_profile
+    obj = EmgGestureClassifier(**{k: v[k] for k in EmgGestureClassifier().get_params()})
+    obj.model_ = obj.model if v1 else v["model_"]
+    if obj.model_ is None:
+        raise ModelFileError(f"malformed {MODEL_KIND} file ('resolved_model' is missing)")
+    if obj.model_ not in EMG_MODELS or obj.model_ == "auto" or (
+            obj.model != "auto" and obj.model_ != obj.model) or (
+            obj.model == "auto" and obj.model_ not in ("lda", "slda")):
+        raise ModelFileError(f"resolved_model {excerpt(obj.model_)} does not fit model {obj.model!r}")
+    obj.rate_hz_ = v["rate_hz_"]
+    window_ms, step_ms = float(obj.window_ms), float(obj.step_ms)
+    if not 0 < obj.rate_hz_ <= MAX_MODEL_RATE_HZ:
+        raise ValueError(f"rate_hz {obj.rate_hz_!r} is not a sampling rate in (0, {MAX_MODEL_RATE_HZ:g}] Hz")
+    if not (0 < window_ms <= MAX_MODEL_WINDOW_MS and 0 < step_ms <= window_ms):
+        raise ValueError(f"window {window_ms!r} ms / step {step_ms!r} ms are not 0 < step <= window <= "
+                         f"{MAX_MODEL_WINDOW_MS:g} ms")
+    obj.n_channels_ = v["n_channels_"]
+    obj.channel_names_ = v["channel_names_"]
+    obj.window_ = int(round(window_ms * obj.rate_hz_ / 1000.0))
+    obj.step_ = max(int(round(step_ms * obj.rate_hz_ / 1000.0)), 1)
+    obj.deadzone_ = v["deadzone_"]
+    shift = obj.channel_shift
+    if isinstance(shift, bool) or not isinstance(shift, int) or not 0 <= shift < max(obj.n_channels_, 1):
+        raise ModelFileError(f"channel_shift {excerpt(shift)} is not an integer in [0, n_channels = "
+                             f"{obj.n_channels_})")
+    prof = None if v1 else v["channel_profile_"]
+    if not v1:
+        if prof is None:
+            raise ModelFileError("channel_profile array is missing (no array 'channel_profile')")
+        if prof.shape != (obj.n_channels_,):
+            raise ModelFileError(f"channel_profile must be {obj.n_channels_} finite values, got shape {prof.shape}")
+    obj.channel_profile_ = prof
+    obj.pipeline_ = v["pipeline_"]
+    est = obj.pipeline_.steps[-1][1]
+    solver = {"lda": "svd", "slda": "lsqr"}.get(obj.model_)
+    if solver is not None and getattr(est, "solver", None) != solver:
+        raise ModelFileError(f"resolved_model {obj.model_!r} but the stored pipeline's classifier is "
+                             f"{type(est).__name__} (solver {getattr(est, 'solver', None)!r})")
+    obj._linear = _linear_form(obj.pipeline_)
+    obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
+    try:
+        obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
+    except AttributeError as exc:
+        raise ValueError(f"the stored pipeline's first step has no n_features_in_ ({exc})") from None
+    obj.metadata = v["metadata"]
+    stored = v["classes"]
+    if not (isinstance(stored, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in stored)):
+        raise ValueError(f"classes must be a list of integers, got {excerpt(stored)}")
+    expected = len(feature_names(obj.feature_set, obj.channel_names_))
+    if (obj.window_ < 2 or obj.n_channels_ != len(obj.channel_names_) or obj.deadzone_.shape != (obj.n_channels_,)
+            or obj.n_features_in_ != expected or obj.classes_.tolist() != stored):
+        raise ModelFileError(f"EMG gesture model is inconsistent (rate {obj.rate_hz_:g} Hz, window {obj.window_} "
+                             f"samples, {obj.n_channels_} channels, {obj.n_features_in_} features, expected "
+                             f"{expected})")
+    return obj
+
+
+#: The EMG model file (kind ``emg-gesture-classifier``; version 1 lacks channel_shift, resolved_model and the
+#: channel_profile array): the constructor parameters, the training rate and channels, the resolved model, the
+#: class list, the standardised classifier pipeline, the dead zone and channel profile.
+EMG_SCHEMA = Schema(EmgGestureClassifier, MODEL_KIND, MODEL_VERSION, (
+    Param("window_ms", number()),
+    Param("step_ms", number()),
+    Param("feature_set", text(*FEATURE_SETS)),
+    Param("model", text(*EMG_MODELS)),
+    Param("highpass_hz", number(positive=True)),
+    Param("deadzone", number(low=0)),
+    Param("random_state", optional(number(integer=True))),
+    Param("channel_shift", _any, default=0),
+    Value("rate_hz_", number()),
+    Value("n_channels_", number(integer=True, low=1)),
+    Value("channel_names_", names(as_tuple=True)),
+    Value("model_", text(), key="resolved_model", default=None),
+    Value(None, _any, key="classes"),
+    Value(None, json_object(), key="metadata", default={}),
+    Array("deadzone_", "f", 1),
+    Array("channel_profile_", "f", 1, default=None),
+    Estimator("pipeline_", key="pipeline"),
+), versions=(1, MODEL_VERSION), build=_build_emg)
 
 
 class EmgWindowStream:

@@ -39,7 +39,7 @@ from handsyn.persist.model_file import load_model, save_model
 from handsyn.persist.sklearn_state import export_estimator, import_estimator
 
 __all__ = ["Schema", "Param", "Value", "Array", "Estimator", "Nested", "save_declared", "load_declared",
-           "REQUIRED", "number", "text", "flag", "names", "json_object", "any_of", "optional", "list_of"]
+           "REQUIRED", "KIND_VERSION", "number", "text", "flag", "names", "json_object", "any_of", "optional", "list_of"]
 
 Check = Callable[[Any], Any]   # a JSON value -> the value to use; raises ValueError("must be ..., got ...")
 
@@ -51,6 +51,9 @@ class _Required:
 
 #: Default of a field every file must hold.
 REQUIRED: Any = _Required()
+
+#: Key of the file's kind version in the values a schema's ``build`` is given.
+KIND_VERSION = "__kind_version__"
 
 
 # -- value checks ---------------------------------------------------------------------------------------------
@@ -266,7 +269,8 @@ class Schema:
     fields : sequence of Param, Value, Array, Estimator, Nested
     build : callable, optional
         ``build(values) -> obj`` from the checked values keyed by attribute / parameter name (the file keys of
-        attribute-less :class:`Value` fields); default ``cls(**params)`` and ``setattr`` of each fitted field.
+        attribute-less :class:`Value` fields), and the file's kind version under :data:`KIND_VERSION` (for a
+        layout whose older versions lack keys); default ``cls(**params)`` and ``setattr`` of each fitted field.
     finish : callable, optional
         ``finish(obj)``: the cross-field checks and derived state. Raises ``ValueError`` / ``InputError`` with
         the problem (the file's name is added), or a ModelFileError.
@@ -280,9 +284,9 @@ class Schema:
     build: Callable[[dict[str, Any]], Any] | None = None
     finish: Callable[[Any], None] | None = None
 
-    def __post_init__(self) -> None:
-        keys = [k for k, _ in self.file_keys()]
-        dup = sorted({k for k in keys if keys.count(k) > 1})
+    def __post_init__(self) -> None:   # JSON keys and array names are two namespaces (a parameter and an array
+        keys = [(k, how == "array") for k, how in self.file_keys()]   # may share a name, as EMG's deadzone does)
+        dup = sorted({k for k, a in keys if keys.count((k, a)) > 1})
         if dup:
             raise ValueError(f"schema {self.kind!r}: keys declared twice: {', '.join(dup)}")
 
@@ -377,11 +381,11 @@ def _array(a: np.ndarray, f: Array, key: str, path: Any) -> np.ndarray:
 
 
 def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapping[str, np.ndarray],
-            path: Any) -> Any:
-    values: dict[str, Any] = {}
+            path: Any, version: int) -> Any:
+    values: dict[str, Any] = {KIND_VERSION: version}
     for f in schema.fields:
         if isinstance(f, Nested):
-            values[f.attr] = _decode(f.schema, prefix + f.prefix, params, arrays, path)
+            values[f.attr] = _decode(f.schema, prefix + f.prefix, params, arrays, path, version)
             continue
         key = prefix + f.file_key
         if isinstance(f, Array):
@@ -481,6 +485,6 @@ def load_declared(path: str | os.PathLike[str], schema: Schema) -> Any:
     """
     m = load_model(path, kind=schema.kind, supported_versions=schema.versions or (schema.version,))
     _check_keys(schema, m.params, m.arrays, path)
-    obj = _decode(schema, "", m.params, m.arrays, path)
+    obj = _decode(schema, "", m.params, m.arrays, path, m.kind_version)
     _check_estimator_arrays(obj, schema, m.arrays, path)
     return obj
