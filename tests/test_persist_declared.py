@@ -1,11 +1,12 @@
 """The generic declared persistence (handsyn.persist.declared) and the classes on it: StartStopSVM, PLSControlLaw,
-GestureLibrary, EmgGestureClassifier. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
+GestureLibrary, EmgGestureClassifier, StaticGestureClassifier. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
 hand-written savers; emg_v2.hsm and the others of make_v2_fixtures.py) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
 missing, unknown extra) is one ModelFileError naming file and key; nothing is ever unpickled."""
 from __future__ import annotations
 
 import io
 import json
+import re
 import zipfile
 from pathlib import Path
 
@@ -19,8 +20,10 @@ from sklearn.preprocessing import StandardScaler
 from handsyn.datasets.landmark_table import landmarks_array
 from handsyn.emg import list_emg_files, read_3dc_file
 from handsyn.emg.recognizer import EMG_SCHEMA, EmgGestureClassifier
+from handsyn.datasets.public import read_kazuhito_keypoints
 from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.startstop import STARTSTOP_SCHEMA, StartStopSVM
+from handsyn.gestures.static_classifier import STATIC_SCHEMA, StaticGestureClassifier
 from handsyn.persist.declared import (REQUIRED, Array, Estimator, Nested, Param, Schema, Value, load_declared, number,
                                      save_declared)
 from handsyn.pls.law import LAW_SCHEMA, PLSControlLaw
@@ -125,6 +128,25 @@ def test_emg_classifier_round_trips_and_its_hand_written_v2_file_loads(tmp_path)
         np.testing.assert_array_equal(a, b)
 
 
+def test_static_classifier_round_trips_and_its_hand_written_v3_file_loads(tmp_path):
+    kp = read_kazuhito_keypoints(FIX / "static" / "keypoint_sample.csv")
+    old = StaticGestureClassifier.load(MODELS / "static_v3.hsm")
+    pred, score = old.predict_table(kp)
+    np.testing.assert_array_equal(np.asarray(pred, str), EXPECTED2["static_pred"])
+    np.testing.assert_array_equal(score, EXPECTED2["static_score"])
+    assert old.model_ == "logreg" and old.novelty_ is not None and old.novelty_.means.shape[0] == len(old.classes_)
+    back = StaticGestureClassifier.load(old.save(tmp_path / "again.hsm"))
+    for a, b in zip(back.predict_table(kp), (pred, score)):
+        np.testing.assert_array_equal(a, b)
+    lm = landmarks_array(kp)
+    np.testing.assert_array_equal(back.novelty(lm), old.novelty(lm))
+    assert back.get_params() == old.get_params() and back.selection_ == old.selection_
+    assert back.reject_threshold_ == old.reject_threshold_
+    clf = StaticGestureClassifier(model="lda-shrinkage", feature_set="landmarks+angles").fit_table(kp)
+    back = StaticGestureClassifier.load(clf.save(tmp_path / "lda.hsm"))
+    np.testing.assert_array_equal(back.predict_proba(lm), clf.predict_proba(lm))
+
+
 # -- damage to each kind of stored key ---------------------------------------------------------------------------
 def _members(p: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(p) as zf:
@@ -159,8 +181,9 @@ def _parts(p: Path) -> tuple[dict[str, bytes], dict, dict[str, np.ndarray]]:
 
 CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCHEMA, PLSControlLaw,
          MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn"),
-         (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm")]
-IDS = ["startstop", "pls", "synergy", "emg"]
+         (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm"),
+         (STATIC_SCHEMA, StaticGestureClassifier, MODELS / "static_v3.hsm")]
+IDS = ["startstop", "pls", "synergy", "emg", "static"]
 
 
 def _array_keys(schema: Schema) -> list[str]:
@@ -225,12 +248,13 @@ def test_every_json_key_of_wrong_type_missing_or_unknown_names_file_and_key(tmp_
                 except ModelFileError as exc:
                     assert str(exc).startswith(f"{p}: "), str(exc)
                 continue
-            # file and key named: the generic words, or a class's own (EMG's channel_shift, classes keep their old messages)
-            with pytest.raises(ModelFileError, match=rf"{p.name}: (malformed {schema.kind} file \()?'?{key}'? "):
+            # file and key named: the generic words, or a class's own (EMG's channel_shift and classes, and static-gesture files, keep the hand-written loaders' words)
+            label = re.escape(schema.error_label)
+            with pytest.raises(ModelFileError, match=rf"{p.name}: ({label} \((parameter )?)?'?{key}'? "):
                 cls.load(p)
     for extra in ("unknown_key", "coef_"):
         p = _write(tmp_path / f"extra{src.suffix}", members, {**params, extra: 1}, arrays)
-        with pytest.raises(ModelFileError, match=rf"{p.name}: malformed {schema.kind} file \('{extra}' is not a field"):
+        with pytest.raises(ModelFileError, match=rf"{p.name}: {re.escape(schema.error_label)} \('{extra}' is not a field"):
             cls.load(p)
     p = _write(tmp_path / f"extra-array{src.suffix}", members, params, {**arrays, "stowaway": np.ones(2)})
     with pytest.raises(ModelFileError, match=rf"{p.name}: array 'stowaway' is not part of a {schema.kind} model"):

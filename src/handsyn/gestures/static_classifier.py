@@ -35,12 +35,13 @@ from handsyn.hand.angles import abduction_angles, check_landmark_batch, flexion_
 from handsyn.hand.normalize import normalize_landmarks
 from handsyn.hand_topology import N_LANDMARKS
 from handsyn.landmark_checks import check_finite_frames
-from handsyn.persist import export_estimator, import_estimator, load_model, save_model
+from handsyn.persist.declared import (KIND_VERSION, REQUIRED, Array, Estimator, Param, Schema, Value, flag,
+                                     json_object, load_declared, names, save_declared, text)
 from handsyn.blas_threads import small_matrix_threads
 from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, NoveltyModel, check_reject_threshold,
                                              fit_novelty)
 
-__all__ = ["AUTO_CANDIDATES", "FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
+__all__ = ["AUTO_CANDIDATES", "FEATURE_SETS", "MODELS", "STATIC_SCHEMA", "StaticGestureClassifier", "select_model", "static_features",
            "table_features_input", "table_time_order"]
 
 MODEL_KIND = "static-gesture-classifier"
@@ -365,66 +366,110 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     # -- persistence ------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the fitted model to a pickle-free model file (atomic)."""
+        """Write the fitted model to a pickle-free model file (atomic; layout :data:`STATIC_SCHEMA`)."""
         check_is_fitted(self, "pipeline_")
-        spec, arrays = export_estimator(self.pipeline_, "pipeline")
-        params = {"model": self.model, "chosen_model": self.model_, "selection": self.selection_,
-                  "feature_set": self.feature_set, "mirror_left": self.mirror_left,
-                  "random_state": self.random_state, "dims": self.dims_, "classes": [str(c) for c in self.classes_],
-                  "pipeline": spec,
-                  "features": "normalize_landmarks(wrist-relative, max-abs scaled), flattened x,y[,z] per landmark"
-                              + (", then 15 flexion + 4 abduction angles (rad)"
-                                 if self.feature_set == "landmarks+angles" else ""),
-                  "reject_accept": float(self.reject_accept)}
+        described = ("normalize_landmarks(wrist-relative, max-abs scaled), flattened x,y[,z] per landmark"
+                     + (", then 15 flexion + 4 abduction angles (rad)" if self.feature_set == "landmarks+angles"
+                        else ""))
+        novelty: dict[str, Any] = {}
         if self.novelty_ is not None:
-            params["novelty"], more = self.novelty_.export()
-            arrays = {**arrays, **more}
-        return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
+            params, arrays = self.novelty_.export()
+            novelty = {"novelty": params, **arrays}
+        return save_declared(self, path, STATIC_SCHEMA, classes=[str(c) for c in self.classes_],
+                             features=described, **novelty)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> StaticGestureClassifier:
-        """Read a model written by :meth:`save`."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, 2, MODEL_VERSION))
-        p = dict(m.params)
-        if m.kind_version == 1:  # before feature sets and model="auto": normalised landmarks only
-            p.setdefault("feature_set", "landmarks")
-            p.setdefault("chosen_model", p.get("model"))
-            p.setdefault("selection", {})
-        for key, ok in (("model", lambda v: v in MODELS),
-                        ("chosen_model", lambda v: v in MODELS and v != "auto"
-                         and (v == p.get("model") or p.get("model") == "auto")),
-                        ("selection", lambda v: isinstance(v, dict)),
-                        ("feature_set", lambda v: v in FEATURE_SETS),
-                        ("mirror_left", lambda v: isinstance(v, bool)),
-                        ("random_state", lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool))),
-                        ("dims", lambda v: v in (2, 3) and not isinstance(v, bool)),
-                        ("pipeline", lambda v: isinstance(v, dict))):
-            if key not in p or not ok(p[key]):
-                raise ModelFileError(f"{path}: corrupt static-gesture model (parameter {key!r} is "
-                                     f"{excerpt(p.get(key)) if key in p else 'missing'})")
-        obj = cls(model=p["model"], feature_set=p["feature_set"], mirror_left=p["mirror_left"],
-                  random_state=p["random_state"])
-        try:
-            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline", classifier=True)
-        except ModelFileError as exc:
-            raise ModelFileError(f"{path}: corrupt static-gesture model ({exc})") from None
-        obj.dims_ = p["dims"]
-        obj.model_, obj.selection_ = p["chosen_model"], p["selection"]
-        obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
-        obj.n_features_in_ = _n_features(obj.dims_, obj.feature_set)
-        _self_check(obj, path)
-        obj.novelty_, obj.reject_threshold_ = None, float("inf")
-        if m.kind_version >= 3:
-            acc = p.get("reject_accept")
-            if isinstance(acc, bool) or not isinstance(acc, (int, float)) or not 0 < acc < 1:
-                raise ModelFileError(f"{path}: corrupt static-gesture model (parameter 'reject_accept' is "
-                                     f"{excerpt(acc)})")
-            obj.reject_accept = float(acc)
-            if "novelty" not in p:
-                raise ModelFileError(f"{path}: corrupt static-gesture model (parameter 'novelty' is missing)")
-            obj.novelty_ = NoveltyModel.restore(p["novelty"], m.arrays, obj.n_features_in_, obj.classes_, path)
-            obj.reject_threshold_ = obj.novelty_.threshold
-        return obj
+        """Read a model written by :meth:`save` (kind versions 1-3)."""
+        return load_declared(path, STATIC_SCHEMA)
+
+
+def _static_words(key: str, value: Any, problem: str) -> str:
+    """The hand-written loader's words for a bad parameter, kept."""
+    return (f"corrupt static-gesture model (parameter {key!r} is "
+            f"{'missing' if value is REQUIRED else excerpt(value)})")
+
+
+def _seed(v: Any) -> Any:
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
+        raise ValueError("must be an integer or null")
+    return v
+
+
+def _dims(v: Any) -> int:
+    if isinstance(v, bool) or v not in (2, 3):
+        raise ValueError("must be 2 or 3")
+    return int(v)
+
+
+def _accept(v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
+        raise ValueError("must be a fraction in (0, 1)")
+    return float(v)
+
+
+def _build_static(v: dict[str, Any]) -> StaticGestureClassifier:
+    """The classifier from a model file's checked values (kind version 1: no feature set, chosen model or
+    selection; before 3: no open-set rejection), with the cross-field checks and one neutral prediction."""
+    try:
+        return _rebuild_static(v)
+    except ModelFileError as exc:   # the checks below name no file (""): load_declared puts it in front
+        raise ModelFileError(str(exc).removeprefix(": ")) from None
+
+
+def _rebuild_static(v: dict[str, Any]) -> StaticGestureClassifier:
+    version = v[KIND_VERSION]
+    chosen = v["model_"] if v["model_"] is not None or version > 1 else v["model"]
+    if chosen is None:
+        raise ModelFileError(_static_words("chosen_model", REQUIRED, ""))
+    if chosen not in MODELS or chosen == "auto" or (chosen != v["model"] and v["model"] != "auto"):
+        raise ModelFileError(_static_words("chosen_model", chosen, ""))
+    obj = StaticGestureClassifier(model=v["model"], feature_set=v["feature_set"], mirror_left=v["mirror_left"],
+                                  random_state=v["random_state"])
+    obj.pipeline_ = v["pipeline_"]
+    obj.dims_ = v["dims_"]
+    obj.model_, obj.selection_ = chosen, v["selection_"]
+    obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
+    if v["classes"] is not None and v["classes"] != obj.classes_.tolist():
+        raise ModelFileError(f"corrupt static-gesture model (parameter 'classes' is {excerpt(v['classes'])}, its "
+                             f"classifier's classes are {excerpt(obj.classes_.tolist())})")
+    obj.n_features_in_ = _n_features(obj.dims_, obj.feature_set)
+    _self_check(obj, "")
+    obj.novelty_, obj.reject_threshold_ = None, float("inf")
+    if version >= 3:
+        for key in ("reject_accept", "novelty"):
+            if v[key] is None:
+                raise ModelFileError(_static_words(key, REQUIRED, ""))
+        obj.reject_accept = v["reject_accept"]
+        arrays = {k: v[k] for k in ("novelty_means", "novelty_precisions")}
+        for k, a in arrays.items():
+            if a is None:
+                raise ModelFileError(f"no array {k!r} (a version-3 {MODEL_KIND} model holds it)")
+        obj.novelty_ = NoveltyModel.restore(v["novelty"], arrays, obj.n_features_in_, obj.classes_, "")
+        obj.reject_threshold_ = obj.novelty_.threshold
+    return obj
+
+
+#: The static-gesture model file (kind ``static-gesture-classifier``; version 2 adds ``feature_set``,
+#: ``chosen_model`` and ``selection``, 3 the open-set ``reject_accept`` and ``novelty``): constructor parameters,
+#: the chosen model and the selection record, the landmark dimension, the classes, a description of the
+#: features, the standardised classifier pipeline and the novelty model (its JSON and two arrays).
+STATIC_SCHEMA = Schema(StaticGestureClassifier, MODEL_KIND, MODEL_VERSION, (
+    Param("model", text(*MODELS)),
+    Param("feature_set", text(*FEATURE_SETS), default="landmarks"),
+    Param("mirror_left", flag()),
+    Param("random_state", _seed),
+    Param("reject_accept", _accept, default=None),
+    Value("model_", text(), key="chosen_model", default=None),
+    Value("selection_", json_object(), key="selection", default={}),
+    Value("dims_", _dims, key="dims"),
+    Value(None, names(), key="classes", default=None),
+    Value(None, text(), key="features", default=""),
+    Value(None, json_object(), key="novelty", default=None),
+    Array(None, "f", 2, key="novelty_means", default=None),
+    Array(None, "f", 3, key="novelty_precisions", default=None),
+    Estimator("pipeline_", key="pipeline", classifier=True),
+), versions=(1, 2, MODEL_VERSION), build=_build_static, label="corrupt static-gesture model", words=_static_words)
 
 
 def _n_features(dims: int, feature_set: str) -> int:

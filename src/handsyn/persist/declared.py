@@ -274,6 +274,13 @@ class Schema:
     finish : callable, optional
         ``finish(obj)``: the cross-field checks and derived state. Raises ``ValueError`` / ``InputError`` with
         the problem (the file's name is added), or a ModelFileError.
+    label : str, optional
+        The words before a problem in parentheses (default ``"malformed <kind> file"``): a class whose files'
+        errors were worded otherwise before keeps its words.
+    words : callable, optional
+        ``words(key, value, problem) -> str``: the message (after ``"<file>: "``) of a JSON key whose value is
+        refused (``value`` is :data:`REQUIRED` when the key is missing); default
+        ``"<label> ('<key>' <problem>)"``.
     """
 
     cls: type
@@ -283,6 +290,12 @@ class Schema:
     versions: tuple[int, ...] = ()
     build: Callable[[dict[str, Any]], Any] | None = None
     finish: Callable[[Any], None] | None = None
+    label: str | None = None
+    words: Callable[[str, Any, str], str] | None = None
+
+    @property
+    def error_label(self) -> str:
+        return self.label or f"malformed {self.kind} file"
 
     def __post_init__(self) -> None:   # JSON keys and array names are two namespaces (a parameter and an array
         keys = [(k, how == "array") for k, how in self.file_keys()]   # may share a name, as EMG's deadzone does)
@@ -368,8 +381,10 @@ def save_declared(obj: Any, path: str | os.PathLike[str], schema: Schema, **valu
 
 
 # -- load -----------------------------------------------------------------------------------------------------
-def _bad(path: Any, kind: str, key: str, problem: str) -> ModelFileError:
-    return ModelFileError(f"{path}: malformed {kind} file ({excerpt(key)} {shorten(problem, 300)})")
+def _bad(path: Any, schema: Schema, key: str, problem: str, value: Any = REQUIRED) -> ModelFileError:
+    if schema.words is not None:
+        return ModelFileError(f"{path}: {schema.words(key, value, problem)}")
+    return ModelFileError(f"{path}: {schema.error_label} ({excerpt(key)} {shorten(problem, 300)})")
 
 
 def _array(a: np.ndarray, f: Array, key: str, path: Any) -> np.ndarray:
@@ -398,11 +413,11 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
             name = f.attr or key
         elif isinstance(f, Estimator):
             if key not in params:
-                raise _bad(path, schema.kind, key, "is missing (an estimator)")
+                raise _bad(path, schema, key, "is missing (an estimator)")
             try:
                 v = import_estimator(params[key], dict(arrays), key, classifier=f.classifier)
             except ModelFileError as exc:
-                raise ModelFileError(f"{path}: malformed {schema.kind} file ({exc})") from None
+                raise ModelFileError(f"{path}: {schema.error_label} ({exc})") from None
             name = f.attr
         else:
             found = [k for k in (f.file_key, *f.aliases) if prefix + k in params]
@@ -411,9 +426,9 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
                 try:
                     v = f.check(params[key])
                 except (ValueError, TypeError, OverflowError) as exc:
-                    raise _bad(path, schema.kind, key, str(exc)) from None
+                    raise _bad(path, schema, key, str(exc), params[key]) from None
             elif f.default is REQUIRED:
-                raise _bad(path, schema.kind, key, "is missing")
+                raise _bad(path, schema, key, "is missing")
             else:
                 v = copy.deepcopy(f.default)
             name = f.name if isinstance(f, Param) else (f.attr or f.file_key)
@@ -428,7 +443,7 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
         raise ModelFileError(f"{path}: {shorten(str(exc), 300)}") from None
     except (ValueError, TypeError, KeyError, IndexError) as exc:   # values that do not fit together
         msg = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
-        raise ModelFileError(f"{path}: malformed {schema.kind} file ({shorten(msg, 300)})") from None
+        raise ModelFileError(f"{path}: {schema.error_label} ({shorten(msg, 300)})") from None
     return obj
 
 
@@ -451,8 +466,8 @@ def _check_keys(schema: Schema, params: Mapping[str, Any], arrays: Mapping[str, 
     estimators = [k for k, how in declared if how == "estimator"]
     for k in params:
         if k not in json_keys:
-            raise _bad(path, schema.kind, k, f"is not a field of a {schema.kind} model "
-                                             f"(fields: {shorten(', '.join(sorted(json_keys)), 200)})")
+            raise ModelFileError(f"{path}: {schema.error_label} ({excerpt(k)} is not a field of a {schema.kind} "
+                                 f"model (fields: {shorten(', '.join(sorted(json_keys)), 200)}))")
     for k in arrays:
         if k not in array_keys and not any(k.startswith(e + ".") for e in estimators):
             raise ModelFileError(f"{path}: array {excerpt(k)} is not part of a {schema.kind} model")
