@@ -1,5 +1,6 @@
 """The generic declared persistence (handsyn.persist.declared) and the classes on it: StartStopSVM, PLSControlLaw,
-GestureLibrary, EmgGestureClassifier, StaticGestureClassifier. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
+GestureLibrary, EmgGestureClassifier, StaticGestureClassifier,
+CommonGestureClassifier (the shipped common model is its old file). Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
 hand-written savers; emg_v2.hsm and the others of make_v2_fixtures.py) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
 missing, unknown extra) is one ModelFileError naming file and key; nothing is ever unpickled."""
 from __future__ import annotations
@@ -23,6 +24,7 @@ from handsyn.emg.recognizer import EMG_SCHEMA, EmgGestureClassifier
 from handsyn.datasets.public import read_kazuhito_keypoints
 from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.startstop import STARTSTOP_SCHEMA, StartStopSVM
+from handsyn.gestures.common import COMMON_SCHEMA, CommonGestureClassifier, common_model_path
 from handsyn.gestures.static_classifier import STATIC_SCHEMA, StaticGestureClassifier
 from handsyn.persist.declared import (REQUIRED, Array, Estimator, Nested, Param, Schema, Value, load_declared, number,
                                      save_declared)
@@ -147,6 +149,30 @@ def test_static_classifier_round_trips_and_its_hand_written_v3_file_loads(tmp_pa
     np.testing.assert_array_equal(back.predict_proba(lm), clf.predict_proba(lm))
 
 
+def test_the_shipped_common_model_loads_unchanged_and_round_trips(tmp_path):
+    photos = pd.read_csv(FIX / "hand_media_landmarks.csv")
+    shipped = CommonGestureClassifier.load(common_model_path())   # written by the hand-written saver
+    pred, score = shipped.predict_table(photos)
+    assert list(pred) == list(EXPECTED2["common_pred"])
+    np.testing.assert_array_equal(score, EXPECTED2["common_score"])
+    assert shipped.get_params()["rotation_deg"]["closed_fist"] == 180.0 and shipped.reject_accept == 0.99
+    back = CommonGestureClassifier.load(shipped.save(tmp_path / "again.hsm", provenance={"note": "x"}))
+    for a, b in zip(back.predict_table(photos), (pred, score)):
+        np.testing.assert_array_equal(a, b)
+    lm = landmarks_array(photos)
+    np.testing.assert_array_equal(back.novelty(lm), shipped.novelty(lm))
+    assert back.get_params() == shipped.get_params() and back.reject_threshold_ == shipped.reject_threshold_
+    members, params, arrays = _parts(common_model_path())   # version 1: no open set, never refuses
+    del params["reject_accept"], params["novelty"]
+    man = json.loads(members["manifest.json"])
+    man["kind_version"] = 1
+    members["manifest.json"] = json.dumps(man).encode()
+    old = CommonGestureClassifier.load(_write(tmp_path / "v1.hsm", members, params,
+                                              {k: a for k, a in arrays.items() if not k.startswith("novelty")}))
+    assert old.novelty_ is None and old.reject_threshold_ == float("inf")
+    np.testing.assert_array_equal(old.predict_proba(lm), shipped.predict_proba(lm))
+
+
 # -- damage to each kind of stored key ---------------------------------------------------------------------------
 def _members(p: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(p) as zf:
@@ -182,8 +208,9 @@ def _parts(p: Path) -> tuple[dict[str, bytes], dict, dict[str, np.ndarray]]:
 CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCHEMA, PLSControlLaw,
          MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn"),
          (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm"),
-         (STATIC_SCHEMA, StaticGestureClassifier, MODELS / "static_v3.hsm")]
-IDS = ["startstop", "pls", "synergy", "emg", "static"]
+         (STATIC_SCHEMA, StaticGestureClassifier, MODELS / "static_v3.hsm"),
+         (COMMON_SCHEMA, CommonGestureClassifier, common_model_path())]
+IDS = ["startstop", "pls", "synergy", "emg", "static", "common"]
 
 
 def _array_keys(schema: Schema) -> list[str]:

@@ -43,7 +43,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.datasets.landmark_table import landmarks_array, table_dims
-from handsyn.errors import InputError, ModelFileError
+from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
@@ -51,9 +51,11 @@ from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, Novel
                                              fit_novelty)
 from handsyn.hand.aspect import Z_GAIN, estimate_aspect
 from handsyn.hand.finger_states import FingerStateThresholds, extension_ratios
-from handsyn.persist import export_estimator, import_estimator, load_model, save_model
+from handsyn.persist import load_model
+from handsyn.persist.declared import (KIND_VERSION, Array, Estimator, Param, Schema, Value, json_object, list_of,
+                                     load_declared, names, number, save_declared, text)
 
-__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS",
+__all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_SCHEMA", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS",
            "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
            "common_model_path", "finger_check", "finger_shape_features", "gesture_features", "load_static_model",
            "parse_aspect", "tilt_landmarks"]
@@ -582,52 +584,104 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return self.predict_with_score(lm, size, unknown_aspect, reject_threshold)
 
     def save(self, path: str | os.PathLike[str], provenance: dict[str, Any] | None = None) -> Path:
-        """Write the model (pickle-free, atomic); ``provenance`` (JSON) records what it was trained on."""
+        """Write the model (pickle-free, atomic; layout :data:`COMMON_SCHEMA`); ``provenance`` (JSON) records
+        what it was trained on."""
         check_is_fitted(self, "pipeline_")
-        spec, arrays = export_estimator(self.pipeline_, "pipeline")
-        params = {"features": self.features, "tilt_deg": float(self.tilt_deg), "n_augment": self.n_augment,
-                  "aspect_range": list(self.aspect_range),
-                  "rotation_deg": self.rotation_deg, "hidden": self.hidden, "alpha": self.alpha,
-                  "random_state": self.random_state, "classes": [str(c) for c in self.classes_],
-                  "tta_aspects": list(TTA_ASPECTS), "pipeline": spec, "provenance": provenance or {},
-                  "reject_accept": float(self.reject_accept)}
+        novelty: dict[str, Any] = {}
         if self.novelty_ is not None:
-            params["novelty"], more = self.novelty_.export()
-            arrays = {**arrays, **more}
-        return save_model(path, MODEL_KIND, MODEL_VERSION, params, arrays)
+            params, arrays = self.novelty_.export()
+            novelty = {"novelty": params, **arrays}
+        return save_declared(self, path, COMMON_SCHEMA, classes=[str(c) for c in self.classes_],
+                             tta_aspects=list(TTA_ASPECTS), provenance=dict(provenance or {}), **novelty)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> CommonGestureClassifier:
-        """Read a model written by :meth:`save`."""
-        m = load_model(path, kind=MODEL_KIND, supported_versions=(1, MODEL_VERSION))
-        p = m.params
+        """Read a model written by :meth:`save` (kind versions 1 and 2)."""
+        return load_declared(path, COMMON_SCHEMA)
+
+
+def _aspect_range(v: Any) -> tuple[float, float]:
+    pos = number(positive=True)
+    if not isinstance(v, list) or len(v) != 2:
+        raise ValueError(f"must be [low, high] aspect ratios, got {excerpt(v)}")
+    lo, hi = pos(v[0]), pos(v[1])
+    if lo > hi:
+        raise ValueError(f"must be [low, high] aspect ratios with low <= high, got {excerpt(v)}")
+    return lo, hi
+
+
+def _rotation(v: Any) -> float | dict[str, float]:
+    deg = number(low=0)
+    if isinstance(v, dict):
         try:
-            rot = p["rotation_deg"]
-            rot = {str(k): float(v) for k, v in rot.items()} if isinstance(rot, dict) else float(rot)
-            obj = cls(n_augment=int(p["n_augment"]), aspect_range=tuple(p["aspect_range"]), rotation_deg=rot,
-                      hidden=int(p["hidden"]), alpha=float(p["alpha"]),
-                      random_state=int(p["random_state"]), features=str(p.get("features", "distances")),
-                      tilt_deg=float(p.get("tilt_deg", 0.0)))
-            obj.pipeline_ = import_estimator(p["pipeline"], m.arrays, "pipeline")
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelFileError(f"{path}: corrupt common-gesture model ({exc!r})") from None
-        obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
+            return {str(k): deg(x) for k, x in v.items()}
+        except ValueError as exc:
+            raise ValueError(f"each class's range {exc}") from None
+    return deg(v)
+
+
+def _accept(v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
+        raise ValueError(f"must be a fraction in (0, 1), got {excerpt(v)}")
+    return float(v)
+
+
+def _build_common(v: dict[str, Any]) -> CommonGestureClassifier:
+    """The classifier from a model file's checked values (kind version 1: no open-set rejection)."""
+    obj = CommonGestureClassifier(n_augment=v["n_augment"], aspect_range=v["aspect_range"],
+                                  rotation_deg=v["rotation_deg"], hidden=v["hidden"], alpha=v["alpha"],
+                                  random_state=v["random_state"], features=v["features"], tilt_deg=v["tilt_deg"])
+    obj.pipeline_ = v["pipeline_"]
+    obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(str)
+    if v["classes"] is not None and v["classes"] != obj.classes_.tolist():
+        raise ValueError(f"'classes' {excerpt(v['classes'])} are not the classifier's "
+                         f"{excerpt(obj.classes_.tolist())}")
+    try:
         obj.n_features_in_ = int(obj.pipeline_[0].n_features_in_)
-        expected = _N_FEATURES.get(obj.features)
-        if expected != obj.n_features_in_:
-            raise ModelFileError(f"{path}: feature set {obj.features!r} ({expected} features; known: "
-                                 f"{', '.join(FEATURE_SETS)}) does not match the model's {obj.n_features_in_} inputs")
-        obj.novelty_, obj.reject_threshold_ = None, float("inf")
-        if m.kind_version >= 2:
-            acc = p.get("reject_accept")
-            if isinstance(acc, bool) or not isinstance(acc, (int, float)) or not 0 < acc < 1:
-                raise ModelFileError(f"{path}: corrupt common-gesture model ('reject_accept' is {acc!r})")
-            obj.reject_accept = float(acc)
-            if "novelty" not in p:
-                raise ModelFileError(f"{path}: corrupt common-gesture model ('novelty' is missing)")
-            obj.novelty_ = NoveltyModel.restore(p["novelty"], m.arrays, obj.n_features_in_, obj.classes_, path)
-            obj.reject_threshold_ = obj.novelty_.threshold
-        return obj
+    except (AttributeError, IndexError, TypeError) as exc:
+        raise ValueError(f"the stored pipeline's first step has no n_features_in_ ({exc})") from None
+    expected = _N_FEATURES.get(obj.features)
+    if expected != obj.n_features_in_:
+        raise ModelFileError(f"feature set {obj.features!r} ({expected} features; known: {', '.join(FEATURE_SETS)}) "
+                             f"does not match the model's {obj.n_features_in_} inputs")
+    obj.novelty_, obj.reject_threshold_ = None, float("inf")
+    if v[KIND_VERSION] >= 2:
+        for key in ("reject_accept", "novelty", "novelty_means", "novelty_precisions"):
+            if v[key] is None:
+                raise ModelFileError(f"corrupt common-gesture model ('{key}' is missing)" if "_" not in key
+                                     else f"no array {key!r} (a version-2 {MODEL_KIND} model holds it)")
+        obj.reject_accept = v["reject_accept"]
+        arrays = {k: v[k] for k in ("novelty_means", "novelty_precisions")}
+        try:
+            obj.novelty_ = NoveltyModel.restore(v["novelty"], arrays, obj.n_features_in_, obj.classes_, "")
+        except ModelFileError as exc:   # named without the file (""): load_declared puts it in front
+            raise ModelFileError(str(exc).removeprefix(": ")) from None
+        obj.reject_threshold_ = obj.novelty_.threshold
+    return obj
+
+
+#: The common-gesture model file (kind ``common-gesture-classifier``; version 2 adds the open-set
+#: ``reject_accept`` and ``novelty``): the training parameters (``check_fingers`` is not stored: a loaded model
+#: checks fingers), the classes, the test-time aspects it was made for, the provenance, the standardised MLP and
+#: the novelty model (its JSON and two arrays). The shipped ``models/common.hsm`` is such a file.
+COMMON_SCHEMA = Schema(CommonGestureClassifier, MODEL_KIND, MODEL_VERSION, (
+    Param("n_augment", number(integer=True, low=0)),
+    Param("aspect_range", _aspect_range),
+    Param("rotation_deg", _rotation),
+    Param("hidden", number(integer=True, positive=True)),
+    Param("alpha", number(low=0)),
+    Param("random_state", number(integer=True)),
+    Param("features", text(), default="distances"),
+    Param("tilt_deg", number(), default=0.0),
+    Param("reject_accept", _accept, default=None),
+    Value(None, names(), key="classes", default=None),
+    Value(None, list_of(number(positive=True)), key="tta_aspects", default=None),
+    Value(None, json_object(), key="provenance", default={}),
+    Value(None, json_object(), key="novelty", default=None),
+    Array(None, "f", 2, key="novelty_means", default=None),
+    Array(None, "f", 3, key="novelty_precisions", default=None),
+    Estimator("pipeline_", key="pipeline"),
+), versions=(1, MODEL_VERSION), build=_build_common, label="corrupt common-gesture model")
 
 
 def common_model_path() -> Path:
