@@ -1,6 +1,6 @@
 """The generic declared persistence (handsyn.persist.declared) and the classes on it: StartStopSVM, PLSControlLaw,
 GestureLibrary, EmgGestureClassifier, StaticGestureClassifier,
-CommonGestureClassifier (the shipped common model is its old file). Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
+CommonGestureClassifier (the shipped common model is its old file), DynamicGestureModel. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
 hand-written savers; emg_v2.hsm and the others of make_v2_fixtures.py) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
 missing, unknown extra) is one ModelFileError naming file and key; nothing is ever unpickled."""
 from __future__ import annotations
@@ -24,6 +24,8 @@ from handsyn.emg.recognizer import EMG_SCHEMA, EmgGestureClassifier
 from handsyn.datasets.public import read_kazuhito_keypoints
 from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.startstop import STARTSTOP_SCHEMA, StartStopSVM
+from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.gestures.dynamic.dynamic_model import DYNAMIC_SCHEMA, DynamicGestureModel
 from handsyn.gestures.common import COMMON_SCHEMA, CommonGestureClassifier, common_model_path
 from handsyn.gestures.static_classifier import STATIC_SCHEMA, StaticGestureClassifier
 from handsyn.persist.declared import (REQUIRED, Array, Estimator, Nested, Param, Schema, Value, load_declared, number,
@@ -173,6 +175,31 @@ def test_the_shipped_common_model_loads_unchanged_and_round_trips(tmp_path):
     np.testing.assert_array_equal(old.predict_proba(lm), shipped.predict_proba(lm))
 
 
+def test_dynamic_models_round_trip_and_their_hand_written_files_load(tmp_path):
+    dyn = np.load(MODELS / "dynamic_expected.npz")
+    X = [x.landmarks for x in read_shrec17(FIX / "shrec17")]
+    old = DynamicGestureModel.load(MODELS / "dynamic_temporal_v1.hsm")   # distance rejection with a palm path
+    np.testing.assert_array_equal(old.predict_proba(X), dyn["temporal_proba"])
+    labels, score = old.predict(X)
+    assert list(labels) == list(dyn["temporal_labels"])
+    np.testing.assert_array_equal(score, dyn["temporal_score"])
+    assert old.rejection == "distance" and old.scorer_.path_lda is not None
+    back = DynamicGestureModel.load(old.save(tmp_path / "again.hsm", metadata={"n": 1}))
+    np.testing.assert_array_equal(back.predict_proba(X), dyn["temporal_proba"])
+    np.testing.assert_array_equal(back.predict(X)[1], score)
+    assert back.rejection_ == old.rejection_ and back.metadata == {"n": 1} and back.features_ == old.features_
+    assert _members(tmp_path / "again.hsm").keys() == _members(MODELS / "dynamic_temporal_v1.hsm").keys()
+    _, p_old, a_old = _parts(MODELS / "dynamic_temporal_v1.hsm")
+    _, p_new, a_new = _parts(tmp_path / "again.hsm")
+    assert sorted(p_old) == sorted(p_new) and sorted(a_old) == sorted(a_new)   # the same layout, key for key
+    hmm = DynamicGestureModel.load(MODELS / "dynamic_hmm_v1.hsm")   # the margin rule alone: no rejection key
+    np.testing.assert_array_equal(hmm.predict_proba(list(dyn["hmm_X"])), dyn["hmm_proba"])
+    assert hmm.rejection_ is None and hmm.rejection == "margin"
+    back = DynamicGestureModel.load(hmm.save(tmp_path / "hmm.hsm"))
+    np.testing.assert_array_equal(back.predict_proba(list(dyn["hmm_X"])), dyn["hmm_proba"])
+    assert "rejection" not in _parts(tmp_path / "hmm.hsm")[1]
+
+
 # -- damage to each kind of stored key ---------------------------------------------------------------------------
 def _members(p: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(p) as zf:
@@ -209,8 +236,10 @@ CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCH
          MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn"),
          (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm"),
          (STATIC_SCHEMA, StaticGestureClassifier, MODELS / "static_v3.hsm"),
-         (COMMON_SCHEMA, CommonGestureClassifier, common_model_path())]
-IDS = ["startstop", "pls", "synergy", "emg", "static", "common"]
+         (COMMON_SCHEMA, CommonGestureClassifier, common_model_path()),
+         (DYNAMIC_SCHEMA, DynamicGestureModel, MODELS / "dynamic_temporal_v1.hsm"),
+         (DYNAMIC_SCHEMA, DynamicGestureModel, MODELS / "dynamic_hmm_v1.hsm")]
+IDS = ["startstop", "pls", "synergy", "emg", "static", "common", "dynamic-temporal", "dynamic-hmm"]
 
 
 def _array_keys(schema: Schema) -> list[str]:
@@ -378,3 +407,24 @@ def test_a_law_gain_beyond_any_joint_angle_is_refused_at_load(tmp_path):
 def test_a_schema_refuses_a_key_declared_twice():
     with pytest.raises(ValueError, match="keys declared twice: C"):
         Schema(StartStopSVM, "x", 1, (Param("C", number()), Value("C_", number())))
+
+
+@pytest.mark.parametrize("src", [MODELS / "dynamic_temporal_v1.hsm", MODELS / "dynamic_hmm_v1.hsm"],
+                         ids=["temporal", "hmm"])
+def test_every_array_of_a_dynamic_model_missing_names_file_and_key(tmp_path, src):
+    """The arrays a classifier's own state names (State fields): each one missing is refused by its from_state or
+    the open-set reader, naming it (without the palm path's coef, the second open-set space is one too many, and
+    that is named); one that no part writes again is refused."""
+    members, params, arrays = _parts(src)
+    for key in arrays:
+        p = _write(tmp_path / f"{key}-missing.hsm", members, params, {k: v for k, v in arrays.items() if k != key})
+        with pytest.raises(ModelFileError) as exc:
+            DynamicGestureModel.load(p)
+        named = "openset.means.1" if key == "openset.path.coef" else key.split(".")[-1]
+        assert str(exc.value).startswith(f"{p}: ") and named in str(exc.value), str(exc.value)
+    p = _write(tmp_path / "stowaway.hsm", members, params, {**arrays, "stowaway": np.ones(2)})
+    with pytest.raises(ModelFileError, match=r"stowaway.hsm: array 'stowaway' is not part of a dynamic-gesture"):
+        DynamicGestureModel.load(p)
+    p = _write(tmp_path / "extra.hsm", members, {**params, "unknown_key": 1}, arrays)
+    with pytest.raises(ModelFileError, match=r"extra.hsm: corrupt dynamic gesture model \('unknown_key' is not a"):
+        DynamicGestureModel.load(p)

@@ -38,7 +38,7 @@ from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, sh
 from handsyn.persist.model_file import load_model, save_model
 from handsyn.persist.sklearn_state import export_estimator, import_estimator
 
-__all__ = ["Schema", "Param", "Value", "Array", "Estimator", "Nested", "save_declared", "load_declared",
+__all__ = ["Schema", "Param", "Value", "Array", "Estimator", "Nested", "State", "save_declared", "load_declared",
            "REQUIRED", "KIND_VERSION", "number", "text", "flag", "names", "json_object", "any_of", "optional", "list_of"]
 
 Check = Callable[[Any], Any]   # a JSON value -> the value to use; raises ValueError("must be ..., got ...")
@@ -253,7 +253,31 @@ class Nested:
     get: Callable[[Any], Any] | None = None
 
 
-Field = Union[Param, Value, Array, Estimator, Nested]
+@dataclass(frozen=True)
+class State:
+    """A fitted object that writes and reads its own state (``to_state`` / ``from_state`` style): its JSON
+    description under ``key`` and its arrays under the names it chooses (e.g. a dynamic model's classifier, whose
+    class the ``method`` parameter picks).
+
+    ``export(obj) -> (spec, arrays)``: ``spec`` None writes no key (a part the object may lack).
+    ``restore(spec, arrays, values, path) -> obj``: ``spec`` is None when the key is absent; ``arrays`` are all
+    the file's arrays; ``values``: the fields decoded before this one. It checks what it reads; its
+    ModelFileError / InputError / ValueError name the problem. An array no other field declares must be one a
+    restored part writes again (it is re-exported at load).
+    """
+
+    attr: str
+    key: str
+    export: Callable[[Any], tuple[Any, dict[str, np.ndarray]]]
+    restore: Callable[[Any, Mapping[str, np.ndarray], dict[str, Any], Any], Any]
+    get: Callable[[Any], Any] | None = None
+
+    @property
+    def file_key(self) -> str:
+        return self.key
+
+
+Field = Union[Param, Value, Array, Estimator, Nested, State]
 
 
 @dataclass(frozen=True)
@@ -314,6 +338,8 @@ class Schema:
                 out.append((prefix + f.file_key, "array"))
             elif isinstance(f, Estimator):
                 out.append((prefix + f.file_key, "estimator"))
+            elif isinstance(f, State):
+                out.append((prefix + f.file_key, "state"))
             else:
                 out += [(prefix + k, "json") for k in (f.file_key, *f.aliases)]
         return out
@@ -359,6 +385,11 @@ def _collect(obj: Any, schema: Schema, prefix: str, values: Mapping[str, Any], p
             v = _read(obj, f)
         if isinstance(f, Array):
             arrays[key] = np.asarray(v).astype(_KINDS[f.kind][1])
+        elif isinstance(f, State):
+            spec, state_arrays = f.export(v)
+            if spec is not None:
+                params[key] = _plain(spec)
+            arrays.update(state_arrays)
         elif isinstance(f, Estimator):
             params[key], est_arrays = export_estimator(v, key)
             arrays.update(est_arrays)
@@ -411,6 +442,18 @@ def _decode(schema: Schema, prefix: str, params: Mapping[str, Any], arrays: Mapp
             else:
                 v = copy.deepcopy(f.default)
             name = f.attr or key
+        elif isinstance(f, State):
+            try:
+                v = f.restore(params.get(key), arrays, values, path)
+            except ModelFileError as exc:
+                raise exc if str(path) in str(exc) else ModelFileError(f"{path}: {schema.error_label} ({exc})") \
+                    from None
+            except InputError as exc:
+                raise ModelFileError(f"{path}: {shorten(str(exc), 300)}") from None
+            except (ValueError, TypeError, KeyError, IndexError, OverflowError, AttributeError) as exc:
+                raise ModelFileError(f"{path}: {schema.error_label} ({type(exc).__name__}: "
+                                     f"{shorten(str(exc), 300)})") from None
+            name = f.attr
         elif isinstance(f, Estimator):
             if key not in params:
                 raise _bad(path, schema, key, "is missing (an estimator)")
@@ -461,13 +504,15 @@ def _default_build(schema: Schema, values: dict[str, Any]) -> Any:
 def _check_keys(schema: Schema, params: Mapping[str, Any], arrays: Mapping[str, np.ndarray], path: Any) -> None:
     """Refuse keys and arrays the schema does not declare (an estimator's arrays are checked by name below)."""
     declared = schema.file_keys()
-    json_keys = {k for k, how in declared if how in ("json", "estimator")}
+    json_keys = {k for k, how in declared if how in ("json", "estimator", "state")}
     array_keys = {k for k, how in declared if how == "array"}
     estimators = [k for k, how in declared if how == "estimator"]
     for k in params:
         if k not in json_keys:
             raise ModelFileError(f"{path}: {schema.error_label} ({excerpt(k)} is not a field of a {schema.kind} "
                                  f"model (fields: {shorten(', '.join(sorted(json_keys)), 200)}))")
+    if any(how == "state" for _, how in declared):
+        return   # a part with its own state names its arrays: checked once it is rebuilt (_check_state_arrays)
     for k in arrays:
         if k not in array_keys and not any(k.startswith(e + ".") for e in estimators):
             raise ModelFileError(f"{path}: array {excerpt(k)} is not part of a {schema.kind} model")
@@ -487,6 +532,23 @@ def _check_estimator_arrays(obj: Any, schema: Schema, arrays: Mapping[str, np.nd
                 raise ModelFileError(f"{path}: array {excerpt(extra[0])} is not part of estimator {key!r}")
 
 
+def _state_arrays(obj: Any, schema: Schema, arrays: Mapping[str, np.ndarray], path: Any) -> None:
+    """With :class:`State` fields: every array is declared, or an estimator's, or one a restored part writes."""
+    declared = schema.file_keys()
+    if not any(how == "state" for _, how in declared):
+        return
+    known = {k for k, how in declared if how == "array"}
+    estimators = [k for k, how in declared if how == "estimator"]
+    for f in schema.fields:
+        if isinstance(f, State):
+            part = _read(obj, f)
+            if part is not None:
+                known |= set(f.export(part)[1])
+    for k in arrays:
+        if k not in known and not any(k.startswith(e + ".") for e in estimators):
+            raise ModelFileError(f"{path}: array {excerpt(k)} is not part of a {schema.kind} model")
+
+
 def load_declared(path: str | os.PathLike[str], schema: Schema) -> Any:
     """Read a model file written by :func:`save_declared` (or by the hand-written savers it replaces).
 
@@ -502,4 +564,5 @@ def load_declared(path: str | os.PathLike[str], schema: Schema) -> Any:
     _check_keys(schema, m.params, m.arrays, path)
     obj = _decode(schema, "", m.params, m.arrays, path, m.kind_version)
     _check_estimator_arrays(obj, schema, m.arrays, path)
+    _state_arrays(obj, schema, m.arrays, path)
     return obj

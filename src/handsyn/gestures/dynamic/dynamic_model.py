@@ -1,7 +1,7 @@
 """A complete dynamic gesture model: a feature extractor + a sequence classifier + label names, saved safely.
 
 ``DynamicGestureModel(method, features)`` takes raw sequences -- landmarks (T, 21, 3) for the landmark feature
-kinds, fingertip trajectories (T, 2) for ``"trajectory"`` -- and is saved with :func:`handsyn.persist.save_model`
+kinds, fingertip trajectories (T, 2) for ``"trajectory"`` -- and is saved with :func:`handsyn.persist.save_declared`
 (kind ``"dynamic-gesture-model"``, version 1): JSON parameters and NumPy arrays only.
 
 Methods (see docs/dynamic.md for the numbers behind the defaults):
@@ -54,10 +54,10 @@ from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORE
                                               lda_member, member_features, palm_path_descriptors, score_kind)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
-from handsyn.persist import load_model, save_model
+from handsyn.persist.declared import REQUIRED, Param, Schema, State, Value, load_declared, save_declared, text
 from handsyn.blas_threads import small_matrix_threads
 
-__all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "METHODS", "FEATURE_KINDS", "DynamicGestureModel",
+__all__ = ["MODEL_KIND", "MODEL_KIND_VERSION", "DYNAMIC_SCHEMA", "METHODS", "FEATURE_KINDS", "DynamicGestureModel",
            "load_dynamic_model", "featurize"]
 
 MODEL_KIND = "dynamic-gesture-model"
@@ -361,20 +361,10 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
 
     # -- persistence -------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-        """Write the model file (atomic, pickle-free)."""
+        """Write the model file (atomic, pickle-free; layout :data:`DYNAMIC_SCHEMA`)."""
         if not hasattr(self, "classifier_"):
             raise InputError("cannot save an unfitted dynamic gesture model; call fit first")
-        spec, arrays = self.classifier_.to_state()
-        params = {"method": self.method, "features": self.features_, "input_kind": self.input_kind,
-                  "margin": self.margin, "classifier_params": self.classifier_params or {}, "classifier": spec,
-                  "metadata": metadata or {}}
-        if getattr(self, "rejection_", None):
-            params["rejection"] = dict(self.rejection_)
-            for i, (mu, P) in enumerate(zip(self.scorer_.means, self.scorer_.precisions)):
-                arrays[f"openset.means.{i}"], arrays[f"openset.precision.{i}"] = mu, P
-            for key, a in (self.scorer_.path_lda or {}).items():
-                arrays[f"openset.path.{key}"] = a
-        return save_model(path, MODEL_KIND, MODEL_KIND_VERSION, params, arrays)
+        return save_declared(self, path, DYNAMIC_SCHEMA, metadata=dict(metadata or {}))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "DynamicGestureModel":
@@ -385,42 +375,92 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         ModelFileError
             Not a dynamic gesture model, unsupported version, or inconsistent content.
         """
-        lm = load_model(path, kind=MODEL_KIND, supported_versions=(MODEL_KIND_VERSION,))
-        p = lm.params
-        for key, types in (("method", str), ("features", str), ("input_kind", str), ("margin", (int, float)),
-                           ("classifier", dict)):
-            if not isinstance(p.get(key), types) or isinstance(p.get(key), bool):
-                raise ModelFileError(f"{path}: corrupt dynamic gesture model (parameter {key!r} is "
-                                     f"{excerpt(p.get(key)) if key in p else 'missing'})")
-        for key in ("classifier_params", "metadata"):
-            if not isinstance(p.get(key) or {}, dict):
-                raise ModelFileError(f"{path}: corrupt dynamic gesture model ({key!r} must be an object)")
-        spec = p["classifier"]   # the class names: at its top, or in each member of a net ensemble
-        for part in (spec, spec.get("net"), spec.get("temporal")):
-            if isinstance(part, dict) and "classes" in part:
-                _check_class_names(part["classes"], path)
-        try:
-            self = cls(p["method"], p["features"], p["input_kind"], float(p["margin"]),
-                       p.get("classifier_params") or {})
-            check_margin(self.margin, "its margin")
-            self.features_ = self._resolved_features()
-            clf_cls = CLASSIFIER_CLASSES.get(self.method) or (
-                TemporalFeatureClassifier if self.method.startswith("temporal") else
-                TrajectoryPathClassifier if self.method == "trajectory" else HMMGestureClassifier)
-            self.classifier_ = clf_cls.from_state(p["classifier"], lm.arrays)
-        except ModelFileError as exc:
-            raise ModelFileError(f"{path}: corrupt dynamic gesture model ({exc})") from None
-        except InputError as exc:
-            raise ModelFileError(f"{path}: {exc}") from None
-        except (KeyError, ValueError, TypeError, IndexError, OverflowError) as exc:
-            raise ModelFileError(f"{path}: corrupt dynamic gesture model ({type(exc).__name__}: "
-                                 f"{shorten(str(exc))})") from None
-        self.classes_ = self.classifier_.classes_
-        self.metadata = dict(p.get("metadata") or {})
-        _self_check(self.classifier_, path)
-        self.rejection_, self.scorer_ = _load_rejection(p.get("rejection"), lm.arrays, self.classifier_, path)
-        self.rejection = self.rejection_["score"] if self.rejection_ else "margin"
-        return self
+        return load_declared(path, DYNAMIC_SCHEMA)
+
+
+def _dynamic_words(key: str, value: Any, problem: str) -> str:
+    """The hand-written loader's words for a bad parameter, kept."""
+    if key in ("classifier_params", "metadata"):
+        return f"corrupt dynamic gesture model ({key!r} must be an object)"
+    return (f"corrupt dynamic gesture model (parameter {key!r} is "
+            f"{'missing' if value is REQUIRED else excerpt(value)})")
+
+
+def _margin(v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError("must be a number")
+    return float(v)
+
+
+def _object_or_null(v: Any) -> dict[str, Any]:
+    if not isinstance(v or {}, dict):
+        raise ValueError("must be an object")
+    return dict(v or {})
+
+
+def _export_classifier(clf: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    return clf.to_state()
+
+
+def _restore_classifier(spec: Any, arrays: Any, values: dict[str, Any], path: Any) -> Any:
+    """The classifier of ``method`` from its own state, and one synthetic prediction (:func:`_self_check`)."""
+    if not isinstance(spec, dict):
+        raise ModelFileError(f"{path}: corrupt dynamic gesture model (parameter 'classifier' is "
+                             f"{'missing' if spec is None else excerpt(spec)})")
+    for part in (spec, spec.get("net"), spec.get("temporal")):   # class names: at the top, or in each member
+        if isinstance(part, dict) and "classes" in part:
+            _check_class_names(part["classes"], path)
+    method = values["method"]   # the parameters are checked first (an unknown method is named as such)
+    check_margin(values["margin"], "its margin")
+    DynamicGestureModel(method, values["features"], values["input_kind"], values["margin"],
+                        values["classifier_params"])._resolved_features()
+    clf_cls = CLASSIFIER_CLASSES.get(method) or (
+        TemporalFeatureClassifier if method.startswith("temporal") else
+        TrajectoryPathClassifier if method == "trajectory" else HMMGestureClassifier)
+    clf = clf_cls.from_state(spec, dict(arrays))
+    _self_check(clf, path)
+    return clf
+
+
+def _export_rejection(m: DynamicGestureModel) -> tuple[dict[str, Any] | None, dict[str, np.ndarray]]:
+    if not getattr(m, "rejection_", None):
+        return None, {}
+    arrays: dict[str, np.ndarray] = {}
+    for i, (mu, P) in enumerate(zip(m.scorer_.means, m.scorer_.precisions)):
+        arrays[f"openset.means.{i}"], arrays[f"openset.precision.{i}"] = mu, P
+    for key, a in (m.scorer_.path_lda or {}).items():
+        arrays[f"openset.path.{key}"] = a
+    return dict(m.rejection_), arrays
+
+
+def _build_dynamic(v: dict[str, Any]) -> DynamicGestureModel:
+    self = DynamicGestureModel(v["method"], v["features"], v["input_kind"], v["margin"], v["classifier_params"])
+    check_margin(self.margin, "its margin")
+    self.features_ = self._resolved_features()
+    self.classifier_ = v["classifier_"]
+    self.classes_ = self.classifier_.classes_
+    self.metadata = v["metadata"]
+    self.rejection_, self.scorer_ = v["rejection_state"]
+    self.rejection = self.rejection_["score"] if self.rejection_ else "margin"
+    return self
+
+
+#: The dynamic-gesture model file (kind ``dynamic-gesture-model`` v1): the parameters (``features`` resolved),
+#: the classifier of ``method`` in its own state (``to_state`` / ``from_state``: its JSON under ``classifier``, its
+#: arrays as it names them), the open-set operating point (``rejection``, absent for the margin rule alone) with
+#: its ``openset.*`` arrays, and the metadata.
+DYNAMIC_SCHEMA = Schema(DynamicGestureModel, MODEL_KIND, MODEL_KIND_VERSION, (
+    Param("method", text()),
+    Param("features", text(), get=lambda m: m.features_),
+    Param("input_kind", text()),
+    Param("margin", _margin),
+    Param("classifier_params", _object_or_null, default={}, get=lambda m: dict(m.classifier_params or {})),
+    State("classifier_", "classifier", _export_classifier, _restore_classifier),
+    State("rejection_state", "rejection", _export_rejection,
+          lambda spec, arrays, values, path: _load_rejection(spec, arrays, values["classifier_"], path),
+          get=lambda m: m),
+    Value(None, _object_or_null, key="metadata", default={}),
+), build=_build_dynamic, label="corrupt dynamic gesture model", words=_dynamic_words)
 
 
 def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: str | os.PathLike[str]
