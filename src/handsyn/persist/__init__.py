@@ -7,7 +7,7 @@ is executed on load, so a model received from someone else is safe to open. See 
 An estimator declares what its file holds once (:class:`Schema`: constructor parameters, fitted values and arrays,
 nested estimators) and saves / loads with :func:`save_declared` / :func:`load_declared`, every value checked.
 """
-from handsyn.persist.declared import Array, Estimator, Nested, Param, Schema, Value, load_declared, save_declared
+from handsyn.persist.declared import Array, Estimator, Nested, Param, Schema, State, Value, load_declared, save_declared
 from handsyn.persist.model_file import MODEL_FORMAT, MODEL_FORMAT_VERSION, LoadedModel, load_model, save_model
 from handsyn.persist.sklearn_state import export_estimator, import_estimator
 
@@ -25,6 +25,7 @@ __all__ = [
     "Array",
     "Estimator",
     "Nested",
+    "State",
     "save_declared",
     "load_declared",
 ]
