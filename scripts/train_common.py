@@ -28,10 +28,10 @@ Training data (every licence here allows shipping a model trained on it; nothing
 The ASL recording has no image size: its aspect (16:9, :data:`ASL_ASPECT`) is the one that makes the signer's palm
 most rigid over all its frames (``--calibrate-aspect``, :func:`handsyn.hand.aspect.palm_rigidity`).
 
-Every hand is then augmented at fit time (:func:`handsyn.gestures.common.augment_landmarks`, 4 copies: mirror,
-in-plane rotation within a per-label range that keeps the label (``COMMON_ROTATIONS``: +/-180 deg for a fist,
-+/-110 for an open palm, +/-50 for victory and i_love_you, +/-25 for pointing_up and none, +/-20 on top of the
-derived +/-35 for the thumbs), x/y aspect 0.7-1.43x, 1 % jitter).
+Every hand is then augmented at fit time (:func:`handsyn.gestures.common_gesture_model.augment_landmarks`, 4
+copies: mirror, in-plane rotation within a per-label range that keeps the label (``COMMON_ROTATIONS``: +/-180 deg
+for a fist, +/-110 for an open palm, +/-50 for victory and i_love_you, +/-25 for pointing_up and none, +/-20 on top
+of the derived +/-35 for the thumbs), x/y aspect 0.7-1.43x, 1 % jitter).
 
 The shipped settings (:func:`make_classifier`: ``COMMON_FEATURES`` "distances", ``COMMON_TILT`` 0) were chosen
 by ``--compare`` (leave one source out, no image size): the finger-shape features and out-of-plane turns of the
@@ -72,8 +72,8 @@ import pandas as pd
 from handsyn.capture import detect_landmarks
 from handsyn.datasets import landmarks_array
 from handsyn.evaluation import confusion_table
-from handsyn.gestures.common import (COMMON_FEATURES, COMMON_LABELS, COMMON_ROTATIONS, COMMON_TILT,
-                                     UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path)
+from handsyn.gestures.common_gesture_model import (COMMON_FEATURES, COMMON_LABELS, COMMON_ROTATIONS, COMMON_TILT,
+                                                  UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path)
 from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
@@ -327,7 +327,7 @@ TRAINED_SOURCES = ("kazuhito", "gesture_video", "human_video")
 
 def make_classifier(seed: int, features: str = COMMON_FEATURES, tilt_deg: float = COMMON_TILT,
                     rotation_deg: dict[str, float] | None = None) -> CommonGestureClassifier:
-    """The shipped model's settings (:data:`handsyn.gestures.common.COMMON_FEATURES`, ``COMMON_TILT``,
+    """The shipped model's settings (:data:`handsyn.gestures.common_gesture_model.COMMON_FEATURES`, ``COMMON_TILT``,
     ``COMMON_ROTATIONS``), or a variant of them for ``--compare``."""
     return CommonGestureClassifier(rotation_deg=dict(COMMON_ROTATIONS) if rotation_deg is None else rotation_deg,
                                    features=features, tilt_deg=tilt_deg, random_state=seed)
@@ -371,7 +371,8 @@ def _camera_raw(lm: np.ndarray, aspect: np.ndarray, rng: np.random.Generator) ->
 def _held_out_report(clf: CommonGestureClassifier, lm: np.ndarray, aspect: np.ndarray, y: np.ndarray,
                      rng: np.random.Generator) -> tuple[dict, dict[str, np.ndarray]]:
     """Accuracy with the size, raw without it, and as random cameras give them; the unknown aspect handled as
-    combined (the default), averaged or estimated (:data:`handsyn.gestures.common.UNKNOWN_ASPECT_MODES`)."""
+    combined (the default), averaged or estimated
+    (:data:`handsyn.gestures.common_gesture_model.UNKNOWN_ASPECT_MODES`)."""
     cam = _camera_raw(lm, aspect, rng)
     pred = {"with_size": clf.predict(apply_aspect(lm, aspect)),
             "raw_combined": clf.predict(lm), "raw_average": clf.predict(lm, unknown_aspect="average"),
@@ -485,9 +486,9 @@ def compare(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int, names
 
 def finger_check_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int) -> pd.DataFrame:
     """Leave one source out with the shipped settings, each held-out source read by the same fitted model with
-    and without the finger-state check (:func:`handsyn.gestures.common.finger_check`): accuracy with the size
-    (Kazuhito: at its pixel proportions) and without it (Kazuhito averaged over aspects, the videos combined), and
-    how many rows the check changed; the photos by the model trained on every source."""
+    and without the finger-state check (:func:`handsyn.gestures.common_gesture_model.finger_check`): accuracy with
+    the size (Kazuhito: at its pixel proportions) and without it (Kazuhito averaged over aspects, the videos
+    combined), and how many rows the check changed; the photos by the model trained on every source."""
     rng = np.random.default_rng(seed)
     Xa, ya = asl_hands(asl, rng)
     kaz = kazuhito_hands(kp)

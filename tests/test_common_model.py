@@ -9,9 +9,9 @@ from conftest import FIXTURES
 from handsyn.cli.main import main
 from handsyn.datasets import landmarks_array
 from handsyn.errors import InputError, ModelFileError
-from handsyn.gestures.common import (COMMON_LABELS, CommonGestureClassifier, augment_landmarks, common_model_path,
-                                     finger_shape_features, gesture_features, load_static_model, parse_aspect,
-                                     tilt_landmarks)
+from handsyn.gestures.common_gesture_model import (COMMON_LABELS, CommonGestureClassifier, augment_landmarks,
+                                                  common_model_path, finger_shape_features, gesture_features,
+                                                  load_static_model, parse_aspect, tilt_landmarks)
 from handsyn.gestures.recognize import recognize_table
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.hand import to_pixels

@@ -19,7 +19,7 @@ from handsyn.gestures import COMMON_LABELS, StaticGestureClassifier, StaticRuleR
 from handsyn.gestures._kernels import FrameRuleRecognizer
 from handsyn.gestures.choice import (CommonFrameRecognizer, ModelFrameRecognizer, RuleFrameRecognizer,
                                      gesture_recognizer)
-from handsyn.gestures.common import finger_check
+from handsyn.gestures.common_gesture_model import finger_check
 from handsyn.hand.finger_states import extension_ratios
 from handsyn.runtime import FramePipeline
 

@@ -1,8 +1,9 @@
 """The generic declared persistence (handsyn.persist.declared) and the classes on it: StartStopSVM, PLSControlLaw,
-GestureLibrary, EmgGestureClassifier, StaticGestureClassifier,
-CommonGestureClassifier (the shipped common model is its old file), DynamicGestureModel. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
-hand-written savers; emg_v2.hsm and the others of make_v2_fixtures.py) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
-missing, unknown extra) is one ModelFileError naming file and key; nothing is ever unpickled."""
+GestureLibrary, EmgGestureClassifier, StaticGestureClassifier, CommonGestureClassifier, DynamicGestureModel. Round
+trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, emg_v2.hsm, static_v3.hsm,
+dynamic_*_v1.hsm, made by the hand-written savers; the shipped common model is its own old file) load and predict as
+they did; every kind of damage to a stored key (wrong dtype, wrong rank, missing, unknown extra) is one
+ModelFileError naming file and key; nothing is ever unpickled."""
 from __future__ import annotations
 
 import io
@@ -26,7 +27,7 @@ from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.startstop import STARTSTOP_SCHEMA, StartStopSVM
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.gestures.dynamic.dynamic_model import DYNAMIC_SCHEMA, DynamicGestureModel
-from handsyn.gestures.common import COMMON_SCHEMA, CommonGestureClassifier, common_model_path
+from handsyn.gestures.common_gesture_model import COMMON_SCHEMA, CommonGestureClassifier, common_model_path
 from handsyn.gestures.static_classifier import STATIC_SCHEMA, StaticGestureClassifier
 from handsyn.persist.declared import (REQUIRED, Array, Estimator, Nested, Param, Schema, Value, load_declared, number,
                                      save_declared)
@@ -304,13 +305,15 @@ def test_every_json_key_of_wrong_type_missing_or_unknown_names_file_and_key(tmp_
                 except ModelFileError as exc:
                     assert str(exc).startswith(f"{p}: "), str(exc)
                 continue
-            # file and key named: the generic words, or a class's own (EMG's channel_shift and classes, and static-gesture files, keep the hand-written loaders' words)
+            # file and key named: the generic words, or a class's own (EMG's channel_shift and classes, and the
+            # static-gesture and dynamic files, keep the hand-written loaders' words)
             label = re.escape(schema.error_label)
             with pytest.raises(ModelFileError, match=rf"{p.name}: ({label} \((parameter )?)?'?{key}'? "):
                 cls.load(p)
     for extra in ("unknown_key", "coef_"):
         p = _write(tmp_path / f"extra{src.suffix}", members, {**params, extra: 1}, arrays)
-        with pytest.raises(ModelFileError, match=rf"{p.name}: {re.escape(schema.error_label)} \('{extra}' is not a field"):
+        label = re.escape(schema.error_label)
+        with pytest.raises(ModelFileError, match=rf"{p.name}: {label} \('{extra}' is not a field"):
             cls.load(p)
     p = _write(tmp_path / f"extra-array{src.suffix}", members, params, {**arrays, "stowaway": np.ones(2)})
     with pytest.raises(ModelFileError, match=rf"{p.name}: array 'stowaway' is not part of a {schema.kind} model"):

@@ -14,7 +14,7 @@ from handsyn.cli.main import main
 from handsyn.datasets import landmarks_array, read_any_landmark_table, read_landmark_table
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.choice import gesture_recognizer
-from handsyn.gestures.common import CommonGestureClassifier, load_static_model
+from handsyn.gestures.common_gesture_model import CommonGestureClassifier, load_static_model
 from handsyn.gestures.recognize import recognize_table
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_openset import REJECT_LABEL, calibration_folds, check_reject_threshold, fit_novelty

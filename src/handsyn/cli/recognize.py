@@ -9,7 +9,7 @@ from handsyn.capture import detect_landmarks, resolve_model_path
 from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError, ModelNotFoundError
 from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, CommonFrameRecognizer, gesture_recognizer
-from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, parse_aspect
+from handsyn.gestures.common_gesture_model import UNKNOWN_ASPECT_MODES, parse_aspect
 from handsyn.gestures.recognize import RULE_SETS, recognize_table
 
 __all__ = ["register"]

@@ -11,7 +11,8 @@ from handsyn.atomic import atomic_path
 from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
 from handsyn.evaluation import recording_splits, time_block_splits
-from handsyn.gestures.common import UNKNOWN_ASPECT_MODES, CommonGestureClassifier, load_static_model, parse_aspect
+from handsyn.gestures.common_gesture_model import (UNKNOWN_ASPECT_MODES, CommonGestureClassifier, load_static_model,
+                                                  parse_aspect)
 from handsyn.gestures.static_classifier import (DEFAULT_FEATURES, DEFAULT_MODEL, FEATURE_SETS, MODELS,
                                                 StaticGestureClassifier, table_time_order)
 from handsyn.gestures.static_openset import REJECT_LABEL

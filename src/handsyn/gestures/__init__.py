@@ -8,7 +8,8 @@ from handsyn.gestures.static_classifier import (  # noqa: E402
 __all__ += ["FEATURE_SETS", "MODELS", "StaticGestureClassifier", "select_model", "static_features",
             "table_features_input"]
 from handsyn.gestures.static_openset import REJECT_LABEL, NoveltyModel  # noqa: E402
-from handsyn.gestures.common import COMMON_LABELS, CommonGestureClassifier, load_static_model  # noqa: E402
+from handsyn.gestures.common_gesture_model import (COMMON_LABELS, CommonGestureClassifier,  # noqa: E402
+                                                  load_static_model)
 from handsyn.gestures.recognize import recognize_table  # noqa: E402
 from handsyn.gestures.choice import GESTURE_CHOICES, gesture_recognizer  # noqa: E402
 

@@ -91,9 +91,10 @@ def common_proba_kernel(lm: np.ndarray, width: float, height: float, mean: np.nd
     -1 (``out`` untouched) when a landmark is NaN or inf (the caller then asks the reference).
 
     The reference is :meth:`CommonGestureClassifier.predict_proba` with the image size: the 34
-    :func:`~handsyn.gestures.common.common_features` of the hand in pixels, the scaler (``mean``, ``scale``
-    (34,)), the MLP's ReLU layer (``w1`` (34, h), ``b1`` (h,)) and softmax layer (``w2`` (h, k), ``b2`` (k,)),
-    then :func:`~handsyn.gestures.common.finger_check` (``fist``, ``none``: class indices, -1 when absent).
+    :func:`~handsyn.gestures.common_gesture_model.common_features` of the hand in pixels, the scaler (``mean``,
+    ``scale`` (34,)), the MLP's ReLU layer (``w1`` (34, h), ``b1`` (h,)) and softmax layer (``w2`` (h, k), ``b2`` (k,)),
+    then :func:`~handsyn.gestures.common_gesture_model.finger_check` (``fist``, ``none``: class indices, -1 when
+    absent).
     lm (21, 3) image-normalised landmarks, width/height in pixels.
     """
     for i in range(N_LANDMARKS):

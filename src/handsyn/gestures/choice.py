@@ -4,8 +4,9 @@
 recogniser with one method for one hand of one frame, :meth:`~FrameGestureRecognizer.predict_one` ->
 ``(label, score)``, and one for many, :meth:`~FrameGestureRecognizer.predict` -> ``(labels, scores)``:
 
-- ``common`` (:data:`DEFAULT_GESTURES`): the shipped everyday-gesture model (:mod:`handsyn.gestures.common`),
-  one hand per frame as one compiled call (:func:`~handsyn.gestures._kernels.common_proba_kernel`);
+- ``common`` (:data:`DEFAULT_GESTURES`): the shipped everyday-gesture model
+  (:mod:`handsyn.gestures.common_gesture_model`), one hand per frame as one compiled call
+  (:func:`~handsyn.gestures._kernels.common_proba_kernel`);
 - ``asl-rules``: the paper's finger-state rules (ASL letters and numbers), the compiled rule kernel per frame;
 - ``none``: no recognition (:func:`gesture_recognizer` returns None);
 - a model file written by ``handsyn train static`` (or a ``common``-kind file).
@@ -20,7 +21,8 @@ import numpy as np
 
 from handsyn.errors import InputError
 from handsyn.gestures._kernels import FrameRuleRecognizer, common_proba_kernel
-from handsyn.gestures.common import _FINGER_OPEN, CommonGestureClassifier, _distance_features, load_static_model
+from handsyn.gestures.common_gesture_model import (_FINGER_OPEN, CommonGestureClassifier, _distance_features,
+                                                  load_static_model)
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_openset import REJECT_LABEL, check_reject_threshold
 from handsyn.gestures.static_rules import StaticRuleRecognizer
@@ -66,7 +68,8 @@ class CommonFrameRecognizer:
     model : CommonGestureClassifier, optional
         Default: the shipped model.
     unknown_aspect : str or float
-        How hands without an image size are read (:data:`handsyn.gestures.common.UNKNOWN_ASPECT_MODES` or a
+        How hands without an image size are read
+        (:data:`handsyn.gestures.common_gesture_model.UNKNOWN_ASPECT_MODES` or a
         camera width/height).
     jit : bool, optional
         False: every frame through :meth:`CommonGestureClassifier.predict_proba` (the reference).

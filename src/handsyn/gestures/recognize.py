@@ -10,7 +10,7 @@ import pandas as pd
 from handsyn.datasets.landmark_table import landmarks_array, validate_landmark_table
 from handsyn.errors import InputError
 from handsyn.gestures.choice import CommonFrameRecognizer, FrameGestureRecognizer, gesture_recognizer
-from handsyn.gestures.common import CommonGestureClassifier
+from handsyn.gestures.common_gesture_model import CommonGestureClassifier
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 
@@ -41,8 +41,8 @@ def recognize_table(df: pd.DataFrame,
         Use the named finger-state rules instead of a model (``"asl"``: the paper's 33 rules).
     aspect : str or float
         The common model's handling of an unknown image aspect (a mode of
-        :data:`handsyn.gestures.common.UNKNOWN_ASPECT_MODES`, or a known camera width/height); other models and the
-        rules ignore it.
+        :data:`handsyn.gestures.common_gesture_model.UNKNOWN_ASPECT_MODES`, or a known camera width/height); other
+        models and the rules ignore it.
     reject_threshold : float, optional
         Overrides a model's stored open-set operating point (a hand more novel is ``none``; inf: never refuse;
         a model given as a recogniser object keeps its own).
