@@ -1,11 +1,14 @@
 """The generic declared persistence (handsyn.persist.declared) and the classes on it: StartStopSVM, PLSControlLaw,
-GestureLibrary. Round trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, made by the
-hand-written savers) load and predict as they did; every kind of damage to a stored key (wrong dtype, wrong rank,
-missing, unknown extra) is one ModelFileError naming file and key; nothing is ever unpickled."""
+GestureLibrary, EmgGestureClassifier, StaticGestureClassifier, CommonGestureClassifier, DynamicGestureModel. Round
+trips give equal predictions; files written before (tests/fixtures/models/*_v1.*, emg_v2.hsm, static_v3.hsm,
+dynamic_*_v1.hsm, made by the hand-written savers; the shipped common model is its own old file) load and predict as
+they did; every kind of damage to a stored key (wrong dtype, wrong rank, missing, unknown extra) is one
+ModelFileError naming file and key; nothing is ever unpickled."""
 from __future__ import annotations
 
 import io
 import json
+import re
 import zipfile
 from pathlib import Path
 
@@ -17,8 +20,15 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from handsyn.datasets.landmark_table import landmarks_array
+from handsyn.emg import list_emg_files, read_3dc_file
+from handsyn.emg.recognizer import EMG_SCHEMA, EmgGestureClassifier
+from handsyn.datasets.public import read_kazuhito_keypoints
 from handsyn.errors import ModelFileError
 from handsyn.gestures.dynamic.startstop import STARTSTOP_SCHEMA, StartStopSVM
+from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.gestures.dynamic.dynamic_model import DYNAMIC_SCHEMA, DynamicGestureModel
+from handsyn.gestures.common_gesture_model import COMMON_SCHEMA, CommonGestureClassifier, common_model_path
+from handsyn.gestures.static_classifier import STATIC_SCHEMA, StaticGestureClassifier
 from handsyn.persist.declared import (REQUIRED, Array, Estimator, Nested, Param, Schema, Value, load_declared, number,
                                      save_declared)
 from handsyn.pls.law import LAW_SCHEMA, PLSControlLaw
@@ -29,6 +39,16 @@ from handsyn.synergies.reconstruct import SparseSynergyReconstructor
 FIX = Path(__file__).parent / "fixtures"
 MODELS = FIX / "models"
 EXPECTED = np.load(MODELS / "v1_expected.npz")
+EXPECTED2 = np.load(MODELS / "v2_expected.npz")
+
+
+def _emg_recs(part: str) -> list:
+    return [read_3dc_file(i.path) for i in list_emg_files(FIX / "emg" / "3dc" / part, "3dc")]
+
+
+def _emg_decisions(clf: EmgGestureClassifier) -> tuple[np.ndarray, np.ndarray]:
+    out = [clf.predict_recording(r) for r in _emg_recs("test")]
+    return np.concatenate([o[1] for o in out]), np.concatenate([o[2] for o in out])
 
 
 # -- real models of the three classes ---------------------------------------------------------------------------
@@ -96,6 +116,91 @@ def test_files_of_the_hand_written_savers_still_load_and_predict_the_same():
     assert list(lib.entries) == ["A", "B"] and lib.reconstructor.n_joints == 11
 
 
+def test_emg_classifier_round_trips_and_its_hand_written_v2_file_loads(tmp_path):
+    old = EmgGestureClassifier.load(MODELS / "emg_v2.hsm")
+    pred, score = _emg_decisions(old)
+    np.testing.assert_array_equal(pred, EXPECTED2["emg_pred"])
+    np.testing.assert_array_equal(score, EXPECTED2["emg_score"])
+    assert old.channel_shift == 2 and old.feature_set == "td4" and old.model_ == "slda"
+    assert old.metadata["note"].startswith("written by EmgGestureClassifier.save")
+    back = EmgGestureClassifier.load(old.save(tmp_path / "again.hsm", metadata={"p": 1}))
+    np.testing.assert_array_equal(_emg_decisions(back)[1], score)
+    np.testing.assert_array_equal(back.channel_profile_, old.channel_profile_)
+    assert back.get_params() == old.get_params() and back.metadata == {"p": 1}
+    clf = EmgGestureClassifier(model="logreg").fit(_emg_recs("train"))   # a fresh fit, another classifier
+    back = EmgGestureClassifier.load(clf.save(tmp_path / "logreg.hsm"))
+    for a, b in zip(_emg_decisions(back), _emg_decisions(clf)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_static_classifier_round_trips_and_its_hand_written_v3_file_loads(tmp_path):
+    kp = read_kazuhito_keypoints(FIX / "static" / "keypoint_sample.csv")
+    old = StaticGestureClassifier.load(MODELS / "static_v3.hsm")
+    pred, score = old.predict_table(kp)
+    np.testing.assert_array_equal(np.asarray(pred, str), EXPECTED2["static_pred"])
+    np.testing.assert_array_equal(score, EXPECTED2["static_score"])
+    assert old.model_ == "logreg" and old.novelty_ is not None and old.novelty_.means.shape[0] == len(old.classes_)
+    back = StaticGestureClassifier.load(old.save(tmp_path / "again.hsm"))
+    for a, b in zip(back.predict_table(kp), (pred, score)):
+        np.testing.assert_array_equal(a, b)
+    lm = landmarks_array(kp)
+    np.testing.assert_array_equal(back.novelty(lm), old.novelty(lm))
+    assert back.get_params() == old.get_params() and back.selection_ == old.selection_
+    assert back.reject_threshold_ == old.reject_threshold_
+    clf = StaticGestureClassifier(model="lda-shrinkage", feature_set="landmarks+angles").fit_table(kp)
+    back = StaticGestureClassifier.load(clf.save(tmp_path / "lda.hsm"))
+    np.testing.assert_array_equal(back.predict_proba(lm), clf.predict_proba(lm))
+
+
+def test_the_shipped_common_model_loads_unchanged_and_round_trips(tmp_path):
+    photos = pd.read_csv(FIX / "hand_media_landmarks.csv")
+    shipped = CommonGestureClassifier.load(common_model_path())   # written by the hand-written saver
+    pred, score = shipped.predict_table(photos)
+    assert list(pred) == list(EXPECTED2["common_pred"])
+    np.testing.assert_array_equal(score, EXPECTED2["common_score"])
+    assert shipped.get_params()["rotation_deg"]["closed_fist"] == 180.0 and shipped.reject_accept == 0.99
+    back = CommonGestureClassifier.load(shipped.save(tmp_path / "again.hsm", provenance={"note": "x"}))
+    for a, b in zip(back.predict_table(photos), (pred, score)):
+        np.testing.assert_array_equal(a, b)
+    lm = landmarks_array(photos)
+    np.testing.assert_array_equal(back.novelty(lm), shipped.novelty(lm))
+    assert back.get_params() == shipped.get_params() and back.reject_threshold_ == shipped.reject_threshold_
+    members, params, arrays = _parts(common_model_path())   # version 1: no open set, never refuses
+    del params["reject_accept"], params["novelty"]
+    man = json.loads(members["manifest.json"])
+    man["kind_version"] = 1
+    members["manifest.json"] = json.dumps(man).encode()
+    old = CommonGestureClassifier.load(_write(tmp_path / "v1.hsm", members, params,
+                                              {k: a for k, a in arrays.items() if not k.startswith("novelty")}))
+    assert old.novelty_ is None and old.reject_threshold_ == float("inf")
+    np.testing.assert_array_equal(old.predict_proba(lm), shipped.predict_proba(lm))
+
+
+def test_dynamic_models_round_trip_and_their_hand_written_files_load(tmp_path):
+    dyn = np.load(MODELS / "dynamic_expected.npz")
+    X = [x.landmarks for x in read_shrec17(FIX / "shrec17")]
+    old = DynamicGestureModel.load(MODELS / "dynamic_temporal_v1.hsm")   # distance rejection with a palm path
+    np.testing.assert_array_equal(old.predict_proba(X), dyn["temporal_proba"])
+    labels, score = old.predict(X)
+    assert list(labels) == list(dyn["temporal_labels"])
+    np.testing.assert_array_equal(score, dyn["temporal_score"])
+    assert old.rejection == "distance" and old.scorer_.path_lda is not None
+    back = DynamicGestureModel.load(old.save(tmp_path / "again.hsm", metadata={"n": 1}))
+    np.testing.assert_array_equal(back.predict_proba(X), dyn["temporal_proba"])
+    np.testing.assert_array_equal(back.predict(X)[1], score)
+    assert back.rejection_ == old.rejection_ and back.metadata == {"n": 1} and back.features_ == old.features_
+    assert _members(tmp_path / "again.hsm").keys() == _members(MODELS / "dynamic_temporal_v1.hsm").keys()
+    _, p_old, a_old = _parts(MODELS / "dynamic_temporal_v1.hsm")
+    _, p_new, a_new = _parts(tmp_path / "again.hsm")
+    assert sorted(p_old) == sorted(p_new) and sorted(a_old) == sorted(a_new)   # the same layout, key for key
+    hmm = DynamicGestureModel.load(MODELS / "dynamic_hmm_v1.hsm")   # the margin rule alone: no rejection key
+    np.testing.assert_array_equal(hmm.predict_proba(list(dyn["hmm_X"])), dyn["hmm_proba"])
+    assert hmm.rejection_ is None and hmm.rejection == "margin"
+    back = DynamicGestureModel.load(hmm.save(tmp_path / "hmm.hsm"))
+    np.testing.assert_array_equal(back.predict_proba(list(dyn["hmm_X"])), dyn["hmm_proba"])
+    assert "rejection" not in _parts(tmp_path / "hmm.hsm")[1]
+
+
 # -- damage to each kind of stored key ---------------------------------------------------------------------------
 def _members(p: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(p) as zf:
@@ -129,7 +234,13 @@ def _parts(p: Path) -> tuple[dict[str, bytes], dict, dict[str, np.ndarray]]:
 
 
 CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCHEMA, PLSControlLaw,
-         MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn")]
+         MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn"),
+         (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm"),
+         (STATIC_SCHEMA, StaticGestureClassifier, MODELS / "static_v3.hsm"),
+         (COMMON_SCHEMA, CommonGestureClassifier, common_model_path()),
+         (DYNAMIC_SCHEMA, DynamicGestureModel, MODELS / "dynamic_temporal_v1.hsm"),
+         (DYNAMIC_SCHEMA, DynamicGestureModel, MODELS / "dynamic_hmm_v1.hsm")]
+IDS = ["startstop", "pls", "synergy", "emg", "static", "common", "dynamic-temporal", "dynamic-hmm"]
 
 
 def _array_keys(schema: Schema) -> list[str]:
@@ -152,7 +263,7 @@ def _with_default(schema: Schema) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("schema, cls, src", CASES, ids=["startstop", "pls", "synergy"])
+@pytest.mark.parametrize("schema, cls, src", CASES, ids=IDS)
 def test_every_array_of_wrong_dtype_rank_or_missing_names_file_and_key(tmp_path, schema, cls, src):
     members, params, arrays = _parts(src)
     for key in _array_keys(schema):
@@ -173,7 +284,7 @@ def test_every_array_of_wrong_dtype_rank_or_missing_names_file_and_key(tmp_path,
 _WRONG = {"str": "x" * 5, "list": [[1]], "number": -3.5, "object": {"a": 1}}
 
 
-@pytest.mark.parametrize("schema, cls, src", CASES, ids=["startstop", "pls", "synergy"])
+@pytest.mark.parametrize("schema, cls, src", CASES, ids=IDS)
 def test_every_json_key_of_wrong_type_missing_or_unknown_names_file_and_key(tmp_path, schema, cls, src):
     members, params, arrays = _parts(src)
     for key in _json_keys(schema):
@@ -194,11 +305,15 @@ def test_every_json_key_of_wrong_type_missing_or_unknown_names_file_and_key(tmp_
                 except ModelFileError as exc:
                     assert str(exc).startswith(f"{p}: "), str(exc)
                 continue
-            with pytest.raises(ModelFileError, match=rf"{p.name}: malformed {schema.kind} file \('{key}' "):
+            # file and key named: the generic words, or a class's own (EMG's channel_shift and classes, and the
+            # static-gesture and dynamic files, keep the hand-written loaders' words)
+            label = re.escape(schema.error_label)
+            with pytest.raises(ModelFileError, match=rf"{p.name}: ({label} \((parameter )?)?'?{key}'? "):
                 cls.load(p)
     for extra in ("unknown_key", "coef_"):
         p = _write(tmp_path / f"extra{src.suffix}", members, {**params, extra: 1}, arrays)
-        with pytest.raises(ModelFileError, match=rf"{p.name}: malformed {schema.kind} file \('{extra}' is not a field"):
+        label = re.escape(schema.error_label)
+        with pytest.raises(ModelFileError, match=rf"{p.name}: {label} \('{extra}' is not a field"):
             cls.load(p)
     p = _write(tmp_path / f"extra-array{src.suffix}", members, params, {**arrays, "stowaway": np.ones(2)})
     with pytest.raises(ModelFileError, match=rf"{p.name}: array 'stowaway' is not part of a {schema.kind} model"):
@@ -295,3 +410,24 @@ def test_a_law_gain_beyond_any_joint_angle_is_refused_at_load(tmp_path):
 def test_a_schema_refuses_a_key_declared_twice():
     with pytest.raises(ValueError, match="keys declared twice: C"):
         Schema(StartStopSVM, "x", 1, (Param("C", number()), Value("C_", number())))
+
+
+@pytest.mark.parametrize("src", [MODELS / "dynamic_temporal_v1.hsm", MODELS / "dynamic_hmm_v1.hsm"],
+                         ids=["temporal", "hmm"])
+def test_every_array_of_a_dynamic_model_missing_names_file_and_key(tmp_path, src):
+    """The arrays a classifier's own state names (State fields): each one missing is refused by its from_state or
+    the open-set reader, naming it (without the palm path's coef, the second open-set space is one too many, and
+    that is named); one that no part writes again is refused."""
+    members, params, arrays = _parts(src)
+    for key in arrays:
+        p = _write(tmp_path / f"{key}-missing.hsm", members, params, {k: v for k, v in arrays.items() if k != key})
+        with pytest.raises(ModelFileError) as exc:
+            DynamicGestureModel.load(p)
+        named = "openset.means.1" if key == "openset.path.coef" else key.split(".")[-1]
+        assert str(exc.value).startswith(f"{p}: ") and named in str(exc.value), str(exc.value)
+    p = _write(tmp_path / "stowaway.hsm", members, params, {**arrays, "stowaway": np.ones(2)})
+    with pytest.raises(ModelFileError, match=r"stowaway.hsm: array 'stowaway' is not part of a dynamic-gesture"):
+        DynamicGestureModel.load(p)
+    p = _write(tmp_path / "extra.hsm", members, {**params, "unknown_key": 1}, arrays)
+    with pytest.raises(ModelFileError, match=r"extra.hsm: corrupt dynamic gesture model \('unknown_key' is not a"):
+        DynamicGestureModel.load(p)
