@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import FIXTURES
+from _common_photos import TRUTH, labelled_photos, shipped_common
 
 from handsyn.cli.main import main
 from handsyn.datasets import landmarks_array
@@ -16,25 +16,14 @@ from handsyn.gestures.recognize import recognize_table
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.hand import to_pixels
 
-PHOTOS = FIXTURES / "hand_media_landmarks.csv"
-# what each photo shows, by eye (MediaPipe's sample photos; never used to train the model)
-TRUTH = {"hand_media/thumbs_up.jpg": "thumb_up", "hand_media/thumbs_down.jpg": "thumb_down",
-         "hand_media/victory.jpg": "victory", "hand_media/pointing_up.jpg": "pointing_up",
-         "hand_media/samples_hand_thumb_up.jpg": "thumb_up",
-         "hand_media/samples_hand_landmarker_test_image.jpg": "thumb_up"}
-
-
 @pytest.fixture(scope="module")
 def model() -> CommonGestureClassifier:
-    m = load_static_model("common")
-    assert isinstance(m, CommonGestureClassifier)
-    return m
+    return shipped_common()
 
 
 @pytest.fixture(scope="module")
 def photos() -> pd.DataFrame:
-    df = pd.read_csv(PHOTOS)
-    return df[df["source"].isin(TRUTH)].reset_index(drop=True)
+    return labelled_photos()
 
 
 def test_shipped_model_has_exactly_the_canned_labels(model):

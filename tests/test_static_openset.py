@@ -8,36 +8,27 @@ import numpy as np
 import pandas as pd
 import pytest
 from _fuzz import write_zip, zip_members
+from _common_photos import PHOTOS, TRUTH, labelled_photos, shipped_common
 from conftest import FIXTURES, shared_path
 
 from handsyn.cli.main import main
 from handsyn.datasets import landmarks_array, read_any_landmark_table, read_landmark_table
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.choice import gesture_recognizer
-from handsyn.gestures.common_gesture_model import CommonGestureClassifier, load_static_model
+from handsyn.gestures.common_gesture_model import CommonGestureClassifier
 from handsyn.gestures.recognize import recognize_table
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_openset import REJECT_LABEL, calibration_folds, check_reject_threshold, fit_novelty
 
 STATIC = FIXTURES / "static"
-PHOTOS = FIXTURES / "hand_media_landmarks.csv"
-TRUTH = {"hand_media/thumbs_up.jpg": "thumb_up", "hand_media/thumbs_down.jpg": "thumb_down",
-         "hand_media/victory.jpg": "victory", "hand_media/pointing_up.jpg": "pointing_up",
-         "hand_media/samples_hand_thumb_up.jpg": "thumb_up",
-         "hand_media/samples_hand_landmarker_test_image.jpg": "thumb_up"}
-
-
 @pytest.fixture(scope="module")
 def common() -> CommonGestureClassifier:
-    m = load_static_model("common")
-    assert isinstance(m, CommonGestureClassifier)
-    return m
+    return shipped_common()
 
 
 @pytest.fixture(scope="module")
 def photos() -> pd.DataFrame:
-    df = pd.read_csv(PHOTOS)
-    return df[df["source"].isin(TRUTH)].reset_index(drop=True)
+    return labelled_photos()
 
 
 @pytest.fixture(scope="module")

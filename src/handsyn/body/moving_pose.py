@@ -26,7 +26,7 @@ from sklearn.utils.validation import check_is_fitted
 from handsyn.errors import InputError
 from handsyn.estimators import ShapedInputMixin
 
-__all__ = ["BONE_PARENTS", "ROOT", "skeleton_parents", "reference_bone_lengths", "bone_normalised",
+__all__ = ["BONE_PARENTS", "ROOT", "skeleton_parents", "reference_bone_lengths", "sequence_labels", "bone_normalised",
            "moving_pose_descriptors", "MovingPoseClassifier"]
 
 ROOT = "hip_center"
@@ -86,6 +86,14 @@ def _bones(seq: np.ndarray, parents: np.ndarray) -> np.ndarray:
     b = s - s[:, np.maximum(parents, 0)]
     b[:, parents < 0] = 0.0
     return b
+
+
+def sequence_labels(X: Sequence[np.ndarray], y: Sequence[Any]) -> np.ndarray:
+    """Labels (n,) as str, one per sequence of ``X`` (an InputError when the counts differ)."""
+    labels = np.asarray([str(v) for v in y])
+    if len(labels) != len(X):
+        raise InputError(f"{len(X)} sequences but {len(labels)} labels")
+    return labels
 
 
 def reference_bone_lengths(sequences: Sequence[np.ndarray], joint_names: Sequence[str]) -> np.ndarray:
@@ -212,9 +220,7 @@ class MovingPoseClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         X = self._check(X)
         if not isinstance(self.n_neighbors, int | np.integer) or self.n_neighbors < 1:
             raise InputError(f"n_neighbors must be a positive integer, got {self.n_neighbors!r}")
-        labels = np.asarray([str(v) for v in y])
-        if len(labels) != len(X):
-            raise InputError(f"{len(X)} sequences but {len(labels)} labels")
+        labels = sequence_labels(X, y)
         self.classes_ = np.unique(labels)
         self.bone_lengths_ = reference_bone_lengths(X, self.joint_names)
         F = [self.frame_descriptors(s) for s in X]

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.body.moving_pose import MovingPoseClassifier, reference_bone_lengths
+from handsyn.body.moving_pose import MovingPoseClassifier, reference_bone_lengths, sequence_labels
 from handsyn.errors import InputError
 
 __all__ = ["PosePrototypeClassifier", "N_PROTOTYPES"]
@@ -92,9 +92,7 @@ class PosePrototypeClassifier(MovingPoseClassifier):
         k = self.n_prototypes
         if not isinstance(k, int | np.integer) or isinstance(k, bool) or k < 1:
             raise InputError(f"n_prototypes must be a positive integer, got {k!r}")
-        labels = np.asarray([str(v) for v in y])
-        if len(labels) != len(X):
-            raise InputError(f"{len(X)} sequences but {len(labels)} labels")
+        labels = sequence_labels(X, y)
         self.classes_ = np.unique(labels)
         self.bone_lengths_ = reference_bone_lengths(X, self.joint_names)
         F = [self.frame_descriptors(s) for s in X]
