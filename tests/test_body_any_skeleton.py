@@ -142,6 +142,17 @@ def test_openni15_npz_trains_and_predicts_with_auto_through_the_cli(openni, tmp_
     m, _ = load_body_model(model)
     assert "hip_center" in m.joints_ and "shoulder_center" in m.joints_ and np.isfinite(m.reject_threshold_)
     assert model.stat().st_size <= 2 * 2 ** 20
+    # predict-seq's --threshold overrides the stored point: off never refuses, 0 refuses every novel sequence
+    stored = np.mean(p["decision"] == REJECT_LABEL)
+    for thr, refused in (("off", 0.0), ("0", float(np.mean(p["novelty"] > 0)))):
+        assert main(["predict-seq", str(model), str(te), "--format", "skeleton-npz", "--threshold", thr,
+                     "-o", str(tmp_path / "q.csv")]) == 0
+        assert np.mean(pd.read_csv(tmp_path / "q.csv")["decision"] == REJECT_LABEL) == refused
+    assert 0.0 < stored < float(np.mean(p["novelty"] > 0))
+    capsys.readouterr()
+    assert main(["predict-seq", str(model), str(te), "--format", "skeleton-npz", "--margin", "0.1",
+                 "-o", str(tmp_path / "q.csv")]) == 2
+    assert "a body model has no margin rule" in capsys.readouterr().err
 
 
 def test_compact_model_reads_the_kinect_layout_of_the_same_people(openni, tmp_path):

@@ -93,10 +93,17 @@ def predict_body(args: argparse.Namespace) -> int:
     proba = model.predict_proba(data.sequences, data.joints, ids=data.ids)
     best = proba.argmax(1)
     novelty = model.novelty(data.sequences, data.joints, ids=data.ids)
-    thr = model.reject_threshold_
+    if getattr(args, "margin", None) is not None:
+        raise InputError(f"{args.model}: a body model has no margin rule; --threshold X|off overrides its "
+                         f"rejection threshold")
+    given = getattr(args, "threshold", None)   # predict-seq's --threshold, read here as --reject-threshold is
+    try:
+        thr = model.reject_threshold_ if given is None else reject_threshold_arg(str(given))
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(f"--threshold: {exc}") from None
     out = pd.DataFrame({"id": data.ids, "predicted": model.classes_[best],
                         "score": np.round(proba[np.arange(len(best)), best], 6),
-                        "novelty": np.round(novelty, 6),
+                        "novelty": novelty,   # not rounded: a temporal-lda ratio can be 1e-200
                         # the open-set answer: the model's stored threshold refuses what it was never taught
                         "decision": np.where(~np.isnan(thr) & (novelty > thr), REJECT_LABEL,
                                              model.classes_[best])})
