@@ -243,7 +243,7 @@ def test_shipped_model_refuses_few_known_hands_of_another_person(common):
 
 
 def test_compiled_per_frame_path_refuses_the_same_hands(common, photos):
-    """``handsyn run``'s one-hand path (compiled kernel + a vector sum for the check) agrees with the model's
+    """``handsyn run``'s one-hand path (the compiled kernel and its compiled class distance) agrees with the model's
     batch ``refused`` at thresholds between the photos' own novelties."""
     lm = landmarks_array(photos)
     sizes = list(zip(photos["image_width"], photos["image_height"]))

@@ -15,7 +15,7 @@ from handsyn.gestures.static_rules import UNKNOWN, StaticRuleRecognizer
 from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled, njit
 
-__all__ = ["FrameRuleRecognizer", "common_proba_kernel", "rule_cues_kernel"]
+__all__ = ["FrameRuleRecognizer", "common_proba_kernel", "nearest_class_distance2", "rule_cues_kernel"]
 
 _DEG = 180.0 / math.pi
 # extension-ratio landmark pairs (numerator, denominator) of handsyn.hand.finger_states, per digit
@@ -86,9 +86,10 @@ _DIRECTIONS = np.array([0, 9, 2, 4, 5, 8, 9, 12, 13, 16, 17, 20, 3, 4, 6, 8], dt
 @njit
 def common_proba_kernel(lm: np.ndarray, width: float, height: float, mean: np.ndarray, scale: np.ndarray,
                         w1: np.ndarray, b1: np.ndarray, w2: np.ndarray, b2: np.ndarray, fist: int, none: int,
-                        finger_open: float, out: np.ndarray) -> int:
+                        finger_open: float, out: np.ndarray, z: np.ndarray) -> int:
     """The ``common`` model's class probabilities of one hand into ``out`` (n_classes,); returns the best class, or
-    -1 (``out`` untouched) when a landmark is NaN or inf (the caller then asks the reference).
+    -1 (``out`` untouched) when a landmark is NaN or inf (the caller then asks the reference). ``z`` (34,) receives
+    the standardised features (what :func:`nearest_class_distance2` reads for the open-set check).
 
     The reference is :meth:`CommonGestureClassifier.predict_proba` with the image size: the 34
     :func:`~handsyn.gestures.common_gesture_model.common_features` of the hand in pixels, the scaler (``mean``,
@@ -129,6 +130,7 @@ def common_proba_kernel(lm: np.ndarray, width: float, height: float, mean: np.nd
         f[19 + 2 * k] = vy / n
     for k in range(34):
         f[k] = (f[k] - mean[k]) / scale[k]
+        z[k] = f[k]
     nh, nc = w1.shape[1], w2.shape[1]
     h = np.empty(nh)
     for j in range(nh):
@@ -172,6 +174,31 @@ def common_proba_kernel(lm: np.ndarray, width: float, height: float, mean: np.nd
     for c in range(1, nc):
         if out[c] > out[best]:
             best = c
+    return best
+
+
+@njit
+def nearest_class_distance2(z: np.ndarray, means: np.ndarray, chol: np.ndarray) -> float:
+    """The smallest squared Mahalanobis distance of standardised features ``z`` (d,) to the class means ``means``
+    (K, d) with precisions ``P_k = L_k L_k^T`` (``chol`` (K, d, d), lower triangular): ``min_k |L_k^T (z - mu_k)|^2``.
+
+    The reference is :meth:`CommonGestureClassifier.refused`'s distance (``gestures/static_openset.py``).
+    """
+    K, d = means.shape
+    best = np.inf
+    r = np.empty(d)
+    for k in range(K):
+        total = 0.0
+        for i in range(d):
+            acc = 0.0
+            for j in range(i, d):          # L is lower triangular: L[j, i] = 0 for j < i
+                acc += chol[k, j, i] * (z[j] - means[k, j])
+            r[i] = acc
+            total += acc * acc
+            if total >= best:
+                break
+        if total < best:
+            best = total
     return best
 
 

@@ -20,9 +20,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from handsyn.errors import InputError
-from handsyn.gestures._kernels import FrameRuleRecognizer, common_proba_kernel
-from handsyn.gestures.common_gesture_model import (_FINGER_OPEN, CommonGestureClassifier, _distance_features,
-                                                  load_static_model)
+from handsyn.gestures._kernels import FrameRuleRecognizer, common_proba_kernel, nearest_class_distance2
+from handsyn.gestures.common_gesture_model import _FINGER_OPEN, CommonGestureClassifier, load_static_model
 from handsyn.gestures.static_classifier import StaticGestureClassifier
 from handsyn.gestures.static_openset import REJECT_LABEL, check_reject_threshold
 from handsyn.gestures.static_rules import StaticRuleRecognizer
@@ -99,22 +98,20 @@ class CommonFrameRecognizer:
                           self._index("closed_fist") if loaded.check_fingers else -1, self._index("none"),
                           float(_FINGER_OPEN))
             self._proba = np.empty(len(self.classes))
+            self._z = np.empty(len(scaler.mean_))
             nov = loaded.novelty_
             # the open-set check of one hand without scikit-learn's per-call overhead: P = L L^T per class
             self._check = None if nov is None or not np.isfinite(self.reject_threshold) else (
-                c(scaler.mean_, dtype=float), c(scaler.scale_, dtype=float), c(nov.means, dtype=float),
-                c(np.linalg.cholesky(nov.precisions), dtype=float),
+                c(nov.means, dtype=float), c(np.linalg.cholesky(nov.precisions), dtype=float),
                 float(self.reject_threshold) ** 2 * nov.means.shape[1])
             warm = np.full((N_LANDMARKS, 3), 0.5) + np.arange(3 * N_LANDMARKS).reshape(N_LANDMARKS, 3) * 1e-3
             self.predict_one(warm, (640, 480))
 
-    def _refused_one(self, lm: np.ndarray, image_size: tuple[float, float]) -> bool:
-        """:meth:`CommonGestureClassifier.refused` of one hand (21, 3) with its image size, as a vector sum."""
-        mean, scale, means, chol, limit = self._check
-        pix = lm[None, :, :2] * np.array([float(image_size[0]), float(image_size[1])])
-        z = (_distance_features(pix)[0] - mean) / scale
-        r = np.einsum("kji,kj->ki", chol, z - means)        # (x - mu)^T L per class
-        return bool(np.min(np.einsum("ki,ki->k", r, r)) > limit)
+    def _refused_one(self) -> bool:
+        """:meth:`CommonGestureClassifier.refused` of the hand whose standardised features the kernel just wrote
+        (``self._z``): the nearest taught class beyond the threshold, compiled."""
+        means, chol, limit = self._check
+        return nearest_class_distance2(self._z, means, chol) > limit
 
     def _index(self, label: str) -> int:
         return self.classes.index(label) if label in self.classes else -1
@@ -125,9 +122,10 @@ class CommonFrameRecognizer:
         if self.jit and image_size is not None:
             lm = np.ascontiguousarray(image_landmarks, dtype=float)
             if lm.shape == (N_LANDMARKS, 3):
-                best = common_proba_kernel(lm, float(image_size[0]), float(image_size[1]), *self._args, self._proba)
+                best = common_proba_kernel(lm, float(image_size[0]), float(image_size[1]), *self._args, self._proba,
+                                           self._z)
                 if best >= 0:
-                    if self._check is not None and self._refused_one(lm, image_size):
+                    if self._check is not None and self._refused_one():
                         none = self._index(REJECT_LABEL)
                         return REJECT_LABEL, float(self._proba[none]) if none >= 0 else 0.0
                     return self.classes[best], float(self._proba[best])
