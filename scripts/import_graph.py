@@ -25,7 +25,8 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from import_scan import all_modules, find_imports  # noqa: E402  (the scanner the import-flow test uses)
+# the scanner the import-flow test uses
+from import_scan import all_modules, find_imports, longest_prefix  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
@@ -63,12 +64,10 @@ def module_imports(pkg: Path = PKG) -> tuple[set[str], set[tuple[str, str]]]:
 
 def stage_of(module: str, layers: dict[str, tuple[int, str]]) -> tuple[int, str]:
     """(rank, stage) of a module: the longest prefix of it in ``layers``."""
-    parts = module.split(".")
-    for n in range(len(parts), 0, -1):
-        key = ".".join(parts[:n])
-        if key in layers:
-            return layers[key]
-    raise SystemExit(f"{module} is in no layer of LAYERS ({FLOW_TEST.relative_to(ROOT)}): add its stage")
+    found = longest_prefix(module, layers)
+    if found is None:
+        raise SystemExit(f"{module} is in no layer of LAYERS ({FLOW_TEST.relative_to(ROOT)}): add its stage")
+    return found
 
 
 def is_private_from_outside(importer: str, target: str) -> bool:

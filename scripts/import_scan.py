@@ -11,8 +11,10 @@ from __future__ import annotations
 import ast
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-__all__ = ["Import", "module_name", "all_modules", "resolve_relative", "literal_import_module", "find_imports"]
+__all__ = ["Import", "module_name", "all_modules", "resolve_relative", "literal_import_module", "find_imports",
+           "longest_prefix"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +33,16 @@ class Import:
         """``path:line: `statement```, the path relative to ``root`` when given."""
         path = self.path.relative_to(root) if root is not None else self.path
         return f"{path}:{self.line}: `{self.text}`"
+
+
+def longest_prefix(module: str, table: dict[str, Any]) -> Any | None:
+    """The value of the longest dotted prefix of ``module`` in ``table`` (``a.b.c``, ``a.b``, ``a``), else None."""
+    parts = module.split(".")
+    for n in range(len(parts), 0, -1):
+        key = ".".join(parts[:n])
+        if key in table:
+            return table[key]
+    return None
 
 
 def module_name(path: Path, src: Path) -> str:

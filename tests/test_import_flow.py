@@ -136,12 +136,10 @@ def all_modules() -> dict[str, Path]:
 
 
 def layer_of(module: str) -> tuple[int, str]:
-    parts = module.split(".")
-    for n in range(len(parts), 0, -1):
-        key = ".".join(parts[:n])
-        if key in LAYERS:
-            return LAYERS[key]
-    raise AssertionError(f"{module} is in no layer of LAYERS (tests/test_import_flow.py): add its stage")
+    found = import_scan.longest_prefix(module, LAYERS)
+    if found is None:
+        raise AssertionError(f"{module} is in no layer of LAYERS (tests/test_import_flow.py): add its stage")
+    return found
 
 
 _resolve_relative = import_scan.resolve_relative
