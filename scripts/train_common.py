@@ -73,7 +73,8 @@ from handsyn.capture import detect_landmarks
 from handsyn.datasets import landmarks_array
 from handsyn.evaluation import confusion_table
 from handsyn.gestures.common_gesture_model import (COMMON_FEATURES, COMMON_LABELS, COMMON_ROTATIONS, COMMON_TILT,
-                                                  UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path)
+                                                  UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path,
+                                                  yaw_pitch_rotation)
 from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
@@ -139,14 +140,8 @@ def tilt(lm: np.ndarray, rng: np.random.Generator, yaw_deg: float, pitch_deg: fl
     n = len(lm)
     a = np.radians(rng.uniform(-yaw_deg, yaw_deg, n))
     b = np.radians(rng.uniform(-pitch_deg, pitch_deg, n))
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    zero, one = np.zeros(n), np.ones(n)
-    yaw = np.stack([np.stack([ca, zero, sa], -1), np.stack([zero, one, zero], -1),
-                    np.stack([-sa, zero, ca], -1)], -2)
-    pitch = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, cb, -sb], -1),
-                      np.stack([zero, sb, cb], -1)], -2)
     rel = lm - lm[:, :1]
-    out = np.einsum("nij,nkj->nki", pitch @ yaw, rel)
+    out = np.einsum("nij,nkj->nki", yaw_pitch_rotation(a, b), rel)
     return out + lm[:, :1]
 
 

@@ -58,7 +58,7 @@ from handsyn.persist.declared import (KIND_VERSION, Array, Estimator, Param, Sch
 __all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_SCHEMA", "COMMON_ROTATIONS", "COMMON_TILT", "FEATURE_SETS",
            "UNKNOWN_ASPECT_MODES", "CommonGestureClassifier", "augment_landmarks", "common_features",
            "common_model_path", "finger_check", "finger_shape_features", "gesture_features", "load_static_model",
-           "parse_aspect", "tilt_landmarks"]
+           "parse_aspect", "tilt_landmarks", "yaw_pitch_rotation"]
 
 COMMON_LABELS = ("none", "closed_fist", "open_palm", "pointing_up", "thumb_down", "thumb_up", "victory",
                  "i_love_you")
@@ -264,14 +264,20 @@ def tilt_landmarks(landmarks: np.ndarray, yaw_deg: np.ndarray, pitch_deg: np.nda
     lm = np.asarray(landmarks, dtype=float)
     rel = lm - lm[:, :1]
     rel = rel * np.array([1.0, 1.0, z_gain])
-    a, b = np.radians(yaw_deg), np.radians(pitch_deg)
-    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
-    zero, one = np.zeros_like(a), np.ones_like(a)
+    R = yaw_pitch_rotation(np.radians(yaw_deg), np.radians(pitch_deg))
+    return np.einsum("nij,nkj->nki", R, rel)[..., :2]
+
+
+def yaw_pitch_rotation(yaw_rad: np.ndarray, pitch_rad: np.ndarray) -> np.ndarray:
+    """Rotations (n, 3, 3): ``yaw`` (rad, (n,)) about the image's vertical axis, then ``pitch`` (rad, (n,)) about
+    its horizontal axis, as :func:`tilt_landmarks` turns a hand."""
+    ca, sa, cb, sb = np.cos(yaw_rad), np.sin(yaw_rad), np.cos(pitch_rad), np.sin(pitch_rad)
+    zero, one = np.zeros_like(ca), np.ones_like(ca)
     yaw = np.stack([np.stack([ca, zero, sa], -1), np.stack([zero, one, zero], -1),
                     np.stack([-sa, zero, ca], -1)], -2)
     pitch = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, cb, -sb], -1),
                       np.stack([zero, sb, cb], -1)], -2)
-    return np.einsum("nij,nkj->nki", pitch @ yaw, rel)[..., :2]
+    return pitch @ yaw
 
 
 def augment_landmarks(landmarks: np.ndarray, rng: np.random.Generator, aspect_range: tuple[float, float] = (0.5, 2.0),
