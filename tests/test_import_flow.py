@@ -37,7 +37,8 @@ rank  stage(s)                             why there
 7     ``runtime``, ``social``              the live loops that run all of the above; the social robot's
                                            behaviour (reactions, speech and lip-sync, arm motions and the
                                            perception/behaviour processes on a message bus), siblings
-8     ``demo``                             the demo, one scripted run of the stages
+8     ``demo``, ``live``                   the demo, one scripted run of the stages; the live outputs (browser
+                                           view, Foxglove / ROS 2) fed by ``runtime.sinks``, siblings
 9     ``cli``, ``__main__``                the command line that wires everything
 ===== ==================================== ===============================================================
 
@@ -122,6 +123,9 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.runtime": (7, "runtime"),
     "handsyn.social": (7, "social"),
     "handsyn.demo": (8, "demo"),
+    # live outputs the loop feeds through runtime.sinks (the browser view, Foxglove / ROS 2 publishers): they read
+    # the loop's events and the robot's kinematics; the command line builds them
+    "handsyn.live": (8, "live"),
     "handsyn.cli": (9, "cli"),
     "handsyn.__main__": (9, "cli"),
 }

@@ -8,11 +8,12 @@ from handsyn.runtime.loop import LoopConfig, LoopOutputs, run_loop
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
 from handsyn.runtime.side_by_side import render_side_by_side
+from handsyn.runtime.sinks import FrameEvent, FrameSink, LatestOnlySink
 from handsyn.runtime.stream import FrameQueue, Pacer, Producer, detect_or_skip
 
 __all__ = [
     "LoopConfig", "LoopOutputs", "run_loop", "render_side_by_side",
     "CommandLoop", "LinkSink", "ListSink", "PrintSink", "frames_from_capture", "frames_from_table",
     "FrameQueue", "Pacer", "Producer", "detect_or_skip", "RobotLink",
-    "FramePipeline", "FrameResult", "StageTimer",
+    "FramePipeline", "FrameResult", "StageTimer", "FrameEvent", "FrameSink", "LatestOnlySink",
 ]

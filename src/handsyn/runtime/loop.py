@@ -21,7 +21,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,7 @@ from handsyn.runtime.latency import StageTimer
 from handsyn.gestures.choice import FrameGestureRecognizer
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
+from handsyn.runtime.sinks import FrameEvent, FrameSink
 from handsyn.runtime.stream import FrameQueue, Pacer, Producer, ProgressLine, detect_or_skip
 from handsyn.sim import RobotSim
 from handsyn.sim.tracking import TrackingMeter, tracking_table
@@ -79,6 +80,7 @@ class LoopConfig:
     annotated: Path | None = None        # MP4 of the person, annotated (every frame; the demo's video)
     annotate: Annotate | None = None     # draws that picture (default: the hand, its label and the frame time)
     landmarks: Path | None = None        # landmark table (CSV / Parquet) of every hand detected
+    sinks: list[FrameSink] = field(default_factory=list)  # live outputs (view, Foxglove): each frame, never blocking
 
 
 class LoopOutputs:
@@ -280,15 +282,24 @@ def _process_frame(frame: Frame, det: HandLandmarkDetector, pipe: FramePipeline,
 
 
 def _send(res: FrameResult, frame: Frame, link: RobotLink | None, outputs: LoopOutputs,
-          timer: StageTimer) -> None:
-    """A safe command goes to the robot (when linked) and into the recording, stamped with its frame's time."""
-    if not res.ok:
-        return
+          timer: StageTimer) -> int:
+    """A safe command goes to the robot (when linked) and into the recording, stamped with its frame's time;
+    returns the stamp (ns)."""
     stamp_ns = outputs.stamp_ns(frame.timestamp_ms / 1000.0)
+    if not res.ok:
+        return stamp_ns
     if link is not None:
         with timer.stage("send"):
             link.send_joint_command(res.command, t=stamp_ns / 1e9)
     outputs.record(res.command, stamp_ns)
+    return stamp_ns
+
+
+def _publish(sinks: list[FrameSink], event: FrameEvent, timer: StageTimer) -> None:
+    """Hand the frame to the live outputs (each ``publish`` returns at once)."""
+    with timer.stage("sinks"):
+        for sink in sinks:
+            sink.publish(event)
 
 
 class _Status:
@@ -327,7 +338,9 @@ def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pip
         obs, res = _process_frame(frame, det, pipe, dt, counts)
         if link is not None:
             link.maintain()
-        _send(res, frame, link, outputs, pipe.timer)
+        stamp_ns = _send(res, frame, link, outputs, pipe.timer)
+        if cfg.sinks:
+            _publish(cfg.sinks, FrameEvent(counts["frames"] - 1, frame, obs, res, stamp_ns), pipe.timer)
         outputs.show(frame, obs, res, dt, counts["frames"] - 1, pipe.timer)
         outputs.measure(obs, res, pipe.timer)
         if status is not None and progress is not None and progress.due():
@@ -398,7 +411,7 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         ``mimicry`` (per source ``command`` / ``sim`` and digit: median, p10 and n of the cosine between the
         person's and the robot's fingertip direction in the palm frame, :mod:`handsyn.robots.mimicry`),
         ``recorded``, ``interrupted`` (True when ``cfg.stop`` ended the loop; the recording and the video are
-        still complete).
+        still complete), ``sinks`` (per live output of ``cfg.sinks``: published, handled, dropped, errors, ...).
     """
     pipe = FramePipeline(cfg.robot, cfg.mapping, gestures=cfg.gestures, synergies=cfg.synergies, mjcf=cfg.mjcf,
                          timer=StageTimer(), hold_s=cfg.hold_s)
@@ -411,8 +424,13 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
     counts = {"frames": 0, "frames_with_hand": 0, "no_hand": 0, "detector_errors": 0}
     outputs = LoopOutputs(cfg, pipe.spec)
     link: RobotLink | None = None
+    opened: list[FrameSink] = []
+    sink_reports: dict[str, Any] = {}
     t_start = time.perf_counter()
     try:
+        for sink in cfg.sinks:
+            sink.open(pipe.spec, cfg.mjcf)
+            opened.append(sink)
         if cfg.link:
             link = RobotLink(cfg.link, pipe.spec.name, token=cfg.token, reconnect_s=cfg.reconnect_s,
                              notify=None if cfg.progress is None else cfg.progress.say)
@@ -437,5 +455,11 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         producer.stop()
         if link is not None:
             link.close()
+        for sink in opened:
+            key = sink.name if sink.name not in sink_reports else f"{sink.name}-{len(sink_reports) + 1}"
+            sink_reports[key] = sink.close()
         outputs.close()
-    return _report(cfg, pipe, counts, frames, link, outputs, interrupted, time.perf_counter() - t_start)
+    report = _report(cfg, pipe, counts, frames, link, outputs, interrupted, time.perf_counter() - t_start)
+    if sink_reports:
+        report["sinks"] = sink_reports
+    return report
