@@ -96,6 +96,12 @@ def test_round_trip_override_and_margin_only(fixture_model, tmp_path):
     nov = m.novelty(X)
     assert (m.predict(X, threshold=nov.min() - 1)[0] == "garbage").all()
     assert np.array_equal(m.predict(X, threshold=math.inf)[0], m.predict(X, threshold=1e9)[0])
+    labels, _, reasons = m.decide(X, threshold=nov.min() - 1)
+    assert all(r.startswith("untaught (novelty ") and "> threshold" in r for r in reasons)
+    labels, _, reasons = m.decide(X, threshold=math.inf, margin=1.0)   # the margin rule alone: ambiguous
+    assert (labels == "garbage").all() and all(r.startswith("ambiguous (margin rule: ") for r in reasons)
+    labels, _, reasons = m.decide(X, threshold=math.inf, margin=0)
+    assert (labels != "garbage").all() and reasons == [""] * len(X)
     m2.set_threshold(nov.min() - 1)
     assert m2.threshold == nov.min() - 1 and (m2.predict(X)[0] == "garbage").all()
     m2.set_threshold(None)
@@ -228,7 +234,8 @@ def test_command_loop_issues_no_command_for_an_untaught_motion(real, tmp_path, c
             assert len(detected) == 2 and detected[0] == truth[j] and detected[1] != "garbage"
         else:
             assert detected == want
-            assert [e["kind"] for e in events].count("GARBAGE") == 1
+            garbage = [e for e in events if e["kind"] == "GARBAGE"]
+            assert len(garbage) == 1 and garbage[0]["reason"].startswith("untaught (novelty ")
 
 
 def test_net_ensemble_rejects_with_its_temporal_members_lda_without_refitting_the_network(tmp_path):

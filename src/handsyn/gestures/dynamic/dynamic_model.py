@@ -343,7 +343,24 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         ``"garbage"`` where the margin rule rejects (``margin=0`` never rejects), where the novelty score exceeds
         the threshold (default the stored one; ``threshold=inf`` never rejects; a model with the margin rule alone
         scores novelty by certainty when given a threshold), or where a ``garbage`` class trained from
-        non-gesture examples wins.
+        non-gesture examples wins. :meth:`decide` says which.
+        """
+        labels, score, _ = self.decide(sequences, ids, margin=margin, threshold=threshold)
+        return labels, score
+
+    def decide(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None,
+               margin: float | None = None, threshold: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """:meth:`predict` and why each ``garbage`` is one.
+
+        Returns
+        -------
+        labels, score : ndarray (n,)
+            As :meth:`predict`.
+        reasons : list of str (n,)
+            ``""`` for a gesture; for ``garbage``: ``"untaught (novelty 3.2 > threshold 1.9)"`` (the open-set
+            check), ``"ambiguous (margin rule: best - runner-up certainty 0.04 <= 0.10)"`` or ``"the garbage class
+            won"`` (trained from non-gesture examples). The open-set reason wins where both apply.
         """
         check_is_fitted(self, "classifier_")
         margin = self.margin if margin is None else check_margin(margin)   # before the features are computed
@@ -351,13 +368,21 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         # no small_matrix_threads() here: entering it costs ~10 ms, ten times a live decision
         X = self._features(sequences, ids)
         proba = self.classifier_.predict_proba(X)
-        labels, score, _ = apply_margin(proba, self.classifier_.classes_, margin)
+        labels, score, gap = apply_margin(proba, self.classifier_.classes_, margin)
+        best = np.asarray(self.classifier_.classes_).astype(str)[np.argmax(proba, axis=1)]
+        reasons = ["" if lab != GARBAGE else
+                   ("the garbage class won" if b == GARBAGE else
+                    f"ambiguous (margin rule: best - runner-up certainty {g:.2f} <= {margin:.2f})")
+                   for lab, b, g in zip(labels, best, gap)]
         if math.isfinite(threshold):
             scorer = getattr(self, "scorer_", None) or NoveltyScorer(
                 "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
-            novel = scorer(self.classifier_, X, proba, paths=self._paths(scorer, sequences)) > threshold
+            novelty = scorer(self.classifier_, X, proba, paths=self._paths(scorer, sequences))
+            novel = novelty > threshold
             labels = np.where(novel, GARBAGE, labels)
-        return labels, score
+            for i in np.flatnonzero(novel):
+                reasons[i] = f"untaught (novelty {novelty[i]:.3g} > threshold {threshold:.3g})"
+        return labels, score, reasons
 
     # -- persistence -------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:

@@ -214,14 +214,19 @@ class GestureStateMachine:
         if n < need:
             return self._event(GARBAGE_EVENT, frame, frames=n,
                                reason=f"{n} right-hand frame(s) collected, the model needs {need}")
+        decide = getattr(self.recognizer, "decide", None)   # a model that says why it refuses
         try:
-            labels, scores = self.recognizer.predict([seq], ids=["live gesture"], margin=self.margin)
+            if decide is not None:
+                labels, scores, reasons = decide([seq], ids=["live gesture"], margin=self.margin)
+            else:
+                labels, scores = self.recognizer.predict([seq], ids=["live gesture"], margin=self.margin)
+                reasons = ["ambiguous (margin rule)"]
         except (HandsynError, ValueError, FloatingPointError) as exc:
             self.stats.recognition_errors += 1
             return self._event(GARBAGE_EVENT, frame, frames=n, reason=f"recognition failed: {exc}")
         label, score = str(labels[0]), float(scores[0])
         if label == "garbage":
-            return self._event(GARBAGE_EVENT, frame, frames=n, score=score, reason="ambiguous (margin rule)")
+            return self._event(GARBAGE_EVENT, frame, frames=n, score=score, reason=reasons[0] or "garbage")
         ev = self._event(DETECTED, frame, label=label, command=self.commands.get(label), score=score, frames=n)
         self.stats.latencies_s.append(ev.latency_s or 0.0)
         return ev
