@@ -117,6 +117,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.pls.law": (4, "synergies"),
     "handsyn.pls.pairing": (5, "robots"),
     "handsyn.pls.mapping": (5, "robots"),
+    "handsyn.pls.teaching": (5, "robots"),
     "handsyn.robots": (5, "robots"),
     "handsyn.link": (6, "link"),
     "handsyn.sim": (6, "sim"),

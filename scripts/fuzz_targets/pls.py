@@ -7,7 +7,9 @@
 * ``pls-options``: ``-k``, ``--threshold``, ``--groups``, ``--split-col``, column patterns and units through
   ``pls fit``;
 * ``pls-law``: a law file written by ``pls fit``, mutated like every model file, through ``pls report``;
-* ``pls-pair``: the landmark table through ``pls pair``.
+* ``pls-pair``: the landmark table through ``pls pair``;
+* ``pls-teach``: a teaching script (``pls teach --script``) on 3 s of the bundled video's recorded landmarks, mutated
+  like text, and ``pls-teach-table``: that landmark table, mutated like a table, under the shipped script's moves.
 """
 from __future__ import annotations
 
@@ -86,6 +88,7 @@ def targets(harness: Any, work: Path) -> list:
         (seeds / "opts.json").write_text(json.dumps([]))
         (seeds / "DONE").write_text("")
     out = str(work / f"out-pls-{os.getpid()}.hpls")
+    teach_table, teach_script = _teach_seeds(harness, work)
 
     def table_argv(p: Path, seed: Path) -> list[str]:
         human, robot = (str(p), str(r)) if seed.name.startswith("human") else (str(h), str(p))
@@ -114,8 +117,17 @@ def targets(harness: Any, work: Path) -> list:
                 "--human-out", str(work / f"out-pls-h-{os.getpid()}.csv"),
                 "--robot-out", str(work / f"out-pls-r-{os.getpid()}.csv")]
 
+    def teach_argv(p: Path, seed: Path) -> list[str]:
+        table, script = (str(teach_table), str(p)) if p.suffix == ".teach" else (str(p), str(teach_script))
+        return ["pls", "teach", "--landmarks", table, "--robot", "sr_fingers", "--teacher", "fuzz", "--script",
+                script, "--human-out", str(work / f"out-teach-h-{os.getpid()}.csv"),
+                "--robot-out", str(work / f"out-teach-r-{os.getpid()}.csv")]
+
     table_gen = lambda rng, data, path: _table_mutate(harness, rng, data)  # noqa: E731
+    text_gen = lambda rng, data, path: harness.text_mutate(rng, data)  # noqa: E731
     return [
+        harness.Target("pls-teach", [str(teach_script)], teach_argv, text_gen, ".teach"),
+        harness.Target("pls-teach-table", [str(teach_table)], teach_argv, table_gen, ".csv"),
         harness.Target("pls-table", [str(h), str(r)], table_argv, table_gen, ".csv"),
         harness.Target("pls-parquet", [str(hp), str(rp)], table_argv, harness.parquet_mutate, ".parquet"),
         harness.Target("pls-options", [str(seeds / "opts.json")], lambda p, s: json.loads(p.read_text()),
@@ -123,3 +135,26 @@ def targets(harness: Any, work: Path) -> list:
         harness.Target("pls-law", [str(law)], report_argv, harness.model_mutate, ".hpls"),
         harness.Target("pls-pair", [str(landmarks)], pair_argv, table_gen, ".csv"),
     ]
+
+
+def _teach_seeds(harness: Any, work: Path) -> tuple[Path, Path]:
+    """A landmark table of the bundled video's first 3 s (recorded landmarks) and a teaching script for it."""
+    import numpy as np
+
+    from handsyn.capture import HandObservation, observations_to_table
+    from handsyn.datasets import write_landmark_table
+
+    seeds = work / "seeds-teach"
+    table, script = seeds / "video.csv", seeds / "session.teach"
+    if not (seeds / "DONE").is_file():
+        seeds.mkdir(parents=True, exist_ok=True)
+        d = np.load(harness.FIX / "human_hand_video_landmarks.npz")
+        obs = [HandObservation("human_hand_video.mp4", i, i * 1000.0 / 30, 0, str(d["handedness"][i]), 1.0,
+                               d["image"][i].astype(float), d["world"][i].astype(float), 1280, 720)
+               for i in range(90)]
+        write_landmark_table(observations_to_table(obs), table)
+        script.write_text("at 1.45\npose neutral\ncapture\nat 0.75\nset rt_j1 20 rt_j2 35 rf_j2 20\n"
+                          "nudge rf_j3 15\ncapture\nshow\nat 2.3\nset rt_j2 40 rt_j3 25\ncapture\nundo\n"
+                          "capture\npose safe\n")
+        (seeds / "DONE").write_text("")
+    return table, script

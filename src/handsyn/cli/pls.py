@@ -1,4 +1,4 @@
-"""``handsyn pls fit|pair|report``: PLS control laws from paired human / robot postures (Wu & Asada, paper 001)."""
+"""``handsyn pls fit|pair|teach|report``: PLS control laws from paired human / robot postures (Wu & Asada, paper 001)."""
 from __future__ import annotations
 
 import argparse
@@ -12,19 +12,20 @@ import pandas as pd
 
 from handsyn.atomic import atomic_write_text
 from handsyn.datasets import read_landmark_table
-from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_columns, world_landmarks_array
+from handsyn.datasets.landmark_table import METADATA_COLUMNS, check_world_columns, world_landmarks_array
 from handsyn.datasets.landmark_table import read_parquet_table  # damaged pandas metadata: a warning
 from handsyn.errors import InputError, excerpt, shorten
 from handsyn.extras import require_for
 from handsyn.hand import HUMAN_ANGLES, HandState
 from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping
 from handsyn.pls.law import MAX_ANGLE, UNITS, PLSControlLaw, error_summary
+from handsyn.cli.pls_teach import register_teach
 
 __all__ = ["register", "read_posture_table"]
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
-    p = sub.add_parser("pls", help="PLS control laws: robot joints from human joints (fit, report)",
+    p = sub.add_parser("pls", help="PLS control laws: robot joints from human joints (fit, pair, teach, report)",
                        description="Partial-least-squares control laws y = x A + b from paired postures, whole or "
                                    "per sub-synergy group. See docs/synergy-control.md.")
     s = p.add_subparsers(dest="pls_command", metavar="SUBCOMMAND")
@@ -57,6 +58,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     pr.add_argument("--human-out", required=True, metavar="CSV", help="human angles, deg (+ source, frame)")
     pr.add_argument("--robot-out", required=True, metavar="CSV", help="robot postures, rad")
     pr.set_defaults(func=run_pair)
+    register_teach(s)
     r = s.add_parser("report", help="print a law: variance per component (Table II form) and its errors")
     r.add_argument("law", metavar="LAW")
     r.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -202,31 +204,13 @@ def _report_text(law: PLSControlLaw, extra: dict) -> str:
     return "\n".join(lines)
 
 
-def _check_world_columns(df: pd.DataFrame, path: Path) -> None:
-    """Raise :class:`InputError` naming the first world-landmark cell that is not a number (NaN is a lost hand)."""
-    for c in world_columns():
-        if c in df.columns and not pd.api.types.is_numeric_dtype(df[c]):
-            num = pd.to_numeric(df[c].map(_number_or_nan), errors="coerce")
-            bad = (num.isna() & df[c].notna()).to_numpy()
-            r = int(np.flatnonzero(bad)[0]) if bad.any() else 0
-            raise InputError(f"{path}: world landmark column {c} is not numeric at {_row(path, r)}: "
-                             f"{excerpt(df[c].iloc[r])}")
-
-
-def _number_or_nan(v: object) -> float:
-    try:
-        return float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError, OverflowError):
-        return float("nan")
-
-
 def run_pair(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls pair``."""
     # the vector and direction mappings need the robot's kinematics (MuJoCo); fit, report and the other mappings not
     require_for("handsyn pls pair", *([(f"--mapping {args.mapping}", "sim")] if args.mapping in ("vector", "direction")
                                       else []))
     df = read_landmark_table(args.landmarks, allow_nan=True)
-    _check_world_columns(df, Path(args.landmarks))
+    check_world_columns(df, Path(args.landmarks))
     world = world_landmarks_array(df, str(args.landmarks))
     spec = load_robot(args.robot)
     mapping = make_mapping(args.mapping, spec, mjcf=args.mjcf)

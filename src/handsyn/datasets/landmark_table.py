@@ -30,6 +30,7 @@ _log = logging.getLogger(__name__)
 
 __all__ = [
     "METADATA_COLUMNS", "coord_columns", "world_columns", "table_dims", "landmarks_array", "world_landmarks_array",
+    "check_world_columns",
     "landmarks_to_frame", "read_landmark_table", "write_landmark_table", "validate_landmark_table", "data_row",
 ]
 
@@ -171,6 +172,25 @@ def landmarks_array(df: pd.DataFrame, dims: int | None = None, name: str = "tabl
     if d > have:
         raise InputError(f"{name}: asked for {d}-D landmarks but the table is {have}-D")
     return df[coord_columns(d)].to_numpy(dtype=float).reshape(len(df), N_LANDMARKS, d)
+
+
+def check_world_columns(df: pd.DataFrame, path: str | os.PathLike[str]) -> None:
+    """Raise :class:`InputError` naming the first world-landmark cell that is not a number (NaN is a lost hand):
+    ``"<path>: world landmark column wx3 is not numeric at row 5 (line 6): 'abc'"``."""
+    for c in world_columns():
+        if c in df.columns and not pd.api.types.is_numeric_dtype(df[c]):
+            num = pd.to_numeric(df[c].map(_number_or_nan), errors="coerce")
+            bad = (num.isna() & df[c].notna()).to_numpy()
+            r = int(np.flatnonzero(bad)[0]) if bad.any() else 0
+            where = f"row {r + 1}" if str(path).lower().endswith((".parquet", ".pq")) else f"row {r + 1} (line {r + 2})"
+            raise InputError(f"{path}: world landmark column {c} is not numeric at {where}: {excerpt(df[c].iloc[r])}")
+
+
+def _number_or_nan(v: object) -> float:
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return float("nan")
 
 
 def world_landmarks_array(df: pd.DataFrame, name: str = "table") -> np.ndarray:
