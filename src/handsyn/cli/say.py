@@ -11,6 +11,7 @@ import json
 from handsyn.errors import InputError
 from handsyn.extras import require
 from handsyn.social.lipsync import MAX_FPS, MIN_FPS
+from handsyn.social.reactions import EXPRESSIONS
 from handsyn.social.say import say
 
 __all__ = ["register"]
@@ -18,7 +19,7 @@ __all__ = ["register"]
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add the ``say`` command to the ``handsyn`` parser."""
-    p = sub.add_parser("say", help="speak a sentence offline (espeak-ng): WAV, phonemes, visemes, figure",
+    p = sub.add_parser("say", help="speak a sentence offline (espeak-ng): WAV, phonemes, visemes, figure; --face: the robot face speaks",
                        description="Synthesise TEXT with espeak-ng and schedule the robot's visemes (paper 004 "
                                    "section 5.1: phonemes < 0.1 s dropped, cosine interpolation, forbidden "
                                    "transitions closed first).")
@@ -29,15 +30,22 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--fps", type=float, default=100.0,
                    help=f"viseme track samples per second ({MIN_FPS:g}-{MAX_FPS:g}, default 100)")
     p.add_argument("--no-figure", action="store_true")
+    p.add_argument("--face", action="store_true",
+                   help="the robot's face speaks it (MuJoCo): face.mp4 with the sound, face_visemes.png, and its "
+                        "viseme timing against the WAV's phonemes in say.json (needs the 'sim' extra)")
+    p.add_argument("--expression", default="neutral", choices=EXPRESSIONS,
+                   help="with --face: the face's expression (default neutral)")
     p.set_defaults(func=_say)
 
 
 def _say(args: argparse.Namespace) -> int:
     require("speech", what="handsyn say")
+    if args.face:
+        require("sim", what="handsyn say --face")
     if not MIN_FPS <= args.fps <= MAX_FPS:   # NaN fails too
         raise InputError(f"--fps must be a number of viseme samples per second in [{MIN_FPS:g}, {MAX_FPS:g}], "
                          f"got {args.fps:g}")
     paths = say(args.text, args.out, voice=args.voice, words_per_minute=args.wpm, fps=args.fps,
-                figure=not args.no_figure)
+                figure=not args.no_figure, face=args.face, expression=args.expression)
     print(json.dumps(paths, indent=2))
     return 0

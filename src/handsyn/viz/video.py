@@ -37,6 +37,8 @@ class VideoWriter:
         Frame rate stored in the file.
     quality : float
         1 (smallest) .. 10 (best); imageio-ffmpeg's scale, mapped to x264's CRF.
+    audio : path-like, optional
+        A sound file (e.g. WAV) muxed into the video as AAC; the video ends with the shorter of the two.
 
     Notes
     -----
@@ -50,8 +52,12 @@ class VideoWriter:
     ...         vw.write(rgb)
     """
 
-    def __init__(self, path: str | os.PathLike[str], fps: float = 30.0, quality: float = 7.0) -> None:
+    def __init__(self, path: str | os.PathLike[str], fps: float = 30.0, quality: float = 7.0,
+                 audio: str | os.PathLike[str] | None = None) -> None:
         self.path = Path(path)
+        self.audio = None if audio is None else Path(audio)
+        if self.audio is not None and not self.audio.is_file():
+            raise InputError(f"{self.audio}: no such sound file to put in {self.path}")
         if self.path.suffix.lower() != ".mp4":
             raise InputError(f"{self.path}: video output must end in .mp4")
         if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
@@ -79,7 +85,9 @@ class VideoWriter:
         self._gen = imageio_ffmpeg.write_frames(
             str(self._tmp), self._padded, fps=self.fps, quality=self.quality, codec=_h264_codec(),
             pix_fmt_in="rgb24", pix_fmt_out="yuv420p", macro_block_size=2,
-            output_params=["-movflags", "+faststart"])
+            output_params=["-movflags", "+faststart"] + (["-shortest"] if self.audio is not None else []),
+            audio_path=None if self.audio is None else str(self.audio),
+            audio_codec=None if self.audio is None else "aac")
         self._gen.send(None)
 
     def write(self, rgb: np.ndarray) -> None:
