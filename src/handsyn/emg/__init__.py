@@ -14,7 +14,8 @@ module              rank  holds
 ``quality``         3     flat / saturated channel checks
 ``features``        3     sliding windows and time-domain features
 ``recognizer``      4     :class:`EmgGestureClassifier`, :class:`EmgWindowStream` (a gestures-rank recogniser)
-``grasp``           5     :func:`grasp_coefficients` (Eq. 9), :class:`EmgGraspController` (Eq. 10 + safety filter)
+``grasp``           5     :func:`grasp_coefficients` (Eq. 9), :class:`EmgGraspController` (Eq. 10 + safety filter),
+                          :class:`EmgCalibration` (rest + MVC, stored), :class:`GripSupervisor` (stale streams)
 =================== ===== =========================================================================================
 
 The names below load on first use (:func:`handsyn.lazy.lazy_exports`): ``import handsyn.emg`` loads nothing else,
@@ -31,7 +32,9 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.emg.envelope import PAPER_ENVELOPE, EnvelopeSpec, LiveEnvelope, RestThreshold, linear_envelope
     from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, td_features, window_starts
     from handsyn.emg.filters import CausalFilter, butter_sos, check_cutoff, zero_phase
-    from handsyn.emg.grasp import GRASP_POSTURES, EmgGraspController, grasp_coefficients
+    from handsyn.emg.grasp import (CALIBRATION_ENV, GRASP_POSTURES, EmgCalibration, EmgGraspController,
+                                   GripSupervisor, StalePolicy, default_calibration_path, grasp_coefficients,
+                                   self_normalised_threshold)
     from handsyn.emg.live import (EmgChunk, LslEmgOutlet, LslEmgSource, LslStreamNotFoundError, LslUnavailableError,
                                   replay_recording)
     from handsyn.emg.quality import ChannelQuality, EmgQualityWarning, channel_quality, check_channels
@@ -52,7 +55,9 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(("FEATURE_SETS", "feature_names", "sliding_windows", "td_features", "window_starts"),
                     "features"),
     **dict.fromkeys(("EmgGestureClassifier", "EmgWindowStream", "EMG_MODELS", "make_emg_model"), "recognizer"),
-    **dict.fromkeys(("EmgGraspController", "GRASP_POSTURES", "grasp_coefficients"), "grasp"),
+    **dict.fromkeys(("EmgGraspController", "GRASP_POSTURES", "grasp_coefficients", "EmgCalibration",
+                     "CALIBRATION_ENV", "default_calibration_path", "self_normalised_threshold", "StalePolicy",
+                     "GripSupervisor"), "grasp"),
 }
 
 __all__ = list(_EXPORTS)

@@ -7,6 +7,7 @@ through :class:`mujoco.MjSpec` before compiling, actuator gains and force ranges
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 
 from handsyn.mujoco_gl import configure_gl
 
@@ -21,8 +22,12 @@ from handsyn.robots.spec import RobotSpec, resolve_mjcf  # noqa: E402
 __all__ = ["load_sim_model", "SelfContacts"]
 
 
-def load_sim_model(spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) -> mujoco.MjModel:
+def load_sim_model(spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None,
+                   edit: Callable[[mujoco.MjSpec], None] | None = None) -> mujoco.MjModel:
     """The robot's MuJoCo model with its ``sim:`` block applied (the plain MJCF when the block is empty).
+
+    ``edit``, when given, changes the :class:`mujoco.MjSpec` after the block and before compiling (a scene adds
+    its objects: :mod:`handsyn.sim.grasp_scene`).
 
     Raises
     ------
@@ -30,7 +35,7 @@ def load_sim_model(spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) 
         The MJCF does not load, or the block names a body the model does not have (file and key named).
     """
     block = spec.sim
-    if not block:
+    if not block and edit is None:
         return load_mjcf(spec, mjcf)
     path = resolve_mjcf(spec, mjcf)
     try:
@@ -50,6 +55,8 @@ def load_sim_model(spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None) 
             b.gravcomp = 1.0
     if "timestep" in block:
         ms.option.timestep = block["timestep"]
+    if edit is not None:
+        edit(ms)
     try:
         model = ms.compile()
     except ValueError as exc:
