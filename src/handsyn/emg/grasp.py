@@ -179,25 +179,31 @@ class EmgCalibration:
         return len(self.threshold)
 
     @classmethod
-    def from_recordings(cls, rest: EmgRecording, mvc: EmgRecording, envelope: EnvelopeSpec = PAPER_ENVELOPE,
-                        k: float = 3.0) -> EmgCalibration:
-        """Calibrate from a rest recording and a maximal contraction of the same person (same armband).
+    def from_recordings(cls, rest: EmgRecording, mvc: EmgRecording | list[EmgRecording],
+                        envelope: EnvelopeSpec = PAPER_ENVELOPE, k: float = 3.0) -> EmgCalibration:
+        """Calibrate from a rest recording and maximal contractions of the same person (same armband).
+
+        Several MVC recordings count together (V = 1 at the 95th percentile of all their envelopes).
 
         Raises
         ------
         InputError
             The recordings differ in channels or rate, or the MVC never rises above the rest threshold.
         """
-        if rest.n_channels != mvc.n_channels or rest.rate_hz != mvc.rate_hz:
-            raise InputError(f"{mvc.source}: the MVC recording has {mvc.n_channels} channels at {mvc.rate_hz:g} Hz, "
-                             f"the rest recording {rest.source} {rest.n_channels} at {rest.rate_hz:g} Hz")
+        mvcs = [mvc] if isinstance(mvc, EmgRecording) else list(mvc)
+        if not mvcs:
+            raise InputError("calibration needs at least one maximal contraction (MVC) recording")
+        for m in mvcs:
+            if rest.n_channels != m.n_channels or rest.rate_hz != m.rate_hz:
+                raise InputError(f"{m.source}: the MVC recording has {m.n_channels} channels at {m.rate_hz:g} Hz, "
+                                 f"the rest recording {rest.source} {rest.n_channels} at {rest.rate_hz:g} Hz")
         thr = RestThreshold(k=k).fit(linear_envelope(rest, spec=envelope))
         try:
-            thr.set_maximum(linear_envelope(mvc, spec=envelope))
+            thr.set_maximum(np.vstack([linear_envelope(m, spec=envelope) for m in mvcs]))
         except InputError as exc:
-            raise InputError(f"{mvc.source}: {exc}") from None
+            raise InputError(f"{', '.join(str(m.source) for m in mvcs)}: {exc}") from None
         return cls(thr.threshold_.copy(), thr.scale_.copy(), float(rest.rate_hz), envelope, float(k),
-                   {"rest": str(rest.source), "mvc": str(mvc.source)})
+                   {"rest": str(rest.source), "mvc": [str(m.source) for m in mvcs]})
 
     def rest_threshold(self) -> RestThreshold:
         """A fitted :class:`RestThreshold` (mean over channels) giving this calibration's V(t)."""
@@ -329,6 +335,8 @@ class GripSupervisor:
     ----------
     state : str
         ``"live"``, ``"emg_hold"``, ``"emg_relax"``, ``"camera_hold"`` or ``"safe"`` after the last tick.
+    commanded_v : float
+        The activation the last tick used (after hold / relax; 0 in the safe posture).
     """
 
     def __init__(self, controller: EmgGraspController, policy: StalePolicy | None = None) -> None:
@@ -342,6 +350,7 @@ class GripSupervisor:
         self._posture: np.ndarray | None = None
         self._t_cam = -np.inf
         self.state = "safe"
+        self.commanded_v = 0.0
         self.controller.filter.reset(posture)
 
     def tick(self, t: float, dt: float, activation: float | None = None,
@@ -357,7 +366,7 @@ class GripSupervisor:
         spec = self.controller.mapping.spec
         cam_age = t - self._t_cam
         if self._posture is None or cam_age > pol.camera_timeout_s + pol.camera_hold_s:
-            self.state = "safe"
+            self.state, self.commanded_v = "safe", 0.0
             return self.controller.filter(spec.safe, dt)
         emg_age = t - self._t_emg - pol.emg_timeout_s
         if emg_age <= 0:
@@ -369,4 +378,5 @@ class GripSupervisor:
             v, self.state = self._v * max(ease, 0.0), "emg_relax"
         if cam_age > pol.camera_timeout_s:
             self.state = "camera_hold"
+        self.commanded_v = v
         return self.controller.filter(self.controller.targets(self._posture, v), dt)

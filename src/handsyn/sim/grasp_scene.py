@@ -14,12 +14,14 @@ millimetre (``tests/test_grasp_scene.py``).
 
 Measured each control tick (:class:`GraspTrace`): the grip force (the normal forces of every hand-object contact
 summed, :func:`mujoco.mj_contactForce`), the deepest penetration, the object's displacement relative to the palm
-since the support let go (slip), and the joint commands. The object starts on a support (a weld to the world,
-the table it lies on) that is removed at ``release_s``: from then on only the grip holds it against gravity.
+since the support let go (slip), and the joint commands. The object starts on a support (its weight carried and
+its motion damped, the table it lies on) that is removed at ``release_s``: from then on only the grip holds it
+against gravity.
 """
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from handsyn.mujoco_gl import configure_gl
@@ -41,7 +43,10 @@ __all__ = ["ContactParams", "GraspObject", "GraspScene", "GraspTrace", "fit_obje
 #: Object shape per grasp class: a handle across the fingers for the power grip, a ball between the pads else.
 GRASP_SHAPES: dict[str, str] = {"power_grip": "capsule", "chuck_grip": "sphere", "pinch_grip": "sphere"}
 OBJECT = "grasp_object"
-_HAND_BIT, _OBJECT_BIT = 2, 4          # hand geoms collide with the object only
+_HAND_BIT = 2                          # hand geoms collide with the object only
+#: The support: the object's weight carried (gravity compensation) and its motion damped (N s/m, N m s/rad on
+#: the free joint's 6 dofs), as on a table it is lifted from, so a finger brushing it does not send it floating off.
+SUPPORT_DAMPING = np.array([2.0, 2.0, 2.0, 0.002, 0.002, 0.002])
 
 
 @dataclass(frozen=True)
@@ -146,7 +151,7 @@ def _digit_geoms(spec: RobotSpec, model: mujoco.MjModel, kin: RobotKinematics, q
 
 def _add_object(ms: mujoco.MjSpec, shape: str, radius: float, half_length: float, pos: np.ndarray,
                 quat: np.ndarray, contact: ContactParams, free: bool) -> None:
-    """The object body (free with a support weld, or mocap for fitting) and hand geoms that collide with it."""
+    """The object body (free, or mocap for fitting) and hand geoms that collide with it."""
     world = ms.worldbody
     if free:
         # MuJoCo's soft friction lets a squeezed object creep (mm/s under tens of N); the elliptic cone with a
@@ -251,7 +256,7 @@ class GraspTrace:
     Attributes
     ----------
     time_s, activation, force_n, penetration_mm, slip_mm : ndarray (n,)
-        Time from the start of the EMG, V(t) commanded, the grip force (hand-object normal forces summed, N), the
+        Time from the start of the EMG, V(t) commanded (after a supervisor's hold / relax), the grip force (hand-object normal forces summed, N), the
         deepest hand-object penetration (mm, 0 when none), and the object's displacement relative to the palm
         since the support let go (mm, 0 before).
     contacts : ndarray (n,) int
@@ -317,9 +322,12 @@ class GraspScene:
         self.obj_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, OBJECT)
         self.palm_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY,
                                            self.spec.mimicry["palm"]["wrist"]["body"])
+        adr = self.model.jnt_dofadr[self.model.body_jntadr[self.obj_body]]
+        self._obj_dofs = np.arange(adr, adr + 6)
         self.control_dt = 1.0 / float(control_hz)
         self._substeps = max(int(round(self.control_dt / self.model.opt.timestep)), 1)
         self._f6 = np.zeros(6)
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self.reset()
 
     def reset(self, posture: np.ndarray | None = None) -> None:
@@ -329,12 +337,14 @@ class GraspScene:
         self.data.qpos[:self._nq] = self.kin.qpos(q)
         self.data.ctrl[self.actuators] = q
         self.model.body_gravcomp[self.obj_body] = 1.0
+        self.model.dof_damping[self._obj_dofs] = SUPPORT_DAMPING
         mujoco.mj_forward(self.model, self.data)
         self._anchor: np.ndarray | None = None
 
     def release(self) -> None:
         """Take the support away: from now on only the grip holds the object."""
         self.model.body_gravcomp[self.obj_body] = 0.0
+        self.model.dof_damping[self._obj_dofs] = 0.0
         self._anchor = self.object_in_palm()
 
     def object_in_palm(self) -> np.ndarray:
@@ -368,7 +378,8 @@ class GraspScene:
 
     def run(self, controller: EmgGraspController | GripSupervisor, posture_deg: np.ndarray,
             activation: np.ndarray, rate_hz: float, release_s: float = 1.0, approach_s: float = 0.5,
-            emg_stops_s: float = np.inf, camera_stops_s: float = np.inf) -> GraspTrace:
+            emg_stops_s: float = np.inf, camera_stops_s: float = np.inf,
+            on_tick: Callable[[GraspScene, float], None] | None = None) -> GraspTrace:
         """Simulate a grasp: approach (V = 0, hand from open to the posture), then the EMG series.
 
         Parameters
@@ -385,6 +396,8 @@ class GraspScene:
             Time given to reach the posture before the EMG starts, s.
         emg_stops_s, camera_stops_s : float
             When each stream stops delivering samples (s after the EMG starts; inf: never).
+        on_tick : callable, optional
+            Called as ``on_tick(scene, t)`` after every control tick of the EMG part (to render frames).
         """
         v = np.asarray(activation, dtype=float)
         if v.ndim != 1 or not len(v):
@@ -408,6 +421,7 @@ class GraspScene:
                 cmd = sup.tick(t, dt, vk if t < emg_stops_s else None,
                                posture_deg if t < camera_stops_s else None)
                 states.append(sup.state)
+                vk = sup.commanded_v
             else:
                 cmd = ctrl.command(posture_deg, vk, dt)
                 states.append("live")
@@ -416,6 +430,8 @@ class GraspScene:
                 rows.append((t + dt, vk, *self.measure()))
                 cmds.append(cmd)
                 pos.append(self.positions())
+                if on_tick is not None:
+                    on_tick(self, t + dt)
         a = np.array(rows, dtype=float).reshape(-1, 6)
         return GraspTrace(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5].astype(int), np.array(cmds),
                           np.array(pos), states[n_pre:], release_s if released else np.inf)
@@ -429,9 +445,16 @@ class GraspScene:
             mujoco.mjv_defaultFreeCamera(self.model, camera)
             camera.lookat[:] = 0.5 * (self.data.xpos[self.obj_body] + self.data.xpos[self.palm_body]) + [0, 0, 0.04]
             camera.distance, camera.azimuth, camera.elevation = 0.3, -120.0, -15.0
-        with mujoco.Renderer(self.model, height=height, width=width) as r:
-            r.update_scene(self.data, camera=camera)
-            return r.render().copy()
+        r = self._renderers.get((width, height))
+        if r is None:
+            r = self._renderers[(width, height)] = mujoco.Renderer(self.model, height=height, width=width)
+        r.update_scene(self.data, camera=camera)
+        return r.render().copy()
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
 
 
 def time_to_grip(trace: GraspTrace, onset_v: float = 0.05, share: float = 0.9) -> tuple[float, float]:
