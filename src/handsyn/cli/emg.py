@@ -1,4 +1,4 @@
-"""``handsyn emg envelope|train|predict|grasp|live|replay``: EMG files and LSL streams -> envelope, gesture
+"""``handsyn emg envelope|train|predict|calibrate|grasp|live|replay``: EMG files and LSL streams -> envelope, gesture
 recogniser, grasp commands."""
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ MAX_GAIN = 1e6
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
-    """Add ``emg envelope``, ``emg train``, ``emg predict`` and ``emg grasp``."""
+    """Add ``emg envelope``, ``emg train``, ``emg predict``, ``emg calibrate`` and ``emg grasp``."""
     emg = sub.add_parser("emg", help="surface EMG: envelope, grasp/wrist-motion recogniser, grasp force",
                          description="Surface EMG files (3DC armband, Myo armband): the linear envelope of Kim et "
                                      "al., a per-person gesture recogniser, and grasp commands (Eqs. 9-10).")
@@ -90,26 +90,73 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "undo a rotation of the armband by whole electrodes before predicting")
     p.set_defaults(func=_predict)
 
-    g = cmds.add_parser("grasp", help="robot grasp commands from an EMG file and a held posture (Eqs. 9-10)",
-                        description="V(t) above the rest threshold raises the held posture's synergy coefficients "
-                                    "(Eq. 9) and the robot synergies turn them into joint targets (Eq. 10); every "
-                                    "command passes the robot's joint and velocity limits.")
-    g.add_argument("file", help="EMG file of the grasp")
+    c = cmds.add_parser("calibrate", help="store a person's rest threshold and maximal contraction for emg grasp",
+                        description="Measure the rest threshold (rest envelope mean + k std per channel) and the "
+                                    "maximal voluntary contraction (MVC: its envelope's 95th percentile counts as "
+                                    "V = 1) of one person on one armband, and store them; 'emg grasp' then reads "
+                                    "V(t) normalised to this MVC by default (Eqs. 9-10 take V normalised).")
+    c.add_argument("--rest", required=True, help="rest recording (relaxed forearm)")
+    c.add_argument("--max", dest="maximum", required=True, nargs="+", metavar="MVC",
+                   help="maximal contraction recording(s) of the same person (several count together)")
+    add_input_opts(c)
+    c.add_argument("--k", type=float, default=3.0, help="threshold = rest mean + k * rest std (default 3)")
+    c.add_argument("-o", "--output", default=None,
+                   help="calibration file (default: the stored one, $HANDSYN_EMG_CALIBRATION or "
+                        "~/.config/handsyn/emg_calibration.hsm)")
+    c.set_defaults(func=_calibrate)
+
+    g = cmds.add_parser("grasp", help="robot grasp commands from EMG and a held posture (Eqs. 9-10), optionally "
+                                      "on a simulated object with contact",
+                        description="V(t) above the rest threshold, normalised to the person's calibrated maximal "
+                                    "contraction, raises the held posture's synergy coefficients (Eq. 9) and the "
+                                    "robot synergies turn them into joint targets (Eq. 10); every command passes "
+                                    "the robot's joint and velocity limits. V(t) is normalised by --calibration, "
+                                    "else --rest with --max, else the stored calibration ('emg calibrate'); with "
+                                    "none, by this recording's own strongest contraction, with a warning. With "
+                                    "--sim the commands close the hand on an object in MuJoCo (contact physics) "
+                                    "and the grip force, penetration, slip and time to grip are measured.")
+    g.add_argument("file", nargs="?", default=None, help="EMG file of the grasp (or --lsl-name for a live stream)")
     add_input_opts(g)
-    g.add_argument("--rest", required=True, help="rest recording of the same person (threshold calibration)")
-    norm = g.add_mutually_exclusive_group()   # one is needed: checked in _grasp, with why
-    norm.add_argument("--max", dest="maximum", default=None, metavar="MVC",
-                      help="a maximal voluntary contraction (MVC) of the same person: its envelope (95th "
-                           "percentile, per channel) counts as V = 1, the normalised V(t) of Eqs. 9-10")
-    norm.add_argument("--raw-activation", action="store_true",
-                      help="no MVC recording: V(t) stays in raw envelope units (ADC counts above the rest "
-                           "threshold), so --gain must be scaled to the amplifier; warns with the numbers")
+    g.add_argument("--calibration", default=None, metavar="FILE", help="calibration from 'handsyn emg calibrate'")
+    g.add_argument("--rest", default=None, help="rest recording of the same person (threshold calibration)")
+    g.add_argument("--max", dest="maximum", default=None, nargs="+", metavar="MVC",
+                   help="maximal voluntary contraction(s) (MVC) of the same person, with --rest: their envelope "
+                        "(95th percentile, per channel) counts as V = 1")
+    g.add_argument("--raw-activation", action="store_true", help=argparse.SUPPRESS)   # refused, with why
     g.add_argument("--robot", default="mitra", help="robot name or YAML (default mitra)")
     g.add_argument("--grasp", choices=tuple(GRASP_POSTURES), default="power_grip", help="held posture")
+    g.add_argument("--posture-landmarks", default=None, metavar="TABLE",
+                   help="the camera's choice of grasp: a landmark table (handsyn landmarks CSV/Parquet); the "
+                        "posture is the 11 paper joint angles of row --row (instead of --grasp)")
+    g.add_argument("--row", type=int, default=0, help="row of --posture-landmarks (default 0)")
     g.add_argument("--gain", type=float, default=60.0,
                    help="K of Eq. 9, deg along the synergies per unit V (default 60: at V = 1, the MVC, a power "
                         "grip closes about a third further)")
-    g.add_argument("-o", "--output", required=True, help="output CSV: time_s, activation, <joint>... (rad)")
+    sim = g.add_argument_group("simulated contact (--sim)")
+    sim.add_argument("--sim", action="store_true", help="close the hand on a free object in MuJoCo")
+    sim.add_argument("--object", choices=("auto", "capsule", "sphere"), default="auto",
+                     help="object shape, fitted to the posture (default auto: a handle for the power grip, a ball "
+                          "else)")
+    sim.add_argument("--mass", type=float, default=0.1, help="object mass, kg (default 0.1)")
+    sim.add_argument("--friction", type=float, default=0.8, help="sliding friction (default 0.8)")
+    sim.add_argument("--release", type=float, default=None, metavar="S",
+                     help="when the support lets go, s after the EMG starts (default: 1 s after V first reaches "
+                          "0.05)")
+    sim.add_argument("--emg-stops", type=float, default=None, metavar="S",
+                     help="test: the EMG stream stops at S s (the grip holds, then relaxes)")
+    sim.add_argument("--camera-stops", type=float, default=None, metavar="S",
+                     help="test: the camera stream stops at S s (the posture holds, then the hand opens)")
+    sim.add_argument("--render", default=None, metavar="PATH",
+                     help="a PNG of the grip at the end, or an MP4 of the whole grasp")
+    live = g.add_argument_group("live EMG over LSL (instead of FILE)")
+    live.add_argument("--lsl-name", default=None, help="stream name to match (implies --sim)")
+    live.add_argument("--lsl-type", default="EMG", help="stream type to match (default EMG)")
+    live.add_argument("--lsl-source-id", default=None, help="stream source id to match")
+    live.add_argument("--timeout", type=float, default=10.0, help="how long to look for the stream, s")
+    live.add_argument("--seconds", type=float, default=10.0, help="how long to run live, s (default 10)")
+    g.add_argument("-o", "--output", required=True,
+                   help="output CSV: time_s, activation, <joint>... (rad); with --sim also force_n, "
+                        "penetration_mm, slip_mm, contacts, state")
     g.set_defaults(func=_grasp)
 
     lv = cmds.add_parser("live", help="recognise gestures live from an LSL EMG stream",
@@ -269,56 +316,210 @@ def _predict(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate(args: argparse.Namespace) -> int:
+    from handsyn.emg.grasp import EmgCalibration, default_calibration_path
+    _check_k(args.k)
+    with _warnings_as_lines():
+        rest = read_emg_file(args.rest, args.format, args.rate)
+        check_channels(rest)
+        mvcs = [read_emg_file(m, args.format, args.rate) for m in args.maximum]
+        for m in mvcs:
+            check_channels(m)
+        cal = EmgCalibration.from_recordings(rest, mvcs, k=args.k)
+        out = cal.save(args.output or default_calibration_path())
+    used = np.isfinite(cal.scale)
+    print(f"calibrated {cal.n_channels} channels at {cal.rate_hz:g} Hz ({int(used.sum())} rise above rest in the "
+          f"MVC): threshold {cal.threshold.min():.3g}-{cal.threshold.max():.3g}, V = 1 at "
+          f"{cal.scale[used].min():.3g}-{cal.scale[used].max():.3g} above it (envelope units) -> {out}")
+    return 0
+
+
+def _activation_threshold(args: argparse.Namespace, n_channels: int, rate_hz: float, source: str,
+                          envelope: np.ndarray | None) -> tuple[RestThreshold, str]:
+    """The normalisation of V(t) and a description of it: --calibration, --rest + --max, the stored calibration,
+    else (with a warning) this recording's own strongest contraction. Raw envelope units never come out."""
+    from handsyn.emg.grasp import EmgCalibration, default_calibration_path, self_normalised_threshold
+    if args.raw_activation:
+        raise InputError("--raw-activation is gone: V(t) in raw envelope units (ADC counts) drove the joints to "
+                         "their limits. Record a maximal contraction once with 'handsyn emg calibrate --rest REST "
+                         "--max MVC' (or give --rest REST --max MVC)")
+    if args.calibration and (args.rest or args.maximum):
+        raise InputError("give --calibration, or --rest with --max, not both")
+    if args.maximum and not args.rest:
+        raise InputError("--max needs --rest (the rest recording sets the threshold V is measured above)")
+    if args.calibration or (not args.rest and default_calibration_path().is_file()):
+        path = Path(args.calibration) if args.calibration else default_calibration_path()
+        cal = EmgCalibration.load(path)
+        cal.check(n_channels, rate_hz, source)
+        return cal.rest_threshold(), f"x the MVC of {path}"
+    if args.rest is None:
+        raise InputError(f"emg grasp needs V(t) normalised (Eqs. 9-10) and no calibration is stored at "
+                         f"{default_calibration_path()}: run 'handsyn emg calibrate --rest REST --max MVC' once, "
+                         f"or give --calibration FILE, or --rest REST [--max MVC]")
+    rest = read_emg_file(args.rest, args.format, args.rate)
+    check_channels(rest)
+    if rest.n_channels != n_channels:
+        raise InputError(f"{args.rest}: rest recording has {rest.n_channels} channels, the EMG {n_channels}")
+    if args.maximum:
+        mvcs = [read_emg_file(m, args.format, args.rate) for m in args.maximum]
+        for m in mvcs:
+            check_channels(m)
+        return (EmgCalibration.from_recordings(rest, mvcs).rest_threshold(),
+                "x the --max contraction")
+    if envelope is None:
+        raise InputError("a live stream needs a calibration (--calibration, the stored one, or --rest with --max): "
+                         "there is no recording to normalise by")
+    warnings.warn(f"no MVC calibration (none at {default_calibration_path()}, no --max): V(t) is normalised to "
+                  f"this recording's own strongest contraction (95th percentile = 1), so the grip force follows "
+                  f"how hard this one recording was gripped; run 'handsyn emg calibrate --rest REST --max MVC'")
+    return self_normalised_threshold(linear_envelope(rest), envelope), "x this recording's own 95th percentile"
+
+
+def _posture(args: argparse.Namespace) -> tuple[np.ndarray, str]:
+    """The held human posture (11 deg): the camera's (a landmark table row) or the recorded --grasp."""
+    if args.posture_landmarks is None:
+        return GRASP_POSTURES[args.grasp], args.grasp
+    from handsyn.datasets.landmark_table import read_landmark_table
+    from handsyn.hand.angles import paper_joint_angles
+    df = read_landmark_table(args.posture_landmarks)
+    if not 0 <= args.row < len(df):
+        raise InputError(f"{args.posture_landmarks}: --row {args.row} is outside its {len(df)} rows")
+    world = [f"w{a}{i}" for i in range(21) for a in "xyz"]
+    cols = world if all(c in df.columns for c in world) else [f"{a}{i}" for i in range(21) for a in "xyz"]
+    lm = df.iloc[args.row][cols].to_numpy(dtype=float).reshape(21, 3)
+    return paper_joint_angles(lm), f"{Path(args.posture_landmarks).name} row {args.row}"
+
+
 def _grasp(args: argparse.Namespace) -> int:
-    if not args.maximum and not args.raw_activation:
-        raise InputError("emg grasp needs V(t) normalised (Eqs. 9-10): give --max MVC_FILE, a maximal voluntary "
-                         "contraction of the same person whose envelope counts as V = 1; or --raw-activation to "
-                         "keep V in raw envelope units (ADC counts above the rest threshold, tens to hundreds) "
-                         "with a --gain scaled to them. With the default --gain 60, raw V drives every joint to "
-                         "its limit")
     if not (np.isfinite(args.gain) and 0 <= args.gain <= MAX_GAIN):
         raise InputError(f"--gain must be a number from 0 to {MAX_GAIN:g} (K of Eq. 9, deg along the synergies per "
                          f"unit V), got {args.gain:g}")
+    live = args.lsl_name is not None or args.lsl_source_id is not None
+    if (args.file is None) == (not live):
+        raise InputError("give an EMG file, or --lsl-name NAME / --lsl-source-id ID for a live stream (one of them)")
     spec = load_robot(args.robot)
+    posture, posture_name = _posture(args)
     with _warnings_as_lines():
+        if live:
+            return _grasp_live(args, spec, posture, posture_name)
         rec = read_emg_file(args.file, args.format, args.rate)
         check_channels(rec)
-        thr = _rest_threshold(args.rest, args.format, args.rate, EnvelopeSpec(), 3.0, rec.n_channels)
-        if args.maximum:
-            mx = read_emg_file(args.maximum, args.format, args.rate)
-            check_channels(mx)
-            if mx.n_channels != rec.n_channels:
-                raise InputError(f"{args.maximum}: the --max contraction has {mx.n_channels} channels, the EMG "
-                                 f"file {rec.n_channels}")
-            try:
-                thr.set_maximum(linear_envelope(mx))
-            except InputError as exc:
-                raise InputError(f"{args.maximum}: {exc}") from None
-        v = thr.activation(linear_envelope(rec))
+        env = linear_envelope(rec)
+        thr, unit = _activation_threshold(args, rec.n_channels, rec.rate_hz, rec.source, env)
+        v = thr.activation(env)
         ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
-        posture = GRASP_POSTURES[args.grasp]
         clamped = _clamped_share(ctrl, posture, v)
         peak = float(np.max(v))
-        if args.raw_activation:
-            fix = (f"; or keep raw units with --gain about {args.gain / peak:.3g} (K / peak V) for V = 1 at this "
-                   "peak" if peak > 0 else "")
-            warnings.warn(f"V(t) is in raw envelope units (ADC counts above the rest threshold), not normalised as "
-                          f"in Eqs. 9-10: it peaks at {peak:.3g}, so K*V reaches {args.gain * peak:.3g} deg along "
-                          f"the synergies and {100 * clamped:.0f} % of the commands asked beyond the joint limits "
-                          f"(clamped). Give --max MVC_FILE (a maximal contraction of the same person) to normalise "
-                          f"V{fix}")
-        elif clamped > 0.1:
-            warnings.warn(f"V(t) peaks at {peak:.3g} times the --max contraction and {100 * clamped:.0f} % of the "
-                          f"commands asked beyond the joint limits (clamped); record a stronger --max contraction "
-                          f"or lower --gain")
-        q = ctrl.run(posture, v, rec.rate_hz)
-        out = pd.DataFrame(q, columns=list(spec.joints))
-        out.insert(0, "activation", v)
-        out.insert(0, "time_s", rec.times())
+        if clamped > 0.1:
+            warnings.warn(f"V(t) peaks at {peak:.3g} ({unit}) and {100 * clamped:.0f} % of the commands asked "
+                          f"beyond the joint limits (clamped); record a stronger maximal contraction or lower "
+                          f"--gain")
+        if args.sim or args.render:
+            out, summary = _grasp_sim(args, spec, ctrl, posture, rec, thr)
+        else:
+            q = ctrl.run(posture, v, rec.rate_hz)
+            out = pd.DataFrame(q, columns=list(spec.joints))
+            out.insert(0, "activation", v)
+            out.insert(0, "time_s", rec.times())
+            summary = ""
         _write_csv(out, args.output)
-    unit = "raw envelope units" if args.raw_activation else "x the --max contraction"
-    print(f"{rec.source}: V(t) peak {peak:.3g} ({unit}); {len(q)} {spec.name} commands ({args.grasp}, "
-          f"K={args.gain:g}, {100 * clamped:.0f} % at a joint limit) -> {args.output}")
+    print(f"{rec.source}: V(t) peak {peak:.3g} ({unit}); {len(out)} {spec.name} commands ({posture_name}, "
+          f"K={args.gain:g}, {100 * clamped:.0f} % at a joint limit) -> {args.output}{summary}")
+    return 0
+
+
+def _scene(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np.ndarray):  # noqa: ANN001
+    from handsyn.sim.grasp_scene import GRASP_SHAPES, ContactParams, GraspScene
+    if not (np.isfinite(args.mass) and args.mass > 0) or not (np.isfinite(args.friction) and args.friction > 0):
+        raise InputError(f"--mass and --friction must be positive numbers, got {args.mass:g}, {args.friction:g}")
+    shape = args.object if args.object != "auto" else GRASP_SHAPES.get(args.grasp if args.posture_landmarks is None
+                                                                       else "power_grip", "sphere")
+    contact = ContactParams(friction=(args.friction, 0.01, 0.001), mass=args.mass)
+    return GraspScene(spec, ctrl.targets(posture, 0.0), shape, contact)
+
+
+def _trace_table(trace, spec) -> pd.DataFrame:  # noqa: ANN001
+    out = pd.DataFrame(trace.commands, columns=list(spec.joints))
+    for i, (name, col) in enumerate((("time_s", trace.time_s), ("activation", trace.activation),
+                                     ("force_n", trace.force_n), ("penetration_mm", trace.penetration_mm),
+                                     ("slip_mm", trace.slip_mm), ("contacts", trace.contacts))):
+        out.insert(i, name, col)
+    out["state"] = trace.state
+    return out
+
+
+def _grasp_sim(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np.ndarray,  # noqa: ANN001
+               rec, thr: RestThreshold) -> tuple[pd.DataFrame, str]:  # noqa: ANN001
+    from handsyn.sim.grasp_run import causal_activation, simulate_recording, summarise
+    scene = _scene(args, spec, ctrl, posture)
+    v = causal_activation(rec, thr)                  # as a live loop sees it: the onset is not anticipated
+    on = np.flatnonzero(v >= 0.05)
+    release = args.release if args.release is not None else (on[0] / rec.rate_hz + 1.0 if len(on) else 1.0)
+    frames, writer = _render_sink(args, scene)
+    try:
+        trace = simulate_recording(scene, ctrl, posture, v, rec.rate_hz, release_s=release,
+                                   emg_stops_s=np.inf if args.emg_stops is None else args.emg_stops,
+                                   camera_stops_s=np.inf if args.camera_stops is None else args.camera_stops,
+                                   on_tick=frames)
+        _finish_render(args, scene, writer)
+    finally:
+        if writer is not None:
+            writer.close()
+        scene.close()
+    s = summarise(trace)
+    o = scene.object
+    return _trace_table(trace, spec), (f"\n{o.shape} {2000 * o.radius:.1f} mm across, {args.mass:g} kg, fitted to "
+                                       f"{', '.join(o.digits)} ({o.fit_rms_mm:.1f} mm RMS); support released at "
+                                       f"{release:.2f} s; {s.line()}")
+
+
+def _render_sink(args: argparse.Namespace, scene):  # noqa: ANN001
+    """(on_tick callback, video writer) for --render: an MP4 gets a frame every 1/30 s; a PNG the last."""
+    if not args.render:
+        return None, None
+    suffix = Path(args.render).suffix.lower()
+    if suffix not in (".png", ".mp4"):
+        raise InputError(f"{args.render}: --render must end in .png or .mp4")
+    if suffix == ".png":
+        return None, None
+    from handsyn.viz import VideoWriter
+    writer = VideoWriter(args.render, fps=30.0)
+    every = max(int(round(1 / 30 / scene.control_dt)), 1)
+    count = [0]
+
+    def frame(sc, t: float) -> None:  # noqa: ANN001
+        if count[0] % every == 0:
+            writer.write(sc.render(480, 480))
+        count[0] += 1
+
+    return frame, writer
+
+
+def _finish_render(args: argparse.Namespace, scene, writer) -> None:  # noqa: ANN001
+    if args.render and writer is None:
+        import imageio.v3 as iio
+        with atomic_path(args.render) as tmp:
+            iio.imwrite(tmp, scene.render(640, 640), extension=".png")
+
+
+def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_name: str) -> int:  # noqa: ANN001
+    require("lsl", what="handsyn emg grasp --lsl-name")
+    from handsyn.sim.grasp_run import simulate_live, summarise
+    src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
+                       timeout_s=args.timeout)
+    with src:
+        thr, unit = _activation_threshold(args, src.n_channels, src.rate_hz, src.description, None)
+        ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
+        scene = _scene(args, spec, ctrl, posture)
+        try:
+            trace = simulate_live(scene, ctrl, posture, src, thr, args.seconds,
+                                  release_s=1.0 if args.release is None else args.release)
+            _finish_render(args, scene, None)
+        finally:
+            scene.close()
+    _write_csv(_trace_table(trace, spec), args.output)
+    print(f"{src.description}: {src.samples_received} samples live, V ({unit}); {len(trace.time_s)} {spec.name} "
+          f"commands ({posture_name}) -> {args.output}\n{summarise(trace).line()}")
     return 0
 
 

@@ -444,7 +444,7 @@ class GraspScene:
             camera = mujoco.MjvCamera()
             mujoco.mjv_defaultFreeCamera(self.model, camera)
             camera.lookat[:] = 0.5 * (self.data.xpos[self.obj_body] + self.data.xpos[self.palm_body]) + [0, 0, 0.04]
-            camera.distance, camera.azimuth, camera.elevation = 0.3, -120.0, -15.0
+            camera.distance, camera.azimuth, camera.elevation = 0.3, 115.0, -20.0
         r = self._renderers.get((width, height))
         if r is None:
             r = self._renderers[(width, height)] = mujoco.Renderer(self.model, height=height, width=width)
