@@ -38,25 +38,25 @@ def _edit_line(src: Path, dest: Path, line: int, first_value: str) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------------- EMG grasp
-def test_grasp_without_a_normalisation_is_refused_saying_what_to_give(tmp_path, capsys):
+def test_grasp_without_a_calibration_warns_and_normalises_to_the_recording_itself(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("HANDSYN_EMG_CALIBRATION", str(tmp_path / "none.hsm"))
     out = tmp_path / "q.csv"
-    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "-o", str(out)]) == 2
-    err = one_error_line(capsys)
-    assert "needs V(t) normalised" in err and "--max MVC_FILE" in err and "--raw-activation" in err
-    assert not out.exists()
-
-
-def test_grasp_in_raw_units_warns_with_the_peak_and_the_clamped_share(tmp_path, capsys):
-    out = tmp_path / "q.csv"
-    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--raw-activation", "-o", str(out)]) == 0
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "-o", str(out)]) == 0
     cap = capsys.readouterr()
-    warning = next(ln for ln in cap.err.splitlines() if ln.startswith("handsyn: warning: V(t) is in raw"))
-    df = pd.read_csv(out)
-    peak = df["activation"].max()
-    assert peak > 10                                   # ADC counts above the threshold, not a fraction of an MVC
-    assert f"peaks at {peak:.3g}" in warning and "% of the commands asked beyond the joint limits" in warning
-    assert "--max MVC_FILE" in warning
-    assert "(raw envelope units)" in cap.out
+    warning = next(ln for ln in cap.err.splitlines() if ln.startswith("handsyn: warning: no MVC calibration"))
+    assert "handsyn emg calibrate" in warning and "own strongest contraction" in warning
+    assert pd.read_csv(out)["activation"].max() < 3                    # V = 1 at its 95th percentile, not ADC counts
+    assert "0 % at a joint limit" in cap.out
+    assert main(["emg", "grasp", str(POWER), "-o", str(out)]) == 2     # nothing to measure V against
+    assert "no calibration is stored at" in one_error_line(capsys)
+
+
+def test_grasp_in_raw_units_is_refused_saying_how_to_calibrate(tmp_path, capsys):
+    out = tmp_path / "q.csv"
+    assert main(["emg", "grasp", str(POWER), "--rest", str(REST), "--raw-activation", "-o", str(out)]) == 2
+    err = one_error_line(capsys)
+    assert "raw envelope units" in err and "handsyn emg calibrate" in err
+    assert not out.exists()
 
 
 def test_grasp_with_an_mvc_stays_inside_the_limits_without_a_warning(tmp_path, capsys):
