@@ -147,7 +147,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     sim.add_argument("--camera-stops", type=float, default=None, metavar="S",
                      help="test: the camera stream stops at S s (the posture holds, then the hand opens)")
     sim.add_argument("--render", default=None, metavar="PATH",
-                     help="a PNG of the grip at the end, or an MP4 of the whole grasp")
+                     help="a PNG of the grip at the end, or an MP4 of the whole grasp (with --curve: a PNG of the "
+                          "grip at no EMG beside the strongest level, paper 003 Fig. 10)")
+    sim.add_argument("--curve", default=None, metavar="V,V,...",
+                     help="instead of an EMG file: the steady grip at these constant activations (e.g. "
+                          "0,0.1,0.25,0.5,1): force on the support and held, slip, penetration, one row each")
     live = g.add_argument_group("live EMG over LSL (instead of FILE)")
     live.add_argument("--lsl-name", default=None, help="stream name to match (implies --sim)")
     live.add_argument("--lsl-type", default="EMG", help="stream type to match (default EMG)")
@@ -395,6 +399,8 @@ def _grasp(args: argparse.Namespace) -> int:
         raise InputError(f"--gain must be a number from 0 to {MAX_GAIN:g} (K of Eq. 9, deg along the synergies per "
                          f"unit V), got {args.gain:g}")
     live = args.lsl_name is not None or args.lsl_source_id is not None
+    if args.curve is not None:
+        return _grasp_curve(args)
     if (args.file is None) == (not live):
         raise InputError("give an EMG file, or --lsl-name NAME / --lsl-source-id ID for a live stream (one of them)")
     spec = load_robot(args.robot)
@@ -455,17 +461,16 @@ def _grasp_sim(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture
     v = causal_activation(rec, thr)                  # as a live loop sees it: the onset is not anticipated
     on = np.flatnonzero(v >= 0.05)
     release = args.release if args.release is not None else (on[0] / rec.rate_hz + 1.0 if len(on) else 1.0)
-    frames, writer = _render_sink(args, scene)
-    try:
+    with contextlib.ExitStack() as stack:
+        stack.callback(scene.close)
+        frames, writer = _render_sink(args, scene)
+        if writer is not None:
+            stack.enter_context(writer)
         trace = simulate_recording(scene, ctrl, posture, v, rec.rate_hz, release_s=release,
                                    emg_stops_s=np.inf if args.emg_stops is None else args.emg_stops,
                                    camera_stops_s=np.inf if args.camera_stops is None else args.camera_stops,
                                    on_tick=frames)
         _finish_render(args, scene, writer)
-    finally:
-        if writer is not None:
-            writer.close()
-        scene.close()
     s = summarise(trace)
     o = scene.object
     return _trace_table(trace, spec), (f"\n{o.shape} {2000 * o.radius:.1f} mm across, {args.mass:g} kg, fitted to "
@@ -500,6 +505,45 @@ def _finish_render(args: argparse.Namespace, scene, writer) -> None:  # noqa: AN
         import imageio.v3 as iio
         with atomic_path(args.render) as tmp:
             iio.imwrite(tmp, scene.render(640, 640), extension=".png")
+
+
+def _grasp_curve(args: argparse.Namespace) -> int:
+    from handsyn.sim.grasp_scene import force_activation_curve
+    try:
+        levels = np.array([float(x) for x in args.curve.split(",") if x.strip()])
+    except ValueError:
+        raise InputError(f"--curve must be activations separated by commas (e.g. 0,0.5,1), got {args.curve!r}") \
+            from None
+    if not len(levels) or not np.all(np.isfinite(levels)) or np.any(levels < 0) or np.any(levels > 10):
+        raise InputError(f"--curve activations must be numbers from 0 to 10 (1 = the MVC), got {args.curve!r}")
+    if args.file is not None or args.lsl_name or args.lsl_source_id:
+        raise InputError("--curve runs constant activations: give no EMG file or stream with it")
+    if args.render and Path(args.render).suffix.lower() != ".png":
+        raise InputError(f"{args.render}: with --curve, --render must end in .png")
+    spec = load_robot(args.robot)
+    posture, posture_name = _posture(args)
+    ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
+    scene = _scene(args, spec, ctrl, posture)
+    try:
+        rows = force_activation_curve(scene, ctrl, posture, levels, render=(480, 480) if args.render else None)
+    finally:
+        scene.close()
+    if args.render:
+        import imageio.v3 as iio
+        pair = np.concatenate([rows[int(np.argmin(levels))]["frame"], rows[int(np.argmax(levels))]["frame"]], axis=1)
+        with atomic_path(args.render) as tmp:
+            iio.imwrite(tmp, pair, extension=".png")
+    table = pd.DataFrame([{k: v for k, v in r.items() if k != "frame"} for r in rows])
+    _write_csv(table.astype(float), args.output)
+    o = scene.object
+    print(f"{spec.name} {posture_name}, K={args.gain:g}: {o.shape} {2000 * o.radius:.1f} mm across, {args.mass:g} kg, "
+          f"friction {args.friction:g}; 1 s on the support, then 1 s held -> {args.output}")
+    print("   V  force supported (N)  force held (N)  slip (mm)  penetration (mm)  contacts")
+    for r in rows:
+        slip = f"{r['slip_mm']:9.2f}" if r["slip_mm"] < 100 else "  dropped"
+        print(f"{r['v']:5.2f}  {r['force_n']:19.2f}  {r['force_held_n']:14.2f}  {slip}  {r['penetration_mm']:16.2f}  "
+              f"{r['contacts']:8d}")
+    return 0
 
 
 def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_name: str) -> int:  # noqa: ANN001

@@ -472,21 +472,37 @@ def time_to_grip(trace: GraspTrace, onset_v: float = 0.05, share: float = 0.9) -
 
 
 def force_activation_curve(scene: GraspScene, controller: EmgGraspController, posture_deg: np.ndarray,
-                           levels: np.ndarray, settle_s: float = 1.0, hold_s: float = 1.0) -> list[dict]:
+                           levels: np.ndarray, settle_s: float = 1.0, hold_s: float = 1.0,
+                           render: tuple[int, int] | None = None) -> list[dict]:
     """Steady grip at constant activations: per V, the force once settled on the support, then released.
+
+    Parameters
+    ----------
+    render : (width, height), optional
+        Also keep a frame of each level at the end of the settling (``"frame"``, (height, width, 3) uint8).
 
     Returns
     -------
     list of dict (one per level): ``v``, ``force_n`` (settled, supported), ``force_held_n`` (end of the hold),
-    ``penetration_mm`` (deepest over the run), ``slip_mm`` (largest after release), ``contacts``.
+    ``penetration_mm`` (deepest over the run), ``slip_mm`` (largest after release), ``contacts`` (at the end).
     """
     out = []
     rate = 1.0 / scene.control_dt
     for level in np.asarray(levels, dtype=float):
         v = np.full(int(round((settle_s + hold_s) * rate)), level)
-        tr = scene.run(controller, posture_deg, v, rate, release_s=settle_s)
+        frame: list[np.ndarray] = []
+
+        def grab(sc: GraspScene, t: float) -> None:
+            if not frame and t >= settle_s - 1e-9:
+                frame.append(sc.render(*render))
+
+        tr = scene.run(controller, posture_deg, v, rate, release_s=settle_s,
+                       on_tick=grab if render is not None else None)
         before = tr.time_s < settle_s
-        out.append({"v": float(level), "force_n": float(tr.force_n[before][-1]),
-                    "force_held_n": float(tr.force_n[-1]), "penetration_mm": float(tr.penetration_mm.max()),
-                    "slip_mm": tr.held(), "contacts": int(tr.contacts[-1])})
+        row = {"v": float(level), "force_n": float(tr.force_n[before][-1]),
+               "force_held_n": float(tr.force_n[-1]), "penetration_mm": float(tr.penetration_mm.max()),
+               "slip_mm": tr.held(), "contacts": int(tr.contacts[-1])}
+        if frame:
+            row["frame"] = frame[0]
+        out.append(row)
     return out
