@@ -6,7 +6,6 @@ from __future__ import annotations
 import threading
 import time
 import uuid
-import zipfile
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -19,7 +18,7 @@ from handsyn.cli.main import main
 from handsyn.emg.grasp import EmgCalibration
 from handsyn.emg.readers import read_3dc_file
 from handsyn.errors import InputError, ModelFileError
-from handsyn.persist import load_model, save_model
+from handsyn.persist import save_model
 
 FIX = Path(__file__).parent / "fixtures"
 EMG = FIX / "emg" / "3dc"
@@ -121,7 +120,8 @@ def test_grasp_sim_when_the_emg_stops_holds_then_relaxes(calibration, tmp_path):
 def test_grasp_refuses_mixed_or_missing_sources(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("HANDSYN_EMG_CALIBRATION", str(tmp_path / "none.hsm"))
     g = str(_grip_file(tmp_path))
-    assert main(["emg", "grasp", g, "--calibration", str(REST), "--rest", str(REST), "-o", str(tmp_path / "a.csv")]) == 2
+    out = str(tmp_path / "a.csv")
+    assert main(["emg", "grasp", g, "--calibration", str(REST), "--rest", str(REST), "-o", out]) == 2
     assert "not both" in one_error_line(capsys)
     assert main(["emg", "grasp", g, "--max", str(MVC), "-o", str(tmp_path / "a.csv")]) == 2
     assert "--max needs --rest" in one_error_line(capsys)

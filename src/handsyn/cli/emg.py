@@ -5,26 +5,32 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import importlib
 import sys
 import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from handsyn.atomic import atomic_path
+from handsyn.datasets.landmark_table import read_landmark_table
 from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
 from handsyn.emg.features import FEATURE_SETS
-from handsyn.emg.grasp import GRASP_POSTURES, EmgGraspController
+from handsyn.emg.grasp import (GRASP_POSTURES, EmgCalibration, EmgGraspController, default_calibration_path,
+                               self_normalised_threshold)
 from handsyn.emg.live import LslEmgOutlet, LslEmgSource, replay_recording
 from handsyn.emg.quality import check_channels
 from handsyn.emg.readers import EMG_FORMATS, list_emg_files, read_emg_file
 from handsyn.emg.recognizer import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.errors import InputError
 from handsyn.extras import require
+from handsyn.hand.angles import paper_joint_angles
 from handsyn.robots import SynergyMapping, load_robot
+from handsyn.viz import VideoWriter
 
 __all__ = ["register"]
 
@@ -320,8 +326,13 @@ def _predict(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sim_module(name: str) -> Any:
+    """``handsyn.sim.grasp_run`` or ``grasp_scene`` (MuJoCo), loaded when a --sim grasp runs: the other emg
+    commands load no MuJoCo (tests/test_light_imports.py)."""
+    return importlib.import_module(f"handsyn.sim.{name}")
+
+
 def _calibrate(args: argparse.Namespace) -> int:
-    from handsyn.emg.grasp import EmgCalibration, default_calibration_path
     _check_k(args.k)
     with _warnings_as_lines():
         rest = read_emg_file(args.rest, args.format, args.rate)
@@ -342,7 +353,6 @@ def _activation_threshold(args: argparse.Namespace, n_channels: int, rate_hz: fl
                           envelope: np.ndarray | None) -> tuple[RestThreshold, str]:
     """The normalisation of V(t) and a description of it: --calibration, --rest + --max, the stored calibration,
     else (with a warning) this recording's own strongest contraction. Raw envelope units never come out."""
-    from handsyn.emg.grasp import EmgCalibration, default_calibration_path, self_normalised_threshold
     if args.raw_activation:
         raise InputError("--raw-activation is gone: V(t) in raw envelope units (ADC counts) drove the joints to "
                          "their limits. Record a maximal contraction once with 'handsyn emg calibrate --rest REST "
@@ -383,8 +393,6 @@ def _posture(args: argparse.Namespace) -> tuple[np.ndarray, str]:
     """The held human posture (11 deg): the camera's (a landmark table row) or the recorded --grasp."""
     if args.posture_landmarks is None:
         return GRASP_POSTURES[args.grasp], args.grasp
-    from handsyn.datasets.landmark_table import read_landmark_table
-    from handsyn.hand.angles import paper_joint_angles
     df = read_landmark_table(args.posture_landmarks)
     if not 0 <= args.row < len(df):
         raise InputError(f"{args.posture_landmarks}: --row {args.row} is outside its {len(df)} rows")
@@ -435,13 +443,13 @@ def _grasp(args: argparse.Namespace) -> int:
 
 
 def _scene(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np.ndarray):  # noqa: ANN001
-    from handsyn.sim.grasp_scene import GRASP_SHAPES, ContactParams, GraspScene
     if not (np.isfinite(args.mass) and args.mass > 0) or not (np.isfinite(args.friction) and args.friction > 0):
         raise InputError(f"--mass and --friction must be positive numbers, got {args.mass:g}, {args.friction:g}")
-    shape = args.object if args.object != "auto" else GRASP_SHAPES.get(args.grasp if args.posture_landmarks is None
+    gs = _sim_module("grasp_scene")
+    shape = args.object if args.object != "auto" else gs.GRASP_SHAPES.get(args.grasp if args.posture_landmarks is None
                                                                        else "power_grip", "sphere")
-    contact = ContactParams(friction=(args.friction, 0.01, 0.001), mass=args.mass)
-    return GraspScene(spec, ctrl.targets(posture, 0.0), shape, contact)
+    contact = gs.ContactParams(friction=(args.friction, 0.01, 0.001), mass=args.mass)
+    return gs.GraspScene(spec, ctrl.targets(posture, 0.0), shape, contact)
 
 
 def _trace_table(trace, spec) -> pd.DataFrame:  # noqa: ANN001
@@ -456,9 +464,9 @@ def _trace_table(trace, spec) -> pd.DataFrame:  # noqa: ANN001
 
 def _grasp_sim(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np.ndarray,  # noqa: ANN001
                rec, thr: RestThreshold) -> tuple[pd.DataFrame, str]:  # noqa: ANN001
-    from handsyn.sim.grasp_run import causal_activation, simulate_recording, summarise
+    run = _sim_module("grasp_run")
     scene = _scene(args, spec, ctrl, posture)
-    v = causal_activation(rec, thr)                  # as a live loop sees it: the onset is not anticipated
+    v = run.causal_activation(rec, thr)                  # as a live loop sees it: the onset is not anticipated
     on = np.flatnonzero(v >= 0.05)
     release = args.release if args.release is not None else (on[0] / rec.rate_hz + 1.0 if len(on) else 1.0)
     with contextlib.ExitStack() as stack:
@@ -466,12 +474,12 @@ def _grasp_sim(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture
         frames, writer = _render_sink(args, scene)
         if writer is not None:
             stack.enter_context(writer)
-        trace = simulate_recording(scene, ctrl, posture, v, rec.rate_hz, release_s=release,
+        trace = run.simulate_recording(scene, ctrl, posture, v, rec.rate_hz, release_s=release,
                                    emg_stops_s=np.inf if args.emg_stops is None else args.emg_stops,
                                    camera_stops_s=np.inf if args.camera_stops is None else args.camera_stops,
                                    on_tick=frames)
         _finish_render(args, scene, writer)
-    s = summarise(trace)
+    s = run.summarise(trace)
     o = scene.object
     return _trace_table(trace, spec), (f"\n{o.shape} {2000 * o.radius:.1f} mm across, {args.mass:g} kg, fitted to "
                                        f"{', '.join(o.digits)} ({o.fit_rms_mm:.1f} mm RMS); support released at "
@@ -487,7 +495,6 @@ def _render_sink(args: argparse.Namespace, scene):  # noqa: ANN001
         raise InputError(f"{args.render}: --render must end in .png or .mp4")
     if suffix == ".png":
         return None, None
-    from handsyn.viz import VideoWriter
     writer = VideoWriter(args.render, fps=30.0)
     every = max(int(round(1 / 30 / scene.control_dt)), 1)
     count = [0]
@@ -508,7 +515,6 @@ def _finish_render(args: argparse.Namespace, scene, writer) -> None:  # noqa: AN
 
 
 def _grasp_curve(args: argparse.Namespace) -> int:
-    from handsyn.sim.grasp_scene import force_activation_curve
     try:
         levels = np.array([float(x) for x in args.curve.split(",") if x.strip()])
     except ValueError:
@@ -525,7 +531,8 @@ def _grasp_curve(args: argparse.Namespace) -> int:
     ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
     scene = _scene(args, spec, ctrl, posture)
     try:
-        rows = force_activation_curve(scene, ctrl, posture, levels, render=(480, 480) if args.render else None)
+        curve = _sim_module("grasp_scene").force_activation_curve
+        rows = curve(scene, ctrl, posture, levels, render=(480, 480) if args.render else None)
     finally:
         scene.close()
     if args.render:
@@ -548,7 +555,6 @@ def _grasp_curve(args: argparse.Namespace) -> int:
 
 def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_name: str) -> int:  # noqa: ANN001
     require("lsl", what="handsyn emg grasp --lsl-name")
-    from handsyn.sim.grasp_run import simulate_live, summarise
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
                        timeout_s=args.timeout)
     with src:
@@ -556,14 +562,16 @@ def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_nam
         ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
         scene = _scene(args, spec, ctrl, posture)
         try:
-            trace = simulate_live(scene, ctrl, posture, src, thr, args.seconds,
+            run = _sim_module("grasp_run")
+            trace = run.simulate_live(scene, ctrl, posture, src, thr, args.seconds,
                                   release_s=1.0 if args.release is None else args.release)
             _finish_render(args, scene, None)
         finally:
             scene.close()
     _write_csv(_trace_table(trace, spec), args.output)
+    summary = run.summarise(trace).line()
     print(f"{src.description}: {src.samples_received} samples live, V ({unit}); {len(trace.time_s)} {spec.name} "
-          f"commands ({posture_name}) -> {args.output}\n{summarise(trace).line()}")
+          f"commands ({posture_name}) -> {args.output}\n{summary}")
     return 0
 
 

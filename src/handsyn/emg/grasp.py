@@ -298,7 +298,9 @@ class StalePolicy:
         Stale EMG: the last activation is held this long (a drop-out of a moment does not drop the object) ...
     emg_relax_s : float
         ... then V eases to 0 over this long: the grip relaxes to the held posture (no added force), it never
-        squeezes on a command nobody is giving.
+        squeezes on a command nobody is giving. The posture alone (V = 0) does not hold a weighted object (Fig.
+        10a), so the object is let go; ``inf`` here (or for ``emg_hold_s``) keeps the last grip until the EMG
+        returns instead.
     camera_timeout_s : float
         A posture older than this is stale.
     camera_hold_s : float
@@ -314,8 +316,10 @@ class StalePolicy:
     def __post_init__(self) -> None:
         for name in ("emg_timeout_s", "emg_hold_s", "emg_relax_s", "camera_timeout_s", "camera_hold_s"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise InputError(f"StalePolicy.{name} must be a finite number of s >= 0, got {v!r}")
+            forever = name.endswith(("hold_s", "relax_s"))      # inf: hold (or relax) until the stream returns
+            if not (isinstance(v, (int, float)) and not np.isnan(v) and v >= 0 and (forever or np.isfinite(v))):
+                raise InputError(f"StalePolicy.{name} must be a number of s >= 0"
+                                 f"{' (inf: until the stream returns)' if forever else ', finite'}, got {v!r}")
 
 
 class GripSupervisor:
@@ -374,7 +378,7 @@ class GripSupervisor:
         elif emg_age <= pol.emg_hold_s:
             v, self.state = self._v, "emg_hold"
         else:
-            ease = 1.0 - (emg_age - pol.emg_hold_s) / pol.emg_relax_s if pol.emg_relax_s > 0 else 0.0
+            ease = 1.0 - (emg_age - pol.emg_hold_s) / pol.emg_relax_s if pol.emg_relax_s > 0 else 0.0   # inf: 1
             v, self.state = self._v * max(ease, 0.0), "emg_relax"
         if cam_age > pol.camera_timeout_s:
             self.state = "camera_hold"

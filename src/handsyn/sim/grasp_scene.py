@@ -256,9 +256,9 @@ class GraspTrace:
     Attributes
     ----------
     time_s, activation, force_n, penetration_mm, slip_mm : ndarray (n,)
-        Time from the start of the EMG, V(t) commanded (after a supervisor's hold / relax), the grip force (hand-object normal forces summed, N), the
-        deepest hand-object penetration (mm, 0 when none), and the object's displacement relative to the palm
-        since the support let go (mm, 0 before).
+        Time from the start of the EMG, V(t) commanded (after a supervisor's hold / relax), the grip force
+        (hand-object normal forces summed, N), the deepest hand-object penetration (mm, 0 when none), and the
+        object's displacement relative to the palm since the support let go (mm, 0 before).
     contacts : ndarray (n,) int
         Hand-object contacts.
     commands, positions : ndarray (n, n_joints)
