@@ -5,7 +5,9 @@
 * ``emg-options``: filter, threshold, rate, window and grasp options through ``emg envelope`` / ``emg train`` /
   ``emg grasp``;
 * ``emg-model``: a model of ``emg train`` (trained here on the fixture files), mutated like every model file, through
-  ``emg predict``.
+  ``emg predict``;
+* ``emg-calibration``: a calibration of ``emg calibrate`` (rest + MVC of the fixture files), mutated like every
+  model file, through ``emg grasp --calibration``.
 """
 from __future__ import annotations
 
@@ -102,6 +104,11 @@ def targets(harness, work: Path) -> list:
         assert main(["emg", "train", "--data", str(fix / "3dc"), "--format", "3dc", "-o",
                      str(seeds / "emg_lda.hsm")]) == 0
         (seeds / "DONE").write_text("")
+    if not (seeds / "emg_calibration.hsm").is_file():
+        from handsyn.cli.main import main
+        assert main(["emg", "calibrate", "--rest", str(fix / "3dc" / "train" / "3dc_EMG_gesture_0_0.txt"), "--max",
+                     str(fix / "3dc" / "train" / "3dc_EMG_gesture_0_7.txt"), "-o",
+                     str(seeds / "emg_calibration.hsm")]) == 0
     rest_3dc = str(fix / "3dc" / "train" / "3dc_EMG_gesture_0_0.txt")
     mvc_3dc = str(fix / "3dc" / "train" / "3dc_EMG_gesture_0_7.txt")
     myo = str(fix / "myo" / "7.txt")
@@ -146,5 +153,8 @@ def targets(harness, work: Path) -> list:
         harness.Target("emg-options", [str(seeds / "opts.json")], options_argv, options_mutate, ".json"),
         harness.Target("emg-model", [str(seeds / "emg_lda.hsm")],
                        lambda p, s: ["emg", "predict", str(p), test_3dc, "--format", "3dc", "-o", out],
+                       harness.model_mutate, ".hsm"),
+        harness.Target("emg-calibration", [str(seeds / "emg_calibration.hsm")],
+                       lambda p, s: ["emg", "grasp", mvc_3dc, "--calibration", str(p), "-o", out],
                        harness.model_mutate, ".hsm"),
     ]

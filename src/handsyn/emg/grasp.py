@@ -261,7 +261,7 @@ class EmgCalibration:
             env = q["envelope"]
             spec = EnvelopeSpec(float(env["highpass_hz"]), float(env["lowpass_hz"]), int(env["order"]))
             sources = dict(q.get("sources") or {})
-        except (KeyError, TypeError, ValueError, InputError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError, AttributeError, InputError) as exc:
             raise ModelFileError(f"{p}: parameters: {type(exc).__name__}: {exc}") from None
         if not (np.isfinite(rate) and rate > 0):
             raise bad("rate_hz", f"must be a positive number of Hz, got {rate}")
