@@ -68,6 +68,16 @@ def test_a_camera_chosen_grasp_closes_on_its_own_object():
     assert rows[0]["force_held_n"] == 0 and rows[1]["force_held_n"] > 5 and rows[1]["slip_mm"] < 1.0
 
 
+def test_a_pinch_holds_a_ball_between_thumb_and_index_from_half_the_mvc(ctrl):
+    pinch = GRASP_POSTURES["pinch_grip"]
+    sc = GraspScene("mitra", ctrl.targets(pinch, 0.0), "sphere")
+    rows = force_activation_curve(sc, ctrl, pinch, [0.0, 0.5])
+    sc.close()
+    assert sc.object.digits == ("thumb", "index")
+    assert rows[0]["slip_mm"] > 100 and rows[1]["force_held_n"] > 5 and rows[1]["slip_mm"] < 1.0
+    assert rows[1]["penetration_mm"] < 1.0
+
+
 def _stale_run(scene, ctrl, v_level=0.6, **stops):
     v = np.full(500, v_level)                                       # 5 s at 100 Hz
     return simulate_recording(scene, ctrl, POWER, v, 100.0, release_s=1.0, **stops)
