@@ -59,6 +59,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "retargeting; direction: each fingertip's direction in the palm frame, near the joint "
                         "mapping; pls: a PLS control law (--law)")
     p.add_argument("--law", metavar="LAW", help="with --mapping pls: the control-law file (handsyn pls fit)")
+    p.add_argument("--synergies", metavar="USER_FILE", help="with --mapping synergy: a user's own synergies "
+                   "(handsyn synergies adapt) instead of those of the synthetic gestures")
     p.add_argument("--link", metavar="tcp://HOST:PORT", help="send the commands to a robot server")
     p.add_argument("--token", help=f"link shared token (default ${TOKEN_ENV})")
     p.add_argument("--record", type=Path, metavar="OUT.mcap", help="record the commands (ROS 2 JointState)")
@@ -94,6 +96,10 @@ def _run(args: argparse.Namespace) -> int:
     if (args.law is not None) != (args.mapping == "pls"):
         raise InputError("--law LAW goes with --mapping pls (and --mapping pls needs --law)")
     mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
+    if args.synergies is not None:
+        if args.mapping != "synergy":
+            raise InputError("--synergies USER_FILE goes with --mapping synergy")
+        mapping = f"synergy:{args.synergies}"
     if args.urdf is not None:
         if args.robot is not None or args.mjcf is not None:
             raise InputError("--urdf HAND.urdf is the robot: give it without --robot and --mjcf")

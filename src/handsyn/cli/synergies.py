@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.atomic import atomic_write_text
+from handsyn.cli.synergies_adapt import add_adapt
 from handsyn.cli.synergies_evaluate import add_evaluate
 from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
 from handsyn.datasets import read_landmark_table
@@ -131,6 +132,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     g.add_argument("-o", "--output", metavar="JSON", help="write the results as JSON")
     g.set_defaults(func=run_check_glove)
     add_evaluate(s)
+    add_adapt(s)
 
 
 def _positive_int(value: int, flag: str) -> int:

@@ -40,6 +40,7 @@ def resolve_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | N
 def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None = None,
                  jit: bool | None = None) -> Mapping:
     """Build a mapping by name: ``joint``, ``synergy`` (Eq. 8 on the synthetic gestures), ``vector``,
+    ``synergy:USER_FILE`` (Eq. 8 from one person's synergies, :meth:`SynergyMapping.from_user`),
     ``direction`` (fingertip directions near the joint mapping, :class:`handsyn.robots.mapping.DirectionRetargeting`)
     or ``pls:LAW_FILE`` (a PLS control law, :class:`handsyn.pls.PLSMapping`); ``default``: the
     robot's own (:func:`resolve_mapping`).
@@ -57,6 +58,10 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
         return mappings.JointMapping(spec, jit=jit)
     if kind == "synergy":
         return mappings.SynergyMapping.from_gestures(spec, jit=jit)
+    if kind.startswith("synergy:"):   # a user's synergies (handsyn synergies adapt)
+        from handsyn.synergies.user_model import UserSynergyModel
+
+        return mappings.SynergyMapping.from_user(spec, UserSynergyModel.load(kind[8:]), jit=jit)
     if kind == "vector":
         return mappings.VectorRetargeting(spec, mjcf=mjcf, jit=jit)
     if kind == "direction":

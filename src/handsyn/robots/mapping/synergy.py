@@ -17,6 +17,7 @@ from handsyn.robots.mapping.base import Mapping, MovingAverage
 from handsyn.robots.mapping.joint import JointMapping
 from handsyn.robots.spec import RobotSpec
 from handsyn.synergies.gesture_table import synthetic_gesture_postures
+from handsyn.synergies.user_model import UserSynergyModel, robot_synergies
 
 __all__ = ["SynergyMapping"]
 
@@ -86,6 +87,34 @@ class SynergyMapping(Mapping):
         C = (H - self.human_mean_) @ self.human_synergies_.T          # (n_pairs, k)
         self.robot_mean_ = Q.mean(axis=0)
         self.robot_synergies_ = (Q - self.robot_mean_).T @ np.linalg.pinv(C.T)  # Eq. 8: B_r = Q_r C^+
+        return self._install()
+
+    @classmethod
+    def from_user(cls, spec: RobotSpec, user: UserSynergyModel, smoothing: int = 3, jit: bool | None = None
+                  ) -> SynergyMapping:
+        """Drive the robot with one person's synergies (a file of ``handsyn synergies adapt``).
+
+        Coefficients by Eq. 6 (``B^+ (q - offset)``: :attr:`human_synergies_` holds ``B^+``), robot synergies by
+        Eq. 8 from the user's own paired postures, each paired with the robot posture its joint mapping gives
+        (:func:`handsyn.synergies.user_model.robot_synergies`).
+        """
+        if tuple(user.joints_) != tuple(PAPER_JOINTS):
+            raise InputError(f"the user synergies are over joints {', '.join(user.joints_)}; the live hand drives "
+                             f"the synergy mapping with the 11 paper joints ({', '.join(PAPER_JOINTS)})")
+        H = user.pair_postures_
+        Q = JointMapping(spec, smoothing=1, jit=False).map_angles(angles_from_paper_posture(H))
+        Q = np.clip(Q, spec.lower, spec.upper)
+        m = cls(spec, n_synergies=user.n_synergies, smoothing=smoothing, jit=jit)
+        syn = user.synergies
+        m.robot_mean_, m.robot_synergies_ = robot_synergies(syn, H, Q)
+        m.human_mean_ = syn.offset.copy()
+        m.human_synergies_ = np.linalg.pinv(syn.basis)                 # (k, 11): Eq. 6 as one product
+        C = syn.coefficients(H)
+        var = C.var(axis=0) * (syn.basis ** 2).sum(axis=0)
+        m.explained_variance_ratio_ = var / max(float(H.var(axis=0).sum()), 1e-12)
+        return m._install()
+
+    def _install(self) -> SynergyMapping:
         self._smoother = MovingAverage(self.smoothing)
         if self.jit:
             c = np.ascontiguousarray
