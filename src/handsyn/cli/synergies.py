@@ -10,6 +10,7 @@ import numpy as np
 
 from handsyn.atomic import atomic_write_text
 from handsyn.cli.synergies_adapt import add_adapt
+from handsyn.cli.synergies_real import add_real
 from handsyn.cli.synergies_evaluate import add_evaluate
 from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
 from handsyn.datasets import read_landmark_table
@@ -133,6 +134,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     g.set_defaults(func=run_check_glove)
     add_evaluate(s)
     add_adapt(s)
+    add_real(s)
 
 
 def _positive_int(value: int, flag: str) -> int:
