@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -176,3 +175,22 @@ def test_robot_errors_on_unseen_glove_users(capsys):
     assert res["user-pca"]["vs_true"] < 0.5 * min(res[m]["vs_true"] for m in ("tucker", "pca", "rpca"))
     assert all(1.0 < res[m]["vs_true"] < 10.0 for m in ("tucker", "pca", "rpca"))
     assert res["user-pca"]["vs_direct"] < res["pca"]["vs_direct"]
+
+
+def test_damaged_user_files_are_one_clear_error(tmp_path_factory):
+    """Fuzz: a mutated user synergy file loads as a valid model or fails with one short handsyn error."""
+    from _fuzz import clean_or_valid, mutated
+    from hypothesis import HealthCheck, given, settings
+
+    good = _user(np.random.default_rng(5)).save(tmp_path_factory.mktemp("u") / "u.hsyn").read_bytes()
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(mutated(good))
+    def check(data: bytes) -> None:
+        p = tmp_path_factory.mktemp("m") / "case.hsyn"
+        p.write_bytes(data)
+        m = clean_or_valid(lambda: UserSynergyModel.load(p))
+        if isinstance(m, UserSynergyModel):
+            assert m.basis_.shape == (len(m.joints_), m.n_synergies)
+
+    check()

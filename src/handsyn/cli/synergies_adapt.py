@@ -13,9 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from handsyn.datasets import read_landmark_table
 from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS
+from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles
+from handsyn.hand.state import angles_from_paper_posture
+from handsyn.robots import load_robot
+from handsyn.robots.mapping.joint import JointMapping
+from handsyn.synergies.inputs import table_landmarks
 from handsyn.synergies.new_user import ADAPT_STEP, METHODS, NewUserSynergies, load_subject_recordings
 from handsyn.synergies.user_model import (UserSynergyModel, align_user_recordings, glove_to_paper,
                                           motion_blocks, robot_posture_errors)
@@ -120,9 +125,6 @@ def _glove_raw(path: Path, subject: int | None, motions: list[str], dof: tuple[s
 
 
 def _landmark_table(path: Path) -> dict[str, np.ndarray]:
-    from handsyn.datasets import read_landmark_table
-    from handsyn.hand.angles import paper_joint_angles
-    from handsyn.synergies.inputs import table_landmarks
 
     df = read_landmark_table(path, allow_nan=True)
     if "motion" not in df.columns:
@@ -177,9 +179,6 @@ def run_adapt(args: argparse.Namespace) -> int:
 
 def run_robot_errors(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies robot-errors``."""
-    from handsyn.hand.state import angles_from_paper_posture
-    from handsyn.robots import load_robot
-    from handsyn.robots.mapping.joint import JointMapping
 
     methods = [m for m in args.methods.split(",") if m]
     bad = [m for m in methods if m not in METHODS]

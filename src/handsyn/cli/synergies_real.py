@@ -9,10 +9,22 @@ from pathlib import Path
 
 import numpy as np
 
+from handsyn import sim   # lazy: MuJoCo loads only for --render
+from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
+from handsyn.datasets import read_landmark_table
+from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
+from handsyn.extras import require_for
 from handsyn.hand.angles import paper_joint_angles
-from handsyn.synergies import GestureLibrary, SparseSynergyReconstructor, paper_shifts
+from handsyn.hand.state import angles_from_paper_posture
+from handsyn.robots import load_robot
+from handsyn.robots.mapping.joint import JointMapping
+from handsyn.synergies import (GestureLibrary, SparseSynergyReconstructor, load_gesture_table, paper_shifts,
+                               posture_to_velocity_profile)
+from handsyn.synergies.inputs import table_landmarks
 from handsyn.synergies.real_movements import compare_libraries, recording_profiles, resample_angles
+from handsyn.synergies.user_model import glove_to_paper
+from handsyn.viz import VideoWriter, draw_caption
 
 __all__ = ["add_real", "run_real_movements", "run_play", "recording_angles"]
 
@@ -59,16 +71,12 @@ def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.exists():
         raise InputError(f"{path}: recording not found")
     if path.suffix.lower() == ".npz":
-        from handsyn.datasets.public import read_npz
         z = read_npz(path)
         if "world" not in z:
             raise InputError(f"{path}: no 'world' landmark array (n, 21, 3)")
         lm = np.asarray(z["world"], dtype=float)
         t = np.asarray(z["t"], dtype=float) / 1000.0 if "t" in z else np.arange(lm.shape[0]) / 30.0
     else:
-        from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
-        from handsyn.datasets import read_landmark_table
-        from handsyn.synergies.inputs import table_landmarks
         if path.suffix.lower() in VIDEO_EXTENSIONS:
             df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
         else:
@@ -84,8 +92,6 @@ def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _glove_recordings(folder: Path) -> dict[str, list[np.ndarray]]:
-    from handsyn.datasets.public import read_npz
-    from handsyn.synergies.user_model import glove_to_paper
     z, raw = read_npz(folder / "reach_to_grasp.npz"), read_npz(folder / "reach_to_grasp_raw.npz")
     dof = [str(d) for d in z["dof"]]
     out: dict[str, list[np.ndarray]] = {}
@@ -137,7 +143,6 @@ def run_real_movements(args: argparse.Namespace) -> int:
 
 def _trajectory(args: argparse.Namespace) -> tuple[np.ndarray, str]:
     """Joint angles (T + 1, 11) deg from the open hand, and a caption."""
-    from handsyn.synergies import load_gesture_table, posture_to_velocity_profile
     lib = GestureLibrary.load(args.library)
     r = lib.reconstructor
     T = r.n_samples_
@@ -168,9 +173,6 @@ def _trajectory(args: argparse.Namespace) -> tuple[np.ndarray, str]:
 
 def run_play(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies play``."""
-    from handsyn.hand.state import angles_from_paper_posture
-    from handsyn.robots import load_robot
-    from handsyn.robots.mapping.joint import JointMapping
 
     angles, caption = _trajectory(args)
     spec = load_robot(args.robot)
@@ -180,16 +182,13 @@ def run_play(args: argparse.Namespace) -> int:
     s = np.linspace(0, angles.shape[0] - 1, n)
     traj = np.stack([np.interp(s, np.arange(q.shape[0]), q[:, j]) for j in range(q.shape[1])], axis=1)
     if args.render:
-        from handsyn.extras import require_for
         require_for("handsyn synergies play --render", ("--render", "sim"), ("--render", "video"))
-        from handsyn.sim import RobotSim
-        from handsyn.viz import VideoWriter, draw_caption
-        with RobotSim(spec) as sim, VideoWriter(args.render, fps=args.fps) as vw:
-            sim.reset(traj[0])
+        with sim.RobotSim(spec) as robot_sim, VideoWriter(args.render, fps=args.fps) as vw:
+            robot_sim.reset(traj[0])
             for i, cmd in enumerate(np.concatenate([traj, np.repeat(traj[-1:], int(args.fps // 2), axis=0)])):
-                sim.set_target(cmd)
-                sim.step(1.0 / args.fps)
-                frame = sim.render(480, 480)
+                robot_sim.set_target(cmd)
+                robot_sim.step(1.0 / args.fps)
+                frame = robot_sim.render(480, 480)
                 vw.write(draw_caption(frame, f"{caption}  t={i / args.fps:.2f}s"))
     end = dict(zip(("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "middle_mcp", "middle_pip", "ring_mcp",
                     "ring_pip", "pinky_mcp", "pinky_pip", "wrist_cmc"), angles[-1]))

@@ -13,6 +13,7 @@ from handsyn.robots import mapping as mappings  # lazy: a mapping's module (MuJo
 from handsyn.robots.mapping.base import Mapping
 from handsyn.robots.safety import SafetyFilter
 from handsyn.robots.spec import RobotSpec, resolve_mjcf
+from handsyn.synergies.user_model import UserSynergyModel
 
 __all__ = ["RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS"]
 
@@ -59,8 +60,6 @@ def make_mapping(kind: str, spec: RobotSpec, mjcf: str | os.PathLike[str] | None
     if kind == "synergy":
         return mappings.SynergyMapping.from_gestures(spec, jit=jit)
     if kind.startswith("synergy:"):   # a user's synergies (handsyn synergies adapt)
-        from handsyn.synergies.user_model import UserSynergyModel
-
         return mappings.SynergyMapping.from_user(spec, UserSynergyModel.load(kind[8:]), jit=jit)
     if kind == "vector":
         return mappings.VectorRetargeting(spec, mjcf=mjcf, jit=jit)

@@ -18,7 +18,8 @@ from handsyn.hand.depth import DEPTH_GAIN, scale_depth
 from handsyn.jit import jit_enabled
 from handsyn.robots import RobotCommander, RobotSpec, load_robot, make_mapping, resolve_mapping
 from handsyn.runtime.latency import StageTimer
-from handsyn.synergies import PostureCoder, default_reconstructor
+from handsyn.synergies import PostureCoder
+from handsyn.synergies.online import LeaveOneOutCoders
 
 __all__ = ["FramePipeline", "FrameResult"]
 
@@ -94,8 +95,9 @@ class FramePipeline:
         self.gesture_name = "none" if self._recognizer is None else str(self._recognizer.name)
         self._coder: PostureCoder | None = None
         self._code: np.ndarray | None = None
-        if synergies and mapping != "vector":
-            self._coder = PostureCoder(default_reconstructor(), jit=self.jit)
+        if synergies and mapping != "vector":   # the paper's online model: the recognised gesture left out
+            self._coders = LeaveOneOutCoders(getattr(self._recognizer, "classes", ()), jit=self.jit)
+            self._coder = self._coders.full
         self.bad_frames = 0
         self._recorders_of: StageTimer | None = None
 
@@ -139,7 +141,10 @@ class FramePipeline:
             t0, t1 = t1, clock()
             rec_gesture(t1 - t0)
         posture = None
-        if self._coder is not None:   # Olikkal et al.; warm start: the last frame's code
+        if self._coder is not None:   # Olikkal et al.; warm start: the last frame's code (of the same synergies)
+            coder = self._coders.coder(gesture)
+            if coder is not self._coder:
+                self._coder, self._code = coder, None
             angles, posture, self._code = self._coder.code_angles(angles, warm_start=self._code)
             t0, t1 = t1, clock()
             rec_synergy(t1 - t0)

@@ -52,6 +52,10 @@ from handsyn.synergies.new_user import NewUserSynergies, UserSynergies, evaluate
 from handsyn.synergies.tucker import hooi, hosvd
 from handsyn.synergies.l1_fit import l1_fit
 from handsyn.synergies.rpca import principal_component_pursuit
+from handsyn.synergies.dtw import align_to_template, dtw
+from handsyn.synergies.user_model import UserSynergyModel, align_user_recordings, glove_to_paper, robot_synergies
+from handsyn.synergies.online import RECOGNISED_TO_TABLE, LeaveOneOutCoders
+from handsyn.synergies.real_movements import compare_libraries, recording_profiles
 
 __all__ = [
     "build_bank", "paper_shifts", "shift_profile",
@@ -68,4 +72,6 @@ __all__ = [
     "GramProblem", "SparseCode", "l1_objective", "lambda_max", "solve_l1", "solve_l1_gram",
     "NewUserSynergies", "UserSynergies", "evaluate_in_gallery", "evaluate_left_out",
     "hooi", "hosvd", "l1_fit", "principal_component_pursuit",
+    "dtw", "align_to_template", "UserSynergyModel", "align_user_recordings", "glove_to_paper", "robot_synergies",
+    "RECOGNISED_TO_TABLE", "LeaveOneOutCoders", "compare_libraries", "recording_profiles",
 ]
