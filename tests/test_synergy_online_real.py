@@ -114,3 +114,12 @@ def test_play_renders_a_video(tmp_path, capsys):
     assert main(["synergies", "play", str(lib), "--synergy", "1", "--robot", "mitra", "--render", str(out),
                  "--seconds", "0.5"]) == 0
     assert out.stat().st_size > 10_000
+
+
+def test_time_blocks_are_consecutive_and_cover_each_recording():
+    from handsyn.synergies.real_movements import time_blocks
+    P = {"a": np.arange(7)[:, None, None] * np.ones((1, 11, 4)), "b": np.ones((2, 11, 4))}
+    B = time_blocks(P, 3)
+    assert list(B) == ["a [1/3]", "a [2/3]", "a [3/3]", "b [1/3]", "b [2/3]", "b [3/3]"]
+    assert [B[f"a [{i}/3]"][:, 0, 0].tolist() for i in (1, 2, 3)] == [[0, 1, 2], [3, 4], [5, 6]]
+    assert B["b [3/3]"].shape[0] == 0            # an empty block is skipped by compare_libraries

@@ -194,3 +194,26 @@ def test_damaged_user_files_are_one_clear_error(tmp_path_factory):
             assert m.basis_.shape == (len(m.joints_), m.n_synergies)
 
     check()
+
+
+def test_adapt_from_camera_landmarks(tmp_path, capsys):
+    """A camera user's landmark table (real MediaPipe hands) with a 'motion' column: DTW-aligned to the glove
+    gallery in the paper joints, a user-pca file the synergy mapping accepts."""
+    import pandas as pd
+    npz = shared_path("cyberglove_grasps", "reach_to_grasp.npz")
+    df = pd.read_csv(FIXTURE)
+    half = len(df) // 2
+    df["motion"] = ["scissors"] * half + ["screwdriver"] * (len(df) - half)
+    table = tmp_path / "cam.csv"
+    df.to_csv(table, index=False)
+    out = tmp_path / "cam.hsyn"
+    assert main(["synergies", "adapt", "--gallery", str(npz), "--landmarks", str(table), "--method", "user-pca",
+                 "--k", "2", "--step", "8", "-o", str(out)]) == 0
+    user = UserSynergyModel.load(out)
+    assert user.info_["motions"] == ["scissors", "screwdriver"] and user.info_["n_aligned"] == 1600
+    assert user.pair_postures_.shape == (200, 11)
+    SynergyMapping.from_user(load_robot("mitra"), user)
+    bad = tmp_path / "bad.csv"
+    df.assign(motion="juggling").to_csv(bad, index=False)
+    assert main(["synergies", "adapt", "--gallery", str(npz), "--landmarks", str(bad), "-o", str(out)]) == 2
+    assert "'juggling' are not in the gallery" in one_error_line(capsys)

@@ -22,7 +22,7 @@ from handsyn.robots.mapping.joint import JointMapping
 from handsyn.synergies import (GestureLibrary, SparseSynergyReconstructor, load_gesture_table, paper_shifts,
                                posture_to_velocity_profile)
 from handsyn.synergies.inputs import table_landmarks
-from handsyn.synergies.real_movements import compare_libraries, recording_profiles, resample_angles
+from handsyn.synergies.real_movements import compare_libraries, recording_profiles, resample_angles, time_blocks
 from handsyn.synergies.user_model import glove_to_paper
 from handsyn.viz import VideoWriter, draw_caption
 
@@ -45,6 +45,8 @@ def add_real(s: argparse._SubParsersAction) -> None:
     r.add_argument("--glove", metavar="DIR", help="folder with reach_to_grasp.npz and reach_to_grasp_raw.npz")
     r.add_argument("--window-frames", type=int, default=20)
     r.add_argument("--smooth-frames", type=int, default=11)
+    r.add_argument("--time-blocks", type=int, default=0, metavar="N",
+                   help="hold out consecutive time blocks (N per recording) instead of whole recordings")
     r.add_argument("-o", "--output", metavar="LIBRARY", help="write the library learned from every recording")
     r.set_defaults(func=run_real_movements)
 
@@ -121,7 +123,11 @@ def run_real_movements(args: argparse.Namespace) -> int:
         for name, parts in _glove_recordings(Path(args.glove)).items():
             recs[name] = np.concatenate([recording_profiles(a, **prof) for a in parts])
             kinds[name] = "glove"
-    res = compare_libraries(recs, kinds)
+    held = recs
+    if args.time_blocks:
+        held = time_blocks(recs, args.time_blocks)
+        kinds = {b: kinds[b.rsplit(" [", 1)[0]] for b in held}
+    res = compare_libraries(held, kinds)
     print("held-out recording           windows  learned (all others)  learned (same kind)  synthetic 28")
     for name, r in res.items():
         same = f"{100 * r['learned_same_kind']:.1f} %" if "learned_same_kind" in r else "-"

@@ -18,7 +18,8 @@ from handsyn.synergies.bank import paper_shifts
 from handsyn.synergies.movements import movement_windows
 from handsyn.synergies.reconstruct import SparseSynergyReconstructor, default_reconstructor, reconstruction_accuracy
 
-__all__ = ["resample_angles", "recording_profiles", "library_accuracy", "compare_libraries", "MIN_WINDOW_MOTION_DEG"]
+__all__ = ["resample_angles", "recording_profiles", "library_accuracy", "compare_libraries", "time_blocks",
+           "MIN_WINDOW_MOTION_DEG"]
 
 MIN_WINDOW_MOTION_DEG = 5.0
 """A window whose joints move less than this in all (sum of |velocity| over joints and samples, deg) is a hold."""
@@ -89,4 +90,16 @@ def compare_libraries(recordings: Mapping[str, np.ndarray], groups: Mapping[str,
                     fit.fit(np.concatenate([recordings[k] for k in same])), P).mean())
         row["synthetic"] = float(library_accuracy(synthetic, P).mean())
         out[name] = row
+    return out
+
+
+def time_blocks(recordings: Mapping[str, np.ndarray], n_blocks: int) -> dict[str, np.ndarray]:
+    """Each recording's windows (in time order) cut into ``n_blocks`` consecutive blocks, ``"<name> [i/n]"``: held
+    out one block at a time, the others of the same recording stay in training (never random windows)."""
+    if n_blocks < 1:
+        raise InputError(f"n_blocks must be a positive integer, got {n_blocks}")
+    out = {}
+    for name, P in recordings.items():
+        for i, idx in enumerate(np.array_split(np.arange(P.shape[0]), n_blocks)):
+            out[f"{name} [{i + 1}/{n_blocks}]"] = P[idx]
     return out
