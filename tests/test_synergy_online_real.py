@@ -123,3 +123,24 @@ def test_time_blocks_are_consecutive_and_cover_each_recording():
     assert list(B) == ["a [1/3]", "a [2/3]", "a [3/3]", "b [1/3]", "b [2/3]", "b [3/3]"]
     assert [B[f"a [{i}/3]"][:, 0, 0].tolist() for i in (1, 2, 3)] == [[0, 1, 2], [3, 4], [5, 6]]
     assert B["b [3/3]"].shape[0] == 0            # an empty block is skipped by compare_libraries
+
+
+@pytest.mark.slow
+def test_play_all_gestures_is_the_fig8_grid(tmp_path, capsys):
+    """Every table gesture coded by synergies fitted without it, on Mitra: close to the table on average."""
+    pytest.importorskip("mujoco")
+    out = tmp_path / "grid.png"
+    assert main(["synergies", "play", "synthetic", "--leave-out", "--gesture", "all", "--robot", "mitra",
+                 "--snapshot", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert float(line.split("mean |error| ")[1].split(" deg")[0]) < 8.0
+    import cv2
+    img = cv2.imread(str(out))
+    assert img.shape == (4 * 240, 7 * 240, 3)
+
+
+def test_play_refuses_leave_out_on_a_stored_library(tmp_path, capsys):
+    lib = tmp_path / "synth.hsyn"
+    assert main(["synergies", "fit", "-o", str(lib)]) == 0
+    assert main(["synergies", "play", str(lib), "--leave-out", "--gesture", "A"]) == 2
+    assert main(["synergies", "play", "synthetic", "--gesture", "all"]) == 2     # the grid needs --snapshot

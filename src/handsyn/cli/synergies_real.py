@@ -3,10 +3,12 @@ synthetic library) and ``handsyn synergies play`` (a library gesture or one syne
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from handsyn import sim   # lazy: MuJoCo loads only for --render
@@ -15,12 +17,13 @@ from handsyn.datasets import read_landmark_table
 from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
 from handsyn.extras import require_for
-from handsyn.hand.angles import paper_joint_angles
+from handsyn.atomic import atomic_path
+from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles
 from handsyn.hand.state import angles_from_paper_posture
 from handsyn.robots import load_robot
 from handsyn.robots.mapping.joint import JointMapping
-from handsyn.synergies import (GestureLibrary, SparseSynergyReconstructor, load_gesture_table, paper_shifts,
-                               posture_to_velocity_profile)
+from handsyn.synergies import (GestureLibrary, SparseSynergyReconstructor, default_reconstructor, load_gesture_table,
+                               paper_shifts, posture_to_velocity_profile)
 from handsyn.synergies.inputs import table_landmarks
 from handsyn.synergies.real_movements import compare_libraries, recording_profiles, resample_angles, time_blocks
 from handsyn.synergies.user_model import glove_to_paper
@@ -55,12 +58,18 @@ def add_real(s: argparse._SubParsersAction) -> None:
         description="Decode a gesture's sparse code (or one synergy, scaled to a full excursion) into a joint "
                     "trajectory from the open hand, map it to the robot (joint mapping), and render it with "
                     "MuJoCo (the sim extra) into a video; prints the end posture.")
-    p.add_argument("library", metavar="LIBRARY", help="synergy library (handsyn synergies fit)")
+    p.add_argument("library", metavar="LIBRARY", help="synergy library (handsyn synergies fit), or 'synthetic': "
+                   "the 28 table gestures' library, fitted now")
+    p.add_argument("--leave-out", action="store_true", help="with the synthetic library: code each table gesture "
+                   "with synergies fitted without it (the paper's online model)")
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--gesture", metavar="NAME", help="a gesture of the library (or of the synthetic table)")
+    what.add_argument("--gesture", metavar="NAME", help="a gesture of the library (or of the synthetic table); "
+                      "'all': the end posture of every table gesture in one picture (--snapshot), the paper's Fig. 8")
     what.add_argument("--synergy", type=int, metavar="K", help="synergy K alone (1-based, zero shift)")
     p.add_argument("--robot", default="mitra")
     p.add_argument("--render", type=Path, metavar="OUT.mp4", help="write the video")
+    p.add_argument("--snapshot", type=Path, metavar="OUT.png", help="write the last frame (with --gesture all: "
+                   "the grid of end postures)")
     p.add_argument("--amplitude", type=float, default=60.0,
                    help="--synergy: the largest joint excursion, deg (default 60)")
     p.add_argument("--fps", type=float, default=30.0)
@@ -147,12 +156,13 @@ def run_real_movements(args: argparse.Namespace) -> int:
     return 0
 
 
-def _trajectory(args: argparse.Namespace) -> tuple[np.ndarray, str]:
+def _trajectory(args: argparse.Namespace, lib: GestureLibrary) -> tuple[np.ndarray, str]:
     """Joint angles (T + 1, 11) deg from the open hand, and a caption."""
-    lib = GestureLibrary.load(args.library)
     r = lib.reconstructor
     T = r.n_samples_
     if args.gesture is not None:
+        if getattr(args, "leave_out", False):
+            r = default_reconstructor(exclude=args.gesture, n_samples=T)
         if args.gesture in lib.entries:
             code = lib.entries[args.gesture].code
         else:
@@ -177,27 +187,82 @@ def _trajectory(args: argparse.Namespace) -> tuple[np.ndarray, str]:
     return angles, caption
 
 
+def _write_png(path: Path, rgb: np.ndarray) -> None:
+    ok, encoded = cv2.imencode(path.suffix or ".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise InputError(f"{path}: cannot write the picture (use .png or .jpg)")
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(encoded.tobytes())
+
+
+def _robot_targets(spec, angles: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    jm = JointMapping(spec, smoothing=1, jit=False)
+    return np.clip(jm.map_angles(angles_from_paper_posture(angles)), spec.lower, spec.upper)
+
+
+def _grid(args: argparse.Namespace, lib: GestureLibrary, spec) -> int:  # noqa: ANN001
+    """Fig. 8: every table gesture's reconstructed end posture on the robot, one tile each."""
+    if args.snapshot is None:
+        raise InputError("--gesture all draws one picture: give --snapshot OUT.png")
+    require_for("handsyn synergies play --gesture all", (None, "sim"))
+    names = list(load_gesture_table())
+    tiles, errs = [], []
+    with sim.RobotSim(spec) as robot_sim:
+        for name in names:
+            args.gesture = name
+            angles, _ = _trajectory(args, lib)
+            want = load_gesture_table()[name].end_posture_deg
+            errs.append(float(np.mean(np.abs(angles[-1] - want))))
+            q = _robot_targets(spec, angles[-1:])[0]
+            robot_sim.reset(q)
+            tiles.append(draw_caption(robot_sim.render(240, 240), f"{name}  {errs[-1]:.1f} deg"))
+    cols = 7
+    rows = -(-len(tiles) // cols)
+    blank = np.full_like(tiles[0], 255)
+    tiles += [blank] * (rows * cols - len(tiles))
+    grid = np.concatenate([np.concatenate(tiles[r * cols:(r + 1) * cols], axis=1) for r in range(rows)], axis=0)
+    _write_png(args.snapshot, grid)
+    print(f"{len(names)} gestures on {spec.name}: reconstructed end posture vs the table, mean |error| "
+          f"{np.mean(errs):.1f} deg (worst {names[int(np.argmax(errs))]} {max(errs):.1f} deg); wrote {args.snapshot}")
+    return 0
+
+
 def run_play(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies play``."""
-
-    angles, caption = _trajectory(args)
+    if args.library == "synthetic":
+        lib = GestureLibrary(default_reconstructor(), trained_on=list(load_gesture_table()))
+    else:
+        if args.leave_out:
+            raise InputError("--leave-out refits the synthetic library: give LIBRARY 'synthetic'")
+        lib = GestureLibrary.load(args.library)
     spec = load_robot(args.robot)
-    jm = JointMapping(spec, smoothing=1, jit=False)
-    q = np.clip(jm.map_angles(angles_from_paper_posture(angles)), spec.lower, spec.upper)
+    if args.gesture == "all":
+        return _grid(args, lib, spec)
+    angles, caption = _trajectory(args, lib)
+    q = _robot_targets(spec, angles)
     n = max(int(round(args.seconds * args.fps)), 2)
     s = np.linspace(0, angles.shape[0] - 1, n)
     traj = np.stack([np.interp(s, np.arange(q.shape[0]), q[:, j]) for j in range(q.shape[1])], axis=1)
-    if args.render:
-        require_for("handsyn synergies play --render", ("--render", "sim"), ("--render", "video"))
-        with sim.RobotSim(spec) as robot_sim, VideoWriter(args.render, fps=args.fps) as vw:
+    frame = None
+    if args.render or args.snapshot:
+        require_for("handsyn synergies play", (None, "sim"), *([("--render", "video")] if args.render else []))
+        with contextlib.ExitStack() as stack:
+            vw = stack.enter_context(VideoWriter(args.render, fps=args.fps)) if args.render else None
+            robot_sim = stack.enter_context(sim.RobotSim(spec))
             robot_sim.reset(traj[0])
-            for i, cmd in enumerate(np.concatenate([traj, np.repeat(traj[-1:], int(args.fps // 2), axis=0)])):
+            hold = np.repeat(traj[-1:], int(args.fps // 2), axis=0)
+            cmds = np.concatenate([traj, hold])
+            for i, cmd in enumerate(cmds):
                 robot_sim.set_target(cmd)
                 robot_sim.step(1.0 / args.fps)
-                frame = robot_sim.render(480, 480)
-                vw.write(draw_caption(frame, f"{caption}  t={i / args.fps:.2f}s"))
-    end = dict(zip(("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "middle_mcp", "middle_pip", "ring_mcp",
-                    "ring_pip", "pinky_mcp", "pinky_pip", "wrist_cmc"), angles[-1]))
+                if vw is not None or i == len(cmds) - 1:
+                    frame = draw_caption(robot_sim.render(480, 480), f"{caption}  t={i / args.fps:.2f}s")
+                if vw is not None:
+                    vw.write(frame)
+        if args.snapshot:
+            _write_png(args.snapshot, frame)
+    end = dict(zip(PAPER_JOINTS, angles[-1]))
+    wrote = [str(p) for p in (args.render, args.snapshot) if p]
     print(f"{caption} on {spec.name}: end posture (deg) " + ", ".join(f"{k}={v:.0f}" for k, v in end.items())
-          + (f"; wrote {args.render}" if args.render else ""))
+          + (f"; wrote {', '.join(wrote)}" if wrote else ""))
     return 0
