@@ -217,3 +217,15 @@ def test_adapt_from_camera_landmarks(tmp_path, capsys):
     df.assign(motion="juggling").to_csv(bad, index=False)
     assert main(["synergies", "adapt", "--gallery", str(npz), "--landmarks", str(bad), "-o", str(out)]) == 2
     assert "'juggling' are not in the gallery" in one_error_line(capsys)
+
+
+@pytest.mark.slow
+def test_run_drives_a_robot_with_user_synergies_from_the_camera(tmp_path, capsys):
+    """`handsyn run --synergies USER_FILE --mapping synergy` on the shared video through the real detector."""
+    from handsyn.demo import media_path
+    path = _user(np.random.default_rng(6)).save(tmp_path / "u.hsyn")
+    assert main(["run", "--source", str(media_path("human_hand_video.mp4")), "--robot", "mitra", "--mapping",
+                 "synergy", "--synergies", str(path), "--max-frames", "15", "--json", "-q"]) == 0
+    out = capsys.readouterr().out
+    report = json.loads(out[out.index("{"):])
+    assert report["mapping"] == f"synergy:{path}" and report["frames"] == 15
