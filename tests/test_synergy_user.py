@@ -201,7 +201,7 @@ def test_adapt_from_camera_landmarks(tmp_path, capsys):
     gallery in the paper joints, a user-pca file the synergy mapping accepts."""
     import pandas as pd
     npz = shared_path("cyberglove_grasps", "reach_to_grasp.npz")
-    df = pd.read_csv(FIXTURE)
+    df = pd.read_csv(FIXTURE).copy()            # one block, so the new column is not a fragment
     half = len(df) // 2
     df["motion"] = ["scissors"] * half + ["screwdriver"] * (len(df) - half)
     table = tmp_path / "cam.csv"
