@@ -85,8 +85,17 @@ def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
         z = read_npz(path)
         if "world" not in z:
             raise InputError(f"{path}: no 'world' landmark array (n, 21, 3)")
-        lm = np.asarray(z["world"], dtype=float)
-        t = np.asarray(z["t"], dtype=float) / 1000.0 if "t" in z else np.arange(lm.shape[0]) / 30.0
+        lm, t = z["world"], z.get("t")
+        if lm.dtype.kind not in "fiu" or lm.ndim != 3 or lm.shape[1:] != (21, 3):
+            raise InputError(f"{path}: 'world' must be numeric (frames, 21, 3) landmarks, got {lm.dtype} {lm.shape}")
+        lm = lm.astype(float)
+        if t is None:
+            t = np.arange(lm.shape[0]) / 30.0
+        elif t.dtype.kind not in "fiu" or t.shape != (lm.shape[0],) or not np.all(np.isfinite(t)):
+            raise InputError(f"{path}: 't' must be {lm.shape[0]} finite times (ms), one per frame, got "
+                             f"{t.dtype} {t.shape}")
+        else:
+            t = t.astype(float) / 1000.0
     else:
         if path.suffix.lower() in VIDEO_EXTENSIONS:
             df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
