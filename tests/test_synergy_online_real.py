@@ -76,6 +76,7 @@ def test_real_library_beats_the_synthetic_one_on_held_out_glove_subjects():
         assert 0.3 < r["learned"] < 0.8
 
 
+@pytest.mark.slow
 def test_real_movements_cli_on_a_video_by_the_detector(tmp_path, capsys):
     """Two camera recordings: the fixture of MediaPipe landmarks and the shared gesture video through the real
     detector; each is scored by the library of the other."""
