@@ -13,6 +13,11 @@ The QP of Eqs. 18-20, for the stacked joint vector of both arms ``theta`` (2n,) 
 * :class:`RecurrentNetworkSolver` — the simplified recurrent neural network of Eq. 23,
   ``du/dt = gamma (P_Omega(u - (Gamma u + q)) - u)``, integrated by explicit Euler steps until the residual of the
   piecewise-linear system of Eq. 22 is below a tolerance. Pure NumPy: the tested reference.
+* :class:`ProjectionSolver` — the same projection equation of Eq. 22 (``thetadot = P_box(J^T lambda)``,
+  ``J thetadot = rdot``: the network's equilibrium) solved for ``lambda`` by semismooth Newton steps with a line
+  search on the dual, warm-started from the previous control step: ~3 Newton steps where the network takes ~160
+  Euler steps, the same solution. Pure NumPy here; :mod:`handsyn.robots.qp_ik_numba` compiles it, fused with the
+  kinematics, as the per-step kernel of :class:`handsyn.robots.dual_arm.DualArmIK`.
 
 When no joint velocity inside the bounds gives ``rdot`` exactly (a target moving faster than the arm, or beyond
 its reach), both fall back to the best effort inside the bounds: the least-squares velocity
@@ -28,7 +33,7 @@ import numpy as np
 from handsyn.errors import InputError
 
 __all__ = ["QPResult", "xi_bounds", "block_jacobian", "ExactQPSolver", "solve_exact", "RecurrentNetworkSolver", "SOLVERS",
-           "unreachable"]
+           "unreachable", "ProjectionSolver", "dual_newton"]
 
 SOLVERS = ("daqp", "quadprog")
 _FALLBACK_EPS = 1e-3     # weight of |thetadot|^2 in the least-squares fallback (1/s^2 relative to m^2/s^2)
@@ -356,3 +361,134 @@ def unreachable(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     dr = float(d @ rdot)
     scale = float(np.abs(g) @ np.maximum(np.abs(lo), np.abs(hi))) + abs(dr)
     return dr - top > 1e-9 * scale and dr - top > 0.0
+
+
+# ---- Eq. 22 by semismooth Newton on the dual ----------------------------------------------------------------------
+NEWTON_OK, NEWTON_UNREACHABLE, NEWTON_STALLED = 0, 1, 2
+NEWTON_TOL = 1e-12       # stopping |gradient|_inf of the dual, relative to max(1, |rdot|_inf)
+NEWTON_MAX_ITER = 60
+_NEWTON_REG = 1e-12      # Tikhonov term of the Newton matrix, relative to its largest diagonal entry
+_ARMIJO = 1e-4
+
+
+def _dual_value(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam: np.ndarray, eps: float,
+                sigma: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    u = (J.T @ lam) / eps
+    x = np.minimum(np.maximum(u, lo), hi)
+    g = rdot - J @ x - sigma * lam
+    val = float(lam @ rdot - 0.5 * sigma * (lam @ lam) - eps * (u @ x - 0.5 * (x @ x)))
+    return val, u, x, g
+
+
+def dual_newton(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam0: np.ndarray | None = None,
+                eps: float = 1.0, sigma: float = 0.0, tol: float = NEWTON_TOL,
+                max_iter: int = NEWTON_MAX_ITER) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Solve ``min eps |x|^2 / 2 + sigma |s|^2 / 2`` s.t. ``J x + sigma s = rdot``, ``lo <= x <= hi`` on its dual.
+
+    ``sigma = 0, eps = 1`` is the QP of Eqs. 18-20; ``sigma = 1, eps = 1e-3`` the least-squares best effort
+    (``|J x - rdot|^2 + eps |x|^2``, always solvable). The primal point is ``x = clip(J^T lambda / eps, lo, hi)``
+    (for the QP: Eq. 22's projection equation), and ``lambda`` maximises the concave, piecewise-quadratic dual
+    ``rdot' lambda - sigma |lambda|^2 / 2 - max_box(lambda' J x - eps |x|^2 / 2)``, whose gradient is
+    ``rdot - J x - sigma lambda``. Each step solves ``(J_F J_F^T / eps + sigma I) d = gradient`` on the joints
+    ``F`` strictly inside their bounds, then backtracks (Armijo) on the dual value; on the right active set one
+    full step is exact.
+
+    Parameters
+    ----------
+    J : ndarray (m, n)
+    rdot : ndarray (m,)
+    lo, hi : ndarray (n,)
+    lam0 : ndarray (m,), optional
+        Warm start (the previous control step's multipliers); default zeros.
+    eps, sigma : float
+    tol : float
+        Stop when ``|gradient|_inf <= tol * max(1, |rdot|_inf)``.
+    max_iter : int
+
+    Returns
+    -------
+    x : ndarray (n,)
+    lam : ndarray (m,)
+    iterations : int
+    status : int
+        0 solved; 1 ``rdot`` unreachable within the bounds (the gradient passed :func:`unreachable`; only with
+        ``sigma = 0``); 2 stalled (line search or ``max_iter`` exhausted).
+    """
+    m = J.shape[0]
+    lam = np.zeros(m) if lam0 is None else np.array(lam0, dtype=float)
+    scale = max(1.0, float(np.abs(rdot).max(initial=0.0)))
+    val, u, x, g = _dual_value(J, rdot, lo, hi, lam, eps, sigma)
+    for it in range(max_iter + 1):
+        gn = float(np.abs(g).max(initial=0.0))
+        if gn <= tol * scale:
+            return x, lam, it, NEWTON_OK
+        if it == max_iter:
+            break
+        # an unbounded dual: lambda runs off along a Farkas certificate; its gradient or itself proves it
+        if sigma == 0.0 and (unreachable(J, rdot, lo, hi, g) or (it > 0 and unreachable(J, rdot, lo, hi, lam))):
+            return x, lam, it, NEWTON_UNREACHABLE
+        free = (u > lo) & (u < hi)
+        Jf = J[:, free]
+        M = (Jf @ Jf.T) / eps
+        M[np.diag_indices(m)] += sigma + _NEWTON_REG * max(1.0, float(M.diagonal().max(initial=0.0)))
+        d = np.linalg.solve(M, g)
+        slope = float(g @ d)
+        alpha = 1.0
+        for _ in range(40):
+            lam_n = lam + alpha * d
+            val_n, u_n, x_n, g_n = _dual_value(J, rdot, lo, hi, lam_n, eps, sigma)
+            # near the solution rounding hides the dual's increase: a halved gradient at an unchanged value counts
+            if val_n >= val + _ARMIJO * alpha * slope or (val_n >= val - 1e-13 * max(1.0, abs(val))
+                                                          and float(np.abs(g_n).max()) <= 0.5 * gn):
+                break
+            alpha *= 0.5
+        else:
+            return x, lam, it, NEWTON_STALLED
+        lam, val, u, x, g = lam_n, val_n, u_n, x_n, g_n
+    return x, lam, max_iter, NEWTON_STALLED
+
+
+class ProjectionSolver:
+    """Eqs. 18-20 through Eq. 22's projection equation, solved by semismooth Newton steps (NumPy reference).
+
+    Same solution as :func:`solve_exact` (to ~1e-12 rad/s), same fallback (the least-squares best effort inside the
+    bounds, solved by the same Newton method on its dual) when the network's Farkas test proves ``rdot``
+    unreachable. Keeps the last multipliers as the next solve's warm start (:attr:`multipliers`), as a control loop
+    would; ``warm_start=False`` starts every solve from zero.
+
+    Parameters
+    ----------
+    tol : float
+        Stopping gradient of the dual, relative to ``max(1, |rdot|_inf)``.
+    max_iter : int
+        Newton steps of each phase; a stalled solve (never seen on the benchmark's problems) is handed to
+        :class:`RecurrentNetworkSolver`.
+    warm_start : bool
+    """
+
+    def __init__(self, tol: float = NEWTON_TOL, max_iter: int = NEWTON_MAX_ITER, warm_start: bool = True) -> None:
+        if not (isinstance(max_iter, (int, np.integer)) and 1 <= max_iter <= 100_000):
+            raise InputError(f"max_iter must be an integer in [1, 100000], got {max_iter!r}")
+        if not (np.isfinite(tol) and tol > 0):
+            raise InputError(f"tol must be a finite number > 0, got {tol!r}")
+        self.tol, self.max_iter, self.warm_start = float(tol), int(max_iter), bool(warm_start)
+        self.multipliers: np.ndarray | None = None
+
+    def solve(self, J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> QPResult:
+        """Joint velocities (n,) solving Eqs. 18-20 (arguments as :func:`solve_exact`)."""
+        J, rdot, lo, hi = _check(J, rdot, lo, hi)
+        _check_values(J, rdot, lo, hi)
+        lam0 = self.multipliers if self.warm_start and self.multipliers is not None \
+            and self.multipliers.shape == rdot.shape else None
+        x, lam, it, status = dual_newton(J, rdot, lo, hi, lam0, tol=self.tol, max_iter=self.max_iter)
+        if status == NEWTON_OK:
+            self.multipliers = lam
+            return _result(x, J, rdot, lo, hi, it, hard=True)
+        self.multipliers = None
+        if status == NEWTON_STALLED:
+            return RecurrentNetworkSolver().solve(J, rdot, lo, hi)
+        xs, _, it2, st2 = dual_newton(J, rdot, lo, hi, None, eps=_FALLBACK_EPS, sigma=1.0, tol=self.tol,
+                                      max_iter=self.max_iter)
+        if st2 != NEWTON_OK:
+            return RecurrentNetworkSolver().solve(J, rdot, lo, hi)
+        return _result(xs, J, rdot, lo, hi, it + it2, hard=False)
