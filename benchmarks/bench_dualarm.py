@@ -1,5 +1,14 @@
 """Dual-arm velocity QP (paper 004, Eqs. 18-23): exact solver vs the recurrent network vs mink, per control step.
 
+Part 1, the control step for one and for two 7-DoF arms (``dual_iiwa``; one arm = its right arm, ``joints=right
+j1-j7``): ``DualArmIK.step`` with DAQP (main's default before), the Eq. 22 Newton solver in NumPy + MuJoCo (the
+reference) and compiled (the default), and mink's ``solve_ik`` + ``integrate_inplace`` (position-only frame tasks,
+configuration and velocity limits), interleaved problem by problem (each method in turn, rotating the order), on
+random steps (a random posture, a feasible target) and on a tracking loop (a target circling in front, 0.5 Hz,
+r = 8 cm, 12 cm ahead of and 8 cm above the rest pose: reachable; warm-started as in a real loop). Medians and p90 of one control step, µs; the load average is printed.
+
+Part 2, the QP alone (two arms):
+
 Problems: ``N`` random feasible control steps of the ``dual_iiwa`` robot: a posture drawn uniformly inside 90 % of
 the joint ranges, the QP bounds of Eq. 20 there (nu = 2), and hand velocities ``J v`` of a joint velocity ``v``
 drawn inside those bounds (so a solution exists). Each solver solves every problem from a cold start; the table
@@ -13,7 +22,7 @@ gives the median time of one control step:
 ``--json`` ends with one line: problems, max_abs_diff (network vs exact, rad/s), limit_violations (solutions
 outside their bounds, any solver), default_us, network_us, mink_us (medians per control step).
 
-    python benchmarks/bench_dualarm.py [--problems 1000] [--json]
+    python benchmarks/bench_dualarm.py [--problems 1000] [--steps 600] [--json]
 """
 from __future__ import annotations
 
@@ -77,12 +86,135 @@ def mink_step_us(probs: list[tuple[np.ndarray, ...]], ik: DualArmIK, dt: float) 
     return float(np.median(times) * 1e6)
 
 
+RIGHT = tuple(f"right_j{i}" for i in range(1, 8))
+
+
+def _controllers(arms: int) -> dict[str, DualArmIK]:
+    kw = {} if arms == 2 else {"hand_sites": ("right_palm",), "joints": RIGHT}
+    return {"daqp (main's default)": DualArmIK("dual_iiwa", solver="daqp", **kw),
+            "Newton, NumPy reference": DualArmIK("dual_iiwa", solver="projection", jit=False, **kw),
+            "Newton, compiled (default)": DualArmIK("dual_iiwa", solver="projection", **kw)}
+
+
+class _Mink:
+    """mink's solve_ik + integrate_inplace with the hands of ``ik`` as position-only frame tasks."""
+
+    def __init__(self, ik: DualArmIK) -> None:
+        import mink
+
+        self.mink, model = mink, ik.kin.model
+        self.cfg = mink.Configuration(model)
+        self.tasks = [mink.FrameTask(s, "site", position_cost=1.0, orientation_cost=0.0) for s in ik.hand_sites]
+        names = [model.joint(i).name for i in range(model.njnt)]
+        self.limits = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, dict(zip(names, ik.spec.velocity)))]
+
+    def step(self, q: np.ndarray, goals: np.ndarray, dt: float) -> np.ndarray:
+        self.cfg.update(q)
+        for t, g in zip(self.tasks, goals):
+            t.set_target(self.mink.SE3.from_translation(g))
+        vel = self.mink.solve_ik(self.cfg, self.tasks, dt, solver="daqp", damping=1e-6, limits=self.limits)
+        self.cfg.integrate_inplace(vel, dt)
+        return self.cfg.q.copy()
+
+
+def control_steps(arms: int, n_random: int, n_track: int, dt: float = 0.01) -> dict[str, object]:
+    """Part 1 for ``arms`` arms: per-step times (µs) of each controller and mink, and their agreement."""
+    ctl = _controllers(arms)
+    ref = ctl["daqp (main's default)"]
+    try:
+        mk = _Mink(ref)
+    except ImportError:
+        print("mink is not installed (pip install 'handsyn[bench]'): its rows are skipped")
+        mk = None
+    names = list(ctl) + (["mink solve_ik (anchor)"] if mk is not None else [])
+    s = ref.spec
+    rng = np.random.default_rng(arms)
+    for c in ctl.values():   # compile / load the kernel, warm MuJoCo
+        c.step(s.safe, c.hands(s.safe), dt)
+    times = {w: {k: [] for k in names} for w in ("random", "tracking")}
+    diff, violations, feasible = 0.0, 0, 0
+    # random steps: a posture inside 90 % of the ranges, a target the hand can reach in one step at the gain
+    for i in range(n_random):
+        q = rng.uniform(0.9 * s.lower, 0.9 * s.upper)
+        hands = ref.hands(q)
+        tg = hands + rng.normal(0.0, 0.004, hands.shape)
+        order = names[i % len(names):] + names[:i % len(names)]
+        got = {}
+        for k in order:
+            if k.startswith("mink"):
+                goal = hands + (tg - hands) * ref.gain * dt   # the QP's hand displacement of this step
+                t0 = time.perf_counter()
+                mk.step(q, goal, dt)
+                times["random"][k].append((time.perf_counter() - t0) * 1e6)
+                continue
+            t0 = time.perf_counter()
+            got[k] = ctl[k].step(q, tg, dt)
+            times["random"][k].append((time.perf_counter() - t0) * 1e6)
+        v0 = got["daqp (main's default)"].velocity
+        feasible += got["daqp (main's default)"].qp.feasible
+        for k, st in got.items():
+            diff = max(diff, float(np.abs(st.velocity - v0).max()))
+            violations += int(not s.within_limits(st.posture))
+    # tracking: each controller runs its own loop on the same moving target (warm-started, as live)
+    center = ref.hands(s.safe) + np.array([0.12, 0.0, 0.08])
+    state = {k: s.safe.copy() for k in names}
+    track_err = {k: [] for k in ctl}
+    for i in range(n_track):
+        t = i * dt
+        off = 0.08 * np.array([0.0, np.cos(np.pi * t), np.sin(np.pi * t)])
+        tg = center + off
+        order = names[i % len(names):] + names[:i % len(names)]
+        for k in order:
+            q = state[k]
+            if k.startswith("mink"):
+                hands = ref.hands(q)
+                goal = hands + np.clip((tg - hands) * ref.gain * dt, -ref.max_speed * dt, ref.max_speed * dt)
+                t0 = time.perf_counter()
+                state[k] = mk.step(q, goal, dt)
+                times["tracking"][k].append((time.perf_counter() - t0) * 1e6)
+                continue
+            t0 = time.perf_counter()
+            st = ctl[k].step(q, tg, dt)
+            times["tracking"][k].append((time.perf_counter() - t0) * 1e6)
+            state[k] = st.posture
+            violations += int(not s.within_limits(st.posture))
+            if i >= n_track // 2:
+                track_err[k].append(float(st.error.max()))
+    last = {k: state[k] for k in ctl}
+    drift = max(float(np.abs(last[k] - last["daqp (main's default)"]).max()) for k in ctl)
+    return {"arms": arms, "names": names, "times": times, "diff": diff, "violations": violations,
+            "feasible": feasible, "n_random": n_random, "n_track": n_track, "drift": drift,
+            "track_err_mm": {k: 1000 * float(np.median(v)) for k, v in track_err.items()}}
+
+
+def print_control(res: dict[str, object]) -> None:
+    arms = res["arms"]
+    print(f"\n{arms} arm{'s' if arms > 1 else ''} ({7 * arms} joints, {3 * arms} hand velocities): one control step, "
+          f"us (median / p90), interleaved")
+    print(f"{'':<30}{'random steps':>18}{'tracking loop':>18}{'per arm, tracking':>20}")
+    for k in res["names"]:
+        r, t = res["times"]["random"][k], res["times"]["tracking"][k]
+        print(f"{k:<30}{np.median(r):>9.1f} / {np.percentile(r, 90):>6.1f}{np.median(t):>9.1f} / "
+              f"{np.percentile(t, 90):>6.1f}{np.median(t) / arms:>20.1f}")
+    print(f"  {res['n_random']} random steps ({res['feasible']} feasible for daqp), {res['n_track']} tracking steps; "
+          f"max |velocity - daqp's| {res['diff']:.1e} rad/s; joints after {res['n_track']} tracking steps differ "
+          f"from daqp's by at most {res['drift']:.1e} rad; postures outside the limits: {res['violations']}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", type=int, default=1000)
+    ap.add_argument("--steps", type=int, default=600, help="random and tracking control steps per arm count")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     dt = 0.01
+    load0 = os.getloadavg()
+    with threadpool_limits(1):
+        control = [control_steps(a, args.steps, args.steps, dt) for a in (1, 2)]
+    for c in control:
+        print_control(c)
+    print(f"load average (1 min) {load0[0]:.2f} at the start, {os.getloadavg()[0]:.2f} after part 1 "
+          f"({os.cpu_count()} CPUs)\n")
     with threadpool_limits(1):
         ik = DualArmIK("dual_iiwa")
         probs = problems(ik, args.problems)
@@ -131,7 +263,7 @@ def main() -> None:
     print(f"dual_iiwa, {len(probs)} random feasible control steps (14 joints, 6 hand velocities); "
           f"daqp called {infeasible} of them infeasible")
     print(f"{'solver':<28}{'QP only, us':>14}{'control step, us':>20}")
-    print(f"{'daqp (default)':<28}{med['daqp']:>14.1f}{np.median(step_rows['daqp']):>20.1f}")
+    print(f"{'daqp':<28}{med['daqp']:>14.1f}{np.median(step_rows['daqp']):>20.1f}")
     print(f"{'quadprog':<28}{med['quadprog']:>14.1f}{'':>20}")
     print(f"{'network, Eq. 23 (NumPy)':<28}{med['network']:>14.1f}{np.median(step_rows['network']):>20.1f}"
           f"   Euler steps median {np.median(steps):.0f}, max {max(steps)}")
@@ -145,10 +277,14 @@ def main() -> None:
     print(f"network vs daqp: max |diff| {max(diffs):.2e} rad/s; quadprog vs daqp {max(qp_diffs, default=0):.2e} "
           f"({len(qp_diffs)} solved by quadprog's hard QP); solutions outside their bounds: {violations}")
     if args.json:
+        step_us = {f"{c['arms']}_arm": {k: float(np.median(c["times"]["tracking"][k])) for k in c["names"]}
+                   for c in control}
         print(json.dumps({"problems": len(probs), "max_abs_diff": max(diffs), "limit_violations": violations,
                           "default_us": float(np.median(step_rows["daqp"])),
                           "network_us": float(np.median(step_rows["network"])),
-                          "mink_us": mink_us}))
+                          "mink_us": mink_us, "control_step_us": step_us,
+                          "control_max_abs_diff": max(c["diff"] for c in control),
+                          "control_limit_violations": sum(c["violations"] for c in control)}))
 
 
 def network_numba(probs: list[tuple[np.ndarray, ...]]) -> tuple[float | None, float]:

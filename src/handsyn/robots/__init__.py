@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.robots.kinematics import RobotKinematics, load_mjcf, palm_frame
     from handsyn.robots.mapping import (DirectionRetargeting, JointMapping, Mapping, MovingAverage, SynergyMapping,
                                         VectorRetargeting)
-    from handsyn.robots.qp_ik import ExactQPSolver, RecurrentNetworkSolver, xi_bounds
+    from handsyn.robots.qp_ik import ExactQPSolver, ProjectionSolver, RecurrentNetworkSolver, xi_bounds
     from handsyn.robots.safety import SafetyFilter
     from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
     from handsyn.robots.urdf_robot import AddedRobot, add_urdf_robot, urdf_robot_name
@@ -37,7 +37,7 @@ _EXPORTS: dict[str, str] = {
     "SafetyFilter": "safety",
     **dict.fromkeys(("RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS"), "commander"),
     "DualArmIK": "dual_arm",
-    **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds"), "qp_ik"),
+    **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "ProjectionSolver", "xi_bounds"), "qp_ik"),
     **dict.fromkeys(("add_urdf_robot", "AddedRobot", "urdf_robot_name"), "urdf_robot"),
 }
 

@@ -23,6 +23,7 @@ from handsyn.robots.kinematic_tree import KinematicTree, tree_support
 from handsyn.robots.kinematics import RobotKinematics
 from handsyn.robots.qp_ik import (_FALLBACK_EPS, NEWTON_MAX_ITER, NEWTON_TOL, ExactQPSolver, ProjectionSolver, QPResult,
                                   RecurrentNetworkSolver, xi_bounds)
+from handsyn.robots.qp_ik_numba import arm_step_kernel, pack_arm_task
 from handsyn.robots.spec import RobotSpec, load_robot
 
 __all__ = ["DualArmIK", "ArmStep", "IK_SOLVERS"]
@@ -135,8 +136,6 @@ class DualArmIK:
             self._solver = ExactQPSolver(solver)
         self._kernel = None
         if solver == "projection" and jit_enabled(jit) and tree_support(m, bodies) is None:
-            from handsyn.robots.qp_ik_numba import arm_step_kernel, pack_arm_task
-
             tree = KinematicTree.from_model(m, self.kin.transmission, self.kin.qpos0, bodies, np.array(offsets))
             self._tree = tree.packed()
             s = self.spec
@@ -220,7 +219,10 @@ class DualArmIK:
         err = tg - p
         v = self.gain * err
         if target_velocity is not None:
-            v = v + np.asarray(target_velocity, dtype=float)
+            ff = np.asarray(target_velocity, dtype=float)
+            if not np.all(np.isfinite(ff)):
+                raise InputError("target_velocity must be finite (m/s)")
+            v = v + ff
         speed = np.linalg.norm(v, axis=1, keepdims=True)
         v = v * np.minimum(1.0, self.max_speed / np.maximum(speed, 1e-12))
         s, idx = self.spec, self._qp_idx
@@ -229,8 +231,6 @@ class DualArmIK:
         else:
             J = J[:, idx]
             lo, hi = xi_bounds(q[idx], s.lower[idx], s.upper[idx], s.velocity[idx], self.nu)
-        if not np.all(np.isfinite(v)):
-            raise InputError("target_velocity must be finite (m/s)")
         if isinstance(self._solver, RecurrentNetworkSolver):
             budget = dt if self.network_seconds is None else self.network_seconds
             res = self._solver.solve(J, v.ravel(), lo, hi, max_seconds=budget)
