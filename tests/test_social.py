@@ -87,7 +87,12 @@ def test_social_run_end_to_end_over_the_bus(tmp_path):
     assert ev["status"] == "completed" and ev["within_limits"] and ev["max_joint_speed_ratio"] <= 1 + 1e-9
     assert [r["gesture"] for r in ev["reactions"]] == ["be_confident", "shake_hand", "succeed"]
     assert [r["motion"] for r in ev["reactions"]] == ["open_arms", "handshake", "wave"]
-    assert ev["reactions"][1]["handshake"]["reached"]               # to the hand the skeleton offers
+    hs = ev["reactions"][1]["handshake"]
+    # the handshake follows the live hand: at 1 m the person pulls it back out of the arm's reach (the push ends),
+    # so the robot asks them to come closer (spoken: the come-closer line is in the audio) and then gives up
+    assert hs["follow"] and not hs["reached"] and len(hs["come_closer"]) >= 1
+    assert [e["event"] for e in hs["events"]][-1] == "give_up"
+    assert ev["utterances"] == 3 + len(hs["come_closer"])
     audio, rate = read_wav(out / "speech.wav")
     assert len(audio) / rate == pytest.approx(ev["duration_s"], abs=0.05)
     t_speech = int(ev["reactions"][0]["t"] * rate)

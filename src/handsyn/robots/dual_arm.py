@@ -124,6 +124,7 @@ class DualArmIK:
         self.arm_joints = n // len(hand_sites)
         self.qp_joints = np.arange(self.spec.n_joints) if self._qp_idx is None else self._qp_idx.copy()
         self.solver_name = solver
+        self._task: tuple[np.ndarray, np.ndarray] | None = None
         self.gain, self.max_speed, self.nu = float(gain), float(max_speed), float(nu)
         if network_seconds is not None and not (np.isfinite(network_seconds) and network_seconds > 0):
             raise InputError(f"network_seconds must be a finite number > 0 s, got {network_seconds!r}")
@@ -147,6 +148,39 @@ class DualArmIK:
             self._kernel = arm_step_kernel
         self.compiled = self._kernel is not None
         """Whether :meth:`step` runs the compiled kernel."""
+
+    # gain, max_speed and nu are packed into the compiled step's task: setting one updates it there too
+    @property
+    def gain(self) -> float:
+        return self._gain
+
+    @gain.setter
+    def gain(self, value: float) -> None:
+        self._set_param("_gain", 0, value)
+
+    @property
+    def max_speed(self) -> float:
+        return self._max_speed
+
+    @max_speed.setter
+    def max_speed(self, value: float) -> None:
+        self._set_param("_max_speed", 1, value)
+
+    @property
+    def nu(self) -> float:
+        return self._nu
+
+    @nu.setter
+    def nu(self, value: float) -> None:
+        self._set_param("_nu", 2, value)
+
+    def _set_param(self, name: str, slot: int, value: float) -> None:
+        v = float(value)
+        if not (np.isfinite(v) and v > 0):
+            raise InputError(f"{name.lstrip('_')} must be a finite number > 0, got {value!r}")
+        setattr(self, name, v)
+        if self._task is not None:
+            self._task[1][slot] = v
 
     def hands(self, posture: np.ndarray) -> np.ndarray:
         """Hand positions (n_hands, 3) m at ``posture`` (n_joints,) rad."""

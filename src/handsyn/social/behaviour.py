@@ -5,6 +5,12 @@ recognised gesture, and a safe stop.
 never reads the wall clock, so a recording replayed at any speed gives the same commands. A gesture arriving
 while a reaction plays is counted and ignored; a gesture the table does not answer is counted and ignored.
 Every command passes the robot's :class:`SafetyFilter`.
+
+The handshake follows the person's hand (:class:`~handsyn.social.follow.HandshakeFollower`): the engine is fed
+every skeleton frame's hand (:meth:`BehaviourEngine.observe_hand`) and the handshake steps with it, asking the
+person to come closer (spoken, with its visemes) when the hand is out of reach, holding and then going to the
+safe posture when the person is lost. ``follow=False``, or an engine never fed a frame, plans it once toward the
+hand at recognition time instead (:func:`~handsyn.social.handshake.plan_handshake`, as before).
 """
 from __future__ import annotations
 
@@ -17,6 +23,7 @@ import numpy as np
 from handsyn.atomic import atomic_write_text
 from handsyn.robots.dual_arm import DualArmIK
 from handsyn.robots.safety import SafetyFilter
+from handsyn.social.follow import ArmReach, HandshakeFollower, HandTracker, arm_reach
 from handsyn.social.handshake import plan_handshake
 from handsyn.social.lipsync import VISEMES, VisemeTrack, schedule_visemes
 from handsyn.social.reactions import Reaction, ReactionTable
@@ -56,12 +63,15 @@ class BehaviourEngine:
         Control step, s.
     speak : bool
         Synthesise the utterances (espeak-ng); without it, reactions are silent.
+    follow : bool
+        The handshake follows the live hand (default) or goes to the hand at recognition time.
     """
 
     table: ReactionTable
     ik: DualArmIK = field(default_factory=lambda: DualArmIK("dual_iiwa"))
     dt: float = 0.01
     speak: bool = True
+    follow: bool = True
     t: float = 0.0
     ignored_busy: int = 0
     ignored_unknown: int = 0
@@ -84,6 +94,23 @@ class BehaviourEngine:
         self._safe_mode = False
         rng = np.random.default_rng(0)
         self._idle_phase = rng.uniform(0, 2 * np.pi, size=(2, 3, 3))
+        self.tracker = HandTracker()
+        self._follower: HandshakeFollower | None = None
+        self._follow_event: dict[str, object] | None = None
+        self._reach: ArmReach | None = None
+        self._follow_speech = 0.0
+
+    def observe_hand(self, t: float, hand: np.ndarray | None) -> None:
+        """A skeleton frame at stream time ``t``: the person's right hand (3,) m, robot frame, or None (lost)."""
+        self.tracker.observe(t, hand)
+
+    def _say(self, text: str) -> float:
+        """Speak ``text`` now (when speaking); its duration, s."""
+        if not self.speak:
+            return 0.0
+        utt = synthesize(text)
+        self.lines.append(SpokenLine(self.t, utt, schedule_visemes(utt.phonemes)))
+        return utt.duration
 
     @property
     def busy(self) -> bool:
@@ -104,28 +131,58 @@ class BehaviourEngine:
         if self.busy or self._safe_mode:
             self.ignored_busy += 1
             return None
-        duration = 0.0
-        line = None
-        if self.speak and reaction.utterance:
-            utt = synthesize(reaction.utterance)
-            line = SpokenLine(self.t, utt, schedule_visemes(utt.phonemes))
-            self.lines.append(line)
-            duration = utt.duration
+        duration = self._say(reaction.utterance) if reaction.utterance else 0.0
         self._motion_info: dict[str, object] = {}
-        motion = self._plan(reaction, person_hand)
-        if motion is not None:
-            self._motion, self._k = motion, 0
-            duration = max(duration, len(motion.commands) * self.dt)
-        self._busy_until = self.t + max(duration, 1.0)
+        # following needs the skeleton stream (observe_hand); without one, the plan to the given hand, as before
+        following = reaction.motion == "handshake" and self.follow and self.tracker.t is not None
+        if following:
+            if self._reach is None:
+                self._reach = arm_reach(self.ik)
+            self._follower = HandshakeFollower(self.ik, self.tracker, self.q, t0=self.t, dt=self.dt,
+                                               reach=self._reach)
+            self._busy_until = np.inf   # until the follower is done
+        else:
+            motion = self._plan(reaction, person_hand)
+            if motion is not None:
+                self._motion, self._k = motion, 0
+                duration = max(duration, len(motion.commands) * self.dt)
+            self._busy_until = self.t + max(duration, 1.0)
         self._expression = reaction.expression
         recognised: dict[str, object] = {} if label == reaction.gesture else {"label": label}
         if score is not None:
             recognised["score"] = round(float(score), 4)
-        self.events.append({"t": round(self.t, 3), "gesture": reaction.gesture, **recognised,
-                            "utterance": reaction.utterance,
-                            "expression": reaction.expression, "motion": reaction.motion,
-                            "duration_s": round(max(duration, 1.0), 3), **self._motion_info})
+        event = {"t": round(self.t, 3), "gesture": reaction.gesture, **recognised, "utterance": reaction.utterance,
+                 "expression": reaction.expression, "motion": reaction.motion,
+                 "duration_s": round(max(duration, 1.0), 3), **self._motion_info}
+        self.events.append(event)
+        if following:
+            self._follow_event, self._follow_speech = event, duration
         return reaction
+
+    def _follow_step(self) -> np.ndarray:
+        """One step of the following handshake; on its end, its summary goes into the reaction's event."""
+        fol = self._follower
+        assert fol is not None
+        target = fol.step(self.q, self.t + self.dt)
+        for text in fol.say:
+            self._say(text)
+        fol.say.clear()
+        if fol.done:
+            self._finish_follow()
+        return target
+
+    def _finish_follow(self) -> None:
+        fol, ev = self._follower, self._follow_event
+        if fol is None:
+            return
+        if ev is not None:
+            ev["handshake"] = {"follow": True, "reached": fol.reach_time is not None,
+                               "reach_time_s": None if fol.reach_time is None else round(fol.reach_time, 3),
+                               "come_closer": [e["t"] for e in fol.events if e["event"] == "come_closer"],
+                               "events": fol.events, "infeasible_qp_steps": fol.infeasible_steps}
+            ev["duration_s"] = round(max(self.t + self.dt - float(ev["t"]), self._follow_speech, 1.0), 3)
+        self._follower, self._follow_event = None, None
+        self._busy_until = self.t + self.dt
 
     def _plan(self, reaction: Reaction, person_hand: np.ndarray | None) -> _Motion | None:
         if reaction.motion == "none":
@@ -173,6 +230,8 @@ class BehaviourEngine:
         """Advance one control step; returns the safe command (n_joints,) rad."""
         if self._safe_mode:
             target = self.ik.spec.safe
+        elif self._follower is not None:
+            target = self._follow_step()
         elif self._motion is not None:
             target = self._motion.commands[self._k]
             self._k += 1
@@ -198,6 +257,7 @@ class BehaviourEngine:
         """Abort any motion and send the arms to the safe posture (rate-limited), e.g. when perception is lost."""
         self._safe_mode = True
         self._motion = None
+        self._finish_follow()
         self.events.append({"t": round(self.t, 3), "safe": reason})
 
     def settle(self, max_s: float = 10.0) -> None:
@@ -205,6 +265,7 @@ class BehaviourEngine:
         end = self.t + max_s
         while (self.busy or self._motion is not None) and self.t < end:
             self.step()
+        self._finish_follow()
         self._safe_mode = True
         while np.abs(self.q - self.ik.spec.safe).max() > 1e-9 and self.t < end + 5.0:
             self.step()

@@ -572,6 +572,7 @@ class BehaviourSession:
         engine = self.engine
         engine.run_until(msg["t"])
         if kind == "frame":
+            engine.observe_hand(msg["t"], None if msg["hand"] is None else np.asarray(msg["hand"], dtype=float))
             if msg["joints"] is not None and (not self.skeleton_track
                                               or msg["t"] >= self.skeleton_track[-1][0] + _TRACK_DT):
                 self.skeleton_track.append((msg["t"], np.asarray(msg["joints"], dtype=np.float32)))
