@@ -10,6 +10,8 @@ import re
 import sys
 import time
 
+import numpy as np
+
 from handsyn.atomic import atomic_write_text
 from handsyn.cli.body import reject_threshold_arg
 from handsyn.errors import InputError, excerpt
@@ -20,7 +22,10 @@ from handsyn.link import CommandServer, TASK_NAMES
 from handsyn.link.auth import check_bind
 from handsyn.social.assembly import AssemblyBackend
 from handsyn.social.bus import env_token, run_behaviour, run_perception
+from handsyn.social.follow import COME_CLOSER, follow_recording, static_handshake_on_recording
 from handsyn.social.handshake import plan_handshake, replay_in_mujoco
+from handsyn.social.speech import Utterance, synthesize
+from handsyn.body.recording import RIGHT_HAND, handshake_frame, read_recording, skeleton_in_robot_frame
 from handsyn.social.run import run_social
 from handsyn.viz import VideoWriter, draw_caption
 
@@ -49,9 +54,23 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                               f"the joint limits was carried out and the summary (reached: false, closest "
                               f"approach) is still printed and written.")
     h._negative_number_matcher = _COORDS   # --to -1,0,1 is a value, not an option
-    h.add_argument("--to", required=True, help="the person's hand, x,y,z in metres (robot frame: x forward, "
-                                               "y left, z up; e.g. 0.45,-0.2,1.05 or -0.1,0.3,1)")
-    h.add_argument("--solver", choices=IK_SOLVERS, default="daqp", help="QP solver (default daqp; network: Eq. 23)")
+    where = h.add_mutually_exclusive_group(required=True)
+    where.add_argument("--to", help="the person's hand, x,y,z in metres (robot frame: x forward, "
+                                    "y left, z up; e.g. 0.45,-0.2,1.05 or -0.1,0.3,1)")
+    where.add_argument("--skeleton", help="follow the right hand of a recorded person instead (UTKinect "
+                                          "joints_sSS_eEE.txt, MSRAction3D aAA_sSS_eEE_skeleton3D.txt or "
+                                          "skeleton-npz): reach, hold and shake it as it moves, ask the person to "
+                                          "come closer when it is out of reach; prints the distance to the hand "
+                                          "while holding, the time to reach, beside the handshake to the hand's "
+                                          "position at the start (the old behaviour)")
+    h.add_argument("--at", type=float, help="with --skeleton: start the handshake at this time of the recording, s "
+                                            "(default: the frame whose right hand is furthest out toward the robot)")
+    h.add_argument("--distance", type=float, default=1.0,
+                   help="with --skeleton: the person's shoulders this far in front of the robot's, m (default 1)")
+    h.add_argument("--speech", help="with --skeleton: write the come-closer requests, spoken (espeak-ng) at their "
+                                    "times from the start, as a WAV here")
+    h.add_argument("--solver", choices=IK_SOLVERS, default="projection",
+                   help="QP solver (default projection: Eq. 22 by Newton steps, compiled; daqp; network: Eq. 23)")
     h.add_argument("--render", help="write an MP4 of the MuJoCo replay")
     h.add_argument("--record", help="write the commands as MCAP (ROS 2 JointState)")
     h.add_argument("--link", help="also send every command to a robot server, tcp://HOST:PORT "
@@ -279,9 +298,85 @@ def parse_xyz(text: str) -> list[float]:
     return v
 
 
+def _follow_skeleton(args: argparse.Namespace) -> int:
+    """``arms handshake --skeleton``: the following handshake on a recorded hand, measured beside the static one."""
+    for flag in ("render",):
+        if getattr(args, flag):
+            raise InputError(f"--{flag} is not available with --skeleton (use handsyn social run for the video)")
+    if not (math.isfinite(args.distance) and 0.2 <= args.distance <= 5.0):
+        raise InputError(f"--distance must be the person's distance in front of the robot, 0.2-5 m, got "
+                         f"{args.distance}")
+    rec = read_recording(args.skeleton)
+    robot = skeleton_in_robot_frame(rec.in_kinect_order(), args.distance)
+    hands = robot[:, RIGHT_HAND]
+    if not np.isfinite(hands).all(axis=1).any():
+        raise InputError(f"{args.skeleton}: the right hand is never tracked")
+    t0 = float(rec.times[handshake_frame(robot)]) if args.at is None else args.at
+    if not (math.isfinite(t0) and rec.times[0] <= t0 <= rec.times[-1]):
+        raise InputError(f"--at {args.at} s lies outside the recording (0-{rec.times[-1]:g} s)")
+    ik = DualArmIK("dual_iiwa", solver=args.solver)
+    client = CommandClient(args.link) if args.link else None
+    recorder = JointStateRecorder(args.record) if args.record else None
+    t_wall = time.time()
+
+    def on_command(t: float, q) -> None:
+        if recorder is not None:
+            recorder.write(ik.spec.joints, q, t_wall + t)
+        if client is not None:
+            client.send_joint_command(q)
+            time.sleep(0.01)
+
+    try:
+        res = follow_recording(rec.times, hands, t0, ik=ik, on_command=on_command)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    finally:
+        if client is not None:
+            client.close()
+    if recorder is not None:
+        recorder.close()
+    static = static_handshake_on_recording(rec.times, hands, t0, ik=DualArmIK("dual_iiwa", solver=args.solver))
+    summary = {"skeleton": str(args.skeleton), "start_s": round(t0, 3), "distance_m": args.distance,
+               "solver": args.solver, "follow": res.summary(),
+               "static_to_start_position": {k: v for k, v in static.summary().items()
+                                            if k not in ("events", "come_closer")}}
+    closer = summary["follow"]["come_closer"]
+    if args.speech:
+        wav = _come_closer_wav(args.speech, [t - t0 for t in closer], res.times[-1] - t0)
+        summary["speech"] = wav
+    if client is not None:
+        summary["link"] = {"sent": client.sent, "acks": client.acks, "errors": dict(client.errors)}
+    if closer:
+        print(f"handsyn: the person's hand was out of reach: asked {len(closer)} time(s) to come closer "
+              f"(\"{COME_CLOSER}\")", file=sys.stderr)
+    text = json.dumps(summary, indent=2)
+    if args.json:
+        atomic_write_text(args.json, text + "\n")
+    print(text)
+    return 0 if res.reach_time is not None else EXIT_UNREACHED
+
+
+def _come_closer_wav(path: str, starts: list[float], duration: float) -> str:
+    """The come-closer line spoken at each of ``starts`` (s) on one track of ``duration`` s (int16 WAV)."""
+    require_for("handsyn arms handshake --speech", ("--speech", "speech"))
+    utt = synthesize(COME_CLOSER)
+    rate = utt.sample_rate
+    n = int(np.ceil(max([duration] + [s + utt.duration for s in starts]) * rate))
+    mix = np.zeros(n, dtype=np.int32)
+    for s in starts:
+        i = int(round(s * rate))
+        mix[i:i + len(utt.audio)] += utt.audio.astype(np.int32)[: n - i]
+    Utterance(COME_CLOSER, np.clip(mix, -32768, 32767).astype(np.int16), rate, ()).write_wav(path)
+    return str(path)
+
+
 def _handshake(args: argparse.Namespace) -> int:
     require_for("handsyn arms handshake", *([(None, "qp")] if args.solver == "daqp" else []),
                 *([("--render", "video")] if args.render else []), *([("--record", "mcap")] if args.record else []))
+    if args.skeleton:
+        return _follow_skeleton(args)
     target = parse_xyz(args.to)
     ik = DualArmIK("dual_iiwa", solver=args.solver)
     client = CommandClient(args.link) if args.link else None

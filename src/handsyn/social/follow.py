@@ -15,6 +15,7 @@ a controller stepped at the control rate with the live skeleton:
   far as it can (the QP's best effort inside the limits) and the follower asks the person to come closer
   (:attr:`HandshakeFollower.say`, spoken by the caller), again every ``closer_repeat_s`` while it lasts; it gives
   up after ``reach_timeout_s`` without contact.
+* A held hand pulled away (``release_gap`` for ``release_after_s``) is reached for again, up to ``max_reaches``.
 * A lost person (no skeleton frame for ``lost_after_s``): hold the posture for ``lost_hold_s``, then go to the
   safe posture (the same rule as the hand loop); a person found again during the hold is followed on.
 
@@ -23,6 +24,7 @@ hand while holding, time to reach, the come-closer requests); ``handsyn arms han
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from handsyn.mujoco_gl import configure_gl
@@ -145,6 +147,9 @@ class HandshakeFollower:
         ``closer_repeat_s`` while it stays out.
     lost_after_s, lost_hold_s : float
         No skeleton frame for ``lost_after_s``: the person is lost; hold ``lost_hold_s``, then the safe posture.
+    release_gap, release_after_s, max_reaches :
+        A held hand pulled further away than ``release_gap`` m for ``release_after_s`` is lost contact: reach for
+        it again, at most ``max_reaches`` reaches in all, then release.
     reach : ArmReach, optional
         Default :func:`arm_reach` of ``ik`` (computed once per controller).
     """
@@ -153,7 +158,8 @@ class HandshakeFollower:
                  contact_tolerance: float = 0.03, hold_s: float = 1.0, shake_cycles: int = 3,
                  shake_hz: float = 2.0, shake_amplitude: float = 0.03, reach_timeout_s: float = 8.0,
                  closer_after_s: float = 0.3, closer_repeat_s: float = 4.0, lost_after_s: float = 0.35,
-                 lost_hold_s: float = 0.5, arm: int = 1, reach: ArmReach | None = None) -> None:
+                 lost_hold_s: float = 0.5, release_gap: float = 0.10, release_after_s: float = 0.3,
+                 max_reaches: int = 3, arm: int = 1, reach: ArmReach | None = None) -> None:
         nums = {"dt": dt, "contact_tolerance": contact_tolerance, "hold_s": hold_s, "shake_hz": shake_hz,
                 "reach_timeout_s": reach_timeout_s, "closer_after_s": closer_after_s,
                 "closer_repeat_s": closer_repeat_s, "lost_after_s": lost_after_s, "lost_hold_s": lost_hold_s}
@@ -187,6 +193,10 @@ class HandshakeFollower:
         """Lines to speak now (the caller pops them)."""
         self.events: list[dict[str, object]] = []
         self.infeasible_steps = 0
+        self.contact_losses = 0
+        self.release_gap, self.release_after_s, self.max_reaches = float(release_gap), float(release_after_s), \
+            int(max_reaches)
+        self._away_since: float | None = None
         self.done = False
 
     def _event(self, t: float, kind: str, **info: object) -> None:
@@ -248,12 +258,33 @@ class HandshakeFollower:
                 if t - self._phase_t > self.reach_timeout_s:
                     self._event(t, "give_up", distance_mm=round(gap * 1000, 1))
                     self._enter("release", t)
+        elif self._lost_contact(t, gap):
+            return st.posture
         elif self.phase == "hold" and t - self._phase_t >= self.hold_s - 1e-9:
             self._enter("shake", t)
         elif self.phase == "shake" and t - self._phase_t >= self.shake_s - 1e-9:
             self._event(t, "release")
             self._enter("release", t)
         return st.posture
+
+    def _lost_contact(self, t: float, gap: float) -> bool:
+        """The person pulled the hand away while held (further than ``release_gap`` for ``release_after_s``):
+        reach for it again (at most ``max_reaches`` reaches in all), else release."""
+        if gap <= self.release_gap:
+            self._away_since = None
+            return False
+        self._away_since = t if self._away_since is None else self._away_since
+        if t - self._away_since < self.release_after_s - 1e-9:
+            return False
+        self._away_since = None
+        self._contact_since = None
+        self.contact_losses += 1
+        self._event(t, "contact_lost", distance_mm=round(gap * 1000, 1))
+        if self.contact_losses < self.max_reaches:
+            self._enter("reach", t)
+        else:
+            self._enter("release", t)
+        return True
 
     def _watch_reach(self, t: float, hand: np.ndarray) -> None:
         if self.reach.excess(hand) <= 0:
@@ -289,6 +320,24 @@ class FollowResult:
         d = np.linalg.norm(self.robot_hand[sel] - self.person_hand[sel], axis=1)
         return d[np.isfinite(d)]
 
+    def first_contact(self, tolerance: float = 0.03, for_s: float = 0.1) -> float | None:
+        """Seconds from the start until the robot's hand had been within ``tolerance`` m of the person's real
+        hand for ``for_s`` s (None: never) — the same test for any handshake, following or not."""
+        if not len(self.times):
+            return None
+        d = np.linalg.norm(self.robot_hand - self.person_hand, axis=1)
+        near = np.isfinite(d) & (d < tolerance)
+        since = None
+        for i in range(len(d)):
+            if not near[i]:
+                since = None
+                continue
+            since = self.times[i] if since is None else since
+            if self.times[i] - since >= for_s - 1e-9:
+                dt = self.times[1] - self.times[0] if len(self.times) > 1 else 0.0
+                return float(self.times[i] - self.times[0] + dt)
+        return None
+
     def summary(self) -> dict[str, object]:
         def stats(d: np.ndarray) -> dict[str, float] | None:
             if not d.size:
@@ -297,12 +346,15 @@ class FollowResult:
                     "max": round(float(d.max()) * 1000, 1), "steps": int(d.size)}
 
         closer = [e for e in self.events if e["event"] == "come_closer"]
+        lost = sum(e["event"] == "contact_lost" for e in self.events)
+        contact = self.first_contact()
         return {"reached": self.reach_time is not None,
                 "reach_time_s": None if self.reach_time is None else round(self.reach_time, 3),
+                "touched_person_hand_s": None if contact is None else round(contact, 3),
                 "hold_distance_mm": stats(self.distance(("hold",))),
                 "hold_and_shake_distance_mm": stats(self.distance(("hold", "shake"))),
                 "reach_distance_mm": stats(self.distance(("reach",))),
-                "come_closer": [e["t"] for e in closer], "events": self.events,
+                "come_closer": [e["t"] for e in closer], "contact_lost": lost, "events": self.events,
                 "steps": len(self.times), "duration_s": round(float(self.times[-1] - self.times[0]), 3)
                 if len(self.times) else 0.0,
                 "infeasible_qp_steps": self.infeasible_steps, "within_limits": self.within_limits}
@@ -331,13 +383,15 @@ def _check_track(times: np.ndarray, hands: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def follow_recording(times: np.ndarray, hands: np.ndarray, start_t: float, ik: DualArmIK | None = None,
-                     dt: float = 0.01, max_s: float = 30.0, **follower_kw: object) -> FollowResult:
+                     dt: float = 0.01, max_s: float = 30.0,
+                     on_command: Callable[[float, np.ndarray], None] | None = None,
+                     **follower_kw: object) -> FollowResult:
     """Run :class:`HandshakeFollower` from stream time ``start_t`` s on a recorded hand track.
 
     ``times`` (n,) s and ``hands`` (n, 3) m (robot frame; NaN rows: untracked frames) are the skeleton frames;
     the tracker sees each frame once its time has come (all frames before ``start_t`` too). The robot starts at its
-    safe posture; every command goes through a :class:`SafetyFilter`. Ends when the follower is done or after
-    ``max_s``.
+    safe posture; every command goes through a :class:`SafetyFilter` (and then to ``on_command(t, command)``).
+    Ends when the follower is done or after ``max_s``.
     """
     times, hands = _check_track(times, hands)
     if not (finite_float(start_t) and times[0] <= start_t <= times[-1]):
@@ -363,6 +417,8 @@ def follow_recording(times: np.ndarray, hands: np.ndarray, start_t: float, ik: D
         phase = fol.phase
         q = safety(fol.step(q, t), dt)
         limits_ok &= bool(spec.within_limits(q))
+        if on_command is not None:
+            on_command(t, q.copy())
         out_t.append(t)
         cmds.append(q.copy())
         phases.append(phase)
