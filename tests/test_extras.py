@@ -131,7 +131,7 @@ def _cases(tmp: Path) -> list[tuple[str, list[str], list[str], str]]:
         ("mcap", ["mcap", "mcap_ros2"], ["run", "--source", str(VIDEO), "--record", str(tmp / "o.mcap")],
          "handsyn run --record"),
         ("speech", ["espeakng_loader"], ["say", "hello", "-o", str(tmp / "say")], "handsyn say"),
-        ("qp", ["daqp"], ["arms", "handshake", "--to", "0.6,0,1.1"], "handsyn arms handshake"),
+        ("qp", ["daqp"], ["arms", "handshake", "--to", "0.6,0,1.1", "--solver", "daqp"], "handsyn arms handshake"),
         ("social", ["zmq"], ["social", "run", "--skeleton", str(tmp / "none.txt"), "--no-render"],
          "handsyn social run"),
         ("lsl", ["pylsl"], ["emg", "live", str(tmp / "none.hsm")], "handsyn emg live"),

@@ -156,3 +156,17 @@ def test_compiled_and_reference_refuse_non_finite_input():
         bad[3] = np.nan
         with pytest.raises(InputError):
             ik.step(bad, ik.hands(q), 0.01)
+
+
+@compiled_only
+def test_changing_the_gain_reaches_the_compiled_step(ik):
+    comp, ref = DualArmIK("dual_iiwa"), DualArmIK("dual_iiwa", jit=False)
+    q = ik.spec.safe + 0.05
+    tg = ik.hands(q) + 0.01
+    for c in (comp, ref):
+        c.gain, c.max_speed = 9.0, 0.8
+    a, b = comp.step(q, tg, 0.01), ref.step(q, tg, 0.01)
+    np.testing.assert_allclose(a.velocity, b.velocity, atol=1e-9)
+    assert np.abs(a.velocity - DualArmIK("dual_iiwa").step(q, tg, 0.01).velocity).max() > 1e-3   # it did change
+    with pytest.raises(InputError, match="gain must be"):
+        comp.gain = 0.0
