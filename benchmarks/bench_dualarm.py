@@ -258,6 +258,7 @@ def main() -> None:
             step_rows[name] = ts
         mink_us = mink_step_us(probs[: min(len(probs), 300)], ik, dt)
         numba_us, numba_cold = network_numba(probs)
+        newton_np, newton_c, newton_it, newton_diff = newton_qp(probs)
 
     med = {k: float(np.median(v)) for k, v in rows.items() if v}
     print(f"dual_iiwa, {len(probs)} random feasible control steps (14 joints, 6 hand velocities); "
@@ -267,6 +268,10 @@ def main() -> None:
     print(f"{'quadprog':<28}{med['quadprog']:>14.1f}{'':>20}")
     print(f"{'network, Eq. 23 (NumPy)':<28}{med['network']:>14.1f}{np.median(step_rows['network']):>20.1f}"
           f"   Euler steps median {np.median(steps):.0f}, max {max(steps)}")
+    print(f"{'Newton, Eq. 22 (NumPy)':<28}{newton_np:>14.1f}{'':>20}   Newton steps median "
+          f"{np.median(newton_it):.0f}, max {max(newton_it)} (cold start)")
+    if newton_c is not None:
+        print(f"{'Newton, Eq. 22 (numba)':<28}{newton_c:>14.1f}{'':>20}   max |diff| vs daqp {newton_diff:.1e} rad/s")
     if numba_us is not None:
         print(f"{'network, Eq. 23 (numba)':<28}{numba_us:>14.1f}{'':>20}   first call (compile/cache load) "
               f"{numba_cold:.2f} s")
@@ -283,8 +288,38 @@ def main() -> None:
                           "default_us": float(np.median(step_rows["daqp"])),
                           "network_us": float(np.median(step_rows["network"])),
                           "mink_us": mink_us, "control_step_us": step_us,
+                          "newton_qp_us": {"numpy": newton_np, "numba": newton_c}, "newton_max_abs_diff": newton_diff,
                           "control_max_abs_diff": max(c["diff"] for c in control),
                           "control_limit_violations": sum(c["violations"] for c in control)}))
+
+
+def newton_qp(probs: list[tuple[np.ndarray, ...]]) -> tuple[float, float | None, list[int], float]:
+    """QP-only times (µs, median) of Eq. 22's Newton solver: NumPy (ProjectionSolver, cold) and the compiled
+    kernel (cold: zero multipliers), their Newton steps and the compiled one's largest difference from DAQP."""
+    from handsyn.jit import jit_enabled
+    from handsyn.robots.qp_ik import NEWTON_MAX_ITER, NEWTON_TOL, ProjectionSolver
+
+    ref = ProjectionSolver(warm_start=False)
+    exact = ExactQPSolver("daqp")
+    t_np, t_c, its, diff = [], [], [], 0.0
+    kernel = None
+    if jit_enabled():
+        from handsyn.robots.qp_ik_numba import dual_newton_kernel as kernel
+    for q, J, rdot, lo, hi in probs:
+        t0 = time.perf_counter()
+        r = ref.solve(J, rdot, lo, hi)
+        t_np.append((time.perf_counter() - t0) * 1e6)
+        its.append(r.iterations)
+        if kernel is not None:
+            x, lam = np.empty(J.shape[1]), np.zeros(J.shape[0])
+            Jc = np.ascontiguousarray(J)
+            kernel(Jc, rdot, lo, hi, lam, 1.0, 0.0, NEWTON_TOL, NEWTON_MAX_ITER, x)   # compiled / loaded
+            lam[:] = 0.0
+            t0 = time.perf_counter()
+            kernel(Jc, rdot, lo, hi, lam, 1.0, 0.0, NEWTON_TOL, NEWTON_MAX_ITER, x)
+            t_c.append((time.perf_counter() - t0) * 1e6)
+            diff = max(diff, float(np.abs(x - exact.solve(J, rdot, lo, hi).velocity).max()))
+    return float(np.median(t_np)), (float(np.median(t_c)) if t_c else None), its, diff
 
 
 def network_numba(probs: list[tuple[np.ndarray, ...]]) -> tuple[float | None, float]:
