@@ -7,6 +7,8 @@ robot (the default of ``social run`` is 1 m; a person offering a hand stands clo
 same recorded hand (:func:`handsyn.social.follow.follow_recording`, :func:`static_handshake_on_recording`):
 reached (the palm within 30 mm of the person's real hand for 0.1 s, the same test for both), time to reach, distance to the real hand while
 holding (median / p95 over all segments' hold steps), come-closer requests, commands outside the limits.
+Then the same on MSRAction3D's ``high arm wave`` (``a01_sSS_e01``, the action the reaction table answers with a
+handshake), from each clip's first frame (the clips last 2-4 s: the person is "lost" when the clip ends).
 
     python benchmarks/bench_handshake_follow.py [--distance 1.0,0.7] [--subjects 10] [--json]
 """
@@ -26,7 +28,9 @@ from handsyn.body.recording import RIGHT_HAND, read_recording, skeleton_in_robot
 from handsyn.robots.dual_arm import DualArmIK  # noqa: E402
 from handsyn.social.follow import follow_recording, static_handshake_on_recording  # noqa: E402
 
-ROOT = Path(os.environ.get("HANDSYN_SHARED_DATA", "/work/shared/data")) / "kinect_skeletons" / "UTKinect" / "joints"
+SKELETONS = Path(os.environ.get("HANDSYN_SHARED_DATA", "/work/shared/data")) / "kinect_skeletons"
+ROOT = SKELETONS / "UTKinect" / "joints"
+MSR = SKELETONS / "MSRAction3D" / "real_world_coordinates"
 ACTIONS = ("waveHands", "push")
 
 
@@ -76,10 +80,23 @@ def main() -> None:
                                        "lost": sum(e["event"] == "contact_lost" for e in r.events),
                                        "ok": r.within_limits})
         table[dist] = rows
+        mrows = {"follow": [], "static": []}
+        for path in sorted(MSR.glob("a01_s*_e01_skeleton3D.txt")):
+            rec = read_recording(path)
+            hands = skeleton_in_robot_frame(rec.in_kinect_order(), dist)[:, RIGHT_HAND]
+            for kind, fn in (("follow", follow_recording), ("static", static_handshake_on_recording)):
+                r = fn(rec.times, hands, float(rec.times[0]), ik=ik)
+                touch = r.first_contact()
+                mrows[kind].append({"rec": path.name, "action": "high_arm_wave", "reached": touch is not None,
+                                    "reach_s": touch, "hold": r.distance(("hold",)),
+                                    "closer": sum(e["event"] == "come_closer" for e in r.events),
+                                    "lost": sum(e["event"] == "contact_lost" for e in r.events),
+                                    "ok": r.within_limits})
+        table[f"{dist:g} MSR a01"] = mrows
     print(f"UTKinect, subjects 1-{args.subjects} (e01), actions {', '.join(ACTIONS)}: handshake started at the "
           f"annotated action start; {time.perf_counter() - t_start:.0f} s, load {load0:.1f} -> "
           f"{os.getloadavg()[0]:.1f}")
-    print(f"{'distance':<10}{'handshake':<12}{'reached':>10}{'reach s (median)':>18}{'hold mm median / p95':>24}"
+    print(f"{'distance':<14}{'handshake':<12}{'reached':>10}{'reach s (median)':>18}{'hold mm median / p95':>24}"
           f"{'asked closer':>14}{'contact lost':>14}{'outside limits':>16}")
     out = {}
     for dist, rows in table.items():
@@ -88,11 +105,11 @@ def main() -> None:
             reach = [r["reach_s"] for r in rs if r["reach_s"] is not None]
             closer = sum(r["closer"] > 0 for r in rs)
             med = f"{np.median(hold) * 1000:.0f} / {np.percentile(hold, 95) * 1000:.0f}" if hold.size else "-"
-            print(f"{dist:<10.2f}{kind:<12}{sum(r['reached'] for r in rs):>6}/{len(rs):<3}"
+            print(f"{str(dist):<14}{kind:<12}{sum(r['reached'] for r in rs):>6}/{len(rs):<3}"
                   f"{(f'{np.median(reach):.2f}' if reach else '-'):>18}{med:>24}{closer:>10}/{len(rs):<3}"
                   f"{sum(r['lost'] for r in rs):>14}"
                   f"{sum(not r['ok'] for r in rs):>16}")
-            out[f"{dist:g}_{kind}"] = {"reached": sum(r["reached"] for r in rs), "segments": len(rs),
+            out[f"{dist}_{kind}"] = {"reached": sum(r["reached"] for r in rs), "segments": len(rs),
                                        "reach_s_median": float(np.median(reach)) if reach else None,
                                        "hold_mm_median": float(np.median(hold) * 1000) if hold.size else None,
                                        "hold_mm_p95": float(np.percentile(hold, 95) * 1000) if hold.size else None,

@@ -111,6 +111,9 @@ def test_follow_recording_rejects_bad_tracks(ik):
         follow_recording(np.array([0.0, 0.0, 1.0]), np.zeros((3, 3)), 0.5, ik=ik)
     with pytest.raises(InputError, match="outside the recording"):
         follow_recording(np.array([0.0, 1.0]), np.zeros((2, 3)), 2.0, ik=ik)
+    # a start at t = 0 and zero-length phases are valid; two frames, then nobody: hold, then safe
+    res = follow_recording(np.array([0.0, 0.1]), np.array([[0.4, -0.2, 1.1]] * 2), 0.0, ik=ik, hold_s=0.0)
+    assert [e["event"] for e in res.events][-2:] == ["person_lost", "safe_posture"]
 
 
 def test_engine_follows_the_live_hand_and_asks_to_come_closer(ik):

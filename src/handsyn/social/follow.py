@@ -163,7 +163,7 @@ class HandshakeFollower:
         nums = {"dt": dt, "contact_tolerance": contact_tolerance, "hold_s": hold_s, "shake_hz": shake_hz,
                 "reach_timeout_s": reach_timeout_s, "closer_after_s": closer_after_s,
                 "closer_repeat_s": closer_repeat_s, "lost_after_s": lost_after_s, "lost_hold_s": lost_hold_s}
-        bad = [k for k, v in nums.items() if not (finite_float(v) and v >= 0)]
+        bad = [k for k, v in nums.items() if not (finite_float(v) is not None and v >= 0)]
         if bad or dt <= 0 or shake_hz <= 0 or contact_tolerance <= 0 or not 0 <= shake_amplitude <= 0.2 \
                 or shake_cycles < 0:
             raise InputError(f"handshake: {', '.join(bad) or 'dt, shake_hz, contact_tolerance'} must be finite "
@@ -394,7 +394,7 @@ def follow_recording(times: np.ndarray, hands: np.ndarray, start_t: float, ik: D
     Ends when the follower is done or after ``max_s``.
     """
     times, hands = _check_track(times, hands)
-    if not (finite_float(start_t) and times[0] <= start_t <= times[-1]):
+    if not (finite_float(start_t) is not None and times[0] <= start_t <= times[-1]):
         raise InputError(f"handshake start {start_t} s lies outside the recording ({times[0]:g}-{times[-1]:g} s)")
     ik = ik if ik is not None else DualArmIK("dual_iiwa")
     spec = ik.spec
