@@ -59,7 +59,8 @@ def test_the_simulated_face_keeps_its_limits_and_shows_the_visemes_on_time(spoke
     late = viseme_timing(track, animate_face(track, "neutral", lead_s=0.0).positions, spec)
     assert np.median(late) > np.median(err) + 0.01          # without the lead the face lags its phonemes
     jaw = spec.index("jaw")
-    assert run.positions[:, jaw].max() > 0.2 and run.targets[-1, jaw] < 0.01   # it opens, and closes at the end
+    assert run.positions[:, jaw].max() > 0.2 and run.positions[-1, jaw] < 0.02   # it opens, and closes at the end
+    assert len(run.times) > len(track.times) and run.times[-1] > track.times[-1] + 0.2
 
 
 def test_every_viseme_and_expression_is_a_different_picture():

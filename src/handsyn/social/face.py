@@ -66,6 +66,8 @@ HEAD_MOTIONS: dict[str, tuple[str, float, float]] = {
     "head_shake": ("head_yaw", 0.25, 1.5),
 }
 DEFAULT_LEAD_S = 0.03
+SETTLE_S = 0.25
+"""After the utterance the face is driven to its expression's rest posture for this long, s."""
 """How far ahead of the track the face's targets are sent, s (see :func:`animate_face`)."""
 
 assert set(EXPRESSION_POSES) == set(EXPRESSIONS) and set(VISEME_POSES) == set(VISEMES)
@@ -115,8 +117,8 @@ def face_targets(track: VisemeTrack, expression: str = "neutral", spec: RobotSpe
 
 @dataclass(frozen=True)
 class FaceRun:
-    """What the simulated face did: ``times`` (n,) s, ``targets`` and ``positions`` (n, n_joints) (rad, m), the
-    safety filter's counts, and the rendered frames' times (s) when a video was written."""
+    """What the simulated face did: ``times`` (n,) s (the track's samples, then :data:`SETTLE_S` of closing),
+    ``targets``, ``commands`` and ``positions`` (n, n_joints) (rad, m), the safety filter's counts, and the video."""
 
     times: np.ndarray
     targets: np.ndarray
@@ -151,10 +153,16 @@ def animate_face(track: VisemeTrack, expression: str = "neutral", video: str | o
     times = np.asarray(track.times, dtype=float)
     if lead_s > 0:   # the target of time t + lead, sent at t (the last one held)
         targets = np.stack([np.interp(times + lead_s, times, targets[:, j]) for j in range(spec.n_joints)], axis=1)
+    # after the last phoneme the mouth closes (the track may end on a viseme whose pause was too short to keep)
+    step = float(np.median(np.diff(times))) if len(times) > 1 else 0.01
+    tail = times[-1] + step * np.arange(1, int(round(SETTLE_S / step)) + 1)
+    rest = np.clip(_pose(spec, EXPRESSION_POSES[expression]), spec.lower, spec.upper)
+    times = np.concatenate([times, tail])
+    targets = np.vstack([targets, np.repeat(rest[None], len(tail), axis=0)])
     safety = SafetyFilter(spec, initial=spec.safe)
     commands = np.empty_like(targets)
     positions = np.empty_like(targets)
-    dominant = track.dominant()
+    dominant = track.dominant() + ["rest"] * (len(times) - len(track.times))
     with RobotSim(spec) as sim:
         writer = VideoWriter(video, fps=fps, audio=audio) if video is not None else None
         next_frame = 0.0
@@ -202,8 +210,8 @@ def viseme_timing(track: VisemeTrack, positions: np.ndarray, spec: RobotSpec | N
     spec = spec or load_face()
     idx = [spec.index(j) for j in MOUTH_JOINTS]
     scale = (spec.upper - spec.lower)[idx]
-    p = np.asarray(positions, dtype=float)[:, idx] / scale
     times = np.asarray(track.times, dtype=float)
+    p = np.asarray(positions, dtype=float)[:len(times), idx] / scale
     out = []
     prev = None
     for tk, v in track.keyframes:

@@ -38,7 +38,7 @@ class VideoWriter:
     quality : float
         1 (smallest) .. 10 (best); imageio-ffmpeg's scale, mapped to x264's CRF.
     audio : path-like, optional
-        A sound file (e.g. WAV) muxed into the video as AAC; the video ends with the shorter of the two.
+        A sound file (e.g. WAV) muxed into the video as AAC.
 
     Notes
     -----
@@ -85,7 +85,7 @@ class VideoWriter:
         self._gen = imageio_ffmpeg.write_frames(
             str(self._tmp), self._padded, fps=self.fps, quality=self.quality, codec=_h264_codec(),
             pix_fmt_in="rgb24", pix_fmt_out="yuv420p", macro_block_size=2,
-            output_params=["-movflags", "+faststart"] + (["-shortest"] if self.audio is not None else []),
+            output_params=["-movflags", "+faststart"],
             audio_path=None if self.audio is None else str(self.audio),
             audio_codec=None if self.audio is None else "aac")
         self._gen.send(None)
