@@ -1,33 +1,32 @@
-"""Write a command stream to MCAP as ROS 2 ``sensor_msgs/msg/JointState`` (opens in Foxglove and ROS 2 tools)."""
+"""Write a command stream to MCAP as ROS 2 ``sensor_msgs/msg/JointState`` (opens in Foxglove and ROS 2 tools).
+
+Given the robot (``robot=``), the file also holds what Foxglove's 3-D panel needs to draw the run
+(:mod:`handsyn.link.channels`): ``/joint_states`` (every MJCF joint), ``/tf`` (every link, from MuJoCo forward
+kinematics of each command, and the person's hand frame), ``/robot_description`` (the MJCF) and ``/robot_scene``
+(the robot's geoms, written once), and per frame with a hand ``/hand/landmarks`` and ``/hand/gesture``
+(:meth:`JointStateRecorder.write_hand`). The command channel and :func:`read_joint_states` are unchanged.
+"""
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from handsyn.atomic import atomic_path
+from handsyn.link import channels as ch
+
+if TYPE_CHECKING:
+    from handsyn.link.robot_frames import RobotFrames
+    from handsyn.robots import RobotSpec
 
 __all__ = ["JointStateRecorder", "JOINT_STATE_MSGDEF", "read_joint_states", "DEFAULT_TOPIC"]
 
-DEFAULT_TOPIC = "/handsyn/joint_command"
+DEFAULT_TOPIC = ch.JOINT_COMMAND
 # sensor_msgs/msg/JointState with its dependencies, in the concatenated ROS 2 .msg form MCAP expects
-JOINT_STATE_MSGDEF = """std_msgs/Header header
-string[] name
-float64[] position
-float64[] velocity
-float64[] effort
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-"""
+JOINT_STATE_MSGDEF = ch.JOINT_STATE_DEF
 
 
 class JointStateRecorder:
@@ -38,9 +37,16 @@ class JointStateRecorder:
     path : path-like
         Output ``.mcap`` file.
     topic : str
-        Topic name.
+        Topic of the commands.
     frame_id : str
         ``header.frame_id`` (the robot name).
+    robot : RobotSpec, optional
+        The robot: adds ``/joint_states``, ``/tf``, ``/robot_description`` and ``/robot_scene`` (needs its MJCF;
+        without one the file holds the commands only and :attr:`robot_channels_note` says why).
+    mjcf : path, optional
+        The robot's MJCF (``--mjcf``).
+    frames : RobotFrames, optional
+        Already built kinematics of ``robot`` (else built here).
 
     Examples
     --------
@@ -48,20 +54,68 @@ class JointStateRecorder:
     ...     rec.write(["index"], [0.5], t=1.0)
     """
 
-    def __init__(self, path: str | os.PathLike[str], topic: str = DEFAULT_TOPIC, frame_id: str = "") -> None:
-        from mcap_ros2.writer import Writer
+    def __init__(self, path: str | os.PathLike[str], topic: str = DEFAULT_TOPIC, frame_id: str = "",
+                 robot: RobotSpec | None = None, mjcf: str | os.PathLike[str] | None = None,
+                 frames: RobotFrames | None = None) -> None:
+        from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
         self.topic = topic
         self.frame_id = frame_id
         self.count = 0
+        self.frames = frames
+        self.robot_channels_note: str | None = None
+        if robot is not None and frames is None:
+            from handsyn.link.robot_frames import robot_frames_or_none
+
+            self.frames, self.robot_channels_note = robot_frames_or_none(robot, mjcf)
         self._ctx = atomic_path(self.path)
         self._tmp = self._ctx.__enter__()
         self._file = open(self._tmp, "wb")
-        self._writer = Writer(self._file)
-        self._schema = self._writer.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE_MSGDEF)
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2" if self.frames is None else "", library="handsyn")
+        self._channels: dict[str, tuple[int, Callable[[dict[str, Any]], bytes]]] = {}
+        self._seq: dict[str, int] = {}
+        self._schemas: dict[tuple[str, str], int] = {}
+        self._last_ns: int | None = None
         self._closed = False
+        self._mjcf_text: str | None = None
+        if self.frames is not None:
+            from handsyn.robots import resolve_mjcf
 
+            try:
+                self._mjcf_text = Path(resolve_mjcf(self.frames.spec, mjcf)).read_text()
+            except (OSError, UnicodeDecodeError):
+                self._mjcf_text = None
+
+    # ---- channels ----------------------------------------------------------------------------------------
+    def _channel(self, topic: str, spec: ch.ChannelSpec) -> tuple[int, Callable[[dict[str, Any]], bytes]]:
+        got = self._channels.get(topic)
+        if got is None:
+            key = (spec.schema_name, spec.schema_encoding)
+            sid = self._schemas.get(key)
+            if sid is None:
+                sid = self._schemas[key] = self._writer.register_schema(spec.schema_name, spec.schema_encoding,
+                                                                        spec.schema_data)
+            cid = self._writer.register_channel(topic=topic, message_encoding=spec.message_encoding, schema_id=sid)
+            got = self._channels[topic] = (cid, ch.encoder(spec))
+        return got
+
+    def _write(self, topic: str, msg: dict[str, Any], stamp_ns: int, spec: ch.ChannelSpec | None = None) -> None:
+        cid, enc = self._channel(topic, spec or ch.CHANNELS[topic])
+        seq = self._seq.get(topic, 0)
+        self._seq[topic] = seq + 1
+        self._writer.add_message(channel_id=cid, log_time=stamp_ns, publish_time=stamp_ns, sequence=seq,
+                                 data=enc(msg))
+
+    def _write_robot_once(self, stamp_ns: int) -> None:
+        frames = self.frames
+        assert frames is not None
+        if self._mjcf_text is not None:
+            self._write(ch.ROBOT_DESCRIPTION, ch.string_msg(self._mjcf_text), stamp_ns)
+        self._write(ch.ROBOT_SCENE, ch.robot_scene_msg(frames.geoms(), stamp_ns, robot=frames.spec.name), stamp_ns)
+
+    # ---- what callers write ------------------------------------------------------------------------------
     def write(self, names: Sequence[str], positions: Sequence[float] | np.ndarray, t: float,
               velocity: Sequence[float] | None = None) -> None:
         """Append one JointState message; ``t`` is the command time in seconds (Unix time or stream time)."""
@@ -69,19 +123,43 @@ class JointStateRecorder:
 
     def write_ns(self, names: Sequence[str], positions: Sequence[float] | np.ndarray, stamp_ns: int,
                  velocity: Sequence[float] | None = None) -> None:
-        """Append one JointState message stamped ``stamp_ns`` (integer nanoseconds: no rounding between stamps)."""
+        """Append one JointState message stamped ``stamp_ns`` (integer nanoseconds: no rounding between stamps);
+        with the robot's kinematics, also its ``/joint_states`` and ``/tf`` at this command."""
         ns = int(stamp_ns)
-        msg: dict[str, Any] = {
-            "header": {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000},
-                       "frame_id": self.frame_id},
-            "name": [str(n) for n in names],
-            "position": [float(p) for p in positions],
-            "velocity": [] if velocity is None else [float(v) for v in velocity],
-            "effort": [],
-        }
-        self._writer.write_message(topic=self.topic, schema=self._schema, message=msg, log_time=ns,
-                                   publish_time=ns, sequence=self.count)
+        spec = ch.CHANNELS[ch.JOINT_COMMAND]
+        cmd_spec = spec if self.topic == ch.JOINT_COMMAND else ch.ChannelSpec(
+            self.topic, spec.schema_name, spec.schema_encoding, spec.schema_text, spec.message_encoding)
+        self._write(self.topic, ch.joint_state_msg(names, positions, ns, self.frame_id, velocity), ns, cmd_spec)
         self.count += 1
+        frames = self.frames
+        if frames is not None:
+            if self._last_ns is None:
+                self._write_robot_once(ns)
+            q = np.asarray(positions, dtype=float)
+            self._write(ch.JOINT_STATES, ch.joint_state_msg(frames.joint_names, frames.joint_positions(q), ns,
+                                                           self.frame_id), ns)
+            t, r = frames.transforms(q)
+            hp, hc, ht, hr = ch.hand_transform()
+            self._write(ch.TF, ch.tf_msg(frames.parents + hp, frames.children + hc, np.vstack([t, ht]),
+                                         np.vstack([r, hr]), ns), ns)
+        self._last_ns = ns
+
+    def write_hand(self, world_landmarks: np.ndarray | None, gesture: str | None, handedness: str = "",
+                   stamp_ns: int | None = None, frame: int = -1) -> None:
+        """Append the person's hand (``/hand/landmarks``: world landmarks (21, 3) m, None: no hand) and the
+        gesture (``/hand/gesture``), stamped ``stamp_ns`` (default: the last command's stamp)."""
+        ns = self._last_ns if stamp_ns is None else int(stamp_ns)
+        if ns is None:
+            return
+        hand = world_landmarks is not None
+        label = f"{handedness}: {gesture}" if gesture else handedness
+        self._write(ch.LANDMARKS, ch.landmarks_msg(world_landmarks, ns, label=label), ns)
+        self._write(ch.GESTURE, ch.gesture_msg(gesture, ns, hand, handedness, frame), ns)
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics written so far."""
+        return list(self._channels)
 
     def close(self) -> None:
         """Finish the file and move it into place."""
@@ -113,7 +191,7 @@ class JointStateRecorder:
 
 
 def read_joint_states(path: str | os.PathLike[str], topic: str | None = DEFAULT_TOPIC) -> list[dict[str, Any]]:
-    """Read the JointState messages of an MCAP file.
+    """Read the JointState messages of an MCAP file (``topic=None``: of every JointState channel).
 
     Returns
     -------
@@ -127,7 +205,14 @@ def read_joint_states(path: str | os.PathLike[str], topic: str | None = DEFAULT_
     out = []
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _schema, _channel, message, ros in reader.iter_decoded_messages(topics=[topic] if topic else None):
-            out.append({"t": message.log_time / 1e9, "t_ns": int(message.log_time), "name": list(ros.name), "position": list(ros.position),
-                        "frame_id": ros.header.frame_id})
+        if topic is None:
+            summary = reader.get_summary()
+            topics = None if summary is None else [   # a file without a summary holds commands only
+                c.topic for c in summary.channels.values() if c.schema_id in summary.schemas
+                and summary.schemas[c.schema_id].name == "sensor_msgs/msg/JointState"]
+        else:
+            topics = [topic]
+        for _schema, _channel, message, ros in reader.iter_decoded_messages(topics=topics):
+            out.append({"t": message.log_time / 1e9, "t_ns": int(message.log_time), "name": list(ros.name),
+                        "position": list(ros.position), "frame_id": ros.header.frame_id})
     return out

@@ -117,7 +117,7 @@ class LoopOutputs:
     def open(self) -> LoopOutputs:
         cfg = self.cfg
         if cfg.record:
-            self.recorder = JointStateRecorder(cfg.record, frame_id=self.spec.name)
+            self.recorder = JointStateRecorder(cfg.record, frame_id=self.spec.name, robot=self.spec, mjcf=cfg.mjcf)
         if cfg.render:
             self.sim = RobotSim(self.spec, mjcf=cfg.mjcf)
             self.writer = VideoWriter(cfg.render, fps=source_fps(cfg.source) or 30.0)
@@ -198,6 +198,8 @@ class LoopOutputs:
             self.gestures[res.gesture] += 1
         if self.cfg.landmarks is not None:
             self.observations.extend(obs)
+        if self.recorder is not None and res.ok and obs:   # the hand and gesture, stamped as this frame's command
+            self.recorder.write_hand(obs[0].world_landmarks, res.gesture, obs[0].handedness, frame=obs[0].frame)
         if self.mimicry is None or not res.ok or not obs:
             return
         o = obs[0]
