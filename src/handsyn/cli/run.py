@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from handsyn import live     # lazy: --foxglove / --ros2 load their libraries only when used
 from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
@@ -77,6 +78,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="--gestures model: novelty above which a hand is named none (default: the model's stored "
                         "open-set operating point; inf never refuses)")
     p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
+    p.add_argument("--foxglove", nargs="?", const="", metavar="[HOST:]PORT",
+                   help="serve the run live to Foxglove (ws://127.0.0.1:8765 by default; a loopback address only): "
+                        "/joint_states, /tf, the robot, the hand landmarks and the gesture (docs/foxglove-ros2.md)")
+    p.add_argument("--ros2", action="store_true",
+                   help="publish /joint_states, /handsyn/joint_command, /tf, /hand/gesture on ROS 2 (needs rclpy: "
+                        "source /opt/ros/jazzy/setup.bash)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no progress line on stderr (a lost link and reconnects are still printed)")
@@ -105,6 +112,22 @@ def _run(args: argparse.Namespace) -> int:
     return _run_robot(args, source, mapping)
 
 
+def _live_sinks(args: argparse.Namespace) -> list[Any]:
+    """The live outputs asked for (``--foxglove``, ``--ros2``), checked before anything starts."""
+    sinks: list[Any] = []
+    if args.foxglove is not None:
+        require_for("handsyn run", ("--foxglove", "foxglove"))
+        host, port = live.parse_address(args.foxglove)
+        sinks.append(live.FoxgloveSink(host, port))
+        if not args.quiet:
+            print(f"handsyn: Foxglove server on ws://{host}:{port or '<free port>'} (Foxglove: Open connection -> "
+                  f"Foxglove WebSocket)", file=sys.stderr)
+    if args.ros2:
+        live.Ros2Sink.check()
+        sinks.append(live.Ros2Sink())
+    return sinks
+
+
 def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
     """The robot YAML ``robots add`` writes for ``urdf``, in ``folder`` (a shipped robot's name gets ``_urdf``)."""
     name = robots.urdf_robot_name(urdf, avoid_shipped=True)
@@ -114,13 +137,14 @@ def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
 def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:
     mapping = _check_robot_model(args, mapping)
     gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold)  # errors before start
+    sinks = _live_sinks(args)
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
                      drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,
                      gestures=gestures,
                      model_path=args.model, realtime=args.realtime,
-                     progress=ProgressLine(sys.stderr, updates=not args.quiet))
+                     progress=ProgressLine(sys.stderr, updates=not args.quiet), sinks=sinks)
     cfg.stop = threading.Event()
     report = _run_until_signal(cfg, run_loop)
     if args.json:
@@ -146,6 +170,12 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
         print(report["tracking_table"], file=out)
     if report.get("mimicry_table"):
         print(report["mimicry_table"], file=out)
+    for key, rep in report.get("sinks", {}).items():
+        if key.startswith(("foxglove", "ros2")):
+            where = rep.get("url") or f"node {rep.get('node')}"
+            print(f"{key} {where}: {rep.get('messages', 0)} messages, {rep['handled']} of {rep['published']} frames "
+                  f"published ({rep['dropped']} dropped), {rep['errors']} errors"
+                  + "".join(f"; {rep[k]}" for k in ("robot_channels", "tf", "first_error") if k in rep), file=out)
     for what in ("record", "render", "snapshot"):
         path = getattr(cfg, what)
         if path:

@@ -15,11 +15,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from handsyn import robots   # lazy: nothing of it loads unless the recording draws the robot
 from handsyn.atomic import atomic_path
 from handsyn.link import channels as ch
+from handsyn.link.robot_frames import RobotFrames, robot_frames_or_none
 
 if TYPE_CHECKING:
-    from handsyn.link.robot_frames import RobotFrames
     from handsyn.robots import RobotSpec
 
 __all__ = ["JointStateRecorder", "JOINT_STATE_MSGDEF", "read_joint_states", "DEFAULT_TOPIC"]
@@ -66,8 +67,6 @@ class JointStateRecorder:
         self.frames = frames
         self.robot_channels_note: str | None = None
         if robot is not None and frames is None:
-            from handsyn.link.robot_frames import robot_frames_or_none
-
             self.frames, self.robot_channels_note = robot_frames_or_none(robot, mjcf)
         self._ctx = atomic_path(self.path)
         self._tmp = self._ctx.__enter__()
@@ -81,10 +80,8 @@ class JointStateRecorder:
         self._closed = False
         self._mjcf_text: str | None = None
         if self.frames is not None:
-            from handsyn.robots import resolve_mjcf
-
             try:
-                self._mjcf_text = Path(resolve_mjcf(self.frames.spec, mjcf)).read_text()
+                self._mjcf_text = Path(robots.resolve_mjcf(self.frames.spec, mjcf)).read_text()
             except (OSError, UnicodeDecodeError):
                 self._mjcf_text = None
 

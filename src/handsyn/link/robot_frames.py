@@ -12,14 +12,23 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from handsyn import robots   # lazy: MuJoCo loads when a RobotFrames is built, not when this module is imported
+from handsyn.errors import InputError
 from handsyn.mujoco_gl import configure_gl
 
-configure_gl()
-import mujoco  # noqa: E402  (after choosing the GL backend)
-import numpy as np  # noqa: E402
+if TYPE_CHECKING:
+    from handsyn.robots import RobotSpec
 
-from handsyn.errors import InputError  # noqa: E402
-from handsyn.robots import RobotKinematics, RobotSpec, load_robot  # noqa: E402
+
+def _mujoco() -> Any:
+    configure_gl()     # MuJoCo's GL backend is chosen before it loads
+    import mujoco
+
+    return mujoco
 
 __all__ = ["RobotFrames", "Geom", "WORLD_FRAME", "robot_frames_or_none"]
 
@@ -92,8 +101,9 @@ class RobotFrames:
     """
 
     def __init__(self, spec: RobotSpec | str, mjcf: str | os.PathLike[str] | None = None) -> None:
-        self.spec = spec if isinstance(spec, RobotSpec) else load_robot(spec)
-        self.kin = RobotKinematics(self.spec, mjcf=mjcf)
+        mujoco = _mujoco()
+        self.spec = robots.load_robot(spec) if isinstance(spec, str) else spec
+        self.kin = robots.RobotKinematics(self.spec, mjcf=mjcf)
         m = self.model = self.kin.model
         self.data = mujoco.MjData(m)   # private: nothing else steps it
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in range(m.nbody)]
@@ -106,6 +116,7 @@ class RobotFrames:
         self.joint_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
                             for j in range(m.njnt)]
         self._qadr = m.jnt_qposadr.copy()
+        self._mj = mujoco
 
     @property
     def n_frames(self) -> int:
@@ -132,7 +143,7 @@ class RobotFrames:
         """
         d = self.data
         d.qpos[:] = self.kin.qpos(np.asarray(command, dtype=float))
-        mujoco.mj_kinematics(self.model, d)
+        self._mj.mj_kinematics(self.model, d)
         b, p = self._bodies, self._parent_ids
         rp = d.xmat[p].reshape(-1, 3, 3)
         t = np.einsum("nji,nj->ni", rp, d.xpos[b] - d.xpos[p])          # R_p^T (x_b - x_p)
@@ -151,7 +162,7 @@ class RobotFrames:
         Meshes come as triangles when all meshes together have at most ``max_triangles``; else each mesh is its
         bounding box (kind ``box``), so a detailed hand stays a small message.
         """
-        m = self.model
+        m, mujoco = self.model, self._mj
         visible = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0 and int(m.geom_group[g]) in VISIBLE_GROUPS]
         mesh_ids = {int(m.geom_dataid[g]) for g in visible if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH}
         n_tri = sum(int(m.mesh_facenum[i]) for i in mesh_ids)

@@ -1,0 +1,195 @@
+"""A Foxglove WebSocket server fed by the loop (``handsyn run --foxglove [[HOST:]PORT]``).
+
+:class:`FoxgloveSink` is a :class:`handsyn.runtime.sinks.LatestOnlySink`: the loop hands it each frame and returns
+at once; its worker thread computes the robot's link poses (MuJoCo ``mj_kinematics`` on a private ``MjData``,
+:class:`handsyn.link.robot_frames.RobotFrames`) and logs the channels of :mod:`handsyn.link.channels` to a
+foxglove-sdk server (``ws://127.0.0.1:8765`` by default, subprotocol ``foxglove.websocket.v1``): ``/joint_states``,
+``/handsyn/joint_command``, ``/tf``, ``/robot_description``, ``/robot_scene``, ``/hand/landmarks``,
+``/hand/gesture``. A slow client drops updates (the SDK's per-client queue, then this sink's mailbox), never
+frames. The robot's description and scene are sent again whenever a client subscribes to them, so a panel opened
+mid-run draws the robot.
+
+The Foxglove protocol has no authentication: the server binds a loopback address only (:func:`parse_address`
+refuses any other); forward the port to watch from another machine (``ssh -L 8765:127.0.0.1:8765 HOST``).
+"""
+from __future__ import annotations
+
+import re
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.link import channels as ch
+from handsyn.link.auth import is_loopback_host
+from handsyn.link.robot_frames import RobotFrames, robot_frames_or_none
+from handsyn.robots import resolve_mjcf
+from handsyn.runtime.sinks import FrameEvent, LatestOnlySink
+
+__all__ = ["FoxgloveSink", "parse_address", "DEFAULT_PORT", "DEFAULT_HOST"]
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8765
+_HOST_PORT = re.compile(r"^(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<host>[A-Za-z0-9._-]+)):(?P<port>[0-9]{1,5})$")
+
+
+def parse_address(text: str | None) -> tuple[str, int]:
+    """``--foxglove``'s value -> (host, port): ``""`` / None (the default), ``PORT``, ``HOST:PORT`` or
+    ``[IPv6]:PORT``. Port 0 picks a free one. A host that is not loopback is refused (InputError): the protocol
+    has no authentication."""
+    s = (text or "").strip()
+    if not s:
+        return DEFAULT_HOST, DEFAULT_PORT
+    if s.isdigit():
+        host, port = DEFAULT_HOST, int(s)
+    else:
+        m = _HOST_PORT.match(s)
+        if m is None:
+            raise InputError(f"--foxglove {text!r}: give PORT, HOST:PORT or [IPv6]:PORT (e.g. 8765 or "
+                             f"127.0.0.1:8765)")
+        host, port = m.group("v6") or m.group("host"), int(m.group("port"))
+    if not 0 <= port <= 65535:
+        raise InputError(f"--foxglove {text!r}: port {port} is not in 0..65535")
+    if not is_loopback_host(host):
+        raise InputError(
+            f"--foxglove {text!r}: refusing to serve on {host}, which is not a loopback address: the Foxglove "
+            f"WebSocket protocol has no authentication (no token), so anyone on the network could watch the person's "
+            f"hand and the robot. Serve on 127.0.0.1 and forward the port, e.g. "
+            f"ssh -L {port or DEFAULT_PORT}:127.0.0.1:{port or DEFAULT_PORT} THIS_HOST")
+    return host, port
+
+
+class _Listener:
+    """foxglove-sdk server callbacks: count clients, and ask for the robot again when one subscribes to it."""
+
+    def __init__(self) -> None:
+        self.resend = threading.Event()
+        self.subscriptions = 0
+        self.clients: set[int] = set()
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.subscriptions += 1
+        self.clients.add(int(client.id))
+        if channel.topic in (ch.ROBOT_SCENE, ch.ROBOT_DESCRIPTION):
+            self.resend.set()
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        pass
+
+
+class FoxgloveSink(LatestOnlySink):
+    """Publish each frame to a Foxglove WebSocket server.
+
+    Parameters
+    ----------
+    host, port : str, int
+        Where to serve (a loopback host; port 0: a free one, see :attr:`port` after :meth:`open`).
+    name : str
+        The server name clients show.
+
+    Attributes
+    ----------
+    port : int
+        The port served, once open.
+    url : str
+        ``ws://HOST:PORT``, once open.
+    """
+
+    name = "foxglove"
+
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, server_name: str = "handsyn") -> None:
+        super().__init__()
+        if not is_loopback_host(host):
+            parse_address(f"{host}:{port}")    # raises the one message
+        self.host, self.port, self.server_name = host, int(port), server_name
+        self.url = ""
+        self.frames: RobotFrames | None = None
+        self.robot_note: str | None = None
+        self.messages = 0
+        self._server: Any = None
+        self._channels: dict[str, tuple[Any, Any]] = {}
+        self._listener = _Listener()
+        self._mjcf_text: str | None = None
+
+    # ---- LatestOnlySink ----------------------------------------------------------------------------------
+    def start(self) -> None:
+        import foxglove
+
+        assert self.spec is not None
+        self.frames, self.robot_note = robot_frames_or_none(self.spec, self.mjcf)
+        if self.frames is not None:
+            try:
+                self._mjcf_text = Path(resolve_mjcf(self.spec, self.mjcf)).read_text()
+            except (OSError, UnicodeDecodeError):
+                self._mjcf_text = None
+        self._ctx = foxglove.Context()
+        for topic, spec in ch.CHANNELS.items():
+            if self.frames is None and topic in (ch.TF, ch.ROBOT_SCENE, ch.ROBOT_DESCRIPTION, ch.JOINT_STATES):
+                continue
+            channel = foxglove.Channel(topic, schema=foxglove.Schema(name=spec.schema_name,
+                                                                     encoding=spec.schema_encoding,
+                                                                     data=spec.schema_data),
+                                       message_encoding=spec.message_encoding, context=self._ctx)
+            self._channels[topic] = (channel, ch.encoder(spec))
+        try:
+            self._server = foxglove.start_server(name=self.server_name, host=self.host, port=self.port,
+                                                 context=self._ctx, server_listener=self._listener)
+        except Exception as exc:   # the SDK raises its own error types (port in use, bad address)
+            raise InputError(f"--foxglove {self.host}:{self.port}: cannot start the Foxglove server: {exc}") from None
+        self.port = int(self._server.port)
+        self.url = f"ws://{self.host}:{self.port}"
+        if self.frames is not None:
+            self._listener.resend.set()
+
+    def _log(self, topic: str, msg: dict[str, Any], stamp_ns: int) -> None:
+        got = self._channels.get(topic)
+        if got is None:
+            return
+        channel, enc = got
+        channel.log(enc(msg), log_time=int(stamp_ns))
+        self.messages += 1
+
+    def _send_robot(self, stamp_ns: int) -> None:
+        frames = self.frames
+        assert frames is not None
+        if self._mjcf_text is not None:
+            self._log(ch.ROBOT_DESCRIPTION, ch.string_msg(self._mjcf_text), stamp_ns)
+        self._log(ch.ROBOT_SCENE, ch.robot_scene_msg(frames.geoms(), stamp_ns, robot=frames.spec.name), stamp_ns)
+
+    def handle(self, event: FrameEvent) -> None:
+        assert self.spec is not None
+        ns, res = int(event.stamp_ns), event.result
+        if self._listener.resend.is_set():
+            self._listener.resend.clear()
+            if self.frames is not None:
+                self._send_robot(ns)
+        cmd = np.asarray(res.command, dtype=float)
+        self._log(ch.JOINT_COMMAND, ch.joint_state_msg(self.spec.joints, cmd, ns, self.spec.name), ns)
+        frames = self.frames
+        if frames is not None:
+            self._log(ch.JOINT_STATES, ch.joint_state_msg(frames.joint_names, frames.joint_positions(cmd), ns,
+                                                          self.spec.name), ns)
+            t, q = frames.transforms(cmd)
+            hp, hc, ht, hq = ch.hand_transform()
+            self._log(ch.TF, ch.tf_msg(frames.parents + hp, frames.children + hc, np.vstack([t, ht]),
+                                       np.vstack([q, hq]), ns), ns)
+        hand = event.hands[0] if event.hands else None
+        gesture = res.gesture if res.ok else None
+        handedness = hand.handedness if hand is not None else ""
+        label = f"{handedness}: {gesture}" if gesture else handedness
+        self._log(ch.LANDMARKS, ch.landmarks_msg(hand.world_landmarks if hand is not None else None, ns, label), ns)
+        self._log(ch.GESTURE, ch.gesture_msg(gesture, ns, hand is not None, handedness, event.index), ns)
+
+    def stop(self) -> dict[str, Any]:
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+        for channel, _ in self._channels.values():
+            channel.close()
+        out: dict[str, Any] = {"url": self.url, "messages": self.messages, "clients": len(self._listener.clients),
+                               "subscriptions": self._listener.subscriptions, "topics": sorted(self._channels)}
+        if self.robot_note:
+            out["robot_channels"] = f"no /tf or robot drawing: {self.robot_note}"
+        return out
