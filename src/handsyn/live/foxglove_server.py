@@ -40,21 +40,24 @@ def parse_address(text: str | None) -> tuple[str, int]:
     ``[IPv6]:PORT``. Port 0 picks a free one. A host that is not loopback is refused (InputError): the protocol
     has no authentication."""
     s = (text or "").strip()
+    shown = repr(s if len(s) <= 80 else s[:80] + "...")   # the message stays one short line
     if not s:
         return DEFAULT_HOST, DEFAULT_PORT
-    if s.isdigit():
+    m = _HOST_PORT.match(s)
+    if s.isdigit() and len(s) <= 5:
         host, port = DEFAULT_HOST, int(s)
-    else:
-        m = _HOST_PORT.match(s)
-        if m is None:
-            raise InputError(f"--foxglove {text!r}: give PORT, HOST:PORT or [IPv6]:PORT (e.g. 8765 or "
-                             f"127.0.0.1:8765)")
+    elif m is not None:
         host, port = m.group("v6") or m.group("host"), int(m.group("port"))
+    else:
+        raise InputError(f"--foxglove {shown}: give PORT, HOST:PORT or [IPv6]:PORT (e.g. 8765 or 127.0.0.1:8765)")
     if not 0 <= port <= 65535:
-        raise InputError(f"--foxglove {text!r}: port {port} is not in 0..65535")
+        raise InputError(f"--foxglove {shown}: port {port} is not in 0..65535")
+    v6 = m is not None and m.group("v6") is not None
+    if not v6 and (len(host) > 253 or any(not 0 < len(label) <= 63 for label in host.split("."))):
+        raise InputError(f"--foxglove {shown}: {host[:80]!r} is not a host name")
     if not is_loopback_host(host):
         raise InputError(
-            f"--foxglove {text!r}: refusing to serve on {host}, which is not a loopback address: the Foxglove "
+            f"--foxglove {shown}: refusing to serve on {host}, which is not a loopback address: the Foxglove "
             f"WebSocket protocol has no authentication (no token), so anyone on the network could watch the person's "
             f"hand and the robot. Serve on 127.0.0.1 and forward the port, e.g. "
             f"ssh -L {port or DEFAULT_PORT}:127.0.0.1:{port or DEFAULT_PORT} THIS_HOST")
