@@ -246,3 +246,209 @@ def encoder(spec: ChannelSpec) -> Callable[[dict[str, Any]], bytes]:
     from mcap_ros2._dynamic import serialize_dynamic   # the encoder mcap_ros2's own Writer uses
 
     return serialize_dynamic(spec.schema_name, spec.schema_text)[spec.schema_name]
+
+
+# ---- fast encoders for the per-frame messages -----------------------------------------------------------------
+# The generic encoders above walk a dict per message (~160 us for a 17-link /tf, ~230 us for the hand's JSON). The
+# per-frame messages keep their shape for a whole run (the same frame names, joint names, sphere count), so each is
+# a byte template built once with the numbers patched in: the same bytes (tests/test_foxglove_channels.py compares
+# them with mcap_ros2's encoder and with json.dumps of the dicts).
+class _Cdr:
+    """A little-endian CDR (XCDR1) body writer that remembers where values go."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(b"\x00\x01\x00\x00")   # encapsulation: CDR_LE
+
+    def align(self, n: int) -> None:
+        pad = (-(len(self.buf) - 4)) % n
+        self.buf += b"\x00" * pad
+
+    def u32(self, v: int) -> int:
+        self.align(4)
+        at = len(self.buf)
+        self.buf += int(v).to_bytes(4, "little")
+        return at
+
+    def string(self, s: str) -> None:
+        b = s.encode()
+        self.u32(len(b) + 1)
+        self.buf += b + b"\x00"
+
+    def f64s(self, n: int) -> int:
+        self.align(8)
+        at = len(self.buf)
+        self.buf += b"\x00" * (8 * n)
+        return at
+
+
+def _scatter_index(offsets: list[int], width: int) -> np.ndarray:
+    return (np.asarray(offsets)[:, None] + np.arange(width)[None, :]).ravel()
+
+
+class TFEncoder:
+    """CDR bytes of ``tf2_msgs/msg/TFMessage`` for a fixed list of (parent, child) frames (~10 us a message)."""
+
+    def __init__(self, parents: Sequence[str], children: Sequence[str]) -> None:
+        w = _Cdr()
+        w.u32(len(parents))
+        stamps, values = [], []
+        for p, c in zip(parents, children):
+            stamps.append(w.u32(0))
+            w.u32(0)
+            w.string(p)
+            w.string(c)
+            values.append(w.f64s(7))    # Vector3 translation then Quaternion rotation: 7 contiguous float64
+        self._template = bytes(w.buf)
+        self._stamp_idx = _scatter_index(stamps, 8)
+        self._value_idx = _scatter_index(values, 56)
+        self.n = len(parents)
+
+    def encode(self, translation: np.ndarray, rotation: np.ndarray, stamp_ns: int) -> bytes:
+        """``translation`` (n, 3) m, ``rotation`` (n, 4) ``(x, y, z, w)``, stamped ``stamp_ns``."""
+        buf = np.frombuffer(bytearray(self._template), dtype=np.uint8)
+        t = ros_time(stamp_ns)
+        stamp = np.array([t["sec"], t["nanosec"]], dtype="<u4").view(np.uint8)
+        buf[self._stamp_idx] = np.tile(stamp, self.n)
+        vals = np.ascontiguousarray(np.hstack([translation, rotation]), dtype="<f8")
+        buf[self._value_idx] = vals.view(np.uint8).ravel()
+        return buf.tobytes()
+
+
+class JointStateEncoder:
+    """CDR bytes of ``sensor_msgs/msg/JointState`` for fixed joint names and frame id, positions only."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
+        w = _Cdr()
+        self._stamp = w.u32(0)
+        w.u32(0)
+        w.string(frame_id)
+        w.u32(len(names))
+        for n in names:
+            w.string(str(n))
+        w.u32(len(names))
+        self._pos = w.f64s(len(names))
+        w.u32(0)   # velocity[]
+        w.u32(0)   # effort[]
+        self._template = bytes(w.buf)
+        self.n = len(names)
+
+    def encode(self, positions: np.ndarray, stamp_ns: int) -> bytes:
+        buf = bytearray(self._template)
+        t = ros_time(stamp_ns)
+        buf[self._stamp:self._stamp + 8] = np.array([t["sec"], t["nanosec"]], dtype="<u4").tobytes()
+        pos = np.asarray(positions, dtype="<f8")
+        if pos.shape != (self.n,):
+            raise ValueError(f"expected {self.n} joint positions, got shape {pos.shape}")
+        buf[self._pos:self._pos + 8 * self.n] = pos.tobytes()
+        return bytes(buf)
+
+
+def _json_template(msg: dict[str, Any], marker: str = "\u0000V") -> str:
+    """``msg`` as compact JSON with every string value equal to ``marker`` turned into a ``%s`` slot."""
+    text = json.dumps(msg, separators=(",", ":"))
+    slot = json.dumps(marker)
+    assert "%" not in text.replace(slot, "")
+    return text.replace(slot, "%s")
+
+
+def _hand_template(label: bool) -> str:
+    v = "\u0000V"
+    lm = np.zeros((N_LANDMARKS, 3))
+    msg = landmarks_msg(lm, 0, label="x" if label else "")
+    e = msg["entities"][0]
+    e["timestamp"] = {"sec": v, "nsec": v}
+    for s in e["spheres"]:
+        s["pose"]["position"] = {"x": v, "y": v, "z": v}
+    e["lines"][0]["points"] = [{"x": v, "y": v, "z": v} for _ in e["lines"][0]["points"]]
+    if label:
+        e["texts"][0]["pose"]["position"] = {"x": v, "y": v, "z": v}
+        e["texts"][0]["text"] = v
+    return _json_template(msg, v)
+
+
+_HAND_TEMPLATES = {True: _hand_template(True), False: _hand_template(False)}
+_BONE_IDX = np.array([i for pair in HAND_CONNECTIONS for i in pair])
+
+
+def landmarks_json(world_landmarks: np.ndarray | None, stamp_ns: int, label: str = "") -> bytes:
+    """The JSON bytes of :func:`landmarks_msg` (the same text ``json.dumps`` writes), from a template."""
+    if world_landmarks is None:
+        return json.dumps(landmarks_msg(None, stamp_ns), separators=(",", ":")).encode()
+    lm = np.asarray(world_landmarks, dtype=float).reshape(N_LANDMARKS, 3)
+    if not np.isfinite(lm).all():
+        raise ValueError("landmarks must be finite")
+    ns = int(stamp_ns)
+    values: list[Any] = [ns // 1_000_000_000, ns % 1_000_000_000, *lm.ravel().tolist(),
+                         *lm[_BONE_IDX].ravel().tolist()]
+    if label:
+        values += [*(lm[0] + (0.0, 0.05, 0.0)).tolist(), json.dumps(label)]
+    return (_HAND_TEMPLATES[bool(label)] % tuple(map(_num, values))).encode()
+
+
+def _num(v: Any) -> str:
+    return v if isinstance(v, str) else json.dumps(v)
+
+
+class FrameEncoder:
+    """Every channel's bytes for one robot, as the MCAP recorder and the live servers write them.
+
+    Parameters
+    ----------
+    joints : sequence of str
+        The robot's command joints (``/handsyn/joint_command``).
+    frame_id : str
+        ``header.frame_id`` of the joint states (the robot's name).
+    frames : RobotFrames, optional
+        The robot's kinematics (:class:`handsyn.link.robot_frames.RobotFrames`); without them only the command,
+        the hand and the gesture are written.
+    mjcf_text : str, optional
+        The robot's MJCF, for ``/robot_description``.
+    """
+
+    def __init__(self, joints: Sequence[str], frame_id: str = "", frames: Any = None,
+                 mjcf_text: str | None = None) -> None:
+        self.frames, self.frame_id, self.mjcf_text = frames, frame_id, mjcf_text
+        self._command = JointStateEncoder(joints, frame_id)
+        self._json = encoder(CHANNELS[GESTURE])
+        if frames is not None:
+            hp, hc, self._hand_t, self._hand_q = hand_transform()
+            self._tf = TFEncoder(list(frames.parents) + hp, list(frames.children) + hc)
+            self._states = JointStateEncoder(frames.joint_names, frame_id)
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics this encoder writes."""
+        robot = [JOINT_STATES, TF, ROBOT_SCENE] + ([ROBOT_DESCRIPTION] if self.mjcf_text is not None else [])
+        return [JOINT_COMMAND, *(robot if self.frames is not None else []), LANDMARKS, GESTURE]
+
+    def robot(self, stamp_ns: int) -> list[tuple[str, bytes]]:
+        """The robot's description (MJCF) and scene (its geoms), to send once (and to each late subscriber)."""
+        if self.frames is None:
+            return []
+        out = []
+        if self.mjcf_text is not None:
+            out.append((ROBOT_DESCRIPTION, encoder(CHANNELS[ROBOT_DESCRIPTION])(string_msg(self.mjcf_text))))
+        scene = robot_scene_msg(self.frames.geoms(), stamp_ns, robot=self.frame_id or "robot")
+        out.append((ROBOT_SCENE, self._json(scene)))
+        return out
+
+    def command(self, command: np.ndarray, stamp_ns: int) -> list[tuple[str, bytes]]:
+        """``/handsyn/joint_command``, and with the kinematics ``/joint_states`` and ``/tf``, at ``command``."""
+        cmd = np.asarray(command, dtype=float)
+        out = [(JOINT_COMMAND, self._command.encode(cmd, stamp_ns))]
+        frames = self.frames
+        if frames is not None:
+            out.append((JOINT_STATES, self._states.encode(frames.joint_positions(cmd), stamp_ns)))
+            t, q = frames.transforms(cmd)
+            out.append((TF, self._tf.encode(np.vstack([t, self._hand_t]), np.vstack([q, self._hand_q]), stamp_ns)))
+        return out
+
+    def hand(self, world_landmarks: np.ndarray | None, gesture: str | None, handedness: str, stamp_ns: int,
+             frame: int = -1) -> list[tuple[str, bytes]]:
+        """``/hand/landmarks`` (None: delete the drawn hand) and ``/hand/gesture``."""
+        label = f"{handedness}: {gesture}" if gesture else handedness
+        lm = world_landmarks
+        if lm is not None and not np.isfinite(np.asarray(lm, dtype=float)).all():
+            lm = None
+        return [(LANDMARKS, landmarks_json(lm, stamp_ns, label if lm is not None else "")),
+                (GESTURE, self._json(gesture_msg(gesture, stamp_ns, lm is not None, handedness, frame)))]

@@ -9,7 +9,7 @@ kinematics of each command, and the person's hand frame), ``/robot_description``
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -73,7 +73,10 @@ class JointStateRecorder:
         self._file = open(self._tmp, "wb")
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2" if self.frames is None else "", library="handsyn")
-        self._channels: dict[str, tuple[int, Callable[[dict[str, Any]], bytes]]] = {}
+        self._channels: dict[str, int] = {}
+        self._enc: ch.FrameEncoder | None = None
+        self._enc_names: tuple[str, ...] = ()
+        self._generic_command = ch.encoder(ch.CHANNELS[ch.JOINT_COMMAND])
         self._seq: dict[str, int] = {}
         self._schemas: dict[tuple[str, str], int] = {}
         self._last_ns: int | None = None
@@ -86,31 +89,34 @@ class JointStateRecorder:
                 self._mjcf_text = None
 
     # ---- channels ----------------------------------------------------------------------------------------
-    def _channel(self, topic: str, spec: ch.ChannelSpec) -> tuple[int, Callable[[dict[str, Any]], bytes]]:
-        got = self._channels.get(topic)
-        if got is None:
+    def _channel_id(self, topic: str, spec: ch.ChannelSpec) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
             key = (spec.schema_name, spec.schema_encoding)
             sid = self._schemas.get(key)
             if sid is None:
                 sid = self._schemas[key] = self._writer.register_schema(spec.schema_name, spec.schema_encoding,
                                                                         spec.schema_data)
-            cid = self._writer.register_channel(topic=topic, message_encoding=spec.message_encoding, schema_id=sid)
-            got = self._channels[topic] = (cid, ch.encoder(spec))
-        return got
+            cid = self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding=spec.message_encoding, schema_id=sid)
+        return cid
 
-    def _write(self, topic: str, msg: dict[str, Any], stamp_ns: int, spec: ch.ChannelSpec | None = None) -> None:
-        cid, enc = self._channel(topic, spec or ch.CHANNELS[topic])
+    def _write(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """One message of a channel of :data:`handsyn.link.channels.CHANNELS` (the commands: on ``self.topic``)."""
+        spec = ch.CHANNELS[topic]
+        if topic == ch.JOINT_COMMAND:
+            topic = self.topic
+        cid = self._channel_id(topic, spec)
         seq = self._seq.get(topic, 0)
         self._seq[topic] = seq + 1
-        self._writer.add_message(channel_id=cid, log_time=stamp_ns, publish_time=stamp_ns, sequence=seq,
-                                 data=enc(msg))
+        self._writer.add_message(channel_id=cid, log_time=stamp_ns, publish_time=stamp_ns, sequence=seq, data=data)
 
-    def _write_robot_once(self, stamp_ns: int) -> None:
-        frames = self.frames
-        assert frames is not None
-        if self._mjcf_text is not None:
-            self._write(ch.ROBOT_DESCRIPTION, ch.string_msg(self._mjcf_text), stamp_ns)
-        self._write(ch.ROBOT_SCENE, ch.robot_scene_msg(frames.geoms(), stamp_ns, robot=frames.spec.name), stamp_ns)
+    def _encoder(self, names: Sequence[str]) -> ch.FrameEncoder:
+        key = tuple(str(n) for n in names)
+        if self._enc is None or self._enc_names != key:
+            frames = self.frames if self.frames is not None and key == tuple(self.frames.spec.joints) else None
+            self._enc, self._enc_names = ch.FrameEncoder(key, self.frame_id, frames, self._mjcf_text), key
+        return self._enc
 
     # ---- what callers write ------------------------------------------------------------------------------
     def write(self, names: Sequence[str], positions: Sequence[float] | np.ndarray, t: float,
@@ -123,22 +129,19 @@ class JointStateRecorder:
         """Append one JointState message stamped ``stamp_ns`` (integer nanoseconds: no rounding between stamps);
         with the robot's kinematics, also its ``/joint_states`` and ``/tf`` at this command."""
         ns = int(stamp_ns)
-        spec = ch.CHANNELS[ch.JOINT_COMMAND]
-        cmd_spec = spec if self.topic == ch.JOINT_COMMAND else ch.ChannelSpec(
-            self.topic, spec.schema_name, spec.schema_encoding, spec.schema_text, spec.message_encoding)
-        self._write(self.topic, ch.joint_state_msg(names, positions, ns, self.frame_id, velocity), ns, cmd_spec)
+        q = np.asarray(positions, dtype=float)
+        enc = self._encoder(names) if q.shape == (len(names),) else None
+        if enc is not None and self._last_ns is None:
+            for topic, data in enc.robot(ns):
+                self._write(topic, data, ns)
+        if enc is not None and velocity is None:
+            out = enc.command(q, ns)
+        else:   # the general (slower) encoder
+            msg = ch.joint_state_msg(names, positions, ns, self.frame_id, velocity)
+            out = [(ch.JOINT_COMMAND, self._generic_command(msg))] + (enc.command(q, ns)[1:] if enc else [])
+        for topic, data in out:
+            self._write(topic, data, ns)
         self.count += 1
-        frames = self.frames
-        if frames is not None:
-            if self._last_ns is None:
-                self._write_robot_once(ns)
-            q = np.asarray(positions, dtype=float)
-            self._write(ch.JOINT_STATES, ch.joint_state_msg(frames.joint_names, frames.joint_positions(q), ns,
-                                                           self.frame_id), ns)
-            t, r = frames.transforms(q)
-            hp, hc, ht, hr = ch.hand_transform()
-            self._write(ch.TF, ch.tf_msg(frames.parents + hp, frames.children + hc, np.vstack([t, ht]),
-                                         np.vstack([r, hr]), ns), ns)
         self._last_ns = ns
 
     def write_hand(self, world_landmarks: np.ndarray | None, gesture: str | None, handedness: str = "",
@@ -146,12 +149,10 @@ class JointStateRecorder:
         """Append the person's hand (``/hand/landmarks``: world landmarks (21, 3) m, None: no hand) and the
         gesture (``/hand/gesture``), stamped ``stamp_ns`` (default: the last command's stamp)."""
         ns = self._last_ns if stamp_ns is None else int(stamp_ns)
-        if ns is None:
+        if ns is None or self._enc is None:
             return
-        hand = world_landmarks is not None
-        label = f"{handedness}: {gesture}" if gesture else handedness
-        self._write(ch.LANDMARKS, ch.landmarks_msg(world_landmarks, ns, label=label), ns)
-        self._write(ch.GESTURE, ch.gesture_msg(gesture, ns, hand, handedness, frame), ns)
+        for topic, data in self._enc.hand(world_landmarks, gesture, handedness, ns, frame):
+            self._write(topic, data, ns)
 
     @property
     def topics(self) -> list[str]:

@@ -19,8 +19,6 @@ import threading
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from handsyn.errors import InputError
 from handsyn.link import channels as ch
 from handsyn.link.auth import is_loopback_host
@@ -112,7 +110,8 @@ class FoxgloveSink(LatestOnlySink):
         self.robot_note: str | None = None
         self.messages = 0
         self._server: Any = None
-        self._channels: dict[str, tuple[Any, Any]] = {}
+        self._channels: dict[str, Any] = {}
+        self._enc: ch.FrameEncoder
         self._listener = _Listener()
         self._mjcf_text: str | None = None
 
@@ -128,14 +127,13 @@ class FoxgloveSink(LatestOnlySink):
             except (OSError, UnicodeDecodeError):
                 self._mjcf_text = None
         self._ctx = foxglove.Context()
-        for topic, spec in ch.CHANNELS.items():
-            if self.frames is None and topic in (ch.TF, ch.ROBOT_SCENE, ch.ROBOT_DESCRIPTION, ch.JOINT_STATES):
-                continue
-            channel = foxglove.Channel(topic, schema=foxglove.Schema(name=spec.schema_name,
-                                                                     encoding=spec.schema_encoding,
-                                                                     data=spec.schema_data),
-                                       message_encoding=spec.message_encoding, context=self._ctx)
-            self._channels[topic] = (channel, ch.encoder(spec))
+        self._enc = ch.FrameEncoder(self.spec.joints, self.spec.name, self.frames, self._mjcf_text)
+        for topic in self._enc.topics:
+            spec = ch.CHANNELS[topic]
+            self._channels[topic] = foxglove.Channel(
+                topic, schema=foxglove.Schema(name=spec.schema_name, encoding=spec.schema_encoding,
+                                              data=spec.schema_data),
+                message_encoding=spec.message_encoding, context=self._ctx)
         try:
             self._server = foxglove.start_server(name=self.server_name, host=self.host, port=self.port,
                                                  context=self._ctx, server_listener=self._listener)
@@ -146,50 +144,26 @@ class FoxgloveSink(LatestOnlySink):
         if self.frames is not None:
             self._listener.resend.set()
 
-    def _log(self, topic: str, msg: dict[str, Any], stamp_ns: int) -> None:
-        got = self._channels.get(topic)
-        if got is None:
-            return
-        channel, enc = got
-        channel.log(enc(msg), log_time=int(stamp_ns))
-        self.messages += 1
-
-    def _send_robot(self, stamp_ns: int) -> None:
-        frames = self.frames
-        assert frames is not None
-        if self._mjcf_text is not None:
-            self._log(ch.ROBOT_DESCRIPTION, ch.string_msg(self._mjcf_text), stamp_ns)
-        self._log(ch.ROBOT_SCENE, ch.robot_scene_msg(frames.geoms(), stamp_ns, robot=frames.spec.name), stamp_ns)
+    def _log(self, messages: list[tuple[str, bytes]], stamp_ns: int) -> None:
+        for topic, data in messages:
+            self._channels[topic].log(data, log_time=stamp_ns)
+            self.messages += 1
 
     def handle(self, event: FrameEvent) -> None:
-        assert self.spec is not None
         ns, res = int(event.stamp_ns), event.result
         if self._listener.resend.is_set():
             self._listener.resend.clear()
-            if self.frames is not None:
-                self._send_robot(ns)
-        cmd = np.asarray(res.command, dtype=float)
-        self._log(ch.JOINT_COMMAND, ch.joint_state_msg(self.spec.joints, cmd, ns, self.spec.name), ns)
-        frames = self.frames
-        if frames is not None:
-            self._log(ch.JOINT_STATES, ch.joint_state_msg(frames.joint_names, frames.joint_positions(cmd), ns,
-                                                          self.spec.name), ns)
-            t, q = frames.transforms(cmd)
-            hp, hc, ht, hq = ch.hand_transform()
-            self._log(ch.TF, ch.tf_msg(frames.parents + hp, frames.children + hc, np.vstack([t, ht]),
-                                       np.vstack([q, hq]), ns), ns)
+            self._log(self._enc.robot(ns), ns)
+        self._log(self._enc.command(res.command, ns), ns)
         hand = event.hands[0] if event.hands else None
-        gesture = res.gesture if res.ok else None
-        handedness = hand.handedness if hand is not None else ""
-        label = f"{handedness}: {gesture}" if gesture else handedness
-        self._log(ch.LANDMARKS, ch.landmarks_msg(hand.world_landmarks if hand is not None else None, ns, label), ns)
-        self._log(ch.GESTURE, ch.gesture_msg(gesture, ns, hand is not None, handedness, event.index), ns)
+        self._log(self._enc.hand(None if hand is None else hand.world_landmarks, res.gesture if res.ok else None,
+                                 "" if hand is None else hand.handedness, ns, event.index), ns)
 
     def stop(self) -> dict[str, Any]:
         if self._server is not None:
             self._server.stop()
             self._server = None
-        for channel, _ in self._channels.values():
+        for channel in self._channels.values():
             channel.close()
         out: dict[str, Any] = {"url": self.url, "messages": self.messages, "clients": len(self._listener.clients),
                                "subscriptions": self._listener.subscriptions, "topics": sorted(self._channels)}
