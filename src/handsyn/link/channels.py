@@ -343,12 +343,12 @@ class JointStateEncoder:
         return bytes(buf)
 
 
-def _json_template(msg: dict[str, Any], marker: str = "\u0000V") -> str:
-    """``msg`` as compact JSON with every string value equal to ``marker`` turned into a ``%s`` slot."""
-    text = json.dumps(msg, separators=(",", ":"))
-    slot = json.dumps(marker)
-    assert "%" not in text.replace(slot, "")
-    return text.replace(slot, "%s")
+def _json_template(msg: dict[str, Any], number: str = "\u0000V", text: str = "\u0000S") -> str:
+    """``msg`` as compact JSON with every string value ``number`` turned into a ``%r`` slot (a float's repr is
+    what ``json.dumps`` writes) and every ``text`` into a ``%s`` slot (for a JSON string)."""
+    out = json.dumps(msg, separators=(",", ":"))
+    assert "%" not in out
+    return out.replace(json.dumps(number), "%r").replace(json.dumps(text), "%s")
 
 
 def _hand_template(label: bool) -> str:
@@ -362,8 +362,8 @@ def _hand_template(label: bool) -> str:
     e["lines"][0]["points"] = [{"x": v, "y": v, "z": v} for _ in e["lines"][0]["points"]]
     if label:
         e["texts"][0]["pose"]["position"] = {"x": v, "y": v, "z": v}
-        e["texts"][0]["text"] = v
-    return _json_template(msg, v)
+        e["texts"][0]["text"] = "\u0000S"
+    return _json_template(msg)
 
 
 _HAND_TEMPLATES = {True: _hand_template(True), False: _hand_template(False)}
@@ -382,11 +382,7 @@ def landmarks_json(world_landmarks: np.ndarray | None, stamp_ns: int, label: str
                          *lm[_BONE_IDX].ravel().tolist()]
     if label:
         values += [*(lm[0] + (0.0, 0.05, 0.0)).tolist(), json.dumps(label)]
-    return (_HAND_TEMPLATES[bool(label)] % tuple(map(_num, values))).encode()
-
-
-def _num(v: Any) -> str:
-    return v if isinstance(v, str) else json.dumps(v)
+    return (_HAND_TEMPLATES[bool(label)] % tuple(values)).encode()
 
 
 class FrameEncoder:
