@@ -3,7 +3,7 @@
 
 1. Whole loop on the bundled video (MediaPipe included, not paced), three configurations interleaved
    ``--repeats`` times so machine load falls on all alike: no live output; ``--foxglove`` with no client;
-   ``--foxglove`` with a WebSocket client subscribed to every channel (decoding nothing, just reading). Per
+   ``--foxglove`` with a WebSocket client (its own process, as a browser) subscribed to every channel. Per
    configuration: frames/s (median of the repeats), the per-frame period (time between consecutive frames
    reaching the sinks: the loop's whole per-frame cost) median / p99 over all repeats' frames, the ``sinks`` stage
    (what ``publish`` costs the loop thread) median / p99, and the sink's dropped updates.
@@ -13,9 +13,9 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import threading
@@ -52,35 +52,36 @@ class PeriodSink:
         return {}
 
 
-def _client(url: str, stop: threading.Event, counts: dict[str, int]) -> None:
-    import websockets
-
-    async def run() -> None:
-        for _ in range(400):
-            try:
-                ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None)
-                break
-            except OSError:
-                await asyncio.sleep(0.02)
-        else:
-            return
-        async with ws:
-            while not stop.is_set():
-                try:
-                    raw = await asyncio.wait_for(ws.recv(), 0.2)
-                except asyncio.TimeoutError:
-                    continue
-                except websockets.ConnectionClosed:
-                    return
+_CLIENT = r"""
+import asyncio, json, sys, websockets
+async def run(url):
+    for _ in range(2000):
+        try:
+            ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None)
+            break
+        except OSError:
+            await asyncio.sleep(0.01)
+    n = 0
+    async with ws:
+        try:
+            async for raw in ws:
                 if isinstance(raw, str):
                     msg = json.loads(raw)
                     if msg["op"] == "advertise":
                         subs = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"]]
                         await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
                 else:
-                    counts["messages"] = counts.get("messages", 0) + 1
+                    n += 1
+        except websockets.ConnectionClosed:
+            pass
+    print(n)
+asyncio.run(run(sys.argv[1]))
+"""
 
-    asyncio.run(run())
+
+def _client(url: str) -> subprocess.Popen:
+    """A Foxglove client in its own process (as a browser would be), subscribed to every channel."""
+    return subprocess.Popen([sys.executable, "-c", _CLIENT, url], stdout=subprocess.PIPE, text=True)
 
 
 def one_run(config: str, frames: int) -> dict[str, Any]:
@@ -92,19 +93,18 @@ def one_run(config: str, frames: int) -> dict[str, Any]:
         sinks.append(fox)
     cfg = LoopConfig(source=str(media_path("human_hand_video.mp4")), robot="mitra", max_frames=frames,
                      realtime=False, sinks=sinks)
-    stop, counts = threading.Event(), {}
-    thread = None
+    counts: dict[str, int] = {}
+    client: list[subprocess.Popen] = []
     if config == "foxglove+client":
         def start_client() -> None:
             while not fox.url:
-                time.sleep(0.005)
-            _client(fox.url, stop, counts)
-        thread = threading.Thread(target=start_client, daemon=True)
-        thread.start()
+                time.sleep(0.002)
+            client.append(_client(fox.url))
+        threading.Thread(target=start_client, daemon=True).start()
     report = run_loop(cfg)
-    stop.set()
-    if thread is not None:
-        thread.join(timeout=5)
+    if client:
+        out, _ = client[0].communicate(timeout=30)
+        counts["messages"] = int(out.strip() or 0)
     dt_ms = np.diff(np.array(period.t[5:])) / 1e6     # after a 5-frame warm-up
     lat = report["latency"].get("sinks", {})
     out = {"config": config, "fps": report["fps"], "period_ms": dt_ms.tolist(),

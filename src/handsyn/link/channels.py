@@ -404,6 +404,7 @@ class FrameEncoder:
     def __init__(self, joints: Sequence[str], frame_id: str = "", frames: Any = None,
                  mjcf_text: str | None = None) -> None:
         self.frames, self.frame_id, self.mjcf_text = frames, frame_id, mjcf_text
+        self._robot: list[tuple[str, bytes]] | None = None
         self._command = JointStateEncoder(joints, frame_id)
         self._json = encoder(CHANNELS[GESTURE])
         if frames is not None:
@@ -418,14 +419,18 @@ class FrameEncoder:
         return [JOINT_COMMAND, *(robot if self.frames is not None else []), LANDMARKS, GESTURE]
 
     def robot(self, stamp_ns: int) -> list[tuple[str, bytes]]:
-        """The robot's description (MJCF) and scene (its geoms), to send once (and to each late subscriber)."""
+        """The robot's description (MJCF) and scene (its geoms), to send once (and to each late subscriber);
+        built on the first call (its stamp kept: the scene is locked to the link frames and never expires)."""
         if self.frames is None:
             return []
+        if self._robot is not None:
+            return self._robot
         out = []
         if self.mjcf_text is not None:
             out.append((ROBOT_DESCRIPTION, encoder(CHANNELS[ROBOT_DESCRIPTION])(string_msg(self.mjcf_text))))
         scene = robot_scene_msg(self.frames.geoms(), stamp_ns, robot=self.frame_id or "robot")
         out.append((ROBOT_SCENE, self._json(scene)))
+        self._robot = out
         return out
 
     def command(self, command: np.ndarray, stamp_ns: int) -> list[tuple[str, bytes]]:

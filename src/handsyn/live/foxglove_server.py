@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -142,6 +143,7 @@ class FoxgloveSink(LatestOnlySink):
         self.port = int(self._server.port)
         self.url = f"ws://{self.host}:{self.port}"
         if self.frames is not None:
+            self._enc.robot(time.time_ns())   # built here, before the first frame, not in the worker's first turn
             self._listener.resend.set()
 
     def _log(self, messages: list[tuple[str, bytes]], stamp_ns: int) -> None:
