@@ -1,12 +1,15 @@
 """What ``--foxglove`` and the recording's Foxglove channels cost the loop, in one run
 (``python benchmarks/bench_foxglove.py [--frames 90] [--repeats 3] [--json]``).
 
-1. Whole loop on the bundled video (MediaPipe included, not paced), three configurations interleaved
-   ``--repeats`` times so machine load falls on all alike: no live output; ``--foxglove`` with no client;
-   ``--foxglove`` with a WebSocket client (its own process, as a browser) subscribed to every channel. Per
+1. Whole loop on the bundled video (MediaPipe included, not paced), five configurations interleaved
+   ``--repeats`` times so machine load falls on all alike: no live output; ``--foxglove`` (the sink's work in its
+   worker thread, the default) with no client and with a WebSocket client (its own process, as a browser would be)
+   subscribed to every channel; the same with the work on the loop's thread (``inline``,
+   ``FoxgloveSink(inline=True)``). Per
    configuration: frames/s (median of the repeats), the per-frame period (time between consecutive frames
    reaching the sinks: the loop's whole per-frame cost) median / p99 over all repeats' frames, the ``sinks`` stage
-   (what ``publish`` costs the loop thread) median / p99, and the sink's dropped updates.
+   (what ``publish`` costs the loop thread) median / p99, the loop process's CPU time per frame (all its threads,
+   the server's included; less noisy than wall time on a shared machine), and the sink's dropped updates.
 2. The MCAP recorder per frame (CPU time of ``write_ns`` + ``write_hand``): commands only (the recording before
    these channels) against commands + ``/joint_states`` + ``/tf`` + the hand and gesture, in the same run.
 """
@@ -41,12 +44,14 @@ class PeriodSink:
 
     def __init__(self) -> None:
         self.t: list[int] = []
+        self.cpu: list[float] = []
 
     def open(self, spec: Any, mjcf: Any = None) -> None:
         pass
 
     def publish(self, event: FrameEvent) -> None:
         self.t.append(time.perf_counter_ns())
+        self.cpu.append(time.process_time())
 
     def close(self) -> dict[str, Any]:
         return {}
@@ -89,13 +94,13 @@ def one_run(config: str, frames: int) -> dict[str, Any]:
     sinks: list[Any] = [period]
     fox = None
     if config != "none":
-        fox = FoxgloveSink(port=0)
+        fox = FoxgloveSink(port=0, inline=config.startswith("inline"))
         sinks.append(fox)
     cfg = LoopConfig(source=str(media_path("human_hand_video.mp4")), robot="mitra", max_frames=frames,
                      realtime=False, sinks=sinks)
     counts: dict[str, int] = {}
     client: list[subprocess.Popen] = []
-    if config == "foxglove+client":
+    if config.endswith("+client"):
         def start_client() -> None:
             while not fox.url:
                 time.sleep(0.002)
@@ -107,7 +112,8 @@ def one_run(config: str, frames: int) -> dict[str, Any]:
         counts["messages"] = int(out.strip() or 0)
     dt_ms = np.diff(np.array(period.t[5:])) / 1e6     # after a 5-frame warm-up
     lat = report["latency"].get("sinks", {})
-    out = {"config": config, "fps": report["fps"], "period_ms": dt_ms.tolist(),
+    cpu_ms = (period.cpu[-1] - period.cpu[5]) / (len(period.cpu) - 6) * 1e3
+    out = {"config": config, "fps": report["fps"], "period_ms": dt_ms.tolist(), "cpu_ms": cpu_ms,
            "sinks_median_ms": lat.get("median_ms"), "sinks_p99_ms": lat.get("p99_ms"),
            "client_messages": counts.get("messages", 0)}
     if fox is not None:
@@ -149,7 +155,7 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    configs = ["none", "foxglove", "foxglove+client"]
+    configs = ["none", "foxglove", "foxglove+client", "inline", "inline+client"]
     runs: dict[str, list[dict[str, Any]]] = {c: [] for c in configs}
     one_run("none", 10)   # warm-up: MediaPipe model, numba cache, first imports
     for r in range(args.repeats):
@@ -164,15 +170,16 @@ def main() -> int:
                      "fps_each": [round(x["fps"], 1) for x in runs[c]],
                      "period_median_ms": float(np.median(period)), "period_p99_ms": float(np.percentile(period, 99)),
                      "sinks_median_ms": float(np.median(sinks_med)), "sinks_p99_ms": float(np.max(sinks_p99)),
+                     "cpu_ms_per_frame": float(np.median([x["cpu_ms"] for x in runs[c]])),
                      "dropped": sum(x.get("dropped", 0) for x in runs[c]),
                      "client_messages": sum(x["client_messages"] for x in runs[c])})
     print(f"whole loop, human_hand_video.mp4, {args.frames} frames x {args.repeats} interleaved repeats, mitra")
-    print(f"{'config':<17} {'fps':>6} {'fps each':<20} {'period med':>10} {'p99':>7} {'sinks med':>10} {'p99':>7} "
-          f"{'dropped':>7} {'msgs':>6}")
+    print(f"{'config':<16} {'fps':>5} {'fps each':<32} {'period med':>10} {'p99':>7} {'sinks med':>10} {'p99':>8} "
+          f"{'cpu/frame':>9} {'dropped':>7} {'msgs':>5}")
     for r in rows:
-        print(f"{r['config']:<17} {r['fps']:6.1f} {str(r['fps_each']):<20} {r['period_median_ms']:8.2f}ms "
-              f"{r['period_p99_ms']:5.1f}ms {r['sinks_median_ms'] * 1e3:8.1f}us {r['sinks_p99_ms'] * 1e3:5.0f}us "
-              f"{r['dropped']:7d} {r['client_messages']:6d}")
+        print(f"{r['config']:<16} {r['fps']:5.1f} {str(r['fps_each']):<32} {r['period_median_ms']:8.1f}ms "
+              f"{r['period_p99_ms']:5.0f}ms {r['sinks_median_ms'] * 1e3:8.0f}us {r['sinks_p99_ms'] * 1e3:6.0f}us "
+              f"{r['cpu_ms_per_frame']:7.2f}ms {r['dropped']:7d} {r['client_messages']:5d}")
     rec = recorder_cost()
     print("\nMCAP recorder, CPU time per frame (same run, interleaved)")
     for k, v in rec.items():

@@ -101,8 +101,10 @@ class FoxgloveSink(LatestOnlySink):
 
     name = "foxglove"
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, server_name: str = "handsyn") -> None:
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, server_name: str = "handsyn",
+                 inline: bool = False) -> None:
         super().__init__()
+        self.inline = inline
         if not is_loopback_host(host):
             parse_address(f"{host}:{port}")    # raises the one message
         self.host, self.port, self.server_name = host, int(port), server_name
@@ -145,6 +147,25 @@ class FoxgloveSink(LatestOnlySink):
         if self.frames is not None:
             self._enc.robot(time.time_ns())   # built here, before the first frame, not in the worker's first turn
             self._listener.resend.set()
+
+    # ---- inline: the work on the loop's thread, errors counted as the worker counts them -------------------
+    def open(self, spec: Any, mjcf: Any = None) -> None:
+        if not self.inline:
+            return super().open(spec, mjcf)
+        self.spec, self.mjcf = spec, mjcf
+        self.start()
+
+    def publish(self, event: FrameEvent) -> None:
+        if not self.inline:
+            return super().publish(event)
+        self.published += 1
+        try:
+            self.handle(event)
+            self.handled += 1
+        except Exception as exc:   # a live output never stops the loop
+            self.errors += 1
+            if self.first_error is None:
+                self.first_error = f"{type(exc).__name__}: {exc}"
 
     def _log(self, messages: list[tuple[str, bytes]], stamp_ns: int) -> None:
         for topic, data in messages:
