@@ -53,7 +53,9 @@ def test_parse_address(text, want):
 
 @pytest.mark.parametrize("text, says", [("0.0.0.0:8765", "not a loopback"), ("8.8.8.8:1", "no authentication"),
                                         ("host:port", "give PORT"), ("99999", "not in 0..65535"),
-                                        (":80", "give PORT"), ("127.0.0.1:8765:1", "give PORT")])
+                                        (":80", "give PORT"), ("127.0.0.1:8765:1", "give PORT"),
+                                        ("[::1" + "1" * 70 + "]:1", "not an IPv6 address"),
+                                        ("a" * 64 + ":1", "not a host name")])
 def test_parse_address_refuses(text, says):
     with pytest.raises(InputError, match=says):
         parse_address(text)

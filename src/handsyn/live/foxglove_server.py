@@ -14,6 +14,7 @@ refuses any other); forward the port to watch from another machine (``ssh -L 876
 """
 from __future__ import annotations
 
+import ipaddress
 import re
 import threading
 import time
@@ -52,7 +53,12 @@ def parse_address(text: str | None) -> tuple[str, int]:
     if not 0 <= port <= 65535:
         raise InputError(f"--foxglove {shown}: port {port} is not in 0..65535")
     v6 = m is not None and m.group("v6") is not None
-    if not v6 and (len(host) > 253 or any(not 0 < len(label) <= 63 for label in host.split("."))):
+    if v6:
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            raise InputError(f"--foxglove {shown}: {host[:80]!r} is not an IPv6 address") from None
+    elif len(host) > 253 or any(not 0 < len(label) <= 63 for label in host.split(".")):
         raise InputError(f"--foxglove {shown}: {host[:80]!r} is not a host name")
     if not is_loopback_host(host):
         raise InputError(
