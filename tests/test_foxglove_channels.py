@@ -92,3 +92,26 @@ def test_link_poses_are_mujocos(frames):
         np.testing.assert_allclose(p, d.xpos[b], atol=1e-12)
         np.testing.assert_allclose(r, d.xmat[b].reshape(3, 3), atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+
+
+def test_a_mesh_hand_is_drawn_from_its_own_triangles():
+    """A Menagerie hand (Allegro: 21 meshes): each mesh one triangle list, vertices shared through indices."""
+    import os
+
+    from handsyn.errors import InputError
+
+    if not os.environ.get("HANDSYN_ROBOT_MODELS"):
+        pytest.skip("$HANDSYN_ROBOT_MODELS is not set (the Menagerie hand models, ../shared/data/robot_hands)")
+    try:
+        frames = RobotFrames("allegro")
+    except InputError as exc:
+        pytest.skip(f"no Allegro MJCF: {exc}")
+    m = frames.model
+    scene = ch.robot_scene_msg(frames.geoms(), 0, "allegro")
+    lists = [t for e in scene["entities"] for t in e["triangles"]]
+    visible = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0 and m.geom_group[g] <= 2]
+    assert len(lists) == len(visible) == 21
+    assert sum(len(t["indices"]) for t in lists) == 3 * sum(int(m.mesh_facenum[m.geom_dataid[g]]) for g in visible)
+    for t in lists:
+        assert max(t["indices"]) < len(t["points"]) and len(t["indices"]) % 3 == 0
+    assert len(json.dumps(scene)) < 2_000_000

@@ -201,10 +201,11 @@ def robot_scene_msg(geoms: Sequence[Any], stamp_ns: int, robot: str = "robot") -
                 for end in (-1.0, 1.0):
                     prims["spheres"].append({"pose": _pose(g.pos + end * h * axis, g.quat),
                                              "size": _vec(2 * r, 2 * r, 2 * r), "color": col})
-        elif g.kind == "mesh" and g.triangles is not None:
-            pts = [_vec(*p) for p in g.triangles.reshape(-1, 3)]
+        elif g.kind == "mesh" and g.vertices is not None:
+            # shared vertices + indices, rounded to 10 um: a Menagerie hand's scene stays a few MB of JSON
+            pts = [{"x": x, "y": y, "z": z} for x, y, z in np.round(g.vertices, 5).tolist()]
             prims["triangles"].append({"pose": _pose(g.pos, g.quat), "points": pts, "color": col, "colors": [],
-                                       "indices": []})
+                                       "indices": np.asarray(g.faces).ravel().tolist()})
     return {"deletions": [], "entities": [_entity(f"{robot}/{body}", body, stamp_ns, **prims)
                                           for body, prims in per_body.items()]}
 

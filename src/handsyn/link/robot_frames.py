@@ -36,7 +36,7 @@ WORLD_FRAME = "world"
 """The fixed frame the robot's root bodies hang from (``header.frame_id`` of their transforms)."""
 
 VISIBLE_GROUPS = (0, 1, 2)   # the geom groups MuJoCo's viewer draws by default; Menagerie puts collision in 3
-MAX_MESH_TRIANGLES = 40_000  # above this (all meshes together) meshes are drawn as their bounding boxes
+MAX_MESH_TRIANGLES = 100_000  # above this (all meshes together) meshes are drawn as their bounding boxes
 
 
 @dataclass(frozen=True)
@@ -57,8 +57,10 @@ class Geom:
         Orientation in the body frame, ``(x, y, z, w)``.
     rgba : ndarray (4,)
         Colour, 0..1.
-    triangles : ndarray (n, 3, 3) or None
-        A mesh's triangles (vertices in the geom frame, m); None for primitives.
+    vertices : ndarray (nv, 3) or None
+        A mesh's vertices in the geom frame, m; None for primitives.
+    faces : ndarray of int (nf, 3) or None
+        A mesh's triangles, as indices into ``vertices``.
     """
 
     body: str
@@ -67,7 +69,8 @@ class Geom:
     pos: np.ndarray
     quat: np.ndarray
     rgba: np.ndarray
-    triangles: np.ndarray | None = None
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
 
 
 def _wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -184,7 +187,7 @@ class RobotFrames:
                 f0, nf = int(m.mesh_faceadr[mid]), int(m.mesh_facenum[mid])
                 verts = m.mesh_vert[v0:v0 + nv]
                 if n_tri <= max_triangles:
-                    tri = verts[m.mesh_face[f0:f0 + nf]].astype(np.float32)
+                    tri = (verts.astype(float), m.mesh_face[f0:f0 + nf].astype(np.int64))
                 else:
                     lo, hi = verts.min(axis=0), verts.max(axis=0)
                     kind, size = "box", (hi - lo) / 2
@@ -198,7 +201,8 @@ class RobotFrames:
                                     pos.copy(), _wxyz_to_xyzw(m.geom_quat[g].copy()), rgba))
                     continue
             out.append(Geom(self.body_names[m.geom_bodyid[g]], kind, np.asarray(size, dtype=float),
-                            m.geom_pos[g].copy(), _wxyz_to_xyzw(m.geom_quat[g].copy()), rgba, tri))
+                            m.geom_pos[g].copy(), _wxyz_to_xyzw(m.geom_quat[g].copy()), rgba,
+                            *(tri if tri is not None else (None, None))))
         return out
 
 
