@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("foxglove")
-websockets = pytest.importorskip("websockets")
+import websockets  # noqa: E402  (the test extra)
 
 from mcap.reader import make_reader  # noqa: E402
 from mcap.records import Schema  # noqa: E402
