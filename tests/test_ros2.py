@@ -69,8 +69,7 @@ def spin():
     while not stop.is_set():
         executor.spin_once(timeout_sec=0.02)
 threading.Thread(target=spin, daemon=True).start()
-sink = Ros2Sink()
-# the publisher's node must be discovered before the first frame: realtime pacing gives DDS the run's first frames
+sink = Ros2Sink(wait_for_subscribers=10.0)   # DDS discovery before the first frame (volatile topics)
 report = run_loop(LoopConfig(source=video, robot="mitra", max_frames=n, realtime=True, record=mcap, sinks=[sink]))
 deadline = time.time() + 5
 while time.time() < deadline and len(got["/handsyn/joint_command"]) < report["sinks"]["ros2"]["handled"]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import time
 from pathlib import Path
 from typing import Any
 
@@ -54,13 +55,17 @@ class Ros2Sink(LatestOnlySink):
     ----------
     node_name : str
         The ROS 2 node's name.
+    wait_for_subscribers : float
+        Before the first frame, wait up to this many seconds until every topic has a subscriber (DDS discovery
+        takes a few hundred ms; messages published before it are not delivered to volatile subscribers). 0: don't.
     """
 
     name = "ros2"
 
-    def __init__(self, node_name: str = "handsyn") -> None:
+    def __init__(self, node_name: str = "handsyn", wait_for_subscribers: float = 0.0) -> None:
         super().__init__()
         self.node_name = node_name
+        self.wait_for_subscribers = float(wait_for_subscribers)
         self.frames: RobotFrames | None = None
         self.robot_note: str | None = None
         self.tf_note: str | None = None
@@ -112,6 +117,9 @@ class Ros2Sink(LatestOnlySink):
                 self.messages += 1
             except (OSError, UnicodeDecodeError):
                 pass
+        deadline = time.monotonic() + self.wait_for_subscribers
+        while time.monotonic() < deadline and any(p.get_subscription_count() == 0 for p in self._pubs.values()):
+            time.sleep(0.02)
 
     def _stamp(self, header: Any, ns: int, frame_id: str) -> None:
         t = ch.ros_time(ns)
