@@ -1,0 +1,552 @@
+"""The arm loop: a person's arm and hand drive an arm + hand robot (``handsyn run --robot iiwa_mitra``).
+
+Per frame: the person's skeleton (MediaPipe Pose on a video or camera, or a skeleton recording: UTKinect,
+MSRAction3D, skeleton-npz) and hand (MediaPipe Hands, the hand nearest the driving arm's wrist) -> the palm target
+(:class:`handsyn.robots.arm_teleop.ArmTargets`: relative to the shoulder, scaled to the robot's reach, filtered)
+-> the arm's velocity QP (:class:`handsyn.robots.arm_qp.ArmPoseIK`: palm position and orientation, joint and
+velocity limits, a posture term) for the arm's joints; the hand's own mapping (the hand loop's: angles, synergy
+reconstruction, the robot hand's default mapping) for the hand's joints; both through ONE
+:class:`~handsyn.robots.SafetyFilter` of the composed robot. A person not seen: the arm holds ``hold_s``, then goes
+to the safe posture (rate-limited); a hand not seen: the same for the hand's joints alone. Every command is checked
+again here against the joint and velocity limits (``report["violations"]``, 0 expected).
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+from handsyn.mujoco_gl import configure_gl
+
+configure_gl()
+import cv2  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from handsyn.body.pose import POSE_JOINTS, pose_landmarks_to_joints, resolve_pose_model  # noqa: E402
+from handsyn.body.recording import draw_skeleton, read_recording, skeleton_in_robot_frame  # noqa: E402
+from handsyn.body.skeletons import KINECT_V1_JOINTS  # noqa: E402
+from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, source_fps  # noqa: E402
+from handsyn.capture.quiet import native_stderr_silenced  # noqa: E402
+from handsyn.errors import InputError  # noqa: E402
+from handsyn.hand import HandAngles  # noqa: E402
+from handsyn.link import JointStateRecorder  # noqa: E402
+from handsyn.robots import SafetyFilter, make_mapping, resolve_mapping  # noqa: E402
+from handsyn.robots.arm_hand import ArmHandModel, ArmHandSpec, load_arm_hand  # noqa: E402
+from handsyn.robots.arm_qp import ArmPoseIK  # noqa: E402
+from handsyn.robots.arm_teleop import ArmTarget, ArmTargets, arm_joint_names, hand_palm_frame  # noqa: E402
+from handsyn.synergies import PostureCoder, default_reconstructor  # noqa: E402
+from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand  # noqa: E402
+
+__all__ = ["ArmLoopConfig", "ArmHandController", "ArmFrame", "ArmMeter", "ArmPoseDetector", "ArmRenderer",
+           "run_arm_loop", "SKELETON_SUFFIXES", "is_skeleton_file"]
+
+SKELETON_SUFFIXES = (".txt", ".npz")
+MIN_VISIBILITY = 0.5          # MediaPipe Pose landmark visibility below which a shoulder/elbow/wrist is not seen
+_POSE_ARM = {"right": (12, 14, 16), "left": (11, 13, 15)}   # MediaPipe Pose: shoulder, elbow, wrist
+
+
+def is_skeleton_file(source: str | int) -> bool:
+    """A skeleton recording (UTKinect ``joints_*.txt``, MSRAction3D ``*_skeleton3D.txt``, skeleton-npz)."""
+    return isinstance(source, str) and Path(source).suffix.lower() in SKELETON_SUFFIXES
+
+
+@dataclass
+class ArmLoopConfig:
+    """Settings of :func:`run_arm_loop`."""
+
+    source: str | int
+    robot: str = "iiwa_mitra"
+    mapping: str = "default"        # the hand's mapping: its own (YAML ``mapping``) or a name
+    side: str | None = None         # the person's arm that drives the robot (default: the robot hand's side)
+    record: Path | None = None      # MCAP of every arm and hand joint command
+    render: Path | None = None      # side-by-side MP4 (person | robot)
+    snapshot: Path | None = None    # PNG of the middle rendered frame
+    render_height: int = 480
+    max_frames: int | None = None
+    hold_s: float = 0.5
+    synergies: bool = True
+    arm_mjcf: str | None = None
+    hand_mjcf: str | None = None
+    model_path: str | None = None   # MediaPipe hand landmarker
+    pose_model: str | None = None   # MediaPipe pose landmarker
+    skeleton_fps: float = 30.0      # skeleton-npz frame rate
+    settle_s: float = 1.0           # tracking errors are also reported from this long after the person is found
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ArmFrame:
+    """What one frame produced: the safe ``command`` (n_joints,) rad, the palm ``target`` (or None), the palm
+    position / orientation errors of the command (m, deg; NaN without a target), limit flags."""
+
+    command: np.ndarray
+    target: ArmTarget | None
+    position_error: float
+    orientation_error_deg: float
+    at_position_limit: bool
+    at_velocity_limit: bool
+    person: bool
+    hand: bool
+
+
+class ArmHandController:
+    """Per-frame control of an arm + hand robot (no I/O): skeleton + hand landmarks -> one safe command.
+
+    Parameters
+    ----------
+    spec : ArmHandSpec or str
+    joint_names : sequence of str
+        The skeleton's joint names.
+    mapping : str
+        The hand's mapping (``default``: the hand's own).
+    synergies : bool
+        The hand loop's synergy reconstruction of the posture before the mapping.
+    hold_s : float
+        Hold time after the person (or the hand) is lost, s, before the safe posture.
+    side : {"right", "left"}, optional
+        The person's driving arm.
+    """
+
+    def __init__(self, spec: ArmHandSpec | str, joint_names: tuple[str, ...] = KINECT_V1_JOINTS,
+                 mapping: str = "default", synergies: bool = True, hold_s: float = 0.5, side: str | None = None,
+                 arm_mjcf: str | None = None, hand_mjcf: str | None = None, jit: bool | None = None) -> None:
+        self.spec = load_arm_hand(spec) if isinstance(spec, str) else spec
+        self.model = ArmHandModel(self.spec, arm_mjcf, hand_mjcf)
+        self.targets = ArmTargets(self.model, joint_names, side=side)
+        self.ik = ArmPoseIK(self.model)
+        hand = self.spec.hand
+        self.mapping_kind = resolve_mapping(mapping, hand, hand_mjcf)
+        self.mapping = make_mapping(self.mapping_kind, hand, mjcf=hand_mjcf, jit=jit)
+        self.hand_angles = HandAngles(jit=jit)
+        self.coder = PostureCoder(default_reconstructor(), jit=jit) \
+            if synergies and self.mapping_kind != "vector" else None
+        self._code: np.ndarray | None = None
+        self.filter = SafetyFilter(self.spec.robot, jit=jit)
+        self.hold_s = float(hold_s)
+        self.since_person = math.inf
+        self.since_hand = math.inf
+        self.tracked_s = 0.0           # time since the person was (re)found
+        self.hand_errors = 0
+
+    @property
+    def command(self) -> np.ndarray:
+        return self.filter.last.copy()
+
+    def _hand_target(self, hand: HandObservation | None, dt: float) -> np.ndarray | None:
+        if hand is None:
+            return None
+        lm = hand.world_landmarks if hand.world_landmarks is not None else hand.landmarks
+        try:
+            lm, angles = self.hand_angles.angles(lm)
+            if self.coder is not None:
+                angles, _, self._code = self.coder.code_angles(angles, warm_start=self._code)
+            t = self.mapping.map_arrays(lm, angles, hand.handedness)
+        except (InputError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+            self.hand_errors += 1
+            self._code = None
+            return None
+        return t if np.all(np.isfinite(t)) else None
+
+    def step(self, joints: np.ndarray | None, hand: HandObservation | None, dt: float) -> ArmFrame:
+        """One frame: ``joints`` (J, 3) m or None (no person), ``hand`` the driving hand or None, ``dt`` s."""
+        spec = self.spec
+        last = self.filter.last
+        target = last.copy()
+        dt_ok = float(dt) if np.isfinite(dt) and dt > 0 else 1 / 30
+        palm = None
+        if hand is not None and hand.world_landmarks is not None:
+            palm = hand_palm_frame(hand.world_landmarks, self.model.side_landmark)
+        arm_target = self.targets.update(joints, dt_ok, palm) if joints is not None else None
+        pos_err = ori_err = math.nan
+        at_pos = at_vel = False
+        if arm_target is not None:
+            if self.since_person > self.hold_s:
+                self.tracked_s = 0.0
+            self.since_person = 0.0
+            self.tracked_s += dt_ok
+            st = self.ik.step(last, arm_target.position, min(dt_ok, 0.1), frame=arm_target.frame,
+                              axis=arm_target.axis)
+            target[spec.arm_slice] = st.posture
+            at_vel = st.at_velocity_limit
+        else:
+            self.since_person += dt_ok
+            if self.since_person > self.hold_s:
+                target[spec.arm_slice] = spec.arm.safe
+                self.targets.reset()
+        ht = self._hand_target(hand, dt_ok) if arm_target is not None else None
+        if ht is not None:
+            self.since_hand = 0.0
+            target[spec.hand_slice] = ht
+        else:
+            self.since_hand += dt_ok
+            if self.since_hand > self.hold_s:
+                if self.since_hand - dt_ok <= self.hold_s:
+                    self.mapping.reset()
+                    self._code = None
+                target[spec.hand_slice] = spec.hand.safe
+        cmd = self.filter(target, dt_ok)
+        qa = cmd[spec.arm_slice]
+        at_pos = bool(np.any((qa - self.ik.lower < 0.01) | (self.ik.upper - qa < 0.01)))
+        if arm_target is not None:
+            p, R = self.model.palm_pose(cmd)
+            pos_err = float(np.linalg.norm(arm_target.position - p))
+            if arm_target.frame is not None:
+                from handsyn.robots.arm_qp import rotation_error
+                ori_err = float(np.degrees(np.linalg.norm(rotation_error(arm_target.frame, R))))
+            elif arm_target.axis is not None:
+                ori_err = float(np.degrees(np.arccos(np.clip(R[:, 1] @ arm_target.axis, -1.0, 1.0))))
+        return ArmFrame(cmd, arm_target, pos_err, ori_err, at_pos, at_vel, arm_target is not None, ht is not None)
+
+
+class ArmMeter:
+    """The run's numbers: palm tracking error against the scaled target, limits, violations, unreachable targets."""
+
+    def __init__(self, controller: ArmHandController, settle_s: float = 1.0) -> None:
+        self.c = controller
+        self.settle_s = float(settle_s)
+        self.frames = self.person = self.hand = 0
+        self.pos: list[float] = []
+        self.ori: list[float] = []
+        self.pos_settled: list[float] = []
+        self.ori_settled: list[float] = []
+        self.at_pos = self.at_vel = self.clamped = self.beyond = 0
+        self.violations = {"position": 0, "velocity": 0}
+        self._prev = controller.filter.last.copy()
+
+    def add(self, f: ArmFrame, dt: float) -> None:
+        spec = self.c.spec.robot
+        self.frames += 1
+        cmd = f.command
+        if np.any(cmd < spec.lower - 1e-9) or np.any(cmd > spec.upper + 1e-9) or not np.all(np.isfinite(cmd)):
+            self.violations["position"] += 1
+        step = spec.velocity * min(max(dt, 0.0), self.c.filter.max_dt) + 1e-9
+        if np.any(np.abs(cmd - self._prev) > step):
+            self.violations["velocity"] += 1
+        self._prev = cmd.copy()
+        self.at_pos += f.at_position_limit
+        self.at_vel += f.at_velocity_limit
+        if not f.person:
+            return
+        self.person += 1
+        self.hand += f.hand
+        self.clamped += f.target.clamped
+        self.beyond += f.target.beyond_reach
+        self.pos.append(f.position_error)
+        settled = self.c.tracked_s >= self.settle_s
+        if settled:
+            self.pos_settled.append(f.position_error)
+        if np.isfinite(f.orientation_error_deg):
+            self.ori.append(f.orientation_error_deg)
+            if settled:
+                self.ori_settled.append(f.orientation_error_deg)
+
+    @staticmethod
+    def _stats(x: list[float], scale: float = 1.0) -> dict[str, float] | None:
+        if not x:
+            return None
+        a = np.asarray(x) * scale
+        return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "n": int(len(a))}
+
+    def summary(self) -> dict[str, Any]:
+        n = max(self.frames, 1)
+        return {
+            "frames": self.frames, "frames_with_person": self.person, "frames_with_hand": self.hand,
+            "palm_error_mm": self._stats(self.pos, 1000.0), "orientation_error_deg": self._stats(self.ori),
+            "palm_error_mm_settled": self._stats(self.pos_settled, 1000.0),
+            "orientation_error_deg_settled": self._stats(self.ori_settled),
+            "at_position_limit": self.at_pos / n, "at_velocity_limit": self.at_vel / n,
+            "target_lifted_to_min_height": self.clamped / max(self.person, 1),
+            "target_beyond_reach": self.beyond / max(self.person, 1), "violations": dict(self.violations),
+            "safety": {"clamped": self.c.filter.clamped, "rate_limited": self.c.filter.rate_limited,
+                       "rejected_values": self.c.filter.rejected_values},
+        }
+
+
+class ArmPoseDetector:
+    """MediaPipe Pose Landmarker (VIDEO mode) keeping what :class:`handsyn.body.pose.PoseTracker` drops: per
+    landmark visibility and the image position. An arm whose shoulder, elbow or wrist is less visible than
+    :data:`MIN_VISIBILITY` is not seen (its joints NaN): MediaPipe still guesses landmarks outside the frame."""
+
+    def __init__(self, model_path: str | os.PathLike[str] | None = None, min_confidence: float = 0.5) -> None:
+        from mediapipe.tasks.python import BaseOptions, vision
+
+        opts = vision.PoseLandmarkerOptions(
+            base_options=BaseOptions(model_asset_path=str(resolve_pose_model(model_path))),
+            running_mode=vision.RunningMode.VIDEO, num_poses=1, min_pose_detection_confidence=min_confidence,
+            min_pose_presence_confidence=min_confidence, min_tracking_confidence=min_confidence)
+        with native_stderr_silenced():
+            self._lm = vision.PoseLandmarker.create_from_options(opts)
+        self._last_ms = -1
+
+    def detect(self, rgb: np.ndarray, timestamp_ms: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Skeleton (20, 3) m (:data:`POSE_JOINTS`; arms not seen are NaN) and image landmarks (33, 4: x, y
+        normalised, z, visibility), or None when nobody is seen."""
+        import mediapipe as mp
+
+        ts = int(timestamp_ms) if np.isfinite(timestamp_ms) else self._last_ms + 33
+        ts = max(ts, self._last_ms + 1)
+        self._last_ms = ts
+        res = self._lm.detect_for_video(mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb)),
+                                        ts)
+        if not res.pose_world_landmarks:
+            return None
+        w = np.array([[p.x, p.y, p.z] for p in res.pose_world_landmarks[0]])
+        img = np.array([[p.x, p.y, p.z, p.visibility if p.visibility is not None else 1.0]
+                        for p in res.pose_landmarks[0]])
+        joints = pose_landmarks_to_joints(w)
+        for side, idx in _POSE_ARM.items():
+            if np.any(img[list(idx), 3] < MIN_VISIBILITY):
+                for name in arm_joint_names(side)[1:]:
+                    joints[POSE_JOINTS.index(name)] = np.nan
+        return joints, img
+
+    def close(self) -> None:
+        self._lm.close()
+
+
+def _nearest_hand(hands: list[HandObservation], img: np.ndarray | None, side: str) -> HandObservation | None:
+    """The detected hand nearest the driving arm's wrist in the image (handedness only when no pose)."""
+    if not hands:
+        return None
+    if img is None:
+        own = [h for h in hands if h.handedness.lower() == side]
+        return own[0] if own else None
+    wrist = img[_POSE_ARM[side][2], :2]
+    d = [float(np.linalg.norm(h.landmarks[0, :2] - wrist)) for h in hands]
+    k = int(np.argmin(d))
+    return hands[k] if d[k] < 0.15 else None
+
+
+class ArmRenderer:
+    """The robot arm and hand drawn by MuJoCo at the commanded posture (kinematic), with the palm target marked."""
+
+    def __init__(self, controller: ArmHandController, height: int = 480) -> None:
+        self.c = controller
+        m = controller.model.model
+        m.vis.global_.offwidth = max(m.vis.global_.offwidth, height)
+        m.vis.global_.offheight = max(m.vis.global_.offheight, height)
+        m.vis.headlight.ambient[:] = 0.45
+        m.vis.headlight.diffuse[:] = 0.6
+        self.data = mujoco.MjData(m)
+        self.renderer = mujoco.Renderer(m, height, height)
+        self.cam = mujoco.MjvCamera()
+        mujoco.mjv_defaultFreeCamera(m, self.cam)
+        v = controller.spec.robot.view
+        for key, attr in (("azimuth", "azimuth"), ("elevation", "elevation"), ("distance", "distance")):
+            if key in v:
+                setattr(self.cam, attr, float(v[key]))
+        if "lookat" in v:
+            self.cam.lookat[:] = v["lookat"]
+        self.opt = mujoco.MjvOption()
+
+    def render(self, command: np.ndarray, target: ArmTarget | None, caption: list[str]) -> np.ndarray:
+        m, d = self.c.model.model, self.data
+        d.qpos[:] = self.c.model.kin.qpos(command)
+        mujoco.mj_forward(m, d)
+        self.renderer.update_scene(d, self.cam, self.opt)
+        scn = self.renderer.scene
+        if target is not None and scn.ngeom < scn.maxgeom:
+            g = scn.geoms[scn.ngeom]
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([0.025, 0, 0]), target.position,
+                                np.eye(3).ravel(), np.array([0.1, 0.9, 0.2, 0.8], dtype=np.float32))
+            scn.ngeom += 1
+        self._floor(scn)
+        return draw_caption(self.renderer.render(), caption)
+
+    @staticmethod
+    def _floor(scn: mujoco.MjvScene) -> None:
+        if scn.ngeom < scn.maxgeom:
+            g = scn.geoms[scn.ngeom]
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_PLANE, np.array([1.5, 1.5, 0.01]), np.zeros(3),
+                                np.eye(3).ravel(), np.array([0.32, 0.34, 0.38, 1], dtype=np.float32))
+            scn.ngeom += 1
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _draw_pose_arm(rgb: np.ndarray, img: np.ndarray | None, side: str) -> np.ndarray:
+    out = rgb.copy()
+    if img is None:
+        return out
+    h, w = out.shape[:2]
+    pts = [(int(img[i, 0] * w), int(img[i, 1] * h)) for i in (11, 12)]
+    cv2.line(out, pts[0], pts[1], (90, 200, 255), 3, cv2.LINE_AA)
+    for s, idx in _POSE_ARM.items():
+        if np.any(img[list(idx), 3] < MIN_VISIBILITY):
+            continue
+        p = [(int(img[i, 0] * w), int(img[i, 1] * h)) for i in idx]
+        col = (60, 220, 80) if s == side else (90, 200, 255)
+        cv2.line(out, p[0], p[1], col, 4, cv2.LINE_AA)
+        cv2.line(out, p[1], p[2], col, 4, cv2.LINE_AA)
+        for q in p:
+            cv2.circle(out, q, 6, (255, 255, 255), -1, cv2.LINE_AA)
+    return out
+
+
+@dataclass
+class _Input:
+    """One frame of input: time (s), skeleton (J, 3) or None, hands, the person's picture (for the video)."""
+
+    t: float
+    joints: np.ndarray | None
+    hands: list[HandObservation]
+    picture: Any   # callable () -> RGB, built only when rendering
+
+
+def _video_inputs(cfg: ArmLoopConfig, side: str, counts: dict[str, int]) -> Iterator[_Input]:
+    pose = ArmPoseDetector(cfg.pose_model)
+    try:
+        with HandLandmarkDetector(model_path=cfg.model_path, num_hands=2, mode="video") as det:
+            for k, f in enumerate(iter_frames(cfg.source)):
+                if cfg.max_frames is not None and k >= cfg.max_frames:
+                    break
+                got = pose.detect(f.rgb, f.timestamp_ms)
+                hands = det.detect(f.rgb, timestamp_ms=f.timestamp_ms, frame=f.index, source=f.source)
+                joints, img = got if got is not None else (None, None)
+                counts["pose_found"] += got is not None
+                hand = _nearest_hand(hands, img, side) if joints is not None else None
+                t = f.timestamp_ms / 1000.0 if np.isfinite(f.timestamp_ms) else k / 30.0
+
+                def picture(rgb: np.ndarray = f.rgb, img: np.ndarray | None = img,
+                            hand: HandObservation | None = hand) -> np.ndarray:
+                    out = _draw_pose_arm(rgb, img, side)
+                    return draw_hand(out, hand.landmarks, label=hand.handedness) if hand is not None else out
+
+                yield _Input(t, joints, [hand] if hand is not None else [], picture)
+    finally:
+        pose.close()
+
+
+def _skeleton_inputs(cfg: ArmLoopConfig) -> tuple[tuple[str, ...], Iterator[_Input]]:
+    rec = read_recording(str(cfg.source), fps=cfg.skeleton_fps)
+    try:
+        placed = skeleton_in_robot_frame(rec.in_kinect_order(), distance=1.5)
+    except InputError:
+        placed = None
+
+    def gen() -> Iterator[_Input]:
+        for k in range(len(rec.times)):
+            if cfg.max_frames is not None and k >= cfg.max_frames:
+                break
+            j = rec.joints[k]
+            seen = j if np.isfinite(j).any() else None
+
+            def picture(k: int = k) -> np.ndarray:
+                if placed is None:
+                    return np.full((cfg.render_height, cfg.render_height, 3), 30, np.uint8)
+                return draw_skeleton(placed[k], size=cfg.render_height, highlight=None,
+                                     caption=f"{Path(str(cfg.source)).name} t = {rec.times[k]:.2f} s")
+
+            yield _Input(float(rec.times[k]), seen, [], picture)
+    return rec.joint_names, gen()
+
+
+def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
+    """Run the arm loop over the whole source; returns the report (see :meth:`ArmMeter.summary`, plus ``fps``,
+    ``seconds``, ``robot``, ``mapping``, ``side``, ``source_kind``, ``recorded`` and the files written).
+
+    Raises
+    ------
+    InputError
+        A bad source or robot; a skeleton without the driving arm; no person in any frame of the source.
+    """
+    spec = load_arm_hand(cfg.robot)
+    skeleton = is_skeleton_file(cfg.source)
+    side = cfg.side or spec.hand.handedness or "right"
+    counts = {"pose_found": 0}
+    if skeleton:
+        names, inputs = _skeleton_inputs(cfg)
+    else:
+        names, inputs = POSE_JOINTS, _video_inputs(cfg, side, counts)
+    ctrl = ArmHandController(spec, tuple(names), mapping=cfg.mapping, synergies=cfg.synergies, hold_s=cfg.hold_s,
+                             side=side, arm_mjcf=cfg.arm_mjcf, hand_mjcf=cfg.hand_mjcf)
+    meter = ArmMeter(ctrl, cfg.settle_s)
+    recorder = JointStateRecorder(cfg.record, frame_id=spec.name) if cfg.record else None
+    renderer = writer = None
+    fps = (30.0 if skeleton else source_fps(cfg.source)) or 30.0
+    frames_rendered: list[int] = []
+    step_s: list[float] = []
+    t_start = time.perf_counter()
+    t0_ns = time.time_ns()
+    last_t: float | None = None
+    snapshot_at = _middle(cfg, skeleton) if cfg.snapshot is not None else -1
+    try:
+        if cfg.render:
+            renderer = ArmRenderer(ctrl, cfg.render_height)
+            writer = VideoWriter(cfg.render, fps=fps)
+            writer.__enter__()
+        k = -1
+        for k, inp in enumerate(inputs):
+            dt = 1 / fps if last_t is None else max(inp.t - last_t, 0.0)
+            last_t = inp.t
+            t1 = time.perf_counter()
+            f = ctrl.step(inp.joints, inp.hands[0] if inp.hands else None, dt)
+            step_s.append(time.perf_counter() - t1)
+            meter.add(f, dt)
+            if recorder is not None:
+                recorder.write_ns(spec.robot.joints, f.command, t0_ns + round(inp.t * 1e9))
+            if renderer is not None and writer is not None:
+                state = "tracking" if f.person else ("holding" if ctrl.since_person <= ctrl.hold_s else "safe posture")
+                cap = [f"{spec.name}: {state}"]
+                if f.person:
+                    cap.append(f"palm error {f.position_error * 1000:.0f} mm"
+                               + (f", {f.orientation_error_deg:.0f} deg" if np.isfinite(f.orientation_error_deg)
+                                  else ""))
+                out = compose_side_by_side(inp.picture(), renderer.render(f.command, f.target, cap),
+                                           cfg.render_height)
+                writer.write(out)
+                frames_rendered.append(k)
+                if cfg.snapshot is not None and k == snapshot_at:
+                    cv2.imwrite(str(cfg.snapshot), cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
+        if k < 0:
+            raise InputError(f"{cfg.source}: no frame")
+        if writer is not None:
+            writer.__exit__(None, None, None)
+            writer = None
+        if recorder is not None:
+            recorder.close()
+    except BaseException as exc:
+        if writer is not None:
+            writer.__exit__(type(exc), exc, exc.__traceback__)
+        if recorder is not None:
+            recorder.abort()
+        raise
+    finally:
+        if renderer is not None:
+            renderer.close()
+    seconds = time.perf_counter() - t_start
+    report = meter.summary()
+    if not meter.person:
+        what = "skeleton" if skeleton else "person (MediaPipe Pose) with a visible " + side + " arm"
+        raise InputError(f"{cfg.source}: no {what} in any of the {meter.frames} frame(s); the robot held its safe "
+                         f"posture")
+    report.update({
+        "robot": spec.name, "arm": spec.arm.name, "hand": spec.hand.name, "mapping": ctrl.mapping_kind,
+        "side": side, "source": str(cfg.source), "source_kind": "skeleton" if skeleton else "video",
+        "seconds": seconds, "fps": meter.frames / seconds if seconds > 0 else math.inf,
+        "control_ms": {"median": float(np.median(step_s) * 1e3), "p99": float(np.percentile(step_s, 99) * 1e3)},
+        "scale": ctrl.targets.scale, "robot_reach_m": ctrl.model.reach, "hand_errors": ctrl.hand_errors,
+        "recorded": recorder.count if recorder is not None else 0, "joints": list(spec.robot.joints),
+    })
+    if not skeleton:
+        report["pose_found"] = counts["pose_found"]
+    for what in ("record", "render", "snapshot"):
+        if getattr(cfg, what):
+            report[what] = str(getattr(cfg, what))
+    return report
+
+
+def _middle(cfg: ArmLoopConfig, skeleton: bool) -> int:
+    if skeleton:
+        n = len(read_recording(str(cfg.source), fps=cfg.skeleton_fps).times)
+    else:
+        from handsyn.capture import frame_count
+        n = frame_count(cfg.source) or 1
+    if cfg.max_frames:
+        n = min(n, cfg.max_frames)
+    return n // 2
