@@ -12,10 +12,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
+from handsyn.cli.run_arm import run_arm_robot
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
 from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, gesture_recognizer
 from handsyn.robots import load_robot
+from handsyn.robots.arm_hand_spec import is_arm_robot
 from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
 from handsyn.runtime import LoopConfig, run_loop
 from handsyn.runtime.stream import ProgressLine
@@ -102,6 +104,8 @@ def _run(args: argparse.Namespace) -> int:
             return _run_robot(args, source, mapping)
     if args.robot is None:
         args.robot = "mitra"
+    if is_arm_robot(args.robot):     # an arm with a hand (robots/data/arm_hands): the arm loop
+        return run_arm_robot(args, source)
     return _run_robot(args, source, mapping)
 
 

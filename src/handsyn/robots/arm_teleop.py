@@ -27,7 +27,7 @@ from handsyn.errors import InputError
 from handsyn.robots.arm_hand import ArmHandModel
 from handsyn.robots.kinematics import palm_frame
 
-__all__ = ["ArmTarget", "ArmTargets", "OneEuro", "CAMERA_TO_POSE", "arm_joint_names", "torso_frame"]
+__all__ = ["ArmTarget", "ArmTargets", "OneEuro", "CAMERA_TO_POSE", "arm_joint_names", "torso_frame", "hand_palm_frame"]
 
 CAMERA_TO_POSE = np.diag([-1.0, -1.0, 1.0])   # handsyn.body.pose: 180 degrees about the camera axis
 _MIRROR = np.diag([1.0, -1.0, 1.0])           # across the person's sagittal plane (torso frame y = left)
@@ -209,6 +209,7 @@ class ArmTargets:
                 Rb = _MIRROR @ Rb @ _FLIP_NORMAL
             frame = self._smooth_rotation(Rb, dt)
         else:
+            self._R = None     # a palm frame seen again starts afresh, not blended with an old one
             j = np.asarray(joints, dtype=float)
             w = j[self._idx[2]]
             h = j[self._idx[3]] if self._idx[3] >= 0 else np.full(3, np.nan)

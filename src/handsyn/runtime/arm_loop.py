@@ -29,23 +29,26 @@ import numpy as np  # noqa: E402
 from handsyn.body.pose import POSE_JOINTS, pose_landmarks_to_joints, resolve_pose_model  # noqa: E402
 from handsyn.body.recording import draw_skeleton, read_recording, skeleton_in_robot_frame  # noqa: E402
 from handsyn.body.skeletons import KINECT_V1_JOINTS  # noqa: E402
-from handsyn.capture import HandLandmarkDetector, HandObservation, iter_frames, source_fps  # noqa: E402
+from handsyn.capture import HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps  # noqa: E402
 from handsyn.capture.quiet import native_stderr_silenced  # noqa: E402
 from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand import HandAngles  # noqa: E402
 from handsyn.link import JointStateRecorder  # noqa: E402
 from handsyn.robots import SafetyFilter, make_mapping, resolve_mapping  # noqa: E402
-from handsyn.robots.arm_hand import ArmHandModel, ArmHandSpec, load_arm_hand  # noqa: E402
-from handsyn.robots.arm_qp import ArmPoseIK  # noqa: E402
+from handsyn.robots.arm_hand import ArmHandModel  # noqa: E402
+from handsyn.robots.arm_hand_spec import ArmHandSpec, load_arm_hand  # noqa: E402
+from handsyn.robots.arm_qp import ArmPoseIK, rotation_error  # noqa: E402
 from handsyn.robots.arm_teleop import ArmTarget, ArmTargets, arm_joint_names, hand_palm_frame  # noqa: E402
 from handsyn.synergies import PostureCoder, default_reconstructor  # noqa: E402
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand  # noqa: E402
 
 __all__ = ["ArmLoopConfig", "ArmHandController", "ArmFrame", "ArmMeter", "ArmPoseDetector", "ArmRenderer",
-           "run_arm_loop", "SKELETON_SUFFIXES", "is_skeleton_file"]
+           "run_arm_loop", "SKELETON_SUFFIXES", "is_skeleton_file", "body_fits_hands"]
 
 SKELETON_SUFFIXES = (".txt", ".npz")
-MIN_VISIBILITY = 0.5          # MediaPipe Pose landmark visibility below which a shoulder/elbow/wrist is not seen
+MIN_VISIBILITY = 0.3          # MediaPipe Pose visibility below which a shoulder or wrist is not seen (an arm held
+                              # toward the camera scores 0.4-0.5 on samples_gesture_test_video; 0.1-0.2 when down)
+HAND_MATCH = 0.15             # a hand is the arm's when its wrist is this close to the Pose wrist (image widths)
 _POSE_ARM = {"right": (12, 14, 16), "left": (11, 13, 15)}   # MediaPipe Pose: shoulder, elbow, wrist
 
 
@@ -109,11 +112,16 @@ class ArmHandController:
         Hold time after the person (or the hand) is lost, s, before the safe posture.
     side : {"right", "left"}, optional
         The person's driving arm.
+    acquire_frames : int
+        Frames in a row the arm must be seen before the robot follows it (a person appearing for a frame or two
+        is a detector's ghost more often than a person: MediaPipe Pose on human_hand_video.mp4, a hand filling
+        the picture, finds 'shoulders' in 10 scattered frames).
     """
 
     def __init__(self, spec: ArmHandSpec | str, joint_names: tuple[str, ...] = KINECT_V1_JOINTS,
                  mapping: str = "default", synergies: bool = True, hold_s: float = 0.5, side: str | None = None,
-                 arm_mjcf: str | None = None, hand_mjcf: str | None = None, jit: bool | None = None) -> None:
+                 arm_mjcf: str | None = None, hand_mjcf: str | None = None, jit: bool | None = None,
+                 acquire_frames: int = 5) -> None:
         self.spec = load_arm_hand(spec) if isinstance(spec, str) else spec
         self.model = ArmHandModel(self.spec, arm_mjcf, hand_mjcf)
         self.targets = ArmTargets(self.model, joint_names, side=side)
@@ -131,6 +139,8 @@ class ArmHandController:
         self.since_hand = math.inf
         self.tracked_s = 0.0           # time since the person was (re)found
         self.hand_errors = 0
+        self.acquire_frames = int(acquire_frames)
+        self._seen_run = 0
 
     @property
     def command(self) -> np.ndarray:
@@ -160,7 +170,11 @@ class ArmHandController:
         palm = None
         if hand is not None and hand.world_landmarks is not None:
             palm = hand_palm_frame(hand.world_landmarks, self.model.side_landmark)
-        arm_target = self.targets.update(joints, dt_ok, palm) if joints is not None else None
+        seen = joints is not None and self.targets.person_arm(joints) is not None
+        self._seen_run = self._seen_run + 1 if seen else 0
+        arm_target = None
+        if self._seen_run >= self.acquire_frames:
+            arm_target = self.targets.update(joints, dt_ok, palm)
         pos_err = ori_err = math.nan
         at_pos = at_vel = False
         if arm_target is not None:
@@ -195,7 +209,6 @@ class ArmHandController:
             p, R = self.model.palm_pose(cmd)
             pos_err = float(np.linalg.norm(arm_target.position - p))
             if arm_target.frame is not None:
-                from handsyn.robots.arm_qp import rotation_error
                 ori_err = float(np.degrees(np.linalg.norm(rotation_error(arm_target.frame, R))))
             elif arm_target.axis is not None:
                 ori_err = float(np.degrees(np.arccos(np.clip(R[:, 1] @ arm_target.axis, -1.0, 1.0))))
@@ -268,8 +281,9 @@ class ArmMeter:
 
 class ArmPoseDetector:
     """MediaPipe Pose Landmarker (VIDEO mode) keeping what :class:`handsyn.body.pose.PoseTracker` drops: per
-    landmark visibility and the image position. An arm whose shoulder, elbow or wrist is less visible than
-    :data:`MIN_VISIBILITY` is not seen (its joints NaN): MediaPipe still guesses landmarks outside the frame."""
+    landmark visibility and the image position. An arm whose shoulder or wrist is less visible than
+    :data:`MIN_VISIBILITY` is not seen (its joints NaN): MediaPipe still guesses landmarks outside the frame (the
+    elbow of an arm pointing at the camera is hidden behind the hand, so it is not asked for)."""
 
     def __init__(self, model_path: str | os.PathLike[str] | None = None, min_confidence: float = 0.5) -> None:
         from mediapipe.tasks.python import BaseOptions, vision
@@ -299,7 +313,7 @@ class ArmPoseDetector:
                         for p in res.pose_landmarks[0]])
         joints = pose_landmarks_to_joints(w)
         for side, idx in _POSE_ARM.items():
-            if np.any(img[list(idx), 3] < MIN_VISIBILITY):
+            if np.any(img[[idx[0], idx[2]], 3] < MIN_VISIBILITY):
                 for name in arm_joint_names(side)[1:]:
                     joints[POSE_JOINTS.index(name)] = np.nan
         return joints, img
@@ -318,7 +332,16 @@ def _nearest_hand(hands: list[HandObservation], img: np.ndarray | None, side: st
     wrist = img[_POSE_ARM[side][2], :2]
     d = [float(np.linalg.norm(h.landmarks[0, :2] - wrist)) for h in hands]
     k = int(np.argmin(d))
-    return hands[k] if d[k] < 0.15 else None
+    return hands[k] if d[k] < HAND_MATCH else None
+
+
+def body_fits_hands(hands: list[HandObservation], img: np.ndarray) -> bool:
+    """Whether a pose is a person's: False when hands were found and none lies at either Pose wrist (MediaPipe Pose
+    then took a hand filling the picture for a whole body: human_hand_video.mp4, no shoulder in view)."""
+    if not hands:
+        return True
+    wrists = img[[_POSE_ARM["right"][2], _POSE_ARM["left"][2]], :2]
+    return any(float(np.linalg.norm(h.landmarks[0, :2] - w)) < HAND_MATCH for h in hands for w in wrists)
 
 
 class ArmRenderer:
@@ -377,7 +400,7 @@ def _draw_pose_arm(rgb: np.ndarray, img: np.ndarray | None, side: str) -> np.nda
     pts = [(int(img[i, 0] * w), int(img[i, 1] * h)) for i in (11, 12)]
     cv2.line(out, pts[0], pts[1], (90, 200, 255), 3, cv2.LINE_AA)
     for s, idx in _POSE_ARM.items():
-        if np.any(img[list(idx), 3] < MIN_VISIBILITY):
+        if np.any(img[[idx[0], idx[2]], 3] < MIN_VISIBILITY):
             continue
         p = [(int(img[i, 0] * w), int(img[i, 1] * h)) for i in idx]
         col = (60, 220, 80) if s == side else (90, 200, 255)
@@ -409,6 +432,9 @@ def _video_inputs(cfg: ArmLoopConfig, side: str, counts: dict[str, int]) -> Iter
                 hands = det.detect(f.rgb, timestamp_ms=f.timestamp_ms, frame=f.index, source=f.source)
                 joints, img = got if got is not None else (None, None)
                 counts["pose_found"] += got is not None
+                if img is not None and not body_fits_hands(hands, img):
+                    counts["pose_rejected"] += 1
+                    joints = img = None
                 hand = _nearest_hand(hands, img, side) if joints is not None else None
                 t = f.timestamp_ms / 1000.0 if np.isfinite(f.timestamp_ms) else k / 30.0
 
@@ -458,7 +484,7 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
     spec = load_arm_hand(cfg.robot)
     skeleton = is_skeleton_file(cfg.source)
     side = cfg.side or spec.hand.handedness or "right"
-    counts = {"pose_found": 0}
+    counts = {"pose_found": 0, "pose_rejected": 0}
     if skeleton:
         names, inputs = _skeleton_inputs(cfg)
     else:
@@ -532,9 +558,11 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
         "control_ms": {"median": float(np.median(step_s) * 1e3), "p99": float(np.percentile(step_s, 99) * 1e3)},
         "scale": ctrl.targets.scale, "robot_reach_m": ctrl.model.reach, "hand_errors": ctrl.hand_errors,
         "recorded": recorder.count if recorder is not None else 0, "joints": list(spec.robot.joints),
+        "settle_s": cfg.settle_s,
     })
     if not skeleton:
         report["pose_found"] = counts["pose_found"]
+        report["pose_rejected"] = counts["pose_rejected"]
     for what in ("record", "render", "snapshot"):
         if getattr(cfg, what):
             report[what] = str(getattr(cfg, what))
@@ -545,7 +573,6 @@ def _middle(cfg: ArmLoopConfig, skeleton: bool) -> int:
     if skeleton:
         n = len(read_recording(str(cfg.source), fps=cfg.skeleton_fps).times)
     else:
-        from handsyn.capture import frame_count
         n = frame_count(cfg.source) or 1
     if cfg.max_frames:
         n = min(n, cfg.max_frames)

@@ -1,0 +1,57 @@
+"""``handsyn run --robot ARM_HAND_ROBOT``: a person's arm and hand drive an arm + hand robot (the arm loop)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from handsyn.errors import InputError
+from handsyn.runtime.arm_loop import ArmLoopConfig, is_skeleton_file, run_arm_loop
+
+__all__ = ["run_arm_robot", "arm_report_lines"]
+
+
+def _fmt(stats: dict[str, float] | None, unit: str) -> str:
+    return "-" if not stats else f"median {stats['median']:.1f} {unit}, p95 {stats['p95']:.1f} {unit} (n {stats['n']})"
+
+
+def arm_report_lines(r: dict[str, Any]) -> list[str]:
+    """The printed report of an arm run."""
+    lines = [
+        f"robot {r['robot']} (arm {r['arm']}, hand {r['hand']}, {r['mapping']} mapping, the person's {r['side']} arm): "
+        f"{r['frames']} frames, {r['frames_with_person']} with the arm seen, {r['frames_with_hand']} with its hand; "
+        f"{r['fps']:.1f} fps (control {r['control_ms']['median']:.2f} ms median per frame)",
+        f"palm vs the scaled target: {_fmt(r['palm_error_mm'], 'mm')}; after {r.get('settle_s', 1.0):g} s of "
+        f"tracking: {_fmt(r['palm_error_mm_settled'], 'mm')}",
+        f"palm orientation: {_fmt(r['orientation_error_deg'], 'deg')}; settled: "
+        f"{_fmt(r['orientation_error_deg_settled'], 'deg')}",
+        f"frames at a joint limit {100 * r['at_position_limit']:.1f} %, at a velocity limit "
+        f"{100 * r['at_velocity_limit']:.1f} %; targets beyond reach {100 * r['target_beyond_reach']:.1f} %, lifted "
+        f"to the minimum height {100 * r['target_lifted_to_min_height']:.1f} % (best effort within the limits)",
+        f"commands outside the joint limits {r['violations']['position']}, over a velocity limit "
+        f"{r['violations']['velocity']}; safety filter: {r['safety']}",
+    ]
+    for what in ("record", "render", "snapshot"):
+        if r.get(what):
+            lines.append(f"wrote {r[what]}")
+    return lines
+
+
+def run_arm_robot(args: argparse.Namespace, source: str | int) -> int:
+    """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them)."""
+    for flag, given in (("--link", args.link), ("--urdf", args.urdf)):
+        if given:
+            raise InputError(f"{flag} is not available with an arm + hand robot ({args.robot}) yet")
+    if is_skeleton_file(source) and args.model:
+        raise InputError("--model (the hand landmarker) does not apply to a skeleton recording")
+    mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
+    cfg = ArmLoopConfig(source=source, robot=args.robot, mapping=mapping, record=args.record, render=args.render,
+                        snapshot=args.snapshot, max_frames=args.max_frames, synergies=not args.no_synergies,
+                        arm_mjcf=args.mjcf, model_path=args.model)
+    report = run_arm_loop(cfg)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print("\n".join(arm_report_lines(report)), file=sys.stdout)
+    return 0

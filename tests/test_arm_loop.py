@@ -1,0 +1,123 @@
+"""The arm loop: a person's arm (a skeleton recording, or MediaPipe Pose + Hands on a video) drives an arm + hand
+robot; every command within the joint and velocity limits; a lost person -> hold, then the safe posture; bad input
+is one ``handsyn: error:`` line."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from conftest import FIXTURES, one_error_line, shared_path
+
+from handsyn.body.skeletons import KINECT_V1_JOINTS, SkeletonSet, write_skeleton_npz
+from handsyn.cli.main import main
+from handsyn.link import read_joint_states
+from handsyn.robots import MODELS_ENV
+from handsyn.runtime.arm_loop import ArmHandController, ArmLoopConfig, ArmMeter, run_arm_loop
+from handsyn.viz import VideoWriter
+
+ARM6_MITRA = FIXTURES / "robots" / "arm6" / "arm6_mitra.yaml"
+MSR = ("kinect_skeletons", "MSRAction3D", "real_world_coordinates")
+
+
+def _standing(n: int, raise_arm: bool = True) -> np.ndarray:
+    """n Kinect frames of a person (x to their right, y up, z away) raising the right arm from down to forward."""
+    j = np.zeros((n, 20, 3))
+    base = {"hip_center": (0, 0.9, 2.5), "spine": (0, 1.1, 2.5), "shoulder_center": (0, 1.4, 2.5),
+            "head": (0, 1.6, 2.5), "left_shoulder": (-0.2, 1.4, 2.5), "right_shoulder": (0.2, 1.4, 2.5),
+            "left_elbow": (-0.2, 1.1, 2.5), "left_wrist": (-0.2, 0.85, 2.5), "left_hand": (-0.2, 0.8, 2.5),
+            "left_hip": (-0.1, 0.9, 2.5), "right_hip": (0.1, 0.9, 2.5), "left_foot": (-0.1, 0, 2.5),
+            "right_foot": (0.1, 0, 2.5)}
+    for k, v in base.items():
+        j[:, KINECT_V1_JOINTS.index(k)] = v
+    s = np.array(base["right_shoulder"])
+    for t in range(n):
+        a = (np.pi / 2) * min(1.0, t / max(n // 2, 1)) if raise_arm else 0.0   # 0: down, pi/2: toward the camera
+        d = np.array([0, -np.cos(a), -np.sin(a)])
+        j[t, KINECT_V1_JOINTS.index("right_elbow")] = s + 0.3 * d
+        j[t, KINECT_V1_JOINTS.index("right_wrist")] = s + 0.55 * d
+        j[t, KINECT_V1_JOINTS.index("right_hand")] = s + 0.62 * d
+    return j
+
+
+def test_lost_person_holds_then_goes_to_the_safe_posture_without_a_jump():
+    c = ArmHandController(str(ARM6_MITRA), KINECT_V1_JOINTS, hold_s=0.5)
+    m = ArmMeter(c)
+    dt = 1 / 30
+    for j in _standing(60):
+        f = c.step(j, None, dt)
+        m.add(f, dt)
+    tracked = f.command.copy()
+    assert f.person and f.position_error < 0.02        # the arm held out forward is reached
+    held = [c.step(None, None, dt).command for _ in range(10)]   # 0.33 s: holds
+    assert all(np.allclose(h[:6], tracked[:6]) for h in held)
+    spec = c.spec.robot
+    prev = held[-1]
+    for _ in range(150):                                 # then to the safe posture, within the velocity limits
+        f = c.step(None, None, dt)
+        m.add(f, dt)
+        assert np.all(np.abs(f.command - prev) <= spec.velocity * dt + 1e-9)
+        prev = f.command
+    assert np.allclose(f.command, spec.safe, atol=1e-6)
+    assert m.violations == {"position": 0, "velocity": 0}
+    # found again: the arm moves back from the safe posture, still within the velocity limits
+    for j in _standing(40)[-10:]:
+        f = c.step(j, None, dt)
+        assert np.all(np.abs(f.command - prev) <= spec.velocity * dt + 1e-9)
+        prev = f.command
+
+
+def test_a_ghost_of_a_frame_or_two_is_not_followed():
+    c = ArmHandController(str(ARM6_MITRA), KINECT_V1_JOINTS)
+    j = _standing(1)[0]
+    for _ in range(4):
+        assert not c.step(j, None, 1 / 30).person
+        assert not c.step(None, None, 1 / 30).person
+    assert np.allclose(c.command, c.spec.robot.safe)
+
+
+def _run_cli(capsys, *args: str) -> int:
+    return main(["run", *args])
+
+
+def test_a_skeleton_without_arms_is_one_error_line(tmp_path, capsys):
+    keep = [n for n in KINECT_V1_JOINTS if not n.startswith(("right_elbow", "right_wrist", "right_hand"))]
+    seq = _standing(20)[:, [KINECT_V1_JOINTS.index(n) for n in keep]]
+    p = write_skeleton_npz(tmp_path / "noarms.npz", SkeletonSet([seq], tuple(keep), ids=np.array(["a"])))
+    assert _run_cli(capsys, "--source", str(p), "--robot", str(ARM6_MITRA)) == 2
+    assert "no right arm to follow" in one_error_line(capsys)
+
+
+def test_a_skeleton_recording_drives_the_arm_with_every_command_in_limits(tmp_path):
+    seq = _standing(90)
+    p = write_skeleton_npz(tmp_path / "raise.npz", SkeletonSet([seq], KINECT_V1_JOINTS, ids=np.array(["a"])))
+    r = run_arm_loop(ArmLoopConfig(source=str(p), robot=str(ARM6_MITRA), record=tmp_path / "arm.mcap"))
+    assert r["frames"] == r["frames_with_person"] + 4 == 90      # the first 4 frames acquire the person
+    assert r["violations"] == {"position": 0, "velocity": 0}
+    assert r["palm_error_mm_settled"]["median"] < 20
+    assert r["orientation_error_deg_settled"]["median"] < 10  # the finger axis follows the forearm
+    msgs = read_joint_states(tmp_path / "arm.mcap")
+    assert len(msgs) == 90 and msgs[0]["name"] == list(r["joints"]) and len(r["joints"]) == 11
+
+
+def test_a_video_with_no_person_is_one_error_line(tmp_path, capsys):
+    video = tmp_path / "empty.mp4"
+    with VideoWriter(video, fps=10) as w:
+        for k in range(8):
+            w.write(np.full((240, 320, 3), 40 + k, np.uint8))
+    assert _run_cli(capsys, "--source", str(video), "--robot", str(ARM6_MITRA)) == 2
+    assert "no person (MediaPipe Pose) with a visible right arm in any of the 8 frame(s)" in one_error_line(capsys)
+
+
+@pytest.mark.slow
+def test_msr_high_arm_wave_on_the_iiwa_with_mitra(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(MODELS_ENV, os.pathsep.join([str(shared_path("robot_hands")), str(shared_path("robot_arms"))]))
+    src = shared_path(*MSR, "a01_s01_e01_skeleton3D.txt")
+    out = tmp_path / "arm.mcap"
+    assert main(["run", "--source", str(src), "--robot", "iiwa_mitra", "--record", str(out),
+                 "--render", str(tmp_path / "arm.mp4"), "--max-frames", "12"]) == 0
+    text = capsys.readouterr().out
+    assert "commands outside the joint limits 0, over a velocity limit 0" in text
+    msgs = read_joint_states(out)
+    assert len(msgs) == 12 and len(msgs[0]["name"]) == 12 and msgs[0]["name"][:2] == ["joint1", "joint2"]
+    assert (tmp_path / "arm.mp4").stat().st_size > 10_000
