@@ -121,3 +121,25 @@ def test_msr_high_arm_wave_on_the_iiwa_with_mitra(tmp_path, monkeypatch, capsys)
     msgs = read_joint_states(out)
     assert len(msgs) == 12 and len(msgs[0]["name"]) == 12 and msgs[0]["name"][:2] == ["joint1", "joint2"]
     assert (tmp_path / "arm.mp4").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_a_hand_filling_the_picture_is_no_person(capsys):
+    """human_hand_video.mp4 shows a hand and forearm, no shoulder: MediaPipe Pose still finds a 'body' in the hand
+    (shoulders 0.1-0.7 hand lengths apart); the loop refuses it and says so."""
+    src = shared_path("hand_media", "human_hand_video.mp4")
+    assert main(["run", "--source", str(src), "--robot", str(ARM6_MITRA), "--max-frames", "25"]) == 2
+    assert "no person (MediaPipe Pose) with a visible right arm in any of the 25 frame(s)" in one_error_line(capsys)
+
+
+@pytest.mark.slow
+def test_a_person_on_video_drives_arm_and_hand(tmp_path):
+    src = shared_path("hand_media", "samples_gesture_test_video.mp4")
+    r = run_arm_loop(ArmLoopConfig(source=str(src), robot=str(ARM6_MITRA), max_frames=70,
+                                   record=tmp_path / "arm.mcap"))
+    assert r["frames_with_person"] >= 25 and r["frames_with_hand"] >= 25   # the thumb-up arm from about frame 30
+    assert r["violations"] == {"position": 0, "velocity": 0}
+    assert r["pose_rejected"] == 0
+    msgs = read_joint_states(tmp_path / "arm.mcap")
+    fingers = np.array([m["position"][6:] for m in msgs])
+    assert np.ptp(fingers, axis=0).max() > 0.3      # the hand's joints were retargeted, not held open

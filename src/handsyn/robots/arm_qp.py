@@ -91,7 +91,7 @@ class ArmPoseIK:
     """
 
     def __init__(self, model: ArmHandModel, substeps: int = 3, closing: float = 0.6, orientation_weight: float = 0.15,
-                 posture_weight: float = 1e-3, posture_gain: float = 1.0, max_speed: float = 1.5,
+                 posture_weight: float = 1e-3, posture_gain: float = 1.0, max_speed: float = 3.0,
                  max_rotation: float = 4.0, nu: float = 2.0) -> None:
         if not (isinstance(substeps, int) and 1 <= substeps <= 50):
             raise InputError(f"substeps must be a whole number in 1-50, got {substeps!r}")

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -48,7 +48,9 @@ __all__ = ["ArmLoopConfig", "ArmHandController", "ArmFrame", "ArmMeter", "ArmPos
 SKELETON_SUFFIXES = (".txt", ".npz")
 MIN_VISIBILITY = 0.3          # MediaPipe Pose visibility below which a shoulder or wrist is not seen (an arm held
                               # toward the camera scores 0.4-0.5 on samples_gesture_test_video; 0.1-0.2 when down)
-HAND_MATCH = 0.15             # a hand is the arm's when its wrist is this close to the Pose wrist (image widths)
+HAND_MATCH = 3.0              # a hand is the arm's when its wrist is within this many hand lengths of the Pose
+                              # wrist (samples_gesture_test_video: 0.3-2.2, 5th-95th percentile)
+MIN_SHOULDERS_PER_HAND = 1.5  # see body_fits_hands
 _POSE_ARM = {"right": (12, 14, 16), "left": (11, 13, 15)}   # MediaPipe Pose: shoulder, elbow, wrist
 
 
@@ -78,7 +80,7 @@ class ArmLoopConfig:
     pose_model: str | None = None   # MediaPipe pose landmarker
     skeleton_fps: float = 30.0      # skeleton-npz frame rate
     settle_s: float = 1.0           # tracking errors are also reported from this long after the person is found
-    extra: dict[str, Any] = field(default_factory=dict)
+    keep_errors: bool = False       # report["errors"]: the per-frame errors (to pool them over recordings)
 
 
 @dataclass(frozen=True)
@@ -322,26 +324,43 @@ class ArmPoseDetector:
         self._lm.close()
 
 
-def _nearest_hand(hands: list[HandObservation], img: np.ndarray | None, side: str) -> HandObservation | None:
-    """The detected hand nearest the driving arm's wrist in the image (handedness only when no pose)."""
+def _image_xy(points: np.ndarray, aspect: float) -> np.ndarray:
+    """Normalised image points (..., >=2) -> (..., 2) in units of the image height (x scaled by width / height)."""
+    return np.asarray(points)[..., :2] * np.array([aspect, 1.0])
+
+
+def _hand_size(h: HandObservation, aspect: float) -> float:
+    """Wrist -> middle knuckle in the image, image heights."""
+    xy = _image_xy(h.landmarks[[0, 9]], aspect)
+    return float(np.linalg.norm(xy[1] - xy[0]))
+
+
+def _nearest_hand(hands: list[HandObservation], img: np.ndarray | None, side: str,
+                  aspect: float = 1.0) -> HandObservation | None:
+    """The detected hand nearest the driving arm's wrist in the image, if within :data:`HAND_MATCH` of its own
+    size (its handedness alone when there is no pose)."""
     if not hands:
         return None
     if img is None:
         own = [h for h in hands if h.handedness.lower() == side]
         return own[0] if own else None
-    wrist = img[_POSE_ARM[side][2], :2]
-    d = [float(np.linalg.norm(h.landmarks[0, :2] - wrist)) for h in hands]
+    wrist = _image_xy(img[_POSE_ARM[side][2]], aspect)
+    d = [float(np.linalg.norm(_image_xy(h.landmarks[0], aspect) - wrist)) / max(_hand_size(h, aspect), 1e-6)
+         for h in hands]
     k = int(np.argmin(d))
     return hands[k] if d[k] < HAND_MATCH else None
 
 
-def body_fits_hands(hands: list[HandObservation], img: np.ndarray) -> bool:
-    """Whether a pose is a person's: False when hands were found and none lies at either Pose wrist (MediaPipe Pose
-    then took a hand filling the picture for a whole body: human_hand_video.mp4, no shoulder in view)."""
+def body_fits_hands(hands: list[HandObservation], img: np.ndarray, aspect: float = 1.0) -> bool:
+    """Whether a pose is a person's: False when its shoulders are closer together in the picture than
+    :data:`MIN_SHOULDERS_PER_HAND` times the length of the largest hand found (MediaPipe Pose then took a hand
+    filling the picture for a whole body: on human_hand_video.mp4, no shoulder in view, the 'shoulders' are
+    0.1-0.7 hand lengths apart; on samples_gesture_test_video.mp4 a real person's are 3-10, 5th-95th percentile)."""
     if not hands:
         return True
-    wrists = img[[_POSE_ARM["right"][2], _POSE_ARM["left"][2]], :2]
-    return any(float(np.linalg.norm(h.landmarks[0, :2] - w)) < HAND_MATCH for h in hands for w in wrists)
+    xy = _image_xy(img[[11, 12]], aspect)
+    width = float(np.linalg.norm(xy[0] - xy[1]))
+    return width >= MIN_SHOULDERS_PER_HAND * max(_hand_size(h, aspect) for h in hands)
 
 
 class ArmRenderer:
@@ -432,10 +451,11 @@ def _video_inputs(cfg: ArmLoopConfig, side: str, counts: dict[str, int]) -> Iter
                 hands = det.detect(f.rgb, timestamp_ms=f.timestamp_ms, frame=f.index, source=f.source)
                 joints, img = got if got is not None else (None, None)
                 counts["pose_found"] += got is not None
-                if img is not None and not body_fits_hands(hands, img):
+                aspect = f.rgb.shape[1] / f.rgb.shape[0]
+                if img is not None and not body_fits_hands(hands, img, aspect):
                     counts["pose_rejected"] += 1
                     joints = img = None
-                hand = _nearest_hand(hands, img, side) if joints is not None else None
+                hand = _nearest_hand(hands, img, side, aspect) if joints is not None else None
                 t = f.timestamp_ms / 1000.0 if np.isfinite(f.timestamp_ms) else k / 30.0
 
                 def picture(rgb: np.ndarray = f.rgb, img: np.ndarray | None = img,
@@ -560,6 +580,9 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
         "recorded": recorder.count if recorder is not None else 0, "joints": list(spec.robot.joints),
         "settle_s": cfg.settle_s,
     })
+    if cfg.keep_errors:
+        report["errors"] = {"palm_m": meter.pos, "orientation_deg": meter.ori, "palm_m_settled": meter.pos_settled,
+                            "orientation_deg_settled": meter.ori_settled}
     if not skeleton:
         report["pose_found"] = counts["pose_found"]
         report["pose_rejected"] = counts["pose_rejected"]
