@@ -143,3 +143,57 @@ def test_a_person_on_video_drives_arm_and_hand(tmp_path):
     msgs = read_joint_states(tmp_path / "arm.mcap")
     fingers = np.array([m["position"][6:] for m in msgs])
     assert np.ptp(fingers, axis=0).max() > 0.3      # the hand's joints were retargeted, not held open
+
+
+def _both_arms(n: int) -> np.ndarray:
+    """n Kinect frames: the right arm raised forward as in _standing, the left arm raised out to the side."""
+    j = _standing(n)
+    s = j[0, KINECT_V1_JOINTS.index("left_shoulder")]
+    for t in range(n):
+        a = (np.pi / 2) * min(1.0, t / max(n // 2, 1))
+        d = np.array([-np.sin(a), -np.cos(a), 0])     # the person's left is -x in the Kinect frame
+        j[t, KINECT_V1_JOINTS.index("left_elbow")] = s + 0.3 * d
+        j[t, KINECT_V1_JOINTS.index("left_wrist")] = s + 0.55 * d
+        j[t, KINECT_V1_JOINTS.index("left_hand")] = s + 0.62 * d
+    return j
+
+
+def test_both_arms_drive_the_dual_arm_robot_with_two_hands(tmp_path):
+    c = ArmHandController("dual_iiwa_mitra", KINECT_V1_JOINTS)
+    assert c.sides == ("left", "right")
+    spec = c.spec.robot
+    assert spec.n_joints == 24 and spec.joints[14] == "left/thumb" and spec.joints[19] == "right/thumb"
+    m = ArmMeter(c)
+    for j in _both_arms(90):
+        f = c.step(j, None, 1 / 30)
+        m.add(f, 1 / 30)
+    left, right = f.sides
+    assert left.person and right.person
+    assert left.position_error < 0.02 and right.position_error < 0.02
+    # each robot arm went its own person's arm's way: the left out to the left (+y), the right forward (+x)
+    lm, rm = c.channels[0].model, c.channels[1].model
+    pl, _ = lm.palm_pose(f.command)
+    pr, _ = rm.palm_pose(f.command)
+    assert pl[1] - lm.shoulder[1] > 0.35 and abs(pl[0] - lm.shoulder[0]) < 0.15
+    assert pr[0] - rm.shoulder[0] > 0.35 and abs(pr[1] - rm.shoulder[1]) < 0.15
+    assert m.violations == {"position": 0, "velocity": 0}
+    # the person's left arm lost: the left robot arm holds then goes to its safe posture, the right one follows on
+    arm = spec.safe[:7]
+    for _ in range(60):
+        j = _both_arms(90)[-1].copy()
+        j[KINECT_V1_JOINTS.index("left_wrist")] = np.nan
+        f = c.step(j, None, 1 / 30)
+    assert np.allclose(f.command[:7], arm, atol=1e-6) and f.sides[1].person and not f.sides[0].person
+
+
+def test_the_mirrored_hand_is_the_right_hand_mirrored():
+    from handsyn.robots import RobotKinematics, load_robot
+
+    right, left = load_robot("mitra"), load_robot("mitra_left")
+    assert left.handedness == "left" and left.joints == right.joints
+    kr, kl = RobotKinematics(right), RobotKinematics(left)
+    for cmd in (right.neutral, right.upper, (right.lower + right.upper) / 2):
+        kr.set_command(cmd)
+        kl.set_command(cmd)
+        # every body of the left hand is its right twin reflected across x = 0
+        np.testing.assert_allclose(kl.data.xpos * np.array([-1, 1, 1]), kr.data.xpos, atol=1e-9)

@@ -15,16 +15,16 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from handsyn.errors import InputError, excerpt  # noqa: E402
-from handsyn.robots.arm_hand_spec import HAND_PREFIX, ArmHandSpec  # noqa: E402
+from handsyn.robots.arm_hand_spec import ArmHandSpec, DualArmHandSpec  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
 from handsyn.robots.spec import resolve_mjcf  # noqa: E402
 
-__all__ = ["ArmHandModel", "compose_model"]
+__all__ = ["ArmHandModel", "compose_model", "side_models"]
 
 
-def compose_model(spec: ArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = None,
+def compose_model(spec: ArmHandSpec | DualArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = None,
                   hand_mjcf: str | os.PathLike[str] | None = None) -> mujoco.MjModel:
-    """The arm's MJCF with the hand's root body attached at the flange site (``MjSpec.attach``), compiled.
+    """The arm's MJCF with each hand's root body attached at its flange site (``MjSpec.attach``), compiled.
 
     Raises
     ------
@@ -32,23 +32,53 @@ def compose_model(spec: ArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = N
         A model that is missing or does not load, or a hand that does not fit the arm's mount: no such site in the
         arm, no such root body in the hand, a hand with no body, names that clash.
     """
+    sides = list(spec.sides.values()) if isinstance(spec, DualArmHandSpec) else [spec]
     arm_path = resolve_mjcf(spec.arm, arm_mjcf if arm_mjcf is not None else spec.arm_mjcf)
-    hand_path = resolve_mjcf(spec.hand, hand_mjcf)
     try:
         arm_ms = mujoco.MjSpec.from_file(str(arm_path))
+    except ValueError as exc:
+        raise InputError(f"robot {spec.name!r}: MuJoCo cannot load {arm_path.name}: {exc}") from None
+    roots = list(arm_ms.worldbody.bodies)
+    for side in sides:
+        _attach(arm_ms, side, arm_path.name, hand_mjcf if len(sides) == 1 else None)
+    base = sides[0].base if len(sides) == 1 else np.zeros(3)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for b in roots:
+                b.pos = np.asarray(b.pos) + base
+            if base[2] > 0.01:   # the pedestal the arm stands on (drawn only: no contact)
+                arm_ms.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.12, base[2] / 2, 0],
+                                          pos=[base[0], base[1], base[2] / 2], contype=0, conaffinity=0,
+                                          rgba=[0.3, 0.3, 0.33, 1])
+            for b in arm_ms.bodies[1:]:
+                b.gravcomp = 1.0   # the real arm's controller carries its weight (the render is kinematic anyway)
+            model = arm_ms.compile()
+    except ValueError as exc:
+        raise InputError(f"{spec.source}: the hand(s) do not fit the arm {spec.arm.name!r}: MuJoCo cannot compose "
+                         f"them ({exc})") from None
+    return model
+
+
+def _attach(arm_ms: mujoco.MjSpec, spec: ArmHandSpec, arm_file: str,
+            hand_mjcf: str | os.PathLike[str] | None) -> None:
+    """Attach ``spec.hand``'s root body at ``spec.end_effector`` of ``arm_ms`` (names prefixed ``spec.prefix``)."""
+    hand_path = resolve_mjcf(spec.hand, hand_mjcf)
+    try:
         hand_ms = mujoco.MjSpec.from_file(str(hand_path))
     except ValueError as exc:
-        raise InputError(f"robot {spec.name!r}: MuJoCo cannot load {arm_path.name} or {hand_path.name}: {exc}") from None
+        raise InputError(f"robot {spec.name!r}: MuJoCo cannot load {hand_path.name}: {exc}") from None
+    arm_name = spec.arm.name
     sites = [s.name for s in arm_ms.sites]
-    site = arm_ms.site(spec.end_effector) if spec.end_effector in sites else None
-    if site is None:
-        raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm {spec.arm.name!r}: the "
-                         f"arm model {arm_path.name} has no mount site {spec.end_effector!r} (arm.end_effector); its "
+    if spec.end_effector not in sites:
+        raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm {arm_name!r}: the "
+                         f"arm model {arm_file} has no mount site {spec.end_effector!r} (end_effector); its "
                          f"sites: {', '.join(sites) or 'none'}")
+    site = arm_ms.site(spec.end_effector)
     if spec.shoulder and spec.shoulder not in {b.name for b in arm_ms.bodies}:
-        raise InputError(f"{spec.source}: the arm model {arm_path.name} has no shoulder body {spec.shoulder!r} "
-                         f"(arm.shoulder)")
-    roots = [b for b in hand_ms.worldbody.bodies]
+        raise InputError(f"{spec.source}: the arm model {arm_file} has no shoulder body {spec.shoulder!r} "
+                         f"(shoulder)")
+    roots = list(hand_ms.worldbody.bodies)
     want = spec.mount["body"]
     if want is None:
         if not roots:
@@ -56,8 +86,7 @@ def compose_model(spec: ArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = N
                              f"{hand_path.name} has no body to attach")
         root = roots[0]
     else:
-        names = {b.name for b in hand_ms.bodies}
-        if want not in names:
+        if want not in {b.name for b in hand_ms.bodies}:
             raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm's mount: its model "
                              f"{hand_path.name} has no body {want!r} (mount.body); top-level bodies: "
                              f"{', '.join(b.name for b in roots) or 'none'}")
@@ -67,25 +96,14 @@ def compose_model(spec: ArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = N
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            attached = site.attach_body(root, HAND_PREFIX, "")
-            attached.pos = spec.mount["pos"]
-            quat = np.zeros(4)
-            mujoco.mju_euler2Quat(quat, spec.mount["euler"], "xyz")
-            attached.quat = quat
-            for b in arm_ms.worldbody.bodies:
-                if b is not attached:
-                    b.pos = np.asarray(b.pos) + spec.base
-            if spec.base[2] > 0.01:   # the pedestal the arm stands on (drawn only: no contact)
-                arm_ms.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.12, spec.base[2] / 2, 0],
-                                          pos=[spec.base[0], spec.base[1], spec.base[2] / 2], contype=0,
-                                          conaffinity=0, rgba=[0.3, 0.3, 0.33, 1])
-            for b in arm_ms.bodies[1:]:
-                b.gravcomp = 1.0   # the real arm's controller carries its weight (the render is kinematic anyway)
-            model = arm_ms.compile()
+            attached = site.attach_body(root, spec.prefix, "")
     except ValueError as exc:
-        raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm {spec.arm.name!r}: "
-                         f"MuJoCo cannot compose them ({exc})") from None
-    return model
+        raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm {arm_name!r}: "
+                         f"MuJoCo cannot attach it ({exc})") from None
+    attached.pos = spec.mount["pos"]
+    quat = np.zeros(4)
+    mujoco.mju_euler2Quat(quat, spec.mount["euler"], "xyz")
+    attached.quat = quat
 
 
 class ArmHandModel:
@@ -97,6 +115,8 @@ class ArmHandModel:
     spec : ArmHandSpec
     arm_mjcf, hand_mjcf : path, optional
         Explicit MJCF files (else found as each robot's YAML says).
+    model : mujoco.MjModel, optional
+        The composed model, already built (one side of a :class:`DualArmHandSpec`: both sides share it).
 
     Attributes
     ----------
@@ -119,9 +139,9 @@ class ArmHandModel:
     """
 
     def __init__(self, spec: ArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = None,
-                 hand_mjcf: str | os.PathLike[str] | None = None) -> None:
+                 hand_mjcf: str | os.PathLike[str] | None = None, model: mujoco.MjModel | None = None) -> None:
         self.spec = spec
-        self.model = compose_model(spec, arm_mjcf, hand_mjcf)
+        self.model = compose_model(spec, arm_mjcf, hand_mjcf) if model is None else model
         self.kin = RobotKinematics(spec.robot, model=self.model)
         m = self.model
         self.site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, spec.end_effector)
@@ -149,7 +169,7 @@ class ArmHandModel:
         pts = []
         for k in ("wrist", "index", "middle", "side"):
             entry = block[k]
-            bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, HAND_PREFIX + str(entry.get("body")))
+            bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.spec.prefix + str(entry.get("body")))
             if bid < 0:
                 raise InputError(f"{self.spec.hand.source}: mimicry.palm.{k}: the hand model has no body "
                                  f"{excerpt(entry.get('body'))}")
@@ -168,3 +188,12 @@ class ArmHandModel:
         self.kin.set_command(np.asarray(command, dtype=float))
         d = self.kin.data
         return self.palm_point(d), d.site_xmat[self.site].reshape(3, 3) @ self.palm_in_site
+
+
+def side_models(spec: ArmHandSpec | DualArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = None,
+                hand_mjcf: str | os.PathLike[str] | None = None) -> list[ArmHandModel]:
+    """One :class:`ArmHandModel` per arm (two for a dual-arm robot, on one composed model)."""
+    if not isinstance(spec, DualArmHandSpec):
+        return [ArmHandModel(spec, arm_mjcf, hand_mjcf)]
+    model = compose_model(spec, arm_mjcf)
+    return [ArmHandModel(s, model=model) for s in spec.sides.values()]

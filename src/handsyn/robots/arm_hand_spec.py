@@ -29,12 +29,13 @@ import numpy as np
 from handsyn.errors import InputError, excerpt, finite_float
 from handsyn.robots.spec import ROBOTS_ENV, RobotSpec, _read_yaml, load_robot
 
-__all__ = ["ArmHandSpec", "load_arm_hand", "is_arm_robot", "list_arm_hands", "replace_teleop", "HAND_PREFIX",
+__all__ = ["ArmHandSpec", "DualArmHandSpec", "load_arm_hand", "is_arm_robot", "list_arm_hands", "replace_teleop", "HAND_PREFIX",
            "ARM_HANDS_DIR"]
 
 HAND_PREFIX = "hand/"
 ARM_HANDS_DIR = "arm_hands"
-_KEYS = {"name", "description", "arm", "hand", "mount", "teleop", "view"}
+_KEYS = {"name", "description", "arm", "hand", "mount", "teleop", "view", "sides"}
+_SIDE_KEYS = {"joints", "end_effector", "shoulder", "hand", "mount"}
 _ARM_KEYS = {"robot", "end_effector", "shoulder", "mjcf", "base"}
 _MOUNT_KEYS = {"body", "pos", "euler"}
 _TELEOP_DEFAULTS = {"reach_fraction": 0.85, "min_height": 0.15}
@@ -75,6 +76,10 @@ class ArmHandSpec:
     teleop: dict[str, float] = field(default_factory=dict)
     arm_mjcf: str | None = None
     base: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    arm_start: int = 0                 # where the arm's joints start in the composed command
+    hand_start: int | None = None      # where the hand's start (default: after the arm's)
+    prefix: str = HAND_PREFIX          # the hand's names in the composed MJCF
+    side: str | None = None            # a dual-arm robot's side ("left" / "right")
 
     @property
     def n_arm(self) -> int:
@@ -82,11 +87,37 @@ class ArmHandSpec:
 
     @property
     def arm_slice(self) -> slice:
-        return slice(0, self.arm.n_joints)
+        return slice(self.arm_start, self.arm_start + self.arm.n_joints)
 
     @property
     def hand_slice(self) -> slice:
-        return slice(self.arm.n_joints, self.robot.n_joints)
+        start = self.arm_start + self.arm.n_joints if self.hand_start is None else self.hand_start
+        return slice(start, start + self.hand.n_joints)
+
+
+@dataclass(frozen=True)
+class DualArmHandSpec:
+    """Two arms of one robot, each with a hand (``sides:`` in the YAML; ``dual_iiwa_mitra``).
+
+    Attributes
+    ----------
+    name, description, source : str
+    arm : RobotSpec
+        The two-armed robot as loaded (``dual_iiwa``: left j1-j7, right j1-j7).
+    robot : RobotSpec
+        The composed robot: the arms' joints, then the left hand's, then the right hand's (``left/thumb``, ...).
+    sides : dict
+        ``"left"`` / ``"right"`` -> an :class:`ArmHandSpec` of that arm (its joints a block of ``robot``) and hand.
+    arm_mjcf : str or None
+    """
+
+    name: str
+    description: str
+    source: str
+    arm: RobotSpec
+    robot: RobotSpec
+    sides: dict[str, ArmHandSpec]
+    arm_mjcf: str | None = None
 
 
 def _dirs() -> list[Path]:
@@ -135,7 +166,7 @@ def _vec3(raw: Any, where: str, src: Path) -> np.ndarray:
     return out
 
 
-def load_arm_hand(name: str | os.PathLike[str]) -> ArmHandSpec:
+def load_arm_hand(name: str | os.PathLike[str]) -> ArmHandSpec | DualArmHandSpec:
     """Load an arm + hand robot by name (``iiwa_mitra``) or YAML path; checks the arm and hand descriptions.
 
     Raises
@@ -155,9 +186,11 @@ def load_arm_hand(name: str | os.PathLike[str]) -> ArmHandSpec:
     if unknown:
         raise InputError(f"{p}: unknown field(s) {', '.join(sorted(map(str, unknown)))}; expected "
                          f"{', '.join(sorted(_KEYS))}")
-    for key in ("name", "arm", "hand"):
+    for key in ("name", "arm") + (() if "sides" in raw else ("hand",)):
         if key not in raw:
             raise InputError(f"{p}: missing required field {key!r}")
+    if "sides" in raw:
+        return _load_dual(raw, p)
     if not isinstance(raw["name"], str) or not raw["name"]:
         raise InputError(f"{p}: 'name' must be a non-empty string")
     arm_raw = raw["arm"]
@@ -224,3 +257,95 @@ def _combined(name: str, description: str, arm: RobotSpec, hand: RobotSpec, src:
 def replace_teleop(spec: ArmHandSpec, **changes: float) -> ArmHandSpec:
     """A copy of ``spec`` with teleop settings changed (e.g. ``reach_fraction``)."""
     return replace(spec, teleop={**spec.teleop, **changes})
+
+
+def _mount(raw: Any, where: str, p: Path) -> dict[str, Any]:
+    if not isinstance(raw, dict) or set(raw) - _MOUNT_KEYS:
+        raise InputError(f"{p}: '{where}' takes body, pos (m) and euler (rad), got {excerpt(raw)}")
+    if "body" in raw and not isinstance(raw["body"], str):
+        raise InputError(f"{p}: {where}.body must be a body name of the hand's MJCF, got {excerpt(raw['body'])}")
+    return {"body": raw.get("body"), "pos": _vec3(raw.get("pos"), f"{where}.pos", p),
+            "euler": _vec3(raw.get("euler"), f"{where}.euler", p)}
+
+
+def _teleop(raw: Any, p: Path) -> dict[str, float]:
+    teleop = dict(_TELEOP_DEFAULTS)
+    t_raw = raw or {}
+    if not isinstance(t_raw, dict) or set(t_raw) - set(_TELEOP_DEFAULTS):
+        raise InputError(f"{p}: 'teleop' takes {', '.join(_TELEOP_DEFAULTS)}, got {excerpt(t_raw)}")
+    for k, v in t_raw.items():
+        f = finite_float(v)
+        if f is None or not (0 < f <= 2 if k == "reach_fraction" else -5 <= f <= 5):
+            raise InputError(f"{p}: teleop.{k} out of range, got {excerpt(v)}")
+        teleop[k] = f
+    return teleop
+
+
+def _sub_spec(spec: RobotSpec, idx: list[int], name: str) -> RobotSpec:
+    """The robot restricted to the joints ``idx`` (one arm of a two-armed robot)."""
+    return replace(spec, name=name, joints=tuple(spec.joints[i] for i in idx), lower=spec.lower[idx],
+                   upper=spec.upper[idx], velocity=spec.velocity[idx], neutral=spec.neutral[idx],
+                   reference=spec.reference[idx], safe=spec.safe[idx],
+                   actuators=tuple(spec.actuators[i] for i in idx), coupling=())
+
+
+def _load_dual(raw: dict[str, Any], p: Path) -> DualArmHandSpec:
+    arm_raw = raw["arm"]
+    if not isinstance(arm_raw, dict) or "robot" not in arm_raw or set(arm_raw) - {"robot", "mjcf"}:
+        raise InputError(f"{p}: with 'sides', 'arm' is {{robot: TWO_ARMED_ROBOT}} (and optionally mjcf)")
+    sides_raw = raw["sides"]
+    if not isinstance(sides_raw, dict) or set(sides_raw) != {"left", "right"}:
+        raise InputError(f"{p}: 'sides' must hold exactly 'left' and 'right', got {excerpt(sides_raw)}")
+    base = p.parent.parent if p.parent.name == ARM_HANDS_DIR else p.parent
+    arm = load_robot(_beside(str(arm_raw["robot"]), base))
+    teleop = _teleop(raw.get("teleop"), p)
+    hands, idxs, entries = {}, {}, {}
+    for side in ("left", "right"):
+        e = sides_raw[side]
+        if not isinstance(e, dict) or not {"joints", "end_effector", "hand"} <= set(e) or set(e) - _SIDE_KEYS:
+            raise InputError(f"{p}: sides.{side} needs joints, end_effector and hand (and optionally shoulder, "
+                             f"mount), got {excerpt(e)}")
+        js = e["joints"]
+        if isinstance(js, str) and js.endswith("*"):
+            names = [j for j in arm.joints if j.startswith(js[:-1])]
+        elif isinstance(js, list) and all(isinstance(j, str) for j in js):
+            names = list(js)
+        else:
+            raise InputError(f"{p}: sides.{side}.joints must be a list of joint names or 'PREFIX*', got {excerpt(js)}")
+        missing = [j for j in names if j not in arm.joints]
+        if missing or not names:
+            raise InputError(f"{p}: sides.{side}.joints: {arm.name!r} has no joint(s) {', '.join(missing) or '(none given)'}")
+        idx = [arm.index(j) for j in names]
+        if idx != list(range(idx[0], idx[0] + len(idx))):
+            raise InputError(f"{p}: sides.{side}.joints must be one block of {arm.name!r}'s command order")
+        idxs[side], entries[side] = idx, e
+        hands[side] = load_robot(_beside(str(e["hand"]), base))
+    if set(idxs["left"]) & set(idxs["right"]):
+        raise InputError(f"{p}: the two sides share joints")
+    cat = np.concatenate
+    hl, hr = hands["left"], hands["right"]
+    names = arm.joints + tuple(f"left/{j}" for j in hl.joints) + tuple(f"right/{j}" for j in hr.joints)
+    coupling = tuple({"joint": f"{side}/{c['joint']}", "follows": f"{side}/{c['follows']}", "ratio": c["ratio"]}
+                     for side, h in (("left", hl), ("right", hr)) for c in h.coupling)
+    robot = RobotSpec(
+        name=str(raw["name"]), description=str(raw.get("description", "")), joints=names,
+        lower=cat([arm.lower, hl.lower, hr.lower]), upper=cat([arm.upper, hl.upper, hr.upper]),
+        velocity=cat([arm.velocity, hl.velocity, hr.velocity]), neutral=cat([arm.neutral, hl.neutral, hr.neutral]),
+        reference=cat([arm.reference, hl.reference, hr.reference]), safe=cat([arm.safe, hl.safe, hr.safe]),
+        actuators=arm.actuators + tuple(f"left/{a}" for a in hl.actuators) + tuple(f"right/{a}" for a in hr.actuators),
+        coupling=coupling, view=dict(raw.get("view") or arm.view), source=str(p))
+    sides = {}
+    for side in ("left", "right"):
+        e = entries[side]
+        for key in ("end_effector", "shoulder"):
+            if key in e and not isinstance(e[key], str):
+                raise InputError(f"{p}: sides.{side}.{key} must be a string, got {excerpt(e[key])}")
+        start = arm.n_joints + (0 if side == "left" else hl.n_joints)
+        sides[side] = ArmHandSpec(
+            name=f"{raw['name']}:{side}", description="", source=str(p),
+            arm=_sub_spec(arm, idxs[side], f"{arm.name}:{side}"), hand=hands[side], robot=robot,
+            end_effector=e["end_effector"], shoulder=e.get("shoulder", ""),
+            mount=_mount(e.get("mount") or {}, f"sides.{side}.mount", p), teleop=teleop,
+            arm_mjcf=arm_raw.get("mjcf"), arm_start=idxs[side][0], hand_start=start, prefix=f"{side}/", side=side)
+    return DualArmHandSpec(name=str(raw["name"]), description=str(raw.get("description", "")), source=str(p),
+                           arm=arm, robot=robot, sides=sides, arm_mjcf=arm_raw.get("mjcf"))

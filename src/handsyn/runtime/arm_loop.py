@@ -35,14 +35,14 @@ from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand import HandAngles  # noqa: E402
 from handsyn.link import JointStateRecorder  # noqa: E402
 from handsyn.robots import SafetyFilter, make_mapping, resolve_mapping  # noqa: E402
-from handsyn.robots.arm_hand import ArmHandModel  # noqa: E402
-from handsyn.robots.arm_hand_spec import ArmHandSpec, load_arm_hand  # noqa: E402
+from handsyn.robots.arm_hand import ArmHandModel, side_models  # noqa: E402
+from handsyn.robots.arm_hand_spec import ArmHandSpec, DualArmHandSpec, load_arm_hand  # noqa: E402
 from handsyn.robots.arm_qp import ArmPoseIK, rotation_error  # noqa: E402
 from handsyn.robots.arm_teleop import ArmTarget, ArmTargets, arm_joint_names, hand_palm_frame  # noqa: E402
 from handsyn.synergies import PostureCoder, default_reconstructor  # noqa: E402
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand  # noqa: E402
 
-__all__ = ["ArmLoopConfig", "ArmHandController", "ArmFrame", "ArmMeter", "ArmPoseDetector", "ArmRenderer",
+__all__ = ["ArmLoopConfig", "ArmHandController", "ArmFrame", "SideFrame", "ArmMeter", "ArmPoseDetector", "ArmRenderer",
            "run_arm_loop", "SKELETON_SUFFIXES", "is_skeleton_file", "body_fits_hands"]
 
 SKELETON_SUFFIXES = (".txt", ".npz")
@@ -84,11 +84,11 @@ class ArmLoopConfig:
 
 
 @dataclass(frozen=True)
-class ArmFrame:
-    """What one frame produced: the safe ``command`` (n_joints,) rad, the palm ``target`` (or None), the palm
-    position / orientation errors of the command (m, deg; NaN without a target), limit flags."""
+class SideFrame:
+    """One arm's part of a frame: its palm ``target`` (or None), the palm position / orientation errors of the
+    command (m, deg; NaN without a target), limit flags, whether the arm and its hand were followed."""
 
-    command: np.ndarray
+    side: str
     target: ArmTarget | None
     position_error: float
     orientation_error_deg: float
@@ -96,59 +96,70 @@ class ArmFrame:
     at_velocity_limit: bool
     person: bool
     hand: bool
+    tracked_s: float
 
 
-class ArmHandController:
-    """Per-frame control of an arm + hand robot (no I/O): skeleton + hand landmarks -> one safe command.
+@dataclass(frozen=True)
+class ArmFrame:
+    """What one frame produced: the safe ``command`` (n_joints,) rad and each arm's :class:`SideFrame`; the
+    attributes of the first arm are repeated here (a one-armed robot's)."""
 
-    Parameters
-    ----------
-    spec : ArmHandSpec or str
-    joint_names : sequence of str
-        The skeleton's joint names.
-    mapping : str
-        The hand's mapping (``default``: the hand's own).
-    synergies : bool
-        The hand loop's synergy reconstruction of the posture before the mapping.
-    hold_s : float
-        Hold time after the person (or the hand) is lost, s, before the safe posture.
-    side : {"right", "left"}, optional
-        The person's driving arm.
-    acquire_frames : int
-        Frames in a row the arm must be seen before the robot follows it (a person appearing for a frame or two
-        is a detector's ghost more often than a person: MediaPipe Pose on human_hand_video.mp4, a hand filling
-        the picture, finds 'shoulders' in 10 scattered frames).
-    """
+    command: np.ndarray
+    sides: tuple[SideFrame, ...]
 
-    def __init__(self, spec: ArmHandSpec | str, joint_names: tuple[str, ...] = KINECT_V1_JOINTS,
-                 mapping: str = "default", synergies: bool = True, hold_s: float = 0.5, side: str | None = None,
-                 arm_mjcf: str | None = None, hand_mjcf: str | None = None, jit: bool | None = None,
-                 acquire_frames: int = 5) -> None:
-        self.spec = load_arm_hand(spec) if isinstance(spec, str) else spec
-        self.model = ArmHandModel(self.spec, arm_mjcf, hand_mjcf)
-        self.targets = ArmTargets(self.model, joint_names, side=side)
-        self.ik = ArmPoseIK(self.model)
-        hand = self.spec.hand
-        self.mapping_kind = resolve_mapping(mapping, hand, hand_mjcf)
-        self.mapping = make_mapping(self.mapping_kind, hand, mjcf=hand_mjcf, jit=jit)
+    @property
+    def target(self) -> ArmTarget | None:
+        return self.sides[0].target
+
+    @property
+    def position_error(self) -> float:
+        return self.sides[0].position_error
+
+    @property
+    def orientation_error_deg(self) -> float:
+        return self.sides[0].orientation_error_deg
+
+    @property
+    def person(self) -> bool:
+        return any(s.person for s in self.sides)
+
+    @property
+    def hand(self) -> bool:
+        return any(s.hand for s in self.sides)
+
+    @property
+    def at_position_limit(self) -> bool:
+        return any(s.at_position_limit for s in self.sides)
+
+    @property
+    def at_velocity_limit(self) -> bool:
+        return any(s.at_velocity_limit for s in self.sides)
+
+
+class _ArmChannel:
+    """One arm and its hand: the person's arm -> palm target -> QP; the person's hand -> the hand's mapping."""
+
+    def __init__(self, model: ArmHandModel, joint_names: tuple[str, ...], side: str | None, mapping: str,
+                 synergies: bool, hand_mjcf: str | None, jit: bool | None) -> None:
+        spec = model.spec
+        self.model = model
+        self.spec = spec
+        self.targets = ArmTargets(model, joint_names, side=side)
+        self.side = self.targets.side
+        self.ik = ArmPoseIK(model)
+        self.mapping_kind = resolve_mapping(mapping, spec.hand, hand_mjcf)
+        self.mapping = make_mapping(self.mapping_kind, spec.hand, mjcf=hand_mjcf, jit=jit)
         self.hand_angles = HandAngles(jit=jit)
         self.coder = PostureCoder(default_reconstructor(), jit=jit) \
             if synergies and self.mapping_kind != "vector" else None
         self._code: np.ndarray | None = None
-        self.filter = SafetyFilter(self.spec.robot, jit=jit)
-        self.hold_s = float(hold_s)
         self.since_person = math.inf
         self.since_hand = math.inf
-        self.tracked_s = 0.0           # time since the person was (re)found
+        self.tracked_s = 0.0           # time since the person's arm was (re)found
         self.hand_errors = 0
-        self.acquire_frames = int(acquire_frames)
-        self._seen_run = 0
+        self.seen_run = 0
 
-    @property
-    def command(self) -> np.ndarray:
-        return self.filter.last.copy()
-
-    def _hand_target(self, hand: HandObservation | None, dt: float) -> np.ndarray | None:
+    def hand_target(self, hand: HandObservation | None) -> np.ndarray | None:
         if hand is None:
             return None
         lm = hand.world_landmarks if hand.world_landmarks is not None else hand.landmarks
@@ -163,50 +174,48 @@ class ArmHandController:
             return None
         return t if np.all(np.isfinite(t)) else None
 
-    def step(self, joints: np.ndarray | None, hand: HandObservation | None, dt: float) -> ArmFrame:
-        """One frame: ``joints`` (J, 3) m or None (no person), ``hand`` the driving hand or None, ``dt`` s."""
+    def plan(self, last: np.ndarray, target: np.ndarray, joints: np.ndarray | None, hand: HandObservation | None,
+             dt: float, hold_s: float, acquire: int) -> tuple[ArmTarget | None, bool, bool]:
+        """Write this arm's and hand's joint targets into ``target``; returns (palm target, velocity bound
+        active, hand followed)."""
         spec = self.spec
-        last = self.filter.last
-        target = last.copy()
-        dt_ok = float(dt) if np.isfinite(dt) and dt > 0 else 1 / 30
         palm = None
         if hand is not None and hand.world_landmarks is not None:
             palm = hand_palm_frame(hand.world_landmarks, self.model.side_landmark)
         seen = joints is not None and self.targets.person_arm(joints) is not None
-        self._seen_run = self._seen_run + 1 if seen else 0
-        arm_target = None
-        if self._seen_run >= self.acquire_frames:
-            arm_target = self.targets.update(joints, dt_ok, palm)
-        pos_err = ori_err = math.nan
-        at_pos = at_vel = False
+        self.seen_run = self.seen_run + 1 if seen else 0
+        arm_target = self.targets.update(joints, dt, palm) if self.seen_run >= acquire else None
+        at_vel = False
         if arm_target is not None:
-            if self.since_person > self.hold_s:
+            if self.since_person > hold_s:
                 self.tracked_s = 0.0
             self.since_person = 0.0
-            self.tracked_s += dt_ok
-            st = self.ik.step(last, arm_target.position, min(dt_ok, 0.1), frame=arm_target.frame,
-                              axis=arm_target.axis)
+            self.tracked_s += dt
+            st = self.ik.step(last, arm_target.position, min(dt, 0.1), frame=arm_target.frame, axis=arm_target.axis)
             target[spec.arm_slice] = st.posture
             at_vel = st.at_velocity_limit
         else:
-            self.since_person += dt_ok
-            if self.since_person > self.hold_s:
+            self.since_person += dt
+            if self.since_person > hold_s:
                 target[spec.arm_slice] = spec.arm.safe
                 self.targets.reset()
-        ht = self._hand_target(hand, dt_ok) if arm_target is not None else None
+        ht = self.hand_target(hand) if arm_target is not None else None
         if ht is not None:
             self.since_hand = 0.0
             target[spec.hand_slice] = ht
         else:
-            self.since_hand += dt_ok
-            if self.since_hand > self.hold_s:
-                if self.since_hand - dt_ok <= self.hold_s:
+            self.since_hand += dt
+            if self.since_hand > hold_s:
+                if self.since_hand - dt <= hold_s:
                     self.mapping.reset()
                     self._code = None
                 target[spec.hand_slice] = spec.hand.safe
-        cmd = self.filter(target, dt_ok)
-        qa = cmd[spec.arm_slice]
+        return arm_target, at_vel, ht is not None
+
+    def measure(self, cmd: np.ndarray, arm_target: ArmTarget | None, at_vel: bool, hand: bool) -> SideFrame:
+        qa = cmd[self.spec.arm_slice]
         at_pos = bool(np.any((qa - self.ik.lower < 0.01) | (self.ik.upper - qa < 0.01)))
+        pos_err = ori_err = math.nan
         if arm_target is not None:
             p, R = self.model.palm_pose(cmd)
             pos_err = float(np.linalg.norm(arm_target.position - p))
@@ -214,16 +223,92 @@ class ArmHandController:
                 ori_err = float(np.degrees(np.linalg.norm(rotation_error(arm_target.frame, R))))
             elif arm_target.axis is not None:
                 ori_err = float(np.degrees(np.arccos(np.clip(R[:, 1] @ arm_target.axis, -1.0, 1.0))))
-        return ArmFrame(cmd, arm_target, pos_err, ori_err, at_pos, at_vel, arm_target is not None, ht is not None)
+        return SideFrame(self.side, arm_target, pos_err, ori_err, at_pos, at_vel, arm_target is not None, hand,
+                         self.tracked_s)
+
+
+class ArmHandController:
+    """Per-frame control of an arm + hand robot, or of both arms and hands of a dual-arm robot (no I/O):
+    skeleton + hand landmarks -> one safe command through one :class:`~handsyn.robots.SafetyFilter`.
+
+    Parameters
+    ----------
+    spec : ArmHandSpec, DualArmHandSpec or str
+    joint_names : sequence of str
+        The skeleton's joint names.
+    mapping : str
+        The hands' mapping (``default``: each hand's own).
+    synergies : bool
+        The hand loop's synergy reconstruction of the posture before the mapping.
+    hold_s : float
+        Hold time after the person's arm (or hand) is lost, s, before the safe posture.
+    side : {"right", "left"}, optional
+        A one-armed robot's driving arm (default: its hand's side); a dual-arm robot's arms follow the person's
+        arms of their own side.
+    acquire_frames : int
+        Frames in a row an arm must be seen before the robot follows it (a person appearing for a frame or two
+        is a detector's ghost more often than a person: MediaPipe Pose on human_hand_video.mp4, a hand filling
+        the picture, finds 'shoulders' in 10 scattered frames).
+    """
+
+    def __init__(self, spec: ArmHandSpec | DualArmHandSpec | str, joint_names: tuple[str, ...] = KINECT_V1_JOINTS,
+                 mapping: str = "default", synergies: bool = True, hold_s: float = 0.5, side: str | None = None,
+                 arm_mjcf: str | None = None, hand_mjcf: str | None = None, jit: bool | None = None,
+                 acquire_frames: int = 5) -> None:
+        self.spec = load_arm_hand(spec) if isinstance(spec, str) else spec
+        models = side_models(self.spec, arm_mjcf, hand_mjcf)
+        dual = isinstance(self.spec, DualArmHandSpec)
+        self.channels = [_ArmChannel(m, joint_names, m.spec.side if dual else side, mapping, synergies,
+                                     None if dual else hand_mjcf, jit) for m in models]
+        self.model, self.targets, self.ik = models[0], self.channels[0].targets, self.channels[0].ik
+        self.mapping_kind = self.channels[0].mapping_kind
+        self.filter = SafetyFilter(self.spec.robot, jit=jit)
+        self.hold_s = float(hold_s)
+        self.acquire_frames = int(acquire_frames)
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        return tuple(c.side for c in self.channels)
+
+    @property
+    def command(self) -> np.ndarray:
+        return self.filter.last.copy()
+
+    @property
+    def since_person(self) -> float:
+        return min(c.since_person for c in self.channels)
+
+    @property
+    def tracked_s(self) -> float:
+        return self.channels[0].tracked_s
+
+    @property
+    def hand_errors(self) -> int:
+        return sum(c.hand_errors for c in self.channels)
+
+    def step(self, joints: np.ndarray | None, hands: HandObservation | dict[str, HandObservation | None] | None,
+             dt: float) -> ArmFrame:
+        """One frame: ``joints`` (J, 3) m or None (no person); ``hands``: the driving hand (one arm) or a hand
+        per side (``{"left": ..., "right": ...}``), None where not seen; ``dt`` s."""
+        last = self.filter.last
+        target = last.copy()
+        dt_ok = float(dt) if np.isfinite(dt) and dt > 0 else 1 / 30
+        if not isinstance(hands, dict):
+            hands = {self.channels[0].side: hands}
+        plans = [c.plan(last, target, joints, hands.get(c.side), dt_ok, self.hold_s, self.acquire_frames)
+                 for c in self.channels]
+        cmd = self.filter(target, dt_ok)
+        return ArmFrame(cmd, tuple(c.measure(cmd, *p) for c, p in zip(self.channels, plans)))
 
 
 class ArmMeter:
-    """The run's numbers: palm tracking error against the scaled target, limits, violations, unreachable targets."""
+    """The run's numbers: palm tracking error against the scaled target (pooled over the arms), limits,
+    violations, unreachable targets."""
 
     def __init__(self, controller: ArmHandController, settle_s: float = 1.0) -> None:
         self.c = controller
         self.settle_s = float(settle_s)
-        self.frames = self.person = self.hand = 0
+        self.frames = self.person = self.hand = self.arm_frames = 0
         self.pos: list[float] = []
         self.ori: list[float] = []
         self.pos_settled: list[float] = []
@@ -244,20 +329,22 @@ class ArmMeter:
         self._prev = cmd.copy()
         self.at_pos += f.at_position_limit
         self.at_vel += f.at_velocity_limit
-        if not f.person:
-            return
-        self.person += 1
+        self.person += f.person
         self.hand += f.hand
-        self.clamped += f.target.clamped
-        self.beyond += f.target.beyond_reach
-        self.pos.append(f.position_error)
-        settled = self.c.tracked_s >= self.settle_s
-        if settled:
-            self.pos_settled.append(f.position_error)
-        if np.isfinite(f.orientation_error_deg):
-            self.ori.append(f.orientation_error_deg)
+        for sf in f.sides:
+            if not sf.person:
+                continue
+            self.arm_frames += 1
+            self.clamped += sf.target.clamped
+            self.beyond += sf.target.beyond_reach
+            self.pos.append(sf.position_error)
+            settled = sf.tracked_s >= self.settle_s
             if settled:
-                self.ori_settled.append(f.orientation_error_deg)
+                self.pos_settled.append(sf.position_error)
+            if np.isfinite(sf.orientation_error_deg):
+                self.ori.append(sf.orientation_error_deg)
+                if settled:
+                    self.ori_settled.append(sf.orientation_error_deg)
 
     @staticmethod
     def _stats(x: list[float], scale: float = 1.0) -> dict[str, float] | None:
@@ -270,12 +357,13 @@ class ArmMeter:
         n = max(self.frames, 1)
         return {
             "frames": self.frames, "frames_with_person": self.person, "frames_with_hand": self.hand,
+            "arm_frames": self.arm_frames,
             "palm_error_mm": self._stats(self.pos, 1000.0), "orientation_error_deg": self._stats(self.ori),
             "palm_error_mm_settled": self._stats(self.pos_settled, 1000.0),
             "orientation_error_deg_settled": self._stats(self.ori_settled),
             "at_position_limit": self.at_pos / n, "at_velocity_limit": self.at_vel / n,
-            "target_lifted_to_min_height": self.clamped / max(self.person, 1),
-            "target_beyond_reach": self.beyond / max(self.person, 1), "violations": dict(self.violations),
+            "target_lifted_to_min_height": self.clamped / max(self.arm_frames, 1),
+            "target_beyond_reach": self.beyond / max(self.arm_frames, 1), "violations": dict(self.violations),
             "safety": {"clamped": self.c.filter.clamped, "rate_limited": self.c.filter.rate_limited,
                        "rejected_values": self.c.filter.rejected_values},
         }
@@ -384,19 +472,23 @@ class ArmRenderer:
         if "lookat" in v:
             self.cam.lookat[:] = v["lookat"]
         self.opt = mujoco.MjvOption()
+        self.opt.sitegroup[:] = 0      # the models' marker sites (the palm target is drawn here instead)
+        self.floor = not np.any(m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
 
-    def render(self, command: np.ndarray, target: ArmTarget | None, caption: list[str]) -> np.ndarray:
+    def render(self, command: np.ndarray, targets: list[ArmTarget | None], caption: list[str]) -> np.ndarray:
         m, d = self.c.model.model, self.data
         d.qpos[:] = self.c.model.kin.qpos(command)
         mujoco.mj_forward(m, d)
         self.renderer.update_scene(d, self.cam, self.opt)
         scn = self.renderer.scene
-        if target is not None and scn.ngeom < scn.maxgeom:
-            g = scn.geoms[scn.ngeom]
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([0.025, 0, 0]), target.position,
-                                np.eye(3).ravel(), np.array([0.1, 0.9, 0.2, 0.8], dtype=np.float32))
-            scn.ngeom += 1
-        self._floor(scn)
+        for target in targets:
+            if target is not None and scn.ngeom < scn.maxgeom:
+                g = scn.geoms[scn.ngeom]
+                mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([0.025, 0, 0]), target.position,
+                                    np.eye(3).ravel(), np.array([0.1, 0.9, 0.2, 0.8], dtype=np.float32))
+                scn.ngeom += 1
+        if self.floor:
+            self._floor(scn)
         return draw_caption(self.renderer.render(), caption)
 
     @staticmethod
@@ -411,7 +503,7 @@ class ArmRenderer:
         self.renderer.close()
 
 
-def _draw_pose_arm(rgb: np.ndarray, img: np.ndarray | None, side: str) -> np.ndarray:
+def _draw_pose_arm(rgb: np.ndarray, img: np.ndarray | None, sides: tuple[str, ...]) -> np.ndarray:
     out = rgb.copy()
     if img is None:
         return out
@@ -422,7 +514,7 @@ def _draw_pose_arm(rgb: np.ndarray, img: np.ndarray | None, side: str) -> np.nda
         if np.any(img[[idx[0], idx[2]], 3] < MIN_VISIBILITY):
             continue
         p = [(int(img[i, 0] * w), int(img[i, 1] * h)) for i in idx]
-        col = (60, 220, 80) if s == side else (90, 200, 255)
+        col = (60, 220, 80) if s in sides else (90, 200, 255)
         cv2.line(out, p[0], p[1], col, 4, cv2.LINE_AA)
         cv2.line(out, p[1], p[2], col, 4, cv2.LINE_AA)
         for q in p:
@@ -436,11 +528,11 @@ class _Input:
 
     t: float
     joints: np.ndarray | None
-    hands: list[HandObservation]
+    hands: dict[str, HandObservation | None]
     picture: Any   # callable () -> RGB, built only when rendering
 
 
-def _video_inputs(cfg: ArmLoopConfig, side: str, counts: dict[str, int]) -> Iterator[_Input]:
+def _video_inputs(cfg: ArmLoopConfig, sides: tuple[str, ...], counts: dict[str, int]) -> Iterator[_Input]:
     pose = ArmPoseDetector(cfg.pose_model)
     try:
         with HandLandmarkDetector(model_path=cfg.model_path, num_hands=2, mode="video") as det:
@@ -455,15 +547,18 @@ def _video_inputs(cfg: ArmLoopConfig, side: str, counts: dict[str, int]) -> Iter
                 if img is not None and not body_fits_hands(hands, img, aspect):
                     counts["pose_rejected"] += 1
                     joints = img = None
-                hand = _nearest_hand(hands, img, side, aspect) if joints is not None else None
+                mine = {sd: _nearest_hand(hands, img, sd, aspect) if joints is not None else None for sd in sides}
                 t = f.timestamp_ms / 1000.0 if np.isfinite(f.timestamp_ms) else k / 30.0
 
                 def picture(rgb: np.ndarray = f.rgb, img: np.ndarray | None = img,
-                            hand: HandObservation | None = hand) -> np.ndarray:
-                    out = _draw_pose_arm(rgb, img, side)
-                    return draw_hand(out, hand.landmarks, label=hand.handedness) if hand is not None else out
+                            mine: dict = mine) -> np.ndarray:
+                    out = _draw_pose_arm(rgb, img, sides)
+                    for h in mine.values():
+                        if h is not None:
+                            out = draw_hand(out, h.landmarks, label=h.handedness)
+                    return out
 
-                yield _Input(t, joints, [hand] if hand is not None else [], picture)
+                yield _Input(t, joints, mine, picture)
     finally:
         pose.close()
 
@@ -488,7 +583,7 @@ def _skeleton_inputs(cfg: ArmLoopConfig) -> tuple[tuple[str, ...], Iterator[_Inp
                 return draw_skeleton(placed[k], size=cfg.render_height, highlight=None,
                                      caption=f"{Path(str(cfg.source)).name} t = {rec.times[k]:.2f} s")
 
-            yield _Input(float(rec.times[k]), seen, [], picture)
+            yield _Input(float(rec.times[k]), seen, {}, picture)
     return rec.joint_names, gen()
 
 
@@ -503,14 +598,16 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
     """
     spec = load_arm_hand(cfg.robot)
     skeleton = is_skeleton_file(cfg.source)
-    side = cfg.side or spec.hand.handedness or "right"
+    dual = isinstance(spec, DualArmHandSpec)
+    side = "both" if dual else (cfg.side or spec.hand.handedness or "right")
+    sides = ("left", "right") if dual else (side,)
     counts = {"pose_found": 0, "pose_rejected": 0}
     if skeleton:
         names, inputs = _skeleton_inputs(cfg)
     else:
-        names, inputs = POSE_JOINTS, _video_inputs(cfg, side, counts)
+        names, inputs = POSE_JOINTS, _video_inputs(cfg, sides, counts)
     ctrl = ArmHandController(spec, tuple(names), mapping=cfg.mapping, synergies=cfg.synergies, hold_s=cfg.hold_s,
-                             side=side, arm_mjcf=cfg.arm_mjcf, hand_mjcf=cfg.hand_mjcf)
+                             side=None if dual else side, arm_mjcf=cfg.arm_mjcf, hand_mjcf=cfg.hand_mjcf)
     meter = ArmMeter(ctrl, cfg.settle_s)
     recorder = JointStateRecorder(cfg.record, frame_id=spec.name) if cfg.record else None
     renderer = writer = None
@@ -531,7 +628,7 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
             dt = 1 / fps if last_t is None else max(inp.t - last_t, 0.0)
             last_t = inp.t
             t1 = time.perf_counter()
-            f = ctrl.step(inp.joints, inp.hands[0] if inp.hands else None, dt)
+            f = ctrl.step(inp.joints, inp.hands, dt)
             step_s.append(time.perf_counter() - t1)
             meter.add(f, dt)
             if recorder is not None:
@@ -543,7 +640,7 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
                     cap.append(f"palm error {f.position_error * 1000:.0f} mm"
                                + (f", {f.orientation_error_deg:.0f} deg" if np.isfinite(f.orientation_error_deg)
                                   else ""))
-                out = compose_side_by_side(inp.picture(), renderer.render(f.command, f.target, cap),
+                out = compose_side_by_side(inp.picture(), renderer.render(f.command, [sf.target for sf in f.sides], cap),
                                            cfg.render_height)
                 writer.write(out)
                 frames_rendered.append(k)
@@ -568,11 +665,14 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
     seconds = time.perf_counter() - t_start
     report = meter.summary()
     if not meter.person:
-        what = "skeleton" if skeleton else "person (MediaPipe Pose) with a visible " + side + " arm"
+        what = "skeleton" if skeleton else "person (MediaPipe Pose) with a visible " + (
+            "arm" if dual else side + " arm")
         raise InputError(f"{cfg.source}: no {what} in any of the {meter.frames} frame(s); the robot held its safe "
                          f"posture")
     report.update({
-        "robot": spec.name, "arm": spec.arm.name, "hand": spec.hand.name, "mapping": ctrl.mapping_kind,
+        "robot": spec.name, "arm": spec.arm.name,
+        "hand": "+".join(s.hand.name for s in spec.sides.values()) if dual else spec.hand.name,
+        "mapping": ctrl.mapping_kind,
         "side": side, "source": str(cfg.source), "source_kind": "skeleton" if skeleton else "video",
         "seconds": seconds, "fps": meter.frames / seconds if seconds > 0 else math.inf,
         "control_ms": {"median": float(np.median(step_s) * 1e3), "p99": float(np.percentile(step_s, 99) * 1e3)},
