@@ -110,12 +110,13 @@ def bench_videos(robot: str, render_dir: Path | None) -> list[dict]:
     return rows
 
 
-def bench_utkinect(robot: str, quick: bool) -> list[dict]:
+def bench_utkinect(robot: str, quick: bool, speed: float = 1.0) -> list[dict]:
     folder = SHARED / "kinect_skeletons" / "UTKinect" / "joints"
     if not folder.is_dir():
         return []
     data = read_utkinect(folder)
-    pools = {a: Pool(f"UTKinect {a}") for a in UTK_ARM_ACTIONS}
+    tag = "" if speed == 1.0 else f" (played at {speed:g}x)"
+    pools = {a: Pool(f"UTKinect {a}{tag}") for a in UTK_ARM_ACTIONS}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(len(data.sequences)):
             label = str(data.labels[k])
@@ -123,7 +124,7 @@ def bench_utkinect(robot: str, quick: bool) -> list[dict]:
                 continue
             p = write_skeleton_npz(Path(tmp) / f"{data.ids[k]}.npz",
                                    SkeletonSet([data.sequences[k]], data.joints, ids=np.array([data.ids[k]])))
-            got = _run(ArmLoopConfig(source=str(p), robot=robot, skeleton_fps=30.0))
+            got = _run(ArmLoopConfig(source=str(p), robot=robot, skeleton_fps=30.0 * speed))
             if got is None:
                 pools[label].no_person += 1
             else:
@@ -176,6 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--render-dir", type=Path, help="also write the videos' side-by-side MP4, PNG and MCAP here")
     ap.add_argument("--quick", action="store_true", help="subjects 1-3 only")
     ap.add_argument("--sets", default="video,utk,msr")
+    ap.add_argument("--utk-speed", type=float, default=1.0,
+                    help="play the UTKinect segments this many times as fast (0.5: half speed; the robot's joint "
+                         "speed limits are what the error measures at full speed)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     rows: list[dict] = []
@@ -183,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     if "video" in sets:
         rows += bench_videos(args.robot, args.render_dir)
     if "utk" in sets:
-        rows += bench_utkinect(args.robot, args.quick)
+        rows += bench_utkinect(args.robot, args.quick, args.utk_speed)
     if "msr" in sets:
         rows += bench_msr(args.robot, args.quick)
     print(table(rows))

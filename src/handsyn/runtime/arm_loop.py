@@ -425,8 +425,9 @@ def _hand_size(h: HandObservation, aspect: float) -> float:
 
 def _nearest_hand(hands: list[HandObservation], img: np.ndarray | None, side: str,
                   aspect: float = 1.0) -> HandObservation | None:
-    """The detected hand nearest the driving arm's wrist in the image, if within :data:`HAND_MATCH` of its own
-    size (its handedness alone when there is no pose)."""
+    """The detected hand at the arm's wrist in the image: within :data:`HAND_MATCH` of its own size, the nearest
+    one whose MediaPipe handedness is the arm's side, else the nearest (its handedness alone when there is no
+    pose)."""
     if not hands:
         return None
     if img is None:
@@ -435,8 +436,9 @@ def _nearest_hand(hands: list[HandObservation], img: np.ndarray | None, side: st
     wrist = _image_xy(img[_POSE_ARM[side][2]], aspect)
     d = [float(np.linalg.norm(_image_xy(h.landmarks[0], aspect) - wrist)) / max(_hand_size(h, aspect), 1e-6)
          for h in hands]
-    k = int(np.argmin(d))
-    return hands[k] if d[k] < HAND_MATCH else None
+    near = [k for k in np.argsort(d) if d[k] < HAND_MATCH]
+    own = [k for k in near if hands[k].handedness.lower() == side]   # MediaPipe's handedness breaks a tie
+    return hands[(own or near)[0]] if near else None
 
 
 def body_fits_hands(hands: list[HandObservation], img: np.ndarray, aspect: float = 1.0) -> bool:
