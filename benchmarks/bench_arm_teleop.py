@@ -48,6 +48,7 @@ class Pool:
         self.violations = 0
         self.seconds = 0.0
         self.no_person = 0
+        self.control_ms: list[float] = []
 
     def add(self, r: dict, meter_lists: dict) -> None:
         self.runs += 1
@@ -62,6 +63,7 @@ class Pool:
         self.lifted += r["target_lifted_to_min_height"] * r["frames_with_person"]
         self.violations += r["violations"]["position"] + r["violations"]["velocity"]
         self.seconds += r["seconds"]
+        self.control_ms.append(r["control_ms"]["median"])
 
     def row(self) -> dict:
         def st(x: list[float], scale: float = 1.0) -> list[float] | None:
@@ -73,7 +75,8 @@ class Pool:
                 "palm_mm_settled": st(self.pos_s, 1000), "orientation_deg": st(self.ori),
                 "orientation_deg_settled": st(self.ori_s), "at_joint_limit": self.at_pos / n,
                 "at_velocity_limit": self.at_vel / n, "beyond_reach": self.beyond / p, "lifted": self.lifted / p,
-                "violations": self.violations, "fps": self.frames / self.seconds if self.seconds else None}
+                "violations": self.violations, "fps": self.frames / self.seconds if self.seconds else None,
+                "control_ms": float(np.median(self.control_ms)) if self.control_ms else None}
 
 
 def _run(cfg: ArmLoopConfig) -> tuple[dict, dict] | None:
@@ -158,7 +161,7 @@ def _fmt(v: list[float] | None) -> str:
 def table(rows: list[dict]) -> str:
     head = ("| set | recordings (no person) | frames with arm / hand | palm mm med / p95 | settled | orientation deg "
             "med / p95 | settled | at joint limit | at velocity limit | beyond reach | commands outside limits "
-            "| fps |")
+            "| fps | control ms |")
     out = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         fps = "-" if r["fps"] is None else f"{r['fps']:.0f}"
@@ -166,7 +169,7 @@ def table(rows: list[dict]) -> str:
                    f"{_fmt(r['palm_mm'])} | {_fmt(r['palm_mm_settled'])} | {_fmt(r['orientation_deg'])} | "
                    f"{_fmt(r['orientation_deg_settled'])} | {100 * r['at_joint_limit']:.1f} % | "
                    f"{100 * r['at_velocity_limit']:.1f} % | {100 * r['beyond_reach']:.1f} % | {r['violations']} | "
-                   f"{fps} |")
+                   f"{fps} | {'-' if r['control_ms'] is None else format(r['control_ms'], '.2f')} |")
     return "\n".join(out)
 
 
