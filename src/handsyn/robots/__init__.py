@@ -16,6 +16,9 @@ from typing import TYPE_CHECKING
 from handsyn.lazy import lazy_exports
 
 if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py checks that they agree)
+    from handsyn.robots.arm_hand import ArmHandModel
+    from handsyn.robots.arm_hand_spec import ArmHandSpec, DualArmHandSpec, list_arm_hands, load_arm_hand
+    from handsyn.robots.arm_qp import ArmPoseIK
     from handsyn.robots.commander import MAPPINGS, RobotCommander, make_mapping, resolve_mapping
     from handsyn.robots.dual_arm import DualArmIK
     from handsyn.robots.kinematic_tree import KinematicTree
@@ -39,6 +42,9 @@ _EXPORTS: dict[str, str] = {
     "DualArmIK": "dual_arm",
     **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "xi_bounds"), "qp_ik"),
     **dict.fromkeys(("add_urdf_robot", "AddedRobot", "urdf_robot_name"), "urdf_robot"),
+    **dict.fromkeys(("ArmHandSpec", "DualArmHandSpec", "load_arm_hand", "list_arm_hands"), "arm_hand_spec"),
+    "ArmHandModel": "arm_hand",
+    "ArmPoseIK": "arm_qp",
 }
 
 __all__ = list(_EXPORTS)
