@@ -18,8 +18,9 @@ def _fmt(stats: dict[str, float] | None, unit: str) -> str:
 
 def arm_report_lines(r: dict[str, Any]) -> list[str]:
     """The printed report of an arm run."""
+    who = "both of the person's arms" if r["side"] == "both" else f"the person's {r['side']} arm"
     lines = [
-        f"robot {r['robot']} (arm {r['arm']}, hand {r['hand']}, {r['mapping']} mapping, the person's {r['side']} arm): "
+        f"robot {r['robot']} (arm {r['arm']}, hand {r['hand']}, {r['mapping']} mapping, {who}): "
         f"{r['frames']} frames, {r['frames_with_person']} with the arm seen, {r['frames_with_hand']} with its hand; "
         f"{r['fps']:.1f} fps (control {r['control_ms']['median']:.2f} ms median per frame)",
         f"palm vs the scaled target: {_fmt(r['palm_error_mm'], 'mm')}; after {r.get('settle_s', 1.0):g} s of "
