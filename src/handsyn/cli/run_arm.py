@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from handsyn.errors import InputError
+from handsyn.extras import require_for
 from handsyn.runtime.arm_loop import ArmLoopConfig, is_skeleton_file, run_arm_loop
 
 __all__ = ["run_arm_robot", "arm_report_lines"]
@@ -41,6 +42,7 @@ def arm_report_lines(r: dict[str, Any]) -> list[str]:
 
 def run_arm_robot(args: argparse.Namespace, source: str | int) -> int:
     """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them)."""
+    require_for("handsyn run", (f"--robot {args.robot}", "qp"))   # the arm's QP solver (DAQP)
     for flag, given in (("--link", args.link), ("--urdf", args.urdf)):
         if given:
             raise InputError(f"{flag} is not available with an arm + hand robot ({args.robot}) yet")
