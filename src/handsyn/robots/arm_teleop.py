@@ -167,8 +167,9 @@ class ArmTargets:
         self._R = None
         self._axis = None
 
-    def person_arm(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """The palm point relative to the shoulder (3,) and the torso frame (3, 3); None when the arm is not seen."""
+    def person_arm(self, joints: np.ndarray, measure: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+        """The palm point relative to the shoulder (3,) and the torso frame (3, 3); None when the arm is not seen.
+        ``measure``: add this frame's arm length to the ones the scale is the median of (once per frame)."""
         j = np.asarray(joints, dtype=float)
         s, e, w = (j[i] for i in self._idx[:3])
         h = j[self._idx[3]] if self._idx[3] >= 0 else np.full(3, np.nan)
@@ -179,7 +180,7 @@ class ArmTargets:
         if not np.all(np.isfinite(B)):
             return None
         length = float(np.linalg.norm(e - s) + np.linalg.norm(w - e) + np.linalg.norm(palm - w))
-        if 0.2 < length < 2.0:      # a person's arm, not a tracking glitch
+        if measure and 0.2 < length < 2.0:      # a person's arm, not a tracking glitch
             self._lengths.append(length)
             if len(self._lengths) > 300:
                 del self._lengths[0]
@@ -188,7 +189,7 @@ class ArmTargets:
     def update(self, joints: np.ndarray, dt: float, palm: np.ndarray | None = None) -> ArmTarget | None:
         """The target of one frame: ``joints`` (J, 3) m; ``palm`` (3, 3), the person's palm frame in the skeleton's
         coordinates when a hand was seen. None when the arm is not seen (or no arm length is known yet)."""
-        got = self.person_arm(joints)
+        got = self.person_arm(joints, measure=True)
         if got is None or not self._lengths:
             return None
         rel, B = got
