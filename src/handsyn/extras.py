@@ -48,6 +48,7 @@ EXTRAS: dict[str, Extra] = {
                     (("espeakng-loader", "espeakng_loader"), ("daqp", "daqp"), ("pyzmq", "zmq"))),
     "mcap": Extra("recording commands as MCAP (ROS 2 JointState): run/robots serve/arms --record",
                   (("mcap", "mcap"), ("mcap-ros2-support", "mcap_ros2"))),
+    "view": Extra("the live browser 3-D view (viser): run --view, view", (("viser", "viser"),)),
     "lsl": Extra("live EMG over Lab Streaming Layer: emg live, emg replay", (("pylsl", "pylsl"),)),
     "ray": Extra("landmarks on a Ray cluster: landmarks --ray", (("ray", "ray"),)),
     "hmmlearn": Extra("hmmlearn's HMM as the dynamic-gesture backend: train dynamic --backend hmmlearn",

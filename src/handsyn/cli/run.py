@@ -77,6 +77,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="--gestures model: novelty above which a hand is named none (default: the model's stored "
                         "open-set operating point; inf never refuses)")
     p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
+    p.add_argument("--view", metavar="[HOST:]PORT", nargs="?", const="8080",
+                   help="live 3-D view in a browser at http://HOST:PORT/ (default 127.0.0.1:8080; any number of "
+                        "browsers; the view drops its own updates, never frames); a host that is not loopback needs "
+                        "--view-token")
+    p.add_argument("--view-token", metavar="TOKEN",
+                   help="with --view: the token browsers off this machine give once as ?token=TOKEN "
+                        "(default $HANDSYN_VIEW_TOKEN)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no progress line on stderr (a lost link and reconnects are still printed)")
@@ -85,7 +92,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def _run(args: argparse.Namespace) -> int:
     require_for("handsyn run", (None, "sim"), *([("--render", "video")] if args.render else []),
-                *([("--record", "mcap")] if args.record else []))
+                *([("--record", "mcap")] if args.record else []), *([("--view", "view")] if args.view else []))
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames must be at least 1, got {args.max_frames}")
     source: str | int = int(args.source) if str(args.source).isdigit() else args.source
@@ -114,13 +121,14 @@ def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
 def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:
     mapping = _check_robot_model(args, mapping)
     gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold)  # errors before start
+    sinks = [_view_sink(args)] if args.view is not None else []
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,
                      drop_frames=True if args.drop_stale else None, synergies=not args.no_synergies,
                      gestures=gestures,
                      model_path=args.model, realtime=args.realtime,
-                     progress=ProgressLine(sys.stderr, updates=not args.quiet))
+                     progress=ProgressLine(sys.stderr, updates=not args.quiet), sinks=sinks)
     cfg.stop = threading.Event()
     report = _run_until_signal(cfg, run_loop)
     if args.json:
@@ -152,6 +160,20 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
             print(f"wrote {path}", file=out)
     print(report["latency_table"], file=out)
     return _exit_code(report, source)
+
+
+def _view_sink(args: argparse.Namespace) -> Any:
+    """The ``--view`` sink, its address and token checked (and the port tried) before the run starts."""
+    from handsyn.live.view import ViewSink
+    from handsyn.live.view_address import VIEW_TOKEN_ENV, check_port_free, check_view_bind, parse_view_address
+
+    address = parse_view_address(args.view)
+    token = args.view_token if args.view_token is not None else os.environ.get(VIEW_TOKEN_ENV) or None
+    check_view_bind(address, token)
+    check_port_free(address)
+    sink = ViewSink(address, token=token)
+    print(f"handsyn: live view at {address.url(token)}", file=sys.stderr)
+    return sink
 
 
 def _exit_code(report: dict[str, Any], source: str | int) -> int:

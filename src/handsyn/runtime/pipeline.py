@@ -35,6 +35,7 @@ class FrameResult:
     gesture: str | None
     posture_deg: np.ndarray | None  # (11,) paper joints after synergy reconstruction
     ok: bool                     # False: no hand or a bad frame (robot held / returned to safety)
+    gesture_score: float | None = None  # the recogniser's score of ``gesture``, 0..1 (the live view shows it)
 
 
 class FramePipeline:
@@ -133,9 +134,9 @@ class FramePipeline:
         lm, angles = self.hand_angles.angles(world if world is not None else image)
         t1 = clock()
         rec_angles(t1 - t0)
-        gesture = None
+        gesture, score = None, None
         if self._recognizer is not None and image is not None:
-            gesture = self._recognizer.predict_one(image, image_size, handedness)[0]
+            gesture, score = self._recognizer.predict_one(image, image_size, handedness)
             t0, t1 = t1, clock()
             rec_gesture(t1 - t0)
         posture = None
@@ -145,7 +146,7 @@ class FramePipeline:
             rec_synergy(t1 - t0)
         cmd = self.commander.command_arrays(lm, angles, handedness, dt)
         rec_mapping(clock() - t1)
-        return FrameResult(cmd, gesture, posture, True)
+        return FrameResult(cmd, gesture, posture, True, score)
 
     def no_hand(self, dt: float) -> FrameResult:
         """A frame without a usable hand: hold, then go to the safe posture (rate-limited)."""

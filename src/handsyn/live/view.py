@@ -1,0 +1,388 @@
+"""The live browser 3-D view of a run (``handsyn run --view``, ``handsyn view``): the person's hand and the robot's.
+
+:class:`ViewSink` is a :class:`~handsyn.runtime.sinks.LatestOnlySink`: the loop's ``publish`` only leaves the frame
+in a one-slot mailbox; the sink's worker thread draws the newest frame at most ``max_hz`` times a second, so a slow
+browser (or many) drops view updates, never frames. Drawing is done by `viser <https://viser.studio>`_ (MIT): a
+Python WebSocket server with a self-contained three.js client in its wheel (no CDN, works offline), any number of
+browsers at once, each opening ``http://HOST:PORT/``.
+
+What a browser shows, side by side (left the person, right the robot):
+
+* the person's 21 world landmarks (MediaPipe, metres, origin near the hand's centre) as joints and bones, in the
+  camera's axes turned so the camera looks along +y with z up;
+* the robot's visible MuJoCo geoms as meshes, posed by forward kinematics of each frame's command on the view's own
+  ``MjData`` (:class:`~handsyn.live.view_meshes.RobotMeshes`), turned so its palm faces as the person's does
+  (smoothed, as the side-by-side video's palm camera does; the other side's hand is mirrored first);
+* a panel: the gesture and its score, the per-finger mimicry (cosine of the person's and the robot's fingertip
+  direction in the palm frame, :mod:`handsyn.robots.mimicry`), the loop's frames/s, per-stage latency (median /
+  p99 over the last frames, from :attr:`FrameEvent.latency_ms <handsyn.runtime.sinks.FrameEvent.latency_ms>`) and
+  the view's own update rate and drops.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from handsyn.errors import InputError
+from handsyn.hand_topology import N_LANDMARKS
+from handsyn.live.view_address import (DEFAULT_HOST, DEFAULT_PORT, ViewAddress, check_view_bind,
+                                       parse_view_address)
+from handsyn.runtime.sinks import FrameEvent, LatestOnlySink
+
+if TYPE_CHECKING:
+    from handsyn.robots.spec import RobotSpec
+
+__all__ = ["ViewSink", "CAMERA_TO_VIEW", "HAND_BONES"]
+
+# camera axes (x right, y down, z away from the camera) -> view axes (x right, y away, z up)
+CAMERA_TO_VIEW = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+HAND_BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10), (10, 11), (11, 12),
+              (9, 13), (13, 14), (14, 15), (15, 16), (13, 17), (0, 17), (17, 18), (18, 19), (19, 20))
+_DIGIT_RGB = {"thumb": (230, 80, 60), "index": (240, 170, 40), "middle": (80, 180, 80), "ring": (60, 140, 230),
+              "pinky": (170, 90, 210), "palm": (120, 120, 120)}
+_GAP = 0.04            # m between the two hands' bounding spheres
+_PERSON_RADIUS = 0.11  # m, a hand's bounding sphere about its world-landmark origin
+_PANEL_HZ = 4.0        # the panel's text is rewritten at most this often
+
+
+def _bone_digit(a: int, b: int) -> str:
+    j = max(a, b)
+    if a == 0 and b in (5, 17) or (a, b) in ((5, 9), (9, 13), (13, 17)):
+        return "palm"
+    return ("thumb", "index", "middle", "ring", "pinky")[(j - 1) // 4]
+
+
+_BONE_RGB = np.array([[_DIGIT_RGB[_bone_digit(a, b)]] * 2 for a, b in HAND_BONES], dtype=np.uint8)
+_BONE_A = np.array([a for a, _ in HAND_BONES])
+_BONE_B = np.array([b for _, b in HAND_BONES])
+
+
+def _quat_of(R: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    return q
+
+
+class _Stat:
+    """Median and p99 of the last ``n`` values."""
+
+    def __init__(self, n: int = 300) -> None:
+        self.values: deque[float] = deque(maxlen=n)
+
+    def add(self, v: float) -> None:
+        if math.isfinite(v):
+            self.values.append(float(v))
+
+    def text(self) -> str:
+        if not self.values:
+            return "-"
+        a = np.fromiter(self.values, dtype=float)
+        return f"{np.median(a):.2f} / {np.percentile(a, 99):.2f}"
+
+
+class ViewSink(LatestOnlySink):
+    """The live 3-D view as a live output of the loop (``LoopConfig.sinks``).
+
+    Parameters
+    ----------
+    address : ViewAddress or str
+        ``[HOST:]PORT`` to listen on (default ``127.0.0.1:8080``).
+    token : str, optional
+        Required of browsers off loopback (``?token=`` once, then a cookie); a host that is not loopback needs one.
+    max_hz : float
+        Most view updates a second (the rest of the frames are dropped from the view, counted in ``dropped`` or
+        skipped by pacing).
+    trust_loopback : bool
+        Loopback browsers need no token (False: they need it too; the tests check the token path this way).
+    title : str
+        First line of the panel.
+
+    Attributes
+    ----------
+    url : str
+        Where a browser opens the view (set by :meth:`start`).
+    """
+
+    name = "view"
+
+    def __init__(self, address: ViewAddress | str = f"{DEFAULT_HOST}:{DEFAULT_PORT}", token: str | None = None,
+                 max_hz: float = 30.0, trust_loopback: bool = True, title: str = "handsyn run") -> None:
+        super().__init__()
+        self.address = parse_view_address(address) if isinstance(address, str) else address
+        check_view_bind(self.address, token)
+        if not (max_hz > 0 and math.isfinite(max_hz)):
+            raise InputError(f"view: max_hz must be a positive number, got {max_hz!r}")
+        self.token = token
+        self.trust_loopback = bool(trust_loopback)
+        self.max_hz = float(max_hz)
+        self.title = title
+        self.url = ""
+        self.server: Any = None
+        self.proxy: Any = None
+        self._lock = threading.Lock()
+        self._latency: dict[str, _Stat] = {}
+        self._view_ms = _Stat()
+        self._arrivals: deque[tuple[float, int]] = deque(maxlen=90)
+        self._last_draw = 0.0
+        self._last_panel = 0.0
+        self._axes: np.ndarray | None = None   # smoothed person palm axes (camera axes)
+        self._last_t: float | None = None
+        self.max_clients = 0
+        self.frames_drawn_with_hand = 0
+
+    # ---- set-up -----------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        from handsyn.live.view_meshes import RobotMeshes
+
+        spec = self.spec
+        assert spec is not None
+        self.meshes = RobotMeshes(spec, mjcf=self.mjcf)
+        self._mimicry = self._mimicry_of(spec)
+        self._layout()
+        self._serve()
+        try:
+            self._build_scene()
+        except BaseException:
+            self._shutdown()
+            raise
+
+    def _mimicry_of(self, spec: RobotSpec) -> Any:
+        if not spec.mimicry:
+            return None
+        from handsyn.robots.mimicry import RobotFingerDirections
+
+        try:     # its own kinematics on the view's private model: a second MjData, never the loop's
+            return RobotFingerDirections(spec, kinematics=self.meshes.kin)
+        except InputError:
+            return None
+
+    def _layout(self) -> None:
+        """Where the two hands stand: the robot's palm-frame centre and radius at its safe posture."""
+        m = self.meshes
+        pos, quat = m.poses(self.spec.safe)
+        lo, hi = m.bounds(pos, quat)
+        palm = m.palm()
+        if palm is not None:
+            o, R = palm
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            local = (corners - o) @ R
+            self._robot_center_palm = (local.min(axis=0) + local.max(axis=0)) / 2
+        self._robot_center_world = (lo + hi) / 2
+        self._robot_radius = float(np.linalg.norm(hi - lo) / 2)
+        self._person_at = np.array([-(_PERSON_RADIUS + _GAP / 2), 0.0, 0.0])
+        self._robot_at = np.array([self._robot_radius * 0.85 + _GAP / 2, 0.0, 0.0])
+
+    def _serve(self) -> None:
+        import viser
+
+        from handsyn.live.view_proxy import TokenProxy
+
+        a = self.address
+        exposed = self.token is not None and (not a.loopback or not self.trust_loopback)
+        inner_host, inner_port = ("127.0.0.1", 0) if exposed else (a.host, a.port)
+        try:
+            self.server = viser.ViserServer(host=inner_host, port=inner_port, verbose=False)
+        except OSError as exc:
+            raise InputError(f"--view {a.host}:{a.port}: cannot listen there: {exc}") from None
+        if not exposed and self.server.get_port() != a.port:   # viser moves on to a free port; we do not
+            self._shutdown()
+            raise InputError(f"--view {a.host}:{a.port}: cannot listen there: the port is in use")
+        if exposed:
+            try:
+                self.proxy = TokenProxy(a, ("127.0.0.1", int(self.server.get_port())), self.token or "",
+                                        trust_loopback=self.trust_loopback)
+                self.proxy.start()
+            except BaseException:
+                self._shutdown()
+                raise
+        self.url = a.url(self.token)
+
+    def _build_scene(self) -> None:
+        s = self.server
+        s.scene.set_up_direction("+z")
+        s.scene.add_grid("/grid", width=0.8, height=0.5, cell_size=0.05, plane="xy",
+                         position=(0.0, 0.0, -max(self._robot_radius, _PERSON_RADIUS) - 0.02))
+        s.scene.add_label("/person_label", "person", position=tuple(self._person_at + [0.0, 0.0, 0.14]))
+        s.scene.add_label("/robot_label", f"robot {self.spec.name}",
+                          position=tuple(self._robot_at + [0.0, 0.0, self._robot_radius + 0.03]))
+        zeros = np.zeros((N_LANDMARKS, 3), dtype=np.float32)
+        self._joints = s.scene.add_point_cloud("/person/joints", zeros, colors=(40, 40, 40), point_size=0.012,
+                                               point_shape="circle", position=tuple(self._person_at))
+        self._bones = s.scene.add_line_segments("/person/bones", np.zeros((len(HAND_BONES), 2, 3), np.float32),
+                                                colors=_BONE_RGB, thickness=0.006, position=tuple(self._person_at))
+        self._robot = s.scene.add_frame("/robot", show_axes=False)
+        pos, quat = self.meshes.poses(self.spec.safe)
+        self._geoms = []
+        for gm, p, q in zip(self.meshes.meshes, pos, quat):
+            self._geoms.append(s.scene.add_mesh_simple(
+                f"/robot/{gm.geom:03d}", gm.vertices, gm.faces, color=gm.rgb,
+                opacity=None if gm.opacity >= 1.0 else gm.opacity, position=tuple(p), wxyz=tuple(q)))
+        self._sent_pos, self._sent_quat = pos.copy(), quat.copy()
+        self._place_robot(self._robot_axes(None, None))
+        s.gui.configure_theme(control_width="medium", show_logo=False)
+        self._panel = s.gui.add_markdown(self._panel_text(None))
+        s.on_client_connect(self._on_connect)
+
+    def _on_connect(self, client: Any) -> None:
+        d = 2.6 * (self._robot_at[0] - self._person_at[0] + self._robot_radius)
+        mid = (self._robot_at + self._person_at) / 2
+        client.camera.up_direction = (0.0, 0.0, 1.0)
+        client.camera.position = tuple(mid + np.array([0.0, -d, 0.25 * d]))
+        client.camera.look_at = tuple(mid)
+        with self._lock:
+            self.max_clients = max(self.max_clients, len(self.server.get_clients()))
+
+    # ---- per frame (the worker thread) ---------------------------------------------------------------------
+    def handle(self, event: FrameEvent) -> None:
+        now = time.perf_counter()
+        self._arrivals.append((now, event.index))
+        for k, v in event.latency_ms.items():
+            self._latency.setdefault(k, _Stat()).add(float(v))
+        wait = self._last_draw + 1.0 / self.max_hz - now
+        if wait > 0:          # pace the view: newer frames replace this one meanwhile (dropped)
+            time.sleep(wait)
+        self._last_draw = t0 = time.perf_counter()
+        self.draw(event)
+        self._view_ms.add((time.perf_counter() - t0) * 1e3)
+
+    def draw(self, event: FrameEvent) -> None:
+        """Draw one frame in every browser (runs in the worker; callable directly for a replay)."""
+        hand = event.hands[0] if event.hands else None
+        world = None
+        if hand is not None:
+            w = np.asarray(hand.world_landmarks, dtype=float)
+            world = w if w.shape == (N_LANDMARKS, 3) and np.all(np.isfinite(w)) else None
+        cmd = np.asarray(event.result.command, dtype=float)
+        pos, quat = self.meshes.poses(cmd)
+        t = event.frame.timestamp_ms / 1000.0 if math.isfinite(event.frame.timestamp_ms) else time.monotonic()
+        dt = 1 / 30 if self._last_t is None else min(max(t - self._last_t, 0.0), 1.0)
+        self._last_t = t
+        axes = self._robot_axes(world, getattr(hand, "handedness", None), dt)
+        cos = self._cosines(world, getattr(hand, "handedness", None), cmd) if world is not None else None
+        # only the geoms that moved (a finger's links; the palm's stay put in the robot's frame): each property set
+        # is one message to every browser
+        moved = np.flatnonzero(np.any(np.abs(pos - self._sent_pos) > 2e-4, axis=1)
+                               | np.any(np.abs(quat - self._sent_quat) > 2e-4, axis=1))
+        self._sent_pos[moved], self._sent_quat[moved] = pos[moved], quat[moved]
+        with self.server.atomic():
+            for i in moved:
+                h = self._geoms[i]
+                h.position, h.wxyz = pos[i], quat[i]
+            self._place_robot(axes)
+            if world is not None:
+                v = (world @ CAMERA_TO_VIEW.T).astype(np.float32)
+                self._joints.points = v
+                self._bones.points = np.stack([v[_BONE_A], v[_BONE_B]], axis=1)
+                self._joints.visible = self._bones.visible = True
+                self.frames_drawn_with_hand += 1
+            else:
+                self._joints.visible = self._bones.visible = False
+        now = time.perf_counter()
+        if now - self._last_panel >= 1.0 / _PANEL_HZ:
+            self._last_panel = now
+            self._panel.content = self._panel_text(event, cos)
+        with self._lock:
+            self.max_clients = max(self.max_clients, len(self.server.get_clients()))
+
+    def _robot_axes(self, world: np.ndarray | None, handedness: str | None, dt: float = 1 / 30) -> np.ndarray:
+        """The person's palm axes (camera axes) the robot's palm is turned to, smoothed over 0.15 s; the palm seen
+        from the camera, fingers up, when no hand was ever seen."""
+        from handsyn.sim.camera import PALM_TO_VIEWER, person_palm_axes
+
+        target = None
+        if world is not None and self.meshes.has_palm:
+            target = person_palm_axes(world, handedness, self.spec.handedness,
+                                      getattr(self._mimicry, "side_landmark", 17))
+        if self._axes is None:
+            self._axes = PALM_TO_VIEWER.copy() if target is None else target
+        elif target is not None:
+            import mujoco
+
+            a = 1.0 - math.exp(-dt / 0.15)
+            q, qt, v = _quat_of(self._axes), _quat_of(target), np.empty(3)
+            mujoco.mju_subQuat(v, qt, q)
+            mujoco.mju_quatIntegrate(q, v, a)
+            R = np.empty(9)
+            mujoco.mju_quat2Mat(R, q / np.linalg.norm(q))
+            self._axes = R.reshape(3, 3)
+        return self._axes
+
+    def _place_robot(self, axes: np.ndarray) -> None:
+        """The robot's frame in the view: its palm turned to ``axes``, its centre at its place."""
+        palm = self.meshes.palm()
+        if palm is None:
+            M, c = np.eye(3), self._robot_center_world     # the model's own axes (MJCF z up, as the view's)
+        else:
+            o, R = palm
+            M = CAMERA_TO_VIEW @ axes @ R.T
+            c = o + R @ self._robot_center_palm
+        self._robot.wxyz = _quat_of(M)
+        self._robot.position = self._robot_at - M @ c
+
+    def _cosines(self, world: np.ndarray, handedness: str | None, cmd: np.ndarray) -> np.ndarray | None:
+        d = self._mimicry
+        if d is None:
+            return None
+        from handsyn.hand.depth import DEPTH_GAIN, scale_depth
+        from handsyn.robots.mimicry import mimicry_cosines
+
+        try:
+            person = d.person(scale_depth(world, DEPTH_GAIN), handedness)
+            return mimicry_cosines(person, d.directions_of(d.points_at(cmd)))
+        except (ValueError, ArithmeticError, InputError):
+            return None
+
+    def _fps(self) -> float:
+        if len(self._arrivals) < 2:
+            return 0.0
+        (t0, i0), (t1, i1) = self._arrivals[0], self._arrivals[-1]
+        return (i1 - i0) / (t1 - t0) if t1 > t0 else 0.0
+
+    def _panel_text(self, event: FrameEvent | None, cos: np.ndarray | None = None) -> str:
+        lines = [f"**{self.title}** — robot **{self.spec.name}**", ""]
+        if event is None:
+            return "\n".join(lines + ["waiting for frames ..."])
+        res = event.result
+        if res.ok:
+            g = res.gesture or "-"
+            score = getattr(res, "gesture_score", None)
+            lines.append(f"gesture **{g}**" + (f" ({score:.2f})" if score is not None else ""))
+        else:
+            lines.append("gesture: no hand (robot holds)")
+        lines.append(f"frame {event.index}  ·  loop {self._fps():.1f} frames/s")
+        lines.append("")
+        if cos is not None and self._mimicry is not None:
+            lines += ["| finger | mimicry cos |", "|---|---|"]
+            lines += [f"| {name} | {c:+.2f} |" for name, c in zip(self._mimicry.digits, cos)]
+            lines.append("")
+        lines += ["| stage | ms median / p99 |", "|---|---|"]
+        lines += [f"| {k} | {s.text()} |" for k, s in self._latency.items()]
+        lines.append(f"| view draw | {self._view_ms.text()} |")
+        lines.append("")
+        lines.append(f"view: {self.handled} drawn, {self.dropped} dropped, "
+                     f"{len(self.server.get_clients())} browser(s)")
+        return "\n".join(lines)
+
+    # ---- end -------------------------------------------------------------------------------------------------
+    def _shutdown(self) -> None:
+        if self.proxy is not None:
+            self.proxy.stop()
+            self.proxy = None
+        if self.server is not None:
+            try:
+                self.server.stop()
+            finally:
+                self.server = None
+
+    def stop(self) -> dict[str, Any]:
+        out = {"url": self.url, "max_clients": self.max_clients, "frames_with_hand_drawn": self.frames_drawn_with_hand,
+               "draw_ms_median": float(np.median(self._view_ms.values)) if self._view_ms.values else None}
+        self._shutdown()
+        return out

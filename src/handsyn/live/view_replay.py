@@ -1,0 +1,257 @@
+"""Replay a recording in the live view (``handsyn view RECORDING``).
+
+Two kinds of recording:
+
+* an MCAP written by ``handsyn run --record``: the ROS 2 ``JointState`` commands (the robot is named by each
+  message's ``header.frame_id``, or ``--robot``); the robot moves, no hand is drawn (the file holds none);
+* a landmark table (CSV / Parquet, :mod:`handsyn.datasets.landmark_table`) with world landmarks: each frame's first
+  hand goes through the same per-frame pipeline as ``handsyn run`` (gesture, synergies, mapping, safety filter), so
+  the view shows the hand, the robot, the gesture and its mimicry.
+
+:func:`read_recording` reads and checks the whole file (bad input is one :class:`~handsyn.errors.InputError` naming
+the file and what is wrong); :func:`replay` feeds its frames to a sink at their recorded pace.
+"""
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handsyn.errors import HandsynError, InputError, excerpt
+
+__all__ = ["Recording", "read_recording", "replay", "MAX_FRAMES"]
+
+MAX_FRAMES = 1_000_000       # more frames than this in one recording is refused (about 9 hours at 30 fps)
+_EMPTY_RGB = np.zeros((1, 1, 3), dtype=np.uint8)
+
+
+@dataclass
+class Recording:
+    """A recording ready to replay.
+
+    Attributes
+    ----------
+    path : Path
+    kind : {"mcap", "landmarks"}
+    robot : RobotSpec
+        The robot it drives.
+    events : list of FrameEvent
+        One per frame, in time order; ``frame.timestamp_ms`` from the recording's start.
+    """
+
+    path: Path
+    kind: str
+    robot: Any
+    events: list[Any]
+
+    @property
+    def duration_s(self) -> float:
+        return self.events[-1].frame.timestamp_ms / 1000.0 if self.events else 0.0
+
+    @property
+    def frames_with_hand(self) -> int:
+        return sum(1 for e in self.events if e.hands)
+
+
+def _kind_of(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix == ".mcap":
+        return "mcap"
+    if suffix in (".csv", ".parquet", ".pq"):
+        return "landmarks"
+    try:
+        with open(path, "rb") as f:
+            magic = f.read(8)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if magic.startswith(b"\x89MCAP"):
+        return "mcap"
+    if magic.startswith(b"PAR1"):
+        return "landmarks"
+    raise InputError(f"{path}: not a recording handsyn view reads (an .mcap from handsyn run --record, or a "
+                     f"landmark table .csv / .parquet)")
+
+
+def read_recording(path: str | os.PathLike[str], robot: str | None = None, mjcf: str | None = None,
+                   mapping: str = "default", gestures: Any = "common") -> Recording:
+    """Read an MCAP of commands or a landmark table into frames for the view.
+
+    Parameters
+    ----------
+    path : path-like
+    robot : str, optional
+        The robot (name or YAML). Default: an MCAP's ``frame_id``, else ``mitra``.
+    mjcf : path, optional
+    mapping, gestures
+        For a landmark table: the mapping and gesture recogniser of the pipeline (as ``handsyn run``).
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable or damaged file; no frames; joints that do not match the robot; no world landmarks.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such file")
+    kind = _kind_of(p)
+    if kind == "mcap":
+        return _read_mcap(p, robot)
+    return _read_table(p, robot, mjcf, mapping, gestures)
+
+
+def _read_mcap(p: Path, robot: str | None) -> Recording:
+    from handsyn.extras import require_for
+    from handsyn.robots import load_robot
+    from handsyn.runtime.pipeline import FrameResult
+
+    require_for("handsyn view RECORDING.mcap", (None, "mcap"))
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    messages = []
+    try:
+        with open(p, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for schema, channel, message, ros in reader.iter_decoded_messages():
+                if schema is None or schema.name != "sensor_msgs/msg/JointState":
+                    continue
+                messages.append((int(message.log_time), str(ros.header.frame_id), list(ros.name),
+                                 np.asarray(list(ros.position), dtype=float), channel.topic))
+                if len(messages) > MAX_FRAMES:
+                    raise InputError(f"{p}: more than {MAX_FRAMES} JointState messages")
+    except HandsynError:
+        raise
+    except Exception as exc:   # the readers raise many types on a damaged file (struct, zstd, lz4, decode)
+        raise InputError(f"{p}: not a readable MCAP of JointState messages: {type(exc).__name__}: "
+                         f"{excerpt(str(exc))}") from None
+    if not messages:
+        raise InputError(f"{p}: holds no sensor_msgs/msg/JointState message (an MCAP from handsyn run --record)")
+    topic = messages[0][4]
+    messages = [m for m in messages if m[4] == topic]
+    name = robot or messages[0][1] or "mitra"
+    try:
+        spec = load_robot(name)
+    except InputError as exc:
+        raise InputError(f"{p}: robot {excerpt(name)} (its frame_id; pass --robot): {exc}") from None
+    t0 = messages[0][0]
+    events = []
+    index = {j: i for i, j in enumerate(spec.joints)}
+    for k, (t, _, names, pos, _) in enumerate(messages):
+        if len(names) != len(pos):
+            raise InputError(f"{p}: message {k} on {topic}: {len(names)} joint names but {len(pos)} positions")
+        missing = [j for j in spec.joints if j not in names]
+        if missing:
+            raise InputError(f"{p}: message {k} on {topic} has no joint {excerpt(missing[0])} of robot "
+                             f"{spec.name!r} (pass --robot ROBOT)")
+        cmd = np.empty(spec.n_joints)
+        for n, v in zip(names, pos):
+            if n in index:
+                cmd[index[n]] = v
+        if not np.all(np.isfinite(cmd)):
+            raise InputError(f"{p}: message {k} on {topic}: a joint position is not finite")
+        ms = (t - t0) / 1e6
+        if k and ms < events[-1].frame.timestamp_ms:
+            raise InputError(f"{p}: message {k} on {topic} is stamped before the one before it")
+        events.append(_event(k, ms, [], FrameResult(np.clip(cmd, spec.lower, spec.upper), None, None, True), t))
+    return Recording(p, "mcap", spec, events)
+
+
+def _event(k: int, ms: float, hands: list, result: Any, stamp_ns: int) -> Any:
+    from handsyn.capture import Frame
+    from handsyn.runtime.sinks import FrameEvent
+
+    return FrameEvent(k, Frame(k, ms, _EMPTY_RGB, ""), hands, result, stamp_ns)
+
+
+def _read_table(p: Path, robot: str | None, mjcf: str | None, mapping: str, gestures: Any) -> Recording:
+    from handsyn.capture import HandObservation
+    from handsyn.datasets import landmarks_array, read_landmark_table, world_landmarks_array
+    from handsyn.runtime.pipeline import FramePipeline
+
+    df = read_landmark_table(p)
+    if len(df) == 0:
+        raise InputError(f"{p}: the landmark table has no rows")
+    if len(df) > MAX_FRAMES:
+        raise InputError(f"{p}: more than {MAX_FRAMES} rows")
+    world = world_landmarks_array(df, name=str(p))
+    image = landmarks_array(df, dims=3, name=str(p)) if "z0" in df.columns else None
+    frame = _int_column(df, "frame", p, default=np.arange(len(df)))
+    hand = _int_column(df, "hand", p, default=np.zeros(len(df), dtype=int))
+    if "timestamp_ms" in df.columns:
+        t_ms = np.asarray(df["timestamp_ms"], dtype=float)
+    else:
+        t_ms = np.full(len(df), np.nan)
+    if not np.all(np.isfinite(t_ms)):
+        t_ms = (frame - frame.min()) * (1000.0 / 30.0)   # no times: 30 frames/s
+    handed = df["handedness"].astype(str).to_numpy() if "handedness" in df.columns else np.full(len(df), "Right")
+    width = _int_column(df, "image_width", p, default=np.full(len(df), 640))
+    height = _int_column(df, "image_height", p, default=np.full(len(df), 480))
+    pipe = FramePipeline(robot or "mitra", mapping, gestures=gestures, mjcf=mjcf)
+    rows = np.lexsort((hand, frame))
+    first = rows[np.r_[True, frame[rows][1:] != frame[rows][:-1]]]     # each frame's first hand
+    events, t_prev = [], None
+    t0 = float(t_ms[first[0]])
+    for k, r in enumerate(first):
+        ms = float(t_ms[r]) - t0
+        if t_prev is not None and ms < t_prev:
+            raise InputError(f"{p}: frame {int(frame[r])} is stamped before the frame before it")
+        dt = 1 / 30 if t_prev is None else max((ms - t_prev) / 1000.0, 1e-3)
+        t_prev = ms
+        img = image[r] if image is not None else None
+        obs = HandObservation(str(p), int(frame[r]), ms, int(hand[r]), str(handed[r]), 1.0,
+                              img if img is not None else np.full((21, 3), np.nan), world[r],
+                              int(width[r]), int(height[r]))
+        res = pipe.process(world[r], img, dt, handedness=str(handed[r]), image_size=(int(width[r]), int(height[r])))
+        events.append(_event(k, ms, [obs] if res.ok else [], res, int(round(ms * 1e6))))
+    return Recording(p, "landmarks", pipe.spec, events)
+
+
+def _int_column(df: Any, col: str, p: Path, default: np.ndarray) -> np.ndarray:
+    if col not in df.columns:
+        return np.asarray(default, dtype=np.int64)
+    v = np.asarray(df[col], dtype=float)
+    if not np.all(np.isfinite(v)) or np.any(np.abs(v) > 2**31) or np.any(v != np.round(v)):
+        raise InputError(f"{p}: column {col!r} must hold whole numbers")
+    return v.astype(np.int64)
+
+
+def replay(rec: Recording, sink: Any, speed: float = 1.0, repeat: bool = False,
+           stop: threading.Event | None = None, mjcf: str | None = None, hold: bool = False) -> dict[str, Any]:
+    """Play ``rec`` into ``sink`` (a :class:`~handsyn.runtime.sinks.FrameSink`) at ``speed`` times its pace.
+
+    Returns the sink's report, with ``frames`` (published) and ``seconds``. ``stop`` ends it early; ``repeat``
+    plays again from the start until ``stop`` is set; ``hold`` keeps the last frame shown (the sink open) until
+    ``stop`` is set.
+    """
+    if not (speed > 0 and math.isfinite(speed)):
+        raise InputError(f"--speed must be a positive number, got {speed}")
+    sink.open(rec.robot, mjcf)
+    sent, t_start = 0, time.perf_counter()
+    try:
+        while True:
+            t0 = time.perf_counter()
+            for e in rec.events:
+                due = t0 + e.frame.timestamp_ms / 1000.0 / speed
+                while stop is None or not stop.is_set():
+                    left = due - time.perf_counter()
+                    if left <= 0:
+                        break
+                    time.sleep(min(left, 0.05))
+                if stop is not None and stop.is_set():
+                    break
+                sink.publish(e)
+                sent += 1
+            if not repeat or (stop is not None and stop.is_set()):
+                break
+        while hold and stop is not None and not stop.is_set():
+            stop.wait(0.2)
+    finally:
+        report = sink.close()
+    report.update({"frames": sent, "seconds": time.perf_counter() - t_start})
+    return report
