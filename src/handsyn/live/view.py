@@ -24,6 +24,7 @@ import math
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -37,7 +38,7 @@ from handsyn.runtime.sinks import FrameEvent, LatestOnlySink
 if TYPE_CHECKING:
     from handsyn.robots.spec import RobotSpec
 
-__all__ = ["ViewSink", "CAMERA_TO_VIEW", "HAND_BONES"]
+__all__ = ["ViewSink", "ViewScene", "ViewFrame", "CAMERA_TO_VIEW", "HAND_BONES"]
 
 # camera axes (x right, y down, z away from the camera) -> view axes (x right, y away, z up)
 CAMERA_TO_VIEW = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -87,55 +88,74 @@ class _Stat:
         return f"{np.median(a):.2f} / {np.percentile(a, 99):.2f}"
 
 
-class ViewSink(LatestOnlySink):
-    """The live 3-D view as a live output of the loop (``LoopConfig.sinks``).
-
-    Parameters
-    ----------
-    address : ViewAddress or str
-        ``[HOST:]PORT`` to listen on (default ``127.0.0.1:8080``).
-    token : str, optional
-        Required of browsers off loopback (``?token=`` once, then a cookie); a host that is not loopback needs one.
-    max_hz : float
-        Most view updates a second (the rest of the frames are dropped from the view, counted in ``dropped`` or
-        skipped by pacing).
-    trust_loopback : bool
-        Loopback browsers need no token (False: they need it too; the tests check the token path this way).
-    title : str
-        First line of the panel.
+@dataclass(frozen=True)
+class ViewFrame:
+    """What the view needs of one frame (small, sent to the view's process).
 
     Attributes
     ----------
-    url : str
-        Where a browser opens the view (set by :meth:`start`).
+    index : int
+        Frame number of the run.
+    t_ms : float
+        Frame time, ms (NaN: none).
+    command : ndarray (n_joints,)
+        rad.
+    world : ndarray (21, 3) or None
+        The person's world landmarks, m (None: no hand).
+    handedness : str or None
+    gesture : str or None
+    score : float or None
+    ok : bool
+        False: no hand (the robot holds).
+    latency_ms : dict
     """
 
-    name = "view"
+    index: int
+    t_ms: float
+    command: np.ndarray
+    world: np.ndarray | None
+    handedness: str | None
+    gesture: str | None
+    score: float | None
+    ok: bool
+    latency_ms: dict[str, float]
 
-    def __init__(self, address: ViewAddress | str = f"{DEFAULT_HOST}:{DEFAULT_PORT}", token: str | None = None,
-                 max_hz: float = 30.0, trust_loopback: bool = True, title: str = "handsyn run") -> None:
-        super().__init__()
-        self.address = parse_view_address(address) if isinstance(address, str) else address
-        check_view_bind(self.address, token)
-        if not (max_hz > 0 and math.isfinite(max_hz)):
-            raise InputError(f"view: max_hz must be a positive number, got {max_hz!r}")
-        self.token = token
-        self.trust_loopback = bool(trust_loopback)
-        self.max_hz = float(max_hz)
-        self.title = title
+    @classmethod
+    def of(cls, event: FrameEvent) -> ViewFrame:
+        hand = event.hands[0] if event.hands else None
+        world = None
+        if hand is not None:
+            w = np.asarray(hand.world_landmarks, dtype=float)
+            world = w.copy() if w.shape == (N_LANDMARKS, 3) and np.all(np.isfinite(w)) else None
+        res = event.result
+        return cls(int(event.index), float(event.frame.timestamp_ms), np.array(res.command, dtype=float), world,
+                   getattr(hand, "handedness", None), res.gesture, getattr(res, "gesture_score", None),
+                   bool(res.ok), dict(event.latency_ms))
+
+
+class ViewScene:
+    """The viser server and the scene every browser shows; :meth:`draw` one :class:`ViewFrame` (runs in the view's
+    own process, :class:`ViewSink`)."""
+
+    def __init__(self, spec: RobotSpec, mjcf: Any, address: ViewAddress, token: str | None,
+                 trust_loopback: bool = True, title: str = "handsyn run") -> None:
+        self.spec, self.mjcf = spec, mjcf
+        self.address, self.token, self.trust_loopback, self.title = address, token, trust_loopback, title
         self.url = ""
         self.server: Any = None
         self.proxy: Any = None
+        self.handled = 0
+        self.dropped = 0
         self._lock = threading.Lock()
         self._latency: dict[str, _Stat] = {}
         self._view_ms = _Stat()
         self._arrivals: deque[tuple[float, int]] = deque(maxlen=90)
-        self._last_draw = 0.0
         self._last_panel = 0.0
         self._axes: np.ndarray | None = None   # smoothed person palm axes (camera axes)
         self._last_t: float | None = None
         self.max_clients = 0
         self.frames_drawn_with_hand = 0
+        self.start()
 
     # ---- set-up -----------------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -205,6 +225,11 @@ class ViewSink(LatestOnlySink):
         self.url = a.url(self.token)
 
     def _build_scene(self) -> None:
+        try:
+            from viser import _messages
+            self._messages: Any = _messages if hasattr(_messages, "SetPositionMessage") else None
+        except ImportError:
+            self._messages = None
         s = self.server
         s.scene.set_up_direction("+z")
         s.scene.add_grid("/grid", width=0.8, height=0.5, cell_size=0.05, plane="xy",
@@ -239,33 +264,21 @@ class ViewSink(LatestOnlySink):
         with self._lock:
             self.max_clients = max(self.max_clients, len(self.server.get_clients()))
 
-    # ---- per frame (the worker thread) ---------------------------------------------------------------------
-    def handle(self, event: FrameEvent) -> None:
-        now = time.perf_counter()
-        self._arrivals.append((now, event.index))
+    # ---- per frame ------------------------------------------------------------------------------------------
+    def draw(self, event: ViewFrame) -> None:
+        """Draw one frame in every browser."""
+        t0 = time.perf_counter()
+        self._arrivals.append((t0, event.index))
         for k, v in event.latency_ms.items():
             self._latency.setdefault(k, _Stat()).add(float(v))
-        wait = self._last_draw + 1.0 / self.max_hz - now
-        if wait > 0:          # pace the view: newer frames replace this one meanwhile (dropped)
-            time.sleep(wait)
-        self._last_draw = t0 = time.perf_counter()
-        self.draw(event)
-        self._view_ms.add((time.perf_counter() - t0) * 1e3)
-
-    def draw(self, event: FrameEvent) -> None:
-        """Draw one frame in every browser (runs in the worker; callable directly for a replay)."""
-        hand = event.hands[0] if event.hands else None
-        world = None
-        if hand is not None:
-            w = np.asarray(hand.world_landmarks, dtype=float)
-            world = w if w.shape == (N_LANDMARKS, 3) and np.all(np.isfinite(w)) else None
-        cmd = np.asarray(event.result.command, dtype=float)
+        world = event.world
+        cmd = np.asarray(event.command, dtype=float)
         pos, quat = self.meshes.poses(cmd)
-        t = event.frame.timestamp_ms / 1000.0 if math.isfinite(event.frame.timestamp_ms) else time.monotonic()
+        t = event.t_ms / 1000.0 if math.isfinite(event.t_ms) else time.monotonic()
         dt = 1 / 30 if self._last_t is None else min(max(t - self._last_t, 0.0), 1.0)
         self._last_t = t
-        axes = self._robot_axes(world, getattr(hand, "handedness", None), dt)
-        cos = self._cosines(world, getattr(hand, "handedness", None), cmd) if world is not None else None
+        axes = self._robot_axes(world, event.handedness, dt)
+        cos = self._cosines(world, event.handedness, cmd) if world is not None else None
         # only the geoms that moved (a finger's links; the palm's stay put in the robot's frame): each property set
         # is one message to every browser
         moved = np.flatnonzero(np.any(np.abs(pos - self._sent_pos) > 2e-4, axis=1)
@@ -273,8 +286,7 @@ class ViewSink(LatestOnlySink):
         self._sent_pos[moved], self._sent_quat[moved] = pos[moved], quat[moved]
         with self.server.atomic():
             for i in moved:
-                h = self._geoms[i]
-                h.position, h.wxyz = pos[i], quat[i]
+                self._set_pose(self._geoms[i], pos[i], quat[i])
             self._place_robot(axes)
             if world is not None:
                 v = (world @ CAMERA_TO_VIEW.T).astype(np.float32)
@@ -290,6 +302,21 @@ class ViewSink(LatestOnlySink):
             self._panel.content = self._panel_text(event, cos)
         with self._lock:
             self.max_clients = max(self.max_clients, len(self.server.get_clients()))
+        self.handled += 1
+        self._view_ms.add((time.perf_counter() - t0) * 1e3)
+
+    def _set_pose(self, handle: Any, p: np.ndarray, q: np.ndarray) -> None:
+        """A node's position and orientation: two messages straight to viser's queue (its public setters cast and
+        compare each value again, ~3x the cost on this per-frame path); the public setters where that is missing."""
+        impl = getattr(handle, "_impl", None)
+        queue = getattr(getattr(impl, "api", None), "_queue_scene_message", None)
+        if queue is None or self._messages is None:
+            handle.position, handle.wxyz = p, q
+            return
+        pt, qt = (float(p[0]), float(p[1]), float(p[2])), (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        impl.position[:], impl.wxyz[:] = pt, qt
+        queue(self._messages.SetPositionMessage(impl.name, pt))
+        queue(self._messages.SetOrientationMessage(impl.name, qt))
 
     def _robot_axes(self, world: np.ndarray | None, handedness: str | None, dt: float = 1 / 30) -> np.ndarray:
         """The person's palm axes (camera axes) the robot's palm is turned to, smoothed over 0.15 s; the palm seen
@@ -323,8 +350,7 @@ class ViewSink(LatestOnlySink):
             o, R = palm
             M = CAMERA_TO_VIEW @ axes @ R.T
             c = o + R @ self._robot_center_palm
-        self._robot.wxyz = _quat_of(M)
-        self._robot.position = self._robot_at - M @ c
+        self._set_pose(self._robot, self._robot_at - M @ c, _quat_of(M))
 
     def _cosines(self, world: np.ndarray, handedness: str | None, cmd: np.ndarray) -> np.ndarray | None:
         d = self._mimicry
@@ -345,14 +371,13 @@ class ViewSink(LatestOnlySink):
         (t0, i0), (t1, i1) = self._arrivals[0], self._arrivals[-1]
         return (i1 - i0) / (t1 - t0) if t1 > t0 else 0.0
 
-    def _panel_text(self, event: FrameEvent | None, cos: np.ndarray | None = None) -> str:
+    def _panel_text(self, event: ViewFrame | None, cos: np.ndarray | None = None) -> str:
         lines = [f"**{self.title}** — robot **{self.spec.name}**", ""]
         if event is None:
             return "\n".join(lines + ["waiting for frames ..."])
-        res = event.result
-        if res.ok:
-            g = res.gesture or "-"
-            score = getattr(res, "gesture_score", None)
+        if event.ok:
+            g = event.gesture or "-"
+            score = event.score
             lines.append(f"gesture **{g}**" + (f" ({score:.2f})" if score is not None else ""))
         else:
             lines.append("gesture: no hand (robot holds)")
@@ -381,8 +406,151 @@ class ViewSink(LatestOnlySink):
             finally:
                 self.server = None
 
-    def stop(self) -> dict[str, Any]:
+    def close(self) -> dict[str, Any]:
         out = {"url": self.url, "max_clients": self.max_clients, "frames_with_hand_drawn": self.frames_drawn_with_hand,
+               "drawn": self.handled, "dropped_in_view": self.dropped,
                "draw_ms_median": float(np.median(self._view_ms.values)) if self._view_ms.values else None}
         self._shutdown()
         return out
+
+
+def _view_process(conn: Any, spec: Any, mjcf: Any, address: ViewAddress, token: str | None, trust_loopback: bool,
+                  title: str) -> None:
+    """The view's process: serve the scene, draw the newest frame the pipe holds, until told to stop."""
+    from handsyn.errors import HandsynError
+
+    try:
+        scene = ViewScene(spec, mjcf, address, token, trust_loopback, title)
+    except HandsynError as exc:
+        conn.send(("error", str(exc)))
+        return
+    except Exception as exc:
+        conn.send(("error", f"the live view could not start: {type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", scene.url))
+    report: dict[str, Any] = {}
+    errors = 0
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+                while msg is not None and conn.poll():     # a newer frame waits: draw that one
+                    msg = conn.recv()
+                    scene.dropped += 1
+            except (EOFError, OSError):
+                break
+            if msg is None:
+                break
+            try:
+                scene.draw(msg)
+            except Exception:      # one bad frame never ends the view
+                errors += 1
+    finally:
+        report = scene.close()
+        report["draw_errors"] = errors
+        try:
+            conn.send(("report", report))
+        except (OSError, ValueError):
+            pass
+
+
+class ViewSink(LatestOnlySink):
+    """The live 3-D view as a live output of the loop (``LoopConfig.sinks``), drawn by its own process.
+
+    The loop's ``publish`` leaves the frame in the mailbox; the worker thread hands the newest one, as a small
+    :class:`ViewFrame`, to the view's process at most ``max_hz`` times a second; that process runs the viser server,
+    forward kinematics and the drawing, so the loop's interpreter never waits on them (one process: the view's
+    Python work would hold the loop's GIL, measured 17 % fewer frames/s in one process against ~0 % apart,
+    benchmarks/bench_view.py).
+
+    Parameters
+    ----------
+    address : ViewAddress or str
+        ``[HOST:]PORT`` to listen on (default ``127.0.0.1:8080``).
+    token : str, optional
+        Required of browsers off loopback (``?token=`` once, then a cookie); a host that is not loopback needs one.
+    max_hz : float
+        Most view updates a second; the frames between are dropped from the view (counted), never from the loop.
+    trust_loopback : bool
+        Loopback browsers need no token (False: they need it too; the tests check the token path this way).
+    title : str
+        First line of the panel.
+
+    Attributes
+    ----------
+    url : str
+        Where a browser opens the view (set when the sink opens).
+    """
+
+    name = "view"
+
+    def __init__(self, address: ViewAddress | str = f"{DEFAULT_HOST}:{DEFAULT_PORT}", token: str | None = None,
+                 max_hz: float = 15.0, trust_loopback: bool = True, title: str = "handsyn run") -> None:
+        super().__init__()
+        self.address = parse_view_address(address) if isinstance(address, str) else address
+        check_view_bind(self.address, token)
+        if not (isinstance(max_hz, (int, float)) and max_hz > 0 and math.isfinite(max_hz)):
+            raise InputError(f"view: max_hz must be a positive number, got {max_hz!r}")
+        self.token, self.trust_loopback, self.title = token, bool(trust_loopback), title
+        self.max_hz = float(max_hz)
+        self.url = ""
+        self._proc: Any = None
+        self._conn: Any = None
+        self._last_send = 0.0
+
+    def start(self) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")    # never fork a process that runs MediaPipe and threads
+        ours, theirs = ctx.Pipe(duplex=True)
+        self._proc = ctx.Process(target=_view_process, name="handsyn-view", daemon=True,
+                                 args=(theirs, self.spec, self.mjcf, self.address, self.token, self.trust_loopback,
+                                       self.title))
+        self._proc.start()
+        theirs.close()
+        self._conn = ours
+        if not ours.poll(120.0):
+            self._kill()
+            raise InputError("the live view did not start within 120 s")
+        try:
+            kind, what = ours.recv()
+        except (EOFError, OSError):
+            self._kill()
+            raise InputError("the live view's process ended while starting") from None
+        if kind != "ready":
+            self._kill()
+            raise InputError(what)
+        self.url = what
+
+    def handle(self, event: FrameEvent) -> None:
+        wait = self._last_send + 1.0 / self.max_hz - time.perf_counter()
+        if wait > 0:          # pace the view: newer frames replace this one meanwhile (dropped)
+            time.sleep(wait)
+        self._last_send = time.perf_counter()
+        self._conn.send(ViewFrame.of(event))
+
+    def stop(self) -> dict[str, Any]:
+        report: dict[str, Any] = {"url": self.url}
+        if self._conn is None:
+            return report
+        try:
+            self._conn.send(None)
+            if self._conn.poll(10.0):
+                kind, what = self._conn.recv()
+                if kind == "report":
+                    report.update(what)
+        except (EOFError, OSError, ValueError):
+            report["view_error"] = "the view's process ended early"
+        self._kill()
+        return report
+
+    def _kill(self) -> None:
+        if self._proc is not None:
+            self._proc.join(timeout=5.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(timeout=2.0)
+            self._proc = None
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
