@@ -47,6 +47,7 @@ COMMANDS: dict[str, tuple[tuple[str, str], ...]] = {
     "command_loop": (("command-loop", "start/stop-gated dynamic gestures -> robot task commands"),),
     "robots": (("robots", "list and inspect robot hands; serve one on the command link"),),
     "run": (("run", "steer a robot hand from a camera or video in real time"),),
+    "view": (("view", "replay a run's MCAP or a landmark table in the live browser 3-D view"),),
     "pls": (("pls", "PLS control laws: robot joints from human joints (fit, report)"),),
     "emg": (("emg", "surface EMG: envelope, grasp/wrist-motion recogniser, grasp force"),),
     "body": (("train body", "train a body-gesture (skeleton sequence) model"),

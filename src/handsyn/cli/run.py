@@ -84,6 +84,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--view-token", metavar="TOKEN",
                    help="with --view: the token browsers off this machine give once as ?token=TOKEN "
                         "(default $HANDSYN_VIEW_TOKEN)")
+    p.add_argument("--view-hz", type=float, default=15.0, metavar="HZ",
+                   help="with --view: most view updates a second (default 15); the frames between are left out of "
+                        "the view, never out of the run")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no progress line on stderr (a lost link and reconnects are still printed)")
@@ -171,7 +174,7 @@ def _view_sink(args: argparse.Namespace) -> Any:
     token = args.view_token if args.view_token is not None else os.environ.get(VIEW_TOKEN_ENV) or None
     check_view_bind(address, token)
     check_port_free(address)
-    sink = ViewSink(address, token=token)
+    sink = ViewSink(address, token=token, max_hz=args.view_hz)
     print(f"handsyn: live view at {address.url(token)}", file=sys.stderr)
     return sink
 

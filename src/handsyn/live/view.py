@@ -59,6 +59,8 @@ def _bone_digit(a: int, b: int) -> str:
 
 
 _BONE_RGB = np.array([[_DIGIT_RGB[_bone_digit(a, b)]] * 2 for a, b in HAND_BONES], dtype=np.uint8)
+_JOINT_RGB = np.array([_DIGIT_RGB["palm"]] + [_DIGIT_RGB[d] for d in ("thumb", "index", "middle", "ring", "pinky")
+                                               for _ in range(4)], dtype=np.uint8)
 _BONE_A = np.array([a for a, _ in HAND_BONES])
 _BONE_B = np.array([b for _, b in HAND_BONES])
 
@@ -232,35 +234,49 @@ class ViewScene:
             self._messages = None
         s = self.server
         s.scene.set_up_direction("+z")
+        cam = getattr(s, "initial_camera", None)
+        if cam is not None:      # where every browser's camera starts (and "reset view" goes back to)
+            cam.position, cam.look_at = self._camera()
         s.scene.add_grid("/grid", width=0.8, height=0.5, cell_size=0.05, plane="xy",
                          position=(0.0, 0.0, -max(self._robot_radius, _PERSON_RADIUS) - 0.02))
         s.scene.add_label("/person_label", "person", position=tuple(self._person_at + [0.0, 0.0, 0.14]))
         s.scene.add_label("/robot_label", f"robot {self.spec.name}",
                           position=tuple(self._robot_at + [0.0, 0.0, self._robot_radius + 0.03]))
         zeros = np.zeros((N_LANDMARKS, 3), dtype=np.float32)
-        self._joints = s.scene.add_point_cloud("/person/joints", zeros, colors=(40, 40, 40), point_size=0.012,
-                                               point_shape="circle", position=tuple(self._person_at))
+        self._joints = s.scene.add_point_cloud("/person/joints", zeros, colors=_JOINT_RGB, point_size=0.009,
+                                               point_shape="circle", point_shading="flat",
+                                               position=tuple(self._person_at))
         self._bones = s.scene.add_line_segments("/person/bones", np.zeros((len(HAND_BONES), 2, 3), np.float32),
-                                                colors=_BONE_RGB, thickness=0.006, position=tuple(self._person_at))
+                                                colors=_BONE_RGB, thickness=5.0, thickness_units="screen",
+                                                position=tuple(self._person_at))
         self._robot = s.scene.add_frame("/robot", show_axes=False)
         pos, quat = self.meshes.poses(self.spec.safe)
         self._geoms = []
         for gm, p, q in zip(self.meshes.meshes, pos, quat):
             self._geoms.append(s.scene.add_mesh_simple(
                 f"/robot/{gm.geom:03d}", gm.vertices, gm.faces, color=gm.rgb,
-                opacity=None if gm.opacity >= 1.0 else gm.opacity, position=tuple(p), wxyz=tuple(q)))
+                opacity=None if gm.opacity >= 1.0 else gm.opacity, position=tuple(p), wxyz=tuple(q),
+                cast_shadow=False, receive_shadow=False))
         self._sent_pos, self._sent_quat = pos.copy(), quat.copy()
         self._place_robot(self._robot_axes(None, None))
-        s.gui.configure_theme(control_width="medium", show_logo=False)
+        # no share button, and no share tunnel even if a page asks: viser's "share URL" would relay the view through
+        # an outside server, past the token and the loopback rule
+        s.gui.configure_theme(control_width="medium", show_logo=False, show_share_button=False)
+        s.request_share_url = lambda *args, **kwargs: None
         self._panel = s.gui.add_markdown(self._panel_text(None))
         s.on_client_connect(self._on_connect)
 
+    def _camera(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """A camera in front of the two hands (looking along +y, a little from above): position, look-at."""
+        span = self._robot_at[0] + self._robot_radius - (self._person_at[0] - _PERSON_RADIUS)
+        d = 1.1 * span           # both hands and the panel beside them
+        mid = (self._robot_at + self._person_at) / 2 + np.array([0.25 * span, 0.0, 0.0])  # the panel is on the right
+        return tuple(mid + np.array([0.0, -d, 0.15 * d])), tuple(mid)
+
     def _on_connect(self, client: Any) -> None:
-        d = 2.6 * (self._robot_at[0] - self._person_at[0] + self._robot_radius)
-        mid = (self._robot_at + self._person_at) / 2
+        position, look_at = self._camera()
         client.camera.up_direction = (0.0, 0.0, 1.0)
-        client.camera.position = tuple(mid + np.array([0.0, -d, 0.25 * d]))
-        client.camera.look_at = tuple(mid)
+        client.camera.position, client.camera.look_at = position, look_at
         with self._lock:
             self.max_clients = max(self.max_clients, len(self.server.get_clients()))
 
@@ -417,8 +433,13 @@ class ViewScene:
 def _view_process(conn: Any, spec: Any, mjcf: Any, address: ViewAddress, token: str | None, trust_loopback: bool,
                   title: str) -> None:
     """The view's process: serve the scene, draw the newest frame the pipe holds, until told to stop."""
+    import os
+    import sys
+
     from handsyn.errors import HandsynError
 
+    sys.stdout.flush()
+    os.dup2(2, 1)     # viser prints a banner on stdout: keep the run's stdout (its --json report) clean
     try:
         scene = ViewScene(spec, mjcf, address, token, trust_loopback, title)
     except HandsynError as exc:
