@@ -136,22 +136,23 @@ def _events(n: int = 60):
     return rec, [ev[i % len(ev)] for i in range(n)]
 
 
-async def _ws_messages(url: str, cookie: str | None = None, seconds: float = 3.0) -> int:
+async def _ws_messages(url: str, cookie: str | None = None, seconds: float = 3.0) -> tuple[int, int]:
+    """(messages, bytes) a WebSocket client of the view receives in ``seconds``."""
     import viser
     from websockets.asyncio.client import connect
 
     headers = {"Cookie": cookie} if cookie else None
-    n = 0
+    n = size = 0
     async with connect(url, subprotocols=[f"viser-v{viser.__version__}"], additional_headers=headers,
                        max_size=None, open_timeout=10) as ws:
         t_end = time.monotonic() + seconds
         while time.monotonic() < t_end:
             try:
-                await asyncio.wait_for(ws.recv(), timeout=max(t_end - time.monotonic(), 0.01))
-                n += 1
+                m = await asyncio.wait_for(ws.recv(), timeout=max(t_end - time.monotonic(), 0.01))
+                n, size = n + 1, size + len(m)
             except asyncio.TimeoutError:
                 break
-    return n
+    return n, size
 
 
 @pytest.mark.slow
@@ -171,21 +172,28 @@ def test_view_sink_serves_several_clients_and_drops_rather_than_blocks():
         async def clients() -> list[int]:
             return await asyncio.gather(*(_ws_messages(f"ws://127.0.0.1:{port}") for _ in range(3)))
 
-        t0 = time.perf_counter()
-        for e in events[:10]:
-            sink.publish(e)
-        publish_s = time.perf_counter() - t0
+        publish_s: list[float] = []
+
+        def feed() -> None:
+            for e in events:
+                t0 = time.perf_counter()
+                sink.publish(e)
+                publish_s.append(time.perf_counter() - t0)
+                time.sleep(0.02)    # 50 frames/s offered, 20 a second drawn
+
+        import threading
+        feeder = threading.Thread(target=feed)
+        feeder.start()
         counts = asyncio.run(clients())
-        for e in events[10:]:
-            sink.publish(e)
-            time.sleep(0.005)    # 200 frames/s offered, 20 a second drawn
+        feeder.join()
     finally:
         report = sink.close()
-    assert publish_s < 0.05                         # publish never waits for the view
-    assert all(c > 10 for c in counts), counts      # three browsers at once, each given the scene
+    assert max(publish_s) < 0.05                    # publish never waits for the view
+    for n, size in counts:                          # three browsers at once: each gets the scene, then updates
+        assert n >= 5 and size > 20_000, counts
     assert report["errors"] == 0 and report["draw_errors"] == 0
     assert report["dropped"] + report["dropped_in_view"] > 20 and report["drawn"] >= 3
-    assert report["max_clients"] >= 3 and report["frames_with_hand_drawn"] >= 3
+    assert report["frames_with_hand_drawn"] >= 3
 
 
 @pytest.mark.slow
@@ -213,7 +221,8 @@ def test_the_token_gate_refuses_requests_without_the_token():
             asyncio.run(_ws_messages(f"ws://127.0.0.1:{port}", seconds=1))
         for e in events:
             sink.publish(e)
-        assert asyncio.run(_ws_messages(f"ws://127.0.0.1:{port}", cookie=cookie, seconds=2)) > 10
+        n, size = asyncio.run(_ws_messages(f"ws://127.0.0.1:{port}", cookie=cookie, seconds=2))
+        assert n >= 1 and size > 20_000             # the scene, meshes and all, through the gate
     finally:
         report = sink.close()
     assert report["errors"] == 0

@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from handsyn import live     # lazy: --view loads the view (and viser) only when used
 from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
@@ -167,14 +168,11 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
 
 def _view_sink(args: argparse.Namespace) -> Any:
     """The ``--view`` sink, its address and token checked (and the port tried) before the run starts."""
-    from handsyn.live.view import ViewSink
-    from handsyn.live.view_address import VIEW_TOKEN_ENV, check_port_free, check_view_bind, parse_view_address
-
-    address = parse_view_address(args.view)
-    token = args.view_token if args.view_token is not None else os.environ.get(VIEW_TOKEN_ENV) or None
-    check_view_bind(address, token)
-    check_port_free(address)
-    sink = ViewSink(address, token=token, max_hz=args.view_hz)
+    address = live.parse_view_address(args.view)
+    token = args.view_token if args.view_token is not None else os.environ.get(live.VIEW_TOKEN_ENV) or None
+    live.check_view_bind(address, token)
+    live.check_port_free(address)
+    sink = live.ViewSink(address, token=token, max_hz=args.view_hz)
     print(f"handsyn: live view at {address.url(token)}", file=sys.stderr)
     return sink
 

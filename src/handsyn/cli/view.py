@@ -10,6 +10,8 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from handsyn import live     # lazy: the view, MuJoCo and viser load when a recording is viewed
+from handsyn.errors import InputError
 from handsyn.extras import require_for
 
 __all__ = ["register"]
@@ -51,17 +53,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _view(args: argparse.Namespace) -> int:
-    from handsyn.errors import InputError
-    from handsyn.live.view_address import VIEW_TOKEN_ENV, check_port_free, check_view_bind, parse_view_address
-    from handsyn.live.view_replay import read_recording, replay
-
     require_for("handsyn view", (None, "sim"), *([] if args.check else [(None, "view")]))
     if not (args.speed > 0 and args.speed < 1e6):
         raise InputError(f"--speed must be a positive number below 1e6, got {args.speed}")
-    address = parse_view_address(args.view, what="--port")
-    token = args.view_token if args.view_token is not None else os.environ.get(VIEW_TOKEN_ENV) or None
-    check_view_bind(address, token, what="--port")
-    rec = read_recording(args.recording, robot=args.robot, mjcf=args.mjcf)
+    address = live.parse_view_address(args.view, what="--port")
+    token = args.view_token if args.view_token is not None else os.environ.get(live.VIEW_TOKEN_ENV) or None
+    live.check_view_bind(address, token, what="--port")
+    rec = live.read_recording(args.recording, robot=args.robot, mjcf=args.mjcf)
     summary: dict[str, Any] = {"recording": str(rec.path), "kind": rec.kind, "robot": rec.robot.name,
                                "frames": len(rec.events), "frames_with_hand": rec.frames_with_hand,
                                "seconds": round(rec.duration_s, 3)}
@@ -70,17 +68,15 @@ def _view(args: argparse.Namespace) -> int:
               f"{rec.path}: {rec.kind}, robot {rec.robot.name}, {len(rec.events)} frames "
               f"({rec.frames_with_hand} with a hand), {rec.duration_s:.2f} s")
         return 0
-    check_port_free(address, what="--port")
-    from handsyn.live.view import ViewSink
-
-    sink = ViewSink(address, token=token, max_hz=args.hz, title=f"handsyn view {rec.path.name}")
+    live.check_port_free(address, what="--port")
+    sink = live.ViewSink(address, token=token, max_hz=args.hz, title=f"handsyn view {rec.path.name}")
     stop = threading.Event()
     previous = {}
     if threading.current_thread() is threading.main_thread():
         previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         print(f"handsyn: live view at {address.url(token)} (Ctrl-C ends it)", file=sys.stderr)
-        report = replay(rec, sink, speed=args.speed, repeat=args.loop, stop=stop, mjcf=args.mjcf,
+        report = live.replay(rec, sink, speed=args.speed, repeat=args.loop, stop=stop, mjcf=args.mjcf,
                         hold=not args.exit)
     finally:
         for sig, handler in previous.items():

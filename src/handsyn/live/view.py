@@ -29,11 +29,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from handsyn.errors import InputError
+from handsyn.errors import HandsynError, InputError
+from handsyn.hand.depth import DEPTH_GAIN, scale_depth
 from handsyn.hand_topology import N_LANDMARKS
 from handsyn.live.view_address import (DEFAULT_HOST, DEFAULT_PORT, ViewAddress, check_view_bind,
                                        parse_view_address)
+from handsyn.live.view_meshes import RobotMeshes
+from handsyn.live.view_proxy import TokenProxy
+from handsyn.robots.mimicry import RobotFingerDirections, mimicry_cosines
 from handsyn.runtime.sinks import FrameEvent, LatestOnlySink
+from handsyn.sim.camera import PALM_TO_VIEWER, person_palm_axes
 
 if TYPE_CHECKING:
     from handsyn.robots.spec import RobotSpec
@@ -161,8 +166,6 @@ class ViewScene:
 
     # ---- set-up -----------------------------------------------------------------------------------------------
     def start(self) -> None:
-        from handsyn.live.view_meshes import RobotMeshes
-
         spec = self.spec
         assert spec is not None
         self.meshes = RobotMeshes(spec, mjcf=self.mjcf)
@@ -178,8 +181,6 @@ class ViewScene:
     def _mimicry_of(self, spec: RobotSpec) -> Any:
         if not spec.mimicry:
             return None
-        from handsyn.robots.mimicry import RobotFingerDirections
-
         try:     # its own kinematics on the view's private model: a second MjData, never the loop's
             return RobotFingerDirections(spec, kinematics=self.meshes.kin)
         except InputError:
@@ -203,8 +204,6 @@ class ViewScene:
 
     def _serve(self) -> None:
         import viser
-
-        from handsyn.live.view_proxy import TokenProxy
 
         a = self.address
         exposed = self.token is not None and (not a.loopback or not self.trust_loopback)
@@ -337,8 +336,6 @@ class ViewScene:
     def _robot_axes(self, world: np.ndarray | None, handedness: str | None, dt: float = 1 / 30) -> np.ndarray:
         """The person's palm axes (camera axes) the robot's palm is turned to, smoothed over 0.15 s; the palm seen
         from the camera, fingers up, when no hand was ever seen."""
-        from handsyn.sim.camera import PALM_TO_VIEWER, person_palm_axes
-
         target = None
         if world is not None and self.meshes.has_palm:
             target = person_palm_axes(world, handedness, self.spec.handedness,
@@ -372,9 +369,6 @@ class ViewScene:
         d = self._mimicry
         if d is None:
             return None
-        from handsyn.hand.depth import DEPTH_GAIN, scale_depth
-        from handsyn.robots.mimicry import mimicry_cosines
-
         try:
             person = d.person(scale_depth(world, DEPTH_GAIN), handedness)
             return mimicry_cosines(person, d.directions_of(d.points_at(cmd)))
@@ -435,8 +429,6 @@ def _view_process(conn: Any, spec: Any, mjcf: Any, address: ViewAddress, token: 
     """The view's process: serve the scene, draw the newest frame the pipe holds, until told to stop."""
     import os
     import sys
-
-    from handsyn.errors import HandsynError
 
     sys.stdout.flush()
     os.dup2(2, 1)     # viser prints a banner on stdout: keep the run's stdout (its --json report) clean

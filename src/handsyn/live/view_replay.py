@@ -23,7 +23,13 @@ from typing import Any
 
 import numpy as np
 
+from handsyn.capture import Frame, HandObservation
+from handsyn.datasets import landmarks_array, read_landmark_table, world_landmarks_array
 from handsyn.errors import HandsynError, InputError, excerpt
+from handsyn.extras import require_for
+from handsyn.robots import load_robot
+from handsyn.runtime.pipeline import FramePipeline, FrameResult
+from handsyn.runtime.sinks import FrameEvent
 
 __all__ = ["Recording", "read_recording", "replay", "MAX_FRAMES"]
 
@@ -106,10 +112,6 @@ def read_recording(path: str | os.PathLike[str], robot: str | None = None, mjcf:
 
 
 def _read_mcap(p: Path, robot: str | None) -> Recording:
-    from handsyn.extras import require_for
-    from handsyn.robots import load_robot
-    from handsyn.runtime.pipeline import FrameResult
-
     require_for("handsyn view RECORDING.mcap", (None, "mcap"))
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -163,17 +165,10 @@ def _read_mcap(p: Path, robot: str | None) -> Recording:
 
 
 def _event(k: int, ms: float, hands: list, result: Any, stamp_ns: int) -> Any:
-    from handsyn.capture import Frame
-    from handsyn.runtime.sinks import FrameEvent
-
     return FrameEvent(k, Frame(k, ms, _EMPTY_RGB, ""), hands, result, stamp_ns)
 
 
 def _read_table(p: Path, robot: str | None, mjcf: str | None, mapping: str, gestures: Any) -> Recording:
-    from handsyn.capture import HandObservation
-    from handsyn.datasets import landmarks_array, read_landmark_table, world_landmarks_array
-    from handsyn.runtime.pipeline import FramePipeline
-
     df = read_landmark_table(p)
     if len(df) == 0:
         raise InputError(f"{p}: the landmark table has no rows")
