@@ -38,7 +38,8 @@ def test_view_addresses_parse(text, host, port):
 
 
 @pytest.mark.parametrize("text", ["", "abc", "0", "65536", "host:", ":80", "::1:80", "a b:80", "[::1]80", "[zz]:80",
-                                  "\u0661\u0662", "1e3", "-1", "127.0.0.1:80:80", "x" * 300 + ":80", "123456"])
+                                  "\u0661\u0662", "1e3", "-1", "127.0.0.1:80:80", "x" * 300 + ":80", "123456",
+                                  "a" * 64 + ".com:80", "a..b:80"])
 def test_bad_view_addresses_are_one_clear_error(text):
     with pytest.raises(InputError, match=r"--view"):
         parse_view_address(text)

@@ -66,7 +66,7 @@ def parse_view_address(text: object, what: str = "--view") -> ViewAddress:
         host, _, port_text = s.rpartition(":")
         if ":" in host:
             raise InputError(f"{usage} (put an IPv6 address in brackets)")
-        if not _HOST_RE.match(host):
+        if not _HOST_RE.match(host) or not all(0 < len(label) <= 63 for label in host.split(".")):
             raise InputError(f"{what} {excerpt(text)}: {excerpt(host)} is not a host name or address")
     else:
         host, port_text = DEFAULT_HOST, s

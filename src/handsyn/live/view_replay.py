@@ -174,17 +174,29 @@ def _read_table(p: Path, robot: str | None, mjcf: str | None, mapping: str, gest
         raise InputError(f"{p}: the landmark table has no rows")
     if len(df) > MAX_FRAMES:
         raise InputError(f"{p}: more than {MAX_FRAMES} rows")
-    world = world_landmarks_array(df, name=str(p))
-    image = landmarks_array(df, dims=3, name=str(p)) if "z0" in df.columns else None
+    try:   # world_landmarks_array raises ValueError on a non-numeric world cell (the reader checks image columns)
+        world = world_landmarks_array(df, name=str(p))
+        image = landmarks_array(df, dims=3, name=str(p)) if "z0" in df.columns else None
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{p}: the landmark columns must hold numbers ({excerpt(str(exc))})") from None
+    if not np.all(np.isfinite(world)):
+        raise InputError(f"{p}: a world landmark is missing or not finite (row "
+                         f"{int(np.flatnonzero(~np.isfinite(world).all(axis=(1, 2)))[0])})")
     frame = _int_column(df, "frame", p, default=np.arange(len(df)))
     hand = _int_column(df, "hand", p, default=np.zeros(len(df), dtype=int))
     if "timestamp_ms" in df.columns:
-        t_ms = np.asarray(df["timestamp_ms"], dtype=float)
+        try:
+            t_ms = np.asarray(df["timestamp_ms"], dtype=float)
+        except (ValueError, TypeError):
+            raise InputError(f"{p}: column 'timestamp_ms' must hold numbers") from None
     else:
         t_ms = np.full(len(df), np.nan)
     if not np.all(np.isfinite(t_ms)):
         t_ms = (frame - frame.min()) * (1000.0 / 30.0)   # no times: 30 frames/s
     handed = df["handedness"].astype(str).to_numpy() if "handedness" in df.columns else np.full(len(df), "Right")
+    bad = [h for h in dict.fromkeys(handed) if h not in ("Left", "Right")]
+    if bad:
+        raise InputError(f"{p}: column 'handedness' must be Left or Right, got {excerpt(bad[0])}")
     width = _int_column(df, "image_width", p, default=np.full(len(df), 640))
     height = _int_column(df, "image_height", p, default=np.full(len(df), 480))
     pipe = FramePipeline(robot or "mitra", mapping, gestures=gestures, mjcf=mjcf)
@@ -210,7 +222,10 @@ def _read_table(p: Path, robot: str | None, mjcf: str | None, mapping: str, gest
 def _int_column(df: Any, col: str, p: Path, default: np.ndarray) -> np.ndarray:
     if col not in df.columns:
         return np.asarray(default, dtype=np.int64)
-    v = np.asarray(df[col], dtype=float)
+    try:
+        v = np.asarray(df[col], dtype=float)
+    except (ValueError, TypeError):
+        raise InputError(f"{p}: column {col!r} must hold whole numbers") from None
     if not np.all(np.isfinite(v)) or np.any(np.abs(v) > 2**31) or np.any(v != np.round(v)):
         raise InputError(f"{p}: column {col!r} must hold whole numbers")
     return v.astype(np.int64)
