@@ -312,3 +312,15 @@ def test_run_view_on_a_busy_port_is_one_clear_error(capsys):
         assert main(["run", "--source", str(media_path("human_hand_video.mp4")), "--view", str(port), "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("handsyn: error:") and "in use" in err[-1], err
+
+
+@pytest.mark.slow
+def test_handsyn_view_replays_a_run_recording(tmp_path, capsys):
+    pytest.importorskip("viser")
+    p = _mcap(tmp_path / "run.mcap")
+    port = _free_port()
+    assert main(["view", str(p), "--port", str(port), "--exit", "--speed", "4", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["frames"] == 30 and got["view"]["frames"] == 30
+    assert got["view"]["errors"] == 0 and got["view"]["drawn"] >= 3 and got["view"]["draw_errors"] == 0
+    assert got["view"]["url"] == f"http://127.0.0.1:{port}/"

@@ -177,6 +177,8 @@ def _read_table(p: Path, robot: str | None, mjcf: str | None, mapping: str, gest
     try:   # world_landmarks_array raises ValueError on a non-numeric world cell (the reader checks image columns)
         world = world_landmarks_array(df, name=str(p))
         image = landmarks_array(df, dims=3, name=str(p)) if "z0" in df.columns else None
+    except HandsynError:
+        raise
     except (ValueError, TypeError) as exc:
         raise InputError(f"{p}: the landmark columns must hold numbers ({excerpt(str(exc))})") from None
     if not np.all(np.isfinite(world)):
