@@ -472,8 +472,9 @@ class ViewSink(LatestOnlySink):
 
     The loop's ``publish`` leaves the frame in the mailbox; the worker thread hands the newest one, as a small
     :class:`ViewFrame`, to the view's process at most ``max_hz`` times a second; that process runs the viser server,
-    forward kinematics and the drawing, so the loop's interpreter never waits on them (one process: the view's
-    Python work would hold the loop's GIL, measured 17 % fewer frames/s in one process against ~0 % apart,
+    forward kinematics and the drawing, so the loop's interpreter never waits on them (in the loop's process the
+    view's Python work held the loop's GIL: 11-17 % fewer frames/s; apart, 3 % without a browser and 7 % with
+    headless Chromium rendering in software on the same 2 cores, the loop thread's CPU per frame unchanged;
     benchmarks/bench_view.py).
 
     Parameters
