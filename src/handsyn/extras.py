@@ -50,6 +50,7 @@ EXTRAS: dict[str, Extra] = {
                   (("mcap", "mcap"), ("mcap-ros2-support", "mcap_ros2"))),
     "foxglove": Extra("a live Foxglove WebSocket server of the run (robot, /tf, hand, gesture): run --foxglove",
                       (("foxglove-sdk", "foxglove"), ("mcap-ros2-support", "mcap_ros2"))),
+    "view": Extra("the live browser 3-D view (viser): run --view, view", (("viser", "viser"),)),
     "lsl": Extra("live EMG over Lab Streaming Layer: emg live, emg replay", (("pylsl", "pylsl"),)),
     "ray": Extra("landmarks on a Ray cluster: landmarks --ray", (("ray", "ray"),)),
     "hmmlearn": Extra("hmmlearn's HMM as the dynamic-gesture backend: train dynamic --backend hmmlearn",

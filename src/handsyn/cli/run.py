@@ -11,7 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
-from handsyn import live     # lazy: --foxglove / --ros2 load their libraries only when used
+from handsyn import live     # lazy: --view, --foxglove, --ros2 load their libraries only when used
 from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
 from handsyn.cli.run_arm import run_arm_robot
 from handsyn.errors import InputError, NoHandError
@@ -88,6 +88,16 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--ros2", action="store_true",
                    help="publish /joint_states, /handsyn/joint_command, /tf, /hand/gesture on ROS 2 (needs rclpy: "
                         "source /opt/ros/jazzy/setup.bash)")
+    p.add_argument("--view", metavar="[HOST:]PORT", nargs="?", const="8080",
+                   help="live 3-D view in a browser at http://HOST:PORT/ (default 127.0.0.1:8080; any number of "
+                        "browsers; the view drops its own updates, never frames); a host that is not loopback needs "
+                        "--view-token")
+    p.add_argument("--view-token", metavar="TOKEN",
+                   help="with --view: the token browsers off this machine give once as ?token=TOKEN "
+                        "(default $HANDSYN_VIEW_TOKEN)")
+    p.add_argument("--view-hz", type=float, default=15.0, metavar="HZ",
+                   help="with --view: most view updates a second (default 15); the frames between are left out of "
+                        "the view, never out of the run")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no progress line on stderr (a lost link and reconnects are still printed)")
@@ -96,7 +106,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def _run(args: argparse.Namespace) -> int:
     require_for("handsyn run", (None, "sim"), *([("--render", "video")] if args.render else []),
-                *([("--record", "mcap")] if args.record else []))
+                *([("--record", "mcap")] if args.record else []), *([("--view", "view")] if args.view else []))
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames must be at least 1, got {args.max_frames}")
     source: str | int = int(args.source) if str(args.source).isdigit() else args.source
@@ -123,8 +133,11 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _live_sinks(args: argparse.Namespace) -> list[Any]:
-    """The live outputs asked for (``--foxglove``, ``--ros2``), checked before anything starts."""
+    """The live outputs asked for (``--view``, ``--foxglove``, ``--ros2``), checked before anything starts."""
     sinks: list[Any] = []
+    if args.view is not None:
+        require_for("handsyn run", ("--view", "view"))
+        sinks.append(_view_sink(args))
     if args.foxglove is not None:
         require_for("handsyn run", ("--foxglove", "foxglove"))
         host, port = live.parse_address(args.foxglove)
@@ -192,6 +205,17 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
             print(f"wrote {path}", file=out)
     print(report["latency_table"], file=out)
     return _exit_code(report, source)
+
+
+def _view_sink(args: argparse.Namespace) -> Any:
+    """The ``--view`` sink, its address and token checked (and the port tried) before the run starts."""
+    address = live.parse_view_address(args.view)
+    token = args.view_token if args.view_token is not None else os.environ.get(live.VIEW_TOKEN_ENV) or None
+    live.check_view_bind(address, token)
+    live.check_port_free(address)
+    sink = live.ViewSink(address, token=token, max_hz=args.view_hz)
+    print(f"handsyn: live view at {address.url(token)}", file=sys.stderr)
+    return sink
 
 
 def _exit_code(report: dict[str, Any], source: str | int) -> int:
