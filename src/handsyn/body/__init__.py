@@ -14,6 +14,8 @@ module                  rank  what it holds
 ``body.joint_names``    4     one joint vocabulary: aliases of the common layouts (Kinect v1/v2, OpenNI 15, MediaPipe
                               Pose, COCO-17) and the reference joints derived from what is there
 ``body.features``       4     fused hand + body features (:class:`FusedFeatures`), key frames
+``body.fused``          4     hand + body fusion from one camera (:class:`FusedPostureClassifier`: body joints and
+                              both hands' presence and finger angles, scaled, LMNN + energy; ``--with-hands``)
 ``body.lmnn``,          4     LMNN metric learning, the energy-based classifier, the moving-pose descriptor
 ``body.energy``,              classifier
 ``body.moving_pose``
@@ -38,18 +40,19 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.body.energy import DISTANCES, EnergyClassifier, metric_knn
     from handsyn.body.features import (DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, body_posture, fuse_inputs,
                                        hand_posture, hand_posture_by_frame, key_frames, valid_frames)
+    from handsyn.body.fused import FusedPostureClassifier, fused_frame_rows, hand_frame_features
     from handsyn.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture, StreamCounters
     from handsyn.body.joint_names import (DERIVED_JOINTS, JOINT_ALIASES, VOCABULARY, JointLayout, canonical_layout,
                                           to_canonical)
     from handsyn.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
     from handsyn.body.model_file import BODY_MODEL_KIND, load_body_model, save_body_model
     from handsyn.body.moving_pose import MovingPoseClassifier
-    from handsyn.body.pose import PoseTracker, pose_sequence
+    from handsyn.body.pose import PoseHandsTracker, PoseTracker, pose_sequence
     from handsyn.body.prototypes import PosePrototypeClassifier
     from handsyn.body.rejection import REJECT_LABEL
     from handsyn.body.recording import SkeletonRecording, read_recording
     from handsyn.body.sequences import (AUTO_CANDIDATES, AUTO_FALLBACK, BODY_METHOD_CHOICES, BODY_METHODS,
-                                        BodySequenceRecognizer, normalised_body_frames)
+                                        HAND_METHODS, BodySequenceRecognizer, normalised_body_frames)
     from handsyn.body.skeletons import (IDLE_LABEL, KINECT_V1_JOINTS, MSR3D_JOINTS, SkeletonSet, load_skeletons,
                                         read_msr3d, read_skeleton_npz, read_utkinect, write_skeleton_npz)
 
@@ -60,17 +63,18 @@ _EXPORTS: dict[str, str] = {
     "read_skeleton_npz": "skeletons", "write_skeleton_npz": "skeletons",
     "SkeletonRecording": "recording", "read_recording": "recording",
     # the camera (rank 2)
-    "PoseTracker": "pose", "pose_sequence": "pose",
+    "PoseTracker": "pose", "PoseHandsTracker": "pose", "pose_sequence": "pose",
     # features and recognisers (rank 4)
     "DISTANCES": "energy", "EnergyClassifier": "energy", "metric_knn": "energy",
     "DESCRIPTIVE_JOINTS": "features", "REFERENCE_JOINT": "features", "FusedFeatures": "features",
     "body_posture": "features", "fuse_inputs": "features", "hand_posture": "features",
     "hand_posture_by_frame": "features", "key_frames": "features", "valid_frames": "features",
+    "FusedPostureClassifier": "fused", "fused_frame_rows": "fused", "hand_frame_features": "fused",
     "BodyStreamRecognizer": "live", "DecisionGate": "live", "RecognisedGesture": "live", "StreamCounters": "live",
     "LMNN": "lmnn", "lmnn_loss_grad": "lmnn", "squared_distances": "lmnn", "target_neighbours": "lmnn",
     "BODY_MODEL_KIND": "model_file", "load_body_model": "model_file", "save_body_model": "model_file",
     "AUTO_CANDIDATES": "sequences", "AUTO_FALLBACK": "sequences", "BODY_METHOD_CHOICES": "sequences",
-    "BODY_METHODS": "sequences", "BodySequenceRecognizer": "sequences", "normalised_body_frames": "sequences",
+    "BODY_METHODS": "sequences", "HAND_METHODS": "sequences", "BodySequenceRecognizer": "sequences", "normalised_body_frames": "sequences",
     "MovingPoseClassifier": "moving_pose", "PosePrototypeClassifier": "prototypes", "REJECT_LABEL": "rejection",
     "VOCABULARY": "joint_names", "JOINT_ALIASES": "joint_names", "DERIVED_JOINTS": "joint_names",
     "JointLayout": "joint_names", "canonical_layout": "joint_names", "to_canonical": "joint_names",

@@ -31,7 +31,7 @@ from handsyn.errors import InputError
 from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.body.prototypes import PosePrototypeClassifier
 from handsyn.body.rejection import REJECT_LABEL
-from handsyn.body.sequences import BodySequenceRecognizer
+from handsyn.body.sequences import BodySequenceRecognizer, hands_required_message
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
 
@@ -101,10 +101,15 @@ class BodyStreamRecognizer:
     reject_threshold : float, optional
         Novelty above which a decision is :data:`~handsyn.body.rejection.REJECT_LABEL` (default: the model's
         ``reject_threshold_``; NaN or inf: never reject).
+    with_hands : bool
+        The stream brings each frame's hands (``push(..., hands=)``). A model that reads hands
+        (``needs_hands_``) on a stream without them is refused here, at once, with one clear error.
     """
 
     def __init__(self, model: BodySequenceRecognizer, joint_names: Sequence[str], window: int = 40, hop: int = 10,
-                 source: str = "stream", reject_threshold: float | None = None):
+                 source: str = "stream", reject_threshold: float | None = None, with_hands: bool = False):
+        if model.needs_hands_ and not with_hands:
+            raise InputError(hands_required_message(f"the {source} stream"))
         if window < model.min_frames or hop < 1:
             raise InputError(f"window must hold at least {model.min_frames} frames and hop at least 1, "
                              f"got {window} and {hop}")
@@ -124,6 +129,7 @@ class BodyStreamRecognizer:
         self.source = source
         self.counters = StreamCounters()
         self._buf: deque[np.ndarray] = deque(maxlen=self.window)
+        self._hands: deque[np.ndarray] | None = deque(maxlen=self.window) if model.needs_hands_ else None
         self._since = 0
         self._count = 0                           # valid frames seen: absolute index of the next one
         self._votes: dict[int, np.ndarray] = {}   # absolute frame index -> its (window-free) votes or distances
@@ -132,9 +138,16 @@ class BodyStreamRecognizer:
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
         self._classes = [str(c) for c in model.classes_]
 
-    def push(self, frame: np.ndarray, t: float) -> RecognisedGesture | None:
-        """Add one skeleton frame (J, 3) taken at time ``t`` (s); returns a decision every ``hop`` valid frames."""
+    def push(self, frame: np.ndarray, t: float, hands: np.ndarray | None = None) -> RecognisedGesture | None:
+        """Add one skeleton frame (J, 3) taken at time ``t`` (s), with its hands (2, 21, 3) (left, right; NaN:
+        not seen) for a model that reads them; returns a decision every ``hop`` valid frames. A frame without
+        its hands (None or of another shape) is bad for such a model."""
         self.counters.frames += 1
+        if self._hands is not None:
+            h = None if hands is None else np.asarray(hands, dtype=float)
+            if h is None or h.shape != (2, 21, 3):
+                self.counters.bad_frames += 1
+                return None
         try:
             f = np.asarray(frame, dtype=float)
         except (TypeError, ValueError):
@@ -144,6 +157,8 @@ class BodyStreamRecognizer:
             self.counters.bad_frames += 1
             return None
         self._buf.append(self._layout.apply(f))
+        if self._hands is not None:
+            self._hands.append(h)
         self._count += 1
         self._since += 1
         if len(self._buf) < self.window or self._since < self.hop:
@@ -159,8 +174,9 @@ class BodyStreamRecognizer:
             top = np.sort(np.log(np.clip(p, 1e-300, None)))   # as BodySequenceRecognizer.novelty
             novelty = float(np.exp(top[-2] - top[-1])) if len(top) > 1 else 0.0
         else:
-            p = self.model.predict_proba([seq], self._names)[0]
-            novelty = float(self.model.novelty([seq], self._names)[0])
+            hs = None if self._hands is None else [np.stack(self._hands)]
+            p = self.model.predict_proba([seq], self._names, hands=hs)[0]
+            novelty = float(self.model.novelty([seq], self._names, hands=hs)[0])
         best = int(np.argmax(p))
         self.counters.decisions += 1
         label = self._classes[best]

@@ -6,7 +6,11 @@ open-set novelty threshold, or null, and how it was calibrated) and NumPy arrays
 and class prototypes, float16; the moving-pose reference bone lengths, training frame descriptors and their class
 indices; the temporal
 classifier's arrays; or the key-frame min-max range, the LMNN map and the training set of the energy / kNN
-classifier), validated for shape, dtype and finiteness on load. No pickle.
+classifier; for ``fused-energy``, ``needs_hands: true``, the hand weight and how it was chosen, the parts read, and
+the arrays of :class:`~handsyn.body.fused.FusedPostureClassifier`: mean training angles of each hand, min-max
+range, column weights, the LMNN map and the energy classifier's training set), validated for shape, dtype and
+finiteness on load. Every file says whether its model reads hands (``needs_hands``; absent in older files:
+false), so a prediction without hand landmarks fails with one clear error. No pickle.
 """
 from __future__ import annotations
 
@@ -22,10 +26,12 @@ from sklearn.pipeline import Pipeline
 from handsyn.errors import ModelFileError, excerpt
 from handsyn.body.energy import EnergyClassifier
 from handsyn.body.features import FusedFeatures
+from handsyn.body.fused import (FUSED_BODY_JOINTS, FUSED_PARTS, FUSED_REFERENCE_JOINT, HAND_VALUES,
+                                FusedPostureClassifier)
 from handsyn.body.lmnn import LMNN
 from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.body.prototypes import PosePrototypeClassifier
-from handsyn.body.sequences import BODY_METHODS, BodySequenceRecognizer
+from handsyn.body.sequences import BODY_METHODS, HAND_METHODS, BodySequenceRecognizer
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.persist import load_model, save_model
 
@@ -47,6 +53,7 @@ def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
         params["auto"] = {"candidates": list(model.candidates),
                           "inner_scores": {c: float(v) for c, v in model.inner_scores_.items()},
                           "selection": str(model.selection_)}
+    params["needs_hands"] = bool(model.needs_hands_)
     thr = float(getattr(model, "reject_threshold_", float("nan")))
     params["reject"] = {"threshold": None if np.isnan(thr) else thr,
                         "how": str(getattr(model, "reject_how_", "not calibrated"))}
@@ -65,6 +72,14 @@ def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
     elif method.startswith("temporal"):
         spec, arrays = model.estimator_.to_state()
         params["temporal"] = spec
+    elif method in HAND_METHODS:
+        fp = model.estimator_
+        params["fused"] = {"hand_weight": float(fp.hand_weight), "parts": str(fp.parts), "n_body": int(fp.n_body),
+                           "mu": float(fp.clf_.mu), "temperature": float(fp.temperature_),
+                           "selection": str(model.hand_weight_selection_)}
+        arrays = {"fused.hand_mean": fp.hand_mean_, "fused.min": fp.data_min_, "fused.range": fp.data_range_,
+                  "fused.weights": fp.weights_, "lmnn.L": fp.clf_.lmnn_.components_, "train.z": fp.clf_.train_z_,
+                  "train.y": fp.clf_.train_y_, "train.target_d": fp.clf_.train_target_d_}
     else:
         feat, clf = model.estimator_.named_steps["features"], model.estimator_.named_steps["clf"]
         arrays = {"feat.min": feat.data_min_, "feat.range": feat.data_range_}
@@ -140,6 +155,57 @@ def _prototypes(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], joints: tu
     return pp
 
 
+def _fused(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], m: BodySequenceRecognizer,
+           n_classes: int) -> FusedPostureClassifier:
+    """Restore a ``fused-energy`` model's :class:`FusedPostureClassifier`, every array checked against the others."""
+    f = q["fused"]
+    if not isinstance(f, dict):
+        raise ModelFileError(f"{p}: 'fused' must be an object, got {excerpt(f)}")
+    w, parts, nb, mu, temp = f["hand_weight"], f["parts"], f["n_body"], f["mu"], f["temperature"]
+    if isinstance(temp, bool) or not isinstance(temp, (int, float)) or not (np.isfinite(temp) and temp > 0):
+        raise ModelFileError(f"{p}: fused temperature must be a number > 0, got {excerpt(temp)}")
+    if isinstance(w, bool) or not isinstance(w, (int, float)) or not (np.isfinite(w) and w > 0):
+        raise ModelFileError(f"{p}: fused hand_weight must be a number > 0, got {excerpt(w)}")
+    if parts not in FUSED_PARTS:
+        raise ModelFileError(f"{p}: fused parts must be one of {', '.join(FUSED_PARTS)}, got {excerpt(parts)}")
+    if tuple(m.joints_) != (*FUSED_BODY_JOINTS, FUSED_REFERENCE_JOINT) or nb != 3 * len(FUSED_BODY_JOINTS):
+        raise ModelFileError(f"{p}: a fused model reads joints {', '.join((*FUSED_BODY_JOINTS, FUSED_REFERENCE_JOINT))} "
+                             f"(n_body {3 * len(FUSED_BODY_JOINTS)}), the file names {', '.join(m.joints_)} "
+                             f"(n_body {excerpt(nb)})")
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0 <= mu <= 1:
+        raise ModelFileError(f"{p}: fused mu must be a number in [0, 1], got {excerpt(mu)}")
+    if not isinstance(f.get("selection", ""), str):
+        raise ModelFileError(f"{p}: fused selection must be text")
+    fp = FusedPostureClassifier(n_body=nb, hand_weight=float(w), parts=parts, k=m.k)
+    D = nb + HAND_VALUES
+    fp.hand_mean_ = _array(p, a, "fused.hand_mean", 2)
+    fp.data_min_ = _array(p, a, "fused.min", 1)
+    fp.data_range_ = _array(p, a, "fused.range", 1)
+    fp.weights_ = _array(p, a, "fused.weights", 1)
+    L = _array(p, a, "lmnn.L", 2)
+    Z = _array(p, a, "train.z", 2)
+    y = _array(p, a, "train.y", 1, "i")
+    td = _array(p, a, "train.target_d", 2)
+    keep = int(np.sum(fp.weights_ > 0))
+    if fp.hand_mean_.shape != (2, 15) or fp.data_min_.shape != (D,) or fp.data_range_.shape != (D,) \
+            or fp.weights_.shape != (D,) or np.any(fp.weights_ < 0) or np.any(fp.data_range_ <= 0) \
+            or L.shape[1] != keep or Z.shape[1] != L.shape[0] or len(y) != len(Z) or len(td) != len(Z) \
+            or len(y) == 0 or y.min() < 0 or y.max() >= n_classes:
+        raise ModelFileError(f"{p}: inconsistent fused model arrays (row width {D}, hand means {fp.hand_mean_.shape}, "
+                             f"min {fp.data_min_.shape}, range {fp.data_range_.shape}, weights {fp.weights_.shape} "
+                             f"({keep} used), L {L.shape}, training set {Z.shape}, labels {y.shape}, target "
+                             f"distances {td.shape}, {n_classes} classes)")
+    clf = EnergyClassifier(k=m.k, mu=float(mu))
+    lmnn = LMNN(k=m.k)
+    lmnn.components_, lmnn.n_features_in_ = L, keep
+    clf.lmnn_, clf.classes_, clf.n_features_in_ = lmnn, m.classes_, keep
+    clf.train_z_, clf.train_y_, clf.train_target_d_ = Z, y, td
+    fp.clf_, fp.classes_, fp.n_features_in_, fp.temperature_ = clf, m.classes_, D, float(temp)
+    m.hand_weight_, m.hand_weight_selection_ = float(w), str(f.get("selection", ""))
+    m.fused_parts = parts
+    return fp
+
+
 def _reject(p: Path, r: Any, m: BodySequenceRecognizer) -> None:
     """Restore the open-set threshold (absent in older files: no rejection)."""
     if r is None:
@@ -195,8 +261,12 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
     q, a = lm.params, lm.arrays
     try:
         method = str(q["method"])
-        if method not in BODY_METHODS:
+        if method not in BODY_METHODS + HAND_METHODS:
             raise ModelFileError(f"{p}: unknown body method {method!r}")
+        needs = q.get("needs_hands", False)
+        if not isinstance(needs, bool) or needs != (method in HAND_METHODS):
+            raise ModelFileError(f"{p}: needs_hands {excerpt(needs)} disagrees with method {method!r} (hands are "
+                                 f"read by {', '.join(HAND_METHODS)} only)")
         _joint_names(p, q["joints"], "joints")
         _joint_names(p, q["descriptive_joints"], "descriptive_joints")
         m = BodySequenceRecognizer(method, joints=list(q["joints"]), descriptive_joints=list(q["descriptive_joints"]),
@@ -214,6 +284,8 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
         elif method == "moving-pose":
             m.estimator_ = _moving_pose(p, q, a, m.joints_, C)
             m.n_neighbors = m.estimator_.n_neighbors
+        elif method in HAND_METHODS:
+            m.estimator_ = _fused(p, q, a, m, C)
         elif method.startswith("temporal"):
             m.estimator_ = TemporalFeatureClassifier.from_state(q["temporal"], a)
             if m.estimator_.n_features_in_ != 3 * len(m.joints_):

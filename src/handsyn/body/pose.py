@@ -20,13 +20,15 @@ from pathlib import Path
 import numpy as np
 
 from handsyn.body.skeletons import SkeletonSet
+from handsyn.capture.detector import HandLandmarkDetector
 from handsyn.capture.frames import Source, iter_frames, source_name
 from handsyn.capture.landmarker_models import SHIPPED_MODEL_PATH, file_sha256
 from handsyn.capture.quiet import native_stderr_silenced
 from handsyn.errors import InputError, ModelNotFoundError
 
 __all__ = ["POSE_MODEL_SHA256", "POSE_MODEL_ENV_VAR", "POSE_MODEL_FILENAME", "SHIPPED_POSE_MODEL_PATH", "POSE_JOINTS",
-           "POSE_LANDMARK_MAP", "resolve_pose_model", "pose_landmarks_to_joints", "PoseTracker", "pose_sequence"]
+           "POSE_LANDMARK_MAP", "HAND_SIDES", "resolve_pose_model", "pose_landmarks_to_joints", "PoseTracker",
+           "PoseHandsTracker", "pose_sequence"]
 
 POSE_MODEL_SHA256 = "4eaa5eb7a98365221087693fcc286334cf0858e2eb6e15b506aa4a7ecdcec4ad"
 POSE_MODEL_ENV_VAR = "HANDSYN_POSE_MODEL"
@@ -101,6 +103,11 @@ class PoseTracker:
 
     def detect(self, rgb: np.ndarray, timestamp_ms: int) -> np.ndarray | None:
         """Skeleton (20, 3) in metres of the person in an RGB uint8 frame (H, W, 3), or None if nobody is seen."""
+        found = self.detect_landmarks(rgb, timestamp_ms)
+        return None if found is None else pose_landmarks_to_joints(found[0])
+
+    def detect_landmarks(self, rgb: np.ndarray, timestamp_ms: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """MediaPipe's 33 world landmarks (33, 3) m and image landmarks (33, 3) (x, y in 0-1), or None."""
         import mediapipe as mp
 
         ts = max(int(timestamp_ms), self._last_ms + 1)  # VIDEO mode needs increasing timestamps
@@ -110,12 +117,70 @@ class PoseTracker:
         if not res.pose_world_landmarks:
             return None
         w = np.array([[p.x, p.y, p.z] for p in res.pose_world_landmarks[0]])
-        return pose_landmarks_to_joints(w)
+        im = np.array([[p.x, p.y, p.z] for p in res.pose_landmarks[0]])
+        return w, im
 
     def close(self) -> None:
         self._lm.close()
 
     def __enter__(self) -> "PoseTracker":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+#: The two hands of :class:`PoseHandsTracker` output, in order: the subject's own left and right hand.
+HAND_SIDES: tuple[str, str] = ("left", "right")
+
+
+class PoseHandsTracker:
+    """MediaPipe Pose and Hands on the same frames: one skeleton (20, 3) and both hands (2, 21, 3) per frame.
+
+    Each hand goes to the side of its MediaPipe handedness label (the subject's own hand on an unmirrored image:
+    consistent on both shared videos, 171 and 621 frames). Two hands claiming one side: the more confident keeps it,
+    the other takes the free side. (The pose wrists are no better guide: on a video showing only an arm, Pose
+    still places a body in 545 of 621 frames, and its wrists split the one hand between both sides.)
+
+    Parameters
+    ----------
+    pose_model, hand_model : path-like, optional
+        ``pose_landmarker.task`` (:func:`resolve_pose_model`) and ``hand_landmarker.task``
+        (:func:`handsyn.capture.landmarker_models.resolve_model_path`).
+    min_confidence : float
+        The pose and hand landmarkers' detection, presence and tracking confidence (0.5).
+    """
+
+    def __init__(self, pose_model: str | os.PathLike[str] | None = None,
+                 hand_model: str | os.PathLike[str] | None = None, min_confidence: float = 0.5):
+        self._pose = PoseTracker(pose_model, min_confidence)
+        try:
+            self._hands = HandLandmarkDetector(hand_model, num_hands=2, mode="video",
+                                               min_detection_confidence=min_confidence,
+                                               min_presence_confidence=min_confidence,
+                                               min_tracking_confidence=min_confidence)
+        except BaseException:
+            self._pose.close()
+            raise
+
+    def detect(self, rgb: np.ndarray, timestamp_ms: int) -> tuple[np.ndarray | None, np.ndarray]:
+        """(skeleton (20, 3) m or None when nobody is seen, hands (2, 21, 3) world landmarks m, NaN where a hand
+        is not seen; index 0 the subject's left hand, 1 the right)."""
+        joints = self._pose.detect(rgb, timestamp_ms)
+        hands = np.full((2, 21, 3), np.nan)
+        obs = sorted(self._hands.detect(rgb, float(timestamp_ms)), key=lambda o: -o.handedness_score)
+        for o in obs[:2]:
+            side = HAND_SIDES.index(o.handedness.lower())
+            if not np.isnan(hands[side]).all():
+                side = 1 - side
+            hands[side] = np.asarray(o.world_landmarks, dtype=float)
+        return joints, hands
+
+    def close(self) -> None:
+        self._pose.close()
+        self._hands.close()
+
+    def __enter__(self) -> "PoseHandsTracker":
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -129,15 +194,28 @@ def _frames(source: Source, fps: float) -> Iterator[tuple[int, np.ndarray]]:
 
 
 def pose_sequence(source: Source, label: str | None = None, model_path: str | os.PathLike[str] | None = None,
-                  fps: float = 30.0) -> SkeletonSet:
-    """One skeleton sequence (T, 20, 3) from a video, image folder or camera; frames without a person are NaN."""
-    frames = []
-    with PoseTracker(model_path) as tracker:
+                  fps: float = 30.0, with_hands: bool = False, hand_model: str | os.PathLike[str] | None = None,
+                  max_frames: int = 0) -> SkeletonSet:
+    """One skeleton sequence (T, 20, 3) from a video, image folder or camera; frames without a person are NaN.
+
+    ``with_hands``: MediaPipe Hands runs on the same frames too (:class:`PoseHandsTracker`) and the set's
+    ``hands`` holds (T, 2, 21, 3) (left, right; NaN where unseen). ``max_frames`` > 0 stops after that many.
+    """
+    frames, hands = [], []
+    tracker: PoseTracker | PoseHandsTracker = (PoseHandsTracker(model_path, hand_model) if with_hands
+                                               else PoseTracker(model_path))
+    with tracker:
         for ts, rgb in _frames(source, fps):
-            j = tracker.detect(rgb, ts)
+            if max_frames and len(frames) >= max_frames:
+                break
+            if isinstance(tracker, PoseHandsTracker):
+                j, h = tracker.detect(rgb, ts)
+                hands.append(h)
+            else:
+                j = tracker.detect(rgb, ts)
             frames.append(np.full((len(POSE_JOINTS), 3), np.nan) if j is None else j)
     if not frames:
         raise InputError(f"{source_name(source)}: no frame")
     return SkeletonSet([np.stack(frames)], POSE_JOINTS, None if label is None else np.array([label]), None,
                        np.array([Path(str(source)).stem if not isinstance(source, int) else f"camera{source}"]),
-                       source_name(source))
+                       source_name(source), [np.stack(hands)] if with_hands else None)

@@ -22,6 +22,10 @@ Three descriptor families, chosen by ``method``, or ``auto`` (the default) to le
 - ``keyframe-energy``, ``keyframe-knn``: the paper's static recogniser -- the sequence's peak key frame
   (:func:`~handsyn.body.features.key_frames`), the fused descriptive-joint features
   (:class:`~handsyn.body.features.FusedFeatures`) and the energy-based LMNN classifier or kNN-LMNN.
+- ``fused-energy`` (:data:`HAND_METHODS`; ``train body --with-hands``): the paper's fusion from one camera --
+  per frame the body joints and both hands' presence and finger angles (:mod:`handsyn.body.fused`), scaled so
+  neither part swamps the other (the hand weight chosen by subject-disjoint inner cross-validation), LMNN and the
+  energy classifier; needs the sequences' hand landmarks (``hands=``) at fit and at every prediction.
 
 Joints are looked up by name in any layout of :mod:`handsyn.body.joint_names` (aliases resolved, ``hip_center`` /
 ``shoulder_center`` / ``spine`` derived when the tracker lacks them). Every fitted model also calibrates an
@@ -49,14 +53,16 @@ from handsyn.errors import InputError
 from handsyn.estimators import ShapedInputMixin
 from handsyn.body.energy import EnergyClassifier
 from handsyn.body.features import DESCRIPTIVE_JOINTS, REFERENCE_JOINT, FusedFeatures, key_frames, valid_frames
+from handsyn.body.fused import (FUSED_BODY_JOINTS, FUSED_PARTS, FUSED_REFERENCE_JOINT, HAND_WEIGHTS,
+                                FusedPostureClassifier, fused_frame_rows)
 from handsyn.body.lmnn import LMNN
 from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.evaluation import group_splits
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.blas_threads import small_matrix_threads
 
-__all__ = ["AUTO_CANDIDATES", "AUTO_FALLBACK", "BODY_METHOD_CHOICES", "BODY_METHODS", "BodySequenceRecognizer",
-           "normalised_body_frames"]
+__all__ = ["AUTO_CANDIDATES", "AUTO_FALLBACK", "BODY_METHOD_CHOICES", "BODY_METHODS", "HAND_METHODS",
+           "BodySequenceRecognizer", "normalised_body_frames", "hands_required_message"]
 
 log = logging.getLogger(__name__)
 
@@ -68,8 +74,19 @@ AUTO_CANDIDATES: tuple[str, ...] = ("moving-pose-prototypes", "temporal-lda")
 AUTO_FALLBACK = "moving-pose-prototypes"
 #: The methods that read a sequence's frames as moving-pose descriptors.
 MOVING_POSE_METHODS: tuple[str, ...] = ("moving-pose-prototypes", "moving-pose")
-#: ``method`` values: ``auto`` and the concrete :data:`BODY_METHODS`.
-BODY_METHOD_CHOICES: tuple[str, ...] = ("auto", *BODY_METHODS)
+#: Methods that read the hands too (``train body --with-hands``): they need hand landmarks at every prediction.
+HAND_METHODS: tuple[str, ...] = ("fused-energy",)
+#: ``method`` values: ``auto`` and the concrete :data:`BODY_METHODS` and :data:`HAND_METHODS`.
+BODY_METHOD_CHOICES: tuple[str, ...] = ("auto", *BODY_METHODS, *HAND_METHODS)
+#: Frames of a sequence the fused method reads (evenly spaced among those with a body): training rows per sequence.
+FUSED_FRAMES_PER_SEQUENCE = 5
+
+
+def hands_required_message(what: str) -> str:
+    """The one error for a model trained with hands given input without them; ``what`` names the input."""
+    return (f"this body model was trained with hands (train body --with-hands) and reads hand landmarks, but "
+            f"{what} has none: record it with `handsyn pose --with-hands` (MediaPipe Pose + Hands on the same "
+            f"frames), or use a model trained without --with-hands")
 #: ``auto`` uses leave-one-subject-out up to this many subjects, grouped 5-fold above.
 AUTO_LOSO_MAX_SUBJECTS = 10
 ROOT_JOINT, NECK_JOINT = "hip_center", "shoulder_center"
@@ -116,6 +133,11 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     reject : bool
         Calibrate an open-set rejection threshold in :meth:`fit` (:mod:`handsyn.body.rejection`; needs >= 2
         subjects and >= 3 classes, else the model rejects nothing and says why in ``reject_how_``).
+    hand_weight : float, optional
+        ``fused-energy``: the hand part's weight (:mod:`handsyn.body.fused`); None (default) chooses it among
+        :data:`~handsyn.body.fused.HAND_WEIGHTS` by subject-disjoint inner cross-validation.
+    fused_parts : ``"both"``, ``"body"`` or ``"hands"``
+        ``fused-energy``: the parts read (the fusion, default, or one part alone: the ablations).
 
     Attributes
     ----------
@@ -137,6 +159,10 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         rejection (not calibrated).
     reject_how_ : str
         How the threshold was calibrated (folds, rates on held-out training subjects), or why not.
+    needs_hands_ : bool
+        The model reads hand landmarks (a :data:`HAND_METHODS` method): every prediction needs ``hands``.
+    hand_weight_, hand_weight_selection_ : float, str
+        ``fused-energy`` only: the hand weight used and how it was chosen.
     """
 
     _input_kind = "sequences"  # a list of (frames, joints, 3) sequences and the joint names
@@ -144,7 +170,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def __init__(self, method: str = "auto", joints: Sequence[str] | None = None,
                  descriptive_joints: Sequence[str] = DESCRIPTIVE_JOINTS, reference_joint: str = REFERENCE_JOINT,
                  k: int = 3, n_neighbors: int = 5, candidates: Sequence[str] = AUTO_CANDIDATES,
-                 n_prototypes: int = N_PROTOTYPES, reject: bool = True):
+                 n_prototypes: int = N_PROTOTYPES, reject: bool = True, hand_weight: float | None = None,
+                 fused_parts: str = "both"):
         self.method = method
         self.joints = joints
         self.descriptive_joints = descriptive_joints
@@ -154,6 +181,13 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.candidates = candidates
         self.n_prototypes = n_prototypes
         self.reject = reject
+        self.hand_weight = hand_weight
+        self.fused_parts = fused_parts
+
+    @property
+    def needs_hands_(self) -> bool:
+        """Whether the fitted (or configured) method reads hand landmarks."""
+        return self._active in HAND_METHODS
 
     @property
     def _active(self) -> str:
@@ -166,7 +200,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def min_frames(self) -> int:
         """Valid frames a sequence needs: 2 for the moving-pose and temporal methods (velocities), 1 for the
         key-frame ones."""
-        return 1 if self._active.startswith("keyframe") else 2
+        return 1 if self._active.startswith("keyframe") or self._active in HAND_METHODS else 2
 
     def _check_method(self) -> None:
         if self.method not in BODY_METHOD_CHOICES:
@@ -178,11 +212,13 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                                  f"{', '.join(BODY_METHODS)}")
 
     def _descriptor_input(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str],
-                          ids: Sequence[str] | None) -> Any:
+                          ids: Sequence[str] | None, hands: Sequence[np.ndarray] | None = None) -> Any:
         ids = list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]
         if len(sequences) == 0:
             raise InputError("no sequence given")
         layout = canonical_layout(joint_names)
+        if self._active in HAND_METHODS:
+            return self._fused_input(sequences, layout, ids, hands)
         if self._active in MOVING_POSE_METHODS:
             idx = require_joints(layout, self.joints_, f"the {self._active} model")
             out = []
@@ -215,10 +251,35 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             rows.append(kf.reshape(-1))
         return np.stack(rows)
 
+    def _fused_input(self, sequences: Sequence[np.ndarray], layout: Any, ids: list[str],
+                     hands: Sequence[np.ndarray] | None) -> list[np.ndarray]:
+        """Raw fused rows of each sequence (:func:`~handsyn.body.fused.fused_frame_rows`): up to
+        :data:`FUSED_FRAMES_PER_SEQUENCE` frames evenly spaced among those whose body joints are tracked."""
+        if hands is None:
+            raise InputError(hands_required_message("the input"))
+        if len(hands) != len(sequences):
+            raise InputError(f"{len(sequences)} sequences but {len(hands)} hand arrays")
+        need = [*FUSED_BODY_JOINTS, FUSED_REFERENCE_JOINT]
+        idx = require_joints(layout, need, f"the {self._active} model")
+        out = []
+        for i, s, h in zip(ids, sequences, hands):
+            f = layout.apply(s)[:, idx]
+            h = np.asarray(h, dtype=float)
+            if h.shape != (len(f), 2, 21, 3):
+                raise InputError(f"{i}: hands of shape {h.shape}, expected ({len(f)} frames, 2, 21, 3)")
+            ok = np.flatnonzero(valid_frames(f))
+            if len(ok) == 0:
+                raise InputError(f"{i}: no frame where all of {', '.join(need)} are tracked")
+            pick = ok[np.unique(np.linspace(0, len(ok) - 1, min(FUSED_FRAMES_PER_SEQUENCE, len(ok))).round()
+                                .astype(int))]
+            out.append(fused_frame_rows(f[pick], h[pick], need, FUSED_BODY_JOINTS, FUSED_REFERENCE_JOINT))
+        return out
+
     def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
             ids: Sequence[str] | None = None, subjects: Sequence[Any] | None = None,
             reject_sequences: Sequence[np.ndarray] = (), reject_joint_names: Sequence[str] | None = None,
-            reject_subjects: Sequence[Any] | None = None) -> "BodySequenceRecognizer":
+            reject_subjects: Sequence[Any] | None = None, hands: Sequence[np.ndarray] | None = None,
+            reject_hands: Sequence[np.ndarray] | None = None) -> "BodySequenceRecognizer":
         """Fit from skeleton sequences (list of (T_i, J, 3)), labels (n,) and the J joint names (any layout of
         :mod:`handsyn.body.joint_names`).
 
@@ -226,18 +287,21 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         the rejection calibration by. ``reject_sequences`` (with their joint names, default ``joint_names``, and
         optional subjects): non-gestures that the rejection threshold should refuse (``--reject-data``). Fits
         (and ``auto``'s inner cross-validation) run with one BLAS thread
-        (:func:`handsyn.blas_threads.small_matrix_threads`).
+        (:func:`handsyn.blas_threads.small_matrix_threads`). ``hands`` (and ``reject_hands``), one (T_i, 2, 21, 3)
+        array per sequence: the hand landmarks the :data:`HAND_METHODS` read (left, right; NaN where unseen).
         """
         with small_matrix_threads():
-            self._fit(sequences, labels, joint_names, ids, subjects)
+            self._fit(sequences, labels, joint_names, ids, subjects, hands)
             self._calibrate(sequences, labels, joint_names, subjects, reject_sequences,
-                            joint_names if reject_joint_names is None else reject_joint_names, reject_subjects)
+                            joint_names if reject_joint_names is None else reject_joint_names, reject_subjects,
+                            hands, reject_hands)
             return self
 
     def _calibrate(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
                    subjects: Sequence[Any] | None,
                    reject_sequences: Sequence[np.ndarray], reject_names: Sequence[str],
-                   reject_subjects: Sequence[Any] | None) -> None:
+                   reject_subjects: Sequence[Any] | None, hands: Sequence[np.ndarray] | None = None,
+                   reject_hands: Sequence[np.ndarray] | None = None) -> None:
         """Set ``reject_threshold_`` and ``reject_how_`` (:func:`~handsyn.body.rejection.calibrate_threshold`)."""
         self.reject_threshold_, self.reject_how_ = float("nan"), "not calibrated (reject=False)"
         if not self.reject:
@@ -250,15 +314,26 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             return
         layout, rej_layout = canonical_layout(joint_names), canonical_layout(reject_names)
         names = layout.names
-        seqs = [layout.apply(s) for s in sequences]
-        rej = [rej_layout.apply(r) for r in reject_sequences]
+        seqs: list[Any] = [layout.apply(s) for s in sequences]
+        rej: list[Any] = [rej_layout.apply(r) for r in reject_sequences]
+        fused = self.needs_hands_
+        if fused:   # each item carries its hands through the calibration's folds
+            if len(rej) and reject_hands is None:
+                raise InputError(hands_required_message("the --reject-data"))
+            seqs = list(zip(seqs, hands or ()))
+            rej = list(zip(rej, reject_hands or ()))
 
-        def fit(xs: list[np.ndarray], ys: np.ndarray) -> "BodySequenceRecognizer":
+        def fit(xs: list[Any], ys: np.ndarray) -> "BodySequenceRecognizer":
             m = self._candidate(self.chosen_method_)
             m.reject = False
+            if fused:
+                m.hand_weight = self.hand_weight_
+                return m._fit([x[0] for x in xs], ys, names, None, None, [x[1] for x in xs])
             return m._fit(xs, ys, names, None, None)
 
-        def score(m: "BodySequenceRecognizer", xs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        def score(m: "BodySequenceRecognizer", xs: list[Any]) -> tuple[np.ndarray, np.ndarray]:
+            if fused:
+                return m._predict_with_novelty([x[0] for x in xs], names, None, [x[1] for x in xs])
             return m._predict_with_novelty(xs, names, None)
 
         try:
@@ -272,7 +347,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         log.info("body rejection threshold %.4g: %s", self.reject_threshold_, self.reject_how_)
 
     def _fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
-             ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> "BodySequenceRecognizer":
+             ids: Sequence[str] | None, subjects: Sequence[Any] | None,
+             hands: Sequence[np.ndarray] | None = None) -> "BodySequenceRecognizer":
         self._check_method()
         y = np.asarray([str(v) for v in labels])
         if len(y) != len(sequences):
@@ -283,14 +359,60 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             self._choose(sequences, y, joint_names, ids, subjects)
         else:
             self.chosen_method_ = self.method
-        self._fit_active(sequences, y, joint_names, ids)
+        if self._active in HAND_METHODS:
+            self._fit_fused(sequences, y, joint_names, ids, subjects, hands)
+        else:
+            self._fit_active(sequences, y, joint_names, ids)
         self.joint_names_ = tuple(str(j) for j in joint_names)
         return self
+
+    def _fit_fused(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
+                   ids: Sequence[str] | None, subjects: Sequence[Any] | None,
+                   hands: Sequence[np.ndarray] | None) -> None:
+        """``fused-energy``: choose the hand weight by subject-disjoint inner CV (unless given), then fit."""
+        if self.fused_parts not in FUSED_PARTS:
+            raise InputError(f"fused_parts must be one of {', '.join(FUSED_PARTS)}, got {self.fused_parts!r}")
+        self.joints_ = (*FUSED_BODY_JOINTS, FUSED_REFERENCE_JOINT)
+        rows = self._descriptor_input(sequences, joint_names, ids, hands)
+        make = lambda w: FusedPostureClassifier(3 * len(FUSED_BODY_JOINTS), hand_weight=w,  # noqa: E731
+                                                parts=self.fused_parts, k=self.k)
+        groups = None if subjects is None else np.asarray([str(v) for v in subjects])
+        n_subj = 0 if groups is None else len(np.unique(groups))
+        if self.hand_weight is not None:
+            self.hand_weight_ = float(self.hand_weight)
+            self.hand_weight_selection_ = f"given: {self.hand_weight_:g}"
+        elif self.fused_parts != "both":
+            self.hand_weight_, self.hand_weight_selection_ = 1.0, f"one part only ({self.fused_parts})"
+        elif n_subj < 2:
+            self.hand_weight_ = 1.0
+            self.hand_weight_selection_ = ("1 (both parts weigh the same): no subject-disjoint inner "
+                                           "cross-validation without >= 2 subjects")
+            log.warning("fused-energy: hand weight %s", self.hand_weight_selection_)
+        else:
+            loso = n_subj <= AUTO_LOSO_MAX_SUBJECTS
+            folds = [(tr, te) for tr, te in group_splits(groups, None if loso else 5)
+                     if len(np.unique(y[tr])) >= 2]
+            scores = {}
+            for w in HAND_WEIGHTS:
+                right = 0
+                for tr, te in folds:
+                    m = make(w).fit([rows[i] for i in tr], y[tr])
+                    right += int(np.sum(m.predict([rows[i] for i in te]) == y[te]))
+                scores[w] = 100.0 * right / sum(len(te) for _, te in folds)
+            best = max(scores.values())
+            # ties: the weight nearest 1 (equal parts)
+            self.hand_weight_ = min((w for w in HAND_WEIGHTS if scores[w] == best), key=lambda w: abs(np.log(w)))
+            self.hand_weight_selection_ = (f"{'leave one subject out' if loso else 'grouped 5-fold'}, {n_subj} "
+                                           f"subjects: " + ", ".join(f"{w:g} {v:.1f} %" for w, v in scores.items()))
+            log.info("fused-energy hand weight %g: %s", self.hand_weight_, self.hand_weight_selection_)
+        self.estimator_ = make(self.hand_weight_).fit(rows, y)
+        self.classes_ = np.asarray(self.estimator_.classes_, dtype=str)
 
     def _candidate(self, method: str) -> "BodySequenceRecognizer":
         return BodySequenceRecognizer(method, joints=self.joints, descriptive_joints=self.descriptive_joints,
                                       reference_joint=self.reference_joint, k=self.k, n_neighbors=self.n_neighbors,
-                                      n_prototypes=self.n_prototypes, reject=False)
+                                      n_prototypes=self.n_prototypes, reject=False, hand_weight=self.hand_weight,
+                                      fused_parts=self.fused_parts)
 
     def _choose(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
                 ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> None:
@@ -364,21 +486,22 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return Pipeline([("features", feat), ("clf", last)])
 
     def predict_proba(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
-                      ids: Sequence[str] | None = None) -> np.ndarray:
+                      ids: Sequence[str] | None = None, hands: Sequence[np.ndarray] | None = None) -> np.ndarray:
         """Per-class scores (n, C) in :attr:`classes_` order (probabilities, frame-vote shares for moving-pose, or
-        softmax of negative energies); ``joint_names`` (J,) default: the training order, :attr:`joint_names_`."""
+        softmax of negative energies); ``joint_names`` (J,) default: the training order, :attr:`joint_names_`;
+        ``hands``: the sequences' hand landmarks, which a model with :attr:`needs_hands_` requires."""
         check_is_fitted(self, "estimator_")
         names = getattr(self, "joint_names_", None) if joint_names is None else joint_names
         if names is None:  # a model read from a file records the joints it reads, not the training order
             raise InputError("give the joint names of the sequences: this model does not know their joint order")
-        D = self._descriptor_input(sequences, names, ids)
+        D = self._descriptor_input(sequences, names, ids, hands)
         return np.asarray(self.estimator_.predict_proba(D), dtype=float)
 
     def predict(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
-                ids: Sequence[str] | None = None) -> np.ndarray:
+                ids: Sequence[str] | None = None, hands: Sequence[np.ndarray] | None = None) -> np.ndarray:
         """Best label per sequence (n,) (arguments as :meth:`predict_proba`); closed set, never rejects (see
         :meth:`predict_open`)."""
-        proba = self.predict_proba(sequences, joint_names, ids)  # first: NotFittedError before fit
+        proba = self.predict_proba(sequences, joint_names, ids, hands)  # first: NotFittedError before fit
         return self.classes_[proba.argmax(1)]
 
     def _names(self, joint_names: Sequence[str] | None) -> Sequence[str]:
@@ -388,12 +511,16 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return names
 
     def _predict_with_novelty(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None,
-                              ids: Sequence[str] | None) -> tuple[np.ndarray, np.ndarray]:
+                              ids: Sequence[str] | None, hands: Sequence[np.ndarray] | None = None
+                              ) -> tuple[np.ndarray, np.ndarray]:
         check_is_fitted(self, "estimator_")
-        D = self._descriptor_input(sequences, self._names(joint_names), ids)
+        D = self._descriptor_input(sequences, self._names(joint_names), ids, hands)
         if isinstance(self.estimator_, PosePrototypeClassifier):
             dist = self.estimator_.sequence_distances(D)
             return self.classes_[dist.argmin(1)], self.estimator_.novelty_from_distances(dist)
+        if isinstance(self.estimator_, FusedPostureClassifier):
+            E = self.estimator_.sequence_energies(D)
+            return self.classes_[E.argmin(1)], self.estimator_.novelty_from_energies(E)
         z = self._log_scores(D)
         top = np.sort(z, axis=1)
         # the second best class's probability over the best's, from log scores (the LDA's posteriors saturate)
@@ -403,6 +530,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def _log_scores(self, D: Any) -> np.ndarray:
         """Unnormalised log-probabilities (n, C) of descriptor input ``D``."""
         est = self.estimator_
+        if isinstance(est, FusedPostureClassifier):
+            return est.log_scores(D)
         if isinstance(est, TemporalFeatureClassifier) and est.classifier == "lda":
             Ds = (est.descriptors(D, est.n_features_in_) - est.scale_mean_) / est.scale_scale_
             z = Ds @ est.coef_.T + est.intercept_
@@ -410,17 +539,19 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return np.log(np.clip(np.asarray(est.predict_proba(D), dtype=float), 1e-300, None))
 
     def novelty(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
-                ids: Sequence[str] | None = None) -> np.ndarray:
+                ids: Sequence[str] | None = None, hands: Sequence[np.ndarray] | None = None) -> np.ndarray:
         """How unlike any one taught gesture each sequence is (n,), in [0, 1]: for ``moving-pose-prototypes`` the
-        best class's mean nearest-prototype distance over the second best's, else the second best class's
+        best class's mean nearest-prototype distance over the second best's, for ``fused-energy`` the least class
+        energy over the second least, else the second best class's
         probability over the best's (from log scores). Near 1: no taught class fits clearly better than another."""
-        return self._predict_with_novelty(sequences, joint_names, ids)[1]
+        return self._predict_with_novelty(sequences, joint_names, ids, hands)[1]
 
     def predict_open(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
-                     ids: Sequence[str] | None = None, threshold: float | None = None) -> np.ndarray:
+                     ids: Sequence[str] | None = None, threshold: float | None = None,
+                     hands: Sequence[np.ndarray] | None = None) -> np.ndarray:
         """Best label per sequence (n,), or :data:`~handsyn.body.rejection.REJECT_LABEL` where its
         :meth:`novelty` exceeds ``threshold`` (default: the calibrated ``reject_threshold_``; NaN: never)."""
-        pred, nov = self._predict_with_novelty(sequences, joint_names, ids)
+        pred, nov = self._predict_with_novelty(sequences, joint_names, ids, hands)
         t = getattr(self, "reject_threshold_", float("nan")) if threshold is None else float(threshold)
         if not np.isnan(t):
             pred = np.where(nov > t, REJECT_LABEL, pred)

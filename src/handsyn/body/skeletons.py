@@ -10,7 +10,9 @@ joint names shared by all of them, and optional labels, subjects and ids. Three 
   (:func:`read_utkinect_recording` reads one such file whole);
 - :func:`read_skeleton_npz` -- the generic format any tracker can write (:func:`write_skeleton_npz`): keys
   ``seqNNN`` holding (T, J, 3) float arrays in metres, ``label`` (one string per sequence, in key order),
-  ``subject`` (int per sequence), ``joints`` (J names).
+  ``subject`` (int per sequence), ``joints`` (J names), and optionally ``handsNNN`` beside ``seqNNN``: the same
+  frames' hand landmarks (T, 2, 21, 3), MediaPipe world landmarks in metres of the subject's left (0) and right (1)
+  hand, NaN where that hand was not seen (``handsyn pose --with-hands``; read by models trained with hands).
 
 Frames the tracker lost (all joints at the origin in MSRAction3D) are stored as NaN; consumers drop them and count.
 """
@@ -103,6 +105,8 @@ class SkeletonSet:
     ids : ndarray of str (n,)
         Sequence key (npz) or file/segment name.
     source : str
+    hands : list of ndarray (T_i, 2, 21, 3) or None
+        Hand landmarks of the same frames (left, right; NaN where unseen), or None: no hand was recorded.
     """
 
     sequences: list[np.ndarray]
@@ -111,6 +115,7 @@ class SkeletonSet:
     subjects: np.ndarray | None = None
     ids: np.ndarray = field(default_factory=lambda: np.array([], dtype=str))
     source: str = ""
+    hands: list[np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         self.joints = tuple(str(j) for j in self.joints)
@@ -131,6 +136,13 @@ class SkeletonSet:
             if s.ndim != 3 or s.shape[1:] != (len(self.joints), 3):
                 raise InputError(f"{self.source or 'skeleton'}: sequence {i} has shape {s.shape}, expected "
                                  f"(frames, {len(self.joints)} joints, 3)")
+        if self.hands is not None:
+            if len(self.hands) != n:
+                raise InputError(f"{self.source or 'skeleton'}: {n} sequences but {len(self.hands)} hand arrays")
+            for i, s, h in zip(self.ids, self.sequences, self.hands):
+                if np.shape(h) != (len(s), 2, 21, 3):
+                    raise InputError(f"{self.source or 'skeleton'}: the hands of sequence {i} have shape "
+                                     f"{np.shape(h)}, expected ({len(s)} frames, 2 hands, 21 landmarks, 3)")
 
     def __len__(self) -> int:
         return len(self.sequences)
@@ -140,7 +152,8 @@ class SkeletonSet:
         idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask, dtype=int)
         return SkeletonSet([self.sequences[i] for i in idx], self.joints,
                            None if self.labels is None else self.labels[idx],
-                           None if self.subjects is None else self.subjects[idx], self.ids[idx], self.source)
+                           None if self.subjects is None else self.subjects[idx], self.ids[idx], self.source,
+                           None if self.hands is None else [self.hands[i] for i in idx])
 
 
 def _msr_name(path: Path) -> tuple[int, int, int]:
@@ -446,6 +459,7 @@ NPZ_MAX_MEMBERS = 100_000
 NPZ_MAX_LABEL_CHARS = 256
 NPZ_MAX_COORD = 1e6
 _SEQ_KEY = re.compile(r"^seq\d{1,9}$")
+_HANDS_KEY = re.compile(r"^hands\d{1,9}$")
 
 
 def _npz_arrays(p: Path) -> dict[str, np.ndarray]:
@@ -512,10 +526,11 @@ def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
     if bad:
         raise InputError(f"{p}: joint names must be snake_case, got {', '.join(bad[:5])}")
     keys = sorted((k for k in data if _SEQ_KEY.match(k)), key=lambda k: int(k[3:]))
-    other = sorted(set(data) - set(keys) - {"joints", "label", "subject"})
+    hand_keys = {k for k in data if _HANDS_KEY.match(k)}
+    other = sorted(set(data) - set(keys) - hand_keys - {"joints", "label", "subject"})
     if other:
         raise InputError(f"{p}: unknown key(s) {', '.join(excerpt(k) for k in other[:5])}"
-                         f"{' ...' if len(other) > 5 else ''} (expected seqNNN, label, subject, joints)")
+                         f"{' ...' if len(other) > 5 else ''} (expected seqNNN, handsNNN, label, subject, joints)")
     if not keys:
         raise InputError(f"{p}: no sequence (keys seq000, seq001, ...)")
     seqs = []
@@ -536,6 +551,7 @@ def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
             raise InputError(f"{p}: {k} frame {f}, joint {joints[j]}, {'xyz'[c]} = {a[f, j, c]:g}: not a finite "
                              f"position (|value| <= {NPZ_MAX_COORD:g}; NaN marks a lost joint)")
         seqs.append(a)
+    hands = _npz_hands(p, data, keys, seqs, hand_keys)
     labels = subjects = None
     if "label" in data:
         lab = data["label"]
@@ -557,7 +573,46 @@ def read_skeleton_npz(path: str | os.PathLike[str]) -> SkeletonSet:
             raise InputError(f"{p}: 'subject' must hold one integer per sequence ({len(keys)}), got "
                              f"{subjects.dtype} of shape {subjects.shape}")
         subjects = np.atleast_1d(subjects)
-    return SkeletonSet(seqs, tuple(joints), labels, subjects, np.array(keys), str(p))
+    return SkeletonSet(seqs, tuple(joints), labels, subjects, np.array(keys), str(p), hands)
+
+
+#: Hand landmarks further than this from their hand's centre are no world landmarks (metres).
+NPZ_MAX_HAND_COORD = 1.0
+
+
+def _npz_hands(p: Path, data: dict[str, np.ndarray], keys: list[str], seqs: list[np.ndarray],
+               hand_keys: set[str]) -> list[np.ndarray] | None:
+    """The ``handsNNN`` arrays, one per ``seqNNN`` (all or none), checked; None when the file has none."""
+    if not hand_keys:
+        return None
+    want = {"hands" + k[3:] for k in keys}
+    if hand_keys != want:
+        odd = sorted(hand_keys ^ want)
+        raise InputError(f"{p}: hand arrays must come one per sequence (handsNNN beside each seqNNN); "
+                         f"{', '.join(odd[:5])} {'has' if len(odd) == 1 else 'have'} no partner")
+    out = []
+    for k, s in zip(keys, seqs):
+        hk = "hands" + k[3:]
+        h = data[hk]
+        if h.shape != (len(s), 2, 21, 3):
+            raise InputError(f"{p}: {hk} has shape {h.shape}, expected ({len(s)} frames of {k}, 2 hands "
+                             f"(left, right), 21 landmarks, 3)")
+        if h.dtype.kind != "f":
+            raise InputError(f"{p}: {hk} has dtype {h.dtype}, expected floats (metres; NaN: hand not seen)")
+        h = h.astype(float)
+        big = np.abs(h) > NPZ_MAX_HAND_COORD   # False for NaN
+        if big.any():
+            f, side, j, c = np.argwhere(big)[0]
+            raise InputError(f"{p}: {hk} frame {f}, {('left', 'right')[side]} hand landmark {j}, {'xyz'[c]} = "
+                             f"{h[f, side, j, c]:g}: not a hand world landmark (|value| <= {NPZ_MAX_HAND_COORD:g} "
+                             f"m; NaN: hand not seen)")
+        part = np.isnan(h).any(axis=(2, 3)) & ~np.isnan(h).all(axis=(2, 3))
+        if part.any():
+            f, side = np.argwhere(part)[0]
+            raise InputError(f"{p}: {hk} frame {f}: the {('left', 'right')[side]} hand is partly NaN (a hand is "
+                             f"seen whole or marked NaN whole)")
+        out.append(h)
+    return out
 
 
 def write_skeleton_npz(path: str | os.PathLike[str], data: SkeletonSet) -> Path:
@@ -569,6 +624,8 @@ def write_skeleton_npz(path: str | os.PathLike[str], data: SkeletonSet) -> Path:
         arrays["label"] = np.asarray(data.labels, dtype=str)
     if data.subjects is not None:
         arrays["subject"] = np.asarray(data.subjects, dtype=np.int64)
+    if data.hands is not None:
+        arrays.update({f"hands{i:03d}": np.asarray(h, dtype=np.float32) for i, h in enumerate(data.hands)})
     dest = Path(path)
     with atomic_path(dest, suffix=".npz") as tmp:
         with open(tmp, "wb") as fh:

@@ -11,7 +11,7 @@ import pandas as pd
 
 from handsyn.atomic import atomic_path
 from handsyn.capture.frames import iter_frames, source_name
-from handsyn.body.pose import POSE_JOINTS, PoseTracker, pose_sequence
+from handsyn.body.pose import POSE_JOINTS, PoseHandsTracker, PoseTracker, pose_sequence
 from handsyn.body.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS,
                                     SkeletonSet, load_idle_skeletons, load_skeletons, read_msr3d, write_skeleton_npz)
 from handsyn.errors import InputError, shorten
@@ -19,9 +19,11 @@ from handsyn.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequen
 from handsyn.body.live import BodyStreamRecognizer
 from handsyn.body.model_file import load_body_model, save_body_model
 from handsyn.body.rejection import REJECT_LABEL
-from handsyn.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
+from handsyn.body.sequences import (AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, HAND_METHODS,
+                                    BodySequenceRecognizer, hands_required_message)
 
-__all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats", "reject_threshold_arg"]
+__all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats", "reject_threshold_arg",
+           "hands_of"]
 
 ACTION_CHOICES = ("all", "upper", *MSR3D_ACTION_SETS)
 
@@ -35,6 +37,25 @@ def read_body_data(path: str, fmt: str, actions: str = "all") -> SkeletonSet:
                                              else MSR3D_ACTION_SETS[actions])
         return read_msr3d(path, actions=sel)
     return load_skeletons(path, fmt)
+
+
+def hands_of(data: SkeletonSet, path: str, model: str = "") -> list[np.ndarray]:
+    """The hand landmarks of ``data`` for a model that reads hands; one :class:`InputError` when there are none
+    (a file without ``handsNNN`` arrays, or one where no hand is seen in any frame)."""
+    if data.hands is None:
+        raise InputError(f"{model + ': ' if model else ''}{hands_required_message(path)}")
+    n = sum(len(h) for h in data.hands)
+    if not any(np.isfinite(h).all(axis=(2, 3)).any() for h in data.hands):
+        raise InputError(f"{model + ': ' if model else ''}{hands_required_message(path)} (no hand is seen in "
+                         f"any of its {n} frames)")
+    return list(data.hands)
+
+
+def _hand_counts(hands: list[np.ndarray]) -> str:
+    """Frames in which each hand was seen, for the user: absent hands are features (a presence flag), not errors."""
+    n = sum(len(h) for h in hands)
+    seen = [sum(int(np.isfinite(h[:, s]).all(axis=(1, 2)).sum()) for h in hands) for s in range(2)]
+    return f"left hand seen in {seen[0]} of {n} frames, right hand in {seen[1]}"
 
 
 def reject_threshold_arg(text: str) -> float:
@@ -66,19 +87,36 @@ def _train(args: argparse.Namespace) -> int:
                            None if data.subjects is None else np.concatenate([data.subjects, idle.subjects]),
                            np.concatenate([data.ids, idle.ids]), data.source)
     given = args.reject_threshold
-    model = BodySequenceRecognizer(args.method, reject=given is None).fit(
+    method, hands, reject_hands = args.method, None, None
+    if args.with_hands:
+        if method not in ("auto", *HAND_METHODS):
+            raise InputError(f"--with-hands trains {', '.join(HAND_METHODS)} (the fused hand + body model); drop "
+                             f"--method {method}")
+        if idle is not None:
+            raise InputError("--with-hands: --idle pieces have no hand landmarks; record non-gestures with "
+                             "`handsyn pose --with-hands` and give them as --reject-data")
+        method = HAND_METHODS[0]
+        hands = hands_of(data, args.data)
+        reject_hands = None if reject is None else hands_of(reject, args.reject_data)
+        print(f"hands: {_hand_counts(hands)} (an unseen hand is read as absent, its presence flag 0)")
+    elif args.method in HAND_METHODS:
+        raise InputError(f"--method {args.method} reads hands: add --with-hands")
+    model = BodySequenceRecognizer(method, reject=given is None).fit(
         data.sequences, data.labels, data.joints, ids=data.ids, subjects=data.subjects,
         reject_sequences=() if reject is None else reject.sequences,
         reject_joint_names=None if reject is None else reject.joints,
-        reject_subjects=None if reject is None else reject.subjects)
+        reject_subjects=None if reject is None else reject.subjects, hands=hands, reject_hands=reject_hands)
     if given is not None:
         model.reject_threshold_ = float("nan") if np.isinf(given) else float(given)
         model.reject_how_ = "no rejection (--reject-threshold off)" if np.isinf(given) else \
             f"--reject-threshold {given:g}, given when training"
     save_body_model(model, args.output, metadata={"data": str(args.data), "format": args.format,
                                                   "actions": args.actions, "n_sequences": len(data),
-                                                  "idle_pieces": 0 if idle is None else len(idle)})
-    if args.method == "auto":
+                                                  "idle_pieces": 0 if idle is None else len(idle),
+                                                  "with_hands": bool(args.with_hands)})
+    if model.needs_hands_:
+        print(f"hand weight {model.hand_weight_:g} ({model.hand_weight_selection_})")
+    elif args.method == "auto":
         print(f"auto chose {model.chosen_method_}: {model.selection_}")
     thr = model.reject_threshold_
     print(f"rejection: {'none' if np.isnan(thr) else f'novelty above {thr:.4g} is unknown'} ({model.reject_how_})")
@@ -90,9 +128,10 @@ def predict_body(args: argparse.Namespace) -> int:
     """``predict-seq MODEL PATH --format msr3d|utkinect|skeleton-npz -o OUT.csv`` for body models."""
     model, meta = load_body_model(args.model)
     data = load_skeletons(args.path, args.format)
-    proba = model.predict_proba(data.sequences, data.joints, ids=data.ids)
+    hands = hands_of(data, args.path, args.model) if model.needs_hands_ else None
+    proba = model.predict_proba(data.sequences, data.joints, ids=data.ids, hands=hands)
     best = proba.argmax(1)
-    novelty = model.novelty(data.sequences, data.joints, ids=data.ids)
+    novelty = model.novelty(data.sequences, data.joints, ids=data.ids, hands=hands)
     if getattr(args, "margin", None) is not None:
         raise InputError(f"{args.model}: a body model has no margin rule; --threshold X|off overrides its "
                          f"rejection threshold")
@@ -155,7 +194,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         if unknown:
             raise InputError(f"{args.data}: label(s) {_labels_text(unknown)} are not classes of {args.model} "
                              f"({_labels_text(list(model.classes_))})")
-        pred = model.predict(data.sequences, data.joints, ids=data.ids)
+        hands = hands_of(data, args.data, args.model) if model.needs_hands_ else None
+        pred = model.predict(data.sequences, data.joints, ids=data.ids, hands=hands)
         print(f"accuracy {100 * np.mean(pred == data.labels):.1f} % on {len(data)} sequences")
         return 0
     out = Path(args.output)
@@ -194,15 +234,20 @@ def _pose(args: argparse.Namespace) -> int:
     labels = [v.strip() for v in args.labels.split(",")] if args.labels else None
     if labels is not None and len(labels) != len(args.inputs):
         raise InputError(f"--labels gives {len(labels)} label(s) for {len(args.inputs)} input(s)")
-    seqs = []
+    seqs, hands = [], []
     for src in args.inputs:
-        one = pose_sequence(int(src) if src.isdigit() else src, model_path=args.model, fps=args.fps)
+        one = pose_sequence(int(src) if src.isdigit() else src, model_path=args.model, fps=args.fps,
+                            with_hands=args.with_hands, hand_model=args.hand_model, max_frames=args.max_frames)
         seq = one.sequences[0]
         lost = int(np.isnan(seq).any(axis=(1, 2)).sum())
-        print(f"{src}: {len(seq)} frames, {lost} without a person")
+        extra = f"; {_hand_counts(one.hands)}" if one.hands is not None else ""
+        print(f"{src}: {len(seq)} frames, {lost} without a person{extra}")
         seqs.append(seq)
+        if one.hands is not None:
+            hands.append(one.hands[0])
     data = SkeletonSet(seqs, POSE_JOINTS, None if labels is None else np.array(labels),
-                       None if args.subject is None else np.full(len(seqs), args.subject), source="camera")
+                       None if args.subject is None else np.full(len(seqs), args.subject), source="camera",
+                       hands=hands if args.with_hands else None)
     write_skeleton_npz(args.output, data)
     print(f"{len(seqs)} sequence(s) -> {args.output}")
     return 0
@@ -211,18 +256,24 @@ def _pose(args: argparse.Namespace) -> int:
 def _live(args: argparse.Namespace) -> int:
     model, _ = load_body_model(args.model)
     source = int(args.source) if args.source.isdigit() else args.source
-    live = BodyStreamRecognizer(model, POSE_JOINTS, window=args.window, hop=args.hop, source=source_name(source))
+    live = BodyStreamRecognizer(model, POSE_JOINTS, window=args.window, hop=args.hop, source=source_name(source),
+                                with_hands=model.needs_hands_)
     no_person = 0
-    with PoseTracker(args.pose_model) as tracker:
+    tracker: PoseTracker | PoseHandsTracker = (PoseHandsTracker(args.pose_model) if model.needs_hands_
+                                               else PoseTracker(args.pose_model))
+    with tracker:
         for i, frame in enumerate(iter_frames(source, fps=args.fps)):
             if args.max_frames and i >= args.max_frames:
                 break
             t_ms = frame.timestamp_ms if np.isfinite(frame.timestamp_ms) else i * 1000.0 / args.fps
-            joints = tracker.detect(frame.rgb, int(t_ms))
+            if isinstance(tracker, PoseHandsTracker):
+                joints, hands = tracker.detect(frame.rgb, int(t_ms))
+            else:
+                joints, hands = tracker.detect(frame.rgb, int(t_ms)), None
             if joints is None:
                 no_person += 1
                 joints = np.full((len(POSE_JOINTS), 3), np.nan)  # counted as a bad frame by the recogniser
-            g = live.push(joints, t_ms / 1000.0)
+            g = live.push(joints, t_ms / 1000.0, hands=hands)
             if g is not None and g.score >= args.min_score:
                 print(json.dumps(g.to_dict()), flush=True)
     c = live.counters
@@ -254,6 +305,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                          "rejection threshold should refuse, beside the untaught classes it "
                                          "holds out of the training subjects")
     t.add_argument("--reject-format", choices=SKELETON_FORMATS, help="format of --reject-data (default: --format)")
+    t.add_argument("--with-hands", action="store_true",
+                   help=f"fuse the hands (paper 004): train {HAND_METHODS[0]} on the body joints and both hands' "
+                        "presence and finger angles of skeleton-npz recordings made by `handsyn pose --with-hands` "
+                        "(static upper-body + hand gestures); the model then needs hand landmarks to predict")
     t.add_argument("--reject-threshold", type=reject_threshold_arg, metavar="X|off",
                    help="store this novelty threshold (0-1) instead of calibrating one (off: never reject); "
                         "default: calibrated on held-out training subjects and left-out classes (needs >= 2 "
@@ -291,6 +346,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     c.add_argument("--model",
                    help="pose_landmarker.task (default: $HANDSYN_POSE_MODEL or the copy shipped with handsyn)")
     c.add_argument("--fps", type=float, default=30.0, help="frame rate given to image folders (30)")
+    c.add_argument("--with-hands", action="store_true",
+                   help="also run MediaPipe Hands on the same frames and store both hands' world landmarks "
+                        "(handsNNN: left, right; NaN where unseen), for `train body --with-hands`")
+    c.add_argument("--hand-model", help="hand_landmarker.task (default: the copy shipped with handsyn)")
+    c.add_argument("--max-frames", type=int, default=0, help="stop each input after this many frames (0: never)")
     c.set_defaults(func=_pose)
 
     v = sub.add_parser("body-live", help="recognise body gestures live from a camera or video (MediaPipe Pose)",
