@@ -45,8 +45,8 @@ from handsyn.emg.readers import list_emg_files, read_3dc_file
 from handsyn.emg.recognizer import EmgGestureClassifier
 from handsyn.errors import InputError
 from handsyn.gestures import CommonGestureClassifier, StaticGestureClassifier
-from handsyn.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures,
-                          MovingPoseClassifier, PosePrototypeClassifier, fuse_inputs, key_frames, load_body_model,
+from handsyn.body import (LMNN, BodySequenceRecognizer, EnergyClassifier, FusedFeatures, FusedPostureClassifier,
+                          MovingPoseClassifier, fused_frame_rows, PosePrototypeClassifier, fuse_inputs, key_frames, load_body_model,
                           save_body_model, valid_frames)
 from handsyn.gestures.dynamic.hmm import DiscreteHMM, HmmlearnHMM
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
@@ -90,6 +90,8 @@ SKIPPED_BY_DESIGN: dict[str, str] = {
     "BodySequenceRecognizer": "input is a list of skeleton sequences (T_i, J, 3) plus the J joint names",
     "MovingPoseClassifier": "input is a list of skeleton sequences (T_i, J, 3) in the order of joint_names",
     "PosePrototypeClassifier": "input is a list of skeleton sequences (T_i, J, 3) in the order of joint_names",
+    "FusedPostureClassifier": "input is a list of fused rows (n_i, body + 32 hand values) per recording, hand angles "
+                              "NaN where a hand is unseen",
 }
 """Estimators whose tags make scikit-learn skip its data checks (``input_tags.two_d_array = False``)."""
 
@@ -165,6 +167,13 @@ def _fused_rows() -> tuple[tuple[Any, ...], dict[str, Any]]:
     return (fuse_inputs(np.concatenate([key_frames(q, s.joints) for q in s.sequences])),), {}
 
 
+def _fused_posture_rows() -> tuple[tuple[Any, ...], dict[str, Any]]:
+    # real MediaPipe Pose + Hands clips of the shared gesture video (scripts/fusion_recordings.py)
+    s = read_skeleton_npz(FIXTURES / "skeletons" / "gesture_hands.npz")
+    keep = np.flatnonzero(s.subjects <= 2)
+    return ([fused_frame_rows(s.sequences[i], s.hands[i], s.joints) for i in keep], s.labels[keep]), {}
+
+
 def _emg_recordings() -> tuple[tuple[Any, ...], dict[str, Any]]:
     # real 3DC slices, classes 0 / 7 / 8, labelled by their file names
     return ([read_3dc_file(i.path) for i in list_emg_files(FIXTURES / "emg" / "3dc" / "train", "3dc")],), {}
@@ -218,6 +227,7 @@ SHAPED: dict[str, tuple[BaseEstimator, Callable[[], tuple[tuple[Any, ...], dict[
                                 lambda: _skeleton_sequences(drop_lost=True), ("predict", "predict_proba")),
     "MovingPoseClassifier": (MovingPoseClassifier(joint_names=read_skeleton_npz(SKELETONS).joints, n_neighbors=3),
                              lambda: _skeleton_sequences(drop_lost=True), ("predict", "predict_proba")),
+    "FusedPostureClassifier": (FusedPostureClassifier(max_iter=20), _fused_posture_rows, ("predict", "predict_proba")),
 }
 
 API_CHECKS = (check_estimator_cloneable, check_estimator_tags_renamed, check_valid_tag_types, check_estimator_repr,

@@ -240,4 +240,5 @@ class FusedPostureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Class of least energy per recording (n,)."""
-        return self.classes_[self.sequence_energies(X).argmin(1)]
+        E = self.sequence_energies(X)   # first: NotFittedError before fit
+        return self.classes_[E.argmin(1)]
