@@ -1,6 +1,7 @@
 """Fuzz targets for the body-gesture commands (Kinect skeletons, issue 18):
 
-* ``skeleton-npz``: skeleton-npz files (the MSRAction3D slice ``tests/fixtures/skeletons/msr3d_small.npz``, and one
+* ``skeleton-npz``: skeleton-npz files (the MSRAction3D slice ``tests/fixtures/skeletons/msr3d_small.npz``, the
+  MediaPipe Pose + Hands clips ``gesture_hands.npz`` with their ``handsNNN`` arrays and a fused model, and one
   written here from the UTKinect recordings of ``../shared/data`` when they are there) with their arrays damaged
   (shapes, dtypes, NaN / 1e308, a 2-D ``label``, float subjects, unknown or missing keys, pickled objects, a member
   header declaring a huge array, .npy versions) or their ZIP container damaged (encrypted, other compressions,
@@ -152,11 +153,16 @@ def targets(harness: Any, work: Path) -> list:
     seeds = work / "seeds-body"
     model, npz = seeds / "body_msr.hsm", seeds / "msr3d_small.npz"
     utk_npz, utk_model = seeds / "utk_small.npz", seeds / "body_utk.hsm"
+    # a skeleton-npz with hands (MediaPipe Pose + Hands clips) and a fused hand + body model of it
+    hands_npz, hands_model = seeds / "gesture_hands.npz", seeds / "body_hands.hsm"
     msr_dir = harness.SHARED / "kinect_skeletons" / "MSRAction3D" / "real_world_coordinates"
     if not (seeds / "DONE").is_file():
         shutil.rmtree(seeds, ignore_errors=True)
         seeds.mkdir(parents=True)
         shutil.copy(fixture, npz)
+        shutil.copy(harness.FIX / "skeletons" / "gesture_hands.npz", hands_npz)
+        assert main(["train", "body", "--data", str(hands_npz), "--format", "skeleton-npz", "--with-hands",
+                     "--reject-threshold", "off", "-o", str(hands_model)]) == 0
         assert main(["train", "body", "--data", str(npz), "--format", "skeleton-npz", "--method", "temporal-lda",
                      "-o", str(model)]) == 0
         if _utk_seed(harness.SHARED, utk_npz):
@@ -170,20 +176,22 @@ def targets(harness: Any, work: Path) -> list:
     out_model = str(work / f"out-body-{os.getpid()}.hsm")
 
     def npz_argv(p: Path, seed: Path) -> list[str]:
-        if p.stat().st_size % 3 == 0:       # a third of the cases train on the damaged file
+        hands = seed.name == hands_npz.name   # read by the fused model (its training, seconds a case, is not fuzzed)
+        if p.stat().st_size % 3 == 0 and not hands:       # a third of the cases train on the damaged file
             return ["train", "body", "--data", str(p), "--format", "skeleton-npz", "--method", "temporal-lda",
                     "-o", out_model]
-        m = utk_model if seed.name == utk_npz.name else model
+        m = hands_model if hands else utk_model if seed.name == utk_npz.name else model
         return ["predict-seq", str(m), str(p), "--format", "skeleton-npz", "-o", out]
 
-    npz_seeds = [str(npz)] + ([str(utk_npz)] if utk_npz.is_file() else [])
+    npz_seeds = [str(npz), str(hands_npz)] + ([str(utk_npz)] if utk_npz.is_file() else [])
     msr_seeds = [str(seeds / n) for n in MSR_FILES if (seeds / n).is_file()]
     text_gen = lambda rng, data, path: harness.text_mutate(rng, data)  # noqa: E731
     out_targets = [
         harness.Target("skeleton-npz", npz_seeds, npz_argv,
                        lambda rng, data, path: npz_mutate(harness, rng, data, path), ".npz"),
-        harness.Target("body-model", [str(model)],
-                       lambda p, s: ["predict-seq", str(p), str(npz), "--format", "skeleton-npz", "-o", out],
+        harness.Target("body-model", [str(model), str(hands_model)],
+                       lambda p, s: ["predict-seq", str(p), str(hands_npz if Path(s).name == hands_model.name else npz),
+                                     "--format", "skeleton-npz", "-o", out],
                        harness.model_mutate, ".hsm"),
     ]
     if msr_seeds:

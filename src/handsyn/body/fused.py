@@ -114,7 +114,7 @@ class FusedPostureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     clf_ : EnergyClassifier
         Fitted on the weighted columns (weight > 0).
     temperature_ : float
-        Median least energy of the training rows: the energy scale of the scores.
+        Median margin (second least minus least energy) of the training rows: the energy scale of the scores.
     classes_ : ndarray of str (C,)
     n_features_in_ : int
         n_body + 32.
@@ -203,7 +203,9 @@ class FusedPostureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                                                                                        labels[owner])
         self.classes_ = self.clf_.classes_
         self.n_features_in_ = F.shape[1]
-        self.temperature_ = max(float(np.median(self.clf_.energies(self._scaled(F)).min(1))), 1e-9)
+        top = np.sort(self.clf_.energies(self._scaled(F)), axis=1)
+        # the typical margin of a training row: a recording that wins by it scores e : 1 against the runner-up
+        self.temperature_ = max(float(np.median(top[:, 1] - top[:, 0])) if top.shape[1] > 1 else 1.0, 1e-9)
         return self
 
     def _scaled(self, F: np.ndarray) -> np.ndarray:

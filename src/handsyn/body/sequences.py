@@ -82,11 +82,13 @@ BODY_METHOD_CHOICES: tuple[str, ...] = ("auto", *BODY_METHODS, *HAND_METHODS)
 FUSED_FRAMES_PER_SEQUENCE = 5
 
 
-def hands_required_message(what: str) -> str:
-    """The one error for a model trained with hands given input without them; ``what`` names the input."""
+def hands_required_message(what: str, fix: str | None = None) -> str:
+    """The one error for a model trained with hands given input without them; ``what`` names the input, ``fix``
+    what to do (default: record it with hands)."""
+    fix = fix or ("record it with `handsyn pose --with-hands` (MediaPipe Pose + Hands on the same frames), or use a "
+                  "model trained without --with-hands")
     return (f"this body model was trained with hands (train body --with-hands) and reads hand landmarks, but "
-            f"{what} has none: record it with `handsyn pose --with-hands` (MediaPipe Pose + Hands on the same "
-            f"frames), or use a model trained without --with-hands")
+            f"{what} has none: {fix}")
 #: ``auto`` uses leave-one-subject-out up to this many subjects, grouped 5-fold above.
 AUTO_LOSO_MAX_SUBJECTS = 10
 ROOT_JOINT, NECK_JOINT = "hip_center", "shoulder_center"

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from handsyn.errors import HandsynError, InputError, finite_float
 from handsyn.body.model_file import load_body_model
+from handsyn.body.sequences import hands_required_message
 from handsyn.social.bus import EXIT_PEER_LOST, TOKEN_ENV, read_labels
 from handsyn.social.reactions import load_reactions
 from handsyn.body.recording import read_recording, skeleton_in_robot_frame
@@ -34,6 +35,9 @@ __all__ = ["run_social", "check_model_against_table"]
 def check_model_against_table(model: str, reactions: str | None) -> tuple[dict[str, str], list[str]]:
     """The model's classes the table answers ({class: table gesture}) and those it does not; raises when none."""
     recogniser, _ = load_body_model(model)
+    if recogniser.needs_hands_:   # a replayed skeleton recording has no hand landmarks: refuse at once
+        raise InputError(f"{model}: " + hands_required_message(
+            "a replayed skeleton recording", "run it on a camera or video with `handsyn body-live`"))
     table = load_reactions(reactions)
     answered, silent = table.coverage(recogniser.classes_)
     if not answered:
