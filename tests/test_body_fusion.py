@@ -83,6 +83,7 @@ def test_fusion_names_unseen_time_blocks_and_both_parts_count():
         m.predict(te.sequences, te.joints, hands=te.hands)[thumbs] == "right_thumb_up")
 
 
+@pytest.mark.slow
 def test_hand_weight_is_chosen_on_subject_disjoint_folds():
     tr, _ = _split(3)
     m = _fit(tr, hand_weight=None)
@@ -113,6 +114,16 @@ def test_a_model_with_hands_given_no_hands_is_one_clear_error(tmp_path, capsys):
     assert main(["evaluate-body", "--data", str(tmp_path / "blind.npz"), "--format", "skeleton-npz",
                  "--model", str(path)]) == 2
     assert "no hand is seen in any of its 100 frames" in one_error_line(capsys)
+
+
+def test_social_run_refuses_a_model_that_reads_hands_at_once(tmp_path, capsys):
+    tr, _ = _split(3)
+    path = tmp_path / "fused.hsm"
+    save_body_model(_fit(tr), path)
+    assert main(["social", "run", "--skeleton", str(FIXTURE), "--model", str(path), "-o", str(tmp_path / "s")]) == 2
+    line = one_error_line(capsys)
+    assert "a replayed skeleton recording has none" in line and "handsyn body-live" in line
+    assert not (tmp_path / "s").exists()     # nothing started
 
 
 def test_live_stream_with_hands_decides_and_counts_frames_without_them():
