@@ -83,7 +83,6 @@ def test_fusion_names_unseen_time_blocks_and_both_parts_count():
         m.predict(te.sequences, te.joints, hands=te.hands)[thumbs] == "right_thumb_up")
 
 
-@pytest.mark.slow
 def test_hand_weight_is_chosen_on_subject_disjoint_folds():
     tr, _ = _split(3)
     m = _fit(tr, hand_weight=None)
@@ -228,7 +227,6 @@ def test_real_pose_and_hands_on_the_shared_video(tmp_path, capsys):
     assert pred[0] == "right_thumb_up"
 
 
-@pytest.mark.slow
 def test_train_body_with_hands_cli(tmp_path, capsys):
     tr, te = _split(3)
     write_skeleton_npz(tmp_path / "train.npz", tr)
