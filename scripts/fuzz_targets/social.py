@@ -6,7 +6,9 @@
   :class:`~handsyn.social.bus.BehaviourSession` (the behaviour engine), which then settles and writes its outputs.
   Clean: the frame was dropped and counted (or cut by ZeroMQ's size limit); either way the endpoint must accept a
   valid frame afterwards, else the case fails;
-* ``reactions``: a mutated reaction table through :func:`~handsyn.social.reactions.load_reactions`;
+* ``reactions``: a mutated reaction table (one with its own arm motions among the seeds) through
+  :func:`~handsyn.social.reactions.load_reactions`, and every motion it names through
+  :func:`~handsyn.social.motions.motion_targets`;
 * ``social-labels``: a mutated labels CSV ``frame,gesture`` through :func:`~handsyn.social.bus.read_labels`;
 * ``utkinect``: a mutated UTKinect ``joints_sSS_eEE.txt`` through :func:`~handsyn.body.recording.read_recording`
   and the placement in front of the robot (what ``social perceive`` does first);
@@ -154,8 +156,15 @@ def _reactions_mutate(rng: random.Random, data: bytes, path: Path, harness: Any)
 
 
 def _reactions_call(case: Path) -> Any:
+    import numpy as np
+
+    from handsyn.social.motions import motion_targets
     from handsyn.social.reactions import load_reactions
     t = load_reactions(case)
+    rest = np.array([[0.3, 0.3, 0.9], [0.3, -0.3, 0.9]])
+    for m in t.motions.values():   # every motion the table names must give finite targets ending at rest
+        tg = motion_targets(m, rest, rest, 0.02)
+        assert np.all(np.isfinite(tg)) and np.allclose(tg[-1], rest), m.name
     return t.coverage(["wave_hands", "praise", "walk", "x" * 300])
 
 
@@ -268,6 +277,12 @@ def targets(harness: Any, work: Path) -> list:
                      "  stop: {motion: none}\naliases:\n  clap_hands: praise\n  push: stop\n"
                      "idle: {amplitude_m: 0.01, period_s: 4}\n")
     react.append(str(small))
+    own = root / "reactions" / "own_motions.yaml"   # a table with its own arm motions (handsyn.social.motions)
+    own.write_text("gestures: [hello, bravo]\nreactions:\n  hello: {motion: salute}\n  bravo: {motion: wave}\n"
+                   "motions:\n  salute:\n    - {hands: [rest, [0.25, -0.2, 1.35]], seconds: 1.0}\n"
+                   "    - {hands: [rest, [0.25, -0.2, 1.35]], seconds: 0.6, oscillate: {hand: right, axis: z, "
+                   "amplitude_m: 0.03, hz: 1.5}}\n    - {hands: rest, seconds: 1.2}\n")
+    react.append(str(own))
     (root / "labels").mkdir()
     labels = [str(shutil.copy(harness.FIX / "social" / "labels_s01_e01.csv", root / "labels" / "labels.csv"))]
     say_dir = root / "say"

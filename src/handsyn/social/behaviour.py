@@ -1,6 +1,10 @@
 """The robot's behaviour over time: idle sway between reactions, a reaction (speech, expression, arm motion) per
 recognised gesture, and a safe stop.
 
+Arm motions come from the reaction table's motion library (:mod:`handsyn.social.motions`): each is a curve of hand
+targets blended from wherever the hands are, tracked by the dual-arm QP, ending at the rest hands, where the idle
+sway fades back in (the arms never detour to the safe posture or stop between reactions).
+
 :class:`BehaviourEngine` is stepped at the control rate (``dt``, default 10 ms) with the stream's own time: it
 never reads the wall clock, so a recording replayed at any speed gives the same commands. A gesture arriving
 while a reaction plays is counted and ignored; a gesture the table does not answer is counted and ignored.
@@ -26,6 +30,7 @@ from handsyn.robots.safety import SafetyFilter
 from handsyn.social.follow import ArmReach, HandshakeFollower, HandTracker, arm_reach
 from handsyn.social.handshake import plan_handshake
 from handsyn.social.lipsync import VISEMES, VisemeTrack, schedule_visemes
+from handsyn.social.motions import min_jerk, motion_targets
 from handsyn.social.reactions import Reaction, ReactionTable
 from handsyn.social.speech import Utterance, synthesize
 
@@ -34,6 +39,7 @@ __all__ = ["BehaviourEngine", "SpokenLine", "DEFAULT_PERSON_HAND"]
 DEFAULT_PERSON_HAND = np.array([0.45, -0.2, 1.05])   # m, robot frame: where a person offers a hand by default
 MAX_UNANSWERED_NAMES = 100          # distinct unanswered labels counted by name; the rest under OTHER_UNANSWERED
 OTHER_UNANSWERED = "(other labels)"
+IDLE_FADE_S = 1.0                   # the idle sway fades in over this after a motion ends at rest, s
 
 
 @dataclass(frozen=True)
@@ -94,6 +100,7 @@ class BehaviourEngine:
         self._safe_mode = False
         rng = np.random.default_rng(0)
         self._idle_phase = rng.uniform(0, 2 * np.pi, size=(2, 3, 3))
+        self._idle_since = -IDLE_FADE_S   # the sway runs at full amplitude from the start
         self.tracker = HandTracker()
         self._follower: HandshakeFollower | None = None
         self._follow_event: dict[str, object] | None = None
@@ -192,39 +199,30 @@ class BehaviourEngine:
             plan = plan_handshake(hand, ik=self.ik, dt=self.dt, start=self.q)
             self._motion_info = {"handshake": plan.summary()}
             return _Motion(plan.commands, reaction.gesture)
-        r = self.rest_hands
-        if reaction.motion == "open_arms":
-            goal = np.array([[0.35, 0.42, 1.12], [0.35, -0.42, 1.12]])
-            way = [(goal, 1.2, None), (goal, 0.8, None), (r, 1.5, None)]
-        else:   # wave: right hand up beside the head, three side-to-side waves, down
-            up = np.array([r[0], [0.2, -0.38, 1.42]])
-            way = [(up, 1.2, None), (up, 1.5, "wave"), (r, 1.5, None)]
-        return _Motion(self._track(way), reaction.gesture)
+        motion = self.table.motions[reaction.motion]
+        start = self.ik.hands(self.q)
+        targets = motion_targets(motion, self.rest_hands, start, self.dt)
+        self._motion_info = {"motion_s": round(motion.duration, 3)}
+        return _Motion(self._track(targets), reaction.gesture)
 
-    def _track(self, waypoints: list[tuple[np.ndarray, float, str | None]]) -> np.ndarray:
-        """Hand targets held for the given durations (s), solved step by step by the QP; then back to safe."""
+    def _track(self, targets: np.ndarray) -> np.ndarray:
+        """The QP's postures tracking hand targets (n, 2, 3) m, one per control step, through a safety filter."""
         q = self.q.copy()
         safety = SafetyFilter(self.ik.spec, initial=q)
-        out = []
-        for goal, secs, kind in waypoints:
-            n = int(round(secs / self.dt))
-            for i in range(n):
-                tg = goal.copy()
-                if kind == "wave":
-                    tg[1, 1] += 0.06 * np.sin(2 * np.pi * 2.0 * i * self.dt)
-                q = safety(self.ik.step(q, tg, self.dt).posture, self.dt)
-                out.append(q.copy())
-        while np.abs(q - self.ik.spec.safe).max() > 1e-9 and len(out) < 10_000:
-            q = safety(self.ik.spec.safe, self.dt)
-            out.append(q.copy())
-        return np.array(out)
+        out = np.empty((len(targets), self.ik.spec.n_joints))
+        for i, tg in enumerate(targets):
+            q = safety(self.ik.step(q, tg, self.dt).posture, self.dt)
+            out[i] = q
+        return out
 
     def _idle_target(self) -> np.ndarray:
-        """Rest hand positions plus a smooth sway (three incommensurate sines per axis)."""
+        """Rest hand positions plus a smooth sway (three incommensurate sines per axis), faded in over
+        :data:`IDLE_FADE_S` after a motion ends at rest, so the hands never jump or stop."""
         a, period = self.table.idle_amplitude, self.table.idle_period
         w = 2 * np.pi / period * np.array([1.0, 1.7, 2.9])
         s = np.sin(w[None, None, :] * self.t + self._idle_phase).sum(axis=2) / 3.0
-        return self.rest_hands + a * s
+        fade = float(min_jerk(np.array((self.t - self._idle_since) / IDLE_FADE_S)))
+        return self.rest_hands + fade * a * s
 
     def step(self) -> np.ndarray:
         """Advance one control step; returns the safe command (n_joints,) rad."""
@@ -237,6 +235,7 @@ class BehaviourEngine:
             self._k += 1
             if self._k >= len(self._motion.commands):
                 self._motion = None
+                self._idle_since = self.t + self.dt
         else:
             target = self.ik.step(self.q, self._idle_target(), self.dt).posture
         if not self.busy:

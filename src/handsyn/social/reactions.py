@@ -1,6 +1,7 @@
 """The reaction table as data: gesture -> utterance, facial expression, arm motion (paper 004 Table 1 by default).
 
-``load_reactions()`` reads the shipped ``data/reactions.yaml``; ``load_reactions(PATH)`` a user's table. Every
+``load_reactions()`` reads the shipped ``data/reactions.yaml``; ``load_reactions(PATH)`` a user's table, whose
+optional ``motions:`` section adds arm motions to the shipped library (:mod:`handsyn.social.motions`). Every
 problem is an :class:`InputError` naming the file and the entry: an unknown gesture (not in the table's
 ``gestures`` vocabulary, or not a class of the recogniser in use), motion or expression, an empty utterance.
 
@@ -20,6 +21,7 @@ from typing import Any
 import yaml
 
 from handsyn.errors import InputError, decode_utf8, excerpt, finite_float, shorten
+from handsyn.social.motions import BUILTIN_MOTIONS, ArmMotion, parse_motions, shipped_motions
 from handsyn.social.speech import check_utterance
 from handsyn.yaml_keys import check_duplicate_keys
 
@@ -31,7 +33,9 @@ MAX_NAME_CHARS = 200           # a gesture name or recognised label
 MAX_ALIASES = 1000
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml when installed: tens of times faster
 
-MOTIONS = ("none", "handshake", "open_arms", "wave")
+MOTIONS = BUILTIN_MOTIONS + tuple(shipped_motions())
+"""The motions a reaction may name without a ``motions:`` section of its own: none, handshake and the shipped
+library's (``social/data/motions.yaml``)."""
 EXPRESSIONS = ("neutral", "happy", "moderate", "sad", "head_nod", "head_shake")
 
 
@@ -53,6 +57,7 @@ class ReactionTable:
     idle_period: float = 5.0
     source: str = ""
     aliases: dict[str, str] = field(default_factory=dict)
+    motions: dict[str, ArmMotion] = field(default_factory=shipped_motions)
 
     def get(self, gesture: str) -> Reaction | None:
         """The reaction to ``gesture`` (a table gesture or an alias of one), or None when the table has none."""
@@ -130,6 +135,10 @@ def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
         if why:
             raise InputError(f"{p}: reactions: a gesture name {why}")
     gestures = tuple(vocab) if vocab is not None else tuple(raw["reactions"])
+    motions = shipped_motions()
+    if raw.get("motions") is not None:   # the table's own motions, added to (or replacing) the shipped ones
+        motions.update(parse_motions(raw["motions"], str(p)))
+    known_motions = BUILTIN_MOTIONS + tuple(motions)
     table: dict[str, Reaction] = {}
     for g, entry in raw["reactions"].items():
         where = f"{p}: reactions.{g}"
@@ -156,8 +165,8 @@ def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
         if not isinstance(expr, str) or expr not in EXPRESSIONS:
             raise InputError(f"{where}: unknown expression {excerpt(expr)}; known: {', '.join(EXPRESSIONS)}")
         motion = entry.get("motion", "none")
-        if not isinstance(motion, str) or motion not in MOTIONS:
-            raise InputError(f"{where}: unknown motion {excerpt(motion)}; known: {', '.join(MOTIONS)}")
+        if not isinstance(motion, str) or motion not in known_motions:
+            raise InputError(f"{where}: unknown motion {excerpt(motion)}; known: {', '.join(known_motions)}")
         table[g] = Reaction(g, utt, expr, motion)
     idle = raw.get("idle") or {}
     if not isinstance(idle, dict):
@@ -167,8 +176,8 @@ def load_reactions(path: str | os.PathLike[str] | None = None) -> ReactionTable:
         f = finite_float(v)
         if f is None or not lo <= f <= hi:
             raise InputError(f"{p}: idle.{name} must be a number in [{lo}, {hi}], got {excerpt(v)}")
-    return ReactionTable(table, gestures, float(amp), float(period), str(p), _aliases(p, raw.get("aliases"), table,
-                                                                                   gestures))
+    return ReactionTable(table, gestures, float(amp), float(period), str(p),
+                         _aliases(p, raw.get("aliases"), table, gestures), motions)
 
 
 def _aliases(p: Path, raw: Any, table: dict[str, Reaction], gestures: tuple[str, ...]) -> dict[str, str]:

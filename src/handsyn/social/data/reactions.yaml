@@ -1,7 +1,8 @@
 # The social robot's reactions: paper 004 Table 1 (gesture -> non-verbal response, verbal response).
 # expression: the Table's non-verbal column (happy, moderate, sad, head_nod, head_shake; neutral for none).
 # motion: the arm motion (the paper describes body actions only "at a high level"; these choices are ours):
-#   handshake (the right hand to the person's hand, hold, shake, return), open_arms, wave, none.
+#   handshake (follows the person's hand, holds, shakes, returns), none, or a motion of the library
+#   (social/data/motions.yaml: open_arms, wave, point, present; a `motions:` section here adds your own).
 # utterance: what the robot says (omit it for a silent reaction; an empty string is an error).
 gestures: [be_confident, have_question, object, praise, stop, succeed, shake_hand, weakly_agree,
            call, drink, read, write]
