@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.robots.mapping import (DirectionRetargeting, JointMapping, Mapping, MovingAverage, SynergyMapping,
                                         VectorRetargeting)
     from handsyn.robots.qp_ik import ExactQPSolver, ProjectionSolver, RecurrentNetworkSolver, xi_bounds
+    from handsyn.robots.contact_hold import ContactEvent, ContactHold
     from handsyn.robots.safety import SafetyFilter
     from handsyn.robots.spec import MODELS_ENV, ROBOTS_ENV, RobotSpec, list_robots, load_robot, resolve_mjcf
     from handsyn.robots.urdf_robot import AddedRobot, add_urdf_robot, urdf_robot_name
@@ -38,6 +39,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(("Mapping", "MovingAverage", "JointMapping", "SynergyMapping", "VectorRetargeting",
                       "DirectionRetargeting"), "mapping"),
     "SafetyFilter": "safety",
+    "ContactHold": "contact_hold", "ContactEvent": "contact_hold",
     **dict.fromkeys(("RobotCommander", "make_mapping", "resolve_mapping", "MAPPINGS"), "commander"),
     "DualArmIK": "dual_arm",
     **dict.fromkeys(("ExactQPSolver", "RecurrentNetworkSolver", "ProjectionSolver", "xi_bounds"), "qp_ik"),
