@@ -56,7 +56,7 @@ def test_light_commands_load_no_heavy_library(argv):
     got = _cli(*argv)
     assert got["rc"] == 0
     assert got["loaded"] == [], f"handsyn {' '.join(argv)} loaded {got['loaded']}"
-    if argv[:1] == ("robots",):  # what it does load: the robot descriptions, not the mappings or the server
+    if argv[:1] == ("robots",) and "--help" not in argv:  # what it loads: the robot descriptions, not the mappings
         assert "handsyn.robots.spec" in got["handsyn"]
         assert not {"handsyn.robots.commander", "handsyn.robots.mapping", "handsyn.link.server",
                     "handsyn.sim.robot_sim", "handsyn.synergies"} & set(got["handsyn"])

@@ -5,21 +5,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
-
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from handsyn.atomic import atomic_path
-from handsyn.capture.frames import iter_frames, source_name
-from handsyn.body.pose import POSE_JOINTS, PoseTracker, pose_sequence
-from handsyn.body.skeletons import (IDLE_LABEL, MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, SKELETON_FORMATS,
-                                    SkeletonSet, load_idle_skeletons, load_skeletons, read_msr3d, write_skeleton_npz)
 from handsyn.errors import InputError, shorten
-from handsyn.body.evaluation import PROTOCOLS, paper_tables, plot_table2, sequence_accuracy
-from handsyn.body.live import BodyStreamRecognizer
-from handsyn.body.model_file import load_body_model, save_body_model
-from handsyn.body.rejection import REJECT_LABEL
-from handsyn.body.sequences import AUTO_CANDIDATES, BODY_METHOD_CHOICES, BODY_METHODS, BodySequenceRecognizer
+from handsyn.cli.options import (AUTO_CANDIDATES, BODY_METHODS, BODY_METHOD_CHOICES, IDLE_LABEL, MSR3D_ACTION_SETS,
+                                 PROTOCOLS, SKELETON_FORMATS)
+
+if TYPE_CHECKING:
+    from handsyn.body.skeletons import SkeletonSet
 
 __all__ = ["register", "predict_body", "read_body_data", "add_skeleton_formats", "reject_threshold_arg"]
 
@@ -28,6 +22,7 @@ ACTION_CHOICES = ("all", "upper", *MSR3D_ACTION_SETS)
 
 def read_body_data(path: str, fmt: str, actions: str = "all") -> SkeletonSet:
     """Skeletons of ``path``; for msr3d, ``actions`` picks all 20, the 12 arm actions or AS1/AS2/AS3."""
+    from handsyn.body.skeletons import MSR3D_ACTION_SETS, MSR3D_UPPER_BODY_ACTIONS, load_skeletons, read_msr3d
     if actions != "all" and fmt != "msr3d":
         raise InputError(f"--actions {actions} applies to --format msr3d only")
     if fmt == "msr3d":
@@ -39,6 +34,7 @@ def read_body_data(path: str, fmt: str, actions: str = "all") -> SkeletonSet:
 
 def reject_threshold_arg(text: str) -> float:
     """``--reject-threshold``: a novelty >= 0, or ``off`` (never reject: inf)."""
+    import numpy as np
     if text.strip().lower() in ("off", "none", "inf"):
         return float("inf")
     try:
@@ -51,6 +47,10 @@ def reject_threshold_arg(text: str) -> float:
 
 
 def _train(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.body.model_file import save_body_model
+    from handsyn.body.sequences import BodySequenceRecognizer
+    from handsyn.body.skeletons import IDLE_LABEL, SkeletonSet, load_idle_skeletons, load_skeletons
     idle = load_idle_skeletons(args.data, args.format) if args.idle else None   # fails early for msr3d / npz
     reject = None
     if args.reject_data:
@@ -88,6 +88,11 @@ def _train(args: argparse.Namespace) -> int:
 
 def predict_body(args: argparse.Namespace) -> int:
     """``predict-seq MODEL PATH --format msr3d|utkinect|skeleton-npz -o OUT.csv`` for body models."""
+    import numpy as np
+    import pandas as pd
+    from handsyn.body.model_file import load_body_model
+    from handsyn.body.rejection import REJECT_LABEL
+    from handsyn.body.skeletons import load_skeletons
     model, meta = load_body_model(args.model)
     data = load_skeletons(args.path, args.format)
     proba = model.predict_proba(data.sequences, data.joints, ids=data.ids)
@@ -144,6 +149,11 @@ def _parse_counts(text: str) -> list[int]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+    from handsyn.body.evaluation import paper_tables, plot_table2, sequence_accuracy
+    from handsyn.body.model_file import load_body_model
+    from handsyn.body.sequences import BODY_METHOD_CHOICES
     if args.actions is None:
         args.actions = "upper" if args.format == "msr3d" else "all"
     data = read_body_data(args.data, args.format, args.actions)
@@ -191,6 +201,9 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _pose(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.body.pose import POSE_JOINTS, pose_sequence
+    from handsyn.body.skeletons import SkeletonSet, write_skeleton_npz
     labels = [v.strip() for v in args.labels.split(",")] if args.labels else None
     if labels is not None and len(labels) != len(args.inputs):
         raise InputError(f"--labels gives {len(labels)} label(s) for {len(args.inputs)} input(s)")
@@ -209,6 +222,11 @@ def _pose(args: argparse.Namespace) -> int:
 
 
 def _live(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.body.live import BodyStreamRecognizer
+    from handsyn.body.model_file import load_body_model
+    from handsyn.body.pose import POSE_JOINTS, PoseTracker
+    from handsyn.capture.frames import iter_frames, source_name
     model, _ = load_body_model(args.model)
     source = int(args.source) if args.source.isdigit() else args.source
     live = BodyStreamRecognizer(model, POSE_JOINTS, window=args.window, hop=args.hop, source=source_name(source))

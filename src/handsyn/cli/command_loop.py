@@ -10,12 +10,7 @@ import json
 import sys
 
 from handsyn.cli.dynamic import _margin_option, _threshold_option
-from handsyn.datasets.landmark_table import read_landmark_table
 from handsyn.errors import InputError
-from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
-from handsyn.gestures.dynamic.startstop import StartStopSVM
-from handsyn.gestures.dynamic.state_machine import GestureStateMachine
-from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frames_from_capture, frames_from_table
 
 __all__ = ["register"]
 
@@ -42,6 +37,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _command_loop(args: argparse.Namespace) -> int:
+    from handsyn.datasets.landmark_table import read_landmark_table
+    from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
+    from handsyn.gestures.dynamic.startstop import StartStopSVM
+    from handsyn.gestures.dynamic.state_machine import GestureStateMachine
+    from handsyn.runtime.command_loop import CommandLoop, LinkSink, PrintSink, frames_from_capture, frames_from_table
     args.margin = _margin_option(args.margin)
     threshold = _threshold_option(args.threshold)
     ss = StartStopSVM.load(args.startstop)

@@ -2,9 +2,8 @@
 from __future__ import annotations
 
 import argparse
-from handsyn.demo import format_summary, run_demo
 from handsyn.extras import require_for
-from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP
+from handsyn.cli.options import DEFAULT_GESTURES, GESTURES_HELP
 
 __all__ = ["register", "run_demo_command"]
 
@@ -36,6 +35,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def run_demo_command(args: argparse.Namespace) -> int:
     """Handler of ``handsyn demo``."""
+    from handsyn.demo import format_summary, run_demo
+    from handsyn.gestures.choice import DEFAULT_GESTURES
     require_for("handsyn demo", (None, "video"), *([] if args.no_robot else [(None, "sim")]))
     result = run_demo(args.outdir, model_path=args.model, max_video_frames=args.max_frames,
                       progress=not args.no_progress, rules=args.rules,

@@ -8,25 +8,11 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import pandas as pd
-
 from handsyn.atomic import atomic_path, atomic_write_text
 from handsyn.cli.body import add_skeleton_formats, predict_body
-from handsyn.datasets.autodetect import read_any_landmark_table
-from handsyn.datasets.landmark_table import landmarks_array
-from handsyn.datasets.shrec17 import shrec_gesture_of_label28
-from handsyn.body.skeletons import SKELETON_FORMATS
 from handsyn.errors import InputError, excerpt, shorten
-from handsyn.evaluation import confusion_table
 from handsyn.extras import require_for
-from handsyn.gestures.dynamic.decision import GARBAGE, check_margin
-from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
-from handsyn.gestures.dynamic.dynamic_model import METHODS, REJECTIONS, DynamicGestureModel
-from handsyn.gestures.dynamic.openset import DEFAULT_TARGET, check_threshold
-from handsyn.gestures.dynamic.sequences import load_sequences
-from handsyn.gestures.dynamic.startstop import StartStopSVM
-from handsyn.gestures.evaluation import plot_confusion
+from handsyn.cli.options import DEFAULT_TARGET, DYNAMIC_METHODS as METHODS, MAX_STATES, REJECTIONS
 
 __all__ = ["register"]
 
@@ -65,6 +51,7 @@ def _float_option(text: str | None, flag: str) -> float | None:
 
 def _margin_option(text: str | None, flag: str = "--margin") -> float | None:
     """The garbage margin option: a number in [0, 1] (:func:`~handsyn.gestures.dynamic.decision.check_margin`)."""
+    from handsyn.gestures.dynamic.decision import check_margin
     if text is None:
         return None
     try:
@@ -76,6 +63,7 @@ def _margin_option(text: str | None, flag: str = "--margin") -> float | None:
 
 def _threshold_option(text: str | None, flag: str = "--threshold") -> float | None:
     """The novelty threshold option: a number, or ``inf`` (never reject by novelty)."""
+    from handsyn.gestures.dynamic.openset import check_threshold
     if text is None:
         return None
     try:
@@ -122,6 +110,10 @@ def _model_label_set(model: Any, name: str = "this model") -> str:
 
 def _train(args: argparse.Namespace) -> int:
     # options first: a bad value is reported before minutes of reading and training
+    from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
+    from handsyn.gestures.dynamic.hmm_classifier import MAX_STATES
+    from handsyn.gestures.dynamic.openset import DEFAULT_TARGET
+    from handsyn.gestures.dynamic.sequences import load_sequences
     require_for("handsyn train dynamic", *([("--backend hmmlearn", "hmmlearn")] if args.backend == "hmmlearn" else []))
     states = _int_option(args.states, "--states", 1, MAX_STATES)
     margin = _margin_option(args.margin)
@@ -176,6 +168,10 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predictions(args: argparse.Namespace):
+    import numpy as np
+    from handsyn.datasets.shrec17 import shrec_gesture_of_label28
+    from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
+    from handsyn.gestures.dynamic.sequences import load_sequences
     args.margin = _margin_option(args.margin)
     args.threshold = _threshold_option(args.threshold)
     model = DynamicGestureModel.load(args.model)
@@ -199,6 +195,9 @@ def _predictions(args: argparse.Namespace):
 
 
 def _predict(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+    from handsyn.body.skeletons import SKELETON_FORMATS
     if args.format in SKELETON_FORMATS:  # body-gesture models: cli/body.py
         return predict_body(args)
 
@@ -212,6 +211,11 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.datasets.shrec17 import shrec_gesture_of_label28
+    from handsyn.evaluation import confusion_table
+    from handsyn.gestures.dynamic.decision import GARBAGE
+    from handsyn.gestures.evaluation import plot_confusion
     model, data, labels, _ = _predictions(args)
     if data.labels is None:
         raise InputError(f"{args.path}: has no labels to evaluate against")
@@ -237,6 +241,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _train_startstop(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.datasets.autodetect import read_any_landmark_table
+    from handsyn.datasets.landmark_table import landmarks_array
+    from handsyn.gestures.dynamic.startstop import StartStopSVM
     C = _float_option(args.C, "-C")
     if C is not None and not 0 < C <= MAX_SVM_C:
         raise InputError(f"-C must be in (0, {MAX_SVM_C:g}] (the SVM's misclassification cost), got {excerpt(args.C)}")

@@ -10,21 +10,19 @@ import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
-
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from handsyn.atomic import atomic_path
-from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
-from handsyn.emg.features import FEATURE_SETS
-from handsyn.emg.grasp import GRASP_POSTURES, EmgGraspController
-from handsyn.emg.live import LslEmgOutlet, LslEmgSource, replay_recording
-from handsyn.emg.quality import check_channels
-from handsyn.emg.readers import EMG_FORMATS, list_emg_files, read_emg_file
-from handsyn.emg.recognizer import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.errors import InputError
 from handsyn.extras import require
-from handsyn.robots import SynergyMapping, load_robot
+from handsyn.cli.options import (EMG_FEATURE_SETS as FEATURE_SETS, EMG_FORMATS, EMG_MODELS, GRASP_POSTURES,
+                                 MAX_MODEL_WINDOW_MS)
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
+    from handsyn.emg.envelope import EnvelopeSpec, RestThreshold
+    from handsyn.emg.grasp import EmgGraspController
 
 __all__ = ["register"]
 
@@ -162,6 +160,8 @@ def _write_csv(df: pd.DataFrame, output: str) -> None:
     A table of finite floats (an envelope, grasp commands) is formatted one row per ``%`` operation: pandas'
     per-cell formatter took most of the time of a long recording (10 of 17 s for 600,000 samples).
     """
+    import numpy as np
+    import pandas as pd
     if not output.lower().endswith(".csv"):
         raise InputError(f"{output}: output must end in .csv")
     floats = len(df.columns) > 0 and all(pd.api.types.is_float_dtype(t) for t in df.dtypes)
@@ -179,6 +179,9 @@ def _write_csv(df: pd.DataFrame, output: str) -> None:
 
 def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: EnvelopeSpec, k: float,
                     n_channels: int) -> RestThreshold:
+    from handsyn.emg.envelope import RestThreshold, linear_envelope
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
     rest = read_emg_file(path, fmt, rate)
     check_channels(rest)
     if rest.n_channels != n_channels:
@@ -187,11 +190,16 @@ def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: Envelo
 
 
 def _check_k(k: float) -> None:
+    import numpy as np
     if not (np.isfinite(k) and k >= 0):
         raise InputError(f"--k must be a finite number >= 0 (threshold = rest mean + k * rest std), got {k:g}")
 
 
 def _envelope(args: argparse.Namespace) -> int:
+    import pandas as pd
+    from handsyn.emg.envelope import EnvelopeSpec, linear_envelope
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
     spec = EnvelopeSpec(args.highpass, args.lowpass, args.order)   # options first: no file read for a bad one
     _check_k(args.k)
     with _warnings_as_lines():
@@ -212,6 +220,7 @@ def _envelope(args: argparse.Namespace) -> int:
 def _load_folder(data: str, fmt: str) -> list:
     """``(name, recording)`` of one file or every file of a folder; names are file names, or paths relative to
     the folder when two files share a name."""
+    from handsyn.emg.readers import list_emg_files, read_emg_file
     root = Path(data)
     if root.is_file():
         return [(root.name, read_emg_file(root, fmt))]
@@ -225,6 +234,8 @@ MAX_WINDOW_MS = MAX_MODEL_WINDOW_MS
 
 
 def _train(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.emg.recognizer import EmgGestureClassifier
     if not (np.isfinite(args.window_ms) and 0 < args.window_ms <= MAX_WINDOW_MS):
         raise InputError(f"--window-ms must be a number of ms in (0, {MAX_WINDOW_MS:g}], got {args.window_ms:g}")
     if not (np.isfinite(args.step_ms) and 0 < args.step_ms <= args.window_ms):
@@ -245,6 +256,9 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predict(args: argparse.Namespace) -> int:
+    import pandas as pd
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.recognizer import EmgGestureClassifier
     clf = EmgGestureClassifier.load(args.model)
     frames = []
     hits = total = 0
@@ -270,6 +284,13 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _grasp(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+    from handsyn.emg.envelope import EnvelopeSpec, linear_envelope
+    from handsyn.emg.grasp import EmgGraspController, GRASP_POSTURES
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
+    from handsyn.robots import SynergyMapping, load_robot
     if not args.maximum and not args.raw_activation:
         raise InputError("emg grasp needs V(t) normalised (Eqs. 9-10): give --max MVC_FILE, a maximal voluntary "
                          "contraction of the same person whose envelope counts as V = 1; or --raw-activation to "
@@ -324,6 +345,7 @@ def _grasp(args: argparse.Namespace) -> int:
 
 def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray) -> float:
     """Share of samples whose Eq. 10 target leaves a joint limit (the safety filter clamps those)."""
+    import numpy as np
     if not len(v):
         return 0.0
     q = ctrl.targets(posture, np.where(np.isfinite(v), v, 0.0))
@@ -332,6 +354,10 @@ def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray)
 
 
 def _live(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+    from handsyn.emg.live import LslEmgSource
+    from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream
     require("lsl", what="handsyn emg live")
     clf = EmgGestureClassifier.load(args.model)
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
@@ -376,6 +402,8 @@ def _live(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from handsyn.emg.live import LslEmgOutlet, replay_recording
+    from handsyn.emg.readers import read_emg_file
     require("lsl", what="handsyn emg replay")
     rec = read_emg_file(args.file, args.format, args.rate)
     outlet = LslEmgOutlet(args.name, rec.rate_hz, rec.channel_names, source_id=args.source_id)

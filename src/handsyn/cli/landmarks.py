@@ -5,11 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from handsyn.capture.batch import default_workers, detect_landmarks_parallel
-from handsyn.capture.ray_batch import ray_detect_landmarks
-from handsyn.datasets import write_landmark_table
 from handsyn.errors import InputError
 from handsyn.extras import require
+from handsyn.cli.options import default_workers
 
 __all__ = ["register", "run_landmarks", "TABLE_SUFFIXES"]
 
@@ -55,6 +53,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def run_landmarks(args: argparse.Namespace) -> int:
     """Handler of ``handsyn landmarks``."""
+    from handsyn.capture.batch import detect_landmarks_parallel
+    from handsyn.capture.ray_batch import ray_detect_landmarks
+    from handsyn.datasets import write_landmark_table
     out = Path(args.output)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")

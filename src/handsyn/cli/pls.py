@@ -6,19 +6,17 @@ import fnmatch
 import json
 import sys
 from pathlib import Path
-
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from handsyn.atomic import atomic_write_text
-from handsyn.datasets import read_landmark_table
-from handsyn.datasets.landmark_table import METADATA_COLUMNS, world_columns, world_landmarks_array
-from handsyn.datasets.landmark_table import read_parquet_table  # damaged pandas metadata: a warning
 from handsyn.errors import InputError, excerpt, shorten
 from handsyn.extras import require_for
-from handsyn.hand import HUMAN_ANGLES, HandState
-from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping
-from handsyn.pls.law import MAX_ANGLE, UNITS, PLSControlLaw, error_summary
+from handsyn.cli.options import PLS_UNITS as UNITS
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
+    from handsyn.pls.law import PLSControlLaw
 
 __all__ = ["register", "read_posture_table"]
 
@@ -75,6 +73,10 @@ def read_posture_table(path: str | Path, cols: str | None, exclude: tuple[str, .
     InputError
         Missing or unreadable file, a pattern matching no column, non-numeric or non-finite values (naming them).
     """
+    import numpy as np
+    import pandas as pd
+    from handsyn.datasets.landmark_table import METADATA_COLUMNS, read_parquet_table
+    from handsyn.pls.law import MAX_ANGLE
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: table not found")
@@ -114,7 +116,6 @@ def read_posture_table(path: str | Path, cols: str | None, exclude: tuple[str, .
     return X, tuple(names), df
 
 
-
 def _row(path: Path, r: int) -> str:
     """Data row ``r`` (0-based) as the user finds it: 1-based, and its line in a CSV (the header is line 1)."""
     return f"row {r + 1}" if path.suffix.lower() in (".parquet", ".pq") else f"row {r + 1} (line {r + 2})"
@@ -126,6 +127,7 @@ MAX_SPLIT_GROUPS = 200
 
 def _split_groups(args: argparse.Namespace, hdf: pd.DataFrame) -> tuple[np.ndarray, list]:
     """The --split-col values per row and the distinct ones, checked before any fit."""
+    import numpy as np
     col = args.split_col
     if col not in hdf.columns:
         raise InputError(f"{args.human}: no column {excerpt(col)} for --split-col")
@@ -147,6 +149,8 @@ def _split_groups(args: argparse.Namespace, hdf: pd.DataFrame) -> tuple[np.ndarr
 
 def run_fit(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls fit``."""
+    import numpy as np
+    from handsyn.pls.law import PLSControlLaw, error_summary
     if not (np.isfinite(args.threshold) and args.threshold > 0):
         raise InputError(f"--threshold must be a positive number of degrees, got {args.threshold:g}")
     if args.components < 1:
@@ -180,6 +184,7 @@ def run_fit(args: argparse.Namespace) -> int:
 
 
 def _report_text(law: PLSControlLaw, extra: dict) -> str:
+    import numpy as np
     lines = [f"PLS control law: {len(law.input_names_)} human inputs ({law.input_unit}) -> "
              f"{len(law.output_names_)} robot outputs ({law.output_unit})",
              "variance explained per component, % (Table II form: input / output / input+output)",
@@ -204,6 +209,9 @@ def _report_text(law: PLSControlLaw, extra: dict) -> str:
 
 def _check_world_columns(df: pd.DataFrame, path: Path) -> None:
     """Raise :class:`InputError` naming the first world-landmark cell that is not a number (NaN is a lost hand)."""
+    import numpy as np
+    import pandas as pd
+    from handsyn.datasets.landmark_table import world_columns
     for c in world_columns():
         if c in df.columns and not pd.api.types.is_numeric_dtype(df[c]):
             num = pd.to_numeric(df[c].map(_number_or_nan), errors="coerce")
@@ -222,6 +230,12 @@ def _number_or_nan(v: object) -> float:
 
 def run_pair(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls pair``."""
+    import numpy as np
+    import pandas as pd
+    from handsyn.datasets import read_landmark_table
+    from handsyn.datasets.landmark_table import world_landmarks_array
+    from handsyn.hand import HUMAN_ANGLES, HandState
+    from handsyn.robots import JointMapping, SynergyMapping, load_robot, make_mapping
     # the vector and direction mappings need the robot's kinematics (MuJoCo); fit, report and the other mappings not
     require_for("handsyn pls pair", *([(f"--mapping {args.mapping}", "sim")] if args.mapping in ("vector", "direction")
                                       else []))
@@ -262,6 +276,7 @@ def run_pair(args: argparse.Namespace) -> int:
 
 def run_report(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls report``."""
+    from handsyn.pls.law import PLSControlLaw
     law = PLSControlLaw.load(args.law)
     extra = getattr(law, "extra_", {})
     if args.json:

@@ -5,12 +5,8 @@ import argparse
 from pathlib import Path
 
 from handsyn.atomic import atomic_path
-from handsyn.capture import detect_landmarks, resolve_model_path
-from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError, ModelNotFoundError
-from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, CommonFrameRecognizer, gesture_recognizer
-from handsyn.gestures.common_gesture_model import UNKNOWN_ASPECT_MODES, parse_aspect
-from handsyn.gestures.recognize import RULE_SETS, recognize_table
+from handsyn.cli.options import GESTURES_HELP, RULE_SETS, UNKNOWN_ASPECT_MODES
 
 __all__ = ["register"]
 
@@ -48,6 +44,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 def _choice(args: argparse.Namespace) -> str:
     """The ``--gestures`` value, from it or from the older ``--model`` / ``--rules asl`` (one of them only)."""
+    from handsyn.gestures.choice import DEFAULT_GESTURES
     given = [(o, v) for o, v in (("--gestures", args.gestures), ("--model", args.model),
                                  ("--rules", args.rules)) if v is not None]
     if len(given) > 1:
@@ -63,6 +60,11 @@ def _choice(args: argparse.Namespace) -> str:
 
 
 def _recognize(args: argparse.Namespace) -> int:
+    from handsyn.capture import detect_landmarks
+    from handsyn.datasets import read_any_landmark_table
+    from handsyn.gestures.choice import CommonFrameRecognizer, gesture_recognizer
+    from handsyn.gestures.common_gesture_model import parse_aspect
+    from handsyn.gestures.recognize import recognize_table
     src = args.input
     aspect = parse_aspect(args.aspect) if args.aspect is not None else "combined"
     recognizer = gesture_recognizer(_choice(args), unknown_aspect=aspect, reject_threshold=args.reject_threshold)
@@ -100,6 +102,7 @@ def _recognize(args: argparse.Namespace) -> int:
 def _hand_model(path: str | None) -> Path:
     """The MediaPipe model, found before detection starts; its errors name this command's option, --hand-model
     (``--model`` is the gesture model here)."""
+    from handsyn.capture import resolve_model_path
     try:
         return resolve_model_path(path)
     except ModelNotFoundError as exc:

@@ -16,7 +16,6 @@ from handsyn.atomic import atomic_write_text
 from handsyn.errors import HandsynError, InputError
 from handsyn.extras import require_for
 from handsyn.link.auth import check_bind
-from handsyn.robots.spec import list_robots, load_robot
 
 __all__ = ["register"]
 
@@ -70,6 +69,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _list(args: argparse.Namespace) -> int:
+    from handsyn.robots.spec import list_robots, load_robot
     for name in list_robots():
         spec = load_robot(name)
         print(f"{name:<12} {spec.n_joints:>3} joints  {spec.description}")
@@ -93,6 +93,7 @@ def _add(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
+    from handsyn.robots.spec import load_robot
     spec = load_robot(args.name)
     d = spec.to_dict()
     if args.json:
@@ -111,6 +112,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
+    from handsyn.robots.spec import load_robot
     import asyncio  # here, not at the top: `robots list` / `show` need no event loop (asyncio is ~0.1 s to import)
 
     if not 0 <= args.port <= 65535:

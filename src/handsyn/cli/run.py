@@ -14,11 +14,7 @@ from typing import Any, Callable
 from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
-from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, gesture_recognizer
-from handsyn.robots import load_robot
-from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
-from handsyn.runtime import LoopConfig, run_loop
-from handsyn.runtime.stream import ProgressLine
+from handsyn.cli.options import DEFAULT_GESTURES, GESTURES_HELP
 
 __all__ = ["register", "EXIT_COMMANDS_LOST"]
 
@@ -112,6 +108,9 @@ def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
 
 
 def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:
+    from handsyn.gestures.choice import gesture_recognizer
+    from handsyn.runtime import LoopConfig, run_loop
+    from handsyn.runtime.stream import ProgressLine
     mapping = _check_robot_model(args, mapping)
     gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold)  # errors before start
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
@@ -175,6 +174,8 @@ def _check_robot_model(args: argparse.Namespace, mapping: str) -> str:
     """The mapping to run, checked before anything starts: a robot MJCF model this run needs (``--render``,
     ``--mapping vector`` / ``direction``) but cannot find is one error saying how to point handsyn at the models;
     a default mapping that needs it falls back to the joint mapping with one warning saying the same."""
+    from handsyn.robots import load_robot
+    from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
     if args.mjcf is not None:        # an explicit --mjcf is checked, naming the file, where it is read
         return mapping
     spec = load_robot(args.robot)

@@ -10,8 +10,7 @@ import json
 
 from handsyn.errors import InputError
 from handsyn.extras import require
-from handsyn.social.lipsync import MAX_FPS, MIN_FPS
-from handsyn.social.say import say
+from handsyn.cli.options import MAX_FPS, MIN_FPS
 
 __all__ = ["register"]
 
@@ -33,6 +32,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _say(args: argparse.Namespace) -> int:
+    from handsyn.social.lipsync import MAX_FPS, MIN_FPS
+    from handsyn.social.say import say
     require("speech", what="handsyn say")
     if not MIN_FPS <= args.fps <= MAX_FPS:   # NaN fails too
         raise InputError(f"--fps must be a number of viseme samples per second in [{MIN_FPS:g}, {MAX_FPS:g}], "

@@ -9,20 +9,14 @@ import os
 import re
 import sys
 import time
+from typing import Any
 
 from handsyn.atomic import atomic_write_text
 from handsyn.cli.body import reject_threshold_arg
 from handsyn.errors import InputError, excerpt
 from handsyn.extras import require_for
-from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
-from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
-from handsyn.link import CommandServer, TASK_NAMES
 from handsyn.link.auth import check_bind
-from handsyn.social.assembly import AssemblyBackend
-from handsyn.social.bus import env_token, run_behaviour, run_perception
-from handsyn.social.handshake import plan_handshake, replay_in_mujoco
-from handsyn.social.run import run_social
-from handsyn.viz import VideoWriter, draw_caption
+from handsyn.cli.options import IK_SOLVERS
 
 __all__ = ["register", "EXIT_UNREACHED", "EXIT_TASKS_UNFINISHED", "parse_xyz", "parse_tasks"]
 
@@ -152,6 +146,28 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                                  render=not a.no_render, token=env_token()))
 
 
+
+# what register()'s handlers call: the social stage (ZeroMQ, MuJoCo, scikit-learn) is imported when a command runs,
+# not when its parser is built
+def run_social(*args: Any, **kwargs: Any) -> int:
+    from handsyn.social.run import run_social as run
+    return run(*args, **kwargs)
+
+
+def run_perception(*args: Any, **kwargs: Any) -> int:
+    from handsyn.social.bus import run_perception as run
+    return run(*args, **kwargs)
+
+
+def run_behaviour(*args: Any, **kwargs: Any) -> int:
+    from handsyn.social.bus import run_behaviour as run
+    return run(*args, **kwargs)
+
+
+def env_token() -> str | None:
+    from handsyn.social.bus import env_token as token
+    return token()
+
 def _require_social(args: argparse.Namespace) -> None:
     """``social run`` starts the perception and behaviour processes: check their extras first, in this one."""
     require_for("handsyn social run", (None, "social"), *([] if args.no_render else [(None, "video")]))
@@ -159,6 +175,7 @@ def _require_social(args: argparse.Namespace) -> None:
 
 def parse_tasks(text: str | None) -> list[str]:
     """``--tasks`` as a list of task names (checked: known names, at least one, at most 1,000)."""
+    from handsyn.link import TASK_NAMES
     if not text:
         raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
     names = [t.strip() for t in text.split(",") if t.strip()]
@@ -191,6 +208,9 @@ def _check_assembly_args(args: argparse.Namespace) -> str | None:
 
 
 def _assembly(args: argparse.Namespace) -> int:
+    from handsyn.link import CommandServer
+    from handsyn.social.assembly import AssemblyBackend
+    from handsyn.viz import VideoWriter, draw_caption
     import asyncio
 
     require_for("handsyn arms assembly", (None, "qp"), *([("--render", "video")] if args.render else []))
@@ -280,6 +300,10 @@ def parse_xyz(text: str) -> list[float]:
 
 
 def _handshake(args: argparse.Namespace) -> int:
+    from handsyn.link import CommandClient, JointStateRecorder
+    from handsyn.robots.dual_arm import DualArmIK
+    from handsyn.social.handshake import plan_handshake, replay_in_mujoco
+    from handsyn.viz import VideoWriter, draw_caption
     require_for("handsyn arms handshake", *([(None, "qp")] if args.solver == "daqp" else []),
                 *([("--render", "video")] if args.render else []), *([("--record", "mcap")] if args.record else []))
     target = parse_xyz(args.to)

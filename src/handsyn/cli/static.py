@@ -3,19 +3,17 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from handsyn.atomic import atomic_path
-from handsyn.datasets import read_any_landmark_table
 from handsyn.errors import InputError
-from handsyn.evaluation import recording_splits, time_block_splits
-from handsyn.gestures.common_gesture_model import (UNKNOWN_ASPECT_MODES, CommonGestureClassifier, load_static_model,
-                                                  parse_aspect)
-from handsyn.gestures.static_classifier import (DEFAULT_FEATURES, DEFAULT_MODEL, FEATURE_SETS, MODELS,
-                                                StaticGestureClassifier, table_time_order)
-from handsyn.gestures.static_openset import REJECT_LABEL
+from handsyn.cli.options import (STATIC_DEFAULT_FEATURES as DEFAULT_FEATURES, STATIC_DEFAULT_MODEL as DEFAULT_MODEL,
+                                 STATIC_FEATURE_SETS as FEATURE_SETS, STATIC_MODELS as MODELS,
+                                 STATIC_REJECT_LABEL as REJECT_LABEL, UNKNOWN_ASPECT_MODES)
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
 
 __all__ = ["register", "common_aspect_option", "holdout_split"]
 
@@ -72,6 +70,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _train(args: argparse.Namespace) -> int:
+    import pandas as pd
+    from handsyn.datasets import read_any_landmark_table
+    from handsyn.gestures.static_classifier import StaticGestureClassifier
+    from handsyn.gestures.static_openset import REJECT_LABEL
     df = read_any_landmark_table(args.data, args.format)
     if args.label_col not in df.columns:
         raise InputError(f"{args.data}: no label column {args.label_col!r}")
@@ -104,6 +106,9 @@ def holdout_split(df: pd.DataFrame, label_col: str = "label") -> tuple[np.ndarra
     rows ordered by ``source`` then ``timestamp_ms`` or ``frame`` when present, else by row: the first 75 % train,
     the last 20 % are held out after a 5 % gap), as neighbouring frames are near copies of each other.
     """
+    import numpy as np
+    from handsyn.evaluation import recording_splits, time_block_splits
+    from handsyn.gestures.static_classifier import table_time_order
     sources = df["source"].astype(str).to_numpy() if "source" in df.columns else None
     if sources is not None and len(np.unique(sources)) >= HOLDOUT_EVERY:
         [(tr, te)] = recording_splits(sources, HOLDOUT_EVERY)
@@ -119,6 +124,8 @@ def holdout_split(df: pd.DataFrame, label_col: str = "label") -> tuple[np.ndarra
 
 
 def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
+    import numpy as np
+    from handsyn.gestures.static_classifier import StaticGestureClassifier
     tr, te, how = holdout_split(df, args.label_col)
     labels = df[args.label_col].astype(str).to_numpy()
     seen = np.isin(labels[te], labels[tr])
@@ -140,6 +147,7 @@ def _holdout_report(df: pd.DataFrame, args: argparse.Namespace) -> str:
 
 def common_aspect_option(clf: object, aspect: str | None) -> str | float:
     """The ``--aspect`` value for the common model (``combined`` when not given); an error for other models."""
+    from handsyn.gestures.common_gesture_model import CommonGestureClassifier, parse_aspect
     if aspect is None:
         return "combined"
     if not isinstance(clf, CommonGestureClassifier):
@@ -149,6 +157,8 @@ def common_aspect_option(clf: object, aspect: str | None) -> str | float:
 
 
 def _predict(args: argparse.Namespace) -> int:
+    from handsyn.datasets import read_any_landmark_table
+    from handsyn.gestures.common_gesture_model import CommonGestureClassifier, load_static_model
     clf = load_static_model(args.model)
     aspect = common_aspect_option(clf, args.aspect)
     df = read_any_landmark_table(args.table, args.format)

@@ -5,26 +5,14 @@ import argparse
 import json
 import sys
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from handsyn.atomic import atomic_write_text
 from handsyn.cli.synergies_evaluate import add_evaluate
-from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
-from handsyn.datasets import read_landmark_table
-from handsyn.datasets.cyberglove import load_cyberglove_grasps
-from handsyn.datasets.public import read_npz
-from handsyn.datasets.santello import load_santello_synergies
 from handsyn.errors import InputError
-from handsyn.hand.angles import paper_joint_angles
-from handsyn.synergies import (THUMB_FINGER_GROUPS, GestureLibrary, SparseSynergyReconstructor, load_gesture_table,
-                               reconstruction_accuracy)
-from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
-from handsyn.synergies.inputs import (demonstration_profile, table_landmarks, write_angles_csv,
-                                     write_profile_csv)
-from handsyn.synergies.paper_reproduction import movement_summary, real_data_summary, reproduce_olikkal, write_reproduction
-from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
-                                        posture_to_velocity_profile)
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["register"]
 
@@ -141,6 +129,10 @@ def _positive_int(value: int, flag: str) -> int:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies fit``."""
+    import numpy as np
+    from handsyn.datasets.public import read_npz
+    from handsyn.synergies import GestureLibrary, SparseSynergyReconstructor, THUMB_FINGER_GROUPS, load_gesture_table
+    from handsyn.synergies.profiles import posture_to_velocity_profile
     T = _positive_int(args.n_samples, "--n-samples")
     if args.profiles:
         path = Path(args.profiles)
@@ -185,6 +177,10 @@ def run_fit(args: argparse.Namespace) -> int:
 
 def _label_profiles(path: Path, n_samples: int, mode: str) -> tuple[list[str], np.ndarray]:
     """One profile per ``label`` of a landmark table."""
+    import numpy as np
+    from handsyn.synergies.inputs import table_landmarks
+    from handsyn.synergies.profiles import (end_posture_from_landmarks, landmarks_to_velocity_profile,
+                                            posture_to_velocity_profile)
     import pandas as pd
 
     if not path.is_file():
@@ -217,7 +213,8 @@ def _load(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _load_with_start(args: argparse.Namespace):  # noqa: ANN202
-
+    from handsyn.synergies import GestureLibrary
+    from handsyn.synergies.inputs import demonstration_profile
     lib = GestureLibrary.load(args.model)
     profile, start = demonstration_profile(args.input, lib.reconstructor.n_samples_, mode=args.mode,
                                            hand=args.hand, smooth_frames=args.smooth, return_start=True)
@@ -226,6 +223,8 @@ def _load_with_start(args: argparse.Namespace):  # noqa: ANN202
 
 def run_encode(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies encode``."""
+    import numpy as np
+    from handsyn.synergies import reconstruction_accuracy
     if args.add and not args.name:
         raise InputError("--add needs --name GESTURE")
     if not args.add and (args.replace or args.output_model):
@@ -253,6 +252,9 @@ def run_encode(args: argparse.Namespace) -> int:
 
 def run_reconstruct(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reconstruct``."""
+    import numpy as np
+    from handsyn.synergies import reconstruction_accuracy
+    from handsyn.synergies.inputs import write_angles_csv, write_profile_csv
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise InputError(f"{out}: the reconstruction is written as CSV; give a name ending in .csv")
@@ -274,6 +276,7 @@ def run_reconstruct(args: argparse.Namespace) -> int:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies reproduce-olikkal``."""
+    from handsyn.synergies.paper_reproduction import real_data_summary, reproduce_olikkal, write_reproduction
     T = _positive_int(args.n_samples, "--n-samples")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -290,6 +293,12 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _movement(args: argparse.Namespace, n_samples: int) -> dict:
+    import numpy as np
+    from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
+    from handsyn.datasets import read_landmark_table
+    from handsyn.hand.angles import paper_joint_angles
+    from handsyn.synergies.inputs import table_landmarks
+    from handsyn.synergies.paper_reproduction import movement_summary
     path = Path(args.movement)
     if not path.exists():
         raise InputError(f"{path}: movement recording not found")
@@ -307,6 +316,9 @@ def _movement(args: argparse.Namespace, n_samples: int) -> dict:
 
 def run_check_glove(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies check-glove``."""
+    from handsyn.datasets.cyberglove import load_cyberglove_grasps
+    from handsyn.datasets.santello import load_santello_synergies
+    from handsyn.synergies.glove import MATCHED_JOINTS, check_cyberglove_subjects, compare_with_santello
     data = load_cyberglove_grasps(args.cyberglove)
     santello = None
     if args.santello:

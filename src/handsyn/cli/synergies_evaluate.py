@@ -10,17 +10,8 @@ import json
 import sys
 import time
 
-import numpy as np
-
 from handsyn.errors import InputError
-from handsyn.synergies.new_user import (
-    ADAPT_STEP,
-    METHODS,
-    NewUserSynergies,
-    evaluate_in_gallery,
-    evaluate_left_out,
-    load_subject_recordings,
-)
+from handsyn.cli.options import ADAPT_STEP, NEW_USER_METHODS as METHODS
 
 __all__ = ["add_evaluate", "run_evaluate"]
 
@@ -57,6 +48,9 @@ def add_evaluate(s: argparse._SubParsersAction) -> None:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies evaluate``."""
+    import numpy as np
+    from handsyn.synergies.new_user import (NewUserSynergies, evaluate_in_gallery, evaluate_left_out,
+                                            load_subject_recordings)
     if args.k < 1:
         raise InputError(f"--k must be a positive integer, got {args.k}")
     if args.step < 1:
