@@ -323,9 +323,11 @@ def test_no_import_cycle_between_stages():
 
 
 def test_our_modules_are_imported_at_the_top_of_the_file():
-    """Imports of handsyn inside functions hide the dependency graph; only lazy ``__getattr__`` may do it."""
+    """Imports of handsyn inside functions hide the dependency graph; only lazy ``__getattr__`` may do it, and a
+    command module's handlers, which import their stage when the command runs (its parser is built without it:
+    tests/test_cli_light.py)."""
     bad = [imp.where(ROOT) for imp in IMPORTS
-           if imp.in_function and "import_module" not in imp.text]
+           if imp.in_function and "import_module" not in imp.text and not imp.importer.startswith("handsyn.cli.")]
     assert not bad, "import handsyn modules at the top of the file:\n" + "\n".join(bad)
 
 

@@ -112,7 +112,8 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
     from handsyn.runtime import LoopConfig, run_loop
     from handsyn.runtime.stream import ProgressLine
     mapping = _check_robot_model(args, mapping)
-    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold)  # errors before start
+    # errors before start; NumPy here: the loop compiles its kernels in the background (handsyn.runtime.warmup)
+    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold, jit=False)
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
                      snapshot=args.snapshot, mjcf=args.mjcf, max_frames=args.max_frames,

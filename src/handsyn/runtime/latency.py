@@ -12,12 +12,17 @@ arithmetic: the histogram is a list of ints (a NumPy element update costs severa
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from itertools import accumulate
 from types import TracebackType
 
-__all__ = ["StageTimer", "StreamingQuantiles"]
+__all__ = ["StageTimer", "StreamingQuantiles", "CAPTURE_TO_COMMAND", "process_age_s"]
+
+CAPTURE_TO_COMMAND = "capture->command"
+"""The end-to-end row of a live loop's :class:`StageTimer`: from a frame leaving its source (a camera read, a paced
+file frame due; :class:`handsyn.runtime.stream.Captured`) to its command sent (and recorded)."""
 
 MIN_SECONDS = 1e-7
 MAX_SECONDS = 1e3
@@ -155,7 +160,22 @@ class StageTimer:
 
     def table(self) -> str:
         """A small text table of :meth:`summary`."""
-        rows = [f"{'stage':<12} {'n':>6} {'median ms':>10} {'p99 ms':>9} {'max ms':>9}"]
-        for name, s in self.summary().items():
-            rows.append(f"{name:<12} {s['n']:>6d} {s['median_ms']:>10.3f} {s['p99_ms']:>9.3f} {s['max_ms']:>9.3f}")
+        summary = self.summary()
+        w = max([12, *(len(name) for name in summary)])
+        rows = [f"{'stage':<{w}} {'n':>6} {'median ms':>10} {'p99 ms':>9} {'max ms':>9}"]
+        for name, s in summary.items():
+            rows.append(f"{name:<{w}} {s['n']:>6d} {s['median_ms']:>10.3f} {s['p99_ms']:>9.3f} {s['max_ms']:>9.3f}")
         return "\n".join(rows)
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux: ``/proc/self/stat``, to the kernel's clock tick, 10 ms), or None
+    where that cannot be read. The start-up a user waits for includes the interpreter and every import."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")    # field 22, starttime: ticks after boot
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - started
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+    return age if 0 <= age < 1e7 else None

@@ -6,9 +6,16 @@ A :class:`~handsyn.runtime.stream.Producer` thread reads frames into a bounded
 counted); for a file every frame is processed unless ``drop_frames`` is set. Frames with no hand or bad values are
 skipped and counted while the robot holds, then returns to its safe posture.
 
-The stages of one frame are small functions: :func:`_next_frame` (wait, pace), :func:`_process_frame` (landmarks,
+The stages of one frame are small functions: :func:`_next_frame` (wait), :func:`_process_frame` (landmarks,
 pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulation, side-by-side video, the
-annotated person video). ``handsyn demo`` runs this loop too: its annotated video and landmark table come from the
+annotated person video).
+
+Latency a user can read: the producer stamps every frame as it leaves the source (:class:`Captured`; a file
+played in real time is paced there, frame by frame, as a camera delivers them), and each frame's capture ->
+command time goes into the stage timer's ``capture->command`` row, the report (``capture_to_command_ms``: median,
+p99) and the live outputs' :attr:`FrameEvent.latency_ms`. The run starts on the NumPy reference kernels and
+switches to the compiled ones when they are ready (:mod:`handsyn.runtime.warmup`): ``first_command_s`` in the
+report is the time from the process start to the first command. ``handsyn demo`` runs this loop too: its annotated video and landmark table come from the
 same pass (``LoopConfig.annotated``, ``annotate``, ``landmarks``).
 """
 from __future__ import annotations
@@ -36,12 +43,14 @@ from handsyn.link import JointStateRecorder
 from handsyn.errors import HandsynError, InputError
 from handsyn.robots import RobotSpec
 from handsyn.robots.mimicry import MimicryMeter, RobotFingerDirections, mimicry_table
-from handsyn.runtime.latency import StageTimer
+from handsyn.jit import jit_enabled
+from handsyn.runtime.latency import CAPTURE_TO_COMMAND, StageTimer, process_age_s
 from handsyn.gestures.choice import FrameGestureRecognizer
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.robot_link import RobotLink
 from handsyn.runtime.sinks import FrameEvent, FrameSink
-from handsyn.runtime.stream import FrameQueue, Pacer, Producer, ProgressLine, detect_or_skip
+from handsyn.runtime.stream import Captured, FrameQueue, Producer, ProgressLine, detect_or_skip
+from handsyn.runtime.warmup import CompiledSwitch, recognizer_twin
 from handsyn.sim import RobotSim
 from handsyn.sim.tracking import TrackingMeter, tracking_table
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand
@@ -81,6 +90,7 @@ class LoopConfig:
     annotate: Annotate | None = None     # draws that picture (default: the hand, its label and the frame time)
     landmarks: Path | None = None        # landmark table (CSV / Parquet) of every hand detected
     sinks: list[FrameSink] = field(default_factory=list)  # live outputs (view, Foxglove): each frame, never blocking
+    compile_in_background: bool = True   # start on the NumPy kernels, switch to the compiled ones when ready
 
 
 class LoopOutputs:
@@ -242,22 +252,24 @@ def _middle_frame(cfg: LoopConfig) -> int:
 
 @dataclass
 class _Clock:
-    """Frame time bookkeeping: the step ``dt`` between frames and, for a paced file, wall-clock pacing."""
+    """Frame time bookkeeping: the step ``dt`` between frames (a file is paced by the producer, as a camera)."""
 
-    pacer: Pacer | None
     last_t: float | None = None
 
     def tick(self, frame: Frame) -> float:
         t = frame.timestamp_ms / 1000.0
-        if self.pacer is not None:  # a real robot lives in wall time: play a file no faster than it was filmed
-            self.pacer.wait(t)
         dt = 1 / 30 if self.last_t is None else max(t - self.last_t, 0.0)
         self.last_t = t
         return dt
 
 
-def _next_frame(cfg: LoopConfig, frames: FrameQueue, timer: StageTimer) -> Frame | None:
-    """The next frame, or None at the end of the source or once ``cfg.stop`` is set."""
+def _frame_time(frame: Frame) -> float:
+    """A frame's stream time, s (the producer's pacing)."""
+    return frame.timestamp_ms / 1000.0
+
+
+def _next_frame(cfg: LoopConfig, frames: FrameQueue, timer: StageTimer) -> Captured | None:
+    """The next frame (stamped at capture), or None at the end of the source or once ``cfg.stop`` is set."""
     if cfg.stop is not None and cfg.stop.is_set():
         return None
     with timer.stage("wait"):
@@ -322,25 +334,60 @@ class _Status:
         return out
 
 
-def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, pipe: FramePipeline,
-             link: RobotLink | None, outputs: LoopOutputs, clock: _Clock, counts: dict[str, int]) -> bool:
+class _Startup:
+    """When the first frame was processed and the first command went out, s since the process started (or, where
+    that cannot be read, since the loop started)."""
+
+    def __init__(self) -> None:
+        age = process_age_s()
+        self.origin = "process start" if age is not None else "loop start"
+        self._t0 = time.monotonic() - (age or 0.0)
+        self.first_frame_s: float | None = None
+        self.first_command_s: float | None = None
+
+    def frame(self, ok: bool) -> None:
+        if self.first_command_s is not None:
+            return
+        now = time.monotonic() - self._t0
+        if self.first_frame_s is None:
+            self.first_frame_s = now
+        if ok:
+            self.first_command_s = now
+
+    def summary(self) -> dict[str, Any]:
+        return {"first_frame_s": self.first_frame_s, "first_command_s": self.first_command_s, "from": self.origin}
+
+
+def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, switch: CompiledSwitch,
+             link: RobotLink | None, outputs: LoopOutputs, clock: _Clock, counts: dict[str, int],
+             startup: _Startup) -> bool:
     """The consumer: every frame through the stages until the source ends; True when ``cfg.stop`` ended it."""
     progress = cfg.progress
     status = _Status(_frames_expected(cfg)) if progress is not None and progress.updates else None
     if progress is not None:
         progress.start()
+    pipe = switch.pipe
+    latency = pipe.timer.recorder(CAPTURE_TO_COMMAND)
     while True:
-        frame = _next_frame(cfg, frames, pipe.timer)
-        if frame is None:
+        captured = _next_frame(cfg, frames, pipe.timer)
+        if captured is None:
             return cfg.stop is not None and cfg.stop.is_set()
+        frame = captured.item
+        if switch.pending:
+            pipe = switch.poll(counts["frames"])
         counts["frames"] += 1
         dt = clock.tick(frame)
         obs, res = _process_frame(frame, det, pipe, dt, counts)
         if link is not None:
             link.maintain()
         stamp_ns = _send(res, frame, link, outputs, pipe.timer)
+        lat_s = (time.monotonic_ns() - captured.t_ns) / 1e9
+        if res.ok:
+            latency(lat_s)
+        startup.frame(res.ok)
         if cfg.sinks:
-            _publish(cfg.sinks, FrameEvent(counts["frames"] - 1, frame, obs, res, stamp_ns), pipe.timer)
+            lat = {"capture_to_command": lat_s * 1e3} if res.ok else {}
+            _publish(cfg.sinks, FrameEvent(counts["frames"] - 1, frame, obs, res, stamp_ns, lat), pipe.timer)
         outputs.show(frame, obs, res, dt, counts["frames"] - 1, pipe.timer)
         outputs.measure(obs, res, pipe.timer)
         if status is not None and progress is not None and progress.due():
@@ -361,13 +408,16 @@ def _frames_expected(cfg: LoopConfig) -> int | None:
 def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames: FrameQueue,
             link: RobotLink | None, outputs: LoopOutputs, interrupted: bool, seconds: float) -> dict[str, Any]:
     f = pipe.commander.filter
+    latency = pipe.timer.summary()
+    e2e = latency.get(CAPTURE_TO_COMMAND)
     report: dict[str, Any] = {
         **counts, "commands_sent": link.sent if link else 0, "link_errors": link.lost if link else 0,
         "reconnects": link.reconnects if link else 0, "link_losses": link.losses if link else 0,
         "bad_frames": pipe.bad_frames, "dropped": frames.dropped,
         "robot": pipe.spec.name, "mapping": cfg.mapping, "interrupted": interrupted, "seconds": seconds,
         "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
-        "latency": pipe.timer.summary(), "latency_table": pipe.timer.table(), "recorded": outputs.recorded,
+        "latency": latency, "latency_table": pipe.timer.table(), "recorded": outputs.recorded,
+        "capture_to_command_ms": None if e2e is None else {k: e2e[k] for k in ("n", "median_ms", "p99_ms", "max_ms")},
         "safety": {"clamped": f.clamped, "rate_limited": f.rate_limited, "rejected_values": f.rejected_values},
     }
     if link is not None:
@@ -402,7 +452,12 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         ``frames``, ``frames_with_hand``, ``no_hand``, ``detector_errors``, ``bad_frames``, ``dropped``,
         ``commands_sent``, ``link_errors`` (commands that could not be sent), ``link_losses`` (times the link
         went down), ``reconnects``, ``link_replies``,
-        ``latency`` (per stage: n, median_ms, p99_ms, max_ms), ``fps``, ``seconds``, ``safety`` (clamped,
+        ``latency`` (per stage: n, median_ms, p99_ms, max_ms; ``capture->command``: a frame leaving its source to
+        its command sent, frames with a command), ``capture_to_command_ms`` (that row: n, median_ms, p99_ms,
+        max_ms; None without a command), ``startup`` (``first_frame_s``, ``first_command_s``: seconds from the
+        process start, ``from`` says where they count from), ``compiled_kernels`` (``compiled``: the last frames
+        ran compiled; ``switched_at_frame``: the first frame that did, None when none or all did; ``ready_s``:
+        the background build's seconds; ``error``), ``fps``, ``seconds``, ``safety`` (clamped,
         rate-limited, rejected values), ``tracking_error_rad`` (median / max over frames of the largest
         |sim - command| when simulated), ``tracking`` (per joint: median, p95, max, share held off by the robot's
         own body; :class:`handsyn.sim.tracking.TrackingMeter`),
@@ -413,14 +468,18 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         ``recorded``, ``interrupted`` (True when ``cfg.stop`` ended the loop; the recording and the video are
         still complete), ``sinks`` (per live output of ``cfg.sinks``: published, handled, dropped, errors, ...).
     """
-    pipe = FramePipeline(cfg.robot, cfg.mapping, gestures=cfg.gestures, synergies=cfg.synergies, mjcf=cfg.mjcf,
-                         timer=StageTimer(), hold_s=cfg.hold_s)
+    startup = _Startup()
+    switch = _pipelines(cfg)
+    pipe = switch.pipe
     if cfg.mapping == "default":            # report and caption the mapping actually used
         cfg = dataclasses.replace(cfg, mapping=pipe.mapping_kind)
     is_camera = source_kind(cfg.source) == "camera"
     frames = FrameQueue(cfg.queue_size, drop=is_camera if cfg.drop_frames is None else cfg.drop_frames)
-    producer = Producer(iter_frames(cfg.source), frames, cfg.max_frames)
+    # a real robot lives in wall time: a file is played no faster than it was filmed, paced where a camera's frames
+    # arrive (the producer), so a dropping queue sees what a camera would give it
     pace = (cfg.link is not None and not is_camera) if cfg.realtime is None else cfg.realtime
+    producer = Producer(iter_frames(cfg.source), frames, cfg.max_frames, stamp=True,
+                        pace=_frame_time if pace and not is_camera else None)
     counts = {"frames": 0, "frames_with_hand": 0, "no_hand": 0, "detector_errors": 0}
     outputs = LoopOutputs(cfg, pipe.spec)
     link: RobotLink | None = None
@@ -441,7 +500,8 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         gc.freeze()
         producer.start()
         with HandLandmarkDetector(model_path=cfg.model_path, num_hands=1, mode="video") as det:
-            interrupted = _consume(cfg, frames, det, pipe, link, outputs, _Clock(Pacer() if pace else None), counts)
+            interrupted = _consume(cfg, frames, det, switch, link, outputs, _Clock(), counts, startup)
+        pipe = switch.pipe
         if producer.error is not None and not interrupted:
             raise producer.error
         outputs.finish()
@@ -459,7 +519,30 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
             key = sink.name if sink.name not in sink_reports else f"{sink.name}-{len(sink_reports) + 1}"
             sink_reports[key] = sink.close()
         outputs.close()
+    # a short run: let the background build end, so that its kernels are in numba's cache for the next start
+    switch.wait(1.0 if interrupted else None)
+    pipe = switch.pipe
     report = _report(cfg, pipe, counts, frames, link, outputs, interrupted, time.perf_counter() - t_start)
+    report["startup"] = startup.summary()
+    report["compiled_kernels"] = switch.summary()
     if sink_reports:
         report["sinks"] = sink_reports
     return report
+
+
+def _pipelines(cfg: LoopConfig) -> CompiledSwitch:
+    """The run's pipeline: compiled from the start (``HANDSYN_NO_JIT``, or ``compile_in_background`` off: the
+    kernels are compiled or loaded before the first frame), or NumPy until the compiled one, built in a
+    background thread, is ready (:class:`~handsyn.runtime.warmup.CompiledSwitch`)."""
+    timer = StageTimer()
+
+    def build(jit: bool) -> FramePipeline:
+        gestures = cfg.gestures
+        if gestures is not None and not isinstance(gestures, (bool, str, os.PathLike)):
+            gestures = recognizer_twin(gestures, jit)
+        return FramePipeline(cfg.robot, cfg.mapping, gestures=gestures, synergies=cfg.synergies, mjcf=cfg.mjcf,
+                             timer=timer, hold_s=cfg.hold_s, jit=jit)
+
+    if not (jit_enabled() and cfg.compile_in_background):
+        return CompiledSwitch(build(jit_enabled()))
+    return CompiledSwitch(build(False), lambda: build(True))

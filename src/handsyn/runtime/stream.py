@@ -9,22 +9,41 @@ time (:class:`Pacer`), and a frame MediaPipe fails on is skipped and counted (:f
 from __future__ import annotations
 
 import logging
+import math
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any, TextIO
 
 from handsyn.capture import Frame, HandLandmarkDetector, HandObservation
 from handsyn.errors import HandsynError
 
-__all__ = ["FrameQueue", "Producer", "Pacer", "ProgressLine", "detect_or_skip", "DETECTOR_ERRORS"]
+__all__ = ["Captured", "FrameQueue", "Producer", "Pacer", "ProgressLine", "detect_or_skip", "DETECTOR_ERRORS"]
 
 log = logging.getLogger(__name__)
 
 # what MediaPipe raises on a corrupt frame: skip it, stay safe
 DETECTOR_ERRORS: tuple[type[BaseException], ...] = (HandsynError, RuntimeError, ValueError)
+
+
+@dataclass(frozen=True, slots=True)
+class Captured:
+    """An item of a :class:`Producer` with ``stamp=True``: the item and when it left its source.
+
+    Attributes
+    ----------
+    item : object
+        What the source gave (a :class:`~handsyn.capture.Frame`).
+    t_ns : int
+        :func:`time.monotonic_ns` when the source handed it over (a camera: the read returned; a paced file: the
+        frame was due), the start of the capture -> command latency.
+    """
+
+    item: Any
+    t_ns: int
 
 
 class FrameQueue:
@@ -104,8 +123,10 @@ class Pacer:
         self._first: tuple[float, float] | None = None  # (wall, stream time) of the first frame, s
 
     def wait(self, t_s: float) -> None:
-        """Sleep until ``t_s`` (stream time, s) is due, counted from the first call."""
+        """Sleep until ``t_s`` (stream time, s) is due, counted from the first call (NaN: no wait)."""
         now = time.perf_counter()
+        if not math.isfinite(t_s):
+            return
         if self._first is None:
             self._first = (now, t_s)
             return
@@ -129,22 +150,34 @@ class Producer:
         Stop after this many.
     name : str
         Thread name.
+    stamp : bool
+        Put each item as :class:`Captured` (the item and the monotonic time it left the source).
+    pace : callable, optional
+        ``pace(item)`` -> the item's stream time, s: hand each item over no sooner than it is due (a
+        :class:`Pacer`), as a camera delivers frames: a file played at its frame rate. With a dropping queue the
+        consumer then sees what a camera would give it, the newest frames, stale ones dropped.
     """
 
     def __init__(self, items: Iterable[Any], queue: FrameQueue, max_items: int | None = None,
-                 name: str = "handsyn-frames") -> None:
+                 name: str = "handsyn-frames", stamp: bool = False,
+                 pace: Callable[[Any], float] | None = None) -> None:
         self.items = items
         self.queue = queue
         self.max_items = max_items
+        self.stamp = stamp
+        self.pace = pace
         self.error: BaseException | None = None
         self.thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def _run(self) -> None:
+        pacer = Pacer() if self.pace is not None else None
         try:
             for i, item in enumerate(self.items):
                 if self.queue.stop.is_set() or (self.max_items is not None and i >= self.max_items):
                     break
-                self.queue.put(item)
+                if pacer is not None and self.pace is not None:
+                    pacer.wait(self.pace(item))
+                self.queue.put(Captured(item, time.monotonic_ns()) if self.stamp else item)
         except BaseException as exc:  # surfaced by the consumer
             self.error = exc
         finally:
