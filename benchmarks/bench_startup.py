@@ -8,14 +8,21 @@ change hits both alike; the machine this ran on is shared, so only the side-by-s
     it), median wall seconds of ``--runs`` processes each. ``--baseline-src DIR`` adds a column for another
     checkout's ``src`` (``git archive COMMIT src | tar -x -C /tmp/base`` then ``--baseline-src /tmp/base/src``).
 ``first``
-    Seconds from launching a process to its first robot command (a frame with a hand mapped and through the
-    safety filter), as ``handsyn run --source VIDEO`` does it (the recogniser built first, then
-    :func:`handsyn.runtime.run_loop`); a :class:`~handsyn.runtime.sinks.FrameSink` notes the moment on the
-    system-wide monotonic clock, which the parent started before launching. Cases: an empty numba cache
+    Seconds from launching ``handsyn run --source VIDEO --max-frames N --json`` (in a child interpreter that calls
+    :func:`handsyn.cli.main.main`) to its first robot command (a frame with a hand mapped, through the safety
+    filter and sent): a wrapper around the loop's ``_send`` notes the moment on the system-wide monotonic clock,
+    which the parent read before launching (the same probe works on an older tree, whose report has no
+    ``startup``). Cases: an empty numba cache
     (``NUMBA_CACHE_DIR`` a new temporary folder), the same cache again (warm), and ``HANDSYN_NO_JIT=1``.
 
     python benchmarks/bench_startup.py help [--runs 5] [--baseline-src DIR] [--importtime "predict"]
+``latency``
+    Capture -> command per frame (median, p99, max; ``report["capture_to_command_ms"]``) of ``handsyn run --json``
+    on the bundled video read as fast as it decodes, and played as a camera delivers it (``--realtime
+    --drop-stale``: frames handed over at 30 fps, stale ones dropped), with frames/s and frames dropped.
+
     python benchmarks/bench_startup.py first [--baseline-src DIR] [--runs 1]
+    python benchmarks/bench_startup.py latency [--frames 300] [--mapping default]
 """
 from __future__ import annotations
 
@@ -43,27 +50,22 @@ print(json.dumps(walk(build_parser(), [])))
 '''
 
 FIRST = r'''
-import json, sys, time
-from handsyn.gestures.choice import gesture_recognizer
-from handsyn.runtime import LoopConfig, run_loop
-class First:
-    name = "first"
-    def __init__(self):
-        self.t = self.frame = None
-    def open(self, spec, mjcf=None):
-        pass
-    def publish(self, event):
-        if self.t is None and event.result.ok:
-            self.t, self.frame = time.monotonic(), event.index
-    def close(self):
-        return {}
-sink = First()
-gestures = gesture_recognizer("common")
-report = run_loop(LoopConfig(source=sys.argv[1], robot="mitra", gestures=gestures, sinks=[sink],
-                             max_frames=int(sys.argv[2])))
-print(json.dumps({"first_command": sink.t, "frame": sink.frame, "frames": report["frames"],
-                  "report_first_command_s": report.get("first_command_s"),
-                  "switched": report.get("compiled_kernels", {}).get("switched_at_frame")}))
+import contextlib, io, json, sys, time
+import handsyn.runtime.loop as loop
+first = []
+send = loop._send
+def probe(res, *args, **kwargs):   # the moment the loop sends (and records) a frame's command
+    out = send(res, *args, **kwargs)
+    if res.ok and not first:
+        first.append(time.monotonic())
+    return out
+loop._send = probe
+from handsyn.cli.main import main
+with contextlib.redirect_stdout(io.StringIO()) as text:
+    rc = main(["run", "--source", sys.argv[1], "--max-frames", sys.argv[2], "--json", "-q"])
+report = json.loads(text.getvalue())
+print(json.dumps({"rc": rc, "first_command": first[0] if first else None, "frames": report["frames"],
+                  "startup": report.get("startup"), "compiled": report.get("compiled_kernels")}))
 '''
 
 
@@ -141,7 +143,7 @@ def bench_first(args: argparse.Namespace) -> int:
         video = probe.stdout.strip()
     print(f"cpus {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}; source {video}, {args.frames} frames; "
           "seconds from launch to the first command (and to the end of the process)")
-    print(f"{'tree':<10} {'case':<30} {'first command s':>16} {'process s':>10} {'switched at':>12}")
+    print(f"{'tree':<10} {'case':<22} {'first command s':>16} {'(report)':>9} {'process s':>10} {'compiled at':>12}")
     for _ in range(args.runs):
         caches = {name: tempfile.mkdtemp(prefix="handsyn-numba-") for name in trees}
         for case in ("empty numba cache", "warm numba cache", "HANDSYN_NO_JIT=1"):
@@ -155,8 +157,36 @@ def bench_first(args: argparse.Namespace) -> int:
                     raise SystemExit(out.stderr[-3000:])
                 got = json.loads(out.stdout.strip().splitlines()[-1])
                 first = got["first_command"] - t0 if got["first_command"] is not None else float("nan")
-                sw = "-" if got.get("switched") is None else f"frame {got['switched']}"
-                print(f"{name:<10} {case:<30} {first:16.2f} {t_end:10.2f} {sw:>12}", flush=True)
+                comp = got.get("compiled") or {}
+                sw = "-" if comp.get("switched_at_frame") is None else f"frame {comp['switched_at_frame']}"
+                rep = (got.get("startup") or {}).get("first_command_s")
+                rep_s = "-" if rep is None else f"{rep:.2f}"
+                print(f"{name:<10} {case:<22} {first:16.2f} {rep_s:>9} {t_end:10.2f} {sw:>12}", flush=True)
+    return 0
+
+
+def bench_latency(args: argparse.Namespace) -> int:
+    src = os.environ.get("PYTHONPATH") or None
+    video = args.source or subprocess.run(
+        [sys.executable, "-c", "import handsyn.demo as d; print(d.media_path('human_hand_video.mp4'))"],
+        capture_output=True, text=True, env=_env(src), check=True).stdout.strip()
+    print(f"cpus {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}; handsyn run --source {video} "
+          f"--max-frames {args.frames} --mapping {args.mapping} --json")
+    print(f"{'source':<40} {'frames':>6} {'dropped':>7} {'fps':>6} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} "
+          f"{'landmarks median':>17} {'compiled at':>12}")
+    for name, extra in (("file (read as fast as it decodes)", []),
+                        ("camera-like (--realtime --drop-stale)", ["--realtime", "--drop-stale"])):
+        cmd = [sys.executable, "-m", "handsyn", "run", "--source", video, "--max-frames", str(args.frames),
+               "--mapping", args.mapping, "--json", "-q", *extra]
+        out = subprocess.run(cmd, capture_output=True, text=True, env=_env(src), timeout=1800)
+        if out.returncode:
+            raise SystemExit(out.stderr[-3000:])
+        r = json.loads(out.stdout)
+        e = r["capture_to_command_ms"]
+        sw = r["compiled_kernels"]["switched_at_frame"]
+        print(f"{name:<40} {r['frames']:>6} {r['dropped']:>7} {r['fps']:6.1f} {e['median_ms']:10.1f} "
+              f"{e['p99_ms']:8.1f} {e['max_ms']:8.1f} {r['latency']['landmarks']['median_ms']:14.1f} ms "
+              f"{'-' if sw is None else 'frame ' + str(sw):>12}", flush=True)
     return 0
 
 
@@ -174,8 +204,12 @@ def main() -> int:
     f.add_argument("--source", help="video (default: the bundled human_hand_video.mp4)")
     for p in (h, f):
         p.add_argument("--baseline-src", metavar="DIR", help="also time another checkout's src folder")
+    lat = sub.add_parser("latency", help="capture -> command on a file and a camera-like source")
+    lat.add_argument("--frames", type=int, default=300)
+    lat.add_argument("--mapping", default="default")
+    lat.add_argument("--source", help="video (default: the bundled human_hand_video.mp4)")
     args = ap.parse_args()
-    return bench_help(args) if args.part == "help" else bench_first(args)
+    return {"help": bench_help, "first": bench_first, "latency": bench_latency}[args.part](args)
 
 
 if __name__ == "__main__":

@@ -127,3 +127,17 @@ def test_the_run_reports_capture_to_command_per_frame(paced):
     assert set(report["compiled_kernels"]) == {"compiled", "switched_at_frame", "ready_s", "error"}
     assert report["compiled_kernels"]["error"] is None and report["compiled_kernels"]["ready_s"] > 0
     assert report["frames"] + report["dropped"] == 12 and (report["dropped"] == 0 or paced)
+
+
+def test_the_run_summary_line_says_latency_start_up_and_kernels():
+    from handsyn.cli.run import _latency_line
+
+    report = {"capture_to_command_ms": {"n": 280, "median_ms": 41.26, "p99_ms": 80.04, "max_ms": 95.0},
+              "startup": {"first_frame_s": 1.2, "first_command_s": 1.31, "from": "process start"},
+              "compiled_kernels": {"compiled": True, "switched_at_frame": 37, "ready_s": 9.0, "error": None}}
+    assert _latency_line(report) == ("capture -> command: median 41.3 ms, p99 80.0 ms over 280 frames; first "
+                                     "command 1.31 s after the process start; compiled kernels from frame 37")
+    report["capture_to_command_ms"] = None
+    report["compiled_kernels"] = {"compiled": False, "switched_at_frame": None}
+    assert _latency_line(report).startswith("capture -> command: no command sent; ")
+    assert _latency_line(report).endswith("NumPy kernels throughout")

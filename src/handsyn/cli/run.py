@@ -151,7 +151,23 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
         if path:
             print(f"wrote {path}", file=out)
     print(report["latency_table"], file=out)
+    print(_latency_line(report), file=out)
     return _exit_code(report, source)
+
+
+def _latency_line(report: dict[str, Any]) -> str:
+    """Capture -> command (median, p99) and the first command's time since the start, in one line."""
+    e2e, start = report.get("capture_to_command_ms"), report.get("startup", {})
+    kernels = report.get("compiled_kernels", {})
+    parts = [f"capture -> command: median {e2e['median_ms']:.1f} ms, p99 {e2e['p99_ms']:.1f} ms over {e2e['n']} "
+             "frames" if e2e else "capture -> command: no command sent"]
+    if start.get("first_command_s") is not None:
+        parts.append(f"first command {start['first_command_s']:.2f} s after the {start['from']}")
+    at = kernels.get("switched_at_frame")
+    parts.append("compiled kernels from the first frame" if at == 0 else f"compiled kernels from frame {at}"
+                 if at is not None else "compiled kernels throughout" if kernels.get("compiled")
+                 else "NumPy kernels throughout")
+    return "; ".join(parts)
 
 
 def _exit_code(report: dict[str, Any], source: str | int) -> int:
