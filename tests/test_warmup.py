@@ -107,3 +107,20 @@ def test_recognizer_twins_keep_the_model_and_threshold(video):
     assert isinstance(fast, RuleFrameRecognizer) and fast._frame.jit
     with pytest.raises(InputError):
         gesture_recognizer("no-such-model.zip")
+
+
+def test_a_deferred_build_begins_when_asked():
+    built = []
+
+    def build():
+        built.append(True)
+        return FramePipeline("mitra", "joint", jit=True)
+
+    start = FramePipeline("mitra", "joint", jit=False)
+    switch = CompiledSwitch(start, build, begin=False)
+    assert switch.wait(0) and not built and switch.pending    # not begun: nothing to wait for, nothing built
+    assert switch.poll(0) is start
+    switch.begin()
+    switch.begin()                                              # once
+    assert switch.wait(60) and built == [True]
+    assert switch.poll(1) is not start and switch.switched_at == 1

@@ -385,6 +385,8 @@ def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, swi
         if res.ok:
             latency(lat_s)
         startup.frame(res.ok)
+        if counts["frames"] == 1:   # the first command is out: now build the compiled pipeline in the background
+            switch.begin()
         if cfg.sinks:
             lat = {"capture_to_command": lat_s * 1e3} if res.ok else {}
             _publish(cfg.sinks, FrameEvent(counts["frames"] - 1, frame, obs, res, stamp_ns, lat), pipe.timer)
@@ -545,4 +547,4 @@ def _pipelines(cfg: LoopConfig) -> CompiledSwitch:
 
     if not (jit_enabled() and cfg.compile_in_background):
         return CompiledSwitch(build(jit_enabled()))
-    return CompiledSwitch(build(False), lambda: build(True))
+    return CompiledSwitch(build(False), lambda: build(True), begin=False)

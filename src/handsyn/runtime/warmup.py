@@ -4,9 +4,9 @@ Compiling every per-frame kernel takes about 15 s of one core on a machine whose
 them from the cache still takes seconds), while the NumPy reference path is ready at once and gives the same
 commands (``tests/test_kernels.py``). So :func:`handsyn.runtime.run_loop` starts on a NumPy
 :class:`~handsyn.runtime.pipeline.FramePipeline` and builds the compiled one in a background thread
-(:class:`CompiledSwitch`); between two frames, once it is built, the loop hands it the running state
-(:func:`carry_state`) and goes on with it. The first command goes out within a second or two of the start
-whatever the cache holds (``benchmarks/bench_startup.py first``).
+(:class:`CompiledSwitch`), begun once the first frame is through so that it does not delay the first command;
+between two frames, once it is built, the loop hands it the running state (:func:`carry_state`) and goes on with
+it. The first command no longer waits for the compiler (``benchmarks/bench_startup.py first``).
 
 What carries over, so that the commands go on as if one pipeline had run throughout: the safety filter's last
 command and counters, the hold timer, the mapping's moving average and warm start, the last synergy code, the
@@ -89,6 +89,9 @@ class CompiledSwitch:
         The pipeline to run until the compiled one is ready (the NumPy reference path).
     build : callable, optional
         Makes the compiled pipeline (compiling or loading every kernel); None: ``start`` throughout.
+    begin : bool
+        Start building at once; False: at :meth:`begin` (the loop begins after its first frame, so that the build,
+        which holds the interpreter most of the time, does not delay the first command).
 
     Attributes
     ----------
@@ -102,7 +105,8 @@ class CompiledSwitch:
         Why the compiled pipeline could not be built (the loop then runs the NumPy path to the end).
     """
 
-    def __init__(self, start: FramePipeline, build: Callable[[], FramePipeline] | None = None) -> None:
+    def __init__(self, start: FramePipeline, build: Callable[[], FramePipeline] | None = None,
+                 begin: bool = True) -> None:
         self.pipe = start
         self.switched_at: int | None = None
         self.ready_s: float | None = None
@@ -110,11 +114,19 @@ class CompiledSwitch:
         self._built: FramePipeline | None = None
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
+        self._begun = False
         if build is not None:
             self._thread = threading.Thread(target=self._build, args=(build,), name="handsyn-compile", daemon=True)
-            self._thread.start()
+            if begin:
+                self.begin()
         else:
             self._done.set()
+
+    def begin(self) -> None:
+        """Start the background build (once; nothing to do without one)."""
+        if self._thread is not None and not self._begun:
+            self._begun = True
+            self._thread.start()
 
     def _build(self, build: Callable[[], FramePipeline]) -> None:
         t0 = time.perf_counter()
@@ -141,7 +153,10 @@ class CompiledSwitch:
         return self.pipe
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Wait for the background build to end (the end of a short run: its kernels land in numba's cache)."""
+        """Wait for the background build to end (the end of a short run: its kernels land in numba's cache); True
+        at once when it never began."""
+        if self._thread is not None and not self._begun:
+            return True
         return self._done.wait(timeout)
 
     def summary(self) -> dict[str, Any]:
