@@ -19,10 +19,12 @@ change hits both alike; the machine this ran on is shared, so only the side-by-s
 ``latency``
     Capture -> command per frame (median, p99, max; ``report["capture_to_command_ms"]``) of ``handsyn run --json``
     on the bundled video read as fast as it decodes, and played as a camera delivers it (``--realtime
-    --drop-stale``: frames handed over at 30 fps, stale ones dropped), with frames/s and frames dropped.
+    --drop-stale``: frames handed over at 30 fps, stale ones dropped), with frames/s and frames dropped; then the
+    same two through :func:`~handsyn.runtime.run_loop` with ``compile_in_background=False`` (every kernel compiled
+    or loaded before the first frame, as before the background build), whose per-frame numbers have no warm-up.
 
     python benchmarks/bench_startup.py first [--baseline-src DIR] [--runs 1]
-    python benchmarks/bench_startup.py latency [--frames 300] [--mapping default]
+    python benchmarks/bench_startup.py latency [--frames 621] [--mapping default]
 """
 from __future__ import annotations
 
@@ -165,6 +167,16 @@ def bench_first(args: argparse.Namespace) -> int:
     return 0
 
 
+COMPILED_FIRST = r'''
+import json, sys
+from handsyn.runtime import LoopConfig, run_loop
+paced = sys.argv[4] == "1"
+report = run_loop(LoopConfig(source=sys.argv[1], max_frames=int(sys.argv[2]), mapping=sys.argv[3], realtime=paced,
+                             drop_frames=True if paced else None, compile_in_background=False))
+print(json.dumps({k: v for k, v in report.items() if not k.endswith("_table")}))
+'''
+
+
 def bench_latency(args: argparse.Namespace) -> int:
     src = os.environ.get("PYTHONPATH") or None
     video = args.source or subprocess.run(
@@ -174,10 +186,17 @@ def bench_latency(args: argparse.Namespace) -> int:
           f"--max-frames {args.frames} --mapping {args.mapping} --json")
     print(f"{'source':<40} {'frames':>6} {'dropped':>7} {'fps':>6} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} "
           f"{'landmarks median':>17} {'compiled at':>12}")
-    for name, extra in (("file (read as fast as it decodes)", []),
-                        ("camera-like (--realtime --drop-stale)", ["--realtime", "--drop-stale"])):
-        cmd = [sys.executable, "-m", "handsyn", "run", "--source", video, "--max-frames", str(args.frames),
-               "--mapping", args.mapping, "--json", "-q", *extra]
+    cases = [("file (read as fast as it decodes)", []),
+             ("camera-like (--realtime --drop-stale)", ["--realtime", "--drop-stale"]),
+             ("file, compiled before the first frame", None),
+             ("camera-like, compiled before the first", ["--realtime", "--drop-stale"])]
+    for k, (name, extra) in enumerate(cases):
+        if k < 2:
+            cmd = [sys.executable, "-m", "handsyn", "run", "--source", video, "--max-frames", str(args.frames),
+                   "--mapping", args.mapping, "--json", "-q", *extra]
+        else:   # the loop as it ran before the background build: every kernel compiled / loaded first
+            cmd = [sys.executable, "-c", COMPILED_FIRST, video, str(args.frames), args.mapping,
+                   "1" if extra else "0"]
         out = subprocess.run(cmd, capture_output=True, text=True, env=_env(src), timeout=1800)
         if out.returncode:
             raise SystemExit(out.stderr[-3000:])
@@ -205,7 +224,7 @@ def main() -> int:
     for p in (h, f):
         p.add_argument("--baseline-src", metavar="DIR", help="also time another checkout's src folder")
     lat = sub.add_parser("latency", help="capture -> command on a file and a camera-like source")
-    lat.add_argument("--frames", type=int, default=300)
+    lat.add_argument("--frames", type=int, default=621, help="frames per run (default 621: the whole video)")
     lat.add_argument("--mapping", default="default")
     lat.add_argument("--source", help="video (default: the bundled human_hand_video.mp4)")
     args = ap.parse_args()

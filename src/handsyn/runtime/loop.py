@@ -500,8 +500,11 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         # collector from rescanning it every few frames (shorter, rarer GC pauses in the hot loop)
         gc.collect()
         gc.freeze()
-        producer.start()
+        if is_camera:       # the camera opens while MediaPipe loads (a dropping queue keeps its newest frames)
+            producer.start()
         with HandLandmarkDetector(model_path=cfg.model_path, num_hands=1, mode="video") as det:
+            if not is_camera:   # a file starts once the loop is ready: its first frames do not wait for MediaPipe
+                producer.start()
             interrupted = _consume(cfg, frames, det, switch, link, outputs, _Clock(), counts, startup)
         pipe = switch.pipe
         if producer.error is not None and not interrupted:
