@@ -8,15 +8,15 @@ skipped and counted while the robot holds, then returns to its safe posture.
 
 The stages of one frame are small functions: :func:`_next_frame` (wait), :func:`_process_frame` (landmarks,
 pipeline), :func:`_send` (link, recording) and :meth:`LoopOutputs.show` (simulation, side-by-side video, the
-annotated person video).
+annotated person video). ``handsyn demo`` runs this loop too: its annotated video and landmark table come from the
+same pass (``LoopConfig.annotated``, ``annotate``, ``landmarks``).
 
 Latency a user can read: the producer stamps every frame as it leaves the source (:class:`Captured`; a file
 played in real time is paced there, frame by frame, as a camera delivers them), and each frame's capture ->
 command time goes into the stage timer's ``capture->command`` row, the report (``capture_to_command_ms``: median,
 p99) and the live outputs' :attr:`FrameEvent.latency_ms`. The run starts on the NumPy reference kernels and
-switches to the compiled ones when they are ready (:mod:`handsyn.runtime.warmup`): ``first_command_s`` in the
-report is the time from the process start to the first command. ``handsyn demo`` runs this loop too: its annotated video and landmark table come from the
-same pass (``LoopConfig.annotated``, ``annotate``, ``landmarks``).
+switches to the compiled ones when they are ready (:mod:`handsyn.runtime.warmup`); ``startup`` in the report
+holds the time from the process start to the first command.
 """
 from __future__ import annotations
 
@@ -385,7 +385,7 @@ def _consume(cfg: LoopConfig, frames: FrameQueue, det: HandLandmarkDetector, swi
         if res.ok:
             latency(lat_s)
         startup.frame(res.ok)
-        if counts["frames"] == 1:   # the first command is out: now build the compiled pipeline in the background
+        if counts["frames"] == 1:   # the first frame is through: now build the compiled pipeline in the background
             switch.begin()
         if cfg.sinks:
             lat = {"capture_to_command": lat_s * 1e3} if res.ok else {}
@@ -419,7 +419,8 @@ def _report(cfg: LoopConfig, pipe: FramePipeline, counts: dict[str, int], frames
         "robot": pipe.spec.name, "mapping": cfg.mapping, "interrupted": interrupted, "seconds": seconds,
         "fps": counts["frames"] / seconds if seconds > 0 else 0.0,
         "latency": latency, "latency_table": pipe.timer.table(), "recorded": outputs.recorded,
-        "capture_to_command_ms": None if e2e is None else {k: e2e[k] for k in ("n", "median_ms", "p99_ms", "max_ms")},
+        "capture_to_command_ms": None if e2e is None else {k: e2e[k] for k in ("n", "median_ms", "p99_ms",
+                                                                                "max_ms")},
         "safety": {"clamped": f.clamped, "rate_limited": f.rate_limited, "rejected_values": f.rejected_values},
     }
     if link is not None:
@@ -458,7 +459,7 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
         its command sent, frames with a command), ``capture_to_command_ms`` (that row: n, median_ms, p99_ms,
         max_ms; None without a command), ``startup`` (``first_frame_s``, ``first_command_s``: seconds from the
         process start, ``from`` says where they count from), ``compiled_kernels`` (``compiled``: the last frames
-        ran compiled; ``switched_at_frame``: the first frame that did, None when none or all did; ``ready_s``:
+        ran compiled; ``switched_at_frame``: the first frame that did, 0 every frame, None no switch; ``ready_s``:
         the background build's seconds; ``error``), ``fps``, ``seconds``, ``safety`` (clamped,
         rate-limited, rejected values), ``tracking_error_rad`` (median / max over frames of the largest
         |sim - command| when simulated), ``tracking`` (per joint: median, p95, max, share held off by the robot's
