@@ -11,26 +11,19 @@ import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
-
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from handsyn.atomic import atomic_path
-from handsyn.datasets.landmark_table import read_landmark_table
-from handsyn.emg.envelope import EnvelopeSpec, RestThreshold, linear_envelope
-from handsyn.emg.features import FEATURE_SETS
-from handsyn.emg.grasp import (GRASP_POSTURES, EmgCalibration, EmgGraspController, default_calibration_path,
-                               self_normalised_threshold)
-from handsyn.emg.live import LslEmgOutlet, LslEmgSource, replay_recording
-from handsyn.emg.quality import check_channels
-from handsyn.emg.readers import EMG_FORMATS, list_emg_files, read_emg_file
-from handsyn.emg.recognizer import EMG_MODELS, MAX_MODEL_WINDOW_MS, EmgGestureClassifier, EmgWindowStream
 from handsyn.errors import InputError
 from handsyn.extras import require
-from handsyn.hand.angles import paper_joint_angles
-from handsyn.robots import SynergyMapping, load_robot
-from handsyn.viz import VideoWriter
+from handsyn.cli.options import (EMG_FEATURE_SETS as FEATURE_SETS, EMG_FORMATS, EMG_MODELS, GRASP_POSTURES,
+                                 MAX_MODEL_WINDOW_MS)
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
+    from handsyn.emg.envelope import EnvelopeSpec, RestThreshold
+    from handsyn.emg.grasp import EmgGraspController
 
 __all__ = ["register"]
 
@@ -219,6 +212,8 @@ def _write_csv(df: pd.DataFrame, output: str) -> None:
     A table of finite floats (an envelope, grasp commands) is formatted one row per ``%`` operation: pandas'
     per-cell formatter took most of the time of a long recording (10 of 17 s for 600,000 samples).
     """
+    import numpy as np
+    import pandas as pd
     if not output.lower().endswith(".csv"):
         raise InputError(f"{output}: output must end in .csv")
     floats = len(df.columns) > 0 and all(pd.api.types.is_float_dtype(t) for t in df.dtypes)
@@ -236,6 +231,9 @@ def _write_csv(df: pd.DataFrame, output: str) -> None:
 
 def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: EnvelopeSpec, k: float,
                     n_channels: int) -> RestThreshold:
+    from handsyn.emg.envelope import RestThreshold, linear_envelope
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
     rest = read_emg_file(path, fmt, rate)
     check_channels(rest)
     if rest.n_channels != n_channels:
@@ -244,11 +242,16 @@ def _rest_threshold(path: str, fmt: str | None, rate: float | None, spec: Envelo
 
 
 def _check_k(k: float) -> None:
+    import numpy as np
     if not (np.isfinite(k) and k >= 0):
         raise InputError(f"--k must be a finite number >= 0 (threshold = rest mean + k * rest std), got {k:g}")
 
 
 def _envelope(args: argparse.Namespace) -> int:
+    import pandas as pd
+    from handsyn.emg.envelope import EnvelopeSpec, linear_envelope
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
     spec = EnvelopeSpec(args.highpass, args.lowpass, args.order)   # options first: no file read for a bad one
     _check_k(args.k)
     with _warnings_as_lines():
@@ -269,6 +272,7 @@ def _envelope(args: argparse.Namespace) -> int:
 def _load_folder(data: str, fmt: str) -> list:
     """``(name, recording)`` of one file or every file of a folder; names are file names, or paths relative to
     the folder when two files share a name."""
+    from handsyn.emg.readers import list_emg_files, read_emg_file
     root = Path(data)
     if root.is_file():
         return [(root.name, read_emg_file(root, fmt))]
@@ -282,6 +286,8 @@ MAX_WINDOW_MS = MAX_MODEL_WINDOW_MS
 
 
 def _train(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.emg.recognizer import EmgGestureClassifier
     if not (np.isfinite(args.window_ms) and 0 < args.window_ms <= MAX_WINDOW_MS):
         raise InputError(f"--window-ms must be a number of ms in (0, {MAX_WINDOW_MS:g}], got {args.window_ms:g}")
     if not (np.isfinite(args.step_ms) and 0 < args.step_ms <= args.window_ms):
@@ -302,6 +308,9 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predict(args: argparse.Namespace) -> int:
+    import pandas as pd
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.recognizer import EmgGestureClassifier
     clf = EmgGestureClassifier.load(args.model)
     frames = []
     hits = total = 0
@@ -333,6 +342,11 @@ def _sim_module(name: str) -> Any:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    import numpy as np
+    from handsyn.emg.grasp import EmgCalibration
+    from handsyn.emg.grasp import default_calibration_path
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
     _check_k(args.k)
     with _warnings_as_lines():
         rest = read_emg_file(args.rest, args.format, args.rate)
@@ -353,6 +367,12 @@ def _activation_threshold(args: argparse.Namespace, n_channels: int, rate_hz: fl
                           envelope: np.ndarray | None) -> tuple[RestThreshold, str]:
     """The normalisation of V(t) and a description of it: --calibration, --rest + --max, the stored calibration,
     else (with a warning) this recording's own strongest contraction. Raw envelope units never come out."""
+    from handsyn.emg.envelope import linear_envelope
+    from handsyn.emg.grasp import EmgCalibration
+    from handsyn.emg.grasp import default_calibration_path
+    from handsyn.emg.grasp import self_normalised_threshold
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
     if args.raw_activation:
         raise InputError("--raw-activation is gone: V(t) in raw envelope units (ADC counts) drove the joints to "
                          "their limits. Record a maximal contraction once with 'handsyn emg calibrate --rest REST "
@@ -391,8 +411,11 @@ def _activation_threshold(args: argparse.Namespace, n_channels: int, rate_hz: fl
 
 def _posture(args: argparse.Namespace) -> tuple[np.ndarray, str]:
     """The held human posture (11 deg): the camera's (a landmark table row) or the recorded --grasp."""
+    from handsyn.datasets.landmark_table import read_landmark_table
+    from handsyn.emg.grasp import GRASP_POSTURES as POSTURES_DEG   # name -> posture; options has the names only
+    from handsyn.hand.angles import paper_joint_angles
     if args.posture_landmarks is None:
-        return GRASP_POSTURES[args.grasp], args.grasp
+        return POSTURES_DEG[args.grasp], args.grasp
     df = read_landmark_table(args.posture_landmarks)
     if not 0 <= args.row < len(df):
         raise InputError(f"{args.posture_landmarks}: --row {args.row} is outside its {len(df)} rows")
@@ -403,6 +426,14 @@ def _posture(args: argparse.Namespace) -> tuple[np.ndarray, str]:
 
 
 def _grasp(args: argparse.Namespace) -> int:
+    from handsyn.emg.grasp import EmgGraspController
+    import numpy as np
+    import pandas as pd
+    from handsyn.emg.envelope import linear_envelope
+    from handsyn.emg.quality import check_channels
+    from handsyn.emg.readers import read_emg_file
+    from handsyn.robots import SynergyMapping
+    from handsyn.robots import load_robot
     if not (np.isfinite(args.gain) and 0 <= args.gain <= MAX_GAIN):
         raise InputError(f"--gain must be a number from 0 to {MAX_GAIN:g} (K of Eq. 9, deg along the synergies per "
                          f"unit V), got {args.gain:g}")
@@ -443,6 +474,7 @@ def _grasp(args: argparse.Namespace) -> int:
 
 
 def _scene(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np.ndarray):  # noqa: ANN001
+    import numpy as np
     if not (np.isfinite(args.mass) and args.mass > 0) or not (np.isfinite(args.friction) and args.friction > 0):
         raise InputError(f"--mass and --friction must be positive numbers, got {args.mass:g}, {args.friction:g}")
     gs = _sim_module("grasp_scene")
@@ -453,6 +485,7 @@ def _scene(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np
 
 
 def _trace_table(trace, spec) -> pd.DataFrame:  # noqa: ANN001
+    import pandas as pd
     out = pd.DataFrame(trace.commands, columns=list(spec.joints))
     for i, (name, col) in enumerate((("time_s", trace.time_s), ("activation", trace.activation),
                                      ("force_n", trace.force_n), ("penetration_mm", trace.penetration_mm),
@@ -464,6 +497,7 @@ def _trace_table(trace, spec) -> pd.DataFrame:  # noqa: ANN001
 
 def _grasp_sim(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture: np.ndarray,  # noqa: ANN001
                rec, thr: RestThreshold) -> tuple[pd.DataFrame, str]:  # noqa: ANN001
+    import numpy as np
     run = _sim_module("grasp_run")
     scene = _scene(args, spec, ctrl, posture)
     v = run.causal_activation(rec, thr)                  # as a live loop sees it: the onset is not anticipated
@@ -488,6 +522,7 @@ def _grasp_sim(args: argparse.Namespace, spec, ctrl: EmgGraspController, posture
 
 def _render_sink(args: argparse.Namespace, scene):  # noqa: ANN001
     """(on_tick callback, video writer) for --render: an MP4 gets a frame every 1/30 s; a PNG the last."""
+    from handsyn.viz import VideoWriter
     if not args.render:
         return None, None
     suffix = Path(args.render).suffix.lower()
@@ -515,6 +550,11 @@ def _finish_render(args: argparse.Namespace, scene, writer) -> None:  # noqa: AN
 
 
 def _grasp_curve(args: argparse.Namespace) -> int:
+    from handsyn.emg.grasp import EmgGraspController
+    import numpy as np
+    import pandas as pd
+    from handsyn.robots import SynergyMapping
+    from handsyn.robots import load_robot
     try:
         levels = np.array([float(x) for x in args.curve.split(",") if x.strip()])
     except ValueError:
@@ -554,6 +594,9 @@ def _grasp_curve(args: argparse.Namespace) -> int:
 
 
 def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_name: str) -> int:  # noqa: ANN001
+    from handsyn.emg.grasp import EmgGraspController
+    from handsyn.emg.live import LslEmgSource
+    from handsyn.robots import SynergyMapping
     require("lsl", what="handsyn emg grasp --lsl-name")
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
                        timeout_s=args.timeout)
@@ -577,6 +620,7 @@ def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_nam
 
 def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray) -> float:
     """Share of samples whose Eq. 10 target leaves a joint limit (the safety filter clamps those)."""
+    import numpy as np
     if not len(v):
         return 0.0
     q = ctrl.targets(posture, np.where(np.isfinite(v), v, 0.0))
@@ -585,6 +629,10 @@ def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray)
 
 
 def _live(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+    from handsyn.emg.live import LslEmgSource
+    from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream
     require("lsl", what="handsyn emg live")
     clf = EmgGestureClassifier.load(args.model)
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
@@ -629,6 +677,8 @@ def _live(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from handsyn.emg.live import LslEmgOutlet, replay_recording
+    from handsyn.emg.readers import read_emg_file
     require("lsl", what="handsyn emg replay")
     rec = read_emg_file(args.file, args.format, args.rate)
     outlet = LslEmgOutlet(args.name, rec.rate_hz, rec.channel_names, source_id=args.source_id)

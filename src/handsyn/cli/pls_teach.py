@@ -14,19 +14,16 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import TYPE_CHECKING, Any, Callable, TextIO
 
-import numpy as np
-import pandas as pd
-
-from handsyn.atomic import atomic_write_text
-from handsyn.capture import HandLandmarkDetector, iter_frames
-from handsyn.datasets import read_landmark_table
-from handsyn.datasets.landmark_table import check_world_columns, world_landmarks_array
 from handsyn.errors import HandsynError, InputError, excerpt
-from handsyn.hand import HUMAN_ANGLES, HandState
-from handsyn.pls.teaching import HandSample, TeachingSession
-from handsyn.robots import JointMapping, RobotSpec, SynergyMapping, load_robot, make_mapping
+
+if TYPE_CHECKING:   # the stages load in the handler: `handsyn pls --help` imports none of them
+    import numpy as np
+
+    from handsyn.hand import HandState
+    from handsyn.pls.teaching import HandSample, TeachingSession
+    from handsyn.robots import RobotSpec
 
 __all__ = ["register_teach"]
 
@@ -74,6 +71,8 @@ def register_teach(s: argparse._SubParsersAction) -> None:
 
 def run_teach(args: argparse.Namespace) -> int:
     """Handler of ``handsyn pls teach``."""
+    from handsyn.pls.teaching import TeachingSession
+    from handsyn.robots import load_robot
 
     spec = load_robot(args.robot)
     session = TeachingSession(spec, guess=_guess_fn(args, spec), window_s=args.window, min_frames=args.min_frames,
@@ -150,6 +149,11 @@ def _command_loop(session: TeachingSession, lock: threading.Lock, lines: TextIO,
 
 
 def _write_pairs(session: TeachingSession, args: argparse.Namespace, source: str) -> int:
+    import numpy as np
+    import pandas as pd
+
+    from handsyn.atomic import atomic_write_text
+    from handsyn.hand import HUMAN_ANGLES
 
 
     human, robot, t = session.arrays()
@@ -166,6 +170,9 @@ def _write_pairs(session: TeachingSession, args: argparse.Namespace, source: str
 
 def _state(world: np.ndarray | None, handedness: Any) -> HandState | None:
     """The hand state of one frame's world landmarks, or None for a missing / degenerate hand."""
+    import numpy as np
+
+    from handsyn.hand import HandState
 
 
     if world is None or not np.all(np.isfinite(world)):
@@ -177,6 +184,12 @@ def _state(world: np.ndarray | None, handedness: Any) -> HandState | None:
 
 
 def _table_samples(path: Path) -> list[HandSample]:
+    import numpy as np
+    import pandas as pd
+
+    from handsyn.datasets import read_landmark_table
+    from handsyn.datasets.landmark_table import check_world_columns, world_landmarks_array
+    from handsyn.pls.teaching import HandSample
 
     df = read_landmark_table(path, allow_nan=True)
     check_world_columns(df, path)
@@ -198,6 +211,8 @@ def _table_samples(path: Path) -> list[HandSample]:
 
 
 def _video_samples(source: str, model: str | None) -> list[HandSample]:
+    from handsyn.capture import HandLandmarkDetector, iter_frames
+    from handsyn.pls.teaching import HandSample
 
     out = []
     with HandLandmarkDetector(model_path=model, num_hands=1, mode="video") as det:
@@ -214,6 +229,7 @@ def _guess_fn(args: argparse.Namespace, spec: RobotSpec) -> Callable[[HandSample
     """``guess(sample) -> q``: the --guess mapping on the sample's hand state, or None."""
     if args.guess is None:
         return None
+    from handsyn.robots import JointMapping, SynergyMapping, make_mapping
 
     mapping = make_mapping(args.guess, spec, mjcf=args.mjcf)
 
@@ -244,6 +260,8 @@ class _LiveHand:
         self._thread.join(timeout=5.0)
 
     def _run(self) -> None:
+        from handsyn.capture import HandLandmarkDetector, iter_frames
+        from handsyn.pls.teaching import HandSample
 
         t0 = time.monotonic()
         with HandLandmarkDetector(model_path=self.model, num_hands=1, mode="video") as det:

@@ -16,12 +16,7 @@ from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJ
 from handsyn.cli.run_arm import run_arm_robot
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
-from handsyn.gestures.choice import DEFAULT_GESTURES, GESTURES_HELP, gesture_recognizer
-from handsyn.robots import load_robot
-from handsyn.robots.arm_hand_spec import is_arm_robot
-from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
-from handsyn.runtime import LoopConfig, run_loop
-from handsyn.runtime.stream import ProgressLine
+from handsyn.cli.options import DEFAULT_GESTURES, GESTURES_HELP
 
 __all__ = ["register", "EXIT_COMMANDS_LOST"]
 
@@ -105,6 +100,7 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _run(args: argparse.Namespace) -> int:
+    from handsyn.robots.arm_hand_spec import is_arm_robot
     require_for("handsyn run", (None, "sim"), *([("--render", "video")] if args.render else []),
                 *([("--record", "mcap")] if args.record else []), *([("--view", "view")] if args.view else []))
     if args.max_frames is not None and args.max_frames < 1:
@@ -158,8 +154,12 @@ def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
 
 
 def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:
+    from handsyn.gestures.choice import gesture_recognizer
+    from handsyn.runtime import LoopConfig, run_loop
+    from handsyn.runtime.stream import ProgressLine
     mapping = _check_robot_model(args, mapping)
-    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold)  # errors before start
+    # errors before start; NumPy here: the loop compiles its kernels in the background (handsyn.runtime.warmup)
+    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold, jit=False)
     sinks = _live_sinks(args)
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,
@@ -204,6 +204,7 @@ def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int
         if path:
             print(f"wrote {path}", file=out)
     print(report["latency_table"], file=out)
+    print(_latency_line(report), file=out)
     return _exit_code(report, source)
 
 
@@ -216,6 +217,21 @@ def _view_sink(args: argparse.Namespace) -> Any:
     sink = live.ViewSink(address, token=token, max_hz=args.view_hz)
     print(f"handsyn: live view at {address.url(token)}", file=sys.stderr)
     return sink
+
+
+def _latency_line(report: dict[str, Any]) -> str:
+    """Capture -> command (median, p99) and the first command's time since the start, in one line."""
+    e2e, start = report.get("capture_to_command_ms"), report.get("startup", {})
+    kernels = report.get("compiled_kernels", {})
+    parts = [f"capture -> command: median {e2e['median_ms']:.1f} ms, p99 {e2e['p99_ms']:.1f} ms over {e2e['n']} "
+             "frames" if e2e else "capture -> command: no command sent"]
+    if start.get("first_command_s") is not None:
+        parts.append(f"first command {start['first_command_s']:.2f} s after the {start['from']}")
+    at = kernels.get("switched_at_frame")
+    parts.append("compiled kernels from the first frame" if at == 0 else f"compiled kernels from frame {at}"
+                 if at is not None else "compiled kernels throughout" if kernels.get("compiled")
+                 else "NumPy kernels throughout")
+    return "; ".join(parts)
 
 
 def _exit_code(report: dict[str, Any], source: str | int) -> int:
@@ -239,6 +255,8 @@ def _check_robot_model(args: argparse.Namespace, mapping: str) -> str:
     """The mapping to run, checked before anything starts: a robot MJCF model this run needs (``--render``,
     ``--mapping vector`` / ``direction``) but cannot find is one error saying how to point handsyn at the models;
     a default mapping that needs it falls back to the joint mapping with one warning saying the same."""
+    from handsyn.robots import load_robot
+    from handsyn.robots.spec import MODELS_ENV, resolve_mjcf
     if args.mjcf is not None:        # an explicit --mjcf is checked, naming the file, where it is read
         return mapping
     spec = load_robot(args.robot)

@@ -8,7 +8,6 @@ from typing import Any
 
 from handsyn.errors import InputError
 from handsyn.extras import require_for
-from handsyn.runtime.arm_loop import ArmLoopConfig, is_skeleton_file, run_arm_loop
 
 __all__ = ["run_arm_robot", "arm_report_lines"]
 
@@ -42,6 +41,9 @@ def arm_report_lines(r: dict[str, Any]) -> list[str]:
 
 def run_arm_robot(args: argparse.Namespace, source: str | int) -> int:
     """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them)."""
+    from handsyn.runtime.arm_loop import ArmLoopConfig
+    from handsyn.runtime.arm_loop import is_skeleton_file
+    from handsyn.runtime.arm_loop import run_arm_loop
     require_for("handsyn run", (f"--robot {args.robot}", "qp"))   # the arm's QP solver (DAQP)
     for flag, given in (("--link", args.link), ("--urdf", args.urdf)):
         if given:

@@ -10,9 +10,7 @@ import json
 
 from handsyn.errors import InputError
 from handsyn.extras import require
-from handsyn.social.lipsync import MAX_FPS, MIN_FPS
-from handsyn.social.reactions import EXPRESSIONS
-from handsyn.social.say import say
+from handsyn.cli.options import EXPRESSIONS, MAX_FPS, MIN_FPS
 
 __all__ = ["register"]
 
@@ -39,6 +37,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _say(args: argparse.Namespace) -> int:
+    from handsyn.social.lipsync import MAX_FPS, MIN_FPS
+    from handsyn.social.say import say
     require("speech", what="handsyn say")
     if args.face:
         require("sim", what="handsyn say --face")

@@ -9,25 +9,13 @@ import os
 import re
 import sys
 import time
+from typing import Any
 
-import numpy as np
 
 from handsyn.atomic import atomic_write_text
-from handsyn.cli.body import reject_threshold_arg
 from handsyn.errors import InputError, excerpt
 from handsyn.extras import require_for
-from handsyn.link import CommandClient, JointStateRecorder  # noqa: I001
-from handsyn.robots.dual_arm import IK_SOLVERS, DualArmIK
-from handsyn.link import CommandServer, TASK_NAMES
-from handsyn.link.auth import check_bind
-from handsyn.social.assembly import AssemblyBackend
-from handsyn.social.bus import env_token, run_behaviour, run_perception
-from handsyn.social.follow import COME_CLOSER, follow_recording, static_handshake_on_recording
-from handsyn.social.handshake import plan_handshake, replay_in_mujoco
-from handsyn.social.speech import Utterance, synthesize
-from handsyn.body.recording import RIGHT_HAND, handshake_frame, read_recording, skeleton_in_robot_frame
-from handsyn.social.run import run_social
-from handsyn.viz import VideoWriter, draw_caption
+from handsyn.cli.options import IK_SOLVERS
 
 __all__ = ["register", "EXIT_UNREACHED", "EXIT_TASKS_UNFINISHED", "parse_xyz", "parse_tasks"]
 
@@ -41,6 +29,7 @@ _COORDS = re.compile(r"^-\.?\d[0-9.eE+\-]*(,[-+]?[0-9.eE+\-]*)*$")
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    from handsyn.cli.body import reject_threshold_arg
     a = sub.add_parser("arms", help="dual-arm motions of the social robot (paper 004 section 5.3)")
     ars = a.add_subparsers(dest="arms_cmd", metavar="MOTION")
     a.set_defaults(func=lambda args: (a.print_help(sys.stderr), 2)[1])   # no MOTION: usage error
@@ -171,6 +160,28 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                                                  render=not a.no_render, token=env_token()))
 
 
+
+# what register()'s handlers call: the social stage (ZeroMQ, MuJoCo, scikit-learn) is imported when a command runs,
+# not when its parser is built
+def run_social(*args: Any, **kwargs: Any) -> int:
+    from handsyn.social.run import run_social as run
+    return run(*args, **kwargs)
+
+
+def run_perception(*args: Any, **kwargs: Any) -> int:
+    from handsyn.social.bus import run_perception as run
+    return run(*args, **kwargs)
+
+
+def run_behaviour(*args: Any, **kwargs: Any) -> int:
+    from handsyn.social.bus import run_behaviour as run
+    return run(*args, **kwargs)
+
+
+def env_token() -> str | None:
+    from handsyn.social.bus import env_token as token
+    return token()
+
 def _require_social(args: argparse.Namespace) -> None:
     """``social run`` starts the perception and behaviour processes: check their extras first, in this one."""
     require_for("handsyn social run", (None, "social"), *([] if args.no_render else [(None, "video")]))
@@ -178,6 +189,7 @@ def _require_social(args: argparse.Namespace) -> None:
 
 def parse_tasks(text: str | None) -> list[str]:
     """``--tasks`` as a list of task names (checked: known names, at least one, at most 1,000)."""
+    from handsyn.link import TASK_NAMES
     if not text:
         raise InputError("give --tasks (e.g. next,next,previous,home) or --serve")
     names = [t.strip() for t in text.split(",") if t.strip()]
@@ -193,6 +205,7 @@ def parse_tasks(text: str | None) -> list[str]:
 
 def _check_assembly_args(args: argparse.Namespace) -> str | None:
     """Numbers and the bind rule, before the (slow) MuJoCo cell is built; the token to require."""
+    from handsyn.link.auth import check_bind
     for name, value, ok in (("--realtime", args.realtime, lambda v: 0 < v <= 100),
                             ("--duration", args.duration, lambda v: v is None or 0 <= v <= 1e7),
                             ("--finish-limit", args.finish_limit, lambda v: 0 <= v <= 1e5)):
@@ -210,6 +223,9 @@ def _check_assembly_args(args: argparse.Namespace) -> str | None:
 
 
 def _assembly(args: argparse.Namespace) -> int:
+    from handsyn.link import CommandServer
+    from handsyn.social.assembly import AssemblyBackend
+    from handsyn.viz import VideoWriter, draw_caption
     import asyncio
 
     require_for("handsyn arms assembly", (None, "qp"), *([("--render", "video")] if args.render else []))
@@ -300,6 +316,17 @@ def parse_xyz(text: str) -> list[float]:
 
 def _follow_skeleton(args: argparse.Namespace) -> int:
     """``arms handshake --skeleton``: the following handshake on a recorded hand, measured beside the static one."""
+    import numpy as np
+    from handsyn.body.recording import RIGHT_HAND
+    from handsyn.body.recording import handshake_frame
+    from handsyn.body.recording import read_recording
+    from handsyn.body.recording import skeleton_in_robot_frame
+    from handsyn.link import CommandClient
+    from handsyn.link import JointStateRecorder
+    from handsyn.robots.dual_arm import DualArmIK
+    from handsyn.social.follow import COME_CLOSER
+    from handsyn.social.follow import follow_recording
+    from handsyn.social.follow import static_handshake_on_recording
     for flag in ("render",):
         if getattr(args, flag):
             raise InputError(f"--{flag} is not available with --skeleton (use handsyn social run for the video)")
@@ -360,6 +387,10 @@ def _follow_skeleton(args: argparse.Namespace) -> int:
 
 def _come_closer_wav(path: str, starts: list[float], duration: float) -> str:
     """The come-closer line spoken at each of ``starts`` (s) on one track of ``duration`` s (int16 WAV)."""
+    import numpy as np
+    from handsyn.social.follow import COME_CLOSER
+    from handsyn.social.speech import Utterance
+    from handsyn.social.speech import synthesize
     require_for("handsyn arms handshake --speech", ("--speech", "speech"))
     utt = synthesize(COME_CLOSER)
     rate = utt.sample_rate
@@ -373,6 +404,10 @@ def _come_closer_wav(path: str, starts: list[float], duration: float) -> str:
 
 
 def _handshake(args: argparse.Namespace) -> int:
+    from handsyn.link import CommandClient, JointStateRecorder
+    from handsyn.robots.dual_arm import DualArmIK
+    from handsyn.social.handshake import plan_handshake, replay_in_mujoco
+    from handsyn.viz import VideoWriter, draw_caption
     require_for("handsyn arms handshake", *([(None, "qp")] if args.solver == "daqp" else []),
                 *([("--render", "video")] if args.render else []), *([("--record", "mcap")] if args.record else []))
     if args.skeleton:

@@ -6,24 +6,19 @@ Both work in the live hand's 11 paper joints (degrees): glove recordings are con
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import argparse
 import json
 import sys
 from pathlib import Path
 
-import numpy as np
 
-from handsyn.datasets import read_landmark_table
-from handsyn.datasets.public import read_npz
+from handsyn.cli.options import ADAPT_STEP, NEW_USER_METHODS as METHODS
 from handsyn.errors import InputError
-from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles
-from handsyn.hand.state import angles_from_paper_posture
-from handsyn.robots import load_robot
-from handsyn.robots.mapping.joint import JointMapping
-from handsyn.synergies.inputs import table_landmarks
-from handsyn.synergies.new_user import ADAPT_STEP, METHODS, NewUserSynergies, load_subject_recordings
-from handsyn.synergies.user_model import (UserSynergyModel, align_user_recordings, glove_to_paper,
-                                          motion_blocks, robot_posture_errors)
+
+if TYPE_CHECKING:   # annotations only; the stages load in the handlers (a light --help)
+    import numpy as np
 
 __all__ = ["add_adapt", "run_adapt", "run_robot_errors"]
 
@@ -81,6 +76,10 @@ def add_adapt(s: argparse._SubParsersAction) -> None:
 
 
 def _gallery(args: argparse.Namespace) -> tuple[np.ndarray, list[int], list[str], tuple[str, ...]]:
+    from handsyn.datasets.public import read_npz
+    from handsyn.synergies.new_user import load_subject_recordings
+    from handsyn.synergies.user_model import glove_to_paper
+    import numpy as np
     X, labels, dof = load_subject_recordings(args.gallery, args.gallery_subjects)
     z = read_npz(Path(args.gallery))
     if "objects" not in z:
@@ -90,6 +89,8 @@ def _gallery(args: argparse.Namespace) -> tuple[np.ndarray, list[int], list[str]
 
 
 def _glove_table(path: Path, dof: tuple[str, ...]) -> dict[str, np.ndarray]:
+    from handsyn.synergies.user_model import glove_to_paper
+    import numpy as np
     import pandas as pd
 
     if not path.is_file():
@@ -113,6 +114,9 @@ def _glove_table(path: Path, dof: tuple[str, ...]) -> dict[str, np.ndarray]:
 
 
 def _glove_raw(path: Path, subject: int | None, motions: list[str], dof: tuple[str, ...]) -> dict[str, np.ndarray]:
+    from handsyn.datasets.public import read_npz
+    from handsyn.synergies.user_model import glove_to_paper
+    import numpy as np
     if subject is None:
         raise InputError("--glove-raw needs --subject N (the user's subject number in the file)")
     z = read_npz(path)
@@ -126,6 +130,10 @@ def _glove_raw(path: Path, subject: int | None, motions: list[str], dof: tuple[s
 
 def _landmark_table(path: Path) -> dict[str, np.ndarray]:
 
+    from handsyn.datasets import read_landmark_table
+    from handsyn.hand.angles import paper_joint_angles
+    from handsyn.synergies.inputs import table_landmarks
+    import numpy as np
     df = read_landmark_table(path, allow_nan=True)
     if "motion" not in df.columns:
         raise InputError(f"{path}: needs a 'motion' column naming each row's gallery motion")
@@ -143,6 +151,11 @@ def _landmark_table(path: Path) -> dict[str, np.ndarray]:
 
 def run_adapt(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies adapt``."""
+    from handsyn.hand.angles import PAPER_JOINTS
+    from handsyn.synergies.new_user import NewUserSynergies
+    from handsyn.synergies.user_model import UserSynergyModel
+    from handsyn.synergies.user_model import align_user_recordings
+    import numpy as np
     if args.k < 1 or args.step < 1:
         raise InputError(f"--k and --step must be positive integers, got {args.k} and {args.step}")
     G, labels, motions, dof = _gallery(args)
@@ -179,6 +192,14 @@ def run_adapt(args: argparse.Namespace) -> int:
 
 def run_robot_errors(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies robot-errors``."""
+    from handsyn.hand.state import angles_from_paper_posture
+    from handsyn.robots import load_robot
+    from handsyn.robots.mapping.joint import JointMapping
+    from handsyn.synergies.new_user import METHODS
+    from handsyn.synergies.user_model import align_user_recordings
+    from handsyn.synergies.user_model import motion_blocks
+    from handsyn.synergies.user_model import robot_posture_errors
+    import numpy as np
 
     methods = [m for m in args.methods.split(",") if m]
     bad = [m for m in methods if m not in METHODS]

@@ -2,32 +2,23 @@
 synthetic library) and ``handsyn synergies play`` (a library gesture or one synergy on a robot: the paper's Fig. 8)."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import argparse
 import contextlib
 import json
 import sys
 from pathlib import Path
 
-import cv2
-import numpy as np
 
 from handsyn import sim   # lazy: MuJoCo loads only for --render
-from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
-from handsyn.datasets import read_landmark_table
-from handsyn.datasets.public import read_npz
 from handsyn.errors import InputError
 from handsyn.extras import require_for
 from handsyn.atomic import atomic_path
-from handsyn.hand.angles import PAPER_JOINTS, paper_joint_angles
-from handsyn.hand.state import angles_from_paper_posture
-from handsyn.robots import load_robot
-from handsyn.robots.mapping.joint import JointMapping
-from handsyn.synergies import (GestureLibrary, SparseSynergyReconstructor, default_reconstructor, load_gesture_table,
-                               paper_shifts, posture_to_velocity_profile)
-from handsyn.synergies.inputs import table_landmarks
-from handsyn.synergies.real_movements import compare_libraries, recording_profiles, resample_angles, time_blocks
-from handsyn.synergies.user_model import glove_to_paper
-from handsyn.viz import VideoWriter, draw_caption
+
+if TYPE_CHECKING:   # annotations only; the stages load in the handlers (a light --help)
+    from handsyn.synergies import GestureLibrary
+    import numpy as np
 
 __all__ = ["add_real", "run_real_movements", "run_play", "recording_angles"]
 
@@ -79,6 +70,13 @@ def add_real(s: argparse._SubParsersAction) -> None:
 
 def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The 11 paper joint angles (n, 11) deg and times (n,) s of a camera recording (frames with a hand)."""
+    from handsyn.capture import VIDEO_EXTENSIONS
+    from handsyn.capture import detect_landmarks
+    from handsyn.datasets import read_landmark_table
+    from handsyn.datasets.public import read_npz
+    from handsyn.hand.angles import paper_joint_angles
+    from handsyn.synergies.inputs import table_landmarks
+    import numpy as np
     if not path.exists():
         raise InputError(f"{path}: recording not found")
     if path.suffix.lower() == ".npz":
@@ -112,6 +110,10 @@ def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _glove_recordings(folder: Path) -> dict[str, list[np.ndarray]]:
+    from handsyn.datasets.public import read_npz
+    from handsyn.synergies.real_movements import resample_angles
+    from handsyn.synergies.user_model import glove_to_paper
+    import numpy as np
     z, raw = read_npz(folder / "reach_to_grasp.npz"), read_npz(folder / "reach_to_grasp_raw.npz")
     dof = [str(d) for d in z["dof"]]
     out: dict[str, list[np.ndarray]] = {}
@@ -130,6 +132,14 @@ def _glove_recordings(folder: Path) -> dict[str, list[np.ndarray]]:
 
 def run_real_movements(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies real-movements``."""
+    from handsyn.synergies import GestureLibrary
+    from handsyn.synergies import SparseSynergyReconstructor
+    from handsyn.synergies import paper_shifts
+    from handsyn.synergies.real_movements import compare_libraries
+    from handsyn.synergies.real_movements import recording_profiles
+    from handsyn.synergies.real_movements import resample_angles
+    from handsyn.synergies.real_movements import time_blocks
+    import numpy as np
     recs: dict[str, np.ndarray] = {}
     kinds: dict[str, str] = {}
     prof = dict(window_frames=args.window_frames, smooth_frames=args.smooth_frames or None)
@@ -167,6 +177,10 @@ def run_real_movements(args: argparse.Namespace) -> int:
 
 def _trajectory(args: argparse.Namespace, lib: GestureLibrary) -> tuple[np.ndarray, str]:
     """Joint angles (T + 1, 11) deg from the open hand, and a caption."""
+    from handsyn.synergies import default_reconstructor
+    from handsyn.synergies import load_gesture_table
+    from handsyn.synergies import posture_to_velocity_profile
+    import numpy as np
     r = lib.reconstructor
     T = r.n_samples_
     if args.gesture is not None:
@@ -197,6 +211,7 @@ def _trajectory(args: argparse.Namespace, lib: GestureLibrary) -> tuple[np.ndarr
 
 
 def _write_png(path: Path, rgb: np.ndarray) -> None:
+    import cv2
     ok, encoded = cv2.imencode(path.suffix or ".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     if not ok:
         raise InputError(f"{path}: cannot write the picture (use .png or .jpg)")
@@ -205,12 +220,18 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
 
 
 def _robot_targets(spec, angles: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    from handsyn.hand.state import angles_from_paper_posture
+    from handsyn.robots.mapping.joint import JointMapping
+    import numpy as np
     jm = JointMapping(spec, smoothing=1, jit=False)
     return np.clip(jm.map_angles(angles_from_paper_posture(angles)), spec.lower, spec.upper)
 
 
 def _grid(args: argparse.Namespace, lib: GestureLibrary, spec) -> int:  # noqa: ANN001
     """Fig. 8: every table gesture's reconstructed end posture on the robot, one tile each."""
+    from handsyn.synergies import load_gesture_table
+    from handsyn.viz import draw_caption
+    import numpy as np
     if args.snapshot is None:
         raise InputError("--gesture all draws one picture: give --snapshot OUT.png")
     require_for("handsyn synergies play --gesture all", (None, "sim"))
@@ -238,6 +259,14 @@ def _grid(args: argparse.Namespace, lib: GestureLibrary, spec) -> int:  # noqa: 
 
 def run_play(args: argparse.Namespace) -> int:
     """Handler of ``handsyn synergies play``."""
+    from handsyn.hand.angles import PAPER_JOINTS
+    from handsyn.robots import load_robot
+    from handsyn.synergies import GestureLibrary
+    from handsyn.synergies import default_reconstructor
+    from handsyn.synergies import load_gesture_table
+    from handsyn.viz import VideoWriter
+    from handsyn.viz import draw_caption
+    import numpy as np
     if args.library == "synthetic":
         lib = GestureLibrary(default_reconstructor(), trained_on=list(load_gesture_table()))
     else:

@@ -20,6 +20,8 @@ from handsyn import robots   # lazy: MuJoCo loads when a RobotFrames is built, n
 from handsyn.errors import InputError
 from handsyn.mujoco_gl import configure_gl
 
+configure_gl()   # before anything here loads MuJoCo (tests/test_mujoco_gl_first.py)
+
 if TYPE_CHECKING:
     from handsyn.robots import RobotSpec
 
