@@ -9,7 +9,7 @@ import os
 import re
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 
 from handsyn.atomic import atomic_write_text
@@ -353,17 +353,7 @@ def _follow_skeleton(args: argparse.Namespace) -> int:
             client.send_joint_command(q)
             time.sleep(0.01)
 
-    try:
-        res = follow_recording(rec.times, hands, t0, ik=ik, on_command=on_command)
-    except BaseException:
-        if recorder is not None:
-            recorder.abort()
-        raise
-    finally:
-        if client is not None:
-            client.close()
-    if recorder is not None:
-        recorder.close()
+    res = _commanding(lambda: follow_recording(rec.times, hands, t0, ik=ik, on_command=on_command), recorder, client)
     static = static_handshake_on_recording(rec.times, hands, t0, ik=DualArmIK("dual_iiwa", solver=args.solver))
     summary = {"skeleton": str(args.skeleton), "start_s": round(t0, 3), "distance_m": args.distance,
                "solver": args.solver, "follow": res.summary(),
@@ -426,17 +416,7 @@ def _handshake(args: argparse.Namespace) -> int:
             client.send_joint_command(q)
             time.sleep(dt)   # stream at the control rate
 
-    try:
-        plan = plan_handshake(target, ik=ik, dt=dt, on_command=on_command)
-    except BaseException:
-        if recorder is not None:
-            recorder.abort()
-        raise
-    finally:
-        if client is not None:
-            client.close()
-    if recorder is not None:
-        recorder.close()
+    plan = _commanding(lambda: plan_handshake(target, ik=ik, dt=dt, on_command=on_command), recorder, client)
     replay = replay_in_mujoco(plan, render_every=4 if args.render else 0)
     summary = {**plan.summary(), **replay.summary(plan), "solver": args.solver,
                "within_limits": bool(all(ik.spec.within_limits(q) for q in plan.commands))}
@@ -457,3 +437,20 @@ def _handshake(args: argparse.Namespace) -> int:
         atomic_write_text(args.json, text + "\n")
     print(text)
     return 0 if plan.reached else EXIT_UNREACHED
+
+
+def _commanding(run: Callable[[], Any], recorder: Any, client: Any) -> Any:
+    """``run()`` while commands go to ``recorder`` (an MCAP, or None) and ``client`` (a link, or None): the
+    recording is completed, or dropped when ``run`` fails; the link is closed either way."""
+    try:
+        out = run()
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    finally:
+        if client is not None:
+            client.close()
+    if recorder is not None:
+        recorder.close()
+    return out

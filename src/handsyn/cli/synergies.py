@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from handsyn.atomic import atomic_write_text
 from handsyn.cli.synergies_adapt import add_adapt
-from handsyn.cli.synergies_real import add_real
+from handsyn.cli.synergies_real import add_real, first_hand_landmarks
 from handsyn.cli.synergies_evaluate import add_evaluate
 from handsyn.errors import InputError
 
@@ -298,21 +298,12 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 def _movement(args: argparse.Namespace, n_samples: int) -> dict:
     import numpy as np
-    from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
-    from handsyn.datasets import read_landmark_table
     from handsyn.hand.angles import paper_joint_angles
-    from handsyn.synergies.inputs import table_landmarks
     from handsyn.synergies.paper_reproduction import movement_summary
     path = Path(args.movement)
     if not path.exists():
         raise InputError(f"{path}: movement recording not found")
-    if path.suffix.lower() in VIDEO_EXTENSIONS:
-        df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
-    else:
-        df = read_landmark_table(path, allow_nan=True)
-    if "hand" in df.columns:
-        df = df[df["hand"] == 0].reset_index(drop=True)
-    lm, _ = table_landmarks(df, str(path))
+    lm, _ = first_hand_landmarks(path)
     ok = np.isfinite(lm).all(axis=(1, 2))
     return movement_summary(paper_joint_angles(lm[ok]), path.name, args.movement_window, args.movement_smooth,
                             n_samples, args.l1_penalty)

@@ -70,12 +70,8 @@ def add_real(s: argparse._SubParsersAction) -> None:
 
 def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The 11 paper joint angles (n, 11) deg and times (n,) s of a camera recording (frames with a hand)."""
-    from handsyn.capture import VIDEO_EXTENSIONS
-    from handsyn.capture import detect_landmarks
-    from handsyn.datasets import read_landmark_table
     from handsyn.datasets.public import read_npz
     from handsyn.hand.angles import paper_joint_angles
-    from handsyn.synergies.inputs import table_landmarks
     import numpy as np
     if not path.exists():
         raise InputError(f"{path}: recording not found")
@@ -95,18 +91,27 @@ def recording_angles(path: Path) -> tuple[np.ndarray, np.ndarray]:
         else:
             t = t.astype(float) / 1000.0
     else:
-        if path.suffix.lower() in VIDEO_EXTENSIONS:
-            df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
-        else:
-            df = read_landmark_table(path, allow_nan=True)
-        if "hand" in df.columns:
-            df = df[df["hand"] == 0].reset_index(drop=True)
-        lm, ts = table_landmarks(df, str(path))
+        lm, ts = first_hand_landmarks(path)
         t = ts / 1000.0 if ts is not None else np.arange(lm.shape[0]) / 30.0
     ok = np.isfinite(lm).all(axis=(1, 2))
     if ok.sum() < 2:
         raise InputError(f"{path}: fewer than two frames with a hand")
     return paper_joint_angles(lm[ok]), t[ok]
+
+
+def first_hand_landmarks(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """The first hand's landmarks (n, 21, 3) of a video (detected) or a landmark table, and their times (n,) ms or
+    None."""
+    from handsyn.capture import VIDEO_EXTENSIONS, detect_landmarks
+    from handsyn.datasets import read_landmark_table
+    from handsyn.synergies.inputs import table_landmarks
+    if path.suffix.lower() in VIDEO_EXTENSIONS:
+        df, _ = detect_landmarks(path, num_hands=1, require_hand=True)
+    else:
+        df = read_landmark_table(path, allow_nan=True)
+    if "hand" in df.columns:
+        df = df[df["hand"] == 0].reset_index(drop=True)
+    return table_landmarks(df, str(path))
 
 
 def _glove_recordings(folder: Path) -> dict[str, list[np.ndarray]]:

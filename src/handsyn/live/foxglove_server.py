@@ -165,13 +165,7 @@ class FoxgloveSink(LatestOnlySink):
         if not self.inline:
             return super().publish(event)
         self.published += 1
-        try:
-            self.handle(event)
-            self.handled += 1
-        except Exception as exc:   # a live output never stops the loop
-            self.errors += 1
-            if self.first_error is None:
-                self.first_error = f"{type(exc).__name__}: {exc}"
+        self.handle_counted(event)
 
     def _log(self, messages: list[tuple[str, bytes]], stamp_ns: int) -> None:
         for topic, data in messages:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import logging
 import math
 import os
 import threading
@@ -56,6 +57,11 @@ from handsyn.sim.tracking import TrackingMeter, tracking_table
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand
 
 __all__ = ["LoopConfig", "LoopOutputs", "run_loop", "Annotate"]
+
+log = logging.getLogger(__name__)
+BUILD_WAIT_S = 60.0
+"""Longest wait, at the end of a run, for the background build of the compiled kernels (so that they land in
+numba's cache for the next start); a run never hangs on it."""
 
 Annotate = Callable[[Frame, list[HandObservation], FrameResult], np.ndarray]
 """``annotate(frame, hands, result) -> RGB uint8``: the picture of the person written to ``LoopConfig.annotated``."""
@@ -528,7 +534,9 @@ def run_loop(cfg: LoopConfig) -> dict[str, Any]:
             sink_reports[key] = sink.close()
         outputs.close()
     # a short run: let the background build end, so that its kernels are in numba's cache for the next start
-    switch.wait(1.0 if interrupted else None)
+    if not switch.wait(1.0 if interrupted else BUILD_WAIT_S):
+        log.warning("the compiled kernels were not ready %.0f s after the run ended; not waiting longer",
+                    BUILD_WAIT_S)
     pipe = switch.pipe
     report = _report(cfg, pipe, counts, frames, link, outputs, interrupted, time.perf_counter() - t_start)
     report["startup"] = startup.summary()

@@ -136,11 +136,17 @@ class LatestOnlySink:
                 if self._pending is None:
                     return
                 event, self._pending = self._pending, None
-            try:
-                self.handle(event)
-                self.handled += 1
-            except Exception as exc:  # a live output never stops the loop
-                self.errors += 1
-                if self.first_error is None:
-                    self.first_error = f"{type(exc).__name__}: {exc}"
+            self.handle_counted(event)
+
+    def handle_counted(self, event: FrameEvent) -> None:
+        """:meth:`handle` one event, counted in ``handled``, or in ``errors`` when it raises (the first error kept
+        in ``first_error``): a live output never stops the loop. The worker calls it; a subclass that works on the
+        loop's thread may too."""
+        try:
+            self.handle(event)
+            self.handled += 1
+        except Exception as exc:  # a live output never stops the loop
+            self.errors += 1
+            if self.first_error is None:
+                self.first_error = f"{type(exc).__name__}: {exc}"
 

@@ -8,6 +8,9 @@ the bank of their time shifts, and codes any profile g as the sparse c of Eq. (4
 """
 from __future__ import annotations
 
+import copy
+import functools
+
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -228,5 +231,15 @@ def default_reconstructor(exclude: str | None = None, n_samples: int = DEFAULT_N
     **params
         Hyper-parameters of :class:`SparseSynergyReconstructor`.
     """
+    if params:
+        _, profiles = synthetic_gesture_profiles(n_samples, exclude=exclude)
+        return SparseSynergyReconstructor(**params).fit(profiles)  # type: ignore[arg-type]
+    # a copy of the one fit per (exclude, n_samples): the live loop builds its pipeline twice (NumPy first, the
+    # compiled one in a background thread), and the second must not run BLAS beside the first's thread-pool changes
+    return copy.deepcopy(_fitted_default(exclude, n_samples))
+
+
+@functools.lru_cache(maxsize=64)
+def _fitted_default(exclude: str | None, n_samples: int) -> SparseSynergyReconstructor:
     _, profiles = synthetic_gesture_profiles(n_samples, exclude=exclude)
-    return SparseSynergyReconstructor(**params).fit(profiles)  # type: ignore[arg-type]
+    return SparseSynergyReconstructor().fit(profiles)  # type: ignore[arg-type]
