@@ -4,6 +4,7 @@ is one ``handsyn: error:`` line."""
 from __future__ import annotations
 
 import os
+import threading
 
 import numpy as np
 import pytest
@@ -197,3 +198,33 @@ def test_the_mirrored_hand_is_the_right_hand_mirrored():
         kl.set_command(cmd)
         # every body of the left hand is its right twin reflected across x = 0
         np.testing.assert_allclose(kl.data.xpos * np.array([-1, 1, 1]), kr.data.xpos, atol=1e-9)
+
+
+class _StopAfter(threading.Event):
+    """A stop event that reads as set from the (n + 1)-th look on: a Ctrl-C after n frames, deterministically."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__()
+        self.n = n
+
+    def is_set(self) -> bool:
+        self.n -= 1
+        return self.n < 0
+
+
+def test_a_stopped_run_keeps_its_recording_whole(tmp_path):
+    seq = _standing(90)
+    p = write_skeleton_npz(tmp_path / "raise.npz", SkeletonSet([seq], KINECT_V1_JOINTS, ids=np.array(["a"])))
+    r = run_arm_loop(ArmLoopConfig(source=str(p), robot=str(ARM6_MITRA), record=tmp_path / "arm.mcap",
+                                   stop=_StopAfter(50)))
+    assert r["interrupted"] and r["frames"] == 50
+    msgs = read_joint_states(tmp_path / "arm.mcap")            # a complete file, one message per frame run
+    assert len(msgs) == 50 and r["violations"] == {"position": 0, "velocity": 0}
+
+
+@pytest.mark.parametrize("flag", [["--view"], ["--foxglove"], ["--ros2"]])
+def test_live_outputs_are_refused_with_an_arm_robot_not_ignored(tmp_path, capsys, flag):
+    seq = _standing(10)
+    p = write_skeleton_npz(tmp_path / "s.npz", SkeletonSet([seq], KINECT_V1_JOINTS, ids=np.array(["a"])))
+    assert _run_cli(capsys, "--source", str(p), "--robot", str(ARM6_MITRA), *flag) == 2
+    assert f"{flag[0]} is not available with an arm + hand robot" in one_error_line(capsys)

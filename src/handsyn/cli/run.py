@@ -124,7 +124,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.robot is None:
         args.robot = "mitra"
     if is_arm_robot(args.robot):     # an arm with a hand (robots/data/arm_hands): the arm loop
-        return run_arm_robot(args, source)
+        return run_arm_robot(args, source, _run_until_signal)
     return _run_robot(args, source, mapping)
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
+import threading
+from typing import Any, Callable
 
 from handsyn.errors import InputError
 from handsyn.extras import require_for
@@ -39,14 +40,18 @@ def arm_report_lines(r: dict[str, Any]) -> list[str]:
     return lines
 
 
-def run_arm_robot(args: argparse.Namespace, source: str | int) -> int:
-    """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them)."""
+def run_arm_robot(args: argparse.Namespace, source: str | int,
+                  run_until_signal: Callable[[Any, Callable[[Any], dict[str, Any]]], dict[str, Any]] | None = None
+                  ) -> int:
+    """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them); ``run_until_signal``
+    runs it so that the first Ctrl-C / SIGTERM ends it cleanly (``handsyn run``'s), else it runs as is."""
     from handsyn.runtime.arm_loop import ArmLoopConfig
     from handsyn.runtime.arm_loop import is_skeleton_file
     from handsyn.runtime.arm_loop import run_arm_loop
     require_for("handsyn run", (f"--robot {args.robot}", "qp"))   # the arm's QP solver (DAQP)
-    for flag, given in (("--link", args.link), ("--urdf", args.urdf)):
-        if given:
+    for flag, given in (("--link", args.link), ("--urdf", args.urdf), ("--view", getattr(args, "view", None)),
+                        ("--foxglove", getattr(args, "foxglove", None)), ("--ros2", getattr(args, "ros2", False))):
+        if given is not None and given is not False:
             raise InputError(f"{flag} is not available with an arm + hand robot ({args.robot}) yet")
     if is_skeleton_file(source) and args.model:
         raise InputError("--model (the hand landmarker) does not apply to a skeleton recording")
@@ -54,7 +59,10 @@ def run_arm_robot(args: argparse.Namespace, source: str | int) -> int:
     cfg = ArmLoopConfig(source=source, robot=args.robot, mapping=mapping, record=args.record, render=args.render,
                         snapshot=args.snapshot, max_frames=args.max_frames, synergies=not args.no_synergies,
                         arm_mjcf=args.mjcf, model_path=args.model)
-    report = run_arm_loop(cfg)
+    cfg.stop = threading.Event()
+    report = run_until_signal(cfg, run_arm_loop) if run_until_signal is not None else run_arm_loop(cfg)
+    if report.get("interrupted"):
+        print("stopped by a signal: the recording and the video hold every frame processed", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=2))
     else:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,6 +82,7 @@ class ArmLoopConfig:
     skeleton_fps: float = 30.0      # skeleton-npz frame rate
     settle_s: float = 1.0           # tracking errors are also reported from this long after the person is found
     keep_errors: bool = False       # report["errors"]: the per-frame errors (to pool them over recordings)
+    stop: threading.Event | None = None  # set it (e.g. from a signal handler) to end the loop cleanly: files kept
 
 
 @dataclass(frozen=True)
@@ -590,8 +592,9 @@ def _skeleton_inputs(cfg: ArmLoopConfig) -> tuple[tuple[str, ...], Iterator[_Inp
 
 
 def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
-    """Run the arm loop over the whole source; returns the report (see :meth:`ArmMeter.summary`, plus ``fps``,
-    ``seconds``, ``robot``, ``mapping``, ``side``, ``source_kind``, ``recorded`` and the files written).
+    """Run the arm loop over the whole source (or until ``cfg.stop`` is set: the recording and the video are then
+    complete up to that frame); returns the report (see :meth:`ArmMeter.summary`, plus ``fps``, ``seconds``,
+    ``robot``, ``mapping``, ``side``, ``source_kind``, ``recorded``, ``interrupted`` and the files written).
 
     Raises
     ------
@@ -626,7 +629,11 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
             writer = VideoWriter(cfg.render, fps=fps)
             writer.__enter__()
         k = -1
+        interrupted = False
         for k, inp in enumerate(inputs):
+            if cfg.stop is not None and cfg.stop.is_set():
+                interrupted, k = True, k - 1
+                break
             dt = 1 / fps if last_t is None else max(inp.t - last_t, 0.0)
             last_t = inp.t
             t1 = time.perf_counter()
@@ -680,7 +687,7 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
         "control_ms": {"median": float(np.median(step_s) * 1e3), "p99": float(np.percentile(step_s, 99) * 1e3)},
         "scale": ctrl.targets.scale, "robot_reach_m": ctrl.model.reach, "hand_errors": ctrl.hand_errors,
         "recorded": recorder.count if recorder is not None else 0, "joints": list(spec.robot.joints),
-        "settle_s": cfg.settle_s,
+        "settle_s": cfg.settle_s, "interrupted": interrupted,
     })
     if cfg.keep_errors:
         report["errors"] = {"palm_m": meter.pos, "orientation_deg": meter.ori, "palm_m_settled": meter.pos_settled,
