@@ -230,3 +230,12 @@ def test_shipped_arm_hands_compose_with_the_menagerie_arm(monkeypatch, name, n_h
     assert model.model.nu == 7 + n_hand
     assert 0.9 < model.reach < 1.1                            # iiwa 14: 0.42 + 0.4 + 0.126 m + the palm
     assert model.palm_in_site[:, 1] @ np.array([0, 0, 1.0]) > 0.95   # fingers along the flange
+
+
+def test_robots_list_shows_the_arm_and_hand_robots(capsys):
+    from handsyn.cli.main import main
+    assert main(["robots", "list"]) == 0
+    out = capsys.readouterr().out
+    assert "arm + hand robots" in out
+    assert any(ln.startswith("iiwa_mitra") and "12 joints  arm iiwa14, hand mitra" in ln for ln in out.splitlines())
+    assert any(ln.startswith("dual_iiwa_mitra") and "hand mitra_left + mitra" in ln for ln in out.splitlines())

@@ -69,10 +69,18 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
 
 def _list(args: argparse.Namespace) -> int:
+    from handsyn.robots.arm_hand_spec import DualArmHandSpec, list_arm_hands, load_arm_hand
     from handsyn.robots.spec import list_robots, load_robot
     for name in list_robots():
         spec = load_robot(name)
         print(f"{name:<12} {spec.n_joints:>3} joints  {spec.description}")
+    arms = list_arm_hands()
+    if arms:
+        print("arm + hand robots (handsyn run --robot NAME: the whole arm follows; docs/arm.md):")
+    for name in arms:
+        a = load_arm_hand(name)
+        hands = " + ".join(s.hand.name for s in a.sides.values()) if isinstance(a, DualArmHandSpec) else a.hand.name
+        print(f"{name:<16} {len(a.robot.joints):>3} joints  arm {a.arm.name}, hand {hands}")
     return 0
 
 
