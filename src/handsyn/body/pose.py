@@ -13,9 +13,11 @@ axis, so y points up and the subject's right side has the larger x, as in MSRAct
 """
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -106,15 +108,22 @@ class PoseTracker:
         found = self.detect_landmarks(rgb, timestamp_ms)
         return None if found is None else pose_landmarks_to_joints(found[0])
 
-    def detect_landmarks(self, rgb: np.ndarray, timestamp_ms: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """MediaPipe's 33 world landmarks (33, 3) m and image landmarks (33, 3) (x, y in 0-1), or None."""
+    def detect_result(self, rgb: np.ndarray, timestamp_ms: float) -> Any:
+        """MediaPipe's PoseLandmarkerResult of one frame, or None if nobody is seen. Timestamps are made increasing
+        (VIDEO mode needs it); a frame without one (NaN) is taken 33 ms after the last."""
         import mediapipe as mp
 
-        ts = max(int(timestamp_ms), self._last_ms + 1)  # VIDEO mode needs increasing timestamps
+        t = float(timestamp_ms)
+        ts = max(int(t) if math.isfinite(t) else self._last_ms + 33, self._last_ms + 1)
         self._last_ms = ts
         res = self._lm.detect_for_video(mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb)),
                                         ts)
-        if not res.pose_world_landmarks:
+        return res if res.pose_world_landmarks else None
+
+    def detect_landmarks(self, rgb: np.ndarray, timestamp_ms: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """MediaPipe's 33 world landmarks (33, 3) m and image landmarks (33, 3) (x, y in 0-1), or None."""
+        res = self.detect_result(rgb, timestamp_ms)
+        if res is None:
             return None
         w = np.array([[p.x, p.y, p.z] for p in res.pose_world_landmarks[0]])
         im = np.array([[p.x, p.y, p.z] for p in res.pose_landmarks[0]])

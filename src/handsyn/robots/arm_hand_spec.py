@@ -208,22 +208,8 @@ def load_arm_hand(name: str | os.PathLike[str]) -> ArmHandSpec | DualArmHandSpec
     base = p.parent.parent if p.parent.name == ARM_HANDS_DIR else p.parent
     arm = load_robot(_beside(arm_name, base))
     hand = load_robot(_beside(hand_name, base))
-    mount_raw = raw.get("mount") or {}
-    if not isinstance(mount_raw, dict) or set(mount_raw) - _MOUNT_KEYS:
-        raise InputError(f"{p}: 'mount' takes body, pos (m) and euler (rad), got {excerpt(mount_raw)}")
-    if "body" in mount_raw and not isinstance(mount_raw["body"], str):
-        raise InputError(f"{p}: mount.body must be a body name of the hand's MJCF, got {excerpt(mount_raw['body'])}")
-    mount = {"body": mount_raw.get("body"), "pos": _vec3(mount_raw.get("pos"), "mount.pos", p),
-             "euler": _vec3(mount_raw.get("euler"), "mount.euler", p)}
-    teleop = dict(_TELEOP_DEFAULTS)
-    t_raw = raw.get("teleop") or {}
-    if not isinstance(t_raw, dict) or set(t_raw) - set(_TELEOP_DEFAULTS):
-        raise InputError(f"{p}: 'teleop' takes {', '.join(_TELEOP_DEFAULTS)}, got {excerpt(t_raw)}")
-    for k, v in t_raw.items():
-        f = finite_float(v)
-        if f is None or not (0 < f <= 2 if k == "reach_fraction" else -5 <= f <= 5):
-            raise InputError(f"{p}: teleop.{k} out of range, got {excerpt(v)}")
-        teleop[k] = f
+    mount = _mount(raw.get("mount") or {}, "mount", p)
+    teleop = _teleop(raw.get("teleop"), p)
     view = raw.get("view") or arm.view
     robot = _combined(raw["name"], str(raw.get("description", "")), arm, hand, p, view)
     return ArmHandSpec(name=raw["name"], description=str(raw.get("description", "")), source=str(p), arm=arm,

@@ -76,20 +76,7 @@ def _kernel(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: 
 def _unreachable(J: np.ndarray, rdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  x: np.ndarray) -> bool:   # pragma: no cover (compiled)
     """:func:`handsyn.robots.qp_ik.unreachable` with ``d = rdot - J x``."""
-    m, n = J.shape
-    d = rdot - J @ x
-    dr = 0.0
-    for i in range(m):
-        dr += d[i] * rdot[i]
-    top = 0.0
-    scale = abs(dr)
-    for j in range(n):
-        g = 0.0
-        for i in range(m):
-            g += J[i, j] * d[i]
-        top += max(g * lo[j], g * hi[j])
-        scale += abs(g) * max(abs(lo[j]), abs(hi[j]))
-    return dr - top > 1e-9 * scale and dr - top > 0.0
+    return _unreachable_d(J, rdot, lo, hi, rdot - J @ x)
 
 
 _REFERENCE = RecurrentNetworkSolver()

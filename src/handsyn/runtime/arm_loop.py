@@ -27,11 +27,10 @@ import cv2  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from handsyn.body.pose import POSE_JOINTS, pose_landmarks_to_joints, resolve_pose_model  # noqa: E402
+from handsyn.body.pose import POSE_JOINTS, PoseTracker, pose_landmarks_to_joints  # noqa: E402
 from handsyn.body.recording import draw_skeleton, read_recording, skeleton_in_robot_frame  # noqa: E402
 from handsyn.body.skeletons import KINECT_V1_JOINTS  # noqa: E402
 from handsyn.capture import HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps  # noqa: E402
-from handsyn.capture.quiet import native_stderr_silenced  # noqa: E402
 from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand import HandAngles  # noqa: E402
 from handsyn.link import JointStateRecorder  # noqa: E402
@@ -378,27 +377,13 @@ class ArmPoseDetector:
     elbow of an arm pointing at the camera is hidden behind the hand, so it is not asked for)."""
 
     def __init__(self, model_path: str | os.PathLike[str] | None = None, min_confidence: float = 0.5) -> None:
-        from mediapipe.tasks.python import BaseOptions, vision
-
-        opts = vision.PoseLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=str(resolve_pose_model(model_path))),
-            running_mode=vision.RunningMode.VIDEO, num_poses=1, min_pose_detection_confidence=min_confidence,
-            min_pose_presence_confidence=min_confidence, min_tracking_confidence=min_confidence)
-        with native_stderr_silenced():
-            self._lm = vision.PoseLandmarker.create_from_options(opts)
-        self._last_ms = -1
+        self._pose = PoseTracker(model_path, min_confidence)
 
     def detect(self, rgb: np.ndarray, timestamp_ms: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Skeleton (20, 3) m (:data:`POSE_JOINTS`; arms not seen are NaN) and image landmarks (33, 4: x, y
         normalised, z, visibility), or None when nobody is seen."""
-        import mediapipe as mp
-
-        ts = int(timestamp_ms) if np.isfinite(timestamp_ms) else self._last_ms + 33
-        ts = max(ts, self._last_ms + 1)
-        self._last_ms = ts
-        res = self._lm.detect_for_video(mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb)),
-                                        ts)
-        if not res.pose_world_landmarks:
+        res = self._pose.detect_result(rgb, timestamp_ms)
+        if res is None:
             return None
         w = np.array([[p.x, p.y, p.z] for p in res.pose_world_landmarks[0]])
         img = np.array([[p.x, p.y, p.z, p.visibility if p.visibility is not None else 1.0]
@@ -411,7 +396,7 @@ class ArmPoseDetector:
         return joints, img
 
     def close(self) -> None:
-        self._lm.close()
+        self._pose.close()
 
 
 def _image_xy(points: np.ndarray, aspect: float) -> np.ndarray:
