@@ -72,11 +72,11 @@ def _attach(arm_ms: mujoco.MjSpec, spec: ArmHandSpec, arm_file: str,
     sites = [s.name for s in arm_ms.sites]
     if spec.end_effector not in sites:
         raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm {arm_name!r}: the "
-                         f"arm model {arm_file} has no mount site {spec.end_effector!r} (end_effector); its "
+                         f"arm model {arm_file} has no mount site {excerpt(spec.end_effector)} (end_effector); its "
                          f"sites: {', '.join(sites) or 'none'}")
     site = arm_ms.site(spec.end_effector)
     if spec.shoulder and spec.shoulder not in {b.name for b in arm_ms.bodies}:
-        raise InputError(f"{spec.source}: the arm model {arm_file} has no shoulder body {spec.shoulder!r} "
+        raise InputError(f"{spec.source}: the arm model {arm_file} has no shoulder body {excerpt(spec.shoulder)} "
                          f"(shoulder)")
     roots = list(hand_ms.worldbody.bodies)
     want = spec.mount["body"]
@@ -88,7 +88,7 @@ def _attach(arm_ms: mujoco.MjSpec, spec: ArmHandSpec, arm_file: str,
     else:
         if want not in {b.name for b in hand_ms.bodies}:
             raise InputError(f"{spec.source}: the hand {spec.hand.name!r} does not fit the arm's mount: its model "
-                             f"{hand_path.name} has no body {want!r} (mount.body); top-level bodies: "
+                             f"{hand_path.name} has no body {excerpt(want)} (mount.body); top-level bodies: "
                              f"{', '.join(b.name for b in roots) or 'none'}")
         root = hand_ms.body(want)
     o, p = hand_ms.option, arm_ms.option   # the arm's physics options win (MuJoCo warns on each difference)
