@@ -11,7 +11,7 @@ import pytest
 
 from handsyn.errors import InputError
 from handsyn.link import CommandClient, CommandServer, LogBackend, ServerThread, encode
-from handsyn.link.auth import is_loopback_host, token_matches
+from handsyn.link.auth import check_bind, is_loopback_host, token_matches
 from handsyn.robots import load_robot
 
 
@@ -173,6 +173,19 @@ def test_idle_timeout_closes_identified_connections_when_set(mitra):
 ])
 def test_loopback_hosts(host, loopback):
     assert is_loopback_host(host) is loopback
+
+
+@pytest.mark.parametrize("host, why", [
+    ("a" * 64, "label too long"), ("a..b", "label empty or too long"), ("x\udcff", "Invalid character"),
+    ("lo\x00calhost", "NUL character"),
+])
+def test_a_bind_host_that_is_no_host_name_is_one_input_error(host, why):
+    # getaddrinfo raises UnicodeError (not OSError) for these: never called safe, never a traceback
+    assert is_loopback_host(host) is False
+    with pytest.raises(InputError, match=rf"host '.*' is not a host name or an IP address.*{why}"):
+        check_bind(host, token="secret")
+    check_bind("127.0.0.1", token=None)  # an IP literal and a plain name still pass the check
+    check_bind("localhost", token=None)
 
 
 def test_non_loopback_bind_needs_a_token_or_insecure(mitra, caplog):

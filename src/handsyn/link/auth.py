@@ -6,9 +6,9 @@ import ipaddress
 import socket
 from typing import Any
 
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 
-__all__ = ["token_matches", "is_loopback_host", "check_bind"]
+__all__ = ["token_matches", "is_loopback_host", "check_host_name", "check_bind"]
 
 
 def token_matches(expected: str, given: Any) -> bool:
@@ -43,9 +43,28 @@ def is_loopback_host(host: str | None) -> bool:
         return literal
     try:
         infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
-    except OSError:
-        return False  # binding will fail with its own error; do not call it safe
+    except (OSError, UnicodeError, ValueError):
+        # not resolvable, or not a host name at all (an IDNA label over 63 characters, an empty label, a NUL):
+        # binding will fail with its own error; do not call it safe
+        return False
     return bool(infos) and all(_is_loopback_ip(str(info[4][0])) for info in infos)
+
+
+def check_host_name(host: str | None) -> None:
+    """Raise :class:`InputError` naming ``host`` when it cannot be a bind address (an IP literal or a host name).
+
+    ``None`` / ``""`` (every interface) pass. A name must encode as IDNA: labels of 1-63 characters, 253 in all,
+    no NUL or unpaired surrogate.
+    """
+    if not host or _is_loopback_ip(host) is not None:
+        return
+    shown = excerpt(host)
+    if "\x00" in host:
+        raise InputError(f"host {shown} is not a host name or an IP address: it holds a NUL character")
+    try:
+        host.rstrip(".").encode("idna")
+    except (UnicodeError, ValueError) as e:
+        raise InputError(f"host {shown} is not a host name or an IP address ({e})") from None
 
 
 def check_bind(host: str | None, token: str | None, insecure: bool = False, robot: str = "the robot") -> bool:
@@ -70,8 +89,10 @@ def check_bind(host: str | None, token: str | None, insecure: bool = False, robo
     Raises
     ------
     InputError
-        ``host`` is not a loopback address, no token is set and ``insecure`` is False.
+        ``host`` is not a host name or IP address; or it is not a loopback address, no token is set and
+        ``insecure`` is False.
     """
+    check_host_name(host)
     exposed = not is_loopback_host(host)
     if exposed and not token and not insecure:
         raise InputError(
