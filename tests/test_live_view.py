@@ -256,6 +256,33 @@ def test_view_reads_a_run_recording(tmp_path, capsys):
     assert got["frames"] == 30 and got["robot"] == "mitra" and got["kind"] == "mcap"
 
 
+def test_view_replays_the_hand_and_gesture_of_a_run_recording(tmp_path):
+    # handsyn run --record writes /hand/landmarks and /hand/gesture beside the commands at the same log time:
+    # the replay draws that hand (the same world landmarks) and names that gesture; a frame without a hand has none
+    pytest.importorskip("mcap_ros2")
+    from handsyn.link import JointStateRecorder
+    from handsyn.live.view_replay import read_recording
+    from handsyn.robots import load_robot
+
+    spec = load_robot("mitra")
+    rng = np.random.default_rng(0)
+    hands = [rng.normal(0, 0.03, (21, 3)) for _ in range(6)]
+    p = tmp_path / "run_hands.mcap"
+    with JointStateRecorder(p, frame_id="mitra") as rec:
+        for k in range(6):
+            rec.write_ns(spec.joints, spec.safe, 1_700_000_000_000_000_000 + k * 33_333_333)
+            rec.write_hand(None if k == 3 else hands[k], None if k == 3 else ("open_palm", "closed_fist")[k % 2],
+                           "Left", frame=k)
+    r = read_recording(p)
+    assert len(r.events) == 6 and r.frames_with_hand == 5
+    for k, e in enumerate(r.events):
+        if k == 3:
+            assert e.hands == [] and e.result.gesture is None
+            continue
+        np.testing.assert_allclose(e.hands[0].world_landmarks, hands[k], atol=1e-12)
+        assert e.hands[0].handedness == "Left" and e.result.gesture == ("open_palm", "closed_fist")[k % 2]
+
+
 def test_view_reads_a_landmark_table_through_the_pipeline():
     from handsyn.live.view_replay import read_recording
 

@@ -2,7 +2,7 @@
 
 * ``view-address``: a ``--view [HOST:]PORT`` value (the file's text) through the parser and the token rule;
 * ``view-mcap``, ``view-table``: a recording through ``handsyn view RECORDING --check`` (an MCAP of JointState
-  written by ``JointStateRecorder``; a landmark table with world landmarks from tests/fixtures), mutated as bytes;
+  and the person's hand written by ``JointStateRecorder``; a landmark table with world landmarks from tests/fixtures), mutated as bytes;
 * ``view-gate``: a fake peer sends the mutated bytes as an HTTP request to a real token gate
   (:class:`handsyn.live.view_proxy.TokenProxy`, every peer held to the token) in front of a small loopback server;
   the gate must then still refuse a request without the token and let one with it through.
@@ -109,6 +109,9 @@ def targets(harness: Any, work: Path) -> list:
                 for k in range(20):
                     rec.write_ns(spec.joints, spec.lower + 0.5 * (spec.upper - spec.lower) * (1 + np.sin(k / 4)) / 2,
                                  1_700_000_000_000_000_000 + k * 33_333_333)
+                    # the person's hand and gesture beside the command, as handsyn run --record writes them
+                    rec.write_hand(None if k % 7 == 3 else np.full((21, 3), 0.01 * k), "open_palm", "Right",
+                                   frame=k)
         except ImportError:
             pass
     if mcap.exists():

@@ -3,7 +3,9 @@
 Two kinds of recording:
 
 * an MCAP written by ``handsyn run --record``: the ROS 2 ``JointState`` commands (the robot is named by each
-  message's ``header.frame_id``, or ``--robot``); the robot moves, no hand is drawn (the file holds none);
+  message's ``header.frame_id``, or ``--robot``) and, where the file has them, the person's hand
+  (``/hand/landmarks``, the 21 world landmarks) and gesture (``/hand/gesture``) of the same frame (same log time);
+  an MCAP of commands only replays the robot alone;
 * a landmark table (CSV / Parquet, :mod:`handsyn.datasets.landmark_table`) with world landmarks: each frame's first
   hand goes through the same per-frame pipeline as ``handsyn run`` (gesture, synergies, mapping, safety filter), so
   the view shows the hand, the robot, the gesture and its mimicry.
@@ -13,6 +15,7 @@ the file and what is wrong); :func:`replay` feeds its frames to a sink at their 
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import threading
@@ -27,6 +30,8 @@ from handsyn.capture import Frame, HandObservation
 from handsyn.datasets import landmarks_array, read_landmark_table, world_landmarks_array
 from handsyn.errors import HandsynError, InputError, excerpt
 from handsyn.extras import require_for
+from handsyn.hand_topology import N_LANDMARKS
+from handsyn.link.channels import GESTURE, LANDMARKS
 from handsyn.robots import load_robot
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.sinks import FrameEvent
@@ -111,22 +116,80 @@ def read_recording(path: str | os.PathLike[str], robot: str | None = None, mjcf:
     return _read_table(p, robot, mjcf, mapping, gestures)
 
 
+def _hand_message(data: bytes) -> tuple[np.ndarray | None, str] | None:
+    """The hand of a ``/hand/landmarks`` message (``foxglove.SceneUpdate`` JSON, :func:`handsyn.link.channels.
+    landmarks_msg`): ((21, 3) world landmarks m or None for "no hand", label); None when it is not such a message
+    (a damaged or foreign one is left out of the replay, never guessed)."""
+    try:
+        msg = json.loads(data)
+        entities = msg.get("entities") or []
+        if not entities:
+            return (None, "") if msg.get("deletions") else None
+        e = entities[0]
+        pts = [[s["pose"]["position"][a] for a in "xyz"] for s in e["spheres"]]
+        texts = e.get("texts") or []
+        label = str(texts[0].get("text", "")) if texts else ""
+    except (ValueError, TypeError, KeyError, AttributeError, IndexError, RecursionError):
+        return None
+    try:
+        lm = np.asarray(pts, dtype=float) if all(isinstance(v, (int, float)) for q in pts for v in q) else None
+    except (OverflowError, ValueError):   # an integer beyond float range
+        return None
+    if lm is None or lm.shape != (N_LANDMARKS, 3) or not np.isfinite(lm).all():
+        return None
+    return lm, label
+
+
+def _gesture_message(data: bytes) -> tuple[str, str] | None:
+    """(gesture, handedness) of a ``/hand/gesture`` message (``handsyn.Gesture`` JSON), None if it is not one."""
+    try:
+        msg = json.loads(data)
+        g, h = msg.get("gesture", ""), msg.get("handedness", "")
+    except (ValueError, TypeError, AttributeError, RecursionError):
+        return None
+    return (g, h) if isinstance(g, str) and isinstance(h, str) else None
+
+
 def _read_mcap(p: Path, robot: str | None) -> Recording:
     require_for("handsyn view RECORDING.mcap", (None, "mcap"))
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     messages = []
+    hands: dict[int, tuple[np.ndarray | None, str]] = {}     # log time -> the person's hand of that frame
+    gestures: dict[int, tuple[str, str]] = {}
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
     try:
         with open(p, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            for schema, channel, message, ros in reader.iter_decoded_messages():
-                if schema is None or schema.name != "sensor_msgs/msg/JointState":
+            reader = make_reader(f)
+            for schema, channel, message in reader.iter_messages():
+                if schema is None:
                     continue
+                if channel.topic == LANDMARKS and channel.message_encoding == "json":
+                    h = _hand_message(message.data)
+                    if h is not None:
+                        hands[int(message.log_time)] = h
+                    continue
+                if channel.topic == GESTURE and channel.message_encoding == "json":
+                    g = _gesture_message(message.data)
+                    if g is not None:
+                        gestures[int(message.log_time)] = g
+                    continue
+                if schema.name != "sensor_msgs/msg/JointState":
+                    continue
+                if schema.id not in decoders:
+                    decoders[schema.id] = factory.decoder_for(channel.message_encoding, schema)
+                    if decoders[schema.id] is None:
+                        raise InputError(f"{p}: channel {excerpt(channel.topic)}: JointState in encoding "
+                                         f"{excerpt(channel.message_encoding)}, not ROS 2 CDR")
+                ros = decoders[schema.id](message.data)
                 messages.append((int(message.log_time), str(ros.header.frame_id), list(ros.name),
                                  np.asarray(list(ros.position), dtype=float), channel.topic))
                 if len(messages) > MAX_FRAMES:
                     raise InputError(f"{p}: more than {MAX_FRAMES} JointState messages")
+                if len(hands) > MAX_FRAMES or len(gestures) > MAX_FRAMES:
+                    raise InputError(f"{p}: more than {MAX_FRAMES} hand messages")
     except HandsynError:
         raise
     except Exception as exc:   # the readers raise many types on a damaged file (struct, zstd, lz4, decode)
@@ -160,7 +223,13 @@ def _read_mcap(p: Path, robot: str | None) -> Recording:
         ms = (t - t0) / 1e6
         if k and ms < events[-1].frame.timestamp_ms:
             raise InputError(f"{p}: message {k} on {topic} is stamped before the one before it")
-        events.append(_event(k, ms, [], FrameResult(np.clip(cmd, spec.lower, spec.upper), None, None, True), t))
+        hand, (gesture, handed) = hands.get(t), gestures.get(t, ("", ""))
+        obs = []
+        if hand is not None and hand[0] is not None:
+            obs = [HandObservation(str(p), k, ms, 0, handed if handed in ("Left", "Right") else "Right", 1.0,
+                                   np.full((N_LANDMARKS, 3), np.nan), hand[0], 640, 480)]
+        result = FrameResult(np.clip(cmd, spec.lower, spec.upper), gesture or None, None, True)
+        events.append(_event(k, ms, obs, result, t))
     return Recording(p, "mcap", spec, events)
 
 
