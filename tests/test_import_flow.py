@@ -101,6 +101,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "handsyn.emg.envelope": (3, "emg"),
     "handsyn.emg.quality": (3, "emg"),
     "handsyn.emg.features": (3, "emg"),
+    "handsyn.emg.labelling": (3, "emg"),
     "handsyn.emg.recognizer": (4, "gestures"),
     "handsyn.emg.grasp": (5, "robots"),
     "handsyn.gestures": (4, "gestures"),

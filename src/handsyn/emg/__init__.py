@@ -13,6 +13,7 @@ module              rank  holds
 ``envelope``        3     :func:`linear_envelope`, :class:`LiveEnvelope`, :class:`RestThreshold` (V(t))
 ``quality``         3     flat / saturated channel checks
 ``features``        3     sliding windows and time-domain features
+``labelling``       3     the reaction delay to cue labels (:func:`estimate_label_delay`) and delayed window labels
 ``recognizer``      4     :class:`EmgGestureClassifier`, :class:`EmgWindowStream` (a gestures-rank recogniser)
 ``grasp``           5     :func:`grasp_coefficients` (Eq. 9), :class:`EmgGraspController` (Eq. 10 + safety filter),
                           :class:`EmgCalibration` (rest + MVC, stored), :class:`GripSupervisor` (stale streams)
@@ -32,6 +33,7 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.emg.envelope import PAPER_ENVELOPE, EnvelopeSpec, LiveEnvelope, RestThreshold, linear_envelope
     from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, td_features, window_starts
     from handsyn.emg.filters import CausalFilter, butter_sos, check_cutoff, zero_phase
+    from handsyn.emg.labelling import estimate_label_delay, window_labels
     from handsyn.emg.grasp import (CALIBRATION_ENV, GRASP_POSTURES, EmgCalibration, EmgGraspController,
                                    GripSupervisor, StalePolicy, default_calibration_path, grasp_coefficients,
                                    self_normalised_threshold)
@@ -54,6 +56,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(("ChannelQuality", "EmgQualityWarning", "channel_quality", "check_channels"), "quality"),
     **dict.fromkeys(("FEATURE_SETS", "feature_names", "sliding_windows", "td_features", "window_starts"),
                     "features"),
+    **dict.fromkeys(("estimate_label_delay", "window_labels"), "labelling"),
     **dict.fromkeys(("EmgGestureClassifier", "EmgWindowStream", "EMG_MODELS", "make_emg_model"), "recognizer"),
     **dict.fromkeys(("EmgGraspController", "GRASP_POSTURES", "grasp_coefficients", "EmgCalibration",
                      "CALIBRATION_ENV", "default_calibration_path", "self_normalised_threshold", "StalePolicy",
