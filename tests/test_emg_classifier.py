@@ -47,8 +47,8 @@ def test_the_folded_linear_model_gives_sklearns_probabilities(model):
     for subset in (recs, [r for r in recs if r.label in (0, 7)]):      # 3 classes, and the binary case
         clf = EmgGestureClassifier(model=model).fit(subset)
         F, _ = clf.recording_features(_recs(FIX / "test")[1])
-        np.testing.assert_allclose(clf.predict_proba_features(F), clf.pipeline_.predict_proba(F),
-                                   rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(clf.predict_proba_features(F),
+                                   clf.pipeline_.predict_proba(F - clf.feature_center_), rtol=1e-9, atol=1e-12)
 
 
 def test_windows_fed_live_in_odd_chunks_give_the_offline_decisions(fitted):
@@ -195,7 +195,7 @@ def test_estimator_conventions_and_bad_parameters():
 
 def test_myo_windows_are_labelled_by_their_last_sample():
     myo = read_myo_file(FIX.parent / "myo" / "7.txt")
-    clf = EmgGestureClassifier(window_ms=200, step_ms=50).fit([myo])
+    clf = EmgGestureClassifier(window_ms=200, step_ms=50, label_delay_ms=0.0).fit([myo])
     assert clf.window_ == 40 and clf.step_ == 10 and list(clf.classes_) == [0, 7]
     starts, pred, _ = clf.predict_recording(myo)
     truth = myo.sample_labels[starts + 39]

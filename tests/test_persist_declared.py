@@ -235,7 +235,7 @@ def _parts(p: Path) -> tuple[dict[str, bytes], dict, dict[str, np.ndarray]]:
 
 CASES = [(STARTSTOP_SCHEMA, StartStopSVM, MODELS / "startstop_v1.hsm"), (LAW_SCHEMA, PLSControlLaw,
          MODELS / "pls_v1.hpls"), (LIBRARY_SCHEMA, GestureLibrary, MODELS / "synergy_v1.hsyn"),
-         (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v2.hsm"),
+         (EMG_SCHEMA, EmgGestureClassifier, MODELS / "emg_v3.hsm"),
          (STATIC_SCHEMA, StaticGestureClassifier, MODELS / "static_v3.hsm"),
          (COMMON_SCHEMA, CommonGestureClassifier, common_model_path()),
          (DYNAMIC_SCHEMA, DynamicGestureModel, MODELS / "dynamic_temporal_v1.hsm"),

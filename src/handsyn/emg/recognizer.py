@@ -13,6 +13,14 @@ with :mod:`handsyn.persist` (no pickle).
 A model is trained per person from a few cycles of each gesture; it refuses recordings of another sampling
 rate or channel count, naming the file. An armband put back on rotated by whole electrodes is undone by
 :meth:`EmgGestureClassifier.align_channels` from a few seconds of unlabelled EMG of the new session.
+
+Cue-paced recordings (per-sample labels, Myo) are labelled with the person's reaction delay
+(:mod:`handsyn.emg.labelling`; ``label_delay_ms="auto"`` measures it on the training EMG) and the windows that
+straddle a change are left out of training. Each session's features are re-centred on their own mean
+(``recenter``: the log-Euclidean form of Riemannian re-centring for the covariance part), and
+:meth:`EmgGestureClassifier.adapt_session` re-centres a new session from a few seconds of its *unlabelled* EMG and
+moves the LDA's class means towards it (a few EM steps with ``adapt_prior`` windows of weight on the trained
+means). Chosen on Myo sessions 1 -> 2 and 2 -> 1 only (``benchmarks/bench_emg_myo.py``).
 """
 from __future__ import annotations
 
@@ -34,17 +42,19 @@ from sklearn.utils.validation import check_is_fitted
 
 from handsyn.emg.features import FEATURE_SETS, feature_names, sliding_windows, td_features
 from handsyn.emg.filters import CausalFilter, butter_sos
+from handsyn.emg.labelling import MAX_LABEL_DELAY_MS, estimate_label_delay, window_labels
 from handsyn.emg.quality import check_channels
 from handsyn.emg.readers import EmgRecording
 from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.estimators import ShapedInputMixin
-from handsyn.persist.declared import (KIND_VERSION, Array, Estimator, Param, Schema, Value, json_object,
-                                     load_declared, names, number, optional, save_declared, text)
+from handsyn.persist.declared import (KIND_VERSION, Array, Estimator, Param, Schema, Value, any_of, flag,
+                                     json_object, load_declared, names, number, optional, save_declared, text)
 
 __all__ = ["EMG_MODELS", "EMG_SCHEMA", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model", "resolve_emg_model"]
 
 MODEL_KIND = "emg-gesture-classifier"
-MODEL_VERSION = 2          # 2: channel_profile array, resolved_model and channel_shift parameters
+MODEL_VERSION = 3          # 2: channel_profile array, resolved_model and channel_shift parameters; 3: label delay,
+#                            per-session re-centring and session adaptation (feature_center, class_means arrays)
 EMG_MODELS = ("auto", "lda", "slda", "logreg", "mlp", "knn")
 #: ``model="auto"`` shrinks the LDA's covariance (Ledoit-Wolf) below this many training windows per class per
 #: feature; chosen on the 3DC calibration grid's inner folds (1-20 s per gesture, ``evaluate_emg.py --only
@@ -54,6 +64,8 @@ AUTO_SHRINK_BELOW = 1.5
 #: bound); beyond them the file is corrupt.
 MAX_MODEL_RATE_HZ = 100_000.0
 MAX_MODEL_WINDOW_MS = 10_000.0
+#: EM steps of :meth:`EmgGestureClassifier.adapt_session` (the class means settle within a few)
+ADAPT_ITERATIONS = 5
 
 
 def resolve_emg_model(name: str, n_windows: int, n_classes: int, n_features: int) -> str:
@@ -82,19 +94,41 @@ def make_emg_model(name: str, random_state: int | None = 0) -> Pipeline:
     return make_pipeline(StandardScaler(), est)
 
 
-def _linear_form(pipeline: Pipeline) -> tuple[np.ndarray, np.ndarray] | None:
+def _lda_scores(est: LinearDiscriminantAnalysis, means: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(coef (n_classes, n_features), intercept (n_classes,))`` of a fitted LDA's discriminant scores with its
+    class means replaced by ``means`` (n_classes, n_features): the shared covariance and priors kept, the same
+    formulas as scikit-learn's ``svd`` / ``lsqr`` solvers (one row per class, also for two classes)."""
+    if est.solver == "svd":
+        c = (means - est.xbar_) @ est.scalings_
+        coef = c @ est.scalings_.T
+        icpt = -0.5 * (c ** 2).sum(axis=1) + np.log(est.priors_) - est.xbar_ @ coef.T
+    else:
+        coef = np.linalg.lstsq(est.covariance_, means.T, rcond=None)[0].T
+        icpt = -0.5 * np.einsum("ij,ij->i", means, coef) + np.log(est.priors_)
+    return coef, icpt
+
+
+def _linear_form(pipeline: Pipeline, center: np.ndarray | None = None,
+                 means: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """``(W, b)`` with ``scores = X @ W + b`` for a fitted StandardScaler + LDA/logistic-regression pipeline, whose
-    probabilities are the softmax of those scores (binary: scores ``[0, d]``); None for other models."""
+    probabilities are the softmax of those scores (binary: scores ``[0, d]``); None for other models. ``center``
+    (n_features,) is subtracted from X first; ``means`` (n_classes, n_features, standardised) replace the LDA's
+    class means (:meth:`EmgGestureClassifier.adapt_session`)."""
     scaler, est = pipeline.steps[0][1], pipeline.steps[-1][1]
     if len(pipeline.steps) != 2 or not isinstance(scaler, StandardScaler) or not isinstance(
             est, (LinearDiscriminantAnalysis, LogisticRegression)):
         return None
-    coef = np.asarray(est.coef_, dtype=float)
-    icpt = np.asarray(est.intercept_, dtype=float)
+    if means is not None and isinstance(est, LinearDiscriminantAnalysis):
+        coef, icpt = _lda_scores(est, means)
+    else:
+        coef = np.asarray(est.coef_, dtype=float)
+        icpt = np.asarray(est.intercept_, dtype=float)
     mean = np.zeros(coef.shape[1]) if scaler.mean_ is None else scaler.mean_
     scale = np.ones(coef.shape[1]) if scaler.scale_ is None else scaler.scale_
     W = (coef / scale).T                                     # (n_features, n_scores)
     b = icpt - mean @ W
+    if center is not None:
+        b = b - center @ W
     if coef.shape[0] == 1:                                   # binary: decision d for class 1
         W = np.concatenate([np.zeros_like(W), W], axis=1)
         b = np.concatenate([[0.0], b])
@@ -124,6 +158,18 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     channel_shift : int
         Circular electrode shift: the model reads input channel ``(c + channel_shift) % n_channels`` as its
         channel ``c`` (an armband put on rotated by whole electrodes); set by :meth:`align_channels`.
+    label_delay_ms : float or "auto"
+        Per-sample (cue) labels are followed this late: a window takes the label ``label_delay_ms`` before its
+        last sample; ``"auto"`` measures the person's delay on the training EMG
+        (:func:`handsyn.emg.labelling.estimate_label_delay`). No effect on recordings labelled as a whole (3DC).
+    skip_transitions : bool
+        Leave out of training the windows whose (delayed) cue label changes inside them.
+    recenter : bool
+        Subtract each training session's mean feature vector (sessions: ``fit``'s ``sessions``, else the folder of
+        each recording); a new session is re-centred by :meth:`adapt_session`.
+    adapt_prior : float or None
+        Weight, in windows, of the trained class means in :meth:`adapt_session`'s EM update of the LDA's class
+        means from unlabelled windows (smaller adapts more); None: re-centre only.
 
     Attributes
     ----------
@@ -142,13 +188,21 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     channel_profile_ : ndarray (n_channels,)
         Log mean power of each (shifted) channel of the high-pass filtered training EMG, centred: the reference
         :meth:`estimate_channel_shift` matches a new session against.
+    label_delay_ : float
+        The label delay used, ms (0 when no recording had per-sample labels).
+    feature_center_ : ndarray (n_features,)
+        Subtracted from every window's features before the classifier: the mean over the training windows
+        (zeros without ``recenter``), the new session's mean after :meth:`adapt_session`.
+    class_means_ : ndarray (n_classes, n_features) or None
+        The LDA's class means (standardised features) after :meth:`adapt_session`; None: the trained ones.
     """
 
     _input_kind = "sequences"  # a list of EmgRecording (samples, channels) at one rate
 
     def __init__(self, window_ms: float = 250.0, step_ms: float = 50.0, feature_set: str = "tdpsd+cov",
                  model: str = "auto", highpass_hz: float = 20.0, deadzone: float = 0.0,
-                 random_state: int | None = 0, channel_shift: int = 0) -> None:
+                 random_state: int | None = 0, channel_shift: int = 0, label_delay_ms: float | str = "auto",
+                 skip_transitions: bool = True, recenter: bool = True, adapt_prior: float | None = 10.0) -> None:
         self.window_ms = window_ms
         self.step_ms = step_ms
         self.feature_set = feature_set
@@ -157,6 +211,10 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.deadzone = deadzone
         self.random_state = random_state
         self.channel_shift = channel_shift
+        self.label_delay_ms = label_delay_ms
+        self.skip_transitions = skip_transitions
+        self.recenter = recenter
+        self.adapt_prior = adapt_prior
 
     # -- signal -> features -------------------------------------------------------------------------------------
     def make_highpass(self, source: str = "EMG stream") -> CausalFilter:
@@ -248,22 +306,42 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return self.window_features(windows), starts
 
     # -- learning -----------------------------------------------------------------------------------------------
-    def fit(self, recordings: Sequence[EmgRecording], y: Sequence[int] | None = None) -> EmgGestureClassifier:
+    def _label_delay(self, recs: list[EmgRecording], labels: list[Any]) -> float:
+        d = self.label_delay_ms
+        if isinstance(d, str):
+            if d != "auto":
+                raise InputError(f"label_delay_ms must be a number of ms or 'auto', got {d!r}")
+            cued = [r for r, lab in zip(recs, labels) if lab is None]
+            return estimate_label_delay(cued, self.highpass_hz) if cued else 0.0
+        if isinstance(d, bool) or not isinstance(d, (int, float, np.integer, np.floating)) or not (
+                0 <= float(d) <= MAX_LABEL_DELAY_MS):
+            raise InputError(f"label_delay_ms must be 'auto' or a number of ms in [0, {MAX_LABEL_DELAY_MS:g}], "
+                             f"got {d!r}")
+        return float(d)
+
+    def fit(self, recordings: Sequence[EmgRecording], y: Sequence[int] | None = None,
+            sessions: Sequence[Any] | None = None) -> EmgGestureClassifier:
         """Fit on recordings of one person.
 
         Parameters
         ----------
         recordings : sequence of EmgRecording
             Same rate and channel count. Each is labelled by ``y``, else a recording with per-sample labels
-            (Myo) labels each window by its last sample, else its own ``label`` (3DC) labels every window.
+            (Myo) labels each window by its cue ``label_delay_ms`` before the window's last sample, else its own
+            ``label`` (3DC) labels every window.
         y : sequence of int, optional
             One gesture label per recording.
+        sessions : sequence, optional
+            The session (donning of the armband) of each recording, any hashable values; default: the folder of
+            each recording's ``source``. Used by ``recenter``.
         """
         recs = list(recordings)
         if not recs:
             raise InputError("no EMG recordings to train on")
         if y is not None and len(y) != len(recs):
             raise InputError(f"{len(recs)} recordings but {len(y)} labels")
+        if sessions is not None and len(sessions) != len(recs):
+            raise InputError(f"{len(recs)} recordings but {len(sessions)} session names")
         if self.feature_set not in FEATURE_SETS:
             raise InputError(f"unknown EMG feature set {self.feature_set!r}; expected one of "
                              f"{', '.join(FEATURE_SETS)}")
@@ -292,27 +370,95 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.deadzone_ = float(self.deadzone) * np.roll(every.std(axis=0), -shift)
         power = np.log((every ** 2).mean(axis=0) + 1e-12)
         self.channel_profile_ = np.roll(power - power.mean(), -shift)
-        X, Y = [], []
-        for rec, x, label in zip(recs, filtered, labels):
+        self.label_delay_ = self._label_delay(recs, labels)
+        delay = int(round(self.label_delay_ * self.rate_hz_ / 1000.0))
+        if sessions is None:
+            sessions = [str(Path(r.source).parent) for r in recs]
+        X, Y, keep, group = [], [], [], []
+        for rec, x, label, sess in zip(recs, filtered, labels, sessions):
             windows, starts = sliding_windows(x, self.window_, self.step_)
             if not len(starts):
                 warnings.warn(f"{rec.source}: shorter than one window; skipped", stacklevel=2)
                 continue
             X.append(self.window_features(windows))
+            group += [sess] * len(starts)
             if label is not None:
                 Y.append(np.full(len(starts), int(label)))
+                keep.append(np.ones(len(starts), dtype=bool))
             else:
-                Y.append(np.asarray(rec.sample_labels)[starts + self.window_ - 1].astype(int))
+                lab, steady = window_labels(rec.sample_labels, starts, self.window_, delay)
+                Y.append(lab)
+                keep.append(steady | (not self.skip_transitions))
         if not X:
             raise InputError("every EMG recording is shorter than one window")
-        Xa, Ya = np.concatenate(X), np.concatenate(Y)
+        Xa, Ya, Ka = np.concatenate(X), np.concatenate(Y), np.concatenate(keep)
+        self.feature_center_ = Xa.mean(axis=0) if self.recenter else np.zeros(Xa.shape[1])
+        if self.recenter:   # each session on its own mean (all its windows: what adapt_session sees unlabelled)
+            index: dict[Any, int] = {}
+            codes = np.asarray([index.setdefault(g, len(index)) for g in group])
+            for g in range(len(index)):
+                Xa[codes == g] -= Xa[codes == g].mean(axis=0)
+        Xa, Ya = Xa[Ka], Ya[Ka]
         if len(np.unique(Ya)) < 2:
             raise InputError(f"need at least two gesture classes to train, got {sorted(set(Ya.tolist()))}")
         self.model_ = resolve_emg_model(self.model, len(Ya), len(np.unique(Ya)), Xa.shape[1])
+        # recentred features are centred already; without recenter, feature_center_ is zero
         self.pipeline_ = make_emg_model(self.model_, self.random_state).fit(Xa, Ya)
-        self._linear = _linear_form(self.pipeline_)
+        self.class_means_ = None
         self.classes_ = np.asarray(self.pipeline_.classes_).astype(int)
         self.n_features_in_ = Xa.shape[1]
+        self._set_linear()
+        return self
+
+    def _set_linear(self) -> None:
+        self._linear = _linear_form(self.pipeline_, self.feature_center_, self.class_means_)
+
+    # -- a new session ------------------------------------------------------------------------------------------
+    def adapt_session(self, recordings: Sequence[EmgRecording], align: bool = True) -> EmgGestureClassifier:
+        """Adapt the model to a new session from its *unlabelled* EMG (a few seconds of the usual gestures and
+        rest, e.g. 10 s of each gesture's recording).
+
+        ``align``: first :meth:`align_channels`. Then :attr:`feature_center_` becomes the mean features of the
+        recordings' windows (with ``recenter``), and, for an LDA with ``adapt_prior`` set, :attr:`class_means_`
+        the result of :data:`ADAPT_ITERATIONS` EM steps: each window's posterior weighs it into the class means,
+        which keep the trained means with a weight of ``adapt_prior`` windows. Labels are never read.
+
+        Parameters
+        ----------
+        recordings : sequence of EmgRecording
+            The model's rate and channel count.
+        align : bool
+            Estimate the channel shift first.
+        """
+        check_is_fitted(self, "pipeline_")
+        recs = list(recordings)
+        if not recs:
+            raise InputError("no EMG recordings to adapt the session on")
+        if align:
+            self.align_channels(recs)
+        F = np.concatenate([self.recording_features(r)[0] for r in recs])
+        if not self.recenter:
+            return self
+        prior = self.adapt_prior
+        if prior is not None and (isinstance(prior, bool) or not isinstance(prior, (int, float)) or prior < 0
+                                  or not np.isfinite(prior)):
+            raise InputError(f"adapt_prior must be a number of windows >= 0 or None, got {prior!r}")
+        self.feature_center_ = F.mean(axis=0)
+        self.class_means_ = None
+        scaler, est = self.pipeline_.steps[0][1], self.pipeline_.steps[-1][1]
+        if prior is not None and isinstance(est, LinearDiscriminantAnalysis) and len(self.pipeline_.steps) == 2:
+            Z = scaler.transform(F - self.feature_center_)
+            means0 = np.asarray(est.means_, dtype=float)
+            means = means0
+            for _ in range(ADAPT_ITERATIONS):
+                coef, icpt = _lda_scores(est, means)
+                z = Z @ coef.T + icpt
+                z -= z.max(axis=1, keepdims=True)
+                r = np.exp(z)
+                r /= r.sum(axis=1, keepdims=True)
+                means = (float(prior) * means0 + r.T @ Z) / (float(prior) + r.sum(axis=0)[:, None] + 1e-12)
+            self.class_means_ = means
+        self._set_linear()
         return self
 
     # -- prediction ---------------------------------------------------------------------------------------------
@@ -329,7 +475,8 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             raise InputError(f"features must have shape (n_windows, {self.n_features_in_}), got {F.shape}")
         lin = getattr(self, "_linear", None)
         if lin is None:
-            return self.pipeline_.predict_proba(F)
+            center = getattr(self, "feature_center_", None)
+            return self.pipeline_.predict_proba(F if center is None else F - center)
         z = F @ lin[0] + lin[1]
         z -= z.max(axis=1, keepdims=True)
         np.exp(z, out=z)
@@ -438,12 +585,33 @@ def _build_emg(v: dict[str, Any]) -> EmgGestureClassifier:
     if solver is not None and getattr(est, "solver", None) != solver:
         raise ModelFileError(f"resolved_model {obj.model_!r} but the stored pipeline's classifier is "
                              f"{type(est).__name__} (solver {getattr(est, 'solver', None)!r})")
-    obj._linear = _linear_form(obj.pipeline_)
     obj.classes_ = np.asarray(obj.pipeline_.classes_).astype(int)
     try:
         obj.n_features_in_ = int(obj.pipeline_.steps[0][1].n_features_in_)
     except AttributeError as exc:
         raise ValueError(f"the stored pipeline's first step has no n_features_in_ ({exc})") from None
+    obj.label_delay_ = v["label_delay_"]
+    if not 0 <= obj.label_delay_ <= MAX_LABEL_DELAY_MS:
+        raise ModelFileError(f"label_delay {obj.label_delay_!r} ms is not in [0, {MAX_LABEL_DELAY_MS:g}]")
+    center, means = v["feature_center_"], v["class_means_"]
+    if v[KIND_VERSION] >= 3:
+        for key, arr in (("feature_center", center), ("class_means", means)):
+            if arr is None:
+                raise ModelFileError(f"{key} array is missing (no array {key!r})")
+    obj.feature_center_ = np.zeros(obj.n_features_in_) if center is None else center
+    if obj.feature_center_.shape != (obj.n_features_in_,) or not np.isfinite(obj.feature_center_).all():
+        raise ModelFileError(f"feature_center must be {obj.n_features_in_} finite values, got shape "
+                             f"{obj.feature_center_.shape}")
+    if means is not None and means.size == 0:
+        means = None
+    if means is not None:
+        if not isinstance(est, LinearDiscriminantAnalysis):
+            raise ModelFileError(f"class_means are stored but the classifier is {type(est).__name__}, not an LDA")
+        if means.shape != (len(obj.classes_), obj.n_features_in_) or not np.isfinite(means).all():
+            raise ModelFileError(f"class_means must be ({len(obj.classes_)}, {obj.n_features_in_}) finite values, "
+                                 f"got shape {means.shape}")
+    obj.class_means_ = means
+    obj._set_linear()
     obj.metadata = v["metadata"]
     stored = v["classes"]
     if not (isinstance(stored, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in stored)):
@@ -458,8 +626,10 @@ def _build_emg(v: dict[str, Any]) -> EmgGestureClassifier:
 
 
 #: The EMG model file (kind ``emg-gesture-classifier``; version 1 lacks channel_shift, resolved_model and the
-#: channel_profile array): the constructor parameters, the training rate and channels, the resolved model, the
-#: class list, the standardised classifier pipeline, the dead zone and channel profile.
+#: channel_profile array; versions 1-2 lack the label delay, re-centring and adaptation, and load as a model without
+#: them): the constructor parameters, the training rate and channels, the resolved model, the label delay used, the
+#: class list, the standardised classifier pipeline, the dead zone and channel profile, the feature centre and the
+#: adapted class means (an empty array when not adapted).
 EMG_SCHEMA = Schema(EmgGestureClassifier, MODEL_KIND, MODEL_VERSION, (
     Param("window_ms", number()),
     Param("step_ms", number()),
@@ -469,16 +639,24 @@ EMG_SCHEMA = Schema(EmgGestureClassifier, MODEL_KIND, MODEL_VERSION, (
     Param("deadzone", number(low=0)),
     Param("random_state", optional(number(integer=True))),
     Param("channel_shift", _any, default=0),
+    Param("label_delay_ms", any_of(text("auto"), number(low=0, high=MAX_LABEL_DELAY_MS)), default=0.0),
+    Param("skip_transitions", flag(), default=False),
+    Param("recenter", flag(), default=False),
+    Param("adapt_prior", optional(number(low=0)), default=None),
     Value("rate_hz_", number()),
     Value("n_channels_", number(integer=True, low=1)),
     Value("channel_names_", names(as_tuple=True)),
     Value("model_", text(), key="resolved_model", default=None),
+    Value("label_delay_", number(), key="label_delay_used_ms", default=0.0),
     Value(None, _any, key="classes"),
     Value(None, json_object(), key="metadata", default={}),
     Array("deadzone_", "f", 1),
     Array("channel_profile_", "f", 1, default=None),
+    Array("feature_center_", "f", 1, default=None),
+    Array("class_means_", "f", 2, default=None,
+          get=lambda o: np.zeros((0, o.n_features_in_)) if o.class_means_ is None else o.class_means_),
     Estimator("pipeline_", key="pipeline"),
-), versions=(1, MODEL_VERSION), build=_build_emg)
+), versions=(1, 2, MODEL_VERSION), build=_build_emg)
 
 
 class EmgWindowStream:
