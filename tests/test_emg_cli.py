@@ -127,3 +127,43 @@ def test_a_model_refuses_files_of_another_channel_count(tmp_path, capsys):
     assert "predicted 36 windows of 1 files; accuracy against the file labels" in capsys.readouterr().out
     assert main(["emg", "train", "--data", str(tmp_path / "none"), "--format", "3dc", "-o", str(model)]) == 2
     assert "EMG data folder not found" in capsys.readouterr().err
+
+
+def test_train_with_a_label_delay_and_predict_adapted_to_an_unlabelled_session(tmp_path, capsys):
+    cued = FIX / "myo_cued"
+    model = tmp_path / "myo.hsm"
+    assert main(["emg", "train", "--data", str(cued), "--format", "myo", "-o", str(model)]) == 0
+    printed = capsys.readouterr().out
+    delay = float(printed.split("label delay ")[1].split(" ms")[0])
+    assert 450 <= delay <= 750                      # measured on the file's EMG (participant 10101)
+    fixed = tmp_path / "fixed.hsm"
+    assert main(["emg", "train", "--data", str(cued), "--format", "myo", "--label-delay", "0", "--no-recenter",
+                 "-o", str(fixed)]) == 0
+    assert "label delay 0 ms" in capsys.readouterr().out
+    # the 3DC session, armband rotated by 3 electrodes and every channel twice as large: --adapt, unlabelled
+    tdc = tmp_path / "p1.hsm"
+    assert main(["emg", "train", "--data", str(TRAIN), "--format", "3dc", "-o", str(tdc)]) == 0
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for f in TEST.iterdir():
+        rows = np.loadtxt(f, delimiter=",", dtype=np.int64)
+        np.savetxt(moved / f.name, 2 * np.roll(rows, 3, axis=1), fmt="%d", delimiter=",")
+    out = tmp_path / "adapted.csv"
+    assert main(["emg", "predict", str(tdc), str(moved), "--format", "3dc", "--adapt", str(moved),
+                 "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "rotated by 3 electrode(s); features re-centred; class means adapted" in printed
+    df = pd.read_csv(out)
+    truth = df["file"].str.extract(r"_(\d+)\.txt$")[0].astype(int)
+    assert (df["predicted"] == truth).mean() >= 0.95
+    assert main(["emg", "predict", str(tdc), str(moved), "--format", "3dc", "--adapt", str(moved), "--align",
+                 str(moved), "-o", str(out)]) == 2
+    assert "give --align or --adapt, not both" in capsys.readouterr().err
+    assert main(["emg", "predict", str(fixed), str(cued), "--format", "myo", "--adapt", str(cued),
+                 "-o", str(out)]) == 2
+    assert "trained without re-centring" in capsys.readouterr().err
+    for bad, says in (("soon", "--label-delay must be a number of ms or 'auto', got 'soon'"),
+                      ("5000", "--label-delay must be in [0, 1500] ms, got 5000")):
+        assert main(["emg", "train", "--data", str(cued), "--format", "myo", "--label-delay", bad,
+                     "-o", str(tmp_path / "x.hsm")]) == 2
+        assert says in capsys.readouterr().err

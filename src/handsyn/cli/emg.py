@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from handsyn.atomic import atomic_path
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.extras import require
 from handsyn.cli.options import (EMG_FEATURE_SETS as FEATURE_SETS, EMG_FORMATS, EMG_MODELS, GRASP_POSTURES,
                                  MAX_MODEL_WINDOW_MS)
@@ -73,6 +73,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "default; td4 = Hudgins' MAV, WL, ZC, SSC, the standard baseline)")
     t.add_argument("--window-ms", type=float, default=250.0, help="window length, ms (default 250)")
     t.add_argument("--step-ms", type=float, default=50.0, help="step between windows, ms (default 50)")
+    t.add_argument("--label-delay", default="auto", metavar="MS|auto",
+                   help="per-sample (cue) labels, Myo: a window takes the cue this many ms before its last sample, "
+                        "and windows across a change are left out (default auto: the person's reaction delay, "
+                        "measured on these files' EMG; 0: the cue at the window's end)")
+    t.add_argument("--no-recenter", dest="recenter", action="store_false",
+                   help="do not re-centre each session's features on their mean (sessions: the files' folders)")
     t.add_argument("-o", "--output", required=True, help="model file to write")
     t.set_defaults(func=_train)
 
@@ -87,6 +93,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--align", default=None, metavar="PATH",
                    help="EMG file or folder of this session (unlabelled, a few seconds of the usual gestures): "
                         "undo a rotation of the armband by whole electrodes before predicting")
+    p.add_argument("--adapt", default=None, metavar="PATH",
+                   help="EMG file or folder of this session (unlabelled, e.g. 10 s of each gesture's recording): "
+                        "--align, then re-centre the features on this session and adapt the class means to it "
+                        "(labels are not read)")
     p.set_defaults(func=_predict)
 
     c = cmds.add_parser("calibrate", help="store a person's rest threshold and maximal contraction for emg grasp",
@@ -293,6 +303,16 @@ def _train(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.step_ms) and 0 < args.step_ms <= args.window_ms):
         raise InputError(f"--step-ms must be a number of ms in (0, --window-ms = {args.window_ms:g}], got "
                          f"{args.step_ms:g} (the step between windows; 0 would give one window per sample)")
+    delay: float | str = args.label_delay
+    if delay != "auto":
+        from handsyn.emg.labelling import MAX_LABEL_DELAY_MS
+        try:
+            delay = float(delay)
+        except ValueError:
+            raise InputError(f"--label-delay must be a number of ms or 'auto', got {excerpt(args.label_delay)}") \
+                from None
+        if not 0 <= delay <= MAX_LABEL_DELAY_MS:
+            raise InputError(f"--label-delay must be in [0, {MAX_LABEL_DELAY_MS:g}] ms, got {delay:g}")
     with _warnings_as_lines():
         recs = [r for _, r in _load_folder(args.data, args.format)]
         rates = {r.rate_hz for r in recs}
@@ -300,10 +320,12 @@ def _train(args: argparse.Namespace) -> int:
         if len(rates) > 1 or len(chans) > 1:
             raise InputError(f"{args.data}: files differ in rate {sorted(rates)} or channels {sorted(chans)}")
         clf = EmgGestureClassifier(window_ms=args.window_ms, step_ms=args.step_ms, feature_set=args.features,
-                                   model=args.model).fit(recs)
+                                   model=args.model, label_delay_ms=delay, recenter=args.recenter).fit(recs)
         clf.save(args.output, metadata={"data": str(args.data), "format": args.format, "n_files": len(recs)})
+    cued = any(r.sample_labels is not None for r in recs)
     print(f"trained {clf.model_} on {args.features} features of {len(recs)} files ({len(clf.classes_)} classes, "
-          f"{clf.window_ms:g} ms windows every {clf.step_ms:g} ms) -> {args.output}")
+          f"{clf.window_ms:g} ms windows every {clf.step_ms:g} ms"
+          + (f", label delay {clf.label_delay_:.0f} ms" if cued else "") + f") -> {args.output}")
     return 0
 
 
@@ -311,10 +333,20 @@ def _predict(args: argparse.Namespace) -> int:
     import pandas as pd
     from handsyn.emg.quality import check_channels
     from handsyn.emg.recognizer import EmgGestureClassifier
+    if args.align is not None and args.adapt is not None:
+        raise InputError("give --align or --adapt, not both (--adapt aligns the channels too)")
     clf = EmgGestureClassifier.load(args.model)
     frames = []
     hits = total = 0
     with _warnings_as_lines():
+        if args.adapt is not None:
+            if not clf.recenter:
+                raise InputError(f"{args.model}: trained without re-centring (or before model version 3); "
+                                 f"--adapt needs a model trained with it (retrain, or use --align)")
+            clf.adapt_session([r for _, r in _load_folder(args.adapt, args.format)])
+            print(f"session adapted from {args.adapt} (unlabelled): the armband reads rotated by "
+                  f"{clf.channel_shift} electrode(s); features re-centred"
+                  + ("; class means adapted" if clf.class_means_ is not None else ""))
         if args.align is not None:
             shift = clf.align_channels([r for _, r in _load_folder(args.align, args.format)])
             print(f"channels aligned from {args.align}: the armband reads rotated by {shift} electrode(s)")
