@@ -7,7 +7,8 @@ one BLAS thread, as in a live loop deciding every 50 ms, all in one run:
 - new default: :meth:`EmgGestureClassifier.predict_windows` (250 ms windows, tdpsd+cov features, LDA folded into
   one matrix product);
 - old default: td4log+ar features on 200 ms windows, folded LDA;
-- baseline: the new default's features through the fitted scikit-learn pipeline (``pipeline_.predict_proba``);
+- baseline: the new default's features (minus its ``feature_center_``) through the fitted scikit-learn pipeline
+  (``pipeline_.predict_proba``);
 - floor: the standard TD4 features + LDA (200 ms, folded);
 plus the live front end: :class:`EmgWindowStream` fed 50-sample chunks (causal 20 Hz high-pass + windowing +
 decision) for the new and the old default, and :class:`LiveEnvelope` on the same chunks; and the training time of
@@ -77,12 +78,13 @@ def main() -> None:
             ours.predict_windows(w)
             old.predict_windows(wo)
             floor.predict_windows(wo)
-            ours.pipeline_.predict_proba(ours.window_features(w))
-        agree = all(int(ours.predict_windows(w)[0][0]) == int(ours.pipeline_.predict(ours.window_features(w))[0])
-                    for w in windows)
+            ours.pipeline_.predict_proba(ours.window_features(w) - ours.feature_center_)
+        agree = all(int(ours.predict_windows(w)[0][0]) ==
+                    int(ours.pipeline_.predict(ours.window_features(w) - ours.feature_center_)[0]) for w in windows)
         t_ours = _times(ours.predict_windows, windows, args.repeats)
         t_old = _times(old.predict_windows, windows_old, args.repeats)
-        t_sk = _times(lambda w: ours.pipeline_.predict_proba(ours.window_features(w)), windows, args.repeats)
+        t_sk = _times(lambda w: ours.pipeline_.predict_proba(ours.window_features(w) - ours.feature_center_),
+                      windows, args.repeats)
         t_feat = _times(ours.window_features, windows, args.repeats)
         t_floor = _times(floor.predict_windows, windows_old, args.repeats)
         # live front end: 50-sample chunks (50 ms at 1 kHz), one decision per chunk once the first window is full
