@@ -156,6 +156,13 @@ def test_train_with_a_label_delay_and_predict_adapted_to_an_unlabelled_session(t
     df = pd.read_csv(out)
     truth = df["file"].str.extract(r"_(\d+)\.txt$")[0].astype(int)
     assert (df["predicted"] == truth).mean() >= 0.95
+    # emg adapt writes the adapted model: it predicts what --adapt predicted
+    adapted = tmp_path / "adapted.hsm"
+    assert main(["emg", "adapt", str(tdc), str(moved), "--format", "3dc", "-o", str(adapted)]) == 0
+    again = tmp_path / "again.csv"
+    assert main(["emg", "predict", str(adapted), str(moved), "--format", "3dc", "-o", str(again)]) == 0
+    pd.testing.assert_frame_equal(pd.read_csv(again), df)
+    capsys.readouterr()
     assert main(["emg", "predict", str(tdc), str(moved), "--format", "3dc", "--adapt", str(moved), "--align",
                  str(moved), "-o", str(out)]) == 2
     assert "give --align or --adapt, not both" in capsys.readouterr().err

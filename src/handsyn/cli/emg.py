@@ -1,5 +1,5 @@
-"""``handsyn emg envelope|train|predict|calibrate|grasp|live|replay``: EMG files and LSL streams -> envelope, gesture
-recogniser, grasp commands."""
+"""``handsyn emg envelope|train|predict|adapt|calibrate|grasp|live|replay``: EMG files and LSL streams -> envelope,
+gesture recogniser, session adaptation, grasp commands."""
 from __future__ import annotations
 
 import argparse
@@ -33,7 +33,7 @@ MAX_GAIN = 1e6
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
-    """Add ``emg envelope``, ``emg train``, ``emg predict``, ``emg calibrate`` and ``emg grasp``."""
+    """Add ``emg envelope``, ``emg train``, ``emg predict``, ``emg adapt``, ``emg calibrate`` and ``emg grasp``."""
     emg = sub.add_parser("emg", help="surface EMG: envelope, grasp/wrist-motion recogniser, grasp force",
                          description="Surface EMG files (3DC armband, Myo armband): the linear envelope of Kim et "
                                      "al., a per-person gesture recogniser, and grasp commands (Eqs. 9-10).")
@@ -98,6 +98,16 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "--align, then re-centre the features on this session and adapt the class means to it "
                         "(labels are not read)")
     p.set_defaults(func=_predict)
+
+    ad = cmds.add_parser("adapt", help="adapt a recogniser to a new session from unlabelled EMG, and save it",
+                         description="Align the channels, re-centre the features and adapt the class means of a "
+                                     "model from unlabelled EMG of a new session (e.g. 10 s of each gesture's "
+                                     "recording), and write the adapted model (for 'emg live' or 'emg predict').")
+    ad.add_argument("model", help="model file from 'handsyn emg train'")
+    ad.add_argument("data", help="EMG file or folder of the new session (labels are not read)")
+    ad.add_argument("--format", choices=EMG_FORMATS, required=True)
+    ad.add_argument("-o", "--output", required=True, help="adapted model file to write")
+    ad.set_defaults(func=_adapt)
 
     c = cmds.add_parser("calibrate", help="store a person's rest threshold and maximal contraction for emg grasp",
                         description="Measure the rest threshold (rest envelope mean + k std per channel) and the "
@@ -329,6 +339,28 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _adapt_model(clf: Any, model: str, data: str, fmt: str) -> None:
+    """:meth:`EmgGestureClassifier.adapt_session` on the files of ``data``, saying what it did."""
+    if not clf.recenter:
+        raise InputError(f"{model}: trained without re-centring (or before model version 3); adapting needs a "
+                         f"model trained with it (retrain it, or use --align)")
+    clf.adapt_session([r for _, r in _load_folder(data, fmt)])
+    print(f"session adapted from {data} (unlabelled): the armband reads rotated by {clf.channel_shift} "
+          f"electrode(s); features re-centred" + ("; class means adapted" if clf.class_means_ is not None else ""))
+
+
+def _adapt(args: argparse.Namespace) -> int:
+    from handsyn.emg.recognizer import EmgGestureClassifier
+    clf = EmgGestureClassifier.load(args.model)
+    with _warnings_as_lines():
+        _adapt_model(clf, args.model, args.data, args.format)
+    meta = dict(getattr(clf, "metadata", {}) or {})
+    meta["adapted_from"] = str(args.data)
+    clf.save(args.output, metadata=meta)
+    print(f"adapted model -> {args.output}")
+    return 0
+
+
 def _predict(args: argparse.Namespace) -> int:
     import pandas as pd
     from handsyn.emg.quality import check_channels
@@ -340,13 +372,7 @@ def _predict(args: argparse.Namespace) -> int:
     hits = total = 0
     with _warnings_as_lines():
         if args.adapt is not None:
-            if not clf.recenter:
-                raise InputError(f"{args.model}: trained without re-centring (or before model version 3); "
-                                 f"--adapt needs a model trained with it (retrain, or use --align)")
-            clf.adapt_session([r for _, r in _load_folder(args.adapt, args.format)])
-            print(f"session adapted from {args.adapt} (unlabelled): the armband reads rotated by "
-                  f"{clf.channel_shift} electrode(s); features re-centred"
-                  + ("; class means adapted" if clf.class_means_ is not None else ""))
+            _adapt_model(clf, args.model, args.adapt, args.format)
         if args.align is not None:
             shift = clf.align_channels([r for _, r in _load_folder(args.align, args.format)])
             print(f"channels aligned from {args.align}: the armband reads rotated by {shift} electrode(s)")
