@@ -20,7 +20,8 @@ alignment, re-centring, EM on the LDA's class means); accuracy per window (250 m
 Also the raw-label ceiling (the delay-corrected labels scored against the raw ones: what a recogniser that follows
 the muscles perfectly scores on the raw metric), the latency-budget check of posterior smoothing (window + step +
 smoothing <= 300 ms: 200 ms windows with the mean posterior of the last 2 decisions, 150 ms with the last 3), the
-within-session reference, and 3DC (participants 1-2, train cycles -> the 4 unseen test cycles): old default, new
+within-session reference, adaptation on 10 s of rest only (a misuse: it breaks one participant, and
+``adapt_session`` warns), and 3DC (participants 1-2, train cycles -> the 4 unseen test cycles): old default, new
 default as trained, new default adapted from the first 2 s of every test file (unlabelled). About 2 minutes.
 """
 from __future__ import annotations
@@ -184,6 +185,14 @@ def main() -> None:
                     n = int(CALIB_S * rate)
                     rows.setdefault("new default, tested on session 3 after its first 10 s", {})[p] = _scores(
                         clf, [_tail(r, n) for r in data[p, "3"]], args.steady_ms, delays[p])
+        # misuse: the adaptation data hold rest only (10 s of the rest file): the centre and means move wrongly
+        name = "new default, adapted from 10 s of rest only (misuse: no gestures in the adaptation data)"
+        rows[name] = {}
+        for p in people:
+            clf = EmgGestureClassifier().fit(data[p, "1"] + data[p, "2"])
+            rest = [r for r in data[p, "3"] if not np.any(r.sample_labels)]
+            clf.adapt_session([_head(r, int(CALIB_S * rate)) for r in rest])
+            rows[name][p] = _scores(clf, data[p, "3"], args.steady_ms, delays[p])
         # 3. posterior smoothing within the latency budget (window + step + smoothing <= 300 ms)
         for window_ms, k in ((200.0, 2), (150.0, 3)):
             name = f"new default, {window_ms:g} ms windows + mean posterior of the last {k} decisions"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -209,3 +210,13 @@ def test_real_myo_session_3_adapted_from_10_s_of_unlabelled_emg_per_file():
     assert min(steady.values()) >= FLOOR_MYO_STEADY, steady
     assert min(delayed.values()) >= FLOOR_MYO_DELAYED, delayed
     assert min(new_raw.values()) >= min(old_raw.values()) + 0.02, (new_raw, old_raw)   # raw labels: 0.857 vs 0.824
+
+
+def test_adapting_on_data_without_the_gestures_warns_naming_the_missing_classes():
+    train, test = _recs(FIX / "3dc" / "train"), _recs(FIX / "3dc" / "test")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                         # every gesture present: no warning
+        EmgGestureClassifier().fit(train).adapt_session(test)
+    rest = [r for r in test if r.label == 0]
+    with pytest.warns(UserWarning, match=r"class\(es\) [0-9, ]+ are hardly seen in the 6 adaptation windows"):
+        EmgGestureClassifier().fit(train).adapt_session(rest)   # rest only: re-centred, rest looks like a grip

@@ -66,6 +66,9 @@ MAX_MODEL_RATE_HZ = 100_000.0
 MAX_MODEL_WINDOW_MS = 10_000.0
 #: EM steps of :meth:`EmgGestureClassifier.adapt_session` (the class means settle within a few)
 ADAPT_ITERATIONS = 5
+#: :meth:`EmgGestureClassifier.adapt_session` warns when a class is predicted in fewer than this fraction of its
+#: training share of the adaptation windows (the data then lack that gesture, and re-centring is biased)
+UNBALANCED_SHARE = 0.25
 
 
 def resolve_emg_model(name: str, n_windows: int, n_classes: int, n_features: int) -> str:
@@ -459,7 +462,21 @@ class EmgGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                 means = (float(prior) * means0 + r.T @ Z) / (float(prior) + r.sum(axis=0)[:, None] + 1e-12)
             self.class_means_ = means
         self._set_linear()
+        if isinstance(est, LinearDiscriminantAnalysis):
+            self._warn_unbalanced(F, np.asarray(est.priors_, dtype=float))
         return self
+
+    def _warn_unbalanced(self, F: np.ndarray, priors: np.ndarray) -> None:
+        """Warn when the adapted model sees some class in far fewer of the adaptation windows than in training:
+        re-centring assumes the session's EMG holds every gesture in about the training proportions."""
+        pred = self.predict_proba_features(F).argmax(axis=1)
+        share = np.bincount(pred, minlength=len(self.classes_)) / max(len(pred), 1)
+        rare = [int(c) for c, s, p in zip(self.classes_, share, priors) if s < UNBALANCED_SHARE * p]
+        if rare:
+            warnings.warn(f"adapt_session: class(es) {', '.join(map(str, rare))} are hardly seen in the "
+                          f"{len(pred)} adaptation windows; adaptation assumes the new session's EMG holds every "
+                          f"gesture in about the training proportions (e.g. a few seconds of each gesture's "
+                          f"recording); with other data use align_channels only", stacklevel=3)
 
     # -- prediction ---------------------------------------------------------------------------------------------
     def predict_proba_features(self, features: np.ndarray) -> np.ndarray:
