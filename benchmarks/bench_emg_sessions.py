@@ -96,14 +96,33 @@ def _scores(clf: EmgGestureClassifier, recs: list, steady_ms: float, delay_ms: f
     return {k: a / b for k, (a, b) in hits.items()}
 
 
+TIMES: dict[str, list[float]] = {}
+
+
 def _fit_adapt(train: list, test: list, kw: dict, adapt: bool, rate: float) -> EmgGestureClassifier:
+    t0 = time.perf_counter()
     clf = EmgGestureClassifier(**kw).fit(train)
+    t1 = time.perf_counter()
     calib = [_head(r, int(CALIB_S * rate)) for r in test]        # unlabelled: adapt_session never reads labels
     if adapt:
         clf.adapt_session(calib)
     else:
         clf.align_channels(calib)
+    TIMES.setdefault(f"fit {'new' if kw.get('recenter', True) else 'old'}, {len(train)} files", []).append(t1 - t0)
+    TIMES.setdefault("adapt_session" if adapt else "align_channels", []).append(time.perf_counter() - t1)
     return clf
+
+
+def _window_us(clf: EmgGestureClassifier, rec, repeats: int = 500) -> float:
+    """Median time of one live decision (predict_windows on one filtered window), us."""
+    x = clf.make_highpass(rec.source)(rec.data)
+    w = [x[s: s + clf.window_][None] for s in range(0, len(x) - clf.window_, 97)]
+    out = []
+    for i in range(repeats):
+        t = time.perf_counter()
+        clf.predict_windows(w[i % len(w)])
+        out.append(time.perf_counter() - t)
+    return float(np.median(out) * 1e6)
 
 
 def _threedc(shared: Path) -> dict[str, dict[str, float]]:
@@ -181,6 +200,8 @@ def main() -> None:
             for p in people:
                 clf = _fit_adapt(data[p, "1"] + data[p, "2"], data[p, "3"], kw, adapt, rate)
                 rows[name][p] = _scores(clf, data[p, "3"], args.steady_ms, delays[p])
+                TIMES.setdefault(f"one window, {'old' if kw is OLD else 'new'}", []).append(
+                    _window_us(clf, data[p, "3"][3]))
                 if name.startswith("new default"):
                     n = int(CALIB_S * rate)
                     rows.setdefault("new default, tested on session 3 after its first 10 s", {})[p] = _scores(
@@ -233,6 +254,10 @@ def main() -> None:
             v = [per[q] * 100 for q in parts]
             print(f"| {name} | " + " | ".join(f"{x:.1f} %" for x in v) +
                   f" | **{min(v):.1f} %** | {np.mean(v):.1f} % |")
+    print("\ntime, one BLAS thread, all in this run (Myo; fit: one session in selection, two in the test):")
+    for k, v in TIMES.items():
+        unit = "us (median over participants)" if k.startswith("one window") else "s (mean)"
+        print(f"- {k}: {np.median(v) if 'window' in k else np.mean(v):.{1 if 'window' in k else 2}f} {unit}")
     print(f"total {time.perf_counter() - t0:.0f} s")
 
 
