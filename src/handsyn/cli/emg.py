@@ -1,5 +1,5 @@
-"""``handsyn emg envelope|train|predict|calibrate|grasp|live|replay``: EMG files and LSL streams -> envelope, gesture
-recogniser, grasp commands."""
+"""``handsyn emg envelope|train|predict|adapt|calibrate|grasp|live|replay``: EMG files and LSL streams -> envelope,
+gesture recogniser, session adaptation, grasp commands."""
 from __future__ import annotations
 
 import argparse
@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from handsyn.atomic import atomic_path
-from handsyn.errors import InputError
+from handsyn.errors import InputError, excerpt
 from handsyn.extras import require
 from handsyn.cli.options import (EMG_FEATURE_SETS as FEATURE_SETS, EMG_FORMATS, EMG_MODELS, GRASP_POSTURES,
                                  MAX_MODEL_WINDOW_MS)
@@ -33,7 +33,7 @@ MAX_GAIN = 1e6
 
 
 def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
-    """Add ``emg envelope``, ``emg train``, ``emg predict``, ``emg calibrate`` and ``emg grasp``."""
+    """Add ``emg envelope``, ``emg train``, ``emg predict``, ``emg adapt``, ``emg calibrate`` and ``emg grasp``."""
     emg = sub.add_parser("emg", help="surface EMG: envelope, grasp/wrist-motion recogniser, grasp force",
                          description="Surface EMG files (3DC armband, Myo armband): the linear envelope of Kim et "
                                      "al., a per-person gesture recogniser, and grasp commands (Eqs. 9-10).")
@@ -73,6 +73,12 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "default; td4 = Hudgins' MAV, WL, ZC, SSC, the standard baseline)")
     t.add_argument("--window-ms", type=float, default=250.0, help="window length, ms (default 250)")
     t.add_argument("--step-ms", type=float, default=50.0, help="step between windows, ms (default 50)")
+    t.add_argument("--label-delay", default="auto", metavar="MS|auto",
+                   help="per-sample (cue) labels, Myo: a window takes the cue this many ms before its last sample, "
+                        "and windows across a change are left out (default auto: the person's reaction delay, "
+                        "measured on these files' EMG; 0: the cue at the window's end)")
+    t.add_argument("--no-recenter", dest="recenter", action="store_false",
+                   help="do not re-centre each session's features on their mean (sessions: the files' folders)")
     t.add_argument("-o", "--output", required=True, help="model file to write")
     t.set_defaults(func=_train)
 
@@ -87,7 +93,21 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--align", default=None, metavar="PATH",
                    help="EMG file or folder of this session (unlabelled, a few seconds of the usual gestures): "
                         "undo a rotation of the armband by whole electrodes before predicting")
+    p.add_argument("--adapt", default=None, metavar="PATH",
+                   help="EMG file or folder of this session (unlabelled, e.g. 10 s of each gesture's recording): "
+                        "--align, then re-centre the features on this session and adapt the class means to it "
+                        "(labels are not read)")
     p.set_defaults(func=_predict)
+
+    ad = cmds.add_parser("adapt", help="adapt a recogniser to a new session from unlabelled EMG, and save it",
+                         description="Align the channels, re-centre the features and adapt the class means of a "
+                                     "model from unlabelled EMG of a new session (e.g. 10 s of each gesture's "
+                                     "recording), and write the adapted model (for 'emg live' or 'emg predict').")
+    ad.add_argument("model", help="model file from 'handsyn emg train'")
+    ad.add_argument("data", help="EMG file or folder of the new session (labels are not read)")
+    ad.add_argument("--format", choices=EMG_FORMATS, required=True)
+    ad.add_argument("-o", "--output", required=True, help="adapted model file to write")
+    ad.set_defaults(func=_adapt)
 
     c = cmds.add_parser("calibrate", help="store a person's rest threshold and maximal contraction for emg grasp",
                         description="Measure the rest threshold (rest envelope mean + k std per channel) and the "
@@ -293,6 +313,16 @@ def _train(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.step_ms) and 0 < args.step_ms <= args.window_ms):
         raise InputError(f"--step-ms must be a number of ms in (0, --window-ms = {args.window_ms:g}], got "
                          f"{args.step_ms:g} (the step between windows; 0 would give one window per sample)")
+    delay: float | str = args.label_delay
+    if delay != "auto":
+        from handsyn.emg.labelling import MAX_LABEL_DELAY_MS
+        try:
+            delay = float(delay)
+        except ValueError:
+            raise InputError(f"--label-delay must be a number of ms or 'auto', got {excerpt(args.label_delay)}") \
+                from None
+        if not 0 <= delay <= MAX_LABEL_DELAY_MS:
+            raise InputError(f"--label-delay must be in [0, {MAX_LABEL_DELAY_MS:g}] ms, got {delay:g}")
     with _warnings_as_lines():
         recs = [r for _, r in _load_folder(args.data, args.format)]
         rates = {r.rate_hz for r in recs}
@@ -300,10 +330,34 @@ def _train(args: argparse.Namespace) -> int:
         if len(rates) > 1 or len(chans) > 1:
             raise InputError(f"{args.data}: files differ in rate {sorted(rates)} or channels {sorted(chans)}")
         clf = EmgGestureClassifier(window_ms=args.window_ms, step_ms=args.step_ms, feature_set=args.features,
-                                   model=args.model).fit(recs)
+                                   model=args.model, label_delay_ms=delay, recenter=args.recenter).fit(recs)
         clf.save(args.output, metadata={"data": str(args.data), "format": args.format, "n_files": len(recs)})
+    cued = any(r.sample_labels is not None for r in recs)
     print(f"trained {clf.model_} on {args.features} features of {len(recs)} files ({len(clf.classes_)} classes, "
-          f"{clf.window_ms:g} ms windows every {clf.step_ms:g} ms) -> {args.output}")
+          f"{clf.window_ms:g} ms windows every {clf.step_ms:g} ms"
+          + (f", label delay {clf.label_delay_:.0f} ms" if cued else "") + f") -> {args.output}")
+    return 0
+
+
+def _adapt_model(clf: Any, model: str, data: str, fmt: str) -> None:
+    """:meth:`EmgGestureClassifier.adapt_session` on the files of ``data``, saying what it did."""
+    if not clf.recenter:
+        raise InputError(f"{model}: trained without re-centring (or before model version 3); adapting needs a "
+                         f"model trained with it (retrain it, or use --align)")
+    clf.adapt_session([r for _, r in _load_folder(data, fmt)])
+    print(f"session adapted from {data} (unlabelled): the armband reads rotated by {clf.channel_shift} "
+          f"electrode(s); features re-centred" + ("; class means adapted" if clf.class_means_ is not None else ""))
+
+
+def _adapt(args: argparse.Namespace) -> int:
+    from handsyn.emg.recognizer import EmgGestureClassifier
+    clf = EmgGestureClassifier.load(args.model)
+    with _warnings_as_lines():
+        _adapt_model(clf, args.model, args.data, args.format)
+    meta = dict(getattr(clf, "metadata", {}) or {})
+    meta["adapted_from"] = str(args.data)
+    clf.save(args.output, metadata=meta)
+    print(f"adapted model -> {args.output}")
     return 0
 
 
@@ -311,10 +365,14 @@ def _predict(args: argparse.Namespace) -> int:
     import pandas as pd
     from handsyn.emg.quality import check_channels
     from handsyn.emg.recognizer import EmgGestureClassifier
+    if args.align is not None and args.adapt is not None:
+        raise InputError("give --align or --adapt, not both (--adapt aligns the channels too)")
     clf = EmgGestureClassifier.load(args.model)
     frames = []
     hits = total = 0
     with _warnings_as_lines():
+        if args.adapt is not None:
+            _adapt_model(clf, args.model, args.adapt, args.format)
         if args.align is not None:
             shift = clf.align_channels([r for _, r in _load_folder(args.align, args.format)])
             print(f"channels aligned from {args.align}: the armband reads rotated by {shift} electrode(s)")
