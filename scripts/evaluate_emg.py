@@ -56,10 +56,13 @@ from handsyn.viz import pyplot, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTICIPANTS_3DC = ("Participant1", "Participant2")
-#: name -> constructor arguments of the configurations compared everywhere
+#: the labelling and session centring of the defaults before 2026-12-25 c (cue labels as they are, no re-centring)
+_BEFORE = dict(label_delay_ms=0.0, skip_transitions=False, recenter=False)
+#: name -> constructor arguments of the configurations compared everywhere (the new default's unlabelled session
+#: adaptation is measured by benchmarks/bench_emg_sessions.py)
 CONFIGS = {
-    "floor (td4 + LDA, 200 ms)": dict(feature_set="td4", model="lda", window_ms=200.0),
-    "old default (td4log+ar + LDA, 200 ms)": dict(feature_set="td4log+ar", model="lda", window_ms=200.0),
+    "floor (td4 + LDA, 200 ms)": dict(feature_set="td4", model="lda", window_ms=200.0, **_BEFORE),
+    "old default (td4log+ar + LDA, 200 ms)": dict(feature_set="td4log+ar", model="lda", window_ms=200.0, **_BEFORE),
     "new default (tdpsd+cov + auto LDA, 250 ms)": dict(),
 }
 OLD, NEW = "old default (td4log+ar + LDA, 200 ms)", "new default (tdpsd+cov + auto LDA, 250 ms)"
