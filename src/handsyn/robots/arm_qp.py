@@ -12,8 +12,13 @@ the error closed per substep; ``W`` = I for a full palm frame, ``I - y y^T`` whe
 is given (a skeleton has no palm). The posture term has a weight ``lam`` far below the tasks' (1e-3): it only picks
 among the velocities the tasks leave free (the null space, in effect), toward the arm's reference posture. With
 ``nu * h <= 1`` the bounds keep every joint inside its limits and under its velocity limit, so an unreachable
-target gets the best effort within the limits, never a jump. The problem is a box QP solved with DAQP (as
-:mod:`handsyn.robots.qp_ik`'s fallback is).
+target gets the best effort within the limits, never a jump.
+
+The problem is a box QP. With the default ``solver="active-set"`` and numba, the whole control step (all substeps:
+the palm chain's kinematics and Jacobians, the QP by a warm-started primal active-set method, the integration) is
+one compiled call, :func:`handsyn.robots.arm_qp_numba.arm_pose_step_kernel`. Its reference, ``solver="daqp"`` (also
+what ``jit=False`` / ``HANDSYN_NO_JIT`` run), is the same step with MuJoCo's ``mj_jac`` and DAQP; both find the
+QP's exact minimiser (the tests compare them to 1e-9 rad/s on the shipped arms).
 """
 from __future__ import annotations
 
@@ -26,10 +31,33 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from handsyn.errors import InputError  # noqa: E402
+from handsyn.jit import jit_enabled  # noqa: E402
 from handsyn.robots.arm_hand import ArmHandModel  # noqa: E402
+from handsyn.robots.arm_qp_numba import (MODE_AXIS, MODE_FRAME, MODE_POSITION, STEP_OK,  # noqa: E402
+                                         arm_pose_step_kernel, pack_pose_task)
+from handsyn.robots.kinematic_tree import KinematicTree, tree_support  # noqa: E402
 from handsyn.robots.qp_ik import xi_bounds  # noqa: E402
 
-__all__ = ["ArmPoseIK", "ArmIKStep", "rotation_error"]
+__all__ = ["ArmPoseIK", "ArmIKStep", "rotation_error", "ARM_QP_SOLVERS"]
+
+ARM_QP_SOLVERS = ("active-set", "daqp")
+_QP_MAX_ITER = 100   # active-set iterations per substep (a tracking arm takes 1-3; n + 2 changes of set at most
+                     # are typical from a cold start)
+# the scalar settings live in the compiled step's task (reals), so that setting one updates it there too
+_SLOTS = {"closing": 0, "wo": 1, "lam": 2, "kp": 3, "max_speed": 4, "max_rotation": 5, "nu": 6}
+
+
+class _Packed:
+    """A float setting stored in ``ArmPoseIK._reals`` (the compiled step reads it from there)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = _SLOTS[name]
+
+    def __get__(self, obj: "ArmPoseIK", owner: type | None = None) -> float:
+        return float(obj._reals[self.slot])
+
+    def __set__(self, obj: "ArmPoseIK", value: float) -> None:
+        obj._reals[self.slot] = float(value)
 
 
 def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -88,32 +116,94 @@ class ArmPoseIK:
         Caps on the asked-for palm speed (m/s) and rotation rate (rad/s).
     nu : float
         The ``nu`` of Eq. 20, 1/s.
+    solver : {"active-set", "daqp"}
+        The compiled step (default; its QP by a warm-started primal active-set method), or the reference: MuJoCo's
+        Jacobians and DAQP. Both give the same joint velocities (to ~1e-10 rad/s).
+    jit : bool, optional
+        ``solver="active-set"``: the compiled step (default: :func:`handsyn.jit.jit_enabled`; also off when the palm's
+        chain holds joints other than hinges and slides); False runs the reference.
+
+    Attributes
+    ----------
+    compiled : bool
+        Whether :meth:`step` runs the compiled kernel.
     """
+
+    closing = _Packed()
+    wo = _Packed()
+    lam = _Packed()
+    kp = _Packed()
+    max_speed = _Packed()
+    max_rotation = _Packed()
+    nu = _Packed()
 
     def __init__(self, model: ArmHandModel, substeps: int = 3, closing: float = 0.6, orientation_weight: float = 0.15,
                  posture_weight: float = 1e-3, posture_gain: float = 1.0, max_speed: float = 3.0,
-                 max_rotation: float = 4.0, nu: float = 2.0) -> None:
-        if not (isinstance(substeps, int) and 1 <= substeps <= 50):
-            raise InputError(f"substeps must be a whole number in 1-50, got {substeps!r}")
+                 max_rotation: float = 4.0, nu: float = 2.0, solver: str = "active-set",
+                 jit: bool | None = None) -> None:
         if not 0 < closing <= 1:
             raise InputError(f"closing must be in (0, 1], got {closing}")
+        if solver not in ARM_QP_SOLVERS:
+            raise InputError(f"unknown arm QP solver {solver!r}; expected one of {', '.join(ARM_QP_SOLVERS)}")
         self.m = model
         spec = model.spec
         self.arm = spec.arm_slice
         self.n = spec.n_arm
         self.lower, self.upper = spec.robot.lower[self.arm], spec.robot.upper[self.arm]
         self.vmax = spec.robot.velocity[self.arm]
-        self.posture = spec.arm.reference.copy()
-        self.substeps, self.closing = substeps, float(closing)
-        self.wo, self.lam, self.kp = float(orientation_weight), float(posture_weight), float(posture_gain)
-        self.max_speed, self.max_rotation, self.nu = float(max_speed), float(max_rotation), float(nu)
         mm = model.model
         self._body = int(mm.site_bodyid[model.site])
+        site_R = np.empty(9)
+        mujoco.mju_quat2Mat(site_R, mm.site_quat[model.site])
+        site_R = site_R.reshape(3, 3)
+        palm_rot = site_R @ model.palm_in_site     # the palm frame and point in the site's body frame
+        palm_pt = mm.site_pos[model.site] + site_R @ model.palm_offset
+        arm_idx = np.arange(spec.robot.n_joints)[self.arm]
+        self._ints, self._reals = pack_pose_task(
+            spec.robot.n_joints, arm_idx, 1, _QP_MAX_ITER, closing, orientation_weight, posture_weight, posture_gain,
+            max_speed, max_rotation, nu, palm_rot, spec.arm.reference, self.lower, self.upper, self.vmax)
+        self.substeps = substeps
+        self.solver_name = solver
         self._jacp = np.zeros((3, mm.nv))
         self._jacr = np.zeros((3, mm.nv))
         self._T = np.ascontiguousarray(model.kin.transmission[:, self.arm])
         self._none = np.zeros((0, self.n))
         self._sense = np.zeros(self.n, dtype=np.int32)
+        self._kernel = None
+        if solver == "active-set" and jit_enabled(jit) and tree_support(mm, [self._body]) is None:
+            tree = KinematicTree.from_model(mm, model.kin.transmission, model.kin.qpos0, [self._body],
+                                            palm_pt[None, :])
+            self._tree = tree.packed()
+            self._active = np.zeros(self.n, dtype=np.int64)
+            self._goal = np.zeros((3, 3))
+            self._out = np.empty(2 * self.n + 5)
+            self._kernel = arm_pose_step_kernel
+        self.compiled = self._kernel is not None
+        """Whether :meth:`step` runs the compiled kernel."""
+        self.qp_iterations = 0
+        """QP iterations (active-set changes + 1, summed over the substeps) of the last compiled step."""
+
+    @property
+    def substeps(self) -> int:
+        return int(self._ints[2])
+
+    @substeps.setter
+    def substeps(self, value: int) -> None:
+        if not (isinstance(value, (int, np.integer)) and 1 <= value <= 50):
+            raise InputError(f"substeps must be a whole number in 1-50, got {value!r}")
+        self._ints[2] = int(value)
+
+    @property
+    def posture(self) -> np.ndarray:
+        """The posture term's reference (n_arm,) rad (a view: writing into it changes the term)."""
+        return self._reals[16:16 + self.n]
+
+    @posture.setter
+    def posture(self, value: np.ndarray) -> None:
+        v = np.asarray(value, dtype=float)
+        if v.shape != (self.n,) or not np.all(np.isfinite(v)):
+            raise InputError(f"the arm's reference posture must be {self.n} finite numbers (rad), got {v}")
+        self._reals[16:16 + self.n] = v
 
     def _pose_jac(self, cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         kin = self.m.kin
@@ -131,8 +221,6 @@ class ArmPoseIK:
         ``frame`` (3, 3): the palm frame's target (columns x, y, z); or ``axis`` (3,): only the palm's y axis (wrist
         -> middle knuckle) target; neither: position only. ``dt`` s with ``nu * dt / substeps <= 1``.
         """
-        import daqp  # optional compiled solver (the sim extra)
-
         cmd = np.array(command, dtype=float)
         tg = np.asarray(target, dtype=float)
         if tg.shape != (3,) or not np.all(np.isfinite(tg)):
@@ -140,6 +228,46 @@ class ArmPoseIK:
         h = float(dt) / self.substeps
         if not (h > 0 and self.nu * h <= 1.0):
             raise InputError(f"control step dt must be in (0, {self.substeps / self.nu:g}] s, got {dt}")
+        if self._kernel is not None and cmd.shape == self.m.spec.robot.lower.shape:
+            st = self._compiled_step(cmd, tg, float(dt), frame, axis)
+            if st is not None:
+                return st
+        return self._reference_step(cmd, tg, float(dt), frame, axis)
+
+    def _compiled_step(self, cmd: np.ndarray, tg: np.ndarray, dt: float, frame: np.ndarray | None,
+                       axis: np.ndarray | None) -> ArmIKStep | None:
+        """The step in one compiled call; None hands it to the reference (an odd shape, a non-finite value, a QP
+        the active-set method did not solve)."""
+        goal = self._goal
+        if frame is not None:
+            g = np.asarray(frame, dtype=float)
+            if g.shape != (3, 3):
+                return None
+            goal[:] = g
+            mode = MODE_FRAME
+        elif axis is not None:
+            g = np.asarray(axis, dtype=float)
+            if g.shape != (3,):
+                return None
+            goal[0] = g
+            mode = MODE_AXIS
+        else:
+            mode = MODE_POSITION
+        out = self._out
+        if self._kernel(self._tree[0], self._tree[1], self._ints, self._reals, cmd, tg, mode, goal, dt,
+                        self._active, out) != STEP_OK:
+            return None
+        n = self.n
+        self.qp_iterations = int(out[2 * n + 4])
+        return ArmIKStep(out[:n].copy(), out[n:2 * n].copy(), float(out[2 * n]), float(out[2 * n + 1]),
+                         bool(out[2 * n + 2]), bool(out[2 * n + 3]))
+
+    def _reference_step(self, cmd: np.ndarray, tg: np.ndarray, dt: float, frame: np.ndarray | None,
+                        axis: np.ndarray | None) -> ArmIKStep:
+        """MuJoCo's Jacobians and DAQP: the reference of the compiled step."""
+        import daqp  # optional compiled solver (the sim extra)
+
+        h = dt / self.substeps
         q0 = cmd[self.arm].copy()
         at_pos = at_vel = False
         a = self.closing
