@@ -176,6 +176,7 @@ class ArmPoseIK:
             self._tree = tree.packed()
             self._active = np.zeros(self.n, dtype=np.int64)
             self._goal = np.zeros((3, 3))
+            self._cmd_shape = (spec.robot.n_joints,)
             self._out = np.empty(2 * self.n + 5)
             self._kernel = arm_pose_step_kernel
         self.compiled = self._kernel is not None
@@ -221,6 +222,10 @@ class ArmPoseIK:
         ``frame`` (3, 3): the palm frame's target (columns x, y, z); or ``axis`` (3,): only the palm's y axis (wrist
         -> middle knuckle) target; neither: position only. ``dt`` s with ``nu * dt / substeps <= 1``.
         """
+        if self._kernel is not None:
+            st = self._compiled_step(command, target, dt, frame, axis)
+            if st is not None:
+                return st
         cmd = np.array(command, dtype=float)
         tg = np.asarray(target, dtype=float)
         if tg.shape != (3,) or not np.all(np.isfinite(tg)):
@@ -228,39 +233,37 @@ class ArmPoseIK:
         h = float(dt) / self.substeps
         if not (h > 0 and self.nu * h <= 1.0):
             raise InputError(f"control step dt must be in (0, {self.substeps / self.nu:g}] s, got {dt}")
-        if self._kernel is not None and cmd.shape == self.m.spec.robot.lower.shape:
-            st = self._compiled_step(cmd, tg, float(dt), frame, axis)
-            if st is not None:
-                return st
         return self._reference_step(cmd, tg, float(dt), frame, axis)
 
-    def _compiled_step(self, cmd: np.ndarray, tg: np.ndarray, dt: float, frame: np.ndarray | None,
+    def _compiled_step(self, command: np.ndarray, target: np.ndarray, dt: float, frame: np.ndarray | None,
                        axis: np.ndarray | None) -> ArmIKStep | None:
-        """The step in one compiled call; None hands it to the reference (an odd shape, a non-finite value, a QP
-        the active-set method did not solve)."""
-        goal = self._goal
+        """The step in one compiled call; None hands it to the reference, which raises on bad input (an odd shape,
+        a non-finite value, ``dt`` out of range) or solves a QP the active-set method did not."""
+        cmd = np.ascontiguousarray(command, dtype=float)
+        tg = np.ascontiguousarray(target, dtype=float)
+        if cmd.shape != self._cmd_shape or tg.shape != (3,):
+            return None
         if frame is not None:
-            g = np.asarray(frame, dtype=float)
-            if g.shape != (3, 3):
+            goal = np.ascontiguousarray(frame, dtype=float)
+            if goal.shape != (3, 3):
                 return None
-            goal[:] = g
             mode = MODE_FRAME
         elif axis is not None:
-            g = np.asarray(axis, dtype=float)
-            if g.shape != (3,):
+            goal = np.ascontiguousarray(axis, dtype=float)
+            if goal.shape != (3,):
                 return None
-            goal[0] = g
+            goal = goal.reshape(1, 3)
             mode = MODE_AXIS
         else:
-            mode = MODE_POSITION
+            goal, mode = self._goal, MODE_POSITION
         out = self._out
-        if self._kernel(self._tree[0], self._tree[1], self._ints, self._reals, cmd, tg, mode, goal, dt,
+        if self._kernel(self._tree[0], self._tree[1], self._ints, self._reals, cmd, tg, mode, goal, float(dt),
                         self._active, out) != STEP_OK:
             return None
         n = self.n
         self.qp_iterations = int(out[2 * n + 4])
-        return ArmIKStep(out[:n].copy(), out[n:2 * n].copy(), float(out[2 * n]), float(out[2 * n + 1]),
-                         bool(out[2 * n + 2]), bool(out[2 * n + 3]))
+        e, o, ap, av = out[2 * n:2 * n + 4].tolist()
+        return ArmIKStep(out[:n].copy(), out[n:2 * n].copy(), e, o, ap > 0, av > 0)
 
     def _reference_step(self, cmd: np.ndarray, tg: np.ndarray, dt: float, frame: np.ndarray | None,
                         axis: np.ndarray | None) -> ArmIKStep:

@@ -69,10 +69,16 @@ def box_qp_kernel(H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, 
     convergence in ``max_iter`` iterations).
     """
     n = f.size
-    free = np.empty(n, dtype=np.int64)
-    L = np.empty((n, n))
-    b = np.empty(n)
-    y = np.empty(n)
+    return _box_qp(H, f, lo, hi, active, x, max_iter, np.empty(n, dtype=np.int64), np.empty((n, n)), np.empty(n),
+                   np.empty(n))
+
+
+@njit
+def _box_qp(H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, active: np.ndarray, x: np.ndarray,
+            max_iter: int, free: np.ndarray, L: np.ndarray, b: np.ndarray,
+            y: np.ndarray) -> tuple[int, int]:   # pragma: no cover (compiled)
+    """:func:`box_qp_kernel` with its workspace given: free (n,) int64, L (n, n), b, y (n,)."""
+    n = f.size
     scale = 1.0
     for i in range(n):
         scale = max(scale, abs(f[i]))
@@ -144,13 +150,16 @@ def box_qp_kernel(H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, 
 def rotation_error_kernel(Rt: np.ndarray, R: np.ndarray, out: np.ndarray) -> None:   # pragma: no cover (compiled)
     """:func:`handsyn.robots.arm_qp.rotation_error` into ``out`` (3,): MuJoCo's ``mju_mat2Quat`` of
     ``Rt R^T`` then ``mju_quat2Vel`` (dt 1), step for step."""
-    m = np.empty(9)
-    for r in range(3):
-        for c in range(3):
-            s = 0.0
-            for k in range(3):
-                s += Rt[r, k] * R[c, k]
-            m[3 * r + c] = s
+    m0, m1, m2, m3, m4, m5, m6, m7, m8 = (Rt[0, 0] * R[0, 0] + Rt[0, 1] * R[0, 1] + Rt[0, 2] * R[0, 2],
+                                          Rt[0, 0] * R[1, 0] + Rt[0, 1] * R[1, 1] + Rt[0, 2] * R[1, 2],
+                                          Rt[0, 0] * R[2, 0] + Rt[0, 1] * R[2, 1] + Rt[0, 2] * R[2, 2],
+                                          Rt[1, 0] * R[0, 0] + Rt[1, 1] * R[0, 1] + Rt[1, 2] * R[0, 2],
+                                          Rt[1, 0] * R[1, 0] + Rt[1, 1] * R[1, 1] + Rt[1, 2] * R[1, 2],
+                                          Rt[1, 0] * R[2, 0] + Rt[1, 1] * R[2, 1] + Rt[1, 2] * R[2, 2],
+                                          Rt[2, 0] * R[0, 0] + Rt[2, 1] * R[0, 1] + Rt[2, 2] * R[0, 2],
+                                          Rt[2, 0] * R[1, 0] + Rt[2, 1] * R[1, 1] + Rt[2, 2] * R[1, 2],
+                                          Rt[2, 0] * R[2, 0] + Rt[2, 1] * R[2, 1] + Rt[2, 2] * R[2, 2])
+    m = (m0, m1, m2, m3, m4, m5, m6, m7, m8)
     if m[0] + m[4] + m[8] > 0.0:
         w = 0.5 * np.sqrt(1.0 + m[0] + m[4] + m[8])
         x, y, z = 0.25 * (m[7] - m[5]) / w, 0.25 * (m[2] - m[6]) / w, 0.25 * (m[3] - m[1]) / w
@@ -200,13 +209,12 @@ def pack_pose_task(n_cmd: int, arm_idx: np.ndarray, substeps: int, max_iter: int
 
 @njit
 def _palm(tree_i: np.ndarray, tree_f: np.ndarray, col: np.ndarray, rb: np.ndarray, cmd: np.ndarray, p: np.ndarray,
-          R: np.ndarray, Jp: np.ndarray, Jr: np.ndarray, jac: bool) -> None:   # pragma: no cover (compiled)
-    """Palm point p (3,), palm frame R (3, 3) and (``jac``) the Jacobians Jp, Jr (3, n) at the command ``cmd``."""
+          R: np.ndarray, Jp: np.ndarray, Jr: np.ndarray, jac: bool, xpos: np.ndarray, xquat: np.ndarray,
+          xmat: np.ndarray, xanchor: np.ndarray, xaxis: np.ndarray) -> None:   # pragma: no cover (compiled)
+    """Palm point p (3,), palm frame R (3, 3) and (``jac``) the Jacobians Jp, Jr (3, n) at the command ``cmd``
+    (xpos ... xaxis: :func:`tree_fk`'s buffers)."""
     (parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, pt_body, pt_offset, pt_ptr,
      pt_jnt) = _unpack_tree(tree_i, tree_f)
-    nb, nj = parent.size, jnt_type.size
-    xpos, xquat, xmat = np.empty((nb, 3)), np.empty((nb, 4)), np.empty((nb, 3, 3))
-    xanchor, xaxis = np.empty((nj, 3)), np.empty((nj, 3))
     tree_fk(parent, body_pose, jnt_start, jnt_type, jnt_geom, tr_ptr, tr_cmd, tr_coef, cmd, xpos, xquat, xmat,
             xanchor, xaxis)
     bd = pt_body[0]
@@ -248,11 +256,11 @@ def arm_pose_step_kernel(tree_i: np.ndarray, tree_f: np.ndarray, task_i: np.ndar
     """One control step of :meth:`handsyn.robots.arm_qp.ArmPoseIK.step` (see the module docstring).
 
     ``command`` (n_cmd,) rad (not changed), ``target`` (3,) m, ``mode`` MODE_POSITION / MODE_FRAME (``goal`` (3, 3)
-    the palm frame's target) / MODE_AXIS (``goal[0]`` the finger axis' target), ``active`` (n,) the QP's warm
-    start (updated). ``out`` (2 n + 5,) receives posture (n), mean velocity (n), position error m, orientation
-    error deg (NaN in MODE_POSITION), at position limit, at velocity limit (1.0 / 0.0), QP iterations. Returns
-    STEP_OK, or STEP_FAILED (a non-finite input or a QP that did not solve: nothing written, the caller takes the
-    reference path).
+    the palm frame's target) / MODE_AXIS (``goal[0]`` (3,) the finger axis' target), ``active`` (n,) the QP's
+    warm start (updated). ``out`` (2 n + 5,) receives posture (n), mean velocity (n), position error m,
+    orientation error deg (NaN in MODE_POSITION), at position limit, at velocity limit (1.0 / 0.0), QP
+    iterations. Returns STEP_OK, or STEP_FAILED (a non-finite input, ``dt`` outside (0, substeps / nu], or a QP
+    that did not solve: nothing written, the caller takes the reference path).
     """
     nc, n, subs, max_iter = task_i[0], task_i[1], task_i[2], task_i[3]
     arm_idx = task_i[4:4 + n]
@@ -262,31 +270,52 @@ def arm_pose_step_kernel(tree_i: np.ndarray, tree_f: np.ndarray, task_i: np.ndar
     rb = task_f[7:16]
     posture, lower = task_f[16:16 + n], task_f[16 + n:16 + 2 * n]
     upper, vmax = task_f[16 + 2 * n:16 + 3 * n], task_f[16 + 3 * n:16 + 4 * n]
+    if not (dt > 0.0 and nu * dt / subs <= 1.0):
+        return STEP_FAILED
     for k in range(nc):
         if not np.isfinite(command[k]):
             return STEP_FAILED
     for r in range(3):
         if not np.isfinite(target[r]):
             return STEP_FAILED
-        for c in range(3):
-            if mode != MODE_POSITION and not np.isfinite(goal[r, c]):
-                return STEP_FAILED
-    cmd = command.copy()
-    q0 = np.empty(n)
+    if mode != MODE_POSITION:
+        for r in range(goal.shape[0]):
+            for c in range(3):
+                if not np.isfinite(goal[r, c]):
+                    return STEP_FAILED
+    nb, nj = tree_i[0], tree_i[1]
+    # the workspace: one allocation of each kind per call
+    fw = np.empty(nc + 16 * n + 2 * n * n + 30 + 16 * nb + 6 * nj)
+    a0 = 0
+    cmd = fw[a0:a0 + nc]
+    a0 += nc
+    q0, f, lo, hi = fw[a0:a0 + n], fw[a0 + n:a0 + 2 * n], fw[a0 + 2 * n:a0 + 3 * n], fw[a0 + 3 * n:a0 + 4 * n]
+    v, bq, yq = fw[a0 + 4 * n:a0 + 5 * n], fw[a0 + 5 * n:a0 + 6 * n], fw[a0 + 6 * n:a0 + 7 * n]
+    a0 += 7 * n
+    Jp = fw[a0:a0 + 3 * n].reshape((3, n))
+    Jr = fw[a0 + 3 * n:a0 + 6 * n].reshape((3, n))
+    JrW = fw[a0 + 6 * n:a0 + 9 * n].reshape((3, n))
+    a0 += 9 * n
+    H, Lq = fw[a0:a0 + n * n].reshape((n, n)), fw[a0 + n * n:a0 + 2 * n * n].reshape((n, n))
+    a0 += 2 * n * n
+    p, vp, w, Ww = fw[a0:a0 + 3], fw[a0 + 3:a0 + 6], fw[a0 + 6:a0 + 9], fw[a0 + 9:a0 + 12]
+    R, W = fw[a0 + 12:a0 + 21].reshape((3, 3)), fw[a0 + 21:a0 + 30].reshape((3, 3))
+    a0 += 30
+    xpos, xquat = fw[a0:a0 + 3 * nb].reshape((nb, 3)), fw[a0 + 3 * nb:a0 + 7 * nb].reshape((nb, 4))
+    xmat = fw[a0 + 7 * nb:a0 + 16 * nb].reshape((nb, 3, 3))
+    a0 += 16 * nb
+    xanchor, xaxis = fw[a0:a0 + 3 * nj].reshape((nj, 3)), fw[a0 + 3 * nj:a0 + 6 * nj].reshape((nj, 3))
+    free = np.empty(n, dtype=np.int64)
+    for k in range(nc):
+        cmd[k] = command[k]
     for c in range(n):
         q0[c] = cmd[arm_idx[c]]
     h = dt / subs
-    p, R = np.empty(3), np.empty((3, 3))
-    Jp, Jr = np.empty((3, n)), np.empty((3, n))
-    H, f = np.empty((n, n)), np.empty(n)
-    lo, hi, v = np.empty(n), np.empty(n), np.empty(n)
-    vp, w, Ww, JrW = np.empty(3), np.empty(3), np.empty(3), np.empty((3, n))
-    W = np.empty((3, 3))
     iters = 0
     at_vel = False
     wo2 = wo * wo
     for _ in range(subs):
-        _palm(tree_i, tree_f, col, rb, cmd, p, R, Jp, Jr, True)
+        _palm(tree_i, tree_f, col, rb, cmd, p, R, Jp, Jr, True, xpos, xquat, xmat, xanchor, xaxis)
         sp = 0.0
         for r in range(3):
             vp[r] = closing * (target[r] - p[r]) / h
@@ -363,7 +392,7 @@ def arm_pose_step_kernel(tree_i: np.ndarray, tree_f: np.ndarray, task_i: np.ndar
             hi_a = min(vmax[a], nu * (upper[a] - q))
             lo[a] = lo_a
             hi[a] = max(hi_a, lo_a)
-        it, st = box_qp_kernel(H, f, lo, hi, active, v, max_iter)
+        it, st = _box_qp(H, f, lo, hi, active, v, max_iter, free, Lq, bq, yq)
         iters += it
         if st != QP_OK:
             active[:] = 0
@@ -374,7 +403,7 @@ def arm_pose_step_kernel(tree_i: np.ndarray, tree_f: np.ndarray, task_i: np.ndar
                 at_vel = True
             k = arm_idx[a]
             cmd[k] = min(max(cmd[k] + va * h, lower[a]), upper[a])
-    _palm(tree_i, tree_f, col, rb, cmd, p, R, Jp, Jr, False)
+    _palm(tree_i, tree_f, col, rb, cmd, p, R, Jp, Jr, False, xpos, xquat, xmat, xanchor, xaxis)
     e = 0.0
     for r in range(3):
         e += (target[r] - p[r]) ** 2
