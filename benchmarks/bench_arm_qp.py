@@ -4,13 +4,16 @@ Part 1, one control step (3 substeps: palm position + orientation task + posture
 one arm (``iiwa_mitra``) and two arms (``dual_iiwa_mitra``: both arms' steps make one control step), ``µs``:
 
 * ``daqp (reference)``: MuJoCo ``mj_kinematics`` + ``mj_jac`` and DAQP per substep (main's solver before);
+* ``mj_jac + numba QP``: MuJoCo's kinematics and Jacobians per substep, the compiled active-set QP
+  (``ArmPoseIK(..., jacobians="mujoco")``: what compiling the Jacobian adds);
 * ``active-set (numba)``: the default, the whole step one compiled call (robots/arm_qp_numba.py).
 
 They run interleaved, step by step (the order alternating), on a tracking sequence (the palm targets the loop makes
 from the 12 arm-moving MSRAction3D actions of subject 1, one after the other, each arm its own side, at 15
 frames/s) and on random steps (random postures in the limits, a quarter of the targets 1.5-3 reaches away, the rest
-within reach; palm-frame / finger-axis / position-only goals). Both get the same command
-each step (the reference's trajectory); ``max |diff|`` is the largest joint-velocity difference, rad/s.
+within reach; palm-frame / finger-axis / position-only goals). All get the same command
+each step (the reference's trajectory); ``max |diff|`` is the largest joint-velocity difference from the
+reference, rad/s.
 
 Part 2, the whole arm loop (``handsyn run --robot ROBOT --source SRC --json``), frames/s and the loop's control
 ms per frame (the person's arm -> targets -> QP -> hand mapping -> safety filter), with the arm QP on DAQP
@@ -43,8 +46,10 @@ MSR = MSR_DIR / "a01_s01_e01_skeleton3D.txt"
 TRACK = [MSR_DIR / f"a{a:02d}_s01_e01_skeleton3D.txt" for a in (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12)]
 VIDEO = SHARED / "hand_media" / "samples_gesture_test_video.mp4"
 UTK = SHARED / "kinect_skeletons" / "UTKinect" / "joints" / "joints_s01_e01.txt"
-SOLVERS = ("daqp", "active-set")
-LABEL = {"daqp": "daqp (reference)", "active-set": "active-set (numba)"}
+SOLVERS = ("daqp", "active-set")          # the loop's before / after
+STEPS = ("daqp", "mj_jac + numba QP", "active-set")
+LABEL = {"daqp": "daqp (reference)", "mj_jac + numba QP": "mj_jac + numba QP", "active-set": "active-set (numba)"}
+KW = {"daqp": {"solver": "daqp"}, "mj_jac + numba QP": {"jacobians": "mujoco"}, "active-set": {}}
 
 
 def tracking_targets(model, side: str) -> list[tuple[np.ndarray, dict]]:
@@ -92,44 +97,47 @@ def control_steps(robot: str, n_random: int) -> dict:
 
     spec = load_arm_hand(robot)
     models = side_models(spec)
-    iks = {s: [ArmPoseIK(m, solver=s) for m in models] for s in SOLVERS}
+    iks = {s: [ArmPoseIK(m, **KW[s]) for m in models] for s in STEPS}
     assert all(ik.compiled for ik in iks["active-set"]), "numba is off (HANDSYN_NO_JIT?): nothing to compare"
     t0 = time.perf_counter()
     for m, ik in zip(models, iks["active-set"]):       # compile or load the kernel
         ik.step(spec.robot.safe.copy(), m.shoulder + np.array([0.3, 0.0, 0.0]), 1 / 30)
     first_s = time.perf_counter() - t0
+    for m, ik in zip(models, iks["mj_jac + numba QP"]):
+        ik.step(spec.robot.safe.copy(), m.shoulder + np.array([0.3, 0.0, 0.0]), 1 / 30)
     sides = ["right"] if len(models) == 1 else ["left", "right"]
     seqs = [tracking_targets(m, s) for m, s in zip(models, sides)]
-    track = {s: [] for s in SOLVERS}
+    track: dict[str, list[float]] = {s: [] for s in STEPS}
     diff, iters = 0.0, []
     at_vel = {"tracking": 0, "random": 0}
     cmd = spec.robot.safe.copy()
     for k in range(min(len(s) for s in seqs)):
-        order = SOLVERS if k % 2 else SOLVERS[::-1]
+        order = STEPS[k % 3:] + STEPS[:k % 3]
         res = {}
         for s in order:
             t1 = time.perf_counter()
             res[s] = [ik.step(cmd, seq[k][0], 1 / 15, **seq[k][1]) for ik, seq in zip(iks[s], seqs)]
             track[s].append((time.perf_counter() - t1) * 1e6)
-        for m, a, b, ik in zip(models, res["active-set"], res["daqp"], iks["active-set"]):
-            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()))
+        for m, a, b, c, ik in zip(models, res["active-set"], res["daqp"], res["mj_jac + numba QP"],
+                                  iks["active-set"]):
+            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()), float(np.abs(c.velocity - b.velocity).max()))
             at_vel["tracking"] += b.at_velocity_limit
             iters.append(ik.qp_iterations)
             cmd[m.spec.arm_slice] = b.posture
-    rand = {s: [] for s in SOLVERS}
+    rand: dict[str, list[float]] = {s: [] for s in STEPS}
     cases = [random_targets(m, n_random, seed=i) for i, m in enumerate(models)]
     for k in range(n_random):
         cmd = spec.robot.neutral.copy()
         for m, c in zip(models, cases):
             cmd[m.spec.arm_slice] = c[k][0]
-        order = SOLVERS if k % 2 else SOLVERS[::-1]
+        order = STEPS[k % 3:] + STEPS[:k % 3]
         res = {}
         for s in order:
             t1 = time.perf_counter()
             res[s] = [ik.step(cmd, c[k][1], 1 / 30, **c[k][2]) for ik, c in zip(iks[s], cases)]
             rand[s].append((time.perf_counter() - t1) * 1e6)
-        for a, b in zip(res["active-set"], res["daqp"]):
-            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()))
+        for a, b, c in zip(res["active-set"], res["daqp"], res["mj_jac + numba QP"]):
+            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()), float(np.abs(c.velocity - b.velocity).max()))
             at_vel["random"] += b.at_velocity_limit
     return {"robot": robot, "arms": len(models), "tracking_us": track, "random_us": rand, "max_abs_diff": diff,
             "at_velocity_limit": {"tracking": at_vel["tracking"] / max(1, len(track["daqp"]) * len(models)),
@@ -142,7 +150,7 @@ def print_control(r: dict) -> None:
     print(f"\n{r['robot']}: {arms} arm{'s' if arms > 1 else ''} ({7 * arms} joints), one control step (3 substeps), "
           "µs median / p90")
     print(f"{'':<26}{'tracking (real skeleton)':>26}{'random steps':>18}{'per arm, tracking':>20}")
-    for s in SOLVERS:
+    for s in STEPS:
         t, q = r["tracking_us"][s], r["random_us"][s]
         print(f"{LABEL[s]:<26}{np.median(t):>17.1f} / {np.percentile(t, 90):>6.1f}{np.median(q):>9.1f} / "
               f"{np.percentile(q, 90):>6.1f}{np.median(t) / arms:>20.1f}")
@@ -234,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
           f"the end ({os.cpu_count()} CPUs)")
     if args.json:
         slim = [{k: v for k, v in c.items() if not k.endswith("_us")} |
-                {f"{k}_median": {s: float(np.median(v[s])) for s in SOLVERS} for k, v in c.items()
+                {f"{k}_median": {s: float(np.median(v[s])) for s in STEPS} for k, v in c.items()
                  if k.endswith("_us")} for c in ctl]
         args.json.write_text(json.dumps({"control": slim, "loop": rows}, indent=2))
     return 0

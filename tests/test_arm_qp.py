@@ -129,11 +129,13 @@ def _random_cases(model: ArmHandModel, n: int, seed: int):
 @compiled_only
 def test_compiled_step_equals_daqp_on_the_test_arm(arm6):
     fast, ref = ArmPoseIK(arm6), ArmPoseIK(arm6, solver="daqp")
-    assert fast.compiled and not ref.compiled
+    mj = ArmPoseIK(arm6, jacobians="mujoco")         # MuJoCo's Jacobians, the compiled QP
+    assert fast.compiled and not ref.compiled and not mj.compiled
     vel_bound = 0
     for cmd, tg, kw in _random_cases(arm6, 240, seed=3):
         a, b = fast.step(cmd, tg, 1 / 30, **kw), ref.step(cmd, tg, 1 / 30, **kw)
         _assert_same(a, b, str(kw))
+        _assert_same(mj.step(cmd, tg, 1 / 30, **kw), b, str(kw))
         vel_bound += b.at_velocity_limit
     assert vel_bound > 40       # far targets: the velocity bounds were active
 
@@ -173,6 +175,8 @@ def test_settings_reach_the_compiled_step_and_are_checked(arm6):
         ik.posture = np.zeros(2)
     with pytest.raises(InputError, match="unknown arm QP solver"):
         ArmPoseIK(arm6, solver="osqp")
+    with pytest.raises(InputError, match="jacobians"):
+        ArmPoseIK(arm6, jacobians="numeric")
     with pytest.raises(InputError, match="control step"):
         ik.step(cmd, tg, 1.0)                            # nu * dt / substeps > 1
 

@@ -33,8 +33,8 @@ import numpy as np  # noqa: E402
 from handsyn.errors import InputError  # noqa: E402
 from handsyn.jit import jit_enabled  # noqa: E402
 from handsyn.robots.arm_hand import ArmHandModel  # noqa: E402
-from handsyn.robots.arm_qp_numba import (MODE_AXIS, MODE_FRAME, MODE_POSITION, STEP_OK,  # noqa: E402
-                                         arm_pose_step_kernel, pack_pose_task)
+from handsyn.robots.arm_qp_numba import (MODE_AXIS, MODE_FRAME, MODE_POSITION, QP_OK, STEP_OK,  # noqa: E402
+                                         arm_pose_step_kernel, box_qp_kernel, pack_pose_task)
 from handsyn.robots.kinematic_tree import KinematicTree, tree_support  # noqa: E402
 from handsyn.robots.qp_ik import xi_bounds  # noqa: E402
 
@@ -120,8 +120,11 @@ class ArmPoseIK:
         The compiled step (default; its QP by a warm-started primal active-set method), or the reference: MuJoCo's
         Jacobians and DAQP. Both give the same joint velocities (to ~1e-10 rad/s).
     jit : bool, optional
-        ``solver="active-set"``: the compiled step (default: :func:`handsyn.jit.jit_enabled`; also off when the palm's
-        chain holds joints other than hinges and slides); False runs the reference.
+        ``solver="active-set"``: compiled (default: :func:`handsyn.jit.jit_enabled`); False runs the reference.
+    jacobians : {"compiled", "mujoco"}
+        With the compiled ``solver="active-set"``: the whole step in one call, kinematics and Jacobians on the palm's
+        chain included (default; taken only when that chain holds hinges and slides alone), or MuJoCo's
+        ``mj_kinematics`` + ``mj_jac`` per substep with the compiled QP (one call per substep).
 
     Attributes
     ----------
@@ -140,11 +143,13 @@ class ArmPoseIK:
     def __init__(self, model: ArmHandModel, substeps: int = 3, closing: float = 0.6, orientation_weight: float = 0.15,
                  posture_weight: float = 1e-3, posture_gain: float = 1.0, max_speed: float = 3.0,
                  max_rotation: float = 4.0, nu: float = 2.0, solver: str = "active-set",
-                 jit: bool | None = None) -> None:
+                 jit: bool | None = None, jacobians: str = "compiled") -> None:
         if not 0 < closing <= 1:
             raise InputError(f"closing must be in (0, 1], got {closing}")
         if solver not in ARM_QP_SOLVERS:
             raise InputError(f"unknown arm QP solver {solver!r}; expected one of {', '.join(ARM_QP_SOLVERS)}")
+        if jacobians not in ("compiled", "mujoco"):
+            raise InputError(f"jacobians must be 'compiled' or 'mujoco', got {jacobians!r}")
         self.m = model
         spec = model.spec
         self.arm = spec.arm_slice
@@ -170,17 +175,19 @@ class ArmPoseIK:
         self._none = np.zeros((0, self.n))
         self._sense = np.zeros(self.n, dtype=np.int32)
         self._kernel = None
-        if solver == "active-set" and jit_enabled(jit) and tree_support(mm, [self._body]) is None:
+        self._qp_kernel = box_qp_kernel if solver == "active-set" and jit_enabled(jit) else None
+        self._active = np.zeros(self.n, dtype=np.int64)
+        if self._qp_kernel is not None and jacobians == "compiled" and tree_support(mm, [self._body]) is None:
             tree = KinematicTree.from_model(mm, model.kin.transmission, model.kin.qpos0, [self._body],
                                             palm_pt[None, :])
             self._tree = tree.packed()
-            self._active = np.zeros(self.n, dtype=np.int64)
             self._goal = np.zeros((3, 3))
             self._cmd_shape = (spec.robot.n_joints,)
             self._out = np.empty(2 * self.n + 5)
             self._kernel = arm_pose_step_kernel
         self.compiled = self._kernel is not None
-        """Whether :meth:`step` runs the compiled kernel."""
+        """Whether :meth:`step` runs the whole step compiled (else MuJoCo's Jacobians, and the compiled QP when
+        ``solver="active-set"`` with numba, DAQP otherwise)."""
         self.qp_iterations = 0
         """QP iterations (active-set changes + 1, summed over the substeps) of the last compiled step."""
 
@@ -267,9 +274,10 @@ class ArmPoseIK:
 
     def _reference_step(self, cmd: np.ndarray, tg: np.ndarray, dt: float, frame: np.ndarray | None,
                         axis: np.ndarray | None) -> ArmIKStep:
-        """MuJoCo's Jacobians and DAQP: the reference of the compiled step."""
-        import daqp  # optional compiled solver (the sim extra)
-
+        """MuJoCo's Jacobians and DAQP (the reference of the compiled step), or the compiled QP."""
+        if self._qp_kernel is None:
+            import daqp  # optional compiled solver (the sim extra)
+        v = np.empty(self.n)
         h = dt / self.substeps
         q0 = cmd[self.arm].copy()
         at_pos = at_vel = False
@@ -306,7 +314,11 @@ class ArmPoseIK:
             H[np.diag_indices_from(H)] += self.lam
             f -= self.lam * vpost
             lo, hi = xi_bounds(q, self.lower, self.upper, self.vmax, self.nu)
-            v, _, flag, _ = daqp.solve(H, f, self._none, hi, lo, self._sense)
+            if self._qp_kernel is not None:
+                _, st = self._qp_kernel(H, f, lo, hi, self._active, v, _QP_MAX_ITER)
+                flag = 1 if st == QP_OK else 0
+            else:
+                v, _, flag, _ = daqp.solve(H, f, self._none, hi, lo, self._sense)
             if flag < 1 or not np.all(np.isfinite(v)):
                 v = np.zeros(self.n)   # no step rather than a bad one (the target holds no finite answer)
             v = np.clip(v, lo, hi)
