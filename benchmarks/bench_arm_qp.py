@@ -120,7 +120,8 @@ def control_steps(robot: str, n_random: int) -> dict:
             track[s].append((time.perf_counter() - t1) * 1e6)
         for m, a, b, c, ik in zip(models, res["active-set"], res["daqp"], res["mj_jac + numba QP"],
                                   iks["active-set"]):
-            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()), float(np.abs(c.velocity - b.velocity).max()))
+            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()),
+                       float(np.abs(c.velocity - b.velocity).max()))
             at_vel["tracking"] += b.at_velocity_limit
             iters.append(ik.qp_iterations)
             cmd[m.spec.arm_slice] = b.posture
@@ -137,11 +138,13 @@ def control_steps(robot: str, n_random: int) -> dict:
             res[s] = [ik.step(cmd, c[k][1], 1 / 30, **c[k][2]) for ik, c in zip(iks[s], cases)]
             rand[s].append((time.perf_counter() - t1) * 1e6)
         for a, b, c in zip(res["active-set"], res["daqp"], res["mj_jac + numba QP"]):
-            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()), float(np.abs(c.velocity - b.velocity).max()))
+            diff = max(diff, float(np.abs(a.velocity - b.velocity).max()),
+                       float(np.abs(c.velocity - b.velocity).max()))
             at_vel["random"] += b.at_velocity_limit
     return {"robot": robot, "arms": len(models), "tracking_us": track, "random_us": rand, "max_abs_diff": diff,
             "at_velocity_limit": {"tracking": at_vel["tracking"] / max(1, len(track["daqp"]) * len(models)),
-                              "random": at_vel["random"] / max(1, n_random * len(models))}, "qp_iterations_median": float(np.median(iters)),
+                                  "random": at_vel["random"] / max(1, n_random * len(models))},
+            "qp_iterations_median": float(np.median(iters)),
             "first_call_s": first_s, "n_tracking": len(track["daqp"]), "n_random": n_random}
 
 
@@ -157,8 +160,9 @@ def print_control(r: dict) -> None:
     sp = np.median(r["tracking_us"]["daqp"]) / np.median(r["tracking_us"]["active-set"])
     print(f"  {r['n_tracking']} tracking steps, {r['n_random']} random; speed-up {sp:.1f}x (tracking); max |diff| "
           f"{r['max_abs_diff']:.1e} rad/s; velocity bound active in {100 * r['at_velocity_limit']['tracking']:.0f} % "
-          f"(tracking) / {100 * r['at_velocity_limit']['random']:.0f} % (random) of the arm steps; QP iterations per step (3 substeps) median {r['qp_iterations_median']:.0f}; first call "
-          f"(compile or cache load) {r['first_call_s']:.2f} s")
+          f"(tracking) / {100 * r['at_velocity_limit']['random']:.0f} % (random) of the arm steps; QP iterations per "
+          f"step (3 substeps) median {r['qp_iterations_median']:.0f}; first call (compile or cache load) "
+          f"{r['first_call_s']:.2f} s")
 
 
 def _run_with(solver: str, argv: list[str]) -> int:

@@ -275,8 +275,6 @@ class ArmPoseIK:
     def _reference_step(self, cmd: np.ndarray, tg: np.ndarray, dt: float, frame: np.ndarray | None,
                         axis: np.ndarray | None) -> ArmIKStep:
         """MuJoCo's Jacobians and DAQP (the reference of the compiled step), or the compiled QP."""
-        if self._qp_kernel is None:
-            import daqp  # optional compiled solver (the sim extra)
         v = np.empty(self.n)
         h = dt / self.substeps
         q0 = cmd[self.arm].copy()
@@ -314,10 +312,15 @@ class ArmPoseIK:
             H[np.diag_indices_from(H)] += self.lam
             f -= self.lam * vpost
             lo, hi = xi_bounds(q, self.lower, self.upper, self.vmax, self.nu)
+            flag = 0
             if self._qp_kernel is not None:
                 _, st = self._qp_kernel(H, f, lo, hi, self._active, v, _QP_MAX_ITER)
                 flag = 1 if st == QP_OK else 0
-            else:
+                if not flag:
+                    self._active[:] = 0
+            if not flag:   # DAQP: the reference, or the compiled QP's fallback
+                import daqp  # optional compiled solver (the sim extra)
+
                 v, _, flag, _ = daqp.solve(H, f, self._none, hi, lo, self._sense)
             if flag < 1 or not np.all(np.isfinite(v)):
                 v = np.zeros(self.n)   # no step rather than a bad one (the target holds no finite answer)
