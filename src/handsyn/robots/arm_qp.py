@@ -185,6 +185,10 @@ class ArmPoseIK:
             self._cmd_shape = (spec.robot.n_joints,)
             self._out = np.empty(2 * self.n + 5)
             self._kernel = arm_pose_step_kernel
+            # compiled or loaded from numba's cache here, not on the first tracked frame (a loop's first command)
+            self._kernel(self._tree[0], self._tree[1], self._ints, self._reals, spec.robot.neutral.astype(float),
+                         model.shoulder.astype(float), MODE_POSITION, self._goal, 0.03,
+                         np.zeros(self.n, dtype=np.int64), self._out)
         self.compiled = self._kernel is not None
         """Whether :meth:`step` runs the whole step compiled (else MuJoCo's Jacobians, and the compiled QP when
         ``solver="active-set"`` with numba, DAQP otherwise)."""
