@@ -220,11 +220,3 @@ def test_a_stopped_run_keeps_its_recording_whole(tmp_path):
     assert r["interrupted"] and r["frames"] == 50
     msgs = read_joint_states(tmp_path / "arm.mcap")            # a complete file, one message per frame run
     assert len(msgs) == 50 and r["violations"] == {"position": 0, "velocity": 0}
-
-
-@pytest.mark.parametrize("flag", [["--view"], ["--foxglove"], ["--ros2"]])
-def test_live_outputs_are_refused_with_an_arm_robot_not_ignored(tmp_path, capsys, flag):
-    seq = _standing(10)
-    p = write_skeleton_npz(tmp_path / "s.npz", SkeletonSet([seq], KINECT_V1_JOINTS, ids=np.array(["a"])))
-    assert _run_cli(capsys, "--source", str(p), "--robot", str(ARM6_MITRA), *flag) == 2
-    assert f"{flag[0]} is not available with an arm + hand robot" in one_error_line(capsys)

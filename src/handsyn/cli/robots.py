@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -48,7 +49,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                        description="Accept line-delimited JSON commands (docs/link-protocol.md). Binds 127.0.0.1 "
                                    "unless --host says otherwise; a non-loopback --host needs a token (or "
                                    "--insecure). Stops cleanly on Ctrl-C / SIGTERM.")
-    sv.add_argument("name", help="robot name (handsyn robots list) or a robot YAML file")
+    sv.add_argument("name", help="robot name (handsyn robots list; an arm + hand robot too: every arm and hand "
+                                 "joint) or a robot YAML file")
     sv.add_argument("--host", default="127.0.0.1",
                     help="bind address (default 127.0.0.1; 0.0.0.0 or a LAN address needs --token or --insecure)")
     sv.add_argument("--port", type=int, default=8765, help="TCP port (0: any free port)")
@@ -60,7 +62,8 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                     help="close connections silent for this many seconds (default: only those that never sent a "
                          "valid message, after 5 s)")
     sv.add_argument("--sim", action="store_true", help="apply commands to a MuJoCo simulation of the robot")
-    sv.add_argument("--mjcf", help="the robot's MJCF (else found via $HANDSYN_ROBOT_MODELS)")
+    sv.add_argument("--mjcf", help="the robot's MJCF (an arm + hand robot: the arm's; else found via "
+                                   "$HANDSYN_ROBOT_MODELS)")
     sv.add_argument("--record", type=Path, metavar="OUT.mcap", help="record applied commands (ROS 2 JointState)")
     sv.add_argument("--log", type=Path, metavar="OUT.jsonl", help="without --sim: append commands to this file")
     sv.add_argument("--duration", type=float, help="stop after this many seconds")
@@ -120,9 +123,6 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from handsyn.robots.spec import load_robot
-    import asyncio  # here, not at the top: `robots list` / `show` need no event loop (asyncio is ~0.1 s to import)
-
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port must be 0-65535, got {args.port}")
     if not args.stale_timeout > 0:
@@ -132,11 +132,35 @@ def _serve(args: argparse.Namespace) -> int:
     require_for("handsyn robots serve", *([("--sim", "sim")] if args.sim else []),
                 *([("--record", "mcap")] if args.record else []))
     token = args.token or os.environ.get(TOKEN_ENV)
-    spec = load_robot(args.name)
+    with tempfile.TemporaryDirectory(prefix="handsyn-serve-") as tmp:
+        spec, mjcf = _served_robot(args, Path(tmp))
+        return _serve_robot(args, spec, mjcf, token)
+
+
+def _served_robot(args: argparse.Namespace, tmp: Path) -> tuple[robots.RobotSpec, str | None]:
+    """The robot to serve and its MJCF: a robot hand, or an arm + hand robot's composed robot (every arm and hand
+    joint, one safety filter), its model written to ``tmp`` for ``--sim`` (``--mjcf``: the arm's MJCF, as in
+    ``handsyn run``)."""
+    from handsyn.robots.arm_hand_spec import is_arm_robot, load_arm_hand
+    from handsyn.robots.spec import load_robot
+    if not is_arm_robot(args.name):
+        return load_robot(args.name), args.mjcf
+    arm = load_arm_hand(args.name)
+    check_bind(args.host, args.token or os.environ.get(TOKEN_ENV), args.insecure, arm.name)   # before composing
+    if not args.sim:
+        return arm.robot, None
+    from handsyn.robots.arm_hand import composed_robot, write_composed
+    model = write_composed(arm, tmp, args.mjcf)
+    return composed_robot(arm, model), str(model)
+
+
+def _serve_robot(args: argparse.Namespace, spec: robots.RobotSpec, mjcf: str | None, token: str | None) -> int:
+    import asyncio  # here, not at the top: `robots list` / `show` need no event loop (asyncio is ~0.1 s to import)
+
     check_bind(args.host, token, args.insecure, spec.name)  # fail before a (slow) simulation starts; warns later
     backend: object
     if args.sim:
-        backend = sim.SimBackend(sim.RobotSim(spec, mjcf=args.mjcf))
+        backend = sim.SimBackend(sim.RobotSim(spec, mjcf=mjcf))
     else:
         backend = link.LogBackend(spec, log_path=args.log)
     recorder = link.JointStateRecorder(args.record, topic="/handsyn/joint_command", frame_id=spec.name) \

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import threading
 from typing import Any, Callable
@@ -34,6 +35,15 @@ def arm_report_lines(r: dict[str, Any]) -> list[str]:
         f"commands outside the joint limits {r['violations']['position']}, over a velocity limit "
         f"{r['violations']['velocity']}; safety filter: {r['safety']}",
     ]
+    if r.get("link"):
+        lines.append(f"link {r['link']}: {r['commands_sent']} commands sent (arm and hand joints), "
+                     f"{r['link_errors']} not sent, lost {r['link_losses']} time(s), {r['reconnects']} reconnects, "
+                     f"replies {r.get('link_replies')}")
+    for key, rep in r.get("sinks", {}).items():
+        where = rep.get("url") or (f"node {rep['node']}" if rep.get("node") else "")
+        lines.append(f"{key} {where}: {rep['handled']} of {rep['published']} frames published ({rep['dropped']} "
+                     f"dropped), {rep['errors']} errors"
+                     + "".join(f"; {rep[k]}" for k in ("robot_channels", "tf", "first_error") if k in rep))
     for what in ("record", "render", "snapshot"):
         if r.get(what):
             lines.append(f"wrote {r[what]}")
@@ -44,21 +54,24 @@ def run_arm_robot(args: argparse.Namespace, source: str | int,
                   run_until_signal: Callable[[Any, Callable[[Any], dict[str, Any]]], dict[str, Any]] | None = None
                   ) -> int:
     """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them); ``run_until_signal``
-    runs it so that the first Ctrl-C / SIGTERM ends it cleanly (``handsyn run``'s), else it runs as is."""
+    runs it so that the first Ctrl-C / SIGTERM ends it cleanly (``handsyn run``'s), else it runs as is.
+    ``--view``, ``--foxglove``, ``--ros2`` and ``--link`` work as for a robot hand: the whole robot, arm and hand."""
+    from handsyn.cli.run import EXIT_COMMANDS_LOST, TOKEN_ENV, _live_sinks   # here: handsyn.cli.run imports this module
     from handsyn.runtime.arm_loop import ArmLoopConfig
     from handsyn.runtime.arm_loop import is_skeleton_file
     from handsyn.runtime.arm_loop import run_arm_loop
     require_for("handsyn run", (f"--robot {args.robot}", "qp"))   # the arm's QP solver (DAQP)
-    for flag, given in (("--link", args.link), ("--urdf", args.urdf), ("--view", getattr(args, "view", None)),
-                        ("--foxglove", getattr(args, "foxglove", None)), ("--ros2", getattr(args, "ros2", False))):
-        if given is not None and given is not False:
-            raise InputError(f"{flag} is not available with an arm + hand robot ({args.robot}) yet")
+    if args.urdf is not None:
+        raise InputError(f"--urdf is not available with an arm + hand robot ({args.robot})")
     if is_skeleton_file(source) and args.model:
         raise InputError("--model (the hand landmarker) does not apply to a skeleton recording")
     mapping = f"pls:{args.law}" if args.mapping == "pls" else args.mapping
     cfg = ArmLoopConfig(source=source, robot=args.robot, mapping=mapping, record=args.record, render=args.render,
                         snapshot=args.snapshot, max_frames=args.max_frames, synergies=not args.no_synergies,
-                        arm_mjcf=args.mjcf, model_path=args.model)
+                        arm_mjcf=args.mjcf, model_path=args.model, link=args.link,
+                        token=args.token or os.environ.get(TOKEN_ENV), realtime=args.realtime,
+                        notify=lambda line: print(f"handsyn: {line}", file=sys.stderr))
+    cfg.sinks = _live_sinks(args)
     cfg.stop = threading.Event()
     report = run_until_signal(cfg, run_arm_loop) if run_until_signal is not None else run_arm_loop(cfg)
     if report.get("interrupted"):
@@ -67,4 +80,10 @@ def run_arm_robot(args: argparse.Namespace, source: str | int,
         print(json.dumps(report, indent=2))
     else:
         print("\n".join(arm_report_lines(report)), file=sys.stdout)
+    lost = report.get("link_errors", 0)
+    if lost:
+        print(f"handsyn: {lost} of {lost + report['commands_sent']} commands were not sent: the link went down "
+              f"{report.get('link_losses', 0)} time(s), {report['reconnects']} reconnect(s) "
+              f"(exit {EXIT_COMMANDS_LOST})", file=sys.stderr)
+        return EXIT_COMMANDS_LOST
     return 0

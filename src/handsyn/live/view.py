@@ -54,6 +54,7 @@ _DIGIT_RGB = {"thumb": (230, 80, 60), "index": (240, 170, 40), "middle": (80, 18
 _GAP = 0.04            # m between the two hands' bounding spheres
 _PERSON_RADIUS = 0.11  # m, a hand's bounding sphere about its world-landmark origin
 _PANEL_HZ = 4.0        # the panel's text is rewritten at most this often
+_ARM_SEGMENTS = 8      # the arm loop's person: a shoulder line and three arm segments per arm, two arms
 
 
 def _bone_digit(a: int, b: int) -> str:
@@ -126,6 +127,8 @@ class ViewFrame:
     score: float | None
     ok: bool
     latency_ms: dict[str, float]
+    person_arm: np.ndarray | None = None     # (n, 2, 3) m, robot frame: an arm + hand robot's person (arm loop)
+    palm_targets: np.ndarray | None = None   # (k, 3) m, robot frame
 
     @classmethod
     def of(cls, event: FrameEvent) -> ViewFrame:
@@ -137,7 +140,8 @@ class ViewFrame:
         res = event.result
         return cls(int(event.index), float(event.frame.timestamp_ms), np.array(res.command, dtype=float), world,
                    getattr(hand, "handedness", None), res.gesture, getattr(res, "gesture_score", None),
-                   bool(res.ok), dict(event.latency_ms))
+                   bool(res.ok), dict(event.latency_ms), getattr(event, "person_arm", None),
+                   getattr(event, "palm_targets", None))
 
 
 class ViewScene:
@@ -199,7 +203,11 @@ class ViewScene:
             self._robot_center_palm = (local.min(axis=0) + local.max(axis=0)) / 2
         self._robot_center_world = (lo + hi) / 2
         self._robot_radius = float(np.linalg.norm(hi - lo) / 2)
-        self._person_at = np.array([-(_PERSON_RADIUS + _GAP / 2), 0.0, 0.0])
+        # a robot much larger than a hand (an arm + hand robot): the person's hand is drawn enlarged beside it
+        self._person_scale = max(1.0, self._robot_radius / (3 * _PERSON_RADIUS))
+        self._person_radius = _PERSON_RADIUS * self._person_scale
+        self._floor_z = -(hi[2] - lo[2]) / 2 if palm is None else -self._robot_radius   # the robot's feet
+        self._person_at = np.array([-(self._person_radius + _GAP / 2), 0.0, 0.0])
         self._robot_at = np.array([self._robot_radius * 0.85 + _GAP / 2, 0.0, 0.0])
 
     def _serve(self) -> None:
@@ -236,19 +244,28 @@ class ViewScene:
         cam = getattr(s, "initial_camera", None)
         if cam is not None:      # where every browser's camera starts (and "reset view" goes back to)
             cam.position, cam.look_at = self._camera()
-        s.scene.add_grid("/grid", width=0.8, height=0.5, cell_size=0.05, plane="xy",
-                         position=(0.0, 0.0, -max(self._robot_radius, _PERSON_RADIUS) - 0.02))
-        s.scene.add_label("/person_label", "person", position=tuple(self._person_at + [0.0, 0.0, 0.14]))
+        k = self._person_scale
+        s.scene.add_grid("/grid", width=0.8 * k, height=0.5 * k, cell_size=0.05 * k, plane="xy",
+                         position=(0.0, 0.0, min(self._floor_z, -self._person_radius) - 0.02))
+        s.scene.add_label("/person_label", "person" if k == 1.0 else f"person (hand x{k:.1f})",
+                          position=tuple(self._person_at + [0.0, 0.0, 0.14 * k]))
         s.scene.add_label("/robot_label", f"robot {self.spec.name}",
                           position=tuple(self._robot_at + [0.0, 0.0, self._robot_radius + 0.03]))
         zeros = np.zeros((N_LANDMARKS, 3), dtype=np.float32)
         self._joints = s.scene.add_point_cloud("/person/joints", zeros, colors=_JOINT_RGB, point_size=0.009,
                                                point_shape="circle", point_shading="flat",
-                                               position=tuple(self._person_at))
+                                               position=tuple(self._person_at), scale=k)
         self._bones = s.scene.add_line_segments("/person/bones", np.zeros((len(HAND_BONES), 2, 3), np.float32),
                                                 colors=_BONE_RGB, thickness=5.0, thickness_units="screen",
-                                                position=tuple(self._person_at))
+                                                position=tuple(self._person_at), scale=k)
         self._robot = s.scene.add_frame("/robot", show_axes=False)
+        # an arm + hand robot's person: their arm, scaled into the robot's frame, and the palm target (arm loop)
+        self._arm = s.scene.add_line_segments("/robot/person_arm", np.zeros((_ARM_SEGMENTS, 2, 3), np.float32),
+                                              colors=(60, 220, 80), thickness=6.0, thickness_units="screen",
+                                              visible=False)
+        self._targets = s.scene.add_point_cloud("/robot/palm_targets", np.zeros((2, 3), np.float32),
+                                                colors=(40, 200, 60), point_size=0.05, point_shape="circle",
+                                                point_shading="flat", visible=False)
         pos, quat = self.meshes.poses(self.spec.safe)
         self._geoms = []
         for gm, p, q in zip(self.meshes.meshes, pos, quat):
@@ -267,7 +284,7 @@ class ViewScene:
 
     def _camera(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """A camera in front of the two hands (looking along +y, a little from above): position, look-at."""
-        span = self._robot_at[0] + self._robot_radius - (self._person_at[0] - _PERSON_RADIUS)
+        span = self._robot_at[0] + self._robot_radius - (self._person_at[0] - self._person_radius)
         d = 1.1 * span           # both hands and the panel beside them
         mid = (self._robot_at + self._person_at) / 2 + np.array([0.25 * span, 0.0, 0.0])  # the panel is on the right
         return tuple(mid + np.array([0.0, -d, 0.15 * d])), tuple(mid)
@@ -311,6 +328,7 @@ class ViewScene:
                 self.frames_drawn_with_hand += 1
             else:
                 self._joints.visible = self._bones.visible = False
+            self._draw_arm(event)
         now = time.perf_counter()
         if now - self._last_panel >= 1.0 / _PANEL_HZ:
             self._last_panel = now
@@ -319,6 +337,21 @@ class ViewScene:
             self.max_clients = max(self.max_clients, len(self.server.get_clients()))
         self.handled += 1
         self._view_ms.add((time.perf_counter() - t0) * 1e3)
+
+    def _draw_arm(self, event: ViewFrame) -> None:
+        """The arm loop's person arm (segments, padded to a fixed count) and palm targets, or hide them."""
+        arm, tgt = event.person_arm, event.palm_targets
+        if arm is not None and np.ndim(arm) == 3 and 0 < len(arm) <= _ARM_SEGMENTS:
+            pad = np.repeat(arm[:1], _ARM_SEGMENTS - len(arm), axis=0)   # zero-length extras, drawn over the first
+            self._arm.points = np.concatenate([arm, pad]).astype(np.float32)
+            self._arm.visible = True
+        elif self._arm.visible:
+            self._arm.visible = False
+        if tgt is not None and np.ndim(tgt) == 2 and 0 < len(tgt) <= 2:
+            self._targets.points = np.concatenate([tgt, tgt[-1:]])[:2].astype(np.float32)
+            self._targets.visible = True
+        elif self._targets.visible:
+            self._targets.visible = False
 
     def _set_pose(self, handle: Any, p: np.ndarray, q: np.ndarray) -> None:
         """A node's position and orientation: two messages straight to viser's queue (its public setters cast and

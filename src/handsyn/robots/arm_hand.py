@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import os
 import warnings
+from dataclasses import replace
+from pathlib import Path
 
 from handsyn.mujoco_gl import configure_gl
 
@@ -17,9 +19,9 @@ import numpy as np  # noqa: E402
 from handsyn.errors import InputError, excerpt  # noqa: E402
 from handsyn.robots.arm_hand_spec import ArmHandSpec, DualArmHandSpec  # noqa: E402
 from handsyn.robots.kinematics import RobotKinematics, palm_frame  # noqa: E402
-from handsyn.robots.spec import resolve_mjcf  # noqa: E402
+from handsyn.robots.spec import RobotSpec, resolve_mjcf  # noqa: E402
 
-__all__ = ["ArmHandModel", "compose_model", "side_models"]
+__all__ = ["ArmHandModel", "compose_model", "compose_spec", "side_models", "write_composed", "composed_robot"]
 
 
 def compose_model(spec: ArmHandSpec | DualArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = None,
@@ -32,12 +34,32 @@ def compose_model(spec: ArmHandSpec | DualArmHandSpec, arm_mjcf: str | os.PathLi
         A model that is missing or does not load, or a hand that does not fit the arm's mount: no such site in the
         arm, no such root body in the hand, a hand with no body, names that clash.
     """
+    return compose_spec(spec, arm_mjcf, hand_mjcf)[1]
+
+
+def _load_spec(path: Path, name: str) -> mujoco.MjSpec:
+    """An MJCF file as an ``MjSpec`` whose asset files are absolute paths, so that the composed model written out
+    (:func:`write_composed`) loads from any folder (the arm's and the hand's assets live in different ones)."""
+    try:
+        ms = mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        raise InputError(f"robot {name!r}: MuJoCo cannot load {path.name}: {exc}") from None
+    root = Path(ms.modelfiledir or path.parent)
+    for items, sub in ((ms.meshes, ms.meshdir), (ms.hfields, ms.meshdir), (ms.skins, ms.meshdir),
+                       (ms.textures, ms.texturedir)):
+        for item in items:
+            if item.file and not Path(item.file).is_absolute():
+                item.file = str((root / (sub or "") / item.file).resolve())
+    ms.meshdir = ms.texturedir = ""
+    return ms
+
+
+def compose_spec(spec: ArmHandSpec | DualArmHandSpec, arm_mjcf: str | os.PathLike[str] | None = None,
+                 hand_mjcf: str | os.PathLike[str] | None = None) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    """The composed ``MjSpec`` (asset files as absolute paths) and its compiled model (see :func:`compose_model`)."""
     sides = list(spec.sides.values()) if isinstance(spec, DualArmHandSpec) else [spec]
     arm_path = resolve_mjcf(spec.arm, arm_mjcf if arm_mjcf is not None else spec.arm_mjcf)
-    try:
-        arm_ms = mujoco.MjSpec.from_file(str(arm_path))
-    except ValueError as exc:
-        raise InputError(f"robot {spec.name!r}: MuJoCo cannot load {arm_path.name}: {exc}") from None
+    arm_ms = _load_spec(arm_path, spec.name)
     roots = list(arm_ms.worldbody.bodies)
     for side in sides:
         _attach(arm_ms, side, arm_path.name, hand_mjcf if len(sides) == 1 else None)
@@ -57,17 +79,42 @@ def compose_model(spec: ArmHandSpec | DualArmHandSpec, arm_mjcf: str | os.PathLi
     except ValueError as exc:
         raise InputError(f"{spec.source}: the hand(s) do not fit the arm {spec.arm.name!r}: MuJoCo cannot compose "
                          f"them ({exc})") from None
-    return model
+    return arm_ms, model
+
+
+def write_composed(spec: ArmHandSpec | DualArmHandSpec, folder: str | os.PathLike[str],
+                   arm_mjcf: str | os.PathLike[str] | None = None,
+                   hand_mjcf: str | os.PathLike[str] | None = None) -> Path:
+    """Write the composed model as one MJCF file ``folder/NAME.xml`` (its meshes and textures referenced by
+    absolute path), so that whatever reads a robot's MJCF (the live view, Foxglove and ROS 2 ``/tf``, the MCAP's
+    robot channels, ``robots serve --sim``) reads the arm and its hand(s) as one robot; returns the file.
+
+    Raises
+    ------
+    InputError
+        As :func:`compose_model`; or MuJoCo cannot write the model out.
+    """
+    ms, _ = compose_spec(spec, arm_mjcf, hand_mjcf)
+    try:
+        xml = ms.to_xml()
+    except ValueError as exc:
+        raise InputError(f"robot {spec.name!r}: MuJoCo cannot write the composed model out: {exc}") from None
+    out = Path(folder) / f"{Path(spec.name.replace(':', '_')).name}.xml"
+    out.write_text(xml, encoding="utf-8")
+    return out
+
+
+def composed_robot(spec: ArmHandSpec | DualArmHandSpec, model_file: str | os.PathLike[str]) -> RobotSpec:
+    """The composed robot (:attr:`ArmHandSpec.robot`) with its MJCF set to ``model_file`` (:func:`write_composed`):
+    a robot description every MJCF reader of handsyn takes as it takes a robot hand's."""
+    return replace(spec.robot, mjcf={"path": str(Path(model_file).resolve())})
 
 
 def _attach(arm_ms: mujoco.MjSpec, spec: ArmHandSpec, arm_file: str,
             hand_mjcf: str | os.PathLike[str] | None) -> None:
     """Attach ``spec.hand``'s root body at ``spec.end_effector`` of ``arm_ms`` (names prefixed ``spec.prefix``)."""
     hand_path = resolve_mjcf(spec.hand, hand_mjcf)
-    try:
-        hand_ms = mujoco.MjSpec.from_file(str(hand_path))
-    except ValueError as exc:
-        raise InputError(f"robot {spec.name!r}: MuJoCo cannot load {hand_path.name}: {exc}") from None
+    hand_ms = _load_spec(hand_path, spec.name)
     arm_name = spec.arm.name
     sites = [s.name for s in arm_ms.sites]
     if spec.end_effector not in sites:

@@ -9,16 +9,23 @@ reconstruction, the robot hand's default mapping) for the hand's joints; both th
 :class:`~handsyn.robots.SafetyFilter` of the composed robot. A person not seen: the arm holds ``hold_s``, then goes
 to the safe posture (rate-limited); a hand not seen: the same for the hand's joints alone. Every command is checked
 again here against the joint and velocity limits (``report["violations"]``, 0 expected).
+
+Out of the loop, as the hand loop's: the live outputs of ``ArmLoopConfig.sinks`` (the browser view, Foxglove,
+ROS 2; each frame one :class:`ArmFrameEvent`, handed over without waiting), the command link (``link``: every
+frame's command, arm and hand joints, to a ``handsyn robots serve`` robot server), and the MCAP of every command with
+the Foxglove channels of the whole robot. They all read the composed model as one MJCF file written for the run
+(:func:`handsyn.robots.arm_hand.write_composed`): one robot description, the arm's joints and the hand's.
 """
 from __future__ import annotations
 
 import math
 import os
+import tempfile
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 from handsyn.mujoco_gl import configure_gl
 
@@ -30,20 +37,26 @@ import numpy as np  # noqa: E402
 from handsyn.body.pose import POSE_JOINTS, PoseTracker, pose_landmarks_to_joints  # noqa: E402
 from handsyn.body.recording import draw_skeleton, read_recording, skeleton_in_robot_frame  # noqa: E402
 from handsyn.body.skeletons import KINECT_V1_JOINTS  # noqa: E402
-from handsyn.capture import HandLandmarkDetector, HandObservation, frame_count, iter_frames, source_fps  # noqa: E402
+from handsyn.capture import (Frame, HandLandmarkDetector, HandObservation, frame_count, iter_frames,  # noqa: E402
+                             source_fps)
 from handsyn.errors import InputError  # noqa: E402
 from handsyn.hand import HandAngles  # noqa: E402
 from handsyn.link import JointStateRecorder  # noqa: E402
 from handsyn.robots import SafetyFilter, make_mapping, resolve_mapping  # noqa: E402
-from handsyn.robots.arm_hand import ArmHandModel, side_models  # noqa: E402
+from handsyn.robots.arm_hand import ArmHandModel, composed_robot, side_models, write_composed  # noqa: E402
 from handsyn.robots.arm_hand_spec import ArmHandSpec, DualArmHandSpec, load_arm_hand  # noqa: E402
 from handsyn.robots.arm_qp import ArmPoseIK, rotation_error  # noqa: E402
-from handsyn.robots.arm_teleop import ArmTarget, ArmTargets, arm_joint_names, hand_palm_frame  # noqa: E402
+from handsyn.robots.arm_teleop import (ArmTarget, ArmTargets, arm_joint_names, hand_palm_frame,  # noqa: E402
+                                       torso_frame)
+from handsyn.runtime.pipeline import FrameResult  # noqa: E402
+from handsyn.runtime.robot_link import RobotLink  # noqa: E402
+from handsyn.runtime.sinks import FrameEvent  # noqa: E402
 from handsyn.synergies import PostureCoder, default_reconstructor  # noqa: E402
 from handsyn.viz import VideoWriter, compose_side_by_side, draw_caption, draw_hand  # noqa: E402
 
 __all__ = ["ArmLoopConfig", "ArmHandController", "ArmFrame", "SideFrame", "ArmMeter", "ArmPoseDetector", "ArmRenderer",
-           "run_arm_loop", "SKELETON_SUFFIXES", "is_skeleton_file", "body_fits_hands"]
+           "ArmFrameEvent", "person_arm_segments", "run_arm_loop", "SKELETON_SUFFIXES", "is_skeleton_file",
+           "body_fits_hands"]
 
 SKELETON_SUFFIXES = (".txt", ".npz")
 MIN_VISIBILITY = 0.3          # MediaPipe Pose visibility below which a shoulder or wrist is not seen (an arm held
@@ -82,6 +95,30 @@ class ArmLoopConfig:
     settle_s: float = 1.0           # tracking errors are also reported from this long after the person is found
     keep_errors: bool = False       # report["errors"]: the per-frame errors (to pool them over recordings)
     stop: threading.Event | None = None  # set it (e.g. from a signal handler) to end the loop cleanly: files kept
+    sinks: list[Any] = field(default_factory=list)   # live outputs (view, Foxglove, ROS 2): each frame, never waited on
+    link: str | None = None         # tcp://HOST:PORT of a robot server (handsyn robots serve ARM_HAND_ROBOT)
+    token: str | None = None        # the link's shared token
+    reconnect_s: float = 1.0        # a lost link is retried this often, s
+    realtime: bool | None = None    # pace a file at its frame rate; None: when commanding a robot (link)
+    notify: Callable[[str], None] | None = None   # link lost / re-made, said at once (default: a logged warning)
+
+
+@dataclass(frozen=True)
+class ArmFrameEvent(FrameEvent):
+    """A :class:`~handsyn.runtime.sinks.FrameEvent` of the arm loop: ``hands`` are the hands driving the robot's
+    hands; ``result.ok`` is whether the person's arm was followed. Also, for a drawing beside the robot:
+
+    Attributes
+    ----------
+    person_arm : ndarray (n, 2, 3) or None
+        The person's arm(s) and shoulders as line segments in the robot's frame (m), placed and scaled as the palm
+        target is (:func:`person_arm_segments`); None when no arm is seen.
+    palm_targets : ndarray (k, 3) or None
+        Each followed arm's palm target, robot frame, m.
+    """
+
+    person_arm: np.ndarray | None = None
+    palm_targets: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -145,6 +182,7 @@ class _ArmChannel:
         spec = model.spec
         self.model = model
         self.spec = spec
+        self.joint_names = tuple(joint_names)
         self.targets = ArmTargets(model, joint_names, side=side)
         self.side = self.targets.side
         self.ik = ArmPoseIK(model)
@@ -513,12 +551,15 @@ def _draw_pose_arm(rgb: np.ndarray, img: np.ndarray | None, sides: tuple[str, ..
 
 @dataclass
 class _Input:
-    """One frame of input: time (s), skeleton (J, 3) or None, hands, the person's picture (for the video)."""
+    """One frame of input: time (s), skeleton (J, 3) or None, hands, the person's picture (for the video), the
+    camera frame (None for a skeleton) and the detectors' durations (ms)."""
 
     t: float
     joints: np.ndarray | None
     hands: dict[str, HandObservation | None]
     picture: Any   # callable () -> RGB, built only when rendering
+    rgb: np.ndarray | None = None
+    latency_ms: dict[str, float] = field(default_factory=dict)
 
 
 def _video_inputs(cfg: ArmLoopConfig, sides: tuple[str, ...], counts: dict[str, int]) -> Iterator[_Input]:
@@ -528,8 +569,11 @@ def _video_inputs(cfg: ArmLoopConfig, sides: tuple[str, ...], counts: dict[str, 
             for k, f in enumerate(iter_frames(cfg.source)):
                 if cfg.max_frames is not None and k >= cfg.max_frames:
                     break
+                t0 = time.perf_counter()
                 got = pose.detect(f.rgb, f.timestamp_ms)
+                t1 = time.perf_counter()
                 hands = det.detect(f.rgb, timestamp_ms=f.timestamp_ms, frame=f.index, source=f.source)
+                lat = {"pose": (t1 - t0) * 1e3, "hands": (time.perf_counter() - t1) * 1e3}
                 joints, img = got if got is not None else (None, None)
                 counts["pose_found"] += got is not None
                 aspect = f.rgb.shape[1] / f.rgb.shape[0]
@@ -547,7 +591,7 @@ def _video_inputs(cfg: ArmLoopConfig, sides: tuple[str, ...], counts: dict[str, 
                             out = draw_hand(out, h.landmarks, label=h.handedness)
                     return out
 
-                yield _Input(t, joints, mine, picture)
+                yield _Input(t, joints, mine, picture, f.rgb, lat)
     finally:
         pose.close()
 
@@ -576,16 +620,58 @@ def _skeleton_inputs(cfg: ArmLoopConfig) -> tuple[tuple[str, ...], Iterator[_Inp
     return rec.joint_names, gen()
 
 
+def person_arm_segments(ctrl: ArmHandController, joints: np.ndarray | None) -> np.ndarray | None:
+    """The person's driving arm(s) (shoulder - elbow - wrist - hand) and shoulder line as line segments (n, 2, 3)
+    in the robot's frame, m: each point placed as the palm target is (relative to the person's shoulder in their
+    torso frame, mirrored where the robot's arm is the other side's, scaled to the robot's reach, at the robot's
+    shoulder), unfiltered; None when no followed arm is seen or no scale is known yet."""
+    if joints is None:
+        return None
+    j = np.asarray(joints, dtype=float)
+    segs = []
+    for c in ctrl.channels:
+        t = c.targets
+        if t.scale is None or t.person_arm(j) is None:
+            continue
+        names = c.joint_names
+        idx = [names.index(n) if n in names else -1 for n in arm_joint_names(c.side)]
+        ls, rs = names.index("left_shoulder"), names.index("right_shoulder")
+        up = names.index(next(n for n in ("hip_center", "spine") if n in names))
+        B = torso_frame(j[ls], j[rs], j[up], j[names.index("shoulder_center")])
+        s0 = j[idx[0]]
+        other = j[rs if c.side == "left" else ls]
+        pts = [j[i] for i in idx if i >= 0 and np.all(np.isfinite(j[i]))]
+        rel = (np.array([other] + pts) - s0) @ B
+        if t.mirror:
+            rel[:, 1] *= -1.0
+        p = c.model.shoulder + t.scale * rel
+        segs += [(p[0], p[1])] + [(p[k], p[k + 1]) for k in range(1, len(p) - 1)]
+    out = np.array(segs, dtype=float).reshape(-1, 2, 3)
+    return out if len(out) and np.all(np.isfinite(out)) else None
+
+
+_NO_PICTURE = np.zeros((1, 1, 3), np.uint8)
+
+
 def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
     """Run the arm loop over the whole source (or until ``cfg.stop`` is set: the recording and the video are then
     complete up to that frame); returns the report (see :meth:`ArmMeter.summary`, plus ``fps``, ``seconds``,
-    ``robot``, ``mapping``, ``side``, ``source_kind``, ``recorded``, ``interrupted`` and the files written).
+    ``robot``, ``mapping``, ``side``, ``source_kind``, ``recorded``, ``interrupted``, the files written, with a link
+    ``commands_sent``, ``link_errors``, ``link_losses``, ``reconnects``, ``link_replies``, and with live outputs
+    ``sinks``: per sink, published, handled, dropped, errors, ...).
 
     Raises
     ------
     InputError
         A bad source or robot; a skeleton without the driving arm; no person in any frame of the source.
+    HandsynError, LinkError
+        The robot server cannot be reached at the start, or serves another robot.
     """
+    with tempfile.TemporaryDirectory(prefix="handsyn-arm-") as tmp:
+        return _run_arm_loop(cfg, Path(tmp))
+
+
+def _run_arm_loop(cfg: ArmLoopConfig, tmp: Path) -> dict[str, Any]:
     spec = load_arm_hand(cfg.robot)
     skeleton = is_skeleton_file(cfg.source)
     dual = isinstance(spec, DualArmHandSpec)
@@ -599,34 +685,73 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
     ctrl = ArmHandController(spec, tuple(names), mapping=cfg.mapping, synergies=cfg.synergies, hold_s=cfg.hold_s,
                              side=None if dual else side, arm_mjcf=cfg.arm_mjcf, hand_mjcf=cfg.hand_mjcf)
     meter = ArmMeter(ctrl, cfg.settle_s)
-    recorder = JointStateRecorder(cfg.record, frame_id=spec.name) if cfg.record else None
-    renderer = writer = None
+    robot = spec.robot
+    model_file: Path | None = None
+    if cfg.sinks or cfg.record:      # the composed model as one MJCF file: what the sinks and the MCAP read
+        model_file = write_composed(spec, tmp, cfg.arm_mjcf, cfg.hand_mjcf)
+        robot = composed_robot(spec, model_file)
+    recorder = renderer = writer = link = None
     fps = (30.0 if skeleton else source_fps(cfg.source)) or 30.0
+    pace = (cfg.link is not None and not isinstance(cfg.source, int)) if cfg.realtime is None else cfg.realtime
     frames_rendered: list[int] = []
     step_s: list[float] = []
+    opened: list[Any] = []
+    sink_reports: dict[str, Any] = {}
     t_start = time.perf_counter()
     t0_ns = time.time_ns()
     last_t: float | None = None
+    first_t: float | None = None
     snapshot_at = _middle(cfg, skeleton) if cfg.snapshot is not None else -1
     try:
+        for sink in cfg.sinks:
+            sink.open(robot, str(model_file))
+            opened.append(sink)
+        if cfg.link:
+            link = RobotLink(cfg.link, robot.name, token=cfg.token, reconnect_s=cfg.reconnect_s, notify=cfg.notify)
+        if cfg.record:
+            recorder = JointStateRecorder(cfg.record, frame_id=spec.name, robot=robot, mjcf=model_file)
         if cfg.render:
             renderer = ArmRenderer(ctrl, cfg.render_height)
             writer = VideoWriter(cfg.render, fps=fps)
             writer.__enter__()
         k = -1
         interrupted = False
+        t_wall0 = time.perf_counter()
         for k, inp in enumerate(inputs):
             if cfg.stop is not None and cfg.stop.is_set():
                 interrupted, k = True, k - 1
                 break
             dt = 1 / fps if last_t is None else max(inp.t - last_t, 0.0)
             last_t = inp.t
+            if first_t is None:
+                first_t = inp.t
+            if pace:       # a real robot lives in wall time: a file is played no faster than it was filmed
+                wait = t_wall0 + (inp.t - first_t) - time.perf_counter()
+                if wait > 0:
+                    time.sleep(wait)
             t1 = time.perf_counter()
             f = ctrl.step(inp.joints, inp.hands, dt)
-            step_s.append(time.perf_counter() - t1)
+            control_s = time.perf_counter() - t1
+            step_s.append(control_s)
             meter.add(f, dt)
+            stamp_ns = t0_ns + round(inp.t * 1e9)
+            if link is not None:
+                link.send_joint_command(f.command, t=stamp_ns / 1e9)
+            seen = [h for h in inp.hands.values() if h is not None]
             if recorder is not None:
-                recorder.write_ns(spec.robot.joints, f.command, t0_ns + round(inp.t * 1e9))
+                recorder.write_ns(robot.joints, f.command, stamp_ns)
+                if seen:
+                    recorder.write_hand(seen[0].world_landmarks, None, seen[0].handedness, frame=k)
+            if opened:
+                targets = [sf.target.position for sf in f.sides if sf.target is not None]
+                event = ArmFrameEvent(
+                    k, Frame(k, inp.t * 1000.0, inp.rgb if inp.rgb is not None else _NO_PICTURE, str(cfg.source)),
+                    seen, FrameResult(f.command, None, None, f.person), stamp_ns,
+                    {"control": control_s * 1e3, **inp.latency_ms},
+                    person_arm=person_arm_segments(ctrl, inp.joints),
+                    palm_targets=np.array(targets) if targets else None)
+                for sink in opened:
+                    sink.publish(event)
             if renderer is not None and writer is not None:
                 state = "tracking" if f.person else ("holding" if ctrl.since_person <= ctrl.hold_s else "safe posture")
                 cap = [f"{spec.name}: {state}"]
@@ -656,6 +781,11 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
     finally:
         if renderer is not None:
             renderer.close()
+        if link is not None:
+            link.close()
+        for sink in opened:
+            key = sink.name if sink.name not in sink_reports else f"{sink.name}-{len(sink_reports) + 1}"
+            sink_reports[key] = sink.close()
     seconds = time.perf_counter() - t_start
     report = meter.summary()
     if not meter.person:
@@ -672,8 +802,15 @@ def run_arm_loop(cfg: ArmLoopConfig) -> dict[str, Any]:
         "control_ms": {"median": float(np.median(step_s) * 1e3), "p99": float(np.percentile(step_s, 99) * 1e3)},
         "scale": ctrl.targets.scale, "robot_reach_m": ctrl.model.reach, "hand_errors": ctrl.hand_errors,
         "recorded": recorder.count if recorder is not None else 0, "joints": list(spec.robot.joints),
-        "settle_s": cfg.settle_s, "interrupted": interrupted,
+        "settle_s": cfg.settle_s, "interrupted": interrupted, "realtime": bool(pace),
     })
+    if recorder is not None and recorder.robot_channels_note:
+        report["record_note"] = recorder.robot_channels_note
+    if link is not None:
+        report.update({"link": cfg.link, "commands_sent": link.sent, "link_errors": link.lost,
+                       "link_losses": link.losses, "reconnects": link.reconnects, "link_replies": link.replies()})
+    if sink_reports:
+        report["sinks"] = sink_reports
     if cfg.keep_errors:
         report["errors"] = {"palm_m": meter.pos, "orientation_deg": meter.ori, "palm_m_settled": meter.pos_settled,
                             "orientation_deg_settled": meter.ori_settled}

@@ -1,0 +1,122 @@
+"""The live view of an arm + hand robot in a real headless browser (issue 23): ``handsyn run --robot iiwa_mitra
+--view`` on the shared gesture video (a person raising a hand), Debian's chromium driven by Playwright (no browser
+download), WebGL by SwiftShader, as tests/test_live_view_browser.py does for a robot hand.
+
+The page loads from 127.0.0.1 only; a screenshot shows the iiwa (its orange links), the person's arm scaled into the
+robot's frame (green segments, ending at the palm target) and the person's hand landmarks; a second one a second
+later shows the scene moving. ``HANDSYN_VIEW_SCREENSHOTS=DIR`` keeps the first as DIR/view_arm.png
+(docs/images/view_arm.png comes from it).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import shared_path
+from test_live_view_browser import BROWSER_ARGS, CHROMIUM, _free_port, _frame_number, _shot, _wait_http
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow
+VIEWPORT = {"width": 960, "height": 540}
+
+
+def _long_video(src: Path, path: Path, times: int = 3) -> Path:
+    """The gesture video ``times`` over at half size: the run outlasts a browser SwiftShader makes slow."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(src))
+    fps = cap.get(cv2.CAP_PROP_FPS) or 25.0
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.resize(f, (f.shape[1] // 2, f.shape[0] // 2), interpolation=cv2.INTER_AREA))
+    cap.release()
+    h, w = frames[0].shape[:2]
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    for _ in range(times):
+        for f in frames:
+            out.write(f)
+    out.release()
+    return path
+
+
+def test_the_view_draws_the_arm_robot_posed_like_the_person(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    assert CHROMIUM is not None
+    video = _long_video(shared_path("hand_media", "samples_gesture_test_video.mp4"), tmp_path / "gesture_x3.mp4")
+    models = os.pathsep.join([str(shared_path("robot_hands")), str(shared_path("robot_arms"))])
+    port = _free_port()
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"),
+               OMP_NUM_THREADS="1", HANDSYN_ROBOT_MODELS=models)
+    cmd = [sys.executable, "-m", "handsyn", "run", "--robot", "iiwa_mitra", "--source", str(video), "--view",
+           str(port), "--view-hz", "5", "--realtime", "-q", "--json"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = f"http://127.0.0.1:{port}/"
+    external: list[str] = []
+    try:
+        _wait_http(url, proc)
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+            page = browser.new_page(viewport=VIEWPORT)
+
+            def route(r):
+                u = r.request.url
+                if u.startswith(("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")):
+                    r.continue_()
+                else:
+                    external.append(u)
+                    r.abort()
+
+            page.route("**/*", route)
+            page.goto(url)
+            page.wait_for_selector("text=gesture -", timeout=180_000)    # a frame with the person's arm followed
+            page.add_style_tag(content=".mantine-Notifications-root, .mantine-Notification-root "
+                                       "{display: none !important}")
+            page.wait_for_timeout(1500)
+            f1 = _frame_number(page)
+            a = _shot(page, tmp_path / "view_arm.png")
+            page.wait_for_timeout(1000)
+            b = _shot(page, tmp_path / "view_arm_2.png")
+            f2 = _frame_number(page)
+            panel = page.locator("text=handsyn run").first.bounding_box()
+            browser.close()
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)     # a clean stop: the report still comes
+        out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err[-2000:]
+    report = json.loads(out[out.index("{"):])
+    view = report["sinks"]["view"]
+    assert view["max_clients"] >= 1 and view["drawn"] > 10 and view["errors"] == 0, view
+    assert not external, f"the page asked for addresses off this machine: {external[:5]}"
+    assert f2 > f1 > 0, (f1, f2)
+    keep = os.environ.get("HANDSYN_VIEW_SCREENSHOTS")
+    if keep:
+        Path(keep).mkdir(parents=True, exist_ok=True)
+        shutil.copy(tmp_path / "view_arm.png", Path(keep) / "view_arm.png")
+
+    right = int(panel["x"]) - 25 if panel else a.shape[1]           # the scene left of the panel
+    a, b = a[:, :right], b[:, :right]
+    r, g, bl = a[..., 0], a[..., 1], a[..., 2]
+    # the iiwa's orange links, lit (pale: ~(220, 150, 110)); not the person's bones (thumb (230, 80, 60), index
+    # (240, 170, 40): their blue is lower)
+    orange = (r > 170) & (r - bl > 70) & (r - g > 40) & (bl > 85) & (g - bl > 20)
+    green = (g > 190) & (g - r > 35) & (g - bl > 40)                 # the person's arm in the robot's frame
+    assert orange.sum() > 200, f"the robot arm is not drawn ({orange.sum()} orange pixels)"
+    assert green.sum() > 100, f"the person's arm is not drawn ({green.sum()} green pixels)"
+    # the green arm ends where the robot's hand is: near the orange links' far end (the wrist), not elsewhere
+    gy, gx = np.nonzero(green)
+    oy, ox = np.nonzero(orange)
+    assert abs(np.median(gx) - np.median(ox)) < right / 4, (np.median(gx), np.median(ox))
+    moved = np.abs(a - b).max(axis=2) > 40
+    assert moved.sum() > 50, f"nothing moved between the shots ({moved.sum()} px)"
