@@ -5,12 +5,67 @@
   MuJoCo (:func:`handsyn.robots.arm_hand.compose_model`). Seeds: the capsule test arm of tests/fixtures/robots/arm6
   with the packaged Mitra hand (its arm named by absolute path, so a case found anywhere finds it) and the packaged
   ``dual_iiwa_mitra``; no shared data needed.
+* ``arm-link``: the command link in front of an arm + hand robot (``handsyn robots serve ARM_HAND_ROBOT``, what
+  ``handsyn run --robot ARM --link`` talks to): a recorded session (hello, joint commands of every arm and hand
+  joint, list and object form, status) mutated and written raw to a served arm6_mitra by a fake peer; the case
+  passes when the server still answers a fresh client and every command it applied, and its target, lie within the
+  composed robot's joint limits.
 """
 from __future__ import annotations
 
+import json
 import shutil
+import socket
+import time
 from pathlib import Path
 from typing import Any
+
+
+def _session(spec: Any) -> bytes:
+    t = time.time()
+    msgs: list[dict[str, Any]] = [{"v": 1, "type": "hello", "seq": 0, "t": t, "client": "handsyn"}]
+    for k in range(1, 7):
+        q = spec.lower + (spec.upper - spec.lower) * (k / 7)
+        msgs.append({"v": 1, "type": "joint_command", "seq": k, "t": t + k / 30, "robot": spec.name,
+                     "positions": [round(float(v), 6) for v in q]})
+    msgs.append({"v": 1, "type": "joint_command", "seq": 7, "t": t + 0.3, "robot": spec.name,
+                 "positions": {spec.joints[0]: 0.1, spec.joints[-1]: float(spec.upper[-1])}})
+    msgs.append({"v": 1, "type": "status", "seq": 99, "t": t + 0.4})
+    return b"".join(json.dumps(m).encode() + b"\n" for m in msgs)
+
+
+def _arm_link(path: Path, yaml: Path) -> Any:
+    import numpy as np
+
+    from handsyn.link import CommandClient, CommandServer, LogBackend, ServerThread
+    from handsyn.robots.arm_hand_spec import load_arm_hand
+
+    spec = load_arm_hand(yaml).robot
+    applied: list[Any] = []
+
+    class Kept(LogBackend):
+        def apply(self, positions: Any, t: float) -> None:
+            super().apply(positions, t)
+            applied.append(np.array(positions, dtype=float))
+
+    server = CommandServer(spec, Kept(spec), stale_timeout=1e9)
+    with ServerThread(server) as srv:
+        with socket.create_connection(("127.0.0.1", srv.port), timeout=3.0) as s:   # the fake peer
+            try:
+                s.sendall(path.read_bytes())
+                s.shutdown(socket.SHUT_WR)
+                while s.recv(65536):
+                    pass
+            except OSError:   # the server may hang up on a bad line: that is its answer
+                pass
+        with CommandClient(f"tcp://127.0.0.1:{srv.port}") as c:   # still serving
+            status = c.status(timeout=3.0)
+    if status.get("robot") != spec.name or len(status.get("target", [])) != spec.n_joints:
+        raise RuntimeError(f"the arm robot stopped answering: {str(status)[:200]}")
+    for q in applied + [np.asarray(status["target"], dtype=float)]:
+        if q.shape != (spec.n_joints,) or np.any(q < spec.lower - 1e-9) or np.any(q > spec.upper + 1e-9):
+            raise RuntimeError(f"a command outside the arm + hand robot's limits was applied: {q.tolist()}")
+    return status
 
 
 def targets(harness: Any, work: Path) -> list:
@@ -35,6 +90,12 @@ def targets(harness: Any, work: Path) -> list:
     def load(p: Path) -> Any:
         return compose_model(load_arm_hand(p))
 
+    session = seeds / "arm_link_session.jsonl"
+    if not session.is_file():
+        session.write_bytes(_session(load_arm_hand(seeds / "arm6_mitra.yaml").robot))
     return [harness.Target("arm-hand", [str(seeds / "arm6_mitra.yaml"), str(seeds / "dual_iiwa_mitra.yaml")],
                            lambda p, s: [], lambda rng, data, path: harness.yaml_mutate(rng, data), ".yaml",
-                           call=load)]
+                           call=load),
+            harness.Target("arm-link", [str(session)], lambda p, s: [],
+                           lambda rng, data, path: harness.text_mutate(rng, data), ".jsonl",
+                           call=lambda p: _arm_link(p, seeds / "arm6_mitra.yaml"))]

@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 from handsyn import live     # lazy: --view, --foxglove, --ros2 load their libraries only when used
 from handsyn import robots   # lazy: `run --urdf` loads the URDF reader (and MuJoCo) only when used
-from handsyn.cli.run_arm import run_arm_robot
+from handsyn.cli.run_arm import EXIT_COMMANDS_LOST, run_arm_robot
 from handsyn.errors import InputError, NoHandError
 from handsyn.extras import require_for
 from handsyn.cli.options import DEFAULT_GESTURES, GESTURES_HELP
@@ -21,8 +21,6 @@ from handsyn.cli.options import DEFAULT_GESTURES, GESTURES_HELP
 __all__ = ["register", "EXIT_COMMANDS_LOST"]
 
 TOKEN_ENV = "HANDSYN_LINK_TOKEN"
-EXIT_COMMANDS_LOST = 3
-"""Exit code of a run whose link lost commands (the robot server went away or restarted mid-run)."""
 
 _EPILOG = f"""\
 While it runs, a progress line goes to stderr once a second (frames, fps, gesture, link state; one line updated in
@@ -124,7 +122,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.robot is None:
         args.robot = "mitra"
     if is_arm_robot(args.robot):     # an arm with a hand (robots/data/arm_hands): the arm loop
-        return run_arm_robot(args, source, _run_until_signal)
+        return run_arm_robot(args, source, _run_until_signal, _live_sinks)
     return _run_robot(args, source, mapping)
 
 

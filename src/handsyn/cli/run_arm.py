@@ -11,7 +11,11 @@ from typing import Any, Callable
 from handsyn.errors import InputError
 from handsyn.extras import require_for
 
-__all__ = ["run_arm_robot", "arm_report_lines"]
+__all__ = ["run_arm_robot", "arm_report_lines", "EXIT_COMMANDS_LOST"]
+
+TOKEN_ENV = "HANDSYN_LINK_TOKEN"
+EXIT_COMMANDS_LOST = 3
+"""Exit code of a run whose link lost commands (the robot server went away or restarted mid-run)."""
 
 
 def _fmt(stats: dict[str, float] | None, unit: str) -> str:
@@ -51,12 +55,12 @@ def arm_report_lines(r: dict[str, Any]) -> list[str]:
 
 
 def run_arm_robot(args: argparse.Namespace, source: str | int,
-                  run_until_signal: Callable[[Any, Callable[[Any], dict[str, Any]]], dict[str, Any]] | None = None
-                  ) -> int:
+                  run_until_signal: Callable[[Any, Callable[[Any], dict[str, Any]]], dict[str, Any]] | None = None,
+                  live_sinks: Callable[[argparse.Namespace], list[Any]] | None = None) -> int:
     """Run the arm loop for ``handsyn run`` (``args`` as :mod:`handsyn.cli.run` parses them); ``run_until_signal``
-    runs it so that the first Ctrl-C / SIGTERM ends it cleanly (``handsyn run``'s), else it runs as is.
-    ``--view``, ``--foxglove``, ``--ros2`` and ``--link`` work as for a robot hand: the whole robot, arm and hand."""
-    from handsyn.cli.run import EXIT_COMMANDS_LOST, TOKEN_ENV, _live_sinks   # here: handsyn.cli.run imports this module
+    runs it so that the first Ctrl-C / SIGTERM ends it cleanly (``handsyn run``'s), else it runs as is;
+    ``live_sinks`` builds the ``--view`` / ``--foxglove`` / ``--ros2`` outputs from ``args`` (``handsyn run``'s, as
+    for a robot hand: here they show the whole robot, arm and hand). ``--link`` sends every arm and hand joint."""
     from handsyn.runtime.arm_loop import ArmLoopConfig
     from handsyn.runtime.arm_loop import is_skeleton_file
     from handsyn.runtime.arm_loop import run_arm_loop
@@ -71,7 +75,7 @@ def run_arm_robot(args: argparse.Namespace, source: str | int,
                         arm_mjcf=args.mjcf, model_path=args.model, link=args.link,
                         token=args.token or os.environ.get(TOKEN_ENV), realtime=args.realtime,
                         notify=lambda line: print(f"handsyn: {line}", file=sys.stderr))
-    cfg.sinks = _live_sinks(args)
+    cfg.sinks = live_sinks(args) if live_sinks is not None else []
     cfg.stop = threading.Event()
     report = run_until_signal(cfg, run_arm_loop) if run_until_signal is not None else run_arm_loop(cfg)
     if report.get("interrupted"):
