@@ -179,6 +179,23 @@ def test_foxglove_sees_every_arm_and_hand_joint_and_the_whole_chain(tmp_path):
     assert topics["/robot_description"] == topics["/robot_scene"] == 1
 
 
+@pytest.mark.slow
+def test_foxglove_and_the_mcap_of_the_iiwa_on_the_gesture_video(tmp_path, monkeypatch):
+    """Real MediaPipe Pose + Hands on the shared video, the iiwa with the Mitra hand: the whole chain on /tf, and the
+    MCAP holds the hand loop's channels, the person's hand included."""
+    _menagerie(monkeypatch)
+    video = shared_path("hand_media", "samples_gesture_test_video.mp4")
+    run = _foxglove_run(tmp_path, "iiwa_mitra", video, max_frames=60)
+    spec = load_arm_hand("iiwa_mitra")
+    assert run["report"]["frames_with_person"] > 10 and run["report"]["frames_with_hand"] > 10
+    _check_whole_chain(run, spec)
+    hands = [m for _, m in run["by_topic"]["/hand/landmarks"] if m["entities"]]
+    assert hands and len(hands[-1]["entities"][0]["spheres"]) == 21
+    topics = _mcap_topics(run["mcap"])
+    assert topics["/handsyn/joint_command"] == topics["/joint_states"] == topics["/tf"] == 60
+    assert topics["/hand/landmarks"] >= run["report"]["frames_with_hand"] and topics["/robot_scene"] == 1
+
+
 # ---- the view ----------------------------------------------------------------------------------------------
 def _free_port() -> int:
     import socket
@@ -220,25 +237,30 @@ def test_the_person_arm_is_drawn_where_the_palm_target_is(tmp_path):
 
 # ---- the command link -------------------------------------------------------------------------------------
 class _Received(LogBackend):
-    """A robot backend that keeps every command the server applied and the target it had just accepted."""
+    """A robot backend that keeps every command the server applied and, once per accepted joint command (not on
+    the watchdog's catch-up steps between commands), the target the server had just received."""
 
     def __init__(self, spec: Any) -> None:
         super().__init__(spec)
         self.server: CommandServer | None = None
         self.applied: list[np.ndarray] = []
         self.targets: list[np.ndarray] = []
+        self._seen: float | None = None
 
     def apply(self, positions: np.ndarray, t: float) -> None:
         super().apply(positions, t)
         self.applied.append(np.array(positions, dtype=float))
         assert self.server is not None
-        self.targets.append(self.server.actuator.target.copy())
+        stamp = self.server.watchdog.last_command_t
+        if stamp is not None and stamp != self._seen:
+            self._seen = stamp
+            self.targets.append(self.server.actuator.target.copy())
 
 
 def test_the_link_sends_every_arm_and_hand_joint_over_a_socket(tmp_path):
     spec = load_arm_hand(str(ARM6_MITRA))
     backend = _Received(spec.robot)
-    server = CommandServer(spec.robot, backend=backend, stale_timeout=2.0, tick=0.5)
+    server = CommandServer(spec.robot, backend=backend, stale_timeout=2.0)
     backend.server = server
     with ServerThread(server) as srv:
         r = run_arm_loop(ArmLoopConfig(source=str(_skeleton(tmp_path)), robot=str(ARM6_MITRA),
@@ -248,11 +270,11 @@ def test_the_link_sends_every_arm_and_hand_joint_over_a_socket(tmp_path):
     assert r["realtime"] and r["commands_sent"] == r["frames"] == 45 and r["link_errors"] == 0
     assert r["link_replies"]["errors"] == {} and counts["joint_command"] == 45
     sent = np.array([m["position"] for m in read_joint_states(tmp_path / "sent.mcap")])
-    received = np.array(backend.targets[-45:])
+    received = np.array(backend.targets)
     assert received.shape == sent.shape == (45, len(spec.robot.joints))
     dq = float(np.abs(received - sent).max())
     assert dq < 1e-12, f"the server received commands {dq} rad off those sent"
-    applied = np.array(backend.applied[-45:])
+    applied = np.array(backend.applied)
     assert np.all(applied >= spec.robot.lower - 1e-9) and np.all(applied <= spec.robot.upper + 1e-9)
 
 
@@ -338,3 +360,18 @@ def test_a_wrong_robot_server_is_refused(tmp_path, capsys):
     assert rc == 2
     assert "is 'mitra', not 'arm6_mitra'" in one_error_line(capsys)
 
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("rclpy") is not None, reason="rclpy is importable here")
+def test_ros2_without_rclpy_is_one_error_with_an_arm_robot(tmp_path, capsys):
+    assert main(["run", "--source", str(_skeleton(tmp_path)), "--robot", str(ARM6_MITRA), "--ros2"]) == 2
+    err = one_error_line(capsys)
+    assert "rclpy is not importable" in err and "source /opt/ros/jazzy/setup.bash" in err
+
+
+def test_run_prints_the_live_outputs_of_an_arm_run(tmp_path, capsys):
+    pytest.importorskip("foxglove")
+    assert main(["run", "--source", str(_skeleton(tmp_path)), "--robot", str(ARM6_MITRA), "--foxglove", "0"]) == 0
+    out = capsys.readouterr().out
+    line = next(s for s in out.splitlines() if s.startswith("foxglove ws://127.0.0.1:"))
+    assert "of 45 frames published" in line and "0 errors" in line

@@ -107,10 +107,11 @@ def test_the_view_draws_the_arm_robot_posed_like_the_person(tmp_path):
 
     right = int(panel["x"]) - 25 if panel else a.shape[1]           # the scene left of the panel
     a, b = a[:, :right], b[:, :right]
-    r, g, bl = a[..., 0], a[..., 1], a[..., 2]
-    # the iiwa's orange links, lit (pale: ~(220, 150, 110)); not the person's bones (thumb (230, 80, 60), index
-    # (240, 170, 40): their blue is lower)
-    orange = (r > 170) & (r - bl > 70) & (r - g > 40) & (bl > 85) & (g - bl > 20)
+    r, g, bl = (a[..., k].astype(float) for k in range(3))
+    # the iiwa's orange links by hue, lit pale (~(220, 150, 110)) or deep (~(200, 80, 20)) as SwiftShader gives
+    # them: 14-32 degrees; not the person's bones (thumb (230, 80, 60): 7 degrees, index (240, 170, 40): 39)
+    hue = 60 * (g - bl) / np.maximum(r - bl, 1)
+    orange = (r > 150) & (r >= g) & (g >= bl) & (r - bl > 0.3 * r) & (hue > 14) & (hue < 32)
     green = (g > 190) & (g - r > 35) & (g - bl > 40)                 # the person's arm in the robot's frame
     assert orange.sum() > 200, f"the robot arm is not drawn ({orange.sum()} orange pixels)"
     assert green.sum() > 100, f"the person's arm is not drawn ({green.sum()} green pixels)"

@@ -13,6 +13,10 @@ What a browser shows, side by side (left the person, right the robot):
 * the robot's visible MuJoCo geoms as meshes, posed by forward kinematics of each frame's command on the view's own
   ``MjData`` (:class:`~handsyn.live.view_meshes.RobotMeshes`), turned so its palm faces as the person's does
   (smoothed, as the side-by-side video's palm camera does; the other side's hand is mirrored first);
+* an arm + hand robot (the arm loop, ``handsyn run --robot iiwa_mitra --view``): the whole robot in its own axes
+  (no palm turning), the person's arm as green segments scaled into the robot's frame from the robot's shoulder as
+  the palm target is (:attr:`ArmFrameEvent.person_arm <handsyn.runtime.arm_loop.ArmFrameEvent>`) and the palm
+  target; the person's hand beside it enlarged to the robot's size (the label says by how much);
 * a panel: the gesture and its score, the per-finger mimicry (cosine of the person's and the robot's fingertip
   direction in the palm frame, :mod:`handsyn.robots.mimicry`), the loop's frames/s, per-stage latency (median /
   p99 over the last frames, from :attr:`FrameEvent.latency_ms <handsyn.runtime.sinks.FrameEvent.latency_ms>`) and
@@ -342,7 +346,7 @@ class ViewScene:
         """The arm loop's person arm (segments, padded to a fixed count) and palm targets, or hide them."""
         arm, tgt = event.person_arm, event.palm_targets
         if arm is not None and np.ndim(arm) == 3 and 0 < len(arm) <= _ARM_SEGMENTS:
-            pad = np.repeat(arm[:1], _ARM_SEGMENTS - len(arm), axis=0)   # zero-length extras, drawn over the first
+            pad = np.repeat(arm[:1], _ARM_SEGMENTS - len(arm), axis=0)   # the first segment again: drawn once
             self._arm.points = np.concatenate([arm, pad]).astype(np.float32)
             self._arm.visible = True
         elif self._arm.visible:

@@ -695,6 +695,7 @@ def _run_arm_loop(cfg: ArmLoopConfig, tmp: Path) -> dict[str, Any]:
     pace = (cfg.link is not None and not isinstance(cfg.source, int)) if cfg.realtime is None else cfg.realtime
     frames_rendered: list[int] = []
     step_s: list[float] = []
+    frame_ends: list[float] = []
     opened: list[Any] = []
     sink_reports: dict[str, Any] = {}
     t_start = time.perf_counter()
@@ -765,6 +766,7 @@ def _run_arm_loop(cfg: ArmLoopConfig, tmp: Path) -> dict[str, Any]:
                 frames_rendered.append(k)
                 if cfg.snapshot is not None and k == snapshot_at:
                     cv2.imwrite(str(cfg.snapshot), cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
+            frame_ends.append(time.perf_counter())
         if k < 0:
             raise InputError(f"{cfg.source}: no frame")
         if writer is not None:
@@ -799,6 +801,9 @@ def _run_arm_loop(cfg: ArmLoopConfig, tmp: Path) -> dict[str, Any]:
         "mapping": ctrl.mapping_kind,
         "side": side, "source": str(cfg.source), "source_kind": "skeleton" if skeleton else "video",
         "seconds": seconds, "fps": meter.frames / seconds if seconds > 0 else math.inf,
+        # frames/s once running: the frames after the first over their time (no model loading, no sink start-up)
+        "loop_fps": ((len(frame_ends) - 1) / (frame_ends[-1] - frame_ends[0])
+                     if len(frame_ends) > 1 and frame_ends[-1] > frame_ends[0] else math.nan),
         "control_ms": {"median": float(np.median(step_s) * 1e3), "p99": float(np.percentile(step_s, 99) * 1e3)},
         "scale": ctrl.targets.scale, "robot_reach_m": ctrl.model.reach, "hand_errors": ctrl.hand_errors,
         "recorded": recorder.count if recorder is not None else 0, "joints": list(spec.robot.joints),
