@@ -205,6 +205,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+@pytest.mark.slow
 def test_the_view_draws_the_arm_robot_from_the_loop(tmp_path):
     pytest.importorskip("viser")
     from handsyn.live import ViewSink
@@ -375,3 +376,17 @@ def test_run_prints_the_live_outputs_of_an_arm_run(tmp_path, capsys):
     out = capsys.readouterr().out
     line = next(s for s in out.splitlines() if s.startswith("foxglove ws://127.0.0.1:"))
     assert "of 45 frames published" in line and "0 errors" in line
+
+
+@pytest.mark.parametrize("name", ["A" * 300, "A" * 300 + ".yaml"])
+def test_a_robot_name_too_long_for_the_file_system_is_an_input_error(name):
+    """(fuzz arm-hand: an arm named by a 300-character name raised OSError ENAMETOOLONG from the file lookup)"""
+    from handsyn.errors import InputError
+    from handsyn.robots import load_robot
+    from handsyn.robots.arm_hand_spec import is_arm_robot
+
+    assert not is_arm_robot(name)
+    with pytest.raises(InputError, match="AAAA"):
+        load_arm_hand(name)
+    with pytest.raises(InputError, match="AAAA"):
+        load_robot(name)

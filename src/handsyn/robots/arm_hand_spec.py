@@ -133,11 +133,14 @@ def list_arm_hands() -> list[str]:
 
 def _find(name: str) -> Path | None:
     p = Path(name)
-    if p.suffix in (".yaml", ".yml"):
-        return p if p.is_file() else None
-    for d in _dirs():
-        if (d / f"{name}.yaml").is_file():
-            return d / f"{name}.yaml"
+    try:          # a name too long for the file system (ENAMETOOLONG) is no robot, not an OSError
+        if p.suffix in (".yaml", ".yml"):
+            return p if p.is_file() else None
+        for d in _dirs():
+            if (d / f"{name}.yaml").is_file():
+                return d / f"{name}.yaml"
+    except (OSError, ValueError):
+        return None
     return None
 
 

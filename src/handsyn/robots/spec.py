@@ -162,14 +162,17 @@ def list_robots() -> list[str]:
 
 def _find_yaml(name: str) -> Path:
     p = Path(name)
-    if p.suffix in (".yaml", ".yml"):
-        if not p.is_file():
-            raise InputError(f"robot description {p} does not exist")
-        return p
-    for d in robot_search_dirs():
-        cand = d / f"{name}.yaml"
-        if cand.is_file():
-            return cand
+    try:
+        if p.suffix in (".yaml", ".yml"):
+            if not p.is_file():
+                raise InputError(f"robot description {p} does not exist")
+            return p
+        for d in robot_search_dirs():
+            cand = d / f"{name}.yaml"
+            if cand.is_file():
+                return cand
+    except (OSError, ValueError) as exc:   # a name the file system refuses (too long, NUL): no such robot
+        raise InputError(f"unknown robot {excerpt(name)}: {getattr(exc, 'strerror', None) or exc}") from None
     raise InputError(f"unknown robot {name!r}; known robots: {', '.join(list_robots())} "
                      f"(add one as a YAML file, see docs/robots.md)")
 
