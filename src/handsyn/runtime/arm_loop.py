@@ -185,7 +185,7 @@ class _ArmChannel:
         self.joint_names = tuple(joint_names)
         self.targets = ArmTargets(model, joint_names, side=side)
         self.side = self.targets.side
-        self.ik = ArmPoseIK(model)
+        self.ik = ArmPoseIK(model, jit=jit)
         self.mapping_kind = resolve_mapping(mapping, spec.hand, hand_mjcf)
         self.mapping = make_mapping(self.mapping_kind, spec.hand, mjcf=hand_mjcf, jit=jit)
         self.hand_angles = HandAngles(jit=jit)
