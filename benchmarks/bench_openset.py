@@ -7,17 +7,20 @@ subjects, all 14 gestures: the 6 taught ones must be named right (a rejection co
 must come out ``garbage``. Default: 3 folds, gesture split i with subject fold i (``--all``: every gesture split x
 every subject fold, 12 folds). Methods:
 
-- ``temporal-ensemble`` (the default of ``handsyn train dynamic``) at its stored operating point (novelty threshold
-  calibrated inside ``fit`` on held-out training subjects, 95 % of known gestures to pass) and, from the same
-  fitted model, with the margin rule alone (``threshold=inf``: what main did before the open-set rejection);
+- ``net-ensemble`` (the default of ``handsyn train dynamic``) at its stored operating point (novelty
+  ``distance-energy``: the LDA distance plus the network's energy, z-scored; threshold calibrated inside ``fit`` on
+  held-out training subjects, 95 % of known gestures to pass) and, from the same fitted model, with the old
+  novelty (``distance`` alone, its threshold calibrated as ``fit`` did before: 10 subject folds, each refitting
+  the LDAs) and with the margin rule alone (``threshold=inf``: what main did before the open-set rejection);
+- ``temporal-ensemble`` (``--methods``): its ``distance`` novelty, as stored;
 - the thesis ``hmm`` with its margin rule (0.10), as shipped.
 
 The curve: named right / rejected at the stored known-score quantiles 0.80 ... 0.99 (other operating points the
 same calibration gives; ``--reject-target`` at training) and the AUROC of the novelty score (known vs untaught
 sequences of the test subjects); for the HMM, the margin from 0 to 0.5.
 ``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
-Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): default 6.5 min, ``--quick`` 1.5 min,
-``--all --methods temporal-ensemble`` 6 min.
+Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): ``--methods temporal-ensemble,hmm`` 6.5 min,
+``--quick`` 1.5 min, ``--all --methods temporal-ensemble`` 6 min.
 """
 from __future__ import annotations
 
@@ -79,10 +82,13 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
                "n_train": int(len(tr)), "n_known": int(known.sum()), "n_untaught": int((~known).sum()),
                "fit_s": fit_s, "predict_ms": pred_ms, "named": named, "rejected": rejected}
         if m.rejection_:
+            if m.rejection_["score"] == "distance-energy":
+                row["old_novelty"] = old_novelty(m, [s.sequences[i] for i in tr], y[tr], g[tr], Xte, truth, known)
             base, _ = m.predict(Xte, threshold=np.inf)
             nov = m.novelty(Xte)
             assert np.array_equal(np.where(nov > m.threshold, "garbage", base), pred)   # same rule as predict
             row["threshold"] = m.threshold
+            row["score"] = m.rejection_["score"]
             row["calibration"] = m.rejection_["calibration"]
             row["margin_only"] = rates(base, truth, known)
             row["auroc"] = auroc(nov[known], nov[~known])
@@ -101,6 +107,26 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
     return rows
 
 
+def old_novelty(m, Xtr, ytr, gtr, Xte, truth, known) -> dict:
+    """The ``distance`` novelty of the same fitted model (its arrays are the distance part of ``distance-energy``)
+    at the threshold ``fit`` stored before: 10 subject folds, each refitting the LDA member and the palm-path LDA."""
+    from handsyn.gestures.dynamic.openset import (NoveltyScorer, calibrate_threshold, distance_member, lda_member,
+                                                  member_features, palm_path_descriptors)
+
+    clf, sc = m.classifier_, m.scorer_
+    old = NoveltyScorer("distance", sc.known, sc.means, sc.precisions, sc.path_lda)
+    paths = palm_path_descriptors(Xtr)
+    point = calibrate_threshold(lambda: lda_member(clf), member_features(clf, m._features(Xtr, None)), ytr, gtr,
+                                sc.known, 0.95, 10, fallback=(distance_member(clf), old), paths=paths)
+    nov = old(clf, m._features(Xte, None), paths=palm_path_descriptors(Xte))
+    base, _ = m.predict(Xte, threshold=np.inf)
+    named, rejected = rates(np.where(nov > point["threshold"], "garbage", base), truth, known)
+    return {"threshold": point["threshold"], "named": named, "rejected": rejected,
+            "auroc": auroc(nov[known], nov[~known]),
+            "curve": {q: rates(np.where(nov > t, "garbage", base), truth, known)
+                      for q, t in point["known_quantiles"].items()}}
+
+
 def main(argv: list[str] | None = None) -> int:
     from handsyn.gestures.dynamic import load_sequences
 
@@ -108,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--all", action="store_true", help="every gesture split x every subject fold (12 folds)")
     ap.add_argument("--quick", action="store_true", help="one small fold, temporal-ensemble only (CI)")
-    ap.add_argument("--methods", default="temporal-ensemble,hmm", help="comma-separated (default %(default)s)")
+    ap.add_argument("--methods", default="net-ensemble,hmm", help="comma-separated (default %(default)s)")
     ap.add_argument("--json", type=Path, help="write the rows here")
     args = ap.parse_args(argv)
 
@@ -150,6 +176,10 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
         tag = r["method"] + (" (stored point)" if "threshold" in r else " (margin 0.10)")
         print(f"{r['fold']:>4}  {','.join(r['taught']):<17} {tag:<28} {pct(r['named']):>13} "
               f"{pct(r['rejected']):>19} {r['auroc']:6.3f} {r['fit_s']:6.0f}")
+        if "old_novelty" in r:
+            o = r["old_novelty"]
+            print(f"{'':>4}  {'':<17} {'  same, old novelty distance':<28} {pct(o['named']):>13} "
+                  f"{pct(o['rejected']):>19} {o['auroc']:6.3f}")
         if "margin_only" in r:
             n, j = r["margin_only"]
             print(f"{'':>4}  {'':<17} {'  same, margin rule alone':<28} {pct(n):>13} {pct(j):>19}")
@@ -162,6 +192,11 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
         print(f"{'':>4}  {'':<17} {tag:<28} {pct(np.mean([r['named'] for r in rs])):>13} "
               f"{pct(np.mean([r['rejected'] for r in rs])):>19} {np.mean([r['auroc'] for r in rs]):6.3f} "
               f"{np.mean([r['fit_s'] for r in rs]):6.0f}")
+        if "old_novelty" in rs[0]:
+            o = [r["old_novelty"] for r in rs]
+            print(f"{'':>4}  {'':<17} {'  same, old novelty distance':<28} "
+                  f"{pct(np.mean([v['named'] for v in o])):>13} {pct(np.mean([v['rejected'] for v in o])):>19} "
+                  f"{np.mean([v['auroc'] for v in o]):6.3f}")
         if "margin_only" in rs[0]:
             print(f"{'':>4}  {'':<17} {'  same, margin rule alone':<28} "
                   f"{pct(np.mean([r['margin_only'][0] for r in rs])):>13} "
@@ -173,9 +208,14 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
             continue
         keys = list(rs[0]["curve"])
         head = "known-score quantile" if "threshold" in rs[0] else "margin"
-        print(f"  {method} ({head}): " + "   ".join(
+        score = f", {rs[0].get('score')}" if rs[0].get("score") else ""
+        print(f"  {method} ({head}{score}): " + "   ".join(
             f"{k}: {pct(np.mean([r['curve'][k][0] for r in rs])).strip()} / "
             f"{pct(np.mean([r['curve'][k][1] for r in rs])).strip()}" for k in keys))
+        if "old_novelty" in rs[0]:
+            print(f"  {method} ({head}, old novelty distance): " + "   ".join(
+                f"{k}: {pct(np.mean([r['old_novelty']['curve'][k][0] for r in rs])).strip()} / "
+                f"{pct(np.mean([r['old_novelty']['curve'][k][1] for r in rs])).strip()}" for k in keys))
 
 
 if __name__ == "__main__":

@@ -97,7 +97,7 @@ def test_round_trip_override_and_margin_only(fixture_model, tmp_path):
     assert (m.predict(X, threshold=nov.min() - 1)[0] == "garbage").all()
     assert np.array_equal(m.predict(X, threshold=math.inf)[0], m.predict(X, threshold=1e9)[0])
     labels, _, reasons = m.decide(X, threshold=nov.min() - 1)
-    assert all(r.startswith("untaught (novelty ") and "> threshold" in r for r in reasons)
+    assert all(r.startswith("untaught (distance novelty ") and "> threshold" in r for r in reasons)
     labels, _, reasons = m.decide(X, threshold=math.inf, margin=1.0)   # the margin rule alone: ambiguous
     assert (labels == "garbage").all() and all(r.startswith("ambiguous (margin rule: ") for r in reasons)
     labels, _, reasons = m.decide(X, threshold=math.inf, margin=0)
@@ -235,28 +235,89 @@ def test_command_loop_issues_no_command_for_an_untaught_motion(real, tmp_path, c
         else:
             assert detected == want
             garbage = [e for e in events if e["kind"] == "GARBAGE"]
-            assert len(garbage) == 1 and garbage[0]["reason"].startswith("untaught (novelty ")
+            assert len(garbage) == 1 and garbage[0]["reason"].startswith("untaught (distance novelty ")
 
 
-def test_net_ensemble_rejects_with_its_temporal_members_lda_without_refitting_the_network(tmp_path):
-    """The net ensemble's novelty is the distance in its temporal member's LDA (and palm-path LDA) spaces: the
-    calibration refits only that LDA per held-out subject, the stored point survives the model file, and the
-    ensemble's scores equal those of the same LDA scorer applied to the member alone."""
-    from handsyn.gestures.dynamic.openset import distance_member, member_features
-
+@pytest.fixture(scope="module")
+def net_model():
+    """A net ensemble (2 epochs: the mechanics, not the accuracy) on the SHREC'17 fixture, default rejection."""
     s = read_shrec17(FIX)
-    m = DynamicGestureModel("net-ensemble", classifier_params={"net_params": {"epochs": 2}}).fit(
-        [x.landmarks for x in s], [x.label14 for x in s], groups=[x.subject for x in s])
-    r = m.rejection_
-    assert r["score"] == "distance" and r["calibration"] == "subjects" and math.isfinite(r["threshold"])
-    assert m.scorer_.path_lda is not None
-    member = distance_member(m.classifier_)
-    assert member is m.classifier_.temporal_
     seqs = [x.landmarks for x in s]
+    m = DynamicGestureModel("net-ensemble", classifier_params={"net_params": {"epochs": 2}}).fit(
+        seqs, [x.label14 for x in s], groups=[x.subject for x in s])
+    return m, s, seqs
+
+
+def test_net_ensemble_default_novelty_is_distance_plus_network_energy(net_model, tmp_path):
+    """The net ensemble's default novelty: its temporal member's LDA (and palm-path LDA) distance plus the energy of
+    its network, each z-scored by held-out known scores of networks trained again on the other subjects; stored,
+    checked on load, and named in the refusal reason. ``rejection="distance"`` still gives the LDA distance alone
+    (no network refit), and its files still load."""
+    from handsyn.gestures.dynamic.openset import distance_member, energy, member_features
+
+    m, s, seqs = net_model
+    r = m.rejection_
+    assert r["score"] == "distance-energy" and r["calibration"] == "subjects" and r["folds"] == 3
+    assert set(r["zscore"]) == {"distance", "energy"} and all(sd > 0 for _, sd in r["zscore"].values())
+    assert 0.93 <= r["known_passed"] <= 0.97 and math.isfinite(r["threshold"])
     X = m._features(seqs, None)
-    direct = m.scorer_(member, member_features(m.classifier_, X), paths=m._paths(m.scorer_, seqs))
-    assert np.allclose(m.novelty([x.landmarks for x in s]), direct)
-    m.save(tmp_path / "net.zip")
-    back = DynamicGestureModel.load(tmp_path / "net.zip")
-    assert back.rejection_["threshold"] == r["threshold"]
-    assert np.allclose(back.novelty([x.landmarks for x in s]), m.novelty([x.landmarks for x in s]))
+    clf = m.classifier_
+    parts = m.scorer_.components(clf, X, paths=m._paths(m.scorer_, seqs))
+    # the distance part is the LDA distance of the temporal member; the energy part the network's -logsumexp
+    member = distance_member(clf)
+    assert member is clf.temporal_
+    assert np.allclose(parts["distance"], m.scorer_.distance(member, member_features(clf, X),
+                                                             m._paths(m.scorer_, seqs)))
+    z = clf.net_.decision_function(X)
+    assert np.allclose(parts["energy"], -np.log(np.exp(z).sum(1)))
+    assert np.allclose(energy(z, clf.classes_, clf.classes_[:1]), -z[:, 0])
+    (md, sd), (me, se) = r["zscore"]["distance"], r["zscore"]["energy"]
+    nov = m.novelty(seqs)
+    assert np.allclose(nov, (parts["distance"] - md) / sd + (parts["energy"] - me) / se)
+    # one pass of the network in decide gives the same rule; the reason names the score and its parts
+    t = float(np.median(nov))
+    labels, _, reasons = m.decide(seqs, threshold=t)
+    assert np.array_equal(labels == "garbage", nov > t)
+    i = int(np.argmax(nov))
+    assert reasons[i].startswith(f"untaught (distance-energy novelty {nov[i]:.3g} > threshold {t:.3g}: distance "
+                                 f"z ") and ", energy z " in reasons[i]
+    back = DynamicGestureModel.load(m.save(tmp_path / "net.zip"))
+    assert back.rejection == "distance-energy" and back.rejection_ == r and back.scorer_.zscore == m.scorer_.zscore
+    assert np.allclose(back.novelty(seqs), nov) and np.array_equal(back.predict(seqs)[0], m.predict(seqs)[0])
+    # the old novelty on request: the LDA distance alone, calibrated by refitting only the LDA (a file of that
+    # kind, as main wrote for net-ensemble before, loads and scores the same)
+    d = DynamicGestureModel("net-ensemble", classifier_params={"net_params": {"epochs": 2}},
+                            rejection="distance").fit(seqs, [x.label14 for x in s], groups=[x.subject for x in s])
+    assert d.rejection_["score"] == "distance" and "zscore" not in d.rejection_ and d.rejection_["folds"] == 4
+    dback = DynamicGestureModel.load(d.save(tmp_path / "dist.zip"))
+    assert dback.rejection == "distance" and np.allclose(dback.novelty(seqs), d.novelty(seqs))
+    assert np.allclose(d.novelty(seqs), d.scorer_.distance(d.classifier_.temporal_,
+                                                           member_features(d.classifier_, d._features(seqs, None)),
+                                                           d._paths(d.scorer_, seqs)))
+    with pytest.raises(InputError, match="rejection 'distance-energy' needs the net-ensemble method"):
+        DynamicGestureModel("temporal", rejection="distance-energy").fit(seqs, [x.label14 for x in s])
+
+
+@pytest.mark.parametrize("key, change", [
+    ("rejection.zscore", lambda man, a: _params(man)["rejection"].pop("zscore")),
+    ("rejection.zscore", lambda man, a: _params(man)["rejection"]["zscore"].pop("energy")),
+    ("rejection.zscore.energy", lambda man, a: _params(man)["rejection"]["zscore"].update(energy=[0.0, 0.0])),
+    ("rejection.zscore.distance", lambda man, a: _params(man)["rejection"]["zscore"].update(distance=["a", 1])),
+    ("rejection.zscore.distance", lambda man, a: _params(man)["rejection"]["zscore"].update(distance=[1.0])),
+])
+def test_corrupt_distance_energy_point_is_a_model_file_error(net_model, tmp_path, key, change):
+    m, _, _ = net_model
+    bad = _rewrite(m.save(tmp_path / "m.zip"), tmp_path / "bad.zip", change)
+    with pytest.raises(ModelFileError) as exc:
+        DynamicGestureModel.load(bad)
+    assert str(bad) in str(exc.value) and key in str(exc.value)
+
+
+def test_distance_energy_on_a_model_without_network_is_a_model_file_error(fixture_model, tmp_path):
+    m, _ = fixture_model   # temporal: an LDA, no network
+
+    def change(man, a):
+        _params(man)["rejection"].update(score="distance-energy", zscore={"distance": [0, 1], "energy": [0, 1]})
+    bad = _rewrite(m.save(tmp_path / "m.zip"), tmp_path / "bad.zip", change)
+    with pytest.raises(ModelFileError, match="rejection.score.*network and LDA"):
+        DynamicGestureModel.load(bad)

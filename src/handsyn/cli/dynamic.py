@@ -293,8 +293,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "rule never rejects, the novelty threshold still does)")
     t.add_argument("--rejection", default="auto", choices=REJECTIONS,
                    help="open-set rejection of untaught motions (default auto: distance to the taught gestures in "
-                        "the model's feature space for the temporal methods, the margin rule alone for hmm, "
-                        "1 - best certainty otherwise; threshold calibrated on held-out training subjects)")
+                        "the model's feature space plus the network's energy for net-ensemble, the distance for "
+                        "the temporal methods, the margin rule alone for hmm, 1 - best certainty otherwise; "
+                        "threshold calibrated on held-out training subjects)")
     t.add_argument("--reject-target", metavar="F",
                    help=f"fraction of known gestures of held-out subjects the garbage threshold lets pass, "
                         f"[0.5, 1) (default {DEFAULT_TARGET})")

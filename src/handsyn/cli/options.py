@@ -35,7 +35,7 @@ STATIC_REJECT_LABEL = "none"
 # handsyn.gestures.dynamic: dynamic_model (METHODS' keys, REJECTIONS), hmm_classifier, openset
 DYNAMIC_METHODS = ("hmm", "hmm-global", "temporal", "temporal-logreg", "temporal-ensemble", "trajectory", "net",
                    "net-ensemble")
-REJECTIONS = ("auto", "distance", "certainty", "margin")
+REJECTIONS = ("auto", "distance-energy", "distance", "certainty", "margin")
 MAX_STATES = 50
 DEFAULT_TARGET = 0.95
 # handsyn.body.skeletons (MSR3D_ACTION_SETS' keys), handsyn.body.sequences, handsyn.body.evaluation

@@ -49,8 +49,9 @@ from handsyn.gestures.dynamic.features import (joint_features, path_distance_fea
                                                trajectory_features)
 from handsyn.gestures.dynamic.hmm_classifier import HMMGestureClassifier
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
-from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORES, NoveltyScorer,
-                                              calibrate_threshold, check_threshold, distance_member, fit_scorer,
+from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORES, ZSCORE_PARTS, NoveltyScorer,
+                                              calibrate_distance_energy, calibrate_threshold, check_threshold,
+                                              distance_member, fit_scorer, supported_scores,
                                               lda_member, member_features, palm_path_descriptors, score_kind)
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
@@ -110,7 +111,7 @@ METHODS: dict[str, tuple[Callable[..., Any], str, str]] = {
     "net-ensemble": (lambda kind, **kw: _landmarks_only(kind, "net-ensemble", NetEnsembleClassifier, kw),
                      "pose", "pose"),
 }
-REJECTIONS = ("auto", "distance", "certainty", "margin")
+REJECTIONS = ("auto", "distance-energy", "distance", "certainty", "margin")
 # the classifier class each method's model file holds
 CLASSIFIER_CLASSES: dict[str, type] = {"net": MotionNetClassifier, "net-ensemble": NetEnsembleClassifier}
 
@@ -150,8 +151,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         Garbage margin (thesis: 0.10).
     classifier_params : dict, optional
         Extra hyper-parameters of the classifier.
-    rejection : {"auto", "distance", "certainty", "margin"}
-        Open-set rejection (:mod:`.openset`): ``"auto"`` is ``"distance"`` (in the LDA's discriminant space) for
+    rejection : {"auto", "distance-energy", "distance", "certainty", "margin"}
+        Open-set rejection (:mod:`.openset`): ``"auto"`` is ``"distance-energy"`` (the LDA distance plus the
+        network's energy, z-scored) for ``net-ensemble``, ``"distance"`` (in the LDA's discriminant space) for
         the temporal methods with an LDA,
         ``"margin"`` (the margin rule alone, as in the thesis) for the ``hmm`` methods and ``"certainty"`` for the
         others.
@@ -159,7 +161,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         Fraction of known gestures of held-out training subjects that the calibrated threshold lets pass.
     calibration_folds : int, optional
         Inner subject-disjoint folds for the calibration; default 10 for ``"distance"`` (each refits the LDA
-        only, fast) and 3 for ``"certainty"`` (each refits the whole classifier).
+        only, fast), 3 for ``"distance-energy"`` (each trains the network again) and for ``"certainty"`` (each
+        refits the whole classifier).
 
     Attributes
     ----------
@@ -233,9 +236,10 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         if self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm")):
             return None
         kind = score_kind(self.classifier_) if self.rejection == "auto" else self.rejection
-        if kind == "distance" and score_kind(self.classifier_) != "distance":
-            raise InputError(f"rejection 'distance' needs a method with an LDA (temporal, temporal-ensemble, "
-                             f"net-ensemble), not {self.method!r}; use 'certainty'")
+        if kind not in supported_scores(self.classifier_):
+            needs = "a method with an LDA (temporal, temporal-ensemble, net-ensemble)" if kind == "distance" else \
+                "the net-ensemble method"
+            raise InputError(f"rejection {kind!r} needs {needs}, not {self.method!r}; use 'certainty'")
         return kind
 
     def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], ids: Sequence[str] | None = None,
@@ -286,13 +290,16 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             kind = self._rejection_kind()
             self.rejection_, self.scorer_ = None, None
             if kind is not None:
-                paths = palm_path_descriptors(list(sequences) + reject) if kind == "distance" and \
+                paths = palm_path_descriptors(list(sequences) + reject) if kind != "certainty" and \
                     self.input_kind == "landmarks" else None
-                self.scorer_ = fit_scorer(self.classifier_, X, y, known, paths) if kind == "distance" else \
-                    NoveltyScorer("certainty", known)
+                self.scorer_ = fit_scorer(self.classifier_, X, y, known, paths, kind) if kind != "certainty" \
+                    else NoveltyScorer("certainty", known)
                 clf = self.classifier_
                 folds = self.calibration_folds or (10 if kind == "distance" else 3)
-                if kind == "distance":   # refit only the LDA (a net ensemble's temporal member: no network)
+                if kind == "distance-energy":   # the LDA refit and the network trained again per inner fold
+                    point = calibrate_distance_energy(clf, X, y, g, known, self.scorer_, float(self.reject_target),
+                                                      int(folds), paths=paths)
+                elif kind == "distance":   # refit only the LDA (a net ensemble's temporal member: no network)
                     point = calibrate_threshold(lambda: lda_member(clf), member_features(clf, X), y, g, known,
                                                 float(self.reject_target), int(folds),
                                                 fallback=(distance_member(clf), self.scorer_), paths=paths)
@@ -358,8 +365,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         labels, score : ndarray (n,)
             As :meth:`predict`.
         reasons : list of str (n,)
-            ``""`` for a gesture; for ``garbage``: ``"untaught (novelty 3.2 > threshold 1.9)"`` (the open-set
-            check), ``"ambiguous (margin rule: best - runner-up certainty 0.04 <= 0.10)"`` or ``"the garbage class
+            ``""`` for a gesture; for ``garbage``: ``"untaught (distance novelty 3.2 > threshold 1.9)"`` (the
+            open-set check, naming its score; ``distance-energy`` adds the z-score of each part), ``"ambiguous (margin rule: best - runner-up certainty 0.04 <= 0.10)"`` or ``"the garbage class
             won"`` (trained from non-gesture examples). The open-set reason wins where both apply.
         """
         check_is_fitted(self, "classifier_")
@@ -367,7 +374,13 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         threshold = self.threshold if threshold is None else check_threshold(threshold)
         # no small_matrix_threads() here: entering it costs ~10 ms, ten times a live decision
         X = self._features(sequences, ids)
-        proba = self.classifier_.predict_proba(X)
+        scorer = getattr(self, "scorer_", None) or NoveltyScorer(
+            "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
+        logits = None
+        if math.isfinite(threshold) and scorer.score == "distance-energy":   # one pass of the network for both
+            proba, logits = self.classifier_.proba_and_net_logits(X)
+        else:
+            proba = self.classifier_.predict_proba(X)
         labels, score, gap = apply_margin(proba, self.classifier_.classes_, margin)
         best = np.asarray(self.classifier_.classes_).astype(str)[np.argmax(proba, axis=1)]
         reasons = ["" if lab != GARBAGE else
@@ -375,13 +388,21 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
                     f"ambiguous (margin rule: best - runner-up certainty {g:.2f} <= {margin:.2f})")
                    for lab, b, g in zip(labels, best, gap)]
         if math.isfinite(threshold):
-            scorer = getattr(self, "scorer_", None) or NoveltyScorer(
-                "certainty", np.asarray([c for c in self.classes_ if c != GARBAGE], dtype=str))
-            novelty = scorer(self.classifier_, X, proba, paths=self._paths(scorer, sequences))
+            paths = self._paths(scorer, sequences)
+            if scorer.score == "distance-energy":
+                parts = scorer.components(self.classifier_, X, paths, logits)
+                novelty = scorer.combine(parts)
+                z = {k: (parts[k] - scorer.zscore[k][0]) / scorer.zscore[k][1] for k in ZSCORE_PARTS}
+                why = [f": distance z {z['distance'][i]:+.2f}, energy z {z['energy'][i]:+.2f}"
+                       for i in range(len(novelty))]
+            else:
+                novelty = scorer(self.classifier_, X, proba, paths=paths)
+                why = [""] * len(novelty)
             novel = novelty > threshold
             labels = np.where(novel, GARBAGE, labels)
             for i in np.flatnonzero(novel):
-                reasons[i] = f"untaught (novelty {novelty[i]:.3g} > threshold {threshold:.3g})"
+                reasons[i] = (f"untaught ({scorer.score} novelty {novelty[i]:.3g} > threshold {threshold:.3g}"
+                              f"{why[i]})")
         return labels, score, reasons
 
     # -- persistence -------------------------------------------------------------------------------------------
@@ -513,8 +534,22 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
         if float(t) > 1.0:
             raise bad("rejection.threshold", f"of a certainty score must be at most 1, got {excerpt(t)}")
         return dict(spec), NoveltyScorer("certainty", known)
-    if score_kind(clf) != "distance":
-        raise bad("rejection.score", "is 'distance' but the classifier has no LDA to measure it in")
+    if spec["score"] not in supported_scores(clf):
+        raise bad("rejection.score", f"is {spec['score']!r} but the classifier has no "
+                                     f"{'LDA' if spec['score'] == 'distance' else 'network and LDA'} to measure it in")
+    zscore = None
+    if spec["score"] == "distance-energy":
+        z = spec.get("zscore")
+        if not isinstance(z, dict) or set(z) != set(ZSCORE_PARTS):
+            raise bad("rejection.zscore", f"must be an object with keys {', '.join(ZSCORE_PARTS)}, got {excerpt(z)}")
+        zscore = {}
+        for k in ZSCORE_PARTS:
+            v = z[k]
+            if not isinstance(v, list) or len(v) != 2 or any(isinstance(w, bool) or not isinstance(w, (int, float))
+                                                             or not math.isfinite(float(w)) for w in v) \
+                    or not float(v[1]) > 0:
+                raise bad(f"rejection.zscore.{k}", f"must be [mean, sd] (finite, sd > 0), got {excerpt(v)}")
+            zscore[k] = (float(v[0]), float(v[1]))
     dims = [distance_member(clf).coef_.shape[0]]
     path_lda = None
     if "openset.path.coef" in arrays:
@@ -541,7 +576,7 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
     for key in arrays:
         if key.startswith("openset.means.") and key[len("openset.means."):] not in map(str, range(len(dims))):
             raise bad(key, f"is one feature space more than the {len(dims)} this model has")
-    return dict(spec), NoveltyScorer("distance", known, means, precisions, path_lda)
+    return dict(spec), NoveltyScorer(spec["score"], known, means, precisions, path_lda, zscore)
 
 
 def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:

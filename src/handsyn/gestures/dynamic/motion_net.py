@@ -379,11 +379,17 @@ class NetEnsembleClassifier(ShapedInputMixin, MarginRuleMixin, ClassifierMixin, 
 
     def predict_proba(self, X: Sequence[np.ndarray]) -> np.ndarray:
         """Class probabilities (n, M) in :attr:`classes_` order."""
+        return self.proba_and_net_logits(X)[0]
+
+    def proba_and_net_logits(self, X: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict_proba` and the network's logits (n, M), from one pass of the network (the open-set
+        energy reads the logits)."""
         check_is_fitted(self, "net_")
         X = check_feature_sequences(X, N_POSE_FEATURES, self.min_frames)
         log_t = np.log(np.clip(self.temporal_.predict_proba(self.temporal_features(X)), 1e-12, None))
-        z = self.net_weight * self.net_.predict_log_proba(X) + (1 - self.net_weight) * log_t
-        return np.exp(_log_softmax(z))
+        logits = self.net_.decision_function(X)
+        z = self.net_weight * _log_softmax(logits) + (1 - self.net_weight) * log_t
+        return np.exp(_log_softmax(z)), logits
 
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         check_is_fitted(self, "net_")
