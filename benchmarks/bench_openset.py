@@ -19,7 +19,8 @@ The curve: named right / rejected at the stored known-score quantiles 0.80 ... 0
 same calibration gives; ``--reject-target`` at training) and the AUROC of the novelty score (known vs untaught
 sequences of the test subjects); for the HMM, the margin from 0 to 0.5.
 ``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
-Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): ``--methods temporal-ensemble,hmm`` 6.5 min,
+Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): default 7 min (load 6), ``--methods
+temporal-ensemble,hmm`` 6.5 min,
 ``--quick`` 1.5 min, ``--all --methods temporal-ensemble`` 6 min.
 """
 from __future__ import annotations

@@ -28,6 +28,13 @@ temporal member, so the network needs no refit to calibrate)
     descriptor (0.67-0.69) and per-class thresholds (0.75) were no better. The network's scores of its own
     training subjects are far lower than of new people, so the calibration trains it again on each inner fold
     (``n_folds`` = 3 by default: about three more network trainings, each on 2/3 of the training subjects).
+    On benchmarks/bench_openset.py (3 folds, untaught gestures of unseen people): AUROC 0.91 against 0.83 for
+    ``"distance"`` on the same fitted models; at the stored point 96.3 % named right / 41.6 % untaught rejected
+    (``"distance"``: 93.1 / 41.7), at the 0.85 and 0.90 calibration quantiles 92.5 / 67.8 and 94.4 / 59.3. The
+    stored point is lenient there: networks trained on 2/3 of the subjects find their held-out subjects more novel
+    than the full network finds new people (98.9 % of the test subjects' known gestures pass, not 95 %); on the
+    development folds the same calibration was strict instead (81 % passed, as for ``"distance"``): the five test
+    subjects of a fold move the threshold more than the calibration's bias does.
 ``"certainty"`` (every other method)
     one minus the best certainty.
 
