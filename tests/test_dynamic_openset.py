@@ -321,3 +321,32 @@ def test_distance_energy_on_a_model_without_network_is_a_model_file_error(fixtur
     bad = _rewrite(m.save(tmp_path / "m.zip"), tmp_path / "bad.zip", change)
     with pytest.raises(ModelFileError, match="rejection.score.*network and LDA"):
         DynamicGestureModel.load(bad)
+
+
+@pytest.mark.slow
+def test_network_energy_separates_untaught_gestures_of_new_people_better_than_the_distance_alone():
+    """Real SHREC'17: a net ensemble (20 epochs) taught six gestures by 9 subjects, every gesture of 2 other
+    subjects. The default novelty (distance + energy) ranks untaught sequences above known ones far more often than
+    the LDA distance of the same model (AUROC measured 0.80 against 0.66), and at a cut passing 90 % of the known
+    gestures it rejects more untaught ones; the stored point still names most known gestures right."""
+    from sklearn.metrics import roc_auc_score
+
+    def auroc(k, u):   # untaught above known
+        return roc_auc_score(np.r_[np.zeros(len(k)), np.ones(len(u))], np.r_[k, u])
+
+    root = shared_path("shrec17")
+    tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
+    te = read_shrec17(root, subjects=TEST_SUBJECTS)
+    m = DynamicGestureModel("net-ensemble", classifier_params={"net_params": {"epochs": 20}}).fit(
+        [s.landmarks for s in tr], [s.gesture for s in tr], groups=[s.subject for s in tr])
+    assert m.rejection_["score"] == "distance-energy" and m.rejection_["folds"] == 3
+    X = [s.landmarks for s in te]
+    truth = np.array([str(s.gesture) for s in te])
+    known = np.isin(truth, m.classes_)
+    new = m.novelty(X)
+    dist = m.scorer_.distance(m.classifier_, m._features(X, None), m._paths(m.scorer_, X))
+    assert auroc(new[known], new[~known]) >= auroc(dist[known], dist[~known]) + 0.08
+    cut = lambda s: np.mean(s[~known] > np.quantile(s[known], 0.90))
+    assert cut(new) >= cut(dist) + 0.10
+    pred, _ = m.predict(X)
+    assert np.mean(pred[known] == truth[known]) >= 0.85
