@@ -24,8 +24,8 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 ``"net-ensemble"`` the network and the temporal-ensemble's LDA + MLP, log-probabilities averaged.
 
 Open-set rejection (:mod:`.openset`): besides the margin rule, a fitted model answers ``garbage`` for a sequence
-whose novelty score (distance to the taught gestures in the classifier's feature space, or one minus its best
-certainty) exceeds a threshold chosen on held-out training subjects so that ``reject_target`` (95 %) of known
+whose novelty score (distance to the taught gestures in the classifier's feature space, plus the network's
+energy for ``net-ensemble``, or one minus its best certainty) exceeds a threshold chosen on held-out training subjects so that ``reject_target`` (95 %) of known
 gestures of new people pass. The operating point is stored in the model file (``rejection``); ``predict(...,
 threshold=)`` overrides it. ``rejection="margin"`` (the default of the thesis ``hmm`` methods under ``"auto"``)
 keeps only the margin rule.
