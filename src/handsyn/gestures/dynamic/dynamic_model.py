@@ -25,8 +25,8 @@ Methods (see docs/dynamic.md for the numbers behind the defaults):
 
 Open-set rejection (:mod:`.openset`): besides the margin rule, a fitted model answers ``garbage`` for a sequence
 whose novelty score (distance to the taught gestures in the classifier's feature space, plus the network's
-energy for ``net-ensemble``, or one minus its best certainty) exceeds a threshold chosen on held-out training subjects so that ``reject_target`` (95 %) of known
-gestures of new people pass. The operating point is stored in the model file (``rejection``); ``predict(...,
+energy for ``net-ensemble``, or one minus its best certainty) exceeds a threshold chosen on held-out training
+subjects so that ``reject_target`` (95 %) of known gestures of new people pass. The operating point is stored in the model file (``rejection``); ``predict(...,
 threshold=)`` overrides it. ``rejection="margin"`` (the default of the thesis ``hmm`` methods under ``"auto"``)
 keeps only the margin rule.
 """
@@ -366,8 +366,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             As :meth:`predict`.
         reasons : list of str (n,)
             ``""`` for a gesture; for ``garbage``: ``"untaught (distance novelty 3.2 > threshold 1.9)"`` (the
-            open-set check, naming its score; ``distance-energy`` adds the z-score of each part), ``"ambiguous (margin rule: best - runner-up certainty 0.04 <= 0.10)"`` or ``"the garbage class
-            won"`` (trained from non-gesture examples). The open-set reason wins where both apply.
+            open-set check, naming its score; ``distance-energy`` adds the z-score of each part), ``"ambiguous
+            (margin rule: best - runner-up certainty 0.04 <= 0.10)"`` or ``"the garbage class won"`` (trained
+            from non-gesture examples). The open-set reason wins where both apply.
         """
         check_is_fitted(self, "classifier_")
         margin = self.margin if margin is None else check_margin(margin)   # before the features are computed
