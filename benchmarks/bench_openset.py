@@ -93,6 +93,7 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
             row["calibration"] = m.rejection_["calibration"]
             row["margin_only"] = rates(base, truth, known)
             row["auroc"] = auroc(nov[known], nov[~known])
+            row["oracle95"] = oracle95(nov, known)
             row["curve"] = {q: rates(np.where(nov > t, "garbage", base), truth, known)
                             for q, t in m.rejection_["known_quantiles"].items()}
         else:   # the margin rule: sweep it (certainties of one scoring)
@@ -106,6 +107,12 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
         log(f"  {method}: named right {100 * named:.1f} %, untaught rejected {100 * rejected:.1f} % "
             f"(fit {fit_s:.0f} s)")
     return rows
+
+
+def oracle95(nov: np.ndarray, known: np.ndarray) -> float:
+    """Untaught rejected when the threshold lets exactly 95 % of the test subjects' known gestures pass: the
+    separability of a score (a threshold chosen on the test data, not an operating point)."""
+    return float(np.mean(nov[~known] > np.quantile(nov[known], 0.95)))
 
 
 def old_novelty(m, Xtr, ytr, gtr, Xte, truth, known) -> dict:
@@ -123,7 +130,7 @@ def old_novelty(m, Xtr, ytr, gtr, Xte, truth, known) -> dict:
     base, _ = m.predict(Xte, threshold=np.inf)
     named, rejected = rates(np.where(nov > point["threshold"], "garbage", base), truth, known)
     return {"threshold": point["threshold"], "named": named, "rejected": rejected,
-            "auroc": auroc(nov[known], nov[~known]),
+            "auroc": auroc(nov[known], nov[~known]), "oracle95": oracle95(nov, known),
             "curve": {q: rates(np.where(nov > t, "garbage", base), truth, known)
                       for q, t in point["known_quantiles"].items()}}
 
@@ -202,6 +209,14 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
             print(f"{'':>4}  {'':<17} {'  same, margin rule alone':<28} "
                   f"{pct(np.mean([r['margin_only'][0] for r in rs])):>13} "
                   f"{pct(np.mean([r['margin_only'][1] for r in rs])):>19}")
+    print("\nseparability: untaught rejected % when the threshold passes 95 % of the test subjects' known gestures "
+          "(chosen on the test data: not an operating point)")
+    for method in methods:
+        rs = [r for r in rows if r["method"] == method and "oracle95" in r]
+        if rs:
+            old = [r["old_novelty"]["oracle95"] for r in rs if "old_novelty" in r]
+            print(f"  {method} ({rs[0].get('score')}): {pct(np.mean([r['oracle95'] for r in rs])).strip()}"
+                  + (f"   old novelty distance: {pct(np.mean(old)).strip()}" if old else ""))
     print("\ncurve (mean over folds): named right % / untaught rejected %")
     for method in methods:
         rs = [r for r in rows if r["method"] == method]
