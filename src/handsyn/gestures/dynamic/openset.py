@@ -29,7 +29,8 @@ temporal member, so the network needs no refit to calibrate)
     training subjects are far lower than of new people, so the calibration trains it again on each inner fold
     (``n_folds`` = 3 by default: about three more network trainings, each on 2/3 of the training subjects).
     On benchmarks/bench_openset.py (3 folds, untaught gestures of unseen people): AUROC 0.91 against 0.83 for
-    ``"distance"`` on the same fitted models; at the stored point 96.3 % named right / 41.6 % untaught rejected
+    ``"distance"`` on the same fitted models (a threshold chosen on the test subjects to pass 95 % of their
+    known gestures rejects 65.0 % of untaught ones against 46.6 %); at the stored point 96.3 % named right / 41.6 % untaught rejected
     (``"distance"``: 93.1 / 41.7), at the 0.85 and 0.90 calibration quantiles 92.5 / 67.8 and 94.4 / 59.3. The
     stored point is lenient there: networks trained on 2/3 of the subjects find their held-out subjects more novel
     than the full network finds new people (98.9 % of the test subjects' known gestures pass, not 95 %); on the
