@@ -20,6 +20,7 @@ import numpy as np
 
 from handsyn.jit import njit
 from handsyn.robots._vector_kernels import _unpack_tree, tree_fk
+from handsyn.robots.qp_ik_numba import _spd_solve
 
 __all__ = ["box_qp_kernel", "arm_pose_step_kernel", "pack_pose_task", "rotation_error_kernel", "QP_OK", "QP_FAILED",
            "STEP_OK", "STEP_FAILED", "MODE_POSITION", "MODE_FRAME", "MODE_AXIS"]
@@ -32,30 +33,11 @@ MODE_POSITION, MODE_FRAME, MODE_AXIS = 0, 1, 2
 @njit
 def _chol_solve(H: np.ndarray, free: np.ndarray, nf: int, L: np.ndarray, b: np.ndarray,
                 y: np.ndarray) -> bool:   # pragma: no cover (compiled)
-    """Solve ``H[F, F] y = b`` (F = ``free[:nf]``) by Cholesky into ``L``; False when not positive definite."""
+    """Solve ``H[F, F] y = b`` (F = ``free[:nf]``) by Cholesky in ``L``; False when not positive definite."""
     for a in range(nf):
-        ia = free[a]
         for c in range(a + 1):
-            s = H[ia, free[c]]
-            for k in range(c):
-                s -= L[a, k] * L[c, k]
-            if a == c:
-                if not s > 0.0:
-                    return False
-                L[a, a] = np.sqrt(s)
-            else:
-                L[a, c] = s / L[c, c]
-    for a in range(nf):
-        s = b[a]
-        for k in range(a):
-            s -= L[a, k] * y[k]
-        y[a] = s / L[a, a]
-    for a in range(nf - 1, -1, -1):
-        s = y[a]
-        for k in range(a + 1, nf):
-            s -= L[k, a] * y[k]
-        y[a] = s / L[a, a]
-    return True
+            L[a, c] = H[free[a], free[c]]
+    return _spd_solve(L[:nf, :nf], b[:nf], y[:nf])
 
 
 @njit
