@@ -390,3 +390,25 @@ def test_a_robot_name_too_long_for_the_file_system_is_an_input_error(name):
         load_arm_hand(name)
     with pytest.raises(InputError, match="AAAA"):
         load_robot(name)
+
+
+def test_view_replays_an_arm_robot_run(tmp_path):
+    # handsyn view RUN.mcap of an arm + hand run: the robot named by the MCAP (an arm + hand robot, not a hand)
+    # is composed again and every arm and hand joint is replayed (the packaged dual_iiwa_mitra needs no Menagerie)
+    pytest.importorskip("mcap_ros2")
+    from handsyn.link import JointStateRecorder
+    from handsyn.live.view_replay import read_recording
+
+    robot = load_arm_hand("dual_iiwa_mitra").robot
+    p = tmp_path / "dual.mcap"
+    qs = [robot.lower + (0.3 + 0.05 * k) * (robot.upper - robot.lower) for k in range(5)]
+    with JointStateRecorder(p, frame_id=robot.name) as rec:
+        for k, q in enumerate(qs):
+            rec.write_ns(robot.joints, q, 1_700_000_000_000_000_000 + k * 33_333_333)
+    r = read_recording(p)
+    assert r.robot.name == "dual_iiwa_mitra" and r.robot.joints == robot.joints and len(r.events) == 5
+    for e, q in zip(r.events, qs):
+        np.testing.assert_allclose(e.result.command, q, atol=1e-12)
+    kin = RobotKinematics(r.robot)         # the composed model the view draws, written for the replay
+    assert kin.model.njnt >= len(robot.joints)
+    assert main(["view", str(p), "--check"]) == 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 import os
 import threading
 import time
@@ -33,6 +34,8 @@ from handsyn.extras import require_for
 from handsyn.hand_topology import N_LANDMARKS
 from handsyn.link.channels import GESTURE, LANDMARKS
 from handsyn.robots import load_robot
+from handsyn.robots.arm_hand import composed_robot, write_composed
+from handsyn.robots.arm_hand_spec import is_arm_robot, load_arm_hand
 from handsyn.runtime.pipeline import FramePipeline, FrameResult
 from handsyn.runtime.sinks import FrameEvent
 
@@ -60,6 +63,7 @@ class Recording:
     kind: str
     robot: Any
     events: list[Any]
+    model_dir: Any = None     # an arm + hand robot's composed MJCF lives here while the recording is in use
 
     @property
     def duration_s(self) -> float:
@@ -200,8 +204,14 @@ def _read_mcap(p: Path, robot: str | None) -> Recording:
     topic = messages[0][4]
     messages = [m for m in messages if m[4] == topic]
     name = robot or messages[0][1] or "mitra"
+    model_dir = None
     try:
-        spec = load_robot(name)
+        if is_arm_robot(name):    # an arm + hand robot's run: its composed model, written as the arm loop does
+            arm = load_arm_hand(name)
+            model_dir = tempfile.TemporaryDirectory(prefix="handsyn_view_")
+            spec = composed_robot(arm, write_composed(arm, model_dir.name))
+        else:
+            spec = load_robot(name)
     except InputError as exc:
         raise InputError(f"{p}: robot {excerpt(name)} (its frame_id; pass --robot): {exc}") from None
     t0 = messages[0][0]
@@ -230,7 +240,7 @@ def _read_mcap(p: Path, robot: str | None) -> Recording:
                                    np.full((N_LANDMARKS, 3), np.nan), hand[0], 640, 480)]
         result = FrameResult(np.clip(cmd, spec.lower, spec.upper), gesture or None, None, True)
         events.append(_event(k, ms, obs, result, t))
-    return Recording(p, "mcap", spec, events)
+    return Recording(p, "mcap", spec, events, model_dir)
 
 
 def _event(k: int, ms: float, hands: list, result: Any, stamp_ns: int) -> Any:
