@@ -53,7 +53,7 @@ photos of ``../shared/data/hand_media`` (MediaPipe samples, Apache-2.0), never t
 Usage::
 
     python scripts/train_common.py --evaluate          # held-out report, then writes the shipped model
-    python scripts/train_common.py --by-person [--before]  # per-class accuracy on people not in training
+    python scripts/train_common.py --by-person [--before] [--no-views]  # per class, people not in training
     python scripts/train_common.py --compare           # feature sets / augmentations, leave one source out
     python scripts/train_common.py --finger-check      # the finger-state check on and off, leave one source out
     python scripts/train_common.py --render DIR        # draws derived hands for checking by eye
@@ -75,7 +75,7 @@ from handsyn.evaluation import confusion_table
 from handsyn.gestures.common_gesture_model import (COMMON_FEATURES, COMMON_LABELS, COMMON_ROTATIONS, COMMON_TILT,
                                                   UNKNOWN_ASPECT_MODES, CommonGestureClassifier, common_model_path,
                                                   yaw_pitch_rotation)
-from handsyn.hand.aspect import apply_aspect, estimate_aspect, palm_rigidity
+from handsyn.hand.aspect import Z_GAIN, apply_aspect, estimate_aspect, palm_rigidity
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "fixtures"
@@ -90,6 +90,14 @@ TILT_ALL: tuple[float, float] | None = None
 lowered the leave-Kazuhito-out accuracy from 67.6 % to 63.1 % (and raised the held-out gesture video under random
 cameras from 90.4 % to 92.4 %)."""
 ASL_ASPECT = 1.80
+VIEWS = True
+"""Add to the signer's hands (issue 21 §6): one copy of every fist turned to a uniformly random 3-D view
+(:func:`turn_3d`), one of every open palm turned by :data:`OPEN_VIEW_DEG` (RMS), and S + D's raised index turned
+to point sideways or down as ``none``. Held-out people (``--by-person``, seeds 0 / 1, Kazuhito's fold):
+closed_fist 65.6 / 62.4 -> 69.6 / 69.0 %, open_palm 92.2 / 93.2 -> 96.8 / 95.8, none 73.9 / 73.8 -> 88.5 / 89.3,
+pointing_up 97.0 / 96.7 -> 91.7 / 93.7 (``--by-person --no-views`` gives the recipe without them)."""
+OPEN_VIEW_DEG = 60.0
+"""RMS out-of-plane turn of the open-palm view copies (60 and 90 within a point of each other on Kazuhito)."""
 """Width/height of the ASL recording's camera, found by :func:`handsyn.hand.aspect.palm_rigidity` (16:9)."""
 
 
@@ -162,14 +170,16 @@ def _pairs(rng: np.random.Generator, base: np.ndarray, donor: np.ndarray) -> tup
     return base, donor[rng.integers(0, len(donor), len(base))]
 
 
-def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float, float] | None = TILT_ALL
-              ) -> tuple[np.ndarray, np.ndarray]:
+def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float, float] | None = TILT_ALL,
+              views: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """ASL letters mapped to the common labels, plus the derived hands; (n, 21, 3) landmarks and labels.
 
     The recording's raw coordinates are first put in one unit with its aspect (:data:`ASL_ASPECT`, from the palm's
     rigidity), so the derived hands are rotated as true shapes.
     ``tilt_all`` (yaw, pitch in degrees) adds one copy of every letter used as it is, turned out of the image plane
-    (other people hold their hands at other angles to other cameras)."""
+    (other people hold their hands at other angles to other cameras). ``views`` (default :data:`VIEWS`): the
+    viewpoint copies and the sideways pointers (issue 21 §6)."""
+    views = VIEWS if views is None else views
     lm3 = apply_aspect(landmarks_array(asl, 3), ASL_ASPECT)
     lab = asl["label"].astype(str).to_numpy()
     by3 = {c: lm3[lab == c] for c in np.unique(lab)}
@@ -204,7 +214,30 @@ def asl_hands(asl: pd.DataFrame, rng: np.random.Generator, tilt_all: tuple[float
     add(rotate_to(fist_thumb[rng.permutation(n)[: n // 2]], 2, 4, side), "none")
     d = by["D"]
     add(rotate_to(d, 5, 8, rng.choice([-1.0, 1.0], len(d)) * rng.uniform(90, 180, len(d))), "none")
+    if views:
+        X, y = np.concatenate(xs), np.asarray(ys)
+        # other people show a fist from every side (the back, edge-on, from below) and an open palm tilted
+        add(turn_3d(fists, rng, None), "closed_fist")
+        add(turn_3d(X[y == "open_palm"], rng, OPEN_VIEW_DEG), "open_palm")
+        # a fist with its index out, pointing sideways or down (Kazuhito's Pointer frames > 80 deg from up)
+        ptr = splice(*_pairs(rng, by["S"], by["D"]), (5, 6, 7, 8), 5)
+        add(rotate_to(ptr, 5, 8, rng.choice([-1.0, 1.0], len(ptr)) * rng.uniform(90, 180, len(ptr))), "none")
     return np.concatenate(xs), np.asarray(ys)
+
+
+def turn_3d(lm: np.ndarray, rng: np.random.Generator, rms_deg: float | None) -> np.ndarray:
+    """Hands (n, 21, 3) seen from another viewpoint: turned in 3-D about the wrist (MediaPipe's z put on x's scale
+    by :data:`handsyn.hand.aspect.Z_GAIN` for the turn), by a uniformly random rotation (``rms_deg`` None: any
+    view, the back and edge-on included) or about a random axis with a Gaussian rotation vector of this RMS
+    angle (degrees). An orthographic camera then sees x and y."""
+    from scipy.spatial.transform import Rotation
+
+    rel = (lm - lm[:, :1]) * np.array([1.0, 1.0, Z_GAIN])
+    if rms_deg is None:
+        R = Rotation.random(len(lm), random_state=int(rng.integers(1 << 31))).as_matrix()
+    else:
+        R = Rotation.from_rotvec(rng.normal(size=(len(lm), 3)) / np.sqrt(3) * np.radians(rms_deg)).as_matrix()
+    return np.einsum("nij,nkj->nki", R, rel) / np.array([1.0, 1.0, Z_GAIN]) + lm[:, :1]
 
 
 def kazuhito_hands(kp: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -524,16 +557,17 @@ def _person_tests(lm: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return np.concatenate([X, mirror]), np.concatenate([t, t])
 
 
-def by_person_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int, before: bool = False
-                     ) -> pd.DataFrame:
+def by_person_report(asl: pd.DataFrame, kp: pd.DataFrame, sources: dict, seed: int, before: bool = False,
+                     views: bool = VIEWS) -> pd.DataFrame:
     """Per-class accuracy on people not in training: each of :data:`TRAINED_SOURCES` held out in turn (model
     trained on the ASL signer and the other two), the photos by the model trained on all; every held-out hand
     also turned 180 deg where it is a thumbs-up (a thumbs-down of that person) and mirrored (a left hand).
     Columns: rows, accuracy without rejection (closed set) and at the stored open-set threshold.
     ``before``: the recipe before issue 21 (no thumbs-downs from other people in training; the gesture video's
-    thumbs-ups from frame 45, thumb cut off by the image edge in 45-53)."""
+    thumbs-ups from frame 45, thumb cut off by the image edge in 45-53). ``views``: the viewpoint copies and
+    sideways pointers of :data:`VIEWS`."""
     rng = np.random.default_rng(seed)
-    Xa, ya = asl_hands(asl, rng)
+    Xa, ya = asl_hands(asl, rng, views=views)
     kaz = kazuhito_hands(kp)
     rows: list[dict] = []
     truth, closed, opened = [], [], []
@@ -603,6 +637,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--before", action="store_true",
                     help="with --by-person: the recipe before issue 21 (gesture video thumbs-ups from frame 45, no "
                          "other-person thumbs-downs)")
+    ap.add_argument("--no-views", action="store_true",
+                    help="with --by-person: without the viewpoint copies and sideways pointers (VIEWS)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-o", "--output", default=str(common_model_path()))
     args = ap.parse_args(argv)
@@ -618,7 +654,8 @@ def main(argv: list[str] | None = None) -> int:
     photos = photo_hands()
     video = video_hands(45 if args.before else VIDEO_THUMB_FROM)
     if args.by_person:
-        table = by_person_report(asl, kp, _source_sets(video, photos), args.seed, before=args.before)
+        table = by_person_report(asl, kp, _source_sets(video, photos), args.seed, before=args.before,
+                                 views=not args.no_views)
         print(table.to_string(index=False, float_format=lambda v: f"{100 * v:.1f}"))
         return 0
     if args.compare is not None:
