@@ -9,13 +9,14 @@ every class that person has (besides ``none``):
 - the gesture video held out, thumb_up and thumb_down left out (its thumbs-ups, and the same turned 180 deg);
 - the human-hand video held out, open_palm left out.
 
-The model (the shipped recipe, its rejection threshold calibrated on inner person-disjoint folds of the training
-people only) is trained on the rest. On the held-out person: **named right** = hands of the taught classes named
-their class; **refused** = hands of the left-out classes named ``none`` (the common model's catch-all, or refused
-by the novelty threshold). Also the ASL letters the recipe never uses (A, K, L, R, U, X, Z: untaught shapes, but of
-the signer, a training person) as a second refusal column. Then the curve: both rates as the threshold moves
-(the stored point marked). The ``train static`` family (:class:`StaticGestureClassifier`, the default LDA, no
-augmentation) is measured on the same folds.
+The model (the shipped recipe, its rejection thresholds -- the distance to the nearest taught class and the
+classifier's confidence -- calibrated on inner person-disjoint folds of the training people only) is trained on the
+rest. On the held-out person: **named right** = hands of the taught classes named their class; **refused** = hands
+of the left-out classes named ``none`` (the common model's catch-all, or refused by either check). Also the ASL
+letters the recipe never uses (A, K, L, R, U, X, Z: untaught shapes, but of the signer, a training person) as a
+second refusal column. Then the curve: both rates as the threshold on the curve's score moves (1 - the largest
+probability for ``common``, the novelty for ``train static``). The ``train static`` family
+(:class:`StaticGestureClassifier`, the default LDA, no augmentation) is measured on the same folds.
 
 Usage::
 
@@ -59,10 +60,8 @@ def _held_out(name: str, kaz: tuple[np.ndarray, np.ndarray], sources: dict) -> t
             np.concatenate([y, np.full(int(up.sum()), "thumb_down")]))
 
 
-def _rates(pred_closed: np.ndarray, novelty: np.ndarray, y: np.ndarray, untaught: np.ndarray,
-           thr: float) -> tuple[float, float]:
-    """(named right among taught hands, refused among untaught hands) at threshold ``thr``."""
-    off = novelty > thr
+def _rates(pred_closed: np.ndarray, off: np.ndarray, y: np.ndarray, untaught: np.ndarray) -> tuple[float, float]:
+    """(named right among taught hands, refused among untaught hands) with the hands ``off`` refused."""
     pred = np.where(off, REJECT_LABEL, pred_closed)
     known = ~untaught
     right = float(np.mean(pred[known] == y[known])) if known.any() else float("nan")
@@ -89,22 +88,27 @@ def run(seed: int, folds: tuple) -> tuple[pd.DataFrame, pd.DataFrame]:
         t0 = time.perf_counter()
         clf = tc.make_classifier(seed).fit(X[keep], y[keep], groups=g[keep])
         fit_s = time.perf_counter() - t0
+        # the curve's score: the common model's doubt (1 - its largest probability; its stored point refuses
+        # below the confidence threshold or beyond the distance one), the static model's novelty
         fams["common"] = (clf.predict(T, unknown_aspect=1.0, reject_threshold=float("inf")),
-                          clf.novelty(T, unknown_aspect=1.0),
+                          1.0 - clf.predict_proba(T, unknown_aspect=1.0).max(axis=1),
+                          clf.refused(T, unknown_aspect=1.0), clf.refused(L, unknown_aspect=1.0),
                           clf.predict(L, unknown_aspect=1.0, reject_threshold=float("inf")),
-                          clf.novelty(L, unknown_aspect=1.0), clf.reject_threshold_, fit_s)
+                          (clf.reject_threshold_, clf.confidence_threshold_), fit_s)
         t0 = time.perf_counter()
         st = StaticGestureClassifier().fit(X[keep][..., :2], y[keep], groups=g[keep])
         fit_s = time.perf_counter() - t0
-        fams["static"] = (st.predict(T, reject_threshold=float("inf")), st.novelty(T),
-                          st.predict(L, reject_threshold=float("inf")), st.novelty(L), st.reject_threshold_, fit_s)
-        for fam, (pc, nov, pl, novl, thr, fit_s) in fams.items():
-            right, refused = _rates(pc, nov, t, untaught, thr)
-            right0, refused0 = _rates(pc, nov, t, untaught, np.inf)
-            letters_refused = float(np.mean(np.where(novl > thr, REJECT_LABEL, pl) == REJECT_LABEL))
+        nov = st.novelty(T)
+        fams["static"] = (st.predict(T, reject_threshold=float("inf")), nov, nov > st.reject_threshold_,
+                          st.novelty(L) > st.reject_threshold_, st.predict(L, reject_threshold=float("inf")),
+                          (st.reject_threshold_, 0.0), fit_s)
+        for fam, (pc, nov, off, off_l, pl, (thr, conf), fit_s) in fams.items():
+            right, refused = _rates(pc, off, t, untaught)
+            right0, refused0 = _rates(pc, np.zeros(len(t), bool), t, untaught)
+            letters_refused = float(np.mean(np.where(off_l, REJECT_LABEL, pl) == REJECT_LABEL))
             row = {"family": fam, "held_out": person, "left_out": "+".join(left_out),
-                   "taught_rows": int((~untaught).sum()),
-                   "untaught_rows": int(untaught.sum()), "threshold": thr, "named_right": right, "refused": refused,
+                   "taught_rows": int((~untaught).sum()), "untaught_rows": int(untaught.sum()),
+                   "threshold": round(thr, 3), "confidence": round(conf, 3), "named_right": right, "refused": refused,
                    "named_right_no_rejection": right0, "refused_no_rejection": refused0,
                    "asl_unused_letters_refused": letters_refused, "fit_s": round(fit_s, 1)}
             rows.append(row)
@@ -112,7 +116,7 @@ def run(seed: int, folds: tuple) -> tuple[pd.DataFrame, pd.DataFrame]:
             finite = nov[np.isfinite(nov)]
             for q in QUANTILES:
                 thr_q = float(np.quantile(finite, q)) if len(finite) else np.inf
-                r, f = _rates(pc, nov, t, untaught, thr_q)
+                r, f = _rates(pc, nov > thr_q, t, untaught)
                 curves.append({"family": fam, "fold": f"{person}-{'+'.join(left_out)}", "q": q, "right": r,
                                "refused": f})
     return pd.DataFrame(rows), pd.DataFrame(curves)
@@ -151,14 +155,16 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     table, curve = run(args.seed, FOLDS[:3] if args.quick else FOLDS)
     pct = lambda v: f"{100 * v:.1f}"  # noqa: E731
-    cols = ["family", "held_out", "left_out", "taught_rows", "untaught_rows", "threshold", "named_right", "refused",
-            "named_right_no_rejection", "refused_no_rejection", "asl_unused_letters_refused", "fit_s"]
-    print(table[cols].to_string(index=False, formatters={c: pct for c in cols[6:11]}))
+    cols = ["family", "held_out", "left_out", "taught_rows", "untaught_rows", "threshold", "confidence",
+            "named_right", "refused", "named_right_no_rejection", "refused_no_rejection", "asl_unused_letters_refused",
+            "fit_s"]
+    print(table[cols].to_string(index=False, formatters={c: pct for c in cols[7:12]}))
     mean = table.groupby("family")[["named_right", "refused", "named_right_no_rejection", "refused_no_rejection",
                                     "asl_unused_letters_refused"]].mean()
     print("\nmean over folds (each fold weighted equally), at the stored point:")
     print(mean.to_string(float_format=pct))
-    print("\ncurve (mean over folds; threshold at each quantile of the held-out novelty; q=1: no rejection):")
+    print("\ncurve (mean over folds; threshold at each quantile of the held-out score -- common: 1 - its largest "
+          "probability, static: the novelty; q=1: no rejection):")
     c = curve.groupby(["family", "q"])[["right", "refused"]].mean().reset_index()
     for fam, part in c.groupby("family"):
         print(fam + ": " + "  ".join(f"{100 * r:.0f}/{100 * f:.0f}" for r, f in

@@ -154,25 +154,31 @@ def test_static_classifier_round_trips_and_its_hand_written_v3_file_loads(tmp_pa
 
 def test_the_shipped_common_model_loads_unchanged_and_round_trips(tmp_path):
     photos = pd.read_csv(FIX / "hand_media_landmarks.csv")
-    shipped = CommonGestureClassifier.load(common_model_path())   # written by the hand-written saver
-    pred, score = shipped.predict_table(photos)
+    # the shipped file before issue 21 section 6 (kind version 2: the distance check, no confidence check)
+    previous = CommonGestureClassifier.load(MODELS / "common_v2.hsm")
+    pred, score = previous.predict_table(photos)
     assert list(pred) == list(EXPECTED2["common_pred"])
     np.testing.assert_array_equal(score, EXPECTED2["common_score"])
+    assert previous.confidence_threshold_ == 0.0 and previous.reject_accept == 0.99
+    shipped = CommonGestureClassifier.load(common_model_path())
     assert shipped.get_params()["rotation_deg"]["closed_fist"] == 180.0 and shipped.reject_accept == 0.99
+    pred, score = shipped.predict_table(photos)
     back = CommonGestureClassifier.load(shipped.save(tmp_path / "again.hsm", provenance={"note": "x"}))
     for a, b in zip(back.predict_table(photos), (pred, score)):
         np.testing.assert_array_equal(a, b)
     lm = landmarks_array(photos)
     np.testing.assert_array_equal(back.novelty(lm), shipped.novelty(lm))
     assert back.get_params() == shipped.get_params() and back.reject_threshold_ == shipped.reject_threshold_
+    assert back.confidence_threshold_ == shipped.confidence_threshold_ > 0
     members, params, arrays = _parts(common_model_path())   # version 1: no open set, never refuses
-    del params["reject_accept"], params["novelty"]
+    for key in ("reject_accept", "novelty", "confidence_accept", "confidence"):
+        params.pop(key, None)
     man = json.loads(members["manifest.json"])
     man["kind_version"] = 1
     members["manifest.json"] = json.dumps(man).encode()
     old = CommonGestureClassifier.load(_write(tmp_path / "v1.hsm", members, params,
                                               {k: a for k, a in arrays.items() if not k.startswith("novelty")}))
-    assert old.novelty_ is None and old.reject_threshold_ == float("inf")
+    assert old.novelty_ is None and old.reject_threshold_ == float("inf") and old.confidence_threshold_ == 0.0
     np.testing.assert_array_equal(old.predict_proba(lm), shipped.predict_proba(lm))
 
 

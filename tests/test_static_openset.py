@@ -18,7 +18,8 @@ from handsyn.gestures.choice import gesture_recognizer
 from handsyn.gestures.common_gesture_model import CommonGestureClassifier
 from handsyn.gestures.recognize import recognize_table
 from handsyn.gestures.static_classifier import StaticGestureClassifier
-from handsyn.gestures.static_openset import REJECT_LABEL, calibration_folds, check_reject_threshold, fit_novelty
+from handsyn.gestures.static_openset import (REJECT_LABEL, calibration_folds, check_reject_threshold,
+                                             confidence_threshold, fit_novelty)
 
 STATIC = FIXTURES / "static"
 @pytest.fixture(scope="module")
@@ -80,7 +81,8 @@ def test_untaught_shape_of_a_new_person_is_refused(family, kazuhito_full, photos
     palms (other people, taught shapes) pass. (At the default 99 % the victory photo is named: pointing_up by the
     common model, closed_fist by the static one.)"""
     lm, y, groups = kazuhito_full
-    clf = (CommonGestureClassifier(n_augment=1, hidden=32, reject_accept=0.95) if family == "common"
+    clf = (CommonGestureClassifier(n_augment=1, hidden=32, reject_accept=0.95, confidence_accept=None)
+           if family == "common"
            else StaticGestureClassifier(reject_accept=0.95))
     clf.fit(lm, y, groups=groups)
     assert clf.novelty_.calibration["folds"] == "leave one of 2 groups out"
@@ -234,12 +236,15 @@ def test_cli_train_static_reject_data_and_threshold_options(tmp_path, video_tabl
 
 
 def test_shipped_model_refuses_few_known_hands_of_another_person(common):
-    """Kazuhito's Open / Close / upward Pointer hands (shared data): the open-set check refuses at most 2 %."""
+    """Kazuhito's Open / Close / upward Pointer hands (shared data, trained on): the distance check refuses at most
+    2 %; with the confidence check (issue 21 section 6: calibrated to keep 85 % of held-out people's hands) at most
+    7 % (measured 5.2 %; the model before it 0.2 %)."""
     kp = pd.read_csv(shared_path("mediapipe_keypoints", "keypoint.csv"), header=None)
     lm = kp.iloc[:, 1:43].to_numpy(float).reshape(-1, 21, 2)
     v = lm[:, 8] - lm[:, 5]
     up = (kp[0].to_numpy() < 2) | (np.abs(np.degrees(np.arctan2(v[:, 0], -v[:, 1]))) <= 35)
-    assert np.mean(common.refused(lm[up], unknown_aspect=1.0)) <= 0.02
+    assert np.mean(common.novelty(lm[up], unknown_aspect=1.0) > common.reject_threshold_) <= 0.02
+    assert np.mean(common.refused(lm[up], unknown_aspect=1.0)) <= 0.07
 
 
 def test_compiled_per_frame_path_refuses_the_same_hands(common, photos):
@@ -255,3 +260,62 @@ def test_compiled_per_frame_path_refuses_the_same_hands(common, photos):
         want = common.refused(lm, (photos["image_width"], photos["image_height"]), reject_threshold=thr)
         assert got == list(want)
         assert sum(got) == int(np.sum(nov > thr))
+
+
+def test_shipped_model_stores_a_confidence_threshold_from_held_out_people(common):
+    cal = common.confidence_calibration_
+    assert 0.3 < common.confidence_threshold_ < 1
+    assert cal["folds"] == "leave one of 4 groups out" and cal["n_folds"] == 4 and cal["accept"] == 0.85
+    assert common.confidence_accept == 0.85
+
+
+def test_confidence_threshold_keeps_the_accepted_fraction_of_each_held_out_person():
+    rng = np.random.default_rng(0)
+    small, large = rng.uniform(0.0, 1.0, 100), rng.uniform(0.5, 1.0, 2000)   # two people, weighted equally
+    thr, cal = confidence_threshold([small, large], accept=0.8)
+    kept = 0.5 * np.mean(small >= thr) + 0.5 * np.mean(large >= thr)
+    assert abs(kept - 0.8) < 0.01 and cal["held_out_rows"] == 2100 and cal["n_folds"] == 2
+    thr, cal = confidence_threshold([small[:50]], accept=0.8)
+    assert thr == 0.0 and cal["reason"].startswith("only 50 held-out hands")
+    with pytest.raises(InputError, match="accept must be in"):
+        confidence_threshold([small], accept=1.0)
+
+
+def test_confidence_check_refuses_untaught_hands_of_a_new_person(kazuhito_full):
+    """Taught Kazuhito's open palm and fist (two halves of his recording as the groups): the confidence check
+    refuses far more of his untaught Pointer hands than of his taught hands (measured 33.3 % vs 0.7 %; the distance
+    check 0.4 % vs 0.1 %), and a hand is
+    refused exactly when it is below the confidence threshold or beyond the distance threshold."""
+    lm, y, groups = kazuhito_full
+    taught = y != "pointing_up"
+    clf = CommonGestureClassifier(n_augment=1, hidden=32).fit(lm[taught], y[taught], groups=groups[taught])
+    assert clf.confidence_calibration_["folds"] == "leave one of 2 groups out"
+    off = clf.refused(lm, unknown_aspect=1.0)
+    unsure = clf.predict_proba(lm, unknown_aspect=1.0).max(axis=1) < clf.confidence_threshold_
+    far = clf.novelty(lm, unknown_aspect=1.0) > clf.reject_threshold_
+    assert np.array_equal(off, unsure | far)
+    assert np.mean(unsure[~taught]) >= 0.25 and np.mean(unsure[taught]) <= 0.02
+    assert not clf.refused(lm, unknown_aspect=1.0, reject_threshold=np.inf).any()
+
+
+def test_compiled_per_frame_path_applies_the_confidence_check(common):
+    """``handsyn run``'s one-hand path refuses exactly the frames the batch model refuses, on the 621 frames of the
+    human-hand video (another person), some of them by the confidence check alone."""
+    npz = np.load(FIXTURES / "human_hand_video_landmarks.npz")
+    lm, size = npz["image"].astype(float), (1280.0, 720.0)
+    rec = gesture_recognizer("common")
+    got = np.array([rec.predict_one(h, size)[0] for h in lm])
+    want = common.predict(lm, size)
+    assert list(got) == list(want)
+    unsure = common.predict_proba(lm, size).max(axis=1) < common.confidence_threshold_
+    assert unsure.any() and (want[unsure] == REJECT_LABEL).all()
+
+
+def test_corrupt_confidence_is_a_model_file_error(tmp_path):
+    from handsyn.gestures.common_gesture_model import common_model_path
+
+    for bad_value in (1.5, "high", None):
+        bad = _rewrite(common_model_path(), tmp_path / "bad.hsm",
+                       lambda p: p["confidence"].update(threshold=bad_value))
+        with pytest.raises(ModelFileError, match=r"bad\.hsm: .*confidence"):
+            CommonGestureClassifier.load(bad)

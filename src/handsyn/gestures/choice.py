@@ -84,6 +84,7 @@ class CommonFrameRecognizer:
         self.model, self.unknown_aspect, self.name = loaded, unknown_aspect, name
         thr = check_reject_threshold(reject_threshold, "reject threshold")
         self.reject_threshold = loaded.reject_threshold_ if thr is None else thr
+        self._min_conf = float(getattr(loaded, "confidence_threshold_", 0.0)) if self.reject_threshold < np.inf else 0.0
         self.jit = jit_enabled(jit) and loaded.features == "distances"
         self.classes = [str(c) for c in loaded.classes_]
         scaler, mlp = loaded.pipeline_[0], loaded.pipeline_[-1]
@@ -125,7 +126,7 @@ class CommonFrameRecognizer:
                 best = common_proba_kernel(lm, float(image_size[0]), float(image_size[1]), *self._args, self._proba,
                                            self._z)
                 if best >= 0:
-                    if self._check is not None and self._refused_one():
+                    if self._proba[best] < self._min_conf or self._check is not None and self._refused_one():
                         none = self._index(REJECT_LABEL)
                         return REJECT_LABEL, float(self._proba[none]) if none >= 0 else 0.0
                     return self.classes[best], float(self._proba[best])

@@ -16,14 +16,18 @@ tables get the average alone). When the camera's width/height is known but the t
 as ``unknown_aspect`` (a number; ``--aspect W:H`` on the command line, :func:`parse_aspect`). See
 :data:`UNKNOWN_ASPECT_MODES` and ``docs/gestures.md`` for the measurement.
 
-Viewpoint: two options, measured and (for now) off by default -- finger-shape features that a turn of the hand out
-of the image plane changes little (:func:`finger_shape_features`, ``features="shape"``) and out-of-plane turns of
-3-D training rows (:func:`tilt_landmarks`, ``tilt_deg``); on held-out other people both lost to the default
-(``scripts/train_common.py --compare``).
+Viewpoint: the shipped model's training data holds the signer's fists seen from every side and open palms tilted
+out of the image plane (copies turned in 3-D, ``scripts/train_common.py``, ``VIEWS``: on held-out people fists
+66.5 -> 74.4 %, open palms 93.1 -> 97.3 %). Two more options, measured and off by default -- finger-shape features
+that a turn of the hand out of the image plane changes little (:func:`finger_shape_features`, ``features="shape"``)
+and out-of-plane turns of every augmented copy (:func:`tilt_landmarks`, ``tilt_deg``); on held-out other people
+both lost to the default (``scripts/train_common.py --compare``).
 
 Open set: a hand unlike every taught class (its novelty in the standardised feature space above the threshold
-calibrated on training people held out in inner folds, :mod:`handsyn.gestures.static_openset`) is named ``none``,
-as the catch-all class; ``reject_threshold`` (``--reject-threshold``) overrides the stored threshold.
+calibrated on training people held out in inner folds, :mod:`handsyn.gestures.static_openset`), or one the
+classifier is unsure of (its largest probability below the confidence threshold, calibrated on the same inner
+folds by classifiers fitted without the held-out person), is named ``none``, as the catch-all class;
+``reject_threshold`` (``--reject-threshold``) overrides the stored distance threshold (``inf``: no refusal at all).
 
 The shipped model (``handsyn/gestures/models/common.hsm``) is built by ``scripts/train_common.py`` from
 permissively licensed data only; :func:`load_static_model` finds it by the name ``"common"``.
@@ -36,7 +40,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
@@ -47,7 +51,8 @@ from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
-from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, NoveltyModel, check_reject_threshold,
+from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, DEFAULT_CONFIDENCE_ACCEPT, REJECT_LABEL, NoveltyModel,
+                                             calibration_folds, check_reject_threshold, confidence_threshold,
                                              fit_novelty)
 from handsyn.hand.aspect import Z_GAIN, estimate_aspect
 from handsyn.hand.finger_states import FingerStateThresholds, extension_ratios
@@ -63,8 +68,9 @@ __all__ = ["COMMON_FEATURES", "COMMON_LABELS", "COMMON_SCHEMA", "COMMON_ROTATION
 COMMON_LABELS = ("none", "closed_fist", "open_palm", "pointing_up", "thumb_down", "thumb_up", "victory",
                  "i_love_you")
 MODEL_KIND = "common-gesture-classifier"
-MODEL_VERSION = 2
-"""Version 2 adds the open-set rejection (``novelty``); version-1 files still load and never refuse a hand."""
+MODEL_VERSION = 3
+"""Version 2 adds the open-set rejection (``novelty``), version 3 the confidence check (``confidence``);
+version-1 files still load and never refuse a hand, version-2 files refuse by the distance alone."""
 DEFAULT_ROTATION = 20.0
 COMMON_ROTATIONS = {"none": 25.0, "closed_fist": 180.0, "open_palm": 110.0, "pointing_up": 25.0,
                     "thumb_down": 20.0, "thumb_up": 20.0, "victory": 50.0, "i_love_you": 50.0}
@@ -407,6 +413,10 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         Open-set rejection (:mod:`handsyn.gestures.static_openset`): the novelty threshold keeps this fraction of
         the hands of training people held out in inner folds (``groups`` in :meth:`fit`). A hand above it is
         predicted ``none``.
+    confidence_accept : float or None
+        The confidence threshold keeps this fraction of the held-out hands of the same inner folds, each scored by
+        a classifier fitted without its person (one extra fit per fold); a hand whose largest probability is below
+        it is predicted ``none``. None: no confidence check (and no extra fits).
 
     Attributes
     ----------
@@ -416,6 +426,8 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         Class statistics in the standardised feature space and the calibrated threshold (None: a version-1 file).
     reject_threshold_ : float
         The stored operating point (``inf``: never refuse).
+    confidence_threshold_ : float
+        Largest class probability below which a hand is refused (0: never; version-1/2 files).
     """
 
     _input_kind = "landmarks"
@@ -423,7 +435,8 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
     def __init__(self, n_augment: int = 4, aspect_range: tuple[float, float] = (0.7, 1.43),
                  rotation_deg: float | dict[str, float] = DEFAULT_ROTATION, hidden: int = 128, alpha: float = 0.1,
                  random_state: int = 0, features: str = "distances", tilt_deg: float = 0.0,
-                 check_fingers: bool = True, reject_accept: float = DEFAULT_ACCEPT) -> None:
+                 check_fingers: bool = True, reject_accept: float = DEFAULT_ACCEPT,
+                 confidence_accept: float | None = DEFAULT_CONFIDENCE_ACCEPT) -> None:
         self.n_augment = n_augment
         self.aspect_range = aspect_range
         self.rotation_deg = rotation_deg
@@ -434,6 +447,7 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.tilt_deg = tilt_deg
         self.check_fingers = check_fingers
         self.reject_accept = reject_accept
+        self.confidence_accept = confidence_accept
 
     def fit(self, landmarks: np.ndarray, y: Any, groups: Any = None) -> CommonGestureClassifier:
         """Fit on landmarks (n, 21, 2|3) or flat rows (n, 42|63) with x and y in one unit, and their labels (n,).
@@ -450,6 +464,25 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             raise InputError(f"{len(lm)} landmark rows but {len(y)} labels")
         if len(np.unique(y)) < 2:
             raise InputError(f"need at least two gesture classes to train, got {sorted(set(y))}")
+        if groups is not None:
+            groups = np.asarray(groups).astype(str)
+            if groups.shape != (len(y),):
+                raise InputError(f"groups must have one value per row ({len(y)}), got shape {groups.shape}")
+        self.pipeline_, X, Y = self._fit_pipeline(lm, y)
+        self.classes_ = np.asarray(self.pipeline_.classes_).astype(str)
+        self.n_features_in_ = X.shape[1]
+        self.novelty_: NoveltyModel | None = fit_novelty(
+            self.pipeline_[0].transform(X), Y, np.tile(np.arange(len(y)), self.n_augment + 1),
+            groups, accept=float(self.reject_accept))
+        self.reject_threshold_ = float(self.novelty_.threshold)
+        self.confidence_threshold_, self.confidence_calibration_ = 0.0, {"reason": "confidence_accept is None"}
+        if self.confidence_accept is not None:
+            self.confidence_threshold_, self.confidence_calibration_ = self._calibrate_confidence(lm, y, groups)
+        return self
+
+    def _fit_pipeline(self, lm: np.ndarray, y: np.ndarray) -> tuple[Pipeline, np.ndarray, np.ndarray]:
+        """The standardised MLP fitted on checked landmarks (n, 21, 2|3) and their augmented copies, and the
+        feature rows (originals first, then each copy) and labels it was fitted on."""
         rng = np.random.default_rng(self.random_state)
         rot = self.rotation_deg
         per_row = (np.array([float(rot.get(v, DEFAULT_ROTATION)) for v in y]) if isinstance(rot, dict)
@@ -461,18 +494,25 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         X = _features(np.concatenate(xs), self.features)
         mlp = MLPClassifier(hidden_layer_sizes=(self.hidden,), alpha=self.alpha, max_iter=120, early_stopping=False,
                             random_state=self.random_state)
-        self.pipeline_: Pipeline = make_pipeline(StandardScaler(), mlp).fit(X, np.concatenate(ys))
-        self.classes_ = np.asarray(self.pipeline_.classes_).astype(str)
-        self.n_features_in_ = X.shape[1]
-        if groups is not None:
-            groups = np.asarray(groups).astype(str)
-            if groups.shape != (len(y),):
-                raise InputError(f"groups must have one value per row ({len(y)}), got shape {groups.shape}")
-        self.novelty_: NoveltyModel | None = fit_novelty(
-            self.pipeline_[0].transform(X), np.concatenate(ys), np.tile(np.arange(len(y)), self.n_augment + 1),
-            groups, accept=float(self.reject_accept))
-        self.reject_threshold_ = float(self.novelty_.threshold)
-        return self
+        Y = np.concatenate(ys)
+        return make_pipeline(StandardScaler(), mlp).fit(X, Y), X, Y
+
+    def _calibrate_confidence(self, lm: np.ndarray, y: np.ndarray, groups: np.ndarray | None
+                              ) -> tuple[float, dict[str, Any]]:
+        """The confidence threshold from inner folds (:func:`calibration_folds`): each held-out part's hands of
+        classes the inner fit saw, scored by a pipeline fitted without that part."""
+        folds, how = calibration_folds(y, groups)
+        held: list[np.ndarray] = []
+        for tr, te in folds:
+            te = te[np.isin(y[te], y[tr])]
+            if len(te) == 0 or len(np.unique(y[tr])) < 2:
+                continue
+            inner = clone(self).set_params(confidence_accept=None)
+            inner.pipeline_, _, _ = inner._fit_pipeline(lm[tr], y[tr])
+            inner.classes_ = np.asarray(inner.pipeline_.classes_).astype(str)
+            held.append(inner._proba_at(lm[te], 1.0).max(axis=1))
+        thr, cal = confidence_threshold(held, float(self.confidence_accept))
+        return thr, {**cal, "folds": how}
 
     def _proba_at(self, lm: np.ndarray, aspect: float | np.ndarray = 1.0) -> np.ndarray:
         """Probabilities of checked landmarks (n, 21, 2|3) with x multiplied by ``aspect`` (one or one per hand)."""
@@ -545,15 +585,41 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return self._dispatch(landmarks, image_size, unknown_aspect, self._novelty_at,
                               lambda xs: np.minimum.reduce(xs), 0)
 
+    def confidence(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined"
+                   ) -> np.ndarray:
+        """The classifier's largest class probability per hand, shape (n,) (arguments as :meth:`predict_proba`; an
+        unknown aspect takes the most confident of the aspects tried, as :meth:`novelty` the least novel: averaging
+        over wrong aspects would make every photo of an unusual camera look doubtful)."""
+        check_is_fitted(self, "pipeline_")
+        return self._dispatch(landmarks, image_size, unknown_aspect,
+                              lambda lm, aspect=1.0: self._proba_at(lm, aspect).max(axis=1),
+                              lambda xs: np.maximum.reduce(xs), 0)
+
     def refused(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined",
                 reject_threshold: float | None = None) -> np.ndarray:
-        """Boolean (n,): hands above the novelty threshold (``reject_threshold``, default the stored one)."""
+        """Boolean (n,): hands above the novelty threshold (``reject_threshold``, default the stored one) or below
+        the confidence threshold (:attr:`confidence_threshold_`); ``reject_threshold=inf`` refuses none."""
+        return self._refused(landmarks, None, image_size, unknown_aspect, reject_threshold)
+
+    def _refused(self, landmarks: np.ndarray, proba: np.ndarray | None, image_size: Any, unknown_aspect: str | float,
+                 reject_threshold: float | None) -> np.ndarray:
+        """:meth:`refused`, reusing ``proba`` (:meth:`predict_proba` of the same arguments) where given."""
         thr = check_reject_threshold(reject_threshold)
         thr = self.reject_threshold_ if thr is None else thr
-        if self.novelty_ is None or not np.isfinite(thr):
-            check_is_fitted(self, "pipeline_")
-            return np.zeros(len(landmark_batch(landmarks, 2)), bool)
-        return self.novelty(landmarks, image_size, unknown_aspect) > thr
+        check_is_fitted(self, "pipeline_")
+        n = len(landmark_batch(landmarks, 2))
+        if thr == float("inf"):
+            return np.zeros(n, bool)
+        off = np.zeros(n, bool)
+        conf = float(getattr(self, "confidence_threshold_", 0.0))
+        if conf > 0:
+            one_aspect = image_size is not None or _fixed_aspect(unknown_aspect) is not None
+            best = (proba.max(axis=1) if proba is not None and one_aspect
+                    else self.confidence(landmarks, image_size, unknown_aspect))
+            off |= best < conf
+        if self.novelty_ is not None and np.isfinite(thr):
+            off |= self.novelty(landmarks, image_size, unknown_aspect) > thr
+        return off
 
     def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined",
                 reject_threshold: float | None = None) -> np.ndarray:
@@ -569,7 +635,7 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         best = np.argmax(proba, axis=1)
         names = self.classes_[best].astype(object)
         score = proba[np.arange(len(best)), best]
-        off = self.refused(landmarks, image_size, unknown_aspect, reject_threshold)
+        off = self._refused(landmarks, proba, image_size, unknown_aspect, reject_threshold)
         if off.any():
             none = np.flatnonzero(self.classes_ == REJECT_LABEL)
             names[off] = REJECT_LABEL
@@ -597,12 +663,15 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         if self.novelty_ is not None:
             params, arrays = self.novelty_.export()
             novelty = {"novelty": params, **arrays}
+        confidence = {"threshold": float(getattr(self, "confidence_threshold_", 0.0)),
+                      "calibration": dict(getattr(self, "confidence_calibration_", {}))}
         return save_declared(self, path, COMMON_SCHEMA, classes=[str(c) for c in self.classes_],
-                             tta_aspects=list(TTA_ASPECTS), provenance=dict(provenance or {}), **novelty)
+                             tta_aspects=list(TTA_ASPECTS), provenance=dict(provenance or {}), confidence=confidence,
+                             **novelty)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> CommonGestureClassifier:
-        """Read a model written by :meth:`save` (kind versions 1 and 2)."""
+        """Read a model written by :meth:`save` (kind versions 1, 2 and 3)."""
         return load_declared(path, COMMON_SCHEMA)
 
 
@@ -630,6 +699,20 @@ def _accept(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
         raise ValueError(f"must be a fraction in (0, 1), got {excerpt(v)}")
     return float(v)
+
+
+def _optional_accept(v: Any) -> float | None:
+    return None if v is None else _accept(v)
+
+
+def _confidence(v: Any) -> tuple[float, dict[str, Any]]:
+    """The stored confidence check: ``{"threshold": t in [0, 1), "calibration": {...}}``."""
+    if not isinstance(v, dict) or not isinstance(v.get("calibration", {}), dict):
+        raise ValueError(f"must be an object with a threshold and a calibration, got {excerpt(v)}")
+    t = v.get("threshold")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 <= t < 1:
+        raise ValueError(f"threshold must be a probability in [0, 1), got {excerpt(t)}")
+    return float(t), dict(v.get("calibration", {}))
 
 
 def _build_common(v: dict[str, Any]) -> CommonGestureClassifier:
@@ -663,11 +746,18 @@ def _build_common(v: dict[str, Any]) -> CommonGestureClassifier:
         except ModelFileError as exc:   # named without the file (""): load_declared puts it in front
             raise ModelFileError(str(exc).removeprefix(": ")) from None
         obj.reject_threshold_ = obj.novelty_.threshold
+    obj.confidence_accept = None
+    obj.confidence_threshold_, obj.confidence_calibration_ = 0.0, {"reason": f"a version-{v[KIND_VERSION]} file"}
+    if v[KIND_VERSION] >= 3:
+        if v["confidence"] is None:
+            raise ModelFileError("corrupt common-gesture model ('confidence' is missing)")
+        obj.confidence_accept = v["confidence_accept"]
+        obj.confidence_threshold_, obj.confidence_calibration_ = v["confidence"]
     return obj
 
 
 #: The common-gesture model file (kind ``common-gesture-classifier``; version 2 adds the open-set
-#: ``reject_accept`` and ``novelty``): the training parameters (``check_fingers`` is not stored: a loaded model
+#: ``reject_accept`` and ``novelty``, version 3 ``confidence_accept`` and ``confidence``): the training parameters (``check_fingers`` is not stored: a loaded model
 #: checks fingers), the classes, the test-time aspects it was made for, the provenance, the standardised MLP and
 #: the novelty model (its JSON and two arrays). The shipped ``models/common.hsm`` is such a file.
 COMMON_SCHEMA = Schema(CommonGestureClassifier, MODEL_KIND, MODEL_VERSION, (
@@ -680,14 +770,16 @@ COMMON_SCHEMA = Schema(CommonGestureClassifier, MODEL_KIND, MODEL_VERSION, (
     Param("features", text(), default="distances"),
     Param("tilt_deg", number(), default=0.0),
     Param("reject_accept", _accept, default=None),
+    Param("confidence_accept", _optional_accept, default=None),
     Value(None, names(), key="classes", default=None),
     Value(None, list_of(number(positive=True)), key="tta_aspects", default=None),
     Value(None, json_object(), key="provenance", default={}),
     Value(None, json_object(), key="novelty", default=None),
+    Value(None, _confidence, key="confidence", default=None),
     Array(None, "f", 2, key="novelty_means", default=None),
     Array(None, "f", 3, key="novelty_precisions", default=None),
     Estimator("pipeline_", key="pipeline"),
-), versions=(1, MODEL_VERSION), build=_build_common, label="corrupt common-gesture model")
+), versions=(1, 2, MODEL_VERSION), build=_build_common, label="corrupt common-gesture model")
 
 
 def common_model_path() -> Path:

@@ -9,6 +9,13 @@ the left-out person's hands scored; the threshold keeps :data:`DEFAULT_ACCEPT` o
 person weighted equally. It is stored in the model file and a ``reject_threshold`` argument (``--reject-threshold``
 on the command line) overrides it; ``inf`` turns rejection off. Chosen and measured in
 ``benchmarks/bench_static_openset.py`` (classes and people left out together).
+
+A second check, the classifier's own **confidence** (its largest class probability), refuses a hand the model is
+unsure of: a hand below the confidence threshold is refused. The threshold is found the same way, on training
+people held out in inner folds -- each held-out person's hands scored by a classifier fitted without that person
+(:func:`confidence_threshold`), keeping :data:`DEFAULT_CONFIDENCE_ACCEPT` of them. On the by-person, class-left-out
+folds of the benchmark the confidence separated untaught from taught hands far better than the distance (AUROC
+0.93 vs 0.86 among hands not already named ``none``).
 """
 from __future__ import annotations
 
@@ -21,8 +28,8 @@ from sklearn.covariance import ledoit_wolf
 from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.evaluation import time_block_splits
 
-__all__ = ["DEFAULT_ACCEPT", "MIN_HELD_OUT", "REJECT_LABEL", "NoveltyModel", "calibration_folds",
-           "check_reject_threshold", "fit_novelty"]
+__all__ = ["DEFAULT_ACCEPT", "DEFAULT_CONFIDENCE_ACCEPT", "MIN_HELD_OUT", "REJECT_LABEL", "NoveltyModel", "calibration_folds",
+           "check_reject_threshold", "confidence_threshold", "fit_novelty", "weighted_quantile"]
 
 REJECT_LABEL = "none"
 """What a refused hand is called (the ``common`` model's own catch-all class; no action is issued for it)."""
@@ -31,6 +38,12 @@ DEFAULT_ACCEPT = 0.99
 by-person folds of ``benchmarks/bench_static_openset.py`` and ``scripts/train_common.py --by-person``: at 0.95 the
 common model refused as many untaught hands (within 0.1 point) but named 1-16 points fewer known hands of new
 people (a thumbs-up held towards the camera is novel to every training person)."""
+DEFAULT_CONFIDENCE_ACCEPT = 0.85
+"""Fraction of held-out known hands (inner person-disjoint folds) the confidence threshold keeps. Chosen on the
+five folds of ``benchmarks/bench_static_openset.py`` (people and classes left out together) as the accept level
+whose worse rate of the pair (named right, untaught refused) was highest, over 0.80 / 0.85 / 0.875 / 0.90 / 0.95 /
+0.99: 0.99 gave 89.6 / 64.9 %, 0.90 83.7 / 74.8, 0.85 81.6 / 87.6, 0.80 79.9 / 94.4 (the distance check alone
+91.0 / 60.2). The level was picked on the folds it is reported on."""
 RIDGE = 0.3
 """Added to each class covariance's diagonal (standardised units): a class seen in few poses keeps a finite
 precision, and a feature constant in training does not make every other value infinitely novel. 0.3 separated
@@ -210,7 +223,7 @@ def fit_novelty(Z: np.ndarray, y: np.ndarray, origin: np.ndarray | None = None, 
     first = np.unique(origin, return_index=True)[1]          # row of each original, in origin order
     classes = np.unique(y)
     folds, how = calibration_folds(y[first], groups, order)
-    scores, weights, n_scored = [], [], 0
+    scores, n_scored = [], 0
     for tr, te in folds:
         fit_rows = np.isin(origin, tr)
         te_rows = first[te]
@@ -220,7 +233,6 @@ def fit_novelty(Z: np.ndarray, y: np.ndarray, origin: np.ndarray | None = None, 
             continue
         s = _novelty(Z[te_rows], *_class_stats(Z[fit_rows], y[fit_rows], present, ridge))
         scores.append(s)
-        weights.append(np.full(len(s), 1.0 / len(s)))
         n_scored += len(s)
     means, precs = _class_stats(Z, y, classes, ridge)
     if not scores:
@@ -230,11 +242,53 @@ def fit_novelty(Z: np.ndarray, y: np.ndarray, origin: np.ndarray | None = None, 
         return NoveltyModel(classes, means, precs, float("inf"),
                             {"reason": f"only {n_scored} held-out hands to calibrate on (need {MIN_HELD_OUT})",
                              "folds": how})
-    s, w = np.concatenate(scores), np.concatenate(weights)
-    idx = np.argsort(s)
-    cum = np.cumsum(w[idx]) / w.sum()
-    thr = float(s[idx][min(np.searchsorted(cum, accept), len(s) - 1)])
+    thr = weighted_quantile(scores, accept)
     thr = thr if thr > 0 else float(np.finfo(float).tiny)
     return NoveltyModel(classes, means, precs, thr,
                         {"folds": how, "n_folds": len(scores), "held_out_rows": int(n_scored),
                          "accept": float(accept)})
+
+
+def weighted_quantile(scores: list[np.ndarray], q: float) -> float:
+    """The ``q`` quantile of the pooled ``scores`` with every array (one held-out person / fold) weighted equally.
+
+    Parameters
+    ----------
+    scores : list of ndarray, each of shape (n_k,), none empty
+    q : float in [0, 1]
+    """
+    s = np.concatenate(scores)
+    w = np.concatenate([np.full(len(x), 1.0 / len(x)) for x in scores])
+    idx = np.argsort(s, kind="stable")
+    cum = np.cumsum(w[idx]) / w.sum()
+    return float(s[idx][min(np.searchsorted(cum, q), len(s) - 1)])
+
+
+def confidence_threshold(held_out: list[np.ndarray], accept: float = DEFAULT_CONFIDENCE_ACCEPT
+                         ) -> tuple[float, dict[str, Any]]:
+    """The confidence below which a hand is refused: keeps ``accept`` of the held-out known hands.
+
+    Parameters
+    ----------
+    held_out : list of ndarray, each of shape (n_k,)
+        Per inner fold, the largest class probability of each held-out known hand, from a classifier fitted
+        without that fold's people (each fold weighted equally).
+    accept : float
+        Fraction in (0, 1) to keep.
+
+    Returns
+    -------
+    threshold : float
+        In [0, 1); 0 (never refuse) when fewer than :data:`MIN_HELD_OUT` hands were held out.
+    calibration : dict
+        How it was found (``reason`` when it could not be).
+    """
+    if not 0 < accept < 1:
+        raise InputError(f"accept must be in (0, 1), got {accept!r}")
+    held_out = [np.asarray(h, dtype=float) for h in held_out if len(h)]
+    n = int(sum(len(h) for h in held_out))
+    if n < MIN_HELD_OUT:
+        return 0.0, {"reason": f"only {n} held-out hands to calibrate on (need {MIN_HELD_OUT})"}
+    thr = weighted_quantile(held_out, 1.0 - accept)
+    return float(min(max(thr, 0.0), 1.0 - 1e-9)), {"n_folds": len(held_out), "held_out_rows": n,
+                                                    "accept": float(accept)}
