@@ -71,13 +71,19 @@ def test_compiled_common_model_equals_the_reference_on_every_video_frame(video):
     fast, ref = gesture_recognizer("common"), load_static_model("common")
     proba = ref.predict_proba(video["image"], video["size"])
     want = ref.classes_[np.argmax(proba, axis=1)]
-    got = [fast.predict_one(im, video["size"]) for im in video["image"]]
+    closed = gesture_recognizer("common", reject_threshold=np.inf)     # no open-set refusal
+    got = [closed.predict_one(im, video["size"]) for im in video["image"]]
     assert [g for g, _ in got] == list(want)
     np.testing.assert_allclose([s for _, s in got], proba.max(axis=1), atol=1e-12)
+    # at the stored point: the same hands refused as the reference (the distance and the confidence checks)
+    names, score = ref.predict_with_score(video["image"], video["size"])
+    got = [fast.predict_one(im, video["size"]) for im in video["image"]]
+    assert [g for g, _ in got] == list(names)
+    np.testing.assert_allclose([s for _, s in got], score, atol=1e-12)
     slow = gesture_recognizer("common", jit=False)
-    assert [slow.predict_one(im, video["size"])[0] for im in video["image"][::40]] == list(want[::40])
+    assert [slow.predict_one(im, video["size"])[0] for im in video["image"][::40]] == list(names[::40])
     # the video is mostly an open hand: the common model names it so (not an ASL letter)
-    assert np.mean(want == "open_palm") > 0.6
+    assert np.mean(want == "open_palm") > 0.6 and np.mean(names == "open_palm") > 0.5
 
 
 def test_rule_choice_gives_the_rules_label_and_score(video):
@@ -221,11 +227,15 @@ def test_the_open_hand_on_the_forehead_is_not_a_fist(woman_hands):
     px = lm[..., :2] * np.array(size)
     assert (extension_ratios(px)[0, 1:] >= 1.5).all()          # its finger states: all four fingers open
     model = load_static_model("common")
-    assert model.predict(lm, size)[0] == "open_palm"
-    assert gesture_recognizer("common").predict_one(lm[0], size)[0] == "open_palm"
-    # without the finger-state check the model alone still reads it a fist: the check is what fixes it
+    # named open_palm without the open-set check; at the stored point the confidence check (issue 21 section 6)
+    # refuses it (largest probability 0.88, below the 0.90 that keeps 85 % of held-out people's hands): not a fist
+    inf = np.inf
+    assert model.predict(lm, size, reject_threshold=inf)[0] == "open_palm"
+    assert gesture_recognizer("common", reject_threshold=inf).predict_one(lm[0], size)[0] == "open_palm"
+    assert model.predict(lm, size)[0] == gesture_recognizer("common").predict_one(lm[0], size)[0] == "none"
+    # without the finger-state check the model alone reads it a fist: the check is what fixes it
     model.check_fingers = False
-    assert model.predict(lm, size)[0] == "closed_fist"
+    assert model.predict(lm, size, reject_threshold=inf)[0] == "closed_fist"
     model.check_fingers = True
     # raw landmarks without the image size (a table): not a fist either
     assert model.predict(lm)[0] != "closed_fist"
