@@ -37,9 +37,10 @@ The shipped settings (:func:`make_classifier`: ``COMMON_FEATURES`` "distances", 
 by ``--compare`` (leave one source out, no image size): the finger-shape features and out-of-plane turns of the
 3-D training rows lost points on held-out Kazuhito (``docs/gestures.md``).
 
-The open-set threshold is calibrated inside ``fit`` leaving one training person out at a time (the ASL signer,
-Kazuhito, the two videos: ``groups``); ``benchmarks/bench_static_openset.py`` measures it with people and classes
-left out together.
+The open-set thresholds (the distance to the nearest taught class, and the classifier's confidence: each held-out
+person scored by a classifier fitted without them, four extra fits) are calibrated inside ``fit`` leaving one
+training person out at a time (the ASL signer, Kazuhito, the two videos: ``groups``);
+``benchmarks/bench_static_openset.py`` measures them with people and classes left out together.
 
 Held-out checks (the ``--evaluate`` report): (1) split by time within each ASL letter (first 75 % of each
 letter's frames train, last 20 % test after a 5 % gap; derived hands built inside each part) plus Kazuhito by

@@ -757,9 +757,10 @@ def _build_common(v: dict[str, Any]) -> CommonGestureClassifier:
 
 
 #: The common-gesture model file (kind ``common-gesture-classifier``; version 2 adds the open-set
-#: ``reject_accept`` and ``novelty``, version 3 ``confidence_accept`` and ``confidence``): the training parameters (``check_fingers`` is not stored: a loaded model
-#: checks fingers), the classes, the test-time aspects it was made for, the provenance, the standardised MLP and
-#: the novelty model (its JSON and two arrays). The shipped ``models/common.hsm`` is such a file.
+#: ``reject_accept`` and ``novelty``, version 3 ``confidence_accept`` and ``confidence``): the training parameters
+#: (``check_fingers`` is not stored: a loaded model checks fingers), the classes, the test-time aspects it was made
+#: for, the provenance, the standardised MLP, the novelty model (its JSON and two arrays) and the confidence
+#: threshold with its calibration. The shipped ``models/common.hsm`` is such a file.
 COMMON_SCHEMA = Schema(CommonGestureClassifier, MODEL_KIND, MODEL_VERSION, (
     Param("n_augment", number(integer=True, low=0)),
     Param("aspect_range", _aspect_range),
