@@ -40,10 +40,11 @@ common model refused as many untaught hands (within 0.1 point) but named 1-16 po
 people (a thumbs-up held towards the camera is novel to every training person)."""
 DEFAULT_CONFIDENCE_ACCEPT = 0.85
 """Fraction of held-out known hands (inner person-disjoint folds) the confidence threshold keeps. Chosen on the
-five folds of ``benchmarks/bench_static_openset.py`` (people and classes left out together) as the accept level
-whose worse rate of the pair (named right, untaught refused) was highest, over 0.80 / 0.85 / 0.875 / 0.90 / 0.95 /
-0.99: 0.99 gave 89.6 / 64.9 %, 0.90 83.7 / 74.8, 0.85 81.6 / 87.6, 0.80 79.9 / 94.4 (the distance check alone
-91.0 / 60.2). The level was picked on the folds it is reported on."""
+five folds of ``benchmarks/bench_static_openset.py`` (people and classes left out together; one fit of each fold's
+models, thresholds recomputed per level) as the level whose worse rate of the pair (named right, untaught refused)
+was highest, over 0.80 / 0.85 / 0.875 / 0.90 / 0.99: 0.99 gave 89.6 / 64.9 %, 0.90 83.7 / 74.8, 0.85 81.6 / 87.6,
+0.80 79.9 / 94.4 (the distance check alone 91.0 / 60.2). The level was picked on the folds it is reported on; the
+benchmark's own run at 0.85 (another random draw of the derived training hands) gave 81.5 / 76.5 %."""
 RIDGE = 0.3
 """Added to each class covariance's diagonal (standardised units): a class seen in few poses keeps a finite
 precision, and a feature constant in training does not make every other value infinitely novel. 0.3 separated
