@@ -44,7 +44,10 @@ five folds of ``benchmarks/bench_static_openset.py`` (people and classes left ou
 models, thresholds recomputed per level) as the level whose worse rate of the pair (named right, untaught refused)
 was highest, over 0.80 / 0.85 / 0.875 / 0.90 / 0.99: 0.99 gave 89.6 / 64.9 %, 0.90 83.7 / 74.8, 0.85 81.6 / 87.6,
 0.80 79.9 / 94.4 (the distance check alone 91.0 / 60.2). The level was picked on the folds it is reported on; the
-benchmark's own run at 0.85 (another random draw of the derived training hands) gave 81.5 / 76.5 %."""
+benchmark's own run at 0.85 (another random draw of the derived training hands) gave 81.5 / 76.5 %. The price is
+paid by new people's known hands: per class on held-out people (``scripts/train_common.py --by-person``) at
+0.85 / 0.95 / 0.99 / no refusal: closed_fist 45.8 / 64.3 / 72.8 / 74.4 %, pointing_up 69.8 / 85.8 / 91.1 / 93.7,
+open_palm 92.2 / 96.1 / 96.6 / 97.3, none 93.5 / 88.7 / 85.9 / 85.3, thumbs 95.0-96.8 at every level (99.3)."""
 RIDGE = 0.3
 """Added to each class covariance's diagonal (standardised units): a class seen in few poses keeps a finite
 precision, and a feature constant in training does not make every other value infinitely novel. 0.3 separated
