@@ -227,12 +227,12 @@ def test_the_open_hand_on_the_forehead_is_not_a_fist(woman_hands):
     px = lm[..., :2] * np.array(size)
     assert (extension_ratios(px)[0, 1:] >= 1.5).all()          # its finger states: all four fingers open
     model = load_static_model("common")
-    # named open_palm without the open-set check; at the stored point the confidence check (issue 21 section 6)
-    # refuses it (largest probability 0.88, below the 0.90 that keeps 85 % of held-out people's hands): not a fist
+    # named open_palm with and without the open-set checks (at the stored point the confidence check keeps 99 % of
+    # held-out people's hands; at 0.85 it refused this one, largest probability 0.88)
     inf = np.inf
     assert model.predict(lm, size, reject_threshold=inf)[0] == "open_palm"
     assert gesture_recognizer("common", reject_threshold=inf).predict_one(lm[0], size)[0] == "open_palm"
-    assert model.predict(lm, size)[0] == gesture_recognizer("common").predict_one(lm[0], size)[0] == "none"
+    assert model.predict(lm, size)[0] == gesture_recognizer("common").predict_one(lm[0], size)[0] == "open_palm"
     # without the finger-state check the model alone reads it a fist: the check is what fixes it
     model.check_fingers = False
     assert model.predict(lm, size, reject_threshold=inf)[0] == "closed_fist"

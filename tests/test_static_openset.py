@@ -265,8 +265,8 @@ def test_compiled_per_frame_path_refuses_the_same_hands(common, photos):
 def test_shipped_model_stores_a_confidence_threshold_from_held_out_people(common):
     cal = common.confidence_calibration_
     assert 0.3 < common.confidence_threshold_ < 1
-    assert cal["folds"] == "leave one of 4 groups out" and cal["n_folds"] == 4 and cal["accept"] == 0.85
-    assert common.confidence_accept == 0.85
+    assert cal["folds"] == "leave one of 4 groups out" and cal["n_folds"] == 4 and cal["accept"] == 0.99
+    assert common.confidence_accept == 0.99
 
 
 def test_confidence_threshold_keeps_the_accepted_fraction_of_each_held_out_person():
@@ -288,7 +288,9 @@ def test_confidence_check_refuses_untaught_hands_of_a_new_person(kazuhito_full):
     refused exactly when it is below the confidence threshold or beyond the distance threshold."""
     lm, y, groups = kazuhito_full
     taught = y != "pointing_up"
-    clf = CommonGestureClassifier(n_augment=1, hidden=32).fit(lm[taught], y[taught], groups=groups[taught])
+    # at the strict level (0.85 of held-out hands kept; the default keeps 0.99, the distance check's rule)
+    clf = CommonGestureClassifier(n_augment=1, hidden=32, confidence_accept=0.85).fit(lm[taught], y[taught],
+                                                                                     groups=groups[taught])
     assert clf.confidence_calibration_["folds"] == "leave one of 2 groups out"
     off = clf.refused(lm, unknown_aspect=1.0)
     unsure = clf.predict_proba(lm, unknown_aspect=1.0).max(axis=1) < clf.confidence_threshold_

@@ -38,16 +38,16 @@ DEFAULT_ACCEPT = 0.99
 by-person folds of ``benchmarks/bench_static_openset.py`` and ``scripts/train_common.py --by-person``: at 0.95 the
 common model refused as many untaught hands (within 0.1 point) but named 1-16 points fewer known hands of new
 people (a thumbs-up held towards the camera is novel to every training person)."""
-DEFAULT_CONFIDENCE_ACCEPT = 0.85
-"""Fraction of held-out known hands (inner person-disjoint folds) the confidence threshold keeps. Chosen on the
-five folds of ``benchmarks/bench_static_openset.py`` (people and classes left out together; one fit of each fold's
-models, thresholds recomputed per level) as the level whose worse rate of the pair (named right, untaught refused)
-was highest, over 0.80 / 0.85 / 0.875 / 0.90 / 0.99: 0.99 gave 89.6 / 64.9 %, 0.90 83.7 / 74.8, 0.85 81.6 / 87.6,
-0.80 79.9 / 94.4 (the distance check alone 91.0 / 60.2). The level was picked on the folds it is reported on; the
-benchmark's own run at 0.85 (another random draw of the derived training hands) gave 81.5 / 76.5 %. The price is
-paid by new people's known hands: per class on held-out people (``scripts/train_common.py --by-person``) at
-0.85 / 0.95 / 0.99 / no refusal: closed_fist 45.8 / 64.3 / 72.8 / 74.4 %, pointing_up 69.8 / 85.8 / 91.1 / 93.7,
-open_palm 92.2 / 96.1 / 96.6 / 97.3, none 93.5 / 88.7 / 85.9 / 85.3, thumbs 95.0-96.8 at every level (99.3)."""
+DEFAULT_CONFIDENCE_ACCEPT = 0.99
+"""Fraction of held-out known hands (inner person-disjoint folds) the confidence threshold keeps: the distance
+check's rule (:data:`DEFAULT_ACCEPT`), fixed before looking at any test fold. Lower levels refuse more untaught hands
+and cost new people's known ones; measured on the five folds of ``benchmarks/bench_static_openset.py`` (people and
+classes left out together) at 0.99 / 0.90 / 0.85 / 0.80: 89.6 / 64.9, 83.7 / 74.8, 81.6 / 87.6, 79.9 / 94.4 %
+(named right / untaught refused; the distance check alone 91.0 / 60.2), and per class on held-out people
+(``scripts/train_common.py --by-person``) at 0.99 / 0.95 / 0.85 / no refusal: closed_fist 72.8 / 64.3 / 45.8 /
+74.4 %, pointing_up 91.1 / 85.8 / 69.8 / 93.7, open_palm 96.6 / 96.1 / 92.2 / 97.3, none 85.9 / 88.7 / 93.5 / 85.3.
+A robot that must never act on an untaught shape can train with a lower level (``confidence_accept``); at 0.85 a
+new person's fist is named right less than half the time."""
 RIDGE = 0.3
 """Added to each class covariance's diagonal (standardised units): a class seen in few poses keeps a finite
 precision, and a feature constant in training does not make every other value infinitely novel. 0.3 separated
