@@ -21,6 +21,7 @@ module                  rank  what it holds
 ``body.moving_pose``
 ``body.prototypes``     4     the compact default: class prototypes of moving-pose frames
 ``body.rejection``      4     open-set rejection: the novelty threshold calibrated on held-out subjects and classes
+``body.novelty``        4     the two-model novelty (the model and the other ``auto`` candidate beside it)
 ``body.sequences``      4     :class:`BodySequenceRecognizer`, the whole-sequence recogniser (``--method``)
 ``body.live``           4     live streams: :class:`BodyStreamRecognizer`, :class:`DecisionGate`
 ``body.model_file``     4     saving and loading body models
@@ -47,6 +48,7 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
     from handsyn.body.model_file import BODY_MODEL_KIND, load_body_model, save_body_model
     from handsyn.body.moving_pose import MovingPoseClassifier
+    from handsyn.body.novelty import NOVELTY_KINDS, TWO_MODEL_METHODS, TWO_MODEL_WEIGHTS
     from handsyn.body.pose import PoseHandsTracker, PoseTracker, pose_sequence
     from handsyn.body.prototypes import PosePrototypeClassifier
     from handsyn.body.rejection import REJECT_LABEL
@@ -76,6 +78,7 @@ _EXPORTS: dict[str, str] = {
     "AUTO_CANDIDATES": "sequences", "AUTO_FALLBACK": "sequences", "BODY_METHOD_CHOICES": "sequences",
     "BODY_METHODS": "sequences", "HAND_METHODS": "sequences", "BodySequenceRecognizer": "sequences", "normalised_body_frames": "sequences",
     "MovingPoseClassifier": "moving_pose", "PosePrototypeClassifier": "prototypes", "REJECT_LABEL": "rejection",
+    "NOVELTY_KINDS": "novelty", "TWO_MODEL_METHODS": "novelty", "TWO_MODEL_WEIGHTS": "novelty",
     "VOCABULARY": "joint_names", "JOINT_ALIASES": "joint_names", "DERIVED_JOINTS": "joint_names",
     "JointLayout": "joint_names", "canonical_layout": "joint_names", "to_canonical": "joint_names",
 }

@@ -12,7 +12,9 @@ interior frame's class distances the same way. The stream's joints may be of any
 
 Open-set rejection: a decision whose window's novelty exceeds the threshold (the model's calibrated
 ``reject_threshold_`` unless ``reject_threshold`` is given) is labelled :data:`~handsyn.body.rejection.REJECT_LABEL`
--- none of the taught gestures -- and its ``novelty`` is recorded.
+-- none of the taught gestures -- and its ``novelty`` is recorded. A model with the two-model novelty
+(:mod:`handsyn.body.novelty`) scores each window by both of its views: the prototypes' frame distances cached as
+above, the temporal-lda descriptor of the window computed whole.
 
 :class:`DecisionGate` turns those decisions into acted-on gestures or *idle*: a decision passes only when it
 scores at least ``min_score`` and the last ``hold`` decisions agree on its label, so a window straddling two
@@ -134,7 +136,12 @@ class BodyStreamRecognizer:
         self._count = 0                           # valid frames seen: absolute index of the next one
         self._votes: dict[int, np.ndarray] = {}   # absolute frame index -> its (window-free) votes or distances
         est = getattr(model, "estimator_", None)
-        self._mp = est if isinstance(est, MovingPoseClassifier) else None
+        self._two = getattr(model, "reject_novelty_", "ratio") == "two-model"
+        self._views = model._two_views() if self._two else None   # (prototypes model, temporal-lda model)
+        if self._views is not None:
+            est = self._views[0].estimator_   # the prototypes' per-frame distances are cached, as the model's own
+        self._mp = est if isinstance(est, MovingPoseClassifier) and not isinstance(est, PosePrototypeClassifier) \
+            else None
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
         self._classes = [str(c) for c in model.classes_]
 
@@ -165,7 +172,17 @@ class BodyStreamRecognizer:
             return None
         self._since = 0
         seq = np.stack(self._buf)
-        if self._pp is not None:
+        if self._two:
+            rp, rl = self._views
+            dist = self._window_rows(seq, self._pp.frame_distances).mean(0)[None]
+            z = rl._log_scores(rl._descriptor_input([seq], self._names, None))
+            if rp is self.model:
+                p, pred = self._pp.scores_from_distances(dist)[0], dist.argmin(1)
+            else:
+                e = np.exp(z - z.max(1, keepdims=True))
+                p, pred = (e / e.sum(1, keepdims=True))[0], z.argmax(1)
+            novelty = float(self.model.combine(self.model.terms_from_scores(pred, dist, z))[0])
+        elif self._pp is not None:
             dist = self._window_rows(seq, self._pp.frame_distances).mean(0)
             p, novelty = self._pp.scores_from_distances(dist[None])[0], float(self._pp.novelty_from_distances(dist))
         elif self._mp is not None:

@@ -2,7 +2,10 @@
 
 Kind ``"body-gesture-model"``, version 1: JSON parameters (method, joints, classes, metadata; for a model trained
 with ``method="auto"`` the chosen method plus ``auto``: its candidates, inner scores and how it chose; ``reject``: the
-open-set novelty threshold, or null, and how it was calibrated) and NumPy arrays (the compact model's bone lengths
+open-set novelty threshold, or null, how it was calibrated and, for the two-model novelty of
+:mod:`handsyn.body.novelty`, ``novelty: "two-model"``, the terms' centre, scale and weights, the model's and its
+partner's training scales and the partner's parameters, its arrays stored under ``partner.``; absent in older
+files: the one-model ratio) and NumPy arrays (the compact model's bone lengths
 and class prototypes, float16; the moving-pose reference bone lengths, training frame descriptors and their class
 indices; the temporal
 classifier's arrays; or the key-frame min-max range, the LMNN map and the training set of the energy / kNN
@@ -30,6 +33,7 @@ from handsyn.body.fused import (FUSED_BODY_JOINTS, FUSED_PARTS, FUSED_REFERENCE_
                                 FusedPostureClassifier)
 from handsyn.body.lmnn import LMNN
 from handsyn.body.moving_pose import MovingPoseClassifier
+from handsyn.body.novelty import NOVELTY_KINDS, TWO_MODEL_METHODS
 from handsyn.body.prototypes import PosePrototypeClassifier
 from handsyn.body.sequences import BODY_METHODS, HAND_METHODS, BodySequenceRecognizer
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
@@ -57,13 +61,20 @@ def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
     thr = float(getattr(model, "reject_threshold_", float("nan")))
     params["reject"] = {"threshold": None if np.isnan(thr) else thr,
                         "how": str(getattr(model, "reject_how_", "not calibrated"))}
-    if method == "moving-pose-prototypes":
-        pp = model.estimator_
-        params.update({"n_prototypes": int(pp.n_prototypes), "velocity_weight": float(pp.velocity_weight),
-                       "acceleration_weight": float(pp.acceleration_weight), "temperature": float(pp.temperature_)})
-        # float16 halves the file; distances move by < 1e-3 of their size (docs/body.md)
-        arrays = {"pp.bone_lengths": pp.bone_lengths_, "pp.prototypes": pp.prototypes_.astype(np.float16),
-                  "pp.prototype_labels": pp.prototype_labels_.astype(np.int16)}
+    partner_arrays: dict[str, np.ndarray] = {}
+    if getattr(model, "reject_novelty_", "ratio") == "two-model":
+        partner = model.partner_
+        q, partner_arrays = _compact_state(partner.chosen_method_, partner)
+        rp, rl = model._two_views()
+        params["reject"].update({"novelty": "two-model", "centre": [float(v) for v in model.reject_centre_],
+                                 "scale": [float(v) for v in model.reject_scale_],
+                                 "weights": [float(v) for v in model.reject_weights_],
+                                 "train_scales": [float(rp.estimator_.train_ratio_), float(rl.lda_train_margin_)],
+                                 "partner": {"method": partner.chosen_method_, **q}})
+        partner_arrays = {f"partner.{k}": v for k, v in partner_arrays.items()}
+    if method in TWO_MODEL_METHODS:
+        q, arrays = _compact_state(method, model)
+        params.update(q)
     elif method == "moving-pose":
         mp = model.estimator_
         params.update({"n_neighbors": int(mp.n_neighbors), "velocity_weight": float(mp.velocity_weight),
@@ -91,7 +102,20 @@ def save_body_model(model: BodySequenceRecognizer, path: str | os.PathLike[str],
             lmnn = model.estimator_.named_steps["map"]
             arrays.update({"lmnn.L": lmnn.components_, "train.z": clf._fit_X,
                            "train.y": np.searchsorted(model.classes_, clf.classes_[clf._y])})
-    return save_model(path, BODY_MODEL_KIND, BODY_MODEL_VERSION, params, arrays)
+    return save_model(path, BODY_MODEL_KIND, BODY_MODEL_VERSION, params, {**arrays, **partner_arrays})
+
+
+def _compact_state(method: str, model: BodySequenceRecognizer) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """JSON parameters and arrays of a moving-pose-prototypes or temporal-lda model's estimator."""
+    if method == "moving-pose-prototypes":
+        pp = model.estimator_
+        q = {"n_prototypes": int(pp.n_prototypes), "velocity_weight": float(pp.velocity_weight),
+             "acceleration_weight": float(pp.acceleration_weight), "temperature": float(pp.temperature_)}
+        # float16 halves the file; distances move by < 1e-3 of their size (docs/body.md)
+        return q, {"pp.bone_lengths": pp.bone_lengths_, "pp.prototypes": pp.prototypes_.astype(np.float16),
+                   "pp.prototype_labels": pp.prototype_labels_.astype(np.int16)}
+    spec, arrays = model.estimator_.to_state()
+    return {"temporal": spec}, arrays
 
 
 def _array(p: Path, arrays: dict[str, np.ndarray], name: str, ndim: int, kind: str = "f") -> np.ndarray:
@@ -207,7 +231,8 @@ def _fused(p: Path, q: dict[str, Any], a: dict[str, np.ndarray], m: BodySequence
 
 
 def _reject(p: Path, r: Any, m: BodySequenceRecognizer) -> None:
-    """Restore the open-set threshold (absent in older files: no rejection)."""
+    """Restore the open-set threshold (absent in older files: no rejection) and what novelty it thresholds."""
+    m.reject_novelty_ = "ratio"
     if r is None:
         m.reject_threshold_, m.reject_how_ = float("nan"), "not calibrated (a model file without 'reject')"
         return
@@ -218,6 +243,62 @@ def _reject(p: Path, r: Any, m: BodySequenceRecognizer) -> None:
         raise ModelFileError(f"{p}: reject threshold must be a finite number or null, got {excerpt(t)}")
     m.reject_threshold_ = float("nan") if t is None else float(t)
     m.reject_how_ = str(r.get("how", ""))
+    kind = r.get("novelty", "ratio")
+    if kind not in NOVELTY_KINDS:
+        raise ModelFileError(f"{p}: reject novelty must be one of {', '.join(NOVELTY_KINDS)}, got {excerpt(kind)}")
+    if kind == "two-model":
+        if m.chosen_method_ not in TWO_MODEL_METHODS:
+            raise ModelFileError(f"{p}: a two-model novelty needs a {' or '.join(TWO_MODEL_METHODS)} model, the file "
+                                 f"holds {m.chosen_method_!r}")
+        vals = {}
+        for key in ("centre", "scale", "weights", "train_scales"):
+            v = r.get(key)
+            if not isinstance(v, list) or len(v) != 2 or any(isinstance(x, bool) or not isinstance(x, (int, float))
+                                                             or not np.isfinite(x) for x in v):
+                raise ModelFileError(f"{p}: reject {key} must list 2 finite numbers, got {excerpt(v)}")
+            vals[key] = np.asarray(v, dtype=float)
+        if np.any(vals["scale"] <= 0) or np.any(vals["weights"] < 0) or np.any(vals["train_scales"] <= 0):
+            raise ModelFileError(f"{p}: reject scale and train_scales must be > 0 and weights >= 0, got "
+                                 f"{excerpt(r.get('scale'))}, {excerpt(r.get('train_scales'))}, "
+                                 f"{excerpt(r.get('weights'))}")
+        if t is not None and not 0.0 <= t <= 1.0:
+            raise ModelFileError(f"{p}: a two-model reject threshold is a novelty in [0, 1], got {excerpt(t)}")
+        m.reject_novelty_ = "two-model"
+        m.reject_centre_, m.reject_scale_, m.reject_weights_ = vals["centre"], vals["scale"], vals["weights"]
+        m._train_scales = vals["train_scales"]
+
+
+def _partner(p: Path, r: dict[str, Any], a: dict[str, np.ndarray], m: BodySequenceRecognizer) -> None:
+    """Restore a two-model novelty's partner (the other compact method, its arrays under ``partner.``)."""
+    q = r.get("partner")
+    other = next(x for x in TWO_MODEL_METHODS if x != m.chosen_method_)
+    if not isinstance(q, dict) or q.get("method") != other:
+        raise ModelFileError(f"{p}: a two-model novelty of a {m.chosen_method_} model needs a {other} partner, got "
+                             f"{excerpt(q)}")
+    sub = {k[len("partner."):]: v for k, v in a.items() if k.startswith("partner.")}
+    partner = BodySequenceRecognizer(other, joints=list(m.joints_), reject=False, second_opinion=False)
+    partner.joints_, partner.classes_, partner.chosen_method_ = m.joints_, m.classes_, other
+    partner.estimator_ = _compact_estimator(p, other, {**q, "classes": m.classes_.tolist()}, sub, m.joints_,
+                                            len(m.classes_))
+    ratio, margin = m._train_scales
+    rp, rl = (m, partner) if m.chosen_method_ == TWO_MODEL_METHODS[0] else (partner, m)
+    rp.estimator_.train_ratio_, rl.lda_train_margin_ = float(ratio), float(margin)
+    m.partner_ = partner
+    del m._train_scales
+
+
+def _compact_estimator(p: Path, method: str, q: dict[str, Any], a: dict[str, np.ndarray], joints: tuple[str, ...],
+                       n_classes: int) -> Any:
+    """The estimator of a moving-pose-prototypes or temporal-lda model (parameters ``q``, arrays ``a``)."""
+    if method == "moving-pose-prototypes":
+        return _prototypes(p, q, a, joints, n_classes)
+    est = TemporalFeatureClassifier.from_state(q["temporal"], a)
+    if est.n_features_in_ != 3 * len(joints):
+        raise ModelFileError(f"{p}: classifier reads {est.n_features_in_} features per frame, {len(joints)} joints "
+                             f"give {3 * len(joints)}")
+    if est.classifier != "lda" and method == "temporal-lda":
+        raise ModelFileError(f"{p}: a temporal-lda model holds a {excerpt(est.classifier)} classifier")
+    return est
 
 
 def _auto(p: Path, auto: Any, m: BodySequenceRecognizer) -> None:
@@ -318,7 +399,14 @@ def load_body_model(path: str | os.PathLike[str]) -> tuple[BodySequenceRecognize
             else:
                 knn = KNeighborsClassifier(n_neighbors=m.k).fit(Z, m.classes_[y])
                 m.estimator_ = Pipeline([("features", feat), ("map", lmnn), ("clf", knn)])
+        m.partner_ = None
+        if m.reject_novelty_ == "two-model":
+            _partner(p, q["reject"], a, m)
         scored = np.asarray(getattr(m.estimator_, "classes_", m.classes_), dtype=str)
+        if m.partner_ is not None and not np.array_equal(np.asarray(m.partner_.estimator_.classes_, dtype=str),
+                                                         m.classes_):
+            raise ModelFileError(f"{p}: corrupt body model (its partner scores other classes than "
+                                 f"{excerpt(m.classes_.tolist())})")
         if len(m.classes_) < 2 or not np.array_equal(scored, m.classes_):
             raise ModelFileError(f"{p}: corrupt body model (it names classes {excerpt(m.classes_.tolist())}, its "
                                  f"classifier scores {excerpt(scored.tolist())})")

@@ -73,6 +73,10 @@ class PosePrototypeClassifier(MovingPoseClassifier):
     temperature_ : float
         Scale of :meth:`predict_proba`'s softmax over negative class distances: the median nearest-prototype
         distance of the training frames, divided by 10.
+    train_ratio_ : float
+        Median :meth:`novelty_from_distances` of the training sequences (best over second-best class distance,
+        resubstitution): how sure the model is of what it was taught, the scale of its two-model novelty term
+        (:mod:`handsyn.body.novelty`).
     """
 
     _input_kind = "sequences"
@@ -106,8 +110,11 @@ class PosePrototypeClassifier(MovingPoseClassifier):
         self.prototypes_ = np.vstack(protos).astype(np.float32)
         self.prototype_labels_ = np.concatenate(plab).astype(int)
         self._index()
-        nearest = np.concatenate([self.frame_distances(f).min(1) for f in F])
+        fd = [self.frame_distances(f) for f in F]
+        nearest = np.concatenate([d.min(1) for d in fd])
         self.temperature_ = max(float(np.median(nearest)) / 10.0, 1e-6)
+        # the model's own confidence on its training sequences: the scale of its novelty term (handsyn.body.novelty)
+        self.train_ratio_ = float(np.median(self.novelty_from_distances(np.stack([d.mean(0) for d in fd]))))
         return self
 
     def _index(self) -> None:

@@ -1,16 +1,19 @@
 """Open-set rejection for body gestures: a novelty threshold calibrated on held-out training subjects *and* classes.
 
 A body model scores each sequence's *novelty* (:meth:`BodySequenceRecognizer.novelty
-<handsyn.body.sequences.BodySequenceRecognizer.novelty>`): for the default ``moving-pose-prototypes`` its mean
-distance to the nearest prototypes of its best class; for the other methods one minus its best score. A
-sequence whose novelty exceeds the model's threshold is answered :data:`REJECT_LABEL` ("unknown": none of the
-taught gestures).
+<handsyn.body.sequences.BodySequenceRecognizer.novelty>`): for ``auto``'s two candidates (moving-pose-prototypes,
+temporal-lda) the two-model score of :mod:`handsyn.body.novelty` (the model and the other candidate, trained
+beside it, each asked how much better another class fits than the one named); for the other methods, or a model
+file from before it, the best class's score over the second best's. A sequence whose novelty exceeds the model's
+threshold is answered :data:`REJECT_LABEL` ("unknown": none of the taught gestures).
 
 The threshold needs no examples of what to reject (:func:`calibrate_threshold`): the training data is split into
 subject folds x class groups; in each, a model is trained on the other subjects' sequences of the other class
 groups and scores the held-out subjects' sequences -- of taught classes (named right when accepted and correct)
 and of the held-out classes (untaught: should be rejected). The threshold maximises the smaller of the two rates
-(named right, untaught rejected) pooled over all folds. Sequences of ``--reject-data`` (non-gestures the user
+(named right, untaught rejected) pooled over all folds. A score made of several terms (the two-model novelty)
+is first centred and scaled on the folds' held-out taught sequences and combined
+(:func:`handsyn.body.novelty.combine_terms`), then thresholded the same way. Sequences of ``--reject-data`` (non-gestures the user
 recorded) count as untaught in every fold too. Nothing of the test people or the test gestures is used.
 """
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from handsyn.body.novelty import combine_terms, robust_scaling
 from handsyn.errors import InputError
 from handsyn.evaluation import group_splits
 
@@ -69,25 +73,31 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
                         score: Callable[[Any, list[np.ndarray]], tuple[np.ndarray, np.ndarray]],
                         sequences: Sequence[np.ndarray], labels: np.ndarray, subjects: np.ndarray,
                         reject_sequences: Sequence[np.ndarray] = (), reject_subjects: np.ndarray | None = None,
-                        n_class_groups: int = CALIBRATION_CLASS_GROUPS, seed: int = 0) -> dict[str, Any]:
+                        n_class_groups: int = CALIBRATION_CLASS_GROUPS, seed: int = 0,
+                        weights: Sequence[float] | None = None) -> dict[str, Any]:
     """Open-set calibration over subject folds x class groups of the training data.
 
     Parameters
     ----------
     fit : callable (sequences, labels) -> model
         Trains a model of the chosen method (without rejection).
-    score : callable (model, sequences) -> (predicted labels (n,), novelty (n,))
+    score : callable (model, sequences) -> (predicted labels (n,), novelty (n,) or novelty terms (n, K))
+        With terms, ``weights`` (K,) must be given: they are scaled by :func:`~handsyn.body.novelty.robust_scaling`
+        over the held-out taught sequences of every fold, then combined (:func:`~handsyn.body.novelty.combine_terms`).
     sequences, labels, subjects : the training data (n sequences).
     reject_sequences, reject_subjects : optional non-gesture sequences (counted as untaught); with subjects, each
         fold scores only those of its held-out subjects.
     n_class_groups : int
         Class groups left out in turn (at most C - 2, so every fold trains at least 2 classes).
+    weights : sequence of float (K,), optional
+        Weights of the novelty terms (only for a ``score`` that returns terms).
 
     Returns
     -------
     dict
         ``threshold``, the pooled calibration rates ``named_right`` and ``rejected`` (fractions), counts
-        ``n_known``, ``n_unknown``, ``n_reject_data``, ``n_folds``, and ``how`` (a sentence).
+        ``n_known``, ``n_unknown``, ``n_reject_data``, ``n_folds``, and ``how`` (a sentence); with terms also
+        ``centre`` and ``scale`` (K,) lists.
     """
     y = np.asarray(labels).astype(str)
     g = np.asarray([str(v) for v in subjects])
@@ -127,9 +137,16 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
     if not nk or not nu:
         raise InputError("rejection calibration: no fold held out both taught and untaught sequences")
     nk_a, ck_a, nu_a = np.concatenate(nk), np.concatenate(ck), np.concatenate(nu)
+    extra: dict[str, Any] = {}
+    if nk_a.ndim == 2:
+        if weights is None or len(weights) != nk_a.shape[1]:
+            raise InputError(f"rejection calibration: {nk_a.shape[1]} novelty terms need as many weights")
+        centre, scale = robust_scaling(nk_a)
+        nk_a, nu_a = (combine_terms(v, centre, scale, np.asarray(weights, dtype=float)) for v in (nk_a, nu_a))
+        extra = {"centre": centre.tolist(), "scale": scale.tolist()}
     t, named, rejected = operating_point(nk_a, ck_a, nu_a)
     how = (f"{len(sub_folds)} subject folds x {n_groups} left-out class groups ({folds} fits): held-out subjects' "
            f"taught sequences named right {100 * named:.1f} %, untaught rejected {100 * rejected:.1f} %"
            + (f" (with {n_rej} --reject-data sequences)" if n_rej else ""))
     return {"threshold": t, "named_right": named, "rejected": rejected, "n_known": int(len(nk_a)),
-            "n_unknown": int(len(nu_a)), "n_reject_data": int(n_rej), "n_folds": int(folds), "how": how}
+            "n_unknown": int(len(nu_a)), "n_reject_data": int(n_rej), "n_folds": int(folds), "how": how, **extra}

@@ -29,7 +29,9 @@ Three descriptor families, chosen by ``method``, or ``auto`` (the default) to le
 
 Joints are looked up by name in any layout of :mod:`handsyn.body.joint_names` (aliases resolved, ``hip_center`` /
 ``shoulder_center`` / ``spine`` derived when the tracker lacks them). Every fitted model also calibrates an
-open-set rejection threshold (:mod:`handsyn.body.rejection`; :meth:`BodySequenceRecognizer.predict_open`).
+open-set rejection threshold (:mod:`handsyn.body.rejection`; :meth:`BodySequenceRecognizer.predict_open`); a
+moving-pose-prototypes or temporal-lda model trains the other of the two beside it for its novelty
+(:mod:`handsyn.body.novelty`).
 
 Lost frames (any NaN in the joints a model uses) are dropped before the descriptor; a sequence left with fewer
 frames than the method needs raises :class:`~handsyn.errors.InputError` naming it.
@@ -47,6 +49,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.body.joint_names import canonical_layout, canonical_name, require_joints
+from handsyn.body.novelty import (TWO_MODEL_METHODS, TWO_MODEL_WEIGHTS, combine_terms, lda_term, lda_train_margin,
+                                  prototype_term)
 from handsyn.body.prototypes import N_PROTOTYPES, PosePrototypeClassifier
 from handsyn.body.rejection import REJECT_LABEL, calibrate_threshold
 from handsyn.errors import InputError
@@ -140,6 +144,10 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         :data:`~handsyn.body.fused.HAND_WEIGHTS` by subject-disjoint inner cross-validation.
     fused_parts : ``"both"``, ``"body"`` or ``"hands"``
         ``fused-energy``: the parts read (the fusion, default, or one part alone: the ablations).
+    second_opinion : bool
+        With ``reject``, a moving-pose-prototypes or temporal-lda model also trains the other of the two
+        (``partner_``) and scores novelty by both (:mod:`handsyn.body.novelty`); False: its own best-over-second
+        ratio only.
 
     Attributes
     ----------
@@ -161,6 +169,17 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         rejection (not calibrated).
     reject_how_ : str
         How the threshold was calibrated (folds, rates on held-out training subjects), or why not.
+    reject_novelty_ : ``"ratio"`` or ``"two-model"``
+        What :meth:`novelty` scores (:data:`~handsyn.body.novelty.NOVELTY_KINDS`).
+    reject_centre_, reject_scale_, reject_weights_ : ndarray (2,)
+        ``"two-model"`` only: how its (prototypes, temporal-lda) terms are scaled and weighted
+        (:func:`~handsyn.body.novelty.combine_terms`; centre and scale from the calibration folds).
+    partner_ : BodySequenceRecognizer or None
+        ``"two-model"`` only: the other of :data:`~handsyn.body.novelty.TWO_MODEL_METHODS`, trained on the same
+        sequences (no rejection of its own).
+    lda_train_margin_ : float
+        temporal-lda only: the median best-minus-second log score on its training sequences (the scale of its
+        novelty term).
     needs_hands_ : bool
         The model reads hand landmarks (a :data:`HAND_METHODS` method): every prediction needs ``hands``.
     hand_weight_, hand_weight_selection_ : float, str
@@ -173,7 +192,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                  descriptive_joints: Sequence[str] = DESCRIPTIVE_JOINTS, reference_joint: str = REFERENCE_JOINT,
                  k: int = 3, n_neighbors: int = 5, candidates: Sequence[str] = AUTO_CANDIDATES,
                  n_prototypes: int = N_PROTOTYPES, reject: bool = True, hand_weight: float | None = None,
-                 fused_parts: str = "both"):
+                 fused_parts: str = "both", second_opinion: bool = True):
         self.method = method
         self.joints = joints
         self.descriptive_joints = descriptive_joints
@@ -185,6 +204,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         self.reject = reject
         self.hand_weight = hand_weight
         self.fused_parts = fused_parts
+        self.second_opinion = second_opinion
 
     @property
     def needs_hands_(self) -> bool:
@@ -294,6 +314,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         """
         with small_matrix_threads():
             self._fit(sequences, labels, joint_names, ids, subjects, hands)
+            self.partner_ = None
             self._calibrate(sequences, labels, joint_names, subjects, reject_sequences,
                             joint_names if reject_joint_names is None else reject_joint_names, reject_subjects,
                             hands, reject_hands)
@@ -306,6 +327,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                    reject_hands: Sequence[np.ndarray] | None = None) -> None:
         """Set ``reject_threshold_`` and ``reject_how_`` (:func:`~handsyn.body.rejection.calibrate_threshold`)."""
         self.reject_threshold_, self.reject_how_ = float("nan"), "not calibrated (reject=False)"
+        self.reject_novelty_ = "ratio"
         if not self.reject:
             return
         y = np.asarray([str(v) for v in labels])
@@ -313,6 +335,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             self.reject_how_ = ("not calibrated: it needs >= 2 subjects and >= 3 classes; the model rejects "
                                 "nothing unless given a threshold")
             log.warning("body rejection: %s", self.reject_how_)
+            self.partner_ = None
             return
         layout, rej_layout = canonical_layout(joint_names), canonical_layout(reject_names)
         names = layout.names
@@ -325,26 +348,44 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             seqs = list(zip(seqs, hands or ()))
             rej = list(zip(rej, reject_hands or ()))
 
+        if self.second_opinion:
+            self._fit_partner(sequences, y, joint_names, None)
+        two = self.partner_ is not None
+
         def fit(xs: list[Any], ys: np.ndarray) -> "BodySequenceRecognizer":
             m = self._candidate(self.chosen_method_)
             m.reject = False
             if fused:
                 m.hand_weight = self.hand_weight_
                 return m._fit([x[0] for x in xs], ys, names, None, None, [x[1] for x in xs])
-            return m._fit(xs, ys, names, None, None)
+            m._fit(xs, ys, names, None, None)
+            if two:
+                m._fit_partner(xs, ys, names, None)
+            return m
 
         def score(m: "BodySequenceRecognizer", xs: list[Any]) -> tuple[np.ndarray, np.ndarray]:
             if fused:
                 return m._predict_with_novelty([x[0] for x in xs], names, None, [x[1] for x in xs])
+            if two:
+                pred, terms = m._two_model_terms(xs, names, None)
+                return m.classes_[pred], terms
             return m._predict_with_novelty(xs, names, None)
 
         try:
             cal = calibrate_threshold(fit, score, seqs, y, np.asarray([str(v) for v in subjects]), rej,
-                                      None if reject_subjects is None else np.asarray(reject_subjects))
+                                      None if reject_subjects is None else np.asarray(reject_subjects),
+                                      weights=TWO_MODEL_WEIGHTS if two else None)
         except InputError as exc:   # e.g. every fold's held-out subject has only taught classes
             self.reject_how_ = f"not calibrated ({exc}); the model rejects nothing unless given a threshold"
             log.warning("body rejection: %s", self.reject_how_)
+            self.partner_ = None
             return
+        if two:
+            self.reject_novelty_ = "two-model"
+            self.reject_centre_ = np.asarray(cal["centre"], dtype=float)
+            self.reject_scale_ = np.asarray(cal["scale"], dtype=float)
+            self.reject_weights_ = np.asarray(TWO_MODEL_WEIGHTS, dtype=float)
+            cal["how"] = f"two-model novelty ({self.chosen_method_} + {self.partner_.chosen_method_}), " + cal["how"]
         self.reject_threshold_, self.reject_how_ = float(cal["threshold"]), str(cal["how"])
         log.info("body rejection threshold %.4g: %s", self.reject_threshold_, self.reject_how_)
 
@@ -367,6 +408,43 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             self._fit_active(sequences, y, joint_names, ids)
         self.joint_names_ = tuple(str(j) for j in joint_names)
         return self
+
+    def _fit_partner(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
+                     ids: Sequence[str] | None) -> None:
+        """Train ``partner_``, the other of :data:`~handsyn.body.novelty.TWO_MODEL_METHODS` (None for any other
+        method), on the same sequences and joints."""
+        self.partner_ = None
+        if self._active not in TWO_MODEL_METHODS:
+            return
+        other = next(m for m in TWO_MODEL_METHODS if m != self._active)
+        partner = self._candidate(other)
+        partner.second_opinion = False
+        self.partner_ = partner._fit(sequences, y, joint_names, ids, None)
+
+    def _two_views(self) -> tuple["BodySequenceRecognizer", "BodySequenceRecognizer"]:
+        """(the prototypes model, the temporal-lda model) of a two-model novelty: this model and its partner."""
+        partner = getattr(self, "partner_", None)
+        if partner is None:
+            raise InputError("this body model has no partner model: its novelty is its own ratio")
+        return (self, partner) if self._active == TWO_MODEL_METHODS[0] else (partner, self)
+
+    def _two_model_terms(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None,
+                         ids: Sequence[str] | None) -> tuple[np.ndarray, np.ndarray]:
+        """Class index named (n,) and the (prototypes, temporal-lda) novelty terms (n, 2) of each sequence."""
+        rp, rl = self._two_views()
+        names = self._names(joint_names)
+        dist = rp.estimator_.sequence_distances(rp._descriptor_input(sequences, names, ids))
+        z = rl._log_scores(rl._descriptor_input(sequences, names, ids))
+        pred = dist.argmin(1) if rp is self else z.argmax(1)
+        return pred, self.terms_from_scores(pred, dist, z)
+
+    def terms_from_scores(self, pred: np.ndarray, distances: np.ndarray, log_scores: np.ndarray) -> np.ndarray:
+        """Two-model terms (n, 2) from the prototypes' class distances (n, C) and the LDA's log scores (n, C) at
+        the named classes ``pred`` (n,) (:mod:`handsyn.body.novelty`; the live recogniser computes the distances
+        incrementally)."""
+        rp, rl = self._two_views()
+        return np.stack([prototype_term(distances, pred, rp.estimator_.train_ratio_),
+                         lda_term(log_scores, pred, rl.lda_train_margin_)], axis=1)
 
     def _fit_fused(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
                    ids: Sequence[str] | None, subjects: Sequence[Any] | None,
@@ -414,7 +492,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return BodySequenceRecognizer(method, joints=self.joints, descriptive_joints=self.descriptive_joints,
                                       reference_joint=self.reference_joint, k=self.k, n_neighbors=self.n_neighbors,
                                       n_prototypes=self.n_prototypes, reject=False, hand_weight=self.hand_weight,
-                                      fused_parts=self.fused_parts)
+                                      fused_parts=self.fused_parts, second_opinion=self.second_opinion)
 
     def _choose(self, sequences: Sequence[np.ndarray], y: np.ndarray, joint_names: Sequence[str],
                 ids: Sequence[str] | None, subjects: Sequence[Any] | None) -> None:
@@ -474,6 +552,8 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             clf = "lda" if self._active == "temporal-lda" else "logreg"
             self.estimator_ = TemporalFeatureClassifier(classifier=clf, **({"alpha": 10.0} if clf == "logreg"
                                                                            else {})).fit(D, y)
+            if clf == "lda":
+                self.lda_train_margin_ = lda_train_margin(self._log_scores(D))
         else:
             self.estimator_ = self._keyframe_pipeline().fit(D, y)
         self.classes_ = np.asarray(self.estimator_.classes_, dtype=str)
@@ -516,6 +596,9 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                               ids: Sequence[str] | None, hands: Sequence[np.ndarray] | None = None
                               ) -> tuple[np.ndarray, np.ndarray]:
         check_is_fitted(self, "estimator_")
+        if getattr(self, "reject_novelty_", "ratio") == "two-model":
+            pred, terms = self._two_model_terms(sequences, joint_names, ids)
+            return self.classes_[pred], self.combine(terms)
         D = self._descriptor_input(sequences, self._names(joint_names), ids, hands)
         if isinstance(self.estimator_, PosePrototypeClassifier):
             dist = self.estimator_.sequence_distances(D)
@@ -528,6 +611,10 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         # the second best class's probability over the best's, from log scores (the LDA's posteriors saturate)
         nov = np.exp(top[:, -2] - top[:, -1]) if z.shape[1] > 1 else np.zeros(len(z))
         return self.classes_[z.argmax(1)], nov
+
+    def combine(self, terms: np.ndarray) -> np.ndarray:
+        """Two-model novelty (n,) in (0, 1) of terms (n, 2) (:func:`~handsyn.body.novelty.combine_terms`)."""
+        return combine_terms(terms, self.reject_centre_, self.reject_scale_, self.reject_weights_)
 
     def _log_scores(self, D: Any) -> np.ndarray:
         """Unnormalised log-probabilities (n, C) of descriptor input ``D``."""
@@ -542,10 +629,11 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
     def novelty(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
                 ids: Sequence[str] | None = None, hands: Sequence[np.ndarray] | None = None) -> np.ndarray:
-        """How unlike any one taught gesture each sequence is (n,), in [0, 1]: for ``moving-pose-prototypes`` the
-        best class's mean nearest-prototype distance over the second best's, for ``fused-energy`` the least class
-        energy over the second least, else the second best class's
-        probability over the best's (from log scores). Near 1: no taught class fits clearly better than another."""
+        """How unlike any one taught gesture each sequence is (n,), in [0, 1]: with ``reject_novelty_ ==
+        "two-model"`` the score of :mod:`handsyn.body.novelty` (this model and its partner); else for
+        ``moving-pose-prototypes`` the best class's mean nearest-prototype distance over the second best's, for
+        ``fused-energy`` the least class energy over the second least, else the second best class's probability
+        over the best's (from log scores). Near 1: no taught class fits clearly better than another."""
         return self._predict_with_novelty(sequences, joint_names, ids, hands)[1]
 
     def predict_open(self, sequences: Sequence[np.ndarray], joint_names: Sequence[str] | None = None,
