@@ -44,6 +44,7 @@ found (:func:`require_joints`).
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Iterable, Sequence
@@ -157,7 +158,11 @@ def canonical_layout(joint_names: Sequence[str]) -> JointLayout:
     Raises :class:`InputError` when two input joints map to one vocabulary name (e.g. ``spine_base`` and
     ``hip_center``), naming both.
     """
-    src = tuple(str(j) for j in joint_names)
+    return _canonical_layout(tuple(str(j) for j in joint_names))
+
+
+@functools.lru_cache(maxsize=64)   # a live stream asks for the same layout at every decision
+def _canonical_layout(src: tuple[str, ...]) -> JointLayout:
     canon = [canonical_name(j) for j in src]
     seen: dict[str, str] = {}
     for raw, c in zip(src, canon):
