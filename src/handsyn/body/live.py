@@ -34,6 +34,7 @@ from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.body.prototypes import PosePrototypeClassifier
 from handsyn.body.rejection import REJECT_LABEL
 from handsyn.body.sequences import BodySequenceRecognizer, hands_required_message
+from handsyn.gestures.dynamic.temporal import temporal_descriptor
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
 
@@ -140,6 +141,10 @@ class BodyStreamRecognizer:
         self._views = model._two_views() if self._two else None   # (prototypes model, temporal-lda model)
         if self._views is not None:
             est = self._views[0].estimator_   # the prototypes' per-frame distances are cached, as the model's own
+            lda = self._views[1]
+            # the temporal-lda view's joints, then the hip and shoulder centres, among the window's joints
+            self._lda_idx = require_joints(self._layout, [*lda.joints_, "hip_center", "shoulder_center"],
+                                           "this body model")
         self._mp = est if isinstance(est, MovingPoseClassifier) and not isinstance(est, PosePrototypeClassifier) \
             else None
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
@@ -175,7 +180,7 @@ class BodyStreamRecognizer:
         if self._two:
             rp, rl = self._views
             dist = self._window_rows(seq, self._pp.frame_distances).mean(0)[None]
-            z = rl._log_scores(rl._descriptor_input([seq], self._names, None))
+            z = self._lda_scores(seq)
             if rp is self.model:
                 p, pred = self._pp.scores_from_distances(dist)[0], dist.argmin(1)
             else:
@@ -201,6 +206,21 @@ class BodyStreamRecognizer:
             label = REJECT_LABEL
         return RecognisedGesture(label, float(p[best]), float(t), self.source,
                                  dict(zip(self._classes, np.asarray(p, dtype=float).tolist())), len(seq), novelty)
+
+    def _lda_scores(self, seq: np.ndarray) -> np.ndarray:
+        """The temporal-lda view's log scores (1, C) of the window (W, J, 3): what its ``_log_scores`` gives on
+        :func:`~handsyn.body.sequences.normalised_body_frames` of the window, without the per-call joint look-ups and
+        input checks (every buffered frame is finite in these joints)."""
+        est = self._views[1].estimator_
+        s = seq[:, self._lda_idx]
+        root, neck = s[:, -2:-1], s[:, -1]
+        torso = float(np.median(np.linalg.norm(neck - root[:, 0], axis=1)))
+        if not torso > 1e-6:   # a degenerate window (no torso): this view has no opinion, a live loop goes on
+            return np.zeros((1, len(self._classes)))
+        x = ((s[:, :-2] - root) / torso).reshape(len(s), -1)
+        d = temporal_descriptor(x, est.n_resample, est.n_keyframes, est.duration)
+        z = ((d - est.scale_mean_) / est.scale_scale_) @ est.coef_.T + est.intercept_
+        return (np.hstack([np.zeros(1), z]) if z.shape[0] == 1 else z)[None]
 
     def _window_rows(self, seq: np.ndarray, per_frame) -> np.ndarray:
         """Per-frame rows (W, C) of the window ``seq`` (W, J, 3): ``per_frame(descriptors)`` (votes or class
