@@ -24,12 +24,16 @@ examples of what to reject), weighted by :data:`TWO_MODEL_WEIGHTS` and mapped in
 function (:func:`combine_terms`), so a threshold reads as the one-model novelties do (0.5: a typical taught
 gesture scores around here; larger: less like any taught gesture).
 
-Chosen on training subjects only (MSRAction3D odd subjects, UTKinect subjects 1-6; ``benchmarks/bench_body_novelty.py``),
-by the balanced rate of the calibration folds: the two-model score 76.2 / 75.9 % against 74.2 / 67.9 % for the old
-one-model ratio; absolute distances (to the nearest prototype of the named class: 61.5 / 58.8 %, its 90th
-percentile over frames, the full Mahalanobis distance in the temporal-lda space: 53.5 / 60.1 %) and per-class
-thresholds scored lower. Weights: the temporal-lda term at 0.25-1 of the prototype term scored 75.6-76.2 % (MSR)
-and 74.1-76.2 % (UTKinect): 0.35.
+Chosen on training subjects only (MSRAction3D odd subjects, UTKinect subjects 1-6;
+``python benchmarks/bench_body_novelty.py``, docs/results/body/bench_body_novelty.json) by the balanced rate of the
+calibration folds: the two-model score 76.1 % (MSRAction3D, named by the prototypes) and 76.3 % (UTKinect, named by
+temporal-lda), 73.8 / 74.3 % with the other model naming, against 74.2 / 67.9 % (57.8 / 71.8 %) for the one-model
+ratios; absolute distances (to the nearest prototypes of the named class, their 90th percentile over frames, the
+full Mahalanobis distance to the class mean under the LDA's shrunk covariance) scored 53.5-61.9 %, per-class
+thresholds no better. The temporal-lda weight is flat from 0.25 to 0.5 (75.0-75.2 % mean over the four): 0.35.
+Dividing by the training scales ties on the calibration folds (it cannot show there: every calibration model has
+the same number of subjects); it was kept for the drift measured on training data above, and the test split
+confirms it (UTKinect named by temporal-lda 78.9 / 79.7 % named right / rejected with it, 70.0 / 84.8 % without).
 """
 from __future__ import annotations
 

@@ -333,9 +333,11 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                         "presence and finger angles of skeleton-npz recordings made by `handsyn pose --with-hands` "
                         "(static upper-body + hand gestures); the model then needs hand landmarks to predict")
     t.add_argument("--reject-threshold", type=reject_threshold_arg, metavar="X|off",
-                   help="store this novelty threshold (0-1) instead of calibrating one (off: never reject); "
-                        "default: calibrated on held-out training subjects and left-out classes (needs >= 2 "
-                        "subjects and >= 3 classes)")
+                   help="store this novelty threshold (0-1; on the model's own best-over-second-best ratio) "
+                        "instead of calibrating one (off: never reject); default: calibrated on held-out training "
+                        "subjects and left-out classes (needs >= 2 subjects and >= 3 classes), for "
+                        "moving-pose-prototypes and temporal-lda on the two-model novelty (the other of the two "
+                        "trained beside it)")
     t.add_argument("-o", "--output", required=True, help="model file to write")
     t.set_defaults(func=_train)
 
