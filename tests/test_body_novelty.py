@@ -164,3 +164,16 @@ def test_live_two_model_novelty_equals_the_models_on_the_window(openni, models, 
             assert g.label == m.predict_open(win, openni.joints)[0]
             checked += 1
     assert checked == 12
+
+
+@pytest.mark.parametrize("T", [2, 7, 20, 40, 90])
+def test_live_descriptor_maps_give_the_temporal_descriptor(T):
+    from handsyn.body.live import _descriptor_maps
+    from handsyn.gestures.dynamic.temporal import temporal_descriptor
+
+    x = np.random.default_rng(T).normal(size=(T, 6))
+    R, A = _descriptor_maps(T, 32, 8)
+    r, lin = R @ x, A @ x
+    v = np.diff(r, axis=0) * 32
+    d = np.concatenate([lin[:8].ravel(), lin[8], r.std(0), r.min(0), r.max(0), lin[9:].ravel(), np.abs(v).mean(0)])
+    np.testing.assert_allclose(d, temporal_descriptor(x, 32, 8), atol=1e-12)

@@ -34,7 +34,7 @@ from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.body.prototypes import PosePrototypeClassifier
 from handsyn.body.rejection import REJECT_LABEL
 from handsyn.body.sequences import BodySequenceRecognizer, hands_required_message
-from handsyn.gestures.dynamic.temporal import temporal_descriptor
+from handsyn.gestures.dynamic.temporal import resample_sequence
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
 
@@ -148,6 +148,7 @@ class BodyStreamRecognizer:
         self._mp = est if isinstance(est, MovingPoseClassifier) and not isinstance(est, PosePrototypeClassifier) \
             else None
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
+        self._lda_maps: tuple | None = None
         self._classes = [str(c) for c in model.classes_]
 
     def push(self, frame: np.ndarray, t: float, hands: np.ndarray | None = None) -> RecognisedGesture | None:
@@ -210,7 +211,9 @@ class BodyStreamRecognizer:
     def _lda_scores(self, seq: np.ndarray) -> np.ndarray:
         """The temporal-lda view's log scores (1, C) of the window (W, J, 3): what its ``_log_scores`` gives on
         :func:`~handsyn.body.sequences.normalised_body_frames` of the window, without the per-call joint look-ups and
-        input checks (every buffered frame is finite in these joints)."""
+        input checks (every buffered frame is finite in these joints), and the linear parts of
+        :func:`~handsyn.gestures.dynamic.temporal.temporal_descriptor` (resampling, key frames, mean, velocity
+        pyramid) as two matrix products (:func:`_descriptor_maps`)."""
         est = self._views[1].estimator_
         s = seq[:, self._lda_idx]
         root, neck = s[:, -2:-1], s[:, -1]
@@ -218,7 +221,15 @@ class BodyStreamRecognizer:
         if not torso > 1e-6:   # a degenerate window (no torso): this view has no opinion, a live loop goes on
             return np.zeros((1, len(self._classes)))
         x = ((s[:, :-2] - root) / torso).reshape(len(s), -1)
-        d = temporal_descriptor(x, est.n_resample, est.n_keyframes, est.duration)
+        key = (len(x), est.n_resample, est.n_keyframes)
+        if self._lda_maps is None or self._lda_maps[0] != key:
+            self._lda_maps = (key, *_descriptor_maps(*key))
+        _, R, A = self._lda_maps
+        r, lin = R @ x, A @ x
+        k = est.n_keyframes
+        v = np.diff(r, axis=0) * est.n_resample
+        parts = [lin[:k].ravel(), lin[k], r.std(0), r.min(0), r.max(0), lin[k + 1:].ravel(), np.abs(v).mean(0)]
+        d = np.concatenate(parts + ([np.log([float(len(x))])] if est.duration else []))
         z = ((d - est.scale_mean_) / est.scale_scale_) @ est.coef_.T + est.intercept_
         return (np.hstack([np.zeros(1), z]) if z.shape[0] == 1 else z)[None]
 
@@ -268,6 +279,20 @@ class BodyStreamRecognizer:
         self._buf.clear()
         self._since = 0
         self._votes.clear()
+
+
+def _descriptor_maps(T: int, n_resample: int, n_keyframes: int) -> tuple[np.ndarray, np.ndarray]:
+    """The linear maps of :func:`~handsyn.gestures.dynamic.temporal.temporal_descriptor` for T-frame input.
+
+    Returns ``R`` (n_resample, T), the linear resampling (``R @ x`` equals ``resample_sequence(x, n_resample)``),
+    and ``A`` (n_keyframes + 1 + 7, T): the key frames, the mean and the velocity pyramid's 1 + 2 + 4 segment
+    means, each a weighting of the input frames.
+    """
+    R = resample_sequence(np.eye(T), n_resample)
+    key = R[np.linspace(0, n_resample - 1, n_keyframes).round().astype(int)]
+    V = np.diff(R, axis=0) * n_resample
+    pyramid = [seg.mean(0) for parts in (1, 2, 4) for seg in np.array_split(V, parts)]
+    return R, np.vstack([key, R.mean(0)[None], np.stack(pyramid)])
 
 
 class DecisionGate:
