@@ -22,6 +22,7 @@ actions (or the pause between them) does not set off a reaction.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -145,6 +146,10 @@ class BodyStreamRecognizer:
             # the temporal-lda view's joints, then the hip and shoulder centres, among the window's joints
             self._lda_idx = require_joints(self._layout, [*lda.joints_, "hip_center", "shoulder_center"],
                                            "this body model")
+            # the scalars of handsyn.body.novelty for one window at a time (the same formulas, no array calls)
+            self._scales = (max(1.0 - float(est.train_ratio_), 1e-6), max(float(lda.lda_train_margin_), 1e-9))
+            self._combine = tuple(zip(*(np.asarray(v, dtype=float).tolist() for v in
+                                        (model.reject_centre_, model.reject_scale_, model.reject_weights_))))
         self._mp = est if isinstance(est, MovingPoseClassifier) and not isinstance(est, PosePrototypeClassifier) \
             else None
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
@@ -187,7 +192,7 @@ class BodyStreamRecognizer:
             else:
                 e = np.exp(z - z.max(1, keepdims=True))
                 p, pred = (e / e.sum(1, keepdims=True))[0], z.argmax(1)
-            novelty = float(self.model.combine(self.model.terms_from_scores(pred, dist, z))[0])
+            novelty = self._two_model_novelty(dist[0], z[0], int(pred[0]))
         elif self._pp is not None:
             dist = self._window_rows(seq, self._pp.frame_distances).mean(0)
             p, novelty = self._pp.scores_from_distances(dist[None])[0], float(self._pp.novelty_from_distances(dist))
@@ -207,6 +212,16 @@ class BodyStreamRecognizer:
             label = REJECT_LABEL
         return RecognisedGesture(label, float(p[best]), float(t), self.source,
                                  dict(zip(self._classes, np.asarray(p, dtype=float).tolist())), len(seq), novelty)
+
+    def _two_model_novelty(self, dist: np.ndarray, z: np.ndarray, c: int) -> float:
+        """:func:`~handsyn.body.novelty.combine_terms` of the two terms of one window (class distances (C,), log
+        scores (C,), the class named), in Python floats."""
+        d, zs = dist.tolist(), z.tolist()
+        other_d = min(v for j, v in enumerate(d) if j != c)
+        other_z = max(v for j, v in enumerate(zs) if j != c)
+        terms = ((d[c] / max(other_d, 1e-12) - 1.0) / self._scales[0], (other_z - zs[c]) / self._scales[1])
+        x = sum(w * (t - centre) / scale for t, (centre, scale, w) in zip(terms, self._combine))
+        return 1.0 / (1.0 + math.exp(-min(max(x, -700.0), 700.0)))
 
     def _lda_scores(self, seq: np.ndarray) -> np.ndarray:
         """The temporal-lda view's log scores (1, C) of the window (W, J, 3): what its ``_log_scores`` gives on
