@@ -19,11 +19,13 @@ open    Open-set: untaught gestures *and* unseen people. The classes are split i
         class: taught ones should be named right (accepted and correct), untaught ones rejected. Pooled over the 4
         groups, at the stored threshold, and the curve (threshold swept over the pooled novelties). MSRAction3D:
         odd subjects train, even test; UTKinect OpenNI-15: subjects 1-6 train, 7-10 test (subjects 1-6 were used
-        to choose the novelty score, never 7-10). ``auto`` beside the old ``moving-pose`` (novelty: 1 - best vote
-        share ratio, same calibration). With ``--idle``: UTKinect's unannotated frames of the test subjects
-        (idle pieces) as a further untaught set.
+        to choose the novelty score, never 7-10). ``auto`` (the two-model novelty of :mod:`handsyn.body.novelty`)
+        beside ``auto:ratio`` (the one-model best-over-second-best ratio it replaced, same calibration), one run.
+        With ``--idle``: UTKinect's unannotated frames of the test subjects (idle pieces) as a further untaught set.
 live    One decision per frame (window 40, hop 1) of BodyStreamRecognizer on MSRAction3D even-subject frames:
-        median and p99 ms, compact model beside the old moving-pose, same run.
+        median and p99 ms: the compact model with the two-model novelty (prototypes + temporal-lda) and without
+        (its own ratio), temporal-lda with and without, and the old moving-pose, same run, each frame pushed to
+        every stream in turn.
 One BLAS thread throughout. Timings are noisy on a shared machine: compare only rows of the same run.
 """
 from __future__ import annotations
@@ -148,18 +150,20 @@ def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tup
         nk, ck, nu, ni, stored = [], [], [], [], []
         named_at = rej_at = idle_at = 0
         n_known = n_unknown = 0
-        t_fit = []
+        t_fit, chosen = [], []
         for untaught in groups:
             tr = np.flatnonzero(in_train & ~np.isin(d.labels, untaught))
             te_k = np.flatnonzero(~in_train & ~np.isin(d.labels, untaught))
             te_u = np.flatnonzero(~in_train & np.isin(d.labels, untaught))
             t0 = time.perf_counter()
-            m = BodySequenceRecognizer(method).fit([d.sequences[i] for i in tr], d.labels[tr], d.joints,
-                                                   subjects=d.subjects[tr])
+            base, _, novelty = method.partition(":")
+            m = BodySequenceRecognizer(base, second_opinion=novelty != "ratio").fit(
+                [d.sequences[i] for i in tr], d.labels[tr], d.joints, subjects=d.subjects[tr])
             t_fit.append(time.perf_counter() - t0)
             stored.append(m.reject_threshold_)
-            log(f"open {name} {method} untaught {list(untaught)}: {m.chosen_method_}, threshold "
-                f"{m.reject_threshold_:.4g} ({m.reject_how_})")
+            log(f"open {name} {method} untaught {list(untaught)}: {m.chosen_method_}, {m.reject_novelty_} novelty, "
+                f"threshold {m.reject_threshold_:.4g} ({m.reject_how_})")
+            chosen.append(m.chosen_method_)
             pk = m.predict_open([d.sequences[i] for i in te_k], d.joints)
             pu = m.predict_open([d.sequences[i] for i in te_u], d.joints)
             named_at += int(np.sum(pk == d.labels[te_k]))
@@ -185,7 +189,8 @@ def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tup
                "untaught_rejected_at_stored": round(100.0 * rej_at / n_unknown, 1),
                "closed_set_accuracy": round(100.0 * float(np.mean(ck_a)), 1),
                "best_balanced_on_test": max(min(c["named_right"], c["rejected"]) for c in curve),
-               "stored_thresholds": [round(float(t), 6) for t in stored], "fit_s": round(float(np.mean(t_fit)), 1)}
+               "stored_thresholds": [round(float(t), 6) for t in stored], "fit_s": round(float(np.mean(t_fit)), 1),
+               "chosen": ", ".join(f"{c} x{chosen.count(c)}" for c in dict.fromkeys(chosen))}
         if extra_unknown is not None:
             row["idle_rejected_at_stored"] = round(100.0 * idle_at / (len(extra_unknown) * len(groups)), 1)
         rows.append(row)
@@ -200,18 +205,25 @@ def live(d: SkeletonSet) -> list[dict]:
     te = np.flatnonzero(d.subjects % 2 == 0)
     frames = np.concatenate([d.sequences[i] for i in te[:40]])
     frames = frames[np.isfinite(frames).all(axis=(1, 2))]
-    rows = []
-    for method in ("moving-pose-prototypes", "moving-pose"):
-        m = BodySequenceRecognizer(method, reject=False).fit([d.sequences[i] for i in tr], d.labels[tr], d.joints)
-        stream = BodyStreamRecognizer(m, d.joints, window=40, hop=1)
-        ts = []
-        for k, f in enumerate(frames):
+    streams = {}
+    for method in ("moving-pose-prototypes:two-model", "moving-pose-prototypes", "temporal-lda:two-model",
+                   "temporal-lda", "moving-pose"):
+        base, _, novelty = method.partition(":")
+        # two-model: calibrated (its novelty needs the calibration folds' scaling); else no rejection
+        m = BodySequenceRecognizer(base, reject=bool(novelty)).fit([d.sequences[i] for i in tr], d.labels[tr],
+                                                                   d.joints, subjects=d.subjects[tr])
+        streams[method] = BodyStreamRecognizer(m, d.joints, window=40, hop=1)
+    ts: dict[str, list[float]] = {k: [] for k in streams}
+    for k, f in enumerate(frames):   # every frame to each stream in turn: the machine's load hits all alike
+        for method, stream in streams.items():
             t0 = time.perf_counter()
             g = stream.push(f, k / 15.0)
             if g is not None:
-                ts.append(1e3 * (time.perf_counter() - t0))
-        rows.append({"method": method, "decisions": len(ts), "median_ms": round(float(np.median(ts)), 3),
-                     "p99_ms": round(float(np.percentile(ts, 99)), 3)})
+                ts[method].append(1e3 * (time.perf_counter() - t0))
+    rows = []
+    for method, t in ts.items():
+        rows.append({"method": method, "decisions": len(t), "median_ms": round(float(np.median(t)), 3),
+                     "p99_ms": round(float(np.percentile(t, 99)), 3)})
         log(f"live {method}: median {rows[-1]['median_ms']} ms, p99 {rows[-1]['p99_ms']} ms per decision")
     return rows
 
@@ -223,8 +235,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", default=["closed", "open", "live"], choices=["closed", "open", "live"])
     ap.add_argument("--datasets", nargs="+", default=["msr", "utk15"], choices=["msr", "utk15"])
     ap.add_argument("--idle", action="store_true", help="open: UTKinect idle pieces of the test subjects too")
-    ap.add_argument("--open-methods", nargs="+", default=["auto", "moving-pose"],
-                    help="open: the methods compared (default: auto, moving-pose)")
+    ap.add_argument("--open-methods", nargs="+", default=["auto", "auto:ratio"],
+                    help="open: the methods compared, METHOD or METHOD:ratio (the one-model best-over-second "
+                         "novelty, as before the two-model one; default: auto, auto:ratio)")
     args = ap.parse_args(argv)
     logging.getLogger("handsyn").setLevel(logging.ERROR)
     base = Path(args.data) / "kinect_skeletons"
@@ -268,8 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     dest = Path(args.out)
     dest.mkdir(parents=True, exist_ok=True)
     name = "bench_body_openset" + ("" if set(args.only) == {"closed", "open", "live"} else "_" + "_".join(args.only))
-    if args.open_methods != ["auto", "moving-pose"] or args.datasets != ["msr", "utk15"]:
-        name += "_" + "_".join(args.datasets + args.open_methods)
+    if args.open_methods != ["auto", "auto:ratio"] or args.datasets != ["msr", "utk15"]:
+        name += "_" + "_".join(args.datasets + args.open_methods).replace(":", "-")
     atomic_write_text(dest / f"{name}.json", json.dumps(out, indent=1, default=float) + "\n")
     for key in ("closed", "open", "live"):
         if key in out:
