@@ -12,7 +12,9 @@ interior frame's class distances the same way. The stream's joints may be of any
 
 Open-set rejection: a decision whose window's novelty exceeds the threshold (the model's calibrated
 ``reject_threshold_`` unless ``reject_threshold`` is given) is labelled :data:`~handsyn.body.rejection.REJECT_LABEL`
--- none of the taught gestures -- and its ``novelty`` is recorded.
+-- none of the taught gestures -- and its ``novelty`` is recorded. A model with the two-model novelty
+(:mod:`handsyn.body.novelty`) scores each window by both of its views: the prototypes' frame distances cached as
+above, the temporal-lda descriptor of the window computed whole.
 
 :class:`DecisionGate` turns those decisions into acted-on gestures or *idle*: a decision passes only when it
 scores at least ``min_score`` and the last ``hold`` decisions agree on its label, so a window straddling two
@@ -20,6 +22,7 @@ actions (or the pause between them) does not set off a reaction.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,6 +35,7 @@ from handsyn.body.moving_pose import MovingPoseClassifier
 from handsyn.body.prototypes import PosePrototypeClassifier
 from handsyn.body.rejection import REJECT_LABEL
 from handsyn.body.sequences import BodySequenceRecognizer, hands_required_message
+from handsyn.gestures.dynamic.temporal import resample_sequence
 
 __all__ = ["RecognisedGesture", "BodyStreamRecognizer", "StreamCounters", "DecisionGate"]
 
@@ -134,8 +138,22 @@ class BodyStreamRecognizer:
         self._count = 0                           # valid frames seen: absolute index of the next one
         self._votes: dict[int, np.ndarray] = {}   # absolute frame index -> its (window-free) votes or distances
         est = getattr(model, "estimator_", None)
-        self._mp = est if isinstance(est, MovingPoseClassifier) else None
+        self._two = getattr(model, "reject_novelty_", "ratio") == "two-model"
+        self._views = model._two_views() if self._two else None   # (prototypes model, temporal-lda model)
+        if self._views is not None:
+            est = self._views[0].estimator_   # the prototypes' per-frame distances are cached, as the model's own
+            lda = self._views[1]
+            # the temporal-lda view's joints, then the hip and shoulder centres, among the window's joints
+            self._lda_idx = require_joints(self._layout, [*lda.joints_, "hip_center", "shoulder_center"],
+                                           "this body model")
+            # the scalars of handsyn.body.novelty for one window at a time (the same formulas, no array calls)
+            self._scales = (max(1.0 - float(est.train_ratio_), 1e-6), max(float(lda.lda_train_margin_), 1e-9))
+            self._combine = tuple(zip(*(np.asarray(v, dtype=float).tolist() for v in
+                                        (model.reject_centre_, model.reject_scale_, model.reject_weights_))))
+        self._mp = est if isinstance(est, MovingPoseClassifier) and not isinstance(est, PosePrototypeClassifier) \
+            else None
         self._pp = est if isinstance(est, PosePrototypeClassifier) else None
+        self._lda_maps: tuple | None = None
         self._classes = [str(c) for c in model.classes_]
 
     def push(self, frame: np.ndarray, t: float, hands: np.ndarray | None = None) -> RecognisedGesture | None:
@@ -165,7 +183,17 @@ class BodyStreamRecognizer:
             return None
         self._since = 0
         seq = np.stack(self._buf)
-        if self._pp is not None:
+        if self._two:
+            rp, rl = self._views
+            dist = self._window_rows(seq, self._pp.frame_distances).mean(0)[None]
+            z = self._lda_scores(seq)
+            if rp is self.model:
+                p, pred = self._pp.scores_from_distances(dist)[0], dist.argmin(1)
+            else:
+                e = np.exp(z - z.max(1, keepdims=True))
+                p, pred = (e / e.sum(1, keepdims=True))[0], z.argmax(1)
+            novelty = self._two_model_novelty(dist[0], z[0], int(pred[0]))
+        elif self._pp is not None:
             dist = self._window_rows(seq, self._pp.frame_distances).mean(0)
             p, novelty = self._pp.scores_from_distances(dist[None])[0], float(self._pp.novelty_from_distances(dist))
         elif self._mp is not None:
@@ -184,6 +212,41 @@ class BodyStreamRecognizer:
             label = REJECT_LABEL
         return RecognisedGesture(label, float(p[best]), float(t), self.source,
                                  dict(zip(self._classes, np.asarray(p, dtype=float).tolist())), len(seq), novelty)
+
+    def _two_model_novelty(self, dist: np.ndarray, z: np.ndarray, c: int) -> float:
+        """:func:`~handsyn.body.novelty.combine_terms` of the two terms of one window (class distances (C,), log
+        scores (C,), the class named), in Python floats."""
+        d, zs = dist.tolist(), z.tolist()
+        other_d = min(v for j, v in enumerate(d) if j != c)
+        other_z = max(v for j, v in enumerate(zs) if j != c)
+        terms = ((d[c] / max(other_d, 1e-12) - 1.0) / self._scales[0], (other_z - zs[c]) / self._scales[1])
+        x = sum(w * (t - centre) / scale for t, (centre, scale, w) in zip(terms, self._combine))
+        return 1.0 / (1.0 + math.exp(-min(max(x, -700.0), 700.0)))
+
+    def _lda_scores(self, seq: np.ndarray) -> np.ndarray:
+        """The temporal-lda view's log scores (1, C) of the window (W, J, 3): what its ``_log_scores`` gives on
+        :func:`~handsyn.body.sequences.normalised_body_frames` of the window, without the per-call joint look-ups and
+        input checks (every buffered frame is finite in these joints), and the linear parts of
+        :func:`~handsyn.gestures.dynamic.temporal.temporal_descriptor` (resampling, key frames, mean, velocity
+        pyramid) as two matrix products (:func:`_descriptor_maps`)."""
+        est = self._views[1].estimator_
+        s = seq[:, self._lda_idx]
+        root, neck = s[:, -2:-1], s[:, -1]
+        torso = float(np.median(np.linalg.norm(neck - root[:, 0], axis=1)))
+        if not torso > 1e-6:   # a degenerate window (no torso): this view has no opinion, a live loop goes on
+            return np.zeros((1, len(self._classes)))
+        x = ((s[:, :-2] - root) / torso).reshape(len(s), -1)
+        key = (len(x), est.n_resample, est.n_keyframes)
+        if self._lda_maps is None or self._lda_maps[0] != key:
+            self._lda_maps = (key, *_descriptor_maps(*key))
+        _, R, A = self._lda_maps
+        r, lin = R @ x, A @ x
+        k = est.n_keyframes
+        v = np.diff(r, axis=0) * est.n_resample
+        parts = [lin[:k].ravel(), lin[k], r.std(0), r.min(0), r.max(0), lin[k + 1:].ravel(), np.abs(v).mean(0)]
+        d = np.concatenate(parts + ([np.log([float(len(x))])] if est.duration else []))
+        z = ((d - est.scale_mean_) / est.scale_scale_) @ est.coef_.T + est.intercept_
+        return (np.hstack([np.zeros(1), z]) if z.shape[0] == 1 else z)[None]
 
     def _window_rows(self, seq: np.ndarray, per_frame) -> np.ndarray:
         """Per-frame rows (W, C) of the window ``seq`` (W, J, 3): ``per_frame(descriptors)`` (votes or class
@@ -231,6 +294,20 @@ class BodyStreamRecognizer:
         self._buf.clear()
         self._since = 0
         self._votes.clear()
+
+
+def _descriptor_maps(T: int, n_resample: int, n_keyframes: int) -> tuple[np.ndarray, np.ndarray]:
+    """The linear maps of :func:`~handsyn.gestures.dynamic.temporal.temporal_descriptor` for T-frame input.
+
+    Returns ``R`` (n_resample, T), the linear resampling (``R @ x`` equals ``resample_sequence(x, n_resample)``),
+    and ``A`` (n_keyframes + 1 + 7, T): the key frames, the mean and the velocity pyramid's 1 + 2 + 4 segment
+    means, each a weighting of the input frames.
+    """
+    R = resample_sequence(np.eye(T), n_resample)
+    key = R[np.linspace(0, n_resample - 1, n_keyframes).round().astype(int)]
+    V = np.diff(R, axis=0) * n_resample
+    pyramid = [seg.mean(0) for parts in (1, 2, 4) for seg in np.array_split(V, parts)]
+    return R, np.vstack([key, R.mean(0)[None], np.stack(pyramid)])
 
 
 class DecisionGate:
