@@ -9,18 +9,15 @@ later shows the scene moving. ``HANDSYN_VIEW_SCREENSHOTS=DIR`` keeps the first a
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
-import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import shared_path
-from test_live_view_browser import BROWSER_ARGS, CHROMIUM, _free_port, _frame_number, _shot, _wait_http
+from test_live_view_browser import CHROMIUM, _free_port, view_run_screenshots
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
@@ -50,8 +47,6 @@ def _long_video(src: Path, path: Path, times: int = 3) -> Path:
 
 
 def test_the_view_draws_the_arm_robot_posed_like_the_person(tmp_path):
-    from playwright.sync_api import sync_playwright
-
     assert CHROMIUM is not None
     video = _long_video(shared_path("hand_media", "samples_gesture_test_video.mp4"), tmp_path / "gesture_x3.mp4")
     models = os.pathsep.join([str(shared_path("robot_hands")), str(shared_path("robot_arms"))])
@@ -60,46 +55,10 @@ def test_the_view_draws_the_arm_robot_posed_like_the_person(tmp_path):
                OMP_NUM_THREADS="1", HANDSYN_ROBOT_MODELS=models)
     cmd = [sys.executable, "-m", "handsyn", "run", "--robot", "iiwa_mitra", "--source", str(video), "--view",
            str(port), "--view-hz", "5", "--realtime", "-q", "--json"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    url = f"http://127.0.0.1:{port}/"
-    external: list[str] = []
-    try:
-        _wait_http(url, proc)
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
-            page = browser.new_page(viewport=VIEWPORT)
-
-            def route(r):
-                u = r.request.url
-                if u.startswith(("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:")):
-                    r.continue_()
-                else:
-                    external.append(u)
-                    r.abort()
-
-            page.route("**/*", route)
-            page.goto(url)
-            page.wait_for_selector("text=gesture -", timeout=180_000)    # a frame with the person's arm followed
-            page.add_style_tag(content=".mantine-Notifications-root, .mantine-Notification-root "
-                                       "{display: none !important}")
-            page.wait_for_timeout(1500)
-            f1 = _frame_number(page)
-            a = _shot(page, tmp_path / "view_arm.png")
-            page.wait_for_timeout(1000)
-            b = _shot(page, tmp_path / "view_arm_2.png")
-            f2 = _frame_number(page)
-            panel = page.locator("text=handsyn run").first.bounding_box()
-            browser.close()
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)     # a clean stop: the report still comes
-        out, err = proc.communicate(timeout=180)
-    assert proc.returncode == 0, err[-2000:]
-    report = json.loads(out[out.index("{"):])
-    view = report["sinks"]["view"]
-    assert view["max_clients"] >= 1 and view["drawn"] > 10 and view["errors"] == 0, view
-    assert not external, f"the page asked for addresses off this machine: {external[:5]}"
-    assert f2 > f1 > 0, (f1, f2)
+    got = view_run_screenshots(cmd, env, f"http://127.0.0.1:{port}/", "gesture -",   # the person's arm followed
+                               [tmp_path / "view_arm.png", tmp_path / "view_arm_2.png"], 1500, VIEWPORT)
+    a, b = got["shots"]
+    panel = got["panel"]
     keep = os.environ.get("HANDSYN_VIEW_SCREENSHOTS")
     if keep:
         Path(keep).mkdir(parents=True, exist_ok=True)

@@ -95,23 +95,22 @@ def _shot(page, path: Path) -> np.ndarray:
     return iio.imread(path)[..., :3].astype(int)
 
 
-def test_live_view_draws_the_hand_and_the_robot_moving(tmp_path):
+def view_run_screenshots(cmd: list[str], env: dict[str, str], url: str, ready: str, shots: list[Path],
+                         settle_ms: int, viewport: dict[str, int]) -> dict:
+    """Run ``cmd`` (a ``handsyn run ... --view PORT --json``), open ``url`` in headless chromium with every request
+    off 127.0.0.1 refused, wait for the text ``ready``, hide the notices, and take ``shots`` one second apart.
+    Stops the run cleanly (SIGINT) and returns its JSON report, the screenshots (RGB arrays), the panel's frame
+    number at the first and last shot, the panel's box and the refused addresses."""
     from playwright.sync_api import sync_playwright
 
-    port = _free_port()
-    video = _long_video(tmp_path / "hand_x3.mp4")
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"),
-               OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "handsyn", "run", "--source", str(video), "--view", str(port), "--view-hz", "5",
-           "--realtime", "-q", "--json"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    url = f"http://127.0.0.1:{port}/"
     external: list[str] = []
+    pictures: list[np.ndarray] = []
     try:
         _wait_http(url, proc)
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
-            page = browser.new_page(viewport=VIEWPORT)
+            page = browser.new_page(viewport=viewport)
 
             def route(r):
                 u = r.request.url
@@ -123,15 +122,16 @@ def test_live_view_draws_the_hand_and_the_robot_moving(tmp_path):
 
             page.route("**/*", route)
             page.goto(url)
-            page.wait_for_selector("text=mimicry cos", timeout=180_000)   # the panel of a frame with a hand
+            page.wait_for_selector(f"text={ready}", timeout=180_000)
             # the "software WebGL" notice is about SwiftShader, not the view: keep it out of the pictures
             page.add_style_tag(content=".mantine-Notifications-root, .mantine-Notification-root "
                                        "{display: none !important}")
-            page.wait_for_timeout(500)
+            page.wait_for_timeout(settle_ms)
             f1 = _frame_number(page)
-            a = _shot(page, tmp_path / "view_1.png")
-            page.wait_for_timeout(1000)
-            b = _shot(page, tmp_path / "view_2.png")
+            for k, path in enumerate(shots):
+                if k:
+                    page.wait_for_timeout(1000)
+                pictures.append(_shot(page, path))
             f2 = _frame_number(page)
             panel = page.locator("text=handsyn run").first.bounding_box()
             browser.close()
@@ -144,7 +144,21 @@ def test_live_view_draws_the_hand_and_the_robot_moving(tmp_path):
     view = report["sinks"]["view"]
     assert view["max_clients"] >= 1 and view["drawn"] > 10 and view["errors"] == 0, view
     assert not external, f"the page asked for addresses off this machine: {external[:5]}"
-    assert f2 > f1 > 0, (f1, f2)            # frames arrived between the two shots
+    assert f2 > f1 > 0, (f1, f2)            # frames arrived between the first and the last shot
+    return {"report": report, "shots": pictures, "frames": (f1, f2), "panel": panel}
+
+
+def test_live_view_draws_the_hand_and_the_robot_moving(tmp_path):
+    port = _free_port()
+    video = _long_video(tmp_path / "hand_x3.mp4")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"),
+               OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "handsyn", "run", "--source", str(video), "--view", str(port), "--view-hz", "5",
+           "--realtime", "-q", "--json"]
+    got = view_run_screenshots(cmd, env, f"http://127.0.0.1:{port}/", "mimicry cos",   # a frame with a hand
+                               [tmp_path / "view_1.png", tmp_path / "view_2.png"], 500, VIEWPORT)
+    a, b = got["shots"]
+    panel = got["panel"]
     keep = os.environ.get("HANDSYN_VIEW_SCREENSHOTS")
     if keep:
         Path(keep).mkdir(parents=True, exist_ok=True)
