@@ -5,12 +5,10 @@ over a real socket to ``handsyn robots serve ARM_HAND_ROBOT``, which keeps its s
 posture, no network bind without a token)."""
 from __future__ import annotations
 
-import asyncio
 import json
 import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -88,39 +86,14 @@ def test_the_shipped_arm_robots_written_out(tmp_path, monkeypatch, name):
 def _foxglove_run(tmp_path: Path, robot: str, source: Path, max_frames: int | None = None) -> dict[str, Any]:
     pytest.importorskip("foxglove")
     pytest.importorskip("websockets")
-    from mcap_ros2.decoder import DecoderFactory
-    from test_foxglove import _decode, _watch
+    from test_foxglove import watch_run
 
     from handsyn.live import FoxgloveSink
 
     sink = FoxgloveSink(port=0)
     cfg = ArmLoopConfig(source=str(source), robot=robot, record=tmp_path / "arm.mcap", sinks=[sink],
                         realtime=True, max_frames=max_frames)
-    result: dict[str, Any] = {}
-    done = threading.Event()
-
-    def run() -> None:
-        try:
-            result["report"] = run_arm_loop(cfg)
-        except BaseException as exc:   # surfaced below
-            result["error"] = exc
-        finally:
-            done.set()
-
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    while not sink.url and not done.is_set():
-        time.sleep(0.01)
-    seen: dict[str, Any] = {}
-    if sink.url:
-        asyncio.run(_watch(sink.url, done, seen))
-    thread.join(timeout=120)
-    assert "error" not in result, result.get("error")
-    factory = DecoderFactory()
-    by_topic: dict[str, list[tuple[int, Any]]] = {}
-    for channel, log_time, payload in seen.get("messages", []):
-        by_topic.setdefault(channel["topic"], []).append((log_time, _decode(channel, payload, factory)))
-    return {"report": result["report"], "by_topic": by_topic, "mcap": tmp_path / "arm.mcap"}
+    return {**watch_run(run_arm_loop, cfg, sink), "mcap": tmp_path / "arm.mcap"}
 
 
 def _mcap_topics(path: Path) -> dict[str, int]:

@@ -17,33 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import shared_path
-from test_live_view_browser import CHROMIUM, _free_port, view_run_screenshots
+from test_live_view_browser import CHROMIUM, _free_port, _long_video, view_run_screenshots
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
 VIEWPORT = {"width": 960, "height": 540}
-
-
-def _long_video(src: Path, path: Path, times: int = 3) -> Path:
-    """The gesture video ``times`` over at half size: the run outlasts a browser SwiftShader makes slow."""
-    import cv2
-
-    cap = cv2.VideoCapture(str(src))
-    fps = cap.get(cv2.CAP_PROP_FPS) or 25.0
-    frames = []
-    while True:
-        ok, f = cap.read()
-        if not ok:
-            break
-        frames.append(cv2.resize(f, (f.shape[1] // 2, f.shape[0] // 2), interpolation=cv2.INTER_AREA))
-    cap.release()
-    h, w = frames[0].shape[:2]
-    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    for _ in range(times):
-        for f in frames:
-            out.write(f)
-    out.release()
-    return path
 
 
 def test_the_view_draws_the_arm_robot_posed_like_the_person(tmp_path):

@@ -121,18 +121,17 @@ def _decode(channel: dict[str, Any], payload: bytes, factory: DecoderFactory) ->
     return decoder(payload)
 
 
-@pytest.fixture(scope="module")
-def live_run(tmp_path_factory) -> dict[str, Any]:
-    mcap = tmp_path_factory.mktemp("foxglove") / "run.mcap"
-    sink = FoxgloveSink(port=0)
-    cfg = LoopConfig(source=str(media_path("human_hand_video.mp4")), robot="mitra", max_frames=N_FRAMES,
-                     realtime=True, record=mcap, sinks=[sink])
+def watch_run(loop: Any, cfg: Any, sink: Any) -> dict[str, Any]:
+    """Run ``loop(cfg)`` in a thread while a websocket client watches ``sink`` (a FoxgloveSink in ``cfg.sinks``);
+    returns the loop's report, what the client saw, and its messages decoded by topic ((log time, message))."""
+    from mcap_ros2.decoder import DecoderFactory
+
     result: dict[str, Any] = {}
     done = threading.Event()
 
     def run() -> None:
         try:
-            result["report"] = run_loop(cfg)
+            result["report"] = loop(cfg)
         except BaseException as exc:   # surfaced by the assertions below
             result["error"] = exc
         finally:
@@ -151,7 +150,16 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
     by_topic: dict[str, list[tuple[int, Any]]] = {}
     for channel, log_time, payload in seen.get("messages", []):
         by_topic.setdefault(channel["topic"], []).append((log_time, _decode(channel, payload, factory)))
-    return {"report": result["report"], "seen": seen, "by_topic": by_topic, "mcap": mcap}
+    return {"report": result["report"], "seen": seen, "by_topic": by_topic}
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory) -> dict[str, Any]:
+    mcap = tmp_path_factory.mktemp("foxglove") / "run.mcap"
+    sink = FoxgloveSink(port=0)
+    cfg = LoopConfig(source=str(media_path("human_hand_video.mp4")), robot="mitra", max_frames=N_FRAMES,
+                     realtime=True, record=mcap, sinks=[sink])
+    return {**watch_run(run_loop, cfg, sink), "mcap": mcap}
 
 
 def _mjcf_model() -> mujoco.MjModel:

@@ -38,14 +38,12 @@ BROWSER_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-
 VIEWPORT = {"width": 960, "height": 500}
 
 
-def _long_video(path: Path) -> Path:
-    """The bundled video three times over at half size (about 62 s at 30 frames/s): the run outlasts a browser
-    that SwiftShader makes slow on a loaded machine; the test stops it (SIGINT) once it has its pictures."""
+def _long_video(src: Path, path: Path, times: int = 3) -> Path:
+    """``src`` ``times`` over at half size (the bundled video: about 62 s at 30 frames/s): the run outlasts a
+    browser that SwiftShader makes slow on a loaded machine; the test stops it (SIGINT) once it has its pictures."""
     import cv2
 
-    from handsyn.demo import media_path
-
-    cap = cv2.VideoCapture(str(media_path("human_hand_video.mp4")))
+    cap = cv2.VideoCapture(str(src))
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
     frames = []
     while True:
@@ -56,7 +54,7 @@ def _long_video(path: Path) -> Path:
     cap.release()
     h, w = frames[0].shape[:2]
     out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    for _ in range(3):
+    for _ in range(times):
         for f in frames:
             out.write(f)
     out.release()
@@ -150,7 +148,9 @@ def view_run_screenshots(cmd: list[str], env: dict[str, str], url: str, ready: s
 
 def test_live_view_draws_the_hand_and_the_robot_moving(tmp_path):
     port = _free_port()
-    video = _long_video(tmp_path / "hand_x3.mp4")
+    from handsyn.demo import media_path
+
+    video = _long_video(media_path("human_hand_video.mp4"), tmp_path / "hand_x3.mp4")
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"),
                OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "handsyn", "run", "--source", str(video), "--view", str(port), "--view-hz", "5",
