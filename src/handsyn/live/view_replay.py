@@ -168,6 +168,8 @@ def _read_mcap(p: Path, robot: str | None) -> Recording:
         with open(p, "rb") as f:
             reader = make_reader(f)
             for schema, channel, message in reader.iter_messages():
+                if len(hands) > MAX_FRAMES or len(gestures) > MAX_FRAMES:
+                    raise InputError(f"{p}: more than {MAX_FRAMES} hand messages")
                 if schema is None:
                     continue
                 if channel.topic == LANDMARKS and channel.message_encoding == "json":
@@ -192,8 +194,6 @@ def _read_mcap(p: Path, robot: str | None) -> Recording:
                                  np.asarray(list(ros.position), dtype=float), channel.topic))
                 if len(messages) > MAX_FRAMES:
                     raise InputError(f"{p}: more than {MAX_FRAMES} JointState messages")
-                if len(hands) > MAX_FRAMES or len(gestures) > MAX_FRAMES:
-                    raise InputError(f"{p}: more than {MAX_FRAMES} hand messages")
     except HandsynError:
         raise
     except Exception as exc:   # the readers raise many types on a damaged file (struct, zstd, lz4, decode)
