@@ -92,7 +92,8 @@ def test_tasks_queued_when_the_link_stops_are_carried_out_and_listed(tmp_path):
     summary = json.loads(out.read_text())
     assert summary["task_report"] == [{"task": "next", "status": "done"}, {"task": "previous", "status": "done"}]
     assert summary["placed"] == [] and summary["held"] is None and summary["unfinished_tasks"] == 0
-    assert summary["simulated_s"] > summary["served_s"]        # the queue was carried out after the link stopped
+    # the queue was carried out after the link stopped (simulated time, whatever the machine's load)
+    assert summary["simulated_s"] > summary["simulated_when_link_stopped_s"] + 0.5
 
 
 def test_a_task_ended_by_the_finish_limit_is_reported_and_exits_3(tmp_path, capsys):

@@ -242,6 +242,7 @@ def _assembly(args: argparse.Namespace) -> int:
                                        f"task: {name}   placed: {len(backend.placed)}   t={steps[0] * backend.dt:.1f}s"))
 
     served_s = None
+    stopped_at_s = None
     interrupted = False
     if args.serve:
         server = CommandServer(backend.spec, backend, host=args.host, port=args.port, token=token,
@@ -272,6 +273,7 @@ def _assembly(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
         served_s = time.monotonic() - t0
+        stopped_at_s = backend.simulated_s
         try:   # what was queued when the link stopped is carried out (or reported), never cut silently
             backend.finish(args.finish_limit)
         except KeyboardInterrupt:
@@ -285,6 +287,7 @@ def _assembly(args: argparse.Namespace) -> int:
              "simulated_s": round(backend.simulated_s, 2)}
     if served_s is not None:
         state["served_s"] = round(served_s, 2)   # wall time on the link: simulated time lags it under load
+        state["simulated_when_link_stopped_s"] = round(stopped_at_s, 2)
     if args.render:
         with VideoWriter(args.render, fps=25) as vw:
             for f in frames:
