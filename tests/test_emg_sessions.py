@@ -2,6 +2,7 @@
 session adaptation of the EMG recogniser (real Myo and 3DC recordings)."""
 from __future__ import annotations
 
+import copy
 import dataclasses
 import io
 import json
@@ -15,7 +16,7 @@ from conftest import shared_path
 
 from handsyn.emg.labelling import estimate_label_delay, window_labels
 from handsyn.emg.readers import list_emg_files, read_3dc_file, read_myo_file
-from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream, _lda_scores
+from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream, SessionAdaptingStream, _lda_scores
 from handsyn.errors import InputError, ModelFileError
 
 FIX = Path(__file__).parent / "fixtures" / "emg"
@@ -220,3 +221,43 @@ def test_adapting_on_data_without_the_gestures_warns_naming_the_missing_classes(
     rest = [r for r in test if r.label == 0]
     with pytest.warns(UserWarning, match=r"class\(es\) [0-9, ]+ are hardly seen in the 6 adaptation windows"):
         EmgGestureClassifier().fit(train).adapt_session(rest)   # rest only: re-centred, rest looks like a grip
+
+
+def test_a_live_stream_adapts_on_its_first_samples_then_decides_as_the_adapted_model_offline():
+    train, test = _recs(FIX / "3dc" / "train"), _recs(FIX / "3dc" / "test")
+    moved = [dataclasses.replace(r, data=3.0 * np.roll(r.data, 2, axis=1)) for r in test]   # a new session
+    clf = EmgGestureClassifier().fit(train)
+    data = np.concatenate([r.data for r in moved] * 2)          # 1.5 s to adapt on, then the same 1.5 s again
+    n = sum(r.n_samples for r in moved)
+    whole = dataclasses.replace(moved[0], data=data, label=None, source="stream")
+    live = SessionAdaptingStream(clf, n, source="test stream")
+    rng = np.random.default_rng(0)
+    decisions, i, before = [], 0, []
+    while i < len(data):
+        k = int(rng.integers(1, 400))
+        out = live.push(data[i: i + k])
+        if not live.adapted:
+            before += out
+        decisions += out
+        i += k
+    assert before == [] and live.adapted and live.adapt_windows == (n - clf.window_) // clf.step_ + 1 == 26
+    assert clf.channel_shift == 0 and clf.class_means_ is None          # the caller's model is not changed
+    offline = copy.deepcopy(clf).adapt_session([dataclasses.replace(whole, data=data[:n])])
+    assert live.model.channel_shift == offline.channel_shift == 2
+    starts, pred, score = offline.predict_recording(whole)
+    after = starts + clf.window_ - 1 >= n                                  # windows that end after the adaptation
+    assert [d[0] for d in decisions] == list(starts[after]) and [d[1] for d in decisions] == list(pred[after])
+    np.testing.assert_allclose([d[2] for d in decisions], score[after], rtol=1e-9)
+    truth = np.concatenate([np.full(r.n_samples, r.label) for r in moved] * 2)[starts[after] + clf.window_ - 1]
+    as_trained = clf.predict_recording(whole)[1][after]
+    assert np.mean(pred[after] == truth) >= np.mean(as_trained == truth) + 0.3   # measured 0.83 vs 0.33
+    assert live.samples_seen == len(data) and live.samples_to_adapt == 0
+    with pytest.raises(InputError, match="NaN or inf"):
+        SessionAdaptingStream(clf, n).push(np.full((5, 10), np.nan))
+    with pytest.raises(InputError, match=r"adapt_samples must be a whole number of samples >= one window \(250\)"):
+        SessionAdaptingStream(clf, 100)
+    with pytest.raises(InputError, match="needs a model trained with re-centring"):
+        SessionAdaptingStream(EmgGestureClassifier(recenter=False).fit(train), n)
+    rest = np.concatenate([r.data for r in moved if r.label == 0] * 2)
+    with pytest.warns(UserWarning, match=r"class\(es\) [0-9, ]+ are hardly seen in the 6 adaptation windows"):
+        SessionAdaptingStream(clf, 500).push(rest)

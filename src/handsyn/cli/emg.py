@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import csv
 import importlib
+import math
 import sys
 import time
 import warnings
@@ -27,6 +28,9 @@ if TYPE_CHECKING:
 
 __all__ = ["register"]
 
+#: ``emg replay`` streams this long after a receiver appears: it shows when its inlet asks for the stream's
+#: description, and the samples pushed before the inlet has subscribed (about 0.5 s later) never reach it
+REPLAY_SETTLE_S = 1.0
 #: Largest K of Eq. 9 (deg per unit V): raw ADC-count activations can need a small K, never a larger one; beyond
 #: this every command is at a joint limit (and near 1e308 K*V overflows).
 MAX_GAIN = 1e6
@@ -185,7 +189,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     lv = cmds.add_parser("live", help="recognise gestures live from an LSL EMG stream",
                          description="Read an EMG stream from Lab Streaming Layer and recognise every window as it "
                                      "completes; one CSV row per window: time_s (LSL time of its last sample), "
-                                     "start (sample index since the stream opened), predicted, score.")
+                                     "start (sample index since the stream opened), predicted, score. With "
+                                     "--adapt, the stream's first seconds adapt the model to this session "
+                                     "(unlabelled) before any window is recognised.")
     lv.add_argument("model", help="model file from 'handsyn emg train' (its rate and channels must match)")
     lv.add_argument("--lsl-name", default=None, help="stream name to match")
     lv.add_argument("--lsl-type", default="EMG", help="stream type to match (default EMG)")
@@ -194,6 +200,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     lv.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
     lv.add_argument("--stop-when-stale", type=float, default=None, metavar="S",
                     help="stop when no sample arrived for S seconds (after the first)")
+    lv.add_argument("--adapt", type=float, default=None, metavar="SECONDS",
+                    help="adapt to this session first: the first SECONDS of the stream (unlabelled; e.g. a few "
+                         "seconds of each gesture and of rest) align, re-centre and adapt the model as 'emg predict "
+                         "--adapt' does with a file; no gesture is recognised until then")
     lv.add_argument("-o", "--output", default=None, help="output CSV (default: print each decision)")
     lv.set_defaults(func=_live)
 
@@ -205,7 +215,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     rp.add_argument("--name", default="handsyn-emg", help="stream name (default handsyn-emg)")
     rp.add_argument("--source-id", default=None, help="stream source id (default: random)")
     rp.add_argument("--wait", type=float, default=10.0, help="wait this long for a receiver first, s (default 10)")
-    rp.add_argument("--fast", action="store_true", help="push as fast as possible instead of in real time")
+    rp.add_argument("--fast", action="store_true", help="push as fast as possible instead of in real time (a "
+                                                         "long file overflows a receiver's buffer: use --speed)")
+    rp.add_argument("--speed", type=float, default=1.0, metavar="X",
+                    help="replay X times faster than real time, still paced (default 1)")
     rp.set_defaults(func=_replay)
 
 
@@ -686,22 +699,57 @@ def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray)
     return float(np.mean(np.any((q < s.lower - 1e-9) | (q > s.upper + 1e-9), axis=1)))
 
 
+def _check_live_adapt(args: argparse.Namespace) -> None:
+    """``--adapt SECONDS``: a positive finite time, shorter than ``--seconds`` (else nothing is recognised)."""
+    import numpy as np
+    if args.adapt is None:
+        return
+    if not (np.isfinite(args.adapt) and args.adapt > 0):
+        raise InputError(f"--adapt must be a positive number of seconds of the stream to adapt on, got "
+                         f"{args.adapt:g}")
+    if args.seconds is not None and args.adapt >= args.seconds:
+        raise InputError(f"--adapt {args.adapt:g} s is not shorter than --seconds {args.seconds:g}: the run would "
+                         f"end before the adaptation does, and recognise nothing")
+
+
+def _adapt_samples(args: argparse.Namespace, clf: Any) -> int | None:
+    """Samples of ``--adapt`` at the model's rate (None without it): at least one window, a re-centring model."""
+    if args.adapt is None:
+        return None
+    if not clf.recenter:
+        raise InputError(f"{args.model}: trained without re-centring (or before model version 3); --adapt needs a "
+                         f"model trained with it (retrain it)")
+    n = int(round(args.adapt * clf.rate_hz_))
+    if n < clf.window_:
+        raise InputError(f"--adapt {args.adapt:g} s is shorter than one {clf.window_ms:g} ms window of the model")
+    return n
+
+
 def _live(args: argparse.Namespace) -> int:
     import numpy as np
     import pandas as pd
     from handsyn.emg.live import LslEmgSource
-    from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream
+    from handsyn.emg.recognizer import EmgGestureClassifier, EmgWindowStream, SessionAdaptingStream
     require("lsl", what="handsyn emg live")
+    _check_live_adapt(args)
     clf = EmgGestureClassifier.load(args.model)
+    n_adapt = _adapt_samples(args, clf)
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
                        timeout_s=args.timeout)
     rows: list[tuple[float, int, int, float]] = []
     bad_chunks = 0
-    with src:
+    adapting = args.adapt is not None
+    ended = "--seconds ran out"
+    with src, _warnings_as_lines():
         if src.rate_hz != clf.rate_hz_ or src.n_channels != clf.n_channels_:
             raise InputError(f"{src.description} streams {src.n_channels} channels at {src.rate_hz:g} Hz but the "
                              f"model was trained on {clf.n_channels_} at {clf.rate_hz_:g} Hz")
-        stream = EmgWindowStream(clf)
+        stream = (EmgWindowStream(clf) if n_adapt is None
+                  else SessionAdaptingStream(clf, n_adapt, source=src.description))
+        if adapting:
+            print(f"adapting to this session on the first {args.adapt:g} s of {src.description} "
+                  f"({stream.adapt_samples} samples, unlabelled): no gesture is recognised until then",
+                  file=sys.stderr, flush=True)
         stamps = np.zeros(0)
         t0 = time.monotonic()
         try:
@@ -709,6 +757,7 @@ def _live(args: argparse.Namespace) -> int:
                 chunk = src.read(timeout_s=0.05)
                 if (args.stop_when_stale is not None and src.samples_received
                         and src.seconds_since_data() > args.stop_when_stale):
+                    ended = f"no sample came for {args.stop_when_stale:g} s"
                     break
                 if not len(chunk):
                     continue
@@ -717,6 +766,9 @@ def _live(args: argparse.Namespace) -> int:
                 except InputError:
                     bad_chunks += 1            # a NaN chunk is skipped; the stream goes on
                     continue
+                if adapting and stream.adapted:
+                    adapting = False
+                    _say_adapted(stream, args.adapt)
                 stamps = np.concatenate([stamps, chunk.timestamps])[-(clf.window_ + len(chunk)):]
                 first = stream.samples_seen - len(stamps)   # sample index of stamps[0]
                 for start, pred, score in decisions:
@@ -725,26 +777,47 @@ def _live(args: argparse.Namespace) -> int:
                     if args.output is None:
                         print(f"{t_end:.3f} {start} {pred} {score:.3f}", flush=True)
         except KeyboardInterrupt:
-            pass
+            ended = "it was interrupted"
+    if adapting:
+        raise InputError(f"{src.description}: the stream gave {stream.samples_seen / clf.rate_hz_:.2f} s of EMG "
+                         f"before {ended}, --adapt needs {args.adapt:g} s: the session was not adapted and no "
+                         f"gesture was recognised")
     if args.output:
         _write_csv(pd.DataFrame(rows, columns=["time_s", "start", "predicted", "score"]), args.output)
     note = f", {bad_chunks} bad chunks skipped" if bad_chunks else ""
-    print(f"{src.description}: {src.samples_received} samples, {len(rows)} windows recognised{note}"
+    adapted = (f"; adapted to the session from its first {stream.adapt_windows} windows ({args.adapt:g} s, "
+               f"unlabelled)" if args.adapt is not None else "")
+    print(f"{src.description}: {src.samples_received} samples, {len(rows)} windows recognised{note}{adapted}"
           + (f" -> {args.output}" if args.output else ""), file=sys.stderr if args.output is None else sys.stdout)
     return 0
+
+
+def _say_adapted(stream: Any, seconds: float) -> None:
+    m = stream.model
+    print(f"session adapted from {stream.adapt_windows} windows ({seconds:g} s, unlabelled): the armband reads "
+          f"rotated by {m.channel_shift} electrode(s); features re-centred"
+          + ("; class means adapted" if m.class_means_ is not None else "") + "; recognising", file=sys.stderr,
+          flush=True)
 
 
 def _replay(args: argparse.Namespace) -> int:
     from handsyn.emg.live import LslEmgOutlet, replay_recording
     from handsyn.emg.readers import read_emg_file
     require("lsl", what="handsyn emg replay")
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise InputError(f"--speed must be a positive number (1: real time), got {args.speed:g}")
+    if args.fast and args.speed != 1.0:
+        raise InputError("give --fast (as fast as possible) or --speed X (paced), not both")
     rec = read_emg_file(args.file, args.format, args.rate)
     outlet = LslEmgOutlet(args.name, rec.rate_hz, rec.channel_names, source_id=args.source_id)
     print(f"streaming {rec.source} as LSL {args.name!r} (source_id {outlet.source_id}), {rec.n_channels} channels "
           f"at {rec.rate_hz:g} Hz, {rec.duration_s:.1f} s", flush=True)
-    if args.wait > 0 and not outlet.wait_for_consumers(args.wait):
-        print(f"no receiver connected within {args.wait:g} s; streaming anyway", file=sys.stderr)
-    n = replay_recording(rec, outlet, realtime=not args.fast)
+    if args.wait > 0:
+        if outlet.wait_for_consumers(args.wait):
+            time.sleep(REPLAY_SETTLE_S)
+        else:
+            print(f"no receiver connected within {args.wait:g} s; streaming anyway", file=sys.stderr)
+    n = replay_recording(rec, outlet, realtime=not args.fast, speed=args.speed)
     time.sleep(0.5)       # let the last chunk leave before the outlet closes
     print(f"sent {n} samples")
     return 0

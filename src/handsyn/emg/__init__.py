@@ -14,7 +14,8 @@ module              rank  holds
 ``quality``         3     flat / saturated channel checks
 ``features``        3     sliding windows and time-domain features
 ``labelling``       3     the reaction delay to cue labels (:func:`estimate_label_delay`) and delayed window labels
-``recognizer``      4     :class:`EmgGestureClassifier`, :class:`EmgWindowStream` (a gestures-rank recogniser)
+``recognizer``      4     :class:`EmgGestureClassifier`, :class:`EmgWindowStream`, :class:`SessionAdaptingStream`
+                          (live, adapting to a new session first) (a gestures-rank recogniser)
 ``grasp``           5     :func:`grasp_coefficients` (Eq. 9), :class:`EmgGraspController` (Eq. 10 + safety filter),
                           :class:`EmgCalibration` (rest + MVC, stored), :class:`GripSupervisor` (stale streams)
 =================== ===== =========================================================================================
@@ -42,7 +43,8 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.emg.quality import ChannelQuality, EmgQualityWarning, channel_quality, check_channels
     from handsyn.emg.readers import (EMG_FORMATS, EmgFileInfo, EmgRecording, list_emg_files, read_3dc_file,
                                      read_emg_file, read_myo_file)
-    from handsyn.emg.recognizer import EMG_MODELS, EmgGestureClassifier, EmgWindowStream, make_emg_model
+    from handsyn.emg.recognizer import (EMG_MODELS, EmgGestureClassifier, EmgWindowStream, SessionAdaptingStream,
+                                        make_emg_model)
 
 # public name -> the submodule that defines it, in __all__ order (readers -> live -> signal -> recogniser -> grasp)
 _EXPORTS: dict[str, str] = {
@@ -57,7 +59,8 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(("FEATURE_SETS", "feature_names", "sliding_windows", "td_features", "window_starts"),
                     "features"),
     **dict.fromkeys(("estimate_label_delay", "window_labels"), "labelling"),
-    **dict.fromkeys(("EmgGestureClassifier", "EmgWindowStream", "EMG_MODELS", "make_emg_model"), "recognizer"),
+    **dict.fromkeys(("EmgGestureClassifier", "EmgWindowStream", "SessionAdaptingStream", "EMG_MODELS",
+                     "make_emg_model"), "recognizer"),
     **dict.fromkeys(("EmgGraspController", "GRASP_POSTURES", "grasp_coefficients", "EmgCalibration",
                      "CALIBRATION_ENV", "default_calibration_path", "self_normalised_threshold", "StalePolicy",
                      "GripSupervisor"), "grasp"),

@@ -145,6 +145,10 @@ class LslEmgSource:
                               else tuple(f"ch{i + 1}" for i in range(n)))
         self.stream_name = full.name()
         inlet.open_stream(timeout=self.timeout_s)
+        if self.clock_sync:
+            # the first clock offset takes a few round trips; fetched lazily, it stalls the first pull that holds
+            # samples (0.5 s here) and a stream faster than the buffer overflows it then (the oldest samples go)
+            inlet.time_correction(timeout=self.timeout_s)
         self._inlet = inlet
         return self
 
@@ -217,17 +221,21 @@ class LslEmgOutlet:
         return bool(self._outlet.wait_for_consumers(timeout_s))
 
 
-def replay_recording(rec: EmgRecording, outlet: LslEmgOutlet, chunk: int = 50, realtime: bool = True) -> int:
-    """Push a recording into an outlet ``chunk`` samples at a time, paced at its rate when ``realtime``.
+def replay_recording(rec: EmgRecording, outlet: LslEmgOutlet, chunk: int = 50, realtime: bool = True,
+                     speed: float = 1.0) -> int:
+    """Push a recording into an outlet ``chunk`` samples at a time, paced at ``speed`` times its rate when
+    ``realtime`` (``speed`` 10: ten times faster than it was recorded, a receiver's buffer still never floods).
 
     Returns the number of samples sent.
     """
     if rec.n_channels != outlet.n_channels:
         raise InputError(f"{rec.source}: {rec.n_channels} channels, the outlet has {outlet.n_channels}")
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not (np.isfinite(speed) and speed > 0):
+        raise InputError(f"the replay speed must be a positive number (1: real time), got {speed!r}")
     t0 = time.monotonic()
     for i in range(0, rec.n_samples, chunk):
         if realtime:
-            delay = t0 + i / rec.rate_hz - time.monotonic()
+            delay = t0 + i / (rec.rate_hz * speed) - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
         outlet.push(rec.data[i: i + chunk])

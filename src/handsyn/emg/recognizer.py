@@ -24,6 +24,7 @@ means). Chosen on Myo sessions 1 -> 2 and 2 -> 1 only (``benchmarks/bench_emg_my
 """
 from __future__ import annotations
 
+import copy
 import os
 import warnings
 from collections.abc import Sequence
@@ -50,7 +51,8 @@ from handsyn.estimators import ShapedInputMixin
 from handsyn.persist.declared import (KIND_VERSION, Array, Estimator, Param, Schema, Value, any_of, flag,
                                      json_object, load_declared, names, number, optional, save_declared, text)
 
-__all__ = ["EMG_MODELS", "EMG_SCHEMA", "EmgGestureClassifier", "EmgWindowStream", "make_emg_model", "resolve_emg_model"]
+__all__ = ["EMG_MODELS", "EMG_SCHEMA", "EmgGestureClassifier", "EmgWindowStream", "SessionAdaptingStream",
+           "make_emg_model", "resolve_emg_model"]
 
 MODEL_KIND = "emg-gesture-classifier"
 MODEL_VERSION = 3          # 2: channel_profile array, resolved_model and channel_shift parameters; 3: label delay,
@@ -676,6 +678,16 @@ EMG_SCHEMA = Schema(EmgGestureClassifier, MODEL_KIND, MODEL_VERSION, (
 ), versions=(1, 2, MODEL_VERSION), build=_build_emg)
 
 
+def _emg_chunk(chunk: np.ndarray, n_channels: int) -> np.ndarray:
+    """A live chunk as float (n, n_channels), checked: :class:`InputError` for a wrong shape or NaN / inf."""
+    x = np.asarray(chunk, dtype=float)
+    if x.ndim != 2 or x.shape[1] != n_channels:
+        raise InputError(f"EMG chunk must have shape (n, {n_channels}), got {x.shape}")
+    if not np.isfinite(x).all():
+        raise InputError("EMG chunk contains NaN or inf")
+    return x
+
+
 class EmgWindowStream:
     """Live recognition: feed chunks of raw EMG, get one decision per step once a window is full.
 
@@ -701,19 +713,7 @@ class EmgWindowStream:
         """Samples accepted so far (a rejected chunk does not count)."""
         return self._buf_start + len(self._buf)
 
-    def push(self, chunk: np.ndarray) -> list[tuple[int, int, float]]:
-        """Add samples (n, n_channels); returns ``(start, predicted, score)`` for each window completed.
-
-        Raises
-        ------
-        InputError
-            Wrong shape or NaN/inf samples; the chunk is rejected and the stream state is unchanged.
-        """
-        x = np.asarray(chunk, dtype=float)
-        if x.ndim != 2 or x.shape[1] != self.model.n_channels_:
-            raise InputError(f"EMG chunk must have shape (n, {self.model.n_channels_}), got {x.shape}")
-        if not np.isfinite(x).all():
-            raise InputError("EMG chunk contains NaN or inf")
+    def _advance(self, x: np.ndarray, decide: bool) -> list[tuple[int, int, float]]:
         self._buf = np.concatenate([self._buf, self._filter(x)])
         w, step = self.model.window_, self.model.step_
         starts = []
@@ -721,7 +721,7 @@ class EmgWindowStream:
             starts.append(self._next_start)
             self._next_start += step
         out: list[tuple[int, int, float]] = []
-        if starts:
+        if starts and decide:
             rel = np.asarray(starts) - self._buf_start
             windows = np.stack([self._buf[r: r + w] for r in rel])
             pred, score = self.model.predict_windows(windows)
@@ -731,3 +731,108 @@ class EmgWindowStream:
             self._buf = self._buf[drop:]
             self._buf_start += drop
         return out
+
+    def push(self, chunk: np.ndarray) -> list[tuple[int, int, float]]:
+        """Add samples (n, n_channels); returns ``(start, predicted, score)`` for each window completed.
+
+        Raises
+        ------
+        InputError
+            Wrong shape or NaN/inf samples; the chunk is rejected and the stream state is unchanged.
+        """
+        return self._advance(_emg_chunk(chunk, self.model.n_channels_), decide=True)
+
+    def skip(self, chunk: np.ndarray) -> None:
+        """Add samples (n, n_channels) as :meth:`push` does -- the filter state and the window positions advance
+        -- but decide none of the windows they complete (a warm-up: the next windows are decided as they would
+        have been had every sample been pushed)."""
+        self._advance(_emg_chunk(chunk, self.model.n_channels_), decide=False)
+
+
+class SessionAdaptingStream:
+    """Live recognition of a new session that first adapts to it: the first ``adapt_samples`` samples of the
+    stream (unlabelled) adapt a copy of the model (:meth:`EmgGestureClassifier.adapt_session`: channel alignment,
+    re-centring, EM on the class means -- what ``emg predict --adapt`` does with a file), and no window is decided
+    until they are in; then the adapted model decides every window that ends after them (its high-pass filter has
+    run over the adaptation samples, so those windows are decided exactly as offline on the whole recording).
+
+    Parameters
+    ----------
+    model : EmgGestureClassifier
+        Fitted with ``recenter`` (model version 3); not changed (a copy is adapted).
+    adapt_samples : int
+        Samples to adapt on, at least one window (``model.window_``).
+    align : bool
+        Estimate the armband's rotation (:meth:`EmgGestureClassifier.align_channels`) first.
+    source : str
+        Names the stream in errors and warnings.
+
+    Attributes
+    ----------
+    model : EmgGestureClassifier
+        The copy: adapted once :attr:`adapted` is true.
+    adapted : bool
+    adapt_windows : int
+        Windows the adaptation used (0 until :attr:`adapted`).
+    """
+
+    def __init__(self, model: EmgGestureClassifier, adapt_samples: int, align: bool = True,
+                 source: str = "EMG stream") -> None:
+        check_is_fitted(model, "pipeline_")
+        if not model.recenter:
+            raise InputError("adapting to a session needs a model trained with re-centring (model version 3); "
+                             "retrain it")
+        n = adapt_samples
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < model.window_:
+            raise InputError(f"adapt_samples must be a whole number of samples >= one window ({model.window_}), "
+                             f"got {n!r}")
+        self.model = copy.deepcopy(model)
+        self.adapt_samples = int(n)
+        self.align = align
+        self.source = source
+        self.adapted = False
+        self.adapt_windows = 0
+        self._chunks: list[np.ndarray] = []
+        self._held = 0
+        self._stream: EmgWindowStream | None = None
+
+    @property
+    def samples_seen(self) -> int:
+        """Samples accepted so far, the adaptation samples included."""
+        return self._held if self._stream is None else self._stream.samples_seen
+
+    @property
+    def samples_to_adapt(self) -> int:
+        """Samples still needed before decisions begin (0 once adapted)."""
+        return self.adapt_samples - self._held if self._stream is None else 0
+
+    def push(self, chunk: np.ndarray) -> list[tuple[int, int, float]]:
+        """Add samples (n, n_channels); returns ``(start, predicted, score)`` for each window completed after the
+        adaptation (none before; ``start`` counts from the stream's first sample).
+
+        Raises
+        ------
+        InputError
+            Wrong shape or NaN/inf samples (the chunk is rejected and the state unchanged).
+        """
+        if self._stream is not None:
+            return self._stream.push(chunk)
+        x = _emg_chunk(chunk, self.model.n_channels_)
+        need = self.samples_to_adapt
+        self._chunks.append(x[:need])
+        self._held += min(len(x), need)
+        if self._held < self.adapt_samples:
+            return []
+        self._adapt()
+        return self._stream.push(x[need:]) if len(x) > need else []
+
+    def _adapt(self) -> None:
+        m = self.model
+        data = np.concatenate(self._chunks)
+        rec = EmgRecording(data, m.rate_hz_, tuple(m.channel_names_), self.source)
+        m.adapt_session([rec], align=self.align)
+        stream = EmgWindowStream(m)
+        stream.skip(data)
+        self._stream, self._chunks = stream, []
+        self.adapt_windows = (len(data) - m.window_) // m.step_ + 1
+        self.adapted = True
