@@ -321,3 +321,80 @@ def test_corrupt_confidence_is_a_model_file_error(tmp_path):
                        lambda p: p["confidence"].update(threshold=bad_value))
         with pytest.raises(ModelFileError, match=r"bad\.hsm: .*confidence"):
             CommonGestureClassifier.load(bad)
+
+
+def test_run_time_confidence_overrides_the_stored_threshold(common, photos, video_table):
+    """``reject_confidence`` (``--reject-confidence``): the stored threshold by default, 0 turns the check off, a
+    higher level refuses exactly the hands below it; the same in the batch model, the compiled per-frame path,
+    tables and a ``train static`` model (which stores no confidence check)."""
+    lm, size = landmarks_array(photos), (photos["image_width"], photos["image_height"])
+    conf = common.confidence(lm, size)
+    truth = [TRUTH[s] for s in photos["source"]]
+    assert list(common.predict(lm, size)) == truth                              # every photo named at the stored point
+    level = float(np.sort(conf)[:2].mean())                                     # between the two least sure photos
+    strict = common.predict(lm, size, reject_confidence=level)
+    assert list(strict) == [REJECT_LABEL if c < level else t for c, t in zip(conf, truth)]
+    assert np.sum(strict == REJECT_LABEL) == 1
+    assert set(recognize_table(photos, "common", reject_confidence=level)["gesture"]) == {REJECT_LABEL, *truth} \
+        and list(recognize_table(photos, "common", reject_confidence=level)["gesture"]) == list(strict)
+    # another person's video (621 frames): the stored check refuses 76 frames, without it 21 (the model's own
+    # none), at 0.9 223
+    npz = np.load(FIXTURES / "human_hand_video_landmarks.npz")
+    v, vs = npz["image"].astype(float), (1280.0, 720.0)
+    vconf, far = common.confidence(v, vs), common.novelty(v, vs) > common.reject_threshold_
+    own_none = common.predict(v, vs, reject_threshold=np.inf) == REJECT_LABEL
+    counts = {}
+    for p in (None, 0.0, 0.9):
+        got = common.predict(v, vs, reject_confidence=p)
+        level = common.confidence_threshold_ if p is None else p
+        assert np.array_equal(got == REJECT_LABEL, own_none | far | (vconf < level)), p
+        rec = gesture_recognizer("common", reject_confidence=p)                   # handsyn run's one-hand path
+        assert [rec.predict_one(h, vs)[0] for h in v] == list(got), p
+        counts[p] = int(np.sum(got == REJECT_LABEL))
+    assert counts[0.0] < counts[None] < counts[0.9], counts                     # measured 21 < 76 < 223
+    only = common.predict(v, vs, reject_threshold=np.inf, reject_confidence=0.9)   # the confidence check alone
+    assert np.array_equal(only == REJECT_LABEL, own_none | (vconf < 0.9))
+    from handsyn.runtime.warmup import recognizer_twin
+    rec = gesture_recognizer("common", reject_confidence=0.9)
+    assert recognizer_twin(rec, jit=not rec.jit).reject_confidence == 0.9
+    # a 'train static' model: no stored check, a run-time level refuses its unsure rows
+    clf = StaticGestureClassifier().fit_table(video_table)
+    names, score = clf.predict_table(video_table)
+    sure, _ = clf.predict_table(video_table, reject_confidence=0.0)
+    assert list(sure) == list(names)
+    unsure, _ = clf.predict_table(video_table, reject_confidence=0.999)
+    assert np.array_equal(unsure == REJECT_LABEL, (names == REJECT_LABEL) | (score < 0.999))
+    assert 0 < np.sum(unsure == REJECT_LABEL) < len(video_table)
+    for bad in (-0.1, 1.5, float("nan"), "x", True):
+        with pytest.raises(InputError, match=r"reject_confidence must be a probability in \[0, 1\]"):
+            common.predict(lm, size, reject_confidence=bad)
+    with pytest.raises(InputError, match="asl-rules recogniser has no confidence check"):
+        gesture_recognizer("asl-rules", reject_confidence=0.5)
+
+
+def test_cli_reject_confidence_option(tmp_path, capsys):
+    """``predict`` and ``recognize`` take --reject-confidence; a value outside [0, 1] is one clear error, in
+    ``run`` too, before anything starts."""
+    from conftest import one_error_line
+
+    outs = {}
+    for level in (None, "0", "0.995"):
+        out = tmp_path / f"p{level}.csv"
+        argv = ["predict", "common", str(PHOTOS), "-o", str(out)] + ([] if level is None else
+                                                                     ["--reject-confidence", level])
+        assert main(argv) == 0
+        outs[level] = pd.read_csv(out)
+        r = tmp_path / f"r{level}.csv"
+        assert main(["recognize", str(PHOTOS), "-o", str(r)] + ([] if level is None else
+                                                                 ["--reject-confidence", level])) == 0
+        assert list(pd.read_csv(r)["gesture"]) == list(outs[level]["predicted"])
+    n = {k: int((v["predicted"] == REJECT_LABEL).sum()) for k, v in outs.items()}
+    assert n["0"] <= n[None] < n["0.995"], n
+    capsys.readouterr()
+    for argv in (["predict", "common", str(PHOTOS), "-o", str(tmp_path / "x.csv"), "--reject-confidence", "1.5"],
+                 ["recognize", str(PHOTOS), "--reject-confidence", "-0.1"],
+                 ["run", "--source", str(PHOTOS), "--reject-confidence", "nan"]):
+        assert main(argv) == 2, argv
+        assert "--reject-confidence must be a probability in [0, 1]" in one_error_line(capsys), argv
+    assert main(["recognize", str(PHOTOS), "--gestures", "asl-rules", "--reject-confidence", "0.5"]) == 2
+    assert "--reject-confidence: the asl-rules recogniser has no confidence check" in one_error_line(capsys)

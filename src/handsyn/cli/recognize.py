@@ -34,6 +34,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="open-set operating point: a hand whose novelty (distance to every taught class, about 1 for a "
                         "typical taught hand) is above this is named none; default: the one stored in the model "
                         "(calibrated on held-out training people); inf never refuses")
+    p.add_argument("--reject-confidence", type=float, metavar="P",
+                   help="confidence check: a hand whose largest class probability is below P (0-1) is named none; "
+                        "default: the threshold stored in the model (common: calibrated on held-out training people; "
+                        "a 'train static' model stores none); 0 turns the check off")
     p.add_argument("--hand-model", help="MediaPipe hand_landmarker.task (default: resolved automatically)")
     p.add_argument("--num-hands", type=int, default=2)
     p.add_argument("--max-frames", type=int, help="stop after this many frames (cameras)")
@@ -65,9 +69,14 @@ def _recognize(args: argparse.Namespace) -> int:
     from handsyn.gestures.choice import CommonFrameRecognizer, gesture_recognizer
     from handsyn.gestures.common_gesture_model import parse_aspect
     from handsyn.gestures.recognize import recognize_table
+    from handsyn.gestures.static_openset import check_reject_confidence
     src = args.input
     aspect = parse_aspect(args.aspect) if args.aspect is not None else "combined"
-    recognizer = gesture_recognizer(_choice(args), unknown_aspect=aspect, reject_threshold=args.reject_threshold)
+    check_reject_confidence(args.reject_confidence, "--reject-confidence")
+    if args.reject_confidence is not None and _choice(args) == "asl-rules":
+        raise InputError("--reject-confidence: the asl-rules recogniser has no confidence check")
+    recognizer = gesture_recognizer(_choice(args), unknown_aspect=aspect, reject_threshold=args.reject_threshold,
+                                    reject_confidence=args.reject_confidence)
     if args.reject_threshold is not None and not hasattr(recognizer, "reject_threshold"):
         raise InputError("--reject-threshold: the asl-rules recogniser has no open-set threshold")
     if args.aspect is not None and not isinstance(recognizer, CommonFrameRecognizer):
@@ -82,7 +91,8 @@ def _recognize(args: argparse.Namespace) -> int:
         hand_model = _hand_model(args.hand_model)
         df, summary = detect_landmarks(src, model_path=hand_model, num_hands=args.num_hands,
                                        progress=True, max_frames=args.max_frames, require_hand=True)
-    out = recognize_table(df, recognizer, name=str(src), aspect=aspect, reject_threshold=args.reject_threshold)
+    out = recognize_table(df, recognizer, name=str(src), aspect=aspect, reject_threshold=args.reject_threshold,
+                          reject_confidence=args.reject_confidence)
     if args.output:
         with atomic_path(args.output) as tmp:
             if Path(args.output).suffix.lower() == ".csv":

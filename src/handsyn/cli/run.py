@@ -74,6 +74,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--reject-threshold", type=float, metavar="NOVELTY",
                    help="--gestures model: novelty above which a hand is named none (default: the model's stored "
                         "open-set operating point; inf never refuses)")
+    p.add_argument("--reject-confidence", type=float, metavar="P",
+                   help="--gestures model: a hand whose largest class probability is below P (0-1) is named none "
+                        "(default: the model's stored confidence threshold; 0 turns the check off)")
     p.add_argument("--model", help="MediaPipe hand_landmarker.task (else resolved as for handsyn landmarks)")
     p.add_argument("--foxglove", nargs="?", const="", metavar="[HOST:]PORT",
                    help="serve the run live to Foxglove (ws://127.0.0.1:8765 by default; a loopback address only): "
@@ -153,11 +156,16 @@ def _robot_from_urdf(urdf: Path, folder: Path) -> Path:
 
 def _run_robot(args: argparse.Namespace, source: str | int, mapping: str) -> int:
     from handsyn.gestures.choice import gesture_recognizer
+    from handsyn.gestures.static_openset import check_reject_confidence
     from handsyn.runtime import LoopConfig, run_loop
     from handsyn.runtime.stream import ProgressLine
     mapping = _check_robot_model(args, mapping)
     # errors before start; NumPy here: the loop compiles its kernels in the background (handsyn.runtime.warmup)
-    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold, jit=False)
+    check_reject_confidence(args.reject_confidence, "--reject-confidence")
+    if args.reject_confidence is not None and args.gestures == "asl-rules":
+        raise InputError("--reject-confidence: the asl-rules recogniser has no confidence check")
+    gestures = gesture_recognizer(args.gestures, reject_threshold=args.reject_threshold,
+                                  reject_confidence=args.reject_confidence, jit=False)
     sinks = _live_sinks(args)
     cfg = LoopConfig(source=source, robot=args.robot, mapping=mapping, link=args.link,
                      token=args.token or os.environ.get(TOKEN_ENV), record=args.record, render=args.render,

@@ -61,6 +61,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     q.add_argument("--reject-threshold", type=float, metavar="NOVELTY",
                    help="novelty above which a row is predicted none (default: the model's stored open-set "
                         "operating point; inf never refuses)")
+    q.add_argument("--reject-confidence", type=float, metavar="P",
+                   help="a row whose largest class probability is below P (0-1) is predicted none (default: the "
+                        "model's stored confidence threshold; a 'train static' model stores none); 0: no check")
     q.add_argument("--aspect", metavar="MODE|W:H",
                    help="common model, table without image_width/image_height: how the unknown image aspect is "
                         f"handled ({', '.join(UNKNOWN_ASPECT_MODES)}; default combined), or the camera's "
@@ -159,14 +162,17 @@ def common_aspect_option(clf: object, aspect: str | None) -> str | float:
 def _predict(args: argparse.Namespace) -> int:
     from handsyn.datasets import read_any_landmark_table
     from handsyn.gestures.common_gesture_model import CommonGestureClassifier, load_static_model
+    from handsyn.gestures.static_openset import check_reject_confidence
+    conf = check_reject_confidence(args.reject_confidence, "--reject-confidence")
     clf = load_static_model(args.model)
     aspect = common_aspect_option(clf, args.aspect)
     df = read_any_landmark_table(args.table, args.format)
     if isinstance(clf, CommonGestureClassifier):
         pred, score = clf.predict_table(df, name=str(args.table), unknown_aspect=aspect,
-                                        reject_threshold=args.reject_threshold)
+                                        reject_threshold=args.reject_threshold, reject_confidence=conf)
     else:
-        pred, score = clf.predict_table(df, name=str(args.table), reject_threshold=args.reject_threshold)
+        pred, score = clf.predict_table(df, name=str(args.table), reject_threshold=args.reject_threshold,
+                                        reject_confidence=conf)
     out = df.copy()
     out["predicted"] = pred
     out["score"] = score

@@ -23,7 +23,7 @@ from handsyn.errors import InputError
 from handsyn.gestures._kernels import FrameRuleRecognizer, common_proba_kernel, nearest_class_distance2
 from handsyn.gestures.common_gesture_model import _FINGER_OPEN, CommonGestureClassifier, load_static_model
 from handsyn.gestures.static_classifier import StaticGestureClassifier
-from handsyn.gestures.static_openset import REJECT_LABEL, check_reject_threshold
+from handsyn.gestures.static_openset import REJECT_LABEL, check_reject_confidence, check_reject_threshold
 from handsyn.gestures.static_rules import StaticRuleRecognizer
 from handsyn.hand_topology import N_LANDMARKS
 from handsyn.jit import jit_enabled
@@ -74,17 +74,25 @@ class CommonFrameRecognizer:
         False: every frame through :meth:`CommonGestureClassifier.predict_proba` (the reference).
     name : str
     reject_threshold : float, optional
-        Novelty above which a hand is ``none`` (default: the model's stored operating point; inf: never).
+        Novelty above which a hand is ``none`` (default: the model's stored operating point; inf: never, and no
+        stored confidence check either).
+    reject_confidence : float, optional
+        Largest class probability below which a hand is ``none``, in [0, 1] (default: the model's stored
+        confidence threshold; 0: no confidence check).
     """
 
     def __init__(self, model: CommonGestureClassifier | None = None, unknown_aspect: str | float = "combined",
-                 jit: bool | None = None, name: str = "common", reject_threshold: float | None = None) -> None:
+                 jit: bool | None = None, name: str = "common", reject_threshold: float | None = None,
+                 reject_confidence: float | None = None) -> None:
         loaded = model if model is not None else load_static_model("common")
         assert isinstance(loaded, CommonGestureClassifier)
         self.model, self.unknown_aspect, self.name = loaded, unknown_aspect, name
         thr = check_reject_threshold(reject_threshold, "reject threshold")
         self.reject_threshold = loaded.reject_threshold_ if thr is None else thr
-        self._min_conf = float(getattr(loaded, "confidence_threshold_", 0.0)) if self.reject_threshold < np.inf else 0.0
+        self.reject_confidence = check_reject_confidence(reject_confidence, "reject confidence")
+        self._min_conf = (self.reject_confidence if self.reject_confidence is not None
+                          else float(getattr(loaded, "confidence_threshold_", 0.0)) if self.reject_threshold < np.inf
+                          else 0.0)
         self.jit = jit_enabled(jit) and loaded.features == "distances"
         self.classes = [str(c) for c in loaded.classes_]
         scaler, mlp = loaded.pipeline_[0], loaded.pipeline_[-1]
@@ -137,7 +145,8 @@ class CommonFrameRecognizer:
                 handedness: Any = None) -> tuple[np.ndarray, np.ndarray]:
         """Gestures and probabilities of many hands (:meth:`CommonGestureClassifier.predict_with_score`; refused
         hands ``none``)."""
-        return self.model.predict_with_score(landmarks, image_size, self.unknown_aspect, self.reject_threshold)
+        return self.model.predict_with_score(landmarks, image_size, self.unknown_aspect, self.reject_threshold,
+                                             self.reject_confidence)
 
 
 class RuleFrameRecognizer:
@@ -162,9 +171,11 @@ class RuleFrameRecognizer:
 class ModelFrameRecognizer:
     """A model from ``handsyn train static`` (its own labels; left hands mirrored by ``handedness``)."""
 
-    def __init__(self, model: StaticGestureClassifier, name: str, reject_threshold: float | None = None) -> None:
+    def __init__(self, model: StaticGestureClassifier, name: str, reject_threshold: float | None = None,
+                 reject_confidence: float | None = None) -> None:
         self.model, self.name = model, name
         self.reject_threshold = check_reject_threshold(reject_threshold, "reject threshold")
+        self.reject_confidence = check_reject_confidence(reject_confidence, "reject confidence")
 
     def predict_one(self, image_landmarks: np.ndarray, image_size: tuple[float, float] | None = None,
                     handedness: str | None = None) -> tuple[str, float]:
@@ -174,12 +185,14 @@ class ModelFrameRecognizer:
 
     def predict(self, landmarks: np.ndarray, image_size: ImageSize = None,
                 handedness: Any = None) -> tuple[np.ndarray, np.ndarray]:
-        return self.model.predict_with_score(landmarks, handedness, image_size, self.reject_threshold)
+        return self.model.predict_with_score(landmarks, handedness, image_size, self.reject_threshold,
+                                             self.reject_confidence)
 
 
 def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES, *, jit: bool | None = None,
                        unknown_aspect: str | float = "combined", option: str = "--gestures",
-                       reject_threshold: float | None = None) -> FrameGestureRecognizer | None:
+                       reject_threshold: float | None = None, reject_confidence: float | None = None
+                       ) -> FrameGestureRecognizer | None:
     """The recogniser of a ``--gestures`` value (None for ``none``).
 
     Parameters
@@ -194,6 +207,9 @@ def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES,
         The option named in errors.
     reject_threshold : float, optional
         Overrides a model's stored open-set operating point (novelty above it: ``none``; inf: never refuse).
+    reject_confidence : float, optional
+        Overrides a model's stored confidence threshold (largest class probability below it: ``none``; in [0, 1],
+        0: no confidence check); the rules have none (an :class:`InputError` when given with ``asl-rules``).
 
     Raises
     ------
@@ -205,8 +221,11 @@ def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES,
     if text == "none":
         return None
     if text == "common":
-        return CommonFrameRecognizer(unknown_aspect=unknown_aspect, jit=jit, reject_threshold=reject_threshold)
+        return CommonFrameRecognizer(unknown_aspect=unknown_aspect, jit=jit, reject_threshold=reject_threshold,
+                                     reject_confidence=reject_confidence)
     if text == "asl-rules":
+        if reject_confidence is not None:
+            raise InputError("reject confidence: the asl-rules recogniser has no confidence check")
         return RuleFrameRecognizer(jit=jit)
     if not text.strip() or not Path(text).is_file():
         shown = text if len(text) <= 80 else text[:79] + "…"
@@ -215,5 +234,5 @@ def gesture_recognizer(choice: str | os.PathLike[str] | None = DEFAULT_GESTURES,
     model = load_static_model(text)
     if isinstance(model, CommonGestureClassifier):
         return CommonFrameRecognizer(model, unknown_aspect=unknown_aspect, jit=jit, name=text,
-                                     reject_threshold=reject_threshold)
-    return ModelFrameRecognizer(model, text, reject_threshold)
+                                     reject_threshold=reject_threshold, reject_confidence=reject_confidence)
+    return ModelFrameRecognizer(model, text, reject_threshold, reject_confidence)

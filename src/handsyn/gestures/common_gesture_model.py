@@ -27,7 +27,9 @@ Open set: a hand unlike every taught class (its novelty in the standardised feat
 calibrated on training people held out in inner folds, :mod:`handsyn.gestures.static_openset`), or one the
 classifier is unsure of (its largest probability below the confidence threshold, calibrated on the same inner
 folds by classifiers fitted without the held-out person), is named ``none``, as the catch-all class;
-``reject_threshold`` (``--reject-threshold``) overrides the stored distance threshold (``inf``: no refusal at all).
+``reject_threshold`` (``--reject-threshold``) overrides the stored distance threshold (``inf``: no refusal at all),
+``reject_confidence`` (``--reject-confidence``) the stored confidence threshold (0: no confidence check; given with
+``reject_threshold=inf``, the confidence check alone).
 
 The shipped model (``handsyn/gestures/models/common.hsm``) is built by ``scripts/train_common.py`` from
 permissively licensed data only; :func:`load_static_model` finds it by the name ``"common"``.
@@ -52,8 +54,8 @@ from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.static_classifier import MODEL_KIND as STATIC_KIND
 from handsyn.gestures.static_classifier import StaticGestureClassifier, landmark_batch
 from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, DEFAULT_CONFIDENCE_ACCEPT, REJECT_LABEL, NoveltyModel,
-                                             calibration_folds, check_reject_threshold, confidence_threshold,
-                                             fit_novelty)
+                                             calibration_folds, check_reject_confidence, check_reject_threshold,
+                                             confidence_threshold, fit_novelty)
 from handsyn.hand.aspect import Z_GAIN, estimate_aspect
 from handsyn.hand.finger_states import FingerStateThresholds, extension_ratios
 from handsyn.persist import load_model
@@ -596,22 +598,25 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
                               lambda xs: np.maximum.reduce(xs), 0)
 
     def refused(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined",
-                reject_threshold: float | None = None) -> np.ndarray:
+                reject_threshold: float | None = None, reject_confidence: float | None = None) -> np.ndarray:
         """Boolean (n,): hands above the novelty threshold (``reject_threshold``, default the stored one) or below
-        the confidence threshold (:attr:`confidence_threshold_`); ``reject_threshold=inf`` refuses none."""
-        return self._refused(landmarks, None, image_size, unknown_aspect, reject_threshold)
+        the confidence threshold (``reject_confidence`` in [0, 1], default :attr:`confidence_threshold_`; 0: no
+        confidence check); ``reject_threshold=inf`` turns the distance check off, and the stored confidence check
+        with it (a ``reject_confidence`` given still applies)."""
+        return self._refused(landmarks, None, image_size, unknown_aspect, reject_threshold, reject_confidence)
 
     def _refused(self, landmarks: np.ndarray, proba: np.ndarray | None, image_size: Any, unknown_aspect: str | float,
-                 reject_threshold: float | None) -> np.ndarray:
+                 reject_threshold: float | None, reject_confidence: float | None = None) -> np.ndarray:
         """:meth:`refused`, reusing ``proba`` (:meth:`predict_proba` of the same arguments) where given."""
         thr = check_reject_threshold(reject_threshold)
         thr = self.reject_threshold_ if thr is None else thr
+        given = check_reject_confidence(reject_confidence)
         check_is_fitted(self, "pipeline_")
         n = len(landmark_batch(landmarks, 2))
-        if thr == float("inf"):
+        if thr == float("inf") and given is None:
             return np.zeros(n, bool)
         off = np.zeros(n, bool)
-        conf = float(getattr(self, "confidence_threshold_", 0.0))
+        conf = float(getattr(self, "confidence_threshold_", 0.0)) if given is None else given
         if conf > 0:
             one_aspect = image_size is not None or _fixed_aspect(unknown_aspect) is not None
             best = (proba.max(axis=1) if proba is not None and one_aspect
@@ -622,20 +627,22 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return off
 
     def predict(self, landmarks: np.ndarray, image_size: Any = None, unknown_aspect: str | float = "combined",
-                reject_threshold: float | None = None) -> np.ndarray:
+                reject_threshold: float | None = None, reject_confidence: float | None = None) -> np.ndarray:
         """Predicted gesture per row, shape (n,) (arguments as :meth:`predict_proba`): ``none`` where the hand is
-        refused as like no taught class (``reject_threshold`` overrides the stored threshold; ``inf``: never)."""
-        return self.predict_with_score(landmarks, image_size, unknown_aspect, reject_threshold)[0]
+        refused as like no taught class (``reject_threshold`` overrides the stored threshold, ``inf``: never;
+        ``reject_confidence`` the stored confidence threshold, :meth:`refused`)."""
+        return self.predict_with_score(landmarks, image_size, unknown_aspect, reject_threshold, reject_confidence)[0]
 
     def predict_with_score(self, landmarks: np.ndarray, image_size: Any = None,
-                             unknown_aspect: str | float = "combined", reject_threshold: float | None = None
-                             ) -> tuple[np.ndarray, np.ndarray]:
-        """Gesture (n,) and its probability (n,), refused hands ``none`` with the probability of ``none``."""
+                             unknown_aspect: str | float = "combined", reject_threshold: float | None = None,
+                             reject_confidence: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Gesture (n,) and its probability (n,), refused hands (:meth:`refused`) ``none`` with the probability of
+        ``none``."""
         proba = self.predict_proba(landmarks, image_size, unknown_aspect)  # first: NotFittedError before fit
         best = np.argmax(proba, axis=1)
         names = self.classes_[best].astype(object)
         score = proba[np.arange(len(best)), best]
-        off = self._refused(landmarks, proba, image_size, unknown_aspect, reject_threshold)
+        off = self._refused(landmarks, proba, image_size, unknown_aspect, reject_threshold, reject_confidence)
         if off.any():
             none = np.flatnonzero(self.classes_ == REJECT_LABEL)
             names[off] = REJECT_LABEL
@@ -643,7 +650,8 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return names.astype(str), score
 
     def predict_table(self, df: pd.DataFrame, name: str = "table", unknown_aspect: str | float = "combined",
-                      reject_threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      reject_threshold: float | None = None, reject_confidence: float | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Gesture and its probability for every row of a landmark table (refused hands ``none``).
 
         The table's ``image_width``/``image_height`` are used when it has both; otherwise ``unknown_aspect``
@@ -653,7 +661,7 @@ class CommonGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         size = None
         if "image_width" in df.columns and "image_height" in df.columns:
             size = (df["image_width"].to_numpy(dtype=float), df["image_height"].to_numpy(dtype=float))
-        return self.predict_with_score(lm, size, unknown_aspect, reject_threshold)
+        return self.predict_with_score(lm, size, unknown_aspect, reject_threshold, reject_confidence)
 
     def save(self, path: str | os.PathLike[str], provenance: dict[str, Any] | None = None) -> Path:
         """Write the model (pickle-free, atomic; layout :data:`COMMON_SCHEMA`); ``provenance`` (JSON) records

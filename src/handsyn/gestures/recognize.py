@@ -24,7 +24,7 @@ def recognize_table(df: pd.DataFrame,
                     model: str | os.PathLike[str] | StaticGestureClassifier | CommonGestureClassifier
                     | FrameGestureRecognizer | None = "common",
                     name: str = "table", rules: str | None = None, aspect: str | float = "combined",
-                    reject_threshold: float | None = None) -> pd.DataFrame:
+                    reject_threshold: float | None = None, reject_confidence: float | None = None) -> pd.DataFrame:
     """Gesture per row of a landmark table.
 
     Parameters
@@ -46,6 +46,9 @@ def recognize_table(df: pd.DataFrame,
     reject_threshold : float, optional
         Overrides a model's stored open-set operating point (a hand more novel is ``none``; inf: never refuse;
         a model given as a recogniser object keeps its own).
+    reject_confidence : float, optional
+        Overrides a model's stored confidence threshold (a hand whose largest class probability is below it is
+        ``none``; in [0, 1], 0: no confidence check; a recogniser object keeps its own).
 
     Returns
     -------
@@ -70,16 +73,19 @@ def recognize_table(df: pd.DataFrame,
         if str(clf) == "none":
             raise InputError("gestures 'none': recognising a table needs a recogniser (common, asl-rules or a "
                              "model file)")
-        clf = gesture_recognizer(clf, unknown_aspect=aspect, reject_threshold=reject_threshold)
-    thr = reject_threshold
+        clf = gesture_recognizer(clf, unknown_aspect=aspect, reject_threshold=reject_threshold,
+                                 reject_confidence=reject_confidence)
+    thr, conf = reject_threshold, reject_confidence
     if isinstance(clf, CommonFrameRecognizer):
-        clf, thr = clf.model, clf.reject_threshold
+        clf, thr, conf = clf.model, clf.reject_threshold, clf.reject_confidence
     if isinstance(clf, CommonGestureClassifier):
-        names, score = clf.predict_table(df, name=name, unknown_aspect=aspect, reject_threshold=thr)
+        names, score = clf.predict_table(df, name=name, unknown_aspect=aspect, reject_threshold=thr,
+                                         reject_confidence=conf)
     elif isinstance(clf, StaticGestureClassifier):
-        names, score = clf.predict_table(df, name=name, reject_threshold=thr)
+        names, score = clf.predict_table(df, name=name, reject_threshold=thr, reject_confidence=conf)
     elif hasattr(clf, "model") and isinstance(clf.model, StaticGestureClassifier):   # a model file's recogniser
-        names, score = clf.model.predict_table(df, name=name, reject_threshold=getattr(clf, "reject_threshold", None))
+        names, score = clf.model.predict_table(df, name=name, reject_threshold=getattr(clf, "reject_threshold", None),
+                                               reject_confidence=getattr(clf, "reject_confidence", None))
     else:                                                                             # the rules, or another
         names, score = clf.predict(lm, size)
     out["gesture"] = names

@@ -38,7 +38,8 @@ from handsyn.landmark_checks import check_finite_frames
 from handsyn.persist.declared import (KIND_VERSION, REQUIRED, Array, Estimator, Param, Schema, Value, flag,
                                      json_object, load_declared, names, save_declared, text)
 from handsyn.blas_threads import small_matrix_threads
-from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, NoveltyModel, check_reject_threshold,
+from handsyn.gestures.static_openset import (DEFAULT_ACCEPT, REJECT_LABEL, NoveltyModel, check_reject_confidence,
+                                             check_reject_threshold,
                                              fit_novelty)
 
 __all__ = ["AUTO_CANDIDATES", "FEATURE_SETS", "MODELS", "STATIC_SCHEMA", "StaticGestureClassifier", "select_model", "static_features",
@@ -320,27 +321,32 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return self.novelty_.score(self.pipeline_[0].transform(self._features(landmarks, handedness, image_size)))
 
     def predict_with_score(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None,
-                           reject_threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                           reject_threshold: float | None = None, reject_confidence: float | None = None
+                           ) -> tuple[np.ndarray, np.ndarray]:
         """Gesture (n,) and its probability (n,); hands above the novelty threshold (``reject_threshold``,
-        default the stored one; ``inf``: never) are ``none`` with score 0 (or the probability of a ``none``
-        class)."""
+        default the stored one; ``inf``: never), or whose probability is below ``reject_confidence`` (in [0, 1];
+        this model stores no confidence check, so by default none), are ``none`` with score 0 (or the probability
+        of a ``none`` class)."""
         thr = check_reject_threshold(reject_threshold)
+        conf = check_reject_confidence(reject_confidence) or 0.0
         proba = self.predict_proba(landmarks, handedness, image_size)
         best = np.argmax(proba, axis=1)
         names = np.asarray(self.classes_)[best].astype(object)
         score = proba[np.arange(len(best)), best]
         thr = self.reject_threshold_ if thr is None else thr
-        if self.novelty_ is not None and np.isfinite(thr) and len(best):
-            off = self.novelty(landmarks, handedness, image_size) > thr
+        if (self.novelty_ is not None and np.isfinite(thr) or conf > 0) and len(best):
+            off = score < conf
+            if self.novelty_ is not None and np.isfinite(thr):
+                off |= self.novelty(landmarks, handedness, image_size) > thr
             none = np.flatnonzero(np.asarray(self.classes_) == REJECT_LABEL)
             names[off] = REJECT_LABEL
             score = np.where(off, proba[:, none[0]] if len(none) else 0.0, score)
         return names.astype(str), score
 
     def predict(self, landmarks: np.ndarray, handedness: Any = None, image_size: Any = None,
-                reject_threshold: float | None = None) -> np.ndarray:
+                reject_threshold: float | None = None, reject_confidence: float | None = None) -> np.ndarray:
         """Predicted gesture per row, shape (n,): ``none`` for a hand like no taught class."""
-        return self.predict_with_score(landmarks, handedness, image_size, reject_threshold)[0]
+        return self.predict_with_score(landmarks, handedness, image_size, reject_threshold, reject_confidence)[0]
 
     # -- tables -----------------------------------------------------------------------------------------------
     def fit_table(self, df: pd.DataFrame, label_col: str = "label", name: str = "table") -> StaticGestureClassifier:
@@ -353,8 +359,8 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         return self.fit(lm, df[label_col].astype(str).to_numpy(), hand, size, order=table_time_order(df),
                         groups=groups)
 
-    def predict_table(self, df: pd.DataFrame, name: str = "table", reject_threshold: float | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+    def predict_table(self, df: pd.DataFrame, name: str = "table", reject_threshold: float | None = None,
+                      reject_confidence: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Predicted gesture and its probability for every row of a landmark table (row order kept; refused
         hands ``none``)."""
         check_is_fitted(self, "pipeline_")
@@ -362,7 +368,7 @@ class StaticGestureClassifier(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         if have < self.dims_:
             raise InputError(f"{name}: model was trained on {self.dims_}-D landmarks but the table is {have}-D")
         lm, hand, size = table_features_input(df, self.dims_, name)
-        return self.predict_with_score(lm, hand, size, reject_threshold)
+        return self.predict_with_score(lm, hand, size, reject_threshold, reject_confidence)
 
     # -- persistence ------------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:

@@ -15,7 +15,8 @@ unsure of: a hand below the confidence threshold is refused. The threshold is fo
 people held out in inner folds -- each held-out person's hands scored by a classifier fitted without that person
 (:func:`confidence_threshold`), keeping :data:`DEFAULT_CONFIDENCE_ACCEPT` of them. On the by-person, class-left-out
 folds of the benchmark the confidence separated untaught from taught hands far better than the distance (AUROC
-0.93 vs 0.86 among hands not already named ``none``).
+0.93 vs 0.86 among hands not already named ``none``). A ``reject_confidence`` argument (``--reject-confidence``)
+overrides the stored confidence threshold at run time; 0 turns the confidence check off.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.evaluation import time_block_splits
 
 __all__ = ["DEFAULT_ACCEPT", "DEFAULT_CONFIDENCE_ACCEPT", "MIN_HELD_OUT", "REJECT_LABEL", "NoveltyModel",
-           "calibration_folds", "check_reject_threshold", "confidence_threshold", "fit_novelty", "weighted_quantile"]
+           "calibration_folds", "check_reject_confidence", "check_reject_threshold", "confidence_threshold", "fit_novelty", "weighted_quantile"]
 
 REJECT_LABEL = "none"
 """What a refused hand is called (the ``common`` model's own catch-all class; no action is issued for it)."""
@@ -70,6 +71,21 @@ def check_reject_threshold(value: Any, option: str = "reject_threshold") -> floa
         v = float("nan")
     if isinstance(value, bool) or not v > 0:
         raise InputError(f"{option} must be a positive number (inf: never refuse), got {value!r}")
+    return v
+
+
+def check_reject_confidence(value: Any, option: str = "reject_confidence") -> float | None:
+    """A confidence override: None (the stored threshold), or a probability in [0, 1] below which a hand's largest
+    class probability is refused (0: no confidence check)."""
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if isinstance(value, bool) or not 0.0 <= v <= 1.0:
+        raise InputError(f"{option} must be a probability in [0, 1] (a hand whose largest class probability is "
+                         f"below it is refused; 0: no confidence check), got {excerpt(value)}")
     return v
 
 

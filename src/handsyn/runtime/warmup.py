@@ -40,7 +40,8 @@ def recognizer_twin(recognizer: Any, jit: bool) -> Any:
         if recognizer.jit == jit:
             return recognizer
         return CommonFrameRecognizer(recognizer.model, unknown_aspect=recognizer.unknown_aspect, jit=jit,
-                                     name=recognizer.name, reject_threshold=recognizer.reject_threshold)
+                                     name=recognizer.name, reject_threshold=recognizer.reject_threshold,
+                                     reject_confidence=recognizer.reject_confidence)
     if isinstance(recognizer, RuleFrameRecognizer):
         return recognizer if recognizer._frame.jit == jit else RuleFrameRecognizer(jit=jit)
     return recognizer
