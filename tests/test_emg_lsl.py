@@ -143,7 +143,8 @@ def test_live_adapt_on_a_new_myo_session_uses_the_adapted_model_and_beats_the_mo
     cap = capsys.readouterr()
     assert "adapting to this session on the first 80 s" in cap.err and "(16000 samples, unlabelled)" in cap.err
     assert "session adapted from 1596 windows (80 s, unlabelled)" in cap.err
-    assert "32000 samples, 1600 windows recognised; adapted to the session from its first 1596 windows" in cap.out, cap.out
+    assert ("32000 samples, 1600 windows recognised; adapted to the session from its first 1596 windows"
+            in cap.out), cap.out
     df = pd.read_csv(out)
     rec = read_myo_file(stream)
     clf = EmgGestureClassifier.load(model)

@@ -30,7 +30,8 @@ from handsyn.errors import InputError, ModelFileError, excerpt
 from handsyn.evaluation import time_block_splits
 
 __all__ = ["DEFAULT_ACCEPT", "DEFAULT_CONFIDENCE_ACCEPT", "MIN_HELD_OUT", "REJECT_LABEL", "NoveltyModel",
-           "calibration_folds", "check_reject_confidence", "check_reject_threshold", "confidence_threshold", "fit_novelty", "weighted_quantile"]
+           "calibration_folds", "check_reject_confidence", "check_reject_threshold", "confidence_threshold",
+           "fit_novelty", "weighted_quantile"]
 
 REJECT_LABEL = "none"
 """What a refused hand is called (the ``common`` model's own catch-all class; no action is issued for it)."""
