@@ -57,6 +57,11 @@ def test_idle_needs_whole_recordings(tmp_path, capsys):
     assert not (tmp_path / "m.zip").exists()
 
 
+# the idle model takes ~1.5 min to train (the two-model novelty's calibration folds): both tests that use it run on
+# one xdist worker (make test's --dist loadgroup), so it is trained once, not once per worker
+IDLE_MODEL_GROUP = pytest.mark.xdist_group("body_idle_model")
+
+
 @pytest.fixture(scope="module")
 def idle_model(tmp_path_factory):
     """temporal-lda with an idle class, trained by the CLI on UTKinect subjects 2-10 (subject 1 held out)."""
@@ -78,6 +83,7 @@ def idle_model(tmp_path_factory):
     return model
 
 
+@IDLE_MODEL_GROUP
 def test_trained_model_has_the_idle_class_and_predict_seq_says_idle(tmp_path, idle_model):
     model, meta = load_body_model(idle_model)
     assert IDLE_LABEL in model.classes_ and len(model.classes_) == 11 and meta["idle_pieces"] > 50
@@ -93,6 +99,7 @@ def test_trained_model_has_the_idle_class_and_predict_seq_says_idle(tmp_path, id
     assert f",{IDLE_LABEL}," in text
 
 
+@IDLE_MODEL_GROUP
 def test_social_run_reacts_to_no_idle_decision(tmp_path, idle_model):
     joints = shared_path("kinect_skeletons/UTKinect/joints")
     out = tmp_path / "out"
