@@ -176,6 +176,9 @@ def test_live_adapt_refuses_bad_values_before_it_listens(tmp_path, capsys):
         ([str(model), "--adapt", "10", "--seconds", "10"], "--adapt 10 s is not shorter than --seconds 10: the run "
                                                            "would end before the adaptation does"),
         ([str(model), "--adapt", "0.1"], "--adapt 0.1 s is shorter than one 250 ms window of the model"),
+        ([str(model), "--adapt", "1e308"], "--adapt 1e+308 s is longer than the 3600 s"),   # found by the fuzzer
+        ([str(model), "--seconds", "nan"], "--seconds must be a positive number of seconds, got nan"),
+        ([str(model), "--stop-when-stale", "-1"], "--stop-when-stale must be a positive number of seconds, got -1"),
         ([str(flat), "--adapt", "2"], "flat.hsm: trained without re-centring (or before model version 3); --adapt "
                                       "needs a model trained with it"),
     ]

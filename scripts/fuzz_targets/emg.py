@@ -77,12 +77,17 @@ OPTION_VALUES = {
     "--step-ms": ("nan", "inf", "-50", "0", "1e-300", "1", "50", "200", "201", "1e308"),
     "--features": ("td4log+ar", "td4"),
     "--model": ("lda", "logreg", "knn"),
+    "--adapt": ("nan", "inf", "-inf", "-1", "0", "1e-300", "0.01", "0.3", "2", "10", "29.9", "30", "1e308"),
+    "--seconds": ("nan", "inf", "-1", "0", "0.5", "3", "30", "1e308"),
+    "--stop-when-stale": ("nan", "inf", "-1", "0", "0.1", "5"),
 }
 #: options per command (the others are not options of that command)
 COMMAND_OPTIONS = {
     "envelope": ("--order", "--highpass", "--lowpass", "--rate", "--k", "--format"),
     "grasp": ("--rate", "--gain", "--grasp", "--robot", "--format"),
     "train": ("--window-ms", "--step-ms", "--features", "--model"),
+    # no stream is published: every case ends at the --timeout lookup at the latest
+    "live": ("--adapt", "--seconds", "--stop-when-stale"),
 }
 
 
@@ -123,11 +128,14 @@ def targets(harness, work: Path) -> list:
         return ["emg", "envelope", str(p), "--rest", rest_3dc, "-o", out]
 
     def options_mutate(rng: random.Random, data: bytes, path: Path) -> tuple[str, bytes]:
-        cmd = rng.choice(("envelope", "envelope", "grasp", "grasp", "train"))
+        cmd = rng.choice(("envelope", "envelope", "grasp", "grasp", "train", "live"))
         allowed = [o for o in COMMAND_OPTIONS[cmd] if o in OPTION_VALUES]
         picked = rng.sample(allowed, rng.randint(1, min(4, len(allowed))))
         if cmd == "train":
             argv = ["emg", "train", "--data", str(fix / "3dc"), "--format", "3dc"]
+        elif cmd == "live":
+            argv = ["emg", "live", str(seeds / "emg_lda.hsm"), "--lsl-name", f"fuzz-none-{os.getpid()}",
+                    "--timeout", "0.3"]
         else:
             argv = ["emg", cmd, rng.choice((mvc_3dc, myo)) if rng.random() < 0.2 else mvc_3dc]
         for o in picked:

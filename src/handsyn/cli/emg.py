@@ -699,14 +699,26 @@ def _clamped_share(ctrl: EmgGraspController, posture: np.ndarray, v: np.ndarray)
     return float(np.mean(np.any((q < s.lower - 1e-9) | (q > s.upper + 1e-9), axis=1)))
 
 
+#: the longest ``emg live --adapt`` (s): an hour of EMG held in memory, far beyond a calibration's few seconds a gesture
+MAX_ADAPT_S = 3600.0
+
+
 def _check_live_adapt(args: argparse.Namespace) -> None:
-    """``--adapt SECONDS``: a positive finite time, shorter than ``--seconds`` (else nothing is recognised)."""
+    """The live times: ``--seconds``, ``--stop-when-stale``, ``--timeout`` positive; ``--adapt SECONDS`` a positive
+    finite time of at most :data:`MAX_ADAPT_S`, shorter than ``--seconds`` (else nothing is recognised)."""
     import numpy as np
+    for flag, value in (("--seconds", args.seconds), ("--stop-when-stale", args.stop_when_stale),
+                        ("--timeout", args.timeout)):
+        if value is not None and not value > 0:   # NaN too: a NaN --seconds would end the run before it began
+            raise InputError(f"{flag} must be a positive number of seconds, got {value:g}")
     if args.adapt is None:
         return
     if not (np.isfinite(args.adapt) and args.adapt > 0):
         raise InputError(f"--adapt must be a positive number of seconds of the stream to adapt on, got "
                          f"{args.adapt:g}")
+    if args.adapt > MAX_ADAPT_S:   # the adaptation's samples are held in memory until it is done
+        raise InputError(f"--adapt {args.adapt:g} s is longer than the {MAX_ADAPT_S:g} s a session's adaptation may "
+                         f"take (a few seconds of each gesture and of rest are enough)")
     if args.seconds is not None and args.adapt >= args.seconds:
         raise InputError(f"--adapt {args.adapt:g} s is not shorter than --seconds {args.seconds:g}: the run would "
                          f"end before the adaptation does, and recognise nothing")
