@@ -6,6 +6,7 @@ video (``scripts/fusion_recordings.py``), and one test runs the real detectors o
 """
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -115,14 +116,42 @@ def test_a_model_with_hands_given_no_hands_is_one_clear_error(tmp_path, capsys):
     assert "no hand is seen in any of its 100 frames" in one_error_line(capsys)
 
 
-def test_social_run_refuses_a_model_that_reads_hands_at_once(tmp_path, capsys):
-    tr, _ = _split(3)
+def test_social_run_refuses_a_model_that_reads_hands_on_a_recording_without_them_at_once(tmp_path, capsys):
+    tr, te = _split(3)
     path = tmp_path / "fused.hsm"
     save_body_model(_fit(tr), path)
-    assert main(["social", "run", "--skeleton", str(FIXTURE), "--model", str(path), "-o", str(tmp_path / "s")]) == 2
+    body_only = tmp_path / "body.npz"
+    write_skeleton_npz(body_only, SkeletonSet(te.sequences, te.joints, te.labels, te.subjects, te.ids))
+    assert main(["social", "run", "--skeleton", str(body_only), "--model", str(path), "-o", str(tmp_path / "s")]) == 2
     line = one_error_line(capsys)
-    assert "a replayed skeleton recording has none" in line and "handsyn body-live" in line
+    assert "a replayed skeleton recording has none" in line and "handsyn pose --with-hands" in line
     assert not (tmp_path / "s").exists()     # nothing started
+
+
+@pytest.mark.slow
+def test_social_run_reacts_to_the_fused_models_gestures_of_an_unseen_block(tmp_path, capsys):
+    """A skeleton-npz recorded with hands (real Pose + Hands) replayed to the social robot: the fused model, trained
+    on the other two blocks of the video, recognises the held-out block's thumbs from the hands it carries."""
+    tr, te = _split(3)
+    path = tmp_path / "fused.hsm"
+    save_body_model(_fit(tr, reject=True), path)
+    rec = tmp_path / "block3.npz"
+    write_skeleton_npz(rec, te)
+    table = tmp_path / "reactions.yaml"
+    table.write_text("reactions:\n  praise: {expression: happy, motion: none, utterance: Thank you.}\n"
+                     "  weakly_agree: {expression: head_nod, motion: none}\n"
+                     "aliases: {right_thumb_up: praise, left_thumb_up: weakly_agree}\n")
+    out = tmp_path / "s"
+    assert main(["social", "run", "--skeleton", str(rec), "--model", str(path), "--reactions", str(table),
+                 "--window", "5", "--hop", "5", "--speed", "10", "--no-render", "-o", str(out)]) == 0
+    ev = json.loads((out / "events.json").read_text())
+    assert ev["status"] == "completed", ev["status"]
+    per = ev["perception"]
+    assert per["bad_frames"] == 0 and per["decisions"] == len(np.concatenate(te.sequences)) // 5, per
+    said = [r.get("label", r.get("gesture")) for r in ev["reactions"]]
+    # block 3 shows right thumbs first, then left ones (the mirrored video): both are answered, in that order
+    assert "right_thumb_up" in said and "left_thumb_up" in said, said
+    assert said.index("right_thumb_up") < said.index("left_thumb_up"), said
 
 
 def test_live_stream_with_hands_decides_and_counts_frames_without_them():

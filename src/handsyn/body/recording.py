@@ -45,14 +45,17 @@ MAX_PERSON_M = 10.0       # a joint further than this from the robot is no perso
 
 @dataclass(frozen=True)
 class SkeletonRecording:
-    """One recording: ``times`` (n,) s from its first frame, ``joints`` (n, J, 3) m, ``joint_names`` (J,), and
-    ``frame_ids`` (n,) int: the file's own frame numbers (UTKinect) or 0, 1, 2, ..."""
+    """One recording: ``times`` (n,) s from its first frame, ``joints`` (n, J, 3) m, ``joint_names`` (J,),
+    ``frame_ids`` (n,) int: the file's own frame numbers (UTKinect) or 0, 1, 2, ..., and ``hands`` (n, 2, 21, 3)
+    (left, right; NaN where unseen) when the recording has them (a skeleton-npz of ``handsyn pose --with-hands``),
+    else None."""
 
     times: np.ndarray
     joints: np.ndarray
     joint_names: tuple[str, ...]
     source: str
     frame_ids: np.ndarray
+    hands: np.ndarray | None = None
 
     def in_kinect_order(self) -> np.ndarray:
         """The joints (n, 20, 3) in :data:`KINECT_V1_JOINTS` order (raises naming any joint the recording lacks)."""
@@ -92,7 +95,8 @@ def read_recording(path: str | os.PathLike[str], fps: float = UTKINECT_FPS) -> S
     elif p.suffix == ".npz":
         s = read_skeleton_npz(p)
         seq = np.concatenate(s.sequences)
-        rec = SkeletonRecording(np.arange(len(seq)) / fps, seq, s.joints, str(p), np.arange(len(seq)))
+        hands = None if s.hands is None else np.concatenate(s.hands)   # checked against the frames by the reader
+        rec = SkeletonRecording(np.arange(len(seq)) / fps, seq, s.joints, str(p), np.arange(len(seq)), hands)
     else:
         rec = _read_utkinect_file(p)
     if rec.times[-1] > MAX_REPLAY_S:

@@ -138,7 +138,7 @@ class _Recogniser:
 
     def __init__(self, frame_ids: np.ndarray, joint_names: tuple[str, ...], source: str, labels: str | None,
                  model: str | None, window: int, hop: int, min_score: float, hold: int = 1,
-                 reject_threshold: float | None = None):
+                 reject_threshold: float | None = None, with_hands: bool = False):
         if (labels is None) == (model is None):
             raise InputError("give exactly one of --model (a body gesture model) and --labels (a CSV frame,gesture)")
         if not 0.0 <= min_score <= 1.0:
@@ -151,12 +151,14 @@ class _Recogniser:
         if model is not None:
             recogniser, _ = load_body_model(model)
             self.stream = BodyStreamRecognizer(recogniser, joint_names, window=window, hop=hop, source=source,
-                                               reject_threshold=reject_threshold)
+                                               reject_threshold=reject_threshold, with_hands=with_hands)
         else:
             self.labels = read_labels(str(labels), frame_ids)
 
-    def push(self, i: int, frame: np.ndarray, t: float) -> tuple[bool, RecognisedGesture | None]:
-        """(whether this frame brought a decision, the gesture it passes or None for idle).
+    def push(self, i: int, frame: np.ndarray, t: float,
+             hands: np.ndarray | None = None) -> tuple[bool, RecognisedGesture | None]:
+        """(whether this frame brought a decision, the gesture it passes or None for idle); ``hands`` (2, 21, 3)
+        for a model that reads them.
 
         A decision labelled :data:`~handsyn.body.skeletons.IDLE_LABEL` (a model trained with ``--idle``, or a
         labels file saying ``idle``) is no gesture: it passes as None and is counted in ``idle_decisions``. A
@@ -166,7 +168,7 @@ class _Recogniser:
         if self.stream is None:
             label = self.labels[i]
             return True, (RecognisedGesture(label, 1.0, t, "labels") if label and label != IDLE_LABEL else None)
-        g = self.stream.push(frame, t)
+        g = self.stream.push(frame, t, hands)
         if g is None:
             return False, None
         if g.label == REJECT_LABEL:   # none of the taught gestures: no gesture, and it breaks a run of agreement
@@ -482,8 +484,9 @@ def run_perception(skeleton: str, labels: str | None, connect: str, fps: float =
     token = token or None
     rec = read_recording(skeleton, fps=fps)
     robot = skeleton_in_robot_frame(rec.in_kinect_order(), distance)
+    # a skeleton-npz recorded with hands (`handsyn pose --with-hands`) feeds them to a model that reads them
     recogniser = _Recogniser(rec.frame_ids, rec.joint_names, Path(skeleton).name, labels, model, window, hop,
-                             min_score, hold, reject_threshold)
+                             min_score, hold, reject_threshold, with_hands=rec.hands is not None)
     stop = _Stop()
     ctx = zmq.Context()
     push = ctx.socket(zmq.PUSH)
@@ -524,7 +527,7 @@ def run_perception(skeleton: str, labels: str | None, connect: str, fps: float =
                       "joints": np.round(robot[i], 4).tolist()})
             else:   # a lost frame still beats the heartbeat
                 send({"type": "frame", "t": t, "frame": int(rec.frame_ids[i]), "hand": None, "joints": None})
-            decided, g = recogniser.push(i, rec.joints[i], t)
+            decided, g = recogniser.push(i, rec.joints[i], t, None if rec.hands is None else rec.hands[i])
             label = g.label if g is not None else ("" if decided else prev)
             if g is not None and label != prev:
                 send({"type": "gesture", "t": t, "label": g.label, "score": g.score, "source": g.source,

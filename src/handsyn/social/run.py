@@ -32,12 +32,15 @@ from handsyn.body.recording import read_recording, skeleton_in_robot_frame
 __all__ = ["run_social", "check_model_against_table"]
 
 
-def check_model_against_table(model: str, reactions: str | None) -> tuple[dict[str, str], list[str]]:
-    """The model's classes the table answers ({class: table gesture}) and those it does not; raises when none."""
+def check_model_against_table(model: str, reactions: str | None,
+                              has_hands: bool = False) -> tuple[dict[str, str], list[str]]:
+    """The model's classes the table answers ({class: table gesture}) and those it does not; raises when none, or
+    when the model reads hands and the recording (``has_hands``: a skeleton-npz with hand landmarks) has none."""
     recogniser, _ = load_body_model(model)
-    if recogniser.needs_hands_:   # a replayed skeleton recording has no hand landmarks: refuse at once
+    if recogniser.needs_hands_ and not has_hands:   # a Kinect skeleton has no hand landmarks: refuse at once
         raise InputError(f"{model}: " + hands_required_message(
-            "a replayed skeleton recording", "run it on a camera or video with `handsyn body-live`"))
+            "a replayed skeleton recording", "record it with `handsyn pose --with-hands` (a skeleton-npz with "
+            "hands), or run it on a camera or video with `handsyn body-live`"))
     table = load_reactions(reactions)
     answered, silent = table.coverage(recogniser.classes_)
     if not answered:
@@ -77,7 +80,7 @@ def run_social(skeleton: str, labels: str | None, out_dir: str, reactions: str |
         read_labels(labels, rec.frame_ids)
         load_reactions(reactions)
     if model is not None:
-        answered, silent = check_model_against_table(model, reactions)
+        answered, silent = check_model_against_table(model, reactions, has_hands=rec.hands is not None)
         print("handsyn social run: reactions to " + ", ".join(f"{k} ({v})" for k, v in answered.items())
               + (f"; no reaction to {', '.join(silent)}" if silent else ""), file=sys.stderr, flush=True)
         gestures = ["--model", model, "--window", str(window), "--hop", str(hop), "--min-score", str(min_score),
