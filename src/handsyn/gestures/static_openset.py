@@ -62,15 +62,24 @@ MAX_FOLDS = 8
 """At most this many inner folds (groups are pooled round-robin beyond it)."""
 
 
-def check_reject_threshold(value: Any, option: str = "reject_threshold") -> float | None:
-    """A threshold override: None (the stored one), or a positive number (``inf``: never refuse)."""
+def _override(value: Any) -> float | None:
+    """An override as a float: None stays None; a bool or what is no number is NaN (refused by every range)."""
     if value is None:
         return None
+    if isinstance(value, bool):
+        return float("nan")
     try:
-        v = float(value)
+        return float(value)
     except (TypeError, ValueError):
-        v = float("nan")
-    if isinstance(value, bool) or not v > 0:
+        return float("nan")
+
+
+def check_reject_threshold(value: Any, option: str = "reject_threshold") -> float | None:
+    """A threshold override: None (the stored one), or a positive number (``inf``: never refuse)."""
+    v = _override(value)
+    if v is None:
+        return None
+    if not v > 0:
         raise InputError(f"{option} must be a positive number (inf: never refuse), got {value!r}")
     return v
 
@@ -78,13 +87,10 @@ def check_reject_threshold(value: Any, option: str = "reject_threshold") -> floa
 def check_reject_confidence(value: Any, option: str = "reject_confidence") -> float | None:
     """A confidence override: None (the stored threshold), or a probability in [0, 1] below which a hand's largest
     class probability is refused (0: no confidence check)."""
-    if value is None:
+    v = _override(value)
+    if v is None:
         return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = float("nan")
-    if isinstance(value, bool) or not 0.0 <= v <= 1.0:
+    if not 0.0 <= v <= 1.0:
         raise InputError(f"{option} must be a probability in [0, 1] (a hand whose largest class probability is "
                          f"below it is refused; 0: no confidence check), got {excerpt(value)}")
     return v
