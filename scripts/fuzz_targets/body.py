@@ -7,6 +7,9 @@
   header declaring a huge array, .npy versions) or their ZIP container damaged (encrypted, other compressions,
   renamed members, a bomb), through ``predict-seq MODEL FILE --format skeleton-npz`` and ``train body``;
 * ``body-model``: a body model trained here, mutated like every model file, through ``predict-seq``;
+* ``social-npz``: the Pose + Hands clips damaged as above, through what ``social run --skeleton FILE.npz --model
+  FUSED`` reads: the recording and its hands, the person placed before the robot, every frame through perception's
+  recogniser (a call target; the processes themselves are fuzzed by ``social-bus``);
 * ``msr3d``: MSRAction3D ``aAA_sSS_eEE_skeleton3D.txt`` files of ``../shared/data`` (skipped when missing) damaged
   as text, through ``predict-seq MODEL FILE --format msr3d``.
 """
@@ -194,6 +197,22 @@ def targets(harness: Any, work: Path) -> list:
                                      "--format", "skeleton-npz", "-o", out],
                        harness.model_mutate, ".hsm"),
     ]
+    def social_call(case: Path) -> Any:
+        """What `social run --skeleton FILE.npz --model fused.hsm` reads before and while it replays: the recording
+        (and its hands), the person placed before the robot, every frame through the perception's recogniser."""
+        from handsyn.body.recording import read_recording, skeleton_in_robot_frame
+        from handsyn.social.bus import _Recogniser
+        rec = read_recording(case)
+        skeleton_in_robot_frame(rec.in_kinect_order())
+        r = _Recogniser(rec.frame_ids, rec.joint_names, case.name, None, str(hands_model), 5, 5, 0.0,
+                        with_hands=rec.hands is not None)
+        for i, t in enumerate(rec.times):
+            r.push(i, rec.joints[i], float(t), None if rec.hands is None else rec.hands[i])
+        return r.counters()
+
+    out_targets.append(harness.Target("social-npz", [str(hands_npz)], lambda p, s: [],
+                                      lambda rng, data, path: npz_mutate(harness, rng, data, path), ".npz",
+                                      call=social_call))
     if msr_seeds:
         out_targets.append(harness.Target(
             "msr3d", msr_seeds, lambda p, s: ["predict-seq", str(model), str(p), "--format", "msr3d", "-o", out],
