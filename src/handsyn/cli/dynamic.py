@@ -1,4 +1,5 @@
-"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq`` and ``evaluate-seq``
+"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq``, ``calibrate-seq`` and
+``evaluate-seq``
 (``command-loop``, which needs the live loop, is in :mod:`handsyn.cli.command_loop`)."""
 from __future__ import annotations
 
@@ -240,6 +241,37 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate(args: argparse.Namespace) -> int:
+    from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
+    from handsyn.gestures.dynamic.person_calibration import calibrate_to_person
+    from handsyn.gestures.dynamic.sequences import load_sequences
+    model = DynamicGestureModel.load(args.model)
+    if not model.rejection_:
+        raise InputError(f"{args.model}: has the margin rule alone (no novelty threshold to calibrate); train it "
+                         f"with --rejection auto")
+    trained_on = getattr(model, "metadata", {}).get("format")
+    if trained_on and trained_on != args.format:
+        raise InputError(f"{args.model}: was trained on --format {shorten(str(trained_on), 40)} data, not {args.format}")
+    label_set = _model_label_set(model, args.model) if args.format == "shrec17" else None
+    data = load_sequences(args.path, args.format, classes=28 if label_set == "shrec28" else 14, hand=args.hand)
+    if data.input_kind != model.input_kind:
+        raise InputError(f"{args.model}: expects {model.input_kind} input, {args.path} ({args.format}) holds "
+                         f"{data.input_kind}")
+    if data.labels is None:
+        raise InputError(f"{args.path}: no labels (each calibration recording needs the taught gesture it shows; "
+                         f"a landmark table needs a 'label' column)")
+    try:
+        out = calibrate_to_person(model, data.sequences, data.labels, ids=data.ids, person=args.person)
+    except InputError as exc:
+        raise InputError(f"{args.path}: {exc}") from None
+    out.metadata = {**getattr(model, "metadata", {}), "calibration_data": str(args.path)}
+    out.save(args.output, metadata=out.metadata)
+    p = out.rejection_["person"]
+    print(f"garbage threshold {p['base_threshold']:.4g} -> {out.rejection_['threshold']:.4g} ({p['rule']}, from "
+          f"{p['n_sequences']} recordings of {args.path}) -> {args.output}")
+    return 0
+
+
 def _train_startstop(args: argparse.Namespace) -> int:
     import numpy as np
     from handsyn.datasets.autodetect import read_any_landmark_table
@@ -331,6 +363,17 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--threshold", metavar="T", help="novelty threshold (default: the model's calibrated one; inf "
                                                     "never rejects an untaught motion)")
     p.set_defaults(func=_predict)
+
+    c = sub.add_parser("calibrate-seq", help="re-set a dynamic model's garbage threshold from a new user's recordings",
+                       description="A new user records a few taught gestures (1-2 of each, labelled); the novelty "
+                                   "threshold is re-set from their own scores and a new model file written.")
+    c.add_argument("model", help="dynamic gesture model file (train dynamic) with an open-set rejection")
+    c.add_argument("path", help="the user's labelled recordings of taught gestures: SHREC'17 folder, "
+                                "point_history.csv, landmark table or trajectory table, as --format says")
+    _common(c)
+    c.add_argument("-o", "--output", required=True, help="calibrated model file to write (.zip)")
+    c.add_argument("--person", metavar="NAME", help="who recorded them (stored in the model)")
+    c.set_defaults(func=_calibrate)
 
     e = sub.add_parser("evaluate-seq", help="accuracy and confusion matrix of a dynamic model on labelled data")
     e.add_argument("model", help="dynamic gesture model file (train dynamic)")

@@ -43,6 +43,7 @@ COMMANDS: dict[str, tuple[tuple[str, str], ...]] = {
     "dynamic": (("train dynamic", "train a dynamic (moving) gesture model"),
                 ("train startstop", "train the left-hand start/stop SVM"),
                 ("predict-seq", "recognise dynamic gestures in sequences"),
+                ("calibrate-seq", "re-set a dynamic model's garbage threshold from a new user's recordings"),
                 ("evaluate-seq", "accuracy and confusion matrix of a dynamic model on labelled data")),
     "command_loop": (("command-loop", "start/stop-gated dynamic gestures -> robot task commands"),),
     "robots": (("robots", "list and inspect robot hands; serve one on the command link"),),

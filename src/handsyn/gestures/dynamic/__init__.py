@@ -18,6 +18,7 @@ from handsyn.gestures.dynamic.lda import shrinkage_lda
 from handsyn.gestures.dynamic.motion_net import MotionNetClassifier, NetEnsembleClassifier, pose_features
 from handsyn.gestures.dynamic.dynamic_model import METHODS, DynamicGestureModel, load_dynamic_model
 from handsyn.gestures.dynamic.openset import NoveltyScorer, calibrate_distance_energy, calibrate_threshold
+from handsyn.gestures.dynamic.person_calibration import calibrate_to_person
 from handsyn.gestures.dynamic.quantize import GestureDictionary, compress, histogram_filter, kmeans_silhouette
 from handsyn.gestures.dynamic.sequences import SequenceSet, load_sequences, sequences_from_table
 from handsyn.gestures.dynamic.startstop import StartStopSVM
@@ -36,7 +37,7 @@ __all__ = [
     "DiscreteHMM", "HMMBank", "HmmlearnHMM", "forward_loglik", "forward_loglik_bank",
     "HMMGestureClassifier", "shrinkage_lda",
     "METHODS", "DynamicGestureModel", "load_dynamic_model", "NoveltyScorer", "calibrate_threshold",
-    "calibrate_distance_energy",
+    "calibrate_distance_energy", "calibrate_to_person",
     "MotionNetClassifier", "NetEnsembleClassifier", "pose_features",
     "GestureDictionary", "compress", "histogram_filter", "kmeans_silhouette",
     "SequenceSet", "load_sequences", "sequences_from_table",

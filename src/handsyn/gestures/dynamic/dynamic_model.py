@@ -530,6 +530,7 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
     tg = spec.get("target")
     if isinstance(tg, bool) or not isinstance(tg, (int, float)) or not 0.0 < float(tg) < 1.0:
         raise bad("rejection.target", f"must be a fraction in (0, 1), got {excerpt(tg)}")
+    _check_person_keys(spec, bad)
     known = np.asarray([c for c in np.asarray(clf.classes_, dtype=str) if c != GARBAGE], dtype=str)
     if spec["score"] == "certainty":
         if float(t) > 1.0:
@@ -578,6 +579,34 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
         if key.startswith("openset.means.") and key[len("openset.means."):] not in map(str, range(len(dims))):
             raise bad(key, f"is one feature space more than the {len(dims)} this model has")
     return dict(spec), NoveltyScorer(spec["score"], known, means, precisions, path_lda, zscore)
+
+
+def _finite(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(float(v))
+
+
+def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFileError]) -> None:
+    """The per-person calibration's keys of an operating point (all optional: older files have none)."""
+    from handsyn.gestures.dynamic.person_calibration import PERSON_RULES
+
+    for key in ("known_mean", "person_offset"):
+        if key in spec and not (spec[key] is None and key == "person_offset") and not _finite(spec[key]):
+            raise bad(f"rejection.{key}", f"must be a finite number, got {excerpt(spec[key])}")
+    if "person" not in spec:
+        return
+    p = spec["person"]
+    if not isinstance(p, dict):
+        raise bad("rejection.person", f"must be an object, got {excerpt(p)}")
+    n = p.get("n_sequences")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1_000_000:
+        raise bad("rejection.person.n_sequences", f"must be a whole number >= 1, got {excerpt(n)}")
+    for key in ("mean", "base_threshold"):
+        if not _finite(p.get(key)):
+            raise bad(f"rejection.person.{key}", f"must be a finite number, got {excerpt(p.get(key))}")
+    if p.get("rule") not in PERSON_RULES:
+        raise bad("rejection.person.rule", f"must be one of {', '.join(PERSON_RULES)}, got {excerpt(p.get('rule'))}")
+    if "name" in p and not isinstance(p["name"], str):
+        raise bad("rejection.person.name", f"must be a string, got {excerpt(p['name'])}")
 
 
 def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:

@@ -64,7 +64,7 @@ from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_p
 __all__ = ["SCORES", "DEFAULT_TARGET", "PATH_LENGTH", "NoveltyScorer", "feature_spaces", "fit_scorer",
            "distance_member", "member_features", "net_member", "energy", "supported_scores",
            "calibrate_threshold", "calibrate_distance_energy", "inner_folds", "check_threshold",
-           "palm_path_descriptors"]
+           "palm_path_descriptors", "person_offset"]
 
 SCORES = ("distance", "certainty", "distance-energy")
 ZSCORE_PARTS = ("distance", "energy")   # the parts of "distance-energy", in the order they are summed
@@ -305,7 +305,7 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
     """
     y = np.asarray(y, dtype=str)
     folds, how = inner_folds(y, groups, n_folds)
-    s_known, s_reject = [], []
+    s_known, s_reject, g_known = [], [], []
     used = 0
     for te in folds:
         tr = np.setdiff1d(np.arange(len(y)), te)
@@ -318,6 +318,8 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         s = sc(clf, [X[i] for i in te], paths=None if paths is None else paths[te])
         s_known.append(s[y[te] != GARBAGE])
         s_reject.append(s[y[te] == GARBAGE])
+        if how == "subjects":
+            g_known.append(np.asarray(groups)[te][y[te] != GARBAGE])
         used += 1
     if not used:   # too little data for held-out folds: the training scores themselves (optimistic)
         if fallback is None:
@@ -326,11 +328,32 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         s = sc(clf, X, paths=paths)
         s_known, s_reject, how = [s[y != GARBAGE]], [s[y == GARBAGE]], "training"
     sk, sr = np.concatenate(s_known), np.concatenate(s_reject)
-    return {**_place_threshold(sk, sr, target), "calibration": how, "folds": int(max(used, 1))}
+    gk = np.concatenate(g_known) if how == "subjects" else None
+    return {**_place_threshold(sk, sr, target, gk), "calibration": how, "folds": int(max(used, 1))}
 
 
-def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float) -> dict[str, Any]:
-    """The operating point from held-out scores of known gestures ``sk`` and of non-gestures ``sr``."""
+def person_offset(sk: np.ndarray, groups: np.ndarray, target: float) -> float | None:
+    """The ``target`` quantile of held-out known scores ``sk`` (n,) about their own subject's mean, for a
+    threshold set from one person's mean (:func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person`).
+
+    Each residual is divided by ``sqrt(1 - 1/n_s)`` (``n_s``: that subject's held-out known sequences; their mean
+    is part of each residual); subjects with one sequence are left out. None when fewer than 2 subjects remain."""
+    groups = np.asarray(groups).astype(str)
+    res = []
+    for g in np.unique(groups):
+        v = sk[groups == g]
+        if len(v) >= 2:
+            res.append((v - v.mean()) / math.sqrt(1.0 - 1.0 / len(v)))
+    if len(res) < 2:
+        return None
+    return float(np.quantile(np.concatenate(res), target))
+
+
+def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float,
+                     groups: np.ndarray | None = None) -> dict[str, Any]:
+    """The operating point from held-out scores of known gestures ``sk`` and of non-gestures ``sr``; with the
+    subjects of ``sk`` (``groups``) also the within-person offset (:func:`person_offset`) a per-person
+    calibration needs (``person_offset``, None without subjects) and the mean of ``sk`` (``known_mean``)."""
     threshold = float(np.quantile(sk, target))
     if len(sr):
         # candidate cuts between the held-out scores; keep at least target - 0.05 of the known gestures
@@ -344,7 +367,8 @@ def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float) -> dict[str,
             "n_known": int(len(sk)), "n_reject": int(len(sr)),
             "known_passed": float(np.mean(sk <= threshold)),
             "reject_rejected": float(np.mean(sr > threshold)) if len(sr) else None,
-            "known_quantiles": quantiles}
+            "known_quantiles": quantiles, "known_mean": float(np.mean(sk)),
+            "person_offset": None if groups is None else person_offset(sk, groups, target)}
 
 
 def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, groups: np.ndarray | None,
@@ -382,6 +406,7 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
     folds, how = inner_folds(y, groups, n_folds)
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ZSCORE_PARTS}
     is_known: list[np.ndarray] = []
+    g_held: list[np.ndarray] = []
     net = net_member(clf)
     for te in folds:
         tr = np.setdiff1d(np.arange(len(y)), te)
@@ -396,6 +421,8 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
         inner = clone(net).fit(Xtr, y[tr])
         parts["energy"].append(energy(inner.decision_function(Xte), inner.classes_, known_tr))
         is_known.append(y[te] != GARBAGE)
+        if how == "subjects":
+            g_held.append(np.asarray(groups)[te])
     if not is_known:   # too little data for held-out folds: the training scores themselves (optimistic)
         p = scorer.components(clf, X, paths)
         parts, is_known, how = {k: [v] for k, v in p.items()}, [y != GARBAGE], "training"
@@ -409,5 +436,6 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
         zscore[k] = (float(P[k][kn].mean()), sd if sd > EPS else 1.0)
     scorer.zscore = zscore
     s = scorer.combine(P)
-    return {**_place_threshold(s[kn], s[~kn], target), "calibration": how,
+    gk = np.concatenate(g_held)[kn] if how == "subjects" else None
+    return {**_place_threshold(s[kn], s[~kn], target, gk), "calibration": how,
             "folds": 1 if how == "training" else len(is_known), "zscore": {k: list(v) for k, v in zscore.items()}}

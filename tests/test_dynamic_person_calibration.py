@@ -1,0 +1,157 @@
+"""Per-person calibration of a dynamic model's garbage threshold (:mod:`handsyn.gestures.dynamic.person_calibration`,
+``handsyn calibrate-seq``): a new user's few recordings of taught gestures re-set the threshold; the calibrated
+model file round-trips and its new keys are checked on load; bad calibration data is one clear error. On the small
+SHREC'17 fixture, and on real SHREC'17 people the model never saw (skipped without shared data)."""
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import one_error_line, shared_path
+from test_dynamic_openset import TAUGHT, TEST_SUBJECTS, TRAIN_SUBJECTS, _params, _rewrite
+
+from handsyn.datasets.shrec17 import read_shrec17
+from handsyn.errors import InputError, ModelFileError
+from handsyn.gestures.dynamic import DynamicGestureModel, calibrate_to_person
+from handsyn.gestures.dynamic.person_calibration import person_threshold
+
+FIX = Path(__file__).parent / "fixtures" / "shrec17"
+
+
+@pytest.fixture(scope="module")
+def fixture_model():
+    """A temporal model trained on the fixture's subjects 2, 3, 4; subject 25's recordings are the new user's."""
+    s = read_shrec17(FIX)
+    tr = [x for x in s if x.subject != 25]
+    new = [x for x in s if x.subject == 25]
+    m = DynamicGestureModel("temporal").fit([x.landmarks for x in tr], [x.label14 for x in tr],
+                                            groups=[x.subject for x in tr])
+    return m, [x.landmarks for x in new], [x.label14 for x in new]
+
+
+def test_threshold_is_re_set_from_the_persons_mean_and_the_file_round_trips(fixture_model, tmp_path):
+    m, X, y = fixture_model
+    r = m.rejection_
+    assert r["calibration"] == "subjects" and math.isfinite(r["person_offset"]) and math.isfinite(r["known_mean"])
+    before = dict(r)
+    c = calibrate_to_person(m, X, y, person="ann")
+    assert m.rejection_ == before                                 # the input model is unchanged
+    nov = m.novelty(X)
+    p = c.rejection_["person"]
+    assert p == {"n_sequences": len(X), "mean": pytest.approx(nov.mean()), "base_threshold": r["threshold"],
+                 "rule": "within-person", "name": "ann"}
+    assert c.threshold == pytest.approx(nov.mean() + r["person_offset"] * math.sqrt(1 + 1 / len(X)))
+    assert c.threshold != m.threshold
+    # the other rule, where no within-person offset is stored: the stored point moved by the person's offset
+    t, rule = person_threshold({**r, "person_offset": None}, nov)
+    assert rule == "shift" and t == pytest.approx(r["threshold"] + nov.mean() - r["known_mean"])
+    back = DynamicGestureModel.load(c.save(tmp_path / "ann.zip"))
+    assert back.rejection_ == c.rejection_ and back.threshold == c.threshold
+    assert np.array_equal(back.predict(X)[0], np.where(nov > c.threshold, "garbage", m.predict(X, threshold=math.inf)[0]))
+    # calibrating again starts from the training point, not from the previous person's
+    again = calibrate_to_person(back, X[:3], y[:3])
+    assert again.rejection_["person"]["base_threshold"] == r["threshold"] and "name" not in again.rejection_["person"]
+    assert again.threshold == pytest.approx(nov[:3].mean() + r["person_offset"] * math.sqrt(1 + 1 / 3))
+
+
+def test_bad_calibration_data_is_an_input_error(fixture_model):
+    m, X, y = fixture_model
+    with pytest.raises(InputError, match=r"label\(s\) '9' are not taught gestures of the model \(taught: 1, 3, 5, "
+                                         r"7, 8\)"):
+        calibrate_to_person(m, X[:4], ["1", "3", "9", "1"])
+    with pytest.raises(InputError, match=r"2 calibration recording\(s\); need at least 3"):
+        calibrate_to_person(m, X[:2], y[:2])
+    with pytest.raises(InputError, match="4 recordings but 3 labels"):
+        calibrate_to_person(m, X[:4], y[:3])
+    mm = DynamicGestureModel("temporal", rejection="margin").fit(X, y)
+    with pytest.raises(InputError, match="margin rule alone"):
+        calibrate_to_person(mm, X, y)
+
+
+def test_cli_calibrate_seq(fixture_model, tmp_path, capsys):
+    from handsyn.cli.main import main
+
+    m, X, y = fixture_model
+    model = m.save(tmp_path / "m.zip", metadata={"format": "shrec17"})
+    out = tmp_path / "ann.zip"
+    assert main(["calibrate-seq", str(model), str(FIX), "--format", "shrec17", "-o", str(out),
+                 "--person", "ann"]) == 0
+    said = capsys.readouterr().out
+    c = DynamicGestureModel.load(out)
+    assert c.rejection_["person"]["name"] == "ann" and c.rejection_["person"]["n_sequences"] == len(read_shrec17(FIX))
+    assert f"garbage threshold {m.threshold:.4g} -> {c.threshold:.4g} (within-person, from " in said
+    # bad input: one error line naming the problem, exit 2, nothing written
+    s = [x for x in read_shrec17(FIX) if x.label14 != 8]   # a model not taught gesture 8: the folder holds it
+    tmf = DynamicGestureModel("temporal").fit([x.landmarks for x in s], [x.label14 for x in s],
+                                              groups=[x.subject for x in s]).save(tmp_path / "tm.zip")
+    bad_out = tmp_path / "bad.zip"
+    assert main(["calibrate-seq", str(tmf), str(FIX), "--format", "shrec17", "-o", str(bad_out)]) == 2
+    line = one_error_line(capsys)
+    assert str(FIX) in line and "label(s) '8' are not taught gestures of the model (taught: 1, 3, 5, 7)" in line
+    assert not bad_out.exists()
+    mm = DynamicGestureModel("temporal", rejection="margin").fit(X, y).save(tmp_path / "mm.zip")
+    assert main(["calibrate-seq", str(mm), str(FIX), "--format", "shrec17", "-o", str(bad_out)]) == 2
+    assert f"{mm}: has the margin rule alone" in one_error_line(capsys)
+    assert main(["calibrate-seq", str(model), str(FIX), "--format", "history", "-o", str(bad_out)]) == 2
+    assert "was trained on --format shrec17 data, not history" in one_error_line(capsys)
+
+
+@pytest.mark.parametrize("key, change", [
+    ("rejection.person.n_sequences", lambda r: r["person"].update(n_sequences=0)),
+    ("rejection.person.mean", lambda r: r["person"].update(mean="low")),
+    ("rejection.person.base_threshold", lambda r: r["person"].update(base_threshold=None)),
+    ("rejection.person.rule", lambda r: r["person"].update(rule="guess")),
+    ("rejection.person.name", lambda r: r["person"].update(name=[1])),
+    ("rejection.person", lambda r: r.update(person=[1])),
+    ("rejection.person_offset", lambda r: r.update(person_offset="x")),
+    ("rejection.known_mean", lambda r: r.update(known_mean=None)),
+])
+def test_corrupt_person_calibration_is_a_model_file_error(fixture_model, tmp_path, key, change):
+    m, X, y = fixture_model
+    src = calibrate_to_person(m, X, y, person="ann").save(tmp_path / "c.zip")
+    if "params" not in json.loads(zipfile.ZipFile(src).read("manifest.json")):
+        pytest.skip("manifest keeps the parameters elsewhere")
+    bad = _rewrite(src, tmp_path / "bad.zip", lambda man, a: change(_params(man)["rejection"]))
+    with pytest.raises(ModelFileError) as exc:
+        DynamicGestureModel.load(bad)
+    assert str(bad) in str(exc.value) and key in str(exc.value)
+
+
+def test_models_written_before_have_no_person_keys_and_still_load(fixture_model, tmp_path):
+    m, X, y = fixture_model
+
+    def strip(man, a):
+        for k in ("known_mean", "person_offset"):
+            _params(man)["rejection"].pop(k)
+    old = DynamicGestureModel.load(_rewrite(m.save(tmp_path / "m.zip"), tmp_path / "old.zip", strip))
+    assert old.threshold == m.threshold
+    with pytest.raises(InputError, match="trained before per-person calibration"):
+        calibrate_to_person(old, X, y)
+
+
+def test_new_people_of_real_shrec17_calibrated_from_two_recordings_of_each_gesture():
+    """A temporal model taught six SHREC'17 gestures by 9 subjects; each of 2 new people calibrates it with 2 of
+    their recordings of each taught gesture and is scored on their other recordings: known gestures still pass at
+    about the target rate (measured 96-97 %), and the untaught ones are rejected at least as often as with the
+    stored point."""
+    root = shared_path("shrec17")
+    tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
+    m = DynamicGestureModel("temporal").fit([s.landmarks for s in tr], [s.gesture for s in tr],
+                                            groups=[s.subject for s in tr])
+    rng = np.random.default_rng(0)
+    for person in TEST_SUBJECTS:
+        te = read_shrec17(root, subjects=[person])
+        X = [s.landmarks for s in te]
+        truth = np.array([str(s.gesture) for s in te])
+        known = np.isin(truth, m.classes_)
+        cal = np.concatenate([rng.choice(np.flatnonzero(truth == c), 2, replace=False) for c in m.classes_])
+        ev = np.setdiff1d(np.arange(len(X)), cal)
+        c = calibrate_to_person(m, [X[i] for i in cal], truth[cal])
+        nov = m.novelty([X[i] for i in ev])
+        kn = known[ev]
+        assert 0.85 <= np.mean(nov[kn] <= c.threshold) <= 1.0
+        assert np.mean(nov[~kn] > c.threshold) >= np.mean(nov[~kn] > m.threshold) - 0.02
