@@ -135,23 +135,69 @@ def test_models_written_before_have_no_person_keys_and_still_load(fixture_model,
 
 def test_new_people_of_real_shrec17_calibrated_from_two_recordings_of_each_gesture():
     """A temporal model taught six SHREC'17 gestures by 9 subjects; each of 2 new people calibrates it with 2 of
-    their recordings of each taught gesture and is scored on their other recordings: known gestures still pass at
-    about the target rate (measured 96-97 %), and the untaught ones are rejected at least as often as with the
-    stored point."""
+    their recordings of each taught gesture and is scored on their other recordings. The stored point lets only
+    88 % of subject 26's known gestures pass (96 % of subject 25's); calibrated, each person's own known gestures
+    pass at about the 95 % target (measured 96 and 98 %), and the threshold moves the way that person needs."""
     root = shared_path("shrec17")
     tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
     m = DynamicGestureModel("temporal").fit([s.landmarks for s in tr], [s.gesture for s in tr],
                                             groups=[s.subject for s in tr])
     rng = np.random.default_rng(0)
+    stored, calibrated = [], []
     for person in TEST_SUBJECTS:
         te = read_shrec17(root, subjects=[person])
         X = [s.landmarks for s in te]
         truth = np.array([str(s.gesture) for s in te])
-        known = np.isin(truth, m.classes_)
         cal = np.concatenate([rng.choice(np.flatnonzero(truth == c), 2, replace=False) for c in m.classes_])
         ev = np.setdiff1d(np.arange(len(X)), cal)
         c = calibrate_to_person(m, [X[i] for i in cal], truth[cal])
         nov = m.novelty([X[i] for i in ev])
-        kn = known[ev]
-        assert 0.85 <= np.mean(nov[kn] <= c.threshold) <= 1.0
-        assert np.mean(nov[~kn] > c.threshold) >= np.mean(nov[~kn] > m.threshold) - 0.02
+        kn = np.isin(truth[ev], m.classes_)
+        stored.append(np.mean(nov[kn] <= m.threshold))
+        calibrated.append(np.mean(nov[kn] <= c.threshold))
+        assert c.rejection_["person"]["rule"] == "within-person" and c.rejection_["person"]["n_sequences"] == 12
+    assert min(stored) < 0.90                                     # too strict for one of them
+    assert all(0.92 <= v <= 1.0 for v in calibrated)
+    assert abs(np.mean(calibrated) - 0.95) < abs(np.mean(stored) - 0.95) + 0.01
+
+
+def test_nested_target_chooses_the_quantile_on_the_training_subjects(tmp_path):
+    """``nested_target``: a model trained on 2/3 of the training subjects scores the other third; the quantile of its
+    held-out calibration scores at which 95 % of that third's known gestures pass is where this model's threshold
+    sits (stored, checked on load; ``train dynamic --nested-target``)."""
+    s = read_shrec17(FIX)
+    X, y, g = [x.landmarks for x in s], [x.label14 for x in s], [x.subject for x in s]
+    m = DynamicGestureModel("temporal", nested_target=True).fit(X, y, groups=g)
+    plain = DynamicGestureModel("temporal").fit(X, y, groups=g)
+    n = m.rejection_["nested"]
+    assert n["target"] == 0.95 and n["held_out_subjects"] == 2 and m.rejection_["target"] == n["quantile"]
+    # the inner model, built by hand: trained on subjects 4 and 25, scoring 2 and 3
+    held = np.isin(g, [2, 3])
+    inner = DynamicGestureModel("temporal").fit([x for x, h in zip(X, held) if not h],
+                                                np.asarray(y)[~held], groups=np.asarray(g)[~held])
+    cut = np.quantile(inner.novelty([x for x, h in zip(X, held) if h]), 0.95)
+    assert n["quantile"] == pytest.approx(np.clip(np.mean(inner.calibration_scores_ <= cut), 0.5, 0.995))
+    # the same held-out scores as the plain model, another quantile of them; the within-person offset unchanged
+    assert m.rejection_["known_quantiles"] == plain.rejection_["known_quantiles"]
+    assert m.threshold == pytest.approx(np.quantile(plain.calibration_scores_, n["quantile"]))
+    assert m.rejection_["person_offset"] == plain.rejection_["person_offset"]
+    back = DynamicGestureModel.load(m.save(tmp_path / "n.zip"))
+    assert back.rejection_ == m.rejection_ and back.threshold == m.threshold
+    bad = _rewrite(tmp_path / "n.zip", tmp_path / "bad.zip",
+                   lambda man, a: _params(man)["rejection"]["nested"].update(quantile=1.5))
+    with pytest.raises(ModelFileError, match="rejection.nested.quantile"):
+        DynamicGestureModel.load(bad)
+    with pytest.raises(InputError, match="nested_target must be True or False"):
+        DynamicGestureModel("temporal", nested_target="yes").fit(X, y, groups=g)
+
+
+def test_cli_train_dynamic_nested_target(tmp_path, capsys):
+    from handsyn.cli.main import main
+
+    out = tmp_path / "cli.zip"
+    assert main(["train", "dynamic", "--data", str(FIX), "--format", "shrec17", "-o", str(out), "--method",
+                 "temporal", "--nested-target"]) == 0
+    capsys.readouterr()
+    r = DynamicGestureModel.load(out).rejection_
+    assert r["nested"]["target"] == 0.95 and r["target"] == r["nested"]["quantile"]
+    assert r["nested"]["held_out_subjects"] == 2

@@ -143,7 +143,8 @@ def _train(args: argparse.Namespace) -> int:
                              f"{args.data} holds {data.input_kind}")
     model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=margin,
                                 classifier_params=params, rejection=args.rejection,
-                                reject_target=DEFAULT_TARGET if target is None else target)
+                                reject_target=DEFAULT_TARGET if target is None else target,
+                                nested_target=args.nested_target)
     rg = None
     if reject is not None and data.groups is not None:
         rg = reject.groups if reject.groups is not None else ["non-gesture"] * len(reject)
@@ -331,6 +332,10 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--reject-target", metavar="F",
                    help=f"fraction of known gestures of held-out subjects the garbage threshold lets pass, "
                         f"[0.5, 1) (default {DEFAULT_TARGET})")
+    t.add_argument("--nested-target", action="store_true",
+                   help="choose the calibration quantile on the training subjects (a model trained on 2/3 of them "
+                        "scores the other third; the quantile at which --reject-target of their known gestures "
+                        "pass): a stricter, truer stored point, one more training on 2/3 of the data")
     t.add_argument("--reject-data", metavar="PATH",
                    help="non-gesture examples (idle motion, other gestures) in the same --format: trained as a "
                         "garbage class and used to place the threshold; their labels are ignored")

@@ -53,6 +53,7 @@ from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORE
                                               calibrate_distance_energy, calibrate_threshold, check_threshold,
                                               distance_member, fit_scorer, supported_scores,
                                               lda_member, member_features, palm_path_descriptors, score_kind)
+from handsyn.gestures.dynamic.person_calibration import PERSON_RULES
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist.declared import REQUIRED, Param, Schema, State, Value, load_declared, save_declared, text
@@ -163,6 +164,14 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         Inner subject-disjoint folds for the calibration; default 10 for ``"distance"`` (each refits the LDA
         only, fast), 3 for ``"distance-energy"`` (each trains the network again) and for ``"certainty"`` (each
         refits the whole classifier).
+    nested_target : bool
+        Choose the quantile of the held-out known scores the threshold sits at on the training subjects: a model
+        of the same parameters trained on 2/3 of them (its own calibration inside) scores the other third, and
+        the quantile of its calibration scores at which ``reject_target`` of that third's known gestures pass
+        becomes this model's (stored in ``rejection_["nested"]``). The inner-fold networks of the calibration
+        find held-out people more novel than the full network finds new people, so the plain quantile passes
+        more than ``reject_target``; this corrects that, at the cost of one more fit on 2/3 of the data (needs
+        ``groups`` with at least 3 subjects; else the plain quantile).
 
     Attributes
     ----------
@@ -180,7 +189,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
     def __init__(self, method: str = "net-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None, rejection: str = "auto",
-                 reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None):
+                 reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None,
+                 nested_target: bool = False):
         self.method = method
         self.features = features
         self.input_kind = input_kind
@@ -189,6 +199,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         self.rejection = rejection
         self.reject_target = reject_target
         self.calibration_folds = calibration_folds
+        self.nested_target = nested_target
 
     def _resolved_features(self) -> str:
         """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""
@@ -230,6 +241,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         k = self.calibration_folds
         if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 2 <= int(k) <= 20):
             raise InputError(f"calibration_folds must be None or an integer in 2..20, got {excerpt(k)}")
+        if not isinstance(self.nested_target, (bool, np.bool_)):
+            raise InputError(f"nested_target must be True or False, got {excerpt(self.nested_target)}")
 
     def _rejection_kind(self) -> str | None:
         """The score of this model's open-set rejection, or None for the margin rule alone."""
@@ -284,6 +297,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         if groups is not None:
             rg = list(reject_groups) if reject_groups is not None else ["non-gesture"] * len(reject)
             g = np.asarray([str(v) for v in list(groups) + rg])
+        target, nested = float(self.reject_target), None
+        if self.nested_target and self._rejection_kind_of_params() is not None and groups is not None:
+            target, nested = self._nested_target(sequences, labels, ids, np.asarray([str(v) for v in groups]))
         with small_matrix_threads():  # small matrices: one BLAS thread is 3-4.6x faster (handsyn.blas_threads)
             X = self._features(list(sequences) + reject, names)
             self.classifier_ = self._new_classifier().fit(X, y)
@@ -297,18 +313,47 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
                 clf = self.classifier_
                 folds = self.calibration_folds or (10 if kind == "distance" else 3)
                 if kind == "distance-energy":   # the LDA refit and the network trained again per inner fold
-                    point = calibrate_distance_energy(clf, X, y, g, known, self.scorer_, float(self.reject_target),
-                                                      int(folds), paths=paths)
+                    point = calibrate_distance_energy(clf, X, y, g, known, self.scorer_, target, int(folds),
+                                                      paths=paths, person_target=float(self.reject_target))
                 elif kind == "distance":   # refit only the LDA (a net ensemble's temporal member: no network)
                     point = calibrate_threshold(lambda: lda_member(clf), member_features(clf, X), y, g, known,
-                                                float(self.reject_target), int(folds),
-                                                fallback=(distance_member(clf), self.scorer_), paths=paths)
+                                                target, int(folds), fallback=(distance_member(clf), self.scorer_),
+                                                paths=paths, person_target=float(self.reject_target))
                 else:
-                    point = calibrate_threshold(self._new_classifier, X, y, g, known, float(self.reject_target),
-                                                int(folds), fallback=(clf, self.scorer_), paths=paths)
-                self.rejection_ = {"score": kind, **point}
+                    point = calibrate_threshold(self._new_classifier, X, y, g, known, target,
+                                                int(folds), fallback=(clf, self.scorer_), paths=paths,
+                                                person_target=float(self.reject_target))
+                self.calibration_scores_ = np.asarray(point.pop("known_scores"))   # in memory only
+                self.rejection_ = {"score": kind, **point, **({"nested": nested} if nested else {})}
         self.classes_ = self.classifier_.classes_
         return self
+
+    def _rejection_kind_of_params(self) -> str | None:
+        """None where these parameters give the margin rule alone (no threshold to place), before fitting."""
+        return None if self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm")) \
+            else self.rejection
+
+    def _nested_target(self, sequences: Sequence[np.ndarray], labels: list[str], ids: Sequence[str] | None,
+                       groups: np.ndarray) -> tuple[float, dict[str, Any] | None]:
+        """The calibration quantile chosen on the training subjects (``nested_target``), and what it was chosen
+        from; the plain ``reject_target`` with fewer than 3 subjects."""
+        subjects = np.unique(groups)
+        if len(subjects) < 3:
+            return float(self.reject_target), None
+        held = np.isin(groups, np.array_split(subjects, 3)[0])
+        pick = lambda mask: [sequences[i] for i in np.flatnonzero(mask)]   # noqa: E731
+        inner = DynamicGestureModel(self.method, self.features, self.input_kind, self.margin, self.classifier_params,
+                                    self.rejection, self.reject_target, self.calibration_folds)
+        lab = np.asarray(labels)
+        inner.fit(pick(~held), lab[~held], groups=groups[~held],
+                  ids=None if ids is None else [ids[i] for i in np.flatnonzero(~held)])
+        if not getattr(inner, "rejection_", None):
+            return float(self.reject_target), None
+        nov = inner.novelty(pick(held))
+        cut = float(np.quantile(nov, float(self.reject_target)))
+        q = float(np.clip(np.mean(inner.calibration_scores_ <= cut), 0.5, 0.995))
+        return q, {"target": float(self.reject_target), "quantile": q,
+                   "held_out_subjects": int(len(np.unique(groups[held])))}
 
     def novelty(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Novelty score of each sequence (n,): larger is less like any taught gesture; NaN-free. A model with the
@@ -586,12 +631,22 @@ def _finite(v: Any) -> bool:
 
 
 def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFileError]) -> None:
-    """The per-person calibration's keys of an operating point (all optional: older files have none)."""
-    from handsyn.gestures.dynamic.person_calibration import PERSON_RULES
-
+    """The per-person calibration's and the nested target's keys of an operating point (all optional: older files
+    have none)."""
     for key in ("known_mean", "person_offset"):
         if key in spec and not (spec[key] is None and key == "person_offset") and not _finite(spec[key]):
             raise bad(f"rejection.{key}", f"must be a finite number, got {excerpt(spec[key])}")
+    if "nested" in spec:
+        nd = spec["nested"]
+        if not isinstance(nd, dict):
+            raise bad("rejection.nested", f"must be an object, got {excerpt(nd)}")
+        for key in ("target", "quantile"):
+            v = nd.get(key)
+            if not _finite(v) or not 0.0 < float(v) < 1.0:
+                raise bad(f"rejection.nested.{key}", f"must be a fraction in (0, 1), got {excerpt(v)}")
+        h = nd.get("held_out_subjects")
+        if isinstance(h, bool) or not isinstance(h, int) or h < 1:
+            raise bad("rejection.nested.held_out_subjects", f"must be a whole number >= 1, got {excerpt(h)}")
     if "person" not in spec:
         return
     p = spec["person"]

@@ -276,7 +276,7 @@ def inner_folds(y: np.ndarray, groups: np.ndarray | None, n_folds: int) -> tuple
 def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y: np.ndarray,
                         groups: np.ndarray | None, known: np.ndarray, target: float = DEFAULT_TARGET,
                         n_folds: int = 3, fallback: tuple[Any, NoveltyScorer] | None = None,
-                        paths: np.ndarray | None = None) -> dict[str, Any]:
+                        paths: np.ndarray | None = None, person_target: float | None = None) -> dict[str, Any]:
     """Choose the novelty threshold on held-out training subjects.
 
     Parameters
@@ -296,6 +296,8 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         The fitted full model, scored on its own training data when no inner fold can be made.
     paths : ndarray (n, PATH_LENGTH), optional
         Palm-path descriptors of the sequences, for a scorer with a palm-path LDA.
+    person_target : float, optional
+        The quantile of the within-person offset (``person_offset``); default ``target``.
 
     Returns
     -------
@@ -329,7 +331,7 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         s_known, s_reject, how = [s[y != GARBAGE]], [s[y == GARBAGE]], "training"
     sk, sr = np.concatenate(s_known), np.concatenate(s_reject)
     gk = np.concatenate(g_known) if how == "subjects" else None
-    return {**_place_threshold(sk, sr, target, gk), "calibration": how, "folds": int(max(used, 1))}
+    return {**_place_threshold(sk, sr, target, gk, person_target), "calibration": how, "folds": int(max(used, 1))}
 
 
 def person_offset(sk: np.ndarray, groups: np.ndarray, target: float) -> float | None:
@@ -349,11 +351,12 @@ def person_offset(sk: np.ndarray, groups: np.ndarray, target: float) -> float | 
     return float(np.quantile(np.concatenate(res), target))
 
 
-def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float,
-                     groups: np.ndarray | None = None) -> dict[str, Any]:
+def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float, groups: np.ndarray | None = None,
+                     person_target: float | None = None) -> dict[str, Any]:
     """The operating point from held-out scores of known gestures ``sk`` and of non-gestures ``sr``; with the
     subjects of ``sk`` (``groups``) also the within-person offset (:func:`person_offset`) a per-person
-    calibration needs (``person_offset``, None without subjects) and the mean of ``sk`` (``known_mean``)."""
+    calibration needs (``person_offset``, None without subjects), the mean of ``sk`` (``known_mean``) and ``sk``
+    itself (``known_scores``: kept in memory by ``fit``, not stored in the model file)."""
     threshold = float(np.quantile(sk, target))
     if len(sr):
         # candidate cuts between the held-out scores; keep at least target - 0.05 of the known gestures
@@ -367,13 +370,15 @@ def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float,
             "n_known": int(len(sk)), "n_reject": int(len(sr)),
             "known_passed": float(np.mean(sk <= threshold)),
             "reject_rejected": float(np.mean(sr > threshold)) if len(sr) else None,
-            "known_quantiles": quantiles, "known_mean": float(np.mean(sk)),
-            "person_offset": None if groups is None else person_offset(sk, groups, target)}
+            "known_quantiles": quantiles, "known_mean": float(np.mean(sk)), "known_scores": np.asarray(sk),
+            "person_offset": None if groups is None else
+            person_offset(sk, groups, target if person_target is None else person_target)}
 
 
 def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, groups: np.ndarray | None,
                               known: np.ndarray, scorer: NoveltyScorer, target: float = DEFAULT_TARGET,
-                              n_folds: int = 3, paths: np.ndarray | None = None) -> dict[str, Any]:
+                              n_folds: int = 3, paths: np.ndarray | None = None,
+                              person_target: float | None = None) -> dict[str, Any]:
     """Calibrate the ``"distance-energy"`` score of a fitted net ensemble on held-out training subjects.
 
     Each inner fold refits the LDA member (distance) and trains the network again (energy) on the other subjects
@@ -388,7 +393,7 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
         Fitted on ``X``, ``y``.
     X : list of ndarray (T_i, 63)
         Its pose sequences (non-gestures included, label ``garbage``).
-    y, groups, known, target, paths
+    y, groups, known, target, paths, person_target
         As :func:`calibrate_threshold`.
     scorer : NoveltyScorer
         The full model's ``"distance-energy"`` scorer (its ``zscore`` is set here).
@@ -437,5 +442,5 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
     scorer.zscore = zscore
     s = scorer.combine(P)
     gk = np.concatenate(g_held)[kn] if how == "subjects" else None
-    return {**_place_threshold(s[kn], s[~kn], target, gk), "calibration": how,
+    return {**_place_threshold(s[kn], s[~kn], target, gk, person_target), "calibration": how,
             "folds": 1 if how == "training" else len(is_known), "zscore": {k: list(v) for k, v in zscore.items()}}
