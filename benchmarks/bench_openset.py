@@ -1,6 +1,7 @@
 """Open-set benchmark of the dynamic gesture models on SHREC'17: untaught gestures AND unseen people.
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_openset.py [--data ../shared/data] [--all] [--quick] [--json OUT]
+    OMP_NUM_THREADS=1 python benchmarks/bench_openset.py [--data ../shared/data] [--all] [--quick] [--nested]
+        [--json OUT]
 
 Each fold teaches ``k = 6`` of the 14 gestures and trains on 15 of the 20 subjects; it tests on the other 5
 subjects, all 14 gestures: the 6 taught ones must be named right (a rejection counts as wrong), the 8 untaught ones
@@ -18,6 +19,12 @@ every subject fold, 12 folds). Methods:
 The curve: named right / rejected at the stored known-score quantiles 0.80 ... 0.99 (other operating points the
 same calibration gives; ``--reject-target`` at training) and the AUROC of the novelty score (known vs untaught
 sequences of the test subjects); for the HMM, the margin from 0 to 0.5.
+Per-person calibration at use time (every model with a stored point): each test person calibrates the fitted
+model with ``k`` = 1 and 2 of their own recordings of each taught gesture (:func:`calibrate_to_person`, 5 random
+draws) and is scored on their other recordings, beside the uncalibrated stored point on the same recordings.
+``--nested``: the stored quantile chosen on the training subjects only (``nested_target=True``: a model of the
+same method trained on 2/3 of them; the quantile at which 95 % of the other 1/3's known gestures pass), beside the
+plain 0.95 point of the same model (its fit time includes the inner fit).
 ``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
 Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): default 7 min (load 6), ``--methods
 temporal-ensemble,hmm`` 6.5 min,
@@ -61,7 +68,7 @@ def rates(pred: np.ndarray, truth: np.ndarray, known: np.ndarray) -> tuple[float
     return float(np.mean(pred[known] == truth[known])), float(np.mean(pred[~known] == "garbage"))
 
 
-def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dict]:
+def run_fold(s, taught, test_subjects, train_subjects, methods, log, nested=False) -> list[dict]:
     from handsyn.gestures.dynamic import DynamicGestureModel
 
     y = np.asarray(s.labels, dtype=str)
@@ -73,8 +80,15 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
     rows = []
     for method in methods:
         t0 = time.perf_counter()
-        m = DynamicGestureModel(method).fit([s.sequences[i] for i in tr], y[tr], groups=g[tr])
+        m = DynamicGestureModel(method, nested_target=nested).fit([s.sequences[i] for i in tr], y[tr],
+                                                                  groups=g[tr])
         fit_s = time.perf_counter() - t0
+        nested_point = None
+        if nested and m.rejection_ and "nested" in m.rejection_:
+            # the plain point (the 0.95 quantile of the same held-out scores: what fit stores without
+            # nested_target) is the row's stored point; the nested one is reported beside it
+            nested_point = m.threshold, m.rejection_["nested"]
+            m.set_threshold(m.rejection_["known_quantiles"]["0.95"])
         t0 = time.perf_counter()
         pred, _ = m.predict(Xte)
         pred_ms = 1000 * (time.perf_counter() - t0) / len(te)
@@ -96,6 +110,15 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
             row["oracle95"] = oracle95(nov, known)
             row["curve"] = {q: rates(np.where(nov > t, "garbage", base), truth, known)
                             for q, t in m.rejection_["known_quantiles"].items()}
+            row["person"] = per_person(m, Xte, truth, known, g[te], nov, base, pred)
+            row["stored_known_passed"] = float(np.mean(nov[known] <= m.threshold))
+            if nested_point is not None:
+                t, info = nested_point
+                named_n, rejected_n = rates(np.where(nov > t, "garbage", base), truth, known)
+                row["nested"] = {**info, "threshold": t, "named": named_n, "rejected": rejected_n,
+                                 "known_passed": float(np.mean(nov[known] <= t))}
+                log(f"  nested target: quantile {info['quantile']:.3f} -> named right {100 * named_n:.1f} %, "
+                    f"untaught rejected {100 * rejected_n:.1f} %")
         else:   # the margin rule: sweep it (certainties of one scoring)
             from handsyn.gestures.dynamic.decision import apply_margin
 
@@ -107,6 +130,51 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log) -> list[dic
         log(f"  {method}: named right {100 * named:.1f} %, untaught rejected {100 * rejected:.1f} % "
             f"(fit {fit_s:.0f} s)")
     return rows
+
+
+PERSON_K = (1, 2)     # calibration recordings per taught gesture
+PERSON_DRAWS = 5      # random draws of them per test person
+
+
+def per_person(m, Xte, truth, known, people, nov, base, pred) -> dict:
+    """Per-person calibration at use time (:func:`~handsyn.gestures.dynamic.calibrate_to_person`): for each test
+    person, ``k`` of their recordings of each taught gesture (all of a gesture they recorded fewer times; random,
+    :data:`PERSON_DRAWS` draws) re-set the
+    threshold; scored on the person's other known recordings and all their untaught ones, beside the uncalibrated
+    stored point on exactly those recordings. Counts pooled over people and draws. ``shift`` is the other rule
+    (the stored point moved by the person's mean), from the same recordings."""
+    from handsyn.gestures.dynamic import calibrate_to_person
+    from handsyn.gestures.dynamic.person_calibration import person_threshold
+
+    rng = np.random.default_rng(0)
+    r0 = {**{k: v for k, v in m.rejection_.items() if k != "person_offset"}, "threshold": m.threshold}
+    out = {}
+    checked = False
+    for k in PERSON_K:
+        tally = {rule: np.zeros(4) for rule in ("stored", "person", "shift")}   # named, n_known, rejected, n_novel
+        passed = {rule: [0, 0] for rule in tally}
+        for p in np.unique(people):
+            mine = people == p
+            for _ in range(PERSON_DRAWS):
+                pool = [np.flatnonzero(mine & known & (truth == c)) for c in np.unique(truth[mine & known])]
+                cal = np.concatenate([rng.choice(v, min(k, len(v)), replace=False) for v in pool])
+                ev = np.setdiff1d(np.flatnonzero(mine), cal)
+                cm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal])
+                thr = {"stored": m.threshold, "person": cm.threshold,
+                       "shift": person_threshold(r0, nov[cal])[0]}
+                if not checked:   # the calibrated model predicts what the threshold says
+                    got, _ = cm.predict([Xte[i] for i in ev])
+                    assert np.array_equal(got, np.where(nov[ev] > cm.threshold, "garbage", base[ev]))
+                    checked = True
+                kn, nv = ev[known[ev]], ev[~known[ev]]
+                for rule, t in thr.items():
+                    lab = np.where(nov > t, "garbage", base)
+                    tally[rule] += [np.sum(lab[kn] == truth[kn]), len(kn), np.sum(lab[nv] == "garbage"), len(nv)]
+                    passed[rule][0] += int(np.sum(nov[kn] <= t))
+                    passed[rule][1] += len(kn)
+        out[str(k)] = {rule: {"named": float(v[0] / v[1]), "rejected": float(v[2] / v[3]),
+                              "known_passed": passed[rule][0] / passed[rule][1]} for rule, v in tally.items()}
+    return out
 
 
 def oracle95(nov: np.ndarray, known: np.ndarray) -> float:
@@ -144,6 +212,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="one small fold, temporal-ensemble only (CI)")
     ap.add_argument("--methods", default="net-ensemble,hmm", help="comma-separated (default %(default)s)")
     ap.add_argument("--json", type=Path, help="write the rows here")
+    ap.add_argument("--nested", action="store_true",
+                    help="fit with nested_target=True: the stored quantile chosen on the training subjects, "
+                         "reported beside the plain 0.95 point of the same model")
     args = ap.parse_args(argv)
 
     def log(msg: str) -> None:
@@ -164,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for k, (taught, test_subj, train_subj) in enumerate(plan):
         log(f"fold {k + 1}/{len(plan)}: taught {','.join(taught)}; test subjects {list(map(int, test_subj))}")
-        for r in run_fold(s, taught, test_subj, train_subj, methods, log):
+        for r in run_fold(s, taught, test_subj, train_subj, methods, log, nested=args.nested):
             r["fold"] = k + 1
             rows.append(r)
     print_tables(rows, methods)
@@ -209,6 +280,42 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
             print(f"{'':>4}  {'':<17} {'  same, margin rule alone':<28} "
                   f"{pct(np.mean([r['margin_only'][0] for r in rs])):>13} "
                   f"{pct(np.mean([r['margin_only'][1] for r in rs])):>19}")
+    nrs = [r for r in rows if "nested" in r]
+    if nrs:
+        print("\nstored quantile chosen nested (inner model on 2/3 of the training subjects, 95 % of the other "
+              "1/3's known to pass): named right % / untaught rejected % / test subjects' known passing %")
+        for r in nrs:
+            n = r["nested"]
+            print(f"  fold {r['fold']} {r['method']}: quantile {n['quantile']:.3f} -> {pct(n['named']).strip()} / "
+                  f"{pct(n['rejected']).strip()} / {pct(n['known_passed']).strip()}   (stored 0.95: "
+                  f"{pct(r['named']).strip()} / {pct(r['rejected']).strip()} / "
+                  f"{pct(r['stored_known_passed']).strip()})")
+        for method in methods:
+            rs = [r for r in nrs if r["method"] == method]
+            if rs:
+                v = [r["nested"] for r in rs]
+                print(f"  mean {method}: nested {pct(np.mean([x['named'] for x in v])).strip()} / "
+                      f"{pct(np.mean([x['rejected'] for x in v])).strip()} / "
+                      f"{pct(np.mean([x['known_passed'] for x in v])).strip()}   stored "
+                      f"{pct(np.mean([r['named'] for r in rs])).strip()} / "
+                      f"{pct(np.mean([r['rejected'] for r in rs])).strip()} / "
+                      f"{pct(np.mean([r['stored_known_passed'] for r in rs])).strip()}")
+    prs = [r for r in rows if "person" in r]
+    if prs:
+        print("\nper-person calibration at use time: k recordings of each taught gesture of each test person "
+              f"({PERSON_DRAWS} random draws) re-set the threshold; scored on that person's other recordings "
+              "(mean over folds): named right % / untaught rejected % / known passing %")
+        for method in methods:
+            rs = [r for r in prs if r["method"] == method]
+            for k in (rs[0]["person"] if rs else {}):
+                cells = []
+                for rule, tag in (("stored", "uncalibrated stored point"), ("person", "calibrated (within-person)"),
+                                  ("shift", "shift rule")):
+                    v = [r["person"][k][rule] for r in rs]
+                    cells.append(f"{tag} {pct(np.mean([x['named'] for x in v])).strip()} / "
+                                 f"{pct(np.mean([x['rejected'] for x in v])).strip()} / "
+                                 f"{pct(np.mean([x['known_passed'] for x in v])).strip()}")
+                print(f"  {method}, k = {k}: " + "   ".join(cells))
     print("\nseparability: untaught rejected % when the threshold passes 95 % of the test subjects' known gestures "
           "(chosen on the test data: not an operating point)")
     for method in methods:

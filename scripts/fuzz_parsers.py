@@ -135,6 +135,11 @@ def build_corpus(work: Path) -> dict[str, Any]:
     dl.save(seeds / "dyn_landmarks.hsm")
     c["dyn-landmarks"] = str(seeds / "dyn_landmarks.hsm")
     c["model-dynamic"].append(c["dyn-landmarks"])
+    # the same model calibrated to one person (calibrate-seq: rejection.person and its keys)
+    from handsyn.gestures.dynamic import calibrate_to_person
+    calibrate_to_person(dl, data.sequences[:6], data.labels[:6], person="p").save(seeds / "dyn_landmarks_person.hsm")
+    c["dyn-person"] = [str(seeds / "dyn_landmarks_person.hsm"), c["dyn-landmarks"]]
+    c["model-dynamic"].append(c["dyn-person"][0])
     # the landmark default (net-ensemble: a network, a temporal member and the open-set arrays), briefly trained
     net = DynamicGestureModel("net-ensemble", classifier_params={
         "net_params": {"epochs": 2}, "temporal_params": {"hidden_layer_sizes": (16,), "max_iter": 50}})
@@ -557,7 +562,7 @@ def targets(c: dict[str, Any], work: Path) -> list[Target]:
         return ["predict", str(p), table, "-o", out]
 
     def dyn_argv(p: Path, seed: Path) -> list[str]:
-        if seed.name == "dyn_landmarks.hsm":
+        if seed.name in ("dyn_landmarks.hsm", "dyn_landmarks_person.hsm"):
             return ["predict-seq", str(p), c["shrec"][0], "--format", "shrec17", "-o", out]
         return ["predict-seq", str(p), c["history"][0], "--format", "history", "-o", out]
 
@@ -571,6 +576,9 @@ def targets(c: dict[str, Any], work: Path) -> list[Target]:
                lambda rng, data, path: yaml_mutate(rng, data), ".yaml"),
         Target("model-static", c["model-static"], static_argv, model_mutate, ".hsm"),
         Target("model-dynamic", c["model-dynamic"], dyn_argv, model_mutate, ".hsm"),
+        Target("calibrate-seq", c["dyn-person"],
+               lambda p, s: ["calibrate-seq", str(p), c["shrec"][0], "--format", "shrec17", "-o",
+                             str(work / f"cal-{os.getpid()}.hsm")], model_mutate, ".hsm"),
         Target("model-startstop", c["model-startstop"],
                lambda p, s: ["command-loop", "--startstop", str(p), "--model", c["dyn-landmarks"],
                              "--table", table], model_mutate, ".hsm"),

@@ -44,6 +44,12 @@ fold are held out; without subjects, stratified folds of the sequences), the sco
 whole classifier for ``"certainty"``) refit on the others, the scores of the held-out sequences; the threshold is
 their ``target`` quantile (default 0.95: 95 % of known gestures of new people pass). With explicit non-gesture examples (``reject`` sequences) the threshold maximises known passed
 + non-gestures rejected on the held-out folds, never letting fewer than ``target - 0.05`` of the known pass.
+
+Two corrections of that point (benchmarks/bench_openset.py measures both): ``nested_target`` of the dynamic model
+chooses the quantile on the training subjects themselves (a model trained on 2/3 of them scores the other third),
+and :func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person` re-sets the threshold at use time
+from a new user's few recordings of taught gestures (the held-out scores' spread about each subject's own mean,
+``person_offset``, is stored for it).
 """
 from __future__ import annotations
 
@@ -303,7 +309,9 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
     -------
     dict
         ``threshold``, ``target``, ``calibration`` (how the folds were made), ``folds``, ``n_known`` /
-        ``n_reject`` (held-out sequences scored), ``known_passed`` / ``reject_rejected`` at the threshold.
+        ``n_reject`` (held-out sequences scored), ``known_passed`` / ``reject_rejected`` at the threshold,
+        ``known_quantiles``, ``known_mean``, ``known_scores`` (n_known,) and ``person_offset`` (held-out subjects
+        only, else None: what :func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person` needs).
     """
     y = np.asarray(y, dtype=str)
     folds, how = inner_folds(y, groups, n_folds)
