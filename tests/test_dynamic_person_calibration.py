@@ -51,7 +51,8 @@ def test_threshold_is_re_set_from_the_persons_mean_and_the_file_round_trips(fixt
     assert rule == "shift" and t == pytest.approx(r["threshold"] + nov.mean() - r["known_mean"])
     back = DynamicGestureModel.load(c.save(tmp_path / "ann.zip"))
     assert back.rejection_ == c.rejection_ and back.threshold == c.threshold
-    assert np.array_equal(back.predict(X)[0], np.where(nov > c.threshold, "garbage", m.predict(X, threshold=math.inf)[0]))
+    base = m.predict(X, threshold=math.inf)[0]
+    assert np.array_equal(back.predict(X)[0], np.where(nov > c.threshold, "garbage", base))
     # calibrating again starts from the training point, not from the previous person's
     again = calibrate_to_person(back, X[:3], y[:3])
     assert again.rejection_["person"]["base_threshold"] == r["threshold"] and "name" not in again.rejection_["person"]

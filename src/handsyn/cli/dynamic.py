@@ -252,7 +252,8 @@ def _calibrate(args: argparse.Namespace) -> int:
                          f"with --rejection auto")
     trained_on = getattr(model, "metadata", {}).get("format")
     if trained_on and trained_on != args.format:
-        raise InputError(f"{args.model}: was trained on --format {shorten(str(trained_on), 40)} data, not {args.format}")
+        raise InputError(f"{args.model}: was trained on --format {shorten(str(trained_on), 40)} data, "
+                         f"not {args.format}")
     label_set = _model_label_set(model, args.model) if args.format == "shrec17" else None
     data = load_sequences(args.path, args.format, classes=28 if label_set == "shrec28" else 14, hand=args.hand)
     if data.input_kind != model.input_kind:
