@@ -23,8 +23,9 @@ Per-person calibration at use time (every model with a stored point): each test 
 model with ``k`` = 1 and 2 of their own recordings of each taught gesture (:func:`calibrate_to_person`, 5 random
 draws) and is scored on their other recordings, beside the uncalibrated stored point on the same recordings.
 ``--nested``: the stored quantile chosen on the training subjects only (``nested_target=True``: a model of the
-same method trained on 2/3 of them; the quantile at which 95 % of the other 1/3's known gestures pass), beside the
-plain 0.95 point of the same model (its fit time includes the inner fit).
+same method trained on 2/3 of them; the quantile at which 95 % of the other 1/3's known gestures pass; the first
+split alone and the mean over ``nested_splits=3``), beside the plain 0.95 point of the same model (its fit time
+includes the three inner fits).
 ``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
 Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): default 7 min (load 6), ``--methods
 temporal-ensemble,hmm`` 6.5 min,
@@ -80,8 +81,8 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log, nested=Fals
     rows = []
     for method in methods:
         t0 = time.perf_counter()
-        m = DynamicGestureModel(method, nested_target=nested).fit([s.sequences[i] for i in tr], y[tr],
-                                                                  groups=g[tr])
+        m = DynamicGestureModel(method, nested_target=nested, nested_splits=3 if nested else 1).fit(
+            [s.sequences[i] for i in tr], y[tr], groups=g[tr])
         fit_s = time.perf_counter() - t0
         nested_point = None
         if nested and m.rejection_ and "nested" in m.rejection_:
@@ -114,11 +115,14 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log, nested=Fals
             row["stored_known_passed"] = float(np.mean(nov[known] <= m.threshold))
             if nested_point is not None:
                 t, info = nested_point
-                named_n, rejected_n = rates(np.where(nov > t, "garbage", base), truth, known)
-                row["nested"] = {**info, "threshold": t, "named": named_n, "rejected": rejected_n,
-                                 "known_passed": float(np.mean(nov[known] <= t))}
-                log(f"  nested target: quantile {info['quantile']:.3f} -> named right {100 * named_n:.1f} %, "
-                    f"untaught rejected {100 * rejected_n:.1f} %")
+                t1 = float(np.quantile(m.calibration_scores_, info["quantiles"][0]))   # the first split alone
+                row["nested"] = {**info, "threshold": t}
+                row["nested1"] = {"quantile": info["quantiles"][0], "threshold": t1}
+                for key, tt in (("nested", t), ("nested1", t1)):
+                    named_n, rejected_n = rates(np.where(nov > tt, "garbage", base), truth, known)
+                    row[key].update(named=named_n, rejected=rejected_n, known_passed=float(np.mean(nov[known] <= tt)))
+                log(f"  nested target: quantiles {', '.join(f'{v:.3f}' for v in info['quantiles'])} -> named right "
+                    f"{100 * row['nested']['named']:.1f} %, untaught rejected {100 * row['nested']['rejected']:.1f} %")
         else:   # the margin rule: sweep it (certainties of one scoring)
             from handsyn.gestures.dynamic.decision import apply_margin
 
@@ -282,24 +286,25 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
                   f"{pct(np.mean([r['margin_only'][1] for r in rs])):>19}")
     nrs = [r for r in rows if "nested" in r]
     if nrs:
+        cell = lambda n: (f"{pct(n['named']).strip()} / {pct(n['rejected']).strip()} / "   # noqa: E731
+                          f"{pct(n['known_passed']).strip()}")
         print("\nstored quantile chosen nested (inner model on 2/3 of the training subjects, 95 % of the other "
-              "1/3's known to pass): named right % / untaught rejected % / test subjects' known passing %")
+              "1/3's known to pass; 1 split and the mean of 3): named right % / untaught rejected % / test "
+              "subjects' known passing %")
         for r in nrs:
-            n = r["nested"]
-            print(f"  fold {r['fold']} {r['method']}: quantile {n['quantile']:.3f} -> {pct(n['named']).strip()} / "
-                  f"{pct(n['rejected']).strip()} / {pct(n['known_passed']).strip()}   (stored 0.95: "
-                  f"{pct(r['named']).strip()} / {pct(r['rejected']).strip()} / "
+            print(f"  fold {r['fold']} {r['method']}: 1 split q {r['nested1']['quantile']:.3f} -> "
+                  f"{cell(r['nested1'])}   3 splits q {r['nested']['quantile']:.3f} -> {cell(r['nested'])}   "
+                  f"(stored 0.95: {pct(r['named']).strip()} / {pct(r['rejected']).strip()} / "
                   f"{pct(r['stored_known_passed']).strip()})")
         for method in methods:
             rs = [r for r in nrs if r["method"] == method]
             if rs:
-                v = [r["nested"] for r in rs]
-                print(f"  mean {method}: nested {pct(np.mean([x['named'] for x in v])).strip()} / "
-                      f"{pct(np.mean([x['rejected'] for x in v])).strip()} / "
-                      f"{pct(np.mean([x['known_passed'] for x in v])).strip()}   stored "
-                      f"{pct(np.mean([r['named'] for r in rs])).strip()} / "
-                      f"{pct(np.mean([r['rejected'] for r in rs])).strip()} / "
-                      f"{pct(np.mean([r['stored_known_passed'] for r in rs])).strip()}")
+                mean = lambda key: {k: np.mean([r[key][k] for r in rs]) for k in ("named", "rejected",  # noqa: E731
+                                                                                  "known_passed")}
+                stored = {"named": np.mean([r["named"] for r in rs]), "rejected": np.mean([r["rejected"] for r in rs]),
+                          "known_passed": np.mean([r["stored_known_passed"] for r in rs])}
+                print(f"  mean {method}: 1 split {cell(mean('nested1'))}   3 splits {cell(mean('nested'))}   "
+                      f"stored {cell(stored)}")
     prs = [r for r in rows if "person" in r]
     if prs:
         print("\nper-person calibration at use time: k recordings of each taught gesture of each test person "

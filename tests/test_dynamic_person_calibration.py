@@ -172,6 +172,7 @@ def test_nested_target_chooses_the_quantile_on_the_training_subjects(tmp_path):
     plain = DynamicGestureModel("temporal").fit(X, y, groups=g)
     n = m.rejection_["nested"]
     assert n["target"] == 0.95 and n["held_out_subjects"] == 2 and m.rejection_["target"] == n["quantile"]
+    assert n["quantiles"] == [n["quantile"]]
     # the inner model, built by hand: trained on subjects 4 and 25, scoring 2 and 3
     held = np.isin(g, [2, 3])
     inner = DynamicGestureModel("temporal").fit([x for x, h in zip(X, held) if not h],
@@ -190,6 +191,8 @@ def test_nested_target_chooses_the_quantile_on_the_training_subjects(tmp_path):
         DynamicGestureModel.load(bad)
     with pytest.raises(InputError, match="nested_target must be True or False"):
         DynamicGestureModel("temporal", nested_target="yes").fit(X, y, groups=g)
+    with pytest.raises(InputError, match="nested_splits must be an integer in 1..3"):
+        DynamicGestureModel("temporal", nested_target=True, nested_splits=4).fit(X, y, groups=g)
 
 
 def test_cli_train_dynamic_nested_target(tmp_path, capsys):
@@ -197,8 +200,12 @@ def test_cli_train_dynamic_nested_target(tmp_path, capsys):
 
     out = tmp_path / "cli.zip"
     assert main(["train", "dynamic", "--data", str(FIX), "--format", "shrec17", "-o", str(out), "--method",
-                 "temporal", "--nested-target"]) == 0
+                 "temporal", "--nested-target", "--nested-splits", "3"]) == 0
     capsys.readouterr()
     r = DynamicGestureModel.load(out).rejection_
-    assert r["nested"]["target"] == 0.95 and r["target"] == r["nested"]["quantile"]
-    assert r["nested"]["held_out_subjects"] == 2
+    n = r["nested"]
+    assert n["target"] == 0.95 and r["target"] == n["quantile"] == pytest.approx(np.mean(n["quantiles"]))
+    assert len(n["quantiles"]) == 3 and n["held_out_subjects"] == 4    # subjects 2 + 3, then 4, then 25
+    assert main(["train", "dynamic", "--data", str(FIX), "--format", "shrec17", "-o", str(out),
+                 "--nested-splits", "2"]) == 2
+    assert "--nested-splits sets the inner splits of --nested-target" in one_error_line(capsys)

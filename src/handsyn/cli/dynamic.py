@@ -119,6 +119,9 @@ def _train(args: argparse.Namespace) -> int:
     states = _int_option(args.states, "--states", 1, MAX_STATES)
     margin = _margin_option(args.margin)
     target = _fraction_option(args.reject_target, "--reject-target", 0.5, 1.0)
+    nested_splits = _int_option(args.nested_splits, "--nested-splits", 1, 3)
+    if nested_splits is not None and not args.nested_target:
+        raise InputError("--nested-splits sets the inner splits of --nested-target; add --nested-target")
     if states is not None and args.method is not None and not args.method.startswith("hmm"):
         raise InputError(f"--states sets the HMM states per gesture; method {args.method!r} has no HMM "
                          "(use --method hmm or hmm-global)")
@@ -144,7 +147,7 @@ def _train(args: argparse.Namespace) -> int:
     model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=margin,
                                 classifier_params=params, rejection=args.rejection,
                                 reject_target=DEFAULT_TARGET if target is None else target,
-                                nested_target=args.nested_target)
+                                nested_target=args.nested_target, nested_splits=nested_splits or 1)
     rg = None
     if reject is not None and data.groups is not None:
         rg = reject.groups if reject.groups is not None else ["non-gesture"] * len(reject)
@@ -337,6 +340,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
                    help="choose the calibration quantile on the training subjects (a model trained on 2/3 of them "
                         "scores the other third; the quantile at which --reject-target of their known gestures "
                         "pass): a stricter, truer stored point, one more training on 2/3 of the data")
+    t.add_argument("--nested-splits", metavar="N",
+                   help="inner splits of --nested-target, 1..3 (default 1; each one more training, the quantile "
+                        "their mean)")
     t.add_argument("--reject-data", metavar="PATH",
                    help="non-gesture examples (idle motion, other gestures) in the same --format: trained as a "
                         "garbage class and used to place the threshold; their labels are ignored")

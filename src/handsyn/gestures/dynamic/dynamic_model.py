@@ -172,6 +172,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         find held-out people more novel than the full network finds new people, so the plain quantile passes
         more than ``reject_target``; this corrects that, at the cost of one more fit on 2/3 of the data (needs
         ``groups`` with at least 3 subjects; else the plain quantile).
+    nested_splits : int
+        Inner splits of ``nested_target`` (1..3, each holding out another third of the subjects, one fit each);
+        the quantile is their mean.
 
     Attributes
     ----------
@@ -190,7 +193,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None, rejection: str = "auto",
                  reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None,
-                 nested_target: bool = False):
+                 nested_target: bool = False, nested_splits: int = 1):
         self.method = method
         self.features = features
         self.input_kind = input_kind
@@ -200,6 +203,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         self.reject_target = reject_target
         self.calibration_folds = calibration_folds
         self.nested_target = nested_target
+        self.nested_splits = nested_splits
 
     def _resolved_features(self) -> str:
         """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""
@@ -243,6 +247,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             raise InputError(f"calibration_folds must be None or an integer in 2..20, got {excerpt(k)}")
         if not isinstance(self.nested_target, (bool, np.bool_)):
             raise InputError(f"nested_target must be True or False, got {excerpt(self.nested_target)}")
+        k = self.nested_splits
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= int(k) <= 3:
+            raise InputError(f"nested_splits must be an integer in 1..3, got {excerpt(k)}")
 
     def _rejection_kind(self) -> str | None:
         """The score of this model's open-set rejection, or None for the margin rule alone."""
@@ -335,25 +342,31 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
 
     def _nested_target(self, sequences: Sequence[np.ndarray], labels: list[str], ids: Sequence[str] | None,
                        groups: np.ndarray) -> tuple[float, dict[str, Any] | None]:
-        """The calibration quantile chosen on the training subjects (``nested_target``), and what it was chosen
-        from; the plain ``reject_target`` with fewer than 3 subjects."""
+        """The calibration quantile chosen on the training subjects (``nested_target``: the mean over
+        ``nested_splits`` inner splits, each holding out a third of the subjects), and what it was chosen from; the
+        plain ``reject_target`` with fewer than 3 subjects."""
         subjects = np.unique(groups)
         if len(subjects) < 3:
             return float(self.reject_target), None
-        held = np.isin(groups, np.array_split(subjects, 3)[0])
         pick = lambda mask: [sequences[i] for i in np.flatnonzero(mask)]   # noqa: E731
-        inner = DynamicGestureModel(self.method, self.features, self.input_kind, self.margin, self.classifier_params,
-                                    self.rejection, self.reject_target, self.calibration_folds)
         lab = np.asarray(labels)
-        inner.fit(pick(~held), lab[~held], groups=groups[~held],
-                  ids=None if ids is None else [ids[i] for i in np.flatnonzero(~held)])
-        if not getattr(inner, "rejection_", None):
+        qs, n_held = [], 0
+        for part in np.array_split(subjects, 3)[:int(self.nested_splits)]:
+            held = np.isin(groups, part)
+            inner = DynamicGestureModel(self.method, self.features, self.input_kind, self.margin,
+                                        self.classifier_params, self.rejection, self.reject_target,
+                                        self.calibration_folds)
+            inner.fit(pick(~held), lab[~held], groups=groups[~held],
+                      ids=None if ids is None else [ids[i] for i in np.flatnonzero(~held)])
+            if not getattr(inner, "rejection_", None):
+                continue
+            cut = float(np.quantile(inner.novelty(pick(held)), float(self.reject_target)))
+            qs.append(float(np.clip(np.mean(inner.calibration_scores_ <= cut), 0.5, 0.995)))
+            n_held += len(part)
+        if not qs:
             return float(self.reject_target), None
-        nov = inner.novelty(pick(held))
-        cut = float(np.quantile(nov, float(self.reject_target)))
-        q = float(np.clip(np.mean(inner.calibration_scores_ <= cut), 0.5, 0.995))
-        return q, {"target": float(self.reject_target), "quantile": q,
-                   "held_out_subjects": int(len(np.unique(groups[held])))}
+        q = float(np.mean(qs))
+        return q, {"target": float(self.reject_target), "quantile": q, "quantiles": qs, "held_out_subjects": n_held}
 
     def novelty(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Novelty score of each sequence (n,): larger is less like any taught gesture; NaN-free. A model with the
@@ -644,6 +657,10 @@ def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFile
             v = nd.get(key)
             if not _finite(v) or not 0.0 < float(v) < 1.0:
                 raise bad(f"rejection.nested.{key}", f"must be a fraction in (0, 1), got {excerpt(v)}")
+        qs = nd.get("quantiles", [nd.get("quantile")])
+        if not isinstance(qs, list) or not 1 <= len(qs) <= 3 or not all(_finite(v) and 0.0 < float(v) < 1.0
+                                                                         for v in qs):
+            raise bad("rejection.nested.quantiles", f"must be 1 to 3 fractions in (0, 1), got {excerpt(qs)}")
         h = nd.get("held_out_subjects")
         if isinstance(h, bool) or not isinstance(h, int) or h < 1:
             raise bad("rejection.nested.held_out_subjects", f"must be a whole number >= 1, got {excerpt(h)}")
