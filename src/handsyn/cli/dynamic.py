@@ -1,4 +1,5 @@
-"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq`` and ``evaluate-seq``
+"""Dynamic gesture commands: ``train dynamic``, ``train startstop``, ``predict-seq``, ``calibrate-seq`` and
+``evaluate-seq``
 (``command-loop``, which needs the live loop, is in :mod:`handsyn.cli.command_loop`)."""
 from __future__ import annotations
 
@@ -118,6 +119,9 @@ def _train(args: argparse.Namespace) -> int:
     states = _int_option(args.states, "--states", 1, MAX_STATES)
     margin = _margin_option(args.margin)
     target = _fraction_option(args.reject_target, "--reject-target", 0.5, 1.0)
+    nested_splits = _int_option(args.nested_splits, "--nested-splits", 1, 3)
+    if nested_splits is not None and not args.nested_target:
+        raise InputError("--nested-splits sets the inner splits of --nested-target; add --nested-target")
     if states is not None and args.method is not None and not args.method.startswith("hmm"):
         raise InputError(f"--states sets the HMM states per gesture; method {args.method!r} has no HMM "
                          "(use --method hmm or hmm-global)")
@@ -142,7 +146,8 @@ def _train(args: argparse.Namespace) -> int:
                              f"{args.data} holds {data.input_kind}")
     model = DynamicGestureModel(args.method, input_kind=data.input_kind, margin=margin,
                                 classifier_params=params, rejection=args.rejection,
-                                reject_target=DEFAULT_TARGET if target is None else target)
+                                reject_target=DEFAULT_TARGET if target is None else target,
+                                nested_target=args.nested_target, nested_splits=nested_splits or 1)
     rg = None
     if reject is not None and data.groups is not None:
         rg = reject.groups if reject.groups is not None else ["non-gesture"] * len(reject)
@@ -240,6 +245,38 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate(args: argparse.Namespace) -> int:
+    from handsyn.gestures.dynamic.dynamic_model import DynamicGestureModel
+    from handsyn.gestures.dynamic.person_calibration import calibrate_to_person
+    from handsyn.gestures.dynamic.sequences import load_sequences
+    model = DynamicGestureModel.load(args.model)
+    if not model.rejection_:
+        raise InputError(f"{args.model}: has the margin rule alone (no novelty threshold to calibrate); train it "
+                         f"with --rejection auto")
+    trained_on = getattr(model, "metadata", {}).get("format")
+    if trained_on and trained_on != args.format:
+        raise InputError(f"{args.model}: was trained on --format {shorten(str(trained_on), 40)} data, "
+                         f"not {args.format}")
+    label_set = _model_label_set(model, args.model) if args.format == "shrec17" else None
+    data = load_sequences(args.path, args.format, classes=28 if label_set == "shrec28" else 14, hand=args.hand)
+    if data.input_kind != model.input_kind:
+        raise InputError(f"{args.model}: expects {model.input_kind} input, {args.path} ({args.format}) holds "
+                         f"{data.input_kind}")
+    if data.labels is None:
+        raise InputError(f"{args.path}: no labels (each calibration recording needs the taught gesture it shows; "
+                         f"a landmark table needs a 'label' column)")
+    try:
+        out = calibrate_to_person(model, data.sequences, data.labels, ids=data.ids, person=args.person)
+    except InputError as exc:
+        raise InputError(f"{args.path}: {exc}") from None
+    out.metadata = {**getattr(model, "metadata", {}), "calibration_data": str(args.path)}
+    out.save(args.output, metadata=out.metadata)
+    p = out.rejection_["person"]
+    print(f"garbage threshold {p['base_threshold']:.4g} -> {out.rejection_['threshold']:.4g} ({p['rule']}, from "
+          f"{p['n_sequences']} recordings of {args.path}) -> {args.output}")
+    return 0
+
+
 def _train_startstop(args: argparse.Namespace) -> int:
     import numpy as np
     from handsyn.datasets.autodetect import read_any_landmark_table
@@ -299,6 +336,13 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     t.add_argument("--reject-target", metavar="F",
                    help=f"fraction of known gestures of held-out subjects the garbage threshold lets pass, "
                         f"[0.5, 1) (default {DEFAULT_TARGET})")
+    t.add_argument("--nested-target", action="store_true",
+                   help="choose the calibration quantile on the training subjects (a model trained on 2/3 of them "
+                        "scores the other third; the quantile at which --reject-target of their known gestures "
+                        "pass): a stricter, truer stored point, one more training on 2/3 of the data")
+    t.add_argument("--nested-splits", metavar="N",
+                   help="inner splits of --nested-target, 1..3 (default 1; each one more training, the quantile "
+                        "their mean)")
     t.add_argument("--reject-data", metavar="PATH",
                    help="non-gesture examples (idle motion, other gestures) in the same --format: trained as a "
                         "garbage class and used to place the threshold; their labels are ignored")
@@ -331,6 +375,17 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
     p.add_argument("--threshold", metavar="T", help="novelty threshold (default: the model's calibrated one; inf "
                                                     "never rejects an untaught motion)")
     p.set_defaults(func=_predict)
+
+    c = sub.add_parser("calibrate-seq", help="re-set a dynamic model's garbage threshold from a new user's recordings",
+                       description="A new user records a few taught gestures (1-2 of each, labelled); the novelty "
+                                   "threshold is re-set from their own scores and a new model file written.")
+    c.add_argument("model", help="dynamic gesture model file (train dynamic) with an open-set rejection")
+    c.add_argument("path", help="the user's labelled recordings of taught gestures: SHREC'17 folder, "
+                                "point_history.csv, landmark table or trajectory table, as --format says")
+    _common(c)
+    c.add_argument("-o", "--output", required=True, help="calibrated model file to write (.zip)")
+    c.add_argument("--person", metavar="NAME", help="who recorded them (stored in the model)")
+    c.set_defaults(func=_calibrate)
 
     e = sub.add_parser("evaluate-seq", help="accuracy and confusion matrix of a dynamic model on labelled data")
     e.add_argument("model", help="dynamic gesture model file (train dynamic)")

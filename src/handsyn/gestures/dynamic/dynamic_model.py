@@ -53,6 +53,7 @@ from handsyn.gestures.dynamic.openset import (DEFAULT_TARGET, PATH_LENGTH, SCORE
                                               calibrate_distance_energy, calibrate_threshold, check_threshold,
                                               distance_member, fit_scorer, supported_scores,
                                               lda_member, member_features, palm_path_descriptors, score_kind)
+from handsyn.gestures.dynamic.person_calibration import PERSON_RULES
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import TrajectoryPathClassifier, palm_path, trajectory_positions
 from handsyn.persist.declared import REQUIRED, Param, Schema, State, Value, load_declared, save_declared, text
@@ -163,6 +164,17 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         Inner subject-disjoint folds for the calibration; default 10 for ``"distance"`` (each refits the LDA
         only, fast), 3 for ``"distance-energy"`` (each trains the network again) and for ``"certainty"`` (each
         refits the whole classifier).
+    nested_target : bool
+        Choose the quantile of the held-out known scores the threshold sits at on the training subjects: a model
+        of the same parameters trained on 2/3 of them (its own calibration inside) scores the other third, and
+        the quantile of its calibration scores at which ``reject_target`` of that third's known gestures pass
+        becomes this model's (stored in ``rejection_["nested"]``). The inner-fold networks of the calibration
+        find held-out people more novel than the full network finds new people, so the plain quantile passes
+        more than ``reject_target``; this corrects that, at the cost of one more fit on 2/3 of the data (needs
+        ``groups`` with at least 3 subjects; else the plain quantile).
+    nested_splits : int
+        Inner splits of ``nested_target`` (1..3, each holding out another third of the subjects, one fit each);
+        the quantile is their mean.
 
     Attributes
     ----------
@@ -180,7 +192,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
     def __init__(self, method: str = "net-ensemble", features: str | None = None,
                  input_kind: str = "landmarks", margin: float = DEFAULT_MARGIN,
                  classifier_params: dict[str, Any] | None = None, rejection: str = "auto",
-                 reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None):
+                 reject_target: float = DEFAULT_TARGET, calibration_folds: int | None = None,
+                 nested_target: bool = False, nested_splits: int = 1):
         self.method = method
         self.features = features
         self.input_kind = input_kind
@@ -189,6 +202,8 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         self.rejection = rejection
         self.reject_target = reject_target
         self.calibration_folds = calibration_folds
+        self.nested_target = nested_target
+        self.nested_splits = nested_splits
 
     def _resolved_features(self) -> str:
         """The feature kind of these parameters; raises :class:`InputError` on an unknown method or kind."""
@@ -230,6 +245,11 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         k = self.calibration_folds
         if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 2 <= int(k) <= 20):
             raise InputError(f"calibration_folds must be None or an integer in 2..20, got {excerpt(k)}")
+        if not isinstance(self.nested_target, (bool, np.bool_)):
+            raise InputError(f"nested_target must be True or False, got {excerpt(self.nested_target)}")
+        k = self.nested_splits
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= int(k) <= 3:
+            raise InputError(f"nested_splits must be an integer in 1..3, got {excerpt(k)}")
 
     def _rejection_kind(self) -> str | None:
         """The score of this model's open-set rejection, or None for the margin rule alone."""
@@ -284,6 +304,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         if groups is not None:
             rg = list(reject_groups) if reject_groups is not None else ["non-gesture"] * len(reject)
             g = np.asarray([str(v) for v in list(groups) + rg])
+        target, nested = float(self.reject_target), None
+        if self.nested_target and self._rejection_kind_of_params() is not None and groups is not None:
+            target, nested = self._nested_target(sequences, labels, ids, np.asarray([str(v) for v in groups]))
         with small_matrix_threads():  # small matrices: one BLAS thread is 3-4.6x faster (handsyn.blas_threads)
             X = self._features(list(sequences) + reject, names)
             self.classifier_ = self._new_classifier().fit(X, y)
@@ -297,18 +320,53 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
                 clf = self.classifier_
                 folds = self.calibration_folds or (10 if kind == "distance" else 3)
                 if kind == "distance-energy":   # the LDA refit and the network trained again per inner fold
-                    point = calibrate_distance_energy(clf, X, y, g, known, self.scorer_, float(self.reject_target),
-                                                      int(folds), paths=paths)
+                    point = calibrate_distance_energy(clf, X, y, g, known, self.scorer_, target, int(folds),
+                                                      paths=paths, person_target=float(self.reject_target))
                 elif kind == "distance":   # refit only the LDA (a net ensemble's temporal member: no network)
                     point = calibrate_threshold(lambda: lda_member(clf), member_features(clf, X), y, g, known,
-                                                float(self.reject_target), int(folds),
-                                                fallback=(distance_member(clf), self.scorer_), paths=paths)
+                                                target, int(folds), fallback=(distance_member(clf), self.scorer_),
+                                                paths=paths, person_target=float(self.reject_target))
                 else:
-                    point = calibrate_threshold(self._new_classifier, X, y, g, known, float(self.reject_target),
-                                                int(folds), fallback=(clf, self.scorer_), paths=paths)
-                self.rejection_ = {"score": kind, **point}
+                    point = calibrate_threshold(self._new_classifier, X, y, g, known, target,
+                                                int(folds), fallback=(clf, self.scorer_), paths=paths,
+                                                person_target=float(self.reject_target))
+                self.calibration_scores_ = np.asarray(point.pop("known_scores"))   # in memory only
+                self.rejection_ = {"score": kind, **point, **({"nested": nested} if nested else {})}
         self.classes_ = self.classifier_.classes_
         return self
+
+    def _rejection_kind_of_params(self) -> str | None:
+        """None where these parameters give the margin rule alone (no threshold to place), before fitting."""
+        return None if self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm")) \
+            else self.rejection
+
+    def _nested_target(self, sequences: Sequence[np.ndarray], labels: list[str], ids: Sequence[str] | None,
+                       groups: np.ndarray) -> tuple[float, dict[str, Any] | None]:
+        """The calibration quantile chosen on the training subjects (``nested_target``: the mean over
+        ``nested_splits`` inner splits, each holding out a third of the subjects), and what it was chosen from; the
+        plain ``reject_target`` with fewer than 3 subjects."""
+        subjects = np.unique(groups)
+        if len(subjects) < 3:
+            return float(self.reject_target), None
+        pick = lambda mask: [sequences[i] for i in np.flatnonzero(mask)]   # noqa: E731
+        lab = np.asarray(labels)
+        qs, n_held = [], 0
+        for part in np.array_split(subjects, 3)[:int(self.nested_splits)]:
+            held = np.isin(groups, part)
+            inner = DynamicGestureModel(self.method, self.features, self.input_kind, self.margin,
+                                        self.classifier_params, self.rejection, self.reject_target,
+                                        self.calibration_folds)
+            inner.fit(pick(~held), lab[~held], groups=groups[~held],
+                      ids=None if ids is None else [ids[i] for i in np.flatnonzero(~held)])
+            if not getattr(inner, "rejection_", None):
+                continue
+            cut = float(np.quantile(inner.novelty(pick(held)), float(self.reject_target)))
+            qs.append(float(np.clip(np.mean(inner.calibration_scores_ <= cut), 0.5, 0.995)))
+            n_held += len(part)
+        if not qs:
+            return float(self.reject_target), None
+        q = float(np.mean(qs))
+        return q, {"target": float(self.reject_target), "quantile": q, "quantiles": qs, "held_out_subjects": n_held}
 
     def novelty(self, sequences: Sequence[np.ndarray], ids: Sequence[str] | None = None) -> np.ndarray:
         """Novelty score of each sequence (n,): larger is less like any taught gesture; NaN-free. A model with the
@@ -530,6 +588,7 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
     tg = spec.get("target")
     if isinstance(tg, bool) or not isinstance(tg, (int, float)) or not 0.0 < float(tg) < 1.0:
         raise bad("rejection.target", f"must be a fraction in (0, 1), got {excerpt(tg)}")
+    _check_person_keys(spec, bad)
     known = np.asarray([c for c in np.asarray(clf.classes_, dtype=str) if c != GARBAGE], dtype=str)
     if spec["score"] == "certainty":
         if float(t) > 1.0:
@@ -578,6 +637,48 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
         if key.startswith("openset.means.") and key[len("openset.means."):] not in map(str, range(len(dims))):
             raise bad(key, f"is one feature space more than the {len(dims)} this model has")
     return dict(spec), NoveltyScorer(spec["score"], known, means, precisions, path_lda, zscore)
+
+
+def _finite(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(float(v))
+
+
+def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFileError]) -> None:
+    """The per-person calibration's and the nested target's keys of an operating point (all optional: older files
+    have none)."""
+    for key in ("known_mean", "person_offset"):
+        if key in spec and not (spec[key] is None and key == "person_offset") and not _finite(spec[key]):
+            raise bad(f"rejection.{key}", f"must be a finite number, got {excerpt(spec[key])}")
+    if "nested" in spec:
+        nd = spec["nested"]
+        if not isinstance(nd, dict):
+            raise bad("rejection.nested", f"must be an object, got {excerpt(nd)}")
+        for key in ("target", "quantile"):
+            v = nd.get(key)
+            if not _finite(v) or not 0.0 < float(v) < 1.0:
+                raise bad(f"rejection.nested.{key}", f"must be a fraction in (0, 1), got {excerpt(v)}")
+        qs = nd.get("quantiles", [nd.get("quantile")])
+        if not isinstance(qs, list) or not 1 <= len(qs) <= 3 or not all(_finite(v) and 0.0 < float(v) < 1.0
+                                                                         for v in qs):
+            raise bad("rejection.nested.quantiles", f"must be 1 to 3 fractions in (0, 1), got {excerpt(qs)}")
+        h = nd.get("held_out_subjects")
+        if isinstance(h, bool) or not isinstance(h, int) or h < 1:
+            raise bad("rejection.nested.held_out_subjects", f"must be a whole number >= 1, got {excerpt(h)}")
+    if "person" not in spec:
+        return
+    p = spec["person"]
+    if not isinstance(p, dict):
+        raise bad("rejection.person", f"must be an object, got {excerpt(p)}")
+    n = p.get("n_sequences")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1_000_000:
+        raise bad("rejection.person.n_sequences", f"must be a whole number >= 1, got {excerpt(n)}")
+    for key in ("mean", "base_threshold"):
+        if not _finite(p.get(key)):
+            raise bad(f"rejection.person.{key}", f"must be a finite number, got {excerpt(p.get(key))}")
+    if p.get("rule") not in PERSON_RULES:
+        raise bad("rejection.person.rule", f"must be one of {', '.join(PERSON_RULES)}, got {excerpt(p.get('rule'))}")
+    if "name" in p and not isinstance(p["name"], str):
+        raise bad("rejection.person.name", f"must be a string, got {excerpt(p['name'])}")
 
 
 def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:
