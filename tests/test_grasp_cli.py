@@ -137,12 +137,14 @@ def test_live_lsl_grasp_grips_then_holds_and_relaxes_when_the_stream_stops(calib
     sid = f"handsyn-grasp-{uuid.uuid4().hex}"
     codes = []
     sender = threading.Thread(target=lambda: codes.append(main(
-        ["emg", "replay", str(grip), "--source-id", sid, "--wait", "20"])))   # real time: 2.5 s, then it stops
+        ["emg", "replay", str(grip), "--source-id", sid, "--wait", "20"])))   # real time: 3.5 s, then it stops
     sender.start()
     out = tmp_path / "live.csv"
     try:
         t0 = time.monotonic()
-        assert main(["emg", "grasp", "--lsl-source-id", sid, "--sim", "--release", "1.5", "--seconds", "4.5",
+        # the replay starts 1 s after the receiver appears (emg.REPLAY_SETTLE_S) and streams 3.5 s; then the
+        # stale stream holds 0.5 s and relaxes: 7.5 s leave room for all of it
+        assert main(["emg", "grasp", "--lsl-source-id", sid, "--sim", "--release", "1.5", "--seconds", "7.5",
                      "-o", str(out)]) == 0
         assert time.monotonic() - t0 < 20
     finally:
