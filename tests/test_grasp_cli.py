@@ -142,9 +142,10 @@ def test_live_lsl_grasp_grips_then_holds_and_relaxes_when_the_stream_stops(calib
     out = tmp_path / "live.csv"
     try:
         t0 = time.monotonic()
-        # the replay starts 1 s after the receiver appears (emg.REPLAY_SETTLE_S) and streams 3.5 s; then the
-        # stale stream holds 0.5 s and relaxes: 7.5 s leave room for all of it
-        assert main(["emg", "grasp", "--lsl-source-id", sid, "--sim", "--release", "1.5", "--seconds", "7.5",
+        # the replay starts 1 s after the receiver appears (emg.REPLAY_SETTLE_S: the hand holds, then relaxes,
+        # until the first sample) and streams 3.5 s (0.5 s rest, then the grip); the object is let go at 2.5 s,
+        # once the grip is on; then the stale stream holds 0.5 s and relaxes: 7.5 s leave room for all of it
+        assert main(["emg", "grasp", "--lsl-source-id", sid, "--sim", "--release", "2.5", "--seconds", "7.5",
                      "-o", str(out)]) == 0
         assert time.monotonic() - t0 < 20
     finally:
@@ -153,6 +154,7 @@ def test_live_lsl_grasp_grips_then_holds_and_relaxes_when_the_stream_stops(calib
     df = pd.read_csv(out)
     states = list(dict.fromkeys(df["state"]))                          # in order of first appearance
     assert states[:1] == ["live"] and "emg_hold" in states and "emg_relax" in states
-    gripping = df[(df["state"] == "live") & (df["time_s"] > 1.6)]
+    gripping = df[(df["state"] == "live") & (df["time_s"] > 2.6)]
+    assert len(gripping) > 50                                           # a second of live grip after the release
     assert gripping["force_n"].max() > 2 and gripping["slip_mm"].max() < 1.0
     assert "samples live" in capsys.readouterr().out

@@ -668,20 +668,25 @@ def _grasp_live(args: argparse.Namespace, spec, posture: np.ndarray, posture_nam
     from handsyn.emg.grasp import EmgGraspController
     from handsyn.emg.live import LslEmgSource
     from handsyn.robots import SynergyMapping
+    from handsyn.robots import SafetyFilter
     require("lsl", what="handsyn emg grasp --lsl-name")
     src = LslEmgSource(name=args.lsl_name, stream_type=args.lsl_type or None, source_id=args.lsl_source_id,
                        timeout_s=args.timeout)
-    with src:
-        thr, unit = _activation_threshold(args, src.n_channels, src.rate_hz, src.description, None)
-        ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
-        scene = _scene(args, spec, ctrl, posture)
-        try:
-            run = _sim_module("grasp_run")
+    # what compiles or builds the scene comes before the stream opens: samples flow from the moment the inlet
+    # opens, and a fresh install's first compile (the synergy map and the safety filter, ~5 s) put the live clock
+    # seconds behind them
+    ctrl = EmgGraspController(SynergyMapping.from_gestures(spec), gain=args.gain)
+    SafetyFilter(spec)   # compiles (or loads) the safety kernels the grip supervisor's filter runs
+    run = _sim_module("grasp_run")
+    scene = _scene(args, spec, ctrl, posture)
+    try:
+        with src:
+            thr, unit = _activation_threshold(args, src.n_channels, src.rate_hz, src.description, None)
             trace = run.simulate_live(scene, ctrl, posture, src, thr, args.seconds,
-                                  release_s=1.0 if args.release is None else args.release)
+                                      release_s=1.0 if args.release is None else args.release)
             _finish_render(args, scene, None)
-        finally:
-            scene.close()
+    finally:
+        scene.close()
     _write_csv(_trace_table(trace, spec), args.output)
     summary = run.summarise(trace).line()
     print(f"{src.description}: {src.samples_received} samples live, V ({unit}); {len(trace.time_s)} {spec.name} "
