@@ -146,6 +146,12 @@ class DualArmIK:
             self._lam = np.zeros(3 * len(hand_sites))
             self._zero_v = np.zeros((len(hand_sites), 3))
             self._kernel = arm_step_kernel
+            # compile (or load) the step now, not on the first control step: a live loop (the social robot's
+            # behaviour process, its heartbeat) must not stall for seconds on a fresh install's first compile
+            mid = 0.5 * (s.lower + s.upper)
+            self._kernel(self._tree[0], self._tree[1], self._task[0], self._task[1], np.ascontiguousarray(mid),
+                         np.zeros((len(hand_sites), 3)), self._zero_v, min(0.01, 1.0 / self.nu),
+                         np.zeros_like(self._lam), np.empty(2 * s.n_joints + 4 * len(hand_sites) + 3))
         self.compiled = self._kernel is not None
         """Whether :meth:`step` runs the compiled kernel."""
 
