@@ -32,6 +32,7 @@ import resource
 import select
 import shutil
 import signal
+import socket
 import struct
 import sys
 import time
@@ -543,6 +544,19 @@ def shrec_mutate(rng: random.Random, root: Path) -> str:
         return "gz-bomb"
     p.unlink()
     return "gz-missing"
+
+
+def send_as_peer(port: int, data: bytes) -> None:
+    """A fake peer on a listener at 127.0.0.1:``port`` (a plugin's ``call`` target): send ``data``, half-close and
+    read until the listener hangs up; it may hang up on a bad line, which is its answer."""
+    with socket.create_connection(("127.0.0.1", port), timeout=3.0) as s:
+        try:
+            s.sendall(data)
+            s.shutdown(socket.SHUT_WR)
+            while s.recv(65536):
+                pass
+        except OSError:
+            pass
 
 
 # --------------------------------------------------------------------------------------------------- runner

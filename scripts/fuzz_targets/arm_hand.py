@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ def _session(spec: Any) -> bytes:
     return b"".join(json.dumps(m).encode() + b"\n" for m in msgs)
 
 
-def _arm_link(path: Path, yaml: Path) -> Any:
+def _arm_link(path: Path, yaml: Path, send_as_peer: Callable[[int, bytes], None]) -> Any:
     import numpy as np
 
     from handsyn.link import CommandClient, CommandServer, LogBackend, ServerThread
@@ -50,14 +50,7 @@ def _arm_link(path: Path, yaml: Path) -> Any:
 
     server = CommandServer(spec, Kept(spec), stale_timeout=1e9)
     with ServerThread(server) as srv:
-        with socket.create_connection(("127.0.0.1", srv.port), timeout=3.0) as s:   # the fake peer
-            try:
-                s.sendall(path.read_bytes())
-                s.shutdown(socket.SHUT_WR)
-                while s.recv(65536):
-                    pass
-            except OSError:   # the server may hang up on a bad line: that is its answer
-                pass
+        send_as_peer(srv.port, path.read_bytes())
         with CommandClient(f"tcp://127.0.0.1:{srv.port}") as c:   # still serving
             status = c.status(timeout=3.0)
     if status.get("robot") != spec.name or len(status.get("target", [])) != spec.n_joints:
@@ -98,4 +91,4 @@ def targets(harness: Any, work: Path) -> list:
                            call=load),
             harness.Target("arm-link", [str(session)], lambda p, s: [],
                            lambda rng, data, path: harness.text_mutate(rng, data), ".jsonl",
-                           call=lambda p: _arm_link(p, seeds / "arm6_mitra.yaml"))]
+                           call=lambda p: _arm_link(p, seeds / "arm6_mitra.yaml", harness.send_as_peer))]

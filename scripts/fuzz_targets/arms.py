@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -66,21 +66,14 @@ def _session_lines() -> bytes:
     return b"".join(json.dumps(m).encode() + b"\n" for m in msgs)
 
 
-def _link(path: Path) -> Any:
+def _link(path: Path, send_as_peer: Callable[[int, bytes], None]) -> Any:
     from handsyn.link import CommandClient, CommandServer, ServerThread
     from handsyn.social.assembly import TASK_STATES, AssemblyBackend
 
     data = path.read_bytes()
     b = AssemblyBackend(realtime=50.0)
     with ServerThread(CommandServer(b.spec, b, stale_timeout=1e9)) as srv:
-        with socket.create_connection(("127.0.0.1", srv.port), timeout=3.0) as s:   # the fake peer
-            try:
-                s.sendall(data)
-                s.shutdown(socket.SHUT_WR)
-                while s.recv(65536):
-                    pass
-            except OSError:   # the server may hang up on a bad line: that is its answer
-                pass
+        send_as_peer(srv.port, data)
         with CommandClient(f"tcp://127.0.0.1:{srv.port}") as c:   # still serving
             status = c.status(timeout=3.0)
         if status.get("robot") != "assembly_arm":
@@ -111,5 +104,6 @@ def targets(harness: Any, work: Path) -> list:
     return [
         harness.Target("arms-to", to, lambda p, s: [], gen, ".txt", call=_to),
         harness.Target("arms-tasks", tasks, lambda p, s: [], gen, ".txt", call=_tasks),
-        harness.Target("assembly-link", [str(session)], lambda p, s: [], gen, ".jsonl", call=_link),
+        harness.Target("assembly-link", [str(session)], lambda p, s: [], gen, ".jsonl",
+                       call=lambda p: _link(p, harness.send_as_peer)),
     ]
