@@ -2,9 +2,13 @@
 how many skipped for that reason."""
 from __future__ import annotations
 
+import io
+import json
 import os
+import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
@@ -38,6 +42,27 @@ def one_error_line(capsys) -> str:
     lines = [ln for ln in err.splitlines() if ln.startswith("handsyn: error: ")]
     assert len(lines) == 1, err
     return lines[0]
+
+
+
+def rewrite_model_file(src: Path, dst: Path, edit_manifest=None, edit_arrays=None) -> Path:
+    """A copy of a handsyn model file (manifest.json + arrays.npz) at ``dst`` with its manifest and / or arrays
+    edited in place by the given functions (an array dropped by ``edit_arrays`` leaves the manifest's list too)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        manifest = json.loads(zin.read("manifest.json"))
+        if edit_manifest:
+            edit_manifest(manifest)
+        raw = zin.read("arrays.npz")
+        if edit_arrays:
+            arrays = dict(np.load(io.BytesIO(raw)))
+            edit_arrays(arrays)
+            manifest["arrays"] = [k for k in manifest["arrays"] if k in arrays]
+            buf = io.BytesIO()
+            np.savez(buf, **arrays)
+            raw = buf.getvalue()
+        zout.writestr("manifest.json", json.dumps(manifest))
+        zout.writestr("arrays.npz", raw)
+    return dst
 
 
 @pytest.fixture

@@ -1,7 +1,6 @@
 """``method="auto"``: the body recogniser picks its method by subject-disjoint inner cross-validation."""
 from __future__ import annotations
 
-import io
 import json
 import logging
 import zipfile
@@ -9,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import rewrite_model_file
 
 from handsyn.body.skeletons import read_skeleton_npz
 from handsyn.errors import InputError, ModelFileError
@@ -69,15 +69,6 @@ def test_auto_model_file_is_the_chosen_model_plus_the_record(split, auto_model, 
                                auto_model.predict_proba(te.sequences, te.joints))
 
 
-def _rewrite(path: Path, out: Path, edit) -> Path:
-    with zipfile.ZipFile(path) as z:
-        manifest, raw = json.loads(z.read("manifest.json")), z.read("arrays.npz")
-    edit(manifest["params"])
-    with zipfile.ZipFile(out, "w") as z:
-        z.writestr("manifest.json", json.dumps(manifest))
-        z.writestr("arrays.npz", raw)
-    return out
-
 
 def test_auto_record_is_validated_on_load(auto_model, tmp_path):
     path = save_body_model(auto_model, tmp_path / "auto.hsm")
@@ -92,7 +83,7 @@ def test_auto_record_is_validated_on_load(auto_model, tmp_path):
 
     for i, (edit, msg) in enumerate([(bad_score, "accuracies 0-100"), (not_a_candidate, "is not one of the auto")]):
         with pytest.raises(ModelFileError, match=msg):
-            load_body_model(_rewrite(path, tmp_path / f"bad{i}.hsm", edit))
+            load_body_model(rewrite_model_file(path, tmp_path / f"bad{i}.hsm", lambda m: edit(m["params"])))
 
 
 def test_one_subject_or_none_falls_back_to_the_compact_model_and_says_so(split, caplog, tmp_path):

@@ -6,12 +6,12 @@ joints; see SOURCE.md there).
 from __future__ import annotations
 
 import io
-import json
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import rewrite_model_file
 
 from handsyn.body.live import BodyStreamRecognizer
 from handsyn.body.model_file import load_body_model, save_body_model
@@ -102,15 +102,6 @@ def test_without_second_opinion_or_calibration_the_novelty_is_the_models_own_rat
 
 
 # -- model file --------------------------------------------------------------------------------------------------------
-def _rewrite(path: Path, dest: Path, edit) -> Path:
-    with zipfile.ZipFile(path) as z:
-        manifest, raw = json.loads(z.read("manifest.json")), z.read("arrays.npz")
-    edit(manifest["params"])
-    with zipfile.ZipFile(dest, "w") as z:
-        z.writestr("manifest.json", json.dumps(manifest))
-        z.writestr("arrays.npz", raw)
-    return dest
-
 
 @pytest.mark.parametrize("method", ["moving-pose-prototypes", "temporal-lda"])
 def test_two_model_file_round_trip_validation_and_old_files(openni, models, method, tmp_path):
@@ -136,11 +127,11 @@ def test_two_model_file_round_trip_validation_and_old_files(openni, models, meth
            lambda q: q["reject"].pop("partner")]
     for i, edit in enumerate(bad):
         with pytest.raises(ModelFileError, match="reject|partner"):
-            load_body_model(_rewrite(path, tmp_path / f"bad{i}.hsm", edit))
+            load_body_model(rewrite_model_file(path, tmp_path / f"bad{i}.hsm", lambda m: edit(m["params"])))
 
     def old(q):   # a file from before the two-model novelty: threshold and how only
         q["reject"] = {"threshold": 0.8, "how": "old"}
-    legacy, _ = load_body_model(_rewrite(path, tmp_path / "old.hsm", old))
+    legacy, _ = load_body_model(rewrite_model_file(path, tmp_path / "old.hsm", lambda m: old(m["params"])))
     assert legacy.reject_novelty_ == "ratio" and legacy.partner_ is None and legacy.reject_threshold_ == 0.8
     nov = legacy.novelty(te.sequences, te.joints)
     assert np.all((nov >= 0) & (nov <= 1)) and not np.allclose(nov, loaded.novelty(te.sequences, te.joints))

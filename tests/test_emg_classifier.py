@@ -2,14 +2,13 @@
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared_path
+from conftest import rewrite_model_file, shared_path
 from sklearn.exceptions import NotFittedError
 
 from handsyn.emg.readers import list_emg_files, read_3dc_file, read_myo_file
@@ -85,23 +84,6 @@ def test_save_load_round_trip_and_corrupt_models(fitted, tmp_path):
         EmgGestureClassifier.load(tmp_path / "junk.hsm")
 
 
-def _rewrite(src: Path, dst: Path, edit_manifest=None, edit_arrays=None) -> Path:
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        manifest = json.loads(zin.read("manifest.json"))
-        if edit_manifest:
-            edit_manifest(manifest)
-        raw = zin.read("arrays.npz")
-        if edit_arrays:
-            arrays = dict(np.load(io.BytesIO(raw)))
-            edit_arrays(arrays)
-            manifest["arrays"] = [k for k in manifest["arrays"] if k in arrays]
-            buf = io.BytesIO()
-            np.savez(buf, **arrays)
-            raw = buf.getvalue()
-        zout.writestr("manifest.json", json.dumps(manifest))
-        zout.writestr("arrays.npz", raw)
-    return dst
-
 
 def test_stored_shift_profile_and_resolved_model_are_validated_on_load(fitted, tmp_path):
     clf = EmgGestureClassifier(channel_shift=3).fit(_recs(FIX / "train"))
@@ -122,13 +104,13 @@ def test_stored_shift_profile_and_resolved_model_are_validated_on_load(fitted, t
         (params(resolved_model="lda"), "resolved_model 'lda' but the stored pipeline's classifier"),
     ]
     for i, (edit, message) in enumerate(cases):
-        bad = _rewrite(path, tmp_path / f"bad{i}.hsm", edit_manifest=edit)
+        bad = rewrite_model_file(path, tmp_path / f"bad{i}.hsm", edit_manifest=edit)
         with pytest.raises(ModelFileError, match=f"bad{i}.hsm: {message}"):
             EmgGestureClassifier.load(bad)
-    bad = _rewrite(path, tmp_path / "short.hsm", edit_arrays=lambda a: a.update(channel_profile=np.zeros(4)))
+    bad = rewrite_model_file(path, tmp_path / "short.hsm", edit_arrays=lambda a: a.update(channel_profile=np.zeros(4)))
     with pytest.raises(ModelFileError, match=r"short.hsm: channel_profile must be 10 finite values"):
         EmgGestureClassifier.load(bad)
-    bad = _rewrite(path, tmp_path / "gone.hsm", edit_arrays=lambda a: a.pop("channel_profile"))
+    bad = rewrite_model_file(path, tmp_path / "gone.hsm", edit_arrays=lambda a: a.pop("channel_profile"))
     with pytest.raises(ModelFileError, match="gone.hsm: channel_profile array is missing"):
         EmgGestureClassifier.load(bad)
 
@@ -142,7 +124,7 @@ def test_a_version_1_model_file_still_loads_without_alignment(tmp_path):
         for k in ("channel_shift", "resolved_model"):
             del m["params"][k]
 
-    old = EmgGestureClassifier.load(_rewrite(path, tmp_path / "v1.hsm", edit_manifest=as_v1,
+    old = EmgGestureClassifier.load(rewrite_model_file(path, tmp_path / "v1.hsm", edit_manifest=as_v1,
                                              edit_arrays=lambda a: a.pop("channel_profile")))
     rec = _recs(FIX / "test")[0]
     np.testing.assert_array_equal(old.predict_recording(rec)[1], clf.predict_recording(rec)[1])

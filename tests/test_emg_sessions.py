@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import io
-import json
 import warnings
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared_path
+from conftest import rewrite_model_file, shared_path
 
 from handsyn.emg.labelling import estimate_label_delay, window_labels
 from handsyn.emg.readers import list_emg_files, read_3dc_file, read_myo_file
@@ -26,21 +23,6 @@ CUED = FIX / "myo_cued" / "3.txt"     # 20 s of participant 10101: rest / radial
 def _recs(folder: Path) -> list:
     return [read_3dc_file(i.path) for i in list_emg_files(folder, "3dc")]
 
-
-def _rewrite(src: Path, dst: Path, edit_manifest=None, edit_arrays=None) -> Path:
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        manifest = json.loads(zin.read("manifest.json"))
-        arrays = dict(np.load(io.BytesIO(zin.read("arrays.npz"))))
-        if edit_manifest:
-            edit_manifest(manifest)
-        if edit_arrays:
-            edit_arrays(arrays)
-            manifest["arrays"] = [k for k in manifest["arrays"] if k in arrays]
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
-        zout.writestr("manifest.json", json.dumps(manifest))
-        zout.writestr("arrays.npz", buf.getvalue())
-    return dst
 
 
 def test_the_reaction_delay_is_measured_from_the_emg_and_follows_a_moved_cue():
@@ -142,7 +124,7 @@ def test_adapt_session_recentres_moves_the_class_means_and_survives_save_load(tm
         (dict(edit_manifest=lambda m: m["params"].update(adapt_prior=-1)), "adapt_prior"),
     ]
     for i, (edit, message) in enumerate(cases):
-        bad = _rewrite(path, tmp_path / f"bad{i}.hsm", **edit)
+        bad = rewrite_model_file(path, tmp_path / f"bad{i}.hsm", **edit)
         with pytest.raises(ModelFileError, match=f"bad{i}.hsm.*{message}"):
             EmgGestureClassifier.load(bad)
     with pytest.raises(InputError, match="adapt_prior must be a number of windows"):
@@ -162,7 +144,7 @@ def test_a_version_2_model_file_loads_as_a_model_without_delay_or_recentring(tmp
     def arrays_v2(a):
         del a["feature_center"], a["class_means"]
 
-    old = EmgGestureClassifier.load(_rewrite(clf.save(tmp_path / "v3.hsm"), tmp_path / "v2.hsm",
+    old = EmgGestureClassifier.load(rewrite_model_file(clf.save(tmp_path / "v3.hsm"), tmp_path / "v2.hsm",
                                              edit_manifest=as_v2, edit_arrays=arrays_v2))
     assert old.label_delay_ == 0.0 and not old.recenter and old.class_means_ is None
     np.testing.assert_array_equal(old.feature_center_, np.zeros(old.n_features_in_))
