@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted
 
 from handsyn.errors import InputError, ModelFileError, excerpt, shorten
@@ -353,9 +353,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         qs, n_held = [], 0
         for part in np.array_split(subjects, 3)[:int(self.nested_splits)]:
             held = np.isin(groups, part)
-            inner = DynamicGestureModel(self.method, self.features, self.input_kind, self.margin,
-                                        self.classifier_params, self.rejection, self.reject_target,
-                                        self.calibration_folds)
+            inner = clone(self).set_params(nested_target=False)   # the same model, its plain stored point
             inner.fit(pick(~held), lab[~held], groups=groups[~held],
                       ids=None if ids is None else [ids[i] for i in np.flatnonzero(~held)])
             if not getattr(inner, "rejection_", None):
