@@ -352,11 +352,16 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _require_recentring(clf: Any, model: str, what: str, fix: str) -> None:
+    """Adapting to a session re-centres the features: one error for a model trained without it."""
+    if not clf.recenter:
+        raise InputError(f"{model}: trained without re-centring (or before model version 3); {what} needs a model "
+                         f"trained with it ({fix})")
+
+
 def _adapt_model(clf: Any, model: str, data: str, fmt: str) -> None:
     """:meth:`EmgGestureClassifier.adapt_session` on the files of ``data``, saying what it did."""
-    if not clf.recenter:
-        raise InputError(f"{model}: trained without re-centring (or before model version 3); adapting needs a "
-                         f"model trained with it (retrain it, or use --align)")
+    _require_recentring(clf, model, "adapting", "retrain it, or use --align")
     clf.adapt_session([r for _, r in _load_folder(data, fmt)])
     print(f"session adapted from {data} (unlabelled): the armband reads rotated by {clf.channel_shift} "
           f"electrode(s); features re-centred" + ("; class means adapted" if clf.class_means_ is not None else ""))
@@ -733,9 +738,7 @@ def _adapt_samples(args: argparse.Namespace, clf: Any) -> int | None:
     """Samples of ``--adapt`` at the model's rate (None without it): at least one window, a re-centring model."""
     if args.adapt is None:
         return None
-    if not clf.recenter:
-        raise InputError(f"{args.model}: trained without re-centring (or before model version 3); --adapt needs a "
-                         f"model trained with it (retrain it)")
+    _require_recentring(clf, args.model, "--adapt", "retrain it")
     n = int(round(args.adapt * clf.rate_hz_))
     if n < clf.window_:
         raise InputError(f"--adapt {args.adapt:g} s is shorter than one {clf.window_ms:g} ms window of the model")
