@@ -22,6 +22,8 @@ open    Open-set: untaught gestures *and* unseen people. The classes are split i
         to choose the novelty score, never 7-10). ``auto`` (the two-model novelty of :mod:`handsyn.body.novelty`)
         beside ``auto:ratio`` (the one-model best-over-second-best ratio it replaced, same calibration), one run.
         With ``--idle``: UTKinect's unannotated frames of the test subjects (idle pieces) as a further untaught set.
+        Per-person check: the best balanced point of one threshold beside an oracle that shifts each test person's
+        novelties by the median of all their own taught sequences (the most a per-person offset could gain).
 live    One decision per frame (window 40, hop 1) of BodyStreamRecognizer on MSRAction3D even-subject frames:
         median and p99 ms: the compact model with the two-model novelty (prototypes + temporal-lda) and without
         (its own ratio), temporal-lda with and without, and the old moving-pose, same run, each frame pushed to
@@ -139,6 +141,27 @@ def closed_set(name: str, d: SkeletonSet, splits: list[tuple[np.ndarray, np.ndar
     return rows
 
 
+def _best_balanced(nk: np.ndarray, ck: np.ndarray, nu: np.ndarray) -> float:
+    """Best min(named right, rejected) in % over 201 thresholds swept across the pooled novelties."""
+    qs = np.quantile(np.concatenate([nk, nu]), np.linspace(0, 1, 201))
+    return round(100.0 * max(min(open_set_rates(nk, ck, nu, float(t))) for t in qs), 1)
+
+
+def _person_shift(rel_k: np.ndarray, ck: np.ndarray, rel_u: np.ndarray, subj_k: np.ndarray,
+                  subj_u: np.ndarray) -> dict[str, float]:
+    """Would a per-person threshold help? Novelties relative to each fold's stored threshold (n,), pooled: the best
+    balanced point of one threshold for everyone, and the same after shifting each test person's novelties by the
+    median over **all** their own taught sequences -- an oracle, the most any per-person offset calibration (as
+    ``calibrate-seq`` does for dynamic gestures) could gain."""
+    k, u = rel_k.copy(), rel_u.copy()
+    for s in np.unique(subj_k):
+        mu = float(np.median(rel_k[subj_k == s]))
+        k[subj_k == s] -= mu
+        u[subj_u == s] -= mu
+    return {"best_balanced_one_threshold": _best_balanced(rel_k, ck, rel_u),
+            "best_balanced_per_person_oracle": _best_balanced(k, ck, u)}
+
+
 def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tuple[str, ...],
              extra_unknown: SkeletonSet | None = None) -> tuple[list[dict], dict]:
     rng = np.random.default_rng(1)   # another seed than the calibration's own class groups
@@ -148,6 +171,7 @@ def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tup
     rows, curves = [], {}
     for method in methods:
         nk, ck, nu, ni, stored = [], [], [], [], []
+        rel_k, rel_u, subj_k, subj_u = [], [], [], []
         named_at = rej_at = idle_at = 0
         n_known = n_unknown = 0
         t_fit, chosen = [], []
@@ -174,6 +198,10 @@ def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tup
             nk.append(nov_k)
             ck.append(pred_k == d.labels[te_k])
             nu.append(m.novelty([d.sequences[i] for i in te_u], d.joints))
+            rel_k.append(nov_k - m.reject_threshold_)
+            rel_u.append(nu[-1] - m.reject_threshold_)
+            subj_k.append(d.subjects[te_k])
+            subj_u.append(d.subjects[te_u])
             if extra_unknown is not None:
                 pi = m.predict_open(extra_unknown.sequences, extra_unknown.joints)
                 idle_at += int(np.sum(pi == REJECT_LABEL))
@@ -184,11 +212,13 @@ def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tup
         curve = [{"threshold": float(t), "named_right": round(100 * a, 1), "rejected": round(100 * b, 1)}
                  for t in qs for a, b in [open_set_rates(nk_a, ck_a, nu_a, float(t))]]
         curves[f"{name}/{method}"] = curve
+        shift = _person_shift(np.concatenate(rel_k), ck_a, np.concatenate(rel_u), np.concatenate(subj_k),
+                              np.concatenate(subj_u))
         row = {"data": name, "method": method, "n_taught_test": n_known, "n_untaught_test": n_unknown,
                "named_right_at_stored": round(100.0 * named_at / n_known, 1),
                "untaught_rejected_at_stored": round(100.0 * rej_at / n_unknown, 1),
                "closed_set_accuracy": round(100.0 * float(np.mean(ck_a)), 1),
-               "best_balanced_on_test": max(min(c["named_right"], c["rejected"]) for c in curve),
+               "best_balanced_on_test": max(min(c["named_right"], c["rejected"]) for c in curve), **shift,
                "stored_thresholds": [round(float(t), 6) for t in stored], "fit_s": round(float(np.mean(t_fit)), 1),
                "chosen": ", ".join(f"{c} x{chosen.count(c)}" for c in dict.fromkeys(chosen))}
         if extra_unknown is not None:
