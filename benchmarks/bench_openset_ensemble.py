@@ -1,0 +1,116 @@
+"""Would more networks separate untaught dynamic gestures better? The default novelty beside a deep ensemble's.
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_openset_ensemble.py [--data ../shared/data] [--json OUT]
+
+The open-set split of ``bench_openset.py`` (SHREC'17, 6 taught / 8 untaught gestures, test subjects not in
+training, its 3 folds). In each fold the default ``net-ensemble`` model is fitted as ``train dynamic`` fits it
+(its ``distance-energy`` novelty z-scored on inner subject folds), then ``--extra`` more networks of the same
+recipe with other seeds on the same training sequences. On the test subjects' sequences, AUROC of untaught
+(positive) against taught:
+
+- ``stored``: the model's own novelty (what ``predict`` thresholds);
+- ``energy``: its network's energy alone; ``energy_ens``: the energy of the networks' mean logits;
+- ``distance``: the descriptor-LDA + palm-path-LDA distance alone;
+- ``distance_energy_ens``: the default's sum with the ensemble's energy in place of the one network's, both parts
+  z-scored with the model's stored (single-network) parameters -- AUROC needs no threshold, but a stored operating
+  point would have to be calibrated again for it;
+- ``mutual_info``: the networks' disagreement (entropy of the mean minus the mean entropy).
+
+A lead, not a default: the extra networks cost their training (``t_extra_s``) and as many forward passes a
+sequence, and the inner calibration folds would need ensembles too. Measured 2026-12-25 (2 cores, idle): see
+docs/results/dynamic/openset_deep_ensemble.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from sklearn.base import clone
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_openset import GESTURE_SPLITS, auroc  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SEEDS = (101, 202, 303, 404, 505, 606, 707, 808)
+
+
+def _softmax(z: np.ndarray) -> np.ndarray:
+    e = np.exp(z - z.max(1, keepdims=True))
+    return e / e.sum(1, keepdims=True)
+
+
+def _entropy(p: np.ndarray) -> np.ndarray:
+    return -(p * np.log(p + 1e-12)).sum(1)
+
+
+def run_fold(s, k: int, taught: tuple[str, ...], test_subjects: np.ndarray, extra: int) -> dict:
+    from handsyn.gestures.dynamic import DynamicGestureModel
+    from handsyn.gestures.dynamic.openset import energy, palm_path_descriptors
+
+    y, g = np.asarray(s.labels, dtype=str), np.asarray(s.groups)
+    tr = np.flatnonzero(np.isin(y, taught) & ~np.isin(g, test_subjects))
+    te = np.flatnonzero(np.isin(g, test_subjects))
+    known = np.isin(y[te], taught)
+    t0 = time.perf_counter()
+    m = DynamicGestureModel("net-ensemble").fit([s.sequences[i] for i in tr], y[tr], groups=g[tr])
+    t_fit = time.perf_counter() - t0
+    raw = [s.sequences[i] for i in te]
+    Xtr, Xte = m._features([s.sequences[i] for i in tr], None), m._features(raw, None)
+    net, sc = m.classifier_.net_, m.scorer_
+    t0 = time.perf_counter()
+    nets = [net] + [clone(net).set_params(random_state=seed).fit(Xtr, y[tr]) for seed in SEEDS[:extra]]
+    t_extra = time.perf_counter() - t0
+    logits = [n.decision_function(Xte) for n in nets]
+    dist = sc.distance(m.classifier_, Xte, palm_path_descriptors(raw))
+    e1 = energy(logits[0], net.classes_, sc.known)
+    e_ens = energy(np.mean(logits, 0), net.classes_, sc.known)
+    z = {part: (lambda v, p=part: (v - sc.zscore[p][0]) / sc.zscore[p][1]) for part in sc.zscore}
+    probs = [_softmax(v) for v in logits]
+    mi = _entropy(np.mean(probs, 0)) - np.mean([_entropy(p) for p in probs], 0)
+    nov = m.novelty(raw)
+    rec = z["distance"](dist) + z["energy"](e1)
+    assert np.allclose(rec, nov), "the recomputed default novelty differs from the model's"
+    scores = {"stored": nov, "energy": e1, "energy_ens": e_ens, "distance": dist,
+              "distance_energy_ens": z["distance"](dist) + z["energy"](e_ens), "mutual_info": mi}
+    row = {"fold": k + 1, "taught": list(taught), "test_subjects": [int(v) for v in test_subjects],
+           "n_known": int(known.sum()), "n_untaught": int((~known).sum()), "networks": len(nets),
+           "fit_s": round(t_fit, 1), "t_extra_s": round(t_extra, 1)}
+    row.update({f"auroc_{name}": round(auroc(v[known], v[~known]), 4) for name, v in scores.items()})
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    from handsyn.gestures.dynamic import load_sequences
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--extra", type=int, default=3, choices=range(1, len(SEEDS) + 1),
+                    help="networks trained beside the model's own (default %(default)s)")
+    ap.add_argument("--json", type=Path, help="write the rows here")
+    args = ap.parse_args(argv)
+    s = load_sequences(args.data / "shrec17", "shrec17", classes=14)
+    subjects = np.unique(s.groups)
+    sfolds = np.array_split(subjects, 4)
+    rows = []
+    for k, taught in enumerate(GESTURE_SPLITS):
+        rows.append(run_fold(s, k, taught, sfolds[k], args.extra))
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    df = pd.DataFrame(rows)
+    cols = [c for c in df.columns if c.startswith("auroc_")]
+    mean = df[cols].mean().round(3)
+    print(df[["fold", "networks", "fit_s", "t_extra_s"] + cols].to_string(index=False))
+    print("mean AUROC: " + ", ".join(f"{c[6:]} {v:.3f}" for c, v in mean.items()))
+    if args.json:
+        args.json.write_text(json.dumps({"command": "python benchmarks/bench_openset_ensemble.py"
+                                                    + "".join(f" {a}" for a in (argv or sys.argv[1:])),
+                                         "rows": rows, "mean_auroc": mean.to_dict()}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
