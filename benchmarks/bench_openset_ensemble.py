@@ -14,7 +14,10 @@ recipe with other seeds on the same training sequences. On the test subjects' se
 - ``distance_energy_ens``: the default's sum with the ensemble's energy in place of the one network's, both parts
   z-scored with the model's stored (single-network) parameters -- AUROC needs no threshold, but a stored operating
   point would have to be calibrated again for it;
-- ``mutual_info``: the networks' disagreement (entropy of the mean minus the mean entropy).
+- ``mutual_info``: the networks' disagreement (entropy of the mean minus the mean entropy);
+- ``embedding``: the smallest Mahalanobis distance of the network's first head layer (its penultimate embedding) to
+  a taught class mean (Ledoit-Wolf covariance of the training embeddings about their class means);
+  ``stored_embedding``: the default's novelty plus that distance z-scored by its training sequences' mean and SD.
 
 A lead, not a default: the extra networks cost their training (``t_extra_s``) and as many forward passes a
 sequence, and the inner calibration folds would need ensembles too. Measured 2026-12-25 (2 cores, idle): see
@@ -48,6 +51,41 @@ def _entropy(p: np.ndarray) -> np.ndarray:
     return -(p * np.log(p + 1e-12)).sum(1)
 
 
+def _embedding(net, X) -> np.ndarray:
+    """The first head layer's activations (n, 128) of :func:`motion_net_forward` (same layers, stopped there)."""
+    from handsyn.gestures.dynamic.motion_net import LEAK, _conv, _motion, _pool
+
+    w = net.weights_
+    pose, jcd, log_len = net._inputs(X, net.n_frames)
+    slow, fast = _motion(pose)
+    outs = []
+    for branch, x in (("jcd", jcd), ("slow", slow), ("fast", fast)):
+        h = x.transpose(0, 2, 1)
+        for i in range(3):
+            h = _conv(h, w[f"{branch}.{i}"], w[f"{branch}.{i}.b"])
+        outs.append(_pool(h) if branch != "fast" else h)
+    h = np.concatenate(outs, axis=1)
+    for i in range(6):
+        h = _conv(h, w[f"body.{i}"], w[f"body.{i}.b"])
+        if i in (1, 3):
+            h = _pool(h)
+    h = h.max(axis=2)
+    if net.duration:
+        h = np.concatenate([h, log_len[:, None] - 4.0], axis=1)
+    h = h @ w["head.0"].T + w["head.0.b"]
+    return np.where(h > 0, h, LEAK * h)
+
+
+def _mahalanobis(F_train: np.ndarray, y_train: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Smallest squared Mahalanobis distance (n,) of ``F`` to the class means of ``F_train``."""
+    from sklearn.covariance import LedoitWolf
+
+    classes = np.unique(y_train)
+    mu = np.stack([F_train[y_train == c].mean(0) for c in classes])
+    P = LedoitWolf().fit(F_train - mu[np.searchsorted(classes, y_train)]).precision_
+    return np.stack([np.einsum("ij,jk,ik->i", F - m, P, F - m) for m in mu], axis=1).min(1)
+
+
 def run_fold(s, k: int, taught: tuple[str, ...], test_subjects: np.ndarray, extra: int) -> dict:
     from handsyn.gestures.dynamic import DynamicGestureModel
     from handsyn.gestures.dynamic.openset import energy, palm_path_descriptors
@@ -73,10 +111,13 @@ def run_fold(s, k: int, taught: tuple[str, ...], test_subjects: np.ndarray, extr
     probs = [_softmax(v) for v in logits]
     mi = _entropy(np.mean(probs, 0)) - np.mean([_entropy(p) for p in probs], 0)
     nov = m.novelty(raw)
+    emb_tr = _embedding(net, Xtr)
+    d_tr, d_te = _mahalanobis(emb_tr, y[tr], emb_tr), _mahalanobis(emb_tr, y[tr], _embedding(net, Xte))
     rec = z["distance"](dist) + z["energy"](e1)
     assert np.allclose(rec, nov), "the recomputed default novelty differs from the model's"
     scores = {"stored": nov, "energy": e1, "energy_ens": e_ens, "distance": dist,
-              "distance_energy_ens": z["distance"](dist) + z["energy"](e_ens), "mutual_info": mi}
+              "distance_energy_ens": z["distance"](dist) + z["energy"](e_ens), "mutual_info": mi,
+              "embedding": d_te, "stored_embedding": nov + (d_te - d_tr.mean()) / d_tr.std()}
     row = {"fold": k + 1, "taught": list(taught), "test_subjects": [int(v) for v in test_subjects],
            "n_known": int(known.sum()), "n_untaught": int((~known).sum()), "networks": len(nets),
            "fit_s": round(t_fit, 1), "t_extra_s": round(t_extra, 1)}
