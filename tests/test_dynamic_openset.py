@@ -227,15 +227,30 @@ def test_command_loop_issues_no_command_for_an_untaught_motion(real, tmp_path, c
             "--table", str(table), "--command", f"{truth[j]}=next"]
     for extra, want in (([], [truth[j]]), (["--threshold", "inf"], [truth[j], "untaught"])):
         assert main(args + extra) == 0
-        events = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
+        out, err = capsys.readouterr()
+        events = [json.loads(ln) for ln in out.splitlines() if ln.startswith("{")]
         detected = [e["label"] for e in events if e["kind"] == "DETECTED"]
         assert [e["kind"] for e in events].count("START") == 2
+        summary = json.loads(err.strip().splitlines()[-1])     # strict JSON: no Infinity
         if extra:   # without the stored rejection the untaught motion becomes some taught gesture
             assert len(detected) == 2 and detected[0] == truth[j] and detected[1] != "garbage"
+            assert "command-loop: garbage threshold inf (set at run time)" in err
+            assert summary["garbage_threshold"] is None and summary["threshold_from"] == "set at run time"
         else:
             assert detected == want
             garbage = [e for e in events if e["kind"] == "GARBAGE"]
             assert len(garbage) == 1 and garbage[0]["reason"].startswith("untaught (distance novelty ")
+            assert f"command-loop: garbage threshold {m.threshold:.4g} (training subjects)" in err
+            assert summary["garbage_threshold"] == m.threshold and summary["threshold_from"] == "training subjects"
+    # a model calibrated to the person says so before the first frame and in the summary
+    from handsyn.gestures.dynamic import calibrate_to_person
+
+    mine = np.flatnonzero(known)[:6]
+    calibrate_to_person(m, [X[k] for k in mine], truth[mine], person="ann").save(tmp_path / "ann.zip")
+    assert main(args[:4] + [str(tmp_path / "ann.zip")] + args[5:]) == 0
+    err = capsys.readouterr().err
+    assert "(calibrated for ann from 6 recordings)" in err.splitlines()[0]
+    assert json.loads(err.strip().splitlines()[-1])["threshold_from"] == "calibrated for ann from 6 recordings"
 
 
 @pytest.fixture(scope="module")

@@ -59,6 +59,18 @@ def test_threshold_is_re_set_from_the_persons_mean_and_the_file_round_trips(fixt
     assert again.threshold == pytest.approx(nov[:3].mean() + r["person_offset"] * math.sqrt(1 + 1 / 3))
 
 
+def test_threshold_origin_names_where_the_live_threshold_comes_from(fixture_model):
+    m, X, y = fixture_model
+    assert m.threshold_origin == "training subjects"
+    c = calibrate_to_person(m, X, y, person="ann")
+    assert c.threshold_origin == f"calibrated for ann from {len(X)} recordings"
+    assert calibrate_to_person(m, X, y).threshold_origin == f"calibrated from {len(X)} recordings"
+    assert c.set_threshold(2.0).threshold_origin == "set at run time"
+    assert c.set_threshold(None).threshold_origin.startswith("calibrated for ann")
+    assert DynamicGestureModel("temporal", rejection="margin").fit(X, y).threshold_origin == \
+        "none: the margin rule alone"
+
+
 def test_bad_calibration_data_is_an_input_error(fixture_model):
     m, X, y = fixture_model
     with pytest.raises(InputError, match=r"label\(s\) '9' are not taught gestures of the model \(taught: 1, 3, 5, "

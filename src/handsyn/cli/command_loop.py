@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from handsyn.cli.dynamic import _margin_option, _threshold_option
@@ -48,6 +49,8 @@ def _command_loop(args: argparse.Namespace) -> int:
     dyn = DynamicGestureModel.load(args.model)
     if threshold is not None:   # the machine calls dyn.predict: the override travels as the model's point
         dyn.set_threshold(threshold)
+    # which refusal point is live (a person's calibrated model, the training one, an override) is said up front
+    print(f"command-loop: garbage threshold {dyn.threshold:.4g} ({dyn.threshold_origin})", file=sys.stderr)
     commands = None
     if args.command:
         commands = {}
@@ -72,7 +75,9 @@ def _command_loop(args: argparse.Namespace) -> int:
             sink.close()
     print(json.dumps({"frames": stats.frames, "skipped_frames": stats.skipped_frames,
                       "dropped_frames": stats.dropped_frames, "events": stats.events,
-                      "sink_errors": stats.sink_errors}), file=sys.stderr)
+                      "sink_errors": stats.sink_errors, "garbage_threshold": (  # null, not Infinity: strict JSON
+                          dyn.threshold if math.isfinite(dyn.threshold) else None),
+                      "threshold_from": dyn.threshold_origin}), file=sys.stderr)
     if loop.source_error is not None:  # no video, no camera, a camera lost, a table that cannot be replayed
         after = f" (the loop stopped after {stats.frames} frame(s))" if stats.frames else ""
         raise InputError(f"{loop.source_error}{after}")

@@ -393,6 +393,23 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             return override
         return float(self.rejection_["threshold"]) if getattr(self, "rejection_", None) else math.inf
 
+    @property
+    def threshold_origin(self) -> str:
+        """Where :attr:`threshold` comes from, for a live run's first line and summary: ``"set at run time"``,
+        ``"calibrated for ana from 12 recordings"`` (:func:`~handsyn.gestures.dynamic.calibrate_to_person`; the name
+        only when stored), ``"training subjects"``, or ``"none: the margin rule alone"``."""
+        check_is_fitted(self, "classifier_")
+        if getattr(self, "threshold_override_", None) is not None:
+            return "set at run time"
+        r = getattr(self, "rejection_", None)
+        if not r:
+            return "none: the margin rule alone"
+        p = r.get("person")
+        if p:
+            who = f" for {p['name']}" if p.get("name") else ""
+            return f"calibrated{who} from {p['n_sequences']} recordings"
+        return "training subjects"
+
     def set_threshold(self, threshold: float | None) -> "DynamicGestureModel":
         """Override the stored novelty threshold for every later ``predict`` (None: back to the stored one); the
         model file keeps its calibrated point."""
