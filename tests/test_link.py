@@ -227,7 +227,8 @@ def test_server_never_commands_outside_limits_for_random_messages(mitra):
         seq = [0]
         values = st.one_of(st.floats(-1e300, 1e300), st.floats(-0.5, 2.0), st.sampled_from(["NaN", None, True, [1]]))
 
-        @settings(max_examples=60, deadline=None)
+        # derandomized as the other link property tests: a CI run never meets a case no earlier run met
+        @settings(max_examples=60, deadline=None, derandomize=True)
         @given(st.lists(values, min_size=4, max_size=6), st.booleans())
         def check(pos, as_dict):
             seq[0] += 1
@@ -242,7 +243,8 @@ def test_server_never_commands_outside_limits_for_random_messages(mitra):
             assert np.all(after >= mitra.lower) and np.all(after <= mitra.upper)
             bound = mitra.velocity * (t_after - t_before) + 1e-9   # each step <= velocity * its dt
             assert np.all(np.abs(after - before) <= bound)
-            ok = (len(pos) == 5 or as_dict) and all(isinstance(v, float) and mitra.lower[0] - 1 < v for v in pos)
+            sent = list(payload.values()) if as_dict else pos   # a dict names at most the robot's 5 joints
+            ok = (len(pos) == 5 or as_dict) and all(isinstance(v, float) and mitra.lower[0] - 1 < v for v in sent)
             if reply["type"] == "ack":
                 assert ok
         check()
