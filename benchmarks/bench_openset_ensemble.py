@@ -52,28 +52,11 @@ def _entropy(p: np.ndarray) -> np.ndarray:
 
 
 def _embedding(net, X) -> np.ndarray:
-    """The first head layer's activations (n, 128) of :func:`motion_net_forward` (same layers, stopped there)."""
-    from handsyn.gestures.dynamic.motion_net import LEAK, _conv, _motion, _pool
+    """The first head layer's activations (n, 128): the network's embedding of each sequence."""
+    from handsyn.gestures.dynamic.motion_net import motion_net_forward
 
-    w = net.weights_
     pose, jcd, log_len = net._inputs(X, net.n_frames)
-    slow, fast = _motion(pose)
-    outs = []
-    for branch, x in (("jcd", jcd), ("slow", slow), ("fast", fast)):
-        h = x.transpose(0, 2, 1)
-        for i in range(3):
-            h = _conv(h, w[f"{branch}.{i}"], w[f"{branch}.{i}.b"])
-        outs.append(_pool(h) if branch != "fast" else h)
-    h = np.concatenate(outs, axis=1)
-    for i in range(6):
-        h = _conv(h, w[f"body.{i}"], w[f"body.{i}.b"])
-        if i in (1, 3):
-            h = _pool(h)
-    h = h.max(axis=2)
-    if net.duration:
-        h = np.concatenate([h, log_len[:, None] - 4.0], axis=1)
-    h = h @ w["head.0"].T + w["head.0.b"]
-    return np.where(h > 0, h, LEAK * h)
+    return motion_net_forward(net.weights_, pose, jcd, log_len if net.duration else None, stop_at="head.0")
 
 
 def _mahalanobis(F_train: np.ndarray, y_train: np.ndarray, F: np.ndarray) -> np.ndarray:

@@ -112,6 +112,16 @@ def test_forward_shapes_and_duration_input() -> None:
     # the log length is an input: the same poses at another length score differently
     doubled = [np.repeat(x, 2, axis=0) for x in X]
     assert not np.allclose(clf.decision_function(doubled), z)
+    # stop_at: a dense layer's activations (the embedding); the logits are the output layer applied to head.1's
+    pose, jcd, ll = clf._inputs(X, clf.n_frames)
+    ll = ll if clf.duration else None
+    w = clf.weights_
+    h0 = motion_net_forward(w, pose, jcd, ll, stop_at="head.0")
+    h1 = motion_net_forward(w, pose, jcd, ll, stop_at="head.1")
+    assert h0.shape == (len(X), w["head.0"].shape[0]) and h1.shape == (len(X), w["head.1"].shape[0])
+    np.testing.assert_allclose(h1 @ w["out"].T + w["out.b"], z, rtol=1e-12, atol=1e-12)
+    with pytest.raises(InputError, match="stop_at must be 'head.0' or 'head.1', got 'out'"):
+        motion_net_forward(w, pose, jcd, ll, stop_at="out")
 
 
 # -- model files ------------------------------------------------------------------------------------------------

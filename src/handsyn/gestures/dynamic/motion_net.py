@@ -128,7 +128,7 @@ def _pool(x: np.ndarray) -> np.ndarray:
 
 
 def motion_net_forward(weights: dict[str, np.ndarray], pose: np.ndarray, jcd: np.ndarray,
-                       log_length: np.ndarray | None) -> np.ndarray:
+                       log_length: np.ndarray | None, stop_at: str | None = None) -> np.ndarray:
     """Class scores (logits) of the folded network, pure NumPy.
 
     Parameters
@@ -139,6 +139,8 @@ def motion_net_forward(weights: dict[str, np.ndarray], pose: np.ndarray, jcd: np
     jcd : ndarray (B, T, 210)
     log_length : ndarray (B,) or None
         log of each sequence's length in frames (networks trained with ``duration``).
+    stop_at : {"head.0", "head.1"}, optional
+        Return that dense layer's activations instead (B, width): the network's embedding of each sequence.
 
     Returns
     -------
@@ -162,6 +164,10 @@ def motion_net_forward(weights: dict[str, np.ndarray], pose: np.ndarray, jcd: np
     for name in ("head.0", "head.1"):
         h = h @ weights[name].T + weights[f"{name}.b"]
         h = np.where(h > 0, h, LEAK * h)
+        if name == stop_at:
+            return h
+    if stop_at is not None:
+        raise InputError(f"stop_at must be 'head.0' or 'head.1', got {excerpt(stop_at)}")
     return h @ weights["out"].T + weights["out.b"]
 
 
