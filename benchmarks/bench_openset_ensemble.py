@@ -22,6 +22,12 @@ recipe with other seeds on the same training sequences. On the test subjects' se
 A lead, not a default: the extra networks cost their training (``t_extra_s``) and as many forward passes a
 sequence, and the inner calibration folds would need ensembles too. Measured 2026-12-25 (2 cores, idle): see
 docs/results/dynamic/openset_deep_ensemble.json.
+
+``--stored-point``: instead, the whole model trained with a bag of ``1 + --extra`` networks in place of its one
+(logits averaged; the inner calibration folds train bags too, so the stored threshold is calibrated as the default's
+is), beside the default in the same run: named right / untaught rejected at the stored point, AUROC, and the curve.
+The bag is put in by replacing ``motion_net.MotionNetClassifier`` while the model fits (an experiment, not an
+option of the package). Rows in docs/results/dynamic/openset_deep_ensemble_stored.json.
 """
 from __future__ import annotations
 
@@ -30,10 +36,11 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
-from sklearn.base import clone
+from sklearn.base import BaseEstimator, clone
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_openset import GESTURE_SPLITS, auroc  # noqa: E402
@@ -108,6 +115,57 @@ def run_fold(s, k: int, taught: tuple[str, ...], test_subjects: np.ndarray, extr
     return row
 
 
+class _NetworkBag(BaseEstimator):
+    """``k`` networks of one recipe, seeds ``random_state + 1000 j``, logits averaged (the first is the default's)."""
+
+    def __init__(self, base: Any = None, k: int = 4) -> None:
+        self.base = base
+        self.k = k
+
+    def fit(self, X, y) -> "_NetworkBag":
+        rs = self.base.random_state or 0
+        self.nets_ = [clone(self.base).set_params(random_state=rs + 1000 * j).fit(X, y) for j in range(self.k)]
+        self.classes_ = self.nets_[0].classes_
+        return self
+
+    def decision_function(self, X) -> np.ndarray:
+        return np.mean([n.decision_function(X) for n in self.nets_], axis=0)
+
+
+def stored_point_fold(s, k: int, taught: tuple[str, ...], test_subjects: np.ndarray, extra: int) -> list[dict]:
+    """The default and the bagged model, each fitted and calibrated whole, at their stored points (one fold)."""
+    import handsyn.gestures.dynamic.motion_net as mn
+    from handsyn.gestures.dynamic import DynamicGestureModel
+    from bench_openset import rates
+
+    y, g = np.asarray(s.labels, dtype=str), np.asarray(s.groups)
+    tr = np.flatnonzero(np.isin(y, taught) & ~np.isin(g, test_subjects))
+    te = np.flatnonzero(np.isin(g, test_subjects))
+    truth, known = y[te], np.isin(y[te], taught)
+    X_te = [s.sequences[i] for i in te]
+    single = mn.MotionNetClassifier
+    rows = []
+    for n in (1, 1 + extra):
+        mn.MotionNetClassifier = single if n == 1 else (lambda n=n, **p: _NetworkBag(base=single(**p), k=n))
+        try:
+            t0 = time.perf_counter()
+            m = DynamicGestureModel("net-ensemble").fit([s.sequences[i] for i in tr], y[tr], groups=g[tr])
+            fit_s = time.perf_counter() - t0
+        finally:
+            mn.MotionNetClassifier = single
+        pred, _ = m.predict(X_te)
+        base, _ = m.predict(X_te, threshold=np.inf)
+        nov = m.novelty(X_te)
+        named, rejected = rates(pred, truth, known)
+        rows.append({"fold": k + 1, "networks": n, "fit_s": round(fit_s, 1), "named": named, "rejected": rejected,
+                     "closed_set": float(np.mean(base[known] == truth[known])),
+                     "auroc": round(auroc(nov[known], nov[~known]), 4), "threshold": m.threshold,
+                     "curve": {q: rates(np.where(nov > t, "garbage", base), truth, known)
+                               for q, t in m.rejection_["known_quantiles"].items()}})
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     from handsyn.gestures.dynamic import load_sequences
 
@@ -116,10 +174,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--extra", type=int, default=3, choices=range(1, len(SEEDS) + 1),
                     help="networks trained beside the model's own (default %(default)s)")
     ap.add_argument("--json", type=Path, help="write the rows here")
+    ap.add_argument("--stored-point", action="store_true",
+                    help="fit and calibrate the whole model with the bag of networks (module docstring)")
     args = ap.parse_args(argv)
     s = load_sequences(args.data / "shrec17", "shrec17", classes=14)
     subjects = np.unique(s.groups)
     sfolds = np.array_split(subjects, 4)
+    command = "python benchmarks/bench_openset_ensemble.py" + "".join(f" {a}" for a in (argv or sys.argv[1:]))
+    if args.stored_point:
+        rows = [r for k, taught in enumerate(GESTURE_SPLITS) for r in stored_point_fold(s, k, taught, sfolds[k],
+                                                                                          args.extra)]
+        df = pd.DataFrame(rows)
+        print(df.drop(columns=["curve"]).to_string(index=False))
+        for n, part in df.groupby("networks"):
+            print(f"{n} network(s), mean of the folds: named right {100 * part['named'].mean():.1f} %, untaught "
+                  f"rejected {100 * part['rejected'].mean():.1f} %, AUROC {part['auroc'].mean():.3f}")
+        if args.json:
+            args.json.write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
+        return 0
     rows = []
     for k, taught in enumerate(GESTURE_SPLITS):
         rows.append(run_fold(s, k, taught, sfolds[k], args.extra))
@@ -130,9 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     print(df[["fold", "networks", "fit_s", "t_extra_s"] + cols].to_string(index=False))
     print("mean AUROC: " + ", ".join(f"{c[6:]} {v:.3f}" for c, v in mean.items()))
     if args.json:
-        args.json.write_text(json.dumps({"command": "python benchmarks/bench_openset_ensemble.py"
-                                                    + "".join(f" {a}" for a in (argv or sys.argv[1:])),
-                                         "rows": rows, "mean_auroc": mean.to_dict()}, indent=1) + "\n")
+        args.json.write_text(json.dumps({"command": command, "rows": rows, "mean_auroc": mean.to_dict()},
+                                        indent=1) + "\n")
     return 0
 
 
