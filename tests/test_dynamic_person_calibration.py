@@ -122,6 +122,8 @@ def test_cli_calibrate_seq(fixture_model, tmp_path, capsys):
     ("rejection.person", lambda r: r.update(person=[1])),
     ("rejection.person_offset", lambda r: r.update(person_offset="x")),
     ("rejection.known_mean", lambda r: r.update(known_mean=None)),
+    ("rejection.person.mean", lambda r: r["person"].update(mean=10 ** 400)),   # an integer past float range
+    ("rejection.nested.quantile", lambda r: r.update(nested={"target": 0.95, "quantile": 10 ** 400})),
 ])
 def test_corrupt_person_calibration_is_a_model_file_error(fixture_model, tmp_path, key, change):
     m, X, y = fixture_model

@@ -42,7 +42,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.errors import InputError, ModelFileError, excerpt, shorten
+from handsyn.errors import InputError, ModelFileError, excerpt, finite_float, shorten
 from handsyn.estimators import ShapedInputMixin
 from handsyn.gestures.dynamic.decision import DEFAULT_MARGIN, GARBAGE, apply_margin, check_margin
 from handsyn.gestures.dynamic.features import (joint_features, path_distance_features, path_features, sequence_features,
@@ -253,7 +253,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
 
     def _rejection_kind(self) -> str | None:
         """The score of this model's open-set rejection, or None for the margin rule alone."""
-        if self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm")):
+        if self._margin_rule_only():
             return None
         kind = score_kind(self.classifier_) if self.rejection == "auto" else self.rejection
         if kind not in supported_scores(self.classifier_):
@@ -305,7 +305,7 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
             rg = list(reject_groups) if reject_groups is not None else ["non-gesture"] * len(reject)
             g = np.asarray([str(v) for v in list(groups) + rg])
         target, nested = float(self.reject_target), None
-        if self.nested_target and self._rejection_kind_of_params() is not None and groups is not None:
+        if self.nested_target and not self._margin_rule_only() and groups is not None:
             target, nested = self._nested_target(sequences, labels, ids, np.asarray([str(v) for v in groups]))
         with small_matrix_threads():  # small matrices: one BLAS thread is 3-4.6x faster (handsyn.blas_threads)
             X = self._features(list(sequences) + reject, names)
@@ -335,10 +335,9 @@ class DynamicGestureModel(ShapedInputMixin, BaseEstimator):
         self.classes_ = self.classifier_.classes_
         return self
 
-    def _rejection_kind_of_params(self) -> str | None:
-        """None where these parameters give the margin rule alone (no threshold to place), before fitting."""
-        return None if self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm")) \
-            else self.rejection
+    def _margin_rule_only(self) -> bool:
+        """Whether these parameters give the margin rule alone (no threshold to place); known before fitting."""
+        return self.rejection == "margin" or (self.rejection == "auto" and self.method.startswith("hmm"))
 
     def _nested_target(self, sequences: Sequence[np.ndarray], labels: list[str], ids: Sequence[str] | None,
                        groups: np.ndarray) -> tuple[float, dict[str, Any] | None]:
@@ -654,15 +653,11 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
     return dict(spec), NoveltyScorer(spec["score"], known, means, precisions, path_lda, zscore)
 
 
-def _finite(v: Any) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(float(v))
-
-
 def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFileError]) -> None:
     """The per-person calibration's and the nested target's keys of an operating point (all optional: older files
     have none)."""
     for key in ("known_mean", "person_offset"):
-        if key in spec and not (spec[key] is None and key == "person_offset") and not _finite(spec[key]):
+        if key in spec and not (spec[key] is None and key == "person_offset") and finite_float(spec[key]) is None:
             raise bad(f"rejection.{key}", f"must be a finite number, got {excerpt(spec[key])}")
     if "nested" in spec:
         nd = spec["nested"]
@@ -670,11 +665,11 @@ def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFile
             raise bad("rejection.nested", f"must be an object, got {excerpt(nd)}")
         for key in ("target", "quantile"):
             v = nd.get(key)
-            if not _finite(v) or not 0.0 < float(v) < 1.0:
+            if finite_float(v) is None or not 0.0 < float(v) < 1.0:
                 raise bad(f"rejection.nested.{key}", f"must be a fraction in (0, 1), got {excerpt(v)}")
         qs = nd.get("quantiles", [nd.get("quantile")])
-        if not isinstance(qs, list) or not 1 <= len(qs) <= 3 or not all(_finite(v) and 0.0 < float(v) < 1.0
-                                                                         for v in qs):
+        if not isinstance(qs, list) or not 1 <= len(qs) <= 3 or \
+                not all(finite_float(v) is not None and 0.0 < float(v) < 1.0 for v in qs):
             raise bad("rejection.nested.quantiles", f"must be 1 to 3 fractions in (0, 1), got {excerpt(qs)}")
         h = nd.get("held_out_subjects")
         if isinstance(h, bool) or not isinstance(h, int) or h < 1:
@@ -688,7 +683,7 @@ def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFile
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1_000_000:
         raise bad("rejection.person.n_sequences", f"must be a whole number >= 1, got {excerpt(n)}")
     for key in ("mean", "base_threshold"):
-        if not _finite(p.get(key)):
+        if finite_float(p.get(key)) is None:
             raise bad(f"rejection.person.{key}", f"must be a finite number, got {excerpt(p.get(key))}")
     if p.get("rule") not in PERSON_RULES:
         raise bad("rejection.person.rule", f"must be one of {', '.join(PERSON_RULES)}, got {excerpt(p.get('rule'))}")
