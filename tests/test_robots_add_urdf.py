@@ -171,7 +171,9 @@ def test_written_pair_is_a_robot_like_the_shipped_ones(added):
     assert {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(m.nsite)} == \
         {"thumb_tip", "index_tip", "middle_tip", "ring_tip"}
     # meshes are found relative to the MJCF (the pair moves with the URDF's folder)
-    assert 'file="/' not in added.mjcf.read_text() or os.path.commonpath([added.mjcf, _urdf()]) == "/"
+    # (judged on resolved paths, as robots add does: shared data reached through a symlink resolves elsewhere)
+    assert 'file="/' not in added.mjcf.read_text() or \
+        os.path.commonpath([added.mjcf.resolve(), _urdf().resolve()]) == "/"
 
 
 def test_recorded_landmarks_give_commands_inside_the_limits(added):
