@@ -1,6 +1,7 @@
 """Open-set benchmark of the dynamic gesture models on SHREC'17: untaught gestures AND unseen people.
 
     OMP_NUM_THREADS=1 python benchmarks/bench_openset.py [--data ../shared/data] [--all] [--quick] [--nested]
+        [--reject-split]
         [--json OUT]
 
 Each fold teaches ``k = 6`` of the 14 gestures and trains on 15 of the 20 subjects; it tests on the other 5
@@ -26,6 +27,10 @@ draws) and is scored on their other recordings, beside the uncalibrated stored p
 same method trained on 2/3 of them; the quantile at which 95 % of the other 1/3's known gestures pass; the first
 split alone and the mean over ``nested_splits=3``), beside the plain 0.95 point of the same model (its fit time
 includes the three inner fits).
+``--reject-split``: what ``--reject-data`` buys (:func:`run_reject_fold`): of each fold's 8 untaught gestures, 4
+(every other one) as the training subjects performed them are given to ``fit`` as non-gesture examples, the other 4
+stay unseen; the first method with and without them: named right, the given kinds rejected (new people), the unseen
+untaught rejected (net-ensemble, 3 folds: 10 min).
 ``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
 Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): default 7 min (load 6), ``--methods
 temporal-ensemble,hmm`` 6.5 min,
@@ -136,6 +141,73 @@ def run_fold(s, taught, test_subjects, train_subjects, methods, log, nested=Fals
     return rows
 
 
+def run_reject_fold(s, taught, test_subjects, train_subjects, method, log) -> dict:
+    """What explicit non-gesture examples buy (``--reject-data``): half of the fold's untaught gestures, as the
+    training subjects performed them, are given to ``fit`` as ``reject_sequences`` (the ``garbage`` class, and the
+    threshold placed with them); the other half stay unseen. The same method without them is fitted beside it.
+    Both are scored on the test subjects: taught gestures named right, the given kinds of non-gesture performed by
+    new people rejected, and the never-seen untaught gestures rejected."""
+    from handsyn.gestures.dynamic import DynamicGestureModel
+
+    y = np.asarray(s.labels, dtype=str)
+    g = np.asarray(s.groups)
+    untaught = sorted(set(np.unique(y)) - set(taught), key=int)
+    given, unseen = untaught[0::2], untaught[1::2]   # alternate: neither half is all the low numbers
+    tr = np.flatnonzero(np.isin(y, taught) & np.isin(g, train_subjects))
+    rj = np.flatnonzero(np.isin(y, given) & np.isin(g, train_subjects))
+    te = np.flatnonzero(np.isin(g, test_subjects))
+    truth = y[te]
+    Xte = [s.sequences[i] for i in te]
+    kinds = {"taught": np.isin(truth, taught), "given": np.isin(truth, given), "unseen": np.isin(truth, unseen)}
+    row = {"method": method, "taught": list(taught), "given": given, "unseen": unseen,
+           "test_subjects": [int(v) for v in test_subjects], "n_train": int(len(tr)), "n_reject": int(len(rj)),
+           **{f"n_{k}": int(v.sum()) for k, v in kinds.items()}}
+    for tag, extra in (("without", {}), ("with", {"reject_sequences": [s.sequences[i] for i in rj],
+                                                  "reject_groups": g[rj]})):
+        t0 = time.perf_counter()
+        m = DynamicGestureModel(method).fit([s.sequences[i] for i in tr], y[tr], groups=g[tr], **extra)
+        fit_s = time.perf_counter() - t0
+        pred, _ = m.predict(Xte)
+        nov = m.novelty(Xte)
+        row[tag] = {"fit_s": fit_s, "threshold": m.threshold,
+                    "named": float(np.mean(pred[kinds["taught"]] == truth[kinds["taught"]])),
+                    "given_rejected": float(np.mean(pred[kinds["given"]] == "garbage")),
+                    "unseen_rejected": float(np.mean(pred[kinds["unseen"]] == "garbage")),
+                    "known_passed": float(np.mean(pred[kinds["taught"]] != "garbage")),
+                    "auroc_unseen": auroc(nov[kinds["taught"]], nov[kinds["unseen"]]),
+                    "auroc_given": auroc(nov[kinds["taught"]], nov[kinds["given"]])}
+        if tag == "with":   # how much of the rejecting the garbage class does, and how much the threshold
+            base, _ = m.predict(Xte, threshold=np.inf)
+            row[tag]["by_class"] = {k: float(np.mean(base[v] == "garbage")) for k, v in kinds.items()}
+            row[tag]["calibration_reject_rejected"] = m.rejection_.get("reject_rejected") if m.rejection_ else None
+        r = row[tag]
+        log(f"  {method} {tag} --reject-data: named right {100 * r['named']:.1f} %, given kinds rejected "
+            f"{100 * r['given_rejected']:.1f} %, unseen rejected {100 * r['unseen_rejected']:.1f} % (fit {fit_s:.0f} s)")
+    return row
+
+
+def print_reject_table(rows: list[dict]) -> None:
+    pct = lambda v: f"{100 * v:5.1f}"   # noqa: E731
+    print("\nSHREC'17 open set with explicit non-gesture examples: 6 taught, 4 untaught given as --reject-data "
+          "(training subjects), 4 untaught never seen; test subjects not in training")
+    print(f"{'fold':>4}  {'given':<12} {'unseen':<12} {'--reject-data':<14} {'named right %':>13} "
+          f"{'given rejected %':>16} {'unseen rejected %':>17} {'AUROC unseen':>12} {'fit s':>6}")
+    for r in rows:
+        for tag in ("without", "with"):
+            v = r[tag]
+            print(f"{r['fold']:>4}  {','.join(r['given']):<12} {','.join(r['unseen']):<12} {tag:<14} "
+                  f"{pct(v['named']):>13} {pct(v['given_rejected']):>16} {pct(v['unseen_rejected']):>17} "
+                  f"{v['auroc_unseen']:12.3f} {v['fit_s']:6.0f}")
+    print("mean")
+    for tag in ("without", "with"):
+        mean = lambda key: np.mean([r[tag][key] for r in rows])   # noqa: E731
+        print(f"{'':>4}  {'':<12} {'':<12} {tag:<14} {pct(mean('named')):>13} {pct(mean('given_rejected')):>16} "
+              f"{pct(mean('unseen_rejected')):>17} {mean('auroc_unseen'):12.3f} {mean('fit_s'):6.0f}")
+    by = [r["with"]["by_class"] for r in rows]
+    print("with --reject-data, the garbage class alone (no threshold): " + ", ".join(
+        f"{k} {pct(np.mean([b[k] for b in by])).strip()} % answered garbage" for k in ("taught", "given", "unseen")))
+
+
 PERSON_K = (1, 2)     # calibration recordings per taught gesture
 PERSON_DRAWS = 5      # random draws of them per test person
 
@@ -216,6 +288,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="one small fold, temporal-ensemble only (CI)")
     ap.add_argument("--methods", default="net-ensemble,hmm", help="comma-separated (default %(default)s)")
     ap.add_argument("--json", type=Path, help="write the rows here")
+    ap.add_argument("--reject-split", action="store_true",
+                    help="what --reject-data buys: half of each fold's untaught gestures given as non-gesture "
+                         "examples, the other half unseen; the first method with and without them")
     ap.add_argument("--nested", action="store_true",
                     help="fit with nested_target=True: the stored quantile chosen on the training subjects, "
                          "reported beside the plain 0.95 point of the same model")
@@ -237,6 +312,15 @@ def main(argv: list[str] | None = None) -> int:
     else:
         plan = [(gs, sfolds[i], np.setdiff1d(subjects, sfolds[i])) for i, gs in enumerate(GESTURE_SPLITS)]
     rows = []
+    if args.reject_split:
+        for k, (taught, test_subj, train_subj) in enumerate(plan):
+            log(f"fold {k + 1}/{len(plan)}: taught {','.join(taught)}; test subjects {list(map(int, test_subj))}")
+            rows.append({**run_reject_fold(s, taught, test_subj, train_subj, methods[0], log), "fold": k + 1})
+        print_reject_table(rows)
+        print(f"\n{len(plan)} fold(s), {time.perf_counter() - t_start:.0f} s in all")
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=1))
+        return 0
     for k, (taught, test_subj, train_subj) in enumerate(plan):
         log(f"fold {k + 1}/{len(plan)}: taught {','.join(taught)}; test subjects {list(map(int, test_subj))}")
         for r in run_fold(s, taught, test_subj, train_subj, methods, log, nested=args.nested):
