@@ -1,6 +1,6 @@
 """Body gestures: the compact default beside the old moving-pose and an RBF-SVM, closed set and open set, one run.
 
-    python benchmarks/bench_body_openset.py [--data ../shared/data] [--only closed open live] [--out DIR]
+    python benchmarks/bench_body_openset.py [--data ../shared/data] [--only closed open live reject] [--out DIR]
 
 Prints tables and writes ``bench_body_openset.json`` (+ CSVs) into ``--out`` (default docs/results/body).
 
@@ -24,6 +24,8 @@ open    Open-set: untaught gestures *and* unseen people. The classes are split i
         With ``--idle``: UTKinect's unannotated frames of the test subjects (idle pieces) as a further untaught set.
         Per-person check: the best balanced point of one threshold beside an oracle that shifts each test person's
         novelties by the median of all their own taught sequences (the most a per-person offset could gain).
+reject  What ``--reject-data`` buys (:func:`reject_split`): half of each untaught group given as non-gesture
+        examples from the training subjects, the other half unseen; ``auto`` with and without them, same split.
 live    One decision per frame (window 40, hop 1) of BodyStreamRecognizer on MSRAction3D even-subject frames:
         median and p99 ms: the compact model with the two-model novelty (prototypes + temporal-lda) and without
         (its own ratio), temporal-lda with and without, and the old moving-pose, same run, each frame pushed to
@@ -230,6 +232,48 @@ def open_set(name: str, d: SkeletonSet, train_subjects: np.ndarray, methods: tup
     return rows, curves
 
 
+def reject_split(name: str, d: SkeletonSet, train_subjects: np.ndarray, method: str = "auto") -> list[dict]:
+    """What explicit non-gesture examples (``--reject-data``) buy: the class groups of :func:`open_set`; of each
+    untaught group, every other class (as the training subjects performed it) is given to ``fit`` as
+    ``reject_sequences``, the rest stay unseen. The same model without them is fitted beside it; both are scored
+    on the test subjects (named right, the given kinds rejected, the unseen untaught rejected), pooled over groups."""
+    rng = np.random.default_rng(1)   # the same class groups as open_set
+    groups = np.array_split(rng.permutation(np.unique(d.labels)), 4)
+    in_train = np.isin(d.subjects, train_subjects)
+    tally = {tag: np.zeros(6) for tag in ("without", "with")}   # named, n_taught, given rej, n_given, unseen rej, n
+    t_fit = {tag: [] for tag in tally}
+    for untaught in groups:
+        given, unseen = untaught[0::2], untaught[1::2]
+        tr = np.flatnonzero(in_train & ~np.isin(d.labels, untaught))
+        rj = np.flatnonzero(in_train & np.isin(d.labels, given))
+        te = {k: np.flatnonzero(~in_train & v) for k, v in
+              (("taught", ~np.isin(d.labels, untaught)), ("given", np.isin(d.labels, given)),
+               ("unseen", np.isin(d.labels, unseen)))}
+        for tag in tally:
+            extra = {} if tag == "without" else {"reject_sequences": [d.sequences[i] for i in rj],
+                                                 "reject_subjects": d.subjects[rj]}
+            t0 = time.perf_counter()
+            m = BodySequenceRecognizer(method).fit([d.sequences[i] for i in tr], d.labels[tr], d.joints,
+                                                   subjects=d.subjects[tr], **extra)
+            t_fit[tag].append(time.perf_counter() - t0)
+            p = {k: m.predict_open([d.sequences[i] for i in v], d.joints) for k, v in te.items()}
+            tally[tag] += [np.sum(p["taught"] == d.labels[te["taught"]]), len(te["taught"]),
+                           np.sum(p["given"] == REJECT_LABEL), len(te["given"]),
+                           np.sum(p["unseen"] == REJECT_LABEL), len(te["unseen"])]
+            log(f"reject {name} untaught {list(untaught)} (given {list(given)}) {tag} --reject-data: "
+                f"threshold {m.reject_threshold_:.4g}")
+    rows = []
+    for tag, v in tally.items():
+        rows.append({"data": name, "method": method, "reject_data": tag,
+                     "named_right": round(100 * v[0] / v[1], 1), "given_rejected": round(100 * v[2] / v[3], 1),
+                     "unseen_rejected": round(100 * v[4] / v[5], 1), "n_taught_test": int(v[1]),
+                     "n_given_test": int(v[3]), "n_unseen_test": int(v[5]),
+                     "fit_s": round(float(np.mean(t_fit[tag])), 1)})
+        log(f"reject {name} {tag} --reject-data: named right {rows[-1]['named_right']} %, given kinds rejected "
+            f"{rows[-1]['given_rejected']} %, unseen rejected {rows[-1]['unseen_rejected']} %")
+    return rows
+
+
 def live(d: SkeletonSet) -> list[dict]:
     tr = np.flatnonzero(d.subjects % 2 == 1)
     te = np.flatnonzero(d.subjects % 2 == 0)
@@ -262,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "body"))
-    ap.add_argument("--only", nargs="+", default=["closed", "open", "live"], choices=["closed", "open", "live"])
+    ap.add_argument("--only", nargs="+", default=["closed", "open", "live"],
+                    choices=["closed", "open", "live", "reject"])
     ap.add_argument("--datasets", nargs="+", default=["msr", "utk15"], choices=["msr", "utk15"])
     ap.add_argument("--idle", action="store_true", help="open: UTKinect idle pieces of the test subjects too")
     ap.add_argument("--open-methods", nargs="+", default=["auto", "auto:ratio"],
@@ -304,6 +349,14 @@ def main(argv: list[str] | None = None) -> int:
             print(pd.DataFrame(rows).drop(columns=["stored_thresholds"]).to_string(index=False))
             for k, c in curves.items():
                 print(k, " ".join(f"{p['named_right']}/{p['rejected']}" for p in c))
+        if "reject" in args.only:
+            rows = []
+            if "msr" in args.datasets:
+                rows += reject_split("MSRAction3D-20 odd/even", msr, np.array([1, 3, 5, 7, 9]))
+            if "utk15" in args.datasets:
+                rows += reject_split("UTKinect OpenNI-15 s1-6/s7-10", utk, np.arange(1, 7))
+            out["reject"] = rows
+            print(pd.DataFrame(rows).to_string(index=False))
         if "live" in args.only:
             out["live"] = live(msr)
             print(pd.DataFrame(out["live"]).to_string(index=False))
@@ -314,7 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.open_methods != ["auto", "auto:ratio"] or args.datasets != ["msr", "utk15"]:
         name += "_" + "_".join(args.datasets + args.open_methods).replace(":", "-")
     atomic_write_text(dest / f"{name}.json", json.dumps(out, indent=1, default=float) + "\n")
-    for key in ("closed", "open", "live"):
+    for key in ("closed", "open", "live", "reject"):
         if key in out:
             with atomic_path(dest / f"{name}_{key}.csv") as tmp:
                 pd.DataFrame(out[key]).to_csv(tmp, index=False)

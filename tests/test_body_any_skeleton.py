@@ -286,12 +286,60 @@ def test_rejection_on_real_untaught_actions_and_an_unseen_subject(openni, tmp_pa
     assert rejected_new > rejected_known                       # the untaught are refused more often
     assert np.all(m.predict_open(te.sequences, te.joints, threshold=1.0) != REJECT_LABEL)   # novelty <= 1
     assert np.all(m.predict_open(te.sequences, te.joints, threshold=0.0) == REJECT_LABEL)
-    # --reject-data: the untaught sequences of the training subjects as explicit non-gestures move the threshold
+    # --reject-data: the untaught sequences of the training subjects as explicit non-gestures are trained as the
+    # class REJECT_LABEL: the new subject's performances of those kinds are answered with it even without a threshold
     extra = openni.subset((openni.subjects <= 3) & np.isin(openni.labels, untaught))
     m2 = BodySequenceRecognizer("moving-pose-prototypes").fit(tr.sequences, tr.labels, tr.joints,
                                                               subjects=tr.subjects, reject_sequences=extra.sequences,
                                                               reject_subjects=extra.subjects)
-    assert "--reject-data" in m2.reject_how_ and m2.reject_threshold_ <= m.reject_threshold_ + 1e-12
+    assert "--reject-data" in m2.reject_how_ and REJECT_LABEL in m2.classes_ and REJECT_LABEL not in m.classes_
+    plain2, pred2 = m2.predict(te.sequences, te.joints), m2.predict_open(te.sequences, te.joints)
+    assert np.mean(plain2[is_new] == REJECT_LABEL) >= 0.5 and np.mean(plain2[~is_new] == REJECT_LABEL) == 0
+    assert np.mean(pred2[is_new] == REJECT_LABEL) >= rejected_new
+    assert np.mean(pred2[~is_new] == REJECT_LABEL) <= rejected_known
+    with pytest.raises(InputError, match="'unknown' is the answer for rejected sequences"):
+        BodySequenceRecognizer("moving-pose-prototypes").fit(
+            tr.sequences, np.where(tr.labels == "walk", REJECT_LABEL, tr.labels), tr.joints, subjects=tr.subjects,
+            reject_sequences=extra.sequences)
+
+
+def test_reject_data_in_another_joint_order_is_brought_to_the_training_layout(openni):
+    from handsyn.body.joint_names import to_layout
+
+    perm = np.random.default_rng(0).permutation(len(openni.joints))
+    names = [openni.joints[i] for i in perm]
+    shuffled = [q[:, perm] for q in openni.sequences[:3]]
+    back, missing = to_layout(shuffled, names, openni.joints)
+    assert missing == [] and all(np.array_equal(a, b, equal_nan=True) for a, b in zip(back, openni.sequences[:3]))
+    # a joint the training layout has and the non-gestures lack: NaN, and named when the model reads it
+    keep = [i for i, j in enumerate(names) if j != "left_elbow"]
+    cut, missing = to_layout([q[:, keep] for q in shuffled], [names[i] for i in keep], openni.joints)
+    assert missing == ["left_elbow"] and np.isnan(cut[0][:, list(openni.joints).index("left_elbow")]).all()
+    tr = openni.subset(openni.subjects <= 3)
+    with pytest.raises(InputError, match="--reject-data skeletons lack joint.s. left_elbow"):
+        BodySequenceRecognizer("moving-pose-prototypes").fit(
+            tr.sequences, tr.labels, tr.joints, subjects=tr.subjects,
+            reject_sequences=[q[:, keep] for q in shuffled], reject_joint_names=[names[i] for i in keep])
+
+
+def test_train_body_reject_data_through_the_cli_refuses_those_kinds_for_a_new_subject(openni, tmp_path, capsys):
+    untaught = ["clap_hands", "wave_hands", "throw"]
+    tr, rej, te = tmp_path / "train.npz", tmp_path / "idle.npz", tmp_path / "test.npz"
+    write_skeleton_npz(tr, openni.subset((openni.subjects <= 3) & ~np.isin(openni.labels, untaught)))
+    write_skeleton_npz(rej, openni.subset((openni.subjects <= 3) & np.isin(openni.labels, untaught)))
+    write_skeleton_npz(te, openni.subset(openni.subjects == 4))
+    model = tmp_path / "m.hsm"
+    assert main(["train", "body", "--data", str(tr), "--format", "skeleton-npz", "--reject-data", str(rej),
+                 "-o", str(model)]) == 0
+    assert "--reject-data non-gestures as the class 'unknown'" in capsys.readouterr().out
+    m, _ = load_body_model(model)   # the class survives the model file
+    assert REJECT_LABEL in m.classes_ and (m.partner_ is None or REJECT_LABEL in m.partner_.classes_)
+    assert main(["predict-seq", str(model), str(te), "--format", "skeleton-npz", "-o", str(tmp_path / "p.csv")]) == 0
+    p = pd.read_csv(tmp_path / "p.csv")
+    truth = openni.labels[openni.subjects == 4]
+    new = np.isin(truth, untaught)
+    assert np.mean(p["decision"][new] == REJECT_LABEL) >= 0.5                  # 6 of those kinds, a new subject
+    assert np.mean(p["decision"][~new] == truth[~new]) >= 0.8                 # 14 taught ones still named
 
 
 def test_calibration_needs_subjects_and_classes(openni):

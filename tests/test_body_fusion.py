@@ -272,3 +272,19 @@ def test_train_body_with_hands_cli(tmp_path, capsys):
     assert main(["train", "body", "--data", str(tmp_path / "train.npz"), "--format", "skeleton-npz",
                  "--with-hands", "--method", "temporal-lda", "-o", str(model)]) == 2
     assert "--with-hands trains fused-energy" in one_error_line(capsys)
+
+
+def test_reject_data_with_hands_is_a_class_of_the_fused_model_and_needs_its_hands():
+    s = read_skeleton_npz(FIXTURE)
+    # arms_down (the hands below the picture) as the user's non-gesture, the other 4 gestures taught
+    rej, taught = s.subset(s.labels == "arms_down"), s.subset(s.labels != "arms_down")
+    tr, te = taught.subset(taught.subjects != 3), taught.subset(taught.subjects == 3)
+    fit = lambda **kw: BodySequenceRecognizer("fused-energy", hand_weight=1.0).fit(   # noqa: E731
+        tr.sequences, tr.labels, tr.joints, subjects=tr.subjects, hands=tr.hands, reject_sequences=rej.sequences,
+        reject_subjects=rej.subjects, **kw)
+    m = fit(reject_hands=rej.hands)
+    assert "unknown" in m.classes_ and "--reject-data" in m.reject_how_
+    assert set(m.predict(rej.sequences, rej.joints, hands=rej.hands)) == {"unknown"}   # trained on them
+    assert np.mean(m.predict_open(te.sequences, te.joints, hands=te.hands) == te.labels) >= 0.8
+    with pytest.raises(InputError, match="--reject-data"):
+        fit()

@@ -44,7 +44,7 @@ if TYPE_CHECKING:  # the same names as _EXPORTS (tests/test_import_flow.py check
     from handsyn.body.fused import FusedPostureClassifier, fused_frame_rows, hand_frame_features
     from handsyn.body.live import BodyStreamRecognizer, DecisionGate, RecognisedGesture, StreamCounters
     from handsyn.body.joint_names import (DERIVED_JOINTS, JOINT_ALIASES, VOCABULARY, JointLayout, canonical_layout,
-                                          to_canonical)
+                                          to_canonical, to_layout)
     from handsyn.body.lmnn import LMNN, lmnn_loss_grad, squared_distances, target_neighbours
     from handsyn.body.model_file import BODY_MODEL_KIND, load_body_model, save_body_model
     from handsyn.body.moving_pose import MovingPoseClassifier
@@ -81,6 +81,7 @@ _EXPORTS: dict[str, str] = {
     "NOVELTY_KINDS": "novelty", "TWO_MODEL_METHODS": "novelty", "TWO_MODEL_WEIGHTS": "novelty",
     "VOCABULARY": "joint_names", "JOINT_ALIASES": "joint_names", "DERIVED_JOINTS": "joint_names",
     "JointLayout": "joint_names", "canonical_layout": "joint_names", "to_canonical": "joint_names",
+    "to_layout": "joint_names",
 }
 
 __all__ = list(_EXPORTS)

@@ -55,7 +55,7 @@ import numpy as np
 from handsyn.errors import InputError
 
 __all__ = ["VOCABULARY", "JOINT_ALIASES", "DERIVED_JOINTS", "canonical_name", "JointLayout", "canonical_layout",
-           "to_canonical", "require_joints"]
+           "to_canonical", "to_layout", "require_joints"]
 
 _SIDED = ("shoulder", "elbow", "wrist", "hand", "hip", "knee", "ankle", "foot")
 #: The core names every layout is brought to.
@@ -193,6 +193,29 @@ def to_canonical(sequences: Sequence[np.ndarray], joint_names: Sequence[str]
     """Sequences (T_i, J_in, 3) in vocabulary joints (T_i, J_out, 3) and their names (:func:`canonical_layout`)."""
     layout = canonical_layout(joint_names)
     return [layout.apply(s) for s in sequences], layout.names
+
+
+def to_layout(sequences: Sequence[np.ndarray], joint_names: Sequence[str], target_names: Sequence[str]
+              ) -> tuple[list[np.ndarray], list[str]]:
+    """Sequences (T_i, J_in, 3) of one layout in another layout's joint order (T_i, J_target, 3).
+
+    Each target joint is looked up by its vocabulary name (aliases resolved; a reference joint the input lacks is
+    derived from it); NaN where the input has no such joint. Returns the sequences and the target joints that
+    were missing (in target order)."""
+    target = [str(j) for j in target_names]
+    if tuple(str(j) for j in joint_names) == tuple(target):
+        return [np.asarray(q, dtype=float) for q in sequences], []
+    layout = canonical_layout(joint_names)
+    pos = {n: i for i, n in enumerate(layout.names)}
+    idx = [pos.get(canonical_name(j), -1) for j in target]
+    have = [k for k, i in enumerate(idx) if i >= 0]
+    out = []
+    for q in sequences:
+        a = layout.apply(q)
+        r = np.full(a.shape[:-2] + (len(target), 3), np.nan)
+        r[..., have, :] = a[..., [idx[k] for k in have], :]
+        out.append(r)
+    return out, [target[k] for k, i in enumerate(idx) if i < 0]
 
 
 def require_joints(layout: JointLayout | Sequence[str], needed: Iterable[str], what: str = "this model"

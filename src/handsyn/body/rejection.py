@@ -74,7 +74,7 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
                         sequences: Sequence[np.ndarray], labels: np.ndarray, subjects: np.ndarray,
                         reject_sequences: Sequence[np.ndarray] = (), reject_subjects: np.ndarray | None = None,
                         n_class_groups: int = CALIBRATION_CLASS_GROUPS, seed: int = 0,
-                        weights: Sequence[float] | None = None) -> dict[str, Any]:
+                        weights: Sequence[float] | None = None, reject_as_class: bool = False) -> dict[str, Any]:
     """Open-set calibration over subject folds x class groups of the training data.
 
     Parameters
@@ -91,6 +91,12 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
         Class groups left out in turn (at most C - 2, so every fold trains at least 2 classes).
     weights : sequence of float (K,), optional
         Weights of the novelty terms (only for a ``score`` that returns terms).
+    reject_as_class : bool
+        The model trains the non-gestures as a class of their own, :data:`REJECT_LABEL` (what
+        :class:`~handsyn.body.sequences.BodySequenceRecognizer` does with ``reject_sequences``): each fold also
+        trains on the non-gestures of its training subjects (without subjects: all of them), they are not scored
+        (their class refuses them at any threshold: counting them would make the threshold lenient on what
+        nobody recorded), and a held-out sequence ``score`` names :data:`REJECT_LABEL` counts as rejected.
 
     Returns
     -------
@@ -112,14 +118,20 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
     sub_folds = list(group_splits(g, None if n_subj <= CALIBRATION_SUBJECT_FOLDS else CALIBRATION_SUBJECT_FOLDS))
     rej = list(reject_sequences)
     rg = None if reject_subjects is None else np.asarray([str(v) for v in reject_subjects])
-    nk, ck, nu, n_rej, folds = [], [], [], 0, 0
+    nk, ck, nu, named_k, named_u, n_rej, folds = [], [], [], [], [], 0, 0
     for tr, te in sub_folds:
         held = set(g[te])
+        # the non-gestures of this fold's held-out subjects (all, without subjects): scored as untaught, or, for a
+        # model with their class, left out of its training (the class rejects them whatever the threshold, so
+        # the threshold is placed on the untaught classes alone)
+        out = [i for i in range(len(rej)) if rg is None or rg[i] in held]
+        keep = [i for i in range(len(rej)) if rg is None or rg[i] not in held] if reject_as_class else []
         for untaught in groups:
             teach = tr[~np.isin(y[tr], untaught)]
             if len(np.unique(y[teach])) < 2:
                 continue
-            model = fit([sequences[i] for i in teach], y[teach])
+            model = fit([sequences[i] for i in teach] + [rej[i] for i in keep],
+                        np.concatenate([y[teach], np.full(len(keep), REJECT_LABEL)]))
             folds += 1
             known = te[~np.isin(y[te], untaught)]
             unknown = te[np.isin(y[te], untaught)]
@@ -127,13 +139,15 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
                 pred, nov = score(model, [sequences[i] for i in known])
                 nk.append(nov)
                 ck.append(pred == y[known])
+                named_k.append(pred == REJECT_LABEL)
             if len(unknown):
-                nu.append(score(model, [sequences[i] for i in unknown])[1])
-            if rej and untaught is groups[0]:   # the non-gestures once per subject fold
-                pick = [i for i in range(len(rej)) if rg is None or rg[i] in held]
-                if pick:
-                    nu.append(score(model, [rej[i] for i in pick])[1])
-                    n_rej += len(pick)
+                pred, nov = score(model, [sequences[i] for i in unknown])
+                nu.append(nov)
+                named_u.append(pred == REJECT_LABEL)
+            if out and untaught is groups[0] and not reject_as_class:   # the non-gestures once per subject fold
+                nu.append(score(model, [rej[i] for i in out])[1])
+                named_u.append(np.zeros(len(out), bool))
+                n_rej += len(out)
     if not nk or not nu:
         raise InputError("rejection calibration: no fold held out both taught and untaught sequences")
     nk_a, ck_a, nu_a = np.concatenate(nk), np.concatenate(ck), np.concatenate(nu)
@@ -144,9 +158,15 @@ def calibrate_threshold(fit: Callable[[list[np.ndarray], np.ndarray], Any],
         centre, scale = robust_scaling(nk_a)
         nk_a, nu_a = (combine_terms(v, centre, scale, np.asarray(weights, dtype=float)) for v in (nk_a, nu_a))
         extra = {"centre": centre.tolist(), "scale": scale.tolist()}
+    if reject_as_class:   # named the non-gesture class: rejected whatever the threshold (above every score)
+        top = float(np.max(np.concatenate([nk_a, nu_a]))) + 1.0
+        nk_a = np.where(np.concatenate(named_k), top, nk_a)
+        nu_a = np.where(np.concatenate(named_u), top, nu_a)
     t, named, rejected = operating_point(nk_a, ck_a, nu_a)
     how = (f"{len(sub_folds)} subject folds x {n_groups} left-out class groups ({folds} fits): held-out subjects' "
            f"taught sequences named right {100 * named:.1f} %, untaught rejected {100 * rejected:.1f} %"
-           + (f" (with {n_rej} --reject-data sequences)" if n_rej else ""))
+           + (f" (with {n_rej} --reject-data sequences)" if n_rej else "")
+           + (f" (--reject-data: {len(rej)} non-gestures trained as the class {REJECT_LABEL!r})"
+              if reject_as_class and rej else ""))
     return {"threshold": t, "named_right": named, "rejected": rejected, "n_known": int(len(nk_a)),
             "n_unknown": int(len(nu_a)), "n_reject_data": int(n_rej), "n_folds": int(folds), "how": how, **extra}

@@ -48,7 +48,7 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
-from handsyn.body.joint_names import canonical_layout, canonical_name, require_joints
+from handsyn.body.joint_names import canonical_layout, canonical_name, require_joints, to_layout
 from handsyn.body.novelty import (TWO_MODEL_METHODS, TWO_MODEL_WEIGHTS, combine_terms, lda_term, lda_train_margin,
                                   prototype_term)
 from handsyn.body.prototypes import N_PROTOTYPES, PosePrototypeClassifier
@@ -307,18 +307,53 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
 
         ``subjects`` (n,), the person of each sequence, is what ``auto`` splits its inner cross-validation and
         the rejection calibration by. ``reject_sequences`` (with their joint names, default ``joint_names``, and
-        optional subjects): non-gestures that the rejection threshold should refuse (``--reject-data``). Fits
-        (and ``auto``'s inner cross-validation) run with one BLAS thread
-        (:func:`handsyn.blas_threads.small_matrix_threads`). ``hands`` (and ``reject_hands``), one (T_i, 2, 21, 3)
-        array per sequence: the hand landmarks the :data:`HAND_METHODS` read (left, right; NaN where unseen).
+        optional subjects): non-gestures the model must refuse (``--reject-data``): trained as a class of their
+        own, :data:`~handsyn.body.rejection.REJECT_LABEL` (so a sequence like them is answered with it), and
+        counted as untaught when the threshold is placed. Fits (and ``auto``'s inner cross-validation) run with one
+        BLAS thread (:func:`handsyn.blas_threads.small_matrix_threads`). ``hands`` (and ``reject_hands``), one
+        (T_i, 2, 21, 3) array per sequence: the hand landmarks the :data:`HAND_METHODS` read (left, right; NaN
+        where unseen).
         """
+        rej = self._reject_in_layout(reject_sequences, reject_joint_names, joint_names, labels)
+        if rej and hands is not None and reject_hands is None:
+            raise InputError(hands_required_message("the --reject-data"))
+        seqs, y, ids_all, subj, hands_all = sequences, labels, ids, subjects, hands
+        if rej:   # the non-gesture class, trained beside the taught ones
+            seqs = list(sequences) + rej
+            y = [str(v) for v in labels] + [REJECT_LABEL] * len(rej)
+            ids_all = (list(ids) if ids is not None else [f"sequence {i}" for i in range(len(sequences))]) + \
+                [f"--reject-data sequence {i}" for i in range(len(rej))]
+            if subjects is not None:
+                rs = reject_subjects if reject_subjects is not None else ["non-gesture"] * len(rej)
+                subj = list(subjects) + [str(v) for v in rs]
+            if hands is not None and reject_hands is not None:
+                hands_all = list(hands) + list(reject_hands)
         with small_matrix_threads():
-            self._fit(sequences, labels, joint_names, ids, subjects, hands)
+            self._fit(seqs, y, joint_names, ids_all, subj, hands_all)
             self.partner_ = None
-            self._calibrate(sequences, labels, joint_names, subjects, reject_sequences,
-                            joint_names if reject_joint_names is None else reject_joint_names, reject_subjects,
+            self._calibrate(sequences, labels, joint_names, subjects, rej, joint_names, reject_subjects,
                             hands, reject_hands)
             return self
+
+    def _reject_in_layout(self, reject_sequences: Sequence[np.ndarray], reject_names: Sequence[str] | None,
+                          joint_names: Sequence[str], labels: Sequence[Any]) -> list[np.ndarray]:
+        """The non-gesture sequences in the training sequences' joint order (:func:`~handsyn.body.joint_names.
+        to_layout`); :class:`InputError` when a joint the model reads is missing from them, or a taught label is
+        :data:`~handsyn.body.rejection.REJECT_LABEL` itself."""
+        rej = list(reject_sequences)
+        if not rej:
+            return []
+        if REJECT_LABEL in {str(v) for v in labels}:
+            raise InputError(f"{REJECT_LABEL!r} is the answer for rejected sequences and the class of --reject-data; "
+                             f"rename that training label")
+        out, missing = to_layout(rej, joint_names if reject_names is None else reject_names, joint_names)
+        # the model reads every joint of the training layout unless told which (``joints``)
+        read = None if self.joints is None else {canonical_name(j) for j in self.joints}
+        lost = [j for j in missing if read is None or canonical_name(j) in read]
+        if lost:
+            raise InputError(f"the --reject-data skeletons lack joint(s) {', '.join(lost)} of the training "
+                             f"skeletons, which the model reads")
+        return out
 
     def _calibrate(self, sequences: Sequence[np.ndarray], labels: Sequence[Any], joint_names: Sequence[str],
                    subjects: Sequence[Any] | None,
@@ -348,8 +383,9 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
             seqs = list(zip(seqs, hands or ()))
             rej = list(zip(rej, reject_hands or ()))
 
-        if self.second_opinion:
-            self._fit_partner(sequences, y, joint_names, None)
+        if self.second_opinion:   # on the same sequences as the model: its non-gesture class too
+            self._fit_partner(list(sequences) + list(reject_sequences),
+                              np.concatenate([y, np.full(len(reject_sequences), REJECT_LABEL)]), joint_names, None)
         two = self.partner_ is not None
 
         def fit(xs: list[Any], ys: np.ndarray) -> "BodySequenceRecognizer":
@@ -374,7 +410,7 @@ class BodySequenceRecognizer(ShapedInputMixin, ClassifierMixin, BaseEstimator):
         try:
             cal = calibrate_threshold(fit, score, seqs, y, np.asarray([str(v) for v in subjects]), rej,
                                       None if reject_subjects is None else np.asarray(reject_subjects),
-                                      weights=TWO_MODEL_WEIGHTS if two else None)
+                                      weights=TWO_MODEL_WEIGHTS if two else None, reject_as_class=bool(rej))
         except InputError as exc:   # e.g. every fold's held-out subject has only taught classes
             self.reject_how_ = f"not calibrated ({exc}); the model rejects nothing unless given a threshold"
             log.warning("body rejection: %s", self.reject_how_)

@@ -74,6 +74,7 @@ def reject_threshold_arg(text: str) -> float:
 def _train(args: argparse.Namespace) -> int:
     import numpy as np
     from handsyn.body.model_file import save_body_model
+    from handsyn.body.rejection import REJECT_LABEL
     from handsyn.body.sequences import BodySequenceRecognizer
     from handsyn.body.skeletons import IDLE_LABEL, SkeletonSet, load_idle_skeletons, load_skeletons
     idle = load_idle_skeletons(args.data, args.format) if args.idle else None   # fails early for msr3d / npz
@@ -124,7 +125,10 @@ def _train(args: argparse.Namespace) -> int:
         print(f"auto chose {model.chosen_method_}: {model.selection_}")
     thr = model.reject_threshold_
     print(f"rejection: {'none' if np.isnan(thr) else f'novelty above {thr:.4g} is unknown'} ({model.reject_how_})")
-    print(f"trained {model.chosen_method_} on {len(data)} sequences, {len(model.classes_)} classes -> {args.output}")
+    n_rej = 0 if reject is None else len(reject)
+    print(f"trained {model.chosen_method_} on {len(data)} sequences, {len(model.classes_)} classes"
+          + (f" (with {n_rej} --reject-data non-gestures as the class '{REJECT_LABEL}')" if n_rej else "")
+          + f" -> {args.output}")
     return 0
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from handsyn.errors import HandsynError, InputError, finite_float
 from handsyn.body.model_file import load_body_model
+from handsyn.body.rejection import REJECT_LABEL
 from handsyn.body.sequences import hands_required_message
 from handsyn.social.bus import EXIT_PEER_LOST, TOKEN_ENV, read_labels
 from handsyn.social.reactions import load_reactions
@@ -42,7 +43,8 @@ def check_model_against_table(model: str, reactions: str | None,
             "a replayed skeleton recording", "record it with `handsyn pose --with-hands` (a skeleton-npz with "
             "hands), or run it on a camera or video with `handsyn body-live`"))
     table = load_reactions(reactions)
-    answered, silent = table.coverage(recogniser.classes_)
+    # the class of --reject-data is a refusal, never a reaction
+    answered, silent = table.coverage([c for c in recogniser.classes_ if c != REJECT_LABEL])
     if not answered:
         raise InputError(f"{table.source}: answers none of the classes of body model {model} "
                          f"({', '.join(silent)}); map them to the table's gestures in its 'aliases' section")
