@@ -5,8 +5,10 @@
   written here from the UTKinect recordings of ``../shared/data`` when they are there) with their arrays damaged
   (shapes, dtypes, NaN / 1e308, a 2-D ``label``, float subjects, unknown or missing keys, pickled objects, a member
   header declaring a huge array, .npy versions) or their ZIP container damaged (encrypted, other compressions,
-  renamed members, a bomb), through ``predict-seq MODEL FILE --format skeleton-npz`` and ``train body``;
-* ``body-model``: a body model trained here, mutated like every model file, through ``predict-seq``;
+  renamed members, a bomb), through ``predict-seq MODEL FILE --format skeleton-npz`` and ``train body`` (some as
+  its ``--reject-data``);
+* ``body-model``: body models trained here (one with ``--reject-data``: the class ``unknown``), mutated like every
+  model file, through ``predict-seq``;
 * ``social-npz``: the Pose + Hands clips damaged as above, through what ``social run --skeleton FILE.npz --model
   FUSED`` reads: the recording and its hands, the person placed before the robot, every frame through perception's
   recogniser (a call target; the processes themselves are fuzzed by ``social-bus``);
@@ -158,6 +160,7 @@ def targets(harness: Any, work: Path) -> list:
     utk_npz, utk_model = seeds / "utk_small.npz", seeds / "body_utk.hsm"
     # a skeleton-npz with hands (MediaPipe Pose + Hands clips) and a fused hand + body model of it
     hands_npz, hands_model = seeds / "gesture_hands.npz", seeds / "body_hands.hsm"
+    rej_npz, taught_npz, rej_model = seeds / "msr_reject.npz", seeds / "msr_taught.npz", seeds / "body_msr_reject.hsm"
     msr_dir = harness.SHARED / "kinect_skeletons" / "MSRAction3D" / "real_world_coordinates"
     if not (seeds / "DONE").is_file():
         shutil.rmtree(seeds, ignore_errors=True)
@@ -168,6 +171,14 @@ def targets(harness: Any, work: Path) -> list:
                      "--reject-threshold", "off", "-o", str(hands_model)]) == 0
         assert main(["train", "body", "--data", str(npz), "--format", "skeleton-npz", "--method", "temporal-lda",
                      "-o", str(model)]) == 0
+        # a model with the user's non-gestures as the class 'unknown' (--reject-data: two actions of the slice)
+        from handsyn.body.skeletons import read_skeleton_npz, write_skeleton_npz
+        full = read_skeleton_npz(npz)
+        odd = np.isin(full.labels, np.unique(full.labels)[:2])
+        write_skeleton_npz(rej_npz, full.subset(odd))
+        write_skeleton_npz(taught_npz, full.subset(~odd))
+        assert main(["train", "body", "--data", str(taught_npz), "--format", "skeleton-npz", "--method",
+                     "temporal-lda", "--reject-data", str(rej_npz), "-o", str(rej_model)]) == 0
         if _utk_seed(harness.SHARED, utk_npz):
             assert main(["train", "body", "--data", str(utk_npz), "--format", "skeleton-npz", "--method",
                          "temporal-lda", "-o", str(utk_model)]) == 0
@@ -183,6 +194,9 @@ def targets(harness: Any, work: Path) -> list:
         if p.stat().st_size % 3 == 0 and not hands:       # a third of the cases train on the damaged file
             return ["train", "body", "--data", str(p), "--format", "skeleton-npz", "--method", "temporal-lda",
                     "-o", out_model]
+        if p.stat().st_size % 3 == 1 and seed.name == npz.name:   # some give it as the non-gestures
+            return ["train", "body", "--data", str(taught_npz), "--format", "skeleton-npz", "--method",
+                    "temporal-lda", "--reject-data", str(p), "-o", out_model]
         m = hands_model if hands else utk_model if seed.name == utk_npz.name else model
         return ["predict-seq", str(m), str(p), "--format", "skeleton-npz", "-o", out]
 
@@ -192,7 +206,7 @@ def targets(harness: Any, work: Path) -> list:
     out_targets = [
         harness.Target("skeleton-npz", npz_seeds, npz_argv,
                        lambda rng, data, path: npz_mutate(harness, rng, data, path), ".npz"),
-        harness.Target("body-model", [str(model), str(hands_model)],
+        harness.Target("body-model", [str(model), str(hands_model), str(rej_model)],
                        lambda p, s: ["predict-seq", str(p), str(hands_npz if Path(s).name == hands_model.name else npz),
                                      "--format", "skeleton-npz", "-o", out],
                        harness.model_mutate, ".hsm"),
