@@ -22,7 +22,9 @@ same calibration gives; ``--reject-target`` at training) and the AUROC of the no
 sequences of the test subjects); for the HMM, the margin from 0 to 0.5.
 Per-person calibration at use time (every model with a stored point): each test person calibrates the fitted
 model with ``k`` = 1 and 2 of their own recordings of each taught gesture (:func:`calibrate_to_person`, 5 random
-draws) and is scored on their other recordings, beside the uncalibrated stored point on the same recordings.
+draws: the threshold and the novelty's class means moved to the person, the default; and the threshold alone,
+``adapt_means=False``) and is scored on their other recordings, beside the uncalibrated stored point on the same
+recordings.
 ``--nested``: the stored quantile chosen on the training subjects only (``nested_target=True``: a model of the
 same method trained on 2/3 of them; the quantile at which 95 % of the other 1/3's known gestures pass; the first
 split alone and the mean over ``nested_splits=3``), beside the plain 0.95 point of the same model (its fit time
@@ -216,7 +218,7 @@ def per_person(m, Xte, truth, known, people, nov, base, pred) -> dict:
     """Per-person calibration at use time (:func:`~handsyn.gestures.dynamic.calibrate_to_person`): for each test
     person, ``k`` of their recordings of each taught gesture (all of a gesture they recorded fewer times; random,
     :data:`PERSON_DRAWS` draws) re-set the
-    threshold; scored on the person's other known recordings and all their untaught ones, beside the uncalibrated
+    threshold and move the novelty's class means (``person``; ``threshold``: the threshold alone); scored on the person's other known recordings and all their untaught ones, beside the uncalibrated
     stored point on exactly those recordings. Counts pooled over people and draws. ``shift`` is the other rule
     (the stored point moved by the person's mean), from the same recordings."""
     from handsyn.gestures.dynamic import calibrate_to_person
@@ -227,7 +229,9 @@ def per_person(m, Xte, truth, known, people, nov, base, pred) -> dict:
     out = {}
     checked = False
     for k in PERSON_K:
-        tally = {rule: np.zeros(4) for rule in ("stored", "person", "shift")}   # named, n_known, rejected, n_novel
+        # named, n_known, rejected, n_novel; "person" the default (threshold and class means moved to the person),
+        # "threshold" the threshold alone (adapt_means=False), "shift" the other threshold rule
+        tally = {rule: np.zeros(4) for rule in ("stored", "threshold", "person", "shift")}
         passed = {rule: [0, 0] for rule in tally}
         for p in np.unique(people):
             mine = people == p
@@ -236,17 +240,21 @@ def per_person(m, Xte, truth, known, people, nov, base, pred) -> dict:
                 cal = np.concatenate([rng.choice(v, min(k, len(v)), replace=False) for v in pool])
                 ev = np.setdiff1d(np.flatnonzero(mine), cal)
                 cm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal])
-                thr = {"stored": m.threshold, "person": cm.threshold,
-                       "shift": person_threshold(r0, nov[cal])[0]}
-                if not checked:   # the calibrated model predicts what the threshold says
-                    got, _ = cm.predict([Xte[i] for i in ev])
-                    assert np.array_equal(got, np.where(nov[ev] > cm.threshold, "garbage", base[ev]))
+                tm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal], adapt_means=False)
+                nov_p = nov.copy()
+                nov_p[ev] = cm.novelty([Xte[i] for i in ev])
+                scored = {"stored": (nov, m.threshold), "threshold": (nov, tm.threshold),
+                          "person": (nov_p, cm.threshold), "shift": (nov, person_threshold(r0, nov[cal])[0])}
+                if not checked:   # the calibrated models predict what their scores and thresholds say
+                    for model, (s_, t_) in ((cm, scored["person"]), (tm, scored["threshold"])):
+                        got, _ = model.predict([Xte[i] for i in ev])
+                        assert np.array_equal(got, np.where(s_[ev] > t_, "garbage", base[ev]))
                     checked = True
                 kn, nv = ev[known[ev]], ev[~known[ev]]
-                for rule, t in thr.items():
-                    lab = np.where(nov > t, "garbage", base)
+                for rule, (sc, t) in scored.items():
+                    lab = np.where(sc > t, "garbage", base)
                     tally[rule] += [np.sum(lab[kn] == truth[kn]), len(kn), np.sum(lab[nv] == "garbage"), len(nv)]
-                    passed[rule][0] += int(np.sum(nov[kn] <= t))
+                    passed[rule][0] += int(np.sum(sc[kn] <= t))
                     passed[rule][1] += len(kn)
         out[str(k)] = {rule: {"named": float(v[0] / v[1]), "rejected": float(v[2] / v[3]),
                               "known_passed": passed[rule][0] / passed[rule][1]} for rule, v in tally.items()}
@@ -398,9 +406,12 @@ def print_tables(rows: list[dict], methods: list[str]) -> None:
             rs = [r for r in prs if r["method"] == method]
             for k in (rs[0]["person"] if rs else {}):
                 cells = []
-                for rule, tag in (("stored", "uncalibrated stored point"), ("person", "calibrated (within-person)"),
-                                  ("shift", "shift rule")):
-                    v = [r["person"][k][rule] for r in rs]
+                for rule, tag in (("stored", "uncalibrated stored point"),
+                                  ("threshold", "threshold only (within-person)"),
+                                  ("person", "threshold + class means"), ("shift", "shift rule")):
+                    v = [r["person"][k][rule] for r in rs if rule in r["person"][k]]
+                    if not v:
+                        continue
                     cells.append(f"{tag} {pct(np.mean([x['named'] for x in v])).strip()} / "
                                  f"{pct(np.mean([x['rejected'] for x in v])).strip()} / "
                                  f"{pct(np.mean([x['known_passed'] for x in v])).strip()}")

@@ -136,11 +136,15 @@ def build_corpus(work: Path) -> dict[str, Any]:
     dl.save(seeds / "dyn_landmarks.hsm")
     c["dyn-landmarks"] = str(seeds / "dyn_landmarks.hsm")
     c["model-dynamic"].append(c["dyn-landmarks"])
-    # the same model calibrated to one person (calibrate-seq: rejection.person and its keys)
+    # the same model calibrated to one person (calibrate-seq: rejection.person and its keys; the class means
+    # adapted, openset.base_means.*), and with the threshold alone
     from handsyn.gestures.dynamic import calibrate_to_person
     calibrate_to_person(dl, data.sequences[:6], data.labels[:6], person="p").save(seeds / "dyn_landmarks_person.hsm")
-    c["dyn-person"] = [str(seeds / "dyn_landmarks_person.hsm"), c["dyn-landmarks"]]
-    c["model-dynamic"].append(c["dyn-person"][0])
+    calibrate_to_person(dl, data.sequences[:6], data.labels[:6], adapt_means=False).save(
+        seeds / "dyn_landmarks_person_t.hsm")
+    c["dyn-person"] = [str(seeds / "dyn_landmarks_person.hsm"), str(seeds / "dyn_landmarks_person_t.hsm"),
+                       c["dyn-landmarks"]]
+    c["model-dynamic"] += c["dyn-person"][:2]
     # the landmark default (net-ensemble: a network, a temporal member and the open-set arrays), briefly trained
     net = DynamicGestureModel("net-ensemble", classifier_params={
         "net_params": {"epochs": 2}, "temporal_params": {"hidden_layer_sizes": (16,), "max_iter": 50}})
@@ -576,7 +580,7 @@ def targets(c: dict[str, Any], work: Path) -> list[Target]:
         return ["predict", str(p), table, "-o", out]
 
     def dyn_argv(p: Path, seed: Path) -> list[str]:
-        if seed.name in ("dyn_landmarks.hsm", "dyn_landmarks_person.hsm"):
+        if seed.name in ("dyn_landmarks.hsm", "dyn_landmarks_person.hsm", "dyn_landmarks_person_t.hsm"):
             return ["predict-seq", str(p), c["shrec"][0], "--format", "shrec17", "-o", out]
         return ["predict-seq", str(p), c["history"][0], "--format", "history", "-o", out]
 

@@ -22,6 +22,12 @@ from handsyn.gestures.dynamic.person_calibration import person_threshold
 FIX = Path(__file__).parent / "fixtures" / "shrec17"
 
 
+def auroc(known: np.ndarray, untaught: np.ndarray) -> float:
+    """Probability that an untaught sequence scores above a known one (ties half)."""
+    d = np.asarray(untaught)[:, None] - np.asarray(known)[None, :]
+    return float(np.mean(d > 0) + 0.5 * np.mean(d == 0))
+
+
 @pytest.fixture(scope="module")
 def fixture_model():
     """A temporal model trained on the fixture's subjects 2, 3, 4; subject 25's recordings are the new user's."""
@@ -38,12 +44,13 @@ def test_threshold_is_re_set_from_the_persons_mean_and_the_file_round_trips(fixt
     r = m.rejection_
     assert r["calibration"] == "subjects" and math.isfinite(r["person_offset"]) and math.isfinite(r["known_mean"])
     before = dict(r)
-    c = calibrate_to_person(m, X, y, person="ann")
+    c = calibrate_to_person(m, X, y, person="ann", adapt_means=False)   # the threshold alone
     assert m.rejection_ == before                                 # the input model is unchanged
     nov = m.novelty(X)
     p = c.rejection_["person"]
     assert p == {"n_sequences": len(X), "mean": pytest.approx(nov.mean()), "base_threshold": r["threshold"],
-                 "rule": "within-person", "name": "ann"}
+                 "rule": "within-person", "adapted": False, "name": "ann"}
+    assert np.array_equal(c.novelty(X), nov) and c.scorer_.base_means is None
     assert c.threshold == pytest.approx(nov.mean() + r["person_offset"] * math.sqrt(1 + 1 / len(X)))
     assert c.threshold != m.threshold
     # the other rule, where no within-person offset is stored: the stored point moved by the person's offset
@@ -54,9 +61,68 @@ def test_threshold_is_re_set_from_the_persons_mean_and_the_file_round_trips(fixt
     base = m.predict(X, threshold=math.inf)[0]
     assert np.array_equal(back.predict(X)[0], np.where(nov > c.threshold, "garbage", base))
     # calibrating again starts from the training point, not from the previous person's
-    again = calibrate_to_person(back, X[:3], y[:3])
+    again = calibrate_to_person(back, X[:3], y[:3], adapt_means=False)
     assert again.rejection_["person"]["base_threshold"] == r["threshold"] and "name" not in again.rejection_["person"]
     assert again.threshold == pytest.approx(nov[:3].mean() + r["person_offset"] * math.sqrt(1 + 1 / 3))
+
+
+def _scipy_distance(F_list, means, precisions):
+    """The distance novelty recomputed with SciPy: sum over spaces of log(min over classes of squared Mahalanobis)."""
+    from scipy.spatial.distance import mahalanobis
+
+    return np.array([sum(np.log(min(mahalanobis(F[i], mu, P) ** 2 for mu in M))
+                         for F, M, P in zip(F_list, means, precisions)) for i in range(len(F_list[0]))])
+
+
+def test_adapted_means_move_to_the_person_and_the_mean_novelty_is_leave_one_out(fixture_model, tmp_path):
+    """Default: the class means of the distance move to the person, ``(mu + sum f) / (1 + n)``; the threshold's
+    person mean is each recording scored against means adapted without it; recomputed here with SciPy."""
+    from handsyn.gestures.dynamic.openset import feature_spaces, palm_path_descriptors
+
+    m, X, y = fixture_model
+    c = calibrate_to_person(m, X, y, person="ann")
+    sc = m.scorer_
+    pl = sc.path_lda
+    F = feature_spaces(m.classifier_, m._features(X, None)) + \
+        [(palm_path_descriptors(X) - pl["mean"]) / pl["scale"] @ pl["coef"].T]
+    lab = np.asarray(y, dtype=str)
+    idx = [list(sc.known).index(v) for v in lab]
+
+    def means_without(skip):
+        out = []
+        for Fs, mu in zip(F, sc.means):
+            mu2 = mu.copy()
+            for k, name in enumerate(sc.known):
+                rows = [i for i in range(len(X)) if idx[i] == k and i != skip]
+                if rows:
+                    mu2[k] = (mu[k] + Fs[rows].sum(0)) / (1 + len(rows))
+            out.append(mu2)
+        return out
+
+    for a, b in zip(c.scorer_.means, means_without(None)):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    for a, b in zip(c.scorer_.base_means, sc.means):
+        assert np.array_equal(a, b)
+    loo = np.array([_scipy_distance([Fs[i:i + 1] for Fs in F], means_without(i), sc.precisions)[0]
+                    for i in range(len(X))])
+    p = c.rejection_["person"]
+    assert p["adapted"] is True and p["mean"] == pytest.approx(loo.mean(), rel=1e-9)
+    assert p["mean"] < m.novelty(X).mean()                        # the person's own gestures are less novel now
+    assert c.threshold == pytest.approx(loo.mean() + m.rejection_["person_offset"] * math.sqrt(1 + 1 / len(X)))
+    np.testing.assert_allclose(c.novelty(X), _scipy_distance(F, c.scorer_.means, sc.precisions), rtol=1e-9)
+    # the file keeps both sets of means; calibrating the calibrated model again starts from the training ones
+    back = DynamicGestureModel.load(c.save(tmp_path / "ann.zip"))
+    assert back.rejection_ == c.rejection_
+    for a, b in zip(back.scorer_.means + back.scorer_.base_means, c.scorer_.means + c.scorer_.base_means):
+        assert np.array_equal(a, b)
+    again, fresh = calibrate_to_person(back, X[:4], y[:4]), calibrate_to_person(m, X[:4], y[:4])
+    assert again.threshold == fresh.threshold
+    for a, b in zip(again.scorer_.means, fresh.scorer_.means):
+        assert np.array_equal(a, b)
+    plain = calibrate_to_person(back, X, y, adapt_means=False)   # back to the training means
+    assert np.array_equal(plain.novelty(X), m.novelty(X)) and plain.scorer_.base_means is None
+    with pytest.raises(InputError, match="adapt_means must be True or False, got 'yes'"):
+        calibrate_to_person(m, X, y, adapt_means="yes")
 
 
 def test_threshold_origin_names_where_the_live_threshold_comes_from(fixture_model):
@@ -96,7 +162,17 @@ def test_cli_calibrate_seq(fixture_model, tmp_path, capsys):
     said = capsys.readouterr().out
     c = DynamicGestureModel.load(out)
     assert c.rejection_["person"]["name"] == "ann" and c.rejection_["person"]["n_sequences"] == len(read_shrec17(FIX))
-    assert f"garbage threshold {m.threshold:.4g} -> {c.threshold:.4g} (within-person, from " in said
+    assert f"garbage threshold {m.threshold:.4g} -> {c.threshold:.4g} (within-person, the novelty's class means " \
+           f"moved to them, from " in said
+    assert c.rejection_["person"]["adapted"] and c.scorer_.base_means is not None
+    only = tmp_path / "ann_t.zip"
+    assert main(["calibrate-seq", str(model), str(FIX), "--format", "shrec17", "-o", str(only),
+                 "--threshold-only"]) == 0
+    assert "(within-person, from " in capsys.readouterr().out
+    t = DynamicGestureModel.load(only)
+    assert not t.rejection_["person"]["adapted"] and t.scorer_.base_means is None
+    for a, b in zip(t.scorer_.means, m.scorer_.means):
+        np.testing.assert_array_equal(a, b)
     # bad input: one error line naming the problem, exit 2, nothing written
     s = [x for x in read_shrec17(FIX) if x.label14 != 8]   # a model not taught gesture 8: the folder holds it
     tmf = DynamicGestureModel("temporal").fit([x.landmarks for x in s], [x.label14 for x in s],
@@ -124,6 +200,7 @@ def test_cli_calibrate_seq(fixture_model, tmp_path, capsys):
     ("rejection.known_mean", lambda r: r.update(known_mean=None)),
     ("rejection.person.mean", lambda r: r["person"].update(mean=10 ** 400)),   # an integer past float range
     ("rejection.nested.quantile", lambda r: r.update(nested={"target": 0.95, "quantile": 10 ** 400})),
+    ("rejection.person.adapted", lambda r: r["person"].update(adapted="yes")),
 ])
 def test_corrupt_person_calibration_is_a_model_file_error(fixture_model, tmp_path, key, change):
     m, X, y = fixture_model
@@ -134,6 +211,23 @@ def test_corrupt_person_calibration_is_a_model_file_error(fixture_model, tmp_pat
     with pytest.raises(ModelFileError) as exc:
         DynamicGestureModel.load(bad)
     assert str(bad) in str(exc.value) and key in str(exc.value)
+
+
+@pytest.mark.parametrize("key, change", [
+    ("openset.base_means.0", lambda man, a: a.pop("openset.base_means.0")),
+    ("openset.base_means.1", lambda man, a: a.update({"openset.base_means.1": a["openset.base_means.1"][:2]})),
+    ("openset.base_means.0", lambda man, a: a.update({"openset.base_means.0": np.full_like(
+        a["openset.base_means.0"], np.nan)})),
+    ("openset.base_means.2", lambda man, a: a.update({"openset.base_means.2": a["openset.base_means.0"]})),
+    ("openset.base_means", lambda man, a: _params(man)["rejection"]["person"].update(adapted=False)),
+])
+def test_corrupt_adapted_means_are_a_model_file_error(fixture_model, tmp_path, key, change):
+    m, X, y = fixture_model
+    src = calibrate_to_person(m, X, y).save(tmp_path / "c.zip")
+    bad = _rewrite(src, tmp_path / "bad.zip", change)
+    with pytest.raises(ModelFileError) as exc:
+        DynamicGestureModel.load(bad)
+    assert str(bad) in str(exc.value) and repr(key) in str(exc.value)
 
 
 def test_models_written_before_have_no_person_keys_and_still_load(fixture_model, tmp_path):
@@ -152,7 +246,9 @@ def test_new_people_of_real_shrec17_calibrated_from_two_recordings_of_each_gestu
     """A temporal model taught six SHREC'17 gestures by 9 subjects; each of 2 new people calibrates it with 2 of
     their recordings of each taught gesture and is scored on their other recordings. The stored point lets only
     88 % of subject 26's known gestures pass (96 % of subject 25's); calibrated, each person's own known gestures
-    pass at about the 95 % target (measured 96 and 98 %), and the threshold moves the way that person needs."""
+    pass near the 95 % target (measured 92 and 96 %), and with the class means moved to the person their known
+    and untaught gestures come apart (AUROC 0.73 -> 0.79 and 0.59 -> 0.80; untaught rejected 12 -> 18 % and
+    18 -> 30 % at the points)."""
     root = shared_path("shrec17")
     tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
     m = DynamicGestureModel("temporal").fit([s.landmarks for s in tr], [s.gesture for s in tr],
@@ -166,13 +262,15 @@ def test_new_people_of_real_shrec17_calibrated_from_two_recordings_of_each_gestu
         cal = np.concatenate([rng.choice(np.flatnonzero(truth == c), 2, replace=False) for c in m.classes_])
         ev = np.setdiff1d(np.arange(len(X)), cal)
         c = calibrate_to_person(m, [X[i] for i in cal], truth[cal])
-        nov = m.novelty([X[i] for i in ev])
+        nov, mine = m.novelty([X[i] for i in ev]), c.novelty([X[i] for i in ev])
         kn = np.isin(truth[ev], m.classes_)
         stored.append(np.mean(nov[kn] <= m.threshold))
-        calibrated.append(np.mean(nov[kn] <= c.threshold))
+        calibrated.append(np.mean(mine[kn] <= c.threshold))
         assert c.rejection_["person"]["rule"] == "within-person" and c.rejection_["person"]["n_sequences"] == 12
+        assert auroc(mine[kn], mine[~kn]) > auroc(nov[kn], nov[~kn]) + 0.05
+        assert np.mean(mine[~kn] > c.threshold) > np.mean(nov[~kn] > m.threshold)
     assert min(stored) < 0.90                                     # too strict for one of them
-    assert all(0.92 <= v <= 1.0 for v in calibrated)
+    assert all(0.90 <= v <= 1.0 for v in calibrated)
     assert abs(np.mean(calibrated) - 0.95) < abs(np.mean(stored) - 0.95) + 0.01
 
 

@@ -266,14 +266,16 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise InputError(f"{args.path}: no labels (each calibration recording needs the taught gesture it shows; "
                          f"a landmark table needs a 'label' column)")
     try:
-        out = calibrate_to_person(model, data.sequences, data.labels, ids=data.ids, person=args.person)
+        out = calibrate_to_person(model, data.sequences, data.labels, ids=data.ids, person=args.person,
+                                  adapt_means=not args.threshold_only)
     except InputError as exc:
         raise InputError(f"{args.path}: {exc}") from None
     out.metadata = {**getattr(model, "metadata", {}), "calibration_data": str(args.path)}
     out.save(args.output, metadata=out.metadata)
     p = out.rejection_["person"]
-    print(f"garbage threshold {p['base_threshold']:.4g} -> {out.rejection_['threshold']:.4g} ({p['rule']}, from "
-          f"{p['n_sequences']} recordings of {args.path}) -> {args.output}")
+    means = ", the novelty's class means moved to them" if p.get("adapted") else ""
+    print(f"garbage threshold {p['base_threshold']:.4g} -> {out.rejection_['threshold']:.4g} ({p['rule']}{means}, "
+          f"from {p['n_sequences']} recordings of {args.path}) -> {args.output}")
     return 0
 
 
@@ -378,13 +380,16 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
     c = sub.add_parser("calibrate-seq", help="re-set a dynamic model's garbage threshold from a new user's recordings",
                        description="A new user records a few taught gestures (1-2 of each, labelled); the novelty "
-                                   "threshold is re-set from their own scores and a new model file written.")
+                                   "threshold is re-set from their own scores, the novelty score's class means are "
+                                   "moved towards their recordings, and a new model file written.")
     c.add_argument("model", help="dynamic gesture model file (train dynamic) with an open-set rejection")
     c.add_argument("path", help="the user's labelled recordings of taught gestures: SHREC'17 folder, "
                                 "point_history.csv, landmark table or trajectory table, as --format says")
     _common(c)
     c.add_argument("-o", "--output", required=True, help="calibrated model file to write (.zip)")
     c.add_argument("--person", metavar="NAME", help="who recorded them (stored in the model)")
+    c.add_argument("--threshold-only", action="store_true",
+                   help="re-set the threshold alone; keep the training class means of the novelty score")
     c.set_defaults(func=_calibrate)
 
     e = sub.add_parser("evaluate-seq", help="accuracy and confusion matrix of a dynamic model on labelled data")

@@ -549,6 +549,8 @@ def _export_rejection(m: DynamicGestureModel) -> tuple[dict[str, Any] | None, di
         arrays[f"openset.means.{i}"], arrays[f"openset.precision.{i}"] = mu, P
     for key, a in (m.scorer_.path_lda or {}).items():
         arrays[f"openset.path.{key}"] = a
+    for i, mu in enumerate(m.scorer_.base_means or []):
+        arrays[f"openset.base_means.{i}"] = mu
     return dict(m.rejection_), arrays
 
 
@@ -648,9 +650,22 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
         means.append(np.asarray(arrays[f"openset.means.{i}"], dtype=float))
         precisions.append(np.asarray(arrays[f"openset.precision.{i}"], dtype=float))
     for key in arrays:
-        if key.startswith("openset.means.") and key[len("openset.means."):] not in map(str, range(len(dims))):
-            raise bad(key, f"is one feature space more than the {len(dims)} this model has")
-    return dict(spec), NoveltyScorer(spec["score"], known, means, precisions, path_lda, zscore)
+        for prefix in ("openset.means.", "openset.base_means."):
+            if key.startswith(prefix) and key[len(prefix):] not in map(str, range(len(dims))):
+                raise bad(key, f"is one feature space more than the {len(dims)} this model has")
+    base_means = None
+    if spec.get("person", {}).get("adapted"):   # the class means were moved to one person: the training ones
+        base_means = []
+        for i, d in enumerate(dims):
+            a = arrays.get(key := f"openset.base_means.{i}")
+            if a is None or a.shape != (len(known), d) or not np.issubdtype(a.dtype, np.floating) or \
+                    not np.isfinite(a).all():
+                raise bad(key, f"must be a finite float array of shape {(len(known), d)} (rejection.person.adapted "
+                               f"is true), got {'nothing' if a is None else f'{a.dtype} {a.shape}'}")
+            base_means.append(np.asarray(a, dtype=float))
+    elif any(key.startswith("openset.base_means.") for key in arrays):
+        raise bad("openset.base_means", "is stored but rejection.person.adapted is not true")
+    return dict(spec), NoveltyScorer(spec["score"], known, means, precisions, path_lda, zscore, base_means)
 
 
 def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFileError]) -> None:
@@ -689,6 +704,8 @@ def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFile
         raise bad("rejection.person.rule", f"must be one of {', '.join(PERSON_RULES)}, got {excerpt(p.get('rule'))}")
     if "name" in p and not isinstance(p["name"], str):
         raise bad("rejection.person.name", f"must be a string, got {excerpt(p['name'])}")
+    if "adapted" in p and not isinstance(p["adapted"], bool):
+        raise bad("rejection.person.adapted", f"must be true or false, got {excerpt(p['adapted'])}")
 
 
 def _check_class_names(classes: Any, path: str | os.PathLike[str]) -> None:

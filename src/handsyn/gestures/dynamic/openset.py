@@ -179,6 +179,9 @@ class NoveltyScorer:
     zscore : dict, optional
         ``"distance-energy"`` only: ``{"distance": (mean, sd), "energy": (mean, sd)}`` of the held-out known
         scores (set by :func:`calibrate_distance_energy`).
+    base_means : list of ndarray (K, d_s), optional
+        The training class means when ``means`` were adapted to one person
+        (:func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person`); None otherwise.
     """
 
     score: str
@@ -187,6 +190,7 @@ class NoveltyScorer:
     precisions: list[np.ndarray] = field(default_factory=list)
     path_lda: dict[str, np.ndarray] | None = None
     zscore: dict[str, tuple[float, float]] | None = None
+    base_means: list[np.ndarray] | None = None
 
     def __call__(self, clf: Any, X: Sequence[np.ndarray], proba: np.ndarray | None = None,
                  paths: np.ndarray | None = None, logits: np.ndarray | None = None) -> np.ndarray:
@@ -219,14 +223,24 @@ class NoveltyScorer:
 
     def distance(self, clf: Any, X: Sequence[np.ndarray], paths: np.ndarray | None = None) -> np.ndarray:
         """The ``"distance"`` score (n,): summed log Mahalanobis distances to the nearest taught gesture."""
+        return self.distance_in(self.spaces(clf, X, paths))
+
+    def spaces(self, clf: Any, X: Sequence[np.ndarray], paths: np.ndarray | None = None) -> list[np.ndarray]:
+        """The sequences in each feature space of the ``"distance"`` score: (n, d_s) per space (the LDA's, then
+        the palm-path LDA's when the scorer has one)."""
         spaces = feature_spaces(clf, X)
         if self.path_lda is not None:
             if paths is None:
                 raise InputError("internal: this novelty score needs the palm paths of the raw sequences")
             pl = self.path_lda
             spaces.append((np.asarray(paths) - pl["mean"]) / pl["scale"] @ pl["coef"].T)
+        return spaces
+
+    def distance_in(self, spaces: Sequence[np.ndarray], means: Sequence[np.ndarray] | None = None) -> np.ndarray:
+        """The ``"distance"`` score (n,) of sequences already in the feature spaces (:meth:`spaces`), to the class
+        ``means`` (K, d_s) per space (default the scorer's own)."""
         total = 0.0
-        for F, mu, P in zip(spaces, self.means, self.precisions):
+        for F, mu, P in zip(spaces, self.means if means is None else means, self.precisions):
             d = np.stack([np.einsum("ij,jk,ik->i", F - m, P, F - m) for m in mu], axis=1)
             total = total + np.log(np.maximum(d.min(1), EPS))
         return np.asarray(total, dtype=float)

@@ -13,13 +13,33 @@ per gesture suffice) and re-sets the threshold from their mean:
     ``threshold = stored + (m - known_mean)``: the stored point moved by the user's offset from the held-out
     known scores' mean.
 
+The class means move to the person too (``adapt_means``, the default for the ``"distance"`` and
+``"distance-energy"`` scores): a new person performs each taught gesture a little differently from the training
+people, so their own known gestures sit far from the training means and untaught ones are no further. The mean of
+taught gesture ``c`` in each feature space of the distance becomes
+
+``mu'_c = (w * mu_c + sum_i f_i) / (w + n_c)``
+
+over the person's ``n_c`` recordings ``f_i`` of it (``w`` = :data:`PRIOR_WEIGHT` recordings' worth of the
+training mean; a gesture they did not record keeps its mean). The person's mean novelty ``m`` is then taken
+leave-one-out (each recording scored against means adapted without it), so it is not biased low by the means
+it pulled. Exploratory, on development folds benchmarks/bench_openset.py never tests on (the 4th subject fold,
+the three gesture splits, ``net-ensemble``, 2 recordings of each taught gesture, 3 draws per person): the AUROC of
+known vs untaught within each person 0.758 -> 0.841 (the weight of the person's mean 0 -> 0.7; 0.858 at 1.0),
+untaught rejected at 95 % of the person's known passing 29 -> 46 %.
+
 The calibrated model is the same kind of file (``rejection.person`` records ``n_sequences``, ``mean``,
-``base_threshold``, ``rule``, validated on load); the margin rule, the classes and ``--threshold`` overrides are
-unchanged. Measured in benchmarks/bench_openset.py (``person`` rows).
+``base_threshold``, ``rule``, ``adapted``; with adapted means the training means are kept as
+``openset.base_means.*`` arrays; validated on load); the margin rule, the classes and ``--threshold`` overrides
+are unchanged. Calibrating a calibrated model again starts from the training means and threshold. Measured in
+benchmarks/bench_openset.py (``person`` rows; ``net-ensemble``, 6 taught / 8 untaught SHREC'17 gestures, unseen
+people, 2 recordings of each taught gesture): 95.5 % named right / 61.3 % untaught rejected with adapted means,
+94.8 / 57.3 with the threshold alone, 96.9 / 41.6 uncalibrated.
 """
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -29,10 +49,12 @@ import numpy as np
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
 
-__all__ = ["PERSON_RULES", "MIN_SEQUENCES", "calibrate_to_person", "person_threshold"]
+__all__ = ["PERSON_RULES", "MIN_SEQUENCES", "PRIOR_WEIGHT", "calibrate_to_person", "person_threshold",
+           "adapted_means"]
 
 PERSON_RULES = ("within-person", "shift")
 MIN_SEQUENCES = 3   # a mean of fewer recordings moves the threshold by noise more than by the person
+PRIOR_WEIGHT = 1.0  # the training mean counts as this many of the person's recordings (0.5 of the mean at k = 1)
 
 
 def person_threshold(rejection: dict[str, Any], scores: np.ndarray) -> tuple[float, str]:
@@ -70,8 +92,68 @@ def person_threshold(rejection: dict[str, Any], scores: np.ndarray) -> tuple[flo
     return float(t), rule
 
 
+def adapted_means(base: Sequence[np.ndarray], spaces: Sequence[np.ndarray], index: np.ndarray,
+                  weight: float = PRIOR_WEIGHT) -> list[np.ndarray]:
+    """Class means moved to one person's recordings: ``(weight * mu_c + sum_i f_i) / (weight + n_c)``.
+
+    Parameters
+    ----------
+    base : list of ndarray (K, d_s)
+        The training class means, one array per feature space.
+    spaces : list of ndarray (n, d_s)
+        The person's recordings in the same feature spaces.
+    index : ndarray of int (n,)
+        The class (row of ``base``) of each recording; ``-1`` leaves a recording out.
+    weight : float
+        How many recordings' worth the training mean counts for (>= 0; 0 with no recording of a class keeps it).
+
+    Returns
+    -------
+    list of ndarray (K, d_s)
+    """
+    index = np.asarray(index, dtype=int)
+    out = []
+    for mu, F in zip(base, spaces):
+        mu2 = np.array(mu, dtype=float, copy=True)
+        for c in np.unique(index[index >= 0]):
+            f = np.asarray(F)[index == c]
+            mu2[c] = (weight * mu[c] + f.sum(0)) / (weight + len(f))
+        out.append(mu2)
+    return out
+
+
+def _person_scores(model: Any, seqs: list[np.ndarray], labels: list[str], ids: Sequence[str] | None,
+                   adapt: bool) -> tuple[np.ndarray, list[np.ndarray] | None]:
+    """The novelty of each calibration recording (n,) and the adapted means (None without ``adapt``): with
+    ``adapt`` leave-one-out, each recording scored against means adapted without it."""
+    from handsyn.gestures.dynamic.openset import energy, net_member
+
+    scorer = model.scorer_
+    base = scorer.base_means or scorer.means
+    if not adapt:
+        plain = dataclasses.replace(scorer, means=base, base_means=None)
+        return np.asarray(plain(model.classifier_, model._features(seqs, ids), paths=model._paths(plain, seqs)),
+                          dtype=float), None
+    clf, X = model.classifier_, model._features(seqs, ids)
+    spaces = scorer.spaces(clf, X, model._paths(scorer, seqs))
+    index = np.searchsorted(scorer.known, np.asarray(labels, dtype=str))
+    parts = {}
+    if scorer.score == "distance-energy":
+        net = net_member(clf)
+        parts["energy"] = energy(net.decision_function(X), net.classes_, scorer.known)
+    loo = np.empty(len(seqs))
+    for i in range(len(seqs)):
+        without = index.copy()
+        without[i] = -1
+        loo[i] = scorer.distance_in([F[i:i + 1] for F in spaces], adapted_means(base, spaces, without))[0]
+    if scorer.score == "distance-energy":
+        loo = scorer.combine({"distance": loo, "energy": parts["energy"]})
+    return np.asarray(loo, dtype=float), adapted_means(base, spaces, index)
+
+
 def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Sequence[Any],
-                        ids: Sequence[str] | None = None, person: str | None = None) -> Any:
+                        ids: Sequence[str] | None = None, person: str | None = None,
+                        adapt_means: bool = True) -> Any:
     """A copy of a fitted dynamic model whose novelty threshold is set from one person's own recordings.
 
     Parameters
@@ -87,13 +169,18 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
         Names of the recordings, for messages.
     person : str, optional
         Who they are; stored in ``rejection_["person"]["name"]``.
+    adapt_means : bool
+        Also move the novelty score's class means to the person (:func:`adapted_means`; the ``"distance"`` and
+        ``"distance-energy"`` scores; a ``"certainty"`` score has none). False: the threshold alone.
 
     Returns
     -------
     DynamicGestureModel
-        A new model (the input is unchanged): ``rejection_["threshold"]`` re-set (:func:`person_threshold`),
-        ``rejection_["person"]`` = ``{"n_sequences", "mean", "base_threshold", "rule"[, "name"]}``. Calibrating
-        a calibrated model again starts from the stored (training) point, not from the previous person's.
+        A new model (the input is unchanged): ``rejection_["threshold"]`` re-set (:func:`person_threshold`, from
+        the leave-one-out novelty with adapted means), ``rejection_["person"]`` = ``{"n_sequences", "mean",
+        "base_threshold", "rule", "adapted"[, "name"]}``, ``scorer_.means`` adapted (``scorer_.base_means`` the
+        training ones). Calibrating a calibrated model again starts from the stored (training) point and means,
+        not from the previous person's.
 
     Raises
     ------
@@ -121,15 +208,23 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
     if len(seqs) < MIN_SEQUENCES:
         raise InputError(f"{len(seqs)} calibration recording(s); need at least {MIN_SEQUENCES} of taught gestures "
                          f"(1-2 of each)")
+    if not isinstance(adapt_means, (bool, np.bool_)):
+        raise InputError(f"adapt_means must be True or False, got {excerpt(adapt_means)}")
     base = float(r.get("person", {}).get("base_threshold", r["threshold"]))
-    scores = np.asarray(model.novelty(seqs, ids), dtype=float)
+    adapt = bool(adapt_means) and r["score"] != "certainty"
+    scores, means = _person_scores(model, seqs, labels, ids, adapt)
     if not np.isfinite(scores).all():
         raise InputError("a calibration recording has a non-finite novelty score")
     threshold, rule = person_threshold(r, scores)
     out = copy.deepcopy(model)
+    if r["score"] != "certainty":
+        training = model.scorer_.base_means or model.scorer_.means
+        out.scorer_ = dataclasses.replace(model.scorer_, means=means if adapt else [m.copy() for m in training],
+                                          base_means=[m.copy() for m in training] if adapt else None)
     out.rejection_ = {**{k: v for k, v in r.items() if k != "person"}, "threshold": threshold,
                       "person": {"n_sequences": len(seqs), "mean": float(scores.mean()), "base_threshold": base,
-                                 "rule": rule, **({"name": str(person)} if person is not None else {})}}
+                                 "rule": rule, "adapted": adapt,
+                                 **({"name": str(person)} if person is not None else {})}}
     if getattr(out, "threshold_override_", None) is not None:
         out.threshold_override_ = None
     return out
