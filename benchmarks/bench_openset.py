@@ -32,7 +32,8 @@ includes the three inner fits).
 ``--reject-split``: what ``--reject-data`` buys (:func:`run_reject_fold`): of each fold's 8 untaught gestures, 4
 (every other one) as the training subjects performed them are given to ``fit`` as non-gesture examples, the other 4
 stay unseen; the first method with and without them: named right, the given kinds rejected (new people), the unseen
-untaught rejected (net-ensemble, 3 folds: 10 min).
+untaught rejected (net-ensemble, 3 folds: 11 min), and the model with them calibrated per test person
+(:func:`reject_per_person`).
 ``--quick`` (CI-sized): one fold, 6 training and 2 test subjects, temporal-ensemble only.
 Run time here (2 shared cores, OMP_NUM_THREADS=1, 2026-12-25): default 7 min (load 6), ``--methods
 temporal-ensemble,hmm`` 6.5 min,
@@ -182,10 +183,49 @@ def run_reject_fold(s, taught, test_subjects, train_subjects, method, log) -> di
             base, _ = m.predict(Xte, threshold=np.inf)
             row[tag]["by_class"] = {k: float(np.mean(base[v] == "garbage")) for k, v in kinds.items()}
             row[tag]["calibration_reject_rejected"] = m.rejection_.get("reject_rejected") if m.rejection_ else None
+            if m.rejection_:
+                row[tag]["person"] = reject_per_person(m, Xte, truth, kinds, g[te])
         r = row[tag]
         log(f"  {method} {tag} --reject-data: named right {100 * r['named']:.1f} %, given kinds rejected "
             f"{100 * r['given_rejected']:.1f} %, unseen rejected {100 * r['unseen_rejected']:.1f} % (fit {fit_s:.0f} s)")
     return row
+
+
+def calibration_draws(rng, people, known, truth, k):
+    """For each test person, :data:`PERSON_DRAWS` random draws of ``k`` of their recordings of each taught gesture
+    (all of a gesture they recorded fewer times): yields (calibration indices, the person's other indices)."""
+    for p in np.unique(people):
+        mine = people == p
+        for _ in range(PERSON_DRAWS):
+            pool = [np.flatnonzero(mine & known & (truth == c)) for c in np.unique(truth[mine & known])]
+            cal = np.concatenate([rng.choice(v, min(k, len(v)), replace=False) for v in pool])
+            yield cal, np.setdiff1d(np.flatnonzero(mine), cal)
+
+
+def reject_per_person(m, Xte, truth, kinds, people, k=2) -> dict:
+    """Per-person calibration of a model fitted with ``--reject-data``: each test person's ``k`` recordings of each
+    taught gesture (:data:`PERSON_DRAWS` random draws) calibrate it, with the class means moved (``person``) and
+    the threshold alone (``threshold``); scored on the person's other recordings beside the uncalibrated model
+    (``stored``): named right, given kinds rejected, never-seen untaught rejected, known passing."""
+    from handsyn.gestures.dynamic import calibrate_to_person
+
+    rng = np.random.default_rng(0)
+    known = kinds["taught"]
+    tally = {rule: np.zeros(7) for rule in ("stored", "threshold", "person")}
+    for cal, ev in calibration_draws(rng, people, known, truth, k):
+        Xev = [Xte[i] for i in ev]
+        models = {"stored": m, "threshold": calibrate_to_person(m, [Xte[i] for i in cal], truth[cal],
+                                                                adapt_means=False),
+                  "person": calibrate_to_person(m, [Xte[i] for i in cal], truth[cal])}
+        for rule, model in models.items():
+            lab, _ = model.predict(Xev)
+            t, kn = truth[ev], known[ev]
+            gv, us = kinds["given"][ev], kinds["unseen"][ev]
+            tally[rule] += [np.sum(lab[kn] == t[kn]), kn.sum(), np.sum(lab[gv] == "garbage"), gv.sum(),
+                            np.sum(lab[us] == "garbage"), us.sum(), np.sum(lab[kn] != "garbage")]
+    return {rule: {"named": float(v[0] / v[1]), "given_rejected": float(v[2] / v[3]),
+                   "unseen_rejected": float(v[4] / v[5]), "known_passed": float(v[6] / v[1])}
+            for rule, v in tally.items()}
 
 
 def print_reject_table(rows: list[dict]) -> None:
@@ -205,6 +245,16 @@ def print_reject_table(rows: list[dict]) -> None:
         mean = lambda key: np.mean([r[tag][key] for r in rows])   # noqa: E731
         print(f"{'':>4}  {'':<12} {'':<12} {tag:<14} {pct(mean('named')):>13} {pct(mean('given_rejected')):>16} "
               f"{pct(mean('unseen_rejected')):>17} {mean('auroc_unseen'):12.3f} {mean('fit_s'):6.0f}")
+    prs = [r["with"]["person"] for r in rows if "person" in r["with"]]
+    if prs:
+        print(f"with --reject-data, calibrated per test person (2 recordings of each taught gesture, {PERSON_DRAWS} "
+              "draws; scored on their other recordings, mean over folds): named right % / given rejected % / "
+              "unseen rejected % / known passing %")
+        for rule, tag in (("stored", "uncalibrated"), ("threshold", "threshold only"),
+                          ("person", "threshold + class means")):
+            mean = lambda key: np.mean([v[rule][key] for v in prs])   # noqa: E731
+            print(f"  {tag}: {pct(mean('named')).strip()} / {pct(mean('given_rejected')).strip()} / "
+                  f"{pct(mean('unseen_rejected')).strip()} / {pct(mean('known_passed')).strip()}")
     by = [r["with"]["by_class"] for r in rows]
     print("with --reject-data, the garbage class alone (no threshold): " + ", ".join(
         f"{k} {pct(np.mean([b[k] for b in by])).strip()} % answered garbage" for k in ("taught", "given", "unseen")))
@@ -233,29 +283,24 @@ def per_person(m, Xte, truth, known, people, nov, base, pred) -> dict:
         # "threshold" the threshold alone (adapt_means=False), "shift" the other threshold rule
         tally = {rule: np.zeros(4) for rule in ("stored", "threshold", "person", "shift")}
         passed = {rule: [0, 0] for rule in tally}
-        for p in np.unique(people):
-            mine = people == p
-            for _ in range(PERSON_DRAWS):
-                pool = [np.flatnonzero(mine & known & (truth == c)) for c in np.unique(truth[mine & known])]
-                cal = np.concatenate([rng.choice(v, min(k, len(v)), replace=False) for v in pool])
-                ev = np.setdiff1d(np.flatnonzero(mine), cal)
-                cm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal])
-                tm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal], adapt_means=False)
-                nov_p = nov.copy()
-                nov_p[ev] = cm.novelty([Xte[i] for i in ev])
-                scored = {"stored": (nov, m.threshold), "threshold": (nov, tm.threshold),
-                          "person": (nov_p, cm.threshold), "shift": (nov, person_threshold(r0, nov[cal])[0])}
-                if not checked:   # the calibrated models predict what their scores and thresholds say
-                    for model, (s_, t_) in ((cm, scored["person"]), (tm, scored["threshold"])):
-                        got, _ = model.predict([Xte[i] for i in ev])
-                        assert np.array_equal(got, np.where(s_[ev] > t_, "garbage", base[ev]))
-                    checked = True
-                kn, nv = ev[known[ev]], ev[~known[ev]]
-                for rule, (sc, t) in scored.items():
-                    lab = np.where(sc > t, "garbage", base)
-                    tally[rule] += [np.sum(lab[kn] == truth[kn]), len(kn), np.sum(lab[nv] == "garbage"), len(nv)]
-                    passed[rule][0] += int(np.sum(sc[kn] <= t))
-                    passed[rule][1] += len(kn)
+        for cal, ev in calibration_draws(rng, people, known, truth, k):
+            cm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal])
+            tm = calibrate_to_person(m, [Xte[i] for i in cal], truth[cal], adapt_means=False)
+            nov_p = nov.copy()
+            nov_p[ev] = cm.novelty([Xte[i] for i in ev])
+            scored = {"stored": (nov, m.threshold), "threshold": (nov, tm.threshold),
+                      "person": (nov_p, cm.threshold), "shift": (nov, person_threshold(r0, nov[cal])[0])}
+            if not checked:   # the calibrated models predict what their scores and thresholds say
+                for model, (s_, t_) in ((cm, scored["person"]), (tm, scored["threshold"])):
+                    got, _ = model.predict([Xte[i] for i in ev])
+                    assert np.array_equal(got, np.where(s_[ev] > t_, "garbage", base[ev]))
+                checked = True
+            kn, nv = ev[known[ev]], ev[~known[ev]]
+            for rule, (sc, t) in scored.items():
+                lab = np.where(sc > t, "garbage", base)
+                tally[rule] += [np.sum(lab[kn] == truth[kn]), len(kn), np.sum(lab[nv] == "garbage"), len(nv)]
+                passed[rule][0] += int(np.sum(sc[kn] <= t))
+                passed[rule][1] += len(kn)
         out[str(k)] = {rule: {"named": float(v[0] / v[1]), "rejected": float(v[2] / v[3]),
                               "known_passed": passed[rule][0] / passed[rule][1]} for rule, v in tally.items()}
     return out
