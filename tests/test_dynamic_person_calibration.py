@@ -17,7 +17,7 @@ from test_dynamic_openset import TAUGHT, TEST_SUBJECTS, TRAIN_SUBJECTS, _params,
 from handsyn.datasets.shrec17 import read_shrec17
 from handsyn.errors import InputError, ModelFileError
 from handsyn.gestures.dynamic import DynamicGestureModel, calibrate_to_person
-from handsyn.gestures.dynamic.person_calibration import person_threshold
+from handsyn.gestures.dynamic.person_calibration import adapted_means, person_threshold
 
 FIX = Path(__file__).parent / "fixtures" / "shrec17"
 
@@ -123,6 +123,31 @@ def test_adapted_means_move_to_the_person_and_the_mean_novelty_is_leave_one_out(
     assert np.array_equal(plain.novelty(X), m.novelty(X)) and plain.scorer_.base_means is None
     with pytest.raises(InputError, match="adapt_means must be True or False, got 'yes'"):
         calibrate_to_person(m, X, y, adapt_means="yes")
+    # the input model is untouched, down to its arrays
+    before = [a.copy() for a in m.scorer_.means + m.scorer_.precisions]
+    c2 = calibrate_to_person(m, X, y)
+    c2.scorer_.precisions[0][0, 0] += 1.0
+    for a, b in zip(m.scorer_.means + m.scorer_.precisions, before):
+        assert np.array_equal(a, b)
+    for bad in (-1.0, float("nan"), "1"):
+        with pytest.raises(InputError, match="weight must be a finite number >= 0"):
+            adapted_means(sc.means, F, np.zeros(len(X), dtype=int), weight=bad)
+
+
+def test_a_certainty_score_has_no_means_to_adapt(tmp_path):
+    """A model scored by certainty calibrates its threshold only; a file claiming adapted means for it is refused."""
+    s = read_shrec17(FIX)
+    tr = [x for x in s if x.subject != 25]
+    X, y = [x.landmarks for x in s if x.subject == 25], [x.label14 for x in s if x.subject == 25]
+    m = DynamicGestureModel("temporal-logreg").fit([x.landmarks for x in tr], [x.label14 for x in tr],
+                                                   groups=[x.subject for x in tr])
+    c = calibrate_to_person(m, X, y)
+    assert c.rejection_["score"] == "certainty" and c.rejection_["person"]["adapted"] is False
+    src = c.save(tmp_path / "c.zip")
+    bad = _rewrite(src, tmp_path / "bad.zip",
+                   lambda man, a: _params(man)["rejection"]["person"].update(adapted=True))
+    with pytest.raises(ModelFileError, match="rejection.person.adapted.*must be false for a certainty score"):
+        DynamicGestureModel.load(bad)
 
 
 def test_threshold_origin_names_where_the_live_threshold_comes_from(fixture_model):

@@ -380,8 +380,9 @@ def register(sub: argparse._SubParsersAction, groups: dict[str, argparse._SubPar
 
     c = sub.add_parser("calibrate-seq", help="re-set a dynamic model's garbage threshold from a new user's recordings",
                        description="A new user records a few taught gestures (1-2 of each, labelled); the novelty "
-                                   "threshold is re-set from their own scores, the novelty score's class means are "
-                                   "moved towards their recordings, and a new model file written.")
+                                   "threshold is re-set from their own scores, the novelty score's class means (of a "
+                                   "distance score) are moved towards their recordings, and a new model file "
+                                   "written.")
     c.add_argument("model", help="dynamic gesture model file (train dynamic) with an open-set rejection")
     c.add_argument("path", help="the user's labelled recordings of taught gestures: SHREC'17 folder, "
                                 "point_history.csv, landmark table or trajectory table, as --format says")

@@ -609,6 +609,8 @@ def _load_rejection(spec: Any, arrays: dict[str, np.ndarray], clf: Any, path: st
     if spec["score"] == "certainty":
         if float(t) > 1.0:
             raise bad("rejection.threshold", f"of a certainty score must be at most 1, got {excerpt(t)}")
+        if spec.get("person", {}).get("adapted"):
+            raise bad("rejection.person.adapted", "must be false for a certainty score (it has no class means)")
         return dict(spec), NoveltyScorer("certainty", known)
     if spec["score"] not in supported_scores(clf):
         raise bad("rejection.score", f"is {spec['score']!r} but the classifier has no "

@@ -170,7 +170,8 @@ class NoveltyScorer:
     known : ndarray of str (K,)
         The taught gestures (the classifier's classes without ``garbage``).
     means : list of ndarray (K, d_s)
-        Class means per feature space (``"distance"`` only).
+        Class means per feature space (``"distance"`` and ``"distance-energy"``; moved to one person by
+        :func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person`).
     precisions : list of ndarray (d_s, d_s)
         Shared inverse covariance per feature space.
     path_lda : dict of ndarray, optional

@@ -23,10 +23,14 @@ taught gesture ``c`` in each feature space of the distance becomes
 over the person's ``n_c`` recordings ``f_i`` of it (``w`` = :data:`PRIOR_WEIGHT` recordings' worth of the
 training mean; a gesture they did not record keeps its mean). The person's mean novelty ``m`` is then taken
 leave-one-out (each recording scored against means adapted without it), so it is not biased low by the means
-it pulled. Exploratory, on development folds benchmarks/bench_openset.py never tests on (the 4th subject fold,
-the three gesture splits, ``net-ensemble``, 2 recordings of each taught gesture, 3 draws per person): the AUROC of
-known vs untaught within each person 0.758 -> 0.841 (the weight of the person's mean 0 -> 0.7; 0.858 at 1.0),
-untaught rejected at 95 % of the person's known passing 29 -> 46 %.
+it pulled. Chosen on development folds benchmarks/bench_openset.py never tests on (the 4th subject fold, the three
+gesture splits, ``net-ensemble``, 2 recordings of each taught gesture, 3 draws per person), by the share ``a`` of
+the person's own mean in ``mu'_c``: the AUROC of known vs untaught within each person 0.758 (a = 0) -> 0.802 /
+0.841 / 0.858 (a = 0.5 / 0.7 / 1); untaught rejected at 95 % of the person's known passing 29 -> 39 / 46 / 49 %.
+``w = 1`` gives a = 1/2 with one recording of a gesture and 2/3 with two: the training mean is kept as a prior,
+so that a single odd recording does not become the class mean. The stored within-person offset was measured on
+held-out training people scored against the training means; with adapted means it is an approximation (the
+person's known gestures passing: 97.0-97.1 % where 95 % was asked, 96.2-96.5 % without adaptation).
 
 The calibrated model is the same kind of file (``rejection.person`` records ``n_sequences``, ``mean``,
 ``base_threshold``, ``rule``, ``adapted``; with adapted means the training means are kept as
@@ -48,6 +52,7 @@ import numpy as np
 
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.gestures.dynamic.openset import energy, net_member
 
 __all__ = ["PERSON_RULES", "MIN_SEQUENCES", "PRIOR_WEIGHT", "calibrate_to_person", "person_threshold",
            "adapted_means"]
@@ -111,6 +116,9 @@ def adapted_means(base: Sequence[np.ndarray], spaces: Sequence[np.ndarray], inde
     -------
     list of ndarray (K, d_s)
     """
+    if not isinstance(weight, (int, float, np.integer, np.floating)) or isinstance(weight, bool) or not 0.0 <= float(weight) < math.inf:
+        raise InputError(f"weight must be a finite number >= 0 (recordings' worth of the training mean), got "
+                         f"{excerpt(weight)}")
     index = np.asarray(index, dtype=int)
     out = []
     for mu, F in zip(base, spaces):
@@ -126,8 +134,6 @@ def _person_scores(model: Any, seqs: list[np.ndarray], labels: list[str], ids: S
                    adapt: bool) -> tuple[np.ndarray, list[np.ndarray] | None]:
     """The novelty of each calibration recording (n,) and the adapted means (None without ``adapt``): with
     ``adapt`` leave-one-out, each recording scored against means adapted without it."""
-    from handsyn.gestures.dynamic.openset import energy, net_member
-
     scorer = model.scorer_
     base = scorer.base_means or scorer.means
     if not adapt:
@@ -136,19 +142,23 @@ def _person_scores(model: Any, seqs: list[np.ndarray], labels: list[str], ids: S
                           dtype=float), None
     clf, X = model.classifier_, model._features(seqs, ids)
     spaces = scorer.spaces(clf, X, model._paths(scorer, seqs))
-    index = np.searchsorted(scorer.known, np.asarray(labels, dtype=str))
-    parts = {}
+    row = {str(c): i for i, c in enumerate(scorer.known)}   # the classes as stored, sorted or not
+    index = np.asarray([row[str(v)] for v in labels], dtype=int)
+    means = adapted_means(base, spaces, index)
+    # leave-one-out in closed form: mu_c without f_i = ((w + n_c) mu'_c - f_i) / (w + n_c - 1)
+    n_c = np.bincount(index, minlength=len(scorer.known)).astype(float)[index]   # (n,)
+    loo_means = [[m.copy() for m in means] for _ in range(len(seqs))]
+    for i in range(len(seqs)):
+        for s_, (F, mu) in enumerate(zip(spaces, means)):
+            c = index[i]
+            loo_means[i][s_][c] = ((PRIOR_WEIGHT + n_c[i]) * mu[c] - F[i]) / (PRIOR_WEIGHT + n_c[i] - 1) \
+                if PRIOR_WEIGHT + n_c[i] - 1 > 0 else base[s_][c]
+    loo = np.array([scorer.distance_in([F[i:i + 1] for F in spaces], loo_means[i])[0] for i in range(len(seqs))])
     if scorer.score == "distance-energy":
         net = net_member(clf)
-        parts["energy"] = energy(net.decision_function(X), net.classes_, scorer.known)
-    loo = np.empty(len(seqs))
-    for i in range(len(seqs)):
-        without = index.copy()
-        without[i] = -1
-        loo[i] = scorer.distance_in([F[i:i + 1] for F in spaces], adapted_means(base, spaces, without))[0]
-    if scorer.score == "distance-energy":
-        loo = scorer.combine({"distance": loo, "energy": parts["energy"]})
-    return np.asarray(loo, dtype=float), adapted_means(base, spaces, index)
+        loo = scorer.combine({"distance": loo, "energy": energy(net.decision_function(X), net.classes_,
+                                                                scorer.known)})
+    return np.asarray(loo, dtype=float), means
 
 
 def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Sequence[Any],
@@ -176,10 +186,10 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
     Returns
     -------
     DynamicGestureModel
-        A new model (the input is unchanged): ``rejection_["threshold"]`` re-set (:func:`person_threshold`, from
-        the leave-one-out novelty with adapted means), ``rejection_["person"]`` = ``{"n_sequences", "mean",
-        "base_threshold", "rule", "adapted"[, "name"]}``, ``scorer_.means`` adapted (``scorer_.base_means`` the
-        training ones). Calibrating a calibrated model again starts from the stored (training) point and means,
+        A new model (the input is unchanged): ``rejection_["threshold"]`` re-set (:func:`person_threshold`),
+        ``rejection_["person"]`` = ``{"n_sequences", "mean", "base_threshold", "rule", "adapted"[, "name"]}``.
+        When ``adapted`` (``adapt_means`` and a ``"distance"`` or ``"distance-energy"`` score): the threshold from
+        the leave-one-out novelty, ``scorer_.means`` adapted, ``scorer_.base_means`` the training ones. Calibrating a calibrated model again starts from the stored (training) point and means,
         not from the previous person's.
 
     Raises
@@ -219,7 +229,7 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
     out = copy.deepcopy(model)
     if r["score"] != "certainty":
         training = model.scorer_.base_means or model.scorer_.means
-        out.scorer_ = dataclasses.replace(model.scorer_, means=means if adapt else [m.copy() for m in training],
+        out.scorer_ = dataclasses.replace(out.scorer_, means=means if adapt else [m.copy() for m in training],
                                           base_means=[m.copy() for m in training] if adapt else None)
     out.rejection_ = {**{k: v for k, v in r.items() if k != "person"}, "threshold": threshold,
                       "person": {"n_sequences": len(seqs), "mean": float(scores.mean()), "base_threshold": base,
