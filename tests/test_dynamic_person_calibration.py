@@ -108,7 +108,13 @@ def test_adapted_means_move_to_the_person_and_the_mean_novelty_is_leave_one_out(
     p = c.rejection_["person"]
     assert p["adapted"] is True and p["mean"] == pytest.approx(loo.mean(), rel=1e-9)
     assert p["mean"] < m.novelty(X).mean()                        # the person's own gestures are less novel now
-    assert c.threshold == pytest.approx(loo.mean() + m.rejection_["person_offset"] * math.sqrt(1 + 1 / len(X)))
+    # the offset measured for adapted means at training, for the fewest recordings of one gesture (capped at 3)
+    offsets = m.rejection_["person_offset_adapted"]
+    assert offsets and set(offsets) <= {"1", "2", "3"} and all(math.isfinite(v) for v in offsets.values())
+    k = min(min(list(lab).count(v) for v in set(lab)), max(map(int, offsets)))   # capped at the largest measured
+    assert c.threshold == pytest.approx(loo.mean() + offsets[str(k)])
+    assert calibrate_to_person(m, X, y, adapt_means=False).threshold == pytest.approx(
+        m.novelty(X).mean() + m.rejection_["person_offset"] * math.sqrt(1 + 1 / len(X)))
     np.testing.assert_allclose(c.novelty(X), _scipy_distance(F, c.scorer_.means, sc.precisions), rtol=1e-9)
     # the file keeps both sets of means; calibrating the calibrated model again starts from the training ones
     back = DynamicGestureModel.load(c.save(tmp_path / "ann.zip"))
@@ -132,6 +138,57 @@ def test_adapted_means_move_to_the_person_and_the_mean_novelty_is_leave_one_out(
     for bad in (-1.0, float("nan"), "1"):
         with pytest.raises(InputError, match="weight must be a finite number >= 0"):
             adapted_means(sc.means, F, np.zeros(len(X), dtype=int), weight=bad)
+
+
+def test_adapted_offsets_simulate_the_calibration_on_held_out_subjects():
+    """adapted_residuals: per subject and draw, k recordings of each gesture adapt the means, the residual is each
+    other known recording's distance minus the calibration's leave-one-out mean; recomputed with SciPy."""
+    from handsyn.gestures.dynamic.mean_adaptation import (OFFSET_DRAWS, OFFSET_KS, adapted_offsets,
+                                                          adapted_residuals)
+
+    rng = np.random.default_rng(3)
+    base = [rng.normal(size=(3, 2)), rng.normal(size=(3, 1))]
+    prec = [np.array([[2.0, 0.3], [0.3, 1.0]]), np.array([[0.5]])]
+    index = np.array([0, 0, 1, 1, 2, 2, 0, 1, 2, 2, -1, 0, 0, 1, 1, 2, 2, 1])
+    groups = np.array(["a"] * 11 + ["b"] * 7)
+    spaces = [rng.normal(size=(len(index), 2)), rng.normal(size=(len(index), 1))]
+    other = rng.normal(size=len(index))
+    got = adapted_residuals(spaces, base, prec, index, groups, other, seed=7)
+
+    def adapt(rows):
+        out = []
+        for F, mu in zip(spaces, base):
+            mu2 = mu.copy()
+            for c in range(3):
+                r = [i for i in rows if index[i] == c]
+                if r:
+                    mu2[c] = (mu[c] + F[r].sum(0)) / (1 + len(r))
+            out.append(mu2)
+        return out
+
+    draw = np.random.default_rng(7)
+    want = {k: [] for k in OFFSET_KS}
+    for g in ("a", "b"):
+        mine = np.flatnonzero((groups == g) & (index >= 0))
+        pools = [mine[index[mine] == c] for c in np.unique(index[mine])]
+        for k in OFFSET_KS:
+            for _ in range(OFFSET_DRAWS):
+                cal = np.concatenate([draw.choice(v, min(k, len(v)), replace=False) for v in pools])
+                ev = np.setdiff1d(mine, cal)
+                if len(cal) < 3 or not len(ev):
+                    continue
+                loo = np.mean([_scipy_distance([F[i:i + 1] for F in spaces], adapt([j for j in cal if j != i]),
+                                               prec)[0] for i in cal])
+                d = _scipy_distance([F[ev] for F in spaces], adapt(list(cal)), prec)
+                want[k].append(np.stack([d - loo, other[ev] - other[cal].mean()], axis=1))
+    assert set(got) == {k for k in OFFSET_KS if want[k]} == {1, 2, 3}
+    for k in got:
+        np.testing.assert_allclose(got[k], np.concatenate(want[k]), rtol=1e-9, atol=1e-12)
+    z = {"distance": (0.0, 2.0), "energy": (1.0, 4.0)}
+    off = adapted_offsets([got], 0.9, z)
+    for k in got:
+        assert off[str(k)] == pytest.approx(np.quantile(got[k][:, 0] / 2.0 + got[k][:, 1] / 4.0, 0.9))
+    assert adapted_offsets([{}], 0.9) is None
 
 
 def test_a_certainty_score_has_no_means_to_adapt(tmp_path):
@@ -226,6 +283,9 @@ def test_cli_calibrate_seq(fixture_model, tmp_path, capsys):
     ("rejection.person.mean", lambda r: r["person"].update(mean=10 ** 400)),   # an integer past float range
     ("rejection.nested.quantile", lambda r: r.update(nested={"target": 0.95, "quantile": 10 ** 400})),
     ("rejection.person.adapted", lambda r: r["person"].update(adapted="yes")),
+    ("rejection.person_offset_adapted", lambda r: r.update(person_offset_adapted={"1": "x"})),
+    ("rejection.person_offset_adapted", lambda r: r.update(person_offset_adapted={"one": 1.0})),
+    ("rejection.person_offset_adapted", lambda r: r.update(person_offset_adapted=[1.0])),
 ])
 def test_corrupt_person_calibration_is_a_model_file_error(fixture_model, tmp_path, key, change):
     m, X, y = fixture_model
@@ -259,7 +319,7 @@ def test_models_written_before_have_no_person_keys_and_still_load(fixture_model,
     m, X, y = fixture_model
 
     def strip(man, a):
-        for k in ("known_mean", "person_offset"):
+        for k in ("known_mean", "person_offset", "person_offset_adapted"):
             _params(man)["rejection"].pop(k)
     old = DynamicGestureModel.load(_rewrite(m.save(tmp_path / "m.zip"), tmp_path / "old.zip", strip))
     assert old.threshold == m.threshold
@@ -271,15 +331,15 @@ def test_new_people_of_real_shrec17_calibrated_from_two_recordings_of_each_gestu
     """A temporal model taught six SHREC'17 gestures by 9 subjects; each of 2 new people calibrates it with 2 of
     their recordings of each taught gesture and is scored on their other recordings. The stored point lets only
     88 % of subject 26's known gestures pass (96 % of subject 25's); calibrated, each person's own known gestures
-    pass near the 95 % target (measured 92 and 96 %), and with the class means moved to the person their known
-    and untaught gestures come apart (AUROC 0.73 -> 0.79 and 0.59 -> 0.80; untaught rejected 12 -> 18 % and
-    18 -> 30 % at the points)."""
+    pass near the 95 % target (measured 94 and 96 %), and with the class means moved to the person their known
+    and untaught gestures come apart (AUROC 0.73 -> 0.79 and 0.59 -> 0.80); untaught rejected over the two,
+    stored 15.1 %, threshold alone 8.1 %, threshold and class means 19.0 %."""
     root = shared_path("shrec17")
     tr = read_shrec17(root, gestures=list(TAUGHT), subjects=TRAIN_SUBJECTS)
     m = DynamicGestureModel("temporal").fit([s.landmarks for s in tr], [s.gesture for s in tr],
                                             groups=[s.subject for s in tr])
     rng = np.random.default_rng(0)
-    stored, calibrated = [], []
+    stored, calibrated, rejected = [], [], []
     for person in TEST_SUBJECTS:
         te = read_shrec17(root, subjects=[person])
         X = [s.landmarks for s in te]
@@ -293,7 +353,11 @@ def test_new_people_of_real_shrec17_calibrated_from_two_recordings_of_each_gestu
         calibrated.append(np.mean(mine[kn] <= c.threshold))
         assert c.rejection_["person"]["rule"] == "within-person" and c.rejection_["person"]["n_sequences"] == 12
         assert auroc(mine[kn], mine[~kn]) > auroc(nov[kn], nov[~kn]) + 0.05
-        assert np.mean(mine[~kn] > c.threshold) > np.mean(nov[~kn] > m.threshold)
+        t = calibrate_to_person(m, [X[i] for i in cal], truth[cal], adapt_means=False)
+        rejected.append([np.mean(v[~kn] > thr) for v, thr in ((nov, m.threshold), (nov, t.threshold),
+                                                               (mine, c.threshold))])
+    stored_rej, threshold_rej, adapted_rej = np.mean(rejected, axis=0)   # over the two people
+    assert adapted_rej > stored_rej + 0.03 and adapted_rej > threshold_rej + 0.05
     assert min(stored) < 0.90                                     # too strict for one of them
     assert all(0.90 <= v <= 1.0 for v in calibrated)
     assert abs(np.mean(calibrated) - 0.95) < abs(np.mean(stored) - 0.95) + 0.01

@@ -676,6 +676,12 @@ def _check_person_keys(spec: dict[str, Any], bad: Callable[[str, str], ModelFile
     for key in ("known_mean", "person_offset"):
         if key in spec and not (spec[key] is None and key == "person_offset") and finite_float(spec[key]) is None:
             raise bad(f"rejection.{key}", f"must be a finite number, got {excerpt(spec[key])}")
+    pa = spec.get("person_offset_adapted")
+    if pa is not None and (not isinstance(pa, dict) or not pa or
+                           not all(isinstance(k, str) and k.isdigit() and 1 <= int(k) <= 10 for k in pa) or
+                           not all(finite_float(v) is not None for v in pa.values())):
+        raise bad("rejection.person_offset_adapted", f"must be null or an object of offsets per number of "
+                                                     f"recordings ('1', '2', ...: finite numbers), got {excerpt(pa)}")
     if "nested" in spec:
         nd = spec["nested"]
         if not isinstance(nd, dict):

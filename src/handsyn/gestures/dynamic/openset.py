@@ -63,6 +63,7 @@ import numpy as np
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
 from handsyn.gestures.dynamic.lda import shrinkage_lda
+from handsyn.gestures.dynamic.mean_adaptation import adapted_offsets, adapted_residuals, nearest_log_distance
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import palm_path
 from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
@@ -240,11 +241,7 @@ class NoveltyScorer:
     def distance_in(self, spaces: Sequence[np.ndarray], means: Sequence[np.ndarray] | None = None) -> np.ndarray:
         """The ``"distance"`` score (n,) of sequences already in the feature spaces (:meth:`spaces`), to the class
         ``means`` (K, d_s) per space (default the scorer's own)."""
-        total = 0.0
-        for F, mu, P in zip(spaces, self.means if means is None else means, self.precisions):
-            d = np.stack([np.einsum("ij,jk,ik->i", F - m, P, F - m) for m in mu], axis=1)
-            total = total + np.log(np.maximum(d.min(1), EPS))
-        return np.asarray(total, dtype=float)
+        return nearest_log_distance(spaces, self.means if means is None else means, self.precisions)
 
 
 def fit_scorer(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, known: np.ndarray,
@@ -325,12 +322,15 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
     dict
         ``threshold``, ``target``, ``calibration`` (how the folds were made), ``folds``, ``n_known`` /
         ``n_reject`` (held-out sequences scored), ``known_passed`` / ``reject_rejected`` at the threshold,
-        ``known_quantiles``, ``known_mean``, ``known_scores`` (n_known,) and ``person_offset`` (held-out subjects
-        only, else None: what :func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person` needs).
+        ``known_quantiles``, ``known_mean``, ``known_scores`` (n_known,), ``person_offset`` and, for a
+        ``"distance"`` score, ``person_offset_adapted`` (held-out subjects only, else None: what
+        :func:`~handsyn.gestures.dynamic.person_calibration.calibrate_to_person` needs; the second for adapted
+        class means, :func:`~handsyn.gestures.dynamic.mean_adaptation.adapted_offsets`).
     """
     y = np.asarray(y, dtype=str)
     folds, how = inner_folds(y, groups, n_folds)
     s_known, s_reject, g_known = [], [], []
+    residuals: list[dict[int, np.ndarray]] = []
     used = 0
     for te in folds:
         tr = np.setdiff1d(np.arange(len(y)), te)
@@ -345,6 +345,9 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         s_reject.append(s[y[te] == GARBAGE])
         if how == "subjects":
             g_known.append(np.asarray(groups)[te][y[te] != GARBAGE])
+            if sc.score == "distance":
+                residuals.append(_simulate_adaptation(sc, sc.spaces(clf, [X[i] for i in te], None if paths is None
+                                                                    else paths[te]), y[te], np.asarray(groups)[te]))
         used += 1
     if not used:   # too little data for held-out folds: the training scores themselves (optimistic)
         if fallback is None:
@@ -354,7 +357,17 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         s_known, s_reject, how = [s[y != GARBAGE]], [s[y == GARBAGE]], "training"
     sk, sr = np.concatenate(s_known), np.concatenate(s_reject)
     gk = np.concatenate(g_known) if how == "subjects" else None
-    return {**_place_threshold(sk, sr, target, gk, person_target), "calibration": how, "folds": int(max(used, 1))}
+    return {**_place_threshold(sk, sr, target, gk, person_target), "calibration": how, "folds": int(max(used, 1)),
+            "person_offset_adapted": adapted_offsets(residuals, target if person_target is None else person_target)}
+
+
+def _simulate_adaptation(sc: NoveltyScorer, spaces: list[np.ndarray], y: np.ndarray, groups: Any,
+                         other: np.ndarray | None = None) -> dict[int, np.ndarray]:
+    """:func:`~handsyn.gestures.dynamic.mean_adaptation.adapted_residuals` of one inner fold's held-out
+    sequences (labels ``y`` (n,), subjects ``groups``) under that fold's scorer ``sc``."""
+    row = {str(c): i for i, c in enumerate(sc.known)}
+    index = np.asarray([row.get(str(v), -1) for v in y], dtype=int)
+    return adapted_residuals(spaces, sc.means, sc.precisions, index, np.asarray(groups), other)
 
 
 def person_offset(sk: np.ndarray, groups: np.ndarray, target: float) -> float | None:
@@ -435,6 +448,7 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ZSCORE_PARTS}
     is_known: list[np.ndarray] = []
     g_held: list[np.ndarray] = []
+    residuals: list[dict[int, np.ndarray]] = []
     net = net_member(clf)
     for te in folds:
         tr = np.setdiff1d(np.arange(len(y)), te)
@@ -445,12 +459,14 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
         Ftr = member_features(clf, Xtr)
         lda = lda_member(clf).fit(Ftr, y[tr])
         sc = fit_scorer(lda, Ftr, y[tr], known_tr, None if paths is None else paths[tr], kind="distance")
-        parts["distance"].append(sc(lda, member_features(clf, Xte), paths=None if paths is None else paths[te]))
+        spaces = sc.spaces(lda, member_features(clf, Xte), None if paths is None else paths[te])
+        parts["distance"].append(sc.distance_in(spaces))
         inner = clone(net).fit(Xtr, y[tr])
         parts["energy"].append(energy(inner.decision_function(Xte), inner.classes_, known_tr))
         is_known.append(y[te] != GARBAGE)
         if how == "subjects":
             g_held.append(np.asarray(groups)[te])
+            residuals.append(_simulate_adaptation(sc, spaces, y[te], np.asarray(groups)[te], parts["energy"][-1]))
     if not is_known:   # too little data for held-out folds: the training scores themselves (optimistic)
         p = scorer.components(clf, X, paths)
         parts, is_known, how = {k: [v] for k, v in p.items()}, [y != GARBAGE], "training"
@@ -466,4 +482,6 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
     s = scorer.combine(P)
     gk = np.concatenate(g_held)[kn] if how == "subjects" else None
     return {**_place_threshold(s[kn], s[~kn], target, gk, person_target), "calibration": how,
-            "folds": 1 if how == "training" else len(is_known), "zscore": {k: list(v) for k, v in zscore.items()}}
+            "folds": 1 if how == "training" else len(is_known), "zscore": {k: list(v) for k, v in zscore.items()},
+            "person_offset_adapted": adapted_offsets(residuals, target if person_target is None else person_target,
+                                                     zscore)}

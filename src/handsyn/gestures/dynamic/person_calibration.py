@@ -28,16 +28,18 @@ gesture splits, ``net-ensemble``, 2 recordings of each taught gesture, 3 draws p
 the person's own mean in ``mu'_c``: the AUROC of known vs untaught within each person 0.758 (a = 0) -> 0.802 /
 0.841 / 0.858 (a = 0.5 / 0.7 / 1); untaught rejected at 95 % of the person's known passing 29 -> 39 / 46 / 49 %.
 ``w = 1`` gives a = 1/2 with one recording of a gesture and 2/3 with two: the training mean is kept as a prior,
-so that a single odd recording does not become the class mean. The stored within-person offset was measured on
-held-out training people scored against the training means; with adapted means it is an approximation (the
-person's known gestures passing: 97.0-97.1 % where 95 % was asked, 96.2-96.5 % without adaptation).
+so that a single odd recording does not become the class mean. With adapted means the threshold is ``m`` plus the
+offset measured for them (``rejection_["person_offset_adapted"]``, one per ``k`` recordings of each gesture:
+:func:`~handsyn.gestures.dynamic.mean_adaptation.adapted_offsets`, this calibration simulated on held-out
+training subjects); a model stored before it has none and uses the ``"within-person"`` offset above (there the
+person's known gestures passed at 97.0-97.1 % where 95 % was asked).
 
 The calibrated model is the same kind of file (``rejection.person`` records ``n_sequences``, ``mean``,
 ``base_threshold``, ``rule``, ``adapted``; with adapted means the training means are kept as
 ``openset.base_means.*`` arrays; validated on load); the margin rule, the classes and ``--threshold`` overrides
 are unchanged. Calibrating a calibrated model again starts from the training means and threshold. Measured in
 benchmarks/bench_openset.py (``person`` rows; ``net-ensemble``, 6 taught / 8 untaught SHREC'17 gestures, unseen
-people, 2 recordings of each taught gesture): 95.5 % named right / 61.3 % untaught rejected with adapted means,
+people, 2 recordings of each taught gesture): 95.3 % named right / 62.8 % untaught rejected with adapted means,
 94.8 / 57.3 with the threshold alone, 96.9 / 41.6 uncalibrated.
 """
 from __future__ import annotations
@@ -52,6 +54,7 @@ import numpy as np
 
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
+from handsyn.gestures.dynamic.mean_adaptation import PRIOR_WEIGHT, adapted_means, loo_distances
 from handsyn.gestures.dynamic.openset import energy, net_member
 
 __all__ = ["PERSON_RULES", "MIN_SEQUENCES", "PRIOR_WEIGHT", "calibrate_to_person", "person_threshold",
@@ -59,10 +62,9 @@ __all__ = ["PERSON_RULES", "MIN_SEQUENCES", "PRIOR_WEIGHT", "calibrate_to_person
 
 PERSON_RULES = ("within-person", "shift")
 MIN_SEQUENCES = 3   # a mean of fewer recordings moves the threshold by noise more than by the person
-PRIOR_WEIGHT = 1.0  # the training mean counts as this many of the person's recordings (0.5 of the mean at k = 1)
 
 
-def person_threshold(rejection: dict[str, Any], scores: np.ndarray) -> tuple[float, str]:
+def person_threshold(rejection: dict[str, Any], scores: np.ndarray, k: int | None = None) -> tuple[float, str]:
     """The threshold of a stored operating point re-set from one person's novelty scores (n,) of taught gestures.
 
     Parameters
@@ -71,7 +73,11 @@ def person_threshold(rejection: dict[str, Any], scores: np.ndarray) -> tuple[flo
         A model's ``rejection_`` (``threshold``, ``score``, ``known_mean`` and ``person_offset`` when stored;
         a ``distance-energy`` point without ``known_mean`` has mean 0 by construction).
     scores : ndarray (n,)
-        Novelty of the person's recordings of taught gestures, n >= 1.
+        Novelty of the person's recordings of taught gestures, n >= 1 (leave-one-out with adapted means).
+    k : int, optional
+        With adapted class means: the fewest recordings of one gesture among those the person recorded. The
+        offset is then the one measured for ``k`` (``person_offset_adapted``, ``k`` capped at the largest
+        measured) where the model stores it.
 
     Returns
     -------
@@ -81,8 +87,12 @@ def person_threshold(rejection: dict[str, Any], scores: np.ndarray) -> tuple[flo
     s = np.asarray(scores, dtype=float)
     m, n = float(s.mean()), len(s)
     base = float(rejection.get("person", {}).get("base_threshold", rejection["threshold"]))
-    off = rejection.get("person_offset")
-    if off is not None:
+    off, adapted = rejection.get("person_offset"), rejection.get("person_offset_adapted")
+    if k is not None and adapted:
+        measured = sorted(int(v) for v in adapted)   # the largest measured k not above the person's
+        t = m + float(adapted[str(max([v for v in measured if v <= int(k)], default=measured[0]))])
+        rule = "within-person"
+    elif off is not None:
         t, rule = m + float(off) * math.sqrt(1.0 + 1.0 / n), "within-person"
     else:
         ref = rejection.get("known_mean")
@@ -95,39 +105,6 @@ def person_threshold(rejection: dict[str, Any], scores: np.ndarray) -> tuple[flo
     if rejection["score"] == "certainty":
         t = min(t, 1.0)   # a certainty novelty is at most 1
     return float(t), rule
-
-
-def adapted_means(base: Sequence[np.ndarray], spaces: Sequence[np.ndarray], index: np.ndarray,
-                  weight: float = PRIOR_WEIGHT) -> list[np.ndarray]:
-    """Class means moved to one person's recordings: ``(weight * mu_c + sum_i f_i) / (weight + n_c)``.
-
-    Parameters
-    ----------
-    base : list of ndarray (K, d_s)
-        The training class means, one array per feature space.
-    spaces : list of ndarray (n, d_s)
-        The person's recordings in the same feature spaces.
-    index : ndarray of int (n,)
-        The class (row of ``base``) of each recording; ``-1`` leaves a recording out.
-    weight : float
-        How many recordings' worth the training mean counts for (>= 0; 0 with no recording of a class keeps it).
-
-    Returns
-    -------
-    list of ndarray (K, d_s)
-    """
-    if not isinstance(weight, (int, float, np.integer, np.floating)) or isinstance(weight, bool) or not 0.0 <= float(weight) < math.inf:
-        raise InputError(f"weight must be a finite number >= 0 (recordings' worth of the training mean), got "
-                         f"{excerpt(weight)}")
-    index = np.asarray(index, dtype=int)
-    out = []
-    for mu, F in zip(base, spaces):
-        mu2 = np.array(mu, dtype=float, copy=True)
-        for c in np.unique(index[index >= 0]):
-            f = np.asarray(F)[index == c]
-            mu2[c] = (weight * mu[c] + f.sum(0)) / (weight + len(f))
-        out.append(mu2)
-    return out
 
 
 def _person_scores(model: Any, seqs: list[np.ndarray], labels: list[str], ids: Sequence[str] | None,
@@ -144,16 +121,7 @@ def _person_scores(model: Any, seqs: list[np.ndarray], labels: list[str], ids: S
     spaces = scorer.spaces(clf, X, model._paths(scorer, seqs))
     row = {str(c): i for i, c in enumerate(scorer.known)}   # the classes as stored, sorted or not
     index = np.asarray([row[str(v)] for v in labels], dtype=int)
-    means = adapted_means(base, spaces, index)
-    # leave-one-out in closed form: mu_c without f_i = ((w + n_c) mu'_c - f_i) / (w + n_c - 1)
-    n_c = np.bincount(index, minlength=len(scorer.known)).astype(float)[index]   # (n,)
-    loo_means = [[m.copy() for m in means] for _ in range(len(seqs))]
-    for i in range(len(seqs)):
-        for s_, (F, mu) in enumerate(zip(spaces, means)):
-            c = index[i]
-            loo_means[i][s_][c] = ((PRIOR_WEIGHT + n_c[i]) * mu[c] - F[i]) / (PRIOR_WEIGHT + n_c[i] - 1) \
-                if PRIOR_WEIGHT + n_c[i] - 1 > 0 else base[s_][c]
-    loo = np.array([scorer.distance_in([F[i:i + 1] for F in spaces], loo_means[i])[0] for i in range(len(seqs))])
+    loo, means = loo_distances(base, spaces, index, scorer.precisions)
     if scorer.score == "distance-energy":
         net = net_member(clf)
         loo = scorer.combine({"distance": loo, "energy": energy(net.decision_function(X), net.classes_,
@@ -225,7 +193,8 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
     scores, means = _person_scores(model, seqs, labels, ids, adapt)
     if not np.isfinite(scores).all():
         raise InputError("a calibration recording has a non-finite novelty score")
-    threshold, rule = person_threshold(r, scores)
+    k = int(np.unique(np.asarray(labels, dtype=str), return_counts=True)[1].min()) if adapt else None
+    threshold, rule = person_threshold(r, scores, k)
     out = copy.deepcopy(model)
     if r["score"] != "certainty":
         training = model.scorer_.base_means or model.scorer_.means
