@@ -267,9 +267,9 @@ PERSON_DRAWS = 5      # random draws of them per test person
 def per_person(m, Xte, truth, known, people, nov, base, pred) -> dict:
     """Per-person calibration at use time (:func:`~handsyn.gestures.dynamic.calibrate_to_person`): for each test
     person, ``k`` of their recordings of each taught gesture (all of a gesture they recorded fewer times; random,
-    :data:`PERSON_DRAWS` draws) re-set the
-    threshold and move the novelty's class means (``person``; ``threshold``: the threshold alone); scored on the person's other known recordings and all their untaught ones, beside the uncalibrated
-    stored point on exactly those recordings. Counts pooled over people and draws. ``shift`` is the other rule
+    :data:`PERSON_DRAWS` draws) re-set the threshold and move the novelty's class means (``person``;
+    ``threshold``: the threshold alone); scored on the person's other known recordings and all their untaught
+    ones, beside the uncalibrated stored point on exactly those recordings. Counts pooled over people and draws. ``shift`` is the other rule
     (the stored point moved by the person's mean), from the same recordings."""
     from handsyn.gestures.dynamic import calibrate_to_person
     from handsyn.gestures.dynamic.person_calibration import person_threshold

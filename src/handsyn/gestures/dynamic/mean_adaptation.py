@@ -21,14 +21,14 @@ import numpy as np
 
 from handsyn.errors import InputError, excerpt
 
-__all__ = ["PRIOR_WEIGHT", "OFFSET_KS", "OFFSET_DRAWS", "nearest_log_distance", "adapted_means", "loo_distances",
+__all__ = ["PRIOR_WEIGHT", "OFFSET_KS", "OFFSET_DRAWS", "MIN_SEQUENCES", "nearest_log_distance", "adapted_means", "loo_distances",
            "adapted_residuals", "adapted_offsets"]
 
 PRIOR_WEIGHT = 1.0   # the training mean counts as this many of the person's recordings (1/2 of the mean at k = 1)
 OFFSET_KS = (1, 2, 3)   # calibration recordings per gesture the offset is measured for (more: the value at 3)
 OFFSET_DRAWS = 5        # random draws of them per held-out subject
-MIN_CALIBRATION = 3     # as person_calibration.MIN_SEQUENCES: fewer recordings are not a calibration
-EPS = 1e-12
+MIN_SEQUENCES = 3       # fewer calibration recordings move the threshold by noise more than by the person
+EPS = 1e-12             # floor of a distance (or a standard deviation) before a log or a division
 
 
 def nearest_log_distance(spaces: Sequence[np.ndarray], means: Sequence[np.ndarray],
@@ -93,10 +93,10 @@ def loo_distances(base: Sequence[np.ndarray], spaces: Sequence[np.ndarray], inde
     n_c = np.bincount(index, minlength=len(base[0]) if len(base) else 0).astype(float)
     out = np.empty(len(index))
     for i, c in enumerate(index):
+        rest = PRIOR_WEIGHT + n_c[c] - 1   # the weight of the mean without f_i
         without = []
         for F, mu, b in zip(spaces, means, base):
             m = mu.copy()
-            rest = PRIOR_WEIGHT + n_c[c] - 1
             m[c] = ((PRIOR_WEIGHT + n_c[c]) * mu[c] - F[i]) / rest if rest > 0 else b[c]
             without.append(m)
         out[i] = nearest_log_distance([F[i:i + 1] for F in spaces], without, precisions)[0]
@@ -139,7 +139,7 @@ def adapted_residuals(spaces: Sequence[np.ndarray], means: Sequence[np.ndarray],
             for _ in range(OFFSET_DRAWS):
                 cal = np.concatenate([rng.choice(v, min(k, len(v)), replace=False) for v in pools])
                 ev = np.setdiff1d(mine, cal)
-                if len(cal) < MIN_CALIBRATION or not len(ev):
+                if len(cal) < MIN_SEQUENCES or not len(ev):
                     continue
                 loo, adapted = loo_distances(means, [F[cal] for F in spaces], index[cal], precisions)
                 d_ev = nearest_log_distance([F[ev] for F in spaces], adapted, precisions)

@@ -63,7 +63,7 @@ import numpy as np
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
 from handsyn.gestures.dynamic.lda import shrinkage_lda
-from handsyn.gestures.dynamic.mean_adaptation import adapted_offsets, adapted_residuals, nearest_log_distance
+from handsyn.gestures.dynamic.mean_adaptation import EPS, adapted_offsets, adapted_residuals, nearest_log_distance
 from handsyn.gestures.dynamic.temporal import TemporalFeatureClassifier
 from handsyn.gestures.dynamic.trajectory_classifier import palm_path
 from handsyn.gestures.dynamic.trajectory_path import DEFAULT_POINTS, normalize_path
@@ -84,7 +84,6 @@ def palm_path_descriptors(sequences: Sequence[np.ndarray]) -> np.ndarray:
     resampled, centred, scaled)."""
     return np.stack([normalize_path(palm_path(x)).ravel() for x in sequences]).reshape(len(sequences), -1)
 DEFAULT_TARGET = 0.95
-EPS = 1e-12
 
 
 def check_threshold(value: object, name: str = "threshold") -> float:
@@ -357,8 +356,8 @@ def calibrate_threshold(make_clf: Callable[[], Any], X: Sequence[np.ndarray], y:
         s_known, s_reject, how = [s[y != GARBAGE]], [s[y == GARBAGE]], "training"
     sk, sr = np.concatenate(s_known), np.concatenate(s_reject)
     gk = np.concatenate(g_known) if how == "subjects" else None
-    return {**_place_threshold(sk, sr, target, gk, person_target), "calibration": how, "folds": int(max(used, 1)),
-            "person_offset_adapted": adapted_offsets(residuals, target if person_target is None else person_target)}
+    return {**_place_threshold(sk, sr, target, gk, person_target, residuals), "calibration": how,
+            "folds": int(max(used, 1))}
 
 
 def _simulate_adaptation(sc: NoveltyScorer, spaces: list[np.ndarray], y: np.ndarray, groups: Any,
@@ -388,11 +387,16 @@ def person_offset(sk: np.ndarray, groups: np.ndarray, target: float) -> float | 
 
 
 def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float, groups: np.ndarray | None = None,
-                     person_target: float | None = None) -> dict[str, Any]:
+                     person_target: float | None = None, residuals: Sequence[dict[int, np.ndarray]] = (),
+                     zscore: dict[str, tuple[float, float]] | None = None) -> dict[str, Any]:
     """The operating point from held-out scores of known gestures ``sk`` and of non-gestures ``sr``; with the
     subjects of ``sk`` (``groups``) also the within-person offset (:func:`person_offset`) a per-person
-    calibration needs (``person_offset``, None without subjects), the mean of ``sk`` (``known_mean``) and ``sk``
-    itself (``known_scores``: kept in memory by ``fit``, not stored in the model file)."""
+    calibration needs (``person_offset``, None without subjects), the offset of a calibration with adapted class
+    means from the simulated ``residuals`` of each inner fold (``person_offset_adapted``,
+    :func:`~handsyn.gestures.dynamic.mean_adaptation.adapted_offsets`, in the units ``zscore`` gives), the mean of
+    ``sk`` (``known_mean``) and ``sk`` itself (``known_scores``: kept in memory by ``fit``, not stored in the model
+    file)."""
+    pt = target if person_target is None else person_target
     threshold = float(np.quantile(sk, target))
     if len(sr):
         # candidate cuts between the held-out scores; keep at least target - 0.05 of the known gestures
@@ -407,8 +411,8 @@ def _place_threshold(sk: np.ndarray, sr: np.ndarray, target: float, groups: np.n
             "known_passed": float(np.mean(sk <= threshold)),
             "reject_rejected": float(np.mean(sr > threshold)) if len(sr) else None,
             "known_quantiles": quantiles, "known_mean": float(np.mean(sk)), "known_scores": np.asarray(sk),
-            "person_offset": None if groups is None else
-            person_offset(sk, groups, target if person_target is None else person_target)}
+            "person_offset": None if groups is None else person_offset(sk, groups, pt),
+            "person_offset_adapted": adapted_offsets(residuals, pt, zscore)}
 
 
 def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, groups: np.ndarray | None,
@@ -481,7 +485,5 @@ def calibrate_distance_energy(clf: Any, X: Sequence[np.ndarray], y: np.ndarray, 
     scorer.zscore = zscore
     s = scorer.combine(P)
     gk = np.concatenate(g_held)[kn] if how == "subjects" else None
-    return {**_place_threshold(s[kn], s[~kn], target, gk, person_target), "calibration": how,
-            "folds": 1 if how == "training" else len(is_known), "zscore": {k: list(v) for k, v in zscore.items()},
-            "person_offset_adapted": adapted_offsets(residuals, target if person_target is None else person_target,
-                                                     zscore)}
+    return {**_place_threshold(s[kn], s[~kn], target, gk, person_target, residuals, zscore), "calibration": how,
+            "folds": 1 if how == "training" else len(is_known), "zscore": {k: list(v) for k, v in zscore.items()}}

@@ -54,14 +54,13 @@ import numpy as np
 
 from handsyn.errors import InputError, excerpt
 from handsyn.gestures.dynamic.decision import GARBAGE
-from handsyn.gestures.dynamic.mean_adaptation import PRIOR_WEIGHT, adapted_means, loo_distances
+from handsyn.gestures.dynamic.mean_adaptation import MIN_SEQUENCES, PRIOR_WEIGHT, adapted_means, loo_distances
 from handsyn.gestures.dynamic.openset import energy, net_member
 
 __all__ = ["PERSON_RULES", "MIN_SEQUENCES", "PRIOR_WEIGHT", "calibrate_to_person", "person_threshold",
            "adapted_means"]
 
 PERSON_RULES = ("within-person", "shift")
-MIN_SEQUENCES = 3   # a mean of fewer recordings moves the threshold by noise more than by the person
 
 
 def person_threshold(rejection: dict[str, Any], scores: np.ndarray, k: int | None = None) -> tuple[float, str]:
@@ -157,8 +156,9 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
         A new model (the input is unchanged): ``rejection_["threshold"]`` re-set (:func:`person_threshold`),
         ``rejection_["person"]`` = ``{"n_sequences", "mean", "base_threshold", "rule", "adapted"[, "name"]}``.
         When ``adapted`` (``adapt_means`` and a ``"distance"`` or ``"distance-energy"`` score): the threshold from
-        the leave-one-out novelty, ``scorer_.means`` adapted, ``scorer_.base_means`` the training ones. Calibrating a calibrated model again starts from the stored (training) point and means,
-        not from the previous person's.
+        the leave-one-out novelty, ``scorer_.means`` adapted, ``scorer_.base_means`` the training ones.
+        Calibrating a calibrated model again starts from the stored (training) point and means, not from the
+        previous person's.
 
     Raises
     ------
@@ -193,13 +193,13 @@ def calibrate_to_person(model: Any, sequences: Sequence[np.ndarray], labels: Seq
     scores, means = _person_scores(model, seqs, labels, ids, adapt)
     if not np.isfinite(scores).all():
         raise InputError("a calibration recording has a non-finite novelty score")
-    k = int(np.unique(np.asarray(labels, dtype=str), return_counts=True)[1].min()) if adapt else None
-    threshold, rule = person_threshold(r, scores, k)
+    fewest = int(np.unique(labels, return_counts=True)[1].min()) if adapt else None   # recordings of a gesture
+    threshold, rule = person_threshold(r, scores, fewest)
     out = copy.deepcopy(model)
     if r["score"] != "certainty":
-        training = model.scorer_.base_means or model.scorer_.means
-        out.scorer_ = dataclasses.replace(out.scorer_, means=means if adapt else [m.copy() for m in training],
-                                          base_means=[m.copy() for m in training] if adapt else None)
+        training = out.scorer_.base_means or out.scorer_.means   # the deep copy's: shared with nothing
+        out.scorer_ = dataclasses.replace(out.scorer_, means=means if adapt else training,
+                                          base_means=training if adapt else None)
     out.rejection_ = {**{k: v for k, v in r.items() if k != "person"}, "threshold": threshold,
                       "person": {"n_sequences": len(seqs), "mean": float(scores.mean()), "base_threshold": base,
                                  "rule": rule, "adapted": adapt,
